@@ -1,0 +1,29 @@
+"""Upper controller (paper §IV): attention problems and their interior-point solver."""
+
+from .interior_point import SolverOptions
+from .problems import (
+    Coordination,
+    CoordinationTerms,
+    TrackingTask,
+    collision_error,
+    collision_error_gradient,
+    coordination_terms,
+    estimate_next_attention,
+    solve_attention,
+    solve_many,
+    solve_tracking,
+)
+
+__all__ = [
+    "Coordination",
+    "CoordinationTerms",
+    "SolverOptions",
+    "TrackingTask",
+    "collision_error",
+    "collision_error_gradient",
+    "coordination_terms",
+    "estimate_next_attention",
+    "solve_attention",
+    "solve_many",
+    "solve_tracking",
+]

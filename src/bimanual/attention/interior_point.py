@@ -1,0 +1,455 @@
+r"""The upper-layer solver: a batched primal barrier (interior-point) method (paper §V-A).
+
+Problem (eq. 10, and eq. 24 with a separable objective term for ``q_v[N]``)
+
+.. math:: \min_{0 \le w \le U} f(w) \quad \text{s.t.} \quad |E(w)| \le \varepsilon
+
+where ``w`` holds the free attention weights (attention space, see :mod:`._kernel`).
+
+Method
+------
+* **Start.** The feasible region "opens up to infinity" (paper §V-A): the smallest ``V`` on a
+  geometric grid with ``|E(V 1)| < 0.9 ε`` (and ``V < U``) is a strictly feasible start. When
+  none exists (only with a bound ``U``, or when no input reaches ``x_p[N]``), a phase-I
+  bound-constrained minimisation of ``E^2`` decides feasibility; a ball that stays out of
+  reach is reported ``infeasible`` with the smallest reachable ``|E|``.
+* **Barrier.** Newton's method on
+  ``f(w) - μ Σ[log w_i + log(U_i - w_i)] - μ[log(ε - E) + log(ε + E)]`` with the exact
+  Hessian of ``E``; indefinite curvature is handled by taking absolute eigenvalues of the
+  Jacobi-scaled Hessian, and steps are damped by a fraction-to-the-boundary rule and an
+  Armijo backtracking line search that keeps every iterate strictly feasible (the paper's
+  "adaptive step size"). ``μ`` falls by 10x whenever the Newton decrement is below ``μ``.
+* **Polish.** Once ``μ`` is below the tolerance, entries at a bound are fixed and Newton's
+  method is applied to the remaining KKT equations with ``|E| = ε`` active. The polished point
+  is kept only if it satisfies the KKT conditions, including the signs of the bound
+  multipliers; then entries that are zero in the solution are exactly zero.
+
+All tasks of a batch are advanced together with array operations; tasks that have finished
+are frozen by masks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ._kernel import error_only, error_terms
+
+__all__ = ["SolverOptions", "Objective", "solve_batch", "BatchSolution"]
+
+# status codes of the batch solver
+OPTIMAL, INFEASIBLE, NOT_CONVERGED = 0, 1, 2
+MU_FACTOR = 0.02  # barrier parameter reduction per centring step
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Options of the interior-point method.
+
+    Attributes
+    ----------
+    tolerance : float
+        Relative tolerance on the barrier duality gap ``n μ / f`` and on the KKT residual.
+    max_iterations : int
+        Newton iterations of the barrier phase.
+    polish : bool
+        Finish with an active-set Newton step on the KKT equations.
+    """
+
+    tolerance: float = 1e-9
+    max_iterations: int = 300
+    polish: bool = True
+
+    def __post_init__(self) -> None:
+        if not (0 < self.tolerance < 1):
+            raise ValueError(f"SolverOptions.tolerance must be in (0, 1), got {self.tolerance}")
+        if int(self.max_iterations) < 1:
+            raise ValueError(
+                f"SolverOptions.max_iterations must be >= 1, got {self.max_iterations}"
+            )
+
+
+class Objective:
+    r"""Separable attention objective ``f(w) = Σ w_i^2 + φ(w_v)``, batched.
+
+    ``φ`` is the coordination term of eq. (24): ``φ = \hat q_{pL}(q_{vR}[N])^2`` with
+    (eqs. 19–20, PAPER_NOTES items 3–5)
+
+    .. math:: μ = \frac{q_v}{γ_R + q_v},\quad z_{pL} = α + β μ,\quad
+              \hat q_{pL} = γ_L\,\max(0, |z_{pL}|/ε_c - 1).
+
+    Without coordination (``coordination=None``) ``f = w^T w`` (eq. 10). With coordination
+    the last column of ``w`` is ``q_v[N]``.
+    """
+
+    def __init__(self, coordination: dict[str, np.ndarray] | None = None) -> None:
+        self.coordination = coordination
+
+    def estimate(self, qv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``q_hat`` and its first two derivatives with respect to ``q_v`` (eq. 20)."""
+        c = self.coordination
+        assert c is not None
+        gr, gl = c["gamma_right"], c["gamma_left"]
+        mu = qv / (gr + qv)  # Eq. (19)
+        dmu = gr / (gr + qv) ** 2
+        d2mu = -2.0 * gr / (gr + qv) ** 3
+        zl = c["alpha"] + c["beta"] * mu  # predicted miss of the opposing paddle
+        raw = gl * (np.abs(zl) / c["margin"] - 1.0)  # Eq. (20)
+        on = raw > 0
+        qhat = np.where(on, raw, 0.0)  # PAPER_NOTES item 3: q_hat = max(0, ...)
+        dq_dmu = np.where(on, gl * np.sign(zl) * c["beta"] / c["margin"], 0.0)
+        return qhat, dq_dmu * dmu, dq_dmu * d2mu
+
+    def __call__(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        f = np.einsum("bi,bi->b", w, w)
+        g = 2.0 * w
+        h = np.full_like(w, 2.0)
+        if self.coordination is not None:
+            qhat, d1, d2 = self.estimate(w[:, -1])
+            f = f + qhat**2
+            g[:, -1] += 2.0 * qhat * d1
+            h[:, -1] += 2.0 * d1**2 + 2.0 * qhat * d2
+        return f, g, h
+
+    def take(self, index: np.ndarray) -> Objective:
+        if self.coordination is None:
+            return self
+        return Objective({k: v[index] for k, v in self.coordination.items()})
+
+
+@dataclass
+class BatchSolution:
+    """Raw output of :func:`solve_batch` (attention space)."""
+
+    w: np.ndarray  # (b, m)
+    status: np.ndarray  # (b,) int
+    error: np.ndarray  # (b,)
+    multiplier: np.ndarray  # (b,)
+    iterations: np.ndarray  # (b,) int
+    kkt: np.ndarray  # (b,)
+    objective: np.ndarray  # (b,)
+
+
+def _barrier_value(f, w, upper, err, eps, mu):
+    finite = np.isfinite(upper)
+    ub = np.where(finite, upper - w, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        logs = np.log(w).sum(-1) + np.where(finite, np.log(ub), 0.0).sum(-1)
+        logs = logs + np.log(eps - err) + np.log(eps + err)
+    val = f - mu * logs
+    return np.where(np.isfinite(val), val, np.inf)
+
+
+def _kkt_residual(w, upper, gf, ge, err, eps, lam):
+    """Relative KKT residual of ``min f  s.t. |E| <= ε, 0 <= w <= U``.
+
+    ``lam`` is the multiplier of ``σE - ε <= 0`` with ``σ = sign(E)``.
+    """
+    sigma = np.where(err >= 0, 1.0, -1.0)
+    lg = gf + (lam * sigma)[:, None] * ge  # gradient of the Lagrangian without bound terms
+    scale = np.maximum(np.abs(gf).max(-1), np.abs(lam[:, None] * ge).max(-1))
+    scale = np.maximum(scale, 1e-12)
+    wmax = np.maximum(w.max(-1, initial=0.0), 1e-300)
+    at_lo = w <= 1e-9 * wmax[:, None]
+    at_hi = np.isfinite(upper) & (w >= upper * (1 - 1e-9))
+    stat = np.where(at_lo, np.maximum(-lg, 0), np.where(at_hi, np.maximum(lg, 0), np.abs(lg)))
+    stat = stat.max(-1) / scale
+    feas = np.maximum(np.abs(err) - eps, 0.0) / eps
+    comp = lam * np.maximum(eps - np.abs(err), 0.0) * np.abs(ge).max(-1) / scale
+    return np.maximum.reduce([stat, feas, comp, np.maximum(-lam, 0.0)])
+
+
+def _initial_point(p, z, r, eps, upper, i_err):
+    """Smallest ``V`` on a grid with ``|E(V 1)| < 0.9 ε`` and ``V < U``; NaN where none."""
+    b, m = z.shape
+    pnn = np.maximum(p[:, i_err, i_err], 1e-12 * r)
+    scale = r / pnn  # the 1-D attention scale gamma of eq. (20)
+    exps = np.arange(-8.0, 14.0)
+    best = np.full(b, np.nan)
+    umin = np.min(upper, axis=-1)
+    for x in exps:
+        v = np.minimum(scale * 10.0**x, 0.9 * umin)
+        ok = np.isnan(best)
+        if not ok.any():
+            break
+        idx = np.nonzero(ok)[0]
+        w = np.repeat(v[idx, None], m, axis=1)
+        err = error_only(p[idx], z[idx], w, r[idx], i_err)
+        good = np.abs(err) < 0.9 * eps[idx]
+        best[idx[good]] = v[idx[good]]
+    return best
+
+
+def _phase_one(p, z, r, eps, upper, i_err):
+    """Minimise ``E^2`` over the box for one task. Returns ``(w, |E|)``."""
+    m = z.shape[0]
+
+    def fun(w):
+        err, ge, _, _ = error_terms(p[None], z[None], w[None], r[None], i_err, hessian=False)
+        return float(err[0] ** 2), 2.0 * err[0] * ge[0]
+
+    bounds = [(0.0, float(u)) if np.isfinite(u) else (0.0, None) for u in upper]
+    finite_u = np.where(np.isfinite(upper), upper, 1e12 * r / max(p[i_err, i_err], 1e-300))
+    starts = [finite_u, 0.5 * finite_u, np.eye(m)[i_err] * finite_u]
+    best_w, best_e = np.zeros(m), abs(float(z[i_err]))
+    for w0 in starts:
+        res = minimize(fun, w0, jac=True, method="L-BFGS-B", bounds=bounds,
+                       options={"ftol": 1e-30, "gtol": 1e-30, "maxiter": 500})
+        e = float(np.sqrt(max(res.fun, 0.0)))
+        if e < best_e:
+            best_w, best_e = np.asarray(res.x, dtype=float), e
+    return best_w, best_e
+
+
+def _polish(p, z, r, eps, upper, i_err, objective, w, lam, mu):
+    """Active-set Newton on the KKT equations; returns polished ``(w, lam, ok)``.
+
+    The active bounds are guessed from the barrier point with several thresholds (an
+    entry the solution leaves at zero sits near ``sqrt(μ)`` in the barrier solution); the
+    first guess whose Newton solution satisfies the KKT conditions is kept.
+    """
+    b, m = w.shape
+    ok_any = np.zeros(b, dtype=bool)
+    w_out, lam_out = w.copy(), lam.copy()
+    wmax = w.max(-1)
+    for thr in (10.0 * np.sqrt(mu), 1e-6 * wmax, 1e-4 * wmax, 1e-2 * wmax):
+        todo = np.nonzero(~ok_any)[0]
+        if todo.size == 0:
+            break
+        wp, lp, ok = _polish_once(p[todo], z[todo], r[todo], eps[todo], upper[todo], i_err,
+                                  objective.take(todo), w[todo], lam[todo], thr[todo])
+        sel = todo[ok]
+        w_out[sel], lam_out[sel] = wp[ok], lp[ok]
+        ok_any[sel] = True
+    return w_out, lam_out, ok_any
+
+
+def _polish_once(p, z, r, eps, upper, i_err, objective, w, lam, threshold, n_steps=12):
+    b, m = w.shape
+    fixed_lo = w <= threshold[:, None]
+    fixed_hi = np.isfinite(upper) & (upper - w <= threshold[:, None]) & ~fixed_lo
+    free = ~(fixed_lo | fixed_hi)
+    wp = np.where(fixed_lo, 0.0, np.where(fixed_hi, upper, w))
+    err0 = error_only(p, z, wp, r, i_err)
+    sigma = np.where(err0 >= 0, 1.0, -1.0)
+    active = lam > 0
+    lp = np.where(active, lam, 0.0)
+    eye = np.eye(m + 1)
+    for _ in range(n_steps):
+        f, gf, hf = objective(wp)
+        err, ge, he, _ = error_terms(p, z, wp, r, i_err)
+        res_w = np.where(free, gf + (lp * sigma)[:, None] * ge, 0.0)
+        res_c = np.where(active, sigma * err - eps, 0.0)
+        jac = np.zeros((b, m + 1, m + 1))
+        jac[:, :m, :m] = (lp * sigma)[:, None, None] * he
+        jac[:, np.arange(m), np.arange(m)] += hf
+        jac[:, :m, m] = sigma[:, None] * ge
+        jac[:, m, :m] = sigma[:, None] * ge
+        # rows/cols of fixed variables and of an inactive constraint become identity
+        keep = np.concatenate([free, active[:, None]], axis=1)
+        km = keep[:, :, None] & keep[:, None, :]
+        jac = np.where(km, jac, eye)
+        rhs = -np.concatenate([res_w, res_c[:, None]], axis=1)
+        try:
+            step = np.linalg.solve(jac, rhs[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            return w, lam, np.zeros(b, dtype=bool)
+        step = np.nan_to_num(step, nan=0.0, posinf=0.0, neginf=0.0)
+        step = np.where(keep, step, 0.0)
+        wp = wp + step[:, :m]
+        lp = lp + step[:, m]
+        if not np.all(np.isfinite(wp)):
+            break
+        if np.abs(step).max() <= 1e-15 * max(np.abs(wp).max(), 1.0):
+            break
+    f, gf, hf = objective(wp)
+    err, ge, _, _ = error_terms(p, z, wp, r, i_err, hessian=False)
+    lg = gf + (lp * sigma)[:, None] * ge
+    gscale = np.maximum(np.abs(gf).max(-1), 1e-12)
+    ok = np.all(np.isfinite(wp), axis=-1) & np.isfinite(lp)
+    ok &= np.all(np.where(free, wp > 0, True), axis=-1)
+    ok &= np.all(np.where(free, wp < upper, True), axis=-1)
+    ok &= np.abs(err) <= eps * (1 + 1e-9)
+    ok &= ~active | (lp >= 0)
+    ok &= np.all(np.where(fixed_lo, lg >= -1e-7 * gscale[:, None], True), axis=-1)
+    ok &= np.all(np.where(fixed_hi, lg <= 1e-7 * gscale[:, None], True), axis=-1)
+    ok &= np.all(np.where(free, np.abs(lg) <= 1e-7 * gscale[:, None], True), axis=-1)
+    return np.where(ok[:, None], wp, w), np.where(ok, lp, lam), ok
+
+
+def solve_batch(
+    p: np.ndarray,
+    z: np.ndarray,
+    r: np.ndarray,
+    eps: np.ndarray,
+    upper: np.ndarray,
+    i_err: int,
+    objective: Objective,
+    options: SolverOptions | None = None,
+    history: list[np.ndarray] | None = None,
+) -> BatchSolution:
+    """Solve a batch of attention problems in attention space.
+
+    Parameters
+    ----------
+    p : (b, m, m)
+        ``P = C C^T`` for the weighted rows ``C``.
+    z : (b, m)
+        Zero-input tracking errors of those rows (m).
+    r : (b,)
+        Control penalties ``r > 0``.
+    eps : (b,)
+        Margins ``ε > 0`` (m).
+    upper : (b, m)
+        Upper bounds on each weight (``inf`` for none).
+    i_err : int
+        Row of ``x_p[N]`` (the collision error ``E``).
+    objective : Objective
+    options : SolverOptions, optional
+    history : list, optional
+        If given, the iterates ``w`` (``(b_run, m)`` arrays) are appended to it: the
+        solver's path, e.g. for the paper's Fig. 4.
+    """
+    opts = options or SolverOptions()
+    p, z = np.asarray(p, float), np.asarray(z, float)
+    r, eps, upper = np.asarray(r, float), np.asarray(eps, float), np.asarray(upper, float)
+    b, m = z.shape
+    out_w = np.zeros((b, m))
+    status = np.full(b, NOT_CONVERGED)
+    iters = np.zeros(b, dtype=int)
+    lam_out = np.zeros(b)
+    err_out = z[:, i_err].copy()
+
+    # q = 0 already feasible for the pure tracking objective: zero attention is optimal
+    if objective.coordination is None:
+        trivial = np.abs(z[:, i_err]) <= eps
+        status[trivial] = OPTIMAL
+    else:
+        trivial = np.zeros(b, dtype=bool)
+
+    todo = np.nonzero(~trivial)[0]
+    v0 = _initial_point(p[todo], z[todo], r[todo], eps[todo], upper[todo], i_err)
+    w0 = np.repeat(v0[:, None], m, axis=1)
+    for j in np.nonzero(np.isnan(v0))[0]:  # phase I: rare, one task at a time
+        t = todo[j]
+        if p[t, i_err, i_err] <= 0.0:  # no input reaches x_p[N] (N = 2): E is constant
+            wt, et = np.zeros(m), abs(float(z[t, i_err]))
+        else:
+            wt, et = _phase_one(p[t], z[t], r[t], eps[t], upper[t], i_err)
+        if et < eps[t] * (1 - 1e-9):
+            lo = 1e-9 * max(wt.max(), 1e-300)
+            w0[j] = np.clip(wt, lo, np.where(np.isfinite(upper[t]), upper[t] * (1 - 1e-9), np.inf))
+            w0[j] = np.maximum(w0[j], lo)
+            if abs(error_only(p[t][None], z[t][None], w0[j][None], r[t:t + 1], i_err)[0]) >= eps[t]:
+                w0[j] = np.nan
+        else:
+            w0[j] = np.nan
+            out_w[t] = wt
+            err_out[t] = error_only(p[t][None], z[t][None], wt[None], r[t:t + 1], i_err)[0]
+            status[t] = INFEASIBLE
+    run = todo[~np.isnan(w0[:, 0])]
+    w0 = w0[~np.isnan(w0[:, 0])]
+    if run.size:
+        sol = _barrier(p[run], z[run], r[run], eps[run], upper[run], i_err,
+                       objective.take(run), w0, opts, history)
+        out_w[run], status[run], iters[run] = sol["w"], sol["status"], sol["iterations"]
+        lam_out[run], err_out[run] = sol["lam"], sol["err"]
+
+    f, gf, _ = objective(out_w)
+    err, ge, _, _ = error_terms(p, z, out_w, r, i_err, hessian=False)
+    kkt = _kkt_residual(out_w, upper, gf, ge, err, eps, lam_out)
+    kkt = np.where(trivial, 0.0, kkt)
+    kkt = np.where(status == INFEASIBLE, np.nan, kkt)
+    conv = (status != INFEASIBLE) & (kkt <= 1e-6) & (np.abs(err) <= eps * (1 + 1e-9))
+    status = np.where(status == INFEASIBLE, INFEASIBLE, np.where(conv, OPTIMAL, NOT_CONVERGED))
+    return BatchSolution(out_w, status, err, lam_out, iters, np.nan_to_num(kkt, nan=0.0), f)
+
+
+def _barrier(p, z, r, eps, upper, i_err, objective, w, opts, history=None):
+    b, m = w.shape
+    if history is not None:
+        history.append(w.copy())
+    finite = np.isfinite(upper)
+    n_barrier = m + finite.sum(-1) + 2
+    f0, _, _ = objective(w)
+    mu = np.maximum(f0, 1e-12) / n_barrier
+    done = np.zeros(b, dtype=bool)
+    iters = np.zeros(b, dtype=int)
+    stalls = np.zeros(b, dtype=int)
+    ub = np.where(finite, upper, np.inf)
+    for _ in range(opts.max_iterations):
+        act = np.nonzero(~done)[0]
+        if act.size == 0:
+            break
+        wa, mua, ea = w[act], mu[act], eps[act]
+        uba = ub[act]
+        obj = objective.take(act)
+        f, gf, hf = obj(wa)
+        err, ge, he, _ = error_terms(p[act], z[act], wa, r[act], i_err)
+        dlo, dhi = ea - err, ea + err  # distances to the two sides of |E| <= eps
+        gap_u = np.where(np.isfinite(uba), uba - wa, np.inf)
+        grad = gf - mua[:, None] * (1.0 / wa - 1.0 / gap_u)
+        grad = grad + mua[:, None] * ge * (1.0 / dlo - 1.0 / dhi)[:, None]
+        hess = mua[:, None, None] * ((1.0 / dlo - 1.0 / dhi)[:, None, None] * he)
+        hess = hess + (mua * (1.0 / dlo**2 + 1.0 / dhi**2))[:, None, None] * (
+            ge[:, :, None] * ge[:, None, :]
+        )
+        diag = hf + mua[:, None] * (1.0 / wa**2 + 1.0 / gap_u**2)
+        hess[:, np.arange(m), np.arange(m)] += diag
+        # Jacobi scaling, then |eigenvalues| (modified Newton for indefinite curvature)
+        dsc = 1.0 / np.sqrt(np.maximum(np.abs(hess[:, np.arange(m), np.arange(m)]), 1e-300))
+        hs = hess * dsc[:, :, None] * dsc[:, None, :]
+        lam_e, vec = np.linalg.eigh(hs)
+        lam_e = np.maximum(np.abs(lam_e), 1e-12 * np.abs(lam_e).max(-1, keepdims=True))
+        gs = grad * dsc
+        step = -np.einsum("bij,bj->bi", vec, np.einsum("bji,bj->bi", vec, gs) / lam_e) * dsc
+        dec = -np.einsum("bi,bi->b", grad, step)  # Newton decrement squared
+        centred = dec <= mua
+        iters[act] += 1
+        # finished when the barrier gap n*mu is tiny relative to the objective
+        gap_ok = centred & (n_barrier[act] * mua <= opts.tolerance * np.maximum(f, 1e-300))
+        stuck = stalls[act] >= 3
+        finish = gap_ok | stuck
+        done[act[finish]] = True
+        mu[act[centred & ~finish]] *= MU_FACTOR
+        # fraction-to-the-boundary
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tlo = np.where(step < 0, -wa / step, np.inf)
+            thi = np.where(step > 0, gap_u / step, np.inf)
+        tmax = np.minimum(1.0, 0.995 * np.minimum(tlo.min(-1), thi.min(-1)))
+        phi0 = _barrier_value(f, wa, uba, err, ea, mua)
+        t = tmax.copy()
+        accepted = np.zeros(act.size, dtype=bool)
+        live = ~finish
+        for _ls in range(60):
+            cand = np.nonzero(live & ~accepted)[0]
+            if cand.size == 0:
+                break
+            wn = wa[cand] + t[cand, None] * step[cand]
+            fn, _, _ = objective.take(act[cand])(wn)
+            en = error_only(p[act[cand]], z[act[cand]], wn, r[act[cand]], i_err)
+            phin = _barrier_value(fn, wn, uba[cand], en, ea[cand], mua[cand])
+            ok = (np.abs(en) < ea[cand]) & (phin <= phi0[cand] - 1e-4 * t[cand] * dec[cand])
+            ok &= np.all(wn > 0, axis=-1)
+            accepted[cand[ok]] = True
+            t[cand[~ok]] *= 0.5
+        moved = accepted & live
+        w[act[moved]] = wa[moved] + t[moved, None] * step[moved]
+        failed = live & ~accepted
+        stalls[act[failed]] += 1
+        mu[act[failed]] *= 0.1  # no progress at this mu: move on along the central path
+        stalls[act[moved]] = 0
+        if history is not None:
+            history.append(w.copy())
+    status = np.where(done, OPTIMAL, NOT_CONVERGED)
+    f, gf, hf = objective(w)
+    err = error_only(p, z, w, r, i_err)
+    lam = mu * (1.0 / (eps - np.abs(err)))  # multiplier of the near side
+    if opts.polish:
+        w, lam, _ok = _polish(p, z, r, eps, upper, i_err, objective, w, lam, mu)
+        err = error_only(p, z, w, r, i_err)
+        if history is not None:
+            history.append(w.copy())
+    return {"w": w, "status": status, "iterations": iters, "lam": lam, "err": err}

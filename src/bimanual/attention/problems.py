@@ -1,0 +1,406 @@
+r"""Upper controller (paper §IV): the tracking (eq. 10) and full (eq. 24) attention problems.
+
+* :class:`TrackingTask` — one paddle, one flight: the data of eq. (10).
+* :class:`Coordination` — what the receiving paddle knows about the opposing one, for the
+  coordination terms of eqs. (17)–(23).
+* :func:`solve_tracking`, :func:`solve_attention`, :func:`solve_many` — solve them with the
+  interior-point method of :mod:`bimanual.attention.interior_point`.
+
+Roles: the *receiving* paddle (``R`` in the paper) plans for the ball flying towards it; the
+*opposing* paddle (``L``) receives the next flight. Either physical side can play either role,
+so both directions of flight use the same code.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .._errors import TaskError
+from ..dynamics import PaddleModel
+from ..results import AttentionResult, Status
+from ._kernel import error_only
+from .interior_point import INFEASIBLE, OPTIMAL, Objective, SolverOptions, solve_batch
+
+__all__ = [
+    "TrackingTask",
+    "Coordination",
+    "CoordinationTerms",
+    "coordination_terms",
+    "estimate_next_attention",
+    "collision_error",
+    "collision_error_gradient",
+    "solve_tracking",
+    "solve_attention",
+    "solve_many",
+]
+
+
+def _finite(field: str, value: object, *, lo: float | None = None, lo_open: bool = False,
+            hi: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TaskError(field, f"must be a number, got {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise TaskError(field, f"must be a finite number, got {value!r}")
+    if lo is not None and (v <= lo if lo_open else v < lo):
+        raise TaskError(field, f"must be {'>' if lo_open else '>='} {lo:g}, got {value!r}")
+    if hi is not None and v > hi:
+        raise TaskError(field, f"must be <= {hi:g}, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class TrackingTask:
+    r"""One paddle receiving one flight: the data of the tracking problem (eq. 10).
+
+    Attributes
+    ----------
+    horizon : int
+        ``N >= 2``: steps per flight, collision at ``t = N``.
+    damping : float
+        ``δ >= 0`` (1/step) of this paddle.
+    control_penalty : float
+        ``r > 0``.
+    margin : float
+        ``ε > 0`` (m): allowed ``|E|`` at the collision.
+    paddle_position, paddle_velocity : float
+        Paddle state ``x[1]`` at ``t = 1`` (m, m/step).
+    ball_position, ball_velocity : float
+        Ball's vertical position at ``t = 1`` (m) and vertical velocity (m/step); its
+        position at step ``t`` is ``ball_position + (t-1) ball_velocity``.
+    attention_dims : int or None
+        ``None``: all of ``q_p[2..N]`` is free; ``k``: only the last ``k`` entries
+        (PAPER_NOTES item 7; the paper uses ``k = 4``).
+    max_attention : float or None
+        Optional bound on every entry of ``q`` (PAPER_NOTES item 11).
+    """
+
+    horizon: int = 10
+    damping: float = 1.0
+    control_penalty: float = 1.0
+    margin: float = 0.03
+    paddle_position: float = 0.0
+    paddle_velocity: float = 0.0
+    ball_position: float = 0.0
+    ball_velocity: float = 0.05
+    attention_dims: int | None = None
+    max_attention: float | None = None
+
+    def __post_init__(self) -> None:
+        n = self.horizon
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+            raise TaskError("horizon", f"must be an integer >= 2, got {n!r}")
+        if n < 2:
+            raise TaskError("horizon", f"must be an integer >= 2, got {n}")
+        _finite("damping", self.damping, lo=0.0)
+        _finite("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
+        _finite("margin", self.margin, lo=0.0, lo_open=True)
+        _finite("paddle.position", self.paddle_position)
+        _finite("paddle.velocity", self.paddle_velocity)
+        _finite("ball.position", self.ball_position)
+        _finite("ball.velocity", self.ball_velocity)
+        k = self.attention_dims
+        if k is not None:
+            if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+                raise TaskError("attention_dims", f"must be null or an integer in 1..{n - 1}, "
+                                f"got {k!r}")
+            if not 1 <= k <= n - 1:
+                raise TaskError("attention_dims", f"must be null or an integer in 1..{n - 1}, "
+                                f"got {k}")
+        if self.max_attention is not None:
+            _finite("max_attention", self.max_attention, lo=0.0, lo_open=True)
+
+    @property
+    def free_dims(self) -> int:
+        """Number of free entries at the end of ``q_p``."""
+        return self.horizon - 1 if self.attention_dims is None else int(self.attention_dims)
+
+    @property
+    def paddle_state(self) -> np.ndarray:
+        """``x[1] = [velocity, position]``."""
+        return np.array([self.paddle_velocity, self.paddle_position], dtype=float)
+
+    def ball_trajectory(self) -> np.ndarray:
+        """Vertical ball positions at ``t = 1..N`` (m)."""
+        return self.ball_position + np.arange(self.horizon) * self.ball_velocity
+
+    @property
+    def ball_at_collision(self) -> float:
+        """``e_1^T ξ_p[N] = y_1 + (N-1) v_y`` (m)."""
+        return self.ball_position + (self.horizon - 1) * self.ball_velocity
+
+
+@dataclass(frozen=True)
+class Coordination:
+    r"""The opposing paddle, as the receiving paddle sees it when it plans (§IV-B).
+
+    Attributes
+    ----------
+    damping, control_penalty : float
+        ``δ_L`` and ``r_L`` of the opposing paddle.
+    position : float
+        ``x_pL[N]``: the opposing paddle's position at the collision step ``t = N`` (it
+        coasts, so this is predictable); eq. (17) assumes it stays there until ``t = 2N``.
+    margin : float
+        ``ε_c`` of the estimate (20); larger means weaker coordination (PAPER_NOTES item 5).
+    centering : float
+        Fraction ``c`` of ``x_pL[N]`` aimed at in ``v_d`` (eq. 18 with PAPER_NOTES item 4).
+    """
+
+    damping: float
+    control_penalty: float
+    position: float
+    margin: float = 0.03
+    centering: float = 1.0
+
+    def __post_init__(self) -> None:
+        _finite("coordination.damping", self.damping, lo=0.0)
+        _finite("coordination.control_penalty", self.control_penalty, lo=0.0, lo_open=True)
+        _finite("coordination.position", self.position)
+        _finite("coordination.margin", self.margin, lo=0.0, lo_open=True)
+        _finite("coordination.centering", self.centering)
+
+
+@dataclass(frozen=True)
+class CoordinationTerms:
+    r"""The scalars of eqs. (17)–(23) for one flight.
+
+    ``z_pL(μ) = alpha + beta μ`` is the opposing paddle's predicted miss distance (m) after a
+    hit with velocity ``μ v_d + (1-μ) v_o`` (PAPER_NOTES item 4); with ``c = 1`` it equals
+    ``(1-μ)(κ_1 + N κ_2)`` of eq. (20).
+    """
+
+    velocity_target: float  # v_d, eq. (18) (m/step)
+    zero_input_velocity: float  # v_o, eq. (19) (m/step)
+    gamma_left: float  # γ_L = r_L / k_pL
+    gamma_right: float  # γ_R = r_R / k_vR
+    kappa1: float  # e_1^T ξ_p[N] - x_pL[N]
+    kappa2: float  # e_1^T ξ_v[N] + v_o
+    alpha: float
+    beta: float
+    margin: float  # ε_c
+
+    def as_arrays(self) -> dict[str, float]:
+        return {"gamma_left": self.gamma_left, "gamma_right": self.gamma_right,
+                "alpha": self.alpha, "beta": self.beta, "margin": self.margin}
+
+
+@lru_cache(maxsize=256)
+def _lifted(damping: float, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    a_bar, b_bar = PaddleModel(damping, horizon).lifted()
+    a_bar.setflags(write=False)
+    b_bar.setflags(write=False)
+    return a_bar, b_bar
+
+
+def coordination_terms(task: TrackingTask, coordination: Coordination) -> CoordinationTerms:
+    r"""Eqs. (17)–(20) for the receiving paddle of ``task`` and the opposing paddle.
+
+    .. math:: v_d = \frac{1}{N}(c\,x_{pL}[N] - e_1^\top\xi_p[N]) - e_1^\top\xi_v[N],\quad
+              v_o = e_v^\top A_R^{N-1} x_R[1],\quad
+              γ_L = r_L / (b_{pL}[N]^\top b_{pL}[N]),\quad γ_R = r_R/(b_{vR}[N]^\top b_{vR}[N])
+
+    ``v_o`` takes the *velocity* component (PAPER_NOTES item 1). ``k_pL`` uses the opposing
+    paddle's own damping and the same horizon.
+    """
+    n = task.horizon
+    a_bar_r, b_bar_r = _lifted(float(task.damping), n)
+    _, b_bar_l = _lifted(float(coordination.damping), n)
+    y_n = task.ball_at_collision
+    vy = float(task.ball_velocity)
+    c = float(coordination.centering)
+    x_l = float(coordination.position)
+    v_d = (c * x_l - y_n) / n - vy  # Eq. (18) with centering
+    v_o = float(a_bar_r[-2] @ task.paddle_state)  # Eq. (19): e_v^T A^{N-1} x_R[1]
+    b_p_l = b_bar_l[-1]  # b_pL[N]: position row at t = N
+    b_v_r = b_bar_r[-2]  # b_vR[N]: velocity row at t = N
+    k_pl = float(b_p_l @ b_p_l)
+    k_vr = float(b_v_r @ b_v_r)
+    gamma_l = float(coordination.control_penalty) / k_pl if k_pl > 0 else math.inf
+    gamma_r = float(task.control_penalty) / k_vr
+    kappa1 = y_n - x_l  # Eq. (20)
+    kappa2 = vy + v_o
+    alpha = kappa1 + n * kappa2
+    beta = c * x_l - y_n - n * vy - n * v_o
+    return CoordinationTerms(v_d, v_o, gamma_l, gamma_r, kappa1, kappa2, alpha, beta,
+                             float(coordination.margin))
+
+
+def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float) -> float:
+    r"""``\hat q_{pL}`` of eq. (20) for a given ``q_vR[N]`` (PAPER_NOTES items 3–4).
+
+    .. math:: μ = \frac{q_{vR}[N]}{γ_R + q_{vR}[N]},\qquad
+              \hat q_{pL} = \max\bigl(0,\; γ_L(ε_c^{-1}|α + βμ| - 1)\bigr)
+    """
+    obj = Objective({k: np.array([v]) for k, v in terms.as_arrays().items()})
+    return float(obj.estimate(np.array([float(velocity_attention)]))[0][0])
+
+
+# ---------------------------------------------------------------- attention-space assembly
+
+
+@dataclass(frozen=True)
+class _Kernel:
+    rows: np.ndarray  # C: (m, N-1)
+    p: np.ndarray  # C C^T
+    z: np.ndarray  # zero-input errors of the rows
+    i_err: int
+    free_steps: np.ndarray  # paper steps t of the position rows
+
+
+def _kernel(task: TrackingTask, terms: CoordinationTerms | None) -> _Kernel:
+    n, k = task.horizon, task.free_dims
+    a_bar, b_bar = _lifted(float(task.damping), n)
+    free_resp = (a_bar @ task.paddle_state).reshape(n - 1, 2)
+    steps = np.arange(n - k + 1, n + 1)  # the last k steps of t = 2..N
+    pos_rows = b_bar[1::2][steps - 2]
+    ball = task.ball_trajectory()
+    z = ball[steps - 1] - free_resp[steps - 2, 1]  # z_p[t] = e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]
+    rows = pos_rows
+    if terms is not None:
+        rows = np.vstack([pos_rows, b_bar[-2]])  # terminal velocity row b_v[N]^T
+        z = np.append(z, terms.velocity_target - free_resp[-1, 0])
+    return _Kernel(rows, rows @ rows.T, z, k - 1, steps)
+
+
+def collision_error(task: TrackingTask, attention: np.ndarray,
+                    velocity_attention: float = 0.0,
+                    coordination: Coordination | None = None) -> float:
+    r"""``E(q_p)`` of eq. (11) (m) for a full-length ``q_p[2..N]`` (and ``q_v[N]``)."""
+    q = np.asarray(attention, dtype=float)
+    if q.shape != (task.horizon - 1,):
+        raise TaskError("attention", f"must have shape ({task.horizon - 1},), got {q.shape}")
+    full = TrackingTask(**{**task.__dict__, "attention_dims": None})
+    terms = coordination_terms(full, coordination) if coordination is not None else None
+    ker = _kernel(full, terms)
+    w = q if terms is None else np.append(q, velocity_attention)
+    return float(error_only(ker.p[None], ker.z[None], w[None],
+                            np.array([float(task.control_penalty)]), ker.i_err)[0])
+
+
+def collision_error_gradient(task: TrackingTask, attention: np.ndarray) -> np.ndarray:
+    r"""``dE/dq_p`` (eq. 16, in the form of PAPER_NOTES item 8) for ``q_p[2..N]``."""
+    from ._kernel import error_terms
+
+    q = np.asarray(attention, dtype=float)
+    full = TrackingTask(**{**task.__dict__, "attention_dims": None})
+    ker = _kernel(full, None)
+    _, grad, _, _ = error_terms(ker.p[None], ker.z[None], q[None],
+                                np.array([float(task.control_penalty)]), ker.i_err,
+                                hessian=False)
+    return grad[0]
+
+
+# ---------------------------------------------------------------- solving
+
+
+def _result(task: TrackingTask, terms: CoordinationTerms | None, ker: _Kernel, w: np.ndarray,
+            status: int, err: float, lam: float, nit: int, kkt: float) -> AttentionResult:
+    n = task.horizon
+    r = float(task.control_penalty)
+    a_bar, b_bar = _lifted(float(task.damping), n)
+    m = w.size
+    g = r * np.eye(m) + w[:, None] * ker.p  # rI + W P
+    u = ker.rows.T @ np.linalg.solve(g, w * ker.z)  # eq. (9) in attention space
+    x = a_bar @ task.paddle_state + b_bar @ u  # eq. (2)
+    qp = np.zeros(n - 1)
+    k = task.free_dims
+    qp[n - 1 - k:] = w[:k]
+    qv = float(w[-1]) if terms is not None else 0.0
+    qhat = estimate_next_attention(terms, qv) if terms is not None else 0.0
+    cost = float(qp @ qp)
+    err_now = task.ball_at_collision - float(x[-1])
+    code = {OPTIMAL: Status.OPTIMAL, INFEASIBLE: Status.INFEASIBLE}.get(status,
+                                                                       Status.NOT_CONVERGED)
+    if code is Status.INFEASIBLE:
+        if n == 2:
+            msg = ("Infeasible: with horizon 2 no input reaches x_p[N] (e_p^T B = 0), and the "
+                   f"ball misses by |E| = {abs(err_now):.6g} > margin {task.margin:g}.")
+        else:
+            msg = ("Infeasible: ball out of reach: with every attention entry within "
+                   f"max_attention = {task.max_attention:g} the smallest reachable |E| is "
+                   f"{abs(err_now):.6g} > margin {task.margin:g}.")
+    elif code is Status.OPTIMAL and nit == 0:
+        msg = "Optimal: q = 0 is feasible (the paddle is already in the ball's way)."
+    else:
+        msg = code.default_message
+    return AttentionResult(
+        status=code, message=msg, attention=qp, velocity_attention=qv, cost=cost,
+        objective=cost + qv**2 + qhat**2, error=err_now, control=u, control_cost=r * float(u @ u),
+        paddle_position=x[1::2].copy(), paddle_velocity=x[0::2].copy(),
+        estimated_next_attention=qhat, iterations=int(nit), kkt_residual=float(kkt),
+        multiplier=float(lam), attention_dims=k,
+    )
+
+
+def solve_many(
+    tasks: Sequence[TrackingTask],
+    coordinations: Sequence[Coordination | None] | None = None,
+    options: SolverOptions | None = None,
+) -> list[AttentionResult]:
+    """Solve many attention problems at once (batched); results in input order.
+
+    Tasks are grouped by ``(horizon, attention_dims, coordinated)`` and each group is
+    advanced by the batched interior-point method together.
+    """
+    tasks = list(tasks)
+    coords = list(coordinations) if coordinations is not None else [None] * len(tasks)
+    if len(coords) != len(tasks):
+        raise ValueError(f"coordinations must have {len(tasks)} entries, got {len(coords)}")
+    terms = [coordination_terms(t, c) if c is not None else None for t, c in zip(tasks, coords)]
+    kernels = [_kernel(t, tm) for t, tm in zip(tasks, terms)]
+    groups: dict[tuple[int, int, bool], list[int]] = {}
+    for i, t in enumerate(tasks):
+        groups.setdefault((t.horizon, t.free_dims, terms[i] is not None), []).append(i)
+    out: list[AttentionResult | None] = [None] * len(tasks)
+    for (_n, _k, coord), idx in groups.items():
+        p = np.stack([kernels[i].p for i in idx])
+        z = np.stack([kernels[i].z for i in idx])
+        r = np.array([float(tasks[i].control_penalty) for i in idx])
+        eps = np.array([float(tasks[i].margin) for i in idx])
+        m = z.shape[1]
+        upper = np.array([[math.inf if tasks[i].max_attention is None
+                           else float(tasks[i].max_attention)] * m for i in idx])
+        objective = Objective(
+            {key: np.array([terms[i].as_arrays()[key] for i in idx])
+             for key in ("gamma_left", "gamma_right", "alpha", "beta", "margin")}
+        ) if coord else Objective()
+        sol = solve_batch(p, z, r, eps, upper, kernels[idx[0]].i_err, objective, options)
+        for j, i in enumerate(idx):
+            out[i] = _result(tasks[i], terms[i], kernels[i], sol.w[j], int(sol.status[j]),
+                             float(sol.error[j]), float(sol.multiplier[j]),
+                             int(sol.iterations[j]), float(sol.kkt[j]))
+    return out  # type: ignore[return-value]
+
+
+def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> AttentionResult:
+    r"""Solve the tracking attention problem, eq. (10).
+
+    .. math:: \min_{\mathbf q_p \ge 0} \mathbf q_p^\top \mathbf q_p
+              \quad\text{s.t.}\quad |E(\mathbf q_p)| \le ε
+
+    Returns
+    -------
+    AttentionResult
+        ``status`` is ``optimal`` (zero attention when the paddle is already in the ball's
+        way) or ``infeasible`` (ball out of reach under ``max_attention``, or ``N = 2``).
+    """
+    return solve_many([task], None, options)[0]
+
+
+def solve_attention(task: TrackingTask, coordination: Coordination | None = None,
+                    options: SolverOptions | None = None) -> AttentionResult:
+    r"""Solve the full attention problem, eq. (24), over ``q_R = (q_pR, q_vR[N])``.
+
+    .. math:: \min_{\mathbf q_R \ge 0}\; \mathbf q_p^\top\mathbf q_p + q_{vR}[N]^2
+              + \hat q_{pL}^2 \quad\text{s.t.}\quad |E(\mathbf q_R)| \le ε
+
+    with ``\hat q_{pL}`` from eq. (20) read as ``max(0, ...)`` (PAPER_NOTES item 3). Without
+    ``coordination`` this is eq. (10).
+    """
+    return solve_many([task], [coordination], options)[0]

@@ -1,0 +1,131 @@
+"""Result types: one per problem, one vocabulary (``x``-like fields, ``status``, ``message``).
+
+* :class:`AttentionResult` — a solve of the tracking problem (eq. 10) or the full attention
+  problem (eq. 24).
+* :class:`RallyResult` — a multi-collision rally (§V-C); defined in :mod:`bimanual.rally`.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Status", "AttentionResult"]
+
+
+class Status(enum.Enum):
+    """Outcome of an attention solve. Each member carries a readable default message."""
+
+    OPTIMAL = ("optimal", "Optimal: |E| <= margin at minimum attention (KKT conditions met).")
+    INFEASIBLE = (
+        "infeasible",
+        "Infeasible: no admissible attention brings the paddle within the margin of the ball.",
+    )
+    NOT_CONVERGED = (
+        "not_converged",
+        "The solver stopped before meeting its tolerance; raise SolverOptions.max_iterations.",
+    )
+
+    def __init__(self, label: str, message: str) -> None:
+        self.label = label
+        self.default_message = message
+
+    def __str__(self) -> str:
+        return self.label
+
+
+@dataclass(frozen=True)
+class AttentionResult:
+    r"""Solution of an attention problem for one paddle and one flight.
+
+    Attributes
+    ----------
+    status : Status
+    message : str
+    attention : (N-1,) ndarray
+        ``q_p[2..N]`` (zeros outside the free entries when truncated).
+    velocity_attention : float
+        ``q_v[N]`` (0 for the tracking problem, eq. 10).
+    cost : float
+        Attention cost ``q_p^T q_p`` (``J_pA``).
+    objective : float
+        The minimised objective: ``J_pA`` for eq. (10), ``J_A = J_pA + J_vA`` for eq. (24).
+    error : float
+        ``E = e_1^T xi_p[N] - x_p[N]`` (m) at the solution.
+    control : (N-1,) ndarray
+        ``u[1..N-1]`` from eq. (9).
+    control_cost : float
+        ``r u^T u``.
+    paddle_position, paddle_velocity : (N-1,) ndarray
+        ``x_p[2..N]`` and ``x_v[2..N]``.
+    estimated_next_attention : float
+        ``q_hat_pL`` of eq. (20) (0 without coordination).
+    iterations : int
+        Newton iterations of the interior-point method (0 when ``q = 0`` is optimal).
+    kkt_residual : float
+        Relative KKT residual at the returned point (0 when trivially optimal).
+    multiplier : float
+        Lagrange multiplier of ``|E| <= margin``.
+    attention_dims : int
+        Number of free entries at the end of ``q_p`` (``N-1`` = full horizon).
+    """
+
+    status: Status
+    message: str
+    attention: np.ndarray
+    velocity_attention: float
+    cost: float
+    objective: float
+    error: float
+    control: np.ndarray
+    control_cost: float
+    paddle_position: np.ndarray
+    paddle_velocity: np.ndarray
+    estimated_next_attention: float
+    iterations: int
+    kkt_residual: float
+    multiplier: float
+    attention_dims: int
+    extra: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def success(self) -> bool:
+        return self.status is Status.OPTIMAL
+
+    @property
+    def fun(self) -> float:
+        """Alias of :attr:`objective` (scipy vocabulary)."""
+        return self.objective
+
+    @property
+    def nit(self) -> int:
+        """Alias of :attr:`iterations` (scipy vocabulary)."""
+        return self.iterations
+
+    def to_dict(self) -> dict:
+        """The public JSON contract of ``bimanual track --json`` (plus extra keys)."""
+        return {
+            "status": self.status.label,
+            "attention": [float(v) for v in self.attention],
+            "cost": float(self.cost),
+            "error": float(self.error),
+            "control": [float(v) for v in self.control],
+            "paddle_position": [float(v) for v in self.paddle_position],
+            "iterations": int(self.iterations),
+            "message": self.message,
+            "velocity_attention": float(self.velocity_attention),
+            "objective": float(self.objective),
+            "control_cost": float(self.control_cost),
+            "estimated_next_attention": float(self.estimated_next_attention),
+            "kkt_residual": float(self.kkt_residual),
+            "attention_dims": int(self.attention_dims),
+        }
+
+    def __repr__(self) -> str:  # compact: arrays are long
+        q = np.array2string(np.asarray(self.attention), precision=4, max_line_width=120)
+        return (
+            f"AttentionResult(status={self.status.label}, cost={self.cost:.6g}, "
+            f"error={self.error:.4g}, iterations={self.iterations}, attention={q})"
+        )
