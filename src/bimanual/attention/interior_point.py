@@ -142,6 +142,14 @@ def _barrier_value(f, w, upper, err, eps, mu):
     return np.where(np.isfinite(val), val, np.inf)
 
 
+def _grad_scale(w, gf, lam, ge):
+    """Scale of the Lagrangian gradient: the largest of ``|∇f|``, ``|λ ∇E|`` and ``2|w|``
+    (the gradient of ``w^T w``), so that a stationary point with tiny gradients is still
+    measured relative to the size of the attention."""
+    scale = np.maximum(np.abs(gf).max(-1), np.abs(lam[:, None] * ge).max(-1))
+    return np.maximum(np.maximum(scale, 2.0 * np.abs(w).max(-1)), 1e-12)
+
+
 def _kkt_residual(w, upper, gf, ge, err, eps, lam):
     """Relative KKT residual of ``min f  s.t. |E| <= ε, 0 <= w <= U``.
 
@@ -149,8 +157,7 @@ def _kkt_residual(w, upper, gf, ge, err, eps, lam):
     """
     sigma = np.where(err >= 0, 1.0, -1.0)
     lg = gf + (lam * sigma)[:, None] * ge  # gradient of the Lagrangian without bound terms
-    scale = np.maximum(np.abs(gf).max(-1), np.abs(lam[:, None] * ge).max(-1))
-    scale = np.maximum(scale, 1e-12)
+    scale = _grad_scale(w, gf, lam, ge)
     wmax = np.maximum(w.max(-1, initial=0.0), 1e-300)
     at_lo = w <= 1e-9 * wmax[:, None]
     at_hi = np.isfinite(upper) & (w >= upper * (1 - 1e-9))
@@ -226,6 +233,24 @@ def _polish(p, z, r, eps, upper, i_err, objective, w, lam, mu):
     return w_out, lam_out, ok_any
 
 
+def _solve_each(a: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched ``solve(a, rhs)``; a singular system yields a zero step and a flag, without
+    spoiling the other systems of the batch."""
+    try:
+        x = np.linalg.solve(a, rhs[..., None])[..., 0]
+        bad = ~np.all(np.isfinite(x), axis=-1)
+    except np.linalg.LinAlgError:
+        x = np.zeros_like(rhs)
+        bad = np.zeros(rhs.shape[0], dtype=bool)
+        for i in range(rhs.shape[0]):
+            try:
+                x[i] = np.linalg.solve(a[i], rhs[i])
+            except np.linalg.LinAlgError:
+                bad[i] = True
+        bad |= ~np.all(np.isfinite(x), axis=-1)
+    return np.where(bad[:, None], 0.0, x), bad
+
+
 def _polish_once(p, z, r, eps, upper, i_err, objective, w, lam, threshold, n_steps=12):
     b, m = w.shape
     fixed_lo = w <= threshold[:, None]
@@ -234,9 +259,10 @@ def _polish_once(p, z, r, eps, upper, i_err, objective, w, lam, threshold, n_ste
     wp = np.where(fixed_lo, 0.0, np.where(fixed_hi, upper, w))
     err0 = error_only(p, z, wp, r, i_err)
     sigma = np.where(err0 >= 0, 1.0, -1.0)
-    active = lam > 0
+    active = (lam > 0) & (eps - np.abs(err0) <= 1e-4 * eps)
     lp = np.where(active, lam, 0.0)
     eye = np.eye(m + 1)
+    broken = np.zeros(b, dtype=bool)
     for _ in range(n_steps):
         f, gf, hf = objective(wp)
         err, ge, he, _ = error_terms(p, z, wp, r, i_err)
@@ -252,11 +278,8 @@ def _polish_once(p, z, r, eps, upper, i_err, objective, w, lam, threshold, n_ste
         km = keep[:, :, None] & keep[:, None, :]
         jac = np.where(km, jac, eye)
         rhs = -np.concatenate([res_w, res_c[:, None]], axis=1)
-        try:
-            step = np.linalg.solve(jac, rhs[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            return w, lam, np.zeros(b, dtype=bool)
-        step = np.nan_to_num(step, nan=0.0, posinf=0.0, neginf=0.0)
+        step, singular = _solve_each(jac, rhs)
+        broken |= singular
         step = np.where(keep, step, 0.0)
         wp = wp + step[:, :m]
         lp = lp + step[:, m]
@@ -267,8 +290,8 @@ def _polish_once(p, z, r, eps, upper, i_err, objective, w, lam, threshold, n_ste
     f, gf, hf = objective(wp)
     err, ge, _, _ = error_terms(p, z, wp, r, i_err, hessian=False)
     lg = gf + (lp * sigma)[:, None] * ge
-    gscale = np.maximum(np.abs(gf).max(-1), 1e-12)
-    ok = np.all(np.isfinite(wp), axis=-1) & np.isfinite(lp)
+    gscale = _grad_scale(wp, gf, lp, ge)
+    ok = np.all(np.isfinite(wp), axis=-1) & np.isfinite(lp) & ~broken
     ok &= np.all(np.where(free, wp > 0, True), axis=-1)
     ok &= np.all(np.where(free, wp < upper, True), axis=-1)
     ok &= np.abs(err) <= eps * (1 + 1e-9)
@@ -401,6 +424,9 @@ def _barrier(p, z, r, eps, upper, i_err, objective, w, opts, history=None):
         # Jacobi scaling, then |eigenvalues| (modified Newton for indefinite curvature)
         dsc = 1.0 / np.sqrt(np.maximum(np.abs(hess[:, np.arange(m), np.arange(m)]), 1e-300))
         hs = hess * dsc[:, :, None] * dsc[:, None, :]
+        sick = ~np.all(np.isfinite(hs), axis=(-1, -2)) | ~np.all(np.isfinite(grad), axis=-1)
+        hs = np.where(sick[:, None, None], np.eye(m), hs)
+        grad = np.where(sick[:, None], 0.0, grad)
         lam_e, vec = np.linalg.eigh(hs)
         lam_e = np.maximum(np.abs(lam_e), 1e-12 * np.abs(lam_e).max(-1, keepdims=True))
         gs = grad * dsc
@@ -419,6 +445,11 @@ def _barrier(p, z, r, eps, upper, i_err, objective, w, opts, history=None):
             tlo = np.where(step < 0, -wa / step, np.inf)
             thi = np.where(step > 0, gap_u / step, np.inf)
         tmax = np.minimum(1.0, 0.995 * np.minimum(tlo.min(-1), thi.min(-1)))
+        # trust cap: no entry may grow by more than 1e3 times the current weight scale
+        wscale = np.maximum(wa, wa.mean(-1, keepdims=True))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tgrow = np.where(step > 0, 1e3 * wscale / step, np.inf).min(-1)
+        tmax = np.minimum(tmax, tgrow)
         phi0 = _barrier_value(f, wa, uba, err, ea, mua)
         t = tmax.copy()
         accepted = np.zeros(act.size, dtype=bool)
