@@ -1,0 +1,41 @@
+"""Shared fixtures: a seeded generator and a random tracking-task factory."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import bimanual
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A fresh, seeded generator per test (no global random state)."""
+    return np.random.default_rng(12345)
+
+
+def random_task(
+    rng: np.random.Generator,
+    horizon: int = 10,
+    attention_dims: int | None = None,
+    **overrides: object,
+) -> bimanual.TrackingTask:
+    """A random :class:`bimanual.TrackingTask`.
+
+    Damping ``U[0.2, 4]``, paddle position ``N(0, 0.5)`` and velocity ``N(0, 0.2)``, ball
+    position ``N(0, 0.5)`` and vertical velocity ``N(0, 0.1)``, margin 0.03,
+    ``r ~ U[0.5, 2]``. Keyword overrides replace any field.
+    """
+    fields: dict[str, object] = {
+        "horizon": int(horizon),
+        "damping": float(rng.uniform(0.2, 4.0)),
+        "control_penalty": float(rng.uniform(0.5, 2.0)),
+        "margin": 0.03,
+        "paddle_position": float(rng.normal(0.0, 0.5)),
+        "paddle_velocity": float(rng.normal(0.0, 0.2)),
+        "ball_position": float(rng.normal(0.0, 0.5)),
+        "ball_velocity": float(rng.normal(0.0, 0.1)),
+        "attention_dims": attention_dims,
+    }
+    fields.update(overrides)
+    return bimanual.TrackingTask(**fields)
