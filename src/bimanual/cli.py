@@ -1,0 +1,201 @@
+"""Command line interface: parse arguments, call the library, print or save its results.
+
+``bimanual track TASK [--json]`` solves the tracking attention problem (eq. 10) for one task
+file (``.json``) or for every line of a JSON Lines file (``.jsonl``, solved in one batch).
+
+Exit codes, shared by every command: 0 success (an *infeasible* task is a valid answer, not
+an error), 2 bad input (one line on stderr naming the field), 1 unexpected failure (one line
+on stderr, never a traceback). New commands are added as separate ``@app.command()``
+functions decorated with :func:`guarded`, which enforces these codes.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any, NoReturn, TypeVar
+
+import click
+import typer
+from rich.console import Console
+from rich.table import Table
+from rich.text import Text
+
+from . import __version__
+from .attention import TrackingTask, solve_many, solve_tracking
+from .results import AttentionResult
+from .taskio import InputError, load_task, load_tasks_jsonl
+
+__all__ = ["app", "main", "guarded", "dumps", "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT"]
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_BAD_INPUT = 2
+
+app = typer.Typer(
+    name="bimanual",
+    help="Two-layer attention optimization for bimanual coordination (Ting & Li).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+# ---------------------------------------------------------------- shared helpers
+
+
+def _fail(message: str, code: int) -> NoReturn:
+    """Print ``message`` as exactly one line on stderr and exit with ``code``."""
+    line = " ".join(str(message).split()) or "error"
+    print(line, file=sys.stderr)
+    raise typer.Exit(code)
+
+
+def guarded(func: F) -> F:
+    """Map :class:`InputError` to exit 2 and any other exception to exit 1, one line each."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except (typer.Exit, click.exceptions.Exit, click.ClickException, click.Abort):
+            raise
+        except InputError as exc:
+            _fail(str(exc), EXIT_BAD_INPUT)
+        except KeyboardInterrupt:
+            _fail("bimanual: interrupted", 130)
+        except Exception as exc:  # the CLI never shows a traceback
+            _fail(f"bimanual: internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _finite(obj: Any) -> Any:
+    """Replace non-finite floats by ``None`` (JSON ``null``), recursively."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def dumps(obj: Any) -> str:
+    """One-line JSON, never ``NaN``/``Infinity`` (non-finite floats become ``null``)."""
+    return json.dumps(_finite(obj), allow_nan=False)
+
+
+def _console() -> Console:
+    return Console(highlight=False, markup=False, emoji=False)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"bimanual {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option(
+        "--version", callback=_version, is_eager=True, help="Print the version and exit.",
+    )] = False,
+) -> None:
+    """Two-layer attention optimization for bimanual coordination (Ting & Li)."""
+
+
+# ---------------------------------------------------------------- track
+
+
+def _summary(result: AttentionResult, console: Console) -> None:
+    head = Table.grid(padding=(0, 2))
+    head.add_column(style="bold")
+    head.add_column()
+    head.add_row("status", result.status.label)
+    head.add_row("cost", f"{result.cost:.6g}  (q_p^T q_p)")
+    head.add_row("error", f"{result.error:.6g} m  (E at the collision)")
+    head.add_row("iterations", str(result.iterations))
+    console.print(head)
+    steps = Table(title="attention per step", title_justify="left")
+    for name in ("t", "q_p[t]", "x_p[t] (m)", "u[t-1]"):
+        steps.add_column(Text(name), justify="right")
+    for i, (q, x, u) in enumerate(zip(result.attention, result.paddle_position,
+                                      result.control, strict=True)):
+        steps.add_row(str(i + 2), f"{q:.6g}", f"{x:.6g}", f"{u:.6g}")
+    console.print(steps)
+    console.print(Text(result.message))
+
+
+def _track_one(path: str, as_json: bool) -> None:
+    result = solve_tracking(load_task(path))
+    if as_json:
+        print(dumps(result.to_dict()))
+    else:
+        _summary(result, _console())
+
+
+def _track_lines(path: str, as_json: bool) -> None:
+    entries = load_tasks_jsonl(path)
+    tasks: list[TrackingTask] = [t for _, t in entries if isinstance(t, TrackingTask)]
+    solved = iter(solve_many(tasks)) if tasks else iter(())
+    records: list[dict[str, Any]] = []
+    for lineno, item in entries:
+        if isinstance(item, InputError):
+            records.append({"line": lineno, "status": "error", "message": item.message})
+        else:
+            records.append({"line": lineno, **next(solved).to_dict()})
+    if as_json:
+        for rec in records:
+            print(dumps(rec))
+        return
+    table = Table(title=f"{path}: {len(records)} tasks", title_justify="left")
+    for name in ("line", "status", "cost", "error (m)", "iter", "max q / message"):
+        left = name.startswith(("status", "max"))
+        table.add_column(Text(name), justify="left" if left else "right")
+    for rec in records:
+        if rec["status"] == "error":
+            table.add_row(str(rec["line"]), "error", "", "", "", Text(rec["message"]))
+        else:
+            peak = max(rec["attention"], default=0.0)
+            table.add_row(str(rec["line"]), rec["status"], f"{rec['cost']:.6g}",
+                          f"{rec['error']:.4g}", str(rec["iterations"]), f"{peak:.4g}")
+    _console().print(table)
+
+
+@app.command()
+@guarded
+def track(
+    task: Annotated[str, typer.Argument(
+        metavar="TASK", help="Task file: .json (one task) or .jsonl (one task per line).",
+        show_default=False,
+    )],
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print the result as JSON (one object per line for .jsonl).",
+    )] = False,
+) -> None:
+    """Solve the tracking attention problem (eq. 10) for TASK.
+
+    Exit 0 for optimal and infeasible results alike; exit 2 on bad input. For .jsonl, every
+    valid line is solved in one batch and a bad line is reported in place as
+    {"line": n, "status": "error", "message": ...}.
+    """
+    if Path(task).suffix.lower() == ".jsonl":
+        _track_lines(task, as_json)
+    else:
+        _track_one(task, as_json)
+
+
+def main() -> None:
+    """Console-script entry point (``bimanual``)."""
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,157 @@
+"""Tests of bimanual.taskio: the public task file format and its one-line errors."""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+
+import pytest
+
+import bimanual
+from bimanual.taskio import InputError, load_task, load_tasks_jsonl, parse_task, parse_task_text
+
+
+def base() -> dict:
+    return {"horizon": 10, "damping": 1.0, "control_penalty": 1.0, "margin": 0.03,
+            "paddle": {"position": 0.0, "velocity": 0.0},
+            "ball": {"position": 0.3, "velocity": 0.05},
+            "attention_dims": None}
+
+
+def with_(path: str, value) -> dict:
+    obj = base()
+    *parents, leaf = path.split(".")
+    node = obj
+    for p in parents:
+        node = node[p]
+    node[leaf] = value
+    return obj
+
+
+def without(path: str) -> dict:
+    obj = base()
+    *parents, leaf = path.split(".")
+    node = obj
+    for p in parents:
+        node = node[p]
+    del node[leaf]
+    return obj
+
+
+def test_example_is_package_data_and_valid():
+    ref = resources.files("bimanual") / "examples" / "task.json"
+    task = parse_task_text(ref.read_text(), "task.json")
+    assert task == bimanual.TrackingTask(10, 1.0, 1.0, 0.03, 0.0, 0.0, 0.3, 0.05)
+
+
+def test_parse_builds_task_and_optional_fields():
+    task = parse_task(base(), "t")
+    assert task.attention_dims is None and task.max_attention is None
+    obj = without("attention_dims")
+    obj["max_attention"] = 2
+    task = parse_task(obj, "t")
+    assert task.max_attention == 2.0 and task.attention_dims is None
+    task = parse_task(with_("attention_dims", 4), "t")
+    assert task.attention_dims == 4
+
+
+def test_integers_are_fine_for_float_fields():
+    obj = base()
+    obj.update(damping=1, control_penalty=2, margin=1)
+    obj["ball"] = {"position": 0, "velocity": 0}
+    task = parse_task(obj, "t")
+    assert task.damping == 1.0 and isinstance(task.damping, float)
+
+
+def test_input_not_mutated():
+    obj = base()
+    snapshot = json.dumps(obj)
+    parse_task(obj, "t")
+    assert json.dumps(obj) == snapshot
+
+
+BAD = [
+    # (object, field, fragment of the message)
+    (with_("ball.velocity", "0.05"), "ball.velocity", "must be a finite number, got \"0.05\""),
+    (with_("ball.velocity", True), "ball.velocity", "must be a finite number, got true"),
+    (with_("ball.velocity", float("nan")), "ball.velocity", "must be a finite number"),
+    (with_("paddle.position", float("inf")), "paddle.position", "must be a finite number"),
+    (with_("horizon", 1), "horizon", "must be an integer >= 2, got 1"),
+    (with_("horizon", 10.0), "horizon", "must be an integer >= 2, got 10.0"),
+    (with_("horizon", "10"), "horizon", "must be an integer >= 2"),
+    (with_("horizon", False), "horizon", "must be an integer >= 2, got false"),
+    (with_("damping", -0.1), "damping", "must be a finite number >= 0, got -0.1"),
+    (with_("control_penalty", 0), "control_penalty", "must be a finite number > 0, got 0"),
+    (with_("margin", -1), "margin", "must be a finite number > 0, got -1"),
+    (with_("attention_dims", 12), "attention_dims",
+     "must be null or an integer in 1..9, got 12"),
+    (with_("attention_dims", 0), "attention_dims", "must be null or an integer in 1..9, got 0"),
+    (with_("attention_dims", 9), None, None),
+    (with_("attention_dims", 2.0), "attention_dims", "must be null or an integer in 1..9"),
+    (with_("max_attention", 0), "max_attention", "must be null or a finite number > 0"),
+    (with_("paddle.spin", 1), "paddle.spin", "unknown field (allowed: position, velocity)"),
+    (with_("extra", 1), "extra", "unknown field (allowed: horizon, damping"),
+    (without("ball.position"), "ball.position", "missing required field"),
+    (without("margin"), "margin", "missing required field"),
+    (with_("paddle", [0, 0]), "paddle", "must be an object with fields position, velocity"),
+    (with_("ball", None), "ball", "must be an object"),
+]
+
+
+@pytest.mark.parametrize(("obj", "field", "fragment"), BAD)
+def test_bad_objects_name_the_field(obj, field, fragment):
+    if field is None:
+        parse_task(obj, "task.json")
+        return
+    with pytest.raises(InputError) as info:
+        parse_task(obj, "task.json")
+    msg = str(info.value)
+    assert info.value.field == field
+    assert msg.startswith(f"task.json: field '{field}': ")
+    assert fragment in msg
+    assert "\n" not in msg
+
+
+@pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity", "1e400"])
+def test_non_finite_literals_rejected_with_field(literal):
+    text = json.dumps(base()).replace('"velocity": 0.05', f'"velocity": {literal}')
+    with pytest.raises(InputError, match=r"field 'ball\.velocity': must be a finite number"):
+        parse_task_text(text, "task.json")
+
+
+def test_not_json_reports_position():
+    with pytest.raises(InputError,
+                       match=r"^task\.json: not valid JSON \(line 2, column \d+\): "):
+        parse_task_text('{"horizon": 10,\n "damping" 1}', "task.json")
+
+
+def test_duplicate_key_and_non_object():
+    text = '{"horizon": 10, "horizon": 11}'
+    with pytest.raises(InputError, match="field 'horizon': duplicate key"):
+        parse_task_text(text, "t")
+    with pytest.raises(InputError, match="must be a JSON object"):
+        parse_task_text("[1, 2]", "t")
+
+
+def test_load_task_unreadable(tmp_path):
+    with pytest.raises(InputError, match="cannot read file"):
+        load_task(tmp_path / "nope.json")
+    with pytest.raises(InputError, match="cannot read file"):
+        load_task(tmp_path)
+    bad = tmp_path / "bin.json"
+    bad.write_bytes(b"\xff\xfe{")
+    with pytest.raises(InputError, match="not valid UTF-8"):
+        load_task(bad)
+
+
+def test_jsonl_returns_errors_in_place(tmp_path):
+    path = tmp_path / "t.jsonl"
+    lines = [json.dumps(base()), "", json.dumps(with_("margin", "x")), "{", json.dumps(base())]
+    path.write_text("\n".join(lines) + "\n")
+    entries = load_tasks_jsonl(path)
+    assert [n for n, _ in entries] == [1, 3, 4, 5]
+    kinds = [type(item) for _, item in entries]
+    assert kinds == [bimanual.TrackingTask, InputError, InputError, bimanual.TrackingTask]
+    assert entries[1][1].field == "margin"
+    assert str(entries[1][1]).startswith(f"{path}:3: field 'margin'")
+    assert "not valid JSON (column" in str(entries[2][1])
