@@ -151,8 +151,7 @@ class RallyResult:
     @property
     def survived(self) -> int:
         """Number of successful collisions."""
-        return sum(1 for c in self.collisions if c.status == "optimal"
-                   and abs(c.error) <= self.config.margin * (1 + 1e-9))
+        return sum(1 for c in self.collisions if c.status in ("optimal", "not_converged"))
 
     def totals(self, first: int | None = None) -> dict[str, float]:
         """Sum of attention and control cost over the first ``first`` collisions (Table II)."""
@@ -235,8 +234,10 @@ def _advance(st: _State, task: TrackingTask, res: AttentionResult) -> None:
         st.traj["attention"].append(0.0 if t == 0 else float(res.attention[t - 1]))
     err = float(y[-1] - xs[-1, 1])
     movement = float(xs[-1, 1] - xs[0, 1])
-    ok = res.status is Status.OPTIMAL and abs(err) <= cfg.margin * (1 + 1e-9)
-    status = "optimal" if ok else "miss"
+    # the hit succeeds whenever |E| <= margin; a plan the solver could not certify as optimal
+    # is still executed (its status is recorded)
+    ok = abs(err) <= cfg.margin * (1 + 1e-9)
+    status = res.status.label if ok else "miss"
     st.records.append(_record(index, side, task, res, movement, y[-1], st.ball_v, status,
                               xs[-1, 0], err))
     if not ok:

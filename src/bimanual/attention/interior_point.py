@@ -169,23 +169,33 @@ def _kkt_residual(w, upper, gf, ge, err, eps, lam):
 
 
 def _initial_point(p, z, r, eps, upper, i_err):
-    """Smallest ``V`` on a grid with ``|E(V 1)| < 0.9 ε`` and ``V < U``; NaN where none."""
+    """A strictly feasible start ``V d`` (``|E| < 0.9 ε``, ``V d < U``) for a grid of ``V``;
+    NaN rows where none exists."""
     b, m = z.shape
     pnn = np.maximum(p[:, i_err, i_err], 1e-12 * r)
     scale = r / pnn  # the 1-D attention scale gamma of eq. (20)
     exps = np.arange(-8.0, 14.0)
-    best = np.full(b, np.nan)
+    # two profiles: uniform, and geometric towards the collision (attention concentrates at
+    # the end of the flight); the cheaper strictly feasible candidate wins
+    profiles = [np.ones(m), 0.5 ** np.abs(np.arange(m) - i_err)]
+    best = np.full((b, m), np.nan)
+    best_f = np.full(b, np.inf)
     umin = np.min(upper, axis=-1)
-    for x in exps:
-        v = np.minimum(scale * 10.0**x, 0.9 * umin)
-        ok = np.isnan(best)
-        if not ok.any():
-            break
-        idx = np.nonzero(ok)[0]
-        w = np.repeat(v[idx, None], m, axis=1)
-        err = error_only(p[idx], z[idx], w, r[idx], i_err)
-        good = np.abs(err) < 0.9 * eps[idx]
-        best[idx[good]] = v[idx[good]]
+    for prof in profiles:
+        found = np.zeros(b, dtype=bool)
+        for x in exps:
+            idx = np.nonzero(~found)[0]
+            if idx.size == 0:
+                break
+            v = np.minimum(scale[idx] * 10.0**x, 0.9 * umin[idx])
+            w = v[:, None] * prof
+            err = error_only(p[idx], z[idx], w, r[idx], i_err)
+            good = np.abs(err) < 0.9 * eps[idx]
+            found[idx[good]] = True
+            f = np.einsum("bi,bi->b", w, w)
+            better = good & (f < best_f[idx])
+            best[idx[better]] = w[better]
+            best_f[idx[better]] = f[better]
     return best
 
 
@@ -335,6 +345,12 @@ def solve_batch(
         If given, the iterates ``w`` (``(b_run, m)`` arrays) are appended to it: the
         solver's path, e.g. for the paper's Fig. 4.
     """
+    # non-finite intermediate values are detected and handled explicitly (masks)
+    with np.errstate(all="ignore"):
+        return _solve_batch(p, z, r, eps, upper, i_err, objective, options, history)
+
+
+def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
     opts = options or SolverOptions()
     p, z = np.asarray(p, float), np.asarray(z, float)
     r, eps, upper = np.asarray(r, float), np.asarray(eps, float), np.asarray(upper, float)
@@ -353,9 +369,8 @@ def solve_batch(
         trivial = np.zeros(b, dtype=bool)
 
     todo = np.nonzero(~trivial)[0]
-    v0 = _initial_point(p[todo], z[todo], r[todo], eps[todo], upper[todo], i_err)
-    w0 = np.repeat(v0[:, None], m, axis=1)
-    for j in np.nonzero(np.isnan(v0))[0]:  # phase I: rare, one task at a time
+    w0 = _initial_point(p[todo], z[todo], r[todo], eps[todo], upper[todo], i_err)
+    for j in np.nonzero(np.isnan(w0[:, 0]))[0]:  # phase I: rare, one task at a time
         t = todo[j]
         if p[t, i_err, i_err] <= 0.0:  # no input reaches x_p[N] (N = 2): E is constant
             wt, et = np.zeros(m), abs(float(z[t, i_err]))

@@ -1,0 +1,165 @@
+r"""Scenarios as data (paper §V-C): TOML files validated against a strict schema.
+
+The shipped files live in this package directory (``*.toml``), one per case of §V-C, all from
+the same initial conditions. A user's own file works the same way. The schema is documented
+in ``docs/scenarios.md``; an unknown key, a wrong type or an out-of-range value raises
+:class:`ScenarioError` with one line naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from .._errors import BimanualError
+from ..rally import PaddleConfig, RallyConfig
+
+__all__ = ["ScenarioError", "load_scenario", "parse_scenario", "shipped_scenarios",
+           "scenario_names", "PAPER_ORDER"]
+
+#: The seven cases of Table II, in the paper's order.
+PAPER_ORDER = ("no-coordination", "weak-coordination", "strong-coordination", "low-asymmetry",
+               "high-asymmetry", "low-centering", "high-centering")
+
+
+class ScenarioError(BimanualError, ValueError):
+    """A scenario file could not be read or does not follow the schema (one line)."""
+
+
+Finite = Annotated[float, Field(allow_inf_nan=False, strict=False)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+class _Coordination(_Strict):
+    enabled: bool = True
+    margin: Annotated[Finite, Field(gt=0)] = 0.03
+    centering: Finite = 1.0
+
+
+class _Paddle(_Strict):
+    damping: Annotated[Finite, Field(ge=0)] = 1.0
+    control_penalty: Annotated[Finite, Field(gt=0)] = 1.0
+    position: Finite = 0.0
+    velocity: Finite = 0.0
+
+
+class _Ball(_Strict):
+    position: Finite = 0.0
+    velocity: Finite = 0.03
+    toward: Literal["left", "right"] = "right"
+
+
+class _Scenario(_Strict):
+    name: str
+    description: str = ""
+    collisions: Annotated[int, Field(ge=1, le=100_000)] = 40
+    horizon: Annotated[int, Field(ge=2, le=100_000)] = 10
+    margin: Annotated[Finite, Field(gt=0)] = 0.03
+    attention_dims: Annotated[int, Field(ge=1)] | None = None
+    max_attention: Annotated[Finite, Field(gt=0)] | None = None
+    coordination: _Coordination = _Coordination()
+    left: _Paddle = _Paddle()
+    right: _Paddle = _Paddle()
+    ball: _Ball = _Ball()
+
+    @field_validator("attention_dims")
+    @classmethod
+    def _dims(cls, v: int | None, info):  # noqa: ANN001
+        n = info.data.get("horizon")
+        if v is not None and n is not None and not 1 <= v <= n - 1:
+            raise ValueError(f"must be an integer in 1..{n - 1} (horizon - 1) or omitted")
+        return v
+
+
+def _describe(err: ValidationError, source: str) -> str:
+    e = err.errors()[0]
+    loc = ".".join(str(p) for p in e["loc"])
+    kind = e["type"]
+    if kind == "extra_forbidden":
+        return f"{source}: key '{loc}': unknown key"
+    if kind == "missing":
+        return f"{source}: key '{loc}': required key is missing"
+    msg = e["msg"]
+    if kind == "finite_number":
+        msg = "must be a finite number"
+    elif "type" in kind:
+        msg = f"wrong type ({msg.lower()}), got {e.get('input')!r}"
+    else:
+        msg = msg.replace("Value error, ", "")
+        if "input" in e and not isinstance(e["input"], dict):
+            msg = f"{msg}, got {e['input']!r}"
+    return f"{source}: key '{loc}': {msg}"
+
+
+def _to_config(s: _Scenario) -> RallyConfig:
+    def paddle(p: _Paddle) -> PaddleConfig:
+        return PaddleConfig(damping=float(p.damping), control_penalty=float(p.control_penalty),
+                            position=float(p.position), velocity=float(p.velocity))
+
+    return RallyConfig(
+        name=s.name, description=s.description, collisions=s.collisions, horizon=s.horizon,
+        margin=float(s.margin), attention_dims=s.attention_dims,
+        max_attention=None if s.max_attention is None else float(s.max_attention),
+        coordination=s.coordination.enabled, coordination_margin=float(s.coordination.margin),
+        centering=float(s.coordination.centering), left=paddle(s.left), right=paddle(s.right),
+        ball_position=float(s.ball.position), ball_velocity=float(s.ball.velocity),
+        toward=s.ball.toward)
+
+
+def parse_scenario(data: dict, source: str = "scenario") -> RallyConfig:
+    """Validate a scenario mapping (the parsed TOML) and build a :class:`RallyConfig`."""
+    try:
+        model = _Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(_describe(exc, source)) from None
+    try:
+        return _to_config(model)
+    except ValueError as exc:  # defensive: config-level checks
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def _shipped_dir():
+    return resources.files(__name__)
+
+
+def scenario_names() -> list[str]:
+    """Names of the shipped scenarios, in the paper's order."""
+    names = sorted(p.name[:-5] for p in _shipped_dir().iterdir() if p.name.endswith(".toml"))
+    order = {n: i for i, n in enumerate(PAPER_ORDER)}
+    return sorted(names, key=lambda n: (order.get(n, math.inf), n))
+
+
+def load_scenario(name_or_path: str | Path) -> RallyConfig:
+    """Load a shipped scenario by name, or a user's TOML file by path."""
+    text: str
+    path = Path(name_or_path)
+    source = str(name_or_path)
+    if str(name_or_path) in scenario_names():
+        text = (_shipped_dir() / f"{name_or_path}.toml").read_text()
+        source = f"{name_or_path}.toml"
+    elif path.suffix == ".toml" or path.exists():
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ScenarioError(f"{source}: cannot read file ({exc.strerror})") from None
+    else:
+        raise ScenarioError(f"unknown scenario '{name_or_path}' (shipped: "
+                            f"{', '.join(scenario_names())}; or give a path to a .toml file)")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML ({exc})") from None
+    return parse_scenario(data, source)
+
+
+def shipped_scenarios() -> list[RallyConfig]:
+    """All shipped scenarios, in the paper's order."""
+    return [load_scenario(n) for n in scenario_names()]
