@@ -1,0 +1,102 @@
+"""Figures (Figs. 6-8) and the GIF animation of §V-C rallies; presentation only."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import matplotlib
+import numpy as np
+import pytest
+from PIL import Image
+
+from bimanual.animation import animate_rally
+from bimanual.rally import simulate_rallies
+from bimanual.rally_plots import DEFAULT_GROUPS, plot_rally_overview, plot_zoom, save_figure
+from bimanual.scenarios import scenario_names, shipped_scenarios
+
+matplotlib.use("Agg")
+
+
+@pytest.fixture(scope="module")
+def results():
+    """The shipped scenarios, 12 collisions each (Table II length), simulated once."""
+    rallies = simulate_rallies(shipped_scenarios(), collisions=12)
+    return {r.config.name: r for r in rallies}
+
+
+def _assert_png(path):
+    assert path.exists() and path.stat().st_size > 1000
+    with Image.open(path) as im:
+        assert im.format == "PNG"
+        assert im.size[0] > 100 and im.size[1] > 100
+
+
+def test_default_groups_cover_the_shipped_scenarios():
+    named = [n for _title, names in DEFAULT_GROUPS for n in names]
+    assert sorted(named) == sorted(scenario_names())
+
+
+def test_overview_has_two_axes_per_group_and_saves(results, tmp_path):
+    fig = plot_rally_overview(results)
+    assert len(fig.axes) == 2 * len(DEFAULT_GROUPS)
+    cost_axes = fig.axes[0::2]
+    assert all(ax.get_yscale() == "log" for ax in cost_axes)
+    assert "Fig. 6" in fig._suptitle.get_text()
+    path = tmp_path / "fig6.png"
+    assert save_figure(fig, path) == str(path)
+    _assert_png(path)
+
+
+def test_overview_custom_groups(results):
+    fig = plot_rally_overview(results, groups=[("only", ["strong-coordination"])])
+    assert len(fig.axes) == 2
+
+
+def test_overview_marks_an_ended_rally(results):
+    # presentation only: relabel a finished rally as ended by a miss at its last collision
+    res = results["no-coordination"]
+    ended = {"ended": dataclasses.replace(res, ended="miss", message="missed")}
+    fig = plot_rally_overview(ended, groups=[("a)", ["ended"])])
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert any(f"rally ends at i = {res.collisions[-1].index}" in t for t in texts)
+
+
+@pytest.mark.parametrize("names, fig_no", [
+    (("low-asymmetry", "high-asymmetry"), "Fig. 7"),
+    (("low-centering", "high-centering"), "Fig. 8"),
+])
+def test_zoom_figures(results, tmp_path, names, fig_no):
+    fig = plot_zoom(results, names, first=3, last=12)
+    assert len(fig.axes) == 2
+    assert fig._suptitle.get_text().startswith(fig_no)
+    # one cost line per scenario and side is drawn, restricted to the window
+    xs = np.concatenate([line.get_xdata() for line in fig.axes[1].get_lines()
+                         if len(line.get_xdata()) > 2])  # skip the zero line
+    assert xs.min() >= 3 and xs.max() <= 12
+    path = tmp_path / "zoom.png"
+    save_figure(fig, path, dpi=80)
+    _assert_png(path)
+
+
+def test_plot_errors_name_the_problem(results):
+    with pytest.raises(KeyError, match="no RallyResult for scenario 'missing'"):
+        plot_zoom(results, ["missing"])
+    with pytest.raises(ValueError, match="first must be <= last"):
+        plot_zoom(results, ["low-asymmetry"], first=20, last=11)
+
+
+def test_animate_rally_writes_a_gif(tmp_path):
+    (result,) = simulate_rallies([shipped_scenarios()[2]], collisions=3)
+    path = animate_rally(result, tmp_path / "rally.gif", fps=10)
+    with Image.open(path) as im:
+        assert im.format == "GIF"
+        assert im.n_frames == 3 * result.config.horizon
+
+
+def test_animate_rally_limits_collisions(results, tmp_path):
+    result = results["low-centering"]
+    path = animate_rally(result, tmp_path / "short.gif", max_collisions=2)
+    with Image.open(path) as im:
+        assert im.n_frames == 2 * result.config.horizon
+    with pytest.raises(ValueError, match="max_collisions must be >= 1"):
+        animate_rally(result, tmp_path / "bad.gif", max_collisions=0)
