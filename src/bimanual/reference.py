@@ -1,0 +1,368 @@
+r"""Independent reference solvers for the attention problems (eqs. 10 and 24).
+
+These exist to cross-check :mod:`bimanual.attention`. They build the problem from the task
+data directly — the lifted rows come from :class:`bimanual.dynamics.PaddleModel` and the LQ
+is evaluated with its own normal-equation formula (eq. 9)
+
+.. math:: \mathbf u = (rI + C^\top W C)^{-1} C^\top W \mathbf z,\qquad
+          E = z_N - c_N^\top \mathbf u ,
+
+where ``C`` holds the weighted rows (position rows ``b_p[t]^T`` of the free steps and, for
+eq. 24, the terminal velocity row ``b_v[N]^T``), ``W = diag(w)`` and ``z`` the zero-input
+errors of those rows. Nothing of ``bimanual.attention._kernel`` is used; only the scalars of
+eqs. (18)–(20) come from :func:`bimanual.attention.coordination_terms` (that is the
+definition of the objective of eq. 24).
+
+Two solvers:
+
+* :func:`ipopt_solve` — CasADi + IPOPT with the exact Hessian. The NLP is built once per
+  problem shape ``(horizon, free dims, coordinated, formulation)`` with the task data as the
+  parameter vector and cached; the LQ is a linear-solve node (``casadi.solve`` on ``MX``),
+  or an expanded ``SX`` graph with ``formulation="sx"``.
+* :func:`slsqp_solve` — SciPy SLSQP with the analytic gradient
+  ``dE/dw_j = -e_j (C M^{-1} c_N)_j``, ``M = rI + C^T W C``.
+
+The non-smooth coordination term ``\hat q^2`` with ``\hat q = max(0, γ_L(|α+βμ|/ε_c - 1))`` is
+written exactly with a slack ``s``: ``min ... + s^2`` s.t. ``s >= 0``,
+``s >= γ_L(±(α+βμ)/ε_c - 1)``. Both solvers use several starting points; a reference
+declares a task feasible if any run returns ``|E| <= margin (1 + 1e-7)``.
+
+CasADi is an optional dependency (``pip install bimanual[reference]``) and is imported lazily.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .attention.problems import Coordination, TrackingTask, coordination_terms
+from .dynamics import PaddleModel
+
+__all__ = ["ReferenceData", "reference_data", "ipopt_solve", "slsqp_solve", "reference_solve",
+           "FEAS_TOL"]
+
+FEAS_TOL = 1e-7  # relative slack on |E| <= margin for a reference verdict "feasible"
+
+
+def _casadi():
+    try:
+        import casadi
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "bimanual.reference.ipopt_solve needs CasADi: pip install bimanual[reference]"
+        ) from exc
+    return casadi
+
+
+class ReferenceData:
+    """The attention problem of one task in the reference's own variables."""
+
+    def __init__(self, task: TrackingTask, coordination: Coordination | None = None) -> None:
+        n = int(task.horizon)
+        k = task.free_dims
+        model = PaddleModel(float(task.damping), n)
+        a_bar, b_bar = model.lifted()
+        x1 = np.array([task.paddle_velocity, task.paddle_position], dtype=float)
+        free = (a_bar @ x1).reshape(n - 1, 2)  # zero-input [v, p] at t = 2..N
+        steps = np.arange(n - k + 1, n + 1)  # free steps t (the last k of 2..N)
+        ball = float(task.ball_position) + np.arange(n) * float(task.ball_velocity)
+        rows = [b_bar[2 * (t - 2) + 1] for t in steps]  # position rows b_p[t]^T
+        z = [ball[t - 1] - free[t - 2, 1] for t in steps]
+        self.coordinated = coordination is not None
+        self.coord: dict[str, float] | None = None
+        if coordination is not None:
+            terms = coordination_terms(task, coordination)
+            y_n = ball[-1]
+            v_d = (float(coordination.centering) * float(coordination.position) - y_n) / n \
+                - float(task.ball_velocity)  # eq. (18) with centering, computed here
+            rows.append(b_bar[2 * (n - 2)])  # terminal velocity row b_v[N]^T
+            z.append(v_d - free[-1, 0])
+            self.coord = {"gamma_left": float(terms.gamma_left),
+                          "gamma_right": float(terms.gamma_right),
+                          "alpha": float(terms.alpha), "beta": float(terms.beta),
+                          "margin": float(terms.margin)}
+        self.task = task
+        self.horizon = n
+        self.free_dims = k
+        self.rows = np.array(rows, dtype=float)  # C: (m, N-1)
+        self.z = np.array(z, dtype=float)
+        self.m = self.rows.shape[0]
+        self.i_err = k - 1
+        self.r = float(task.control_penalty)
+        self.eps = float(task.margin)
+        self.upper = math.inf if task.max_attention is None else float(task.max_attention)
+        cn = self.rows[self.i_err]
+        pnn = float(cn @ cn)
+        self.gamma = self.r / pnn if pnn > 0 else math.inf  # 1-D attention scale
+        self.scale = self.gamma if math.isfinite(self.gamma) else 1.0
+
+    # ---- the LQ and E by the reference's own formula
+    def residuals(self, w: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """``E``, the row residuals ``e = z - C u`` and ``C M^{-1} c_N``."""
+        c = self.rows
+        m_mat = self.r * np.eye(c.shape[1]) + c.T @ (w[:, None] * c)
+        sol = np.linalg.solve(m_mat, np.column_stack([c.T @ (w * self.z), c[self.i_err]]))
+        u = sol[:, 0]
+        e = self.z - c @ u
+        return float(e[self.i_err]), e, c @ sol[:, 1]
+
+    def error(self, w: np.ndarray) -> float:
+        return self.residuals(np.asarray(w, dtype=float))[0]
+
+    def error_grad(self, w: np.ndarray) -> np.ndarray:
+        _, e, k = self.residuals(np.asarray(w, dtype=float))
+        return -e * k
+
+    def qhat(self, qv: float) -> float:
+        c = self.coord
+        if c is None:
+            return 0.0
+        mu = qv / (c["gamma_right"] + qv)
+        return max(0.0, c["gamma_left"] * (abs(c["alpha"] + c["beta"] * mu) / c["margin"] - 1))
+
+    def objective(self, w: np.ndarray) -> float:
+        w = np.asarray(w, dtype=float)
+        if self.coord is None:
+            return float(w @ w)
+        return float(w @ w) + self.qhat(float(w[-1])) ** 2
+
+    def result(self, w: np.ndarray, feasible: bool) -> dict[str, Any]:
+        w = np.clip(np.asarray(w, dtype=float), 0.0, self.upper)
+        n, k = self.horizon, self.free_dims
+        qp = np.zeros(n - 1)
+        qp[n - 1 - k:] = w[:k]
+        qv = float(w[-1]) if self.coordinated else 0.0
+        return {"status": "optimal" if feasible else "infeasible",
+                "cost": float(qp @ qp), "objective": self.objective(w), "q": qp,
+                "velocity_attention": qv, "E": self.error(w), "w": w}
+
+    # ---- starting points (attention space, unscaled)
+    def starts(self, n_random: int = 2, seed: int = 0) -> list[np.ndarray]:
+        m, k = self.m, self.free_dims
+        ub = self.upper
+        zn = abs(float(self.z[self.i_err]))
+        one_d = max(zn / self.eps - 1.0, 0.0) * self.scale  # q_p[N] alone: E = z_N r/(r+P q)
+        cap = (lambda v: min(v, 0.999 * ub)) if math.isfinite(ub) else (lambda v: v)
+        starts = []
+        w = np.zeros(m)
+        w[k - 1] = cap(max(one_d, 1e-3 * self.scale))
+        starts.append(w)
+        starts.append(np.full(m, cap(max(one_d, self.scale))))  # large uniform start
+        if not self.coordinated:  # (with coordination each start is tried with 2-3 q_v)
+            starts.append(np.full(m, cap(10.0 * max(one_d, self.scale))))
+        rng = np.random.default_rng(seed)
+        for _ in range(n_random):
+            starts.append(np.array([cap(v) for v in
+                                    max(one_d, self.scale) * rng.lognormal(0.0, 1.5, m)]))
+        if self.coordinated:
+            c = self.coord
+            qv_opts = [0.0, c["gamma_right"]]
+            if c["beta"] != 0:
+                mu = -c["alpha"] / c["beta"]
+                if 0 <= mu < 1:
+                    qv_opts.append(c["gamma_right"] * mu / (1 - mu))
+            out = []
+            for s in starts:
+                for qv in qv_opts:
+                    t = s.copy()
+                    t[-1] = cap(qv)
+                    out.append(t)
+            starts = out
+        return starts
+
+    def slack_start(self, w: np.ndarray) -> float:
+        return self.qhat(float(w[-1])) if self.coordinated else 0.0
+
+    def param_vector(self) -> np.ndarray:
+        c = self.coord or {"gamma_left": 0.0, "gamma_right": 1.0, "alpha": 0.0, "beta": 0.0,
+                           "margin": 1.0}
+        return np.concatenate([self.rows.ravel(), self.z, [self.r, self.scale],
+                               [c["gamma_left"], c["gamma_right"], c["alpha"], c["beta"],
+                                c["margin"]]])
+
+    def feasible(self, w: np.ndarray) -> bool:
+        w = np.asarray(w, dtype=float)
+        if not np.all(np.isfinite(w)) or np.any(w < 0) or np.any(w > self.upper):
+            return False
+        return abs(self.error(w)) <= self.eps * (1 + FEAS_TOL)
+
+
+def reference_data(task: TrackingTask, coordination: Coordination | None = None) -> ReferenceData:
+    return ReferenceData(task, coordination)
+
+
+def _best(data: ReferenceData, points: list[np.ndarray]) -> dict[str, Any]:
+    feas = [np.clip(w, 0.0, data.upper) for w in points if w is not None]
+    feas = [w for w in feas if data.feasible(w)]
+    if feas:
+        w = min(feas, key=data.objective)
+        out = data.result(w, True)
+    else:
+        cand = [w for w in points if w is not None and np.all(np.isfinite(w))]
+        w = min(cand, key=lambda v: abs(data.error(np.clip(v, 0, data.upper)))) if cand \
+            else np.zeros(data.m)
+        out = data.result(w, False)
+    out["runs"] = len(points)
+    out["feasible_runs"] = len(feas)
+    return out
+
+
+# ------------------------------------------------------------------ CasADi + IPOPT
+
+_SOLVERS: dict[tuple, Any] = {}
+
+
+def _build_ipopt(n: int, k: int, coordinated: bool, formulation: str):
+    ca = _casadi()
+    sym = ca.MX.sym if formulation == "mx" else ca.SX.sym
+    m = k + (1 if coordinated else 0)
+    nu = n - 1
+    npar = m * nu + m + 2 + 5
+    p = sym("p", npar)
+    c = ca.reshape(p[: m * nu], nu, m).T  # rows C (m, N-1), row-major in p
+    z = p[m * nu: m * nu + m]
+    r = p[m * nu + m]
+    sc = p[m * nu + m + 1]
+    gl, gr, al, be, ec = (p[m * nu + m + 2 + i] for i in range(5))
+    x = sym("x", m + (1 if coordinated else 0))
+    y = x[:m]
+    w = sc * y
+    mmat = r * ca.DM.eye(nu) + ca.mtimes(c.T, ca.mtimes(ca.diag(w), c))
+    rhs = ca.mtimes(c.T, w * z)
+    u = ca.solve(mmat, rhs)
+    err = z[k - 1] - ca.dot(c[k - 1, :].T, u)
+    f = ca.dot(y, y)
+    g = [err]
+    if coordinated:
+        s = x[m]
+        f = f + s * s
+        mu = w[m - 1] / (gr + w[m - 1])
+        zl = al + be * mu
+        # s is in units of sc (like y): s >= qhat_raw / sc for both signs of z_pL
+        g += [s - gl * (zl / ec - 1) / sc, s - gl * (-zl / ec - 1) / sc]
+    nlp = {"x": x, "p": p, "f": f, "g": ca.vertcat(*g)}
+    opts = {"print_time": False,
+            "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12, "constr_viol_tol": 1e-11,
+                      "acceptable_tol": 1e-10, "max_iter": 1000, "bound_relax_factor": 0.0,
+                      "hessian_approximation": "exact", "mu_strategy": "adaptive"}}
+    return ca.nlpsol(f"ref_{formulation}_{n}_{k}_{int(coordinated)}", "ipopt", nlp, opts)
+
+
+def ipopt_solver(n: int, k: int, coordinated: bool, formulation: str = "mx"):
+    """The cached IPOPT solver of one problem shape."""
+    if formulation not in ("mx", "sx"):
+        raise ValueError(f"formulation must be 'mx' or 'sx', got {formulation!r}")
+    key = (n, k, coordinated, formulation)
+    if key not in _SOLVERS:
+        _SOLVERS[key] = _build_ipopt(n, k, coordinated, formulation)
+    return _SOLVERS[key]
+
+
+def ipopt_solve(task: TrackingTask, coordination: Coordination | None = None, *,
+                formulation: str = "mx", n_random: int = 2, seed: int = 0,
+                data: ReferenceData | None = None) -> dict[str, Any]:
+    """Multi-start IPOPT reference for eq. (10) (or eq. 24 with ``coordination``).
+
+    Returns ``dict(status, cost, objective, q, velocity_attention, E, w, runs,
+    feasible_runs)``; ``status`` is ``'optimal'`` if any run is feasible.
+    """
+    data = data or ReferenceData(task, coordination)
+    solver = ipopt_solver(data.horizon, data.free_dims, data.coordinated, formulation)
+    sc = data.scale
+    ub = data.upper / sc if math.isfinite(data.upper) else math.inf
+    m = data.m
+    lbx = [0.0] * m + ([0.0] if data.coordinated else [])
+    ubx = [ub] * m + ([math.inf] if data.coordinated else [])
+    lbg = [-data.eps] + ([0.0, 0.0] if data.coordinated else [])
+    ubg = [data.eps] + ([math.inf, math.inf] if data.coordinated else [])
+    pv = data.param_vector()
+    points = []
+    for w0 in data.starts(n_random, seed):
+        x0 = list(w0 / sc) + ([data.slack_start(w0) / sc] if data.coordinated else [])
+        try:
+            sol = solver(x0=x0, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        except RuntimeError:
+            continue
+        xs = np.asarray(sol["x"], dtype=float).ravel()
+        points.append(xs[:m] * sc)
+    out = _best(data, points)
+    out["solver"] = f"ipopt-{formulation}"
+    return out
+
+
+# ------------------------------------------------------------------ SciPy SLSQP
+
+
+def slsqp_solve(task: TrackingTask, coordination: Coordination | None = None, *,
+                n_random: int = 2, seed: int = 0,
+                data: ReferenceData | None = None) -> dict[str, Any]:
+    """Multi-start SLSQP reference with the analytic gradient of ``E``."""
+    data = data or ReferenceData(task, coordination)
+    sc = data.scale
+    m = data.m
+    coord = data.coord
+    ub = data.upper / sc if math.isfinite(data.upper) else None
+    nx = m + (1 if coord else 0)
+    bounds = [(0.0, ub)] * m + ([(0.0, None)] if coord else [])
+
+    def fun(x):
+        return float(x @ x), 2.0 * x
+
+    def e_and_grad(x):
+        w = sc * np.maximum(x[:m], 0.0)
+        _, e, kk = data.residuals(w)
+        return float(e[data.i_err]), -e * kk * sc
+
+    cons = [
+        {"type": "ineq", "fun": lambda x: data.eps - e_and_grad(x)[0],
+         "jac": lambda x: np.concatenate([-e_and_grad(x)[1], [0.0] * (nx - m)])},
+        {"type": "ineq", "fun": lambda x: data.eps + e_and_grad(x)[0],
+         "jac": lambda x: np.concatenate([e_and_grad(x)[1], [0.0] * (nx - m)])},
+    ]
+    if coord:
+        gl, gr, al, be, ec = (coord[k] for k in ("gamma_left", "gamma_right", "alpha", "beta",
+                                                  "margin"))
+
+        def slack_con(sign):
+            def f(x):
+                qv = sc * max(x[m - 1], 0.0)
+                mu = qv / (gr + qv)
+                return x[m] - gl * (sign * (al + be * mu) / ec - 1) / sc
+
+            def j(x):
+                qv = sc * max(x[m - 1], 0.0)
+                dmu = gr / (gr + qv) ** 2 * sc
+                g = np.zeros(nx)
+                g[m] = 1.0
+                g[m - 1] = -gl * sign * be * dmu / (ec * sc)
+                return g
+            return {"type": "ineq", "fun": f, "jac": j}
+        cons += [slack_con(1.0), slack_con(-1.0)]
+    points = []
+    for w0 in data.starts(n_random, seed):
+        x0 = np.concatenate([w0 / sc, [data.slack_start(w0) / sc] if coord else []])
+        try:
+            res = minimize(fun, x0, jac=True, method="SLSQP", bounds=bounds, constraints=cons,
+                           options={"ftol": 1e-14, "maxiter": 500})
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        points.append(np.maximum(np.asarray(res.x[:m], dtype=float), 0.0) * sc)
+    out = _best(data, points)
+    out["solver"] = "slsqp"
+    return out
+
+
+def reference_solve(task: TrackingTask, coordination: Coordination | None = None,
+                    **kw) -> dict[str, Any]:
+    """Best of IPOPT and SLSQP (feasible if either is)."""
+    data = ReferenceData(task, coordination)
+    a = ipopt_solve(task, coordination, data=data, **kw)
+    b = slsqp_solve(task, coordination, data=data,
+                    **{k: v for k, v in kw.items() if k != "formulation"})
+    cands = [x for x in (a, b) if x["status"] == "optimal"]
+    if not cands:
+        return a
+    return min(cands, key=lambda d: d["objective"])

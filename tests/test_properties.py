@@ -1,0 +1,106 @@
+"""Property tests: the attention solvers never crash and always return a valid verdict.
+
+Over arbitrary valid tasks (horizon 2..15, damping 0..5, r in [0.01, 100], margin in
+[1e-3, 1], states in [-5, 5], any truncation, optional max_attention in [1e-2, 1e6]):
+``solve_tracking`` (eq. 10) and ``solve_attention`` (eq. 24, random Coordination) return
+either ``optimal`` with ``|E| <= margin (1 + 1e-9)``, ``0 <= q <= bound`` and everything
+finite, or ``infeasible`` with a message. Never NaN, never an exception.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+from bimanual.attention.problems import (
+    Coordination,
+    TrackingTask,
+    solve_attention,
+    solve_tracking,
+)
+
+_state = st.floats(-5.0, 5.0, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def tasks(draw, min_horizon: int = 2) -> TrackingTask:
+    n = draw(st.integers(min_horizon, 15))
+    dims = draw(st.one_of(st.none(), st.integers(1, n - 1)))
+    bound = draw(st.one_of(st.none(), st.floats(1e-2, 1e6)))
+    return TrackingTask(
+        horizon=n,
+        damping=draw(st.floats(0.0, 5.0)),
+        control_penalty=draw(st.floats(0.01, 100.0)),
+        margin=draw(st.floats(1e-3, 1.0)),
+        paddle_position=draw(_state),
+        paddle_velocity=draw(_state),
+        ball_position=draw(_state),
+        ball_velocity=draw(_state),
+        attention_dims=dims,
+        max_attention=bound,
+    )
+
+
+coordinations = st.builds(
+    Coordination,
+    damping=st.floats(0.0, 5.0),
+    control_penalty=st.floats(0.01, 100.0),
+    position=_state,
+    margin=st.floats(1e-3, 1.0),
+    centering=st.floats(0.0, 1.0),
+)
+
+
+def _check(task: TrackingTask, res, coordinated: bool) -> None:
+    label = res.status.label
+    assert label in ("optimal", "infeasible"), f"{label}: {res.message} for {task!r}"
+    assert isinstance(res.message, str) and res.message
+    q = np.append(res.attention, res.velocity_attention)
+    assert q.shape == (task.horizon,)
+    free = task.horizon - 1 if task.attention_dims is None else task.attention_dims
+    assert np.all(res.attention[: task.horizon - 1 - free] == 0)
+    if not coordinated:
+        assert res.velocity_attention == 0
+    for name in ("cost", "objective", "error", "control_cost", "estimated_next_attention"):
+        assert math.isfinite(getattr(res, name)), f"{name} not finite for {task!r}"
+    for arr in (q, res.control, res.paddle_position, res.paddle_velocity):
+        assert np.all(np.isfinite(arr)), f"non-finite array for {task!r}"
+    assert np.all(q >= 0), f"negative attention for {task!r}: {q}"
+    if task.max_attention is not None:
+        assert np.all(q <= task.max_attention), f"attention above the bound for {task!r}"
+    if label == "optimal":
+        assert abs(res.error) <= task.margin * (1 + 1e-9), f"|E| > margin for {task!r}"
+        assert res.cost >= 0 and res.objective >= res.cost - 1e-12 * max(1.0, res.cost)
+    else:
+        assert "nfeasible" in res.message
+
+
+@settings(max_examples=150, deadline=2000, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow],
+          phases=[Phase.explicit, Phase.reuse, Phase.generate])
+@given(tasks())
+def test_solve_tracking_always_valid(task):
+    _check(task, solve_tracking(task), coordinated=False)
+
+
+@settings(max_examples=60, deadline=2000, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow],
+          phases=[Phase.explicit, Phase.reuse, Phase.generate])
+@given(tasks(min_horizon=3), coordinations)
+def test_solve_attention_always_valid(task, coordination):
+    _check(task, solve_attention(task, coordination), coordinated=True)
+
+
+@pytest.mark.xfail(strict=True, reason="bug in bimanual: with horizon 2, k_pL = 0 so "
+                   "coordination_terms gives gamma_left = inf and the objective / "
+                   "estimated_next_attention of solve_attention are inf")
+def test_solve_attention_horizon_two_finite():
+    task = TrackingTask(horizon=2, damping=0.0, control_penalty=1.0, margin=1.0,
+                        ball_velocity=1.0)
+    coordination = Coordination(damping=0.0, control_penalty=1.0, position=0.0, margin=1.0,
+                                centering=0.0)
+    _check(task, solve_attention(task, coordination), coordinated=True)
