@@ -221,3 +221,14 @@ def test_phase_one_minimal_instance():
     r = solve_tracking(PHASE_ONE_TASK)
     assert r.status.label == "optimal"
     assert r.cost <= ref["objective"] * (1 + REL_TOL)
+
+
+def test_missing_casadi_names_the_extra(monkeypatch):
+    import sys
+
+    import bimanual.reference as ref
+
+    monkeypatch.setitem(sys.modules, "casadi", None)
+    monkeypatch.setattr(ref, "_SOLVERS", {})
+    with pytest.raises(ImportError, match=r"pip install bimanual\[reference\]"):
+        ref.ipopt_solve(TrackingTask())

@@ -79,7 +79,7 @@ def _check(task: TrackingTask, res, coordinated: bool) -> None:
         assert "nfeasible" in res.message
 
 
-@settings(max_examples=150, deadline=2000, derandomize=True,
+@settings(max_examples=150, deadline=2000, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow],
           phases=[Phase.explicit, Phase.reuse, Phase.generate])
 @given(tasks())
@@ -87,7 +87,7 @@ def test_solve_tracking_always_valid(task):
     _check(task, solve_tracking(task), coordinated=False)
 
 
-@settings(max_examples=60, deadline=2000, derandomize=True,
+@settings(max_examples=60, deadline=2000, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow],
           phases=[Phase.explicit, Phase.reuse, Phase.generate])
 @given(tasks(min_horizon=3), coordinations)
@@ -103,4 +103,18 @@ def test_solve_attention_horizon_two_finite():
                         ball_velocity=1.0)
     coordination = Coordination(damping=0.0, control_penalty=1.0, position=0.0, margin=1.0,
                                 centering=0.0)
+    _check(task, solve_attention(task, coordination), coordinated=True)
+
+
+@pytest.mark.xfail(strict=True, reason="bug in bimanual: status not_converged (relative KKT "
+                   "residual 2e-4 > 1e-6) although IPOPT solves it; the q_v / q_hat part "
+                   "dominates the objective and q_p[N] stays off the active |E| = margin")
+def test_solve_attention_not_converged_instance():
+    task = TrackingTask(horizon=9, damping=0.0, control_penalty=0.03, margin=0.9,
+                        paddle_position=0.0, paddle_velocity=-1.44, ball_position=0.0,
+                        ball_velocity=0.03, attention_dims=1)
+    coordination = Coordination(damping=2.45, control_penalty=90.66, position=2.96,
+                                margin=0.55, centering=0.46)
+    # IPOPT (bimanual.reference): optimal, objective 23472.12109371448, E = 0.9 (active),
+    # q_p[N] = 0.004354, q_v[N] = 10.4706
     _check(task, solve_attention(task, coordination), coordinated=True)

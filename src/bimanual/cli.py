@@ -192,6 +192,107 @@ def track(
         _track_one(task, as_json)
 
 
+# ---------------------------------------------------------------- scenarios, rally, reproduce
+
+
+def _scenario(name: str):
+    from .scenarios import ScenarioError, load_scenario
+
+    try:
+        return load_scenario(name)
+    except ScenarioError as exc:
+        raise InputError(str(exc)) from None
+
+
+@app.command()
+@guarded
+def scenarios() -> None:
+    """List the shipped scenarios (paper §V-C)."""
+    from .scenarios import load_scenario, scenario_names
+
+    table = Table(title="shipped scenarios", title_justify="left")
+    for name in ("name", "description"):
+        table.add_column(name)
+    for n in scenario_names():
+        table.add_row(n, load_scenario(n).description)
+    _console().print(table)
+
+
+@app.command()
+@guarded
+def rally(
+    scenario: Annotated[str, typer.Argument(
+        metavar="SCENARIO_OR_FILE", help="A shipped scenario name or a TOML file.",
+        show_default=False)],
+    collisions: Annotated[int | None, typer.Option(
+        "--collisions", min=1, max=100_000, help="Override the number of collisions.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the rally as JSON.")] = False,
+    animate: Annotated[str | None, typer.Option(
+        "--animate", metavar="OUT.gif", help="Write an animation of the rally.")] = None,
+) -> None:
+    """Simulate a multi-collision rally with the two-layer controller (paper §V-C)."""
+    from .rally import simulate_rally
+
+    cfg = _scenario(scenario)
+    res = simulate_rally(cfg, collisions=collisions)
+    if animate:
+        from .animation import animate_rally
+
+        animate_rally(res, animate)
+    if as_json:
+        print(dumps(res.to_dict()))
+        return
+    console = _console()
+    table = Table(title=f"{cfg.name}: {res.ended} ({res.message})", title_justify="left")
+    for name in ("i", "side", "attention q_p'q_p", "q_v[N]", "q_hat", "control r u'u",
+                 "E (m)", "dx_p (m)", "status"):
+        table.add_column(name, justify="right")
+    for c in res.collisions:
+        table.add_row(str(c.index), c.side, f"{c.attention_cost:.4g}",
+                      f"{c.velocity_attention:.4g}", f"{c.estimated_next_attention:.4g}",
+                      f"{c.control_cost:.4g}", f"{c.error:.3g}", f"{c.paddle_movement:.3g}",
+                      c.status)
+    console.print(table)
+    t = res.totals(12)
+    console.print(f"sums over the first 12 collisions: attention {t['attention']:.4g}, "
+                  f"control {t['control']:.4g}")
+
+
+@app.command()
+@guarded
+def reproduce(
+    out: Annotated[str, typer.Option("--out", metavar="DIR", help="Output directory.")] =
+    "reproduce-out",
+    no_animations: Annotated[bool, typer.Option(
+        "--no-animations", help="Skip the GIF animations (the slow part).")] = False,
+    robustness: Annotated[int, typer.Option(
+        "--robustness", min=0, help="Random initial conditions per scenario (0 skips).")] = 200,
+) -> None:
+    """Reproduce every result of the paper into DIR: tables, figures, data, report."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .reproduce import reproduce as run
+
+    with Progress(TextColumn("{task.description:<40}"), BarColumn(), TimeElapsedColumn(),
+                  console=Console(stderr=True)) as bar:
+        job = bar.add_task("starting", total=1.0)
+        summary = run(out, animations=not no_animations, robustness_count=robustness,
+                      progress=lambda stage, frac: bar.update(job, description=stage,
+                                                              completed=frac))
+    held = sum(c.held for c in summary.claims)
+    console = _console()
+    table = Table(title=f"claims of the paper: {held} of {len(summary.claims)} held",
+                  title_justify="left")
+    table.add_column("claim")
+    table.add_column("verdict")
+    for c in summary.claims:
+        table.add_row(Text(c.text), Text("held", style="green") if c.held
+                      else Text("not held", style="red"))
+    console.print(table)
+    console.print(f"wrote {len(summary.files)} files into {summary.out}/ in "
+                  f"{summary.seconds:.1f} s (see REPORT.md and report.html)")
+
+
 def main() -> None:
     """Console-script entry point (``bimanual``)."""
     app()

@@ -14,7 +14,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator
 
 from .._errors import BimanualError
 from ..rally import PaddleConfig, RallyConfig
@@ -31,7 +31,13 @@ class ScenarioError(BimanualError, ValueError):
     """A scenario file could not be read or does not follow the schema (one line)."""
 
 
-Finite = Annotated[float, Field(allow_inf_nan=False, strict=False)]
+def _no_bool(v: object) -> object:
+    if isinstance(v, bool):
+        raise ValueError("must be a number, not a boolean")
+    return v
+
+
+Finite = Annotated[float, BeforeValidator(_no_bool), Field(allow_inf_nan=False, strict=False)]
 
 
 class _Strict(BaseModel):

@@ -1,0 +1,211 @@
+"""The paper's claims (PAPER_NOTES, last section) as checks on computed results.
+
+Each check takes results (never re-simulates, except :func:`robustness`, which runs the
+random initial conditions) and returns a :class:`Claim` with a verdict and the evidence in
+numbers. The thresholds that turn a trend into a verdict are defined here, once, and
+documented in ``docs/claims.md``:
+
+* *converges*: the attention cost of the last 10 collisions varies by less than 5 % of its
+  mean (or is below 1e-6);
+* *drift*: the mean paddle movement ``|Δx_p|`` of the last 10 collisions exceeds 1 mm and
+  keeps one sign; *no drift*: it is below 1 mm;
+* *decaying oscillations*: ``Δx_p`` changes sign at least twice and its largest magnitude in
+  the last third of the rally is below a third of that in the first third.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .rally import RallyConfig, RallyResult, simulate_rallies
+
+__all__ = ["Claim", "converges", "drifts", "decaying_oscillation", "rally_claims",
+           "robustness", "robustness_claim", "random_initial_conditions"]
+
+DRIFT_THRESHOLD = 1e-3  # m
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper and whether it held here."""
+
+    key: str
+    section: str
+    text: str
+    held: bool
+    evidence: str
+    figure: str = ""
+    numbers: dict = field(default_factory=dict, compare=False)
+
+
+def _tail(x: np.ndarray, n: int = 10) -> np.ndarray:
+    return np.asarray(x, dtype=float)[-n:]
+
+
+def converges(result: RallyResult) -> bool:
+    """Attention cost settles: the last 10 collisions vary by < 5 % of their mean."""
+    if result.ended != "completed" or len(result.collisions) < 20:
+        return False
+    a = _tail(result.series("attention_cost"))
+    spread = a.max() - a.min()
+    return bool(a.max() < 1e-6 or spread <= 0.05 * a.mean())
+
+
+def drift(result: RallyResult) -> float:
+    """Mean paddle movement of the last 10 collisions (m)."""
+    return float(np.mean(_tail(result.series("paddle_movement"))))
+
+
+def drifts(result: RallyResult) -> bool:
+    """Δx_p tends to a nonzero value of one sign (> 1 mm)."""
+    m = _tail(result.series("paddle_movement"))
+    return bool(abs(m.mean()) > DRIFT_THRESHOLD and (np.all(m > 0) or np.all(m < 0)))
+
+
+def decaying_oscillation(result: RallyResult) -> bool:
+    """Δx_p changes sign at least twice and its envelope decays (last third < first / 3)."""
+    m = result.series("paddle_movement")
+    m = m[np.isfinite(m)]
+    if m.size < 9:
+        return False
+    signs = np.sign(m[np.abs(m) > 1e-9])
+    changes = int(np.sum(signs[1:] != signs[:-1])) if signs.size > 1 else 0
+    third = m.size // 3
+    first, last = np.abs(m[:third]).max(), np.abs(m[-third:]).max()
+    return bool(changes >= 2 and last < first / 3)
+
+
+def _side_attention(result: RallyResult, side: str, first: int = 11, last: int = 40) -> float:
+    return float(sum(c.attention_cost for c in result.collisions
+                     if c.side == side and first <= c.index <= last))
+
+
+def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim]:
+    """Claims of §V-C that follow from the seven scenario rallies."""
+    r = results
+    tot = {k: v.totals(first) for k, v in r.items()}
+    out: list[Claim] = []
+    none = r["no-coordination"]
+    a = none.series("attention_cost")
+    grows = a.size >= 3 and a[-1] > 10 * a[: max(1, a.size // 4)].max()
+    out.append(Claim(
+        "no-coordination-diverges", "V-C a)",
+        "Without coordination attention and paddle movement diverge and the task "
+        "eventually fails.",
+        bool(grows and none.ended != "completed"),
+        f"ended '{none.ended}' after {len(none.collisions)} collisions ({none.message}); "
+        f"attention cost went from {a[0]:.4g} to {a[-1]:.4g}",
+        "fig6_rallies.png"))
+    conv = {k: converges(r[k]) for k in ("weak-coordination", "strong-coordination")}
+    out.append(Claim(
+        "coordination-converges", "V-C b)",
+        "With coordination attention converges (weak and strong).",
+        all(conv.values()),
+        ", ".join(f"{k}: {'converges' if v else 'does not converge'}" for k, v in conv.items()),
+        "fig6_rallies.png"))
+    w, s = tot["weak-coordination"], tot["strong-coordination"]
+    out.append(Claim(
+        "strong-cheaper-than-weak", "V-C b), Table II",
+        "Strong coordination costs less than weak, in attention and in control.",
+        bool(s["attention"] < w["attention"] and s["control"] < w["control"]),
+        f"attention {s['attention']:.4g} (strong) vs {w['attention']:.4g} (weak); control "
+        f"{s['control']:.4g} vs {w['control']:.4g} (sums over {first} collisions)",
+        "table2.md"))
+    n = tot["no-coordination"]
+    out.append(Claim(
+        "coordination-cheaper-than-none", "V-C b), Table II",
+        "Both coordination strengths cost less than no coordination (attention and control).",
+        bool(max(s["attention"], w["attention"]) < n["attention"]
+             and max(s["control"], w["control"]) < n["control"]),
+        f"attention {n['attention']:.4g} (none) vs {w['attention']:.4g} / {s['attention']:.4g}; "
+        f"control {n['control']:.4g} vs {w['control']:.4g} / {s['control']:.4g}",
+        "table2.md"))
+    dw, ds = drift(r["weak-coordination"]), drift(r["strong-coordination"])
+    out.append(Claim(
+        "weak-drifts", "V-C b), Fig. 6b",
+        "Weak coordination drifts: Δx_p tends to a nonzero value (strong does not).",
+        bool(drifts(r["weak-coordination"]) and abs(ds) < DRIFT_THRESHOLD),
+        f"mean Δx_p of the last 10 collisions: weak {dw:.4g} m, strong {ds:.4g} m",
+        "fig6_rallies.png"))
+    hand = {k: (_side_attention(r[k], "left"), _side_attention(r[k], "right"))
+            for k in ("low-asymmetry", "high-asymmetry")}
+    out.append(Claim(
+        "left-hand-more-attention", "V-C c), Fig. 7",
+        "Under right-handedness the less agile left hand gets more attention.",
+        all(lv > rv for lv, rv in hand.values()),
+        "; ".join(f"{k}: left {lv:.4g} vs right {rv:.4g} (collisions 11-40)"
+                  for k, (lv, rv) in hand.items()),
+        "fig7_handedness.png"))
+    lo, hi = tot["low-asymmetry"], tot["high-asymmetry"]
+    out.append(Claim(
+        "high-asymmetry-costs-more", "V-C c), Table II",
+        "High asymmetry costs more than low asymmetry (attention and control).",
+        bool(hi["attention"] > lo["attention"] and hi["control"] > lo["control"]),
+        f"attention {hi['attention']:.4g} (high) vs {lo['attention']:.4g} (low); control "
+        f"{hi['control']:.4g} vs {lo['control']:.4g}",
+        "table2.md"))
+    cent = {k: (drift(r[k]), decaying_oscillation(r[k])) for k in ("low-centering",
+                                                                   "high-centering")}
+    out.append(Claim(
+        "centering-removes-drift", "V-C d), Fig. 8",
+        "Centering eliminates the drift through decaying oscillations.",
+        all(abs(d) < DRIFT_THRESHOLD and osc for d, osc in cent.values()),
+        "; ".join(f"{k}: mean Δx_p {d:.3g} m, decaying oscillation {'yes' if osc else 'no'}"
+                  for k, (d, osc) in cent.items()),
+        "fig8_centering.png"))
+    lc, hc = tot["low-centering"], tot["high-centering"]
+    out.append(Claim(
+        "stronger-centering-costs-more", "V-C d), Table II",
+        "Stronger (high) centering costs more than low centering (attention and control).",
+        bool(hc["attention"] > lc["attention"] and hc["control"] > lc["control"]),
+        f"attention {hc['attention']:.4g} (high) vs {lc['attention']:.4g} (low); control "
+        f"{hc['control']:.4g} vs {lc['control']:.4g}",
+        "table2.md"))
+    return out
+
+
+def random_initial_conditions(config: RallyConfig, rng: np.random.Generator,
+                              count: int) -> list[RallyConfig]:
+    """``count`` copies of ``config`` with random initial conditions: ball position
+    U(-0.5, 0.5) m, ball velocity U(-0.1, 0.1) m/step, paddle positions U(-0.5, 0.5) m at
+    rest. The same draws are used for every scenario."""
+    draws = rng.uniform([-0.5, -0.1, -0.5, -0.5], [0.5, 0.1, 0.5, 0.5], size=(count, 4))
+    out = []
+    for y, v, pl, pr in draws:
+        out.append(replace(config, ball_position=float(y), ball_velocity=float(v),
+                           left=replace(config.left, position=float(pl), velocity=0.0),
+                           right=replace(config.right, position=float(pr), velocity=0.0)))
+    return out
+
+
+def robustness(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
+               collisions: int = 40, progress=None) -> dict[str, float]:
+    """Fraction of ``count`` random initial conditions that survive ``collisions``
+    collisions, per scenario (one lockstep batch for all)."""
+    allcfg, owner = [], []
+    for cfg in configs:
+        rng = np.random.default_rng(seed)  # same initial conditions for every scenario
+        batch = random_initial_conditions(cfg, rng, count)
+        allcfg += batch
+        owner += [cfg.name] * len(batch)
+    results = simulate_rallies(allcfg, collisions=collisions, progress=progress)
+    frac: dict[str, list[bool]] = {}
+    for name, res in zip(owner, results):
+        frac.setdefault(name, []).append(res.ended == "completed")
+    return {k: float(np.mean(v)) for k, v in frac.items()}
+
+
+def robustness_claim(survival: dict[str, float], count: int) -> Claim:
+    """Centering is the most robust to initial conditions."""
+    best = max(survival.values())
+    cent = max(survival.get("low-centering", 0.0), survival.get("high-centering", 0.0))
+    return Claim(
+        "centering-most-robust", "V-C d)",
+        "Centering is the most robust to initial conditions.",
+        bool(cent >= best),
+        "survival over " + str(count) + " random initial conditions: "
+        + ", ".join(f"{k} {v:.0%}" for k, v in survival.items()),
+        "robustness.md", {"survival": survival})

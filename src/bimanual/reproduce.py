@@ -1,0 +1,265 @@
+"""``bimanual reproduce``: every result of the paper, written into one directory as it goes.
+
+Order of work (each file is written as soon as its data exist, so an interruption keeps
+everything finished so far): the seven rallies and their raw data, Table II, the §V-B single
+collision results, the figures, the robustness study, the report, the animations last.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .claims import Claim, rally_claims, robustness, robustness_claim
+from .rally import RallyResult, simulate_rallies
+from .scenarios import PAPER_ORDER, shipped_scenarios
+
+__all__ = ["PAPER_TABLE_II", "reproduce", "single_collision_claims", "ReproduceSummary"]
+
+#: Table II of the paper: sums over 12 collisions (attention q_p^T q_p, control r u^T u).
+PAPER_TABLE_II = {
+    "no-coordination": (5225, 878), "weak-coordination": (718, 39),
+    "strong-coordination": (515, 35), "low-asymmetry": (450, 14),
+    "high-asymmetry": (682, 39), "low-centering": (1191, 32), "high-centering": (1557, 43),
+}
+
+
+@dataclass(frozen=True)
+class ReproduceSummary:
+    out: Path
+    claims: tuple[Claim, ...]
+    files: tuple[str, ...]
+    seconds: float
+
+
+def _json(obj) -> str:
+    def fix(o):
+        if isinstance(o, float) and not np.isfinite(o):
+            return None
+        if isinstance(o, dict):
+            return {k: fix(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [fix(v) for v in o]
+        return o
+    return json.dumps(fix(obj), indent=1, allow_nan=False)
+
+
+def _write_raw(out: Path, res: RallyResult) -> list[str]:
+    name = res.config.name
+    (out / "data").mkdir(exist_ok=True)
+    jpath = out / "data" / f"{name}.json"
+    jpath.write_text(_json(res.to_dict()))
+    cpath = out / "data" / f"{name}.csv"
+    keys = ["index", "side", "status", "attention_cost", "velocity_attention",
+            "estimated_next_attention", "control_cost", "error", "paddle_movement",
+            "ball_position", "ball_velocity_in", "ball_velocity_out", "paddle_velocity",
+            "iterations"]
+    with cpath.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(keys + [f"q_p[{t}]" for t in range(2, res.config.horizon + 1)])
+        for c in res.collisions:
+            w.writerow([getattr(c, k) for k in keys] + [f"{v:.10g}" for v in c.attention])
+    return [str(jpath.relative_to(out)), str(cpath.relative_to(out))]
+
+
+def _table2(out: Path, results: dict[str, RallyResult]) -> list[str]:
+    rows = []
+    for name in PAPER_ORDER:
+        r = results[name]
+        t = r.totals(12)
+        pa, pc = PAPER_TABLE_II[name]
+        rows.append((name, t["attention"], t["control"], pa, pc, len(r.collisions), r.ended))
+    with (out / "table2.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["scenario", "attention", "control", "paper_attention", "paper_control",
+                    "collisions", "ended"])
+        for row in rows:
+            w.writerow(row)
+    ref = results["strong-coordination"].totals(12)
+    lines = ["# Table II: sum of costs over 12 collisions", "",
+             "Ours are computed by `bimanual reproduce` from the shipped scenarios; the "
+             "paper's initial conditions are unknown (PAPER_NOTES item 10), so compare the "
+             "ratios (last two columns: relative to strong coordination) rather than the "
+             "absolute values.", "",
+             "| scenario | attention (ours) | control (ours) | attention (paper) | "
+             "control (paper) | attention / strong (ours, paper) | control / strong (ours, "
+             "paper) |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for name, a, c, pa, pc, _n, _e in rows:
+        lines.append(f"| {name} | {a:.4g} | {c:.4g} | {pa} | {pc} | "
+                     f"{a / ref['attention']:.3g}, {pa / 515:.3g} | "
+                     f"{c / ref['control']:.3g}, {pc / 35:.3g} |")
+    (out / "table2.md").write_text("\n".join(lines) + "\n")
+    return ["table2.md", "table2.csv"]
+
+
+def single_collision_claims(report) -> list[Claim]:
+    """Claims of §V-B from a :class:`bimanual.single_collision.SingleCollisionReport`."""
+    e, h = report.easy, report.hard
+    out = []
+    ends = all(int(np.argmax(s.attention)) == s.attention.size - 1 and s.last_two_fraction > 0.5
+               for s in (e, h))
+    out.append(Claim("attention-at-end", "V-B, Fig. 5",
+                     "Attention concentrates at the end of the flight.", bool(ends),
+                     f"share of attention in the last two steps: Easy {e.last_two_fraction:.3f}, "
+                     f"Hard {h.last_two_fraction:.3f}; largest entry at t = N in both",
+                     "fig5_attention.png"))
+    out.append(Claim("hard-wider-window", "V-B, Fig. 5",
+                     "The Hard task spreads attention further back in time than the Easy one.",
+                     bool(h.spread > e.spread),
+                     f"σ over time: Hard {h.spread:.3f} steps, Easy {e.spread:.3f} steps",
+                     "fig5_attention.png"))
+    out.append(Claim("one-dim-costs-more", "V-B",
+                     "All attention on q_p[N] alone costs more than the multi-dimensional "
+                     "optimum (paper: 72361 vs 39748, ratio 1.82).", bool(h.ratio_1d > 1),
+                     f"Hard: {h.cost_1d:.5g} vs {h.cost:.5g}, ratio {h.ratio_1d:.3f}; Easy ratio "
+                     f"{e.ratio_1d:.3f}", "fig4_feasible_region.png"))
+    out.append(Claim("truncation-close", "V-B, §V",
+                     "The 4-dimensional truncation is close to the full horizon.",
+                     bool(max(e.truncation_gap_4, h.truncation_gap_4) < 0.1),
+                     f"relative cost gap of the 4-dim truncation: Easy {e.truncation_gap_4:.2%}, "
+                     f"Hard {h.truncation_gap_4:.2%}", "fig5_attention.png"))
+    return out
+
+
+def _img(out: Path, name: str) -> str:
+    p = out / name
+    if not p.exists():
+        return ""
+    data = base64.b64encode(p.read_bytes()).decode()
+    return f'<img alt="{name}" src="data:image/png;base64,{data}" style="max-width:100%">'
+
+
+def _report(out: Path, claims: list[Claim], figures: list[str], extra: list[str]) -> list[str]:
+    held = sum(c.held for c in claims)
+    md = ["# bimanual: reproduction report", "",
+          f"{held} of {len(claims)} claims of the paper held in this run. Every number below "
+          "was computed by `bimanual reproduce`; thresholds are defined in "
+          "`bimanual.claims`.", "",
+          "| | claim | section | verdict | evidence | figure |", "|---|---|---|---|---|---|"]
+    for i, c in enumerate(claims, 1):
+        md.append(f"| {i} | {c.text} | {c.section} | {'**held**' if c.held else '**not held**'}"
+                  f" | {c.evidence} | {c.figure} |")
+    md += ["", "## Table II", "", (out / "table2.md").read_text().split("\n", 2)[2], ""]
+    md += extra
+    md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
+    (out / "REPORT.md").write_text("\n".join(md) + "\n")
+    rows = "".join(
+        f"<tr><td>{i}</td><td>{c.text}</td><td>{c.section}</td>"
+        f"<td class={'ok' if c.held else 'no'}>{'held' if c.held else 'not held'}</td>"
+        f"<td>{c.evidence}</td><td>{c.figure}</td></tr>" for i, c in enumerate(claims, 1))
+    table = (out / "table2.md").read_text().split("\n")
+    t2 = "".join("<tr>" + "".join(f"<td>{x.strip()}</td>" for x in ln.strip("|").split("|"))
+                 + "</tr>" for ln in table if ln.startswith("|") and "---" not in ln)
+    figs = "".join(f"<h3>{f}</h3>{_img(out, f)}" for f in figures)
+    html = f"""<!doctype html><html><head><meta charset="utf-8"><title>bimanual report</title>
+<style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}}
+table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:4px 8px}}
+.ok{{background:#d9f2d9}}.no{{background:#f8d7d7}}</style></head><body>
+<h1>bimanual: reproduction report</h1><p>{held} of {len(claims)} claims held.</p>
+<table><tr><th>#</th><th>claim</th><th>section</th><th>verdict</th><th>evidence</th>
+<th>figure</th></tr>{rows}</table><h2>Table II</h2><table>{t2}</table>
+<h2>Notes</h2><pre>{chr(10).join(extra)}</pre><h2>Figures</h2>{figs}</body></html>"""
+    (out / "report.html").write_text(html)
+    return ["REPORT.md", "report.html"]
+
+
+def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
+              robustness_count: int = 200,
+              progress: Callable[[str, float], None] | None = None) -> ReproduceSummary:
+    """Run every experiment of the paper and write tables, figures, data and the report.
+
+    Parameters
+    ----------
+    out : path
+        Output directory (created).
+    animations : bool
+        Write one GIF per scenario (the slow part).
+    robustness_count : int
+        Random initial conditions per scenario for the robustness claim (0 to skip).
+    progress : callable, optional
+        ``progress(stage, fraction_done)``.
+    """
+    t0 = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda stage, frac: None)
+    files: list[str] = []
+    configs = shipped_scenarios()
+    say("rallies", 0.0)
+    total = len(configs) * max(c.collisions for c in configs)
+    done = [0]
+
+    def tick(n):
+        done[0] += n
+        say("rallies", min(done[0] / total, 1.0) * 0.3)
+
+    results = {r.config.name: r for r in simulate_rallies(configs, progress=tick)}
+    for r in results.values():
+        files += _write_raw(out, r)
+    files += _table2(out, results)
+    claims: list[Claim] = []
+
+    say("single collision (§V-B)", 0.32)
+    from .plotting import plot_attention_distribution, plot_feasible_region, save_figure
+    from .single_collision import hard_task, single_collision_report
+
+    report = single_collision_report()
+    (out / "single_collision.json").write_text(_json(report.as_dict()))
+    claims += single_collision_claims(report)
+    figures = []
+    save_figure(plot_feasible_region(hard_task()), out / "fig4_feasible_region.png")
+    save_figure(plot_attention_distribution(report), out / "fig5_attention.png")
+    figures += ["fig4_feasible_region.png", "fig5_attention.png"]
+
+    say("rally figures", 0.4)
+    claims += rally_claims(results)
+    from .rally_plots import plot_rally_overview, plot_zoom
+
+    save_figure(plot_rally_overview(results), out / "fig6_rallies.png")
+    save_figure(plot_zoom(results, ["low-asymmetry", "high-asymmetry"],
+                          title="Fig. 7: handedness, i = 11..40"), out / "fig7_handedness.png")
+    save_figure(plot_zoom(results, ["low-centering", "high-centering"],
+                          title="Fig. 8: centering, i = 11..40"), out / "fig8_centering.png")
+    figures += ["fig6_rallies.png", "fig7_handedness.png", "fig8_centering.png"]
+
+    extra: list[str] = []
+    if robustness_count > 0:
+        say("robustness to initial conditions", 0.5)
+        total_r = len(configs) * robustness_count * 40
+        done_r = [0]
+
+        def tick_r(n):
+            done_r[0] += n
+            say("robustness to initial conditions", 0.5 + 0.4 * min(done_r[0] / total_r, 1.0))
+
+        surv = robustness(configs, count=robustness_count, progress=tick_r)
+        claims.append(robustness_claim(surv, robustness_count))
+        lines = ["# Robustness to initial conditions", "",
+                 f"Fraction of {robustness_count} random initial conditions (ball position "
+                 "U(-0.5, 0.5) m, ball velocity U(-0.1, 0.1) m/step, paddles at rest at "
+                 "U(-0.5, 0.5) m; the same draws for every scenario, seed 2024) that complete "
+                 "40 collisions. Computed on the fly by `bimanual reproduce`.", "",
+                 "| scenario | survival |", "|---|---:|"]
+        lines += [f"| {k} | {v:.1%} |" for k, v in surv.items()]
+        (out / "robustness.md").write_text("\n".join(lines) + "\n")
+        files.append("robustness.md")
+        extra += lines
+    files += _report(out, claims, figures, extra)
+    files += figures
+    if animations:
+        from .animation import animate_rally
+
+        (out / "animations").mkdir(exist_ok=True)
+        for i, (name, r) in enumerate(results.items()):
+            say(f"animation {name}", 0.9 + 0.1 * i / len(results))
+            animate_rally(r, out / "animations" / f"{name}.gif")
+            files.append(f"animations/{name}.gif")
+    say("done", 1.0)
+    return ReproduceSummary(out, tuple(claims), tuple(files), time.perf_counter() - t0)

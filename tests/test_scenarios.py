@@ -1,0 +1,94 @@
+"""Scenario TOML files: the shipped set, the schema, and one-line errors (exit 2)."""
+
+import subprocess
+import sys
+
+import pytest
+
+from bimanual.scenarios import PAPER_ORDER, ScenarioError, load_scenario, scenario_names
+
+GOOD = """
+name = "mine"
+collisions = 5
+horizon = 10
+margin = 0.03
+attention_dims = 4
+[coordination]
+enabled = true
+margin = 0.03
+centering = 1.0
+[left]
+damping = 1.0
+control_penalty = 1.0
+position = 0.0
+velocity = 0.0
+[right]
+damping = 1.0
+control_penalty = 1.0
+position = 0.0
+velocity = 0.0
+[ball]
+position = 0.0
+velocity = 0.03
+toward = "right"
+"""
+
+
+def test_shipped_scenarios_in_paper_order():
+    assert scenario_names() == list(PAPER_ORDER)
+    base = load_scenario("strong-coordination")
+    for name in PAPER_ORDER:
+        cfg = load_scenario(name)
+        # all from the same initial conditions (paper §V-C)
+        assert (cfg.ball_position, cfg.ball_velocity, cfg.toward) == (
+            base.ball_position, base.ball_velocity, base.toward)
+        assert cfg.left.position == base.left.position == cfg.right.position
+
+
+def test_paper_parameters():
+    assert load_scenario("low-centering").centering == 0.73
+    assert load_scenario("high-centering").centering == 0.55
+    lo, hi = load_scenario("low-asymmetry"), load_scenario("high-asymmetry")
+    assert lo.left.damping - lo.right.damping == pytest.approx(1.0)
+    assert hi.left.damping - hi.right.damping == pytest.approx(3.0)
+    assert not load_scenario("no-coordination").coordination
+    assert load_scenario("weak-coordination").coordination_margin > load_scenario(
+        "strong-coordination").coordination_margin
+
+
+def test_user_file(tmp_path):
+    p = tmp_path / "mine.toml"
+    p.write_text(GOOD)
+    cfg = load_scenario(str(p))
+    assert cfg.name == "mine" and cfg.collisions == 5
+
+
+@pytest.mark.parametrize("edit, key", [
+    (("damping = 1.0", "damping = -1.0", 1), "left.damping"),
+    (("collisions = 5", "collisions = \"five\""), "collisions"),
+    (("toward = \"right\"", "toward = \"up\""), "ball.toward"),
+    (("horizon = 10", "horizon = 10\nspin = 3"), "spin"),
+    (("attention_dims = 4", "attention_dims = 12"), "attention_dims"),
+    (("margin = 0.03", "margin = nan", 1), "margin"),
+    (("centering = 1.0", "centering = true"), "coordination.centering"),
+])
+def test_bad_key_is_named(tmp_path, edit, key):
+    text = GOOD.replace(*edit) if len(edit) == 2 else GOOD.replace(edit[0], edit[1], edit[2])
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(ScenarioError, match=f"'{key}'"):
+        load_scenario(str(p))
+    run = subprocess.run([sys.executable, "-m", "bimanual.cli", "rally", str(p)],
+                         capture_output=True, text=True)
+    assert run.returncode == 2
+    assert len(run.stderr.strip().splitlines()) == 1 and key in run.stderr
+    assert "Traceback" not in run.stderr
+
+
+def test_unknown_scenario_and_bad_toml(tmp_path):
+    with pytest.raises(ScenarioError, match="unknown scenario"):
+        load_scenario("nope")
+    p = tmp_path / "broken.toml"
+    p.write_text("name = ")
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        load_scenario(str(p))
