@@ -193,7 +193,7 @@ def robustness(configs: Sequence[RallyConfig], count: int = 200, seed: int = 202
         owner += [cfg.name] * len(batch)
     results = simulate_rallies(allcfg, collisions=collisions, progress=progress)
     frac: dict[str, list[bool]] = {}
-    for name, res in zip(owner, results):
+    for name, res in zip(owner, results, strict=False):
         frac.setdefault(name, []).append(res.ended == "completed")
     return {k: float(np.mean(v)) for k, v in frac.items()}
 

@@ -294,18 +294,18 @@ def simulate_rallies(
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
     i = 0
     while True:
-        live = [s for s, lim in zip(states, limits) if s.ended is None and len(s.records) < lim]
+        live = [s for s, lim in zip(states, limits, strict=False) if s.ended is None and len(s.records) < lim]
         if not live:
             break
         plans = [_plan(s) for s in live]
         results = solve_many([p[0] for p in plans], [p[1] for p in plans], options)
-        for s, (task, _c), res in zip(live, plans, results):
+        for s, (task, _c), res in zip(live, plans, results, strict=False):
             _advance(s, task, res)
         i += 1
         if progress is not None:
             progress(len(live))
     out = []
-    for s, lim in zip(states, limits):
+    for s, _lim in zip(states, limits, strict=False):
         ended = s.ended or "completed"
         msg = s.message or f"completed {len(s.records)} collisions without a miss"
         traj = {k: np.asarray(v, dtype=float) for k, v in s.traj.items()}

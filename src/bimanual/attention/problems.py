@@ -352,8 +352,8 @@ def solve_many(
     coords = list(coordinations) if coordinations is not None else [None] * len(tasks)
     if len(coords) != len(tasks):
         raise ValueError(f"coordinations must have {len(tasks)} entries, got {len(coords)}")
-    terms = [coordination_terms(t, c) if c is not None else None for t, c in zip(tasks, coords)]
-    kernels = [_kernel(t, tm) for t, tm in zip(tasks, terms)]
+    terms = [coordination_terms(t, c) if c is not None else None for t, c in zip(tasks, coords, strict=False)]
+    kernels = [_kernel(t, tm) for t, tm in zip(tasks, terms, strict=False)]
     groups: dict[tuple[int, int, bool], list[int]] = {}
     for i, t in enumerate(tasks):
         groups.setdefault((t.horizon, t.free_dims, terms[i] is not None), []).append(i)
