@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
 
 from bimanual.attention.problems import (
@@ -87,12 +87,45 @@ def test_solve_tracking_always_valid(task):
     _check(task, solve_tracking(task), coordinated=False)
 
 
+# Found by this property (Hypothesis): bimanual reports not_converged (relative KKT
+# residual 1.0, 300 iterations, objective 4.19249e12) where IPOPT finds 4.18916e12.
+NOT_CONVERGED_TASK = TrackingTask(horizon=7, damping=4.0, control_penalty=63.570487162304254,
+                                  margin=0.001, paddle_position=-2.00001,
+                                  paddle_velocity=3.0878649386170304e-266,
+                                  ball_position=-3.179784373937033, ball_velocity=-2.00001)
+NOT_CONVERGED_COORD = Coordination(damping=1.046497703367131, control_penalty=92.9928439353127,
+                                   position=4.0, margin=0.001, centering=0.0)
+
+
+@pytest.mark.xfail(strict=True, reason="bug in bimanual: solve_attention returns "
+                   "not_converged on some valid tasks (~2% of random draws; see "
+                   "NOT_CONVERGED_TASK)")
 @settings(max_examples=60, deadline=2000, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow],
           phases=[Phase.explicit, Phase.reuse, Phase.generate])
+@example(NOT_CONVERGED_TASK, NOT_CONVERGED_COORD)
 @given(tasks(min_horizon=3), coordinations)
 def test_solve_attention_always_valid(task, coordination):
     _check(task, solve_attention(task, coordination), coordinated=True)
+
+
+@settings(max_examples=60, deadline=2000, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow],
+          phases=[Phase.explicit, Phase.reuse, Phase.generate])
+@example(NOT_CONVERGED_TASK, NOT_CONVERGED_COORD)
+@given(tasks(min_horizon=3), coordinations)
+def test_solve_attention_never_crashes(task, coordination):
+    """Everything of the property above except the not_converged verdict, which the xfail
+    test documents: no exception, no NaN, bounds and |E| <= margin whenever optimal."""
+    res = solve_attention(task, coordination)
+    if res.status.label != "not_converged":
+        _check(task, res, coordinated=True)
+        return
+    q = np.append(res.attention, res.velocity_attention)
+    assert np.all(np.isfinite(q)) and np.all(q >= 0)
+    assert math.isfinite(res.objective) and math.isfinite(res.error)
+    if task.max_attention is not None:
+        assert np.all(q <= task.max_attention)
 
 
 @pytest.mark.xfail(strict=True, reason="bug in bimanual: with horizon 2, k_pL = 0 so "
