@@ -204,15 +204,13 @@ def test_references_agree_with_each_other(tracking, full):
 
 # Minimal instance found by this cross-check: with max_attention = 4.41 the task is feasible
 # (min |E| over the box is < 0.03; IPOPT and SLSQP both reach |E| = 0.03 at cost 36.000235),
-# but bimanual's phase I (L-BFGS-B on E^2 from three starts) stops at |E| = 0.030136 and
-# reports "infeasible".
+# but bimanual's phase I (L-BFGS-B on E^2) used to stop at |E| = 0.030136 from its three
+# starts and report "infeasible"; it now uses ten starts.
 PHASE_ONE_TASK = TrackingTask(horizon=10, damping=1.12, control_penalty=0.63, margin=0.03,
                               paddle_position=0.51, paddle_velocity=-0.06, ball_position=0.38,
                               ball_velocity=-0.166, max_attention=4.41)
 
 
-@pytest.mark.xfail(strict=True, reason="bimanual phase I misses a feasible box point "
-                   "(false 'infeasible'); see PHASE_ONE_TASK")
 def test_phase_one_minimal_instance():
     from bimanual.attention.problems import solve_tracking
 

@@ -16,6 +16,7 @@ import pytest
 from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
 
+from bimanual import TaskError
 from bimanual.attention.problems import (
     Coordination,
     TrackingTask,
@@ -97,9 +98,6 @@ NOT_CONVERGED_COORD = Coordination(damping=1.046497703367131, control_penalty=92
                                    position=4.0, margin=0.001, centering=0.0)
 
 
-@pytest.mark.xfail(strict=True, reason="bug in bimanual: solve_attention returns "
-                   "not_converged on some valid tasks (~2% of random draws; see "
-                   "NOT_CONVERGED_TASK)")
 @settings(max_examples=60, deadline=2000, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow],
           phases=[Phase.explicit, Phase.reuse, Phase.generate])
@@ -128,21 +126,19 @@ def test_solve_attention_never_crashes(task, coordination):
         assert np.all(q <= task.max_attention)
 
 
-@pytest.mark.xfail(strict=True, reason="bug in bimanual: with horizon 2, k_pL = 0 so "
-                   "coordination_terms gives gamma_left = inf and the objective / "
-                   "estimated_next_attention of solve_attention are inf")
-def test_solve_attention_horizon_two_finite():
+def test_solve_attention_horizon_two_is_rejected():
+    # with horizon 2 no input reaches the opposing paddle's x_p[N] (k_pL = 0): eq. (20) is
+    # undefined, so coordination asks for horizon >= 3 and says so
     task = TrackingTask(horizon=2, damping=0.0, control_penalty=1.0, margin=1.0,
                         ball_velocity=1.0)
     coordination = Coordination(damping=0.0, control_penalty=1.0, position=0.0, margin=1.0,
                                 centering=0.0)
-    _check(task, solve_attention(task, coordination), coordinated=True)
+    with pytest.raises(TaskError, match="horizon.*>= 3 with coordination"):
+        solve_attention(task, coordination)
 
 
-@pytest.mark.xfail(strict=True, reason="bug in bimanual: status not_converged (relative KKT "
-                   "residual 2e-4 > 1e-6) although IPOPT solves it; the q_v / q_hat part "
-                   "dominates the objective and q_p[N] stays off the active |E| = margin")
 def test_solve_attention_not_converged_instance():
+    # found by the property below: the active constraint |E| = margin was once missed
     task = TrackingTask(horizon=9, damping=0.0, control_penalty=0.03, margin=0.9,
                         paddle_position=0.0, paddle_velocity=-1.44, ball_position=0.0,
                         ball_velocity=0.03, attention_dims=1)

@@ -90,6 +90,9 @@ class RallyConfig:
                          paddle_position=p.position, paddle_velocity=p.velocity,
                          attention_dims=self.attention_dims, max_attention=self.max_attention)
         Coordination(1.0, 1.0, 0.0, self.coordination_margin, self.centering)
+        if self.coordination and self.horizon < 3:
+            raise ValueError("RallyConfig.horizon must be >= 3 with coordination (with horizon "
+                             "2 no input reaches x_p[N])")
 
     def paddle(self, side: str) -> PaddleConfig:
         return self.left if side == "left" else self.right

@@ -36,12 +36,17 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ._kernel import error_only, error_terms
+from ._newton import newton_kkt
 
 __all__ = ["SolverOptions", "Objective", "solve_batch", "BatchSolution"]
 
 # status codes of the batch solver
 OPTIMAL, INFEASIBLE, NOT_CONVERGED = 0, 1, 2
 MU_FACTOR = 0.02  # barrier parameter reduction per centring step
+MU0_FACTOR = 1.0  # initial barrier parameter: f(w0) / (number of barrier terms)
+CENTRED_FACTOR = 1.0  # centred when the Newton decrement^2 <= this * mu
+COARSE_TOLERANCE = 1e-2  # barrier gap at which the Newton-KKT stage takes over
+ACTIVE_FRACTION = 1e-2  # |E| within this fraction of ε counts as the active side
 
 
 @dataclass(frozen=True)
@@ -209,7 +214,11 @@ def _phase_one(p, z, r, eps, upper, i_err):
 
     bounds = [(0.0, float(u)) if np.isfinite(u) else (0.0, None) for u in upper]
     finite_u = np.where(np.isfinite(upper), upper, 1e12 * r / max(p[i_err, i_err], 1e-300))
-    starts = [finite_u, 0.5 * finite_u, np.eye(m)[i_err] * finite_u]
+    # E^2 is not convex over the box: several starts (corners, faces, seeded interior points)
+    rng = np.random.default_rng(0)
+    prof = 0.5 ** np.abs(np.arange(m) - i_err)
+    starts = [finite_u, 0.5 * finite_u, np.eye(m)[i_err] * finite_u, prof * finite_u]
+    starts += [rng.uniform(0.0, 1.0, m) * finite_u for _ in range(6)]
     best_w, best_e = np.zeros(m), abs(float(z[i_err]))
     for w0 in starts:
         res = minimize(fun, w0, jac=True, method="L-BFGS-B", bounds=bounds,
@@ -217,6 +226,8 @@ def _phase_one(p, z, r, eps, upper, i_err):
         e = float(np.sqrt(max(res.fun, 0.0)))
         if e < best_e:
             best_w, best_e = np.asarray(res.x, dtype=float), e
+        if best_e < 0.5 * eps:
+            break
     return best_w, best_e
 
 
@@ -390,8 +401,8 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
     run = todo[~np.isnan(w0[:, 0])]
     w0 = w0[~np.isnan(w0[:, 0])]
     if run.size:
-        sol = _barrier(p[run], z[run], r[run], eps[run], upper[run], i_err,
-                       objective.take(run), w0, opts, history)
+        sol = _two_stage(p[run], z[run], r[run], eps[run], upper[run], i_err,
+                         objective.take(run), w0, opts, history)
         out_w[run], status[run], iters[run] = sol["w"], sol["status"], sol["iterations"]
         lam_out[run], err_out[run] = sol["lam"], sol["err"]
 
@@ -405,14 +416,74 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
     return BatchSolution(out_w, status, err, lam_out, iters, np.nan_to_num(kkt, nan=0.0), f)
 
 
-def _barrier(p, z, r, eps, upper, i_err, objective, w, opts, history=None):
+def _newton_either(p, z, r, eps, upper, i_err, objective, w, err):
+    """Newton-KKT from ``w`` with the constraint guessed active when ``|E|`` is within
+    ``ACTIVE_FRACTION`` of ``ε``; tasks that fail are retried with the other guess."""
+    sigma = np.where(err >= 0, 1.0, -1.0)
+    active = (eps - np.abs(err)) <= ACTIVE_FRACTION * eps
+    wn, lam, conv, nit = newton_kkt(p, z, r, eps, upper, i_err, objective, w0=w,
+                                    active=active, sigma=sigma)
+    again = np.nonzero(~conv)[0]
+    if again.size:
+        w2, lam2, conv2, nit2 = newton_kkt(p[again], z[again], r[again], eps[again],
+                                           upper[again], i_err, objective.take(again),
+                                           w0=w[again], active=~active[again],
+                                           sigma=sigma[again])
+        sel = again[conv2]
+        wn[sel], lam[sel], conv[sel] = w2[conv2], lam2[conv2], True
+        nit[again] += nit2
+    return wn, lam, conv, nit
+
+
+def _two_stage(p, z, r, eps, upper, i_err, objective, w0, opts, history=None):
+    """Barrier to a coarse gap (the central path picks the basin of the optimum), then
+    active-set Newton on the KKT equations; tasks the Newton stage does not certify continue
+    on the central path to the full tolerance and are polished."""
+    coarse = max(opts.tolerance, COARSE_TOLERANCE)
+    st1 = _barrier(p, z, r, eps, upper, i_err, objective, w0, opts, history,
+                   tolerance=coarse, polish=False)
+    wn, lam, conv, nit = _newton_either(p, z, r, eps, upper, i_err, objective, st1["w"],
+                                        st1["err"])
+    out = {"w": wn, "status": np.where(conv, OPTIMAL, NOT_CONVERGED),
+           "iterations": st1["iterations"] + nit, "lam": lam,
+           "err": error_only(p, z, wn, r, i_err)}
+    rest = np.nonzero(~conv)[0]
+    if rest.size:
+        st2 = _barrier(p[rest], z[rest], r[rest], eps[rest], upper[rest], i_err,
+                       objective.take(rest), st1["w"][rest], opts, None,
+                       mu0=st1["mu"][rest])
+        for key in ("w", "status", "lam", "err"):
+            out[key][rest] = st2[key]
+        out["iterations"][rest] += st2["iterations"]
+        # a last Newton attempt from the end of the central path
+        w3, lam3, conv3, nit3 = _newton_either(p[rest], z[rest], r[rest], eps[rest],
+                                               upper[rest], i_err, objective.take(rest),
+                                               st2["w"], st2["err"])
+        f2 = objective.take(rest)(st2["w"])[0]
+        f3 = objective.take(rest)(w3)[0]
+        take = conv3 & (f3 <= f2 * (1 + 1e-9) + 1e-300)
+        sel = rest[take]
+        out["w"][sel], out["lam"][sel] = w3[take], lam3[take]
+        out["err"][sel] = error_only(p[sel], z[sel], w3[take], r[sel], i_err)
+        out["status"][sel] = OPTIMAL
+        out["iterations"][rest] += nit3
+    if history is not None:
+        history.append(out["w"].copy())
+    return out
+
+
+def _barrier(p, z, r, eps, upper, i_err, objective, w, opts, history=None, tolerance=None,
+             mu0=None, polish=None):
     b, m = w.shape
+    w = w.copy()
+    tol = opts.tolerance if tolerance is None else tolerance
+    polish = opts.polish if polish is None else polish
     if history is not None:
         history.append(w.copy())
     finite = np.isfinite(upper)
     n_barrier = m + finite.sum(-1) + 2
     f0, _, _ = objective(w)
-    mu = np.maximum(f0, 1e-12) / n_barrier
+    mu = MU0_FACTOR * np.maximum(f0, 1e-12) / n_barrier if mu0 is None else mu0.copy()
     done = np.zeros(b, dtype=bool)
     iters = np.zeros(b, dtype=int)
     stalls = np.zeros(b, dtype=int)
@@ -447,10 +518,10 @@ def _barrier(p, z, r, eps, upper, i_err, objective, w, opts, history=None):
         gs = grad * dsc
         step = -np.einsum("bij,bj->bi", vec, np.einsum("bji,bj->bi", vec, gs) / lam_e) * dsc
         dec = -np.einsum("bi,bi->b", grad, step)  # Newton decrement squared
-        centred = dec <= mua
+        centred = dec <= CENTRED_FACTOR * mua
         iters[act] += 1
         # finished when the barrier gap n*mu is tiny relative to the objective
-        gap_ok = centred & (n_barrier[act] * mua <= opts.tolerance * np.maximum(f, 1e-300))
+        gap_ok = centred & (n_barrier[act] * mua <= tol * np.maximum(f, 1e-300))
         stuck = stalls[act] >= 3
         finish = gap_ok | stuck
         done[act[finish]] = True
@@ -493,9 +564,9 @@ def _barrier(p, z, r, eps, upper, i_err, objective, w, opts, history=None):
     f, gf, hf = objective(w)
     err = error_only(p, z, w, r, i_err)
     lam = mu * (1.0 / (eps - np.abs(err)))  # multiplier of the near side
-    if opts.polish:
+    if polish:
         w, lam, _ok = _polish(p, z, r, eps, upper, i_err, objective, w, lam, mu)
         err = error_only(p, z, w, r, i_err)
         if history is not None:
             history.append(w.copy())
-    return {"w": w, "status": status, "iterations": iters, "lam": lam, "err": err}
+    return {"w": w, "status": status, "iterations": iters, "lam": lam, "err": err, "mu": mu}

@@ -209,6 +209,9 @@ def coordination_terms(task: TrackingTask, coordination: Coordination) -> Coordi
     paddle's own damping and the same horizon.
     """
     n = task.horizon
+    if n < 3:
+        raise TaskError("horizon", "must be >= 3 with coordination: with horizon 2 no input "
+                        "reaches the opposing paddle's x_p[N] (k_pL = 0, eq. 19)")
     a_bar_r, b_bar_r = _lifted(float(task.damping), n)
     _, b_bar_l = _lifted(float(coordination.damping), n)
     y_n = task.ball_at_collision
@@ -221,7 +224,7 @@ def coordination_terms(task: TrackingTask, coordination: Coordination) -> Coordi
     b_v_r = b_bar_r[-2]  # b_vR[N]: velocity row at t = N
     k_pl = float(b_p_l @ b_p_l)
     k_vr = float(b_v_r @ b_v_r)
-    gamma_l = float(coordination.control_penalty) / k_pl if k_pl > 0 else math.inf
+    gamma_l = float(coordination.control_penalty) / k_pl
     gamma_r = float(task.control_penalty) / k_vr
     kappa1 = y_n - x_l  # Eq. (20)
     kappa2 = vy + v_o
