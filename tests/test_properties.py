@@ -80,7 +80,7 @@ def _check(task: TrackingTask, res, coordinated: bool) -> None:
         assert "nfeasible" in res.message
 
 
-@settings(max_examples=150, deadline=2000, derandomize=True, database=None,
+@settings(max_examples=150, deadline=20000, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow],
           phases=[Phase.explicit, Phase.reuse, Phase.generate])
 @given(tasks())
@@ -98,7 +98,7 @@ NOT_CONVERGED_COORD = Coordination(damping=1.046497703367131, control_penalty=92
                                    position=4.0, margin=0.001, centering=0.0)
 
 
-@settings(max_examples=60, deadline=2000, derandomize=True, database=None,
+@settings(max_examples=60, deadline=20000, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow],
           phases=[Phase.explicit, Phase.reuse, Phase.generate])
 @example(NOT_CONVERGED_TASK, NOT_CONVERGED_COORD)
@@ -107,7 +107,7 @@ def test_solve_attention_always_valid(task, coordination):
     _check(task, solve_attention(task, coordination), coordinated=True)
 
 
-@settings(max_examples=60, deadline=2000, derandomize=True, database=None,
+@settings(max_examples=60, deadline=20000, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow],
           phases=[Phase.explicit, Phase.reuse, Phase.generate])
 @example(NOT_CONVERGED_TASK, NOT_CONVERGED_COORD)

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
+from ._compiled import HAVE_NUMBA, solve_compiled
 from ._kernel import error_only, error_terms
 from ._newton import newton_kkt
 
@@ -61,11 +62,17 @@ class SolverOptions:
         Newton iterations of the barrier phase.
     polish : bool
         Finish with an active-set Newton step on the KKT equations.
+    backend : {"auto", "compiled", "numpy"}
+        ``"compiled"`` runs the numba-compiled fast path (:mod:`._compiled`, needs the
+        ``fast`` extra) and hands the tasks it cannot certify to the NumPy implementation;
+        ``"numpy"`` uses only the NumPy implementation; ``"auto"`` picks ``"compiled"`` when
+        numba is installed.
     """
 
     tolerance: float = 1e-9
     max_iterations: int = 300
     polish: bool = True
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
         if not (0 < self.tolerance < 1):
@@ -74,6 +81,12 @@ class SolverOptions:
             raise ValueError(
                 f"SolverOptions.max_iterations must be >= 1, got {self.max_iterations}"
             )
+        if self.backend not in ("auto", "compiled", "numpy"):
+            raise ValueError("SolverOptions.backend must be 'auto', 'compiled' or 'numpy', "
+                             f"got {self.backend!r}")
+        if self.backend == "compiled" and not HAVE_NUMBA:
+            raise ValueError("SolverOptions.backend='compiled' needs numba: "
+                             "pip install bimanual[fast]")
 
 
 class Objective:
@@ -222,7 +235,7 @@ def _phase_one(p, z, r, eps, upper, i_err):
     best_w, best_e = np.zeros(m), abs(float(z[i_err]))
     for w0 in starts:
         res = minimize(fun, w0, jac=True, method="L-BFGS-B", bounds=bounds,
-                       options={"ftol": 1e-30, "gtol": 1e-30, "maxiter": 500})
+                       options={"ftol": 1e-30, "gtol": 1e-30, "maxiter": 200})
         e = float(np.sqrt(max(res.fun, 0.0)))
         if e < best_e:
             best_w, best_e = np.asarray(res.x, dtype=float), e
@@ -400,6 +413,24 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
             status[t] = INFEASIBLE
     run = todo[~np.isnan(w0[:, 0])]
     w0 = w0[~np.isnan(w0[:, 0])]
+    use_compiled = (opts.backend == "compiled" or (opts.backend == "auto" and HAVE_NUMBA))
+    if run.size and use_compiled and history is None:
+        sub = objective.take(run)
+        coord = None
+        if sub.coordination is not None:
+            c = sub.coordination
+            coord = np.stack([c["gamma_left"], c["gamma_right"], c["alpha"], c["beta"],
+                              c["margin"]], axis=1)
+        wc, lc, okc, itc = solve_compiled(
+            p[run], z[run], r[run], eps[run], upper[run], i_err, coord, w0,
+            tolerance=max(opts.tolerance, 1e-12), coarse=max(opts.tolerance, COARSE_TOLERANCE),
+            max_iter=opts.max_iterations, mu_factor=MU_FACTOR, centred_factor=CENTRED_FACTOR,
+            mu0_factor=MU0_FACTOR, active_fraction=ACTIVE_FRACTION)
+        done = run[okc]
+        out_w[done], lam_out[done], iters[done] = wc[okc], lc[okc], itc[okc]
+        err_out[done] = error_only(p[done], z[done], wc[okc], r[done], i_err)
+        status[done] = OPTIMAL
+        run, w0 = run[~okc], w0[~okc]
     if run.size:
         sol = _two_stage(p[run], z[run], r[run], eps[run], upper[run], i_err,
                          objective.take(run), w0, opts, history)

@@ -1,0 +1,44 @@
+"""The compiled fast path (numba) against the NumPy implementation of the same method."""
+
+import numpy as np
+import pytest
+from conftest import random_task
+
+from bimanual.attention import Coordination, SolverOptions, solve_many
+from bimanual.attention._compiled import HAVE_NUMBA
+
+pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
+
+
+def _pairs(rng, n, coordinated, bounded):
+    tasks, coords = [], []
+    for i in range(n):
+        kw = {"attention_dims": None if i % 2 else 4}
+        if bounded:
+            kw["max_attention"] = float(rng.uniform(1.0, 50.0))
+        tasks.append(random_task(rng, **kw))
+        coords.append(Coordination(damping=float(rng.uniform(0.2, 4)), control_penalty=1.0,
+                                   position=float(rng.normal(0, 0.5)),
+                                   margin=float(rng.choice([0.03, 0.1])),
+                                   centering=float(rng.choice([1.0, 0.73, 0.55])))
+                      if coordinated else None)
+    return tasks, coords
+
+
+@pytest.mark.parametrize("coordinated", [False, True])
+@pytest.mark.parametrize("bounded", [False, True])
+def test_compiled_equals_numpy(rng, coordinated, bounded):
+    tasks, coords = _pairs(rng, 120, coordinated, bounded)
+    fast = solve_many(tasks, coords, SolverOptions(backend="compiled"))
+    ref = solve_many(tasks, coords, SolverOptions(backend="numpy"))
+    for a, b in zip(fast, ref, strict=True):
+        assert a.status == b.status, (a.message, b.message)
+        if b.status.label == "optimal":
+            assert a.objective == pytest.approx(b.objective, rel=1e-8, abs=1e-12)
+            assert np.allclose(a.attention, b.attention, rtol=1e-5, atol=1e-8)
+            assert a.kkt_residual <= 1e-6
+
+
+def test_backend_option_is_validated():
+    with pytest.raises(ValueError, match="backend"):
+        SolverOptions(backend="gpu")
