@@ -293,6 +293,78 @@ def reproduce(
                   f"{summary.seconds:.1f} s (see REPORT.md and report.html)")
 
 
+# ---------------------------------------------------------------- sweep
+
+
+@app.command()
+@guarded
+def sweep(
+    sweep_file: Annotated[str, typer.Argument(
+        metavar="SWEEP.toml", help="A sweep file, or a shipped sweep name (survival, "
+        "asymmetry-centering).", show_default=False)],
+    out: Annotated[str | None, typer.Option(
+        "--out", metavar="DIR", help="Output directory [default: <sweep name>-sweep].",
+        show_default=False)] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", metavar="ADDRESS", help="Connect to a running Dask scheduler, e.g. "
+        "tcp://host:8786 (default: start a local cluster).")] = None,
+    workers: Annotated[int, typer.Option(
+        "--workers", min=1, help="Worker processes of the local cluster.")] = 2,
+    plot: Annotated[tuple[str, str] | None, typer.Option(
+        "--plot", metavar="X_KEY Y_KEY", help="Swept keys of the summary heatmaps "
+        "[default: the first two].", show_default=False)] = None,
+    samples: Annotated[int | None, typer.Option(
+        "--samples", min=1, help="Override [random] samples (e.g. a quick run).")] = None,
+    collisions: Annotated[int | None, typer.Option(
+        "--collisions", min=1, max=100_000, help="Override the collisions per rally.")] = None,
+    chunk_size: Annotated[int | None, typer.Option(
+        "--chunk-size", min=1, help="Override the points per Dask task.")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+) -> None:
+    """Run a parameter sweep on Dask; write Parquet parts, print a summary, plot summary.png.
+
+    Results are written per chunk as they arrive into DIR/parts/; rerunning the same command
+    resumes (only missing chunks are computed). Exit 2 on a bad sweep file, on --plot keys
+    that are not swept, or when DIR holds a different sweep.
+    """
+    from .sweep_plots import default_axes, plot_heatmaps
+    from .sweeps import SweepError, load_results, load_sweep, run_sweep, summarize
+
+    try:
+        spec = load_sweep(sweep_file, samples=samples, collisions=collisions,
+                          chunk_size=chunk_size)
+    except SweepError as exc:
+        raise InputError(str(exc)) from None
+    axes = ("scenario", *spec.axes)
+    if plot is not None:
+        for key in plot:
+            if key not in axes:
+                raise InputError(f"--plot: {key!r} is not a swept key (swept: "
+                                 f"{', '.join(axes)})")
+    out_dir = Path(out or f"{spec.name}-sweep")
+    try:
+        run = run_sweep(spec, out_dir, scheduler=scheduler, progress=not quiet,
+                        workers=workers)
+    except SweepError as exc:
+        raise InputError(str(exc)) from None
+    df = load_results(out_dir)
+    console = _console()
+    table = Table(title=f"sweep {spec.name}: {run.n_points} points in {run.n_chunks} chunks "
+                  f"({len(run.computed)} computed, {len(run.skipped)} resumed) in "
+                  f"{run.seconds:.1f} s", title_justify="left")
+    for name in ("scenario", "points", "survival", "mean survived", "median attention 12"):
+        table.add_column(name, justify="left" if name == "scenario" else "right")
+    for row in summarize(df).itertuples(index=False):
+        table.add_row(Text(str(row.scenario)), str(row.points), f"{row.survival:.3f}",
+                      f"{row.mean_survived:.2f}", f"{row.median_attention_12:.4g}")
+    console.print(table)
+    x, y = plot if plot is not None else default_axes(df, spec.axes)
+    fig = plot_heatmaps(df, x, y, title=f"{spec.name}: {len(df)} points")
+    fig.savefig(out_dir / "summary.png", dpi=120)
+    console.print(f"wrote {out_dir}/parts/ ({run.n_chunks} Parquet files), "
+                  f"{out_dir}/sweep.json and {out_dir}/summary.png")
+
+
 def main() -> None:
     """Console-script entry point (``bimanual``)."""
     app()
