@@ -365,6 +365,112 @@ def sweep(
                   f"{out_dir}/sweep.json and {out_dir}/summary.png")
 
 
+# ---------------------------------------------------------------- bench
+
+
+def _bench_tables(res: dict[str, Any], console: Console) -> None:
+    meta = res["meta"]
+    console.print(f"bimanual {meta['bimanual']} on {meta['cpu_model']} ({meta['cpu_count']} "
+                  f"CPUs), Python {meta['python']}, NumPy {meta['numpy']}, {meta['date']}; "
+                  "ratios are reference / bimanual in this run (> 1: bimanual faster)")
+    for key in ("tracking", "attention"):
+        if key not in res:
+            continue
+        sec = res[key]
+        table = Table(title=f"{key}: {sec['problem']}, N = {sec['horizon']}, "
+                      f"{sec['n_tasks']} tasks", title_justify="left")
+        for name in ("method", "median time", "ratio vs bimanual", "max objective gap",
+                     "feasible", "worse than best"):
+            table.add_column(name, justify="left" if name == "method" else "right")
+        for name, row in sec["methods"].items():
+            table.add_row(name, f"{row['median_s'] * 1e3:.3g} ms",
+                          f"{row['ratio_vs_bimanual']:.3g}", f"{row['max_rel_gap']:.2g}",
+                          f"{row['n_feasible']}/{sec['n_tasks']}",
+                          str(row["n_worse_than_best"]))
+        console.print(table)
+    if "batch" in res:
+        b = res["batch"]
+        console.print(f"batch: solve_many on {b['n_tasks']} tasks in {b['seconds']:.3g} s = "
+                      f"{b['solves_per_s']:.4g} solves/s ({b['speedup_vs_single']:.3g}x single "
+                      f"solves); {b['n_checked']} checked against single solves: max relative "
+                      f"objective difference {b['check_max_rel_objective_diff']:.2g}")
+    if "horizon" in res:
+        h = res["horizon"]
+        table = Table(title=f"horizon scaling (growth exponent: bimanual "
+                      f"{h['exponent_bimanual']:.3g}, ipopt-mx {h['exponent_ipopt_mx']:.3g})",
+                      title_justify="left")
+        for name in ("N", "bimanual", "repeats", "ipopt-mx", "ratio vs bimanual", "status"):
+            table.add_column(name, justify="right")
+        for row in h["rows"]:
+            if row.get("skipped"):
+                table.add_row(str(row["horizon"]), "skipped", "", "", "",
+                              f"predicted {row['predicted_s']:.3g} s")
+                continue
+            ipo = row.get("ipopt_mx_s")
+            table.add_row(str(row["horizon"]), f"{row['bimanual_s'] * 1e3:.4g} ms",
+                          str(row["repeats"]), "" if ipo is None else f"{ipo * 1e3:.4g} ms",
+                          "" if ipo is None else f"{row['ipopt_mx_ratio_vs_bimanual']:.3g}",
+                          row["status"])
+        console.print(table)
+    if "rallies" in res:
+        s, r = res["rallies"]["shipped"], res["rallies"]["random"]
+        console.print(f"rallies: {s['n_scenarios']} shipped scenarios x {s['collisions']} "
+                      f"collisions in {s['seconds']:.3g} s ({s['collisions_per_s']:.3g} "
+                      f"collisions/s); {r['n_rallies']} random rallies ({r['scenario']}) in "
+                      f"{r['seconds']:.3g} s = {r['rallies_per_s']:.3g} rallies/s "
+                      f"({r['collisions_per_s']:.3g} collisions/s)")
+
+
+@app.command()
+@guarded
+def bench(
+    as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] =
+    False,
+    quick: Annotated[bool, typer.Option("--quick", help="Smaller sizes (about a minute).")] =
+    False,
+    out: Annotated[str | None, typer.Option(
+        "--out", metavar="FILE", help="Also write the results as JSON to FILE.")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the task sets.")] = 0,
+    tasks: Annotated[int | None, typer.Option(
+        "--tasks", min=1, help="Override the number of single-solve tasks.")] = None,
+    batch: Annotated[int | None, typer.Option(
+        "--batch", min=1, help="Override the solve_many batch size.")] = None,
+    horizons: Annotated[str | None, typer.Option(
+        "--horizons", metavar="N,N,...", help="Override the horizons of the scaling run.")] =
+    None,
+    rallies: Annotated[int | None, typer.Option(
+        "--rallies", min=1, help="Override the number of random rallies.")] = None,
+    collisions: Annotated[int | None, typer.Option(
+        "--collisions", min=1, help="Override the collisions per rally.")] = None,
+) -> None:
+    """Benchmark the attention solver against IPOPT and SLSQP in one run (ratios count)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .bench import run_benchmarks
+
+    try:
+        hz = None if horizons is None else [int(v) for v in horizons.split(",") if v.strip()]
+    except ValueError:
+        raise InputError(f"--horizons must be integers separated by commas, got "
+                         f"{horizons!r}") from None
+    if hz is not None and (not hz or min(hz) < 2):
+        raise InputError(f"--horizons must be integers >= 2, got {horizons!r}")
+    with Progress(TextColumn("{task.description:<12}"), BarColumn(), TimeElapsedColumn(),
+                  console=Console(stderr=True)) as bar:
+        job = bar.add_task("starting", total=1.0)
+        res = run_benchmarks(quick=quick, seed=seed, n_tasks=tasks, n_batch=batch,
+                             horizons=hz, n_rallies=rallies, collisions=collisions,
+                             n_check=None if batch is None else min(batch, 20),
+                             progress=lambda stage, frac: bar.update(
+                                 job, description=stage, completed=frac))
+    if out:
+        Path(out).write_text(json.dumps(_finite(res), indent=1, allow_nan=False) + "\n")
+    if as_json:
+        print(dumps(res))
+    else:
+        _bench_tables(res, _console())
+
+
 def main() -> None:
     """Console-script entry point (``bimanual``)."""
     app()

@@ -1,0 +1,539 @@
+r"""Benchmarks of the upper-layer solver (paper §IV) against the reference solvers, in one run.
+
+Every timing here is taken in the same process and, within one section, interleaved task by
+task over the methods, so that the *ratios* ``reference / bimanual`` are meaningful even on
+a noisy machine (absolute times are not: they change from run to run).
+
+Sections of :func:`run_benchmarks` (keys of the returned dict):
+
+* ``tracking`` — one solve of eq. (10) per random task: :func:`bimanual.attention.solve_tracking`
+  against CasADi+IPOPT (``mx`` and ``sx``, single start from the 1-D closed form), IPOPT-MX
+  with the reference's own multi-start, and SciPy SLSQP with its multi-start.
+* ``attention`` — the same for eq. (24) with a random :class:`Coordination`
+  (:func:`bimanual.attention.solve_attention`).
+* ``batch`` — throughput of :func:`bimanual.attention.solve_many` and agreement with single
+  solves on a subset.
+* ``horizon`` — time per solve for finer discretisations ``N`` of the same flight, and the
+  fitted growth exponent ``d log t / d log N``.
+* ``rallies`` — the shipped scenarios (§V-C) and a batch of random rallies.
+
+Task distribution (seeded): ``N = 10``, ``δ ~ U(0.2, 4)``, paddle position ``~ N(0, 0.5)``,
+paddle velocity ``~ N(0, 0.2)``, ball position ``~ N(0, 0.5)``, ball velocity
+``~ N(0, 0.1)``, ``ε = 0.03``, ``r = 1``, full horizon; only tasks that need attention,
+``|z_N| > ε`` (``z_N`` the zero-input miss distance). Coordinations: opposing damping
+``~ U(0.2, 4)``, ``r_L = 1``, position ``~ N(0, 0.5)``, ``ε_c = 0.03``, centering 1.
+
+Objective gaps are relative to the best *feasible* objective of all methods on the task,
+``(J_m - J_best) / J_best``; feasibility of every method (bimanual included) is judged by
+the reference's own check :meth:`bimanual.reference.ReferenceData.feasible`.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .attention import Coordination, TrackingTask, solve_attention, solve_many, solve_tracking
+from .dynamics import paddle_matrices
+from .results import Status
+
+__all__ = [
+    "run_benchmarks",
+    "random_tasks",
+    "random_coordinations",
+    "scaled_task",
+    "machine_info",
+    "bench_single",
+    "bench_batch",
+    "bench_horizon",
+    "bench_rallies",
+    "QUICK",
+    "FULL",
+]
+
+Progress = Callable[[str, float], None] | None
+
+#: Sizes of the full run.
+FULL: dict[str, Any] = {"n_tasks": 100, "n_batch": 20_000, "n_check": 50,
+                        "horizons": (10, 30, 100, 300, 1000), "horizon_repeats": 5,
+                        "n_rallies": 500, "collisions": 40}
+#: Sizes of ``quick=True``.
+QUICK: dict[str, Any] = {"n_tasks": 30, "n_batch": 2_000, "n_check": 20,
+                         "horizons": (10, 30, 100), "horizon_repeats": 3,
+                         "n_rallies": 50, "collisions": 40}
+
+GAP_TOL = 1e-6  # relative objective gap above which a method counts as "worse than best"
+IPOPT_START = ("single start from the 1-D closed form (the reference's first start: "
+               "q_p[N] = gamma max(|z_N|/eps - 1, 0), other entries 0, q_v[N] = 0)")
+
+
+def _ref():
+    from . import reference  # CasADi is imported lazily by reference.ipopt_solver
+
+    return reference
+
+
+# ---------------------------------------------------------------- task sets
+
+
+def _zero_input_miss(task: TrackingTask) -> float:
+    """``z_N``: ball position at ``t = N`` minus the coasting paddle's position (m)."""
+    a, _ = paddle_matrices(float(task.damping))
+    x = np.linalg.matrix_power(a, task.horizon - 1) @ task.paddle_state
+    return float(task.ball_at_collision - x[1])
+
+
+def random_tasks(rng: np.random.Generator, count: int, horizon: int = 10) -> list[TrackingTask]:
+    """``count`` random tracking tasks that need attention (``|z_N| > margin``).
+
+    The distribution is the one of the module docstring; rejected draws are redrawn.
+    """
+    out: list[TrackingTask] = []
+    while len(out) < count:
+        d, pp, pv, bp, bv = (rng.uniform(0.2, 4.0), rng.normal(0, 0.5), rng.normal(0, 0.2),
+                             rng.normal(0, 0.5), rng.normal(0, 0.1))
+        t = TrackingTask(horizon=horizon, damping=float(d), control_penalty=1.0, margin=0.03,
+                         paddle_position=float(pp), paddle_velocity=float(pv),
+                         ball_position=float(bp), ball_velocity=float(bv))
+        if abs(_zero_input_miss(t)) > t.margin:
+            out.append(t)
+    return out
+
+
+def random_coordinations(rng: np.random.Generator, count: int) -> list[Coordination]:
+    """``count`` random opposing paddles (module docstring)."""
+    return [Coordination(damping=float(rng.uniform(0.2, 4.0)), control_penalty=1.0,
+                         position=float(rng.normal(0, 0.5)), margin=0.03, centering=1.0)
+            for _ in range(count)]
+
+
+def scaled_task(task: TrackingTask, horizon: int) -> TrackingTask:
+    r"""The flight of ``task`` (given at ``N = 10``) discretised with ``horizon`` steps.
+
+    One step lasts ``10/N`` of the original step, so every per-step rate is scaled by
+    ``s = 10/N``: ball velocity, paddle velocity and damping (``δ`` is per step). Positions,
+    the margin ``ε`` and ``r`` are unchanged. The flight lasts ``N`` steps of ``10/N``
+    (``t = 1`` is one step after the last collision), i.e. the same duration; the initial
+    states at ``t = 1`` are kept, so the ball at the collision differs by less than one
+    original step of its motion. ``r`` is not rescaled: the LQ trade-off of eq. (9) is per
+    step, so this is the same *flight*, not exactly the same optimisation (the optimal
+    attention changes with ``N``).
+    """
+    s = 10.0 / horizon
+    return TrackingTask(horizon=horizon, damping=task.damping * s,
+                        control_penalty=task.control_penalty, margin=task.margin,
+                        paddle_position=task.paddle_position,
+                        paddle_velocity=task.paddle_velocity * s,
+                        ball_position=task.ball_position, ball_velocity=task.ball_velocity * s)
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU count, Python, NumPy, SciPy and CasADi versions, platform."""
+    import scipy
+
+    from . import __version__
+
+    info: dict[str, Any] = {
+        "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "cpu_count": os.cpu_count(), "machine": platform.machine(),
+        "platform": platform.platform(), "python": platform.python_version(),
+        "numpy": np.__version__, "scipy": scipy.__version__, "bimanual": __version__,
+    }
+    try:
+        import casadi
+
+        info["casadi"] = casadi.__version__
+    except ImportError:  # pragma: no cover - depends on the environment
+        info["casadi"] = None
+    try:
+        with open("/proc/cpuinfo") as fh:
+            models = [ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")]
+        info["cpu_model"] = models[0] if models else platform.processor()
+    except OSError:  # pragma: no cover - non-Linux
+        info["cpu_model"] = platform.processor()
+    return info
+
+
+# ---------------------------------------------------------------- the methods of one solve
+
+
+def _bimanual(task: TrackingTask, coord: Coordination | None):
+    return solve_tracking(task) if coord is None else solve_attention(task, coord)
+
+
+def _bimanual_w(res, coord: Coordination | None) -> np.ndarray:
+    """The result in the reference's variables ``w = (q_p free entries[, q_v[N]])``."""
+    k = int(res.attention_dims)
+    w = np.asarray(res.attention, dtype=float)[-k:]
+    return np.append(w, res.velocity_attention) if coord is not None else w
+
+
+def _ipopt_single(task: TrackingTask, coord: Coordination | None, formulation: str):
+    """IPOPT from one start (the reference's first one), on the reference's cached NLP.
+
+    :func:`bimanual.reference.ipopt_solve` always runs all its starts; this wraps its
+    pieces to time a single IPOPT call.
+    """
+    ref = _ref()
+    data = ref.ReferenceData(task, coord)
+    solver = ref.ipopt_solver(data.horizon, data.free_dims, data.coordinated, formulation)
+    sc, m = data.scale, data.m
+    ub = data.upper / sc if math.isfinite(data.upper) else math.inf
+    lbx = [0.0] * m + ([0.0] if data.coordinated else [])
+    ubx = [ub] * m + ([math.inf] if data.coordinated else [])
+    lbg = [-data.eps] + ([0.0, 0.0] if data.coordinated else [])
+    ubg = [data.eps] + ([math.inf, math.inf] if data.coordinated else [])
+    w0 = data.starts(0)[0]
+    x0 = list(w0 / sc) + ([data.slack_start(w0) / sc] if data.coordinated else [])
+    try:
+        sol = solver(x0=x0, p=data.param_vector(), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        w = np.asarray(sol["x"], dtype=float).ravel()[:m] * sc
+    except RuntimeError:
+        w = np.full(m, np.nan)
+    return w
+
+
+def _methods(coord_problem: bool) -> dict[str, Callable]:
+    """name -> f(task, coord) returning the reference-space ``w`` (or a bimanual result)."""
+    ref = _ref()
+
+    def ms(task, coord, **kw):
+        return ref.ipopt_solve(task, coord, **kw)["w"]
+
+    return {
+        "bimanual": _bimanual,
+        "ipopt-mx": lambda t, c: _ipopt_single(t, c, "mx"),
+        "ipopt-sx": lambda t, c: _ipopt_single(t, c, "sx"),
+        "ipopt-mx-multistart": lambda t, c: ms(t, c, formulation="mx"),
+        "slsqp-multistart": lambda t, c: ref.slsqp_solve(t, c)["w"],
+    }
+
+
+_DESCRIPTIONS = {
+    "bimanual": "bimanual.attention.solve_tracking / solve_attention (public API, current "
+                "fast path)",
+    "ipopt-mx": f"CasADi MX + IPOPT (exact Hessian, linear-solve node), {IPOPT_START}",
+    "ipopt-sx": f"CasADi SX expanded + IPOPT, {IPOPT_START}",
+    "ipopt-mx-multistart": "bimanual.reference.ipopt_solve(formulation='mx') as shipped: "
+                           "all its starts (n_random=2), best feasible",
+    "slsqp-multistart": "bimanual.reference.slsqp_solve as shipped: SciPy SLSQP with the "
+                        "analytic gradient, all its starts (n_random=2), best feasible",
+}
+
+
+def _median(xs: list[float]) -> float:
+    return float(statistics.median(xs)) if xs else float("nan")
+
+
+def bench_single(tasks: list[TrackingTask], coords: list[Coordination] | None = None,
+                 progress: Progress = None, label: str = "tracking") -> dict[str, Any]:
+    """Time one solve per task for every method, interleaved; objective gaps to the best.
+
+    Times include building the problem from the task (bimanual's assembly, the reference's
+    :class:`ReferenceData`), but not the one-off IPOPT build, which is timed separately.
+    """
+    ref = _ref()
+    cs: list[Coordination | None] = list(coords) if coords is not None else [None] * len(tasks)
+    methods = _methods(coords is not None)
+    coordinated = coords is not None
+    # one-off costs, excluded from the timings: first bimanual call and the IPOPT builds
+    warm: dict[str, float] = {}
+    t0 = time.perf_counter()
+    _bimanual(tasks[0], cs[0])
+    warm["bimanual_first_call_s"] = time.perf_counter() - t0
+    n0, k0 = tasks[0].horizon, tasks[0].free_dims
+    for form in ("mx", "sx"):
+        cached = (n0, k0, coordinated, form) in ref._SOLVERS
+        t0 = time.perf_counter()
+        ref.ipopt_solver(n0, k0, coordinated, form)
+        warm[f"ipopt_{form}_build_s"] = time.perf_counter() - t0
+        warm[f"ipopt_{form}_was_cached"] = cached
+    for f in methods.values():  # warm-up call of every method
+        f(tasks[0], cs[0])
+    times: dict[str, list[float]] = {name: [] for name in methods}
+    objs: dict[str, list[float]] = {name: [] for name in methods}
+    feas: dict[str, list[bool]] = {name: [] for name in methods}
+    for i, (task, coord) in enumerate(zip(tasks, cs, strict=True)):
+        data = ref.ReferenceData(task, coord)
+        for name, f in methods.items():
+            t0 = time.perf_counter()
+            out = f(task, coord)
+            times[name].append(time.perf_counter() - t0)
+            if name == "bimanual":
+                w = _bimanual_w(out, coord)
+                ok = out.status is Status.OPTIMAL and data.feasible(w)
+                obj = float(out.objective)
+            else:
+                w = np.clip(np.asarray(out, dtype=float), 0.0, data.upper)
+                ok = bool(np.all(np.isfinite(w))) and data.feasible(w)
+                obj = data.objective(w) if ok else float("nan")
+            objs[name].append(obj)
+            feas[name].append(bool(ok))
+        if progress is not None:
+            progress(label, (i + 1) / len(tasks))
+    n = len(tasks)
+    best = []
+    for i in range(n):
+        vals = [objs[m][i] for m in methods if feas[m][i]]
+        best.append(min(vals) if vals else float("nan"))
+    med_b = _median(times["bimanual"])
+    rows: dict[str, Any] = {}
+    for name in methods:
+        gaps = [(objs[name][i] - best[i]) / max(abs(best[i]), 1e-12)
+                for i in range(n) if feas[name][i] and math.isfinite(best[i])]
+        gaps = [max(g, 0.0) for g in gaps]
+        rows[name] = {
+            "description": _DESCRIPTIONS[name],
+            "median_s": _median(times[name]), "min_s": float(min(times[name])),
+            "mean_s": float(np.mean(times[name])),
+            "ratio_vs_bimanual": _median(times[name]) / med_b,
+            "max_rel_gap": float(max(gaps)) if gaps else float("nan"),
+            "n_feasible": int(sum(feas[name])),
+            "n_worse_than_best": int(sum(g > GAP_TOL for g in gaps)),
+        }
+    return {
+        "problem": "eq. (24) with Coordination" if coordinated else "eq. (10)",
+        "horizon": int(tasks[0].horizon), "n_tasks": n, "ipopt_start": IPOPT_START,
+        "warmup": warm, "methods": rows,
+        "bimanual_worse_than_best": rows["bimanual"]["n_worse_than_best"]
+        + (n - rows["bimanual"]["n_feasible"]),
+        "n_no_feasible_method": int(sum(not math.isfinite(b) for b in best)),
+    }
+
+
+# ---------------------------------------------------------------- batch
+
+
+def bench_batch(tasks: list[TrackingTask], n_check: int = 50,
+                progress: Progress = None) -> dict[str, Any]:
+    """Throughput of :func:`solve_many` and agreement with single solves on ``n_check`` tasks."""
+    solve_many(tasks[:min(100, len(tasks))])  # warm-up (batched code path)
+    if progress is not None:
+        progress("batch", 0.1)
+    t0 = time.perf_counter()
+    batch = solve_many(tasks)
+    secs = time.perf_counter() - t0
+    if progress is not None:
+        progress("batch", 0.8)
+    idx = np.linspace(0, len(tasks) - 1, min(n_check, len(tasks))).astype(int)
+    single_t, dobj, dq, same_status = [], 0.0, 0.0, True
+    for i in idx:
+        t1 = time.perf_counter()
+        s = solve_tracking(tasks[i])
+        single_t.append(time.perf_counter() - t1)
+        b = batch[i]
+        same_status &= s.status is b.status
+        dobj = max(dobj, abs(s.objective - b.objective) / max(abs(s.objective), 1e-12))
+        dq = max(dq, float(np.max(np.abs(np.asarray(s.attention) - np.asarray(b.attention)))))
+    if progress is not None:
+        progress("batch", 1.0)
+    single = _median(single_t)
+    return {
+        "n_tasks": len(tasks), "seconds": secs, "solves_per_s": len(tasks) / secs,
+        "single_median_s": single, "speedup_vs_single": (len(tasks) / secs) * single,
+        "n_optimal": int(sum(r.status is Status.OPTIMAL for r in batch)),
+        "n_checked": len(idx), "check_same_status": bool(same_status),
+        "check_max_rel_objective_diff": dobj, "check_max_abs_attention_diff": dq,
+    }
+
+
+# ---------------------------------------------------------------- horizon
+
+
+def _slope(ns: list[int], ts: list[float]) -> float:
+    pts = [(math.log(n), math.log(t)) for n, t in zip(ns, ts, strict=True) if t > 0]
+    if len(pts) < 2:
+        return float("nan")
+    x, y = np.array(pts).T
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def bench_horizon(base: TrackingTask, horizons=(10, 30, 100, 300, 1000), repeats: int = 5,
+                  ipopt_max_horizon: int = 100, repeat_cap_s: float = 2.0,
+                  skip_above_s: float = 600.0, progress: Progress = None) -> dict[str, Any]:
+    """Time per solve of :func:`scaled_task` ``(base, N)`` for each ``N``.
+
+    The first call at each ``N`` is the warm-up (reported as ``first_call_s``); then
+    ``repeats`` timed calls give the median, unless the first call took longer than
+    ``repeat_cap_s`` — then one more timed call is made. An ``N`` whose time predicted from
+    the growth so far exceeds ``skip_above_s`` is skipped (``skipped: true``). IPOPT-MX
+    (single start, as in ``tracking``) runs for ``N <= ipopt_max_horizon``, its build timed
+    separately.
+    """
+    ref = _ref()
+    rows: list[dict[str, Any]] = []
+    done_n: list[int] = []
+    done_t: list[float] = []
+    for j, n in enumerate(horizons):
+        task = scaled_task(base, int(n))
+        row: dict[str, Any] = {"horizon": int(n), "z_N": _zero_input_miss(task),
+                               "needs_attention": abs(_zero_input_miss(task)) > task.margin}
+        if done_t:
+            slope = _slope(done_n, done_t) if len(done_t) >= 2 else 3.0
+            slope = 3.0 if not math.isfinite(slope) else max(slope, 1.0)
+            predicted = done_t[-1] * (n / done_n[-1]) ** slope
+            row["predicted_s"] = predicted
+            if predicted > skip_above_s:
+                row["skipped"] = True
+                rows.append(row)
+                continue
+        t0 = time.perf_counter()
+        res = solve_tracking(task)
+        first = time.perf_counter() - t0
+        reps = repeats if first <= repeat_cap_s else 1
+        ts = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            res = solve_tracking(task)
+            ts.append(time.perf_counter() - t0)
+        row.update({"skipped": False, "first_call_s": first, "repeats": reps,
+                    "bimanual_s": _median(ts), "status": res.status.label,
+                    "objective": float(res.objective), "iterations": int(res.iterations)})
+        done_n.append(int(n))
+        done_t.append(row["bimanual_s"])
+        if n <= ipopt_max_horizon:
+            t0 = time.perf_counter()
+            ref.ipopt_solver(task.horizon, task.free_dims, False, "mx")
+            row["ipopt_mx_build_s"] = time.perf_counter() - t0
+            _ipopt_single(task, None, "mx")  # warm-up
+            its = []
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                w = _ipopt_single(task, None, "mx")
+                its.append(time.perf_counter() - t0)
+            data = ref.ReferenceData(task)
+            ok = bool(np.all(np.isfinite(w))) and data.feasible(w)
+            row["ipopt_mx_s"] = _median(its)
+            row["ipopt_mx_ratio_vs_bimanual"] = row["ipopt_mx_s"] / row["bimanual_s"]
+            row["ipopt_mx_objective"] = data.objective(w) if ok else float("nan")
+            row["rel_gap_bimanual_vs_ipopt"] = (
+                (row["objective"] - row["ipopt_mx_objective"]) / row["ipopt_mx_objective"]
+                if ok else float("nan"))
+        rows.append(row)
+        if progress is not None:
+            progress("horizon", (j + 1) / len(horizons))
+    ipo = [(r["horizon"], r["ipopt_mx_s"]) for r in rows if "ipopt_mx_s" in r]
+    return {
+        "scaling": "same flight, step = 10/N of the N=10 step: ball velocity, paddle "
+                   "velocity and damping per step scaled by 10/N; positions, margin and r "
+                   "unchanged",
+        "base_task": dict(base.__dict__), "rows": rows,
+        "exponent_bimanual": _slope(done_n, done_t),
+        "exponent_ipopt_mx": _slope([n for n, _ in ipo], [t for _, t in ipo]),
+    }
+
+
+# ---------------------------------------------------------------- rallies
+
+
+def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
+                  progress: Progress = None) -> dict[str, Any]:
+    """The 7 shipped scenarios x ``collisions``, and ``n_rallies`` random rallies (lockstep)."""
+    from .claims import random_initial_conditions
+    from .rally import simulate_rallies
+    from .scenarios import shipped_scenarios
+
+    configs = shipped_scenarios()
+    simulate_rallies(configs[:1], collisions=2)  # warm-up
+    t0 = time.perf_counter()
+    shipped = simulate_rallies(configs, collisions=collisions)
+    t_shipped = time.perf_counter() - t0
+    n_coll = sum(len(r.collisions) for r in shipped)
+    if progress is not None:
+        progress("rallies", 0.2)
+    base = configs[0]
+    batch_cfg = random_initial_conditions(base, np.random.default_rng(seed), n_rallies)
+    t0 = time.perf_counter()
+    res = simulate_rallies(batch_cfg, collisions=collisions)
+    t_batch = time.perf_counter() - t0
+    m_coll = sum(len(r.collisions) for r in res)
+    if progress is not None:
+        progress("rallies", 1.0)
+    return {
+        "shipped": {"n_scenarios": len(configs), "collisions": collisions,
+                    "seconds": t_shipped, "total_collisions": n_coll,
+                    "collisions_per_s": n_coll / t_shipped,
+                    "ended": {c.name: r.ended for c, r in zip(configs, shipped, strict=True)}},
+        "random": {"scenario": base.name, "n_rallies": n_rallies, "collisions": collisions,
+                   "seconds": t_batch, "rallies_per_s": n_rallies / t_batch,
+                   "total_collisions": m_coll, "collisions_per_s": m_coll / t_batch,
+                   "completed_fraction": float(np.mean([r.ended == "completed"
+                                                        for r in res]))},
+    }
+
+
+# ---------------------------------------------------------------- everything
+
+
+def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None, *,
+                   n_tasks: int | None = None, n_batch: int | None = None,
+                   n_check: int | None = None, horizons=None,
+                   horizon_repeats: int | None = None, ipopt_max_horizon: int = 100,
+                   n_rallies: int | None = None, collisions: int | None = None,
+                   sections=("tracking", "attention", "batch", "horizon", "rallies"),
+                   ) -> dict[str, Any]:
+    """Run every benchmark in one process and return a JSON-serialisable dict.
+
+    Parameters
+    ----------
+    quick : bool
+        Use the sizes of :data:`QUICK` instead of :data:`FULL`.
+    seed : int
+        Seed of the task sets (one ``np.random.default_rng(seed)`` per section).
+    progress : callable, optional
+        ``progress(stage, fraction)`` after each step.
+    n_tasks, n_batch, n_check, horizons, horizon_repeats, n_rallies, collisions
+        Override one size of the chosen preset (for tests and small runs).
+    ipopt_max_horizon : int
+        Largest ``N`` at which IPOPT-MX is timed in the horizon section.
+    sections : sequence of str
+        Subset of sections to run.
+
+    Returns
+    -------
+    dict
+        ``meta`` (machine, sizes, seed, wall time) and one entry per section; see the module
+        docstring and ``benchmarks/README.md``. Ratios are ``reference / bimanual`` of
+        median times from the same run (``> 1``: bimanual is faster).
+    """
+    cfg = dict(QUICK if quick else FULL)
+    for key, val in (("n_tasks", n_tasks), ("n_batch", n_batch), ("n_check", n_check),
+                     ("horizons", horizons), ("horizon_repeats", horizon_repeats),
+                     ("n_rallies", n_rallies), ("collisions", collisions)):
+        if val is not None:
+            cfg[key] = val
+    cfg["horizons"] = [int(n) for n in cfg["horizons"]]
+    cfg["ipopt_max_horizon"] = int(ipopt_max_horizon)
+    unknown = set(sections) - {"tracking", "attention", "batch", "horizon", "rallies"}
+    if unknown:
+        raise ValueError(f"sections must be among tracking, attention, batch, horizon, "
+                         f"rallies; got {sorted(unknown)}")
+    wall = time.perf_counter()
+    out: dict[str, Any] = {"meta": {**machine_info(), "quick": bool(quick), "seed": int(seed),
+                                    "sizes": cfg}}
+    base_tasks = random_tasks(np.random.default_rng(seed), cfg["n_tasks"])
+    if "tracking" in sections:
+        out["tracking"] = bench_single(base_tasks, None, progress, "tracking")
+    if "attention" in sections:
+        rng = np.random.default_rng([seed, 1])
+        out["attention"] = bench_single(random_tasks(rng, cfg["n_tasks"]),
+                                        random_coordinations(rng, cfg["n_tasks"]), progress,
+                                        "attention")
+    if "batch" in sections:
+        out["batch"] = bench_batch(random_tasks(np.random.default_rng([seed, 2]),
+                                                cfg["n_batch"]), cfg["n_check"], progress)
+    if "horizon" in sections:
+        out["horizon"] = bench_horizon(base_tasks[0], cfg["horizons"], cfg["horizon_repeats"],
+                                       ipopt_max_horizon, progress=progress)
+    if "rallies" in sections:
+        out["rallies"] = bench_rallies(cfg["n_rallies"], cfg["collisions"], seed, progress)
+    out["meta"]["wall_s"] = time.perf_counter() - wall
+    return out
