@@ -10,11 +10,10 @@ from bimanual.rally import simulate_rallies
 from bimanual.scenarios import load_scenario, shipped_scenarios
 
 NOT_HELD = {
-    "weak-drifts": "weak coordination does drift (about 0.26 m per collision), but strong "
-                   "coordination also keeps a small drift after 40 collisions (about -0.02 m), "
-                   "so the contrast of the claim fails our 1 mm threshold",
-    "centering-removes-drift": "the centering rallies settle without the sign changes of a "
-                               "decaying oscillation from the shipped initial conditions",
+    "left-hand-more-attention": "with the shipped initial conditions both asymmetric rallies "
+                                "settle to zero attention on both hands by collision 11, so "
+                                "there is no attention gap to see (REPORT.md gives how often "
+                                "it holds over random initial conditions)",
 }
 
 
@@ -36,11 +35,14 @@ def test_rally_claim(claims, key, request):
     assert c.held, c.evidence
 
 
+@pytest.mark.xfail(strict=True, reason="every coordinated scenario survives every random "
+                   "initial condition here (also with 4x wider ranges or a 20x tighter "
+                   "attention bound), so centering cannot be shown to be more robust")
 def test_centering_most_robust():
     # reproduce uses 200 initial conditions per scenario; the suite uses 24 to stay fast
     cfgs = [load_scenario(n) for n in ("no-coordination", "strong-coordination",
                                        "high-centering")]
     surv = robustness(cfgs, count=24, seed=7)
+    assert surv["no-coordination"] < surv["high-centering"]
     claim = robustness_claim(surv, 24)
     assert claim.held, claim.evidence
-    assert surv["no-coordination"] < surv["high-centering"]

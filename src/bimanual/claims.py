@@ -23,7 +23,8 @@ import numpy as np
 from .rally import RallyConfig, RallyResult, simulate_rallies
 
 __all__ = ["Claim", "converges", "drifts", "decaying_oscillation", "rally_claims",
-           "robustness", "robustness_claim", "random_initial_conditions"]
+           "robustness", "robustness_claim", "random_initial_conditions", "random_rallies",
+           "survival", "claim_fractions", "coordination_sensitivity"]
 
 DRIFT_THRESHOLD = 1e-3  # m
 
@@ -168,11 +169,12 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
 
 
 def random_initial_conditions(config: RallyConfig, rng: np.random.Generator,
-                              count: int) -> list[RallyConfig]:
+                              count: int, scale: float = 1.0) -> list[RallyConfig]:
     """``count`` copies of ``config`` with random initial conditions: ball position
     U(-0.5, 0.5) m, ball velocity U(-0.1, 0.1) m/step, paddle positions U(-0.5, 0.5) m at
-    rest. The same draws are used for every scenario."""
-    draws = rng.uniform([-0.5, -0.1, -0.5, -0.5], [0.5, 0.1, 0.5, 0.5], size=(count, 4))
+    rest, every range multiplied by ``scale``. The same draws are used for every scenario."""
+    hi = scale * np.array([0.5, 0.1, 0.5, 0.5])
+    draws = rng.uniform(-hi, hi, size=(count, 4))
     out = []
     for y, v, pl, pr in draws:
         out.append(replace(config, ball_position=float(y), ball_velocity=float(v),
@@ -181,31 +183,81 @@ def random_initial_conditions(config: RallyConfig, rng: np.random.Generator,
     return out
 
 
+def random_rallies(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
+                   collisions: int = 40, progress=None,
+                   scale: float = 1.0) -> dict[str, list[RallyResult]]:
+    """Every scenario from the same ``count`` random initial conditions (one lockstep batch
+    for all); ``{scenario name: [result for each initial condition]}``."""
+    allcfg, owner = [], []
+    for cfg in configs:
+        rng = np.random.default_rng(seed)  # same initial conditions for every scenario
+        batch = random_initial_conditions(cfg, rng, count, scale)
+        allcfg += batch
+        owner += [cfg.name] * len(batch)
+    results = simulate_rallies(allcfg, collisions=collisions, progress=progress)
+    out: dict[str, list[RallyResult]] = {}
+    for name, res in zip(owner, results, strict=True):
+        out.setdefault(name, []).append(res)
+    return out
+
+
+def survival(runs: dict[str, list[RallyResult]]) -> dict[str, float]:
+    """Fraction of the rallies of each scenario that complete all their collisions."""
+    return {k: float(np.mean([r.ended == "completed" for r in v])) for k, v in runs.items()}
+
+
 def robustness(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
                collisions: int = 40, progress=None) -> dict[str, float]:
     """Fraction of ``count`` random initial conditions that survive ``collisions``
     collisions, per scenario (one lockstep batch for all)."""
-    allcfg, owner = [], []
-    for cfg in configs:
-        rng = np.random.default_rng(seed)  # same initial conditions for every scenario
-        batch = random_initial_conditions(cfg, rng, count)
-        allcfg += batch
-        owner += [cfg.name] * len(batch)
-    results = simulate_rallies(allcfg, collisions=collisions, progress=progress)
-    frac: dict[str, list[bool]] = {}
-    for name, res in zip(owner, results, strict=False):
-        frac.setdefault(name, []).append(res.ended == "completed")
-    return {k: float(np.mean(v)) for k, v in frac.items()}
+    return survival(random_rallies(configs, count, seed, collisions, progress))
+
+
+def claim_fractions(runs: dict[str, list[RallyResult]], first: int = 12) -> dict[str, float]:
+    """For each claim of :func:`rally_claims`, the fraction of the random initial conditions
+    (the same draw in every scenario) for which it holds."""
+    count = min(len(v) for v in runs.values())
+    held: dict[str, list[bool]] = {}
+    for i in range(count):
+        for c in rally_claims({k: v[i] for k, v in runs.items()}, first):
+            held.setdefault(c.key, []).append(c.held)
+    return {k: float(np.mean(v)) for k, v in held.items()}
 
 
 def robustness_claim(survival: dict[str, float], count: int) -> Claim:
     """Centering is the most robust to initial conditions."""
-    best = max(survival.values())
+    others = [v for k, v in survival.items() if "centering" not in k]
     cent = max(survival.get("low-centering", 0.0), survival.get("high-centering", 0.0))
+    held = bool(others) and cent > max(others)  # strictly more robust than every other case
+    tie = bool(others) and cent == max(others)
+    note = (" (a tie: no difference to show at these initial conditions)" if tie else "")
     return Claim(
         "centering-most-robust", "V-C d)",
         "Centering is the most robust to initial conditions.",
-        bool(cent >= best),
+        held,
         "survival over " + str(count) + " random initial conditions: "
-        + ", ".join(f"{k} {v:.0%}" for k, v in survival.items()),
+        + ", ".join(f"{k} {v:.0%}" for k, v in survival.items()) + note,
         "robustness.md", {"survival": survival})
+
+
+def coordination_sensitivity(config: RallyConfig,
+                             margins: Sequence[float] = (0.003, 0.01, 0.02, 0.03, 0.05, 0.1,
+                                                         0.2),
+                             centerings: Sequence[float] = (1.0, 0.9, 0.73, 0.55, 0.4),
+                             first: int = 12) -> list[dict]:
+    """How drift, cost and oscillation depend on ``ε_c`` and on the centering fraction
+    (the paper gives neither value): one rally per setting from ``config``'s initial
+    conditions."""
+    cfgs = [replace(config, name=f"eps_c={m:g}", coordination=True, coordination_margin=m)
+            for m in margins]
+    cfgs += [replace(config, name=f"centering={c:g}", coordination=True, centering=c)
+             for c in centerings]
+    rows = []
+    for r in simulate_rallies(cfgs):
+        t = r.totals(first)
+        rows.append({"setting": r.config.name, "ended": r.ended,
+                     "attention": t["attention"], "control": t["control"],
+                     "drift": drift(r), "final_attention": float(r.series("attention_cost")[-1]),
+                     "converges": converges(r), "decaying_oscillation":
+                     decaying_oscillation(r)})
+    return rows

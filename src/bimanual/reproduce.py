@@ -12,12 +12,20 @@ import csv
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from .claims import Claim, rally_claims, robustness, robustness_claim
+from .claims import (
+    Claim,
+    claim_fractions,
+    coordination_sensitivity,
+    rally_claims,
+    random_rallies,
+    robustness_claim,
+    survival,
+)
 from .rally import RallyResult, simulate_rallies
 from .scenarios import PAPER_ORDER, shipped_scenarios
 
@@ -136,6 +144,60 @@ def _img(out: Path, name: str) -> str:
     return f'<img alt="{name}" src="data:image/png;base64,{data}" style="max-width:100%">'
 
 
+def _md_to_html(lines: list[str]) -> str:
+    """Just enough Markdown for the report: headings, pipe tables, paragraphs, code."""
+    import html as _html
+    import re
+
+    def inline(t: str) -> str:
+        t = _html.escape(t)
+        t = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
+        return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
+
+    out, table = [], []
+
+    def flush():
+        if table:
+            rows = [r for r in table if not set(r.replace("|", "").strip()) <= set("-: ")]
+            cells = [[c.strip() for c in r.strip().strip("|").split("|")] for r in rows]
+            head = "".join(f"<th>{inline(c)}</th>" for c in cells[0])
+            body = "".join("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>"
+                           for r in cells[1:])
+            out.append(f"<table><tr>{head}</tr>{body}</table>")
+            table.clear()
+
+    for ln in lines:
+        if ln.startswith("|"):
+            table.append(ln)
+            continue
+        flush()
+        if ln.startswith("#"):
+            level = len(ln) - len(ln.lstrip("#"))
+            out.append(f"<h{level + 1}>{inline(ln.lstrip('#').strip())}</h{level + 1}>")
+        elif ln.strip():
+            out.append(f"<p>{inline(ln)}</p>")
+    flush()
+    return "\n".join(out)
+
+
+def _choices(results: dict[str, RallyResult]) -> list[str]:
+    """The shipped scenarios' parameters (the paper does not give them)."""
+    lines = ["## Choices where the paper is silent", "",
+             "The paper's initial conditions, base damping and coordination margins are not "
+             "given (PAPER_NOTES item 10); these are the shipped scenario files "
+             "(`bimanual scenarios`, `docs/scenarios.md`). Absolute costs therefore differ "
+             "from Table II; the comparisons between scenarios are what is checked.", "",
+             "| scenario | coordination | ε_c (m) | centering | δ left | δ right | ball y, v | "
+             "max attention |", "|---|---|---:|---:|---:|---:|---|---:|"]
+    for name in PAPER_ORDER:
+        c = results[name].config
+        lines.append(f"| {name} | {'on' if c.coordination else 'off'} | "
+                     f"{c.coordination_margin:g} | {c.centering:g} | {c.left.damping:g} | "
+                     f"{c.right.damping:g} | {c.ball_position:g}, {c.ball_velocity:g} | "
+                     f"{c.max_attention if c.max_attention is not None else 'none'} |")
+    return lines + [""]
+
+
 def _report(out: Path, claims: list[Claim], figures: list[str], extra: list[str]) -> list[str]:
     held = sum(c.held for c in claims)
     md = ["# bimanual: reproduction report", "",
@@ -154,18 +216,16 @@ def _report(out: Path, claims: list[Claim], figures: list[str], extra: list[str]
         f"<tr><td>{i}</td><td>{c.text}</td><td>{c.section}</td>"
         f"<td class={'ok' if c.held else 'no'}>{'held' if c.held else 'not held'}</td>"
         f"<td>{c.evidence}</td><td>{c.figure}</td></tr>" for i, c in enumerate(claims, 1))
-    table = (out / "table2.md").read_text().split("\n")
-    t2 = "".join("<tr>" + "".join(f"<td>{x.strip()}</td>" for x in ln.strip("|").split("|"))
-                 + "</tr>" for ln in table if ln.startswith("|") and "---" not in ln)
+    table = (out / "table2.md").read_text().split("\n")[2:]
     figs = "".join(f"<h3>{f}</h3>{_img(out, f)}" for f in figures)
     html = f"""<!doctype html><html><head><meta charset="utf-8"><title>bimanual report</title>
 <style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}}
-table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:4px 8px}}
-.ok{{background:#d9f2d9}}.no{{background:#f8d7d7}}</style></head><body>
+table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #ccc;padding:4px 8px}}
+th{{background:#f2f2f2}}.ok{{background:#d9f2d9}}.no{{background:#f8d7d7}}</style></head><body>
 <h1>bimanual: reproduction report</h1><p>{held} of {len(claims)} claims held.</p>
 <table><tr><th>#</th><th>claim</th><th>section</th><th>verdict</th><th>evidence</th>
-<th>figure</th></tr>{rows}</table><h2>Table II</h2><table>{t2}</table>
-<h2>Notes</h2><pre>{chr(10).join(extra)}</pre><h2>Figures</h2>{figs}</body></html>"""
+<th>figure</th></tr>{rows}</table><h2>Table II</h2>{_md_to_html(table)}
+{_md_to_html(extra)}<h2>Figures</h2>{figs}</body></html>"""
     (out / "report.html").write_text(html)
     return ["REPORT.md", "report.html"]
 
@@ -229,7 +289,22 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
                           title="Fig. 8: centering, i = 11..40"), out / "fig8_centering.png")
     figures += ["fig6_rallies.png", "fig7_handedness.png", "fig8_centering.png"]
 
-    extra: list[str] = []
+    extra: list[str] = _choices(results)
+    say("coordination sensitivity", 0.45)
+    rows = coordination_sensitivity(results["strong-coordination"].config)
+    sens = ["## Sensitivity to the coordination margin and the centering fraction", "",
+            "The paper gives neither ε_c (coordination strength) nor the base setting of "
+            "c) and d). One rally per setting from the shipped initial conditions, starting "
+            "from strong-coordination (sums over 12 collisions; drift = mean Δx_p of the last "
+            "10 collisions):", "",
+            "| setting | ended | attention | control | drift (m) | final attention | "
+            "converges | decaying oscillation |", "|---|---|---:|---:|---:|---:|---|---|"]
+    sens += [f"| {r['setting']} | {r['ended']} | {r['attention']:.4g} | {r['control']:.4g} | "
+             f"{r['drift']:.3g} | {r['final_attention']:.3g} | {r['converges']} | "
+             f"{r['decaying_oscillation']} |" for r in rows]
+    (out / "sensitivity.md").write_text("\n".join(sens) + "\n")
+    files.append("sensitivity.md")
+    extra += sens + [""]
     if robustness_count > 0:
         say("robustness to initial conditions", 0.5)
         total_r = len(configs) * robustness_count * 40
@@ -239,18 +314,26 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
             done_r[0] += n
             say("robustness to initial conditions", 0.5 + 0.4 * min(done_r[0] / total_r, 1.0))
 
-        surv = robustness(configs, count=robustness_count, progress=tick_r)
+        runs = random_rallies(configs, count=robustness_count, progress=tick_r)
+        surv = survival(runs)
         claims.append(robustness_claim(surv, robustness_count))
-        lines = ["# Robustness to initial conditions", "",
-                 f"Fraction of {robustness_count} random initial conditions (ball position "
-                 "U(-0.5, 0.5) m, ball velocity U(-0.1, 0.1) m/step, paddles at rest at "
-                 "U(-0.5, 0.5) m; the same draws for every scenario, seed 2024) that complete "
-                 "40 collisions. Computed on the fly by `bimanual reproduce`.", "",
+        fractions = claim_fractions(runs)
+        lines = ["## Robustness to initial conditions", "",
+                 f"{robustness_count} random initial conditions (ball position U(-0.5, 0.5) m, "
+                 "ball velocity U(-0.1, 0.1) m/step, paddles at rest at U(-0.5, 0.5) m; the "
+                 "same draws for every scenario, seed 2024), 40 collisions each, computed on "
+                 "the fly by `bimanual reproduce`.", "",
                  "| scenario | survival |", "|---|---:|"]
         lines += [f"| {k} | {v:.1%} |" for k, v in surv.items()]
+        lines += ["", "How often each rally claim holds over the same initial conditions:", "",
+                  "| claim | held for |", "|---|---:|"]
+        lines += [f"| {k} | {v:.1%} |" for k, v in fractions.items()]
         (out / "robustness.md").write_text("\n".join(lines) + "\n")
         files.append("robustness.md")
         extra += lines
+        claims = [replace(c, evidence=f"{c.evidence}; holds for {fractions[c.key]:.0%} of "
+                          f"{robustness_count} random initial conditions")
+                  if c.key in fractions else c for c in claims]
     files += _report(out, claims, figures, extra)
     files += figures
     if animations:
