@@ -42,7 +42,7 @@ PALETTE = {
 }
 """Colours shared by all figures (colour-blind-safe Dark2 / Blues)."""
 
-_ATT_UNIT = "(1/m²)"
+_ATT_UNIT = "(dimensionless)"
 
 
 def _error_grid(task: TrackingTask, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
