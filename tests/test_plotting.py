@@ -32,7 +32,7 @@ def test_feasible_region_figure(tmp_path):
     assert isinstance(fig, Figure)
     (ax,) = fig.axes
     assert "q_p[N-1]" in ax.get_xlabel() and "q_p[N]" in ax.get_ylabel()
-    assert "1/m" in ax.get_xlabel()
+    assert "dimensionless" in ax.get_xlabel()
     assert ax.get_title()
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert any("iterates" in s for s in labels)
