@@ -214,9 +214,12 @@ class LQKernel:
         return float(e[self.i_err]), -e * k, e, k
 
     def error(self, w: np.ndarray) -> float:
-        """``E(w)`` only (one factorisation and one sweep)."""
+        """``E(w)`` only (one factorisation and one sweep); the factorisation of the last
+        :meth:`terms` call is kept for :meth:`hvp`."""
+        saved = (self._fact, getattr(self, "_w", None))  # keep the factorisation of terms()
         self.factor(w)
         e = self.z - self.apply_k(np.asarray(w, dtype=float) * self.z)
+        self._fact, self._w = saved
         return float(e[self.i_err])
 
     def hvp(self, v: np.ndarray) -> np.ndarray:
