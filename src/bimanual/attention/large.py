@@ -297,7 +297,7 @@ def _kkt_once(pb: _Problem, w, lam, threshold, active, n_steps=20):
         if active:
             rhs = np.append(rhs, -(sigma * err - eps))
 
-        def mv(x, hf=hf, ge=ge):
+        def mv(x, hf=hf, ge=ge, lp=lp):
             pb.hvps += 1
             v = np.zeros(m)
             v[fi] = x[:nf]
