@@ -419,7 +419,9 @@ def bench_horizon(base: TrackingTask, horizons=(10, 30, 100, 300, 1000), repeats
                 if ok else float("nan"))
         rows.append(row)
         if progress is not None:
-            progress("horizon", (j + 1) / len(horizons))
+            progress("horizon", min((j + 1) / len(horizons), 0.99))
+    if progress is not None:
+        progress("horizon", 1.0)
     ipo = [(r["horizon"], r["ipopt_mx_s"]) for r in rows if "ipopt_mx_s" in r]
     return {
         "scaling": "same flight, step = 10/N of the N=10 step: ball velocity, paddle "

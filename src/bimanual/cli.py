@@ -455,14 +455,21 @@ def bench(
                          f"{horizons!r}") from None
     if hz is not None and (not hz or min(hz) < 2):
         raise InputError(f"--horizons must be integers >= 2, got {horizons!r}")
-    with Progress(TextColumn("{task.description:<12}"), BarColumn(), TimeElapsedColumn(),
-                  console=Console(stderr=True)) as bar:
-        job = bar.add_task("starting", total=1.0)
-        res = run_benchmarks(quick=quick, seed=seed, n_tasks=tasks, n_batch=batch,
-                             horizons=hz, n_rallies=rallies, collisions=collisions,
-                             n_check=None if batch is None else min(batch, 20),
-                             progress=lambda stage, frac: bar.update(
-                                 job, description=stage, completed=frac))
+    kw: dict[str, Any] = {"quick": quick, "seed": seed, "n_tasks": tasks, "n_batch": batch,
+                          "horizons": hz, "n_rallies": rallies, "collisions": collisions,
+                          "n_check": None if batch is None else min(batch, 20)}
+    if sys.stderr.isatty():
+        with Progress(TextColumn("{task.description:<12}"), BarColumn(), TimeElapsedColumn(),
+                      console=Console(stderr=True)) as bar:
+            job = bar.add_task("starting", total=1.0)
+            res = run_benchmarks(**kw, progress=lambda stage, frac: bar.update(
+                job, description=stage, completed=frac))
+    else:  # plain lines (a log file): one when each section ends
+        def line(stage: str, frac: float) -> None:
+            if frac >= 1.0:
+                print(f"bench: {stage} done", file=sys.stderr, flush=True)
+
+        res = run_benchmarks(**kw, progress=line)
     if out:
         Path(out).write_text(json.dumps(_finite(res), indent=1, allow_nan=False) + "\n")
     if as_json:
