@@ -24,7 +24,10 @@ try:  # optional dependency
 except ImportError:  # pragma: no cover - exercised when numba is absent
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "solve_compiled"]
+__all__ = ["HAVE_NUMBA", "solve_compiled", "initial_points_compiled"]
+
+#: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
+PARALLEL_MIN_BATCH = 64
 
 if HAVE_NUMBA:
     _jit = njit(cache=True, nogil=True, error_model="numpy")
@@ -428,6 +431,36 @@ if HAVE_NUMBA:
         return w, 0.0, False, its
 
     @_jit
+    def _kkt_one(p, z, r, eps, u, ie, coord, has, w, lam):
+        """(f, E, relative KKT residual) as :func:`.interior_point._kkt_residual`."""
+        m = w.shape[0]
+        f, gf, _h = _objective(w, coord, has)
+        err, ge, _he, _ok = _error_terms(p, z, w, r, ie)
+        sigma = 1.0 if err >= 0 else -1.0
+        scale = 1e-12
+        wmax = 1e-300
+        gemax = 0.0
+        for i in range(m):
+            scale = max(scale, abs(gf[i]), abs(lam * ge[i]), 2.0 * abs(w[i]))
+            wmax = max(wmax, w[i])
+            gemax = max(gemax, abs(ge[i]))
+        stat = 0.0
+        for i in range(m):
+            lg = gf[i] + lam * sigma * ge[i]
+            if w[i] <= 1e-9 * wmax:
+                s = max(-lg, 0.0)
+            elif np.isfinite(u[i]) and w[i] >= u[i] * (1 - 1e-9):
+                s = max(lg, 0.0)
+            else:
+                s = abs(lg)
+            stat = max(stat, s)
+        res = stat / scale
+        res = max(res, max(abs(err) - eps, 0.0) / eps)
+        res = max(res, lam * max(eps - abs(err), 0.0) * gemax / scale)
+        res = max(res, max(-lam, 0.0))
+        return f, err, res
+
+    @_jit
     def _newton_either(p, z, r, eps, u, ie, coord, has, w, active_fraction):
         err = _error(p, z, w, r, ie)
         sigma = 1.0 if err >= 0 else -1.0
@@ -466,14 +499,51 @@ if HAVE_NUMBA:
             return w3, lam3, True, it1 + itn + it2 + it3
         return w2, 0.0, False, it1 + itn + it2 + it3
 
-    @njit(cache=True, parallel=True)
-    def _batch(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
+    @_jit
+    def _initial_points_one(p, z, r, eps, u, ie):
+        """Same grid and choice as :func:`.interior_point._initial_point`, one task."""
+        m = z.shape[0]
+        best = np.full(m, np.nan)
+        pnn = max(p[ie, ie], 1e-12 * r)
+        scale = r / pnn
+        umin = np.inf
+        for i in range(m):
+            umin = min(umin, u[i])
+        best_f = np.inf
+        w = np.empty(m)
+        for k in range(2):
+            for x in range(-8, 14):
+                v = min(scale * 10.0**x, 0.9 * umin)
+                f = 0.0
+                for i in range(m):
+                    prof = 1.0 if k == 0 else 0.5 ** abs(i - ie)
+                    w[i] = v * prof
+                    f += w[i] * w[i]
+                err = _error(p, z, w, r, ie)
+                if abs(err) < 0.9 * eps:
+                    if f < best_f:
+                        best_f = f
+                        for i in range(m):
+                            best[i] = w[i]
+                    break
+        return best
+
+    def _initial_points_impl(p, z, r, eps, u, ie):
+        out = np.empty(z.shape)
+        for t in prange(z.shape[0]):
+            out[t] = _initial_points_one(p[t], z[t], r[t], eps[t], u[t], ie)
+        return out
+
+    def _batch_impl(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
                centred_factor, mu0_factor, active_fraction):
         b, m = z.shape
         w = np.empty((b, m))
         lam = np.empty(b)
         ok = np.empty(b, dtype=np.bool_)
         its = np.empty(b, dtype=np.int64)
+        fs = np.empty(b)
+        errs = np.empty(b)
+        kkts = np.empty(b)
         for i in prange(b):
             wi, li, oi, ii = _two_stage(p[i], z[i], r[i], eps[i], u[i], ie, coord[i], has,
                                         w0[i], tol, coarse, max_iter, mu_factor,
@@ -482,7 +552,45 @@ if HAVE_NUMBA:
             lam[i] = li
             ok[i] = oi
             its[i] = ii
-        return w, lam, ok, its
+            fs[i], errs[i], kkts[i] = _kkt_one(p[i], z[i], r[i], eps[i], u[i], ie, coord[i],
+                                               has, wi, li)
+        return w, lam, ok, its, fs, errs, kkts
+
+
+    # parallel (prange over tasks) and serial builds of the same loops: launching a parallel
+    # region costs far more than one small solve, so small batches run serially
+    _initial_points = njit(cache=True, parallel=True)(_initial_points_impl)
+    _batch = njit(cache=True, parallel=True)(_batch_impl)
+
+    @njit(cache=True)
+    def _initial_points_serial(p, z, r, eps, u, ie):
+        out = np.empty(z.shape)
+        for t in range(z.shape[0]):
+            out[t] = _initial_points_one(p[t], z[t], r[t], eps[t], u[t], ie)
+        return out
+
+    @njit(cache=True)
+    def _batch_serial(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
+                      centred_factor, mu0_factor, active_fraction):
+        b, m = z.shape
+        w = np.empty((b, m))
+        lam = np.empty(b)
+        ok = np.empty(b, dtype=np.bool_)
+        its = np.empty(b, dtype=np.int64)
+        fs = np.empty(b)
+        errs = np.empty(b)
+        kkts = np.empty(b)
+        for i in range(b):
+            wi, li, oi, ii = _two_stage(p[i], z[i], r[i], eps[i], u[i], ie, coord[i], has,
+                                        w0[i], tol, coarse, max_iter, mu_factor,
+                                        centred_factor, mu0_factor, active_fraction)
+            w[i] = wi
+            lam[i] = li
+            ok[i] = oi
+            its[i] = ii
+            fs[i], errs[i], kkts[i] = _kkt_one(p[i], z[i], r[i], eps[i], u[i], ie, coord[i],
+                                               has, wi, li)
+        return w, lam, ok, its, fs, errs, kkts
 
 
 def solve_compiled(p, z, r, eps, upper, i_err, coord, w0, *, tolerance, coarse, max_iter,
@@ -490,7 +598,7 @@ def solve_compiled(p, z, r, eps, upper, i_err, coord, w0, *, tolerance, coarse, 
     """Run the compiled two-stage method on a batch (see module docstring).
 
     ``coord`` is ``None`` or a (b, 5) array ``[gamma_left, gamma_right, alpha, beta,
-    margin]``. Returns ``(w, lam, ok, iterations)``.
+    margin]``. Returns ``(w, lam, ok, iterations, objective, error, kkt_residual)``.
     """
     if not HAVE_NUMBA:  # pragma: no cover
         raise RuntimeError("the compiled solver needs numba: pip install bimanual[fast]")
@@ -498,6 +606,14 @@ def solve_compiled(p, z, r, eps, upper, i_err, coord, w0, *, tolerance, coarse, 
     has = coord is not None
     c = np.zeros((b, 5)) if coord is None else np.ascontiguousarray(coord, dtype=float)
     args = [np.ascontiguousarray(a, dtype=float) for a in (p, z, r, eps, upper, w0)]
-    return _batch(args[0], args[1], args[2], args[3], args[4], int(i_err), c, has, args[5],
+    run = _batch if b >= PARALLEL_MIN_BATCH else _batch_serial
+    return run(args[0], args[1], args[2], args[3], args[4], int(i_err), c, has, args[5],
                   float(tolerance), float(coarse), int(max_iter), float(mu_factor),
                   float(centred_factor), float(mu0_factor), float(active_fraction))
+
+
+def initial_points_compiled(p, z, r, eps, upper, i_err):
+    """Compiled :func:`.interior_point._initial_point` (same grid, same choice)."""
+    args = [np.ascontiguousarray(a, dtype=float) for a in (p, z, r, eps, upper)]
+    run = _initial_points if z.shape[0] >= PARALLEL_MIN_BATCH else _initial_points_serial
+    return run(*args, int(i_err))

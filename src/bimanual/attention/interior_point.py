@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from ._compiled import HAVE_NUMBA, solve_compiled
+from ._compiled import HAVE_NUMBA, initial_points_compiled, solve_compiled
 from ._kernel import error_only, error_terms
 from ._newton import newton_kkt
 
@@ -384,6 +384,8 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
     iters = np.zeros(b, dtype=int)
     lam_out = np.zeros(b)
     err_out = z[:, i_err].copy()
+    f_known = np.full(b, np.nan)  # filled by the compiled path
+    kkt_known = np.full(b, np.nan)
 
     # q = 0 already feasible for the pure tracking objective: zero attention is optimal
     if objective.coordination is None:
@@ -393,7 +395,9 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
         trivial = np.zeros(b, dtype=bool)
 
     todo = np.nonzero(~trivial)[0]
-    w0 = _initial_point(p[todo], z[todo], r[todo], eps[todo], upper[todo], i_err)
+    use_compiled = (opts.backend == "compiled" or (opts.backend == "auto" and HAVE_NUMBA))
+    start = initial_points_compiled if use_compiled and history is None else _initial_point
+    w0 = start(p[todo], z[todo], r[todo], eps[todo], upper[todo], i_err)
     for j in np.nonzero(np.isnan(w0[:, 0]))[0]:  # phase I: rare, one task at a time
         t = todo[j]
         if p[t, i_err, i_err] <= 0.0:  # no input reaches x_p[N] (N = 2): E is constant
@@ -413,7 +417,6 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
             status[t] = INFEASIBLE
     run = todo[~np.isnan(w0[:, 0])]
     w0 = w0[~np.isnan(w0[:, 0])]
-    use_compiled = (opts.backend == "compiled" or (opts.backend == "auto" and HAVE_NUMBA))
     if run.size and use_compiled and history is None:
         sub = objective.take(run)
         coord = None
@@ -421,14 +424,15 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
             c = sub.coordination
             coord = np.stack([c["gamma_left"], c["gamma_right"], c["alpha"], c["beta"],
                               c["margin"]], axis=1)
-        wc, lc, okc, itc = solve_compiled(
+        wc, lc, okc, itc, fc, ec, kc = solve_compiled(
             p[run], z[run], r[run], eps[run], upper[run], i_err, coord, w0,
             tolerance=max(opts.tolerance, 1e-12), coarse=max(opts.tolerance, COARSE_TOLERANCE),
             max_iter=opts.max_iterations, mu_factor=MU_FACTOR, centred_factor=CENTRED_FACTOR,
             mu0_factor=MU0_FACTOR, active_fraction=ACTIVE_FRACTION)
+        okc = okc & (kc <= 1e-6) & (np.abs(ec) <= eps[run] * (1 + 1e-9))
         done = run[okc]
         out_w[done], lam_out[done], iters[done] = wc[okc], lc[okc], itc[okc]
-        err_out[done] = error_only(p[done], z[done], wc[okc], r[done], i_err)
+        err_out[done], f_known[done], kkt_known[done] = ec[okc], fc[okc], kc[okc]
         status[done] = OPTIMAL
         run, w0 = run[~okc], w0[~okc]
     if run.size:
@@ -437,9 +441,15 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
         out_w[run], status[run], iters[run] = sol["w"], sol["status"], sol["iterations"]
         lam_out[run], err_out[run] = sol["lam"], sol["err"]
 
-    f, gf, _ = objective(out_w)
-    err, ge, _, _ = error_terms(p, z, out_w, r, i_err, hessian=False)
-    kkt = _kkt_residual(out_w, upper, gf, ge, err, eps, lam_out)
+    f, err, kkt = f_known, err_out, kkt_known
+    rest = np.nonzero(np.isnan(kkt_known))[0]  # everything not finished by the compiled path
+    if rest.size:
+        fr, gf, _ = objective.take(rest)(out_w[rest])
+        er, ge, _, _ = error_terms(p[rest], z[rest], out_w[rest], r[rest], i_err,
+                                   hessian=False)
+        f[rest], err[rest] = fr, er
+        kkt[rest] = _kkt_residual(out_w[rest], upper[rest], gf, ge, er, eps[rest],
+                                  lam_out[rest])
     kkt = np.where(trivial, 0.0, kkt)
     kkt = np.where(status == INFEASIBLE, np.nan, kkt)
     conv = (status != INFEASIBLE) & (kkt <= 1e-6) & (np.abs(err) <= eps * (1 + 1e-9))
