@@ -46,21 +46,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import minimize
 from scipy.sparse.linalg import LinearOperator, minres
 
-from ..results import AttentionResult  # noqa: F401  (documented contract of the results)
 from ._riccati import LQKernel
-from .batch import (
-    BatchResult,
-    CoordinationArrays,
-    TaskArrays,
-    _empty_result,
-    _free_response,
-    coordination_arrays_terms,
-)
 from .interior_point import (
     CENTRED_FACTOR,
     COARSE_TOLERANCE,
@@ -73,6 +65,9 @@ from .interior_point import (
     SolverOptions,
     _kkt_residual,
 )
+
+if TYPE_CHECKING:  # .batch is imported where it is used (it imports the dense solver)
+    from .batch import BatchResult, CoordinationArrays, TaskArrays
 
 __all__ = ["LargeSolution", "solve_large", "solve_arrays_large", "CG_TOLERANCE"]
 
@@ -121,34 +116,43 @@ def _barrier_value(f, w, upper, finite, err, eps, mu):
     return val if np.isfinite(val) else np.inf
 
 
-def _pcg(hv, rhs, pdiag, rtol, maxiter):
-    """Preconditioned CG for ``H x = rhs`` with Steihaug's rule on non-positive curvature.
-    Returns ``(x, iterations, negative_curvature)``."""
+def _pcg(hv, rhs, prec, rtol, maxiter):
+    """Preconditioned CG for ``H x = rhs`` (``prec(x)`` applies the inverse preconditioner).
+
+    On a direction ``p`` of non-positive curvature the step along ``p`` uses ``|p^T H p|``
+    (the absolute-value modification of the dense method, restricted to the Krylov
+    directions) and CG continues; a direction of (numerically) zero curvature stops it.
+    Returns ``(x, iterations, negative_curvature)``.
+    """
     x = np.zeros_like(rhs)
     res = rhs.copy()
-    zr = res / pdiag
+    zr = prec(res)
     p = zr.copy()
     rz = float(res @ zr)
     r0 = float(np.linalg.norm(rhs))
+    negative = False
     if r0 == 0.0:
         return x, 0, False
     for it in range(maxiter):
         hp = hv(p)
         curv = float(p @ hp)
         if not curv > 0.0:
-            if it == 0:  # preconditioned steepest descent
-                return rhs / pdiag, it + 1, True
-            return x, it + 1, True
+            negative = True
+            scale = float(p @ (np.abs(hp)))
+            if not abs(curv) > 1e-14 * scale:  # zero curvature: stop (steepest descent)
+                return (x if it else zr), it + 1, True
+            curv = -curv
+            hp = -hp  # keeps the recurrence consistent with the flipped curvature
         alpha = rz / curv
         x += alpha * p
         res -= alpha * hp
         if np.linalg.norm(res) <= rtol * r0:
-            return x, it + 1, False
-        zr = res / pdiag
+            return x, it + 1, negative
+        zr = prec(res)
         rz_new = float(res @ zr)
         p = zr + (rz_new / rz) * p
         rz = rz_new
-    return x, maxiter, False
+    return x, maxiter, negative
 
 
 def _initial_point(pb: _Problem) -> np.ndarray | None:
@@ -222,13 +226,22 @@ def _barrier(pb: _Problem, w, opts: SolverOptions, tol: float, mu0: float | None
             pb.hvps += 1
             return diag * v + c1 * ev.hvp(v) + c2 * ge * float(ge @ v)
 
+        # preconditioner: diagonal + the rank-one barrier term (Sherman-Morrison); the
+        # rank-one term grows like 1/μ near the constraint and defeats a Jacobi-only CG
         kii = np.minimum(kbound, 1.0 / np.maximum(w, 1e-300))
-        pdiag = np.abs(diag + c2 * ge**2) + np.abs(2.0 * c1 * k * e) * kii
-        pdiag = np.maximum(pdiag, 1e-300)
-        if not (np.all(np.isfinite(grad)) and np.all(np.isfinite(pdiag))):
+        pdiag = np.maximum(np.abs(diag) + np.abs(2.0 * c1 * k * e) * kii, 1e-300)
+        dg = ge / pdiag
+        sm = c2 / (1.0 + c2 * float(ge @ dg))
+
+        def prec(x, pdiag=pdiag, dg=dg, sm=sm):
+            return x / pdiag - dg * (sm * float(dg @ x))
+
+        if not (np.all(np.isfinite(grad)) and np.all(np.isfinite(pdiag)) and np.isfinite(sm)):
             step = np.zeros(m)
         else:
-            step, _, _ = _pcg(hv, -grad, pdiag, CG_TOLERANCE, max(2 * m, 50))
+            step, _, _ = _pcg(hv, -grad, prec, CG_TOLERANCE, max(2 * m, 50))
+            if not float(grad @ step) < 0.0:  # not a descent direction: steepest descent
+                step = -prec(grad)
         dec = -float(grad @ step)  # Newton decrement squared
         centred = dec <= CENTRED_FACTOR * mu
         iters += 1
@@ -429,6 +442,8 @@ def _two_stage(pb: _Problem, w0, opts):
 def _task_kernel(tasks: TaskArrays, i: int, terms) -> tuple[LQKernel, np.ndarray, np.ndarray]:
     """Kernel of task ``i`` with the closed forms of :mod:`.batch` (no lifted matrices):
     returns ``(LQKernel, free velocities, free positions)`` (zero-input, ``t = 2..N``)."""
+    from .batch import TaskArrays, _free_response
+
     n, k = tasks.horizon, tasks.free_dims
     sub = TaskArrays(n, *(getattr(tasks, f)[i:i + 1] for f in TaskArrays._ARRAYS[:7]),
                      attention_dims=tasks.attention_dims,
@@ -448,6 +463,8 @@ def solve_arrays_large(tasks: TaskArrays, coords: CoordinationArrays | None = No
     r""":func:`~bimanual.attention.batch.solve_arrays` with the ``O(N)`` path, one task at a
     time; the same :class:`~bimanual.attention.batch.BatchResult` (inputs ``u`` and states
     from the Riccati rollout instead of dense eq. 9)."""
+    from .batch import BatchResult, _empty_result, coordination_arrays_terms
+
     terms = coordination_arrays_terms(tasks, coords) if coords is not None else None
     b, n, k = len(tasks), tasks.horizon, tasks.free_dims
     if b == 0:
