@@ -28,9 +28,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .attention import Coordination, SolverOptions, TrackingTask, solve_many
-from .dynamics import paddle_matrices
-from .results import AttentionResult, Status
+from .attention import Coordination, SolverOptions, TrackingTask
+from .attention.batch import (
+    STATUS_CODES,
+    CoordinationArrays,
+    TaskArrays,
+    decay_and_drift,
+    solve_arrays,
+)
+from .results import AttentionResult
 
 __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "simulate_rally",
            "simulate_rallies"]
@@ -171,103 +177,150 @@ class RallyResult:
                 "collisions": [c.to_dict() for c in self.collisions]}
 
 
-@dataclass
-class _State:
-    config: RallyConfig
-    x: dict[str, np.ndarray]  # paddle states at t = 1 of the current flight
-    ball_y: float  # vertical position at t = 1 of the current flight
-    ball_v: float
-    side: str  # receiving side
-    records: list[CollisionRecord] = field(default_factory=list)
-    ended: str | None = None
-    message: str = ""
-    traj: dict[str, list[float]] = field(default_factory=lambda: {
-        "t": [], "left": [], "right": [], "ball_y": [], "ball_x": [], "attention": []})
+class _Rallies:
+    """Struct-of-arrays state of ``R`` rallies advanced in lockstep.
 
+    Index ``0`` of a side axis is the left paddle, ``1`` the right one. The configs are fixed
+    per rally, so they are read into arrays once; the states change at every collision.
+    """
 
-def _coast(damping: float, x: np.ndarray, steps: int) -> np.ndarray:
-    a, _ = paddle_matrices(damping)
-    return np.linalg.matrix_power(a, steps) @ x
+    def __init__(self, configs: Sequence[RallyConfig], limits: list[int]) -> None:
+        self.configs = list(configs)
+        cfgs = self.configs
+        self.size = len(cfgs)
+        paddles = [(c.left, c.right) for c in cfgs]
+        self.damping = np.array([[p.damping for p in pp] for pp in paddles], dtype=float)
+        self.penalty = np.array([[p.control_penalty for p in pp] for pp in paddles], dtype=float)
+        self.margin = np.array([c.margin for c in cfgs], dtype=float)
+        self.max_attention = np.array([math.inf if c.max_attention is None else c.max_attention
+                                       for c in cfgs], dtype=float)
+        self.coordination_margin = np.array([c.coordination_margin for c in cfgs], dtype=float)
+        self.centering = np.array([c.centering for c in cfgs], dtype=float)
+        # paddle states [velocity, position] at t = 1 of the current flight
+        self.velocity = np.array([[p.velocity for p in pp] for pp in paddles], dtype=float)
+        self.position = np.array([[p.position for p in pp] for pp in paddles], dtype=float)
+        self.ball_y = np.array([c.ball_position for c in cfgs], dtype=float)
+        self.ball_v = np.array([c.ball_velocity for c in cfgs], dtype=float)
+        self.side = np.array([SIDES.index(c.toward) for c in cfgs], dtype=int)  # receiving
+        self.count = np.zeros(self.size, dtype=int)  # collisions recorded
+        self.live = np.ones(self.size, dtype=bool)
+        self.limit = np.asarray(limits, dtype=int)
+        self.ended: list[str | None] = [None] * self.size
+        self.message = [""] * self.size
+        self.records: list[list[CollisionRecord]] = [[] for _ in cfgs]
+        self.traj: list[list[np.ndarray]] = [[] for _ in cfgs]  # (6, N) blocks per flight
+        # lockstep groups: (horizon, free dims, coordinated), as solve_many groups its tasks
+        keys: dict[tuple[int, int, bool], list[int]] = {}
+        for i, c in enumerate(cfgs):
+            k = c.horizon - 1 if c.attention_dims is None else int(c.attention_dims)
+            keys.setdefault((int(c.horizon), k, bool(c.coordination)), []).append(i)
+        self.groups = [(key, np.array(idx, dtype=int)) for key, idx in keys.items()]
 
+    def running(self) -> np.ndarray:
+        return self.live & (self.count < self.limit)
 
-def _plan(st: _State) -> tuple[TrackingTask, Coordination | None]:
-    cfg, side = st.config, st.side
-    me, other = cfg.paddle(side), cfg.paddle(_other(side))
-    x = st.x[side]
-    task = TrackingTask(
-        horizon=cfg.horizon, damping=me.damping, control_penalty=me.control_penalty,
-        margin=cfg.margin, paddle_position=float(x[1]), paddle_velocity=float(x[0]),
-        ball_position=st.ball_y, ball_velocity=st.ball_v, attention_dims=cfg.attention_dims,
-        max_attention=cfg.max_attention)
-    coord = None
-    if cfg.coordination:
-        # the opposing paddle coasts; its position at t = N is what the plan aims at (eq. 17)
-        x_other_n = _coast(other.damping, st.x[_other(side)], cfg.horizon - 1)
-        coord = Coordination(damping=other.damping, control_penalty=other.control_penalty,
-                             position=float(x_other_n[1]), margin=cfg.coordination_margin,
-                             centering=cfg.centering)
-    return task, coord
+    def step(self, key: tuple[int, int, bool], idx: np.ndarray,
+             options: SolverOptions | None) -> None:
+        """Plan (eq. 10 or 24), execute (eq. 9) and hit (eqs. 7–8) for rallies ``idx``."""
+        n, k, coordinated = key
+        b = idx.size
+        me, other = self.side[idx], 1 - self.side[idx]
+        v1, p1 = self.velocity[idx, me], self.position[idx, me]
+        vo, po = self.velocity[idx, other], self.position[idx, other]
+        tasks = TaskArrays(
+            horizon=n, damping=self.damping[idx, me], control_penalty=self.penalty[idx, me],
+            margin=self.margin[idx], paddle_position=p1, paddle_velocity=v1,
+            ball_position=self.ball_y[idx], ball_velocity=self.ball_v[idx],
+            attention_dims=None if k == n - 1 else k, max_attention=self.max_attention[idx])
+        d_o = self.damping[idx, other]
+        # the idle paddle coasts (PAPER_NOTES item 6): A^t x for t = 0..N, closed form
+        decay_o, drift_o = decay_and_drift(d_o[:, None], np.arange(n + 1))
+        xo_v, xo_p = decay_o * vo[:, None], po[:, None] + drift_o * vo[:, None]
+        coords = None
+        if coordinated:
+            # its position at t = N is what the plan aims at (eq. 17)
+            coords = CoordinationArrays(
+                damping=d_o, control_penalty=self.penalty[idx, other], position=xo_p[:, n - 1],
+                margin=self.coordination_margin[idx], centering=self.centering[idx])
+        res = solve_arrays(tasks, coords, options)
+        # executed trajectory of the receiving paddle (eq. 2 with the planned input)
+        xs_p = np.concatenate([p1[:, None], res.paddle_position], axis=1)
+        xs_v = np.concatenate([v1[:, None], res.paddle_velocity], axis=1)
+        y = tasks.ball_trajectory()
+        y_n, v_in = y[:, -1], tasks.ball_velocity
+        err = y_n - xs_p[:, -1]
+        movement = xs_p[:, -1] - xs_p[:, 0]
+        infeasible = res.status == 1
+        # the hit succeeds whenever |E| <= margin; a plan the solver could not certify as
+        # optimal is still executed (its status is recorded)
+        ok = (np.abs(err) <= tasks.margin * (1 + 1e-9)) & ~infeasible
+        v_n = xs_v[:, -1]
+        v_out = v_in + v_n  # eq. (7)
+        index = self.count[idx] + 1
+        # per-step trajectory blocks (rows t, left, right, ball_y, ball_x, attention)
+        t_glob = ((index - 1) * n)[:, None] + np.arange(1, n + 1)
+        right = me[:, None] == 1
+        frac = np.arange(1, n + 1) / n  # fraction of the court covered at step t
+        blocks = np.stack([
+            t_glob.astype(float),
+            np.where(right, xo_p[:, :n], xs_p), np.where(right, xs_p, xo_p[:, :n]),
+            y, np.where(right, frac, 1.0 - frac),
+            np.concatenate([np.zeros((b, 1)), res.attention], axis=1)], axis=1)
+        cols = (index.tolist(), me.tolist(), res.velocity_attention.tolist(),
+                res.estimated_next_attention.tolist(), res.cost.tolist(),
+                res.control_cost.tolist(), res.error.tolist(), err.tolist(),
+                movement.tolist(), y_n.tolist(), v_in.tolist(), v_out.tolist(), v_n.tolist(),
+                res.status.tolist(), res.iterations.tolist(), infeasible.tolist(), ok.tolist())
+        for j, (i, ind, s, qv, qh, jc, jk, e_res, e, dx, yn, vi, vo_, vn, code, nit, inf,
+                hit) in enumerate(zip(idx.tolist(), *cols, strict=True)):
+            side = SIDES[s]
+            sol = res.result(j)
+            if inf:
+                status, dx, vo_, vn, e = "infeasible", math.nan, math.nan, math.nan, e_res
+            else:
+                status = STATUS_CODES[code].label if hit else "miss"
+                self.traj[i].append(blocks[j])
+            self.records[i].append(CollisionRecord(
+                index=ind, side=side, attention=sol.attention, velocity_attention=qv,
+                estimated_next_attention=qh, attention_cost=jc, control_cost=jk, error=e,
+                paddle_movement=dx, ball_position=yn, ball_velocity_in=vi,
+                ball_velocity_out=vo_, paddle_velocity=vn, status=status, iterations=nit,
+                solution=sol))
+            if inf:
+                self.ended[i] = "infeasible"
+                self.message[i] = f"collision {ind} ({side}): {sol.message}"
+            elif not hit:
+                self.ended[i] = "miss"
+                self.message[i] = (
+                    f"collision {ind} ({side}): the paddle missed the ball by |E| = "
+                    f"{abs(e):.4g} m > margin {self.configs[i].margin:g} ({sol.message})")
+        self.count[idx] = index
+        self.live[idx] = ok
+        # eq. (7)-(8): the hit, then one step to t = 1 of the next flight
+        g, a = idx[ok], me[ok]
+        o = 1 - a
+        decay_s, drift_s = decay_and_drift(self.damping[g, a], 1)
+        self.ball_y[g] = y_n[ok] + v_out[ok]
+        self.ball_v[g] = v_out[ok]
+        self.velocity[g, a] = decay_s * v_n[ok]
+        self.position[g, a] = xs_p[ok, -1] + drift_s * v_n[ok]
+        self.velocity[g, o] = xo_v[ok, n]
+        self.position[g, o] = xo_p[ok, n]
+        self.side[g] = o
 
-
-def _advance(st: _State, task: TrackingTask, res: AttentionResult) -> None:
-    cfg, side = st.config, st.side
-    n = cfg.horizon
-    other = _other(side)
-    index = len(st.records) + 1
-    y = task.ball_trajectory()
-    if res.status is Status.INFEASIBLE:
-        st.ended, st.message = "infeasible", f"collision {index} ({side}): {res.message}"
-        st.records.append(_record(index, side, task, res, math.nan, y[-1], st.ball_v, "infeasible"))
-        return
-    # executed trajectory of the receiving paddle (eq. 2 with the planned input)
-    xs = np.column_stack([np.r_[task.paddle_velocity, res.paddle_velocity],
-                          np.r_[task.paddle_position, res.paddle_position]])
-    a_o, _ = paddle_matrices(cfg.paddle(other).damping)
-    xo = [st.x[other]]
-    for _ in range(n - 1):
-        xo.append(a_o @ xo[-1])
-    t0 = (index - 1) * n
-    for t in range(n):
-        st.traj["t"].append(t0 + t + 1)
-        st.traj[side].append(float(xs[t, 1]))
-        st.traj[other].append(float(xo[t][1]))
-        st.traj["ball_y"].append(float(y[t]))
-        frac = (t + 1) / n  # fraction of the court covered at step t+1 of the flight
-        st.traj["ball_x"].append(frac if side == "right" else 1.0 - frac)
-        st.traj["attention"].append(0.0 if t == 0 else float(res.attention[t - 1]))
-    err = float(y[-1] - xs[-1, 1])
-    movement = float(xs[-1, 1] - xs[0, 1])
-    # the hit succeeds whenever |E| <= margin; a plan the solver could not certify as optimal
-    # is still executed (its status is recorded)
-    ok = abs(err) <= cfg.margin * (1 + 1e-9)
-    status = res.status.label if ok else "miss"
-    st.records.append(_record(index, side, task, res, movement, y[-1], st.ball_v, status,
-                              xs[-1, 0], err))
-    if not ok:
-        st.ended = "miss"
-        st.message = (f"collision {index} ({side}): the paddle missed the ball by |E| = "
-                      f"{abs(err):.4g} m > margin {cfg.margin:g} ({res.message})")
-        return
-    # eq. (7)-(8): the hit, then one step to t = 1 of the next flight
-    v_out = st.ball_v + float(xs[-1, 0])
-    st.ball_y = float(y[-1] + v_out)
-    st.ball_v = v_out
-    a_s, _ = paddle_matrices(cfg.paddle(side).damping)
-    st.x = {side: a_s @ xs[-1], other: a_o @ xo[-1]}
-    st.side = other
-
-
-def _record(index, side, task, res, movement, y_n, v_in, status, v_paddle=math.nan,
-            err=None) -> CollisionRecord:
-    v_out = v_in + v_paddle if math.isfinite(v_paddle) else math.nan
-    return CollisionRecord(
-        index=index, side=side, attention=np.asarray(res.attention),
-        velocity_attention=res.velocity_attention,
-        estimated_next_attention=res.estimated_next_attention, attention_cost=res.cost,
-        control_cost=res.control_cost, error=res.error if err is None else err,
-        paddle_movement=movement, ball_position=float(y_n), ball_velocity_in=float(v_in),
-        ball_velocity_out=float(v_out), paddle_velocity=float(v_paddle), status=status,
-        iterations=res.iterations, solution=res)
+    def results(self) -> list[RallyResult]:
+        out = []
+        keys = ("t", "left", "right", "ball_y", "ball_x", "attention")
+        for i, cfg in enumerate(self.configs):
+            ended = self.ended[i] or "completed"
+            msg = self.message[i] or f"completed {len(self.records[i])} collisions without a miss"
+            if self.traj[i]:
+                flat = np.concatenate(self.traj[i], axis=1)
+                traj = {key: flat[r].copy() for r, key in enumerate(keys)}
+            else:
+                traj = {key: np.zeros(0) for key in keys}
+            out.append(RallyResult(cfg, ended, msg, tuple(self.records[i]), traj))
+        return out
 
 
 def simulate_rallies(
@@ -278,6 +331,11 @@ def simulate_rallies(
 ) -> list[RallyResult]:
     """Run many rallies in lockstep; at each collision all live plans are solved in one batch.
 
+    The rallies are held as arrays (:class:`~bimanual.attention.batch.TaskArrays` per
+    group of ``(horizon, attention_dims, coordination)``): each collision is one
+    :func:`~bimanual.attention.batch.solve_arrays` call per group, and the coasting, the hit
+    (eqs. 7–8) and the error check are vectorised over the rallies.
+
     Parameters
     ----------
     configs : sequence of RallyConfig
@@ -287,33 +345,21 @@ def simulate_rallies(
     progress : callable, optional
         Called with the number of collisions just completed (for progress bars).
     """
-    states = []
-    for cfg in configs:
-        states.append(_State(
-            config=cfg,
-            x={s: np.array([cfg.paddle(s).velocity, cfg.paddle(s).position], dtype=float)
-               for s in SIDES},
-            ball_y=float(cfg.ball_position), ball_v=float(cfg.ball_velocity), side=cfg.toward))
+    configs = list(configs)
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
-    i = 0
+    state = _Rallies(configs, limits)
     while True:
-        live = [s for s, lim in zip(states, limits, strict=False) if s.ended is None and len(s.records) < lim]
-        if not live:
+        running = state.running()
+        n_live = int(running.sum())
+        if not n_live:
             break
-        plans = [_plan(s) for s in live]
-        results = solve_many([p[0] for p in plans], [p[1] for p in plans], options)
-        for s, (task, _c), res in zip(live, plans, results, strict=False):
-            _advance(s, task, res)
-        i += 1
+        for key, idx in state.groups:
+            sel = idx[running[idx]]
+            if sel.size:
+                state.step(key, sel, options)
         if progress is not None:
-            progress(len(live))
-    out = []
-    for s, _lim in zip(states, limits, strict=False):
-        ended = s.ended or "completed"
-        msg = s.message or f"completed {len(s.records)} collisions without a miss"
-        traj = {k: np.asarray(v, dtype=float) for k, v in s.traj.items()}
-        out.append(RallyResult(s.config, ended, msg, tuple(s.records), traj))
-    return out
+            progress(n_live)
+    return state.results()
 
 
 def simulate_rally(config: RallyConfig, collisions: int | None = None,

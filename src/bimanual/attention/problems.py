@@ -24,7 +24,8 @@ from .._errors import TaskError
 from ..dynamics import PaddleModel
 from ..results import AttentionResult, Status
 from ._kernel import error_only
-from .interior_point import INFEASIBLE, OPTIMAL, Objective, SolverOptions, solve_batch
+from .batch import CoordinationArrays, TaskArrays, solve_arrays
+from .interior_point import INFEASIBLE, OPTIMAL, Objective, SolverOptions
 
 __all__ = [
     "TrackingTask",
@@ -39,6 +40,10 @@ __all__ = [
     "solve_many",
 ]
 
+
+#: free attention weights above which :func:`solve_many` uses the matrix-free large-horizon
+#: path of :mod:`bimanual.attention.large` (the dense solver is O(m^3) per iteration)
+LARGE_THRESHOLD = 60
 
 def _finite(field: str, value: object, *, lo: float | None = None, lo_open: bool = False,
             hi: float | None = None) -> float:
@@ -345,39 +350,45 @@ def solve_many(
     tasks: Sequence[TrackingTask],
     coordinations: Sequence[Coordination | None] | None = None,
     options: SolverOptions | None = None,
+    large_threshold: int | None = None,
 ) -> list[AttentionResult]:
     """Solve many attention problems at once (batched); results in input order.
 
-    Tasks are grouped by ``(horizon, attention_dims, coordinated)`` and each group is
-    advanced by the batched interior-point method together.
+    Tasks are grouped by ``(horizon, attention_dims, coordinated)``; each group is stacked
+    into one :class:`~bimanual.attention.batch.TaskArrays` and solved by
+    :func:`~bimanual.attention.batch.solve_arrays` (one batched interior-point call, the
+    post-processing vectorised). :class:`AttentionResult` objects are built only at the end.
+    Groups with more than ``large_threshold`` free weights (default
+    :data:`LARGE_THRESHOLD`) use :func:`~bimanual.attention.large.solve_arrays_large`
+    instead (the same central path, ``O(N)`` per Hessian-vector product).
     """
     tasks = list(tasks)
     coords = list(coordinations) if coordinations is not None else [None] * len(tasks)
     if len(coords) != len(tasks):
         raise ValueError(f"coordinations must have {len(tasks)} entries, got {len(coords)}")
-    terms = [coordination_terms(t, c) if c is not None else None for t, c in zip(tasks, coords, strict=False)]
-    kernels = [_kernel(t, tm) for t, tm in zip(tasks, terms, strict=False)]
     groups: dict[tuple[int, int, bool], list[int]] = {}
-    for i, t in enumerate(tasks):
-        groups.setdefault((t.horizon, t.free_dims, terms[i] is not None), []).append(i)
+    for i, (t, c) in enumerate(zip(tasks, coords, strict=True)):
+        if c is not None and t.horizon < 3:
+            coordination_terms(t, c)  # raises the TaskError naming the horizon
+        groups.setdefault((t.horizon, t.free_dims, c is not None), []).append(i)
     out: list[AttentionResult | None] = [None] * len(tasks)
     for (_n, _k, coord), idx in groups.items():
-        p = np.stack([kernels[i].p for i in idx])
-        z = np.stack([kernels[i].z for i in idx])
-        r = np.array([float(tasks[i].control_penalty) for i in idx])
-        eps = np.array([float(tasks[i].margin) for i in idx])
-        m = z.shape[1]
-        upper = np.array([[math.inf if tasks[i].max_attention is None
-                           else float(tasks[i].max_attention)] * m for i in idx])
-        objective = Objective(
-            {key: np.array([terms[i].as_arrays()[key] for i in idx])
-             for key in ("gamma_left", "gamma_right", "alpha", "beta", "margin")}
-        ) if coord else Objective()
-        sol = solve_batch(p, z, r, eps, upper, kernels[idx[0]].i_err, objective, options)
+        arrays = TaskArrays.from_tasks([tasks[i] for i in idx])
+        carrays = (CoordinationArrays.from_coordinations([coords[i] for i in idx])
+                   if coord else None)
+        # --- large-horizon routing (attention.large, O(N) per Newton system) -------------
+        # groups with more than `large_threshold` free weights (default LARGE_THRESHOLD)
+        # are solved one task at a time by the matrix-free path; the same BatchResult.
+        limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
+        if _k + int(coord) > limit:
+            from .large import solve_arrays_large
+
+            batch = solve_arrays_large(arrays, carrays, options)
+        else:
+            batch = solve_arrays(arrays, carrays, options)
+        # --- end of large-horizon routing ---------------------------------------------------
         for j, i in enumerate(idx):
-            out[i] = _result(tasks[i], terms[i], kernels[i], sol.w[j], int(sol.status[j]),
-                             float(sol.error[j]), float(sol.multiplier[j]),
-                             int(sol.iterations[j]), float(sol.kkt[j]))
+            out[i] = batch.result(j)
     return out  # type: ignore[return-value]
 
 

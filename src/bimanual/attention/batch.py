@@ -1,0 +1,533 @@
+r"""Struct-of-arrays form of the attention problems (paper §II–IV), for many tasks at once.
+
+:mod:`bimanual.attention.problems` describes one task with one frozen dataclass. Batches and
+rallies solve thousands of them, so here a batch of tasks is *one* object holding arrays:
+
+* :class:`TaskArrays` — ``b`` tracking tasks (eq. 10) sharing a horizon and truncation.
+* :class:`CoordinationArrays` — the opposing paddle of each task (eqs. 17–23).
+* :func:`coordination_arrays_terms` — eqs. (17)–(20) for all tasks
+  (the vectorised :func:`~bimanual.attention.problems.coordination_terms`).
+* :func:`kernel_arrays` — the attention-space rows ``C``, ``P = C C^T``, ``z`` and the error
+  row (see :mod:`._kernel`).
+* :func:`solve_arrays` — solve the batch with
+  :func:`~bimanual.attention.interior_point.solve_batch`; returns a :class:`BatchResult`.
+
+Closed forms (no matrix powers)
+-------------------------------
+With ``A = e^{A'}`` of eq. (1) (state ``x = [x_v, x_p]``) and ``B = [1, 0]^T``,
+
+.. math:: A^j x = \begin{bmatrix} e^{-jδ} x_v \\ x_p + g_j x_v\end{bmatrix},\qquad
+          A^j B = \begin{bmatrix} e^{-jδ} \\ g_j\end{bmatrix},\qquad
+          g_j = \frac{1 - e^{-jδ}}{δ}\ (\to j \text{ as } δ \to 0).
+
+So in eq. (4) the position row of step ``t`` has ``g_{t-1-s}`` in column ``s < t`` (zero at
+``s = t-1``), the velocity row ``e^{-δ(t-1-s)}``, and the free response of eq. (3) is
+``A^{t-1} x[1]``. Every quantity below is built from these for all tasks at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._errors import DimensionError, TaskError
+from ..results import AttentionResult, Status
+from .interior_point import INFEASIBLE, OPTIMAL, Objective, SolverOptions, solve_batch
+
+__all__ = [
+    "TaskArrays",
+    "CoordinationArrays",
+    "CoordinationTermArrays",
+    "BatchResult",
+    "coordination_arrays_terms",
+    "kernel_arrays",
+    "solve_arrays",
+    "decay_and_drift",
+    "STATUS_CODES",
+]
+
+#: ``BatchResult.status`` codes, in the order of :class:`~bimanual.results.Status`.
+STATUS_CODES = {0: Status.OPTIMAL, 1: Status.INFEASIBLE, 2: Status.NOT_CONVERGED}
+
+
+def decay_and_drift(damping: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""``e^{-jδ}`` and ``g_j = (1 - e^{-jδ})/δ`` (``g_j = j`` at ``δ = 0``), broadcast.
+
+    These are the velocity and position entries of ``A^j B`` (and of ``A^j`` acting on
+    ``x_v``), eq. (1) with the closed form of :func:`bimanual.dynamics.paddle_matrices`.
+    """
+    d = np.asarray(damping, dtype=float)
+    j = np.asarray(steps, dtype=float)
+    dj = d * j
+    decay = np.exp(-dj)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        drift = np.where(d > 0, -np.expm1(-dj) / np.where(d > 0, d, 1.0), j)
+    return decay, drift
+
+
+# ---------------------------------------------------------------- validation
+
+
+def _column(name: str, value: object, size: int | None) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TaskError(name, f"must be an array of numbers, got {type(value).__name__}") from exc
+    if a.ndim == 0 and size is not None:
+        a = np.full(size, float(a))
+    if a.ndim != 1:
+        raise DimensionError(f"{name} must be a 1-d array, got shape {a.shape}")
+    if size is not None and a.shape[0] != size:
+        raise DimensionError(f"{name} must have shape ({size},), got {a.shape}")
+    a.setflags(write=False)
+    return a
+
+
+def _check(name: str, a: np.ndarray, *, lo: float | None = None, lo_open: bool = False,
+           allow_inf: bool = False) -> None:
+    """Raise a :class:`TaskError` naming ``name[i]`` for the first bad entry ``i``."""
+    bad_nan = np.isnan(a) if allow_inf else ~np.isfinite(a)
+    if bad_nan.any():
+        i = int(np.argmax(bad_nan))
+        raise TaskError(f"{name}[{i}]", f"must be a finite number, got {a[i]!r}")
+    if lo is not None:
+        bad = a <= lo if lo_open else a < lo
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise TaskError(f"{name}[{i}]", f"must be {'>' if lo_open else '>='} {lo:g}, "
+                            f"got {float(a[i])!r}")
+
+
+def _size(obj: object, names: tuple[str, ...]) -> int:
+    for n in names:
+        v = np.asarray(getattr(obj, n))
+        if v.ndim == 1:
+            return int(v.shape[0])
+    return 1
+
+
+@dataclass(frozen=True)
+class TaskArrays:
+    r"""``b`` tracking tasks (eq. 10) as arrays; the batch form of
+    :class:`~bimanual.attention.problems.TrackingTask`.
+
+    Attributes
+    ----------
+    horizon : int
+        ``N >= 2`` shared by every task.
+    damping, control_penalty, margin : (b,) ndarray
+        ``δ >= 0`` (1/step), ``r > 0``, ``ε > 0`` (m).
+    paddle_position, paddle_velocity : (b,) ndarray
+        Paddle state ``x[1]`` (m, m/step).
+    ball_position, ball_velocity : (b,) ndarray
+        Ball's vertical position at ``t = 1`` (m) and vertical velocity (m/step).
+    attention_dims : int or None
+        Shared truncation: ``None`` = all of ``q_p[2..N]`` free, ``k`` = the last ``k``.
+    max_attention : (b,) ndarray
+        Bound on every entry of ``q`` (``inf`` = none, PAPER_NOTES item 11).
+
+    Scalars are broadcast to the batch size; every array is read-only.
+
+    Raises
+    ------
+    TaskError
+        Naming the field and the first bad index, e.g. ``damping[3]: must be >= 0``.
+    DimensionError
+        When the arrays are not 1-d of one common length.
+    """
+
+    horizon: int
+    damping: np.ndarray
+    control_penalty: np.ndarray
+    margin: np.ndarray
+    paddle_position: np.ndarray
+    paddle_velocity: np.ndarray
+    ball_position: np.ndarray
+    ball_velocity: np.ndarray
+    attention_dims: int | None = None
+    max_attention: np.ndarray | float = math.inf
+
+    _ARRAYS = ("damping", "control_penalty", "margin", "paddle_position", "paddle_velocity",
+               "ball_position", "ball_velocity", "max_attention")
+
+    def __post_init__(self) -> None:
+        n = self.horizon
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+            raise TaskError("horizon", f"must be an integer >= 2, got {n!r}")
+        object.__setattr__(self, "horizon", int(n))
+        k = self.attention_dims
+        if k is not None:
+            if (isinstance(k, bool) or not isinstance(k, (int, np.integer))
+                    or not 1 <= k <= n - 1):
+                raise TaskError("attention_dims", f"must be null or an integer in 1..{n - 1}, "
+                                f"got {k!r}")
+            object.__setattr__(self, "attention_dims", int(k))
+        size = _size(self, self._ARRAYS)
+        for name in self._ARRAYS:
+            object.__setattr__(self, name, _column(name, getattr(self, name), size))
+        _check("damping", self.damping, lo=0.0)
+        _check("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
+        _check("margin", self.margin, lo=0.0, lo_open=True)
+        for name in ("paddle_position", "paddle_velocity", "ball_position", "ball_velocity"):
+            _check(name, getattr(self, name))
+        _check("max_attention", self.max_attention, lo=0.0, lo_open=True, allow_inf=True)
+
+    def __len__(self) -> int:
+        return int(self.damping.shape[0])
+
+    @property
+    def free_dims(self) -> int:
+        """Number of free entries at the end of ``q_p``."""
+        return self.horizon - 1 if self.attention_dims is None else self.attention_dims
+
+    @property
+    def ball_at_collision(self) -> np.ndarray:
+        """``y_1 + (N-1) v_y`` (m), shape ``(b,)``."""
+        return self.ball_position + (self.horizon - 1) * self.ball_velocity
+
+    def ball_trajectory(self) -> np.ndarray:
+        """Vertical ball positions at ``t = 1..N`` (m), shape ``(b, N)``."""
+        return self.ball_position[:, None] + np.arange(self.horizon) * self.ball_velocity[:, None]
+
+    @classmethod
+    def from_tasks(cls, tasks) -> TaskArrays:
+        """Stack :class:`~bimanual.attention.problems.TrackingTask` objects that share
+        ``horizon`` and ``free_dims`` (``attention_dims`` becomes the shared free count)."""
+        tasks = list(tasks)
+        if not tasks:
+            raise ValueError("from_tasks needs at least one task")
+        n, k = tasks[0].horizon, tasks[0].free_dims
+        if any(t.horizon != n or t.free_dims != k for t in tasks):
+            raise ValueError("from_tasks: every task must share horizon and free_dims")
+        cols = np.array([(t.damping, t.control_penalty, t.margin, t.paddle_position,
+                          t.paddle_velocity, t.ball_position, t.ball_velocity,
+                          math.inf if t.max_attention is None else t.max_attention)
+                         for t in tasks], dtype=float).T
+        return cls(n, *cols[:7], attention_dims=None if k == n - 1 else k,
+                   max_attention=cols[7])
+
+
+@dataclass(frozen=True)
+class CoordinationArrays:
+    r"""The opposing paddle of each task (§IV-B); the batch form of
+    :class:`~bimanual.attention.problems.Coordination`.
+
+    Attributes
+    ----------
+    damping, control_penalty : (b,) ndarray
+        ``δ_L >= 0`` and ``r_L > 0``.
+    position : (b,) ndarray
+        ``x_pL[N]`` (m).
+    margin : (b,) ndarray
+        ``ε_c > 0`` of eq. (20).
+    centering : (b,) ndarray
+        Fraction ``c`` of eq. (18).
+    """
+
+    damping: np.ndarray
+    control_penalty: np.ndarray
+    position: np.ndarray
+    margin: np.ndarray | float = 0.03
+    centering: np.ndarray | float = 1.0
+
+    _ARRAYS = ("damping", "control_penalty", "position", "margin", "centering")
+
+    def __post_init__(self) -> None:
+        size = _size(self, self._ARRAYS)
+        for name in self._ARRAYS:
+            object.__setattr__(self, name, _column(name, getattr(self, name), size))
+        _check("damping", self.damping, lo=0.0)
+        _check("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
+        _check("position", self.position)
+        _check("margin", self.margin, lo=0.0, lo_open=True)
+        _check("centering", self.centering)
+
+    def __len__(self) -> int:
+        return int(self.damping.shape[0])
+
+    @classmethod
+    def from_coordinations(cls, coordinations) -> CoordinationArrays:
+        """Stack :class:`~bimanual.attention.problems.Coordination` objects."""
+        cols = np.array([(c.damping, c.control_penalty, c.position, c.margin, c.centering)
+                         for c in coordinations], dtype=float).reshape(-1, 5).T
+        return cls(*cols)
+
+
+@dataclass(frozen=True)
+class CoordinationTermArrays:
+    """The scalars of eqs. (17)–(23) for every task (fields as in
+    :class:`~bimanual.attention.problems.CoordinationTerms`), each ``(b,)``."""
+
+    velocity_target: np.ndarray  # v_d, eq. (18)
+    zero_input_velocity: np.ndarray  # v_o, eq. (19)
+    gamma_left: np.ndarray
+    gamma_right: np.ndarray
+    kappa1: np.ndarray
+    kappa2: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+    margin: np.ndarray
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        """The ``Objective`` coordination dictionary."""
+        return {"gamma_left": self.gamma_left, "gamma_right": self.gamma_right,
+                "alpha": self.alpha, "beta": self.beta, "margin": self.margin}
+
+
+def _check_pair(tasks: TaskArrays, coords: CoordinationArrays) -> None:
+    if len(coords) != len(tasks):
+        raise DimensionError(f"coords must have {len(tasks)} entries, got {len(coords)}")
+
+
+def coordination_arrays_terms(tasks: TaskArrays,
+                              coords: CoordinationArrays) -> CoordinationTermArrays:
+    r"""Eqs. (17)–(20) for every task: the vectorised
+    :func:`~bimanual.attention.problems.coordination_terms`.
+
+    .. math:: v_d = \frac{c\,x_{pL}[N] - e_1^\top\xi_p[N]}{N} - e_1^\top\xi_v[N],\quad
+              v_o = e^{-(N-1)δ_R} x_{vR}[1],\quad
+              γ_L = \frac{r_L}{\sum_{j=0}^{N-2} g_{j,L}^2},\quad
+              γ_R = \frac{r_R}{\sum_{j=0}^{N-2} e^{-2jδ_R}}
+
+    Raises
+    ------
+    TaskError
+        ``horizon`` below 3 (no input reaches the opposing paddle's ``x_p[N]``).
+    """
+    _check_pair(tasks, coords)
+    n = tasks.horizon
+    if n < 3:
+        raise TaskError("horizon", "must be >= 3 with coordination: with horizon 2 no input "
+                        "reaches the opposing paddle's x_p[N] (k_pL = 0, eq. 19)")
+    j = np.arange(n - 1)  # N-1-s for s = N-1..1
+    y_n = tasks.ball_at_collision
+    vy = tasks.ball_velocity
+    c, x_l = coords.centering, coords.position
+    v_d = (c * x_l - y_n) / n - vy  # Eq. (18) with centering
+    decay_end, _ = decay_and_drift(tasks.damping, n - 1)
+    v_o = decay_end * tasks.paddle_velocity  # Eq. (19): e_v^T A^{N-1} x_R[1]
+    _, g_l = decay_and_drift(coords.damping[:, None], j)  # b_pL[N] entries
+    e_r, _ = decay_and_drift(tasks.damping[:, None], j)  # b_vR[N] entries
+    k_pl = np.einsum("bj,bj->b", g_l, g_l)
+    k_vr = np.einsum("bj,bj->b", e_r, e_r)
+    kappa1 = y_n - x_l  # Eq. (20)
+    kappa2 = vy + v_o
+    return CoordinationTermArrays(
+        velocity_target=v_d, zero_input_velocity=v_o,
+        gamma_left=coords.control_penalty / k_pl, gamma_right=tasks.control_penalty / k_vr,
+        kappa1=kappa1, kappa2=kappa2, alpha=kappa1 + n * kappa2,
+        beta=c * x_l - y_n - n * vy - n * v_o, margin=coords.margin.copy())
+
+
+def _lifted_rows(damping: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """Position and velocity rows of ``B_bar`` (eq. 4) for ``t = 2..N``: ``(b, N-1, N-1)``
+    each; row ``t-2``, column ``s-1`` holds ``A^{t-1-s} B`` for ``s < t``."""
+    t = np.arange(2, horizon + 1)[:, None]
+    s = np.arange(1, horizon)[None, :]
+    lag = t - 1 - s
+    lower = lag >= 0
+    decay, drift = decay_and_drift(damping[:, None, None], np.where(lower, lag, 0))
+    return np.where(lower, drift, 0.0), np.where(lower, decay, 0.0)
+
+
+def _free_response(tasks: TaskArrays) -> tuple[np.ndarray, np.ndarray]:
+    """``A^{t-1} x[1]`` for ``t = 2..N`` (eq. 3): velocities and positions, ``(b, N-1)``."""
+    decay, drift = decay_and_drift(tasks.damping[:, None], np.arange(1, tasks.horizon))
+    v1, p1 = tasks.paddle_velocity[:, None], tasks.paddle_position[:, None]
+    return decay * v1, p1 + drift * v1
+
+
+def kernel_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
+                  terms: CoordinationTermArrays | None = None,
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    r"""Attention-space data of every task (see :mod:`._kernel`).
+
+    Returns
+    -------
+    rows : (b, m, N-1) ndarray
+        ``C``: the position rows ``b_p[t]^T`` of the free steps and, with coordination, the
+        terminal velocity row ``b_v[N]^T`` (``m = k`` or ``k + 1``).
+    p : (b, m, m) ndarray
+        ``P = C C^T``.
+    z : (b, m) ndarray
+        Zero-input errors: ``e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]`` and ``v_d - e_v^T A^{N-1}
+        x[1]``.
+    i_err : int
+        Row of ``t = N`` (``E``, eq. 11).
+    """
+    n, k = tasks.horizon, tasks.free_dims
+    pos, vel = _lifted_rows(tasks.damping, n)
+    fv, fp = _free_response(tasks)
+    ball = tasks.ball_trajectory()
+    rows = pos[:, n - 1 - k:]  # steps t = N-k+1..N
+    z = ball[:, n - k:] - fp[:, n - 1 - k:]  # z_p[t] = e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]
+    if coords is not None:
+        if terms is None:
+            terms = coordination_arrays_terms(tasks, coords)
+        rows = np.concatenate([rows, vel[:, -1:]], axis=1)  # terminal velocity row b_v[N]^T
+        z = np.concatenate([z, (terms.velocity_target - fv[:, -1])[:, None]], axis=1)
+    p = rows @ np.swapaxes(rows, -1, -2)
+    return rows, p, z, k - 1
+
+
+# ---------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    r"""Solutions of ``b`` attention problems as arrays (the fields of
+    :class:`~bimanual.results.AttentionResult`, stacked).
+
+    Attributes
+    ----------
+    attention : (b, N-1)
+        ``q_p[2..N]``, zero outside the free entries.
+    velocity_attention, estimated_next_attention : (b,)
+        ``q_v[N]`` and ``\hat q_{pL}`` (eq. 20); zeros without coordination.
+    cost, objective, error : (b,)
+        ``q_p^T q_p``, the minimised objective, ``E`` (m) at the solution.
+    control : (b, N-1)
+        ``u[1..N-1]`` of eq. (9); ``control_cost = r u^T u``.
+    paddle_position, paddle_velocity : (b, N-1)
+        ``x_p[2..N]``, ``x_v[2..N]``.
+    status : (b,) int
+        0 optimal, 1 infeasible, 2 not converged (:data:`STATUS_CODES`).
+    iterations, kkt_residual, multiplier : (b,)
+    horizon, attention_dims : int
+        Shared ``N`` and number of free entries ``k``.
+    margin, max_attention : (b,)
+        The tasks' ``ε`` and bounds (for the messages).
+    """
+
+    attention: np.ndarray
+    velocity_attention: np.ndarray
+    estimated_next_attention: np.ndarray
+    cost: np.ndarray
+    objective: np.ndarray
+    error: np.ndarray
+    control: np.ndarray
+    control_cost: np.ndarray
+    paddle_position: np.ndarray
+    paddle_velocity: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+    kkt_residual: np.ndarray
+    multiplier: np.ndarray
+    horizon: int
+    attention_dims: int
+    margin: np.ndarray
+    max_attention: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.status.shape[0])
+
+    def message(self, i: int) -> str:
+        """The readable message of task ``i`` (as :class:`AttentionResult.message`)."""
+        code = STATUS_CODES.get(int(self.status[i]), Status.NOT_CONVERGED)
+        if code is Status.INFEASIBLE:
+            err, eps = abs(float(self.error[i])), float(self.margin[i])
+            if self.horizon == 2:
+                return ("Infeasible: with horizon 2 no input reaches x_p[N] (e_p^T B = 0), "
+                        f"and the ball misses by |E| = {err:.6g} > margin {eps:g}.")
+            return ("Infeasible: ball out of reach: with every attention entry within "
+                    f"max_attention = {float(self.max_attention[i]):g} the smallest reachable "
+                    f"|E| is {err:.6g} > margin {eps:g}.")
+        if code is Status.OPTIMAL and int(self.iterations[i]) == 0:
+            return "Optimal: q = 0 is feasible (the paddle is already in the ball's way)."
+        return code.default_message
+
+    def result(self, i: int) -> AttentionResult:
+        """Task ``i`` as an :class:`~bimanual.results.AttentionResult`."""
+        i = int(i)
+        return AttentionResult(
+            status=STATUS_CODES.get(int(self.status[i]), Status.NOT_CONVERGED),
+            message=self.message(i), attention=self.attention[i].copy(),
+            velocity_attention=float(self.velocity_attention[i]), cost=float(self.cost[i]),
+            objective=float(self.objective[i]), error=float(self.error[i]),
+            control=self.control[i].copy(), control_cost=float(self.control_cost[i]),
+            paddle_position=self.paddle_position[i].copy(),
+            paddle_velocity=self.paddle_velocity[i].copy(),
+            estimated_next_attention=float(self.estimated_next_attention[i]),
+            iterations=int(self.iterations[i]), kkt_residual=float(self.kkt_residual[i]),
+            multiplier=float(self.multiplier[i]), attention_dims=self.attention_dims)
+
+    def results(self) -> list[AttentionResult]:
+        """Every task as an :class:`~bimanual.results.AttentionResult`."""
+        return [self.result(i) for i in range(len(self))]
+
+    def to_dicts(self) -> list[dict]:
+        """``[result(i).to_dict() for i]``: the JSON contract of each task."""
+        return [self.result(i).to_dict() for i in range(len(self))]
+
+
+def _empty_result(tasks: TaskArrays) -> BatchResult:
+    n = tasks.horizon
+    z1, z2 = np.zeros(0), np.zeros((0, n - 1))
+    return BatchResult(z2, z1, z1, z1, z1, z1, z2, z1, z2, z2, np.zeros(0, int),
+                       np.zeros(0, int), z1, z1, n, tasks.free_dims, z1, z1)
+
+
+def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
+                 options: SolverOptions | None = None) -> BatchResult:
+    r"""Solve eq. (10) (``coords=None``) or eq. (24) for every task of the batch.
+
+    .. math:: \min_{\mathbf q \ge 0} \mathbf q_p^\top\mathbf q_p + q_{vR}[N]^2 + \hat q_{pL}^2
+              \quad\text{s.t.}\quad |E(\mathbf q)| \le ε
+
+    One call of :func:`~bimanual.attention.interior_point.solve_batch`; the post-processing
+    (eq. 9 in attention space, eq. 2 with the closed forms) is vectorised.
+
+    Returns
+    -------
+    BatchResult
+        ``BatchResult.result(i)`` equals ``solve_attention(task_i, coordination_i)``.
+
+    Raises
+    ------
+    TaskError
+        With coordination and ``horizon < 3``.
+    DimensionError
+        When ``coords`` has another length than ``tasks``.
+    """
+    terms = coordination_arrays_terms(tasks, coords) if coords is not None else None
+    b, n, k = len(tasks), tasks.horizon, tasks.free_dims
+    if b == 0:
+        return _empty_result(tasks)
+    rows, p, z, i_err = kernel_arrays(tasks, coords, terms)
+    r = tasks.control_penalty
+    m = z.shape[1]
+    upper = np.repeat(tasks.max_attention[:, None], m, axis=1)
+    objective = Objective(terms.as_arrays()) if terms is not None else Objective()
+    sol = solve_batch(p, z, r, tasks.margin, upper, i_err, objective, options)
+    w = np.asarray(sol.w, dtype=float)
+    # eq. (9) in attention space: u = C^T (rI + W P)^{-1} (w ⊙ z)
+    g = r[:, None, None] * np.eye(m) + w[:, :, None] * p
+    u = np.einsum("bmj,bm->bj", rows, np.linalg.solve(g, (w * z)[..., None])[..., 0])
+    # eq. (2): x = A_bar x[1] + B_bar u with the closed forms
+    pos, vel = _lifted_rows(tasks.damping, n)
+    fv, fp = _free_response(tasks)
+    x_p = fp + np.einsum("btj,bj->bt", pos, u)
+    x_v = fv + np.einsum("btj,bj->bt", vel, u)
+    qp = np.zeros((b, n - 1))
+    qp[:, n - 1 - k:] = w[:, :k]
+    if terms is not None:
+        qv = w[:, -1].copy()
+        qhat = objective.estimate(qv)[0]  # eq. (20)
+    else:
+        qv = np.zeros(b)
+        qhat = np.zeros(b)
+    cost = np.einsum("bi,bi->b", qp, qp)
+    status = np.asarray(sol.status).astype(int)
+    status = np.where((status == OPTIMAL) | (status == INFEASIBLE), status, 2)
+    return BatchResult(
+        attention=qp, velocity_attention=qv, estimated_next_attention=qhat, cost=cost,
+        objective=cost + qv**2 + qhat**2, error=tasks.ball_at_collision - x_p[:, -1],
+        control=u, control_cost=r * np.einsum("bi,bi->b", u, u),
+        paddle_position=x_p, paddle_velocity=x_v, status=status,
+        iterations=np.asarray(sol.iterations).astype(int),
+        kkt_residual=np.asarray(sol.kkt, dtype=float),
+        multiplier=np.asarray(sol.multiplier, dtype=float),
+        horizon=n, attention_dims=k, margin=tasks.margin, max_attention=tasks.max_attention)
+
