@@ -36,6 +36,7 @@ from .attention.batch import (
     decay_and_drift,
     solve_arrays,
 )
+from .attention.problems import LARGE_THRESHOLD
 from .results import AttentionResult
 
 __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "simulate_rally",
@@ -242,7 +243,12 @@ class _Rallies:
             coords = CoordinationArrays(
                 damping=d_o, control_penalty=self.penalty[idx, other], position=xo_p[:, n - 1],
                 margin=self.coordination_margin[idx], centering=self.centering[idx])
-        res = solve_arrays(tasks, coords, options)
+        if k + int(coordinated) > LARGE_THRESHOLD:  # as solve_many: the O(N) matrix-free path
+            from .attention.large import solve_arrays_large
+
+            res = solve_arrays_large(tasks, coords, options)
+        else:
+            res = solve_arrays(tasks, coords, options)
         # executed trajectory of the receiving paddle (eq. 2 with the planned input)
         xs_p = np.concatenate([p1[:, None], res.paddle_position], axis=1)
         xs_v = np.concatenate([v1[:, None], res.paddle_velocity], axis=1)
