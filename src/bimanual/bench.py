@@ -154,6 +154,15 @@ def machine_info() -> dict[str, Any]:
     except ImportError:  # pragma: no cover - depends on the environment
         info["casadi"] = None
     try:
+        import subprocess
+
+        here = os.path.dirname(os.path.abspath(__file__))
+        head = subprocess.run(["git", "-C", here, "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, timeout=10)
+        info["git_commit"] = head.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):  # pragma: no cover - no git
+        info["git_commit"] = None
+    try:
         with open("/proc/cpuinfo") as fh:
             models = [ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")]
         info["cpu_model"] = models[0] if models else platform.processor()
@@ -437,8 +446,10 @@ def bench_horizon(base: TrackingTask, horizons=(10, 30, 100, 300, 1000), repeats
 
 
 def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
-                  progress: Progress = None) -> dict[str, Any]:
-    """The 7 shipped scenarios x ``collisions``, and ``n_rallies`` random rallies (lockstep)."""
+                  progress: Progress = None,
+                  scenario: str = "weak-coordination") -> dict[str, Any]:
+    """The 7 shipped scenarios x ``collisions``, and ``n_rallies`` random rallies (lockstep)
+    of the shipped ``scenario`` (a coordinated one, so that most rallies run their course)."""
     from .claims import random_initial_conditions
     from .rally import simulate_rallies
     from .scenarios import shipped_scenarios
@@ -451,7 +462,7 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
     n_coll = sum(len(r.collisions) for r in shipped)
     if progress is not None:
         progress("rallies", 0.2)
-    base = configs[0]
+    base = next(c for c in configs if c.name == scenario)
     batch_cfg = random_initial_conditions(base, np.random.default_rng(seed), n_rallies)
     t0 = time.perf_counter()
     res = simulate_rallies(batch_cfg, collisions=collisions)
