@@ -282,31 +282,21 @@ def _barrier(pb: _Problem, w, opts: SolverOptions, tol: float, mu0: float | None
     return {"w": w, "done": done, "iterations": iters, "lam": lam, "err": err, "mu": mu}
 
 
-def _kkt_once(pb: _Problem, w, lam, threshold, active, n_steps=20):
-    """Newton on the KKT equations with the entries within ``threshold`` of a bound fixed and
-    the constraint ``σE = ε`` active or not; MINRES on each symmetric indefinite system.
-    Returns ``(w, lam, ok, iterations)``."""
-    ev, eps, upper, m = pb.ev, pb.eps, pb.upper, pb.m
-    fixed_lo = w <= threshold
-    fixed_hi = pb.finite & (upper - w <= threshold) & ~fixed_lo
-    free = ~(fixed_lo | fixed_hi)
-    wp = np.where(fixed_lo, 0.0, np.where(fixed_hi, upper, w))
-    err0 = ev.error(wp)
-    sigma = 1.0 if err0 >= 0 else -1.0
-    lp = lam if active else 0.0
+def _kkt_newton(pb: _Problem, wp, lp, free, active, sigma, n_steps):
+    """Newton's method on ``∇f + λσ∇E = 0`` (free rows) and ``σE = ε`` (if ``active``),
+    fixed entries held; MINRES on each symmetric indefinite system. Returns
+    ``(w, λ, iterations, finite)``."""
+    ev, eps, m = pb.ev, pb.eps, pb.m
     fi = np.nonzero(free)[0]
     nf = fi.size
     size = nf + int(active)
     kbound = pb.pdiag / ev.r
     nit = 0
-    if nf == 0:
-        return w, lam, False, 0
     for _ in range(n_steps):
         nit += 1
-        f, gf, hf = pb.fgh(wp)
+        _, gf, hf = pb.fgh(wp)
         err, ge, e, k = ev.terms(wp)
-        res_w = (gf + lp * sigma * ge)[fi]
-        rhs = -res_w
+        rhs = -(gf + lp * sigma * ge)[fi]
         if active:
             rhs = np.append(rhs, -(sigma * err - eps))
 
@@ -314,8 +304,7 @@ def _kkt_once(pb: _Problem, w, lam, threshold, active, n_steps=20):
             pb.hvps += 1
             v = np.zeros(m)
             v[fi] = x[:nf]
-            top = hf * v + lp * sigma * ev.hvp(v)
-            out = top[fi]
+            out = (hf * v + lp * sigma * ev.hvp(v))[fi]
             if active:
                 out = out + sigma * ge[fi] * x[nf]
                 out = np.append(out, sigma * float(ge[fi] @ x[:nf]))
@@ -330,19 +319,51 @@ def _kkt_once(pb: _Problem, w, lam, threshold, active, n_steps=20):
         prec = LinearOperator((size, size), matvec=lambda x, pre=pre: x / pre, dtype=float)
         step, _info = minres(op, rhs, rtol=1e-13, maxiter=max(4 * size, 100), M=prec)
         if not np.all(np.isfinite(step)):
-            return w, lam, False, nit
+            return wp, lp, nit, False
         wp = wp.copy()
         wp[fi] += step[:nf]
         if active:
             lp = lp + step[nf]
         if np.abs(step[:nf]).max() <= 1e-15 * max(np.abs(wp).max(), 1.0):
             break
-    f, gf, _ = pb.fgh(wp)
-    err, ge, _, _ = ev.terms(wp)
-    lg = gf + lp * sigma * ge
-    gscale = max(np.abs(gf).max(), abs(lp) * np.abs(ge).max(), 2.0 * np.abs(wp).max(), 1e-12)
-    ok = bool(np.all(np.isfinite(wp)) and np.isfinite(lp))
-    ok = ok and bool(np.all(wp[free] > 0)) and bool(np.all(wp[free] < upper[free]))
+    return wp, lp, nit, True
+
+
+def _kkt_once(pb: _Problem, w, lam, threshold, active, n_steps=20, rounds=6):
+    """Newton on the KKT equations with the entries within ``threshold`` of a bound fixed and
+    the constraint ``σE = ε`` active or not. Between Newton solves the active set is
+    corrected (primal-dual active-set manner): free entries that crossed a bound are fixed
+    there, fixed entries whose bound multiplier has the wrong sign are released.
+    Returns ``(w, lam, ok, iterations)``."""
+    ev, eps, upper = pb.ev, pb.eps, pb.upper
+    fixed_lo = w <= threshold
+    fixed_hi = pb.finite & (upper - w <= threshold) & ~fixed_lo
+    wp = np.where(fixed_lo, 0.0, np.where(fixed_hi, upper, w))
+    sigma = 1.0 if ev.error(wp) >= 0 else -1.0
+    lp = lam if active else 0.0
+    nit = 0
+    for _round in range(rounds):
+        free = ~(fixed_lo | fixed_hi)
+        if not free.any():
+            return w, lam, False, nit
+        wp, lp, k, finite = _kkt_newton(pb, wp, lp, free, active, sigma, n_steps)
+        nit += k
+        if not (finite and np.isfinite(lp)):
+            return w, lam, False, nit
+        _, gf, _ = pb.fgh(wp)
+        err, ge, _, _ = ev.terms(wp)
+        lg = gf + lp * sigma * ge
+        gscale = max(np.abs(gf).max(), abs(lp) * np.abs(ge).max(), 2.0 * np.abs(wp).max(),
+                     1e-12)
+        new_lo = free & (wp <= 0)
+        new_hi = free & pb.finite & (wp >= upper)
+        release = (fixed_lo & (lg < -1e-7 * gscale)) | (fixed_hi & (lg > 1e-7 * gscale))
+        if not (new_lo.any() or new_hi.any() or release.any()):
+            break
+        fixed_lo = (fixed_lo | new_lo) & ~release
+        fixed_hi = (fixed_hi | new_hi) & ~release
+        wp = np.where(fixed_lo, 0.0, np.where(fixed_hi, upper, wp))
+    ok = bool(np.all(wp[free] > 0)) and bool(np.all(wp[free] < upper[free]))
     ok = ok and abs(err) <= eps * (1 + 1e-9) and (not active or lp >= 0)
     ok = ok and bool(np.all(lg[fixed_lo] >= -1e-7 * gscale))
     ok = ok and bool(np.all(lg[fixed_hi] <= 1e-7 * gscale))
