@@ -230,3 +230,27 @@ def test_missing_casadi_names_the_extra(monkeypatch):
     monkeypatch.setattr(ref, "_SOLVERS", {})
     with pytest.raises(ImportError, match=r"pip install bimanual\[reference\]"):
         ref.ipopt_solve(TrackingTask())
+
+
+# Found by `bimanual bench` (task 83 of its seeded full-problem set): the central path from
+# the uniform start ended on the far side of the ball (E = +margin, objective 10.008) while
+# the optimum approaches from the near side (E = -margin, objective 7.5213, IPOPT and SLSQP).
+# The full problem now also starts from the tracking optimum with a 1-D search of q_v[N].
+TWO_SIDED_TASK = TrackingTask(horizon=10, damping=0.25566027987164064,
+                              paddle_position=1.0720587706819247,
+                              paddle_velocity=0.08475077897037869,
+                              ball_position=-0.7125216302385426,
+                              ball_velocity=0.04400685037602546, margin=0.03,
+                              control_penalty=1.0)
+TWO_SIDED_COORD = Coordination(damping=1.8079351993313864, control_penalty=1.0,
+                               position=-0.7528242572558372, margin=0.03, centering=1.0)
+
+
+def test_two_sided_full_problem_instance():
+    from bimanual.attention.problems import solve_attention
+
+    ref = ipopt_solve(TWO_SIDED_TASK, TWO_SIDED_COORD)
+    assert ref["status"] == "optimal"
+    r = solve_attention(TWO_SIDED_TASK, TWO_SIDED_COORD)
+    assert r.status.label == "optimal"
+    assert r.objective <= ref["objective"] * (1 + REL_TOL)

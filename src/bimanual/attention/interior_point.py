@@ -48,6 +48,7 @@ MU0_FACTOR = 1.0  # initial barrier parameter: f(w0) / (number of barrier terms)
 CENTRED_FACTOR = 1.0  # centred when the Newton decrement^2 <= this * mu
 COARSE_TOLERANCE = 1e-2  # barrier gap at which the Newton-KKT stage takes over
 ACTIVE_FRACTION = 1e-2  # |E| within this fraction of ε counts as the active side
+MU0_FACTOR_WARM = 1e-4  # initial barrier parameter for a start that is already near-optimal
 
 
 @dataclass(frozen=True)
@@ -215,6 +216,34 @@ def _initial_point(p, z, r, eps, upper, i_err):
             best[idx[better]] = w[better]
             best_f[idx[better]] = f[better]
     return best
+
+
+def _coordination_start(p, z, r, eps, upper, i_err, objective):
+    """Second start for the full problem (24): the tracking optimum (eq. 10, no coordination
+    term) on the same rows, moved strictly inside the feasible region.
+
+    The full problem can have local minima on both sides of the ball (``E = +ε`` and
+    ``E = -ε``): the central path from the uniform start may end on the far side, while the
+    tracking optimum approaches the ball from the near side (for eq. 10 the optimum always has
+    ``sign E = sign z_N``). NaN rows where no strictly feasible point is found."""
+    b, m = z.shape
+    track = solve_batch(p, z, r, eps, upper, i_err, Objective(),
+                        SolverOptions(polish=False))
+    w = np.where(track.status[:, None] == OPTIMAL, track.w, np.nan)
+    tiny = 1e-6 * r / np.maximum(p[:, i_err, i_err], 1e-12 * r)
+    w = np.maximum(w, tiny[:, None])
+    out = np.full((b, m), np.nan)
+    best_f = np.full(b, np.inf)
+    gr = objective.coordination["gamma_right"]
+    for grow in (1.05, 1.5, 4.0):
+        for g in np.geomspace(1e-3, 1e3, 25):  # q_v[N] by a 1-D search of the objective
+            cand = np.minimum(w * grow, 0.9 * upper)
+            cand[:, -1] = np.minimum(g * gr, 0.9 * upper[:, -1])
+            err = error_only(p, z, np.nan_to_num(cand), r, i_err)
+            f = objective(np.nan_to_num(cand))[0]
+            ok = ~np.isnan(cand[:, 0]) & (np.abs(err) < 0.9 * eps) & (f < best_f)
+            out[ok], best_f[ok] = cand[ok], f[ok]
+    return out
 
 
 def _phase_one(p, z, r, eps, upper, i_err):
@@ -417,6 +446,10 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
             status[t] = INFEASIBLE
     run = todo[~np.isnan(w0[:, 0])]
     w0 = w0[~np.isnan(w0[:, 0])]
+    starts = [w0]
+    if objective.coordination is not None and run.size and history is None:
+        starts.append(_coordination_start(p[run], z[run], r[run], eps[run], upper[run], i_err,
+                                          objective.take(run)))
     if run.size and use_compiled and history is None:
         sub = objective.take(run)
         coord = None
@@ -424,23 +457,50 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
             c = sub.coordination
             coord = np.stack([c["gamma_left"], c["gamma_right"], c["alpha"], c["beta"],
                               c["margin"]], axis=1)
-        wc, lc, okc, itc, fc, ec, kc = solve_compiled(
-            p[run], z[run], r[run], eps[run], upper[run], i_err, coord, w0,
-            tolerance=max(opts.tolerance, 1e-12), coarse=max(opts.tolerance, COARSE_TOLERANCE),
-            max_iter=opts.max_iterations, mu_factor=MU_FACTOR, centred_factor=CENTRED_FACTOR,
-            mu0_factor=MU0_FACTOR, active_fraction=ACTIVE_FRACTION)
-        okc = okc & (kc <= 1e-6) & (np.abs(ec) <= eps[run] * (1 + 1e-9))
-        done = run[okc]
-        out_w[done], lam_out[done], iters[done] = wc[okc], lc[okc], itc[okc]
-        err_out[done], f_known[done], kkt_known[done] = ec[okc], fc[okc], kc[okc]
-        status[done] = OPTIMAL
-        run, w0 = run[~okc], w0[~okc]
+        certified = np.zeros(run.size, dtype=bool)
+        for k_start, ws in enumerate(starts):
+            ok_start = ~np.isnan(ws[:, 0])
+            sel = np.nonzero(ok_start)[0]
+            if sel.size == 0:
+                continue
+            wc, lc, okc, itc, fc, ec, kc = solve_compiled(
+                p[run[sel]], z[run[sel]], r[run[sel]], eps[run[sel]], upper[run[sel]], i_err,
+                None if coord is None else coord[sel], ws[sel],
+                tolerance=max(opts.tolerance, 1e-12),
+                coarse=max(opts.tolerance, COARSE_TOLERANCE), max_iter=opts.max_iterations,
+                mu_factor=MU_FACTOR, centred_factor=CENTRED_FACTOR,
+                mu0_factor=MU0_FACTOR if k_start == 0 else MU0_FACTOR_WARM,
+                active_fraction=ACTIVE_FRACTION)
+            okc = okc & (kc <= 1e-6) & (np.abs(ec) <= eps[run[sel]] * (1 + 1e-9))
+            # keep the best certified point over the starts
+            better = okc & ~(f_known[run[sel]] <= fc)
+            t = run[sel[better]]
+            out_w[t], lam_out[t], iters[t] = wc[better], lc[better], itc[better]
+            err_out[t], f_known[t], kkt_known[t] = ec[better], fc[better], kc[better]
+            status[t] = OPTIMAL
+            certified[sel[okc]] = True
+        run = run[~certified]
+        starts = [ws[~certified] for ws in starts]
     if run.size:
-        sol = _two_stage(p[run], z[run], r[run], eps[run], upper[run], i_err,
-                         objective.take(run), w0, opts, history)
-        out_w[run], status[run], iters[run] = sol["w"], sol["status"], sol["iterations"]
-        lam_out[run], err_out[run] = sol["lam"], sol["err"]
-
+        f_prev = np.full(run.size, np.inf)
+        for k, ws in enumerate(starts):
+            ok_start = ~np.isnan(ws[:, 0])
+            sel = np.nonzero(ok_start)[0]
+            if sel.size == 0:
+                continue
+            idx = run[sel]
+            sol = _two_stage(p[idx], z[idx], r[idx], eps[idx], upper[idx], i_err,
+                             objective.take(idx), ws[sel], opts, history if k == 0 else None,
+                             mu0_factor=MU0_FACTOR if k == 0 else MU0_FACTOR_WARM)
+            f_new = objective.take(idx)(sol["w"])[0]
+            first = k == 0
+            take = np.ones(sel.size, dtype=bool) if first else (
+                (sol["status"] == OPTIMAL) & ((status[idx] != OPTIMAL) | (f_new < f_prev[sel])))
+            t = idx[take]
+            out_w[t], status[t], iters[t] = sol["w"][take], sol["status"][take], \
+                sol["iterations"][take]
+            lam_out[t], err_out[t] = sol["lam"][take], sol["err"][take]
+            f_prev[sel[take]] = f_new[take]
     f, err, kkt = f_known, err_out, kkt_known
     rest = np.nonzero(np.isnan(kkt_known))[0]  # everything not finished by the compiled path
     if rest.size:
@@ -476,13 +536,18 @@ def _newton_either(p, z, r, eps, upper, i_err, objective, w, err):
     return wn, lam, conv, nit
 
 
-def _two_stage(p, z, r, eps, upper, i_err, objective, w0, opts, history=None):
+def _two_stage(p, z, r, eps, upper, i_err, objective, w0, opts, history=None,
+               mu0_factor=None):
     """Barrier to a coarse gap (the central path picks the basin of the optimum), then
     active-set Newton on the KKT equations; tasks the Newton stage does not certify continue
     on the central path to the full tolerance and are polished."""
     coarse = max(opts.tolerance, COARSE_TOLERANCE)
+    mu0 = None
+    if mu0_factor is not None:
+        n_barrier = w0.shape[1] + np.isfinite(upper).sum(-1) + 2
+        mu0 = mu0_factor * np.maximum(objective(w0)[0], 1e-12) / n_barrier
     st1 = _barrier(p, z, r, eps, upper, i_err, objective, w0, opts, history,
-                   tolerance=coarse, polish=False)
+                   tolerance=coarse, polish=False, mu0=mu0)
     wn, lam, conv, nit = _newton_either(p, z, r, eps, upper, i_err, objective, st1["w"],
                                         st1["err"])
     out = {"w": wn, "status": np.where(conv, OPTIMAL, NOT_CONVERGED),
