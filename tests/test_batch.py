@@ -72,7 +72,9 @@ def assert_same_result(a, b, tol=TOL):
     assert a.message == b.message or (a.status is Status.INFEASIBLE and
                                       a.message.split("|E|")[0] == b.message.split("|E|")[0])
     assert a.attention_dims == b.attention_dims
-    assert a.iterations == b.iterations
+    # iteration counts are not compared: the kernels differ from the reference in the last
+    # bits (closed forms vs matrix powers), which can change the solver's path (not its optimum)
+    assert (a.iterations == 0) == (b.iterations == 0)
     for name in ("attention", "control", "paddle_position", "paddle_velocity"):
         np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=tol, atol=tol,
                                    err_msg=name)

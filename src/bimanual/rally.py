@@ -31,6 +31,7 @@ import numpy as np
 from .attention import Coordination, SolverOptions, TrackingTask
 from .attention.batch import (
     STATUS_CODES,
+    BatchResult,
     CoordinationArrays,
     TaskArrays,
     decay_and_drift,
@@ -125,6 +126,26 @@ class CollisionRecord:
     status: str
     iterations: int
     solution: AttentionResult = field(repr=False, compare=False)
+
+    @classmethod
+    def _lazy(cls, batch: BatchResult, row: int, **values) -> CollisionRecord:
+        """A record whose ``solution`` is built from ``batch.result(row)`` on first access
+        (the lockstep simulator makes tens of thousands of records; most are never opened)."""
+        rec = object.__new__(cls)
+        for name, value in values.items():
+            object.__setattr__(rec, name, value)
+        object.__setattr__(rec, "_source", (batch, row))
+        return rec
+
+    def __getattr__(self, name: str):
+        # only reached when normal lookup fails: ``solution`` of a record made by ``_lazy``
+        source = self.__dict__.get("_source") if name == "solution" else None
+        if source is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        sol = source[0].result(source[1])
+        object.__setattr__(self, "solution", sol)
+        object.__setattr__(self, "_source", None)
+        return sol
 
     def to_dict(self) -> dict:
         return {
@@ -272,6 +293,7 @@ class _Rallies:
             np.where(right, xo_p[:, :n], xs_p), np.where(right, xs_p, xo_p[:, :n]),
             y, np.where(right, frac, 1.0 - frac),
             np.concatenate([np.zeros((b, 1)), res.attention], axis=1)], axis=1)
+        attention = res.attention.copy()  # the records' q_p rows (the batch keeps its own)
         cols = (index.tolist(), me.tolist(), res.velocity_attention.tolist(),
                 res.estimated_next_attention.tolist(), res.cost.tolist(),
                 res.control_cost.tolist(), res.error.tolist(), err.tolist(),
@@ -280,26 +302,24 @@ class _Rallies:
         for j, (i, ind, s, qv, qh, jc, jk, e_res, e, dx, yn, vi, vo_, vn, code, nit, inf,
                 hit) in enumerate(zip(idx.tolist(), *cols, strict=True)):
             side = SIDES[s]
-            sol = res.result(j)
             if inf:
                 status, dx, vo_, vn, e = "infeasible", math.nan, math.nan, math.nan, e_res
             else:
                 status = STATUS_CODES[code].label if hit else "miss"
                 self.traj[i].append(blocks[j])
-            self.records[i].append(CollisionRecord(
-                index=ind, side=side, attention=sol.attention, velocity_attention=qv,
+            self.records[i].append(CollisionRecord._lazy(
+                res, j, index=ind, side=side, attention=attention[j], velocity_attention=qv,
                 estimated_next_attention=qh, attention_cost=jc, control_cost=jk, error=e,
                 paddle_movement=dx, ball_position=yn, ball_velocity_in=vi,
-                ball_velocity_out=vo_, paddle_velocity=vn, status=status, iterations=nit,
-                solution=sol))
+                ball_velocity_out=vo_, paddle_velocity=vn, status=status, iterations=nit))
             if inf:
                 self.ended[i] = "infeasible"
-                self.message[i] = f"collision {ind} ({side}): {sol.message}"
+                self.message[i] = f"collision {ind} ({side}): {res.message(j)}"
             elif not hit:
                 self.ended[i] = "miss"
                 self.message[i] = (
                     f"collision {ind} ({side}): the paddle missed the ball by |E| = "
-                    f"{abs(e):.4g} m > margin {self.configs[i].margin:g} ({sol.message})")
+                    f"{abs(e):.4g} m > margin {self.configs[i].margin:g} ({res.message(j)})")
         self.count[idx] = index
         self.live[idx] = ok
         # eq. (7)-(8): the hit, then one step to t = 1 of the next flight
