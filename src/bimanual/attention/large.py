@@ -340,7 +340,15 @@ def _kkt_once(pb: _Problem, w, lam, threshold, active, n_steps=20, rounds=6):
     fixed_hi = pb.finite & (upper - w <= threshold) & ~fixed_lo
     wp = np.where(fixed_lo, 0.0, np.where(fixed_hi, upper, w))
     sigma = 1.0 if ev.error(wp) >= 0 else -1.0
-    lp = lam if active else 0.0
+    lp = 0.0
+    if active:  # least-squares multiplier from stationarity in the free entries: near the
+        # end of the central path mu / (ε - |E|) is dominated by rounding in ε - |E|
+        _, gf, _ = pb.fgh(wp)
+        _, ge, _, _ = ev.terms(wp)
+        fr = ~(fixed_lo | fixed_hi)
+        den = float(ge[fr] @ ge[fr])
+        lp = -sigma * float(ge[fr] @ gf[fr]) / den if den > 0 else lam
+        lp = lp if np.isfinite(lp) and lp > 0 else lam
     nit = 0
     for _round in range(rounds):
         free = ~(fixed_lo | fixed_hi)
@@ -363,6 +371,8 @@ def _kkt_once(pb: _Problem, w, lam, threshold, active, n_steps=20, rounds=6):
         fixed_lo = (fixed_lo | new_lo) & ~release
         fixed_hi = (fixed_hi | new_hi) & ~release
         wp = np.where(fixed_lo, 0.0, np.where(fixed_hi, upper, wp))
+    else:  # the active set did not settle within `rounds`
+        return w, lam, False, nit
     ok = bool(np.all(wp[free] > 0)) and bool(np.all(wp[free] < upper[free]))
     ok = ok and abs(err) <= eps * (1 + 1e-9) and (not active or lp >= 0)
     ok = ok and bool(np.all(lg[fixed_lo] >= -1e-7 * gscale))
@@ -371,18 +381,23 @@ def _kkt_once(pb: _Problem, w, lam, threshold, active, n_steps=20, rounds=6):
     return (wp, lp, True, nit) if ok else (w, lam, False, nit)
 
 
-def _kkt_stage(pb: _Problem, w, lam, mu, err):
+def _kkt_stage(pb: _Problem, w, lam, mu, err, quick=False):
     """Active-set guesses of ``interior_point._polish`` (thresholds) times both constraint
-    guesses (the likelier first, as ``_newton_either``)."""
+    guesses (the likelier first, as ``_newton_either``). ``quick``: only the first guess with
+    fewer steps (after the coarse barrier, where continuing on the central path is cheaper
+    than many failed Newton attempts)."""
     wmax = float(w.max())
     first = (pb.eps - abs(err)) <= 1e-2 * pb.eps
     nit = 0
-    for thr in (10.0 * math.sqrt(mu), 1e-6 * wmax, 1e-4 * wmax, 1e-2 * wmax):
-        for active in (first, not first):
-            wn, ln, ok, k = _kkt_once(pb, w, lam, thr, active)
-            nit += k
-            if ok:
-                return wn, ln, True, nit
+    thresholds = (10.0 * math.sqrt(mu), 1e-6 * wmax, 1e-4 * wmax, 1e-2 * wmax)
+    guesses = [(thresholds[0], first)] if quick else [
+        (thr, active) for thr in thresholds for active in (first, not first)]
+    steps, rounds = (12, 3) if quick else (20, 6)
+    for thr, active in guesses:
+        wn, ln, ok, k = _kkt_once(pb, w, lam, thr, active, n_steps=steps, rounds=rounds)
+        nit += k
+        if ok:
+            return wn, ln, True, nit
     return w, lam, False, nit
 
 
@@ -444,7 +459,7 @@ def _two_stage(pb: _Problem, w0, opts):
     coarse = max(opts.tolerance, COARSE_TOLERANCE)
     st = _barrier(pb, w0, opts, coarse)
     iters = st["iterations"]
-    w, lam, ok, nit = _kkt_stage(pb, st["w"], st["lam"], st["mu"], st["err"])
+    w, lam, ok, nit = _kkt_stage(pb, st["w"], st["lam"], st["mu"], st["err"], quick=True)
     iters += nit
     if not ok:  # the central path to the full tolerance, then the KKT stage again
         st = _barrier(pb, st["w"], opts, opts.tolerance, mu0=st["mu"])
