@@ -58,6 +58,7 @@ from .interior_point import (
     COARSE_TOLERANCE,
     INFEASIBLE,
     MU0_FACTOR,
+    MU0_FACTOR_WARM,
     MU_FACTOR,
     NOT_CONVERGED,
     OPTIMAL,
@@ -452,12 +453,50 @@ def solve_large(ev: LQKernel, eps: float, upper: np.ndarray | float = math.inf,
                     w0 = None
             if w0 is None:
                 return LargeSolution(wt, INFEASIBLE, ev.error(wt), 0.0, 0, math.nan, pb.f(wt))
-        return _two_stage(pb, w0, opts)
+        sol = _two_stage(pb, w0, opts)
+        if objective.coordination is not None:
+            # second start (as the dense solver): the tracking optimum, warm barrier
+            w1 = _coordination_start(pb, opts)
+            if w1 is not None:
+                n_barrier = m + int(pb.finite.sum()) + 2
+                mu0 = MU0_FACTOR_WARM * max(pb.f(w1), 1e-12) / n_barrier
+                sol2 = _two_stage(pb, w1, opts, mu0=mu0)
+                sol2.iterations += sol.iterations
+                if sol2.status == OPTIMAL and (sol.status != OPTIMAL
+                                               or sol2.objective < sol.objective):
+                    sol = sol2
+                else:
+                    sol.iterations = sol2.iterations
+            sol.cg_iterations = pb.hvps
+        return sol
 
 
-def _two_stage(pb: _Problem, w0, opts):
+def _coordination_start(pb: _Problem, opts) -> np.ndarray | None:
+    """``interior_point._coordination_start`` for one task: the tracking optimum (``f = w^T
+    w`` on the same rows) moved strictly inside, with ``q_v[N]`` from a 1-D search of the
+    full objective. The full problem (24) can have local minima on both sides of the ball;
+    the tracking optimum approaches it from the near side."""
+    ev, eps, upper = pb.ev, pb.eps, pb.upper
+    track = solve_large(ev, eps, upper, Objective(), opts)
+    if track.status != OPTIMAL:
+        return None
+    tiny = 1e-6 * ev.r / max(pb.pdiag[ev.i_err], 1e-12 * ev.r)
+    w = np.maximum(track.w, tiny)
+    gr = float(pb.objective.coordination["gamma_right"][0])
+    best, best_f = None, np.inf
+    for grow in (1.05, 1.5, 4.0):
+        for g in np.geomspace(1e-3, 1e3, 25):  # q_v[N] by a 1-D search of the objective
+            cand = np.minimum(w * grow, 0.9 * upper)
+            cand[-1] = min(g * gr, 0.9 * upper[-1])
+            f = pb.f(cand)
+            if f < best_f and abs(ev.error(cand)) < 0.9 * eps:
+                best, best_f = cand, f
+    return best
+
+
+def _two_stage(pb: _Problem, w0, opts, mu0=None):
     coarse = max(opts.tolerance, COARSE_TOLERANCE)
-    st = _barrier(pb, w0, opts, coarse)
+    st = _barrier(pb, w0, opts, coarse, mu0=mu0)
     iters = st["iterations"]
     w, lam, ok, nit = _kkt_stage(pb, st["w"], st["lam"], st["mu"], st["err"], quick=True)
     iters += nit
