@@ -175,3 +175,22 @@ def test_full_horizon_thousand_steps():
     assert_solved(res)
     assert res.kkt_residual <= 1e-6
     assert abs(res.error) <= task.margin * (1 + 1e-9)
+
+
+def test_pcg_newton_step_and_indefinite_fallback(rng):
+    """PCG gives the Newton step on a positive definite H; on an indefinite H the step is
+    still a descent direction (curvature flipped along the Krylov directions)."""
+    from bimanual.attention.large import _pcg
+
+    m = 30
+    q, _ = np.linalg.qr(rng.normal(size=(m, m)))
+    g = rng.normal(size=m)
+    ident = lambda x: x  # noqa: E731
+    h_pd = q @ np.diag(np.geomspace(1e-2, 1e2, m)) @ q.T
+    x, _, neg = _pcg(lambda v: h_pd @ v, -g, ident, 1e-12, 10 * m)
+    assert not neg
+    assert np.allclose(x, np.linalg.solve(h_pd, -g), rtol=1e-8, atol=1e-10)
+    h_ind = q @ np.diag(np.linspace(-1.0, 5.0, m)) @ q.T
+    x, _, neg = _pcg(lambda v: h_ind @ v, -g, ident, 1e-12, 10 * m)
+    assert neg
+    assert float(g @ x) < 0.0

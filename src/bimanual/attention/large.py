@@ -24,19 +24,34 @@ Method (the dense method's central path, matrix-free)
             c_1 = μ\Bigl(\frac1{ε-E} - \frac1{ε+E}\Bigr),\quad
             c_2 = μ\Bigl(\frac1{(ε-E)^2} + \frac1{(ε+E)^2}\Bigr)
 
-  is applied, never formed, inside preconditioned conjugate gradients (Steihaug: on a
-  direction of non-positive curvature CG stops and returns its last iterate, or the
-  preconditioned steepest-descent direction at the first iteration). The preconditioner is
-  the diagonal of the terms above with ``K_ii`` replaced by its bound
-  ``min(P_ii / r, 1 / w_i)``. Where ``H`` is positive definite this is the dense method's
-  Newton step (to the CG tolerance); only where ``H`` is indefinite does it differ from the
-  dense method's absolute-eigenvalue modification.
+  is applied, never formed, inside preconditioned conjugate gradients (relative residual
+  ``CG_TOLERANCE``). The preconditioner is diagonal plus the rank-one term, inverted by
+  Sherman–Morrison: ``c_2`` grows like ``1/μ`` near the constraint and a Jacobi-only CG
+  often hit its cap of ``2m`` iterations per step (measured for the full-horizon ``N = 1000``
+  task: 23 000 Hessian-vector products per solve with Jacobi alone, about 2 400 with the
+  rank-one term). In the diagonal ``K_ii`` (not
+  available in ``O(N)``) is replaced by its bound ``min(P_ii / r, 1 / w_i)``.
+* **Indefinite H.** Where ``H`` is positive definite the step is the dense method's Newton
+  step (to the CG tolerance). On a CG direction ``p`` with ``p^T H p <= 0`` the step length
+  along ``p`` uses ``|p^T H p|`` and CG continues (the absolute-value modification applied to
+  the Krylov directions); if the result is not a descent direction the preconditioned
+  steepest-descent direction is used. This differs from the dense method's
+  absolute-eigenvalue modification of the Jacobi-scaled Hessian only where ``H`` is
+  indefinite. (Steihaug's rule — stop at the first direction of negative curvature — was
+  tried first: with the rank-one preconditioner the full-horizon ``N = 1000`` task meets an
+  indefinite ``H`` (one eigenvalue ``-0.024`` of the Jacobi-scaled matrix) on the way to the
+  constraint, and the truncated steps stalled there: 694 iterations, not converged.)
 * **KKT stage.** After the coarse barrier, entries near a bound are fixed (the thresholds of
   ``interior_point._polish``) and Newton's method is applied to the remaining KKT equations
   with ``|E| = ε`` active (or inactive), each symmetric indefinite Newton system solved by
-  MINRES with the same Hessian-vector products. The point is accepted when it satisfies the
-  KKT conditions including the bound multipliers' signs; otherwise the central path is
-  followed to the full tolerance and the KKT stage is tried again.
+  MINRES with the same Hessian-vector products, starting from the least-squares multiplier.
+  Between Newton solves the active set is corrected (entries that cross a bound are fixed,
+  fixed entries with a wrong-signed bound multiplier are released). The point is accepted
+  when it satisfies the KKT conditions including the signs of the bound multipliers;
+  otherwise the central path is followed to the full tolerance and all guesses are tried.
+* **Full problem (24).** As the dense solver, a second start from the tracking optimum on the
+  same rows (``q_v[N]`` from a 1-D search, warm barrier ``MU0_FACTOR_WARM``); the better
+  certified point is kept.
 
 Everything is ``O(N)`` per Hessian-vector product, so a full-horizon solve costs
 ``O(N × CG iterations × Newton iterations)``.
