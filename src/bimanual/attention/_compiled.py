@@ -24,7 +24,8 @@ try:  # optional dependency
 except ImportError:  # pragma: no cover - exercised when numba is absent
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "solve_compiled", "initial_points_compiled"]
+__all__ = ["HAVE_NUMBA", "solve_compiled", "initial_points_compiled",
+           "coordination_grid_compiled"]
 
 #: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
 PARALLEL_MIN_BATCH = 64
@@ -357,7 +358,9 @@ if HAVE_NUMBA:
             free = np.empty(m, dtype=np.bool_)
             wfix = np.empty(m)
             for i in range(m):
-                curv = max(hf[i] - nu * hh[i, i], 1e-300)
+                curv = hf[i] - nu * hh[i, i]
+                if not curv > 1e-12 * hf[i]:  # non-positive curvature: use f's
+                    curv = hf[i]
                 pred = w[i] - lg[i] / curv
                 if pred <= 0.0:
                     free[i] = False
@@ -500,6 +503,37 @@ if HAVE_NUMBA:
         return w2, 0.0, False, it1 + itn + it2 + it3
 
     @_jit
+    def _coord_grid_one(p, z, r, eps, u, ie, coord, w):
+        """Same search as the loop in :func:`.interior_point._coordination_start`."""
+        m = z.shape[0]
+        best = np.full(m, np.nan)
+        best_f = np.inf
+        gr = coord[1]
+        cand = np.empty(m)
+        grows = (1.05, 1.5, 4.0)
+        for gi in range(3):
+            for k in range(25):
+                g = 10.0 ** (-3.0 + 6.0 * k / 24.0)
+                for i in range(m):
+                    cand[i] = min(w[i] * grows[gi], 0.9 * u[i])
+                cand[m - 1] = min(g * gr, 0.9 * u[m - 1])
+                err = _error(p, z, cand, r, ie)
+                f, _g, _h = _objective(cand, coord, True)
+                if abs(err) < 0.9 * eps and f < best_f:
+                    best_f = f
+                    for i in range(m):
+                        best[i] = cand[i]
+        return best
+
+    @njit(cache=True)
+    def _coord_grid(p, z, r, eps, u, ie, coord, w):
+        out = np.full(z.shape, np.nan)
+        for t in range(z.shape[0]):
+            if not np.isnan(w[t, 0]):
+                out[t] = _coord_grid_one(p[t], z[t], r[t], eps[t], u[t], ie, coord[t], w[t])
+        return out
+
+    @_jit
     def _initial_points_one(p, z, r, eps, u, ie):
         """Same grid and choice as :func:`.interior_point._initial_point`, one task."""
         m = z.shape[0]
@@ -617,3 +651,10 @@ def initial_points_compiled(p, z, r, eps, upper, i_err):
     args = [np.ascontiguousarray(a, dtype=float) for a in (p, z, r, eps, upper)]
     run = _initial_points if z.shape[0] >= PARALLEL_MIN_BATCH else _initial_points_serial
     return run(*args, int(i_err))
+
+
+def coordination_grid_compiled(p, z, r, eps, upper, i_err, coord, w):
+    """Compiled 1-D ``q_v[N]`` search of :func:`.interior_point._coordination_start`."""
+    args = [np.ascontiguousarray(a, dtype=float) for a in (p, z, r, eps, upper)]
+    return _coord_grid(*args, int(i_err), np.ascontiguousarray(coord, dtype=float),
+                       np.ascontiguousarray(w, dtype=float))

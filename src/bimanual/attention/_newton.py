@@ -97,7 +97,8 @@ def newton_kkt(p, z, r, eps, upper, i_err, objective, max_iter: int = 30, tol: f
             first = False
         lg = gf - nua[:, None] * gh  # ∇L, L = f - ν h
         # active-set prediction (c_i = 1 / curvature)
-        curv = np.maximum(hf - nua[:, None] * np.diagonal(hh, axis1=1, axis2=2), 1e-300)
+        curv = hf - nua[:, None] * np.diagonal(hh, axis1=1, axis2=2)
+        curv = np.where(curv > 1e-12 * hf, curv, hf)  # non-positive curvature: use f's
         pred = wa - lg / curv
         at_lo = pred <= 0.0
         at_hi = finite_u[act] & (pred >= ua) & ~at_lo

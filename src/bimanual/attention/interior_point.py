@@ -35,7 +35,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from ._compiled import HAVE_NUMBA, initial_points_compiled, solve_compiled
+from ._compiled import (
+    HAVE_NUMBA,
+    coordination_grid_compiled,
+    initial_points_compiled,
+    solve_compiled,
+)
 from ._kernel import error_only, error_terms
 from ._newton import newton_kkt
 
@@ -232,9 +237,14 @@ def _coordination_start(p, z, r, eps, upper, i_err, objective):
     w = np.where(track.status[:, None] == OPTIMAL, track.w, np.nan)
     tiny = 1e-6 * r / np.maximum(p[:, i_err, i_err], 1e-12 * r)
     w = np.maximum(w, tiny[:, None])
+    c = objective.coordination
+    if HAVE_NUMBA:
+        coord = np.stack([c["gamma_left"], c["gamma_right"], c["alpha"], c["beta"],
+                          c["margin"]], axis=1)
+        return coordination_grid_compiled(p, z, r, eps, upper, i_err, coord, w)
     out = np.full((b, m), np.nan)
     best_f = np.full(b, np.inf)
-    gr = objective.coordination["gamma_right"]
+    gr = c["gamma_right"]
     for grow in (1.05, 1.5, 4.0):
         for g in np.geomspace(1e-3, 1e3, 25):  # q_v[N] by a 1-D search of the objective
             cand = np.minimum(w * grow, 0.9 * upper)
