@@ -35,7 +35,10 @@ Recursions (value function ``V_t(d) = ½ d^T S_t d - s_t^T d``)
           u_t = B^\top s_{t+1} / g_t - L_t d_t .
 
 All loops are scalar and compiled with numba when it is installed (the ``fast`` extra);
-without numba the same code runs as plain Python (correct, about 100x slower).
+without numba the same code runs as plain Python (correct, but 150-200x slower: at
+``N = 1000`` one ``E`` + gradient costs 5.4 ms instead of 32 µs, one Hessian-vector product
+4 ms instead of 22 µs). With numba every call is ``O(N)``: 8 µs (call overhead) at ``N = 10``,
+32 µs at ``N = 1000``, 250 µs at ``N = 10000``.
 """
 
 from __future__ import annotations
