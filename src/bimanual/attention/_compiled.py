@@ -546,6 +546,7 @@ if HAVE_NUMBA:
         best_f = np.inf
         w = np.empty(m)
         for k in range(2):
+            found = False
             for x in range(-8, 14):
                 v = min(scale * 10.0**x, 0.9 * umin)
                 f = 0.0
@@ -559,7 +560,22 @@ if HAVE_NUMBA:
                         best_f = f
                         for i in range(m):
                             best[i] = w[i]
+                    found = True
                     break
+            if not found and np.isfinite(umin):
+                for frac in (0.99, 0.999):
+                    f = 0.0
+                    for i in range(m):
+                        prof = 1.0 if k == 0 else 0.5 ** abs(i - ie)
+                        w[i] = frac * umin * prof
+                        f += w[i] * w[i]
+                    err = _error(p, z, w, r, ie)
+                    if abs(err) < 0.9 * eps:
+                        if f < best_f:
+                            best_f = f
+                            for i in range(m):
+                                best[i] = w[i]
+                        break
         return best
 
     def _initial_points_impl(p, z, r, eps, u, ie):

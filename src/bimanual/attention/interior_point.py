@@ -199,6 +199,7 @@ def _initial_point(p, z, r, eps, upper, i_err):
     pnn = np.maximum(p[:, i_err, i_err], 1e-12 * r)
     scale = r / pnn  # the 1-D attention scale gamma of eq. (20)
     exps = np.arange(-8.0, 14.0)
+    near_bound = (0.99, 0.999)  # fractions of the bound tried after the grid (bounded tasks)
     # two profiles: uniform, and geometric towards the collision (attention concentrates at
     # the end of the flight); the cheaper strictly feasible candidate wins
     profiles = [np.ones(m), 0.5 ** np.abs(np.arange(m) - i_err)]
@@ -213,6 +214,18 @@ def _initial_point(p, z, r, eps, upper, i_err):
                 break
             v = np.minimum(scale[idx] * 10.0**x, 0.9 * umin[idx])
             w = v[:, None] * prof
+            err = error_only(p[idx], z[idx], w, r[idx], i_err)
+            good = np.abs(err) < 0.9 * eps[idx]
+            found[idx[good]] = True
+            f = np.einsum("bi,bi->b", w, w)
+            better = good & (f < best_f[idx])
+            best[idx[better]] = w[better]
+            best_f[idx[better]] = f[better]
+        for frac in near_bound:
+            idx = np.nonzero(~found & np.isfinite(umin))[0]
+            if idx.size == 0:
+                break
+            w = (frac * umin[idx])[:, None] * prof
             err = error_only(p[idx], z[idx], w, r[idx], i_err)
             good = np.abs(err) < 0.9 * eps[idx]
             found[idx[good]] = True
