@@ -184,8 +184,9 @@ def test_shipped_sweeps():
     assert raw["random"]["samples"] == 10000 and "seed" in raw["random"]
     grid = load_sweep("asymmetry-centering")
     assert grid.n_points == 7 * 11
-    assert {(c.left.damping, c.right.damping) for c in grid.configs()} >= {(3.0, 0.0),
-                                                                          (1.5, 1.5)}
+    # handedness as in the shipped scenarios: right hand 1.0, left 1.0 + asymmetry
+    assert {(c.left.damping, c.right.damping) for c in grid.configs()} >= {(2.0, 1.0),
+                                                                          (4.0, 1.0)}
 
 
 # ---------------------------------------------------------------- execution on Dask

@@ -23,9 +23,20 @@ import numpy as np
 from .._errors import TaskError
 from ..dynamics import PaddleModel
 from ..results import AttentionResult, Status
+from ._compiled import HAVE_NUMBA, initial_points_compiled, solve_compiled
 from ._kernel import error_only
 from .batch import CoordinationArrays, TaskArrays, solve_arrays
-from .interior_point import INFEASIBLE, OPTIMAL, Objective, SolverOptions
+from .interior_point import (
+    ACTIVE_FRACTION,
+    CENTRED_FACTOR,
+    COARSE_TOLERANCE,
+    INFEASIBLE,
+    MU0_FACTOR,
+    MU_FACTOR,
+    OPTIMAL,
+    Objective,
+    SolverOptions,
+)
 
 __all__ = [
     "TrackingTask",
@@ -404,7 +415,39 @@ def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> 
         ``status`` is ``optimal`` (zero attention when the paddle is already in the ball's
         way) or ``infeasible`` (ball out of reach under ``max_attention``, or ``N = 2``).
     """
-    return solve_many([task], None, options)[0]
+    fast = _solve_tracking_fast(task, options)
+    return fast if fast is not None else solve_many([task], None, options)[0]
+
+
+def _solve_tracking_fast(task: TrackingTask, options: SolverOptions | None):
+    """One small tracking task straight through the compiled solver (no batch machinery).
+
+    Returns None whenever the general path is needed (no numba, NumPy backend, large or
+    trivial or bounded tasks, or a solve the compiled method cannot certify)."""
+    opts = options or SolverOptions()
+    if not HAVE_NUMBA or opts.backend == "numpy" or task.max_attention is not None:
+        return None
+    if task.free_dims > LARGE_THRESHOLD or task.horizon < 3:
+        return None
+    ker = _kernel(task, None)
+    if abs(ker.z[ker.i_err]) <= task.margin:
+        return None  # zero attention: the general path reports it
+    p, z = ker.p[None], ker.z[None]
+    r = np.array([float(task.control_penalty)])
+    eps = np.array([float(task.margin)])
+    upper = np.full((1, z.shape[1]), np.inf)
+    w0 = initial_points_compiled(p, z, r, eps, upper, ker.i_err)
+    if np.isnan(w0[0, 0]):
+        return None
+    w, lam, ok, its, _f, err, kkt = solve_compiled(
+        p, z, r, eps, upper, ker.i_err, None, w0, tolerance=max(opts.tolerance, 1e-12),
+        coarse=max(opts.tolerance, COARSE_TOLERANCE), max_iter=opts.max_iterations,
+        mu_factor=MU_FACTOR, centred_factor=CENTRED_FACTOR, mu0_factor=MU0_FACTOR,
+        active_fraction=ACTIVE_FRACTION)
+    if not (ok[0] and kkt[0] <= 1e-6 and abs(err[0]) <= task.margin * (1 + 1e-9)):
+        return None
+    return _result(task, None, ker, w[0], OPTIMAL, float(err[0]), float(lam[0]),
+                   int(its[0]), float(kkt[0]))
 
 
 def solve_attention(task: TrackingTask, coordination: Coordination | None = None,
