@@ -29,7 +29,8 @@ from .claims import (
 from .rally import RallyResult, simulate_rallies
 from .scenarios import PAPER_ORDER, shipped_scenarios
 
-__all__ = ["PAPER_TABLE_II", "reproduce", "single_collision_claims", "ReproduceSummary"]
+__all__ = ["PAPER_TABLE_II", "reproduce", "single_collision_claims", "ReproduceSummary",
+           "write_survival_summary"]
 
 #: Table II of the paper: sums over 12 collisions (attention q_p^T q_p, control r u^T u).
 PAPER_TABLE_II = {
@@ -230,6 +231,78 @@ th{{background:#f2f2f2}}.ok{{background:#d9f2d9}}.no{{background:#f8d7d7}}</styl
     return ["REPORT.md", "report.html"]
 
 
+def write_survival_summary(sweep_dir: str | Path, path: str | Path, seconds: float,
+                           command: str = "bimanual sweep survival") -> dict:
+    """Summarise a finished ``survival`` sweep into the small JSON file that is shipped as
+    ``bimanual/data/survival.json`` and quoted by :func:`reproduce`."""
+    import platform
+
+    from .sweeps import load_results, load_sweep, summarize
+
+    df = load_results(sweep_dir)
+    spec = load_sweep("survival")
+    summ = summarize(df)
+    data = {"command": command, "date": time.strftime("%Y-%m-%d"),
+            "points": int(len(df)), "seconds": float(seconds),
+            "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores",
+            "seed": spec.seed, "samples": spec.samples,
+            "scenarios": [{k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
+                          for row in summ.to_dict(orient="records")]}
+    Path(path).write_text(json.dumps(data, indent=1))
+    return data
+
+
+def _shipped_survival() -> list[str]:
+    """The shipped summary of ``bimanual sweep survival`` (10,000 initial conditions)."""
+    from importlib import resources
+
+    try:
+        text = (resources.files("bimanual.data") / "survival.json").read_text()
+    except (FileNotFoundError, ModuleNotFoundError):
+        return []
+    data = json.loads(text)
+    lines = ["## Survival over 10,000 random initial conditions (shipped sweep result)", "",
+             f"From the shipped file `bimanual/data/survival.json`, produced by "
+             f"`{data['command']}` on {data['date']} ({data['points']} rallies, "
+             f"{data['seconds']:.0f} s on {data['machine']}); not recomputed by "
+             "`bimanual reproduce`. Ranges as above, seed "
+             f"{data['seed']}.", "",
+             "| scenario | rallies | survival | mean collisions survived |",
+             "|---|---:|---:|---:|"]
+    for row in data["scenarios"]:
+        lines.append(f"| {row['scenario']} | {row['points']} | {row['survival']:.2%} | "
+                     f"{row['mean_survived']:.1f} |")
+    return lines + [""]
+
+
+def _handedness_centering(out: Path) -> str | None:
+    """Heatmaps of total attention and survival over (left-hand damping, centering),
+    computed on the fly from the shipped ``asymmetry-centering`` sweep grid."""
+    try:
+        import pandas as pd  # noqa: F401  (the sweep extra)
+    except ImportError:
+        return None
+    from .plotting import save_figure
+    from .sweep_plots import plot_heatmaps
+    from .sweeps import _row, load_sweep
+
+    spec = load_sweep("asymmetry-centering")
+    configs = spec.configs()
+    points = spec.points()
+    rows = []
+    for pt, res in zip(points, simulate_rallies(configs), strict=True):
+        rows.append({**pt, **_row(res)})
+    import pandas as pd
+
+    df = pd.DataFrame(rows)
+    fig = plot_heatmaps(df, "left.damping", "coordination.centering",
+                        title="Handedness x centering (strong coordination, 40 collisions)")
+    name = "handedness_centering.png"
+    save_figure(fig, out / name)
+    df.to_csv(out / "handedness_centering.csv", index=False)
+    return name
+
+
 def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
               robustness_count: int = 200,
               progress: Callable[[str, float], None] | None = None) -> ReproduceSummary:
@@ -334,6 +407,15 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         claims = [replace(c, evidence=f"{c.evidence}; holds for {fractions[c.key]:.0%} of "
                           f"{robustness_count} random initial conditions")
                   if c.key in fractions else c for c in claims]
+    say("survival sweep and handedness x centering", 0.9)
+    extra += _shipped_survival()
+    hm = _handedness_centering(out)
+    if hm:
+        figures.append(hm)
+        extra += ["## Handedness x centering", "",
+                  f"Computed on the fly: the grid of the shipped sweep `asymmetry-centering` "
+                  f"(left-hand damping 1.0-4.0 with the right hand at 1.0, centering "
+                  f"0.5-1.0, strong coordination, 40 collisions), see `{hm}`.", ""]
     files += _report(out, claims, figures, extra)
     files += figures
     if animations:
