@@ -14,6 +14,9 @@ NOT_HELD = {
                                 "settle to zero attention on both hands by collision 11, so "
                                 "there is no attention gap to see (REPORT.md gives how often "
                                 "it holds over random initial conditions)",
+    "centering-oscillates": "from the shipped initial conditions both centering rallies "
+                            "settle monotonically (Fig. 8 shows no sign changes of Δx_p above "
+                            "1 % of its peak), not through the paper's decaying oscillations",
 }
 
 
@@ -26,7 +29,8 @@ def claims():
 @pytest.mark.parametrize("key", [
     "no-coordination-diverges", "coordination-converges", "strong-cheaper-than-weak",
     "coordination-cheaper-than-none", "weak-drifts", "left-hand-more-attention",
-    "high-asymmetry-costs-more", "centering-removes-drift", "stronger-centering-costs-more",
+    "high-asymmetry-costs-more", "centering-removes-drift", "centering-oscillates",
+    "stronger-centering-costs-more",
 ])
 def test_rally_claim(claims, key, request):
     if key in NOT_HELD:

@@ -47,10 +47,13 @@ def test_example_is_package_data_and_valid():
 def test_parse_builds_task_and_optional_fields():
     task = parse_task(base(), "t")
     assert task.attention_dims is None and task.max_attention is None
-    obj = without("attention_dims")
+    obj = base()
     obj["max_attention"] = 2
     task = parse_task(obj, "t")
     assert task.max_attention == 2.0 and task.attention_dims is None
+    # attention_dims is part of the public format: null is allowed, omitting it is not
+    with pytest.raises(InputError, match="'attention_dims': missing required field"):
+        parse_task(without("attention_dims"), "t")
     task = parse_task(with_("attention_dims", 4), "t")
     assert task.attention_dims == 4
 

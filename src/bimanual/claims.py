@@ -9,8 +9,9 @@ documented in ``docs/claims.md``:
   mean (or is below 1e-6);
 * *drift*: the mean paddle movement ``|Δx_p|`` of the last 10 collisions exceeds 1 mm and
   keeps one sign; *no drift*: it is below 1 mm;
-* *decaying oscillations*: ``Δx_p`` changes sign at least twice and its largest magnitude in
-  the last third of the rally is below a third of that in the first third.
+* *decaying oscillations*: ``Δx_p`` changes sign at least twice among its values above 1 % of
+  its largest magnitude, and its largest magnitude in the last third of the rally is below a
+  third of that in the first third.
 """
 
 from __future__ import annotations
@@ -67,12 +68,14 @@ def drifts(result: RallyResult) -> bool:
 
 
 def decaying_oscillation(result: RallyResult) -> bool:
-    """Δx_p changes sign at least twice and its envelope decays (last third < first / 3)."""
+    """Δx_p changes sign at least twice among its significant values (above 1 % of its
+    largest magnitude, so round-off flips of a settled rally do not count) and its envelope
+    decays (largest magnitude of the last third below a third of the first third's)."""
     m = result.series("paddle_movement")
     m = m[np.isfinite(m)]
     if m.size < 9:
         return False
-    signs = np.sign(m[np.abs(m) > 1e-9])
+    signs = np.sign(m[np.abs(m) > 1e-2 * np.abs(m).max()])
     changes = int(np.sum(signs[1:] != signs[:-1])) if signs.size > 1 else 0
     third = m.size // 3
     first, last = np.abs(m[:third]).max(), np.abs(m[-third:]).max()
@@ -98,7 +101,10 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
         "eventually fails.",
         bool(grows and none.ended != "completed"),
         f"ended '{none.ended}' after {len(none.collisions)} collisions ({none.message}); "
-        f"attention cost went from {a[0]:.4g} to {a[-1]:.4g}",
+        f"attention cost went from {a[0]:.4g} to {a[-1]:.4g}"
+        + (f"; the failure is the attention bound max_attention = {none.config.max_attention:g}"
+           " (without a bound the task stays feasible and attention grows without limit, "
+           "PAPER_NOTES item 11)" if none.config.max_attention is not None else ""),
         "fig6_rallies.png"))
     conv = {k: converges(r[k]) for k in ("weak-coordination", "strong-coordination")}
     out.append(Claim(
@@ -152,10 +158,17 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
                                                                    "high-centering")}
     out.append(Claim(
         "centering-removes-drift", "V-C d), Fig. 8",
-        "Centering eliminates the drift through decaying oscillations.",
-        all(abs(d) < DRIFT_THRESHOLD and osc for d, osc in cent.values()),
-        "; ".join(f"{k}: mean Δx_p {d:.3g} m, decaying oscillation {'yes' if osc else 'no'}"
-                  for k, (d, osc) in cent.items()),
+        "Centering eliminates the drift (Δx_p tends to 0).",
+        all(abs(d) < DRIFT_THRESHOLD for d, _ in cent.values()),
+        "; ".join(f"{k}: mean Δx_p {d:.3g} m" for k, (d, _) in cent.items())
+        + f" (strong coordination without centering: {drift(r['strong-coordination']):.3g} m)",
+        "fig8_centering.png"))
+    out.append(Claim(
+        "centering-oscillates", "V-C d), Fig. 8",
+        "Under centering Δx_p and attention settle through decaying oscillations.",
+        all(osc for _, osc in cent.values()),
+        "; ".join(f"{k}: {'decaying oscillation' if osc else 'no oscillation (monotone decay)'}"
+                  for k, (_, osc) in cent.items()),
         "fig8_centering.png"))
     lc, hc = tot["low-centering"], tot["high-centering"]
     out.append(Claim(

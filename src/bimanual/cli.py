@@ -234,6 +234,13 @@ def rally(
     from .rally import simulate_rally
 
     cfg = _scenario(scenario)
+    if animate:
+        target = Path(animate)
+        if target.suffix.lower() != ".gif":
+            raise InputError(f"--animate: the animation is written as GIF, give a path ending "
+                             f"in .gif, got '{animate}'")
+        if not target.parent.exists() or not target.parent.is_dir():
+            raise InputError(f"--animate: folder '{target.parent}' does not exist")
     res = simulate_rally(cfg, collisions=collisions)
     if animate:
         from .animation import animate_rally
@@ -253,9 +260,10 @@ def rally(
                       f"{c.control_cost:.4g}", f"{c.error:.3g}", f"{c.paddle_movement:.3g}",
                       c.status)
     console.print(table)
-    t = res.totals(12)
-    console.print(f"sums over the first 12 collisions: attention {t['attention']:.4g}, "
-                  f"control {t['control']:.4g}")
+    first = min(12, len(res.collisions))
+    t = res.totals(first)
+    console.print(f"sums over the first {first} collisions (Table II uses 12): attention "
+                  f"{t['attention']:.4g}, control {t['control']:.4g}")
 
 
 @app.command()
@@ -272,6 +280,9 @@ def reproduce(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from .reproduce import reproduce as run
+
+    if Path(out).exists() and not Path(out).is_dir():
+        raise InputError(f"--out: '{out}' exists and is not a folder")
 
     with Progress(TextColumn("{task.description:<40}"), BarColumn(), TimeElapsedColumn(),
                   console=Console(stderr=True)) as bar:

@@ -7,8 +7,8 @@ A task file holds the data of the tracking problem (eq. 10) as one JSON object::
      "ball": {"position": 0.3, "velocity": 0.05},
      "attention_dims": null, "max_attention": null}
 
-``attention_dims`` and ``max_attention`` may be omitted (``null``); every other key is
-required, unknown keys are rejected, strings are never read as numbers, booleans are not
+``max_attention`` may be omitted; ``attention_dims`` is required but may be ``null`` (full
+horizon); every other key is required, unknown keys are rejected, strings are never read as numbers, booleans are not
 numbers, and every number must be finite (``NaN``/``Infinity`` literals are refused). A JSON
 Lines file (``.jsonl``) holds one such object per non-empty line.
 
@@ -69,7 +69,7 @@ class TaskFile(BaseModel):
     margin: float = Field(gt=0)
     paddle: _State
     ball: _State
-    attention_dims: Annotated[int, Field(ge=1)] | None = None
+    attention_dims: Annotated[int, Field(ge=1)] | None  # required key; null = full horizon
     max_attention: Annotated[float, Field(gt=0)] | None = None
 
     def to_task(self) -> TrackingTask:

@@ -179,7 +179,7 @@ class Coordination:
         _finite("coordination.control_penalty", self.control_penalty, lo=0.0, lo_open=True)
         _finite("coordination.position", self.position)
         _finite("coordination.margin", self.margin, lo=0.0, lo_open=True)
-        _finite("coordination.centering", self.centering)
+        _finite("coordination.centering", self.centering, lo=0.0, hi=1.0)
 
 
 @dataclass(frozen=True)

@@ -47,7 +47,7 @@ class _Strict(BaseModel):
 class _Coordination(_Strict):
     enabled: bool = True
     margin: Annotated[Finite, Field(gt=0)] = 0.03
-    centering: Finite = 1.0
+    centering: Annotated[Finite, Field(ge=0, le=1)] = 1.0
 
 
 class _Paddle(_Strict):
@@ -149,13 +149,15 @@ def load_scenario(name_or_path: str | Path) -> RallyConfig:
     path = Path(name_or_path)
     source = str(name_or_path)
     if str(name_or_path) in scenario_names():
-        text = (_shipped_dir() / f"{name_or_path}.toml").read_text()
+        text = (_shipped_dir() / f"{name_or_path}.toml").read_text(encoding="utf-8")
         source = f"{name_or_path}.toml"
     elif path.suffix == ".toml" or path.exists():
         try:
-            text = path.read_text()
+            text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise ScenarioError(f"{source}: cannot read file ({exc.strerror})") from None
+        except UnicodeDecodeError:
+            raise ScenarioError(f"{source}: not a UTF-8 text file (TOML must be UTF-8)") from None
     else:
         raise ScenarioError(f"unknown scenario '{name_or_path}' (shipped: "
                             f"{', '.join(scenario_names())}; or give a path to a .toml file)")
