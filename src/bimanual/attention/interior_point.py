@@ -464,7 +464,7 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
                 w0[j] = np.nan
         else:
             w0[j] = np.nan
-            out_w[t] = wt
+            out_w[t] = np.where(np.diagonal(p[t]) > 0, wt, 0.0)  # entries with no effect: 0
             err_out[t] = error_only(p[t][None], z[t][None], wt[None], r[t:t + 1], i_err)[0]
             status[t] = INFEASIBLE
     run = todo[~np.isnan(w0[:, 0])]
