@@ -27,6 +27,8 @@ __all__ = ["newton_kkt"]
 
 
 def _solve_each(a: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched ``solve(a, rhs)``; a singular system yields a zero step and a flag, without
+    spoiling the other systems of the batch."""
     try:
         x = np.linalg.solve(a, rhs[..., None])[..., 0]
         bad = ~np.all(np.isfinite(x), axis=-1)

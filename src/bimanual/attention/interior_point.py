@@ -42,7 +42,7 @@ from ._compiled import (
     solve_compiled,
 )
 from ._kernel import error_only, error_terms
-from ._newton import newton_kkt
+from ._newton import _solve_each, newton_kkt
 
 __all__ = ["SolverOptions", "Objective", "solve_batch", "BatchSolution"]
 
@@ -206,6 +206,15 @@ def _initial_point(p, z, r, eps, upper, i_err):
     best = np.full((b, m), np.nan)
     best_f = np.full(b, np.inf)
     umin = np.min(upper, axis=-1)
+    def consider(idx, w):  # keep strictly feasible candidates that are cheaper
+        err = error_only(p[idx], z[idx], w, r[idx], i_err)
+        good = np.abs(err) < 0.9 * eps[idx]
+        f = np.einsum("bi,bi->b", w, w)
+        better = good & (f < best_f[idx])
+        best[idx[better]] = w[better]
+        best_f[idx[better]] = f[better]
+        return good
+
     for prof in profiles:
         found = np.zeros(b, dtype=bool)
         for x in exps:
@@ -213,26 +222,12 @@ def _initial_point(p, z, r, eps, upper, i_err):
             if idx.size == 0:
                 break
             v = np.minimum(scale[idx] * 10.0**x, 0.9 * umin[idx])
-            w = v[:, None] * prof
-            err = error_only(p[idx], z[idx], w, r[idx], i_err)
-            good = np.abs(err) < 0.9 * eps[idx]
-            found[idx[good]] = True
-            f = np.einsum("bi,bi->b", w, w)
-            better = good & (f < best_f[idx])
-            best[idx[better]] = w[better]
-            best_f[idx[better]] = f[better]
+            found[idx[consider(idx, v[:, None] * prof)]] = True
         for frac in near_bound:
             idx = np.nonzero(~found & np.isfinite(umin))[0]
             if idx.size == 0:
                 break
-            w = (frac * umin[idx])[:, None] * prof
-            err = error_only(p[idx], z[idx], w, r[idx], i_err)
-            good = np.abs(err) < 0.9 * eps[idx]
-            found[idx[good]] = True
-            f = np.einsum("bi,bi->b", w, w)
-            better = good & (f < best_f[idx])
-            best[idx[better]] = w[better]
-            best_f[idx[better]] = f[better]
+            found[idx[consider(idx, (frac * umin[idx])[:, None] * prof)]] = True
     return best
 
 
@@ -317,24 +312,6 @@ def _polish(p, z, r, eps, upper, i_err, objective, w, lam, mu):
         w_out[sel], lam_out[sel] = wp[ok], lp[ok]
         ok_any[sel] = True
     return w_out, lam_out, ok_any
-
-
-def _solve_each(a: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Batched ``solve(a, rhs)``; a singular system yields a zero step and a flag, without
-    spoiling the other systems of the batch."""
-    try:
-        x = np.linalg.solve(a, rhs[..., None])[..., 0]
-        bad = ~np.all(np.isfinite(x), axis=-1)
-    except np.linalg.LinAlgError:
-        x = np.zeros_like(rhs)
-        bad = np.zeros(rhs.shape[0], dtype=bool)
-        for i in range(rhs.shape[0]):
-            try:
-                x[i] = np.linalg.solve(a[i], rhs[i])
-            except np.linalg.LinAlgError:
-                bad[i] = True
-        bad |= ~np.all(np.isfinite(x), axis=-1)
-    return np.where(bad[:, None], 0.0, x), bad
 
 
 def _polish_once(p, z, r, eps, upper, i_err, objective, w, lam, threshold, n_steps=12):
