@@ -17,6 +17,7 @@ from bimanual.attention.interior_point import OPTIMAL, Objective, solve_batch
 from bimanual.attention.large import solve_large
 from bimanual.attention.problems import (
     Coordination,
+    Status,
     TrackingTask,
     coordination_terms,
     solve_many,
@@ -194,3 +195,25 @@ def test_pcg_newton_step_and_indefinite_fallback(rng):
     x, _, neg = _pcg(lambda v: h_ind @ v, -g, ident, 1e-12, 10 * m)
     assert neg
     assert float(g @ x) < 0.0
+
+
+# full-horizon tasks whose zero-input miss is far outside the margin (the constraint is active
+# at the optimum); before the floor of the start profile (large.START_PROFILE_STEPS) the
+# geometric start 0.5^|i - i_err| underflowed to ~1e-300 at N = 1000, mu / w^2 overflowed and
+# the barrier never moved: not_converged, KKT residual 1.0, |E| = 0.0061 after 263 iterations
+EXTREME = [
+    TrackingTask(horizon=1000, damping=1.0, ball_position=0.3, ball_velocity=0.05),
+    TrackingTask(horizon=1000, damping=1.0, paddle_velocity=1e5),
+    TrackingTask(horizon=500, damping=1.0, ball_position=0.3, ball_velocity=0.05),
+    TrackingTask(horizon=200, damping=1.0, ball_position=0.3, ball_velocity=0.05),
+    TrackingTask(horizon=200, damping=1.0, paddle_velocity=1e5),
+]
+
+
+@pytest.mark.parametrize("task", EXTREME, ids=lambda t: f"N{t.horizon}")
+def test_large_extreme_full_horizon_is_optimal(task):
+    res = solve_tracking(task)
+    assert res.status is Status.OPTIMAL, res
+    assert res.kkt_residual <= 1e-6
+    assert abs(res.error) <= task.margin * (1 + 1e-9)
+    assert abs(res.error) >= task.margin * (1 - 1e-6)  # the constraint is active

@@ -88,6 +88,7 @@ if TYPE_CHECKING:  # .batch is imported where it is used (it imports the dense s
 __all__ = ["LargeSolution", "solve_large", "solve_arrays_large", "CG_TOLERANCE"]
 
 CG_TOLERANCE = 1e-10  # relative residual of the CG solve of each barrier Newton system
+START_PROFILE_STEPS = 60  # floor of the geometric start profile: 0.5**60 (as m = 60 dense)
 KKT_TOLERANCE = 1e-6  # relative KKT residual required for status optimal (as solve_batch)
 
 
@@ -177,7 +178,12 @@ def _initial_point(pb: _Problem) -> np.ndarray | None:
     pnn = max(pb.pdiag[ev.i_err], 1e-12 * ev.r)
     scale = ev.r / pnn
     umin = float(np.min(pb.upper))
-    profiles = [np.ones(m), 0.5 ** np.abs(np.arange(m) - ev.i_err)]
+    # the geometric profile is floored at its value START_PROFILE_STEPS steps from the
+    # collision: unfloored, 0.5^|i - i_err| underflows towards 1e-300 for N ~ 1000, where
+    # mu / w^2 overflows (no Newton step at all: the barrier "converged" at the start) or
+    # the barrier needs one doubling per halving to lift the entries (hundreds of steps)
+    prof = np.maximum(0.5 ** np.abs(np.arange(m) - ev.i_err), 0.5**START_PROFILE_STEPS)
+    profiles = [np.ones(m), prof]
     best, best_f = None, np.inf
     for prof in profiles:
         for x in np.arange(-8.0, 14.0):
