@@ -43,10 +43,12 @@ def test_rally_claim(claims, key, request):
                    "initial condition here (also with 4x wider ranges or a 20x tighter "
                    "attention bound), so centering cannot be shown to be more robust")
 def test_centering_most_robust():
-    # reproduce uses 200 initial conditions per scenario; the suite uses 24 to stay fast
-    cfgs = [load_scenario(n) for n in ("no-coordination", "strong-coordination",
+    # 200 random initial conditions per scenario (reproduce: all seven scenarios, and the
+    # shipped sweep result: 10,000 each); here the two centering cases against the others
+    cfgs = [load_scenario(n) for n in ("no-coordination", "weak-coordination",
+                                       "strong-coordination", "low-centering",
                                        "high-centering")]
-    surv = robustness(cfgs, count=24, seed=7)
+    surv = robustness(cfgs, count=200, seed=7, collisions=40)
     assert surv["no-coordination"] < surv["high-centering"]
-    claim = robustness_claim(surv, 24)
+    claim = robustness_claim(surv, 200)
     assert claim.held, claim.evidence
