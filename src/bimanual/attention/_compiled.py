@@ -584,28 +584,33 @@ if HAVE_NUMBA:
             out[t] = _initial_points_one(p[t], z[t], r[t], eps[t], u[t], ie)
         return out
 
-    def _batch_impl(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
-               centred_factor, mu0_factor, active_fraction):
-        b, m = z.shape
-        w = np.empty((b, m))
-        lam = np.empty(b)
-        ok = np.empty(b, dtype=np.bool_)
-        its = np.empty(b, dtype=np.int64)
-        fs = np.empty(b)
-        errs = np.empty(b)
-        kkts = np.empty(b)
-        for i in prange(b):
-            wi, li, oi, ii = _two_stage(p[i], z[i], r[i], eps[i], u[i], ie, coord[i], has,
-                                        w0[i], tol, coarse, max_iter, mu_factor,
-                                        centred_factor, mu0_factor, active_fraction)
-            w[i] = wi
-            lam[i] = li
-            ok[i] = oi
-            its[i] = ii
-            fs[i], errs[i], kkts[i] = _kkt_one(p[i], z[i], r[i], eps[i], u[i], ie, coord[i],
-                                               has, wi, li)
-        return w, lam, ok, its, fs, errs, kkts
+    @_jit
+    def _solve_into(i, p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter,
+                    mu_factor, centred_factor, mu0_factor, active_fraction, out):
+        """Solve task ``i`` and write its results into the output arrays ``out``."""
+        w, lam, ok, its, fs, errs, kkts = out
+        wi, li, oi, ii = _two_stage(p[i], z[i], r[i], eps[i], u[i], ie, coord[i], has, w0[i],
+                                    tol, coarse, max_iter, mu_factor, centred_factor,
+                                    mu0_factor, active_fraction)
+        w[i] = wi
+        lam[i] = li
+        ok[i] = oi
+        its[i] = ii
+        fs[i], errs[i], kkts[i] = _kkt_one(p[i], z[i], r[i], eps[i], u[i], ie, coord[i], has,
+                                           wi, li)
 
+    @_jit
+    def _outputs(b, m):
+        return (np.empty((b, m)), np.empty(b), np.empty(b, dtype=np.bool_),
+                np.empty(b, dtype=np.int64), np.empty(b), np.empty(b), np.empty(b))
+
+    def _batch_impl(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
+                    centred_factor, mu0_factor, active_fraction):
+        out = _outputs(z.shape[0], z.shape[1])
+        for i in prange(z.shape[0]):
+            _solve_into(i, p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter,
+                        mu_factor, centred_factor, mu0_factor, active_fraction, out)
+        return out
 
     # parallel (prange over tasks) and serial builds of the same loops: launching a parallel
     # region costs far more than one small solve, so small batches run serially
@@ -622,25 +627,11 @@ if HAVE_NUMBA:
     @njit(cache=True)
     def _batch_serial(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
                       centred_factor, mu0_factor, active_fraction):
-        b, m = z.shape
-        w = np.empty((b, m))
-        lam = np.empty(b)
-        ok = np.empty(b, dtype=np.bool_)
-        its = np.empty(b, dtype=np.int64)
-        fs = np.empty(b)
-        errs = np.empty(b)
-        kkts = np.empty(b)
-        for i in range(b):
-            wi, li, oi, ii = _two_stage(p[i], z[i], r[i], eps[i], u[i], ie, coord[i], has,
-                                        w0[i], tol, coarse, max_iter, mu_factor,
-                                        centred_factor, mu0_factor, active_fraction)
-            w[i] = wi
-            lam[i] = li
-            ok[i] = oi
-            its[i] = ii
-            fs[i], errs[i], kkts[i] = _kkt_one(p[i], z[i], r[i], eps[i], u[i], ie, coord[i],
-                                               has, wi, li)
-        return w, lam, ok, its, fs, errs, kkts
+        out = _outputs(z.shape[0], z.shape[1])
+        for i in range(z.shape[0]):
+            _solve_into(i, p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter,
+                        mu_factor, centred_factor, mu0_factor, active_fraction, out)
+        return out
 
 
 def solve_compiled(p, z, r, eps, upper, i_err, coord, w0, *, tolerance, coarse, max_iter,
