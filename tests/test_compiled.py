@@ -42,3 +42,18 @@ def test_compiled_equals_numpy(rng, coordinated, bounded):
 def test_backend_option_is_validated():
     with pytest.raises(ValueError, match="backend"):
         SolverOptions(backend="gpu")
+
+
+@pytest.mark.parametrize("coordinated", [False, True])
+def test_single_task_fast_path_equals_batch_path(rng, coordinated):
+    # solve_tracking / solve_attention take a direct compiled path for one small task; it
+    # runs the same algorithm (same starts) as the batched solve_many
+    from bimanual.attention import solve_attention, solve_tracking
+
+    tasks, coords = _pairs(rng, 80, coordinated, bounded=False)
+    batch = solve_many(tasks, coords)
+    for t, c, b in zip(tasks, coords, batch, strict=True):
+        a = solve_attention(t, c) if coordinated else solve_tracking(t)
+        assert a.status == b.status
+        assert a.objective == pytest.approx(b.objective, rel=1e-9, abs=1e-12)
+        assert np.allclose(a.control, b.control, rtol=1e-6, atol=1e-9)
