@@ -534,6 +534,24 @@ if HAVE_NUMBA:
         return out
 
     @_jit
+    def _try_start(p, z, r, eps, ie, k, v, w, best, best_f):
+        """Candidate ``v * profile_k``: True when strictly feasible (``|E| < 0.9 ε``); kept in
+        ``best`` when it is also cheaper than ``best_f[0]``."""
+        m = z.shape[0]
+        f = 0.0
+        for i in range(m):
+            prof = 1.0 if k == 0 else 0.5 ** abs(i - ie)
+            w[i] = v * prof
+            f += w[i] * w[i]
+        if abs(_error(p, z, w, r, ie)) < 0.9 * eps:
+            if f < best_f[0]:
+                best_f[0] = f
+                for i in range(m):
+                    best[i] = w[i]
+            return True
+        return False
+
+    @_jit
     def _initial_points_one(p, z, r, eps, u, ie):
         """Same grid and choice as :func:`.interior_point._initial_point`, one task."""
         m = z.shape[0]
@@ -543,38 +561,18 @@ if HAVE_NUMBA:
         umin = np.inf
         for i in range(m):
             umin = min(umin, u[i])
-        best_f = np.inf
+        best_f = np.array([np.inf])
         w = np.empty(m)
         for k in range(2):
             found = False
             for x in range(-8, 14):
-                v = min(scale * 10.0**x, 0.9 * umin)
-                f = 0.0
-                for i in range(m):
-                    prof = 1.0 if k == 0 else 0.5 ** abs(i - ie)
-                    w[i] = v * prof
-                    f += w[i] * w[i]
-                err = _error(p, z, w, r, ie)
-                if abs(err) < 0.9 * eps:
-                    if f < best_f:
-                        best_f = f
-                        for i in range(m):
-                            best[i] = w[i]
+                if _try_start(p, z, r, eps, ie, k, min(scale * 10.0**x, 0.9 * umin), w, best,
+                              best_f):
                     found = True
                     break
             if not found and np.isfinite(umin):
                 for frac in (0.99, 0.999):
-                    f = 0.0
-                    for i in range(m):
-                        prof = 1.0 if k == 0 else 0.5 ** abs(i - ie)
-                        w[i] = frac * umin * prof
-                        f += w[i] * w[i]
-                    err = _error(p, z, w, r, ie)
-                    if abs(err) < 0.9 * eps:
-                        if f < best_f:
-                            best_f = f
-                            for i in range(m):
-                                best[i] = w[i]
+                    if _try_start(p, z, r, eps, ie, k, frac * umin, w, best, best_f):
                         break
         return best
 

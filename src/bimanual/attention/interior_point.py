@@ -266,20 +266,29 @@ def _coordination_start(p, z, r, eps, upper, i_err, objective):
 
 def _phase_one(p, z, r, eps, upper, i_err):
     """Minimise ``E^2`` over the box for one task. Returns ``(w, |E|)``."""
-    m = z.shape[0]
 
     def fun(w):
         err, ge, _, _ = error_terms(p[None], z[None], w[None], r[None], i_err, hessian=False)
         return float(err[0] ** 2), 2.0 * err[0] * ge[0]
 
+    return phase_one_search(fun, upper, i_err, r / max(p[i_err, i_err], 1e-300),
+                            abs(float(z[i_err])), eps)
+
+
+def phase_one_search(fun, upper, i_err, scale, e0, eps):
+    """Multi-start L-BFGS-B on ``E^2`` over the box ``[0, upper]`` (``fun`` returns the value
+    and gradient of ``E^2``); ``scale`` is the 1-D attention scale ``r / P_NN`` and ``e0`` the
+    zero-attention ``|E|``. Returns ``(w, smallest |E|)``; shared by the dense and the O(N)
+    paths."""
+    m = upper.shape[0]
     bounds = [(0.0, float(u)) if np.isfinite(u) else (0.0, None) for u in upper]
-    finite_u = np.where(np.isfinite(upper), upper, 1e12 * r / max(p[i_err, i_err], 1e-300))
+    finite_u = np.where(np.isfinite(upper), upper, 1e12 * scale)
     # E^2 is not convex over the box: several starts (corners, faces, seeded interior points)
     rng = np.random.default_rng(0)
     prof = 0.5 ** np.abs(np.arange(m) - i_err)
     starts = [finite_u, 0.5 * finite_u, np.eye(m)[i_err] * finite_u, prof * finite_u]
     starts += [rng.uniform(0.0, 1.0, m) * finite_u for _ in range(6)]
-    best_w, best_e = np.zeros(m), abs(float(z[i_err]))
+    best_w, best_e = np.zeros(m), e0
     for w0 in starts:
         res = minimize(fun, w0, jac=True, method="L-BFGS-B", bounds=bounds,
                        options={"ftol": 1e-30, "gtol": 1e-30, "maxiter": 200})

@@ -64,7 +64,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import minimize
 from scipy.sparse.linalg import LinearOperator, minres
 
 from ._riccati import LQKernel
@@ -80,6 +79,7 @@ from .interior_point import (
     Objective,
     SolverOptions,
     _kkt_residual,
+    phase_one_search,
 )
 
 if TYPE_CHECKING:  # .batch is imported where it is used (it imports the dense solver)
@@ -199,28 +199,14 @@ def _initial_point(pb: _Problem) -> np.ndarray | None:
 
 def _phase_one(pb: _Problem) -> tuple[np.ndarray, float]:
     """``interior_point._phase_one`` with the O(N) evaluator: minimise ``E^2`` over the box."""
-    ev, m, upper = pb.ev, pb.m, pb.upper
+    ev, upper = pb.ev, pb.upper
 
     def fun(w):
         err, ge, _, _ = ev.terms(w)
         return err**2, 2.0 * err * ge
 
-    bounds = [(0.0, float(u)) if np.isfinite(u) else (0.0, None) for u in upper]
-    finite_u = np.where(np.isfinite(upper), upper, 1e12 * ev.r / max(pb.pdiag[ev.i_err], 1e-300))
-    rng = np.random.default_rng(0)
-    prof = 0.5 ** np.abs(np.arange(m) - ev.i_err)
-    starts = [finite_u, 0.5 * finite_u, np.eye(m)[ev.i_err] * finite_u, prof * finite_u]
-    starts += [rng.uniform(0.0, 1.0, m) * finite_u for _ in range(6)]
-    best_w, best_e = np.zeros(m), abs(float(ev.z[ev.i_err]))
-    for w0 in starts:
-        res = minimize(fun, w0, jac=True, method="L-BFGS-B", bounds=bounds,
-                       options={"ftol": 1e-30, "gtol": 1e-30, "maxiter": 200})
-        e = float(np.sqrt(max(res.fun, 0.0)))
-        if e < best_e:
-            best_w, best_e = np.asarray(res.x, dtype=float), e
-        if best_e < 0.5 * pb.eps:
-            break
-    return best_w, best_e
+    return phase_one_search(fun, upper, ev.i_err, ev.r / max(pb.pdiag[ev.i_err], 1e-300),
+                            abs(float(ev.z[ev.i_err])), pb.eps)
 
 
 def _barrier(pb: _Problem, w, opts: SolverOptions, tol: float, mu0: float | None = None):
