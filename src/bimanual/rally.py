@@ -132,9 +132,8 @@ class CollisionRecord:
         """A record whose ``solution`` is built from ``batch.result(row)`` on first access
         (the lockstep simulator makes tens of thousands of records; most are never opened)."""
         rec = object.__new__(cls)
-        for name, value in values.items():
-            object.__setattr__(rec, name, value)
-        object.__setattr__(rec, "_source", (batch, row))
+        values["_source"] = (batch, row)
+        rec.__dict__.update(values)  # frozen dataclass: fill the instance dict directly
         return rec
 
     def __getattr__(self, name: str):

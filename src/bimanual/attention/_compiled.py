@@ -18,14 +18,14 @@ import math
 import numpy as np
 
 try:  # optional dependency
-    from numba import njit, prange
+    from numba import get_num_threads, njit, prange
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised when numba is absent
     HAVE_NUMBA = False
 
 __all__ = ["HAVE_NUMBA", "solve_compiled", "initial_points_compiled",
-           "coordination_grid_compiled"]
+           "coordination_grid_compiled", "solve_full_compiled", "solve_tracking_compiled"]
 
 #: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
 PARALLEL_MIN_BATCH = 64
@@ -33,14 +33,33 @@ PARALLEL_MIN_BATCH = 64
 if HAVE_NUMBA:
     _jit = njit(cache=True, nogil=True, error_model="numpy")
 
+    # Every per-task routine below works in a preallocated workspace (:func:`_workspace`):
+    # no array is allocated inside the iteration loops. Small heap allocations dominated the
+    # cost of an iteration (m ~ 10) and serialised the threads of a parallel batch on the
+    # allocator; the arithmetic is unchanged.
+
+    # workspace slots
+    _G, _XK, _X1, _E, _KM, _GE, _HE, _GF, _HF, _GR, _HS0, _DSC, _HS, _GS, _LOW, _Y, _ST, \
+        _WN, _G2, _H2, _JAC, _RHS, _LG, _GH, _HH, _WFIX, _MOVE, _WA, _WNT, _FREE, _BF = \
+        range(31)
+
     @_jit
-    def _lu_solve(a, b):
-        """Solve ``a x = b`` (``b`` is (m, k)) by Gaussian elimination with partial
-        pivoting; returns (x, ok)."""
+    def _workspace(m):
+        n1 = m + 1
+        return (np.empty((m, m)), np.empty((m, m + 1)), np.empty((m, 1)), np.empty(m),
+                np.empty((m, m)), np.empty(m), np.empty((m, m)), np.empty(m), np.empty(m),
+                np.empty(m), np.empty((m, m)), np.empty(m), np.empty((m, m)), np.empty(m),
+                np.empty((m, m)), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+                np.empty(m), np.empty((n1, n1)), np.empty((n1, 1)), np.empty(m), np.empty(m),
+                np.empty((m, m)), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+                np.empty(m, dtype=np.bool_), np.empty(1))
+
+    @_jit
+    def _lu_inplace(a, x, k):
+        """Solve ``a x = b`` in place by Gaussian elimination with partial pivoting: ``a``
+        (m, m) is overwritten, the first ``k`` columns of ``x`` hold ``b`` and receive the
+        solution. Returns ok."""
         m = a.shape[0]
-        k = b.shape[1]
-        a = a.copy()
-        x = b.copy()
         for c in range(m):
             piv = c
             best = abs(a[c, c])
@@ -50,7 +69,7 @@ if HAVE_NUMBA:
                     best = v
                     piv = i
             if best == 0.0 or not np.isfinite(best):
-                return x, False
+                return False
             if piv != c:
                 for j in range(m):
                     t = a[c, j]
@@ -68,30 +87,33 @@ if HAVE_NUMBA:
                         a[i, j] -= f * a[c, j]
                     for j in range(k):
                         x[i, j] -= f * x[c, j]
-        for c in range(m - 1, -1, -1):
+        for c in range(m - 1, -1, -1):  # row-wise back substitution (contiguous in x)
+            for i in range(c + 1, m):
+                aci = a[c, i]
+                if aci != 0.0:
+                    for j in range(k):
+                        x[c, j] -= aci * x[i, j]
+            d = a[c, c]
             for j in range(k):
-                s = x[c, j]
-                for i in range(c + 1, m):
-                    s -= a[c, i] * x[i, j]
-                x[c, j] = s / a[c, c]
-        return x, True
+                x[c, j] /= d
+        return True
 
     @_jit
-    def _cholesky_solve(a, b):
-        """Solve ``a x = b`` for symmetric ``a``; ``ok`` is False unless ``a`` is positive
-        definite with every pivot above ``1e-12`` times the largest diagonal entry."""
+    def _cholesky_solve(a, b, low, x):
+        """Solve ``a x = b`` for symmetric ``a`` into ``x`` (``low`` is scratch); False
+        unless ``a`` is positive definite with every pivot above ``1e-12`` times the largest
+        diagonal entry."""
         m = a.shape[0]
-        low = np.zeros((m, m))
         dmax = 0.0
         for i in range(m):
             dmax = max(dmax, a[i, i])
-        x = b.copy()
+            x[i] = b[i]
         for j in range(m):
             s = a[j, j]
             for k in range(j):
                 s -= low[j, k] * low[j, k]
             if not (s > 1e-12 * dmax):
-                return x, False
+                return False
             ljj = math.sqrt(s)
             low[j, j] = ljj
             for i in range(j + 1, m):
@@ -109,64 +131,63 @@ if HAVE_NUMBA:
             for k in range(i + 1, m):
                 t -= low[k, i] * x[k]
             x[i] = t / low[i, i]
-        return x, True
+        return True
 
     @_jit
-    def _system(p, w, r):
+    def _system(p, w, r, g):
+        """``g = rI + P W`` (the matrix of eq. 9 in attention space)."""
         m = p.shape[0]
-        g = np.empty((m, m))
         for i in range(m):
             for j in range(m):
                 g[i, j] = p[i, j] * w[j]
             g[i, i] += r
-        return g
 
     @_jit
-    def _error(p, z, w, r, ie):
-        m = z.shape[0]
-        rhs = np.empty((m, 1))
-        for i in range(m):
-            rhs[i, 0] = z[i]
-        x, ok = _lu_solve(_system(p, w, r), rhs)
-        if not ok:
+    def _error(p, z, w, r, ie, ws):
+        """``E(w) = r [(rI + PW)^{-1} z]_ie`` (eq. 11); NaN when the system is singular."""
+        g = ws[_G]
+        x = ws[_X1]
+        _system(p, w, r, g)
+        for i in range(z.shape[0]):
+            x[i, 0] = z[i]
+        if not _lu_inplace(g, x, 1):
             return np.nan
         return r * x[ie, 0]
 
     @_jit
-    def _error_terms(p, z, w, r, ie):
-        """E, dE/dw, d2E/dw2 (see :mod:`._kernel`)."""
+    def _error_terms(p, z, w, r, ie, ws):
+        """E, dE/dw (into ``ws[_GE]``), d2E/dw2 (into ``ws[_HE]``), ok (see :mod:`._kernel`)."""
         m = z.shape[0]
-        rhs = np.empty((m, m + 1))
+        g = ws[_G]
+        x = ws[_XK]
+        e = ws[_E]
+        kmat = ws[_KM]
+        grad = ws[_GE]
+        hess = ws[_HE]
+        _system(p, w, r, g)
         for i in range(m):
-            rhs[i, 0] = z[i]
+            x[i, 0] = z[i]
             for j in range(m):
-                rhs[i, j + 1] = p[i, j]
-        x, ok = _lu_solve(_system(p, w, r), rhs)
-        e = np.empty(m)
-        kmat = np.empty((m, m))
+                x[i, j + 1] = p[i, j]
+        ok = _lu_inplace(g, x, m + 1)
         for i in range(m):
             e[i] = r * x[i, 0]
         for i in range(m):
             for j in range(m):
                 kmat[i, j] = 0.5 * (x[i, j + 1] + x[j, i + 1])
-        grad = np.empty(m)
-        hess = np.empty((m, m))
         for i in range(m):
             grad[i] = -e[i] * kmat[i, ie]
         for i in range(m):
             for j in range(m):
                 hess[i, j] = kmat[i, j] * (kmat[i, ie] * e[j] + e[i] * kmat[j, ie])
-        return e[ie], grad, hess, ok
+        return e[ie], ok
 
     @_jit
-    def _objective(w, coord, has):
-        """f, ∇f, diag ∇²f of :class:`.interior_point.Objective` for one task.
-
-        ``coord = [gamma_left, gamma_right, alpha, beta, margin]``."""
+    def _objective(w, coord, has, g, h):
+        """f of :class:`.interior_point.Objective` for one task; ∇f into ``g`` and
+        diag ∇²f into ``h``. ``coord = [gamma_left, gamma_right, alpha, beta, margin]``."""
         m = w.shape[0]
         f = 0.0
-        g = np.empty(m)
-        h = np.empty(m)
         for i in range(m):
             f += w[i] * w[i]
             g[i] = 2.0 * w[i]
@@ -191,7 +212,12 @@ if HAVE_NUMBA:
             f += qhat * qhat
             g[m - 1] += 2.0 * qhat * d1
             h[m - 1] += 2.0 * d1 * d1 + 2.0 * qhat * d2
-        return f, g, h
+        return f
+
+    @_jit
+    def _f(w, coord, has, ws):
+        """The objective value only."""
+        return _objective(w, coord, has, ws[_G2], ws[_H2])
 
     @_jit
     def _barrier_value(f, w, u, err, eps, mu):
@@ -212,26 +238,27 @@ if HAVE_NUMBA:
 
     @_jit
     def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, max_iter, mu_factor,
-                 centred_factor):
-        """One task along the central path; returns (w, mu, iterations)."""
+                 centred_factor, ws):
+        """One task along the central path, ``w`` updated in place; returns (mu, iterations)."""
         m = w.shape[0]
         nb = m + 2
         for i in range(m):
             if np.isfinite(u[i]):
                 nb += 1
+        gf, hf, ge, he = ws[_GF], ws[_HF], ws[_GE], ws[_HE]
+        grad, hess, dsc, hs, gs = ws[_GR], ws[_HS0], ws[_DSC], ws[_HS], ws[_GS]
+        y, step, wn = ws[_Y], ws[_ST], ws[_WN]
         stalls = 0
         it = 0
         for _ in range(max_iter):
-            f, gf, hf = _objective(w, coord, has)
-            err, ge, he, ok = _error_terms(p, z, w, r, ie)
+            f = _objective(w, coord, has, gf, hf)
+            err, ok = _error_terms(p, z, w, r, ie, ws)
             if not ok or not np.isfinite(err):
                 break
             dlo = eps - err
             dhi = eps + err
             c1 = mu * (1.0 / dlo - 1.0 / dhi)
             c2 = mu * (1.0 / dlo**2 + 1.0 / dhi**2)
-            grad = np.empty(m)
-            hess = np.empty((m, m))
             for i in range(m):
                 gap = u[i] - w[i] if np.isfinite(u[i]) else np.inf
                 grad[i] = gf[i] - mu * (1.0 / w[i] - 1.0 / gap) + mu * ge[i] * (
@@ -239,13 +266,11 @@ if HAVE_NUMBA:
                 for j in range(m):
                     hess[i, j] = c1 * he[i, j] + c2 * ge[i] * ge[j]
                 hess[i, i] += hf[i] + mu * (1.0 / w[i] ** 2 + 1.0 / gap**2)
-            dsc = np.empty(m)
             sick = False
             for i in range(m):
                 dsc[i] = 1.0 / math.sqrt(max(abs(hess[i, i]), 1e-300))
                 if not np.isfinite(grad[i]):
                     sick = True
-            hs = np.empty((m, m))
             for i in range(m):
                 for j in range(m):
                     hs[i, j] = hess[i, j] * dsc[i] * dsc[j]
@@ -253,10 +278,12 @@ if HAVE_NUMBA:
                         sick = True
             if sick:
                 break
-            gs = grad * dsc
-            y, pd = _cholesky_solve(hs, gs)
+            for i in range(m):
+                gs[i] = grad[i] * dsc[i]
+            pd = _cholesky_solve(hs, gs, ws[_LOW], y)
             if pd:  # positive definite: the plain Newton step
-                step = -y * dsc
+                for i in range(m):
+                    step[i] = -y[i] * dsc[i]
             else:  # indefinite: absolute eigenvalues (as the NumPy implementation)
                 lam_e, vec = np.linalg.eigh(hs)
                 lmax = 0.0
@@ -265,7 +292,9 @@ if HAVE_NUMBA:
                 proj = vec.T @ gs
                 for i in range(m):
                     proj[i] /= max(abs(lam_e[i]), 1e-12 * lmax)
-                step = -(vec @ proj) * dsc
+                sv = vec @ proj
+                for i in range(m):
+                    step[i] = -sv[i] * dsc[i]
             dec = 0.0
             for i in range(m):
                 dec -= grad[i] * step[i]
@@ -293,7 +322,6 @@ if HAVE_NUMBA:
             phi0 = _barrier_value(f, w, u, err, eps, mu_ls)
             t = tmax
             accepted = False
-            wn = np.empty(m)
             for _ls in range(60):
                 pos = True
                 for i in range(m):
@@ -301,8 +329,8 @@ if HAVE_NUMBA:
                     if wn[i] <= 0.0:
                         pos = False
                 if pos:
-                    fn, _g, _h = _objective(wn, coord, has)
-                    en = _error(p, z, wn, r, ie)
+                    fn = _f(wn, coord, has, ws)
+                    en = _error(p, z, wn, r, ie, ws)
                     if abs(en) < eps:
                         phin = _barrier_value(fn, wn, u, en, eps, mu_ls)
                         if phin <= phi0 - 1e-4 * t * dec:
@@ -316,32 +344,33 @@ if HAVE_NUMBA:
             else:
                 stalls += 1
                 mu *= 0.1
-        return w, mu, it
+        return mu, it
 
     @_jit
-    def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol):
-        """Active-set Newton on the KKT equations (see :mod:`._newton`); returns
-        (w, lam, converged, iterations)."""
+    def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, ws):
+        """Active-set Newton on the KKT equations (see :mod:`._newton`) from ``w0``; the
+        iterate is ``ws[_WNT]``. Returns (lam, converged, iterations)."""
         m = w0.shape[0]
-        w = w0.copy()
+        w = ws[_WNT]
+        gf, hf, ge, he = ws[_GF], ws[_HF], ws[_GE], ws[_HE]
+        gh, hh, lg, wfix, move, free = ws[_GH], ws[_HH], ws[_LG], ws[_WFIX], ws[_MOVE], ws[_FREE]
+        jac, rhs = ws[_JAC], ws[_RHS]
         for i in range(m):
-            w[i] = min(max(w[i], 0.0), u[i])
+            w[i] = min(max(w0[i], 0.0), u[i])
         nu = 0.0
         first = True
         its = 0
         for _ in range(max_iter):
-            f, gf, hf = _objective(w, coord, has)
-            err, ge, he, ok = _error_terms(p, z, w, r, ie)
+            _objective(w, coord, has, gf, hf)
+            err, ok = _error_terms(p, z, w, r, ie, ws)
             if not ok:
-                return w, 0.0, False, its
+                return 0.0, False, its
             se = sigma * err
             if active and se <= 0:
-                return w, 0.0, False, its
+                return 0.0, False, its
             se_s = se if active else 1.0
             on = 1.0 if active else 0.0
             h = eps / se_s - 1.0 if active else 0.0
-            gh = np.empty(m)
-            hh = np.empty((m, m))
             a1 = eps / se_s**2 * sigma * on
             a2 = 2.0 * eps / se_s**3 * on
             for i in range(m):
@@ -354,9 +383,8 @@ if HAVE_NUMBA:
                 else:
                     nu = 0.0
                 first = False
-            lg = gf - nu * gh
-            free = np.empty(m, dtype=np.bool_)
-            wfix = np.empty(m)
+            for i in range(m):
+                lg[i] = gf[i] - nu * gh[i]
             for i in range(m):
                 curv = hf[i] - nu * hh[i, i]
                 if not curv > 1e-12 * hf[i]:  # non-positive curvature: use f's
@@ -389,12 +417,12 @@ if HAVE_NUMBA:
                     allpos = False
             if res <= tol and nu >= 0 and allpos and (active or abs(err) <= eps):
                 lam = nu * eps / se_s**2 if active else 0.0
-                return w, lam, True, its
+                return lam, True, its
             # Newton system
-            n1 = m + 1
-            jac = np.zeros((n1, n1))
-            rhs = np.zeros((n1, 1))
-            move = np.empty(m)
+            for i in range(m + 1):
+                rhs[i, 0] = 0.0
+                for j in range(m + 1):
+                    jac[i, j] = 0.0
             for i in range(m):
                 move[i] = 0.0 if free[i] else wfix[i] - w[i]
             for i in range(m):
@@ -421,24 +449,25 @@ if HAVE_NUMBA:
             else:
                 jac[m, m] = 1.0
                 rhs[m, 0] = 0.0
-            step, ok2 = _lu_solve(jac, rhs)
+            ok2 = _lu_inplace(jac, rhs, 1)
             its += 1
             if not ok2:
-                return w, 0.0, False, its
+                return 0.0, False, its
             for i in range(m):
-                v = w[i] + step[i, 0]
+                v = w[i] + rhs[i, 0]
                 if not np.isfinite(v):
-                    return w, 0.0, False, its
+                    return 0.0, False, its
                 w[i] = min(max(v, 0.0), u[i])
-            nu = nu + step[m, 0] if active else 0.0
-        return w, 0.0, False, its
+            nu = nu + rhs[m, 0] if active else 0.0
+        return 0.0, False, its
 
     @_jit
-    def _kkt_one(p, z, r, eps, u, ie, coord, has, w, lam):
+    def _kkt_one(p, z, r, eps, u, ie, coord, has, w, lam, ws):
         """(f, E, relative KKT residual) as :func:`.interior_point._kkt_residual`."""
         m = w.shape[0]
-        f, gf, _h = _objective(w, coord, has)
-        err, ge, _he, _ok = _error_terms(p, z, w, r, ie)
+        gf, ge = ws[_GF], ws[_GE]
+        f = _objective(w, coord, has, gf, ws[_HF])
+        err, _ok = _error_terms(p, z, w, r, ie, ws)
         sigma = 1.0 if err >= 0 else -1.0
         scale = 1e-12
         wmax = 1e-300
@@ -464,52 +493,61 @@ if HAVE_NUMBA:
         return f, err, res
 
     @_jit
-    def _newton_either(p, z, r, eps, u, ie, coord, has, w, active_fraction):
-        err = _error(p, z, w, r, ie)
+    def _newton_either(p, z, r, eps, u, ie, coord, has, w, active_fraction, ws):
+        """Newton from ``w`` with the active-side guess, then the other; the iterate is
+        ``ws[_WNT]``. Returns (lam, converged, iterations)."""
+        err = _error(p, z, w, r, ie, ws)
         sigma = 1.0 if err >= 0 else -1.0
         active = (eps - abs(err)) <= active_fraction * eps
-        w1, lam, conv, it = _newton(p, z, r, eps, u, ie, coord, has, w, active, sigma, 30,
-                                    1e-12)
+        lam, conv, it = _newton(p, z, r, eps, u, ie, coord, has, w, active, sigma, 30,
+                                1e-12, ws)
         if conv:
-            return w1, lam, True, it
-        w2, lam2, conv2, it2 = _newton(p, z, r, eps, u, ie, coord, has, w, not active,
-                                       sigma, 30, 1e-12)
-        return w2, lam2, conv2, it + it2
+            return lam, True, it
+        lam2, conv2, it2 = _newton(p, z, r, eps, u, ie, coord, has, w, not active, sigma,
+                                   30, 1e-12, ws)
+        return lam2, conv2, it + it2
 
     @_jit
     def _two_stage(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
-                   centred_factor, mu0_factor, active_fraction):
+                   centred_factor, mu0_factor, active_fraction, ws):
+        """The two-stage method for one task; returns (w, lam, ok, iterations) with ``w``
+        one of the workspace vectors."""
         m = w0.shape[0]
         nb = m + 2
         for i in range(m):
             if np.isfinite(u[i]):
                 nb += 1
-        f0, _g, _h = _objective(w0, coord, has)
+        f0 = _f(w0, coord, has, ws)
         mu = mu0_factor * max(f0, 1e-12) / nb
-        w1, mu1, it1 = _barrier(p, z, r, eps, u, ie, coord, has, w0.copy(), mu, coarse,
-                                max_iter, mu_factor, centred_factor)
-        wn, lam, conv, itn = _newton_either(p, z, r, eps, u, ie, coord, has, w1,
-                                            active_fraction)
+        wa = ws[_WA]
+        for i in range(m):
+            wa[i] = w0[i]
+        mu1, it1 = _barrier(p, z, r, eps, u, ie, coord, has, wa, mu, coarse, max_iter,
+                            mu_factor, centred_factor, ws)
+        lam, conv, itn = _newton_either(p, z, r, eps, u, ie, coord, has, wa,
+                                        active_fraction, ws)
         if conv:
-            return wn, lam, True, it1 + itn
-        w2, mu2, it2 = _barrier(p, z, r, eps, u, ie, coord, has, w1.copy(), mu1, tol,
-                                max_iter, mu_factor, centred_factor)
-        w3, lam3, conv3, it3 = _newton_either(p, z, r, eps, u, ie, coord, has, w2,
-                                              active_fraction)
-        f2, _g2, _h2 = _objective(w2, coord, has)
-        f3, _g3, _h3 = _objective(w3, coord, has)
+            return ws[_WNT], lam, True, it1 + itn
+        _mu2, it2 = _barrier(p, z, r, eps, u, ie, coord, has, wa, mu1, tol, max_iter,
+                             mu_factor, centred_factor, ws)
+        lam3, conv3, it3 = _newton_either(p, z, r, eps, u, ie, coord, has, wa,
+                                          active_fraction, ws)
+        f2 = _f(wa, coord, has, ws)
+        f3 = _f(ws[_WNT], coord, has, ws)
         if conv3 and f3 <= f2 * (1 + 1e-9) + 1e-300:
-            return w3, lam3, True, it1 + itn + it2 + it3
-        return w2, 0.0, False, it1 + itn + it2 + it3
+            return ws[_WNT], lam3, True, it1 + itn + it2 + it3
+        return wa, 0.0, False, it1 + itn + it2 + it3
 
     @_jit
-    def _coord_grid_one(p, z, r, eps, u, ie, coord, w):
-        """Same search as the loop in :func:`.interior_point._coordination_start`."""
+    def _coord_grid_one(p, z, r, eps, u, ie, coord, w, best, ws):
+        """Same search as the loop in :func:`.interior_point._coordination_start`; the
+        cheapest strictly feasible candidate goes into ``best`` (NaN if none)."""
         m = z.shape[0]
-        best = np.full(m, np.nan)
+        for i in range(m):
+            best[i] = np.nan
         best_f = np.inf
         gr = coord[1]
-        cand = np.empty(m)
+        cand = ws[_WN]
         grows = (1.05, 1.5, 4.0)
         for gi in range(3):
             for k in range(25):
@@ -517,33 +555,27 @@ if HAVE_NUMBA:
                 for i in range(m):
                     cand[i] = min(w[i] * grows[gi], 0.9 * u[i])
                 cand[m - 1] = min(g * gr, 0.9 * u[m - 1])
-                err = _error(p, z, cand, r, ie)
-                f, _g, _h = _objective(cand, coord, True)
-                if abs(err) < 0.9 * eps and f < best_f:
+                f = _f(cand, coord, True, ws)
+                if not f < best_f:
+                    continue  # cannot win: skip the linear solve of E
+                err = _error(p, z, cand, r, ie, ws)
+                if abs(err) < 0.9 * eps:
                     best_f = f
                     for i in range(m):
                         best[i] = cand[i]
-        return best
-
-    @njit(cache=True)
-    def _coord_grid(p, z, r, eps, u, ie, coord, w):
-        out = np.full(z.shape, np.nan)
-        for t in range(z.shape[0]):
-            if not np.isnan(w[t, 0]):
-                out[t] = _coord_grid_one(p[t], z[t], r[t], eps[t], u[t], ie, coord[t], w[t])
-        return out
 
     @_jit
-    def _try_start(p, z, r, eps, ie, k, v, w, best, best_f):
+    def _try_start(p, z, r, eps, ie, k, v, best, best_f, ws):
         """Candidate ``v * profile_k``: True when strictly feasible (``|E| < 0.9 ε``); kept in
         ``best`` when it is also cheaper than ``best_f[0]``."""
         m = z.shape[0]
+        w = ws[_WN]
         f = 0.0
         for i in range(m):
             prof = 1.0 if k == 0 else 0.5 ** abs(i - ie)
             w[i] = v * prof
             f += w[i] * w[i]
-        if abs(_error(p, z, w, r, ie)) < 0.9 * eps:
+        if abs(_error(p, z, w, r, ie, ws)) < 0.9 * eps:
             if f < best_f[0]:
                 best_f[0] = f
                 for i in range(m):
@@ -552,114 +584,373 @@ if HAVE_NUMBA:
         return False
 
     @_jit
-    def _initial_points_one(p, z, r, eps, u, ie):
-        """Same grid and choice as :func:`.interior_point._initial_point`, one task."""
+    def _initial_points_one(p, z, r, eps, u, ie, best, ws):
+        """Same grid and choice as :func:`.interior_point._initial_point`, one task, into
+        ``best``."""
         m = z.shape[0]
-        best = np.full(m, np.nan)
+        for i in range(m):
+            best[i] = np.nan
         pnn = max(p[ie, ie], 1e-12 * r)
         scale = r / pnn
         umin = np.inf
         for i in range(m):
             umin = min(umin, u[i])
-        best_f = np.array([np.inf])
-        w = np.empty(m)
+        best_f = ws[_BF]
+        best_f[0] = np.inf
         for k in range(2):
             found = False
             for x in range(-8, 14):
-                if _try_start(p, z, r, eps, ie, k, min(scale * 10.0**x, 0.9 * umin), w, best,
-                              best_f):
+                if _try_start(p, z, r, eps, ie, k, min(scale * 10.0**x, 0.9 * umin), best,
+                              best_f, ws):
                     found = True
                     break
             if not found and np.isfinite(umin):
                 for frac in (0.99, 0.999):
-                    if _try_start(p, z, r, eps, ie, k, frac * umin, w, best, best_f):
+                    if _try_start(p, z, r, eps, ie, k, frac * umin, best, best_f, ws):
                         break
-        return best
 
-    def _initial_points_impl(p, z, r, eps, u, ie):
-        out = np.empty(z.shape)
-        for t in prange(z.shape[0]):
-            out[t] = _initial_points_one(p[t], z[t], r[t], eps[t], u[t], ie)
-        return out
+    # task buffers: one task's rows copied out of the batch arrays (views would share the
+    # batch's reference count between threads) and the points of the full solve
+    _TP, _TZ, _TU, _TC, _TW0, _TWA, _TWT, _TW0B, _TWB, _TWO = range(10)
+
+    @_jit
+    def _task_buffers(m):
+        return (np.empty((m, m)), np.empty(m), np.empty(m), np.empty(5), np.empty(m),
+                np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m))
+
+    @_jit
+    def _load(i, p, z, u, coord, tb):
+        pt, zt, ut, ct = tb[_TP], tb[_TZ], tb[_TU], tb[_TC]
+        m = z.shape[1]
+        for a in range(m):
+            zt[a] = z[i, a]
+            ut[a] = u[i, a]
+            for c in range(m):
+                pt[a, c] = p[i, a, c]
+        for a in range(5):
+            ct[a] = coord[i, a]
+
+    @_jit
+    def _chunks(b, threads):
+        """Task ranges for a parallel loop: a few per thread, so that each chunk allocates
+        its buffers once."""
+        n = max(min(b, 4 * threads), 1)
+        edges = np.empty(n + 1, dtype=np.int64)
+        for c in range(n + 1):
+            edges[c] = (c * b) // n
+        return edges
+
+    @_jit
+    def _certified(ok, kkt, err, eps):
+        """The acceptance test of the batch solver: converged, KKT residual <= 1e-6, |E| <= ε."""
+        return ok and kkt <= 1e-6 and abs(err) <= eps * (1 + 1e-9)
+
+    @_jit
+    def _solve_one(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
+                   centred_factor, mu0_factor, active_fraction, ws, wout):
+        """:func:`_two_stage` and :func:`_kkt_one` for one task; the point goes into ``wout``.
+        Returns (lam, ok, iterations, f, E, kkt)."""
+        wi, li, oi, ii = _two_stage(p, z, r, eps, u, ie, coord, has, w0, tol, coarse,
+                                    max_iter, mu_factor, centred_factor, mu0_factor,
+                                    active_fraction, ws)
+        for j in range(w0.shape[0]):
+            wout[j] = wi[j]
+        f, err, kkt = _kkt_one(p, z, r, eps, u, ie, coord, has, wout, li, ws)
+        return li, oi, ii, f, err, kkt
+
+    @_jit
+    def _store(i, out, wsrc, lam, ok, its, f, err, kkt):
+        w = out[0]
+        for j in range(wsrc.shape[0]):
+            w[i, j] = wsrc[j]
+        out[1][i], out[2][i], out[3][i], out[4][i], out[5][i], out[6][i] = \
+            lam, ok, its, f, err, kkt
 
     @_jit
     def _solve_into(i, p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter,
-                    mu_factor, centred_factor, mu0_factor, active_fraction, out):
-        """Solve task ``i`` and write its results into the output arrays ``out``."""
-        w, lam, ok, its, fs, errs, kkts = out
-        wi, li, oi, ii = _two_stage(p[i], z[i], r[i], eps[i], u[i], ie, coord[i], has, w0[i],
-                                    tol, coarse, max_iter, mu_factor, centred_factor,
-                                    mu0_factor, active_fraction)
-        w[i] = wi
-        lam[i] = li
-        ok[i] = oi
-        its[i] = ii
-        fs[i], errs[i], kkts[i] = _kkt_one(p[i], z[i], r[i], eps[i], u[i], ie, coord[i], has,
-                                           wi, li)
+                    mu_factor, centred_factor, mu0_factor, active_fraction, out, ws, tb):
+        """Solve task ``i`` from ``w0[i]`` and write its results into ``out``."""
+        _load(i, p, z, u, coord, tb)
+        w0t, wo = tb[_TW0], tb[_TWO]
+        for j in range(z.shape[1]):
+            w0t[j] = w0[i, j]
+        li, oi, ii, fi, ei, ki = _solve_one(
+            tb[_TP], tb[_TZ], r[i], eps[i], tb[_TU], ie, tb[_TC], has, w0t, tol, coarse,
+            max_iter, mu_factor, centred_factor, mu0_factor, active_fraction, ws, wo)
+        _store(i, out, wo, li, oi, ii, fi, ei, ki)
+
+    @_jit
+    def _full_into(i, p, z, r, eps, u, ie, coord, tol, coarse, max_iter, mu_factor,
+                   centred_factor, mu0_factor, mu0_warm, active_fraction, out, ws, tb):
+        """The whole full-problem (24) solve of task ``i``, as
+        :func:`.interior_point.solve_batch` runs it: start 1 is the start rule's point with
+        the full objective; start 2 is the tracking optimum (eq. 10 on the same rows, from
+        the same start-rule point) moved by the 1-D ``q_v[N]`` search, with a warm barrier;
+        the cheaper certified answer wins. ``done[i]`` is False when anything on the way is
+        not certified (the caller then runs the general path for this task)."""
+        _load(i, p, z, u, coord, tb)
+        pt, zt, ut, ct = tb[_TP], tb[_TZ], tb[_TU], tb[_TC]
+        w0, wa, wt, w0b, wb = tb[_TW0], tb[_TWA], tb[_TWT], tb[_TW0B], tb[_TWB]
+        m = z.shape[1]
+        ri, ei = r[i], eps[i]
+        out[2][i] = False
+        _initial_points_one(pt, zt, ri, ei, ut, ie, w0, ws)
+        if np.isnan(w0[0]):
+            return  # phase I: general path
+        la, oka, ia, fa, ea, ka = _solve_one(pt, zt, ri, ei, ut, ie, ct, True, w0, tol,
+                                             coarse, max_iter, mu_factor, centred_factor,
+                                             mu0_factor, active_fraction, ws, wa)
+        oka = _certified(oka, ka, ea, ei)
+        for j in range(m):
+            wt[j] = 0.0
+        if abs(zt[ie]) > ei:  # else q = 0 is the tracking optimum
+            _lt, okt, _it, _ft, et, kt = _solve_one(pt, zt, ri, ei, ut, ie, ct, False, w0,
+                                                    tol, coarse, max_iter, mu_factor,
+                                                    centred_factor, mu0_factor,
+                                                    active_fraction, ws, wt)
+            if not _certified(okt, kt, et, ei):
+                return  # the tracking start needs the general path
+        tiny = 1e-6 * ri / max(pt[ie, ie], 1e-12 * ri)
+        for j in range(m):
+            wt[j] = max(wt[j], tiny)
+        _coord_grid_one(pt, zt, ri, ei, ut, ie, ct, wt, w0b, ws)
+        if not np.isnan(w0b[0]):
+            lb, okb, ib, fb, eb, kb = _solve_one(pt, zt, ri, ei, ut, ie, ct, True, w0b, tol,
+                                                 coarse, max_iter, mu_factor,
+                                                 centred_factor, mu0_warm, active_fraction,
+                                                 ws, wb)
+            if _certified(okb, kb, eb, ei) and (not oka or fb < fa):
+                _store(i, out, wb, lb, True, ib, fb, eb, kb)
+                return
+        if oka:
+            _store(i, out, wa, la, True, ia, fa, ea, ka)
+
+    @_jit
+    def _tracking_into(i, p, z, r, eps, u, ie, coord, tol, coarse, max_iter, mu_factor,
+                       centred_factor, mu0_factor, active_fraction, out, ws, tb):
+        """Start rule and tracking solve (eq. 10) of task ``i``; ``done[i]`` False when the
+        task needs the general path (no strictly feasible start, or not certified)."""
+        _load(i, p, z, u, coord, tb)
+        w0, wo = tb[_TW0], tb[_TWO]
+        ri, ei = r[i], eps[i]
+        out[2][i] = False
+        _initial_points_one(tb[_TP], tb[_TZ], ri, ei, tb[_TU], ie, w0, ws)
+        if np.isnan(w0[0]):
+            return
+        li, oi, ii, fi, ei2, ki = _solve_one(tb[_TP], tb[_TZ], ri, ei, tb[_TU], ie, tb[_TC],
+                                             False, w0, tol, coarse, max_iter, mu_factor,
+                                             centred_factor, mu0_factor, active_fraction,
+                                             ws, wo)
+        if _certified(oi, ki, ei2, ei):
+            _store(i, out, wo, li, True, ii, fi, ei2, ki)
 
     @_jit
     def _outputs(b, m):
-        return (np.empty((b, m)), np.empty(b), np.empty(b, dtype=np.bool_),
-                np.empty(b, dtype=np.int64), np.empty(b), np.empty(b), np.empty(b))
+        return (np.zeros((b, m)), np.zeros(b), np.zeros(b, dtype=np.bool_),
+                np.zeros(b, dtype=np.int64), np.zeros(b), np.zeros(b), np.zeros(b))
 
-    def _batch_impl(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
-                    centred_factor, mu0_factor, active_fraction):
-        out = _outputs(z.shape[0], z.shape[1])
-        for i in prange(z.shape[0]):
-            _solve_into(i, p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter,
-                        mu_factor, centred_factor, mu0_factor, active_fraction, out)
-        return out
+    # Parallel (prange over chunks of tasks) and serial drivers. Launching a parallel region
+    # costs far more than one small solve, so small batches run serially; the serial
+    # drivers are distinct functions because numba's on-disk cache does not tell a parallel
+    # and a serial build of one function apart.
 
-    # parallel (prange over tasks) and serial builds of the same loops: launching a parallel
-    # region costs far more than one small solve, so small batches run serially
-    _initial_points = njit(cache=True, parallel=True)(_initial_points_impl)
-    _batch = njit(cache=True, parallel=True)(_batch_impl)
-
-    @njit(cache=True)
-    def _initial_points_serial(p, z, r, eps, u, ie):
-        out = np.empty(z.shape)
-        for t in range(z.shape[0]):
-            out[t] = _initial_points_one(p[t], z[t], r[t], eps[t], u[t], ie)
+    @njit(cache=True, parallel=True)
+    def _batch(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
+               centred_factor, mu0_factor, active_fraction, threads):
+        b, m = z.shape
+        out = _outputs(b, m)
+        edges = _chunks(b, threads)
+        for c in prange(edges.size - 1):
+            ws, tb = _workspace(m), _task_buffers(m)
+            for i in range(edges[c], edges[c + 1]):
+                _solve_into(i, p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter,
+                            mu_factor, centred_factor, mu0_factor, active_fraction, out, ws,
+                            tb)
         return out
 
     @njit(cache=True)
     def _batch_serial(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
                       centred_factor, mu0_factor, active_fraction):
-        out = _outputs(z.shape[0], z.shape[1])
-        for i in range(z.shape[0]):
+        b, m = z.shape
+        out = _outputs(b, m)
+        ws, tb = _workspace(m), _task_buffers(m)
+        for i in range(b):
             _solve_into(i, p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter,
-                        mu_factor, centred_factor, mu0_factor, active_fraction, out)
+                        mu_factor, centred_factor, mu0_factor, active_fraction, out, ws, tb)
         return out
+
+    @njit(cache=True, parallel=True)
+    def _full(p, z, r, eps, u, ie, coord, tol, coarse, max_iter, mu_factor, centred_factor,
+              mu0_factor, mu0_warm, active_fraction, threads):
+        b, m = z.shape
+        out = _outputs(b, m)
+        edges = _chunks(b, threads)
+        for c in prange(edges.size - 1):
+            ws, tb = _workspace(m), _task_buffers(m)
+            for i in range(edges[c], edges[c + 1]):
+                _full_into(i, p, z, r, eps, u, ie, coord, tol, coarse, max_iter, mu_factor,
+                           centred_factor, mu0_factor, mu0_warm, active_fraction, out, ws,
+                           tb)
+        return out
+
+    @njit(cache=True)
+    def _full_serial(p, z, r, eps, u, ie, coord, tol, coarse, max_iter, mu_factor,
+                     centred_factor, mu0_factor, mu0_warm, active_fraction):
+        b, m = z.shape
+        out = _outputs(b, m)
+        ws, tb = _workspace(m), _task_buffers(m)
+        for i in range(b):
+            _full_into(i, p, z, r, eps, u, ie, coord, tol, coarse, max_iter, mu_factor,
+                       centred_factor, mu0_factor, mu0_warm, active_fraction, out, ws, tb)
+        return out
+
+    @njit(cache=True, parallel=True)
+    def _tracking(p, z, r, eps, u, ie, coord, tol, coarse, max_iter, mu_factor,
+                  centred_factor, mu0_factor, active_fraction, threads):
+        b, m = z.shape
+        out = _outputs(b, m)
+        edges = _chunks(b, threads)
+        for c in prange(edges.size - 1):
+            ws, tb = _workspace(m), _task_buffers(m)
+            for i in range(edges[c], edges[c + 1]):
+                _tracking_into(i, p, z, r, eps, u, ie, coord, tol, coarse, max_iter,
+                               mu_factor, centred_factor, mu0_factor, active_fraction, out,
+                               ws, tb)
+        return out
+
+    @njit(cache=True)
+    def _tracking_serial(p, z, r, eps, u, ie, coord, tol, coarse, max_iter, mu_factor,
+                         centred_factor, mu0_factor, active_fraction):
+        b, m = z.shape
+        out = _outputs(b, m)
+        ws, tb = _workspace(m), _task_buffers(m)
+        for i in range(b):
+            _tracking_into(i, p, z, r, eps, u, ie, coord, tol, coarse, max_iter, mu_factor,
+                           centred_factor, mu0_factor, active_fraction, out, ws, tb)
+        return out
+
+    @njit(cache=True, parallel=True)
+    def _initial_points(p, z, r, eps, u, ie, threads):
+        b, m = z.shape
+        out = np.empty((b, m))
+        coord = np.zeros((b, 5))
+        edges = _chunks(b, threads)
+        for c in prange(edges.size - 1):
+            ws, tb = _workspace(m), _task_buffers(m)
+            for i in range(edges[c], edges[c + 1]):
+                _load(i, p, z, u, coord, tb)
+                _initial_points_one(tb[_TP], tb[_TZ], r[i], eps[i], tb[_TU], ie, out[i], ws)
+        return out
+
+    @njit(cache=True)
+    def _initial_points_serial(p, z, r, eps, u, ie):
+        b, m = z.shape
+        out = np.empty((b, m))
+        ws = _workspace(m)
+        for i in range(b):
+            _initial_points_one(p[i], z[i], r[i], eps[i], u[i], ie, out[i], ws)
+        return out
+
+    @njit(cache=True, parallel=True)
+    def _coord_grid(p, z, r, eps, u, ie, coord, w, threads):
+        b, m = z.shape
+        out = np.full((b, m), np.nan)
+        edges = _chunks(b, threads)
+        for c in prange(edges.size - 1):
+            ws, tb = _workspace(m), _task_buffers(m)
+            wt = tb[_TWT]
+            for i in range(edges[c], edges[c + 1]):
+                if not np.isnan(w[i, 0]):
+                    _load(i, p, z, u, coord, tb)
+                    for j in range(m):
+                        wt[j] = w[i, j]
+                    _coord_grid_one(tb[_TP], tb[_TZ], r[i], eps[i], tb[_TU], ie, tb[_TC],
+                                    wt, out[i], ws)
+        return out
+
+    @njit(cache=True)
+    def _coord_grid_serial(p, z, r, eps, u, ie, coord, w):
+        b, m = z.shape
+        out = np.full((b, m), np.nan)
+        ws = _workspace(m)
+        for i in range(b):
+            if not np.isnan(w[i, 0]):
+                _coord_grid_one(p[i], z[i], r[i], eps[i], u[i], ie, coord[i], w[i], out[i],
+                                ws)
+        return out
+
+
+def _run(parallel, serial, b, *args):
+    """The parallel driver (with the thread count) for large batches, else the serial one."""
+    if b >= PARALLEL_MIN_BATCH:
+        return parallel(*args, get_num_threads())
+    return serial(*args)
+
+
+def _settings(tolerance, coarse, max_iter, mu_factor, centred_factor, active_fraction):
+    return (float(tolerance), float(coarse), int(max_iter), float(mu_factor),
+            float(centred_factor), float(active_fraction))
+
+
+def _floats(*arrays):
+    return [np.ascontiguousarray(a, dtype=float) for a in arrays]
 
 
 def solve_compiled(p, z, r, eps, upper, i_err, coord, w0, *, tolerance, coarse, max_iter,
                    mu_factor, centred_factor, mu0_factor, active_fraction):
-    """Run the compiled two-stage method on a batch (see module docstring).
+    """Run the compiled two-stage method on a batch from the starts ``w0`` (see module
+    docstring).
 
     ``coord`` is ``None`` or a (b, 5) array ``[gamma_left, gamma_right, alpha, beta,
     margin]``. Returns ``(w, lam, ok, iterations, objective, error, kkt_residual)``.
     """
     if not HAVE_NUMBA:  # pragma: no cover
         raise RuntimeError("the compiled solver needs numba: pip install bimanual[fast]")
-    b, m = z.shape
+    b = z.shape[0]
     has = coord is not None
     c = np.zeros((b, 5)) if coord is None else np.ascontiguousarray(coord, dtype=float)
-    args = [np.ascontiguousarray(a, dtype=float) for a in (p, z, r, eps, upper, w0)]
-    run = _batch if b >= PARALLEL_MIN_BATCH else _batch_serial
-    return run(args[0], args[1], args[2], args[3], args[4], int(i_err), c, has, args[5],
-                  float(tolerance), float(coarse), int(max_iter), float(mu_factor),
-                  float(centred_factor), float(mu0_factor), float(active_fraction))
+    p, z, r, eps, upper, w0 = _floats(p, z, r, eps, upper, w0)
+    tol, co, it, muf, cf, af = _settings(tolerance, coarse, max_iter, mu_factor,
+                                         centred_factor, active_fraction)
+    return _run(_batch, _batch_serial, b, p, z, r, eps, upper, int(i_err), c, has, w0, tol,
+                co, it, muf, cf, float(mu0_factor), af)
 
 
 def initial_points_compiled(p, z, r, eps, upper, i_err):
     """Compiled :func:`.interior_point._initial_point` (same grid, same choice)."""
-    args = [np.ascontiguousarray(a, dtype=float) for a in (p, z, r, eps, upper)]
-    run = _initial_points if z.shape[0] >= PARALLEL_MIN_BATCH else _initial_points_serial
-    return run(*args, int(i_err))
+    return _run(_initial_points, _initial_points_serial, z.shape[0],
+                *_floats(p, z, r, eps, upper), int(i_err))
 
 
 def coordination_grid_compiled(p, z, r, eps, upper, i_err, coord, w):
     """Compiled 1-D ``q_v[N]`` search of :func:`.interior_point._coordination_start`."""
-    args = [np.ascontiguousarray(a, dtype=float) for a in (p, z, r, eps, upper)]
-    return _coord_grid(*args, int(i_err), np.ascontiguousarray(coord, dtype=float),
-                       np.ascontiguousarray(w, dtype=float))
+    return _run(_coord_grid, _coord_grid_serial, z.shape[0], *_floats(p, z, r, eps, upper),
+                int(i_err), *_floats(coord, w))
+
+
+def solve_full_compiled(p, z, r, eps, upper, i_err, coord, *, tolerance, coarse, max_iter,
+                        mu_factor, centred_factor, mu0_factor, mu0_warm, active_fraction):
+    """The whole compiled solve of the full problem (24), start rule and both starts
+    included, per task in one call (see ``_full_into``).
+
+    Returns ``(w, lam, done, iterations, objective, error, kkt_residual)``; tasks with
+    ``done = False`` need the general path of :func:`.interior_point.solve_batch`.
+    """
+    tol, co, it, muf, cf, af = _settings(tolerance, coarse, max_iter, mu_factor,
+                                         centred_factor, active_fraction)
+    return _run(_full, _full_serial, z.shape[0], *_floats(p, z, r, eps, upper), int(i_err),
+                *_floats(coord), tol, co, it, muf, cf, float(mu0_factor), float(mu0_warm), af)
+
+
+def solve_tracking_compiled(p, z, r, eps, upper, i_err, *, tolerance, coarse, max_iter,
+                            mu_factor, centred_factor, mu0_factor, active_fraction):
+    """Start rule and compiled solve of the tracking problem (10) per task in one call.
+
+    Returns ``(w, lam, done, iterations, objective, error, kkt_residual)``; tasks with
+    ``done = False`` need the general path.
+    """
+    b = z.shape[0]
+    tol, co, it, muf, cf, af = _settings(tolerance, coarse, max_iter, mu_factor,
+                                         centred_factor, active_fraction)
+    return _run(_tracking, _tracking_serial, b, *_floats(p, z, r, eps, upper), int(i_err),
+                np.zeros((b, 5)), tol, co, it, muf, cf, float(mu0_factor), af)

@@ -40,6 +40,8 @@ from ._compiled import (
     coordination_grid_compiled,
     initial_points_compiled,
     solve_compiled,
+    solve_full_compiled,
+    solve_tracking_compiled,
 )
 from ._kernel import error_only, error_terms
 from ._newton import _solve_each, newton_kkt
@@ -141,6 +143,15 @@ class Objective:
         if self.coordination is None:
             return self
         return Objective({k: v[index] for k, v in self.coordination.items()})
+
+    def coordination_matrix(self) -> np.ndarray:
+        """(b, 5) ``[gamma_left, gamma_right, alpha, beta, margin]``, the layout of the
+        compiled solver."""
+        c = self.coordination
+        assert c is not None
+        return np.stack([np.broadcast_to(np.asarray(c[k], dtype=float), np.shape(c["alpha"]))
+                         for k in ("gamma_left", "gamma_right", "alpha", "beta", "margin")],
+                        axis=1)
 
 
 @dataclass
@@ -247,9 +258,8 @@ def _coordination_start(p, z, r, eps, upper, i_err, objective):
     w = np.maximum(w, tiny[:, None])
     c = objective.coordination
     if HAVE_NUMBA:
-        coord = np.stack([c["gamma_left"], c["gamma_right"], c["alpha"], c["beta"],
-                          c["margin"]], axis=1)
-        return coordination_grid_compiled(p, z, r, eps, upper, i_err, coord, w)
+        return coordination_grid_compiled(p, z, r, eps, upper, i_err,
+                                          objective.coordination_matrix(), w)
     out = np.full((b, m), np.nan)
     best_f = np.full(b, np.inf)
     gr = c["gamma_right"]
@@ -434,6 +444,25 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
 
     todo = np.nonzero(~trivial)[0]
     use_compiled = (opts.backend == "compiled" or (opts.backend == "auto" and HAVE_NUMBA))
+    if use_compiled and history is None and todo.size:
+        # the whole compiled method per task in one call (start rule and, for eq. 24, both
+        # starts); what it cannot certify continues below on the general path
+        kw = dict(tolerance=max(opts.tolerance, 1e-12),
+                  coarse=max(opts.tolerance, COARSE_TOLERANCE), max_iter=opts.max_iterations,
+                  mu_factor=MU_FACTOR, centred_factor=CENTRED_FACTOR, mu0_factor=MU0_FACTOR,
+                  active_fraction=ACTIVE_FRACTION)
+        args = (p[todo], z[todo], r[todo], eps[todo], upper[todo], i_err)
+        if objective.coordination is None:
+            wc, lc, dc, itc, fc, ec, kc = solve_tracking_compiled(*args, **kw)
+        else:
+            wc, lc, dc, itc, fc, ec, kc = solve_full_compiled(
+                *args, objective.take(todo).coordination_matrix(), mu0_warm=MU0_FACTOR_WARM,
+                **kw)
+        t = todo[dc]
+        out_w[t], lam_out[t], iters[t] = wc[dc], lc[dc], itc[dc]
+        err_out[t], f_known[t], kkt_known[t] = ec[dc], fc[dc], kc[dc]
+        status[t] = OPTIMAL
+        todo = todo[~dc]
     start = initial_points_compiled if use_compiled and history is None else _initial_point
     w0 = start(p[todo], z[todo], r[todo], eps[todo], upper[todo], i_err)
     for j in np.nonzero(np.isnan(w0[:, 0]))[0]:  # phase I: rare, one task at a time
@@ -461,11 +490,7 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
                                           objective.take(run)))
     if run.size and use_compiled and history is None:
         sub = objective.take(run)
-        coord = None
-        if sub.coordination is not None:
-            c = sub.coordination
-            coord = np.stack([c["gamma_left"], c["gamma_right"], c["alpha"], c["beta"],
-                              c["margin"]], axis=1)
+        coord = None if sub.coordination is None else sub.coordination_matrix()
         certified = np.zeros(run.size, dtype=bool)
         for k_start, ws in enumerate(starts):
             ok_start = ~np.isnan(ws[:, 0])

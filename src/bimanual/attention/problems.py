@@ -23,12 +23,7 @@ import numpy as np
 from .._errors import TaskError
 from ..dynamics import PaddleModel
 from ..results import AttentionResult, Status
-from ._compiled import (
-    HAVE_NUMBA,
-    coordination_grid_compiled,
-    initial_points_compiled,
-    solve_compiled,
-)
+from ._compiled import HAVE_NUMBA, solve_full_compiled, solve_tracking_compiled
 from ._kernel import error_only
 from .batch import CoordinationArrays, TaskArrays, solve_arrays
 from .interior_point import (
@@ -425,32 +420,39 @@ def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> 
     return fast if fast is not None else solve_many([task], None, options)[0]
 
 
+def _compiled_kwargs(options: SolverOptions) -> dict:
+    return dict(tolerance=max(options.tolerance, 1e-12),
+                coarse=max(options.tolerance, COARSE_TOLERANCE),
+                max_iter=options.max_iterations, mu_factor=MU_FACTOR,
+                centred_factor=CENTRED_FACTOR, mu0_factor=MU0_FACTOR,
+                active_fraction=ACTIVE_FRACTION)
+
+
+def _fast_arrays(task: TrackingTask, ker: _Kernel):
+    z = ker.z[None]
+    upper = np.full(z.shape, np.inf if task.max_attention is None
+                    else float(task.max_attention))
+    return (ker.p[None], z, np.array([float(task.control_penalty)]),
+            np.array([float(task.margin)]), upper, ker.i_err)
+
+
 def _solve_tracking_fast(task: TrackingTask, options: SolverOptions | None):
-    """One small tracking task straight through the compiled solver (no batch machinery).
+    """One small tracking task straight through the compiled solver (no batch machinery):
+    the same call :func:`.interior_point.solve_batch` makes first.
 
     Returns None whenever the general path is needed (no numba, NumPy backend, large or
-    trivial or bounded tasks, or a solve the compiled method cannot certify)."""
+    trivial tasks, or a solve the compiled method cannot certify)."""
     opts = options or SolverOptions()
-    if not HAVE_NUMBA or opts.backend == "numpy" or task.max_attention is not None:
+    if not HAVE_NUMBA or opts.backend == "numpy":
         return None
     if task.free_dims > LARGE_THRESHOLD or task.horizon < 3:
         return None
     ker = _kernel(task, None)
     if abs(ker.z[ker.i_err]) <= task.margin:
         return None  # zero attention: the general path reports it
-    p, z = ker.p[None], ker.z[None]
-    r = np.array([float(task.control_penalty)])
-    eps = np.array([float(task.margin)])
-    upper = np.full((1, z.shape[1]), np.inf)
-    w0 = initial_points_compiled(p, z, r, eps, upper, ker.i_err)
-    if np.isnan(w0[0, 0]):
-        return None
-    w, lam, ok, its, _f, err, kkt = solve_compiled(
-        p, z, r, eps, upper, ker.i_err, None, w0, tolerance=max(opts.tolerance, 1e-12),
-        coarse=max(opts.tolerance, COARSE_TOLERANCE), max_iter=opts.max_iterations,
-        mu_factor=MU_FACTOR, centred_factor=CENTRED_FACTOR, mu0_factor=MU0_FACTOR,
-        active_fraction=ACTIVE_FRACTION)
-    if not (ok[0] and kkt[0] <= 1e-6 and abs(err[0]) <= task.margin * (1 + 1e-9)):
+    w, lam, done, its, _f, err, kkt = solve_tracking_compiled(*_fast_arrays(task, ker),
+                                                              **_compiled_kwargs(opts))
+    if not done[0]:
         return None
     return _result(task, None, ker, w[0], OPTIMAL, float(err[0]), float(lam[0]),
                    int(its[0]), float(kkt[0]))
@@ -474,51 +476,22 @@ def solve_attention(task: TrackingTask, coordination: Coordination | None = None
 
 def _solve_attention_fast(task: TrackingTask, coordination: Coordination,
                           options: SolverOptions | None):
-    """One small full problem (24) straight through the compiled solver: the same two starts
-    as :func:`.interior_point.solve_batch` (uniform start; tracking optimum with a 1-D
-    ``q_v[N]`` search, warm barrier), best certified point. None when the general path is
-    needed."""
+    """One small full problem (24) straight through the compiled solver: the same call
+    :func:`.interior_point.solve_batch` makes first (start rule; uniform start and tracking
+    optimum with a 1-D ``q_v[N]`` search; best certified point). None when the general path
+    is needed."""
     opts = options or SolverOptions()
-    if not HAVE_NUMBA or opts.backend == "numpy" or task.max_attention is not None:
+    if not HAVE_NUMBA or opts.backend == "numpy":
         return None
     if task.free_dims + 1 > LARGE_THRESHOLD:
         return None
     terms = coordination_terms(task, coordination)
     ker = _kernel(task, terms)
-    p, z = ker.p[None], ker.z[None]
-    r = np.array([float(task.control_penalty)])
-    eps = np.array([float(task.margin)])
-    upper = np.full((1, z.shape[1]), np.inf)
     coord = np.array([[terms.gamma_left, terms.gamma_right, terms.alpha, terms.beta,
                        terms.margin]])
-    w0 = initial_points_compiled(p, z, r, eps, upper, ker.i_err)
-    if np.isnan(w0[0, 0]):
+    w, lam, done, its, _f, err, kkt = solve_full_compiled(
+        *_fast_arrays(task, ker), coord, mu0_warm=MU0_FACTOR_WARM, **_compiled_kwargs(opts))
+    if not done[0]:
         return None
-    kw = dict(tolerance=max(opts.tolerance, 1e-12),
-              coarse=max(opts.tolerance, COARSE_TOLERANCE), max_iter=opts.max_iterations,
-              mu_factor=MU_FACTOR, centred_factor=CENTRED_FACTOR,
-              active_fraction=ACTIVE_FRACTION)
-    # second start: the tracking optimum on the same rows (see _coordination_start)
-    if abs(ker.z[ker.i_err]) <= task.margin:
-        wt = np.zeros_like(w0)
-    else:
-        wt, _l, okt, _i, _f, et, kt = solve_compiled(p, z, r, eps, upper, ker.i_err, None, w0,
-                                                    mu0_factor=MU0_FACTOR, **kw)
-        if not (okt[0] and kt[0] <= 1e-6 and abs(et[0]) <= task.margin * (1 + 1e-9)):
-            return None
-    tiny = 1e-6 * r / np.maximum(p[:, ker.i_err, ker.i_err], 1e-12 * r)
-    w0b = coordination_grid_compiled(p, z, r, eps, upper, ker.i_err, coord,
-                                     np.maximum(wt, tiny[:, None]))
-    best = None
-    for start, mu0 in ((w0, MU0_FACTOR), (w0b, MU0_FACTOR_WARM)):
-        if np.isnan(start[0, 0]):
-            continue
-        w, lam, ok, its, f, err, kkt = solve_compiled(p, z, r, eps, upper, ker.i_err, coord,
-                                                      start, mu0_factor=mu0, **kw)
-        good = ok[0] and kkt[0] <= 1e-6 and abs(err[0]) <= task.margin * (1 + 1e-9)
-        if good and (best is None or f[0] < best[0]):
-            best = (f[0], w[0], float(err[0]), float(lam[0]), int(its[0]), float(kkt[0]))
-    if best is None:
-        return None
-    _f, w, err, lam, its, kkt = best
-    return _result(task, terms, ker, w, OPTIMAL, err, lam, its, kkt)
+    return _result(task, terms, ker, w[0], OPTIMAL, float(err[0]), float(lam[0]),
+                   int(its[0]), float(kkt[0]))
