@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import random_task
 
 from bimanual import TaskError
 from bimanual._errors import DimensionError
@@ -333,3 +334,19 @@ def test_lockstep_rallies_equal_per_rally_reference():
         for c in res.collisions:
             assert c.solution.cost == c.attention_cost
             np.testing.assert_array_equal(c.solution.attention, c.attention)
+
+
+def test_results_equal_result_per_task(rng):
+    # BatchResult.results() builds every AttentionResult in one pass: the same values as
+    # result(i), task by task (statuses and messages included)
+    from bimanual.attention.batch import TaskArrays, solve_arrays
+
+    tasks = [random_task(rng) for _ in range(30)]
+    tasks += [TrackingTask(ball_position=0.0, ball_velocity=0.0),  # q = 0 is optimal
+              TrackingTask(ball_position=50.0, max_attention=1.0)]  # out of reach
+    batch = solve_arrays(TaskArrays.from_tasks(tasks))
+    for i, res in enumerate(batch.results()):
+        one = batch.result(i)
+        assert res.to_dict() == one.to_dict()
+        assert res.message == one.message
+    assert {r.status.label for r in batch.results()} >= {"optimal", "infeasible"}

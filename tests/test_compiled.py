@@ -57,3 +57,36 @@ def test_single_task_fast_path_equals_batch_path(rng, coordinated):
         assert a.status == b.status
         assert a.objective == pytest.approx(b.objective, rel=1e-9, abs=1e-12)
         assert np.allclose(a.control, b.control, rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize("coordinated", [False, True])
+@pytest.mark.parametrize("bounded", [False, True])
+def test_single_task_path_matches_lifted_model(rng, coordinated, bounded):
+    # the single-task compiled path assembles the problem from closed forms and computes the
+    # executed plan itself. Its optimum must equal the NumPy backend's, and its plan (u, x,
+    # E, q_hat) for its own weights must equal eq. (9) / eq. (2) evaluated with the lifted
+    # matrices of PaddleModel (problems._kernel / problems._result, matrix powers)
+    from bimanual.attention import solve_attention
+    from bimanual.attention.problems import _kernel, _result, coordination_terms
+
+    tasks, coords = _pairs(rng, 40, coordinated, bounded)
+    for t, c in zip(tasks, coords, strict=True):
+        a = solve_attention(t, c)
+        b = solve_attention(t, c, SolverOptions(backend="numpy"))
+        assert a.status == b.status, (a.message, b.message)
+        if b.status.label != "optimal":
+            continue
+        assert a.objective == pytest.approx(b.objective, rel=1e-8, abs=1e-12)
+        terms = coordination_terms(t, c) if c is not None else None
+        k = t.free_dims
+        w = a.attention[-k:] if c is None else np.append(a.attention[-k:],
+                                                         a.velocity_attention)
+        ref = _result(t, terms, _kernel(t, terms), w, 0, a.error, a.multiplier, 1, 0.0)
+        assert a.attention_dims == ref.attention_dims
+        for field in ("attention", "control", "paddle_position", "paddle_velocity"):
+            assert np.allclose(getattr(a, field), getattr(ref, field), rtol=1e-7,
+                               atol=1e-9), field
+        for field in ("velocity_attention", "estimated_next_attention", "error", "cost",
+                      "control_cost", "objective"):
+            assert getattr(a, field) == pytest.approx(getattr(ref, field), rel=1e-7,
+                                                      abs=1e-10), field

@@ -25,7 +25,12 @@ except ImportError:  # pragma: no cover - exercised when numba is absent
     HAVE_NUMBA = False
 
 __all__ = ["HAVE_NUMBA", "solve_compiled", "initial_points_compiled",
-           "coordination_grid_compiled", "solve_full_compiled", "solve_tracking_compiled"]
+           "coordination_grid_compiled", "solve_full_compiled", "solve_tracking_compiled",
+           "solve_single_compiled"]
+
+#: a reduction of the barrier parameter never goes below this fraction of the stage's gap
+#: target (see :func:`.interior_point.next_mu`)
+GAP_TARGET = 0.5
 
 #: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
 PARALLEL_MIN_BATCH = 64
@@ -305,8 +310,8 @@ if HAVE_NUMBA:
             if stalls >= 3:
                 break
             mu_ls = mu
-            if centred:
-                mu *= mu_factor
+            if centred:  # as interior_point.next_mu
+                mu = max(mu * mu_factor, GAP_TARGET * tol * max(f, 1e-300) / nb)
             tmax = 1.0
             wmean = 0.0
             for i in range(m):
@@ -879,6 +884,114 @@ if HAVE_NUMBA:
                                 ws)
         return out
 
+    # ------------------------------------------------------------ one task, end to end
+    # The single-task entry of solve_tracking / solve_attention: the attention-space data
+    # from the closed forms of :mod:`.batch` (A^j x and A^j B, no matrix powers), the
+    # coordination terms of eqs. (17)-(20), the same per-task solve as the batch drivers,
+    # and the executed plan of eqs. (9) and (2) -- one compiled call.
+
+    @_jit
+    def _decay_drift(d, j):
+        """``e^{-jδ}`` and ``g_j = (1 - e^{-jδ})/δ`` (``j`` at ``δ = 0``), as
+        :func:`.batch.decay_and_drift`."""
+        dj = d * j
+        return math.exp(-dj), (-math.expm1(-dj) / d if d > 0 else float(j))
+
+    @njit(cache=True)
+    def _single(n, k, coordinated, damping, r, eps, umax, v1, p1, y1, vy, cd, cr, cx, cm,
+                cc, tol, coarse, max_iter, mu_factor, centred_factor, mu0_factor, mu0_warm,
+                active_fraction):
+        """One task: returns ``(w, lam, done, its, f, E, kkt, u, x_v, x_p, q_hat)``.
+
+        ``cd, cr, cx, cm, cc``: the opposing paddle's damping, control penalty, position
+        ``x_pL[N]``, margin ``ε_c`` and centering (ignored unless ``coordinated``)."""
+        m = k + (1 if coordinated else 0)
+        nm1 = n - 1
+        rows = np.zeros((m, nm1))
+        z = np.empty(m)
+        for a in range(k):  # position rows of the free steps t = N-k+1..N
+            t = n - k + 1 + a
+            for c in range(t - 1):
+                rows[a, c] = _decay_drift(damping, t - 2 - c)[1]
+            dec, dr = _decay_drift(damping, t - 1)
+            z[a] = y1 + (t - 1) * vy - (p1 + dr * v1)
+        coord = np.zeros((1, 5))
+        y_n = y1 + nm1 * vy
+        if coordinated:
+            for c in range(nm1):  # terminal velocity row b_v[N]^T
+                rows[k, c] = _decay_drift(damping, n - 2 - c)[0]
+            dec_n, _ = _decay_drift(damping, nm1)
+            v_o = dec_n * v1  # eq. (19)
+            v_d = (cc * cx - y_n) / n - vy  # eq. (18) with centering
+            z[k] = v_d - v_o
+            k_pl = 0.0
+            k_vr = 0.0
+            for j in range(nm1):
+                k_pl += _decay_drift(cd, j)[1] ** 2
+                k_vr += _decay_drift(damping, j)[0] ** 2
+            kappa1 = y_n - cx  # eq. (20)
+            kappa2 = vy + v_o
+            coord[0, 0] = cr / k_pl
+            coord[0, 1] = r / k_vr
+            coord[0, 2] = kappa1 + n * kappa2
+            coord[0, 3] = cc * cx - y_n - n * vy - n * v_o
+            coord[0, 4] = cm
+        p = np.empty((1, m, m))
+        for a in range(m):
+            for c in range(m):
+                s = 0.0
+                for j in range(nm1):
+                    s += rows[a, j] * rows[c, j]
+                p[0, a, c] = s
+        zz = z.reshape(1, m)
+        rr = np.full(1, r)
+        ee = np.full(1, eps)
+        uu = np.full((1, m), umax)
+        out = _outputs(1, m)
+        ws, tb = _workspace(m), _task_buffers(m)
+        ie = k - 1
+        if coordinated:
+            _full_into(0, p, zz, rr, ee, uu, ie, coord, tol, coarse, max_iter, mu_factor,
+                       centred_factor, mu0_factor, mu0_warm, active_fraction, out, ws, tb)
+        else:
+            _tracking_into(0, p, zz, rr, ee, uu, ie, coord, tol, coarse, max_iter, mu_factor,
+                           centred_factor, mu0_factor, active_fraction, out, ws, tb)
+        w = out[0][0]
+        # executed plan: u = C^T (rI + W P)^{-1} (w z) (eq. 9 in attention space), x by eq. 2
+        g = ws[_G]
+        x1 = ws[_X1]
+        for a in range(m):
+            for c in range(m):
+                g[a, c] = w[a] * p[0, a, c]
+            g[a, a] += r
+            x1[a, 0] = w[a] * z[a]
+        _lu_inplace(g, x1, 1)
+        u = np.zeros(nm1)
+        for j in range(nm1):
+            s = 0.0
+            for a in range(m):
+                s += rows[a, j] * x1[a, 0]
+            u[j] = s
+        xv = np.empty(nm1)
+        xp = np.empty(nm1)
+        for t in range(2, n + 1):
+            dec, dr = _decay_drift(damping, t - 1)
+            sv = dec * v1
+            sp = p1 + dr * v1
+            for c in range(t - 1):
+                dec_c, dr_c = _decay_drift(damping, t - 2 - c)
+                sv += dec_c * u[c]
+                sp += dr_c * u[c]
+            xv[t - 2] = sv
+            xp[t - 2] = sp
+        qhat = 0.0
+        if coordinated:
+            qv = w[m - 1]
+            mu = qv / (coord[0, 1] + qv)
+            qhat = max(0.0, coord[0, 0] * (abs(coord[0, 2] + coord[0, 3] * mu) / cm - 1.0))
+        return (w, out[1][0], out[2][0], out[3][0], out[4][0], out[5][0], out[6][0], u, xv,
+                xp, qhat)
+
 
 def _run(parallel, serial, b, *args):
     """The parallel driver (with the thread count) for large batches, else the serial one."""
@@ -940,6 +1053,26 @@ def solve_full_compiled(p, z, r, eps, upper, i_err, coord, *, tolerance, coarse,
                                          centred_factor, active_fraction)
     return _run(_full, _full_serial, z.shape[0], *_floats(p, z, r, eps, upper), int(i_err),
                 *_floats(coord), tol, co, it, muf, cf, float(mu0_factor), float(mu0_warm), af)
+
+
+def solve_single_compiled(horizon, free_dims, coordinated, damping, control_penalty, margin,
+                          max_attention, paddle_velocity, paddle_position, ball_position,
+                          ball_velocity, opposing, *, tolerance, coarse, max_iter, mu_factor,
+                          centred_factor, mu0_factor, mu0_warm, active_fraction):
+    """One task end to end (assembly, solve, executed plan) in one compiled call.
+
+    ``opposing`` is ``(damping, control_penalty, position, margin, centering)`` of the
+    opposing paddle (used when ``coordinated``). Returns ``(w, lam, done, iterations, f, E,
+    kkt, u, x_v, x_p, q_hat)``; ``done = False`` means the general path is needed.
+    """
+    tol, co, it, muf, cf, af = _settings(tolerance, coarse, max_iter, mu_factor,
+                                         centred_factor, active_fraction)
+    cd, cr, cx, cm, cc = (float(v) for v in opposing)
+    return _single(int(horizon), int(free_dims), bool(coordinated), float(damping),
+                   float(control_penalty), float(margin), float(max_attention),
+                   float(paddle_velocity), float(paddle_position), float(ball_position),
+                   float(ball_velocity), cd, cr, cx, cm, cc, tol, co, it, muf, cf,
+                   float(mu0_factor), float(mu0_warm), af)
 
 
 def solve_tracking_compiled(p, z, r, eps, upper, i_err, *, tolerance, coarse, max_iter,

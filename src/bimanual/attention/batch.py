@@ -454,8 +454,29 @@ class BatchResult:
             multiplier=float(self.multiplier[i]), attention_dims=self.attention_dims)
 
     def results(self) -> list[AttentionResult]:
-        """Every task as an :class:`~bimanual.results.AttentionResult`."""
-        return [self.result(i) for i in range(len(self))]
+        """Every task as an :class:`~bimanual.results.AttentionResult` (the same values as
+        :meth:`result`; the arrays are rows of one private copy per field)."""
+        att, ctl, pos, vel = (a.copy() for a in (self.attention, self.control,
+                                                  self.paddle_position,
+                                                  self.paddle_velocity))
+        status = self.status.tolist()
+        its = self.iterations.tolist()
+        cols = [a.tolist() for a in (self.velocity_attention, self.cost, self.objective,
+                                      self.error, self.control_cost,
+                                      self.estimated_next_attention, self.kkt_residual,
+                                      self.multiplier)]
+        optimal = Status.OPTIMAL
+        out = []
+        for i, (qv, cost, obj, err, jc, qh, kkt, lam) in enumerate(zip(*cols, strict=True)):
+            code = STATUS_CODES.get(status[i], Status.NOT_CONVERGED)
+            msg = optimal.default_message if code is optimal and its[i] else self.message(i)
+            out.append(AttentionResult(
+                status=code, message=msg, attention=att[i], velocity_attention=qv, cost=cost,
+                objective=obj, error=err, control=ctl[i], control_cost=jc,
+                paddle_position=pos[i], paddle_velocity=vel[i], estimated_next_attention=qh,
+                iterations=its[i], kkt_residual=kkt, multiplier=lam,
+                attention_dims=self.attention_dims))
+        return out
 
     def to_dicts(self) -> list[dict]:
         """``[result(i).to_dict() for i]``: the JSON contract of each task."""

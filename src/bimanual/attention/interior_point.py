@@ -36,6 +36,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ._compiled import (
+    GAP_TARGET,
     HAVE_NUMBA,
     coordination_grid_compiled,
     initial_points_compiled,
@@ -56,6 +57,14 @@ CENTRED_FACTOR = 1.0  # centred when the Newton decrement^2 <= this * mu
 COARSE_TOLERANCE = 1e-2  # barrier gap at which the Newton-KKT stage takes over
 ACTIVE_FRACTION = 1e-2  # |E| within this fraction of ε counts as the active side
 MU0_FACTOR_WARM = 1e-4  # initial barrier parameter for a start that is already near-optimal
+
+
+def next_mu(mu, f, n_barrier, tol):
+    """The barrier parameter after a centred step: ``mu * MU_FACTOR``, but not below
+    ``GAP_TARGET * tol * f / n_barrier`` — the last reduction of a stage lands just inside
+    its gap target (``n mu <= tol f``) instead of overshooting it, which would only add
+    centring steps. Works on scalars and arrays."""
+    return np.maximum(mu * MU_FACTOR, GAP_TARGET * tol * np.maximum(f, 1e-300) / n_barrier)
 
 
 @dataclass(frozen=True)
@@ -665,7 +674,8 @@ def _barrier(p, z, r, eps, upper, i_err, objective, w, opts, history=None, toler
         stuck = stalls[act] >= 3
         finish = gap_ok | stuck
         done[act[finish]] = True
-        mu[act[centred & ~finish]] *= MU_FACTOR
+        red = centred & ~finish
+        mu[act[red]] = next_mu(mua[red], f[red], n_barrier[act[red]], tol)
         # fraction-to-the-boundary
         with np.errstate(divide="ignore", invalid="ignore"):
             tlo = np.where(step < 0, -wa / step, np.inf)

@@ -258,8 +258,8 @@ def _barrier(pb: _Problem, w, opts: SolverOptions, tol: float, mu0: float | None
             done = True
             break
         mu_step = mu
-        if centred:
-            mu *= MU_FACTOR
+        if centred:  # the plain reduction (interior_point.next_mu's floor made the
+            mu *= MU_FACTOR  # inexact CG steps of extreme N = 1000 tasks stall)
         # fraction-to-the-boundary and the growth cap of the dense method
         with np.errstate(divide="ignore", invalid="ignore"):
             tlo = np.where(step < 0, -w / step, np.inf)

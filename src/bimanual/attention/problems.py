@@ -23,7 +23,7 @@ import numpy as np
 from .._errors import TaskError
 from ..dynamics import PaddleModel
 from ..results import AttentionResult, Status
-from ._compiled import HAVE_NUMBA, solve_full_compiled, solve_tracking_compiled
+from ._compiled import HAVE_NUMBA, solve_single_compiled
 from ._kernel import error_only
 from .batch import CoordinationArrays, TaskArrays, solve_arrays
 from .interior_point import (
@@ -399,8 +399,8 @@ def solve_many(
         else:
             batch = solve_arrays(arrays, carrays, options)
         # --- end of large-horizon routing ---------------------------------------------------
-        for j, i in enumerate(idx):
-            out[i] = batch.result(j)
+        for i, res in zip(idx, batch.results(), strict=True):
+            out[i] = res
     return out  # type: ignore[return-value]
 
 
@@ -416,7 +416,7 @@ def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> 
         ``status`` is ``optimal`` (zero attention when the paddle is already in the ball's
         way) or ``infeasible`` (ball out of reach under ``max_attention``, or ``N = 2``).
     """
-    fast = _solve_tracking_fast(task, options)
+    fast = _solve_single_fast(task, None, options)
     return fast if fast is not None else solve_many([task], None, options)[0]
 
 
@@ -428,34 +428,50 @@ def _compiled_kwargs(options: SolverOptions) -> dict:
                 active_fraction=ACTIVE_FRACTION)
 
 
-def _fast_arrays(task: TrackingTask, ker: _Kernel):
-    z = ker.z[None]
-    upper = np.full(z.shape, np.inf if task.max_attention is None
-                    else float(task.max_attention))
-    return (ker.p[None], z, np.array([float(task.control_penalty)]),
-            np.array([float(task.margin)]), upper, ker.i_err)
+def _solve_single_fast(task: TrackingTask, coordination: Coordination | None,
+                       options: SolverOptions | None) -> AttentionResult | None:
+    """One small task straight through the compiled solver, assembly and executed plan
+    included (:func:`._compiled.solve_single_compiled`): the per-task solve that
+    :func:`.interior_point.solve_batch` runs first, on the closed forms of
+    :func:`.batch.kernel_arrays`.
 
-
-def _solve_tracking_fast(task: TrackingTask, options: SolverOptions | None):
-    """One small tracking task straight through the compiled solver (no batch machinery):
-    the same call :func:`.interior_point.solve_batch` makes first.
-
-    Returns None whenever the general path is needed (no numba, NumPy backend, large or
-    trivial tasks, or a solve the compiled method cannot certify)."""
+    Returns None whenever the general path is needed (no numba, NumPy backend, large tasks,
+    zero attention, or a solve the compiled method cannot certify)."""
     opts = options or SolverOptions()
     if not HAVE_NUMBA or opts.backend == "numpy":
         return None
-    if task.free_dims > LARGE_THRESHOLD or task.horizon < 3:
+    k = task.free_dims
+    coordinated = coordination is not None
+    if k + int(coordinated) > LARGE_THRESHOLD or task.horizon < 3:
         return None
-    ker = _kernel(task, None)
-    if abs(ker.z[ker.i_err]) <= task.margin:
-        return None  # zero attention: the general path reports it
-    w, lam, done, its, _f, err, kkt = solve_tracking_compiled(*_fast_arrays(task, ker),
-                                                              **_compiled_kwargs(opts))
-    if not done[0]:
+    if not coordinated:
+        n, d = task.horizon, float(task.damping)
+        drift = -math.expm1(-d * (n - 1)) / d if d > 0 else float(n - 1)  # A^{N-1}: x_p per x_v
+        if abs(task.ball_at_collision - task.paddle_position
+               - drift * task.paddle_velocity) <= task.margin:
+            return None  # zero attention: the general path reports it
+    c = coordination
+    opposing = (0.0, 1.0, 0.0, 1.0, 0.0) if c is None else (
+        c.damping, c.control_penalty, c.position, c.margin, c.centering)
+    umax = math.inf if task.max_attention is None else float(task.max_attention)
+    w, lam, done, its, _f, _e, kkt, u, xv, xp, qhat = solve_single_compiled(
+        task.horizon, k, coordinated, task.damping, task.control_penalty, task.margin, umax,
+        task.paddle_velocity, task.paddle_position, task.ball_position, task.ball_velocity,
+        opposing, mu0_warm=MU0_FACTOR_WARM, **_compiled_kwargs(opts))
+    if not done:
         return None
-    return _result(task, None, ker, w[0], OPTIMAL, float(err[0]), float(lam[0]),
-                   int(its[0]), float(kkt[0]))
+    n = task.horizon
+    qp = np.zeros(n - 1)
+    qp[n - 1 - k:] = w[:k]
+    qv = float(w[-1]) if coordinated else 0.0
+    cost = float(qp @ qp)
+    return AttentionResult(
+        status=Status.OPTIMAL, message=Status.OPTIMAL.default_message, attention=qp,
+        velocity_attention=qv, cost=cost, objective=cost + qv**2 + qhat**2,
+        error=task.ball_at_collision - float(xp[-1]), control=u,
+        control_cost=float(task.control_penalty) * float(u @ u), paddle_position=xp,
+        paddle_velocity=xv, estimated_next_attention=float(qhat), iterations=int(its),
+        kkt_residual=float(kkt), multiplier=float(lam), attention_dims=k)
 
 
 def solve_attention(task: TrackingTask, coordination: Coordination | None = None,
@@ -470,28 +486,5 @@ def solve_attention(task: TrackingTask, coordination: Coordination | None = None
     """
     if coordination is None:
         return solve_tracking(task, options)
-    fast = _solve_attention_fast(task, coordination, options)
+    fast = _solve_single_fast(task, coordination, options)
     return fast if fast is not None else solve_many([task], [coordination], options)[0]
-
-
-def _solve_attention_fast(task: TrackingTask, coordination: Coordination,
-                          options: SolverOptions | None):
-    """One small full problem (24) straight through the compiled solver: the same call
-    :func:`.interior_point.solve_batch` makes first (start rule; uniform start and tracking
-    optimum with a 1-D ``q_v[N]`` search; best certified point). None when the general path
-    is needed."""
-    opts = options or SolverOptions()
-    if not HAVE_NUMBA or opts.backend == "numpy":
-        return None
-    if task.free_dims + 1 > LARGE_THRESHOLD:
-        return None
-    terms = coordination_terms(task, coordination)
-    ker = _kernel(task, terms)
-    coord = np.array([[terms.gamma_left, terms.gamma_right, terms.alpha, terms.beta,
-                       terms.margin]])
-    w, lam, done, its, _f, err, kkt = solve_full_compiled(
-        *_fast_arrays(task, ker), coord, mu0_warm=MU0_FACTOR_WARM, **_compiled_kwargs(opts))
-    if not done[0]:
-        return None
-    return _result(task, terms, ker, w[0], OPTIMAL, float(err[0]), float(lam[0]),
-                   int(its[0]), float(kkt[0]))
