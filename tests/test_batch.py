@@ -343,7 +343,7 @@ def test_results_equal_result_per_task(rng):
 
     tasks = [random_task(rng) for _ in range(30)]
     tasks += [TrackingTask(ball_position=0.0, ball_velocity=0.0),  # q = 0 is optimal
-              TrackingTask(ball_position=50.0, max_attention=1.0)]  # out of reach
+              TrackingTask(ball_position=1e3, max_attention=1e-3)]  # out of reach
     batch = solve_arrays(TaskArrays.from_tasks(tasks))
     for i, res in enumerate(batch.results()):
         one = batch.result(i)
