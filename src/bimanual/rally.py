@@ -128,7 +128,7 @@ class CollisionRecord:
     solution: AttentionResult = field(repr=False, compare=False)
 
     @classmethod
-    def _lazy(cls, batch: BatchResult, row: int, **values) -> CollisionRecord:
+    def _lazy(cls, batch: BatchResult, row: int, values: dict) -> CollisionRecord:
         """A record whose ``solution`` is built from ``batch.result(row)`` on first access
         (the lockstep simulator makes tens of thousands of records; most are never opened)."""
         rec = object.__new__(cls)
@@ -160,6 +160,12 @@ class CollisionRecord:
             "attention": [float(v) for v in self.attention],
             "status": self.status, "iterations": self.iterations,
         }
+
+
+#: the data fields of a record, in the order :meth:`_Rallies.step` fills them
+_FIELDS = ("index", "side", "attention", "velocity_attention", "estimated_next_attention",
+           "attention_cost", "control_cost", "error", "paddle_movement", "ball_position",
+           "ball_velocity_in", "ball_velocity_out", "paddle_velocity", "status", "iterations")
 
 
 @dataclass(frozen=True)
@@ -293,32 +299,34 @@ class _Rallies:
             y, np.where(right, frac, 1.0 - frac),
             np.concatenate([np.zeros((b, 1)), res.attention], axis=1)], axis=1)
         attention = res.attention.copy()  # the records' q_p rows (the batch keeps its own)
-        cols = (index.tolist(), me.tolist(), res.velocity_attention.tolist(),
-                res.estimated_next_attention.tolist(), res.cost.tolist(),
-                res.control_cost.tolist(), res.error.tolist(), err.tolist(),
-                movement.tolist(), y_n.tolist(), v_in.tolist(), v_out.tolist(), v_n.tolist(),
-                res.status.tolist(), res.iterations.tolist(), infeasible.tolist(), ok.tolist())
-        for j, (i, ind, s, qv, qh, jc, jk, e_res, e, dx, yn, vi, vo_, vn, code, nit, inf,
-                hit) in enumerate(zip(idx.tolist(), *cols, strict=True)):
-            side = SIDES[s]
-            if inf:
-                status, dx, vo_, vn, e = "infeasible", math.nan, math.nan, math.nan, e_res
-            else:
-                status = STATUS_CODES[code].label if hit else "miss"
-                self.traj[i].append(blocks[j])
-            self.records[i].append(CollisionRecord._lazy(
-                res, j, index=ind, side=side, attention=attention[j], velocity_attention=qv,
-                estimated_next_attention=qh, attention_cost=jc, control_cost=jk, error=e,
-                paddle_movement=dx, ball_position=yn, ball_velocity_in=vi,
-                ball_velocity_out=vo_, paddle_velocity=vn, status=status, iterations=nit))
-            if inf:
+        # an infeasible plan is not executed: no movement, no outgoing ball, E as planned
+        labels = {code: STATUS_CODES[code].label for code in STATUS_CODES}
+        inf_l, hit_l = infeasible.tolist(), ok.tolist()
+        status = ["infeasible" if f else (labels[c] if h else "miss")
+                  for f, h, c in zip(inf_l, hit_l, res.status.tolist(), strict=True)]
+        nan = np.full(b, math.nan)
+        cols = (index.tolist(), [SIDES[s] for s in me.tolist()], list(attention),
+                res.velocity_attention.tolist(), res.estimated_next_attention.tolist(),
+                res.cost.tolist(), res.control_cost.tolist(),
+                np.where(infeasible, res.error, err).tolist(),
+                np.where(infeasible, nan, movement).tolist(), y_n.tolist(), v_in.tolist(),
+                np.where(infeasible, nan, v_out).tolist(),
+                np.where(infeasible, nan, v_n).tolist(), status, res.iterations.tolist())
+        rows = zip(idx.tolist(), zip(*cols, strict=True), strict=True)
+        for j, (i, vals) in enumerate(rows):
+            record = dict(zip(_FIELDS, vals, strict=True))
+            self.records[i].append(CollisionRecord._lazy(res, j, record))
+            if inf_l[j]:
                 self.ended[i] = "infeasible"
-                self.message[i] = f"collision {ind} ({side}): {res.message(j)}"
-            elif not hit:
+                self.message[i] = f"collision {vals[0]} ({vals[1]}): {res.message(j)}"
+                continue
+            self.traj[i].append(blocks[j])
+            if not hit_l[j]:
                 self.ended[i] = "miss"
                 self.message[i] = (
-                    f"collision {ind} ({side}): the paddle missed the ball by |E| = "
-                    f"{abs(e):.4g} m > margin {self.configs[i].margin:g} ({res.message(j)})")
+                    f"collision {vals[0]} ({vals[1]}): the paddle missed the ball by |E| = "
+                    f"{abs(vals[7]):.4g} m > margin {self.configs[i].margin:g} "
+                    f"({res.message(j)})")
         self.count[idx] = index
         self.live[idx] = ok
         # eq. (7)-(8): the hit, then one step to t = 1 of the next flight

@@ -225,20 +225,34 @@ if HAVE_NUMBA:
         return _objective(w, coord, has, ws[_G2], ws[_H2])
 
     @_jit
-    def _barrier_value(f, w, u, err, eps, mu):
+    def _log_terms(w, u, err, eps):
+        """``Σ log w_i + Σ log(u_i - w_i) + log(ε - E) + log(ε + E)``, NaN outside the
+        interior. Factors are multiplied and one log taken per ~1e100 of range (a log per
+        term cost more than the rest of the line search)."""
         s = 0.0
-        for i in range(w.shape[0]):
-            if w[i] <= 0.0:
-                return np.inf
-            s += math.log(w[i])
-            if np.isfinite(u[i]):
-                if u[i] - w[i] <= 0.0:
-                    return np.inf
-                s += math.log(u[i] - w[i])
-        if eps - err <= 0.0 or eps + err <= 0.0:
-            return np.inf
-        s += math.log(eps - err) + math.log(eps + err)
-        v = f - mu * s
+        prod = 1.0
+        for i in range(w.shape[0] + 1):
+            if i < w.shape[0]:
+                a = w[i]
+                b = u[i] - w[i] if np.isfinite(u[i]) else 1.0
+            else:
+                a = eps - err
+                b = eps + err
+            if not (a > 0.0 and b > 0.0):
+                return np.nan
+            for v in (a, b):
+                if 1e-100 < v < 1e100:
+                    prod *= v
+                    if not 1e-100 < prod < 1e100:
+                        s += math.log(prod)
+                        prod = 1.0
+                else:
+                    s += math.log(v)
+        return s + math.log(prod)
+
+    @_jit
+    def _barrier_value(f, logs, mu):
+        v = f - mu * logs
         return v if np.isfinite(v) else np.inf
 
     @_jit
@@ -255,6 +269,9 @@ if HAVE_NUMBA:
         y, step, wn = ws[_Y], ws[_ST], ws[_WN]
         stalls = 0
         it = 0
+        have_logs = False
+        logs = 0.0
+        logs_n = 0.0
         for _ in range(max_iter):
             f = _objective(w, coord, has, gf, hf)
             err, ok = _error_terms(p, z, w, r, ie, ws)
@@ -324,7 +341,9 @@ if HAVE_NUMBA:
                     if np.isfinite(u[i]):
                         tmax = min(tmax, 0.995 * ((u[i] - w[i]) / step[i]))
                     tmax = min(tmax, 1e3 * max(w[i], wmean) / step[i])
-            phi0 = _barrier_value(f, w, u, err, eps, mu_ls)
+            if not have_logs:
+                logs = _log_terms(w, u, err, eps)
+            phi0 = _barrier_value(f, logs, mu_ls)
             t = tmax
             accepted = False
             for _ls in range(60):
@@ -337,7 +356,8 @@ if HAVE_NUMBA:
                     fn = _f(wn, coord, has, ws)
                     en = _error(p, z, wn, r, ie, ws)
                     if abs(en) < eps:
-                        phin = _barrier_value(fn, wn, u, en, eps, mu_ls)
+                        logs_n = _log_terms(wn, u, en, eps)
+                        phin = _barrier_value(fn, logs_n, mu_ls)
                         if phin <= phi0 - 1e-4 * t * dec:
                             accepted = True
                             break
@@ -345,6 +365,8 @@ if HAVE_NUMBA:
             if accepted:
                 for i in range(m):
                     w[i] = wn[i]
+                logs = logs_n  # the log terms of the new point (no recomputation)
+                have_logs = True
                 stalls = 0
             else:
                 stalls += 1

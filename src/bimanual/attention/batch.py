@@ -357,6 +357,13 @@ def kernel_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
     i_err : int
         Row of ``t = N`` (``E``, eq. 11).
     """
+    return _kernel_parts(tasks, coords, terms)[:4]
+
+
+def _kernel_parts(tasks: TaskArrays, coords: CoordinationArrays | None,
+                  terms: CoordinationTermArrays | None):
+    """:func:`kernel_arrays` and the lifted rows and free response it was built from
+    (``rows, p, z, i_err, pos, vel, fv, fp``), reused for the executed plan."""
     n, k = tasks.horizon, tasks.free_dims
     pos, vel = _lifted_rows(tasks.damping, n)
     fv, fp = _free_response(tasks)
@@ -369,7 +376,7 @@ def kernel_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
         rows = np.concatenate([rows, vel[:, -1:]], axis=1)  # terminal velocity row b_v[N]^T
         z = np.concatenate([z, (terms.velocity_target - fv[:, -1])[:, None]], axis=1)
     p = rows @ np.swapaxes(rows, -1, -2)
-    return rows, p, z, k - 1
+    return rows, p, z, k - 1, pos, vel, fv, fp
 
 
 # ---------------------------------------------------------------- results
@@ -516,7 +523,7 @@ def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
     b, n, k = len(tasks), tasks.horizon, tasks.free_dims
     if b == 0:
         return _empty_result(tasks)
-    rows, p, z, i_err = kernel_arrays(tasks, coords, terms)
+    rows, p, z, i_err, pos, vel, fv, fp = _kernel_parts(tasks, coords, terms)
     r = tasks.control_penalty
     m = z.shape[1]
     upper = np.repeat(tasks.max_attention[:, None], m, axis=1)
@@ -527,8 +534,6 @@ def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
     g = r[:, None, None] * np.eye(m) + w[:, :, None] * p
     u = np.einsum("bmj,bm->bj", rows, np.linalg.solve(g, (w * z)[..., None])[..., 0])
     # eq. (2): x = A_bar x[1] + B_bar u with the closed forms
-    pos, vel = _lifted_rows(tasks.damping, n)
-    fv, fp = _free_response(tasks)
     x_p = fp + np.einsum("btj,bj->bt", pos, u)
     x_v = fv + np.einsum("btj,bj->bt", vel, u)
     qp = np.zeros((b, n - 1))

@@ -56,7 +56,7 @@ MU0_FACTOR = 1.0  # initial barrier parameter: f(w0) / (number of barrier terms)
 CENTRED_FACTOR = 1.0  # centred when the Newton decrement^2 <= this * mu
 COARSE_TOLERANCE = 1e-2  # barrier gap at which the Newton-KKT stage takes over
 ACTIVE_FRACTION = 1e-2  # |E| within this fraction of ε counts as the active side
-MU0_FACTOR_WARM = 1e-4  # initial barrier parameter for a start that is already near-optimal
+MU0_FACTOR_WARM = 1e-2  # initial barrier parameter for a start that is already near-optimal
 
 
 def next_mu(mu, f, n_barrier, tol):
