@@ -128,12 +128,14 @@ class CollisionRecord:
     solution: AttentionResult = field(repr=False, compare=False)
 
     @classmethod
-    def _lazy(cls, batch: BatchResult, row: int, values: dict) -> CollisionRecord:
+    def _lazy(cls, batch: BatchResult, row: int, values) -> CollisionRecord:
         """A record whose ``solution`` is built from ``batch.result(row)`` on first access
-        (the lockstep simulator makes tens of thousands of records; most are never opened)."""
+        (the lockstep simulator makes tens of thousands of records; most are never opened).
+        ``values``: the data fields as a mapping or ``(name, value)`` pairs."""
         rec = object.__new__(cls)
-        values["_source"] = (batch, row)
-        rec.__dict__.update(values)  # frozen dataclass: fill the instance dict directly
+        d = rec.__dict__  # frozen dataclass: fill the instance dict directly
+        d.update(values)
+        d["_source"] = (batch, row)
         return rec
 
     def __getattr__(self, name: str):
@@ -314,8 +316,8 @@ class _Rallies:
                 np.where(infeasible, nan, v_n).tolist(), status, res.iterations.tolist())
         rows = zip(idx.tolist(), zip(*cols, strict=True), strict=True)
         for j, (i, vals) in enumerate(rows):
-            record = dict(zip(_FIELDS, vals, strict=True))
-            self.records[i].append(CollisionRecord._lazy(res, j, record))
+            self.records[i].append(CollisionRecord._lazy(res, j, zip(_FIELDS, vals,
+                                                                     strict=True)))
             if inf_l[j]:
                 self.ended[i] = "infeasible"
                 self.message[i] = f"collision {vals[0]} ({vals[1]}): {res.message(j)}"
