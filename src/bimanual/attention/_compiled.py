@@ -779,7 +779,9 @@ if HAVE_NUMBA:
     # Parallel (prange over chunks of tasks) and serial drivers. Launching a parallel region
     # costs far more than one small solve, so small batches run serially; the serial
     # drivers are distinct functions because numba's on-disk cache does not tell a parallel
-    # and a serial build of one function apart.
+    # and a serial build of one function apart. One driver per kind of task, on purpose:
+    # a single driver switching on the kind compiled 1.5x slower on a fresh machine (each
+    # entry point re-optimises everything it inlines).
 
     @njit(cache=True, parallel=True)
     def _batch(p, z, r, eps, u, ie, coord, has, w0, tol, coarse, max_iter, mu_factor,
