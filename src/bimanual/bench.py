@@ -455,15 +455,21 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
     from .scenarios import shipped_scenarios
 
     configs = shipped_scenarios()
-    simulate_rallies(configs[:1], collisions=2)  # warm-up
+    base = next(c for c in configs if c.name == scenario)
+    batch_cfg = random_initial_conditions(base, np.random.default_rng(seed), n_rallies)
+    # warm-up, excluded from the timings (reported as warmup_s): two collisions of every
+    # shipped scenario and of the random batch, so that each compiled path the timed runs
+    # take (serial small batches, parallel large ones) is compiled or loaded from cache
+    t0 = time.perf_counter()
+    simulate_rallies(configs, collisions=2)
+    simulate_rallies(batch_cfg, collisions=2)
+    warmup = time.perf_counter() - t0
     t0 = time.perf_counter()
     shipped = simulate_rallies(configs, collisions=collisions)
     t_shipped = time.perf_counter() - t0
     n_coll = sum(len(r.collisions) for r in shipped)
     if progress is not None:
         progress("rallies", 0.2)
-    base = next(c for c in configs if c.name == scenario)
-    batch_cfg = random_initial_conditions(base, np.random.default_rng(seed), n_rallies)
     t0 = time.perf_counter()
     res = simulate_rallies(batch_cfg, collisions=collisions)
     t_batch = time.perf_counter() - t0
@@ -471,6 +477,7 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
     if progress is not None:
         progress("rallies", 1.0)
     return {
+        "warmup_s": warmup,
         "shipped": {"n_scenarios": len(configs), "collisions": collisions,
                     "seconds": t_shipped, "total_collisions": n_coll,
                     "collisions_per_s": n_coll / t_shipped,
