@@ -69,7 +69,30 @@ def render(res: dict) -> str:
             f"{rd['scenario']} rallies of {rd['collisions']} collisions run in lockstep at "
             f"{rd['rallies_per_s']:.0f} rallies/s ({rd['collisions_per_s']:.0f} full-attention "
             "solves/s)."]
+    out += ["", _targets(res)]
     return "\n".join(out)
+
+
+def _targets(res: dict) -> str:
+    """Issue 4's targets against this run."""
+    def mark(ok: bool) -> str:
+        return "met" if ok else "NOT met"
+
+    tr = res["tracking"]["methods"]["ipopt-mx"]["ratio_vs_bimanual"]
+    fu = res["attention"]["methods"]["ipopt-mx"]["ratio_vs_bimanual"]
+    bt = res["batch"]["solves_per_s"]
+    last = [r for r in res["horizon"]["rows"] if not r.get("skipped")][-1]
+    sh = res["rallies"]["shipped"]["seconds"]
+    rd = res["rallies"]["random"]["rallies_per_s"]
+    return (
+        "Against the targets of issue 4, in this run: a single tracking solve is "
+        f"{tr:.1f}x faster than the fastest IPOPT formulation (target 20x: {mark(tr >= 20)}), "
+        f"the full problem {fu:.1f}x ({mark(fu >= 20)}); batches reach {bt:,.0f} solves/s "
+        f"(target 20,000: {mark(bt >= 20000)}); full-horizon N = {last['horizon']} takes "
+        f"{last['bimanual_s']:.2f} s (target well under 1 s: {mark(last['bimanual_s'] < 1)}, "
+        f"growth exponent {res['horizon']['exponent_bimanual']:.2f}); the seven scenario "
+        f"rallies take {sh:.2f} s (target < 1 s: {mark(sh < 1)}) and random rallies run at "
+        f"{rd:.0f} per second (target 500: {mark(rd >= 500)}).")
 
 
 def main(argv: list[str]) -> int:

@@ -139,3 +139,22 @@ def test_cli_bad_horizons():
     result = runner.invoke(app, ["bench", "--quick", "--horizons", "10,x"])
     assert result.exit_code == 2
     assert "--horizons" in result.stderr
+
+
+def test_readme_renderer_reads_a_bench_run():
+    # benchmarks/render_readme.py turns one bench JSON into the README's measured section
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("render_readme",
+                                                  root / "benchmarks" / "render_readme.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    res = json.loads((root / "benchmarks" / "example-run.json").read_text())
+    text = mod.render(res)
+    ratio = res["tracking"]["methods"]["ipopt-mx"]["ratio_vs_bimanual"]
+    assert f"({ratio:.1f}x)" in text
+    assert f"{res['batch']['solves_per_s']:.0f} solves/s" in text
+    assert "Against the targets of issue 4" in text

@@ -90,6 +90,17 @@ class AttentionResult:
     attention_dims: int
     extra: dict = field(default_factory=dict, compare=False)
 
+    @classmethod
+    def _unchecked(cls, **fields) -> AttentionResult:
+        """Build from every field but ``extra`` without the dataclass ``__init__`` (the
+        batch paths make tens of thousands of results; a frozen ``__init__`` sets each
+        field through ``object.__setattr__``)."""
+        res = object.__new__(cls)
+        d = res.__dict__
+        d.update(fields)
+        d["extra"] = {}
+        return res
+
     @property
     def success(self) -> bool:
         return self.status is Status.OPTIMAL

@@ -477,7 +477,7 @@ class BatchResult:
         for i, (qv, cost, obj, err, jc, qh, kkt, lam) in enumerate(zip(*cols, strict=True)):
             code = STATUS_CODES.get(status[i], Status.NOT_CONVERGED)
             msg = optimal.default_message if code is optimal and its[i] else self.message(i)
-            out.append(AttentionResult(
+            out.append(AttentionResult._unchecked(
                 status=code, message=msg, attention=att[i], velocity_attention=qv, cost=cost,
                 objective=obj, error=err, control=ctl[i], control_cost=jc,
                 paddle_position=pos[i], paddle_velocity=vel[i], estimated_next_attention=qh,
