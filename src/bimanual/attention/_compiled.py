@@ -592,9 +592,13 @@ if HAVE_NUMBA:
                         best[i] = cand[i]
 
     @_jit
-    def _try_start(p, z, r, eps, ie, k, v, best, best_f, ws):
+    def _try_start(p, z, r, eps, ie, k, v, best, best_f, ws, v_min):
         """Candidate ``v * profile_k``: True when strictly feasible (``|E| < 0.9 ε``); kept in
-        ``best`` when it is also cheaper than ``best_f[0]``."""
+        ``best`` when it is also cheaper than ``best_f[0]``. Below ``v_min`` the candidate
+        is known to be infeasible without solving for ``E`` (see
+        :func:`_initial_points_one`)."""
+        if v < v_min:
+            return False
         m = z.shape[0]
         w = ws[_WN]
         f = 0.0
@@ -624,16 +628,30 @@ if HAVE_NUMBA:
             umin = min(umin, u[i])
         best_f = ws[_BF]
         best_f[0] = np.inf
+        # |E(w) - z_ie| = |[P W (rI + P W)^{-1} z]_ie| <= ||P|| max(w) ||z|| / r for w >= 0
+        # (write (rI + PW)^{-1} = W^{-1/2} (rI + W^{1/2} P W^{1/2})^{-1} W^{1/2}), and both
+        # profiles peak at 1: a candidate v * profile with v below
+        # (|z_ie| - 0.9 ε) r / (||P||_F ||z||), halved against rounding, cannot be strictly
+        # feasible. Those candidates are rejected without a linear solve -- the same answers
+        # as testing them.
+        pf = 0.0
+        zn = 0.0
+        for i in range(m):
+            zn += z[i] * z[i]
+            for j in range(m):
+                pf += p[i, j] * p[i, j]
+        need = abs(z[ie]) - 0.9 * eps
+        v_min = 0.5 * need * r / (math.sqrt(pf) * math.sqrt(zn)) if need > 0.0 else 0.0
         for k in range(2):
             found = False
             for x in range(-8, 14):
                 if _try_start(p, z, r, eps, ie, k, min(scale * 10.0**x, 0.9 * umin), best,
-                              best_f, ws):
+                              best_f, ws, v_min):
                     found = True
                     break
             if not found and np.isfinite(umin):
                 for frac in (0.99, 0.999):
-                    if _try_start(p, z, r, eps, ie, k, frac * umin, best, best_f, ws):
+                    if _try_start(p, z, r, eps, ie, k, frac * umin, best, best_f, ws, v_min):
                         break
 
     # task buffers: one task's rows copied out of the batch arrays (views would share the
