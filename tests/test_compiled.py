@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import random_task
 
-from bimanual.attention import Coordination, SolverOptions, solve_many
+from bimanual.attention import Coordination, SolverOptions, TrackingTask, solve_many
 from bimanual.attention._compiled import HAVE_NUMBA
 
 pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
@@ -90,3 +90,28 @@ def test_single_task_path_matches_lifted_model(rng, coordinated, bounded):
                       "control_cost", "objective"):
             assert getattr(a, field) == pytest.approx(getattr(ref, field), rel=1e-7,
                                                       abs=1e-10), field
+
+
+def test_single_path_zero_attention_at_the_rounding_edge():
+    # |z_N| equals the margin to within an ulp: the single-task path must see the task as
+    # trivial exactly when the batch path does (it once ran 301 barrier iterations to a
+    # 1e-35 attention instead of reporting q = 0)
+    from bimanual.attention import solve_attention
+
+    t = TrackingTask(horizon=10, damping=1.1853071170875653, paddle_position=0.4314638547413545,
+                     paddle_velocity=-0.11712353276759951, ball_position=-0.40914728649574217,
+                     ball_velocity=0.03210001348557895, margin=0.4529005056725739)
+    a, b = solve_attention(t), solve_many([t])[0]
+    assert a.iterations == b.iterations == 0
+    assert a.message == b.message
+    assert a.cost == b.cost == 0.0
+
+
+def test_single_path_degenerate_opposing_paddle_is_a_result():
+    # an opposing damping so large that k_pL underflows to 0: a status, not an exception
+    from bimanual.attention import solve_attention
+
+    t = TrackingTask(ball_position=0.4)
+    c = Coordination(damping=1e200, control_penalty=1.0, position=0.1)
+    a, b = solve_attention(t, c), solve_many([t], [c])[0]
+    assert a.status == b.status

@@ -939,7 +939,7 @@ if HAVE_NUMBA:
         dj = d * j
         return math.exp(-dj), (-math.expm1(-dj) / d if d > 0 else float(j))
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def _single(n, k, coordinated, damping, r, eps, umax, v1, p1, y1, vy, cd, cr, cx, cm,
                 cc, tol, coarse, max_iter, mu_factor, centred_factor, mu0_factor, mu0_warm,
                 active_fraction):
@@ -989,10 +989,12 @@ if HAVE_NUMBA:
         rr = np.full(1, r)
         ee = np.full(1, eps)
         uu = np.full((1, m), umax)
-        out = _outputs(1, m)
+        out = _outputs(1, m)  # done = False unless a solve below certifies
         ws, tb = _workspace(m), _task_buffers(m)
         ie = k - 1
-        if coordinated:
+        if not coordinated and abs(z[ie]) <= eps:
+            pass  # q = 0 is optimal: the general path reports it (as solve_batch does)
+        elif coordinated:
             _full_into(0, p, zz, rr, ee, uu, ie, coord, tol, coarse, max_iter, mu_factor,
                        centred_factor, mu0_factor, mu0_warm, active_fraction, out, ws, tb)
         else:

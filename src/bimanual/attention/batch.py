@@ -314,9 +314,11 @@ def coordination_arrays_terms(tasks: TaskArrays,
     k_vr = np.einsum("bj,bj->b", e_r, e_r)
     kappa1 = y_n - x_l  # Eq. (20)
     kappa2 = vy + v_o
+    with np.errstate(divide="ignore"):  # k = 0 (a degenerate paddle): γ = inf, not_converged
+        gamma_l, gamma_r = coords.control_penalty / k_pl, tasks.control_penalty / k_vr
     return CoordinationTermArrays(
         velocity_target=v_d, zero_input_velocity=v_o,
-        gamma_left=coords.control_penalty / k_pl, gamma_right=tasks.control_penalty / k_vr,
+        gamma_left=gamma_l, gamma_right=gamma_r,
         kappa1=kappa1, kappa2=kappa2, alpha=kappa1 + n * kappa2,
         beta=c * x_l - y_n - n * vy - n * v_o, margin=coords.margin.copy())
 

@@ -447,9 +447,10 @@ def _solve_single_fast(task: TrackingTask, coordination: Coordination | None,
     if not coordinated:
         n, d = task.horizon, float(task.damping)
         drift = -math.expm1(-d * (n - 1)) / d if d > 0 else float(n - 1)  # A^{N-1}: x_p per x_v
-        if abs(task.ball_at_collision - task.paddle_position
-               - drift * task.paddle_velocity) <= task.margin:
-            return None  # zero attention: the general path reports it
+        if abs(task.ball_at_collision - (task.paddle_position
+                                         + drift * task.paddle_velocity)) <= task.margin:
+            return None  # zero attention: the general path reports it (so does _single,
+            # on its own z, should rounding differ here)
     c = coordination
     opposing = (0.0, 1.0, 0.0, 1.0, 0.0) if c is None else (
         c.damping, c.control_penalty, c.position, c.margin, c.centering)
