@@ -3,8 +3,17 @@
 from __future__ import annotations
 
 import numpy as np
+from typer.testing import CliRunner
 
 import bimanual
+
+
+def cli_runner() -> CliRunner:
+    """A CliRunner that keeps stderr apart from stdout (the default from click 8.2 on)."""
+    try:
+        return CliRunner(mix_stderr=False)
+    except TypeError:  # click >= 8.2 always keeps stderr apart
+        return CliRunner()
 
 
 def assert_solved(

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from helpers import cli_runner
 
 pytest.importorskip("casadi")
 
@@ -24,10 +24,7 @@ from bimanual.bench import (  # noqa: E402
 )
 from bimanual.cli import app  # noqa: E402
 
-try:
-    runner = CliRunner(mix_stderr=False)
-except TypeError:  # click >= 8.2 always keeps stderr apart
-    runner = CliRunner()
+runner = cli_runner()
 
 TINY = {"n_tasks": 4, "n_batch": 60, "n_check": 6, "horizons": (10, 20),
         "horizon_repeats": 2, "n_rallies": 2, "collisions": 2}

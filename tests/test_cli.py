@@ -11,15 +11,12 @@ from importlib import resources
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
+from helpers import cli_runner
 
 import bimanual
 from bimanual.cli import app
 
-try:
-    runner = CliRunner(mix_stderr=False)
-except TypeError:  # click >= 8.2 always keeps stderr apart
-    runner = CliRunner()
+runner = cli_runner()
 
 EXAMPLE = Path(str(resources.files("bimanual") / "examples" / "task.json"))
 CONTRACT = {"status": str, "attention": list, "cost": float, "error": float, "control": list,

@@ -80,9 +80,14 @@ def _check(task: TrackingTask, res, coordinated: bool) -> None:
         assert "nfeasible" in res.message
 
 
-@settings(max_examples=150, deadline=20000, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow],
-          phases=[Phase.explicit, Phase.reuse, Phase.generate])
+def _settings(max_examples: int):
+    """Deterministic, database-free Hypothesis runs with a generous deadline."""
+    return settings(max_examples=max_examples, deadline=20000, derandomize=True,
+                    database=None, suppress_health_check=[HealthCheck.too_slow],
+                    phases=[Phase.explicit, Phase.reuse, Phase.generate])
+
+
+@_settings(150)
 @given(tasks())
 def test_solve_tracking_always_valid(task):
     _check(task, solve_tracking(task), coordinated=False)
@@ -98,18 +103,14 @@ NOT_CONVERGED_COORD = Coordination(damping=1.046497703367131, control_penalty=92
                                    position=4.0, margin=0.001, centering=0.0)
 
 
-@settings(max_examples=60, deadline=20000, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow],
-          phases=[Phase.explicit, Phase.reuse, Phase.generate])
+@_settings(60)
 @example(NOT_CONVERGED_TASK, NOT_CONVERGED_COORD)
 @given(tasks(min_horizon=3), coordinations)
 def test_solve_attention_always_valid(task, coordination):
     _check(task, solve_attention(task, coordination), coordinated=True)
 
 
-@settings(max_examples=60, deadline=20000, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow],
-          phases=[Phase.explicit, Phase.reuse, Phase.generate])
+@_settings(60)
 @example(NOT_CONVERGED_TASK, NOT_CONVERGED_COORD)
 @given(tasks(min_horizon=3), coordinations)
 def test_solve_attention_never_crashes(task, coordination):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from helpers import cli_runner
 
 distributed = pytest.importorskip("distributed")
 pd = pytest.importorskip("pandas")
@@ -26,10 +26,7 @@ from bimanual.sweeps import (  # noqa: E402
     run_sweep,
 )
 
-try:
-    runner = CliRunner(mix_stderr=False)
-except TypeError:  # click >= 8.2 always keeps stderr apart
-    runner = CliRunner()
+runner = cli_runner()
 
 # 6 points (3 x 2 grid), 3 collisions each, 3 chunks of 2.
 TINY = """

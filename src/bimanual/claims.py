@@ -87,6 +87,19 @@ def _side_attention(result: RallyResult, side: str, first: int = 11, last: int =
                      if c.side == side and first <= c.index <= last))
 
 
+def _cost_claim(cid: str, section: str, text: str, a: dict[str, float], b: dict[str, float],
+                labels: tuple[str, str], first_cheaper: bool, suffix: str = "") -> Claim:
+    """A Table II claim "``a`` costs less (or more) than ``b`` in attention and in control";
+    ``a``, ``b`` are :meth:`RallyResult.totals`."""
+    def order(x: float, y: float) -> bool:
+        return x < y if first_cheaper else x > y
+
+    holds = order(a["attention"], b["attention"]) and order(a["control"], b["control"])
+    evidence = (f"attention {a['attention']:.4g} ({labels[0]}) vs {b['attention']:.4g} "
+                f"({labels[1]}); control {a['control']:.4g} vs {b['control']:.4g}{suffix}")
+    return Claim(cid, section, text, bool(holds), evidence, "table2.md")
+
+
 def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim]:
     """Claims of §V-C that follow from the seven scenario rallies."""
     r = results
@@ -114,13 +127,11 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
         ", ".join(f"{k}: {'converges' if v else 'does not converge'}" for k, v in conv.items()),
         "fig6_rallies.png"))
     w, s = tot["weak-coordination"], tot["strong-coordination"]
-    out.append(Claim(
+    out.append(_cost_claim(
         "strong-cheaper-than-weak", "V-C b), Table II",
         "Strong coordination costs less than weak, in attention and in control.",
-        bool(s["attention"] < w["attention"] and s["control"] < w["control"]),
-        f"attention {s['attention']:.4g} (strong) vs {w['attention']:.4g} (weak); control "
-        f"{s['control']:.4g} vs {w['control']:.4g} (sums over {first} collisions)",
-        "table2.md"))
+        s, w, ("strong", "weak"), first_cheaper=True,
+        suffix=f" (sums over {first} collisions)"))
     n = tot["no-coordination"]
     out.append(Claim(
         "coordination-cheaper-than-none", "V-C b), Table II",
@@ -147,13 +158,10 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
                   for k, (lv, rv) in hand.items()),
         "fig7_handedness.png"))
     lo, hi = tot["low-asymmetry"], tot["high-asymmetry"]
-    out.append(Claim(
+    out.append(_cost_claim(
         "high-asymmetry-costs-more", "V-C c), Table II",
         "High asymmetry costs more than low asymmetry (attention and control).",
-        bool(hi["attention"] > lo["attention"] and hi["control"] > lo["control"]),
-        f"attention {hi['attention']:.4g} (high) vs {lo['attention']:.4g} (low); control "
-        f"{hi['control']:.4g} vs {lo['control']:.4g}",
-        "table2.md"))
+        hi, lo, ("high", "low"), first_cheaper=False))
     cent = {k: (drift(r[k]), decaying_oscillation(r[k])) for k in ("low-centering",
                                                                    "high-centering")}
     out.append(Claim(
@@ -171,13 +179,10 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
                   for k, (_, osc) in cent.items()),
         "fig8_centering.png"))
     lc, hc = tot["low-centering"], tot["high-centering"]
-    out.append(Claim(
+    out.append(_cost_claim(
         "stronger-centering-costs-more", "V-C d), Table II",
         "Stronger (high) centering costs more than low centering (attention and control).",
-        bool(hc["attention"] > lc["attention"] and hc["control"] > lc["control"]),
-        f"attention {hc['attention']:.4g} (high) vs {lc['attention']:.4g} (low); control "
-        f"{hc['control']:.4g} vs {lc['control']:.4g}",
-        "table2.md"))
+        hc, lc, ("high", "low"), first_cheaper=False))
     return out
 
 

@@ -106,6 +106,15 @@ class SolverOptions:
                              "pip install bimanual[fast]")
 
 
+def compiled_settings(options: SolverOptions) -> dict:
+    """The keyword arguments of the compiled drivers (:mod:`._compiled`) for ``options``."""
+    return dict(tolerance=max(options.tolerance, 1e-12),
+                coarse=max(options.tolerance, COARSE_TOLERANCE),
+                max_iter=options.max_iterations, mu_factor=MU_FACTOR,
+                centred_factor=CENTRED_FACTOR, mu0_factor=MU0_FACTOR,
+                active_fraction=ACTIVE_FRACTION)
+
+
 class Objective:
     r"""Separable attention objective ``f(w) = Σ w_i^2 + φ(w_v)``, batched.
 
@@ -456,10 +465,7 @@ def _solve_batch(p, z, r, eps, upper, i_err, objective, options, history):
     if use_compiled and history is None and todo.size:
         # the whole compiled method per task in one call (start rule and, for eq. 24, both
         # starts); what it cannot certify continues below on the general path
-        kw = dict(tolerance=max(opts.tolerance, 1e-12),
-                  coarse=max(opts.tolerance, COARSE_TOLERANCE), max_iter=opts.max_iterations,
-                  mu_factor=MU_FACTOR, centred_factor=CENTRED_FACTOR, mu0_factor=MU0_FACTOR,
-                  active_fraction=ACTIVE_FRACTION)
+        kw = compiled_settings(opts)
         args = (p[todo], z[todo], r[todo], eps[todo], upper[todo], i_err)
         if objective.coordination is None:
             wc, lc, dc, itc, fc, ec, kc = solve_tracking_compiled(*args, **kw)

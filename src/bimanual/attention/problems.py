@@ -27,16 +27,12 @@ from ._compiled import HAVE_NUMBA, solve_single_compiled
 from ._kernel import error_only
 from .batch import CoordinationArrays, TaskArrays, solve_arrays
 from .interior_point import (
-    ACTIVE_FRACTION,
-    CENTRED_FACTOR,
-    COARSE_TOLERANCE,
     INFEASIBLE,
-    MU0_FACTOR,
     MU0_FACTOR_WARM,
-    MU_FACTOR,
     OPTIMAL,
     Objective,
     SolverOptions,
+    compiled_settings,
 )
 
 __all__ = [
@@ -420,14 +416,6 @@ def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> 
     return fast if fast is not None else solve_many([task], None, options)[0]
 
 
-def _compiled_kwargs(options: SolverOptions) -> dict:
-    return dict(tolerance=max(options.tolerance, 1e-12),
-                coarse=max(options.tolerance, COARSE_TOLERANCE),
-                max_iter=options.max_iterations, mu_factor=MU_FACTOR,
-                centred_factor=CENTRED_FACTOR, mu0_factor=MU0_FACTOR,
-                active_fraction=ACTIVE_FRACTION)
-
-
 def _solve_single_fast(task: TrackingTask, coordination: Coordination | None,
                        options: SolverOptions | None) -> AttentionResult | None:
     """One small task straight through the compiled solver, assembly and executed plan
@@ -436,7 +424,8 @@ def _solve_single_fast(task: TrackingTask, coordination: Coordination | None,
     :func:`.batch.kernel_arrays`.
 
     Returns None whenever the general path is needed (no numba, NumPy backend, large tasks,
-    zero attention, or a solve the compiled method cannot certify)."""
+    zero attention -- reported by the general path, as in the batch -- or a solve the
+    compiled method cannot certify)."""
     opts = options or SolverOptions()
     if not HAVE_NUMBA or opts.backend == "numpy":
         return None
@@ -444,13 +433,6 @@ def _solve_single_fast(task: TrackingTask, coordination: Coordination | None,
     coordinated = coordination is not None
     if k + int(coordinated) > LARGE_THRESHOLD or task.horizon < 3:
         return None
-    if not coordinated:
-        n, d = task.horizon, float(task.damping)
-        drift = -math.expm1(-d * (n - 1)) / d if d > 0 else float(n - 1)  # A^{N-1}: x_p per x_v
-        if abs(task.ball_at_collision - (task.paddle_position
-                                         + drift * task.paddle_velocity)) <= task.margin:
-            return None  # zero attention: the general path reports it (so does _single,
-            # on its own z, should rounding differ here)
     c = coordination
     opposing = (0.0, 1.0, 0.0, 1.0, 0.0) if c is None else (
         c.damping, c.control_penalty, c.position, c.margin, c.centering)
@@ -458,7 +440,7 @@ def _solve_single_fast(task: TrackingTask, coordination: Coordination | None,
     w, lam, done, its, _f, _e, kkt, u, xv, xp, qhat = solve_single_compiled(
         task.horizon, k, coordinated, task.damping, task.control_penalty, task.margin, umax,
         task.paddle_velocity, task.paddle_position, task.ball_position, task.ball_velocity,
-        opposing, mu0_warm=MU0_FACTOR_WARM, **_compiled_kwargs(opts))
+        opposing, mu0_warm=MU0_FACTOR_WARM, **compiled_settings(opts))
     if not done:
         return None
     n = task.horizon
