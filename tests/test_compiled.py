@@ -115,3 +115,42 @@ def test_single_path_degenerate_opposing_paddle_is_a_result():
     c = Coordination(damping=1e200, control_penalty=1.0, position=0.1)
     a, b = solve_attention(t, c), solve_many([t], [c])[0]
     assert a.status == b.status
+
+
+@pytest.mark.parametrize("zero", [False, True])
+def test_error_terms_ldl_and_lu_paths_match_numpy(rng, zero):
+    """The compiled E, dE/dw, d2E/dw2 (LDL^T of P + r W^-1 for w > 0, pivoted LU when some
+    w_i = 0) against the NumPy kernel (np.linalg.solve of rI + PW), w over 24 decades; and
+    the gradient against central finite differences."""
+    from bimanual.attention import _compiled as c
+    from bimanual.attention._kernel import error_terms
+
+    m = 5
+    for _ in range(40):
+        rows = rng.normal(size=(m, 9)) * np.exp(rng.uniform(-2, 2))
+        p = rows @ rows.T
+        z, r = rng.normal(size=m), float(np.exp(rng.uniform(-1, 1)))
+        w = np.exp(rng.uniform(-18, 6, size=m))
+        if zero:
+            w[rng.integers(0, m - 1)] = 0.0
+        ws = c._workspace(m)
+        e, ok = c._error_terms(p, z, w, r, m - 1, ws[c._G], ws[c._XK], ws[c._E], ws[c._KM],
+                               ws[c._GE], ws[c._HE])
+        assert ok
+        e_ref, g_ref, h_ref, _ = error_terms(p[None], z[None], w[None], np.array([r]), m - 1)
+        scale = np.abs(z).max()
+        assert e == pytest.approx(e_ref[0], rel=1e-9, abs=1e-12 * scale)
+        np.testing.assert_allclose(ws[c._GE], g_ref[0], rtol=1e-8,
+                                   atol=1e-10 * np.abs(g_ref[0]).max())
+        np.testing.assert_allclose(ws[c._HE], h_ref[0], rtol=1e-7,
+                                   atol=1e-9 * np.abs(h_ref[0]).max())
+        e1 = c._error(p, z, w, r, m - 1, ws[c._G], ws[c._X1])
+        assert e1 == pytest.approx(e_ref[0], rel=1e-9, abs=1e-12 * scale)
+        for i in np.nonzero(w > 1e-3)[0]:  # finite differences where a step fits
+            h = 1e-6 * w[i]
+            wp, wm = w.copy(), w.copy()
+            wp[i] += h
+            wm[i] -= h
+            fd = (c._error(p, z, wp, r, m - 1, ws[c._G], ws[c._X1])
+                  - c._error(p, z, wm, r, m - 1, ws[c._G], ws[c._X1])) / (2 * h)
+            assert fd == pytest.approx(g_ref[0][i], rel=1e-4, abs=1e-8 * scale / w[i])

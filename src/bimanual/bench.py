@@ -450,6 +450,7 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
                   scenario: str = "weak-coordination") -> dict[str, Any]:
     """The 7 shipped scenarios x ``collisions``, and ``n_rallies`` random rallies (lockstep)
     of the shipped ``scenario`` (a coordinated one, so that most rallies run their course)."""
+    from .attention._compiled import warm_up
     from .claims import random_initial_conditions
     from .rally import simulate_rallies
     from .scenarios import shipped_scenarios
@@ -457,10 +458,11 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
     configs = shipped_scenarios()
     base = next(c for c in configs if c.name == scenario)
     batch_cfg = random_initial_conditions(base, np.random.default_rng(seed), n_rallies)
-    # warm-up, excluded from the timings (reported as warmup_s): two collisions of every
-    # shipped scenario and of the random batch, so that each compiled path the timed runs
-    # take (serial small batches, parallel large ones) is compiled or loaded from cache
+    # warm-up, excluded from the timings (reported as warmup_s): every compiled entry point,
+    # then two collisions of every shipped scenario and of the random batch, so that each
+    # path the timed runs take is compiled or loaded from cache
     t0 = time.perf_counter()
+    warm_up()  # every compiled entry point, including the general path's (rarely taken)
     simulate_rallies(configs, collisions=2)
     simulate_rallies(batch_cfg, collisions=2)
     warmup = time.perf_counter() - t0

@@ -24,7 +24,7 @@ try:  # optional dependency
 except ImportError:  # pragma: no cover - exercised when numba is absent
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "solve_compiled", "initial_points_compiled",
+__all__ = ["HAVE_NUMBA", "warm_up", "solve_compiled", "initial_points_compiled",
            "coordination_grid_compiled", "solve_full_compiled", "solve_tracking_compiled",
            "solve_single_compiled"]
 
@@ -37,6 +37,10 @@ PARALLEL_MIN_BATCH = 64
 
 if HAVE_NUMBA:
     _jit = njit(cache=True, nogil=True, error_model="numpy")
+    # the small routines called inside the iteration loops are inlined into their callers
+    # (numba IR inlining): a call boundary costs reference-count updates of every array
+    # argument, which took a fifth of a solve
+    _jit_inline = njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
     # Every per-task routine below works in a preallocated workspace (:func:`_workspace`):
     # no array is allocated inside the iteration loops. Small heap allocations dominated the
@@ -138,7 +142,7 @@ if HAVE_NUMBA:
             x[i] = t / low[i, i]
         return True
 
-    @_jit
+    @_jit_inline
     def _system(p, w, r, g):
         """``g = rI + P W`` (the matrix of eq. 9 in attention space)."""
         m = p.shape[0]
@@ -147,36 +151,103 @@ if HAVE_NUMBA:
                 g[i, j] = p[i, j] * w[j]
             g[i, i] += r
 
-    @_jit
-    def _error(p, z, w, r, ie, ws):
-        """``E(w) = r [(rI + PW)^{-1} z]_ie`` (eq. 11); NaN when the system is singular."""
-        g = ws[_G]
-        x = ws[_X1]
-        _system(p, w, r, g)
-        for i in range(z.shape[0]):
+    @_jit_inline
+    def _ldl_factor(p, w, r, a):
+        """``H = P + r W^{-1} = L D L^T`` into the lower triangle of ``a`` (unit ``L`` below
+        the diagonal, ``D`` on it). For ``w > 0`` ``H`` is positive definite (``P`` is a
+        Gram matrix), so no pivoting is needed. Returns False unless every ``w_i`` is
+        positive and finite and every pivot positive."""
+        m = w.shape[0]
+        for i in range(m):
+            if not (0.0 < w[i] < np.inf):
+                return False
+            for j in range(i):
+                a[i, j] = p[i, j]
+            a[i, i] = p[i, i] + r / w[i]
+        for j in range(m):
+            dj = a[j, j]
+            for k in range(j):
+                dj -= a[j, k] * a[j, k] * a[k, k]
+            if not dj > 0.0:
+                return False
+            a[j, j] = dj
+            inv = 1.0 / dj
+            for i in range(j + 1, m):
+                t = a[i, j]
+                for k in range(j):
+                    t -= a[i, k] * a[j, k] * a[k, k]
+                a[i, j] = t * inv
+        return True
+
+    @_jit_inline
+    def _ldl_apply(a, x, k):
+        """Solve ``L D L^T y = b`` in place for the first ``k`` columns of ``x`` (``a`` from
+        :func:`_ldl_factor`)."""
+        m = a.shape[0]
+        for i in range(m):
+            for c in range(i):
+                lic = a[i, c]
+                for j in range(k):
+                    x[i, j] -= lic * x[c, j]
+        for i in range(m):
+            inv = 1.0 / a[i, i]
+            for j in range(k):
+                x[i, j] *= inv
+        for i in range(m - 1, -1, -1):
+            for c in range(i + 1, m):
+                lci = a[c, i]
+                for j in range(k):
+                    x[i, j] -= lci * x[c, j]
+
+    @_jit_inline
+    def _error(p, z, w, r, ie, g, x):
+        """``E(w) = r [(rI + PW)^{-1} z]_ie`` (eq. 11); NaN when the system is singular.
+
+        For ``w > 0``, ``rI + PW = (P + r W^{-1}) W`` with ``P + r W^{-1}`` symmetric positive
+        definite: ``E = r y_ie / w_ie`` with ``(P + r W^{-1}) y = z`` (LDL^T, half the work
+        of the pivoted LU). Otherwise (a bound ``w_i = 0``) the LU of ``rI + PW``. ``g``
+        (m, m) and ``x`` (m, 1) are scratch."""
+        m = z.shape[0]
+        for i in range(m):
             x[i, 0] = z[i]
+        if _ldl_factor(p, w, r, g):
+            _ldl_apply(g, x, 1)
+            return r * x[ie, 0] / w[ie]
+        for i in range(m):
+            x[i, 0] = z[i]
+        _system(p, w, r, g)
         if not _lu_inplace(g, x, 1):
             return np.nan
         return r * x[ie, 0]
 
     @_jit
-    def _error_terms(p, z, w, r, ie, ws):
-        """E, dE/dw (into ``ws[_GE]``), d2E/dw2 (into ``ws[_HE]``), ok (see :mod:`._kernel`)."""
+    def _error_terms(p, z, w, r, ie, g, x, e, kmat, grad, hess):
+        """E, dE/dw (into ``grad``), d2E/dw2 (into ``hess``), ok (see :mod:`._kernel`).
+
+        ``(rI + PW)^{-1} [z, P]`` by LDL^T of ``P + r W^{-1}`` as :func:`_error` (LU at a
+        bound); ``g`` (m, m), ``x`` (m, m+1), ``e`` (m,) and ``kmat`` (m, m) are scratch."""
         m = z.shape[0]
-        g = ws[_G]
-        x = ws[_XK]
-        e = ws[_E]
-        kmat = ws[_KM]
-        grad = ws[_GE]
-        hess = ws[_HE]
-        _system(p, w, r, g)
         for i in range(m):
             x[i, 0] = z[i]
             for j in range(m):
                 x[i, j + 1] = p[i, j]
-        ok = _lu_inplace(g, x, m + 1)
-        for i in range(m):
-            e[i] = r * x[i, 0]
+        if _ldl_factor(p, w, r, g):
+            _ldl_apply(g, x, m + 1)
+            ok = True
+            for i in range(m):
+                iw = 1.0 / w[i]
+                e[i] = r * x[i, 0] * iw
+                for j in range(m):
+                    x[i, j + 1] *= iw
+        else:
+            for i in range(m):
+                x[i, 0] = z[i]
+                for j in range(m):
+                    x[i, j + 1] = p[i, j]
+            _system(p, w, r, g)
+            ok = _lu_inplace(g, x, m + 1)
+            for i in range(m):
+                e[i] = r * x[i, 0]
         for i in range(m):
             for j in range(m):
                 kmat[i, j] = 0.5 * (x[i, j + 1] + x[j, i + 1])
@@ -187,7 +258,7 @@ if HAVE_NUMBA:
                 hess[i, j] = kmat[i, j] * (kmat[i, ie] * e[j] + e[i] * kmat[j, ie])
         return e[ie], ok
 
-    @_jit
+    @_jit_inline
     def _objective(w, coord, has, g, h):
         """f of :class:`.interior_point.Objective` for one task; ∇f into ``g`` and
         diag ∇²f into ``h``. ``coord = [gamma_left, gamma_right, alpha, beta, margin]``."""
@@ -219,10 +290,10 @@ if HAVE_NUMBA:
             h[m - 1] += 2.0 * d1 * d1 + 2.0 * qhat * d2
         return f
 
-    @_jit
-    def _f(w, coord, has, ws):
-        """The objective value only."""
-        return _objective(w, coord, has, ws[_G2], ws[_H2])
+    @_jit_inline
+    def _f(w, coord, has, g, h):
+        """The objective value only (``g``, ``h`` scratch)."""
+        return _objective(w, coord, has, g, h)
 
     @_jit
     def _log_terms(w, u, err, eps):
@@ -267,6 +338,8 @@ if HAVE_NUMBA:
         gf, hf, ge, he = ws[_GF], ws[_HF], ws[_GE], ws[_HE]
         grad, hess, dsc, hs, gs = ws[_GR], ws[_HS0], ws[_DSC], ws[_HS], ws[_GS]
         y, step, wn = ws[_Y], ws[_ST], ws[_WN]
+        g0, xk, e0, km, g2, h2, x1, low = (ws[_G], ws[_XK], ws[_E], ws[_KM], ws[_G2], ws[_H2],
+                                           ws[_X1], ws[_LOW])
         stalls = 0
         it = 0
         have_logs = False
@@ -274,7 +347,7 @@ if HAVE_NUMBA:
         logs_n = 0.0
         for _ in range(max_iter):
             f = _objective(w, coord, has, gf, hf)
-            err, ok = _error_terms(p, z, w, r, ie, ws)
+            err, ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, ge, he)
             if not ok or not np.isfinite(err):
                 break
             dlo = eps - err
@@ -302,7 +375,7 @@ if HAVE_NUMBA:
                 break
             for i in range(m):
                 gs[i] = grad[i] * dsc[i]
-            pd = _cholesky_solve(hs, gs, ws[_LOW], y)
+            pd = _cholesky_solve(hs, gs, low, y)
             if pd:  # positive definite: the plain Newton step
                 for i in range(m):
                     step[i] = -y[i] * dsc[i]
@@ -353,8 +426,8 @@ if HAVE_NUMBA:
                     if wn[i] <= 0.0:
                         pos = False
                 if pos:
-                    fn = _f(wn, coord, has, ws)
-                    en = _error(p, z, wn, r, ie, ws)
+                    fn = _f(wn, coord, has, g2, h2)
+                    en = _error(p, z, wn, r, ie, g0, x1)
                     if abs(en) < eps:
                         logs_n = _log_terms(wn, u, en, eps)
                         phin = _barrier_value(fn, logs_n, mu_ls)
@@ -382,6 +455,7 @@ if HAVE_NUMBA:
         gf, hf, ge, he = ws[_GF], ws[_HF], ws[_GE], ws[_HE]
         gh, hh, lg, wfix, move, free = ws[_GH], ws[_HH], ws[_LG], ws[_WFIX], ws[_MOVE], ws[_FREE]
         jac, rhs = ws[_JAC], ws[_RHS]
+        g0, xk, e0, km = ws[_G], ws[_XK], ws[_E], ws[_KM]
         for i in range(m):
             w[i] = min(max(w0[i], 0.0), u[i])
         nu = 0.0
@@ -389,7 +463,7 @@ if HAVE_NUMBA:
         its = 0
         for _ in range(max_iter):
             _objective(w, coord, has, gf, hf)
-            err, ok = _error_terms(p, z, w, r, ie, ws)
+            err, ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, ge, he)
             if not ok:
                 return 0.0, False, its
             se = sigma * err
@@ -494,7 +568,8 @@ if HAVE_NUMBA:
         m = w.shape[0]
         gf, ge = ws[_GF], ws[_GE]
         f = _objective(w, coord, has, gf, ws[_HF])
-        err, _ok = _error_terms(p, z, w, r, ie, ws)
+        err, _ok = _error_terms(p, z, w, r, ie, ws[_G], ws[_XK], ws[_E], ws[_KM], ge,
+                                ws[_HE])
         sigma = 1.0 if err >= 0 else -1.0
         scale = 1e-12
         wmax = 1e-300
@@ -523,7 +598,7 @@ if HAVE_NUMBA:
     def _newton_either(p, z, r, eps, u, ie, coord, has, w, active_fraction, ws):
         """Newton from ``w`` with the active-side guess, then the other; the iterate is
         ``ws[_WNT]``. Returns (lam, converged, iterations)."""
-        err = _error(p, z, w, r, ie, ws)
+        err = _error(p, z, w, r, ie, ws[_G], ws[_X1])
         sigma = 1.0 if err >= 0 else -1.0
         active = (eps - abs(err)) <= active_fraction * eps
         lam, conv, it = _newton(p, z, r, eps, u, ie, coord, has, w, active, sigma, 30,
@@ -544,7 +619,7 @@ if HAVE_NUMBA:
         for i in range(m):
             if np.isfinite(u[i]):
                 nb += 1
-        f0 = _f(w0, coord, has, ws)
+        f0 = _f(w0, coord, has, ws[_G2], ws[_H2])
         mu = mu0_factor * max(f0, 1e-12) / nb
         wa = ws[_WA]
         for i in range(m):
@@ -559,8 +634,8 @@ if HAVE_NUMBA:
                              mu_factor, centred_factor, ws)
         lam3, conv3, it3 = _newton_either(p, z, r, eps, u, ie, coord, has, wa,
                                           active_fraction, ws)
-        f2 = _f(wa, coord, has, ws)
-        f3 = _f(ws[_WNT], coord, has, ws)
+        f2 = _f(wa, coord, has, ws[_G2], ws[_H2])
+        f3 = _f(ws[_WNT], coord, has, ws[_G2], ws[_H2])
         if conv3 and f3 <= f2 * (1 + 1e-9) + 1e-300:
             return ws[_WNT], lam3, True, it1 + itn + it2 + it3
         return wa, 0.0, False, it1 + itn + it2 + it3
@@ -582,16 +657,16 @@ if HAVE_NUMBA:
                 for i in range(m):
                     cand[i] = min(w[i] * grows[gi], 0.9 * u[i])
                 cand[m - 1] = min(g * gr, 0.9 * u[m - 1])
-                f = _f(cand, coord, True, ws)
+                f = _f(cand, coord, True, ws[_G2], ws[_H2])
                 if not f < best_f:
                     continue  # cannot win: skip the linear solve of E
-                err = _error(p, z, cand, r, ie, ws)
+                err = _error(p, z, cand, r, ie, ws[_G], ws[_X1])
                 if abs(err) < 0.9 * eps:
                     best_f = f
                     for i in range(m):
                         best[i] = cand[i]
 
-    @_jit
+    @_jit_inline
     def _try_start(p, z, r, eps, ie, k, v, best, best_f, ws, v_min):
         """Candidate ``v * profile_k``: True when strictly feasible (``|E| < 0.9 ε``); kept in
         ``best`` when it is also cheaper than ``best_f[0]``. Below ``v_min`` the candidate
@@ -606,7 +681,7 @@ if HAVE_NUMBA:
             prof = 1.0 if k == 0 else 0.5 ** abs(i - ie)
             w[i] = v * prof
             f += w[i] * w[i]
-        if abs(_error(p, z, w, r, ie, ws)) < 0.9 * eps:
+        if abs(_error(p, z, w, r, ie, ws[_G], ws[_X1])) < 0.9 * eps:
             if f < best_f[0]:
                 best_f[0] = f
                 for i in range(m):
@@ -1131,3 +1206,33 @@ def solve_tracking_compiled(p, z, r, eps, upper, i_err, *, tolerance, coarse, ma
                                          centred_factor, active_fraction)
     return _run(_tracking, _tracking_serial, b, *_floats(p, z, r, eps, upper), int(i_err),
                 np.zeros((b, 5)), tol, co, it, muf, cf, float(mu0_factor), af)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's on-disk cache) every entry point of this module, the
+    serial and the parallel build of each, on a small synthetic problem.
+
+    The first use of a compiled path otherwise pays its compilation (tens of seconds on a
+    fresh machine) inside whatever it is timing; :func:`bimanual.bench.bench_rallies` calls
+    this before it times anything."""
+    if not HAVE_NUMBA:  # pragma: no cover
+        return
+    m = 3
+    rows = np.tril(np.ones((m, m)))
+    p1 = rows @ rows.T
+    z1 = np.array([0.2, 0.5, 1.0])
+    c1 = np.array([0.5, 0.5, 1.0, -1.0, 0.03])
+    kw = dict(tolerance=1e-10, coarse=1e-2, max_iter=200, mu_factor=0.02, centred_factor=1.0,
+              active_fraction=0.1)
+    for b in (1, PARALLEL_MIN_BATCH):
+        p, z = np.repeat(p1[None], b, axis=0), np.repeat(z1[None], b, axis=0)
+        r, eps, u = np.ones(b), np.full(b, 0.03), np.full((b, m), np.inf)
+        coord = np.repeat(c1[None], b, axis=0)
+        w0 = initial_points_compiled(p, z, r, eps, u, m - 1)
+        coordination_grid_compiled(p, z, r, eps, u, m - 1, coord, np.ones((b, m)))
+        for c in (None, coord):
+            solve_compiled(p, z, r, eps, u, m - 1, c, w0, mu0_factor=1.0, **kw)
+        solve_tracking_compiled(p, z, r, eps, u, m - 1, mu0_factor=1.0, **kw)
+        solve_full_compiled(p, z, r, eps, u, m - 1, coord, mu0_factor=1.0, mu0_warm=1e-2, **kw)
+    solve_single_compiled(5, 3, True, 1.0, 1.0, 0.03, math.inf, 0.0, 0.0, 1.0, 0.0,
+                          (1.0, 1.0, 0.0, 0.03, 1.0), mu0_factor=1.0, mu0_warm=1e-2, **kw)
