@@ -118,22 +118,27 @@ def test_single_path_degenerate_opposing_paddle_is_a_result():
 
 
 @pytest.mark.parametrize("zero", [False, True])
-def test_error_terms_ldl_and_lu_paths_match_numpy(rng, zero):
+@pytest.mark.parametrize("rank_deficient", [False, True])
+def test_error_terms_ldl_and_lu_paths_match_numpy(rng, zero, rank_deficient):
     """The compiled E, dE/dw, d2E/dw2 (LDL^T of P + r W^-1 for w > 0, pivoted LU when some
-    w_i = 0) against the NumPy kernel (np.linalg.solve of rI + PW), w over 24 decades; and
-    the gradient against central finite differences."""
+    w_i = 0) against the NumPy kernel (np.linalg.solve of rI + PW), w over 22 decades, P
+    of full rank or singular (as for eq. 24 over the full horizon: m = N rows of N - 1
+    inputs); and the gradient against central finite differences."""
     from bimanual.attention import _compiled as c
     from bimanual.attention._kernel import error_terms
 
     m = 5
     for _ in range(40):
-        rows = rng.normal(size=(m, 9)) * np.exp(rng.uniform(-2, 2))
+        rows = rng.normal(size=(m, m - 1 if rank_deficient else 9)) * np.exp(rng.uniform(-2, 2))
         p = rows @ rows.T
         z, r = rng.normal(size=m), float(np.exp(rng.uniform(-1, 1)))
-        w = np.exp(rng.uniform(-18, 6, size=m))
-        if zero:
-            w[rng.integers(0, m - 1)] = 0.0
+        w = 10.0 ** rng.uniform(-16, 6, size=m)
         ws = c._workspace(m)
+        # which branch runs: LDL^T exactly when every w_i > 0
+        assert c._ldl_factor(p, w, r, ws[c._G])
+        if zero:
+            w[rng.integers(0, m)] = 0.0
+            assert not c._ldl_factor(p, w, r, ws[c._G])
         e, ok = c._error_terms(p, z, w, r, m - 1, ws[c._G], ws[c._XK], ws[c._E], ws[c._KM],
                                ws[c._GE], ws[c._HE])
         assert ok
@@ -154,3 +159,15 @@ def test_error_terms_ldl_and_lu_paths_match_numpy(rng, zero):
             fd = (c._error(p, z, wp, r, m - 1, ws[c._G], ws[c._X1])
                   - c._error(p, z, wm, r, m - 1, ws[c._G], ws[c._X1])) / (2 * h)
             assert fd == pytest.approx(g_ref[0][i], rel=1e-4, abs=1e-8 * scale / w[i])
+
+
+def test_ldl_factor_refuses_overflowing_weights():
+    """w so small that r / w_i overflows (or not finite) goes to the LU branch."""
+    from bimanual.attention import _compiled as c
+
+    p = np.eye(3) + 0.5
+    a = np.empty((3, 3))
+    for bad in (1e-310, 0.0, -1.0, np.inf, np.nan):
+        assert not c._ldl_factor(p, np.array([1.0, 1.0, bad]), 1.0, a)
+    assert not c._ldl_factor(p, np.array([1.0, 1.0, 1e-299]), 1e10, a)
+    assert c._ldl_factor(p, np.array([1.0, 1.0, 1e-299]), 1.0, a)

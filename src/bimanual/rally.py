@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._gc import cyclic_gc_paused
 from .attention import Coordination, SolverOptions, TrackingTask
 from .attention.batch import (
     STATUS_CODES,
@@ -382,19 +383,20 @@ def simulate_rallies(
     """
     configs = list(configs)
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
-    state = _Rallies(configs, limits)
-    while True:
-        running = state.running()
-        n_live = int(running.sum())
-        if not n_live:
-            break
-        for key, idx in state.groups:
-            sel = idx[running[idx]]
-            if sel.size:
-                state.step(key, sel, options)
-        if progress is not None:
-            progress(n_live)
-    return state.results()
+    with cyclic_gc_paused():  # tens of thousands of acyclic records (see bimanual._gc)
+        state = _Rallies(configs, limits)
+        while True:
+            running = state.running()
+            n_live = int(running.sum())
+            if not n_live:
+                break
+            for key, idx in state.groups:
+                sel = idx[running[idx]]
+                if sel.size:
+                    state.step(key, sel, options)
+            if progress is not None:
+                progress(n_live)
+        return state.results()
 
 
 def simulate_rally(config: RallyConfig, collisions: int | None = None,

@@ -155,15 +155,17 @@ if HAVE_NUMBA:
     def _ldl_factor(p, w, r, a):
         """``H = P + r W^{-1} = L D L^T`` into the lower triangle of ``a`` (unit ``L`` below
         the diagonal, ``D`` on it). For ``w > 0`` ``H`` is positive definite (``P`` is a
-        Gram matrix), so no pivoting is needed. Returns False unless every ``w_i`` is
-        positive and finite and every pivot positive."""
+        Gram matrix), so no pivoting is needed. Returns False (the caller then uses the
+        pivoted LU of ``rI + PW``) unless every ``w_i`` is finite and above 1e-300 with
+        ``r / w_i`` finite, and every pivot is positive."""
         m = w.shape[0]
         for i in range(m):
-            if not (0.0 < w[i] < np.inf):
+            d = r / w[i] if w[i] > 1e-300 else np.inf
+            if not (w[i] < np.inf and d < np.inf):
                 return False
             for j in range(i):
                 a[i, j] = p[i, j]
-            a[i, i] = p[i, i] + r / w[i]
+            a[i, i] = p[i, i] + d
         for j in range(m):
             dj = a[j, j]
             for k in range(j):
@@ -205,7 +207,8 @@ if HAVE_NUMBA:
 
         For ``w > 0``, ``rI + PW = (P + r W^{-1}) W`` with ``P + r W^{-1}`` symmetric positive
         definite: ``E = r y_ie / w_ie`` with ``(P + r W^{-1}) y = z`` (LDL^T, half the work
-        of the pivoted LU). Otherwise (a bound ``w_i = 0``) the LU of ``rI + PW``. ``g``
+        of the pivoted LU). Otherwise (a bound ``w_i = 0``, or ``w`` not finite or below
+        1e-300) the LU of ``rI + PW``. ``g``
         (m, m) and ``x`` (m, 1) are scratch."""
         m = z.shape[0]
         for i in range(m):

@@ -330,8 +330,10 @@ def _lifted_rows(damping: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndar
     s = np.arange(1, horizon)[None, :]
     lag = t - 1 - s
     lower = lag >= 0
-    decay, drift = decay_and_drift(damping[:, None, None], np.where(lower, lag, 0))
-    return np.where(lower, drift, 0.0), np.where(lower, decay, 0.0)
+    # the closed forms at the N-1 distinct lags, then gathered (N-1 times fewer exp calls)
+    decay, drift = decay_and_drift(damping[:, None], np.arange(horizon - 1))
+    idx = np.where(lower, lag, 0)
+    return (np.where(lower, drift[:, idx], 0.0), np.where(lower, decay[:, idx], 0.0))
 
 
 def _free_response(tasks: TaskArrays) -> tuple[np.ndarray, np.ndarray]:

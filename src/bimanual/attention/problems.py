@@ -21,6 +21,7 @@ from functools import lru_cache
 import numpy as np
 
 from .._errors import TaskError
+from .._gc import cyclic_gc_paused
 from ..dynamics import PaddleModel
 from ..results import AttentionResult, Status
 from ._compiled import HAVE_NUMBA, solve_single_compiled
@@ -380,6 +381,13 @@ def solve_many(
             coordination_terms(t, c)  # raises the TaskError naming the horizon
         groups.setdefault((t.horizon, t.free_dims, c is not None), []).append(i)
     out: list[AttentionResult | None] = [None] * len(tasks)
+    with cyclic_gc_paused():  # one result object per task (see bimanual._gc)
+        _solve_groups(tasks, coords, groups, options, large_threshold, out)
+    return out  # type: ignore[return-value]
+
+
+def _solve_groups(tasks, coords, groups, options, large_threshold, out) -> None:
+    """The per-group solves of :func:`solve_many`, results written into ``out``."""
     for (_n, _k, coord), idx in groups.items():
         arrays = TaskArrays.from_tasks([tasks[i] for i in idx])
         carrays = (CoordinationArrays.from_coordinations([coords[i] for i in idx])
@@ -397,7 +405,6 @@ def solve_many(
         # --- end of large-horizon routing ---------------------------------------------------
         for i, res in zip(idx, batch.results(), strict=True):
             out[i] = res
-    return out  # type: ignore[return-value]
 
 
 def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> AttentionResult:

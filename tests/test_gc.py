@@ -1,0 +1,32 @@
+"""The cyclic-GC pause of the batch paths restores the collector's state."""
+
+import gc
+
+import pytest
+
+from bimanual._gc import cyclic_gc_paused
+
+
+@pytest.mark.parametrize("before", [True, False])
+def test_state_restored(before):
+    was = gc.isenabled()
+    try:
+        gc.enable() if before else gc.disable()
+        with cyclic_gc_paused():
+            assert not gc.isenabled()
+        assert gc.isenabled() is before
+        with pytest.raises(RuntimeError), cyclic_gc_paused():
+            raise RuntimeError("inside")
+        assert gc.isenabled() is before
+    finally:
+        gc.enable() if was else gc.disable()
+
+
+def test_batch_paths_leave_gc_enabled():
+    from bimanual.attention import TrackingTask, solve_many
+    from bimanual.rally import RallyConfig, simulate_rallies
+
+    assert gc.isenabled()
+    solve_many([TrackingTask()])
+    simulate_rallies([RallyConfig(collisions=2)])
+    assert gc.isenabled()
