@@ -652,7 +652,7 @@ if HAVE_NUMBA:
             best[i] = np.nan
         best_f = np.inf
         gr = coord[1]
-        cand = ws[_WN]
+        cand, g2, h2, g0, x1 = ws[_WN], ws[_G2], ws[_H2], ws[_G], ws[_X1]
         grows = (1.05, 1.5, 4.0)
         for gi in range(3):
             for k in range(25):
@@ -660,31 +660,30 @@ if HAVE_NUMBA:
                 for i in range(m):
                     cand[i] = min(w[i] * grows[gi], 0.9 * u[i])
                 cand[m - 1] = min(g * gr, 0.9 * u[m - 1])
-                f = _f(cand, coord, True, ws[_G2], ws[_H2])
+                f = _f(cand, coord, True, g2, h2)
                 if not f < best_f:
                     continue  # cannot win: skip the linear solve of E
-                err = _error(p, z, cand, r, ie, ws[_G], ws[_X1])
+                err = _error(p, z, cand, r, ie, g0, x1)
                 if abs(err) < 0.9 * eps:
                     best_f = f
                     for i in range(m):
                         best[i] = cand[i]
 
     @_jit_inline
-    def _try_start(p, z, r, eps, ie, k, v, best, best_f, ws, v_min):
+    def _try_start(p, z, r, eps, ie, k, v, best, best_f, w, g, x, v_min):
         """Candidate ``v * profile_k``: True when strictly feasible (``|E| < 0.9 ε``); kept in
         ``best`` when it is also cheaper than ``best_f[0]``. Below ``v_min`` the candidate
         is known to be infeasible without solving for ``E`` (see
-        :func:`_initial_points_one`)."""
+        :func:`_initial_points_one`). ``w``, ``g``, ``x``: scratch."""
         if v < v_min:
             return False
         m = z.shape[0]
-        w = ws[_WN]
         f = 0.0
         for i in range(m):
             prof = 1.0 if k == 0 else 0.5 ** abs(i - ie)
             w[i] = v * prof
             f += w[i] * w[i]
-        if abs(_error(p, z, w, r, ie, ws[_G], ws[_X1])) < 0.9 * eps:
+        if abs(_error(p, z, w, r, ie, g, x)) < 0.9 * eps:
             if f < best_f[0]:
                 best_f[0] = f
                 for i in range(m):
@@ -706,6 +705,7 @@ if HAVE_NUMBA:
             umin = min(umin, u[i])
         best_f = ws[_BF]
         best_f[0] = np.inf
+        wn, g0, x1 = ws[_WN], ws[_G], ws[_X1]
         # |E(w) - z_ie| = |[P W (rI + P W)^{-1} z]_ie| <= ||P|| max(w) ||z|| / r for w >= 0
         # (write (rI + PW)^{-1} = W^{-1/2} (rI + W^{1/2} P W^{1/2})^{-1} W^{1/2}), and both
         # profiles peak at 1: a candidate v * profile with v below
@@ -724,12 +724,13 @@ if HAVE_NUMBA:
             found = False
             for x in range(-8, 14):
                 if _try_start(p, z, r, eps, ie, k, min(scale * 10.0**x, 0.9 * umin), best,
-                              best_f, ws, v_min):
+                              best_f, wn, g0, x1, v_min):
                     found = True
                     break
             if not found and np.isfinite(umin):
                 for frac in (0.99, 0.999):
-                    if _try_start(p, z, r, eps, ie, k, frac * umin, best, best_f, ws, v_min):
+                    if _try_start(p, z, r, eps, ie, k, frac * umin, best, best_f, wn, g0, x1,
+                                  v_min):
                         break
 
     # task buffers: one task's rows copied out of the batch arrays (views would share the
