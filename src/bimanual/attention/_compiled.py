@@ -38,8 +38,10 @@ PARALLEL_MIN_BATCH = 64
 if HAVE_NUMBA:
     _jit = njit(cache=True, nogil=True, error_model="numpy")
     # the small routines called inside the iteration loops are inlined into their callers
-    # (numba IR inlining): a call boundary costs reference-count updates of every array
-    # argument, which took a fifth of a solve
+    # (numba IR inlining). Scratch arrays are passed to them directly, taken out of the
+    # workspace tuple once per call of the enclosing routine: each tuple item read is an
+    # atomic reference-count increment and decrement, which inside the candidate and
+    # line-search loops had taken a fifth of a solve
     _jit_inline = njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
     # Every per-task routine below works in a preallocated workspace (:func:`_workspace`):
@@ -208,16 +210,13 @@ if HAVE_NUMBA:
         For ``w > 0``, ``rI + PW = (P + r W^{-1}) W`` with ``P + r W^{-1}`` symmetric positive
         definite: ``E = r y_ie / w_ie`` with ``(P + r W^{-1}) y = z`` (LDL^T, half the work
         of the pivoted LU). Otherwise (a bound ``w_i = 0``, or ``w`` not finite or below
-        1e-300) the LU of ``rI + PW``. ``g``
-        (m, m) and ``x`` (m, 1) are scratch."""
-        m = z.shape[0]
-        for i in range(m):
+        1e-300) the LU of ``rI + PW``. ``g`` (m, m) and ``x`` (m, 1) are scratch; a refused
+        factorisation leaves ``x`` untouched."""
+        for i in range(z.shape[0]):
             x[i, 0] = z[i]
         if _ldl_factor(p, w, r, g):
             _ldl_apply(g, x, 1)
             return r * x[ie, 0] / w[ie]
-        for i in range(m):
-            x[i, 0] = z[i]
         _system(p, w, r, g)
         if not _lu_inplace(g, x, 1):
             return np.nan
@@ -242,11 +241,7 @@ if HAVE_NUMBA:
                 e[i] = r * x[i, 0] * iw
                 for j in range(m):
                     x[i, j + 1] *= iw
-        else:
-            for i in range(m):
-                x[i, 0] = z[i]
-                for j in range(m):
-                    x[i, j + 1] = p[i, j]
+        else:  # x still holds [z, P]
             _system(p, w, r, g)
             ok = _lu_inplace(g, x, m + 1)
             for i in range(m):
@@ -1234,8 +1229,7 @@ def warm_up() -> None:
         coord = np.repeat(c1[None], b, axis=0)
         w0 = initial_points_compiled(p, z, r, eps, u, m - 1)
         coordination_grid_compiled(p, z, r, eps, u, m - 1, coord, np.ones((b, m)))
-        for c in (None, coord):
-            solve_compiled(p, z, r, eps, u, m - 1, c, w0, mu0_factor=1.0, **kw)
+        solve_compiled(p, z, r, eps, u, m - 1, coord, w0, mu0_factor=1.0, **kw)
         solve_tracking_compiled(p, z, r, eps, u, m - 1, mu0_factor=1.0, **kw)
         solve_full_compiled(p, z, r, eps, u, m - 1, coord, mu0_factor=1.0, mu0_warm=1e-2, **kw)
     solve_single_compiled(5, 3, True, 1.0, 1.0, 0.03, math.inf, 0.0, 0.0, 1.0, 0.0,
