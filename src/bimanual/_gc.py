@@ -11,7 +11,8 @@ __all__ = ["cyclic_gc_paused"]
 
 @contextmanager
 def cyclic_gc_paused() -> Iterator[None]:
-    """Disable the cyclic collector for the block, restoring its previous state afterwards.
+    """Disable the cyclic collector for the block (or the decorated function), restoring its
+    previous state afterwards.
 
     Reference counting still frees every object as usual; only the collector's periodic
     passes over all live objects are deferred. The batched solvers and the lockstep rally

@@ -359,6 +359,7 @@ class _Rallies:
         return out
 
 
+@cyclic_gc_paused()  # tens of thousands of acyclic records (see bimanual._gc)
 def simulate_rallies(
     configs: Sequence[RallyConfig],
     collisions: int | None = None,
@@ -383,20 +384,19 @@ def simulate_rallies(
     """
     configs = list(configs)
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
-    with cyclic_gc_paused():  # tens of thousands of acyclic records (see bimanual._gc)
-        state = _Rallies(configs, limits)
-        while True:
-            running = state.running()
-            n_live = int(running.sum())
-            if not n_live:
-                break
-            for key, idx in state.groups:
-                sel = idx[running[idx]]
-                if sel.size:
-                    state.step(key, sel, options)
-            if progress is not None:
-                progress(n_live)
-        return state.results()
+    state = _Rallies(configs, limits)
+    while True:
+        running = state.running()
+        n_live = int(running.sum())
+        if not n_live:
+            break
+        for key, idx in state.groups:
+            sel = idx[running[idx]]
+            if sel.size:
+                state.step(key, sel, options)
+        if progress is not None:
+            progress(n_live)
+    return state.results()
 
 
 def simulate_rally(config: RallyConfig, collisions: int | None = None,

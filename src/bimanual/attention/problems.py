@@ -355,6 +355,7 @@ def _result(task: TrackingTask, terms: CoordinationTerms | None, ker: _Kernel, w
     )
 
 
+@cyclic_gc_paused()  # one result object per task (see bimanual._gc)
 def solve_many(
     tasks: Sequence[TrackingTask],
     coordinations: Sequence[Coordination | None] | None = None,
@@ -381,13 +382,6 @@ def solve_many(
             coordination_terms(t, c)  # raises the TaskError naming the horizon
         groups.setdefault((t.horizon, t.free_dims, c is not None), []).append(i)
     out: list[AttentionResult | None] = [None] * len(tasks)
-    with cyclic_gc_paused():  # one result object per task (see bimanual._gc)
-        _solve_groups(tasks, coords, groups, options, large_threshold, out)
-    return out  # type: ignore[return-value]
-
-
-def _solve_groups(tasks, coords, groups, options, large_threshold, out) -> None:
-    """The per-group solves of :func:`solve_many`, results written into ``out``."""
     for (_n, _k, coord), idx in groups.items():
         arrays = TaskArrays.from_tasks([tasks[i] for i in idx])
         carrays = (CoordinationArrays.from_coordinations([coords[i] for i in idx])
@@ -405,6 +399,7 @@ def _solve_groups(tasks, coords, groups, options, large_threshold, out) -> None:
         # --- end of large-horizon routing ---------------------------------------------------
         for i, res in zip(idx, batch.results(), strict=True):
             out[i] = res
+    return out  # type: ignore[return-value]
 
 
 def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> AttentionResult:
