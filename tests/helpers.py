@@ -6,6 +6,9 @@ import numpy as np
 from typer.testing import CliRunner
 
 import bimanual
+from bimanual import PaddleModel
+from bimanual.attention.problems import estimate_next_attention
+from bimanual.results import Status
 
 
 def cli_runner() -> CliRunner:
@@ -51,3 +54,46 @@ def assert_solved(
         assert np.allclose(got, x, rtol=rtol, atol=atol), (
             f"attention {got!r} != reference {x!r} (rtol={rtol}); {info}"
         )
+
+
+# ---------------------------------------------------------------- lifted-matrix reference
+
+
+def lifted_result(task, terms, ker, w, status, err, lam, nit, kkt):
+    """An :class:`~bimanual.AttentionResult` for the weights ``w`` of ``task`` computed with
+    the lifted matrices of :class:`~bimanual.PaddleModel` (matrix powers, eq. 9 by a dense
+    solve): the reference of the solver's closed-form assembly and executed plan."""
+    n = task.horizon
+    r = float(task.control_penalty)
+    a_bar, b_bar = PaddleModel(float(task.damping), n).lifted()
+    m = w.size
+    g = r * np.eye(m) + w[:, None] * ker.p  # rI + W P
+    u = ker.rows.T @ np.linalg.solve(g, w * ker.z)  # eq. (9) in attention space
+    x = a_bar @ task.paddle_state + b_bar @ u  # eq. (2)
+    qp = np.zeros(n - 1)
+    k = task.free_dims
+    qp[n - 1 - k:] = w[:k]
+    qv = float(w[-1]) if terms is not None else 0.0
+    qhat = estimate_next_attention(terms, qv) if terms is not None else 0.0
+    cost = float(qp @ qp)
+    err_now = task.ball_at_collision - float(x[-1])
+    code = Status.from_code(status)
+    if code is Status.INFEASIBLE:
+        if n == 2:
+            msg = ("Infeasible: with horizon 2 no input reaches x_p[N] (e_p^T B = 0), and the "
+                   f"ball misses by |E| = {abs(err_now):.6g} > margin {task.margin:g}.")
+        else:
+            msg = ("Infeasible: ball out of reach: with every attention entry within "
+                   f"max_attention = {task.max_attention:g} the smallest reachable |E| is "
+                   f"{abs(err_now):.6g} > margin {task.margin:g}.")
+    elif code is Status.OPTIMAL and nit == 0:
+        msg = "Optimal: q = 0 is feasible (the paddle is already in the ball's way)."
+    else:
+        msg = code.default_message
+    return bimanual.AttentionResult(
+        status=code, message=msg, attention=qp, velocity_attention=qv, cost=cost,
+        objective=cost + qv**2 + qhat**2, error=err_now, control=u, control_cost=r * float(u @ u),
+        paddle_position=x[1::2].copy(), paddle_velocity=x[0::2].copy(),
+        estimated_next_attention=qhat, iterations=int(nit), kkt_residual=float(kkt),
+        multiplier=float(lam), attention_dims=k,
+    )

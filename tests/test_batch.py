@@ -14,6 +14,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from conftest import random_task
+from helpers import lifted_result as _result
 
 from bimanual import TaskError
 from bimanual._errors import DimensionError
@@ -26,9 +27,9 @@ from bimanual.attention.batch import (
     kernel_arrays,
     solve_arrays,
 )
-from bimanual.attention.interior_point import Objective, solve_batch
-from bimanual.attention.problems import _kernel, _lifted, _result
-from bimanual.dynamics import paddle_matrices
+from bimanual.attention.problems import _kernel
+from bimanual.attention.solver import solve_batch
+from bimanual.dynamics import PaddleModel, paddle_matrices
 from bimanual.rally import RallyConfig, simulate_rallies
 from bimanual.results import Status
 from bimanual.scenarios import load_scenario, shipped_scenarios
@@ -56,11 +57,9 @@ def reference_solve_many(tasks, coords, options=None):
         m = z.shape[1]
         upper = np.array([[math.inf if tasks[i].max_attention is None
                            else float(tasks[i].max_attention)] * m for i in idx])
-        objective = Objective(
-            {key: np.array([terms[i].as_arrays()[key] for i in idx])
-             for key in ("gamma_left", "gamma_right", "alpha", "beta", "margin")}
-        ) if coord else Objective()
-        sol = solve_batch(p, z, r, eps, upper, kernels[idx[0]].i_err, objective, options)
+        cm = np.array([[terms[i].gamma_left, terms[i].gamma_right, terms[i].alpha,
+                        terms[i].beta, terms[i].margin, 0.0] for i in idx]) if coord else None
+        sol = solve_batch(p, z, r, eps, upper, kernels[idx[0]].i_err, cm, options)
         for j, i in enumerate(idx):
             out[i] = _result(tasks[i], terms[i], kernels[i], sol.w[j], int(sol.status[j]),
                              float(sol.error[j]), float(sol.multiplier[j]),
@@ -109,7 +108,7 @@ def random_tasks(rng, count, horizon, attention_dims=None, coordinated=False, bo
 @pytest.mark.parametrize("damping", [0.0, 1e-9, 0.3, 1.0, 4.0])
 def test_closed_forms_match_lifted_matrices(damping):
     n = 9
-    a_bar, b_bar = _lifted(damping, n)
+    a_bar, b_bar = PaddleModel(damping, n).lifted()
     decay, drift = decay_and_drift(damping, np.arange(n))
     a, _ = paddle_matrices(damping)
     for j in range(n):

@@ -13,8 +13,8 @@ from helpers import assert_solved
 from bimanual.attention import problems
 from bimanual.attention._kernel import error_terms
 from bimanual.attention._riccati import LQKernel
-from bimanual.attention.interior_point import OPTIMAL, Objective, solve_batch
-from bimanual.attention.large import solve_large
+from bimanual.attention.large import Objective, solve_large
+from bimanual.attention.method import OPTIMAL
 from bimanual.attention.problems import (
     Coordination,
     Status,
@@ -23,6 +23,7 @@ from bimanual.attention.problems import (
     solve_many,
     solve_tracking,
 )
+from bimanual.attention.solver import solve_batch
 
 
 def _random_case(rng, horizon, truncated, velocity_row, zeros=True):
@@ -116,8 +117,10 @@ def _dense_and_large(task, coord):
     upper = np.inf if task.max_attention is None else float(task.max_attention)
     obj = Objective(None if terms is None else
                     {key: np.array([v]) for key, v in terms.as_arrays().items()})
+    cm = None if terms is None else np.array([[terms.gamma_left, terms.gamma_right,
+                                                terms.alpha, terms.beta, terms.margin, 0.0]])
     dense = solve_batch(ker.p[None], ker.z[None], np.array([r]), np.array([task.margin]),
-                        np.full((1, ker.z.size), upper), ker.i_err, obj)
+                        np.full((1, ker.z.size), upper), ker.i_err, cm)
     lq = LQKernel(task.damping, task.horizon, task.free_dims, terms is not None, ker.z, r)
     large = solve_large(lq, task.margin, upper, obj)
     return dense, large

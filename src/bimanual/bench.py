@@ -450,7 +450,7 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
                   scenario: str = "weak-coordination") -> dict[str, Any]:
     """The 7 shipped scenarios x ``collisions``, and ``n_rallies`` random rallies (lockstep)
     of the shipped ``scenario`` (a coordinated one, so that most rallies run their course)."""
-    from .attention._compiled import warm_up
+    from .attention.solver import compile_now as warm_up
     from .claims import random_initial_conditions
     from .rally import simulate_rallies
     from .scenarios import shipped_scenarios

@@ -37,6 +37,8 @@ __all__ = [
     "ball_positions",
     "flight_transition",
     "collide",
+    "coast",
+    "decay_and_drift",
 ]
 
 VELOCITY = 0  # index of the velocity component in a paddle state
@@ -206,7 +208,33 @@ def flight_transition(horizon: int) -> np.ndarray:
     return np.block([[eye, np.zeros((2, 2))], [(n - 1) * eye, eye]])
 
 
-def collide(ball: np.ndarray, paddle_velocity: float) -> np.ndarray:
+def decay_and_drift(damping, steps) -> tuple[np.ndarray, np.ndarray]:
+    r"""``e^{-jδ}`` and ``g_j = (1 - e^{-jδ})/δ`` (``g_j = j`` at ``δ = 0``), broadcast.
+
+    With ``A = e^{A'}`` of eq. (1), ``A^j x = [e^{-jδ} x_v,\; x_p + g_j x_v]`` and
+    ``A^j B = [e^{-jδ}, g_j]``: these are the entries of every matrix power the model needs.
+    """
+    d = np.asarray(damping, dtype=float)
+    j = np.asarray(steps, dtype=float)
+    dj = d * j
+    decay = np.exp(-dj)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        drift = np.where(d > 0, -np.expm1(-dj) / np.where(d > 0, d, 1.0), j)
+    return decay, drift
+
+
+def coast(damping, velocity, position, steps) -> tuple[np.ndarray, np.ndarray]:
+    r"""The paddle state ``A^{steps} x`` with zero input (the idle paddle, reading note 6),
+    broadcast over arrays: ``(velocity (m/step), position (m))``.
+
+    .. math:: A^j x = \begin{bmatrix} e^{-jδ} x_v \\ x_p + g_j x_v \end{bmatrix}
+    """
+    decay, drift = decay_and_drift(damping, steps)
+    v = np.asarray(velocity, dtype=float)
+    return decay * v, np.asarray(position, dtype=float) + drift * v
+
+
+def collide(ball: np.ndarray, paddle_velocity) -> np.ndarray:
     r"""Ball state one step after a collision, eqs. (6)–(8).
 
     .. math:: \xi_v[N_i+1] = \mathrm{diag}(1, -1)\,\xi_v[N_i] + [x_v[N_i], 0]^\top,\qquad
@@ -214,14 +242,14 @@ def collide(ball: np.ndarray, paddle_velocity: float) -> np.ndarray:
 
     Parameters
     ----------
-    ball : (4,) ndarray
-        ``[v_vert, v_horiz, p_vert, p_horiz]`` at the collision step.
-    paddle_velocity : float
-        ``x_v[N_i]`` of the hitting paddle.
+    ball : (..., 4) ndarray
+        ``[v_vert, v_horiz, p_vert, p_horiz]`` at the collision step (one ball, or a stack).
+    paddle_velocity : float or (...) ndarray
+        ``x_v[N_i]`` of the hitting paddle (m/step).
     """
     ball = np.asarray(ball, dtype=float)
-    if ball.shape != (4,):
-        raise DimensionError(f"ball must have shape (4,), got {ball.shape}")
-    v = np.array([ball[0] + paddle_velocity, -ball[1]])  # Eq. (7)
-    p = ball[2:] + v  # Eq. (8)
-    return np.concatenate([v, p])
+    if ball.shape[-1:] != (4,):
+        raise DimensionError(f"ball must have shape (4,) or (..., 4), got {ball.shape}")
+    v = np.stack([ball[..., 0] + paddle_velocity, -ball[..., 1]], axis=-1)  # Eq. (7)
+    p = ball[..., 2:] + v  # Eq. (8)
+    return np.concatenate([v, p], axis=-1)

@@ -16,6 +16,8 @@ and ``r > 0``. The ``t = 1`` term of ``J_P`` is constant (``x[1]`` is given) and
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._errors import DimensionError
@@ -107,3 +109,128 @@ def tracking_weights(
     q[1::2] = qp
     q[-2] = float(terminal_velocity_weight)
     return q
+
+
+# ---------------------------------------------------------------- compiled closed forms
+# The lower layer as the solver runs it, task by task (compiled with numba by the solver;
+# plain Python in :func:`bimanual.attention.method.python_twin`). With ``A = e^{A'}`` of
+# eq. (1) and ``B = [1, 0]^T``:
+#
+#     A^j x = [e^{-jδ} x_v, x_p + g_j x_v],   A^j B = [e^{-jδ}, g_j],
+#     g_j = (1 - e^{-jδ}) / δ  (-> j as δ -> 0),
+#
+# so the position row of step t of B_bar (eq. 4) has g_{t-1-s} in column s < t and the
+# velocity row e^{-δ(t-1-s)}; the free response of eq. (3) is A^{t-1} x[1].
+
+try:
+    _AS_PYTHON = bool(__bimanual_as_python__)  # type: ignore[name-defined]  # noqa: F821
+except NameError:
+    _AS_PYTHON = False
+
+if _AS_PYTHON:
+    def _jit(fn):
+        return fn
+else:
+    from numba import njit as _njit
+
+    _jit = _njit(cache=True, nogil=True, error_model="numpy")
+
+
+@_jit
+def decay_drift(damping, j):
+    """``(e^{-jδ}, g_j)``: velocity and position entries of ``A^j B`` (eq. 1)."""
+    dj = damping * j
+    return math.exp(-dj), (-math.expm1(-dj) / damping if damping > 0 else float(j))
+
+
+@_jit
+def attention_rows(n, k, damping, velocity_row, rows):
+    """The rows ``C`` of the lifted input response (eq. 4) that carry a free attention
+    weight, into ``rows`` (m, N-1): the position rows ``b_p[t]^T`` of the free steps
+    ``t = N-k+1..N`` and, if ``velocity_row``, the terminal velocity row ``b_v[N]^T``."""
+    for a in range(rows.shape[0]):
+        for c in range(n - 1):
+            rows[a, c] = 0.0
+    for a in range(k):
+        t = n - k + 1 + a
+        for c in range(t - 1):
+            rows[a, c] = decay_drift(damping, t - 2 - c)[1]
+    if velocity_row:
+        for c in range(n - 1):
+            rows[k, c] = decay_drift(damping, n - 2 - c)[0]
+
+
+@_jit
+def free_response(damping, velocity, position, steps):
+    """``A^{steps} x`` for ``x = [velocity, position]`` (eq. 3): ``(velocity, position)``."""
+    dec, dr = decay_drift(damping, steps)
+    return dec * velocity, position + dr * velocity
+
+
+@_jit
+def attention_plan(rows, p, z, w, r, g, x, u):
+    r"""Eq. (9) in attention space: ``u = C^T (rI + W P)^{-1} (w ⊙ z)`` into ``u`` (N-1,).
+
+    By the push-through identity this equals ``(rI + C^T W C)^{-1} C^T W z`` of eq. (9) with
+    ``Q`` non-zero only at the rows ``C``. ``g`` (m, m) and ``x`` (m, >= 1) are scratch.
+    Returns False when ``rI + WP`` is singular (``u`` is then zero)."""
+    m = z.shape[0]
+    for a in range(m):
+        for c in range(m):
+            g[a, c] = w[a] * p[a, c]
+        g[a, a] += r
+        x[a, 0] = w[a] * z[a]
+    ok = _gauss(g, x)
+    for j in range(u.shape[0]):
+        s = 0.0
+        if ok:
+            for a in range(m):
+                s += rows[a, j] * x[a, 0]
+        u[j] = s
+    return ok
+
+
+@_jit
+def _gauss(a, x):
+    """Solve ``a y = x[:, 0]`` in place (partial pivoting); False if singular."""
+    m = a.shape[0]
+    for c in range(m):
+        piv = c
+        best = abs(a[c, c])
+        for i in range(c + 1, m):
+            if abs(a[i, c]) > best:
+                best = abs(a[i, c])
+                piv = i
+        if best == 0.0 or not best < math.inf:
+            return False
+        if piv != c:
+            for j in range(m):
+                a[c, j], a[piv, j] = a[piv, j], a[c, j]
+            x[c, 0], x[piv, 0] = x[piv, 0], x[c, 0]
+        for i in range(c + 1, m):
+            f = a[i, c] / a[c, c]
+            if f != 0.0:
+                for j in range(c + 1, m):
+                    a[i, j] -= f * a[c, j]
+                x[i, 0] -= f * x[c, 0]
+    for c in range(m - 1, -1, -1):
+        s = x[c, 0]
+        for j in range(c + 1, m):
+            s -= a[c, j] * x[j, 0]
+        x[c, 0] = s / a[c, c]
+    return True
+
+
+@_jit
+def rollout(damping, velocity, position, u, xv, xp):
+    """Eq. (2) with the closed forms: the states ``x_v[2..N]``, ``x_p[2..N]`` reached from
+    ``x[1] = [velocity, position]`` under inputs ``u[1..N-1]`` (into ``xv``, ``xp``)."""
+    n1 = u.shape[0]
+    for t in range(2, n1 + 2):
+        sv, sp = free_response(damping, velocity, position, t - 1)
+        for c in range(t - 1):
+            dec_c, dr_c = decay_drift(damping, t - 2 - c)
+            sv += dec_c * u[c]
+            sp += dr_c * u[c]
+        xv[t - 2] = sv
+        xp[t - 2] = sp

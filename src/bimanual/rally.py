@@ -35,10 +35,9 @@ from .attention.batch import (
     BatchResult,
     CoordinationArrays,
     TaskArrays,
-    decay_and_drift,
     solve_arrays,
 )
-from .attention.problems import LARGE_THRESHOLD
+from .dynamics import coast, collide
 from .results import AttentionResult
 
 __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "simulate_rally",
@@ -263,21 +262,15 @@ class _Rallies:
             ball_position=self.ball_y[idx], ball_velocity=self.ball_v[idx],
             attention_dims=None if k == n - 1 else k, max_attention=self.max_attention[idx])
         d_o = self.damping[idx, other]
-        # the idle paddle coasts (PAPER_NOTES item 6): A^t x for t = 0..N, closed form
-        decay_o, drift_o = decay_and_drift(d_o[:, None], np.arange(n + 1))
-        xo_v, xo_p = decay_o * vo[:, None], po[:, None] + drift_o * vo[:, None]
+        # the idle paddle coasts (reading note 6): A^t x for t = 0..N
+        xo_v, xo_p = coast(d_o[:, None], vo[:, None], po[:, None], np.arange(n + 1))
         coords = None
         if coordinated:
             # its position at t = N is what the plan aims at (eq. 17)
             coords = CoordinationArrays(
                 damping=d_o, control_penalty=self.penalty[idx, other], position=xo_p[:, n - 1],
                 margin=self.coordination_margin[idx], centering=self.centering[idx])
-        if k + int(coordinated) > LARGE_THRESHOLD:  # as solve_many: the O(N) matrix-free path
-            from .attention.large import solve_arrays_large
-
-            res = solve_arrays_large(tasks, coords, options)
-        else:
-            res = solve_arrays(tasks, coords, options)
+        res = solve_arrays(tasks, coords, options)
         # executed trajectory of the receiving paddle (eq. 2 with the planned input)
         xs_p = np.concatenate([p1[:, None], res.paddle_position], axis=1)
         xs_v = np.concatenate([v1[:, None], res.paddle_velocity], axis=1)
@@ -290,7 +283,10 @@ class _Rallies:
         # optimal is still executed (its status is recorded)
         ok = (np.abs(err) <= tasks.margin * (1 + 1e-9)) & ~infeasible
         v_n = xs_v[:, -1]
-        v_out = v_in + v_n  # eq. (7)
+        # eqs. (6)-(8): the hit and the ball's first step of the next flight (vertical part;
+        # the horizontal velocity only sets N)
+        after = collide(np.stack([v_in, np.ones(b), y_n, np.zeros(b)], axis=1), v_n)
+        v_out, y_next = after[:, 0], after[:, 2]
         index = self.count[idx] + 1
         # per-step trajectory blocks (rows t, left, right, ball_y, ball_x, attention)
         t_glob = ((index - 1) * n)[:, None] + np.arange(1, n + 1)
@@ -335,11 +331,11 @@ class _Rallies:
         # eq. (7)-(8): the hit, then one step to t = 1 of the next flight
         g, a = idx[ok], me[ok]
         o = 1 - a
-        decay_s, drift_s = decay_and_drift(self.damping[g, a], 1)
-        self.ball_y[g] = y_n[ok] + v_out[ok]
+        self.ball_y[g] = y_next[ok]
         self.ball_v[g] = v_out[ok]
-        self.velocity[g, a] = decay_s * v_n[ok]
-        self.position[g, a] = xs_p[ok, -1] + drift_s * v_n[ok]
+        # the receiving paddle's first step after its hit, with zero input (eq. 1)
+        self.velocity[g, a], self.position[g, a] = coast(self.damping[g, a], v_n[ok],
+                                                         xs_p[ok, -1], 1)
         self.velocity[g, o] = xo_v[ok, n]
         self.position[g, o] = xo_p[ok, n]
         self.side[g] = o

@@ -18,22 +18,33 @@ __all__ = ["Status", "AttentionResult"]
 class Status(enum.Enum):
     """Outcome of an attention solve. Each member carries a readable default message."""
 
-    OPTIMAL = ("optimal", "Optimal: |E| <= margin at minimum attention (KKT conditions met).")
+    OPTIMAL = (0, "optimal",
+               "Optimal: |E| <= margin at minimum attention (KKT conditions met).")
     INFEASIBLE = (
-        "infeasible",
+        1, "infeasible",
         "Infeasible: no admissible attention brings the paddle within the margin of the ball.",
     )
     NOT_CONVERGED = (
-        "not_converged",
-        "The solver stopped before meeting its tolerance; raise SolverOptions.max_iterations.",
+        2, "not_converged",
+        "The solver stopped before certifying an optimum (KKT residual above 1e-6); the plan "
+        "is still a feasible attention but may not be the cheapest.",
     )
 
-    def __init__(self, label: str, message: str) -> None:
+    def __init__(self, code: int, label: str, message: str) -> None:
+        self.code = code  # the integer status of bimanual.attention.method
         self.label = label
         self.default_message = message
 
+    @classmethod
+    def from_code(cls, code: int) -> Status:
+        """The member of a status code of :mod:`bimanual.attention.method` (the one map)."""
+        return _BY_CODE.get(int(code), cls.NOT_CONVERGED)
+
     def __str__(self) -> str:
         return self.label
+
+
+_BY_CODE = {s.code: s for s in Status}
 
 
 @dataclass(frozen=True)

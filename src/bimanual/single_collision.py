@@ -60,8 +60,8 @@ from importlib import resources
 
 import numpy as np
 
-from .attention.interior_point import Objective, solve_batch
 from .attention.problems import TrackingTask, _kernel, solve_tracking
+from .attention.solver import solve_batch
 from .dynamics import PaddleModel
 from .results import AttentionResult
 
@@ -260,7 +260,7 @@ def solver_path(task: TrackingTask) -> SolverPath:
     history: list[np.ndarray] = []
     sol = solve_batch(ker.p[None], ker.z[None], np.array([float(t2.control_penalty)]),
                       np.array([float(t2.margin)]), np.full((1, 2), np.inf), ker.i_err,
-                      Objective(), history=history)
+                      None, history=history)
     opt = np.array(sol.w[0], dtype=float)
     its = np.array([h[0] for h in history], dtype=float).reshape(-1, 2)
     if its.size == 0 or not np.allclose(its[-1], opt):

@@ -1,6 +1,5 @@
 """Upper controller (paper §IV): attention problems and their interior-point solver."""
 
-from .interior_point import SolverOptions
 from .problems import (
     Coordination,
     CoordinationTerms,
@@ -13,6 +12,7 @@ from .problems import (
     solve_many,
     solve_tracking,
 )
+from .solver import SolverOptions
 
 __all__ = [
     "Coordination",

@@ -10,7 +10,7 @@ rallies solve thousands of them, so here a batch of tasks is *one* object holdin
 * :func:`kernel_arrays` — the attention-space rows ``C``, ``P = C C^T``, ``z`` and the error
   row (see :mod:`._kernel`).
 * :func:`solve_arrays` — solve the batch with
-  :func:`~bimanual.attention.interior_point.solve_batch`; returns a :class:`BatchResult`.
+  :func:`~bimanual.attention.solver.solve_columns`; returns a :class:`BatchResult`.
 
 Closed forms (no matrix powers)
 -------------------------------
@@ -33,8 +33,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._errors import DimensionError, TaskError
+from ..dynamics import decay_and_drift
 from ..results import AttentionResult, Status
-from .interior_point import INFEASIBLE, OPTIMAL, Objective, SolverOptions, solve_batch
+from .method import COORD_SIZE, ESTIMATE_CLAMPED, TASK_COLUMNS
+from .solver import SolverOptions, solve_columns
+
+#: free attention weights above which :func:`solve_arrays` uses the matrix-free
+#: large-horizon path of :mod:`bimanual.attention.large` (the dense kernel is O(m^3) per
+#: iteration)
+LARGE_THRESHOLD = 60
 
 __all__ = [
     "TaskArrays",
@@ -48,23 +55,8 @@ __all__ = [
     "STATUS_CODES",
 ]
 
-#: ``BatchResult.status`` codes, in the order of :class:`~bimanual.results.Status`.
-STATUS_CODES = {0: Status.OPTIMAL, 1: Status.INFEASIBLE, 2: Status.NOT_CONVERGED}
-
-
-def decay_and_drift(damping: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    r"""``e^{-jδ}`` and ``g_j = (1 - e^{-jδ})/δ`` (``g_j = j`` at ``δ = 0``), broadcast.
-
-    These are the velocity and position entries of ``A^j B`` (and of ``A^j`` acting on
-    ``x_v``), eq. (1) with the closed form of :func:`bimanual.dynamics.paddle_matrices`.
-    """
-    d = np.asarray(damping, dtype=float)
-    j = np.asarray(steps, dtype=float)
-    dj = d * j
-    decay = np.exp(-dj)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        drift = np.where(d > 0, -np.expm1(-dj) / np.where(d > 0, d, 1.0), j)
-    return decay, drift
+#: ``BatchResult.status`` codes (:meth:`bimanual.results.Status.from_code`).
+STATUS_CODES = {s.code: s for s in Status}
 
 
 # ---------------------------------------------------------------- validation
@@ -271,9 +263,17 @@ class CoordinationTermArrays:
     margin: np.ndarray
 
     def as_arrays(self) -> dict[str, np.ndarray]:
-        """The ``Objective`` coordination dictionary."""
+        """The coordination scalars of eq. (20) by name."""
         return {"gamma_left": self.gamma_left, "gamma_right": self.gamma_right,
                 "alpha": self.alpha, "beta": self.beta, "margin": self.margin}
+
+    def matrix(self, estimate: float = ESTIMATE_CLAMPED) -> np.ndarray:
+        """``(b, 6)`` ``[γ_L, γ_R, α, β, ε_c, estimate]``: the coordination vector of
+        :mod:`.method`."""
+        out = np.empty((self.alpha.shape[0], COORD_SIZE))
+        out[:, 0], out[:, 1], out[:, 2] = self.gamma_left, self.gamma_right, self.alpha
+        out[:, 3], out[:, 4], out[:, 5] = self.beta, self.margin, estimate
+        return out
 
 
 def _check_pair(tasks: TaskArrays, coords: CoordinationArrays) -> None:
@@ -502,14 +502,17 @@ def _empty_result(tasks: TaskArrays) -> BatchResult:
 
 
 def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
-                 options: SolverOptions | None = None) -> BatchResult:
+                 options: SolverOptions | None = None,
+                 large_threshold: int | None = None) -> BatchResult:
     r"""Solve eq. (10) (``coords=None``) or eq. (24) for every task of the batch.
 
     .. math:: \min_{\mathbf q \ge 0} \mathbf q_p^\top\mathbf q_p + q_{vR}[N]^2 + \hat q_{pL}^2
               \quad\text{s.t.}\quad |E(\mathbf q)| \le ε
 
-    One call of :func:`~bimanual.attention.interior_point.solve_batch`; the post-processing
-    (eq. 9 in attention space, eq. 2 with the closed forms) is vectorised.
+    One call of :func:`~bimanual.attention.solver.solve_columns` (assembly from the closed
+    forms, the method, and the executed plan of eqs. 9 and 2, per task in compiled code).
+    Tasks with more than ``large_threshold`` free weights (default :data:`LARGE_THRESHOLD`)
+    use the ``O(N)`` path of :mod:`bimanual.attention.large`.
 
     Returns
     -------
@@ -523,41 +526,38 @@ def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
     DimensionError
         When ``coords`` has another length than ``tasks``.
     """
-    terms = coordination_arrays_terms(tasks, coords) if coords is not None else None
+    if coords is not None:
+        _check_pair(tasks, coords)
+        if tasks.horizon < 3:
+            coordination_arrays_terms(tasks, coords)  # raises the TaskError naming horizon
     b, n, k = len(tasks), tasks.horizon, tasks.free_dims
     if b == 0:
         return _empty_result(tasks)
-    rows, p, z, i_err, pos, vel, fv, fp = _kernel_parts(tasks, coords, terms)
-    r = tasks.control_penalty
-    m = z.shape[1]
-    upper = np.repeat(tasks.max_attention[:, None], m, axis=1)
-    objective = Objective(terms.as_arrays()) if terms is not None else Objective()
-    sol = solve_batch(p, z, r, tasks.margin, upper, i_err, objective, options)
-    w = np.asarray(sol.w, dtype=float)
-    # eq. (9) in attention space: u = C^T (rI + W P)^{-1} (w ⊙ z)
-    g = r[:, None, None] * np.eye(m) + w[:, :, None] * p
-    u = np.einsum("bmj,bm->bj", rows, np.linalg.solve(g, (w * z)[..., None])[..., 0])
-    # eq. (2): x = A_bar x[1] + B_bar u with the closed forms
-    x_p = fp + np.einsum("btj,bj->bt", pos, u)
-    x_v = fv + np.einsum("btj,bj->bt", vel, u)
+    limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
+    if k + int(coords is not None) > limit:
+        from .large import solve_arrays_large
+
+        return solve_arrays_large(tasks, coords, options)
+    cols = np.stack([getattr(tasks, name) for name in TASK_COLUMNS], axis=1)
+    opp = None
+    if coords is not None:
+        opp = np.stack([coords.damping, coords.control_penalty, coords.position,
+                        coords.margin, coords.centering, np.full(b, ESTIMATE_CLAMPED)], axis=1)
+    sol = solve_columns(n, k, cols, opp, options)
+    w = sol["w"]
     qp = np.zeros((b, n - 1))
     qp[:, n - 1 - k:] = w[:, :k]
-    if terms is not None:
-        qv = w[:, -1].copy()
-        qhat = objective.estimate(qv)[0]  # eq. (20)
-    else:
-        qv = np.zeros(b)
-        qhat = np.zeros(b)
+    qv = w[:, -1].copy() if coords is not None else np.zeros(b)
+    qhat = sol["estimate"] if coords is not None else np.zeros(b)  # eq. (20)
     cost = np.einsum("bi,bi->b", qp, qp)
-    status = np.asarray(sol.status).astype(int)
-    status = np.where((status == OPTIMAL) | (status == INFEASIBLE), status, 2)
+    u, x_p = sol["control"], sol["paddle_position"]
+    r = tasks.control_penalty
     return BatchResult(
         attention=qp, velocity_attention=qv, estimated_next_attention=qhat, cost=cost,
         objective=cost + qv**2 + qhat**2, error=tasks.ball_at_collision - x_p[:, -1],
         control=u, control_cost=r * np.einsum("bi,bi->b", u, u),
-        paddle_position=x_p, paddle_velocity=x_v, status=status,
-        iterations=np.asarray(sol.iterations).astype(int),
-        kkt_residual=np.asarray(sol.kkt, dtype=float),
-        multiplier=np.asarray(sol.multiplier, dtype=float),
+        paddle_position=x_p, paddle_velocity=sol["paddle_velocity"],
+        status=sol["status"].astype(int), iterations=sol["iterations"].astype(int),
+        kkt_residual=np.nan_to_num(sol["kkt"], nan=0.0), multiplier=sol["multiplier"],
         horizon=n, attention_dims=k, margin=tasks.margin, max_attention=tasks.max_attention)
 

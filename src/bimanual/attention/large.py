@@ -64,28 +64,131 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.optimize import minimize
 from scipy.sparse.linalg import LinearOperator, minres
 
 from ._riccati import LQKernel
-from .interior_point import (
-    CENTRED_FACTOR,
-    COARSE_TOLERANCE,
-    INFEASIBLE,
-    MU0_FACTOR,
-    MU0_FACTOR_WARM,
-    MU_FACTOR,
-    NOT_CONVERGED,
-    OPTIMAL,
-    Objective,
-    SolverOptions,
-    _kkt_residual,
-    phase_one_search,
-)
+from .method import INFEASIBLE, NOT_CONVERGED, OPTIMAL
+from .solver import SolverOptions
+
+MU_FACTOR = 0.02  # barrier parameter reduction per centring step
+MU0_FACTOR = 1.0  # initial barrier parameter: f(w0) / (number of barrier terms)
+CENTRED_FACTOR = 1.0  # centred when the Newton decrement^2 <= this * mu
+COARSE_TOLERANCE = 1e-2  # barrier gap at which the Newton-KKT stage takes over
+MU0_FACTOR_WARM = 1e-2  # initial barrier parameter for a start that is already near-optimal
 
 if TYPE_CHECKING:  # .batch is imported where it is used (it imports the dense solver)
     from .batch import BatchResult, CoordinationArrays, TaskArrays
 
 __all__ = ["LargeSolution", "solve_large", "solve_arrays_large", "CG_TOLERANCE"]
+
+class Objective:
+    r"""Separable attention objective ``f(w) = Σ w_i^2 + φ(w_v)``, batched.
+
+    ``φ`` is the coordination term of eq. (24): ``φ = \hat q_{pL}(q_{vR}[N])^2`` with
+    (eqs. 19–20, PAPER_NOTES items 3–5)
+
+    .. math:: μ = \frac{q_v}{γ_R + q_v},\quad z_{pL} = α + β μ,\quad
+              \hat q_{pL} = γ_L\,\max(0, |z_{pL}|/ε_c - 1).
+
+    Without coordination (``coordination=None``) ``f = w^T w`` (eq. 10). With coordination
+    the last column of ``w`` is ``q_v[N]``.
+    """
+
+    def __init__(self, coordination: dict[str, np.ndarray] | None = None) -> None:
+        self.coordination = coordination
+
+    def estimate(self, qv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``q_hat`` and its first two derivatives with respect to ``q_v`` (eq. 20)."""
+        c = self.coordination
+        assert c is not None
+        gr, gl = c["gamma_right"], c["gamma_left"]
+        mu = qv / (gr + qv)  # Eq. (19)
+        dmu = gr / (gr + qv) ** 2
+        d2mu = -2.0 * gr / (gr + qv) ** 3
+        zl = c["alpha"] + c["beta"] * mu  # predicted miss of the opposing paddle
+        raw = gl * (np.abs(zl) / c["margin"] - 1.0)  # Eq. (20)
+        on = raw > 0
+        qhat = np.where(on, raw, 0.0)  # PAPER_NOTES item 3: q_hat = max(0, ...)
+        dq_dmu = np.where(on, gl * np.sign(zl) * c["beta"] / c["margin"], 0.0)
+        return qhat, dq_dmu * dmu, dq_dmu * d2mu
+
+    def __call__(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        f = np.einsum("bi,bi->b", w, w)
+        g = 2.0 * w
+        h = np.full_like(w, 2.0)
+        if self.coordination is not None:
+            qhat, d1, d2 = self.estimate(w[:, -1])
+            f = f + qhat**2
+            g[:, -1] += 2.0 * qhat * d1
+            h[:, -1] += 2.0 * d1**2 + 2.0 * qhat * d2
+        return f, g, h
+
+    def take(self, index: np.ndarray) -> Objective:
+        if self.coordination is None:
+            return self
+        return Objective({k: v[index] for k, v in self.coordination.items()})
+
+    def coordination_matrix(self) -> np.ndarray:
+        """(b, 5) ``[gamma_left, gamma_right, alpha, beta, margin]``, the layout of the
+        compiled solver."""
+        c = self.coordination
+        assert c is not None
+        return np.stack([np.broadcast_to(np.asarray(c[k], dtype=float), np.shape(c["alpha"]))
+                         for k in ("gamma_left", "gamma_right", "alpha", "beta", "margin")],
+                        axis=1)
+
+
+def _grad_scale(w, gf, lam, ge):
+    """Scale of the Lagrangian gradient: the largest of ``|∇f|``, ``|λ ∇E|`` and ``2|w|``
+    (the gradient of ``w^T w``), so that a stationary point with tiny gradients is still
+    measured relative to the size of the attention."""
+    scale = np.maximum(np.abs(gf).max(-1), np.abs(lam[:, None] * ge).max(-1))
+    return np.maximum(np.maximum(scale, 2.0 * np.abs(w).max(-1)), 1e-12)
+
+
+def _kkt_residual(w, upper, gf, ge, err, eps, lam):
+    """Relative KKT residual of ``min f  s.t. |E| <= ε, 0 <= w <= U``.
+
+    ``lam`` is the multiplier of ``σE - ε <= 0`` with ``σ = sign(E)``.
+    """
+    sigma = np.where(err >= 0, 1.0, -1.0)
+    lg = gf + (lam * sigma)[:, None] * ge  # gradient of the Lagrangian without bound terms
+    scale = _grad_scale(w, gf, lam, ge)
+    wmax = np.maximum(w.max(-1, initial=0.0), 1e-300)
+    at_lo = w <= 1e-9 * wmax[:, None]
+    at_hi = np.isfinite(upper) & (w >= upper * (1 - 1e-9))
+    stat = np.where(at_lo, np.maximum(-lg, 0), np.where(at_hi, np.maximum(lg, 0), np.abs(lg)))
+    stat = stat.max(-1) / scale
+    feas = np.maximum(np.abs(err) - eps, 0.0) / eps
+    comp = lam * np.maximum(eps - np.abs(err), 0.0) * np.abs(ge).max(-1) / scale
+    return np.maximum.reduce([stat, feas, comp, np.maximum(-lam, 0.0)])
+
+
+def phase_one_search(fun, upper, i_err, scale, e0, eps):
+    """Multi-start L-BFGS-B on ``E^2`` over the box ``[0, upper]`` (``fun`` returns the value
+    and gradient of ``E^2``); ``scale`` is the 1-D attention scale ``r / P_NN`` and ``e0`` the
+    zero-attention ``|E|``. Returns ``(w, smallest |E|)``; shared by the dense and the O(N)
+    paths."""
+    m = upper.shape[0]
+    bounds = [(0.0, float(u)) if np.isfinite(u) else (0.0, None) for u in upper]
+    finite_u = np.where(np.isfinite(upper), upper, 1e12 * scale)
+    # E^2 is not convex over the box: several starts (corners, faces, seeded interior points)
+    rng = np.random.default_rng(0)
+    prof = 0.5 ** np.abs(np.arange(m) - i_err)
+    starts = [finite_u, 0.5 * finite_u, np.eye(m)[i_err] * finite_u, prof * finite_u]
+    starts += [rng.uniform(0.0, 1.0, m) * finite_u for _ in range(6)]
+    best_w, best_e = np.zeros(m), e0
+    for w0 in starts:
+        res = minimize(fun, w0, jac=True, method="L-BFGS-B", bounds=bounds,
+                       options={"ftol": 1e-30, "gtol": 1e-30, "maxiter": 200})
+        e = float(np.sqrt(max(res.fun, 0.0)))
+        if e < best_e:
+            best_w, best_e = np.asarray(res.x, dtype=float), e
+        if best_e < 0.5 * eps:
+            break
+    return best_w, best_e
+
 
 CG_TOLERANCE = 1e-10  # relative residual of the CG solve of each barrier Newton system
 START_PROFILE_STEPS = 60  # floor of the geometric start profile: 0.5**60 (as m = 60 dense)

@@ -4,7 +4,7 @@ r"""Upper controller (paper §IV): the tracking (eq. 10) and full (eq. 24) atten
 * :class:`Coordination` — what the receiving paddle knows about the opposing one, for the
   coordination terms of eqs. (17)–(23).
 * :func:`solve_tracking`, :func:`solve_attention`, :func:`solve_many` — solve them with the
-  interior-point method of :mod:`bimanual.attention.interior_point`.
+  interior-point method of :mod:`bimanual.attention.method`.
 
 Roles: the *receiving* paddle (``R`` in the paper) plans for the ball flying towards it; the
 *opposing* paddle (``L``) receives the next flight. Either physical side can play either role,
@@ -23,18 +23,11 @@ import numpy as np
 from .._errors import TaskError
 from .._gc import cyclic_gc_paused
 from ..dynamics import PaddleModel
-from ..results import AttentionResult, Status
-from ._compiled import HAVE_NUMBA, solve_single_compiled
+from ..results import AttentionResult
+from . import method
 from ._kernel import error_only
 from .batch import CoordinationArrays, TaskArrays, solve_arrays
-from .interior_point import (
-    INFEASIBLE,
-    MU0_FACTOR_WARM,
-    OPTIMAL,
-    Objective,
-    SolverOptions,
-    compiled_settings,
-)
+from .solver import SolverOptions
 
 __all__ = [
     "TrackingTask",
@@ -50,9 +43,6 @@ __all__ = [
 ]
 
 
-#: free attention weights above which :func:`solve_many` uses the matrix-free large-horizon
-#: path of :mod:`bimanual.attention.large` (the dense solver is O(m^3) per iteration)
-LARGE_THRESHOLD = 60
 
 def _finite(field: str, value: object, *, lo: float | None = None, lo_open: bool = False,
             hi: float | None = None) -> float:
@@ -254,8 +244,9 @@ def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float)
     .. math:: μ = \frac{q_{vR}[N]}{γ_R + q_{vR}[N]},\qquad
               \hat q_{pL} = \max\bigl(0,\; γ_L(ε_c^{-1}|α + βμ| - 1)\bigr)
     """
-    obj = Objective({k: np.array([v]) for k, v in terms.as_arrays().items()})
-    return float(obj.estimate(np.array([float(velocity_attention)]))[0][0])
+    coord = np.array([terms.gamma_left, terms.gamma_right, terms.alpha, terms.beta,
+                      terms.margin, method.ESTIMATE_CLAMPED])
+    return float(method.python_twin()._estimate(float(velocity_attention), coord)[0])
 
 
 # ---------------------------------------------------------------- attention-space assembly
@@ -316,45 +307,6 @@ def collision_error_gradient(task: TrackingTask, attention: np.ndarray) -> np.nd
 # ---------------------------------------------------------------- solving
 
 
-def _result(task: TrackingTask, terms: CoordinationTerms | None, ker: _Kernel, w: np.ndarray,
-            status: int, err: float, lam: float, nit: int, kkt: float) -> AttentionResult:
-    n = task.horizon
-    r = float(task.control_penalty)
-    a_bar, b_bar = _lifted(float(task.damping), n)
-    m = w.size
-    g = r * np.eye(m) + w[:, None] * ker.p  # rI + W P
-    u = ker.rows.T @ np.linalg.solve(g, w * ker.z)  # eq. (9) in attention space
-    x = a_bar @ task.paddle_state + b_bar @ u  # eq. (2)
-    qp = np.zeros(n - 1)
-    k = task.free_dims
-    qp[n - 1 - k:] = w[:k]
-    qv = float(w[-1]) if terms is not None else 0.0
-    qhat = estimate_next_attention(terms, qv) if terms is not None else 0.0
-    cost = float(qp @ qp)
-    err_now = task.ball_at_collision - float(x[-1])
-    code = {OPTIMAL: Status.OPTIMAL, INFEASIBLE: Status.INFEASIBLE}.get(status,
-                                                                       Status.NOT_CONVERGED)
-    if code is Status.INFEASIBLE:
-        if n == 2:
-            msg = ("Infeasible: with horizon 2 no input reaches x_p[N] (e_p^T B = 0), and the "
-                   f"ball misses by |E| = {abs(err_now):.6g} > margin {task.margin:g}.")
-        else:
-            msg = ("Infeasible: ball out of reach: with every attention entry within "
-                   f"max_attention = {task.max_attention:g} the smallest reachable |E| is "
-                   f"{abs(err_now):.6g} > margin {task.margin:g}.")
-    elif code is Status.OPTIMAL and nit == 0:
-        msg = "Optimal: q = 0 is feasible (the paddle is already in the ball's way)."
-    else:
-        msg = code.default_message
-    return AttentionResult(
-        status=code, message=msg, attention=qp, velocity_attention=qv, cost=cost,
-        objective=cost + qv**2 + qhat**2, error=err_now, control=u, control_cost=r * float(u @ u),
-        paddle_position=x[1::2].copy(), paddle_velocity=x[0::2].copy(),
-        estimated_next_attention=qhat, iterations=int(nit), kkt_residual=float(kkt),
-        multiplier=float(lam), attention_dims=k,
-    )
-
-
 @cyclic_gc_paused()  # one result object per task (see bimanual._gc)
 def solve_many(
     tasks: Sequence[TrackingTask],
@@ -386,17 +338,7 @@ def solve_many(
         arrays = TaskArrays.from_tasks([tasks[i] for i in idx])
         carrays = (CoordinationArrays.from_coordinations([coords[i] for i in idx])
                    if coord else None)
-        # --- large-horizon routing (attention.large, O(N) per Newton system) -------------
-        # groups with more than `large_threshold` free weights (default LARGE_THRESHOLD)
-        # are solved one task at a time by the matrix-free path; the same BatchResult.
-        limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
-        if _k + int(coord) > limit:
-            from .large import solve_arrays_large
-
-            batch = solve_arrays_large(arrays, carrays, options)
-        else:
-            batch = solve_arrays(arrays, carrays, options)
-        # --- end of large-horizon routing ---------------------------------------------------
+        batch = solve_arrays(arrays, carrays, options, large_threshold)
         for i, res in zip(idx, batch.results(), strict=True):
             out[i] = res
     return out  # type: ignore[return-value]
@@ -414,49 +356,7 @@ def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> 
         ``status`` is ``optimal`` (zero attention when the paddle is already in the ball's
         way) or ``infeasible`` (ball out of reach under ``max_attention``, or ``N = 2``).
     """
-    fast = _solve_single_fast(task, None, options)
-    return fast if fast is not None else solve_many([task], None, options)[0]
-
-
-def _solve_single_fast(task: TrackingTask, coordination: Coordination | None,
-                       options: SolverOptions | None) -> AttentionResult | None:
-    """One small task straight through the compiled solver, assembly and executed plan
-    included (:func:`._compiled.solve_single_compiled`): the per-task solve that
-    :func:`.interior_point.solve_batch` runs first, on the closed forms of
-    :func:`.batch.kernel_arrays`.
-
-    Returns None whenever the general path is needed (no numba, NumPy backend, large tasks,
-    zero attention -- reported by the general path, as in the batch -- or a solve the
-    compiled method cannot certify)."""
-    opts = options or SolverOptions()
-    if not HAVE_NUMBA or opts.backend == "numpy":
-        return None
-    k = task.free_dims
-    coordinated = coordination is not None
-    if k + int(coordinated) > LARGE_THRESHOLD or task.horizon < 3:
-        return None
-    c = coordination
-    opposing = (0.0, 1.0, 0.0, 1.0, 0.0) if c is None else (
-        c.damping, c.control_penalty, c.position, c.margin, c.centering)
-    umax = math.inf if task.max_attention is None else float(task.max_attention)
-    w, lam, done, its, _f, _e, kkt, u, xv, xp, qhat = solve_single_compiled(
-        task.horizon, k, coordinated, task.damping, task.control_penalty, task.margin, umax,
-        task.paddle_velocity, task.paddle_position, task.ball_position, task.ball_velocity,
-        opposing, mu0_warm=MU0_FACTOR_WARM, **compiled_settings(opts))
-    if not done:
-        return None
-    n = task.horizon
-    qp = np.zeros(n - 1)
-    qp[n - 1 - k:] = w[:k]
-    qv = float(w[-1]) if coordinated else 0.0
-    cost = float(qp @ qp)
-    return AttentionResult(
-        status=Status.OPTIMAL, message=Status.OPTIMAL.default_message, attention=qp,
-        velocity_attention=qv, cost=cost, objective=cost + qv**2 + qhat**2,
-        error=task.ball_at_collision - float(xp[-1]), control=u,
-        control_cost=float(task.control_penalty) * float(u @ u), paddle_position=xp,
-        paddle_velocity=xv, estimated_next_attention=float(qhat), iterations=int(its),
-        kkt_residual=float(kkt), multiplier=float(lam), attention_dims=k)
+    return solve_many([task], None, options)[0]
 
 
 def solve_attention(task: TrackingTask, coordination: Coordination | None = None,
@@ -469,7 +369,4 @@ def solve_attention(task: TrackingTask, coordination: Coordination | None = None
     with ``\hat q_{pL}`` from eq. (20) read as ``max(0, ...)`` (PAPER_NOTES item 3). Without
     ``coordination`` this is eq. (10).
     """
-    if coordination is None:
-        return solve_tracking(task, options)
-    fast = _solve_single_fast(task, coordination, options)
-    return fast if fast is not None else solve_many([task], [coordination], options)[0]
+    return solve_many([task], None if coordination is None else [coordination], options)[0]

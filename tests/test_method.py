@@ -1,13 +1,14 @@
-"""The compiled fast path (numba) against the NumPy implementation of the same method."""
+"""The one method (:mod:`bimanual.attention.method`): compiled and as Python, its kernel
+against the NumPy kernel, its executed plan against the lifted model.
+
+The optima themselves are checked against IPOPT and SLSQP in ``test_crosscheck.py``."""
 
 import numpy as np
 import pytest
 from conftest import random_task
 
 from bimanual.attention import Coordination, SolverOptions, TrackingTask, solve_many
-from bimanual.attention._compiled import HAVE_NUMBA
-
-pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
+from bimanual.attention import method as c
 
 
 def _pairs(rng, n, coordinated, bounded):
@@ -27,69 +28,66 @@ def _pairs(rng, n, coordinated, bounded):
 
 @pytest.mark.parametrize("coordinated", [False, True])
 @pytest.mark.parametrize("bounded", [False, True])
-def test_compiled_equals_numpy(rng, coordinated, bounded):
-    tasks, coords = _pairs(rng, 120, coordinated, bounded)
+def test_compiled_equals_python_twin(rng, coordinated, bounded):
+    # the same source run by numba and as plain Python (python_twin): the same answers up
+    # to floating-point contraction
+    tasks, coords = _pairs(rng, 12, coordinated, bounded)
     fast = solve_many(tasks, coords, SolverOptions(backend="compiled"))
-    ref = solve_many(tasks, coords, SolverOptions(backend="numpy"))
+    ref = solve_many(tasks, coords, SolverOptions(backend="python"))
     for a, b in zip(fast, ref, strict=True):
         assert a.status == b.status, (a.message, b.message)
+        assert a.objective == pytest.approx(b.objective, rel=1e-8, abs=1e-12)
+        assert np.allclose(a.attention, b.attention, rtol=1e-5, atol=1e-8)
         if b.status.label == "optimal":
-            assert a.objective == pytest.approx(b.objective, rel=1e-8, abs=1e-12)
-            assert np.allclose(a.attention, b.attention, rtol=1e-5, atol=1e-8)
             assert a.kkt_residual <= 1e-6
 
 
-def test_backend_option_is_validated():
-    with pytest.raises(ValueError, match="backend"):
-        SolverOptions(backend="gpu")
-
-
 @pytest.mark.parametrize("coordinated", [False, True])
-def test_single_task_fast_path_equals_batch_path(rng, coordinated):
-    # solve_tracking / solve_attention take a direct compiled path for one small task; it
-    # runs the same algorithm (same starts) as the batched solve_many
-    from bimanual.attention import solve_attention, solve_tracking
+def test_single_task_equals_batch(rng, coordinated):
+    # one task alone and inside a batch large enough to run in parallel: the same answer
+    from bimanual.attention import solve_attention
 
     tasks, coords = _pairs(rng, 80, coordinated, bounded=False)
     batch = solve_many(tasks, coords)
-    for t, c, b in zip(tasks, coords, batch, strict=True):
-        a = solve_attention(t, c) if coordinated else solve_tracking(t)
+    for t, cc, b in list(zip(tasks, coords, batch, strict=True))[:20]:
+        a = solve_attention(t, cc)
         assert a.status == b.status
-        assert a.objective == pytest.approx(b.objective, rel=1e-9, abs=1e-12)
-        assert np.allclose(a.control, b.control, rtol=1e-6, atol=1e-9)
+        assert a.objective == pytest.approx(b.objective, rel=1e-12, abs=1e-15)
+        assert np.allclose(a.control, b.control, rtol=1e-10, atol=1e-13)
 
 
 @pytest.mark.parametrize("coordinated", [False, True])
 @pytest.mark.parametrize("bounded", [False, True])
 def test_single_task_path_matches_lifted_model(rng, coordinated, bounded):
-    # the single-task compiled path assembles the problem from closed forms and computes the
-    # executed plan itself. Its optimum must equal the NumPy backend's, and its plan (u, x,
-    # E, q_hat) for its own weights must equal eq. (9) / eq. (2) evaluated with the lifted
-    # matrices of PaddleModel (problems._kernel / problems._result, matrix powers)
-    from bimanual.attention import solve_attention
-    from bimanual.attention.problems import _kernel, _result, coordination_terms
+    # the solver assembles each problem from closed forms and computes the executed plan
+    # itself (bimanual.lq.attention_plan, .rollout). For its own weights the plan must equal
+    # eq. (9) solved with the lifted matrices of PaddleModel (matrix powers, lq_tracking)
+    # and q_hat eq. (20) from coordination_terms (the lifted matrices again)
+    from bimanual import PaddleModel, lq_tracking, tracking_weights
+    from bimanual.attention import estimate_next_attention, solve_attention
+    from bimanual.attention.problems import coordination_terms
 
     tasks, coords = _pairs(rng, 40, coordinated, bounded)
-    for t, c in zip(tasks, coords, strict=True):
-        a = solve_attention(t, c)
-        b = solve_attention(t, c, SolverOptions(backend="numpy"))
-        assert a.status == b.status, (a.message, b.message)
-        if b.status.label != "optimal":
+    for t, cc in zip(tasks, coords, strict=True):
+        a = solve_attention(t, cc)
+        if a.status.label == "infeasible":
             continue
-        assert a.objective == pytest.approx(b.objective, rel=1e-8, abs=1e-12)
-        terms = coordination_terms(t, c) if c is not None else None
-        k = t.free_dims
-        w = a.attention[-k:] if c is None else np.append(a.attention[-k:],
-                                                         a.velocity_attention)
-        ref = _result(t, terms, _kernel(t, terms), w, 0, a.error, a.multiplier, 1, 0.0)
-        assert a.attention_dims == ref.attention_dims
-        for field in ("attention", "control", "paddle_position", "paddle_velocity"):
-            assert np.allclose(getattr(a, field), getattr(ref, field), rtol=1e-7,
-                               atol=1e-9), field
-        for field in ("velocity_attention", "estimated_next_attention", "error", "cost",
-                      "control_cost", "objective"):
-            assert getattr(a, field) == pytest.approx(getattr(ref, field), rel=1e-7,
-                                                      abs=1e-10), field
+        n = t.horizon
+        a_bar, b_bar = PaddleModel(t.damping, n).lifted()
+        xd = np.zeros(2 * (n - 1))
+        xd[1::2] = t.ball_trajectory()[1:]
+        if cc is not None:
+            xd[-2] = coordination_terms(t, cc).velocity_target
+        q = tracking_weights(n, a.attention, a.velocity_attention)
+        u, x = lq_tracking(a_bar, b_bar, t.paddle_state, xd, q, t.control_penalty)
+        np.testing.assert_allclose(a.control, u, rtol=1e-7, atol=1e-9)
+        np.testing.assert_allclose(a.paddle_position, x[1::2], rtol=1e-7, atol=1e-9)
+        np.testing.assert_allclose(a.paddle_velocity, x[0::2], rtol=1e-7, atol=1e-9)
+        assert a.error == pytest.approx(t.ball_at_collision - x[-1], abs=1e-9)
+        assert a.control_cost == pytest.approx(t.control_penalty * u @ u, rel=1e-7, abs=1e-12)
+        if cc is not None:
+            qhat = estimate_next_attention(coordination_terms(t, cc), a.velocity_attention)
+            assert a.estimated_next_attention == pytest.approx(qhat, rel=1e-9, abs=1e-12)
 
 
 def test_single_path_zero_attention_at_the_rounding_edge():
@@ -112,9 +110,10 @@ def test_single_path_degenerate_opposing_paddle_is_a_result():
     from bimanual.attention import solve_attention
 
     t = TrackingTask(ball_position=0.4)
-    c = Coordination(damping=1e200, control_penalty=1.0, position=0.1)
-    a, b = solve_attention(t, c), solve_many([t], [c])[0]
+    cc = Coordination(damping=1e200, control_penalty=1.0, position=0.1)
+    a, b = solve_attention(t, cc), solve_many([t], [cc])[0]
     assert a.status == b.status
+    assert np.isfinite(a.cost)
 
 
 @pytest.mark.parametrize("zero", [False, True])
@@ -124,7 +123,6 @@ def test_error_terms_ldl_and_lu_paths_match_numpy(rng, zero, rank_deficient):
     w_i = 0) against the NumPy kernel (np.linalg.solve of rI + PW), w over 22 decades, P
     of full rank or singular (as for eq. 24 over the full horizon: m = N rows of N - 1
     inputs); and the gradient against central finite differences."""
-    from bimanual.attention import _compiled as c
     from bimanual.attention._kernel import error_terms
 
     m = 5
@@ -163,7 +161,6 @@ def test_error_terms_ldl_and_lu_paths_match_numpy(rng, zero, rank_deficient):
 
 def test_ldl_factor_refuses_overflowing_weights():
     """w so small that r / w_i overflows (or not finite) goes to the LU branch."""
-    from bimanual.attention import _compiled as c
 
     p = np.eye(3) + 0.5
     a = np.empty((3, 3))

@@ -1,0 +1,1200 @@
+r"""The upper-layer solver (paper §V-A): one interior-point method, written once per task.
+
+Problem (eq. 10, and eq. 24 with the separable coordination term of :func:`objective`)
+
+.. math:: \min_{0 \le w \le U} f(w) \quad \text{s.t.} \quad |E(w)| \le \varepsilon
+
+where ``w`` holds the free attention weights (attention space, see :mod:`._kernel`): the
+position weights ``q_p`` of the free steps and, for eq. (24), ``q_v[N]`` last.
+
+Method (per task)
+-----------------
+* **Zero attention.** For eq. (10), ``w = 0`` is optimal when ``|z_N| <= ε``.
+* **Start rule.** The feasible region "opens up to infinity" (paper §V-A): the smallest ``V``
+  on a geometric grid with ``|E(V d)| < 0.9 ε`` (and ``V < U``), for two profiles ``d``
+  (uniform, and halving away from the collision); the cheaper one wins. Candidates a norm
+  bound proves infeasible are rejected without a linear solve.
+* **Phase I.** When the grid finds no start (only with a bound ``U``, or when no input
+  reaches ``x_p[N]``): projected gradient descent of ``σE`` over the box from several starts;
+  a point with ``σE < ε`` gives a strictly feasible start on the segment from ``0`` to it
+  (bisection), otherwise the task is ``infeasible`` with the smallest ``|E|`` found.
+* **Barrier.** Newton's method on
+  ``f(w) - μ Σ[log w_i + log(U_i - w_i)] - μ[log(ε - E) + log(ε + E)]`` with the exact
+  Hessian of ``E``; indefinite curvature by absolute eigenvalues of the Jacobi-scaled
+  Hessian; fraction-to-the-boundary, a growth cap and Armijo backtracking (the paper's
+  "adaptive step size"). ``μ`` falls by ``MU_FACTOR`` when centred, never below half the
+  stage's gap target.
+* **KKT-Newton.** After a coarse barrier stage, primal-dual active-set Newton on the KKT
+  equations with the constraint written ``h = ε/(σE) - 1`` (either guess for its activity);
+  if that does not certify, the barrier to the full tolerance and Newton again.
+* **Coordination start (eq. 24).** The problem can have local minima on both sides of the
+  ball: a second start from the tracking optimum (eq. 10 on the same rows), with ``q_v[N]``
+  from a 1-D search, warm barrier; the cheaper certified point wins.
+
+Every routine is a plain Python function of arrays and scalars, compiled with numba
+(``cache=True``); ``NUMBA_DISABLE_JIT=1`` runs the same source as Python, and
+:func:`python_twin` gives the same source as Python within one process (used for a lone small
+task while nothing is compiled yet). Work arrays are preallocated per batch chunk (no
+allocation inside the iteration loops). One driver body, :func:`_solve_range`, serves single
+tasks, batches and rallies; :func:`solve_serial` and :func:`solve_parallel` call it on one
+thread or over chunks of tasks in parallel.
+
+Status codes: :data:`OPTIMAL`, :data:`INFEASIBLE`, :data:`NOT_CONVERGED` (mapped to
+:class:`bimanual.results.Status` in one place, :func:`bimanual.results.Status.from_code`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    _AS_PYTHON = bool(__bimanual_as_python__)  # type: ignore[name-defined]  # noqa: F821
+except NameError:  # the normal import: compiled
+    _AS_PYTHON = False
+
+if _AS_PYTHON:
+    def _jit(fn):
+        return fn
+
+    _jit_parallel = _jit
+    prange = range
+    _lq = __bimanual_lq__  # type: ignore[name-defined]  # noqa: F821
+else:
+    from numba import njit, prange
+
+    from .. import lq as _lq
+
+    _jit = njit(cache=True, nogil=True, error_model="numpy")
+    _jit_parallel = njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+
+__all__ = ["OPTIMAL", "INFEASIBLE", "NOT_CONVERGED", "settings", "solve_columns",
+           "solve_attention_space", "objective_value", "python_twin", "PARALLEL_MIN_BATCH",
+           "TASK_COLUMNS", "OPPOSING_COLUMNS"]
+
+OPTIMAL, INFEASIBLE, NOT_CONVERGED = 0, 1, 2
+
+#: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
+PARALLEL_MIN_BATCH = 64
+
+# settings vector (see :func:`settings`)
+_TOL, _COARSE, _MAXIT, _MUF, _CENT, _MU0, _MU0W, _ACT, _GAPT = range(9)
+
+# coordination vector: [gamma_left, gamma_right, alpha, beta, margin, estimate]
+COORD_SIZE = 6
+#: ``estimate`` entry of the coordination vector: ``q_hat = max(0, raw)`` (clamped) or the
+#: raw value (signed, so that ``q_hat^2`` also penalises a miss distance below ``ε_c``)
+ESTIMATE_CLAMPED, ESTIMATE_SIGNED = 0.0, 1.0
+
+
+def settings(tolerance: float, max_iterations: int, *, coarse: float = 1e-2,
+             mu_factor: float = 0.02, centred_factor: float = 1.0, mu0_factor: float = 1.0,
+             mu0_warm: float = 1e-2, active_fraction: float = 1e-2,
+             gap_target: float = 0.5) -> np.ndarray:
+    """The settings vector of the method.
+
+    ``tolerance``: relative barrier gap ``n μ / f`` of the final stage; ``coarse``: the gap at
+    which the KKT-Newton stage first takes over; ``mu_factor``: reduction of ``μ`` per
+    centred step; ``centred_factor``: centred when the Newton decrement² ``<= this · μ``;
+    ``mu0_factor`` (``mu0_warm``): initial ``μ = factor · f(w_0) / n`` for a cold (warm)
+    start; ``active_fraction``: ``|E|`` within this fraction of ``ε`` counts as active;
+    ``gap_target``: a reduction never goes below this fraction of the stage's gap target.
+    """
+    return np.array([max(tolerance, 1e-12), max(tolerance, coarse), float(max_iterations),
+                     mu_factor, centred_factor, mu0_factor, mu0_warm, active_fraction,
+                     gap_target])
+
+
+# ============================================================== dense kernel (eqs. 9, 11-16)
+
+
+@_jit
+def _lu_inplace(a, x, k):
+    """Solve ``a x = b`` in place by Gaussian elimination with partial pivoting: ``a``
+    (m, m) is overwritten, the first ``k`` columns of ``x`` hold ``b`` and receive the
+    solution. Returns ok."""
+    m = a.shape[0]
+    for c in range(m):
+        piv = c
+        best = abs(a[c, c])
+        for i in range(c + 1, m):
+            v = abs(a[i, c])
+            if v > best:
+                best = v
+                piv = i
+        if best == 0.0 or not np.isfinite(best):
+            return False
+        if piv != c:
+            for j in range(m):
+                t = a[c, j]
+                a[c, j] = a[piv, j]
+                a[piv, j] = t
+            for j in range(k):
+                t = x[c, j]
+                x[c, j] = x[piv, j]
+                x[piv, j] = t
+        inv = 1.0 / a[c, c]
+        for i in range(c + 1, m):
+            f = a[i, c] * inv
+            if f != 0.0:
+                for j in range(c + 1, m):
+                    a[i, j] -= f * a[c, j]
+                for j in range(k):
+                    x[i, j] -= f * x[c, j]
+    for c in range(m - 1, -1, -1):
+        for i in range(c + 1, m):
+            aci = a[c, i]
+            if aci != 0.0:
+                for j in range(k):
+                    x[c, j] -= aci * x[i, j]
+        d = a[c, c]
+        for j in range(k):
+            x[c, j] /= d
+    return True
+
+
+@_jit
+def _cholesky_solve(a, b, low, x):
+    """Solve ``a x = b`` for symmetric ``a`` into ``x`` (``low`` is scratch); False unless
+    ``a`` is positive definite with every pivot above ``1e-12`` times the largest diagonal
+    entry."""
+    m = a.shape[0]
+    dmax = 0.0
+    for i in range(m):
+        dmax = max(dmax, a[i, i])
+        x[i] = b[i]
+    for j in range(m):
+        s = a[j, j]
+        for k in range(j):
+            s -= low[j, k] * low[j, k]
+        if not (s > 1e-12 * dmax):
+            return False
+        ljj = math.sqrt(s)
+        low[j, j] = ljj
+        for i in range(j + 1, m):
+            t = a[i, j]
+            for k in range(j):
+                t -= low[i, k] * low[j, k]
+            low[i, j] = t / ljj
+    for i in range(m):
+        t = x[i]
+        for k in range(i):
+            t -= low[i, k] * x[k]
+        x[i] = t / low[i, i]
+    for i in range(m - 1, -1, -1):
+        t = x[i]
+        for k in range(i + 1, m):
+            t -= low[k, i] * x[k]
+        x[i] = t / low[i, i]
+    return True
+
+
+@_jit
+def _system(p, w, r, g):
+    """``g = rI + P W`` (the matrix of eq. 9 in attention space)."""
+    m = p.shape[0]
+    for i in range(m):
+        for j in range(m):
+            g[i, j] = p[i, j] * w[j]
+        g[i, i] += r
+
+
+@_jit
+def _ldl_factor(p, w, r, a):
+    """``H = P + r W^{-1} = L D L^T`` into the lower triangle of ``a``. For ``w > 0`` ``H`` is
+    positive definite (``P`` is a Gram matrix). Returns False (the caller then uses the
+    pivoted LU of ``rI + PW``) unless every ``w_i`` is finite and above 1e-300 with ``r/w_i``
+    finite, and every pivot is positive."""
+    m = w.shape[0]
+    for i in range(m):
+        d = r / w[i] if w[i] > 1e-300 else np.inf
+        if not (w[i] < np.inf and d < np.inf):
+            return False
+        for j in range(i):
+            a[i, j] = p[i, j]
+        a[i, i] = p[i, i] + d
+    for j in range(m):
+        dj = a[j, j]
+        for k in range(j):
+            dj -= a[j, k] * a[j, k] * a[k, k]
+        if not dj > 0.0:
+            return False
+        a[j, j] = dj
+        inv = 1.0 / dj
+        for i in range(j + 1, m):
+            t = a[i, j]
+            for k in range(j):
+                t -= a[i, k] * a[j, k] * a[k, k]
+            a[i, j] = t * inv
+    return True
+
+
+@_jit
+def _ldl_apply(a, x, k):
+    """Solve ``L D L^T y = b`` in place for the first ``k`` columns of ``x``."""
+    m = a.shape[0]
+    for i in range(m):
+        for c in range(i):
+            lic = a[i, c]
+            for j in range(k):
+                x[i, j] -= lic * x[c, j]
+    for i in range(m):
+        inv = 1.0 / a[i, i]
+        for j in range(k):
+            x[i, j] *= inv
+    for i in range(m - 1, -1, -1):
+        for c in range(i + 1, m):
+            lci = a[c, i]
+            for j in range(k):
+                x[i, j] -= lci * x[c, j]
+
+
+@_jit
+def _error(p, z, w, r, ie, g, x):
+    """``E(w) = r [(rI + PW)^{-1} z]_ie`` (eq. 11); NaN when the system is singular.
+
+    For ``w > 0``, ``rI + PW = (P + r W^{-1}) W``: ``E = r y_ie / w_ie`` with
+    ``(P + r W^{-1}) y = z`` (LDL^T). Otherwise the pivoted LU of ``rI + PW``. ``g`` (m, m)
+    and ``x`` (m, >= 1) are scratch."""
+    for i in range(z.shape[0]):
+        x[i, 0] = z[i]
+    if _ldl_factor(p, w, r, g):
+        _ldl_apply(g, x, 1)
+        return r * x[ie, 0] / w[ie]
+    _system(p, w, r, g)
+    if not _lu_inplace(g, x, 1):
+        return np.nan
+    return r * x[ie, 0]
+
+
+@_jit
+def _error_terms(p, z, w, r, ie, g, x, e, kmat, grad, hess):
+    """``E``, ``dE/dw`` (into ``grad``), ``d2E/dw2`` (into ``hess``) and ok (see
+    :mod:`._kernel`): with ``e = r (rI + PW)^{-1} z``, ``K = (rI + PW)^{-1} P`` and
+    ``k = K e_N``, ``dE/dw_j = -e_j k_j`` and ``d2E/dw_i dw_j = K_ij (k_i e_j + e_i k_j)`` —
+    the gradient of eq. (16) without ``Q_p^{-1}`` (reading note 8)."""
+    m = z.shape[0]
+    for i in range(m):
+        x[i, 0] = z[i]
+        for j in range(m):
+            x[i, j + 1] = p[i, j]
+    if _ldl_factor(p, w, r, g):
+        _ldl_apply(g, x, m + 1)
+        ok = True
+        for i in range(m):
+            iw = 1.0 / w[i]
+            e[i] = r * x[i, 0] * iw
+            for j in range(m):
+                x[i, j + 1] *= iw
+    else:
+        _system(p, w, r, g)
+        ok = _lu_inplace(g, x, m + 1)
+        for i in range(m):
+            e[i] = r * x[i, 0]
+    for i in range(m):
+        for j in range(m):
+            kmat[i, j] = 0.5 * (x[i, j + 1] + x[j, i + 1])
+    for i in range(m):
+        grad[i] = -e[i] * kmat[i, ie]
+    for i in range(m):
+        for j in range(m):
+            hess[i, j] = kmat[i, j] * (kmat[i, ie] * e[j] + e[i] * kmat[j, ie])
+    return e[ie], ok
+
+
+# ============================================================== objective (eqs. 10, 19-24)
+
+
+@_jit
+def _estimate(qv, coord):
+    r"""``\hat q_{pL}`` of eq. (20) and its first two derivatives in ``q_v = q_vR[N]``.
+
+    .. math:: μ = \frac{q_v}{γ_R + q_v},\quad z_{pL} = α + βμ,\quad
+              \hat q_{pL} = γ_L(|z_{pL}|/ε_c - 1)
+
+    clamped at 0 (reading note 3) unless ``coord[5]`` is :data:`ESTIMATE_SIGNED`."""
+    gl, gr, al, be, mc = coord[0], coord[1], coord[2], coord[3], coord[4]
+    mu = qv / (gr + qv)  # eq. (19)
+    dmu = gr / (gr + qv) ** 2
+    d2mu = -2.0 * gr / (gr + qv) ** 3
+    zl = al + be * mu
+    raw = gl * (abs(zl) / mc - 1.0)  # eq. (20)
+    if raw > 0 or coord[5] == ESTIMATE_SIGNED:
+        sg = 1.0 if zl > 0 else (-1.0 if zl < 0 else 0.0)
+        dq = gl * sg * be / mc
+        return raw, dq * dmu, dq * d2mu
+    return 0.0, 0.0, 0.0
+
+
+@_jit
+def _objective(w, coord, has, g, h):
+    """``f(w) = Σ w_i^2 (+ \\hat q_{pL}(w_v)^2)``; ``∇f`` into ``g``, ``diag ∇²f`` into ``h``."""
+    m = w.shape[0]
+    f = 0.0
+    for i in range(m):
+        f += w[i] * w[i]
+        g[i] = 2.0 * w[i]
+        h[i] = 2.0
+    if has:
+        qhat, d1, d2 = _estimate(w[m - 1], coord)
+        f += qhat * qhat
+        g[m - 1] += 2.0 * qhat * d1
+        h[m - 1] += 2.0 * d1 * d1 + 2.0 * qhat * d2
+    return f
+
+
+@_jit
+def objective_value(w, coord, has):
+    """``f(w)`` alone (allocates its scratch; not for inner loops)."""
+    m = w.shape[0]
+    return _objective(w, coord, has, np.empty(m), np.empty(m))
+
+
+# ============================================================== workspace
+
+
+# per-chunk work arrays (allocated once per chunk of tasks, reused by every task)
+_G, _XK, _X1, _E, _KM, _GE, _HE, _GF, _HF, _GR, _HS0, _DSC, _HS, _GS, _LOW, _Y, _ST, \
+    _WN, _G2, _H2, _JAC, _RHS, _LG, _GH, _HH, _WFIX, _MOVE, _WA, _WNT, _FREE, _BF, \
+    _TP, _TZ, _TU, _TC, _TW0, _TWA, _TWT, _TW0B, _TWB, _TWO, _PW = range(42)
+
+
+@_jit
+def _workspace(m):
+    n1 = m + 1
+    return (np.empty((m, m)), np.empty((m, m + 1)), np.empty((m, 1)), np.empty(m),
+            np.empty((m, m)), np.empty(m), np.empty((m, m)), np.empty(m), np.empty(m),
+            np.empty(m), np.empty((m, m)), np.empty(m), np.empty((m, m)), np.empty(m),
+            np.empty((m, m)), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+            np.empty(m), np.empty((n1, n1)), np.empty((n1, 1)), np.empty(m), np.empty(m),
+            np.empty((m, m)), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+            np.empty(m, dtype=np.bool_), np.empty(1),
+            np.empty((m, m)), np.empty(m), np.empty(m), np.empty(COORD_SIZE), np.empty(m),
+            np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m))
+
+
+# ============================================================== barrier
+
+
+@_jit
+def _log_terms(w, u, err, eps):
+    """``Σ log w_i + Σ log(u_i - w_i) + log(ε - E) + log(ε + E)``, NaN outside the interior;
+    one log per ~1e100 of range."""
+    s = 0.0
+    prod = 1.0
+    for i in range(w.shape[0] + 1):
+        if i < w.shape[0]:
+            a = w[i]
+            b = u[i] - w[i] if np.isfinite(u[i]) else 1.0
+        else:
+            a = eps - err
+            b = eps + err
+        if not (a > 0.0 and b > 0.0):
+            return np.nan
+        for v in (a, b):
+            if 1e-100 < v < 1e100:
+                prod *= v
+                if not 1e-100 < prod < 1e100:
+                    s += math.log(prod)
+                    prod = 1.0
+            else:
+                s += math.log(v)
+    return s + math.log(prod)
+
+
+@_jit
+def _barrier_value(f, logs, mu):
+    v = f - mu * logs
+    return v if np.isfinite(v) else np.inf
+
+
+@_jit
+def _n_barrier(u):
+    nb = u.shape[0] + 2
+    for i in range(u.shape[0]):
+        if np.isfinite(u[i]):
+            nb += 1
+    return nb
+
+
+@_jit
+def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount):
+    """One task along the central path, ``w`` updated in place; returns (mu, iterations).
+    With ``hist.shape[0] > 0`` every iterate is appended to ``hist`` (``hcount[0]`` rows)."""
+    m = w.shape[0]
+    nb = _n_barrier(u)
+    max_iter = int(cfg[_MAXIT])
+    gf, hf, ge, he = ws[_GF], ws[_HF], ws[_GE], ws[_HE]
+    grad, hess, dsc, hs, gs = ws[_GR], ws[_HS0], ws[_DSC], ws[_HS], ws[_GS]
+    y, step, wn = ws[_Y], ws[_ST], ws[_WN]
+    g0, xk, e0, km, g2, h2, x1, low = (ws[_G], ws[_XK], ws[_E], ws[_KM], ws[_G2], ws[_H2],
+                                       ws[_X1], ws[_LOW])
+    stalls = 0
+    it = 0
+    have_logs = False
+    logs = 0.0
+    logs_n = 0.0
+    for _ in range(max_iter):
+        if hist.shape[0] > 0 and hcount[0] < hist.shape[0]:
+            for i in range(m):
+                hist[hcount[0], i] = w[i]
+            hcount[0] += 1
+        f = _objective(w, coord, has, gf, hf)
+        err, ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, ge, he)
+        if not ok or not np.isfinite(err):
+            break
+        dlo = eps - err
+        dhi = eps + err
+        c1 = mu * (1.0 / dlo - 1.0 / dhi)
+        c2 = mu * (1.0 / dlo**2 + 1.0 / dhi**2)
+        for i in range(m):
+            gap = u[i] - w[i] if np.isfinite(u[i]) else np.inf
+            grad[i] = gf[i] - mu * (1.0 / w[i] - 1.0 / gap) + mu * ge[i] * (
+                1.0 / dlo - 1.0 / dhi)
+            for j in range(m):
+                hess[i, j] = c1 * he[i, j] + c2 * ge[i] * ge[j]
+            hess[i, i] += hf[i] + mu * (1.0 / w[i] ** 2 + 1.0 / gap**2)
+        sick = False
+        for i in range(m):
+            dsc[i] = 1.0 / math.sqrt(max(abs(hess[i, i]), 1e-300))
+            if not np.isfinite(grad[i]):
+                sick = True
+        for i in range(m):
+            for j in range(m):
+                hs[i, j] = hess[i, j] * dsc[i] * dsc[j]
+                if not np.isfinite(hs[i, j]):
+                    sick = True
+        if sick:
+            break
+        for i in range(m):
+            gs[i] = grad[i] * dsc[i]
+        if _cholesky_solve(hs, gs, low, y):  # positive definite: the plain Newton step
+            for i in range(m):
+                step[i] = -y[i] * dsc[i]
+        else:  # indefinite: absolute eigenvalues of the scaled Hessian
+            lam_e, vec = np.linalg.eigh(hs)
+            lmax = 0.0
+            for i in range(m):
+                lmax = max(lmax, abs(lam_e[i]))
+            proj = vec.T @ gs
+            for i in range(m):
+                proj[i] /= max(abs(lam_e[i]), 1e-12 * lmax)
+            sv = vec @ proj
+            for i in range(m):
+                step[i] = -sv[i] * dsc[i]
+        dec = 0.0
+        for i in range(m):
+            dec -= grad[i] * step[i]
+        it += 1
+        centred = dec <= cfg[_CENT] * mu
+        if centred and nb * mu <= tol * max(f, 1e-300):
+            break
+        if stalls >= 3:
+            break
+        mu_ls = mu
+        if centred:  # never below half the stage's gap target
+            mu = max(mu * cfg[_MUF], cfg[_GAPT] * tol * max(f, 1e-300) / nb)
+        tmax = 1.0
+        wmean = 0.0
+        for i in range(m):
+            wmean += w[i]
+        wmean /= m
+        for i in range(m):
+            if step[i] < 0:
+                tmax = min(tmax, 0.995 * (-w[i] / step[i]))
+            elif step[i] > 0:
+                if np.isfinite(u[i]):
+                    tmax = min(tmax, 0.995 * ((u[i] - w[i]) / step[i]))
+                tmax = min(tmax, 1e3 * max(w[i], wmean) / step[i])
+        if not have_logs:
+            logs = _log_terms(w, u, err, eps)
+        phi0 = _barrier_value(f, logs, mu_ls)
+        t = tmax
+        accepted = False
+        for _ls in range(60):
+            pos = True
+            for i in range(m):
+                wn[i] = w[i] + t * step[i]
+                if wn[i] <= 0.0:
+                    pos = False
+            if pos:
+                fn = _objective(wn, coord, has, g2, h2)
+                en = _error(p, z, wn, r, ie, g0, x1)
+                if abs(en) < eps:
+                    logs_n = _log_terms(wn, u, en, eps)
+                    phin = _barrier_value(fn, logs_n, mu_ls)
+                    if phin <= phi0 - 1e-4 * t * dec:
+                        accepted = True
+                        break
+            t *= 0.5
+        if accepted:
+            for i in range(m):
+                w[i] = wn[i]
+            logs = logs_n
+            have_logs = True
+            stalls = 0
+        else:
+            stalls += 1
+            mu *= 0.1
+    return mu, it
+
+
+# ============================================================== KKT-Newton
+
+
+@_jit
+def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, ws):
+    """Primal-dual active-set Newton on the KKT equations of
+    ``min f  s.t.  h(w) = ε/(σE) - 1 >= 0, 0 <= w <= U`` from ``w0`` (the constraint active
+    or not); an entry is held at a bound when the bound-constrained Newton predictor lies
+    beyond it (Hintermüller, Ito & Kunisch, SIAM J. Optim. 13, 2002). ``h`` is affine in
+    ``q_p[N]`` alone in one dimension, so this converges in a few steps near the optimum.
+    The iterate is ``ws[_WNT]``. Returns (lam, converged, iterations)."""
+    m = w0.shape[0]
+    w = ws[_WNT]
+    gf, hf, ge, he = ws[_GF], ws[_HF], ws[_GE], ws[_HE]
+    gh, hh, lg, wfix, move, free = ws[_GH], ws[_HH], ws[_LG], ws[_WFIX], ws[_MOVE], ws[_FREE]
+    jac, rhs = ws[_JAC], ws[_RHS]
+    g0, xk, e0, km = ws[_G], ws[_XK], ws[_E], ws[_KM]
+    for i in range(m):
+        w[i] = min(max(w0[i], 0.0), u[i])
+    nu = 0.0
+    first = True
+    its = 0
+    for _ in range(max_iter):
+        _objective(w, coord, has, gf, hf)
+        err, ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, ge, he)
+        if not ok:
+            return 0.0, False, its
+        se = sigma * err
+        if active and se <= 0:
+            return 0.0, False, its
+        se_s = se if active else 1.0
+        on = 1.0 if active else 0.0
+        h = eps / se_s - 1.0 if active else 0.0
+        a1 = eps / se_s**2 * sigma * on
+        a2 = 2.0 * eps / se_s**3 * on
+        for i in range(m):
+            gh[i] = -a1 * ge[i]
+            for j in range(m):
+                hh[i, j] = -a1 * he[i, j] + a2 * ge[i] * ge[j]
+        if first:
+            if active and abs(gh[ie]) > 0:
+                nu = max(gf[ie] / gh[ie], 0.0)
+            else:
+                nu = 0.0
+            first = False
+        for i in range(m):
+            lg[i] = gf[i] - nu * gh[i]
+        for i in range(m):
+            curv = hf[i] - nu * hh[i, i]
+            if not curv > 1e-12 * hf[i]:  # non-positive curvature: use f's
+                curv = hf[i]
+            pred = w[i] - lg[i] / curv
+            if pred <= 0.0:
+                free[i] = False
+                wfix[i] = 0.0
+            elif np.isfinite(u[i]) and pred >= u[i]:
+                free[i] = False
+                wfix[i] = u[i]
+            else:
+                free[i] = True
+                wfix[i] = w[i]
+        scale = 1e-300
+        for i in range(m):
+            scale = max(scale, abs(gf[i]), 2.0 * abs(w[i]))
+        res = abs(h)
+        allpos = True
+        for i in range(m):
+            if w[i] <= 0:
+                s = max(-lg[i], 0.0)
+            elif np.isfinite(u[i]) and w[i] >= u[i]:
+                s = max(lg[i], 0.0)
+            else:
+                s = abs(lg[i])
+            res = max(res, s / scale)
+            if w[i] < 0:
+                allpos = False
+        if res <= tol and nu >= 0 and allpos and (active or abs(err) <= eps):
+            lam = nu * eps / se_s**2 if active else 0.0
+            return lam, True, its
+        for i in range(m + 1):
+            rhs[i, 0] = 0.0
+            for j in range(m + 1):
+                jac[i, j] = 0.0
+        for i in range(m):
+            move[i] = 0.0 if free[i] else wfix[i] - w[i]
+        for i in range(m):
+            if free[i]:
+                hm = 0.0
+                for j in range(m):
+                    hij = -nu * hh[i, j] + (hf[i] if i == j else 0.0)
+                    if free[j]:
+                        jac[i, j] = hij
+                    hm += hij * move[j]
+                if active:
+                    jac[i, m] = -gh[i]
+                rhs[i, 0] = -lg[i] - hm
+            else:
+                jac[i, i] = 1.0
+                rhs[i, 0] = move[i]
+        if active:
+            c = h
+            for j in range(m):
+                c += gh[j] * move[j]
+                if free[j]:
+                    jac[m, j] = -gh[j]
+            rhs[m, 0] = c
+        else:
+            jac[m, m] = 1.0
+            rhs[m, 0] = 0.0
+        ok2 = _lu_inplace(jac, rhs, 1)
+        its += 1
+        if not ok2:
+            return 0.0, False, its
+        for i in range(m):
+            v = w[i] + rhs[i, 0]
+            if not np.isfinite(v):
+                return 0.0, False, its
+            w[i] = min(max(v, 0.0), u[i])
+        nu = nu + rhs[m, 0] if active else 0.0
+    return 0.0, False, its
+
+
+@_jit
+def _newton_either(p, z, r, eps, u, ie, coord, has, w, cfg, ws):
+    """Newton from ``w`` with the likelier activity guess (``|E|`` within ``active_fraction``
+    of ``ε``), then the other. Returns (lam, converged, iterations)."""
+    err = _error(p, z, w, r, ie, ws[_G], ws[_X1])
+    sigma = 1.0 if err >= 0 else -1.0
+    active = (eps - abs(err)) <= cfg[_ACT] * eps
+    lam, conv, it = _newton(p, z, r, eps, u, ie, coord, has, w, active, sigma, 30, 1e-12, ws)
+    if conv:
+        return lam, True, it
+    lam2, conv2, it2 = _newton(p, z, r, eps, u, ie, coord, has, w, not active, sigma, 30,
+                               1e-12, ws)
+    return lam2, conv2, it + it2
+
+
+@_jit
+def _kkt_residual(p, z, r, eps, u, ie, coord, has, w, lam, ws):
+    """(f, E, relative KKT residual) of ``min f  s.t. |E| <= ε, 0 <= w <= U`` at ``(w, λ)``
+    (``λ`` the multiplier of ``σE - ε <= 0``): the largest of the bound-projected
+    stationarity relative to ``max(|∇f|, |λ∇E|, 2|w|)``, the relative infeasibility, the
+    complementarity and the sign of ``λ``."""
+    m = w.shape[0]
+    gf, ge = ws[_GF], ws[_GE]
+    f = _objective(w, coord, has, gf, ws[_HF])
+    err, _ok = _error_terms(p, z, w, r, ie, ws[_G], ws[_XK], ws[_E], ws[_KM], ge, ws[_HE])
+    sigma = 1.0 if err >= 0 else -1.0
+    scale = 1e-12
+    wmax = 1e-300
+    gemax = 0.0
+    for i in range(m):
+        scale = max(scale, abs(gf[i]), abs(lam * ge[i]), 2.0 * abs(w[i]))
+        wmax = max(wmax, w[i])
+        gemax = max(gemax, abs(ge[i]))
+    stat = 0.0
+    for i in range(m):
+        lg = gf[i] + lam * sigma * ge[i]
+        if w[i] <= 1e-9 * wmax:
+            s = max(-lg, 0.0)
+        elif np.isfinite(u[i]) and w[i] >= u[i] * (1 - 1e-9):
+            s = max(lg, 0.0)
+        else:
+            s = abs(lg)
+        stat = max(stat, s)
+    res = stat / scale
+    res = max(res, max(abs(err) - eps, 0.0) / eps)
+    res = max(res, lam * max(eps - abs(err), 0.0) * gemax / scale)
+    res = max(res, max(-lam, 0.0))
+    return f, err, res
+
+
+@_jit
+def _certified(ok, kkt, err, eps):
+    """Accepted as optimal: converged, relative KKT residual <= 1e-6 and |E| <= ε."""
+    return ok and kkt <= 1e-6 and abs(err) <= eps * (1 + 1e-9)
+
+
+@_jit
+def _two_stage(p, z, r, eps, u, ie, coord, has, w0, mu0_factor, cfg, ws, wout, hist, hcount):
+    """Barrier to the coarse gap, KKT-Newton; if not converged the barrier to the full
+    tolerance and KKT-Newton again. The point goes into ``wout``. Returns
+    (lam, certified, iterations, f, E, kkt)."""
+    m = w0.shape[0]
+    nb = _n_barrier(u)
+    f0 = _objective(w0, coord, has, ws[_G2], ws[_H2])
+    mu = mu0_factor * max(f0, 1e-12) / nb
+    wa = ws[_WA]
+    for i in range(m):
+        wa[i] = w0[i]
+    mu1, it1 = _barrier(p, z, r, eps, u, ie, coord, has, wa, mu, cfg[_COARSE], cfg, ws,
+                        hist, hcount)
+    lam, conv, itn = _newton_either(p, z, r, eps, u, ie, coord, has, wa, cfg, ws)
+    its = it1 + itn
+    src = ws[_WNT]
+    if not conv:
+        _mu2, it2 = _barrier(p, z, r, eps, u, ie, coord, has, wa, mu1, cfg[_TOL], cfg, ws,
+                             hist, hcount)
+        lam, conv3, it3 = _newton_either(p, z, r, eps, u, ie, coord, has, wa, cfg, ws)
+        its += it2 + it3
+        f2 = _objective(wa, coord, has, ws[_G2], ws[_H2])
+        f3 = _objective(ws[_WNT], coord, has, ws[_G2], ws[_H2])
+        conv = conv3 and f3 <= f2 * (1 + 1e-9) + 1e-300
+        if not conv:
+            src = wa
+            lam = 0.0
+    for i in range(m):
+        wout[i] = src[i]
+    f, err, kkt = _kkt_residual(p, z, r, eps, u, ie, coord, has, wout, lam, ws)
+    return lam, _certified(conv, kkt, err, eps), its, f, err, kkt
+
+
+# ============================================================== starts
+
+
+@_jit
+def _try_start(p, z, r, eps, ie, k, v, best, best_f, w, g, x, v_min):
+    """Candidate ``v * profile_k``: True when strictly feasible (``|E| < 0.9 ε``); kept in
+    ``best`` when also cheaper than ``best_f[0]``. Below ``v_min`` it is known infeasible."""
+    if v < v_min:
+        return False
+    m = z.shape[0]
+    f = 0.0
+    for i in range(m):
+        prof = 1.0 if k == 0 else max(0.5 ** abs(i - ie), 0.5**60)
+        w[i] = v * prof
+        f += w[i] * w[i]
+    if abs(_error(p, z, w, r, ie, g, x)) < 0.9 * eps:
+        if f < best_f[0]:
+            best_f[0] = f
+            for i in range(m):
+                best[i] = w[i]
+        return True
+    return False
+
+
+@_jit
+def _start_rule(p, z, r, eps, u, ie, best, ws):
+    """The strictly feasible start (see the module docstring) into ``best``; NaN if none."""
+    m = z.shape[0]
+    for i in range(m):
+        best[i] = np.nan
+    scale = r / max(p[ie, ie], 1e-12 * r)  # the 1-D attention scale γ of eq. (20)
+    umin = np.inf
+    for i in range(m):
+        umin = min(umin, u[i])
+    best_f = ws[_BF]
+    best_f[0] = np.inf
+    wn, g0, x1 = ws[_WN], ws[_G], ws[_X1]
+    # |E(w) - z_ie| <= ||P|| max(w) ||z|| / r for w >= 0, and both profiles peak at 1: a
+    # candidate v * profile with v below (|z_ie| - 0.9 ε) r / (||P||_F ||z||), halved against
+    # rounding, cannot be strictly feasible (rejected without a linear solve)
+    pf = 0.0
+    zn = 0.0
+    for i in range(m):
+        zn += z[i] * z[i]
+        for j in range(m):
+            pf += p[i, j] * p[i, j]
+    need = abs(z[ie]) - 0.9 * eps
+    den = math.sqrt(pf) * math.sqrt(zn)
+    v_min = 0.5 * need * r / den if need > 0.0 and den > 0.0 else 0.0
+    for k in range(2):
+        found = False
+        for x in range(-8, 14):
+            if _try_start(p, z, r, eps, ie, k, min(scale * 10.0**x, 0.9 * umin), best,
+                          best_f, wn, g0, x1, v_min):
+                found = True
+                break
+        if not found and np.isfinite(umin):
+            for frac in (0.99, 0.999):
+                if _try_start(p, z, r, eps, ie, k, frac * umin, best, best_f, wn, g0, x1,
+                              v_min):
+                    break
+
+
+@_jit
+def _phase_one(p, z, r, eps, u, ie, wbest, ws):
+    """Phase I: projected gradient descent of ``σE`` (``σ = sign z_N``) over the box
+    ``[0, U]`` from several starts (the box corner, half of it, all of ``U`` at ``t = N``,
+    the geometric profile, seeded interior points). ``E`` is continuous and ``E(0) = z_N``,
+    so a point with ``σE < ε`` has a strictly feasible point on its segment to ``0``
+    (bisection). Returns the smallest ``|E|`` found; the best point is in ``wbest`` (a
+    strictly feasible one when the returned value is below ``0.9 ε``)."""
+    m = z.shape[0]
+    sigma = 1.0 if z[ie] >= 0 else -1.0
+    scale = r / max(p[ie, ie], 1e-300)
+    ub = ws[_TWT]  # the box (1e12 times the 1-D scale where unbounded)
+    for i in range(m):
+        ub[i] = u[i] if np.isfinite(u[i]) else 1e12 * scale
+    w, gf, gh, wn = ws[_TWA], ws[_GF], ws[_GE], ws[_WN]
+    g0, xk, e0, km, he, x1 = ws[_G], ws[_XK], ws[_E], ws[_KM], ws[_HE], ws[_X1]
+    e_best = abs(z[ie])
+    for i in range(m):
+        wbest[i] = 0.0
+    seed = 12345
+    for start in range(10):
+        for i in range(m):
+            if start == 0:
+                w[i] = ub[i]
+            elif start == 1:
+                w[i] = 0.5 * ub[i]
+            elif start == 2:
+                w[i] = ub[i] if i == ie else 0.0
+            elif start == 3:
+                w[i] = max(0.5 ** abs(i - ie), 0.5**60) * ub[i]
+            else:
+                seed = (seed * 1103515245 + 12345) % 2147483648
+                w[i] = (seed / 2147483648.0) * ub[i]
+        err, _ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, gh, he)
+        step = 1.0
+        for _it in range(200):
+            if not np.isfinite(err):
+                break
+            if abs(err) < e_best:
+                e_best = abs(err)
+                for i in range(m):
+                    wbest[i] = w[i]
+            if sigma * err < 0.5 * eps:
+                break
+            # projected gradient in the box-scaled variables s = w / ub
+            gnorm = 0.0
+            for i in range(m):
+                gf[i] = sigma * gh[i] * ub[i]
+                free = not ((w[i] <= 0.0 and gf[i] > 0) or (w[i] >= ub[i] and gf[i] < 0))
+                if free:
+                    gnorm += gf[i] * gf[i]
+            if not gnorm > 0.0:
+                break
+            moved = False
+            for _ls in range(40):
+                for i in range(m):
+                    wn[i] = min(max(w[i] - step * gf[i] * ub[i] / math.sqrt(gnorm), 0.0),
+                                ub[i])
+                en = _error(p, z, wn, r, ie, g0, x1)
+                if np.isfinite(en) and sigma * en < sigma * err - 1e-4 * step * math.sqrt(
+                        gnorm) * 1e-3:
+                    moved = True
+                    break
+                step *= 0.5
+            if not moved:
+                break
+            for i in range(m):
+                w[i] = wn[i]
+            err, _ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, gh, he)
+            step = min(2.0 * step, 1.0)
+        if np.isfinite(err) and abs(err) < e_best:
+            e_best = abs(err)
+            for i in range(m):
+                wbest[i] = w[i]
+        if sigma * err < 0.9 * eps:
+            # bisection on the segment t * w for sigma * E(t w) in (-0.5 eps, 0.5 eps)
+            lo, hi = 0.0, 1.0
+            for _b in range(200):
+                mid = 0.5 * (lo + hi)
+                for i in range(m):
+                    wn[i] = mid * w[i]
+                em = _error(p, z, wn, r, ie, g0, x1)
+                if abs(em) < 0.5 * eps:
+                    break
+                if sigma * em > 0:
+                    lo = mid
+                else:
+                    hi = mid
+            for i in range(m):
+                wbest[i] = max(wn[i], 1e-12 * max(wn[ie], 1e-300))
+            return abs(_error(p, z, wbest, r, ie, g0, x1))
+    return e_best
+
+
+@_jit
+def _coordination_start(p, z, r, eps, u, ie, coord, w, best, ws):
+    """Second start of eq. (24): the tracking optimum ``w`` scaled by 1.05, 1.5 or 4, with
+    ``q_v[N]`` from a geometric grid of 25 values around ``γ_R``; the cheapest strictly
+    feasible candidate goes into ``best`` (NaN if none)."""
+    m = z.shape[0]
+    for i in range(m):
+        best[i] = np.nan
+    best_f = np.inf
+    gr = coord[1]
+    cand, g2, h2, g0, x1 = ws[_WN], ws[_G2], ws[_H2], ws[_G], ws[_X1]
+    grows = (1.05, 1.5, 4.0)
+    for gi in range(3):
+        for k in range(25):
+            g = 10.0 ** (-3.0 + 6.0 * k / 24.0)
+            for i in range(m):
+                cand[i] = min(w[i] * grows[gi], 0.9 * u[i])
+            cand[m - 1] = min(g * gr, 0.9 * u[m - 1])
+            f = _objective(cand, coord, True, g2, h2)
+            if not f < best_f:
+                continue  # cannot win: skip the linear solve of E
+            err = _error(p, z, cand, r, ie, g0, x1)
+            if abs(err) < 0.9 * eps:
+                best_f = f
+                for i in range(m):
+                    best[i] = cand[i]
+
+
+# ============================================================== one task
+
+
+@_jit
+def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
+    """The whole method for one task (see the module docstring); the point goes into
+    ``wout``. Returns (status, lam, iterations, f, E, kkt)."""
+    m = z.shape[0]
+    if not has and abs(z[ie]) <= eps:  # eq. (10): q = 0 is optimal
+        for i in range(m):
+            wout[i] = 0.0
+        return OPTIMAL, 0.0, 0, 0.0, z[ie], 0.0
+    w0 = ws[_TW0]
+    _start_rule(p, z, r, eps, u, ie, w0, ws)
+    if np.isnan(w0[0]):
+        if p[ie, ie] > 0.0:
+            e1 = _phase_one(p, z, r, eps, u, ie, w0, ws)
+        else:  # no input reaches x_p[N] (N = 2): E = z_N whatever the attention
+            e1 = abs(z[ie])
+            for i in range(m):
+                w0[i] = 0.0
+        if not e1 < 0.9 * eps:
+            for i in range(m):  # entries with no effect on E are reported as 0
+                wout[i] = w0[i] if p[i, i] > 0.0 else 0.0
+            f = _objective(wout, coord, has, ws[_G2], ws[_H2])
+            return INFEASIBLE, 0.0, 0, f, _error(p, z, wout, r, ie, ws[_G], ws[_X1]), 0.0
+    wa = ws[_TWA]
+    la, oka, ia, fa, ea, ka = _two_stage(p, z, r, eps, u, ie, coord, has, w0, cfg[_MU0],
+                                         cfg, ws, wa, hist, hcount)
+    if has:
+        # second start: the tracking optimum on the same rows, then the 1-D q_v[N] search
+        wt = ws[_TWT]
+        for j in range(m):
+            wt[j] = 0.0
+        track_ok = True
+        if abs(z[ie]) > eps:  # else q = 0 is the tracking optimum
+            _lt, okt, _it, _ft, _et, _kt = _two_stage(p, z, r, eps, u, ie, coord, False, w0,
+                                                      cfg[_MU0], cfg, ws, wt, hist[:0],
+                                                      hcount)
+            track_ok = okt
+        if track_ok:
+            tiny = 1e-6 * r / max(p[ie, ie], 1e-12 * r)
+            for j in range(m):
+                wt[j] = max(wt[j], tiny)
+            w0b, wb = ws[_TW0B], ws[_TWB]
+            _coordination_start(p, z, r, eps, u, ie, coord, wt, w0b, ws)
+            if not np.isnan(w0b[0]):
+                lb, okb, ib, fb, eb, kb = _two_stage(p, z, r, eps, u, ie, coord, True, w0b,
+                                                     cfg[_MU0W], cfg, ws, wb, hist[:0],
+                                                     hcount)
+                if okb and (not oka or fb < fa):
+                    for j in range(m):
+                        wout[j] = wb[j]
+                    return OPTIMAL, lb, ib, fb, eb, kb
+    for j in range(m):
+        wout[j] = wa[j]
+    return (OPTIMAL if oka else NOT_CONVERGED), la, ia, fa, ea, ka
+
+
+# ============================================================== drivers
+
+# task columns (b, 8): the receiving paddle and its flight
+TASK_COLUMNS = ("damping", "control_penalty", "margin", "max_attention", "paddle_velocity",
+                "paddle_position", "ball_position", "ball_velocity")
+# opposing columns (b, 6): damping, control penalty, x_pL[N], ε_c, centering, estimate
+OPPOSING_COLUMNS = ("damping", "control_penalty", "position", "margin", "centering",
+                    "estimate")
+_OUT_F = ("multiplier", "objective", "error", "kkt", "estimate")
+
+
+@_jit
+def _assemble(n, k, has, tc, oc, rows, p, z, u, coord):
+    """Attention-space data of one task from the closed forms of :mod:`bimanual.lq`:
+    ``rows`` ``C`` (eq. 4), ``P = C C^T``, the zero-input errors ``z`` (eqs. 3, 9), the bounds
+    ``u`` and, with coordination, the scalars of eqs. (17)-(20) in ``coord``."""
+    m = z.shape[0]
+    d, r, v1, p1, y1, vy = tc[0], tc[1], tc[4], tc[5], tc[6], tc[7]
+    _lq.attention_rows(n, k, d, has, rows)
+    for a in range(k):  # z_p[t] = e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]
+        t = n - k + 1 + a
+        z[a] = y1 + (t - 1) * vy - _lq.free_response(d, v1, p1, t - 1)[1]
+    for a in range(m):
+        u[a] = tc[3]
+        for c in range(m):
+            s = 0.0
+            for j in range(n - 1):
+                s += rows[a, j] * rows[c, j]
+            p[a, c] = s
+    if has:
+        y_n = y1 + (n - 1) * vy
+        cd, cr, cx, cm, cc = oc[0], oc[1], oc[2], oc[3], oc[4]
+        v_o = _lq.free_response(d, v1, p1, n - 1)[0]  # eq. (19): e_v^T A^{N-1} x_R[1]
+        v_d = (cc * cx - y_n) / n - vy  # eq. (18) with centering (reading note 4)
+        z[k] = v_d - v_o
+        k_pl = 0.0
+        k_vr = 0.0
+        for j in range(n - 1):
+            k_pl += _lq.decay_drift(cd, j)[1] ** 2  # b_pL[N]^T b_pL[N]
+            k_vr += _lq.decay_drift(d, j)[0] ** 2  # b_vR[N]^T b_vR[N]
+        kappa1 = y_n - cx  # eq. (20)
+        kappa2 = vy + v_o
+        coord[0] = cr / k_pl  # γ_L
+        coord[1] = r / k_vr  # γ_R
+        coord[2] = kappa1 + n * kappa2  # z_pL(μ) = α + β μ
+        coord[3] = cc * cx - y_n - n * vy - n * v_o
+        coord[4] = cm
+        coord[5] = oc[5]
+    else:
+        for a in range(COORD_SIZE):
+            coord[a] = 0.0
+
+
+@_jit
+def _solve_range(lo, hi, n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, out_u, out_v,
+                 out_x):
+    """Tasks ``lo..hi-1``: assembly (:func:`_assemble`), the method (:func:`_solve_task`)
+    and the executed plan of the lower layer (eq. 9 by :func:`bimanual.lq.attention_plan`,
+    eq. 2 by :func:`bimanual.lq.rollout`). The one driver body of every solve.
+
+    Outputs per task: ``out_w`` (b, m) the weights, ``out_i`` (b, 2) (status, iterations),
+    ``out_f`` (b, 5) (multiplier, objective, E, KKT residual, q_hat), ``out_u``, ``out_v``,
+    ``out_x`` (b, N-1): ``u[1..N-1]``, ``x_v[2..N]``, ``x_p[2..N]``."""
+    m = k + (1 if has else 0)
+    ws = _workspace(m)
+    pt, zt, ut, ct, wo = ws[_TP], ws[_TZ], ws[_TU], ws[_TC], ws[_TWO]
+    rows = np.empty((m, n - 1))
+    hist = np.zeros((0, m))
+    hcount = np.zeros(1, dtype=np.int64)
+    for i in range(lo, hi):
+        tc = tasks[i]
+        _assemble(n, k, has, tc, opposing[i], rows, pt, zt, ut, ct)
+        st, lam, its, f, err, kkt = _solve_task(pt, zt, tc[1], tc[2], ut, k - 1, ct, has, cfg,
+                                                ws, wo, hist, hcount)
+        for a in range(m):
+            out_w[i, a] = wo[a]
+        _lq.attention_plan(rows, pt, zt, wo, tc[1], ws[_G], ws[_X1], out_u[i])
+        _lq.rollout(tc[0], tc[4], tc[5], out_u[i], out_v[i], out_x[i])
+        out_i[i, 0] = st
+        out_i[i, 1] = its
+        out_f[i, 0] = lam
+        out_f[i, 1] = f
+        out_f[i, 2] = err
+        out_f[i, 3] = kkt
+        out_f[i, 4] = _estimate(wo[m - 1], ct)[0] if has else 0.0  # eq. (20) at the plan
+
+
+@_jit
+def _solve_serial(n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, out_u, out_v, out_x):
+    _solve_range(0, tasks.shape[0], n, k, has, tasks, opposing, cfg, out_w, out_i, out_f,
+                 out_u, out_v, out_x)
+
+
+@_jit_parallel
+def _solve_parallel(n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, out_u, out_v,
+                    out_x, chunks):
+    b = tasks.shape[0]
+    for c in prange(chunks):
+        _solve_range((c * b) // chunks, ((c + 1) * b) // chunks, n, k, has, tasks, opposing,
+                     cfg, out_w, out_i, out_f, out_u, out_v, out_x)
+
+
+def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
+                  cfg: np.ndarray, threads: int = 1) -> dict:
+    """Solve ``b`` tasks given as columns: ``tasks`` (b, 8) in the order of
+    :data:`TASK_COLUMNS`, ``opposing`` None (eq. 10) or (b, 6) in the order of
+    :data:`OPPOSING_COLUMNS` (eq. 24); horizon ``n``, ``k`` free position steps. With
+    ``threads > 1`` the tasks are split into chunks solved in parallel.
+
+    Returns a dict of arrays: ``w``, ``status``, ``iterations``, ``multiplier``,
+    ``objective``, ``error``, ``kkt``, ``estimate``, ``control``, ``paddle_velocity``,
+    ``paddle_position``."""
+    has = opposing is not None
+    tasks = np.ascontiguousarray(tasks, dtype=np.float64)
+    b = tasks.shape[0]
+    opp = (np.ascontiguousarray(opposing, dtype=np.float64) if has
+           else np.zeros((b, len(OPPOSING_COLUMNS))))
+    m = k + int(has)
+    out_w = np.zeros((b, m))
+    out_i = np.zeros((b, 2), dtype=np.int64)
+    out_f = np.zeros((b, 5))
+    out_u, out_v, out_x = (np.zeros((b, n - 1)) for _ in range(3))
+    args = (int(n), int(k), has, tasks, opp, cfg, out_w, out_i, out_f, out_u, out_v, out_x)
+    if threads > 1 and b > 1:
+        _solve_parallel(*args, max(min(b, 4 * threads), 1))
+    else:
+        _solve_serial(*args)
+    out = {"w": out_w, "status": out_i[:, 0], "iterations": out_i[:, 1],
+           "control": out_u, "paddle_velocity": out_v, "paddle_position": out_x}
+    out.update({name: out_f[:, j] for j, name in enumerate(_OUT_F)})
+    return out
+
+
+@_jit
+def _solve_attention_space(p, z, r, eps, u, ie, coord, has, cfg, out_w, out_i, out_f, hist,
+                           hcount):
+    """The method on given attention-space data (no assembly, no plan): for
+    :func:`solve_attention_space`."""
+    m = z.shape[1]
+    ws = _workspace(m)
+    wo = ws[_TWO]
+    for i in range(z.shape[0]):
+        st, lam, its, f, err, kkt = _solve_task(p[i].copy(), z[i].copy(), r[i], eps[i],
+                                                u[i].copy(), ie, coord[i].copy(), has, cfg,
+                                                ws, wo, hist, hcount)
+        for a in range(m):
+            out_w[i, a] = wo[a]
+        out_i[i, 0] = st
+        out_i[i, 1] = its
+        out_f[i, 0] = lam
+        out_f[i, 1] = f
+        out_f[i, 2] = err
+        out_f[i, 3] = kkt
+        out_f[i, 4] = _estimate(wo[m - 1], coord[i])[0] if has else 0.0
+
+
+def solve_attention_space(p, z, r, eps, upper, i_err, coord, cfg, history=None) -> dict:
+    """The method on attention-space data: ``p`` (b, m, m), ``z`` (b, m), ``r``, ``eps``
+    (b,), ``upper`` (b, m), ``coord`` None or (b, 6); ``history`` an optional (H, m) array
+    receiving the barrier iterates of the first start (``n_history`` rows). Returns the
+    dict of :func:`solve_columns` without the plan, plus ``n_history``."""
+    f64 = [np.ascontiguousarray(a, dtype=np.float64) for a in (p, z, r, eps, upper)]
+    b, m = f64[1].shape
+    has = coord is not None
+    c = np.ascontiguousarray(coord, dtype=np.float64) if has else np.zeros((b, COORD_SIZE))
+    out_w = np.zeros((b, m))
+    out_i = np.zeros((b, 2), dtype=np.int64)
+    out_f = np.zeros((b, 5))
+    hist = np.zeros((0, m)) if history is None else history
+    hcount = np.zeros(1, dtype=np.int64)
+    _solve_attention_space(*f64, int(i_err), c, has, cfg, out_w, out_i, out_f, hist, hcount)
+    out = {"w": out_w, "status": out_i[:, 0], "iterations": out_i[:, 1],
+           "n_history": int(hcount[0])}
+    out.update({name: out_f[:, j] for j, name in enumerate(_OUT_F)})
+    return out
+
+
+_TWIN = None
+
+
+def python_twin():
+    """This module's source executed as plain Python (no numba): the same method, for a
+    lone small task while nothing is compiled yet, and for debugging. Cached."""
+    global _TWIN
+    if _TWIN is None:
+        import types
+
+        with open(__file__, encoding="utf-8") as fh:
+            src = fh.read()
+        lq_path = _lq.__file__
+        with open(lq_path, encoding="utf-8") as fh:
+            lq_src = fh.read()
+        lq_mod = types.ModuleType("bimanual.lq_python")
+        lq_mod.__dict__.update(__bimanual_as_python__=True, __file__=lq_path,
+                               __package__="bimanual")
+        exec(compile(lq_src, lq_path, "exec"), lq_mod.__dict__)
+        mod = types.ModuleType(__name__ + "_python")
+        mod.__dict__.update(__bimanual_as_python__=True, __file__=__file__,
+                            __package__="bimanual.attention", __bimanual_lq__=lq_mod)
+        exec(compile(src, __file__, "exec"), mod.__dict__)
+        _TWIN = mod
+    return _TWIN

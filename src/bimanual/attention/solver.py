@@ -1,0 +1,256 @@
+r"""Running the method of :mod:`.method`: options, compiled or Python, one thread or many.
+
+:func:`solve_batch` is the one entry of every solve (single tasks, batches, rallies, sweeps).
+It picks how the same source runs:
+
+* **compiled** (numba, cached on disk after the first compilation): serial for small
+  batches, parallel over chunks of tasks for batches of at least
+  :data:`.method.PARALLEL_MIN_BATCH`;
+* **python** — the same source executed as plain Python (:func:`.method.python_twin`):
+  about 40 ms for a 10-step task instead of ~0.1 ms, but no compilation.
+
+With ``backend="auto"`` (the default) a process uses the compiled solver when it is already
+compiled (in this process, or in numba's on-disk cache). While it is not, small batches run
+as Python until they have taken :data:`PYTHON_BUDGET_S` seconds in this process; anything
+larger compiles the solver once (about a minute on a 2-core machine), announced through
+:func:`on_compile` callbacks (the CLI prints it on stderr) and the ``bimanual`` logger.
+So a first ``bimanual track`` or ``bimanual rally`` answers in seconds, and only work that
+needs the compiled solver waits for it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import method
+
+__all__ = ["SolverOptions", "BatchSolution", "solve_batch", "solve_columns", "compiled_ready", "compile_now",
+           "on_compile", "PYTHON_BUDGET_S", "COMPILE_SECONDS"]
+
+_log = logging.getLogger("bimanual")
+
+#: seconds of Python-mode solving a process may spend while the solver is not compiled
+PYTHON_BUDGET_S = 3.0
+#: largest batch solved in Python mode while the solver is not compiled
+PYTHON_MAX_BATCH = 16
+#: the compile time announced (measured: 40-60 s of CPU on this project's 2-core machine)
+COMPILE_SECONDS = 60
+
+_state = {"python_s": 0.0, "compiled": False}
+_lock = threading.Lock()
+_callbacks: list[Callable[[str], None]] = []
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Options of the interior-point method.
+
+    Attributes
+    ----------
+    tolerance : float
+        Relative tolerance on the barrier duality gap ``n μ / f`` of the final stage.
+    max_iterations : int
+        Newton iterations per barrier stage.
+    backend : {"auto", "compiled", "python"}
+        How the one source of :mod:`bimanual.attention.method` runs: ``"compiled"`` (numba),
+        ``"python"`` (the same source as plain Python, slow but needs no compilation), or
+        ``"auto"``: compiled when it is already compiled or the work is large, else Python
+        (see :mod:`bimanual.attention.solver`).
+    """
+
+    tolerance: float = 1e-9
+    max_iterations: int = 300
+    backend: str = "auto"
+
+    def __post_init__(self) -> None:
+        if not (0 < self.tolerance < 1):
+            raise ValueError(f"SolverOptions.tolerance must be in (0, 1), got {self.tolerance}")
+        if isinstance(self.max_iterations, bool) or int(self.max_iterations) < 1:
+            raise ValueError(
+                f"SolverOptions.max_iterations must be >= 1, got {self.max_iterations}")
+        if self.backend not in ("auto", "compiled", "python"):
+            raise ValueError("SolverOptions.backend must be 'auto', 'compiled' or 'python', "
+                             f"got {self.backend!r}")
+
+    def settings(self) -> np.ndarray:
+        """The settings vector of :func:`.method.settings`."""
+        return method.settings(self.tolerance, int(self.max_iterations))
+
+
+@dataclass
+class BatchSolution:
+    """Raw output of :func:`solve_batch` (attention space), one row per task."""
+
+    w: np.ndarray  # (b, m)
+    status: np.ndarray  # (b,) int: method.OPTIMAL / INFEASIBLE / NOT_CONVERGED
+    error: np.ndarray  # (b,) E at w (m)
+    multiplier: np.ndarray  # (b,)
+    iterations: np.ndarray  # (b,) int
+    kkt: np.ndarray  # (b,) relative KKT residual (0 when trivially optimal or infeasible)
+    objective: np.ndarray  # (b,)
+    estimate: np.ndarray  # (b,) q_hat of eq. (20) at w (0 without coordination)
+
+
+@contextlib.contextmanager
+def python_budget(seconds: float):
+    """Within this block, let ``backend="auto"`` run up to ``seconds`` of Python-mode solving
+    (in all) while the solver is not compiled — for a job known to be small (one rally of
+    the CLI), where compiling would take longer than solving as Python."""
+    global PYTHON_BUDGET_S
+    old = PYTHON_BUDGET_S
+    PYTHON_BUDGET_S = max(old, float(seconds))
+    try:
+        yield
+    finally:
+        PYTHON_BUDGET_S = old
+
+
+def on_compile(callback: Callable[[str], None]) -> None:
+    """Register ``callback(message)``, called once before the solver compiles."""
+    _callbacks.append(callback)
+
+
+def _index_ok(dispatcher) -> bool:
+    """True when numba's on-disk cache holds a current build of ``dispatcher``."""
+    try:
+        cache_file = dispatcher._cache._cache_file
+        return os.path.exists(cache_file._index_path) and bool(cache_file._load_index())
+    except Exception:  # pragma: no cover - numba internals moved: assume not cached
+        return False
+
+
+def compiled_ready() -> bool:
+    """Whether the compiled solver can run without compiling (built in this process or
+    found in numba's on-disk cache)."""
+    if _state["compiled"]:
+        return True
+    d = method._solve_serial
+    if getattr(d, "signatures", None) or _index_ok(d):
+        _state["compiled"] = True
+    return _state["compiled"]
+
+
+def _announce() -> None:
+    msg = (f"compiling the solver once, about {COMPILE_SECONDS} s (cached for later runs)")
+    _log.info(msg)
+    for cb in list(_callbacks):
+        cb(msg)
+
+
+def compile_now() -> float:
+    """Compile (or load from cache) the serial and parallel drivers on a small problem;
+    returns the seconds it took."""
+    t0 = time.perf_counter()
+    if not compiled_ready():
+        _announce()
+    m = 3
+    rows = np.tril(np.ones((m, m)))
+    p1 = rows @ rows.T
+    for b in (1, method.PARALLEL_MIN_BATCH):
+        p = np.repeat(p1[None], b, axis=0)
+        z = np.tile(np.array([0.2, 0.5, 1.0]), (b, 1))
+        r, eps, u = np.ones(b), np.full(b, 0.03), np.full((b, m), np.inf)
+        coord = np.tile(np.array([0.5, 0.5, 1.0, -1.0, 0.03, 0.0]), (b, 1))
+        tasks = np.tile(np.array([1.0, 1.0, 0.03, np.inf, 0.0, 0.0, 0.3, 0.05]), (b, 1))
+        opp = np.tile(np.array([1.0, 1.0, 0.1, 0.03, 1.0, 0.0]), (b, 1))
+        for o in (None, opp):
+            solve_columns(10, 4, tasks, o, SolverOptions(backend="compiled"))
+        solve_batch(p, z, r, eps, u, m - 1, coord, SolverOptions(backend="compiled"))
+    _state["compiled"] = True
+    return time.perf_counter() - t0
+
+
+def _threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
+
+
+def _backend(options: SolverOptions, b: int) -> str:
+    """``"compiled"`` or ``"python"`` for a batch of ``b`` tasks (see the module docstring)."""
+    if options.backend != "auto":
+        return options.backend
+    if compiled_ready():
+        return "compiled"
+    if b <= PYTHON_MAX_BATCH and _state["python_s"] < PYTHON_BUDGET_S:  # noqa: SIM102
+        return "python"
+    return "compiled"
+
+
+def _call(backend: str, name: str, *args, **kwargs):
+    """Run ``method.<name>`` compiled or as Python, keeping the Python-time budget and
+    announcing a first compilation."""
+    if backend == "python":
+        t0 = time.perf_counter()
+        with np.errstate(all="ignore"):  # numba's error_model="numpy": inf/nan, no warnings
+            out = getattr(method.python_twin(), name)(*args, **kwargs)
+        with _lock:
+            _state["python_s"] += time.perf_counter() - t0
+        return out
+    if not compiled_ready():
+        with _lock:
+            if not compiled_ready():
+                _announce()
+    out = getattr(method, name)(*args, **kwargs)
+    _state["compiled"] = True
+    return out
+
+
+def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
+                  options: SolverOptions | None = None) -> dict:
+    """Assemble, solve and plan ``b`` tasks given as columns (see
+    :func:`.method.solve_columns`), on one thread or in parallel, compiled or as Python."""
+    opts = options or SolverOptions()
+    b = int(np.shape(tasks)[0])
+    backend = _backend(opts, b)
+    threads = _threads() if backend == "compiled" and b >= method.PARALLEL_MIN_BATCH else 1
+    return _call(backend, "solve_columns", n, k, tasks, opposing, opts.settings(), threads)
+
+
+def solve_batch(p: np.ndarray, z: np.ndarray, r: np.ndarray, eps: np.ndarray,
+                upper: np.ndarray, i_err: int, coord: np.ndarray | None = None,
+                options: SolverOptions | None = None,
+                history: list[np.ndarray] | None = None) -> BatchSolution:
+    """Solve a batch of attention problems in attention space.
+
+    Parameters
+    ----------
+    p : (b, m, m)
+        ``P = C C^T`` for the weighted rows ``C`` (see :mod:`._kernel`).
+    z : (b, m)
+        Zero-input tracking errors of those rows (m; the last is ``v_d - v_o`` (m/step) with
+        coordination).
+    r, eps : (b,)
+        Control penalties ``r > 0`` and margins ``ε > 0`` (m).
+    upper : (b, m)
+        Upper bounds on each weight (``inf`` for none).
+    i_err : int
+        Row of ``x_p[N]`` (the collision error ``E``).
+    coord : (b, 6) or None
+        ``[γ_L, γ_R, α, β, ε_c, estimate]`` of eq. (20) per task (eq. 24), or None (eq. 10).
+    options : SolverOptions, optional
+    history : list, optional
+        Receives the barrier iterates of the first task's first start, one ``(1, m)`` array
+        each (the solver's path, e.g. for the paper's Fig. 4).
+    """
+    opts = options or SolverOptions()
+    z = np.asarray(z, dtype=float)
+    b, m = z.shape
+    hist = None
+    if history is not None:
+        hist = np.zeros((4 * int(opts.max_iterations) + 4, m))
+    out = _call(_backend(opts, b), "solve_attention_space", p, z, r, eps, upper, i_err, coord,
+                opts.settings(), hist)
+    if history is not None:
+        history.extend(row[None].copy() for row in hist[:out["n_history"]])
+    return BatchSolution(out["w"], out["status"].astype(int), out["error"], out["multiplier"],
+                         out["iterations"].astype(int), out["kkt"], out["objective"],
+                         out["estimate"])
