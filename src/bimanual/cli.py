@@ -32,6 +32,10 @@ from .taskio import InputError, load_task, load_tasks_jsonl
 
 __all__ = ["app", "main", "guarded", "dumps", "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT"]
 
+#: seconds of Python-mode solving one ``bimanual rally`` may use while the solver is not
+#: compiled (a shipped rally takes a few; compiling takes about a minute)
+RALLY_PYTHON_BUDGET_S = 30.0
+
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_BAD_INPUT = 2
@@ -241,7 +245,11 @@ def rally(
                              f"in .gif, got '{animate}'")
         if not target.parent.exists() or not target.parent.is_dir():
             raise InputError(f"--animate: folder '{target.parent}' does not exist")
-    res = simulate_rally(cfg, collisions=collisions)
+    from .attention.solver import python_budget
+
+    # one rally solves 40-odd small tasks: as Python (seconds) until the solver is compiled
+    with python_budget(RALLY_PYTHON_BUDGET_S):
+        res = simulate_rally(cfg, collisions=collisions)
     if animate:
         from .animation import animate_rally
 
@@ -489,8 +497,15 @@ def bench(
         _bench_tables(res, _console())
 
 
+def _compile_notice(message: str) -> None:
+    print(f"bimanual: {message}", file=sys.stderr, flush=True)
+
+
 def main() -> None:
     """Console-script entry point (``bimanual``)."""
+    from .attention.solver import on_compile
+
+    on_compile(_compile_notice)  # "compiling the solver once, about N s" on stderr
     app()
 
 
