@@ -75,6 +75,10 @@ __all__ = ["OPTIMAL", "INFEASIBLE", "NOT_CONVERGED", "settings", "solve_columns"
 
 OPTIMAL, INFEASIBLE, NOT_CONVERGED = 0, 1, 2
 
+#: strictly feasible starts phase I collects (from different descents); the method runs
+#: from each and keeps the cheapest certified optimum (the problem is not convex)
+PHASE_ONE_STARTS = 3
+
 #: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
 PARALLEL_MIN_BATCH = 64
 
@@ -357,7 +361,7 @@ def objective_value(w, coord, has):
 # per-chunk work arrays (allocated once per chunk of tasks, reused by every task)
 _G, _XK, _X1, _E, _KM, _GE, _HE, _GF, _HF, _GR, _HS0, _DSC, _HS, _GS, _LOW, _Y, _ST, \
     _WN, _G2, _H2, _JAC, _RHS, _LG, _GH, _HH, _WFIX, _MOVE, _WA, _WNT, _FREE, _BF, \
-    _TP, _TZ, _TU, _TC, _TW0, _TWA, _TWT, _TW0B, _TWB, _TWO, _PW = range(42)
+    _TP, _TZ, _TU, _TC, _TW0, _TWA, _TWT, _TW0B, _TWB, _TWO, _PW, _PH = range(43)
 
 
 @_jit
@@ -371,7 +375,8 @@ def _workspace(m):
             np.empty((m, m)), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
             np.empty(m, dtype=np.bool_), np.empty(1),
             np.empty((m, m)), np.empty(m), np.empty(m), np.empty(COORD_SIZE), np.empty(m),
-            np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m))
+            np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+            np.empty((PHASE_ONE_STARTS, m)))
 
 
 # ============================================================== barrier
@@ -713,6 +718,31 @@ def _kkt_residual(p, z, r, eps, u, ie, coord, has, w, lam, ws):
 
 
 @_jit
+def _lsq_multiplier(p, z, r, eps, ie, coord, has, w, ws):
+    """The multiplier ``λ >= 0`` of ``σE <= ε`` that best satisfies stationarity
+    ``∇f + λσ∇E = 0`` over the entries off their lower bound (least squares), 0 when the
+    constraint is not nearly active: the multiplier of a barrier point."""
+    m = w.shape[0]
+    gf, ge = ws[_GF], ws[_GE]
+    _objective(w, coord, has, gf, ws[_HF])
+    err, _ok = _error_terms(p, z, w, r, ie, ws[_G], ws[_XK], ws[_E], ws[_KM], ge, ws[_HE])
+    if eps - abs(err) > 1e-6 * eps:
+        return 0.0
+    sigma = 1.0 if err >= 0 else -1.0
+    wmax = 1e-300
+    for i in range(m):
+        wmax = max(wmax, w[i])
+    num = 0.0
+    den = 0.0
+    for i in range(m):
+        if w[i] > 1e-9 * wmax:
+            num += gf[i] * ge[i]
+            den += ge[i] * ge[i]
+    lam = -num / (sigma * den) if den > 0.0 else 0.0
+    return lam if lam > 0.0 and np.isfinite(lam) else 0.0
+
+
+@_jit
 def _certified(ok, kkt, err, eps):
     """Accepted as optimal: converged, relative KKT residual <= 1e-6 and |E| <= ε."""
     return ok and kkt <= 1e-6 and abs(err) <= eps * (1 + 1e-9)
@@ -743,9 +773,10 @@ def _two_stage(p, z, r, eps, u, ie, coord, has, w0, mu0_factor, cfg, ws, wout, h
         f2 = _objective(wa, coord, has, ws[_G2], ws[_H2])
         f3 = _objective(ws[_WNT], coord, has, ws[_G2], ws[_H2])
         conv = conv3 and f3 <= f2 * (1 + 1e-9) + 1e-300
-        if not conv:
+        if not conv:  # the barrier point, with its least-squares multiplier
             src = wa
-            lam = 0.0
+            lam = _lsq_multiplier(p, z, r, eps, ie, coord, has, wa, ws)
+            conv = True  # certified below by its KKT residual alone
     for i in range(m):
         wout[i] = src[i]
     f, err, kkt = _kkt_residual(p, z, r, eps, u, ie, coord, has, wout, lam, ws)
@@ -816,26 +847,30 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
 
 
 @_jit
-def _phase_one(p, z, r, eps, u, ie, wbest, ws):
+def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
     """Phase I: projected gradient descent of ``σE`` (``σ = sign z_N``) over the box
     ``[0, U]`` from several starts (the box corner, half of it, all of ``U`` at ``t = N``,
     the geometric profile, seeded interior points). ``E`` is continuous and ``E(0) = z_N``,
     so a point with ``σE < ε`` has a strictly feasible point on its segment to ``0``
-    (bisection). Returns the smallest ``|E|`` found; the best point is in ``wbest`` (a
-    strictly feasible one when the returned value is below ``0.9 ε``)."""
+    (bisection). Up to :data:`PHASE_ONE_STARTS` such points (from different descents) go
+    into the rows of ``starts``. Returns (the smallest ``|E|`` found, the number of strictly
+    feasible starts); the point of the smallest ``|E|`` is in ``wbest``."""
     m = z.shape[0]
     sigma = 1.0 if z[ie] >= 0 else -1.0
     scale = r / max(p[ie, ie], 1e-300)
-    ub = ws[_TWT]  # the box (1e12 times the 1-D scale where unbounded)
+    ub = ws[_TWT]  # the box, kept strictly inside U (1e12 times the 1-D scale if unbounded)
     for i in range(m):
-        ub[i] = u[i] if np.isfinite(u[i]) else 1e12 * scale
-    w, gf, gh, wn = ws[_TWA], ws[_GF], ws[_GE], ws[_WN]
-    g0, xk, e0, km, he, x1 = ws[_G], ws[_XK], ws[_E], ws[_KM], ws[_HE], ws[_X1]
+        ub[i] = u[i] * (1.0 - 1e-6) if np.isfinite(u[i]) else 1e12 * scale
+    w, gh, wn = ws[_TWA], ws[_GE], ws[_WN]
+    g0, xk, e0, km, he, x1, gf = ws[_G], ws[_XK], ws[_E], ws[_KM], ws[_HE], ws[_X1], ws[_GF]
     e_best = abs(z[ie])
     for i in range(m):
         wbest[i] = 0.0
+    found = 0
     seed = 12345
     for start in range(10):
+        if found == starts.shape[0]:
+            break
         for i in range(m):
             if start == 0:
                 w[i] = ub[i]
@@ -851,31 +886,23 @@ def _phase_one(p, z, r, eps, u, ie, wbest, ws):
         err, _ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, gh, he)
         step = 1.0
         for _it in range(200):
-            if not np.isfinite(err):
+            if not np.isfinite(err) or sigma * err < 0.5 * eps:
                 break
-            if abs(err) < e_best:
-                e_best = abs(err)
-                for i in range(m):
-                    wbest[i] = w[i]
-            if sigma * err < 0.5 * eps:
-                break
-            # projected gradient in the box-scaled variables s = w / ub
+            # projected gradient of sigma E in the box-scaled variables s = w / ub
             gnorm = 0.0
             for i in range(m):
                 gf[i] = sigma * gh[i] * ub[i]
-                free = not ((w[i] <= 0.0 and gf[i] > 0) or (w[i] >= ub[i] and gf[i] < 0))
-                if free:
+                if not ((w[i] <= 0.0 and gf[i] > 0) or (w[i] >= ub[i] and gf[i] < 0)):
                     gnorm += gf[i] * gf[i]
             if not gnorm > 0.0:
                 break
+            gn = math.sqrt(gnorm)
             moved = False
             for _ls in range(40):
                 for i in range(m):
-                    wn[i] = min(max(w[i] - step * gf[i] * ub[i] / math.sqrt(gnorm), 0.0),
-                                ub[i])
+                    wn[i] = min(max(w[i] - step * gf[i] * ub[i] / gn, 0.0), ub[i])
                 en = _error(p, z, wn, r, ie, g0, x1)
-                if np.isfinite(en) and sigma * en < sigma * err - 1e-4 * step * math.sqrt(
-                        gnorm) * 1e-3:
+                if np.isfinite(en) and sigma * en < sigma * err - 1e-7 * step * gn:
                     moved = True
                     break
                 step *= 0.5
@@ -885,28 +912,35 @@ def _phase_one(p, z, r, eps, u, ie, wbest, ws):
                 w[i] = wn[i]
             err, _ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, gh, he)
             step = min(2.0 * step, 1.0)
-        if np.isfinite(err) and abs(err) < e_best:
+        if not np.isfinite(err):
+            continue
+        if abs(err) < e_best:
             e_best = abs(err)
             for i in range(m):
                 wbest[i] = w[i]
         if sigma * err < 0.9 * eps:
-            # bisection on the segment t * w for sigma * E(t w) in (-0.5 eps, 0.5 eps)
-            lo, hi = 0.0, 1.0
+            # E(0) = z_N and sigma E(w) < 0.9 eps: bisection on the segment t w for a
+            # strictly feasible point |E(t w)| < 0.9 eps (it exists by continuity)
+            lo, hi, mid = 0.0, 1.0, 1.0
             for _b in range(200):
-                mid = 0.5 * (lo + hi)
                 for i in range(m):
-                    wn[i] = mid * w[i]
+                    wn[i] = max(mid * w[i], 1e-12 * mid * max(w[ie], 1e-300))
                 em = _error(p, z, wn, r, ie, g0, x1)
-                if abs(em) < 0.5 * eps:
+                if abs(em) < 0.9 * eps:
+                    for i in range(m):
+                        starts[found, i] = wn[i]
+                    found += 1
+                    if abs(em) < e_best:
+                        e_best = abs(em)
+                        for i in range(m):
+                            wbest[i] = wn[i]
                     break
                 if sigma * em > 0:
                     lo = mid
                 else:
                     hi = mid
-            for i in range(m):
-                wbest[i] = max(wn[i], 1e-12 * max(wn[ie], 1e-300))
-            return abs(_error(p, z, wbest, r, ie, g0, x1))
-    return e_best
+                mid = 0.5 * (lo + hi)
+    return e_best, found
 
 
 @_jit
@@ -945,27 +979,41 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
     """The whole method for one task (see the module docstring); the point goes into
     ``wout``. Returns (status, lam, iterations, f, E, kkt)."""
     m = z.shape[0]
-    if not has and abs(z[ie]) <= eps:  # eq. (10): q = 0 is optimal
+    # q = 0 is optimal when it is feasible (|z_N| <= ε) and costs nothing: always for eq. (10);
+    # for eq. (24) when the opposing paddle's estimate (20) is also 0 at q_v[N] = 0 (f >= 0)
+    if abs(z[ie]) <= eps and (not has or _estimate(0.0, coord)[0] == 0.0):
         for i in range(m):
             wout[i] = 0.0
         return OPTIMAL, 0.0, 0, 0.0, z[ie], 0.0
-    w0 = ws[_TW0]
+    w0, ph = ws[_TW0], ws[_PH]
     _start_rule(p, z, r, eps, u, ie, w0, ws)
+    nstart = 1
     if np.isnan(w0[0]):
         if p[ie, ie] > 0.0:
-            e1 = _phase_one(p, z, r, eps, u, ie, w0, ws)
+            _e1, nstart = _phase_one(p, z, r, eps, u, ie, w0, ph, ws)
         else:  # no input reaches x_p[N] (N = 2): E = z_N whatever the attention
-            e1 = abs(z[ie])
+            nstart = 0
             for i in range(m):
                 w0[i] = 0.0
-        if not e1 < 0.9 * eps:
+        if nstart == 0:
             for i in range(m):  # entries with no effect on E are reported as 0
                 wout[i] = w0[i] if p[i, i] > 0.0 else 0.0
             f = _objective(wout, coord, has, ws[_G2], ws[_H2])
             return INFEASIBLE, 0.0, 0, f, _error(p, z, wout, r, ie, ws[_G], ws[_X1]), 0.0
+        for i in range(m):
+            w0[i] = ph[0, i]
     wa = ws[_TWA]
     la, oka, ia, fa, ea, ka = _two_stage(p, z, r, eps, u, ie, coord, has, w0, cfg[_MU0],
                                          cfg, ws, wa, hist, hcount)
+    for j in range(1, nstart):  # the other phase-I starts: the cheapest certified wins
+        wb = ws[_TWB]
+        lj, okj, ij, fj, ej, kj = _two_stage(p, z, r, eps, u, ie, coord, has, ph[j],
+                                             cfg[_MU0], cfg, ws, wb, hist[:0], hcount)
+        ia += ij
+        if okj and (not oka or fj < fa):
+            la, oka, fa, ea, ka = lj, okj, fj, ej, kj
+            for i in range(m):
+                wa[i] = wb[i]
     if has:
         # second start: the tracking optimum on the same rows, then the 1-D q_v[N] search
         wt = ws[_TWT]
