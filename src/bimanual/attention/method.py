@@ -850,9 +850,9 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
 def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
     """Phase I: projected gradient descent of ``σE`` (``σ = sign z_N``) over the box
     ``[0, U]`` from several starts (the box corner, half of it, all of ``U`` at ``t = N``,
-    the geometric profile, seeded interior points). ``E`` is continuous and ``E(0) = z_N``,
-    so a point with ``σE < ε`` has a strictly feasible point on its segment to ``0``
-    (bisection). Up to :data:`PHASE_ONE_STARTS` such points (from different descents) go
+    the geometric profile, seeded interior points). A point with ``|E| < ε`` is a start; one
+    with ``σE < -ε`` has a strictly feasible point on its segment to ``0`` (``E`` is
+    continuous and ``E(0) = z_N``; bisection). Up to :data:`PHASE_ONE_STARTS` such points (from different descents) go
     into the rows of ``starts``. Returns (the smallest ``|E|`` found, the number of strictly
     feasible starts); the point of the smallest ``|E|`` is in ``wbest``."""
     m = z.shape[0]
@@ -918,10 +918,14 @@ def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
             e_best = abs(err)
             for i in range(m):
                 wbest[i] = w[i]
-        if sigma * err < 0.9 * eps:
-            # E(0) = z_N and sigma E(w) < 0.9 eps: bisection on the segment t w for a
-            # strictly feasible point |E(t w)| < 0.9 eps (it exists by continuity)
-            lo, hi, mid = 0.0, 1.0, 1.0
+        if abs(err) < eps * (1.0 - 1e-9):  # strictly feasible as it is
+            for i in range(m):
+                starts[found, i] = max(w[i], 1e-12 * max(w[ie], 1e-300))
+            found += 1
+        elif sigma * err < 0.0:
+            # E(0) = z_N and sigma E(w) < -eps: bisection on the segment t w for a strictly
+            # feasible point |E(t w)| < 0.9 eps (it exists by continuity)
+            lo, hi, mid = 0.0, 1.0, 0.5
             for _b in range(200):
                 for i in range(m):
                     wn[i] = max(mid * w[i], 1e-12 * mid * max(w[ie], 1e-300))
