@@ -14,7 +14,7 @@ from bimanual.attention import problems
 from bimanual.attention._kernel import error_terms
 from bimanual.attention._riccati import LQKernel
 from bimanual.attention.large import Objective, solve_large
-from bimanual.attention.method import OPTIMAL
+from bimanual.attention._codes import OPTIMAL
 from bimanual.attention.problems import (
     Coordination,
     Status,

@@ -31,10 +31,21 @@ from .attention import (
     solve_tracking,
 )
 from .dynamics import PaddleModel, ball_positions, collide, lifted_matrices, paddle_matrices
-from .lq import lq_tracking, lq_tracking_input, tracking_weights
 from .results import AttentionResult, Status
 
 __version__ = "0.1.0"
+
+_LAZY = {"lq_tracking": "lq", "lq_tracking_input": "lq", "tracking_weights": "lq"}
+
+
+def __getattr__(name: str):
+    # the lower layer's module also holds the solver's compiled closed forms (numba); it is
+    # imported on first use so that ``import bimanual`` stays light
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "AttentionResult",

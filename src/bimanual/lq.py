@@ -113,7 +113,7 @@ def tracking_weights(
 
 # ---------------------------------------------------------------- compiled closed forms
 # The lower layer as the solver runs it, task by task (compiled with numba by the solver;
-# plain Python in :func:`bimanual.attention.method.python_twin`). With ``A = e^{A'}`` of
+# plain Python in :func:`bimanual.attention.solver.python_twin`). With ``A = e^{A'}`` of
 # eq. (1) and ``B = [1, 0]^T``:
 #
 #     A^j x = [e^{-jδ} x_v, x_p + g_j x_v],   A^j B = [e^{-jδ}, g_j],

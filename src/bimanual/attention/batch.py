@@ -35,7 +35,7 @@ import numpy as np
 from .._errors import DimensionError, TaskError
 from ..dynamics import decay_and_drift
 from ..results import AttentionResult, Status
-from .method import COORD_SIZE, ESTIMATE_CLAMPED, TASK_COLUMNS
+from ._codes import COORD_SIZE, ESTIMATE_CLAMPED, TASK_COLUMNS
 from .solver import SolverOptions, solve_columns
 
 #: free attention weights above which :func:`solve_arrays` uses the matrix-free

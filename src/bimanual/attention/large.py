@@ -67,8 +67,8 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.sparse.linalg import LinearOperator, minres
 
+from ._codes import INFEASIBLE, NOT_CONVERGED, OPTIMAL
 from ._riccati import LQKernel
-from .method import INFEASIBLE, NOT_CONVERGED, OPTIMAL
 from .solver import SolverOptions
 
 MU_FACTOR = 0.02  # barrier parameter reduction per centring step

@@ -33,7 +33,8 @@ Method (per task)
 
 Every routine is a plain Python function of arrays and scalars, compiled with numba
 (``cache=True``); ``NUMBA_DISABLE_JIT=1`` runs the same source as Python, and
-:func:`python_twin` gives the same source as Python within one process (used for a lone small
+:func:`bimanual.attention.solver.python_twin` gives the same source as Python within one
+process (used for a lone small
 task while nothing is compiled yet). Work arrays are preallocated per batch chunk (no
 allocation inside the iteration loops). One driver body, :func:`_solve_range`, serves single
 tasks, batches and rallies; :func:`solve_serial` and :func:`solve_parallel` call it on one
@@ -48,6 +49,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from ._codes import (
+    COORD_SIZE,
+    ESTIMATE_SIGNED,
+    INFEASIBLE,
+    NOT_CONVERGED,
+    OPPOSING_COLUMNS,
+    OPTIMAL,
+    PHASE_ONE_STARTS,
+    TASK_COLUMNS,
+)
 
 try:
     _AS_PYTHON = bool(__bimanual_as_python__)  # type: ignore[name-defined]  # noqa: F821
@@ -69,45 +81,13 @@ else:
     _jit = njit(cache=True, nogil=True, error_model="numpy")
     _jit_parallel = njit(cache=True, nogil=True, error_model="numpy", parallel=True)
 
-__all__ = ["OPTIMAL", "INFEASIBLE", "NOT_CONVERGED", "settings", "solve_columns",
-           "solve_attention_space", "objective_value", "python_twin", "PARALLEL_MIN_BATCH",
-           "TASK_COLUMNS", "OPPOSING_COLUMNS"]
+__all__ = ["OPTIMAL", "INFEASIBLE", "NOT_CONVERGED", "solve_columns",
+           "solve_attention_space", "objective_value", "TASK_COLUMNS", "OPPOSING_COLUMNS"]
 
-OPTIMAL, INFEASIBLE, NOT_CONVERGED = 0, 1, 2
 
-#: strictly feasible starts phase I collects (from different descents); the method runs
-#: from each and keeps the cheapest certified optimum (the problem is not convex)
-PHASE_ONE_STARTS = 3
-
-#: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
-PARALLEL_MIN_BATCH = 64
-
-# settings vector (see :func:`settings`)
+# settings vector (see :func:`._codes.settings`)
 _TOL, _COARSE, _MAXIT, _MUF, _CENT, _MU0, _MU0W, _ACT, _GAPT = range(9)
 
-# coordination vector: [gamma_left, gamma_right, alpha, beta, margin, estimate]
-COORD_SIZE = 6
-#: ``estimate`` entry of the coordination vector: ``q_hat = max(0, raw)`` (clamped) or the
-#: raw value (signed, so that ``q_hat^2`` also penalises a miss distance below ``ε_c``)
-ESTIMATE_CLAMPED, ESTIMATE_SIGNED = 0.0, 1.0
-
-
-def settings(tolerance: float, max_iterations: int, *, coarse: float = 1e-2,
-             mu_factor: float = 0.02, centred_factor: float = 1.0, mu0_factor: float = 1.0,
-             mu0_warm: float = 1e-2, active_fraction: float = 1e-2,
-             gap_target: float = 0.5) -> np.ndarray:
-    """The settings vector of the method.
-
-    ``tolerance``: relative barrier gap ``n μ / f`` of the final stage; ``coarse``: the gap at
-    which the KKT-Newton stage first takes over; ``mu_factor``: reduction of ``μ`` per
-    centred step; ``centred_factor``: centred when the Newton decrement² ``<= this · μ``;
-    ``mu0_factor`` (``mu0_warm``): initial ``μ = factor · f(w_0) / n`` for a cold (warm)
-    start; ``active_fraction``: ``|E|`` within this fraction of ``ε`` counts as active;
-    ``gap_target``: a reduction never goes below this fraction of the stage's gap target.
-    """
-    return np.array([max(tolerance, 1e-12), max(tolerance, coarse), float(max_iterations),
-                     mu_factor, centred_factor, mu0_factor, mu0_warm, active_fraction,
-                     gap_target])
 
 
 # ============================================================== dense kernel (eqs. 9, 11-16)
@@ -1050,12 +1030,6 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
 
 # ============================================================== drivers
 
-# task columns (b, 8): the receiving paddle and its flight
-TASK_COLUMNS = ("damping", "control_penalty", "margin", "max_attention", "paddle_velocity",
-                "paddle_position", "ball_position", "ball_velocity")
-# opposing columns (b, 6): damping, control penalty, x_pL[N], ε_c, centering, estimate
-OPPOSING_COLUMNS = ("damping", "control_penalty", "position", "margin", "centering",
-                    "estimate")
 _OUT_F = ("multiplier", "objective", "error", "kkt", "estimate")
 
 
@@ -1223,30 +1197,3 @@ def solve_attention_space(p, z, r, eps, upper, i_err, coord, cfg, history=None) 
            "n_history": int(hcount[0])}
     out.update({name: out_f[:, j] for j, name in enumerate(_OUT_F)})
     return out
-
-
-_TWIN = None
-
-
-def python_twin():
-    """This module's source executed as plain Python (no numba): the same method, for a
-    lone small task while nothing is compiled yet, and for debugging. Cached."""
-    global _TWIN
-    if _TWIN is None:
-        import types
-
-        with open(__file__, encoding="utf-8") as fh:
-            src = fh.read()
-        lq_path = _lq.__file__
-        with open(lq_path, encoding="utf-8") as fh:
-            lq_src = fh.read()
-        lq_mod = types.ModuleType("bimanual.lq_python")
-        lq_mod.__dict__.update(__bimanual_as_python__=True, __file__=lq_path,
-                               __package__="bimanual")
-        exec(compile(lq_src, lq_path, "exec"), lq_mod.__dict__)
-        mod = types.ModuleType(__name__ + "_python")
-        mod.__dict__.update(__bimanual_as_python__=True, __file__=__file__,
-                            __package__="bimanual.attention", __bimanual_lq__=lq_mod)
-        exec(compile(src, __file__, "exec"), mod.__dict__)
-        _TWIN = mod
-    return _TWIN

@@ -24,10 +24,10 @@ from .._errors import TaskError
 from .._gc import cyclic_gc_paused
 from ..dynamics import PaddleModel
 from ..results import AttentionResult
-from . import method
+from . import _codes
 from ._kernel import error_only
 from .batch import CoordinationArrays, TaskArrays, solve_arrays
-from .solver import SolverOptions
+from .solver import SolverOptions, python_twin
 
 __all__ = [
     "TrackingTask",
@@ -245,8 +245,8 @@ def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float)
               \hat q_{pL} = \max\bigl(0,\; γ_L(ε_c^{-1}|α + βμ| - 1)\bigr)
     """
     coord = np.array([terms.gamma_left, terms.gamma_right, terms.alpha, terms.beta,
-                      terms.margin, method.ESTIMATE_CLAMPED])
-    return float(method.python_twin()._estimate(float(velocity_attention), coord)[0])
+                      terms.margin, _codes.ESTIMATE_CLAMPED])
+    return float(python_twin()._estimate(float(velocity_attention), coord)[0])
 
 
 # ---------------------------------------------------------------- attention-space assembly

@@ -5,9 +5,10 @@ It picks how the same source runs:
 
 * **compiled** (numba, cached on disk after the first compilation): serial for small
   batches, parallel over chunks of tasks for batches of at least
-  :data:`.method.PARALLEL_MIN_BATCH`;
+  :data:`._codes.PARALLEL_MIN_BATCH`;
 * **python** — the same source executed as plain Python (:func:`.method.python_twin`):
-  about 40 ms for a 10-step task instead of ~0.1 ms, but no compilation.
+  about 40 ms for a 10-step task instead of ~0.1 ms, but no compilation (and no numba
+  import).
 
 With ``backend="auto"`` (the default) a process uses the compiled solver when it is already
 compiled (in this process, or in numba's on-disk cache). While it is not, small batches run
@@ -30,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import method
+from . import _codes
 
 __all__ = ["SolverOptions", "BatchSolution", "solve_batch", "solve_columns", "compiled_ready", "compile_now",
            "on_compile", "PYTHON_BUDGET_S", "COMPILE_SECONDS"]
@@ -45,6 +46,35 @@ PYTHON_MAX_BATCH = 16
 COMPILE_SECONDS = 60
 
 _state = {"python_s": 0.0, "compiled": False}
+_TWIN: list = []
+
+
+def _method():
+    """The compiled method (imports numba on first use)."""
+    from . import method
+
+    return method
+
+
+def python_twin():
+    """:mod:`bimanual.attention.method` (and the closed forms of :mod:`bimanual.lq` it calls)
+    executed as plain Python, without numba: the same source, for a lone small task while
+    nothing is compiled yet, and for debugging. Built once per process."""
+    if not _TWIN:
+        import types
+        from pathlib import Path
+
+        here = Path(__file__).resolve().parent
+        mods = {}
+        for name, path, package in (("lq", here.parent / "lq.py", "bimanual"),
+                                    ("method", here / "method.py", "bimanual.attention")):
+            mod = types.ModuleType(f"{package}.{name}_python")
+            mod.__dict__.update(__bimanual_as_python__=True, __file__=str(path),
+                                __package__=package, __bimanual_lq__=mods.get("lq"))
+            exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), mod.__dict__)
+            mods[name] = mod
+        _TWIN.append(mods["method"])
+    return _TWIN[0]
 _lock = threading.Lock()
 _callbacks: list[Callable[[str], None]] = []
 
@@ -82,7 +112,7 @@ class SolverOptions:
 
     def settings(self) -> np.ndarray:
         """The settings vector of :func:`.method.settings`."""
-        return method.settings(self.tolerance, int(self.max_iterations))
+        return _codes.settings(self.tolerance, int(self.max_iterations))
 
 
 @dataclass
@@ -132,7 +162,7 @@ def compiled_ready() -> bool:
     found in numba's on-disk cache)."""
     if _state["compiled"]:
         return True
-    d = method._solve_serial
+    d = _method()._solve_serial
     if getattr(d, "signatures", None) or _index_ok(d):
         _state["compiled"] = True
     return _state["compiled"]
@@ -154,7 +184,7 @@ def compile_now() -> float:
     m = 3
     rows = np.tril(np.ones((m, m)))
     p1 = rows @ rows.T
-    for b in (1, method.PARALLEL_MIN_BATCH):
+    for b in (1, _codes.PARALLEL_MIN_BATCH):
         p = np.repeat(p1[None], b, axis=0)
         z = np.tile(np.array([0.2, 0.5, 1.0]), (b, 1))
         r, eps, u = np.ones(b), np.full(b, 0.03), np.full((b, m), np.inf)
@@ -191,7 +221,7 @@ def _call(backend: str, name: str, *args, **kwargs):
     if backend == "python":
         t0 = time.perf_counter()
         with np.errstate(all="ignore"):  # numba's error_model="numpy": inf/nan, no warnings
-            out = getattr(method.python_twin(), name)(*args, **kwargs)
+            out = getattr(python_twin(), name)(*args, **kwargs)
         with _lock:
             _state["python_s"] += time.perf_counter() - t0
         return out
@@ -199,7 +229,7 @@ def _call(backend: str, name: str, *args, **kwargs):
         with _lock:
             if not compiled_ready():
                 _announce()
-    out = getattr(method, name)(*args, **kwargs)
+    out = getattr(_method(), name)(*args, **kwargs)
     _state["compiled"] = True
     return out
 
@@ -211,7 +241,7 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     opts = options or SolverOptions()
     b = int(np.shape(tasks)[0])
     backend = _backend(opts, b)
-    threads = _threads() if backend == "compiled" and b >= method.PARALLEL_MIN_BATCH else 1
+    threads = _threads() if backend == "compiled" and b >= _codes.PARALLEL_MIN_BATCH else 1
     return _call(backend, "solve_columns", n, k, tasks, opposing, opts.settings(), threads)
 
 

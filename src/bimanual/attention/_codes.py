@@ -1,0 +1,44 @@
+"""Codes and layouts shared by the method (:mod:`.method`) and its callers, importable
+without numba."""
+
+import numpy as np
+
+OPTIMAL, INFEASIBLE, NOT_CONVERGED = 0, 1, 2
+
+#: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
+PARALLEL_MIN_BATCH = 64
+
+#: strictly feasible starts phase I collects (from different descents); the method runs
+#: from each and keeps the cheapest certified optimum (the problem is not convex)
+PHASE_ONE_STARTS = 3
+
+# coordination vector: [gamma_left, gamma_right, alpha, beta, margin, estimate]
+COORD_SIZE = 6
+#: ``estimate`` entry of the coordination vector: ``q_hat = max(0, raw)`` (clamped) or the
+#: raw value (signed, so that ``q_hat^2`` also penalises a miss distance below ``ε_c``)
+ESTIMATE_CLAMPED, ESTIMATE_SIGNED = 0.0, 1.0
+
+# task columns (b, 8): the receiving paddle and its flight
+TASK_COLUMNS = ("damping", "control_penalty", "margin", "max_attention", "paddle_velocity",
+                "paddle_position", "ball_position", "ball_velocity")
+# opposing columns (b, 6): damping, control penalty, x_pL[N], ε_c, centering, estimate
+OPPOSING_COLUMNS = ("damping", "control_penalty", "position", "margin", "centering",
+                    "estimate")
+
+
+def settings(tolerance: float, max_iterations: int, *, coarse: float = 1e-2,
+             mu_factor: float = 0.02, centred_factor: float = 1.0, mu0_factor: float = 1.0,
+             mu0_warm: float = 1e-2, active_fraction: float = 1e-2,
+             gap_target: float = 0.5) -> np.ndarray:
+    """The settings vector of the method.
+
+    ``tolerance``: relative barrier gap ``n μ / f`` of the final stage; ``coarse``: the gap at
+    which the KKT-Newton stage first takes over; ``mu_factor``: reduction of ``μ`` per
+    centred step; ``centred_factor``: centred when the Newton decrement² ``<= this · μ``;
+    ``mu0_factor`` (``mu0_warm``): initial ``μ = factor · f(w_0) / n`` for a cold (warm)
+    start; ``active_fraction``: ``|E|`` within this fraction of ``ε`` counts as active;
+    ``gap_target``: a reduction never goes below this fraction of the stage's gap target.
+    """
+    return np.array([max(tolerance, 1e-12), max(tolerance, coarse), float(max_iterations),
+                     mu_factor, centred_factor, mu0_factor, mu0_warm, active_fraction,
+                     gap_target])
