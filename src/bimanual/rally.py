@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._gc import cyclic_gc_paused
+from ._log import warn_not_converged
 from .attention import Coordination, SolverOptions, TrackingTask
 from .attention.batch import (
     STATUS_CODES,
@@ -292,6 +293,9 @@ class _Rallies:
         v_n = xs_v[:, -1]
         v_out = v_in + v_n  # eq. (7)
         index = self.count[idx] + 1
+        for j in np.flatnonzero(res.status == 2).tolist():  # logged (bimanual._log), not raised
+            warn_not_converged(f"rally {self.configs[idx[j]].name!r}, collision {index[j]} "
+                               f"({SIDES[me[j]]} paddle)", res.message(j), res.iterations[j])
         # per-step trajectory blocks (rows t, left, right, ball_y, ball_x, attention)
         t_glob = ((index - 1) * n)[:, None] + np.arange(1, n + 1)
         right = me[:, None] == 1

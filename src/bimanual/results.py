@@ -10,9 +10,13 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 
+from collections.abc import Iterable
+
 import numpy as np
 
-__all__ = ["Status", "AttentionResult"]
+from ._log import warn_not_converged
+
+__all__ = ["Status", "AttentionResult", "warn_unconverged"]
 
 
 class Status(enum.Enum):
@@ -140,3 +144,31 @@ class AttentionResult:
             f"AttentionResult(status={self.status.label}, cost={self.cost:.6g}, "
             f"error={self.error:.4g}, iterations={self.iterations}, attention={q})"
         )
+
+
+def warn_unconverged(results: Iterable[AttentionResult], where: str) -> int:
+    """Log a warning on the ``bimanual`` logger for every ``not_converged`` result.
+
+    Called by :func:`bimanual.solve_many` (which :func:`bimanual.solve_tracking` and
+    :func:`bimanual.solve_attention` use whenever their compiled fast path cannot certify a
+    solution, so all three public solves are covered). Silent unless logging is configured
+    (:mod:`bimanual._log`).
+
+    Parameters
+    ----------
+    results : iterable of AttentionResult
+    where : str
+        The caller's name, e.g. ``"solve_many"``.
+
+    Returns
+    -------
+    int
+        Number of warnings logged.
+    """
+    results = list(results)
+    bad = [i for i, r in enumerate(results) if r.status is Status.NOT_CONVERGED]
+    for i in bad:
+        r = results[i]
+        task = f" (task {i} of {len(results)})" if len(results) > 1 else ""
+        warn_not_converged(f"{where}{task}", r.message, r.iterations)
+    return len(bad)

@@ -23,7 +23,7 @@ import numpy as np
 from .._errors import TaskError
 from .._gc import cyclic_gc_paused
 from ..dynamics import PaddleModel
-from ..results import AttentionResult, Status
+from ..results import AttentionResult, Status, warn_unconverged
 from ._compiled import HAVE_NUMBA, solve_single_compiled
 from ._kernel import error_only
 from .batch import CoordinationArrays, TaskArrays, solve_arrays
@@ -399,6 +399,7 @@ def solve_many(
         # --- end of large-horizon routing ---------------------------------------------------
         for i, res in zip(idx, batch.results(), strict=True):
             out[i] = res
+    warn_unconverged(out, "solve_many")  # type: ignore[arg-type]  # logged, see bimanual._log
     return out  # type: ignore[return-value]
 
 
