@@ -8,9 +8,8 @@
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
-
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 
 import numpy as np
 
