@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 pytest.importorskip("matplotlib")
@@ -79,3 +80,33 @@ def test_attention_distribution_figure(report, tmp_path, log):
 def _rgb(hex_colour: str) -> tuple[float, float, float]:
     h = hex_colour.lstrip("#")
     return tuple(int(h[i:i + 2], 16) / 255 for i in (0, 2, 4))
+
+
+def _line_data(ax):
+    return [(tuple(np.asarray(ln.get_xdata(), float)), tuple(np.asarray(ln.get_ydata(), float)))
+            for ln in ax.get_lines()]
+
+
+def test_feasible_region_draws_into_a_given_axes():
+    path = solver_path(hard_task())
+    default = plot_feasible_region(hard_task(), path, resolution=41)
+    fig = Figure()
+    ax, other = fig.subplots(1, 2)
+    out = plot_feasible_region(hard_task(), path, resolution=41, ax=ax, title="mine")
+    assert out is fig and len(fig.axes) == 2  # no new axes
+    assert ax.get_title() == "mine" and not other.get_lines()
+    assert _line_data(ax) == _line_data(default.axes[0])  # the same artists as by default
+    assert ax.get_legend() is not None
+
+
+def test_attention_distribution_draws_into_given_axes(report):
+    default = plot_attention_distribution(report)
+    fig = Figure()
+    axes = fig.subplots(2, 1)
+    out = plot_attention_distribution(report, axes=axes)
+    assert out is fig and len(fig.axes) == 2 and fig._suptitle is None
+    for ax, ref in zip(axes, default.axes, strict=True):
+        assert len(ax.patches) == len(ref.patches) > 0
+        assert [p.get_height() for p in ax.patches] == [p.get_height() for p in ref.patches]
+    with pytest.raises(ValueError, match="axes must hold 2"):
+        plot_attention_distribution(report, axes=axes[:1])

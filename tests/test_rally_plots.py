@@ -100,3 +100,31 @@ def test_animate_rally_limits_collisions(results, tmp_path):
         assert im.n_frames == 2 * result.config.horizon
     with pytest.raises(ValueError, match="max_collisions must be >= 1"):
         animate_rally(result, tmp_path / "bad.gif", max_collisions=0)
+
+
+def _line_data(ax):
+    return [(tuple(np.asarray(ln.get_xdata(), float)), tuple(np.asarray(ln.get_ydata(), float)))
+            for ln in ax.get_lines()]
+
+
+def test_overview_and_zoom_draw_into_given_axes(results):
+    from matplotlib.figure import Figure
+
+    groups = [("b)", ["weak-coordination", "strong-coordination"])]
+    default = plot_rally_overview(results, groups=groups)
+    fig = Figure()
+    axes = fig.subplots(2, 1)
+    assert plot_rally_overview(results, groups=groups, axes=axes) is fig
+    assert len(fig.axes) == 2 and fig._suptitle is None
+    for ax, ref in zip(axes, default.axes, strict=True):
+        assert _line_data(ax) == _line_data(ref) and _line_data(ax)
+    with pytest.raises(ValueError, match="axes must hold 2 \\* 1"):
+        plot_rally_overview(results, groups=groups, axes=list(axes) * 2)
+    names = ("low-asymmetry", "high-asymmetry")
+    default = plot_zoom(results, names, first=3, last=12)
+    fig = Figure()
+    axes = fig.subplots(1, 2)
+    assert plot_zoom(results, names, first=3, last=12, axes=axes, title="zoom") is fig
+    assert fig._suptitle.get_text() == "zoom"
+    for ax, ref in zip(axes, default.axes, strict=True):
+        assert _line_data(ax) == _line_data(ref) and _line_data(ax)

@@ -273,6 +273,20 @@ def test_plot_heatmaps(reference):
         plot_heatmaps(df, "nope", "asymmetry")
 
 
+def test_plot_heatmaps_into_given_axes(reference):
+    from matplotlib.figure import Figure
+
+    _, df = reference
+    default = plot_heatmaps(df, "asymmetry", "coordination.centering")
+    fig = Figure()
+    a1, a2 = fig.subplots(2, 1)
+    assert plot_heatmaps(df, "asymmetry", "coordination.centering", axes=(a1, a2)) is fig
+    assert len(fig.axes) == 4 and fig._suptitle is None  # the two colour bars are added
+    for ax, ref in zip((a1, a2), default.axes[:2], strict=True):
+        np.testing.assert_array_equal(ax.get_images()[0].get_array(),
+                                      ref.get_images()[0].get_array())
+
+
 # ---------------------------------------------------------------- command line
 
 

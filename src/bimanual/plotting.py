@@ -1,6 +1,7 @@
 r"""Figures of the single-collision study (paper §V-A, Fig. 4; §V-B, Fig. 5).
 
-Presentation only: every helper takes results and returns a :class:`matplotlib.figure.Figure`;
+Presentation only: every helper takes results and returns a :class:`matplotlib.figure.Figure`
+(the new one, or the figure of the axes passed as ``ax=``/``axes=`` to draw into);
 nothing here re-solves a problem, except :func:`plot_feasible_region`, which evaluates the
 collision error ``E`` (eq. 11) on a grid to draw the feasible region and, when no path is
 given, calls :func:`bimanual.single_collision.solver_path` once.
@@ -21,8 +22,10 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Sequence
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from .attention._kernel import error_only
@@ -64,6 +67,7 @@ def plot_feasible_region(
     limits: tuple[float, float] | None = None,
     resolution: int = 301,
     title: str | None = None,
+    ax: Axes | None = None,
 ) -> Figure:
     r"""Fig. 4: the feasible region of eq. (10) in two dimensions, with the solver's path.
 
@@ -78,11 +82,13 @@ def plot_feasible_region(
     resolution : int
         Grid points per axis for ``E``.
     title : str, optional
+    ax : matplotlib.axes.Axes, optional
+        Draw into this axes (its figure's layout is left alone) instead of a new figure.
 
     Returns
     -------
     matplotlib.figure.Figure
-        One axes: shaded ``|E| <= ε``, the boundary ``|E| = ε``, cost circles
+        The new figure, or the figure of ``ax``. One axes: shaded ``|E| <= ε``, the boundary ``|E| = ε``, cost circles
         ``q^T q = c`` (the optimal level dashed), the iterates and the optimum.
 
     Notes
@@ -102,8 +108,12 @@ def plot_feasible_region(
     err = np.abs(_error_grid(t2, qa, qb))
     eps = float(task.margin)
 
-    fig = Figure(figsize=(6.0, 5.2))
-    ax = fig.add_subplot()
+    own = ax is None
+    if ax is None:
+        fig = Figure(figsize=(6.0, 5.2))
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
     ax.contourf(qa, qb, err, levels=[0.0, eps], colors=[PALETTE["feasible"]])
     ax.contour(qa, qb, err, levels=[eps], colors=[PALETTE["boundary"]], linewidths=2.0)
     aa, bb = np.meshgrid(qa, qb)
@@ -134,7 +144,8 @@ def plot_feasible_region(
     ax.set_title(title or r"Feasible region of eq. (10) in $(q_p[N-1], q_p[N])$")
     ax.legend(loc="lower right", fontsize=7.5, framealpha=0.92)
     ax.grid(alpha=0.25)
-    fig.tight_layout()
+    if own:
+        fig.tight_layout()
     return fig
 
 
@@ -143,6 +154,7 @@ def plot_attention_distribution(
     *,
     log: bool = False,
     title: str | None = None,
+    axes: Sequence[Axes] | None = None,
 ) -> Figure:
     r"""Fig. 5: attention per time step ``q_p[t]``, ``t = 2..N``, for the Easy and Hard tasks.
 
@@ -154,15 +166,26 @@ def plot_attention_distribution(
         Logarithmic attention axis; zero entries are then drawn at the axis floor as
         hollow markers (they cannot be shown on a log scale).
     title : str, optional
+        Figure title (a suptitle; with ``axes`` only drawn when given).
+    axes : sequence of two matplotlib.axes.Axes, optional
+        Draw the Easy and Hard panels into these (the figure's layout is left alone).
 
     Returns
     -------
     matplotlib.figure.Figure
-        Two panels (Easy, Hard), bars per step, ``σ`` (:func:`attention_spread`) and
+        The new figure, or the figure of ``axes``. Two panels (Easy, Hard), bars per step, ``σ`` (:func:`attention_spread`) and
         ``J_pA`` in each legend, the mean step ``\bar t`` marked.
     """
-    fig = Figure(figsize=(9.0, 3.9))
-    axes = fig.subplots(1, 2, sharey=log)
+    own = axes is None
+    if axes is None:
+        fig = Figure(figsize=(9.0, 3.9))
+        axes = fig.subplots(1, 2, sharey=log)
+    else:
+        axes = list(axes)
+        if len(axes) != len(report.tasks):
+            raise ValueError(f"plot_attention_distribution: axes must hold "
+                             f"{len(report.tasks)} axes (Easy, Hard), got {len(axes)}")
+        fig = axes[0].figure
     qmin = min((float(s.attention[s.attention > 0].min()) for s in report.tasks
                 if np.any(s.attention > 0)), default=1.0)
     floor = 10 ** np.floor(np.log10(qmin) - 0.5)
@@ -201,8 +224,11 @@ def plot_attention_distribution(
         ax.legend([handles[i] for i in order], [labels[i] for i in order], loc="upper left",
                   fontsize=7.5, framealpha=0.92)
         ax.grid(axis="y", alpha=0.25, which="both" if log else "major")
-    fig.suptitle(title or "Attention per time step after solving eq. (10)", fontsize=11)
-    fig.tight_layout()
+    if own:
+        fig.suptitle(title or "Attention per time step after solving eq. (10)", fontsize=11)
+        fig.tight_layout()
+    elif title:
+        fig.suptitle(title, fontsize=11)
     return fig
 
 

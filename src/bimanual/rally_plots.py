@@ -1,7 +1,8 @@
 r"""Figures for multi-collision rallies (paper §V-C, Figs. 6-8).
 
 Presentation only: every function takes :class:`~bimanual.rally.RallyResult` objects that
-the caller simulated and returns a :class:`matplotlib.figure.Figure`; nothing here simulates.
+the caller simulated and returns a :class:`matplotlib.figure.Figure` (a new one, or the
+figure of the ``axes=`` passed to draw into); nothing here simulates.
 
 * :func:`plot_rally_overview` -- Fig. 6: attention cost :math:`\mathbf q[i]_p^\top\mathbf
   q[i]_p` (log scale) and paddle movement :math:`\Delta x_p[i] = x_p[N_i] - x_p[N_{i-1}+1]`
@@ -25,6 +26,7 @@ import os
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
@@ -188,6 +190,7 @@ def plot_rally_overview(
     *,
     attention_floor: float = 1e-6,
     title: str | None = None,
+    axes: Sequence[Axes] | None = None,
 ) -> Figure:
     r"""Fig. 6: attention cost and paddle movement per collision, by scenario group.
 
@@ -201,12 +204,16 @@ def plot_rally_overview(
     attention_floor : float
         Costs below this value (including 0) are drawn as hollow markers at the floor.
     title : str, optional
-        Figure title.
+        Figure title (a suptitle; with ``axes`` only drawn when given).
+    axes : sequence of matplotlib.axes.Axes, optional
+        ``2 * len(groups)`` axes to draw into, ordered cost, movement for each group (the
+        figure's layout is left alone); by default a new figure is made.
 
     Returns
     -------
     matplotlib.figure.Figure
-        ``2 * len(groups)`` axes, ordered cost, movement for each group.
+        The new figure (``2 * len(groups)`` axes, ordered cost, movement for each group), or
+        the figure of ``axes``.
 
     Raises
     ------
@@ -224,14 +231,26 @@ def plot_rally_overview(
     groups = DEFAULT_GROUPS if groups is None else tuple(groups)
     if not groups:
         raise ValueError("plot_rally_overview: groups must name at least one group, got none")
-    ncols = 2 if len(groups) > 1 else 1
-    nrows = math.ceil(len(groups) / ncols)
-    fig = Figure(figsize=(6.2 * ncols, 4.9 * nrows), layout="constrained")
-    outer = fig.add_gridspec(nrows, ncols)
+    own = axes is None
+    if own:
+        ncols = 2 if len(groups) > 1 else 1
+        nrows = math.ceil(len(groups) / ncols)
+        fig = Figure(figsize=(6.2 * ncols, 4.9 * nrows), layout="constrained")
+        outer = fig.add_gridspec(nrows, ncols)
+    else:
+        axes = list(axes)  # type: ignore[arg-type]
+        if len(axes) != 2 * len(groups):
+            raise ValueError(f"plot_rally_overview: axes must hold 2 * {len(groups)} axes "
+                             f"(cost, movement per group), got {len(axes)}")
+        fig = axes[0].figure
     for g, (gtitle, names) in enumerate(groups):
-        inner = outer[g // ncols, g % ncols].subgridspec(2, 1, height_ratios=(1.15, 1), hspace=0.05)
-        ax_cost = fig.add_subplot(inner[0])
-        ax_move = fig.add_subplot(inner[1], sharex=ax_cost)
+        if own:
+            inner = outer[g // ncols, g % ncols].subgridspec(2, 1, height_ratios=(1.15, 1),
+                                                             hspace=0.05)
+            ax_cost = fig.add_subplot(inner[0])
+            ax_move = fig.add_subplot(inner[1], sharex=ax_cost)
+        else:
+            ax_cost, ax_move = axes[2 * g], axes[2 * g + 1]
         colors = [_color(n, k) for k, n in enumerate(names)]
         last_index = 1
         any_low = False
@@ -246,8 +265,9 @@ def plot_rally_overview(
             _mark_end(ax_cost, ax_move, _get(results, name), color, 1, None)
         ax_cost.set_title(gtitle, fontsize=10, loc="left", fontweight="bold")
         _legend(ax_cost, names, colors, attention_floor if any_low else None)
-    fig.suptitle(title or "Fig. 6 - attention cost and paddle movement over a rally (§V-C)",
-                 fontsize=12)
+    if own or title:
+        fig.suptitle(title or "Fig. 6 - attention cost and paddle movement over a rally (§V-C)",
+                     fontsize=12)
     return fig
 
 
@@ -259,6 +279,7 @@ def plot_zoom(
     title: str | None = None,
     *,
     attention_floor: float = 1e-6,
+    axes: Sequence[Axes] | None = None,
 ) -> Figure:
     r"""Figs. 7 and 8: attention cost per hand and net paddle movement for ``first..last``.
 
@@ -275,11 +296,14 @@ def plot_zoom(
         Figure title; a default naming the paper's figure is chosen from ``names``.
     attention_floor : float
         Costs below this value are drawn as hollow markers at the floor.
+    axes : sequence of two matplotlib.axes.Axes, optional
+        Draw the cost and movement panels into these (the figure's layout is left alone;
+        the title is then drawn only when given).
 
     Returns
     -------
     matplotlib.figure.Figure
-        Two axes: attention cost (log scale, left and right paddle as separate lines; the
+        The new figure or the figure of ``axes``. Two axes: attention cost (log scale, left and right paddle as separate lines; the
         mean over the window per hand is given in the legend) and :math:`\Delta x_p`.
 
     Raises
@@ -294,15 +318,24 @@ def plot_zoom(
         raise ValueError("plot_zoom: names must list at least one scenario, got none")
     if first > last:
         raise ValueError(f"plot_zoom: first must be <= last, got first={first}, last={last}")
-    if title is None:
+    own = axes is None
+    if title is None and own:
         if any("asymmetry" in n for n in names):
             title = f"Fig. 7 - right-handedness, collisions i = {first}...{last}"
         elif any("centering" in n for n in names):
             title = f"Fig. 8 - centering, collisions i = {first}...{last}"
         else:
             title = f"Collisions i = {first}...{last}"
-    fig = Figure(figsize=(6.4, 5.6), layout="constrained")
-    ax_cost, ax_move = fig.subplots(2, 1, sharex=True, height_ratios=(1.15, 1))
+    if own:
+        fig = Figure(figsize=(6.4, 5.6), layout="constrained")
+        ax_cost, ax_move = fig.subplots(2, 1, sharex=True, height_ratios=(1.15, 1))
+    else:
+        axes = list(axes)  # type: ignore[arg-type]
+        if len(axes) != 2:
+            raise ValueError(f"plot_zoom: axes must hold 2 axes (cost, movement), got "
+                             f"{len(axes)}")
+        ax_cost, ax_move = axes
+        fig = ax_cost.figure
     colors = [_color(n, k) for k, n in enumerate(names)]
     handles = []
     any_low = False
@@ -324,5 +357,6 @@ def plot_zoom(
     ax_move.legend(handles=[Line2D([], [], color="0.25", label=f"{s} paddle", **st)
                             for s, st in SIDE_STYLES.items()], fontsize=7, loc="best",
                    framealpha=0.9)
-    fig.suptitle(title, fontsize=11)
+    if title:
+        fig.suptitle(title, fontsize=11)
     return fig

@@ -98,7 +98,8 @@ def _panel(fig, ax, mean, xs, ys, x, y, title, cmap, norm, fmt, cbar_label):
                         color="black" if light else "white")
 
 
-def plot_heatmaps(df, x: str, y: str, attention: str = "attention_total", title: str = ""):
+def plot_heatmaps(df, x: str, y: str, attention: str = "attention_total", title: str = "",
+                  axes=None):
     """Heatmaps of mean total attention (log colour) and survival fraction over ``x`` × ``y``.
 
     Parameters
@@ -110,11 +111,15 @@ def plot_heatmaps(df, x: str, y: str, attention: str = "attention_total", title:
     attention : str
         Attention column to show (``attention_total`` or ``attention_12``).
     title : str
-        Figure title.
+        Figure title (a suptitle; with ``axes`` only drawn when given).
+    axes : sequence of two matplotlib.axes.Axes, optional
+        Draw the attention and survival heatmaps into these (their colour bars are added
+        beside them; the figure's layout is left alone). By default a new figure is made.
 
     Returns
     -------
     matplotlib.figure.Figure
+        The new figure or the figure of ``axes``.
 
     Raises
     ------
@@ -137,8 +142,17 @@ def plot_heatmaps(df, x: str, y: str, attention: str = "attention_total", title:
                              f"(have {', '.join(map(str, df.columns))})")
     att, _, xs, ys = _grid(df, x, y, df[attention].to_numpy(float))
     surv, count, _, _ = _grid(df, x, y, (df["ended"] == "completed").to_numpy(float))
-    fig = Figure(figsize=(12.5, 5.2), layout="constrained")
-    a1, a2 = fig.subplots(1, 2)
+    own = axes is None
+    if own:
+        fig = Figure(figsize=(12.5, 5.2), layout="constrained")
+        a1, a2 = fig.subplots(1, 2)
+    else:
+        axes = list(axes)
+        if len(axes) != 2:
+            raise ValueError(f"plot_heatmaps: axes must hold 2 axes (attention, survival), "
+                             f"got {len(axes)}")
+        a1, a2 = axes
+        fig = a1.figure
     pos = att[np.isfinite(att) & (att > 0)]
     norm = (LogNorm(vmin=pos.min(), vmax=max(pos.max(), pos.min() * 1.0001)) if pos.size
             else Normalize(0, 1))
@@ -148,5 +162,6 @@ def plot_heatmaps(df, x: str, y: str, attention: str = "attention_total", title:
            _short, "sum of q_p'q_p over the rally")
     _panel(fig, a2, surv, xs, ys, x, y, "survival fraction (ended completed)", "viridis",
            Normalize(0, 1), lambda v: f"{v:.2f}", "fraction of rallies")
-    fig.suptitle(title or f"{len(df)} points, ~{n_cell} per cell (mean over other axes)")
+    if own or title:
+        fig.suptitle(title or f"{len(df)} points, ~{n_cell} per cell (mean over other axes)")
     return fig
