@@ -204,6 +204,7 @@ def test_tiny_sweep_on_a_real_scheduler(reference, client, tmp_path):
     assert first.computed == (0, 1, 2) and first.skipped == ()
     assert second.computed == () and second.skipped == (0, 1, 2)
     pd.testing.assert_frame_equal(load_results(out), df)
+    pd.testing.assert_frame_equal(second.to_frame(), df)  # SweepRun.to_frame
     meta = json.loads((out / "sweep.json").read_text())
     assert meta["spec_hash"] == spec.spec_hash and meta["chunks"] == 3
     assert sorted(p.name for p in (out / "parts").iterdir()) == [

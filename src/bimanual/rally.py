@@ -207,6 +207,24 @@ class RallyResult:
         return {"scenario": self.config.name, "ended": self.ended, "message": self.message,
                 "collisions": [c.to_dict() for c in self.collisions]}
 
+    def to_frame(self):
+        """One row per attempted collision as a :class:`pandas.DataFrame` (needs pandas,
+        the ``tables`` extra).
+
+        Columns (units in :data:`bimanual._tables.RALLY_COLUMNS`): ``scenario``, the
+        :class:`CollisionRecord` fields ``index`` … ``iterations`` and ``q_p_2`` …
+        ``q_p_N`` (the attention per step). ``df.attrs`` holds ``ended`` and ``message``.
+        """
+        from ._tables import rally_frame
+
+        return rally_frame(self)
+
+    def _repr_html_(self) -> str:
+        """Compact HTML for Jupyter: the outcome, totals and the collisions (head and tail)."""
+        from ._tables import rally_html
+
+        return rally_html(self)
+
 
 class _Rallies:
     """Struct-of-arrays state of ``R`` rallies advanced in lockstep.

@@ -137,6 +137,12 @@ class AttentionResult:
             "attention_dims": int(self.attention_dims),
         }
 
+    def _repr_html_(self) -> str:
+        """Compact HTML for Jupyter: status, message, costs and ``q_p[t]`` per step."""
+        from ._tables import attention_html
+
+        return attention_html(self)
+
     def __repr__(self) -> str:  # compact: arrays are long
         q = np.array2string(np.asarray(self.attention), precision=4, max_line_width=120)
         return (

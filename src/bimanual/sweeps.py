@@ -507,6 +507,14 @@ class SweepRun:
     skipped: tuple[int, ...]
     seconds: float
 
+    def to_frame(self):
+        """The sweep's results table, :func:`load_results` of ``out_dir`` (one row per
+        point; needs pandas)."""
+        from ._tables import require_pandas
+
+        require_pandas("SweepRun.to_frame")
+        return load_results(self.out_dir)
+
 
 def _part(out_dir: Path, chunk: int) -> Path:
     return out_dir / "parts" / f"chunk-{chunk:05d}.parquet"

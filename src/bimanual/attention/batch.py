@@ -493,6 +493,22 @@ class BatchResult:
         """``[result(i).to_dict() for i]``: the JSON contract of each task."""
         return [self.result(i).to_dict() for i in range(len(self))]
 
+    def to_frame(self):
+        """One row per task as a :class:`pandas.DataFrame` (needs pandas, the ``tables``
+        extra): ``status`` (label), ``cost``, ``velocity_attention``,
+        ``estimated_next_attention``, ``objective``, ``error`` (m), ``control_cost``,
+        ``iterations``, ``kkt_residual``, ``multiplier`` and ``q_p_2`` … ``q_p_N``
+        (:data:`bimanual._tables.BATCH_COLUMNS`)."""
+        from .._tables import batch_frame
+
+        return batch_frame(self)
+
+    def _repr_html_(self) -> str:
+        """Compact HTML for Jupyter: status counts, cost range and the first/last tasks."""
+        from .._tables import batch_html
+
+        return batch_html(self)
+
 
 def _empty_result(tasks: TaskArrays) -> BatchResult:
     n = tasks.horizon

@@ -1,0 +1,252 @@
+"""Tables of results: pandas DataFrames (``to_frame``) and compact HTML for Jupyter
+(``_repr_html_``) of :class:`~bimanual.results.AttentionResult`,
+:class:`~bimanual.rally.RallyResult` and :class:`~bimanual.attention.batch.BatchResult`.
+
+pandas is optional (the ``tables`` extra, also in ``sweep``); it is imported only inside the
+``to_frame`` methods. The HTML is well-formed XHTML (every value escaped) and needs nothing.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .attention.batch import BatchResult
+    from .rally import RallyResult
+    from .results import AttentionResult
+
+__all__ = ["RALLY_COLUMNS", "BATCH_COLUMNS", "require_pandas", "attention_columns"]
+
+#: columns of :meth:`bimanual.rally.RallyResult.to_frame`, one row per attempted collision
+RALLY_COLUMNS: dict[str, str] = {
+    "scenario": "scenario name (RallyConfig.name)",
+    "index": "collision index i (1-based)",
+    "side": "receiving paddle, 'left' or 'right'",
+    "status": "optimal | not_converged | miss | infeasible",
+    "attention_cost": "q_p^T q_p of the flight (dimensionless)",
+    "velocity_attention": "q_v[N] (dimensionless; 0 without coordination)",
+    "estimated_next_attention": "q_hat of eq. (20) (dimensionless)",
+    "control_cost": "r u^T u of the receiving paddle (u in m/step^2)",
+    "error": "E = ball - paddle position at the collision (m)",
+    "paddle_movement": "Delta x_p = x_p[N] - x_p[1] of the receiving paddle (m; NaN if not executed)",
+    "ball_position": "vertical ball position at the collision (m)",
+    "ball_velocity_in": "vertical ball velocity before the hit (m/step)",
+    "ball_velocity_out": "vertical ball velocity after the hit, eq. (7) (m/step; NaN if not executed)",
+    "paddle_velocity": "x_v[N] of the receiving paddle (m/step; NaN if not executed)",
+    "iterations": "Newton iterations of the upper-layer solve",
+    "q_p_<t>": "attention q_p[t] for t = 2..N (dimensionless), one column per step",
+}
+
+#: columns of :meth:`bimanual.attention.batch.BatchResult.to_frame`, one row per task
+BATCH_COLUMNS: dict[str, str] = {
+    "status": "optimal | infeasible | not_converged",
+    "cost": "attention cost q_p^T q_p (dimensionless)",
+    "velocity_attention": "q_v[N] (dimensionless; 0 without coordination)",
+    "estimated_next_attention": "q_hat of eq. (20) (dimensionless)",
+    "objective": "the minimised objective (eq. 10 or 24)",
+    "error": "E at the solution (m)",
+    "control_cost": "r u^T u",
+    "iterations": "Newton iterations",
+    "kkt_residual": "relative KKT residual at the returned point",
+    "multiplier": "Lagrange multiplier of |E| <= margin",
+    "q_p_<t>": "attention q_p[t] for t = 2..N (dimensionless), one column per step",
+}
+
+
+def require_pandas(what: str):
+    """Import pandas for ``what`` or raise an ImportError that names the extra."""
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError(f"{what} needs pandas: pip install 'bimanual[tables]' "
+                          "(pandas is also in the 'sweep' extra)") from None
+    return pd
+
+
+def attention_columns(horizon: int) -> list[str]:
+    """``q_p_2 .. q_p_N``: the column names of ``q_p[2..N]``."""
+    return [f"q_p_{t}" for t in range(2, int(horizon) + 1)]
+
+
+# ---------------------------------------------------------------- DataFrames
+
+
+_RECORD_FIELDS = ("index", "side", "status", "attention_cost", "velocity_attention",
+                  "estimated_next_attention", "control_cost", "error", "paddle_movement",
+                  "ball_position", "ball_velocity_in", "ball_velocity_out", "paddle_velocity",
+                  "iterations")
+
+
+def rally_frame(result: RallyResult):
+    pd = require_pandas("RallyResult.to_frame")
+    recs = result.collisions
+    n = result.config.horizon
+    data: dict[str, Any] = {"scenario": [result.config.name] * len(recs)}
+    for name in _RECORD_FIELDS:
+        data[name] = [getattr(c, name) for c in recs]
+    q = (np.array([np.asarray(c.attention, dtype=float) for c in recs]) if recs
+         else np.zeros((0, n - 1)))
+    for j, col in enumerate(attention_columns(n)):
+        data[col] = q[:, j]
+    df = pd.DataFrame(data)
+    df = df.astype({"index": "int64", "iterations": "int64"})
+    df.attrs.update({"scenario": result.config.name, "ended": result.ended,
+                     "message": result.message})
+    return df
+
+
+def batch_frame(batch: BatchResult):
+    from .attention.batch import STATUS_CODES
+    from .results import Status
+
+    pd = require_pandas("BatchResult.to_frame")
+    labels = [STATUS_CODES.get(int(s), Status.NOT_CONVERGED).label for s in batch.status]
+    data: dict[str, Any] = {"status": labels}
+    for name in ("cost", "velocity_attention", "estimated_next_attention", "objective",
+                 "error", "control_cost"):
+        data[name] = np.asarray(getattr(batch, name), dtype=float)
+    data["iterations"] = np.asarray(batch.iterations, dtype="int64")
+    data["kkt_residual"] = np.asarray(batch.kkt_residual, dtype=float)
+    data["multiplier"] = np.asarray(batch.multiplier, dtype=float)
+    q = np.asarray(batch.attention, dtype=float).reshape(len(batch), batch.horizon - 1)
+    for j, col in enumerate(attention_columns(batch.horizon)):
+        data[col] = q[:, j]
+    df = pd.DataFrame(data)
+    df.attrs.update({"horizon": batch.horizon, "attention_dims": batch.attention_dims})
+    return df
+
+
+# ---------------------------------------------------------------- HTML
+
+_STYLE = ("font-family: sans-serif; font-size: 0.9em; border-collapse: collapse; "
+          "margin: 0.2em 0")
+_CELL = "padding: 1px 8px; text-align: right; border-bottom: 1px solid #ddd"
+_HEAD = "padding: 1px 8px; text-align: right; border-bottom: 1px solid #888"
+_STATUS_COLOURS = {"optimal": "#1b7837", "completed": "#1b7837", "not_converged": "#b35806",
+                   "infeasible": "#b2182b", "miss": "#b2182b"}
+
+
+def _num(v: Any) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v))
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        f = float(v)
+        if math.isnan(f):
+            return "NaN"
+        return f"{f:.6g}"
+    return str(v)
+
+
+def _esc(v: Any) -> str:
+    return html.escape(_num(v), quote=True)
+
+
+def _badge(label: str) -> str:
+    colour = _STATUS_COLOURS.get(label, "#444")
+    return (f'<span style="color: {colour}; font-weight: bold">'
+            f"{html.escape(label)}</span>")
+
+
+def _kv_table(rows: Sequence[tuple[str, Any]]) -> str:
+    body = "".join(f'<tr><th style="{_CELL}; text-align: left">{html.escape(k)}</th>'
+                   f'<td style="{_CELL}">{_esc(v)}</td></tr>' for k, v in rows)
+    return f'<table style="{_STYLE}">{body}</table>'
+
+
+def _grid(headers: Sequence[str], rows: Sequence[Sequence[Any]], raw: Sequence[int] = ()) -> str:
+    """A table; columns whose index is in ``raw`` hold ready HTML (badges)."""
+    head = "".join(f'<th style="{_HEAD}">{html.escape(h)}</th>' for h in headers)
+    body = []
+    for row in rows:
+        cells = "".join(f'<td style="{_CELL}">{v if j in raw else _esc(v)}</td>'
+                        for j, v in enumerate(row))
+        body.append(f"<tr>{cells}</tr>")
+    return f'<table style="{_STYLE}"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
+
+
+def _ellipsis_row(width: int) -> list[str]:
+    return ["\u2026"] * width
+
+
+def _head_tail(n: int, limit: int) -> tuple[list[int], bool]:
+    if n <= limit:
+        return list(range(n)), False
+    half = limit // 2
+    return list(range(half)) + list(range(n - half, n)), True
+
+
+def _title(name: str, text: str) -> str:
+    return (f'<div style="font-family: sans-serif"><strong>{html.escape(name)}</strong> '
+            f"{text}</div>")
+
+
+def attention_html(res: AttentionResult) -> str:
+    label = res.status.label
+    n = int(np.asarray(res.attention).size) + 1
+    rows = [("attention cost q_p^T q_p", res.cost), ("objective", res.objective),
+            ("error E (m)", res.error), ("control cost r u^T u", res.control_cost),
+            ("q_v[N]", res.velocity_attention), ("q_hat (eq. 20)", res.estimated_next_attention),
+            ("iterations", res.iterations), ("KKT residual", res.kkt_residual),
+            ("free attention entries", res.attention_dims)]
+    steps = [f"t={t}" for t in range(2, n + 1)]
+    q = _grid(["q_p[t]", *steps], [["", *np.asarray(res.attention, dtype=float)]])
+    return ('<div class="bimanual-result">'
+            + _title("AttentionResult", f"{_badge(label)}: {html.escape(res.message)}")
+            + _kv_table(rows) + q + "</div>")
+
+
+def rally_html(res: RallyResult, limit: int = 12) -> str:
+    tot = res.totals()
+    cfg = res.config
+    summary = [("collisions", len(res.collisions)), ("survived", res.survived),
+               ("total attention cost", tot["attention"]), ("total control cost", tot["control"]),
+               ("horizon N", cfg.horizon), ("margin (m)", cfg.margin),
+               ("coordination", cfg.coordination)]
+    headers = ["i", "side", "status", "attention cost", "q_v[N]", "control cost", "E (m)",
+               "\u0394x_p (m)"]
+    keep, cut = _head_tail(len(res.collisions), limit)
+    rows: list[list[Any]] = []
+    for k, j in enumerate(keep):
+        c = res.collisions[j]
+        if cut and k == limit // 2:
+            rows.append(_ellipsis_row(len(headers)))
+        rows.append([c.index, c.side, _badge(c.status), c.attention_cost, c.velocity_attention,
+                     c.control_cost, c.error, c.paddle_movement])
+    title = (f"{html.escape(cfg.name)}: {_badge(res.ended)}: {html.escape(res.message)}")
+    return ('<div class="bimanual-result">' + _title("RallyResult", title)
+            + _kv_table(summary) + _grid(headers, rows, raw=(2,)) + "</div>")
+
+
+def batch_html(batch: BatchResult, limit: int = 6) -> str:
+    from .attention.batch import STATUS_CODES
+    from .results import Status
+
+    b = len(batch)
+    labels = [STATUS_CODES.get(int(s), Status.NOT_CONVERGED).label for s in batch.status]
+    counts: Mapping[str, int] = {lab: labels.count(lab) for lab in dict.fromkeys(labels)}
+    cost = np.asarray(batch.cost, dtype=float)
+    summary: list[tuple[str, Any]] = [("tasks", b), ("horizon N", batch.horizon),
+                                      ("free attention entries", batch.attention_dims)]
+    summary += [(f"status {lab}", cnt) for lab, cnt in counts.items()]
+    if b:
+        summary += [("attention cost min", float(cost.min())),
+                    ("attention cost median", float(np.median(cost))),
+                    ("attention cost max", float(cost.max()))]
+    headers = ["task", "status", "attention cost", "q_v[N]", "E (m)", "control cost",
+               "iterations"]
+    keep, cut = _head_tail(b, limit)
+    rows: list[list[Any]] = []
+    for k, i in enumerate(keep):
+        if cut and k == limit // 2:
+            rows.append(_ellipsis_row(len(headers)))
+        rows.append([i, _badge(labels[i]), batch.cost[i], batch.velocity_attention[i],
+                     batch.error[i], batch.control_cost[i], batch.iterations[i]])
+    return ('<div class="bimanual-result">' + _title("BatchResult", f"{b} tasks")
+            + _kv_table(summary) + _grid(headers, rows, raw=(1,)) + "</div>")
