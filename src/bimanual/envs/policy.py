@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..attention import Coordination, SolverOptions, TrackingTask, solve_attention
+from ..dynamics import paddle_matrices
 from ..results import AttentionResult
 from .pong import OBSERVATION_NAMES, PongEnv
 
@@ -79,7 +80,8 @@ class TwoLayerPolicy:
         coord = None
         if cfg.coordination:
             # eq. (17): the opposing paddle coasts; its position at t = N is what is aimed at
-            coast = np.linalg.matrix_power(self.env._a[other], n - 1) @ x_op
+            a_op = paddle_matrices(op.damping)[0]
+            coast = np.linalg.matrix_power(a_op, n - 1) @ x_op
             coord = Coordination(op.damping, op.control_penalty, float(coast[1]),
                                  cfg.coordination_margin, cfg.centering)
         res = solve_attention(task, coord, self.options)
