@@ -91,10 +91,10 @@ def main() -> None:
     p.add_argument("--mode", choices=("attention", "control"), default="attention")
     p.add_argument("--timesteps", type=int, default=30_000)
     p.add_argument("--collisions", type=int, default=40)
-    p.add_argument("--attention-scale", type=float, default=20.0,
+    p.add_argument("--attention-scale", type=float, default=10.0,
                    help="upper end of each attention entry the agent can choose")
     p.add_argument("--max-input", type=float, default=0.3, help="input bound (m/step^2)")
-    p.add_argument("--attention-weight", type=float, default=1e-2)
+    p.add_argument("--attention-weight", type=float, default=1e-3)
     p.add_argument("--control-weight", type=float, default=1.0)
     p.add_argument("--train-noise", type=float, default=0.02,
                    help="std of the initial ball position/velocity noise while training")
