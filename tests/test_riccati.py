@@ -11,19 +11,19 @@ import pytest
 from helpers import assert_solved
 
 from bimanual.attention import problems
+from bimanual.attention._codes import OPTIMAL
 from bimanual.attention._kernel import error_terms
 from bimanual.attention._riccati import LQKernel
 from bimanual.attention.large import Objective, solve_large
-from bimanual.attention._codes import OPTIMAL
 from bimanual.attention.problems import (
     Coordination,
-    Status,
     TrackingTask,
     coordination_terms,
     solve_many,
     solve_tracking,
 )
 from bimanual.attention.solver import solve_batch
+from bimanual.results import Status
 
 
 def _random_case(rng, horizon, truncated, velocity_row, zeros=True):

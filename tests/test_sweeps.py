@@ -204,6 +204,7 @@ def test_tiny_sweep_on_a_real_scheduler(reference, client, tmp_path):
     assert first.computed == (0, 1, 2) and first.skipped == ()
     assert second.computed == () and second.skipped == (0, 1, 2)
     pd.testing.assert_frame_equal(load_results(out), df)
+    pd.testing.assert_frame_equal(second.to_frame(), df)  # SweepRun.to_frame
     meta = json.loads((out / "sweep.json").read_text())
     assert meta["spec_hash"] == spec.spec_hash and meta["chunks"] == 3
     assert sorted(p.name for p in (out / "parts").iterdir()) == [
@@ -271,6 +272,20 @@ def test_plot_heatmaps(reference):
     assert img.shape == (2, 3)
     with pytest.raises(ValueError, match="'nope' is not a column"):
         plot_heatmaps(df, "nope", "asymmetry")
+
+
+def test_plot_heatmaps_into_given_axes(reference):
+    from matplotlib.figure import Figure
+
+    _, df = reference
+    default = plot_heatmaps(df, "asymmetry", "coordination.centering")
+    fig = Figure()
+    a1, a2 = fig.subplots(2, 1)
+    assert plot_heatmaps(df, "asymmetry", "coordination.centering", axes=(a1, a2)) is fig
+    assert len(fig.axes) == 4 and fig._suptitle is None  # the two colour bars are added
+    for ax, ref in zip((a1, a2), default.axes[:2], strict=True):
+        np.testing.assert_array_equal(ax.get_images()[0].get_array(),
+                                      ref.get_images()[0].get_array())
 
 
 # ---------------------------------------------------------------- command line

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._gc import cyclic_gc_paused
+from ._log import warn_not_converged
 from .attention import Coordination, SolverOptions, TrackingTask
 from .attention.batch import (
     STATUS_CODES,
@@ -205,6 +206,24 @@ class RallyResult:
         return {"scenario": self.config.name, "ended": self.ended, "message": self.message,
                 "collisions": [c.to_dict() for c in self.collisions]}
 
+    def to_frame(self):
+        """One row per attempted collision as a :class:`pandas.DataFrame` (needs pandas,
+        the ``tables`` extra).
+
+        Columns (units in :data:`bimanual._tables.RALLY_COLUMNS`): ``scenario``, the
+        :class:`CollisionRecord` fields ``index`` … ``iterations`` and ``q_p_2`` …
+        ``q_p_N`` (the attention per step). ``df.attrs`` holds ``ended`` and ``message``.
+        """
+        from ._tables import rally_frame
+
+        return rally_frame(self)
+
+    def _repr_html_(self) -> str:
+        """Compact HTML for Jupyter: the outcome, totals and the collisions (head and tail)."""
+        from ._tables import rally_html
+
+        return rally_html(self)
+
 
 class _Rallies:
     """Struct-of-arrays state of ``R`` rallies advanced in lockstep.
@@ -288,6 +307,9 @@ class _Rallies:
         after = collide(np.stack([v_in, np.ones(b), y_n, np.zeros(b)], axis=1), v_n)
         v_out, y_next = after[:, 0], after[:, 2]
         index = self.count[idx] + 1
+        for j in np.flatnonzero(res.status == 2).tolist():  # logged (bimanual._log), not raised
+            warn_not_converged(f"rally {self.configs[idx[j]].name!r}, collision {index[j]} "
+                               f"({SIDES[me[j]]} paddle)", res.message(j), res.iterations[j])
         # per-step trajectory blocks (rows t, left, right, ball_y, ball_x, attention)
         t_glob = ((index - 1) * n)[:, None] + np.arange(1, n + 1)
         right = me[:, None] == 1

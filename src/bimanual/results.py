@@ -8,11 +8,14 @@
 from __future__ import annotations
 
 import enum
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Status", "AttentionResult"]
+from ._log import warn_not_converged
+
+__all__ = ["Status", "AttentionResult", "warn_unconverged"]
 
 
 class Status(enum.Enum):
@@ -145,9 +148,42 @@ class AttentionResult:
             "attention_dims": int(self.attention_dims),
         }
 
+    def _repr_html_(self) -> str:
+        """Compact HTML for Jupyter: status, message, costs and ``q_p[t]`` per step."""
+        from ._tables import attention_html
+
+        return attention_html(self)
+
     def __repr__(self) -> str:  # compact: arrays are long
         q = np.array2string(np.asarray(self.attention), precision=4, max_line_width=120)
         return (
             f"AttentionResult(status={self.status.label}, cost={self.cost:.6g}, "
             f"error={self.error:.4g}, iterations={self.iterations}, attention={q})"
         )
+
+
+def warn_unconverged(results: Iterable[AttentionResult], where: str) -> int:
+    """Log a warning on the ``bimanual`` logger for every ``not_converged`` result.
+
+    Called by :func:`bimanual.solve_many`, through which :func:`bimanual.solve_tracking` and
+    :func:`bimanual.solve_attention` solve (so all three public solves are covered). Silent unless logging is configured
+    (:mod:`bimanual._log`).
+
+    Parameters
+    ----------
+    results : iterable of AttentionResult
+    where : str
+        The caller's name, e.g. ``"solve_many"``.
+
+    Returns
+    -------
+    int
+        Number of warnings logged.
+    """
+    results = list(results)
+    bad = [i for i, r in enumerate(results) if r.status is Status.NOT_CONVERGED]
+    for i in bad:
+        r = results[i]
+        task = f" (task {i} of {len(results)})" if len(results) > 1 else ""
+        warn_not_converged(f"{where}{task}", r.message, r.iterations)
+    return len(bad)

@@ -23,7 +23,7 @@ import numpy as np
 from .._errors import TaskError
 from .._gc import cyclic_gc_paused
 from ..dynamics import PaddleModel
-from ..results import AttentionResult
+from ..results import AttentionResult, warn_unconverged
 from . import _codes
 from ._kernel import error_only
 from .batch import CoordinationArrays, TaskArrays, solve_arrays
@@ -341,6 +341,7 @@ def solve_many(
         batch = solve_arrays(arrays, carrays, options, large_threshold)
         for i, res in zip(idx, batch.results(), strict=True):
             out[i] = res
+    warn_unconverged(out, "solve_many")  # type: ignore[arg-type]  # logged, see bimanual._log
     return out  # type: ignore[return-value]
 
 
