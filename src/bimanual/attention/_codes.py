@@ -11,6 +11,9 @@ PARALLEL_MIN_BATCH = 64
 #: strictly feasible starts phase I collects (from different descents); the method runs
 #: from each and keeps the cheapest certified optimum (the problem is not convex)
 PHASE_ONE_STARTS = 3
+#: descents phase I tries (4 fixed starts, the rest seeded random points in the box); the
+#: box can hold several local minima of sigma E, and phase I is rare (bounded tasks only)
+PHASE_ONE_TRIES = 40
 
 # coordination vector: [gamma_left, gamma_right, alpha, beta, margin, estimate]
 COORD_SIZE = 6

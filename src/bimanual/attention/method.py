@@ -58,6 +58,7 @@ from ._codes import (
     OPPOSING_COLUMNS,
     OPTIMAL,
     PHASE_ONE_STARTS,
+    PHASE_ONE_TRIES,
     TASK_COLUMNS,
 )
 
@@ -830,7 +831,8 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
 def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
     """Phase I: projected gradient descent of ``σE`` (``σ = sign z_N``) over the box
     ``[0, U]`` from several starts (the box corner, half of it, all of ``U`` at ``t = N``,
-    the geometric profile, seeded interior points). A point with ``|E| < ε`` is a start; one
+    the geometric profile, then seeded random points: :data:`PHASE_ONE_TRIES` in all). A
+    point with ``|E| < ε`` is a start; one
     with ``σE < -ε`` has a strictly feasible point on its segment to ``0`` (``E`` is
     continuous and ``E(0) = z_N``; bisection). Up to :data:`PHASE_ONE_STARTS` such points (from different descents) go
     into the rows of ``starts``. Returns (the smallest ``|E|`` found, the number of strictly
@@ -848,7 +850,7 @@ def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
         wbest[i] = 0.0
     found = 0
     seed = 12345
-    for start in range(10):
+    for start in range(PHASE_ONE_TRIES):
         if found == starts.shape[0]:
             break
         for i in range(m):
