@@ -131,7 +131,7 @@ def test_error_terms_ldl_and_lu_paths_match_numpy(rng, zero, rank_deficient):
         p = rows @ rows.T
         z, r = rng.normal(size=m), float(np.exp(rng.uniform(-1, 1)))
         w = 10.0 ** rng.uniform(-16, 6, size=m)
-        ws = c._workspace(m)
+        ws = c._workspace(m, m + 1, c.DENSE)
         # which branch runs: LDL^T exactly when every w_i > 0
         assert c._ldl_factor(p, w, r, ws[c._G])
         if zero:

@@ -234,3 +234,98 @@ def rollout(damping, velocity, position, u, xv, xp):
             sp += dr_c * u[c]
         xv[t - 2] = sv
         xp[t - 2] = sp
+
+
+# ---------------------------------------------------------------- Riccati recursion (O(N))
+# The same eq. (9) in state space, for the large-horizon kernel of the solver. With the
+# deviation d_t = x_t - A^{t-1} x[1] from the zero-input response, d_{t+1} = A d_t + B u_t,
+# d_1 = 0, and Q_t = diag(q_v, q_p)[t] holding the attention weights ``w`` at their rows
+# (the position rows of the free steps t = N-k+1..N, and q_v[N] if ``velocity_row``), the
+# minimiser of  ½ u^T (rI + C^T W C) u - y^T C u  is found by the backward Riccati recursion
+#
+#     g_t = r + B^T S_{t+1} B,  L_t = B^T S_{t+1} A / g_t,
+#     S_t = Q_t + A^T S_{t+1} A - g_t L_t^T L_t,  S_N = Q_N,
+#
+# (depends on w only: :func:`riccati_factor`) and, per right-hand side y (entries placed as
+# l_t at the same rows), s_N = l_N, s_t = l_t + (A - B L_t)^T s_{t+1},
+# u_t = B^T s_{t+1} / g_t - L_t d_t (:func:`riccati_apply`). ``C u`` is then
+# ``K y = C (rI + C^T W C)^{-1} C^T y``: with y = w ⊙ z it is C u of eq. (9) (e = z - C u),
+# with y = e_N it is k = K e_N of the error gradient. 2 x 2 algebra, O(N) per call.
+# ``A = [[a, 0], [b, 1]]`` with ``(a, b) = decay_drift(δ, 1)`` and ``B = [1, 0]^T``.
+
+
+@_jit
+def riccati_factor(a, b, r, n, k, velocity_row, w, gain0, gain1, gs):
+    """Backward Riccati recursion for the weights ``w`` (m,) (``w >= 0``): the gains
+    ``L_t = (gain0, gain1)[t]`` and ``g_t`` (into ``gs``) of the transitions ``t -> t+1``,
+    index ``t - 1`` (N-1 entries each)."""
+    first = n - k  # 0-based step index of the first free step t = N-k+1
+    s00 = w[k] if velocity_row else 0.0  # S_N = Q_N = diag(q_v, q_p)[N]
+    s01 = 0.0
+    s11 = w[k - 1]
+    for i in range(n - 2, -1, -1):
+        h0 = s00 * a + s01 * b  # B^T S A
+        h1 = s01
+        gi = r + s00
+        gs[i] = gi
+        gain0[i] = h0 / gi
+        gain1[i] = h1 / gi
+        n00 = a * h0 + b * (s01 * a + s11 * b) - h0 * h0 / gi
+        n01 = a * s01 + b * s11 - h0 * h1 / gi
+        n11 = s11 - h1 * h1 / gi + (w[i - first] if i >= first else 0.0)
+        s00, s01, s11 = n00, n01, n11
+
+
+@_jit
+def riccati_apply(a, b, n, k, velocity_row, gain0, gain1, gs, y, ff, u, out):
+    """``out = K y`` (m,) for the last :func:`riccati_factor`: the affine backward pass for
+    ``y`` (attention space, m,) and the forward rollout from ``d_1 = 0``; the inputs
+    ``u[1..N-1]`` go into ``u`` (N-1,), ``ff`` (N-1,) is scratch."""
+    first = n - k
+    s0 = y[k] if velocity_row else 0.0  # s_N = l_N
+    s1 = y[k - 1]
+    for i in range(n - 2, -1, -1):
+        ff[i] = s0 / gs[i]  # B^T s_{t+1} / g_t
+        ns0 = (a - gain0[i]) * s0 + b * s1
+        ns1 = (y[i - first] if i >= first else 0.0) - gain1[i] * s0 + s1
+        s0, s1 = ns0, ns1
+    d0, d1 = 0.0, 0.0
+    for i in range(n - 1):
+        ui = ff[i] - gain0[i] * d0 - gain1[i] * d1
+        u[i] = ui
+        d0, d1 = a * d0 + ui, b * d0 + d1  # d at step index i + 1
+        j = i + 1 - first
+        if j >= 0:
+            out[j] = d1
+    if velocity_row:
+        out[k] = d0
+
+
+@_jit
+def gram_diagonal(damping, n, k, velocity_row, out):
+    """``diag(P) = diag(C C^T)`` (m,) in O(N) (into ``out``): ``Σ_{j < t-1} g_j^2`` for the
+    position row of step ``t`` and ``Σ_{j < N-1} e^{-2jδ}`` for the velocity row."""
+    first = n - k
+    cum = 0.0
+    for t in range(2, n + 1):
+        cum += decay_drift(damping, t - 2)[1] ** 2
+        j = t - 1 - first
+        if j >= 0:
+            out[j] = cum
+    if velocity_row:
+        s = 0.0
+        for j in range(n - 1):
+            s += decay_drift(damping, j)[0] ** 2
+        out[k] = s
+
+
+@_jit
+def rollout_recursive(damping, velocity, position, u, xv, xp):
+    """Eq. (2) by the recursion ``x[t+1] = A x[t] + B u[t]`` (O(N), for large horizons):
+    the states ``x_v[2..N]``, ``x_p[2..N]`` from ``x[1] = [velocity, position]``."""
+    a, b = decay_drift(damping, 1)
+    v, p = velocity, position
+    for i in range(u.shape[0]):
+        v, p = a * v + u[i], b * v + p
+        xv[i] = v
+        xp[i] = p

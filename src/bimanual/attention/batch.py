@@ -35,13 +35,12 @@ import numpy as np
 from .._errors import DimensionError, TaskError
 from ..dynamics import decay_and_drift
 from ..results import AttentionResult, Status
-from .method import COORD_SIZE, ESTIMATE_CLAMPED, TASK_COLUMNS
+from .method import COORD_SIZE, ESTIMATE_CLAMPED, RICCATI_THRESHOLD, TASK_COLUMNS
 from .solver import SolverOptions, solve_columns
 
-#: free attention weights above which :func:`solve_arrays` uses the matrix-free
-#: large-horizon path of :mod:`bimanual.attention.large` (the dense kernel is O(m^3) per
-#: iteration)
-LARGE_THRESHOLD = 60
+#: free attention weights above which a task uses the ``O(N)`` Riccati kernel of the method
+#: (the rule is :func:`bimanual.attention.method.kernel_kind`; this is its threshold)
+LARGE_THRESHOLD = RICCATI_THRESHOLD
 
 __all__ = [
     "TaskArrays",
@@ -512,7 +511,8 @@ def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
     One call of :func:`~bimanual.attention.solver.solve_columns` (assembly from the closed
     forms, the method, and the executed plan of eqs. 9 and 2, per task in compiled code).
     Tasks with more than ``large_threshold`` free weights (default :data:`LARGE_THRESHOLD`)
-    use the ``O(N)`` path of :mod:`bimanual.attention.large`.
+    use the ``O(N)`` Riccati kernel of the same method
+    (:func:`~bimanual.attention.method.kernel_kind`).
 
     Returns
     -------
@@ -534,16 +534,12 @@ def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
     if b == 0:
         return _empty_result(tasks)
     limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
-    if k + int(coords is not None) > limit:
-        from .large import solve_arrays_large
-
-        return solve_arrays_large(tasks, coords, options)
     cols = np.stack([getattr(tasks, name) for name in TASK_COLUMNS], axis=1)
     opp = None
     if coords is not None:
         opp = np.stack([coords.damping, coords.control_penalty, coords.position,
                         coords.margin, coords.centering, np.full(b, ESTIMATE_CLAMPED)], axis=1)
-    sol = solve_columns(n, k, cols, opp, options)
+    sol = solve_columns(n, k, cols, opp, options, limit)
     w = sol["w"]
     qp = np.zeros((b, n - 1))
     qp[:, n - 1 - k:] = w[:, :k]

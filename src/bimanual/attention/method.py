@@ -71,9 +71,16 @@ else:
 
 __all__ = ["OPTIMAL", "INFEASIBLE", "NOT_CONVERGED", "settings", "solve_columns",
            "solve_attention_space", "objective_value", "python_twin", "PARALLEL_MIN_BATCH",
-           "TASK_COLUMNS", "OPPOSING_COLUMNS"]
+           "TASK_COLUMNS", "OPPOSING_COLUMNS", "DENSE", "RICCATI", "RICCATI_THRESHOLD",
+           "kernel_kind"]
 
 OPTIMAL, INFEASIBLE, NOT_CONVERGED = 0, 1, 2
+
+#: kernel kinds (see :func:`kernel_kind`): dense attention-space algebra (``O(m^3)`` per
+#: iteration) or the Riccati/adjoint recursion of :mod:`bimanual.lq` (``O(N)`` per product)
+DENSE, RICCATI = 0, 1
+#: tasks with more free attention weights than this use the :data:`RICCATI` kernel
+RICCATI_THRESHOLD = 60
 
 #: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
 PARALLEL_MIN_BATCH = 64
@@ -256,7 +263,9 @@ def _error(p, z, w, r, ie, g, x):
 
     For ``w > 0``, ``rI + PW = (P + r W^{-1}) W``: ``E = r y_ie / w_ie`` with
     ``(P + r W^{-1}) y = z`` (LDL^T). Otherwise the pivoted LU of ``rI + PW``. ``g`` (m, m)
-    and ``x`` (m, >= 1) are scratch."""
+    and ``x`` (m, >= 1) are scratch. A :data:`RICCATI` task: :func:`_ric_error`."""
+    if _kind(p, z) == RICCATI:
+        return _ric_error(p, z, w, r, ie, g)
     for i in range(z.shape[0]):
         x[i, 0] = z[i]
     if _ldl_factor(p, w, r, g):
@@ -273,7 +282,11 @@ def _error_terms(p, z, w, r, ie, g, x, e, kmat, grad, hess):
     """``E``, ``dE/dw`` (into ``grad``), ``d2E/dw2`` (into ``hess``) and ok (see
     :mod:`._kernel`): with ``e = r (rI + PW)^{-1} z``, ``K = (rI + PW)^{-1} P`` and
     ``k = K e_N``, ``dE/dw_j = -e_j k_j`` and ``d2E/dw_i dw_j = K_ij (k_i e_j + e_i k_j)`` —
-    the gradient of eq. (16) without ``Q_p^{-1}`` (reading note 8)."""
+    the gradient of eq. (16) without ``Q_p^{-1}`` (reading note 8). A :data:`RICCATI`
+    task: :func:`_ric_error_terms` (no ``hess``; Hessian-vector products by
+    :func:`_ric_hvp`)."""
+    if _kind(p, z) == RICCATI:
+        return _ric_error_terms(p, z, w, r, ie, g, e, kmat, grad)
     m = z.shape[0]
     for i in range(m):
         x[i, 0] = z[i]
@@ -301,6 +314,281 @@ def _error_terms(p, z, w, r, ie, g, x, e, kmat, grad, hess):
         for j in range(m):
             hess[i, j] = kmat[i, j] * (kmat[i, ie] * e[j] + e[i] * kmat[j, ie])
     return e[ie], ok
+
+
+# ============================================================== Riccati kernel (O(N))
+#
+# The same kernel quantities as :func:`_error` / :func:`_error_terms` from the backward
+# Riccati recursion of :mod:`bimanual.lq` (``riccati_factor``, ``riccati_apply``): ``K y`` in
+# ``O(N)``, so ``E``, ``dE/dw = -e ⊙ k`` and the Hessian-vector product
+# ``(d2E/dw2) v = k ⊙ K(e ⊙ v) + e ⊙ K(k ⊙ v)`` cost ``O(N)`` each, never an ``m x m`` matrix.
+#
+# A task of this kind carries, in place of ``P``, the data array ``p`` (2, N+1):
+# ``p[0, :5] = (a, b, N, k, velocity_row)`` with ``A = [[a, 0], [b, 1]]`` (eq. 1) and
+# ``p[1, :m] = diag(P)`` (:func:`bimanual.lq.gram_diagonal`); the kind is read off the shape
+# (:func:`_kind`: a dense ``P`` is ``m x m``, and ``N + 1 > m``). Its scratch ``g`` is
+# (8, N+1): rows 0-2 the factorisation (gains ``L``, ``g_t``), 3 and 4 the sweep's scratch
+# and inputs, 5-7 right-hand sides; ``k = K e_N`` is kept in row 0 of ``kmat`` (1, m).
+
+
+@_jit
+def kernel_kind(m, riccati_above):
+    """The rule that picks the kernel kind of a task with ``m`` free attention weights:
+    :data:`RICCATI` when ``m > riccati_above`` (normally :data:`RICCATI_THRESHOLD` = 60: the
+    dense kernel costs ``O(m^3)`` per iteration, the Riccati one ``O(N)`` per product and
+    ``O(N)`` memory), else :data:`DENSE`. Both kinds run the same method."""
+    return RICCATI if m > riccati_above else DENSE
+
+
+@_jit
+def _kind(p, z):
+    """:data:`DENSE` when ``p`` is the ``m x m`` Gram matrix, else :data:`RICCATI`."""
+    return DENSE if p.shape[0] == z.shape[0] and p.shape[1] == z.shape[0] else RICCATI
+
+
+@_jit
+def _pdiag(p, z, i):
+    """``P_ii`` for either kind."""
+    return p[i, i] if _kind(p, z) == DENSE else p[1, i]
+
+
+@_jit
+def _ric_factor(p, r, w, g):
+    _lq.riccati_factor(p[0, 0], p[0, 1], r, int(p[0, 2]), int(p[0, 3]), p[0, 4] > 0.0, w,
+                       g[0], g[1], g[2])
+
+
+@_jit
+def _ric_apply(p, g, y, out):
+    """``out = K y`` at the last :func:`_ric_factor` (``out`` may be ``y``)."""
+    _lq.riccati_apply(p[0, 0], p[0, 1], int(p[0, 2]), int(p[0, 3]), p[0, 4] > 0.0, g[0],
+                      g[1], g[2], y, g[3], g[4], out)
+
+
+@_jit
+def _ric_error(p, z, w, r, ie, g):
+    """``E(w)`` by the Riccati kernel: ``e = z - K (w ⊙ z)``."""
+    y = g[5]
+    _ric_factor(p, r, w, g)
+    for i in range(z.shape[0]):
+        y[i] = w[i] * z[i]
+    _ric_apply(p, g, y, y)
+    return z[ie] - y[ie]
+
+
+@_jit
+def _ric_error_terms(p, z, w, r, ie, g, e, kmat, grad):
+    """``E``, ``e``, ``k = K e_N`` (into ``kmat[0]``) and ``dE/dw = -e ⊙ k`` by the Riccati
+    kernel; ok when all are finite. The factorisation stays in ``g`` for
+    :func:`_ric_hvp`."""
+    m = z.shape[0]
+    y = g[5]
+    kv = kmat[0]
+    _ric_factor(p, r, w, g)
+    for i in range(m):
+        y[i] = w[i] * z[i]
+    _ric_apply(p, g, y, y)
+    for i in range(m):
+        e[i] = z[i] - y[i]
+        kv[i] = 0.0
+    kv[ie] = 1.0
+    _ric_apply(p, g, kv, kv)
+    ok = True
+    for i in range(m):
+        grad[i] = -e[i] * kv[i]
+        if not np.isfinite(grad[i]):
+            ok = False
+    return e[ie], ok
+
+
+@_jit
+def _ric_hvp(p, z, g, e, kmat, v, out):
+    """``out = (d2E/dw2) v = k ⊙ K(e ⊙ v) + e ⊙ K(k ⊙ v)`` at the last
+    :func:`_ric_error_terms` point."""
+    m = z.shape[0]
+    t1, t2 = g[6], g[7]
+    kv = kmat[0]
+    for i in range(m):
+        t1[i] = e[i] * v[i]
+        t2[i] = kv[i] * v[i]
+    _ric_apply(p, g, t1, t1)
+    _ric_apply(p, g, t2, t2)
+    for i in range(m):
+        out[i] = kv[i] * t1[i] + e[i] * t2[i]
+
+
+@_jit
+def _hess_vec(p, z, g, e, kmat, d, c1, c2, ge, v, out):
+    """``out = diag(d) v + c1 (d2E/dw2) v + c2 ∇E (∇E^T v)`` (Riccati kernel): the barrier
+    Hessian of :func:`_barrier` and the free block of :func:`_newton`'s KKT matrix."""
+    m = z.shape[0]
+    _ric_hvp(p, z, g, e, kmat, v, out)
+    s = 0.0
+    for i in range(m):
+        s += ge[i] * v[i]
+    for i in range(m):
+        out[i] = d[i] * v[i] + c1 * out[i] + c2 * ge[i] * s
+
+
+@_jit
+def _sm_prec(pre, dg, sm, x, out, m):
+    """``out = (D + c_2 ∇E ∇E^T)^{-1} x`` by Sherman-Morrison (``dg = ∇E / D``,
+    ``sm = c_2 / (1 + c_2 ∇E^T D^{-1} ∇E)``)."""
+    s = 0.0
+    for i in range(m):
+        s += dg[i] * x[i]
+    for i in range(m):
+        out[i] = x[i] / pre[i] - dg[i] * (sm * s)
+
+
+@_jit
+def _pcg(p, z, g, e, kmat, d, c1, c2, ge, pre, dg, sm, grad, x, kv, maxit, rtol):
+    """Preconditioned CG for the barrier Newton step ``H x = -grad`` (``H`` of
+    :func:`_hess_vec`, preconditioner diagonal + the rank-one barrier term by
+    Sherman-Morrison: the rank-one term grows like ``1/μ`` near the constraint and defeats a
+    Jacobi-only CG). On a direction of non-positive curvature the step along it uses
+    ``|p^T H p|`` and CG continues (the absolute-value modification of the dense method on
+    the Krylov directions); a direction of zero curvature stops it (the preconditioned
+    steepest-descent direction if it is the first). Returns the CG iterations."""
+    m = z.shape[0]
+    res, zr, pv, hp = kv[3], kv[4], kv[5], kv[6]
+    r0 = 0.0
+    for i in range(m):
+        x[i] = 0.0
+        res[i] = -grad[i]
+        r0 += res[i] * res[i]
+    r0 = math.sqrt(r0)
+    if r0 == 0.0:
+        return 0
+    _sm_prec(pre, dg, sm, res, zr, m)
+    rz = 0.0
+    for i in range(m):
+        pv[i] = zr[i]
+        rz += res[i] * zr[i]
+    for it in range(maxit):
+        _hess_vec(p, z, g, e, kmat, d, c1, c2, ge, pv, hp)
+        curv = 0.0
+        scale = 0.0
+        for i in range(m):
+            curv += pv[i] * hp[i]
+            scale += abs(pv[i] * hp[i])
+        sgn = 1.0
+        if not curv > 0.0:
+            if not abs(curv) > 1e-14 * scale:
+                if it == 0:
+                    for i in range(m):
+                        x[i] = zr[i]
+                return it + 1
+            curv = -curv
+            sgn = -1.0
+        alpha = rz / curv
+        rn = 0.0
+        for i in range(m):
+            x[i] += alpha * pv[i]
+            res[i] -= sgn * alpha * hp[i]
+            rn += res[i] * res[i]
+        if math.sqrt(rn) <= rtol * r0:
+            return it + 1
+        _sm_prec(pre, dg, sm, res, zr, m)
+        rz_new = 0.0
+        for i in range(m):
+            rz_new += res[i] * zr[i]
+        beta = rz_new / rz
+        for i in range(m):
+            pv[i] = zr[i] + beta * pv[i]
+        rz = rz_new
+    return maxit
+
+
+@_jit
+def _kkt_apply(p, z, g, e, kmat, hf, c1, c2, ge, gh, free, active, x, out, t):
+    """The reduced KKT matrix of :func:`_newton` times ``x`` (m+1,) (Riccati kernel):
+    identity rows for the held entries, ``[[H_ff, -∇h_f], [-∇h_f^T, 0]]`` on the free ones
+    and the multiplier (identity for the multiplier when the constraint is inactive)."""
+    m = z.shape[0]
+    for i in range(m):
+        t[i] = x[i] if free[i] else 0.0
+    _hess_vec(p, z, g, e, kmat, hf, c1, c2, ge, t, out)
+    s = 0.0
+    for i in range(m):
+        if free[i]:
+            if active:
+                out[i] -= gh[i] * x[m]
+                s -= gh[i] * x[i]
+        else:
+            out[i] = x[i]
+    out[m] = s if active else x[m]
+
+
+@_jit
+def _minres(p, z, g, e, kmat, hf, c1, c2, ge, gh, free, active, b, pre, x, kv, maxit,
+            rtol):
+    """Preconditioned MINRES (Paige & Saunders 1975, the recurrences of SciPy's ``minres``)
+    for the symmetric indefinite system :func:`_kkt_apply` ``x = b`` (m+1,), diagonal
+    preconditioner ``pre`` (> 0); stops at ``‖r‖_{M^{-1}} <= rtol ‖b‖_{M^{-1}}``. Returns
+    False if not finite."""
+    n1 = z.shape[0] + 1
+    r1, r2, y, v, w, w1, w2, av, t = kv[0], kv[1], kv[2], kv[3], kv[4], kv[5], kv[6], \
+        kv[7], kv[9]
+    beta1 = 0.0
+    for i in range(n1):
+        x[i] = 0.0
+        r1[i] = b[i]
+        r2[i] = b[i]
+        y[i] = b[i] / pre[i]
+        beta1 += b[i] * y[i]
+        w[i] = 0.0
+        w2[i] = 0.0
+    if not beta1 > 0.0:
+        return np.isfinite(beta1)
+    beta1 = math.sqrt(beta1)
+    oldb, beta, dbar, epsln, phibar = 0.0, beta1, 0.0, 0.0, beta1
+    cs, sn = -1.0, 0.0
+    for itn in range(maxit):
+        s = 1.0 / beta
+        for i in range(n1):
+            v[i] = s * y[i]
+        _kkt_apply(p, z, g, e, kmat, hf, c1, c2, ge, gh, free, active, v, av, t)
+        if itn >= 1:
+            f = beta / oldb
+            for i in range(n1):
+                av[i] -= f * r1[i]
+        alfa = 0.0
+        for i in range(n1):
+            alfa += v[i] * av[i]
+        f = alfa / beta
+        bb = 0.0
+        for i in range(n1):
+            av[i] -= f * r2[i]
+            r1[i] = r2[i]
+            r2[i] = av[i]
+            y[i] = av[i] / pre[i]
+            bb += r2[i] * y[i]
+        oldb = beta
+        if not bb >= 0.0:
+            return False
+        beta = math.sqrt(bb)
+        oldeps = epsln
+        delta = cs * dbar + sn * alfa
+        gbar = sn * dbar - cs * alfa
+        epsln = sn * beta
+        dbar = -cs * beta
+        gamma = max(math.sqrt(gbar * gbar + beta * beta), 2.2e-16)
+        cs = gbar / gamma
+        sn = beta / gamma
+        phi = cs * phibar
+        phibar = sn * phibar
+        inv = 1.0 / gamma
+        for i in range(n1):
+            w1[i] = w2[i]
+            w2[i] = w[i]
+            w[i] = (v[i] - oldeps * w1[i] - delta * w2[i]) * inv
+            x[i] += phi * w[i]
+        if not np.isfinite(phibar):
+            return False
+        if phibar <= rtol * beta1 or beta == 0.0:
+            break
+    return True
 
 
 # ============================================================== objective (eqs. 10, 19-24)
@@ -357,21 +645,28 @@ def objective_value(w, coord, has):
 # per-chunk work arrays (allocated once per chunk of tasks, reused by every task)
 _G, _XK, _X1, _E, _KM, _GE, _HE, _GF, _HF, _GR, _HS0, _DSC, _HS, _GS, _LOW, _Y, _ST, \
     _WN, _G2, _H2, _JAC, _RHS, _LG, _GH, _HH, _WFIX, _MOVE, _WA, _WNT, _FREE, _BF, \
-    _TP, _TZ, _TU, _TC, _TW0, _TWA, _TWT, _TW0B, _TWB, _TWO, _PW = range(42)
+    _TP, _TZ, _TU, _TC, _TW0, _TWA, _TWT, _TW0B, _TWB, _TWO, _PW, _KV = range(43)
 
 
 @_jit
-def _workspace(m):
+def _workspace(m, n, kind):
+    """Work arrays for tasks of ``m`` weights and horizon ``n`` of the given kernel kind: a
+    :data:`RICCATI` workspace has no ``m x m`` array (``O(N)`` memory)."""
     n1 = m + 1
-    return (np.empty((m, m)), np.empty((m, m + 1)), np.empty((m, 1)), np.empty(m),
-            np.empty((m, m)), np.empty(m), np.empty((m, m)), np.empty(m), np.empty(m),
-            np.empty(m), np.empty((m, m)), np.empty(m), np.empty((m, m)), np.empty(m),
-            np.empty((m, m)), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
-            np.empty(m), np.empty((n1, n1)), np.empty((n1, 1)), np.empty(m), np.empty(m),
-            np.empty((m, m)), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
-            np.empty(m, dtype=np.bool_), np.empty(1),
-            np.empty((m, m)), np.empty(m), np.empty(m), np.empty(COORD_SIZE), np.empty(m),
-            np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m))
+    if kind == DENSE:
+        mm, gr, gc, km, tp = m, m, m, m, m
+    else:
+        mm, gr, gc, km, tp = 1, 8, n + 1, 1, 2
+    return (np.empty((gr, gc)), np.empty((mm, mm + 1)), np.empty((m, 1)), np.empty(m),
+            np.empty((km, m)), np.empty(m), np.empty((mm, mm)), np.empty(m), np.empty(m),
+            np.empty(m), np.empty((mm, mm)), np.empty(m), np.empty((mm, mm)), np.empty(m),
+            np.empty((mm, mm)), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+            np.empty(m), np.empty((mm + 1, mm + 1)), np.empty((n1, 1)), np.empty(m),
+            np.empty(m), np.empty((mm, mm)), np.empty(m), np.empty(m), np.empty(m),
+            np.empty(m), np.empty(m, dtype=np.bool_), np.empty(1),
+            np.empty((tp, gc if kind != DENSE else m)), np.empty(m), np.empty(m),
+            np.empty(COORD_SIZE), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+            np.empty(m), np.empty(m), np.empty(m), np.empty((14, n1)))
 
 
 # ============================================================== barrier
@@ -419,10 +714,49 @@ def _n_barrier(u):
 
 
 @_jit
+def _ric_newton_step(p, z, r, u, w, mu, dlo, dhi, c1, c2, gf, hf, ge, g, e, kmat, grad,
+                     step, kv):
+    """The barrier gradient (into ``grad``) and Newton step (into ``step``) of
+    :func:`_barrier` for a :data:`RICCATI` task: the barrier Hessian
+    ``diag(f'' + μ/w^2 + μ/(U-w)^2) + c_1 ∇²E + c_2 ∇E ∇E^T`` is applied, never formed, in
+    :func:`_pcg` (relative residual 1e-10, at most ``max(2m, 50)`` iterations); the diagonal
+    of the preconditioner replaces ``K_ii`` (not available in ``O(N)``) by its bound
+    ``min(P_ii / r, 1 / w_i)``. If the result is not a descent direction, the
+    preconditioned steepest-descent direction. False when the data are not finite."""
+    m = z.shape[0]
+    d, pre, dg = kv[0], kv[1], kv[2]
+    kvec = kmat[0]
+    sdg = 0.0
+    for i in range(m):
+        gap = u[i] - w[i] if np.isfinite(u[i]) else np.inf
+        grad[i] = gf[i] - mu * (1.0 / w[i] - 1.0 / gap) + mu * ge[i] * (1.0 / dlo - 1.0 / dhi)
+        d[i] = hf[i] + mu * (1.0 / w[i] ** 2 + 1.0 / gap**2)
+        kii = min(_pdiag(p, z, i) / r, 1.0 / max(w[i], 1e-300))
+        pre[i] = max(abs(d[i]) + abs(2.0 * c1 * kvec[i] * e[i]) * kii, 1e-300)
+        dg[i] = ge[i] / pre[i]
+        sdg += ge[i] * dg[i]
+        if not (np.isfinite(grad[i]) and np.isfinite(pre[i])):
+            return False
+    sm = c2 / (1.0 + c2 * sdg)
+    if not np.isfinite(sm):
+        return False
+    _pcg(p, z, g, e, kmat, d, c1, c2, ge, pre, dg, sm, grad, step, kv, max(2 * m, 50), 1e-10)
+    slope = 0.0
+    for i in range(m):
+        slope += grad[i] * step[i]
+    if not slope < 0.0:  # not a descent direction: preconditioned steepest descent
+        _sm_prec(pre, dg, sm, grad, step, m)
+        for i in range(m):
+            step[i] = -step[i]
+    return True
+
+
+@_jit
 def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount):
     """One task along the central path, ``w`` updated in place; returns (mu, iterations).
     With ``hist.shape[0] > 0`` every iterate is appended to ``hist`` (``hcount[0]`` rows)."""
     m = w.shape[0]
+    kind = _kind(p, z)
     nb = _n_barrier(u)
     max_iter = int(cfg[_MAXIT])
     gf, hf, ge, he = ws[_GF], ws[_HF], ws[_GE], ws[_HE]
@@ -448,41 +782,46 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
         dhi = eps + err
         c1 = mu * (1.0 / dlo - 1.0 / dhi)
         c2 = mu * (1.0 / dlo**2 + 1.0 / dhi**2)
-        for i in range(m):
-            gap = u[i] - w[i] if np.isfinite(u[i]) else np.inf
-            grad[i] = gf[i] - mu * (1.0 / w[i] - 1.0 / gap) + mu * ge[i] * (
-                1.0 / dlo - 1.0 / dhi)
-            for j in range(m):
-                hess[i, j] = c1 * he[i, j] + c2 * ge[i] * ge[j]
-            hess[i, i] += hf[i] + mu * (1.0 / w[i] ** 2 + 1.0 / gap**2)
-        sick = False
-        for i in range(m):
-            dsc[i] = 1.0 / math.sqrt(max(abs(hess[i, i]), 1e-300))
-            if not np.isfinite(grad[i]):
-                sick = True
-        for i in range(m):
-            for j in range(m):
-                hs[i, j] = hess[i, j] * dsc[i] * dsc[j]
-                if not np.isfinite(hs[i, j]):
+        if kind == RICCATI:  # the Newton step by PCG with O(N) Hessian-vector products
+            if not _ric_newton_step(p, z, r, u, w, mu, dlo, dhi, c1, c2, gf, hf, ge, g0, e0,
+                                    km, grad, step, ws[_KV]):
+                break
+        else:
+            for i in range(m):
+                gap = u[i] - w[i] if np.isfinite(u[i]) else np.inf
+                grad[i] = gf[i] - mu * (1.0 / w[i] - 1.0 / gap) + mu * ge[i] * (
+                    1.0 / dlo - 1.0 / dhi)
+                for j in range(m):
+                    hess[i, j] = c1 * he[i, j] + c2 * ge[i] * ge[j]
+                hess[i, i] += hf[i] + mu * (1.0 / w[i] ** 2 + 1.0 / gap**2)
+            sick = False
+            for i in range(m):
+                dsc[i] = 1.0 / math.sqrt(max(abs(hess[i, i]), 1e-300))
+                if not np.isfinite(grad[i]):
                     sick = True
-        if sick:
-            break
-        for i in range(m):
-            gs[i] = grad[i] * dsc[i]
-        if _cholesky_solve(hs, gs, low, y):  # positive definite: the plain Newton step
             for i in range(m):
-                step[i] = -y[i] * dsc[i]
-        else:  # indefinite: absolute eigenvalues of the scaled Hessian
-            lam_e, vec = np.linalg.eigh(hs)
-            lmax = 0.0
+                for j in range(m):
+                    hs[i, j] = hess[i, j] * dsc[i] * dsc[j]
+                    if not np.isfinite(hs[i, j]):
+                        sick = True
+            if sick:
+                break
             for i in range(m):
-                lmax = max(lmax, abs(lam_e[i]))
-            proj = vec.T @ gs
-            for i in range(m):
-                proj[i] /= max(abs(lam_e[i]), 1e-12 * lmax)
-            sv = vec @ proj
-            for i in range(m):
-                step[i] = -sv[i] * dsc[i]
+                gs[i] = grad[i] * dsc[i]
+            if _cholesky_solve(hs, gs, low, y):  # positive definite: the plain Newton step
+                for i in range(m):
+                    step[i] = -y[i] * dsc[i]
+            else:  # indefinite: absolute eigenvalues of the scaled Hessian
+                lam_e, vec = np.linalg.eigh(hs)
+                lmax = 0.0
+                for i in range(m):
+                    lmax = max(lmax, abs(lam_e[i]))
+                proj = vec.T @ gs
+                for i in range(m):
+                    proj[i] /= max(abs(lam_e[i]), 1e-12 * lmax)
+                sv = vec @ proj
+                for i in range(m):
+                    step[i] = -sv[i] * dsc[i]
         dec = 0.0
         for i in range(m):
             dec -= grad[i] * step[i]
@@ -544,6 +883,43 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
 
 
 @_jit
+def _ric_kkt_step(p, z, w, hf, ge, gh, lg, hdg, free, wfix, move, active, nu, a1, a2, h, g,
+                  e, kmat, rhs, kv):
+    """The Newton step of :func:`_newton` for a :data:`RICCATI` task (into ``rhs[:, 0]``):
+    the same reduced KKT system (held entries moved to their bound, free block
+    ``diag(f'') - ν ∇²h``, the constraint row if active) solved by :func:`_minres` with
+    :func:`_kkt_apply` products and a diagonal preconditioner (the free block's diagonal with
+    ``K_ii`` by its bound, and ``Σ ∇h_i^2 / D_i`` for the multiplier). False if not
+    finite."""
+    m = z.shape[0]
+    pre, b, x = kv[8], kv[11], kv[12]
+    c1 = nu * a1
+    c2 = -nu * a2
+    for i in range(m):
+        move[i] = 0.0 if free[i] else wfix[i] - w[i]
+    _hess_vec(p, z, g, e, kmat, hf, c1, c2, ge, move, b)  # the free rows of H move
+    sg = 0.0
+    c = h
+    for i in range(m):
+        c += gh[i] * move[i]
+        if free[i]:
+            b[i] = -lg[i] - b[i]
+            pre[i] = max(abs(hf[i] - nu * hdg[i]), 1e-12 * hf[i], 1e-300)
+            sg += gh[i] * gh[i] / pre[i]
+        else:
+            b[i] = move[i]
+            pre[i] = 1.0
+    b[m] = c if active else 0.0
+    pre[m] = max(sg, 1e-300) if active else 1.0
+    n1 = m + 1
+    ok = _minres(p, z, g, e, kmat, hf, c1, c2, ge, gh, free, active, b, pre, x, kv,
+                 max(4 * n1, 100), 1e-13)
+    for i in range(n1):
+        rhs[i, 0] = x[i]
+    return ok
+
+
+@_jit
 def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, ws):
     """Primal-dual active-set Newton on the KKT equations of
     ``min f  s.t.  h(w) = ε/(σE) - 1 >= 0, 0 <= w <= U`` from ``w0`` (the constraint active
@@ -557,6 +933,8 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
     gh, hh, lg, wfix, move, free = ws[_GH], ws[_HH], ws[_LG], ws[_WFIX], ws[_MOVE], ws[_FREE]
     jac, rhs = ws[_JAC], ws[_RHS]
     g0, xk, e0, km = ws[_G], ws[_XK], ws[_E], ws[_KM]
+    kind = _kind(p, z)
+    hdg = ws[_KV][10]
     for i in range(m):
         w[i] = min(max(w0[i], 0.0), u[i])
     nu = 0.0
@@ -575,10 +953,16 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
         h = eps / se_s - 1.0 if active else 0.0
         a1 = eps / se_s**2 * sigma * on
         a2 = 2.0 * eps / se_s**3 * on
-        for i in range(m):
-            gh[i] = -a1 * ge[i]
-            for j in range(m):
-                hh[i, j] = -a1 * he[i, j] + a2 * ge[i] * ge[j]
+        if kind == DENSE:
+            for i in range(m):
+                gh[i] = -a1 * ge[i]
+                for j in range(m):
+                    hh[i, j] = -a1 * he[i, j] + a2 * ge[i] * ge[j]
+        else:  # diag(hh) with K_ii replaced by its bound min(P_ii / r, 1 / w_i)
+            for i in range(m):
+                gh[i] = -a1 * ge[i]
+                kii = min(_pdiag(p, z, i) / r, 1.0 / max(w[i], 1e-300))
+                hdg[i] = -a1 * 2.0 * kii * km[0, i] * e0[i] + a2 * ge[i] * ge[i]
         if first:
             if active and abs(gh[ie]) > 0:
                 nu = max(gf[ie] / gh[ie], 0.0)
@@ -588,7 +972,7 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
         for i in range(m):
             lg[i] = gf[i] - nu * gh[i]
         for i in range(m):
-            curv = hf[i] - nu * hh[i, i]
+            curv = hf[i] - nu * (hh[i, i] if kind == DENSE else hdg[i])
             if not curv > 1e-12 * hf[i]:  # non-positive curvature: use f's
                 curv = hf[i]
             pred = w[i] - lg[i] / curv
@@ -619,37 +1003,41 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
         if res <= tol and nu >= 0 and allpos and (active or abs(err) <= eps):
             lam = nu * eps / se_s**2 if active else 0.0
             return lam, True, its
-        for i in range(m + 1):
-            rhs[i, 0] = 0.0
-            for j in range(m + 1):
-                jac[i, j] = 0.0
-        for i in range(m):
-            move[i] = 0.0 if free[i] else wfix[i] - w[i]
-        for i in range(m):
-            if free[i]:
-                hm = 0.0
-                for j in range(m):
-                    hij = -nu * hh[i, j] + (hf[i] if i == j else 0.0)
-                    if free[j]:
-                        jac[i, j] = hij
-                    hm += hij * move[j]
-                if active:
-                    jac[i, m] = -gh[i]
-                rhs[i, 0] = -lg[i] - hm
-            else:
-                jac[i, i] = 1.0
-                rhs[i, 0] = move[i]
-        if active:
-            c = h
-            for j in range(m):
-                c += gh[j] * move[j]
-                if free[j]:
-                    jac[m, j] = -gh[j]
-            rhs[m, 0] = c
+        if kind == RICCATI:  # the same reduced system by MINRES, O(N) per product
+            ok2 = _ric_kkt_step(p, z, w, hf, ge, gh, lg, hdg, free, wfix, move, active, nu,
+                                a1, a2, h, g0, e0, km, rhs, ws[_KV])
         else:
-            jac[m, m] = 1.0
-            rhs[m, 0] = 0.0
-        ok2 = _lu_inplace(jac, rhs, 1)
+            for i in range(m + 1):
+                rhs[i, 0] = 0.0
+                for j in range(m + 1):
+                    jac[i, j] = 0.0
+            for i in range(m):
+                move[i] = 0.0 if free[i] else wfix[i] - w[i]
+            for i in range(m):
+                if free[i]:
+                    hm = 0.0
+                    for j in range(m):
+                        hij = -nu * hh[i, j] + (hf[i] if i == j else 0.0)
+                        if free[j]:
+                            jac[i, j] = hij
+                        hm += hij * move[j]
+                    if active:
+                        jac[i, m] = -gh[i]
+                    rhs[i, 0] = -lg[i] - hm
+                else:
+                    jac[i, i] = 1.0
+                    rhs[i, 0] = move[i]
+            if active:
+                c = h
+                for j in range(m):
+                    c += gh[j] * move[j]
+                    if free[j]:
+                        jac[m, j] = -gh[j]
+                rhs[m, 0] = c
+            else:
+                jac[m, m] = 1.0
+                rhs[m, 0] = 0.0
+            ok2 = _lu_inplace(jac, rhs, 1)
         its += 1
         if not ok2:
             return 0.0, False, its
@@ -782,7 +1170,7 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
     m = z.shape[0]
     for i in range(m):
         best[i] = np.nan
-    scale = r / max(p[ie, ie], 1e-12 * r)  # the 1-D attention scale γ of eq. (20)
+    scale = r / max(_pdiag(p, z, ie), 1e-12 * r)  # the 1-D attention scale γ of eq. (20)
     umin = np.inf
     for i in range(m):
         umin = min(umin, u[i])
@@ -794,10 +1182,16 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
     # rounding, cannot be strictly feasible (rejected without a linear solve)
     pf = 0.0
     zn = 0.0
+    dense = _kind(p, z) == DENSE
     for i in range(m):
         zn += z[i] * z[i]
-        for j in range(m):
-            pf += p[i, j] * p[i, j]
+        if dense:
+            for j in range(m):
+                pf += p[i, j] * p[i, j]
+        else:  # ||P||_F <= trace P (P is a Gram matrix): the same bound, in O(N)
+            pf += p[1, i]
+    if not dense:
+        pf = pf * pf
     need = abs(z[ie]) - 0.9 * eps
     den = math.sqrt(pf) * math.sqrt(zn)
     v_min = 0.5 * need * r / den if need > 0.0 and den > 0.0 else 0.0
@@ -825,7 +1219,7 @@ def _phase_one(p, z, r, eps, u, ie, wbest, ws):
     strictly feasible one when the returned value is below ``0.9 ε``)."""
     m = z.shape[0]
     sigma = 1.0 if z[ie] >= 0 else -1.0
-    scale = r / max(p[ie, ie], 1e-300)
+    scale = r / max(_pdiag(p, z, ie), 1e-300)
     ub = ws[_TWT]  # the box (1e12 times the 1-D scale where unbounded)
     for i in range(m):
         ub[i] = u[i] if np.isfinite(u[i]) else 1e12 * scale
@@ -952,7 +1346,7 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
     w0 = ws[_TW0]
     _start_rule(p, z, r, eps, u, ie, w0, ws)
     if np.isnan(w0[0]):
-        if p[ie, ie] > 0.0:
+        if _pdiag(p, z, ie) > 0.0:
             e1 = _phase_one(p, z, r, eps, u, ie, w0, ws)
         else:  # no input reaches x_p[N] (N = 2): E = z_N whatever the attention
             e1 = abs(z[ie])
@@ -960,7 +1354,7 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
                 w0[i] = 0.0
         if not e1 < 0.9 * eps:
             for i in range(m):  # entries with no effect on E are reported as 0
-                wout[i] = w0[i] if p[i, i] > 0.0 else 0.0
+                wout[i] = w0[i] if _pdiag(p, z, i) > 0.0 else 0.0
             f = _objective(wout, coord, has, ws[_G2], ws[_H2])
             return INFEASIBLE, 0.0, 0, f, _error(p, z, wout, r, ie, ws[_G], ws[_X1]), 0.0
     wa = ws[_TWA]
@@ -978,7 +1372,7 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
                                                       hcount)
             track_ok = okt
         if track_ok:
-            tiny = 1e-6 * r / max(p[ie, ie], 1e-12 * r)
+            tiny = 1e-6 * r / max(_pdiag(p, z, ie), 1e-12 * r)
             for j in range(m):
                 wt[j] = max(wt[j], tiny)
             w0b, wb = ws[_TW0B], ws[_TWB]
@@ -1011,20 +1405,33 @@ _OUT_F = ("multiplier", "objective", "error", "kkt", "estimate")
 def _assemble(n, k, has, tc, oc, rows, p, z, u, coord):
     """Attention-space data of one task from the closed forms of :mod:`bimanual.lq`:
     ``rows`` ``C`` (eq. 4), ``P = C C^T``, the zero-input errors ``z`` (eqs. 3, 9), the bounds
-    ``u`` and, with coordination, the scalars of eqs. (17)-(20) in ``coord``."""
+    ``u`` and, with coordination, the scalars of eqs. (17)-(20) in ``coord``. For a
+    :data:`RICCATI` task (``p`` of shape (2, N+1)) ``p`` receives the data of that kind
+    (``A``, ``N``, ``k``, the velocity row and ``diag P``, see :func:`_ric_factor`) and
+    ``rows`` is not used: ``O(N)`` work and memory."""
     m = z.shape[0]
     d, r, v1, p1, y1, vy = tc[0], tc[1], tc[4], tc[5], tc[6], tc[7]
-    _lq.attention_rows(n, k, d, has, rows)
+    dense = _kind(p, z) == DENSE
+    if dense:
+        _lq.attention_rows(n, k, d, has, rows)
     for a in range(k):  # z_p[t] = e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]
         t = n - k + 1 + a
         z[a] = y1 + (t - 1) * vy - _lq.free_response(d, v1, p1, t - 1)[1]
-    for a in range(m):
-        u[a] = tc[3]
-        for c in range(m):
-            s = 0.0
-            for j in range(n - 1):
-                s += rows[a, j] * rows[c, j]
-            p[a, c] = s
+    if dense:
+        for a in range(m):
+            u[a] = tc[3]
+            for c in range(m):
+                s = 0.0
+                for j in range(n - 1):
+                    s += rows[a, j] * rows[c, j]
+                p[a, c] = s
+    else:
+        ad, bd = _lq.decay_drift(d, 1)  # A = [[a, 0], [b, 1]] (eq. 1)
+        p[0, 0], p[0, 1], p[0, 2], p[0, 3] = ad, bd, float(n), float(k)
+        p[0, 4] = 1.0 if has else 0.0
+        _lq.gram_diagonal(d, n, k, has, p[1])
+        for a in range(m):
+            u[a] = tc[3]
     if has:
         y_n = y1 + (n - 1) * vy
         cd, cr, cx, cm, cc = oc[0], oc[1], oc[2], oc[3], oc[4]
@@ -1051,18 +1458,22 @@ def _assemble(n, k, has, tc, oc, rows, p, z, u, coord):
 
 @_jit
 def _solve_range(lo, hi, n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, out_u, out_v,
-                 out_x):
+                 out_x, riccati_above):
     """Tasks ``lo..hi-1``: assembly (:func:`_assemble`), the method (:func:`_solve_task`)
     and the executed plan of the lower layer (eq. 9 by :func:`bimanual.lq.attention_plan`,
-    eq. 2 by :func:`bimanual.lq.rollout`). The one driver body of every solve.
+    eq. 2 by :func:`bimanual.lq.rollout`). The one driver body of every solve. The kernel
+    kind is :func:`kernel_kind` of the task size: for a :data:`RICCATI` task the plan is
+    the Riccati rollout of eq. (9) (:func:`bimanual.lq.riccati_apply`) and eq. (2) by
+    recursion (:func:`bimanual.lq.rollout_recursive`), ``O(N)``.
 
     Outputs per task: ``out_w`` (b, m) the weights, ``out_i`` (b, 2) (status, iterations),
     ``out_f`` (b, 5) (multiplier, objective, E, KKT residual, q_hat), ``out_u``, ``out_v``,
     ``out_x`` (b, N-1): ``u[1..N-1]``, ``x_v[2..N]``, ``x_p[2..N]``."""
     m = k + (1 if has else 0)
-    ws = _workspace(m)
+    kind = kernel_kind(m, riccati_above)
+    ws = _workspace(m, n, kind)
     pt, zt, ut, ct, wo = ws[_TP], ws[_TZ], ws[_TU], ws[_TC], ws[_TWO]
-    rows = np.empty((m, n - 1))
+    rows = np.empty((m, n - 1)) if kind == DENSE else np.empty((1, 1))
     hist = np.zeros((0, m))
     hcount = np.zeros(1, dtype=np.int64)
     for i in range(lo, hi):
@@ -1072,8 +1483,18 @@ def _solve_range(lo, hi, n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, o
                                                 ws, wo, hist, hcount)
         for a in range(m):
             out_w[i, a] = wo[a]
-        _lq.attention_plan(rows, pt, zt, wo, tc[1], ws[_G], ws[_X1], out_u[i])
-        _lq.rollout(tc[0], tc[4], tc[5], out_u[i], out_v[i], out_x[i])
+        if kind == DENSE:
+            _lq.attention_plan(rows, pt, zt, wo, tc[1], ws[_G], ws[_X1], out_u[i])
+            _lq.rollout(tc[0], tc[4], tc[5], out_u[i], out_v[i], out_x[i])
+        else:
+            g0 = ws[_G]
+            y = g0[5]
+            _ric_factor(pt, tc[1], wo, g0)
+            for a in range(m):
+                y[a] = wo[a] * zt[a]
+            _lq.riccati_apply(pt[0, 0], pt[0, 1], n, k, has, g0[0], g0[1], g0[2], y, g0[3],
+                              out_u[i], y)
+            _lq.rollout_recursive(tc[0], tc[4], tc[5], out_u[i], out_v[i], out_x[i])
         out_i[i, 0] = st
         out_i[i, 1] = its
         out_f[i, 0] = lam
@@ -1084,26 +1505,29 @@ def _solve_range(lo, hi, n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, o
 
 
 @_jit
-def _solve_serial(n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, out_u, out_v, out_x):
+def _solve_serial(n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, out_u, out_v, out_x,
+                  riccati_above):
     _solve_range(0, tasks.shape[0], n, k, has, tasks, opposing, cfg, out_w, out_i, out_f,
-                 out_u, out_v, out_x)
+                 out_u, out_v, out_x, riccati_above)
 
 
 @_jit_parallel
 def _solve_parallel(n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, out_u, out_v,
-                    out_x, chunks):
+                    out_x, riccati_above, chunks):
     b = tasks.shape[0]
     for c in prange(chunks):
         _solve_range((c * b) // chunks, ((c + 1) * b) // chunks, n, k, has, tasks, opposing,
-                     cfg, out_w, out_i, out_f, out_u, out_v, out_x)
+                     cfg, out_w, out_i, out_f, out_u, out_v, out_x, riccati_above)
 
 
 def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
-                  cfg: np.ndarray, threads: int = 1) -> dict:
+                  cfg: np.ndarray, threads: int = 1,
+                  riccati_above: int = RICCATI_THRESHOLD) -> dict:
     """Solve ``b`` tasks given as columns: ``tasks`` (b, 8) in the order of
     :data:`TASK_COLUMNS`, ``opposing`` None (eq. 10) or (b, 6) in the order of
     :data:`OPPOSING_COLUMNS` (eq. 24); horizon ``n``, ``k`` free position steps. With
-    ``threads > 1`` the tasks are split into chunks solved in parallel.
+    ``threads > 1`` the tasks are split into chunks solved in parallel. Tasks with more
+    than ``riccati_above`` weights use the :data:`RICCATI` kernel (:func:`kernel_kind`).
 
     Returns a dict of arrays: ``w``, ``status``, ``iterations``, ``multiplier``,
     ``objective``, ``error``, ``kkt``, ``estimate``, ``control``, ``paddle_velocity``,
@@ -1118,7 +1542,8 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     out_i = np.zeros((b, 2), dtype=np.int64)
     out_f = np.zeros((b, 5))
     out_u, out_v, out_x = (np.zeros((b, n - 1)) for _ in range(3))
-    args = (int(n), int(k), has, tasks, opp, cfg, out_w, out_i, out_f, out_u, out_v, out_x)
+    args = (int(n), int(k), has, tasks, opp, cfg, out_w, out_i, out_f, out_u, out_v, out_x,
+            int(riccati_above))
     if threads > 1 and b > 1:
         _solve_parallel(*args, max(min(b, 4 * threads), 1))
     else:
@@ -1135,7 +1560,7 @@ def _solve_attention_space(p, z, r, eps, u, ie, coord, has, cfg, out_w, out_i, o
     """The method on given attention-space data (no assembly, no plan): for
     :func:`solve_attention_space`."""
     m = z.shape[1]
-    ws = _workspace(m)
+    ws = _workspace(m, m + 1, DENSE)
     wo = ws[_TWO]
     for i in range(z.shape[0]):
         st, lam, its, f, err, kkt = _solve_task(p[i].copy(), z[i].copy(), r[i], eps[i],

@@ -205,14 +205,22 @@ def _call(backend: str, name: str, *args, **kwargs):
 
 
 def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
-                  options: SolverOptions | None = None) -> dict:
+                  options: SolverOptions | None = None,
+                  riccati_above: int = method.RICCATI_THRESHOLD) -> dict:
     """Assemble, solve and plan ``b`` tasks given as columns (see
-    :func:`.method.solve_columns`), on one thread or in parallel, compiled or as Python."""
+    :func:`.method.solve_columns`), on one thread or in parallel, compiled or as Python.
+    Tasks with more than ``riccati_above`` weights use the ``O(N)`` Riccati kernel
+    (:func:`.method.kernel_kind`); with ``backend="auto"`` they always run compiled."""
     opts = options or SolverOptions()
     b = int(np.shape(tasks)[0])
     backend = _backend(opts, b)
+    m = int(k) + int(opposing is not None)
+    if (opts.backend == "auto"
+            and method.kernel_kind(m, int(riccati_above)) == method.RICCATI):
+        backend = "compiled"  # a long horizon as Python would take minutes
     threads = _threads() if backend == "compiled" and b >= method.PARALLEL_MIN_BATCH else 1
-    return _call(backend, "solve_columns", n, k, tasks, opposing, opts.settings(), threads)
+    return _call(backend, "solve_columns", n, k, tasks, opposing, opts.settings(), threads,
+                 int(riccati_above))
 
 
 def solve_batch(p: np.ndarray, z: np.ndarray, r: np.ndarray, eps: np.ndarray,
