@@ -653,10 +653,12 @@ def _workspace(m, n, kind):
     """Work arrays for tasks of ``m`` weights and horizon ``n`` of the given kernel kind: a
     :data:`RICCATI` workspace has no ``m x m`` array (``O(N)`` memory)."""
     n1 = m + 1
-    if kind == DENSE:
-        mm, gr, gc, km, tp = m, m, m, m, m
-    else:
-        mm, gr, gc, km, tp = 1, 8, n + 1, 1, 2
+    dense = kind == DENSE
+    mm = m if dense else 1
+    gr = m if dense else 8
+    gc = m if dense else n + 1
+    km = m if dense else 1
+    tp = m if dense else 2
     return (np.empty((gr, gc)), np.empty((mm, mm + 1)), np.empty((m, 1)), np.empty(m),
             np.empty((km, m)), np.empty(m), np.empty((mm, mm)), np.empty(m), np.empty(m),
             np.empty(m), np.empty((mm, mm)), np.empty(m), np.empty((mm, mm)), np.empty(m),
@@ -664,7 +666,7 @@ def _workspace(m, n, kind):
             np.empty(m), np.empty((mm + 1, mm + 1)), np.empty((n1, 1)), np.empty(m),
             np.empty(m), np.empty((mm, mm)), np.empty(m), np.empty(m), np.empty(m),
             np.empty(m), np.empty(m, dtype=np.bool_), np.empty(1),
-            np.empty((tp, gc if kind != DENSE else m)), np.empty(m), np.empty(m),
+            np.empty((tp, gc)), np.empty(m), np.empty(m),
             np.empty(COORD_SIZE), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
             np.empty(m), np.empty(m), np.empty(m), np.empty((14, n1)))
 
@@ -914,8 +916,9 @@ def _ric_kkt_step(p, z, w, hf, ge, gh, lg, hdg, free, wfix, move, active, nu, a1
     n1 = m + 1
     ok = _minres(p, z, g, e, kmat, hf, c1, c2, ge, gh, free, active, b, pre, x, kv,
                  max(4 * n1, 100), 1e-13)
-    for i in range(n1):
-        rhs[i, 0] = x[i]
+    for i in range(m):  # the held entries exactly at their bound (identity rows)
+        rhs[i, 0] = x[i] if free[i] else move[i]
+    rhs[m, 0] = x[m] if active else 0.0
     return ok
 
 

@@ -321,8 +321,8 @@ def solve_many(
     :func:`~bimanual.attention.batch.solve_arrays` (one batched interior-point call, the
     post-processing vectorised). :class:`AttentionResult` objects are built only at the end.
     Groups with more than ``large_threshold`` free weights (default
-    :data:`LARGE_THRESHOLD`) use :func:`~bimanual.attention.large.solve_arrays_large`
-    instead (the same central path, ``O(N)`` per Hessian-vector product).
+    :data:`~bimanual.attention.batch.LARGE_THRESHOLD`) use the ``O(N)`` Riccati kernel of the
+    same method (:func:`~bimanual.attention.method.kernel_kind`).
     """
     tasks = list(tasks)
     coords = list(coordinations) if coordinations is not None else [None] * len(tasks)
