@@ -257,8 +257,8 @@ def rollout(damping, velocity, position, u, xv, xp):
 @_jit
 def riccati_factor(a, b, r, n, k, velocity_row, w, gain0, gain1, gs):
     """Backward Riccati recursion for the weights ``w`` (m,) (``w >= 0``): the gains
-    ``L_t = (gain0, gain1)[t]`` and ``g_t`` (into ``gs``) of the transitions ``t -> t+1``,
-    index ``t - 1`` (N-1 entries each)."""
+    ``L_t = (gain0, gain1)[t]`` and ``1 / g_t`` (into ``gs``) of the transitions
+    ``t -> t+1``, index ``t - 1`` (N-1 entries each)."""
     first = n - k  # 0-based step index of the first free step t = N-k+1
     s00 = w[k] if velocity_row else 0.0  # S_N = Q_N = diag(q_v, q_p)[N]
     s01 = 0.0
@@ -266,13 +266,15 @@ def riccati_factor(a, b, r, n, k, velocity_row, w, gain0, gain1, gs):
     for i in range(n - 2, -1, -1):
         h0 = s00 * a + s01 * b  # B^T S A
         h1 = s01
-        gi = r + s00
-        gs[i] = gi
-        gain0[i] = h0 / gi
-        gain1[i] = h1 / gi
-        n00 = a * h0 + b * (s01 * a + s11 * b) - h0 * h0 / gi
-        n01 = a * s01 + b * s11 - h0 * h1 / gi
-        n11 = s11 - h1 * h1 / gi + (w[i - first] if i >= first else 0.0)
+        inv = 1.0 / (r + s00)  # 1 / g_t
+        gs[i] = inv
+        l0 = h0 * inv
+        l1 = h1 * inv
+        gain0[i] = l0
+        gain1[i] = l1
+        n00 = a * h0 + b * (s01 * a + s11 * b) - h0 * l0
+        n01 = a * s01 + b * s11 - h0 * l1
+        n11 = s11 - h1 * l1 + (w[i - first] if i >= first else 0.0)
         s00, s01, s11 = n00, n01, n11
 
 
@@ -285,7 +287,7 @@ def riccati_apply(a, b, n, k, velocity_row, gain0, gain1, gs, y, ff, u, out):
     s0 = y[k] if velocity_row else 0.0  # s_N = l_N
     s1 = y[k - 1]
     for i in range(n - 2, -1, -1):
-        ff[i] = s0 / gs[i]  # B^T s_{t+1} / g_t
+        ff[i] = s0 * gs[i]  # B^T s_{t+1} / g_t
         ns0 = (a - gain0[i]) * s0 + b * s1
         ns1 = (y[i - first] if i >= first else 0.0) - gain1[i] * s0 + s1
         s0, s1 = ns0, ns1
@@ -299,6 +301,39 @@ def riccati_apply(a, b, n, k, velocity_row, gain0, gain1, gs, y, ff, u, out):
             out[j] = d1
     if velocity_row:
         out[k] = d0
+
+
+@_jit
+def riccati_apply2(a, b, n, k, velocity_row, gain0, gain1, gs, y, z, ff, fz):
+    """:func:`riccati_apply` for two right-hand sides in one pass, in place:
+    ``y <- K y``, ``z <- K z`` (``ff``, ``fz`` (N-1,) are scratch; no inputs returned)."""
+    first = n - k
+    s0 = y[k] if velocity_row else 0.0
+    s1 = y[k - 1]
+    q0 = z[k] if velocity_row else 0.0
+    q1 = z[k - 1]
+    for i in range(n - 2, -1, -1):
+        gi, l0, l1 = gs[i], gain0[i], gain1[i]
+        ff[i] = s0 * gi
+        fz[i] = q0 * gi
+        ly = y[i - first] if i >= first else 0.0
+        lz = z[i - first] if i >= first else 0.0
+        s0, s1 = (a - l0) * s0 + b * s1, ly - l1 * s0 + s1
+        q0, q1 = (a - l0) * q0 + b * q1, lz - l1 * q0 + q1
+    d0, d1, e0, e1 = 0.0, 0.0, 0.0, 0.0
+    for i in range(n - 1):
+        l0, l1 = gain0[i], gain1[i]
+        uy = ff[i] - l0 * d0 - l1 * d1
+        uz = fz[i] - l0 * e0 - l1 * e1
+        d0, d1 = a * d0 + uy, b * d0 + d1
+        e0, e1 = a * e0 + uz, b * e0 + e1
+        j = i + 1 - first
+        if j >= 0:
+            y[j] = d1
+            z[j] = e1
+    if velocity_row:
+        y[k] = d0
+        z[k] = e0
 
 
 @_jit

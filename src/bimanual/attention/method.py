@@ -327,7 +327,7 @@ def _error_terms(p, z, w, r, ie, g, x, e, kmat, grad, hess):
 # ``p[0, :5] = (a, b, N, k, velocity_row)`` with ``A = [[a, 0], [b, 1]]`` (eq. 1) and
 # ``p[1, :m] = diag(P)`` (:func:`bimanual.lq.gram_diagonal`); the kind is read off the shape
 # (:func:`_kind`: a dense ``P`` is ``m x m``, and ``N + 1 > m``). Its scratch ``g`` is
-# (8, N+1): rows 0-2 the factorisation (gains ``L``, ``g_t``), 3 and 4 the sweep's scratch
+# (8, N+1): rows 0-2 the factorisation (gains ``L``, ``1/g_t``), 3 and 4 the sweep's scratch
 # and inputs, 5-7 right-hand sides; ``k = K e_N`` is kept in row 0 of ``kmat`` (1, m).
 
 
@@ -366,6 +366,13 @@ def _ric_apply(p, g, y, out):
 
 
 @_jit
+def _ric_apply2(p, g, y, x):
+    """``y <- K y`` and ``x <- K x`` in one pass (:func:`bimanual.lq.riccati_apply2`)."""
+    _lq.riccati_apply2(p[0, 0], p[0, 1], int(p[0, 2]), int(p[0, 3]), p[0, 4] > 0.0, g[0],
+                       g[1], g[2], y, x, g[3], g[4])
+
+
+@_jit
 def _ric_error(p, z, w, r, ie, g):
     """``E(w)`` by the Riccati kernel: ``e = z - K (w ⊙ z)``."""
     y = g[5]
@@ -387,12 +394,11 @@ def _ric_error_terms(p, z, w, r, ie, g, e, kmat, grad):
     _ric_factor(p, r, w, g)
     for i in range(m):
         y[i] = w[i] * z[i]
-    _ric_apply(p, g, y, y)
-    for i in range(m):
-        e[i] = z[i] - y[i]
         kv[i] = 0.0
     kv[ie] = 1.0
-    _ric_apply(p, g, kv, kv)
+    _ric_apply2(p, g, y, kv)
+    for i in range(m):
+        e[i] = z[i] - y[i]
     ok = True
     for i in range(m):
         grad[i] = -e[i] * kv[i]
@@ -411,8 +417,7 @@ def _ric_hvp(p, z, g, e, kmat, v, out):
     for i in range(m):
         t1[i] = e[i] * v[i]
         t2[i] = kv[i] * v[i]
-    _ric_apply(p, g, t1, t1)
-    _ric_apply(p, g, t2, t2)
+    _ric_apply2(p, g, t1, t2)
     for i in range(m):
         out[i] = kv[i] * t1[i] + e[i] * t2[i]
 
