@@ -943,8 +943,13 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
     g0, xk, e0, km = ws[_G], ws[_XK], ws[_E], ws[_KM]
     kind = _kind(p, z)
     hdg = ws[_KV][10]
+    # E = z_N - (C u)_N is rounded at ~ulp(max |z|): the residual cannot fall below that
+    # relative to ε (reached only at extreme scales, e.g. a paddle velocity of 1e5)
+    zmax = 0.0
     for i in range(m):
         w[i] = min(max(w0[i], 0.0), u[i])
+        zmax = max(zmax, abs(z[i]))
+    tol = max(tol, 64.0 * 2.2e-16 * zmax / eps)
     nu = 0.0
     first = True
     its = 0
