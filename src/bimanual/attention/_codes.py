@@ -15,6 +15,13 @@ PHASE_ONE_STARTS = 3
 #: box can hold several local minima of sigma E, and phase I is rare (bounded tasks only)
 PHASE_ONE_TRIES = 40
 
+#: kernel kinds (see :func:`.method.kernel_kind`): dense attention-space algebra (``O(m^3)``
+#: per iteration) or the Riccati/adjoint recursion of :mod:`bimanual.lq` (``O(N)`` per
+#: product)
+DENSE, RICCATI = 0, 1
+#: tasks with more free attention weights than this use the :data:`RICCATI` kernel
+RICCATI_THRESHOLD = 60
+
 # coordination vector: [gamma_left, gamma_right, alpha, beta, margin, estimate]
 COORD_SIZE = 6
 #: ``estimate`` entry of the coordination vector: ``q_hat = max(0, raw)`` (clamped) or the
