@@ -231,7 +231,7 @@ def _arrays(**over):
     ({"margin": [0.1, 0.1, np.nan, 0.1]}, r"margin\[2\]: must be a finite number"),
     ({"ball_velocity": [0.0, np.inf, 0.0, 0.0]}, r"ball_velocity\[1\]: must be a finite"),
     ({"max_attention": [np.inf, 0.0, 1.0, 1.0]}, r"max_attention\[1\]: must be > 0"),
-    ({"horizon": 1}, r"horizon: must be an integer >= 2"),
+    ({"horizon": 1}, r"horizon: must be an integer in 2\.\.5000"),
     ({"attention_dims": 6}, r"attention_dims: must be null or an integer in 1..5"),
 ])
 def test_task_arrays_validation(over, match):

@@ -117,8 +117,8 @@ BAD_INPUT = [
     (json.dumps(task_obj(surprise=1)), "field 'surprise': unknown field"),
     (json.dumps(task_obj(ball__velocity="0.05")), "field 'ball.velocity': must be a finite"),
     (json.dumps(task_obj(damping=True)), "field 'damping': must be a finite number >= 0"),
-    (json.dumps(task_obj(horizon=1)), "field 'horizon': must be an integer >= 2, got 1"),
-    (json.dumps(task_obj(horizon=10.5)), "field 'horizon': must be an integer >= 2"),
+    (json.dumps(task_obj(horizon=1)), "field 'horizon': must be an integer in 2..5000, got 1"),
+    (json.dumps(task_obj(horizon=10.5)), "field 'horizon': must be an integer in 2..5000"),
     (json.dumps(task_obj(control_penalty=0)), "field 'control_penalty': must be"),
     (json.dumps(task_obj(margin=-0.1)), "field 'margin': must be a finite number > 0"),
     (json.dumps(task_obj(attention_dims=12)),
@@ -170,13 +170,16 @@ def jsonl(tmp_path: Path) -> tuple[Path, list]:
 def test_jsonl_bad_lines_in_place_and_batched_equals_single(tmp_path):
     path, objs = jsonl(tmp_path)
     res = run("track", str(path), "--json")
-    assert res.exit_code == 0, res.stderr
+    # every valid line is solved and printed; then exit 2 with one summary line
+    assert res.exit_code == 2, res.stderr
+    first = f"{path}:3: field 'ball.velocity': must be a finite number, got true"
+    assert res.stderr.splitlines() == [f"{path}: 2 of 5 records invalid (no result; first: "
+                                       f"{first})"]
     records = [json.loads(line) for line in res.stdout.splitlines()]
     assert [r["line"] for r in records] == [1, 2, 3, 5, 6]
-    assert [r["status"] for r in records] == ["optimal", "optimal", "error", "error", "optimal"]
-    assert records[2] == {"line": 3, "status": "error",
-                          "message": f"{path}:3: field 'ball.velocity': must be a finite "
-                                     "number, got true"}
+    assert [r["status"] for r in records] == ["optimal", "optimal", "invalid", "invalid",
+                                              "optimal"]
+    assert records[2] == {"line": 3, "status": "invalid", "message": first}
     assert "field 'ball.velocity'" in records[3]["message"]
     for rec, obj in zip([records[0], records[1], records[4]], objs, strict=True):
         single = write(tmp_path, obj, "single.json")
@@ -193,8 +196,8 @@ def test_jsonl_bad_lines_in_place_and_batched_equals_single(tmp_path):
 def test_jsonl_table_and_unreadable(tmp_path):
     path, _ = jsonl(tmp_path)
     res = run("track", str(path))
-    assert res.exit_code == 0, res.stderr
-    assert "error" in res.stdout and "optimal" in res.stdout
+    assert res.exit_code == 2
+    assert "invalid" in res.stdout and "optimal" in res.stdout
     res = run("track", str(tmp_path / "missing.jsonl"), "--json")
     assert res.exit_code == 2
     assert len(res.stderr.splitlines()) == 1 and "cannot read file" in res.stderr

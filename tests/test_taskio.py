@@ -51,9 +51,8 @@ def test_parse_builds_task_and_optional_fields():
     obj["max_attention"] = 2
     task = parse_task(obj, "t")
     assert task.max_attention == 2.0 and task.attention_dims is None
-    # attention_dims is part of the public format: null is allowed, omitting it is not
-    with pytest.raises(InputError, match="'attention_dims': missing required field"):
-        parse_task(without("attention_dims"), "t")
+    # attention_dims may be null or absent (= full horizon), like max_attention
+    assert parse_task(without("attention_dims"), "t") == parse_task(base(), "t")
     task = parse_task(with_("attention_dims", 4), "t")
     assert task.attention_dims == 4
 
@@ -79,10 +78,17 @@ BAD = [
     (with_("ball.velocity", True), "ball.velocity", "must be a finite number, got true"),
     (with_("ball.velocity", float("nan")), "ball.velocity", "must be a finite number"),
     (with_("paddle.position", float("inf")), "paddle.position", "must be a finite number"),
-    (with_("horizon", 1), "horizon", "must be an integer >= 2, got 1"),
-    (with_("horizon", 10.0), "horizon", "must be an integer >= 2, got 10.0"),
-    (with_("horizon", "10"), "horizon", "must be an integer >= 2"),
-    (with_("horizon", False), "horizon", "must be an integer >= 2, got false"),
+    (with_("horizon", 1), "horizon", "must be an integer in 2..5000, got 1"),
+    (with_("horizon", 10.0), "horizon", "must be an integer in 2..5000, got 10.0"),
+    (with_("horizon", "10"), "horizon", "must be an integer in 2..5000"),
+    (with_("horizon", False), "horizon", "must be an integer in 2..5000, got false"),
+    (with_("horizon", 5001), "horizon", "must be an integer in 2..5000, got 5001"),
+    (with_("horizon", 1e30), "horizon", "must be an integer in 2..5000, got 1e+30"),
+    (with_("horizon", 10**5000), "horizon",
+     "must be an integer in 2..5000, got an integer of about 5001 digits"),
+    (with_("horizon", None), "horizon", "must be an integer in 2..5000, got null"),
+    (without("horizon"), "horizon", "missing required field (an integer in 2..5000)"),
+    (with_("paddle.position", 10**400), "paddle.position", "must be a finite number, got 1000"),
     (with_("damping", -0.1), "damping", "must be a finite number >= 0, got -0.1"),
     (with_("control_penalty", 0), "control_penalty", "must be a finite number > 0, got 0"),
     (with_("margin", -1), "margin", "must be a finite number > 0, got -1"),

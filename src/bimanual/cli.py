@@ -1,7 +1,8 @@
 """Command line interface: parse arguments, call the library, print or save its results.
 
-``bimanual track TASK [--json]`` solves the tracking attention problem (eq. 10) for one task
-file (``.json``) or for every line of a JSON Lines file (``.jsonl``, solved in one batch).
+``bimanual track TASK [--json] [--out FILE]`` solves the tracking attention problem (eq. 10)
+for one task file (``.json``) or for every record of a batch (``.jsonl``, ``.parquet``,
+``.arrow``; :mod:`bimanual.batchio`, solved column-wise).
 
 Exit codes, shared by every command: 0 success (an *infeasible* task is a valid answer, not
 an error), 2 bad input (one line on stderr naming the field), 1 unexpected failure (one line
@@ -17,18 +18,19 @@ import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, NoReturn, TypeVar
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn, TypeVar
 
 import click
+import numpy as np
 import typer
-from rich.console import Console
-from rich.table import Table
-from rich.text import Text
 
 from . import __version__
-from .attention import TrackingTask, solve_many, solve_tracking
+from .attention import solve_tracking
 from .results import AttentionResult
-from .taskio import InputError, load_task, load_tasks_jsonl
+from .taskio import InputError, load_task
+
+if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
+    from rich.console import Console
 
 __all__ = ["app", "main", "guarded", "dumps", "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT"]
 
@@ -93,6 +95,8 @@ def dumps(obj: Any) -> str:
 
 
 def _console() -> Console:
+    from rich.console import Console
+
     return Console(highlight=False, markup=False, emoji=False)
 
 
@@ -115,6 +119,9 @@ def _root(
 
 
 def _summary(result: AttentionResult, console: Console) -> None:
+    from rich.table import Table
+    from rich.text import Text
+
     head = Table.grid(padding=(0, 2))
     head.add_column(style="bold")
     head.add_column()
@@ -133,63 +140,110 @@ def _summary(result: AttentionResult, console: Console) -> None:
     console.print(Text(result.message))
 
 
-def _track_one(path: str, as_json: bool) -> None:
+def _track_one(path: str, as_json: bool, out: str | None) -> None:
+    if out is not None and Path(out).suffix.lower() != ".json":
+        raise InputError(f"--out: a .json task has one result, written as JSON: give a path "
+                         f"ending in .json, got '{out}' (batches: .jsonl, .parquet, .arrow)")
+    if out is not None:
+        from .batchio import check_destination
+
+        check_destination(out)
     result = solve_tracking(load_task(path))
+    if out is not None:
+        from .batchio import write_atomic
+
+        text = (dumps(result.to_dict()) + "\n").encode()
+        write_atomic(out, lambda fh: fh.write(text))
     if as_json:
         print(dumps(result.to_dict()))
-    else:
+    elif out is None:
         _summary(result, _console())
 
 
-def _track_lines(path: str, as_json: bool) -> None:
-    entries = load_tasks_jsonl(path)
-    tasks: list[TrackingTask] = [t for _, t in entries if isinstance(t, TrackingTask)]
-    solved = iter(solve_many(tasks)) if tasks else iter(())
-    records: list[dict[str, Any]] = []
-    for lineno, item in entries:
-        if isinstance(item, InputError):
-            records.append({"line": lineno, "status": "error", "message": item.message})
+def _track_batch(path: str, as_json: bool, out: str | None) -> None:
+    """A batch file: every record gets one result (or its error) in record order."""
+    from . import batchio
+    from ._gc import cyclic_gc_paused
+
+    if out is not None:
+        batchio.output_format(out)
+        batchio.check_destination(out)
+    with cyclic_gc_paused():  # tens of thousands of small objects, none cyclic
+        solved = batchio.solve_table(batchio.read_tasks(path))
+        text = batchio.jsonl_bytes(solved) if as_json or (
+            out is not None and batchio.output_format(out) == "jsonl") else None
+        if out is not None:
+            batchio.write_results(out, solved, text)
+        if as_json:
+            sys.stdout.flush()
+            sys.stdout.buffer.write(text)
+            sys.stdout.flush()
+        elif out is not None:
+            table = solved.table
+            print(f"wrote {len(table)} records ({len(table) - len(table.errors)} solved, "
+                  f"{len(table.errors)} invalid) to {out}")
         else:
-            records.append({"line": lineno, **next(solved).to_dict()})
-    if as_json:
-        for rec in records:
-            print(dumps(rec))
-        return
-    table = Table(title=f"{path}: {len(records)} tasks", title_justify="left")
+            _batch_table(solved)
+    summary = batchio.summary_line(solved)
+    if summary is not None:
+        _fail(summary, EXIT_BAD_INPUT)
+
+
+def _batch_table(solved: Any) -> None:
+    from rich.table import Table
+    from rich.text import Text
+
+    from .batchio import _labels
+
+    table = solved.table
+    rows: list[tuple[int, tuple[str, ...]]] = []
+    for idx, batch in solved.groups:
+        peaks = batch.attention.max(axis=1) if batch.attention.shape[1] else np.zeros(len(idx))
+        labels = _labels(batch)
+        for j, i in enumerate(idx.tolist()):
+            rows.append((i, (str(table.numbers[i]), labels[j], f"{batch.cost[j]:.6g}",
+                             f"{batch.error[j]:.4g}", str(batch.iterations[j]),
+                             f"{peaks[j]:.4g}")))
+    for i, err in table.errors.items():
+        rows.append((i, (str(table.numbers[i]), "invalid", "", "", "", err.message)))
+    rows.sort(key=lambda r: r[0])
+    out = Table(title=f"{table.source}: {len(table)} tasks", title_justify="left")
     for name in ("line", "status", "cost", "error (m)", "iter", "max q / message"):
         left = name.startswith(("status", "max"))
-        table.add_column(Text(name), justify="left" if left else "right")
-    for rec in records:
-        if rec["status"] == "error":
-            table.add_row(str(rec["line"]), "error", "", "", "", Text(rec["message"]))
-        else:
-            peak = max(rec["attention"], default=0.0)
-            table.add_row(str(rec["line"]), rec["status"], f"{rec['cost']:.6g}",
-                          f"{rec['error']:.4g}", str(rec["iterations"]), f"{peak:.4g}")
-    _console().print(table)
+        out.add_column(Text(name), justify="left" if left else "right")
+    for _, cells in rows:
+        out.add_row(*cells[:5], Text(cells[5]))
+    _console().print(out)
 
 
 @app.command()
 @guarded
 def track(
     task: Annotated[str, typer.Argument(
-        metavar="TASK", help="Task file: .json (one task) or .jsonl (one task per line).",
-        show_default=False,
+        metavar="TASK", help="Task file: .json (one task), or a batch: .jsonl (one task per "
+        "line), .parquet or .arrow (one task per row).", show_default=False,
     )],
     as_json: Annotated[bool, typer.Option(
-        "--json", help="Print the result as JSON (one object per line for .jsonl).",
+        "--json", help="Print the result as JSON (one object per line for a batch).",
     )] = False,
+    out: Annotated[str | None, typer.Option(
+        "--out", metavar="FILE", help="Also write the results to FILE (.jsonl, .parquet or "
+        ".arrow; .json for a .json task), atomically.", show_default=False,
+    )] = None,
 ) -> None:
     """Solve the tracking attention problem (eq. 10) for TASK.
 
-    Exit 0 for optimal and infeasible results alike; exit 2 on bad input. For .jsonl, every
-    valid line is solved in one batch and a bad line is reported in place as
-    {"line": n, "status": "error", "message": ...}.
+    Exit 0 for optimal and infeasible results alike; exit 2 on bad input. A batch gets one
+    result per record, in order (blank lines skipped); an invalid record gets
+    {"line": n, "status": "invalid", "message": ...}, every valid one is solved, and the
+    command then exits 2 with one line on stderr counting the invalid records.
     """
-    if Path(task).suffix.lower() == ".jsonl":
-        _track_lines(task, as_json)
+    from .batchio import input_format
+
+    if input_format(task) == "json":
+        _track_one(task, as_json, out)
     else:
-        _track_one(task, as_json)
+        _track_batch(task, as_json, out)
 
 
 # ---------------------------------------------------------------- scenarios, rally, reproduce
@@ -208,6 +262,8 @@ def _scenario(name: str):
 @guarded
 def scenarios() -> None:
     """List the shipped scenarios (paper §V-C)."""
+    from rich.table import Table
+
     from .scenarios import load_scenario, scenario_names
 
     table = Table(title="shipped scenarios", title_justify="left")
@@ -231,6 +287,8 @@ def rally(
         "--animate", metavar="OUT.gif", help="Write an animation of the rally.")] = None,
 ) -> None:
     """Simulate a multi-collision rally with the two-layer controller (paper §V-C)."""
+    from rich.table import Table
+
     from .rally import simulate_rally
 
     cfg = _scenario(scenario)
@@ -277,7 +335,10 @@ def reproduce(
         "--robustness", min=0, help="Random initial conditions per scenario (0 skips).")] = 200,
 ) -> None:
     """Reproduce every result of the paper into DIR: tables, figures, data, report."""
+    from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.table import Table
+    from rich.text import Text
 
     from .reproduce import reproduce as run
 
@@ -338,6 +399,9 @@ def sweep(
     resumes (only missing chunks are computed). Exit 2 on a bad sweep file, on --plot keys
     that are not swept, or when DIR holds a different sweep.
     """
+    from rich.table import Table
+    from rich.text import Text
+
     from .sweep_plots import default_axes, plot_heatmaps
     from .sweeps import SweepError, load_results, load_sweep, run_sweep, summarize
 
@@ -380,6 +444,8 @@ def sweep(
 
 
 def _bench_tables(res: dict[str, Any], console: Console) -> None:
+    from rich.table import Table
+
     meta = res["meta"]
     console.print(f"bimanual {meta['bimanual']} on {meta['cpu_model']} ({meta['cpu_count']} "
                   f"CPUs), Python {meta['python']}, NumPy {meta['numpy']}, {meta['date']}; "
@@ -455,6 +521,7 @@ def bench(
         "--collisions", min=1, help="Override the collisions per rally.")] = None,
 ) -> None:
     """Benchmark the attention solver against IPOPT and SLSQP in one run (ratios count)."""
+    from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from .bench import run_benchmarks

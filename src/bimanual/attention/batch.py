@@ -116,7 +116,8 @@ class TaskArrays:
     Attributes
     ----------
     horizon : int
-        ``N >= 2`` shared by every task.
+        ``2 <= N <= MAX_HORIZON`` (:data:`~bimanual.attention.problems.MAX_HORIZON`),
+        shared by every task.
     damping, control_penalty, margin : (b,) ndarray
         ``δ >= 0`` (1/step), ``r > 0``, ``ε > 0`` (m).
     paddle_position, paddle_velocity : (b,) ndarray
@@ -153,9 +154,12 @@ class TaskArrays:
                "ball_position", "ball_velocity", "max_attention")
 
     def __post_init__(self) -> None:
+        from .problems import MAX_HORIZON
+
         n = self.horizon
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-            raise TaskError("horizon", f"must be an integer >= 2, got {n!r}")
+        if (isinstance(n, bool) or not isinstance(n, (int, np.integer))
+                or not 2 <= n <= MAX_HORIZON):
+            raise TaskError("horizon", f"must be an integer in 2..{MAX_HORIZON}, got {n!r}")
         object.__setattr__(self, "horizon", int(n))
         k = self.attention_dims
         if k is not None:

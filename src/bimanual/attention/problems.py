@@ -47,7 +47,12 @@ __all__ = [
     "solve_tracking",
     "solve_attention",
     "solve_many",
+    "MAX_HORIZON",
 ]
+
+#: Largest horizon ``N`` accepted anywhere (tasks, batches, scenarios, files): beyond it a
+#: single solve needs minutes and ``O(N^2)`` memory. Documented in docs/scenarios.md.
+MAX_HORIZON = 5000
 
 
 #: free attention weights above which :func:`solve_many` uses the matrix-free large-horizon
@@ -75,7 +80,7 @@ class TrackingTask:
     Attributes
     ----------
     horizon : int
-        ``N >= 2``: steps per flight, collision at ``t = N``.
+        ``2 <= N <=`` :data:`MAX_HORIZON`: steps per flight, collision at ``t = N``.
     damping : float
         ``δ >= 0`` (1/step) of this paddle.
     control_penalty : float
@@ -108,9 +113,9 @@ class TrackingTask:
     def __post_init__(self) -> None:
         n = self.horizon
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
-            raise TaskError("horizon", f"must be an integer >= 2, got {n!r}")
-        if n < 2:
-            raise TaskError("horizon", f"must be an integer >= 2, got {n}")
+            raise TaskError("horizon", f"must be an integer in 2..{MAX_HORIZON}, got {n!r}")
+        if not 2 <= n <= MAX_HORIZON:
+            raise TaskError("horizon", f"must be an integer in 2..{MAX_HORIZON}, got {n}")
         _finite("damping", self.damping, lo=0.0)
         _finite("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
         _finite("margin", self.margin, lo=0.0, lo_open=True)
