@@ -27,7 +27,7 @@ from bimanual.cli import app  # noqa: E402
 runner = cli_runner()
 
 TINY = {"n_tasks": 4, "n_batch": 60, "n_check": 6, "horizons": (10, 20),
-        "horizon_repeats": 2, "n_rallies": 2, "collisions": 2}
+        "horizon_repeats": 2, "n_rallies": 2, "collisions": 2, "n_cli": 30}
 METHODS = {"bimanual", "ipopt-mx", "ipopt-sx", "ipopt-mx-multistart", "slsqp-multistart"}
 
 
@@ -45,12 +45,14 @@ def _positive(x) -> bool:
 
 def test_keys_and_serialisable(tiny):
     res, stages = tiny
-    assert set(res) == {"meta", "tracking", "attention", "batch", "horizon", "rallies"}
+    assert set(res) == {"meta", "tracking", "attention", "batch", "horizon", "rallies",
+                        "cli_batch"}
     for key in ("cpu_count", "python", "numpy", "date", "sizes"):
         assert key in res["meta"]
     assert res["meta"]["sizes"]["n_tasks"] == TINY["n_tasks"]
     json.dumps(res, allow_nan=False)  # JSON-serialisable, no NaN/inf
-    assert {s for s, _ in stages} == {"tracking", "attention", "batch", "horizon", "rallies"}
+    assert {s for s, _ in stages} == {"tracking", "attention", "batch", "horizon", "rallies",
+                                      "cli_batch"}
     assert all(0 <= f <= 1 for _, f in stages)
 
 
@@ -125,11 +127,15 @@ def test_bad_section():
 
 def test_cli_quick_json():
     result = runner.invoke(app, ["bench", "--quick", "--json", "--tasks", "2", "--batch", "20",
-                                 "--horizons", "10,12", "--rallies", "1", "--collisions", "1"])
+                                 "--horizons", "10,12", "--rallies", "1", "--collisions", "1",
+                                 "--cli-tasks", "20"])
     assert result.exit_code == 0, result.stderr
     res = json.loads(result.stdout)
     assert res["meta"]["quick"] is True
     assert res["tracking"]["methods"]["bimanual"]["max_rel_gap"] <= 1e-6
+    c = res["cli_batch"]
+    assert c["n_tasks"] == c["n_lines"] == 20 and c["same_status"]
+    assert c["cli_tasks_per_s"] > 0 and c["solve_arrays_per_s"] > 0
 
 
 def test_cli_bad_horizons():

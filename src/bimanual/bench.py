@@ -16,6 +16,8 @@ Sections of :func:`run_benchmarks` (keys of the returned dict):
 * ``horizon`` — time per solve for finer discretisations ``N`` of the same flight, and the
   fitted growth exponent ``d log t / d log N``.
 * ``rallies`` — the shipped scenarios (§V-C) and a batch of random rallies.
+* ``cli_batch`` — ``bimanual track FILE.jsonl --json`` end to end beside the in-process
+  batch API on the same tasks (:func:`bimanual.bench_io.bench_cli_batch`).
 
 Task distribution (seeded): ``N = 10``, ``δ ~ U(0.2, 4)``, paddle position ``~ N(0, 0.5)``,
 paddle velocity ``~ N(0, 0.2)``, ball position ``~ N(0, 0.5)``, ball velocity
@@ -64,11 +66,11 @@ Progress = Callable[[str, float], None] | None
 #: Sizes of the full run.
 FULL: dict[str, Any] = {"n_tasks": 100, "n_batch": 20_000, "n_check": 50,
                         "horizons": (10, 30, 100, 300, 1000), "horizon_repeats": 5,
-                        "n_rallies": 500, "collisions": 40}
+                        "n_rallies": 500, "collisions": 40, "n_cli": 50_000}
 #: Sizes of ``quick=True``.
 QUICK: dict[str, Any] = {"n_tasks": 30, "n_batch": 2_000, "n_check": 20,
                          "horizons": (10, 30, 100), "horizon_repeats": 3,
-                         "n_rallies": 50, "collisions": 40}
+                         "n_rallies": 50, "collisions": 40, "n_cli": 5_000}
 
 GAP_TOL = 1e-6  # relative objective gap above which a method counts as "worse than best"
 IPOPT_START = ("single start from the 1-D closed form (the reference's first start: "
@@ -500,7 +502,9 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
                    n_check: int | None = None, horizons=None,
                    horizon_repeats: int | None = None, ipopt_max_horizon: int = 100,
                    n_rallies: int | None = None, collisions: int | None = None,
-                   sections=("tracking", "attention", "batch", "horizon", "rallies"),
+                   n_cli: int | None = None,
+                   sections=("tracking", "attention", "batch", "horizon", "rallies",
+                             "cli_batch"),
                    ) -> dict[str, Any]:
     """Run every benchmark in one process and return a JSON-serialisable dict.
 
@@ -529,15 +533,17 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
     cfg = dict(QUICK if quick else FULL)
     for key, val in (("n_tasks", n_tasks), ("n_batch", n_batch), ("n_check", n_check),
                      ("horizons", horizons), ("horizon_repeats", horizon_repeats),
-                     ("n_rallies", n_rallies), ("collisions", collisions)):
+                     ("n_rallies", n_rallies), ("collisions", collisions),
+                     ("n_cli", n_cli)):
         if val is not None:
             cfg[key] = val
     cfg["horizons"] = [int(n) for n in cfg["horizons"]]
     cfg["ipopt_max_horizon"] = int(ipopt_max_horizon)
-    unknown = set(sections) - {"tracking", "attention", "batch", "horizon", "rallies"}
+    unknown = set(sections) - {"tracking", "attention", "batch", "horizon", "rallies",
+                               "cli_batch"}
     if unknown:
         raise ValueError(f"sections must be among tracking, attention, batch, horizon, "
-                         f"rallies; got {sorted(unknown)}")
+                         f"rallies, cli_batch; got {sorted(unknown)}")
     wall = time.perf_counter()
     out: dict[str, Any] = {"meta": {**machine_info(), "quick": bool(quick), "seed": int(seed),
                                     "sizes": cfg}}
@@ -557,5 +563,9 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
                                        ipopt_max_horizon, progress=progress)
     if "rallies" in sections:
         out["rallies"] = bench_rallies(cfg["n_rallies"], cfg["collisions"], seed, progress)
+    if "cli_batch" in sections:
+        from .bench_io import bench_cli_batch
+
+        out["cli_batch"] = bench_cli_batch(cfg["n_cli"], seed, progress)
     out["meta"]["wall_s"] = time.perf_counter() - wall
     return out

@@ -496,6 +496,13 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
                       f"collisions/s); {r['n_rallies']} random rallies ({r['scenario']}) in "
                       f"{r['seconds']:.3g} s = {r['rallies_per_s']:.3g} rallies/s "
                       f"({r['collisions_per_s']:.3g} collisions/s)")
+    if "cli_batch" in res:
+        c = res["cli_batch"]
+        console.print(f"cli batch: {c['command']} on {c['n_tasks']} N = {c['horizon']} tasks "
+                      f"in {c['cli_s']:.3g} s = {c['cli_tasks_per_s']:.4g} tasks/s end to end "
+                      f"(start-up + one task {c['startup_s']:.3g} s); in-process solve_arrays "
+                      f"{c['solve_arrays_per_s']:.4g}/s, solve_many {c['solve_many_per_s']:.4g}"
+                      f"/s on the same tasks")
 
 
 @app.command()
@@ -519,6 +526,9 @@ def bench(
         "--rallies", min=1, help="Override the number of random rallies.")] = None,
     collisions: Annotated[int | None, typer.Option(
         "--collisions", min=1, help="Override the collisions per rally.")] = None,
+    cli_tasks: Annotated[int | None, typer.Option(
+        "--cli-tasks", min=1, help="Override the tasks of the end-to-end `bimanual track` "
+        "run.")] = None,
 ) -> None:
     """Benchmark the attention solver against IPOPT and SLSQP in one run (ratios count)."""
     from rich.console import Console
@@ -535,6 +545,7 @@ def bench(
         raise InputError(f"--horizons must be integers >= 2, got {horizons!r}")
     kw: dict[str, Any] = {"quick": quick, "seed": seed, "n_tasks": tasks, "n_batch": batch,
                           "horizons": hz, "n_rallies": rallies, "collisions": collisions,
+                          "n_cli": cli_tasks,
                           "n_check": None if batch is None else min(batch, 20)}
     if sys.stderr.isatty():
         with Progress(TextColumn("{task.description:<12}"), BarColumn(), TimeElapsedColumn(),
