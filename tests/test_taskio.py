@@ -6,9 +6,18 @@ import json
 from importlib import resources
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import bimanual
-from bimanual.taskio import InputError, load_task, load_tasks_jsonl, parse_task, parse_task_text
+from bimanual.taskio import (
+    InputError,
+    load_task,
+    load_tasks_jsonl,
+    parse_jsonl_bytes,
+    parse_task,
+    parse_task_text,
+)
 
 
 def base() -> dict:
@@ -164,3 +173,33 @@ def test_jsonl_returns_errors_in_place(tmp_path):
     assert entries[1][1].field == "margin"
     assert str(entries[1][1]).startswith(f"{path}:3: field 'margin'")
     assert "not valid JSON (column" in str(entries[2][1])
+
+
+def test_taskfile_schema_still_available():
+    from bimanual import taskio
+
+    model = taskio.TaskFile.model_validate(base())
+    assert model.to_task() == parse_task(base())
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.one_of(
+    st.binary(max_size=60).filter(lambda b: b"\n" not in b),
+    st.builds(lambda o: json.dumps(o).encode(), st.dictionaries(
+        st.sampled_from(["horizon", "damping", "margin", "paddle", "ball", "attention_dims",
+                         "x"]),
+        st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=5),
+                  st.dictionaries(st.sampled_from(["position", "velocity"]), st.floats()))))),
+    max_size=8))
+def test_jsonl_any_bytes_one_record_per_line(lines):
+    """Whatever the lines hold: one record (a task or a one-line error naming the line) per
+    non-blank line, in order, and never an exception."""
+    data = b"\n".join(lines)
+    table = parse_jsonl_bytes(data, "f.jsonl")
+    expected = [i + 1 for i, ln in enumerate(data.split(b"\n")) if ln.strip()]
+    assert table.numbers.tolist() == expected
+    for i, err in table.errors.items():
+        assert err.message.startswith(f"f.jsonl:{expected[i]}: ") and "\n" not in err.message
+    for i in range(len(table)):
+        if i not in table.errors:
+            assert table.task(i).horizon >= 2

@@ -611,3 +611,44 @@ def load_tasks_jsonl(
                                            "a batch input (MAX_INPUT_BYTES)"), name)
     return [(int(table.numbers[i]), table.errors[i] if i in table.errors else table.task(i))
             for i in range(len(table))]
+
+
+def __getattr__(name: str) -> Any:
+    """``TaskFile``: the schema as a pydantic model, built on first use (kept for callers of
+    the earlier API; the parser above does not use pydantic, which costs start-up time)."""
+    if name != "TaskFile":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from typing import Annotated
+
+    from pydantic import BaseModel, ConfigDict, Field
+
+    strict = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+    class _State(BaseModel):
+        model_config = strict
+        position: float
+        velocity: float
+
+    class TaskFile(BaseModel):
+        """Schema of one task object; :meth:`to_task` gives the :class:`TrackingTask`."""
+
+        model_config = strict
+        horizon: int = Field(ge=2, le=MAX_HORIZON)
+        damping: float = Field(ge=0)
+        control_penalty: float = Field(gt=0)
+        margin: float = Field(gt=0)
+        paddle: _State
+        ball: _State
+        attention_dims: Annotated[int, Field(ge=1)] | None = None
+        max_attention: Annotated[float, Field(gt=0)] | None = None
+
+        def to_task(self) -> TrackingTask:
+            return TrackingTask(
+                horizon=self.horizon, damping=self.damping,
+                control_penalty=self.control_penalty, margin=self.margin,
+                paddle_position=self.paddle.position, paddle_velocity=self.paddle.velocity,
+                ball_position=self.ball.position, ball_velocity=self.ball.velocity,
+                attention_dims=self.attention_dims, max_attention=self.max_attention)
+
+    globals()["TaskFile"] = TaskFile
+    return TaskFile
