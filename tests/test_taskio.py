@@ -6,9 +6,18 @@ import json
 from importlib import resources
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import bimanual
-from bimanual.taskio import InputError, load_task, load_tasks_jsonl, parse_task, parse_task_text
+from bimanual.taskio import (
+    InputError,
+    load_task,
+    load_tasks_jsonl,
+    parse_jsonl_bytes,
+    parse_task,
+    parse_task_text,
+)
 
 
 def base() -> dict:
@@ -51,9 +60,8 @@ def test_parse_builds_task_and_optional_fields():
     obj["max_attention"] = 2
     task = parse_task(obj, "t")
     assert task.max_attention == 2.0 and task.attention_dims is None
-    # attention_dims is part of the public format: null is allowed, omitting it is not
-    with pytest.raises(InputError, match="'attention_dims': missing required field"):
-        parse_task(without("attention_dims"), "t")
+    # attention_dims may be null or absent (= full horizon), like max_attention
+    assert parse_task(without("attention_dims"), "t") == parse_task(base(), "t")
     task = parse_task(with_("attention_dims", 4), "t")
     assert task.attention_dims == 4
 
@@ -79,10 +87,17 @@ BAD = [
     (with_("ball.velocity", True), "ball.velocity", "must be a finite number, got true"),
     (with_("ball.velocity", float("nan")), "ball.velocity", "must be a finite number"),
     (with_("paddle.position", float("inf")), "paddle.position", "must be a finite number"),
-    (with_("horizon", 1), "horizon", "must be an integer >= 2, got 1"),
-    (with_("horizon", 10.0), "horizon", "must be an integer >= 2, got 10.0"),
-    (with_("horizon", "10"), "horizon", "must be an integer >= 2"),
-    (with_("horizon", False), "horizon", "must be an integer >= 2, got false"),
+    (with_("horizon", 1), "horizon", "must be an integer in 2..5000, got 1"),
+    (with_("horizon", 10.0), "horizon", "must be an integer in 2..5000, got 10.0"),
+    (with_("horizon", "10"), "horizon", "must be an integer in 2..5000"),
+    (with_("horizon", False), "horizon", "must be an integer in 2..5000, got false"),
+    (with_("horizon", 5001), "horizon", "must be an integer in 2..5000, got 5001"),
+    (with_("horizon", 1e30), "horizon", "must be an integer in 2..5000, got 1e+30"),
+    (with_("horizon", 10**5000), "horizon",
+     "must be an integer in 2..5000, got an integer of about 5001 digits"),
+    (with_("horizon", None), "horizon", "must be an integer in 2..5000, got null"),
+    (without("horizon"), "horizon", "missing required field (an integer in 2..5000)"),
+    (with_("paddle.position", 10**400), "paddle.position", "must be a finite number, got 1000"),
     (with_("damping", -0.1), "damping", "must be a finite number >= 0, got -0.1"),
     (with_("control_penalty", 0), "control_penalty", "must be a finite number > 0, got 0"),
     (with_("margin", -1), "margin", "must be a finite number > 0, got -1"),
@@ -158,3 +173,33 @@ def test_jsonl_returns_errors_in_place(tmp_path):
     assert entries[1][1].field == "margin"
     assert str(entries[1][1]).startswith(f"{path}:3: field 'margin'")
     assert "not valid JSON (column" in str(entries[2][1])
+
+
+def test_taskfile_schema_still_available():
+    from bimanual import taskio
+
+    model = taskio.TaskFile.model_validate(base())
+    assert model.to_task() == parse_task(base())
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.one_of(
+    st.binary(max_size=60).filter(lambda b: b"\n" not in b),
+    st.builds(lambda o: json.dumps(o).encode(), st.dictionaries(
+        st.sampled_from(["horizon", "damping", "margin", "paddle", "ball", "attention_dims",
+                         "x"]),
+        st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=5),
+                  st.dictionaries(st.sampled_from(["position", "velocity"]), st.floats()))))),
+    max_size=8))
+def test_jsonl_any_bytes_one_record_per_line(lines):
+    """Whatever the lines hold: one record (a task or a one-line error naming the line) per
+    non-blank line, in order, and never an exception."""
+    data = b"\n".join(lines)
+    table = parse_jsonl_bytes(data, "f.jsonl")
+    expected = [i + 1 for i, ln in enumerate(data.split(b"\n")) if ln.strip()]
+    assert table.numbers.tolist() == expected
+    for i, err in table.errors.items():
+        assert err.message.startswith(f"f.jsonl:{expected[i]}: ") and "\n" not in err.message
+    for i in range(len(table)):
+        if i not in table.errors:
+            assert table.task(i).horizon >= 2
