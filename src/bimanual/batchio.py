@@ -29,7 +29,7 @@ import numpy as np
 import orjson
 
 from .attention.batch import STATUS_CODES, BatchResult, TaskArrays, solve_arrays
-from .attention.problems import LARGE_THRESHOLD, MAX_HORIZON
+from .attention.problems import MAX_HORIZON
 from .results import Status
 from .taskio import (
     _NULL,
@@ -226,12 +226,7 @@ def solve_table(table: TaskTable) -> Solved:
             table.paddle_position[idx], table.paddle_velocity[idx], table.ball_position[idx],
             table.ball_velocity[idx], attention_dims=None if k == n - 1 else k,
             max_attention=table.max_attention[idx])
-        if k > LARGE_THRESHOLD:
-            from .attention.large import solve_arrays_large
-
-            groups.append((idx, solve_arrays_large(arrays, None, None)))
-        else:
-            groups.append((idx, solve_arrays(arrays)))
+        groups.append((idx, solve_arrays(arrays)))  # routes long horizons to the O(N) kind
     return Solved(table, groups)
 
 
