@@ -48,7 +48,7 @@ def test_solve_many_warns_on_not_converged(monkeypatch, caplog):
     recs = [r for r in caplog.records if r.name == "bimanual"]
     assert len(recs) == 1 and recs[0].levelno == logging.WARNING
     assert "solve_many (task 0 of 2): not converged" in recs[0].getMessage()
-    assert "max_iterations" in recs[0].getMessage()  # the result's message names the option
+    assert res[0].message in recs[0].getMessage()  # the result's own message
 
 
 def test_converged_solves_log_nothing(caplog):

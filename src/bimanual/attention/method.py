@@ -632,7 +632,7 @@ def objective_value(w, coord, has):
 # per-chunk work arrays (allocated once per chunk of tasks, reused by every task)
 _G, _XK, _X1, _E, _KM, _GE, _HE, _GF, _HF, _GR, _HS0, _DSC, _HS, _GS, _LOW, _Y, _ST, \
     _WN, _G2, _H2, _JAC, _RHS, _LG, _GH, _HH, _WFIX, _MOVE, _WA, _WNT, _FREE, _BF, \
-    _TP, _TZ, _TU, _TC, _TW0, _TWA, _TWT, _TW0B, _TWB, _TWO, _PW, _KV, _PH = range(44)
+    _TP, _TZ, _TU, _TC, _TW0, _TWA, _TWT, _TW0B, _TWB, _TWO, _PW, _KV, _PH, _WA2 = range(45)
 
 
 @_jit
@@ -656,7 +656,7 @@ def _workspace(m, n, kind):
             np.empty((tp, gc)), np.empty(m), np.empty(m),
             np.empty(COORD_SIZE), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
             np.empty(m), np.empty(m), np.empty(m), np.empty((14, n1)),
-            np.empty((PHASE_ONE_STARTS, m)))
+            np.empty((PHASE_ONE_STARTS, m)), np.empty(m))
 
 
 # ============================================================== barrier
@@ -1152,6 +1152,29 @@ def _two_stage(p, z, r, eps, u, ie, coord, has, w0, mu0_factor, cfg, ws, wout, h
         f2 = _objective(wa, coord, has, ws[_G2], ws[_H2])
         f3 = _objective(ws[_WNT], coord, has, ws[_G2], ws[_H2])
         conv = conv3 and f3 <= f2 * (1 + 1e-9) + 1e-300
+        if not conv:
+            # entries the barrier leaves near a bound sit at ~mu / multiplier from it: snap
+            # those within a threshold onto the bound and try Newton again from there
+            ws_ = ws[_WA2]
+            wmax = 1e-300
+            for i in range(m):
+                wmax = max(wmax, wa[i])
+            for thr in (1e-6, 1e-4, 1e-2):
+                for i in range(m):
+                    v = wa[i]
+                    if v <= thr * wmax:
+                        v = 0.0
+                    elif np.isfinite(u[i]) and u[i] - v <= thr * u[i]:
+                        v = u[i]
+                    ws_[i] = v
+                lam, conv4, it4 = _newton_either(p, z, r, eps, u, ie, coord, has, ws_, cfg,
+                                                 ws)
+                its += it4
+                if conv4:
+                    f4 = _objective(ws[_WNT], coord, has, ws[_G2], ws[_H2])
+                    if f4 <= f2 * (1 + 1e-9) + 1e-300:
+                        conv = True
+                        break
         if not conv:  # the barrier point, with its least-squares multiplier
             src = wa
             lam = _lsq_multiplier(p, z, r, eps, ie, coord, has, wa, ws)
