@@ -1439,6 +1439,19 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
                                                       hcount)
             track_ok = okt
         if track_ok:
+            # a third candidate: the tracking optimum with q_v[N] = 0 (the velocity row then
+            # carries no weight and E is the tracking plan's), certified on its own
+            wc = ws[_WA2]
+            for j in range(m):
+                wc[j] = wt[j]
+            wc[m - 1] = 0.0
+            if abs(_error(p, z, wc, r, ie, ws[_G], ws[_X1])) <= eps * (1 + 1e-9):
+                lc = _lsq_multiplier(p, z, r, eps, ie, coord, has, wc, ws)
+                fc, ec, kc = _kkt_residual(p, z, r, eps, u, ie, coord, has, wc, lc, ws)
+                if _certified(True, kc, ec, eps) and (not oka or fc < fa):
+                    la, oka, fa, ea, ka = lc, True, fc, ec, kc
+                    for j in range(m):
+                        wa[j] = wc[j]
             tiny = 1e-6 * r / max(_pdiag(p, z, ie), 1e-12 * r)
             for j in range(m):
                 wt[j] = max(wt[j], tiny)
