@@ -28,6 +28,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from PIL import Image
 
+from ._safeio import atomic_path
 from .rally import RallyResult
 
 __all__ = ["animate_rally"]
@@ -216,7 +217,9 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
     canvas = FigureCanvasAgg(fig)
     writer = _BufferPillowWriter(fps=fps)
     path = os.fspath(path)
-    with writer.saving(fig, path, dpi):
+    # written to a temporary file next to `path`, then renamed onto it (atomic; a symbolic
+    # link at `path` is replaced, never written through)
+    with atomic_path(path) as tmp, writer.saving(fig, os.fspath(tmp), dpi):
         background = None
         for k in range(n_frames):
             if k % n == 0:

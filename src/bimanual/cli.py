@@ -25,8 +25,9 @@ import numpy as np
 import typer
 
 from . import __version__
+from ._safeio import OutputError, atomic_path, atomic_write_text, check_output_file
 from .attention import solve_tracking
-from .results import AttentionResult
+from .results import AttentionResult, cli_message
 from .taskio import InputError, load_task
 
 if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
@@ -68,9 +69,10 @@ def guarded(func: F) -> F:
             return func(*args, **kwargs)
         except (typer.Exit, click.exceptions.Exit, click.ClickException, click.Abort):
             raise
-        except InputError as exc:
+        except (InputError, OutputError) as exc:
             _fail(str(exc), EXIT_BAD_INPUT)
         except KeyboardInterrupt:
+            _quiet_interrupt()
             _fail("bimanual: interrupted", 130)
         except Exception as exc:  # the CLI never shows a traceback
             _fail(f"bimanual: internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
@@ -79,9 +81,12 @@ def guarded(func: F) -> F:
 
 
 def _finite(obj: Any) -> Any:
-    """Replace non-finite floats by ``None`` (JSON ``null``), recursively."""
+    """Replace non-finite floats by ``None`` (JSON ``null``), recursively; messages get the
+    command-line advice (:func:`bimanual.results.cli_message`)."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
+    if isinstance(obj, str):
+        return cli_message(obj)
     if isinstance(obj, dict):
         return {k: _finite(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -94,10 +99,25 @@ def dumps(obj: Any) -> str:
     return json.dumps(_finite(obj), allow_nan=False)
 
 
+def _quiet_interrupt() -> None:
+    """After Ctrl-C: mute library loggers and warnings so only one line is printed."""
+    import logging
+    import warnings
+
+    logging.disable(logging.CRITICAL)
+    warnings.simplefilter("ignore")
+
+
+#: Width of the tables when stdout is not a terminal (a file or a pipe): wide enough that
+#: no column is cut (``> file`` keeps every digit); a terminal uses its own width.
+_PLAIN_WIDTH = 10_000
+
+
 def _console() -> Console:
     from rich.console import Console
 
-    return Console(highlight=False, markup=False, emoji=False)
+    wide = None if sys.stdout.isatty() else _PLAIN_WIDTH
+    return Console(highlight=False, markup=False, emoji=False, width=wide)
 
 
 def _version(value: bool) -> None:
@@ -137,7 +157,7 @@ def _summary(result: AttentionResult, console: Console) -> None:
                                       result.control, strict=True)):
         steps.add_row(str(i + 2), f"{q:.6g}", f"{x:.6g}", f"{u:.6g}")
     console.print(steps)
-    console.print(Text(result.message))
+    console.print(Text(cli_message(result.message)))
 
 
 def _track_one(path: str, as_json: bool, out: str | None) -> None:
@@ -292,15 +312,10 @@ def rally(
     from .rally import simulate_rally
 
     cfg = _scenario(scenario)
-    if animate:
-        target = Path(animate)
-        if target.suffix.lower() != ".gif":
-            raise InputError(f"--animate: the animation is written as GIF, give a path ending "
-                             f"in .gif, got '{animate}'")
-        if not target.parent.exists() or not target.parent.is_dir():
-            raise InputError(f"--animate: folder '{target.parent}' does not exist")
+    if animate is not None:  # checked before simulating; "" is an error, not "no animation"
+        check_output_file(animate, "--animate", ".gif")
     res = simulate_rally(cfg, collisions=collisions)
-    if animate:
+    if animate is not None:
         from .animation import animate_rally
 
         animate_rally(res, animate)
@@ -308,7 +323,8 @@ def rally(
         print(dumps(res.to_dict()))
         return
     console = _console()
-    table = Table(title=f"{cfg.name}: {res.ended} ({res.message})", title_justify="left")
+    table = Table(title=f"{cfg.name}: {res.ended} ({cli_message(res.message)})",
+                  title_justify="left")
     for name in ("i", "side", "attention q_p'q_p", "q_v[N]", "q_hat", "control r u'u",
                  "E (m)", "dx_p (m)", "status"):
         table.add_column(name, justify="right")
@@ -333,23 +349,28 @@ def reproduce(
         "--no-animations", help="Skip the GIF animations (the slow part).")] = False,
     robustness: Annotated[int, typer.Option(
         "--robustness", min=0, help="Random initial conditions per scenario (0 skips).")] = 200,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Overwrite files in DIR that reproduce did not write.")] = False,
 ) -> None:
-    """Reproduce every result of the paper into DIR: tables, figures, data, report."""
+    """Reproduce every result of the paper into DIR: tables, figures, data, report.
+
+    Files are written atomically; a file in DIR that an earlier run did not write (or that
+    was changed since) is never overwritten without --force (exit 2 before any work).
+    """
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
     from rich.text import Text
 
+    from .reproduce import check_out
     from .reproduce import reproduce as run
 
-    if Path(out).exists() and not Path(out).is_dir():
-        raise InputError(f"--out: '{out}' exists and is not a folder")
-
+    check_out(out, animations=not no_animations, robustness_count=robustness, force=force)
     with Progress(TextColumn("{task.description:<40}"), BarColumn(), TimeElapsedColumn(),
                   console=Console(stderr=True)) as bar:
         job = bar.add_task("starting", total=1.0)
         summary = run(out, animations=not no_animations, robustness_count=robustness,
-                      progress=lambda stage, frac: bar.update(job, description=stage,
+                      force=force, progress=lambda stage, frac: bar.update(job, description=stage,
                                                               completed=frac))
     held = sum(c.held for c in summary.claims)
     console = _console()
@@ -422,7 +443,9 @@ def sweep(
                         workers=workers)
     except SweepError as exc:
         raise InputError(str(exc)) from None
-    df = load_results(out_dir)
+    x, y = plot if plot is not None else (None, None)
+    df = load_results(out_dir, columns=["scenario", *spec.axes, "ended", "survived",
+                                        "attention_12", "attention_total"])
     console = _console()
     table = Table(title=f"sweep {spec.name}: {run.n_points} points in {run.n_chunks} chunks "
                   f"({len(run.computed)} computed, {len(run.skipped)} resumed) in "
@@ -433,9 +456,11 @@ def sweep(
         table.add_row(Text(str(row.scenario)), str(row.points), f"{row.survival:.3f}",
                       f"{row.mean_survived:.2f}", f"{row.median_attention_12:.4g}")
     console.print(table)
-    x, y = plot if plot is not None else default_axes(df, spec.axes)
+    if plot is None:
+        x, y = default_axes(df, spec.axes)
     fig = plot_heatmaps(df, x, y, title=f"{spec.name}: {len(df)} points")
-    fig.savefig(out_dir / "summary.png", dpi=120)
+    with atomic_path(out_dir / "summary.png") as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
     console.print(f"wrote {out_dir}/parts/ ({run.n_chunks} Parquet files), "
                   f"{out_dir}/sweep.json and {out_dir}/summary.png")
 
@@ -543,6 +568,8 @@ def bench(
                          f"{horizons!r}") from None
     if hz is not None and (not hz or min(hz) < 2):
         raise InputError(f"--horizons must be integers >= 2, got {horizons!r}")
+    if out is not None:
+        check_output_file(out, "--out")
     kw: dict[str, Any] = {"quick": quick, "seed": seed, "n_tasks": tasks, "n_batch": batch,
                           "horizons": hz, "n_rallies": rallies, "collisions": collisions,
                           "n_cli": cli_tasks,
@@ -559,17 +586,42 @@ def bench(
                 print(f"bench: {stage} done", file=sys.stderr, flush=True)
 
         res = run_benchmarks(**kw, progress=line)
-    if out:
-        Path(out).write_text(json.dumps(_finite(res), indent=1, allow_nan=False) + "\n")
+    if out is not None:
+        atomic_write_text(out, json.dumps(_finite(res), indent=1, allow_nan=False) + "\n")
     if as_json:
         print(dumps(res))
     else:
         _bench_tables(res, _console())
 
 
-def main() -> None:
-    """Console-script entry point (``bimanual``)."""
-    app()
+#: click >= 8.2 raises this for a bare ``bimanual`` (no_args_is_help); older click exits 0
+_NO_ARGS_HELP: Any = getattr(click.exceptions, "NoArgsIsHelpError", ())
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point (``bimanual``); ``argv`` defaults to ``sys.argv[1:]``.
+
+    Usage errors (an unknown option, ``--collisions 0``) print one line on stderr and exit
+    2, like every other bad input; ``sys.exit`` is called with the command's exit code.
+    """
+    try:
+        code = app(args=argv, prog_name="bimanual", standalone_mode=False)
+    except _NO_ARGS_HELP as exc:
+        click.echo(exc.ctx.get_help())
+        code = EXIT_OK
+    except click.UsageError as exc:
+        where = exc.ctx.command_path if exc.ctx is not None else "bimanual"
+        hint = f" (see '{where} --help')"
+        print(" ".join(f"{where}: {exc.format_message()}{hint}".split()), file=sys.stderr)
+        code = EXIT_BAD_INPUT
+    except click.ClickException as exc:
+        print(" ".join(f"bimanual: {exc.format_message()}".split()), file=sys.stderr)
+        code = exc.exit_code
+    except (click.Abort, KeyboardInterrupt):
+        _quiet_interrupt()
+        print("bimanual: interrupted", file=sys.stderr)
+        code = 130
+    sys.exit(code if isinstance(code, int) else EXIT_OK)
 
 
 if __name__ == "__main__":  # pragma: no cover

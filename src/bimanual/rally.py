@@ -348,10 +348,12 @@ class _Rallies:
             self.traj[i].append(blocks[j])
             if not hit_l[j]:
                 self.ended[i] = "miss"
+                over = abs(vals[7]) - self.configs[i].margin
+                why = (f"the solver's plan met the margin only within its tolerance, "
+                       f"{over:.3g} m short" if int(res.status[j]) == 0 else res.message(j))
                 self.message[i] = (
                     f"collision {vals[0]} ({vals[1]}): the paddle missed the ball by |E| = "
-                    f"{abs(vals[7]):.4g} m > margin {self.configs[i].margin:g} "
-                    f"({res.message(j)})")
+                    f"{abs(vals[7]):.6g} m > margin {self.configs[i].margin:g} ({why})")
         self.count[idx] = index
         self.live[idx] = ok
         # eq. (7)-(8): the hit, then one step to t = 1 of the next flight

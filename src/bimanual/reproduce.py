@@ -8,15 +8,18 @@ collision results, the figures, the robustness study, the report, the animations
 from __future__ import annotations
 
 import base64
+import contextlib
 import csv
+import hashlib
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from ._safeio import OutputError, atomic_path, atomic_write_text, check_output_dir
 from .claims import (
     Claim,
     claim_fractions,
@@ -30,7 +33,11 @@ from .rally import RallyResult, simulate_rallies
 from .scenarios import PAPER_ORDER, shipped_scenarios
 
 __all__ = ["PAPER_TABLE_II", "reproduce", "single_collision_claims", "ReproduceSummary",
-           "write_survival_summary"]
+           "write_survival_summary", "check_out", "planned_files", "MANIFEST"]
+
+#: The record of what ``reproduce`` wrote into its folder (relative path -> SHA-256): a file
+#: that is not in it, or whose content changed since, is never overwritten without ``force``.
+MANIFEST = ".bimanual-reproduce.json"
 
 #: Table II of the paper: sums over 12 collisions (attention q_p^T q_p, control r u^T u).
 PAPER_TABLE_II = {
@@ -48,6 +55,126 @@ class ReproduceSummary:
     seconds: float
 
 
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def planned_files(animations: bool = True, robustness_count: int = 200) -> list[str]:
+    """Relative paths :func:`reproduce` writes (before running, for :func:`check_out`)."""
+    files = [f"data/{n}.{ext}" for n in PAPER_ORDER for ext in ("json", "csv")]
+    files += ["table2.md", "table2.csv", "single_collision.json", "fig4_feasible_region.png",
+              "fig5_attention.png", "fig6_rallies.png", "fig7_handedness.png",
+              "fig8_centering.png", "sensitivity.md", "handedness_centering.png",
+              "handedness_centering.csv", "REPORT.md", "report.html"]
+    if robustness_count > 0:
+        files.append("robustness.md")
+    if animations:
+        files += [f"animations/{n}.gif" for n in PAPER_ORDER]
+    return files
+
+
+def _read_manifest(root: Path) -> dict[str, str]:
+    try:
+        data = json.loads((root / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return {}
+    files = data.get("files") if isinstance(data, dict) else None
+    return {str(k): str(v) for k, v in files.items()} if isinstance(files, dict) else {}
+
+
+def _refusal(root: Path, rel: str, manifest: dict[str, str], force: bool) -> str | None:
+    """Why ``root/rel`` must not be written, or ``None`` (checked before every write)."""
+    path = root / rel
+    for parent in [root / p for p in Path(rel).parents if str(p) != "."]:
+        if parent.is_symlink():
+            return f"'{parent}' is a symbolic link; refusing to write through it"
+        if parent.exists() and not parent.is_dir():
+            return f"'{parent}' exists and is not a folder"
+    if path.is_dir() and not path.is_symlink():
+        return f"'{path}' is a folder"
+    if force or not (path.exists() or path.is_symlink()):
+        return None
+    if path.is_symlink():
+        return (f"'{path}' is a symbolic link that reproduce did not write; use --force to "
+                "replace the link (its target is never written) or another --out folder")
+    if rel not in manifest:
+        return (f"'{path}' exists and was not written by bimanual reproduce; use --force to "
+                "overwrite it, or another --out folder")
+    try:
+        same = _digest(path) == manifest[rel]
+    except OSError:
+        same = False
+    if not same:
+        return (f"'{path}' was changed since bimanual reproduce wrote it; use --force to "
+                "overwrite it, or another --out folder")
+    return None
+
+
+def check_out(out: str | Path, animations: bool = True, robustness_count: int = 200,
+              force: bool = False) -> Path:
+    """Check, before any work, that ``reproduce`` may write its files into ``out``.
+
+    Raises
+    ------
+    OutputError
+        One line: ``out`` cannot be a folder (a file, under a file, not writable), or a file
+        that reproduce would write exists and was not written by it (or changed since, or
+        is a symbolic link) and ``force`` is false.
+    """
+    root = check_output_dir(out, "--out")
+    manifest = _read_manifest(root)
+    record = root / MANIFEST
+    if record.is_symlink() or record.is_dir():
+        raise OutputError(f"--out: '{record}' is not reproduce's own record (a symbolic link "
+                          "or a folder); remove it or use another --out folder")
+    for rel in planned_files(animations, robustness_count):
+        why = _refusal(root, rel, manifest, force)
+        if why:
+            raise OutputError(f"--out: {why}")
+    return root
+
+
+class _Out:
+    """The output folder: every file written atomically and recorded in :data:`MANIFEST`."""
+
+    def __init__(self, root: Path, force: bool) -> None:
+        self.root = root
+        self.force = force
+        self.manifest = _read_manifest(root)
+
+    def __truediv__(self, rel: str) -> Path:  # reading back what was written
+        return self.root / rel
+
+    @contextlib.contextmanager
+    def writing(self, rel: str) -> Iterator[Path]:
+        """A temporary path for ``rel``; moved onto it on success and recorded."""
+        why = _refusal(self.root, rel, self.manifest, self.force)
+        if why:
+            raise OutputError(f"--out: {why}")
+        final = self.root / rel
+        final.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(final) as tmp:
+            yield tmp
+            digest = _digest(tmp)
+        self.manifest[rel] = digest
+        atomic_write_text(self.root / MANIFEST, json.dumps(
+            {"written_by": "bimanual reproduce", "files": self.manifest}, indent=1) + "\n")
+
+    def text(self, rel: str, text: str) -> None:
+        with self.writing(rel) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+
+    def rows(self, rel: str, rows: list[list]) -> None:
+        with self.writing(rel) as tmp, tmp.open("w", newline="") as fh:
+            csv.writer(fh).writerows(rows)
+
+    def figure(self, rel: str, fig) -> None:
+        from .plotting import save_figure
+
+        with self.writing(rel) as tmp:
+            save_figure(fig, tmp)
+
+
 def _json(obj) -> str:
     def fix(o):
         if isinstance(o, float) and not np.isfinite(o):
@@ -60,37 +187,30 @@ def _json(obj) -> str:
     return json.dumps(fix(obj), indent=1, allow_nan=False)
 
 
-def _write_raw(out: Path, res: RallyResult) -> list[str]:
+def _write_raw(out: _Out, res: RallyResult) -> list[str]:
     name = res.config.name
-    (out / "data").mkdir(exist_ok=True)
-    jpath = out / "data" / f"{name}.json"
-    jpath.write_text(_json(res.to_dict()))
-    cpath = out / "data" / f"{name}.csv"
+    jrel, crel = f"data/{name}.json", f"data/{name}.csv"
+    out.text(jrel, _json(res.to_dict()))
     keys = ["index", "side", "status", "attention_cost", "velocity_attention",
             "estimated_next_attention", "control_cost", "error", "paddle_movement",
             "ball_position", "ball_velocity_in", "ball_velocity_out", "paddle_velocity",
             "iterations"]
-    with cpath.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(keys + [f"q_p[{t}]" for t in range(2, res.config.horizon + 1)])
-        for c in res.collisions:
-            w.writerow([getattr(c, k) for k in keys] + [f"{v:.10g}" for v in c.attention])
-    return [str(jpath.relative_to(out)), str(cpath.relative_to(out))]
+    rows = [keys + [f"q_p[{t}]" for t in range(2, res.config.horizon + 1)]]
+    rows += [[getattr(c, k) for k in keys] + [f"{v:.10g}" for v in c.attention]
+             for c in res.collisions]
+    out.rows(crel, rows)
+    return [jrel, crel]
 
 
-def _table2(out: Path, results: dict[str, RallyResult]) -> list[str]:
+def _table2(out: _Out, results: dict[str, RallyResult]) -> list[str]:
     rows = []
     for name in PAPER_ORDER:
         r = results[name]
         t = r.totals(12)
         pa, pc = PAPER_TABLE_II[name]
         rows.append((name, t["attention"], t["control"], pa, pc, len(r.collisions), r.ended))
-    with (out / "table2.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["scenario", "attention", "control", "paper_attention", "paper_control",
-                    "collisions", "ended"])
-        for row in rows:
-            w.writerow(row)
+    out.rows("table2.csv", [["scenario", "attention", "control", "paper_attention",
+                             "paper_control", "collisions", "ended"], *map(list, rows)])
     ref = results["strong-coordination"].totals(12)
     lines = ["# Table II: sum of costs over 12 collisions", "",
              "Ours are computed by `bimanual reproduce` from the shipped scenarios; the "
@@ -104,7 +224,7 @@ def _table2(out: Path, results: dict[str, RallyResult]) -> list[str]:
         lines.append(f"| {name} | {a:.4g} | {c:.4g} | {pa} | {pc} | "
                      f"{a / ref['attention']:.3g}, {pa / 515:.3g} | "
                      f"{c / ref['control']:.3g}, {pc / 35:.3g} |")
-    (out / "table2.md").write_text("\n".join(lines) + "\n")
+    out.text("table2.md", "\n".join(lines) + "\n")
     return ["table2.md", "table2.csv"]
 
 
@@ -137,7 +257,7 @@ def single_collision_claims(report) -> list[Claim]:
     return out
 
 
-def _img(out: Path, name: str) -> str:
+def _img(out: _Out, name: str) -> str:
     p = out / name
     if not p.exists():
         return ""
@@ -199,7 +319,7 @@ def _choices(results: dict[str, RallyResult]) -> list[str]:
     return lines + [""]
 
 
-def _report(out: Path, claims: list[Claim], figures: list[str], extra: list[str]) -> list[str]:
+def _report(out: _Out, claims: list[Claim], figures: list[str], extra: list[str]) -> list[str]:
     held = sum(c.held for c in claims)
     md = ["# bimanual: reproduction report", "",
           f"{held} of {len(claims)} claims of the paper held in this run. Every number below "
@@ -212,7 +332,7 @@ def _report(out: Path, claims: list[Claim], figures: list[str], extra: list[str]
     md += ["", "## Table II", "", (out / "table2.md").read_text().split("\n", 2)[2], ""]
     md += extra
     md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
-    (out / "REPORT.md").write_text("\n".join(md) + "\n")
+    out.text("REPORT.md", "\n".join(md) + "\n")
     rows = "".join(
         f"<tr><td>{i}</td><td>{c.text}</td><td>{c.section}</td>"
         f"<td class={'ok' if c.held else 'no'}>{'held' if c.held else 'not held'}</td>"
@@ -227,7 +347,7 @@ th{{background:#f2f2f2}}.ok{{background:#d9f2d9}}.no{{background:#f8d7d7}}</styl
 <table><tr><th>#</th><th>claim</th><th>section</th><th>verdict</th><th>evidence</th>
 <th>figure</th></tr>{rows}</table><h2>Table II</h2>{_md_to_html(table)}
 {_md_to_html(extra)}<h2>Figures</h2>{figs}</body></html>"""
-    (out / "report.html").write_text(html)
+    out.text("report.html", html)
     return ["REPORT.md", "report.html"]
 
 
@@ -248,7 +368,7 @@ def write_survival_summary(sweep_dir: str | Path, path: str | Path, seconds: flo
             "seed": spec.seed, "samples": spec.samples,
             "scenarios": [{k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
                           for row in summ.to_dict(orient="records")]}
-    Path(path).write_text(json.dumps(data, indent=1))
+    atomic_write_text(path, json.dumps(data, indent=1))
     return data
 
 
@@ -275,14 +395,13 @@ def _shipped_survival() -> list[str]:
     return lines + [""]
 
 
-def _handedness_centering(out: Path) -> str | None:
+def _handedness_centering(out: _Out) -> str | None:
     """Heatmaps of total attention and survival over (left-hand damping, centering),
     computed on the fly from the shipped ``asymmetry-centering`` sweep grid."""
     try:
         import pandas as pd  # noqa: F401  (the sweep extra)
     except ImportError:
         return None
-    from .plotting import save_figure
     from .sweep_plots import plot_heatmaps
     from .sweeps import _row, load_sweep
 
@@ -298,14 +417,16 @@ def _handedness_centering(out: Path) -> str | None:
     fig = plot_heatmaps(df, "left.damping", "coordination.centering",
                         title="Handedness x centering (strong coordination, 40 collisions)")
     name = "handedness_centering.png"
-    save_figure(fig, out / name)
-    df.to_csv(out / "handedness_centering.csv", index=False)
+    out.figure(name, fig)
+    with out.writing("handedness_centering.csv") as tmp:
+        df.to_csv(tmp, index=False)
     return name
 
 
 def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
               robustness_count: int = 200,
-              progress: Callable[[str, float], None] | None = None) -> ReproduceSummary:
+              progress: Callable[[str, float], None] | None = None,
+              force: bool = False) -> ReproduceSummary:
     """Run every experiment of the paper and write tables, figures, data and the report.
 
     Parameters
@@ -318,10 +439,18 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         Random initial conditions per scenario for the robustness claim (0 to skip).
     progress : callable, optional
         ``progress(stage, fraction_done)``.
+    force : bool
+        Overwrite files in ``out`` that an earlier run did not write (see :func:`check_out`;
+        without it such a file raises :class:`~bimanual._safeio.OutputError` before any
+        work). Every file is written atomically and never through a symbolic link.
     """
     t0 = time.perf_counter()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    root = check_out(out, animations, robustness_count, force)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"--out: cannot create folder '{root}' ({exc.strerror})") from None
+    out = _Out(root, force)
     say = progress or (lambda stage, frac: None)
     files: list[str] = []
     configs = shipped_scenarios()
@@ -340,26 +469,26 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     claims: list[Claim] = []
 
     say("single collision (§V-B)", 0.32)
-    from .plotting import plot_attention_distribution, plot_feasible_region, save_figure
+    from .plotting import plot_attention_distribution, plot_feasible_region
     from .single_collision import hard_task, single_collision_report
 
     report = single_collision_report()
-    (out / "single_collision.json").write_text(_json(report.as_dict()))
+    out.text("single_collision.json", _json(report.as_dict()))
     claims += single_collision_claims(report)
     figures = []
-    save_figure(plot_feasible_region(hard_task()), out / "fig4_feasible_region.png")
-    save_figure(plot_attention_distribution(report), out / "fig5_attention.png")
+    out.figure("fig4_feasible_region.png", plot_feasible_region(hard_task()))
+    out.figure("fig5_attention.png", plot_attention_distribution(report))
     figures += ["fig4_feasible_region.png", "fig5_attention.png"]
 
     say("rally figures", 0.4)
     claims += rally_claims(results)
     from .rally_plots import plot_rally_overview, plot_zoom
 
-    save_figure(plot_rally_overview(results), out / "fig6_rallies.png")
-    save_figure(plot_zoom(results, ["low-asymmetry", "high-asymmetry"],
-                          title="Fig. 7: handedness, i = 11..40"), out / "fig7_handedness.png")
-    save_figure(plot_zoom(results, ["low-centering", "high-centering"],
-                          title="Fig. 8: centering, i = 11..40"), out / "fig8_centering.png")
+    out.figure("fig6_rallies.png", plot_rally_overview(results))
+    out.figure("fig7_handedness.png", plot_zoom(results, ["low-asymmetry", "high-asymmetry"],
+                                                title="Fig. 7: handedness, i = 11..40"))
+    out.figure("fig8_centering.png", plot_zoom(results, ["low-centering", "high-centering"],
+                                               title="Fig. 8: centering, i = 11..40"))
     figures += ["fig6_rallies.png", "fig7_handedness.png", "fig8_centering.png"]
 
     extra: list[str] = _choices(results)
@@ -375,7 +504,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     sens += [f"| {r['setting']} | {r['ended']} | {r['attention']:.4g} | {r['control']:.4g} | "
              f"{r['drift']:.3g} | {r['final_attention']:.3g} | {r['converges']} | "
              f"{r['decaying_oscillation']} |" for r in rows]
-    (out / "sensitivity.md").write_text("\n".join(sens) + "\n")
+    out.text("sensitivity.md", "\n".join(sens) + "\n")
     files.append("sensitivity.md")
     extra += sens + [""]
     if robustness_count > 0:
@@ -401,7 +530,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         lines += ["", "How often each rally claim holds over the same initial conditions:", "",
                   "| claim | held for |", "|---|---:|"]
         lines += [f"| {k} | {v:.1%} |" for k, v in fractions.items()]
-        (out / "robustness.md").write_text("\n".join(lines) + "\n")
+        out.text("robustness.md", "\n".join(lines) + "\n")
         files.append("robustness.md")
         extra += lines
         claims = [replace(c, evidence=f"{c.evidence}; holds for {fractions[c.key]:.0%} of "
@@ -421,10 +550,10 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     if animations:
         from .animation import animate_rally
 
-        (out / "animations").mkdir(exist_ok=True)
         for i, (name, r) in enumerate(results.items()):
             say(f"animation {name}", 0.9 + 0.1 * i / len(results))
-            animate_rally(r, out / "animations" / f"{name}.gif")
+            with out.writing(f"animations/{name}.gif") as tmp:
+                animate_rally(r, tmp)
             files.append(f"animations/{name}.gif")
     say("done", 1.0)
-    return ReproduceSummary(out, tuple(claims), tuple(files), time.perf_counter() - t0)
+    return ReproduceSummary(root, tuple(claims), tuple(files), time.perf_counter() - t0)

@@ -15,7 +15,19 @@ import numpy as np
 
 from ._log import warn_not_converged
 
-__all__ = ["Status", "AttentionResult", "warn_unconverged"]
+__all__ = ["Status", "AttentionResult", "warn_unconverged", "cli_message"]
+
+#: The library's advice for a non-converged solve (part of its default message) ...
+_API_ADVICE = "raise SolverOptions.max_iterations."
+#: ... and what a command-line user can do instead (the CLI cannot set SolverOptions).
+_CLI_ADVICE = ("the command line uses the default iteration limit: check the task's scale "
+               "(positions in m, velocities in m/step, margin in m), or solve it from the "
+               "Python API with a larger iteration limit (bimanual.SolverOptions).")
+
+
+def cli_message(message: str) -> str:
+    """``message`` with advice a command-line user can follow (see ``bimanual track``)."""
+    return message.replace(_API_ADVICE, _CLI_ADVICE) if _API_ADVICE in message else message
 
 
 class Status(enum.Enum):

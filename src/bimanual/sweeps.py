@@ -25,14 +25,13 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import itertools
 import json
 import math
 import os
 import time
 import tomllib
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -42,9 +41,11 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ._errors import BimanualError
+from ._safeio import read_limited, short
 from .rally import RallyConfig, RallyResult, simulate_rallies
 
 __all__ = ["SweepError", "SweepSpec", "SweepRun", "SWEEP_KEYS", "RESULT_COLUMNS",
+           "MAX_SWEEP_POINTS", "SCHEDULER_TIMEOUT", "check_scheduler",
            "load_sweep", "parse_sweep", "sweep_names", "run_sweep", "load_results",
            "summarize"]
 
@@ -69,6 +70,17 @@ TABLE_II_COLLISIONS = 12
 DRIFT_COLLISIONS = 10
 
 _FORMAT = 1  # bump when the part-file layout or hashed content changes
+
+#: Largest sweep (points over every base scenario); a larger one is refused (exit 2).
+MAX_SWEEP_POINTS = 100_000_000
+#: Sweeps up to this many points are validated point by point before anything runs; larger
+#: ones check every axis value and range end against each base up front, and every chunk
+#: when it is computed (an invalid point then stops the run, finished chunks are kept).
+FULL_VALIDATION_POINTS = 20_000
+#: Seconds allowed to connect to a ``--scheduler`` and get its handshake reply.
+SCHEDULER_TIMEOUT = 10.0
+#: Largest sweep file read (bytes).
+MAX_SWEEP_FILE_BYTES = 1 << 20
 
 
 class SweepError(BimanualError, ValueError):
@@ -142,7 +154,7 @@ def _is_range(v: Mapping) -> bool:
 def _describe(err: ValidationError, source: str) -> str:
     e = err.errors()[0]
     loc = [str(p) for p in e["loc"] if p != "ranges"]
-    key = ".".join(loc)
+    key = short(".".join(loc))
     kind = e["type"]
     if kind == "extra_forbidden":
         return f"{source}: key '{key}': unknown key"
@@ -154,7 +166,7 @@ def _describe(err: ValidationError, source: str) -> str:
     elif "type" in kind:
         msg = f"wrong type ({msg.lower()})"
     if "input" in e and not isinstance(e["input"], dict):
-        msg = f"{msg}, got {e['input']!r}"
+        msg = f"{msg}, got {short(e['input'])}"
     return f"{source}: key '{key}': {msg}"
 
 
@@ -216,34 +228,94 @@ class SweepSpec:
         text = json.dumps(content, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
 
-    def random_values(self) -> np.ndarray:
-        """``(samples, len(random))`` uniform draws; row ``i`` does not depend on ``samples``."""
-        if not self.random:
-            return np.zeros((1, 0))
-        rng = np.random.default_rng(self.seed)
-        u = rng.random((self.samples, len(self.random)))
+    def random_rows(self, start: int, stop: int) -> np.ndarray:
+        """Rows ``start:stop`` of :meth:`random_values` without drawing the others.
+
+        Row ``i`` uses draws ``i k .. i k + k - 1`` of ``PCG64(seed)`` (``k`` random keys,
+        one 64-bit draw per double), so the generator is advanced past the earlier rows.
+        """
+        k = len(self.random)
+        if not k:
+            return np.zeros((max(stop - start, 0), 0))
+        bitgen = np.random.PCG64(self.seed)
+        if start:
+            bitgen.advance(start * k)
+        u = np.random.Generator(bitgen).random((stop - start, k))
         low = np.array([r[1] for r in self.random])
         high = np.array([r[2] for r in self.random])
         return low + (high - low) * u
 
-    def points(self) -> list[dict[str, Any]]:
-        """One mapping per point: ``point``, ``scenario`` and the swept values, in id order.
+    def random_values(self) -> np.ndarray:
+        """``(samples, len(random))`` uniform draws; row ``i`` does not depend on ``samples``."""
+        if not self.random:
+            return np.zeros((1, 0))
+        return self.random_rows(0, self.samples)
 
-        Order: scenario, then the grid (last key fastest), then the random samples.
+    @property
+    def _n_random(self) -> int:
+        return self.samples if self.random else 1
+
+    @property
+    def _n_grid(self) -> int:
+        return math.prod(len(v) for _, v in self.grid)
+
+    def _grid_combo(self, g: int) -> tuple:
+        """Values of grid combination ``g`` (last key fastest), by mixed-radix digits."""
+        vals = []
+        for _, values in reversed(self.grid):
+            g, r = divmod(g, len(values))
+            vals.append(values[r])
+        return tuple(reversed(vals))
+
+    def iter_points(self, start: int = 0, stop: int | None = None) -> Iterator[dict[str, Any]]:
+        """Points ``start .. stop - 1`` generated lazily (bounded memory), in id order.
+
+        Each point is a mapping: ``point``, ``scenario`` and the swept values. Order:
+        scenario, then the grid (last key fastest), then the random samples.
         """
-        rand = self.random_values()
-        rkeys = [k for k, _, _ in self.random]
-        combos = list(itertools.product(*[v for _, v in self.grid]))
+        stop = self.n_points if stop is None else min(stop, self.n_points)
         gkeys = [k for k, _ in self.grid]
-        out = []
-        for name, _ in self.bases:
-            for combo in combos:
-                for row in rand:
-                    pt = {"point": len(out), "scenario": name}
-                    pt.update(zip(gkeys, combo, strict=True))
-                    pt.update(zip(rkeys, (float(x) for x in row), strict=True))
-                    out.append(pt)
-        return out
+        rkeys = [k for k, _, _ in self.random]
+        n_r, n_g = self._n_random, self._n_grid
+        i = max(start, 0)
+        while i < stop:
+            rest, s0 = divmod(i, n_r)
+            b, g = divmod(rest, n_g)
+            s1 = min(n_r, s0 + stop - i)  # a run of samples of one (scenario, grid) pair
+            rows = self.random_rows(s0, s1) if self.random else np.zeros((s1 - s0, 0))
+            name = self.bases[b][0]
+            combo = self._grid_combo(g)
+            for row in rows.tolist():
+                pt = {"point": i, "scenario": name}
+                pt.update(zip(gkeys, combo, strict=True))
+                pt.update(zip(rkeys, row, strict=True))
+                yield pt
+                i += 1
+
+    def points(self) -> list[dict[str, Any]]:
+        """Every point as a list (small sweeps; :meth:`iter_points` streams), in id order."""
+        return list(self.iter_points())
+
+    def chunk_points(self, chunk: int) -> list[dict[str, Any]]:
+        """The points of chunk ``chunk`` (ids ``chunk * chunk_size`` onwards)."""
+        cs = self.chunk_size
+        return list(self.iter_points(chunk * cs, (chunk + 1) * cs))
+
+    def chunk_configs(self, chunk: int) -> tuple[list[dict[str, Any]], list[RallyConfig]]:
+        """The points of one chunk and their validated configs; raises :class:`SweepError`."""
+        pts = self.chunk_points(chunk)
+        if self._configs:
+            cs = self.chunk_size
+            return pts, list(self._configs[chunk * cs:(chunk + 1) * cs])
+        return pts, [self._config(pt) for pt in pts]
+
+    def _config(self, pt: Mapping[str, Any]) -> RallyConfig:
+        from .scenarios import ScenarioError, parse_scenario
+
+        try:
+            return parse_scenario(self.point_mapping(pt), _point_source(self, pt))
+        except ScenarioError as exc:
+            raise SweepError(str(exc)) from None
 
     def point_mapping(self, point: Mapping[str, Any]) -> dict:
         """The scenario mapping of one point (base with the overrides applied)."""
@@ -263,7 +335,7 @@ class SweepSpec:
         return data
 
     def configs(self) -> list[RallyConfig]:
-        """Every point as a validated :class:`RallyConfig`, in id order.
+        """Every point as a validated :class:`RallyConfig`, in id order (small sweeps).
 
         Raises
         ------
@@ -272,24 +344,45 @@ class SweepSpec:
         """
         if self._configs:
             return list(self._configs)
-        from .scenarios import ScenarioError, parse_scenario
+        return [self._config(pt) for pt in self.iter_points()]
 
-        out = []
-        for pt in self.points():
-            try:
-                out.append(parse_scenario(self.point_mapping(pt), _point_source(self, pt)))
-            except ScenarioError as exc:
-                raise SweepError(str(exc)) from None
-        return out
+    def _probe_points(self) -> Iterator[dict[str, Any]]:
+        """Points checking every axis value / range end once per base (huge sweeps)."""
+        first = {k: v[0] for k, v in self.grid}
+        ends = [{k: lo for k, lo, _ in self.random}, {k: hi for k, _, hi in self.random}]
+        for name, _ in self.bases:
+            for rnd in ends:
+                yield {"point": "check", "scenario": name, **first, **rnd}
+                for key, values in self.grid:
+                    for v in values:
+                        yield {"point": "check", "scenario": name, **first, key: v, **rnd}
 
     def validated(self) -> SweepSpec:
-        """A copy whose points are all validated (and cached); raises :class:`SweepError`."""
+        """A copy whose points are validated (and cached); raises :class:`SweepError`.
+
+        Up to :data:`FULL_VALIDATION_POINTS` points every point is checked. Above, every
+        grid value and both ends of every random range are checked against each base,
+        plus the first and last chunk; the other points are checked when their chunk is
+        computed.
+        """
         spec = replace(self, _configs=())
-        return replace(spec, _configs=tuple(spec.configs()))
+        if spec.n_points > MAX_SWEEP_POINTS:
+            raise SweepError(f"{spec.source}: the sweep has {spec.n_points:,} points, more than "
+                             f"the limit of {MAX_SWEEP_POINTS:,} (scenarios x grid x samples); "
+                             "split it into several sweeps")
+        if spec.n_points <= FULL_VALIDATION_POINTS:
+            return replace(spec, _configs=tuple(spec.configs()))
+        for pt in spec._probe_points():
+            spec._config(pt)
+        for chunk in (0, spec.n_chunks - 1):
+            spec.chunk_configs(chunk)
+        return spec
 
 
 def _point_source(spec: SweepSpec, pt: Mapping[str, Any]) -> str:
     vals = ", ".join(f"{k}={pt[k]!r}" for k in ("scenario", *spec.axes))
+    if pt["point"] == "check":  # a probe of a huge sweep (SweepSpec.validated)
+        return f"{spec.source}: the point ({vals})"
     return f"{spec.source}: point {pt['point']} ({vals})"
 
 
@@ -311,7 +404,7 @@ def _check_scalar(key: str, value: Any, source: str) -> Any:
     if isinstance(value, float) and math.isfinite(value):
         return value
     raise SweepError(f"{source}: key '{key}': values must be finite numbers, booleans or "
-                     f"strings, got {value!r}")
+                     f"strings, got {short(value)}")
 
 
 # ---------------------------------------------------------------- loading
@@ -336,14 +429,15 @@ def _base_mapping(ref: str, base_dir: Path, source: str, where: str) -> tuple[st
     else:
         path = Path(ref) if Path(ref).is_absolute() else base_dir / ref
         if not path.is_file():
-            raise SweepError(f"{source}: key '{where}': unknown scenario {ref!r} (shipped: "
+            raise SweepError(f"{source}: key '{where}': unknown scenario '{short(ref)}' (shipped: "
                              f"{', '.join(scenario_names())}; or a path to a .toml file)")
         try:
             load_scenario(path)  # full validation with the scenario's own messages
         except ScenarioError as exc:
             raise SweepError(f"{source}: key '{where}': {exc}") from None
-        text, src = path.read_text(), str(path)
-    data = tomllib.loads(text)
+        text, src = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError, "scenario file"), \
+            str(path)
+    data = _toml(text, src)
     return str(data.get("name", src)), data
 
 
@@ -398,14 +492,14 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
     grid: list[tuple[str, tuple]] = []
     for key, values in model.grid.items():
         if key not in SWEEP_KEYS:
-            raise SweepError(f"{source}: key 'grid.{key}': unknown scenario key (allowed: "
+            raise SweepError(f"{source}: key 'grid.{short(key)}': unknown scenario key (allowed: "
                              f"{', '.join(SWEEP_KEYS)})")
         grid.append((key, tuple(_check_scalar(f"grid.{key}", v, source) for v in values)))
     rand: list[tuple[str, float, float]] = []
     if model.random is not None:
         for key, rng in model.random.ranges.items():
             if key not in SWEEP_KEYS:
-                raise SweepError(f"{source}: key 'random.{key}': unknown scenario key "
+                raise SweepError(f"{source}: key 'random.{short(key)}': unknown scenario key "
                                  f"(allowed: {', '.join(SWEEP_KEYS)})")
             if key in model.grid:
                 raise SweepError(f"{source}: key 'random.{key}': already a grid axis")
@@ -431,6 +525,16 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
     return spec.validated()
 
 
+def _toml(text: str, source: str) -> dict:
+    """Parse TOML text; every failure (syntax, nesting too deep) is a one-line SweepError."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{source}: not valid TOML ({short(str(exc), 200)})") from None
+    except RecursionError:
+        raise SweepError(f"{source}: not valid TOML (nested too deeply)") from None
+
+
 def load_sweep(name_or_path: str | Path, **overrides: Any) -> SweepSpec:
     """Load a shipped sweep by name (:func:`sweep_names`) or a sweep TOML file by path.
 
@@ -442,17 +546,12 @@ def load_sweep(name_or_path: str | Path, **overrides: Any) -> SweepSpec:
         text, source, base_dir = (_sweep_dir() / f"{ref}.toml").read_text(), f"{ref}.toml", "."
     else:
         path = Path(ref)
-        if not path.is_file():
-            raise SweepError(f"{ref}: no such sweep file (shipped: {', '.join(sweep_names())})")
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise SweepError(f"{ref}: cannot read file ({exc.strerror})") from None
-        source, base_dir = ref, path.parent
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{source}: not valid TOML ({exc})") from None
+        if not ref or not path.exists():
+            raise SweepError(f"{short(ref, 200)}: no such sweep file (shipped: "
+                             f"{', '.join(sweep_names())})")
+        text = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError, "sweep file")
+        source, base_dir = short(ref, 200), path.parent
+    data = _toml(text, source)
     for key, value in overrides.items():
         if value is None:
             continue
@@ -482,11 +581,12 @@ def _row(res: RallyResult) -> dict[str, Any]:
             "drift": float(moves.mean()) if moves.size else math.nan}
 
 
-def _run_chunk(chunk: int, configs: Sequence[RallyConfig], points: Sequence[dict]):
-    """Simulate one chunk in lockstep (batched solver) and return its table."""
+def _run_chunk(spec: SweepSpec, chunk: int):
+    """Build, validate and simulate one chunk in lockstep (batched solver); its table."""
     import pandas as pd
 
-    results = simulate_rallies(list(configs))
+    points, configs = spec.chunk_configs(chunk)
+    results = simulate_rallies(configs)
     rows = [{"point": p["point"], "chunk": chunk, **{k: v for k, v in p.items() if k != "point"},
              **_row(r)} for p, r in zip(points, results, strict=True)]
     return pd.DataFrame(rows)
@@ -516,28 +616,122 @@ class SweepRun:
         return load_results(self.out_dir)
 
 
+_MANIFEST = "manifest.jsonl"
+
+
 def _part(out_dir: Path, chunk: int) -> Path:
     return out_dir / "parts" / f"chunk-{chunk:05d}.parquet"
 
 
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
 def _write_part(out_dir: Path, chunk: int, table) -> None:
-    """Write one chunk's table atomically: a temporary name, then :func:`os.replace`."""
+    """Write one chunk's table atomically (temporary name, :func:`os.replace`), then record
+    its row count, size and SHA-256 in ``manifest.jsonl`` (appended, one line per part)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    from ._safeio import atomic_path
+
     final = _part(out_dir, chunk)
-    tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
-    pq.write_table(pa.Table.from_pandas(table, preserve_index=False), tmp)
-    os.replace(tmp, final)
+    with atomic_path(final) as tmp:
+        pq.write_table(pa.Table.from_pandas(table, preserve_index=False), tmp)
+        entry = {"chunk": chunk, "rows": len(table), "bytes": tmp.stat().st_size,
+                 "sha256": _sha256(tmp)}
+    with open(out_dir / _MANIFEST, "a", encoding="utf-8") as fh:
+        fh.write(json.dumps(entry) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
-def _prepare(spec: SweepSpec, out_dir: Path) -> None:
-    """Create ``out_dir`` or check that it belongs to this spec (the resume guard)."""
+def _read_manifest(out_dir: Path) -> dict[int, dict]:
+    """``chunk -> entry`` of ``manifest.jsonl`` (later lines win; a torn line is skipped)."""
+    out: dict[int, dict] = {}
+    try:
+        text = (out_dir / _MANIFEST).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return out
+    for line in text.splitlines():
+        try:
+            e = json.loads(line)
+            out[int(e["chunk"])] = e
+        except (ValueError, KeyError, TypeError):
+            continue
+    return out
+
+
+def _chunk_rows(spec: SweepSpec, chunk: int) -> int:
+    return min(spec.chunk_size, spec.n_points - chunk * spec.chunk_size)
+
+
+def _part_ok(path: Path, entry: dict | None, rows: int) -> bool:
+    """A part is kept when it matches its manifest entry (rows, size, SHA-256), or -- when
+    it has none (a crash between the part and its entry) -- when its Parquet footer reads
+    and gives the expected row count."""
+    try:
+        size = path.stat().st_size
+        if entry is not None:
+            return (entry.get("rows") == rows and entry.get("bytes") == size
+                    and entry.get("sha256") == _sha256(path))
+        import pyarrow.parquet as pq
+
+        return pq.read_metadata(path).num_rows == rows
+    except Exception:  # unreadable, truncated, empty: recompute  # noqa: BLE001
+        return False
+
+
+def _verify_parts(spec: SweepSpec, out: Path) -> tuple[list[int], list[int]]:
+    """``(done, todo)`` chunk indices; bad parts (truncated, empty, altered) are deleted."""
+    parts = out / "parts"
+    if not parts.is_dir():
+        return [], list(range(spec.n_chunks))
+    manifest = _read_manifest(out)
+    done, missing_entries = [], []
+    for path in parts.glob("chunk-*.parquet"):
+        try:
+            i = int(path.stem.split("-", 1)[1])
+        except ValueError:
+            continue
+        if not 0 <= i < spec.n_chunks:
+            continue
+        entry = manifest.get(i)
+        if _part_ok(path, entry, _chunk_rows(spec, i)):
+            done.append(i)
+            if entry is None:
+                missing_entries.append((i, path))
+        else:
+            path.unlink(missing_ok=True)
+    if missing_entries:
+        with open(out / _MANIFEST, "a", encoding="utf-8") as fh:
+            for i, path in missing_entries:
+                fh.write(json.dumps({"chunk": i, "rows": _chunk_rows(spec, i),
+                                     "bytes": path.stat().st_size,
+                                     "sha256": _sha256(path)}) + "\n")
+    done_set = set(done)
+    return sorted(done), [i for i in range(spec.n_chunks) if i not in done_set]
+
+
+def _check_out(spec: SweepSpec, out_dir: Path) -> None:
+    """Check (without creating anything) that ``out_dir`` can hold this spec's results."""
+    from ._safeio import OutputError, check_output_dir
+
+    try:
+        check_output_dir(out_dir, "--out")
+    except OutputError as exc:
+        raise SweepError(str(exc)) from None
     meta_path = out_dir / "sweep.json"
     parts = out_dir / "parts"
     if meta_path.exists():
         try:
             meta = json.loads(meta_path.read_text())
+            if not isinstance(meta, dict):
+                raise ValueError("not a JSON object")
         except (OSError, ValueError) as exc:
             raise SweepError(f"{meta_path}: unreadable sweep metadata ({exc})") from None
         if meta.get("spec_hash") != spec.spec_hash:
@@ -545,18 +739,96 @@ def _prepare(spec: SweepSpec, out_dir: Path) -> None:
                 f"{out_dir}: holds results of a different sweep (spec hash "
                 f"{str(meta.get('spec_hash'))[:12]} != {spec.spec_hash[:12]} of {spec.source}); "
                 "use another --out directory or delete this one")
-    elif parts.exists() and any(parts.iterdir()):
+    elif parts.is_dir() and any(parts.iterdir()):
         raise SweepError(f"{out_dir}: has parts/ but no sweep.json; refusing to resume")
-    parts.mkdir(parents=True, exist_ok=True)
-    for stale in parts.glob(".*.tmp"):
+    for sub in (parts, meta_path, out_dir / _MANIFEST):
+        if sub.is_symlink():
+            raise SweepError(f"{sub}: is a symbolic link; refusing to write through it")
+    if parts.exists() and not parts.is_dir():
+        raise SweepError(f"{parts}: exists and is not a folder")
+
+
+def _prepare(spec: SweepSpec, out_dir: Path) -> None:
+    """Create ``out_dir`` or check that it belongs to this spec (the resume guard)."""
+    from ._safeio import atomic_write_text
+
+    _check_out(spec, out_dir)
+    parts = out_dir / "parts"
+    try:
+        parts.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SweepError(f"--out: cannot create folder '{parts}' ({exc.strerror})") from None
+    for stale in parts.glob(".*.tmp*"):
         stale.unlink()
     meta = {"format": _FORMAT, "name": spec.name, "source": spec.source,
             "spec_hash": spec.spec_hash, "points": spec.n_points, "chunks": spec.n_chunks,
             "chunk_size": spec.chunk_size, "axes": list(spec.axes),
             "scenarios": list(spec.scenario_names)}
-    tmp = meta_path.with_name(".sweep.json.tmp")
-    tmp.write_text(json.dumps(meta, indent=2) + "\n")
-    os.replace(tmp, meta_path)
+    atomic_write_text(out_dir / "sweep.json", json.dumps(meta, indent=2) + "\n")
+
+
+def _scheduler_error(address: str, why: str) -> SweepError:
+    return SweepError(f"--scheduler: cannot connect to {short(address)}: {why}")
+
+
+def check_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
+    """Check that ``address`` is a Dask scheduler answering within ``timeout`` seconds.
+
+    Connects, sends an ``identity`` request and waits for a scheduler's reply, the whole
+    exchange under one deadline (a server that accepts connections but never answers, or
+    answers garbage, fails here instead of hanging :class:`distributed.Client`).
+
+    Raises
+    ------
+    SweepError
+        One line: a malformed address, an unknown scheme, a refused or timed-out
+        connection, or a reply that is not a scheduler's.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    if not isinstance(address, str) or not address.strip():
+        raise _scheduler_error(str(address), "give an address such as tcp://host:8786")
+    try:
+        scheme, loc = parse_address(address)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            parse_host_port(loc)
+        from distributed.comm.registry import get_backend
+
+        get_backend(scheme)
+    except (ValueError, TypeError) as exc:
+        raise _scheduler_error(address, f"{short(str(exc), 120)} (expected e.g. "
+                               "tcp://host:8786)") from None
+
+    async def probe() -> Any:
+        comm = await connect(address, timeout=timeout)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    try:
+        reply = asyncio.run(asyncio.wait_for(probe(), timeout))
+    except TimeoutError:
+        raise _scheduler_error(address, f"no reply within {timeout:g} s") from None
+    except Exception as exc:  # refused, reset, garbage framing (MemoryError, ValueError)  # noqa: BLE001
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else (
+            f"{type(exc).__name__}: {short(str(exc), 120)}")
+        raise _scheduler_error(address, why) from None
+    if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
+        raise _scheduler_error(address, "the server is not a Dask scheduler")
+
+
+def _silence_dask() -> None:
+    """Mute Dask's shutdown chatter (an interrupted sweep prints one line only)."""
+    import logging
+
+    for name in ("distributed", "tornado", "asyncio", "bokeh"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    warnings.simplefilter("ignore")
 
 
 def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
@@ -564,17 +836,23 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
               on_chunk: Callable[[int], None] | None = None) -> SweepRun:
     """Run a sweep on Dask, writing one Parquet part per chunk as results arrive.
 
+    Points are generated chunk by chunk on the workers and at most a few chunks per
+    worker are in flight, so memory stays bounded however large the sweep.
+
     Parameters
     ----------
     spec : SweepSpec or str or Path
         A spec, a shipped sweep name or a sweep file.
     out_dir : str or Path
-        Output directory: ``sweep.json`` (spec hash) and ``parts/chunk-NNNNN.parquet``.
-        Chunks whose part exists are skipped (resume).
+        Output directory: ``sweep.json`` (spec hash), ``parts/chunk-NNNNN.parquet`` and
+        ``manifest.jsonl`` (rows, size and SHA-256 per part). Chunks whose part matches
+        its manifest entry are skipped (resume); a truncated, empty or altered part is
+        recomputed. Nothing is created before the scheduler answered.
     scheduler : str or distributed.Client, optional
-        Address of a running scheduler (``tcp://host:8786``) or a client. By default a
-        ``LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)`` is started
-        and closed.
+        Address of a running scheduler (``tcp://host:8786``; checked by
+        :func:`check_scheduler` within :data:`SCHEDULER_TIMEOUT` s) or a client. By
+        default a ``LocalCluster(n_workers=workers, threads_per_worker=1,
+        processes=True)`` is started and closed.
     progress : bool
         Show a progress bar (points) on stderr.
     workers : int
@@ -589,21 +867,19 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
     Raises
     ------
     SweepError
-        Invalid spec, or ``out_dir`` holds results of a different spec.
+        Invalid spec or point, an unusable ``out_dir`` or one holding results of a
+        different spec, or a scheduler that cannot be reached.
     """
     import distributed
 
     t0 = time.perf_counter()
     if not isinstance(spec, SweepSpec):
         spec = load_sweep(spec)
-    configs = spec.configs()
-    points = spec.points()
     out = Path(out_dir)
-    _prepare(spec, out)
-    cs = spec.chunk_size
-    todo = [i for i in range(spec.n_chunks) if not _part(out, i).exists()]
-    skipped = tuple(i for i in range(spec.n_chunks) if i not in set(todo))
-    done_points = sum(len(points[i * cs:(i + 1) * cs]) for i in skipped)
+    _check_out(spec, out)
+    done, todo = _verify_parts(spec, out) if (out / "sweep.json").exists() else (
+        [], list(range(spec.n_chunks)))
+    done_points = sum(_chunk_rows(spec, i) for i in done)
 
     cluster = client = None
     own_client = not isinstance(scheduler, distributed.Client)
@@ -617,13 +893,16 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
                     dashboard_address=":0")
                 client = distributed.Client(cluster)
             elif isinstance(scheduler, str):
+                check_scheduler(scheduler)
                 try:
-                    client = distributed.Client(scheduler, timeout="10s")
-                except OSError as exc:
-                    raise SweepError(f"cannot connect to scheduler {scheduler!r} ({exc})") from None
+                    client = distributed.Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT:g}s")
+                except Exception as exc:  # noqa: BLE001
+                    raise _scheduler_error(scheduler, f"{type(exc).__name__}: "
+                                           f"{short(str(exc), 120)}") from None
             else:
                 client = scheduler
-        if progress:
+        _prepare(spec, out)  # only now: a failed connection leaves no folder behind
+        if progress and todo:
             from rich.console import Console
             from rich.progress import (
                 BarColumn,
@@ -639,21 +918,40 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
                            console=Console(stderr=True))
             bar.start()
             job = bar.add_task("points", total=spec.n_points, completed=done_points)
-        futures = {}
-        for i in todo:
-            f = client.submit(_run_chunk, i, configs[i * cs:(i + 1) * cs],
-                              points[i * cs:(i + 1) * cs], pure=False,
-                              key=f"bimanual-sweep-{spec.spec_hash[:10]}-{i:05d}")
-            futures[f] = i
-        for f in distributed.as_completed(list(futures)):
-            i = futures[f]
-            table = f.result()
-            _write_part(out, i, table)
-            computed.append(i)
-            if bar is not None:
-                bar.update(job, advance=len(table))
-            if on_chunk is not None:
-                on_chunk(i)
+        if todo:
+            light = replace(spec, _configs=())
+            spec_f = client.scatter(light, broadcast=True, hash=False)
+            threads = sum(client.nthreads().values()) or workers
+            window = max(4, 2 * threads)
+            pending = iter(todo)
+            futures: dict[Any, int] = {}
+
+            def submit() -> Any:
+                i = next(pending, None)
+                if i is None:
+                    return None
+                f = client.submit(_run_chunk, spec_f, i, pure=False,
+                                  key=f"bimanual-sweep-{spec.spec_hash[:10]}-{i:05d}")
+                futures[f] = i
+                return f
+
+            first = [f for f in (submit() for _ in range(window)) if f is not None]
+            queue = distributed.as_completed(first)
+            for f in queue:
+                i = futures.pop(f)
+                table = f.result()
+                _write_part(out, i, table)
+                computed.append(i)
+                nxt = submit()
+                if nxt is not None:
+                    queue.add(nxt)
+                if bar is not None:
+                    bar.update(job, advance=len(table))
+                if on_chunk is not None:
+                    on_chunk(i)
+    except KeyboardInterrupt:
+        _silence_dask()
+        raise
     finally:
         if bar is not None:
             bar.stop()
@@ -662,17 +960,19 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
         if cluster is not None:
             cluster.close()
     return SweepRun(out_dir=out, spec_hash=spec.spec_hash, n_points=spec.n_points,
-                    n_chunks=spec.n_chunks, computed=tuple(sorted(computed)), skipped=skipped,
-                    seconds=time.perf_counter() - t0)
+                    n_chunks=spec.n_chunks, computed=tuple(sorted(computed)),
+                    skipped=tuple(done), seconds=time.perf_counter() - t0)
 
 
 # ---------------------------------------------------------------- results
 
 
-def load_results(out_dir: str | Path):
+def load_results(out_dir: str | Path, columns: Sequence[str] | None = None):
     """Concatenate the part files of ``out_dir`` into one DataFrame, sorted by ``point``.
 
-    Warns when parts are missing (an interrupted sweep: rerun :func:`run_sweep` to finish).
+    ``columns`` reads only those columns (``point`` is always read). Warns when parts are
+    missing (an interrupted sweep: rerun :func:`run_sweep` to finish); an unreadable part
+    raises :class:`SweepError` naming it (rerunning the sweep recomputes it).
     """
     import pandas as pd
 
@@ -682,11 +982,22 @@ def load_results(out_dir: str | Path):
     if not files:
         raise SweepError(f"{out}: no results (parts/chunk-*.parquet)")
     if meta_path.exists():
-        expected = json.loads(meta_path.read_text()).get("chunks")
-        if expected is not None and len(files) < expected:
+        try:
+            expected = json.loads(meta_path.read_text()).get("chunks")
+        except (OSError, ValueError, AttributeError):
+            expected = None
+        if isinstance(expected, int) and len(files) < expected:
             warnings.warn(f"{out}: {len(files)} of {expected} chunks present; rerun the sweep "
                           "to compute the rest", stacklevel=2)
-    df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+    cols = None if columns is None else list(dict.fromkeys(["point", *columns]))
+    frames = []
+    for f in files:
+        try:
+            frames.append(pd.read_parquet(f, columns=cols))
+        except Exception as exc:  # noqa: BLE001  (pyarrow raises many types)
+            raise SweepError(f"{f}: unreadable Parquet part ({type(exc).__name__}); rerun the "
+                             "sweep to recompute it") from None
+    df = pd.concat(frames, ignore_index=True)
     return df.sort_values("point", kind="stable").reset_index(drop=True)
 
 

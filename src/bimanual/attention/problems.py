@@ -59,13 +59,24 @@ MAX_HORIZON = 5000
 #: path of :mod:`bimanual.attention.large` (the dense solver is O(m^3) per iteration)
 LARGE_THRESHOLD = 60
 
+#: Largest accepted horizon ``N`` (steps per flight) of a task or scenario file.
+MAX_HORIZON = 5000
+
 def _finite(field: str, value: object, *, lo: float | None = None, lo_open: bool = False,
             hi: float | None = None) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TaskError(field, f"must be a number, got {type(value).__name__}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond the float range, e.g. 10**400
+        v = math.inf
     if not math.isfinite(v):
-        raise TaskError(field, f"must be a finite number, got {value!r}")
+        try:
+            shown = repr(value)
+        except ValueError:  # an int too long to print (sys.get_int_max_str_digits)
+            shown = "a huge integer"
+        raise TaskError(field, f"must be a finite number, got "
+                        f"{shown if len(shown) <= 40 else shown[:37] + '...'}")
     if lo is not None and (v <= lo if lo_open else v < lo):
         raise TaskError(field, f"must be {'>' if lo_open else '>='} {lo:g}, got {value!r}")
     if hi is not None and v > hi:
@@ -383,6 +394,13 @@ def solve_many(
         raise ValueError(f"coordinations must have {len(tasks)} entries, got {len(coords)}")
     groups: dict[tuple[int, int, bool], list[int]] = {}
     for i, (t, c) in enumerate(zip(tasks, coords, strict=True)):
+        if not isinstance(t, TrackingTask):
+            raise TypeError(f"solve_many: tasks[{i}] must be a TrackingTask, got "
+                            f"{type(t).__name__} (build one with TrackingTask(**fields) or "
+                            "bimanual.taskio.parse_task)")
+        if c is not None and not isinstance(c, Coordination):
+            raise TypeError(f"solve_many: coordinations[{i}] must be a Coordination or None, "
+                            f"got {type(c).__name__}")
         if c is not None and t.horizon < 3:
             coordination_terms(t, c)  # raises the TaskError naming the horizon
         groups.setdefault((t.horizon, t.free_dims, c is not None), []).append(i)

@@ -16,7 +16,9 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator
 
-from .._errors import BimanualError
+from .._errors import BimanualError, TaskError
+from .._safeio import MAX_TEXT_INPUT_BYTES, read_limited, short
+from ..attention.problems import MAX_HORIZON
 from ..rally import PaddleConfig, RallyConfig
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "shipped_scenarios",
@@ -67,7 +69,7 @@ class _Scenario(_Strict):
     name: str
     description: str = ""
     collisions: Annotated[int, Field(ge=1, le=100_000)] = 40
-    horizon: Annotated[int, Field(ge=2, le=100_000)] = 10
+    horizon: Annotated[int, Field(ge=2, le=MAX_HORIZON)] = 10
     margin: Annotated[Finite, Field(gt=0)] = 0.03
     attention_dims: Annotated[int, Field(ge=1)] | None = None
     max_attention: Annotated[Finite, Field(gt=0)] | None = None
@@ -87,7 +89,7 @@ class _Scenario(_Strict):
 
 def _describe(err: ValidationError, source: str) -> str:
     e = err.errors()[0]
-    loc = ".".join(str(p) for p in e["loc"])
+    loc = short(".".join(str(p) for p in e["loc"]))
     kind = e["type"]
     if kind == "extra_forbidden":
         return f"{source}: key '{loc}': unknown key"
@@ -97,11 +99,13 @@ def _describe(err: ValidationError, source: str) -> str:
     if kind == "finite_number":
         msg = "must be a finite number"
     elif "type" in kind:
-        msg = f"wrong type ({msg.lower()}), got {e.get('input')!r}"
+        msg = f"wrong type ({msg.lower()}), got {short(e.get('input'))}"
     else:
         msg = msg.replace("Value error, ", "")
+        if loc == "horizon" and kind == "less_than_equal":
+            msg = f"must be <= {MAX_HORIZON} (the horizon limit, steps per flight)"
         if "input" in e and not isinstance(e["input"], dict):
-            msg = f"{msg}, got {e['input']!r}"
+            msg = f"{msg}, got {short(e['input'])}"
     return f"{source}: key '{loc}': {msg}"
 
 
@@ -126,8 +130,14 @@ def parse_scenario(data: dict, source: str = "scenario") -> RallyConfig:
         model = _Scenario.model_validate(data)
     except ValidationError as exc:
         raise ScenarioError(_describe(exc, source)) from None
+    if model.coordination.enabled and model.horizon < 3:
+        raise ScenarioError(f"{source}: key 'horizon': must be >= 3 when coordination is "
+                            "enabled (with horizon 2 no input reaches x_p[N]), got "
+                            f"{model.horizon}")
     try:
         return _to_config(model)
+    except TaskError as exc:  # defensive: config-level checks, named by key
+        raise ScenarioError(f"{source}: key '{exc.field}': {exc.detail}") from None
     except ValueError as exc:  # defensive: config-level checks
         raise ScenarioError(f"{source}: {exc}") from None
 
@@ -151,20 +161,18 @@ def load_scenario(name_or_path: str | Path) -> RallyConfig:
     if str(name_or_path) in scenario_names():
         text = (_shipped_dir() / f"{name_or_path}.toml").read_text(encoding="utf-8")
         source = f"{name_or_path}.toml"
-    elif path.suffix == ".toml" or path.exists():
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ScenarioError(f"{source}: cannot read file ({exc.strerror})") from None
-        except UnicodeDecodeError:
-            raise ScenarioError(f"{source}: not a UTF-8 text file (TOML must be UTF-8)") from None
+    elif str(name_or_path) and (path.suffix == ".toml" or path.exists()):
+        source = short(source, 200)
+        text = read_limited(path, MAX_TEXT_INPUT_BYTES, ScenarioError, "scenario file")
     else:
-        raise ScenarioError(f"unknown scenario '{name_or_path}' (shipped: "
+        raise ScenarioError(f"unknown scenario '{short(source)}' (shipped: "
                             f"{', '.join(scenario_names())}; or give a path to a .toml file)")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: not valid TOML ({exc})") from None
+        raise ScenarioError(f"{source}: not valid TOML ({short(str(exc), 200)})") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: not valid TOML (nested too deeply)") from None
     return parse_scenario(data, source)
 
 

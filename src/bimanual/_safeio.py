@@ -1,0 +1,201 @@
+"""Safe file input and output for the CLI and the writers behind it.
+
+* Input: :func:`read_limited` reads a user's file with a size limit (``/dev/zero`` fails
+  fast), refuses directories, and decodes UTF-8 (a leading byte-order mark is accepted).
+* Output: :func:`atomic_write_bytes` / :func:`atomic_write_text` and the
+  :func:`atomic_path` context manager write to a fresh temporary file in the destination's
+  folder (created with ``O_EXCL``, so never through an existing file or link) and then
+  :func:`os.replace` it onto the destination. A reader never sees a half-written file, and a
+  symbolic link at the destination is replaced, never followed. :func:`check_output_dir`
+  and :func:`check_output_file` validate an output path before any work starts.
+
+Every problem raises :class:`OutputError` (or the caller's error class for input), whose
+message is one line naming the path and the problem.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import stat
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+from ._errors import BimanualError
+
+__all__ = ["OutputError", "MAX_TEXT_INPUT_BYTES", "read_limited", "atomic_write_bytes",
+           "atomic_write_text", "atomic_path", "check_output_dir", "check_output_file",
+           "short"]
+
+#: Largest scenario or sweep file read (bytes): such files are a few hundred bytes.
+MAX_TEXT_INPUT_BYTES = 1 << 20
+
+
+def _read_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()  # read once at import (os.umask is process-wide)
+
+
+class OutputError(BimanualError, ValueError):
+    """An output path cannot be written (one line naming the path and the problem)."""
+
+
+def short(text: object, limit: int = 60) -> str:
+    """``repr``-like text cut to ``limit`` characters (long user input is never echoed)."""
+    s = text if isinstance(text, str) else repr(text)
+    return s if len(s) <= limit else f"{s[:limit - 3]}..."
+
+
+def _why(exc: OSError) -> str:
+    return exc.strerror or type(exc).__name__
+
+
+def read_limited(path: str | os.PathLike[str], limit: int, error: type[Exception],
+                 what: str = "file") -> str:
+    """Read a UTF-8 text file of at most ``limit`` bytes; raise ``error(one line)`` otherwise.
+
+    A byte-order mark is dropped. Directories, unreadable files, files larger than ``limit``
+    (also endless ones such as ``/dev/zero``, read at most ``limit + 1`` bytes) and invalid
+    UTF-8 are refused.
+    """
+    name = short(os.fspath(path), 200)
+    try:
+        with open(path, "rb") as fh:
+            if stat.S_ISDIR(os.fstat(fh.fileno()).st_mode):
+                raise error(f"{name}: is a folder, not a {what}")
+            data = fh.read(limit + 1)
+    except IsADirectoryError:
+        raise error(f"{name}: is a folder, not a {what}") from None
+    except OSError as exc:
+        raise error(f"{name}: cannot read {what} ({_why(exc)})") from None
+    except ValueError as exc:  # e.g. an embedded NUL in the path
+        raise error(f"{name}: cannot read {what} ({exc})") from None
+    if len(data) > limit:
+        raise error(f"{name}: {what} larger than the limit of {limit:,} bytes")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise error(f"{name}: not a UTF-8 text {what} (invalid byte at offset {exc.start})"
+                    ) from None
+
+
+# ---------------------------------------------------------------- output
+
+
+def check_output_dir(path: str | os.PathLike[str], option: str = "--out",
+                     create: bool = False) -> Path:
+    """Check that ``path`` is (or can be created as) a writable folder; optionally create it.
+
+    Raises
+    ------
+    OutputError
+        ``<option>: '<path>' ...`` naming the problem: exists and is not a folder, a parent
+        is a file, a parent does not exist and cannot be created, not writable.
+    """
+    text = os.fspath(path)
+    if not text:
+        raise OutputError(f"{option}: the folder name is empty")
+    p = Path(text)
+    shown = short(text, 200)
+    if p.is_symlink() and not p.is_dir():
+        raise OutputError(f"{option}: '{shown}' is a symbolic link to a missing folder")
+    if p.exists():
+        if not p.is_dir():
+            raise OutputError(f"{option}: '{shown}' exists and is not a folder")
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise OutputError(f"{option}: folder '{shown}' is not writable")
+        return p
+    # find the deepest existing ancestor: it must be a writable folder
+    anc = p.absolute().parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise OutputError(f"{option}: cannot create folder '{shown}': '{anc}' is a file, "
+                          "not a folder")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise OutputError(f"{option}: cannot create folder '{shown}': '{anc}' is not writable")
+    if create:
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"{option}: cannot create folder '{shown}' ({_why(exc)})") from None
+    return p
+
+
+def check_output_file(path: str | os.PathLike[str], option: str,
+                      suffix: str | None = None) -> Path:
+    """Check that a file can be written at ``path`` (atomically) before any work starts.
+
+    Raises
+    ------
+    OutputError
+        Empty name, wrong suffix, an existing folder at ``path``, a missing folder or a
+        parent that is a file, a folder that is not writable.
+    """
+    text = os.fspath(path)
+    if not text:
+        raise OutputError(f"{option}: the file name is empty")
+    p = Path(text)
+    shown = short(text, 200)
+    if suffix is not None and p.suffix.lower() != suffix:
+        raise OutputError(f"{option}: give a path ending in {suffix}, got '{shown}'")
+    if p.is_dir():
+        raise OutputError(f"{option}: '{shown}' is a folder, not a file")
+    parent = p.parent
+    anc = parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if anc.exists() and not anc.is_dir():
+        raise OutputError(f"{option}: cannot write '{shown}': '{anc}' is a file, not a folder")
+    if not parent.exists():
+        raise OutputError(f"{option}: cannot write '{shown}': folder '{parent}' does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{option}: cannot write '{shown}': folder '{parent}' is not writable")
+    return p
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a fresh temporary path next to ``path``; on success ``os.replace`` it onto it.
+
+    The temporary file keeps the suffix of ``path`` (writers that pick a format from it
+    work); it is removed if the body raises. The destination's folder must exist.
+    """
+    final = Path(path)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=final.parent, prefix=f".{final.name[:80]}.",
+                                   suffix=f".tmp{final.suffix}")
+    except OSError as exc:
+        raise OutputError(f"cannot write '{short(os.fspath(final), 200)}' ({_why(exc)})"
+                          ) from None
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.chmod(tmp_path, 0o666 & ~_UMASK)
+        os.replace(tmp_path, final)
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            tmp_path.unlink()
+        if isinstance(exc, OSError) and exc.errno in (errno.EISDIR, errno.ENOTDIR, errno.EACCES,
+                                                      errno.EPERM, errno.ENOSPC, errno.EROFS):
+            raise OutputError(f"cannot write '{short(os.fspath(final), 200)}' ({_why(exc)})"
+                              ) from None
+        raise
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (temporary file, then :func:`os.replace`)."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        fh.write(data)
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write UTF-8 ``text`` to ``path`` atomically (temporary file, then :func:`os.replace`)."""
+    atomic_write_bytes(path, text.encode("utf-8"))
