@@ -67,7 +67,9 @@ def guarded(func: F) -> F:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return func(*args, **kwargs)
-        except (typer.Exit, click.exceptions.Exit, click.ClickException, click.Abort):
+        except (typer.Exit, click.exceptions.Exit, click.ClickException, click.Abort,
+                *_click_errors("Exit"), *_click_errors("ClickException"),
+                *_click_errors("Abort")):
             raise
         except (InputError, OutputError) as exc:
             _fail(str(exc), EXIT_BAD_INPUT)
@@ -594,8 +596,23 @@ def bench(
         _bench_tables(res, _console())
 
 
+def _click_errors(name: str) -> tuple[type[BaseException], ...]:
+    """``name`` from click and from the copy of click that recent typer versions bundle."""
+    import importlib
+
+    mods = [click.exceptions]
+    try:
+        mods.append(importlib.import_module("typer._click.exceptions"))
+    except ImportError:
+        pass
+    return tuple({getattr(m, name) for m in mods if hasattr(m, name)})
+
+
 #: click >= 8.2 raises this for a bare ``bimanual`` (no_args_is_help); older click exits 0
-_NO_ARGS_HELP: Any = getattr(click.exceptions, "NoArgsIsHelpError", ())
+_NO_ARGS_HELP = _click_errors("NoArgsIsHelpError")
+_USAGE_ERROR = _click_errors("UsageError")
+_CLICK_ERROR = _click_errors("ClickException")
+_ABORT = (*_click_errors("Abort"), KeyboardInterrupt)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -609,15 +626,15 @@ def main(argv: list[str] | None = None) -> None:
     except _NO_ARGS_HELP as exc:
         click.echo(exc.ctx.get_help())
         code = EXIT_OK
-    except click.UsageError as exc:
+    except _USAGE_ERROR as exc:
         where = exc.ctx.command_path if exc.ctx is not None else "bimanual"
         hint = f" (see '{where} --help')"
         print(" ".join(f"{where}: {exc.format_message()}{hint}".split()), file=sys.stderr)
         code = EXIT_BAD_INPUT
-    except click.ClickException as exc:
+    except _CLICK_ERROR as exc:
         print(" ".join(f"bimanual: {exc.format_message()}".split()), file=sys.stderr)
         code = exc.exit_code
-    except (click.Abort, KeyboardInterrupt):
+    except _ABORT:
         _quiet_interrupt()
         print("bimanual: interrupted", file=sys.stderr)
         code = 130

@@ -23,6 +23,7 @@ concatenates the parts into a :class:`pandas.DataFrame`.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import json
@@ -815,11 +816,39 @@ def check_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
     except TimeoutError:
         raise _scheduler_error(address, f"no reply within {timeout:g} s") from None
     except Exception as exc:  # refused, reset, garbage framing (MemoryError, ValueError)  # noqa: BLE001
-        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else (
-            f"{type(exc).__name__}: {short(str(exc), 120)}")
+        if isinstance(exc, OSError):
+            why = exc.strerror or short(str(exc), 120) or type(exc).__name__
+        else:
+            why = (f"the reply is not a Dask scheduler's ({type(exc).__name__}: "
+                   f"{short(str(exc), 80)})")
         raise _scheduler_error(address, why) from None
     if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
         raise _scheduler_error(address, "the server is not a Dask scheduler")
+
+
+@contextlib.contextmanager
+def _workers_ignore_sigint() -> Iterator[None]:
+    """Start local workers with SIGINT ignored (inherited): Ctrl-C in a terminal reaches
+    every process of the group, and only this one should react (one line, exit 130)."""
+    import signal
+
+    # the workers log errors only (no cancellation chatter on stderr when interrupted)
+    env_key = "DASK_LOGGING__DISTRIBUTED"
+    env_old = os.environ.get(env_key)
+    os.environ[env_key] = "error"
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: leave signals alone
+        old = None
+    try:
+        yield
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
+        if env_old is None:
+            os.environ.pop(env_key, None)
+        else:
+            os.environ[env_key] = env_old
 
 
 def _silence_dask() -> None:
@@ -888,9 +917,10 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
     try:
         if todo:
             if scheduler is None:
-                cluster = distributed.LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True,
-                    dashboard_address=":0")
+                with _workers_ignore_sigint():
+                    cluster = distributed.LocalCluster(
+                        n_workers=workers, threads_per_worker=1, processes=True,
+                        dashboard_address=":0")
                 client = distributed.Client(cluster)
             elif isinstance(scheduler, str):
                 check_scheduler(scheduler)
@@ -951,6 +981,12 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
                     on_chunk(i)
     except KeyboardInterrupt:
         _silence_dask()
+        if bar is not None:  # the bar vanishes: only the CLI's one line remains
+            bar.live.transient = True
+            if not bar.console.is_terminal:
+                import io
+
+                bar.console.file = io.StringIO()
         raise
     finally:
         if bar is not None:
@@ -958,7 +994,16 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
         if client is not None and own_client:
             client.close()
         if cluster is not None:
-            cluster.close()
+            import logging
+
+            # closing our own cluster: its "still alive, killing" warnings are noise
+            nanny = logging.getLogger("distributed.nanny")
+            level = nanny.level
+            nanny.setLevel(logging.ERROR)
+            try:
+                cluster.close()
+            finally:
+                nanny.setLevel(level)
     return SweepRun(out_dir=out, spec_hash=spec.spec_hash, n_points=spec.n_points,
                     n_chunks=spec.n_chunks, computed=tuple(sorted(computed)),
                     skipped=tuple(done), seconds=time.perf_counter() - t0)
