@@ -327,3 +327,269 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path, text, extra, expected):
 def test_cli_missing_file_exits_2(tmp_path):
     res = runner.invoke(app, ["sweep", str(tmp_path / "nope.toml")])
     assert res.exit_code == 2 and "no such sweep file" in res.stderr
+
+
+# ---------------------------------------------------------------- hardening (issue 11)
+
+
+def _old_points(spec):
+    """The points as the former eager implementation built them (independent reference)."""
+    import itertools
+
+    rand = (np.random.default_rng(spec.seed).random((spec.samples, len(spec.random)))
+            if spec.random else np.zeros((1, 0)))
+    low = np.array([r[1] for r in spec.random])
+    high = np.array([r[2] for r in spec.random])
+    rand = low + (high - low) * rand if spec.random else rand
+    out = []
+    for name, _ in spec.bases:
+        for combo in itertools.product(*[v for _, v in spec.grid]):
+            for row in rand:
+                pt = {"point": len(out), "scenario": name}
+                pt.update(zip([k for k, _ in spec.grid], combo, strict=True))
+                pt.update(zip([k for k, _, _ in spec.random], (float(x) for x in row),
+                              strict=True))
+                out.append(pt)
+    return out
+
+
+def test_lazy_points_equal_the_eager_product_and_draws():
+    data = {"scenarios": ["strong-coordination", "weak-coordination"],
+            "grid": {"margin": [0.03, 0.05], "ball.toward": ["left", "right", "left"]},
+            "random": {"samples": 7, "seed": 3, "ball.position": {"low": -0.5, "high": 0.5},
+                       "left.position": {"low": 0.0, "high": 0.1}},
+            "chunk_size": 5}
+    spec = parse_sweep(data, "r.toml")
+    ref = _old_points(spec)
+    assert spec.points() == ref
+    # any window, e.g. across sample, grid and scenario boundaries
+    assert list(spec.iter_points(5, 40)) == ref[5:40]
+    assert [p for c in range(spec.n_chunks) for p in spec.chunk_points(c)] == ref
+    np.testing.assert_array_equal(spec.random_rows(3, 6), spec.random_values()[3:6])
+
+
+def test_huge_grid_and_random_sweeps_stream_without_materialising():
+    import time
+    import tracemalloc
+
+    grid = {k: [float(i) * 1e-3 for i in range(10)] for k in
+            ("left.position", "right.position", "ball.position", "left.velocity",
+             "right.velocity", "margin", "coordination.margin", "ball.velocity")}
+    grid["margin"] = [0.03 + 1e-3 * i for i in range(10)]
+    grid["coordination.margin"] = [0.03 + 1e-3 * i for i in range(10)]
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    spec = parse_sweep({"base": "strong-coordination", "grid": grid}, "big.toml")
+    last = spec.chunk_points(spec.n_chunks - 1)
+    random = parse_sweep({"base": "strong-coordination",
+                          "random": {"samples": 10_000_000,
+                                     "ball.position": {"low": -0.5, "high": 0.5}}}, "r.toml")
+    mid = list(random.iter_points(5_000_000, 5_000_003))
+    seconds = time.perf_counter() - t0
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert spec.n_points == 10**8 and last[-1]["point"] == 10**8 - 1
+    assert last[-1]["margin"] == grid["margin"][-1]
+    assert random.n_points == 10**7 and [p["point"] for p in mid] == [5_000_000 + i
+                                                                      for i in range(3)]
+    # draw 5,000,000 reached by advancing the stream: equal to drawing all the earlier ones
+    full = np.random.default_rng(0).random(5_000_001)[-1]
+    assert mid[0]["ball.position"] == pytest.approx(-0.5 + full)
+    assert peak < 50e6 and seconds < 20
+
+
+def test_sweep_size_limit_names_the_limit():
+    grid = {k: [0.0] * 10 for k in ("left.position", "right.position", "ball.position",
+                                    "left.velocity", "right.velocity", "ball.velocity")}
+    data = {"scenarios": ["strong-coordination", "weak-coordination"], "grid": grid,
+            "random": {"samples": 100, "ball.position": {"low": 0.0, "high": 0.1}}}
+    data["grid"].pop("ball.position")
+    data["grid"]["margin"] = [0.03] * 10
+    with pytest.raises(SweepError, match=r"200,000,000 points, more than the limit of "
+                       r"100,000,000"):
+        parse_sweep(data, "huge.toml")
+
+
+def test_huge_sweep_checks_each_chunk_when_it_is_built(monkeypatch):
+    import bimanual.sweeps as sw
+
+    monkeypatch.setattr(sw, "FULL_VALIDATION_POINTS", 4)
+    # each value is valid with the others' first values; horizon 3 x attention_dims 5 is not
+    data = {"base": "strong-coordination", "chunk_size": 2,
+            "grid": {"horizon": [10, 3], "attention_dims": [2, 5], "margin": [0.03, 0.04]}}
+    spec = parse_sweep(data, "combo.toml")
+    assert spec.n_points == 8 and not spec._configs
+    assert len(spec.chunk_configs(0)[1]) == 2
+    with pytest.raises(SweepError, match=r"point 6 .*horizon=3, attention_dims=5.*"
+                       r"key 'attention_dims'"):
+        spec.chunk_configs(3)
+
+
+def test_rerun_of_a_finished_sweep_starts_no_cluster(reference, client, tmp_path,
+                                                     monkeypatch):
+    spec, ref = reference
+    out = tmp_path / "done"
+    run_sweep(spec, out, scheduler=client, progress=False)
+
+    def no_cluster(*a, **k):
+        raise AssertionError("a finished sweep must not start a cluster")
+
+    monkeypatch.setattr(distributed, "LocalCluster", no_cluster)
+    again = run_sweep(spec, out, progress=True)  # default scheduler: a local cluster
+    assert again.computed == () and again.skipped == (0, 1, 2)
+    pd.testing.assert_frame_equal(load_results(out), ref)
+    res = runner.invoke(app, ["sweep", str(write(tmp_path, TINY)), "--out", str(out),
+                              "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert "(0 computed, 3 resumed)" in res.stdout
+
+
+def test_bad_parts_are_detected_and_recomputed(reference, client, tmp_path):
+    spec, ref = reference
+    out = tmp_path / "bad"
+    run_sweep(spec, out, scheduler=client, progress=False)
+    manifest = [json.loads(line) for line in (out / "manifest.jsonl").read_text().splitlines()]
+    assert sorted(e["chunk"] for e in manifest) == [0, 1, 2]
+    assert all(e["rows"] == 2 and len(e["sha256"]) == 64 for e in manifest)
+    parts = out / "parts"
+    (parts / "chunk-00000.parquet").write_bytes(b"")                     # empty
+    data = (parts / "chunk-00001.parquet").read_bytes()
+    (parts / "chunk-00001.parquet").write_bytes(data[: len(data) // 2])  # truncated
+    with pytest.raises(SweepError, match="chunk-0000[01].parquet: unreadable Parquet part"):
+        load_results(out)
+    again = run_sweep(spec, out, scheduler=client, progress=False)
+    assert again.computed == (0, 1) and again.skipped == (2,)
+    pd.testing.assert_frame_equal(load_results(out), ref)
+    # one altered byte with an intact footer: caught by the checksum
+    data = bytearray((parts / "chunk-00002.parquet").read_bytes())
+    data[10] ^= 0xFF
+    (parts / "chunk-00002.parquet").write_bytes(bytes(data))
+    assert run_sweep(spec, out, scheduler=client, progress=False).computed == (2,)
+    # a complete part without a manifest line (crash between the two writes) is kept
+    (out / "manifest.jsonl").write_text("")
+    kept = run_sweep(spec, out, scheduler=client, progress=False)
+    assert kept.computed == () and kept.skipped == (0, 1, 2)
+    pd.testing.assert_frame_equal(load_results(out), ref)
+
+
+def _server(mode: str):
+    """A TCP server on localhost that accepts and then stays silent or sends garbage."""
+    import socket
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+    conns = []
+
+    def serve():
+        while True:
+            try:
+                c, _ = srv.accept()
+            except OSError:
+                return
+            conns.append(c)
+            if mode == "huge-frame":  # frame count and a length of ~3 EiB
+                c.sendall((1).to_bytes(8, "little") + (3 << 60).to_bytes(8, "little"))
+            elif mode == "garbage":
+                c.sendall(b"\xff" * 64)
+
+    threading.Thread(target=serve, daemon=True).start()
+    return srv, f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+
+
+@pytest.mark.parametrize("mode", ["silent", "garbage", "huge-frame"])
+def test_scheduler_that_never_answers_or_answers_garbage_fails_fast(mode):
+    import time
+
+    from bimanual.sweeps import check_scheduler
+
+    srv, address = _server(mode)
+    try:
+        t0 = time.perf_counter()
+        with pytest.raises(SweepError, match="--scheduler: cannot connect to") as err:
+            check_scheduler(address, timeout=1.0)
+        assert time.perf_counter() - t0 < 5
+        assert "\n" not in str(err.value)
+        if mode == "silent":
+            assert "no reply within 1 s" in str(err.value)
+    finally:
+        srv.close()
+
+
+@pytest.mark.parametrize(("address", "fragment"), [
+    ("foo://bar", "unknown address scheme 'foo'"),
+    ("not an address", "missing port number"),
+    ("", "give an address"),
+])
+def test_malformed_scheduler_address_exits_2_and_leaves_no_folder(tmp_path, address,
+                                                                  fragment):
+    out = tmp_path / "o"
+    res = runner.invoke(app, ["sweep", str(write(tmp_path, TINY)), "--out", str(out),
+                              "--scheduler", address, "--quiet"])
+    assert res.exit_code == 2, res.output
+    assert fragment in res.stderr and res.stderr.count("\n") == 1
+    assert not out.exists()
+
+
+def test_silent_scheduler_times_out_with_one_line_and_no_folder(tmp_path, monkeypatch):
+    import bimanual.sweeps as sw
+
+    monkeypatch.setattr(sw, "SCHEDULER_TIMEOUT", 1.0)
+    srv, address = _server("silent")
+    out = tmp_path / "o"
+    try:
+        res = runner.invoke(app, ["sweep", str(write(tmp_path, TINY)), "--out", str(out),
+                                  "--scheduler", address, "--quiet"])
+    finally:
+        srv.close()
+    assert res.exit_code == 2, res.output
+    assert "no reply within 1 s" in res.stderr and res.stderr.count("\n") == 1
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("where", ["under-file", "proc"])
+def test_out_under_a_file_or_in_proc_exits_2(tmp_path, where):
+    (tmp_path / "f").write_text("x")
+    out = tmp_path / "f" / "o" if where == "under-file" else Path("/proc/bimanual-test")
+    res = runner.invoke(app, ["sweep", str(write(tmp_path, TINY)), "--out", str(out),
+                              "--quiet"])
+    assert res.exit_code == 2, res.output
+    assert res.stderr.startswith("--out: ") and res.stderr.count("\n") == 1
+
+
+def test_sweep_file_limits_exit_2(tmp_path):
+    deep = write(tmp_path, "a = " + "[" * 5000 + "]" * 5000, "deep.toml")
+    for path, fragment in [(deep, "nested too deeply"), (Path("/dev/zero"), "larger than"),
+                           (tmp_path, "is a folder")]:
+        res = runner.invoke(app, ["sweep", str(path), "--out", str(tmp_path / "o")])
+        assert res.exit_code == 2, res.output
+        assert fragment in res.stderr and res.stderr.count("\n") == 1
+    bom = write(tmp_path, "\ufeff" + TINY, "bom.toml")
+    assert load_sweep(bom).n_points == 6
+
+
+def test_sigint_prints_one_line_and_exits_130(process_cluster, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    slow = TINY.replace("collisions = 3", "collisions = 40").replace(
+        "chunk_size = 2", "chunk_size = 1")
+    slow += '\n[random]\nsamples = 200\n"ball.position" = {low = -0.4, high = 0.4}\n'
+    path = write(tmp_path, slow)
+    out = tmp_path / "o"
+    code = "import sys; from bimanual.cli import main; main(sys.argv[1:])"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, "sweep", str(path), "--out", str(out), "--scheduler",
+         process_cluster.scheduler_address], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "parts").glob("chunk-*.parquet")):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    lines = [ln for ln in err.replace("\r", "\n").splitlines() if ln.strip()]
+    assert lines == ["bimanual: interrupted"], err[-2000:]

@@ -120,6 +120,10 @@ def check_output_dir(path: str | os.PathLike[str], option: str = "--out",
                           "not a folder")
     if not os.access(anc, os.W_OK | os.X_OK):
         raise OutputError(f"{option}: cannot create folder '{shown}': '{anc}' is not writable")
+    try:  # a real probe: /proc and read-only mounts pass os.access for root
+        os.rmdir(tempfile.mkdtemp(dir=anc, prefix=".bimanual-probe-"))
+    except OSError as exc:
+        raise OutputError(f"{option}: cannot create folder '{shown}' ({_why(exc)})") from None
     if create:
         try:
             p.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,366 @@
+"""Regression tests of the hardening of issue 11: limits, messages, safe output, library."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import cli_runner
+
+import bimanual
+from bimanual import cli
+from bimanual._safeio import (
+    OutputError,
+    atomic_path,
+    atomic_write_text,
+    check_output_dir,
+    check_output_file,
+    read_limited,
+)
+from bimanual.attention.problems import MAX_HORIZON
+from bimanual.cli import app
+from bimanual.results import Status, cli_message
+from bimanual.scenarios import ScenarioError, load_scenario
+
+runner = cli_runner()
+EXAMPLE = Path(str(resources.files("bimanual") / "examples" / "task.json"))
+
+
+def run_main(*argv: str) -> tuple[int, str, str]:
+    """``bimanual.cli.main(argv)`` in-process: (exit code, stdout, stderr)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            cli.main(list(argv))
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+    return code, out.getvalue(), err.getvalue()
+
+
+def one_line(text: str) -> bool:
+    return text.count("\n") == 1 and text.endswith("\n") and "Traceback" not in text
+
+
+def scenario(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+# ---------------------------------------------------------------- scenarios: limits, messages
+
+
+def test_scenario_horizon_limit_names_the_key_and_the_limit(tmp_path):
+    path = scenario(tmp_path, 'name = "x"\nhorizon = 100000\n')
+    res = runner.invoke(app, ["rally", str(path)])
+    assert res.exit_code == 2 and one_line(res.stderr)
+    assert "key 'horizon'" in res.stderr and f"<= {MAX_HORIZON}" in res.stderr
+    assert MAX_HORIZON == 5000
+
+
+def test_scenario_horizon_2_with_coordination_names_the_key(tmp_path):
+    with pytest.raises(ScenarioError, match=r"key 'horizon': must be >= 3 when coordination"):
+        load_scenario(scenario(tmp_path, 'name = "x"\nhorizon = 2\n'))
+    # without coordination horizon 2 is allowed (and infeasible unless already hit)
+    cfg = load_scenario(scenario(tmp_path, 'name = "x"\nhorizon = 2\n[coordination]\n'
+                                 'enabled = false\n', "n.toml"))
+    assert cfg.horizon == 2
+
+
+@pytest.mark.parametrize(("text", "fragment"), [
+    ("a = " + "[" * 5000 + "]" * 5000, "nested too deeply"),
+    ('name = "x"\n' + "k" * 100_000 + " = 1\n", "unknown key"),
+    ("\x00\xff garbage", "not a UTF-8"),
+    ("", "key 'name': required key is missing"),
+    ('name = "x"\nmargin = nan\n', "key 'margin': must be a finite number"),
+    ('name = "x"\nmargin = -0.0\n', "key 'margin'"),
+    ('name = "x"\n"\u00e9\u00e8" = 1\n', "unknown key"),
+])
+def test_bad_scenario_files_exit_2_one_line(tmp_path, text, fragment):
+    path = tmp_path / "bad.toml"
+    path.write_bytes(text.encode("utf-8", "surrogateescape") if "\xff" not in text
+                     else b"\x00\xff garbage")
+    res = runner.invoke(app, ["rally", str(path)])
+    assert res.exit_code == 2, res.output
+    assert fragment in res.stderr and one_line(res.stderr)
+    assert len(res.stderr) < 400  # a 100,000-character key is cut
+
+
+@pytest.mark.parametrize("path", ["/dev/zero", "/tmp", ""])
+def test_special_scenario_paths_exit_2_fast(path):
+    res = runner.invoke(app, ["rally", path])
+    assert res.exit_code == 2 and one_line(res.stderr)
+
+
+def test_scenario_with_a_byte_order_mark_loads(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbfname = \"bom\"\ncollisions = 2\n")
+    assert load_scenario(path).name == "bom"
+
+
+def test_read_limited_refuses_large_and_endless_files(tmp_path):
+    big = tmp_path / "big"
+    big.write_bytes(b"x" * 101)
+    with pytest.raises(ValueError, match="larger than the limit of 100 bytes"):
+        read_limited(big, 100, ValueError)
+    with pytest.raises(ValueError, match="larger than"):
+        read_limited("/dev/zero", 1 << 20, ValueError)
+
+
+# ---------------------------------------------------------------- --animate, option errors
+
+
+@pytest.mark.parametrize(("target", "fragment"), [
+    ("", "the file name is empty"),
+    ("/dev/null/x.gif", "'/dev/null' is a file, not a folder"),
+    ("{tmp}/missing/x.gif", "does not exist"),
+    ("{tmp}/x.png", "ending in .gif"),
+    ("{tmp}/dir.gif", "is a folder"),
+])
+def test_animate_target_checked_before_simulating(tmp_path, monkeypatch, target, fragment):
+    import bimanual.rally as rally_mod
+
+    (tmp_path / "dir.gif").mkdir()
+
+    def never(*a, **k):
+        raise AssertionError("simulated before checking --animate")
+
+    monkeypatch.setattr(rally_mod, "simulate_rally", never)
+    res = runner.invoke(app, ["rally", "strong-coordination", "--animate",
+                              target.format(tmp=tmp_path)])
+    assert res.exit_code == 2, res.output
+    assert fragment in res.stderr and one_line(res.stderr)
+
+
+@pytest.mark.parametrize("argv", [
+    ["rally", "strong-coordination", "--collisions", "0"],
+    ["rally", "strong-coordination", "--bogus"],
+    ["rally"],
+    ["track", EXAMPLE.as_posix(), "--json", "extra"],
+    ["nope"],
+])
+def test_option_errors_are_one_line_exit_2(argv):
+    code, out, err = run_main(*argv)
+    assert code == 2 and one_line(err), err
+    assert "╭" not in err and "see 'bimanual" in err
+
+
+def test_main_success_and_help():
+    code, out, err = run_main("--version")
+    assert code == 0 and bimanual.__version__ in out and err == ""
+    code, out, _ = run_main("rally", "--help")
+    assert code == 0 and "--collisions" in out
+
+
+# ---------------------------------------------------------------- tables off a terminal
+
+
+def test_tables_are_not_cut_when_stdout_is_not_a_terminal(tmp_path):
+    res = runner.invoke(app, ["rally", "strong-coordination", "--collisions", "2"])
+    assert res.exit_code == 0, res.output
+    assert "attention q_p'q_p" in res.stdout and "…" not in res.stdout
+    lines = tmp_path / "t.jsonl"
+    lines.write_text(EXAMPLE.read_text().replace("\n", " ") + "\n")
+    res = runner.invoke(app, ["track", str(lines)])
+    assert res.exit_code == 0 and "max q / message" in res.stdout and "…" not in res.stdout
+
+
+# ---------------------------------------------------------------- messages of results
+
+
+def test_not_converged_message_gives_command_line_advice(tmp_path, monkeypatch):
+    msg = Status.NOT_CONVERGED.default_message
+    assert "SolverOptions.max_iterations" in msg  # the library's advice (Python users)
+    assert "SolverOptions.max_iterations" not in cli_message(msg)
+    assert "command line" in cli_message(msg)
+    real = cli.solve_tracking
+
+    def not_converged(task):
+        from dataclasses import replace
+
+        return replace(real(task), status=Status.NOT_CONVERGED, message=msg)
+
+    monkeypatch.setattr(cli, "solve_tracking", not_converged)
+    for extra in ([], ["--json"]):
+        res = runner.invoke(app, ["track", str(EXAMPLE), *extra])
+        assert res.exit_code == 0, res.output
+        assert "not_converged" in res.stdout
+        assert "SolverOptions.max_iterations" not in res.stdout
+
+
+def test_a_miss_just_over_the_margin_does_not_claim_optimal(monkeypatch):
+    import bimanual.rally as rally_mod
+
+    real = rally_mod.solve_arrays
+
+    def edge(tasks, coords, options):  # the plan lands 1e-9 m outside the margin
+        res = real(tasks, coords, options)
+        y_n = tasks.ball_trajectory()[:, -1]
+        res.paddle_position[:, -1] = y_n - (tasks.margin + 1e-9)
+        return res
+
+    monkeypatch.setattr(rally_mod, "solve_arrays", edge)
+    cfg = load_scenario("strong-coordination")
+    res = rally_mod.simulate_rally(cfg, collisions=2)
+    assert res.ended == "miss"
+    assert "Optimal" not in res.message and "KKT" not in res.message
+    assert "only within its tolerance" in res.message and "1e-09 m short" in res.message
+
+
+# ---------------------------------------------------------------- library
+
+
+def test_tracking_task_huge_integer_is_a_task_error():
+    for value in (10**400, 10**5000, -(10**400)):
+        with pytest.raises(bimanual.TaskError, match="paddle.position: must be a finite"):
+            bimanual.TrackingTask(paddle_position=value)
+
+
+def test_solve_many_names_a_wrong_argument():
+    with pytest.raises(TypeError, match=r"tasks\[0\] must be a TrackingTask, got dict"):
+        bimanual.solve_many([{"horizon": 10}])
+    task = bimanual.TrackingTask()
+    with pytest.raises(TypeError, match=r"coordinations\[0\] must be a Coordination"):
+        bimanual.solve_many([task], [{"margin": 1}])
+
+
+def test_duplicate_nested_key_names_the_dotted_path(tmp_path):
+    text = EXAMPLE.read_text().replace('"position"', '"position": 1, "position"', 1)
+    path = tmp_path / "dup.json"
+    path.write_text(text)
+    res = runner.invoke(app, ["track", str(path)])
+    assert res.exit_code == 2 and one_line(res.stderr)
+    assert "field 'paddle.position': duplicate key" in res.stderr
+
+
+# ---------------------------------------------------------------- atomic, symlink-safe output
+
+
+def test_atomic_write_replaces_a_symlink_and_never_writes_through_it(tmp_path):
+    outside = tmp_path / "outside.txt"
+    outside.write_text("precious")
+    link = tmp_path / "out.txt"
+    link.symlink_to(outside)
+    atomic_write_text(link, "new")
+    assert outside.read_text() == "precious"
+    assert not link.is_symlink() and link.read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt", "outside.txt"]
+
+
+def test_atomic_path_leaves_nothing_when_the_writer_fails(tmp_path):
+    target = tmp_path / "a.bin"
+    target.write_bytes(b"old")
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_bytes(b"half")
+        raise RuntimeError
+    assert target.read_bytes() == b"old" and os.listdir(tmp_path) == ["a.bin"]
+
+
+def test_output_path_checks(tmp_path):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(OutputError, match="is a file, not a folder"):
+        check_output_dir(tmp_path / "file" / "sub")
+    with pytest.raises(OutputError, match="exists and is not a folder"):
+        check_output_dir(tmp_path / "file")
+    with pytest.raises(OutputError):
+        check_output_dir("/proc/bimanual-test")
+    with pytest.raises(OutputError, match="is a folder"):
+        check_output_file(tmp_path, "--out")
+    assert check_output_dir(tmp_path / "new", create=True).is_dir()
+
+
+def test_bench_out_checked_before_running(tmp_path, monkeypatch):
+    import bimanual.bench as bench_mod
+
+    monkeypatch.setattr(bench_mod, "run_benchmarks", lambda **k: pytest.fail("ran"))
+    res = runner.invoke(app, ["bench", "--quick", "--out", str(tmp_path)])
+    assert res.exit_code == 2 and "is a folder" in res.stderr and one_line(res.stderr)
+
+
+# ---------------------------------------------------------------- reproduce --out
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    import bimanual.reproduce as rep
+
+    monkeypatch.setattr(rep, "shipped_scenarios", lambda: pytest.fail("started working"))
+
+
+def test_reproduce_refuses_a_users_file_before_any_work(tmp_path, no_work):
+    (tmp_path / "REPORT.md").write_text("my notes")
+    res = runner.invoke(app, ["reproduce", "--out", str(tmp_path)])
+    assert res.exit_code == 2 and one_line(res.stderr), res.output
+    assert "REPORT.md' exists and was not written by bimanual reproduce" in res.stderr
+    assert "--force" in res.stderr
+    assert (tmp_path / "REPORT.md").read_text() == "my notes"
+
+
+def test_reproduce_refuses_symlinks(tmp_path, no_work):
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "data").symlink_to(outside)
+    res = runner.invoke(app, ["reproduce", "--out", str(out)])
+    assert res.exit_code == 2 and "symbolic link" in res.stderr and one_line(res.stderr)
+    (out / "data").unlink()
+    (out / "table2.md").symlink_to(outside / "victim.md")
+    res = runner.invoke(app, ["reproduce", "--out", str(out)])
+    assert res.exit_code == 2 and "symbolic link" in res.stderr
+
+
+@pytest.mark.parametrize("where", ["under-file", "proc"])
+def test_reproduce_out_under_a_file_or_in_proc_exits_2(tmp_path, no_work, where):
+    (tmp_path / "f").write_text("x")
+    out = tmp_path / "f" / "o" if where == "under-file" else Path("/proc/bimanual-test")
+    res = runner.invoke(app, ["reproduce", "--out", str(out)])
+    assert res.exit_code == 2 and res.stderr.startswith("--out: ") and one_line(res.stderr)
+
+
+def test_reproduce_writer_records_what_it_wrote_and_respects_force(tmp_path):
+    from bimanual.reproduce import MANIFEST, _Out, check_out
+
+    out = _Out(tmp_path, force=False)
+    out.text("REPORT.md", "generated")
+    out.rows("table2.csv", [["a", "b"], [1, 2]])
+    record = json.loads((tmp_path / MANIFEST).read_text())["files"]
+    assert set(record) == {"REPORT.md", "table2.csv"}
+    check_out(tmp_path)  # its own files may be rewritten
+    _Out(tmp_path, force=False).text("REPORT.md", "again")
+    (tmp_path / "REPORT.md").write_text("edited by the user")
+    with pytest.raises(OutputError, match="was changed since"):
+        check_out(tmp_path)
+    with pytest.raises(OutputError, match="was changed since"):
+        _Out(tmp_path, force=False).text("REPORT.md", "x")
+    outside = tmp_path.parent / f"{tmp_path.name}-victim.txt"
+    outside.write_text("precious")
+    (tmp_path / "REPORT.md").unlink()
+    (tmp_path / "REPORT.md").symlink_to(outside)
+    check_out(tmp_path, force=True)
+    _Out(tmp_path, force=True).text("REPORT.md", "forced")
+    assert outside.read_text() == "precious"
+    assert not (tmp_path / "REPORT.md").is_symlink()
+    assert (tmp_path / "REPORT.md").read_text() == "forced"
+
+
+def test_unexpected_numbers_in_tasks(tmp_path):
+    base = json.loads(EXAMPLE.read_text())
+    for value in ("1e999", "-0.0", "1" * 5001, "NaN"):
+        text = json.dumps(base).replace('"position": ' + json.dumps(base["paddle"]["position"]),
+                                        '"position": ' + value, 1)
+        path = tmp_path / "t.json"
+        path.write_text(text)
+        res = runner.invoke(app, ["track", str(path), "--json"])
+        assert res.exit_code in (0, 2), (value, res.output)
+        if res.exit_code == 2:
+            assert one_line(res.stderr)
+        else:
+            assert np.isfinite(json.loads(res.stdout)["cost"])
