@@ -416,13 +416,13 @@ def test_huge_sweep_checks_each_chunk_when_it_is_built(monkeypatch):
     monkeypatch.setattr(sw, "FULL_VALIDATION_POINTS", 4)
     # each value is valid with the others' first values; horizon 3 x attention_dims 5 is not
     data = {"base": "strong-coordination", "chunk_size": 2,
-            "grid": {"horizon": [10, 3], "attention_dims": [2, 5], "margin": [0.03, 0.04]}}
-    spec = parse_sweep(data, "combo.toml")
-    assert spec.n_points == 8 and not spec._configs
-    assert len(spec.chunk_configs(0)[1]) == 2
-    with pytest.raises(SweepError, match=r"point 6 .*horizon=3, attention_dims=5.*"
+            "grid": {"horizon": [10, 3, 4], "attention_dims": [2, 5, 1]}}
+    spec = parse_sweep(data, "combo.toml")  # checks values, the first and the last chunk
+    assert spec.n_points == 9 and not spec._configs
+    assert len(spec.chunk_configs(1)[1]) == 2
+    with pytest.raises(SweepError, match=r"point 4 .*horizon=3, attention_dims=5\).*"
                        r"key 'attention_dims'"):
-        spec.chunk_configs(3)
+        spec.chunk_configs(2)
 
 
 def test_rerun_of_a_finished_sweep_starts_no_cluster(reference, client, tmp_path,

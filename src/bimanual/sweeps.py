@@ -772,8 +772,9 @@ def _scheduler_error(address: str, why: str) -> SweepError:
     return SweepError(f"--scheduler: cannot connect to {short(address)}: {why}")
 
 
-def check_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
-    """Check that ``address`` is a Dask scheduler answering within ``timeout`` seconds.
+def check_scheduler(address: str, timeout: float | None = None) -> None:
+    """Check that ``address`` is a Dask scheduler answering within ``timeout`` seconds
+    (default :data:`SCHEDULER_TIMEOUT`).
 
     Connects, sends an ``identity`` request and waits for a scheduler's reply, the whole
     exchange under one deadline (a server that accepts connections but never answers, or
@@ -790,6 +791,7 @@ def check_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
     from distributed.comm import connect
     from distributed.comm.addressing import parse_address, parse_host_port
 
+    timeout = SCHEDULER_TIMEOUT if timeout is None else float(timeout)
     if not isinstance(address, str) or not address.strip():
         raise _scheduler_error(str(address), "give an address such as tcp://host:8786")
     try:
