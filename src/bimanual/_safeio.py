@@ -25,7 +25,7 @@ from pathlib import Path
 
 from ._errors import BimanualError
 
-__all__ = ["OutputError", "MAX_TEXT_INPUT_BYTES", "read_limited", "atomic_write_bytes",
+__all__ = ["OutputError", "MAX_TEXT_INPUT_BYTES", "probe_path", "read_limited", "atomic_write_bytes",
            "atomic_write_text", "atomic_path", "check_output_dir", "check_output_file",
            "short"]
 
@@ -54,6 +54,20 @@ def short(text: object, limit: int = 60) -> str:
 
 def _why(exc: OSError) -> str:
     return exc.strerror or type(exc).__name__
+
+
+def probe_path(path: str | os.PathLike[str], error: type[Exception], label: str = "") -> None:
+    """Raise ``error(one line)`` if ``path`` cannot even be looked up (name too long, a
+    symbolic-link loop, a NUL byte); a missing path or a file used as a folder passes (the
+    caller reports those in its own words)."""
+    try:
+        os.stat(path)
+    except (FileNotFoundError, NotADirectoryError):
+        return
+    except OSError as exc:
+        raise error(f"{label}'{short(os.fspath(path), 200)}': {_why(exc)}") from None
+    except ValueError as exc:  # embedded NUL
+        raise error(f"{label}'{short(os.fspath(path), 200)}': {exc}") from None
 
 
 def read_limited(path: str | os.PathLike[str], limit: int, error: type[Exception],
@@ -101,6 +115,7 @@ def check_output_dir(path: str | os.PathLike[str], option: str = "--out",
     text = os.fspath(path)
     if not text:
         raise OutputError(f"{option}: the folder name is empty")
+    probe_path(text, OutputError, f"{option}: ")
     p = Path(text)
     shown = short(text, 200)
     if p.is_symlink() and not p.is_dir():
@@ -145,6 +160,7 @@ def check_output_file(path: str | os.PathLike[str], option: str,
     text = os.fspath(path)
     if not text:
         raise OutputError(f"{option}: the file name is empty")
+    probe_path(text, OutputError, f"{option}: ")
     p = Path(text)
     shown = short(text, 200)
     if suffix is not None and p.suffix.lower() != suffix:

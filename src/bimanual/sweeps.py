@@ -42,7 +42,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ._errors import BimanualError
-from ._safeio import read_limited, short
+from ._safeio import probe_path, read_limited, short
 from .rally import RallyConfig, RallyResult, simulate_rallies
 
 __all__ = ["SweepError", "SweepSpec", "SweepRun", "SWEEP_KEYS", "RESULT_COLUMNS",
@@ -429,6 +429,7 @@ def _base_mapping(ref: str, base_dir: Path, source: str, where: str) -> tuple[st
         src = f"{ref}.toml"
     else:
         path = Path(ref) if Path(ref).is_absolute() else base_dir / ref
+        probe_path(path, SweepError, f"{source}: key '{where}': ")
         if not path.is_file():
             raise SweepError(f"{source}: key '{where}': unknown scenario '{short(ref)}' (shipped: "
                              f"{', '.join(scenario_names())}; or a path to a .toml file)")
@@ -547,6 +548,7 @@ def load_sweep(name_or_path: str | Path, **overrides: Any) -> SweepSpec:
         text, source, base_dir = (_sweep_dir() / f"{ref}.toml").read_text(), f"{ref}.toml", "."
     else:
         path = Path(ref)
+        probe_path(ref, SweepError)
         if not ref or not path.exists():
             raise SweepError(f"{short(ref, 200)}: no such sweep file (shipped: "
                              f"{', '.join(sweep_names())})")

@@ -17,7 +17,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator
 
 from .._errors import BimanualError, TaskError
-from .._safeio import MAX_TEXT_INPUT_BYTES, read_limited, short
+from .._safeio import MAX_TEXT_INPUT_BYTES, probe_path, read_limited, short
 from ..attention.problems import MAX_HORIZON
 from ..rally import PaddleConfig, RallyConfig
 
@@ -153,6 +153,11 @@ def scenario_names() -> list[str]:
     return sorted(names, key=lambda n: (order.get(n, math.inf), n))
 
 
+def _probe(source: str) -> bool:
+    probe_path(source, ScenarioError)  # a name too long, a link loop: one line
+    return False
+
+
 def load_scenario(name_or_path: str | Path) -> RallyConfig:
     """Load a shipped scenario by name, or a user's TOML file by path."""
     text: str
@@ -161,7 +166,7 @@ def load_scenario(name_or_path: str | Path) -> RallyConfig:
     if str(name_or_path) in scenario_names():
         text = (_shipped_dir() / f"{name_or_path}.toml").read_text(encoding="utf-8")
         source = f"{name_or_path}.toml"
-    elif str(name_or_path) and (path.suffix == ".toml" or path.exists()):
+    elif str(name_or_path) and (path.suffix == ".toml" or _probe(source) or path.exists()):
         source = short(source, 200)
         text = read_limited(path, MAX_TEXT_INPUT_BYTES, ScenarioError, "scenario file")
     else:
