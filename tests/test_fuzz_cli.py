@@ -180,9 +180,12 @@ _sub_keys = {"coordination": ["enabled", "margin", "centering", "bogus"],
 
 @st.composite
 def scenario_text(draw) -> bytes:
-    kind = draw(st.sampled_from(["table", "table", "table", "bytes", "deep"]))
+    kind = draw(st.sampled_from(["table", "table", "table", "bytes", "deep", "digits"]))
     if kind == "bytes":
         return draw(st.binary(max_size=200))
+    if kind == "digits":  # an integer literal beyond Python's int-to-str limit
+        key = draw(st.sampled_from(["collisions", "margin", "left.position"]))
+        return f'name = "x"\n{key} = {"9" * draw(st.integers(4000, 6000))}\n'.encode()
     if kind == "deep":
         n = draw(st.integers(10, 3000))
         return ("a = " + "[" * n + "]" * n + "\n").encode()
@@ -232,6 +235,8 @@ def sweep_text(draw) -> str:
         values = draw(st.lists(st.one_of(st.integers(-1, 4), _floats, _text, st.booleans()),
                                max_size=2))
         lines.append(f"{json.dumps(key)} = {_toml_value(values)}")
+    if draw(st.integers(0, 9)) == 0:
+        lines.append(f"collisions = {'7' * 5001}")
     if draw(st.booleans()):
         lines.append("[random]")
         lines.append(f"samples = {_toml_value(draw(st.one_of(st.integers(-1, 10**9), _toml_scalar)))}")

@@ -82,6 +82,7 @@ def test_scenario_horizon_2_with_coordination_names_the_key(tmp_path):
     ('name = "x"\nmargin = nan\n', "key 'margin': must be a finite number"),
     ('name = "x"\nmargin = -0.0\n', "key 'margin'"),
     ('name = "x"\n"\u00e9\u00e8" = 1\n', "unknown key"),
+    ('name = "x"\ncollisions = ' + "1" * 5001 + "\n", "an integer has too many digits"),
 ])
 def test_bad_scenario_files_exit_2_one_line(tmp_path, text, fragment):
     path = tmp_path / "bad.toml"

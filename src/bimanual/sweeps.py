@@ -535,6 +535,8 @@ def _toml(text: str, source: str) -> dict:
         raise SweepError(f"{source}: not valid TOML ({short(str(exc), 200)})") from None
     except RecursionError:
         raise SweepError(f"{source}: not valid TOML (nested too deeply)") from None
+    except ValueError:  # an integer beyond sys.get_int_max_str_digits()
+        raise SweepError(f"{source}: not valid TOML (an integer has too many digits)") from None
 
 
 def load_sweep(name_or_path: str | Path, **overrides: Any) -> SweepSpec:

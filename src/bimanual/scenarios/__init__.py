@@ -178,6 +178,9 @@ def load_scenario(name_or_path: str | Path) -> RallyConfig:
         raise ScenarioError(f"{source}: not valid TOML ({short(str(exc), 200)})") from None
     except RecursionError:
         raise ScenarioError(f"{source}: not valid TOML (nested too deeply)") from None
+    except ValueError:  # an integer beyond sys.get_int_max_str_digits()
+        raise ScenarioError(f"{source}: not valid TOML (an integer has too many digits)"
+                            ) from None
     return parse_scenario(data, source)
 
 
