@@ -25,8 +25,9 @@ from hypothesis import strategies as st
 from bimanual import cli
 
 EXAMPLE = json.loads((resources.files("bimanual") / "examples" / "task.json").read_text())
-#: seconds one CLI run may take (generous: the test machine is shared)
-BOUND = 30.0
+#: seconds one CLI run may take: generous, as the first solve of a new kind of task (e.g.
+#: with max_attention) may compile a numba specialisation on a busy machine; a hang fails
+BOUND = 120.0
 
 FUZZ = settings(max_examples=25, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow])
