@@ -446,8 +446,11 @@ def sweep(
     except SweepError as exc:
         raise InputError(str(exc)) from None
     x, y = plot if plot is not None else (None, None)
-    df = load_results(out_dir, columns=["scenario", *spec.axes, "ended", "survived",
-                                        "attention_12", "attention_total"])
+    try:  # only the columns the summary and the heatmaps need
+        df = load_results(out_dir, columns=["scenario", *spec.axes, "ended", "survived",
+                                            "attention_12", "attention_total"])
+    except SweepError as exc:
+        raise InputError(str(exc)) from None
     console = _console()
     table = Table(title=f"sweep {spec.name}: {run.n_points} points in {run.n_chunks} chunks "
                   f"({len(run.computed)} computed, {len(run.skipped)} resumed) in "
