@@ -59,9 +59,6 @@ MAX_HORIZON = 5000
 #: path of :mod:`bimanual.attention.large` (the dense solver is O(m^3) per iteration)
 LARGE_THRESHOLD = 60
 
-#: Largest accepted horizon ``N`` (steps per flight) of a task or scenario file.
-MAX_HORIZON = 5000
-
 def _finite(field: str, value: object, *, lo: float | None = None, lo_open: bool = False,
             hi: float | None = None) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
