@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 METHODS = ("ipopt-mx", "ipopt-sx", "ipopt-mx-multistart", "slsqp-multistart")
+ONE_D = ("slsqp-1d", "ipopt-mx-1d", "ipopt-sx-1d")
 
 
 def _ms(seconds: float) -> str:
@@ -69,8 +70,92 @@ def render(res: dict) -> str:
             f"{rd['scenario']} rallies of {rd['collisions']} collisions run in lockstep at "
             f"{rd['rallies_per_s']:.0f} rallies/s ({rd['collisions_per_s']:.0f} full-attention "
             "solves/s)."]
+    out += _fastest(res)
+    if "survival" in res:
+        out += _survival(res["survival"])
+    if "large_horizons" in res:
+        out += _large(res["large_horizons"])
     out += ["", _targets(res)]
+    if "targets" in res:
+        out += _targets9(res)
     return "\n".join(out)
+
+
+def _fastest(res: dict) -> list[str]:
+    """The single-start references from the 1-D closed form and the fastest reference."""
+    if "slsqp-1d" not in res["tracking"]["methods"]:
+        return []
+    out = ["", "| problem | " + " | ".join(f"{m}" for m in ONE_D)
+           + " | fastest reference | bimanual single vs it | bimanual batch vs it |",
+           "|---|" + "---:|" * (len(ONE_D) + 3)]
+    for key, bkey, label in (("tracking", "batch", "tracking, eq. (10)"),
+                             ("attention", "batch_attention", "full, eq. (24)")):
+        if key not in res:
+            continue
+        rows = res[key]["methods"]
+        cells = [f"{_ms(rows[m]['median_s'])} ({rows[m]['ratio_vs_bimanual']:.1f}x; max rel. "
+                 f"diff {rows[m]['max_rel_diff_vs_bimanual']:.0e}, "
+                 f"{rows[m]['n_differs_from_bimanual']} differ)" for m in ONE_D]
+        fr = res[key]["fastest_reference"]
+        batch = (f"{fr['median_s'] / res[bkey]['per_solve_s']:.0f}x" if bkey in res else "-")
+        if "cpu_median_s" in fr and bkey in res:
+            batch += f" (CPU {fr['cpu_median_s'] / res[bkey]['cpu_per_solve_s']:.0f}x)"
+        single = f"{fr['bimanual_ratio']:.1f}x"
+        if "bimanual_cpu_ratio" in fr:
+            single += f" (CPU {fr['bimanual_cpu_ratio']:.1f}x)"
+        out.append(f"| {label} | " + " | ".join(cells) + f" | {fr['name']} "
+                   f"({_ms(fr['median_s'])}) | {single} | {batch} |")
+    out += ["", "\"max rel. diff\": the largest relative objective difference to bimanual's "
+            "optimum over the tasks; \"differ\": tasks differing by more than 1e-6 or "
+            "infeasible. The fastest reference is the fastest one that is feasible and finds "
+            "bimanual's optimum on every task."]
+    return out
+
+
+def _survival(sv: dict) -> list[str]:
+    it = sv["iterations"]
+    out = ["", f"Survival distribution ({sv['n_starts']} random starts per scenario, "
+           f"{sv['collisions']} collisions, one lockstep batch per scenario):", "",
+           "| scenario | rallies/s | rallies per CPU s | collisions/s | completed | iterations "
+           "median / p99 / max | at cap |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for name, row in sv["scenarios"].items():
+        i = row["iterations"]
+        out.append(f"| {name} | {row['rallies_per_s']:.3g} | "
+                   f"{row.get('rallies_per_cpu_s', float('nan')):.3g} | "
+                   f"{row['collisions_per_s']:.0f} | "
+                   f"{row['completed_fraction']:.0%} | {i['median']:.0f} / {i['p99']:.0f} / "
+                   f"{i['max']} | {i['n_at_cap']} |")
+    out += ["", f"Slowest/fastest: {sv['slowest']} / {sv['fastest']} = "
+            f"{sv['slowest_over_fastest']:.2f}; over all {it['n']} collisions the iterations "
+            f"have median {it['median']:.0f}, p99 {it['p99']:.0f}, max {it['max']}, and "
+            f"{it['n_at_cap']} reach the cap of {sv['iteration_cap']}."]
+    return out
+
+
+def _large(lh: dict) -> list[str]:
+    hs = lh["horizons"]
+    out = ["", "| family | " + " | ".join(f"N = {n}" for n in hs) + " | exponent |",
+           "|---|" + "---:|" * (len(hs) + 1)]
+    for name, fam in lh["families"].items():
+        cells = [f"{r['seconds'] * 1e3:.0f} ms"
+                 + (f" (CPU {r['cpu_s'] * 1e3:.0f} ms)" if "cpu_s" in r else "")
+                 + f", {r['iterations']} it"
+                 + ("" if r["status"] == "optimal" else f", {r['status']}")
+                 for r in fam["rows"]]
+        out.append(f"| {name} | " + " | ".join(cells) + f" | {fam['exponent']:.2f} |")
+    return out
+
+
+def _targets9(res: dict) -> list[str]:
+    """Issue 9's targets as computed by ``bimanual.bench.targets`` in the run."""
+    def cpu(t: dict) -> str:
+        return (f"; by CPU time {t['value_cpu']:.3g}, {'met' if t['met_cpu'] else 'NOT met'}"
+                if "value_cpu" in t else "")
+
+    items = [f"{name.replace('_', ' ')} {t['value']:.3g} (target {t['target']:g}: "
+             f"{'met' if t['met'] else 'NOT met'}{cpu(t)})"
+             for name, t in res["targets"].items()]
+    return ["", "Against the targets of issue 9, in this run: " + "; ".join(items) + "."]
 
 
 def _targets(res: dict) -> str:

@@ -6,6 +6,7 @@ positive.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -27,8 +28,13 @@ from bimanual.cli import app  # noqa: E402
 runner = cli_runner()
 
 TINY = {"n_tasks": 4, "n_batch": 60, "n_check": 6, "horizons": (10, 20),
-        "horizon_repeats": 2, "n_rallies": 2, "collisions": 2, "n_cli": 30}
-METHODS = {"bimanual", "ipopt-mx", "ipopt-sx", "ipopt-mx-multistart", "slsqp-multistart"}
+        "horizon_repeats": 2, "n_rallies": 2, "collisions": 2, "n_batch_attention": 30,
+        "n_survival": 3, "survival_collisions": 3, "large_horizons": (30, 60),
+        "large_repeats": 1, "n_cli": 30}
+METHODS = {"bimanual", "ipopt-mx", "ipopt-sx", "ipopt-mx-multistart", "slsqp-multistart",
+           "slsqp-1d", "ipopt-mx-1d", "ipopt-sx-1d"}
+SECTIONS = {"tracking", "attention", "batch", "batch_attention", "horizon", "rallies",
+            "survival", "large_horizons", "cli_batch"}
 
 
 @pytest.fixture(scope="module")
@@ -45,14 +51,12 @@ def _positive(x) -> bool:
 
 def test_keys_and_serialisable(tiny):
     res, stages = tiny
-    assert set(res) == {"meta", "tracking", "attention", "batch", "horizon", "rallies",
-                        "cli_batch"}
+    assert set(res) == SECTIONS | {"meta", "targets"}
     for key in ("cpu_count", "python", "numpy", "date", "sizes"):
         assert key in res["meta"]
     assert res["meta"]["sizes"]["n_tasks"] == TINY["n_tasks"]
     json.dumps(res, allow_nan=False)  # JSON-serialisable, no NaN/inf
-    assert {s for s, _ in stages} == {"tracking", "attention", "batch", "horizon", "rallies",
-                                      "cli_batch"}
+    assert {s for s, _ in stages} == SECTIONS
     assert all(0 <= f <= 1 for _, f in stages)
 
 
@@ -65,17 +69,34 @@ def test_single_solves(tiny, section):
         assert _positive(row["median_s"]) and _positive(row["ratio_vs_bimanual"])
         assert row["max_rel_gap"] >= 0
     assert sec["methods"]["bimanual"]["ratio_vs_bimanual"] == 1.0
+    assert sec["methods"]["bimanual"]["cpu_ratio_vs_bimanual"] == pytest.approx(1.0)
+    assert all(row["cpu_median_s"] >= 0 for row in sec["methods"].values())
     # correctness: bimanual is feasible and within 1e-6 of the best method on every task
     assert sec["methods"]["bimanual"]["n_feasible"] == sec["n_tasks"]
     assert sec["methods"]["bimanual"]["max_rel_gap"] <= 1e-6
     assert sec["bimanual_worse_than_best"] == 0
     for key in ("bimanual_first_call_s", "ipopt_mx_build_s", "ipopt_sx_build_s"):
         assert sec["warmup"][key] >= 0
+    # the single-start references from the 1-D closed form find bimanual's optimum
+    for name in ("slsqp-1d", "ipopt-mx-1d", "ipopt-sx-1d"):
+        row = sec["methods"][name]
+        assert row["n_feasible"] == sec["n_tasks"], name
+        assert row["max_rel_diff_vs_bimanual"] <= 1e-6 and row["n_differs_from_bimanual"] == 0
+    fr = sec["fastest_reference"]
+    refs = METHODS - {"bimanual"}
+    assert fr["name"] in refs and fr["fastest_any"] in refs
+    assert fr["median_s"] == sec["methods"][fr["name"]]["median_s"]
+    assert fr["fastest_any_median_s"] == min(sec["methods"][m]["median_s"] for m in refs)
+    assert fr["bimanual_ratio"] == pytest.approx(
+        fr["median_s"] / sec["methods"]["bimanual"]["median_s"])
 
 
-def test_batch(tiny):
-    b = tiny[0]["batch"]
-    assert b["n_tasks"] == TINY["n_batch"] and b["n_checked"] == TINY["n_check"]
+@pytest.mark.parametrize("section", ["batch", "batch_attention"])
+def test_batch(tiny, section):
+    b = tiny[0][section]
+    size = TINY["n_batch"] if section == "batch" else TINY["n_batch_attention"]
+    assert b["n_tasks"] == size and b["n_checked"] == TINY["n_check"]
+    assert b["per_solve_s"] == pytest.approx(b["seconds"] / size)
     assert _positive(b["solves_per_s"]) and _positive(b["seconds"])
     assert b["check_same_status"]
     assert b["check_max_rel_objective_diff"] <= 1e-9
@@ -96,6 +117,65 @@ def test_rallies(tiny):
     assert r["shipped"]["n_scenarios"] == 7
     assert r["random"]["n_rallies"] == TINY["n_rallies"]
     assert _positive(r["shipped"]["seconds"]) and _positive(r["random"]["rallies_per_s"])
+
+
+def test_survival(tiny):
+    sv = tiny[0]["survival"]
+    from bimanual.attention import SolverOptions
+    from bimanual.scenarios import scenario_names
+
+    assert list(sv["scenarios"]) == scenario_names()
+    assert sv["iteration_cap"] == SolverOptions().max_iterations
+    total = 0
+    for row in sv["scenarios"].values():
+        assert _positive(row["rallies_per_s"])
+        it = row["iterations"]
+        assert it["n"] == row["total_collisions"] == sum(row["statuses"].values())
+        assert 1 <= row["total_collisions"] <= TINY["n_survival"] * TINY["survival_collisions"]
+        assert it["median"] <= it["p99"] <= it["max"]
+        total += it["n"]
+    assert sv["iterations"]["n"] == total
+    rates = {k: v["rallies_per_s"] for k, v in sv["scenarios"].items()}
+    assert sv["slowest_over_fastest"] == pytest.approx(min(rates.values()) / max(rates.values()))
+    assert rates[sv["slowest"]] == min(rates.values())
+
+
+def test_large_horizons(tiny):
+    lh = tiny[0]["large_horizons"]
+    assert lh["horizons"] == list(TINY["large_horizons"])
+    assert set(lh["families"]) == {"example-horizon", "example-refined", "refined-toward",
+                                   "refined-away", "wrong-way"}
+    for fam in lh["families"].values():
+        assert [r["horizon"] for r in fam["rows"]] == list(TINY["large_horizons"])
+        for r in fam["rows"]:
+            assert _positive(r["seconds"]) and r["status"] == "optimal"
+            assert abs(r["z_N"]) > 0.03  # every family needs attention
+        assert math.isfinite(fam["exponent"])
+
+
+def test_targets(tiny):
+    t = tiny[0]["targets"]
+    assert {"tracking_single_vs_fastest_reference", "full_single_vs_fastest_reference",
+            "tracking_batch_vs_fastest_reference", "survival_iterations_p99",
+            "large_horizon_exponent", "large_horizon_never_not_converged"} <= set(t)
+    for v in t.values():
+        assert isinstance(v["met"], bool)
+    assert "value_cpu" in t["tracking_single_vs_fastest_reference"]
+    res = tiny[0]
+    assert t["tracking_batch_vs_fastest_reference"]["value"] == pytest.approx(
+        res["tracking"]["fastest_reference"]["median_s"] / res["batch"]["per_solve_s"])
+
+
+def test_horizon_families_are_the_described_flights():
+    from bimanual.bench import example_task, horizon_families
+
+    fams = horizon_families()
+    ex = example_task()
+    assert fams["example-horizon"][0](100) == dataclasses.replace(ex, horizon=100)
+    assert fams["example-refined"][0](100) == scaled_task(ex, 100)
+    assert fams["refined-toward"][0](10).ball_velocity < 0 < fams["refined-toward"][0](10).ball_position
+    w = fams["wrong-way"][0](50)
+    assert w.paddle_velocity < 0 and _zero_input_miss(w) > 0  # moving away from the ball
 
 
 def test_task_sets():
@@ -128,7 +208,7 @@ def test_bad_section():
 def test_cli_quick_json():
     result = runner.invoke(app, ["bench", "--quick", "--json", "--tasks", "2", "--batch", "20",
                                  "--horizons", "10,12", "--rallies", "1", "--collisions", "1",
-                                 "--cli-tasks", "20"])
+                                 "--survival", "2", "--large-horizons", "20,40", "--cli-tasks", "20"])
     assert result.exit_code == 0, result.stderr
     res = json.loads(result.stdout)
     assert res["meta"]["quick"] is True
@@ -136,15 +216,21 @@ def test_cli_quick_json():
     c = res["cli_batch"]
     assert c["n_tasks"] == c["n_lines"] == 20 and c["same_status"]
     assert c["cli_tasks_per_s"] > 0 and c["solve_arrays_per_s"] > 0
+    assert res["survival"]["n_starts"] == 2 and res["survival"]["collisions"] == 1
+    assert res["large_horizons"]["horizons"] == [20, 40]
+    assert res["batch_attention"]["n_tasks"] == 20
 
 
 def test_cli_bad_horizons():
     result = runner.invoke(app, ["bench", "--quick", "--horizons", "10,x"])
     assert result.exit_code == 2
     assert "--horizons" in result.stderr
+    result = runner.invoke(app, ["bench", "--quick", "--large-horizons", "1"])
+    assert result.exit_code == 2
+    assert "--large-horizons" in result.stderr and "Traceback" not in result.stderr
 
 
-def test_readme_renderer_reads_a_bench_run():
+def test_readme_renderer_reads_a_bench_run(tiny):
     # benchmarks/render_readme.py turns one bench JSON into the README's measured section
     import importlib.util
     import json
@@ -161,3 +247,13 @@ def test_readme_renderer_reads_a_bench_run():
     assert f"({ratio:.1f}x)" in text
     assert f"{res['batch']['solves_per_s']:.0f} solves/s" in text
     assert "Against the targets of issue 4" in text
+    # a run with the sections of issue 9 renders them too (a tiny run of this module)
+    before = json.loads((root / "benchmarks" / "issue9-before.json").read_text())
+    text = mod.render(before)
+    fr = before["tracking"]["fastest_reference"]
+    assert f"{fr['name']} ({fr['median_s'] * 1e3:.2f} ms)" in text
+    assert f"CPU {fr['bimanual_cpu_ratio']:.1f}x" in text
+    tiny_res = tiny[0]
+    text = mod.render(tiny_res)
+    assert "Survival distribution" in text and "Against the targets of issue 9" in text
+    assert tiny_res["tracking"]["fastest_reference"]["name"] in text

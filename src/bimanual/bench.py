@@ -8,16 +8,25 @@ Sections of :func:`run_benchmarks` (keys of the returned dict):
 
 * ``tracking`` — one solve of eq. (10) per random task: :func:`bimanual.attention.solve_tracking`
   against CasADi+IPOPT (``mx`` and ``sx``, single start from the 1-D closed form), IPOPT-MX
-  with the reference's own multi-start, and SciPy SLSQP with its multi-start.
+  with the reference's own multi-start, SciPy SLSQP with its multi-start, and the
+  single-start references of :func:`bimanual.reference.slsqp_1d_solve` and
+  :func:`~bimanual.reference.ipopt_1d_solve` (1-D start with spread, one side of
+  ``|E| <= ε``). ``fastest_reference`` names the fastest reference that is feasible and finds
+  bimanual's optimum on every task, and bimanual's ratio against it.
 * ``attention`` — the same for eq. (24) with a random :class:`Coordination`
   (:func:`bimanual.attention.solve_attention`).
-* ``batch`` — throughput of :func:`bimanual.attention.solve_many` and agreement with single
-  solves on a subset.
+* ``batch`` / ``batch_attention`` — throughput of :func:`bimanual.attention.solve_many` on
+  eq. (10) / eq. (24) and agreement with single solves on a subset.
 * ``horizon`` — time per solve for finer discretisations ``N`` of the same flight, and the
   fitted growth exponent ``d log t / d log N``.
 * ``rallies`` — the shipped scenarios (§V-C) and a batch of random rallies.
 * ``cli_batch`` — ``bimanual track FILE.jsonl --json`` end to end beside the in-process
   batch API on the same tasks (:func:`bimanual.bench_io.bench_cli_batch`).
+* ``survival`` — rallies/s per shipped scenario on the survival study's random initial
+  conditions, and the distribution of solver iterations over their collisions.
+* ``large_horizons`` — ``N = 100 … 3000`` on several task families
+  (:func:`horizon_families`): time, iterations, status, growth exponent per family.
+* ``targets`` — issue 9's targets (:data:`TARGETS`) evaluated on the sections run.
 
 Task distribution (seeded): ``N = 10``, ``δ ~ U(0.2, 4)``, paddle position ``~ N(0, 0.5)``,
 paddle velocity ``~ N(0, 0.2)``, ball position ``~ N(0, 0.5)``, ball velocity
@@ -32,6 +41,7 @@ the reference's own check :meth:`bimanual.reference.ReferenceData.feasible`.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import math
 import os
@@ -57,8 +67,15 @@ __all__ = [
     "bench_batch",
     "bench_horizon",
     "bench_rallies",
+    "bench_survival",
+    "bench_large_horizons",
+    "horizon_families",
+    "example_task",
+    "targets",
     "QUICK",
     "FULL",
+    "SECTIONS",
+    "TARGETS",
 ]
 
 Progress = Callable[[str, float], None] | None
@@ -66,11 +83,21 @@ Progress = Callable[[str, float], None] | None
 #: Sizes of the full run.
 FULL: dict[str, Any] = {"n_tasks": 100, "n_batch": 20_000, "n_check": 50,
                         "horizons": (10, 30, 100, 300, 1000), "horizon_repeats": 5,
-                        "n_rallies": 500, "collisions": 40, "n_cli": 50_000}
+                        "n_rallies": 500, "collisions": 40,
+                        "n_batch_attention": 10_000, "n_survival": 300,
+                        "survival_collisions": 40,
+                        "large_horizons": (100, 300, 1000, 3000), "large_repeats": 3,
+                        "n_cli": 50_000}
 #: Sizes of ``quick=True``.
 QUICK: dict[str, Any] = {"n_tasks": 30, "n_batch": 2_000, "n_check": 20,
                          "horizons": (10, 30, 100), "horizon_repeats": 3,
-                         "n_rallies": 50, "collisions": 40, "n_cli": 5_000}
+                         "n_rallies": 50, "collisions": 40,
+                         "n_batch_attention": 1_000, "n_survival": 30,
+                         "survival_collisions": 40,
+                         "large_horizons": (100, 300), "large_repeats": 2, "n_cli": 5_000}
+#: Every section of :func:`run_benchmarks`, in run order.
+SECTIONS = ("tracking", "attention", "batch", "batch_attention", "horizon", "rallies",
+            "survival", "large_horizons", "cli_batch")
 
 GAP_TOL = 1e-6  # relative objective gap above which a method counts as "worse than best"
 IPOPT_START = ("single start from the 1-D closed form (the reference's first start: "
@@ -149,6 +176,15 @@ def machine_info() -> dict[str, Any]:
         "platform": platform.platform(), "python": platform.python_version(),
         "numpy": np.__version__, "scipy": scipy.__version__, "bimanual": __version__,
     }
+    # thread settings of the BLAS / OpenMP / numba pools (unset: the library's default) and
+    # the host's load: on a shared 2-core host an oversubscribed BLAS pool slows the small
+    # LAPACK calls of SciPy's optimisers (phase I's L-BFGS-B, SLSQP) many times over
+    info["thread_env"] = {k: os.environ.get(k) for k in (
+        "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")}
+    try:
+        info["load_average"] = [round(v, 2) for v in os.getloadavg()]
+    except OSError:  # pragma: no cover - not available
+        info["load_average"] = None
     try:
         import casadi
 
@@ -212,6 +248,13 @@ def _ipopt_single(task: TrackingTask, coord: Coordination | None, formulation: s
     return w
 
 
+def _ref_1d(t: TrackingTask, c: Coordination | None, solver: str) -> np.ndarray:
+    ref = _ref()
+    if solver == "slsqp":
+        return ref.slsqp_1d_solve(t, c)["w"]
+    return ref.ipopt_1d_solve(t, c, formulation=solver)["w"]
+
+
 def _methods(coord_problem: bool) -> dict[str, Callable]:
     """name -> f(task, coord) returning the reference-space ``w`` (or a bimanual result)."""
     ref = _ref()
@@ -225,9 +268,16 @@ def _methods(coord_problem: bool) -> dict[str, Callable]:
         "ipopt-sx": lambda t, c: _ipopt_single(t, c, "sx"),
         "ipopt-mx-multistart": lambda t, c: ms(t, c, formulation="mx"),
         "slsqp-multistart": lambda t, c: ref.slsqp_solve(t, c)["w"],
+        "slsqp-1d": lambda t, c: _ref_1d(t, c, "slsqp"),
+        "ipopt-mx-1d": lambda t, c: _ref_1d(t, c, "mx"),
+        "ipopt-sx-1d": lambda t, c: _ref_1d(t, c, "sx"),
     }
 
 
+ONE_D = ("single start at the 1-D closed form (q_p[N] = gamma (|z_N|/eps - 1), earlier free "
+         "entries 1% of it, q_v[N] from the 1-D coordination term), one side of |E| <= eps "
+         "(s E <= eps, s = sign(E(start)) if the start violates it, else sign(z_N)); the "
+         "other side once more only if that answer is infeasible")
 _DESCRIPTIONS = {
     "bimanual": "bimanual.attention.solve_tracking / solve_attention (public API, current "
                 "fast path)",
@@ -237,7 +287,16 @@ _DESCRIPTIONS = {
                            "all its starts (n_random=2), best feasible",
     "slsqp-multistart": "bimanual.reference.slsqp_solve as shipped: SciPy SLSQP with the "
                         "analytic gradient, all its starts (n_random=2), best feasible",
+    "slsqp-1d": "bimanual.reference.slsqp_1d_solve: SciPy SLSQP with the analytic gradient, "
+                + ONE_D,
+    "ipopt-mx-1d": "bimanual.reference.ipopt_1d_solve(formulation='mx'): CasADi MX + IPOPT, "
+                   + ONE_D,
+    "ipopt-sx-1d": "bimanual.reference.ipopt_1d_solve(formulation='sx'): CasADi SX + IPOPT, "
+                   + ONE_D,
 }
+#: Every method but bimanual.
+REFERENCES = tuple(k for k in _DESCRIPTIONS if k != "bimanual")
+SAME_OPTIMUM_TOL = 1e-6  # relative |J_ref - J_bimanual| above which a task counts as "differs"
 
 
 def _median(xs: list[float]) -> float:
@@ -270,14 +329,16 @@ def bench_single(tasks: list[TrackingTask], coords: list[Coordination] | None = 
     for f in methods.values():  # warm-up call of every method
         f(tasks[0], cs[0])
     times: dict[str, list[float]] = {name: [] for name in methods}
+    cpu: dict[str, list[float]] = {name: [] for name in methods}
     objs: dict[str, list[float]] = {name: [] for name in methods}
     feas: dict[str, list[bool]] = {name: [] for name in methods}
     for i, (task, coord) in enumerate(zip(tasks, cs, strict=True)):
         data = ref.ReferenceData(task, coord)
         for name, f in methods.items():
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             out = f(task, coord)
             times[name].append(time.perf_counter() - t0)
+            cpu[name].append(time.process_time() - c0)
             if name == "bimanual":
                 w = _bimanual_w(out, coord)
                 ok = out.status is Status.OPTIMAL and data.feasible(w)
@@ -296,59 +357,96 @@ def bench_single(tasks: list[TrackingTask], coords: list[Coordination] | None = 
         vals = [objs[m][i] for m in methods if feas[m][i]]
         best.append(min(vals) if vals else float("nan"))
     med_b = _median(times["bimanual"])
+    cpu_b = _median(cpu["bimanual"])
     rows: dict[str, Any] = {}
     for name in methods:
         gaps = [(objs[name][i] - best[i]) / max(abs(best[i]), 1e-12)
                 for i in range(n) if feas[name][i] and math.isfinite(best[i])]
         gaps = [max(g, 0.0) for g in gaps]
+        # the same optimum as bimanual? (both feasible)
+        diffs = [abs(objs[name][i] - objs["bimanual"][i]) / max(abs(objs["bimanual"][i]), 1e-12)
+                 for i in range(n) if feas[name][i] and feas["bimanual"][i]]
         rows[name] = {
             "description": _DESCRIPTIONS[name],
             "median_s": _median(times[name]), "min_s": float(min(times[name])),
             "mean_s": float(np.mean(times[name])),
             "ratio_vs_bimanual": _median(times[name]) / med_b,
+            "cpu_median_s": _median(cpu[name]),
+            "cpu_ratio_vs_bimanual": _median(cpu[name]) / cpu_b if cpu_b > 0 else float("nan"),
             "max_rel_gap": float(max(gaps)) if gaps else float("nan"),
             "n_feasible": int(sum(feas[name])),
             "n_worse_than_best": int(sum(g > GAP_TOL for g in gaps)),
+            "max_rel_diff_vs_bimanual": float(max(diffs)) if diffs else float("nan"),
+            "n_differs_from_bimanual": int(sum(d > SAME_OPTIMUM_TOL for d in diffs))
+            + (n - len(diffs)),
         }
     return {
         "problem": "eq. (24) with Coordination" if coordinated else "eq. (10)",
         "horizon": int(tasks[0].horizon), "n_tasks": n, "ipopt_start": IPOPT_START,
-        "warmup": warm, "methods": rows,
+        "one_d_start": ONE_D, "warmup": warm, "methods": rows,
         "bimanual_worse_than_best": rows["bimanual"]["n_worse_than_best"]
         + (n - rows["bimanual"]["n_feasible"]),
         "n_no_feasible_method": int(sum(not math.isfinite(b) for b in best)),
+        "fastest_reference": _fastest_reference(rows, n),
     }
+
+
+def _fastest_reference(rows: dict[str, Any], n: int) -> dict[str, Any]:
+    """The reference with the smallest median time among those that are feasible on every
+    task and agree with bimanual's optimum on every task (``n_differs_from_bimanual == 0``);
+    also the fastest of all references regardless (``fastest_any``)."""
+    refs = [m for m in REFERENCES if m in rows]
+    good = [m for m in refs if rows[m]["n_feasible"] == n
+            and rows[m]["n_differs_from_bimanual"] == 0]
+    pick = min(good or refs, key=lambda m: rows[m]["median_s"])
+    anyf = min(refs, key=lambda m: rows[m]["median_s"])
+    return {"name": pick, "median_s": rows[pick]["median_s"],
+            "bimanual_ratio": rows[pick]["ratio_vs_bimanual"],
+            "cpu_median_s": rows[pick]["cpu_median_s"],
+            "bimanual_cpu_ratio": rows[pick]["cpu_ratio_vs_bimanual"],
+            "all_tasks_same_optimum": bool(good) and pick in good,
+            "fastest_any": anyf, "fastest_any_median_s": rows[anyf]["median_s"]}
 
 
 # ---------------------------------------------------------------- batch
 
 
-def bench_batch(tasks: list[TrackingTask], n_check: int = 50,
-                progress: Progress = None) -> dict[str, Any]:
-    """Throughput of :func:`solve_many` and agreement with single solves on ``n_check`` tasks."""
-    solve_many(tasks[:min(100, len(tasks))])  # warm-up (batched code path)
+def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress = None,
+                coords: list[Coordination] | None = None,
+                label: str = "batch") -> dict[str, Any]:
+    """Throughput of :func:`solve_many` and agreement with single solves on ``n_check`` tasks.
+
+    With ``coords`` the batch is of eq. (24) (``solve_many(tasks, coords)``) and the single
+    solves are :func:`solve_attention`.
+    """
+    cs: list[Coordination | None] = list(coords) if coords is not None else [None] * len(tasks)
+    many = (lambda ts, cc: solve_many(ts)) if coords is None else solve_many
+    many(tasks[:min(100, len(tasks))], cs[:min(100, len(tasks))])  # warm-up (batched path)
     if progress is not None:
-        progress("batch", 0.1)
-    t0 = time.perf_counter()
-    batch = solve_many(tasks)
+        progress(label, 0.1)
+    c0, t0 = time.process_time(), time.perf_counter()
+    batch = many(tasks, cs)
     secs = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     if progress is not None:
-        progress("batch", 0.8)
+        progress(label, 0.8)
     idx = np.linspace(0, len(tasks) - 1, min(n_check, len(tasks))).astype(int)
     single_t, dobj, dq, same_status = [], 0.0, 0.0, True
     for i in idx:
         t1 = time.perf_counter()
-        s = solve_tracking(tasks[i])
+        s = _bimanual(tasks[i], cs[i])
         single_t.append(time.perf_counter() - t1)
         b = batch[i]
         same_status &= s.status is b.status
         dobj = max(dobj, abs(s.objective - b.objective) / max(abs(s.objective), 1e-12))
         dq = max(dq, float(np.max(np.abs(np.asarray(s.attention) - np.asarray(b.attention)))))
     if progress is not None:
-        progress("batch", 1.0)
+        progress(label, 1.0)
     single = _median(single_t)
     return {
+        "problem": "eq. (10)" if coords is None else "eq. (24) with Coordination",
         "n_tasks": len(tasks), "seconds": secs, "solves_per_s": len(tasks) / secs,
+        "per_solve_s": secs / len(tasks), "cpu_s": cpu, "cpu_per_solve_s": cpu / len(tasks),
         "single_median_s": single, "speedup_vs_single": (len(tasks) / secs) * single,
         "n_optimal": int(sum(r.status is Status.OPTIMAL for r in batch)),
         "n_checked": len(idx), "check_same_status": bool(same_status),
@@ -452,7 +550,6 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
                   scenario: str = "weak-coordination") -> dict[str, Any]:
     """The 7 shipped scenarios x ``collisions``, and ``n_rallies`` random rallies (lockstep)
     of the shipped ``scenario`` (a coordinated one, so that most rallies run their course)."""
-    from .attention._compiled import warm_up
     from .claims import random_initial_conditions
     from .rally import simulate_rallies
     from .scenarios import shipped_scenarios
@@ -464,7 +561,7 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
     # then two collisions of every shipped scenario and of the random batch, so that each
     # path the timed runs take is compiled or loaded from cache
     t0 = time.perf_counter()
-    warm_up()  # every compiled entry point, including the general path's (rarely taken)
+    _warm_compiled()  # every compiled entry point, including the rarely taken paths
     simulate_rallies(configs, collisions=2)
     simulate_rallies(batch_cfg, collisions=2)
     warmup = time.perf_counter() - t0
@@ -494,6 +591,266 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
     }
 
 
+# ---------------------------------------------------------------- hard distributions
+
+#: Targets of issue 9 (item 4 and item 6), checked by :func:`targets`.
+TARGETS: dict[str, float] = {
+    "single_vs_fastest_reference": 30.0,  # >=: single solve vs the fastest reference
+    "batch_vs_fastest_reference": 150.0,  # >=: per batch solve vs the fastest reference
+    "survival_slowest_over_fastest": 0.5,  # >=: slowest / fastest scenario, rallies/s
+    "survival_min_rallies_per_s": 400.0,  # >=: every scenario (40 collisions)
+    "survival_iterations_p99": 60.0,  # <=
+    "large_horizon_max_s": 1.0,  # <=: every (family, N)
+    "large_horizon_exponent": 1.3,  # <=: growth exponent of time over N, every family
+}
+
+
+def _warm_compiled() -> None:
+    """Compile (or load from the cache) every compiled entry point, when the solver offers
+    one function for that (``attention._compiled.warm_up``); otherwise nothing."""
+    try:
+        from .attention._compiled import warm_up
+    except ImportError:  # pragma: no cover - depends on the solver's layout
+        return
+    warm_up()
+
+
+def _iteration_stats(its: np.ndarray, cap: int) -> dict[str, Any]:
+    its = np.asarray(its, dtype=float)
+    if its.size == 0:
+        return {"n": 0, "median": 0.0, "p99": 0.0, "max": 0, "n_at_cap": 0,
+                "fraction_at_cap": 0.0}
+    at_cap = int(np.sum(its >= cap))
+    return {"n": int(its.size), "median": float(np.median(its)),
+            "p99": float(np.percentile(its, 99)), "max": int(its.max()), "n_at_cap": at_cap,
+            "fraction_at_cap": at_cap / its.size}
+
+
+def bench_survival(n_starts: int = 300, collisions: int = 40, seed: int = 0,
+                   progress: Progress = None,
+                   scenarios: list[str] | None = None) -> dict[str, Any]:
+    """Rallies/s per shipped scenario on the survival study's random initial conditions.
+
+    ``n_starts`` initial conditions of :func:`bimanual.claims.random_initial_conditions`
+    (ball U(-0.5, 0.5) m, U(-0.1, 0.1) m/step, paddles U(-0.5, 0.5) m at rest; the same
+    draws for every scenario), ``collisions`` collisions each, one lockstep
+    :func:`bimanual.rally.simulate_rallies` call per scenario, timed separately. Before the
+    timings every scenario's batch runs two collisions once (``warmup_s``).
+
+    Returns per scenario the time, rallies/s, collisions/s, completed fraction, collision
+    statuses and the distribution of solver iterations over its collisions; over all
+    scenarios the slowest/fastest ratio of rallies/s and the iteration distribution
+    (median, p99, max, and how many collisions reached ``SolverOptions().max_iterations``).
+    """
+    from .attention import SolverOptions
+    from .claims import random_initial_conditions
+    from .rally import simulate_rallies
+    from .scenarios import load_scenario, scenario_names
+
+    names = list(scenarios) if scenarios is not None else scenario_names()
+    cap = int(SolverOptions().max_iterations)
+    batches = {nm: random_initial_conditions(load_scenario(nm), np.random.default_rng([seed, 5]),
+                                             n_starts) for nm in names}
+    t0 = time.perf_counter()
+    _warm_compiled()
+    for nm in names:
+        simulate_rallies(batches[nm], collisions=min(2, collisions))
+    warm = time.perf_counter() - t0
+    rows: dict[str, Any] = {}
+    all_its = []
+    for j, nm in enumerate(names):
+        c0, t0 = time.process_time(), time.perf_counter()
+        res = simulate_rallies(batches[nm], collisions=collisions)
+        secs = time.perf_counter() - t0
+        cpu = time.process_time() - c0
+        its = np.array([c.iterations for r in res for c in r.collisions], dtype=float)
+        statuses: dict[str, int] = {}
+        for r in res:
+            for c in r.collisions:
+                statuses[c.status] = statuses.get(c.status, 0) + 1
+        all_its.append(its)
+        rows[nm] = {"seconds": secs, "rallies_per_s": n_starts / secs, "cpu_s": cpu,
+                    "rallies_per_cpu_s": n_starts / cpu if cpu > 0 else float("nan"),
+                    "total_collisions": int(its.size), "collisions_per_s": its.size / secs,
+                    "completed_fraction": float(np.mean([r.ended == "completed"
+                                                         for r in res])),
+                    "statuses": statuses, "iterations": _iteration_stats(its, cap)}
+        if progress is not None:
+            progress("survival", (j + 1) / len(names))
+    rates = {nm: rows[nm]["rallies_per_s"] for nm in names}
+    slow, fast = min(rates, key=rates.get), max(rates, key=rates.get)
+    cpu_rates = {nm: rows[nm]["rallies_per_cpu_s"] for nm in names}
+    return {
+        "distribution": "claims.random_initial_conditions: ball U(-0.5, 0.5) m, U(-0.1, 0.1) "
+                        "m/step, paddles U(-0.5, 0.5) m at rest; same draws per scenario",
+        "n_starts": int(n_starts), "collisions": int(collisions), "iteration_cap": cap,
+        "warmup_s": warm, "scenarios": rows, "slowest": slow, "fastest": fast,
+        "slowest_over_fastest": rates[slow] / rates[fast],
+        "min_rallies_per_s": rates[slow],
+        "slowest_over_fastest_cpu": min(cpu_rates.values()) / max(cpu_rates.values()),
+        "min_rallies_per_cpu_s": min(cpu_rates.values()),
+        "iterations": _iteration_stats(np.concatenate(all_its) if all_its else np.zeros(0),
+                                       cap),
+    }
+
+
+def example_task() -> TrackingTask:
+    """The shipped example task ``bimanual/examples/task.json`` (the ``bimanual track`` demo)."""
+    from importlib import resources
+
+    from .taskio import parse_task_text
+
+    text = resources.files("bimanual").joinpath("examples", "task.json").read_text("utf-8")
+    return parse_task_text(text, "examples/task.json")
+
+
+def _flight(paddle_position: float, paddle_velocity: float, ball_position: float,
+            ball_velocity: float, damping: float = 1.0) -> TrackingTask:
+    return TrackingTask(horizon=10, damping=damping, control_penalty=1.0, margin=0.03,
+                        paddle_position=paddle_position, paddle_velocity=paddle_velocity,
+                        ball_position=ball_position, ball_velocity=ball_velocity)
+
+
+#: The 10-step flights refined by :func:`scaled_task` in :func:`horizon_families`.
+REFINED_FLIGHTS: dict[str, tuple[TrackingTask, str]] = {
+    "refined-toward": (_flight(0.0, 0.0, 0.6, -0.04, 0.5),
+                       "ball at 0.6 m moving toward the paddle at 0 (-0.04 m per N=10 step, "
+                       "damping 0.5), ends 0.24 m above it"),
+    "refined-away": (_flight(0.2, 0.0, 0.0, -0.04, 1.0),
+                     "ball at 0 moving away from the paddle at 0.2 m (-0.04 m per N=10 step), "
+                     "ends 0.56 m below it"),
+    "wrong-way": (_flight(0.0, -0.1, 0.3, 0.02, 2.0),
+                  "paddle already moving the wrong way (-0.1 m per N=10 step, damping 2) while "
+                  "the ball at 0.3 m rises (+0.02 m per N=10 step)"),
+}
+
+
+def horizon_families() -> dict[str, tuple[Callable[[int], TrackingTask], str]]:
+    """Task families over the horizon ``N``: name -> (``N`` -> task, description).
+
+    * ``example-horizon``: the shipped example task with ``horizon = N`` (a longer flight: the
+      ball keeps its per-step velocity for ``N`` steps);
+    * ``example-refined``: the example's 10-step flight refined to ``N`` steps
+      (:func:`scaled_task`: per-step rates scaled by ``10/N``, the same physical flight);
+    * the flights of :data:`REFINED_FLIGHTS` refined the same way.
+    """
+    ex = example_task()
+    fams: dict[str, tuple[Callable[[int], TrackingTask], str]] = {
+        "example-horizon": (lambda n: dataclasses.replace(ex, horizon=int(n)),
+                            "examples/task.json with horizon N (per-step rates unchanged)"),
+        "example-refined": (lambda n: scaled_task(ex, int(n)),
+                            "examples/task.json's 10-step flight refined to N steps (ball at "
+                            "0.3 m moving away from the paddle at 0)"),
+    }
+    for name, (base, desc) in REFINED_FLIGHTS.items():
+        fams[name] = ((lambda b: (lambda n: scaled_task(b, int(n))))(base),
+                      f"{desc}; refined to N steps")
+    return fams
+
+
+def bench_large_horizons(horizons=(100, 300, 1000, 3000), repeats: int = 3,
+                         repeat_cap_s: float = 1.0, families: list[str] | None = None,
+                         progress: Progress = None) -> dict[str, Any]:
+    """Time, iterations and status of :func:`solve_tracking` per (family, ``N``).
+
+    Families of :func:`horizon_families`. Each family is solved once at its smallest ``N``
+    first (warm-up, not timed); then at every ``N`` one timed call, and ``repeats - 1`` more
+    when that call took at most ``repeat_cap_s`` (the median is reported). ``exponent`` is
+    the least-squares slope of ``log t`` over ``log N`` per family.
+    """
+    fams = horizon_families()
+    names = list(families) if families is not None else list(fams)
+    hs = [int(n) for n in horizons]
+    out: dict[str, Any] = {}
+    total = len(names) * len(hs)
+    done = 0
+    for name in names:
+        make, desc = fams[name]
+        solve_tracking(make(min(hs)))  # warm-up
+        rows = []
+        for n in hs:
+            task = make(n)
+            ts, cs = [], []
+            for j in range(max(repeats, 1)):
+                c0, t0 = time.process_time(), time.perf_counter()
+                res = solve_tracking(task)
+                ts.append(time.perf_counter() - t0)
+                cs.append(time.process_time() - c0)
+                if j == 0 and ts[0] > repeat_cap_s:
+                    break
+            rows.append({"horizon": n, "seconds": _median(ts), "cpu_s": _median(cs),
+                         "repeats": len(ts),
+                         "iterations": int(res.iterations), "status": res.status.label,
+                         "objective": float(res.objective), "z_N": _zero_input_miss(task)})
+            done += 1
+            if progress is not None:
+                progress("large_horizons", min(done / total, 0.99))
+        out[name] = {"description": desc, "rows": rows,
+                     "exponent": _slope([r["horizon"] for r in rows],
+                                        [r["seconds"] for r in rows]),
+                     "max_s": max(r["seconds"] for r in rows),
+                     "exponent_cpu": _slope([r["horizon"] for r in rows],
+                                            [r["cpu_s"] for r in rows]),
+                     "max_cpu_s": max(r["cpu_s"] for r in rows),
+                     "n_not_converged": sum(r["status"] == "not_converged" for r in rows)}
+    if progress is not None:
+        progress("large_horizons", 1.0)
+    exps = [f["exponent"] for f in out.values() if math.isfinite(f["exponent"])]
+    exps_cpu = [f["exponent_cpu"] for f in out.values() if math.isfinite(f["exponent_cpu"])]
+    return {"horizons": hs, "families": out,
+            "max_s": max((f["max_s"] for f in out.values()), default=float("nan")),
+            "max_cpu_s": max((f["max_cpu_s"] for f in out.values()), default=float("nan")),
+            "max_exponent_cpu": max(exps_cpu) if exps_cpu else float("nan"),
+            "max_exponent": max(exps) if exps else float("nan"),
+            "n_not_converged": sum(f["n_not_converged"] for f in out.values())}
+
+
+def targets(res: dict[str, Any]) -> dict[str, Any]:
+    """Issue 9's targets (:data:`TARGETS`) against one run: ``{name: {value, target, met}}``
+    for every target whose section was run."""
+    out: dict[str, Any] = {}
+
+    def put(name: str, value: float, at_least: bool, cpu: float | None = None) -> None:
+        t = TARGETS[name]
+        out[name] = {"value": float(value), "target": t,
+                     "met": bool(value >= t if at_least else value <= t)}
+        if cpu is not None:  # the same from process CPU times (robust to a busy host)
+            out[name]["value_cpu"] = float(cpu)
+            out[name]["met_cpu"] = bool(cpu >= t if at_least else cpu <= t)
+
+    for key, label in (("tracking", "tracking"), ("attention", "full")):
+        if key in res:
+            fr = res[key]["fastest_reference"]
+            put("single_vs_fastest_reference", fr["bimanual_ratio"], True,
+                fr["bimanual_cpu_ratio"])
+            out[f"{label}_single_vs_fastest_reference"] = out.pop(
+                "single_vs_fastest_reference")
+    for bkey, skey, label in (("batch", "tracking", "tracking"),
+                              ("batch_attention", "attention", "full")):
+        if bkey in res and skey in res:
+            fr = res[skey]["fastest_reference"]
+            put("batch_vs_fastest_reference", fr["median_s"] / res[bkey]["per_solve_s"], True,
+                fr["cpu_median_s"] / res[bkey]["cpu_per_solve_s"])
+            out[f"{label}_batch_vs_fastest_reference"] = out.pop("batch_vs_fastest_reference")
+    if "survival" in res:
+        sv = res["survival"]
+        put("survival_slowest_over_fastest", sv["slowest_over_fastest"], True,
+            sv["slowest_over_fastest_cpu"])
+        put("survival_min_rallies_per_s", sv["min_rallies_per_s"], True,
+            sv["min_rallies_per_cpu_s"])
+        put("survival_iterations_p99", sv["iterations"]["p99"], False)
+        out["survival_none_at_iteration_cap"] = {
+            "value": sv["iterations"]["n_at_cap"], "target": 0,
+            "met": sv["iterations"]["n_at_cap"] == 0}
+    if "large_horizons" in res:
+        lh = res["large_horizons"]
+        put("large_horizon_max_s", lh["max_s"], False, lh["max_cpu_s"])
+        put("large_horizon_exponent", lh["max_exponent"], False, lh["max_exponent_cpu"])
+        out["large_horizon_never_not_converged"] = {
+            "value": lh["n_not_converged"], "target": 0, "met": lh["n_not_converged"] == 0}
+    return out
+
+
 # ---------------------------------------------------------------- everything
 
 
@@ -503,8 +860,9 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
                    horizon_repeats: int | None = None, ipopt_max_horizon: int = 100,
                    n_rallies: int | None = None, collisions: int | None = None,
                    n_cli: int | None = None,
-                   sections=("tracking", "attention", "batch", "horizon", "rallies",
-                             "cli_batch"),
+                   n_batch_attention: int | None = None, n_survival: int | None = None,
+                   survival_collisions: int | None = None, large_horizons=None,
+                   large_repeats: int | None = None, sections=SECTIONS,
                    ) -> dict[str, Any]:
     """Run every benchmark in one process and return a JSON-serialisable dict.
 
@@ -518,32 +876,38 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
         ``progress(stage, fraction)`` after each step.
     n_tasks, n_batch, n_check, horizons, horizon_repeats, n_rallies, collisions
         Override one size of the chosen preset (for tests and small runs).
+    n_batch_attention, n_survival, survival_collisions, large_horizons, large_repeats
+        The same for the sections ``batch_attention``, ``survival`` and ``large_horizons``.
     ipopt_max_horizon : int
         Largest ``N`` at which IPOPT-MX is timed in the horizon section.
     sections : sequence of str
-        Subset of sections to run.
+        Subset of :data:`SECTIONS` to run.
 
     Returns
     -------
     dict
-        ``meta`` (machine, sizes, seed, wall time) and one entry per section; see the module
-        docstring and ``benchmarks/README.md``. Ratios are ``reference / bimanual`` of
-        median times from the same run (``> 1``: bimanual is faster).
+        ``meta`` (machine, sizes, seed, wall time), one entry per section and ``targets``
+        (:func:`targets`); see the module docstring and ``benchmarks/README.md``. Ratios are
+        ``reference / bimanual`` of median times from the same run (``> 1``: bimanual is
+        faster).
     """
     cfg = dict(QUICK if quick else FULL)
     for key, val in (("n_tasks", n_tasks), ("n_batch", n_batch), ("n_check", n_check),
                      ("horizons", horizons), ("horizon_repeats", horizon_repeats),
                      ("n_rallies", n_rallies), ("collisions", collisions),
+                     ("n_batch_attention", n_batch_attention), ("n_survival", n_survival),
+                     ("survival_collisions", survival_collisions),
+                     ("large_horizons", large_horizons), ("large_repeats", large_repeats),
                      ("n_cli", n_cli)):
         if val is not None:
             cfg[key] = val
     cfg["horizons"] = [int(n) for n in cfg["horizons"]]
+    cfg["large_horizons"] = [int(n) for n in cfg["large_horizons"]]
     cfg["ipopt_max_horizon"] = int(ipopt_max_horizon)
-    unknown = set(sections) - {"tracking", "attention", "batch", "horizon", "rallies",
-                               "cli_batch"}
+    unknown = set(sections) - set(SECTIONS)
     if unknown:
-        raise ValueError(f"sections must be among tracking, attention, batch, horizon, "
-                         f"rallies, cli_batch; got {sorted(unknown)}")
+        raise ValueError(f"sections must be among {', '.join(SECTIONS)}; got "
+                         f"{sorted(unknown)}")
     wall = time.perf_counter()
     out: dict[str, Any] = {"meta": {**machine_info(), "quick": bool(quick), "seed": int(seed),
                                     "sizes": cfg}}
@@ -558,14 +922,30 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
     if "batch" in sections:
         out["batch"] = bench_batch(random_tasks(np.random.default_rng([seed, 2]),
                                                 cfg["n_batch"]), cfg["n_check"], progress)
+    if "batch_attention" in sections:
+        rng = np.random.default_rng([seed, 3])
+        nb = cfg["n_batch_attention"]
+        out["batch_attention"] = bench_batch(random_tasks(rng, nb), cfg["n_check"], progress,
+                                             random_coordinations(rng, nb), "batch_attention")
     if "horizon" in sections:
         out["horizon"] = bench_horizon(base_tasks[0], cfg["horizons"], cfg["horizon_repeats"],
                                        ipopt_max_horizon, progress=progress)
     if "rallies" in sections:
         out["rallies"] = bench_rallies(cfg["n_rallies"], cfg["collisions"], seed, progress)
+    if "survival" in sections:
+        out["survival"] = bench_survival(cfg["n_survival"], cfg["survival_collisions"], seed,
+                                         progress)
+    if "large_horizons" in sections:
+        out["large_horizons"] = bench_large_horizons(cfg["large_horizons"],
+                                                     cfg["large_repeats"], progress=progress)
     if "cli_batch" in sections:
         from .bench_io import bench_cli_batch
 
         out["cli_batch"] = bench_cli_batch(cfg["n_cli"], seed, progress)
+    out["targets"] = targets(out)
     out["meta"]["wall_s"] = time.perf_counter() - wall
+    try:
+        out["meta"]["load_average_end"] = [round(v, 2) for v in os.getloadavg()]
+    except OSError:  # pragma: no cover - not available
+        out["meta"]["load_average_end"] = None
     return out

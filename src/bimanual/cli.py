@@ -533,6 +533,49 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
                       f"(start-up + one task {c['startup_s']:.3g} s); in-process solve_arrays "
                       f"{c['solve_arrays_per_s']:.4g}/s, solve_many {c['solve_many_per_s']:.4g}"
                       f"/s on the same tasks")
+    _bench_tables_hard(res, console)
+
+
+def _bench_tables_hard(res: dict[str, Any], console: Console) -> None:
+    """The sections of issue 9: fastest reference, survival distribution, large horizons,
+    targets."""
+    from rich.table import Table
+
+    for key in ("tracking", "attention"):
+        if key in res:
+            fr = res[key]["fastest_reference"]
+            console.print(f"{key}: fastest reference {fr['name']} "
+                          f"({fr['median_s'] * 1e3:.3g} ms) = {fr['bimanual_ratio']:.3g}x "
+                          "bimanual's single solve")
+    if "survival" in res:
+        sv = res["survival"]
+        table = Table(title=f"survival distribution: {sv['n_starts']} starts x "
+                      f"{sv['collisions']} collisions per scenario", title_justify="left")
+        for name in ("scenario", "rallies/s", "completed", "iterations median/p99/max",
+                     "at cap"):
+            table.add_column(name, justify="left" if name == "scenario" else "right")
+        for name, row in sv["scenarios"].items():
+            it = row["iterations"]
+            table.add_row(name, f"{row['rallies_per_s']:.4g}",
+                          f"{row['completed_fraction']:.0%}",
+                          f"{it['median']:.0f}/{it['p99']:.0f}/{it['max']}",
+                          str(it["n_at_cap"]))
+        console.print(table)
+    if "large_horizons" in res:
+        lh = res["large_horizons"]
+        table = Table(title="large horizons (time, iterations, status)", title_justify="left")
+        table.add_column("family", justify="left")
+        for n in lh["horizons"]:
+            table.add_column(f"N = {n}", justify="right")
+        table.add_column("exponent", justify="right")
+        for name, fam in lh["families"].items():
+            table.add_row(name, *[f"{r['seconds'] * 1e3:.4g} ms, {r['iterations']}, "
+                                  f"{r['status']}" for r in fam["rows"]],
+                          f"{fam['exponent']:.3g}")
+        console.print(table)
+    for name, t in res.get("targets", {}).items():
+        console.print(f"target {name}: {t['value']:.4g} (target {t['target']:g}) "
+                      f"{'met' if t['met'] else 'NOT met'}")
 
 
 @app.command()
@@ -555,7 +598,14 @@ def bench(
     rallies: Annotated[int | None, typer.Option(
         "--rallies", min=1, help="Override the number of random rallies.")] = None,
     collisions: Annotated[int | None, typer.Option(
-        "--collisions", min=1, help="Override the collisions per rally.")] = None,
+        "--collisions", min=1, help="Override the collisions per rally (both rally "
+        "sections).")] = None,
+    survival: Annotated[int | None, typer.Option(
+        "--survival", min=1, help="Override the random starts per scenario of the survival "
+        "section.")] = None,
+    large_horizons: Annotated[str | None, typer.Option(
+        "--large-horizons", metavar="N,N,...", help="Override the horizons of the "
+        "large-horizon families.")] = None,
     cli_tasks: Annotated[int | None, typer.Option(
         "--cli-tasks", min=1, help="Override the tasks of the end-to-end `bimanual track` "
         "run.")] = None,
@@ -575,10 +625,20 @@ def bench(
         raise InputError(f"--horizons must be integers >= 2, got {horizons!r}")
     if out is not None:
         check_output_file(out, "--out")
+    try:
+        lhz = (None if large_horizons is None
+               else [int(v) for v in large_horizons.split(",") if v.strip()])
+    except ValueError:
+        raise InputError(f"--large-horizons must be integers separated by commas, got "
+                         f"{large_horizons!r}") from None
+    if lhz is not None and (not lhz or min(lhz) < 2):
+        raise InputError(f"--large-horizons must be integers >= 2, got {large_horizons!r}")
     kw: dict[str, Any] = {"quick": quick, "seed": seed, "n_tasks": tasks, "n_batch": batch,
                           "horizons": hz, "n_rallies": rallies, "collisions": collisions,
-                          "n_cli": cli_tasks,
-                          "n_check": None if batch is None else min(batch, 20)}
+                          "n_check": None if batch is None else min(batch, 20),
+                          "n_batch_attention": batch, "n_survival": survival,
+                          "survival_collisions": collisions, "large_horizons": lhz,
+                          "n_cli": cli_tasks}
     if sys.stderr.isatty():
         with Progress(TextColumn("{task.description:<12}"), BarColumn(), TimeElapsedColumn(),
                       console=Console(stderr=True)) as bar:

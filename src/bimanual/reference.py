@@ -13,14 +13,29 @@ errors of those rows. Nothing of ``bimanual.attention._kernel`` is used; only th
 eqs. (18)–(20) come from :func:`bimanual.attention.coordination_terms` (that is the
 definition of the objective of eq. 24).
 
-Two solvers:
+Two solvers, each in two uses:
 
 * :func:`ipopt_solve` — CasADi + IPOPT with the exact Hessian. The NLP is built once per
   problem shape ``(horizon, free dims, coordinated, formulation)`` with the task data as the
   parameter vector and cached; the LQ is a linear-solve node (``casadi.solve`` on ``MX``),
   or an expanded ``SX`` graph with ``formulation="sx"``.
 * :func:`slsqp_solve` — SciPy SLSQP with the analytic gradient
-  ``dE/dw_j = -e_j (C M^{-1} c_N)_j``, ``M = rI + C^T W C``.
+  ``dE/dw_j = -e_j (C M^{-1} c_N)_j``, ``M = rI + C^T W C`` (:meth:`ReferenceData.error_grad`;
+  from ``du/dw_j = M^{-1} c_j e_j``, written here, not taken from the library).
+* :func:`slsqp_1d_solve` and :func:`ipopt_1d_solve` — what a user who knows the problem
+  would run: one start at the one-dimensional closed form (:meth:`ReferenceData.one_d_start`)
+  and only one side of ``|E| <= ε`` (:meth:`ReferenceData.start_side`; the other side once
+  more only when that answer is infeasible).
+
+**The 1-D closed form.** With attention on ``q_p[N]`` alone (``w = q e_N``) eq. (9) reduces to
+``u = q c_N z_N / (r + q P_NN)`` with ``P_NN = c_N^T c_N``, hence
+
+.. math:: E(q) = z_N - c_N^\top u = \frac{z_N}{1 + q P_{NN}/r},
+
+which keeps the sign of ``z_N`` and reaches ``|E| = ε`` at
+``q^* = (r/P_NN)(|z_N|/ε - 1) = γ (|z_N|/ε - 1)`` (the 1-D form of eq. 20 with the tracking
+margin). The start adds a little spread to the earlier free entries (none is exactly 0);
+that moves ``E`` slightly (either way), so the start is near, not exactly on, ``|E| = ε``.
 
 The non-smooth coordination term ``\hat q^2`` with ``\hat q = max(0, γ_L(|α+βμ|/ε_c - 1))`` is
 written exactly with a slack ``s``: ``min ... + s^2`` s.t. ``s >= 0``,
@@ -42,9 +57,10 @@ from .attention.problems import Coordination, TrackingTask, coordination_terms
 from .dynamics import PaddleModel
 
 __all__ = ["ReferenceData", "reference_data", "ipopt_solve", "slsqp_solve", "reference_solve",
-           "FEAS_TOL"]
+           "ipopt_1d_solve", "slsqp_1d_solve", "FEAS_TOL", "ONE_D_SPREAD"]
 
 FEAS_TOL = 1e-7  # relative slack on |E| <= margin for a reference verdict "feasible"
+ONE_D_SPREAD = 0.01  # the 1-D start's earlier free entries, as a fraction of its q_p[N]
 
 
 def _casadi():
@@ -115,6 +131,68 @@ class ReferenceData:
     def error_grad(self, w: np.ndarray) -> np.ndarray:
         _, e, k = self.residuals(np.asarray(w, dtype=float))
         return -e * k
+
+    # ---- the 1-D closed form (module docstring)
+    @property
+    def z_n(self) -> float:
+        """``z_N`` (m): the zero-input miss at the collision."""
+        return float(self.z[self.i_err])
+
+    def one_d_error(self, q: float) -> float:
+        """``E`` with attention ``q`` on ``q_p[N]`` only: ``z_N / (1 + q P_NN / r)`` (m)."""
+        return self.z_n / (1.0 + float(q) / self.gamma)
+
+    def one_d_attention(self) -> float:
+        """``q^* = γ max(|z_N|/ε - 1, 0)``: the smallest ``q_p[N]`` alone with ``|E| <= ε``."""
+        return max(abs(self.z_n) / self.eps - 1.0, 0.0) * self.scale
+
+    def one_d_velocity_attention(self) -> float:
+        r"""A start for ``q_v[N]`` (eq. 24): the best of ``q_v = 0``, the smallest ``q_v`` that
+        brings ``|α + βμ|`` to ``ε_c`` (``μ = q_v/(γ_R + q_v)``, eqs. 19–20) and three points
+        between them, by ``q_v^2 + \hat q(q_v)^2`` (the effect of ``q_v`` on ``E`` is
+        ignored); 0 without coordination."""
+        c = self.coord
+        if c is None:
+            return 0.0
+        al, be, ec, gr = c["alpha"], c["beta"], c["margin"], c["gamma_right"]
+        cands = [0.0]
+        if abs(al) > ec and be != 0.0:
+            mu = (math.copysign(ec, al) - al) / be
+            if 0.0 < mu < 1.0:
+                qb = gr * mu / (1.0 - mu)
+                cands += [f * qb for f in (0.25, 0.5, 0.75, 1.0)]
+        if math.isfinite(self.upper):
+            cands = [min(v, 0.999 * self.upper) for v in cands]
+        return min(cands, key=lambda v: v * v + self.qhat(v) ** 2)
+
+    def one_d_start(self, spread: float = ONE_D_SPREAD) -> np.ndarray:
+        """The 1-D start ``w0``: ``q_p[N] = q^*`` (at least ``1e-3 γ``), the earlier free entries
+        ``spread q_p[N]`` (none exactly 0), ``q_v[N]`` from :meth:`one_d_velocity_attention`;
+        capped at ``0.999 max_attention``."""
+        k = self.free_dims
+        qn = max(self.one_d_attention(), 1e-3 * self.scale)
+        if math.isfinite(self.upper):
+            qn = min(qn, 0.999 * self.upper)
+        w = np.full(self.m, spread * qn)
+        w[k - 1] = qn
+        if self.coordinated:
+            w[-1] = self.one_d_velocity_attention()
+        return w
+
+    def active_side(self) -> float:
+        """``sign(z_N)``: the side of ``|E| <= ε`` that binds along the 1-D path (``E`` keeps
+        that sign there)."""
+        return 1.0 if self.z_n >= 0 else -1.0
+
+    def start_side(self, w0: np.ndarray) -> float:
+        """The side the single-start references constrain first: ``sign(E(w0))`` when the
+        start violates ``|E| <= ε``, else :meth:`active_side`. For eq. (10) both are
+        ``sign(z_N)``; for eq. (24) a large start ``q_v[N]`` can carry the paddle past the
+        ball, and the optimum then sits at ``E = -sign(z_N) ε``."""
+        e = self.error(w0)
+        if abs(e) > self.eps:
+            return 1.0 if e > 0 else -1.0
+        return self.active_side()
 
     def qhat(self, qv: float) -> float:
         c = self.coord
@@ -366,3 +444,117 @@ def reference_solve(task: TrackingTask, coordination: Coordination | None = None
     if not cands:
         return a
     return min(cands, key=lambda d: d["objective"])
+
+
+# ------------------------------------------------------------------ single start at the 1-D form
+
+
+def ipopt_1d_solve(task: TrackingTask, coordination: Coordination | None = None, *,
+                   formulation: str = "mx", data: ReferenceData | None = None,
+                   spread: float = ONE_D_SPREAD) -> dict[str, Any]:
+    """IPOPT from :meth:`ReferenceData.one_d_start`, with only one side of ``|E| <= ε``
+    (``s E <= ε``, ``s`` = :meth:`ReferenceData.start_side`); the cached NLP of
+    :func:`ipopt_solver`. When that answer is not feasible, once more with the other side.
+
+    Returns the dict of :func:`ipopt_solve` (``runs`` = 1 or 2); ``status`` is ``'optimal'``
+    when an answer passes :meth:`ReferenceData.feasible` (both sides, bounds).
+    """
+    data = data or ReferenceData(task, coordination)
+    solver = ipopt_solver(data.horizon, data.free_dims, data.coordinated, formulation)
+    sc, m = data.scale, data.m
+    ub = data.upper / sc if math.isfinite(data.upper) else math.inf
+    lbx = [0.0] * m + ([0.0] if data.coordinated else [])
+    ubx = [ub] * m + ([math.inf] if data.coordinated else [])
+    w0 = data.one_d_start(spread)
+    x0 = list(w0 / sc) + ([data.slack_start(w0) / sc] if data.coordinated else [])
+    pv = data.param_vector()
+    first = data.start_side(w0)
+    points: list[np.ndarray] = []
+    for side in (first, -first):
+        lbg = [-math.inf if side > 0 else -data.eps] + ([0.0, 0.0] if data.coordinated
+                                                        else [])
+        ubg = [data.eps if side > 0 else math.inf] + ([math.inf, math.inf]
+                                                      if data.coordinated else [])
+        try:
+            sol = solver(x0=x0, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            points.append(np.asarray(sol["x"], dtype=float).ravel()[:m] * sc)
+        except RuntimeError:
+            points.append(None)
+        if points[-1] is not None and data.feasible(np.clip(points[-1], 0.0, data.upper)):
+            break
+    out = _best(data, points)
+    out["runs"] = len(points)
+    out["solver"] = f"ipopt-{formulation}-1d"
+    return out
+
+
+def slsqp_1d_solve(task: TrackingTask, coordination: Coordination | None = None, *,
+                   data: ReferenceData | None = None,
+                   spread: float = ONE_D_SPREAD) -> dict[str, Any]:
+    r"""SciPy SLSQP from :meth:`ReferenceData.one_d_start`, with only one side of
+    ``|E| <= ε`` (as :func:`ipopt_1d_solve`: the other side once more only when the first
+    answer is not feasible) and the analytic gradient :meth:`ReferenceData.error_grad`.
+
+    Variables ``x = w / γ`` (and the slack of ``\hat q`` for eq. 24, as in
+    :func:`slsqp_solve`); ``E`` and its gradient are computed once per point and shared by the
+    constraint's value and Jacobian; ``ftol = 1e-12`` (objective differences to the
+    multi-start references stay near 1e-11). Returns the dict of :func:`slsqp_solve`
+    (``runs`` = 1 or 2).
+    """
+    data = data or ReferenceData(task, coordination)
+    sc, m, coord = data.scale, data.m, data.coord
+    ub = data.upper / sc if math.isfinite(data.upper) else None
+    nx = m + (1 if coord else 0)
+    bounds = [(0.0, ub)] * m + ([(0.0, None)] if coord else [])
+    cache: dict[str, Any] = {"x": None}
+
+    def e_and_grad(x: np.ndarray) -> tuple[float, np.ndarray]:
+        if cache["x"] is None or not np.array_equal(cache["x"], x):
+            w = sc * np.maximum(x[:m], 0.0)
+            _, e, kk = data.residuals(w)
+            g = np.zeros(nx)
+            g[:m] = -e * kk * sc
+            cache.update(x=x.copy(), e=float(e[data.i_err]), g=g)
+        return cache["e"], cache["g"]
+
+    def fun(x):
+        return float(x @ x), 2.0 * x
+
+    side = {"s": 1.0}
+    cons = [{"type": "ineq", "fun": lambda x: data.eps - side["s"] * e_and_grad(x)[0],
+             "jac": lambda x: -side["s"] * e_and_grad(x)[1]}]
+    if coord:
+        gl, gr, al, be, ec = (coord[k] for k in ("gamma_left", "gamma_right", "alpha", "beta",
+                                                  "margin"))
+
+        def slack_con(sign: float) -> dict[str, Any]:
+            def f(x):
+                qv = sc * max(x[m - 1], 0.0)
+                return x[m] - gl * (sign * (al + be * qv / (gr + qv)) / ec - 1) / sc
+
+            def j(x):
+                qv = sc * max(x[m - 1], 0.0)
+                g = np.zeros(nx)
+                g[m] = 1.0
+                g[m - 1] = -gl * sign * be * gr / (gr + qv) ** 2 / ec
+                return g
+            return {"type": "ineq", "fun": f, "jac": j}
+        cons += [slack_con(1.0), slack_con(-1.0)]
+    w0 = data.one_d_start(spread)
+    x0 = np.concatenate([w0 / sc, [data.slack_start(w0) / sc] if coord else []])
+    first = data.start_side(w0)
+    points: list[np.ndarray] = []
+    for s_ in (first, -first):
+        side["s"] = s_
+        try:
+            res = minimize(fun, x0, jac=True, method="SLSQP", bounds=bounds,
+                           constraints=cons, options={"ftol": 1e-12, "maxiter": 500})
+            points.append(np.maximum(np.asarray(res.x[:m], dtype=float), 0.0) * sc)
+        except (ValueError, np.linalg.LinAlgError):
+            points.append(None)
+        if points[-1] is not None and data.feasible(np.clip(points[-1], 0.0, data.upper)):
+            break
+    out = _best(data, points)
+    out["runs"] = len(points)
+    out["solver"] = "slsqp-1d"
+    return out
