@@ -1,4 +1,4 @@
-"""The paper's claims (PAPER_NOTES, last section) as checks on computed results.
+"""The paper's claims (docs/reading-notes.md, last section) as checks on computed results.
 
 Each check takes results (never re-simulates, except :func:`robustness`, which runs the
 random initial conditions) and returns a :class:`Claim` with a verdict and the evidence in
@@ -117,7 +117,8 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
         f"attention cost went from {a[0]:.4g} to {a[-1]:.4g}"
         + (f"; the failure is the attention bound max_attention = {none.config.max_attention:g}"
            " (without a bound the task stays feasible and attention grows without limit, "
-           "PAPER_NOTES item 11)" if none.config.max_attention is not None else ""),
+           "reading note 11, docs/reading-notes.md)"
+           if none.config.max_attention is not None else ""),
         "fig6_rallies.png"))
     conv = {k: converges(r[k]) for k in ("weak-coordination", "strong-coordination")}
     out.append(Claim(

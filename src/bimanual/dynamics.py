@@ -9,8 +9,8 @@ State ordering (defined once, here)
 Time unit
 ---------
 One step of the discrete dynamics is one unit of time: ``A = expm(A')`` integrates the
-continuous damped point mass over a unit interval (PAPER_NOTES item 9). With the paper's
-numbers (1.3 m/s horizontal speed, 1.3 m between paddles, ``N = 10``) one step corresponds
+continuous damped point mass over a unit interval (reading note 9, docs/reading-notes.md).
+With the paper's numbers (1.3 m/s horizontal speed, 1.3 m between paddles, ``N = 10``) one step corresponds
 to 0.1 s physically, but damping ``delta`` is given *per step* and velocities are in metres
 per step throughout this library.
 
@@ -163,7 +163,10 @@ class PaddleModel:
         return (self.lifted()[0] @ x1).reshape(self.horizon - 1, 2)
 
     def coast(self, x: np.ndarray, steps: int) -> np.ndarray:
-        """State after ``steps`` steps with zero input (the idle paddle, PAPER_NOTES item 6)."""
+        """State after ``steps`` steps with zero input.
+
+        The idle paddle coasts (reading note 6, docs/reading-notes.md).
+        """
         return np.linalg.matrix_power(self.a, int(steps)) @ np.asarray(x, dtype=float)
 
     def simulate(self, x1: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -181,7 +184,7 @@ class PaddleModel:
 
 
 def ball_positions(position: float, velocity: float, horizon: int) -> np.ndarray:
-    r"""Vertical ball position over a flight, ``t = 1..N`` (PAPER_NOTES, notation).
+    r"""Vertical ball position over a flight, ``t = 1..N`` (docs/reading-notes.md, notation).
 
     .. math:: e_1^\top \xi_p[t] = y_1 + (t-1)\, v_y
 
@@ -199,7 +202,7 @@ def flight_transition(horizon: int) -> np.ndarray:
 
     The paper prints ``N I``; with the collision step (eq. 8) that would put ``N + 1`` steps
     between collisions, while eqs. (17)–(19) use ``N``. We use ``N - 1`` here so that
-    collisions are exactly ``N`` steps apart (PAPER_NOTES, notation).
+    collisions are exactly ``N`` steps apart (docs/reading-notes.md, notation).
     """
     n = _check_horizon(horizon)
     eye = np.eye(2)

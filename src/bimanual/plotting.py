@@ -15,7 +15,8 @@ Figures are built with :class:`matplotlib.figure.Figure` directly (no ``pyplot``
 global state or interactive backend is involved; saving uses the Agg canvas.
 
 Units: attention ``q`` weighs squared position errors (m²) against ``r u²`` with ``r = 1``,
-so it is reported per m²; time is in steps of the discretisation (PAPER_NOTES item 9).
+so it is reported per m²; time is in steps of the discretisation (reading note 9,
+docs/reading-notes.md).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 r"""Multi-collision rallies (paper §V-C): the two-layer controller at every collision.
 
-Timeline of one rally (PAPER_NOTES, notation and items 6, 12)
+Timeline of one rally (docs/reading-notes.md, notation and notes 6, 12)
 ------------------------------------------------------------
 Flights alternate between the paddles. In flight ``i`` the *receiving* paddle starts at its
 state ``x[1]`` (the step right after the previous collision), plans with the upper layer
@@ -282,7 +282,8 @@ class _Rallies:
             ball_position=self.ball_y[idx], ball_velocity=self.ball_v[idx],
             attention_dims=None if k == n - 1 else k, max_attention=self.max_attention[idx])
         d_o = self.damping[idx, other]
-        # the idle paddle coasts (PAPER_NOTES item 6): A^t x for t = 0..N, closed form
+        # the idle paddle coasts (reading note 6, docs/reading-notes.md):
+        # A^t x for t = 0..N, closed form
         decay_o, drift_o = decay_and_drift(d_o[:, None], np.arange(n + 1))
         xo_v, xo_p = decay_o * vo[:, None], po[:, None] + drift_o * vo[:, None]
         coords = None

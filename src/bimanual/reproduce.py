@@ -214,7 +214,7 @@ def _table2(out: _Out, results: dict[str, RallyResult]) -> list[str]:
     ref = results["strong-coordination"].totals(12)
     lines = ["# Table II: sum of costs over 12 collisions", "",
              "Ours are computed by `bimanual reproduce` from the shipped scenarios; the "
-             "paper's initial conditions are unknown (PAPER_NOTES item 10), so compare the "
+             "paper's initial conditions are unknown (reading note 10, docs/reading-notes.md), so compare the "
              "ratios (last two columns: relative to strong coordination) rather than the "
              "absolute values.", "",
              "| scenario | attention (ours) | control (ours) | attention (paper) | "
@@ -305,7 +305,7 @@ def _choices(results: dict[str, RallyResult]) -> list[str]:
     """The shipped scenarios' parameters (the paper does not give them)."""
     lines = ["## Choices where the paper is silent", "",
              "The paper's initial conditions, base damping and coordination margins are not "
-             "given (PAPER_NOTES item 10); these are the shipped scenario files "
+             "given (reading note 10, docs/reading-notes.md); these are the shipped scenario files "
              "(`bimanual scenarios`, `docs/scenarios.md`). Absolute costs therefore differ "
              "from Table II; the comparisons between scenarios are what is checked.", "",
              "| scenario | coordination | ε_c (m) | centering | δ left | δ right | ball y, v | "

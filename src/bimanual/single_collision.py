@@ -11,15 +11,15 @@ results by :mod:`bimanual.plotting`.
 * :func:`one_dimensional_cost`, :func:`one_dimensional_closed_form` — all attention on
   ``q_p[N]`` alone (§V-B: 72361 vs 39748 in the paper).
 * :func:`truncation_gap` — the ``k``-dimensional truncation against the full horizon
-  (PAPER_NOTES item 7; the paper uses ``k = 4``).
+  (reading note 7 (docs/reading-notes.md); the paper uses ``k = 4``).
 * :func:`solver_path` — the interior-point iterates in the plane ``(q_p[N-1], q_p[N])``
   (Fig. 4).
 * :func:`single_collision_report` — everything above for Easy and Hard.
 
 The Easy and Hard tasks
 -----------------------
-The paper does not state its initial conditions or the damping (PAPER_NOTES item 10), so the
-two tasks are chosen here. Both use ``N = 10``, ``ε = 0.03`` m, ``r = 1`` and the *same*
+The paper does not state its initial conditions or the damping (reading note 10,
+docs/reading-notes.md), so the two tasks are chosen here. Both use ``N = 10``, ``ε = 0.03`` m, ``r = 1`` and the *same*
 paddle (damping ``δ = 3`` per step, at rest at height 0 m at ``t = 1``); the ball starts
 0.2 m above the paddle in both. Only the ball's vertical velocity differs:
 
@@ -211,7 +211,9 @@ def one_dimensional_closed_form(task: TrackingTask) -> float:
 
 
 def truncation_gap(task: TrackingTask, k: int = 4) -> float:
-    r"""Relative cost gap of the ``k``-dimensional truncation (PAPER_NOTES item 7).
+    r"""Relative cost gap of the ``k``-dimensional truncation.
+
+    See reading note 7 (docs/reading-notes.md).
 
     .. math:: \frac{J_{pA}^{(k)} - J_{pA}^{(N-1)}}{J_{pA}^{(N-1)}}
 
