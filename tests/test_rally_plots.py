@@ -40,7 +40,8 @@ def test_overview_has_two_axes_per_group_and_saves(results, tmp_path):
     fig = plot_rally_overview(results)
     assert len(fig.axes) == 2 * len(DEFAULT_GROUPS)
     cost_axes = fig.axes[0::2]
-    assert all(ax.get_yscale() == "log" for ax in cost_axes)
+    # log, or symmetric log when costs sit below the floor (zeros drawn at 0)
+    assert all(ax.get_yscale() in ("log", "symlog") for ax in cost_axes)
     assert "Fig. 6" in fig._suptitle.get_text()
     path = tmp_path / "fig6.png"
     assert save_figure(fig, path) == str(path)
@@ -76,6 +77,27 @@ def test_zoom_figures(results, tmp_path, names, fig_no):
     path = tmp_path / "zoom.png"
     save_figure(fig, path, dpi=80)
     _assert_png(path)
+
+
+def test_costs_below_the_floor_are_drawn_at_their_value(results):
+    # the coordinated rallies settle at zero attention: a symlog axis shows the zeros at 0
+    # (not lifted to the floor), the floor is drawn, and the legend counts them per hand
+    floor = 1e-6
+    fig = plot_zoom(results, ["low-asymmetry", "high-asymmetry"], first=3, last=12,
+                    attention_floor=floor)
+    ax = fig.axes[0]
+    ys = np.concatenate([np.asarray(line.get_ydata(), float) for line in ax.get_lines()])
+    costs = [c.attention_cost for n in ("low-asymmetry", "high-asymmetry")
+             for c in results[n].collisions if 3 <= c.index <= 12]
+    if min(costs) < floor:
+        assert ax.get_yscale() == "symlog"
+        assert ys.min() == pytest.approx(min(costs), abs=1e-15)
+        assert any(np.allclose(line.get_ydata(), floor) for line in ax.get_lines()
+                   if len(line.get_ydata()) == 2)  # the floor line
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert any("< 1e-6" in t and " of " in t for t in labels)
+    else:
+        assert ax.get_yscale() == "log"
 
 
 def test_plot_errors_name_the_problem(results):

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import os
 import textwrap
+from collections.abc import Callable
 
 import numpy as np
 from matplotlib.animation import PillowWriter
@@ -69,7 +70,8 @@ def _flight_limits(traj: dict[str, np.ndarray], horizon: int, margin: float) -> 
 
 
 def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
-                  max_collisions: int | None = None, dpi: int = 80) -> str:
+                  max_collisions: int | None = None, dpi: int = 80,
+                  progress: Callable[[int, int], None] | None = None) -> str:
     r"""Write a GIF of a rally: paddles, ball and the receiving paddle's attention per step.
 
     Parameters
@@ -84,6 +86,8 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
         Animate only the first ``max_collisions`` flights.
     dpi : int
         Resolution of the frames (the figure is 6.4 x 5.2 in).
+    progress : callable, optional
+        ``progress(frames_done, frames_total)``, called once per flight and at the end.
 
     Returns
     -------
@@ -223,6 +227,8 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
         background = None
         for k in range(n_frames):
             if k % n == 0:
+                if progress is not None:
+                    progress(k, n_frames)
                 draw_background(k // n)
                 background = canvas.copy_from_bbox(fig.bbox)
             canvas.restore_region(background)
@@ -230,4 +236,6 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
             for artist in dynamic:
                 artist.axes.draw_artist(artist) if artist.axes else fig.draw_artist(artist)
             writer.grab_frame()
+    if progress is not None:
+        progress(n_frames, n_frames)
     return path

@@ -45,6 +45,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts are plain: "[default: ...]" and "[random]" stay
 )
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -280,20 +281,56 @@ def _scenario(name: str):
         raise InputError(str(exc)) from None
 
 
-@app.command()
+scenarios_app = typer.Typer(
+    help="List the shipped scenarios (paper §V-C), or print one's TOML file.",
+    no_args_is_help=False, invoke_without_command=True, rich_markup_mode=None)
+app.add_typer(scenarios_app, name="scenarios")
+
+
+@scenarios_app.callback()
 @guarded
-def scenarios() -> None:
-    """List the shipped scenarios (paper §V-C)."""
+def scenarios(
+    ctx: typer.Context,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print the list as JSON: one object with name, description, file.")] =
+    False,
+) -> None:
+    """List the shipped scenarios (paper §V-C); 'bimanual scenarios show NAME' prints one."""
+    if ctx.invoked_subcommand is not None:
+        return
     from rich.table import Table
+    from rich.text import Text
 
     from .scenarios import load_scenario, scenario_names
 
-    table = Table(title="shipped scenarios", title_justify="left")
+    rows = [{"name": n, "description": load_scenario(n).description,
+             "file": f"{n}.toml"} for n in scenario_names()]
+    if as_json:
+        print(dumps(rows))
+        return
+    table = Table(title="shipped scenarios (bimanual scenarios show NAME prints one)",
+                  title_justify="left")
     for name in ("name", "description"):
         table.add_column(name)
-    for n in scenario_names():
-        table.add_row(n, load_scenario(n).description)
+    for row in rows:
+        table.add_row(Text(row["name"]), Text(row["description"]))
     _console().print(table)
+
+
+@scenarios_app.command("show")
+@guarded
+def scenarios_show(
+    name: Annotated[str, typer.Argument(
+        metavar="NAME", help="A shipped scenario name (see 'bimanual scenarios').",
+        show_default=False)],
+) -> None:
+    """Print a shipped scenario's TOML file (copy it to make your own scenario)."""
+    from .scenarios import scenario_names, scenario_text
+
+    if name not in scenario_names():
+        raise InputError(f"scenario: unknown scenario '{name}' (shipped: "
+                         f"{', '.join(scenario_names())})")
+    sys.stdout.write(scenario_text(name))
 
 
 @app.command()
@@ -318,9 +355,21 @@ def rally(
         check_output_file(animate, "--animate", ".gif")
     res = simulate_rally(cfg, collisions=collisions)
     if animate is not None:
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+        from rich.text import Text
+
         from .animation import animate_rally
 
-        animate_rally(res, animate)
+        err = Console(stderr=True)
+        with Progress(TextColumn("animation {task.description}"), BarColumn(),
+                      TextColumn("{task.completed:.0f}/{task.total:.0f} frames"),
+                      TimeElapsedColumn(), console=err, transient=True,
+                      disable=not err.is_terminal) as bar:
+            job = bar.add_task(cfg.name, total=None)
+            animate_rally(res, animate, progress=lambda k, n: bar.update(
+                job, completed=k, total=n))
+        err.print(Text(f"wrote {animate}"))
     if as_json:
         print(dumps(res.to_dict()))
         return

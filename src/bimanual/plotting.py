@@ -142,7 +142,7 @@ def plot_feasible_region(
     n = task.horizon
     ax.set_xlabel(rf"attention $q_p[N-1] = q_p[{n - 1}]$ {_ATT_UNIT}")
     ax.set_ylabel(rf"attention $q_p[N] = q_p[{n}]$ {_ATT_UNIT}")
-    ax.set_title(title or r"Feasible region of eq. (10) in $(q_p[N-1], q_p[N])$")
+    ax.set_title(title or r"Fig. 4: Feasible region of eq. (10) in $(q_p[N-1], q_p[N])$")
     ax.legend(loc="lower right", fontsize=7.5, framealpha=0.92)
     ax.grid(alpha=0.25)
     if own:
@@ -226,7 +226,7 @@ def plot_attention_distribution(
                   fontsize=7.5, framealpha=0.92)
         ax.grid(axis="y", alpha=0.25, which="both" if log else "major")
     if own:
-        fig.suptitle(title or "Attention per time step after solving eq. (10)", fontsize=11)
+        fig.suptitle(title or "Fig. 5: Attention per time step after solving eq. (10)", fontsize=11)
         fig.tight_layout()
     elif title:
         fig.suptitle(title, fontsize=11)

@@ -15,14 +15,18 @@ figure of the ``axes=`` passed to draw into); nothing here simulates.
 
 Collisions are alternately received by the right and the left paddle; each quantity is drawn
 as one line per side (solid circles = left, dashed squares = right) in the scenario's colour.
-Attention costs below ``attention_floor`` (including exact zeros, which a log axis cannot
-show) are drawn as hollow markers on the floor line.
+The attention-cost axis is logarithmic. When some costs fall below ``attention_floor``
+(including exact zeros, which a log axis cannot show), it becomes a symmetric-log axis: log
+above the floor, linear between 0 and the floor, so such costs are drawn at their true value
+(0 at the bottom of the axis) as hollow markers, the floor is drawn and labelled, and the
+legend says how many collisions of each hand sit below it.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -82,6 +86,11 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 150) -> str:
     return path
 
 
+def _sci(x: float) -> str:
+    """``1e-06`` -> ``1e-6`` (short exponent for labels)."""
+    return re.sub(r"e([+-])0*(\d)", r"e\1\2", f"{x:g}").replace("e+", "e")
+
+
 def _color(name: str, k: int) -> str:
     return SCENARIO_COLORS.get(name, _FALLBACK_COLORS[k % len(_FALLBACK_COLORS)])
 
@@ -118,12 +127,12 @@ def _plot_side_lines(ax_cost, ax_move, result: RallyResult, color: str, first: i
         move = np.array([c.paddle_movement for c in rs])
         low = cost < floor
         common = dict(color=color, linestyle=style["linestyle"], linewidth=1.3)
-        ax_cost.plot(i, np.maximum(cost, floor), **common)
+        ax_cost.plot(i, cost, **common)
         ax_cost.plot(i[~low], cost[~low], linestyle="none", marker=style["marker"],
                      markersize=markersize, color=color)
         if low.any():
             any_low = True
-            ax_cost.plot(i[low], np.full(low.sum(), floor), linestyle="none",
+            ax_cost.plot(i[low], cost[low], linestyle="none",
                          marker=style["marker"], markersize=markersize, markerfacecolor="white",
                          markeredgecolor=color)
         ax_move.plot(i, move, marker=style["marker"], markersize=markersize, **common)
@@ -150,11 +159,22 @@ def _mark_end(ax_cost, ax_move, result: RallyResult, color: str, first: int,
 
 
 def _style_axes(ax_cost, ax_move, floor: float, first: int, last_index: int) -> None:
-    ax_cost.set_yscale("log")
     lowest = min((float(np.min(line.get_ydata())) for line in ax_cost.get_lines()
                   if len(line.get_ydata())), default=floor)
-    if lowest <= floor:
-        ax_cost.axhline(floor, color="0.6", linestyle=":", linewidth=0.8)
+    highest = max((float(np.max(line.get_ydata())) for line in ax_cost.get_lines()
+                   if len(line.get_ydata())), default=floor)
+    if lowest < floor:
+        # log above the floor, linear in [0, floor]: zeros are drawn at 0, not hidden
+        ax_cost.set_yscale("symlog", linthresh=floor, linscale=0.6)
+        ax_cost.axhline(floor, color="0.45", linestyle=":", linewidth=1.0)
+        ax_cost.annotate(f"floor {_sci(floor)}: log scale above, linear below (0 at the bottom)",
+                         xy=(1.0, floor), xycoords=("axes fraction", "data"),
+                         xytext=(-3, 3), textcoords="offset points", ha="right", va="bottom",
+                         fontsize=7, color="0.3")
+        ax_cost.set_ylim(bottom=0.0, top=max(highest, floor) * 3)
+    else:
+        ax_cost.set_yscale("log")
+        ax_cost.set_ylim(bottom=lowest / 4)
     ax_cost.set_ylabel(r"attention cost $\mathbf{q}_p^\top\mathbf{q}_p$" + "\n(dimensionless)",
                        fontsize=8.5)
     ax_cost.grid(which="major", alpha=0.3)
@@ -165,12 +185,11 @@ def _style_axes(ax_cost, ax_move, floor: float, first: int, last_index: int) -> 
     ax_move.grid(alpha=0.3)
     ax_move.tick_params(labelsize=8)
     ax_move.set_xlim(first - 0.7, last_index + 0.7)
-    ax_cost.set_ylim(bottom=max(lowest, floor) / 4)
 
 
 def _floor_handle(floor: float) -> Line2D:
     return Line2D([], [], color="0.25", marker="o", linestyle="none", markerfacecolor="white",
-                  label=f"cost < {floor:g} (drawn at floor)")
+                  label=f"cost < {_sci(floor)} (drawn at its value, linear part of the axis)")
 
 
 def _legend(ax, names: Sequence[str], colors: Sequence[str], floor: float | None,
@@ -266,7 +285,7 @@ def plot_rally_overview(
         ax_cost.set_title(gtitle, fontsize=10, loc="left", fontweight="bold")
         _legend(ax_cost, names, colors, attention_floor if any_low else None)
     if own or title:
-        fig.suptitle(title or "Fig. 6 - attention cost and paddle movement over a rally (§V-C)",
+        fig.suptitle(title or "Fig. 6: Attention cost and paddle movement over a rally (§V-C)",
                      fontsize=12)
     return fig
 
@@ -321,9 +340,9 @@ def plot_zoom(
     own = axes is None
     if title is None and own:
         if any("asymmetry" in n for n in names):
-            title = f"Fig. 7 - right-handedness, collisions i = {first}...{last}"
+            title = f"Fig. 7: Right-handedness, collisions i = {first}...{last}"
         elif any("centering" in n for n in names):
-            title = f"Fig. 8 - centering, collisions i = {first}...{last}"
+            title = f"Fig. 8: Centering, collisions i = {first}...{last}"
         else:
             title = f"Collisions i = {first}...{last}"
     if own:
@@ -346,7 +365,9 @@ def plot_zoom(
         for side, style in SIDE_STYLES.items():
             costs = [c.attention_cost for c in _window(res, first, last) if c.side == side
                      and math.isfinite(c.paddle_movement)]
-            mean = f"mean {np.mean(costs):.3g}" if costs else "no collisions"
+            below = sum(c < attention_floor for c in costs)
+            mean = (f"mean {np.mean(costs):.3g}; {below} of {len(costs)} < {_sci(attention_floor)}"
+                    if costs else "no collisions")
             handles.append(Line2D([], [], color=color, label=f"{_label(name)}, {side} ({mean})",
                                   **style))
     _style_axes(ax_cost, ax_move, attention_floor, first, last)

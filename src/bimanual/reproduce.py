@@ -7,7 +7,6 @@ collision results, the figures, the robustness study, the report, the animations
 
 from __future__ import annotations
 
-import base64
 import contextlib
 import csv
 import hashlib
@@ -257,50 +256,6 @@ def single_collision_claims(report) -> list[Claim]:
     return out
 
 
-def _img(out: _Out, name: str) -> str:
-    p = out / name
-    if not p.exists():
-        return ""
-    data = base64.b64encode(p.read_bytes()).decode()
-    return f'<img alt="{name}" src="data:image/png;base64,{data}" style="max-width:100%">'
-
-
-def _md_to_html(lines: list[str]) -> str:
-    """Just enough Markdown for the report: headings, pipe tables, paragraphs, code."""
-    import html as _html
-    import re
-
-    def inline(t: str) -> str:
-        t = _html.escape(t)
-        t = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
-        return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
-
-    out, table = [], []
-
-    def flush():
-        if table:
-            rows = [r for r in table if not set(r.replace("|", "").strip()) <= set("-: ")]
-            cells = [[c.strip() for c in r.strip().strip("|").split("|")] for r in rows]
-            head = "".join(f"<th>{inline(c)}</th>" for c in cells[0])
-            body = "".join("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>"
-                           for r in cells[1:])
-            out.append(f"<table><tr>{head}</tr>{body}</table>")
-            table.clear()
-
-    for ln in lines:
-        if ln.startswith("|"):
-            table.append(ln)
-            continue
-        flush()
-        if ln.startswith("#"):
-            level = len(ln) - len(ln.lstrip("#"))
-            out.append(f"<h{level + 1}>{inline(ln.lstrip('#').strip())}</h{level + 1}>")
-        elif ln.strip():
-            out.append(f"<p>{inline(ln)}</p>")
-    flush()
-    return "\n".join(out)
-
-
 def _choices(results: dict[str, RallyResult]) -> list[str]:
     """The shipped scenarios' parameters (the paper does not give them)."""
     lines = ["## Choices where the paper is silent", "",
@@ -319,35 +274,63 @@ def _choices(results: dict[str, RallyResult]) -> list[str]:
     return lines + [""]
 
 
-def _report(out: _Out, claims: list[Claim], figures: list[str], extra: list[str]) -> list[str]:
-    held = sum(c.held for c in claims)
+#: The report's figures in order: (file, number, title). The number and title are the same in
+#: the PNG's own title, in REPORT.md and in report.html ("Fig. N: title").
+FIGURES: tuple[tuple[str, int, str], ...] = (
+    ("fig4_feasible_region.png", 4,
+     "Feasible region of eq. (10) for the Hard task, with the solver's path (§V-B)"),
+    ("fig5_attention.png", 5, "Attention per time step after solving eq. (10) (§V-B)"),
+    ("fig6_rallies.png", 6, "Attention cost and paddle movement over a rally (§V-C)"),
+    ("fig7_handedness.png", 7, "Right-handedness, collisions i = 11...40 (§V-C)"),
+    ("fig8_centering.png", 8, "Centering, collisions i = 11...40 (§V-C)"),
+    ("handedness_centering.png", 9,
+     "Handedness x centering: the asymmetry-centering sweep grid (not in the paper)"),
+)
+
+
+def _figure(name: str):
+    from .report_render import Figure
+
+    for file, number, title in FIGURES:
+        if file == name:
+            return Figure(file, number, title)
+    raise KeyError(name)
+
+
+def _fig_title(name: str) -> str:
+    return _figure(name).caption
+
+
+def _report(out: _Out, claims: list[Claim], figures: list[str], extra: list[str],
+            animations: list[str] = ()) -> list[str]:
+    """Write ``REPORT.md`` and ``report.html`` (Markdown via markdown-it-py, page via a
+    Jinja2 template with autoescaping, figures embedded, GIFs linked when they exist)."""
+    from .report_render import md_cell, render_report_html, verdict
+
+    figs = [_figure(f) for f in figures]
+    labels = {f.file: f"Fig. {f.number}" for f in figs}
+    held = sum(verdict(c.held)[0] == "held" for c in claims)
     md = ["# bimanual: reproduction report", "",
           f"{held} of {len(claims)} claims of the paper held in this run. Every number below "
           "was computed by `bimanual reproduce`; thresholds are defined in "
           "`bimanual.claims`.", "",
-          "| | claim | section | verdict | evidence | figure |", "|---|---|---|---|---|---|"]
+          "| | claim | section | verdict | evidence | figure |", "|---:|---|---|---|---|---|"]
     for i, c in enumerate(claims, 1):
-        md.append(f"| {i} | {c.text} | {c.section} | {'**held**' if c.held else '**not held**'}"
-                  f" | {c.evidence} | {c.figure} |")
-    md += ["", "## Table II", "", (out / "table2.md").read_text().split("\n", 2)[2], ""]
-    md += extra
-    md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
+        fig = f"{labels[c.figure]} (`{c.figure}`)" if c.figure in labels else md_cell(c.figure)
+        md.append(f"| {i} | {md_cell(c.text)} | {md_cell(c.section)} | "
+                  f"**{verdict(c.held)[0]}** | {md_cell(c.evidence)} | {fig} |")
+    sections = ["## Table II", "", (out / "table2.md").read_text().split("\n", 2)[2], ""]
+    sections += list(extra)
+    md += [""] + sections
+    md += ["## Figures", ""]
+    for f in figs:
+        md += [f"**{f.caption}** (`{f.file}`)", "", f"![{f.caption}]({f.file})", ""]
+    anims = [a for a in animations if (out / a).is_file()]
+    md += ["## Animations", ""]
+    md += ([f"- [{Path(a).stem}]({a})" for a in anims] if anims else
+           ["Not written in this run (`--no-animations`)."])
     out.text("REPORT.md", "\n".join(md) + "\n")
-    rows = "".join(
-        f"<tr><td>{i}</td><td>{c.text}</td><td>{c.section}</td>"
-        f"<td class={'ok' if c.held else 'no'}>{'held' if c.held else 'not held'}</td>"
-        f"<td>{c.evidence}</td><td>{c.figure}</td></tr>" for i, c in enumerate(claims, 1))
-    table = (out / "table2.md").read_text().split("\n")[2:]
-    figs = "".join(f"<h3>{f}</h3>{_img(out, f)}" for f in figures)
-    html = f"""<!doctype html><html><head><meta charset="utf-8"><title>bimanual report</title>
-<style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}}
-table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #ccc;padding:4px 8px}}
-th{{background:#f2f2f2}}.ok{{background:#d9f2d9}}.no{{background:#f8d7d7}}</style></head><body>
-<h1>bimanual: reproduction report</h1><p>{held} of {len(claims)} claims held.</p>
-<table><tr><th>#</th><th>claim</th><th>section</th><th>verdict</th><th>evidence</th>
-<th>figure</th></tr>{rows}</table><h2>Table II</h2>{_md_to_html(table)}
-{_md_to_html(extra)}<h2>Figures</h2>{figs}</body></html>"""
-    out.text("report.html", html)
+    out.text("report.html", render_report_html(out.root, claims, figs, sections, anims))
     return ["REPORT.md", "report.html"]
 
 
@@ -415,7 +398,8 @@ def _handedness_centering(out: _Out) -> str | None:
 
     df = pd.DataFrame(rows)
     fig = plot_heatmaps(df, "left.damping", "coordination.centering",
-                        title="Handedness x centering (strong coordination, 40 collisions)")
+                        title=_fig_title("handedness_centering.png")
+                        + "\nstrong coordination, 40 collisions, right hand at damping 1 /step")
     name = "handedness_centering.png"
     out.figure(name, fig)
     with out.writing("handedness_centering.csv") as tmp:
@@ -476,19 +460,22 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     out.text("single_collision.json", _json(report.as_dict()))
     claims += single_collision_claims(report)
     figures = []
-    out.figure("fig4_feasible_region.png", plot_feasible_region(hard_task()))
-    out.figure("fig5_attention.png", plot_attention_distribution(report))
+    out.figure("fig4_feasible_region.png", plot_feasible_region(
+        hard_task(), title=_fig_title("fig4_feasible_region.png")))
+    out.figure("fig5_attention.png", plot_attention_distribution(
+        report, title=_fig_title("fig5_attention.png")))
     figures += ["fig4_feasible_region.png", "fig5_attention.png"]
 
     say("rally figures", 0.4)
     claims += rally_claims(results)
     from .rally_plots import plot_rally_overview, plot_zoom
 
-    out.figure("fig6_rallies.png", plot_rally_overview(results))
+    out.figure("fig6_rallies.png", plot_rally_overview(
+        results, title=_fig_title("fig6_rallies.png")))
     out.figure("fig7_handedness.png", plot_zoom(results, ["low-asymmetry", "high-asymmetry"],
-                                                title="Fig. 7: handedness, i = 11..40"))
+                                                title=_fig_title("fig7_handedness.png")))
     out.figure("fig8_centering.png", plot_zoom(results, ["low-centering", "high-centering"],
-                                               title="Fig. 8: centering, i = 11..40"))
+                                               title=_fig_title("fig8_centering.png")))
     figures += ["fig6_rallies.png", "fig7_handedness.png", "fig8_centering.png"]
 
     extra: list[str] = _choices(results)
@@ -544,7 +531,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         extra += ["## Handedness x centering", "",
                   f"Computed on the fly: the grid of the shipped sweep `asymmetry-centering` "
                   f"(left-hand damping 1.0-4.0 with the right hand at 1.0, centering "
-                  f"0.5-1.0, strong coordination, 40 collisions), see `{hm}`.", ""]
+                  f"0.5-1.0, strong coordination, 40 collisions), see Fig. 9 (`{hm}`).", ""]
     files += _report(out, claims, figures, extra)
     files += figures
     if animations:
@@ -555,5 +542,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
             with out.writing(f"animations/{name}.gif") as tmp:
                 animate_rally(r, tmp)
             files.append(f"animations/{name}.gif")
+        gifs = [f"animations/{name}.gif" for name in results]
+        _report(out, claims, figures, extra, gifs)  # again, now with the GIFs beside it
     say("done", 1.0)
     return ReproduceSummary(root, tuple(claims), tuple(files), time.perf_counter() - t0)

@@ -12,7 +12,34 @@ import math
 
 import numpy as np
 
-__all__ = ["plot_heatmaps", "default_axes"]
+__all__ = ["AXIS_LABELS", "axis_label", "plot_heatmaps", "default_axes"]
+
+#: Axis labels with units for the swept keys (see docs/sweeps.md); other keys are shown as
+#: they are written in the sweep file.
+AXIS_LABELS: dict[str, str] = {
+    "scenario": "scenario",
+    "left.damping": "left-hand damping δ_L (1/step)",
+    "right.damping": "right-hand damping δ_R (1/step)",
+    "left.control_penalty": "left-hand control penalty r_L (dimensionless)",
+    "right.control_penalty": "right-hand control penalty r_R (dimensionless)",
+    "left.position": "left paddle start position (m)",
+    "right.position": "right paddle start position (m)",
+    "left.velocity": "left paddle start velocity (m/step)",
+    "right.velocity": "right paddle start velocity (m/step)",
+    "ball.position": "ball start position (m)",
+    "ball.velocity": "ball start velocity (m/step)",
+    "coordination.centering": "centering fraction c (dimensionless)",
+    "coordination.margin": "coordination margin ε_c (m)",
+    "margin": "hit margin ε (m)",
+    "horizon": "steps per flight N",
+    "attention_dims": "free attention entries k",
+    "max_attention": "attention bound per entry (dimensionless)",
+}
+
+
+def axis_label(key: str, labels: dict[str, str] | None = None) -> str:
+    """Readable label (with units) of a swept key; the key itself when none is known."""
+    return {**AXIS_LABELS, **(labels or {})}.get(key, key)
 
 _MAX_LEVELS = 25  # more distinct values than this are binned
 _BINS = 10
@@ -74,7 +101,7 @@ def _grid(df, x: str, y: str, value: np.ndarray):
     return mean, count, (xl, xb), (yl, yb)
 
 
-def _panel(fig, ax, mean, xs, ys, x, y, title, cmap, norm, fmt, cbar_label):
+def _panel(fig, ax, mean, xs, ys, x, y, title, cmap, norm, fmt, cbar_label, labels=None):
     import matplotlib.pyplot as plt
 
     (xl, xb), (yl, yb) = xs, ys
@@ -85,8 +112,8 @@ def _panel(fig, ax, mean, xs, ys, x, y, title, cmap, norm, fmt, cbar_label):
     ax.set_xticks(range(len(xl)), xl, rotation=45 if len(xl) > 8 else 0, ha="right"
                   if len(xl) > 8 else "center")
     ax.set_yticks(range(len(yl)), yl)
-    ax.set_xlabel(x + (" (bin centre)" if xb else ""))
-    ax.set_ylabel(y + (" (bin centre)" if yb else ""))
+    ax.set_xlabel(axis_label(x, labels) + (", bin centre" if xb else ""))
+    ax.set_ylabel(axis_label(y, labels) + (", bin centre" if yb else ""))
     ax.set_title(title)
     fig.colorbar(im, ax=ax, label=cbar_label)
     if len(xl) <= _ANNOTATE and len(yl) <= _ANNOTATE:
@@ -99,7 +126,7 @@ def _panel(fig, ax, mean, xs, ys, x, y, title, cmap, norm, fmt, cbar_label):
 
 
 def plot_heatmaps(df, x: str, y: str, attention: str = "attention_total", title: str = "",
-                  axes=None):
+                  axes=None, labels: dict[str, str] | None = None):
     """Heatmaps of mean total attention (log colour) and survival fraction over ``x`` × ``y``.
 
     Parameters
@@ -115,6 +142,8 @@ def plot_heatmaps(df, x: str, y: str, attention: str = "attention_total", title:
     axes : sequence of two matplotlib.axes.Axes, optional
         Draw the attention and survival heatmaps into these (their colour bars are added
         beside them; the figure's layout is left alone). By default a new figure is made.
+    labels : dict of str to str, optional
+        Axis labels by key, over :data:`AXIS_LABELS` (readable names with units).
 
     Returns
     -------
@@ -159,9 +188,10 @@ def plot_heatmaps(df, x: str, y: str, attention: str = "attention_total", title:
     n_cell = int(np.nanmedian(np.where(count > 0, count, np.nan))) if count.any() else 0
     _panel(fig, a1, np.where(att > 0, att, np.nan), xs, ys, x, y,
            f"mean {attention.replace('_', ' ')} (log colour)", "magma", norm,
-           _short, "sum of q_p'q_p over the rally")
+           _short, r"sum of $\mathbf{q}_p^\top\mathbf{q}_p$ over the rally (dimensionless)",
+           labels)
     _panel(fig, a2, surv, xs, ys, x, y, "survival fraction (ended completed)", "viridis",
-           Normalize(0, 1), lambda v: f"{v:.2f}", "fraction of rallies")
+           Normalize(0, 1), lambda v: f"{v:.2f}", "fraction of rallies", labels)
     if own or title:
         fig.suptitle(title or f"{len(df)} points, ~{n_cell} per cell (mean over other axes)")
     return fig

@@ -22,7 +22,7 @@ from ..attention.problems import MAX_HORIZON
 from ..rally import PaddleConfig, RallyConfig
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "shipped_scenarios",
-           "scenario_names", "PAPER_ORDER"]
+           "scenario_names", "scenario_text", "PAPER_ORDER"]
 
 #: The seven cases of Table II, in the paper's order.
 PAPER_ORDER = ("no-coordination", "weak-coordination", "strong-coordination", "low-asymmetry",
@@ -156,6 +156,13 @@ def scenario_names() -> list[str]:
 def _probe(source: str) -> bool:
     probe_path(source, ScenarioError)  # a name too long, a link loop: one line
     return False
+
+
+def scenario_text(name: str) -> str:
+    """The TOML text of a shipped scenario, comments included (``bimanual scenarios show``)."""
+    if name not in scenario_names():
+        raise ScenarioError(f"unknown scenario '{name}' (shipped: {', '.join(scenario_names())})")
+    return (_shipped_dir() / f"{name}.toml").read_text(encoding="utf-8")
 
 
 def load_scenario(name_or_path: str | Path) -> RallyConfig:

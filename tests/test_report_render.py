@@ -1,0 +1,131 @@
+"""The reproduction report: Markdown via markdown-it-py, HTML via Jinja2 (autoescaped),
+self-contained and well-formed."""
+
+from __future__ import annotations
+
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure as MplFigure
+
+from bimanual.claims import Claim
+from bimanual.report_render import Figure, markdown_to_html, md_cell, render_report_html
+
+VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source",
+        "track", "wbr"}
+
+
+class StrictChecker(HTMLParser):
+    """Every non-void element closed in order; collects the URLs the page refers to."""
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.stack: list[str] = []
+        self.errors: list[str] = []
+        self.urls: list[tuple[str, str]] = []
+        self.ids: set[str] = set()
+        self.doctype = False
+
+    def handle_decl(self, decl: str) -> None:
+        self.doctype |= decl.lower() == "doctype html"
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if "id" in a:
+            if a["id"] in self.ids:
+                self.errors.append(f"duplicate id {a['id']}")
+            self.ids.add(a["id"])
+        for key in ("src", "href"):
+            if key in a:
+                self.urls.append((tag, a[key]))
+        if tag not in VOID:
+            self.stack.append(tag)
+
+    def handle_startendtag(self, tag, attrs):
+        self.handle_starttag(tag, attrs)
+        if tag not in VOID:
+            self.stack.pop()
+
+    def handle_endtag(self, tag):
+        if tag in VOID:
+            return
+        if not self.stack or self.stack[-1] != tag:
+            self.errors.append(f"</{tag}> closes {self.stack[-1] if self.stack else 'nothing'}")
+            return
+        self.stack.pop()
+
+
+def check_self_contained(path: Path) -> StrictChecker:
+    """Parse ``path`` strictly; every URL is a data: URI, an in-page anchor or an existing
+    relative file (no http(s), no absolute paths)."""
+    p = StrictChecker()
+    p.feed(path.read_text(encoding="utf-8"))
+    p.close()
+    assert p.doctype, "no <!doctype html>"
+    assert not p.errors, p.errors
+    assert not p.stack, f"unclosed elements: {p.stack}"
+    for tag, url in p.urls:
+        if url.startswith("data:"):
+            assert re.match(r"data:image/(png|gif|svg\+xml);base64,[A-Za-z0-9+/=]+$", url)
+        elif url.startswith("#"):
+            assert url[1:] in p.ids, f"anchor {url} has no target"
+        else:
+            assert not re.match(r"^[a-z]+:|^/", url), f"external or absolute URL: {url}"
+            assert (path.parent / url).is_file(), f"<{tag}> refers to missing file {url}"
+    return p
+
+
+def _png(path: Path) -> None:
+    fig = MplFigure(figsize=(2, 1))
+    fig.subplots().plot(np.arange(3))
+    fig.savefig(path, dpi=30)
+
+
+def test_md_cell_keeps_pipes_and_alignment():
+    text = "\n".join(["| claim | value |", "|---|---:|",
+                      f"| {md_cell('|E| <= eps and a*b [x]')} | 1.5 |"])
+    html = markdown_to_html(text)
+    assert html.count("<td") == 2  # the | of |E| did not split the row
+    assert "|E| &lt;= eps and a*b [x]" in html
+    assert 'style="text-align:right"' in html
+
+
+def test_raw_html_in_markdown_is_escaped():
+    html = markdown_to_html("a <script>alert(1)</script> b")
+    assert "<script>" not in html and "&lt;script&gt;" in html
+
+
+def test_rendered_page_is_self_contained_and_escaped(tmp_path):
+    _png(tmp_path / "fig4_x.png")
+    (tmp_path / "animations").mkdir()
+    _png(tmp_path / "animations" / "strong.gif")  # any file: only linked, never parsed
+    claims = [Claim("k1", "V-B", "Attention <b>at</b> the end & |E| small.", True,
+                    "share 0.9", "fig4_x.png"),
+              Claim("k2", "V-C", "Another claim.", False, "ratio 0.5", "")]
+    md = ["## Table II", "", "| a | b |", "|---|---:|", "| x | 1 |", "",
+          "## Notes", "", "Some `code` and **bold**."]
+    html = render_report_html(tmp_path, claims, [Figure("fig4_x.png", 4, "A figure")], md,
+                              ["animations/strong.gif", "animations/missing.gif"])
+    out = tmp_path / "report.html"
+    out.write_text(html)
+    p = check_self_contained(out)
+    assert "Attention &lt;b&gt;at&lt;/b&gt; the end &amp; |E| small." in html  # autoescaped
+    assert "Fig. 4: A figure" in html
+    assert ("a", "animations/strong.gif") in p.urls
+    assert not any("missing.gif" in u for _, u in p.urls)
+    assert 'class="held"' in html and 'class="not-held"' in html
+    assert 'style="text-align:right"' in html
+
+
+def test_checker_rejects_external_and_broken(tmp_path):
+    bad = tmp_path / "bad.html"
+    bad.write_text('<!doctype html><html><body><img src="https://example.org/x.png">'
+                   "</body></html>")
+    with pytest.raises(AssertionError):
+        check_self_contained(bad)
+    bad.write_text("<!doctype html><html><body><p><b>x</p></b></body></html>")
+    with pytest.raises(AssertionError):
+        check_self_contained(bad)
