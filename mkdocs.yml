@@ -56,6 +56,9 @@ markdown_extensions:
   - pymdownx.arithmatex:
       generic: true
 
+extra_css:
+  - stylesheets/extra.css
+
 plugins:
   - search
   - markdown-exec

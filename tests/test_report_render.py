@@ -129,3 +129,63 @@ def test_checker_rejects_external_and_broken(tmp_path):
     bad.write_text("<!doctype html><html><body><p><b>x</p></b></body></html>")
     with pytest.raises(AssertionError):
         check_self_contained(bad)
+
+
+# ---------------------------------------------------------------- the real report
+
+
+@pytest.fixture(scope="module")
+def report_dir(tmp_path_factory):
+    """``reproduce`` without the robustness study; animations replaced by a tiny GIF writer
+    (the real animation is tested in test_rally_plots.py), so the GIF links are exercised."""
+    from PIL import Image
+
+    import bimanual.animation as animation
+    from bimanual.reproduce import reproduce
+
+    def tiny_gif(result, path, **kw):
+        Image.new("P", (8, 8)).save(path, format="GIF")
+        return str(path)
+
+    out = tmp_path_factory.mktemp("rep")
+    mp = pytest.MonkeyPatch()
+    mp.setattr(animation, "animate_rally", tiny_gif)
+    try:
+        summary = reproduce(out, animations=True, robustness_count=0)
+    finally:
+        mp.undo()
+    return out, summary
+
+
+def test_report_html_is_self_contained_and_well_formed(report_dir):
+    out, summary = report_dir
+    page = out / "report.html"
+    p = check_self_contained(page)
+    gifs = sorted(u for t, u in p.urls if t == "img" and u.endswith(".gif"))
+    assert gifs == sorted(f for f in summary.files if f.endswith(".gif"))
+    assert len(gifs) == 7
+    pngs = [u for t, u in p.urls if t == "img" and u.startswith("data:image/png")]
+    assert len(pngs) == sum(f.endswith(".png") for f in summary.files)
+
+
+def test_report_titles_and_tables(report_dir):
+    out, summary = report_dir
+    html = (out / "report.html").read_text()
+    captions = re.findall(r"<figcaption>(.*?)</figcaption>", html)
+    figs = [c for c in captions if c.startswith("Fig.")]
+    assert figs and all(re.match(r"Fig\. \d+: \S", c) for c in figs)
+    numbers = [int(re.match(r"Fig\. (\d+)", c).group(1)) for c in figs]
+    assert numbers == sorted(numbers) and len(set(numbers)) == len(numbers)
+    # Table II keeps its right-aligned number columns; every row has the header's cells
+    table = html[html.index('id="table-ii"'):]
+    table = table[:table.index("</table>")]
+    assert 'style="text-align:right"' in table
+    rows = re.findall(r"<tr>(.*?)</tr>", table, flags=re.S)
+    cells = {len(re.findall(r"<t[hd][ >]", r)) for r in rows}
+    assert cells == {7}
+    # one verdict per claim, escaped text
+    assert html.count('<td class="held">') + html.count('<td class="not-held">') \
+        + html.count('<td class="undecided">') == len(summary.claims)
+    md = (out / "REPORT.md").read_text()
+    assert "## Animations" in md and "(animations/strong-coordination.gif)" in md
+    assert all(f"![Fig. {n}: " in md for n in numbers)

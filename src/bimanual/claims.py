@@ -3,7 +3,7 @@
 Each check takes results (never re-simulates, except :func:`robustness`, which runs the
 random initial conditions) and returns a :class:`Claim` with a verdict and the evidence in
 numbers. The thresholds that turn a trend into a verdict are defined here, once, and
-documented in ``docs/claims.md``:
+documented in ``docs/paper-mapping.md`` (section d):
 
 * *converges*: the attention cost of the last 10 collisions varies by less than 5 % of its
   mean (or is below 1e-6);

@@ -133,6 +133,8 @@ def render_report_html(out: Path, claims: Sequence, figures: Sequence[Figure],
         rows.append({"text": c.text, "section": c.section, "verdict": label, "css": css,
                      "evidence": c.evidence, "figure": c.figure,
                      "figure_id": fig.id if fig else "",
+                     "figure_file": c.figure if (c.figure and not fig
+                                                 and (out / c.figure).is_file()) else "",
                      "figure_label": f"Fig. {fig.number}" if fig else ""})
     figs = [{"id": f.id, "caption": f.caption, "file": f.file, "src": _data_uri(out / f.file)}
             for f in figures if (out / f.file).is_file()]

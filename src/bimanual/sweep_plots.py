@@ -103,6 +103,8 @@ def _grid(df, x: str, y: str, value: np.ndarray):
 
 def _panel(fig, ax, mean, xs, ys, x, y, title, cmap, norm, fmt, cbar_label, labels=None):
     import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+    from matplotlib.ticker import FuncFormatter
 
     (xl, xb), (yl, yb) = xs, ys
     masked = np.ma.masked_invalid(mean)
@@ -115,7 +117,12 @@ def _panel(fig, ax, mean, xs, ys, x, y, title, cmap, norm, fmt, cbar_label, labe
     ax.set_xlabel(axis_label(x, labels) + (", bin centre" if xb else ""))
     ax.set_ylabel(axis_label(y, labels) + (", bin centre" if yb else ""))
     ax.set_title(title)
-    fig.colorbar(im, ax=ax, label=cbar_label)
+    cb = fig.colorbar(im, ax=ax, label=cbar_label)
+    vmin, vmax = getattr(norm, "vmin", None), getattr(norm, "vmax", None)
+    if isinstance(norm, LogNorm) and vmin and vmax and vmax / vmin < 100:
+        plain = FuncFormatter(lambda v, _pos: f"{v:.3g}")  # 9, 10, 20 rather than 9x10^0
+        cb.ax.yaxis.set_major_formatter(plain)
+        cb.ax.yaxis.set_minor_formatter(plain)
     if len(xl) <= _ANNOTATE and len(yl) <= _ANNOTATE:
         for (i, j), v in np.ndenumerate(mean):
             if math.isfinite(v):
