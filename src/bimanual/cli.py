@@ -239,7 +239,7 @@ def _batch_table(solved: Any) -> None:
     _console().print(out)
 
 
-@app.command()
+@app.command(short_help="Solve the tracking attention problem (eq. 10) for TASK.")
 @guarded
 def track(
     task: Annotated[str, typer.Argument(
