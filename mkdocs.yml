@@ -85,3 +85,4 @@ validation:
     not_found: warn
     absolute_links: warn
     unrecognized_links: warn
+    anchors: warn

@@ -356,17 +356,22 @@ def rally(
     res = simulate_rally(cfg, collisions=collisions)
     if animate is not None:
         from rich.console import Console
-        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+        )
         from rich.text import Text
 
         from .animation import animate_rally
 
         err = Console(stderr=True)
         with Progress(TextColumn("animation {task.description}"), BarColumn(),
-                      TextColumn("{task.completed:.0f}/{task.total:.0f} frames"),
-                      TimeElapsedColumn(), console=err, transient=True,
-                      disable=not err.is_terminal) as bar:
-            job = bar.add_task(cfg.name, total=None)
+                      MofNCompleteColumn(), TextColumn("frames"), TimeElapsedColumn(),
+                      console=err, transient=True, disable=not err.is_terminal) as bar:
+            job = bar.add_task(cfg.name, total=len(res.trajectory["t"]))
             animate_rally(res, animate, progress=lambda k, n: bar.update(
                 job, completed=k, total=n))
         err.print(Text(f"wrote {animate}"))
