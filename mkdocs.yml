@@ -29,9 +29,11 @@ nav:
   - Reading the paper:
       - Reading notes: reading-notes.md
       - Paper mapping: paper-mapping.md
-  - Formats:
+  - Formats and interfaces:
       - Scenarios and tasks: scenarios.md
       - Sweeps: sweeps.md
+      - The environment (Gymnasium): environment.md
+      - Tables (pandas, Jupyter): tables.md
   - API reference:
       - bimanual: reference/index.md
       - Upper layer (attention): reference/attention.md
@@ -40,6 +42,7 @@ nav:
       - Sweeps: reference/sweeps.md
       - Claims and reproduce: reference/reproduce.md
       - Figures: reference/plotting.md
+      - Environment: reference/envs.md
       - Command line: reference/cli.md
 
 markdown_extensions:
