@@ -89,12 +89,14 @@ def test_version_is_defined_once():
 
 
 def test_no_document_refers_outside_the_repository():
-    # reading notes live in docs/reading-notes.md; nothing points at ../shared
+    # reading notes live in docs/reading-notes.md; nothing points at the notes file or the
+    # folder outside the repository (the strings are split so this test does not match them)
+    outside_notes, outside_dir = "PAPER_" + "NOTES", "../" + "shared"
     checked = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md")),
                *sorted((ROOT / "src" / "bimanual").rglob("*.toml"))]
     for path in checked:
         text = path.read_text(encoding="utf-8")
-        assert "PAPER_NOTES" not in text and "../shared" not in text, path
+        assert outside_notes not in text and outside_dir not in text, path
     notes = (ROOT / "docs" / "reading-notes.md").read_text()
     for n in range(1, 13):
         assert f"### {n}. " in notes
