@@ -32,6 +32,7 @@ nav:
   - Formats and interfaces:
       - Scenarios and tasks: scenarios.md
       - Sweeps: sweeps.md
+      - Batch input and output: batch-io.md
       - The environment (Gymnasium): environment.md
       - Tables (pandas, Jupyter): tables.md
   - API reference:
