@@ -33,6 +33,7 @@ nav:
       - Scenarios and tasks: scenarios.md
       - Sweeps: sweeps.md
       - Batch input and output: batch-io.md
+      - Limits and bad input: limits.md
       - The environment (Gymnasium): environment.md
       - Tables (pandas, Jupyter): tables.md
   - API reference:
