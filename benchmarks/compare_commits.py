@@ -33,8 +33,10 @@ one run to the next). The first run for a commit compiles its solver, a few minu
 **Reports**: per set the number of tasks, status changes, tasks worse / better by more
 than 1e-9 (relative objective, both optimal, denominator ``max(|J_old|, 1e-12)``) and the
 largest relative objective difference; every status change with its task; the speed
-ratio ``old / current`` per set and in total (medians of ``--reps`` runs, the two versions
-interleaved set by set, alternating which goes first). With ``--gc-ab`` also the effect of
+ratio ``old / current`` per set and in total, by wall time and by process CPU time (medians
+of ``--reps`` runs, the two versions interleaved set by set, alternating which goes first;
+on a shared host use ``--reps 5`` or more and read the CPU-time ratios: with one rep the same
+solver on both sides gave wall ratios from 0.68 to 1.42 per set here). With ``--gc-ab`` also the effect of
 pausing the cyclic garbage collector in ``simulate_rallies`` (this tree only).
 """
 
@@ -379,6 +381,7 @@ def compare_speed(old: ModuleType, sets: list[TaskSet], reps: int) -> dict:
                                      for lo in range(0, len(ts), CHUNK)]
                            for pkg in (old, current)}
     times = {ts.name: {"old": [], "current": []} for ts in sets}
+    cpu = {ts.name: {"old": [], "current": []} for ts in sets}
     for rep in range(reps):
         for j, ts in enumerate(sets):
             order = [("old", old), ("current", current)]
@@ -387,24 +390,32 @@ def compare_speed(old: ModuleType, sets: list[TaskSet], reps: int) -> dict:
             for label, pkg in order:
                 solve_arrays = _sub(pkg, "attention.batch").solve_arrays
                 chunks = inputs[ts.name][id(pkg)]
-                t0 = time.perf_counter()
+                c0, t0 = time.process_time(), time.perf_counter()
                 for ta, ca in chunks:
                     solve_arrays(ta, ca)
                 times[ts.name][label].append(time.perf_counter() - t0)
+                cpu[ts.name][label].append(time.process_time() - c0)
     rows = {}
     for name, t in times.items():
         mo, mc = float(np.median(t["old"])), float(np.median(t["current"]))
-        rows[name] = {"old_s": mo, "current_s": mc, "ratio_old_over_current": mo / mc}
+        co, cc = float(np.median(cpu[name]["old"])), float(np.median(cpu[name]["current"]))
+        rows[name] = {"old_s": mo, "current_s": mc, "ratio_old_over_current": mo / mc,
+                      "old_cpu_s": co, "current_cpu_s": cc,
+                      "cpu_ratio_old_over_current": co / cc if cc > 0 else float("nan")}
     tot_o = sum(r["old_s"] for r in rows.values())
     tot_c = sum(r["current_s"] for r in rows.values())
+    cpu_o = sum(r["old_cpu_s"] for r in rows.values())
+    cpu_c = sum(r["current_cpu_s"] for r in rows.values())
     print(f"\nspeed (medians of {reps}, interleaved; ratio old / current, > 1: current faster)")
     for name, r in rows.items():
         print(f"  {name:34s} old {r['old_s']:8.3f} s  current {r['current_s']:8.3f} s  "
-              f"ratio {r['ratio_old_over_current']:6.2f}")
+              f"ratio {r['ratio_old_over_current']:6.2f}  (CPU time ratio "
+              f"{r['cpu_ratio_old_over_current']:6.2f})")
     print(f"  {'all':34s} old {tot_o:8.3f} s  current {tot_c:8.3f} s  ratio "
-          f"{tot_o / tot_c:6.2f}")
+          f"{tot_o / tot_c:6.2f}  (CPU time ratio {cpu_o / cpu_c:6.2f})")
     return {"reps": reps, "sets": rows, "old_s": tot_o, "current_s": tot_c,
-            "ratio_old_over_current": tot_o / tot_c}
+            "ratio_old_over_current": tot_o / tot_c, "old_cpu_s": cpu_o,
+            "current_cpu_s": cpu_c, "cpu_ratio_old_over_current": cpu_o / cpu_c}
 
 
 def compare_gc(reps: int) -> dict:

@@ -60,6 +60,7 @@ def test_task_sets_and_self_comparison(cc, capsys):
     speed = cc.compare_speed(bimanual, sets[:3], reps=1)
     assert set(speed["sets"]) == {s.name for s in sets[:3]}
     assert speed["ratio_old_over_current"] > 0 and speed["reps"] == 1
+    assert speed["cpu_ratio_old_over_current"] > 0
 
 
 @pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
