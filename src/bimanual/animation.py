@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import os
 import textwrap
+from collections.abc import Callable
 
 import numpy as np
 from matplotlib.animation import PillowWriter
@@ -28,6 +29,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from PIL import Image
 
+from ._safeio import atomic_path
 from .rally import RallyResult
 
 __all__ = ["animate_rally"]
@@ -68,7 +70,8 @@ def _flight_limits(traj: dict[str, np.ndarray], horizon: int, margin: float) -> 
 
 
 def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
-                  max_collisions: int | None = None, dpi: int = 80) -> str:
+                  max_collisions: int | None = None, dpi: int = 80,
+                  progress: Callable[[int, int], None] | None = None) -> str:
     r"""Write a GIF of a rally: paddles, ball and the receiving paddle's attention per step.
 
     Parameters
@@ -83,6 +86,8 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
         Animate only the first ``max_collisions`` flights.
     dpi : int
         Resolution of the frames (the figure is 6.4 x 5.2 in).
+    progress : callable, optional
+        ``progress(frames_done, frames_total)``, called once per flight and at the end.
 
     Returns
     -------
@@ -216,10 +221,14 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
     canvas = FigureCanvasAgg(fig)
     writer = _BufferPillowWriter(fps=fps)
     path = os.fspath(path)
-    with writer.saving(fig, path, dpi):
+    # written to a temporary file next to `path`, then renamed onto it (atomic; a symbolic
+    # link at `path` is replaced, never written through)
+    with atomic_path(path) as tmp, writer.saving(fig, os.fspath(tmp), dpi):
         background = None
         for k in range(n_frames):
             if k % n == 0:
+                if progress is not None:
+                    progress(k, n_frames)
                 draw_background(k // n)
                 background = canvas.copy_from_bbox(fig.bbox)
             canvas.restore_region(background)
@@ -227,4 +236,6 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
             for artist in dynamic:
                 artist.axes.draw_artist(artist) if artist.axes else fig.draw_artist(artist)
             writer.grab_frame()
+    if progress is not None:
+        progress(n_frames, n_frames)
     return path

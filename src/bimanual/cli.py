@@ -25,8 +25,9 @@ import numpy as np
 import typer
 
 from . import __version__
+from ._safeio import OutputError, atomic_path, atomic_write_text, check_output_file
 from .attention import solve_tracking
-from .results import AttentionResult
+from .results import AttentionResult, cli_message
 from .taskio import InputError, load_task
 
 if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
@@ -48,6 +49,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts are plain: "[default: ...]" and "[random]" stay
 )
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -70,11 +72,14 @@ def guarded(func: F) -> F:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return func(*args, **kwargs)
-        except (typer.Exit, click.exceptions.Exit, click.ClickException, click.Abort):
+        except (typer.Exit, click.exceptions.Exit, click.ClickException, click.Abort,
+                *_click_errors("Exit"), *_click_errors("ClickException"),
+                *_click_errors("Abort")):
             raise
-        except InputError as exc:
+        except (InputError, OutputError) as exc:
             _fail(str(exc), EXIT_BAD_INPUT)
         except KeyboardInterrupt:
+            _quiet_interrupt()
             _fail("bimanual: interrupted", 130)
         except Exception as exc:  # the CLI never shows a traceback
             _fail(f"bimanual: internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
@@ -83,9 +88,12 @@ def guarded(func: F) -> F:
 
 
 def _finite(obj: Any) -> Any:
-    """Replace non-finite floats by ``None`` (JSON ``null``), recursively."""
+    """Replace non-finite floats by ``None`` (JSON ``null``), recursively; messages get the
+    command-line advice (:func:`bimanual.results.cli_message`)."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
+    if isinstance(obj, str):
+        return cli_message(obj)
     if isinstance(obj, dict):
         return {k: _finite(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -98,10 +106,25 @@ def dumps(obj: Any) -> str:
     return json.dumps(_finite(obj), allow_nan=False)
 
 
+def _quiet_interrupt() -> None:
+    """After Ctrl-C: mute library loggers and warnings so only one line is printed."""
+    import logging
+    import warnings
+
+    logging.disable(logging.CRITICAL)
+    warnings.simplefilter("ignore")
+
+
+#: Width of the tables when stdout is not a terminal (a file or a pipe): wide enough that
+#: no column is cut (``> file`` keeps every digit); a terminal uses its own width.
+_PLAIN_WIDTH = 10_000
+
+
 def _console() -> Console:
     from rich.console import Console
 
-    return Console(highlight=False, markup=False, emoji=False)
+    wide = None if sys.stdout.isatty() else _PLAIN_WIDTH
+    return Console(highlight=False, markup=False, emoji=False, width=wide)
 
 
 def _version(value: bool) -> None:
@@ -141,7 +164,7 @@ def _summary(result: AttentionResult, console: Console) -> None:
                                       result.control, strict=True)):
         steps.add_row(str(i + 2), f"{q:.6g}", f"{x:.6g}", f"{u:.6g}")
     console.print(steps)
-    console.print(Text(result.message))
+    console.print(Text(cli_message(result.message)))
 
 
 def _track_one(path: str, as_json: bool, out: str | None) -> None:
@@ -220,7 +243,7 @@ def _batch_table(solved: Any) -> None:
     _console().print(out)
 
 
-@app.command()
+@app.command(short_help="Solve the tracking attention problem (eq. 10) for TASK.")
 @guarded
 def track(
     task: Annotated[str, typer.Argument(
@@ -262,20 +285,56 @@ def _scenario(name: str):
         raise InputError(str(exc)) from None
 
 
-@app.command()
+scenarios_app = typer.Typer(
+    help="List the shipped scenarios (paper §V-C), or print one's TOML file.",
+    no_args_is_help=False, invoke_without_command=True, rich_markup_mode=None)
+app.add_typer(scenarios_app, name="scenarios")
+
+
+@scenarios_app.callback()
 @guarded
-def scenarios() -> None:
-    """List the shipped scenarios (paper §V-C)."""
+def scenarios(
+    ctx: typer.Context,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print the list as JSON: one object with name, description, file.")] =
+    False,
+) -> None:
+    """List the shipped scenarios (paper §V-C); 'bimanual scenarios show NAME' prints one."""
+    if ctx.invoked_subcommand is not None:
+        return
     from rich.table import Table
+    from rich.text import Text
 
     from .scenarios import load_scenario, scenario_names
 
-    table = Table(title="shipped scenarios", title_justify="left")
+    rows = [{"name": n, "description": load_scenario(n).description,
+             "file": f"{n}.toml"} for n in scenario_names()]
+    if as_json:
+        print(dumps(rows))
+        return
+    table = Table(title="shipped scenarios (bimanual scenarios show NAME prints one)",
+                  title_justify="left")
     for name in ("name", "description"):
         table.add_column(name)
-    for n in scenario_names():
-        table.add_row(n, load_scenario(n).description)
+    for row in rows:
+        table.add_row(Text(row["name"]), Text(row["description"]))
     _console().print(table)
+
+
+@scenarios_app.command("show")
+@guarded
+def scenarios_show(
+    name: Annotated[str, typer.Argument(
+        metavar="NAME", help="A shipped scenario name (see 'bimanual scenarios').",
+        show_default=False)],
+) -> None:
+    """Print a shipped scenario's TOML file (copy it to make your own scenario)."""
+    from .scenarios import scenario_names, scenario_text
+
+    if name not in scenario_names():
+        raise InputError(f"scenario: unknown scenario '{name}' (shipped: "
+                         f"{', '.join(scenario_names())})")
+    sys.stdout.write(scenario_text(name))
 
 
 @app.command()
@@ -296,27 +355,40 @@ def rally(
     from .rally import simulate_rally
 
     cfg = _scenario(scenario)
-    if animate:
-        target = Path(animate)
-        if target.suffix.lower() != ".gif":
-            raise InputError(f"--animate: the animation is written as GIF, give a path ending "
-                             f"in .gif, got '{animate}'")
-        if not target.parent.exists() or not target.parent.is_dir():
-            raise InputError(f"--animate: folder '{target.parent}' does not exist")
+    if animate is not None:  # checked before simulating; "" is an error, not "no animation"
+        check_output_file(animate, "--animate", ".gif")
     from .attention.solver import python_budget
 
     # one rally solves 40-odd small tasks: as Python (seconds) until the solver is compiled
     with python_budget(RALLY_PYTHON_BUDGET_S):
         res = simulate_rally(cfg, collisions=collisions)
-    if animate:
+    if animate is not None:
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+        )
+        from rich.text import Text
+
         from .animation import animate_rally
 
-        animate_rally(res, animate)
+        err = Console(stderr=True)
+        with Progress(TextColumn("animation {task.description}"), BarColumn(),
+                      MofNCompleteColumn(), TextColumn("frames"), TimeElapsedColumn(),
+                      console=err, transient=True, disable=not err.is_terminal) as bar:
+            job = bar.add_task(cfg.name, total=len(res.trajectory["t"]))
+            animate_rally(res, animate, progress=lambda k, n: bar.update(
+                job, completed=k, total=n))
+        err.print(Text(f"wrote {animate}"))
     if as_json:
         print(dumps(res.to_dict()))
         return
     console = _console()
-    table = Table(title=f"{cfg.name}: {res.ended} ({res.message})", title_justify="left")
+    table = Table(title=f"{cfg.name}: {res.ended} ({cli_message(res.message)})",
+                  title_justify="left")
     for name in ("i", "side", "attention q_p'q_p", "q_v[N]", "q_hat", "control r u'u",
                  "E (m)", "dx_p (m)", "status"):
         table.add_column(name, justify="right")
@@ -341,23 +413,28 @@ def reproduce(
         "--no-animations", help="Skip the GIF animations (the slow part).")] = False,
     robustness: Annotated[int, typer.Option(
         "--robustness", min=0, help="Random initial conditions per scenario (0 skips).")] = 200,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Overwrite files in DIR that reproduce did not write.")] = False,
 ) -> None:
-    """Reproduce every result of the paper into DIR: tables, figures, data, report."""
+    """Reproduce every result of the paper into DIR: tables, figures, data, report.
+
+    Files are written atomically; a file in DIR that an earlier run did not write (or that
+    was changed since) is never overwritten without --force (exit 2 before any work).
+    """
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
     from rich.text import Text
 
+    from .reproduce import check_out
     from .reproduce import reproduce as run
 
-    if Path(out).exists() and not Path(out).is_dir():
-        raise InputError(f"--out: '{out}' exists and is not a folder")
-
+    check_out(out, animations=not no_animations, robustness_count=robustness, force=force)
     with Progress(TextColumn("{task.description:<40}"), BarColumn(), TimeElapsedColumn(),
                   console=Console(stderr=True)) as bar:
         job = bar.add_task("starting", total=1.0)
         summary = run(out, animations=not no_animations, robustness_count=robustness,
-                      progress=lambda stage, frac: bar.update(job, description=stage,
+                      force=force, progress=lambda stage, frac: bar.update(job, description=stage,
                                                               completed=frac))
     held = sum(c.held for c in summary.claims)
     console = _console()
@@ -430,7 +507,12 @@ def sweep(
                         workers=workers)
     except SweepError as exc:
         raise InputError(str(exc)) from None
-    df = load_results(out_dir)
+    x, y = plot if plot is not None else (None, None)
+    try:  # only the columns the summary and the heatmaps need
+        df = load_results(out_dir, columns=["scenario", *spec.axes, "ended", "survived",
+                                            "attention_12", "attention_total"])
+    except SweepError as exc:
+        raise InputError(str(exc)) from None
     console = _console()
     table = Table(title=f"sweep {spec.name}: {run.n_points} points in {run.n_chunks} chunks "
                   f"({len(run.computed)} computed, {len(run.skipped)} resumed) in "
@@ -441,9 +523,11 @@ def sweep(
         table.add_row(Text(str(row.scenario)), str(row.points), f"{row.survival:.3f}",
                       f"{row.mean_survived:.2f}", f"{row.median_attention_12:.4g}")
     console.print(table)
-    x, y = plot if plot is not None else default_axes(df, spec.axes)
+    if plot is None:
+        x, y = default_axes(df, spec.axes)
     fig = plot_heatmaps(df, x, y, title=f"{spec.name}: {len(df)} points")
-    fig.savefig(out_dir / "summary.png", dpi=120)
+    with atomic_path(out_dir / "summary.png") as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
     console.print(f"wrote {out_dir}/parts/ ({run.n_chunks} Parquet files), "
                   f"{out_dir}/sweep.json and {out_dir}/summary.png")
 
@@ -511,6 +595,49 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
                       f"(start-up + one task {c['startup_s']:.3g} s); in-process solve_arrays "
                       f"{c['solve_arrays_per_s']:.4g}/s, solve_many {c['solve_many_per_s']:.4g}"
                       f"/s on the same tasks")
+    _bench_tables_hard(res, console)
+
+
+def _bench_tables_hard(res: dict[str, Any], console: Console) -> None:
+    """The sections of issue 9: fastest reference, survival distribution, large horizons,
+    targets."""
+    from rich.table import Table
+
+    for key in ("tracking", "attention"):
+        if key in res:
+            fr = res[key]["fastest_reference"]
+            console.print(f"{key}: fastest reference {fr['name']} "
+                          f"({fr['median_s'] * 1e3:.3g} ms) = {fr['bimanual_ratio']:.3g}x "
+                          "bimanual's single solve")
+    if "survival" in res:
+        sv = res["survival"]
+        table = Table(title=f"survival distribution: {sv['n_starts']} starts x "
+                      f"{sv['collisions']} collisions per scenario", title_justify="left")
+        for name in ("scenario", "rallies/s", "completed", "iterations median/p99/max",
+                     "at cap"):
+            table.add_column(name, justify="left" if name == "scenario" else "right")
+        for name, row in sv["scenarios"].items():
+            it = row["iterations"]
+            table.add_row(name, f"{row['rallies_per_s']:.4g}",
+                          f"{row['completed_fraction']:.0%}",
+                          f"{it['median']:.0f}/{it['p99']:.0f}/{it['max']}",
+                          str(it["n_at_cap"]))
+        console.print(table)
+    if "large_horizons" in res:
+        lh = res["large_horizons"]
+        table = Table(title="large horizons (time, iterations, status)", title_justify="left")
+        table.add_column("family", justify="left")
+        for n in lh["horizons"]:
+            table.add_column(f"N = {n}", justify="right")
+        table.add_column("exponent", justify="right")
+        for name, fam in lh["families"].items():
+            table.add_row(name, *[f"{r['seconds'] * 1e3:.4g} ms, {r['iterations']}, "
+                                  f"{r['status']}" for r in fam["rows"]],
+                          f"{fam['exponent']:.3g}")
+        console.print(table)
+    for name, t in res.get("targets", {}).items():
+        console.print(f"target {name}: {t['value']:.4g} (target {t['target']:g}) "
+                      f"{'met' if t['met'] else 'NOT met'}")
 
 
 @app.command()
@@ -533,7 +660,14 @@ def bench(
     rallies: Annotated[int | None, typer.Option(
         "--rallies", min=1, help="Override the number of random rallies.")] = None,
     collisions: Annotated[int | None, typer.Option(
-        "--collisions", min=1, help="Override the collisions per rally.")] = None,
+        "--collisions", min=1, help="Override the collisions per rally (both rally "
+        "sections).")] = None,
+    survival: Annotated[int | None, typer.Option(
+        "--survival", min=1, help="Override the random starts per scenario of the survival "
+        "section.")] = None,
+    large_horizons: Annotated[str | None, typer.Option(
+        "--large-horizons", metavar="N,N,...", help="Override the horizons of the "
+        "large-horizon families.")] = None,
     cli_tasks: Annotated[int | None, typer.Option(
         "--cli-tasks", min=1, help="Override the tasks of the end-to-end `bimanual track` "
         "run.")] = None,
@@ -551,10 +685,22 @@ def bench(
                          f"{horizons!r}") from None
     if hz is not None and (not hz or min(hz) < 2):
         raise InputError(f"--horizons must be integers >= 2, got {horizons!r}")
+    if out is not None:
+        check_output_file(out, "--out")
+    try:
+        lhz = (None if large_horizons is None
+               else [int(v) for v in large_horizons.split(",") if v.strip()])
+    except ValueError:
+        raise InputError(f"--large-horizons must be integers separated by commas, got "
+                         f"{large_horizons!r}") from None
+    if lhz is not None and (not lhz or min(lhz) < 2):
+        raise InputError(f"--large-horizons must be integers >= 2, got {large_horizons!r}")
     kw: dict[str, Any] = {"quick": quick, "seed": seed, "n_tasks": tasks, "n_batch": batch,
                           "horizons": hz, "n_rallies": rallies, "collisions": collisions,
-                          "n_cli": cli_tasks,
-                          "n_check": None if batch is None else min(batch, 20)}
+                          "n_check": None if batch is None else min(batch, 20),
+                          "n_batch_attention": batch, "n_survival": survival,
+                          "survival_collisions": collisions, "large_horizons": lhz,
+                          "n_cli": cli_tasks}
     if sys.stderr.isatty():
         with Progress(TextColumn("{task.description:<12}"), BarColumn(), TimeElapsedColumn(),
                       console=Console(stderr=True)) as bar:
@@ -567,8 +713,8 @@ def bench(
                 print(f"bench: {stage} done", file=sys.stderr, flush=True)
 
         res = run_benchmarks(**kw, progress=line)
-    if out:
-        Path(out).write_text(json.dumps(_finite(res), indent=1, allow_nan=False) + "\n")
+    if out is not None:
+        atomic_write_text(out, json.dumps(_finite(res), indent=1, allow_nan=False) + "\n")
     if as_json:
         print(dumps(res))
     else:
@@ -579,12 +725,52 @@ def _compile_notice(message: str) -> None:
     print(f"bimanual: {message}", file=sys.stderr, flush=True)
 
 
-def main() -> None:
-    """Console-script entry point (``bimanual``)."""
+def _click_errors(name: str) -> tuple[type[BaseException], ...]:
+    """``name`` from click and from the copy of click that recent typer versions bundle."""
+    import importlib
+
+    mods = [click.exceptions]
+    try:
+        mods.append(importlib.import_module("typer._click.exceptions"))
+    except ImportError:
+        pass
+    return tuple({getattr(m, name) for m in mods if hasattr(m, name)})
+
+
+#: click >= 8.2 raises this for a bare ``bimanual`` (no_args_is_help); older click exits 0
+_NO_ARGS_HELP = _click_errors("NoArgsIsHelpError")
+_USAGE_ERROR = _click_errors("UsageError")
+_CLICK_ERROR = _click_errors("ClickException")
+_ABORT = (*_click_errors("Abort"), KeyboardInterrupt)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point (``bimanual``); ``argv`` defaults to ``sys.argv[1:]``.
+
+    Usage errors (an unknown option, ``--collisions 0``) print one line on stderr and exit
+    2, like every other bad input; ``sys.exit`` is called with the command's exit code.
+    """
     from .attention.solver import on_compile
 
     on_compile(_compile_notice)  # "compiling the solver once, about N s" on stderr
-    app()
+    try:
+        code = app(args=argv, prog_name="bimanual", standalone_mode=False)
+    except _NO_ARGS_HELP as exc:
+        click.echo(exc.ctx.get_help())
+        code = EXIT_OK
+    except _USAGE_ERROR as exc:
+        where = exc.ctx.command_path if exc.ctx is not None else "bimanual"
+        hint = f" (see '{where} --help')"
+        print(" ".join(f"{where}: {exc.format_message()}{hint}".split()), file=sys.stderr)
+        code = EXIT_BAD_INPUT
+    except _CLICK_ERROR as exc:
+        print(" ".join(f"bimanual: {exc.format_message()}".split()), file=sys.stderr)
+        code = exc.exit_code
+    except _ABORT:
+        _quiet_interrupt()
+        print("bimanual: interrupted", file=sys.stderr)
+        code = 130
+    sys.exit(code if isinstance(code, int) else EXIT_OK)
 
 
 if __name__ == "__main__":  # pragma: no cover

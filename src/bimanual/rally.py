@@ -1,6 +1,6 @@
 r"""Multi-collision rallies (paper §V-C): the two-layer controller at every collision.
 
-Timeline of one rally (PAPER_NOTES, notation and items 6, 12)
+Timeline of one rally (docs/reading-notes.md, notation and notes 6, 12)
 ------------------------------------------------------------
 Flights alternate between the paddles. In flight ``i`` the *receiving* paddle starts at its
 state ``x[1]`` (the step right after the previous collision), plans with the upper layer
@@ -281,7 +281,7 @@ class _Rallies:
             ball_position=self.ball_y[idx], ball_velocity=self.ball_v[idx],
             attention_dims=None if k == n - 1 else k, max_attention=self.max_attention[idx])
         d_o = self.damping[idx, other]
-        # the idle paddle coasts (reading note 6): A^t x for t = 0..N
+        # the idle paddle coasts (reading note 6, docs/reading-notes.md): A^t x, t = 0..N
         xo_v, xo_p = coast(d_o[:, None], vo[:, None], po[:, None], np.arange(n + 1))
         coords = None
         if coordinated:
@@ -344,10 +344,12 @@ class _Rallies:
             self.traj[i].append(blocks[j])
             if not hit_l[j]:
                 self.ended[i] = "miss"
+                over = abs(vals[7]) - self.configs[i].margin
+                why = (f"the solver's plan met the margin only within its tolerance, "
+                       f"{over:.3g} m short" if int(res.status[j]) == 0 else res.message(j))
                 self.message[i] = (
                     f"collision {vals[0]} ({vals[1]}): the paddle missed the ball by |E| = "
-                    f"{abs(vals[7]):.4g} m > margin {self.configs[i].margin:g} "
-                    f"({res.message(j)})")
+                    f"{abs(vals[7]):.6g} m > margin {self.configs[i].margin:g} ({why})")
         self.count[idx] = index
         self.live[idx] = ok
         # eq. (7)-(8): the hit, then one step to t = 1 of the next flight
