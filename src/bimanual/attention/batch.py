@@ -50,6 +50,7 @@ __all__ = [
     "coordination_arrays_terms",
     "kernel_arrays",
     "solve_arrays",
+    "solve_task_columns",
     "decay_and_drift",
     "STATUS_CODES",
 ]
@@ -553,27 +554,40 @@ def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
     b, n, k = len(tasks), tasks.horizon, tasks.free_dims
     if b == 0:
         return _empty_result(tasks)
-    limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
     cols = np.stack([getattr(tasks, name) for name in TASK_COLUMNS], axis=1)
     opp = None
     if coords is not None:
         opp = np.stack([coords.damping, coords.control_penalty, coords.position,
                         coords.margin, coords.centering, np.full(b, ESTIMATE_CLAMPED)], axis=1)
+    return solve_task_columns(n, k, cols, opp, options, large_threshold)
+
+
+def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
+                       options: SolverOptions | None = None,
+                       large_threshold: int | None = None) -> BatchResult:
+    """:func:`solve_arrays` on already validated task columns (``cols`` (b, 8) in the order
+    of :data:`._codes.TASK_COLUMNS`, ``opp`` None or (b, 6)): one call of the method, and the
+    :class:`BatchResult`. The single-task path of :func:`.problems.solve_many` uses it
+    directly (a :class:`~.problems.TrackingTask` is validated already)."""
+    b = cols.shape[0]
+    limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
     sol = solve_columns(n, k, cols, opp, options, limit)
     w = sol["w"]
     qp = np.zeros((b, n - 1))
     qp[:, n - 1 - k:] = w[:, :k]
-    qv = w[:, -1].copy() if coords is not None else np.zeros(b)
-    qhat = sol["estimate"] if coords is not None else np.zeros(b)  # eq. (20)
+    qv = w[:, -1].copy() if opp is not None else np.zeros(b)
+    qhat = sol["estimate"] if opp is not None else np.zeros(b)  # eq. (20)
     cost = np.einsum("bi,bi->b", qp, qp)
     u, x_p = sol["control"], sol["paddle_position"]
-    r = tasks.control_penalty
+    r = cols[:, 1]
+    y_n = cols[:, 6] + (n - 1) * cols[:, 7]  # e_1^T xi_p[N]
     return BatchResult(
         attention=qp, velocity_attention=qv, estimated_next_attention=qhat, cost=cost,
-        objective=cost + qv**2 + qhat**2, error=tasks.ball_at_collision - x_p[:, -1],
+        objective=cost + qv**2 + qhat**2, error=y_n - x_p[:, -1],
         control=u, control_cost=r * np.einsum("bi,bi->b", u, u),
         paddle_position=x_p, paddle_velocity=sol["paddle_velocity"],
         status=sol["status"].astype(int), iterations=sol["iterations"].astype(int),
         kkt_residual=np.nan_to_num(sol["kkt"], nan=0.0), multiplier=sol["multiplier"],
-        horizon=n, attention_dims=k, margin=tasks.margin, max_attention=tasks.max_attention)
+        horizon=n, attention_dims=k, margin=cols[:, 2].copy(),
+        max_attention=cols[:, 3].copy())
 

@@ -26,7 +26,7 @@ from ..dynamics import PaddleModel
 from ..results import AttentionResult, warn_unconverged
 from . import _codes
 from ._kernel import error_only
-from .batch import CoordinationArrays, TaskArrays, solve_arrays
+from .batch import CoordinationArrays, TaskArrays, solve_arrays, solve_task_columns
 from .solver import SolverOptions, python_twin
 
 __all__ = [
@@ -341,6 +341,11 @@ def solve_many(
     coords = list(coordinations) if coordinations is not None else [None] * len(tasks)
     if len(coords) != len(tasks):
         raise ValueError(f"coordinations must have {len(tasks)} entries, got {len(coords)}")
+    if len(tasks) == 1 and isinstance(tasks[0], TrackingTask) and (
+            coords[0] is None or isinstance(coords[0], Coordination)):
+        out1 = [_solve_one(tasks[0], coords[0], options, large_threshold)]
+        warn_unconverged(out1, "solve_many")
+        return out1
     groups: dict[tuple[int, int, bool], list[int]] = {}
     for i, (t, c) in enumerate(zip(tasks, coords, strict=True)):
         if not isinstance(t, TrackingTask):
@@ -363,6 +368,22 @@ def solve_many(
             out[i] = res
     warn_unconverged(out, "solve_many")  # type: ignore[arg-type]  # logged, see bimanual._log
     return out  # type: ignore[return-value]
+
+
+def _solve_one(task: TrackingTask, c: Coordination | None, options: SolverOptions | None,
+               large_threshold: int | None) -> AttentionResult:
+    """One validated task straight to the method (no :class:`TaskArrays` to build and
+    check): the same columns, the same call, the same result as a batch of one."""
+    if c is not None and task.horizon < 3:
+        coordination_terms(task, c)  # raises the TaskError naming the horizon
+    umax = math.inf if task.max_attention is None else float(task.max_attention)
+    cols = np.array([[task.damping, task.control_penalty, task.margin, umax,
+                      task.paddle_velocity, task.paddle_position, task.ball_position,
+                      task.ball_velocity]], dtype=float)
+    opp = None if c is None else np.array([[c.damping, c.control_penalty, c.position,
+                                            c.margin, c.centering, _codes.ESTIMATE_CLAMPED]])
+    return solve_task_columns(task.horizon, task.free_dims, cols, opp, options,
+                              large_threshold).results()[0]
 
 
 def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> AttentionResult:
