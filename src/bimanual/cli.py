@@ -36,7 +36,7 @@ if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-u
 __all__ = ["app", "main", "guarded", "dumps", "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT"]
 
 #: seconds of Python-mode solving one ``bimanual rally`` may use while the solver is not
-#: compiled (a shipped rally takes a few; compiling takes about a minute)
+#: compiled (a shipped rally takes a few; compiling takes minutes)
 RALLY_PYTHON_BUDGET_S = 30.0
 
 EXIT_OK = 0
@@ -752,7 +752,7 @@ def main(argv: list[str] | None = None) -> None:
     """
     from .attention.solver import on_compile
 
-    on_compile(_compile_notice)  # "compiling the solver once, about N s" on stderr
+    on_compile(_compile_notice)  # "compiling the solver once, up to about N minutes"
     try:
         code = app(args=argv, prog_name="bimanual", standalone_mode=False)
     except _NO_ARGS_HELP as exc:

@@ -13,7 +13,7 @@ It picks how the same source runs:
 With ``backend="auto"`` (the default) a process uses the compiled solver when it is already
 compiled (in this process, or in numba's on-disk cache). While it is not, small batches run
 as Python until they have taken :data:`PYTHON_BUDGET_S` seconds in this process; anything
-larger compiles the solver once (about a minute on a 2-core machine), announced through
+larger compiles the solver once (a few minutes on a 2-core machine), announced through
 :func:`on_compile` callbacks (the CLI prints it on stderr) and the ``bimanual`` logger.
 So a first ``bimanual track`` or ``bimanual rally`` answers in seconds, and only work that
 needs the compiled solver waits for it.
@@ -42,8 +42,9 @@ _log = logging.getLogger("bimanual")
 PYTHON_BUDGET_S = 3.0
 #: largest batch solved in Python mode while the solver is not compiled
 PYTHON_MAX_BATCH = 16
-#: the compile time announced (measured: 40-60 s of CPU on this project's 2-core machine)
-COMPILE_SECONDS = 60
+#: the compile time announced (measured: :func:`compile_now` took 220 s wall on a busy
+#: 2-core machine; a first batch compiles only the serial dense driver, less)
+COMPILE_SECONDS = 180
 
 _state = {"python_s": 0.0, "compiled": False}
 _TWIN: list = []
@@ -169,7 +170,8 @@ def compiled_ready() -> bool:
 
 
 def _announce() -> None:
-    msg = (f"compiling the solver once, about {COMPILE_SECONDS} s (cached for later runs)")
+    msg = (f"compiling the solver once, up to about {COMPILE_SECONDS // 60} minutes "
+           "(cached for later runs)")
     _log.info(msg)
     for cb in list(_callbacks):
         cb(msg)
