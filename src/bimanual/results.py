@@ -42,7 +42,7 @@ class Status(enum.Enum):
     NOT_CONVERGED = (
         2, "not_converged",
         "The solver stopped before certifying an optimum (KKT residual above 1e-6); the plan "
-        "is still a feasible attention but may not be the cheapest.",
+        "is feasible but may not be the cheapest; raise SolverOptions.max_iterations.",
     )
 
     def __init__(self, code: int, label: str, message: str) -> None:
