@@ -16,7 +16,7 @@ position row at ``t = N``. Implicit differentiation of the normal equations
           \frac{\partial^2 E}{\partial w_i \partial w_j} = K_{ij}(k_i e_j + e_i k_j).
 
 This is the gradient of eq. (16) rewritten so that ``Q_p^{-1}`` never appears
-(PAPER_NOTES item 8): ``rI + WP`` is invertible for every ``w >= 0``, including zeros.
+(reading note 8, docs/reading-notes.md): ``rI + WP`` is invertible for every ``w >= 0``, including zeros.
 All arrays carry a leading batch axis ``b``.
 """
 

@@ -119,7 +119,7 @@ class TaskArrays:
     attention_dims : int or None
         Shared truncation: ``None`` = all of ``q_p[2..N]`` free, ``k`` = the last ``k``.
     max_attention : (b,) ndarray
-        Bound on every entry of ``q`` (``inf`` = none, PAPER_NOTES item 11).
+        Bound on every entry of ``q`` (``inf`` = none, reading note 11, docs/reading-notes.md).
 
     Scalars are broadcast to the batch size; every array is read-only.
 

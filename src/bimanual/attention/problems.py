@@ -92,9 +92,9 @@ class TrackingTask:
         position at step ``t`` is ``ball_position + (t-1) ball_velocity``.
     attention_dims : int or None
         ``None``: all of ``q_p[2..N]`` is free; ``k``: only the last ``k`` entries
-        (PAPER_NOTES item 7; the paper uses ``k = 4``).
+        (reading note 7, docs/reading-notes.md; the paper uses ``k = 4``).
     max_attention : float or None
-        Optional bound on every entry of ``q`` (PAPER_NOTES item 11).
+        Optional bound on every entry of ``q`` (reading note 11, docs/reading-notes.md).
     """
 
     horizon: int = 10
@@ -164,9 +164,9 @@ class Coordination:
         ``x_pL[N]``: the opposing paddle's position at the collision step ``t = N`` (it
         coasts, so this is predictable); eq. (17) assumes it stays there until ``t = 2N``.
     margin : float
-        ``ε_c`` of the estimate (20); larger means weaker coordination (PAPER_NOTES item 5).
+        ``ε_c`` of the estimate (20); larger means weaker coordination (reading note 5, docs/reading-notes.md).
     centering : float
-        Fraction ``c`` of ``x_pL[N]`` aimed at in ``v_d`` (eq. 18 with PAPER_NOTES item 4).
+        Fraction ``c`` of ``x_pL[N]`` aimed at in ``v_d`` (eq. 18 with reading note 4, docs/reading-notes.md).
     """
 
     damping: float
@@ -188,7 +188,7 @@ class CoordinationTerms:
     r"""The scalars of eqs. (17)–(23) for one flight.
 
     ``z_pL(μ) = alpha + beta μ`` is the opposing paddle's predicted miss distance (m) after a
-    hit with velocity ``μ v_d + (1-μ) v_o`` (PAPER_NOTES item 4); with ``c = 1`` it equals
+    hit with velocity ``μ v_d + (1-μ) v_o`` (reading note 4, docs/reading-notes.md); with ``c = 1`` it equals
     ``(1-μ)(κ_1 + N κ_2)`` of eq. (20).
     """
 
@@ -222,7 +222,7 @@ def coordination_terms(task: TrackingTask, coordination: Coordination) -> Coordi
               v_o = e_v^\top A_R^{N-1} x_R[1],\quad
               γ_L = r_L / (b_{pL}[N]^\top b_{pL}[N]),\quad γ_R = r_R/(b_{vR}[N]^\top b_{vR}[N])
 
-    ``v_o`` takes the *velocity* component (PAPER_NOTES item 1). ``k_pL`` uses the opposing
+    ``v_o`` takes the *velocity* component (reading note 1, docs/reading-notes.md). ``k_pL`` uses the opposing
     paddle's own damping and the same horizon.
     """
     n = task.horizon
@@ -252,7 +252,7 @@ def coordination_terms(task: TrackingTask, coordination: Coordination) -> Coordi
 
 
 def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float) -> float:
-    r"""``\hat q_{pL}`` of eq. (20) for a given ``q_vR[N]`` (PAPER_NOTES items 3–4).
+    r"""``\hat q_{pL}`` of eq. (20) for a given ``q_vR[N]`` (reading notes 3–4, docs/reading-notes.md).
 
     .. math:: μ = \frac{q_{vR}[N]}{γ_R + q_{vR}[N]},\qquad
               \hat q_{pL} = \max\bigl(0,\; γ_L(ε_c^{-1}|α + βμ| - 1)\bigr)
@@ -305,7 +305,7 @@ def collision_error(task: TrackingTask, attention: np.ndarray,
 
 
 def collision_error_gradient(task: TrackingTask, attention: np.ndarray) -> np.ndarray:
-    r"""``dE/dq_p`` (eq. 16, in the form of PAPER_NOTES item 8) for ``q_p[2..N]``."""
+    r"""``dE/dq_p`` (eq. 16, in the form of reading note 8, docs/reading-notes.md) for ``q_p[2..N]``."""
     from ._kernel import error_terms
 
     q = np.asarray(attention, dtype=float)
@@ -408,7 +408,7 @@ def solve_attention(task: TrackingTask, coordination: Coordination | None = None
     .. math:: \min_{\mathbf q_R \ge 0}\; \mathbf q_p^\top\mathbf q_p + q_{vR}[N]^2
               + \hat q_{pL}^2 \quad\text{s.t.}\quad |E(\mathbf q_R)| \le ε
 
-    with ``\hat q_{pL}`` from eq. (20) read as ``max(0, ...)`` (PAPER_NOTES item 3). Without
+    with ``\hat q_{pL}`` from eq. (20) read as ``max(0, ...)`` (reading note 3, docs/reading-notes.md). Without
     ``coordination`` this is eq. (10).
     """
     return solve_many([task], None if coordination is None else [coordination], options)[0]
