@@ -595,7 +595,9 @@ def test_sigint_prints_one_line_and_exits_130(process_cluster, tmp_path):
     while time.time() < deadline and not list((out / "parts").glob("chunk-*.parquet")):
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    # bounded, but generous: from an empty compile cache the worker may still be loading or
+    # compiling the solver when the interrupt arrives (a warm run exits within seconds)
+    _, err = proc.communicate(timeout=300)
     assert proc.returncode == 130
     lines = [ln for ln in err.replace("\r", "\n").splitlines() if ln.strip()]
     assert lines == ["bimanual: interrupted"], err[-2000:]
