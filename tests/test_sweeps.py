@@ -577,10 +577,11 @@ def test_sigint_prints_one_line_and_exits_130(process_cluster, tmp_path):
 
     from bimanual.attention.solver import compile_now
 
-    # the workers load the solver from numba's on-disk cache: compile it first, so that the
-    # interrupt does not land in a worker that is still compiling (what is tested here is
-    # the interrupt, not the first compilation)
-    compile_now()
+    # the cluster's worker loads (or compiles) the solver first, uninterrupted: what is
+    # tested here is the interrupt of a running sweep, not a first compilation (which holds
+    # the worker for minutes from an empty cache)
+    with distributed.Client(process_cluster) as warm:
+        warm.submit(compile_now, pure=False).result()
     slow = TINY.replace("collisions = 3", "collisions = 40").replace(
         "chunk_size = 2", "chunk_size = 1")
     slow += '\n[random]\nsamples = 200\n"ball.position" = {low = -0.4, high = 0.4}\n'
