@@ -10,7 +10,7 @@ import json
 
 import numpy as np
 
-from bimanual.bench import FULL, bench_horizon, machine_info, random_tasks
+from bimanual.bench.suite import FULL, bench_horizon, machine_info, random_tasks
 
 
 def main() -> None:

@@ -10,7 +10,7 @@ import json
 
 import numpy as np
 
-from bimanual.bench import (
+from bimanual.bench.suite import (
     FULL,
     QUICK,
     bench_batch,

@@ -14,14 +14,14 @@ one run to the next). The first run for a commit compiles its solver, a few minu
 
 **Task sets** (seeded; ``--tasks`` in total, default 100,000, split in fixed shares):
 
-* ``random-*``: the bench's random tasks (:func:`bimanual.bench.random_tasks`, ``N = 10``)
+* ``random-*``: the bench's random tasks (:func:`bimanual.bench.suite.random_tasks`, ``N = 10``)
   as eq. (10) (``tracking``) and eq. (24) (``full``, with
-  :func:`bimanual.bench.random_coordinations`); full horizon, last-4 with
+  :func:`bimanual.bench.suite.random_coordinations`); full horizon, last-4 with
   ``max_attention = 1e4``, and last-4 with a loose coordination margin 0.1 and random
   centering;
 * ``rally-*``: the tasks the rally simulator passes to ``solve_arrays`` (captured at that
   call) in lockstep rallies of 40 collisions of every shipped scenario, from the survival
-  study's random initial conditions (:func:`bimanual.claims.random_initial_conditions`) and
+  study's random initial conditions (:func:`bimanual.studies.claims.random_initial_conditions`) and
   from the scenarios' own; also the same tasks as eq. (10) (``rally-as-tracking``);
 * ``hard-*``: near-trivial tasks (``|z_N|`` in ``ε (1, 1.05)``, and a tenth in
   ``ε (0.95, 1)`` where ``q = 0`` is optimal), tasks at an attention bound
@@ -60,8 +60,8 @@ from types import ModuleType
 import numpy as np
 
 import bimanual as current
-from bimanual.bench import _zero_input_miss, random_coordinations, random_tasks
-from bimanual.reference import ReferenceData
+from bimanual.bench.reference import ReferenceData
+from bimanual.bench.suite import _zero_input_miss, random_coordinations, random_tasks
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK_FIELDS = ("damping", "control_penalty", "margin", "paddle_position", "paddle_velocity",
@@ -104,9 +104,18 @@ def load_package(rev: str, tmp: Path) -> ModuleType:
     return mod
 
 
+#: where a module lives in the layer-folder layout, for commits from before it
+_MOVED = {"scenarios": "rally.scenarios", "claims": "studies.claims",
+          "rally": "rally.simulator"}
+
+
 def _sub(pkg: ModuleType, name: str) -> ModuleType:
-    """Submodule ``name`` of ``pkg`` (imported on first use)."""
-    return importlib.import_module(f"{pkg.__name__}.{name}")
+    """Submodule ``name`` of ``pkg`` (imported on first use), in either layout: the layer
+    folders (``rally/simulator.py``, ``studies/claims.py``, ...) or the flat one before."""
+    try:
+        return importlib.import_module(f"{pkg.__name__}.{_MOVED.get(name, name)}")
+    except ModuleNotFoundError:
+        return importlib.import_module(f"{pkg.__name__}.{name}")
 
 
 # ---------------------------------------------------------------- task sets
@@ -421,9 +430,9 @@ def compare_speed(old: ModuleType, sets: list[TaskSet], reps: int) -> dict:
 def compare_gc(reps: int) -> dict:
     """This tree's ``simulate_rallies`` with the collector paused (as shipped) and running
     (``simulate_rallies.__wrapped__``), 500 weak-coordination rallies, interleaved."""
-    from bimanual.claims import random_initial_conditions
-    from bimanual.rally import simulate_rallies
-    from bimanual.scenarios import load_scenario
+    from bimanual.rally.scenarios import load_scenario
+    from bimanual.rally.simulator import simulate_rallies
+    from bimanual.studies.claims import random_initial_conditions
 
     cfg = random_initial_conditions(load_scenario("weak-coordination"),
                                     np.random.default_rng(0), 500)

@@ -6,7 +6,7 @@ Families (one task each, solved by :func:`bimanual.attention.batch.solve_arrays`
 ``method.RICCATI_THRESHOLD`` free weights the method runs with its O(N) Riccati kernel):
 
 * ``example``: the shipped ``examples/task.json`` with a longer horizon (damping 1 per step);
-* ``refined``: the same 10-step flight refined to N steps (:func:`bimanual.bench.scaled_task`);
+* ``refined``: the same 10-step flight refined to N steps (:func:`bimanual.bench.suite.scaled_task`);
 * ``toward`` / ``away``: refined 10-step flights with the ball moving toward the paddle's side
   of the margin (from above) and away from it (from below);
 * ``wrong_way``: a refined flight with the paddle already moving away from the ball;
@@ -27,7 +27,7 @@ import numpy as np
 
 from bimanual.attention.batch import CoordinationArrays, TaskArrays, solve_arrays
 from bimanual.attention.problems import Coordination, TrackingTask
-from bimanual.bench import scaled_task
+from bimanual.bench.suite import scaled_task
 from bimanual.results import Status
 
 EXAMPLE = {"damping": 1.0, "control_penalty": 1.0, "margin": 0.03, "paddle_position": 0.0,

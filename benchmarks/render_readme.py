@@ -147,7 +147,7 @@ def _large(lh: dict) -> list[str]:
 
 
 def _targets9(res: dict) -> list[str]:
-    """Issue 9's targets as computed by ``bimanual.bench.targets`` in the run."""
+    """Issue 9's targets as computed by ``bimanual.bench.suite.targets`` in the run."""
     def cpu(t: dict) -> str:
         return (f"; by CPU time {t['value_cpu']:.3g}, {'met' if t['met_cpu'] else 'NOT met'}"
                 if "value_cpu" in t else "")

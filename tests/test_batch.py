@@ -29,10 +29,10 @@ from bimanual.attention.batch import (
 )
 from bimanual.attention.problems import _kernel
 from bimanual.attention.solver import solve_batch
-from bimanual.dynamics import PaddleModel, paddle_matrices
-from bimanual.rally import RallyConfig, simulate_rallies
+from bimanual.model.dynamics import PaddleModel, paddle_matrices
+from bimanual.rally.scenarios import load_scenario, shipped_scenarios
+from bimanual.rally.simulator import RallyConfig, simulate_rallies
 from bimanual.results import Status
-from bimanual.scenarios import load_scenario, shipped_scenarios
 
 TOL = 1e-10
 

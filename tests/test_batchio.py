@@ -1,5 +1,5 @@
 """Tests of the batch I/O of ``bimanual track``: JSONL, Parquet and Arrow in and out,
-column-wise validation, limits and atomic writes (bimanual.batchio, bimanual.taskio)."""
+column-wise validation, limits and atomic writes (bimanual.io.batchio, bimanual.io.taskio)."""
 
 from __future__ import annotations
 
@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 from helpers import cli_runner
 
-from bimanual import batchio, taskio
 from bimanual._errors import TaskError
 from bimanual.attention import TrackingTask, solve_tracking
 from bimanual.attention.batch import TaskArrays
 from bimanual.attention.problems import MAX_HORIZON
 from bimanual.cli import app
+from bimanual.io import batchio, taskio
 
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")

@@ -1,4 +1,4 @@
-"""Tests of :mod:`bimanual.bench` and ``bimanual bench``: structure and correctness only.
+"""Tests of :mod:`bimanual.bench.suite` and ``bimanual bench``: structure and correctness only.
 
 No timing is asserted (the machines are noisy); times are only checked to be finite and
 positive.
@@ -16,8 +16,8 @@ from helpers import cli_runner
 
 pytest.importorskip("casadi")
 
-from bimanual import reference  # noqa: E402
-from bimanual.bench import (  # noqa: E402
+from bimanual.bench import reference  # noqa: E402
+from bimanual.bench.suite import (  # noqa: E402
     _zero_input_miss,
     random_tasks,
     run_benchmarks,
@@ -122,7 +122,7 @@ def test_rallies(tiny):
 def test_survival(tiny):
     sv = tiny[0]["survival"]
     from bimanual.attention import SolverOptions
-    from bimanual.scenarios import scenario_names
+    from bimanual.rally.scenarios import scenario_names
 
     assert list(sv["scenarios"]) == scenario_names()
     assert sv["iteration_cap"] == SolverOptions().max_iterations
@@ -167,7 +167,7 @@ def test_targets(tiny):
 
 
 def test_horizon_families_are_the_described_flights():
-    from bimanual.bench import example_task, horizon_families
+    from bimanual.bench.suite import example_task, horizon_families
 
     fams = horizon_families()
     ex = example_task()

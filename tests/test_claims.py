@@ -5,9 +5,9 @@ reason, so the suite fails if it starts to hold (and REPORT.md says "not held").
 
 import pytest
 
-from bimanual.claims import rally_claims, robustness, robustness_claim
-from bimanual.rally import simulate_rallies
-from bimanual.scenarios import load_scenario, shipped_scenarios
+from bimanual.rally.scenarios import load_scenario, shipped_scenarios
+from bimanual.rally.simulator import simulate_rallies
+from bimanual.studies.claims import rally_claims, robustness, robustness_claim
 
 NOT_HELD = {
     "left-hand-more-attention": "with the shipped initial conditions both asymmetric rallies "

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 import bimanual
 from bimanual.cli import app
-from bimanual.scenarios import load_scenario, scenario_names
+from bimanual.rally.scenarios import load_scenario, scenario_names
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,7 +42,7 @@ def test_scenarios_json_lists_every_shipped_scenario():
 def test_scenarios_show_prints_the_file():
     res = runner.invoke(app, ["scenarios", "show", "strong-coordination"])
     assert res.exit_code == 0, res.output
-    text = (resources.files("bimanual.scenarios") / "strong-coordination.toml").read_text()
+    text = (resources.files("bimanual.rally.scenarios") / "strong-coordination.toml").read_text()
     assert res.stdout == text
     assert tomllib.loads(res.stdout)["name"] == "strong-coordination"
 

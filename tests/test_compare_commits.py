@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import bimanual
-from bimanual.bench import _zero_input_miss
+from bimanual.bench.suite import _zero_input_miss
 
 ROOT = Path(__file__).resolve().parents[1]
 

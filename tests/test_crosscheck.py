@@ -2,7 +2,7 @@
 
 Hundreds of seeded random tasks of the tracking problem (eq. 10) and of the full problem
 (eq. 24) are solved by :func:`bimanual.attention.solve_many` (batched) and by the
-references of :mod:`bimanual.reference` (multi-start CasADi/IPOPT and SciPy SLSQP). The
+references of :mod:`bimanual.bench.reference` (multi-start CasADi/IPOPT and SciPy SLSQP). The
 bimanual objective must be within 1e-6 (relative) of the best reference and never worse;
 being better than both references is fine. Feasibility verdicts must agree.
 """
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from bimanual.attention.problems import Coordination, TrackingTask, solve_many
-from bimanual.reference import FEAS_TOL, ReferenceData, ipopt_solve, slsqp_solve
+from bimanual.bench.reference import FEAS_TOL, ReferenceData, ipopt_solve, slsqp_solve
 
 pytest.importorskip("casadi")
 
@@ -224,7 +224,7 @@ def test_phase_one_minimal_instance():
 def test_missing_casadi_names_the_extra(monkeypatch):
     import sys
 
-    import bimanual.reference as ref
+    import bimanual.bench.reference as ref
 
     monkeypatch.setitem(sys.modules, "casadi", None)
     monkeypatch.setattr(ref, "_SOLVERS", {})

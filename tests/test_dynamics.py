@@ -1,4 +1,4 @@
-"""Tests of bimanual.dynamics (paper §II, eqs. 1–8) against independent computations.
+"""Tests of bimanual.model.dynamics (paper §II, eqs. 1–8) against independent computations.
 
 References: ``scipy.linalg.expm`` for ``A`` (eq. 1 with ``A = e^{A'}``, paper §V), a hand
 computation at ``delta = 1``, and step-by-step rollouts of eq. (1) for the lifted form
@@ -20,7 +20,7 @@ from bimanual import (
     lifted_matrices,
     paddle_matrices,
 )
-from bimanual.dynamics import flight_transition
+from bimanual.model.dynamics import flight_transition
 
 
 def _continuous(delta: float) -> np.ndarray:

@@ -10,10 +10,10 @@ import pytest
 gym = pytest.importorskip("gymnasium")
 
 import bimanual.envs  # noqa: E402  (registers bimanual/Pong-v0)
-from bimanual.dynamics import paddle_matrices  # noqa: E402
 from bimanual.envs import OBSERVATION_NAMES, PongEnv, TwoLayerPolicy  # noqa: E402
-from bimanual.rally import simulate_rally  # noqa: E402
-from bimanual.scenarios import load_scenario  # noqa: E402
+from bimanual.model.dynamics import paddle_matrices  # noqa: E402
+from bimanual.rally.scenarios import load_scenario  # noqa: E402
+from bimanual.rally.simulator import simulate_rally  # noqa: E402
 
 ID = bimanual.envs.ENV_ID
 

@@ -75,7 +75,7 @@ _json = st.recursive(_scalar, lambda c: st.one_of(st.lists(c, max_size=3),
 
 def _task_limits_horizon() -> bool:
     """Whether task files bound ``horizon`` (then huge horizons may be fuzzed too)."""
-    from bimanual.taskio import InputError, parse_task
+    from bimanual.io.taskio import InputError, parse_task
 
     try:
         parse_task({**EXAMPLE, "horizon": 10**6})
@@ -292,12 +292,12 @@ def test_fuzz_paths(data):
         path = data.draw(st.one_of(st.sampled_from(paths), st.text(max_size=40)))
         if "\x00" in path:
             path = path.replace("\x00", "")  # argv cannot carry NUL
-        import bimanual.reproduce as rep
+        import bimanual.studies.reproduce as rep
 
         def stop(*a, **k):  # the command checked its --out: stop before the work
             raise typer.Exit(0)
 
-        import bimanual.bench as bench
+        import bimanual.bench.suite as bench
 
         mp.setattr(rep, "reproduce", stop)
         mp.setattr(bench, "run_benchmarks", stop)

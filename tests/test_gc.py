@@ -24,7 +24,7 @@ def test_state_restored(before):
 
 def test_batch_paths_leave_gc_enabled():
     from bimanual.attention import TrackingTask, solve_many
-    from bimanual.rally import RallyConfig, simulate_rallies
+    from bimanual.rally.simulator import RallyConfig, simulate_rallies
 
     assert gc.isenabled()
     solve_many([TrackingTask()])

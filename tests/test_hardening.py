@@ -25,8 +25,8 @@ from bimanual._safeio import (
 )
 from bimanual.attention.problems import MAX_HORIZON
 from bimanual.cli import app
+from bimanual.rally.scenarios import ScenarioError, load_scenario
 from bimanual.results import Status, cli_message
-from bimanual.scenarios import ScenarioError, load_scenario
 
 runner = cli_runner()
 EXAMPLE = Path(str(resources.files("bimanual") / "examples" / "task.json"))
@@ -126,7 +126,7 @@ def test_read_limited_refuses_large_and_endless_files(tmp_path):
     ("{tmp}/dir.gif", "is a folder"),
 ])
 def test_animate_target_checked_before_simulating(tmp_path, monkeypatch, target, fragment):
-    import bimanual.rally as rally_mod
+    import bimanual.rally.simulator as rally_mod
 
     (tmp_path / "dir.gif").mkdir()
 
@@ -197,7 +197,7 @@ def test_not_converged_message_gives_command_line_advice(tmp_path, monkeypatch):
 
 
 def test_a_miss_just_over_the_margin_does_not_claim_optimal(monkeypatch):
-    import bimanual.rally as rally_mod
+    import bimanual.rally.simulator as rally_mod
 
     real = rally_mod.solve_arrays
 
@@ -278,7 +278,7 @@ def test_output_path_checks(tmp_path):
 
 
 def test_bench_out_checked_before_running(tmp_path, monkeypatch):
-    import bimanual.bench as bench_mod
+    import bimanual.bench.suite as bench_mod
 
     monkeypatch.setattr(bench_mod, "run_benchmarks", lambda **k: pytest.fail("ran"))
     res = runner.invoke(app, ["bench", "--quick", "--out", str(tmp_path)])
@@ -290,7 +290,7 @@ def test_bench_out_checked_before_running(tmp_path, monkeypatch):
 
 @pytest.fixture
 def no_work(monkeypatch):
-    import bimanual.reproduce as rep
+    import bimanual.studies.reproduce as rep
 
     monkeypatch.setattr(rep, "shipped_scenarios", lambda: pytest.fail("started working"))
 
@@ -327,7 +327,7 @@ def test_reproduce_out_under_a_file_or_in_proc_exits_2(tmp_path, no_work, where)
 
 
 def test_reproduce_writer_records_what_it_wrote_and_respects_force(tmp_path):
-    from bimanual.reproduce import MANIFEST, _Out, check_out
+    from bimanual.studies.reproduce import MANIFEST, _Out, check_out
 
     out = _Out(tmp_path, force=False)
     out.text("REPORT.md", "generated")

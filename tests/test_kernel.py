@@ -20,7 +20,7 @@ from conftest import random_task
 
 from bimanual import collision_error, collision_error_gradient, lq_tracking, tracking_weights
 from bimanual.attention._kernel import error_only, error_terms
-from bimanual.dynamics import PaddleModel
+from bimanual.model.dynamics import PaddleModel
 
 N_TASKS = 60
 CS_STEP = 1e-30

@@ -11,9 +11,9 @@ import numpy as np
 
 import bimanual
 import bimanual.attention.problems as problems
-import bimanual.rally as rally
+import bimanual.rally.simulator as rally
 from bimanual._log import logger
-from bimanual.scenarios import load_scenario
+from bimanual.rally.scenarios import load_scenario
 
 
 def _unconverged(solve):

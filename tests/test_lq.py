@@ -1,4 +1,4 @@
-"""Tests of bimanual.lq: the closed-form LQ tracking input of eq. (9).
+"""Tests of bimanual.model.lq: the closed-form LQ tracking input of eq. (9).
 
 Independent references:
 

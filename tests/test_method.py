@@ -60,7 +60,7 @@ def test_single_task_equals_batch(rng, coordinated):
 @pytest.mark.parametrize("bounded", [False, True])
 def test_single_task_path_matches_lifted_model(rng, coordinated, bounded):
     # the solver assembles each problem from closed forms and computes the executed plan
-    # itself (bimanual.lq.attention_plan, .rollout). For its own weights the plan must equal
+    # itself (bimanual.model.lq.attention_plan, .rollout). For its own weights the plan must equal
     # eq. (9) solved with the lifted matrices of PaddleModel (matrix powers, lq_tracking)
     # and q_hat eq. (20) from coordination_terms (the lifted matrices again)
     from bimanual import PaddleModel, lq_tracking, tracking_weights

@@ -9,13 +9,13 @@ pytest.importorskip("matplotlib")
 
 from matplotlib.figure import Figure  # noqa: E402
 
-from bimanual.plotting import (  # noqa: E402
+from bimanual.figures.plotting import (  # noqa: E402
     PALETTE,
     plot_attention_distribution,
     plot_feasible_region,
     save_figure,
 )
-from bimanual.single_collision import (  # noqa: E402
+from bimanual.studies.single_collision import (  # noqa: E402
     hard_task,
     single_collision_report,
     solver_path,

@@ -145,6 +145,6 @@ def test_solve_attention_not_converged_instance():
                         ball_velocity=0.03, attention_dims=1)
     coordination = Coordination(damping=2.45, control_penalty=90.66, position=2.96,
                                 margin=0.55, centering=0.46)
-    # IPOPT (bimanual.reference): optimal, objective 23472.12109371448, E = 0.9 (active),
+    # IPOPT (bimanual.bench.reference): optimal, objective 23472.12109371448, E = 0.9 (active),
     # q_p[N] = 0.004354, q_v[N] = 10.4706
     _check(task, solve_attention(task, coordination), coordinated=True)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from bimanual.rally import PaddleConfig, RallyConfig, simulate_rallies, simulate_rally
-from bimanual.scenarios import load_scenario
+from bimanual.rally.scenarios import load_scenario
+from bimanual.rally.simulator import PaddleConfig, RallyConfig, simulate_rallies, simulate_rally
 
 
 @pytest.fixture(scope="module")

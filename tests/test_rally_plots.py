@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from bimanual.animation import animate_rally
-from bimanual.rally import simulate_rallies
-from bimanual.rally_plots import DEFAULT_GROUPS, plot_rally_overview, plot_zoom, save_figure
-from bimanual.scenarios import scenario_names, shipped_scenarios
+from bimanual.figures.animation import animate_rally
+from bimanual.figures.rally_plots import DEFAULT_GROUPS, plot_rally_overview, plot_zoom, save_figure
+from bimanual.rally.scenarios import scenario_names, shipped_scenarios
+from bimanual.rally.simulator import simulate_rallies
 
 matplotlib.use("Agg")
 

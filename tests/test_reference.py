@@ -1,4 +1,4 @@
-"""Tests of the single-start references of :mod:`bimanual.reference` (``slsqp_1d_solve``,
+"""Tests of the single-start references of :mod:`bimanual.bench.reference` (``slsqp_1d_solve``,
 ``ipopt_1d_solve``): the 1-D closed form they start from, the reference's own gradient of
 ``E`` against finite differences, and their optima against the multi-start references.
 
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from bimanual import Coordination, TrackingTask, collision_error
-from bimanual.reference import (
+from bimanual.bench.reference import (
     ONE_D_SPREAD,
     ReferenceData,
     ipopt_1d_solve,

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure as MplFigure
 
-from bimanual.claims import Claim
-from bimanual.report_render import Figure, markdown_to_html, md_cell, render_report_html
+from bimanual.studies.claims import Claim
+from bimanual.studies.report_render import Figure, markdown_to_html, md_cell, render_report_html
 
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source",
         "track", "wbr"}
@@ -140,8 +140,8 @@ def report_dir(tmp_path_factory):
     (the real animation is tested in test_rally_plots.py), so the GIF links are exercised."""
     from PIL import Image
 
-    import bimanual.animation as animation
-    from bimanual.reproduce import reproduce
+    import bimanual.figures.animation as animation
+    from bimanual.studies.reproduce import reproduce
 
     def tiny_gif(result, path, **kw):
         Image.new("P", (8, 8)).save(path, format="GIF")

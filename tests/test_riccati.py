@@ -1,5 +1,5 @@
 """The O(N) Riccati kernel kind of the method (:mod:`bimanual.attention.method`, recursion in
-:mod:`bimanual.lq`), checked against the dense attention-space kernel (NumPy,
+:mod:`bimanual.model.lq`), checked against the dense attention-space kernel (NumPy,
 :mod:`bimanual.attention._kernel`), finite differences, dense linear algebra for its
 iterative Newton steps, and the dense kind of the same method (independent implementations
 of the same equations).
@@ -149,7 +149,7 @@ def test_gradient_and_hvp_finite_differences(rng):
 
 def test_riccati_rollout_matches_closed_form(rng):
     """eq. (2) by the recursion (large horizons) equals the closed-form rollout of lq."""
-    from bimanual import lq
+    from bimanual.model import lq
 
     for _ in range(5):
         n = int(rng.integers(3, 40))

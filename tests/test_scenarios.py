@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from bimanual.scenarios import PAPER_ORDER, ScenarioError, load_scenario, scenario_names
+from bimanual.rally.scenarios import PAPER_ORDER, ScenarioError, load_scenario, scenario_names
 
 GOOD = """
 name = "mine"

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import bimanual
-from bimanual.single_collision import (
+from bimanual.studies.single_collision import (
     EXAMPLES,
     SingleCollisionReport,
     attention_spread,
@@ -51,7 +51,7 @@ def test_example_files_use_the_strict_cli_format(name):
                          "attention_dims"}
     assert data["horizon"] == 10 and data["margin"] == 0.03 and data["control_penalty"] == 1.0
     assert data["attention_dims"] is None
-    taskio = pytest.importorskip("bimanual.taskio")  # the CLI's own parser, if present
+    taskio = pytest.importorskip("bimanual.io.taskio")  # the CLI's own parser, if present
     assert taskio.parse_task_text(text) == load_example(name)
 
 

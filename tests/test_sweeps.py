@@ -16,7 +16,7 @@ pd = pytest.importorskip("pandas")
 pytest.importorskip("pyarrow")
 
 from bimanual.cli import app  # noqa: E402
-from bimanual.sweep_plots import plot_heatmaps  # noqa: E402
+from bimanual.figures.sweep_plots import plot_heatmaps  # noqa: E402
 from bimanual.sweeps import (  # noqa: E402
     RESULT_COLUMNS,
     SweepError,
@@ -177,7 +177,7 @@ def test_shipped_sweeps():
     assert len(survival.scenario_names) == 7 and survival.n_points == 21
     assert set(survival.axes) == {"ball.position", "ball.velocity", "left.position",
                                   "right.position"}
-    raw = tomllib.loads((resources.files("bimanual.sweep_files") / "survival.toml").read_text())
+    raw = tomllib.loads((resources.files("bimanual.sweeps.files") / "survival.toml").read_text())
     assert raw["random"]["samples"] == 10000 and "seed" in raw["random"]
     grid = load_sweep("asymmetry-centering")
     assert grid.n_points == 7 * 11

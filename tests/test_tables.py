@@ -13,8 +13,8 @@ import pytest
 import bimanual
 from bimanual._tables import BATCH_COLUMNS, RALLY_COLUMNS, attention_columns
 from bimanual.attention.batch import TaskArrays, solve_arrays
-from bimanual.rally import simulate_rally
-from bimanual.scenarios import load_scenario
+from bimanual.rally.scenarios import load_scenario
+from bimanual.rally.simulator import simulate_rally
 
 pd = pytest.importorskip("pandas")
 

@@ -1,4 +1,4 @@
-"""Tests of bimanual.taskio: the public task file format and its one-line errors."""
+"""Tests of bimanual.io.taskio: the public task file format and its one-line errors."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import bimanual
-from bimanual.taskio import (
+from bimanual.io.taskio import (
     InputError,
     load_task,
     load_tasks_jsonl,
@@ -176,7 +176,7 @@ def test_jsonl_returns_errors_in_place(tmp_path):
 
 
 def test_taskfile_schema_still_available():
-    from bimanual import taskio
+    from bimanual.io import taskio
 
     model = taskio.TaskFile.model_validate(base())
     assert model.to_task() == parse_task(base())

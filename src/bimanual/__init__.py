@@ -30,12 +30,18 @@ from .attention import (
     solve_many,
     solve_tracking,
 )
-from .dynamics import PaddleModel, ball_positions, collide, lifted_matrices, paddle_matrices
+from .model.dynamics import (
+    PaddleModel,
+    ball_positions,
+    collide,
+    lifted_matrices,
+    paddle_matrices,
+)
 from .results import AttentionResult, Status
 
 __version__ = "0.1.0"
 
-_LAZY = {"lq_tracking": "lq", "lq_tracking_input": "lq", "tracking_weights": "lq"}
+_LAZY = {"lq_tracking": "model.lq", "lq_tracking_input": "model.lq", "tracking_weights": "model.lq"}
 
 
 def __getattr__(name: str):

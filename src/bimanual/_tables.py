@@ -1,6 +1,6 @@
 """Tables of results: pandas DataFrames (``to_frame``) and compact HTML for Jupyter
 (``_repr_html_``) of :class:`~bimanual.results.AttentionResult`,
-:class:`~bimanual.rally.RallyResult` and :class:`~bimanual.attention.batch.BatchResult`.
+:class:`~bimanual.rally.simulator.RallyResult` and :class:`~bimanual.attention.batch.BatchResult`.
 
 pandas is optional (the ``tables`` extra, also in ``sweep``); it is imported only inside the
 ``to_frame`` methods. The HTML is well-formed XHTML (every value escaped) and needs nothing.
@@ -17,12 +17,12 @@ import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
     from .attention.batch import BatchResult
-    from .rally import RallyResult
+    from .rally.simulator import RallyResult
     from .results import AttentionResult
 
 __all__ = ["RALLY_COLUMNS", "BATCH_COLUMNS", "require_pandas", "attention_columns"]
 
-#: columns of :meth:`bimanual.rally.RallyResult.to_frame`, one row per attempted collision
+#: columns of :meth:`bimanual.rally.simulator.RallyResult.to_frame`, one row per attempted collision
 RALLY_COLUMNS: dict[str, str] = {
     "scenario": "scenario name (RallyConfig.name)",
     "index": "collision index i (1-based)",

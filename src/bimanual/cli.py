@@ -2,7 +2,7 @@
 
 ``bimanual track TASK [--json] [--out FILE]`` solves the tracking attention problem (eq. 10)
 for one task file (``.json``) or for every record of a batch (``.jsonl``, ``.parquet``,
-``.arrow``; :mod:`bimanual.batchio`, solved column-wise).
+``.arrow``; :mod:`bimanual.io.batchio`, solved column-wise).
 
 Exit codes, shared by every command: 0 success (an *infeasible* task is a valid answer, not
 an error), 2 bad input (one line on stderr naming the field), 1 unexpected failure (one line
@@ -27,8 +27,8 @@ import typer
 from . import __version__
 from ._safeio import OutputError, atomic_path, atomic_write_text, check_output_file
 from .attention import solve_tracking
+from .io.taskio import InputError, load_task
 from .results import AttentionResult, cli_message
-from .taskio import InputError, load_task
 
 if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
     from rich.console import Console
@@ -172,12 +172,12 @@ def _track_one(path: str, as_json: bool, out: str | None) -> None:
         raise InputError(f"--out: a .json task has one result, written as JSON: give a path "
                          f"ending in .json, got '{out}' (batches: .jsonl, .parquet, .arrow)")
     if out is not None:
-        from .batchio import check_destination
+        from .io.batchio import check_destination
 
         check_destination(out)
     result = solve_tracking(load_task(path))
     if out is not None:
-        from .batchio import write_atomic
+        from .io.batchio import write_atomic
 
         text = (dumps(result.to_dict()) + "\n").encode()
         write_atomic(out, lambda fh: fh.write(text))
@@ -189,8 +189,8 @@ def _track_one(path: str, as_json: bool, out: str | None) -> None:
 
 def _track_batch(path: str, as_json: bool, out: str | None) -> None:
     """A batch file: every record gets one result (or its error) in record order."""
-    from . import batchio
     from ._gc import cyclic_gc_paused
+    from .io import batchio
 
     if out is not None:
         batchio.output_format(out)
@@ -220,7 +220,7 @@ def _batch_table(solved: Any) -> None:
     from rich.table import Table
     from rich.text import Text
 
-    from .batchio import _labels
+    from .io.batchio import _labels
 
     table = solved.table
     rows: list[tuple[int, tuple[str, ...]]] = []
@@ -265,7 +265,7 @@ def track(
     {"line": n, "status": "invalid", "message": ...}, every valid one is solved, and the
     command then exits 2 with one line on stderr counting the invalid records.
     """
-    from .batchio import input_format
+    from .io.batchio import input_format
 
     if input_format(task) == "json":
         _track_one(task, as_json, out)
@@ -277,7 +277,7 @@ def track(
 
 
 def _scenario(name: str):
-    from .scenarios import ScenarioError, load_scenario
+    from .rally.scenarios import ScenarioError, load_scenario
 
     try:
         return load_scenario(name)
@@ -305,7 +305,7 @@ def scenarios(
     from rich.table import Table
     from rich.text import Text
 
-    from .scenarios import load_scenario, scenario_names
+    from .rally.scenarios import load_scenario, scenario_names
 
     rows = [{"name": n, "description": load_scenario(n).description,
              "file": f"{n}.toml"} for n in scenario_names()]
@@ -329,7 +329,7 @@ def scenarios_show(
         show_default=False)],
 ) -> None:
     """Print a shipped scenario's TOML file (copy it to make your own scenario)."""
-    from .scenarios import scenario_names, scenario_text
+    from .rally.scenarios import scenario_names, scenario_text
 
     if name not in scenario_names():
         raise InputError(f"scenario: unknown scenario '{name}' (shipped: "
@@ -352,7 +352,7 @@ def rally(
     """Simulate a multi-collision rally with the two-layer controller (paper §V-C)."""
     from rich.table import Table
 
-    from .rally import simulate_rally
+    from .rally.simulator import simulate_rally
 
     cfg = _scenario(scenario)
     if animate is not None:  # checked before simulating; "" is an error, not "no animation"
@@ -373,7 +373,7 @@ def rally(
         )
         from rich.text import Text
 
-        from .animation import animate_rally
+        from .figures.animation import animate_rally
 
         err = Console(stderr=True)
         with Progress(TextColumn("animation {task.description}"), BarColumn(),
@@ -426,8 +426,8 @@ def reproduce(
     from rich.table import Table
     from rich.text import Text
 
-    from .reproduce import check_out
-    from .reproduce import reproduce as run
+    from .studies.reproduce import check_out
+    from .studies.reproduce import reproduce as run
 
     check_out(out, animations=not no_animations, robustness_count=robustness, force=force)
     with Progress(TextColumn("{task.description:<40}"), BarColumn(), TimeElapsedColumn(),
@@ -487,7 +487,7 @@ def sweep(
     from rich.table import Table
     from rich.text import Text
 
-    from .sweep_plots import default_axes, plot_heatmaps
+    from .figures.sweep_plots import default_axes, plot_heatmaps
     from .sweeps import SweepError, load_results, load_sweep, run_sweep, summarize
 
     try:
@@ -676,7 +676,7 @@ def bench(
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from .bench import run_benchmarks
+    from .bench.suite import run_benchmarks
 
     try:
         hz = None if horizons is None else [int(v) for v in horizons.split(",") if v.strip()]

@@ -2,7 +2,7 @@
 
 * :class:`AttentionResult` — a solve of the tracking problem (eq. 10) or the full attention
   problem (eq. 24).
-* :class:`RallyResult` — a multi-collision rally (§V-C); defined in :mod:`bimanual.rally`.
+* :class:`RallyResult` — a multi-collision rally (§V-C); defined in :mod:`bimanual.rally.simulator`.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ PHASE_ONE_STARTS = 3
 PHASE_ONE_TRIES = 40
 
 #: kernel kinds (see :func:`.method.kernel_kind`): dense attention-space algebra (``O(m^3)``
-#: per iteration) or the Riccati/adjoint recursion of :mod:`bimanual.lq` (``O(N)`` per
+#: per iteration) or the Riccati/adjoint recursion of :mod:`bimanual.model.lq` (``O(N)`` per
 #: product)
 DENSE, RICCATI = 0, 1
 #: tasks with more free attention weights than this use the :data:`RICCATI` kernel

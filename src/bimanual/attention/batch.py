@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._errors import DimensionError, TaskError
-from ..dynamics import decay_and_drift
+from ..model.dynamics import decay_and_drift
 from ..results import AttentionResult, Status
 from ._codes import COORD_SIZE, ESTIMATE_CLAMPED, RICCATI_THRESHOLD, TASK_COLUMNS
 from .solver import SolverOptions, solve_columns

@@ -80,7 +80,7 @@ if _AS_PYTHON:
 else:
     from numba import njit, prange
 
-    from .. import lq as _lq
+    from ..model import lq as _lq
 
     _jit = njit(cache=True, nogil=True, error_model="numpy")
     _jit_parallel = njit(cache=True, nogil=True, error_model="numpy", parallel=True)
@@ -301,13 +301,13 @@ def _error_terms(p, z, w, r, ie, g, x, e, kmat, grad, hess):
 # ============================================================== Riccati kernel (O(N))
 #
 # The same kernel quantities as :func:`_error` / :func:`_error_terms` from the backward
-# Riccati recursion of :mod:`bimanual.lq` (``riccati_factor``, ``riccati_apply``): ``K y`` in
+# Riccati recursion of :mod:`bimanual.model.lq` (``riccati_factor``, ``riccati_apply``): ``K y`` in
 # ``O(N)``, so ``E``, ``dE/dw = -e ⊙ k`` and the Hessian-vector product
 # ``(d2E/dw2) v = k ⊙ K(e ⊙ v) + e ⊙ K(k ⊙ v)`` cost ``O(N)`` each, never an ``m x m`` matrix.
 #
 # A task of this kind carries, in place of ``P``, the data array ``p`` (2, N+1):
 # ``p[0, :5] = (a, b, N, k, velocity_row)`` with ``A = [[a, 0], [b, 1]]`` (eq. 1) and
-# ``p[1, :m] = diag(P)`` (:func:`bimanual.lq.gram_diagonal`); the kind is read off the shape
+# ``p[1, :m] = diag(P)`` (:func:`bimanual.model.lq.gram_diagonal`); the kind is read off the shape
 # (:func:`_kind`: a dense ``P`` is ``m x m``, and ``N + 1 > m``). Its scratch ``g`` is
 # (8, N+1): rows 0-2 the factorisation (gains ``L``, ``1/g_t``), 3 and 4 the sweep's scratch
 # and inputs, 5-7 right-hand sides; ``k = K e_N`` is kept in row 0 of ``kmat`` (1, m).
@@ -349,7 +349,7 @@ def _ric_apply(p, g, y, out):
 
 @_jit
 def _ric_apply2(p, g, y, x):
-    """``y <- K y`` and ``x <- K x`` in one pass (:func:`bimanual.lq.riccati_apply2`)."""
+    """``y <- K y`` and ``x <- K x`` in one pass (:func:`bimanual.model.lq.riccati_apply2`)."""
     _lq.riccati_apply2(p[0, 0], p[0, 1], int(p[0, 2]), int(p[0, 3]), p[0, 4] > 0.0, g[0],
                        g[1], g[2], y, x, g[3], g[4])
 
@@ -1477,7 +1477,7 @@ _OUT_F = ("multiplier", "objective", "error", "kkt", "estimate")
 
 @_jit
 def _assemble(n, k, has, tc, oc, rows, p, z, u, coord):
-    """Attention-space data of one task from the closed forms of :mod:`bimanual.lq`:
+    """Attention-space data of one task from the closed forms of :mod:`bimanual.model.lq`:
     ``rows`` ``C`` (eq. 4), ``P = C C^T``, the zero-input errors ``z`` (eqs. 3, 9), the bounds
     ``u`` and, with coordination, the scalars of eqs. (17)-(20) in ``coord``. For a
     :data:`RICCATI` task (``p`` of shape (2, N+1)) ``p`` receives the data of that kind
@@ -1534,11 +1534,11 @@ def _assemble(n, k, has, tc, oc, rows, p, z, u, coord):
 def _solve_range(lo, hi, n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, out_u, out_v,
                  out_x, riccati_above):
     """Tasks ``lo..hi-1``: assembly (:func:`_assemble`), the method (:func:`_solve_task`)
-    and the executed plan of the lower layer (eq. 9 by :func:`bimanual.lq.attention_plan`,
-    eq. 2 by :func:`bimanual.lq.rollout`). The one driver body of every solve. The kernel
+    and the executed plan of the lower layer (eq. 9 by :func:`bimanual.model.lq.attention_plan`,
+    eq. 2 by :func:`bimanual.model.lq.rollout`). The one driver body of every solve. The kernel
     kind is :func:`kernel_kind` of the task size: for a :data:`RICCATI` task the plan is
-    the Riccati rollout of eq. (9) (:func:`bimanual.lq.riccati_apply`) and eq. (2) by
-    recursion (:func:`bimanual.lq.rollout_recursive`), ``O(N)``.
+    the Riccati rollout of eq. (9) (:func:`bimanual.model.lq.riccati_apply`) and eq. (2) by
+    recursion (:func:`bimanual.model.lq.rollout_recursive`), ``O(N)``.
 
     Outputs per task: ``out_w`` (b, m) the weights, ``out_i`` (b, 2) (status, iterations),
     ``out_f`` (b, 5) (multiplier, objective, E, KKT residual, q_hat), ``out_u``, ``out_v``,

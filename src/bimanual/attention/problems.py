@@ -22,11 +22,16 @@ import numpy as np
 
 from .._errors import TaskError
 from .._gc import cyclic_gc_paused
-from ..dynamics import PaddleModel
+from ..model.dynamics import PaddleModel
 from ..results import AttentionResult, warn_unconverged
 from . import _codes
 from ._kernel import error_only
-from .batch import CoordinationArrays, TaskArrays, solve_arrays, solve_task_columns
+from .batch import (
+    CoordinationArrays,
+    TaskArrays,
+    solve_arrays,
+    solve_task_columns,
+)
 from .solver import SolverOptions, python_twin
 
 __all__ = [
@@ -351,7 +356,7 @@ def solve_many(
         if not isinstance(t, TrackingTask):
             raise TypeError(f"solve_many: tasks[{i}] must be a TrackingTask, got "
                             f"{type(t).__name__} (build one with TrackingTask(**fields) or "
-                            "bimanual.taskio.parse_task)")
+                            "bimanual.io.taskio.parse_task)")
         if c is not None and not isinstance(c, Coordination):
             raise TypeError(f"solve_many: coordinations[{i}] must be a Coordination or None, "
                             f"got {type(c).__name__}")

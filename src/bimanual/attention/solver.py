@@ -58,7 +58,7 @@ def _method():
 
 
 def python_twin():
-    """:mod:`bimanual.attention.method` (and the closed forms of :mod:`bimanual.lq` it calls)
+    """:mod:`bimanual.attention.method` (and the closed forms of :mod:`bimanual.model.lq` it calls)
     executed as plain Python, without numba: the same source, for a lone small task while
     nothing is compiled yet, and for debugging. Built once per process."""
     if not _TWIN:
@@ -67,7 +67,7 @@ def python_twin():
 
         here = Path(__file__).resolve().parent
         mods = {}
-        for name, path, package in (("lq", here.parent / "lq.py", "bimanual"),
+        for name, path, package in (("lq", here.parent / "model" / "lq.py", "bimanual.model"),
                                     ("method", here / "method.py", "bimanual.attention")):
             mod = types.ModuleType(f"{package}.{name}_python")
             mod.__dict__.update(__bimanual_as_python__=True, __file__=str(path),

@@ -2,7 +2,7 @@ r"""The paper's two-layer controller (§III–IV) as a policy for :class:`~biman
 
 At ``t = 1`` of every flight the receiving paddle solves the upper problem (eq. 24 with
 coordination, eq. 10 without) with :func:`bimanual.solve_attention`, exactly as
-:func:`bimanual.rally.simulate_rally` does: the opposing paddle's position at ``t = N`` is
+:func:`bimanual.rally.simulator.simulate_rally` does: the opposing paddle's position at ``t = N`` is
 its zero-input coast (eq. 17). In attention mode the action is the solution's
 ``[q_p[2..N], q_v[N]]``; in control mode the policy returns the planned input ``u[t]`` of
 eq. (9) for the receiving paddle at ``t = 1..N-1``, zero for the idle paddle and zero at
@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..attention import Coordination, SolverOptions, TrackingTask, solve_attention
-from ..dynamics import paddle_matrices
+from ..model.dynamics import paddle_matrices
 from ..results import AttentionResult
 from .pong import OBSERVATION_NAMES, PongEnv
 
@@ -43,7 +43,7 @@ class TwoLayerPolicy:
     plans : list of AttentionResult
         The upper layer's solution of every flight planned so far (cleared by
         :meth:`reset`); their ``cost`` and ``control_cost`` are the per-collision costs of
-        :class:`~bimanual.rally.CollisionRecord`.
+        :class:`~bimanual.rally.simulator.CollisionRecord`.
     """
 
     def __init__(self, env: gym.Env, options: SolverOptions | None = None) -> None:

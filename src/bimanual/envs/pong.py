@@ -1,9 +1,9 @@
 r"""The pong task of the paper (§II, §V-C) as a Gymnasium environment, ``bimanual/Pong-v0``.
 
-One episode is one rally of a scenario (:mod:`bimanual.scenarios`): the ball flies between a
+One episode is one rally of a scenario (:mod:`bimanual.rally.scenarios`): the ball flies between a
 left and a right paddle; at every collision the *receiving* paddle must be within ``ε`` of the
 ball (``|E| <= ε``). The environment reproduces the timeline of
-:func:`bimanual.rally.simulate_rally` exactly, so an agent's costs are directly comparable
+:func:`bimanual.rally.simulator.simulate_rally` exactly, so an agent's costs are directly comparable
 with the paper's two-layer controller (:class:`bimanual.envs.TwoLayerPolicy`).
 
 Timeline
@@ -38,7 +38,7 @@ A ``float64`` vector of :data:`OBSERVATION_NAMES`: the ball's vertical position 
 velocity (m/step), its horizontal position as a fraction of the court (0 = left paddle,
 1 = right paddle; ``t/N`` in a flight towards the right) and horizontal velocity
 (``±1/N`` per step), then each paddle's ``[velocity (m/step), position (m)]`` (the state
-order of :mod:`bimanual.dynamics`). In attention mode observations are taken at ``t = 1``.
+order of :mod:`bimanual.model.dynamics`). In attention mode observations are taken at ``t = 1``.
 
 Reward, termination, truncation
 -------------------------------
@@ -66,9 +66,9 @@ import numpy as np
 from gymnasium import spaces
 
 from ..attention import Coordination, TrackingTask, coordination_terms
-from ..dynamics import PaddleModel, ball_positions, collide, paddle_matrices
-from ..lq import lq_tracking_input, tracking_weights
-from ..rally import SIDES, RallyConfig
+from ..model.dynamics import PaddleModel, ball_positions, collide, paddle_matrices
+from ..model.lq import lq_tracking_input, tracking_weights
+from ..rally.simulator import SIDES, RallyConfig
 
 __all__ = ["PongEnv", "OBSERVATION_NAMES", "ACTION_MODES"]
 
@@ -86,7 +86,7 @@ DEFAULT_ATTENTION_HIGH = 1e4
 def _config(scenario: str | Path | RallyConfig) -> RallyConfig:
     if isinstance(scenario, RallyConfig):
         return scenario
-    from ..scenarios import load_scenario
+    from ..rally.scenarios import load_scenario
 
     return load_scenario(scenario)
 

@@ -3,7 +3,7 @@ r"""Tracking attention for a single collision (paper §V-A, §V-B; Figs. 4 and 5
 This module is pure computation: it defines the paper's "Easy" and "Hard" tracking tasks,
 solves them with :func:`bimanual.solve_tracking` (eq. 10) and collects the quantities the
 paper discusses in §V-B into a :class:`SingleCollisionReport`. Figures are drawn from its
-results by :mod:`bimanual.plotting`.
+results by :mod:`bimanual.figures.plotting`.
 
 * :func:`easy_task`, :func:`hard_task`, :func:`load_example` — the two tasks, shipped as
   ``bimanual/examples/easy.json`` and ``hard.json`` in the ``bimanual track`` task format.
@@ -60,10 +60,10 @@ from importlib import resources
 
 import numpy as np
 
-from .attention.problems import TrackingTask, _kernel, solve_tracking
-from .attention.solver import solve_batch
-from .dynamics import PaddleModel
-from .results import AttentionResult
+from ..attention.problems import TrackingTask, _kernel, solve_tracking
+from ..attention.solver import solve_batch
+from ..model.dynamics import PaddleModel
+from ..results import AttentionResult
 
 __all__ = [
     "EXAMPLES",

@@ -16,10 +16,10 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator
 
-from .._errors import BimanualError, TaskError
-from .._safeio import MAX_TEXT_INPUT_BYTES, probe_path, read_limited, short
-from ..attention.problems import MAX_HORIZON
-from ..rally import PaddleConfig, RallyConfig
+from ..._errors import BimanualError, TaskError
+from ..._safeio import MAX_TEXT_INPUT_BYTES, probe_path, read_limited, short
+from ...attention.problems import MAX_HORIZON
+from ..simulator import PaddleConfig, RallyConfig
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "shipped_scenarios",
            "scenario_names", "scenario_text", "PAPER_ORDER"]

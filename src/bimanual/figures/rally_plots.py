@@ -1,6 +1,6 @@
 r"""Figures for multi-collision rallies (paper §V-C, Figs. 6-8).
 
-Presentation only: every function takes :class:`~bimanual.rally.RallyResult` objects that
+Presentation only: every function takes :class:`~bimanual.rally.simulator.RallyResult` objects that
 the caller simulated and returns a :class:`matplotlib.figure.Figure` (a new one, or the
 figure of the ``axes=`` passed to draw into); nothing here simulates.
 
@@ -34,7 +34,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from .rally import RallyResult
+from ..rally.simulator import RallyResult
 
 try:  # one save helper for the whole package when the plotting module provides it
     from .plotting import save_figure as _package_save_figure
@@ -77,7 +77,7 @@ _END_LABELS = {"miss": "miss", "infeasible": "infeasible (ball out of reach)"}
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 150) -> str:
     """Save ``fig`` to ``path`` (format from the suffix) at ``dpi``; returns the path.
 
-    Delegates to :func:`bimanual.plotting.save_figure` when that module provides it.
+    Delegates to :func:`bimanual.figures.plotting.save_figure` when that module provides it.
     """
     if _package_save_figure is not None:
         return _package_save_figure(fig, path, dpi=dpi)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .rally import RallyConfig, RallyResult, simulate_rallies
+from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
 
 __all__ = ["Claim", "converges", "drifts", "decaying_oscillation", "rally_claims",
            "robustness", "robustness_claim", "random_initial_conditions", "random_rallies",

@@ -3,7 +3,7 @@
 The Markdown is rendered with markdown-it-py (CommonMark with GitHub tables, so column
 alignment such as ``---:`` is kept and a ``|`` escaped as ``\\|`` stays inside its cell);
 raw HTML inside the Markdown is not passed through. The HTML page comes from the Jinja2
-template ``bimanual/templates/report.html.j2`` with autoescaping on, so text from the claims
+template ``bimanual/studies/templates/report.html.j2`` with autoescaping on, so text from the claims
 is always escaped. Figures are embedded as ``data:`` URIs, so ``report.html`` needs nothing
 but the animations beside it (linked by relative path, and only when they exist).
 """
@@ -111,7 +111,7 @@ def render_report_html(out: Path, claims: Sequence, figures: Sequence[Figure],
     ----------
     out : Path
         Output folder; figure files are read from it and embedded.
-    claims : sequence of :class:`bimanual.claims.Claim`
+    claims : sequence of :class:`bimanual.studies.claims.Claim`
         Shown in the claims table (text autoescaped).
     figures : sequence of :class:`Figure`
         Embedded in order; a missing file is left out.
@@ -122,7 +122,7 @@ def render_report_html(out: Path, claims: Sequence, figures: Sequence[Figure],
     """
     from jinja2 import Environment, PackageLoader, select_autoescape
 
-    env = Environment(loader=PackageLoader("bimanual", "templates"),
+    env = Environment(loader=PackageLoader("bimanual.studies", "templates"),
                       autoescape=select_autoescape(["html", "j2"], default=True),
                       trim_blocks=False, lstrip_blocks=False)
     by_file = {f.file: f for f in figures}

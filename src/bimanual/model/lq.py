@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ._errors import DimensionError
+from .._errors import DimensionError
 
 __all__ = ["lq_tracking_input", "lq_tracking", "tracking_weights"]
 

@@ -14,7 +14,7 @@ refused). ``horizon`` is at most :data:`~bimanual.attention.problems.MAX_HORIZON
 Lines file (``.jsonl``) holds one such object per non-empty line.
 
 Validation is column-wise: the records of a batch (JSON objects decoded with :mod:`orjson`,
-or the rows of a Parquet/Arrow table, :mod:`bimanual.batchio`) become one array per field
+or the rows of a Parquet/Arrow table, :mod:`bimanual.io.batchio`) become one array per field
 and every rule is checked on the arrays at once (:func:`validate_records`,
 :func:`validate_columns`). Every bad record still gets its own :class:`InputError`, a single
 line naming the record and the field by its dotted path and what is allowed, e.g.
@@ -34,8 +34,8 @@ from typing import Any
 import numpy as np
 import orjson
 
-from ._errors import BimanualError
-from .attention.problems import MAX_HORIZON, TrackingTask
+from .._errors import BimanualError
+from ..attention.problems import MAX_HORIZON, TrackingTask
 
 __all__ = ["InputError", "TaskTable", "load_task", "load_tasks_jsonl", "parse_task",
            "parse_task_text", "parse_jsonl_bytes", "validate_records", "validate_columns",

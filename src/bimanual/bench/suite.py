@@ -9,8 +9,8 @@ Sections of :func:`run_benchmarks` (keys of the returned dict):
 * ``tracking`` — one solve of eq. (10) per random task: :func:`bimanual.attention.solve_tracking`
   against CasADi+IPOPT (``mx`` and ``sx``, single start from the 1-D closed form), IPOPT-MX
   with the reference's own multi-start, SciPy SLSQP with its multi-start, and the
-  single-start references of :func:`bimanual.reference.slsqp_1d_solve` and
-  :func:`~bimanual.reference.ipopt_1d_solve` (1-D start with spread, one side of
+  single-start references of :func:`bimanual.bench.reference.slsqp_1d_solve` and
+  :func:`~bimanual.bench.reference.ipopt_1d_solve` (1-D start with spread, one side of
   ``|E| <= ε``). ``fastest_reference`` names the fastest reference that is feasible and finds
   bimanual's optimum on every task, and bimanual's ratio against it.
 * ``attention`` — the same for eq. (24) with a random :class:`Coordination`
@@ -21,7 +21,7 @@ Sections of :func:`run_benchmarks` (keys of the returned dict):
   fitted growth exponent ``d log t / d log N``.
 * ``rallies`` — the shipped scenarios (§V-C) and a batch of random rallies.
 * ``cli_batch`` — ``bimanual track FILE.jsonl --json`` end to end beside the in-process
-  batch API on the same tasks (:func:`bimanual.bench_io.bench_cli_batch`).
+  batch API on the same tasks (:func:`bimanual.bench.batch_io.bench_cli_batch`).
 * ``survival`` — rallies/s per shipped scenario on the survival study's random initial
   conditions, and the distribution of solver iterations over their collisions.
 * ``large_horizons`` — ``N = 100 … 3000`` on several task families
@@ -36,7 +36,7 @@ paddle velocity ``~ N(0, 0.2)``, ball position ``~ N(0, 0.5)``, ball velocity
 
 Objective gaps are relative to the best *feasible* objective of all methods on the task,
 ``(J_m - J_best) / J_best``; feasibility of every method (bimanual included) is judged by
-the reference's own check :meth:`bimanual.reference.ReferenceData.feasible`.
+the reference's own check :meth:`bimanual.bench.reference.ReferenceData.feasible`.
 """
 
 from __future__ import annotations
@@ -53,9 +53,15 @@ from typing import Any
 
 import numpy as np
 
-from .attention import Coordination, TrackingTask, solve_attention, solve_many, solve_tracking
-from .dynamics import paddle_matrices
-from .results import Status
+from ..attention import (
+    Coordination,
+    TrackingTask,
+    solve_attention,
+    solve_many,
+    solve_tracking,
+)
+from ..model.dynamics import paddle_matrices
+from ..results import Status
 
 __all__ = [
     "run_benchmarks",
@@ -168,7 +174,7 @@ def machine_info() -> dict[str, Any]:
     """CPU count, Python, NumPy, SciPy and CasADi versions, platform."""
     import scipy
 
-    from . import __version__
+    from .. import __version__
 
     info: dict[str, Any] = {
         "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
@@ -226,7 +232,7 @@ def _bimanual_w(res, coord: Coordination | None) -> np.ndarray:
 def _ipopt_single(task: TrackingTask, coord: Coordination | None, formulation: str):
     """IPOPT from one start (the reference's first one), on the reference's cached NLP.
 
-    :func:`bimanual.reference.ipopt_solve` always runs all its starts; this wraps its
+    :func:`bimanual.bench.reference.ipopt_solve` always runs all its starts; this wraps its
     pieces to time a single IPOPT call.
     """
     ref = _ref()
@@ -283,15 +289,15 @@ _DESCRIPTIONS = {
                 "fast path)",
     "ipopt-mx": f"CasADi MX + IPOPT (exact Hessian, linear-solve node), {IPOPT_START}",
     "ipopt-sx": f"CasADi SX expanded + IPOPT, {IPOPT_START}",
-    "ipopt-mx-multistart": "bimanual.reference.ipopt_solve(formulation='mx') as shipped: "
+    "ipopt-mx-multistart": "bimanual.bench.reference.ipopt_solve(formulation='mx') as shipped: "
                            "all its starts (n_random=2), best feasible",
-    "slsqp-multistart": "bimanual.reference.slsqp_solve as shipped: SciPy SLSQP with the "
+    "slsqp-multistart": "bimanual.bench.reference.slsqp_solve as shipped: SciPy SLSQP with the "
                         "analytic gradient, all its starts (n_random=2), best feasible",
-    "slsqp-1d": "bimanual.reference.slsqp_1d_solve: SciPy SLSQP with the analytic gradient, "
+    "slsqp-1d": "bimanual.bench.reference.slsqp_1d_solve: SciPy SLSQP with the analytic gradient, "
                 + ONE_D,
-    "ipopt-mx-1d": "bimanual.reference.ipopt_1d_solve(formulation='mx'): CasADi MX + IPOPT, "
+    "ipopt-mx-1d": "bimanual.bench.reference.ipopt_1d_solve(formulation='mx'): CasADi MX + IPOPT, "
                    + ONE_D,
-    "ipopt-sx-1d": "bimanual.reference.ipopt_1d_solve(formulation='sx'): CasADi SX + IPOPT, "
+    "ipopt-sx-1d": "bimanual.bench.reference.ipopt_1d_solve(formulation='sx'): CasADi SX + IPOPT, "
                    + ONE_D,
 }
 #: Every method but bimanual.
@@ -550,9 +556,9 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
                   scenario: str = "weak-coordination") -> dict[str, Any]:
     """The 7 shipped scenarios x ``collisions``, and ``n_rallies`` random rallies (lockstep)
     of the shipped ``scenario`` (a coordinated one, so that most rallies run their course)."""
-    from .claims import random_initial_conditions
-    from .rally import simulate_rallies
-    from .scenarios import shipped_scenarios
+    from ..rally.scenarios import shipped_scenarios
+    from ..rally.simulator import simulate_rallies
+    from ..studies.claims import random_initial_conditions
 
     configs = shipped_scenarios()
     base = next(c for c in configs if c.name == scenario)
@@ -608,7 +614,7 @@ TARGETS: dict[str, float] = {
 def _warm_compiled() -> None:
     """Compile (or load from the cache) every compiled entry point
     (:func:`bimanual.attention.solver.compile_now`), so that no timing includes it."""
-    from .attention.solver import compile_now
+    from ..attention.solver import compile_now
 
     compile_now()
 
@@ -629,10 +635,10 @@ def bench_survival(n_starts: int = 300, collisions: int = 40, seed: int = 0,
                    scenarios: list[str] | None = None) -> dict[str, Any]:
     """Rallies/s per shipped scenario on the survival study's random initial conditions.
 
-    ``n_starts`` initial conditions of :func:`bimanual.claims.random_initial_conditions`
+    ``n_starts`` initial conditions of :func:`bimanual.studies.claims.random_initial_conditions`
     (ball U(-0.5, 0.5) m, U(-0.1, 0.1) m/step, paddles U(-0.5, 0.5) m at rest; the same
     draws for every scenario), ``collisions`` collisions each, one lockstep
-    :func:`bimanual.rally.simulate_rallies` call per scenario, timed separately. Before the
+    :func:`bimanual.rally.simulator.simulate_rallies` call per scenario, timed separately. Before the
     timings every scenario's batch runs two collisions once (``warmup_s``).
 
     Returns per scenario the time, rallies/s, collisions/s, completed fraction, collision
@@ -640,10 +646,10 @@ def bench_survival(n_starts: int = 300, collisions: int = 40, seed: int = 0,
     scenarios the slowest/fastest ratio of rallies/s and the iteration distribution
     (median, p99, max, and how many collisions reached ``SolverOptions().max_iterations``).
     """
-    from .attention import SolverOptions
-    from .claims import random_initial_conditions
-    from .rally import simulate_rallies
-    from .scenarios import load_scenario, scenario_names
+    from ..attention import SolverOptions
+    from ..rally.scenarios import load_scenario, scenario_names
+    from ..rally.simulator import simulate_rallies
+    from ..studies.claims import random_initial_conditions
 
     names = list(scenarios) if scenarios is not None else scenario_names()
     cap = int(SolverOptions().max_iterations)
@@ -696,7 +702,7 @@ def example_task() -> TrackingTask:
     """The shipped example task ``bimanual/examples/task.json`` (the ``bimanual track`` demo)."""
     from importlib import resources
 
-    from .taskio import parse_task_text
+    from ..io.taskio import parse_task_text
 
     text = resources.files("bimanual").joinpath("examples", "task.json").read_text("utf-8")
     return parse_task_text(text, "examples/task.json")
@@ -937,7 +943,7 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
         out["large_horizons"] = bench_large_horizons(cfg["large_horizons"],
                                                      cfg["large_repeats"], progress=progress)
     if "cli_batch" in sections:
-        from .bench_io import bench_cli_batch
+        from .batch_io import bench_cli_batch
 
         out["cli_batch"] = bench_cli_batch(cfg["n_cli"], seed, progress)
     out["targets"] = targets(out)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._errors import DimensionError
+from .._errors import DimensionError
 
 __all__ = [
     "paddle_matrices",

@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._safeio import OutputError, atomic_path, atomic_write_text, check_output_dir
+from .._safeio import OutputError, atomic_path, atomic_write_text, check_output_dir
+from ..rally.scenarios import PAPER_ORDER, shipped_scenarios
+from ..rally.simulator import RallyResult, simulate_rallies
 from .claims import (
     Claim,
     claim_fractions,
@@ -28,8 +30,6 @@ from .claims import (
     robustness_claim,
     survival,
 )
-from .rally import RallyResult, simulate_rallies
-from .scenarios import PAPER_ORDER, shipped_scenarios
 
 __all__ = ["PAPER_TABLE_II", "reproduce", "single_collision_claims", "ReproduceSummary",
            "write_survival_summary", "check_out", "planned_files", "MANIFEST"]
@@ -168,7 +168,7 @@ class _Out:
             csv.writer(fh).writerows(rows)
 
     def figure(self, rel: str, fig) -> None:
-        from .plotting import save_figure
+        from ..figures.plotting import save_figure
 
         with self.writing(rel) as tmp:
             save_figure(fig, tmp)
@@ -228,7 +228,7 @@ def _table2(out: _Out, results: dict[str, RallyResult]) -> list[str]:
 
 
 def single_collision_claims(report) -> list[Claim]:
-    """Claims of §V-B from a :class:`bimanual.single_collision.SingleCollisionReport`."""
+    """Claims of §V-B from a :class:`bimanual.studies.single_collision.SingleCollisionReport`."""
     e, h = report.easy, report.hard
     out = []
     ends = all(int(np.argmax(s.attention)) == s.attention.size - 1 and s.last_two_fraction > 0.5
@@ -313,7 +313,7 @@ def _report(out: _Out, claims: list[Claim], figures: list[str], extra: list[str]
     md = ["# bimanual: reproduction report", "",
           f"{held} of {len(claims)} claims of the paper held in this run. Every number below "
           "was computed by `bimanual reproduce`; thresholds are defined in "
-          "`bimanual.claims`.", "",
+          "`bimanual.studies.claims`.", "",
           "| | claim | section | verdict | evidence | figure |", "|---:|---|---|---|---|---|"]
     for i, c in enumerate(claims, 1):
         fig = f"{labels[c.figure]} (`{c.figure}`)" if c.figure in labels else md_cell(c.figure)
@@ -340,7 +340,7 @@ def write_survival_summary(sweep_dir: str | Path, path: str | Path, seconds: flo
     ``bimanual/data/survival.json`` and quoted by :func:`reproduce`."""
     import platform
 
-    from .sweeps import load_results, load_sweep, summarize
+    from ..sweeps import load_results, load_sweep, summarize
 
     df = load_results(sweep_dir)
     spec = load_sweep("survival")
@@ -360,7 +360,7 @@ def _shipped_survival() -> list[str]:
     from importlib import resources
 
     try:
-        text = (resources.files("bimanual.data") / "survival.json").read_text()
+        text = (resources.files("bimanual.studies.data") / "survival.json").read_text()
     except (FileNotFoundError, ModuleNotFoundError):
         return []
     data = json.loads(text)
@@ -385,8 +385,8 @@ def _handedness_centering(out: _Out) -> str | None:
         import pandas as pd  # noqa: F401  (the sweep extra)
     except ImportError:
         return None
-    from .sweep_plots import plot_heatmaps
-    from .sweeps import _row, load_sweep
+    from ..figures.sweep_plots import plot_heatmaps
+    from ..sweeps import _row, load_sweep
 
     spec = load_sweep("asymmetry-centering")
     configs = spec.configs()
@@ -453,7 +453,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     claims: list[Claim] = []
 
     say("single collision (§V-B)", 0.32)
-    from .plotting import plot_attention_distribution, plot_feasible_region
+    from ..figures.plotting import plot_attention_distribution, plot_feasible_region
     from .single_collision import hard_task, single_collision_report
 
     report = single_collision_report()
@@ -468,7 +468,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
 
     say("rally figures", 0.4)
     claims += rally_claims(results)
-    from .rally_plots import plot_rally_overview, plot_zoom
+    from ..figures.rally_plots import plot_rally_overview, plot_zoom
 
     out.figure("fig6_rallies.png", plot_rally_overview(
         results, title=_fig_title("fig6_rallies.png")))
@@ -535,7 +535,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     files += _report(out, claims, figures, extra)
     files += figures
     if animations:
-        from .animation import animate_rally
+        from ..figures.animation import animate_rally
 
         for i, (name, r) in enumerate(results.items()):
             say(f"animation {name}", 0.9 + 0.1 * i / len(results))

@@ -2,7 +2,7 @@ r"""Batch input and output of ``bimanual track``: JSON Lines, Parquet and Arrow,
 
 * :func:`read_tasks` — a ``.jsonl`` file (decoded with :mod:`orjson`) or a Parquet/Arrow
   table (``pyarrow``, the ``io`` extra) into one validated
-  :class:`~bimanual.taskio.TaskTable`.
+  :class:`~bimanual.io.taskio.TaskTable`.
 * :func:`solve_table` — every valid record, grouped by ``(horizon, free entries)``, each
   group one :class:`~bimanual.attention.batch.TaskArrays` solved by
   :func:`~bimanual.attention.batch.solve_arrays` (eq. 10), as :func:`solve_many` does.
@@ -28,9 +28,9 @@ from typing import IO, Any
 import numpy as np
 import orjson
 
-from .attention.batch import STATUS_CODES, BatchResult, TaskArrays, solve_arrays
-from .attention.problems import MAX_HORIZON
-from .results import Status
+from ..attention.batch import STATUS_CODES, BatchResult, TaskArrays, solve_arrays
+from ..attention.problems import MAX_HORIZON
+from ..results import Status
 from .taskio import (
     _NULL,
     _OK,
@@ -89,8 +89,8 @@ def read_tasks(path: str) -> TaskTable:
     Raises
     ------
     InputError
-        Only for the file as a whole: unreadable, over :data:`~bimanual.taskio.MAX_INPUT_BYTES`
-        or :data:`~bimanual.taskio.MAX_INPUT_LINES`, not a Parquet/Arrow file, a column
+        Only for the file as a whole: unreadable, over :data:`~bimanual.io.taskio.MAX_INPUT_BYTES`
+        or :data:`~bimanual.io.taskio.MAX_INPUT_LINES`, not a Parquet/Arrow file, a column
         missing, unknown or not numeric. A bad record is an entry of ``TaskTable.errors``.
     """
     fmt = input_format(path)

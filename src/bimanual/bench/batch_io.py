@@ -1,7 +1,7 @@
 r"""Benchmark of the command-line batch path beside the in-process batch API, in one run.
 
 :func:`bench_cli_batch` writes ``n`` random tracking tasks (eq. 10, the distribution of
-:func:`bimanual.bench.random_tasks`, ``N = 10``) as a JSON Lines file and times
+:func:`bimanual.bench.suite.random_tasks`, ``N = 10``) as a JSON Lines file and times
 
 * ``cli`` — ``bimanual track FILE.jsonl --json > out.jsonl`` as a fresh process, end to end
   (interpreter start-up, imports, the compiled solver loaded from numba's cache, reading,
@@ -73,9 +73,9 @@ def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0, progress=None) -> dict
         ``solve_many_per_s``; ``cli_vs_api`` (``cli_tasks_per_s / solve_arrays_per_s``);
         ``same_status`` (the command's statuses equal the in-process ones).
     """
-    from .attention import solve_many
-    from .attention.batch import STATUS_CODES, TaskArrays, solve_arrays
-    from .bench import random_tasks
+    from ..attention import solve_many
+    from ..attention.batch import STATUS_CODES, TaskArrays, solve_arrays
+    from .suite import random_tasks
 
     tasks = random_tasks(np.random.default_rng([seed, 5]), n_tasks)
     cmd = cli_command()

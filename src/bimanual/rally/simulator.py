@@ -28,18 +28,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._gc import cyclic_gc_paused
-from ._log import warn_not_converged
-from .attention import Coordination, SolverOptions, TrackingTask
-from .attention.batch import (
+from .._gc import cyclic_gc_paused
+from .._log import warn_not_converged
+from ..attention import Coordination, SolverOptions, TrackingTask
+from ..attention.batch import (
     STATUS_CODES,
     BatchResult,
     CoordinationArrays,
     TaskArrays,
     solve_arrays,
 )
-from .dynamics import coast, collide
-from .results import AttentionResult
+from ..model.dynamics import coast, collide
+from ..results import AttentionResult
 
 __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "simulate_rally",
            "simulate_rallies"]
@@ -214,13 +214,13 @@ class RallyResult:
         :class:`CollisionRecord` fields ``index`` … ``iterations`` and ``q_p_2`` …
         ``q_p_N`` (the attention per step). ``df.attrs`` holds ``ended`` and ``message``.
         """
-        from ._tables import rally_frame
+        from .._tables import rally_frame
 
         return rally_frame(self)
 
     def _repr_html_(self) -> str:
         """Compact HTML for Jupyter: the outcome, totals and the collisions (head and tail)."""
-        from ._tables import rally_html
+        from .._tables import rally_html
 
         return rally_html(self)
 

@@ -3,7 +3,7 @@ r"""Parameter sweeps over rally scenarios (paper §V-C, extended): a grid -> a t
 A *sweep file* (TOML, ``docs/sweeps.md``) names a base scenario (or several, or an inline
 one), a Cartesian ``[grid]`` of overrides by dotted scenario key and a ``[random]`` block of
 uniform draws. Every point is the base scenario's mapping with the overrides applied,
-re-validated by :func:`bimanual.scenarios.parse_scenario`, so an invalid point is reported
+re-validated by :func:`bimanual.rally.scenarios.parse_scenario`, so an invalid point is reported
 with its key. The derived key ``asymmetry`` sets
 
 .. math::
@@ -14,7 +14,7 @@ with its key. The derived key ``asymmetry`` sets
 the damping difference of the asymmetry cases of §V-C around the base's mean damping.
 
 :func:`run_sweep` runs the points on Dask (``dask.distributed``) in chunks: each task simulates
-its whole chunk with :func:`bimanual.rally.simulate_rallies` (the batched solver) and returns a
+its whole chunk with :func:`bimanual.rally.simulator.simulate_rallies` (the batched solver) and returns a
 small table. Tables are written as they arrive, one Parquet file per chunk written atomically,
 so an interrupted sweep loses nothing and a rerun computes only the missing chunks; a hash of
 the spec in ``sweep.json`` refuses to resume with a different spec. :func:`load_results`
@@ -41,9 +41,9 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from ._errors import BimanualError
-from ._safeio import probe_path, read_limited, short
-from .rally import RallyConfig, RallyResult, simulate_rallies
+from .._errors import BimanualError
+from .._safeio import probe_path, read_limited, short
+from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
 
 __all__ = ["SweepError", "SweepSpec", "SweepRun", "SWEEP_KEYS", "RESULT_COLUMNS",
            "MAX_SWEEP_POINTS", "SCHEDULER_TIMEOUT", "check_scheduler",
@@ -311,7 +311,7 @@ class SweepSpec:
         return pts, [self._config(pt) for pt in pts]
 
     def _config(self, pt: Mapping[str, Any]) -> RallyConfig:
-        from .scenarios import ScenarioError, parse_scenario
+        from ..rally.scenarios import ScenarioError, parse_scenario
 
         try:
             return parse_scenario(self.point_mapping(pt), _point_source(self, pt))
@@ -412,7 +412,7 @@ def _check_scalar(key: str, value: Any, source: str) -> Any:
 
 
 def _sweep_dir():
-    return resources.files("bimanual.sweep_files")
+    return resources.files("bimanual.sweeps.files")
 
 
 def sweep_names() -> list[str]:
@@ -422,10 +422,10 @@ def sweep_names() -> list[str]:
 
 def _base_mapping(ref: str, base_dir: Path, source: str, where: str) -> tuple[str, dict]:
     """Raw mapping of a shipped scenario name or a scenario file (relative to the sweep)."""
-    from .scenarios import ScenarioError, load_scenario, scenario_names
+    from ..rally.scenarios import ScenarioError, load_scenario, scenario_names
 
     if ref in scenario_names():
-        text = (resources.files("bimanual.scenarios") / f"{ref}.toml").read_text()
+        text = (resources.files("bimanual.rally.scenarios") / f"{ref}.toml").read_text()
         src = f"{ref}.toml"
     else:
         path = Path(ref) if Path(ref).is_absolute() else base_dir / ref
@@ -454,7 +454,7 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
     SweepError
         One line ``<source>: key '<dotted key>': <problem>``.
     """
-    from .scenarios import ScenarioError, parse_scenario
+    from ..rally.scenarios import ScenarioError, parse_scenario
 
     raw = dict(data)
     if isinstance(raw.get("grid"), Mapping):
@@ -615,7 +615,7 @@ class SweepRun:
     def to_frame(self):
         """The sweep's results table, :func:`load_results` of ``out_dir`` (one row per
         point; needs pandas)."""
-        from ._tables import require_pandas
+        from .._tables import require_pandas
 
         require_pandas("SweepRun.to_frame")
         return load_results(self.out_dir)
@@ -642,7 +642,7 @@ def _write_part(out_dir: Path, chunk: int, table) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from ._safeio import atomic_path
+    from .._safeio import atomic_path
 
     final = _part(out_dir, chunk)
     with atomic_path(final) as tmp:
@@ -724,7 +724,7 @@ def _verify_parts(spec: SweepSpec, out: Path) -> tuple[list[int], list[int]]:
 
 def _check_out(spec: SweepSpec, out_dir: Path) -> None:
     """Check (without creating anything) that ``out_dir`` can hold this spec's results."""
-    from ._safeio import OutputError, check_output_dir
+    from .._safeio import OutputError, check_output_dir
 
     try:
         check_output_dir(out_dir, "--out")
@@ -755,7 +755,7 @@ def _check_out(spec: SweepSpec, out_dir: Path) -> None:
 
 def _prepare(spec: SweepSpec, out_dir: Path) -> None:
     """Create ``out_dir`` or check that it belongs to this spec (the resume guard)."""
-    from ._safeio import atomic_write_text
+    from .._safeio import atomic_write_text
 
     _check_out(spec, out_dir)
     parts = out_dir / "parts"

@@ -1,6 +1,6 @@
 r"""Rally animation (paper §V-C; the paper links animations of each case of Fig. 6).
 
-Presentation only: :func:`animate_rally` takes a simulated :class:`~bimanual.rally.RallyResult`
+Presentation only: :func:`animate_rally` takes a simulated :class:`~bimanual.rally.simulator.RallyResult`
 and writes a GIF; it never simulates.
 
 Top panel: the court seen from above, left paddle on its rail at ``x = 0`` and right paddle at
@@ -29,8 +29,8 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from PIL import Image
 
-from ._safeio import atomic_path
-from .rally import RallyResult
+from .._safeio import atomic_path
+from ..rally.simulator import RallyResult
 
 __all__ = ["animate_rally"]
 

@@ -4,7 +4,7 @@ Presentation only: every helper takes results and returns a :class:`matplotlib.f
 (the new one, or the figure of the axes passed as ``ax=``/``axes=`` to draw into);
 nothing here re-solves a problem, except :func:`plot_feasible_region`, which evaluates the
 collision error ``E`` (eq. 11) on a grid to draw the feasible region and, when no path is
-given, calls :func:`bimanual.single_collision.solver_path` once.
+given, calls :func:`bimanual.studies.single_collision.solver_path` once.
 
 * :func:`plot_feasible_region` — Fig. 4: ``{|E| <= ε}`` in the plane ``(q_p[N-1], q_p[N])``,
   cost contours ``q^T q``, the interior-point path and the optimum.
@@ -29,9 +29,9 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from .attention._kernel import error_only
-from .attention.problems import TrackingTask, _kernel
-from .single_collision import SingleCollisionReport, SolverPath, solver_path
+from ..attention._kernel import error_only
+from ..attention.problems import TrackingTask, _kernel
+from ..studies.single_collision import SingleCollisionReport, SolverPath, solver_path
 
 __all__ = ["PALETTE", "plot_feasible_region", "plot_attention_distribution", "save_figure"]
 
@@ -77,7 +77,7 @@ def plot_feasible_region(
     task : TrackingTask
         Any task; it is restricted to ``q_p[N-1], q_p[N]`` (``attention_dims = 2``).
     path : SolverPath, optional
-        From :func:`bimanual.single_collision.solver_path`; computed when omitted.
+        From :func:`bimanual.studies.single_collision.solver_path`; computed when omitted.
     limits : (float, float), optional
         Axis ranges ``(q_p[N-1] max, q_p[N] max)``; default: 1.15 x the largest iterate.
     resolution : int
@@ -162,7 +162,7 @@ def plot_attention_distribution(
     Parameters
     ----------
     report : SingleCollisionReport
-        From :func:`bimanual.single_collision.single_collision_report`.
+        From :func:`bimanual.studies.single_collision.single_collision_report`.
     log : bool
         Logarithmic attention axis; zero entries are then drawn at the axis floor as
         hollow markers (they cannot be shown on a log scale).

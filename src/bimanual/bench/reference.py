@@ -1,7 +1,7 @@
 r"""Independent reference solvers for the attention problems (eqs. 10 and 24).
 
 These exist to cross-check :mod:`bimanual.attention`. They build the problem from the task
-data directly — the lifted rows come from :class:`bimanual.dynamics.PaddleModel` and the LQ
+data directly — the lifted rows come from :class:`bimanual.model.dynamics.PaddleModel` and the LQ
 is evaluated with its own normal-equation formula (eq. 9)
 
 .. math:: \mathbf u = (rI + C^\top W C)^{-1} C^\top W \mathbf z,\qquad
@@ -53,8 +53,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from .attention.problems import Coordination, TrackingTask, coordination_terms
-from .dynamics import PaddleModel
+from ..attention.problems import Coordination, TrackingTask, coordination_terms
+from ..model.dynamics import PaddleModel
 
 __all__ = ["ReferenceData", "reference_data", "ipopt_solve", "slsqp_solve", "reference_solve",
            "ipopt_1d_solve", "slsqp_1d_solve", "FEAS_TOL", "ONE_D_SPREAD"]
@@ -68,7 +68,7 @@ def _casadi():
         import casadi
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ImportError(
-            "bimanual.reference.ipopt_solve needs CasADi: pip install bimanual[reference]"
+            "bimanual.bench.reference.ipopt_solve needs CasADi: pip install bimanual[reference]"
         ) from exc
     return casadi
 

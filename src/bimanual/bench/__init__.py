@@ -1,0 +1,1 @@
+"""Benchmarks: bimanual's solver side by side with reference NLP solvers (`bimanual bench`)."""
