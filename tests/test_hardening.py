@@ -365,3 +365,12 @@ def test_unexpected_numbers_in_tasks(tmp_path):
             assert one_line(res.stderr)
         else:
             assert np.isfinite(json.loads(res.stdout)["cost"])
+
+
+@pytest.mark.parametrize("suffix", ["", ".jsonl", ".parquet"])
+def test_a_path_too_long_is_not_echoed_whole(suffix):
+    """A 5,000-character path (found by the fuzz suite) gets one short line, exit 2."""
+    code, out, err = run_main("track", "a" * 5000 + suffix)
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and len(err) < 400, err[:100]
+    assert "File name too long" in err or "cannot read" in err, err

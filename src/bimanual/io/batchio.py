@@ -28,6 +28,7 @@ from typing import IO, Any
 import numpy as np
 import orjson
 
+from .._safeio import short
 from ..attention.batch import STATUS_CODES, BatchResult, TaskArrays, solve_arrays
 from ..attention.problems import MAX_HORIZON
 from ..results import Status
@@ -114,11 +115,12 @@ def _read_arrow(path: str, fmt: str) -> TaskTable:
     try:
         st = os.stat(path)
     except OSError as exc:
-        raise InputError(f"{path}: cannot read file: {exc.strerror}") from None
+        raise InputError(f"{short(path, 200)}: cannot read file: {exc.strerror}") from None
     import stat
 
     if not stat.S_ISREG(st.st_mode):
-        raise InputError(f"{path}: cannot read file: a {fmt} input must be a regular file")
+        raise InputError(f"{short(path, 200)}: cannot read file: a {fmt} input must be a "
+                         "regular file")
     if st.st_size > MAX_INPUT_BYTES:
         raise InputError(f"{path}: larger than the {MAX_INPUT_BYTES >> 20} MiB limit of a "
                          "batch input (MAX_INPUT_BYTES)")

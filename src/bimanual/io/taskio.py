@@ -35,6 +35,7 @@ import numpy as np
 import orjson
 
 from .._errors import BimanualError
+from .._safeio import short
 from ..attention.problems import MAX_HORIZON, TrackingTask
 
 __all__ = ["InputError", "TaskTable", "load_task", "load_tasks_jsonl", "parse_task",
@@ -567,7 +568,7 @@ def parse_task_text(text: str | bytes, source: str = "task",
 def read_limited(path: str | os.PathLike[str], limit: int, what: str) -> bytes:
     """Read at most ``limit`` bytes of ``path``; more is an :class:`InputError` naming the
     limit (so ``/dev/zero`` or a huge file is refused after ``limit + 1`` bytes)."""
-    name = os.fspath(path)
+    name = short(os.fspath(path), 200)  # a long path is not echoed whole
     try:
         with open(path, "rb") as fh:
             try:
