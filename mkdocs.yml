@@ -29,6 +29,8 @@ nav:
   - Reading the paper:
       - Reading notes: reading-notes.md
       - Paper mapping: paper-mapping.md
+  - Beyond the paper:
+      - Quality of the estimate (20): estimate-quality.md
   - Formats and interfaces:
       - Scenarios and tasks: scenarios.md
       - Sweeps: sweeps.md

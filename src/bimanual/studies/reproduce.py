@@ -64,7 +64,8 @@ def planned_files(animations: bool = True, robustness_count: int = 200) -> list[
     files += ["table2.md", "table2.csv", "single_collision.json", "fig4_feasible_region.png",
               "fig5_attention.png", "fig6_rallies.png", "fig7_handedness.png",
               "fig8_centering.png", "sensitivity.md", "handedness_centering.png",
-              "handedness_centering.csv", "REPORT.md", "report.html"]
+              "handedness_centering.csv", "estimate_quality.md", "estimate_quality.png",
+              "REPORT.md", "report.html"]
     if robustness_count > 0:
         files.append("robustness.md")
     if animations:
@@ -285,6 +286,8 @@ FIGURES: tuple[tuple[str, int, str], ...] = (
     ("fig8_centering.png", 8, "Centering, collisions i = 11...40 (§V-C)"),
     ("handedness_centering.png", 9,
      "Handedness x centering: the asymmetry-centering sweep grid (not in the paper)"),
+    ("estimate_quality.png", 10,
+     "The paper's estimate (20) against the next hand's true optimum (not in the paper)"),
 )
 
 
@@ -532,6 +535,21 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
                   f"Computed on the fly: the grid of the shipped sweep `asymmetry-centering` "
                   f"(left-hand damping 1.0-4.0 with the right hand at 1.0, centering "
                   f"0.5-1.0, strong coordination, 40 collisions), see Fig. 9 (`{hm}`).", ""]
+    say("quality of the estimate (20)", 0.93)
+    from ..figures.estimate_plots import plot_estimate_quality
+    from .estimate_quality import report_section
+
+    # 1,000 random starts per scenario (issue 13); none when the random-start studies are
+    # off (``robustness_count=0``), then only the shipped rallies
+    eq_lines, along, spread = report_section(
+        configs, count=1000 if robustness_count > 0 else 0,
+        progress=lambda f: say("quality of the estimate (20)", 0.93 + 0.04 * f))
+    out.text("estimate_quality.md", "\n".join(eq_lines) + "\n")
+    out.figure("estimate_quality.png", plot_estimate_quality(
+        along, "strong-coordination", spread, title=_fig_title("estimate_quality.png")))
+    files.append("estimate_quality.md")
+    figures.append("estimate_quality.png")
+    extra += eq_lines
     files += _report(out, claims, figures, extra)
     files += figures
     if animations:

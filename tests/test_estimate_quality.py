@@ -1,0 +1,85 @@
+"""The estimate-quality study (issue 13, item 2): the next flight's task is read off the rally
+correctly, and its one-dimensional optimum matches the closed form computed independently here
+from the rally's own trajectory (scipy's expm, not the package's model)."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from bimanual.rally import simulate_rally
+from bimanual.scenarios import load_scenario
+from bimanual.studies.estimate_quality import (
+    estimate_samples,
+    quality_table,
+    report_section,
+    summarize_samples,
+)
+
+
+def _one_dimensional_optimum(delta, r, eps, n, x1, ball_n):
+    """min q^2 s.t. |E| <= eps with attention on q_p[N] only: E = z/(1 + q k/r),
+    k = b_p[N]^T b_p[N] (eq. 20's compression), from scratch."""
+    a = expm(np.array([[-delta, 0.0], [1.0, 0.0]]))
+    b = np.array([1.0, 0.0])
+    # position at t = N: e_p^T (A^{N-1} x1 + sum_{s=1}^{N-1} A^{N-1-s} B u[s])
+    free = (np.linalg.matrix_power(a, n - 1) @ x1)[1]
+    bp = np.array([(np.linalg.matrix_power(a, n - 1 - s) @ b)[1] for s in range(1, n)])
+    z = ball_n - free
+    q = max(0.0, (r / (bp @ bp)) * (abs(z) / eps - 1.0))
+    return q * q
+
+
+@pytest.mark.parametrize("name", ["strong-coordination", "low-asymmetry"])
+def test_next_task_and_one_dimensional_optimum(name):
+    cfg = load_scenario(name)
+    s = estimate_samples([cfg], collisions=6)
+    assert len(s) == 6 and np.all(s.status_1d == 0) and np.all(s.status == 0)
+    rally = simulate_rally(cfg, collisions=7)
+    n = cfg.horizon
+    traj = rally.trajectory
+    for j in range(6):
+        c = int(s.collision[j])
+        nxt = rally.collisions[c]  # collision c + 1, the flight the estimate is about
+        pad = cfg.paddle(nxt.side)
+        # t = 1 and t = 2 of that flight, from the simulated trajectory (global step c*n + 1)
+        xs = traj[nxt.side]
+        p1, p2 = xs[c * n], xs[c * n + 1]
+        drift = (1 - math.exp(-pad.damping)) / pad.damping
+        v1 = (p2 - p1) / drift  # u enters the velocity only: x_p[2] = x_p[1] + drift x_v[1]
+        j1 = _one_dimensional_optimum(pad.damping, pad.control_penalty, cfg.margin, n,
+                                      np.array([v1, p1]), nxt.ball_position)
+        assert s.one_dimensional[j] == pytest.approx(j1, rel=1e-7, abs=1e-12)
+        # the truncated optimum is never above the one-dimensional one (it contains it)
+        assert s.tracking_optimum[j] <= s.one_dimensional[j] * (1 + 1e-9) + 1e-12
+        # the recorded charge is the square of the plan's estimate (eq. 20)
+        assert s.estimate[j] == pytest.approx(rally.collisions[c - 1]
+                                              .estimated_next_attention ** 2, rel=1e-12)
+        # the next hand's own plan is recorded (its q_p cost may be below J*: in eq. (24)
+        # q_v[N] also moves E)
+        if c < 6:
+            assert s.next_attention[j] == pytest.approx(nxt.attention_cost, rel=1e-12)
+        else:  # the study stopped at collision 6: no next plan
+            assert math.isnan(s.next_attention[j])
+
+
+def test_uncoordinated_rallies_give_no_rows_and_summaries_stay_finite():
+    s = estimate_samples([load_scenario("no-coordination")], collisions=4)
+    assert len(s) == 0
+    d = summarize_samples(s)
+    assert d["samples"] == 0
+    assert "| no" not in "\n".join(quality_table(s))
+
+
+def test_report_section_states_numbers_it_computed():
+    from bimanual.scenarios import shipped_scenarios
+
+    lines, along, spread = report_section(shipped_scenarios(), count=3, collisions=8)
+    text = "\n".join(lines)
+    assert "strong, ε_c = ε" in text and "nan" not in text.lower()
+    # the reading's factor for the tight-margin scenarios is the table's own median
+    tight = [n for n in ("strong-coordination",) if n in set(spread.scenario.tolist())]
+    d = summarize_samples(spread.select(spread.scenario == tight[0]))
+    assert d["log_ratio_total_median"] > 0  # eps_c < eps over-charges
+    assert f"{np.exp(d['log_ratio_total_median']):.0f}x" in text or "e^" in text
