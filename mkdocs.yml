@@ -31,6 +31,7 @@ nav:
       - Paper mapping: paper-mapping.md
   - Beyond the paper:
       - Quality of the estimate (20): estimate-quality.md
+      - Stability of the rally: stability.md
   - Formats and interfaces:
       - Scenarios and tasks: scenarios.md
       - Sweeps: sweeps.md

@@ -406,6 +406,65 @@ def rally(
 
 @app.command()
 @guarded
+def stability(
+    scenario: Annotated[str, typer.Argument(
+        metavar="SCENARIO_OR_FILE", help="A shipped scenario name or a TOML file.",
+        show_default=False)],
+    collisions: Annotated[int, typer.Option(
+        "--collisions", min=4, max=5000,
+        help="Collisions simulated before the return map is linearised.")] = 200,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the analysis as JSON.")] =
+    False,
+    figure: Annotated[str | None, typer.Option(
+        "--figure", metavar="OUT.png",
+        help="Write the eigenvalues and the basin of attraction (ball velocity x ball "
+             "position, batched rallies) as a PNG.")] = None,
+    grid: Annotated[int, typer.Option(
+        "--grid", min=2, max=200, help="Basin grid points per axis (with --figure).")] = 15,
+) -> None:
+    """Stability of the rally's collision map: settled set, Jacobian, eigenvalues, verdict."""
+    from .studies.stability import analyze
+
+    cfg = _scenario(scenario)
+    if figure is not None:
+        check_output_file(figure, "--figure", ".png")
+    res = analyze(cfg, collisions=collisions)
+    if figure is not None:
+        from .figures.stability_plots import basin_grid, plot_stability
+        from .studies.stability import basin
+
+        v, y = basin_grid(cfg, grid)
+        plot_stability(res, basin(cfg, v, y, collisions=60), figure)
+    if as_json:
+        print(dumps(res.to_dict()))
+        return
+    from rich.table import Table
+
+    console = _console()
+    d = res.to_dict()
+    console.print(f"{cfg.name}: verdict {res.verdict} (simulation: {res.simulated_verdict}); "
+                  f"{res.regime}")
+    console.print(f"linearised after {res.linearised_at} of {res.survived} hits ({res.ended});"
+                  f" transverse spectral radius {res.spectral_radius:.6g} per return map "
+                  f"(simulated {res.simulated_rate:.6g}); drift {res.drift:.3g} m/collision; "
+                  f"implicit vs finite-difference Jacobian {res.jacobian_error:.2g}")
+    table = Table(title="eigen-directions of the return map (two collisions)",
+                  title_justify="left")
+    for name in ("eigenvalue", "|λ|", "kind", "period (collisions)", "mainly"):
+        table.add_column(name, justify="right")
+    for e in d["directions"]:
+        re_, im = e["eigenvalue"]
+        per = e["period_collisions"]
+        table.add_row(f"{re_:.5g}{im:+.3g}i", f"{e['modulus']:.5g}", e["kind"],
+                      "" if per is None else f"{per:.3g}", ", ".join(e["dominant"]))
+    console.print(table)
+    console.print(f"settled set: {d['settled_set']['description']}")
+    for note in res.notes:
+        console.print(f"note: {note}")
+
+
+@app.command()
+@guarded
 def reproduce(
     out: Annotated[str, typer.Option("--out", metavar="DIR", help="Output directory.")] =
     "reproduce-out",

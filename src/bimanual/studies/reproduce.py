@@ -65,7 +65,7 @@ def planned_files(animations: bool = True, robustness_count: int = 200) -> list[
               "fig5_attention.png", "fig6_rallies.png", "fig7_handedness.png",
               "fig8_centering.png", "sensitivity.md", "handedness_centering.png",
               "handedness_centering.csv", "estimate_quality.md", "estimate_quality.png",
-              "REPORT.md", "report.html"]
+              "stability.png", "stability.json", "REPORT.md", "report.html"]
     if robustness_count > 0:
         files.append("robustness.md")
     if animations:
@@ -288,6 +288,8 @@ FIGURES: tuple[tuple[str, int, str], ...] = (
      "Handedness x centering: the asymmetry-centering sweep grid (not in the paper)"),
     ("estimate_quality.png", 10,
      "The paper's estimate (20) against the next hand's true optimum (not in the paper)"),
+    ("stability.png", 11,
+     "Stability of the collision map: eigenvalues and basin of attraction (not in the paper)"),
 )
 
 
@@ -497,6 +499,14 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     out.text("sensitivity.md", "\n".join(sens) + "\n")
     files.append("sensitivity.md")
     extra += sens + [""]
+    say("stability of the collision map", 0.47)
+    from .stability import report_section as stability_section
+
+    stab_lines, stab = stability_section(
+        configs, lambda fig: out.figure("stability.png", fig), _fig_title("stability.png"))
+    out.text("stability.json", _json(stab))
+    files.append("stability.json")
+    extra += stab_lines
     if robustness_count > 0:
         say("robustness to initial conditions", 0.5)
         total_r = len(configs) * robustness_count * 40
@@ -549,6 +559,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         along, "strong-coordination", spread, title=_fig_title("estimate_quality.png")))
     files.append("estimate_quality.md")
     figures.append("estimate_quality.png")
+    figures.append("stability.png")  # Fig. 11, section "Stability of the collision map"
     extra += eq_lines
     files += _report(out, claims, figures, extra)
     files += figures

@@ -1,0 +1,824 @@
+r"""Stability of the rally: the collision-to-collision map, its settled set and its Jacobian.
+
+The paper's last sentence asks for a way to *guarantee* the stability of the rally (§V-C);
+this module answers it for each scenario with a linearisation that is checked against the
+simulator.
+
+The state of the map
+--------------------
+A rally (``bimanual.rally.simulator``) is a sequence of flights. Just after a hit (``t = 1``
+of the next flight) everything that decides the future is
+
+.. math:: s = (y,\; v_y,\; x_{vL},\; x_{pL},\; x_{vR},\; x_{pR})
+
+the ball's vertical position (m) and velocity (m/step) and both paddles' velocity (m/step)
+and position (m), plus which paddle receives next. This is minimal: the planning problem
+(eq. 24) reads ``y, v_y`` (the ball's flight, eq. 5), the receiving paddle's full state
+``x_R[1]`` (eqs. 3, 19) and the opposing paddle's position at ``t = N``, which depends on its
+velocity as well because the idle paddle coasts (reading note 6, docs/reading-notes.md).
+The horizontal motion only sets ``N``.
+
+``F_side(s)`` is one collision with ``side`` receiving (plan with eq. 10 or 24, execute eq. 9,
+hit with eqs. 7–8, and coast the idle paddle); :func:`collision_map` evaluates it with the
+simulator itself (``bimanual.rally.simulator._Rallies``, one batched solve per collision).
+The *return map* ``G = F_other ∘ F_side`` brings the ball back to the same receiving hand;
+it is the map whose fixed points are the rally's settled states for asymmetric hands
+(handedness: the two hands have different ``F``).
+
+The settled set
+---------------
+A fixed point of ``G`` needs ``v_y = 0`` and both paddles at rest (a moving paddle or ball
+changes the state), and no attention in either plan (a non-zero plan moves a paddle). With
+the dead band ``|E| ≤ ε`` a ball within ``ε`` of the coasting receiving paddle needs no
+attention, and with coordination the estimate (20) vanishes when the opposing paddle's miss
+distance is within ``ε_c``. So the settled set is
+
+.. math:: S = \{v_y = x_{vL} = x_{vR} = 0,\ |y - x_{pL}| ≤ m,\ |y - x_{pR}| ≤ m\},
+          \qquad m = \min(ε, ε_c)\ (\text{or } ε \text{ without coordination})
+
+a 3-dimensional polytope (``y`` free, each paddle within ``m`` of the ball). Inside it ``G``
+is the coasting map (no input): a linear map with eigenvalue 1 along ``y, x_pL, x_pR``
+(tangent to ``S``), eigenvalue 1 again for ``v_y`` in a Jordan block with ``y`` (a residual
+ball velocity ``v`` makes the ball drift ``N v`` per collision) and ``e^{-δ k}`` for the
+paddle velocities. ``S`` is therefore *neutrally* stable, never asymptotically: a ball
+settled with residual velocity ``v`` drifts inside the band until it leaves it after about
+``(m - |y - x_p|)/(N |v|)`` collisions, and attention starts again.
+
+The Jacobian (implicit differentiation of the optimal plans)
+------------------------------------------------------------
+Outside ``S`` each collision solves eq. (24): minimise ``f(w) = Σ q_p² + q_v² + \hat q²``
+(eq. 20) over the free weights ``w`` subject to ``|E(w)| ≤ ε`` and ``0 ≤ w ≤ q_max``. At the
+solver's optimum we read the active set (the weights at a bound, and whether ``|E| = ε``) and
+the multiplier ``λ``; on the free weights ``I`` the KKT conditions
+
+.. math:: R(w_I, λ; s) = \begin{bmatrix} ∇_I f + λ σ ∇_I E \\ σ E - ε \end{bmatrix} = 0,
+          \qquad σ = \operatorname{sign} E
+
+hold, so ``d(w_I, λ)/ds = -(∂R/∂(w_I, λ))^{-1} ∂R/∂s`` (implicit function theorem; without an
+active margin only the first block with ``λ = 0``). ``∇E`` is the closed form of reading
+note 8 (:func:`bimanual.attention._kernel.error_terms`); the partial derivatives of ``R`` are
+taken by central differences of these closed forms (the solver itself is not differentiated).
+For fixed ``w`` the lower layer (eq. 9), the hit and the coasting are linear in ``s``, so
+``dF/ds = Φ_s + Φ_w dw/ds``. The chain rule over two collisions gives ``dG/ds``.
+:func:`jacobian_fd` differentiates ``G`` by central differences of the simulator instead;
+the two agree to solver precision (tests/test_stability.py).
+
+Eigen-directions, drift and the verdict
+---------------------------------------
+With ``c = 1`` (no centering) the whole rally is invariant under a common shift of the
+ball and both paddles, so ``t = (1, 0, 0, 1, 0, 1)`` is an exact eigenvector with eigenvalue
+1 (the *drift* direction). A *relative equilibrium* ``G(s*) = s* + d t`` moves along it:
+the steady drift of weak coordination (Fig. 6b). In ``S`` the tangent directions of ``S``
+join it. The *transverse* eigenvalues (of ``G`` on the quotient by these tangent directions)
+decide the fate of perturbations: the verdict is ``converges`` when their spectral radius
+``ρ`` is below ``1 - tol`` and the settled motion does not drift, ``diverges`` when
+``ρ > 1 + tol``, and ``neutral`` otherwise (``ρ ≈ 1``: the dead band, or a transversally
+attracting motion that drifts along ``t`` without bound). Negative or complex transverse
+eigenvalues are oscillations (period ``2π/|arg λ|`` return maps, i.e. twice that in
+collisions); the predicted convergence rate per collision is ``ρ^{1/2}``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..attention import SolverOptions
+from ..attention._codes import ESTIMATE_CLAMPED
+from ..attention._kernel import error_terms
+from ..attention.batch import (
+    CoordinationArrays,
+    TaskArrays,
+    _kernel_parts,
+    coordination_arrays_terms,
+)
+from ..attention.solver import python_twin
+from ..model.dynamics import coast, collide
+from ..rally.simulator import SIDES, RallyConfig, _Rallies
+
+__all__ = [
+    "STATE_LABELS", "TRANSLATION", "StabilityResult", "initial_state", "collision_map",
+    "return_map", "orbit", "collision_jacobian", "return_jacobian", "jacobian_fd",
+    "settled_set", "transverse_eigenvalues", "classify", "analyze", "basin",
+]
+
+#: components of the map's state, in order (m, m/step)
+STATE_LABELS = ("ball_position", "ball_velocity", "left_velocity", "left_position",
+                "right_velocity", "right_position")
+Y, VY, VL, PL, VR, PR = range(6)
+#: the common shift of ball and paddles (exact symmetry of the map when centering c = 1)
+TRANSLATION = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 1.0])
+#: tolerance on the transverse spectral radius of the return map for the verdict
+RADIUS_TOL = 1e-3
+_VEL = {"left": VL, "right": VR}
+_POS = {"left": PL, "right": PR}
+
+
+def initial_state(config: RallyConfig) -> np.ndarray:
+    """The scenario's start as a map state (``t = 1`` of the first flight)."""
+    return np.array([config.ball_position, config.ball_velocity, config.left.velocity,
+                     config.left.position, config.right.velocity, config.right.position],
+                    dtype=float)
+
+
+def _other(side: str) -> str:
+    return "left" if side == "right" else "right"
+
+
+# ---------------------------------------------------------------- the map, by the simulator
+
+
+def _load(state: _Rallies, states: np.ndarray, side: str) -> None:
+    state.ball_y[:] = states[:, Y]
+    state.ball_v[:] = states[:, VY]
+    state.velocity[:, 0], state.position[:, 0] = states[:, VL], states[:, PL]
+    state.velocity[:, 1], state.position[:, 1] = states[:, VR], states[:, PR]
+    state.side[:] = SIDES.index(side)
+
+
+def _read(state: _Rallies) -> np.ndarray:
+    return np.stack([state.ball_y, state.ball_v, state.velocity[:, 0], state.position[:, 0],
+                     state.velocity[:, 1], state.position[:, 1]], axis=1)
+
+
+def orbit(config: RallyConfig, states, side: str | None = None, collisions: int = 2,
+          options: SolverOptions | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Iterate the collision map from each row of ``states`` with the simulator.
+
+    Parameters
+    ----------
+    config : RallyConfig
+        The scenario (its paddles, margins, coordination); its initial state is replaced.
+    states : (6,) or (b, 6) array_like
+        Map states (:data:`STATE_LABELS`) at ``t = 1`` of a flight.
+    side : {"left", "right"}, optional
+        The receiving paddle of the first flight (default: the scenario's ``toward``).
+    collisions : int
+        Number of collisions.
+
+    Returns
+    -------
+    path : (b, collisions + 1, 6) ndarray
+        The states after 0, 1, ... collisions (NaN after the rally failed).
+    survived : (b,) int ndarray
+        Successful collisions of each row.
+    attention : (b, collisions) ndarray
+        Attention cost ``q_p^T q_p + q_v[N]^2`` of each collision (NaN after a failure).
+    """
+    s0 = np.atleast_2d(np.asarray(states, dtype=float))
+    side = config.toward if side is None else side
+    b = s0.shape[0]
+    state = _Rallies([config] * b, [int(collisions)] * b)
+    _load(state, s0, side)
+    path = np.full((b, collisions + 1, 6), math.nan)
+    path[:, 0] = s0
+    att = np.full((b, collisions), math.nan)
+    for k in range(collisions):
+        running = state.running()
+        if not running.any():
+            break
+        for key, idx in state.groups:
+            sel = idx[running[idx]]
+            if sel.size:
+                state.step(key, sel, options)
+        now = _read(state)
+        ok = state.live & running
+        path[ok, k + 1] = now[ok]
+        for i in np.flatnonzero(ok).tolist():
+            rec = state.records[i][-1]
+            att[i, k] = rec.attention_cost + rec.velocity_attention ** 2
+    survived = np.array([sum(1 for r in recs if r.status in ("optimal", "not_converged"))
+                         for recs in state.records], dtype=int)
+    return path, survived, att
+
+
+def collision_map(config: RallyConfig, states, side: str,
+                  options: SolverOptions | None = None) -> np.ndarray:
+    """``F_side``: the state after the next hit (NaN where the hit fails), ``(b, 6)``."""
+    return orbit(config, states, side, 1, options)[0][:, 1]
+
+
+def return_map(config: RallyConfig, states, side: str,
+               options: SolverOptions | None = None) -> np.ndarray:
+    """``G = F_other ∘ F_side``: two collisions, back to the same receiving paddle."""
+    return orbit(config, states, side, 2, options)[0][:, 2]
+
+
+def jacobian_fd(config: RallyConfig, state, side: str, steps: int = 2,
+                rel_step: float = 1e-6, options: SolverOptions | None = None) -> np.ndarray:
+    """Central finite differences of ``F`` (``steps = 1``) or ``G`` (``steps = 2``) through
+    the simulator (the optimiser re-solved at every perturbed state), ``(6, 6)``."""
+    s = np.asarray(state, dtype=float)
+    scale = np.maximum(1e-3, np.abs(s)).max()
+    h = rel_step * scale
+    pts = np.concatenate([s + h * np.eye(6), s - h * np.eye(6)])
+    out = orbit(config, pts, side, steps, options)[0][:, steps]
+    return ((out[:6] - out[6:]) / (2 * h)).T
+
+
+# ---------------------------------------------------------------- implicit differentiation
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """One collision's optimal plan, as the solver returned it (the active set)."""
+
+    w: np.ndarray  # free weights: q_p of the free steps, then q_v[N] with coordination
+    free: np.ndarray  # indices of w strictly between its bounds
+    margin_active: bool
+    sign: float
+    status: int
+
+
+def _problem(config: RallyConfig, s: np.ndarray, side: str):
+    """The tasks (eq. 10) and opposing paddles (eqs. 17–20) of ``F_side`` at states ``s``
+    ``(b, 6)``, as :meth:`bimanual.rally.simulator._Rallies.step` builds them."""
+    me, ot = config.paddle(side), config.paddle(_other(side))
+    n = config.horizon
+    tasks = TaskArrays(
+        horizon=n, damping=me.damping, control_penalty=me.control_penalty,
+        margin=config.margin, paddle_position=s[:, _POS[side]],
+        paddle_velocity=s[:, _VEL[side]], ball_position=s[:, Y], ball_velocity=s[:, VY],
+        attention_dims=config.attention_dims,
+        max_attention=math.inf if config.max_attention is None else config.max_attention)
+    xo_v, xo_p = coast(ot.damping, s[:, _VEL[_other(side)]][:, None],
+                       s[:, _POS[_other(side)]][:, None], np.arange(n + 1))
+    coords = None
+    if config.coordination:
+        coords = CoordinationArrays(damping=ot.damping, control_penalty=ot.control_penalty,
+                                    position=xo_p[:, n - 1], margin=config.coordination_margin,
+                                    centering=config.centering)
+    return tasks, coords, (xo_v[:, n], xo_p[:, n])
+
+
+def _kernel(config, s, side):
+    tasks, coords, idle = _problem(config, s, side)
+    rows, p, z, i_err, pos, vel, fv, fp = _kernel_parts(tasks, coords, None)
+    coord = None
+    if coords is not None:
+        coord = coordination_arrays_terms(tasks, coords).matrix(ESTIMATE_CLAMPED)
+    return tasks, rows, p, z, i_err, fv, fp, coord, idle
+
+
+def _objective_grad(w: np.ndarray, coord: np.ndarray | None) -> np.ndarray:
+    """``∇f`` of eq. (24) (``2w`` plus ``2 \\hat q d\\hat q/dq_v``, eq. 20) for one task."""
+    g = 2.0 * w
+    if coord is not None:
+        qhat, d1, _ = python_twin()._estimate(float(w[-1]), coord)
+        g[-1] += 2.0 * qhat * d1
+    return g
+
+
+def _residual(config, side, plan: _Plan, wi: np.ndarray, lam: float, s: np.ndarray):
+    """KKT residual ``R(w_I, λ; s)`` of one plan at one state ``s`` (6,)."""
+    tasks, rows, p, z, i_err, fv, fp, coord, _ = _kernel(config, s[None], side)
+    w = plan.w.copy()
+    w[plan.free] = wi
+    err, grad, _, _ = error_terms(p, z, w[None], tasks.control_penalty, i_err, hessian=False)
+    gf = _objective_grad(w, None if coord is None else coord[0])
+    out = gf[plan.free] + lam * plan.sign * grad[0][plan.free]
+    if plan.margin_active:
+        out = np.append(out, plan.sign * err[0] - float(config.margin))
+    return out
+
+
+def _execute(config, side, w: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``Φ(w, s)``: the state after the hit for fixed weights ``w`` (eq. 9, eqs. 7–8, the
+    coasting of reading note 6); linear in ``s``."""
+    tasks, rows, p, z, i_err, fv, fp, coord, idle = _kernel(config, s[None], side)
+    r = float(tasks.control_penalty[0])
+    m = w.shape[0]
+    x = np.linalg.solve(r * np.eye(m) + w[:, None] * p[0], w * z[0])  # (rI + WP)^{-1} w⊙z
+    u = rows[0].T @ x  # eq. (9) in attention space (lq.attention_plan)
+    dmp = config.paddle(side).damping
+    n = config.horizon
+    j = np.arange(n - 2, -1, -1)  # A^{N-1-s} B for s = 1..N-1
+    dec = np.exp(-dmp * j)
+    drift = j.astype(float) if dmp == 0 else -np.expm1(-dmp * j) / dmp
+    v_n = fv[0, -1] + dec @ u
+    p_n = fp[0, -1] + drift @ u
+    y_n = s[Y] + (n - 1) * s[VY]
+    after = collide(np.array([s[VY], 1.0, y_n, 0.0]), v_n)
+    out = np.empty(6)
+    out[Y], out[VY] = after[2], after[0]
+    out[_VEL[side]], out[_POS[side]] = coast(dmp, v_n, p_n, 1)
+    out[_VEL[_other(side)]], out[_POS[_other(side)]] = idle[0][0], idle[1][0]
+    return out
+
+
+def _plan_at(config, s: np.ndarray, side: str, options=None) -> _Plan:
+    """Solve the collision at ``s`` with the simulator's solver and read the active set."""
+    state = _Rallies([config], [1])
+    _load(state, s[None], side)
+    key, idx = state.groups[0]
+    state.step(key, idx, options)
+    rec = state.records[0][-1]
+    sol = rec.solution
+    n, k = config.horizon, (config.horizon - 1 if config.attention_dims is None
+                            else int(config.attention_dims))
+    w = np.asarray(sol.attention, dtype=float)[n - 1 - k:]
+    if config.coordination:
+        w = np.append(w, float(sol.velocity_attention))
+    w = np.maximum(w, 0.0)
+    top = math.inf if config.max_attention is None else float(config.max_attention)
+    thr = 1e-7 * max(1.0, float(np.max(w)))
+    free = np.flatnonzero((w > thr) & (w < top * (1 - 1e-9)))
+    w = np.where(w > thr, w, 0.0)
+    err = float(sol.error)
+    active = abs(err) >= float(config.margin) * (1 - 1e-6) and free.size > 0
+    return _Plan(w, free, bool(active), 1.0 if err >= 0 else -1.0, int(sol.status.code)
+                 if hasattr(sol.status, "code") else 0)
+
+
+def collision_jacobian(config: RallyConfig, state, side: str, options=None,
+                       rel_step: float = 1e-6) -> tuple[np.ndarray, dict]:
+    """``dF_side/ds`` at ``state`` by implicit differentiation of the KKT conditions.
+
+    Returns the ``(6, 6)`` Jacobian and a dict describing the plan: ``free`` (number of
+    weights off their bounds), ``margin_active`` (``|E| = ε``), ``multiplier`` (``λ``) and
+    ``kkt_residual`` (of the stationarity at the solver's optimum).
+    """
+    s = np.asarray(state, dtype=float)
+    plan = _plan_at(config, s, side, options)
+    scale = max(1e-3, float(np.abs(s).max()))
+    hs = rel_step * scale
+    phi0 = _execute(config, side, plan.w, s)
+    phi_s = np.empty((6, 6))
+    for j in range(6):
+        e = np.zeros(6)
+        e[j] = hs
+        phi_s[:, j] = (_execute(config, side, plan.w, s + e)
+                       - _execute(config, side, plan.w, s - e)) / (2 * hs)
+    info = {"free": int(plan.free.size), "margin_active": plan.margin_active,
+            "multiplier": 0.0, "kkt_residual": 0.0}
+    if plan.free.size == 0:
+        return phi_s, info
+    wi = plan.w[plan.free]
+    # the multiplier from the stationarity at the optimum (least squares)
+    lam = 0.0
+    if plan.margin_active:
+        g0 = _residual(config, side, replace(plan, margin_active=False), wi, 0.0, s)
+        g1 = _residual(config, side, replace(plan, margin_active=False), wi, 1.0, s) - g0
+        lam = float(-(g1 @ g0) / (g1 @ g1)) if g1 @ g1 > 0 else 0.0
+        info["multiplier"] = lam
+    r0 = _residual(config, side, plan, wi, lam, s)
+    info["kkt_residual"] = float(np.abs(r0[:plan.free.size]).max()
+                                 / max(1.0, float(np.abs(2 * wi).max())))
+    nv = wi.size + (1 if plan.margin_active else 0)
+    hw = 1e-6 * np.maximum(1.0, np.abs(wi))
+    hl = 1e-6 * max(1.0, abs(lam))
+    k_mat = np.empty((nv, nv))
+    for a in range(nv):
+        if a < wi.size:
+            d = np.zeros(wi.size)
+            d[a] = hw[a]
+            k_mat[:, a] = (_residual(config, side, plan, wi + d, lam, s)
+                           - _residual(config, side, plan, wi - d, lam, s)) / (2 * hw[a])
+        else:
+            k_mat[:, a] = (_residual(config, side, plan, wi, lam + hl, s)
+                           - _residual(config, side, plan, wi, lam - hl, s)) / (2 * hl)
+    r_s = np.empty((nv, 6))
+    for j in range(6):
+        e = np.zeros(6)
+        e[j] = hs
+        r_s[:, j] = (_residual(config, side, plan, wi, lam, s + e)
+                     - _residual(config, side, plan, wi, lam, s - e)) / (2 * hs)
+    dv = -np.linalg.solve(k_mat, r_s)  # implicit function theorem
+    dw = dv[:wi.size]
+    phi_w = np.empty((6, wi.size))
+    for a, i in enumerate(plan.free.tolist()):
+        h = 1e-6 * max(1.0, abs(plan.w[i]))
+        wp, wm = plan.w.copy(), plan.w.copy()
+        wp[i] += h
+        wm[i] -= h
+        phi_w[:, a] = (_execute(config, side, wp, s) - _execute(config, side, wm, s)) / (2 * h)
+    del phi0
+    return phi_s + phi_w @ dw, info
+
+
+def return_jacobian(config: RallyConfig, state, side: str, options=None
+                    ) -> tuple[np.ndarray, list[dict]]:
+    """``dG/ds = dF_other(F_side(s)) · dF_side(s)`` (implicit, chain rule)."""
+    s = np.asarray(state, dtype=float)
+    j1, i1 = collision_jacobian(config, s, side, options)
+    s1 = collision_map(config, s, side, options)[0]
+    j2, i2 = collision_jacobian(config, s1, _other(side), options)
+    return j2 @ j1, [i1, i2]
+
+
+# ---------------------------------------------------------------- eigen-analysis
+
+
+def _tangent(config: RallyConfig, jac: np.ndarray, dead_band: bool) -> np.ndarray:
+    """Orthonormal basis ``(6, d)`` of the directions along which the settled motions form a
+    family (eigenvalue 1 by construction): the common shift when it is an exact symmetry
+    (``c = 1`` or no coordination), and the ball and paddle positions inside the dead band."""
+    if dead_band:
+        basis = np.eye(6)[:, [Y, PL, PR]]
+    elif (not config.coordination) or config.centering == 1.0:
+        basis = TRANSLATION[:, None]
+    else:
+        return np.zeros((6, 0))
+    q, _ = np.linalg.qr(basis)
+    return q
+
+
+def transverse_eigenvalues(jac: np.ndarray, tangent: np.ndarray) -> tuple[np.ndarray, float]:
+    """Eigenvalues of ``jac`` on the quotient by the invariant subspace ``tangent``, and the
+    invariance residual ``‖(I - TT^T) J T‖`` (0 when ``J T ⊆ T``)."""
+    d = tangent.shape[1]
+    perp = _perp(tangent)
+    resid = float(np.abs(perp.T @ jac @ tangent).max()) if d else 0.0
+    return np.linalg.eigvals(perp.T @ jac @ perp), resid
+
+
+def classify(radius: float, drift: float, drift_tol: float, tol: float = RADIUS_TOL) -> str:
+    """The verdict from the transverse spectral radius of the return map and the drift
+    (m per collision): ``diverges`` (``ρ > 1 + tol``), ``converges`` (``ρ < 1 - tol`` and no
+    drift), ``neutral`` otherwise."""
+    if radius > 1 + tol:
+        return "diverges"
+    if radius < 1 - tol and abs(drift) <= drift_tol:
+        return "converges"
+    return "neutral"
+
+
+def _perp(tangent: np.ndarray) -> np.ndarray:
+    """Orthonormal basis of the complement of ``tangent`` ``(6, 6 - d)``."""
+    d = tangent.shape[1]
+    full = np.linalg.qr(np.concatenate([tangent, np.eye(6)], axis=1))[0][:, :6]
+    if d:
+        full[:, :d] = tangent
+    return full[:, d:]
+
+
+def _kind(lam: complex) -> str:
+    if abs(lam.imag) > 1e-9:
+        return "oscillation"
+    if abs(lam.real - 1) <= RADIUS_TOL:
+        return "neutral"
+    if lam.real < 0 and abs(lam.real) > 1e-9:
+        return "alternation"
+    return "monotone" if abs(lam) > 1e-9 else "dead"
+
+
+def _directions(jac: np.ndarray, tangent: np.ndarray) -> list[dict]:
+    """The eigen-directions of the return map: the tangent ones (eigenvalue 1 by
+    construction: ``drift`` for the common shift, ``settled-set tangent`` in the dead band)
+    and the transverse eigenpairs with what they do (``monotone`` decay or growth,
+    ``alternation`` (negative: the state flips every return), ``oscillation`` (complex),
+    ``neutral`` (``|λ| = 1``))."""
+    out = []
+    for j in range(tangent.shape[1]):
+        v = tangent[:, j]
+        lam = complex(v @ jac @ v)
+        top = np.argsort(-np.abs(v))[:3]
+        out.append({"eigenvalue": [lam.real, lam.imag], "modulus": abs(lam),
+                    "kind": "drift" if tangent.shape[1] == 1 else "settled-set tangent",
+                    "period_collisions": None,
+                    "dominant": [STATE_LABELS[i] for i in top.tolist() if abs(v[i]) > 1e-9]})
+    perp = _perp(tangent)
+    vals, vecs = np.linalg.eig(perp.T @ jac @ perp)
+    for i in np.argsort(-np.abs(vals)).tolist():
+        lam = complex(vals[i])
+        v = perp @ vecs[:, i]
+        v = np.abs(v) / (np.abs(v).max() or 1.0)
+        kind = _kind(lam)
+        ang = abs(math.atan2(lam.imag, lam.real))
+        top = np.argsort(-v)[:2]
+        out.append({"eigenvalue": [lam.real, lam.imag], "modulus": abs(lam), "kind": kind,
+                    "period_collisions": (4 * math.pi / ang if kind in
+                                          ("oscillation", "alternation") and ang > 0 else None),
+                    "dominant": [STATE_LABELS[j] for j in top.tolist()]})
+    return out
+
+
+def spectrum_along(config: RallyConfig, path: np.ndarray, upto: int, step: int = 2,
+                   options: SolverOptions | None = None) -> list[dict]:
+    """The transverse spectrum of the return map at collisions ``0, step, ... < upto`` of a
+    simulated rally ``path`` (``(K+1, 6)``): how the rally approaches its settled state."""
+    out = []
+    for k in range(0, min(upto, path.shape[0] - 3) + 1, step):
+        s = path[k]
+        if not np.all(np.isfinite(path[k:k + 3])):
+            break
+        side = config.toward if k % 2 == 0 else _other(config.toward)
+        jac, plans = return_jacobian(config, s, side, options)
+        dead = all(p["free"] == 0 for p in plans)
+        trans, _ = transverse_eigenvalues(jac, _tangent(config, jac, dead))
+        i = int(np.argmax(np.abs(trans)))
+        osc = [complex(v) for v in trans if abs(v.imag) > 1e-9]
+        top = max(osc, key=abs) if osc else None
+        out.append({"collision": k, "in_dead_band": dead,
+                    "spectral_radius": float(np.abs(trans[i])),
+                    "dominant": [float(trans[i].real), float(trans[i].imag)],
+                    "oscillation": None if top is None else [top.real, abs(top.imag)]})
+    return out
+
+
+# ---------------------------------------------------------------- the settled set
+
+
+def settled_set(config: RallyConfig) -> dict:
+    """The fixed points of the return map (module docstring): their dimension, bounds, and
+    the coasting map's eigenvalues inside (``G`` at a point of the set)."""
+    m = float(config.margin)
+    if config.coordination:
+        m = min(m, float(config.coordination_margin))
+    s = np.zeros(6)
+    jac, _ = return_jacobian(config, s, config.toward)
+    return {"dimension": 3, "free": ["ball_position", "left_position", "right_position"],
+            "zero": ["ball_velocity", "left_velocity", "right_velocity"],
+            "bound": m,
+            "description": f"v_y = x_vL = x_vR = 0, |y - x_pL| <= {m:g} m, |y - x_pR| <= "
+                           f"{m:g} m (min of the hit margin and the coordination margin)",
+            "eigenvalues": [[float(v.real), float(v.imag)] for v in np.linalg.eigvals(jac)],
+            "jordan_block": "ball_velocity -> ball_position: a residual ball velocity v "
+                            f"moves the ball {2 * config.horizon} v per return (neutral)"}
+
+
+def in_settled_set(config: RallyConfig, states, velocity_tol: float = 0.0) -> np.ndarray:
+    """Whether map states lie in the settled set (velocities within ``velocity_tol``)."""
+    s = np.atleast_2d(np.asarray(states, dtype=float))
+    m = float(config.margin)
+    if config.coordination:
+        m = min(m, float(config.coordination_margin))
+    vel = np.abs(s[:, [VY, VL, VR]]).max(axis=1) <= velocity_tol
+    return vel & (np.abs(s[:, Y] - s[:, PL]) <= m) & (np.abs(s[:, Y] - s[:, PR]) <= m)
+
+
+# ---------------------------------------------------------------- the analysis
+
+
+@dataclass(frozen=True)
+class StabilityResult:
+    """The stability analysis of one scenario (:func:`analyze`). Units: m, m/step; rates
+    per return map (two collisions) unless ``_per_collision``."""
+
+    scenario: str
+    collisions: int  # collisions simulated from the start
+    survived: int
+    ended: str  # "completed" or the failure
+    linearised_at: int  # collision index of the linearisation point (even)
+    state: tuple[float, ...]  # map state there (STATE_LABELS)
+    regime: str
+    eigenvalues: tuple[complex, ...]  # of the return-map Jacobian (implicit)
+    transverse: tuple[complex, ...]
+    spectral_radius: float  # transverse
+    spectral_radius_full: float
+    jacobian_error: float  # max |implicit - finite differences| / max |J|
+    drift: float  # ball displacement per collision at the linearisation point (m)
+    verdict: str
+    simulated_rate: float  # perturbation growth per return map in the simulator
+    simulated_verdict: str
+    directions: tuple[dict, ...]
+    settled: dict
+    in_dead_band: bool
+    plans: tuple[dict, ...]
+    residual_velocity: float
+    approach: tuple[dict, ...] = field(default=())
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def predicted_rate_per_collision(self) -> float:
+        return math.sqrt(self.spectral_radius)
+
+    @property
+    def simulated_rate_per_collision(self) -> float:
+        return math.sqrt(max(self.simulated_rate, 0.0))
+
+    def to_dict(self) -> dict:
+        def num(x):
+            x = float(x)
+            return x if math.isfinite(x) else None
+
+        return {
+            "scenario": self.scenario, "collisions": self.collisions,
+            "survived": self.survived, "ended": self.ended,
+            "linearised_at": self.linearised_at,
+            "state": dict(zip(STATE_LABELS, (num(v) for v in self.state), strict=True)),
+            "regime": self.regime,
+            "eigenvalues": [[num(v.real), num(v.imag)] for v in self.eigenvalues],
+            "transverse_eigenvalues": [[num(v.real), num(v.imag)] for v in self.transverse],
+            "spectral_radius": num(self.spectral_radius),
+            "spectral_radius_full": num(self.spectral_radius_full),
+            "predicted_rate_per_collision": num(self.predicted_rate_per_collision),
+            "simulated_rate": num(self.simulated_rate),
+            "simulated_rate_per_collision": num(self.simulated_rate_per_collision),
+            "jacobian_error": num(self.jacobian_error),
+            "drift_per_collision": num(self.drift),
+            "verdict": self.verdict, "simulated_verdict": self.simulated_verdict,
+            "in_dead_band": self.in_dead_band,
+            "residual_ball_velocity": num(self.residual_velocity),
+            "directions": list(self.directions), "settled_set": self.settled,
+            "plans": list(self.plans), "approach": list(self.approach),
+            "notes": list(self.notes),
+        }
+
+
+def _perturbation_rate(config, s, side, jac, tangent, returns, options) -> tuple[float, float]:
+    """Grow a small perturbation along the dominant transverse eigen-direction in the
+    simulator for ``returns`` return maps; its growth per return map (least-squares slope of
+    ``log ‖P⊥ δ‖``) and the drift of the unperturbed ball (m per collision)."""
+    perp = _perp(tangent)
+    vals, vecs = np.linalg.eig(perp.T @ jac @ perp)
+    i = int(np.argmax(np.abs(vals)))
+    dirs = [perp @ vecs[:, i].real]
+    if abs(vals[i].imag) > 1e-12:
+        dirs.append(perp @ vecs[:, i].imag)
+    scale = max(1e-3, float(np.abs(s).max()))
+    eta = 1e-6 * scale
+    pts = [s] + [s + eta * v / np.linalg.norm(v) for v in dirs]
+    full_path, _, att = orbit(config, np.array(pts), side, 2 * returns, options)
+    path = full_path[:, ::2]
+    base = path[0]
+    # the linearisation holds while the base stays on its branch (attention on or off)
+    pattern = np.nan_to_num(att[0], nan=-1.0) > 0
+    change = np.flatnonzero(pattern != pattern[0])
+    keep = max(2, int(change[0]) // 2 + 1) if change.size else path.shape[1]
+    path = path[:, :keep]
+    base = path[0]
+    drift = float((base[1, Y] - base[0, Y]) / 2) if np.isfinite(base[1, Y]) else math.nan
+    norms = np.zeros(path.shape[1])
+    for k in range(1, path.shape[0]):
+        norms += np.linalg.norm((path[k] - base) @ perp, axis=1) ** 2
+    norms = np.sqrt(norms)
+    ok = np.isfinite(norms) & (norms > 0)
+    ks = np.flatnonzero(ok)
+    if ks.size < 2:
+        return math.nan, drift
+    slope = np.polyfit(ks, np.log(norms[ks]), 1)[0]
+    return float(math.exp(slope)), drift
+
+
+def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
+            approach: int = 30, options: SolverOptions | None = None) -> StabilityResult:
+    """Stability of the scenario's rally (see the module docstring).
+
+    Simulates ``collisions`` from the scenario's start, linearises the return map at the
+    last state from which two more hits succeed (implicitly, checked by finite differences),
+    and checks the prediction with a perturbation grown in the simulator for ``window``
+    return maps. A rally that fails early is linearised half-way to its failure.
+    """
+    if isinstance(collisions, bool) or int(collisions) < 4:
+        raise ValueError(f"collisions must be an integer >= 4, got {collisions!r}")
+    total = int(collisions) + int(collisions) % 2
+    side = config.toward
+    s0 = initial_state(config)
+    path, surv, _ = orbit(config, s0, side, total, options)
+    survived = int(surv[0])
+    ended = "completed" if survived >= total else "failed"
+    notes: list[str] = []
+    if survived >= total:
+        k_lin = total
+        path2, _, _ = orbit(config, path[0, total], side, 2, options)
+        s = path2[0, 0]
+        returns = window
+    else:
+        k_lin = 2 * max(0, (survived - 2) // 4)
+        s = path[0, k_lin]
+        returns = max(1, (survived - k_lin) // 2)
+        notes.append(f"the rally failed after {survived} hits; linearised at collision "
+                     f"{k_lin}, half-way")
+    jac, plans = return_jacobian(config, s, side, options)
+    jac_fd = jacobian_fd(config, s, side, 2, options=options)
+    jerr = float(np.abs(jac - jac_fd).max() / max(1e-12, np.abs(jac).max()))
+    dead = all(p["free"] == 0 for p in plans)
+    tangent = _tangent(config, jac, dead)
+    trans, inv = transverse_eigenvalues(jac, tangent)
+    if inv > 1e-6 * max(1.0, np.abs(jac).max()):
+        notes.append(f"the tangent directions are invariant only to {inv:.2g}")
+    rho = float(np.abs(trans).max()) if trans.size else 0.0
+    rho_full = float(np.abs(np.linalg.eigvals(jac)).max())
+    sim_rate, drift = _perturbation_rate(config, s, side, jac, tangent, returns, options)
+    drift_tol = 1e-3 * float(config.margin)
+    verdict = classify(rho, drift, drift_tol)
+    if ended == "failed":
+        sim_verdict = "diverges"
+    else:
+        sim_verdict = classify(sim_rate, drift, drift_tol, tol=max(RADIUS_TOL, 5e-3))
+    if dead:
+        regime = "dead band (no attention in either hand)"
+    elif rho > 1 + RADIUS_TOL:
+        regime = "growing"
+    elif rho < 1 - RADIUS_TOL and abs(drift) > drift_tol:
+        regime = f"relative equilibrium drifting {drift:.3g} m per collision"
+    elif rho < 1 - RADIUS_TOL:
+        regime = "approach to the settled set"
+    else:
+        regime = "neutral: a transverse eigenvalue on the unit circle"
+    return StabilityResult(
+        scenario=config.name, collisions=total, survived=survived, ended=ended,
+        linearised_at=k_lin, state=tuple(float(v) for v in s), regime=regime,
+        eigenvalues=tuple(complex(v) for v in np.linalg.eigvals(jac)),
+        transverse=tuple(complex(v) for v in trans), spectral_radius=rho,
+        spectral_radius_full=rho_full, jacobian_error=jerr, drift=drift, verdict=verdict,
+        simulated_rate=sim_rate, simulated_verdict=sim_verdict,
+        directions=tuple(_directions(jac, tangent)), settled=settled_set(config),
+        in_dead_band=dead, plans=tuple(plans), residual_velocity=float(s[VY]),
+        approach=tuple(spectrum_along(config, path[0], min(int(approach), survived),
+                                      options=options)),
+        notes=tuple(notes))
+
+
+def basin(config: RallyConfig, velocities, positions, collisions: int = 60,
+          options: SolverOptions | None = None) -> dict:
+    """Outcome of the rally over a grid of initial ball velocity × ball position
+    (``toward`` and the paddles as in ``config``), with the batched rally engine.
+
+    Returns arrays ``(len(velocities), len(positions))``: ``outcome`` (0 = the rally fails,
+    1 = it reaches the dead band: no attention in the last two hits, 2 = it survives but
+    still pays attention), ``survived`` and ``final_attention`` (last two hits).
+    """
+    from ..rally.simulator import simulate_rallies
+
+    vs = np.asarray(velocities, dtype=float)
+    ps = np.asarray(positions, dtype=float)
+    cfgs = [replace(config, ball_velocity=float(v), ball_position=float(p))
+            for v in vs for p in ps]
+    res = simulate_rallies(cfgs, collisions=int(collisions), options=options)
+    outcome = np.zeros(len(cfgs), dtype=int)
+    surv = np.zeros(len(cfgs), dtype=int)
+    final = np.full(len(cfgs), math.nan)
+    for i, r in enumerate(res):
+        surv[i] = r.survived
+        if r.ended != "completed":
+            continue
+        last = r.collisions[-2:]
+        a = sum(c.attention_cost + c.velocity_attention ** 2 for c in last)
+        final[i] = a
+        outcome[i] = 1 if a == 0 else 2
+    shape = (vs.size, ps.size)
+    return {"velocities": vs, "positions": ps, "outcome": outcome.reshape(shape),
+            "survived": surv.reshape(shape), "final_attention": final.reshape(shape),
+            "collisions": int(collisions), "start_velocity": float(config.ball_velocity),
+            "start_position": float(config.ball_position)}
+
+
+# ---------------------------------------------------------------- the reproduce report
+
+#: the scenario whose eigenvalues and basin the report draws
+REPORT_SCENARIO = "low-centering"
+
+
+def report_section(configs, figure_path=None, title: str = "", collisions: int = 120,
+                   grid: int = 9, options: SolverOptions | None = None
+                   ) -> tuple[list[str], list[dict]]:
+    """The stability section of ``bimanual reproduce``: one analysis per scenario (the
+    claims it bears on: ``no-coordination-diverges``, ``coordination-converges``,
+    ``weak-drifts``, ``centering-removes-drift``, ``centering-oscillates``) and, if
+    ``figure_path`` is given, the figure of :data:`REPORT_SCENARIO` with its basin.
+
+    Returns the Markdown lines and the analyses as dicts.
+    """
+    rows, lines = [], []
+    byname = {c.name: c for c in configs}
+    for cfg in configs:
+        rows.append(analyze(cfg, collisions=collisions, approach=24, options=options))
+    lines += ["## Stability of the collision map", "",
+              f"`bimanual stability SCENARIO` (here {collisions} collisions per scenario; "
+              "the method is in the documentation's `docs/stability.md`): the "
+              "return map (two hits) linearised by implicit differentiation of the optimal "
+              "plans, checked by finite differences through the simulator, and its verdict "
+              "checked by a perturbation grown in the simulator. It bears on the claims "
+              "`no-coordination-diverges`, `coordination-converges`, `weak-drifts`, "
+              "`centering-removes-drift` and `centering-oscillates`.", "",
+              "| scenario | verdict (simulated) | transverse ρ per return (simulated) | "
+              "drift per collision (m) | complex pair on the approach | reached |",
+              "|---|---|---:|---:|---|---|"]
+    for r in rows:
+        osc = [a for a in r.approach if a["oscillation"] and not a["in_dead_band"]
+               and math.hypot(*a["oscillation"]) > 0.05]
+        if osc:
+            top = max(osc, key=lambda a: math.hypot(*a["oscillation"]))
+            pair = (f"{top['oscillation'][0]:.2f} ± {top['oscillation'][1]:.2f}i "
+                    f"(collision {top['collision']})")
+        else:
+            pair = "none"
+        lines.append(f"| {r.scenario} | {r.verdict} ({r.simulated_verdict}) | "
+                     f"{r.spectral_radius:.4g} ({r.simulated_rate:.4g}) | {r.drift:.3g} | "
+                     f"{pair} | {r.regime} |")
+    lines += ["", "The settled states form the 3-dimensional set `v_y = x_vL = x_vR = 0`, "
+              "both paddles within `min(ε, ε_c)` of the ball; it is neutrally stable "
+              "(eigenvalue 1, a Jordan block from the ball's velocity to its position), so "
+              "a rally that settles keeps a residual ball velocity (`neutral`). Weak "
+              "coordination converges transversally but drifts along the exact symmetry "
+              "direction (ball and both paddles shifted together); a complex pair on the "
+              "approach is a decaying oscillation.", ""]
+    if figure_path is not None and REPORT_SCENARIO in byname:
+        from ..figures.stability_plots import basin_grid, plot_stability
+
+        cfg = byname[REPORT_SCENARIO]
+        res = next(r for r in rows if r.scenario == REPORT_SCENARIO)
+        v, y = basin_grid(cfg, grid)
+        fig = plot_stability(res, basin(cfg, v, y, collisions=40, options=options))
+        if title:
+            fig.suptitle(title, fontsize=10)
+            fig.tight_layout()
+        figure_path(fig)
+        lines += [f"The figure shows {REPORT_SCENARIO}: eigenvalues at the linearisation "
+                  f"point, the transverse spectrum along the approach, and the basin over "
+                  f"{grid} × {grid} initial ball velocities × positions (40 collisions).", ""]
+    return lines, [r.to_dict() for r in rows]

@@ -1,0 +1,206 @@
+"""Stability of the collision map (issue 13, item 3): the map is the simulator, the implicit
+Jacobian agrees with finite differences through the solver, the settled set is a set of fixed
+points, and the verdicts agree with long simulations (shipped and perturbed starts)."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from helpers import cli_runner
+
+from bimanual.cli import app
+from bimanual.rally import PaddleConfig, simulate_rally
+from bimanual.scenarios import PAPER_ORDER, load_scenario
+from bimanual.studies import stability as st
+
+runner = cli_runner()
+
+
+def _state_at(name: str, k: int) -> tuple[object, np.ndarray, str]:
+    cfg = load_scenario(name)
+    path, surv, _ = st.orbit(cfg, st.initial_state(cfg), None, k)
+    assert surv[0] >= k
+    side = cfg.toward if k % 2 == 0 else ("left" if cfg.toward == "right" else "right")
+    return cfg, path[0, k], side
+
+
+def test_orbit_is_the_simulated_rally():
+    """The map evaluated by ``orbit`` is ``simulate_rally`` collision by collision."""
+    cfg = load_scenario("low-centering")
+    path, surv, att = st.orbit(cfg, st.initial_state(cfg), None, 12)
+    res = simulate_rally(cfg, collisions=12)
+    assert surv[0] == res.survived == 12
+    for k, rec in enumerate(res.collisions):
+        assert path[0, k + 1, st.VY] == pytest.approx(rec.ball_velocity_out, abs=1e-14)
+        assert path[0, k + 1, st.Y] == pytest.approx(rec.ball_position + rec.ball_velocity_out,
+                                                     abs=1e-12)
+        assert att[0, k] == pytest.approx(rec.attention_cost + rec.velocity_attention ** 2)
+
+
+@pytest.mark.parametrize(("name", "k"), [
+    ("no-coordination", 4),  # margin active, several weights free
+    ("weak-coordination", 30),  # the drifting relative equilibrium
+    ("strong-coordination", 9),  # odd: the left hand receives
+    ("low-centering", 12),  # complex eigenvalues (oscillation)
+    ("high-asymmetry", 2),  # unequal hands
+])
+def test_implicit_jacobian_matches_finite_differences(name, k):
+    cfg, s, side = _state_at(name, k)
+    jac1, info = st.collision_jacobian(cfg, s, side)
+    assert info["free"] > 0  # a real plan, not the coasting map
+    fd1 = st.jacobian_fd(cfg, s, side, steps=1)
+    scale = np.abs(fd1).max()
+    assert np.abs(jac1 - fd1).max() <= 1e-5 * scale
+    jac2, _ = st.return_jacobian(cfg, s, side)
+    fd2 = st.jacobian_fd(cfg, s, side, steps=2)
+    assert np.abs(jac2 - fd2).max() <= 1e-5 * np.abs(fd2).max()
+    # and the finite differences see the plan: the coasting map alone is far from it
+    coasting, _ = st.collision_jacobian(replace(cfg, margin=1e3, coordination=False), s, side)
+    assert np.abs(coasting - fd1).max() > 1e-3 * scale
+
+
+def test_translation_is_an_exact_eigenvector_without_centering():
+    cfg, s, side = _state_at("strong-coordination", 10)
+    jac, _ = st.return_jacobian(cfg, s, side)
+    assert jac @ st.TRANSLATION == pytest.approx(st.TRANSLATION, abs=1e-6)
+    cfg_c, s_c, side_c = _state_at("high-centering", 4)
+    jac_c, _ = st.return_jacobian(cfg_c, s_c, side_c)
+    assert np.abs(jac_c @ st.TRANSLATION - st.TRANSLATION).max() > 1e-3  # c < 1 breaks it
+
+
+@pytest.mark.parametrize("name", ["strong-coordination", "no-coordination", "high-asymmetry"])
+def test_settled_set_is_fixed(name, rng):
+    """Every point of S is a fixed point of the return map; just outside S it is not."""
+    cfg = load_scenario(name)
+    info = st.settled_set(cfg)
+    m = info["bound"]
+    assert info["dimension"] == 3
+    pts = np.zeros((6, 6))
+    pts[:, st.Y] = rng.uniform(-2, 2, 6)
+    pts[:, st.PL] = pts[:, st.Y] + rng.uniform(-0.95 * m, 0.95 * m, 6)
+    pts[:, st.PR] = pts[:, st.Y] + rng.uniform(-0.95 * m, 0.95 * m, 6)
+    assert st.in_settled_set(cfg, pts).all()
+    out = st.return_map(cfg, pts, cfg.toward)
+    assert out == pytest.approx(pts, abs=1e-12)
+    outside = pts.copy()
+    outside[:, st.PR] = outside[:, st.Y] + 1.5 * m  # the right paddle misses without attention
+    assert not st.in_settled_set(cfg, outside).any()
+    moved = st.return_map(cfg, outside, cfg.toward)
+    assert np.abs(moved - outside).max(axis=1).min() > 1e-6
+    # the coasting map inside: eigenvalue 1 four times (y, both positions, the ball's
+    # velocity in a Jordan block with y), the paddle velocities decay
+    mods = np.sort(np.abs(np.array([complex(*e) for e in info["eigenvalues"]])))
+    assert mods[-4:] == pytest.approx(1.0, abs=1e-9)
+    assert mods[:2].max() < 0.5
+
+
+def _independent(cfg, collisions: int = 300) -> str:
+    """The verdict read off long simulations only (no linearisation): ``diverges`` when
+    the rally fails; ``converges`` when the difference of two nearby rallies' velocities
+    shrinks by 10x without drift; ``neutral`` otherwise."""
+    res = simulate_rally(cfg, collisions=collisions)
+    if res.ended != "completed":
+        return "diverges"
+    eps = 1e-6
+    near = replace(cfg, ball_velocity=cfg.ball_velocity + eps)
+    res2 = simulate_rally(near, collisions=collisions)
+    if res2.ended != "completed":
+        return "diverges"
+    a, b = res.series("ball_velocity_out"), res2.series("ball_velocity_out")
+    diff = np.abs(a - b)
+    early, late = diff[10:30].max(), diff[-20:].max()
+    moving = np.abs(res.series("ball_position")[-1] - res.series("ball_position")[-41]) / 40
+    if late < 0.1 * early and moving < 1e-3 * cfg.margin:
+        return "converges"
+    if late > 10 * max(early, eps):
+        return "diverges"
+    return "neutral"
+
+
+@pytest.mark.parametrize("name", PAPER_ORDER)
+def test_verdicts_of_the_shipped_scenarios(name):
+    cfg = load_scenario(name)
+    res = st.analyze(cfg, collisions=120, approach=0)
+    assert res.verdict == res.simulated_verdict
+    assert res.jacobian_error < 1e-5
+    d = json.loads(json.dumps(res.to_dict(), allow_nan=False))
+    assert d["verdict"] in ("converges", "neutral", "diverges")
+    if res.verdict == "converges":
+        assert res.spectral_radius < 1 - st.RADIUS_TOL
+        # the predicted rate is the simulated one
+        assert res.simulated_rate == pytest.approx(res.spectral_radius, abs=0.01)
+    assert res.verdict == _independent(cfg)
+
+
+def test_paper_claims_in_the_spectrum():
+    """Weak coordination drifts along the translation eigenvector while the transverse
+    directions converge; no coordination grows; centering approaches through complex
+    eigenvalues (decaying oscillations)."""
+    weak = st.analyze(load_scenario("weak-coordination"), collisions=60, approach=0)
+    assert weak.verdict == "neutral" and weak.spectral_radius < 0.9 and abs(weak.drift) > 0.01
+    assert weak.directions[0]["kind"] == "drift"
+    none = st.analyze(load_scenario("no-coordination"), collisions=60, approach=0)
+    assert none.verdict == "diverges" and none.spectral_radius > 1.2
+    cen = st.analyze(load_scenario("high-centering"), collisions=20, approach=12)
+    osc = [a for a in cen.approach if a["oscillation"] and not a["in_dead_band"]]
+    assert osc and all(math.hypot(*a["oscillation"]) < 1 for a in osc)
+
+
+@pytest.mark.parametrize("change", [
+    {"ball_velocity": 0.08, "ball_position": -0.1},
+    {"left": PaddleConfig(damping=1.5, position=0.3)},
+    {"ball_velocity": -0.02},
+])
+@pytest.mark.parametrize("name", ["strong-coordination", "weak-coordination",
+                                  "no-coordination"])
+def test_verdicts_of_perturbed_starts(name, change):
+    cfg = replace(load_scenario(name), **change)
+    res = st.analyze(cfg, collisions=100, approach=0)
+    assert res.verdict == res.simulated_verdict
+    assert res.verdict == _independent(cfg)
+
+
+def test_basin_outcomes():
+    cfg = load_scenario("strong-coordination")
+    b = st.basin(cfg, [0.05, 1.5], [0.2], collisions=20)
+    assert b["outcome"].shape == (2, 1)
+    assert b["outcome"][1, 0] == 0  # far too fast: out of reach
+    assert b["outcome"][0, 0] in (1, 2)
+
+
+def test_cli_json_keys():
+    res = runner.invoke(app, ["stability", "weak-coordination", "--json", "--collisions", "40"])
+    assert res.exit_code == 0, res.stderr
+    d = json.loads(res.stdout)
+    for key in ("scenario", "eigenvalues", "spectral_radius", "verdict", "directions",
+                "settled_set", "simulated_rate"):
+        assert key in d
+    assert d["scenario"] == "weak-coordination"
+    assert all(len(e) == 2 for e in d["eigenvalues"])
+    assert "NaN" not in res.stdout
+
+
+def test_cli_text_and_figure(tmp_path):
+    out = tmp_path / "s.png"
+    res = runner.invoke(app, ["stability", "strong-coordination", "--collisions", "20",
+                              "--figure", str(out), "--grid", "3"])
+    assert res.exit_code == 0, res.stderr
+    assert "verdict" in res.stdout
+    assert out.stat().st_size > 1000
+
+
+@pytest.mark.parametrize("args", [
+    ["stability", "no-such-scenario"],
+    ["stability", "weak-coordination", "--collisions", "2"],
+    ["stability", "weak-coordination", "--collisions", "abc"],
+    ["stability", "weak-coordination", "--figure", "out.txt"],
+])
+def test_cli_bad_input(args):
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in res.stderr
