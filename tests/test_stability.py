@@ -165,11 +165,20 @@ def test_verdicts_of_perturbed_starts(name, change):
 
 
 def test_basin_outcomes():
-    cfg = load_scenario("strong-coordination")
-    b = st.basin(cfg, [0.05, 1.5], [0.2], collisions=20)
-    assert b["outcome"].shape == (2, 1)
-    assert b["outcome"][1, 0] == 0  # far too fast: out of reach
-    assert b["outcome"][0, 0] in (1, 2)
+    """The basin's classes are the rallies' outcomes: a failure, settled (little attention
+    in the last hits), or still attending."""
+    for name, code in (("no-coordination", 0), ("low-centering", 1),
+                       ("weak-coordination", 2)):
+        cfg = load_scenario(name)
+        b = st.basin(cfg, [cfg.ball_velocity, 0.06], [cfg.ball_position], collisions=40)
+        assert b["outcome"].shape == (2, 1)
+        assert b["outcome"][0, 0] == code
+        res = simulate_rally(replace(cfg, ball_velocity=0.06), collisions=40)
+        last = [c.attention_cost + c.velocity_attention ** 2 for c in res.collisions[-10:]]
+        want = (0 if res.ended != "completed"
+                else (1 if np.mean(last) < st.SETTLE_ATTENTION else 2))
+        assert b["outcome"][1, 0] == want
+        assert b["survived"][1, 0] == res.survived
 
 
 def test_cli_json_keys():
@@ -193,14 +202,33 @@ def test_cli_text_and_figure(tmp_path):
     assert out.stat().st_size > 1000
 
 
-@pytest.mark.parametrize("args", [
-    ["stability", "no-such-scenario"],
-    ["stability", "weak-coordination", "--collisions", "2"],
-    ["stability", "weak-coordination", "--collisions", "abc"],
-    ["stability", "weak-coordination", "--figure", "out.txt"],
+def _main(*argv: str) -> tuple[int, str, str]:
+    """``bimanual.cli.main(argv)`` in-process (usage errors go through ``main``)."""
+    import contextlib
+    import io
+
+    from bimanual import cli
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            cli.main(list(argv))
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (["stability", "no-such-scenario"], "no-such-scenario"),
+    (["stability", "weak-coordination", "--collisions", "2"], "--collisions"),
+    (["stability", "weak-coordination", "--collisions", "abc"], "--collisions"),
+    (["stability", "weak-coordination", "--figure", "out.txt"], "--figure"),
+    (["stability", "weak-coordination", "--grid", "1"], "--grid"),
 ])
-def test_cli_bad_input(args):
-    res = runner.invoke(app, args)
-    assert res.exit_code == 2
-    assert len(res.stderr.strip().splitlines()) == 1
-    assert "Traceback" not in res.stderr
+def test_cli_bad_input(args, fragment):
+    code, out, err = _main(*args)
+    assert code == 2
+    assert err.count("\n") == 1 and err.endswith("\n")
+    assert fragment in err and "Traceback" not in err
+    assert out == ""

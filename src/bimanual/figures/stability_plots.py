@@ -7,7 +7,7 @@ Presentation only: the caller runs :func:`~bimanual.studies.stability.analyze` a
   complex plane with the unit circle (tangent directions hollow, transverse filled) and the
   transverse spectrum along the rally's approach; right: the basin of attraction over the
   initial ball velocity (m/step) × ball position (m), coloured by the outcome after a fixed
-  number of collisions (fails / reaches the dead band / still attending), with the
+  number of collisions (fails / settles / keeps attending), with the
   scenario's own start marked.
 * :func:`basin_grid` -- the default axes of the basin around a scenario's start.
 """
@@ -27,8 +27,9 @@ from .plotting import save_figure
 __all__ = ["plot_stability", "basin_grid", "OUTCOME_LABELS"]
 
 #: outcome codes of :func:`bimanual.studies.stability.basin`
-OUTCOME_LABELS = ("fails (miss or out of reach)", "reaches the dead band",
-                  "survives, still attending")
+OUTCOME_LABELS = ("fails (miss or out of reach)",
+                  "settles (mean attention of the last 10 hits < 0.01)",
+                  "survives, keeps attending")
 _COLORS = ("#d55e00", "#009e73", "#f0e442")
 
 

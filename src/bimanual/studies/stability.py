@@ -86,7 +86,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..attention import SolverOptions
-from ..attention._codes import ESTIMATE_CLAMPED
+from ..attention._codes import ESTIMATE_CLAMPED, ESTIMATE_SIGNED
 from ..attention._kernel import error_terms
 from ..attention.batch import (
     CoordinationArrays,
@@ -245,6 +245,9 @@ def _problem(config: RallyConfig, s: np.ndarray, side: str):
         max_attention=math.inf if config.max_attention is None else config.max_attention)
     xo_v, xo_p = coast(ot.damping, s[:, _VEL[_other(side)]][:, None],
                        s[:, _POS[_other(side)]][:, None], np.arange(n + 1))
+    if getattr(config, "idle_paddle", "coast") == "hold":  # the reading of note 6
+        xo_v = np.zeros_like(xo_v)
+        xo_p = np.broadcast_to(s[:, _POS[_other(side)]][:, None], xo_p.shape).copy()
     coords = None
     if config.coordination:
         coords = CoordinationArrays(damping=ot.damping, control_penalty=ot.control_penalty,
@@ -258,7 +261,9 @@ def _kernel(config, s, side):
     rows, p, z, i_err, pos, vel, fv, fp = _kernel_parts(tasks, coords, None)
     coord = None
     if coords is not None:
-        coord = coordination_arrays_terms(tasks, coords).matrix(ESTIMATE_CLAMPED)
+        signed = getattr(config, "estimate", "clamped") == "signed"
+        coord = coordination_arrays_terms(tasks, coords).matrix(
+            ESTIMATE_SIGNED if signed else ESTIMATE_CLAMPED)
     return tasks, rows, p, z, i_err, fv, fp, coord, idle
 
 
@@ -328,8 +333,7 @@ def _plan_at(config, s: np.ndarray, side: str, options=None) -> _Plan:
     w = np.where(w > thr, w, 0.0)
     err = float(sol.error)
     active = abs(err) >= float(config.margin) * (1 - 1e-6) and free.size > 0
-    return _Plan(w, free, bool(active), 1.0 if err >= 0 else -1.0, int(sol.status.code)
-                 if hasattr(sol.status, "code") else 0)
+    return _Plan(w, free, bool(active), 1.0 if err >= 0 else -1.0, int(sol.status.code))
 
 
 def collision_jacobian(config: RallyConfig, state, side: str, options=None,
@@ -344,7 +348,6 @@ def collision_jacobian(config: RallyConfig, state, side: str, options=None,
     plan = _plan_at(config, s, side, options)
     scale = max(1e-3, float(np.abs(s).max()))
     hs = rel_step * scale
-    phi0 = _execute(config, side, plan.w, s)
     phi_s = np.empty((6, 6))
     for j in range(6):
         e = np.zeros(6)
@@ -394,7 +397,6 @@ def collision_jacobian(config: RallyConfig, state, side: str, options=None,
         wp[i] += h
         wm[i] -= h
         phi_w[:, a] = (_execute(config, side, wp, s) - _execute(config, side, wm, s)) / (2 * h)
-    del phi0
     return phi_s + phi_w @ dw, info
 
 
@@ -402,6 +404,12 @@ def return_jacobian(config: RallyConfig, state, side: str, options=None
                     ) -> tuple[np.ndarray, list[dict]]:
     """``dG/ds = dF_other(F_side(s)) · dF_side(s)`` (implicit, chain rule)."""
     s = np.asarray(state, dtype=float)
+    if getattr(config, "estimate", "clamped") not in ("clamped", "signed"):
+        # q_hat >= 0 as a constraint adds a multiplier the implicit form does not model
+        jac = jacobian_fd(config, s, side, 2, options=options)
+        note = {"free": -1, "margin_active": False, "multiplier": 0.0, "kkt_residual": 0.0,
+                "method": "finite differences (estimate reading not modelled)"}
+        return jac, [note, dict(note)]
     j1, i1 = collision_jacobian(config, s, side, options)
     s1 = collision_map(config, s, side, options)[0]
     j2, i2 = collision_jacobian(config, s1, _other(side), options)
@@ -673,8 +681,7 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
     notes: list[str] = []
     if survived >= total:
         k_lin = total
-        path2, _, _ = orbit(config, path[0, total], side, 2, options)
-        s = path2[0, 0]
+        s = path[0, total]  # an even count: the starting hand receives again
         returns = window
     else:
         k_lin = 2 * max(0, (survived - 2) // 4)
@@ -723,14 +730,22 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
         notes=tuple(notes))
 
 
+#: mean attention per hit (``q_p^T q_p + q_v[N]^2``) over the last :data:`SETTLE_WINDOW`
+#: hits below which :func:`basin` calls a rally settled (the shipped starts pay ~45 at the
+#: first hit, weak coordination ~1.9 per hit for ever)
+SETTLE_ATTENTION = 1e-2
+SETTLE_WINDOW = 10
+
+
 def basin(config: RallyConfig, velocities, positions, collisions: int = 60,
           options: SolverOptions | None = None) -> dict:
     """Outcome of the rally over a grid of initial ball velocity × ball position
     (``toward`` and the paddles as in ``config``), with the batched rally engine.
 
     Returns arrays ``(len(velocities), len(positions))``: ``outcome`` (0 = the rally fails,
-    1 = it reaches the dead band: no attention in the last two hits, 2 = it survives but
-    still pays attention), ``survived`` and ``final_attention`` (last two hits).
+    1 = it settles: mean attention per hit over the last :data:`SETTLE_WINDOW` hits below
+    :data:`SETTLE_ATTENTION`, 2 = it survives but keeps attending), ``survived`` and
+    ``final_attention`` (that mean; NaN for a failed rally).
     """
     from ..rally.simulator import simulate_rallies
 
@@ -746,10 +761,10 @@ def basin(config: RallyConfig, velocities, positions, collisions: int = 60,
         surv[i] = r.survived
         if r.ended != "completed":
             continue
-        last = r.collisions[-2:]
-        a = sum(c.attention_cost + c.velocity_attention ** 2 for c in last)
+        last = r.collisions[-SETTLE_WINDOW:]
+        a = sum(c.attention_cost + c.velocity_attention ** 2 for c in last) / len(last)
         final[i] = a
-        outcome[i] = 1 if a == 0 else 2
+        outcome[i] = 1 if a < SETTLE_ATTENTION else 2
     shape = (vs.size, ps.size)
     return {"velocities": vs, "positions": ps, "outcome": outcome.reshape(shape),
             "survived": surv.reshape(shape), "final_attention": final.reshape(shape),
