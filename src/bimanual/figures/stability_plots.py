@@ -34,12 +34,13 @@ _COLORS = ("#d55e00", "#009e73", "#f0e442")
 
 
 def basin_grid(config: RallyConfig, points: int = 15) -> tuple[np.ndarray, np.ndarray]:
-    """Initial ball velocities (m/step) and positions (m) of the basin figure: the
-    scenario's velocity ±0.15 m/step (scaled up with it) and position ±0.6 m."""
+    """Initial ball velocities (m/step) and positions (m) of the basin figure: velocities
+    ``±max(1, 2|v_0|)`` m/step and positions ``y_0 ± 2`` m around the scenario's start
+    (over 40–60 collisions the coordinated scenarios survive far beyond the shipped start;
+    the boundary that shows is between settling and still attending)."""
     v0, y0 = float(config.ball_velocity), float(config.ball_position)
-    half_v = max(0.15, 3 * abs(v0))
-    return (np.linspace(v0 - half_v, v0 + half_v, points),
-            np.linspace(y0 - 0.6, y0 + 0.6, points))
+    half_v = max(1.0, 2 * abs(v0))
+    return np.linspace(-half_v, half_v, points), np.linspace(y0 - 2.0, y0 + 2.0, points)
 
 
 def plot_stability(result, basin: dict, path: str | os.PathLike | None = None) -> Figure:
@@ -107,7 +108,7 @@ def plot_stability(result, basin: dict, path: str | os.PathLike | None = None) -
                    fontsize=9)
     ax_b.legend(handles=[Patch(color=c, label=lab) for c, lab in
                          zip(_COLORS, OUTCOME_LABELS, strict=True)], fontsize=7,
-                loc="upper left", framealpha=0.85)
+                loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1, frameon=False)
     fig.tight_layout()
     if path is not None:
         save_figure(fig, path)

@@ -779,7 +779,7 @@ REPORT_SCENARIO = "low-centering"
 
 
 def report_section(configs, figure_path=None, title: str = "", collisions: int = 120,
-                   grid: int = 9, options: SolverOptions | None = None
+                   grid: int = 13, options: SolverOptions | None = None
                    ) -> tuple[list[str], list[dict]]:
     """The stability section of ``bimanual reproduce``: one analysis per scenario (the
     claims it bears on: ``no-coordination-diverges``, ``coordination-converges``,
