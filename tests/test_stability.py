@@ -193,6 +193,21 @@ def test_cli_json_keys():
     assert "NaN" not in res.stdout
 
 
+def test_a_rally_that_fails_at_once(tmp_path):
+    """No return map to linearise: the verdict is still a result, with no NaN anywhere."""
+    cfg = replace(load_scenario("no-coordination"), ball_velocity=5000.0, name="hopeless")
+    res = st.analyze(cfg, collisions=10)
+    assert res.verdict == res.simulated_verdict == "diverges" and res.survived < 2
+    json.dumps(res.to_dict(), allow_nan=False)
+    toml = tmp_path / "hopeless.toml"
+    text = runner.invoke(app, ["scenarios", "show", "no-coordination"]).stdout
+    toml.write_text(text.replace("velocity = 0.05", "velocity = 5000.0"))
+    for extra in ([], ["--json"]):
+        out = runner.invoke(app, ["stability", str(toml), "--collisions", "10", *extra])
+        assert out.exit_code == 0, out.stderr
+        assert "nan" not in out.stdout.lower() and "diverges" in out.stdout
+
+
 def test_cli_text_and_figure(tmp_path):
     out = tmp_path / "s.png"
     res = runner.invoke(app, ["stability", "strong-coordination", "--collisions", "20",

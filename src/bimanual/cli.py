@@ -444,10 +444,14 @@ def stability(
     d = res.to_dict()
     console.print(f"{cfg.name}: verdict {res.verdict} (simulation: {res.simulated_verdict}); "
                   f"{res.regime}")
+    def num(x: float, fmt: str) -> str:
+        return format(x, fmt) if math.isfinite(x) else "n/a"
+
     console.print(f"linearised after {res.linearised_at} of {res.survived} hits ({res.ended});"
-                  f" transverse spectral radius {res.spectral_radius:.6g} per return map "
-                  f"(simulated {res.simulated_rate:.6g}); drift {res.drift:.3g} m/collision; "
-                  f"implicit vs finite-difference Jacobian {res.jacobian_error:.2g}")
+                  f" transverse spectral radius {num(res.spectral_radius, '.6g')} per return "
+                  f"map (simulated {num(res.simulated_rate, '.6g')}); drift "
+                  f"{num(res.drift, '.3g')} m/collision; implicit vs finite-difference "
+                  f"Jacobian {num(res.jacobian_error, '.2g')}")
     table = Table(title="eigen-directions of the return map (two collisions)",
                   title_justify="left")
     for name in ("eigenvalue", "|λ|", "kind", "period (collisions)", "mainly"):

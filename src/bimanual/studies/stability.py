@@ -683,6 +683,17 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
         k_lin = total
         s = path[0, total]  # an even count: the starting hand receives again
         returns = window
+    elif survived < 2:
+        # no return map to linearise: the rally fails within its first two hits
+        return StabilityResult(
+            scenario=config.name, collisions=total, survived=survived, ended=ended,
+            linearised_at=0, state=tuple(float(v) for v in s0),
+            regime="fails within two hits", eigenvalues=(), transverse=(),
+            spectral_radius=math.inf, spectral_radius_full=math.inf, jacobian_error=0.0,
+            drift=math.nan, verdict="diverges", simulated_rate=math.inf,
+            simulated_verdict="diverges", directions=(), settled=settled_set(config),
+            in_dead_band=False, plans=(), residual_velocity=float(s0[VY]),
+            notes=(f"the rally failed after {survived} hit(s): no return map to linearise",))
     else:
         k_lin = 2 * max(0, (survived - 2) // 4)
         s = path[0, k_lin]
