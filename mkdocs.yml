@@ -29,6 +29,7 @@ nav:
   - Reading the paper:
       - Reading notes: reading-notes.md
       - Paper mapping: paper-mapping.md
+      - Calibration: calibration.md
   - Beyond the paper:
       - Quality of the estimate (20): estimate-quality.md
       - Stability of the rally: stability.md

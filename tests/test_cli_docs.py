@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("command", ["sweep", "rally", "reproduce", "bench", "track",
-                                     "scenarios"])
+                                     "calibrate", "scenarios"])
 def test_help_keeps_brackets_and_has_no_bool_metavar(command):
     res = runner.invoke(app, [command, "--help"], terminal_width=120)
     assert res.exit_code == 0, res.output

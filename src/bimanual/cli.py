@@ -595,6 +595,101 @@ def sweep(
                   f"{out_dir}/sweep.json and {out_dir}/summary.png")
 
 
+# ---------------------------------------------------------------- calibrate
+
+
+@app.command(short_help="Fit the values the paper leaves out to Table II and to §V-B.")
+@guarded
+def calibrate(
+    out: Annotated[str, typer.Option("--out", metavar="DIR", help="Output directory.",
+                                     show_default=False)],
+    reading: Annotated[list[str] | None, typer.Option(
+        "--reading", metavar="NAME", help="A reading to calibrate (repeatable): default, "
+        "clamped, constrained, signed, hold, signed-hold, or KEY=VALUE,... scenario keys "
+        "[default: default].", show_default=False)] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", metavar="ADDRESS", help="Evaluate population chunks on a running Dask "
+        "scheduler, e.g. tcp://host:8786 (default: in this process).")] = None,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the optimiser.")] = 0,
+    budget: Annotated[int, typer.Option(
+        "--budget", min=1, max=100_000, help="Generations of differential evolution for the "
+        "Table II fit (and for the §V-B fit unless --single-budget).")] = 60,
+    single_budget: Annotated[int | None, typer.Option(
+        "--single-budget", min=1, max=100_000, help="Generations of the §V-B fit.",
+        show_default=False)] = None,
+    popsize: Annotated[int, typer.Option(
+        "--popsize", min=5, max=1000, help="Population factor (candidates per generation = "
+        "popsize x fitted values).")] = 12,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+) -> None:
+    """Calibrate the unknown initial conditions, dampings and coordination margins.
+
+    Fits, with scipy's differential evolution, the 11 values of §V-C the paper does not give
+    to the 14 numbers of Table II (mean |ln(ours/paper)|) and the Easy and Hard tasks to
+    J = 192, 39,748 and 72,361 (§V-B). Writes DIR/calibration.json, DIR/scenarios/*.toml,
+    DIR/easy.json and DIR/hard.json (several readings: one folder each and
+    DIR/summary.json). Rerunning the same command resumes from DIR/state/.
+    """
+    from rich.table import Table
+    from rich.text import Text
+
+    from .studies.calibrate import CalibrationError
+    from .studies.calibrate import calibrate as run
+
+    bar = None
+    jobs: dict[str, Any] = {}
+    progress_cb = None
+    if not quiet:
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        bar = Progress(TextColumn("{task.description:<34}"), BarColumn(), MofNCompleteColumn(),
+                       TextColumn("{task.fields[best]}"), TimeElapsedColumn(),
+                       TimeRemainingColumn(), console=Console(stderr=True))
+
+        def progress_cb(fit: str, call: int, calls: int, best: float) -> None:
+            label = "Table II fit" if fit == "table" else "§V-B fit (Easy, Hard)"
+            if call == 1 or label not in jobs:  # a new fit (or a new reading's)
+                jobs[label] = bar.add_task(label, total=calls, best="")
+            bar.update(jobs[label], completed=min(call, calls), best=f"best {best:.4g}")
+
+        bar.start()
+    try:
+        runs = run(out, readings=tuple(reading or ("default",)), seed=seed, generations=budget,
+                   popsize=popsize, single_generations=single_budget, scheduler=scheduler,
+                   progress=progress_cb)
+    except CalibrationError as exc:
+        raise InputError(str(exc)) from None
+    finally:
+        if bar is not None:
+            bar.stop()
+    console = _console()
+    for r in runs:
+        t2 = r.result["table_ii"]
+        table = Table(title=f"reading {r.reading}: Table II, mean |ln(ours/paper)| = "
+                      f"{t2['mean_abs_ln_error']:.3f} (target <= {t2['target']:g}: "
+                      f"{'met' if t2['met'] else 'not met'})", title_justify="left")
+        for col in ("scenario", "quantity", "ours", "paper", "|ln(ours/paper)|"):
+            table.add_column(col, justify="left" if col in ("scenario", "quantity") else "right")
+        for row in t2["table"]:
+            table.add_row(Text(row["scenario"]), row["quantity"], f"{row['ours']:.4g}",
+                          f"{row['paper']:g}", f"{row['abs_ln_error']:.3f}")
+        console.print(table)
+        sc = r.result["single_collision"]
+        line = ", ".join(f"{x['number']} {x['ours']:.6g} (paper {x['paper']:g}, "
+                         f"{x['relative_error']:+.2%})" for x in sc["table"])
+        console.print(f"§V-B: {line}")
+        console.print(f"wrote {r.folder}/calibration.json, scenarios/*.toml, easy.json, "
+                      "hard.json")
+
+
 # ---------------------------------------------------------------- bench
 
 
