@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from bimanual.cli import app
+from bimanual.cli import app, main
 from bimanual.studies import calibrate as cal
 from tests.helpers import cli_runner
 
@@ -129,12 +129,15 @@ def test_resume_after_interruption_equals_an_uninterrupted_run(tiny, tmp_path):
     (["--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
     (["--scheduler", "nonsense"], "--scheduler"),
 ])
-def test_bad_options_exit_2_with_one_line(tmp_path, args, fragment):
-    res = run("calibrate", "--out", str(tmp_path / "o"), "--quiet", *args)
-    assert res.exit_code == 2, (res.stdout, res.stderr)
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and fragment in lines[0], res.stderr
-    assert "Traceback" not in res.stderr
+def test_bad_options_exit_2_with_one_line(tmp_path, capsys, args, fragment):
+    with pytest.raises(SystemExit) as exc:  # the console script's entry point
+        main(["calibrate", "--out", str(tmp_path / "o"), "--quiet", *args])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], err
+    assert "Traceback" not in err
+    assert not (tmp_path / "o").exists()
 
 
 def test_bad_out_and_other_settings_exit_2(tiny, tmp_path):

@@ -61,7 +61,8 @@ from .._safeio import atomic_path, atomic_write_text, check_output_dir, short
 
 __all__ = ["PAPER_TABLE_II", "PAPER_SINGLE", "READINGS", "Parameter", "RALLY_PARAMETERS",
            "SINGLE_PARAMETERS", "FAIL_ERROR", "CalibrationError", "hand_chosen_mappings",
-           "hand_chosen_scenarios", "rally_mappings", "table_errors", "evaluate_rally",
+           "hand_chosen_scenarios", "rally_mappings", "table_errors", "calibrated_scenarios",
+           "calibrated_record", "parameter_sets", "evaluate_rally",
            "evaluate_single", "single_tasks", "resolve_reading", "calibrate",
            "CalibrationRun", "scenario_toml", "table_rows"]
 
@@ -130,12 +131,12 @@ class Parameter:
 
 #: Table II fit: the 11 values the paper leaves out (the module docstring).
 RALLY_PARAMETERS: tuple[Parameter, ...] = (
-    Parameter("ball.position", -1.5, 1.5, "m", "ball height at t = 1 (all cases)"),
+    Parameter("ball.position", -3.0, 3.0, "m", "ball height at t = 1 (all cases)"),
     Parameter("ball.velocity", -0.5, 0.5, "m/step", "ball vertical velocity at t = 1"),
-    Parameter("left.position", -1.0, 1.0, "m", "left paddle position at t = 1"),
-    Parameter("left.velocity", -0.3, 0.3, "m/step", "left paddle velocity at t = 1"),
-    Parameter("right.position", -1.0, 1.0, "m", "right paddle position at t = 1"),
-    Parameter("right.velocity", -0.3, 0.3, "m/step", "right paddle velocity at t = 1"),
+    Parameter("left.position", -2.0, 2.0, "m", "left paddle position at t = 1"),
+    Parameter("left.velocity", -0.5, 0.5, "m/step", "left paddle velocity at t = 1"),
+    Parameter("right.position", -2.0, 2.0, "m", "right paddle position at t = 1"),
+    Parameter("right.velocity", -0.5, 0.5, "m/step", "right paddle velocity at t = 1"),
     Parameter("damping", 0.1, 6.0, "1/step", "base damping δ of both hands (a, b, d)", log=True),
     Parameter("margin.strong", 3e-4, 0.3, "m",
               "ε_c of strong coordination, also of asymmetry and centering", log=True),
@@ -186,6 +187,40 @@ def hand_chosen_scenarios() -> list:
 
     return [parse_scenario(m, f"hand-chosen/{n}.toml") for n, m in
             hand_chosen_mappings().items()]
+
+
+def calibrated_scenarios() -> list:
+    """The calibrated scenario set kept in the package (``bimanual/studies/data/calibrated``,
+    written by ``bimanual calibrate``; its ``calibration.json`` says how), paper order."""
+    from ..rally.scenarios import parse_scenario
+
+    d = resources.files("bimanual.studies.data").joinpath("calibrated", "scenarios")
+    return [parse_scenario(tomllib.loads(d.joinpath(f"{n}.toml").read_text(encoding="utf-8")),
+                           f"calibrated/{n}.toml") for n in CASES]
+
+
+def calibrated_record() -> dict:
+    """``calibration.json`` of the calibrated set kept in the package."""
+    text = resources.files("bimanual.studies.data").joinpath(
+        "calibrated", "calibration.json").read_text(encoding="utf-8")
+    return json.loads(text)
+
+
+def parameter_sets(shipped: Sequence) -> dict[str, list]:
+    """The two parameter sets of Table II: ``{"shipped (<which>)": configs, "<other>":
+    configs}``, where the shipped set is recognised as the hand-chosen or the calibrated
+    one by its values."""
+    hand, calib = hand_chosen_scenarios(), calibrated_scenarios()
+
+    def key(cfgs: Sequence) -> list:
+        return [(c.ball_position, c.ball_velocity, c.left, c.right, c.coordination_margin)
+                for c in cfgs]
+
+    shipped = list(shipped)
+    if key(shipped) == key(calib):
+        return {"shipped (calibrated)": shipped, "hand-chosen": hand}
+    label = "shipped (hand-chosen)" if key(shipped) == key(hand) else "shipped"
+    return {label: shipped, "calibrated": calib}
 
 
 def hand_chosen_task(name: str) -> dict:
@@ -559,6 +594,10 @@ def _at_bounds(params: Sequence[Parameter], u: np.ndarray, frac: float = 0.01) -
     return out
 
 
+def _share(part: float, total: float) -> float:
+    return float(part / total) if total > 0 else 0.0
+
+
 def _spec_hash(obj: Any) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()
 
@@ -645,6 +684,13 @@ def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: di
                         r.totals(TABLE_COLLISIONS)["control"]] for r in res])
     survived = np.array([r.survived for r in res], dtype=float)
     rows = table_rows(totals, survived)
+    # how the totals are made: the share of collision 1 (the structure the fit works with)
+    first = {case: {"attention": _share(r.collisions[0].attention_cost if r.collisions
+                                        else 0.0, t[0]),
+                    "control": _share(r.collisions[0].control_cost if r.collisions
+                                      else 0.0, t[1]),
+                    "ended": r.ended}
+             for case, r, t in zip(CASES, res, totals, strict=True)}
     mean_err = float(np.mean([r["abs_ln_error"] for r in rows]))
     tasks = single_tasks(single["values"])
     for tname, task in tasks.items():
@@ -682,6 +728,7 @@ def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: di
             "resisting": [f"{r['scenario']} {r['quantity']}: ours {r['ours']:.4g} vs paper "
                           f"{r['paper']:g} (|ln| {r['abs_ln_error']:.3g})" for r in worst[:4]],
             "at_bounds": _at_bounds(RALLY_PARAMETERS, rally["u"]),
+            "collision_1_share": first,
             "generations": rally["generations"], "evaluations": rally["evaluations"],
             "resumed_evaluations": rally["resumed_evaluations"],
             "history": rally["history"],

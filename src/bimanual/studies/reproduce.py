@@ -224,8 +224,38 @@ def _table2(out: _Out, results: dict[str, RallyResult]) -> list[str]:
         lines.append(f"| {name} | {a:.4g} | {c:.4g} | {pa} | {pc} | "
                      f"{a / ref['attention']:.3g}, {pa / 515:.3g} | "
                      f"{c / ref['control']:.3g}, {pc / 35:.3g} |")
+    lines += _both_sets(results)
     out.text("table2.md", "\n".join(lines) + "\n")
     return ["table2.md", "table2.csv"]
+
+
+def _both_sets(results: dict[str, RallyResult]) -> list[str]:
+    """Table II of the shipped and of the other parameter set (hand-chosen or calibrated,
+    :func:`bimanual.studies.calibrate.parameter_sets`) beside the paper's, with
+    ``|ln(ours / paper)|`` per number and its mean (the calibration's objective)."""
+    from .calibrate import parameter_sets, table_errors
+
+    shipped = [results[n].config for n in PAPER_ORDER]
+    sets = parameter_sets(shipped)
+    (name_a, _), (name_b, other) = sets.items()
+    res_b = simulate_rallies(other, collisions=12)
+    cols = []
+    for res in ([results[n] for n in PAPER_ORDER], res_b):
+        tot = np.array([[r.totals(12)["attention"], r.totals(12)["control"]] for r in res])
+        surv = np.array([min(r.survived, 12) for r in res], dtype=float)
+        cols.append((tot, table_errors(tot, surv)))
+    lines = ["", f"Both parameter sets beside the paper: {name_a} and {name_b} "
+             "(`docs/calibration.md`; sums over 12 collisions, |ln(ours / paper)| per "
+             "number, a rally failing before collision 12 is penalised).", "",
+             f"| scenario | quantity | paper | {name_a} | abs ln | {name_b} | abs ln |",
+             "|---|---|---:|---:|---:|---:|---:|"]
+    for i, name in enumerate(PAPER_ORDER):
+        for j, qty in enumerate(("attention", "control")):
+            lines.append(f"| {name} | {qty} | {PAPER_TABLE_II[name][j]:g} | "
+                         f"{cols[0][0][i, j]:.4g} | {cols[0][1][2 * i + j]:.3f} | "
+                         f"{cols[1][0][i, j]:.4g} | {cols[1][1][2 * i + j]:.3f} |")
+    lines.append(f"| mean | | | | {cols[0][1].mean():.3f} | | {cols[1][1].mean():.3f} |")
+    return lines
 
 
 def single_collision_claims(report) -> list[Claim]:
