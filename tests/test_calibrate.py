@@ -150,3 +150,27 @@ def test_bad_out_and_other_settings_exit_2(tiny, tmp_path):
               "--budget", "1")
     assert res.exit_code == 2, res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and "other settings" in res.stderr
+
+
+def test_packaged_calibrated_set_reproduces_its_record_and_reproduce_shows_both_sets():
+    from bimanual.rally import simulate_rallies
+    from bimanual.scenarios import shipped_scenarios
+    from bimanual.studies.reproduce import _both_sets
+
+    rec = cal.calibrated_record()
+    stored = {(r["scenario"], r["quantity"]): r["ours"] for r in rec["table_ii"]["table"]}
+    res = simulate_rallies(cal.calibrated_scenarios(), collisions=12)
+    for case, r in zip(cal.CASES, res, strict=True):
+        assert stored[(case, "attention")] == pytest.approx(r.totals(12)["attention"], rel=1e-9)
+        assert stored[(case, "control")] == pytest.approx(r.totals(12)["control"], rel=1e-9)
+    shipped = {r.config.name: r for r in simulate_rallies(shipped_scenarios(), collisions=12)}
+    lines = _both_sets(shipped)
+    header = next(line for line in lines if line.startswith("| scenario"))
+    assert "calibrated" in header and "shipped" in header
+    mean = lines[-1].split("|")
+    assert float(mean[-2]) == pytest.approx(rec["table_ii"]["mean_abs_ln_error"], abs=5e-4)
+    hand = cal.table_errors(
+        np.array([[r.totals(12)["attention"], r.totals(12)["control"]]
+                  for r in simulate_rallies(cal.hand_chosen_scenarios(), collisions=12)]),
+        np.full(7, 12.0)).mean()
+    assert float(mean[-4]) == pytest.approx(hand, abs=5e-4)

@@ -46,6 +46,7 @@ import hashlib
 import io
 import json
 import math
+import textwrap
 import time
 import tomllib
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -594,6 +595,28 @@ def _at_bounds(params: Sequence[Parameter], u: np.ndarray, frac: float = 0.01) -
     return out
 
 
+def _description(case: str, m: Mapping[str, Any]) -> str:
+    """The case's one-line description with its calibrated values."""
+    c, left, right = m["coordination"], m["left"], m["right"]
+    text = {
+        "no-coordination": "a) No coordination: J_vA = 0, each paddle solves the tracking "
+                           "problem (10) alone",
+        "weak-coordination": f"b) Weak coordination: estimate (20) with the loose margin eps_c "
+                             f"= {c['margin']:.4g} m",
+        "strong-coordination": f"b) Strong coordination: estimate (20) with the tight margin "
+                               f"eps_c = {c['margin']:.4g} m",
+        "low-asymmetry": f"c) Right-handed, low asymmetry: damping difference 1 (left "
+                         f"{left['damping']:.4g}, right {right['damping']:.4g})",
+        "high-asymmetry": f"c) Right-handed, high asymmetry: damping difference 3 (left "
+                          f"{left['damping']:.4g}, right {right['damping']:.4g})",
+        "low-centering": f"d) Low centering: aim at {c['centering']:g} of the opposing "
+                         "paddle's position",
+        "high-centering": f"d) High centering: aim at {c['centering']:g} of the opposing "
+                          "paddle's position",
+    }[case]
+    return f"{text}; calibrated to Table II."
+
+
 def _share(part: float, total: float) -> float:
     return float(part / total) if total > 0 else 0.0
 
@@ -676,6 +699,9 @@ def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: di
         comments.append("Not fitted (from the paper): N = 10, eps = 0.03 m, r = 1, the "
                         "4-dimensional truncation, centering fractions 0.73 / 0.55; the "
                         "attention bound 1e4 is the hand-chosen set's.")
+        m["description"] = _description(case, m)
+        comments = [line for c in comments for line in
+                    (textwrap.wrap(c, 94, subsequent_indent="  ") or [""])]
         atomic_write_text(sdir / f"{case}.toml", scenario_toml(m, comments))
     # the stored table is what the written files produce (``bimanual rally`` re-runs them)
     configs = [load_scenario(sdir / f"{case}.toml") for case in CASES]
@@ -710,6 +736,9 @@ def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: di
     result = {
         "reading": {"name": name, "keys": keys},
         "seed": seed,
+        "command": (f"bimanual calibrate --out DIR --reading {name} --seed {seed} --budget "
+                    f"{settings['generations']} --single-budget "
+                    f"{settings['single_generations']} --popsize {settings['popsize']}"),
         "settings": settings,
         "table_ii": {
             "objective": "mean over the 14 numbers of |ln(ours / paper)| (a rally failing "
