@@ -10,13 +10,14 @@ from bimanual.rally.simulator import simulate_rallies
 from bimanual.studies.claims import rally_claims, robustness, robustness_claim
 
 NOT_HELD = {
-    "left-hand-more-attention": "with the shipped initial conditions both asymmetric rallies "
-                                "settle to zero attention on both hands by collision 11, so "
-                                "there is no attention gap to see (REPORT.md gives how often "
-                                "it holds over random initial conditions)",
-    "centering-oscillates": "from the shipped initial conditions both centering rallies "
-                            "settle monotonically (Fig. 8 shows no sign changes of Δx_p above "
-                            "1 % of its peak), not through the paper's decaying oscillations",
+    "left-hand-more-attention-steady": "with the shipped initial conditions both "
+                                       "asymmetric rallies settle to zero left-hand attention "
+                                       "by collision 11 (the right hand keeps a trace), so "
+                                       "there is no left > right gap over 11-40 (over 2-12 "
+                                       "there is: left-hand-more-attention holds)",
+    "centering-oscillates": "from the shipped initial conditions each hand's Δx_p changes "
+                            "sign at most once in both centering rallies, not the paper's "
+                            "decaying oscillations",
 }
 
 
@@ -29,6 +30,7 @@ def claims():
 @pytest.mark.parametrize("key", [
     "no-coordination-diverges", "coordination-converges", "strong-cheaper-than-weak",
     "coordination-cheaper-than-none", "weak-drifts", "left-hand-more-attention",
+    "left-hand-more-attention-steady",
     "high-asymmetry-costs-more", "centering-removes-drift", "centering-oscillates",
     "stronger-centering-costs-more",
 ])

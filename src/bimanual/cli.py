@@ -475,7 +475,8 @@ def reproduce(
     no_animations: Annotated[bool, typer.Option(
         "--no-animations", help="Skip the GIF animations (the slow part).")] = False,
     robustness: Annotated[int, typer.Option(
-        "--robustness", min=0, help="Random initial conditions per scenario (0 skips).")] = 200,
+        "--robustness", min=0, help="Random initial conditions per scenario and reading (0 "
+        "skips the robustness claim and the claims x readings table).")] = 1000,
     force: Annotated[bool, typer.Option(
         "--force", help="Overwrite files in DIR that reproduce did not write.")] = False,
 ) -> None:
@@ -499,15 +500,15 @@ def reproduce(
         summary = run(out, animations=not no_animations, robustness_count=robustness,
                       force=force, progress=lambda stage, frac: bar.update(job, description=stage,
                                                               completed=frac))
-    held = sum(c.held for c in summary.claims)
+    held = sum(c.held is True for c in summary.claims)
     console = _console()
     table = Table(title=f"claims of the paper: {held} of {len(summary.claims)} held",
                   title_justify="left")
     table.add_column("claim")
     table.add_column("verdict")
     for c in summary.claims:
-        table.add_row(Text(c.text), Text("held", style="green") if c.held
-                      else Text("not held", style="red"))
+        table.add_row(Text(c.text), Text(c.verdict, style={"held": "green", "not held": "red"}
+                                         .get(c.verdict, "yellow")))
     console.print(table)
     console.print(f"wrote {len(summary.files)} files into {summary.out}/ in "
                   f"{summary.seconds:.1f} s (see REPORT.md and report.html)")

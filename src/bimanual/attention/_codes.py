@@ -24,9 +24,17 @@ RICCATI_THRESHOLD = 60
 
 # coordination vector: [gamma_left, gamma_right, alpha, beta, margin, estimate]
 COORD_SIZE = 6
-#: ``estimate`` entry of the coordination vector: ``q_hat = max(0, raw)`` (clamped) or the
-#: raw value (signed, so that ``q_hat^2`` also penalises a miss distance below ``ε_c``)
-ESTIMATE_CLAMPED, ESTIMATE_SIGNED = 0.0, 1.0
+#: ``estimate`` entry of the coordination vector (the reading of eq. 20 in eq. 24, reading
+#: note 3): ``q_hat = max(0, raw)`` (clamped), the raw value (signed, so that ``q_hat^2``
+#: also penalises a miss distance below ``ε_c``) or ``q_hat = raw >= 0`` as a constraint of
+#: the plan (constrained, eq. 24 literally)
+ESTIMATE_CLAMPED, ESTIMATE_SIGNED, ESTIMATE_CONSTRAINED = 0.0, 1.0, 2.0
+#: the readings of the estimate by name (scenario key ``reading.estimate``)
+ESTIMATE_CODES = {"clamped": ESTIMATE_CLAMPED, "signed": ESTIMATE_SIGNED,
+                  "constrained": ESTIMATE_CONSTRAINED}
+#: status the method returns for a constrained task whose constraint ``\hat q >= 0`` admits
+#: no ``q_v[N]`` in the box (reported as infeasible, with its own message)
+INFEASIBLE_ESTIMATE = 3
 
 # task columns (b, 8): the receiving paddle and its flight
 TASK_COLUMNS = ("damping", "control_penalty", "margin", "max_attention", "paddle_velocity",

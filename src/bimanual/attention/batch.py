@@ -35,7 +35,15 @@ import numpy as np
 from .._errors import DimensionError, TaskError
 from ..model.dynamics import decay_and_drift
 from ..results import AttentionResult, Status
-from ._codes import COORD_SIZE, ESTIMATE_CLAMPED, RICCATI_THRESHOLD, TASK_COLUMNS
+from ._codes import (
+    COORD_SIZE,
+    ESTIMATE_CLAMPED,
+    ESTIMATE_CODES,
+    ESTIMATE_CONSTRAINED,
+    INFEASIBLE_ESTIMATE,
+    RICCATI_THRESHOLD,
+    TASK_COLUMNS,
+)
 from .solver import SolverOptions, solve_columns
 
 #: free attention weights above which a task uses the ``O(N)`` Riccati kernel of the method
@@ -220,6 +228,10 @@ class CoordinationArrays:
         ``ε_c > 0`` of eq. (20).
     centering : (b,) ndarray
         Fraction ``c`` of eq. (18).
+    estimate : (b,) ndarray or str
+        The reading of ``\hat q_{pL}`` in eq. (24) (reading note 3): a name of
+        :data:`~bimanual.attention._codes.ESTIMATE_CODES` (``"clamped"``, ``"signed"``,
+        ``"constrained"``) for every task, or their codes per task.
     """
 
     damping: np.ndarray
@@ -227,10 +239,16 @@ class CoordinationArrays:
     position: np.ndarray
     margin: np.ndarray | float = 0.03
     centering: np.ndarray | float = 1.0
+    estimate: np.ndarray | float | str = ESTIMATE_CLAMPED
 
-    _ARRAYS = ("damping", "control_penalty", "position", "margin", "centering")
+    _ARRAYS = ("damping", "control_penalty", "position", "margin", "centering", "estimate")
 
     def __post_init__(self) -> None:
+        if isinstance(self.estimate, str):
+            if self.estimate not in ESTIMATE_CODES:
+                raise TaskError("estimate", "must be one of "
+                                f"{', '.join(sorted(ESTIMATE_CODES))}, got {self.estimate!r}")
+            object.__setattr__(self, "estimate", ESTIMATE_CODES[self.estimate])
         size = _size(self, self._ARRAYS)
         for name in self._ARRAYS:
             object.__setattr__(self, name, _column(name, getattr(self, name), size))
@@ -239,6 +257,11 @@ class CoordinationArrays:
         _check("position", self.position)
         _check("margin", self.margin, lo=0.0, lo_open=True)
         _check("centering", self.centering)
+        bad = ~np.isin(self.estimate, list(ESTIMATE_CODES.values()))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise TaskError(f"estimate[{i}]", "must be a code of ESTIMATE_CODES "
+                            f"({sorted(ESTIMATE_CODES.values())}), got {self.estimate[i]!r}")
 
     def __len__(self) -> int:
         return int(self.damping.shape[0])
@@ -246,8 +269,8 @@ class CoordinationArrays:
     @classmethod
     def from_coordinations(cls, coordinations) -> CoordinationArrays:
         """Stack :class:`~bimanual.attention.problems.Coordination` objects."""
-        cols = np.array([(c.damping, c.control_penalty, c.position, c.margin, c.centering)
-                         for c in coordinations], dtype=float).reshape(-1, 5).T
+        cols = np.array([(c.damping, c.control_penalty, c.position, c.margin, c.centering,
+                          c.estimate_code) for c in coordinations], dtype=float).reshape(-1, 6).T
         return cls(*cols)
 
 
@@ -414,6 +437,9 @@ class BatchResult:
         Shared ``N`` and number of free entries ``k``.
     margin, max_attention : (b,)
         The tasks' ``ε`` and bounds (for the messages).
+    infeasible_estimate : (b,) bool or None
+        Infeasible under the constrained reading of eq. (24) because no ``q_v[N]`` gives
+        ``\hat q_{pL} >= 0`` (the message says so); ``None`` when no task was constrained.
     """
 
     attention: np.ndarray
@@ -434,6 +460,7 @@ class BatchResult:
     attention_dims: int
     margin: np.ndarray
     max_attention: np.ndarray
+    infeasible_estimate: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.status.shape[0])
@@ -441,6 +468,13 @@ class BatchResult:
     def message(self, i: int) -> str:
         """The readable message of task ``i`` (as :class:`AttentionResult.message`)."""
         code = STATUS_CODES.get(int(self.status[i]), Status.NOT_CONVERGED)
+        if code is Status.INFEASIBLE and self.infeasible_estimate is not None and bool(
+                self.infeasible_estimate[i]):
+            return ("Infeasible: the constrained reading of eq. (24) needs the estimate "
+                    "q_hat_pL >= 0, i.e. the opposing paddle's predicted miss |z_pL| >= eps_c, "
+                    "and no q_v[N] within max_attention = "
+                    f"{float(self.max_attention[i]):g} gives it (the next hit would already be "
+                    "easier than eps_c).")
         if code is Status.INFEASIBLE:
             err, eps = abs(float(self.error[i])), float(self.margin[i])
             if self.horizon == 2:
@@ -558,7 +592,7 @@ def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
     opp = None
     if coords is not None:
         opp = np.stack([coords.damping, coords.control_penalty, coords.position,
-                        coords.margin, coords.centering, np.full(b, ESTIMATE_CLAMPED)], axis=1)
+                        coords.margin, coords.centering, coords.estimate], axis=1)
     return solve_task_columns(n, k, cols, opp, options, large_threshold)
 
 
@@ -571,7 +605,16 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
     directly (a :class:`~.problems.TrackingTask` is validated already)."""
     b = cols.shape[0]
     limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
+    constrained = opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_CONSTRAINED))
+    if constrained and k + 1 > limit:
+        raise TaskError("reading.estimate", f"'constrained' needs the dense kernel: at most "
+                        f"{limit} free attention weights, got {k + 1} (set attention_dims)")
     sol = solve_columns(n, k, cols, opp, options, limit)
+    status = sol["status"].astype(int)
+    flagged = None
+    if constrained:
+        flagged = status == INFEASIBLE_ESTIMATE
+        status = np.where(flagged, int(Status.INFEASIBLE.code), status)
     w = sol["w"]
     qp = np.zeros((b, n - 1))
     qp[:, n - 1 - k:] = w[:, :k]
@@ -586,8 +629,8 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
         objective=cost + qv**2 + qhat**2, error=y_n - x_p[:, -1],
         control=u, control_cost=r * np.einsum("bi,bi->b", u, u),
         paddle_position=x_p, paddle_velocity=sol["paddle_velocity"],
-        status=sol["status"].astype(int), iterations=sol["iterations"].astype(int),
+        status=status, iterations=sol["iterations"].astype(int),
         kkt_residual=np.nan_to_num(sol["kkt"], nan=0.0), multiplier=sol["multiplier"],
         horizon=n, attention_dims=k, margin=cols[:, 2].copy(),
-        max_attention=cols[:, 3].copy())
+        max_attention=cols[:, 3].copy(), infeasible_estimate=flagged)
 

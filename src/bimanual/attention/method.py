@@ -53,8 +53,10 @@ import numpy as np
 from ._codes import (
     COORD_SIZE,
     DENSE,
+    ESTIMATE_CONSTRAINED,
     ESTIMATE_SIGNED,
     INFEASIBLE,
+    INFEASIBLE_ESTIMATE,
     NOT_CONVERGED,
     OPPOSING_COLUMNS,
     OPTIMAL,
@@ -588,7 +590,9 @@ def _estimate(qv, coord):
     .. math:: μ = \frac{q_v}{γ_R + q_v},\quad z_{pL} = α + βμ,\quad
               \hat q_{pL} = γ_L(|z_{pL}|/ε_c - 1)
 
-    clamped at 0 (reading note 3) unless ``coord[5]`` is :data:`ESTIMATE_SIGNED`."""
+    clamped at 0 (reading note 3) unless ``coord[5]`` is :data:`ESTIMATE_SIGNED`. The
+    constrained reading (:data:`ESTIMATE_CONSTRAINED`) evaluates it clamped: on its feasible
+    set (:func:`_solve_constrained`) the raw value is ``>= 0``, so clamped = raw there."""
     gl, gr, al, be, mc = coord[0], coord[1], coord[2], coord[3], coord[4]
     mu = qv / (gr + qv)  # eq. (19)
     dmu = gr / (gr + qv) ** 2
@@ -604,7 +608,10 @@ def _estimate(qv, coord):
 
 @_jit
 def _objective(w, coord, has, g, h):
-    """``f(w) = Σ w_i^2 (+ \\hat q_{pL}(w_v)^2)``; ``∇f`` into ``g``, ``diag ∇²f`` into ``h``."""
+    """``f(w) = Σ w_i^2 (+ \\hat q_{pL}(w_v)^2)``; ``∇f`` into ``g``, ``diag ∇²f`` into ``h``.
+
+    With coordination the last weight is ``q_v[N] - q_0`` where ``q_0`` is the offset of
+    :func:`_offset` (0 except in the upper branch of the constrained reading)."""
     m = w.shape[0]
     f = 0.0
     for i in range(m):
@@ -612,11 +619,23 @@ def _objective(w, coord, has, g, h):
         g[i] = 2.0 * w[i]
         h[i] = 2.0
     if has:
-        qhat, d1, d2 = _estimate(w[m - 1], coord)
+        off = _offset(coord)
+        qv = w[m - 1] + off
+        if off != 0.0:
+            f += off * (qv + w[m - 1])  # (w + q_0)^2 - w^2
+            g[m - 1] = 2.0 * qv
+        qhat, d1, d2 = _estimate(qv, coord)
         f += qhat * qhat
         g[m - 1] += 2.0 * qhat * d1
         h[m - 1] += 2.0 * d1 * d1 + 2.0 * qhat * d2
     return f
+
+
+@_jit
+def _offset(coord):
+    """``q_0``: the offset of ``q_v[N]`` in ``coord[COORD_SIZE]`` when the vector has that
+    entry (the upper branch of the constrained reading, :func:`_solve_constrained`), else 0."""
+    return coord[COORD_SIZE] if coord.shape[0] > COORD_SIZE else 0.0
 
 
 @_jit
@@ -1470,6 +1489,124 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
     return (OPTIMAL if oka else NOT_CONVERGED), la, ia, fa, ea, ka
 
 
+# ============================================================== the readings of eq. (24)
+
+
+@_jit
+def _constrained_set(coord, umax):
+    r"""The ``q_v = q_vR[N]`` in ``[0, umax]`` that the constrained reading admits
+    (eq. 24 read literally: ``\hat q_{pL} = γ_L(|z_{pL}|/ε_c - 1) >= 0``).
+
+    ``z_pL = α + βμ`` with ``μ = q_v/(γ_R + q_v)`` increasing from 0 to 1, so the raw
+    estimate is ``>= 0`` iff ``|α + βμ| >= ε_c``: the excluded ``μ`` are the open interval
+    between ``(±ε_c - α)/β``, and the admitted ``q_v`` are ``[0, q1] ∪ [q2, umax]``.
+    Returns ``(has_low, q1, has_high, q2)``: which pieces are nonempty and their ends
+    (``q1 = inf`` when nothing is excluded)."""
+    gr, al, be, mc = coord[1], coord[2], coord[3], coord[4]
+    if be == 0.0 or not np.isfinite(gr):
+        return abs(al) >= mc, np.inf, False, np.inf
+    m1 = (mc - al) / be
+    m2 = (-mc - al) / be
+    lo = min(m1, m2)
+    hi = max(m1, m2)
+    if hi <= 0.0 or lo >= 1.0:  # the excluded interval misses [0, 1)
+        return True, np.inf, False, np.inf
+    has_low = lo >= 0.0
+    q1 = gr * lo / (1.0 - lo) if has_low else 0.0
+    has_high = hi < 1.0
+    q2 = gr * hi / (1.0 - hi) if has_high else np.inf
+    if has_high and not q2 < umax:
+        has_high = False
+    return has_low, q1, has_high, q2
+
+
+@_jit
+def _upper_branch(p, z, r, q2, pt, zt):
+    r"""The attention-space data of the constrained reading's upper branch
+    ``q_v = q2 + s, s >= 0`` (dense kernel; the velocity weight is the last one).
+
+    The fixed part ``q2`` of the velocity row's weight is folded into the LQ (eq. 9): with
+    ``M = rI + q2 c_v c_v^T`` and ``u = u_0 + M^{-1/2} v``, ``u_0 = q2 z_v M^{-1} c_v``, the
+    lower problem becomes ``min |v|^2 + Σ w̃_i (c̃_i^T v - z̃_i)^2`` with ``w̃ = (q_p, s)``,
+    ``c̃ = M^{-1/2} c``, ``z̃_i = z_i - c_i^T u_0``, i.e. the same kernel with ``r = 1``,
+    ``P̃ = C M^{-1} C^T`` (Sherman–Morrison: ``(P - q2 P_{:v} P_{v:}/(r + q2 P_vv))/r``) and
+    ``z̃_i = z_i - q2 z_v P̃_{iv}``; ``E = z̃_N - c̃_N^T v`` is unchanged."""
+    m = z.shape[0]
+    v = m - 1
+    d = r + q2 * p[v, v]
+    for i in range(m):
+        for j in range(m):
+            pt[i, j] = (p[i, j] - q2 * p[i, v] * p[v, j] / d) / r
+    for i in range(m):
+        zt[i] = z[i] - q2 * z[v] * pt[i, v]
+
+
+@_jit
+def _solve_constrained(p, z, r, eps, u, ie, coord, cfg, ws, wout, hist, hcount):
+    r"""Eq. (24) with ``\hat q_{pL} >= 0`` as a constraint (:data:`ESTIMATE_CONSTRAINED`).
+
+    The constraint concerns ``q_v[N]`` alone (:func:`_constrained_set`): each nonempty piece
+    of its admitted set is one solve of the method, on which the objective is the clamped one
+    (the raw estimate is ``>= 0`` there). The lower piece ``[0, q1]`` tightens the box bound
+    of ``q_v[N]`` (to at least ``1e-9 γ_R``: a box of width zero has no interior); the upper
+    piece ``[q2, U]`` is the reparametrisation ``q_v = q2 + s`` of :func:`_upper_branch`. The
+    cheaper certified branch wins. When neither piece exists the status is
+    :data:`INFEASIBLE_ESTIMATE`. Returns what :func:`_solve_task` returns."""
+    m = z.shape[0]
+    v = m - 1
+    has_low, q1, has_high, q2 = _constrained_set(coord, u[v])
+    if has_high and _kind(p, z) != DENSE:  # never reached: refused by the callers
+        has_high = False
+    if not has_low and not has_high:
+        for i in range(m):
+            wout[i] = 0.0
+        f = _objective(wout, coord, True, ws[_G2], ws[_H2])
+        return INFEASIBLE_ESTIMATE, 0.0, 0, f, z[ie], 0.0
+    st, lam, its, f, err, kkt = INFEASIBLE, 0.0, 0, np.inf, z[ie], 0.0
+    for i in range(m):
+        wout[i] = 0.0
+    if has_low:
+        ul = u.copy()
+        ul[v] = min(u[v], max(q1, 1e-9 * coord[1]))
+        st, lam, its, f, err, kkt = _solve_task(p, z, r, eps, ul, ie, coord, True, cfg, ws,
+                                                wout, hist, hcount)
+    if has_high:
+        pt = np.empty((m, m))
+        zt = np.empty(m)
+        ut = u.copy()
+        ut[v] = u[v] - q2
+        ct = np.empty(COORD_SIZE + 1)
+        for i in range(COORD_SIZE):
+            ct[i] = coord[i]
+        ct[COORD_SIZE] = q2
+        _upper_branch(p, z, r, q2, pt, zt)
+        w2 = np.empty(m)
+        s2, l2, i2, _f2, e2, k2 = _solve_task(pt, zt, 1.0, eps, ut, ie, ct, True, cfg, ws, w2,
+                                              hist[:0], hcount)
+        w2[v] += q2
+        f2 = _objective(w2, coord, True, ws[_G2], ws[_H2])
+        its += i2
+        rank = (0 if st == OPTIMAL else (1 if st == NOT_CONVERGED else 2))
+        rank2 = (0 if s2 == OPTIMAL else (1 if s2 == NOT_CONVERGED else 2))
+        if rank2 < rank or (rank2 == rank and rank2 < 2 and f2 < f) or (
+                rank2 == rank == 2 and abs(e2) < abs(err)):
+            st, lam, f, err, kkt = s2, l2, f2, e2, k2
+            for i in range(m):
+                wout[i] = w2[i]
+    if st == OPTIMAL or st == NOT_CONVERGED:
+        f = _objective(wout, coord, True, ws[_G2], ws[_H2])
+    return st, lam, its, f, err, kkt
+
+
+@_jit
+def _solve_reading(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
+    """:func:`_solve_task` under the task's reading of the estimate (``coord[5]``): the
+    constrained one by :func:`_solve_constrained`, clamped and signed directly."""
+    if has and coord[5] == ESTIMATE_CONSTRAINED:
+        return _solve_constrained(p, z, r, eps, u, ie, coord, cfg, ws, wout, hist, hcount)
+    return _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount)
+
+
 # ============================================================== drivers
 
 _OUT_F = ("multiplier", "objective", "error", "kkt", "estimate")
@@ -1553,8 +1690,8 @@ def _solve_range(lo, hi, n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, o
     for i in range(lo, hi):
         tc = tasks[i]
         _assemble(n, k, has, tc, opposing[i], rows, pt, zt, ut, ct)
-        st, lam, its, f, err, kkt = _solve_task(pt, zt, tc[1], tc[2], ut, k - 1, ct, has, cfg,
-                                                ws, wo, hist, hcount)
+        st, lam, its, f, err, kkt = _solve_reading(pt, zt, tc[1], tc[2], ut, k - 1, ct, has,
+                                                   cfg, ws, wo, hist, hcount)
         for a in range(m):
             out_w[i, a] = wo[a]
         if kind == DENSE:
@@ -1637,7 +1774,7 @@ def _solve_attention_space(p, z, r, eps, u, ie, coord, has, cfg, out_w, out_i, o
     ws = _workspace(m, m + 1, DENSE)
     wo = ws[_TWO]
     for i in range(z.shape[0]):
-        st, lam, its, f, err, kkt = _solve_task(p[i].copy(), z[i].copy(), r[i], eps[i],
+        st, lam, its, f, err, kkt = _solve_reading(p[i].copy(), z[i].copy(), r[i], eps[i],
                                                 u[i].copy(), ie, coord[i].copy(), has, cfg,
                                                 ws, wo, hist, hcount)
         for a in range(m):

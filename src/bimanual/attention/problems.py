@@ -172,6 +172,9 @@ class Coordination:
         ``ε_c`` of the estimate (20); larger means weaker coordination (reading note 5, docs/reading-notes.md).
     centering : float
         Fraction ``c`` of ``x_pL[N]`` aimed at in ``v_d`` (eq. 18 with reading note 4, docs/reading-notes.md).
+    estimate : {"clamped", "signed", "constrained"}
+        The reading of ``\hat q_{pL}`` in eq. (24) (reading note 3): ``max(0, raw)``, the raw
+        value of eq. (20), or ``raw >= 0`` as a constraint of the plan.
     """
 
     damping: float
@@ -179,6 +182,7 @@ class Coordination:
     position: float
     margin: float = 0.03
     centering: float = 1.0
+    estimate: str = "clamped"
 
     def __post_init__(self) -> None:
         _finite("coordination.damping", self.damping, lo=0.0)
@@ -186,6 +190,14 @@ class Coordination:
         _finite("coordination.position", self.position)
         _finite("coordination.margin", self.margin, lo=0.0, lo_open=True)
         _finite("coordination.centering", self.centering, lo=0.0, hi=1.0)
+        if self.estimate not in _codes.ESTIMATE_CODES:
+            raise TaskError("coordination.estimate", "must be one of "
+                            f"{', '.join(sorted(_codes.ESTIMATE_CODES))}, got {self.estimate!r}")
+
+    @property
+    def estimate_code(self) -> float:
+        """The code of :attr:`estimate` in the method's coordination vector."""
+        return _codes.ESTIMATE_CODES[self.estimate]
 
 
 @dataclass(frozen=True)
@@ -256,14 +268,17 @@ def coordination_terms(task: TrackingTask, coordination: Coordination) -> Coordi
                              float(coordination.margin))
 
 
-def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float) -> float:
+def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float,
+                            estimate: str = "clamped") -> float:
     r"""``\hat q_{pL}`` of eq. (20) for a given ``q_vR[N]`` (reading notes 3–4, docs/reading-notes.md).
 
     .. math:: μ = \frac{q_{vR}[N]}{γ_R + q_{vR}[N]},\qquad
               \hat q_{pL} = \max\bigl(0,\; γ_L(ε_c^{-1}|α + βμ| - 1)\bigr)
+
+    without the ``max`` for ``estimate="signed"`` (``"constrained"`` evaluates as clamped).
     """
     coord = np.array([terms.gamma_left, terms.gamma_right, terms.alpha, terms.beta,
-                      terms.margin, _codes.ESTIMATE_CLAMPED])
+                      terms.margin, _codes.ESTIMATE_CODES[estimate]])
     return float(python_twin()._estimate(float(velocity_attention), coord)[0])
 
 
@@ -386,7 +401,7 @@ def _solve_one(task: TrackingTask, c: Coordination | None, options: SolverOption
                       task.paddle_velocity, task.paddle_position, task.ball_position,
                       task.ball_velocity]], dtype=float)
     opp = None if c is None else np.array([[c.damping, c.control_penalty, c.position,
-                                            c.margin, c.centering, _codes.ESTIMATE_CLAMPED]])
+                                            c.margin, c.centering, c.estimate_code]])
     return solve_task_columns(task.horizon, task.free_dims, cols, opp, options,
                               large_threshold).results()[0]
 

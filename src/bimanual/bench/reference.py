@@ -57,7 +57,8 @@ from ..attention.problems import Coordination, TrackingTask, coordination_terms
 from ..model.dynamics import PaddleModel
 
 __all__ = ["ReferenceData", "reference_data", "ipopt_solve", "slsqp_solve", "reference_solve",
-           "ipopt_1d_solve", "slsqp_1d_solve", "FEAS_TOL", "ONE_D_SPREAD"]
+           "ipopt_1d_solve", "slsqp_1d_solve", "ipopt_reading_solve", "FEAS_TOL",
+           "ONE_D_SPREAD"]
 
 FEAS_TOL = 1e-7  # relative slack on |E| <= margin for a reference verdict "feasible"
 ONE_D_SPREAD = 0.01  # the 1-D start's earlier free entries, as a fraction of its q_p[N]
@@ -368,6 +369,103 @@ def ipopt_solve(task: TrackingTask, coordination: Coordination | None = None, *,
         points.append(xs[:m] * sc)
     out = _best(data, points)
     out["solver"] = f"ipopt-{formulation}"
+    return out
+
+
+def _build_ipopt_side(n: int, k: int):
+    """IPOPT for eq. (24) on one side ``σ z_pL >= floor`` of the opposing miss distance,
+    where ``|z_pL| = σ z_pL`` and the raw estimate ``γ_L(σ z_pL/ε_c - 1)`` is smooth."""
+    ca = _casadi()
+    m = k + 1
+    nu = n - 1
+    npar = m * nu + m + 2 + 5 + 1
+    p = ca.MX.sym("p", npar)
+    c = ca.reshape(p[: m * nu], nu, m).T
+    z = p[m * nu: m * nu + m]
+    r, sc = p[m * nu + m], p[m * nu + m + 1]
+    gl, gr, al, be, ec = (p[m * nu + m + 2 + i] for i in range(5))
+    sigma = p[npar - 1]
+    y = ca.MX.sym("x", m)
+    w = sc * y
+    mmat = r * ca.DM.eye(nu) + ca.mtimes(c.T, ca.mtimes(ca.diag(w), c))
+    u = ca.solve(mmat, ca.mtimes(c.T, w * z))
+    err = z[k - 1] - ca.dot(c[k - 1, :].T, u)
+    mu = w[m - 1] / (gr + w[m - 1])
+    side = sigma * (al + be * mu)  # = |z_pL| on this side
+    raw = gl * (side / ec - 1) / sc
+    nlp = {"x": y, "p": p, "f": ca.dot(y, y) + raw * raw, "g": ca.vertcat(err, side)}
+    opts = {"print_time": False,
+            "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12, "constr_viol_tol": 1e-11,
+                      "acceptable_tol": 1e-10, "max_iter": 1000, "bound_relax_factor": 0.0,
+                      "hessian_approximation": "exact", "mu_strategy": "adaptive"}}
+    return ca.nlpsol(f"ref_side_{n}_{k}", "ipopt", nlp, opts)
+
+
+def ipopt_reading_solve(task: TrackingTask, coordination: Coordination, estimate: str, *,
+                        n_random: int = 2, seed: int = 0) -> dict[str, Any]:
+    r"""IPOPT reference of eq. (24) under a reading of the estimate (20), with the reading
+    written out as constraints rather than as the library's branches.
+
+    ``"clamped"`` is :func:`ipopt_solve`. For ``"signed"`` (``\hat q`` = the raw value) and
+    ``"constrained"`` (``\hat q = raw >= 0`` a constraint, eq. 24 literally) the problem is
+    solved on both sides ``σ = ±1`` of the opposing miss distance ``z_pL = α + βμ``:
+    ``min |w|^2 + γ_L^2(σ z_pL/ε_c - 1)^2`` s.t. ``|E| <= ε``, ``σ z_pL >= 0`` (signed) or
+    ``σ z_pL >= ε_c`` (constrained: ``raw >= 0``), multi-start, the best feasible point over
+    both sides. ``status`` is ``'infeasible'`` when no run of either side is feasible.
+    Returns the dict of :func:`ipopt_solve` (``objective`` under this reading)."""
+    if estimate == "clamped":
+        return ipopt_solve(task, coordination, n_random=n_random, seed=seed)
+    if estimate not in ("signed", "constrained"):
+        raise ValueError(f"estimate must be clamped, signed or constrained, got {estimate!r}")
+    data = ReferenceData(task, coordination)
+    key = ("side", data.horizon, data.free_dims)
+    if key not in _SOLVERS:
+        _SOLVERS[key] = _build_ipopt_side(data.horizon, data.free_dims)
+    solver = _SOLVERS[key]
+    c = data.coord
+    sc = data.scale
+    ub = data.upper / sc if math.isfinite(data.upper) else math.inf
+    floor = c["margin"] if estimate == "constrained" else 0.0
+
+    def zl(w: np.ndarray) -> float:
+        mu = w[-1] / (c["gamma_right"] + w[-1])
+        return c["alpha"] + c["beta"] * mu
+
+    def objective(w: np.ndarray) -> float:
+        raw = c["gamma_left"] * (abs(zl(w)) / c["margin"] - 1.0)
+        return float(w @ w) + raw * raw
+
+    best: np.ndarray | None = None
+    runs = 0
+    extra = []
+    if c["beta"] != 0.0:  # starts at the ends of the admitted q_v pieces, both sides
+        for target in (c["margin"], -c["margin"], 2 * c["margin"], -2 * c["margin"]):
+            mu = (target - c["alpha"]) / c["beta"]
+            if 0.0 <= mu < 1.0:
+                extra.append(c["gamma_right"] * mu / (1.0 - mu))
+    for sigma in (1.0, -1.0):
+        pv = np.concatenate([data.param_vector(), [sigma]])
+        for w0 in data.starts(n_random, seed):
+            for qv in [w0[-1], *extra]:
+                x0 = w0.copy()
+                x0[-1] = min(qv, 0.999 * data.upper)
+                try:
+                    sol = solver(x0=list(x0 / sc), p=pv, lbx=[0.0] * data.m, ubx=[ub] * data.m,
+                                 lbg=[-data.eps, floor], ubg=[data.eps, math.inf])
+                except RuntimeError:
+                    continue
+                runs += 1
+                w = np.clip(np.asarray(sol["x"], dtype=float).ravel() * sc, 0.0, data.upper)
+                ok = data.feasible(w) and sigma * zl(w) >= floor - 1e-9 * max(floor, 1e-12)
+                if ok and (best is None or objective(w) < objective(best)):
+                    best = w
+    if best is None:
+        return {"status": "infeasible", "runs": runs, "solver": "ipopt-sides"}
+    out = data.result(best, True)
+    out.update(objective=objective(best), runs=runs, solver="ipopt-sides",
+               estimate=max(0.0, c["gamma_left"] * (abs(zl(best)) / c["margin"] - 1.0))
+               if estimate == "constrained" else
+               c["gamma_left"] * (abs(zl(best)) / c["margin"] - 1.0))
     return out
 
 

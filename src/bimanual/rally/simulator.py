@@ -8,8 +8,16 @@ state ``x[1]`` (the step right after the previous collision), plans with the upp
 ``u[1..N-1]`` (eq. 9). The other paddle gets no input and coasts under its own dynamics.
 At ``t = N`` the ball's vertical velocity gains the receiving paddle's velocity (eq. 7) and
 the ball moves one step (eq. 8), which is ``t = 1`` of the next flight. A rally ends with
-``miss`` when ``|E| > ε`` at a collision and with ``infeasible`` when the upper problem has
-no admissible point (ball out of reach), each with the reason; otherwise ``completed``.
+``miss`` when ``|E| > ε`` at a collision, with ``infeasible`` when the upper problem has
+no admissible point (ball out of reach) and, with a workspace limit ``L``, with
+``out_of_workspace`` when the plan needs a paddle outside ``[-L, L]`` (the receiving paddle's
+executed trajectory over the flight or the idle paddle's), each with the reason; otherwise
+``completed``.
+
+Readings (``docs/reading-notes.md``, notes 3 and 6): ``estimate`` chooses how ``\hat q_{pL}``
+enters eq. (24) (clamped, signed or constrained) and ``idle_paddle`` what the paddle without
+the ball does: ``coast`` under its dynamics (the default) or ``hold`` its position at rest,
+as the derivation of eq. (20) assumes.
 
 Per collision the rally records the side, ``q_p``, ``q_vR[N]``, ``\hat q``, the attention cost
 ``q_p^T q_p``, the control cost ``r u^T u``, the error ``E`` and the paddle movement
@@ -31,6 +39,7 @@ import numpy as np
 from .._gc import cyclic_gc_paused
 from .._log import warn_not_converged
 from ..attention import Coordination, SolverOptions, TrackingTask
+from ..attention._codes import ESTIMATE_CODES
 from ..attention.batch import (
     STATUS_CODES,
     BatchResult,
@@ -42,9 +51,15 @@ from ..model.dynamics import coast, collide
 from ..results import AttentionResult
 
 __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "simulate_rally",
-           "simulate_rallies"]
+           "simulate_rallies", "ESTIMATES", "IDLE_PADDLES", "ENDINGS"]
 
 SIDES = ("left", "right")
+#: the readings of ``\hat q_{pL}`` in eq. (24) (``reading.estimate``, reading note 3)
+ESTIMATES = ("clamped", "constrained", "signed")
+#: what the paddle without the ball does (``reading.idle_paddle``, reading note 6)
+IDLE_PADDLES = ("coast", "hold")
+#: how a rally can end (``RallyResult.ended``)
+ENDINGS = ("completed", "miss", "infeasible", "out_of_workspace")
 
 
 def _other(side: str) -> str:
@@ -68,6 +83,9 @@ class RallyConfig:
 
     ``coordination_margin`` is ``ε_c`` of eq. (20) (larger = weaker coordination) and
     ``centering`` the fraction ``c`` of the opposing paddle's position aimed at (eq. 18).
+    ``estimate`` and ``idle_paddle`` are the readings of the ``[reading]`` table (see
+    :data:`ESTIMATES`, :data:`IDLE_PADDLES`); ``workspace_limit`` (m, optional) is the
+    paddles' range of motion ``[-L, L]`` of ``[workspace] limit``.
     """
 
     name: str = "rally"
@@ -85,12 +103,26 @@ class RallyConfig:
     ball_velocity: float = 0.03
     toward: str = "right"
     description: str = ""
+    estimate: str = "clamped"
+    idle_paddle: str = "coast"
+    workspace_limit: float | None = None
 
     def __post_init__(self) -> None:
         if int(self.collisions) < 1:
             raise ValueError(f"RallyConfig.collisions must be >= 1, got {self.collisions}")
         if self.toward not in SIDES:
             raise ValueError(f"RallyConfig.toward must be 'left' or 'right', got {self.toward!r}")
+        if self.estimate not in ESTIMATES:
+            raise ValueError(f"RallyConfig.estimate must be one of {', '.join(ESTIMATES)}, got "
+                             f"{self.estimate!r}")
+        if self.idle_paddle not in IDLE_PADDLES:
+            raise ValueError(f"RallyConfig.idle_paddle must be one of {', '.join(IDLE_PADDLES)}"
+                             f", got {self.idle_paddle!r}")
+        lim = self.workspace_limit
+        if lim is not None and (isinstance(lim, bool) or not isinstance(lim, (int, float))
+                                or not math.isfinite(lim) or lim <= 0):
+            raise ValueError(f"RallyConfig.workspace_limit must be a finite number > 0 (m) or "
+                             f"None, got {lim!r}")
         # validates horizon, margins, dims and paddle parameters with field names
         for side in SIDES:
             p: PaddleConfig = getattr(self, side)
@@ -182,7 +214,7 @@ class RallyResult:
     """
 
     config: RallyConfig
-    ended: str  # "completed" | "miss" | "infeasible"
+    ended: str  # "completed" | "miss" | "infeasible" | "out_of_workspace"
     message: str
     collisions: tuple[CollisionRecord, ...]
     trajectory: dict[str, np.ndarray] = field(repr=False, compare=False)
@@ -244,6 +276,10 @@ class _Rallies:
                                        for c in cfgs], dtype=float)
         self.coordination_margin = np.array([c.coordination_margin for c in cfgs], dtype=float)
         self.centering = np.array([c.centering for c in cfgs], dtype=float)
+        self.estimate = np.array([ESTIMATE_CODES[c.estimate] for c in cfgs], dtype=float)
+        self.hold = np.array([c.idle_paddle == "hold" for c in cfgs], dtype=bool)
+        self.workspace = np.array([math.inf if c.workspace_limit is None
+                                   else float(c.workspace_limit) for c in cfgs], dtype=float)
         # paddle states [velocity, position] at t = 1 of the current flight
         self.velocity = np.array([[p.velocity for p in pp] for pp in paddles], dtype=float)
         self.position = np.array([[p.position for p in pp] for pp in paddles], dtype=float)
@@ -281,14 +317,20 @@ class _Rallies:
             ball_position=self.ball_y[idx], ball_velocity=self.ball_v[idx],
             attention_dims=None if k == n - 1 else k, max_attention=self.max_attention[idx])
         d_o = self.damping[idx, other]
-        # the idle paddle coasts (reading note 6, docs/reading-notes.md): A^t x, t = 0..N
+        # the idle paddle coasts (reading note 6, docs/reading-notes.md): A^t x, t = 0..N;
+        # under idle_paddle = "hold" it keeps its position at rest
         xo_v, xo_p = coast(d_o[:, None], vo[:, None], po[:, None], np.arange(n + 1))
+        hold = self.hold[idx]
+        if hold.any():
+            xo_v = np.where(hold[:, None], 0.0, xo_v)
+            xo_p = np.where(hold[:, None], po[:, None], xo_p)
         coords = None
         if coordinated:
             # its position at t = N is what the plan aims at (eq. 17)
             coords = CoordinationArrays(
                 damping=d_o, control_penalty=self.penalty[idx, other], position=xo_p[:, n - 1],
-                margin=self.coordination_margin[idx], centering=self.centering[idx])
+                margin=self.coordination_margin[idx], centering=self.centering[idx],
+                estimate=self.estimate[idx])
         res = solve_arrays(tasks, coords, options)
         # executed trajectory of the receiving paddle (eq. 2 with the planned input)
         xs_p = np.concatenate([p1[:, None], res.paddle_position], axis=1)
@@ -298,9 +340,14 @@ class _Rallies:
         err = y_n - xs_p[:, -1]
         movement = xs_p[:, -1] - xs_p[:, 0]
         infeasible = res.status == 1
+        # the workspace [-L, L]: the receiving paddle's executed trajectory over the flight
+        # (t = 1..N) and the idle paddle's (t = 0..N, coasting or held)
+        reach_me, reach_o = np.abs(xs_p).max(axis=1), np.abs(xo_p).max(axis=1)
+        lim = self.workspace[idx]
+        outside = ((reach_me > lim) | (reach_o > lim)) & ~infeasible
         # the hit succeeds whenever |E| <= margin; a plan the solver could not certify as
         # optimal is still executed (its status is recorded)
-        ok = (np.abs(err) <= tasks.margin * (1 + 1e-9)) & ~infeasible
+        ok = (np.abs(err) <= tasks.margin * (1 + 1e-9)) & ~infeasible & ~outside
         v_n = xs_v[:, -1]
         # eqs. (6)-(8): the hit and the ball's first step of the next flight (vertical part;
         # the horizontal velocity only sets N)
@@ -322,9 +369,10 @@ class _Rallies:
         attention = res.attention.copy()  # the records' q_p rows (the batch keeps its own)
         # an infeasible plan is not executed: no movement, no outgoing ball, E as planned
         labels = {code: STATUS_CODES[code].label for code in STATUS_CODES}
-        inf_l, hit_l = infeasible.tolist(), ok.tolist()
-        status = ["infeasible" if f else (labels[c] if h else "miss")
-                  for f, h, c in zip(inf_l, hit_l, res.status.tolist(), strict=True)]
+        inf_l, hit_l, out_l = infeasible.tolist(), ok.tolist(), outside.tolist()
+        status = ["infeasible" if f else ("out_of_workspace" if o else
+                                          (labels[c] if h else "miss"))
+                  for f, h, o, c in zip(inf_l, hit_l, out_l, res.status.tolist(), strict=True)]
         nan = np.full(b, math.nan)
         cols = (index.tolist(), [SIDES[s] for s in me.tolist()], list(attention),
                 res.velocity_attention.tolist(), res.estimated_next_attention.tolist(),
@@ -340,6 +388,14 @@ class _Rallies:
             if inf_l[j]:
                 self.ended[i] = "infeasible"
                 self.message[i] = f"collision {vals[0]} ({vals[1]}): {res.message(j)}"
+                continue
+            if out_l[j]:
+                self.ended[i] = "out_of_workspace"
+                who, reach = ((vals[1], reach_me[j]) if reach_me[j] > lim[j] else
+                              (SIDES[other[j]] + " (idle)", reach_o[j]))
+                self.message[i] = (
+                    f"collision {vals[0]} ({vals[1]}): the plan needs the {who} paddle at "
+                    f"|x_p| = {reach:.6g} m, outside the workspace [-{lim[j]:g}, {lim[j]:g}] m")
                 continue
             self.traj[i].append(blocks[j])
             if not hit_l[j]:
@@ -360,6 +416,10 @@ class _Rallies:
         # the receiving paddle's first step after its hit, with zero input (eq. 1)
         self.velocity[g, a], self.position[g, a] = coast(self.damping[g, a], v_n[ok],
                                                          xs_p[ok, -1], 1)
+        held = self.hold[g]  # idle_paddle = "hold": it stops where it hit the ball
+        if held.any():
+            self.velocity[g[held], a[held]] = 0.0
+            self.position[g[held], a[held]] = xs_p[ok, -1][held]
         self.velocity[g, o] = xo_v[ok, n]
         self.position[g, o] = xo_p[ok, n]
         self.side[g] = o

@@ -9,9 +9,20 @@ documented in ``docs/paper-mapping.md`` (section d):
   mean (or is below 1e-6);
 * *drift*: the mean paddle movement ``|Δx_p|`` of the last 10 collisions exceeds 1 mm and
   keeps one sign; *no drift*: it is below 1 mm;
-* *decaying oscillations*: ``Δx_p`` changes sign at least twice among its values above 1 % of
+* *decaying oscillations*: a series changes sign at least twice among its values above 1 % of
   its largest magnitude, and its largest magnitude in the last third of the rally is below a
-  third of that in the first third.
+  third of that in the first third. The paper's Fig. 8 plots each hand's ``Δx_p``, so the
+  claim is judged per hand (each hand's own collisions), not on the series that alternates
+  between the hands, and the ball's height at the collisions is reported beside it;
+* *handedness*: the left/right attention ratio of each asymmetric case against the symmetric
+  case (strong coordination), over collisions 2–12 (Fig. 6c) and 11–40 (Fig. 7); when both
+  hands' attention is zero (below :data:`TIE_ATTENTION`) the window shows no gap either way
+  and the claim is *undecided*, not "not held".
+
+A :class:`Claim` has three verdicts: ``held`` is ``True`` (held), ``False`` (not held) or
+``None`` (undecided: the results cannot tell, e.g. a tie). :func:`claims_by_reading` measures
+every claim under every reading of the paper (``[reading]`` of the scenario files) for one
+or more sets of scenarios.
 """
 
 from __future__ import annotations
@@ -23,11 +34,20 @@ import numpy as np
 
 from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
 
-__all__ = ["Claim", "converges", "drifts", "decaying_oscillation", "rally_claims",
-           "robustness", "robustness_claim", "random_initial_conditions", "random_rallies",
-           "survival", "claim_fractions", "coordination_sensitivity"]
+__all__ = ["Claim", "converges", "drifts", "decaying_oscillation", "oscillation_by_hand",
+           "rally_claims", "robustness", "robustness_claim", "random_initial_conditions",
+           "random_rallies", "survival", "claim_fractions", "coordination_sensitivity",
+           "Reading", "READINGS", "with_reading", "ReadingTable", "claims_by_reading",
+           "margin_tension", "WORKSPACE_LIMIT", "TIE_ATTENTION", "SYMMETRIC_CASE"]
 
 DRIFT_THRESHOLD = 1e-3  # m
+#: attention sums (q_p^T q_p) below this count as zero: two of them are a tie (undecided)
+TIE_ATTENTION = 1e-9
+#: the symmetric counterpart of the handedness cases (equal dampings)
+SYMMETRIC_CASE = "strong-coordination"
+#: the paddles' range of motion ``[-L, L]`` (m) of the robustness study (the paper's centering
+#: paragraph: "ensures that the paddles stay within a reasonable range of motion")
+WORKSPACE_LIMIT = 1.0
 
 
 @dataclass(frozen=True)
@@ -37,10 +57,19 @@ class Claim:
     key: str
     section: str
     text: str
-    held: bool
+    held: bool | None  # None: undecided
     evidence: str
     figure: str = ""
     numbers: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def verdict(self) -> str:
+        """``"held"``, ``"not held"`` or ``"undecided"``."""
+        return "undecided" if self.held is None else ("held" if self.held else "not held")
+
+    def to_dict(self) -> dict:
+        return {"key": self.key, "section": self.section, "text": self.text,
+                "verdict": self.verdict, "evidence": self.evidence, "figure": self.figure}
 
 
 def _tail(x: np.ndarray, n: int = 10) -> np.ndarray:
@@ -67,19 +96,53 @@ def drifts(result: RallyResult) -> bool:
     return bool(abs(m.mean()) > DRIFT_THRESHOLD and (np.all(m > 0) or np.all(m < 0)))
 
 
-def decaying_oscillation(result: RallyResult) -> bool:
-    """Δx_p changes sign at least twice among its significant values (above 1 % of its
-    largest magnitude, so round-off flips of a settled rally do not count) and its envelope
-    decays (largest magnitude of the last third below a third of the first third's)."""
-    m = result.series("paddle_movement")
+def _sign_changes(m: np.ndarray) -> int:
+    """Sign changes among the values above 1 % of the largest magnitude (so round-off flips
+    of a settled series do not count)."""
+    m = np.asarray(m, dtype=float)
     m = m[np.isfinite(m)]
-    if m.size < 9:
-        return False
+    if m.size < 2 or not np.abs(m).max() > 0:
+        return 0
     signs = np.sign(m[np.abs(m) > 1e-2 * np.abs(m).max()])
-    changes = int(np.sum(signs[1:] != signs[:-1])) if signs.size > 1 else 0
+    return int(np.sum(signs[1:] != signs[:-1])) if signs.size > 1 else 0
+
+
+def decaying(series: np.ndarray, minimum: int = 9) -> bool:
+    """A series oscillates with a decaying envelope: at least two sign changes among its
+    significant values and the largest magnitude of its last third below a third of its
+    first third's (``minimum`` finite values needed)."""
+    m = np.asarray(series, dtype=float)
+    m = m[np.isfinite(m)]
+    if m.size < minimum:
+        return False
     third = m.size // 3
     first, last = np.abs(m[:third]).max(), np.abs(m[-third:]).max()
-    return bool(changes >= 2 and last < first / 3)
+    return bool(_sign_changes(m) >= 2 and last < first / 3)
+
+
+def decaying_oscillation(result: RallyResult) -> bool:
+    """Δx_p of the merged series (both hands in turn) oscillates with decay: kept for
+    comparison; the claim is judged per hand (:func:`oscillation_by_hand`)."""
+    return decaying(result.series("paddle_movement"))
+
+
+def hand_series(result: RallyResult, side: str, name: str = "paddle_movement") -> np.ndarray:
+    """A per-collision quantity over the collisions of one hand only."""
+    return np.array([getattr(c, name) for c in result.collisions if c.side == side],
+                    dtype=float)
+
+
+def oscillation_by_hand(result: RallyResult) -> dict[str, dict]:
+    """Per hand (its own collisions' ``Δx_p``) and for the ball's height at the collisions:
+    the number of significant sign changes and whether the series oscillates with decay
+    (:func:`decaying`; a hand has half the collisions, so 5 values suffice)."""
+    out = {}
+    for side in ("left", "right"):
+        m = hand_series(result, side)
+        out[side] = {"sign_changes": _sign_changes(m), "decaying": decaying(m, minimum=5)}
+    y = result.series("ball_position")
+    out["ball"] = {"sign_changes": _sign_changes(y), "decaying": decaying(y)}
+    return out
 
 
 def _side_attention(result: RallyResult, side: str, first: int = 11, last: int = 40) -> float:
@@ -149,21 +212,14 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
         bool(drifts(r["weak-coordination"]) and abs(ds) < DRIFT_THRESHOLD),
         f"mean Δx_p of the last 10 collisions: weak {dw:.4g} m, strong {ds:.4g} m",
         "fig6_rallies.png"))
-    hand = {k: (_side_attention(r[k], "left"), _side_attention(r[k], "right"))
-            for k in ("low-asymmetry", "high-asymmetry")}
-    out.append(Claim(
-        "left-hand-more-attention", "V-C c), Fig. 7",
-        "Under right-handedness the less agile left hand gets more attention.",
-        all(lv > rv for lv, rv in hand.values()),
-        "; ".join(f"{k}: left {lv:.4g} vs right {rv:.4g} (collisions 11-40)"
-                  for k, (lv, rv) in hand.items()),
-        "fig7_handedness.png"))
+    out.append(handedness_claim(r, 2, 12))
+    out.append(handedness_claim(r, 11, 40))
     lo, hi = tot["low-asymmetry"], tot["high-asymmetry"]
     out.append(_cost_claim(
         "high-asymmetry-costs-more", "V-C c), Table II",
         "High asymmetry costs more than low asymmetry (attention and control).",
         hi, lo, ("high", "low"), first_cheaper=False))
-    cent = {k: (drift(r[k]), decaying_oscillation(r[k])) for k in ("low-centering",
+    cent = {k: (drift(r[k]), oscillation_by_hand(r[k])) for k in ("low-centering",
                                                                    "high-centering")}
     out.append(Claim(
         "centering-removes-drift", "V-C d), Fig. 8",
@@ -172,19 +228,66 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
         "; ".join(f"{k}: mean Δx_p {d:.3g} m" for k, (d, _) in cent.items())
         + f" (strong coordination without centering: {drift(r['strong-coordination']):.3g} m)",
         "fig8_centering.png"))
+    def _osc(o: dict) -> str:
+        return ", ".join(f"{w} {o[w]['sign_changes']} sign changes"
+                         + (" (decaying)" if o[w]["decaying"] else "")
+                         for w in ("left", "right", "ball"))
+
     out.append(Claim(
         "centering-oscillates", "V-C d), Fig. 8",
-        "Under centering Δx_p and attention settle through decaying oscillations.",
-        all(osc for _, osc in cent.values()),
-        "; ".join(f"{k}: {'decaying oscillation' if osc else 'no oscillation (monotone decay)'}"
-                  for k, (_, osc) in cent.items()),
-        "fig8_centering.png"))
+        "Under centering Δx_p and attention settle through decaying oscillations (each "
+        "hand's Δx_p).",
+        all(o["left"]["decaying"] and o["right"]["decaying"] for _, o in cent.values()),
+        "; ".join(f"{k}: {_osc(o)}" for k, (_, o) in cent.items())
+        + " (Δx_p per hand over its own collisions; ball height at the collisions)",
+        "fig8_centering.png", {k: o for k, (_, o) in cent.items()}))
     lc, hc = tot["low-centering"], tot["high-centering"]
     out.append(_cost_claim(
         "stronger-centering-costs-more", "V-C d), Table II",
         "Stronger (high) centering costs more than low centering (attention and control).",
         hc, lc, ("high", "low"), first_cheaper=False))
     return out
+
+
+def handedness_claim(results: dict[str, RallyResult], first: int, last: int) -> Claim:
+    """Right-handedness (§V-C c): over collisions ``first..last`` the left hand gets more
+    attention than the right in both asymmetric cases, and by a larger ratio than in the
+    symmetric case (:data:`SYMMETRIC_CASE`, equal dampings). Undecided when both hands' sums
+    are zero (below :data:`TIE_ATTENTION`) in an asymmetric case: no gap to see either way."""
+    def sums(res: RallyResult) -> tuple[float, float]:
+        return (_side_attention(res, "left", first, last),
+                _side_attention(res, "right", first, last))
+
+    def ratio(lv: float, rv: float) -> float:
+        if lv <= TIE_ATTENTION and rv <= TIE_ATTENTION:
+            return float("nan")
+        return lv / rv if rv > TIE_ATTENTION else float("inf")
+
+    cases = ("low-asymmetry", "high-asymmetry")
+    hand = {k: sums(results[k]) for k in cases}
+    sym = sums(results[SYMMETRIC_CASE]) if SYMMETRIC_CASE in results else (1.0, 1.0)
+    rs = ratio(*sym)
+    base = 1.0 if not np.isfinite(rs) or np.isnan(rs) else rs
+    ratios = {k: ratio(*v) for k, v in hand.items()}
+    if any(np.isnan(x) for x in ratios.values()):
+        held: bool | None = None
+    else:
+        held = all(lv > rv and ratios[k] > base for k, (lv, rv) in hand.items())
+    key = "left-hand-more-attention" + ("" if first <= 2 else "-steady")
+    fig = "fig6_rallies.png" if first <= 2 else "fig7_handedness.png"
+
+    def show(x: float) -> str:
+        return "0/0 (tie)" if np.isnan(x) else f"{x:.3g}"
+
+    return Claim(
+        key, "V-C c), " + ("Fig. 6c" if first <= 2 else "Fig. 7"),
+        f"Under right-handedness the less agile left hand gets more attention "
+        f"(collisions {first}-{last}, against the symmetric case).",
+        held,
+        "; ".join(f"{k}: left {lv:.4g} vs right {rv:.4g}, ratio {show(ratios[k])}"
+                  for k, (lv, rv) in hand.items())
+        + f"; symmetric ({SYMMETRIC_CASE}): ratio {show(rs)} (collisions {first}-{last})",
+        fig, {"ratios": ratios, "symmetric_ratio": rs})
 
 
 def random_initial_conditions(config: RallyConfig, rng: np.random.Generator,
@@ -203,14 +306,17 @@ def random_initial_conditions(config: RallyConfig, rng: np.random.Generator,
 
 
 def random_rallies(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
-                   collisions: int = 40, progress=None,
-                   scale: float = 1.0) -> dict[str, list[RallyResult]]:
+                   collisions: int = 40, progress=None, scale: float = 1.0,
+                   workspace_limit: float | None = None) -> dict[str, list[RallyResult]]:
     """Every scenario from the same ``count`` random initial conditions (one lockstep batch
-    for all); ``{scenario name: [result for each initial condition]}``."""
+    for all), within ``[-workspace_limit, workspace_limit]`` m when given;
+    ``{scenario name: [result for each initial condition]}``."""
     allcfg, owner = [], []
     for cfg in configs:
         rng = np.random.default_rng(seed)  # same initial conditions for every scenario
         batch = random_initial_conditions(cfg, rng, count, scale)
+        if workspace_limit is not None:
+            batch = [replace(c, workspace_limit=float(workspace_limit)) for c in batch]
         allcfg += batch
         owner += [cfg.name] * len(batch)
     results = simulate_rallies(allcfg, collisions=collisions, progress=progress)
@@ -226,35 +332,49 @@ def survival(runs: dict[str, list[RallyResult]]) -> dict[str, float]:
 
 
 def robustness(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
-               collisions: int = 40, progress=None) -> dict[str, float]:
+               collisions: int = 40, progress=None,
+               workspace_limit: float | None = None) -> dict[str, float]:
     """Fraction of ``count`` random initial conditions that survive ``collisions``
-    collisions, per scenario (one lockstep batch for all)."""
-    return survival(random_rallies(configs, count, seed, collisions, progress))
+    collisions, per scenario (one lockstep batch for all; within the workspace when
+    ``workspace_limit`` is given)."""
+    return survival(random_rallies(configs, count, seed, collisions, progress,
+                                   workspace_limit=workspace_limit))
 
 
-def claim_fractions(runs: dict[str, list[RallyResult]], first: int = 12) -> dict[str, float]:
+def claim_fractions(runs: dict[str, list[RallyResult]], first: int = 12,
+                    undecided: dict[str, float] | None = None) -> dict[str, float]:
     """For each claim of :func:`rally_claims`, the fraction of the random initial conditions
-    (the same draw in every scenario) for which it holds."""
+    (the same draw in every scenario) for which it holds; the fraction for which it is
+    undecided goes into ``undecided`` when given."""
     count = min(len(v) for v in runs.values())
-    held: dict[str, list[bool]] = {}
+    held: dict[str, list[bool | None]] = {}
     for i in range(count):
         for c in rally_claims({k: v[i] for k, v in runs.items()}, first):
             held.setdefault(c.key, []).append(c.held)
-    return {k: float(np.mean(v)) for k, v in held.items()}
+    if undecided is not None:
+        undecided.update({k: float(np.mean([x is None for x in v])) for k, v in held.items()})
+    return {k: float(np.mean([x is True for x in v])) for k, v in held.items()}
 
 
-def robustness_claim(survival: dict[str, float], count: int) -> Claim:
-    """Centering is the most robust to initial conditions."""
+def robustness_claim(survival: dict[str, float], count: int,
+                     workspace_limit: float | None = None) -> Claim:
+    """Centering is the most robust to initial conditions: its survival over the random
+    starts is above every other case's (a tie is undecided)."""
     others = [v for k, v in survival.items() if "centering" not in k]
     cent = max(survival.get("low-centering", 0.0), survival.get("high-centering", 0.0))
-    held = bool(others) and cent > max(others)  # strictly more robust than every other case
+    held: bool | None = bool(others) and cent > max(others)  # strictly more than every other
     tie = bool(others) and cent == max(others)
-    note = (" (a tie: no difference to show at these initial conditions)" if tie else "")
+    if tie:
+        held = None
+    note = (" (a tie: undecided, no difference to show at these initial conditions)"
+            if tie else "")
     return Claim(
         "centering-most-robust", "V-C d)",
         "Centering is the most robust to initial conditions.",
         held,
-        "survival over " + str(count) + " random initial conditions: "
+        "survival over " + str(count) + " random initial conditions"
+        + ("" if workspace_limit is None else
+           f" within the workspace [-{workspace_limit:g}, {workspace_limit:g}] m") + ": "
         + ", ".join(f"{k} {v:.0%}" for k, v in survival.items()) + note,
         "robustness.md", {"survival": survival})
 
@@ -279,4 +399,225 @@ def coordination_sensitivity(config: RallyConfig,
                      "drift": drift(r), "final_attention": float(r.series("attention_cost")[-1]),
                      "converges": converges(r), "decaying_oscillation":
                      decaying_oscillation(r)})
+    return rows
+
+
+# ---------------------------------------------------------------- the readings side by side
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One reading of the paper (the ``[reading]`` table of a scenario file)."""
+
+    estimate: str = "clamped"
+    idle_paddle: str = "coast"
+
+    @property
+    def name(self) -> str:
+        return f"{self.estimate}, {self.idle_paddle}"
+
+
+#: every combination of the two readings; the first is the default of the scenario files
+READINGS = tuple(Reading(e, h) for h in ("coast", "hold")
+                 for e in ("clamped", "signed", "constrained"))
+
+
+def with_reading(configs: Sequence[RallyConfig], reading: Reading,
+                 workspace_limit: float | None = None) -> list[RallyConfig]:
+    """``configs`` under ``reading`` (and the workspace limit, when given)."""
+    extra = {} if workspace_limit is None else {"workspace_limit": float(workspace_limit)}
+    return [replace(c, estimate=reading.estimate, idle_paddle=reading.idle_paddle, **extra)
+            for c in configs]
+
+
+@dataclass(frozen=True)
+class ReadingCell:
+    """One claim under one reading of one scenario set: the verdict on the set's own
+    initial conditions, its figure, and the fractions of the random starts for which it
+    holds (``rate``) and is undecided."""
+
+    verdict: str
+    evidence: str
+    rate: float
+    undecided: float
+
+
+@dataclass(frozen=True)
+class ReadingTable:
+    """Claims x (scenario set, reading): the result of :func:`claims_by_reading`.
+
+    ``columns`` are ``(set name, reading name)`` pairs, ``claims`` ``(key, text)`` pairs,
+    ``cells[(set, reading, key)]`` a :class:`ReadingCell`; ``survival[(set, reading)]`` the
+    fraction of random starts each scenario survives within the workspace."""
+
+    columns: tuple[tuple[str, str], ...]
+    claims: tuple[tuple[str, str], ...]
+    cells: dict
+    survival: dict
+    count: int
+    collisions: int
+    workspace_limit: float | None
+    seed: int
+
+    def verdicts(self, key: str) -> list[str]:
+        return [self.cells[(s, r, key)].verdict for s, r in self.columns]
+
+    def never_held(self) -> list[str]:
+        """Claims held under no reading of any set (on the sets' own initial conditions)."""
+        return [k for k, _ in self.claims if "held" not in self.verdicts(k)]
+
+    def never_held_at_random(self) -> list[str]:
+        """Claims that hold for none of the random starts under any reading."""
+        return [k for k, _ in self.claims
+                if all(self.cells[(s, r, k)].rate == 0.0 for s, r in self.columns)]
+
+    def to_dict(self) -> dict:
+        return {"count": self.count, "collisions": self.collisions, "seed": self.seed,
+                "workspace_limit": self.workspace_limit,
+                "columns": [{"set": s, "reading": r} for s, r in self.columns],
+                "claims": [{"key": k, "text": t, "cells": [
+                    {"set": s, "reading": r, **self.cells[(s, r, k)].__dict__}
+                    for s, r in self.columns]} for k, t in self.claims],
+                "survival": [{"set": s, "reading": r, "survival": self.survival[(s, r)]}
+                             for s, r in self.columns]}
+
+    def to_markdown(self) -> list[str]:
+        """The table as Markdown lines: one row per claim, one column per (set, reading);
+        each cell ``verdict (rate held over the random starts)``, the figures below."""
+        from .report_render import md_cell
+
+        head = " | ".join(f"{s}: {r}" if len({c[0] for c in self.columns}) > 1 else r
+                          for s, r in self.columns)
+        lines = [f"| claim | {head} |", "|---|" + "---|" * len(self.columns)]
+        for k, _t in self.claims:
+            cells = []
+            for s, r in self.columns:
+                c = self.cells[(s, r, k)]
+                cells.append(f"**{c.verdict}** ({c.rate:.0%}"
+                             + (f", {c.undecided:.0%} undecided" if c.undecided else "") + ")")
+            lines.append(f"| `{k}` | " + " | ".join(cells) + " |")
+        lines += ["", "The figure behind each verdict (on the set's own initial conditions):", ""]
+        for k, t in self.claims:
+            lines.append(f"- `{k}` ({md_cell(t)})")
+            for s, r in self.columns:
+                lines.append(f"  - {s}, {r}: {md_cell(self.cells[(s, r, k)].evidence)}")
+        lines += ["", f"Survival within the workspace [-{self.workspace_limit:g}, "
+                  f"{self.workspace_limit:g}] m over the {self.count} random starts:", "",
+                  "| scenario | " + " | ".join(f"{s}: {r}" for s, r in self.columns) + " |",
+                  "|---|" + "---:|" * len(self.columns)]
+        names = list(next(iter(self.survival.values())).keys()) if self.survival else []
+        for n in names:
+            lines.append(f"| {n} | " + " | ".join(f"{self.survival[col].get(n, 0.0):.1%}"
+                                                   for col in self.columns) + " |")
+        return lines
+
+
+def _chunks(count: int, size: int) -> list[tuple[int, int]]:
+    return [(a, min(a + size, count)) for a in range(0, count, size)]
+
+
+def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS,
+                      count: int = 1000, seed: int = 2024, collisions: int = 40,
+                      workspace_limit: float | None = WORKSPACE_LIMIT, progress=None,
+                      chunk: int = 250) -> ReadingTable:
+    """Every claim of :func:`rally_claims` and :func:`robustness_claim` under every reading,
+    for each scenario set.
+
+    Parameters
+    ----------
+    scenario_sets : mapping or sequence of (name, configs)
+        Named sets of the seven scenarios of Table II (e.g. the hand-chosen shipped ones and
+        a calibrated set): one column group each.
+    readings : sequence of Reading
+    count : int
+        Random initial conditions (:func:`random_initial_conditions`, the same draws for
+        every scenario, set and reading) per scenario; the rates of the table are over them.
+    workspace_limit : float or None
+        The paddles' range of motion for the random starts (m): a rally whose plan leaves
+        ``[-L, L]`` ends ``out_of_workspace``. The sets' own rallies run without it.
+    progress : callable, optional
+        Called with the number of live rallies after each collision (as
+        :func:`simulate_rallies`).
+    chunk : int
+        Random starts simulated at once (memory: the results of one chunk are kept).
+    """
+    sets = list(scenario_sets.items()) if hasattr(scenario_sets, "items") else list(
+        scenario_sets)
+    columns, cells, surv_all = [], {}, {}
+    claim_text: dict[str, str] = {}
+    for set_name, configs in sets:
+        configs = list(configs)
+        for reading in readings:
+            col = (set_name, reading.name)
+            columns.append(col)
+            own = simulate_rallies(with_reading(configs, reading), collisions=collisions,
+                                   progress=progress)
+            results = {r.config.name: r for r in own}
+            held = rally_claims(results)
+            held_sum: dict[str, float] = {}
+            und_sum: dict[str, float] = {}
+            alive: dict[str, int] = {c.name: 0 for c in configs}
+            # the same draws for every scenario, set and reading
+            draws = {c.name: random_initial_conditions(c, np.random.default_rng(seed), count)
+                     for c in configs}
+            for a, b in _chunks(count, chunk):
+                batch, owner = [], []
+                for c in configs:
+                    batch += with_reading(draws[c.name][a:b], reading, workspace_limit)
+                    owner += [c.name] * (b - a)
+                runs: dict[str, list[RallyResult]] = {}
+                for name, res in zip(owner, simulate_rallies(batch, collisions=collisions,
+                                                              progress=progress), strict=True):
+                    runs.setdefault(name, []).append(res)
+                    alive[name] += res.ended == "completed"
+                und: dict[str, float] = {}
+                frac = claim_fractions(runs, undecided=und)
+                for k, v in frac.items():
+                    held_sum[k] = held_sum.get(k, 0.0) + v * (b - a)
+                    und_sum[k] = und_sum.get(k, 0.0) + und[k] * (b - a)
+            surv = {n: alive[n] / count for n in alive}
+            surv_all[col] = surv
+            held.append(robustness_claim(surv, count, workspace_limit))
+            for c in held:
+                claim_text.setdefault(c.key, c.text)
+                rate = held_sum.get(c.key, float(c.held is True))
+                cells[(set_name, reading.name, c.key)] = ReadingCell(
+                    c.verdict, c.evidence, rate / count if c.key in held_sum else rate,
+                    und_sum.get(c.key, 0.0) / count if c.key in und_sum else
+                    float(c.held is None))
+    return ReadingTable(tuple(columns), tuple(claim_text.items()), cells, surv_all, count,
+                        collisions, workspace_limit, seed)
+
+
+def margin_tension(configs: Sequence[RallyConfig],
+                   margins: Sequence[float] = (0.005, 0.01, 0.02, 0.03, 0.05),
+                   readings: Sequence[Reading] = READINGS, collisions: int = 40) -> list[dict]:
+    """The ε_c tension (issue: no single ε_c gives both): for each reading and coordination
+    margin ``ε_c``, the drift of strong coordination (the claim "strong does not drift":
+    ``|drift| < 1 mm``) and the handedness claim over collisions 11–40 (low and high
+    asymmetry against the symmetric case), all with that ``ε_c``."""
+    by = {c.name: c for c in configs}
+    names = (SYMMETRIC_CASE, "low-asymmetry", "high-asymmetry")
+    cfgs, keys = [], []
+    for reading in readings:
+        for m in margins:
+            for n in names:
+                cfgs.append(replace(by[n], coordination_margin=float(m),
+                                    estimate=reading.estimate,
+                                    idle_paddle=reading.idle_paddle))
+                keys.append((reading.name, float(m), n))
+    res = dict(zip(keys, simulate_rallies(cfgs, collisions=collisions), strict=True))
+    rows = []
+    for reading in readings:
+        for m in margins:
+            r = {n: res[(reading.name, float(m), n)] for n in names}
+            d = drift(r[SYMMETRIC_CASE])
+            hand = handedness_claim(r, 11, 40)
+            rows.append({"reading": reading.name, "margin": float(m), "strong_drift": d,
+                         "no_drift": bool(abs(d) < DRIFT_THRESHOLD
+                                          and r[SYMMETRIC_CASE].ended == "completed"),
+                         "handedness": hand.verdict,
+                         "ratios": {k: float(v) for k, v in hand.numbers["ratios"].items()},
+                         "symmetric_ratio": float(hand.numbers["symmetric_ratio"]),
+                         "ended": {n: r[n].ended for n in names}})
     return rows

@@ -23,12 +23,11 @@ from ..rally.scenarios import PAPER_ORDER, shipped_scenarios
 from ..rally.simulator import RallyResult, simulate_rallies
 from .claims import (
     Claim,
-    claim_fractions,
+    claims_by_reading,
     coordination_sensitivity,
+    margin_tension,
     rally_claims,
-    random_rallies,
     robustness_claim,
-    survival,
 )
 
 __all__ = ["PAPER_TABLE_II", "reproduce", "single_collision_claims", "ReproduceSummary",
@@ -58,16 +57,16 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def planned_files(animations: bool = True, robustness_count: int = 200) -> list[str]:
+def planned_files(animations: bool = True, robustness_count: int = 1000) -> list[str]:
     """Relative paths :func:`reproduce` writes (before running, for :func:`check_out`)."""
     files = [f"data/{n}.{ext}" for n in PAPER_ORDER for ext in ("json", "csv")]
     files += ["table2.md", "table2.csv", "single_collision.json", "fig4_feasible_region.png",
               "fig5_attention.png", "fig6_rallies.png", "fig7_handedness.png",
               "fig8_centering.png", "sensitivity.md", "handedness_centering.png",
               "handedness_centering.csv", "estimate_quality.md", "estimate_quality.png",
-              "stability.png", "stability.json", "REPORT.md", "report.html"]
+              "stability.png", "stability.json", "REPORT.md", "report.html", "claims.json"]
     if robustness_count > 0:
-        files.append("robustness.md")
+        files += ["robustness.md", "readings.md"]
     if animations:
         files += [f"animations/{n}.gif" for n in PAPER_ORDER]
     return files
@@ -110,7 +109,7 @@ def _refusal(root: Path, rel: str, manifest: dict[str, str], force: bool) -> str
     return None
 
 
-def check_out(out: str | Path, animations: bool = True, robustness_count: int = 200,
+def check_out(out: str | Path, animations: bool = True, robustness_count: int = 1000,
               force: bool = False) -> Path:
     """Check, before any work, that ``reproduce`` may write its files into ``out``.
 
@@ -442,8 +441,14 @@ def _handedness_centering(out: _Out) -> str | None:
     return name
 
 
+def scenario_sets(configs: list) -> dict[str, list]:
+    """The scenario sets of the claims × readings table: the hand-chosen shipped ones (a
+    calibrated set joins as a second column group)."""
+    return {"hand-chosen": list(configs)}
+
+
 def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
-              robustness_count: int = 200,
+              robustness_count: int = 1000,
               progress: Callable[[str, float], None] | None = None,
               force: bool = False) -> ReproduceSummary:
     """Run every experiment of the paper and write tables, figures, data and the report.
@@ -455,7 +460,8 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     animations : bool
         Write one GIF per scenario (the slow part).
     robustness_count : int
-        Random initial conditions per scenario for the robustness claim (0 to skip).
+        Random initial conditions per scenario (and reading) for the robustness claim and
+        the claims × readings table (0 to skip both).
     progress : callable, optional
         ``progress(stage, fraction_done)``.
     force : bool
@@ -537,35 +543,49 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     out.text("stability.json", _json(stab))
     files.append("stability.json")
     extra += stab_lines
+    table = tension = None
     if robustness_count > 0:
-        say("robustness to initial conditions", 0.5)
-        total_r = len(configs) * robustness_count * 40
+        from .readings_report import readings_lines, tension_lines
+
+        say("claims under every reading", 0.5)
+        sets = scenario_sets(configs)
+        total_r = len(configs) * 6 * (robustness_count + 1) * 40 * len(sets)
         done_r = [0]
 
         def tick_r(n):
             done_r[0] += n
-            say("robustness to initial conditions", 0.5 + 0.4 * min(done_r[0] / total_r, 1.0))
+            say("claims under every reading", 0.5 + 0.35 * min(done_r[0] / total_r, 1.0))
 
-        runs = random_rallies(configs, count=robustness_count, progress=tick_r)
-        surv = survival(runs)
-        claims.append(robustness_claim(surv, robustness_count))
-        fractions = claim_fractions(runs)
+        table = claims_by_reading(sets, count=robustness_count, progress=tick_r)
+        first = table.columns[0]  # the hand-chosen set under the default reading
+        surv = table.survival[first]
+        claims.append(robustness_claim(surv, robustness_count, table.workspace_limit))
         lines = ["## Robustness to initial conditions", "",
                  f"{robustness_count} random initial conditions (ball position U(-0.5, 0.5) m, "
                  "ball velocity U(-0.1, 0.1) m/step, paddles at rest at U(-0.5, 0.5) m; the "
-                 "same draws for every scenario, seed 2024), 40 collisions each, computed on "
-                 "the fly by `bimanual reproduce`.", "",
+                 "same draws for every scenario, seed 2024), 40 collisions each, the paddles "
+                 f"limited to [-{table.workspace_limit:g}, {table.workspace_limit:g}] m, the "
+                 "default reading; computed on the fly by `bimanual reproduce`.", "",
                  "| scenario | survival |", "|---|---:|"]
         lines += [f"| {k} | {v:.1%} |" for k, v in surv.items()]
-        lines += ["", "How often each rally claim holds over the same initial conditions:", "",
-                  "| claim | held for |", "|---|---:|"]
-        lines += [f"| {k} | {v:.1%} |" for k, v in fractions.items()]
+        lines += ["", "How often each claim holds over the same initial conditions:", "",
+                  "| claim | held for | undecided for |", "|---|---:|---:|"]
+        lines += [f"| {k} | {table.cells[(*first, k)].rate:.1%} | "
+                  f"{table.cells[(*first, k)].undecided:.1%} |" for k, _ in table.claims]
         out.text("robustness.md", "\n".join(lines) + "\n")
         files.append("robustness.md")
-        extra += lines
-        claims = [replace(c, evidence=f"{c.evidence}; holds for {fractions[c.key]:.0%} of "
-                          f"{robustness_count} random initial conditions")
-                  if c.key in fractions else c for c in claims]
+        extra += lines + [""]
+        claims = [replace(c, evidence=f"{c.evidence}; holds for "
+                          f"{table.cells[(*first, c.key)].rate:.0%} of {robustness_count} "
+                          "random initial conditions")
+                  if (*first, c.key) in table.cells and c.key != "centering-most-robust"
+                  else c for c in claims]
+        say("the ε_c tension", 0.86)
+        tension = margin_tension(configs)
+        rl = readings_lines(table) + tension_lines(tension)
+        out.text("readings.md", "\n".join(rl) + "\n")
+        files.append("readings.md")
+        extra += rl
     say("survival sweep and handedness x centering", 0.9)
     extra += _shipped_survival()
     hm = _handedness_centering(out)
@@ -591,6 +611,10 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     figures.append("estimate_quality.png")
     figures.append("stability.png")  # Fig. 11, section "Stability of the collision map"
     extra += eq_lines
+    from .readings_report import claims_json
+
+    out.text("claims.json", _json(claims_json(claims, table, tension)))
+    files.append("claims.json")
     files += _report(out, claims, figures, extra)
     files += figures
     if animations:

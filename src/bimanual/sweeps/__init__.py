@@ -58,6 +58,7 @@ SWEEP_KEYS = (
     "left.damping", "left.control_penalty", "left.position", "left.velocity",
     "right.damping", "right.control_penalty", "right.position", "right.velocity",
     "ball.position", "ball.velocity", "ball.toward",
+    "reading.estimate", "reading.idle_paddle", "workspace.limit",
     "asymmetry",
 )
 

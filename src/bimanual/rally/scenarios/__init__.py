@@ -65,6 +65,17 @@ class _Ball(_Strict):
     toward: Literal["left", "right"] = "right"
 
 
+class _Reading(_Strict):
+    """Where the paper reads two ways (docs/reading-notes.md, notes 3 and 6)."""
+
+    estimate: Literal["clamped", "constrained", "signed"] = "clamped"
+    idle_paddle: Literal["coast", "hold"] = "coast"
+
+
+class _Workspace(_Strict):
+    limit: Annotated[Finite, Field(gt=0)] | None = None
+
+
 class _Scenario(_Strict):
     name: str
     description: str = ""
@@ -77,6 +88,8 @@ class _Scenario(_Strict):
     left: _Paddle = _Paddle()
     right: _Paddle = _Paddle()
     ball: _Ball = _Ball()
+    reading: _Reading = _Reading()
+    workspace: _Workspace = _Workspace()
 
     @field_validator("attention_dims")
     @classmethod
@@ -121,7 +134,9 @@ def _to_config(s: _Scenario) -> RallyConfig:
         coordination=s.coordination.enabled, coordination_margin=float(s.coordination.margin),
         centering=float(s.coordination.centering), left=paddle(s.left), right=paddle(s.right),
         ball_position=float(s.ball.position), ball_velocity=float(s.ball.velocity),
-        toward=s.ball.toward)
+        toward=s.ball.toward, estimate=s.reading.estimate,
+        idle_paddle=s.reading.idle_paddle,
+        workspace_limit=None if s.workspace.limit is None else float(s.workspace.limit))
 
 
 def parse_scenario(data: dict, source: str = "scenario") -> RallyConfig:
