@@ -102,6 +102,12 @@ NOT_HELD = {
 }
 
 
+#: under the constrained reading both asymmetric rallies end ``infeasible`` at collisions
+#: 7-11: their next hit becomes easier than eps_c (|alpha| < eps_c with c = 1), which eq. (24)
+#: read literally cannot plan (reading note 3)
+NOT_HELD_CONSTRAINED = {"left-hand-more-attention", "high-asymmetry-costs-more"}
+
+
 @pytest.fixture(scope="module")
 def by_reading():
     cfgs = shipped_scenarios()
@@ -116,7 +122,8 @@ def by_reading():
 def test_claims_under_every_reading(by_reading, reading):
     claims = by_reading[reading]
     verdicts = {k: c.verdict for k, c in claims.items()}
-    want = {k: ("not held" if k in NOT_HELD else "held") for k in claims}
+    extra = NOT_HELD_CONSTRAINED if reading.startswith("constrained") else set()
+    want = {k: ("not held" if k in NOT_HELD or k in extra else "held") for k in claims}
     assert verdicts == want, {k: claims[k].evidence for k in claims if verdicts[k] != want[k]}
 
 
@@ -130,7 +137,10 @@ def test_reading_table_and_tension_small():
         for k, _ in table.claims:
             cell = table.cells[(s, r, k)]
             assert cell.verdict in ("held", "not held", "undecided")
-            assert 0.0 <= cell.rate <= 1.0 and 0.0 <= cell.undecided <= 1.0
+            if k == "centering-most-robust":  # about the population: no rate
+                assert cell.rate is None and cell.undecided is None
+            else:
+                assert 0.0 <= cell.rate <= 1.0 and 0.0 <= cell.undecided <= 1.0
     # the two sets are the same scenarios: the same cells
     for k, _ in table.claims:
         assert table.cells[("hand-chosen", "clamped, coast", k)] == table.cells[
@@ -143,3 +153,19 @@ def test_reading_table_and_tension_small():
     rows = margin_tension(cfgs, margins=(0.01, 0.03), readings=READINGS[:1])
     assert [r["margin"] for r in rows] == [0.01, 0.03]
     assert all(r["handedness"] in ("held", "not held", "undecided") for r in rows)
+    from bimanual.studies.readings_report import claims_json, readings_lines, tension_lines
+
+    md = "\n".join(readings_lines(table) + tension_lines(rows))
+    assert "does not produce under any reading tried" in md and "ε_c tension" in md
+    for k in table.never_held():
+        assert all(v != "held" for v in table.verdicts(k))
+    js = claims_json(rally_claims({r.config.name: r for r in simulate_rallies(cfgs)}), table,
+                     rows)
+    verdicts = {c["verdict"] for c in js["claims"]}
+    assert verdicts <= {"held", "not held", "undecided"} and "not held" in verdicts
+    import json
+
+    from bimanual.studies.reproduce import _json
+
+    back = json.loads(_json(js))  # strict JSON (no NaN), as reproduce writes claims.json
+    assert back["readings"]["columns"][0] == {"set": "hand-chosen", "reading": "clamped, coast"}

@@ -54,8 +54,14 @@ def test_estimate_readings_match_ipopt(estimate):
 
     rng = np.random.default_rng(11)
     upper = 0
-    for _ in range(8):
-        task, c = _random_pair(rng)
+    # the last pair: the ball would pass 5 mm from the opposing paddle without coordination
+    # (|alpha| < eps_c), so only the upper piece q_v >= q2 (crossing to the other side) is left
+    close = (TrackingTask(horizon=10, damping=1.5, margin=0.03, paddle_position=0.6,
+                          ball_position=0.805, ball_velocity=0.0, attention_dims=4),
+             Coordination(damping=1.5, control_penalty=1.0, position=0.8, margin=0.03,
+                          centering=0.3))
+    for i in range(7):
+        task, c = _random_pair(rng) if i < 6 else close
         c = replace(c, estimate=estimate)
         res = solve_attention(task, c)
         ref = ipopt_reading_solve(task, c, estimate, n_random=3)
@@ -71,8 +77,9 @@ def test_estimate_readings_match_ipopt(estimate):
             assert raw >= -1e-9 * max(1.0, abs(raw))  # the constraint of eq. (24)
             assert res.estimated_next_attention == pytest.approx(max(raw, 0.0), abs=1e-9)
             t = coordination_terms(task, c)
-            z0 = t.alpha  # z_pL at mu = 0: below eps_c means only the upper piece is left
-            upper += abs(z0) < t.margin
+            mu = res.velocity_attention / (t.gamma_right + res.velocity_attention)
+            # the upper piece: z_pL has changed sign on the way from mu = 0
+            upper += (t.alpha + t.beta * mu) * t.alpha < 0
         else:
             assert res.estimated_next_attention == pytest.approx(raw, rel=1e-9, abs=1e-12)
     if estimate == "constrained":

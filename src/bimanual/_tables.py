@@ -27,7 +27,7 @@ RALLY_COLUMNS: dict[str, str] = {
     "scenario": "scenario name (RallyConfig.name)",
     "index": "collision index i (1-based)",
     "side": "receiving paddle, 'left' or 'right'",
-    "status": "optimal | not_converged | miss | infeasible",
+    "status": "optimal | not_converged | miss | infeasible | out_of_workspace",
     "attention_cost": "q_p^T q_p of the flight (dimensionless)",
     "velocity_attention": "q_v[N] (dimensionless; 0 without coordination)",
     "estimated_next_attention": "q_hat of eq. (20) (dimensionless)",
@@ -128,7 +128,7 @@ _STYLE = ("font-family: sans-serif; font-size: 0.9em; border-collapse: collapse;
 _CELL = "padding: 1px 8px; text-align: right; border-bottom: 1px solid #ddd"
 _HEAD = "padding: 1px 8px; text-align: right; border-bottom: 1px solid #888"
 _STATUS_COLOURS = {"optimal": "#1b7837", "completed": "#1b7837", "not_converged": "#b35806",
-                   "infeasible": "#b2182b", "miss": "#b2182b"}
+                   "infeasible": "#b2182b", "miss": "#b2182b", "out_of_workspace": "#b2182b"}
 
 
 def _num(v: Any) -> str:

@@ -71,7 +71,8 @@ SIDE_STYLES: dict[str, dict] = {
     "right": {"marker": "s", "linestyle": "--"},
 }
 
-_END_LABELS = {"miss": "miss", "infeasible": "infeasible (ball out of reach)"}
+_END_LABELS = {"miss": "miss", "infeasible": "infeasible (ball out of reach)",
+               "out_of_workspace": "out of the workspace"}
 
 
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 150) -> str:

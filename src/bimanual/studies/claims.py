@@ -150,16 +150,30 @@ def _side_attention(result: RallyResult, side: str, first: int = 11, last: int =
                      if c.side == side and first <= c.index <= last))
 
 
+def _ended_before(results: dict[str, RallyResult], names: Sequence[str], last: int) -> str:
+    """The rallies among ``names`` that failed before collision ``last`` (their window is
+    incomplete: the claim is not produced), as evidence text; ``""`` if none."""
+    out = [f"{k} ended '{results[k].ended}' at collision {len(results[k].collisions)}"
+           for k in names if k in results and results[k].ended != "completed"
+           and len(results[k].collisions) <= last]
+    return "; ".join(out)
+
+
 def _cost_claim(cid: str, section: str, text: str, a: dict[str, float], b: dict[str, float],
-                labels: tuple[str, str], first_cheaper: bool, suffix: str = "") -> Claim:
+                labels: tuple[str, str], first_cheaper: bool, suffix: str = "",
+                failed: str = "") -> Claim:
     """A Table II claim "``a`` costs less (or more) than ``b`` in attention and in control";
-    ``a``, ``b`` are :meth:`RallyResult.totals`."""
+    ``a``, ``b`` are :meth:`RallyResult.totals`. Not held when a rally failed within the
+    summed collisions (``failed``: :func:`_ended_before`)."""
     def order(x: float, y: float) -> bool:
         return x < y if first_cheaper else x > y
 
     holds = order(a["attention"], b["attention"]) and order(a["control"], b["control"])
     evidence = (f"attention {a['attention']:.4g} ({labels[0]}) vs {b['attention']:.4g} "
                 f"({labels[1]}); control {a['control']:.4g} vs {b['control']:.4g}{suffix}")
+    if failed:
+        holds = False
+        evidence += f" (not comparable: {failed})"
     return Claim(cid, section, text, bool(holds), evidence, "table2.md")
 
 
@@ -195,7 +209,8 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
         "strong-cheaper-than-weak", "V-C b), Table II",
         "Strong coordination costs less than weak, in attention and in control.",
         s, w, ("strong", "weak"), first_cheaper=True,
-        suffix=f" (sums over {first} collisions)"))
+        suffix=f" (sums over {first} collisions)",
+        failed=_ended_before(r, ("strong-coordination", "weak-coordination"), first)))
     n = tot["no-coordination"]
     out.append(Claim(
         "coordination-cheaper-than-none", "V-C b), Table II",
@@ -218,7 +233,8 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
     out.append(_cost_claim(
         "high-asymmetry-costs-more", "V-C c), Table II",
         "High asymmetry costs more than low asymmetry (attention and control).",
-        hi, lo, ("high", "low"), first_cheaper=False))
+        hi, lo, ("high", "low"), first_cheaper=False,
+        failed=_ended_before(r, ("low-asymmetry", "high-asymmetry"), first)))
     cent = {k: (drift(r[k]), oscillation_by_hand(r[k])) for k in ("low-centering",
                                                                    "high-centering")}
     out.append(Claim(
@@ -245,7 +261,8 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
     out.append(_cost_claim(
         "stronger-centering-costs-more", "V-C d), Table II",
         "Stronger (high) centering costs more than low centering (attention and control).",
-        hc, lc, ("high", "low"), first_cheaper=False))
+        hc, lc, ("high", "low"), first_cheaper=False,
+        failed=_ended_before(r, ("low-centering", "high-centering"), first)))
     return out
 
 
@@ -269,8 +286,11 @@ def handedness_claim(results: dict[str, RallyResult], first: int, last: int) -> 
     rs = ratio(*sym)
     base = 1.0 if not np.isfinite(rs) or np.isnan(rs) else rs
     ratios = {k: ratio(*v) for k, v in hand.items()}
-    if any(np.isnan(x) for x in ratios.values()):
-        held: bool | None = None
+    failed = _ended_before(results, cases, last)
+    if failed:  # the window is incomplete: the model did not produce the gap
+        held: bool | None = False
+    elif any(np.isnan(x) for x in ratios.values()):
+        held = None
     else:
         held = all(lv > rv and ratios[k] > base for k, (lv, rv) in hand.items())
     key = "left-hand-more-attention" + ("" if first <= 2 else "-steady")
@@ -286,7 +306,8 @@ def handedness_claim(results: dict[str, RallyResult], first: int, last: int) -> 
         held,
         "; ".join(f"{k}: left {lv:.4g} vs right {rv:.4g}, ratio {show(ratios[k])}"
                   for k, (lv, rv) in hand.items())
-        + f"; symmetric ({SYMMETRIC_CASE}): ratio {show(rs)} (collisions {first}-{last})",
+        + f"; symmetric ({SYMMETRIC_CASE}): ratio {show(rs)} (collisions {first}-{last})"
+        + (f"; {failed}" if failed else ""),
         fig, {"ratios": ratios, "symmetric_ratio": rs})
 
 
@@ -434,12 +455,13 @@ def with_reading(configs: Sequence[RallyConfig], reading: Reading,
 class ReadingCell:
     """One claim under one reading of one scenario set: the verdict on the set's own
     initial conditions, its figure, and the fractions of the random starts for which it
-    holds (``rate``) and is undecided."""
+    holds (``rate``) and is undecided (both ``None`` for a claim about the whole population
+    of starts, the robustness claim)."""
 
     verdict: str
     evidence: str
-    rate: float
-    undecided: float
+    rate: float | None
+    undecided: float | None
 
 
 @dataclass(frozen=True)
@@ -493,8 +515,10 @@ class ReadingTable:
             cells = []
             for s, r in self.columns:
                 c = self.cells[(s, r, k)]
-                cells.append(f"**{c.verdict}** ({c.rate:.0%}"
-                             + (f", {c.undecided:.0%} undecided" if c.undecided else "") + ")")
+                rate = "" if c.rate is None else (
+                    f" ({c.rate:.0%}" + (f", {c.undecided:.0%} undecided" if c.undecided
+                                         else "") + ")")
+                cells.append(f"**{c.verdict}**{rate}")
             lines.append(f"| `{k}` | " + " | ".join(cells) + " |")
         lines += ["", "The figure behind each verdict (on the set's own initial conditions):", ""]
         for k, t in self.claims:
@@ -519,7 +543,7 @@ def _chunks(count: int, size: int) -> list[tuple[int, int]]:
 def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS,
                       count: int = 1000, seed: int = 2024, collisions: int = 40,
                       workspace_limit: float | None = WORKSPACE_LIMIT, progress=None,
-                      chunk: int = 250) -> ReadingTable:
+                      chunk: int = 100) -> ReadingTable:
     """Every claim of :func:`rally_claims` and :func:`robustness_claim` under every reading,
     for each scenario set.
 
@@ -541,50 +565,59 @@ def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS,
     chunk : int
         Random starts simulated at once (memory: the results of one chunk are kept).
     """
+    if int(count) < 1:
+        raise ValueError(f"claims_by_reading: count must be >= 1, got {count}")
     sets = list(scenario_sets.items()) if hasattr(scenario_sets, "items") else list(
         scenario_sets)
-    columns, cells, surv_all = [], {}, {}
+    sets = [(name, list(cfgs)) for name, cfgs in sets]
+    columns = [(name, reading.name) for name, _ in sets for reading in readings]
+    combos = [(name, cfgs, reading) for name, cfgs in sets for reading in readings]
+    # the sets' own rallies, every column in one lockstep batch
+    own_cfgs, own_key = [], []
+    for name, cfgs, reading in combos:
+        own_cfgs += with_reading(cfgs, reading)
+        own_key += [(name, reading.name)] * len(cfgs)
+    own: dict[tuple[str, str], dict[str, RallyResult]] = {}
+    for key, res in zip(own_key, simulate_rallies(own_cfgs, collisions=collisions,
+                                                   progress=progress), strict=True):
+        own.setdefault(key, {})[res.config.name] = res
+    # the random starts: the same draws for every scenario, set and reading; one lockstep
+    # batch per chunk of starts over every column (memory: one chunk's results are kept)
+    draws = {(name, c.name): random_initial_conditions(c, np.random.default_rng(seed), count)
+             for name, cfgs in sets for c in cfgs}
+    held_sum = {col: {} for col in columns}
+    und_sum = {col: {} for col in columns}
+    alive = {(name, reading.name): {c.name: 0 for c in cfgs} for name, cfgs, reading in combos}
+    for a, b in _chunks(count, chunk):
+        batch, owner = [], []
+        for name, cfgs, reading in combos:
+            for c in cfgs:
+                batch += with_reading(draws[(name, c.name)][a:b], reading, workspace_limit)
+                owner += [((name, reading.name), c.name)] * (b - a)
+        runs: dict[tuple[str, str], dict[str, list[RallyResult]]] = {}
+        for (col, sc), res in zip(owner, simulate_rallies(batch, collisions=collisions,
+                                                           progress=progress), strict=True):
+            runs.setdefault(col, {}).setdefault(sc, []).append(res)
+            alive[col][sc] += res.ended == "completed"
+        for col, by_scenario in runs.items():
+            und: dict[str, float] = {}
+            frac = claim_fractions(by_scenario, undecided=und)
+            for k, v in frac.items():
+                held_sum[col][k] = held_sum[col].get(k, 0.0) + v * (b - a)
+                und_sum[col][k] = und_sum[col].get(k, 0.0) + und[k] * (b - a)
+        del runs
+    cells, surv_all = {}, {}
     claim_text: dict[str, str] = {}
-    for set_name, configs in sets:
-        configs = list(configs)
-        for reading in readings:
-            col = (set_name, reading.name)
-            columns.append(col)
-            own = simulate_rallies(with_reading(configs, reading), collisions=collisions,
-                                   progress=progress)
-            results = {r.config.name: r for r in own}
-            held = rally_claims(results)
-            held_sum: dict[str, float] = {}
-            und_sum: dict[str, float] = {}
-            alive: dict[str, int] = {c.name: 0 for c in configs}
-            # the same draws for every scenario, set and reading
-            draws = {c.name: random_initial_conditions(c, np.random.default_rng(seed), count)
-                     for c in configs}
-            for a, b in _chunks(count, chunk):
-                batch, owner = [], []
-                for c in configs:
-                    batch += with_reading(draws[c.name][a:b], reading, workspace_limit)
-                    owner += [c.name] * (b - a)
-                runs: dict[str, list[RallyResult]] = {}
-                for name, res in zip(owner, simulate_rallies(batch, collisions=collisions,
-                                                              progress=progress), strict=True):
-                    runs.setdefault(name, []).append(res)
-                    alive[name] += res.ended == "completed"
-                und: dict[str, float] = {}
-                frac = claim_fractions(runs, undecided=und)
-                for k, v in frac.items():
-                    held_sum[k] = held_sum.get(k, 0.0) + v * (b - a)
-                    und_sum[k] = und_sum.get(k, 0.0) + und[k] * (b - a)
-            surv = {n: alive[n] / count for n in alive}
-            surv_all[col] = surv
-            held.append(robustness_claim(surv, count, workspace_limit))
-            for c in held:
-                claim_text.setdefault(c.key, c.text)
-                rate = held_sum.get(c.key, float(c.held is True))
-                cells[(set_name, reading.name, c.key)] = ReadingCell(
-                    c.verdict, c.evidence, rate / count if c.key in held_sum else rate,
-                    und_sum.get(c.key, 0.0) / count if c.key in und_sum else
-                    float(c.held is None))
+    for col in columns:
+        surv = {n: alive[col][n] / count for n in alive[col]}
+        surv_all[col] = surv
+        claims = rally_claims(own[col]) + [robustness_claim(surv, count, workspace_limit)]
+        for c in claims:
+            claim_text.setdefault(c.key, c.text)
+            per_start = c.key in held_sum[col]
+            cells[(*col, c.key)] = ReadingCell(
+                c.verdict, c.evidence, held_sum[col][c.key] / count if per_start else None,
+                und_sum[col][c.key] / count if per_start else None)
     return ReadingTable(tuple(columns), tuple(claim_text.items()), cells, surv_all, count,
                         collisions, workspace_limit, seed)
 

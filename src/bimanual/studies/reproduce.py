@@ -571,15 +571,16 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         lines += ["", "How often each claim holds over the same initial conditions:", "",
                   "| claim | held for | undecided for |", "|---|---:|---:|"]
         lines += [f"| {k} | {table.cells[(*first, k)].rate:.1%} | "
-                  f"{table.cells[(*first, k)].undecided:.1%} |" for k, _ in table.claims]
+                  f"{table.cells[(*first, k)].undecided:.1%} |" for k, _ in table.claims
+                  if table.cells[(*first, k)].rate is not None]
         out.text("robustness.md", "\n".join(lines) + "\n")
         files.append("robustness.md")
         extra += lines + [""]
         claims = [replace(c, evidence=f"{c.evidence}; holds for "
                           f"{table.cells[(*first, c.key)].rate:.0%} of {robustness_count} "
                           "random initial conditions")
-                  if (*first, c.key) in table.cells and c.key != "centering-most-robust"
-                  else c for c in claims]
+                  if table.cells.get((*first, c.key)) is not None
+                  and table.cells[(*first, c.key)].rate is not None else c for c in claims]
         say("the ε_c tension", 0.86)
         tension = margin_tension(configs)
         rl = readings_lines(table) + tension_lines(tension)
