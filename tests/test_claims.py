@@ -41,16 +41,18 @@ def test_rally_claim(claims, key, request):
     assert c.held, c.evidence
 
 
-@pytest.mark.xfail(strict=True, reason="every coordinated scenario survives every random "
-                   "initial condition here (also with 4x wider ranges or a 20x tighter "
-                   "attention bound), so centering cannot be shown to be more robust")
+@pytest.mark.xfail(strict=True, reason="within a 1 m workspace strong coordination and both "
+                   "centering cases survive exactly the same random starts (the only failures "
+                   "are starts whose first hit is already outside the workspace), a tie: "
+                   "undecided, so centering cannot be shown to be more robust")
 def test_centering_most_robust():
-    # 200 random initial conditions per scenario (reproduce: all seven scenarios, and the
-    # shipped sweep result: 10,000 each); here the two centering cases against the others
+    # 200 random initial conditions per scenario within [-1, 1] m (reproduce: 1,000 under
+    # every reading); here the two centering cases against the others
     cfgs = [load_scenario(n) for n in ("no-coordination", "weak-coordination",
                                        "strong-coordination", "low-centering",
                                        "high-centering")]
-    surv = robustness(cfgs, count=200, seed=7, collisions=40)
+    surv = robustness(cfgs, count=200, seed=7, collisions=40, workspace_limit=1.0)
     assert surv["no-coordination"] < surv["high-centering"]
-    claim = robustness_claim(surv, 200)
+    assert surv["weak-coordination"] < surv["strong-coordination"]
+    claim = robustness_claim(surv, 200, 1.0)
     assert claim.held, claim.evidence
