@@ -540,6 +540,18 @@ def _chunks(count: int, size: int) -> list[tuple[int, int]]:
     return [(a, min(a + size, count)) for a in range(0, count, size)]
 
 
+def _simulate_unique(configs: list[RallyConfig], collisions: int,
+                     progress=None) -> list[RallyResult]:
+    """:func:`simulate_rallies` with every distinct rally run once: without coordination
+    the estimate's reading plays no part, so those rallies are shared between the
+    estimate readings."""
+    keys = [c if c.coordination else replace(c, estimate="clamped") for c in configs]
+    unique = list(dict.fromkeys(keys))
+    done = dict(zip(unique, simulate_rallies(unique, collisions=collisions,
+                                             progress=progress), strict=True))
+    return [done[k] for k in keys]
+
+
 def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS,
                       count: int = 1000, seed: int = 2024, collisions: int = 40,
                       workspace_limit: float | None = WORKSPACE_LIMIT, progress=None,
@@ -595,8 +607,8 @@ def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS,
                 batch += with_reading(draws[(name, c.name)][a:b], reading, workspace_limit)
                 owner += [((name, reading.name), c.name)] * (b - a)
         runs: dict[tuple[str, str], dict[str, list[RallyResult]]] = {}
-        for (col, sc), res in zip(owner, simulate_rallies(batch, collisions=collisions,
-                                                           progress=progress), strict=True):
+        for (col, sc), res in zip(owner, _simulate_unique(batch, collisions, progress),
+                                  strict=True):
             runs.setdefault(col, {}).setdefault(sc, []).append(res)
             alive[col][sc] += res.ended == "completed"
         for col, by_scenario in runs.items():

@@ -49,12 +49,20 @@ def tension_lines(rows: Sequence[dict]) -> list[str]:
              "initial conditions, every reading:", "",
              "| reading | ε_c (m) | strong drift (m) | no drift | left > right, 11-40 | "
              "L/R low, high (symmetric) |", "|---|---:|---:|---|---|---|"]
+    def ratio(x: float) -> str:
+        return "0/0" if x != x else f"{x:.3g}"  # NaN: both hands at zero attention
+
     for r in rows:
-        rat = r["ratios"]
-        lines.append(f"| {r['reading']} | {r['margin']:g} | {r['strong_drift']:.3g} | "
-                     f"{'yes' if r['no_drift'] else 'no'} | {r['handedness']} | "
-                     f"{rat['low-asymmetry']:.3g}, {rat['high-asymmetry']:.3g} "
-                     f"({r['symmetric_ratio']:.3g}) |")
+        rat, ended = r["ratios"], r["ended"]
+        strong = ended.get("strong-coordination", "completed")
+        drift = (f"{r['strong_drift']:.3g}" if strong == "completed" else f"(ended {strong})")
+        failed = [f"{k} ended {v}" for k, v in ended.items()
+                  if v != "completed" and k != "strong-coordination"]
+        lines.append(f"| {r['reading']} | {r['margin']:g} | {drift} | "
+                     f"{'yes' if r['no_drift'] else 'no'} | {r['handedness']}"
+                     + (f" ({'; '.join(failed)})" if failed else "") + " | "
+                     f"{ratio(rat['low-asymmetry'])}, {ratio(rat['high-asymmetry'])} "
+                     f"({ratio(r['symmetric_ratio'])}) |")
     both = [r for r in rows if r["no_drift"] and r["handedness"] == "held"]
     lines += ["", ("No reading and no ε_c tried gives both." if not both else
                    "Both hold for: " + ", ".join(f"{r['reading']} at ε_c = {r['margin']:g}"
