@@ -34,7 +34,10 @@ def readings_lines(table: ReadingTable) -> list[str]:
               "column on the scenario sets' own initial conditions): "
               + (", ".join(f"`{k}`" for k in never) if never else "none") + ".",
               "", "Held for none of the random initial conditions under any reading: "
-              + (", ".join(f"`{k}`" for k in never_r) if never_r else "none") + ".", ""]
+              + (", ".join(f"`{k}`" for k in never_r) if never_r else "none") + " (the "
+              "random starts run within the workspace: a rally that drifts out of it, as weak "
+              "coordination does, fails there, and a claim that needs it to complete its "
+              "collisions fails with it).", ""]
     return lines
 
 
