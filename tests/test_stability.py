@@ -240,6 +240,8 @@ def _main(*argv: str) -> tuple[int, str, str]:
     (["stability", "weak-coordination", "--collisions", "abc"], "--collisions"),
     (["stability", "weak-coordination", "--figure", "out.txt"], "--figure"),
     (["stability", "weak-coordination", "--grid", "1"], "--grid"),
+    # os.access passes /proc for root: the probe must write, before minutes of analysis
+    (["stability", "weak-coordination", "--figure", "/proc/bimanual-x.png"], "--figure"),
 ])
 def test_cli_bad_input(args, fragment):
     code, out, err = _main(*args)
@@ -247,3 +249,35 @@ def test_cli_bad_input(args, fragment):
     assert err.count("\n") == 1 and err.endswith("\n")
     assert fragment in err and "Traceback" not in err
     assert out == ""
+
+
+def test_cli_refuses_a_plan_too_large_to_differentiate(tmp_path):
+    """A full horizon of thousands of steps is a dense KKT system of that size at every
+    central difference (it ran for hours): one line naming the key, exit 2, at once."""
+    text = runner.invoke(app, ["scenarios", "show", "strong-coordination"]).stdout
+    lines = [ln for ln in text.splitlines() if not ln.startswith("attention_dims")]
+    toml = tmp_path / "long.toml"
+    toml.write_text("\n".join(ln.replace("horizon = 10", "horizon = 2000") for ln in lines))
+    code, out, err = _main("stability", str(toml))
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "attention_dims" in err and str(st.MAX_IMPLICIT_DIMS) in err
+    with pytest.raises(ValueError, match="attention_dims"):
+        st.analyze(load_scenario(str(toml)))
+
+
+def test_lean_kernel_is_the_batch_kernel():
+    """The stability module's O(kN) attention-space data (it is rebuilt at every central
+    difference) equal the batch layer's, which builds the full lifted matrix of eq. (4)."""
+    from bimanual.attention.batch import _kernel_parts
+
+    s = np.array([[0.2, 0.05, 0.01, -0.1, 0.02, 0.3], [0.0, -0.03, 0.0, 0.0, 0.0, 0.0]])
+    for name in ("strong-coordination", "no-coordination", "high-asymmetry"):
+        for dims in (None, 1, 4):
+            cfg = replace(load_scenario(name), attention_dims=dims)
+            tasks, coords, _ = st._problem(cfg, s, "left")
+            lean = st._kernel_rows(tasks, coords)
+            full = _kernel_parts(tasks, coords, None)
+            for a, b in zip(lean[:3], full[:3], strict=True):
+                assert np.array_equal(a, b)
+            assert lean[3] == full[3]
+            assert np.array_equal(lean[4], full[6]) and np.array_equal(lean[5], full[7])

@@ -177,6 +177,12 @@ def check_output_file(path: str | os.PathLike[str], option: str,
         raise OutputError(f"{option}: cannot write '{shown}': folder '{parent}' does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise OutputError(f"{option}: cannot write '{shown}': folder '{parent}' is not writable")
+    try:  # a real probe: /proc and read-only mounts pass os.access for root
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=".bimanual-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputError(f"{option}: cannot write '{shown}' ({_why(exc)})") from None
     return p
 
 

@@ -423,18 +423,26 @@ def stability(
         "--grid", min=2, max=200, help="Basin grid points per axis (with --figure).")] = 15,
 ) -> None:
     """Stability of the rally's collision map: settled set, Jacobian, eigenvalues, verdict."""
-    from .studies.stability import analyze
+    from .studies.stability import MAX_IMPLICIT_DIMS, analyze, implicit_dims
 
     cfg = _scenario(scenario)
+    if implicit_dims(cfg) > MAX_IMPLICIT_DIMS:
+        raise InputError(f"{scenario}: key 'attention_dims': the stability analysis "
+                         f"differentiates the plan in its {implicit_dims(cfg)} attention "
+                         f"weights; at most {MAX_IMPLICIT_DIMS} (set attention_dims to "
+                         f"truncate the horizon {cfg.horizon})")
     if figure is not None:
         check_output_file(figure, "--figure", ".png")
     res = analyze(cfg, collisions=collisions)
     if figure is not None:
+        from .figures.plotting import save_figure
         from .figures.stability_plots import basin_grid, plot_stability
         from .studies.stability import basin
 
         v, y = basin_grid(cfg, grid)
-        plot_stability(res, basin(cfg, v, y, collisions=60), figure)
+        fig = plot_stability(res, basin(cfg, v, y, collisions=60))
+        with atomic_path(figure) as tmp:  # an unwritable place is exit 2, not a traceback
+            save_figure(fig, tmp)
     if as_json:
         print(dumps(res.to_dict()))
         return

@@ -91,17 +91,17 @@ from ..attention._kernel import error_terms
 from ..attention.batch import (
     CoordinationArrays,
     TaskArrays,
-    _kernel_parts,
     coordination_arrays_terms,
 )
 from ..attention.solver import python_twin
-from ..model.dynamics import coast, collide
+from ..model.dynamics import coast, collide, decay_and_drift
 from ..rally.simulator import SIDES, RallyConfig, _Rallies
 
 __all__ = [
     "STATE_LABELS", "TRANSLATION", "StabilityResult", "initial_state", "collision_map",
     "return_map", "orbit", "collision_jacobian", "return_jacobian", "jacobian_fd",
     "settled_set", "transverse_eigenvalues", "classify", "analyze", "basin",
+    "implicit_dims", "MAX_IMPLICIT_DIMS",
 ]
 
 #: components of the map's state, in order (m, m/step)
@@ -112,6 +112,10 @@ Y, VY, VL, PL, VR, PR = range(6)
 TRANSLATION = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 1.0])
 #: tolerance on the transverse spectral radius of the return map for the verdict
 RADIUS_TOL = 1e-3
+#: most free attention weights the implicit Jacobian handles: its KKT matrix and the closed
+#: forms it differentiates are dense in them (``O(k^3)`` per evaluation, hundreds of
+#: evaluations); a full horizon of thousands of steps would run for hours
+MAX_IMPLICIT_DIMS = 500
 _VEL = {"left": VL, "right": VR}
 _POS = {"left": PL, "right": PR}
 
@@ -256,9 +260,34 @@ def _problem(config: RallyConfig, s: np.ndarray, side: str):
     return tasks, coords, (xo_v[:, n], xo_p[:, n])
 
 
+def _kernel_rows(tasks: TaskArrays, coords: CoordinationArrays | None):
+    """The attention-space data of :func:`bimanual.attention.batch._kernel_parts` (eqs. 3, 4,
+    9) for the free steps only: ``rows`` ``C`` (``(b, m, N-1)``: ``b_p[t]^T`` of the last
+    ``k`` steps, then ``b_v[N]^T`` with coordination), ``P = C C^T``, the zero-input errors
+    ``z`` (m, and m/step for the velocity target), ``i_err`` and the free response ``fv, fp``
+    (m/step, m) at ``t = 2..N``. ``O(k N)`` work: the full lifted matrix ``B_bar`` of eq. (4)
+    is ``(N-1)^2`` and, built at every central difference, made long horizons hang."""
+    n, k = tasks.horizon, tasks.free_dims
+    lag = np.arange(n - k + 1, n + 1)[:, None] - 1 - np.arange(1, n)[None, :]  # t-1-s
+    lower = lag >= 0
+    decay, drift = decay_and_drift(tasks.damping[:, None, None], np.where(lower, lag, 0))
+    rows = np.where(lower, drift, 0.0)  # A^{t-1-s} B, position entry, (b, k, N-1)
+    fv, fp = coast(tasks.damping[:, None], tasks.paddle_velocity[:, None],
+                   tasks.paddle_position[:, None], np.arange(1, n))  # A^{t-1} x[1], t = 2..N
+    ball = tasks.ball_trajectory()
+    z = ball[:, n - k:] - fp[:, n - 1 - k:]  # z_p[t] = e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]
+    if coords is not None:
+        terms = coordination_arrays_terms(tasks, coords)
+        vel = np.where(lower[-1], decay[:, -1], 0.0)[:, None, :]  # b_v[N]^T
+        rows = np.concatenate([rows, vel], axis=1)
+        z = np.concatenate([z, (terms.velocity_target - fv[:, -1])[:, None]], axis=1)
+    p = rows @ np.swapaxes(rows, -1, -2)
+    return rows, p, z, k - 1, fv, fp
+
+
 def _kernel(config, s, side):
     tasks, coords, idle = _problem(config, s, side)
-    rows, p, z, i_err, pos, vel, fv, fp = _kernel_parts(tasks, coords, None)
+    rows, p, z, i_err, fv, fp = _kernel_rows(tasks, coords)
     coord = None
     if coords is not None:
         signed = getattr(config, "estimate", "clamped") == "signed"
@@ -661,6 +690,13 @@ def _perturbation_rate(config, s, side, jac, tangent, returns, options) -> tuple
     return float(math.exp(slope)), drift
 
 
+def implicit_dims(config: RallyConfig) -> int:
+    """Number of attention weights of one plan (``q_p`` entries, plus ``q_v[N]`` with
+    coordination): the size of the implicit Jacobian's KKT system."""
+    k = config.horizon - 1 if config.attention_dims is None else int(config.attention_dims)
+    return k + (1 if config.coordination else 0)
+
+
 def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
             approach: int = 30, options: SolverOptions | None = None) -> StabilityResult:
     """Stability of the scenario's rally (see the module docstring).
@@ -672,6 +708,11 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
     """
     if isinstance(collisions, bool) or int(collisions) < 4:
         raise ValueError(f"collisions must be an integer >= 4, got {collisions!r}")
+    dims = implicit_dims(config)
+    if dims > MAX_IMPLICIT_DIMS:
+        raise ValueError(f"attention_dims: the stability analysis differentiates the plan in "
+                         f"its {dims} free attention weights; at most {MAX_IMPLICIT_DIMS} "
+                         f"(set attention_dims to truncate the horizon {config.horizon})")
     total = int(collisions) + int(collisions) % 2
     side = config.toward
     s0 = initial_state(config)
