@@ -83,3 +83,25 @@ def test_report_section_states_numbers_it_computed():
     d = summarize_samples(spread.select(spread.scenario == tight[0]))
     assert d["log_ratio_total_median"] > 0  # eps_c < eps over-charges
     assert f"{np.exp(d['log_ratio_total_median']):.0f}x" in text or "e^" in text
+
+
+def test_the_charge_is_exact_where_the_papers_assumptions_hold():
+    """Eq. (20) is the closed form of J1 when its assumptions hold: the opposing paddle at
+    rest (it does not move before the ball arrives), a plan with ``q_v[N]`` only (the ball
+    arrives at the receiving paddle, so eq. (22) is the executed collision velocity) and
+    ``ε_c = ε``. Then ``ln(charge / J1)`` is 0; with the shipped ``ε_c < ε`` the same hit
+    is over-charged by the margin alone."""
+    from dataclasses import replace
+
+    base = load_scenario("strong-coordination")
+    still = replace(base.left, position=0.0, velocity=0.0)
+    cfg = replace(base, coordination_margin=base.margin, ball_position=-0.45,
+                  ball_velocity=0.05, left=still, right=replace(still, damping=base.right.damping))
+    rally = simulate_rally(cfg, collisions=1)
+    plan = rally.collisions[0]
+    assert np.all(plan.attention == 0) and plan.velocity_attention > 0  # q_v[N] only
+    s = estimate_samples([cfg], collisions=1)
+    assert len(s) == 1 and s.status_1d[0] == 0 and s.estimate[0] > 1e-3
+    assert s.estimate[0] == pytest.approx(s.one_dimensional[0], rel=1e-9)
+    tight = estimate_samples([replace(cfg, coordination_margin=base.margin / 3)], collisions=1)
+    assert tight.estimate[0] > 2 * tight.one_dimensional[0]

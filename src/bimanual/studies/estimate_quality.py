@@ -11,14 +11,19 @@ simplifications:
    (eq. 22), the one-dimensional compression of the lower layer, which ignores what the
    position weights ``q_p`` do to the paddle's velocity;
 3. **a still opposing paddle**: ``x_{pL}[2N] = x_{pL}[N]`` (it "does not move"), while in the
-   simulation it coasts (reading note 6) from its state at the hit.
+   simulation it coasts (reading note 6) from its state at the hit;
+4. **the margin**: the estimate solves ``|E| = ε_c`` with the coordination margin ``ε_c``
+   (m; the paper sets coordination strength with it, §V-C b), while the next hit needs
+   only the hit margin ``ε``. With ``ε_c ≠ ε`` the charge is a weight, not an estimate.
 
 This module measures each, along real rallies: after every hit it builds the task the
 opposing paddle actually faces next and solves
 
 - ``J1``: the tracking problem (eq. 10) of that task with attention on ``q_p[N]`` only (the
-  one-dimensional problem eq. (20) is the closed form of): ``\hat q^2`` against ``J1`` measures
-  simplifications 2 and 3;
+  one-dimensional problem eq. (20) is the closed form of, with the hit margin ``ε``):
+  ``\hat q^2`` against ``J1`` measures simplifications 2, 3 and 4 (they are equal to solver
+  precision when ``ε_c = ε``, the opposing paddle is at rest and the plan attends to
+  ``q_v[N]`` only, tests/test_estimate_quality.py);
 - ``J*``: the tracking problem with the scenario's own truncation and bound, ``J*_L`` of
   issue 13: ``J1`` against ``J*`` measures simplification 1, and ``\hat q^2`` against ``J*`` the
   whole estimate.
@@ -215,8 +220,10 @@ def report_section(configs: Sequence[RallyConfig], count: int = 1000, seed: int 
         "with attention on `q_p[N]` only (`J1`, the problem eq. (20) is the closed form of) "
         "and with the scenario's truncation (`J*`, its true tracking optimum). The plan "
         "charged itself `q̂²`. `ln(charge / J*)` = 0 is exact, +0.69 twice, -0.69 half; "
-        "`ln(charge / J1)` isolates the velocity map (eq. 22) and the still-paddle "
-        "assumption, `ln(J1 / J*)` the one-dimensional compression. Free = below 1e-6. "
+        "`ln(charge / J1)` isolates the velocity map (eq. 22), the still-paddle "
+        "assumption and the margin (the charge solves `|E| = ε_c`, the next hit needs "
+        "`|E| ≤ ε`; exact when `ε_c = ε` and the other two hold), `ln(J1 / J*)` the "
+        "one-dimensional compression. Free = below 1e-6. "
         f"Computed by `bimanual.studies.estimate_quality` over {count} random starts per "
         f"scenario (seed {seed}, {collisions} collisions; the robustness study's ranges):",
         "",
