@@ -166,17 +166,19 @@ def test_verdicts_of_perturbed_starts(name, change):
 
 def test_basin_outcomes():
     """The basin's classes are the rallies' outcomes: a failure, settled (little attention
-    in the last hits), or still attending."""
+    in the last hits), still approaching (attention still falling: strong coordination
+    converges, slowly) or still attending (weak coordination's drifting equilibrium)."""
     for name, code in (("no-coordination", 0), ("low-centering", 1),
-                       ("weak-coordination", 2)):
+                       ("weak-coordination", 2), ("strong-coordination", 3)):
         cfg = load_scenario(name)
         b = st.basin(cfg, [cfg.ball_velocity, 0.06], [cfg.ball_position], collisions=40)
         assert b["outcome"].shape == (2, 1)
         assert b["outcome"][0, 0] == code
         res = simulate_rally(replace(cfg, ball_velocity=0.06), collisions=40)
-        last = [c.attention_cost + c.velocity_attention ** 2 for c in res.collisions[-10:]]
-        want = (0 if res.ended != "completed"
-                else (1 if np.mean(last) < st.SETTLE_ATTENTION else 2))
+        att = [c.attention_cost + c.velocity_attention ** 2 for c in res.collisions]
+        last, before = np.mean(att[-10:]), np.mean(att[-20:-10])
+        want = (0 if res.ended != "completed" else 1 if last < st.SETTLE_ATTENTION
+                else 3 if last < st.FALLING_RATIO * before else 2)
         assert b["outcome"][1, 0] == want
         assert b["survived"][1, 0] == res.survived
 

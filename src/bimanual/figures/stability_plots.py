@@ -7,7 +7,7 @@ Presentation only: the caller runs :func:`~bimanual.studies.stability.analyze` a
   complex plane with the unit circle (tangent directions hollow, transverse filled) and the
   transverse spectrum along the rally's approach; right: the basin of attraction over the
   initial ball velocity (m/step) × ball position (m), coloured by the outcome after a fixed
-  number of collisions (fails / settles / keeps attending), with the
+  number of collisions (fails / settles / still approaching / keeps attending), with the
   scenario's own start marked.
 * :func:`basin_grid` -- the default axes of the basin around a scenario's start.
 """
@@ -29,8 +29,9 @@ __all__ = ["plot_stability", "basin_grid", "OUTCOME_LABELS"]
 #: outcome codes of :func:`bimanual.studies.stability.basin`
 OUTCOME_LABELS = ("fails (miss or out of reach)",
                   "settles (mean attention of the last 10 hits < 0.01)",
-                  "survives, keeps attending")
-_COLORS = ("#d55e00", "#009e73", "#f0e442")
+                  "survives, keeps attending",
+                  "still approaching (last 10 hits < 0.9 × the 10 before)")
+_COLORS = ("#d55e00", "#009e73", "#f0e442", "#56b4e9")
 
 
 def basin_grid(config: RallyConfig, points: int = 15) -> tuple[np.ndarray, np.ndarray]:
@@ -62,7 +63,10 @@ def plot_stability(result, basin: dict, path: str | os.PathLike | None = None) -
     for e in d["directions"]:
         re_, im = e["eigenvalue"]
         tangent = e["kind"] in ("drift", "settled-set tangent")
-        ax_e.plot(re_, im, "o", ms=7, mfc="none" if tangent else "#0072b2", mec="#0072b2")
+        # tangent: a larger ring on top, so a transverse eigenvalue near 1 does not hide it
+        ax_e.plot(re_, im, "o", ms=13 if tangent else 7, mfc="none" if tangent else "#0072b2",
+                  mec="#d55e00" if tangent else "#0072b2", mew=1.5 if tangent else 1.0,
+                  zorder=3 if tangent else 2)
     ax_e.set_aspect("equal")
     lim = max(1.15, 1.1 * max((abs(complex(*e["eigenvalue"])) for e in d["directions"]),
                               default=1.0))
@@ -77,7 +81,7 @@ def plot_stability(result, basin: dict, path: str | os.PathLike | None = None) -
     ax_e.set_ylabel("Im λ")
     ax_e.legend(handles=[
         ax_e.plot([], [], "o", mfc="#0072b2", mec="#0072b2")[0],
-        ax_e.plot([], [], "o", mfc="none", mec="#0072b2")[0]],
+        ax_e.plot([], [], "o", ms=9, mfc="none", mec="#d55e00", mew=1.5)[0]],
         labels=["transverse", "tangent (drift / settled set)"], fontsize=7, loc="lower left")
     ap = d["approach"]
     if ap:
@@ -99,15 +103,15 @@ def plot_stability(result, basin: dict, path: str | os.PathLike | None = None) -
     ax_a.set_title("along the rally's approach", fontsize=9)
     vs, ys = basin["velocities"], basin["positions"]
     ax_b.pcolormesh(ys, vs, basin["outcome"], cmap=ListedColormap(_COLORS), vmin=-0.5,
-                    vmax=2.5, shading="nearest")
+                    vmax=len(_COLORS) - 0.5, shading="nearest")
     ax_b.plot(float(basin.get("start_position", np.nan)),
               float(basin.get("start_velocity", np.nan)), "k*", ms=12)
     ax_b.set_xlabel("initial ball position (m)")
     ax_b.set_ylabel("initial ball velocity (m/step)")
     ax_b.set_title(f"basin after {basin['collisions']} collisions (★ = scenario start)",
                    fontsize=9)
-    ax_b.legend(handles=[Patch(color=c, label=lab) for c, lab in
-                         zip(_COLORS, OUTCOME_LABELS, strict=True)], fontsize=7,
+    ax_b.legend(handles=[Patch(color=_COLORS[i], label=OUTCOME_LABELS[i]) for i in (0, 1, 3, 2)],
+                fontsize=7,
                 loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1, frameon=False)
     fig.tight_layout()
     if path is not None:

@@ -787,6 +787,12 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
 #: first hit, weak coordination ~1.9 per hit for ever)
 SETTLE_ATTENTION = 1e-2
 SETTLE_WINDOW = 10
+#: a surviving rally that has not settled is still approaching when the mean attention of
+#: its last :data:`SETTLE_WINDOW` hits is below this fraction of the window before (strong
+#: coordination converges at ρ ≈ 0.98 per return map: over 60 collisions it falls by about
+#: 0.75 per window without reaching :data:`SETTLE_ATTENTION`; weak coordination's relative
+#: equilibrium keeps a ratio of 1)
+FALLING_RATIO = 0.9
 
 
 def basin(config: RallyConfig, velocities, positions, collisions: int = 60,
@@ -795,8 +801,10 @@ def basin(config: RallyConfig, velocities, positions, collisions: int = 60,
     (``toward`` and the paddles as in ``config``), with the batched rally engine.
 
     Returns arrays ``(len(velocities), len(positions))``: ``outcome`` (0 = the rally fails,
-    1 = it settles: mean attention per hit over the last :data:`SETTLE_WINDOW` hits below
-    :data:`SETTLE_ATTENTION`, 2 = it survives but keeps attending), ``survived`` and
+    1 = it settles: mean attention per hit (``q_p^T q_p + q_v[N]^2``, dimensionless) over the
+    last :data:`SETTLE_WINDOW` hits below :data:`SETTLE_ATTENTION`, 2 = it survives but keeps
+    attending, 3 = not settled but still approaching: that mean below
+    :data:`FALLING_RATIO` times the mean of the window before), ``survived`` and
     ``final_attention`` (that mean; NaN for a failed rally).
     """
     from ..rally.simulator import simulate_rallies
@@ -813,10 +821,16 @@ def basin(config: RallyConfig, velocities, positions, collisions: int = 60,
         surv[i] = r.survived
         if r.ended != "completed":
             continue
-        last = r.collisions[-SETTLE_WINDOW:]
-        a = sum(c.attention_cost + c.velocity_attention ** 2 for c in last) / len(last)
+        att = [c.attention_cost + c.velocity_attention ** 2 for c in r.collisions]
+        last, before = att[-SETTLE_WINDOW:], att[-2 * SETTLE_WINDOW:-SETTLE_WINDOW]
+        a = sum(last) / len(last)
         final[i] = a
-        outcome[i] = 1 if a < SETTLE_ATTENTION else 2
+        if a < SETTLE_ATTENTION:
+            outcome[i] = 1
+        elif before and a < FALLING_RATIO * sum(before) / len(before):
+            outcome[i] = 3
+        else:
+            outcome[i] = 2
     shape = (vs.size, ps.size)
     return {"velocities": vs, "positions": ps, "outcome": outcome.reshape(shape),
             "survived": surv.reshape(shape), "final_attention": final.reshape(shape),
