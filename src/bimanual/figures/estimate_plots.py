@@ -52,13 +52,14 @@ def plot_estimate_quality(along: EstimateSamples, scenario: str, spread: Estimat
     for name in sorted(set(s.scenario.tolist())):
         mm = s.scenario == name
         ax2.scatter(np.maximum(s.tracking_optimum[mm], lo), np.maximum(s.estimate[mm], lo),
-                    s=4, alpha=0.35, color=_COLOURS.get(name), label=name, rasterized=True)
+                    s=4, alpha=0.35, color=_COLOURS.get(name),
+                    label=name.replace("ε_c", "ε$_c$"), rasterized=True)  # subscript, not "_c"
     ax2.plot([lo, hi], [lo, hi], color="k", lw=0.8, label="$\\hat q^2 = J^*$")
     ax2.set_xscale("log")
     ax2.set_yscale("log")
     ax2.set_xlabel(f"$J^*$: opposing paddle's tracking optimum (floor {lo:g})")
     ax2.set_ylabel("$\\hat q^2$ charged by the plan")
-    ax2.set_title(f"random starts ({len(s):,} hits)")
+    ax2.set_title(f"random starts ({len(s):,} hits; free hits on the floor lines)")
     ax2.legend(fontsize=7, markerscale=3, loc="lower right")
     if title:
         fig.suptitle(title)

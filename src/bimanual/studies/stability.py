@@ -27,8 +27,10 @@ it is the map whose fixed points are the rally's settled states for asymmetric h
 
 The settled set
 ---------------
-A fixed point of ``G`` needs ``v_y = 0`` and both paddles at rest (a moving paddle or ball
-changes the state), and no attention in either plan (a non-zero plan moves a paddle). With
+A fixed point of ``G`` at which neither plan attends needs ``v_y = 0`` and both paddles at
+rest (a coasting paddle slows down, a moving ball moves). Fixed points *with* attention (an
+input that restores a paddle's state every return) are not excluded by this argument (the
+relative equilibrium below is not one: it moves). With
 the dead band ``|E| ≤ ε`` a ball within ``ε`` of the coasting receiving paddle needs no
 attention, and with coordination the estimate (20) vanishes when the opposing paddle's miss
 distance is within ``ε_c``. So the settled set is
@@ -39,8 +41,8 @@ distance is within ``ε_c``. So the settled set is
 a 3-dimensional polytope (``y`` free, each paddle within ``m`` of the ball). Inside it ``G``
 is the coasting map (no input): a linear map with eigenvalue 1 along ``y, x_pL, x_pR``
 (tangent to ``S``), eigenvalue 1 again for ``v_y`` in a Jordan block with ``y`` (a residual
-ball velocity ``v`` makes the ball drift ``N v`` per collision) and ``e^{-δ k}`` for the
-paddle velocities. ``S`` is therefore *neutrally* stable, never asymptotically: a ball
+ball velocity ``v`` makes the ball drift ``N v`` per collision) and ``e^{-2Nδ}`` for each
+paddle's velocity (it coasts ``2N`` steps per return). ``S`` is therefore *neutrally* stable, never asymptotically: a ball
 settled with residual velocity ``v`` drifts inside the band until it leaves it after about
 ``(m - |y - x_p|)/(N |v|)`` collisions, and attention starts again.
 
