@@ -283,3 +283,28 @@ def test_lean_kernel_is_the_batch_kernel():
                 assert np.array_equal(a, b)
             assert lean[3] == full[3]
             assert np.array_equal(lean[4], full[6]) and np.array_equal(lean[5], full[7])
+
+
+def test_rates_that_disagree_get_a_note():
+    """The spectrum at the linearisation point predicts the growth of perturbations only at
+    a settled state; with an undamped left paddle the rally grows along a moving orbit and
+    the simulated rate is far from the local one: the result says so. The shipped
+    strong-coordination rally, near its settled state, agrees and gets no note."""
+    strong = load_scenario("strong-coordination")
+    grow = st.analyze(replace(strong, left=replace(strong.left, damping=0.0)), collisions=40,
+                      approach=0)
+    assert grow.verdict == grow.simulated_verdict == "diverges"
+    ratio = grow.simulated_rate / grow.spectral_radius
+    assert not (1 / st.RATE_AGREEMENT <= ratio <= st.RATE_AGREEMENT)
+    assert any("not a settled state" in n for n in grow.notes)
+    near = st.analyze(strong, collisions=40, approach=0)
+    assert near.simulated_rate == pytest.approx(near.spectral_radius, rel=0.05)
+    assert not any("not a settled state" in n for n in near.notes)
+
+
+def test_report_section_of_a_rally_that_fails_at_once_has_no_nan():
+    cfg = replace(load_scenario("no-coordination"), ball_velocity=5000.0, name="hopeless")
+    lines, rows = st.report_section([cfg], collisions=10)
+    row = next(ln for ln in lines if ln.startswith("| hopeless"))
+    assert "nan" not in row.lower() and "inf" not in row.lower() and "diverges" in row
+    json.dumps(rows, allow_nan=False)

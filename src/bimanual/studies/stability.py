@@ -118,6 +118,8 @@ RADIUS_TOL = 1e-3
 #: forms it differentiates are dense in them (``O(k^3)`` per evaluation, hundreds of
 #: evaluations); a full horizon of thousands of steps would run for hours
 MAX_IMPLICIT_DIMS = 500
+#: predicted and simulated rates per return map further apart than this factor get a note
+RATE_AGREEMENT = 1.05
 _VEL = {"left": VL, "right": VR}
 _POS = {"left": PL, "right": PR}
 
@@ -732,7 +734,7 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
             scenario=config.name, collisions=total, survived=survived, ended=ended,
             linearised_at=0, state=tuple(float(v) for v in s0),
             regime="fails within two hits", eigenvalues=(), transverse=(),
-            spectral_radius=math.inf, spectral_radius_full=math.inf, jacobian_error=0.0,
+            spectral_radius=math.inf, spectral_radius_full=math.inf, jacobian_error=math.nan,
             drift=math.nan, verdict="diverges", simulated_rate=math.inf,
             simulated_verdict="diverges", directions=(), settled=settled_set(config),
             in_dead_band=False, plans=(), residual_velocity=float(s0[VY]),
@@ -756,6 +758,12 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
     sim_rate, drift = _perturbation_rate(config, s, side, jac, tangent, returns, options)
     drift_tol = 1e-3 * float(config.margin)
     verdict = classify(rho, drift, drift_tol)
+    if (math.isfinite(sim_rate) and sim_rate > 0 and rho > 0
+            and abs(math.log(sim_rate / rho)) > math.log(RATE_AGREEMENT)):
+        notes.append(f"the simulated rate {sim_rate:.4g} differs from the predicted "
+                     f"{rho:.4g} by more than {RATE_AGREEMENT - 1:.0%}: the linearisation "
+                     "point is not a settled state, and the spectrum at one point of a "
+                     "moving orbit is not the growth rate along it")
     if ended == "failed":
         sim_verdict = "diverges"
     else:
@@ -880,9 +888,12 @@ def report_section(configs, figure_path=None, title: str = "", collisions: int =
                     f"(collision {top['collision']})")
         else:
             pair = "none"
+        def f(x: float, spec: str) -> str:  # a rally that fails at once has no rates
+            return format(x, spec) if math.isfinite(x) else "–"
+
         lines.append(f"| {r.scenario} | {r.verdict} ({r.simulated_verdict}) | "
-                     f"{r.spectral_radius:.4g} ({r.simulated_rate:.4g}) | {r.drift:.3g} | "
-                     f"{pair} | {r.regime} |")
+                     f"{f(r.spectral_radius, '.4g')} ({f(r.simulated_rate, '.4g')}) | "
+                     f"{f(r.drift, '.3g')} | {pair} | {r.regime} |")
     lines += ["", "The settled states form the 3-dimensional set `v_y = x_vL = x_vR = 0`, "
               "both paddles within `min(ε, ε_c)` of the ball; it is neutrally stable "
               "(eigenvalue 1, a Jordan block from the ball's velocity to its position), so "
