@@ -78,11 +78,16 @@ def test_report_section_states_numbers_it_computed():
     lines, along, spread = report_section(shipped_scenarios(), count=3, collisions=8)
     text = "\n".join(lines)
     assert "strong, ε_c = ε" in text and "nan" not in text.lower()
-    # the reading's factor for the tight-margin scenarios is the table's own median
-    tight = [n for n in ("strong-coordination",) if n in set(spread.scenario.tolist())]
-    d = summarize_samples(spread.select(spread.scenario == tight[0]))
-    assert d["log_ratio_total_median"] > 0  # eps_c < eps over-charges
-    assert f"{np.exp(d['log_ratio_total_median']):.0f}x" in text or "e^" in text
+    # the reading's factors for the tight-margin scenarios (eps_c < eps) are the span of the
+    # table's own medians, recomputed here from the samples
+    tight = [c.name for c in shipped_scenarios()
+             if c.coordination and c.coordination_margin < c.margin]
+    med = [summarize_samples(spread.select(spread.scenario == n))["log_ratio_total_median"]
+           for n in tight]
+    med = [m for m in med if np.isfinite(m)]
+    assert med and min(med) > 0  # eps_c < eps over-charges
+    assert f"({np.exp(min(med)):.0f}x to {np.exp(max(med)):.0f}x, median)" in text
+    assert f"e^{min(med):.1f} to e^{max(med):.1f} times" in text
 
 
 def test_the_charge_is_exact_where_the_papers_assumptions_hold():
