@@ -584,7 +584,9 @@ def test_sigint_prints_one_line_and_exits_130(process_cluster, tmp_path):
         warm.submit(compile_now, pure=False).result()
     slow = TINY.replace("collisions = 3", "collisions = 40").replace(
         "chunk_size = 2", "chunk_size = 1")
-    slow += '\n[random]\nsamples = 200\n"ball.position" = {low = -0.4, high = 0.4}\n'
+    # large enough that it cannot finish between its first part file and the interrupt, even
+    # when the solver is fast and the host slow (200 samples once did, exit 0)
+    slow += '\n[random]\nsamples = 20000\n"ball.position" = {low = -0.4, high = 0.4}\n'
     path = write(tmp_path, slow)
     out = tmp_path / "o"
     code = "import sys; from bimanual.cli import main; main(sys.argv[1:])"

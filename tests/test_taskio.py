@@ -196,7 +196,10 @@ def test_jsonl_any_bytes_one_record_per_line(lines):
     non-blank line, in order, and never an exception."""
     data = b"\n".join(lines)
     table = parse_jsonl_bytes(data, "f.jsonl")
-    expected = [i + 1 for i, ln in enumerate(data.split(b"\n")) if ln.strip()]
+    # a UTF-8 byte-order mark opening the file is an encoding marker, not content: a first
+    # line holding only the mark is blank (hypothesis found b"\xef\xbb\xbf" alone)
+    body = data.removeprefix(b"\xef\xbb\xbf")
+    expected = [i + 1 for i, ln in enumerate(body.split(b"\n")) if ln.strip()]
     assert table.numbers.tolist() == expected
     for i, err in table.errors.items():
         assert err.message.startswith(f"f.jsonl:{expected[i]}: ") and "\n" not in err.message

@@ -845,13 +845,14 @@ def _workers_ignore_sigint() -> Iterator[None]:
     os.environ[env_key] = "error"
     try:
         old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        changed = True
     except ValueError:  # not the main thread: leave signals alone
-        old = None
+        old, changed = None, False
     try:
         yield
     finally:
-        if old is not None:
-            signal.signal(signal.SIGINT, old)
+        if changed:  # a handler installed outside Python reads back as None: use Python's
+            signal.signal(signal.SIGINT, signal.default_int_handler if old is None else old)
         if env_old is None:
             os.environ.pop(env_key, None)
         else:
