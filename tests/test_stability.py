@@ -308,3 +308,30 @@ def test_report_section_of_a_rally_that_fails_at_once_has_no_nan():
     row = next(ln for ln in lines if ln.startswith("| hopeless"))
     assert "nan" not in row.lower() and "inf" not in row.lower() and "diverges" in row
     json.dumps(rows, allow_nan=False)
+
+
+@pytest.mark.parametrize("reading", [{"idle_paddle": "hold"}, {"estimate": "signed"}])
+def test_implicit_jacobian_under_the_readings(reading):
+    """The readings change the map (a held paddle stops where it hit the ball, reading note
+    6; the signed estimate, note 3): the implicit Jacobian follows the simulator."""
+    cfg = replace(load_scenario("strong-coordination"), **reading)
+    path, surv, _ = st.orbit(cfg, st.initial_state(cfg), None, 4)
+    s = path[0, 4]
+    jac, info = st.return_jacobian(cfg, s, cfg.toward)
+    assert info[0]["free"] > 0
+    fd = st.jacobian_fd(cfg, s, cfg.toward, steps=2)
+    assert np.abs(jac - fd).max() <= 1e-5 * np.abs(fd).max()
+
+
+def test_constrained_reading_has_no_settled_set():
+    """Under the constrained estimate (q_hat >= 0 as a constraint) the plan is infeasible
+    where the next hit would be free, so the states of S end the rally: no settled set,
+    and the analysis is still a result (no LinAlgError on NaN)."""
+    cfg = replace(load_scenario("strong-coordination"), estimate="constrained")
+    info = st.settled_set(cfg)
+    assert info["dimension"] == 0 and info["eigenvalues"] == []
+    res = st.analyze(cfg, collisions=20, approach=0)
+    json.dumps(res.to_dict(), allow_nan=False)
+    # its Jacobian is the finite differences alone: nothing to compare, not an error of 0
+    assert math.isnan(res.jacobian_error) and res.to_dict()["jacobian_error"] is None
+    assert any("finite differences only" in n for n in res.notes)

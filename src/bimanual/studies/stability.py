@@ -341,7 +341,10 @@ def _execute(config, side, w: np.ndarray, s: np.ndarray) -> np.ndarray:
     after = collide(np.array([s[VY], 1.0, y_n, 0.0]), v_n)
     out = np.empty(6)
     out[Y], out[VY] = after[2], after[0]
-    out[_VEL[side]], out[_POS[side]] = coast(dmp, v_n, p_n, 1)
+    if getattr(config, "idle_paddle", "coast") == "hold":  # it stops where it hit the ball
+        out[_VEL[side]], out[_POS[side]] = 0.0, p_n
+    else:
+        out[_VEL[side]], out[_POS[side]] = coast(dmp, v_n, p_n, 1)
     out[_VEL[_other(side)]], out[_POS[_other(side)]] = idle[0][0], idle[1][0]
     return out
 
@@ -570,6 +573,15 @@ def settled_set(config: RallyConfig) -> dict:
         m = min(m, float(config.coordination_margin))
     s = np.zeros(6)
     jac, _ = return_jacobian(config, s, config.toward)
+    if not np.all(np.isfinite(jac)):
+        # the constrained reading of eq. (24) needs q_hat >= 0, i.e. |z_pL| >= ε_c: where
+        # the next hit would be free the plan is infeasible and the rally ends
+        return {"dimension": 0, "free": [], "zero": [], "bound": m,
+                "description": f"none: at the states where neither hand needs attention the "
+                               f"rally fails (estimate reading "
+                               f"'{getattr(config, 'estimate', 'clamped')}': the plan is "
+                               f"infeasible when the next hit is within {m:g} m)",
+                "eigenvalues": [], "jordan_block": ""}
     return {"dimension": 3, "free": ["ball_position", "left_position", "right_position"],
             "zero": ["ball_velocity", "left_velocity", "right_velocity"],
             "bound": m,
@@ -748,6 +760,10 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
     jac, plans = return_jacobian(config, s, side, options)
     jac_fd = jacobian_fd(config, s, side, 2, options=options)
     jerr = float(np.abs(jac - jac_fd).max() / max(1e-12, np.abs(jac).max()))
+    if any("method" in p for p in plans):  # the Jacobian is the finite differences: no check
+        jerr = math.nan
+        notes.append(f"the Jacobian is by finite differences only (the implicit form does not "
+                     f"model the estimate reading '{getattr(config, 'estimate', 'clamped')}')")
     dead = all(p["free"] == 0 for p in plans)
     tangent = _tangent(config, jac, dead)
     trans, inv = transverse_eigenvalues(jac, tangent)
