@@ -44,7 +44,7 @@ from ._codes import (
     RICCATI_THRESHOLD,
     TASK_COLUMNS,
 )
-from .solver import SolverOptions, solve_columns
+from .solver import SolverOptions, solve_columns, solve_one
 
 #: free attention weights above which a task uses the ``O(N)`` Riccati kernel of the method
 #: (the rule is :func:`bimanual.attention.method.kernel_kind`; this is its threshold)
@@ -59,6 +59,7 @@ __all__ = [
     "kernel_arrays",
     "solve_arrays",
     "solve_task_columns",
+    "solve_one_task",
     "decay_and_drift",
     "STATUS_CODES",
 ]
@@ -154,13 +155,10 @@ class TaskArrays:
                "ball_position", "ball_velocity", "max_attention")
 
     def __post_init__(self) -> None:
-        from .problems import MAX_HORIZON
+        from .problems import check_horizon
 
-        n = self.horizon
-        if (isinstance(n, bool) or not isinstance(n, (int, np.integer))
-                or not 2 <= n <= MAX_HORIZON):
-            raise TaskError("horizon", f"must be an integer in 2..{MAX_HORIZON}, got {n!r}")
-        object.__setattr__(self, "horizon", int(n))
+        n = check_horizon(self.horizon)
+        object.__setattr__(self, "horizon", n)
         k = self.attention_dims
         if k is not None:
             if (isinstance(k, bool) or not isinstance(k, (int, np.integer))
@@ -413,6 +411,22 @@ def _kernel_parts(tasks: TaskArrays, coords: CoordinationArrays | None,
 # ---------------------------------------------------------------- results
 
 
+def _message(code: Status, iterations: int, error: float, margin: float,
+             max_attention: float, horizon: int) -> str:
+    """The readable message of one result (:attr:`AttentionResult.message`)."""
+    if code is Status.INFEASIBLE:
+        err = abs(error)
+        if horizon == 2:
+            return ("Infeasible: with horizon 2 no input reaches x_p[N] (e_p^T B = 0), "
+                    f"and the ball misses by |E| = {err:.6g} > margin {margin:g}.")
+        return ("Infeasible: ball out of reach: with every attention entry within "
+                f"max_attention = {max_attention:g} the smallest reachable "
+                f"|E| is {err:.6g} > margin {margin:g}.")
+    if code is Status.OPTIMAL and iterations == 0:
+        return "Optimal: q = 0 is feasible (the paddle is already in the ball's way)."
+    return code.default_message
+
+
 @dataclass(frozen=True)
 class BatchResult:
     r"""Solutions of ``b`` attention problems as arrays (the fields of
@@ -475,17 +489,8 @@ class BatchResult:
                     "and no q_v[N] within max_attention = "
                     f"{float(self.max_attention[i]):g} gives it (the next hit would already be "
                     "easier than eps_c).")
-        if code is Status.INFEASIBLE:
-            err, eps = abs(float(self.error[i])), float(self.margin[i])
-            if self.horizon == 2:
-                return ("Infeasible: with horizon 2 no input reaches x_p[N] (e_p^T B = 0), "
-                        f"and the ball misses by |E| = {err:.6g} > margin {eps:g}.")
-            return ("Infeasible: ball out of reach: with every attention entry within "
-                    f"max_attention = {float(self.max_attention[i]):g} the smallest reachable "
-                    f"|E| is {err:.6g} > margin {eps:g}.")
-        if code is Status.OPTIMAL and int(self.iterations[i]) == 0:
-            return "Optimal: q = 0 is feasible (the paddle is already in the ball's way)."
-        return code.default_message
+        return _message(code, int(self.iterations[i]), float(self.error[i]),
+                        float(self.margin[i]), float(self.max_attention[i]), self.horizon)
 
     def result(self, i: int) -> AttentionResult:
         """Task ``i`` as an :class:`~bimanual.results.AttentionResult`."""
@@ -634,3 +639,43 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
         horizon=n, attention_dims=k, margin=cols[:, 2].copy(),
         max_attention=cols[:, 3].copy(), infeasible_estimate=flagged)
 
+
+
+def _finite_kkt(v: float) -> float:
+    """``np.nan_to_num(v, nan=0.0)`` for one float (as :func:`solve_task_columns`)."""
+    if v != v:
+        return 0.0
+    if v in (math.inf, -math.inf):
+        return math.copysign(np.finfo(float).max, v)
+    return v
+
+
+def solve_one_task(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
+                   options: SolverOptions | None = None,
+                   large_threshold: int | None = None) -> AttentionResult:
+    """:func:`solve_task_columns` for one task (``cols`` (1, 8) and ``opp`` None or (1, 6),
+    float64), straight to its :class:`~bimanual.results.AttentionResult`: the same call of
+    the method and the same arithmetic on its outputs, without the :class:`BatchResult`
+    (the single-solve path of :func:`bimanual.solve_tracking`)."""
+    limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
+    w, st, its, (lam, _f, _e, kkt, qhat), u, v, x_p = solve_one(n, k, cols, opp, options,
+                                                                 limit)
+    qp = np.zeros((1, n - 1))
+    qp[0, n - 1 - k:] = w[:k]
+    has = opp is not None
+    qv = float(w[-1]) if has else 0.0
+    if not has:
+        qhat = 0.0
+    cost = float(np.einsum("bi,bi->b", qp, qp)[0])
+    row = cols[0].tolist()
+    r, eps, umax, y1, vy = row[1], row[2], row[3], row[6], row[7]
+    err = (y1 + (n - 1) * vy) - float(x_p[-1])  # e_1^T xi_p[N] - x_p[N]
+    code = STATUS_CODES.get(st, Status.NOT_CONVERGED)
+    msg = (code.default_message if code is Status.OPTIMAL and its
+           else _message(code, its, err, eps, umax, n))
+    return AttentionResult._unchecked(
+        status=code, message=msg, attention=qp[0], velocity_attention=qv, cost=cost,
+        objective=cost + qv**2 + qhat**2, error=err, control=u,
+        control_cost=r * float(np.einsum("bi,bi->b", u[None], u[None])[0]),
+        paddle_position=x_p, paddle_velocity=v, estimated_next_attention=qhat,
+        iterations=its, kkt_residual=_finite_kkt(kkt), multiplier=lam, attention_dims=k)

@@ -60,6 +60,8 @@ from ._codes import (
     NOT_CONVERGED,
     OPPOSING_COLUMNS,
     OPTIMAL,
+    PHASE_ONE_PROGRESS,
+    PHASE_ONE_STALL,
     PHASE_ONE_STARTS,
     PHASE_ONE_TRIES,
     RICCATI,
@@ -1277,7 +1279,9 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
 def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
     """Phase I: projected gradient descent of ``σE`` (``σ = sign z_N``) over the box
     ``[0, U]`` from several starts (the box corner, half of it, all of ``U`` at ``t = N``,
-    the geometric profile, then seeded random points: :data:`PHASE_ONE_TRIES` in all). A
+    the geometric profile, then seeded random points: at most :data:`PHASE_ONE_TRIES` in
+    all, and no more once :data:`PHASE_ONE_STALL` random descents in a row found neither a
+    new start nor a ``|E|`` smaller by the fraction :data:`PHASE_ONE_PROGRESS`). A
     point with ``|E| < ε`` is a start; one
     with ``σE < -ε`` has a strictly feasible point on its segment to ``0`` (``E`` is
     continuous and ``E(0) = z_N``; bisection). Up to :data:`PHASE_ONE_STARTS` such points (from different descents) go
@@ -1296,9 +1300,12 @@ def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
         wbest[i] = 0.0
     found = 0
     seed = 12345
+    stalled = 0  # random descents in a row that found no start and no smaller |E|
     for start in range(PHASE_ONE_TRIES):
-        if found == starts.shape[0]:
+        if found == starts.shape[0] or stalled >= PHASE_ONE_STALL:
             break
+        found_before = found
+        e_before = e_best
         for i in range(m):
             if start == 0:
                 w[i] = ub[i]
@@ -1341,6 +1348,8 @@ def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
             err, _ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, gh, he)
             step = min(2.0 * step, 1.0)
         if not np.isfinite(err):
+            if start >= 4:
+                stalled += 1
             continue
         if abs(err) < e_best:
             e_best = abs(err)
@@ -1372,6 +1381,11 @@ def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
                 else:
                     hi = mid
                 mid = 0.5 * (lo + hi)
+        if start >= 4:  # the stagnation rule counts the seeded random descents only
+            if found > found_before or e_best < (1.0 - PHASE_ONE_PROGRESS) * e_before:
+                stalled = 0
+            else:
+                stalled += 1
     return e_best, found
 
 
@@ -1613,6 +1627,23 @@ _OUT_F = ("multiplier", "objective", "error", "kkt", "estimate")
 
 
 @_jit
+def _store(i, st, lam, its, f, err, kkt, wo, coord, has, out_w, out_i, out_f):
+    """Row ``i`` of the outputs of :func:`_solve_range` and :func:`_solve_attention_space`:
+    the weights ``wo``, (status, iterations) and (multiplier, objective, E, KKT residual,
+    ``q_hat`` of eq. (20) at ``wo``)."""
+    m = wo.shape[0]
+    for a in range(m):
+        out_w[i, a] = wo[a]
+    out_i[i, 0] = st
+    out_i[i, 1] = its
+    out_f[i, 0] = lam
+    out_f[i, 1] = f
+    out_f[i, 2] = err
+    out_f[i, 3] = kkt
+    out_f[i, 4] = _estimate(wo[m - 1], coord)[0] if has else 0.0
+
+
+@_jit
 def _assemble(n, k, has, tc, oc, rows, p, z, u, coord):
     """Attention-space data of one task from the closed forms of :mod:`bimanual.model.lq`:
     ``rows`` ``C`` (eq. 4), ``P = C C^T``, the zero-input errors ``z`` (eqs. 3, 9), the bounds
@@ -1692,8 +1723,6 @@ def _solve_range(lo, hi, n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, o
         _assemble(n, k, has, tc, opposing[i], rows, pt, zt, ut, ct)
         st, lam, its, f, err, kkt = _solve_reading(pt, zt, tc[1], tc[2], ut, k - 1, ct, has,
                                                    cfg, ws, wo, hist, hcount)
-        for a in range(m):
-            out_w[i, a] = wo[a]
         if kind == DENSE:
             _lq.attention_plan(rows, pt, zt, wo, tc[1], ws[_G], ws[_X1], out_u[i])
             _lq.rollout(tc[0], tc[4], tc[5], out_u[i], out_v[i], out_x[i])
@@ -1706,13 +1735,7 @@ def _solve_range(lo, hi, n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, o
             _lq.riccati_apply(pt[0, 0], pt[0, 1], n, k, has, g0[0], g0[1], g0[2], y, g0[3],
                               out_u[i], y)
             _lq.rollout_recursive(tc[0], tc[4], tc[5], out_u[i], out_v[i], out_x[i])
-        out_i[i, 0] = st
-        out_i[i, 1] = its
-        out_f[i, 0] = lam
-        out_f[i, 1] = f
-        out_f[i, 2] = err
-        out_f[i, 3] = kkt
-        out_f[i, 4] = _estimate(wo[m - 1], ct)[0] if has else 0.0  # eq. (20) at the plan
+        _store(i, st, lam, its, f, err, kkt, wo, ct, has, out_w, out_i, out_f)
 
 
 @_jit
@@ -1775,17 +1798,9 @@ def _solve_attention_space(p, z, r, eps, u, ie, coord, has, cfg, out_w, out_i, o
     wo = ws[_TWO]
     for i in range(z.shape[0]):
         st, lam, its, f, err, kkt = _solve_reading(p[i].copy(), z[i].copy(), r[i], eps[i],
-                                                u[i].copy(), ie, coord[i].copy(), has, cfg,
-                                                ws, wo, hist, hcount)
-        for a in range(m):
-            out_w[i, a] = wo[a]
-        out_i[i, 0] = st
-        out_i[i, 1] = its
-        out_f[i, 0] = lam
-        out_f[i, 1] = f
-        out_f[i, 2] = err
-        out_f[i, 3] = kkt
-        out_f[i, 4] = _estimate(wo[m - 1], coord[i])[0] if has else 0.0
+                                                   u[i].copy(), ie, coord[i].copy(), has, cfg,
+                                                   ws, wo, hist, hcount)
+        _store(i, st, lam, its, f, err, kkt, wo, coord[i], has, out_w, out_i, out_f)
 
 
 def solve_attention_space(p, z, r, eps, upper, i_err, coord, cfg, history=None) -> dict:

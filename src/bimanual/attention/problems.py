@@ -23,13 +23,14 @@ import numpy as np
 from .._errors import TaskError
 from .._gc import cyclic_gc_paused
 from ..model.dynamics import PaddleModel
-from ..results import AttentionResult, warn_unconverged
+from ..results import AttentionResult, Status, warn_unconverged
 from . import _codes
 from ._kernel import error_only
 from .batch import (
     CoordinationArrays,
     TaskArrays,
     solve_arrays,
+    solve_one_task,
     solve_task_columns,
 )
 from .solver import SolverOptions, python_twin
@@ -46,11 +47,32 @@ __all__ = [
     "solve_attention",
     "solve_many",
     "MAX_HORIZON",
+    "HORIZON_RULE",
+    "check_horizon",
+    "horizons_ok",
 ]
 
 #: Largest horizon ``N`` accepted anywhere (tasks, batches, scenarios, files): beyond it a
 #: single solve needs minutes and ``O(N^2)`` memory. Documented in docs/scenarios.md.
 MAX_HORIZON = 5000
+#: the rule of every horizon (tasks, batches, files), in the words of the error messages
+HORIZON_RULE = f"must be an integer in 2..{MAX_HORIZON}"
+
+
+def horizons_ok(values: np.ndarray) -> np.ndarray:
+    """Elementwise: the (integer) horizons within ``2..MAX_HORIZON``."""
+    return (values >= 2) & (values <= MAX_HORIZON)
+
+
+def check_horizon(n: object) -> int:
+    """``n`` as an ``int`` if it obeys :data:`HORIZON_RULE`, else the :class:`TaskError`
+    naming ``horizon`` (the one check of :class:`TrackingTask`, :class:`.batch.TaskArrays`
+    and, vectorised as :func:`horizons_ok`, of :mod:`bimanual.io.taskio`)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+        raise TaskError("horizon", f"{HORIZON_RULE}, got {n!r}")
+    if not horizons_ok(n):
+        raise TaskError("horizon", f"{HORIZON_RULE}, got {int(n)}")
+    return int(n)
 
 
 
@@ -114,11 +136,7 @@ class TrackingTask:
     max_attention: float | None = None
 
     def __post_init__(self) -> None:
-        n = self.horizon
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
-            raise TaskError("horizon", f"must be an integer in 2..{MAX_HORIZON}, got {n!r}")
-        if not 2 <= n <= MAX_HORIZON:
-            raise TaskError("horizon", f"must be an integer in 2..{MAX_HORIZON}, got {n}")
+        n = check_horizon(self.horizon)
         _finite("damping", self.damping, lo=0.0)
         _finite("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
         _finite("margin", self.margin, lo=0.0, lo_open=True)
@@ -402,8 +420,24 @@ def _solve_one(task: TrackingTask, c: Coordination | None, options: SolverOption
                       task.ball_velocity]], dtype=float)
     opp = None if c is None else np.array([[c.damping, c.control_penalty, c.position,
                                             c.margin, c.centering, c.estimate_code]])
-    return solve_task_columns(task.horizon, task.free_dims, cols, opp, options,
-                              large_threshold).results()[0]
+    if opp is not None and c.estimate_code == _codes.ESTIMATE_CONSTRAINED:
+        # the constrained reading has its own infeasible status and message: the batch path
+        return solve_task_columns(task.horizon, task.free_dims, cols, opp, options,
+                                  large_threshold).results()[0]
+    return solve_one_task(task.horizon, task.free_dims, cols, opp, options, large_threshold)
+
+
+def _solve_single(task: TrackingTask, c: Coordination | None,
+                  options: SolverOptions | None) -> AttentionResult:
+    """The single-task branch of :func:`solve_many` (the same result and warning) without
+    its list handling and garbage-collector pause; anything else goes through
+    :func:`solve_many` (which raises its TypeError)."""
+    if isinstance(task, TrackingTask) and (c is None or isinstance(c, Coordination)):
+        res = _solve_one(task, c, options, None)
+        if res.status is Status.NOT_CONVERGED:
+            warn_unconverged([res], "solve_many")
+        return res
+    return solve_many([task], None if c is None else [c], options)[0]
 
 
 def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> AttentionResult:
@@ -418,7 +452,7 @@ def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> 
         ``status`` is ``optimal`` (zero attention when the paddle is already in the ball's
         way) or ``infeasible`` (ball out of reach under ``max_attention``, or ``N = 2``).
     """
-    return solve_many([task], None, options)[0]
+    return _solve_single(task, None, options)
 
 
 def solve_attention(task: TrackingTask, coordination: Coordination | None = None,
@@ -431,4 +465,4 @@ def solve_attention(task: TrackingTask, coordination: Coordination | None = None
     with ``\hat q_{pL}`` from eq. (20) read as ``max(0, ...)`` (reading note 3, docs/reading-notes.md). Without
     ``coordination`` this is eq. (10).
     """
-    return solve_many([task], None if coordination is None else [coordination], options)[0]
+    return _solve_single(task, coordination, options)

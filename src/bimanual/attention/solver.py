@@ -33,8 +33,8 @@ import numpy as np
 
 from . import _codes
 
-__all__ = ["SolverOptions", "BatchSolution", "solve_batch", "solve_columns", "compiled_ready", "compile_now",
-           "on_compile", "PYTHON_BUDGET_S", "COMPILE_SECONDS"]
+__all__ = ["SolverOptions", "BatchSolution", "solve_batch", "solve_columns", "solve_one",
+           "compiled_ready", "compile_now", "on_compile", "PYTHON_BUDGET_S", "COMPILE_SECONDS"]
 
 _log = logging.getLogger("bimanual")
 
@@ -128,6 +128,9 @@ class BatchSolution:
     kkt: np.ndarray  # (b,) relative KKT residual (0 when trivially optimal or infeasible)
     objective: np.ndarray  # (b,)
     estimate: np.ndarray  # (b,) q_hat of eq. (20) at w (0 without coordination)
+
+
+_DEFAULT_OPTIONS = SolverOptions()
 
 
 @contextlib.contextmanager
@@ -243,15 +246,64 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     :func:`.method.solve_columns`), on one thread or in parallel, compiled or as Python.
     Tasks with more than ``riccati_above`` weights use the ``O(N)`` Riccati kernel
     (:func:`.method.kernel_kind`); with ``backend="auto"`` they always run compiled."""
-    opts = options or SolverOptions()
+    opts = options or _DEFAULT_OPTIONS
     b = int(np.shape(tasks)[0])
     backend = _backend(opts, b)
     m = int(k) + int(opposing is not None)
     if opts.backend == "auto" and m > int(riccati_above):
         backend = "compiled"  # a long horizon (Riccati kernel) as Python would take minutes
     threads = _threads() if backend == "compiled" and b >= _codes.PARALLEL_MIN_BATCH else 1
-    return _call(backend, "solve_columns", n, k, tasks, opposing, opts.settings(), threads,
+    return _call(backend, "solve_columns", n, k, tasks, opposing, _settings(opts), threads,
                  int(riccati_above))
+
+
+_SETTINGS: dict[tuple[float, int], np.ndarray] = {}
+
+
+def _settings(opts: SolverOptions) -> np.ndarray:
+    """``opts.settings()``, built once per (tolerance, max_iterations) (read, never
+    written, by the method)."""
+    key = (opts.tolerance, int(opts.max_iterations))
+    cfg = _SETTINGS.get(key)
+    if cfg is None:
+        cfg = _SETTINGS[key] = opts.settings()
+    return cfg
+
+
+_NO_OPPOSING = np.zeros((1, len(_codes.OPPOSING_COLUMNS)))
+
+
+def solve_one(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
+              options: SolverOptions | None = None,
+              riccati_above: int = _codes.RICCATI_THRESHOLD) -> tuple:
+    """One task: :func:`solve_columns` for ``tasks`` (1, 8) float64 (``opposing`` None or
+    (1, 6)) with the least Python around the compiled call (the single-solve path of
+    :func:`bimanual.solve_tracking`; the same driver, hence the same result).
+
+    Returns ``(w (m,), status, iterations, (multiplier, objective, E, kkt, q_hat), control,
+    paddle_velocity, paddle_position)`` (the arrays of length ``N - 1``).
+    """
+    opts = options or _DEFAULT_OPTIONS
+    m = k + (opposing is not None)
+    backend = _backend(opts, 1)
+    if opts.backend == "auto" and m > int(riccati_above):
+        backend = "compiled"  # as in solve_columns
+    if backend == "python":
+        out = solve_columns(n, k, tasks, opposing, opts, riccati_above)
+        return (out["w"][0], int(out["status"][0]), int(out["iterations"][0]),
+                tuple(float(out[nm][0]) for nm in ("multiplier", "objective", "error", "kkt",
+                                                   "estimate")),
+                out["control"][0], out["paddle_velocity"][0], out["paddle_position"][0])
+    has = opposing is not None
+    out_w = np.empty((1, m))
+    out_i = np.empty((1, 2), dtype=np.int64)
+    out_f = np.empty((1, 5))
+    out_u, out_v, out_x = np.empty((1, n - 1)), np.empty((1, n - 1)), np.empty((1, n - 1))
+    _call("compiled", "_solve_serial", n, k, has, tasks,
+          opposing if has else _NO_OPPOSING, _settings(opts), out_w, out_i, out_f, out_u,
+          out_v, out_x, riccati_above)
+    st, its = out_i[0].tolist()
+    return (out_w[0], st, its, tuple(out_f[0].tolist()), out_u[0], out_v[0], out_x[0])
 
 
 def solve_batch(p: np.ndarray, z: np.ndarray, r: np.ndarray, eps: np.ndarray,

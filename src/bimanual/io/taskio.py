@@ -36,7 +36,7 @@ import orjson
 
 from .._errors import BimanualError
 from .._safeio import short
-from ..attention.problems import MAX_HORIZON, TrackingTask
+from ..attention.problems import HORIZON_RULE, MAX_HORIZON, TrackingTask, horizons_ok
 
 __all__ = ["InputError", "TaskTable", "load_task", "load_tasks_jsonl", "parse_task",
            "parse_task_text", "parse_jsonl_bytes", "validate_records", "validate_columns",
@@ -129,7 +129,7 @@ _RANGES: dict[str, tuple[float | None, bool, str]] = {  # lower bound, open?, te
     "ball.velocity": (None, False, _NUMBER),
     "max_attention": (0.0, True, "must be null or a finite number > 0"),
 }
-_HORIZON = f"must be an integer in 2..{MAX_HORIZON}"
+_HORIZON = HORIZON_RULE
 _STATE_TEXT = "must be an object with fields position, velocity"
 
 
@@ -282,7 +282,7 @@ def validate_columns(cols: dict[str, _Column], n: int, source: str,
     h = cols["horizon"]
     rep.flag(h.state == _ABSENT, "horizon",
              lambda i: f"missing required field ({allowed_horizon.removeprefix('must be ')})")
-    rep.flag((h.state != _OK) | (h.values < 2) | (h.values > MAX_HORIZON), "horizon",
+    rep.flag((h.state != _OK) | ~horizons_ok(h.values), "horizon",
              lambda i: f"{allowed_horizon}, got {_show(h.raw(i))}")
     for name in COLUMNS[1:8]:
         if name == "paddle.position" and "paddle" in cols:
@@ -295,7 +295,7 @@ def validate_columns(cols: dict[str, _Column], n: int, source: str,
     hv = h.values
     if k is not None:
         def k_text(i: int) -> str:
-            n_i = int(hv[i]) if h.state[i] == _OK and 2 <= hv[i] <= MAX_HORIZON else None
+            n_i = int(hv[i]) if h.state[i] == _OK and horizons_ok(hv[i]) else None
             rng = f"1..{n_i - 1}" if n_i else "1..horizon-1"
             return f"must be null or an integer in {rng}, got {_show(k.raw(i))}"
 
