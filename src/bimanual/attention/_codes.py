@@ -1,5 +1,9 @@
 """Codes and layouts shared by the method (:mod:`.method`) and its callers, importable
-without numba."""
+without numba.
+
+The compiled method freezes these constants at compile time, and numba's on-disk cache
+checks only the time stamp of ``method.py``: after changing one here, touch ``method.py``
+(or clear its ``__pycache__``), or a cached build keeps the old value."""
 
 import numpy as np
 
