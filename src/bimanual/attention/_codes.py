@@ -18,9 +18,9 @@ PHASE_ONE_STARTS = 3
 #: descents phase I tries (4 fixed starts, the rest seeded random points in the box); the
 #: box can hold several local minima of sigma E, and phase I is rare (bounded tasks only)
 PHASE_ONE_TRIES = 40
-#: phase I stops once this many seeded random descents in a row found neither a new start
-#: nor an ``|E|`` smaller by :data:`PHASE_ONE_PROGRESS` (relative): the descents keep ending
-#: in the minima already seen (an unreachable ball: every one ends at the same ``|E|``)
+#: while it has found no start, phase I stops once this many seeded random descents in a
+#: row found no ``|E|`` smaller by :data:`PHASE_ONE_PROGRESS` (relative): the descents keep
+#: ending in the minima already seen (an unreachable ball: every one ends at the same ``|E|``)
 PHASE_ONE_STALL = 6
 PHASE_ONE_PROGRESS = 1e-6
 

@@ -1280,8 +1280,8 @@ def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
     """Phase I: projected gradient descent of ``σE`` (``σ = sign z_N``) over the box
     ``[0, U]`` from several starts (the box corner, half of it, all of ``U`` at ``t = N``,
     the geometric profile, then seeded random points: at most :data:`PHASE_ONE_TRIES` in
-    all, and no more once :data:`PHASE_ONE_STALL` random descents in a row found neither a
-    new start nor a ``|E|`` smaller by the fraction :data:`PHASE_ONE_PROGRESS`). A
+    all, and, while none has given a start, no more once :data:`PHASE_ONE_STALL` random
+    descents in a row found no ``|E|`` smaller by the fraction :data:`PHASE_ONE_PROGRESS`). A
     point with ``|E| < ε`` is a start; one
     with ``σE < -ε`` has a strictly feasible point on its segment to ``0`` (``E`` is
     continuous and ``E(0) = z_N``; bisection). Up to :data:`PHASE_ONE_STARTS` such points (from different descents) go
@@ -1302,7 +1302,10 @@ def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
     seed = 12345
     stalled = 0  # random descents in a row that found no start and no smaller |E|
     for start in range(PHASE_ONE_TRIES):
-        if found == starts.shape[0] or stalled >= PHASE_ONE_STALL:
+        # stagnation ends the search only while no start is found (an unreachable ball):
+        # once one is, the other starts are still sought (fewer starts can end in a worse
+        # local optimum: measured 8% on one of 4,040 bounded tasks)
+        if found == starts.shape[0] or (found == 0 and stalled >= PHASE_ONE_STALL):
             break
         found_before = found
         e_before = e_best
