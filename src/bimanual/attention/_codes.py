@@ -18,11 +18,6 @@ PHASE_ONE_STARTS = 3
 #: descents phase I tries (4 fixed starts, the rest seeded random points in the box); the
 #: box can hold several local minima of sigma E, and phase I is rare (bounded tasks only)
 PHASE_ONE_TRIES = 40
-#: while it has found no start, phase I stops once this many seeded random descents in a
-#: row found no ``|E|`` smaller by :data:`PHASE_ONE_PROGRESS` (relative): the descents keep
-#: ending in the minima already seen (an unreachable ball: every one ends at the same ``|E|``)
-PHASE_ONE_STALL = 6
-PHASE_ONE_PROGRESS = 1e-6
 
 #: kernel kinds (see :func:`.method.kernel_kind`): dense attention-space algebra (``O(m^3)``
 #: per iteration) or the Riccati/adjoint recursion of :mod:`bimanual.model.lq` (``O(N)`` per

@@ -60,8 +60,6 @@ from ._codes import (
     NOT_CONVERGED,
     OPPOSING_COLUMNS,
     OPTIMAL,
-    PHASE_ONE_PROGRESS,
-    PHASE_ONE_STALL,
     PHASE_ONE_STARTS,
     PHASE_ONE_TRIES,
     RICCATI,
@@ -1279,9 +1277,7 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
 def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
     """Phase I: projected gradient descent of ``σE`` (``σ = sign z_N``) over the box
     ``[0, U]`` from several starts (the box corner, half of it, all of ``U`` at ``t = N``,
-    the geometric profile, then seeded random points: at most :data:`PHASE_ONE_TRIES` in
-    all, and, while none has given a start, no more once :data:`PHASE_ONE_STALL` random
-    descents in a row found no ``|E|`` smaller by the fraction :data:`PHASE_ONE_PROGRESS`). A
+    the geometric profile, then seeded random points: :data:`PHASE_ONE_TRIES` in all). A
     point with ``|E| < ε`` is a start; one
     with ``σE < -ε`` has a strictly feasible point on its segment to ``0`` (``E`` is
     continuous and ``E(0) = z_N``; bisection). Up to :data:`PHASE_ONE_STARTS` such points (from different descents) go
@@ -1300,15 +1296,9 @@ def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
         wbest[i] = 0.0
     found = 0
     seed = 12345
-    stalled = 0  # random descents in a row that found no start and no smaller |E|
     for start in range(PHASE_ONE_TRIES):
-        # stagnation ends the search only while no start is found (an unreachable ball):
-        # once one is, the other starts are still sought (fewer starts can end in a worse
-        # local optimum: measured 8% on one of 4,040 bounded tasks)
-        if found == starts.shape[0] or (found == 0 and stalled >= PHASE_ONE_STALL):
+        if found == starts.shape[0]:
             break
-        found_before = found
-        e_before = e_best
         for i in range(m):
             if start == 0:
                 w[i] = ub[i]
@@ -1351,8 +1341,6 @@ def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
             err, _ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, gh, he)
             step = min(2.0 * step, 1.0)
         if not np.isfinite(err):
-            if start >= 4:
-                stalled += 1
             continue
         if abs(err) < e_best:
             e_best = abs(err)
@@ -1384,11 +1372,6 @@ def _phase_one(p, z, r, eps, u, ie, wbest, starts, ws):
                 else:
                     hi = mid
                 mid = 0.5 * (lo + hi)
-        if start >= 4:  # the stagnation rule counts the seeded random descents only
-            if found > found_before or e_best < (1.0 - PHASE_ONE_PROGRESS) * e_before:
-                stalled = 0
-            else:
-                stalled += 1
     return e_best, found
 
 
