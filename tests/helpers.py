@@ -11,6 +11,24 @@ from bimanual.attention.problems import estimate_next_attention
 from bimanual.results import Status
 
 
+def run_main(*argv: str) -> tuple[int, str, str]:
+    """``bimanual.cli.main(argv)`` in-process, as the console script runs it (usage errors go
+    through ``main``): (exit code, stdout, stderr)."""
+    import contextlib
+    import io
+
+    from bimanual import cli
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            cli.main(list(argv))
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+    return code, out.getvalue(), err.getvalue()
+
+
 def cli_runner() -> CliRunner:
     """A CliRunner that keeps stderr apart from stdout (the default from click 8.2 on)."""
     try:

@@ -8,8 +8,6 @@ stderr for 2, never a traceback, never ``NaN`` in JSON output, and finish within
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
 import os
@@ -19,10 +17,9 @@ from importlib import resources
 from pathlib import Path
 
 import pytest
+from helpers import run_main as _run_main
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from bimanual import cli
 
 EXAMPLE = json.loads((resources.files("bimanual") / "examples" / "task.json").read_text())
 #: seconds one CLI run may take: generous, as the first solve of a new kind of task (e.g.
@@ -34,15 +31,10 @@ FUZZ = settings(max_examples=25, deadline=None, derandomize=True, database=None,
 
 
 def run_main(*argv: str) -> tuple[int, str, str, float]:
-    out, err = io.StringIO(), io.StringIO()
+    """The shared in-process runner, timed (wall seconds)."""
     t0 = time.perf_counter()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            cli.main(list(argv))
-            code = 0
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else 1
-    return code, out.getvalue(), err.getvalue(), time.perf_counter() - t0
+    code, out, err = _run_main(*argv)
+    return code, out, err, time.perf_counter() - t0
 
 
 def check(argv: list[str], json_out: bool = False) -> int:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 from importlib import resources
@@ -11,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import cli_runner
+from helpers import cli_runner, run_main
 
 import bimanual
 from bimanual import cli
@@ -30,18 +28,6 @@ from bimanual.results import Status, cli_message
 
 runner = cli_runner()
 EXAMPLE = Path(str(resources.files("bimanual") / "examples" / "task.json"))
-
-
-def run_main(*argv: str) -> tuple[int, str, str]:
-    """``bimanual.cli.main(argv)`` in-process: (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            cli.main(list(argv))
-            code = 0
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else 1
-    return code, out.getvalue(), err.getvalue()
 
 
 def one_line(text: str) -> bool:

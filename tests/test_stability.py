@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from helpers import cli_runner
+from helpers import cli_runner, run_main
 
 from bimanual.cli import app
 from bimanual.rally import PaddleConfig, simulate_rally
@@ -219,23 +219,6 @@ def test_cli_text_and_figure(tmp_path):
     assert out.stat().st_size > 1000
 
 
-def _main(*argv: str) -> tuple[int, str, str]:
-    """``bimanual.cli.main(argv)`` in-process (usage errors go through ``main``)."""
-    import contextlib
-    import io
-
-    from bimanual import cli
-
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            cli.main(list(argv))
-            code = 0
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else 1
-    return code, out.getvalue(), err.getvalue()
-
-
 @pytest.mark.parametrize(("args", "fragment"), [
     (["stability", "no-such-scenario"], "no-such-scenario"),
     (["stability", "weak-coordination", "--collisions", "2"], "--collisions"),
@@ -246,7 +229,7 @@ def _main(*argv: str) -> tuple[int, str, str]:
     (["stability", "weak-coordination", "--figure", "/proc/bimanual-x.png"], "--figure"),
 ])
 def test_cli_bad_input(args, fragment):
-    code, out, err = _main(*args)
+    code, out, err = run_main(*args)
     assert code == 2
     assert err.count("\n") == 1 and err.endswith("\n")
     assert fragment in err and "Traceback" not in err
@@ -260,7 +243,7 @@ def test_cli_refuses_a_plan_too_large_to_differentiate(tmp_path):
     lines = [ln for ln in text.splitlines() if not ln.startswith("attention_dims")]
     toml = tmp_path / "long.toml"
     toml.write_text("\n".join(ln.replace("horizon = 10", "horizon = 2000") for ln in lines))
-    code, out, err = _main("stability", str(toml))
+    code, out, err = run_main("stability", str(toml))
     assert code == 2 and out == "" and err.count("\n") == 1
     assert "attention_dims" in err and str(st.MAX_IMPLICIT_DIMS) in err
     with pytest.raises(ValueError, match="attention_dims"):
