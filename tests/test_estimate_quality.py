@@ -110,3 +110,39 @@ def test_the_charge_is_exact_where_the_papers_assumptions_hold():
     assert s.estimate[0] == pytest.approx(s.one_dimensional[0], rel=1e-9)
     tight = estimate_samples([replace(cfg, coordination_margin=base.margin / 3)], collisions=1)
     assert tight.estimate[0] > 2 * tight.one_dimensional[0]
+
+
+def test_exact_comparison_rows_and_claims_come_from_the_rallies():
+    """The exact-against-readings study: each row's totals are those of the rally simulated
+    directly under that reading; a claim listed as changed really has different verdicts;
+    the random-start ratios are finite and the section renders them."""
+    from dataclasses import replace
+
+    from bimanual.scenarios import shipped_scenarios
+    from bimanual.studies.claims import rally_claims
+    from bimanual.studies.estimate_quality import exact_comparison, exact_section
+
+    configs = shipped_scenarios()
+    cmp = exact_comparison(configs, count=2, collisions=12, estimates=("clamped", "exact"))
+    by = {(r["scenario"], r["estimate"]): r for r in cmp.rows}
+    weak = load_scenario("weak-coordination")
+    direct = simulate_rally(replace(weak, estimate="exact", collisions=12)).totals(12)
+    assert by[("weak-coordination", "exact")]["attention"] == pytest.approx(
+        direct["attention"], rel=1e-9)
+    assert by[("weak-coordination", "exact")]["left"] + by[("weak-coordination", "exact")][
+        "right"] == pytest.approx(direct["attention"], rel=1e-12)
+    assert ("strong, ε_c = ε", "exact") in by
+    lines = "\n".join(exact_section(cmp))
+    named = {c.name: simulate_rally(replace(c, estimate="exact", collisions=12))
+             for c in configs}
+    verdicts = {c.key: c.verdict for c in rally_claims(named, 12)}
+    for key, v in verdicts.items():
+        assert next(c for c in cmp.claims["exact"] if c.key == key).verdict == v
+        base = next(c for c in cmp.claims["clamped"] if c.key == key).verdict
+        assert (f"`{key}` ({base} under clamped, {v} under exact)" in lines) == (base != v)
+    assert len(cmp.random) == 6
+    for r in cmp.random:
+        assert r["paired"] <= 2 and 0.0 <= r["survival_exact"] <= 1.0
+        if r["paired"]:
+            assert math.isfinite(r["log_ratio_attention_median"])
+            assert f"| {r['scenario']} |" in lines

@@ -33,9 +33,21 @@ COORD_SIZE = 6
 #: also penalises a miss distance below ``ε_c``) or ``q_hat = raw >= 0`` as a constraint of
 #: the plan (constrained, eq. 24 literally)
 ESTIMATE_CLAMPED, ESTIMATE_SIGNED, ESTIMATE_CONSTRAINED = 0.0, 1.0, 2.0
+#: ``estimate`` code of exact coordination (issue 13): the plan is charged the opposing
+#: paddle's optimal tracking attention ``J*_L`` itself, a tabulated curve in ``μ`` of eq. (22)
+#: carried by the coordination vector (layout: :data:`EXACT_TABLE`)
+ESTIMATE_EXACT = 3.0
 #: the readings of the estimate by name (scenario key ``reading.estimate``)
 ESTIMATE_CODES = {"clamped": ESTIMATE_CLAMPED, "signed": ESTIMATE_SIGNED,
-                  "constrained": ESTIMATE_CONSTRAINED}
+                  "constrained": ESTIMATE_CONSTRAINED, "exact": ESTIMATE_EXACT}
+#: first entry of the exact reading's table in the coordination vector (after the six
+#: entries and the offset of :func:`.method._offset`); the table is ``[K, μ_0..μ_{K-1},
+#: J_0..J_{K-1}, J'_0..J'_{K-1}]`` (knots in ``μ``, values of ``J*_L`` and ``dJ*_L/dμ``). In
+#: the opposing columns the same table follows the six columns directly.
+EXACT_TABLE = COORD_SIZE + 1
+#: knots of the exact reading's curve per task (including the dead-band edges of the next
+#: flight when they fall inside ``[0, μ_max]``)
+EXACT_KNOTS = 33
 #: status the method returns for a constrained task whose constraint ``\hat q >= 0`` admits
 #: no ``q_v[N]`` in the box (reported as infeasible, with its own message)
 INFEASIBLE_ESTIMATE = 3

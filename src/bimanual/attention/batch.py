@@ -35,15 +35,18 @@ import numpy as np
 from .._errors import DimensionError, TaskError
 from ..model.dynamics import decay_and_drift
 from ..results import AttentionResult, Status
+from . import exact as _exact
 from ._codes import (
     COORD_SIZE,
     ESTIMATE_CLAMPED,
     ESTIMATE_CODES,
     ESTIMATE_CONSTRAINED,
+    ESTIMATE_EXACT,
     INFEASIBLE_ESTIMATE,
     RICCATI_THRESHOLD,
     TASK_COLUMNS,
 )
+from .exact import EXACT_WIDTH
 from .solver import SolverOptions, solve_columns, solve_one
 
 #: free attention weights above which a task uses the ``O(N)`` Riccati kernel of the method
@@ -60,6 +63,7 @@ __all__ = [
     "solve_arrays",
     "solve_task_columns",
     "solve_one_task",
+    "exact_opposing",
     "decay_and_drift",
     "STATUS_CODES",
 ]
@@ -614,6 +618,9 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
     if constrained and k + 1 > limit:
         raise TaskError("reading.estimate", f"'constrained' needs the dense kernel: at most "
                         f"{limit} free attention weights, got {k + 1} (set attention_dims)")
+    if opp is not None and opp.shape[1] == COORD_SIZE and bool(
+            np.any(opp[:, 5] == ESTIMATE_EXACT)):
+        opp = exact_opposing(n, k, cols, opp, options, limit)
     sol = solve_columns(n, k, cols, opp, options, limit)
     status = sol["status"].astype(int)
     flagged = None
@@ -641,6 +648,40 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
 
 
 
+def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,
+                   options: SolverOptions | None = None,
+                   large_threshold: int | None = None) -> np.ndarray:
+    r"""The opposing columns ``(b, 6)`` extended by the exact reading's table of ``J*_L``
+    (:mod:`.exact`) for the rows whose ``estimate`` is ``"exact"`` (the others get an empty
+    table): one batched solve of the next flights' tracking problems (eq. 10) at every knot,
+    their values and envelope slopes. Returns ``(b, EXACT_WIDTH)``."""
+    b = cols.shape[0]
+    out = np.zeros((b, EXACT_WIDTH))
+    out[:, :COORD_SIZE] = opp
+    rows = np.flatnonzero(opp[:, 5] == ESTIMATE_EXACT)
+    if not rows.size:
+        return out
+    c, o = cols[rows], opp[rows]
+    ft = _exact.flight_terms(n, c, o)
+    mu = _exact.knots(ft["mu_max"], _exact.dead_band(n, o, ft))
+    nxt = _exact.next_flight_columns(n, c, o, mu, ft)
+    res = solve_task_columns(n, k, nxt, None, options, large_threshold)
+    tasks = TaskArrays(horizon=n, damping=nxt[:, 0], control_penalty=nxt[:, 1],
+                       margin=nxt[:, 2], max_attention=nxt[:, 3], paddle_velocity=nxt[:, 4],
+                       paddle_position=nxt[:, 5], ball_position=nxt[:, 6],
+                       ball_velocity=nxt[:, 7], attention_dims=k)
+    p = kernel_arrays(tasks)[1]
+    w = res.attention[:, n - 1 - k:]
+    slope = _exact.envelope_slopes(p, w, nxt[:, 1], res.multiplier, res.error,
+                                   np.arange(n - k + 1, n + 1))
+    infeasible = res.status == Status.INFEASIBLE.code
+    value = np.where(infeasible, np.minimum(k * np.square(nxt[:, 3]), 1e300), res.cost)
+    slope = np.where(infeasible | ~np.isfinite(slope), 0.0, slope)
+    out[rows, COORD_SIZE:] = _exact.table_rows(mu, value.reshape(mu.shape),
+                                               slope.reshape(mu.shape), ft)
+    return out
+
+
 def _finite_kkt(v: float) -> float:
     """``np.nan_to_num(v, nan=0.0)`` for one float (as :func:`solve_task_columns`)."""
     if v != v:
@@ -658,6 +699,8 @@ def solve_one_task(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
     the method and the same arithmetic on its outputs, without the :class:`BatchResult`
     (the single-solve path of :func:`bimanual.solve_tracking`)."""
     limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
+    if opp is not None and opp.shape[1] == COORD_SIZE and opp[0, 5] == ESTIMATE_EXACT:
+        opp = exact_opposing(n, k, cols, opp, options, limit)
     w, st, its, (lam, _f, _e, kkt, qhat), u, v, x_p = solve_one(n, k, cols, opp, options,
                                                                  limit)
     qp = np.zeros((1, n - 1))

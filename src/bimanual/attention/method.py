@@ -54,7 +54,9 @@ from ._codes import (
     COORD_SIZE,
     DENSE,
     ESTIMATE_CONSTRAINED,
+    ESTIMATE_EXACT,
     ESTIMATE_SIGNED,
+    EXACT_TABLE,
     INFEASIBLE,
     INFEASIBLE_ESTIMATE,
     NOT_CONVERGED,
@@ -607,6 +609,62 @@ def _estimate(qv, coord):
 
 
 @_jit
+def _curve(mu, coord):
+    r"""The exact reading's ``J*_L(μ)`` and its first two derivatives in ``μ``: the C¹ cubic
+    Hermite curve through the table of ``coord`` (:data:`EXACT_TABLE`: knots ``μ_j``, values
+    ``J_j`` and slopes ``J'_j``, the slopes from the envelope theorem,
+    :func:`bimanual.attention.exact.table_rows`). Beyond the last knot the last piece is
+    extended; the value is floored at 0 (``J*_L >= 0``; the dead band's edges are knots, so
+    no piece next to a zero stretch overshoots it by more than the interpolation error)."""
+    t0 = EXACT_TABLE
+    kn = int(coord[t0])
+    if kn < 2:
+        return 0.0, 0.0, 0.0
+    j = 0
+    while j < kn - 2 and mu > coord[t0 + 2 + j]:
+        j += 1
+    m0, m1 = coord[t0 + 1 + j], coord[t0 + 2 + j]
+    hh = m1 - m0
+    c0, c1 = coord[t0 + 1 + kn + j], coord[t0 + 2 + kn + j]
+    s0, s1 = hh * coord[t0 + 1 + 2 * kn + j], hh * coord[t0 + 2 + 2 * kn + j]
+    t = (mu - m0) / hh
+    t2 = t * t
+    t3 = t2 * t
+    val = (2 * t3 - 3 * t2 + 1) * c0 + (t3 - 2 * t2 + t) * s0 + (3 * t2 - 2 * t3) * c1 \
+        + (t3 - t2) * s1
+    if val <= 0.0:
+        return 0.0, 0.0, 0.0
+    d1 = ((6 * t2 - 6 * t) * (c0 - c1) + (3 * t2 - 4 * t + 1) * s0 + (3 * t2 - 2 * t) * s1) / hh
+    d2 = ((12 * t - 6) * (c0 - c1) + (6 * t - 4) * s0 + (6 * t - 2) * s1) / (hh * hh)
+    return val, d1, d2
+
+
+@_jit
+def _charge(qv, coord):
+    r"""The coordination term of eq. (24) in ``q_v = q_vR[N]`` and its first two derivatives:
+    ``\hat q_{pL}^2`` of :func:`_estimate` under the paper's readings, ``J*_L(μ(q_v))`` of
+    :func:`_curve` under the exact one (:data:`ESTIMATE_EXACT`, ``μ`` of eq. 19)."""
+    if coord[5] == ESTIMATE_EXACT:
+        gr = coord[1]
+        mu = qv / (gr + qv)  # eq. (19)
+        dmu = gr / (gr + qv) ** 2
+        d2mu = -2.0 * gr / (gr + qv) ** 3
+        c, d1, d2 = _curve(mu, coord)
+        return c, d1 * dmu, d2 * dmu * dmu + d1 * d2mu
+    qhat, d1, d2 = _estimate(qv, coord)
+    return qhat * qhat, 2.0 * qhat * d1, 2.0 * d1 * d1 + 2.0 * qhat * d2
+
+
+@_jit
+def _reported(qv, coord):
+    """The ``estimate`` output at ``q_v``: ``\\hat q`` of eq. (20), or under the exact reading
+    ``sqrt(J*_L)`` (so that its square is the charge, as for the other readings)."""
+    if coord[5] == ESTIMATE_EXACT:
+        return math.sqrt(_charge(qv, coord)[0])
+    return _estimate(qv, coord)[0]
+
+
+@_jit
 def _objective(w, coord, has, g, h):
     """``f(w) = Σ w_i^2 (+ \\hat q_{pL}(w_v)^2)``; ``∇f`` into ``g``, ``diag ∇²f`` into ``h``.
 
@@ -624,10 +682,10 @@ def _objective(w, coord, has, g, h):
         if off != 0.0:
             f += off * (qv + w[m - 1])  # (w + q_0)^2 - w^2
             g[m - 1] = 2.0 * qv
-        qhat, d1, d2 = _estimate(qv, coord)
-        f += qhat * qhat
-        g[m - 1] += 2.0 * qhat * d1
-        h[m - 1] += 2.0 * d1 * d1 + 2.0 * qhat * d2
+        c, d1, d2 = _charge(qv, coord)
+        f += c
+        g[m - 1] += d1
+        h[m - 1] += d2
     return f
 
 
@@ -1413,7 +1471,7 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
     m = z.shape[0]
     # q = 0 is optimal when it is feasible (|z_N| <= ε) and costs nothing: always for eq. (10);
     # for eq. (24) when the opposing paddle's estimate (20) is also 0 at q_v[N] = 0 (f >= 0)
-    if abs(z[ie]) <= eps and (not has or _estimate(0.0, coord)[0] == 0.0):
+    if abs(z[ie]) <= eps and (not has or _charge(0.0, coord)[0] == 0.0):
         for i in range(m):
             wout[i] = 0.0
         return OPTIMAL, 0.0, 0, 0.0, z[ie], 0.0
@@ -1626,7 +1684,7 @@ def _store(i, st, lam, its, f, err, kkt, wo, coord, has, out_w, out_i, out_f):
     out_f[i, 1] = f
     out_f[i, 2] = err
     out_f[i, 3] = kkt
-    out_f[i, 4] = _estimate(wo[m - 1], coord)[0] if has else 0.0
+    out_f[i, 4] = _reported(wo[m - 1], coord) if has else 0.0
 
 
 @_jit
@@ -1679,6 +1737,10 @@ def _assemble(n, k, has, tc, oc, rows, p, z, u, coord):
         coord[3] = cc * cx - y_n - n * vy - n * v_o
         coord[4] = cm
         coord[5] = oc[5]
+        if coord.shape[0] > COORD_SIZE:  # the offset, then the exact reading's table
+            coord[COORD_SIZE] = 0.0
+            for a in range(oc.shape[0] - COORD_SIZE):
+                coord[EXACT_TABLE + a] = oc[COORD_SIZE + a]
     else:
         for a in range(COORD_SIZE):
             coord[a] = 0.0
@@ -1701,6 +1763,8 @@ def _solve_range(lo, hi, n, k, has, tasks, opposing, cfg, out_w, out_i, out_f, o
     kind = kernel_kind(m, riccati_above)
     ws = _workspace(m, n, kind)
     pt, zt, ut, ct, wo = ws[_TP], ws[_TZ], ws[_TU], ws[_TC], ws[_TWO]
+    if opposing.shape[1] > COORD_SIZE:  # room for the offset and the exact reading's table
+        ct = np.zeros(opposing.shape[1] + 1)
     rows = np.empty((m, n - 1)) if kind == DENSE else np.empty((1, 1))
     hist = np.zeros((0, m))
     hcount = np.zeros(1, dtype=np.int64)

@@ -57,7 +57,8 @@ from ..attention.problems import Coordination, TrackingTask, coordination_terms
 from ..model.dynamics import PaddleModel
 
 __all__ = ["ReferenceData", "reference_data", "ipopt_solve", "slsqp_solve", "reference_solve",
-           "ipopt_1d_solve", "slsqp_1d_solve", "ipopt_reading_solve", "FEAS_TOL",
+           "ipopt_1d_solve", "slsqp_1d_solve", "ipopt_reading_solve", "next_flight_task",
+           "nested_exact_solve", "FEAS_TOL",
            "ONE_D_SPREAD"]
 
 FEAS_TOL = 1e-7  # relative slack on |E| <= margin for a reference verdict "feasible"
@@ -656,3 +657,112 @@ def slsqp_1d_solve(task: TrackingTask, coordination: Coordination | None = None,
     out["runs"] = len(points)
     out["solver"] = "slsqp-1d"
     return out
+
+
+# ------------------------------------------------------------------ exact coordination, nested
+
+
+def next_flight_task(task: TrackingTask, coordination: Coordination,
+                     velocity: float) -> TrackingTask:
+    r"""The opposing paddle's tracking task (eq. 10) after a hit with paddle velocity
+    ``velocity`` (m/step), as the exact reading charges it: the ball by eqs. (7)-(8) from its
+    state at ``t = N``, the opposing paddle at rest at ``x_pL[N]``, margin ``ε_c``, the plan's
+    horizon, truncation and bound. Written from the task fields, not from the library's
+    table code."""
+    n = int(task.horizon)
+    y_n = float(task.ball_position) + (n - 1) * float(task.ball_velocity)
+    vel = float(task.ball_velocity) + float(velocity)
+    return TrackingTask(horizon=n, damping=float(coordination.damping),
+                        control_penalty=float(coordination.control_penalty),
+                        margin=float(coordination.margin),
+                        paddle_position=float(coordination.position), paddle_velocity=0.0,
+                        ball_position=y_n + vel, ball_velocity=vel,
+                        attention_dims=task.attention_dims, max_attention=task.max_attention)
+
+
+def nested_exact_solve(task: TrackingTask, coordination: Coordination, *,
+                       grid: int = 80, inner_starts: int = 3) -> dict[str, Any]:
+    r"""Brute-force reference of eq. (24) under the exact reading: a nested solve.
+
+    Outer: ``q_v = q_{vR}[N]`` over ``0`` and a geometric grid of ``grid`` values from
+    ``1e-4 γ_R`` to ``min(U, 1e4 γ_R)``, then a bounded scalar search (Brent) between the
+    best point's neighbours. For each ``q_v``: the plan's ``\min_{q_p} q_p^⊤ q_p`` s.t.
+    ``|E(q_p, q_v)| <= ε`` by multi-start SLSQP with ``q_v`` fixed (the LQ by this module's
+    normal equations), plus ``q_v^2``, plus ``J^*_L`` of :func:`next_flight_task` at
+    ``v = μ v_d + (1-μ) v_o`` (eq. 19) solved by :func:`slsqp_solve` itself. Slow (seconds
+    per task): for tests. Returns ``objective``, ``velocity_attention``, ``cost`` and
+    ``next_attention`` (``J^*_L``) at the best point, and ``status``."""
+    from scipy.optimize import minimize_scalar
+
+    data = ReferenceData(task, coordination)
+    if data.coord is None:
+        raise ValueError("nested_exact_solve needs a coordination")
+    k = data.free_dims
+    gr = data.coord["gamma_right"]
+    n = data.horizon
+    model = PaddleModel(float(task.damping), n)
+    a_bar, _ = model.lifted()
+    x1 = np.array([task.paddle_velocity, task.paddle_position], dtype=float)
+    v_o = float((a_bar @ x1).reshape(n - 1, 2)[-1, 0])  # e_v^T A^{N-1} x[1], eq. (19)
+    v_d = float(data.z[-1]) + v_o  # the velocity row's target, eq. (18)
+    sc = data.scale
+    ub = data.upper
+    prev: dict[str, np.ndarray] = {}
+
+    def inner(qv: float) -> tuple[float, np.ndarray | None]:
+        starts = [w[:k] for w in data.starts(0, 0)[:inner_starts]]
+        if "w" in prev:
+            starts.insert(0, prev["w"])
+        best: tuple[float, np.ndarray | None] = (math.inf, None)
+
+        def e_and_grad(x: np.ndarray) -> tuple[float, np.ndarray]:
+            w = np.concatenate([sc * np.maximum(x, 0.0), [qv]])
+            _, e, kk = data.residuals(w)
+            return float(e[data.i_err]), (-e * kk)[:k] * sc
+
+        cons = [{"type": "ineq", "fun": lambda x: data.eps - e_and_grad(x)[0],
+                 "jac": lambda x: -e_and_grad(x)[1]},
+                {"type": "ineq", "fun": lambda x: data.eps + e_and_grad(x)[0],
+                 "jac": lambda x: e_and_grad(x)[1]}]
+        bounds = [(0.0, ub / sc if math.isfinite(ub) else None)] * k
+        for w0 in starts:
+            try:
+                res = minimize(lambda x: (float(x @ x), 2.0 * x), np.asarray(w0) / sc,
+                               jac=True, method="SLSQP", bounds=bounds, constraints=cons,
+                               options={"ftol": 1e-14, "maxiter": 500})
+            except (ValueError, np.linalg.LinAlgError):
+                continue
+            w = np.clip(np.asarray(res.x, dtype=float), 0.0, None) * sc
+            if abs(data.error(np.concatenate([w, [qv]]))) <= data.eps * (1 + FEAS_TOL):
+                f = float(w @ w)
+                if f < best[0]:
+                    best = (f, w)
+        if best[1] is not None:
+            prev["w"] = best[1]
+        return best
+
+    def next_cost(qv: float) -> float:
+        mu = qv / (gr + qv)
+        res = slsqp_solve(next_flight_task(task, coordination, mu * v_d + (1 - mu) * v_o))
+        return res["cost"] if res["status"] == "optimal" else math.inf
+
+    def total(qv: float) -> float:
+        f, _w = inner(qv)
+        return f + qv * qv + next_cost(qv)
+
+    top = min(ub, 1e4 * gr) if math.isfinite(ub) else 1e4 * gr
+    qs = np.concatenate([[0.0], np.geomspace(1e-4 * gr, top, grid)])
+    vals = np.array([total(float(q)) for q in qs])
+    if not np.isfinite(vals).any():
+        return {"status": "infeasible", "solver": "nested-slsqp"}
+    i = int(np.argmin(vals))
+    lo, hi = qs[max(i - 1, 0)], qs[min(i + 1, qs.size - 1)]
+    best_q, best_f = float(qs[i]), float(vals[i])
+    if hi > lo:
+        r = minimize_scalar(total, bounds=(lo, hi), method="bounded",
+                            options={"xatol": 1e-10 * max(hi, 1.0)})
+        if r.fun < best_f:
+            best_q, best_f = float(r.x), float(r.fun)
+    cost, _w = inner(best_q)
+    return {"status": "optimal", "objective": best_f, "velocity_attention": best_q,
+            "cost": cost, "next_attention": next_cost(best_q), "solver": "nested-slsqp"}

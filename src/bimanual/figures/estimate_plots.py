@@ -1,8 +1,9 @@
 r"""Figure for the quality of the paper's estimate (20) (:mod:`bimanual.studies.estimate_quality`).
 
 Presentation only: :func:`plot_estimate_quality` takes
-:class:`~bimanual.studies.estimate_quality.EstimateSamples` the caller computed and returns a
-:class:`matplotlib.figure.Figure`.
+:class:`~bimanual.studies.estimate_quality.EstimateSamples` the caller computed,
+:func:`plot_exact_totals` an :class:`~bimanual.studies.estimate_quality.ExactComparison`;
+each returns a :class:`matplotlib.figure.Figure`.
 """
 
 from __future__ import annotations
@@ -10,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..studies.estimate_quality import EstimateSamples
+from ..studies.estimate_quality import EstimateSamples, ExactComparison
 
-__all__ = ["plot_estimate_quality"]
+__all__ = ["plot_estimate_quality", "plot_exact_totals"]
 
 _COLOURS = {"weak-coordination": "#1f77b4", "strong-coordination": "#d62728",
             "low-asymmetry": "#2ca02c", "high-asymmetry": "#9467bd",
@@ -61,6 +62,46 @@ def plot_estimate_quality(along: EstimateSamples, scenario: str, spread: Estimat
     ax2.set_ylabel("$\\hat q^2$ charged by the plan")
     ax2.set_title(f"random starts ({len(s):,} hits; free hits on the floor lines)")
     ax2.legend(fontsize=7, markerscale=3, loc="lower right")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+_READING_COLOURS = {"clamped": "#4c72b0", "signed": "#dd8452", "constrained": "#55a868",
+                    "exact": "#c44e52"}
+
+
+def plot_exact_totals(cmp: ExactComparison, *, title: str | None = None) -> Figure:
+    """Two panels of grouped bars, one group per shipped scenario and one bar per reading of
+    the estimate: attention (left) and control (right) summed over the first ``cmp.first``
+    collisions, both hands (Table II's quantities), log scale. A rally that ended early is
+    hatched."""
+    names = list(dict.fromkeys(r["scenario"] for r in cmp.rows))
+    ests = list(dict.fromkeys(r["estimate"] for r in cmp.rows))
+    by = {(r["scenario"], r["estimate"]): r for r in cmp.rows}
+    fig = Figure(figsize=(12, 4.6))
+    axes = fig.subplots(1, 2)
+    width = 0.8 / max(len(ests), 1)
+    x = np.arange(len(names))
+    for ax, key in zip(axes, ("attention", "control"), strict=True):
+        for j, e in enumerate(ests):
+            vals = np.array([max(by[(n, e)][key], 1e-6) for n in names])
+            early = [by[(n, e)]["ended"] != "completed" for n in names]
+            bars = ax.bar(x + (j - (len(ests) - 1) / 2) * width, vals, width,
+                          color=_READING_COLOURS.get(e), label=e)
+            for b, h in zip(bars, early, strict=True):
+                if h:
+                    b.set_hatch("//")
+        ax.set_yscale("log")
+        ax.set_xticks(x)
+        ax.set_xticklabels([n.replace("-coordination", "").replace("-", "\n", 1)
+                            for n in names], fontsize=8)
+        ax.set_ylabel(f"{key} cost, collisions 1-{cmp.first}, both hands")
+        ax.set_title(f"{key}: the readings of the estimate and the exact charge")
+        ax.grid(axis="y", which="major", color="0.9")
+        ax.set_axisbelow(True)
+    axes[0].legend(fontsize=8, title="estimate", title_fontsize=8)
     if title:
         fig.suptitle(title)
     fig.tight_layout()

@@ -55,7 +55,7 @@ __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "sim
 
 SIDES = ("left", "right")
 #: the readings of ``\hat q_{pL}`` in eq. (24) (``reading.estimate``, reading note 3)
-ESTIMATES = ("clamped", "constrained", "signed")
+ESTIMATES = ("clamped", "constrained", "signed", "exact")
 #: what the paddle without the ball does (``reading.idle_paddle``, reading note 6)
 IDLE_PADDLES = ("coast", "hold")
 #: how a rally can end (``RallyResult.ended``)

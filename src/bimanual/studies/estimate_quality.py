@@ -8,7 +8,7 @@ simplifications:
    replaced by its last entry ``q_{pL}[2N]^2`` (the paper's §IV-B: "a reasonable
    approximation, since ... ``q_p[N]`` [is] significantly larger");
 2. **the velocity map**: the collision velocity is ``x_{vR}[N] = μ v_d + (1-μ) v_o``
-   (eq. 22), the one-dimensional compression of the lower layer, which ignores what the
+   (eq. 19), the one-dimensional compression of the lower layer, which ignores what the
    position weights ``q_p`` do to the paddle's velocity;
 3. **a still opposing paddle**: ``x_{pL}[2N] = x_{pL}[N]`` (it "does not move"), while in the
    simulation it coasts (reading note 6) from its state at the hit;
@@ -220,7 +220,7 @@ def report_section(configs: Sequence[RallyConfig], count: int = 1000, seed: int 
         "with attention on `q_p[N]` only (`J1`, the problem eq. (20) is the closed form of) "
         "and with the scenario's truncation (`J*`, its true tracking optimum). The plan "
         "charged itself `q̂²`. `ln(charge / J*)` = 0 is exact, +0.69 twice, -0.69 half; "
-        "`ln(charge / J1)` isolates the velocity map (eq. 22), the still-paddle "
+        "`ln(charge / J1)` isolates the velocity map (eq. 19), the still-paddle "
         "assumption and the margin (the charge solves `|E| = ε_c`, the next hit needs "
         "`|E| ≤ ε`; exact when `ε_c = ε` and the other two hold), `ln(J1 / J*)` the "
         "one-dimensional compression. Free = below 1e-6. "
@@ -286,6 +286,205 @@ def _reading(s: EstimateSamples, configs: dict[str, RallyConfig]) -> list[str]:
                    "scenario): the approximation `q_pᵀq_p ≈ q_p[N]²` behind eq. (20) overstates "
                    "the cost by that factor (§V-B's 72,361 against 39,748 is the same effect "
                    "on one task).")
-    out.append("The exact charge `J*_L` as a reading of its own (issue 13, item 1) is not "
-               "implemented yet, so whether it changes a qualitative claim is open.")
+    out.append("The exact charge `J*_L` as a reading of its own is compared with the "
+               "paper's estimate below (Fig. 12).")
     return [" ".join(out)]
+
+
+# ---------------------------------------------------------------- exact against the readings
+
+#: the readings of the estimate compared with the exact charge (item 2, second part)
+COMPARED_ESTIMATES = ("clamped", "signed", "constrained", "exact")
+
+
+@dataclass(frozen=True)
+class ExactComparison:
+    """Rally totals and claims under each reading of the estimate, from the same starts.
+
+    ``rows``: one dict per (scenario, estimate) of the shipped rallies (``shipped`` True) and
+    of strong coordination with ``ε_c = ε`` (``shipped`` False): ``ended``,
+    ``collisions`` attempted, ``attention`` and ``control`` (sums over the first ``first``
+    collisions, both hands, as Table II), ``left`` and ``right`` (attention per hand).
+    ``claims``: ``{estimate: [Claim, ...]}`` from :func:`bimanual.studies.claims.rally_claims`
+    on the seven rallies under that estimate. ``random``: one dict per coordinated scenario
+    over ``count`` random starts of ``first`` collisions: ``survival`` per estimate (fraction
+    with ``first`` successful hits) and quantiles of ``ln(exact / clamped)`` of the totals where both
+    completed ``first`` collisions."""
+
+    rows: list[dict]
+    claims: dict
+    random: list[dict]
+    first: int
+    collisions: int
+    count: int
+    seed: int
+
+
+def _totals_row(name: str, estimate: str, r, first: int) -> dict:
+    cs = r.collisions[:first]
+    side = {s: float(sum(c.attention_cost for c in cs if c.side == s))
+            for s in ("left", "right")}
+    t = r.totals(first)
+    return {"scenario": name, "estimate": estimate, "ended": r.ended,
+            "collisions": len(r.collisions), "attention": t["attention"],
+            "control": t["control"], **side}
+
+
+def exact_comparison(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
+                     first: int = 12, collisions: int = 40,
+                     estimates: Sequence[str] = COMPARED_ESTIMATES,
+                     progress: Callable[[float], None] | None = None) -> ExactComparison:
+    """The seven rallies under every estimate (``collisions`` each; totals over ``first``, as
+    Table II) and their claims, plus strong coordination with ``ε_c = ε`` (where the exact
+    charge is the next hand's true attention), and ``count`` random starts per coordinated scenario
+    (:func:`bimanual.studies.claims.random_initial_conditions`, seed ``seed``) under
+    ``clamped`` and ``exact``. All rallies of one estimate run in one lockstep batch."""
+    from dataclasses import replace
+
+    from ..rally.simulator import simulate_rallies
+    from .claims import rally_claims, random_initial_conditions
+
+    configs = list(configs)
+    shown = list(configs)
+    strong = next((c for c in configs if c.name == "strong-coordination"), None)
+    if strong is not None:  # with ε_c = ε the exact charge is the next hand's true attention
+        shown.append(replace(strong, name="strong, ε_c = ε", coordination_margin=strong.margin))
+    rows: list[dict] = []
+    claims: dict = {}
+    steps = len(estimates) + 2
+    for j, est in enumerate(estimates):
+        res = simulate_rallies([replace(c, estimate=est) for c in shown],
+                               collisions=collisions)
+        named = {c.name: r for c, r in zip(shown, res, strict=True)}
+        rows += [{**_totals_row(c.name, est, named[c.name], first), "shipped": c in configs}
+                 for c in shown]
+        if {"no-coordination", "weak-coordination", "strong-coordination"} <= set(named):
+            claims[est] = rally_claims(named, first)
+        if progress is not None:
+            progress((j + 1) / steps)
+    coordinated = [c for c in configs if c.coordination]
+    random: list[dict] = []
+    if count > 0 and coordinated:
+        runs = {}
+        for j, est in enumerate(("clamped", "exact")):
+            batch, owner = [], []
+            for c in coordinated:
+                starts = random_initial_conditions(replace(c, estimate=est),
+                                                   np.random.default_rng(seed), count)
+                batch += starts
+                owner += [c.name] * len(starts)
+            out = simulate_rallies(batch, collisions=first)
+            for name, r in zip(owner, out, strict=True):
+                runs.setdefault((name, est), []).append(r)
+            if progress is not None:
+                progress((len(estimates) + j + 1) / steps)
+        for c in coordinated:
+            a, b = runs[(c.name, "clamped")], runs[(c.name, "exact")]
+            both = [(x, y) for x, y in zip(a, b, strict=True)
+                    if x.survived >= first and y.survived >= first]
+            row = {"scenario": c.name, "starts": count, "paired": len(both),
+                   "survival_clamped": float(np.mean([x.survived >= first for x in a])),
+                   "survival_exact": float(np.mean([y.survived >= first for y in b]))}
+            for key in ("attention", "control"):
+                lr = np.array([math.log(y.totals(first)[key] / x.totals(first)[key])
+                               for x, y in both
+                               if x.totals(first)[key] > 0 and y.totals(first)[key] > 0])
+                for q, v in _quantiles(lr).items():
+                    row[f"log_ratio_{key}_{q}"] = v
+            random.append(row)
+    return ExactComparison(rows, claims, random, first, collisions, count, seed)
+
+
+def exact_section(cmp: ExactComparison) -> list[str]:
+    """The report's Markdown on the exact charge against the paper's readings: the totals
+    table, the claims whose verdict depends on the reading, the random-start ratios and a
+    reading of them computed from the numbers."""
+    ests = list(dict.fromkeys(r["estimate"] for r in cmp.rows))
+    lines = [
+        "### The exact charge against the paper's estimate",
+        "",
+        "Under `[reading] estimate = \"exact\"` the plan is charged the opposing hand's true "
+        "optimal tracking attention `J*_L` for the flight its hit starts (eq. 10 with the "
+        "scenario's truncation and bound, margin `ε_c`, the opposing paddle at rest at "
+        "`x_pL[N]`, velocity map eq. 19) instead of `q̂²`: the one-dimensional compression "
+        "of eq. (20) is the only difference from `clamped`. Totals over the first "
+        f"{cmp.first} collisions, both hands (as Table II); `bimanual.studies.estimate_quality"
+        ".exact_comparison`:",
+        "",
+        "| scenario | " + " | ".join(f"{e}: attention / control" for e in ests) + " |",
+        "|---|" + "---:|" * len(ests),
+    ]
+    by = {(r["scenario"], r["estimate"]): r for r in cmp.rows}
+    for name in dict.fromkeys(r["scenario"] for r in cmp.rows):
+        cells = []
+        for e in ests:
+            r = by[(name, e)]
+            mark = "" if r["ended"] == "completed" else f" ({r['ended']} at {r['collisions']})"
+            cells.append(f"{r['attention']:.4g} / {r['control']:.3g}{mark}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines.append("")
+    changed = []
+    if "clamped" in cmp.claims:
+        base = {c.key: c for c in cmp.claims["clamped"]}
+        lines += ["Claims of §V-C on the shipped rallies under each reading "
+                  "(`rally_claims`):", "",
+                  "| claim | " + " | ".join(e for e in ests if e in cmp.claims) + " |",
+                  "|---|" + "---|" * sum(e in cmp.claims for e in ests)]
+        for key, c in base.items():
+            verdicts = [next(x for x in cmp.claims[e] if x.key == key).verdict
+                        for e in ests if e in cmp.claims]
+            lines.append(f"| {key} | " + " | ".join(verdicts) + " |")
+            if "exact" in cmp.claims:
+                ve = next(x for x in cmp.claims["exact"] if x.key == key).verdict
+                if ve != c.verdict:
+                    changed.append(f"`{key}` ({c.verdict} under clamped, {ve} under exact)")
+        lines.append("")
+    if cmp.random:
+        lines += [f"Over {cmp.count} random starts per scenario (seed {cmp.seed}, "
+                  f"{cmp.first} collisions), exact against clamped: survival, and "
+                  f"`ln(exact / clamped)` of the {cmp.first}-collision totals where both "
+                  "survived them (median [p05, p95]):", "",
+                  "| scenario | survival clamped | survival exact | pairs | attention | "
+                  "control |", "|---|---:|---:|---:|---:|---:|"]
+
+        def q(r, key):
+            m = r[f"log_ratio_{key}_median"]
+            if not np.isfinite(m):
+                return "–"
+            return (f"{m:+.2f} [{r[f'log_ratio_{key}_p05']:+.2f}, "
+                    f"{r[f'log_ratio_{key}_p95']:+.2f}]")
+        for r in cmp.random:
+            lines.append(f"| {r['scenario']} | {r['survival_clamped']:.0%} | "
+                         f"{r['survival_exact']:.0%} | {r['paired']} | {q(r, 'attention')} | "
+                         f"{q(r, 'control')} |")
+        lines.append("")
+    summary = []
+    if "exact" in ests and "clamped" in ests:
+        ratios = []
+        for name in dict.fromkeys(r["scenario"] for r in cmp.rows):
+            a, b = by[(name, "clamped")], by[(name, "exact")]
+            if a["attention"] > 0 and b["attention"] > 0 and a["shipped"] and (
+                    name != "no-coordination"):
+                ratios.append((name, b["attention"] / a["attention"]))
+        if ratios:
+            lo, hi = min(ratios, key=lambda x: x[1]), max(ratios, key=lambda x: x[1])
+            summary.append(f"On the shipped rallies the exact charge changes the coordinated "
+                           f"attention totals by a factor {lo[1]:.3g} ({lo[0]}) to "
+                           f"{hi[1]:.3g} ({hi[0]}).")
+        plain = [r for r in cmp.rows if not r["shipped"]]
+        if plain:
+            a, b = by[(plain[0]["scenario"], "clamped")], by[(plain[0]["scenario"], "exact")]
+            summary.append(f"With `ε_c = ε` ({plain[0]['scenario']}), where the exact charge "
+                           f"is the attention the next hit really needs, the totals are "
+                           f"{b['attention']:.4g} / {b['control']:.3g} against "
+                           f"{a['attention']:.4g} / {a['control']:.3g} under the paper's "
+                           "estimate.")
+    if changed:
+        summary.append("The approximation changes a qualitative result: "
+                       + "; ".join(changed) + ".")
+    elif "exact" in cmp.claims:
+        summary.append("No claim of §V-C changes its verdict between the paper's estimate "
+                       "and the exact charge on the shipped rallies.")
+    if summary:
+        lines += [" ".join(summary), ""]
+    return lines

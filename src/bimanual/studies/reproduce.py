@@ -64,7 +64,8 @@ def planned_files(animations: bool = True, robustness_count: int = 1000) -> list
               "fig5_attention.png", "fig6_rallies.png", "fig7_handedness.png",
               "fig8_centering.png", "sensitivity.md", "handedness_centering.png",
               "handedness_centering.csv", "estimate_quality.md", "estimate_quality.png",
-              "stability.png", "stability.json", "REPORT.md", "report.html", "claims.json"]
+              "exact_totals.png", "stability.png", "stability.json", "REPORT.md",
+              "report.html", "claims.json"]
     if robustness_count > 0:
         files += ["robustness.md", "readings.md"]
     if animations:
@@ -319,6 +320,8 @@ FIGURES: tuple[tuple[str, int, str], ...] = (
      "The paper's estimate (20) against the next hand's true optimum (not in the paper)"),
     ("stability.png", 11,
      "Stability of the collision map: eigenvalues and basin of attraction (not in the paper)"),
+    ("exact_totals.png", 12,
+     "Rally totals under the readings of the estimate and the exact charge (not in the paper)"),
 )
 
 
@@ -605,12 +608,23 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     eq_lines, along, spread = report_section(
         configs, count=1000 if robustness_count > 0 else 0,
         progress=lambda f: say("quality of the estimate (20)", 0.93 + 0.04 * f))
+    from ..figures.estimate_plots import plot_exact_totals
+    from .estimate_quality import exact_comparison, exact_section
+
+    # the exact charge (issue 13): the shipped rallies under every reading, and 200 random
+    # starts per scenario under clamped and exact (12 collisions: each exact hit solves the
+    # next flight at EXACT_KNOTS knots)
+    cmp = exact_comparison(configs, count=200 if robustness_count > 0 else 0,
+                           progress=lambda f: say("the exact charge", 0.97 + 0.02 * f))
+    eq_lines += exact_section(cmp)
     out.text("estimate_quality.md", "\n".join(eq_lines) + "\n")
     out.figure("estimate_quality.png", plot_estimate_quality(
         along, "strong-coordination", spread, title=_fig_title("estimate_quality.png")))
+    out.figure("exact_totals.png", plot_exact_totals(cmp, title=_fig_title("exact_totals.png")))
     files.append("estimate_quality.md")
     figures.append("estimate_quality.png")
     figures.append("stability.png")  # Fig. 11, section "Stability of the collision map"
+    figures.append("exact_totals.png")  # Fig. 12, in the section on eq. (20)
     extra += eq_lines
     from .readings_report import claims_json
 

@@ -68,7 +68,7 @@ class _Ball(_Strict):
 class _Reading(_Strict):
     """Where the paper reads two ways (docs/reading-notes.md, notes 3 and 6)."""
 
-    estimate: Literal["clamped", "constrained", "signed"] = "clamped"
+    estimate: Literal["clamped", "constrained", "signed", "exact"] = "clamped"
     idle_paddle: Literal["coast", "hold"] = "coast"
 
 
