@@ -72,36 +72,49 @@ _READING_COLOURS = {"clamped": "#4c72b0", "signed": "#dd8452", "constrained": "#
                     "exact": "#c44e52"}
 
 
+def _short(name: str) -> str:
+    """Two-line tick label of a scenario name."""
+    words = {"no-coordination": "none", "weak-coordination": "weak",
+             "strong-coordination": "strong", "strong, ε_c = ε": "strong,\nε$_c$ = ε"}
+    if name in words:
+        return words[name]
+    a, _, b = name.partition("-")
+    return f"{a}\n{ {'asymmetry': 'asym.'}.get(b, b)}" if b else a
+
+
 def plot_exact_totals(cmp: ExactComparison, *, title: str | None = None) -> Figure:
-    """Two panels of grouped bars, one group per shipped scenario and one bar per reading of
-    the estimate: attention (left) and control (right) summed over the first ``cmp.first``
-    collisions, both hands (Table II's quantities), log scale. A rally that ended early is
-    hatched."""
+    """Two panels of grouped bars, one group per shipped scenario (and strong coordination
+    with ``ε_c = ε``) and one bar per reading of the estimate: attention (left) and control
+    (right) summed over the first ``cmp.first`` collisions, both hands (Table II's
+    quantities), log scale. A rally that ended before ``cmp.collisions`` is hatched."""
+    from matplotlib.patches import Patch
+
     names = list(dict.fromkeys(r["scenario"] for r in cmp.rows))
     ests = list(dict.fromkeys(r["estimate"] for r in cmp.rows))
     by = {(r["scenario"], r["estimate"]): r for r in cmp.rows}
-    fig = Figure(figsize=(12, 4.6))
+    fig = Figure(figsize=(12.5, 4.8))
     axes = fig.subplots(1, 2)
     width = 0.8 / max(len(ests), 1)
     x = np.arange(len(names))
     for ax, key in zip(axes, ("attention", "control"), strict=True):
         for j, e in enumerate(ests):
             vals = np.array([max(by[(n, e)][key], 1e-6) for n in names])
-            early = [by[(n, e)]["ended"] != "completed" for n in names]
             bars = ax.bar(x + (j - (len(ests) - 1) / 2) * width, vals, width,
-                          color=_READING_COLOURS.get(e), label=e)
-            for b, h in zip(bars, early, strict=True):
-                if h:
+                          color=_READING_COLOURS.get(e), edgecolor="white", linewidth=0.4)
+            for b, n in zip(bars, names, strict=True):
+                if by[(n, e)]["ended"] != "completed":
                     b.set_hatch("//")
         ax.set_yscale("log")
         ax.set_xticks(x)
-        ax.set_xticklabels([n.replace("-coordination", "").replace("-", "\n", 1)
-                            for n in names], fontsize=8)
+        ax.set_xticklabels([_short(n) for n in names], fontsize=8)
         ax.set_ylabel(f"{key} cost, collisions 1-{cmp.first}, both hands")
-        ax.set_title(f"{key}: the readings of the estimate and the exact charge")
+        ax.set_title(f"{key} (Table II's sums)")
         ax.grid(axis="y", which="major", color="0.9")
         ax.set_axisbelow(True)
-    axes[0].legend(fontsize=8, title="estimate", title_fontsize=8)
+    handles = [Patch(color=_READING_COLOURS.get(e), label=e) for e in ests]
+    handles.append(Patch(facecolor="white", edgecolor="0.3", hatch="//",
+                         label=f"ended before collision {cmp.collisions}"))
+    axes[0].legend(handles=handles, fontsize=8, title="estimate", title_fontsize=8)
     if title:
         fig.suptitle(title)
     fig.tight_layout()
