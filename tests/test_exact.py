@@ -14,6 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from helpers import run_main
 
 from bimanual.attention import Coordination, TrackingTask, solve_attention, solve_tracking
 from bimanual.attention import exact as ex
@@ -227,3 +228,29 @@ def test_exact_is_a_sweep_key():
             simulate_rally(cfg).totals()["attention"], rel=1e-9)
     a = table.set_index("reading.estimate")["attention_total"]
     assert a["exact"] != pytest.approx(a["clamped"], rel=1e-6)  # the reading matters here
+
+
+def test_exact_refuses_the_riccati_kernel_with_a_named_error():
+    """The table's envelope slopes use the dense ``P`` of the next flights: a task above the
+    dense threshold is refused with a TaskError naming ``reading.estimate``."""
+    from bimanual._errors import TaskError
+
+    task = TrackingTask(horizon=80, damping=1.5, margin=0.03, ball_position=0.2,
+                        ball_velocity=0.01)
+    coord = Coordination(damping=1.5, control_penalty=1.0, position=0.0, estimate="exact")
+    with pytest.raises(TaskError, match="reading.estimate"):
+        solve_attention(task, coord)
+
+
+@pytest.mark.parametrize("estimate", ["exact", "constrained"])
+def test_dense_only_readings_are_refused_in_scenarios_with_exit_2(tmp_path, estimate):
+    """A scenario whose plan is too large for the dense kernel under a dense-only reading is
+    refused at parse time: one line naming ``reading.estimate``, exit 2 (not an internal
+    error after the rally started)."""
+    p = tmp_path / "big.toml"
+    p.write_text(f'name = "big"\ncollisions = 2\nhorizon = 80\n[reading]\nestimate = '
+                 f'"{estimate}"\n')
+    code, out, err = run_main("rally", str(p))
+    assert code == 2 and "reading.estimate" in err and len(err.strip().splitlines()) == 1
+    p.write_text(p.read_text() + "[coordination]\nenabled = false\n")
+    assert run_main("rally", str(p))[0] == 0  # without coordination the reading is unused

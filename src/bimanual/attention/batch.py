@@ -654,8 +654,14 @@ def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,
     r"""The opposing columns ``(b, 6)`` extended by the exact reading's table of ``J*_L``
     (:mod:`.exact`) for the rows whose ``estimate`` is ``"exact"`` (the others get an empty
     table): one batched solve of the next flights' tracking problems (eq. 10) at every knot,
-    their values and envelope slopes. Returns ``(b, EXACT_WIDTH)``."""
+    their values and envelope slopes (dense ``P`` of the next flights: at most
+    ``large_threshold`` free weights, else :class:`TaskError` naming ``reading.estimate``).
+    Returns ``(b, EXACT_WIDTH)``."""
     b = cols.shape[0]
+    limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
+    if k + 1 > limit:
+        raise TaskError("reading.estimate", f"'exact' needs the dense kernel: at most {limit} "
+                        f"free attention weights, got {k + 1} (set attention_dims)")
     out = np.zeros((b, EXACT_WIDTH))
     out[:, :COORD_SIZE] = opp
     rows = np.flatnonzero(opp[:, 5] == ESTIMATE_EXACT)

@@ -18,6 +18,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 
 from ..._errors import BimanualError, TaskError
 from ..._safeio import MAX_TEXT_INPUT_BYTES, probe_path, read_limited, short
+from ...attention._codes import RICCATI_THRESHOLD
 from ...attention.problems import MAX_HORIZON
 from ..simulator import PaddleConfig, RallyConfig
 
@@ -149,6 +150,12 @@ def parse_scenario(data: dict, source: str = "scenario") -> RallyConfig:
         raise ScenarioError(f"{source}: key 'horizon': must be >= 3 when coordination is "
                             "enabled (with horizon 2 no input reaches x_p[N]), got "
                             f"{model.horizon}")
+    free = model.attention_dims if model.attention_dims is not None else model.horizon - 1
+    if (model.coordination.enabled and model.reading.estimate in ("constrained", "exact")
+            and free + 1 > RICCATI_THRESHOLD):
+        raise ScenarioError(f"{source}: key 'reading.estimate': '{model.reading.estimate}' "
+                            f"needs at most {RICCATI_THRESHOLD - 1} free attention steps "
+                            f"(attention_dims, or horizon - 1 without it), got {free}")
     try:
         return _to_config(model)
     except TaskError as exc:  # defensive: config-level checks, named by key
