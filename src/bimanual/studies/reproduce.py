@@ -611,10 +611,10 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     from ..figures.estimate_plots import plot_exact_totals
     from .estimate_quality import exact_comparison, exact_section
 
-    # the exact charge (issue 13): the shipped rallies under every reading, and 200 random
-    # starts per scenario under clamped and exact (12 collisions: each exact hit solves the
-    # next flight at EXACT_KNOTS knots)
-    cmp = exact_comparison(configs, count=200 if robustness_count > 0 else 0,
+    # the exact charge (issue 13): the shipped rallies under every reading, and 1,000 random
+    # starts per scenario under clamped and exact (12 collisions, the totals of Table II:
+    # each exact hit solves the next flight at EXACT_KNOTS knots; about 3 minutes)
+    cmp = exact_comparison(configs, count=1000 if robustness_count > 0 else 0,
                            progress=lambda f: say("the exact charge", 0.97 + 0.02 * f))
     eq_lines += exact_section(cmp)
     out.text("estimate_quality.md", "\n".join(eq_lines) + "\n")
