@@ -142,7 +142,7 @@ def test_exact_comparison_rows_and_claims_come_from_the_rallies():
         assert (f"`{key}` ({base} under clamped, {v} under exact)" in lines) == (base != v)
     assert len(cmp.random) == 6
     for r in cmp.random:
-        assert r["paired"] <= 2 and 0.0 <= r["survival_exact"] <= 1.0
-        if r["paired"]:
-            assert math.isfinite(r["log_ratio_attention_median"])
+        assert r["paired_clamped"] <= 2 and 0.0 <= r["survival_exact"] <= 1.0
+        if r["paired_clamped"]:
+            assert math.isfinite(r["log_ratio_attention_clamped_median"])
             assert f"| {r['scenario']} |" in lines

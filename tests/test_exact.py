@@ -1,12 +1,14 @@
 """Exact coordination (``reading.estimate = "exact"``, issue 13): the plan of eq. (24) charged
 the opposing paddle's optimal tracking attention ``J*_L`` instead of ``q_hat^2``.
 
-Checked against methods that share nothing with the library's table code: the whole solve
-against a brute-force nested solve (outer 1-D search over ``q_vR[N]``, inner SLSQP, ``J*_L``
-by SLSQP on the next flight written from the task fields, ``bench.reference``); the
-envelope slopes against central differences of direct tracking solves; the tabulated curve
-against direct solves between its knots; batches, mixed readings, rallies and the scenario
-key against the single path."""
+Independent checks: the whole solve against a brute-force nested solve (outer 1-D search
+over ``q_vR[N]``, inner SLSQP, ``J*_L`` by SLSQP on the next flight written from the task
+fields, ``bench.reference``); with one free step the exact charge against the paper's closed
+form (20), which it must then equal; ``J*_L`` at every knot against that closed form, an
+upper bound (the one-step plan is feasible for the k-step problem). Against the library's own
+tracking solver (verified against IPOPT elsewhere): the envelope slopes against central
+differences, the tabulated curve between its knots. Batches, mixed readings, rallies and the
+scenario key against the single path."""
 
 from __future__ import annotations
 
@@ -254,3 +256,78 @@ def test_dense_only_readings_are_refused_in_scenarios_with_exit_2(tmp_path, esti
     assert code == 2 and "reading.estimate" in err and len(err.strip().splitlines()) == 1
     p.write_text(p.read_text() + "[coordination]\nenabled = false\n")
     assert run_main("rally", str(p))[0] == 0  # without coordination the reading is unused
+
+
+def test_one_free_step_gives_the_papers_closed_form():
+    """With ``attention_dims = 1`` the next flight's optimum is the one-step closed form, so
+    the exact reading must reproduce the clamped one (eq. 20): the cubic Hermite curve is
+    exact on the piecewise quadratic ``q_hat^2`` because the dead-band edges are knots.
+    Random tasks, also with no attention bound and zero damping."""
+    rng = np.random.default_rng(17)
+    for i in range(8):
+        task, coord = _pair(rng)
+        task = replace(task, attention_dims=1, max_attention=None if i % 2 else 1e4,
+                       damping=0.0 if i % 4 == 1 else task.damping)
+        if i % 4 == 3:
+            coord = replace(coord, damping=0.0)
+        a = solve_attention(task, coord)
+        b = solve_attention(task, replace(coord, estimate="clamped"))
+        assert a.status is Status.OPTIMAL and b.status is Status.OPTIMAL
+        assert a.objective == pytest.approx(b.objective, rel=1e-7, abs=1e-12)
+        assert a.estimated_next_attention == pytest.approx(b.estimated_next_attention,
+                                                           rel=1e-5, abs=1e-7)
+
+
+def _one_step_bound(n: int, cols: np.ndarray, opp: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """``q_hat^2`` (clamped, eq. 20) at the knots ``mu``, written out from the task columns:
+    the one-step plan of the next flight, an upper bound of ``J*_L``."""
+    y_n = cols[:, 6] + (n - 1) * cols[:, 7]
+    v_o = np.exp(-cols[:, 0] * (n - 1)) * cols[:, 4]
+    v_d = (opp[:, 4] * opp[:, 2] - y_n) / n - cols[:, 7]
+    j = np.arange(n - 1)
+    d = opp[:, 0][:, None]
+    drift = np.where(d > 0, -np.expm1(-d * j) / np.where(d > 0, d, 1.0), j)
+    gamma_l = opp[:, 1] / np.einsum("bj,bj->b", drift, drift)
+    v = v_o[:, None] + mu * (v_d - v_o)[:, None]
+    z = y_n[:, None] + n * (cols[:, 7][:, None] + v) - opp[:, 2][:, None]
+    return np.maximum(0.0, gamma_l[:, None] * (np.abs(z) / opp[:, 3][:, None] - 1.0)) ** 2
+
+
+@pytest.mark.parametrize("k", [9, 4])
+def test_table_never_exceeds_the_one_step_plan_at_low_damping(k):
+    """``J*_L <= q_hat^2`` at every knot: the one-step plan is feasible for the k-step
+    problem. Low opposing damping, where a paddle that overshoots the ball splits the next
+    flight's feasible set into two components along a ray (the start rule must enter the
+    first one; before that fix about 9 % of these tasks broke the bound, by up to 1e4x)."""
+    rng = np.random.default_rng(6)
+    b, n = 300, 10
+    cols = np.column_stack([rng.uniform(0.8, 2.5, b), np.ones(b), np.full(b, 0.03),
+                            np.full(b, 1e4), rng.uniform(-0.03, 0.03, b),
+                            rng.uniform(-0.3, 0.3, b), rng.uniform(-0.4, 0.4, b),
+                            rng.uniform(-0.06, 0.06, b)])
+    opp = np.column_stack([rng.uniform(0.0, 0.8, b), np.ones(b), rng.uniform(-0.5, 0.5, b),
+                           rng.choice([0.01, 0.03, 0.1], b), rng.choice([1.0, 0.73], b),
+                           np.full(b, 3.0)])
+    tab = exact_opposing(n, k, cols, opp)[:, COORD_SIZE:]
+    kn = int(tab[0, 0])
+    mu, value = tab[:, 1:1 + kn], tab[:, 1 + kn:1 + 2 * kn]
+    bound = _one_step_bound(n, cols, opp, mu)
+    excess = value - bound * (1 + 1e-6) - 1e-10
+    assert (excess <= 0).all(), f"{int((excess > 0).any(axis=1).sum())} tasks above the bound"
+    assert (value < bound * (1 - 1e-3)).any()  # k > 1 steps do beat the one-step plan
+
+
+def test_overshooting_paddle_tracking_optimum_is_global():
+    """A tracking task (found by the cold review) where a paddle with little damping
+    overshoots the ball along the start rule's grid: the optimum is on the near side
+    (``E = -ε``) at a cost of 5.0e-8 (SLSQP and IPOPT), not the far side's 0.082."""
+    from bimanual.bench.reference import slsqp_solve
+
+    t = TrackingTask(horizon=12, damping=0.088847, control_penalty=0.433367, margin=0.01,
+                     paddle_position=-0.23129, paddle_velocity=0.0, ball_position=-0.836741,
+                     ball_velocity=0.052061, attention_dims=6)
+    ours = solve_tracking(t)
+    ref = slsqp_solve(t)
+    assert ours.status is Status.OPTIMAL and ref["status"] == "optimal"
+    assert ours.error == pytest.approx(-0.01, rel=1e-6)
+    assert ours.cost == pytest.approx(ref["cost"], rel=1e-3)

@@ -233,7 +233,7 @@ class CoordinationArrays:
     estimate : (b,) ndarray or str
         The reading of ``\hat q_{pL}`` in eq. (24) (reading note 3): a name of
         :data:`~bimanual.attention._codes.ESTIMATE_CODES` (``"clamped"``, ``"signed"``,
-        ``"constrained"``) for every task, or their codes per task.
+        ``"constrained"``, ``"exact"``) for every task, or their codes per task.
     """
 
     damping: np.ndarray
@@ -660,8 +660,9 @@ def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,
     b = cols.shape[0]
     limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
     if k + 1 > limit:
-        raise TaskError("reading.estimate", f"'exact' needs the dense kernel: at most {limit} "
-                        f"free attention weights, got {k + 1} (set attention_dims)")
+        raise TaskError("reading.estimate", f"'exact' builds a dense k x k system per knot: at "
+                        f"most {limit} free attention weights, got {k + 1} (set "
+                        "attention_dims)")
     out = np.zeros((b, EXACT_WIDTH))
     out[:, :COORD_SIZE] = opp
     rows = np.flatnonzero(opp[:, 5] == ESTIMATE_EXACT)

@@ -15,10 +15,12 @@ comparison ``exact`` against ``clamped`` measures the one-dimensional compressio
   charge is a function of ``q_v = q_{vR}[N]`` alone (the separable form the method needs);
 * the opposing paddle at rest at ``x_{pL}[N]`` over the next flight (the paper: "the left
   paddle does not move between the collision points"), with its damping and control penalty;
-* the ball after the hit by eqs. (7)-(8): ``ξ_v = e_1^\top ξ_v[N] + v``, one step later at
-  ``e_1^\top ξ_p[N] + ξ_v``, then ``N`` flight steps, the horizon of the plan;
+* the ball after the hit by eqs. (7)-(8): ``ξ_v = e_1^\top ξ_v[N] + v``, one step later
+  (``t = 1`` of the next flight) at ``e_1^\top ξ_p[N] + ξ_v``, then ``N - 1`` more steps to
+  the collision at ``t = N`` (eq. 17), the horizon of the plan;
 * the coordination margin ``ε_c`` as the next hit's margin (it is what sets the strength of
-  coordination in §V-C; with ``ε_c = ε`` the charge is the attention the next hit needs).
+  coordination in §V-C; with ``ε_c = ε`` the charge has the next hit's own margin, the
+  other premises above still apply).
 
 The bilevel problem is in one scalar, so ``J^*_L`` is tabulated per task on
 :data:`~._codes.EXACT_KNOTS` knots in ``μ ∈ [0, μ(U)]`` by one batched solve of the tracking

@@ -12,8 +12,10 @@ Method (per task)
 * **Zero attention.** For eq. (10), ``w = 0`` is optimal when ``|z_N| <= ε``.
 * **Start rule.** The feasible region "opens up to infinity" (paper §V-A): the smallest ``V``
   on a geometric grid with ``|E(V d)| < 0.9 ε`` (and ``V < U``), for two profiles ``d``
-  (uniform, and halving away from the collision); the cheaper one wins. Candidates a norm
-  bound proves infeasible are rejected without a linear solve.
+  (uniform, and halving away from the collision), bisected to the first entry into the band
+  when a grid step carries ``E`` across the ball; and the one-step direction of eq. (20) at
+  its closed form. The cheapest wins. Candidates a norm bound proves infeasible are rejected
+  without a linear solve.
 * **Phase I.** When the grid finds no start (only with a bound ``U``, or when no input
   reaches ``x_p[N]``): projected gradient descent of ``σE`` over the box from several starts;
   a point with ``σE < ε`` gives a strictly feasible start on the segment from ``0`` to it
@@ -1266,24 +1268,59 @@ def _two_stage(p, z, r, eps, u, ie, coord, has, w0, mu0_factor, cfg, ws, wout, h
 
 
 @_jit
+def _profile(k, i, ie):
+    """Entry ``i`` of start profile ``k`` (peak 1 at the collision step ``ie``): 0 uniform,
+    1 halving away from the collision, 2 the one-step direction of eq. (20) (``1e-3`` on the
+    other entries, which must be interior)."""
+    if k == 0:
+        return 1.0
+    if k == 1:
+        return max(0.5 ** abs(i - ie), 0.5**60)
+    return 1.0 if i == ie else 1e-3
+
+
+@_jit
 def _try_start(p, z, r, eps, ie, k, v, best, best_f, w, g, x, v_min):
-    """Candidate ``v * profile_k``: True when strictly feasible (``|E| < 0.9 ε``); kept in
-    ``best`` when also cheaper than ``best_f[0]``. Below ``v_min`` it is known infeasible."""
+    """Candidate ``v * profile_k``: ``(True, E)`` when strictly feasible (``|E| < 0.9 ε``),
+    kept in ``best`` when also cheaper than ``best_f[0]``; else ``(False, E)``. Below ``v_min``
+    it is known infeasible (``E`` not computed: ``(False, z_N)``, ``E`` is within rounding of
+    ``z_N`` there)."""
     if v < v_min:
-        return False
+        return False, z[ie]
     m = z.shape[0]
     f = 0.0
     for i in range(m):
-        prof = 1.0 if k == 0 else max(0.5 ** abs(i - ie), 0.5**60)
-        w[i] = v * prof
+        w[i] = v * _profile(k, i, ie)
         f += w[i] * w[i]
-    if abs(_error(p, z, w, r, ie, g, x)) < 0.9 * eps:
+    err = _error(p, z, w, r, ie, g, x)
+    if abs(err) < 0.9 * eps:
         if f < best_f[0]:
             best_f[0] = f
             for i in range(m):
                 best[i] = w[i]
-        return True
-    return False
+        return True, err
+    return False, err
+
+
+@_jit
+def _first_entry(p, z, r, eps, ie, k, lo, hi, sz, best, best_f, w, g, x):
+    """Where the ray ``v * profile_k`` first enters ``|E| < 0.9 ε``, between grid values
+    ``lo`` (``σE >= 0.9 ε``, ``σ = sign z_N``) and ``hi`` (``E`` on the far side of 0): 45
+    geometric bisections of ``σE = 0.9 ε``, then :func:`_try_start` at the upper end. Along
+    the ray ``E`` can cross the band and come back (a paddle with little damping overshoots
+    the ball, then the attention pins it back): a start on the far side then sits in the
+    second, costlier component of the feasible set. True when the point is strictly
+    feasible."""
+    m = z.shape[0]
+    for _ in range(45):
+        mid = math.sqrt(lo * hi)
+        for i in range(m):
+            w[i] = mid * _profile(k, i, ie)
+        if sz * _error(p, z, w, r, ie, g, x) >= 0.9 * eps:
+            lo = mid
+        else:
+            hi = mid
+    return _try_start(p, z, r, eps, ie, k, hi, best, best_f, w, g, x, 0.0)[0]
 
 
 @_jit
@@ -1317,18 +1354,39 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
     need = abs(z[ie]) - 0.9 * eps
     den = math.sqrt(pf) * math.sqrt(zn)
     v_min = 0.5 * need * r / den if need > 0.0 and den > 0.0 else 0.0
+    sz = 1.0 if z[ie] >= 0.0 else -1.0
     for k in range(2):
         found = False
+        prev = 0.0  # the last grid value known to leave E on the side of z_N, beyond 0.9 ε
         for x in range(-8, 14):
-            if _try_start(p, z, r, eps, ie, k, min(scale * 10.0**x, 0.9 * umin), best,
-                          best_f, wn, g0, x1, v_min):
+            v = min(scale * 10.0**x, 0.9 * umin)
+            ok, err = _try_start(p, z, r, eps, ie, k, v, best, best_f, wn, g0, x1, v_min)
+            if ok:
                 found = True
+                if prev > 0.0 and sz * err < 0.0:
+                    _first_entry(p, z, r, eps, ie, k, prev, v, sz, best, best_f, wn, g0, x1)
                 break
+            if sz * err >= 0.9 * eps:
+                prev = v
+            elif prev > 0.0:  # E jumped across the whole band: the grid step is too coarse
+                if _first_entry(p, z, r, eps, ie, k, prev, v, sz, best, best_f, wn, g0, x1):
+                    found = True
+                    break
         if not found and np.isfinite(umin):
             for frac in (0.99, 0.999):
                 if _try_start(p, z, r, eps, ie, k, frac * umin, best, best_f, wn, g0, x1,
-                              v_min):
+                              v_min)[0]:
                     break
+    # the one-step direction at its closed form ``γ(|z_N|/ε' - 1)`` for ``ε' = 0.85 ε`` (and
+    # a few multiples): along it ``E = z_N/(1 + q P_NN/r)`` moves straight to the ball, while
+    # the spread profiles can first push ``E`` away from it (the earlier ball positions lie
+    # on the other side) and enter the band only far out, in a costlier component
+    if abs(z[ie]) > 0.9 * eps:
+        q1 = scale * (abs(z[ie]) / (0.85 * eps) - 1.0)
+        for fac in (1.0, 0.5, 2.0, 4.0):
+            if _try_start(p, z, r, eps, ie, 2, min(fac * q1, 0.9 * umin), best, best_f, wn,
+                          g0, x1, v_min)[0]:
+                break
 
 
 @_jit

@@ -190,9 +190,10 @@ class Coordination:
         ``ε_c`` of the estimate (20); larger means weaker coordination (reading note 5, docs/reading-notes.md).
     centering : float
         Fraction ``c`` of ``x_pL[N]`` aimed at in ``v_d`` (eq. 18 with reading note 4, docs/reading-notes.md).
-    estimate : {"clamped", "signed", "constrained"}
+    estimate : {"clamped", "signed", "constrained", "exact"}
         The reading of ``\hat q_{pL}`` in eq. (24) (reading note 3): ``max(0, raw)``, the raw
-        value of eq. (20), or ``raw >= 0`` as a constraint of the plan.
+        value of eq. (20), or ``raw >= 0`` as a constraint of the plan; ``"exact"`` charges the
+        opposing paddle's optimal tracking attention instead (:mod:`bimanual.attention.exact`).
     """
 
     damping: float
@@ -294,7 +295,13 @@ def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float,
               \hat q_{pL} = \max\bigl(0,\; γ_L(ε_c^{-1}|α + βμ| - 1)\bigr)
 
     without the ``max`` for ``estimate="signed"`` (``"constrained"`` evaluates as clamped).
+    ``"exact"`` has no closed form (its charge is the tabulated optimum of the next flight;
+    :func:`solve_attention` reports its square root as ``estimated_next_attention``) and is
+    refused with a :class:`TaskError`.
     """
+    if estimate not in _codes.ESTIMATE_CODES or estimate == "exact":
+        raise TaskError("estimate", "must be one of clamped, constrained, signed (the exact "
+                        f"charge has no closed form), got {estimate!r}")
     coord = np.array([terms.gamma_left, terms.gamma_right, terms.alpha, terms.beta,
                       terms.margin, _codes.ESTIMATE_CODES[estimate]])
     return float(python_twin()._estimate(float(velocity_attention), coord)[0])

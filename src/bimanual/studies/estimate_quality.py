@@ -307,9 +307,10 @@ class ExactComparison:
     collisions, both hands, as Table II), ``left`` and ``right`` (attention per hand).
     ``claims``: ``{estimate: [Claim, ...]}`` from :func:`bimanual.studies.claims.rally_claims`
     on the seven rallies under that estimate. ``random``: one dict per coordinated scenario
-    over ``count`` random starts of ``first`` collisions: ``survival`` per estimate (fraction
-    with ``first`` successful hits) and quantiles of ``ln(exact / clamped)`` of the totals where both
-    completed ``first`` collisions."""
+    over ``count`` random starts of ``first`` collisions: ``survival_<estimate>`` (fraction
+    with ``first`` successful hits) and, for every other estimate ``e``, ``paired_<e>`` and
+    quantiles ``log_ratio_<attention|control>_<e>_<median|p05|p95>`` of ``ln(exact / e)`` of
+    the totals where both completed ``first`` collisions."""
 
     rows: list[dict]
     claims: dict
@@ -336,9 +337,10 @@ def exact_comparison(configs: Sequence[RallyConfig], count: int = 200, seed: int
                      progress: Callable[[float], None] | None = None) -> ExactComparison:
     """The seven rallies under every estimate (``collisions`` each; totals over ``first``, as
     Table II) and their claims, plus strong coordination with ``ε_c = ε`` (where the exact
-    charge is the next hand's true attention), and ``count`` random starts per coordinated scenario
-    (:func:`bimanual.studies.claims.random_initial_conditions`, seed ``seed``) under
-    ``clamped`` and ``exact``. All rallies of one estimate run in one lockstep batch."""
+    charge has the next hit's own margin), and ``count`` random starts per coordinated scenario
+    (:func:`bimanual.studies.claims.random_initial_conditions`, seed ``seed``, ``first``
+    collisions) under every estimate. All rallies of one estimate run in one lockstep
+    batch."""
     from dataclasses import replace
 
     from ..rally.simulator import simulate_rallies
@@ -347,11 +349,11 @@ def exact_comparison(configs: Sequence[RallyConfig], count: int = 200, seed: int
     configs = list(configs)
     shown = list(configs)
     strong = next((c for c in configs if c.name == "strong-coordination"), None)
-    if strong is not None:  # with ε_c = ε the exact charge is the next hand's true attention
+    if strong is not None:  # with ε_c = ε the exact charge has the next hit's own margin
         shown.append(replace(strong, name="strong, ε_c = ε", coordination_margin=strong.margin))
     rows: list[dict] = []
     claims: dict = {}
-    steps = len(estimates) + 2
+    steps = 2 * len(estimates) + 1
     for j, est in enumerate(estimates):
         res = simulate_rallies([replace(c, estimate=est) for c in shown],
                                collisions=collisions)
@@ -364,9 +366,9 @@ def exact_comparison(configs: Sequence[RallyConfig], count: int = 200, seed: int
             progress((j + 1) / steps)
     coordinated = [c for c in configs if c.coordination]
     random: list[dict] = []
-    if count > 0 and coordinated:
+    if count > 0 and coordinated and "exact" in estimates:
         runs = {}
-        for j, est in enumerate(("clamped", "exact")):
+        for j, est in enumerate(estimates):
             batch, owner = [], []
             for c in coordinated:
                 starts = random_initial_conditions(replace(c, estimate=est),
@@ -377,20 +379,24 @@ def exact_comparison(configs: Sequence[RallyConfig], count: int = 200, seed: int
             for name, r in zip(owner, out, strict=True):
                 runs.setdefault((name, est), []).append(r)
             if progress is not None:
-                progress((len(estimates) + j + 1) / steps)
+                progress((len(estimates) + 1 + j) / steps)
         for c in coordinated:
-            a, b = runs[(c.name, "clamped")], runs[(c.name, "exact")]
-            both = [(x, y) for x, y in zip(a, b, strict=True)
-                    if x.survived >= first and y.survived >= first]
-            row = {"scenario": c.name, "starts": count, "paired": len(both),
-                   "survival_clamped": float(np.mean([x.survived >= first for x in a])),
-                   "survival_exact": float(np.mean([y.survived >= first for y in b]))}
-            for key in ("attention", "control"):
-                lr = np.array([math.log(y.totals(first)[key] / x.totals(first)[key])
-                               for x, y in both
-                               if x.totals(first)[key] > 0 and y.totals(first)[key] > 0])
-                for q, v in _quantiles(lr).items():
-                    row[f"log_ratio_{key}_{q}"] = v
+            b = runs[(c.name, "exact")]
+            row = {"scenario": c.name, "starts": count}
+            for est in estimates:
+                a = runs[(c.name, est)]
+                row[f"survival_{est}"] = float(np.mean([x.survived >= first for x in a]))
+                if est == "exact":
+                    continue
+                both = [(x, y) for x, y in zip(a, b, strict=True)
+                        if x.survived >= first and y.survived >= first]
+                row[f"paired_{est}"] = len(both)
+                for key in ("attention", "control"):
+                    lr = np.array([math.log(y.totals(first)[key] / x.totals(first)[key])
+                                   for x, y in both
+                                   if x.totals(first)[key] > 0 and y.totals(first)[key] > 0])
+                    for q, v in _quantiles(lr).items():
+                        row[f"log_ratio_{key}_{est}_{q}"] = v
             random.append(row)
     return ExactComparison(rows, claims, random, first, collisions, count, seed)
 
@@ -440,23 +446,28 @@ def exact_section(cmp: ExactComparison) -> list[str]:
                     changed.append(f"`{key}` ({c.verdict} under clamped, {ve} under exact)")
         lines.append("")
     if cmp.random:
+        others = [e for e in ests if e != "exact"]
         lines += [f"Over {cmp.count} random starts per scenario (seed {cmp.seed}, "
-                  f"{cmp.first} collisions), exact against clamped: survival, and "
-                  f"`ln(exact / clamped)` of the {cmp.first}-collision totals where both "
-                  "survived them (median [p05, p95]):", "",
-                  "| scenario | survival clamped | survival exact | pairs | attention | "
-                  "control |", "|---|---:|---:|---:|---:|---:|"]
+                  f"{cmp.first} collisions): the fraction that survives them under each "
+                  "reading, and `ln(exact / reading)` of the totals where both survived "
+                  "(attention, median [p05, p95]; control, median):", "",
+                  "| scenario | survival " + " / ".join(ests) + " | "
+                  + " | ".join(f"exact vs {e}: attention | control" for e in others) + " |",
+                  "|---|---:|" + "---:|---:|" * len(others)]
 
-        def q(r, key):
-            m = r[f"log_ratio_{key}_median"]
+        def q(r, key, e, full=True):
+            m = r[f"log_ratio_{key}_{e}_median"]
             if not np.isfinite(m):
                 return "–"
-            return (f"{m:+.2f} [{r[f'log_ratio_{key}_p05']:+.2f}, "
-                    f"{r[f'log_ratio_{key}_p95']:+.2f}]")
+            if not full:
+                return f"{m:+.2f}"
+            return (f"{m:+.2f} [{r[f'log_ratio_{key}_{e}_p05']:+.2f}, "
+                    f"{r[f'log_ratio_{key}_{e}_p95']:+.2f}]")
         for r in cmp.random:
-            lines.append(f"| {r['scenario']} | {r['survival_clamped']:.0%} | "
-                         f"{r['survival_exact']:.0%} | {r['paired']} | {q(r, 'attention')} | "
-                         f"{q(r, 'control')} |")
+            surv = " / ".join(f"{r[f'survival_{e}']:.0%}" for e in ests)
+            cells = " | ".join(f"{q(r, 'attention', e)} | {q(r, 'control', e, False)}"
+                               for e in others)
+            lines.append(f"| {r['scenario']} | {surv} | {cells} |")
         lines.append("")
     summary = []
     if "exact" in ests and "clamped" in ests:
@@ -475,7 +486,8 @@ def exact_section(cmp: ExactComparison) -> list[str]:
         if plain:
             a, b = by[(plain[0]["scenario"], "clamped")], by[(plain[0]["scenario"], "exact")]
             summary.append(f"With `ε_c = ε` ({plain[0]['scenario']}), where the exact charge "
-                           f"is the attention the next hit really needs, the totals are "
+                           f"has the next hit's own margin (the paddle-at-rest and velocity-map "
+                           f"premises of eq. (20) remain), the totals are "
                            f"{b['attention']:.4g} / {b['control']:.3g} against "
                            f"{a['attention']:.4g} / {a['control']:.3g} under the paper's "
                            "estimate.")
