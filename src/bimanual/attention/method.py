@@ -12,10 +12,11 @@ Method (per task)
 * **Zero attention.** For eq. (10), ``w = 0`` is optimal when ``|z_N| <= ε``.
 * **Start rule.** The feasible region "opens up to infinity" (paper §V-A): the smallest ``V``
   on a geometric grid with ``|E(V d)| < 0.9 ε`` (and ``V < U``), for two profiles ``d``
-  (uniform, and halving away from the collision), bisected to the first entry into the band
-  when a grid step carries ``E`` across the ball; and the one-step direction of eq. (20) at
-  its closed form. The cheapest wins. Candidates a norm bound proves infeasible are rejected
-  without a linear solve.
+  (uniform, and halving away from the collision); the cheaper one wins. Candidates a norm
+  bound proves infeasible are rejected without a linear solve. Where a profile's path is
+  unusual (``E`` first moves away from the ball, or a grid step carries it across) a second
+  start — the first entry into the band, or the one-step direction of eq. (20) at its
+  closed form — is run too, and the cheaper certified optimum wins.
 * **Phase I.** When the grid finds no start (only with a bound ``U``, or when no input
   reaches ``x_p[N]``): projected gradient descent of ``σE`` over the box from several starts;
   a point with ``σE < ε`` gives a strictly feasible start on the segment from ``0`` to it
@@ -731,7 +732,7 @@ def _workspace(m, n, kind):
             np.empty((mm, mm)), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
             np.empty(m), np.empty((mm + 1, mm + 1)), np.empty((n1, 1)), np.empty(m),
             np.empty(m), np.empty((mm, mm)), np.empty(m), np.empty(m), np.empty(m),
-            np.empty(m), np.empty(m, dtype=np.bool_), np.empty(1),
+            np.empty(m), np.empty(m, dtype=np.bool_), np.empty(2),
             np.empty((tp, gc)), np.empty(m), np.empty(m),
             np.empty(COORD_SIZE), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
             np.empty(m), np.empty(m), np.empty(m), np.empty((14, n1)),
@@ -1325,7 +1326,16 @@ def _first_entry(p, z, r, eps, ie, k, lo, hi, sz, best, best_f, w, g, x):
 
 @_jit
 def _start_rule(p, z, r, eps, u, ie, best, ws):
-    """The strictly feasible start (see the module docstring) into ``best``; NaN if none."""
+    """The strictly feasible start (see the module docstring) into ``best``; NaN if none.
+
+    Where the spread profiles' path is unusual — a grid step carries ``E`` across the ball,
+    or a profile first pushes ``E`` away from it (a paddle with little damping overshoots;
+    the earlier ball positions lie on the other side) — the feasible set can have a second,
+    costlier component along the ray, and the start above may sit in it. Then a second start
+    goes into ``ws[_PH][1]``: the first entry into the band (:func:`_first_entry`) or the
+    one-step direction of eq. (20) at its closed form, the cheaper; :func:`_solve_task` runs
+    the method from both and keeps the cheaper certified optimum. Returns the number of such
+    second starts (0 or 1)."""
     m = z.shape[0]
     for i in range(m):
         best[i] = np.nan
@@ -1355,6 +1365,10 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
     den = math.sqrt(pf) * math.sqrt(zn)
     v_min = 0.5 * need * r / den if need > 0.0 and den > 0.0 else 0.0
     sz = 1.0 if z[ie] >= 0.0 else -1.0
+    alt = ws[_PH][1]  # a second start, only where the spread profiles' path is unusual
+    alt_f = best_f[1:2]
+    alt_f[0] = np.inf
+    away = False
     for k in range(2):
         found = False
         prev = 0.0  # the last grid value known to leave E on the side of z_N, beyond 0.9 ε
@@ -1363,30 +1377,30 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
             ok, err = _try_start(p, z, r, eps, ie, k, v, best, best_f, wn, g0, x1, v_min)
             if ok:
                 found = True
-                if prev > 0.0 and sz * err < 0.0:
-                    _first_entry(p, z, r, eps, ie, k, prev, v, sz, best, best_f, wn, g0, x1)
+                if prev > 0.0 and sz * err < 0.0:  # entered the band past the ball
+                    _first_entry(p, z, r, eps, ie, k, prev, v, sz, alt, alt_f, wn, g0, x1)
                 break
+            if sz * err > abs(z[ie]) * (1.0 + 1e-9):
+                away = True  # the profile first pushes E away from the ball
             if sz * err >= 0.9 * eps:
                 prev = v
             elif prev > 0.0:  # E jumped across the whole band: the grid step is too coarse
-                if _first_entry(p, z, r, eps, ie, k, prev, v, sz, best, best_f, wn, g0, x1):
-                    found = True
-                    break
+                _first_entry(p, z, r, eps, ie, k, prev, v, sz, alt, alt_f, wn, g0, x1)
+                prev = 0.0
         if not found and np.isfinite(umin):
             for frac in (0.99, 0.999):
                 if _try_start(p, z, r, eps, ie, k, frac * umin, best, best_f, wn, g0, x1,
                               v_min)[0]:
                     break
-    # the one-step direction at its closed form ``γ(|z_N|/ε' - 1)`` for ``ε' = 0.85 ε`` (and
-    # a few multiples): along it ``E = z_N/(1 + q P_NN/r)`` moves straight to the ball, while
-    # the spread profiles can first push ``E`` away from it (the earlier ball positions lie
-    # on the other side) and enter the band only far out, in a costlier component
-    if abs(z[ie]) > 0.9 * eps:
+    if away and abs(z[ie]) > 0.9 * eps:
+        # the one-step direction at its closed form ``γ(|z_N|/ε' - 1)``, ``ε' = 0.85 ε`` (and
+        # a few multiples): along it ``E = z_N/(1 + q P_NN/r)`` moves straight to the ball
         q1 = scale * (abs(z[ie]) / (0.85 * eps) - 1.0)
         for fac in (1.0, 0.5, 2.0, 4.0):
-            if _try_start(p, z, r, eps, ie, 2, min(fac * q1, 0.9 * umin), best, best_f, wn,
+            if _try_start(p, z, r, eps, ie, 2, min(fac * q1, 0.9 * umin), alt, alt_f, wn,
                           g0, x1, v_min)[0]:
                 break
+    return 1 if alt_f[0] < np.inf else 0
 
 
 @_jit
@@ -1534,8 +1548,13 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
             wout[i] = 0.0
         return OPTIMAL, 0.0, 0, 0.0, z[ie], 0.0
     w0, ph = ws[_TW0], ws[_PH]
-    _start_rule(p, z, r, eps, u, ie, w0, ws)
+    nalt = _start_rule(p, z, r, eps, u, ie, w0, ws)
     nstart = 1
+    if np.isnan(w0[0]) and nalt > 0:  # only the second start: it becomes the first
+        for i in range(m):
+            w0[i] = ph[1, i]
+    elif nalt > 0:
+        nstart = 2  # the second start (in ph[1]) is run by the loop below
     if np.isnan(w0[0]):
         if _pdiag(p, z, ie) > 0.0:
             _e1, nstart = _phase_one(p, z, r, eps, u, ie, w0, ph, ws)
@@ -1553,7 +1572,8 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
     wa = ws[_TWA]
     la, oka, ia, fa, ea, ka = _two_stage(p, z, r, eps, u, ie, coord, has, w0, cfg[_MU0],
                                          cfg, ws, wa, hist, hcount)
-    for j in range(1, nstart):  # the other phase-I starts: the cheapest certified wins
+    for j in range(1, nstart):  # the other starts (phase I's, the start rule's second one):
+        # the cheapest certified wins
         wb = ws[_TWB]
         lj, okj, ij, fj, ej, kj = _two_stage(p, z, r, eps, u, ie, coord, has, ph[j],
                                              cfg[_MU0], cfg, ws, wb, hist[:0], hcount)
