@@ -115,3 +115,12 @@ def lifted_result(task, terms, ker, w, status, err, lam, nit, kkt):
         estimated_next_attention=qhat, iterations=int(nit), kkt_residual=float(kkt),
         multiplier=float(lam), attention_dims=k,
     )
+
+
+def hand_chosen(name: str):
+    """The hand-chosen scenario ``name`` (the values shipped before the calibration, kept in
+    ``bimanual/studies/data/hand-chosen/``) as a :class:`~bimanual.rally.RallyConfig`: for the
+    tests of properties that those values were chosen to have."""
+    from bimanual.studies.calibrate import hand_chosen_scenarios
+
+    return {c.name: c for c in hand_chosen_scenarios()}[name]

@@ -42,7 +42,35 @@ def test_shipped_scenarios_in_paper_order():
         # all from the same initial conditions (paper §V-C)
         assert (cfg.ball_position, cfg.ball_velocity, cfg.toward) == (
             base.ball_position, base.ball_velocity, base.toward)
-        assert cfg.left.position == base.left.position == cfg.right.position
+        assert (cfg.left.position, cfg.left.velocity, cfg.right.position,
+                cfg.right.velocity) == (base.left.position, base.left.velocity,
+                                        base.right.position, base.right.velocity)
+
+
+def test_shipped_scenarios_are_the_calibrated_set():
+    """Issue 10 item 3: the shipped files carry the calibrated values kept with their
+    calibration.json, and say where they came from."""
+    from importlib import resources
+
+    from bimanual.studies.calibrate import calibrated_record, calibrated_scenarios
+    from bimanual.studies.single_collision import load_example
+
+    rec = calibrated_record()
+    assert [load_scenario(n) for n in PAPER_ORDER] == calibrated_scenarios()
+    for name in PAPER_ORDER:
+        text = resources.files("bimanual.rally").joinpath(
+            "scenarios", f"{name}.toml").read_text("utf-8")
+        comment = " ".join(line.lstrip("#").strip() for line in text.splitlines()
+                           if line.startswith("#"))
+        assert "calibrated by `bimanual calibrate` to Table II" in comment
+        assert f"(reading {rec['reading']['name']}, seed {rec['seed']}," in comment
+        assert "docs/calibration.md" in comment
+    single = rec["single_collision"]["parameters"]
+    for name in ("easy", "hard"):
+        task = load_example(name)
+        assert task.damping == single["damping"]["value"]
+        assert task.ball_position == single[f"{name}.ball.position"]["value"]
+        assert task.ball_velocity == single[f"{name}.ball.velocity"]["value"]
 
 
 def test_paper_parameters():

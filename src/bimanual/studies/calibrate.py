@@ -63,7 +63,7 @@ from .._safeio import atomic_path, atomic_write_text, check_output_dir, short
 __all__ = ["PAPER_TABLE_II", "PAPER_SINGLE", "READINGS", "Parameter", "RALLY_PARAMETERS",
            "SINGLE_PARAMETERS", "FAIL_ERROR", "CalibrationError", "hand_chosen_mappings",
            "hand_chosen_scenarios", "rally_mappings", "table_errors", "calibrated_scenarios",
-           "calibrated_record", "parameter_sets", "evaluate_rally",
+           "calibrated_record", "reading_records", "parameter_sets", "evaluate_rally",
            "evaluate_single", "single_tasks", "resolve_reading", "calibrate",
            "CalibrationRun", "scenario_toml", "table_rows"]
 
@@ -205,6 +205,23 @@ def calibrated_record() -> dict:
     text = resources.files("bimanual.studies.data").joinpath(
         "calibrated", "calibration.json").read_text(encoding="utf-8")
     return json.loads(text)
+
+
+def reading_records() -> dict[str, dict]:
+    """``calibration.json`` of every reading fitted with the shipped settings, by reading
+    name: the shipped fit (``calibrated/calibration.json``) and the other readings'
+    (``calibrated/<reading>/calibration.json``), in the order of :data:`READINGS`."""
+    root = resources.files("bimanual.studies.data").joinpath("calibrated")
+    shipped = calibrated_record()
+    found = {shipped["reading"]["name"]: shipped}
+    for entry in root.iterdir():
+        f = entry.joinpath("calibration.json")
+        if entry.is_dir() and f.is_file():
+            rec = json.loads(f.read_text(encoding="utf-8"))
+            found[rec["reading"]["name"]] = rec
+    order = list(READINGS)
+    return dict(sorted(found.items(), key=lambda kv: (
+        order.index(kv[0]) if kv[0] in order else len(order), kv[0])))
 
 
 def parameter_sets(shipped: Sequence) -> dict[str, list]:

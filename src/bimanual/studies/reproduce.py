@@ -213,10 +213,11 @@ def _table2(out: _Out, results: dict[str, RallyResult]) -> list[str]:
                              "paper_control", "collisions", "ended"], *map(list, rows)])
     ref = results["strong-coordination"].totals(12)
     lines = ["# Table II: sum of costs over 12 collisions", "",
-             "Ours are computed by `bimanual reproduce` from the shipped scenarios; the "
-             "paper's initial conditions are unknown (reading note 10, docs/reading-notes.md), so compare the "
-             "ratios (last two columns: relative to strong coordination) rather than the "
-             "absolute values.", "",
+             "Ours are computed by `bimanual reproduce` from the shipped scenarios. The "
+             "paper does not give its initial conditions, dampings or margins (reading note "
+             "10, docs/reading-notes.md); the shipped ones are calibrated to this table by "
+             "`bimanual calibrate` (docs/calibration.md). The last two columns give the "
+             "ratios to strong coordination.", "",
              "| scenario | attention (ours) | control (ours) | attention (paper) | "
              "control (paper) | attention / strong (ours, paper) | control / strong (ours, "
              "paper) |", "|---|---:|---:|---:|---:|---:|---:|"]
@@ -445,9 +446,15 @@ def _handedness_centering(out: _Out) -> str | None:
 
 
 def scenario_sets(configs: list) -> dict[str, list]:
-    """The scenario sets of the claims × readings table: the hand-chosen shipped ones (a
-    calibrated set joins as a second column group)."""
-    return {"hand-chosen": list(configs)}
+    """The scenario sets of the claims × readings table: the shipped set first (the column
+    group the report's robustness claim is read from), then the other of the calibrated and
+    the hand-chosen sets (:func:`bimanual.studies.calibrate.parameter_sets`), each named
+    ``"calibrated"``, ``"hand-chosen"`` or ``"shipped"`` (a set that is neither)."""
+    from .calibrate import parameter_sets
+
+    sets = parameter_sets(configs)
+    return {name.removeprefix("shipped (").removesuffix(")"): list(cfgs)
+            for name, cfgs in sets.items()}
 
 
 def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
@@ -560,7 +567,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
             say("claims under every reading", 0.5 + 0.35 * min(done_r[0] / total_r, 1.0))
 
         table = claims_by_reading(sets, count=robustness_count, progress=tick_r)
-        first = table.columns[0]  # the hand-chosen set under the default reading
+        first = table.columns[0]  # the shipped set under the default reading
         surv = table.survival[first]
         claims.append(robustness_claim(surv, robustness_count, table.workspace_limit))
         lines = ["## Robustness to initial conditions", "",
@@ -568,7 +575,8 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
                  "ball velocity U(-0.1, 0.1) m/step, paddles at rest at U(-0.5, 0.5) m; the "
                  "same draws for every scenario, seed 2024), 40 collisions each, the paddles "
                  f"limited to [-{table.workspace_limit:g}, {table.workspace_limit:g}] m, the "
-                 "default reading; computed on the fly by `bimanual reproduce`.", "",
+                 f"{first[0]} set's dampings and margins (the shipped ones), the default "
+                 "reading; computed on the fly by `bimanual reproduce`.", "",
                  "| scenario | survival |", "|---|---:|"]
         lines += [f"| {k} | {v:.1%} |" for k, v in surv.items()]
         lines += ["", "How often each claim holds over the same initial conditions:", "",
