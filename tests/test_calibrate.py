@@ -166,11 +166,13 @@ def test_packaged_calibrated_set_reproduces_its_record_and_reproduce_shows_both_
     shipped = {r.config.name: r for r in simulate_rallies(shipped_scenarios(), collisions=12)}
     lines = _both_sets(shipped)
     header = next(line for line in lines if line.startswith("| scenario"))
-    assert "calibrated" in header and "shipped" in header
+    # the shipped set is the calibrated one (issue 10, item 3), the hand-chosen set beside it
+    assert "shipped (calibrated)" in header and "hand-chosen" in header
+    assert header.index("shipped (calibrated)") < header.index("hand-chosen")
     mean = lines[-1].split("|")
-    assert float(mean[-2]) == pytest.approx(rec["table_ii"]["mean_abs_ln_error"], abs=5e-4)
+    assert float(mean[-4]) == pytest.approx(rec["table_ii"]["mean_abs_ln_error"], abs=5e-4)
     hand = cal.table_errors(
         np.array([[r.totals(12)["attention"], r.totals(12)["control"]]
                   for r in simulate_rallies(cal.hand_chosen_scenarios(), collisions=12)]),
         np.full(7, 12.0)).mean()
-    assert float(mean[-4]) == pytest.approx(hand, abs=5e-4)
+    assert float(mean[-2]) == pytest.approx(hand, abs=5e-4)

@@ -1,6 +1,7 @@
 """The claims measured as the paper states them (docs/paper-mapping.md, section d): the
 three verdicts on synthetic rallies whose answer is known by construction, and every claim
-under every reading of the paper on the shipped scenarios."""
+under every reading of the paper on both scenario sets (the shipped, calibrated one and the
+hand-chosen one)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import pytest
 
 from bimanual.rally.scenarios import shipped_scenarios
 from bimanual.rally.simulator import simulate_rallies
+from bimanual.studies.calibrate import hand_chosen_scenarios
 from bimanual.studies.claims import (
     READINGS,
     claims_by_reading,
@@ -91,7 +93,7 @@ def test_robustness_tie_is_undecided():
     assert robustness_claim({**surv, "low-centering": 0.8}, 10).verdict == "not held"
 
 
-#: verdicts on the shipped (hand-chosen) scenarios that are not "held", per reading name;
+#: verdicts on the hand-chosen scenarios that are not "held", per reading name;
 #: every other claim is expected to hold. Each entry says why (measured, REPORT.md).
 NOT_HELD = {
     "centering-oscillates": "per hand, Δx_p changes sign at most once: the centering rallies "
@@ -108,28 +110,67 @@ NOT_HELD = {
 NOT_HELD_CONSTRAINED = {"left-hand-more-attention", "high-asymmetry-costs-more"}
 
 
-@pytest.fixture(scope="module")
-def by_reading():
-    cfgs = shipped_scenarios()
-    out = {}
-    for reading in READINGS:
-        res = simulate_rallies(with_reading(cfgs, reading))
-        out[reading.name] = {c.key: c for c in rally_claims({r.config.name: r for r in res})}
+#: the same for the shipped (calibrated, docs/calibration.md) scenarios: measured findings,
+#: each with its reason
+NOT_HELD_SHIPPED = {
+    "no-coordination-diverges": "the no-coordination rally completes 40 collisions (attention "
+                                "per hit grows but stays under the bound 1e4)",
+    "left-hand-more-attention-steady": "over collisions 11-40 the right hand keeps more "
+                                       "attention than the left",
+    "centering-removes-drift": "low centering keeps a drift of about -3 mm per collision",
+    "centering-oscillates": "per hand, Δx_p changes sign at most once",
+}
+#: under the constrained reading calibrated weak coordination ends ``infeasible`` at
+#: collision 6-7 (its next hit easier than eps_c cannot be planned, reading note 3), so it
+#: neither converges nor drifts nor compares; under ``hold`` neither weak nor strong
+#: coordination converges
+NOT_HELD_SHIPPED_CONSTRAINED = {"coordination-converges", "strong-cheaper-than-weak",
+                                "weak-drifts"}
+NOT_HELD_SHIPPED_HOLD = {"coordination-converges"}
+
+SETS = {"shipped": shipped_scenarios, "hand-chosen": hand_chosen_scenarios}
+
+
+def _expected_not_held(which: str, reading: str) -> set[str]:
+    if which == "hand-chosen":
+        return set(NOT_HELD) | (NOT_HELD_CONSTRAINED if reading.startswith("constrained")
+                                else set())
+    out = set(NOT_HELD_SHIPPED)
+    if reading.startswith("constrained"):
+        out |= NOT_HELD_SHIPPED_CONSTRAINED
+    if reading.endswith("hold"):
+        out |= NOT_HELD_SHIPPED_HOLD
     return out
 
 
+_BY_READING: dict[str, dict] = {}
+
+
+def _by_reading(which: str) -> dict:
+    if which not in _BY_READING:
+        cfgs = SETS[which]()
+        out = {}
+        for reading in READINGS:
+            res = simulate_rallies(with_reading(cfgs, reading))
+            out[reading.name] = {c.key: c for c in rally_claims({r.config.name: r
+                                                                 for r in res})}
+        _BY_READING[which] = out
+    return _BY_READING[which]
+
+
 @pytest.mark.parametrize("reading", [r.name for r in READINGS])
-def test_claims_under_every_reading(by_reading, reading):
-    claims = by_reading[reading]
+@pytest.mark.parametrize("which", list(SETS))
+def test_claims_under_every_reading(which, reading):
+    claims = _by_reading(which)[reading]
     verdicts = {k: c.verdict for k, c in claims.items()}
-    extra = NOT_HELD_CONSTRAINED if reading.startswith("constrained") else set()
-    want = {k: ("not held" if k in NOT_HELD or k in extra else "held") for k in claims}
+    extra = _expected_not_held(which, reading)
+    want = {k: ("not held" if k in extra else "held") for k in claims}
     assert verdicts == want, {k: claims[k].evidence for k in claims if verdicts[k] != want[k]}
 
 
 def test_reading_table_and_tension_small():
     """The table machinery on a few random starts (the full study runs in reproduce)."""
-    cfgs = shipped_scenarios()
+    cfgs = hand_chosen_scenarios()
     table = claims_by_reading({"hand-chosen": cfgs, "again": cfgs}, readings=READINGS[:2],
                               count=6, collisions=40)
     assert len(table.columns) == 4 and table.columns[0] == ("hand-chosen", "clamped, coast")

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import hand_chosen
 
 gym = pytest.importorskip("gymnasium")
 
@@ -53,7 +54,9 @@ def test_check_env_passes(mode):
 def test_two_layer_policy_equals_simulate_rally(name, mode):
     cfg = load_scenario(name)
     rally = simulate_rally(cfg)
-    env = gym.make(ID, scenario=name, action_mode=mode)
+    # the calibrated first flights need inputs up to about 2.7 m/step², above the default
+    # action bound 1 (docs/environment.md): a large bound, as for no-coordination below
+    env = gym.make(ID, scenario=name, action_mode=mode, max_input=1e4)
     policy = TwoLayerPolicy(env)
     att, ctl, hits, info, steps, term, trunc = run_episode(env, policy)
     tot = rally.totals()
@@ -85,20 +88,23 @@ def test_uncoordinated_rally_prefix_matches():
 
 
 def test_control_mode_dynamics_by_hand():
-    """One flight of zero inputs: eq. (1) per paddle, the ball's straight line (eq. 5), then
-    the miss at t = N (the paddles stay at 0 while the ball starts at 0.2 m)."""
+    """One flight of zero inputs: eq. (1) per paddle, each from its own state, the ball's
+    straight line (eq. 5), then the miss at t = N (the coasting paddles do not reach the
+    ball)."""
     env = PongEnv("strong-coordination", action_mode="control")
     obs, info = env.reset()
     cfg = env.config
     assert info["t"] == 1 and info["receiving"] == "right"
     assert obs[0] == cfg.ball_position and obs[1] == cfg.ball_velocity
-    a, _ = paddle_matrices(cfg.right.damping)
-    x = np.array([cfg.right.velocity, cfg.right.position])
+    a_l, _ = paddle_matrices(cfg.left.damping)
+    a_r, _ = paddle_matrices(cfg.right.damping)
+    x_l = np.array([cfg.left.velocity, cfg.left.position])
+    x_r = np.array([cfg.right.velocity, cfg.right.position])
     u = np.array([0.02, -0.01])
     obs, r, term, trunc, info = env.step(u)
-    # both paddles get their input: x[2] = A x[1] + B u
-    np.testing.assert_allclose(obs[4:6], a @ x + np.array([u[0], 0.0]))
-    np.testing.assert_allclose(obs[6:8], a @ x + np.array([u[1], 0.0]))
+    # both paddles get their input: x[2] = A x[1] + B u (obs[4:6] left, obs[6:8] right)
+    np.testing.assert_allclose(obs[4:6], a_l @ x_l + np.array([u[0], 0.0]))
+    np.testing.assert_allclose(obs[6:8], a_r @ x_r + np.array([u[1], 0.0]))
     assert info["control_cost"] == pytest.approx(cfg.left.control_penalty * 4e-4
                                                  + cfg.right.control_penalty * 1e-4)
     assert r == pytest.approx(-env.control_weight * info["control_cost"])
@@ -116,7 +122,9 @@ def test_control_mode_dynamics_by_hand():
 
 
 def test_attention_mode_zero_attention_misses_and_large_attention_hits():
-    env = PongEnv("strong-coordination", action_mode="attention")
+    # q_p[N] = 50 is enough for the first hit from the hand-chosen start (ball 0.2 m, paddles
+    # at rest at 0), the state this test was written for
+    env = PongEnv(hand_chosen("strong-coordination"), action_mode="attention")
     env.reset()
     _, r, term, _, info = env.step(np.zeros(env.horizon))
     assert term and info["event"] == "miss" and info["attention_cost"] == 0.0

@@ -14,6 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from helpers import hand_chosen
 
 from bimanual.attention import Coordination, TrackingTask, coordination_terms, solve_attention
 from bimanual.rally.scenarios import ScenarioError, load_scenario, parse_scenario
@@ -163,7 +164,8 @@ def test_hold_and_coast_differ():
 
 
 def test_workspace_limit_ends_the_rally_at_the_right_collision():
-    free = simulate_rally(replace(load_scenario("weak-coordination"), collisions=20))
+    # the hand-chosen weak rally: its reach grows from collision 7 to 8 (built around it)
+    free = simulate_rally(replace(hand_chosen("weak-coordination"), collisions=20))
     n = free.config.horizon
     t = free.trajectory
     # per flight: both paddles over t = 1..N, and the idle one at t = N + 1 too (its state

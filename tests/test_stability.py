@@ -1,16 +1,21 @@
 """Stability of the collision map (issue 13, item 3): the map is the simulator, the implicit
 Jacobian agrees with finite differences through the solver, the settled set is a set of fixed
-points, and the verdicts agree with long simulations (shipped and perturbed starts)."""
+points, and the verdicts agree with long simulations (shipped and perturbed starts).
+
+The tests built around particular states of a rally (perturbations of its start, its basin,
+a known disagreement of rates) use the hand-chosen scenarios they were written for
+(``bimanual/studies/data/hand-chosen/``); the verdicts are checked for both sets."""
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from helpers import cli_runner, run_main
+from helpers import cli_runner, hand_chosen, run_main
 
 from bimanual.cli import app
 from bimanual.rally import PaddleConfig, simulate_rally
@@ -121,9 +126,21 @@ def _independent(cfg, collisions: int = 300) -> str:
     return "neutral"
 
 
+#: the calibrated rallies that still approach their settled state at collision 120 (rate
+#: 0.95 per collision, drift about 3e-5 m per collision): the linearisation there says
+#: "neutral", 300 simulated collisions say "converges"; at 300 collisions the verdicts agree
+#: but the implicit Jacobian is then 0.4-1.0 (relative) from the finite differences
+SLOW_SHIPPED = {"strong-coordination", "low-asymmetry", "high-asymmetry"}
+
+
 @pytest.mark.parametrize("name", PAPER_ORDER)
-def test_verdicts_of_the_shipped_scenarios(name):
-    cfg = load_scenario(name)
+@pytest.mark.parametrize("which", ["shipped", "hand-chosen"])
+def test_verdicts_of_the_shipped_scenarios(which, name, request):
+    if which == "shipped" and name in SLOW_SHIPPED:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=(
+            "calibrated: still approaching at collision 120 (rate 0.95): the linearisation "
+            "says neutral, 300 simulated collisions converge")))
+    cfg = load_scenario(name) if which == "shipped" else hand_chosen(name)
     res = st.analyze(cfg, collisions=120, approach=0)
     assert res.verdict == res.simulated_verdict
     assert res.jacobian_error < 1e-5
@@ -139,12 +156,31 @@ def test_verdicts_of_the_shipped_scenarios(name):
 def test_paper_claims_in_the_spectrum():
     """Weak coordination drifts along the translation eigenvector while the transverse
     directions converge; no coordination grows; centering approaches through complex
-    eigenvalues (decaying oscillations)."""
+    eigenvalues (decaying oscillations). The hand-chosen set, whose figures these are."""
+    weak = st.analyze(hand_chosen("weak-coordination"), collisions=60, approach=0)
+    assert weak.verdict == "neutral" and weak.spectral_radius < 0.9 and abs(weak.drift) > 0.01
+    assert weak.directions[0]["kind"] == "drift"
+    none = st.analyze(hand_chosen("no-coordination"), collisions=60, approach=0)
+    assert none.verdict == "diverges" and none.spectral_radius > 1.2
+    cen = st.analyze(hand_chosen("high-centering"), collisions=20, approach=12)
+    osc = [a for a in cen.approach if a["oscillation"] and not a["in_dead_band"]]
+    assert osc and all(math.hypot(*a["oscillation"]) < 1 for a in osc)
+
+
+def test_paper_claims_in_the_spectrum_shipped():
+    """The same claims for the shipped (calibrated) set: weak drifts, no coordination grows
+    (spectral radius 1.17)."""
     weak = st.analyze(load_scenario("weak-coordination"), collisions=60, approach=0)
     assert weak.verdict == "neutral" and weak.spectral_radius < 0.9 and abs(weak.drift) > 0.01
     assert weak.directions[0]["kind"] == "drift"
     none = st.analyze(load_scenario("no-coordination"), collisions=60, approach=0)
-    assert none.verdict == "diverges" and none.spectral_radius > 1.2
+    assert none.verdict == "diverges" and none.spectral_radius > 1.0
+
+
+@pytest.mark.xfail(strict=True, reason="calibrated high centering: no approach step through "
+                   "complex eigenvalues outside the dead band (no decaying oscillation, as "
+                   "the rally claim centering-oscillates)")
+def test_centering_oscillates_in_the_spectrum_shipped():
     cen = st.analyze(load_scenario("high-centering"), collisions=20, approach=12)
     osc = [a for a in cen.approach if a["oscillation"] and not a["in_dead_band"]]
     assert osc and all(math.hypot(*a["oscillation"]) < 1 for a in osc)
@@ -158,7 +194,7 @@ def test_paper_claims_in_the_spectrum():
 @pytest.mark.parametrize("name", ["strong-coordination", "weak-coordination",
                                   "no-coordination"])
 def test_verdicts_of_perturbed_starts(name, change):
-    cfg = replace(load_scenario(name), **change)
+    cfg = replace(hand_chosen(name), **change)  # perturbations of the hand-chosen start
     res = st.analyze(cfg, collisions=100, approach=0)
     assert res.verdict == res.simulated_verdict
     assert res.verdict == _independent(cfg)
@@ -170,7 +206,7 @@ def test_basin_outcomes():
     converges, slowly) or still attending (weak coordination's drifting equilibrium)."""
     for name, code in (("no-coordination", 0), ("low-centering", 1),
                        ("weak-coordination", 2), ("strong-coordination", 3)):
-        cfg = load_scenario(name)
+        cfg = hand_chosen(name)  # the outcomes of the hand-chosen starts
         b = st.basin(cfg, [cfg.ball_velocity, 0.06], [cfg.ball_position], collisions=40)
         assert b["outcome"].shape == (2, 1)
         assert b["outcome"][0, 0] == code
@@ -203,7 +239,10 @@ def test_a_rally_that_fails_at_once(tmp_path):
     json.dumps(res.to_dict(), allow_nan=False)
     toml = tmp_path / "hopeless.toml"
     text = runner.invoke(app, ["scenarios", "show", "no-coordination"]).stdout
-    toml.write_text(text.replace("velocity = 0.05", "velocity = 5000.0"))
+    head, ball = text.split("[ball]")
+    ball = re.sub(r"(?m)^velocity = .*$", "velocity = 5000.0", ball)
+    assert "velocity = 5000.0" in ball
+    toml.write_text(head + "[ball]" + ball)
     for extra in ([], ["--json"]):
         out = runner.invoke(app, ["stability", str(toml), "--collisions", "10", *extra])
         assert out.exit_code == 0, out.stderr
@@ -272,8 +311,9 @@ def test_rates_that_disagree_get_a_note():
     """The spectrum at the linearisation point predicts the growth of perturbations only at
     a settled state; with an undamped left paddle the rally grows along a moving orbit and
     the simulated rate is far from the local one: the result says so. The shipped
-    strong-coordination rally, near its settled state, agrees and gets no note."""
-    strong = load_scenario("strong-coordination")
+    strong-coordination rally (hand-chosen), near its settled state, agrees and gets no
+    note."""
+    strong = hand_chosen("strong-coordination")
     grow = st.analyze(replace(strong, left=replace(strong.left, damping=0.0)), collisions=40,
                       approach=0)
     assert grow.verdict == grow.simulated_verdict == "diverges"

@@ -138,7 +138,8 @@ BAD = [
     ({"grid": {"left": {"dampin": [1.0]}}}, "key 'grid.left.dampin': unknown scenario key"),
     ({"grid": {"margin": []}}, "key 'grid.margin'"),
     ({"grid": {"margin": [0.03, -1.0]}}, "key 'margin'"),
-    ({"grid": {"asymmetry": [4.0]}}, "key 'right.damping'"),
+    # larger than twice the base damping (the calibrated 3.88 /step): a negative right hand
+    ({"grid": {"asymmetry": [10.0]}}, "key 'right.damping'"),
     ({"grid": {"asymmetry": [1.0], "left.damping": [1.0]}}, "key 'grid.left.damping'"),
     ({"random": {"samples": 2, "ball.position": {"low": 1.0, "high": 0.0}}},
      "key 'random.ball.position.high'"),
@@ -168,8 +169,8 @@ def test_bad_sweeps_raise_one_line_naming_the_key(change, expected):
 
 def test_invalid_point_names_point_values_and_key():
     with pytest.raises(SweepError, match=r"point 0 \(scenario='strong-coordination', "
-                       r"asymmetry=4\.0.*key 'right\.damping'"):
-        parse_sweep(tiny(grid={"asymmetry": [4.0]}), "bad.toml")
+                       r"asymmetry=10\.0.*key 'right\.damping'"):
+        parse_sweep(tiny(grid={"asymmetry": [10.0]}), "bad.toml")
 
 
 def test_shipped_sweeps():
@@ -181,7 +182,7 @@ def test_shipped_sweeps():
     assert raw["random"]["samples"] == 10000 and "seed" in raw["random"]
     grid = load_sweep("asymmetry-centering")
     assert grid.n_points == 7 * 11
-    # handedness as in the shipped scenarios: right hand 1.0, left 1.0 + asymmetry
+    # handedness as in the hand-chosen scenarios: right hand 1.0, left 1.0 + asymmetry
     assert {(c.left.damping, c.right.damping) for c in grid.configs()} >= {(2.0, 1.0),
                                                                           (4.0, 1.0)}
 
