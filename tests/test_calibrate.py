@@ -176,3 +176,33 @@ def test_packaged_calibrated_set_reproduces_its_record_and_reproduce_shows_both_
                   for r in simulate_rallies(cal.hand_chosen_scenarios(), collisions=12)]),
         np.full(7, 12.0)).mean()
     assert float(mean[-2]) == pytest.approx(hand, abs=5e-4)
+
+
+def test_every_reading_record_reproduces_its_table_and_the_shipped_fit_is_the_best():
+    """The per-reading fits kept as package data (docs/calibration.md, "Every reading"): the
+    same settings, each record's parameters rebuilt into scenarios reproduce its stored
+    Table II, and the shipped fit is the best reading or within 0.01 of it (the issue: ship
+    the best reading unless none beats the default by a clear margin)."""
+    from bimanual.rally import simulate_rallies
+    from bimanual.rally.scenarios import parse_scenario
+
+    recs = cal.reading_records()
+    assert set(recs) >= {"default", "constrained", "signed", "hold"}
+    shipped = cal.calibrated_record()
+    for name, rec in recs.items():
+        assert rec["reading"]["keys"] == cal.READINGS[name]
+        assert rec["seed"] == shipped["seed"] and rec["settings"]["popsize"] == 12
+        assert rec["settings"]["generations"] == shipped["settings"]["generations"]
+        t2 = rec["table_ii"]
+        assert t2["mean_abs_ln_error"] == pytest.approx(
+            np.mean([r["abs_ln_error"] for r in t2["table"]]), rel=1e-12)
+    rec = recs["signed"]  # one reading end to end (seconds): parameters -> rallies -> table
+    values = {k: v["value"] for k, v in rec["table_ii"]["parameters"].items()}
+    maps = cal.rally_mappings(values, rec["reading"]["keys"])
+    res = simulate_rallies([parse_scenario(maps[c], c) for c in cal.CASES], collisions=12)
+    stored = {(r["scenario"], r["quantity"]): r["ours"] for r in rec["table_ii"]["table"]}
+    for case, r in zip(cal.CASES, res, strict=True):
+        assert stored[(case, "attention")] == pytest.approx(r.totals(12)["attention"], rel=1e-9)
+        assert stored[(case, "control")] == pytest.approx(r.totals(12)["control"], rel=1e-9)
+    best = min(r["table_ii"]["mean_abs_ln_error"] for r in recs.values())
+    assert shipped["table_ii"]["mean_abs_ln_error"] <= best + 0.01

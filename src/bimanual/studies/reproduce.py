@@ -293,15 +293,19 @@ def _choices(results: dict[str, RallyResult]) -> list[str]:
     lines = ["## Choices where the paper is silent", "",
              "The paper's initial conditions, base damping and coordination margins are not "
              "given (reading note 10, docs/reading-notes.md); these are the shipped scenario files "
-             "(`bimanual scenarios`, `docs/scenarios.md`). Absolute costs therefore differ "
-             "from Table II; the comparisons between scenarios are what is checked.", "",
+             "(`bimanual scenarios`, `docs/scenarios.md`), calibrated by `bimanual "
+             "calibrate` to Table II and §V-B (`docs/calibration.md`; the hand-chosen set "
+             "shipped before is compared beside them in Table II and the claims × readings "
+             "table).", "",
              "| scenario | coordination | ε_c (m) | centering | δ left | δ right | ball y, v | "
-             "max attention |", "|---|---|---:|---:|---:|---:|---|---:|"]
+             "paddles y (left, right) | max attention |",
+             "|---|---|---:|---:|---:|---:|---|---|---:|"]
     for name in PAPER_ORDER:
         c = results[name].config
         lines.append(f"| {name} | {'on' if c.coordination else 'off'} | "
-                     f"{c.coordination_margin:g} | {c.centering:g} | {c.left.damping:g} | "
-                     f"{c.right.damping:g} | {c.ball_position:g}, {c.ball_velocity:g} | "
+                     f"{c.coordination_margin:.4g} | {c.centering:g} | {c.left.damping:.4g} | "
+                     f"{c.right.damping:.4g} | {c.ball_position:.4g}, {c.ball_velocity:.4g} | "
+                     f"{c.left.position:.4g}, {c.right.position:.4g} | "
                      f"{c.max_attention if c.max_attention is not None else 'none'} |")
     return lines + [""]
 
@@ -448,12 +452,14 @@ def _handedness_centering(out: _Out) -> str | None:
 def scenario_sets(configs: list) -> dict[str, list]:
     """The scenario sets of the claims × readings table: the shipped set first (the column
     group the report's robustness claim is read from), then the other of the calibrated and
-    the hand-chosen sets (:func:`bimanual.studies.calibrate.parameter_sets`), each named
-    ``"calibrated"``, ``"hand-chosen"`` or ``"shipped"`` (a set that is neither)."""
+    the hand-chosen sets (:func:`bimanual.studies.calibrate.parameter_sets`), named
+    ``"calibrated (shipped)"`` and ``"hand-chosen"`` (or the other way round, or
+    ``"shipped"`` for a set that is neither)."""
     from .calibrate import parameter_sets
 
     sets = parameter_sets(configs)
-    return {name.removeprefix("shipped (").removesuffix(")"): list(cfgs)
+    return {(f"{name.removeprefix('shipped (').removesuffix(')')} (shipped)"
+             if name.startswith("shipped (") else name): list(cfgs)
             for name, cfgs in sets.items()}
 
 
