@@ -210,3 +210,29 @@ def test_reading_table_and_tension_small():
 
     back = json.loads(_json(js))  # strict JSON (no NaN), as reproduce writes claims.json
     assert back["readings"]["columns"][0] == {"set": "hand-chosen", "reading": "clamped, coast"}
+
+
+def test_report_covers_both_sets_shipped_first():
+    """Issue 10, item 4: the report's claims x readings table covers the calibrated and the
+    hand-chosen initial conditions; the shipped set comes first (the robustness claim and
+    the random-start rates of the report are read from the first column group)."""
+    from bimanual.studies.reproduce import scenario_sets
+
+    sets = scenario_sets(shipped_scenarios())
+    assert list(sets) == ["calibrated (shipped)", "hand-chosen"]
+    assert sets["calibrated (shipped)"] == shipped_scenarios()
+    assert sets["hand-chosen"] == hand_chosen_scenarios()
+    flipped = scenario_sets(hand_chosen_scenarios())
+    assert list(flipped) == ["hand-chosen (shipped)", "calibrated"]
+
+
+def test_no_nan_in_evidence_when_a_rally_fails_early():
+    """Under the constrained reading the calibrated weak rally ends infeasible at collision
+    6: its drift is undefined, and the evidence says so (no "nan" in the report)."""
+    cfgs = with_reading(shipped_scenarios(), READINGS[2])
+    assert READINGS[2].estimate == "constrained"
+    claims = rally_claims({r.config.name: r for r in simulate_rallies(cfgs, collisions=12)})
+    for c in claims:
+        assert "nan" not in c.evidence.lower().replace("dominant", ""), (c.key, c.evidence)
+    weak = next(c for c in claims if c.key == "weak-drifts")
+    assert "undefined" in weak.evidence and "ended 'infeasible'" in weak.evidence

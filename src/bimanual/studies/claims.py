@@ -159,6 +159,16 @@ def _ended_before(results: dict[str, RallyResult], names: Sequence[str], last: i
     return "; ".join(out)
 
 
+def _metres(x: float, fmt: str = ".4g") -> str:
+    """A length for evidence text: ``"0.0123 m"``, or ``"undefined"`` when it is not finite
+    (a rally whose last collisions failed has no movement there), never ``nan``."""
+    return f"{x:{fmt}} m" if np.isfinite(x) else "undefined"
+
+
+def _suffix(failed: str) -> str:
+    return f" ({failed})" if failed else ""
+
+
 def _cost_claim(cid: str, section: str, text: str, a: dict[str, float], b: dict[str, float],
                 labels: tuple[str, str], first_cheaper: bool, suffix: str = "",
                 failed: str = "") -> Claim:
@@ -225,7 +235,9 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
         "weak-drifts", "V-C b), Fig. 6b",
         "Weak coordination drifts: Δx_p tends to a nonzero value (strong does not).",
         bool(drifts(r["weak-coordination"]) and abs(ds) < DRIFT_THRESHOLD),
-        f"mean Δx_p of the last 10 collisions: weak {dw:.4g} m, strong {ds:.4g} m",
+        f"mean Δx_p of the last 10 collisions: weak {_metres(dw)}, strong {_metres(ds)}"
+        + _suffix(_ended_before(r, ("weak-coordination", "strong-coordination"),
+                                10 ** 9)),
         "fig6_rallies.png"))
     out.append(handedness_claim(r, 2, 12))
     out.append(handedness_claim(r, 11, 40))
@@ -241,8 +253,9 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
         "centering-removes-drift", "V-C d), Fig. 8",
         "Centering eliminates the drift (Δx_p tends to 0).",
         all(abs(d) < DRIFT_THRESHOLD for d, _ in cent.values()),
-        "; ".join(f"{k}: mean Δx_p {d:.3g} m" for k, (d, _) in cent.items())
-        + f" (strong coordination without centering: {drift(r['strong-coordination']):.3g} m)",
+        "; ".join(f"{k}: mean Δx_p {_metres(d, '.3g')}" for k, (d, _) in cent.items())
+        + " (strong coordination without centering: "
+          f"{_metres(drift(r['strong-coordination']), '.3g')})",
         "fig8_centering.png"))
     def _osc(o: dict) -> str:
         return ", ".join(f"{w} {o[w]['sign_changes']} sign changes"
