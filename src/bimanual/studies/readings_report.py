@@ -41,15 +41,16 @@ def readings_lines(table: ReadingTable) -> list[str]:
     return lines
 
 
-def tension_lines(rows: Sequence[dict]) -> list[str]:
+def tension_lines(rows: Sequence[dict], label: str = "shipped (calibrated)",
+                  heading: str = "## The ε_c tension") -> list[str]:
     """The section "The ε_c tension" (Markdown lines) from
-    :func:`~bimanual.studies.claims.margin_tension` rows."""
-    lines = ["## The ε_c tension", "",
+    :func:`~bimanual.studies.claims.margin_tension` rows of the scenario set ``label``."""
+    lines = [heading, "",
              "Strong coordination should not drift (|mean Δx_p of the last 10 collisions| < "
              f"{DRIFT_THRESHOLD * 1e3:g} mm) and, with the same coordination margin ε_c, the "
              "left hand should keep more attention than the right over collisions 11-40 "
-             "(Fig. 7; against the symmetric case). One rally per setting from the shipped "
-             "(calibrated) initial conditions, every reading:", "",
+             "(Fig. 7; against the symmetric case). One rally per setting from the "
+             f"{label} initial conditions, every reading:", "",
              "| reading | ε_c (m) | strong drift (m) | no drift | left > right, 11-40 | "
              "L/R low, high (symmetric) |", "|---|---:|---:|---|---|---|"]
     def ratio(x: float) -> str:

@@ -581,7 +581,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
                  "ball velocity U(-0.1, 0.1) m/step, paddles at rest at U(-0.5, 0.5) m; the "
                  "same draws for every scenario, seed 2024), 40 collisions each, the paddles "
                  f"limited to [-{table.workspace_limit:g}, {table.workspace_limit:g}] m, the "
-                 f"{first[0]} set's dampings and margins (the shipped ones), the default "
+                 f"{first[0]} set's dampings and margins, the default "
                  "reading; computed on the fly by `bimanual reproduce`.", "",
                  "| scenario | survival |", "|---|---:|"]
         lines += [f"| {k} | {v:.1%} |" for k, v in surv.items()]
@@ -600,7 +600,10 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
                   and table.cells[(*first, c.key)].rate is not None else c for c in claims]
         say("the ε_c tension", 0.86)
         tension = margin_tension(configs)
-        rl = readings_lines(table) + tension_lines(tension)
+        rl = readings_lines(table) + tension_lines(tension, table.columns[0][0])
+        for other, cfgs in list(sets.items())[1:]:  # the same for the other set (seconds)
+            rl += tension_lines(margin_tension(cfgs), other,
+                                f"### The ε_c tension for the {other} set")
         out.text("readings.md", "\n".join(rl) + "\n")
         files.append("readings.md")
         extra += rl
