@@ -199,8 +199,14 @@ def test_rally_under_the_exact_reading():
                         paddle_position=cfg.right.position, paddle_velocity=cfg.right.velocity,
                         ball_position=cfg.ball_position, ball_velocity=cfg.ball_velocity,
                         attention_dims=cfg.attention_dims, max_attention=cfg.max_attention)
+    # eq. (17): the opposing paddle's position at t = N, its zero-input coast from t = 1
+    # (the calibrated left paddle moves at t = 1; the hand-chosen one was at rest)
+    from bimanual.model.dynamics import coast
+
+    _, left_at_n = coast(cfg.left.damping, cfg.left.velocity, cfg.left.position,
+                         cfg.horizon - 1)
     coord = Coordination(damping=cfg.left.damping, control_penalty=cfg.left.control_penalty,
-                         position=cfg.left.position, margin=cfg.coordination_margin,
+                         position=float(left_at_n), margin=cfg.coordination_margin,
                          centering=cfg.centering, estimate="exact")
     direct = _true_next(task, coord, first.velocity_attention)
     assert first.estimated_next_attention ** 2 == pytest.approx(direct, rel=1e-3, abs=1e-6)
