@@ -213,10 +213,11 @@ def _table2(out: _Out, results: dict[str, RallyResult]) -> list[str]:
                              "paper_control", "collisions", "ended"], *map(list, rows)])
     ref = results["strong-coordination"].totals(12)
     lines = ["# Table II: sum of costs over 12 collisions", "",
-             "Ours are computed by `bimanual reproduce` from the shipped scenarios; the "
-             "paper's initial conditions are unknown (reading note 10, docs/reading-notes.md), so compare the "
-             "ratios (last two columns: relative to strong coordination) rather than the "
-             "absolute values.", "",
+             "Ours are computed by `bimanual reproduce` from the shipped scenarios. The "
+             "paper does not give its initial conditions, dampings or margins (reading note "
+             "10, docs/reading-notes.md); the shipped ones are calibrated to this table by "
+             "`bimanual calibrate` (docs/calibration.md). The last two columns give the "
+             "ratios to strong coordination.", "",
              "| scenario | attention (ours) | control (ours) | attention (paper) | "
              "control (paper) | attention / strong (ours, paper) | control / strong (ours, "
              "paper) |", "|---|---:|---:|---:|---:|---:|---:|"]
@@ -292,15 +293,19 @@ def _choices(results: dict[str, RallyResult]) -> list[str]:
     lines = ["## Choices where the paper is silent", "",
              "The paper's initial conditions, base damping and coordination margins are not "
              "given (reading note 10, docs/reading-notes.md); these are the shipped scenario files "
-             "(`bimanual scenarios`, `docs/scenarios.md`). Absolute costs therefore differ "
-             "from Table II; the comparisons between scenarios are what is checked.", "",
+             "(`bimanual scenarios`, `docs/scenarios.md`), calibrated by `bimanual "
+             "calibrate` to Table II and §V-B (`docs/calibration.md`; the hand-chosen set "
+             "shipped before is compared beside them in Table II and the claims × readings "
+             "table).", "",
              "| scenario | coordination | ε_c (m) | centering | δ left | δ right | ball y, v | "
-             "max attention |", "|---|---|---:|---:|---:|---:|---|---:|"]
+             "paddles y (left, right) | max attention |",
+             "|---|---|---:|---:|---:|---:|---|---|---:|"]
     for name in PAPER_ORDER:
         c = results[name].config
         lines.append(f"| {name} | {'on' if c.coordination else 'off'} | "
-                     f"{c.coordination_margin:g} | {c.centering:g} | {c.left.damping:g} | "
-                     f"{c.right.damping:g} | {c.ball_position:g}, {c.ball_velocity:g} | "
+                     f"{c.coordination_margin:.4g} | {c.centering:g} | {c.left.damping:.4g} | "
+                     f"{c.right.damping:.4g} | {c.ball_position:.4g}, {c.ball_velocity:.4g} | "
+                     f"{c.left.position:.4g}, {c.right.position:.4g} | "
                      f"{c.max_attention if c.max_attention is not None else 'none'} |")
     return lines + [""]
 
@@ -445,9 +450,17 @@ def _handedness_centering(out: _Out) -> str | None:
 
 
 def scenario_sets(configs: list) -> dict[str, list]:
-    """The scenario sets of the claims × readings table: the hand-chosen shipped ones (a
-    calibrated set joins as a second column group)."""
-    return {"hand-chosen": list(configs)}
+    """The scenario sets of the claims × readings table: the shipped set first (the column
+    group the report's robustness claim is read from), then the other of the calibrated and
+    the hand-chosen sets (:func:`bimanual.studies.calibrate.parameter_sets`), named
+    ``"calibrated (shipped)"`` and ``"hand-chosen"`` (or the other way round, or
+    ``"shipped"`` for a set that is neither)."""
+    from .calibrate import parameter_sets
+
+    sets = parameter_sets(configs)
+    return {(f"{name.removeprefix('shipped (').removesuffix(')')} (shipped)"
+             if name.startswith("shipped (") else name): list(cfgs)
+            for name, cfgs in sets.items()}
 
 
 def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
@@ -560,7 +573,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
             say("claims under every reading", 0.5 + 0.35 * min(done_r[0] / total_r, 1.0))
 
         table = claims_by_reading(sets, count=robustness_count, progress=tick_r)
-        first = table.columns[0]  # the hand-chosen set under the default reading
+        first = table.columns[0]  # the shipped set under the default reading
         surv = table.survival[first]
         claims.append(robustness_claim(surv, robustness_count, table.workspace_limit))
         lines = ["## Robustness to initial conditions", "",
@@ -568,7 +581,8 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
                  "ball velocity U(-0.1, 0.1) m/step, paddles at rest at U(-0.5, 0.5) m; the "
                  "same draws for every scenario, seed 2024), 40 collisions each, the paddles "
                  f"limited to [-{table.workspace_limit:g}, {table.workspace_limit:g}] m, the "
-                 "default reading; computed on the fly by `bimanual reproduce`.", "",
+                 f"{first[0]} set's dampings and margins, the default "
+                 "reading; computed on the fly by `bimanual reproduce`.", "",
                  "| scenario | survival |", "|---|---:|"]
         lines += [f"| {k} | {v:.1%} |" for k, v in surv.items()]
         lines += ["", "How often each claim holds over the same initial conditions:", "",
@@ -586,7 +600,10 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
                   and table.cells[(*first, c.key)].rate is not None else c for c in claims]
         say("the ε_c tension", 0.86)
         tension = margin_tension(configs)
-        rl = readings_lines(table) + tension_lines(tension)
+        rl = readings_lines(table) + tension_lines(tension, table.columns[0][0])
+        for other, cfgs in list(sets.items())[1:]:  # the same for the other set (seconds)
+            rl += tension_lines(margin_tension(cfgs), other,
+                                f"### The ε_c tension for the {other} set")
         out.text("readings.md", "\n".join(rl) + "\n")
         files.append("readings.md")
         extra += rl
