@@ -1333,9 +1333,9 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
     the earlier ball positions lie on the other side) — the feasible set can have a second,
     costlier component along the ray, and the start above may sit in it. Then a second start
     goes into ``ws[_PH][1]``: the first entry into the band (:func:`_first_entry`) or the
-    one-step direction of eq. (20) at its closed form, the cheaper; :func:`_solve_task` runs
-    the method from both and keeps the cheaper certified optimum. Returns the number of such
-    second starts (0 or 1)."""
+    one-step direction of eq. (20) at its closed form, the cheaper; when it is cheaper than
+    the profiles' start, :func:`_solve_task` runs the method from both and keeps the cheaper
+    certified optimum. Returns the number of such second starts (0 or 1)."""
     m = z.shape[0]
     for i in range(m):
         best[i] = np.nan
@@ -1400,7 +1400,9 @@ def _start_rule(p, z, r, eps, u, ie, best, ws):
             if _try_start(p, z, r, eps, ie, 2, min(fac * q1, 0.9 * umin), alt, alt_f, wn,
                           g0, x1, v_min)[0]:
                 break
-    return 1 if alt_f[0] < np.inf else 0
+    # worth a second run of the method only when cheaper than the profiles' start (a start
+    # in a second component of the feasible set is far costlier than the first entry)
+    return 1 if alt_f[0] < best_f[0] or (alt_f[0] < np.inf and np.isnan(best[0])) else 0
 
 
 @_jit
