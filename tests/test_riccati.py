@@ -339,11 +339,9 @@ def test_full_horizon_thousand_steps():
 # never moved: not_converged, KKT residual 1.0, |E| = 0.0061 after 263 iterations
 EXTREME = [
     TrackingTask(horizon=1000, damping=1.0, ball_position=0.3, ball_velocity=0.05),
-    pytest.param(TrackingTask(horizon=1000, damping=1.0, paddle_velocity=1e5),
-                 marks=pytest.mark.xfail(strict=True, reason=(
-                     "open: the one method reaches the optimum of the old O(N) path "
-                     "(cost 1.2449e-05) but its KKT-Newton does not certify it at N = 1000 "
-                     "(E rounded at ulp(1e5)); N = 200 is certified"))),
+    # certified since the start rule's second start (the paddle moving at 1e5 m/step first
+    # carries E away from the ball): cost 1.2449e-05, the optimum of the old O(N) path
+    TrackingTask(horizon=1000, damping=1.0, paddle_velocity=1e5),
     TrackingTask(horizon=500, damping=1.0, ball_position=0.3, ball_velocity=0.05),
     TrackingTask(horizon=200, damping=1.0, ball_position=0.3, ball_velocity=0.05),
     TrackingTask(horizon=200, damping=1.0, paddle_velocity=1e5),
