@@ -81,6 +81,8 @@ MAX_SWEEP_POINTS = 100_000_000
 FULL_VALIDATION_POINTS = 20_000
 #: Seconds allowed to connect to a ``--scheduler`` and get its handshake reply.
 SCHEDULER_TIMEOUT = 10.0
+#: seconds a sweep waits for its client to close (after an interrupt or at the end)
+CLOSE_TIMEOUT = 10
 #: Largest sweep file read (bytes).
 MAX_SWEEP_FILE_BYTES = 1 << 20
 
@@ -1000,7 +1002,10 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
         if bar is not None:
             bar.stop()
         if client is not None and own_client:
-            client.close()
+            try:  # bounded: an interrupted sweep must not hang on a busy scheduler
+                client.close(timeout=CLOSE_TIMEOUT)
+            except Exception:  # noqa: BLE001 - closing is best effort; the parts are on disk
+                pass
         if cluster is not None:
             import logging
 
