@@ -591,10 +591,13 @@ def test_sigint_prints_one_line_and_exits_130(process_cluster, tmp_path):
     path = write(tmp_path, slow)
     out = tmp_path / "o"
     code = "import sys; from bimanual.cli import main; main(sys.argv[1:])"
+    # the child starts with SIGINT at its default: a process started in the background of a
+    # non-interactive shell (``cmd &``, ``nohup``) inherits SIGINT ignored, as POSIX wants for
+    # background jobs, and then no Ctrl-C can reach it (the test would only wait)
     proc = subprocess.Popen(
         [sys.executable, "-c", code, "sweep", str(path), "--out", str(out), "--scheduler",
          process_cluster.scheduler_address], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True)
+        text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while time.time() < deadline and not list((out / "parts").glob("chunk-*.parquet")):
         time.sleep(0.2)
