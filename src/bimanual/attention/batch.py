@@ -673,11 +673,13 @@ def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,
     mu = _exact.knots(ft["mu_max"], _exact.dead_band(n, o, ft))
     nxt = _exact.next_flight_columns(n, c, o, mu, ft)
     res = solve_task_columns(n, k, nxt, None, options, large_threshold)
-    tasks = TaskArrays(horizon=n, damping=nxt[:, 0], control_penalty=nxt[:, 1],
-                       margin=nxt[:, 2], max_attention=nxt[:, 3], paddle_velocity=nxt[:, 4],
-                       paddle_position=nxt[:, 5], ball_position=nxt[:, 6],
-                       ball_velocity=nxt[:, 7], attention_dims=k)
-    p = kernel_arrays(tasks)[1]
+    # P = C C^T depends on the opposing damping alone: once per task, shared by its knots
+    one = nxt[::mu.shape[1]]
+    tasks = TaskArrays(horizon=n, damping=one[:, 0], control_penalty=one[:, 1],
+                       margin=one[:, 2], max_attention=one[:, 3], paddle_velocity=one[:, 4],
+                       paddle_position=one[:, 5], ball_position=one[:, 6],
+                       ball_velocity=one[:, 7], attention_dims=k)
+    p = np.repeat(kernel_arrays(tasks)[1], mu.shape[1], axis=0)
     w = res.attention[:, n - 1 - k:]
     slope = _exact.envelope_slopes(p, w, nxt[:, 1], res.multiplier, res.error,
                                    np.arange(n - k + 1, n + 1))
