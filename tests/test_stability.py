@@ -126,20 +126,9 @@ def _independent(cfg, collisions: int = 300) -> str:
     return "neutral"
 
 
-#: the calibrated rallies that still approach their settled state at collision 120 (rate
-#: 0.95 per collision, drift about 3e-5 m per collision): the linearisation there says
-#: "neutral", 300 simulated collisions say "converges"; at 300 collisions the verdicts agree
-#: but the implicit Jacobian is then 0.4-1.0 (relative) from the finite differences
-SLOW_SHIPPED = {"strong-coordination", "low-asymmetry", "high-asymmetry"}
-
-
 @pytest.mark.parametrize("name", PAPER_ORDER)
 @pytest.mark.parametrize("which", ["shipped", "hand-chosen"])
-def test_verdicts_of_the_shipped_scenarios(which, name, request):
-    if which == "shipped" and name in SLOW_SHIPPED:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=(
-            "calibrated: still approaching at collision 120 (rate 0.95): the linearisation "
-            "says neutral, 300 simulated collisions converge")))
+def test_verdicts_of_the_shipped_scenarios(which, name):
     cfg = load_scenario(name) if which == "shipped" else hand_chosen(name)
     res = st.analyze(cfg, collisions=120, approach=0)
     assert res.verdict == res.simulated_verdict
@@ -151,6 +140,48 @@ def test_verdicts_of_the_shipped_scenarios(which, name, request):
         # the predicted rate is the simulated one
         assert res.simulated_rate == pytest.approx(res.spectral_radius, abs=0.01)
     assert res.verdict == _independent(cfg)
+
+
+def test_slow_approach_is_not_a_drifting_equilibrium():
+    """The calibrated strong coordination rally still moves its ball at collision 120
+    (3e-5 m per collision, more than 1e-3 of the margin) but that drift falls with the
+    approach (rate about 0.95 per return map, the spectral radius): converges, as 300
+    simulated collisions show. Weak coordination's drift does not fall (rate 1): neutral."""
+    strong = st.analyze(load_scenario("strong-coordination"), collisions=120, approach=0)
+    assert abs(strong.drift) > 1e-3 * load_scenario("strong-coordination").margin
+    assert strong.drift_rate == pytest.approx(strong.spectral_radius, abs=0.02)
+    assert strong.verdict == "converges"
+    weak = st.analyze(load_scenario("weak-coordination"), collisions=120, approach=0)
+    assert weak.drift_rate == pytest.approx(1.0, abs=1e-3) and weak.verdict == "neutral"
+    assert st.classify(0.9, 0.1, 1e-5, drift_rate=0.95) == "converges"
+    assert st.classify(0.9, 0.1, 1e-5, drift_rate=0.995) == "neutral"
+    assert st.classify(0.9, 0.1, 1e-5) == "neutral"
+
+
+@pytest.mark.parametrize("name", ["strong-coordination", "low-asymmetry", "high-asymmetry"])
+def test_jacobian_on_the_edge_of_the_settled_set(name):
+    """At collision 300 the calibrated coordinated rallies sit within about 1e-6 of the kink
+    of the clamped estimate (eq. 20) at the coordination dead band; the implicit Jacobian's
+    differences must stay on the state's side of it (a fixed step was 0.4-1.0 off)."""
+    res = st.analyze(load_scenario(name), collisions=300, approach=0)
+    assert res.verdict == res.simulated_verdict == "converges"
+    assert res.jacobian_error < 1e-4
+    assert res.simulated_rate == pytest.approx(res.spectral_radius, abs=0.01)
+
+
+def test_central_differences_stay_off_a_kink():
+    """``_central`` shrinks its step until two agree: a kink 1e-7 away from the point, with
+    the first step 1e-6, gives the slope of the point's side (a fixed step mixes both)."""
+    def f(x):
+        return np.array([np.where(x[0] > 1e-7, 3.0 * (x[0] - 1e-7), 0.0) + 2.0 * x[0]])
+    x = np.zeros(1)
+    assert st._central(f, x, 0, 1e-6)[0] == pytest.approx(2.0, rel=1e-9)
+    fixed = (f(x + 1e-6) - f(x - 1e-6))[0] / 2e-6
+    assert abs(fixed - 2.0) > 1.0
+    # and rounding does not drive it to a tiny step: a smooth function of size 1e6
+    def g(x):
+        return np.array([1e6 + np.sin(x[0])])
+    assert st._central(g, np.array([0.3]), 0, 1e-3)[0] == pytest.approx(math.cos(0.3), rel=1e-6)
 
 
 def test_paper_claims_in_the_spectrum():
@@ -198,6 +229,20 @@ def test_verdicts_of_perturbed_starts(name, change):
     res = st.analyze(cfg, collisions=100, approach=0)
     assert res.verdict == res.simulated_verdict
     assert res.verdict == _independent(cfg)
+
+
+@pytest.mark.parametrize("change", [
+    {"ball_velocity": 0.08, "ball_position": -0.1},
+    {"ball_position": 0.2},
+])
+@pytest.mark.parametrize("name", ["strong-coordination", "low-asymmetry", "no-coordination"])
+def test_verdicts_of_perturbed_shipped_starts(name, change):
+    """The same for the shipped (calibrated) set, whose coordinated rallies approach slowly
+    (0.95 per return map) and are still drifting at collision 100."""
+    cfg = replace(load_scenario(name), **change)
+    res = st.analyze(cfg, collisions=100, approach=0)
+    assert res.verdict == res.simulated_verdict == _independent(cfg)
+    assert res.jacobian_error < 1e-5
 
 
 def test_basin_outcomes():

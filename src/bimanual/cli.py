@@ -458,7 +458,8 @@ def stability(
     console.print(f"linearised after {res.linearised_at} of {res.survived} hits ({res.ended});"
                   f" transverse spectral radius {num(res.spectral_radius, '.6g')} per return "
                   f"map (simulated {num(res.simulated_rate, '.6g')}); drift "
-                  f"{num(res.drift, '.3g')} m/collision; implicit vs finite-difference "
+                  f"{num(res.drift, '.3g')} m/collision (its rate per return map "
+                  f"{num(res.drift_rate, '.4g')}); implicit vs finite-difference "
                   f"Jacobian {num(res.jacobian_error, '.2g')}")
     table = Table(title="eigen-directions of the return map (two collisions)",
                   title_justify="left")

@@ -114,6 +114,11 @@ Y, VY, VL, PL, VR, PR = range(6)
 TRANSLATION = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 1.0])
 #: tolerance on the transverse spectral radius of the return map for the verdict
 RADIUS_TOL = 1e-3
+#: a drift that falls by more than this fraction per return map is the transient of an
+#: approach (the ball's total displacement is then at most ``2 / DRIFT_DECAY`` times the
+#: present drift), not the steady drift of a relative equilibrium (whose rate is 1 to about
+#: 1e-4: weak coordination)
+DRIFT_DECAY = 0.01
 #: most free attention weights the implicit Jacobian handles: its KKT matrix and the closed
 #: forms it differentiates are dense in them (``O(k^3)`` per evaluation, hundreds of
 #: evaluations); a full horizon of thousands of steps would run for hours
@@ -372,6 +377,43 @@ def _plan_at(config, s: np.ndarray, side: str, options=None) -> _Plan:
     return _Plan(w, free, bool(active), 1.0 if err >= 0 else -1.0, int(sol.status.code))
 
 
+#: relative agreement of two central differences (step h and h / SHRINK) at which
+#: :func:`_central` accepts a derivative, and how often it shrinks the step before it gives up
+FD_AGREEMENT = 1e-6
+SHRINK = 8.0
+MAX_SHRINKS = 6
+
+
+def _central(fun, x: np.ndarray, j: int, h: float) -> np.ndarray:
+    """``∂fun/∂x_j`` by central differences, with the step shrunk until two successive
+    steps agree to :data:`FD_AGREEMENT`.
+
+    The closed forms differentiated here are smooth only piecewise: the clamped estimate
+    (eq. 20) is zero inside the coordination dead band ``ε_c``, and a rally settling onto the
+    edge of its settled set approaches that kink geometrically (about ``0.95^k`` after ``k``
+    collisions), so a fixed step eventually straddles it (it did at collision 300 of the
+    calibrated strong coordination rally: 38 % off). Shrinking the step keeps the difference
+    on the side of the kink where the state lies."""
+    def diff(step: float) -> tuple[np.ndarray, float]:
+        e = np.zeros_like(x)
+        e[j] = step
+        hi, lo = np.asarray(fun(x + e)), np.asarray(fun(x - e))
+        # rounding in the difference: what more shrinking cannot resolve
+        noise = 100 * np.finfo(float).eps * max(float(np.abs(hi).max()),
+                                                float(np.abs(lo).max())) / step
+        return (hi - lo) / (2 * step), noise
+
+    prev, _ = diff(h)
+    for _ in range(MAX_SHRINKS):
+        h /= SHRINK
+        cur, noise = diff(h)
+        size = max(float(np.abs(cur).max()), float(np.abs(prev).max()), 1e-12)
+        if float(np.abs(cur - prev).max()) <= max(FD_AGREEMENT * size, noise):
+            return cur
+        prev = cur
+    return prev
+
+
 def collision_jacobian(config: RallyConfig, state, side: str, options=None,
                        rel_step: float = 1e-6) -> tuple[np.ndarray, dict]:
     """``dF_side/ds`` at ``state`` by implicit differentiation of the KKT conditions.
@@ -384,12 +426,11 @@ def collision_jacobian(config: RallyConfig, state, side: str, options=None,
     plan = _plan_at(config, s, side, options)
     scale = max(1e-3, float(np.abs(s).max()))
     hs = rel_step * scale
-    phi_s = np.empty((6, 6))
-    for j in range(6):
-        e = np.zeros(6)
-        e[j] = hs
-        phi_s[:, j] = (_execute(config, side, plan.w, s + e)
-                       - _execute(config, side, plan.w, s - e)) / (2 * hs)
+
+    def d_state(fun) -> np.ndarray:  # d fun / ds, columns by state component
+        return np.stack([_central(fun, s, j, hs) for j in range(6)], axis=-1)
+
+    phi_s = d_state(lambda x: _execute(config, side, plan.w, x))
     info = {"free": int(plan.free.size), "margin_active": plan.margin_active,
             "multiplier": 0.0, "kkt_residual": 0.0}
     if plan.free.size == 0:
@@ -406,33 +447,25 @@ def collision_jacobian(config: RallyConfig, state, side: str, options=None,
     info["kkt_residual"] = float(np.abs(r0[:plan.free.size]).max()
                                  / max(1.0, float(np.abs(2 * wi).max())))
     nv = wi.size + (1 if plan.margin_active else 0)
-    hw = 1e-6 * np.maximum(1.0, np.abs(wi))
-    hl = 1e-6 * max(1.0, abs(lam))
-    k_mat = np.empty((nv, nv))
-    for a in range(nv):
-        if a < wi.size:
-            d = np.zeros(wi.size)
-            d[a] = hw[a]
-            k_mat[:, a] = (_residual(config, side, plan, wi + d, lam, s)
-                           - _residual(config, side, plan, wi - d, lam, s)) / (2 * hw[a])
-        else:
-            k_mat[:, a] = (_residual(config, side, plan, wi, lam + hl, s)
-                           - _residual(config, side, plan, wi, lam - hl, s)) / (2 * hl)
-    r_s = np.empty((nv, 6))
-    for j in range(6):
-        e = np.zeros(6)
-        e[j] = hs
-        r_s[:, j] = (_residual(config, side, plan, wi, lam, s + e)
-                     - _residual(config, side, plan, wi, lam, s - e)) / (2 * hs)
+    v0 = np.append(wi, lam) if plan.margin_active else wi.copy()
+    hv = 1e-6 * np.maximum(1.0, np.abs(v0))
+
+    def res_v(v: np.ndarray) -> np.ndarray:
+        return _residual(config, side, plan, v[:wi.size], float(v[-1]) if plan.margin_active
+                         else lam, s)
+
+    k_mat = np.stack([_central(res_v, v0, a, hv[a]) for a in range(nv)], axis=-1)
+    r_s = d_state(lambda x: _residual(config, side, plan, wi, lam, x))
     dv = -np.linalg.solve(k_mat, r_s)  # implicit function theorem
     dw = dv[:wi.size]
-    phi_w = np.empty((6, wi.size))
-    for a, i in enumerate(plan.free.tolist()):
-        h = 1e-6 * max(1.0, abs(plan.w[i]))
-        wp, wm = plan.w.copy(), plan.w.copy()
-        wp[i] += h
-        wm[i] -= h
-        phi_w[:, a] = (_execute(config, side, wp, s) - _execute(config, side, wm, s)) / (2 * h)
+
+    def exec_w(v: np.ndarray) -> np.ndarray:
+        w = plan.w.copy()
+        w[plan.free] = v
+        return _execute(config, side, w, s)
+
+    hw = 1e-6 * np.maximum(1.0, np.abs(wi))
+    phi_w = np.stack([_central(exec_w, wi, a, hw[a]) for a in range(wi.size)], axis=-1)
     return phi_s + phi_w @ dw, info
 
 
@@ -478,13 +511,17 @@ def transverse_eigenvalues(jac: np.ndarray, tangent: np.ndarray) -> tuple[np.nda
     return np.linalg.eigvals(perp.T @ jac @ perp), resid
 
 
-def classify(radius: float, drift: float, drift_tol: float, tol: float = RADIUS_TOL) -> str:
+def classify(radius: float, drift: float, drift_tol: float, tol: float = RADIUS_TOL,
+             drift_rate: float = math.nan) -> str:
     """The verdict from the transverse spectral radius of the return map and the drift
     (m per collision): ``diverges`` (``ρ > 1 + tol``), ``converges`` (``ρ < 1 - tol`` and no
-    drift), ``neutral`` otherwise."""
+    lasting drift: within ``drift_tol``, or decaying with ``drift_rate < 1 -``
+    :data:`DRIFT_DECAY` per return map, so that the ball's total displacement is finite),
+    ``neutral`` otherwise."""
     if radius > 1 + tol:
         return "diverges"
-    if radius < 1 - tol and abs(drift) <= drift_tol:
+    decays = math.isfinite(drift_rate) and drift_rate < 1 - DRIFT_DECAY
+    if radius < 1 - tol and (abs(drift) <= drift_tol or decays):
         return "converges"
     return "neutral"
 
@@ -633,6 +670,9 @@ class StabilityResult:
     residual_velocity: float
     approach: tuple[dict, ...] = field(default=())
     notes: tuple[str, ...] = field(default=())
+    #: the drift's rate per return map (about 1: a relative equilibrium; below 1: the drift
+    #: of an approach, which ends); NaN when the ball does not move
+    drift_rate: float = math.nan
 
     @property
     def predicted_rate_per_collision(self) -> float:
@@ -662,6 +702,7 @@ class StabilityResult:
             "simulated_rate_per_collision": num(self.simulated_rate_per_collision),
             "jacobian_error": num(self.jacobian_error),
             "drift_per_collision": num(self.drift),
+            "drift_rate": num(self.drift_rate),
             "verdict": self.verdict, "simulated_verdict": self.simulated_verdict,
             "in_dead_band": self.in_dead_band,
             "residual_ball_velocity": num(self.residual_velocity),
@@ -671,10 +712,14 @@ class StabilityResult:
         }
 
 
-def _perturbation_rate(config, s, side, jac, tangent, returns, options) -> tuple[float, float]:
+def _perturbation_rate(config, s, side, jac, tangent, returns, options
+                       ) -> tuple[float, float, float]:
     """Grow a small perturbation along the dominant transverse eigen-direction in the
     simulator for ``returns`` return maps; its growth per return map (least-squares slope of
-    ``log ‖P⊥ δ‖``) and the drift of the unperturbed ball (m per collision)."""
+    ``log ‖P⊥ δ‖``), the drift of the unperturbed ball (m per collision) and the drift's
+    own rate per return map (least-squares slope of ``log |Δy|``: about 1 when the motion is
+    a relative equilibrium that drifts for ever, below 1 when the drift is the transient of
+    an approach that still moves the ball)."""
     perp = _perp(tangent)
     vals, vecs = np.linalg.eig(perp.T @ jac @ perp)
     i = int(np.argmax(np.abs(vals)))
@@ -694,6 +739,11 @@ def _perturbation_rate(config, s, side, jac, tangent, returns, options) -> tuple
     path = path[:, :keep]
     base = path[0]
     drift = float((base[1, Y] - base[0, Y]) / 2) if np.isfinite(base[1, Y]) else math.nan
+    moves = np.abs(np.diff(base[:, Y]))
+    moves = moves[np.isfinite(moves)]
+    drift_rate = math.nan  # per return map: 1 for a relative equilibrium, < 1 on an approach
+    if moves.size >= 3 and np.all(moves > 0):
+        drift_rate = float(math.exp(np.polyfit(np.arange(moves.size), np.log(moves), 1)[0]))
     norms = np.zeros(path.shape[1])
     for k in range(1, path.shape[0]):
         norms += np.linalg.norm((path[k] - base) @ perp, axis=1) ** 2
@@ -701,9 +751,9 @@ def _perturbation_rate(config, s, side, jac, tangent, returns, options) -> tuple
     ok = np.isfinite(norms) & (norms > 0)
     ks = np.flatnonzero(ok)
     if ks.size < 2:
-        return math.nan, drift
+        return math.nan, drift, drift_rate
     slope = np.polyfit(ks, np.log(norms[ks]), 1)[0]
-    return float(math.exp(slope)), drift
+    return float(math.exp(slope)), drift, drift_rate
 
 
 def implicit_dims(config: RallyConfig) -> int:
@@ -771,9 +821,10 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
         notes.append(f"the tangent directions are invariant only to {inv:.2g}")
     rho = float(np.abs(trans).max()) if trans.size else 0.0
     rho_full = float(np.abs(np.linalg.eigvals(jac)).max())
-    sim_rate, drift = _perturbation_rate(config, s, side, jac, tangent, returns, options)
+    sim_rate, drift, drift_rate = _perturbation_rate(config, s, side, jac, tangent, returns,
+                                                     options)
     drift_tol = 1e-3 * float(config.margin)
-    verdict = classify(rho, drift, drift_tol)
+    verdict = classify(rho, drift, drift_tol, drift_rate=drift_rate)
     if (math.isfinite(sim_rate) and sim_rate > 0 and rho > 0
             and abs(math.log(sim_rate / rho)) > math.log(RATE_AGREEMENT)):
         notes.append(f"the simulated rate {sim_rate:.4g} differs from the predicted "
@@ -783,13 +834,17 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
     if ended == "failed":
         sim_verdict = "diverges"
     else:
-        sim_verdict = classify(sim_rate, drift, drift_tol, tol=max(RADIUS_TOL, 5e-3))
+        sim_verdict = classify(sim_rate, drift, drift_tol, tol=max(RADIUS_TOL, 5e-3),
+                               drift_rate=drift_rate)
     if dead:
         regime = "dead band (no attention in either hand)"
     elif rho > 1 + RADIUS_TOL:
         regime = "growing"
-    elif rho < 1 - RADIUS_TOL and abs(drift) > drift_tol:
+    elif rho < 1 - RADIUS_TOL and abs(drift) > drift_tol and verdict == "neutral":
         regime = f"relative equilibrium drifting {drift:.3g} m per collision"
+    elif rho < 1 - RADIUS_TOL and abs(drift) > drift_tol:
+        regime = (f"approach to the settled set (the ball still moves {drift:.3g} m per "
+                  f"collision, a drift falling {drift_rate:.3g} per return map)")
     elif rho < 1 - RADIUS_TOL:
         regime = "approach to the settled set"
     else:
@@ -800,6 +855,7 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
         eigenvalues=tuple(complex(v) for v in np.linalg.eigvals(jac)),
         transverse=tuple(complex(v) for v in trans), spectral_radius=rho,
         spectral_radius_full=rho_full, jacobian_error=jerr, drift=drift, verdict=verdict,
+        drift_rate=drift_rate,
         simulated_rate=sim_rate, simulated_verdict=sim_verdict,
         directions=tuple(_directions(jac, tangent)), settled=settled_set(config),
         in_dead_band=dead, plans=tuple(plans), residual_velocity=float(s[VY]),
@@ -893,8 +949,9 @@ def report_section(configs, figure_path=None, title: str = "", collisions: int =
               "`no-coordination-diverges`, `coordination-converges`, `weak-drifts`, "
               "`centering-removes-drift` and `centering-oscillates`.", "",
               "| scenario | verdict (simulated) | transverse ρ per return (simulated) | "
-              "drift per collision (m) | complex pair on the approach | reached |",
-              "|---|---|---:|---:|---|---|"]
+              "drift per collision (m) | drift's rate per return | complex pair on the "
+              "approach | reached |",
+              "|---|---|---:|---:|---:|---|---|"]
     for r in rows:
         osc = [a for a in r.approach if a["oscillation"] and not a["in_dead_band"]
                and math.hypot(*a["oscillation"]) > 0.05]
@@ -909,14 +966,17 @@ def report_section(configs, figure_path=None, title: str = "", collisions: int =
 
         lines.append(f"| {r.scenario} | {r.verdict} ({r.simulated_verdict}) | "
                      f"{f(r.spectral_radius, '.4g')} ({f(r.simulated_rate, '.4g')}) | "
-                     f"{f(r.drift, '.3g')} | {pair} | {r.regime} |")
+                     f"{f(r.drift, '.3g')} | {f(r.drift_rate, '.4g')} | {pair} | "
+                     f"{r.regime} |")
     lines += ["", "The settled states form the 3-dimensional set `v_y = x_vL = x_vR = 0`, "
               "both paddles within `min(ε, ε_c)` of the ball; it is neutrally stable "
               "(eigenvalue 1, a Jordan block from the ball's velocity to its position), so "
               "a rally that settles keeps a residual ball velocity (`neutral`). Weak "
               "coordination converges transversally but drifts along the exact symmetry "
               "direction (ball and both paddles shifted together); a complex pair on the "
-              "approach is a decaying oscillation.", ""]
+              "approach is a decaying oscillation. A drift whose rate per return map is "
+              "below 0.99 is the transient of an approach (it ends); a rate of 1 is a "
+              "relative equilibrium (it drifts for ever).", ""]
     if figure_path is not None and REPORT_SCENARIO in byname:
         from ..figures.stability_plots import basin_grid, plot_stability
 
