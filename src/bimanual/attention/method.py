@@ -990,6 +990,11 @@ def _ric_kkt_step(p, z, w, hf, ge, gh, lg, hdg, free, wfix, move, active, nu, a1
     return ok
 
 
+#: relative KKT residual below which a KKT-Newton iteration whose residual has stopped
+#: falling counts as converged (it is then rounding; the certificate asks for 1e-6)
+STILL_RESIDUAL = 1e-9
+
+
 @_jit
 def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, ws):
     """Primal-dual active-set Newton on the KKT equations of
@@ -1016,6 +1021,11 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
     nu = 0.0
     first = True
     its = 0
+    # a residual below STILL_RESIDUAL that the last step did not halve: Newton (quadratic
+    # near the solution) has reached the rounding floor of f's gradient, which can lie above
+    # ``tol`` (the estimate (20) is a difference of nearly equal terms when |z_pL| is close
+    # to ε_c: its relative rounding is ~ulp · γ_L / \hat q)
+    prev_res = np.inf
     for _ in range(max_iter):
         _objective(w, coord, has, gf, hf)
         err, ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, ge, he)
@@ -1049,8 +1059,12 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
             lg[i] = gf[i] - nu * gh[i]
         for i in range(m):
             curv = hf[i] - nu * (hh[i, i] if kind == DENSE else hdg[i])
-            if not curv > 1e-12 * hf[i]:  # non-positive curvature: use f's
-                curv = hf[i]
+            if not curv > 1e-12 * abs(hf[i]):
+                # non-positive curvature: f's, floored at the 2 of its w^2 term (f itself is
+                # concave in q_vR[N] where the estimate (20) saturates, and a negative
+                # curvature would free an entry that its gradient pushes onto its bound:
+                # the iteration then cycled between q_v = 0 and the concave side)
+                curv = max(hf[i], 2.0)
             pred = w[i] - lg[i] / curv
             if pred <= 0.0:
                 free[i] = False
@@ -1076,7 +1090,10 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
             res = max(res, s / scale)
             if w[i] < 0:
                 allpos = False
-        if res <= tol and nu >= 0 and allpos and (active or abs(err) <= eps):
+        still = res <= STILL_RESIDUAL and res >= 0.5 * prev_res
+        prev_res = res
+        if ((res <= tol or still) and nu >= 0 and allpos
+                and (active or abs(err) <= eps)):
             lam = nu * eps / se_s**2 if active else 0.0
             return lam, True, its
         if kind == RICCATI:  # the same reduced system by MINRES, O(N) per product
