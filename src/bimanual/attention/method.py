@@ -1092,10 +1092,13 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
                 allpos = False
         still = res <= STILL_RESIDUAL and res >= 0.5 * prev_res
         prev_res = res
-        if ((res <= tol or still) and nu >= 0 and allpos
-                and (active or abs(err) <= eps)):
-            lam = nu * eps / se_s**2 if active else 0.0
-            return lam, True, its
+        if res <= tol or still:
+            if nu >= 0 and allpos and (active or abs(err) <= eps):
+                lam = nu * eps / se_s**2 if active else 0.0
+                return lam, True, its
+            # stationary under the wrong activity guess (the margin ignored but violated,
+            # or a negative multiplier): further steps stay here, give up at once
+            return 0.0, False, its
         if kind == RICCATI:  # the same reduced system by MINRES, O(N) per product
             ok2 = _ric_kkt_step(p, z, w, hf, ge, gh, lg, hdg, free, wfix, move, active, nu,
                                 a1, a2, h, g0, e0, km, rhs, ws[_KV])
