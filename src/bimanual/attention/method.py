@@ -1288,15 +1288,24 @@ def _two_stage(p, z, r, eps, u, ie, coord, has, w0, mu0_factor, cfg, ws, wout, h
 # ============================================================== starts
 
 
+#: floor of the halving start profile. A barrier Newton step can at most double an entry
+#: near its bound 0 (the log term's curvature ``μ/w²`` dominates there), so an entry that
+#: starts ``2^-j`` below its optimum costs about ``j`` iterations: with the earlier floor
+#: ``2^-60`` the refined flights of ``benchmarks/large_horizons.py`` spent 55 of their first
+#: 60 iterations doubling the far entries (N = 300 toward the paddle). For ``m <= 20`` free
+#: steps the profile is unchanged
+PROFILE_FLOOR = 1e-6
+
+
 @_jit
 def _profile(k, i, ie):
     """Entry ``i`` of start profile ``k`` (peak 1 at the collision step ``ie``): 0 uniform,
-    1 halving away from the collision, 2 the one-step direction of eq. (20) (``1e-3`` on the
-    other entries, which must be interior)."""
+    1 halving away from the collision, floored at :data:`PROFILE_FLOOR`, 2 the one-step
+    direction of eq. (20) (``1e-3`` on the other entries, which must be interior)."""
     if k == 0:
         return 1.0
     if k == 1:
-        return max(0.5 ** abs(i - ie), 0.5**60)
+        return max(0.5 ** abs(i - ie), PROFILE_FLOOR)
     return 1.0 if i == ie else 1e-3
 
 

@@ -224,6 +224,44 @@ def reading_records() -> dict[str, dict]:
         order.index(kv[0]) if kv[0] in order else len(order), kv[0])))
 
 
+def refresh_table(record: dict) -> dict:
+    """``record`` (a ``calibration.json``) with its Table II recomputed by this version of the
+    solver from the record's own fitted parameters: the stored ``table``, its
+    ``mean_abs_ln_error``, ``met`` and ``resisting`` (the fit itself, its history and its
+    optimiser objective are left as the calibration run wrote them). A solver change at its
+    tolerance (1e-9 relative per collision) moves twelve-collision totals by ~1e-8; the
+    records are refreshed so that ``tests/test_calibrate.py`` can keep asking for 1e-9."""
+    from ..rally import simulate_rallies
+    from ..rally.scenarios import parse_scenario
+
+    t2 = record["table_ii"]
+    values = {k: v["value"] for k, v in t2["parameters"].items()}
+    maps = rally_mappings(values, record["reading"]["keys"])
+    res = simulate_rallies([parse_scenario(maps[c], c) for c in CASES],
+                           collisions=TABLE_COLLISIONS)
+    totals = np.array([[r.totals(TABLE_COLLISIONS)["attention"],
+                        r.totals(TABLE_COLLISIONS)["control"]] for r in res])
+    rows = table_rows(totals, np.array([r.survived for r in res], dtype=float))
+    mean_err = float(np.mean([r["abs_ln_error"] for r in rows]))
+    worst = sorted(rows, key=lambda r: -r["abs_ln_error"])
+    out = json.loads(json.dumps(record))
+    out["table_ii"].update({
+        "table": rows, "mean_abs_ln_error": mean_err, "met": mean_err <= TARGET_TABLE,
+        "resisting": [f"{r['scenario']} {r['quantity']}: ours {r['ours']:.4g} vs paper "
+                      f"{r['paper']:g} (|ln| {r['abs_ln_error']:.3g})" for r in worst[:4]]})
+    return out
+
+
+def refresh_records(root: str | Path) -> list[Path]:
+    """Rewrite every ``calibration.json`` under ``root`` with :func:`refresh_table` (the
+    package's ``studies/data/calibrated`` in a source checkout); returns the files."""
+    done = []
+    for f in sorted(Path(root).rglob("calibration.json")):
+        atomic_write_text(f, _json(refresh_table(json.loads(f.read_text(encoding="utf-8")))))
+        done.append(f)
+    return done
+
+
 def parameter_sets(shipped: Sequence) -> dict[str, list]:
     """The two parameter sets of Table II: ``{"shipped (<which>)": configs, "<other>":
     configs}``, where the shipped set is recognised as the hand-chosen or the calibrated
