@@ -821,6 +821,11 @@ def _ric_newton_step(p, z, r, u, w, mu, dlo, dhi, c1, c2, gf, hf, ge, g, e, kmat
     return True
 
 
+#: barrier steps without the Newton decrement halving after which a decrement below
+#: ``1e-3 f`` counts as centred (see :func:`_barrier`)
+BARRIER_FLAT = 8
+
+
 @_jit
 def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount):
     """One task along the central path, ``w`` updated in place; returns (mu, iterations).
@@ -836,6 +841,8 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
                                        ws[_X1], ws[_LOW])
     stalls = 0
     it = 0
+    dec_best = np.inf  # smallest Newton decrement of the present μ (halving resets ``flat``)
+    flat = 0
     have_logs = False
     logs = 0.0
     logs_n = 0.0
@@ -896,7 +903,17 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
         for i in range(m):
             dec -= grad[i] * step[i]
         it += 1
-        centred = dec <= cfg[_CENT] * mu
+        if dec < 0.5 * dec_best:
+            dec_best = dec
+            flat = 0
+        else:
+            flat += 1
+        # centred; or as centred as rounding lets it be: the decrement has not halved for
+        # BARRIER_FLAT steps and is small against f (inexact O(N) Newton steps of a long
+        # horizon at a tiny optimum stalled at ~10x μ and ran to the iteration cap; the
+        # KKT-Newton stage and the certificate judge the point)
+        centred = dec <= cfg[_CENT] * mu or (flat >= BARRIER_FLAT
+                                              and dec <= 1e-3 * abs(f))
         if centred and nb * mu <= tol * max(f, 1e-300):
             break
         if stalls >= 3:
@@ -904,6 +921,8 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
         mu_ls = mu
         if centred:  # never below half the stage's gap target
             mu = max(mu * cfg[_MUF], cfg[_GAPT] * tol * max(f, 1e-300) / nb)
+            dec_best = np.inf
+            flat = 0
         tmax = 1.0
         wmean = 0.0
         for i in range(m):
