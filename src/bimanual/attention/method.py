@@ -821,8 +821,9 @@ def _ric_newton_step(p, z, r, u, w, mu, dlo, dhi, c1, c2, gf, hf, ge, g, e, kmat
     return True
 
 
-#: barrier steps without the Newton decrement halving after which a decrement below
-#: ``1e-3 f`` counts as centred (see :func:`_barrier`)
+#: barrier steps without the Newton decrement halving after which the coarse barrier stage
+#: of the :data:`RICCATI` kernel hands a decrement below ``1e-3 f`` to KKT-Newton
+#: (see :func:`_barrier`)
 BARRIER_FLAT = 8
 
 
@@ -908,13 +909,18 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
             flat = 0
         else:
             flat += 1
-        # centred; or as centred as rounding lets it be: the decrement has not halved for
-        # BARRIER_FLAT steps and is small against f (inexact O(N) Newton steps of a long
-        # horizon at a tiny optimum stalled at ~10x μ and ran to the iteration cap; the
-        # KKT-Newton stage and the certificate judge the point)
-        centred = dec <= cfg[_CENT] * mu or (flat >= BARRIER_FLAT
-                                              and dec <= 1e-3 * abs(f))
+        centred = dec <= cfg[_CENT] * mu
         if centred and nb * mu <= tol * max(f, 1e-300):
+            break
+        if (kind == RICCATI and tol > cfg[_TOL] and flat >= BARRIER_FLAT
+                and dec <= 1e-3 * abs(f)):
+            # the coarse stage of the O(N) kernel, stalled: the decrement has not halved for
+            # BARRIER_FLAT steps (inexact CG steps; a long horizon at a tiny optimum stalled
+            # at ~10x μ and ran to the iteration cap). Hand the point to KKT-Newton now; if
+            # that does not certify, the full-tolerance stage (no such exit) goes on from
+            # here as before. (Counting the stall as centred instead lost the certificate
+            # on 4 of 150 random large-|z| tasks; for the dense kernel, whose steps are
+            # exact, a slow decrement is a long way still to go.)
             break
         if stalls >= 3:
             break
