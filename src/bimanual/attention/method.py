@@ -1313,24 +1313,34 @@ def _two_stage(p, z, r, eps, u, ie, coord, has, w0, mu0_factor, cfg, ws, wout, h
 # ============================================================== starts
 
 
-#: floor of the halving start profile. A barrier Newton step can at most double an entry
-#: near its bound 0 (the log term's curvature ``μ/w²`` dominates there), so an entry that
-#: starts ``2^-j`` below its optimum costs about ``j`` iterations: with the earlier floor
-#: ``2^-60`` the refined flights of ``benchmarks/large_horizons.py`` spent 55 of their first
-#: 60 iterations doubling the far entries (N = 300 toward the paddle). For ``m <= 20`` free
-#: steps the profile is unchanged
+#: floor of the halving start profile for the :data:`RICCATI` kernel (long horizons). A
+#: barrier Newton step can at most double an entry near its bound 0 (the log term's
+#: curvature ``μ/w²`` dominates there), so an entry that starts ``2^-j`` below its optimum
+#: costs about ``j`` iterations: with the floor ``2^-60`` the refined flights of
+#: ``benchmarks/large_horizons.py`` spent 55 of their first 60 iterations doubling the far
+#: entries. Dense tasks keep ``2^-60`` (:data:`DENSE_PROFILE_FLOOR`): there the floor
+#: changed which local optimum 9 of 300 random large-|z| tasks with 21-60 free steps reach
+#: (4 worse, 5 better), for no gain in time
 PROFILE_FLOOR = 1e-6
+DENSE_PROFILE_FLOOR = 0.5**60
 
 
 @_jit
-def _profile(k, i, ie):
+def _profile_floor(p, z):
+    """The halving profile's floor for the task's kernel kind (:data:`PROFILE_FLOOR`)."""
+    return PROFILE_FLOOR if _kind(p, z) == RICCATI else DENSE_PROFILE_FLOOR
+
+
+@_jit
+def _profile(k, i, ie, floor):
     """Entry ``i`` of start profile ``k`` (peak 1 at the collision step ``ie``): 0 uniform,
-    1 halving away from the collision, floored at :data:`PROFILE_FLOOR`, 2 the one-step
-    direction of eq. (20) (``1e-3`` on the other entries, which must be interior)."""
+    1 halving away from the collision, floored at ``floor`` (:func:`_profile_floor`), 2 the
+    one-step direction of eq. (20) (``1e-3`` on the other entries, which must be
+    interior)."""
     if k == 0:
         return 1.0
     if k == 1:
-        return max(0.5 ** abs(i - ie), PROFILE_FLOOR)
+        return max(0.5 ** abs(i - ie), floor)
     return 1.0 if i == ie else 1e-3
 
 
@@ -1344,8 +1354,9 @@ def _try_start(p, z, r, eps, ie, k, v, best, best_f, w, g, x, v_min):
         return False, z[ie]
     m = z.shape[0]
     f = 0.0
+    floor = _profile_floor(p, z)
     for i in range(m):
-        w[i] = v * _profile(k, i, ie)
+        w[i] = v * _profile(k, i, ie, floor)
         f += w[i] * w[i]
     err = _error(p, z, w, r, ie, g, x)
     if abs(err) < 0.9 * eps:
@@ -1367,10 +1378,11 @@ def _first_entry(p, z, r, eps, ie, k, lo, hi, sz, best, best_f, w, g, x):
     second, costlier component of the feasible set. True when the point is strictly
     feasible."""
     m = z.shape[0]
+    floor = _profile_floor(p, z)
     for _ in range(45):
         mid = math.sqrt(lo * hi)
         for i in range(m):
-            w[i] = mid * _profile(k, i, ie)
+            w[i] = mid * _profile(k, i, ie, floor)
         if sz * _error(p, z, w, r, ie, g, x) >= 0.9 * eps:
             lo = mid
         else:
