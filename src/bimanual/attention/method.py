@@ -844,6 +844,14 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
     it = 0
     dec_best = np.inf  # smallest Newton decrement of the present μ (halving resets ``flat``)
     flat = 0
+    # the stall exit below hands the point to KKT-Newton, whose E is only as exact as its
+    # rounding (~64 ulp(max|z|), see :func:`_newton`): only where that is below 1e-12 ε (at
+    # extreme scales, e.g. a paddle at 1e5 m/step, the barrier's interior point keeps the
+    # margin with room to spare, and Newton's boundary point overshot it by 7e-9)
+    zmax = 0.0
+    for i in range(m):
+        zmax = max(zmax, abs(z[i]))
+    may_exit = kind == RICCATI and tol > cfg[_TOL] and 64.0 * 2.2e-16 * zmax <= 1e-12 * eps
     have_logs = False
     logs = 0.0
     logs_n = 0.0
@@ -912,8 +920,7 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
         centred = dec <= cfg[_CENT] * mu
         if centred and nb * mu <= tol * max(f, 1e-300):
             break
-        if (kind == RICCATI and tol > cfg[_TOL] and flat >= BARRIER_FLAT
-                and dec <= 1e-3 * abs(f)):
+        if may_exit and flat >= BARRIER_FLAT and dec <= 1e-3 * abs(f):
             # the coarse stage of the O(N) kernel, stalled: the decrement has not halved for
             # BARRIER_FLAT steps (inexact CG steps; a long horizon at a tiny optimum stalled
             # at ~10x μ and ran to the iteration cap). Hand the point to KKT-Newton now; if
