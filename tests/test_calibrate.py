@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+import bimanual
 from bimanual.cli import app, main
 from bimanual.studies import calibrate as cal
 from tests.helpers import cli_runner
@@ -206,3 +207,17 @@ def test_every_reading_record_reproduces_its_table_and_the_shipped_fit_is_the_be
         assert stored[(case, "control")] == pytest.approx(r.totals(12)["control"], rel=1e-9)
     best = min(r["table_ii"]["mean_abs_ln_error"] for r in recs.values())
     assert shipped["table_ii"]["mean_abs_ln_error"] <= best + 0.01
+
+
+def test_refresh_table_reproduces_the_stored_table():
+    """``refresh_table`` recomputes a record's Table II from its own parameters with this
+    solver: for the refreshed package records it must give back the stored table (the
+    record is what the code produces), and leave the fit itself alone."""
+    rec = cal.reading_records()["hold"]
+    new = cal.refresh_table(rec)
+    for a, b in zip(rec["table_ii"]["table"], new["table_ii"]["table"], strict=True):
+        assert (a["scenario"], a["quantity"]) == (b["scenario"], b["quantity"])
+        assert b["ours"] == pytest.approx(a["ours"], rel=1e-9)
+    assert new["table_ii"]["history"] == rec["table_ii"]["history"]
+    assert new["single_collision"] == rec["single_collision"]
+    assert new["table_ii"]["refreshed_with"] == bimanual.__version__

@@ -153,9 +153,15 @@ def test_slow_approach_is_not_a_drifting_equilibrium():
     assert strong.verdict == "converges"
     weak = st.analyze(load_scenario("weak-coordination"), collisions=120, approach=0)
     assert weak.drift_rate == pytest.approx(1.0, abs=1e-3) and weak.verdict == "neutral"
-    assert st.classify(0.9, 0.1, 1e-5, drift_rate=0.95) == "converges"
+    assert st.classify(0.9, 0.1, 1e-5, drift_rate=0.9) == "converges"
     assert st.classify(0.9, 0.1, 1e-5, drift_rate=0.995) == "neutral"
     assert st.classify(0.9, 0.1, 1e-5) == "neutral"
+    # a steady drift behind a decaying transient, |dy_k| = d (1 + 10 * 0.9^k), fits a rate
+    # below 1 - DRIFT_DECAY, but not the approach's own (the transverse radius): neutral
+    k = np.arange(20)
+    rate = math.exp(np.polyfit(k, np.log(1 + 10 * 0.9**k), 1)[0])
+    assert rate < 1 - st.DRIFT_DECAY
+    assert st.classify(0.3, 0.05, 1e-5, drift_rate=rate) == "neutral"
 
 
 @pytest.mark.parametrize("name", ["strong-coordination", "low-asymmetry", "high-asymmetry"])
@@ -178,6 +184,13 @@ def test_central_differences_stay_off_a_kink():
     assert st._central(f, x, 0, 1e-6)[0] == pytest.approx(2.0, rel=1e-9)
     fixed = (f(x + 1e-6) - f(x - 1e-6))[0] / 2e-6
     assert abs(fixed - 2.0) > 1.0
+    # components of very different size are judged each on its own: a kink in the small one
+    def mixed(x):
+        return np.array([1e3 * x[0], 1e-3 * (abs(x[0] - 1e-7) + x[0])])
+    val, ok = st._central_checked(mixed, x, 0, 1e-6)
+    assert ok and val[0] == pytest.approx(1e3) and val[1] == pytest.approx(0.0, abs=1e-12)
+    # at a kink the steps never agree: flagged, not silently returned as a derivative
+    assert not st._central_checked(lambda x: np.array([abs(x[0])]), x, 0, 1e-6)[1]
     # and rounding does not drive it to a tiny step: a smooth function of size 1e6
     def g(x):
         return np.array([1e6 + np.sin(x[0])])

@@ -1122,7 +1122,8 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
             res = max(res, s / scale)
             if w[i] < 0:
                 allpos = False
-        still = res <= STILL_RESIDUAL and res >= 0.5 * prev_res
+        # (the margin itself, |h|, must still meet ``tol``: the rule relaxes stationarity only)
+        still = res <= STILL_RESIDUAL and res >= 0.5 * prev_res and abs(h) <= tol
         prev_res = res
         if res <= tol or still:
             if nu >= 0 and allpos and (active or abs(err) <= eps):

@@ -239,13 +239,16 @@ def refresh_table(record: dict) -> dict:
     maps = rally_mappings(values, record["reading"]["keys"])
     res = simulate_rallies([parse_scenario(maps[c], c) for c in CASES],
                            collisions=TABLE_COLLISIONS)
-    totals = np.array([[r.totals(TABLE_COLLISIONS)["attention"],
-                        r.totals(TABLE_COLLISIONS)["control"]] for r in res])
+    tot = [r.totals(TABLE_COLLISIONS) for r in res]
+    totals = np.array([[x["attention"], x["control"]] for x in tot])
     rows = table_rows(totals, np.array([r.survived for r in res], dtype=float))
     mean_err = float(np.mean([r["abs_ln_error"] for r in rows]))
     worst = sorted(rows, key=lambda r: -r["abs_ln_error"])
     out = json.loads(json.dumps(record))
+    from .. import __version__
+
     out["table_ii"].update({
+        "refreshed_with": __version__,
         "table": rows, "mean_abs_ln_error": mean_err, "met": mean_err <= TARGET_TABLE,
         "resisting": [f"{r['scenario']} {r['quantity']}: ours {r['ours']:.4g} vs paper "
                       f"{r['paper']:g} (|ln| {r['abs_ln_error']:.3g})" for r in worst[:4]]})

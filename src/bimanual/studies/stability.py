@@ -119,6 +119,10 @@ RADIUS_TOL = 1e-3
 #: present drift), not the steady drift of a relative equilibrium (whose rate is 1 to about
 #: 1e-4: weak coordination)
 DRIFT_DECAY = 0.01
+#: and it must fall at the rate of the transverse spectral radius to within this (the
+#: calibrated approaches: 0.952-0.958 against 0.952); a steady drift behind a decaying
+#: transient (1 + 10 · 0.9^k) fits a rate of 0.92 over 20 return maps
+DRIFT_MATCH = 0.05
 #: most free attention weights the implicit Jacobian handles: its KKT matrix and the closed
 #: forms it differentiates are dense in them (``O(k^3)`` per evaluation, hundreds of
 #: evaluations); a full horizon of thousands of steps would run for hours
@@ -384,34 +388,39 @@ SHRINK = 8.0
 MAX_SHRINKS = 6
 
 
-def _central(fun, x: np.ndarray, j: int, h: float) -> np.ndarray:
+def _central_checked(fun, x: np.ndarray, j: int, h: float) -> tuple[np.ndarray, bool]:
     """``∂fun/∂x_j`` by central differences, with the step shrunk until two successive
-    steps agree to :data:`FD_AGREEMENT`.
+    steps agree, component by component, to :data:`FD_AGREEMENT` of that component (or to
+    its rounding); returns the derivative and whether they agreed (else the last value).
 
     The closed forms differentiated here are smooth only piecewise: the clamped estimate
     (eq. 20) is zero inside the coordination dead band ``ε_c``, and a rally settling onto the
     edge of its settled set approaches that kink geometrically (about ``0.95^k`` after ``k``
-    collisions), so a fixed step eventually straddles it (it did at collision 300 of the
+    return maps), so a fixed step eventually straddles it (it did at collision 300 of the
     calibrated strong coordination rally: 38 % off). Shrinking the step keeps the difference
     on the side of the kink where the state lies."""
-    def diff(step: float) -> tuple[np.ndarray, float]:
+    def diff(step: float) -> tuple[np.ndarray, np.ndarray]:
         e = np.zeros_like(x)
         e[j] = step
-        hi, lo = np.asarray(fun(x + e)), np.asarray(fun(x - e))
-        # rounding in the difference: what more shrinking cannot resolve
-        noise = 100 * np.finfo(float).eps * max(float(np.abs(hi).max()),
-                                                float(np.abs(lo).max())) / step
+        hi, lo = np.atleast_1d(fun(x + e)), np.atleast_1d(fun(x - e))
+        # rounding in each component's difference: what more shrinking cannot resolve
+        noise = 100 * np.finfo(float).eps * np.maximum(np.abs(hi), np.abs(lo)) / step
         return (hi - lo) / (2 * step), noise
 
     prev, _ = diff(h)
     for _ in range(MAX_SHRINKS):
         h /= SHRINK
         cur, noise = diff(h)
-        size = max(float(np.abs(cur).max()), float(np.abs(prev).max()), 1e-12)
-        if float(np.abs(cur - prev).max()) <= max(FD_AGREEMENT * size, noise):
-            return cur
+        size = np.maximum(np.abs(cur), np.abs(prev))
+        if np.all(np.abs(cur - prev) <= np.maximum(FD_AGREEMENT * size, noise) + 1e-300):
+            return cur, True
         prev = cur
-    return prev
+    return prev, False
+
+
+def _central(fun, x: np.ndarray, j: int, h: float) -> np.ndarray:
+    """:func:`_central_checked` without the flag."""
+    return _central_checked(fun, x, j, h)[0]
 
 
 def collision_jacobian(config: RallyConfig, state, side: str, options=None,
@@ -427,12 +436,19 @@ def collision_jacobian(config: RallyConfig, state, side: str, options=None,
     scale = max(1e-3, float(np.abs(s).max()))
     hs = rel_step * scale
 
+    unresolved = [0]  # partial derivatives whose shrinking steps never agreed
+
+    def central(fun, x, j, h):
+        val, ok = _central_checked(fun, x, j, h)
+        unresolved[0] += 0 if ok else 1
+        return val
+
     def d_state(fun) -> np.ndarray:  # d fun / ds, columns by state component
-        return np.stack([_central(fun, s, j, hs) for j in range(6)], axis=-1)
+        return np.stack([central(fun, s, j, hs) for j in range(6)], axis=-1)
 
     phi_s = d_state(lambda x: _execute(config, side, plan.w, x))
     info = {"free": int(plan.free.size), "margin_active": plan.margin_active,
-            "multiplier": 0.0, "kkt_residual": 0.0}
+            "multiplier": 0.0, "kkt_residual": 0.0, "fd_unresolved": unresolved[0]}
     if plan.free.size == 0:
         return phi_s, info
     wi = plan.w[plan.free]
@@ -454,7 +470,7 @@ def collision_jacobian(config: RallyConfig, state, side: str, options=None,
         return _residual(config, side, plan, v[:wi.size], float(v[-1]) if plan.margin_active
                          else lam, s)
 
-    k_mat = np.stack([_central(res_v, v0, a, hv[a]) for a in range(nv)], axis=-1)
+    k_mat = np.stack([central(res_v, v0, a, hv[a]) for a in range(nv)], axis=-1)
     r_s = d_state(lambda x: _residual(config, side, plan, wi, lam, x))
     dv = -np.linalg.solve(k_mat, r_s)  # implicit function theorem
     dw = dv[:wi.size]
@@ -465,7 +481,8 @@ def collision_jacobian(config: RallyConfig, state, side: str, options=None,
         return _execute(config, side, w, s)
 
     hw = 1e-6 * np.maximum(1.0, np.abs(wi))
-    phi_w = np.stack([_central(exec_w, wi, a, hw[a]) for a in range(wi.size)], axis=-1)
+    phi_w = np.stack([central(exec_w, wi, a, hw[a]) for a in range(wi.size)], axis=-1)
+    info["fd_unresolved"] = unresolved[0]
     return phi_s + phi_w @ dw, info
 
 
@@ -516,11 +533,14 @@ def classify(radius: float, drift: float, drift_tol: float, tol: float = RADIUS_
     """The verdict from the transverse spectral radius of the return map and the drift
     (m per collision): ``diverges`` (``ρ > 1 + tol``), ``converges`` (``ρ < 1 - tol`` and no
     lasting drift: within ``drift_tol``, or decaying with ``drift_rate < 1 -``
-    :data:`DRIFT_DECAY` per return map, so that the ball's total displacement is finite),
-    ``neutral`` otherwise."""
+    :data:`DRIFT_DECAY` per return map and within :data:`DRIFT_MATCH` of ``radius``, so
+    that the ball's total displacement is finite), ``neutral`` otherwise."""
     if radius > 1 + tol:
         return "diverges"
-    decays = math.isfinite(drift_rate) and drift_rate < 1 - DRIFT_DECAY
+    # the drift of an approach falls at the approach's own rate: a drift that falls at
+    # another rate (a steady drift behind a decaying transient) is not taken for one
+    decays = (math.isfinite(drift_rate) and drift_rate < 1 - DRIFT_DECAY
+              and abs(drift_rate - radius) <= DRIFT_MATCH)
     if radius < 1 - tol and (abs(drift) <= drift_tol or decays):
         return "converges"
     return "neutral"
@@ -740,10 +760,10 @@ def _perturbation_rate(config, s, side, jac, tangent, returns, options
     base = path[0]
     drift = float((base[1, Y] - base[0, Y]) / 2) if np.isfinite(base[1, Y]) else math.nan
     moves = np.abs(np.diff(base[:, Y]))
-    moves = moves[np.isfinite(moves)]
+    ks = np.flatnonzero(np.isfinite(moves) & (moves > 0))
     drift_rate = math.nan  # per return map: 1 for a relative equilibrium, < 1 on an approach
-    if moves.size >= 3 and np.all(moves > 0):
-        drift_rate = float(math.exp(np.polyfit(np.arange(moves.size), np.log(moves), 1)[0]))
+    if ks.size >= 3 and ks.size == moves.size:
+        drift_rate = float(math.exp(np.polyfit(ks, np.log(moves[ks]), 1)[0]))
     norms = np.zeros(path.shape[1])
     for k in range(1, path.shape[0]):
         norms += np.linalg.norm((path[k] - base) @ perp, axis=1) ** 2
@@ -814,6 +834,10 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
         jerr = math.nan
         notes.append(f"the Jacobian is by finite differences only (the implicit form does not "
                      f"model the estimate reading '{getattr(config, 'estimate', 'clamped')}')")
+    bad = sum(int(p.get("fd_unresolved", 0)) for p in plans)
+    if bad:
+        notes.append(f"{bad} partial derivative(s) of the implicit Jacobian did not settle "
+                     "as the difference step shrank (a kink within ~1e-12 of the state)")
     dead = all(p["free"] == 0 for p in plans)
     tangent = _tangent(config, jac, dead)
     trans, inv = transverse_eigenvalues(jac, tangent)
