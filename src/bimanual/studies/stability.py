@@ -999,8 +999,8 @@ def report_section(configs, figure_path=None, title: str = "", collisions: int =
               "coordination converges transversally but drifts along the exact symmetry "
               "direction (ball and both paddles shifted together); a complex pair on the "
               "approach is a decaying oscillation. A drift whose rate per return map is "
-              "below 0.99 is the transient of an approach (it ends); a rate of 1 is a "
-              "relative equilibrium (it drifts for ever).", ""]
+              "below 0.99 and matches the transverse ρ is the transient of an approach (it "
+              "ends); a rate of 1 is a relative equilibrium (it drifts for ever).", ""]
     if figure_path is not None and REPORT_SCENARIO in byname:
         from ..figures.stability_plots import basin_grid, plot_stability
 
