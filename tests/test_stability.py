@@ -184,13 +184,9 @@ def test_central_differences_stay_off_a_kink():
     assert st._central(f, x, 0, 1e-6)[0] == pytest.approx(2.0, rel=1e-9)
     fixed = (f(x + 1e-6) - f(x - 1e-6))[0] / 2e-6
     assert abs(fixed - 2.0) > 1.0
-    # components of very different size are judged each on its own: a kink in the small one
-    def mixed(x):
-        return np.array([1e3 * x[0], 1e-3 * (abs(x[0] - 1e-7) + x[0])])
-    val, ok = st._central_checked(mixed, x, 0, 1e-6)
-    assert ok and val[0] == pytest.approx(1e3) and val[1] == pytest.approx(0.0, abs=1e-12)
-    # at a kink the steps never agree: flagged, not silently returned as a derivative
-    assert not st._central_checked(lambda x: np.array([abs(x[0])]), x, 0, 1e-6)[1]
+    assert st._central_checked(f, x, 0, 1e-6)[1]
+    # where no derivative exists the steps never agree: flagged, not silently returned
+    assert not st._central_checked(lambda x: np.sqrt(np.maximum(x, 0.0)), x, 0, 1e-6)[1]
     # and rounding does not drive it to a tiny step: a smooth function of size 1e6
     def g(x):
         return np.array([1e6 + np.sin(x[0])])

@@ -390,8 +390,8 @@ MAX_SHRINKS = 6
 
 def _central_checked(fun, x: np.ndarray, j: int, h: float) -> tuple[np.ndarray, bool]:
     """``∂fun/∂x_j`` by central differences, with the step shrunk until two successive
-    steps agree, component by component, to :data:`FD_AGREEMENT` of that component (or to
-    its rounding); returns the derivative and whether they agreed (else the last value).
+    steps agree to :data:`FD_AGREEMENT` (or to their rounding); returns the derivative and
+    whether they agreed (else the last value).
 
     The closed forms differentiated here are smooth only piecewise: the clamped estimate
     (eq. 20) is zero inside the coordination dead band ``ε_c``, and a rally settling onto the
@@ -399,20 +399,23 @@ def _central_checked(fun, x: np.ndarray, j: int, h: float) -> tuple[np.ndarray, 
     return maps), so a fixed step eventually straddles it (it did at collision 300 of the
     calibrated strong coordination rally: 38 % off). Shrinking the step keeps the difference
     on the side of the kink where the state lies."""
-    def diff(step: float) -> tuple[np.ndarray, np.ndarray]:
+    def diff(step: float) -> tuple[np.ndarray, float]:
         e = np.zeros_like(x)
         e[j] = step
         hi, lo = np.atleast_1d(fun(x + e)), np.atleast_1d(fun(x - e))
-        # rounding in each component's difference: what more shrinking cannot resolve
-        noise = 100 * np.finfo(float).eps * np.maximum(np.abs(hi), np.abs(lo)) / step
+        # rounding in the difference: what more shrinking cannot resolve (judged on the
+        # vector: a component's own size says nothing of the rounding of the terms it is
+        # computed from, and per-component tests shrank the step into that rounding)
+        noise = 100 * np.finfo(float).eps * max(float(np.abs(hi).max()),
+                                                float(np.abs(lo).max())) / step
         return (hi - lo) / (2 * step), noise
 
     prev, _ = diff(h)
     for _ in range(MAX_SHRINKS):
         h /= SHRINK
         cur, noise = diff(h)
-        size = np.maximum(np.abs(cur), np.abs(prev))
-        if np.all(np.abs(cur - prev) <= np.maximum(FD_AGREEMENT * size, noise) + 1e-300):
+        size = max(float(np.abs(cur).max()), float(np.abs(prev).max()), 1e-12)
+        if float(np.abs(cur - prev).max()) <= max(FD_AGREEMENT * size, noise):
             return cur, True
         prev = cur
     return prev, False
