@@ -2,6 +2,7 @@
 
     python benchmarks/compare_commits.py REV [--tasks 100000] [--reps 3] [--seed 0]
                                              [--out compare.json] [--gc-ab]
+                                             [--barrier primal-dual]
 
 Both versions are called only through the public batch API
 (``bimanual.attention.batch.TaskArrays``, ``CoordinationArrays``, ``solve_arrays``), so the
@@ -37,7 +38,10 @@ ratio ``old / current`` per set and in total, by wall time and by process CPU ti
 of ``--reps`` runs, the two versions interleaved set by set, alternating which goes first;
 on a shared host use ``--reps 5`` or more and read the CPU-time ratios: with one rep the same
 solver on both sides gave wall ratios from 0.68 to 1.42 per set here). With ``--gc-ab`` also the effect of
-pausing the cyclic garbage collector in ``simulate_rallies`` (this tree only).
+pausing the cyclic garbage collector in ``simulate_rallies`` (this tree only). With
+``--barrier primal-dual`` this tree solves with ``SolverOptions(barrier="primal-dual")``
+(``REV`` with its defaults): ``python benchmarks/compare_commits.py HEAD --barrier
+primal-dual`` measures that option against the default barrier.
 """
 
 from __future__ import annotations
@@ -324,11 +328,21 @@ def task_sets(total: int, seed: int, old: ModuleType,
 # ---------------------------------------------------------------- comparing
 
 
+#: the options this tree solves with (``--barrier``); REV always uses its defaults
+CURRENT_OPTIONS: dict = {}
+
+
+def _options(pkg: ModuleType):
+    if pkg is current and CURRENT_OPTIONS:
+        return _sub(pkg, "attention").SolverOptions(**CURRENT_OPTIONS)
+    return None
+
+
 def solve(pkg: ModuleType, ts: TaskSet) -> dict[str, np.ndarray]:
     parts = []
     for lo in range(0, len(ts), CHUNK):
         ta, ca = ts.arrays(pkg, slice(lo, lo + CHUNK))
-        parts.append(_sub(pkg, "attention.batch").solve_arrays(ta, ca))
+        parts.append(_sub(pkg, "attention.batch").solve_arrays(ta, ca, _options(pkg)))
     return {"status": np.concatenate([np.asarray(p.status, dtype=int) for p in parts]),
             "objective": np.concatenate([np.asarray(p.objective, dtype=float)
                                          for p in parts]),
@@ -399,9 +413,10 @@ def compare_speed(old: ModuleType, sets: list[TaskSet], reps: int) -> dict:
             for label, pkg in order:
                 solve_arrays = _sub(pkg, "attention.batch").solve_arrays
                 chunks = inputs[ts.name][id(pkg)]
+                opts = _options(pkg)
                 c0, t0 = time.process_time(), time.perf_counter()
                 for ta, ca in chunks:
-                    solve_arrays(ta, ca)
+                    solve_arrays(ta, ca, opts)
                 times[ts.name][label].append(time.perf_counter() - t0)
                 cpu[ts.name][label].append(time.process_time() - c0)
     rows = {}
@@ -459,12 +474,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reps", type=int, default=3, help="timed runs per version and set")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", help="also write everything as JSON to this file")
+    ap.add_argument("--barrier", choices=("primal", "primal-dual"), default="primal",
+                    help="this tree's SolverOptions.barrier (REV keeps its defaults)")
     ap.add_argument("--gc-ab", action="store_true",
                     help="also time this tree's rallies with the collector paused / running")
     args = ap.parse_args(argv)
     if args.tasks < 50 or args.reps < 1:
         print("compare_commits: --tasks must be >= 50 and --reps >= 1", file=sys.stderr)
         return 2
+    if args.barrier != "primal":
+        CURRENT_OPTIONS["barrier"] = args.barrier
     tmp = Path(tempfile.gettempdir()) / "bimanual-compare-commits"
     tmp.mkdir(exist_ok=True)
     t0 = time.perf_counter()

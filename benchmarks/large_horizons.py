@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 
+from bimanual.attention import SolverOptions
 from bimanual.attention.batch import CoordinationArrays, TaskArrays, solve_arrays
 from bimanual.attention.problems import Coordination, TrackingTask
 from bimanual.bench.suite import scaled_task
@@ -54,9 +55,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--horizons", default="100,300,1000,3000")
     ap.add_argument("--json", default=None, help="also write the rows to this file")
+    ap.add_argument("--barrier", choices=("primal", "primal-dual"), default="primal",
+                    help="SolverOptions.barrier")
     args = ap.parse_args()
     horizons = [int(v) for v in args.horizons.split(",")]
-    solve_arrays(TaskArrays.from_tasks([family("refined", 100)[0]]))  # compile / load
+    opts = SolverOptions(barrier=args.barrier)
+    solve_arrays(TaskArrays.from_tasks([family("refined", 100)[0]]), None, opts)  # compile
     rows = []
     print("| family | N | time (s) | iterations | status | objective |")
     print("|---|---|---|---|---|---|")
@@ -66,7 +70,7 @@ def main() -> None:
             ta = TaskArrays.from_tasks([task])
             ca = CoordinationArrays.from_coordinations([coord]) if coord is not None else None
             t0 = time.perf_counter()
-            res = solve_arrays(ta, ca)
+            res = solve_arrays(ta, ca, opts)
             dt = time.perf_counter() - t0
             status = Status.from_code(int(res.status[0])).label
             rows.append({"family": name, "n": n, "time": dt,

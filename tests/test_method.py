@@ -168,3 +168,31 @@ def test_ldl_factor_refuses_overflowing_weights():
         assert not c._ldl_factor(p, np.array([1.0, 1.0, bad]), 1.0, a)
     assert not c._ldl_factor(p, np.array([1.0, 1.0, 1e-299]), 1e10, a)
     assert c._ldl_factor(p, np.array([1.0, 1.0, 1e-299]), 1.0, a)
+
+
+def test_barrier_option_is_validated():
+    with pytest.raises(ValueError, match="SolverOptions.barrier must be 'primal' or"):
+        SolverOptions(barrier="dual")
+    assert SolverOptions().barrier == "primal"
+
+
+@pytest.mark.parametrize("coordinated", [False, True])
+def test_primal_dual_barrier(rng, coordinated):
+    # SolverOptions(barrier="primal-dual"): the same source compiled and as Python; every
+    # random task certified; nearly all at the primal barrier's optimum (the problem is not
+    # convex: a different path can end in another local optimum, rarely on these tasks:
+    # benchmarks/compare_commits.py --barrier primal-dual measures it); fewer iterations
+    tasks, coords = _pairs(rng, 60, coordinated, bounded=False)
+    pd = SolverOptions(backend="compiled", barrier="primal-dual")
+    a = solve_many(tasks, coords, SolverOptions(backend="compiled"))
+    b = solve_many(tasks, coords, pd)
+    assert all(x.status.label == "optimal" and x.kkt_residual <= 1e-6 for x in b)
+    same = sum(abs(x.objective - y.objective) <= 1e-9 * max(abs(x.objective), 1e-12)
+               for x, y in zip(a, b, strict=True))
+    assert same >= 57
+    assert sum(x.iterations for x in b) < 0.9 * sum(x.iterations for x in a)
+    twin = solve_many(tasks[:8], coords[:8], SolverOptions(backend="python",
+                                                           barrier="primal-dual"))
+    for x, y in zip(b[:8], twin, strict=True):
+        assert x.status == y.status
+        assert x.objective == pytest.approx(y.objective, rel=1e-8, abs=1e-12)

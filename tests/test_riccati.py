@@ -161,8 +161,11 @@ def test_riccati_rollout_matches_closed_form(rng):
         assert _rel(xv2, xv) <= 1e-12 and _rel(xp2, xp) <= 1e-12
 
 
-def _barrier_hessian(c, w, mu, eps, upper):
-    """The dense barrier gradient and Hessian of :func:`method._barrier` (NumPy kernel)."""
+def _barrier_hessian(c, w, mu, eps, upper, zl, y):
+    """The dense barrier gradient and Hessian of :func:`method._barrier` (NumPy kernel) with
+    duals ``zl`` (of ``w >= 0``) and ``y`` (of ``ε ∓ E >= 0``): ``z/s`` in place of ``μ/s²``
+    (the primal barrier's Hessian at the central duals ``μ/s``; the gradient is the barrier
+    function's at ``mu`` either way)."""
     ker = c.ker
     err, ge, he, _ = error_terms(ker.p[None], ker.z[None], w[None], np.array([c.r]),
                                  ker.i_err)
@@ -170,14 +173,16 @@ def _barrier_hessian(c, w, mu, eps, upper):
     dlo, dhi = eps - err, eps + err
     gap = upper - w
     grad = 2 * w - mu * (1 / w - 1 / gap) + mu * ge * (1 / dlo - 1 / dhi)
-    hess = (mu * (1 / dlo - 1 / dhi) * he + mu * (1 / dlo**2 + 1 / dhi**2) * np.outer(ge, ge)
-            + np.diag(2.0 + mu * (1 / w**2 + 1 / gap**2)))
+    hess = ((y[0] - y[1]) * he + (y[0] / dlo + y[1] / dhi) * np.outer(ge, ge)
+            + np.diag(2.0 + zl / w))
     return err, grad, hess
 
 
-def test_pcg_barrier_step_matches_dense_newton_step(rng):
+@pytest.mark.parametrize("pd", [False, True])
+def test_pcg_barrier_step_matches_dense_newton_step(rng, pd):
     """The PCG Newton step of the Riccati kind equals the dense Newton step where the barrier
-    Hessian is positive definite, and is a descent direction otherwise."""
+    Hessian is positive definite, and is a descent direction otherwise; the primal barrier's
+    Hessian, and the primal-dual one with duals up to 10x off their central values."""
     checked = 0
     for trial in range(30):
         c = _Case(rng, int(rng.integers(6, 30)), trial % 2 == 1, False, zeros=False)
@@ -187,16 +192,24 @@ def test_pcg_barrier_step_matches_dense_newton_step(rng):
         err0 = error_terms(ker.p[None], ker.z[None], w[None], np.array([c.r]), ker.i_err)[0]
         eps = 1.5 * abs(float(err0[0])) + 1e-3  # strictly feasible
         mu = float(10.0 ** rng.uniform(-4, -1))
-        err, grad, hess = _barrier_hessian(c, w, mu, eps, upper)
         ws = c.ws
         e2, _ = c.terms(w)
         dlo, dhi = eps - e2, eps + e2
-        c1, c2 = mu * (1 / dlo - 1 / dhi), mu * (1 / dlo**2 + 1 / dhi**2)
+        if pd:
+            off = 10.0 ** rng.uniform(-1, 1, c.m + 2)
+            zl = mu / w * off[:c.m]
+            y = np.array([mu / dlo, mu / dhi]) * off[c.m:]
+        else:
+            zl, y = mu / w, np.array([mu / dlo, mu / dhi])
+        err, grad, hess = _barrier_hessian(c, w, mu, eps, upper, zl, y)
+        c1, c2 = y[0] - y[1], y[0] / dlo + y[1] / dhi
+        if not pd:  # the primal barrier's own expressions
+            c1, c2 = mu * (1 / dlo - 1 / dhi), mu * (1 / dlo**2 + 1 / dhi**2)
         gf, hf = 2 * w, np.full(c.m, 2.0)
         g_out, step = np.zeros(c.m), np.zeros(c.m)
         assert TW._ric_newton_step(c.p, c.z, c.r, upper, w, mu, dlo, dhi, c1, c2, gf, hf,
                                    ws[TW._GE], ws[TW._G], ws[TW._E], ws[TW._KM], g_out, step,
-                                   ws[TW._KV])
+                                   ws[TW._KV], pd, zl, np.zeros(c.m))
         assert _rel(g_out, grad) <= 1e-9
         if np.linalg.eigvalsh(hess).min() > 1e-8 * np.abs(hess).max():
             assert _rel(step, np.linalg.solve(hess, -grad)) <= 1e-6

@@ -23,7 +23,9 @@ Method (per task)
   (bisection), otherwise the task is ``infeasible`` with the smallest ``|E|`` found.
 * **Barrier.** Newton's method on
   ``f(w) - μ Σ[log w_i + log(U_i - w_i)] - μ[log(ε - E) + log(ε + E)]`` with the exact
-  Hessian of ``E``; indefinite curvature by absolute eigenvalues of the Jacobi-scaled
+  Hessian of ``E`` (or, with ``SolverOptions(barrier="primal-dual")``, the barrier terms'
+  curvature from dual estimates of the bounds' and the margin's multipliers, IPOPT's update
+  and safeguard); indefinite curvature by absolute eigenvalues of the Jacobi-scaled
   Hessian; fraction-to-the-boundary, a growth cap and Armijo backtracking (the paper's
   "adaptive step size"). ``μ`` falls by ``MU_FACTOR`` when centred, never below half the
   stage's gap target.
@@ -98,7 +100,7 @@ __all__ = ["OPTIMAL", "INFEASIBLE", "NOT_CONVERGED", "solve_columns",
 
 
 # settings vector (see :func:`._codes.settings`)
-_TOL, _COARSE, _MAXIT, _MUF, _CENT, _MU0, _MU0W, _ACT, _GAPT = range(9)
+_TOL, _COARSE, _MAXIT, _MUF, _CENT, _MU0, _MU0W, _ACT, _GAPT, _PD = range(10)
 
 
 
@@ -712,7 +714,8 @@ def objective_value(w, coord, has):
 # per-chunk work arrays (allocated once per chunk of tasks, reused by every task)
 _G, _XK, _X1, _E, _KM, _GE, _HE, _GF, _HF, _GR, _HS0, _DSC, _HS, _GS, _LOW, _Y, _ST, \
     _WN, _G2, _H2, _JAC, _RHS, _LG, _GH, _HH, _WFIX, _MOVE, _WA, _WNT, _FREE, _BF, \
-    _TP, _TZ, _TU, _TC, _TW0, _TWA, _TWT, _TW0B, _TWB, _TWO, _PW, _KV, _PH, _WA2 = range(45)
+    _TP, _TZ, _TU, _TC, _TW0, _TWA, _TWT, _TW0B, _TWB, _TWO, _PW, _KV, _PH, _WA2, _ZL, _ZU, \
+    _YD = range(48)
 
 
 @_jit
@@ -736,7 +739,8 @@ def _workspace(m, n, kind):
             np.empty((tp, gc)), np.empty(m), np.empty(m),
             np.empty(COORD_SIZE), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
             np.empty(m), np.empty(m), np.empty(m), np.empty((14, n1)),
-            np.empty((PHASE_ONE_STARTS, m)), np.empty(m))
+            np.empty((PHASE_ONE_STARTS, m)), np.empty(m), np.empty(m), np.empty(m),
+            np.empty(2))
 
 
 # ============================================================== barrier
@@ -785,10 +789,11 @@ def _n_barrier(u):
 
 @_jit
 def _ric_newton_step(p, z, r, u, w, mu, dlo, dhi, c1, c2, gf, hf, ge, g, e, kmat, grad,
-                     step, kv):
+                     step, kv, pd, zl, zu):
     """The barrier gradient (into ``grad``) and Newton step (into ``step``) of
     :func:`_barrier` for a :data:`RICCATI` task: the barrier Hessian
-    ``diag(f'' + μ/w^2 + μ/(U-w)^2) + c_1 ∇²E + c_2 ∇E ∇E^T`` is applied, never formed, in
+    ``diag(f'' + μ/w^2 + μ/(U-w)^2) + c_1 ∇²E + c_2 ∇E ∇E^T`` (with ``pd``, primal-dual:
+    ``z_L/w + z_U/(U-w)`` in place of the ``μ/s²`` terms) is applied, never formed, in
     :func:`_pcg` (relative residual 1e-10, at most ``max(2m, 50)`` iterations); the diagonal
     of the preconditioner replaces ``K_ii`` (not available in ``O(N)``) by its bound
     ``min(P_ii / r, 1 / w_i)``. If the result is not a descent direction, the
@@ -800,7 +805,10 @@ def _ric_newton_step(p, z, r, u, w, mu, dlo, dhi, c1, c2, gf, hf, ge, g, e, kmat
     for i in range(m):
         gap = u[i] - w[i] if np.isfinite(u[i]) else np.inf
         grad[i] = gf[i] - mu * (1.0 / w[i] - 1.0 / gap) + mu * ge[i] * (1.0 / dlo - 1.0 / dhi)
-        d[i] = hf[i] + mu * (1.0 / w[i] ** 2 + 1.0 / gap**2)
+        if pd:
+            d[i] = hf[i] + zl[i] / w[i] + zu[i] / gap
+        else:
+            d[i] = hf[i] + mu * (1.0 / w[i] ** 2 + 1.0 / gap**2)
         kii = min(_pdiag(p, z, i) / r, 1.0 / max(w[i], 1e-300))
         pre[i] = max(abs(d[i]) + abs(2.0 * c1 * kvec[i] * e[i]) * kii, 1e-300)
         dg[i] = ge[i] / pre[i]
@@ -825,6 +833,65 @@ def _ric_newton_step(p, z, r, u, w, mu, dlo, dhi, c1, c2, gf, hf, ge, g, e, kmat
 #: of the :data:`RICCATI` kernel hands a decrement below ``1e-3 f`` to KKT-Newton
 #: (see :func:`_barrier`)
 BARRIER_FLAT = 8
+
+
+#: the primal-dual barrier (``SolverOptions(barrier="primal-dual")``) keeps each dual
+#: estimate at most KAPPA times its central value ``μ/s`` (``s`` its slack; IPOPT's
+#: ``κ_Σ``, Wächter & Biegler, Math. Program. 106, 2006, eq. 16) and at least ``1/KAPPA`` of
+#: it, or the central value itself for the :data:`RICCATI` kernel: with IPOPT's floor there
+#: the inexact CG steps of a long horizon at a tiny optimum ran against the margin
+#: (``benchmarks/large_horizons.py``, ``refined`` at N = 300: 239 iterations for 57 with the
+#: primal barrier)
+KAPPA = 1e10
+
+
+@_jit
+def _dual_safeguard(w, u, dlo, dhi, mu, lo, zl, zu, y):
+    """Clip the duals of :func:`_barrier` (``zl``, ``zu`` of ``w >= 0`` and ``w <= U``; ``y``
+    of ``ε - E >= 0`` and ``ε + E >= 0``) into ``[lo μ/s, κ μ/s]`` (:data:`KAPPA`), ``s``
+    each one's slack at the present point."""
+    for i in range(w.shape[0]):
+        zl[i] = min(max(zl[i], lo * mu / w[i]), KAPPA * mu / w[i])
+        if np.isfinite(u[i]):
+            s = u[i] - w[i]
+            zu[i] = min(max(zu[i], lo * mu / s), KAPPA * mu / s)
+    y[0] = min(max(y[0], lo * mu / dlo), KAPPA * mu / dlo)
+    y[1] = min(max(y[1], lo * mu / dhi), KAPPA * mu / dhi)
+
+
+@_jit
+def _dual_step(w, u, step, dlo, dhi, ge, mu, zl, zu, y):
+    """The duals' Newton step for the primal direction ``step`` (linearised complementarity
+    ``z s = μ`` of each slack ``s``: ``Δz = μ/s - z - (z/s) Δs``, with ``Δs`` = ``step`` for
+    ``w``, ``-step`` for ``U - w``, ``∓∇E·step`` for ``ε ∓ E``), taken with its own fraction
+    to the boundary (0.995), as IPOPT's dual step (Wächter & Biegler 2006, eq. 15)."""
+    m = w.shape[0]
+    sge = 0.0
+    for i in range(m):
+        sge += ge[i] * step[i]
+    dyl = mu / dlo - y[0] + y[0] / dlo * sge
+    dyh = mu / dhi - y[1] - y[1] / dhi * sge
+    td = 1.0
+    if dyl < 0.0:
+        td = min(td, -0.995 * y[0] / dyl)
+    if dyh < 0.0:
+        td = min(td, -0.995 * y[1] / dyh)
+    for i in range(m):
+        dz = mu / w[i] - zl[i] - zl[i] / w[i] * step[i]
+        if dz < 0.0:
+            td = min(td, -0.995 * zl[i] / dz)
+        if np.isfinite(u[i]):
+            s = u[i] - w[i]
+            dz = mu / s - zu[i] + zu[i] / s * step[i]
+            if dz < 0.0:
+                td = min(td, -0.995 * zu[i] / dz)
+    for i in range(m):
+        zl[i] += td * (mu / w[i] - zl[i] - zl[i] / w[i] * step[i])
+        if np.isfinite(u[i]):
+            s = u[i] - w[i]
+            zu[i] += td * (mu / s - zu[i] + zu[i] / s * step[i])
+    y[0] += td * dyl
+    y[1] += td * dyh
 
 
 @_jit
@@ -855,6 +922,16 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
     have_logs = False
     logs = 0.0
     logs_n = 0.0
+    # primal-dual steps (``SolverOptions.barrier``; see the Newton step below); the duals
+    # start at their central values μ/s, so the first step is the primal barrier's
+    pd = cfg[_PD] > 0.0
+    dual_floor = 1.0 if kind == RICCATI else 1.0 / KAPPA  # see KAPPA
+    zl, zu, yd = ws[_ZL], ws[_ZU], ws[_YD]
+    if pd:
+        for i in range(m):
+            zl[i] = mu / w[i]
+            zu[i] = mu / (u[i] - w[i]) if np.isfinite(u[i]) else 0.0
+        yd[0] = -1.0  # set from the first E below
     for _ in range(max_iter):
         if hist.shape[0] > 0 and hcount[0] < hist.shape[0]:
             for i in range(m):
@@ -866,11 +943,25 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
             break
         dlo = eps - err
         dhi = eps + err
-        c1 = mu * (1.0 / dlo - 1.0 / dhi)
-        c2 = mu * (1.0 / dlo**2 + 1.0 / dhi**2)
+        if pd:
+            # the curvature of the barrier terms from the duals: ``z/s`` in place of the
+            # primal barrier's ``μ/s²``, the margin's multiplier ``y_lo - y_hi`` on ∇²E.
+            # After a reduction of μ the duals still carry the old μ, so the steps do not
+            # overshoot to the new central path and crawl back along the margin (a third
+            # fewer barrier iterations; but on non-convex tasks the path can reach another
+            # local optimum than the primal barrier's: see the README's performance section)
+            if yd[0] < 0.0:
+                yd[0] = mu / dlo
+                yd[1] = mu / dhi
+            _dual_safeguard(w, u, dlo, dhi, mu, dual_floor, zl, zu, yd)
+            c1 = yd[0] - yd[1]
+            c2 = yd[0] / dlo + yd[1] / dhi
+        else:
+            c1 = mu * (1.0 / dlo - 1.0 / dhi)
+            c2 = mu * (1.0 / dlo**2 + 1.0 / dhi**2)
         if kind == RICCATI:  # the Newton step by PCG with O(N) Hessian-vector products
             if not _ric_newton_step(p, z, r, u, w, mu, dlo, dhi, c1, c2, gf, hf, ge, g0, e0,
-                                    km, grad, step, ws[_KV]):
+                                    km, grad, step, ws[_KV], pd, zl, zu):
                 break
         else:
             for i in range(m):
@@ -879,7 +970,10 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
                     1.0 / dlo - 1.0 / dhi)
                 for j in range(m):
                     hess[i, j] = c1 * he[i, j] + c2 * ge[i] * ge[j]
-                hess[i, i] += hf[i] + mu * (1.0 / w[i] ** 2 + 1.0 / gap**2)
+                if pd:
+                    hess[i, i] += hf[i] + zl[i] / w[i] + zu[i] / gap
+                else:
+                    hess[i, i] += hf[i] + mu * (1.0 / w[i] ** 2 + 1.0 / gap**2)
             sick = False
             for i in range(m):
                 dsc[i] = 1.0 / math.sqrt(max(abs(hess[i, i]), 1e-300))
@@ -970,6 +1064,8 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
                         break
             t *= 0.5
         if accepted:
+            if pd:
+                _dual_step(w, u, step, dlo, dhi, ge, mu_ls, zl, zu, yd)
             for i in range(m):
                 w[i] = wn[i]
             logs = logs_n

@@ -95,11 +95,19 @@ class SolverOptions:
         ``"python"`` (the same source as plain Python, slow but needs no compilation), or
         ``"auto"``: compiled when it is already compiled or the work is large, else Python
         (see :mod:`bimanual.attention.solver`).
+    barrier : {"primal", "primal-dual"}
+        The barrier stage's Newton steps. ``"primal"`` (the default): the curvature of the
+        log-barrier terms is ``μ/s²``. ``"primal-dual"``: it comes from dual estimates of the
+        bounds' and the margin's multipliers (IPOPT's update and safeguard), which takes
+        about a third fewer barrier iterations; on non-convex tasks (large ``|z|``) the path
+        can reach a different local optimum, better or worse (measured in the README's
+        performance section). Both certify the same KKT conditions.
     """
 
     tolerance: float = 1e-9
     max_iterations: int = 300
     backend: str = "auto"
+    barrier: str = "primal"
 
     def __post_init__(self) -> None:
         if not (0 < self.tolerance < 1):
@@ -110,10 +118,14 @@ class SolverOptions:
         if self.backend not in ("auto", "compiled", "python"):
             raise ValueError("SolverOptions.backend must be 'auto', 'compiled' or 'python', "
                              f"got {self.backend!r}")
+        if self.barrier not in ("primal", "primal-dual"):
+            raise ValueError("SolverOptions.barrier must be 'primal' or 'primal-dual', "
+                             f"got {self.barrier!r}")
 
     def settings(self) -> np.ndarray:
         """The settings vector of :func:`.method.settings`."""
-        return _codes.settings(self.tolerance, int(self.max_iterations))
+        return _codes.settings(self.tolerance, int(self.max_iterations),
+                               primal_dual=self.barrier == "primal-dual")
 
 
 @dataclass
@@ -257,13 +269,13 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
                  int(riccati_above))
 
 
-_SETTINGS: dict[tuple[float, int], np.ndarray] = {}
+_SETTINGS: dict[tuple[float, int, str], np.ndarray] = {}
 
 
 def _settings(opts: SolverOptions) -> np.ndarray:
-    """``opts.settings()``, built once per (tolerance, max_iterations) (read, never
+    """``opts.settings()``, built once per (tolerance, max_iterations, barrier) (read, never
     written, by the method)."""
-    key = (opts.tolerance, int(opts.max_iterations))
+    key = (opts.tolerance, int(opts.max_iterations), opts.barrier)
     cfg = _SETTINGS.get(key)
     if cfg is None:
         cfg = _SETTINGS[key] = opts.settings()
