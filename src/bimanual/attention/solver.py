@@ -99,9 +99,11 @@ class SolverOptions:
         The barrier stage's Newton steps. ``"primal"`` (the default): the curvature of the
         log-barrier terms is ``μ/s²``. ``"primal-dual"``: it comes from dual estimates of the
         bounds' and the margin's multipliers (IPOPT's update and safeguard), which takes
-        about a third fewer barrier iterations; on non-convex tasks (large ``|z|``) the path
-        can reach a different local optimum, better or worse (measured in the README's
-        performance section). Both certify the same KKT conditions.
+        fewer barrier iterations; on non-convex tasks (large ``|z|``) the path can reach a
+        different local optimum, better or worse, and at extreme scales it can fail to
+        certify where the primal barrier does (a paddle at 1e5 m/step over N = 200 ends
+        ``not_converged``). Both certify the same KKT conditions. Measured in the README's
+        performance section.
     """
 
     tolerance: float = 1e-9
