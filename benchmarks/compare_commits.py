@@ -492,6 +492,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.rev} ({old.__name__}) vs this tree: {sum(len(s) for s in sets)} tasks in "
           f"{len(sets)} sets (built in {time.perf_counter() - t0:.1f} s)\n")
     out = {"rev": args.rev, "old_package": old.__name__, "tasks": args.tasks,
+           "barrier": args.barrier,
            "seed": args.seed, "optima": compare_optima(old, sets)}  # also compiles both
     out["speed"] = compare_speed(old, sets, args.reps)
     if args.gc_ab:

@@ -73,7 +73,7 @@ def main() -> None:
             res = solve_arrays(ta, ca, opts)
             dt = time.perf_counter() - t0
             status = Status.from_code(int(res.status[0])).label
-            rows.append({"family": name, "n": n, "time": dt,
+            rows.append({"family": name, "n": n, "barrier": args.barrier, "time": dt,
                          "iterations": int(res.iterations[0]), "status": status,
                          "objective": float(res.objective[0])})
             print(f"| {name} | {n} | {dt:.3f} | {rows[-1]['iterations']} | {status} | "

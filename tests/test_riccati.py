@@ -161,9 +161,10 @@ def test_riccati_rollout_matches_closed_form(rng):
         assert _rel(xv2, xv) <= 1e-12 and _rel(xp2, xp) <= 1e-12
 
 
-def _barrier_hessian(c, w, mu, eps, upper, zl, y):
+def _barrier_hessian(c, w, mu, eps, upper, zl, y, zu):
     """The dense barrier gradient and Hessian of :func:`method._barrier` (NumPy kernel) with
-    duals ``zl`` (of ``w >= 0``) and ``y`` (of ``ε ∓ E >= 0``): ``z/s`` in place of ``μ/s²``
+    duals ``zl``, ``zu`` (of ``w >= 0``, ``w <= U``) and ``y`` (of ``ε ∓ E >= 0``): ``z/s``
+    in place of ``μ/s²``
     (the primal barrier's Hessian at the central duals ``μ/s``; the gradient is the barrier
     function's at ``mu`` either way)."""
     ker = c.ker
@@ -174,7 +175,7 @@ def _barrier_hessian(c, w, mu, eps, upper, zl, y):
     gap = upper - w
     grad = 2 * w - mu * (1 / w - 1 / gap) + mu * ge * (1 / dlo - 1 / dhi)
     hess = ((y[0] - y[1]) * he + (y[0] / dlo + y[1] / dhi) * np.outer(ge, ge)
-            + np.diag(2.0 + zl / w))
+            + np.diag(2.0 + zl / w + zu / gap))
     return err, grad, hess
 
 
@@ -201,7 +202,8 @@ def test_pcg_barrier_step_matches_dense_newton_step(rng, pd):
             y = np.array([mu / dlo, mu / dhi]) * off[c.m:]
         else:
             zl, y = mu / w, np.array([mu / dlo, mu / dhi])
-        err, grad, hess = _barrier_hessian(c, w, mu, eps, upper, zl, y)
+        zu = np.zeros(c.m)  # U = inf
+        err, grad, hess = _barrier_hessian(c, w, mu, eps, upper, zl, y, zu)
         c1, c2 = y[0] - y[1], y[0] / dlo + y[1] / dhi
         if not pd:  # the primal barrier's own expressions
             c1, c2 = mu * (1 / dlo - 1 / dhi), mu * (1 / dlo**2 + 1 / dhi**2)
@@ -209,7 +211,7 @@ def test_pcg_barrier_step_matches_dense_newton_step(rng, pd):
         g_out, step = np.zeros(c.m), np.zeros(c.m)
         assert TW._ric_newton_step(c.p, c.z, c.r, upper, w, mu, dlo, dhi, c1, c2, gf, hf,
                                    ws[TW._GE], ws[TW._G], ws[TW._E], ws[TW._KM], g_out, step,
-                                   ws[TW._KV], pd, zl, np.zeros(c.m))
+                                   ws[TW._KV], pd, zl, zu)
         assert _rel(g_out, grad) <= 1e-9
         if np.linalg.eigvalsh(hess).min() > 1e-8 * np.abs(hess).max():
             assert _rel(step, np.linalg.solve(hess, -grad)) <= 1e-6
