@@ -176,12 +176,12 @@ def test_jacobian_on_the_edge_of_the_settled_set(name):
 
 
 def test_central_differences_stay_off_a_kink():
-    """``_central`` shrinks its step until two agree: a kink 1e-7 away from the point, with
+    """``_central_checked`` shrinks its step until two agree: a kink 1e-7 away from the point, with
     the first step 1e-6, gives the slope of the point's side (a fixed step mixes both)."""
     def f(x):
         return np.array([np.where(x[0] > 1e-7, 3.0 * (x[0] - 1e-7), 0.0) + 2.0 * x[0]])
     x = np.zeros(1)
-    assert st._central(f, x, 0, 1e-6)[0] == pytest.approx(2.0, rel=1e-9)
+    assert st._central_checked(f, x, 0, 1e-6)[0][0] == pytest.approx(2.0, rel=1e-9)
     fixed = (f(x + 1e-6) - f(x - 1e-6))[0] / 2e-6
     assert abs(fixed - 2.0) > 1.0
     assert st._central_checked(f, x, 0, 1e-6)[1]
@@ -190,7 +190,8 @@ def test_central_differences_stay_off_a_kink():
     # and rounding does not drive it to a tiny step: a smooth function of size 1e6
     def g(x):
         return np.array([1e6 + np.sin(x[0])])
-    assert st._central(g, np.array([0.3]), 0, 1e-3)[0] == pytest.approx(math.cos(0.3), rel=1e-6)
+    assert st._central_checked(g, np.array([0.3]), 0, 1e-3)[0][0] == pytest.approx(
+        math.cos(0.3), rel=1e-6)
 
 
 def test_paper_claims_in_the_spectrum():

@@ -239,20 +239,27 @@ def refresh_table(record: dict) -> dict:
     maps = rally_mappings(values, record["reading"]["keys"])
     res = simulate_rallies([parse_scenario(maps[c], c) for c in CASES],
                            collisions=TABLE_COLLISIONS)
+    out = json.loads(json.dumps(record))
+    from .. import __version__
+
+    out["table_ii"].update({"refreshed_with": __version__, **_table_ii(res)[1]})
+    return out
+
+
+def _table_ii(res) -> tuple[np.ndarray, dict]:
+    """Table II of the rallies ``res`` (one per case of :data:`CASES`, at least
+    :data:`TABLE_COLLISIONS` collisions): the totals ``(7, 2)`` (attention, control) and the
+    stored fields ``table``, ``mean_abs_ln_error``, ``met`` and ``resisting`` (the four
+    largest errors)."""
     tot = [r.totals(TABLE_COLLISIONS) for r in res]
     totals = np.array([[x["attention"], x["control"]] for x in tot])
     rows = table_rows(totals, np.array([r.survived for r in res], dtype=float))
     mean_err = float(np.mean([r["abs_ln_error"] for r in rows]))
     worst = sorted(rows, key=lambda r: -r["abs_ln_error"])
-    out = json.loads(json.dumps(record))
-    from .. import __version__
-
-    out["table_ii"].update({
-        "refreshed_with": __version__,
+    return totals, {
         "table": rows, "mean_abs_ln_error": mean_err, "met": mean_err <= TARGET_TABLE,
         "resisting": [f"{r['scenario']} {r['quantity']}: ours {r['ours']:.4g} vs paper "
-                      f"{r['paper']:g} (|ln| {r['abs_ln_error']:.3g})" for r in worst[:4]]})
-    return out
+                      f"{r['paper']:g} (|ln| {r['abs_ln_error']:.3g})" for r in worst[:4]]}
 
 
 def refresh_records(root: str | Path) -> list[Path]:
@@ -764,10 +771,7 @@ def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: di
     # the stored table is what the written files produce (``bimanual rally`` re-runs them)
     configs = [load_scenario(sdir / f"{case}.toml") for case in CASES]
     res = simulate_rallies(configs, collisions=TABLE_COLLISIONS)
-    totals = np.array([[r.totals(TABLE_COLLISIONS)["attention"],
-                        r.totals(TABLE_COLLISIONS)["control"]] for r in res])
-    survived = np.array([r.survived for r in res], dtype=float)
-    rows = table_rows(totals, survived)
+    totals, table = _table_ii(res)
     # how the totals are made: the share of collision 1 (the structure the fit works with)
     first = {case: {"attention": _share(r.collisions[0].attention_cost if r.collisions
                                         else 0.0, t[0]),
@@ -775,7 +779,6 @@ def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: di
                                       else 0.0, t[1]),
                     "ended": r.ended}
              for case, r, t in zip(CASES, res, totals, strict=True)}
-    mean_err = float(np.mean([r["abs_ln_error"] for r in rows]))
     tasks = single_tasks(single["values"])
     for tname, task in tasks.items():
         atomic_write_text(folder / f"{tname}.json", json.dumps(task, indent=2) + "\n")
@@ -790,7 +793,6 @@ def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: di
                      "target": TARGET_SINGLE[k],
                      "met": abs(ours[k] / PAPER_SINGLE[k] - 1.0) <= TARGET_SINGLE[k]}
                     for k in PAPER_SINGLE]
-    worst = sorted(rows, key=lambda r: -r["abs_ln_error"])
     result = {
         "reading": {"name": name, "keys": keys},
         "seed": seed,
@@ -807,13 +809,12 @@ def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: di
             "derived": {"margin.weak": v["margin.strong"] * v["margin.weak_ratio"],
                         "low-asymmetry.left.damping": v["low.right_damping"] + 1.0,
                         "high-asymmetry.left.damping": v["high.right_damping"] + 3.0},
-            "table": rows,
-            "mean_abs_ln_error": mean_err,
+            "table": table["table"],
+            "mean_abs_ln_error": table["mean_abs_ln_error"],
             "optimiser_objective": rally["objective"],
             "target": TARGET_TABLE,
-            "met": mean_err <= TARGET_TABLE,
-            "resisting": [f"{r['scenario']} {r['quantity']}: ours {r['ours']:.4g} vs paper "
-                          f"{r['paper']:g} (|ln| {r['abs_ln_error']:.3g})" for r in worst[:4]],
+            "met": table["met"],
+            "resisting": table["resisting"],
             "at_bounds": _at_bounds(RALLY_PARAMETERS, rally["u"]),
             "collision_1_share": first,
             "generations": rally["generations"], "evaluations": rally["evaluations"],

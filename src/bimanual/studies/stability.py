@@ -382,7 +382,7 @@ def _plan_at(config, s: np.ndarray, side: str, options=None) -> _Plan:
 
 
 #: relative agreement of two central differences (step h and h / SHRINK) at which
-#: :func:`_central` accepts a derivative, and how often it shrinks the step before it gives up
+#: :func:`_central_checked` accepts a derivative, and how often it shrinks the step before it gives up
 FD_AGREEMENT = 1e-6
 SHRINK = 8.0
 MAX_SHRINKS = 6
@@ -419,11 +419,6 @@ def _central_checked(fun, x: np.ndarray, j: int, h: float) -> tuple[np.ndarray, 
             return cur, True
         prev = cur
     return prev, False
-
-
-def _central(fun, x: np.ndarray, j: int, h: float) -> np.ndarray:
-    """:func:`_central_checked` without the flag."""
-    return _central_checked(fun, x, j, h)[0]
 
 
 def collision_jacobian(config: RallyConfig, state, side: str, options=None,
