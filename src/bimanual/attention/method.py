@@ -788,6 +788,16 @@ def _n_barrier(u):
 
 
 @_jit
+def _e_rounding(z):
+    """``E``'s rounding level, ``64 ulp(max |z|)``: ``E = z_N - (C u)_N`` cannot be
+    computed more exactly (reached only at extreme scales, e.g. a paddle at 1e5 m/step)."""
+    zmax = 0.0
+    for i in range(z.shape[0]):
+        zmax = max(zmax, abs(z[i]))
+    return 64.0 * 2.2e-16 * zmax
+
+
+@_jit
 def _ric_newton_step(p, z, r, u, w, mu, dlo, dhi, c1, c2, gf, hf, ge, g, e, kmat, grad,
                      step, kv, pd, zl, zu):
     """The barrier gradient (into ``grad``) and Newton step (into ``step``) of
@@ -860,36 +870,39 @@ def _dual_safeguard(w, u, dlo, dhi, mu, lo, zl, zu, y):
 
 
 @_jit
+def _comp_step(z, s, ds, mu):
+    """Newton step of a dual ``z`` for the linearised complementarity ``z s = μ`` of its
+    slack ``s`` moving by ``ds``: ``μ/s - z - (z/s) ds``."""
+    return mu / s - z - z / s * ds
+
+
+@_jit
+def _ftb(t, z, dz):
+    """``t`` cut so that ``z + t dz`` keeps 0.5 % of ``z`` (fraction to the boundary)."""
+    return min(t, -0.995 * z / dz) if dz < 0.0 else t
+
+
+@_jit
 def _dual_step(w, u, step, dlo, dhi, ge, mu, zl, zu, y):
-    """The duals' Newton step for the primal direction ``step`` (linearised complementarity
-    ``z s = μ`` of each slack ``s``: ``Δz = μ/s - z - (z/s) Δs``, with ``Δs`` = ``step`` for
-    ``w``, ``-step`` for ``U - w``, ``∓∇E·step`` for ``ε ∓ E``), taken with its own fraction
-    to the boundary (0.995), as IPOPT's dual step (Wächter & Biegler 2006, eq. 15)."""
+    """The duals' Newton step for the primal direction ``step`` (:func:`_comp_step` of each
+    slack: ``Δs`` = ``step`` for ``w``, ``-step`` for ``U - w``, ``∓∇E·step`` for ``ε ∓ E``),
+    taken with its own fraction to the boundary (0.995), as IPOPT's dual step (Wächter &
+    Biegler 2006, eq. 15)."""
     m = w.shape[0]
     sge = 0.0
     for i in range(m):
         sge += ge[i] * step[i]
-    dyl = mu / dlo - y[0] + y[0] / dlo * sge
-    dyh = mu / dhi - y[1] - y[1] / dhi * sge
-    td = 1.0
-    if dyl < 0.0:
-        td = min(td, -0.995 * y[0] / dyl)
-    if dyh < 0.0:
-        td = min(td, -0.995 * y[1] / dyh)
+    dyl = _comp_step(y[0], dlo, -sge, mu)
+    dyh = _comp_step(y[1], dhi, sge, mu)
+    td = _ftb(_ftb(1.0, y[0], dyl), y[1], dyh)
     for i in range(m):
-        dz = mu / w[i] - zl[i] - zl[i] / w[i] * step[i]
-        if dz < 0.0:
-            td = min(td, -0.995 * zl[i] / dz)
+        td = _ftb(td, zl[i], _comp_step(zl[i], w[i], step[i], mu))
         if np.isfinite(u[i]):
-            s = u[i] - w[i]
-            dz = mu / s - zu[i] + zu[i] / s * step[i]
-            if dz < 0.0:
-                td = min(td, -0.995 * zu[i] / dz)
+            td = _ftb(td, zu[i], _comp_step(zu[i], u[i] - w[i], -step[i], mu))
     for i in range(m):
-        zl[i] += td * (mu / w[i] - zl[i] - zl[i] / w[i] * step[i])
+        zl[i] += td * _comp_step(zl[i], w[i], step[i], mu)
         if np.isfinite(u[i]):
-            s = u[i] - w[i]
-            zu[i] += td * (mu / s - zu[i] + zu[i] / s * step[i])
+            zu[i] += td * _comp_step(zu[i], u[i] - w[i], -step[i], mu)
     y[0] += td * dyl
     y[1] += td * dyh
 
@@ -915,10 +928,7 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
     # rounding (~64 ulp(max|z|), see :func:`_newton`): only where that is below 1e-12 ε (at
     # extreme scales, e.g. a paddle at 1e5 m/step, the barrier's interior point keeps the
     # margin with room to spare, and Newton's boundary point overshot it by 7e-9)
-    zmax = 0.0
-    for i in range(m):
-        zmax = max(zmax, abs(z[i]))
-    may_exit = kind == RICCATI and tol > cfg[_TOL] and 64.0 * 2.2e-16 * zmax <= 1e-12 * eps
+    may_exit = kind == RICCATI and tol > cfg[_TOL] and _e_rounding(z) <= 1e-12 * eps
     have_logs = False
     logs = 0.0
     logs_n = 0.0
@@ -1139,13 +1149,10 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
     g0, xk, e0, km = ws[_G], ws[_XK], ws[_E], ws[_KM]
     kind = _kind(p, z)
     hdg = ws[_KV][10]
-    # E = z_N - (C u)_N is rounded at ~ulp(max |z|): the residual cannot fall below that
-    # relative to ε (reached only at extreme scales, e.g. a paddle velocity of 1e5)
-    zmax = 0.0
     for i in range(m):
         w[i] = min(max(w0[i], 0.0), u[i])
-        zmax = max(zmax, abs(z[i]))
-    tol = max(tol, 64.0 * 2.2e-16 * zmax / eps)
+    # the residual cannot fall below E's rounding relative to ε
+    tol = max(tol, _e_rounding(z) / eps)
     nu = 0.0
     first = True
     its = 0
