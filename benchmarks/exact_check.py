@@ -1,6 +1,6 @@
 """Exact coordination (``estimate = "exact"``) against the nested brute-force reference.
 
-Random coordinated tasks (the ranges of ``tests/test_exact.py``): the method's optimum, its
+Random coordinated tasks (``bench.reference.random_coordinated_pair``, as in ``tests/test_exact.py``): the method's optimum, its
 objective re-evaluated with ``J*_L`` solved directly at its ``q_vR[N]`` (the interpolation
 error of the tabulated curve), the nested solve's optimum (``bench.reference``), and the
 time per solve of each, side by side in one run (CPU seconds; the host is shared).
@@ -17,27 +17,15 @@ import time
 import numpy as np
 
 from bimanual.attention import (
-    Coordination,
-    TrackingTask,
     coordination_terms,
     solve_attention,
     solve_tracking,
 )
-from bimanual.bench.reference import nested_exact_solve, next_flight_task
-
-
-def _pair(rng):
-    task = TrackingTask(horizon=10, damping=float(rng.uniform(0.8, 2.5)), margin=0.03,
-                        paddle_position=float(rng.uniform(-0.3, 0.3)),
-                        paddle_velocity=float(rng.uniform(-0.03, 0.03)),
-                        ball_position=float(rng.uniform(-0.4, 0.4)),
-                        ball_velocity=float(rng.uniform(-0.06, 0.06)), attention_dims=4,
-                        max_attention=1e4)
-    coord = Coordination(damping=float(rng.uniform(0.8, 2.5)), control_penalty=1.0,
-                         position=float(rng.uniform(-0.5, 0.5)),
-                         margin=float(rng.choice([0.01, 0.03, 0.1])),
-                         centering=float(rng.choice([1.0, 0.73])), estimate="exact")
-    return task, coord
+from bimanual.bench.reference import (
+    nested_exact_solve,
+    next_flight_task,
+    random_coordinated_pair,
+)
 
 
 def main() -> None:
@@ -46,7 +34,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args()
     rng = np.random.default_rng(a.seed)
-    pairs = [_pair(rng) for _ in range(a.tasks)]
+    pairs = [random_coordinated_pair(rng) for _ in range(a.tasks)]
     solve_attention(*pairs[0])  # load the compiled solver outside the timing
     gaps, interp, t_ours, t_ref, charged = [], [], [], [], 0
     for task, coord in pairs:

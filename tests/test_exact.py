@@ -28,24 +28,10 @@ from bimanual.attention.batch import (
     solve_arrays,
 )
 from bimanual.bench.reference import nested_exact_solve, next_flight_task
+from bimanual.bench.reference import random_coordinated_pair as _pair
 from bimanual.rally.scenarios import load_scenario, parse_scenario, scenario_text
 from bimanual.rally.simulator import simulate_rally
 from bimanual.results import Status
-
-
-def _pair(rng: np.random.Generator, estimate: str = "exact") -> tuple[TrackingTask,
-                                                                      Coordination]:
-    task = TrackingTask(horizon=10, damping=float(rng.uniform(0.8, 2.5)), margin=0.03,
-                        paddle_position=float(rng.uniform(-0.3, 0.3)),
-                        paddle_velocity=float(rng.uniform(-0.03, 0.03)),
-                        ball_position=float(rng.uniform(-0.4, 0.4)),
-                        ball_velocity=float(rng.uniform(-0.06, 0.06)), attention_dims=4,
-                        max_attention=1e4)
-    coord = Coordination(damping=float(rng.uniform(0.8, 2.5)), control_penalty=1.0,
-                         position=float(rng.uniform(-0.5, 0.5)),
-                         margin=float(rng.choice([0.01, 0.03, 0.1])),
-                         centering=float(rng.choice([1.0, 0.73])), estimate=estimate)
-    return task, coord
 
 
 def _velocity(task: TrackingTask, coord: Coordination, qv: float) -> float:

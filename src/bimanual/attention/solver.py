@@ -125,7 +125,7 @@ class SolverOptions:
                              f"got {self.barrier!r}")
 
     def settings(self) -> np.ndarray:
-        """The settings vector of :func:`.method.settings`."""
+        """The settings vector of :func:`._codes.settings`."""
         return _codes.settings(self.tolerance, int(self.max_iterations),
                                primal_dual=self.barrier == "primal-dual")
 

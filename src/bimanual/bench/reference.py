@@ -58,7 +58,7 @@ from ..model.dynamics import PaddleModel
 
 __all__ = ["ReferenceData", "reference_data", "ipopt_solve", "slsqp_solve", "reference_solve",
            "ipopt_1d_solve", "slsqp_1d_solve", "ipopt_reading_solve", "next_flight_task",
-           "nested_exact_solve", "FEAS_TOL",
+           "nested_exact_solve", "random_coordinated_pair", "FEAS_TOL",
            "ONE_D_SPREAD"]
 
 FEAS_TOL = 1e-7  # relative slack on |E| <= margin for a reference verdict "feasible"
@@ -660,6 +660,27 @@ def slsqp_1d_solve(task: TrackingTask, coordination: Coordination | None = None,
 
 
 # ------------------------------------------------------------------ exact coordination, nested
+
+
+def random_coordinated_pair(rng: np.random.Generator, estimate: str = "exact"
+                            ) -> tuple[TrackingTask, Coordination]:
+    """A random coordinated task for the exact reading's checks (``tests/test_exact.py``,
+    ``benchmarks/exact_check.py``): ``N = 10``, four attention dimensions, a bound of 1e4,
+    the receiving paddle's damping U(0.8, 2.5) 1/step, paddle U(-0.3, 0.3) m and
+    U(-0.03, 0.03) m/step, ball U(-0.4, 0.4) m and U(-0.06, 0.06) m/step; the opposing
+    paddle's damping U(0.8, 2.5), position U(-0.5, 0.5) m, margin from {0.01, 0.03, 0.1} m and
+    centering from {1, 0.73}, with the reading ``estimate``."""
+    task = TrackingTask(horizon=10, damping=float(rng.uniform(0.8, 2.5)), margin=0.03,
+                        paddle_position=float(rng.uniform(-0.3, 0.3)),
+                        paddle_velocity=float(rng.uniform(-0.03, 0.03)),
+                        ball_position=float(rng.uniform(-0.4, 0.4)),
+                        ball_velocity=float(rng.uniform(-0.06, 0.06)), attention_dims=4,
+                        max_attention=1e4)
+    coord = Coordination(damping=float(rng.uniform(0.8, 2.5)), control_penalty=1.0,
+                         position=float(rng.uniform(-0.5, 0.5)),
+                         margin=float(rng.choice([0.01, 0.03, 0.1])),
+                         centering=float(rng.choice([1.0, 0.73])), estimate=estimate)
+    return task, coord
 
 
 def next_flight_task(task: TrackingTask, coordination: Coordination,
