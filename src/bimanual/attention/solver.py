@@ -10,13 +10,27 @@ It picks how the same source runs:
   about 40 ms for a 10-step task instead of ~0.1 ms, but no compilation (and no numba
   import).
 
-With ``backend="auto"`` (the default) a process uses the compiled solver when it is already
-compiled (in this process, or in numba's on-disk cache). While it is not, small batches run
-as Python until they have taken :data:`PYTHON_BUDGET_S` seconds in this process; anything
-larger compiles the solver once (a few minutes on a 2-core machine), announced through
-:func:`on_compile` callbacks (the CLI prints it on stderr) and the ``bimanual`` logger.
-So a first ``bimanual track`` or ``bimanual rally`` answers in seconds, and only work that
-needs the compiled solver waits for it.
+With ``backend="auto"`` (the default):
+
+* until the compiled solver is loaded in this process, a lone small task (at most
+  :data:`PYTHON_MAX_BATCH` tasks of at most :data:`PYTHON_SMALL_WEIGHTS` weights) runs as
+  Python while such work has taken less than :data:`PYTHON_SMALL_BUDGET_S` seconds in this
+  process. Loading the compiled solver from numba's on-disk cache costs about 1.1 s (numba's
+  import, its target's registries, the cached machine code; measured with the cache warm),
+  the shipped 10-step example takes 0.08 s as Python: so a ``bimanual track`` of one task
+  answers without loading numba at all, and work that turns out larger loses at most the
+  budget before it loads the compiled solver;
+* otherwise the compiled solver runs when it is compiled (in this process, or in numba's
+  on-disk cache). While it is not, small batches run as Python until they have taken
+  :data:`PYTHON_BUDGET_S` seconds in this process; anything larger compiles the solver once
+  (a few minutes on a 2-core machine), announced through :func:`on_compile` callbacks (the
+  CLI prints it on stderr) and the ``bimanual`` logger. So a first ``bimanual track`` or
+  ``bimanual rally`` answers in seconds, and only work that needs the compiled solver waits
+  for it.
+
+The compiled and the Python run of the one source agree to rounding (a few ulp), not bit for
+bit (``eigh`` and the order of floating-point operations may differ): ``backend="compiled"``
+makes every solve of a process take the same path.
 """
 
 from __future__ import annotations
@@ -34,7 +48,8 @@ import numpy as np
 from . import _codes
 
 __all__ = ["SolverOptions", "BatchSolution", "solve_batch", "solve_columns", "solve_one",
-           "compiled_ready", "compile_now", "on_compile", "PYTHON_BUDGET_S", "COMPILE_SECONDS"]
+           "compiled_ready", "compile_now", "on_compile", "many_solves", "PYTHON_BUDGET_S",
+           "COMPILE_SECONDS"]
 
 _log = logging.getLogger("bimanual")
 
@@ -42,11 +57,19 @@ _log = logging.getLogger("bimanual")
 PYTHON_BUDGET_S = 3.0
 #: largest batch solved in Python mode while the solver is not compiled
 PYTHON_MAX_BATCH = 16
+#: batches of at most ``PYTHON_MAX_BATCH`` tasks with at most this many attention weights
+#: run as Python until the compiled solver is loaded, within :data:`PYTHON_SMALL_BUDGET_S`
+#: (a 10-step task as Python: 0.08 s for eq. 10, 0.23 s for eq. 24; 15 steps 0.25 / 0.6 s)
+PYTHON_SMALL_WEIGHTS = 12
+#: seconds of such Python-mode solving per process before the compiled solver is loaded
+#: (about half the ~1.1 s of loading it from the on-disk cache: work that turns out larger
+#: than a few small tasks loses at most this)
+PYTHON_SMALL_BUDGET_S = 0.5
 #: the compile time announced (measured: :func:`compile_now` took 220 s wall on a busy
 #: 2-core machine; a first batch compiles only the serial dense driver, less)
 COMPILE_SECONDS = 180
 
-_state = {"python_s": 0.0, "compiled": False}
+_state = {"python_s": 0.0, "compiled": False, "loaded": False, "many": 0}
 _TWIN: list = []
 
 
@@ -161,6 +184,21 @@ def python_budget(seconds: float):
         PYTHON_BUDGET_S = old
 
 
+@contextlib.contextmanager
+def many_solves():
+    """Within this block, work is known to be more than a lone small task (a rally: 40-odd
+    solves): ``backend="auto"`` skips the small-task Python rule of the module docstring and
+    loads the compiled solver from the on-disk cache at once (the rule applies again after
+    the block; :func:`python_budget` still governs work while nothing is compiled)."""
+    with _lock:
+        _state["many"] += 1
+    try:
+        yield
+    finally:
+        with _lock:
+            _state["many"] -= 1
+
+
 def on_compile(callback: Callable[[str], None]) -> None:
     """Register ``callback(message)``, called once before the solver compiles."""
     _callbacks.append(callback)
@@ -213,7 +251,7 @@ def compile_now() -> float:
         for o in (None, opp):
             solve_columns(10, 4, tasks, o, SolverOptions(backend="compiled"))
         solve_batch(p, z, r, eps, u, m - 1, coord, SolverOptions(backend="compiled"))
-    _state["compiled"] = True
+    _state["compiled"] = _state["loaded"] = True
     return time.perf_counter() - t0
 
 
@@ -223,10 +261,14 @@ def _threads() -> int:
     return int(numba.get_num_threads())
 
 
-def _backend(options: SolverOptions, b: int) -> str:
-    """``"compiled"`` or ``"python"`` for a batch of ``b`` tasks (see the module docstring)."""
+def _backend(options: SolverOptions, b: int, m: int) -> str:
+    """``"compiled"`` or ``"python"`` for a batch of ``b`` tasks of ``m`` attention weights
+    (see the module docstring)."""
     if options.backend != "auto":
         return options.backend
+    if (not _state["loaded"] and not _state["many"] and b <= PYTHON_MAX_BATCH
+            and m <= PYTHON_SMALL_WEIGHTS and _state["python_s"] < PYTHON_SMALL_BUDGET_S):
+        return "python"  # checked before compiled_ready(), which imports numba
     if compiled_ready():
         return "compiled"
     if b <= PYTHON_MAX_BATCH and _state["python_s"] < PYTHON_BUDGET_S:  # noqa: SIM102
@@ -249,7 +291,7 @@ def _call(backend: str, name: str, *args, **kwargs):
             if not compiled_ready():
                 _announce()
     out = getattr(_method(), name)(*args, **kwargs)
-    _state["compiled"] = True
+    _state["compiled"] = _state["loaded"] = True
     return out
 
 
@@ -262,8 +304,8 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     (:func:`.method.kernel_kind`); with ``backend="auto"`` they always run compiled."""
     opts = options or _DEFAULT_OPTIONS
     b = int(np.shape(tasks)[0])
-    backend = _backend(opts, b)
     m = int(k) + int(opposing is not None)
+    backend = _backend(opts, b, m)
     if opts.backend == "auto" and m > int(riccati_above):
         backend = "compiled"  # a long horizon (Riccati kernel) as Python would take minutes
     threads = _threads() if backend == "compiled" and b >= _codes.PARALLEL_MIN_BATCH else 1
@@ -299,7 +341,7 @@ def solve_one(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
     """
     opts = options or _DEFAULT_OPTIONS
     m = k + (opposing is not None)
-    backend = _backend(opts, 1)
+    backend = _backend(opts, 1, m)
     if opts.backend == "auto" and m > int(riccati_above):
         backend = "compiled"  # as in solve_columns
     if backend == "python":
@@ -352,7 +394,7 @@ def solve_batch(p: np.ndarray, z: np.ndarray, r: np.ndarray, eps: np.ndarray,
     hist = None
     if history is not None:
         hist = np.zeros((4 * int(opts.max_iterations) + 4, m))
-    out = _call(_backend(opts, b), "solve_attention_space", p, z, r, eps, upper, i_err, coord,
+    out = _call(_backend(opts, b, m), "solve_attention_space", p, z, r, eps, upper, i_err, coord,
                 opts.settings(), hist)
     if history is not None:
         history.extend(row[None].copy() for row in hist[:out["n_history"]])

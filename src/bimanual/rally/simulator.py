@@ -47,6 +47,7 @@ from ..attention.batch import (
     TaskArrays,
     solve_arrays,
 )
+from ..attention.solver import many_solves
 from ..model.dynamics import coast, collide
 from ..results import AttentionResult
 
@@ -462,7 +463,13 @@ def simulate_rallies(
     progress : callable, optional
         Called with the number of collisions just completed (for progress bars).
     """
-    configs = list(configs)
+    with many_solves():  # not a lone small task: the compiled solver, if it is cached
+        return _simulate(list(configs), collisions, options, progress)
+
+
+def _simulate(configs: list[RallyConfig], collisions: int | None,
+              options: SolverOptions | None, progress: Callable[[int], None] | None
+              ) -> list[RallyResult]:
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
     state = _Rallies(configs, limits)
     while True:

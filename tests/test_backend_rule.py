@@ -1,0 +1,99 @@
+"""How ``backend="auto"`` runs the one source (:mod:`bimanual.attention.solver`): a lone
+small task as Python without importing numba, more work compiled."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bimanual import SolverOptions, TrackingTask, solve_tracking
+from bimanual.attention import solver
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "src" / "bimanual" / "examples" / "task.json"
+
+
+@pytest.fixture
+def fresh(monkeypatch):
+    """The rule's state of a new process (nothing loaded, no Python time spent), with the
+    on-disk cache reported present."""
+    for key, value in (("python_s", 0.0), ("compiled", False), ("loaded", False),
+                       ("many", 0)):
+        monkeypatch.setitem(solver._state, key, value)
+    monkeypatch.setattr(solver, "compiled_ready", lambda: True)
+    return solver
+
+
+def test_a_lone_small_task_runs_as_python(fresh):
+    assert fresh._backend(SolverOptions(), 1, 9) == "python"
+    assert fresh._backend(SolverOptions(), fresh.PYTHON_MAX_BATCH, 12) == "python"
+
+
+@pytest.mark.parametrize("b, m", [(17, 9), (1, 13), (1, 400)])
+def test_larger_work_loads_the_cached_compiled_solver(fresh, b, m):
+    assert fresh._backend(SolverOptions(), b, m) == "compiled"
+
+
+def test_the_small_task_rule_ends_with_its_budget_or_once_compiled_is_loaded(fresh,
+                                                                            monkeypatch):
+    monkeypatch.setitem(fresh._state, "python_s", fresh.PYTHON_SMALL_BUDGET_S)
+    assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
+    monkeypatch.setitem(fresh._state, "python_s", 0.0)
+    monkeypatch.setitem(fresh._state, "loaded", True)
+    assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
+
+
+def test_many_solves_skips_the_small_task_rule(fresh):
+    with fresh.many_solves():
+        assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
+        with fresh.many_solves():
+            pass
+        assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
+    assert fresh._backend(SolverOptions(), 1, 9) == "python"
+
+
+def test_explicit_backends_are_kept(fresh):
+    assert fresh._backend(SolverOptions(backend="compiled"), 1, 9) == "compiled"
+    assert fresh._backend(SolverOptions(backend="python"), 10_000, 400) == "python"
+
+
+def test_rally_simulation_counts_as_many_solves(monkeypatch):
+    from bimanual.rally import simulator
+
+    seen = []
+
+    def spy(*args, **kwargs):
+        seen.append(solver._state["many"])
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(simulator, "_simulate", spy)
+    with pytest.raises(RuntimeError, match="stop"):
+        simulator.simulate_rallies([])
+    assert seen == [1] and solver._state["many"] == 0
+
+
+def test_the_example_task_is_solved_without_numba_and_agrees_with_compiled():
+    """In a new process the shipped example (``bimanual track``'s first answer) runs as
+    Python, numba never imported; its optimum equals the compiled one to rounding."""
+    d = json.loads(EXAMPLE.read_text())
+    fields = dict(horizon=d["horizon"], damping=d["damping"],
+                  control_penalty=d["control_penalty"], margin=d["margin"],
+                  paddle_position=d["paddle"]["position"],
+                  paddle_velocity=d["paddle"]["velocity"],
+                  ball_position=d["ball"]["position"], ball_velocity=d["ball"]["velocity"])
+    code = ("import sys, json; from bimanual import TrackingTask, solve_tracking; "
+            f"r = solve_tracking(TrackingTask(**{fields!r})); "
+            "print(json.dumps([r.status.label, r.objective, list(r.attention), "
+            "'numba' in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                         text=True).stdout
+    label, objective, attention, numba_loaded = json.loads(out)
+    assert not numba_loaded
+    ref = solve_tracking(TrackingTask(**fields), SolverOptions(backend="compiled"))
+    assert label == ref.status.label == "optimal"
+    assert objective == pytest.approx(ref.objective, rel=1e-12)
+    np.testing.assert_allclose(attention, ref.attention, rtol=1e-9, atol=1e-12)
