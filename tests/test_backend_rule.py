@@ -21,8 +21,8 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "src" / "bimanual" / "examples" 
 def fresh(monkeypatch):
     """The rule's state of a new process (nothing loaded, no Python time spent), with the
     on-disk cache reported present."""
-    for key, value in (("python_s", 0.0), ("compiled", False), ("loaded", False),
-                       ("many", 0)):
+    for key, value in (("python_s", 0.0), ("small", 0), ("compiled", False),
+                       ("loaded", False), ("many", 0)):
         monkeypatch.setitem(solver._state, key, value)
     monkeypatch.setattr(solver, "compiled_ready", lambda: True)
     return solver
@@ -30,19 +30,22 @@ def fresh(monkeypatch):
 
 def test_a_lone_small_task_runs_as_python(fresh):
     assert fresh._backend(SolverOptions(), 1, 9) == "python"
-    assert fresh._backend(SolverOptions(), fresh.PYTHON_MAX_BATCH, 12) == "python"
+    assert fresh._backend(SolverOptions(), fresh.PYTHON_SMALL_TASKS, 12) == "python"
 
 
-@pytest.mark.parametrize("b, m", [(17, 9), (1, 13), (1, 400)])
+@pytest.mark.parametrize("b, m", [(5, 9), (1, 13), (1, 400)])
 def test_larger_work_loads_the_cached_compiled_solver(fresh, b, m):
     assert fresh._backend(SolverOptions(), b, m) == "compiled"
 
 
-def test_the_small_task_rule_ends_with_its_budget_or_once_compiled_is_loaded(fresh,
+def test_the_small_task_rule_ends_after_its_tasks_or_once_compiled_is_loaded(fresh,
                                                                             monkeypatch):
-    monkeypatch.setitem(fresh._state, "python_s", fresh.PYTHON_SMALL_BUDGET_S)
+    monkeypatch.setitem(fresh._state, "small", fresh.PYTHON_SMALL_TASKS - 1)
+    assert fresh._backend(SolverOptions(), 1, 9) == "python"
+    assert fresh._backend(SolverOptions(), 2, 9) == "compiled"
+    monkeypatch.setitem(fresh._state, "small", fresh.PYTHON_SMALL_TASKS)
     assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
-    monkeypatch.setitem(fresh._state, "python_s", 0.0)
+    monkeypatch.setitem(fresh._state, "small", 0)
     monkeypatch.setitem(fresh._state, "loaded", True)
     assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
 
@@ -78,21 +81,33 @@ def test_rally_simulation_counts_as_many_solves(monkeypatch):
 
 def test_the_example_task_is_solved_without_numba_and_agrees_with_compiled():
     """In a new process the shipped example (``bimanual track``'s first answer) runs as
-    Python, numba never imported; its optimum equals the compiled one to rounding."""
+    Python, numba never imported; its optimum equals the compiled one to rounding. The
+    next small tasks run as Python up to ``PYTHON_SMALL_TASKS`` in all, then compiled."""
     d = json.loads(EXAMPLE.read_text())
     fields = dict(horizon=d["horizon"], damping=d["damping"],
                   control_penalty=d["control_penalty"], margin=d["margin"],
                   paddle_position=d["paddle"]["position"],
                   paddle_velocity=d["paddle"]["velocity"],
                   ball_position=d["ball"]["position"], ball_velocity=d["ball"]["velocity"])
-    code = ("import sys, json; from bimanual import TrackingTask, solve_tracking; "
-            f"r = solve_tracking(TrackingTask(**{fields!r})); "
-            "print(json.dumps([r.status.label, r.objective, list(r.attention), "
-            "'numba' in sys.modules]))")
+    code = f"""
+import json, sys
+from bimanual import TrackingTask, solve_tracking
+from bimanual.attention import solver
+task = TrackingTask(**{fields!r})
+r = solve_tracking(task)
+first = "numba" in sys.modules
+runs = []
+for _ in range(solver.PYTHON_SMALL_TASKS):
+    solve_tracking(task)
+    runs.append(solver._state["loaded"])
+print(json.dumps([r.status.label, r.objective, list(r.attention), first, runs]))
+"""
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                          text=True).stdout
-    label, objective, attention, numba_loaded = json.loads(out)
+    label, objective, attention, numba_loaded, loaded = json.loads(out)
     assert not numba_loaded
+    # the next as Python up to PYTHON_SMALL_TASKS in all, then compiled
+    assert loaded == [False] * (solver.PYTHON_SMALL_TASKS - 1) + [True]
     ref = solve_tracking(TrackingTask(**fields), SolverOptions(backend="compiled"))
     assert label == ref.status.label == "optimal"
     assert objective == pytest.approx(ref.objective, rel=1e-12)

@@ -12,14 +12,15 @@ It picks how the same source runs:
 
 With ``backend="auto"`` (the default):
 
-* until the compiled solver is loaded in this process, a lone small task (at most
-  :data:`PYTHON_MAX_BATCH` tasks of at most :data:`PYTHON_SMALL_WEIGHTS` weights) runs as
-  Python while such work has taken less than :data:`PYTHON_SMALL_BUDGET_S` seconds in this
-  process. Loading the compiled solver from numba's on-disk cache costs about 1.1 s (numba's
-  import, its target's registries, the cached machine code; measured with the cache warm),
-  the shipped 10-step example takes 0.08 s as Python: so a ``bimanual track`` of one task
-  answers without loading numba at all, and work that turns out larger loses at most the
-  budget before it loads the compiled solver;
+* until the compiled solver is loaded in this process, the first
+  :data:`PYTHON_SMALL_TASKS` small tasks (of at most :data:`PYTHON_SMALL_WEIGHTS` weights,
+  outside a :func:`many_solves` block) run as Python. Loading the compiled solver from
+  numba's on-disk cache costs about 1.1 s (numba's import, its target's registries, the
+  cached machine code; measured with the cache warm), the shipped 10-step example takes
+  0.08 s as Python: so a ``bimanual track`` of one task answers without loading numba at all,
+  and work that turns out larger loses at most those few tasks' time before it loads the
+  compiled solver. The rule counts tasks, not seconds, so which solves run as Python does
+  not depend on the machine's speed;
 * otherwise the compiled solver runs when it is compiled (in this process, or in numba's
   on-disk cache). While it is not, small batches run as Python until they have taken
   :data:`PYTHON_BUDGET_S` seconds in this process; anything larger compiles the solver once
@@ -57,19 +58,18 @@ _log = logging.getLogger("bimanual")
 PYTHON_BUDGET_S = 3.0
 #: largest batch solved in Python mode while the solver is not compiled
 PYTHON_MAX_BATCH = 16
-#: batches of at most ``PYTHON_MAX_BATCH`` tasks with at most this many attention weights
-#: run as Python until the compiled solver is loaded, within :data:`PYTHON_SMALL_BUDGET_S`
-#: (a 10-step task as Python: 0.08 s for eq. 10, 0.23 s for eq. 24; 15 steps 0.25 / 0.6 s)
+#: tasks with at most this many attention weights count as small for the rule of the module
+#: docstring (a 10-step task as Python: 0.08 s for eq. 10, 0.23 s for eq. 24; 15 steps
+#: 0.25 / 0.6 s)
 PYTHON_SMALL_WEIGHTS = 12
-#: seconds of such Python-mode solving per process before the compiled solver is loaded
-#: (about half the ~1.1 s of loading it from the on-disk cache: work that turns out larger
-#: than a few small tasks loses at most this)
-PYTHON_SMALL_BUDGET_S = 0.5
+#: small tasks a process solves as Python before it loads the compiled solver from the
+#: on-disk cache (about 1.1 s): two 10-step tasks take 0.16-0.46 s as Python
+PYTHON_SMALL_TASKS = 2
 #: the compile time announced (measured: :func:`compile_now` took 220 s wall on a busy
 #: 2-core machine; a first batch compiles only the serial dense driver, less)
 COMPILE_SECONDS = 180
 
-_state = {"python_s": 0.0, "compiled": False, "loaded": False, "many": 0}
+_state = {"python_s": 0.0, "small": 0, "compiled": False, "loaded": False, "many": 0}
 _TWIN: list = []
 
 
@@ -266,8 +266,8 @@ def _backend(options: SolverOptions, b: int, m: int) -> str:
     (see the module docstring)."""
     if options.backend != "auto":
         return options.backend
-    if (not _state["loaded"] and not _state["many"] and b <= PYTHON_MAX_BATCH
-            and m <= PYTHON_SMALL_WEIGHTS and _state["python_s"] < PYTHON_SMALL_BUDGET_S):
+    if (not _state["loaded"] and not _state["many"] and m <= PYTHON_SMALL_WEIGHTS
+            and _state["small"] + b <= PYTHON_SMALL_TASKS):
         return "python"  # checked before compiled_ready(), which imports numba
     if compiled_ready():
         return "compiled"
@@ -276,15 +276,16 @@ def _backend(options: SolverOptions, b: int, m: int) -> str:
     return "compiled"
 
 
-def _call(backend: str, name: str, *args, **kwargs):
-    """Run ``method.<name>`` compiled or as Python, keeping the Python-time budget and
-    announcing a first compilation."""
+def _call(backend: str, b: int, name: str, *args, **kwargs):
+    """Run ``method.<name>`` on ``b`` tasks compiled or as Python, keeping the Python-time
+    budget and the count of small tasks, and announcing a first compilation."""
     if backend == "python":
         t0 = time.perf_counter()
         with np.errstate(all="ignore"):  # numba's error_model="numpy": inf/nan, no warnings
             out = getattr(python_twin(), name)(*args, **kwargs)
         with _lock:
             _state["python_s"] += time.perf_counter() - t0
+            _state["small"] += b
         return out
     if not compiled_ready():
         with _lock:
@@ -309,7 +310,7 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     if opts.backend == "auto" and m > int(riccati_above):
         backend = "compiled"  # a long horizon (Riccati kernel) as Python would take minutes
     threads = _threads() if backend == "compiled" and b >= _codes.PARALLEL_MIN_BATCH else 1
-    return _call(backend, "solve_columns", n, k, tasks, opposing, _settings(opts), threads,
+    return _call(backend, b, "solve_columns", n, k, tasks, opposing, _settings(opts), threads,
                  int(riccati_above))
 
 
@@ -355,7 +356,7 @@ def solve_one(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
     out_i = np.empty((1, 2), dtype=np.int64)
     out_f = np.empty((1, 5))
     out_u, out_v, out_x = np.empty((1, n - 1)), np.empty((1, n - 1)), np.empty((1, n - 1))
-    _call("compiled", "_solve_serial", n, k, has, tasks,
+    _call("compiled", 1, "_solve_serial", n, k, has, tasks,
           opposing if has else _NO_OPPOSING, _settings(opts), out_w, out_i, out_f, out_u,
           out_v, out_x, riccati_above)
     st, its = out_i[0].tolist()
@@ -394,7 +395,7 @@ def solve_batch(p: np.ndarray, z: np.ndarray, r: np.ndarray, eps: np.ndarray,
     hist = None
     if history is not None:
         hist = np.zeros((4 * int(opts.max_iterations) + 4, m))
-    out = _call(_backend(opts, b, m), "solve_attention_space", p, z, r, eps, upper, i_err, coord,
+    out = _call(_backend(opts, b, m), b, "solve_attention_space", p, z, r, eps, upper, i_err, coord,
                 opts.settings(), hist)
     if history is not None:
         history.extend(row[None].copy() for row in hist[:out["n_history"]])
