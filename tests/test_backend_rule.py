@@ -28,24 +28,22 @@ def fresh(monkeypatch):
     return solver
 
 
-def test_a_lone_small_task_runs_as_python(fresh):
-    assert fresh._backend(SolverOptions(), 1, 9) == "python"
-    assert fresh._backend(SolverOptions(), fresh.PYTHON_SMALL_TASKS, 12) == "python"
+def test_the_first_small_task_runs_as_python_the_next_compiled(fresh):
+    small = fresh.PYTHON_SMALL_WEIGHTS
+    assert fresh.PYTHON_SMALL_TASKS == 1
+    assert fresh._backend(SolverOptions(), 1, small) == "python"
+    assert fresh._state["small"] == 1
+    assert fresh._backend(SolverOptions(), 1, small) == "compiled"
+    assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
 
 
-@pytest.mark.parametrize("b, m", [(5, 9), (1, 13), (1, 400)])
+@pytest.mark.parametrize("b, m", [(2, 9), (1, 11), (1, 400)])
 def test_larger_work_loads_the_cached_compiled_solver(fresh, b, m):
     assert fresh._backend(SolverOptions(), b, m) == "compiled"
+    assert fresh._state["small"] == 0  # and leaves the rule's one task unspent
 
 
-def test_the_small_task_rule_ends_after_its_tasks_or_once_compiled_is_loaded(fresh,
-                                                                            monkeypatch):
-    monkeypatch.setitem(fresh._state, "small", fresh.PYTHON_SMALL_TASKS - 1)
-    assert fresh._backend(SolverOptions(), 1, 9) == "python"
-    assert fresh._backend(SolverOptions(), 2, 9) == "compiled"
-    monkeypatch.setitem(fresh._state, "small", fresh.PYTHON_SMALL_TASKS)
-    assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
-    monkeypatch.setitem(fresh._state, "small", 0)
+def test_the_rule_ends_once_compiled_is_loaded(fresh, monkeypatch):
     monkeypatch.setitem(fresh._state, "loaded", True)
     assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
 
@@ -59,13 +57,40 @@ def test_many_solves_skips_the_small_task_rule(fresh):
     assert fresh._backend(SolverOptions(), 1, 9) == "python"
 
 
-def test_explicit_backends_are_kept(fresh):
+def test_explicit_backends_are_kept_and_not_counted(fresh):
     assert fresh._backend(SolverOptions(backend="compiled"), 1, 9) == "compiled"
+    assert fresh._backend(SolverOptions(backend="python"), 1, 9) == "python"
     assert fresh._backend(SolverOptions(backend="python"), 10_000, 400) == "python"
+    assert fresh._state["small"] == 0
+    assert fresh._backend(SolverOptions(), 1, 9) == "python"
 
 
-def test_rally_simulation_counts_as_many_solves(monkeypatch):
+def test_concurrent_first_solves_take_the_one_python_slot(fresh):
+    """Threads (e.g. Dask's threaded workers) deciding at once: one runs as Python."""
+    import threading
+
+    n = 8
+    gate = threading.Barrier(n)
+    picks: list[str] = []
+
+    def decide() -> None:
+        gate.wait()
+        picks.append(fresh._backend(SolverOptions(), 1, 9))
+
+    threads = [threading.Thread(target=decide) for _ in range(n)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(picks) == ["compiled"] * (n - 1) + ["python"]
+
+
+def test_rally_solves_count_as_many_solves(monkeypatch):
+    """Every collision's solve of a rally (simulate_rallies, and stability's and the
+    estimate study's own rallies: all through ``_Rallies.step``) skips the small-task
+    rule."""
     from bimanual.rally import simulator
+    from bimanual.scenarios import load_scenario
 
     seen = []
 
@@ -73,16 +98,17 @@ def test_rally_simulation_counts_as_many_solves(monkeypatch):
         seen.append(solver._state["many"])
         raise RuntimeError("stop")
 
-    monkeypatch.setattr(simulator, "_simulate", spy)
+    monkeypatch.setattr(simulator, "solve_arrays", spy)
     with pytest.raises(RuntimeError, match="stop"):
-        simulator.simulate_rallies([])
+        simulator.simulate_rally(load_scenario("strong-coordination"), collisions=1)
     assert seen == [1] and solver._state["many"] == 0
 
 
 def test_the_example_task_is_solved_without_numba_and_agrees_with_compiled():
     """In a new process the shipped example (``bimanual track``'s first answer) runs as
     Python, numba never imported; its optimum equals the compiled one to rounding. The
-    next small tasks run as Python up to ``PYTHON_SMALL_TASKS`` in all, then compiled."""
+    next task loads the compiled solver (from the on-disk cache, filled here first)."""
+    solver.compile_now()
     d = json.loads(EXAMPLE.read_text())
     fields = dict(horizon=d["horizon"], damping=d["damping"],
                   control_penalty=d["control_penalty"], margin=d["margin"],
@@ -106,8 +132,7 @@ print(json.dumps([r.status.label, r.objective, list(r.attention), first, runs]))
                          text=True).stdout
     label, objective, attention, numba_loaded, loaded = json.loads(out)
     assert not numba_loaded
-    # the next as Python up to PYTHON_SMALL_TASKS in all, then compiled
-    assert loaded == [False] * (solver.PYTHON_SMALL_TASKS - 1) + [True]
+    assert loaded == [True]
     ref = solve_tracking(TrackingTask(**fields), SolverOptions(backend="compiled"))
     assert label == ref.status.label == "optimal"
     assert objective == pytest.approx(ref.objective, rel=1e-12)

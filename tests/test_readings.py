@@ -16,7 +16,13 @@ import numpy as np
 import pytest
 from helpers import hand_chosen
 
-from bimanual.attention import Coordination, TrackingTask, coordination_terms, solve_attention
+from bimanual.attention import (
+    Coordination,
+    SolverOptions,
+    TrackingTask,
+    coordination_terms,
+    solve_attention,
+)
 from bimanual.rally.scenarios import ScenarioError, load_scenario, parse_scenario
 from bimanual.rally.simulator import simulate_rallies, simulate_rally
 
@@ -111,8 +117,9 @@ def test_clamped_is_the_default_and_unchanged():
     rng = np.random.default_rng(3)
     task, c = _random_pair(rng)
     assert c.estimate == "clamped"
-    a = solve_attention(task, c)
-    b = solve_attention(task, replace(c, estimate="clamped"))
+    one_path = SolverOptions(backend="compiled")  # bit for bit: not Python, then compiled
+    a = solve_attention(task, c, one_path)
+    b = solve_attention(task, replace(c, estimate="clamped"), one_path)
     assert a.objective == b.objective and np.array_equal(a.attention, b.attention)
     with pytest.raises(ValueError, match="coordination.estimate"):
         Coordination(1.0, 1.0, 0.0, estimate="literal")

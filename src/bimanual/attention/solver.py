@@ -6,21 +6,21 @@ It picks how the same source runs:
 * **compiled** (numba, cached on disk after the first compilation): serial for small
   batches, parallel over chunks of tasks for batches of at least
   :data:`._codes.PARALLEL_MIN_BATCH`;
-* **python** — the same source executed as plain Python (:func:`.method.python_twin`):
-  about 40 ms for a 10-step task instead of ~0.1 ms, but no compilation (and no numba
-  import).
+* **python** — the same source executed as plain Python (:func:`python_twin`): about
+  0.08 s for the 10-step example instead of ~0.1 ms (0.2-0.4 s for a coordinated task, up
+  to ~1 s for a hard one), but no compilation (and no numba import).
 
 With ``backend="auto"`` (the default):
 
-* until the compiled solver is loaded in this process, the first
-  :data:`PYTHON_SMALL_TASKS` small tasks (of at most :data:`PYTHON_SMALL_WEIGHTS` weights,
-  outside a :func:`many_solves` block) run as Python. Loading the compiled solver from
-  numba's on-disk cache costs about 1.1 s (numba's import, its target's registries, the
-  cached machine code; measured with the cache warm), the shipped 10-step example takes
-  0.08 s as Python: so a ``bimanual track`` of one task answers without loading numba at all,
-  and work that turns out larger loses at most those few tasks' time before it loads the
-  compiled solver. The rule counts tasks, not seconds, so which solves run as Python does
-  not depend on the machine's speed;
+* the first solve of a process, when it is one small task (at most
+  :data:`PYTHON_SMALL_WEIGHTS` weights, outside a :func:`many_solves` block), runs as
+  Python even when numba's on-disk cache holds the compiled solver. Loading it from the
+  cache costs about 1.1 s (numba's import, its target's registries, the cached machine
+  code; measured with the cache warm), the shipped 10-step example takes 0.08 s as Python:
+  so a ``bimanual track`` of one task answers without loading numba at all, and work that
+  turns out larger loses that one task's Python time (typically 0.1-0.4 s, about 1 s for a
+  hard one) before it loads the compiled solver. The rule counts tasks, not seconds, so
+  which solve runs as Python does not depend on the machine's speed;
 * otherwise the compiled solver runs when it is compiled (in this process, or in numba's
   on-disk cache). While it is not, small batches run as Python until they have taken
   :data:`PYTHON_BUDGET_S` seconds in this process; anything larger compiles the solver once
@@ -59,12 +59,13 @@ PYTHON_BUDGET_S = 3.0
 #: largest batch solved in Python mode while the solver is not compiled
 PYTHON_MAX_BATCH = 16
 #: tasks with at most this many attention weights count as small for the rule of the module
-#: docstring (a 10-step task as Python: 0.08 s for eq. 10, 0.23 s for eq. 24; 15 steps
-#: 0.25 / 0.6 s)
-PYTHON_SMALL_WEIGHTS = 12
+#: docstring (10 steps: 9 weights for eq. 10, 10 for eq. 24; as Python the example takes
+#: 0.08 s, a coordinated task 0.2-0.4 s, a hard one with ~150 iterations about 1 s)
+PYTHON_SMALL_WEIGHTS = 10
 #: small tasks a process solves as Python before it loads the compiled solver from the
-#: on-disk cache (about 1.1 s): two 10-step tasks take 0.16-0.46 s as Python
-PYTHON_SMALL_TASKS = 2
+#: on-disk cache (about 1.1 s): one, so that a lone task never waits for the load and more
+#: work loses at most one task's Python time
+PYTHON_SMALL_TASKS = 1
 #: the compile time announced (measured: :func:`compile_now` took 220 s wall on a busy
 #: 2-core machine; a first batch compiles only the serial dense driver, less)
 COMPILE_SECONDS = 180
@@ -82,8 +83,9 @@ def _method():
 
 def python_twin():
     """:mod:`bimanual.attention.method` (and the closed forms of :mod:`bimanual.model.lq` it calls)
-    executed as plain Python, without numba: the same source, for a lone small task while
-    nothing is compiled yet, and for debugging. Built once per process."""
+    executed as plain Python, without numba: the same source, for a process's first small
+    task and small work while nothing is compiled yet (the rule of the module docstring),
+    and for debugging. Built once per process."""
     if not _TWIN:
         import types
         from pathlib import Path
@@ -116,8 +118,8 @@ class SolverOptions:
     backend : {"auto", "compiled", "python"}
         How the one source of :mod:`bimanual.attention.method` runs: ``"compiled"`` (numba),
         ``"python"`` (the same source as plain Python, slow but needs no compilation), or
-        ``"auto"``: compiled when it is already compiled or the work is large, else Python
-        (see :mod:`bimanual.attention.solver`).
+        ``"auto"``: Python for a process's first small task and for small work while
+        nothing is compiled, else compiled (the rule: :mod:`bimanual.attention.solver`).
     barrier : {"primal", "primal-dual"}
         The barrier stage's Newton steps. ``"primal"`` (the default): the curvature of the
         log-barrier terms is ``μ/s²``. ``"primal-dual"``: it comes from dual estimates of the
@@ -266,9 +268,11 @@ def _backend(options: SolverOptions, b: int, m: int) -> str:
     (see the module docstring)."""
     if options.backend != "auto":
         return options.backend
-    if (not _state["loaded"] and not _state["many"] and m <= PYTHON_SMALL_WEIGHTS
-            and _state["small"] + b <= PYTHON_SMALL_TASKS):
-        return "python"  # checked before compiled_ready(), which imports numba
+    if not _state["loaded"] and not _state["many"] and m <= PYTHON_SMALL_WEIGHTS:
+        with _lock:  # the check and the count together (threads: Dask's threaded workers)
+            if _state["small"] + b <= PYTHON_SMALL_TASKS:
+                _state["small"] += b
+                return "python"  # decided before compiled_ready(), which imports numba
     if compiled_ready():
         return "compiled"
     if b <= PYTHON_MAX_BATCH and _state["python_s"] < PYTHON_BUDGET_S:  # noqa: SIM102
@@ -276,16 +280,15 @@ def _backend(options: SolverOptions, b: int, m: int) -> str:
     return "compiled"
 
 
-def _call(backend: str, b: int, name: str, *args, **kwargs):
-    """Run ``method.<name>`` on ``b`` tasks compiled or as Python, keeping the Python-time
-    budget and the count of small tasks, and announcing a first compilation."""
+def _call(backend: str, name: str, *args, **kwargs):
+    """Run ``method.<name>`` compiled or as Python, keeping the Python-time budget and
+    announcing a first compilation."""
     if backend == "python":
         t0 = time.perf_counter()
         with np.errstate(all="ignore"):  # numba's error_model="numpy": inf/nan, no warnings
             out = getattr(python_twin(), name)(*args, **kwargs)
         with _lock:
             _state["python_s"] += time.perf_counter() - t0
-            _state["small"] += b
         return out
     if not compiled_ready():
         with _lock:
@@ -306,11 +309,19 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     opts = options or _DEFAULT_OPTIONS
     b = int(np.shape(tasks)[0])
     m = int(k) + int(opposing is not None)
-    backend = _backend(opts, b, m)
     if opts.backend == "auto" and m > int(riccati_above):
         backend = "compiled"  # a long horizon (Riccati kernel) as Python would take minutes
+    else:
+        backend = _backend(opts, b, m)
+    return _run_columns(backend, n, k, tasks, opposing, opts, riccati_above)
+
+
+def _run_columns(backend: str, n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
+                 opts: SolverOptions, riccati_above: int) -> dict:
+    """:func:`.method.solve_columns` with ``backend`` decided (by the caller, once)."""
+    b = int(np.shape(tasks)[0])
     threads = _threads() if backend == "compiled" and b >= _codes.PARALLEL_MIN_BATCH else 1
-    return _call(backend, b, "solve_columns", n, k, tasks, opposing, _settings(opts), threads,
+    return _call(backend, "solve_columns", n, k, tasks, opposing, _settings(opts), threads,
                  int(riccati_above))
 
 
@@ -342,11 +353,12 @@ def solve_one(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
     """
     opts = options or _DEFAULT_OPTIONS
     m = k + (opposing is not None)
-    backend = _backend(opts, 1, m)
     if opts.backend == "auto" and m > int(riccati_above):
         backend = "compiled"  # as in solve_columns
+    else:
+        backend = _backend(opts, 1, m)
     if backend == "python":
-        out = solve_columns(n, k, tasks, opposing, opts, riccati_above)
+        out = _run_columns("python", n, k, tasks, opposing, opts, riccati_above)
         return (out["w"][0], int(out["status"][0]), int(out["iterations"][0]),
                 tuple(float(out[nm][0]) for nm in ("multiplier", "objective", "error", "kkt",
                                                    "estimate")),
@@ -356,7 +368,7 @@ def solve_one(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
     out_i = np.empty((1, 2), dtype=np.int64)
     out_f = np.empty((1, 5))
     out_u, out_v, out_x = np.empty((1, n - 1)), np.empty((1, n - 1)), np.empty((1, n - 1))
-    _call("compiled", 1, "_solve_serial", n, k, has, tasks,
+    _call("compiled", "_solve_serial", n, k, has, tasks,
           opposing if has else _NO_OPPOSING, _settings(opts), out_w, out_i, out_f, out_u,
           out_v, out_x, riccati_above)
     st, its = out_i[0].tolist()
@@ -395,7 +407,7 @@ def solve_batch(p: np.ndarray, z: np.ndarray, r: np.ndarray, eps: np.ndarray,
     hist = None
     if history is not None:
         hist = np.zeros((4 * int(opts.max_iterations) + 4, m))
-    out = _call(_backend(opts, b, m), b, "solve_attention_space", p, z, r, eps, upper, i_err, coord,
+    out = _call(_backend(opts, b, m), "solve_attention_space", p, z, r, eps, upper, i_err, coord,
                 opts.settings(), hist)
     if history is not None:
         history.extend(row[None].copy() for row in hist[:out["n_history"]])

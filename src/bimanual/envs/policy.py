@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..attention import Coordination, SolverOptions, TrackingTask, solve_attention
+from ..attention.solver import many_solves
 from ..model.dynamics import paddle_matrices
 from ..results import AttentionResult
 from .pong import OBSERVATION_NAMES, PongEnv
@@ -84,7 +85,8 @@ class TwoLayerPolicy:
             coast = np.linalg.matrix_power(a_op, n - 1) @ x_op
             coord = Coordination(op.damping, op.control_penalty, float(coast[1]),
                                  cfg.coordination_margin, cfg.centering)
-        res = solve_attention(task, coord, self.options)
+        with many_solves():  # one plan per flight: not a lone small task
+            res = solve_attention(task, coord, self.options)
         self.plans.append(res)
         return res
 

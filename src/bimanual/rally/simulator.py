@@ -332,7 +332,8 @@ class _Rallies:
                 damping=d_o, control_penalty=self.penalty[idx, other], position=xo_p[:, n - 1],
                 margin=self.coordination_margin[idx], centering=self.centering[idx],
                 estimate=self.estimate[idx])
-        res = solve_arrays(tasks, coords, options)
+        with many_solves():  # a rally is not a lone small task (stability, estimates too)
+            res = solve_arrays(tasks, coords, options)
         # executed trajectory of the receiving paddle (eq. 2 with the planned input)
         xs_p = np.concatenate([p1[:, None], res.paddle_position], axis=1)
         xs_v = np.concatenate([v1[:, None], res.paddle_velocity], axis=1)
@@ -463,13 +464,7 @@ def simulate_rallies(
     progress : callable, optional
         Called with the number of collisions just completed (for progress bars).
     """
-    with many_solves():  # not a lone small task: the compiled solver, if it is cached
-        return _simulate(list(configs), collisions, options, progress)
-
-
-def _simulate(configs: list[RallyConfig], collisions: int | None,
-              options: SolverOptions | None, progress: Callable[[int], None] | None
-              ) -> list[RallyResult]:
+    configs = list(configs)
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
     state = _Rallies(configs, limits)
     while True:
