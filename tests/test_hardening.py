@@ -360,3 +360,204 @@ def test_a_path_too_long_is_not_echoed_whole(suffix):
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and len(err) < 400, err[:100]
     assert "File name too long" in err or "cannot read" in err, err
+
+
+# ---------------------------------------------------------------- found past the list (stop 19)
+
+
+def _task_text(**changes: object) -> str:
+    task = json.loads(EXAMPLE.read_text())
+    for key, value in changes.items():
+        if "." in key:
+            outer, inner = key.split(".")
+            task[outer][inner] = value
+        else:
+            task[key] = value
+    return json.dumps(task)
+
+
+@pytest.mark.parametrize("suffix", [".json", ".jsonl"])
+def test_out_that_is_the_input_file_is_refused(tmp_path, suffix):
+    src = tmp_path / f"tasks{suffix}"
+    src.write_text(_task_text() + "\n")
+    before = src.read_text()
+    code, out, err = run_main("track", str(src), "--out", str(src))
+    assert code == 2 and one_line(err) and "is the input file" in err
+    assert src.read_text() == before
+    # the same file by another name
+    code, _, err = run_main("track", str(src), "--out", str(tmp_path / "." / src.name))
+    assert code == 2 and "is the input file" in err and src.read_text() == before
+
+
+@pytest.mark.parametrize("field, value, fragment", [
+    ("ball.position", 1e300, "within ±1e+06"),
+    ("paddle.velocity", -1e300, "within ±1e+06"),
+    ("damping", 1e308, "in 0..1e+06"),
+    ("control_penalty", 5e-324, "in 1e-12..1e+12"),
+    ("margin", 5e-324, ">= 1e-12"),
+])
+def test_values_beyond_the_input_limits_exit_2_naming_the_field(tmp_path, field, value,
+                                                                 fragment):
+    """A ball at 1e300 m overflowed E and printed ``nan``; a subnormal penalty or margin gave
+    a wrong "out of reach" verdict. Task files (one task and batches) refuse them."""
+    one = tmp_path / "t.json"
+    one.write_text(_task_text(**{field: value}))
+    code, out, err = run_main("track", str(one))
+    assert code == 2 and one_line(err) and f"field '{field}'" in err and fragment in err
+    batch = tmp_path / "t.jsonl"
+    batch.write_text(_task_text() + "\n" + _task_text(**{field: value}) + "\n")
+    res = runner.invoke(app, ["track", str(batch), "--json"])
+    lines = [json.loads(x) for x in res.stdout.splitlines()]
+    assert res.exit_code == 2 and [x["status"] for x in lines] == ["optimal", "invalid"]
+    assert f"field '{field}'" in lines[1]["message"] and "nan" not in res.stdout.lower()
+
+
+@pytest.mark.parametrize("text, key", [
+    ("[ball]\nposition = 1e300\n", "ball.position"),
+    ("[left]\ndamping = 1e308\n", "left.damping"),
+    ("[right]\ncontrol_penalty = 5e-324\n", "right.control_penalty"),
+    ("margin = 1e-300\n", "margin"),
+])
+def test_scenario_values_beyond_the_input_limits_exit_2(tmp_path, text, key):
+    path = scenario(tmp_path, 'name = "x"\n' + text)
+    code, out, err = run_main("rally", str(path))
+    assert code == 2 and one_line(err) and f"key '{key}'" in err and out == ""
+
+
+def test_an_overflowing_task_says_so_in_words_not_nan():
+    """The library still accepts a ball at 1e300 m; its message names the overflow."""
+    res = bimanual.solve_tracking(bimanual.TrackingTask(
+        horizon=10, damping=1.0, control_penalty=1.0, margin=0.03, paddle_position=0.0,
+        paddle_velocity=0.0, ball_position=1e300, ball_velocity=0.05))
+    assert res.status is Status.INFEASIBLE
+    assert "not finite" in res.message and "nan" not in res.message.lower()
+
+
+def test_table_cells_never_print_nan():
+    assert cli._g(float("nan"), ".4g") == cli._g(float("inf"), ".6g") == "n/a"
+    assert cli._g(0.123456789, ".4g") == "0.1235"
+
+
+def test_control_characters_of_a_scenario_name_are_escaped(tmp_path):
+    path = scenario(tmp_path, 'name = "a\\tb\\u001b[31mred"\ncollisions = 1\n')
+    code, out, err = run_main("rally", str(path))
+    assert code == 0, err
+    assert "\x1b" not in out and "\t" not in out and "\\x1b[31mred" in out
+
+
+def test_parquet_out_without_pyarrow_is_refused_before_solving(tmp_path, monkeypatch):
+    import sys
+
+    from bimanual.io import batchio
+
+    src = tmp_path / "t.jsonl"
+    src.write_text(_task_text() + "\n")
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow -> ImportError
+    monkeypatch.setattr(batchio, "solve_table", lambda *a: pytest.fail("solved first"))
+    code, out, err = run_main("track", str(src), "--out", str(tmp_path / "r.parquet"))
+    assert code == 2 and one_line(err) and err.startswith("--out:") and "pyarrow" in err
+
+
+def test_a_missing_optional_package_is_one_line_with_its_extra(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "casadi", None)
+    code, out, err = run_main("bench", "--quick")
+    assert code == 2 and one_line(err) and "bimanual[reference]" in err
+    msg = cli._missing_module(ModuleNotFoundError("No module named 'distributed'",
+                                                  name="distributed"))
+    assert "'distributed'" in msg and "bimanual[sweep]" in msg
+
+
+@pytest.mark.parametrize("value", ["5001", "99999999999999999999", "10,,20", "1", "-5"])
+def test_bench_horizons_are_bounded(value):
+    for option in ("--horizons", "--large-horizons"):
+        code, out, err = run_main("bench", "--quick", option, value)
+        assert code == 2 and one_line(err) and option in err, (option, value, err)
+
+
+def test_a_bad_calibration_reading_prints_exactly_one_line(tmp_path):
+    code, out, err = run_main("calibrate", "--out", str(tmp_path / "c"), "--reading", "bogus")
+    assert code == 2 and one_line(err) and err.startswith("--reading:")
+
+
+def test_out_under_a_file_says_it_is_a_file(tmp_path):
+    code, out, err = run_main("track", str(EXAMPLE), "--out", str(EXAMPLE / "x.json"))
+    assert code == 2 and one_line(err) and "is a file, not a folder" in err
+
+
+def _cli(*args: str, **kwargs):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "bimanual.cli", *args],
+                          stderr=subprocess.PIPE, timeout=120, **kwargs)
+
+
+def test_a_closed_pipe_is_quiet():
+    import subprocess
+    import sys
+
+    for args in (["track", str(EXAMPLE)], ["rally", "weak-coordination", "--json"]):
+        p = subprocess.Popen([sys.executable, "-m", "bimanual.cli", *args],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        p.stdout.read(1)
+        p.stdout.close()
+        assert p.wait(timeout=120) in (0, 1) and p.stderr.read() == b"", args
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+def test_a_full_disk_on_stdout_is_one_line_not_an_internal_error():
+    with open("/dev/full", "w") as full:
+        res = _cli("track", str(EXAMPLE), "--json", stdout=full)
+    err = res.stderr.decode()
+    assert res.returncode == 1 and one_line(err)
+    assert "cannot write the output" in err and "internal error" not in err
+
+
+def test_a_closed_stdout_is_one_line():
+    res = _cli("scenarios", stdout=None, preexec_fn=lambda: os.close(1))
+    err = res.stderr.decode()
+    assert res.returncode == 1 and one_line(err) and "standard output is closed" in err
+
+
+def test_a_long_compiled_call_yields_to_ctrl_c():
+    """Ctrl-C (KeyboardInterrupt in the main thread) reached a batch only when its compiled
+    call returned (18 s for 40 tasks of N = 2000). Such calls run in a worker thread while
+    the main thread waits, so the interrupt is raised at once."""
+    import _thread
+    import threading
+    import time
+
+    from bimanual.attention.solver import _interruptible
+
+    threading.Timer(0.2, _thread.interrupt_main).start()
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        _interruptible(time.sleep, 5.0)  # releases the GIL, as the compiled method does
+    assert time.perf_counter() - t0 < 2.0
+    assert _interruptible(divmod, 7, 2) == (3, 1)
+    with pytest.raises(ZeroDivisionError):
+        _interruptible(divmod, 1, 0)
+
+
+def test_ctrl_c_stops_a_long_batch_promptly(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    src = tmp_path / "long.jsonl"
+    src.write_text("".join(_task_text(horizon=3000, **{"ball.position": 0.3 + 0.01 * i})
+                           + "\n" for i in range(40)))
+    p = subprocess.Popen([sys.executable, "-m", "bimanual.cli", "track", str(src), "--out",
+                          str(tmp_path / "r.jsonl")], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    time.sleep(4.0)  # start-up and into the solve (40 tasks of N = 3000 take ~10 s)
+    assert p.poll() is None, p.communicate()
+    t0 = time.perf_counter()
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130 and err.decode().strip() == "bimanual: interrupted"
+    assert time.perf_counter() - t0 < 5.0
+    assert not (tmp_path / "r.jsonl").exists()

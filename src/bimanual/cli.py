@@ -12,9 +12,11 @@ functions decorated with :func:`guarded`, which enforces these codes.
 
 from __future__ import annotations
 
+import errno
 import functools
 import json
 import math
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -25,7 +27,7 @@ import numpy as np
 import typer
 
 from . import __version__
-from ._safeio import OutputError, atomic_path, atomic_write_text, check_output_file
+from ._safeio import OutputError, atomic_path, atomic_write_text, check_output_file, short
 from .attention import solve_tracking
 from .io.taskio import InputError, load_task
 from .results import AttentionResult, cli_message
@@ -42,6 +44,9 @@ RALLY_PYTHON_BUDGET_S = 30.0
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_BAD_INPUT = 2
+#: stdout's reader went away (``bimanual ... | head``): no message and exit 1, as click
+#: (which catches most of these itself) and rich do
+EXIT_BROKEN_PIPE = 1
 
 app = typer.Typer(
     name="bimanual",
@@ -81,10 +86,60 @@ def guarded(func: F) -> F:
         except KeyboardInterrupt:
             _quiet_interrupt()
             _fail("bimanual: interrupted", 130)
+        except BrokenPipeError:
+            raise  # the reader of stdout went away: main() exits quietly
+        except ImportError as exc:  # an optional dependency (extras of pyproject)
+            _fail(_missing_module(exc) if isinstance(exc, ModuleNotFoundError)
+                  else f"bimanual: {exc}", EXIT_BAD_INPUT)
+        except OSError as exc:
+            if exc.errno not in _WRITE_ERRNOS:
+                _fail(f"bimanual: internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
+            _mute_stdout()
+            _fail(f"bimanual: cannot write the output: {exc.strerror}", EXIT_FAILURE)
         except Exception as exc:  # the CLI never shows a traceback
             _fail(f"bimanual: internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
 
     return wrapper  # type: ignore[return-value]
+
+
+#: errors of a write that failed for want of room or a device (``> /dev/full``, a full disk)
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO}
+
+#: the extra of pyproject.toml that installs each optional top-level module
+_EXTRAS = {"distributed": "sweep", "dask": "sweep", "pyarrow": "io", "pandas": "tables",
+           "casadi": "reference", "gymnasium": "env", "matplotlib": "", "numba": ""}
+
+
+def _missing_module(exc: ModuleNotFoundError) -> str:
+    """One line naming the missing module and the extra that installs it."""
+    name = (exc.name or str(exc)).split(".")[0]
+    extra = _EXTRAS.get(name)
+    hint = f"pip install 'bimanual[{extra}]'" if extra else f"pip install {name}"
+    return f"bimanual: this command needs the package '{short(name)}': {hint}"
+
+
+def _mute_stdout() -> None:
+    """Point file descriptor 1 at /dev/null, so that the interpreter's last flush of a
+    failed stdout (a closed pipe, a full disk) prints nothing more."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.__stdout__.fileno() if sys.__stdout__ else 1)
+        os.close(devnull)
+    except (OSError, ValueError):  # pragma: no cover - nothing more can be done
+        pass
+
+
+def _g(value: float, spec: str) -> str:
+    """``format(value, spec)`` for a table cell; ``n/a`` where it is not finite (the JSON
+    output has ``null`` there), never ``nan``."""
+    v = float(value)
+    return format(v, spec) if math.isfinite(v) else "n/a"
+
+
+def _printable(text: str) -> str:
+    """``text`` with control characters shown escaped (``\\x1b``, ``\\t``): a name from a
+    user's file never sends terminal control sequences."""
+    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
 
 
 def _finite(obj: Any) -> Any:
@@ -162,9 +217,36 @@ def _summary(result: AttentionResult, console: Console) -> None:
         steps.add_column(Text(name), justify="right")
     for i, (q, x, u) in enumerate(zip(result.attention, result.paddle_position,
                                       result.control, strict=True)):
-        steps.add_row(str(i + 2), f"{q:.6g}", f"{x:.6g}", f"{u:.6g}")
+        steps.add_row(str(i + 2), _g(q, ".6g"), _g(x, ".6g"), _g(u, ".6g"))
     console.print(steps)
     console.print(Text(cli_message(result.message)))
+
+
+def _horizon_list(text: str | None, option: str) -> list[int] | None:
+    """``N,N,...`` of ``bimanual bench``: integers in 2..MAX_HORIZON (None when not given)."""
+    from .attention.problems import MAX_HORIZON
+
+    if text is None:
+        return None
+    parts = text.split(",")
+    if not all(v.strip().isdigit() for v in parts):
+        raise InputError(f"{option} must be integers separated by commas, got {short(text)!r}")
+    values = [int(v) for v in parts]
+    if min(values) < 2 or max(values) > MAX_HORIZON:
+        raise InputError(f"{option} must be integers in 2..{MAX_HORIZON} (the horizon limit), "
+                         f"got {short(text)!r}")
+    return values
+
+
+def _not_the_input(out: str, source: str) -> None:
+    """Refuse ``--out`` naming the input file itself (it would be replaced by the results)."""
+    try:
+        same = os.path.samefile(out, source)
+    except (OSError, ValueError):
+        same = False
+    if same:
+        raise InputError(f"--out: '{short(out)}' is the input file {short(source)!r}; write "
+                         "the results to another file")
 
 
 def _track_one(path: str, as_json: bool, out: str | None) -> None:
@@ -175,6 +257,7 @@ def _track_one(path: str, as_json: bool, out: str | None) -> None:
         from .io.batchio import check_destination
 
         check_destination(out)
+        _not_the_input(out, path)
     result = solve_tracking(load_task(path))
     if out is not None:
         from .io.batchio import write_atomic
@@ -193,8 +276,10 @@ def _track_batch(path: str, as_json: bool, out: str | None) -> None:
     from .io import batchio
 
     if out is not None:
-        batchio.output_format(out)
+        if batchio.output_format(out) != "jsonl":
+            batchio.require_pyarrow("--out")  # before anything is solved
         batchio.check_destination(out)
+        _not_the_input(out, path)
     with cyclic_gc_paused():  # tens of thousands of small objects, none cyclic
         solved = batchio.solve_table(batchio.read_tasks(path))
         text = batchio.jsonl_bytes(solved) if as_json or (
@@ -228,9 +313,9 @@ def _batch_table(solved: Any) -> None:
         peaks = batch.attention.max(axis=1) if batch.attention.shape[1] else np.zeros(len(idx))
         labels = _labels(batch)
         for j, i in enumerate(idx.tolist()):
-            rows.append((i, (str(table.numbers[i]), labels[j], f"{batch.cost[j]:.6g}",
-                             f"{batch.error[j]:.4g}", str(batch.iterations[j]),
-                             f"{peaks[j]:.4g}")))
+            rows.append((i, (str(table.numbers[i]), labels[j], _g(batch.cost[j], ".6g"),
+                             _g(batch.error[j], ".4g"), str(batch.iterations[j]),
+                             _g(peaks[j], ".4g"))))
     for i, err in table.errors.items():
         rows.append((i, (str(table.numbers[i]), "invalid", "", "", "", err.message)))
     rows.sort(key=lambda r: r[0])
@@ -387,21 +472,21 @@ def rally(
         print(dumps(res.to_dict()))
         return
     console = _console()
-    table = Table(title=f"{cfg.name}: {res.ended} ({cli_message(res.message)})",
+    table = Table(title=_printable(f"{cfg.name}: {res.ended} ({cli_message(res.message)})"),
                   title_justify="left")
     for name in ("i", "side", "attention q_p'q_p", "q_v[N]", "q_hat", "control r u'u",
                  "E (m)", "dx_p (m)", "status"):
         table.add_column(name, justify="right")
     for c in res.collisions:
-        table.add_row(str(c.index), c.side, f"{c.attention_cost:.4g}",
-                      f"{c.velocity_attention:.4g}", f"{c.estimated_next_attention:.4g}",
-                      f"{c.control_cost:.4g}", f"{c.error:.3g}", f"{c.paddle_movement:.3g}",
-                      c.status)
+        table.add_row(str(c.index), c.side, _g(c.attention_cost, ".4g"),
+                      _g(c.velocity_attention, ".4g"), _g(c.estimated_next_attention, ".4g"),
+                      _g(c.control_cost, ".4g"), _g(c.error, ".3g"),
+                      _g(c.paddle_movement, ".3g"), c.status)
     console.print(table)
     first = min(12, len(res.collisions))
     t = res.totals(first)
     console.print(f"sums over the first {first} collisions (Table II uses 12): attention "
-                  f"{t['attention']:.4g}, control {t['control']:.4g}")
+                  f"{_g(t['attention'], '.4g')}, control {_g(t['control'], '.4g')}")
 
 
 @app.command()
@@ -649,6 +734,13 @@ def calibrate(
     bar = None
     jobs: dict[str, Any] = {}
     progress_cb = None
+    from .studies.calibrate import resolve_reading
+
+    for spec in reading or ("default",):  # before a progress bar is drawn
+        try:
+            resolve_reading(spec)
+        except CalibrationError as exc:
+            raise InputError(str(exc)) from None
     if not quiet:
         from rich.console import Console
         from rich.progress import (
@@ -846,23 +938,15 @@ def bench(
 
     from .bench.suite import run_benchmarks
 
-    try:
-        hz = None if horizons is None else [int(v) for v in horizons.split(",") if v.strip()]
-    except ValueError:
-        raise InputError(f"--horizons must be integers separated by commas, got "
-                         f"{horizons!r}") from None
-    if hz is not None and (not hz or min(hz) < 2):
-        raise InputError(f"--horizons must be integers >= 2, got {horizons!r}")
+    hz = _horizon_list(horizons, "--horizons")
     if out is not None:
         check_output_file(out, "--out")
+    lhz = _horizon_list(large_horizons, "--large-horizons")
     try:
-        lhz = (None if large_horizons is None
-               else [int(v) for v in large_horizons.split(",") if v.strip()])
-    except ValueError:
-        raise InputError(f"--large-horizons must be integers separated by commas, got "
-                         f"{large_horizons!r}") from None
-    if lhz is not None and (not lhz or min(lhz) < 2):
-        raise InputError(f"--large-horizons must be integers >= 2, got {large_horizons!r}")
+        import casadi  # noqa: F401  (the reference solver: checked before any work)
+    except ImportError:
+        raise InputError("bimanual bench needs CasADi (its reference solver IPOPT): pip "
+                         "install 'bimanual[reference]'") from None
     kw: dict[str, Any] = {"quick": quick, "seed": seed, "n_tasks": tasks, "n_batch": batch,
                           "horizons": hz, "n_rallies": rallies, "collisions": collisions,
                           "n_check": None if batch is None else min(batch, 20),
@@ -920,9 +1004,17 @@ def main(argv: list[str] | None = None) -> None:
     """
     from .attention.solver import on_compile
 
+    if sys.stdout is None:  # started with stdout closed (``>&-``): nothing could be printed
+        print("bimanual: standard output is closed", file=sys.stderr)
+        sys.exit(EXIT_FAILURE)
     on_compile(_compile_notice)  # "compiling the solver once, up to about N minutes"
+    np.seterr(all="ignore")  # overflow in extreme inputs: results say so, not a warning
     try:
         code = app(args=argv, prog_name="bimanual", standalone_mode=False)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's last flush
+    except BrokenPipeError:  # ``| head``: the reader has all it wanted
+        _mute_stdout()
+        code = EXIT_BROKEN_PIPE
     except _NO_ARGS_HELP as exc:
         click.echo(exc.ctx.get_help())
         code = EXIT_OK

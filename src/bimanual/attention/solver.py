@@ -280,13 +280,39 @@ def _backend(options: SolverOptions, b: int, m: int) -> str:
     return "compiled"
 
 
-def _call(backend: str, name: str, *args, **kwargs):
+def _interruptible(fn: Callable, *args):
+    """``fn(*args)`` in a worker thread while the main thread waits for it, so that Ctrl-C
+    (a signal, handled by Python in the main thread only) interrupts a long compiled call at
+    once: the compiled method releases the GIL (``nogil``). The ``KeyboardInterrupt``
+    leaves the worker to finish on its own (a daemon thread; its result is dropped). From
+    any other thread, or for short calls, ``fn`` runs in place."""
+    if threading.current_thread() is not threading.main_thread():
+        return fn(*args)
+    box: dict = {}
+
+    def run() -> None:
+        try:
+            box["out"] = fn(*args)
+        except BaseException as exc:  # re-raised in the caller's thread
+            box["exc"] = exc
+
+    worker = threading.Thread(target=run, name="bimanual-solve", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.05)  # a KeyboardInterrupt is raised here
+    if "exc" in box:
+        raise box["exc"]
+    return box["out"]
+
+
+def _call(backend: str, name: str, *args, long: bool = False):
     """Run ``method.<name>`` compiled or as Python, keeping the Python-time budget and
-    announcing a first compilation."""
+    announcing a first compilation; ``long`` (a large batch or a long horizon) runs a
+    compiled call through :func:`_interruptible`."""
     if backend == "python":
         t0 = time.perf_counter()
         with np.errstate(all="ignore"):  # numba's error_model="numpy": inf/nan, no warnings
-            out = getattr(python_twin(), name)(*args, **kwargs)
+            out = getattr(python_twin(), name)(*args)
         with _lock:
             _state["python_s"] += time.perf_counter() - t0
         return out
@@ -294,7 +320,8 @@ def _call(backend: str, name: str, *args, **kwargs):
         with _lock:
             if not compiled_ready():
                 _announce()
-    out = getattr(_method(), name)(*args, **kwargs)
+    fn = getattr(_method(), name)
+    out = _interruptible(fn, *args) if long else fn(*args)
     _state["compiled"] = _state["loaded"] = True
     return out
 
@@ -321,8 +348,9 @@ def _run_columns(backend: str, n: int, k: int, tasks: np.ndarray, opposing: np.n
     """:func:`.method.solve_columns` with ``backend`` decided (by the caller, once)."""
     b = int(np.shape(tasks)[0])
     threads = _threads() if backend == "compiled" and b >= _codes.PARALLEL_MIN_BATCH else 1
+    long = b >= _codes.PARALLEL_MIN_BATCH or int(k) + int(opposing is not None) > int(riccati_above)
     return _call(backend, "solve_columns", n, k, tasks, opposing, _settings(opts), threads,
-                 int(riccati_above))
+                 int(riccati_above), long=long)
 
 
 _SETTINGS: dict[tuple[float, int, str], np.ndarray] = {}
@@ -370,7 +398,7 @@ def solve_one(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
     out_u, out_v, out_x = np.empty((1, n - 1)), np.empty((1, n - 1)), np.empty((1, n - 1))
     _call("compiled", "_solve_serial", n, k, has, tasks,
           opposing if has else _NO_OPPOSING, _settings(opts), out_w, out_i, out_f, out_u,
-          out_v, out_x, riccati_above)
+          out_v, out_x, riccati_above, long=m > int(riccati_above))
     st, its = out_i[0].tolist()
     return (out_w[0], st, its, tuple(out_f[0].tolist()), out_u[0], out_v[0], out_x[0])
 
@@ -408,7 +436,7 @@ def solve_batch(p: np.ndarray, z: np.ndarray, r: np.ndarray, eps: np.ndarray,
     if history is not None:
         hist = np.zeros((4 * int(opts.max_iterations) + 4, m))
     out = _call(_backend(opts, b, m), "solve_attention_space", p, z, r, eps, upper, i_err, coord,
-                opts.settings(), hist)
+                opts.settings(), hist, long=b >= _codes.PARALLEL_MIN_BATCH)
     if history is not None:
         history.extend(row[None].copy() for row in hist[:out["n_history"]])
     return BatchSolution(out["w"], out["status"].astype(int), out["error"], out["multiplier"],

@@ -101,13 +101,19 @@ def read_tasks(path: str) -> TaskTable:
     return _read_arrow(path, fmt)
 
 
-def _pyarrow():
+def _pyarrow(option: str | None = None):
     try:
         import pyarrow as pa
     except ImportError:  # pragma: no cover - depends on the installed extras
-        raise InputError("Parquet and Arrow files need pyarrow: pip install "
+        where = f"{option}: " if option else ""
+        raise InputError(f"{where}Parquet and Arrow files need pyarrow: pip install "
                          "'bimanual[io]'") from None
     return pa
+
+
+def require_pyarrow(option: str) -> None:
+    """:class:`InputError` naming ``option`` unless pyarrow imports (checked before work)."""
+    _pyarrow(option)
 
 
 def _read_arrow(path: str, fmt: str) -> TaskTable:
@@ -394,7 +400,8 @@ def check_destination(path: str) -> Path:
         raise InputError(f"--out: '{path}' is a folder")
     parent = target.parent
     if not parent.is_dir():
-        raise InputError(f"--out: folder '{parent}' does not exist")
+        what = "is a file, not a folder" if parent.exists() else "does not exist"
+        raise InputError(f"--out: folder '{parent}' {what}")
     return target
 
 

@@ -119,15 +119,23 @@ def _show(value: Any) -> str:
 
 _OK, _ABSENT, _NULL, _WRONG = 0, 1, 2, 3  # state of one cell
 _NUMBER = "must be a finite number"
-_RANGES: dict[str, tuple[float | None, bool, str]] = {  # lower bound, open?, text
-    "damping": (0.0, False, f"{_NUMBER} >= 0"),
-    "control_penalty": (0.0, True, f"{_NUMBER} > 0"),
-    "margin": (0.0, True, f"{_NUMBER} > 0"),
-    "paddle.position": (None, False, _NUMBER),
-    "paddle.velocity": (None, False, _NUMBER),
-    "ball.position": (None, False, _NUMBER),
-    "ball.velocity": (None, False, _NUMBER),
-    "max_attention": (0.0, True, "must be null or a finite number > 0"),
+#: input limits of task and scenario files (docs/limits.md): beyond them the model's numbers
+#: leave double precision (a ball at 1e300 m overflows ``E``) or lose all meaning
+STATE_LIMIT = 1e6  # |position| (m), |velocity| (m/step) of paddles and ball
+DAMPING_LIMIT = 1e6  # damping (1/step)
+PENALTY_RANGE = (1e-12, 1e12)  # control penalty r
+MARGIN_MIN = 1e-12  # margin (m)
+_WITHIN = f"{_NUMBER} within ±{STATE_LIMIT:g}"
+_RANGES: dict[str, tuple[float | None, bool, float, str]] = {  # low, open?, high, text
+    "damping": (0.0, False, DAMPING_LIMIT, f"{_NUMBER} in 0..{DAMPING_LIMIT:g}"),
+    "control_penalty": (PENALTY_RANGE[0], False, PENALTY_RANGE[1],
+                        f"{_NUMBER} in {PENALTY_RANGE[0]:g}..{PENALTY_RANGE[1]:g}"),
+    "margin": (MARGIN_MIN, False, np.inf, f"{_NUMBER} >= {MARGIN_MIN:g}"),
+    "paddle.position": (-STATE_LIMIT, False, STATE_LIMIT, _WITHIN),
+    "paddle.velocity": (-STATE_LIMIT, False, STATE_LIMIT, _WITHIN),
+    "ball.position": (-STATE_LIMIT, False, STATE_LIMIT, _WITHIN),
+    "ball.velocity": (-STATE_LIMIT, False, STATE_LIMIT, _WITHIN),
+    "max_attention": (0.0, True, np.inf, "must be null or a finite number > 0"),
 }
 _HORIZON = HORIZON_RULE
 _STATE_TEXT = "must be an object with fields position, velocity"
@@ -335,7 +343,7 @@ def _flag_state(rep: _Report, c: _Column, name: str) -> None:
 
 
 def _flag_number(rep: _Report, name: str, c: _Column, nullable: bool) -> None:
-    lo, lo_open, text = _RANGES[name]
+    lo, lo_open, hi, text = _RANGES[name]
     if not nullable:
         rep.flag(c.state == _ABSENT, name,
                  lambda i: f"missing required field ({text.removeprefix('must be ')})")
@@ -346,6 +354,8 @@ def _flag_number(rep: _Report, name: str, c: _Column, nullable: bool) -> None:
     if lo is not None:
         with np.errstate(invalid="ignore"):
             bad |= ok & ((c.values <= lo) if lo_open else (c.values < lo))
+    with np.errstate(invalid="ignore"):
+        bad |= ok & (c.values > hi)
     rep.flag(bad, name, lambda i: f"{text}, got {_show(c.raw(i))}")
 
 

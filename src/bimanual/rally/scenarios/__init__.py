@@ -20,6 +20,7 @@ from ..._errors import BimanualError, TaskError
 from ..._safeio import MAX_TEXT_INPUT_BYTES, probe_path, read_limited, short
 from ...attention._codes import RICCATI_THRESHOLD
 from ...attention.problems import MAX_HORIZON
+from ...io.taskio import DAMPING_LIMIT, MARGIN_MIN, PENALTY_RANGE, STATE_LIMIT
 from ..simulator import PaddleConfig, RallyConfig
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "shipped_scenarios",
@@ -47,22 +48,27 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
 
 
+#: the input limits of task files (:mod:`bimanual.io.taskio`, docs/limits.md)
+State = Annotated[Finite, Field(ge=-STATE_LIMIT, le=STATE_LIMIT)]
+Margin = Annotated[Finite, Field(ge=MARGIN_MIN)]
+
+
 class _Coordination(_Strict):
     enabled: bool = True
-    margin: Annotated[Finite, Field(gt=0)] = 0.03
+    margin: Margin = 0.03
     centering: Annotated[Finite, Field(ge=0, le=1)] = 1.0
 
 
 class _Paddle(_Strict):
-    damping: Annotated[Finite, Field(ge=0)] = 1.0
-    control_penalty: Annotated[Finite, Field(gt=0)] = 1.0
-    position: Finite = 0.0
-    velocity: Finite = 0.0
+    damping: Annotated[Finite, Field(ge=0, le=DAMPING_LIMIT)] = 1.0
+    control_penalty: Annotated[Finite, Field(ge=PENALTY_RANGE[0], le=PENALTY_RANGE[1])] = 1.0
+    position: State = 0.0
+    velocity: State = 0.0
 
 
 class _Ball(_Strict):
-    position: Finite = 0.0
-    velocity: Finite = 0.03
+    position: State = 0.0
+    velocity: State = 0.03
     toward: Literal["left", "right"] = "right"
 
 
@@ -82,7 +88,7 @@ class _Scenario(_Strict):
     description: str = ""
     collisions: Annotated[int, Field(ge=1, le=100_000)] = 40
     horizon: Annotated[int, Field(ge=2, le=MAX_HORIZON)] = 10
-    margin: Annotated[Finite, Field(gt=0)] = 0.03
+    margin: Margin = 0.03
     attention_dims: Annotated[int, Field(ge=1)] | None = None
     max_attention: Annotated[Finite, Field(gt=0)] | None = None
     coordination: _Coordination = _Coordination()
