@@ -376,7 +376,7 @@ def test_out_is_atomic_and_never_follows_a_symlink(tmp_path):
 
 @pytest.mark.parametrize(("out", "fragment"), [
     ("{d}/d.jsonl", "is a folder"), ("{d}/missing/r.jsonl", "does not exist"),
-    ("{d}/r.csv", "unknown result format '.csv'"), ("{d}/victim.txt/r.jsonl", "does not exist"),
+    ("{d}/r.csv", "unknown result format '.csv'"), ("{d}/victim.txt/r.jsonl", "is a file, not a folder"),
 ])
 def test_bad_out_exit_2_before_solving(tmp_path, out, fragment):
     (tmp_path / "victim.txt").write_text("x")

@@ -125,17 +125,27 @@ STATE_LIMIT = 1e6  # |position| (m), |velocity| (m/step) of paddles and ball
 DAMPING_LIMIT = 1e6  # damping (1/step)
 PENALTY_RANGE = (1e-12, 1e12)  # control penalty r
 MARGIN_MIN = 1e-12  # margin (m)
-_WITHIN = f"{_NUMBER} within ±{STATE_LIMIT:g}"
-_RANGES: dict[str, tuple[float | None, bool, float, str]] = {  # low, open?, high, text
-    "damping": (0.0, False, DAMPING_LIMIT, f"{_NUMBER} in 0..{DAMPING_LIMIT:g}"),
-    "control_penalty": (PENALTY_RANGE[0], False, PENALTY_RANGE[1],
-                        f"{_NUMBER} in {PENALTY_RANGE[0]:g}..{PENALTY_RANGE[1]:g}"),
-    "margin": (MARGIN_MIN, False, np.inf, f"{_NUMBER} >= {MARGIN_MIN:g}"),
-    "paddle.position": (-STATE_LIMIT, False, STATE_LIMIT, _WITHIN),
-    "paddle.velocity": (-STATE_LIMIT, False, STATE_LIMIT, _WITHIN),
-    "ball.position": (-STATE_LIMIT, False, STATE_LIMIT, _WITHIN),
-    "ball.velocity": (-STATE_LIMIT, False, STATE_LIMIT, _WITHIN),
-    "max_attention": (0.0, True, np.inf, "must be null or a finite number > 0"),
+_RANGES: dict[str, tuple[float | None, bool, str]] = {  # lower bound, open?, text
+    "damping": (0.0, False, f"{_NUMBER} >= 0"),
+    "control_penalty": (0.0, True, f"{_NUMBER} > 0"),
+    "margin": (0.0, True, f"{_NUMBER} > 0"),
+    "paddle.position": (None, False, _NUMBER),
+    "paddle.velocity": (None, False, _NUMBER),
+    "ball.position": (None, False, _NUMBER),
+    "ball.velocity": (None, False, _NUMBER),
+    "max_attention": (0.0, True, "must be null or a finite number > 0"),
+}
+_WITHIN = f"must be within ±{STATE_LIMIT:g} (the input limit)"
+#: the input limits, checked after the rules above: (low, high, text)
+_LIMITS: dict[str, tuple[float, float, str]] = {
+    "damping": (-np.inf, DAMPING_LIMIT, f"must be <= {DAMPING_LIMIT:g} (the input limit)"),
+    "control_penalty": (*PENALTY_RANGE, f"must be in {PENALTY_RANGE[0]:g}.."
+                        f"{PENALTY_RANGE[1]:g} (the input limits)"),
+    "margin": (MARGIN_MIN, np.inf, f"must be >= {MARGIN_MIN:g} (the input limit)"),
+    "paddle.position": (-STATE_LIMIT, STATE_LIMIT, _WITHIN),
+    "paddle.velocity": (-STATE_LIMIT, STATE_LIMIT, _WITHIN),
+    "ball.position": (-STATE_LIMIT, STATE_LIMIT, _WITHIN),
+    "ball.velocity": (-STATE_LIMIT, STATE_LIMIT, _WITHIN),
 }
 _HORIZON = HORIZON_RULE
 _STATE_TEXT = "must be an object with fields position, velocity"
@@ -343,7 +353,7 @@ def _flag_state(rep: _Report, c: _Column, name: str) -> None:
 
 
 def _flag_number(rep: _Report, name: str, c: _Column, nullable: bool) -> None:
-    lo, lo_open, hi, text = _RANGES[name]
+    lo, lo_open, text = _RANGES[name]
     if not nullable:
         rep.flag(c.state == _ABSENT, name,
                  lambda i: f"missing required field ({text.removeprefix('must be ')})")
@@ -354,9 +364,12 @@ def _flag_number(rep: _Report, name: str, c: _Column, nullable: bool) -> None:
     if lo is not None:
         with np.errstate(invalid="ignore"):
             bad |= ok & ((c.values <= lo) if lo_open else (c.values < lo))
-    with np.errstate(invalid="ignore"):
-        bad |= ok & (c.values > hi)
     rep.flag(bad, name, lambda i: f"{text}, got {_show(c.raw(i))}")
+    if name in _LIMITS:  # (a record keeps its first error: the rule above, if broken)
+        low, high, limit = _LIMITS[name]
+        with np.errstate(invalid="ignore"):
+            beyond = ok & ~bad & ((c.values < low) | (c.values > high))
+        rep.flag(beyond, name, lambda i: f"{limit}, got {_show(c.raw(i))}")
 
 
 def validate_records(records: Sequence[Any], source: str, where: Callable[[int], str],
