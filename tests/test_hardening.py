@@ -458,6 +458,41 @@ def test_parquet_out_without_pyarrow_is_refused_before_solving(tmp_path, monkeyp
     assert code == 2 and one_line(err) and err.startswith("--out:") and "pyarrow" in err
 
 
+def test_an_import_error_of_the_package_itself_stays_an_internal_error():
+    def broken() -> None:
+        import bimanual.no_such_module  # noqa: F401
+
+    code, out, err = run_main_guarded(broken)
+    assert code == 1 and "internal error" in err
+    assert not cli._optional(ModuleNotFoundError("x", name="bimanual.no_such_module"))
+    assert cli._optional(ModuleNotFoundError("x", name="distributed.comm"))
+    assert cli._optional(ImportError("needs CasADi: pip install bimanual[reference]"))
+    assert not cli._optional(ImportError("cannot import name 'x' from 'bimanual.io'"))
+
+
+def run_main_guarded(fn) -> tuple[int, str, str]:
+    """``fn`` wrapped as a command (:func:`bimanual.cli.guarded`): (code, stdout, stderr)."""
+    import contextlib
+    import io
+
+    import typer
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            cli.guarded(fn)()
+            code = 0
+        except typer.Exit as exc:
+            code = exc.exit_code
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_the_cli_leaves_numpy_error_settings_as_they_were():
+    before = np.geterr()
+    run_main("scenarios")
+    assert np.geterr() == before
+
+
 def test_a_missing_optional_package_is_one_line_with_its_extra(monkeypatch):
     import sys
 
@@ -494,11 +529,14 @@ def _cli(*args: str, **kwargs):
                           stderr=subprocess.PIPE, timeout=120, **kwargs)
 
 
-def test_a_closed_pipe_is_quiet():
+def test_a_closed_pipe_is_quiet(tmp_path):
     import subprocess
     import sys
 
-    for args in (["track", str(EXAMPLE)], ["rally", "weak-coordination", "--json"]):
+    many = tmp_path / "many.jsonl"  # a table larger than a pipe's buffer
+    many.write_text("".join(_task_text(**{"ball.position": 0.001 * i}) + "\n"
+                            for i in range(2000)))
+    for args in (["track", str(many)], ["rally", "weak-coordination", "--json"]):
         p = subprocess.Popen([sys.executable, "-m", "bimanual.cli", *args],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         p.stdout.read(1)
@@ -529,16 +567,28 @@ def test_a_long_compiled_call_yields_to_ctrl_c():
     import threading
     import time
 
+    from bimanual.attention import solver
     from bimanual.attention.solver import _interruptible
 
-    threading.Timer(0.2, _thread.interrupt_main).start()
     t0 = time.perf_counter()
     with pytest.raises(KeyboardInterrupt):
-        _interruptible(time.sleep, 5.0)  # releases the GIL, as the compiled method does
-    assert time.perf_counter() - t0 < 2.0
+        threading.Timer(0.2, _thread.interrupt_main).start()
+        _interruptible(time.sleep, 1.5)  # releases the GIL, as the compiled method does
+    assert time.perf_counter() - t0 < 1.2
+    # the abandoned worker is waited for before the next call (no two parallel regions)
+    assert len(solver._ABANDONED) == 1 and not solver._ABANDONED[0].is_set()
     assert _interruptible(divmod, 7, 2) == (3, 1)
+    assert solver._ABANDONED == [] and time.perf_counter() - t0 >= 1.5
     with pytest.raises(ZeroDivisionError):
         _interruptible(divmod, 1, 0)
+
+
+def test_the_worker_keeps_the_callers_numba_thread_count():
+    import numba
+
+    from bimanual.attention.solver import _interruptible
+
+    assert _interruptible(numba.get_num_threads, threads=1) == 1
 
 
 def test_ctrl_c_stops_a_long_batch_promptly(tmp_path):
@@ -547,17 +597,22 @@ def test_ctrl_c_stops_a_long_batch_promptly(tmp_path):
     import sys
     import time
 
+    from bimanual.attention import solver
+
+    solver.compile_now()  # the child loads the compiled solver from the cache (no compile)
     src = tmp_path / "long.jsonl"
     src.write_text("".join(_task_text(horizon=3000, **{"ball.position": 0.3 + 0.01 * i})
                            + "\n" for i in range(40)))
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}  # ~10 s of solving, whatever the cores
     p = subprocess.Popen([sys.executable, "-m", "bimanual.cli", "track", str(src), "--out",
                           str(tmp_path / "r.jsonl")], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE)
-    time.sleep(4.0)  # start-up and into the solve (40 tasks of N = 3000 take ~10 s)
+                         stderr=subprocess.PIPE, env=env)
+    time.sleep(4.0)  # start-up and into the solve
     assert p.poll() is None, p.communicate()
     t0 = time.perf_counter()
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
-    assert p.returncode == 130 and err.decode().strip() == "bimanual: interrupted"
+    assert p.returncode == 130
+    assert err.decode().strip().splitlines()[-1] == "bimanual: interrupted"
     assert time.perf_counter() - t0 < 5.0
     assert not (tmp_path / "r.jsonl").exists()

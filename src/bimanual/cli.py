@@ -88,9 +88,11 @@ def guarded(func: F) -> F:
             _fail("bimanual: interrupted", 130)
         except BrokenPipeError:
             raise  # the reader of stdout went away: main() exits quietly
-        except ImportError as exc:  # an optional dependency (extras of pyproject)
-            _fail(_missing_module(exc) if isinstance(exc, ModuleNotFoundError)
-                  else f"bimanual: {exc}", EXIT_BAD_INPUT)
+        except ImportError as exc:
+            if _optional(exc):  # an optional dependency (the extras of pyproject.toml)
+                _fail(_missing_module(exc) if isinstance(exc, ModuleNotFoundError)
+                      else f"bimanual: {exc}", EXIT_BAD_INPUT)
+            _fail(f"bimanual: internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
         except OSError as exc:
             if exc.errno not in _WRITE_ERRNOS:
                 _fail(f"bimanual: internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
@@ -103,11 +105,19 @@ def guarded(func: F) -> F:
 
 
 #: errors of a write that failed for want of room or a device (``> /dev/full``, a full disk)
-_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO}
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
 
 #: the extra of pyproject.toml that installs each optional top-level module
 _EXTRAS = {"distributed": "sweep", "dask": "sweep", "pyarrow": "io", "pandas": "tables",
            "casadi": "reference", "gymnasium": "env", "matplotlib": "", "numba": ""}
+
+
+def _optional(exc: ImportError) -> bool:
+    """An optional package is missing: a module of :data:`_EXTRAS`, or the package's own
+    message for one (it names ``pip install``); anything else is an internal error."""
+    if isinstance(exc, ModuleNotFoundError):
+        return (exc.name or "").split(".")[0] in _EXTRAS
+    return "pip install" in str(exc)
 
 
 def _missing_module(exc: ModuleNotFoundError) -> str:
@@ -121,9 +131,11 @@ def _missing_module(exc: ModuleNotFoundError) -> str:
 def _mute_stdout() -> None:
     """Point file descriptor 1 at /dev/null, so that the interpreter's last flush of a
     failed stdout (a closed pipe, a full disk) prints nothing more."""
+    if sys.stdout is not sys.__stdout__ or sys.__stdout__ is None:
+        return  # stdout is redirected in process (tests, an embedding program): leave fd 1
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.__stdout__.fileno() if sys.__stdout__ else 1)
+        os.dup2(devnull, sys.__stdout__.fileno())
         os.close(devnull)
     except (OSError, ValueError):  # pragma: no cover - nothing more can be done
         pass
@@ -228,10 +240,13 @@ def _horizon_list(text: str | None, option: str) -> list[int] | None:
 
     if text is None:
         return None
-    parts = text.split(",")
-    if not all(v.strip().isdigit() for v in parts):
-        raise InputError(f"{option} must be integers separated by commas, got {short(text)!r}")
-    values = [int(v) for v in parts]
+    try:
+        values = [int(v) for v in text.split(",") if v.strip().isascii()]
+        if len(values) != len(text.split(",")):
+            raise ValueError(text)
+    except ValueError:
+        raise InputError(f"{option} must be integers separated by commas, got "
+                         f"{short(text)!r}") from None
     if min(values) < 2 or max(values) > MAX_HORIZON:
         raise InputError(f"{option} must be integers in 2..{MAX_HORIZON} (the horizon limit), "
                          f"got {short(text)!r}")
@@ -1008,9 +1023,9 @@ def main(argv: list[str] | None = None) -> None:
         print("bimanual: standard output is closed", file=sys.stderr)
         sys.exit(EXIT_FAILURE)
     on_compile(_compile_notice)  # "compiling the solver once, up to about N minutes"
-    np.seterr(all="ignore")  # overflow in extreme inputs: results say so, not a warning
     try:
-        code = app(args=argv, prog_name="bimanual", standalone_mode=False)
+        with np.errstate(all="ignore"):  # overflow in extreme inputs: results say so
+            code = app(args=argv, prog_name="bimanual", standalone_mode=False)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's last flush
     except BrokenPipeError:  # ``| head``: the reader has all it wanted
         _mute_stdout()

@@ -280,26 +280,52 @@ def _backend(options: SolverOptions, b: int, m: int) -> str:
     return "compiled"
 
 
-def _interruptible(fn: Callable, *args):
+#: workers left running by a KeyboardInterrupt (:func:`_interruptible`); the next long call
+#: waits for them first, so that two parallel regions never run at once (numba's workqueue
+#: layer aborts the process on concurrent use)
+_ABANDONED: list[threading.Event] = []
+
+
+def _wait(done: threading.Event) -> None:
+    """Wait for a worker's ``done`` event (not ``Thread.join``: a join interrupted by
+    Ctrl-C can leave ``is_alive()`` False while the thread still runs, CPython gh-90882)."""
+    while not done.wait(0.05):  # a KeyboardInterrupt is raised here, in the main thread
+        pass
+
+
+def _interruptible(fn: Callable, *args, threads: int | None = None):
     """``fn(*args)`` in a worker thread while the main thread waits for it, so that Ctrl-C
     (a signal, handled by Python in the main thread only) interrupts a long compiled call at
-    once: the compiled method releases the GIL (``nogil``). The ``KeyboardInterrupt``
-    leaves the worker to finish on its own (a daemon thread; its result is dropped). From
-    any other thread, or for short calls, ``fn`` runs in place."""
+    once: the compiled method releases the GIL (``nogil``). After a ``KeyboardInterrupt``
+    the worker finishes on its own (a daemon thread; its result is dropped), and the next
+    call waits for it first. ``threads``: numba's thread count for the worker (numba keeps
+    it per thread). From any other thread ``fn`` runs in place."""
+    while _ABANDONED:
+        _wait(_ABANDONED[0])
+        _ABANDONED.pop(0)
     if threading.current_thread() is not threading.main_thread():
         return fn(*args)
     box: dict = {}
+    done = threading.Event()
 
     def run() -> None:
         try:
+            if threads is not None:
+                import numba
+
+                numba.set_num_threads(threads)
             box["out"] = fn(*args)
         except BaseException as exc:  # re-raised in the caller's thread
             box["exc"] = exc
+        finally:
+            done.set()
 
-    worker = threading.Thread(target=run, name="bimanual-solve", daemon=True)
-    worker.start()
-    while worker.is_alive():
-        worker.join(0.05)  # a KeyboardInterrupt is raised here
+    threading.Thread(target=run, name="bimanual-solve", daemon=True).start()
+    try:
+        _wait(done)
+    except KeyboardInterrupt:
+        _ABANDONED.append(done)
+        raise
     if "exc" in box:
         raise box["exc"]
     return box["out"]
@@ -321,7 +347,7 @@ def _call(backend: str, name: str, *args, long: bool = False):
             if not compiled_ready():
                 _announce()
     fn = getattr(_method(), name)
-    out = _interruptible(fn, *args) if long else fn(*args)
+    out = _interruptible(fn, *args, threads=_threads()) if long else fn(*args)
     _state["compiled"] = _state["loaded"] = True
     return out
 
