@@ -76,6 +76,10 @@ STATUS_CODES = {s.code: s for s in Status}
 
 
 def _column(name: str, value: object, size: int | None) -> np.ndarray:
+    kind = np.asarray(value).dtype.kind if not isinstance(value, np.ndarray) else value.dtype.kind
+    if kind not in "iuf":  # as TrackingTask: no strings, booleans or complex numbers
+        raise TaskError(name, f"must be an array of real numbers, got dtype "
+                        f"{np.asarray(value).dtype}")
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -730,7 +734,7 @@ def solve_one_task(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
            else _message(code, its, err, eps, umax, n))
     return AttentionResult._unchecked(
         status=code, message=msg, attention=qp[0], velocity_attention=qv, cost=cost,
-        objective=cost + qv**2 + qhat**2, error=err, control=u,
+        objective=cost + qv * qv + qhat * qhat, error=err, control=u,
         control_cost=r * float(np.einsum("bi,bi->b", u[None], u[None])[0]),
         paddle_position=x_p, paddle_velocity=v, estimated_next_attention=qhat,
         iterations=its, kkt_residual=_finite_kkt(kkt), multiplier=lam, attention_dims=k)

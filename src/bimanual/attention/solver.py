@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import numbers
 import os
 import threading
 import time
@@ -139,9 +140,11 @@ class SolverOptions:
     def __post_init__(self) -> None:
         if not (0 < self.tolerance < 1):
             raise ValueError(f"SolverOptions.tolerance must be in (0, 1), got {self.tolerance}")
-        if isinstance(self.max_iterations, bool) or int(self.max_iterations) < 1:
-            raise ValueError(
-                f"SolverOptions.max_iterations must be >= 1, got {self.max_iterations}")
+        if (isinstance(self.max_iterations, bool)
+                or not isinstance(self.max_iterations, numbers.Integral)
+                or self.max_iterations < 1):
+            raise ValueError("SolverOptions.max_iterations must be an integer >= 1, got "
+                             f"{self.max_iterations!r}")
         if self.backend not in ("auto", "compiled", "python"):
             raise ValueError("SolverOptions.backend must be 'auto', 'compiled' or 'python', "
                              f"got {self.backend!r}")

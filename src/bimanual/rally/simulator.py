@@ -109,8 +109,7 @@ class RallyConfig:
     workspace_limit: float | None = None
 
     def __post_init__(self) -> None:
-        if int(self.collisions) < 1:
-            raise ValueError(f"RallyConfig.collisions must be >= 1, got {self.collisions}")
+        _check_collisions("RallyConfig.collisions", self.collisions)
         if self.toward not in SIDES:
             raise ValueError(f"RallyConfig.toward must be 'left' or 'right', got {self.toward!r}")
         if self.estimate not in ESTIMATES:
@@ -227,7 +226,11 @@ class RallyResult:
 
     def totals(self, first: int | None = None) -> dict[str, float]:
         """Sum of attention and control cost over the first ``first`` collisions (Table II)."""
-        cs = self.collisions[:first] if first else self.collisions
+        if first is not None and (isinstance(first, bool) or not isinstance(first, int)
+                                  or first < 0):
+            raise ValueError(f"RallyResult.totals: first must be None or an integer >= 0, "
+                             f"got {first!r}")
+        cs = self.collisions if first is None else self.collisions[:first]
         return {"attention": float(sum(c.attention_cost for c in cs)),
                 "control": float(sum(c.control_cost for c in cs))}
 
@@ -442,6 +445,14 @@ class _Rallies:
 
 
 @cyclic_gc_paused()  # tens of thousands of acyclic records (see bimanual._gc)
+def _check_collisions(name: str, value: object) -> None:
+    """``value`` is an integer >= 1 (not a bool, not a float), else ValueError naming it."""
+    import numbers
+
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+
+
 def simulate_rallies(
     configs: Sequence[RallyConfig],
     collisions: int | None = None,
@@ -465,6 +476,12 @@ def simulate_rallies(
         Called with the number of collisions just completed (for progress bars).
     """
     configs = list(configs)
+    for i, c in enumerate(configs):
+        if not isinstance(c, RallyConfig):
+            raise TypeError(f"simulate_rallies: configs[{i}] must be a RallyConfig, got "
+                            f"{type(c).__name__}")
+    if collisions is not None:
+        _check_collisions("collisions", collisions)
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
     state = _Rallies(configs, limits)
     while True:

@@ -139,15 +139,22 @@ class _SweepFile(_Strict):
     random: _Random | None = None
 
 
+class _DuplicateKey(Exception):
+    """One dotted key given twice, e.g. ``"left.damping"`` quoted and ``left.damping``."""
+
+
 def _flatten(table: Mapping[str, Any], leaf: Callable[[Any], bool], prefix: str = "") -> dict:
-    """``{"left": {"damping": x}}`` -> ``{"left.damping": x}`` (TOML dotted keys unquoted)."""
+    """``{"left": {"damping": x}}`` -> ``{"left.damping": x}`` (TOML dotted keys unquoted);
+    :class:`_DuplicateKey` when the quoted and the unquoted form name the same key."""
     out: dict[str, Any] = {}
     for k, v in table.items():
         key = f"{prefix}{k}"
-        if isinstance(v, Mapping) and not leaf(v):
-            out.update(_flatten(v, leaf, f"{key}."))
-        else:
-            out[key] = v
+        items = (_flatten(v, leaf, f"{key}.") if isinstance(v, Mapping) and not leaf(v)
+                 else {key: v})
+        for name, value in items.items():
+            if name in out:
+                raise _DuplicateKey(name)
+            out[name] = value
     return out
 
 
@@ -460,12 +467,18 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
     from ..rally.scenarios import ScenarioError, parse_scenario
 
     raw = dict(data)
-    if isinstance(raw.get("grid"), Mapping):
-        raw["grid"] = _flatten(raw["grid"], lambda v: False)
-    if isinstance(raw.get("random"), Mapping):
-        rnd = dict(raw["random"])
-        fixed = {k: rnd.pop(k) for k in ("samples", "seed") if k in rnd}
-        raw["random"] = {**fixed, "ranges": _flatten(rnd, _is_range)}
+    try:
+        if isinstance(raw.get("grid"), Mapping):
+            raw["grid"] = _flatten(raw["grid"], lambda v: False)
+        if isinstance(raw.get("random"), Mapping):
+            rnd = dict(raw["random"])
+            fixed = {k: rnd.pop(k) for k in ("samples", "seed") if k in rnd}
+            raw["random"] = {**fixed, "ranges": _flatten(rnd, _is_range)}
+    except _DuplicateKey as exc:
+        table = "grid" if isinstance(raw.get("grid"), Mapping) and str(exc) not in str(
+            raw.get("random")) else "random"
+        raise SweepError(f"{source}: key '{short(str(exc))}': given twice (as a quoted and "
+                         f"an unquoted dotted key) in [{table}]") from None
     try:
         model = _SweepFile.model_validate(raw)
     except ValidationError as exc:
@@ -499,7 +512,13 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
         if key not in SWEEP_KEYS:
             raise SweepError(f"{source}: key 'grid.{short(key)}': unknown scenario key (allowed: "
                              f"{', '.join(SWEEP_KEYS)})")
-        grid.append((key, tuple(_check_scalar(f"grid.{key}", v, source) for v in values)))
+        values = tuple(_check_scalar(f"grid.{key}", v, source) for v in values)
+        if key == "asymmetry":  # a derived key, not checked by the scenario schema
+            for v in values:
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    raise SweepError(f"{source}: key 'grid.asymmetry': values must be finite "
+                                     f"numbers (1/step), got {short(repr(v))}")
+        grid.append((key, values))
     rand: list[tuple[str, float, float]] = []
     if model.random is not None:
         for key, rng in model.random.ranges.items():
