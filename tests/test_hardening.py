@@ -616,3 +616,85 @@ def test_ctrl_c_stops_a_long_batch_promptly(tmp_path):
     assert err.decode().strip().splitlines()[-1] == "bimanual: interrupted"
     assert time.perf_counter() - t0 < 5.0
     assert not (tmp_path / "r.jsonl").exists()
+
+
+# ---------------------------------------------------------------- a second probe (stop 19)
+
+
+@pytest.mark.parametrize("grid, fragment", [
+    ('asymmetry = ["1.0"]', "key 'grid.asymmetry': values must be finite numbers"),
+    ("asymmetry = [true]", "key 'grid.asymmetry': values must be finite numbers"),
+    ('"left.damping" = [1.0]\nleft.damping = [2.0]', "key 'left.damping': given twice"),
+])
+def test_sweep_axis_values_and_duplicate_dotted_keys(tmp_path, grid, fragment):
+    from bimanual.sweeps import SweepError, load_sweep
+
+    path = tmp_path / "s.toml"
+    path.write_text(f'name = "x"\nbase = "strong-coordination"\ncollisions = 2\n[grid]\n'
+                    f"{grid}\n")
+    with pytest.raises(SweepError, match=fragment):
+        load_sweep(path)
+
+
+def test_a_huge_opposing_position_is_a_result_not_an_overflow_error():
+    task = bimanual.TrackingTask(horizon=10, damping=1.0, control_penalty=1.0, margin=0.03,
+                                 paddle_position=0.0, paddle_velocity=0.0, ball_position=0.3,
+                                 ball_velocity=0.05)
+    res = bimanual.solve_attention(task, bimanual.Coordination(
+        damping=1.0, control_penalty=1.0, position=1e155, margin=0.03))
+    assert isinstance(res.status, Status)
+
+
+def test_rally_arguments_are_checked():
+    import dataclasses
+
+    from bimanual.rally import simulate_rallies, simulate_rally
+
+    cfg = load_scenario("strong-coordination")
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="collisions must be an integer >= 1"):
+            simulate_rally(cfg, collisions=bad)
+        with pytest.raises(ValueError, match="RallyConfig.collisions"):
+            dataclasses.replace(cfg, collisions=bad)
+    with pytest.raises(TypeError, match=r"configs\[1\] must be a RallyConfig, got str"):
+        simulate_rallies([cfg, "x"])
+    res = simulate_rally(cfg, collisions=3)
+    assert res.totals(0) == {"attention": 0.0, "control": 0.0}
+    assert res.totals(3) == res.totals() and res.totals(1)["attention"] > 0
+    with pytest.raises(ValueError, match="first must be None or an integer >= 0"):
+        res.totals(-1)
+
+
+@pytest.mark.parametrize("values", [np.array(["1"] * 4), np.ones(4, bool),
+                                    np.ones(4, complex)])
+def test_task_arrays_refuse_what_tracking_task_refuses(values):
+    from bimanual.attention.batch import TaskArrays
+
+    with pytest.raises(bimanual.TaskError, match="damping.*real numbers"):
+        TaskArrays(10, values, 1.0, 0.03, 0.0, 0.0, 0.3, 0.05)
+
+
+def test_options_must_be_solver_options():
+    task = bimanual.TrackingTask(horizon=10, damping=1.0, control_penalty=1.0, margin=0.03,
+                                 paddle_position=0.0, paddle_velocity=0.0, ball_position=0.3,
+                                 ball_velocity=0.05)
+    for call in (lambda o: bimanual.solve_tracking(task, o),
+                 lambda o: bimanual.solve_many([task, task], options=o)):
+        with pytest.raises(TypeError, match="options must be a SolverOptions or None, got dict"):
+            call({"tolerance": 1e-9})
+    for bad in (2.5, True, 0, "10"):
+        with pytest.raises(ValueError, match="max_iterations must be an integer >= 1"):
+            bimanual.SolverOptions(max_iterations=bad)
+
+
+def test_a_manifest_cut_mid_line_gets_the_next_entry_on_its_own_line(tmp_path):
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    from bimanual import sweeps
+
+    sweeps._part(tmp_path, 0).parent.mkdir(parents=True, exist_ok=True)
+    (tmp_path / sweeps._MANIFEST).write_text('{"chunk": 7, "rows": 3, "by')  # a torn line
+    sweeps._write_part(tmp_path, 0, pd.DataFrame({"x": [1.0, 2.0]}))
+    sweeps._write_part(tmp_path, 1, pd.DataFrame({"x": [3.0]}))
+    entries = sweeps._read_manifest(tmp_path)
+    assert sorted(entries) == [0, 1] and entries[0]["rows"] == 2 and entries[1]["rows"] == 1

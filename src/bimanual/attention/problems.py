@@ -382,6 +382,7 @@ def solve_many(
     :data:`~bimanual.attention.batch.LARGE_THRESHOLD`) use the ``O(N)`` Riccati kernel of the
     same method (:func:`~bimanual.attention.method.kernel_kind`).
     """
+    _check_options(options, "solve_many")
     tasks = list(tasks)
     coords = list(coordinations) if coordinations is not None else [None] * len(tasks)
     if len(coords) != len(tasks):
@@ -434,11 +435,18 @@ def _solve_one(task: TrackingTask, c: Coordination | None, options: SolverOption
     return solve_one_task(task.horizon, task.free_dims, cols, opp, options, large_threshold)
 
 
+def _check_options(options: object, where: str) -> None:
+    if options is not None and not isinstance(options, SolverOptions):
+        raise TypeError(f"{where}: options must be a SolverOptions or None, got "
+                        f"{type(options).__name__} (e.g. SolverOptions(tolerance=1e-9))")
+
+
 def _solve_single(task: TrackingTask, c: Coordination | None,
                   options: SolverOptions | None) -> AttentionResult:
     """The single-task branch of :func:`solve_many` (the same result and warning) without
     its list handling and garbage-collector pause; anything else goes through
     :func:`solve_many` (which raises its TypeError)."""
+    _check_options(options, "solve_attention" if c is not None else "solve_tracking")
     if isinstance(task, TrackingTask) and (c is None or isinstance(c, Coordination)):
         res = _solve_one(task, c, options, None)
         if res.status is Status.NOT_CONVERGED:

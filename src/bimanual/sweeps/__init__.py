@@ -671,8 +671,13 @@ def _write_part(out_dir: Path, chunk: int, table) -> None:
         pq.write_table(pa.Table.from_pandas(table, preserve_index=False), tmp)
         entry = {"chunk": chunk, "rows": len(table), "bytes": tmp.stat().st_size,
                  "sha256": _sha256(tmp)}
-    with open(out_dir / _MANIFEST, "a", encoding="utf-8") as fh:
-        fh.write(json.dumps(entry) + "\n")
+    with open(out_dir / _MANIFEST, "a+b") as fh:
+        fh.seek(0, os.SEEK_END)
+        lead = b""
+        if fh.tell():  # a manifest cut mid-line (a kill while appending): start a new line
+            fh.seek(-1, os.SEEK_END)
+            lead = b"" if fh.read(1) == b"\n" else b"\n"
+        fh.write(lead + (json.dumps(entry) + "\n").encode())
         fh.flush()
         os.fsync(fh.fileno())
 
