@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from importlib import resources
+
 import numpy as np
 from typer.testing import CliRunner
 
@@ -124,3 +127,17 @@ def hand_chosen(name: str):
     from bimanual.studies.calibrate import hand_chosen_scenarios
 
     return {c.name: c for c in hand_chosen_scenarios()}[name]
+
+
+def example_task(**changes: object) -> dict:
+    """The shipped example task (``examples/task.json``) as a JSON object; a keyword
+    ``outer__inner`` changes a nested field (``ball__position=0.4``), any other a top-level
+    one."""
+    obj = json.loads((resources.files("bimanual") / "examples" / "task.json").read_text())
+    for key, value in changes.items():
+        if "__" in key:
+            outer, inner = key.split("__")
+            obj[outer][inner] = value
+        else:
+            obj[key] = value
+    return obj

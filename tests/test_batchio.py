@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import cli_runner
+from helpers import cli_runner, example_task
 
 from bimanual._errors import TaskError
 from bimanual.attention import TrackingTask, solve_tracking
@@ -28,17 +28,7 @@ pq = pytest.importorskip("pyarrow.parquet")
 runner = cli_runner()
 
 
-def task(**over) -> dict:
-    obj = {"horizon": 10, "damping": 1.0, "control_penalty": 1.0, "margin": 0.03,
-           "paddle": {"position": 0.0, "velocity": 0.0},
-           "ball": {"position": 0.3, "velocity": 0.05}, "attention_dims": None}
-    for key, value in over.items():
-        if "__" in key:
-            outer, inner = key.split("__")
-            obj[outer][inner] = value
-        else:
-            obj[key] = value
-    return obj
+task = example_task
 
 
 GOOD = [task(), task(damping=2.5, ball__position=-0.4), task(horizon=6, attention_dims=3),

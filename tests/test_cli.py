@@ -11,7 +11,7 @@ from importlib import resources
 from pathlib import Path
 
 import pytest
-from helpers import cli_runner
+from helpers import cli_runner, example_task
 
 import bimanual
 from bimanual.cli import app
@@ -23,15 +23,7 @@ CONTRACT = {"status": str, "attention": list, "cost": float, "error": float, "co
             "paddle_position": list, "iterations": int, "message": str}
 
 
-def task_obj(**changes) -> dict:
-    obj = json.loads(EXAMPLE.read_text())
-    for key, value in changes.items():
-        if "__" in key:
-            outer, inner = key.split("__")
-            obj[outer][inner] = value
-        else:
-            obj[key] = value
-    return obj
+task_obj = example_task
 
 
 def write(tmp_path: Path, obj, name: str = "task.json") -> Path:

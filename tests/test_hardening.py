@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import cli_runner, run_main
+from helpers import cli_runner, example_task, run_main
 
 import bimanual
 from bimanual import cli
@@ -366,14 +366,7 @@ def test_a_path_too_long_is_not_echoed_whole(suffix):
 
 
 def _task_text(**changes: object) -> str:
-    task = json.loads(EXAMPLE.read_text())
-    for key, value in changes.items():
-        if "." in key:
-            outer, inner = key.split(".")
-            task[outer][inner] = value
-        else:
-            task[key] = value
-    return json.dumps(task)
+    return json.dumps(example_task(**changes))
 
 
 @pytest.mark.parametrize("suffix", [".json", ".jsonl"])
@@ -401,11 +394,11 @@ def test_values_beyond_the_input_limits_exit_2_naming_the_field(tmp_path, field,
     """A ball at 1e300 m overflowed E and printed ``nan``; a subnormal penalty or margin gave
     a wrong "out of reach" verdict. Task files (one task and batches) refuse them."""
     one = tmp_path / "t.json"
-    one.write_text(_task_text(**{field: value}))
+    one.write_text(_task_text(**{field.replace(".", "__"): value}))
     code, out, err = run_main("track", str(one))
     assert code == 2 and one_line(err) and f"field '{field}'" in err and fragment in err
     batch = tmp_path / "t.jsonl"
-    batch.write_text(_task_text() + "\n" + _task_text(**{field: value}) + "\n")
+    batch.write_text(_task_text() + "\n" + _task_text(**{field.replace(".", "__"): value}) + "\n")
     res = runner.invoke(app, ["track", str(batch), "--json"])
     lines = [json.loads(x) for x in res.stdout.splitlines()]
     assert res.exit_code == 2 and [x["status"] for x in lines] == ["optimal", "invalid"]
@@ -534,7 +527,7 @@ def test_a_closed_pipe_is_quiet(tmp_path):
     import sys
 
     many = tmp_path / "many.jsonl"  # a table larger than a pipe's buffer
-    many.write_text("".join(_task_text(**{"ball.position": 0.001 * i}) + "\n"
+    many.write_text("".join(_task_text(ball__position=0.001 * i) + "\n"
                             for i in range(2000)))
     for args in (["track", str(many)], ["rally", "weak-coordination", "--json"]):
         p = subprocess.Popen([sys.executable, "-m", "bimanual.cli", *args],
@@ -601,7 +594,7 @@ def test_ctrl_c_stops_a_long_batch_promptly(tmp_path):
 
     solver.compile_now()  # the child loads the compiled solver from the cache (no compile)
     src = tmp_path / "long.jsonl"
-    src.write_text("".join(_task_text(horizon=3000, **{"ball.position": 0.3 + 0.01 * i})
+    src.write_text("".join(_task_text(horizon=3000, ball__position=0.3 + 0.01 * i)
                            + "\n" for i in range(40)))
     env = {**os.environ, "NUMBA_NUM_THREADS": "1"}  # ~10 s of solving, whatever the cores
     p = subprocess.Popen([sys.executable, "-m", "bimanual.cli", "track", str(src), "--out",

@@ -70,6 +70,10 @@ def _fail(message: str, code: int) -> NoReturn:
     raise typer.Exit(code)
 
 
+def _internal(exc: BaseException) -> NoReturn:
+    _fail(f"bimanual: internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
+
+
 def guarded(func: F) -> F:
     """Map :class:`InputError` to exit 2 and any other exception to exit 1, one line each."""
 
@@ -92,14 +96,14 @@ def guarded(func: F) -> F:
             if _optional(exc):  # an optional dependency (the extras of pyproject.toml)
                 _fail(_missing_module(exc) if isinstance(exc, ModuleNotFoundError)
                       else f"bimanual: {exc}", EXIT_BAD_INPUT)
-            _fail(f"bimanual: internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
+            _internal(exc)
         except OSError as exc:
             if exc.errno not in _WRITE_ERRNOS:
-                _fail(f"bimanual: internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
+                _internal(exc)
             _mute_stdout()
             _fail(f"bimanual: cannot write the output: {exc.strerror}", EXIT_FAILURE)
         except Exception as exc:  # the CLI never shows a traceback
-            _fail(f"bimanual: internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
+            _internal(exc)
 
     return wrapper  # type: ignore[return-value]
 
@@ -240,10 +244,11 @@ def _horizon_list(text: str | None, option: str) -> list[int] | None:
 
     if text is None:
         return None
+    parts = text.split(",")
     try:
-        values = [int(v) for v in text.split(",") if v.strip().isascii()]
-        if len(values) != len(text.split(",")):
+        if not all(v.isascii() for v in parts):  # int() also reads other scripts' digits
             raise ValueError(text)
+        values = [int(v) for v in parts]
     except ValueError:
         raise InputError(f"{option} must be integers separated by commas, got "
                          f"{short(text)!r}") from None

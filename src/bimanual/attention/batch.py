@@ -76,12 +76,11 @@ STATUS_CODES = {s.code: s for s in Status}
 
 
 def _column(name: str, value: object, size: int | None) -> np.ndarray:
-    kind = np.asarray(value).dtype.kind if not isinstance(value, np.ndarray) else value.dtype.kind
-    if kind not in "iuf":  # as TrackingTask: no strings, booleans or complex numbers
-        raise TaskError(name, f"must be an array of real numbers, got dtype "
-                        f"{np.asarray(value).dtype}")
+    raw = np.asarray(value)
+    if raw.dtype.kind not in "iuf":  # as TrackingTask: no strings, booleans or complex numbers
+        raise TaskError(name, f"must be an array of real numbers, got dtype {raw.dtype}")
     try:
-        a = np.array(value, dtype=float)
+        a = np.array(raw, dtype=float)
     except (TypeError, ValueError) as exc:
         raise TaskError(name, f"must be an array of numbers, got {type(value).__name__}") from exc
     if a.ndim == 0 and size is not None:

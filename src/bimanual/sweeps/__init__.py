@@ -466,19 +466,20 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
     """
     from ..rally.scenarios import ScenarioError, parse_scenario
 
+    def flat(table: str, values: Mapping[str, Any], leaf: Callable[[Any], bool]) -> dict:
+        try:
+            return _flatten(values, leaf)
+        except _DuplicateKey as exc:
+            raise SweepError(f"{source}: key '{short(str(exc))}': given twice (as a quoted "
+                             f"and an unquoted dotted key) in [{table}]") from None
+
     raw = dict(data)
-    try:
-        if isinstance(raw.get("grid"), Mapping):
-            raw["grid"] = _flatten(raw["grid"], lambda v: False)
-        if isinstance(raw.get("random"), Mapping):
-            rnd = dict(raw["random"])
-            fixed = {k: rnd.pop(k) for k in ("samples", "seed") if k in rnd}
-            raw["random"] = {**fixed, "ranges": _flatten(rnd, _is_range)}
-    except _DuplicateKey as exc:
-        table = "grid" if isinstance(raw.get("grid"), Mapping) and str(exc) not in str(
-            raw.get("random")) else "random"
-        raise SweepError(f"{source}: key '{short(str(exc))}': given twice (as a quoted and "
-                         f"an unquoted dotted key) in [{table}]") from None
+    if isinstance(raw.get("grid"), Mapping):
+        raw["grid"] = flat("grid", raw["grid"], lambda v: False)
+    if isinstance(raw.get("random"), Mapping):
+        rnd = dict(raw["random"])
+        fixed = {k: rnd.pop(k) for k in ("samples", "seed") if k in rnd}
+        raw["random"] = {**fixed, "ranges": flat("random", rnd, _is_range)}
     try:
         model = _SweepFile.model_validate(raw)
     except ValidationError as exc:
