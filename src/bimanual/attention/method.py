@@ -249,23 +249,31 @@ def _ldl_apply(a, x, k):
 
 
 @_jit
+def _error_ldl(p, z, w, r, ie, g, x):
+    """:func:`_error`, and whether ``g`` now holds the ``L D L^T`` factors of
+    ``P + r W^{-1}`` (a dense task whose factorisation succeeded): then
+    :func:`_error_terms_at` at the same ``w`` may skip refactoring (the same arithmetic)."""
+    if _kind(p, z) == RICCATI:
+        return _ric_error(p, z, w, r, ie, g), False
+    for i in range(z.shape[0]):
+        x[i, 0] = z[i]
+    if _ldl_factor(p, w, r, g):
+        _ldl_apply(g, x, 1)
+        return r * x[ie, 0] / w[ie], True
+    _system(p, w, r, g)
+    if not _lu_inplace(g, x, 1):
+        return np.nan, False
+    return r * x[ie, 0], False
+
+
+@_jit
 def _error(p, z, w, r, ie, g, x):
     """``E(w) = r [(rI + PW)^{-1} z]_ie`` (eq. 11); NaN when the system is singular.
 
     For ``w > 0``, ``rI + PW = (P + r W^{-1}) W``: ``E = r y_ie / w_ie`` with
     ``(P + r W^{-1}) y = z`` (LDL^T). Otherwise the pivoted LU of ``rI + PW``. ``g`` (m, m)
     and ``x`` (m, >= 1) are scratch. A :data:`RICCATI` task: :func:`_ric_error`."""
-    if _kind(p, z) == RICCATI:
-        return _ric_error(p, z, w, r, ie, g)
-    for i in range(z.shape[0]):
-        x[i, 0] = z[i]
-    if _ldl_factor(p, w, r, g):
-        _ldl_apply(g, x, 1)
-        return r * x[ie, 0] / w[ie]
-    _system(p, w, r, g)
-    if not _lu_inplace(g, x, 1):
-        return np.nan
-    return r * x[ie, 0]
+    return _error_ldl(p, z, w, r, ie, g, x)[0]
 
 
 @_jit
@@ -276,6 +284,15 @@ def _error_terms(p, z, w, r, ie, g, x, e, kmat, grad, hess):
     the gradient of eq. (16) without ``Q_p^{-1}`` (reading note 8). A :data:`RICCATI`
     task: :func:`_ric_error_terms` (no ``hess``; Hessian-vector products by
     :func:`_ric_hvp`)."""
+    return _error_terms_at(p, z, w, r, ie, g, x, e, kmat, grad, hess, False)
+
+
+@_jit
+def _error_terms_at(p, z, w, r, ie, g, x, e, kmat, grad, hess, factored):
+    """:func:`_error_terms`; with ``factored`` the caller guarantees that ``g`` holds the
+    ``L D L^T`` factors of ``P + r W^{-1}`` at this very ``w`` (the last
+    :func:`_error_ldl` was at ``w`` and said so), and the factorisation is not repeated:
+    the same operations on the same numbers, so the same result to the last bit."""
     if _kind(p, z) == RICCATI:
         return _ric_error_terms(p, z, w, r, ie, g, e, kmat, grad)
     m = z.shape[0]
@@ -283,7 +300,7 @@ def _error_terms(p, z, w, r, ie, g, x, e, kmat, grad, hess):
         x[i, 0] = z[i]
         for j in range(m):
             x[i, j + 1] = p[i, j]
-    if _ldl_factor(p, w, r, g):
+    if factored or _ldl_factor(p, w, r, g):
         _ldl_apply(g, x, m + 1)
         ok = True
         for i in range(m):
@@ -932,6 +949,9 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
     have_logs = False
     logs = 0.0
     logs_n = 0.0
+    # ``g0`` holds the factors at ``w`` (the accepted trial point's, see the line search)
+    factored = False
+    fac_n = False
     # primal-dual steps (``SolverOptions.barrier``; see the Newton step below); the duals
     # start at their central values μ/s, so the first step is the primal barrier's
     pd = cfg[_PD] > 0.0
@@ -948,7 +968,8 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
                 hist[hcount[0], i] = w[i]
             hcount[0] += 1
         f = _objective(w, coord, has, gf, hf)
-        err, ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, ge, he)
+        err, ok = _error_terms_at(p, z, w, r, ie, g0, xk, e0, km, ge, he, factored)
+        factored = False
         if not ok or not np.isfinite(err):
             break
         dlo = eps - err
@@ -1065,7 +1086,7 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
                     pos = False
             if pos:
                 fn = _objective(wn, coord, has, g2, h2)
-                en = _error(p, z, wn, r, ie, g0, x1)
+                en, fac_n = _error_ldl(p, z, wn, r, ie, g0, x1)
                 if abs(en) < eps:
                     logs_n = _log_terms(wn, u, en, eps)
                     phin = _barrier_value(fn, logs_n, mu_ls)
@@ -1081,6 +1102,7 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
             logs = logs_n
             have_logs = True
             stalls = 0
+            factored = fac_n  # the last trial factored is the accepted point
         else:
             stalls += 1
             mu *= 0.1
@@ -1134,13 +1156,16 @@ STILL_RESIDUAL = 1e-9
 
 
 @_jit
-def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, ws):
+def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, ws, factored):
     """Primal-dual active-set Newton on the KKT equations of
     ``min f  s.t.  h(w) = ε/(σE) - 1 >= 0, 0 <= w <= U`` from ``w0`` (the constraint active
     or not); an entry is held at a bound when the bound-constrained Newton predictor lies
     beyond it (Hintermüller, Ito & Kunisch, SIAM J. Optim. 13, 2002). ``h`` is affine in
     ``q_p[N]`` alone in one dimension, so this converges in a few steps near the optimum.
-    The iterate is ``ws[_WNT]``. Returns (lam, converged, iterations)."""
+    The iterate is ``ws[_WNT]``; ``factored``: ``ws[_G]`` holds the factors at ``w0`` (see
+    :func:`_error_terms_at`). On convergence the workspace holds :func:`_error_terms` at the
+    returned iterate (:func:`_kkt_residual` reads it). Returns (lam, converged,
+    iterations)."""
     m = w0.shape[0]
     w = ws[_WNT]
     gf, hf, ge, he = ws[_GF], ws[_HF], ws[_GE], ws[_HE]
@@ -1151,6 +1176,8 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
     hdg = ws[_KV][10]
     for i in range(m):
         w[i] = min(max(w0[i], 0.0), u[i])
+        if w[i] != w0[i]:
+            factored = False
     # the residual cannot fall below E's rounding relative to ε
     tol = max(tol, _e_rounding(z) / eps)
     nu = 0.0
@@ -1163,7 +1190,8 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
     prev_res = np.inf
     for _ in range(max_iter):
         _objective(w, coord, has, gf, hf)
-        err, ok = _error_terms(p, z, w, r, ie, g0, xk, e0, km, ge, he)
+        err, ok = _error_terms_at(p, z, w, r, ie, g0, xk, e0, km, ge, he, factored)
+        factored = False
         if not ok:
             return 0.0, False, its
         se = sigma * err
@@ -1286,14 +1314,15 @@ def _newton(p, z, r, eps, u, ie, coord, has, w0, active, sigma, max_iter, tol, w
 def _newton_either(p, z, r, eps, u, ie, coord, has, w, cfg, ws):
     """Newton from ``w`` with the likelier activity guess (``|E|`` within ``active_fraction``
     of ``ε``), then the other. Returns (lam, converged, iterations)."""
-    err = _error(p, z, w, r, ie, ws[_G], ws[_X1])
+    err, factored = _error_ldl(p, z, w, r, ie, ws[_G], ws[_X1])
     sigma = 1.0 if err >= 0 else -1.0
     active = (eps - abs(err)) <= cfg[_ACT] * eps
-    lam, conv, it = _newton(p, z, r, eps, u, ie, coord, has, w, active, sigma, 30, 1e-12, ws)
+    lam, conv, it = _newton(p, z, r, eps, u, ie, coord, has, w, active, sigma, 30, 1e-12, ws,
+                            factored)
     if conv:
         return lam, True, it
     lam2, conv2, it2 = _newton(p, z, r, eps, u, ie, coord, has, w, not active, sigma, 30,
-                               1e-12, ws)
+                               1e-12, ws, False)
     return lam2, conv2, it + it2
 
 
@@ -1302,11 +1331,15 @@ def _kkt_residual(p, z, r, eps, u, ie, coord, has, w, lam, ws):
     """(f, E, relative KKT residual) of ``min f  s.t. |E| <= ε, 0 <= w <= U`` at ``(w, λ)``
     (``λ`` the multiplier of ``σE - ε <= 0``): the largest of the bound-projected
     stationarity relative to ``max(|∇f|, |λ∇E|, 2|w|)``, the relative infeasibility, the
-    complementarity and the sign of ``λ``."""
+    complementarity and the sign of ``λ``.
+
+    Every caller has just evaluated :func:`_error_terms` at this ``w`` into the workspace
+    (the converged :func:`_newton`'s last iterate, or :func:`_lsq_multiplier`'s point), so
+    ``E = e_N`` and ``∇E`` are read from it, not recomputed."""
     m = w.shape[0]
     gf, ge = ws[_GF], ws[_GE]
     f = _objective(w, coord, has, gf, ws[_HF])
-    err, _ok = _error_terms(p, z, w, r, ie, ws[_G], ws[_XK], ws[_E], ws[_KM], ge, ws[_HE])
+    err = ws[_E][ie]
     sigma = 1.0 if err >= 0 else -1.0
     scale = 1e-12
     wmax = 1e-300
