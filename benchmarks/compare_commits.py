@@ -23,7 +23,10 @@ one run to the next). The first run for a commit compiles its solver, a few minu
 * ``rally-*``: the tasks the rally simulator passes to ``solve_arrays`` (captured at that
   call) in lockstep rallies of 40 collisions of every shipped scenario, from the survival
   study's random initial conditions (:func:`bimanual.studies.claims.random_initial_conditions`) and
-  from the scenarios' own; also the same tasks as eq. (10) (``rally-as-tracking``);
+  from the scenarios' own; also the same tasks as eq. (10) (``rally-as-tracking``). Each
+  version solves the ``rally/`` sets with the options its rally simulator uses
+  (``bimanual.rally.simulator.RALLY_OPTIONS`` where it has them), so these sets compare
+  what the rallies compute;
 * ``hard-*``: near-trivial tasks (``|z_N|`` in ``ε (1, 1.05)``, and a tenth in
   ``ε (0.95, 1)`` where ``q = 0`` is optimal), tasks at an attention bound
   (``max_attention`` between 0.05 and 1.2 times the 1-D attention ``γ(|z_N|/ε - 1)``, some
@@ -332,17 +335,26 @@ def task_sets(total: int, seed: int, old: ModuleType,
 CURRENT_OPTIONS: dict = {}
 
 
-def _options(pkg: ModuleType):
+def _options(pkg: ModuleType, ts: TaskSet):
+    """The options ``pkg`` solves set ``ts`` with: a rally set (``rally/...``) with the
+    options the rally simulator of ``pkg`` solves its collisions with (its
+    ``RALLY_OPTIONS``, where it has them), every other set with the defaults; this tree's
+    with ``--barrier`` on top."""
+    base = None
+    if ts.name.startswith("rally/"):
+        base = getattr(_sub(pkg, "rally.simulator"), "RALLY_OPTIONS", None)
     if pkg is current and CURRENT_OPTIONS:
-        return _sub(pkg, "attention").SolverOptions(**CURRENT_OPTIONS)
-    return None
+        cls = _sub(pkg, "attention").SolverOptions
+        return (cls(**CURRENT_OPTIONS) if base is None
+                else dataclasses.replace(base, **CURRENT_OPTIONS))
+    return base
 
 
 def solve(pkg: ModuleType, ts: TaskSet) -> dict[str, np.ndarray]:
     parts = []
     for lo in range(0, len(ts), CHUNK):
         ta, ca = ts.arrays(pkg, slice(lo, lo + CHUNK))
-        parts.append(_sub(pkg, "attention.batch").solve_arrays(ta, ca, _options(pkg)))
+        parts.append(_sub(pkg, "attention.batch").solve_arrays(ta, ca, _options(pkg, ts)))
     return {"status": np.concatenate([np.asarray(p.status, dtype=int) for p in parts]),
             "objective": np.concatenate([np.asarray(p.objective, dtype=float)
                                          for p in parts]),
@@ -413,7 +425,7 @@ def compare_speed(old: ModuleType, sets: list[TaskSet], reps: int) -> dict:
             for label, pkg in order:
                 solve_arrays = _sub(pkg, "attention.batch").solve_arrays
                 chunks = inputs[ts.name][id(pkg)]
-                opts = _options(pkg)
+                opts = _options(pkg, ts)
                 c0, t0 = time.process_time(), time.perf_counter()
                 for ta, ca in chunks:
                     solve_arrays(ta, ca, opts)

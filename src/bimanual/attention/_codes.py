@@ -63,7 +63,8 @@ OPPOSING_COLUMNS = ("damping", "control_penalty", "position", "margin", "centeri
 def settings(tolerance: float, max_iterations: int, *, coarse: float = 1e-2,
              mu_factor: float = 0.02, centred_factor: float = 1.0, mu0_factor: float = 1.0,
              mu0_warm: float = 1e-2, active_fraction: float = 1e-2,
-             gap_target: float = 0.5, primal_dual: bool = False) -> np.ndarray:
+             gap_target: float = 0.5, primal_dual: bool = False,
+             coordination_starts: bool = True) -> np.ndarray:
     """The settings vector of the method.
 
     ``tolerance``: relative barrier gap ``n μ / f`` of the final stage; ``coarse``: the gap at
@@ -72,8 +73,11 @@ def settings(tolerance: float, max_iterations: int, *, coarse: float = 1e-2,
     ``mu0_factor`` (``mu0_warm``): initial ``μ = factor · f(w_0) / n`` for a cold (warm)
     start; ``active_fraction``: ``|E|`` within this fraction of ``ε`` counts as active;
     ``gap_target``: a reduction never goes below this fraction of the stage's gap target;
-    ``primal_dual``: the barrier's primal-dual steps (``SolverOptions.barrier``).
+    ``primal_dual``: the barrier's primal-dual steps (``SolverOptions.barrier``);
+    ``coordination_starts``: eq. (24) also from the tracking optimum and the coordination
+    start (``SolverOptions.coordination_starts``).
     """
     return np.array([max(tolerance, 1e-12), max(tolerance, coarse), float(max_iterations),
                      mu_factor, centred_factor, mu0_factor, mu0_warm, active_fraction,
-                     gap_target, 1.0 if primal_dual else 0.0])
+                     gap_target, 1.0 if primal_dual else 0.0,
+                     1.0 if coordination_starts else 0.0])

@@ -34,7 +34,8 @@ Method (per task)
   if that does not certify, the barrier to the full tolerance and Newton again.
 * **Coordination start (eq. 24).** The problem can have local minima on both sides of the
   ball: a second start from the tracking optimum (eq. 10 on the same rows), with ``q_v[N]``
-  from a 1-D search, warm barrier; the cheaper certified point wins.
+  from a 1-D search, warm barrier; the cheaper certified point wins. Skipped with
+  ``SolverOptions(coordination_starts=False)`` (the rally simulator's default).
 
 Every routine is a plain Python function of arrays and scalars, compiled with numba
 (``cache=True``); ``NUMBA_DISABLE_JIT=1`` runs the same source as Python, and
@@ -100,7 +101,7 @@ __all__ = ["OPTIMAL", "INFEASIBLE", "NOT_CONVERGED", "solve_columns",
 
 
 # settings vector (see :func:`._codes.settings`)
-_TOL, _COARSE, _MAXIT, _MUF, _CENT, _MU0, _MU0W, _ACT, _GAPT, _PD = range(10)
+_TOL, _COARSE, _MAXIT, _MUF, _CENT, _MU0, _MU0W, _ACT, _GAPT, _PD, _CST = range(11)
 
 
 
@@ -1794,7 +1795,7 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
             la, oka, fa, ea, ka = lj, okj, fj, ej, kj
             for i in range(m):
                 wa[i] = wb[i]
-    if has:
+    if has and cfg[_CST] > 0.0:  # (SolverOptions.coordination_starts)
         # second start: the tracking optimum on the same rows, then the 1-D q_v[N] search
         wt = ws[_TWT]
         for j in range(m):

@@ -130,12 +130,24 @@ class SolverOptions:
         certify where the primal barrier does (a paddle at 1e5 m/step over N = 200 ends
         ``not_converged``). Both certify the same KKT conditions. Measured in the README's
         performance section.
+    coordination_starts : bool
+        Eq. (24) only. True (the default): besides the start rule's start, run the method
+        from the tracking optimum on the same rows and from the coordination start (the
+        minimum on the other side of the ball, :mod:`bimanual.attention.method`), and keep the
+        cheapest certified point: about three times the work of one start. False: the
+        start rule's start(s) only, about half the time of a rally. The rally simulator's
+        default (:data:`bimanual.rally.simulator.RALLY_OPTIONS`): on every coordinated
+        collision of the survival study's rallies (72,240 tasks) it changed no status and
+        no optimum by more than 3.1e-9 relative; on random tasks with a ball meters away
+        (``benchmarks/compare_commits.py``'s large-``|z|`` family) the extra starts found a
+        cheaper optimum for about 1 task in 100 (docs/paper-mapping.md, deviations).
     """
 
     tolerance: float = 1e-9
     max_iterations: int = 300
     backend: str = "auto"
     barrier: str = "primal"
+    coordination_starts: bool = True
 
     def __post_init__(self) -> None:
         if not (0 < self.tolerance < 1):
@@ -151,11 +163,15 @@ class SolverOptions:
         if self.barrier not in ("primal", "primal-dual"):
             raise ValueError("SolverOptions.barrier must be 'primal' or 'primal-dual', "
                              f"got {self.barrier!r}")
+        if not isinstance(self.coordination_starts, bool):
+            raise ValueError("SolverOptions.coordination_starts must be True or False, got "
+                             f"{self.coordination_starts!r}")
 
     def settings(self) -> np.ndarray:
         """The settings vector of :func:`._codes.settings`."""
         return _codes.settings(self.tolerance, int(self.max_iterations),
-                               primal_dual=self.barrier == "primal-dual")
+                               primal_dual=self.barrier == "primal-dual",
+                               coordination_starts=self.coordination_starts)
 
 
 @dataclass
@@ -386,9 +402,9 @@ _SETTINGS: dict[tuple[float, int, str], np.ndarray] = {}
 
 
 def _settings(opts: SolverOptions) -> np.ndarray:
-    """``opts.settings()``, built once per (tolerance, max_iterations, barrier) (read, never
-    written, by the method)."""
-    key = (opts.tolerance, int(opts.max_iterations), opts.barrier)
+    """``opts.settings()``, built once per (tolerance, max_iterations, barrier,
+    coordination_starts) (read, never written, by the method)."""
+    key = (opts.tolerance, int(opts.max_iterations), opts.barrier, opts.coordination_starts)
     cfg = _SETTINGS.get(key)
     if cfg is None:
         cfg = _SETTINGS[key] = opts.settings()

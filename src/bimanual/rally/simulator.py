@@ -26,6 +26,15 @@ ball's state.
 
 :func:`simulate_rallies` runs many rallies in lockstep: at each collision index the plans of
 all live rallies are solved in one batched call.
+
+Solver options: a collision is solved with :data:`RALLY_OPTIONS` unless ``options`` are given
+— the defaults except ``coordination_starts=False``: an eq. (24) collision runs the method
+from the start rule's start(s) only, not also from the tracking optimum and the coordination
+start. Measured on every coordinated collision of the survival study's rallies (300 random
+starts × 40 collisions × 6 coordinated scenarios, 72,240 tasks, solved both ways): no status
+changed, no optimum moved by more than 3.1e-9 relative (the one task above 1e-9: the other
+candidate sat 5e-10 beyond the margin, inside the certificate's tolerance), and the rallies
+take about half the CPU. Pass ``options=SolverOptions()`` for every start.
 """
 
 from __future__ import annotations
@@ -52,7 +61,10 @@ from ..model.dynamics import coast, collide
 from ..results import AttentionResult
 
 __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "simulate_rally",
-           "simulate_rallies", "ESTIMATES", "IDLE_PADDLES", "ENDINGS"]
+           "simulate_rallies", "ESTIMATES", "IDLE_PADDLES", "ENDINGS", "RALLY_OPTIONS"]
+
+#: the solver options of a rally's collisions when none are given (module docstring)
+RALLY_OPTIONS = SolverOptions(coordination_starts=False)
 
 SIDES = ("left", "right")
 #: the readings of ``\hat q_{pL}`` in eq. (24) (``reading.estimate``, reading note 3)
@@ -336,7 +348,7 @@ class _Rallies:
                 margin=self.coordination_margin[idx], centering=self.centering[idx],
                 estimate=self.estimate[idx])
         with many_solves():  # a rally is not a lone small task (stability, estimates too)
-            res = solve_arrays(tasks, coords, options)
+            res = solve_arrays(tasks, coords, RALLY_OPTIONS if options is None else options)
         # executed trajectory of the receiving paddle (eq. 2 with the planned input)
         xs_p = np.concatenate([p1[:, None], res.paddle_position], axis=1)
         xs_v = np.concatenate([v1[:, None], res.paddle_velocity], axis=1)
@@ -472,6 +484,7 @@ def simulate_rallies(
     collisions : int, optional
         Overrides every config's ``collisions``.
     options : SolverOptions, optional
+        Default :data:`RALLY_OPTIONS` (one start per eq. (24) collision, module docstring).
     progress : callable, optional
         Called with the number of collisions just completed (for progress bars).
     """
