@@ -3,6 +3,7 @@
     python benchmarks/compare_commits.py REV [--tasks 100000] [--reps 3] [--seed 0]
                                              [--out compare.json] [--gc-ab]
                                              [--barrier primal-dual]
+                                             [--no-coordination-starts]
 
 Both versions are called only through the public batch API
 (``bimanual.attention.batch.TaskArrays``, ``CoordinationArrays``, ``solve_arrays``), so the
@@ -44,7 +45,10 @@ solver on both sides gave wall ratios from 0.68 to 1.42 per set here). With ``--
 pausing the cyclic garbage collector in ``simulate_rallies`` (this tree only). With
 ``--barrier primal-dual`` this tree solves with ``SolverOptions(barrier="primal-dual")``
 (``REV`` with its defaults): ``python benchmarks/compare_commits.py HEAD --barrier
-primal-dual`` measures that option against the default barrier.
+primal-dual`` measures that option against the default barrier. With
+``--no-coordination-starts`` this tree solves every set with
+``SolverOptions(coordination_starts=False)`` (what the rally simulator uses): the cost of
+skipping those starts on every family, not only on rally tasks.
 """
 
 from __future__ import annotations
@@ -488,6 +492,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", help="also write everything as JSON to this file")
     ap.add_argument("--barrier", choices=("primal", "primal-dual"), default="primal",
                     help="this tree's SolverOptions.barrier (REV keeps its defaults)")
+    ap.add_argument("--no-coordination-starts", action="store_true",
+                    help="this tree solves every set with "
+                         "SolverOptions(coordination_starts=False)")
     ap.add_argument("--gc-ab", action="store_true",
                     help="also time this tree's rallies with the collector paused / running")
     args = ap.parse_args(argv)
@@ -496,6 +503,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.barrier != "primal":
         CURRENT_OPTIONS["barrier"] = args.barrier
+    if args.no_coordination_starts:
+        CURRENT_OPTIONS["coordination_starts"] = False
     tmp = Path(tempfile.gettempdir()) / "bimanual-compare-commits"
     tmp.mkdir(exist_ok=True)
     t0 = time.perf_counter()

@@ -163,9 +163,10 @@ class SolverOptions:
         if self.barrier not in ("primal", "primal-dual"):
             raise ValueError("SolverOptions.barrier must be 'primal' or 'primal-dual', "
                              f"got {self.barrier!r}")
-        if not isinstance(self.coordination_starts, bool):
+        if not isinstance(self.coordination_starts, (bool, np.bool_)):
             raise ValueError("SolverOptions.coordination_starts must be True or False, got "
                              f"{self.coordination_starts!r}")
+        object.__setattr__(self, "coordination_starts", bool(self.coordination_starts))
 
     def settings(self) -> np.ndarray:
         """The settings vector of :func:`._codes.settings`."""
