@@ -79,3 +79,16 @@ def test_a_rally_solves_with_one_start_unless_told_otherwise(monkeypatch):
         assert a.status == b.status == "optimal"
         assert a.solution.objective == pytest.approx(b.solution.objective, rel=1e-7)
         assert a.error == pytest.approx(b.error, rel=1e-7, abs=1e-12)
+
+
+def test_the_other_readings_always_run_every_start():
+    """Only the clamped estimate (the default reading) was measured with one start: under the
+    signed reading a rally is the same whichever options the rally passes."""
+    import dataclasses
+
+    config = load_scenario("strong-coordination")
+    signed = dataclasses.replace(config, estimate="signed")
+    default = simulator.simulate_rally(signed, collisions=6)
+    every = simulator.simulate_rally(signed, collisions=6, options=SolverOptions())
+    assert [c.solution.objective for c in default.collisions] == [
+        c.solution.objective for c in every.collisions]

@@ -35,7 +35,8 @@ Method (per task)
 * **Coordination start (eq. 24).** The problem can have local minima on both sides of the
   ball: a second start from the tracking optimum (eq. 10 on the same rows), with ``q_v[N]``
   from a 1-D search, warm barrier; the cheaper certified point wins. Skipped with
-  ``SolverOptions(coordination_starts=False)`` (the rally simulator's default).
+  ``SolverOptions(coordination_starts=False)`` (the rally simulator's default) under the
+  clamped estimate (the default reading); the other readings always run it.
 
 Every routine is a plain Python function of arrays and scalars, compiled with numba
 (``cache=True``); ``NUMBA_DISABLE_JIT=1`` runs the same source as Python, and
@@ -59,6 +60,7 @@ import numpy as np
 from ._codes import (
     COORD_SIZE,
     DENSE,
+    ESTIMATE_CLAMPED,
     ESTIMATE_CONSTRAINED,
     ESTIMATE_EXACT,
     ESTIMATE_SIGNED,
@@ -1795,7 +1797,8 @@ def _solve_task(p, z, r, eps, u, ie, coord, has, cfg, ws, wout, hist, hcount):
             la, oka, fa, ea, ka = lj, okj, fj, ej, kj
             for i in range(m):
                 wa[i] = wb[i]
-    if has and cfg[_CST] > 0.0:  # (SolverOptions.coordination_starts)
+    # (SolverOptions.coordination_starts: off only for the clamped estimate, the one measured)
+    if has and (cfg[_CST] > 0.0 or coord[5] != ESTIMATE_CLAMPED):
         # second start: the tracking optimum on the same rows, then the 1-D q_v[N] search
         wt = ws[_TWT]
         for j in range(m):

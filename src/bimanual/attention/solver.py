@@ -135,12 +135,15 @@ class SolverOptions:
         from the tracking optimum on the same rows and from the coordination start (the
         minimum on the other side of the ball, :mod:`bimanual.attention.method`), and keep the
         cheapest certified point: about three times the work of one start. False: the
-        start rule's start(s) only, about half the time of a rally. The rally simulator's
-        default (:data:`bimanual.rally.simulator.RALLY_OPTIONS`): on every coordinated
-        collision of the survival study's rallies (72,240 tasks) it changed no status and
-        no optimum by more than 3.1e-9 relative; on random tasks with a ball meters away
-        (``benchmarks/compare_commits.py``'s large-``|z|`` family) the extra starts found a
-        cheaper optimum for about 1 task in 100 (docs/paper-mapping.md, deviations).
+        start rule's start(s) only, for tasks under the clamped estimate (the default
+        reading); the signed, constrained and exact readings always run every start (under
+        the signed one the starts changed a 12-collision rally's attention total by 1 %).
+        The rally simulator's default (:data:`bimanual.rally.simulator.RALLY_OPTIONS`): on
+        every coordinated collision of the survival study's rallies (72,240 tasks) it
+        changed no status and no optimum by more than 3.1e-9 relative, for half the CPU; on
+        random tasks with a ball metres away (``benchmarks/compare_commits.py``'s
+        large-``|z|`` family) the extra starts found a cheaper optimum for about 1 task in
+        100 (docs/paper-mapping.md, deviations).
     """
 
     tolerance: float = 1e-9

@@ -28,9 +28,10 @@ ball's state.
 all live rallies are solved in one batched call.
 
 Solver options: a collision is solved with :data:`RALLY_OPTIONS` unless ``options`` are given
-— the defaults except ``coordination_starts=False``: an eq. (24) collision runs the method
-from the start rule's start(s) only, not also from the tracking optimum and the coordination
-start. Measured on every coordinated collision of the survival study's rallies (300 random
+— the defaults except ``coordination_starts=False``: an eq. (24) collision under the clamped
+estimate (the default reading) runs the method from the start rule's start(s) only, not also
+from the tracking optimum and the coordination start (the other readings run every start).
+Measured on every coordinated collision of the survival study's rallies (300 random
 starts × 40 collisions × 6 coordinated scenarios, 72,240 tasks, solved both ways): no status
 changed, no optimum moved by more than 3.1e-9 relative (the one task above 1e-9: the other
 candidate sat 5e-10 beyond the margin, inside the certificate's tolerance), and the rallies
