@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from bimanual import Coordination, SolverOptions, TrackingTask, solve_attention
+from bimanual.attention import method
 from bimanual.bench.reference import ReferenceData
 from bimanual.rally import simulator
 from bimanual.rally.scenarios import load_scenario
@@ -34,7 +35,8 @@ def test_the_option_is_a_boolean(bad):
 def test_a_numpy_boolean_is_taken_as_a_boolean():
     opts = SolverOptions(coordination_starts=np.bool_(False))
     assert opts.coordination_starts is False
-    assert opts.settings()[-1] == 0.0 and SolverOptions().settings()[-1] == 1.0
+    assert method._CST == 10  # the settings entry the method reads
+    assert opts.settings()[10] == 0.0 and SolverOptions().settings()[10] == 1.0
 
 
 def _point(res) -> np.ndarray:

@@ -177,9 +177,11 @@ def test_barrier_option_is_validated():
 
 
 def test_barrier_default_is_the_primal_barrier(rng):
-    # the default settings carry primal_dual = 0, and barrier="primal" is the default
-    assert SolverOptions().settings()[-1] == 0.0
-    assert SolverOptions(barrier="primal-dual").settings()[-1] == 1.0
+    # the default settings carry primal_dual = 0 (entry 9, method._PD), and barrier="primal"
+    # is the default
+    assert c._PD == 9
+    assert SolverOptions().settings()[9] == 0.0
+    assert SolverOptions(barrier="primal-dual").settings()[9] == 1.0
     tasks, coords = _pairs(rng, 6, True, bounded=True)
     a = solve_many(tasks, coords)
     b = solve_many(tasks, coords, SolverOptions(barrier="primal"))
