@@ -84,13 +84,22 @@ def test_a_rally_solves_with_one_start_unless_told_otherwise(monkeypatch):
 
 
 def test_the_other_readings_always_run_every_start():
-    """Only the clamped estimate (the default reading) was measured with one start: under the
-    signed reading a rally is the same whichever options the rally passes."""
-    import dataclasses
+    """Only the clamped estimate (the default reading) was measured with one start. Under the
+    signed reading the extra starts matter (the shipped signed calibration record's
+    high-centering rally: one start moves its 12-collision attention total by -5.5 %), so a
+    rally under it is the same whichever options the rally passes."""
+    from bimanual.rally.scenarios import parse_scenario
+    from bimanual.studies import calibrate as cal
 
-    config = load_scenario("strong-coordination")
-    signed = dataclasses.replace(config, estimate="signed")
-    default = simulator.simulate_rally(signed, collisions=6)
-    every = simulator.simulate_rally(signed, collisions=6, options=SolverOptions())
+    rec = cal.reading_records()["signed"]
+    values = {k: v["value"] for k, v in rec["table_ii"]["parameters"].items()}
+    maps = cal.rally_mappings(values, rec["reading"]["keys"])
+    config = parse_scenario(maps["high-centering"], "high-centering")
+    assert config.estimate == "signed"
+    default = simulator.simulate_rally(config, collisions=12)
+    every = simulator.simulate_rally(config, collisions=12, options=SolverOptions())
     assert [c.solution.objective for c in default.collisions] == [
         c.solution.objective for c in every.collisions]
+    stored = {(r["scenario"], r["quantity"]): r["ours"] for r in rec["table_ii"]["table"]}
+    assert default.totals(12)["attention"] == pytest.approx(
+        stored[("high-centering", "attention")], rel=1e-9)

@@ -159,6 +159,37 @@ def test_error_terms_ldl_and_lu_paths_match_numpy(rng, zero, rank_deficient):
             assert fd == pytest.approx(g_ref[0][i], rel=1e-4, abs=1e-8 * scale / w[i])
 
 
+def test_reused_factors_give_the_same_bits(rng):
+    """The method skips refactoring where ``g`` already holds the LDL^T factors at this
+    very ``w`` (:func:`method._error_terms_at` after :func:`method._error_ldl`): E, dE/dw
+    and d2E/dw2 must be those of a fresh :func:`method._error_terms`, bit for bit; and
+    ``_error_ldl`` says "factored" only when the LDL^T branch ran."""
+    m = 6
+    for _ in range(20):
+        rows = rng.normal(size=(m, 9)) * np.exp(rng.uniform(-2, 2))
+        p = rows @ rows.T
+        z, r = rng.normal(size=m), float(np.exp(rng.uniform(-1, 1)))
+        w = 10.0 ** rng.uniform(-8, 4, size=m)
+        fresh, reuse = c._workspace(m, m + 1, c.DENSE), c._workspace(m, m + 1, c.DENSE)
+        e0, ok0 = c._error_terms(p, z, w, r, m - 1, fresh[c._G], fresh[c._XK], fresh[c._E],
+                                 fresh[c._KM], fresh[c._GE], fresh[c._HE])
+        e1, factored = c._error_ldl(p, z, w, r, m - 1, reuse[c._G], reuse[c._X1])
+        assert factored and e1 == e0
+        e2, ok2 = c._error_terms_at(p, z, w, r, m - 1, reuse[c._G], reuse[c._XK],
+                                    reuse[c._E], reuse[c._KM], reuse[c._GE], reuse[c._HE],
+                                    True)
+        assert ok0 and ok2 and e2 == e0
+        for k in (c._E, c._GE, c._HE, c._KM):
+            assert np.array_equal(reuse[k], fresh[k])
+        # stale factors (those of another w) give other numbers: the flag is what matters
+        c._error_ldl(p, z, 2.0 * w, r, m - 1, reuse[c._G], reuse[c._X1])
+        e3, _ = c._error_terms_at(p, z, w, r, m - 1, reuse[c._G], reuse[c._XK], reuse[c._E],
+                                  reuse[c._KM], reuse[c._GE], reuse[c._HE], True)
+        assert e3 != e0
+        w[0] = 0.0  # the pivoted LU branch: nothing to reuse
+        assert c._error_ldl(p, z, w, r, m - 1, reuse[c._G], reuse[c._X1])[1] is False
+
+
 def test_ldl_factor_refuses_overflowing_weights():
     """w so small that r / w_i overflows (or not finite) goes to the LU branch."""
 

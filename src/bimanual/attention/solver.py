@@ -134,16 +134,19 @@ class SolverOptions:
         Eq. (24) only. True (the default): besides the start rule's start, run the method
         from the tracking optimum on the same rows and from the coordination start (the
         minimum on the other side of the ball, :mod:`bimanual.attention.method`), and keep the
-        cheapest certified point: about three times the work of one start. False: the
-        start rule's start(s) only, for tasks under the clamped estimate (the default
-        reading); the signed, constrained and exact readings always run every start (under
-        the signed one the starts changed a 12-collision rally's attention total by 1 %).
-        The rally simulator's default (:data:`bimanual.rally.simulator.RALLY_OPTIONS`): on
-        every coordinated collision of the survival study's rallies (72,240 tasks) it
-        changed no status and no optimum by more than 3.1e-9 relative, for half the CPU; on
-        random tasks with a ball metres away (``benchmarks/compare_commits.py``'s
-        large-``|z|`` family) the extra starts found a cheaper optimum for about 1 task in
-        100 (docs/paper-mapping.md, deviations).
+        cheapest certified point: about twice the work of one start. False: the start
+        rule's start(s) only, for tasks under the clamped estimate (the default reading); the
+        signed, constrained and exact readings always run every start (under the signed one
+        the starts moved the 12-collision attention totals of a calibration record by +1 %
+        to -5.5 %). The rally simulator's default
+        (:data:`bimanual.rally.simulator.RALLY_OPTIONS`; change it with
+        ``dataclasses.replace(RALLY_OPTIONS, ...)``): on every coordinated collision of the
+        survival study's rallies (72,240 tasks) it changed no status and no optimum by more
+        than 3.1e-9 relative, for half the CPU of those solves. Off the rallies the extra
+        starts matter: on ``benchmarks/compare_commits.py``'s tasks they found a cheaper
+        optimum for 58 of 7,500 eq. (24) tasks with the ball metres away, 5 of 4,000
+        near-trivial and 1 of 4,000 random ones, and certified 3 tasks at an attention
+        bound that one start leaves ``not_converged`` (docs/paper-mapping.md, deviations).
     """
 
     tolerance: float = 1e-9
@@ -402,7 +405,7 @@ def _run_columns(backend: str, n: int, k: int, tasks: np.ndarray, opposing: np.n
                  int(riccati_above), long=long)
 
 
-_SETTINGS: dict[tuple[float, int, str], np.ndarray] = {}
+_SETTINGS: dict[tuple[float, int, str, bool], np.ndarray] = {}
 
 
 def _settings(opts: SolverOptions) -> np.ndarray:

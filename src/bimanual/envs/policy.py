@@ -2,7 +2,8 @@ r"""The paper's two-layer controller (§III–IV) as a policy for :class:`~biman
 
 At ``t = 1`` of every flight the receiving paddle solves the upper problem (eq. 24 with
 coordination, eq. 10 without) with :func:`bimanual.solve_attention`, exactly as
-:func:`bimanual.rally.simulator.simulate_rally` does: the opposing paddle's position at ``t = N`` is
+:func:`bimanual.rally.simulator.simulate_rally` does (with its solver options,
+:data:`~bimanual.rally.simulator.RALLY_OPTIONS`, unless others are given): the opposing paddle's position at ``t = N`` is
 its zero-input coast (eq. 17). In attention mode the action is the solution's
 ``[q_p[2..N], q_v[N]]``; in control mode the policy returns the planned input ``u[t]`` of
 eq. (9) for the receiving paddle at ``t = 1..N-1``, zero for the idle paddle and zero at
@@ -19,6 +20,7 @@ import numpy as np
 from ..attention import Coordination, SolverOptions, TrackingTask, solve_attention
 from ..attention.solver import many_solves
 from ..model.dynamics import paddle_matrices
+from ..rally.simulator import RALLY_OPTIONS
 from ..results import AttentionResult
 from .pong import OBSERVATION_NAMES, PongEnv
 
@@ -37,7 +39,8 @@ class TwoLayerPolicy:
         The environment (its ``unwrapped`` must be a :class:`PongEnv`); its scenario and
         action mode are read, never its hidden state: the plan uses the observation only.
     options : SolverOptions, optional
-        Passed to :func:`bimanual.solve_attention`.
+        Passed to :func:`bimanual.solve_attention`; default
+        :data:`bimanual.rally.simulator.RALLY_OPTIONS`, the rally simulator's.
 
     Attributes
     ----------
@@ -86,7 +89,8 @@ class TwoLayerPolicy:
             coord = Coordination(op.damping, op.control_penalty, float(coast[1]),
                                  cfg.coordination_margin, cfg.centering)
         with many_solves():  # one plan per flight: not a lone small task
-            res = solve_attention(task, coord, self.options)
+            res = solve_attention(task, coord,
+                                  RALLY_OPTIONS if self.options is None else self.options)
         self.plans.append(res)
         return res
 
