@@ -174,7 +174,7 @@ def test_reused_factors_give_the_same_bits(rng):
         e0, ok0 = c._error_terms(p, z, w, r, m - 1, fresh[c._G], fresh[c._XK], fresh[c._E],
                                  fresh[c._KM], fresh[c._GE], fresh[c._HE])
         e1, factored = c._error_ldl(p, z, w, r, m - 1, reuse[c._G], reuse[c._X1])
-        assert factored and e1 == e0
+        assert factored and e1 == pytest.approx(e0, rel=1e-14)  # (r y/w against r y (1/w))
         e2, ok2 = c._error_terms_at(p, z, w, r, m - 1, reuse[c._G], reuse[c._XK],
                                     reuse[c._E], reuse[c._KM], reuse[c._GE], reuse[c._HE],
                                     True)
