@@ -557,16 +557,24 @@ def test_a_long_compiled_call_yields_to_ctrl_c():
     call returned (18 s for 40 tasks of N = 2000). Such calls run in a worker thread while
     the main thread waits, so the interrupt is raised at once."""
     import _thread
+    import signal
     import threading
     import time
 
     from bimanual.attention import solver
     from bimanual.attention.solver import _interruptible
 
+    # Python's own SIGINT handler, which interrupt_main needs (a job started in the
+    # background of a non-interactive shell inherits SIGINT ignored, and then
+    # interrupt_main does nothing)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
     t0 = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        threading.Timer(0.2, _thread.interrupt_main).start()
-        _interruptible(time.sleep, 1.5)  # releases the GIL, as the compiled method does
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            threading.Timer(0.2, _thread.interrupt_main).start()
+            _interruptible(time.sleep, 1.5)  # releases the GIL, as the compiled method does
+    finally:
+        signal.signal(signal.SIGINT, old)
     assert time.perf_counter() - t0 < 1.2
     # the abandoned worker is waited for before the next call (no two parallel regions)
     assert len(solver._ABANDONED) == 1 and not solver._ABANDONED[0].is_set()
@@ -597,9 +605,12 @@ def test_ctrl_c_stops_a_long_batch_promptly(tmp_path):
     src.write_text("".join(_task_text(horizon=3000, ball__position=0.3 + 0.01 * i)
                            + "\n" for i in range(40)))
     env = {**os.environ, "NUMBA_NUM_THREADS": "1"}  # ~10 s of solving, whatever the cores
+    # (SIGINT back to its default in the child: one started from a background job of a
+    # non-interactive shell inherits it ignored)
     p = subprocess.Popen([sys.executable, "-m", "bimanual.cli", "track", str(src), "--out",
                           str(tmp_path / "r.jsonl")], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, env=env)
+                         stderr=subprocess.PIPE, env=env,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(4.0)  # start-up and into the solve
     assert p.poll() is None, p.communicate()
     t0 = time.perf_counter()
