@@ -30,3 +30,23 @@ def test_batch_paths_leave_gc_enabled():
     solve_many([TrackingTask()])
     simulate_rallies([RallyConfig(collisions=2)])
     assert gc.isenabled()
+
+
+def test_rallies_run_with_the_collector_paused(monkeypatch):
+    """``simulate_rallies`` carries the pause (its decorator once slid onto a helper placed
+    between them); the collector is back on afterwards."""
+    from bimanual.rally import simulator
+
+    seen = []
+    solve = simulator.solve_arrays
+
+    def spy(*args, **kwargs):
+        seen.append(gc.isenabled())
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(simulator, "solve_arrays", spy)
+    assert gc.isenabled()
+    simulator.simulate_rallies([simulator.RallyConfig(collisions=2)])
+    assert seen and not any(seen)
+    assert gc.isenabled()
+    assert hasattr(simulator.simulate_rallies, "__wrapped__")

@@ -405,16 +405,15 @@ def _run_columns(backend: str, n: int, k: int, tasks: np.ndarray, opposing: np.n
                  int(riccati_above), long=long)
 
 
-_SETTINGS: dict[tuple[float, int, str, bool], np.ndarray] = {}
+_SETTINGS: dict[SolverOptions, np.ndarray] = {}
 
 
 def _settings(opts: SolverOptions) -> np.ndarray:
-    """``opts.settings()``, built once per (tolerance, max_iterations, barrier,
-    coordination_starts) (read, never written, by the method)."""
-    key = (opts.tolerance, int(opts.max_iterations), opts.barrier, opts.coordination_starts)
-    cfg = _SETTINGS.get(key)
+    """``opts.settings()``, built once per options (a frozen dataclass, so its own key: a
+    new field needs no change here; read, never written, by the method)."""
+    cfg = _SETTINGS.get(opts)
     if cfg is None:
-        cfg = _SETTINGS[key] = opts.settings()
+        cfg = _SETTINGS[opts] = opts.settings()
     return cfg
 
 

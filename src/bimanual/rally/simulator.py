@@ -43,6 +43,7 @@ to change another option only (any ``SolverOptions(...)`` runs every start).
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -459,15 +460,13 @@ class _Rallies:
         return out
 
 
-@cyclic_gc_paused()  # tens of thousands of acyclic records (see bimanual._gc)
 def _check_collisions(name: str, value: object) -> None:
     """``value`` is an integer >= 1 (not a bool, not a float), else ValueError naming it."""
-    import numbers
-
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
 
 
+@cyclic_gc_paused()  # tens of thousands of acyclic records (see bimanual._gc)
 def simulate_rallies(
     configs: Sequence[RallyConfig],
     collisions: int | None = None,
