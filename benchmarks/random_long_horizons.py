@@ -34,6 +34,24 @@ def tasks(n: int, seed: int) -> list[TrackingTask]:
     return out
 
 
+def small_tasks(n: int, seed: int) -> list[TrackingTask]:
+    """Long-horizon tasks at everyday scales: ``N`` uniform in 62..1199, damping
+    ``U(0.2, 3) * 10/N``, paddle ``N(0, 0.3)`` m and ``N(0, 0.1) * 10/N`` m/step, ball
+    ``N(0, 0.5)`` m and ``N(0, 0.05) * 10/N`` m/step (the refined flights of the bench's
+    large-horizon families, drawn at random)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        h = int(rng.integers(62, 1200))
+        out.append(TrackingTask(
+            horizon=h, damping=float(rng.uniform(0.2, 3.0)) * 10 / h, control_penalty=1.0,
+            margin=0.03, paddle_position=float(rng.normal(0, 0.3)),
+            paddle_velocity=float(rng.normal(0, 0.1)) * 10 / h,
+            ball_position=float(rng.normal(0, 0.5)),
+            ball_velocity=float(rng.normal(0, 0.05)) * 10 / h))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tasks", type=int, default=150)

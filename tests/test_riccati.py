@@ -371,3 +371,21 @@ def test_large_extreme_full_horizon_is_optimal(task):
     assert res.kkt_residual <= 1e-6
     assert abs(res.error) <= task.margin * (1 + 1e-9)
     assert abs(res.error) >= task.margin * (1 - 1e-6)  # the constraint is active
+
+
+def test_stalled_coarse_stage_is_handed_to_newton():
+    """The bench's ``wrong-way`` flight refined to N = 200 (damping 2, the paddle moving away):
+    the coarse barrier stage stalled at a fixed μ (full Newton steps, decrement steady near
+    3μ, above the old stall threshold 1e-3 f) and ran into the 300-iteration cap (306
+    iterations). With the stall exit at ``BARRIER_STALL · f`` the point goes to KKT-Newton:
+    far fewer iterations than the cap, and the optimum of the dense kind of the method."""
+    from bimanual.attention.solver import SolverOptions
+    from bimanual.bench.suite import horizon_families
+
+    task = horizon_families()["wrong-way"][0](200)
+    res = solve_tracking(task)
+    assert res.status is Status.OPTIMAL
+    assert res.iterations < SolverOptions().max_iterations // 2, res.iterations
+    dense = solve_arrays(TaskArrays.from_tasks([task]), large_threshold=10**9)
+    assert int(dense.status[0]) == OPTIMAL
+    assert np.isclose(res.objective, dense.objective[0], rtol=1e-8, atol=0.0)

@@ -860,9 +860,19 @@ def _ric_newton_step(p, z, r, u, w, mu, dlo, dhi, c1, c2, gf, hf, ge, g, e, kmat
 
 
 #: barrier steps without the Newton decrement halving after which the coarse barrier stage
-#: of the :data:`RICCATI` kernel hands a decrement below ``1e-3 f`` to KKT-Newton
-#: (see :func:`_barrier`)
-BARRIER_FLAT = 8
+#: of the :data:`RICCATI` kernel hands a decrement below :data:`BARRIER_STALL` ``· f`` to
+#: KKT-Newton (see :func:`_barrier`)
+BARRIER_FLAT = 6
+
+#: the largest Newton decrement, relative to the objective ``f``, of a stalled coarse stage
+#: that :func:`_barrier` hands to KKT-Newton (with :data:`BARRIER_FLAT`). The stall seen on
+#: long horizons: at a fixed μ the decrement stays near ``3μ``, each full Newton step moves
+#: the weights by under 1 % along the same direction as the step before (cosine 1.0000), and
+#: the stage crawls into the iteration cap (the bench's ``wrong-way`` flight at N = 200-500:
+#: 306 iterations, ``f`` about 5x the decrement). It was ``1e-3``, which let that stall run
+#: on; 0.5 and ``BARRIER_FLAT`` 6 (from 8) moved no optimum and no status of 535 long-horizon
+#: tasks (``benchmarks/long_horizon_commits.py``) and took a fifth fewer iterations
+BARRIER_STALL = 0.5
 
 
 #: the primal-dual barrier (``SolverOptions(barrier="primal-dual")``) keeps each dual
@@ -1048,10 +1058,11 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
         centred = dec <= cfg[_CENT] * mu
         if centred and nb * mu <= tol * max(f, 1e-300):
             break
-        if may_exit and flat >= BARRIER_FLAT and dec <= 1e-3 * abs(f):
+        if may_exit and flat >= BARRIER_FLAT and dec <= BARRIER_STALL * abs(f):
             # the coarse stage of the O(N) kernel, stalled: the decrement has not halved for
             # BARRIER_FLAT steps (inexact CG steps; a long horizon at a tiny optimum stalled
-            # at ~10x μ and ran to the iteration cap). Hand the point to KKT-Newton now; if
+            # at ~10x μ, or full steps crawling at ~3μ, see BARRIER_STALL, and ran to the
+            # iteration cap). Hand the point to KKT-Newton now; if
             # that does not certify, the full-tolerance stage (no such exit) goes on from
             # here as before. (Counting the stall as centred instead lost the certificate
             # on 4 of 150 random large-|z| tasks; for the dense kernel, whose steps are
