@@ -74,3 +74,30 @@ def test_load_package_of_a_commit(cc, tmp_path):
     batch = cc._sub(pkg, "attention.batch")
     assert batch.solve_arrays is not bimanual.attention.batch.solve_arrays
     assert Path(batch.__file__).is_relative_to(tmp_path)
+
+
+def test_long_horizon_commits_self_comparison(monkeypatch, tmp_path, capsys):
+    """``benchmarks/long_horizon_commits.py`` with this tree on both sides (the other
+    commit's package would have to be compiled): every task agrees, each set's counts are
+    consistent, and the families' exponents are reported."""
+    import json
+
+    spec = importlib.util.spec_from_file_location(
+        "long_horizon_commits", ROOT / "benchmarks" / "long_horizon_commits.py")
+    lhc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(lhc)
+    monkeypatch.setattr(lhc.cc, "load_package", lambda rev, tmp: bimanual)
+    monkeypatch.setattr(lhc, "FAMILY_N", lhc.EXPONENT_N)
+    out = tmp_path / "lhc.json"
+    assert lhc.main(["HEAD", "--large", "3", "--small", "2", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    sizes = {k: v["summary"]["n"] for k, v in data["sets"].items()}
+    assert sizes == {"large-z": 3, "small-z": 2, "families": 5 * len(lhc.EXPONENT_N)}
+    for s in data["sets"].values():
+        sm = s["summary"]
+        assert sm["status_changes"] == sm["worse"] == sm["better"] == 0
+        assert sm["old_iterations"] == sm["current_iterations"] > 0
+        assert all(r["old"]["objective"] == r["current"]["objective"] for r in s["tasks"])
+    assert set(data["exponents"]) >= {"wrong-way", "refined-toward"}
+    assert lhc.main(["HEAD", "--large", "-1"]) == 2
+    assert "must be >= 0" in capsys.readouterr().err
