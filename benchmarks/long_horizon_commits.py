@@ -16,8 +16,9 @@ alternating which goes first. Task sets:
 
 Per set: status changes, tasks worse / better by more than 1e-9 (relative objective), the
 largest relative difference, iterations in total and at most, tasks with at least
-``max_iterations`` (300) iterations in total (a barrier stage may have run into its cap;
-below that none did), and the wall time in total. Per family the time and iterations at
+``max_iterations`` (300) iterations in total over every stage and start (a barrier
+stage may have run into its cap; below that none did), the tasks with more / fewer
+iterations than before, and the wall time in total. Per family the time and iterations at
 every ``N`` and the growth exponent (slope of ``log t`` over ``log N`` on 100, 300, 1000,
 3000). Times of one run on a shared host: read the ratios, not the absolute values.
 """
@@ -51,7 +52,7 @@ def task_sets(n_large: int, n_small: int) -> dict[str, list[tuple[str, object]]]
     large = ([(f"seed7-{i}", t) for i, t in enumerate(rl.tasks(half, 7))]
              + [(f"seed8-{i}", t) for i, t in enumerate(rl.tasks(n_large // 2, 8))])
     small = [(f"seed11-{i}", t) for i, t in enumerate(rl.small_tasks(n_small, 11))]
-    fams = [(f"{name}/N{n}", make(n)) for name, (make, _d) in horizon_families().items()
+    fams = [((name, n), make(n)) for name, (make, _d) in horizon_families().items()
             for n in FAMILY_N]
     return {"large-z": large, "small-z": small, "families": fams}
 
@@ -65,6 +66,16 @@ def _solve(pkg, task) -> dict:
     r = b.solve_arrays(ta)
     return {"status": int(r.status[0]), "objective": float(r.objective[0]),
             "iterations": int(r.iterations[0]), "seconds": time.perf_counter() - t0}
+
+
+def _finite(x):
+    """``x`` with every non-finite float as None (an infeasible task's objective), so the
+    JSON is standard."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite(v) for v in x]
+    return None if isinstance(x, float) and not np.isfinite(x) else x
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,14 +98,20 @@ def main(argv: list[str] | None = None) -> int:
     out: dict = {"rev": args.rev, "old_package": old.__name__, "sets": {}}
     print(f"{args.rev} ({old.__name__}) vs this tree\n")
     print(f"{'set':10s} {'n':>4s} {'status':>6s} {'worse':>5s} {'better':>6s} "
-          f"{'max |rel|':>9s} {'iterations':>15s} {'max it':>11s} {'>= cap':>8s} "
+          f"{'max |rel|':>9s} {'iterations':>14s} {'max it':>10s} {'>= 300 it':>9s} "
           f"{'seconds':>13s}")
     for sname, items in sets.items():
         rows = []
         for j, (key, task) in enumerate(items):
-            order = (old, current) if j % 2 == 0 else (current, old)
-            res = {id(p): _solve(p, task) for p in order}
-            rows.append({"task": key, "old": res[id(old)], "current": res[id(current)]})
+            if j % 2 == 0:  # alternating which version goes first
+                r_old = _solve(old, task)
+                r_cur = _solve(current, task)
+            else:
+                r_cur = _solve(current, task)
+                r_old = _solve(old, task)
+            name, n = key if isinstance(key, tuple) else (key, int(task.horizon))
+            rows.append({"task": f"{name}/N{n}", "name": name, "horizon": n, "old": r_old,
+                         "current": r_cur})
         a = [r["old"] for r in rows]
         b = [r["current"] for r in rows]
         both = [(x, y) for x, y in zip(a, b, strict=True) if x["status"] == 0 and y["status"] == 0]
@@ -110,13 +127,19 @@ def main(argv: list[str] | None = None) -> int:
             s[f"{side}_iterations_max"] = max((x["iterations"] for x in v), default=0)
             s[f"{side}_at_least_cap"] = sum(x["iterations"] >= CAP for x in v)
             s[f"{side}_seconds"] = sum(x["seconds"] for x in v)
+        di = [y["iterations"] - x["iterations"] for x, y in zip(a, b, strict=True)]
+        s["tasks_more_iterations"] = sum(d > 0 for d in di)
+        s["tasks_fewer_iterations"] = sum(d < 0 for d in di)
+        s["largest_increase"] = max(di, default=0)
         out["sets"][sname] = {"summary": s, "tasks": rows}
         print(f"{sname:10s} {s['n']:4d} {s['status_changes']:6d} {s['worse']:5d} "
               f"{s['better']:6d} {s['max_abs_rel_diff']:9.1e} "
-              f"{s['old_iterations']:7d}>{s['current_iterations']:<7d} "
-              f"{s['old_iterations_max']:5d}>{s['current_iterations_max']:<5d} "
-              f"{s['old_at_least_cap']:3d}>{s['current_at_least_cap']:<4d} "
-              f"{s['old_seconds']:6.2f}>{s['current_seconds']:<6.2f}")
+              f"{s['old_iterations']:6d}->{s['current_iterations']:<6d} "
+              f"{s['old_iterations_max']:4d}->{s['current_iterations_max']:<4d} "
+              f"{s['old_at_least_cap']:3d}->{s['current_at_least_cap']:<3d} "
+              f"{s['old_seconds']:6.2f}->{s['current_seconds']:<6.2f}")
+        print(f"{'':10s} iterations per task: {s['tasks_fewer_iterations']} fewer, "
+              f"{s['tasks_more_iterations']} more (at most +{s['largest_increase']})")
         for r in rows:
             x, y = r["old"], r["current"]
             d = (y["objective"] - x["objective"]) / max(abs(x["objective"]), 1e-12)
@@ -128,8 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in horizon_families():
         cells, exps = [], {}
         for side in ("old", "current"):
-            by_n = {int(r["task"].split("/N")[1]): r[side] for r in fam_rows
-                    if r["task"].split("/N")[0] == name}
+            by_n = {r["horizon"]: r[side] for r in fam_rows if r["name"] == name}
             exps[side] = float(np.polyfit(np.log(EXPONENT_N),
                                           np.log([by_n[n]["seconds"] for n in EXPONENT_N]),
                                           1)[0])
@@ -140,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name}: {row}; exponent {exps['old']:.2f} -> {exps['current']:.2f}")
         out.setdefault("exponents", {})[name] = exps
     if args.out:
-        Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+        Path(args.out).write_text(json.dumps(_finite(out), indent=1) + "\n")
     return 0
 
 

@@ -870,8 +870,8 @@ BARRIER_FLAT = 6
 #: the weights by under 1 % along the same direction as the step before (cosine 1.0000), and
 #: the stage crawls into the iteration cap (the bench's ``wrong-way`` flight at N = 200-500:
 #: 306 iterations, ``f`` about 5x the decrement). It was ``1e-3``, which let that stall run
-#: on; 0.5 and ``BARRIER_FLAT`` 6 (from 8) moved no optimum and no status of 535 long-horizon
-#: tasks (``benchmarks/long_horizon_commits.py``) and took a fifth fewer iterations
+#: on; 0.5 and ``BARRIER_FLAT`` 6 (was 8) moved no optimum and no status of 535 long-horizon
+#: tasks (``benchmarks/long_horizon_commits.py``), a third fewer iterations on most sets
 BARRIER_STALL = 0.5
 
 
@@ -1065,8 +1065,8 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
             # iteration cap). Hand the point to KKT-Newton now; if
             # that does not certify, the full-tolerance stage (no such exit) goes on from
             # here as before. (Counting the stall as centred instead lost the certificate
-            # on 4 of 150 random large-|z| tasks; for the dense kernel, whose steps are
-            # exact, a slow decrement is a long way still to go.)
+            # on 4 of 150 random large-|z| tasks. The dense kernel has no such exit, so its
+            # N <= 60 optima stay bit for bit; it can crawl the same way at N = 300.)
             break
         if stalls >= 3:
             break
