@@ -20,18 +20,27 @@ from bimanual.attention import SolverOptions, TrackingTask
 from bimanual.attention.batch import TaskArrays, solve_arrays
 
 
-def tasks(n: int, seed: int) -> list[TrackingTask]:
+def _draw(n: int, seed: int, h_max: int, paddle: tuple[float, float],
+          ball: tuple[float, float]) -> list[TrackingTask]:
+    """``n`` tasks: ``N`` uniform in 62..``h_max - 1``, damping ``U(0.2, 3) * 10/N``, paddle
+    position and velocity ``N(0, paddle[0])`` m and ``N(0, paddle[1]) * 10/N`` m/step, ball
+    likewise with ``ball``."""
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(n):
-        h = int(rng.integers(62, 400))
+        h = int(rng.integers(62, h_max))
         out.append(TrackingTask(
             horizon=h, damping=float(rng.uniform(0.2, 3.0)) * 10 / h, control_penalty=1.0,
-            margin=0.03, paddle_position=float(rng.normal(0, 2)),
-            paddle_velocity=float(rng.normal(0, 0.5)) * 10 / h,
-            ball_position=float(rng.normal(0, 5)),
-            ball_velocity=float(rng.normal(0, 0.5)) * 10 / h))
+            margin=0.03, paddle_position=float(rng.normal(0, paddle[0])),
+            paddle_velocity=float(rng.normal(0, paddle[1])) * 10 / h,
+            ball_position=float(rng.normal(0, ball[0])),
+            ball_velocity=float(rng.normal(0, ball[1])) * 10 / h))
     return out
+
+
+def tasks(n: int, seed: int) -> list[TrackingTask]:
+    """The large-|z| tasks of the module docstring (``N`` 62..399)."""
+    return _draw(n, seed, 400, (2.0, 0.5), (5.0, 0.5))
 
 
 def small_tasks(n: int, seed: int) -> list[TrackingTask]:
@@ -39,17 +48,7 @@ def small_tasks(n: int, seed: int) -> list[TrackingTask]:
     ``U(0.2, 3) * 10/N``, paddle ``N(0, 0.3)`` m and ``N(0, 0.1) * 10/N`` m/step, ball
     ``N(0, 0.5)`` m and ``N(0, 0.05) * 10/N`` m/step (the refined flights of the bench's
     large-horizon families, drawn at random)."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        h = int(rng.integers(62, 1200))
-        out.append(TrackingTask(
-            horizon=h, damping=float(rng.uniform(0.2, 3.0)) * 10 / h, control_penalty=1.0,
-            margin=0.03, paddle_position=float(rng.normal(0, 0.3)),
-            paddle_velocity=float(rng.normal(0, 0.1)) * 10 / h,
-            ball_position=float(rng.normal(0, 0.5)),
-            ball_velocity=float(rng.normal(0, 0.05)) * 10 / h))
-    return out
+    return _draw(n, seed, 1200, (0.3, 0.1), (0.5, 0.05))
 
 
 def main() -> None:
