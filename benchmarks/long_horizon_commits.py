@@ -40,7 +40,7 @@ import compare_commits as cc  # noqa: E402
 import random_long_horizons as rl  # noqa: E402
 
 import bimanual as current  # noqa: E402
-from bimanual.bench.suite import horizon_families  # noqa: E402
+from bimanual.bench.suite import _slope, horizon_families  # noqa: E402
 
 FAMILY_N = (100, 200, 300, 500, 1000, 2000, 3000)
 EXPONENT_N = (100, 300, 1000, 3000)
@@ -57,13 +57,16 @@ def task_sets(n_large: int, n_small: int) -> dict[str, list[tuple[str, object]]]
     return {"large-z": large, "small-z": small, "families": fams}
 
 
-def _solve(pkg, task) -> dict:
-    b = cc._sub(pkg, "attention.batch")
-    ta = b.TaskArrays(horizon=task.horizon, attention_dims=task.attention_dims,
-                      **{k: np.array([np.inf if getattr(task, k) is None else getattr(task, k)],
-                                     dtype=float) for k in cc.TASK_FIELDS})
+def _one(key: str, task) -> cc.TaskSet:
+    """``task`` as a set of one (``compare_commits``' columns and arrays)."""
+    return cc.TaskSet(key, task.horizon, task.attention_dims, cc._columns([task], None)[0],
+                      None)
+
+
+def _solve(pkg, ts: cc.TaskSet) -> dict:
+    ta, _ = ts.arrays(pkg)
     t0 = time.perf_counter()
-    r = b.solve_arrays(ta)
+    r = cc._sub(pkg, "attention.batch").solve_arrays(ta)
     return {"status": int(r.status[0]), "objective": float(r.objective[0]),
             "iterations": int(r.iterations[0]), "seconds": time.perf_counter() - t0}
 
@@ -92,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     tmp.mkdir(exist_ok=True)
     old = cc.load_package(args.rev, tmp)
     sets = task_sets(args.large, args.small)
-    warm = sets["families"][0][1]
+    warm = _one("warm-up", sets["families"][0][1])
     for pkg in (old, current):  # compiles both (minutes the first time)
         _solve(pkg, warm)
     out: dict = {"rev": args.rev, "old_package": old.__name__, "sets": {}}
@@ -101,22 +104,24 @@ def main(argv: list[str] | None = None) -> int:
           f"{'max |rel|':>9s} {'iterations':>14s} {'max it':>10s} {'>= 300 it':>9s} "
           f"{'seconds':>13s}")
     for sname, items in sets.items():
-        rows = []
+        rows, rels = [], []  # rels[j]: row j's relative objective difference
         for j, (key, task) in enumerate(items):
-            if j % 2 == 0:  # alternating which version goes first
-                r_old = _solve(old, task)
-                r_cur = _solve(current, task)
-            else:
-                r_cur = _solve(current, task)
-                r_old = _solve(old, task)
             name, n = key if isinstance(key, tuple) else (key, int(task.horizon))
-            rows.append({"task": f"{name}/N{n}", "name": name, "horizon": n, "old": r_old,
+            ts = _one(f"{name}/N{n}", task)
+            if j % 2 == 0:  # alternating which version goes first
+                r_old = _solve(old, ts)
+                r_cur = _solve(current, ts)
+            else:
+                r_cur = _solve(current, ts)
+                r_old = _solve(old, ts)
+            rels.append((r_cur["objective"] - r_old["objective"])
+                        / max(abs(r_old["objective"]), 1e-12))
+            rows.append({"task": ts.name, "name": name, "horizon": n, "old": r_old,
                          "current": r_cur})
         a = [r["old"] for r in rows]
         b = [r["current"] for r in rows]
-        both = [(x, y) for x, y in zip(a, b, strict=True) if x["status"] == 0 and y["status"] == 0]
-        rel = np.array([(y["objective"] - x["objective"]) / max(abs(x["objective"]), 1e-12)
-                        for x, y in both])
+        rel = np.array([d for r, d in zip(rows, rels, strict=True)
+                        if r["old"]["status"] == 0 and r["current"]["status"] == 0])
         s = {"n": len(rows), "status_changes": sum(x["status"] != y["status"]
                                                   for x, y in zip(a, b, strict=True)),
              "worse": int((rel > cc.WORSE_TOL).sum()),
@@ -140,9 +145,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{s['old_seconds']:6.2f}->{s['current_seconds']:<6.2f}")
         print(f"{'':10s} iterations per task: {s['tasks_fewer_iterations']} fewer, "
               f"{s['tasks_more_iterations']} more (at most +{s['largest_increase']})")
-        for r in rows:
+        for r, d in zip(rows, rels, strict=True):
             x, y = r["old"], r["current"]
-            d = (y["objective"] - x["objective"]) / max(abs(x["objective"]), 1e-12)
             if x["status"] != y["status"] or abs(d) > cc.WORSE_TOL:
                 print(f"    {r['task']}: {cc.LABELS.get(x['status'])} J={x['objective']:.10g} "
                       f"-> {cc.LABELS.get(y['status'])} J={y['objective']:.10g}")
@@ -152,9 +156,7 @@ def main(argv: list[str] | None = None) -> int:
         cells, exps = [], {}
         for side in ("old", "current"):
             by_n = {r["horizon"]: r[side] for r in fam_rows if r["name"] == name}
-            exps[side] = float(np.polyfit(np.log(EXPONENT_N),
-                                          np.log([by_n[n]["seconds"] for n in EXPONENT_N]),
-                                          1)[0])
+            exps[side] = _slope(list(EXPONENT_N), [by_n[n]["seconds"] for n in EXPONENT_N])
             cells.append(by_n)
         row = " ".join(f"N{n} {cells[0][n]['seconds']:.3f}/{cells[0][n]['iterations']}->"
                        f"{cells[1][n]['seconds']:.3f}/{cells[1][n]['iterations']}"
