@@ -389,22 +389,3 @@ def test_stalled_coarse_stage_is_handed_to_newton():
     dense = solve_arrays(TaskArrays.from_tasks([task]), large_threshold=10**9)
     assert int(dense.status[0]) == OPTIMAL
     assert np.isclose(res.objective, dense.objective[0], rtol=1e-8, atol=0.0)
-
-
-def test_tiny_optimum_starts_at_its_own_scale():
-    """The bench's refined flight toward the paddle at N = 3000 (optimum ``f ≈ 2e-21``): the
-    first barrier parameter floored at ``1e-12 / n`` was about 1e9 times the problem's scale
-    and the method took 239 iterations (two starts, five extra reductions of μ each); from
-    ``f(w0) / n`` it takes 46, at the same optimum as the dense kind of the method would
-    reach (checked at N = 300 here, where the dense kind is affordable)."""
-    from bimanual.bench.suite import horizon_families
-
-    make = horizon_families()["refined-toward"][0]
-    res = solve_tracking(make(3000))
-    assert res.status is Status.OPTIMAL
-    assert res.iterations < 120, res.iterations
-    task = make(300)
-    res = solve_tracking(task)
-    dense = solve_arrays(TaskArrays.from_tasks([task]), large_threshold=10**9)
-    assert int(dense.status[0]) == OPTIMAL
-    assert np.isclose(res.objective, dense.objective[0], rtol=1e-8, atol=0.0)

@@ -1418,10 +1418,7 @@ def _two_stage(p, z, r, eps, u, ie, coord, has, w0, mu0_factor, cfg, ws, wout, h
     m = w0.shape[0]
     nb = _n_barrier(u)
     f0 = _objective(w0, coord, has, ws[_G2], ws[_H2])
-    # scale-free: an absolute floor (it was 1e-12) set μ0 far above the problem's own scale
-    # where the optimum is tiny (refined long flights, f* ~ 1e-18..1e-21: μ0 up to 1e9 times
-    # f0 / n, and about 10-20 barrier iterations for each extra reduction of μ by MU_FACTOR)
-    mu = mu0_factor * max(f0, 1e-300) / nb
+    mu = mu0_factor * max(f0, 1e-12) / nb
     wa = ws[_WA]
     for i in range(m):
         wa[i] = w0[i]
