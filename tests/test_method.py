@@ -3,6 +3,8 @@ against the NumPy kernel, its executed plan against the lifted model.
 
 The optima themselves are checked against IPOPT and SLSQP in ``test_crosscheck.py``."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import random_task
@@ -242,3 +244,25 @@ def test_primal_dual_barrier(rng, coordinated, bounded):
     for x, y in zip(b[:8], twin, strict=True):
         assert x.status == y.status
         assert x.objective == pytest.approx(y.objective, rel=1e-8, abs=1e-12)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "not scale-free: the first barrier parameter is f(w0)/n with f(w0) floored at 1e-12 "
+    "(method._two_stage), so a task whose start costs less takes more iterations (20 -> 33 "
+    "-> 62 at N = 10 for s = 1, 1e-8, 1e-12). Dropping the floor made this pass but took "
+    "benchmarks/large_horizons.py's 'toward' flight at N = 2500 and 2800 from 145 to 417 "
+    "iterations (2.5 s): see benchmarks/README.md"))
+@pytest.mark.parametrize("horizon", [10, 200])  # the dense kernel, the O(N) kernel
+def test_barrier_is_scale_free(horizon):
+    """E depends on the weights through ``W / r`` only (eq. 11), so scaling the control
+    penalty ``r`` by ``s`` scales every optimal weight by ``s`` and the objective by ``s²``.
+    A scale-free method takes the same path: the same iterations, ``f / s²`` the same."""
+    base = TrackingTask(horizon=horizon, damping=1.0, control_penalty=1.0, margin=0.03,
+                        paddle_position=0.0, paddle_velocity=0.0, ball_position=0.3,
+                        ball_velocity=0.05)
+    ref = solve_many([base])[0]
+    for s in (1e-4, 1e-8, 1e-12):
+        res = solve_many([replace(base, control_penalty=s)])[0]
+        assert res.status == ref.status
+        assert res.objective / s**2 == pytest.approx(ref.objective, rel=1e-9)
+        assert res.iterations == ref.iterations, (s, res.iterations, ref.iterations)
