@@ -125,6 +125,11 @@ def check_output_dir(path: str | os.PathLike[str], option: str = "--out",
             raise OutputError(f"{option}: '{shown}' exists and is not a folder")
         if not os.access(p, os.W_OK | os.X_OK):
             raise OutputError(f"{option}: folder '{shown}' is not writable")
+        try:  # a real probe: /proc, /sys and read-only mounts pass os.access for root
+            os.rmdir(tempfile.mkdtemp(dir=p, prefix=".bimanual-probe-"))
+        except OSError as exc:
+            raise OutputError(f"{option}: folder '{shown}' is not writable ({_why(exc)})"
+                              ) from None
         return p
     # find the deepest existing ancestor: it must be a writable folder
     anc = p.absolute().parent

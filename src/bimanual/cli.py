@@ -12,8 +12,10 @@ functions decorated with :func:`guarded`, which enforces these codes.
 
 from __future__ import annotations
 
+import codecs
 import errno
 import functools
+import io
 import json
 import math
 import os
@@ -439,7 +441,14 @@ def scenarios_show(
     if name not in scenario_names():
         raise InputError(f"scenario: unknown scenario '{name}' (shipped: "
                          f"{', '.join(scenario_names())})")
-    sys.stdout.write(scenario_text(name))
+    text = scenario_text(name)
+    buf = getattr(sys.stdout, "buffer", None)
+    if buf is None:  # an in-process text stream (tests)
+        sys.stdout.write(text)
+        return
+    sys.stdout.flush()  # the file as it is, in UTF-8 (the encoding of TOML) whatever the
+    buf.write(text.encode("utf-8"))  # terminal's: ``> my.toml`` is an exact copy
+    buf.flush()
 
 
 @app.command()
@@ -631,6 +640,22 @@ def reproduce(
 # ---------------------------------------------------------------- sweep
 
 
+def _sweep_out(out: str | None, name: str) -> Path:
+    """The output folder of ``bimanual sweep``: ``--out``, else ``<name>-sweep`` in the
+    current folder. ``--out ""`` is refused (``Path("")`` is the current folder), and so is a
+    sweep name that is not a plain file name (``/tmp/x``, ``../x``): the sweep file must not
+    choose where the results go."""
+    if out is not None:
+        if not out:
+            raise InputError("--out: the folder name is empty")
+        return Path(out)
+    seps = {"/", "\\", "\0", os.sep, os.altsep or "/"}
+    if not name or any(s in name for s in seps):
+        raise InputError(f"--out: the sweep's name {short(name)!r} is not a plain file name, "
+                         "so it cannot name the output folder: give --out DIR")
+    return Path(f"{name}-sweep")
+
+
 @app.command()
 @guarded
 def sweep(
@@ -679,7 +704,7 @@ def sweep(
             if key not in axes:
                 raise InputError(f"--plot: {key!r} is not a swept key (swept: "
                                  f"{', '.join(axes)})")
-    out_dir = Path(out or f"{spec.name}-sweep")
+    out_dir = _sweep_out(out, spec.name)
     try:
         run = run_sweep(spec, out_dir, scheduler=scheduler, progress=not quiet,
                         workers=workers)
@@ -725,7 +750,8 @@ def calibrate(
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", metavar="ADDRESS", help="Evaluate population chunks on a running Dask "
         "scheduler, e.g. tcp://host:8786 (default: in this process).")] = None,
-    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the optimiser.")] = 0,
+    seed: Annotated[int, typer.Option("--seed", min=0, max=2**32 - 1,
+                                      help="Seed of the optimiser.")] = 0,
     budget: Annotated[int, typer.Option(
         "--budget", min=1, max=100_000, help="Generations of differential evolution for the "
         "Table II fit (and for the §V-B fit unless --single-budget).")] = 60,
@@ -777,12 +803,12 @@ def calibrate(
                        TimeRemainingColumn(), console=Console(stderr=True))
 
         def progress_cb(fit: str, call: int, calls: int, best: float) -> None:
+            if not bar.live.is_started:  # drawn at the first progress, so that a bad --out
+                bar.start()  # or reading stays one line on stderr (no empty bar before it)
             label = "Table II fit" if fit == "table" else "§V-B fit (Easy, Hard)"
             if call == 1 or label not in jobs:  # a new fit (or a new reading's)
                 jobs[label] = bar.add_task(label, total=calls, best="")
             bar.update(jobs[label], completed=min(call, calls), best=f"best {best:.4g}")
-
-        bar.start()
     try:
         runs = run(out, readings=tuple(reading or ("default",)), seed=seed, generations=budget,
                    popsize=popsize, single_generations=single_budget, scheduler=scheduler,
@@ -790,7 +816,7 @@ def calibrate(
     except CalibrationError as exc:
         raise InputError(str(exc)) from None
     finally:
-        if bar is not None:
+        if bar is not None and bar.live.is_started:  # stop() prints a line, started or not
             bar.stop()
     console = _console()
     for r in runs:
@@ -929,7 +955,7 @@ def bench(
     False,
     out: Annotated[str | None, typer.Option(
         "--out", metavar="FILE", help="Also write the results as JSON to FILE.")] = None,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the task sets.")] = 0,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the task sets.")] = 0,
     tasks: Annotated[int | None, typer.Option(
         "--tasks", min=1, help="Override the number of single-solve tasks.")] = None,
     batch: Annotated[int | None, typer.Option(
@@ -1028,15 +1054,40 @@ def main(argv: list[str] | None = None) -> None:
         print("bimanual: standard output is closed", file=sys.stderr)
         sys.exit(EXIT_FAILURE)
     on_compile(_compile_notice)  # "compiling the solver once, up to about N minutes"
+    _lenient_stdout()
+    try:
+        code = _run(argv)
+    except BrokenPipeError:  # ``| head``: the reader has all it wanted
+        _mute_stdout()
+        code = EXIT_BROKEN_PIPE
+    except OSError as exc:  # ``--help > /dev/full``: outside the commands' own guard
+        if exc.errno not in _WRITE_ERRNOS:
+            raise
+        _mute_stdout()
+        print(f"bimanual: cannot write the output: {exc.strerror}", file=sys.stderr)
+        code = EXIT_FAILURE
+    sys.exit(code if isinstance(code, int) else EXIT_OK)
+
+
+def _lenient_stdout() -> None:
+    """Text that stdout's encoding cannot represent (``PYTHONIOENCODING=ascii``, a Latin-1
+    terminal) is printed escaped (``\\xe4``), as Python does on stderr, instead of failing
+    the command with ``UnicodeEncodeError``."""
+    out = sys.stdout
+    if (isinstance(out, io.TextIOWrapper) and out.errors == "strict"
+            and codecs.lookup(out.encoding).name != "utf-8"):
+        out.reconfigure(errors="backslashreplace")
+
+
+def _run(argv: list[str] | None) -> int | Any:
+    """Run the app; usage errors and Ctrl-C become one line on stderr and an exit code."""
     try:
         with np.errstate(all="ignore"):  # overflow in extreme inputs: results say so
             code = app(args=argv, prog_name="bimanual", standalone_mode=False)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's last flush
-    except BrokenPipeError:  # ``| head``: the reader has all it wanted
-        _mute_stdout()
-        code = EXIT_BROKEN_PIPE
     except _NO_ARGS_HELP as exc:
         click.echo(exc.ctx.get_help())
+        sys.stdout.flush()
         code = EXIT_OK
     except _USAGE_ERROR as exc:
         where = exc.ctx.command_path if exc.ctx is not None else "bimanual"
@@ -1050,7 +1101,7 @@ def main(argv: list[str] | None = None) -> None:
         _quiet_interrupt()
         print("bimanual: interrupted", file=sys.stderr)
         code = 130
-    sys.exit(code if isinstance(code, int) else EXIT_OK)
+    return code
 
 
 if __name__ == "__main__":  # pragma: no cover
