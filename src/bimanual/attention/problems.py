@@ -209,7 +209,7 @@ class Coordination:
         _finite("coordination.position", self.position)
         _finite("coordination.margin", self.margin, lo=0.0, lo_open=True)
         _finite("coordination.centering", self.centering, lo=0.0, hi=1.0)
-        if self.estimate not in _codes.ESTIMATE_CODES:
+        if not isinstance(self.estimate, str) or self.estimate not in _codes.ESTIMATE_CODES:
             raise TaskError("coordination.estimate", "must be one of "
                             f"{', '.join(sorted(_codes.ESTIMATE_CODES))}, got {self.estimate!r}")
 
@@ -383,8 +383,10 @@ def solve_many(
     same method (:func:`~bimanual.attention.method.kernel_kind`).
     """
     _check_options(options, "solve_many")
-    tasks = list(tasks)
-    coords = list(coordinations) if coordinations is not None else [None] * len(tasks)
+    tasks = _as_list(tasks, "tasks", "TrackingTask")
+    coords = (_as_list(coordinations, "coordinations", "Coordination")
+              if coordinations is not None else [None] * len(tasks))
+    _check_threshold(large_threshold)
     if len(coords) != len(tasks):
         raise ValueError(f"coordinations must have {len(tasks)} entries, got {len(coords)}")
     if len(tasks) == 1 and isinstance(tasks[0], TrackingTask) and (
@@ -433,6 +435,26 @@ def _solve_one(task: TrackingTask, c: Coordination | None, options: SolverOption
         return solve_task_columns(task.horizon, task.free_dims, cols, opp, options,
                                   large_threshold).results()[0]
     return solve_one_task(task.horizon, task.free_dims, cols, opp, options, large_threshold)
+
+
+def _as_list(items: object, name: str, kind: str) -> list:
+    """``items`` (any iterable, a generator too) as a list; one object of ``kind`` or a
+    non-iterable is a TypeError naming the argument."""
+    if isinstance(items, (TrackingTask, Coordination, str, bytes, dict)):
+        raise TypeError(f"solve_many: {name} must be a sequence of {kind} objects, got one "
+                        f"{type(items).__name__} (wrap it in a list)")
+    try:
+        return list(items)  # type: ignore[call-overload]
+    except TypeError:
+        raise TypeError(f"solve_many: {name} must be a sequence of {kind} objects, got "
+                        f"{type(items).__name__}") from None
+
+
+def _check_threshold(value: object) -> None:
+    if value is not None and (isinstance(value, bool)
+                              or not isinstance(value, (int, np.integer))):
+        raise TypeError(f"solve_many: large_threshold must be an integer or None, got "
+                        f"{value!r}")
 
 
 def _check_options(options: object, where: str) -> None:

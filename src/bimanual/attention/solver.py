@@ -156,17 +156,20 @@ class SolverOptions:
     coordination_starts: bool = True
 
     def __post_init__(self) -> None:
-        if not (0 < self.tolerance < 1):
-            raise ValueError(f"SolverOptions.tolerance must be in (0, 1), got {self.tolerance}")
+        if (isinstance(self.tolerance, bool)
+                or not isinstance(self.tolerance, (numbers.Real, np.floating))
+                or not (0 < self.tolerance < 1)):
+            raise ValueError(f"SolverOptions.tolerance must be in (0, 1), got {self.tolerance!r}")
         if (isinstance(self.max_iterations, bool)
                 or not isinstance(self.max_iterations, numbers.Integral)
                 or self.max_iterations < 1):
             raise ValueError("SolverOptions.max_iterations must be an integer >= 1, got "
                              f"{self.max_iterations!r}")
-        if self.backend not in ("auto", "compiled", "python"):
+        if not isinstance(self.backend, str) or self.backend not in (
+                "auto", "compiled", "python"):
             raise ValueError("SolverOptions.backend must be 'auto', 'compiled' or 'python', "
                              f"got {self.backend!r}")
-        if self.barrier not in ("primal", "primal-dual"):
+        if not isinstance(self.barrier, str) or self.barrier not in ("primal", "primal-dual"):
             raise ValueError("SolverOptions.barrier must be 'primal' or 'primal-dual', "
                              f"got {self.barrier!r}")
         if not isinstance(self.coordination_starts, (bool, np.bool_)):

@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._errors import TaskError
 from .._gc import cyclic_gc_paused
 from .._log import warn_not_converged
 from ..attention import Coordination, SolverOptions, TrackingTask
@@ -60,6 +61,7 @@ from ..attention.batch import (
     TaskArrays,
     solve_arrays,
 )
+from ..attention.problems import _finite as check_number
 from ..attention.solver import many_solves
 from ..model.dynamics import coast, collide
 from ..results import AttentionResult
@@ -77,6 +79,11 @@ ESTIMATES = ("clamped", "constrained", "signed", "exact")
 IDLE_PADDLES = ("coast", "hold")
 #: how a rally can end (``RallyResult.ended``)
 ENDINGS = ("completed", "miss", "infeasible", "out_of_workspace")
+
+
+#: TrackingTask's names of a paddle's fields -> the keys of a scenario's [left]/[right]
+_PADDLE_FIELDS = {"damping": "damping", "control_penalty": "control_penalty",
+                  "paddle.position": "position", "paddle.velocity": "velocity"}
 
 
 def _other(side: str) -> str:
@@ -139,13 +146,29 @@ class RallyConfig:
                                 or not math.isfinite(lim) or lim <= 0):
             raise ValueError(f"RallyConfig.workspace_limit must be a finite number > 0 (m) or "
                              f"None, got {lim!r}")
+        if not isinstance(self.coordination, (bool, np.bool_)):
+            raise ValueError(f"RallyConfig.coordination must be True or False, got "
+                             f"{self.coordination!r}")
+        object.__setattr__(self, "coordination", bool(self.coordination))
         # validates horizon, margins, dims and paddle parameters with field names
         for side in SIDES:
             p: PaddleConfig = getattr(self, side)
-            TrackingTask(horizon=self.horizon, damping=p.damping,
-                         control_penalty=p.control_penalty, margin=self.margin,
-                         paddle_position=p.position, paddle_velocity=p.velocity,
-                         attention_dims=self.attention_dims, max_attention=self.max_attention)
+            if not isinstance(p, PaddleConfig):
+                raise TypeError(f"RallyConfig.{side} must be a PaddleConfig, got "
+                                f"{type(p).__name__}")
+            try:
+                TrackingTask(horizon=self.horizon, damping=p.damping,
+                             control_penalty=p.control_penalty, margin=self.margin,
+                             paddle_position=p.position, paddle_velocity=p.velocity,
+                             attention_dims=self.attention_dims,
+                             max_attention=self.max_attention)
+            except TaskError as exc:  # a paddle's field is named by its side (the TOML key)
+                key = _PADDLE_FIELDS.get(exc.field)
+                if key is None:
+                    raise
+                raise TaskError(f"{side}.{key}", exc.detail) from None
+        check_number("ball.position", self.ball_position)
+        check_number("ball.velocity", self.ball_velocity)
         Coordination(1.0, 1.0, 0.0, self.coordination_margin, self.centering)
         if self.coordination and self.horizon < 3:
             raise ValueError("RallyConfig.horizon must be >= 3 with coordination (with horizon "
@@ -490,6 +513,9 @@ def simulate_rallies(
     progress : callable, optional
         Called with the number of collisions just completed (for progress bars).
     """
+    if options is not None and not isinstance(options, SolverOptions):
+        raise TypeError(f"simulate_rallies: options must be a SolverOptions or None, got "
+                        f"{type(options).__name__}")
     configs = list(configs)
     for i, c in enumerate(configs):
         if not isinstance(c, RallyConfig):
