@@ -497,7 +497,8 @@ def test_a_missing_optional_package_is_one_line_with_its_extra(monkeypatch):
     assert "'distributed'" in msg and "bimanual[sweep]" in msg
 
 
-@pytest.mark.parametrize("value", ["5001", "99999999999999999999", "10,,20", "1", "-5"])
+@pytest.mark.parametrize("value", ["5001", "99999999999999999999", "10,,20", "1", "-5",
+                                   "10,10"])
 def test_bench_horizons_are_bounded(value):
     for option in ("--horizons", "--large-horizons"):
         code, out, err = run_main("bench", "--quick", option, value)

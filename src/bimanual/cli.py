@@ -257,6 +257,8 @@ def _horizon_list(text: str | None, option: str) -> list[int] | None:
     if min(values) < 2 or max(values) > MAX_HORIZON:
         raise InputError(f"{option} must be integers in 2..{MAX_HORIZON} (the horizon limit), "
                          f"got {short(text)!r}")
+    if len(set(values)) != len(values):  # the growth exponent is fitted over distinct N
+        raise InputError(f"{option} must list different horizons, got {short(text)!r}")
     return values
 
 
