@@ -61,6 +61,7 @@ from ..attention.batch import (
     TaskArrays,
     solve_arrays,
 )
+from ..attention.problems import _check_options
 from ..attention.problems import _finite as check_number
 from ..attention.solver import many_solves
 from ..model.dynamics import coast, collide
@@ -81,9 +82,9 @@ IDLE_PADDLES = ("coast", "hold")
 ENDINGS = ("completed", "miss", "infeasible", "out_of_workspace")
 
 
-#: TrackingTask's names of a paddle's fields -> the keys of a scenario's [left]/[right]
-_PADDLE_FIELDS = {"damping": "damping", "control_penalty": "control_penalty",
-                  "paddle.position": "position", "paddle.velocity": "velocity"}
+#: TrackingTask's names of a paddle's fields (a scenario's [left]/[right] keys without the
+#: ``paddle.`` prefix)
+_PADDLE_FIELDS = ("damping", "control_penalty", "paddle.position", "paddle.velocity")
 
 
 def _other(side: str) -> str:
@@ -163,9 +164,9 @@ class RallyConfig:
                              attention_dims=self.attention_dims,
                              max_attention=self.max_attention)
             except TaskError as exc:  # a paddle's field is named by its side (the TOML key)
-                key = _PADDLE_FIELDS.get(exc.field)
-                if key is None:
+                if exc.field not in _PADDLE_FIELDS:
                     raise
+                key = exc.field.removeprefix("paddle.")
                 raise TaskError(f"{side}.{key}", exc.detail) from None
         check_number("ball.position", self.ball_position)
         check_number("ball.velocity", self.ball_velocity)
@@ -513,9 +514,7 @@ def simulate_rallies(
     progress : callable, optional
         Called with the number of collisions just completed (for progress bars).
     """
-    if options is not None and not isinstance(options, SolverOptions):
-        raise TypeError(f"simulate_rallies: options must be a SolverOptions or None, got "
-                        f"{type(options).__name__}")
+    _check_options(options, "simulate_rallies")
     configs = list(configs)
     for i, c in enumerate(configs):
         if not isinstance(c, RallyConfig):
