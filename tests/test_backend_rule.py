@@ -21,48 +21,48 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "src" / "bimanual" / "examples" 
 def fresh(monkeypatch):
     """The rule's state of a new process (nothing loaded, no Python time spent), with the
     on-disk cache reported present."""
-    for key, value in (("python_s", 0.0), ("small", 0), ("compiled", False),
+    for key, value in (("python_s", 0.0), ("small", 0), ("ready", set()),
                        ("loaded", False), ("many", 0)):
         monkeypatch.setitem(solver._state, key, value)
-    monkeypatch.setattr(solver, "compiled_ready", lambda: True)
+    monkeypatch.setattr(solver, "compiled_ready", lambda entry=None: True)
     return solver
 
 
 def test_the_first_small_task_runs_as_python_the_next_compiled(fresh):
     small = fresh.PYTHON_SMALL_WEIGHTS
     assert fresh.PYTHON_SMALL_TASKS == 1
-    assert fresh._backend(SolverOptions(), 1, small) == "python"
+    assert fresh._backend(SolverOptions(), 1, small, "_solve_serial") == "python"
     assert fresh._state["small"] == 1
-    assert fresh._backend(SolverOptions(), 1, small) == "compiled"
-    assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
+    assert fresh._backend(SolverOptions(), 1, small, "_solve_serial") == "compiled"
+    assert fresh._backend(SolverOptions(), 1, 9, "_solve_serial") == "compiled"
 
 
 @pytest.mark.parametrize("b, m", [(2, 9), (1, 11), (1, 400)])
 def test_larger_work_loads_the_cached_compiled_solver(fresh, b, m):
-    assert fresh._backend(SolverOptions(), b, m) == "compiled"
+    assert fresh._backend(SolverOptions(), b, m, "_solve_serial") == "compiled"
     assert fresh._state["small"] == 0  # and leaves the rule's one task unspent
 
 
 def test_the_rule_ends_once_compiled_is_loaded(fresh, monkeypatch):
     monkeypatch.setitem(fresh._state, "loaded", True)
-    assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
+    assert fresh._backend(SolverOptions(), 1, 9, "_solve_serial") == "compiled"
 
 
 def test_many_solves_skips_the_small_task_rule(fresh):
     with fresh.many_solves():
-        assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
+        assert fresh._backend(SolverOptions(), 1, 9, "_solve_serial") == "compiled"
         with fresh.many_solves():
             pass
-        assert fresh._backend(SolverOptions(), 1, 9) == "compiled"
-    assert fresh._backend(SolverOptions(), 1, 9) == "python"
+        assert fresh._backend(SolverOptions(), 1, 9, "_solve_serial") == "compiled"
+    assert fresh._backend(SolverOptions(), 1, 9, "_solve_serial") == "python"
 
 
 def test_explicit_backends_are_kept_and_not_counted(fresh):
-    assert fresh._backend(SolverOptions(backend="compiled"), 1, 9) == "compiled"
-    assert fresh._backend(SolverOptions(backend="python"), 1, 9) == "python"
-    assert fresh._backend(SolverOptions(backend="python"), 10_000, 400) == "python"
+    assert fresh._backend(SolverOptions(backend="compiled"), 1, 9, "_solve_serial") == "compiled"
+    assert fresh._backend(SolverOptions(backend="python"), 1, 9, "_solve_serial") == "python"
+    assert fresh._backend(SolverOptions(backend="python"), 10_000, 400, "_solve_serial") == "python"
     assert fresh._state["small"] == 0
-    assert fresh._backend(SolverOptions(), 1, 9) == "python"
+    assert fresh._backend(SolverOptions(), 1, 9, "_solve_serial") == "python"
 
 
 def test_concurrent_first_solves_take_the_one_python_slot(fresh):
@@ -75,7 +75,7 @@ def test_concurrent_first_solves_take_the_one_python_slot(fresh):
 
     def decide() -> None:
         gate.wait()
-        picks.append(fresh._backend(SolverOptions(), 1, 9))
+        picks.append(fresh._backend(SolverOptions(), 1, 9, "_solve_serial"))
 
     threads = [threading.Thread(target=decide) for _ in range(n)]
     for t in threads:
@@ -137,3 +137,79 @@ print(json.dumps([r.status.label, r.objective, list(r.attention), first, runs]))
     assert label == ref.status.label == "optimal"
     assert objective == pytest.approx(ref.objective, rel=1e-12)
     np.testing.assert_allclose(attention, ref.attention, rtol=1e-9, atol=1e-12)
+
+
+
+class _Dispatcher:
+    """Stands for a numba dispatcher with nothing compiled in this process."""
+
+    def __init__(self, name: str):
+        self.name, self.signatures = name, []
+
+
+class _StubMethod:
+    """:mod:`.method` as the readiness check sees it, with ``solve_columns`` a no-op, so
+    that nothing here compiles."""
+
+    def __init__(self):
+        for name in solver.ENTRIES:
+            setattr(self, name, _Dispatcher(name))
+
+    @staticmethod
+    def solve_columns(*args):
+        return "ran"
+
+
+@pytest.fixture
+def only_parallel_cached(monkeypatch):
+    """A process whose on-disk cache holds the parallel driver only (what a first
+    ``bimanual track`` of a large JSONL file leaves); returns the compile notices."""
+    for key, value in (("python_s", 0.0), ("small", 0), ("ready", set()),
+                       ("loaded", True), ("many", 0)):
+        monkeypatch.setitem(solver._state, key, value)
+    monkeypatch.setattr(solver, "_method", _StubMethod)
+    monkeypatch.setattr(solver, "_index_ok", lambda d: d.name == "_solve_parallel")
+    notices: list[str] = []
+    monkeypatch.setattr(solver, "_callbacks", [notices.append])
+    return notices
+
+
+def test_readiness_is_per_compiled_entry(only_parallel_cached):
+    """A cached parallel driver does not make a lone task ready (its serial driver still
+    compiles): the notice is printed for the driver that runs, and only for it."""
+    assert solver.compiled_ready("_solve_parallel")
+    assert not solver.compiled_ready("_solve_serial")
+    assert not solver.compiled_ready("_solve_attention_space")
+    assert not solver.compiled_ready()
+    with pytest.raises(ValueError, match="entry must be one of"):
+        solver.compiled_ready("solve_columns")
+    # a large batch runs the cached parallel driver: no notice
+    assert solver._call("compiled", "solve_columns",
+                        entry=solver._entry("solve_columns", 2, 50_000)) == "ran"
+    assert only_parallel_cached == []
+    # a lone task runs the serial driver, not cached: the notice, once
+    for _ in range(2):
+        solver._call("compiled", "solve_columns", entry=solver._entry("solve_columns", 1, 1))
+    assert len(only_parallel_cached) == 1
+    assert "compiling the solver once" in only_parallel_cached[0]
+    assert solver.compiled_ready("_solve_serial")
+
+
+def test_small_work_waits_for_no_compile_of_an_uncached_driver(only_parallel_cached):
+    """With only the parallel driver cached, a small batch runs as Python (within the
+    budget) rather than compiling the serial driver; a large one runs compiled."""
+    assert solver._backend(SolverOptions(), 2, 9, "_solve_serial") == "python"
+    assert solver._backend(SolverOptions(), 5_000, 9, "_solve_parallel") == "compiled"
+
+
+def test_entry_follows_the_drivers_choice():
+    """``_entry`` names the dispatcher :func:`.method.solve_columns` picks: parallel only
+    for more than one task on more than one thread."""
+    from bimanual.attention import method
+
+    assert solver._entry("solve_columns", 2, 64) == "_solve_parallel"
+    assert solver._entry("solve_columns", 1, 64) == "_solve_serial"
+    assert solver._entry("solve_columns", 2, 1) == "_solve_serial"
+    assert solver._entry("solve_attention_space") == "_solve_attention_space"
+    assert solver._entry("_solve_serial") == "_solve_serial"
+    assert all(hasattr(getattr(method, name), "signatures") for name in solver.ENTRIES)

@@ -71,7 +71,12 @@ PYTHON_SMALL_TASKS = 1
 #: 2-core machine; a first batch compiles only the serial dense driver, less)
 COMPILE_SECONDS = 180
 
-_state = {"python_s": 0.0, "small": 0, "compiled": False, "loaded": False, "many": 0}
+#: the compiled entry points of :mod:`.method` (numba dispatchers). Each one is compiled
+#: (or loaded from numba's on-disk cache) on its own first call: a batch of 50,000 tasks
+#: builds only the parallel driver, one task only the serial one
+ENTRIES = ("_solve_serial", "_solve_parallel", "_solve_attention_space")
+
+_state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0}
 _TWIN: list = []
 
 
@@ -244,15 +249,31 @@ def _index_ok(dispatcher) -> bool:
         return False
 
 
-def compiled_ready() -> bool:
-    """Whether the compiled solver can run without compiling (built in this process or
-    found in numba's on-disk cache)."""
-    if _state["compiled"]:
-        return True
-    d = _method()._solve_serial
-    if getattr(d, "signatures", None) or _index_ok(d):
-        _state["compiled"] = True
-    return _state["compiled"]
+def compiled_ready(entry: str | None = None) -> bool:
+    """Whether the compiled entry point ``entry`` (one of :data:`ENTRIES`; None: every one)
+    can run without compiling: built in this process or found in numba's on-disk cache."""
+    names = ENTRIES if entry is None else (entry,)
+    for name in names:
+        if name not in ENTRIES:
+            raise ValueError(f"entry must be one of {', '.join(ENTRIES)} or None, not {name!r}")
+        if name in _state["ready"]:
+            continue
+        d = getattr(_method(), name)
+        if not (getattr(d, "signatures", None) or _index_ok(d)):
+            return False
+        _state["ready"].add(name)
+    return True
+
+
+def _entry(name: str, threads: int = 1, b: int = 1) -> str:
+    """The dispatcher of :data:`ENTRIES` that ``_call(..., name, ...)`` runs (``threads``,
+    ``b``: as :func:`.method.solve_columns` decides between its serial and parallel
+    driver)."""
+    if name == "solve_columns":
+        return "_solve_parallel" if threads > 1 and b > 1 else "_solve_serial"
+    if name == "solve_attention_space":
+        return "_solve_attention_space"
+    return name
 
 
 def _announce() -> None:
@@ -282,7 +303,8 @@ def compile_now() -> float:
         for o in (None, opp):
             solve_columns(10, 4, tasks, o, SolverOptions(backend="compiled"))
         solve_batch(p, z, r, eps, u, m - 1, coord, SolverOptions(backend="compiled"))
-    _state["compiled"] = _state["loaded"] = True
+    _state["ready"].update(ENTRIES)
+    _state["loaded"] = True
     return time.perf_counter() - t0
 
 
@@ -292,9 +314,10 @@ def _threads() -> int:
     return int(numba.get_num_threads())
 
 
-def _backend(options: SolverOptions, b: int, m: int) -> str:
+def _backend(options: SolverOptions, b: int, m: int, entry: str) -> str:
     """``"compiled"`` or ``"python"`` for a batch of ``b`` tasks of ``m`` attention weights
-    (see the module docstring)."""
+    that the compiled entry point ``entry`` (:data:`ENTRIES`) would run (see the module
+    docstring)."""
     if options.backend != "auto":
         return options.backend
     if not _state["loaded"] and not _state["many"] and m <= PYTHON_SMALL_WEIGHTS:
@@ -302,7 +325,7 @@ def _backend(options: SolverOptions, b: int, m: int) -> str:
             if _state["small"] + b <= PYTHON_SMALL_TASKS:
                 _state["small"] += b
                 return "python"  # decided before compiled_ready(), which imports numba
-    if compiled_ready():
+    if compiled_ready(entry):
         return "compiled"
     if b <= PYTHON_MAX_BATCH and _state["python_s"] < PYTHON_BUDGET_S:  # noqa: SIM102
         return "python"
@@ -360,10 +383,11 @@ def _interruptible(fn: Callable, *args, threads: int | None = None):
     return box["out"]
 
 
-def _call(backend: str, name: str, *args, long: bool = False):
+def _call(backend: str, name: str, *args, long: bool = False, entry: str | None = None):
     """Run ``method.<name>`` compiled or as Python, keeping the Python-time budget and
-    announcing a first compilation; ``long`` (a large batch or a long horizon) runs a
-    compiled call through :func:`_interruptible`."""
+    announcing a first compilation of the dispatcher ``entry`` it runs (default ``name``;
+    see :func:`_entry`); ``long`` (a large batch or a long horizon) runs a compiled call
+    through :func:`_interruptible`."""
     if backend == "python":
         t0 = time.perf_counter()
         with np.errstate(all="ignore"):  # numba's error_model="numpy": inf/nan, no warnings
@@ -371,13 +395,15 @@ def _call(backend: str, name: str, *args, long: bool = False):
         with _lock:
             _state["python_s"] += time.perf_counter() - t0
         return out
-    if not compiled_ready():
+    entry = entry or name
+    if not compiled_ready(entry):
         with _lock:
-            if not compiled_ready():
+            if not compiled_ready(entry):
                 _announce()
     fn = getattr(_method(), name)
     out = _interruptible(fn, *args, threads=_threads()) if long else fn(*args)
-    _state["compiled"] = _state["loaded"] = True
+    _state["ready"].add(entry)
+    _state["loaded"] = True
     return out
 
 
@@ -394,7 +420,8 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     if opts.backend == "auto" and m > int(riccati_above):
         backend = "compiled"  # a long horizon (Riccati kernel) as Python would take minutes
     else:
-        backend = _backend(opts, b, m)
+        parallel = b >= _codes.PARALLEL_MIN_BATCH and b > 1
+        backend = _backend(opts, b, m, "_solve_parallel" if parallel else "_solve_serial")
     return _run_columns(backend, n, k, tasks, opposing, opts, riccati_above)
 
 
@@ -405,7 +432,7 @@ def _run_columns(backend: str, n: int, k: int, tasks: np.ndarray, opposing: np.n
     threads = _threads() if backend == "compiled" and b >= _codes.PARALLEL_MIN_BATCH else 1
     long = b >= _codes.PARALLEL_MIN_BATCH or int(k) + int(opposing is not None) > int(riccati_above)
     return _call(backend, "solve_columns", n, k, tasks, opposing, _settings(opts), threads,
-                 int(riccati_above), long=long)
+                 int(riccati_above), long=long, entry=_entry("solve_columns", threads, b))
 
 
 _SETTINGS: dict[SolverOptions, np.ndarray] = {}
@@ -438,7 +465,7 @@ def solve_one(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
     if opts.backend == "auto" and m > int(riccati_above):
         backend = "compiled"  # as in solve_columns
     else:
-        backend = _backend(opts, 1, m)
+        backend = _backend(opts, 1, m, "_solve_serial")
     if backend == "python":
         out = _run_columns("python", n, k, tasks, opposing, opts, riccati_above)
         return (out["w"][0], int(out["status"][0]), int(out["iterations"][0]),
@@ -489,8 +516,9 @@ def solve_batch(p: np.ndarray, z: np.ndarray, r: np.ndarray, eps: np.ndarray,
     hist = None
     if history is not None:
         hist = np.zeros((4 * int(opts.max_iterations) + 4, m))
-    out = _call(_backend(opts, b, m), "solve_attention_space", p, z, r, eps, upper, i_err, coord,
-                opts.settings(), hist, long=b >= _codes.PARALLEL_MIN_BATCH)
+    out = _call(_backend(opts, b, m, "_solve_attention_space"), "solve_attention_space", p, z,
+                r, eps, upper, i_err, coord, opts.settings(), hist,
+                long=b >= _codes.PARALLEL_MIN_BATCH, entry="_solve_attention_space")
     if history is not None:
         history.extend(row[None].copy() for row in hist[:out["n_history"]])
     return BatchSolution(out["w"], out["status"].astype(int), out["error"], out["multiplier"],
