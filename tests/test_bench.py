@@ -91,6 +91,36 @@ def test_single_solves(tiny, section):
         fr["median_s"] / sec["methods"]["bimanual"]["median_s"])
 
 
+def test_compile_is_timed_on_its_own(tiny):
+    comp = tiny[0]["meta"]["solver_compile"]
+    assert comp["compile_s"] >= 0 and isinstance(comp["was_cached"], bool)
+    for section in ("tracking", "attention"):
+        warm = tiny[0][section]["warmup"]
+        assert warm["bimanual_compile_s"] >= 0 and warm["bimanual_was_cached"] is True
+
+
+def test_single_solves_are_timed_compiled_in_a_new_process(monkeypatch):
+    """In a process that has solved nothing yet, ``backend="auto"`` runs a lone small task
+    as Python (and small work too while an entry point is not compiled): the bench must
+    load the compiled solver first, so that no timed bimanual solve is a Python one (a
+    first ``bimanual bench`` from an empty cache timed 100 tracking solves as Python,
+    21.6 ms each)."""
+    from bimanual.attention import solver
+    from bimanual.bench.suite import bench_single
+
+    for key, value in (("python_s", 0.0), ("small", 0), ("ready", set()),
+                       ("loaded", False), ("many", 0)):
+        monkeypatch.setitem(solver._state, key, value)
+    runs = []
+    real = solver._call
+    monkeypatch.setattr(solver, "_call",
+                        lambda backend, name, *a, **kw: runs.append(backend)
+                        or real(backend, name, *a, **kw))
+    bench_single(random_tasks(np.random.default_rng(4), 3))
+    assert runs and set(runs) == {"compiled"}
+    assert solver._state["python_s"] == 0.0
+
+
 @pytest.mark.parametrize("section", ["batch", "batch_attention"])
 def test_batch(tiny, section):
     b = tiny[0][section]

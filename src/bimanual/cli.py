@@ -850,6 +850,11 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
     console.print(f"bimanual {meta['bimanual']} on {meta['cpu_model']} ({meta['cpu_count']} "
                   f"CPUs), Python {meta['python']}, NumPy {meta['numpy']}, {meta['date']}; "
                   "ratios are reference / bimanual in this run (> 1: bimanual faster)")
+    comp = meta.get("solver_compile")
+    if comp:
+        how = "loaded from numba's cache" if comp["was_cached"] else "compiled"
+        console.print(f"solver {how} in {comp['compile_s']:.1f} s before the timings "
+                      "(no timing includes it)")
     for key in ("tracking", "attention"):
         if key not in res:
             continue

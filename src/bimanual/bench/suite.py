@@ -320,8 +320,9 @@ def bench_single(tasks: list[TrackingTask], coords: list[Coordination] | None = 
     cs: list[Coordination | None] = list(coords) if coords is not None else [None] * len(tasks)
     methods = _methods(coords is not None)
     coordinated = coords is not None
-    # one-off costs, excluded from the timings: first bimanual call and the IPOPT builds
-    warm: dict[str, float] = {}
+    # one-off costs, excluded from the timings: compiling (or loading) the solver, the
+    # first bimanual call and the IPOPT builds
+    warm: dict[str, Any] = {f"bimanual_{k}": v for k, v in _warm_compiled().items()}
     t0 = time.perf_counter()
     _bimanual(tasks[0], cs[0])
     warm["bimanual_first_call_s"] = time.perf_counter() - t0
@@ -427,6 +428,7 @@ def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress
     """
     cs: list[Coordination | None] = list(coords) if coords is not None else [None] * len(tasks)
     many = (lambda ts, cc: solve_many(ts)) if coords is None else solve_many
+    _warm_compiled()
     many(tasks[:min(100, len(tasks))], cs[:min(100, len(tasks))])  # warm-up (batched path)
     if progress is not None:
         progress(label, 0.1)
@@ -484,6 +486,7 @@ def bench_horizon(base: TrackingTask, horizons=(10, 30, 100, 300, 1000), repeats
     separately.
     """
     ref = _ref()
+    _warm_compiled()
     rows: list[dict[str, Any]] = []
     done_n: list[int] = []
     done_t: list[float] = []
@@ -611,12 +614,16 @@ TARGETS: dict[str, float] = {
 }
 
 
-def _warm_compiled() -> None:
+def _warm_compiled() -> dict[str, Any]:
     """Compile (or load from the cache) every compiled entry point
-    (:func:`bimanual.attention.solver.compile_now`), so that no timing includes it."""
-    from ..attention.solver import compile_now
+    (:func:`bimanual.attention.solver.compile_now`), so that no timing includes it and no
+    timed solve runs as Python (``backend="auto"`` solves small work as Python while an
+    entry point is not compiled). Returns ``compile_s`` (its wall time) and
+    ``was_cached`` (every entry point already built or in numba's on-disk cache)."""
+    from ..attention.solver import compile_now, compiled_ready
 
-    compile_now()
+    cached = compiled_ready()
+    return {"compile_s": compile_now(), "was_cached": bool(cached)}
 
 
 def _iteration_stats(its: np.ndarray, cap: int) -> dict[str, Any]:
@@ -762,6 +769,7 @@ def bench_large_horizons(horizons=(100, 300, 1000, 3000), repeats: int = 3,
     when that call took at most ``repeat_cap_s`` (the median is reported). ``exponent`` is
     the least-squares slope of ``log t`` over ``log N`` per family.
     """
+    _warm_compiled()
     fams = horizon_families()
     names = list(families) if families is not None else list(fams)
     hs = [int(n) for n in horizons]
@@ -915,6 +923,9 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
     wall = time.perf_counter()
     out: dict[str, Any] = {"meta": {**machine_info(), "quick": bool(quick), "seed": int(seed),
                                     "sizes": cfg}}
+    # the one-time compilation (or cache load) first, timed on its own: every section then
+    # times the compiled solver, also on a first run from an empty cache
+    out["meta"]["solver_compile"] = _warm_compiled()
     base_tasks = random_tasks(np.random.default_rng(seed), cfg["n_tasks"])
     if "tracking" in sections:
         out["tracking"] = bench_single(base_tasks, None, progress, "tracking")
