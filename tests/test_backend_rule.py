@@ -159,6 +159,13 @@ class _StubMethod:
     def solve_columns(*args):
         return "ran"
 
+    @staticmethod
+    def solve_attention_space(p, z, *args):
+        b, m = np.shape(z)
+        out = {name: np.zeros(b) for name in ("status", "error", "multiplier", "iterations",
+                                               "kkt", "objective", "estimate")}
+        return {**out, "w": np.zeros((b, m)), "n_history": 0}
+
 
 @pytest.fixture
 def only_parallel_cached(monkeypatch):
@@ -213,3 +220,13 @@ def test_entry_follows_the_drivers_choice():
     assert solver._entry("solve_attention_space") == "_solve_attention_space"
     assert solver._entry("_solve_serial") == "_solve_serial"
     assert all(hasattr(getattr(method, name), "signatures") for name in solver.ENTRIES)
+
+
+def test_compile_now_announces_once(only_parallel_cached):
+    """``compile_now`` builds every entry point with one notice, not one per entry point
+    (a first ``bimanual bench`` printed it four times)."""
+    solver.compile_now()
+    assert len(only_parallel_cached) == 1
+    assert solver.compiled_ready() and solver._state["quiet"] == 0
+    solver.compile_now()  # everything ready: no notice
+    assert len(only_parallel_cached) == 1

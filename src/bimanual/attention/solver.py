@@ -76,7 +76,8 @@ COMPILE_SECONDS = 180
 #: builds only the parallel driver, one task only the serial one
 ENTRIES = ("_solve_serial", "_solve_parallel", "_solve_attention_space")
 
-_state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0}
+_state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0,
+          "quiet": 0}
 _TWIN: list = []
 
 
@@ -285,11 +286,24 @@ def _announce() -> None:
 
 
 def compile_now() -> float:
-    """Compile (or load from cache) the serial and parallel drivers on a small problem;
-    returns the seconds it took."""
+    """Compile (or load from cache) every entry point of :data:`ENTRIES` on a small problem,
+    announced once (:func:`on_compile`) when any of them is not cached; returns the seconds
+    it took."""
     t0 = time.perf_counter()
     if not compiled_ready():
-        _announce()
+        _announce()  # once for every entry point built below
+    _state["quiet"] += 1
+    try:
+        _compile_entries()
+    finally:
+        _state["quiet"] -= 1
+    _state["ready"].update(ENTRIES)
+    _state["loaded"] = True
+    return time.perf_counter() - t0
+
+
+def _compile_entries() -> None:
+    """One small call of every entry point of :data:`ENTRIES` (compiled or loaded)."""
     m = 3
     rows = np.tril(np.ones((m, m)))
     p1 = rows @ rows.T
@@ -303,9 +317,6 @@ def compile_now() -> float:
         for o in (None, opp):
             solve_columns(10, 4, tasks, o, SolverOptions(backend="compiled"))
         solve_batch(p, z, r, eps, u, m - 1, coord, SolverOptions(backend="compiled"))
-    _state["ready"].update(ENTRIES)
-    _state["loaded"] = True
-    return time.perf_counter() - t0
 
 
 def _threads() -> int:
@@ -396,7 +407,7 @@ def _call(backend: str, name: str, *args, long: bool = False, entry: str | None 
             _state["python_s"] += time.perf_counter() - t0
         return out
     entry = entry or name
-    if not compiled_ready(entry):
+    if not _state["quiet"] and not compiled_ready(entry):
         with _lock:
             if not compiled_ready(entry):
                 _announce()
