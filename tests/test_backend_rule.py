@@ -22,7 +22,7 @@ def fresh(monkeypatch):
     """The rule's state of a new process (nothing loaded, no Python time spent), with the
     on-disk cache reported present."""
     for key, value in (("python_s", 0.0), ("small", 0), ("ready", set()),
-                       ("loaded", False), ("many", 0)):
+                       ("loaded", False), ("many", 0), ("announced", set())):
         monkeypatch.setitem(solver._state, key, value)
     monkeypatch.setattr(solver, "compiled_ready", lambda entry=None: True)
     return solver
@@ -172,7 +172,7 @@ def only_parallel_cached(monkeypatch):
     """A process whose on-disk cache holds the parallel driver only (what a first
     ``bimanual track`` of a large JSONL file leaves); returns the compile notices."""
     for key, value in (("python_s", 0.0), ("small", 0), ("ready", set()),
-                       ("loaded", True), ("many", 0)):
+                       ("loaded", True), ("many", 0), ("announced", set())):
         monkeypatch.setitem(solver._state, key, value)
     monkeypatch.setattr(solver, "_method", _StubMethod)
     monkeypatch.setattr(solver, "_index_ok", lambda d: d.name == "_solve_parallel")
@@ -209,17 +209,64 @@ def test_small_work_waits_for_no_compile_of_an_uncached_driver(only_parallel_cac
     assert solver._backend(SolverOptions(), 5_000, 9, "_solve_parallel") == "compiled"
 
 
-def test_entry_follows_the_drivers_choice():
-    """``_entry`` names the dispatcher :func:`.method.solve_columns` picks: parallel only
-    for more than one task on more than one thread."""
+@pytest.mark.parametrize("threads, b", [(1, 1), (2, 1), (1, 64), (2, 2), (2, 64), (4, 500)])
+def test_entry_follows_the_drivers_choice(monkeypatch, threads, b):
+    """``_entry`` names the dispatcher that :func:`.method.solve_columns` really calls
+    (recorded with both drivers stubbed, so nothing runs)."""
     from bimanual.attention import method
 
-    assert solver._entry("solve_columns", 2, 64) == "_solve_parallel"
-    assert solver._entry("solve_columns", 1, 64) == "_solve_serial"
-    assert solver._entry("solve_columns", 2, 1) == "_solve_serial"
+    called = []
+    for name in ("_solve_serial", "_solve_parallel"):
+        monkeypatch.setattr(method, name, lambda *a, _n=name: called.append(_n))
+    tasks = np.tile([1.0, 1.0, 0.03, np.inf, 0.0, 0.0, 0.3, 0.05], (b, 1))
+    method.solve_columns(10, 9, tasks, None, SolverOptions().settings(), threads)
+    assert called == [solver._entry("solve_columns", threads, b)]
+
+
+def test_entries_name_the_dispatchers():
+    from bimanual.attention import method
+
     assert solver._entry("solve_attention_space") == "_solve_attention_space"
     assert solver._entry("_solve_serial") == "_solve_serial"
     assert all(hasattr(getattr(method, name), "signatures") for name in solver.ENTRIES)
+
+
+def test_single_solves_run_the_serial_driver(monkeypatch):
+    """``solve_one`` (the path of ``solve_tracking``) announces for the serial driver."""
+    seen = []
+    monkeypatch.setattr(solver, "_call", lambda backend, name, *a, **kw:
+                        seen.append((name, kw.get("entry"))) or (_ for _ in ()).throw(
+                            RuntimeError("stop")))
+    with pytest.raises(RuntimeError, match="stop"):
+        solver.solve_one(10, 9, np.array([[1.0, 1.0, 0.03, np.inf, 0.0, 0.0, 0.3, 0.05]]),
+                         None, SolverOptions(backend="compiled"))
+    assert seen == [("_solve_serial", None)]
+
+
+def test_without_jit_nothing_counts_as_compiling(monkeypatch):
+    """Under ``NUMBA_DISABLE_JIT=1`` the entry points are plain functions (no
+    ``signatures``): ready, so no compile notice is printed for them."""
+
+    class Plain:
+        def __init__(self):
+            for name in solver.ENTRIES:
+                setattr(self, name, lambda *a: None)
+
+    monkeypatch.setitem(solver._state, "ready", set())
+    monkeypatch.setattr(solver, "_method", Plain)
+    assert solver.compiled_ready()
+
+
+def test_a_notice_is_printed_once_per_entry_point(only_parallel_cached):
+    """Threads reaching the same compile one after another (the second one still sees it
+    not cached while the first compiles) print one notice."""
+    with solver._lock:
+        solver._announce(("_solve_serial",))
+        solver._announce(("_solve_serial",))
+    assert len(only_parallel_cached) == 1
+    with solver._lock:
+        solver._announce(("_solve_serial", "_solve_attention_space"))
+    assert len(only_parallel_cached) == 2
 
 
 def test_compile_now_announces_once(only_parallel_cached):
@@ -227,6 +274,6 @@ def test_compile_now_announces_once(only_parallel_cached):
     (a first ``bimanual bench`` printed it four times)."""
     solver.compile_now()
     assert len(only_parallel_cached) == 1
-    assert solver.compiled_ready() and solver._state["quiet"] == 0
+    assert solver.compiled_ready()
     solver.compile_now()  # everything ready: no notice
     assert len(only_parallel_cached) == 1

@@ -109,7 +109,7 @@ def test_single_solves_are_timed_compiled_in_a_new_process(monkeypatch):
     from bimanual.bench.suite import bench_single
 
     for key, value in (("python_s", 0.0), ("small", 0), ("ready", set()),
-                       ("loaded", False), ("many", 0)):
+                       ("loaded", False), ("many", 0), ("announced", set())):
         monkeypatch.setitem(solver._state, key, value)
     runs = []
     real = solver._call

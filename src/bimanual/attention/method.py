@@ -42,7 +42,7 @@ Every routine is a plain Python function of arrays and scalars, compiled with nu
 (``cache=True``); ``NUMBA_DISABLE_JIT=1`` runs the same source as Python, and
 :func:`bimanual.attention.solver.python_twin` gives the same source as Python within one
 process (used for a lone small
-task while nothing is compiled yet). Work arrays are preallocated per batch chunk (no
+task while its entry point is not compiled). Work arrays are preallocated per batch chunk (no
 allocation inside the iteration loops). One driver body, :func:`_solve_range`, serves single
 tasks, batches and rallies; :func:`solve_serial` and :func:`solve_parallel` call it on one
 thread or over chunks of tasks in parallel.

@@ -21,10 +21,13 @@ With ``backend="auto"`` (the default):
   turns out larger loses that one task's Python time (typically 0.1-0.4 s, about 1 s for a
   hard one) before it loads the compiled solver. The rule counts tasks, not seconds, so
   which solve runs as Python does not depend on the machine's speed;
-* otherwise the compiled solver runs when it is compiled (in this process, or in numba's
-  on-disk cache). While it is not, small batches run as Python until they have taken
-  :data:`PYTHON_BUDGET_S` seconds in this process; anything larger compiles the solver once
-  (a few minutes on a 2-core machine), announced through :func:`on_compile` callbacks (the
+* otherwise the compiled solver runs when the entry point the work needs is compiled (in
+  this process, or in numba's on-disk cache; each of :data:`ENTRIES` — the serial driver,
+  the parallel one for batches, the attention-space one — compiles on its own first use).
+  While it is not, small batches run as Python until they have taken
+  :data:`PYTHON_BUDGET_S` seconds in this process; anything larger compiles that entry
+  point once (a few minutes on a 2-core machine), announced through :func:`on_compile`
+  callbacks (the
   CLI prints it on stderr) and the ``bimanual`` logger. So a first ``bimanual track`` or
   ``bimanual rally`` answers in seconds, and only work that needs the compiled solver waits
   for it.
@@ -55,9 +58,10 @@ __all__ = ["SolverOptions", "BatchSolution", "solve_batch", "solve_columns", "so
 
 _log = logging.getLogger("bimanual")
 
-#: seconds of Python-mode solving a process may spend while the solver is not compiled
+#: seconds of Python-mode solving a process may spend while the entry point it needs is
+#: not compiled
 PYTHON_BUDGET_S = 3.0
-#: largest batch solved in Python mode while the solver is not compiled
+#: largest batch solved in Python mode while the entry point it needs is not compiled
 PYTHON_MAX_BATCH = 16
 #: tasks with at most this many attention weights count as small for the rule of the module
 #: docstring (10 steps: 9 weights for eq. 10, 10 for eq. 24; as Python the example takes
@@ -77,7 +81,7 @@ COMPILE_SECONDS = 180
 ENTRIES = ("_solve_serial", "_solve_parallel", "_solve_attention_space")
 
 _state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0,
-          "quiet": 0}
+          "announced": set()}
 _TWIN: list = []
 
 
@@ -91,7 +95,7 @@ def _method():
 def python_twin():
     """:mod:`bimanual.attention.method` (and the closed forms of :mod:`bimanual.model.lq` it calls)
     executed as plain Python, without numba: the same source, for a process's first small
-    task and small work while nothing is compiled yet (the rule of the module docstring),
+    task and small work while its entry point is not compiled (the rule of the module docstring),
     and for debugging. Built once per process."""
     if not _TWIN:
         import types
@@ -210,7 +214,7 @@ _DEFAULT_OPTIONS = SolverOptions()
 @contextlib.contextmanager
 def python_budget(seconds: float):
     """Within this block, let ``backend="auto"`` run up to ``seconds`` of Python-mode solving
-    (in all) while the solver is not compiled — for a job known to be small (one rally of
+    (in all) while an entry point is not compiled — for a job known to be small (one rally of
     the CLI), where compiling would take longer than solving as Python."""
     global PYTHON_BUDGET_S
     old = PYTHON_BUDGET_S
@@ -226,7 +230,8 @@ def many_solves():
     """Within this block, work is known to be more than a lone small task (a rally: 40-odd
     solves): ``backend="auto"`` skips the small-task Python rule of the module docstring and
     loads the compiled solver from the on-disk cache at once (the rule applies again after
-    the block; :func:`python_budget` still governs work while nothing is compiled)."""
+    the block; :func:`python_budget` still governs work whose entry point is not
+    compiled)."""
     with _lock:
         _state["many"] += 1
     try:
@@ -260,7 +265,8 @@ def compiled_ready(entry: str | None = None) -> bool:
         if name in _state["ready"]:
             continue
         d = getattr(_method(), name)
-        if not (getattr(d, "signatures", None) or _index_ok(d)):
+        # a plain function under NUMBA_DISABLE_JIT=1 (no ``signatures``): nothing to compile
+        if hasattr(d, "signatures") and not (d.signatures or _index_ok(d)):
             return False
         _state["ready"].add(name)
     return True
@@ -277,7 +283,14 @@ def _entry(name: str, threads: int = 1, b: int = 1) -> str:
     return name
 
 
-def _announce() -> None:
+def _announce(entries: tuple[str, ...]) -> None:
+    """The compile notice (:func:`on_compile`), once per process for each entry point of
+    ``entries`` that has not been announced yet (threads that reach a compile at once, e.g.
+    Dask's threaded workers, print one notice); the caller holds ``_lock``."""
+    new = [e for e in entries if e not in _state["announced"]]
+    if not new:
+        return
+    _state["announced"].update(new)
     msg = (f"compiling the solver once, up to about {COMPILE_SECONDS // 60} minutes "
            "(cached for later runs)")
     _log.info(msg)
@@ -290,13 +303,10 @@ def compile_now() -> float:
     announced once (:func:`on_compile`) when any of them is not cached; returns the seconds
     it took."""
     t0 = time.perf_counter()
-    if not compiled_ready():
-        _announce()  # once for every entry point built below
-    _state["quiet"] += 1
-    try:
-        _compile_entries()
-    finally:
-        _state["quiet"] -= 1
+    with _lock:
+        if not compiled_ready():
+            _announce(ENTRIES)  # one notice for every entry point built below
+    _compile_entries()
     _state["ready"].update(ENTRIES)
     _state["loaded"] = True
     return time.perf_counter() - t0
@@ -407,10 +417,10 @@ def _call(backend: str, name: str, *args, long: bool = False, entry: str | None 
             _state["python_s"] += time.perf_counter() - t0
         return out
     entry = entry or name
-    if not _state["quiet"] and not compiled_ready(entry):
+    if not compiled_ready(entry):
         with _lock:
             if not compiled_ready(entry):
-                _announce()
+                _announce((entry,))
     fn = getattr(_method(), name)
     out = _interruptible(fn, *args, threads=_threads()) if long else fn(*args)
     _state["ready"].add(entry)
@@ -431,8 +441,8 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     if opts.backend == "auto" and m > int(riccati_above):
         backend = "compiled"  # a long horizon (Riccati kernel) as Python would take minutes
     else:
-        parallel = b >= _codes.PARALLEL_MIN_BATCH and b > 1
-        backend = _backend(opts, b, m, "_solve_parallel" if parallel else "_solve_serial")
+        threads = _threads() if b >= _codes.PARALLEL_MIN_BATCH else 1  # as _run_columns
+        backend = _backend(opts, b, m, _entry("solve_columns", threads, b))
     return _run_columns(backend, n, k, tasks, opposing, opts, riccati_above)
 
 
