@@ -267,6 +267,34 @@ def test_a_notice_is_printed_once_per_entry_point(only_parallel_cached):
     with solver._lock:
         solver._announce(("_solve_serial", "_solve_attention_space"))
     assert len(only_parallel_cached) == 2
+    # a later compile in the same process does not claim to compile "the solver" again
+    assert only_parallel_cached[1].startswith("compiling one more part of the solver once")
+
+
+def test_reproduce_builds_every_entry_point_first(monkeypatch, tmp_path):
+    """``reproduce`` uses every entry point: it compiles them together first (one notice),
+    before the first rally; nothing is compiled when they are all cached."""
+    from bimanual.studies import reproduce as rep
+
+    calls = []
+    monkeypatch.setattr(rep, "compiled_ready", lambda entry=None: False)
+    monkeypatch.setattr(rep, "compile_now", lambda: calls.append("compile") or 0.0)
+
+    def stop(*a, **kw):
+        calls.append("rallies")
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(rep, "simulate_rallies", stop)
+    stages = []
+    with pytest.raises(RuntimeError, match="stop"):
+        rep.reproduce(tmp_path / "out", progress=lambda s, f: stages.append(s))
+    assert calls == ["compile", "rallies"]
+    assert stages[0] == "compiling the solver (once)"
+    calls.clear()
+    monkeypatch.setattr(rep, "compiled_ready", lambda entry=None: True)
+    with pytest.raises(RuntimeError, match="stop"):
+        rep.reproduce(tmp_path / "out2")
+    assert calls == ["rallies"]
 
 
 def test_compile_now_announces_once(only_parallel_cached):

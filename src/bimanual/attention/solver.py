@@ -290,8 +290,10 @@ def _announce(entries: tuple[str, ...]) -> None:
     new = [e for e in entries if e not in _state["announced"]]
     if not new:
         return
+    again = bool(_state["announced"])
     _state["announced"].update(new)
-    msg = (f"compiling the solver once, up to about {COMPILE_SECONDS // 60} minutes "
+    msg = ("compiling one more part of the solver once (cached for later runs)" if again
+           else f"compiling the solver once, up to about {COMPILE_SECONDS // 60} minutes "
            "(cached for later runs)")
     _log.info(msg)
     for cb in list(_callbacks):

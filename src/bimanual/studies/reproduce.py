@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .._safeio import OutputError, atomic_path, atomic_write_text, check_output_dir
+from ..attention.solver import compile_now, compiled_ready
 from ..rally.scenarios import PAPER_ORDER, shipped_scenarios
 from ..rally.simulator import RallyResult, simulate_rallies
 from .claims import (
@@ -493,6 +494,9 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         raise OutputError(f"--out: cannot create folder '{root}' ({exc.strerror})") from None
     out = _Out(root, force)
     say = progress or (lambda stage, frac: None)
+    if not compiled_ready():  # every entry point is used below: build them together, with
+        say("compiling the solver (once)", 0.0)  # one notice, not one per entry point
+        compile_now()
     files: list[str] = []
     configs = shipped_scenarios()
     say("rallies", 0.0)
