@@ -14,6 +14,16 @@ from bimanual.attention.problems import estimate_next_attention
 from bimanual.results import Status
 
 
+def new_solver_process(monkeypatch, loaded: bool = False) -> None:
+    """``bimanual.attention.solver``'s state as in a process that has solved nothing yet
+    (``loaded``: one that has already run a compiled solve), restored after the test."""
+    from bimanual.attention import solver
+
+    for key, value in (("python_s", 0.0), ("small", 0), ("ready", set()),
+                       ("loaded", loaded), ("many", 0), ("announced", set())):
+        monkeypatch.setitem(solver._state, key, value)
+
+
 def run_main(*argv: str) -> tuple[int, str, str]:
     """``bimanual.cli.main(argv)`` in-process, as the console script runs it (usage errors go
     through ``main``): (exit code, stdout, stderr)."""

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import new_solver_process
 
 from bimanual import SolverOptions, TrackingTask, solve_tracking
 from bimanual.attention import solver
@@ -21,9 +22,7 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "src" / "bimanual" / "examples" 
 def fresh(monkeypatch):
     """The rule's state of a new process (nothing loaded, no Python time spent), with the
     on-disk cache reported present."""
-    for key, value in (("python_s", 0.0), ("small", 0), ("ready", set()),
-                       ("loaded", False), ("many", 0), ("announced", set())):
-        monkeypatch.setitem(solver._state, key, value)
+    new_solver_process(monkeypatch)
     monkeypatch.setattr(solver, "compiled_ready", lambda entry=None: True)
     return solver
 
@@ -171,9 +170,7 @@ class _StubMethod:
 def only_parallel_cached(monkeypatch):
     """A process whose on-disk cache holds the parallel driver only (what a first
     ``bimanual track`` of a large JSONL file leaves); returns the compile notices."""
-    for key, value in (("python_s", 0.0), ("small", 0), ("ready", set()),
-                       ("loaded", True), ("many", 0), ("announced", set())):
-        monkeypatch.setitem(solver._state, key, value)
+    new_solver_process(monkeypatch, loaded=True)
     monkeypatch.setattr(solver, "_method", _StubMethod)
     monkeypatch.setattr(solver, "_index_ok", lambda d: d.name == "_solve_parallel")
     notices: list[str] = []
@@ -305,3 +302,20 @@ def test_compile_now_announces_once(only_parallel_cached):
     assert solver.compiled_ready()
     solver.compile_now()  # everything ready: no notice
     assert len(only_parallel_cached) == 1
+
+
+def test_a_python_batch_never_imports_numba():
+    """``backend="python"`` on a batch large enough for the parallel driver still runs
+    without numba (choosing the driver must not read numba's thread count)."""
+    code = """
+import sys
+from bimanual import SolverOptions, TrackingTask, solve_many
+t = TrackingTask(horizon=10, damping=1.0, control_penalty=1.0, margin=0.03,
+                 paddle_position=0.0, paddle_velocity=0.0, ball_position=0.3,
+                 ball_velocity=0.05)
+res = solve_many([t] * 70, options=SolverOptions(backend="python"))
+print(res[0].status.label, "numba" in sys.modules)
+"""
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                         text=True).stdout.split()
+    assert out == ["optimal", "False"]

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import cli_runner
+from helpers import cli_runner, new_solver_process
 
 pytest.importorskip("casadi")
 
@@ -108,9 +108,7 @@ def test_single_solves_are_timed_compiled_in_a_new_process(monkeypatch):
     from bimanual.attention import solver
     from bimanual.bench.suite import bench_single
 
-    for key, value in (("python_s", 0.0), ("small", 0), ("ready", set()),
-                       ("loaded", False), ("many", 0), ("announced", set())):
-        monkeypatch.setitem(solver._state, key, value)
+    new_solver_process(monkeypatch)
     runs = []
     real = solver._call
     monkeypatch.setattr(solver, "_call",

@@ -308,9 +308,7 @@ def compile_now() -> float:
     with _lock:
         if not compiled_ready():
             _announce(ENTRIES)  # one notice for every entry point built below
-    _compile_entries()
-    _state["ready"].update(ENTRIES)
-    _state["loaded"] = True
+    _compile_entries()  # each call through _call, which marks its entry ready and loaded
     return time.perf_counter() - t0
 
 
@@ -443,8 +441,11 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     if opts.backend == "auto" and m > int(riccati_above):
         backend = "compiled"  # a long horizon (Riccati kernel) as Python would take minutes
     else:
-        threads = _threads() if b >= _codes.PARALLEL_MIN_BATCH else 1  # as _run_columns
-        backend = _backend(opts, b, m, _entry("solve_columns", threads, b))
+        # the driver by size only: reading the thread count would import numba on the Python
+        # path, and for b >= PARALLEL_MIN_BATCH (> PYTHON_MAX_BATCH) the answer of _backend
+        # does not depend on the entry; _run_columns names the one that runs
+        parallel = b >= _codes.PARALLEL_MIN_BATCH
+        backend = _backend(opts, b, m, "_solve_parallel" if parallel else "_solve_serial")
     return _run_columns(backend, n, k, tasks, opposing, opts, riccati_above)
 
 
