@@ -11,7 +11,8 @@ versions in turn, alternating which goes first, ``--reps`` rounds. The package o
 is loaded as in :mod:`compare_commits` (its first solves compile it: about a minute).
 Prints per problem the median time of each, the ratio ``old / this tree`` (below 1: this
 tree is slower), the largest relative objective difference, and the iterations (sums over
-the tasks; the method reports the iterations of every start it ran).
+the tasks, and on how many tasks they differ; the method reports the iterations of every
+start it ran).
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ def main() -> None:
     }
     for label, (f_old, f_new) in problems.items():
         times: dict[str, list[float]] = {"old": [], "new": []}
-        diff, its = 0.0, {"old": 0, "new": 0}
+        diff, its, other = 0.0, {"old": 0, "new": 0}, 0
         for rep in range(args.reps):
             for i in range(args.tasks):
                 order = ("old", "new") if (i + rep) % 2 == 0 else ("new", "old")
@@ -73,10 +74,12 @@ def main() -> None:
                     diff = max(diff, abs(a.objective - b.objective) / max(abs(a.objective), 1e-12))
                     its["old"] += int(a.iterations)
                     its["new"] += int(b.iterations)
+                    other += int(a.iterations != b.iterations)
         mo, mn = np.median(times["old"]), np.median(times["new"])
         print(f"{label}: {args.rev} {mo * 1e6:.0f} µs, this tree {mn * 1e6:.0f} µs "
               f"(old / this tree {mo / mn:.2f}); largest relative objective difference "
-              f"{diff:.1e}; iterations {its['old']} and {its['new']}")
+              f"{diff:.1e}; iterations {its['old']} and {its['new']} (different on "
+              f"{other} of {args.tasks} tasks)")
 
 
 if __name__ == "__main__":
