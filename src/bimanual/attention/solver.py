@@ -78,7 +78,7 @@ COMPILE_SECONDS = 180
 #: the compiled entry points of :mod:`.method` (numba dispatchers). Each one is compiled
 #: (or loaded from numba's on-disk cache) on its own first call: a batch of 50,000 tasks
 #: builds only the parallel driver, one task only the serial one
-ENTRIES = ("_solve_serial", "_solve_parallel", "_solve_attention_space")
+ENTRIES = ("_solve_serial", "_solve_parallel")
 
 _state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0,
           "announced": set()}
@@ -92,26 +92,38 @@ def _method():
     return method
 
 
+#: the compiled modules of the method, in dependency order (the Python twin execs them so)
+_TWIN_MODULES = (("lq", "model/lq.py", "bimanual.model"),
+                 ("assembly", "attention/assembly.py", "bimanual.attention"),
+                 ("kernel", "attention/kernel.py", "bimanual.attention"),
+                 ("method", "attention/method.py", "bimanual.attention"))
+
+
 def python_twin():
-    """:mod:`bimanual.attention.method` (and the closed forms of :mod:`bimanual.model.lq` it calls)
-    executed as plain Python, without numba: the same source, for a process's first small
-    task and small work while its entry point is not compiled (the rule of the module docstring),
-    and for debugging. Built once per process."""
+    """:mod:`bimanual.attention.method` and the compiled modules it calls
+    (:mod:`bimanual.model.lq`, :mod:`.assembly`, :mod:`.kernel`) executed as plain Python,
+    without numba: the same source, for a process's first small task and small work while its
+    entry point is not compiled (the rule of the module docstring), and for debugging. Built
+    once per process."""
     if not _TWIN:
+        import sys
         import types
         from pathlib import Path
 
-        here = Path(__file__).resolve().parent
-        mods = {}
-        for name, path, package in (("lq", here.parent / "model" / "lq.py", "bimanual.model"),
-                                    ("method", here / "method.py", "bimanual.attention")):
+        root = Path(__file__).resolve().parent.parent
+        twins: dict = {}
+        for name, rel, package in _TWIN_MODULES:
+            path = root / rel
             mod = types.ModuleType(f"{package}.{name}_python")
-            mod.__dict__.update(__bimanual_as_python__=True, __file__=str(path),
-                                __package__=package, __bimanual_lq__=mods.get("lq"))
+            mod.__dict__.update(__file__=str(path), __package__=package,
+                                __bimanual_twins__=twins)
+            sys.modules[mod.__name__] = mod  # (dataclasses look their module up)
             exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), mod.__dict__)
-            mods[name] = mod
-        _TWIN.append(mods["method"])
+            twins[name] = mod
+        _TWIN.append(twins["method"])
     return _TWIN[0]
+
+
 _lock = threading.Lock()
 _callbacks: list[Callable[[str], None]] = []
 
@@ -278,8 +290,6 @@ def _entry(name: str, threads: int = 1, b: int = 1) -> str:
     driver)."""
     if name == "solve_columns":
         return "_solve_parallel" if threads > 1 and b > 1 else "_solve_serial"
-    if name == "solve_attention_space":
-        return "_solve_attention_space"
     return name
 
 
@@ -314,19 +324,11 @@ def compile_now() -> float:
 
 def _compile_entries() -> None:
     """One small call of every entry point of :data:`ENTRIES` (compiled or loaded)."""
-    m = 3
-    rows = np.tril(np.ones((m, m)))
-    p1 = rows @ rows.T
     for b in (1, _codes.PARALLEL_MIN_BATCH):
-        p = np.repeat(p1[None], b, axis=0)
-        z = np.tile(np.array([0.2, 0.5, 1.0]), (b, 1))
-        r, eps, u = np.ones(b), np.full(b, 0.03), np.full((b, m), np.inf)
-        coord = np.tile(np.array([0.5, 0.5, 1.0, -1.0, 0.03, 0.0]), (b, 1))
         tasks = np.tile(np.array([1.0, 1.0, 0.03, np.inf, 0.0, 0.0, 0.3, 0.05]), (b, 1))
         opp = np.tile(np.array([1.0, 1.0, 0.1, 0.03, 1.0, 0.0]), (b, 1))
         for o in (None, opp):
             solve_columns(10, 4, tasks, o, SolverOptions(backend="compiled"))
-        solve_batch(p, z, r, eps, u, m - 1, coord, SolverOptions(backend="compiled"))
 
 
 def _threads() -> int:
@@ -455,7 +457,8 @@ def _run_columns(backend: str, n: int, k: int, tasks: np.ndarray, opposing: np.n
     b = int(np.shape(tasks)[0])
     threads = _threads() if backend == "compiled" and b >= _codes.PARALLEL_MIN_BATCH else 1
     long = b >= _codes.PARALLEL_MIN_BATCH or int(k) + int(opposing is not None) > int(riccati_above)
-    return _call(backend, "solve_columns", n, k, tasks, opposing, _settings(opts), threads,
+    return _call(backend, "solve_columns", n, k, tasks, opposing, int(opts.max_iterations),
+                 float(opts.tolerance), threads,
                  int(riccati_above), long=long, entry=_entry("solve_columns", threads, b))
 
 
@@ -498,13 +501,13 @@ def solve_one(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
                 out["control"][0], out["paddle_velocity"][0], out["paddle_position"][0])
     has = opposing is not None
     out_w = np.empty((1, m))
-    out_i = np.empty((1, 2), dtype=np.int64)
+    out_i = np.empty((1, 3), dtype=np.int64)
     out_f = np.empty((1, 5))
     out_u, out_v, out_x = np.empty((1, n - 1)), np.empty((1, n - 1)), np.empty((1, n - 1))
     _call("compiled", "_solve_serial", n, k, has, tasks,
-          opposing if has else _NO_OPPOSING, _settings(opts), out_w, out_i, out_f, out_u,
-          out_v, out_x, riccati_above, long=m > int(riccati_above))
-    st, its = out_i[0].tolist()
+          opposing if has else _NO_OPPOSING, int(opts.max_iterations), float(opts.tolerance),
+          riccati_above, out_w, out_i, out_f, out_u, out_v, out_x, long=m > int(riccati_above))
+    st, its, _fac = out_i[0].tolist()
     return (out_w[0], st, its, tuple(out_f[0].tolist()), out_u[0], out_v[0], out_x[0])
 
 

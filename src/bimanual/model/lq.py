@@ -78,8 +78,17 @@ def lq_tracking_input(
     if not (np.isfinite(r) and r > 0):
         raise ValueError(f"control_penalty must be > 0, got {control_penalty!r}")
     z = xd - a_bar @ x1  # Eq. (9): z = x_d - A_bar x[1]
-    hessian = r * np.eye(n) + b_bar.T @ (q[:, None] * b_bar)  # rI + B^T Q B
-    return np.linalg.solve(hessian, b_bar.T @ (q * z))  # Eq. (9)
+    sel = np.flatnonzero(q > 0)  # rows with Q_ii = 0 do not enter eq. (9)
+    u = np.zeros(n)
+    if sel.size:
+        rows = np.ascontiguousarray(b_bar[sel])
+        w = np.ascontiguousarray(q[sel])
+        x = np.ascontiguousarray((r * z[sel])[:, None])
+        # the attention-space form of eq. (9): e = r (rI + PW)^{-1} z, u = C^T (w e) / r
+        if not lq_solve(rows @ rows.T, w, r, np.empty((sel.size, sel.size)), x, 1):
+            raise ValueError("the LQ system of eq. (9) is singular (q too large for float64)")
+        attention_plan(rows, w, x[:, 0], r, u)
+    return u
 
 
 def lq_tracking(
@@ -123,11 +132,11 @@ def tracking_weights(
 # velocity row e^{-δ(t-1-s)}; the free response of eq. (3) is A^{t-1} x[1].
 
 try:
-    _AS_PYTHON = bool(__bimanual_as_python__)  # type: ignore[name-defined]  # noqa: F821
-except NameError:
-    _AS_PYTHON = False
+    _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
+except NameError:  # the normal import: compiled
+    _TWINS = None
 
-if _AS_PYTHON:
+if _TWINS is not None:
     def _jit(fn):
         return fn
 else:
@@ -168,57 +177,134 @@ def free_response(damping, velocity, position, steps):
 
 
 @_jit
-def attention_plan(rows, p, z, w, r, g, x, u):
-    r"""Eq. (9) in attention space: ``u = C^T (rI + W P)^{-1} (w ⊙ z)`` into ``u`` (N-1,).
-
-    By the push-through identity this equals ``(rI + C^T W C)^{-1} C^T W z`` of eq. (9) with
-    ``Q`` non-zero only at the rows ``C``. ``g`` (m, m) and ``x`` (m, >= 1) are scratch.
-    Returns False when ``rI + WP`` is singular (``u`` is then zero)."""
-    m = z.shape[0]
-    for a in range(m):
-        for c in range(m):
-            g[a, c] = w[a] * p[a, c]
-        g[a, a] += r
-        x[a, 0] = w[a] * z[a]
-    ok = _gauss(g, x)
-    for j in range(u.shape[0]):
-        s = 0.0
-        if ok:
-            for a in range(m):
-                s += rows[a, j] * x[a, 0]
-        u[j] = s
-    return ok
+def ldl_factor(p, w, r, a):
+    """``H = P + r W^{-1} = L D L^T`` into the lower triangle of ``a`` (``P`` a Gram matrix,
+    so ``H`` is positive definite for ``w > 0``). False (the caller then uses :func:`lu_solve`
+    on ``rI + PW``) unless every ``w_i`` is finite and above 1e-300 with ``r/w_i`` finite,
+    and every pivot is positive."""
+    m = w.shape[0]
+    for i in range(m):
+        d = r / w[i] if w[i] > 1e-300 else np.inf
+        if not (w[i] < np.inf and d < np.inf):
+            return False
+        for j in range(i):
+            a[i, j] = p[i, j]
+        a[i, i] = p[i, i] + d
+    for j in range(m):
+        dj = a[j, j]
+        for k in range(j):
+            dj -= a[j, k] * a[j, k] * a[k, k]
+        if not dj > 0.0:
+            return False
+        a[j, j] = dj
+        inv = 1.0 / dj
+        for i in range(j + 1, m):
+            t = a[i, j]
+            for k in range(j):
+                t -= a[i, k] * a[j, k] * a[k, k]
+            a[i, j] = t * inv
+    return True
 
 
 @_jit
-def _gauss(a, x):
-    """Solve ``a y = x[:, 0]`` in place (partial pivoting); False if singular."""
+def ldl_apply(a, x, k):
+    """Solve ``L D L^T y = b`` in place for the first ``k`` columns of ``x``."""
+    m = a.shape[0]
+    for i in range(m):
+        for c in range(i):
+            lic = a[i, c]
+            for j in range(k):
+                x[i, j] -= lic * x[c, j]
+    for i in range(m):
+        inv = 1.0 / a[i, i]
+        for j in range(k):
+            x[i, j] *= inv
+    for i in range(m - 1, -1, -1):
+        for c in range(i + 1, m):
+            lci = a[c, i]
+            for j in range(k):
+                x[i, j] -= lci * x[c, j]
+
+
+@_jit
+def lu_solve(a, x, k):
+    """Solve ``a y = b`` in place by Gaussian elimination with partial pivoting: ``a`` is
+    overwritten, the first ``k`` columns of ``x`` hold ``b`` and receive ``y``. Returns ok."""
     m = a.shape[0]
     for c in range(m):
         piv = c
         best = abs(a[c, c])
         for i in range(c + 1, m):
-            if abs(a[i, c]) > best:
-                best = abs(a[i, c])
+            v = abs(a[i, c])
+            if v > best:
+                best = v
                 piv = i
-        if best == 0.0 or not best < math.inf:
+        if best == 0.0 or not np.isfinite(best):
             return False
         if piv != c:
             for j in range(m):
-                a[c, j], a[piv, j] = a[piv, j], a[c, j]
-            x[c, 0], x[piv, 0] = x[piv, 0], x[c, 0]
+                t = a[c, j]
+                a[c, j] = a[piv, j]
+                a[piv, j] = t
+            for j in range(k):
+                t = x[c, j]
+                x[c, j] = x[piv, j]
+                x[piv, j] = t
+        inv = 1.0 / a[c, c]
         for i in range(c + 1, m):
-            f = a[i, c] / a[c, c]
+            f = a[i, c] * inv
             if f != 0.0:
                 for j in range(c + 1, m):
                     a[i, j] -= f * a[c, j]
-                x[i, 0] -= f * x[c, 0]
+                for j in range(k):
+                    x[i, j] -= f * x[c, j]
     for c in range(m - 1, -1, -1):
-        s = x[c, 0]
-        for j in range(c + 1, m):
-            s -= a[c, j] * x[j, 0]
-        x[c, 0] = s / a[c, c]
+        for i in range(c + 1, m):
+            aci = a[c, i]
+            if aci != 0.0:
+                for j in range(k):
+                    x[c, j] -= aci * x[i, j]
+        d = a[c, c]
+        for j in range(k):
+            x[c, j] /= d
     return True
+
+
+@_jit
+def lq_solve(p, w, r, g, x, k):
+    r"""Eq. (9) in attention space: solve ``(rI + P W) y = b`` for the first ``k`` columns of
+    ``x`` in place (``g`` (m, m) is scratch). For ``w > 0``, ``rI + PW = (P + rW^{-1}) W``:
+    the ``L D L^T`` factors of ``P + rW^{-1}`` (positive definite), then ``y = W^{-1}``
+    times their solution; otherwise the pivoted LU of ``rI + PW`` (a weight 0). This is the
+    one factorisation of the lower layer; :mod:`bimanual.attention.kernel` reads ``E`` and its
+    derivatives from it. Returns ok."""
+    m = p.shape[0]
+    if ldl_factor(p, w, r, g):
+        ldl_apply(g, x, k)
+        for i in range(m):
+            iw = 1.0 / w[i]
+            for j in range(k):
+                x[i, j] *= iw
+        return True
+    for i in range(m):
+        for j in range(m):
+            g[i, j] = p[i, j] * w[j]
+        g[i, i] += r
+    return lu_solve(g, x, k)
+
+
+@_jit
+def attention_plan(rows, w, e, r, u):
+    r"""Eq. (9) from the residuals: ``u = C^T (w ⊙ e) / r`` into ``u`` (N-1,).
+
+    The normal equations ``(rI + C^T W C) u = C^T W z`` give ``r u = C^T W (z - C u) =
+    C^T W e`` with ``e = r (rI + PW)^{-1} z`` the residuals of the weighted rows, so the
+    input needs no second solve."""
+    for j in range(u.shape[0]):
+        s = 0.0
+        for a in range(w.shape[0]):
+            s += rows[a, j] * w[a] * e[a]
+        u[j] = s / r
 
 
 @_jit

@@ -1,0 +1,181 @@
+r"""The attention-space data of one flight (paper §III–IV): the one assembly of eqs. (3)–(4),
+(9) and (17)–(20), compiled once and called by the method, the public problems API, the
+plots, stability and the exact reading alike.
+
+Attention space
+---------------
+A flight's attention weights ``w`` are the free entries of ``q`` (eq. 9): the position
+weights ``q_p[t]`` of the last ``k`` steps ``t = N-k+1..N`` and, for eq. (24), ``q_v[N]``
+last. ``C`` holds the matching rows of the lifted input response ``B_bar`` (eq. 4): the
+position rows ``b_p[t]^T`` and the terminal velocity row ``b_v[N]^T``. With ``P = C C^T``
+and ``z`` the zero-input tracking errors of those rows (eq. 9: ``z = x_d - A_bar x[1]``),
+the lower layer's residuals are ``e = r (rI + PW)^{-1} z`` and the collision error of eq.
+(11) is ``E = e_N`` (:mod:`.kernel`).
+
+Closed forms (no matrix powers): with ``A = e^{A'}`` (eq. 1) and ``B = [1, 0]^T``,
+``A^j B = [e^{-jδ}, g_j]`` with ``g_j = (1 - e^{-jδ})/δ`` (:func:`bimanual.model.lq.decay_drift`).
+
+Coordination (eqs. 17–20, reading note 4 for the centering fraction ``c``)
+--------------------------------------------------------------------------
+.. math:: v_d = \frac{c\,x_{pL}[N] - e_1^\top\xi_p[N]}{N} - e_1^\top\xi_v[N],\quad
+          v_o = e_v^\top A_R^{N-1} x_R[1],\quad
+          γ_L = \frac{r_L}{b_{pL}[N]^\top b_{pL}[N]},\quad
+          γ_R = \frac{r_R}{b_{vR}[N]^\top b_{vR}[N]}
+
+and the opposing paddle's predicted miss ``z_pL(μ) = α + βμ`` after a hit with velocity
+``μ v_d + (1-μ) v_o`` (eq. 19), which is ``(1-μ)(κ_1 + Nκ_2)`` of eq. (20) when ``c = 1``.
+The coordination vector of a task is ``[γ_L, γ_R, α, β, ε_c, estimate]`` (and, under the
+exact reading, its table; :mod:`.exact`).
+
+Two kernel kinds hold ``P`` (:data:`._codes.DENSE`: the ``m x m`` matrix;
+:data:`._codes.RICCATI`: the ``(2, N+1)`` data of the ``O(N)`` recursion of
+:mod:`bimanual.model.lq`, ``A``, ``N``, ``k``, the velocity row flag and ``diag P``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._codes import COORD_SIZE, EXACT_TABLE
+
+try:
+    _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
+except NameError:  # the normal import: compiled
+    _TWINS = None
+
+if _TWINS is not None:
+    def _jit(fn):
+        return fn
+
+    _lq = _TWINS["lq"]
+else:
+    from numba import njit
+
+    from ..model import lq as _lq
+
+    _jit = njit(cache=True, nogil=True, error_model="numpy")
+
+__all__ = ["AttentionSpace", "attention_space", "coordination_scalars", "assemble", "task_columns"]
+
+
+@_jit
+def coordination_scalars(n, damping, penalty, v1, p1, y1, vy, opp_damping, opp_penalty,
+                         opp_position, centering):
+    """Eqs. (17)–(20) for one flight: ``(v_d, v_o, γ_L, γ_R, κ_1, κ_2, α, β)``."""
+    y_n = y1 + (n - 1) * vy  # e_1^T ξ_p[N]
+    v_o = _lq.free_response(damping, v1, p1, n - 1)[0]  # eq. (19): e_v^T A^{N-1} x_R[1]
+    v_d = (centering * opp_position - y_n) / n - vy  # eq. (18) with centering
+    k_pl = 0.0
+    k_vr = 0.0
+    for j in range(n - 1):
+        k_pl += _lq.decay_drift(opp_damping, j)[1] ** 2  # b_pL[N]^T b_pL[N]
+        k_vr += _lq.decay_drift(damping, j)[0] ** 2  # b_vR[N]^T b_vR[N]
+    kappa1 = y_n - opp_position  # eq. (20)
+    kappa2 = vy + v_o
+    alpha = kappa1 + n * kappa2
+    beta = centering * opp_position - y_n - n * vy - n * v_o
+    return v_d, v_o, opp_penalty / k_pl, penalty / k_vr, kappa1, kappa2, alpha, beta
+
+
+@_jit
+def assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord):
+    """Attention-space data of one task (task columns ``tc`` in the order of
+    :data:`._codes.TASK_COLUMNS`, opposing columns ``oc``): ``rows`` ``C``
+    (eq. 4), ``P = C C^T``, the zero-input errors ``z`` (eqs. 3, 9), the bounds ``lo``,
+    ``hi`` of every weight and, with coordination, the coordination vector ``coord``. For a
+    :data:`._codes.RICCATI` task (``p`` of shape (2, N+1)) ``p`` receives that kind's data and
+    ``rows`` is not used: ``O(N)`` work and memory."""
+    m = z.shape[0]
+    d, r, umax, v1, p1, y1, vy = tc[0], tc[1], tc[3], tc[4], tc[5], tc[6], tc[7]
+    dense = p.shape[0] == m and p.shape[1] == m
+    for a in range(k):  # z_p[t] = e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]
+        t = n - k + 1 + a
+        z[a] = y1 + (t - 1) * vy - _lq.free_response(d, v1, p1, t - 1)[1]
+    for a in range(m):
+        lo[a] = 0.0
+        hi[a] = umax
+    if dense:
+        _lq.attention_rows(n, k, d, has, rows)
+        for a in range(m):
+            for c in range(a + 1):
+                s = 0.0
+                for j in range(n - 1):
+                    s += rows[a, j] * rows[c, j]
+                p[a, c] = s
+                p[c, a] = s
+    else:
+        ad, bd = _lq.decay_drift(d, 1)  # A = [[a, 0], [b, 1]] (eq. 1)
+        p[0, 0], p[0, 1], p[0, 2], p[0, 3] = ad, bd, float(n), float(k)
+        p[0, 4] = 1.0 if has else 0.0
+        _lq.gram_diagonal(d, n, k, has, p[1])
+    for a in range(coord.shape[0]):
+        coord[a] = 0.0
+    if has:
+        v_d, v_o, gl, gr, _k1, _k2, al, be = coordination_scalars(
+            n, d, r, v1, p1, y1, vy, oc[0], oc[1], oc[2], oc[4])
+        z[k] = v_d - v_o
+        coord[0], coord[1], coord[2], coord[3], coord[4], coord[5] = gl, gr, al, be, oc[3], oc[5]
+        for a in range(min(oc.shape[0] - COORD_SIZE, coord.shape[0] - EXACT_TABLE)):
+            coord[EXACT_TABLE + a] = oc[COORD_SIZE + a]  # the exact reading's table
+
+
+@dataclass(frozen=True)
+class AttentionSpace:
+    r"""The attention-space data of one flight (module docstring), for Python callers.
+
+    Attributes
+    ----------
+    rows : (m, N-1) ndarray
+        ``C``: the weighted rows of ``B_bar`` (eq. 4).
+    p : (m, m) ndarray
+        ``P = C C^T``.
+    z : (m,) ndarray
+        Zero-input errors (m; the velocity row's in m/step).
+    i_err : int
+        Index of the position row at ``t = N`` (``E = e_N``, eq. 11).
+    coord : (6,) ndarray
+        ``[γ_L, γ_R, α, β, ε_c, estimate]`` (zeros without coordination).
+    steps : (k,) ndarray
+        Paper steps ``t`` of the position rows.
+    control_penalty, margin : float
+        ``r`` and ``ε``.
+    """
+
+    rows: np.ndarray
+    p: np.ndarray
+    z: np.ndarray
+    i_err: int
+    coord: np.ndarray
+    steps: np.ndarray
+    control_penalty: float
+    margin: float
+
+
+def attention_space(task, coordination=None, free_dims: int | None = None) -> AttentionSpace:
+    """:func:`assemble` for a :class:`~bimanual.config.TrackingTask` (and its
+    :class:`~bimanual.config.Coordination`): dense data of the last ``free_dims`` steps
+    (default: the task's own free steps)."""
+    n = int(task.horizon)
+    k = int(task.free_dims if free_dims is None else free_dims)
+    has = coordination is not None
+    m = k + int(has)
+    tc = task_columns(task)[0]
+    oc = (np.array([coordination.damping, coordination.control_penalty, coordination.position,
+                    coordination.margin, coordination.centering, coordination.estimate_code])
+          if has else np.zeros(COORD_SIZE))
+    rows, p, z = np.empty((m, n - 1)), np.empty((m, m)), np.empty(m)
+    lo, hi, coord = np.empty(m), np.empty(m), np.empty(COORD_SIZE)
+    assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord)
+    return AttentionSpace(rows, p, z, k - 1, coord, np.arange(n - k + 1, n + 1),
+                          float(task.control_penalty), float(task.margin))
+
+
+def task_columns(*tasks) -> np.ndarray:
+    """``(b, 8)`` columns of :data:`._codes.TASK_COLUMNS` for validated tasks (an unbounded
+    task's ``max_attention`` is ``inf``)."""
+    return np.array([[t.damping, t.control_penalty, t.margin,
+                      np.inf if t.max_attention is None else t.max_attention,
+                      t.paddle_velocity, t.paddle_position, t.ball_position, t.ball_velocity]
+                     for t in tasks], dtype=float)
