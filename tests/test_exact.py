@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 from helpers import run_main
 
+from bimanual._codes import COORD_SIZE, EXACT_KNOTS, TASK_COLUMNS
 from bimanual.attention import Coordination, TrackingTask, solve_attention, solve_tracking
 from bimanual.attention import exact as ex
-from bimanual.attention._codes import COORD_SIZE, EXACT_KNOTS, TASK_COLUMNS
 from bimanual.attention.batch import (
     CoordinationArrays,
     TaskArrays,

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from helpers import assert_solved
 
+from bimanual._codes import OPTIMAL
 from bimanual.attention import method, problems
-from bimanual.attention._codes import OPTIMAL
 from bimanual.attention._kernel import error_terms
 from bimanual.attention.batch import CoordinationArrays, TaskArrays, solve_arrays
 from bimanual.attention.problems import (

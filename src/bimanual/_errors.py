@@ -14,9 +14,15 @@ class DimensionError(BimanualError, ValueError):
 
 
 class TaskError(BimanualError, ValueError):
-    """A task or scenario field is invalid; ``field`` names it (dotted path)."""
+    """A field of a task, a configuration or a scenario is invalid.
 
-    def __init__(self, field: str, message: str) -> None:
+    ``field`` names it (the dotted key as the user writes it, e.g. ``paddle.position``, or
+    ``name[i]`` for entry ``i`` of a column) and ``detail`` says what is allowed. The message
+    reads ``<field>: <detail>``, or ``<record>.<field> <detail>`` for a field of a library
+    record (``SolverOptions.tolerance must be in (0, 1), got 2``)."""
+
+    def __init__(self, field: str, message: str, record: str | None = None) -> None:
         self.field = field
         self.detail = message
-        super().__init__(f"{field}: {message}")
+        self.record = record
+        super().__init__(f"{record}.{field} {message}" if record else f"{field}: {message}")

@@ -1,10 +1,13 @@
 r"""Struct-of-arrays form of the attention problems (paper §II–IV), for many tasks at once.
 
-:mod:`bimanual.attention.problems` describes one task with one frozen dataclass. Batches and
-rallies solve thousands of them, so here a batch of tasks is *one* object holding arrays:
+A task is one frozen dataclass (:class:`~bimanual.config.TrackingTask`). Batches and rallies
+solve thousands of them, so a batch of tasks is *one* object holding arrays (the records live
+in :mod:`bimanual.config`, re-exported here):
 
-* :class:`TaskArrays` — ``b`` tracking tasks (eq. 10) sharing a horizon and truncation.
-* :class:`CoordinationArrays` — the opposing paddle of each task (eqs. 17–23).
+* :class:`~bimanual.config.TaskArrays` — ``b`` tracking tasks (eq. 10) sharing a horizon and
+  truncation.
+* :class:`~bimanual.config.CoordinationArrays` — the opposing paddle of each task
+  (eqs. 17–23).
 * :func:`coordination_arrays_terms` — eqs. (17)–(20) for all tasks
   (the vectorised :func:`~bimanual.attention.problems.coordination_terms`).
 * :func:`kernel_arrays` — the attention-space rows ``C``, ``P = C C^T``, ``z`` and the error
@@ -32,20 +35,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._errors import DimensionError, TaskError
-from ..model.dynamics import decay_and_drift
-from ..results import AttentionResult, Status
-from . import exact as _exact
-from ._codes import (
+import bimanual.attention.exact as _exact
+
+from .._codes import (
     COORD_SIZE,
     ESTIMATE_CLAMPED,
-    ESTIMATE_CODES,
     ESTIMATE_CONSTRAINED,
     ESTIMATE_EXACT,
     INFEASIBLE_ESTIMATE,
     RICCATI_THRESHOLD,
     TASK_COLUMNS,
 )
+from .._errors import DimensionError, TaskError
+from ..config import CoordinationArrays, TaskArrays
+from ..model.dynamics import decay_and_drift
+from ..results import AttentionResult, Status
 from .exact import EXACT_WIDTH
 from .solver import SolverOptions, solve_columns, solve_one
 
@@ -70,213 +74,6 @@ __all__ = [
 
 #: ``BatchResult.status`` codes (:meth:`bimanual.results.Status.from_code`).
 STATUS_CODES = {s.code: s for s in Status}
-
-
-# ---------------------------------------------------------------- validation
-
-
-def _column(name: str, value: object, size: int | None) -> np.ndarray:
-    raw = np.asarray(value)
-    if raw.dtype.kind not in "iuf":  # as TrackingTask: no strings, booleans or complex numbers
-        raise TaskError(name, f"must be an array of real numbers, got dtype {raw.dtype}")
-    try:
-        a = np.array(raw, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise TaskError(name, f"must be an array of numbers, got {type(value).__name__}") from exc
-    if a.ndim == 0 and size is not None:
-        a = np.full(size, float(a))
-    if a.ndim != 1:
-        raise DimensionError(f"{name} must be a 1-d array, got shape {a.shape}")
-    if size is not None and a.shape[0] != size:
-        raise DimensionError(f"{name} must have shape ({size},), got {a.shape}")
-    a.setflags(write=False)
-    return a
-
-
-def _check(name: str, a: np.ndarray, *, lo: float | None = None, lo_open: bool = False,
-           allow_inf: bool = False) -> None:
-    """Raise a :class:`TaskError` naming ``name[i]`` for the first bad entry ``i``."""
-    bad_nan = np.isnan(a) if allow_inf else ~np.isfinite(a)
-    if bad_nan.any():
-        i = int(np.argmax(bad_nan))
-        raise TaskError(f"{name}[{i}]", f"must be a finite number, got {a[i]!r}")
-    if lo is not None:
-        bad = a <= lo if lo_open else a < lo
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise TaskError(f"{name}[{i}]", f"must be {'>' if lo_open else '>='} {lo:g}, "
-                            f"got {float(a[i])!r}")
-
-
-def _size(obj: object, names: tuple[str, ...]) -> int:
-    for n in names:
-        v = np.asarray(getattr(obj, n))
-        if v.ndim == 1:
-            return int(v.shape[0])
-    return 1
-
-
-@dataclass(frozen=True)
-class TaskArrays:
-    r"""``b`` tracking tasks (eq. 10) as arrays; the batch form of
-    :class:`~bimanual.attention.problems.TrackingTask`.
-
-    Attributes
-    ----------
-    horizon : int
-        ``2 <= N <= MAX_HORIZON`` (:data:`~bimanual.attention.problems.MAX_HORIZON`),
-        shared by every task.
-    damping, control_penalty, margin : (b,) ndarray
-        ``δ >= 0`` (1/step), ``r > 0``, ``ε > 0`` (m).
-    paddle_position, paddle_velocity : (b,) ndarray
-        Paddle state ``x[1]`` (m, m/step).
-    ball_position, ball_velocity : (b,) ndarray
-        Ball's vertical position at ``t = 1`` (m) and vertical velocity (m/step).
-    attention_dims : int or None
-        Shared truncation: ``None`` = all of ``q_p[2..N]`` free, ``k`` = the last ``k``.
-    max_attention : (b,) ndarray
-        Bound on every entry of ``q`` (``inf`` = none, reading note 11, docs/reading-notes.md).
-
-    Scalars are broadcast to the batch size; every array is read-only.
-
-    Raises
-    ------
-    TaskError
-        Naming the field and the first bad index, e.g. ``damping[3]: must be >= 0``.
-    DimensionError
-        When the arrays are not 1-d of one common length.
-    """
-
-    horizon: int
-    damping: np.ndarray
-    control_penalty: np.ndarray
-    margin: np.ndarray
-    paddle_position: np.ndarray
-    paddle_velocity: np.ndarray
-    ball_position: np.ndarray
-    ball_velocity: np.ndarray
-    attention_dims: int | None = None
-    max_attention: np.ndarray | float = math.inf
-
-    _ARRAYS = ("damping", "control_penalty", "margin", "paddle_position", "paddle_velocity",
-               "ball_position", "ball_velocity", "max_attention")
-
-    def __post_init__(self) -> None:
-        from .problems import check_horizon
-
-        n = check_horizon(self.horizon)
-        object.__setattr__(self, "horizon", n)
-        k = self.attention_dims
-        if k is not None:
-            if (isinstance(k, bool) or not isinstance(k, (int, np.integer))
-                    or not 1 <= k <= n - 1):
-                raise TaskError("attention_dims", f"must be null or an integer in 1..{n - 1}, "
-                                f"got {k!r}")
-            object.__setattr__(self, "attention_dims", int(k))
-        size = _size(self, self._ARRAYS)
-        for name in self._ARRAYS:
-            object.__setattr__(self, name, _column(name, getattr(self, name), size))
-        _check("damping", self.damping, lo=0.0)
-        _check("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
-        _check("margin", self.margin, lo=0.0, lo_open=True)
-        for name in ("paddle_position", "paddle_velocity", "ball_position", "ball_velocity"):
-            _check(name, getattr(self, name))
-        _check("max_attention", self.max_attention, lo=0.0, lo_open=True, allow_inf=True)
-
-    def __len__(self) -> int:
-        return int(self.damping.shape[0])
-
-    @property
-    def free_dims(self) -> int:
-        """Number of free entries at the end of ``q_p``."""
-        return self.horizon - 1 if self.attention_dims is None else self.attention_dims
-
-    @property
-    def ball_at_collision(self) -> np.ndarray:
-        """``y_1 + (N-1) v_y`` (m), shape ``(b,)``."""
-        return self.ball_position + (self.horizon - 1) * self.ball_velocity
-
-    def ball_trajectory(self) -> np.ndarray:
-        """Vertical ball positions at ``t = 1..N`` (m), shape ``(b, N)``."""
-        return self.ball_position[:, None] + np.arange(self.horizon) * self.ball_velocity[:, None]
-
-    @classmethod
-    def from_tasks(cls, tasks) -> TaskArrays:
-        """Stack :class:`~bimanual.attention.problems.TrackingTask` objects that share
-        ``horizon`` and ``free_dims`` (``attention_dims`` becomes the shared free count)."""
-        tasks = list(tasks)
-        if not tasks:
-            raise ValueError("from_tasks needs at least one task")
-        n, k = tasks[0].horizon, tasks[0].free_dims
-        if any(t.horizon != n or t.free_dims != k for t in tasks):
-            raise ValueError("from_tasks: every task must share horizon and free_dims")
-        cols = np.array([(t.damping, t.control_penalty, t.margin, t.paddle_position,
-                          t.paddle_velocity, t.ball_position, t.ball_velocity,
-                          math.inf if t.max_attention is None else t.max_attention)
-                         for t in tasks], dtype=float).T
-        return cls(n, *cols[:7], attention_dims=None if k == n - 1 else k,
-                   max_attention=cols[7])
-
-
-@dataclass(frozen=True)
-class CoordinationArrays:
-    r"""The opposing paddle of each task (§IV-B); the batch form of
-    :class:`~bimanual.attention.problems.Coordination`.
-
-    Attributes
-    ----------
-    damping, control_penalty : (b,) ndarray
-        ``δ_L >= 0`` and ``r_L > 0``.
-    position : (b,) ndarray
-        ``x_pL[N]`` (m).
-    margin : (b,) ndarray
-        ``ε_c > 0`` of eq. (20).
-    centering : (b,) ndarray
-        Fraction ``c`` of eq. (18).
-    estimate : (b,) ndarray or str
-        The reading of ``\hat q_{pL}`` in eq. (24) (reading note 3): a name of
-        :data:`~bimanual.attention._codes.ESTIMATE_CODES` (``"clamped"``, ``"signed"``,
-        ``"constrained"``, ``"exact"``) for every task, or their codes per task.
-    """
-
-    damping: np.ndarray
-    control_penalty: np.ndarray
-    position: np.ndarray
-    margin: np.ndarray | float = 0.03
-    centering: np.ndarray | float = 1.0
-    estimate: np.ndarray | float | str = ESTIMATE_CLAMPED
-
-    _ARRAYS = ("damping", "control_penalty", "position", "margin", "centering", "estimate")
-
-    def __post_init__(self) -> None:
-        if isinstance(self.estimate, str):
-            if self.estimate not in ESTIMATE_CODES:
-                raise TaskError("estimate", "must be one of "
-                                f"{', '.join(sorted(ESTIMATE_CODES))}, got {self.estimate!r}")
-            object.__setattr__(self, "estimate", ESTIMATE_CODES[self.estimate])
-        size = _size(self, self._ARRAYS)
-        for name in self._ARRAYS:
-            object.__setattr__(self, name, _column(name, getattr(self, name), size))
-        _check("damping", self.damping, lo=0.0)
-        _check("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
-        _check("position", self.position)
-        _check("margin", self.margin, lo=0.0, lo_open=True)
-        _check("centering", self.centering)
-        bad = ~np.isin(self.estimate, list(ESTIMATE_CODES.values()))
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise TaskError(f"estimate[{i}]", "must be a code of ESTIMATE_CODES "
-                            f"({sorted(ESTIMATE_CODES.values())}), got {self.estimate[i]!r}")
-
-    def __len__(self) -> int:
-        return int(self.damping.shape[0])
-
-    @classmethod
-    def from_coordinations(cls, coordinations) -> CoordinationArrays:
-        """Stack :class:`~bimanual.attention.problems.Coordination` objects."""
-        cols = np.array([(c.damping, c.control_penalty, c.position, c.margin, c.centering,
-                          c.estimate_code) for c in coordinations], dtype=float).reshape(-1, 6).T
-        return cls(*cols)
 
 
 @dataclass(frozen=True)
@@ -615,7 +412,7 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
                        options: SolverOptions | None = None,
                        large_threshold: int | None = None) -> BatchResult:
     """:func:`solve_arrays` on already validated task columns (``cols`` (b, 8) in the order
-    of :data:`._codes.TASK_COLUMNS`, ``opp`` None or (b, 6)): one call of the method, and the
+    of :data:`bimanual._codes.TASK_COLUMNS`, ``opp`` None or (b, 6)): one call of the method, and the
     :class:`BatchResult`. The single-task path of :func:`.problems.solve_many` uses it
     directly (a :class:`~.problems.TrackingTask` is validated already)."""
     b = cols.shape[0]

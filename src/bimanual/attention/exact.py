@@ -23,7 +23,7 @@ comparison ``exact`` against ``clamped`` measures the one-dimensional compressio
   other premises above still apply).
 
 The bilevel problem is in one scalar, so ``J^*_L`` is tabulated per task on
-:data:`~._codes.EXACT_KNOTS` knots in ``μ ∈ [0, μ(U)]`` by one batched solve of the tracking
+:data:`~bimanual._codes.EXACT_KNOTS` knots in ``μ ∈ [0, μ(U)]`` by one batched solve of the tracking
 problems, with the two ends of the next flight's dead band ``|z_N| <= ε_c`` among the knots
 (there ``J^*_L`` leaves 0 with zero slope), and its slopes from the envelope theorem:
 
@@ -45,15 +45,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._codes import COORD_SIZE, EXACT_KNOTS
 from ..model.dynamics import decay_and_drift
-from ._codes import COORD_SIZE, EXACT_KNOTS
 
 __all__ = ["flight_terms", "dead_band", "knots", "next_flight_columns", "envelope_slopes", "table_rows"]
 
 
 def flight_terms(n: int, cols: np.ndarray, opp: np.ndarray) -> dict[str, np.ndarray]:
     r"""The scalars of eqs. (17)-(20) the table needs, per task, from the task columns
-    (``cols`` (b, 8), :data:`~._codes.TASK_COLUMNS`) and the opposing columns (``opp`` (b, ≥6)).
+    (``cols`` (b, 8), :data:`~bimanual._codes.TASK_COLUMNS`) and the opposing columns (``opp`` (b, ≥6)).
 
     Returns ``y_n`` (``e_1^\top ξ_p[N]``, m), ``vy`` (m/step), ``v_o`` (eq. 19), ``v_d``
     (eq. 18 with centering), ``gamma_right`` (``γ_R``) and ``mu_max`` (``μ`` at ``q_v = U``)."""
@@ -117,7 +117,7 @@ def knots(mu_max: np.ndarray, edges: np.ndarray, count: int = EXACT_KNOTS) -> np
 def next_flight_columns(n: int, cols: np.ndarray, opp: np.ndarray, mu: np.ndarray,
                         ft: dict[str, np.ndarray]) -> np.ndarray:
     """The tracking tasks (eq. 10) of the next flight at every knot: ``(b * K, 8)`` columns in
-    the order of :data:`~._codes.TASK_COLUMNS` (row ``i * K + j`` is task ``i`` at knot
+    the order of :data:`~bimanual._codes.TASK_COLUMNS` (row ``i * K + j`` is task ``i`` at knot
     ``j``): the opposing paddle at rest at ``x_pL[N]``, margin ``ε_c``, bound ``U``, the ball
     one step after a hit with paddle velocity ``v(μ_j)`` (eqs. 7, 8, 19)."""
     b, kk = mu.shape
@@ -151,7 +151,7 @@ def envelope_slopes(p: np.ndarray, w: np.ndarray, r: np.ndarray, lam: np.ndarray
 
 def table_rows(mu: np.ndarray, value: np.ndarray, slope_v: np.ndarray,
                ft: dict[str, np.ndarray]) -> np.ndarray:
-    """The table of :data:`~._codes.EXACT_TABLE` per task: ``(b, 1 + 3K)``, ``[K, μ_j, J_j,
+    """The table of :data:`~bimanual._codes.EXACT_TABLE` per task: ``(b, 1 + 3K)``, ``[K, μ_j, J_j,
     dJ/dμ_j]`` with ``dJ/dμ = dJ/dv · (v_d - v_o)`` (eq. 19); ``K = 0`` (no charge) where
     ``μ`` cannot move (``μ(U) = 0``)."""
     b, kk = mu.shape

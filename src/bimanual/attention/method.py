@@ -57,7 +57,7 @@ import math
 
 import numpy as np
 
-from ._codes import (
+from .._codes import (
     COORD_SIZE,
     DENSE,
     ESTIMATE_CLAMPED,

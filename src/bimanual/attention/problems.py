@@ -1,8 +1,8 @@
 r"""Upper controller (paper §IV): the tracking (eq. 10) and full (eq. 24) attention problems.
 
-* :class:`TrackingTask` — one paddle, one flight: the data of eq. (10).
-* :class:`Coordination` — what the receiving paddle knows about the opposing one, for the
-  coordination terms of eqs. (17)–(23).
+* :func:`coordination_terms`, :func:`estimate_next_attention` — eqs. (17)–(20) for a
+  :class:`~bimanual.config.TrackingTask` and its :class:`~bimanual.config.Coordination`
+  (the records live in :mod:`bimanual.config`, re-exported here).
 * :func:`solve_tracking`, :func:`solve_attention`, :func:`solve_many` — solve them with the
   interior-point method of :mod:`bimanual.attention.method`.
 
@@ -20,19 +20,25 @@ from functools import lru_cache
 
 import numpy as np
 
+import bimanual._codes as _codes
+
+from .._codes import MAX_HORIZON
 from .._errors import TaskError
 from .._gc import cyclic_gc_paused
+from ..config import (
+    HORIZON_RULE,
+    Coordination,
+    CoordinationArrays,
+    CoordinationTerms,
+    TaskArrays,
+    TrackingTask,
+    check_horizon,
+    horizons_ok,
+)
 from ..model.dynamics import PaddleModel
 from ..results import AttentionResult, Status, warn_unconverged
-from . import _codes
 from ._kernel import error_only
-from .batch import (
-    CoordinationArrays,
-    TaskArrays,
-    solve_arrays,
-    solve_one_task,
-    solve_task_columns,
-)
+from .batch import solve_arrays, solve_one_task, solve_task_columns
 from .solver import SolverOptions, python_twin
 
 __all__ = [
@@ -51,196 +57,6 @@ __all__ = [
     "check_horizon",
     "horizons_ok",
 ]
-
-#: Largest horizon ``N`` accepted anywhere (tasks, batches, scenarios, files): beyond it a
-#: single solve needs minutes and ``O(N^2)`` memory. Documented in docs/scenarios.md.
-MAX_HORIZON = 5000
-#: the rule of every horizon (tasks, batches, files), in the words of the error messages
-HORIZON_RULE = f"must be an integer in 2..{MAX_HORIZON}"
-
-
-def horizons_ok(values: np.ndarray) -> np.ndarray:
-    """Elementwise: the (integer) horizons within ``2..MAX_HORIZON``."""
-    return (values >= 2) & (values <= MAX_HORIZON)
-
-
-def check_horizon(n: object) -> int:
-    """``n`` as an ``int`` if it obeys :data:`HORIZON_RULE`, else the :class:`TaskError`
-    naming ``horizon`` (the one check of :class:`TrackingTask`, :class:`.batch.TaskArrays`
-    and, vectorised as :func:`horizons_ok`, of :mod:`bimanual.io.taskio`)."""
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
-        raise TaskError("horizon", f"{HORIZON_RULE}, got {n!r}")
-    if not horizons_ok(n):
-        raise TaskError("horizon", f"{HORIZON_RULE}, got {int(n)}")
-    return int(n)
-
-
-
-def _finite(field: str, value: object, *, lo: float | None = None, lo_open: bool = False,
-            hi: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TaskError(field, f"must be a number, got {type(value).__name__}")
-    try:
-        v = float(value)
-    except OverflowError:  # an int beyond the float range, e.g. 10**400
-        v = math.inf
-    if not math.isfinite(v):
-        try:
-            shown = repr(value)
-        except ValueError:  # an int too long to print (sys.get_int_max_str_digits)
-            shown = "a huge integer"
-        raise TaskError(field, f"must be a finite number, got "
-                        f"{shown if len(shown) <= 40 else shown[:37] + '...'}")
-    if lo is not None and (v <= lo if lo_open else v < lo):
-        raise TaskError(field, f"must be {'>' if lo_open else '>='} {lo:g}, got {value!r}")
-    if hi is not None and v > hi:
-        raise TaskError(field, f"must be <= {hi:g}, got {value!r}")
-    return v
-
-
-@dataclass(frozen=True)
-class TrackingTask:
-    r"""One paddle receiving one flight: the data of the tracking problem (eq. 10).
-
-    Attributes
-    ----------
-    horizon : int
-        ``2 <= N <=`` :data:`MAX_HORIZON`: steps per flight, collision at ``t = N``.
-    damping : float
-        ``δ >= 0`` (1/step) of this paddle.
-    control_penalty : float
-        ``r > 0``.
-    margin : float
-        ``ε > 0`` (m): allowed ``|E|`` at the collision.
-    paddle_position, paddle_velocity : float
-        Paddle state ``x[1]`` at ``t = 1`` (m, m/step).
-    ball_position, ball_velocity : float
-        Ball's vertical position at ``t = 1`` (m) and vertical velocity (m/step); its
-        position at step ``t`` is ``ball_position + (t-1) ball_velocity``.
-    attention_dims : int or None
-        ``None``: all of ``q_p[2..N]`` is free; ``k``: only the last ``k`` entries
-        (reading note 7, docs/reading-notes.md; the paper uses ``k = 4``).
-    max_attention : float or None
-        Optional bound on every entry of ``q`` (reading note 11, docs/reading-notes.md).
-    """
-
-    horizon: int = 10
-    damping: float = 1.0
-    control_penalty: float = 1.0
-    margin: float = 0.03
-    paddle_position: float = 0.0
-    paddle_velocity: float = 0.0
-    ball_position: float = 0.0
-    ball_velocity: float = 0.05
-    attention_dims: int | None = None
-    max_attention: float | None = None
-
-    def __post_init__(self) -> None:
-        n = check_horizon(self.horizon)
-        _finite("damping", self.damping, lo=0.0)
-        _finite("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
-        _finite("margin", self.margin, lo=0.0, lo_open=True)
-        _finite("paddle.position", self.paddle_position)
-        _finite("paddle.velocity", self.paddle_velocity)
-        _finite("ball.position", self.ball_position)
-        _finite("ball.velocity", self.ball_velocity)
-        k = self.attention_dims
-        if k is not None:
-            if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
-                raise TaskError("attention_dims", f"must be null or an integer in 1..{n - 1}, "
-                                f"got {k!r}")
-            if not 1 <= k <= n - 1:
-                raise TaskError("attention_dims", f"must be null or an integer in 1..{n - 1}, "
-                                f"got {k}")
-        if self.max_attention is not None:
-            _finite("max_attention", self.max_attention, lo=0.0, lo_open=True)
-
-    @property
-    def free_dims(self) -> int:
-        """Number of free entries at the end of ``q_p``."""
-        return self.horizon - 1 if self.attention_dims is None else int(self.attention_dims)
-
-    @property
-    def paddle_state(self) -> np.ndarray:
-        """``x[1] = [velocity, position]``."""
-        return np.array([self.paddle_velocity, self.paddle_position], dtype=float)
-
-    def ball_trajectory(self) -> np.ndarray:
-        """Vertical ball positions at ``t = 1..N`` (m)."""
-        return self.ball_position + np.arange(self.horizon) * self.ball_velocity
-
-    @property
-    def ball_at_collision(self) -> float:
-        """``e_1^T ξ_p[N] = y_1 + (N-1) v_y`` (m)."""
-        return self.ball_position + (self.horizon - 1) * self.ball_velocity
-
-
-@dataclass(frozen=True)
-class Coordination:
-    r"""The opposing paddle, as the receiving paddle sees it when it plans (§IV-B).
-
-    Attributes
-    ----------
-    damping, control_penalty : float
-        ``δ_L`` and ``r_L`` of the opposing paddle.
-    position : float
-        ``x_pL[N]``: the opposing paddle's position at the collision step ``t = N`` (it
-        coasts, so this is predictable); eq. (17) assumes it stays there until ``t = 2N``.
-    margin : float
-        ``ε_c`` of the estimate (20); larger means weaker coordination (reading note 5, docs/reading-notes.md).
-    centering : float
-        Fraction ``c`` of ``x_pL[N]`` aimed at in ``v_d`` (eq. 18 with reading note 4, docs/reading-notes.md).
-    estimate : {"clamped", "signed", "constrained", "exact"}
-        The reading of ``\hat q_{pL}`` in eq. (24) (reading note 3): ``max(0, raw)``, the raw
-        value of eq. (20), or ``raw >= 0`` as a constraint of the plan; ``"exact"`` charges the
-        opposing paddle's optimal tracking attention instead (:mod:`bimanual.attention.exact`).
-    """
-
-    damping: float
-    control_penalty: float
-    position: float
-    margin: float = 0.03
-    centering: float = 1.0
-    estimate: str = "clamped"
-
-    def __post_init__(self) -> None:
-        _finite("coordination.damping", self.damping, lo=0.0)
-        _finite("coordination.control_penalty", self.control_penalty, lo=0.0, lo_open=True)
-        _finite("coordination.position", self.position)
-        _finite("coordination.margin", self.margin, lo=0.0, lo_open=True)
-        _finite("coordination.centering", self.centering, lo=0.0, hi=1.0)
-        if not isinstance(self.estimate, str) or self.estimate not in _codes.ESTIMATE_CODES:
-            raise TaskError("coordination.estimate", "must be one of "
-                            f"{', '.join(sorted(_codes.ESTIMATE_CODES))}, got {self.estimate!r}")
-
-    @property
-    def estimate_code(self) -> float:
-        """The code of :attr:`estimate` in the method's coordination vector."""
-        return _codes.ESTIMATE_CODES[self.estimate]
-
-
-@dataclass(frozen=True)
-class CoordinationTerms:
-    r"""The scalars of eqs. (17)–(23) for one flight.
-
-    ``z_pL(μ) = alpha + beta μ`` is the opposing paddle's predicted miss distance (m) after a
-    hit with velocity ``μ v_d + (1-μ) v_o`` (reading note 4, docs/reading-notes.md); with ``c = 1`` it equals
-    ``(1-μ)(κ_1 + N κ_2)`` of eq. (20).
-    """
-
-    velocity_target: float  # v_d, eq. (18) (m/step)
-    zero_input_velocity: float  # v_o, eq. (19) (m/step)
-    gamma_left: float  # γ_L = r_L / k_pL
-    gamma_right: float  # γ_R = r_R / k_vR
-    kappa1: float  # e_1^T ξ_p[N] - x_pL[N]
-    kappa2: float  # e_1^T ξ_v[N] + v_o
-    alpha: float
-    beta: float
-    margin: float  # ε_c
-
-    def as_arrays(self) -> dict[str, float]:
-        return {"gamma_left": self.gamma_left, "gamma_right": self.gamma_right,
-                "alpha": self.alpha, "beta": self.beta, "margin": self.margin}
 
 
 @lru_cache(maxsize=256)

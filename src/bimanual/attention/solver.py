@@ -5,7 +5,7 @@ It picks how the same source runs:
 
 * **compiled** (numba, cached on disk after the first compilation): serial for small
   batches, parallel over chunks of tasks for batches of at least
-  :data:`._codes.PARALLEL_MIN_BATCH`;
+  :data:`bimanual._codes.PARALLEL_MIN_BATCH`;
 * **python** — the same source executed as plain Python (:func:`python_twin`): about
   0.08 s for the 10-step example instead of ~0.1 ms (0.2-0.4 s for a coordinated task, up
   to ~1 s for a hard one), but no compilation (and no numba import).
@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import numbers
 import os
 import threading
 import time
@@ -50,7 +49,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _codes
+import bimanual._codes as _codes
+
+from ..config import SolverOptions
 
 __all__ = ["SolverOptions", "BatchSolution", "solve_batch", "solve_columns", "solve_one",
            "compiled_ready", "compile_now", "on_compile", "many_solves", "PYTHON_BUDGET_S",
@@ -87,7 +88,7 @@ _TWIN: list = []
 
 def _method():
     """The compiled method (imports numba on first use)."""
-    from . import method
+    import bimanual.attention.method as method
 
     return method
 
@@ -114,84 +115,6 @@ def python_twin():
     return _TWIN[0]
 _lock = threading.Lock()
 _callbacks: list[Callable[[str], None]] = []
-
-
-@dataclass(frozen=True)
-class SolverOptions:
-    """Options of the interior-point method.
-
-    Attributes
-    ----------
-    tolerance : float
-        Relative tolerance on the barrier duality gap ``n μ / f`` of the final stage.
-    max_iterations : int
-        Newton iterations per barrier stage.
-    backend : {"auto", "compiled", "python"}
-        How the one source of :mod:`bimanual.attention.method` runs: ``"compiled"`` (numba),
-        ``"python"`` (the same source as plain Python, slow but needs no compilation), or
-        ``"auto"``: Python for a process's first small task and for small work while
-        nothing is compiled, else compiled (the rule: :mod:`bimanual.attention.solver`).
-    barrier : {"primal", "primal-dual"}
-        The barrier stage's Newton steps. ``"primal"`` (the default): the curvature of the
-        log-barrier terms is ``μ/s²``. ``"primal-dual"``: it comes from dual estimates of the
-        bounds' and the margin's multipliers (IPOPT's update and safeguard), which takes
-        fewer barrier iterations; on non-convex tasks (large ``|z|``) the path can reach a
-        different local optimum, better or worse, and at extreme scales it can fail to
-        certify where the primal barrier does (a paddle at 1e5 m/step over N = 200 ends
-        ``not_converged``). Both certify the same KKT conditions. Measured in the README's
-        performance section.
-    coordination_starts : bool
-        Eq. (24) only. True (the default): besides the start rule's start, run the method
-        from the tracking optimum on the same rows and from the coordination start (the
-        minimum on the other side of the ball, :mod:`bimanual.attention.method`), and keep the
-        cheapest certified point: about twice the work of one start. False: the start
-        rule's start(s) only, for tasks under the clamped estimate (the default reading); the
-        signed, constrained and exact readings always run every start (under the signed one
-        the starts moved the 12-collision attention totals of a calibration record by +1 %
-        to -5.5 %). The rally simulator's default
-        (:data:`bimanual.rally.simulator.RALLY_OPTIONS`; change it with
-        ``dataclasses.replace(RALLY_OPTIONS, ...)``): on every coordinated collision of the
-        survival study's rallies (72,240 tasks) it changed no status and no optimum by more
-        than 3.1e-9 relative, for half the CPU of those solves. Off the rallies the extra
-        starts matter: on ``benchmarks/compare_commits.py``'s tasks they found a cheaper
-        optimum for 58 of 7,500 eq. (24) tasks with the ball metres away, 5 of 4,000
-        near-trivial and 1 of 4,000 random ones, and certified 3 tasks at an attention
-        bound that one start leaves ``not_converged`` (docs/paper-mapping.md, deviations).
-    """
-
-    tolerance: float = 1e-9
-    max_iterations: int = 300
-    backend: str = "auto"
-    barrier: str = "primal"
-    coordination_starts: bool = True
-
-    def __post_init__(self) -> None:
-        if (isinstance(self.tolerance, bool)
-                or not isinstance(self.tolerance, (numbers.Real, np.floating))
-                or not (0 < self.tolerance < 1)):
-            raise ValueError(f"SolverOptions.tolerance must be in (0, 1), got {self.tolerance!r}")
-        if (isinstance(self.max_iterations, bool)
-                or not isinstance(self.max_iterations, numbers.Integral)
-                or self.max_iterations < 1):
-            raise ValueError("SolverOptions.max_iterations must be an integer >= 1, got "
-                             f"{self.max_iterations!r}")
-        if not isinstance(self.backend, str) or self.backend not in (
-                "auto", "compiled", "python"):
-            raise ValueError("SolverOptions.backend must be 'auto', 'compiled' or 'python', "
-                             f"got {self.backend!r}")
-        if not isinstance(self.barrier, str) or self.barrier not in ("primal", "primal-dual"):
-            raise ValueError("SolverOptions.barrier must be 'primal' or 'primal-dual', "
-                             f"got {self.barrier!r}")
-        if not isinstance(self.coordination_starts, (bool, np.bool_)):
-            raise ValueError("SolverOptions.coordination_starts must be True or False, got "
-                             f"{self.coordination_starts!r}")
-        object.__setattr__(self, "coordination_starts", bool(self.coordination_starts))
-
-    def settings(self) -> np.ndarray:
-        """The settings vector of :func:`._codes.settings`."""
-        return _codes.settings(self.tolerance, int(self.max_iterations),
-                               primal_dual=self.barrier == "primal-dual",
-                               coordination_starts=self.coordination_starts)
 
 
 @dataclass

@@ -10,7 +10,7 @@ A task file holds the data of the tracking problem (eq. 10) as one JSON object::
 ``attention_dims`` and ``max_attention`` may be omitted or ``null``; every other key is
 required, unknown and duplicate keys are rejected, strings are never read as numbers,
 booleans are not numbers, and every number must be finite (``NaN``/``Infinity`` literals are
-refused). ``horizon`` is at most :data:`~bimanual.attention.problems.MAX_HORIZON`. A JSON
+refused). ``horizon`` is at most :data:`~bimanual._codes.MAX_HORIZON`. A JSON
 Lines file (``.jsonl``) holds one such object per non-empty line.
 
 Validation is column-wise: the records of a batch (JSON objects decoded with :mod:`orjson`,
@@ -34,14 +34,16 @@ from typing import Any
 import numpy as np
 import orjson
 
+from .._codes import DAMPING_LIMIT, MARGIN_MIN, MAX_HORIZON, PENALTY_RANGE, STATE_LIMIT
 from .._errors import BimanualError
 from .._safeio import short
-from ..attention.problems import HORIZON_RULE, MAX_HORIZON, TrackingTask, horizons_ok
+from ..config import HORIZON_RULE, TASK, TrackingTask, horizons_ok
 
 __all__ = ["InputError", "TaskTable", "load_task", "load_tasks_jsonl", "parse_task",
            "parse_task_text", "parse_jsonl_bytes", "validate_records", "validate_columns",
            "read_limited", "MAX_HORIZON", "MAX_TASK_BYTES", "MAX_INPUT_BYTES",
-           "MAX_INPUT_LINES", "FIELDS", "COLUMNS"]
+           "MAX_INPUT_LINES", "FIELDS", "COLUMNS", "STATE_LIMIT", "DAMPING_LIMIT",
+           "PENALTY_RANGE", "MARGIN_MIN"]
 
 #: Largest single-task ``.json`` file (bytes).
 MAX_TASK_BYTES = 1 << 20
@@ -118,35 +120,6 @@ def _show(value: Any) -> str:
 # ---------------------------------------------------------------- column-wise validation
 
 _OK, _ABSENT, _NULL, _WRONG = 0, 1, 2, 3  # state of one cell
-_NUMBER = "must be a finite number"
-#: input limits of task and scenario files (docs/limits.md): beyond them the model's numbers
-#: leave double precision (a ball at 1e300 m overflows ``E``) or lose all meaning
-STATE_LIMIT = 1e6  # |position| (m), |velocity| (m/step) of paddles and ball
-DAMPING_LIMIT = 1e6  # damping (1/step)
-PENALTY_RANGE = (1e-12, 1e12)  # control penalty r
-MARGIN_MIN = 1e-12  # margin (m)
-_RANGES: dict[str, tuple[float | None, bool, str]] = {  # lower bound, open?, text
-    "damping": (0.0, False, f"{_NUMBER} >= 0"),
-    "control_penalty": (0.0, True, f"{_NUMBER} > 0"),
-    "margin": (0.0, True, f"{_NUMBER} > 0"),
-    "paddle.position": (None, False, _NUMBER),
-    "paddle.velocity": (None, False, _NUMBER),
-    "ball.position": (None, False, _NUMBER),
-    "ball.velocity": (None, False, _NUMBER),
-    "max_attention": (0.0, True, "must be null or a finite number > 0"),
-}
-_WITHIN = f"must be within ±{STATE_LIMIT:g} (the input limit)"
-#: the input limits, checked after the rules above: (low, high, text)
-_LIMITS: dict[str, tuple[float, float, str]] = {
-    "damping": (-np.inf, DAMPING_LIMIT, f"must be <= {DAMPING_LIMIT:g} (the input limit)"),
-    "control_penalty": (*PENALTY_RANGE, f"must be in {PENALTY_RANGE[0]:g}.."
-                        f"{PENALTY_RANGE[1]:g} (the input limits)"),
-    "margin": (MARGIN_MIN, np.inf, f"must be >= {MARGIN_MIN:g} (the input limit)"),
-    "paddle.position": (-STATE_LIMIT, STATE_LIMIT, _WITHIN),
-    "paddle.velocity": (-STATE_LIMIT, STATE_LIMIT, _WITHIN),
-    "ball.position": (-STATE_LIMIT, STATE_LIMIT, _WITHIN),
-    "ball.velocity": (-STATE_LIMIT, STATE_LIMIT, _WITHIN),
-}
 _HORIZON = HORIZON_RULE
 _STATE_TEXT = "must be an object with fields position, velocity"
 
@@ -353,7 +326,8 @@ def _flag_state(rep: _Report, c: _Column, name: str) -> None:
 
 
 def _flag_number(rep: _Report, name: str, c: _Column, nullable: bool) -> None:
-    lo, lo_open, text = _RANGES[name]
+    spec = TASK.by_key(name)  # the rule and the input limit of the field (the one schema)
+    text = spec.rule()
     if not nullable:
         rep.flag(c.state == _ABSENT, name,
                  lambda i: f"missing required field ({text.removeprefix('must be ')})")
@@ -361,14 +335,11 @@ def _flag_number(rep: _Report, name: str, c: _Column, nullable: bool) -> None:
     bad = (c.state == _WRONG) | (ok & ~np.isfinite(c.values))
     if not nullable:
         bad |= c.state != _OK
-    if lo is not None:
-        with np.errstate(invalid="ignore"):
-            bad |= ok & ((c.values <= lo) if lo_open else (c.values < lo))
+    bad |= ok & spec.outside(c.values)
     rep.flag(bad, name, lambda i: f"{text}, got {_show(c.raw(i))}")
-    if name in _LIMITS:  # (a record keeps its first error: the rule above, if broken)
-        low, high, limit = _LIMITS[name]
-        with np.errstate(invalid="ignore"):
-            beyond = ok & ~bad & ((c.values < low) | (c.values > high))
+    if spec.limit is not None:  # (a record keeps its first error: the rule above, if broken)
+        beyond = ok & ~bad & spec.beyond_limit(c.values)
+        limit = spec.limit_rule()
         rep.flag(beyond, name, lambda i: f"{limit}, got {_show(c.raw(i))}")
 
 
@@ -638,41 +609,17 @@ def load_tasks_jsonl(
 
 
 def __getattr__(name: str) -> Any:
-    """``TaskFile``: the schema as a pydantic model, built on first use (kept for callers of
-    the earlier API; the parser above does not use pydantic, which costs start-up time)."""
+    """``TaskFile``: the schema :data:`bimanual.config.TASK` as a pydantic model (with the
+    input limits), built on first use (kept for callers of the earlier API; the parser above
+    does not use pydantic, which costs start-up time)."""
     if name != "TaskFile":
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    from typing import Annotated
 
-    from pydantic import BaseModel, ConfigDict, Field
-
-    strict = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
-
-    class _State(BaseModel):
-        model_config = strict
-        position: float
-        velocity: float
-
-    class TaskFile(BaseModel):
+    class TaskFile(TASK.model(limits=True)):  # type: ignore[misc]
         """Schema of one task object; :meth:`to_task` gives the :class:`TrackingTask`."""
 
-        model_config = strict
-        horizon: int = Field(ge=2, le=MAX_HORIZON)
-        damping: float = Field(ge=0)
-        control_penalty: float = Field(gt=0)
-        margin: float = Field(gt=0)
-        paddle: _State
-        ball: _State
-        attention_dims: Annotated[int, Field(ge=1)] | None = None
-        max_attention: Annotated[float, Field(gt=0)] | None = None
-
         def to_task(self) -> TrackingTask:
-            return TrackingTask(
-                horizon=self.horizon, damping=self.damping,
-                control_penalty=self.control_penalty, margin=self.margin,
-                paddle_position=self.paddle.position, paddle_velocity=self.paddle.velocity,
-                ball_position=self.ball.position, ball_velocity=self.ball.velocity,
-                attention_dims=self.attention_dims, max_attention=self.max_attention)
+            return TrackingTask(**TASK.from_model(self))
 
     globals()["TaskFile"] = TaskFile
     return TaskFile

@@ -49,21 +49,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._errors import TaskError
+from .._codes import ESTIMATE_CODES
 from .._gc import cyclic_gc_paused
 from .._log import warn_not_converged
-from ..attention import Coordination, SolverOptions, TrackingTask
-from ..attention._codes import ESTIMATE_CODES
-from ..attention.batch import (
-    STATUS_CODES,
-    BatchResult,
-    CoordinationArrays,
-    TaskArrays,
-    solve_arrays,
-)
+from ..attention.batch import STATUS_CODES, BatchResult, solve_arrays
 from ..attention.problems import _check_options
-from ..attention.problems import _finite as check_number
 from ..attention.solver import many_solves
+from ..config import (
+    ESTIMATES,
+    IDLE_PADDLES,
+    SIDES,
+    CoordinationArrays,
+    PaddleConfig,
+    RallyConfig,
+    SolverOptions,
+    TaskArrays,
+)
 from ..model.dynamics import coast, collide
 from ..results import AttentionResult
 
@@ -73,110 +74,8 @@ __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "sim
 #: the solver options of a rally's collisions when none are given (module docstring)
 RALLY_OPTIONS = SolverOptions(coordination_starts=False)
 
-SIDES = ("left", "right")
-#: the readings of ``\hat q_{pL}`` in eq. (24) (``reading.estimate``, reading note 3)
-ESTIMATES = ("clamped", "constrained", "signed", "exact")
-#: what the paddle without the ball does (``reading.idle_paddle``, reading note 6)
-IDLE_PADDLES = ("coast", "hold")
 #: how a rally can end (``RallyResult.ended``)
 ENDINGS = ("completed", "miss", "infeasible", "out_of_workspace")
-
-
-#: TrackingTask's names of a paddle's fields (a scenario's [left]/[right] keys without the
-#: ``paddle.`` prefix)
-_PADDLE_FIELDS = ("damping", "control_penalty", "paddle.position", "paddle.velocity")
-
-
-def _other(side: str) -> str:
-    return "left" if side == "right" else "right"
-
-
-@dataclass(frozen=True)
-class PaddleConfig:
-    """One paddle: damping ``δ`` (1/step), control penalty ``r`` and initial state at ``t = 1``
-    of the first flight (position m, velocity m/step)."""
-
-    damping: float = 1.0
-    control_penalty: float = 1.0
-    position: float = 0.0
-    velocity: float = 0.0
-
-
-@dataclass(frozen=True)
-class RallyConfig:
-    """A rally scenario (§V-C). Field names follow the TOML schema (``docs/scenarios.md``).
-
-    ``coordination_margin`` is ``ε_c`` of eq. (20) (larger = weaker coordination) and
-    ``centering`` the fraction ``c`` of the opposing paddle's position aimed at (eq. 18).
-    ``estimate`` and ``idle_paddle`` are the readings of the ``[reading]`` table (see
-    :data:`ESTIMATES`, :data:`IDLE_PADDLES`); ``workspace_limit`` (m, optional) is the
-    paddles' range of motion ``[-L, L]`` of ``[workspace] limit``.
-    """
-
-    name: str = "rally"
-    collisions: int = 40
-    horizon: int = 10
-    margin: float = 0.03
-    attention_dims: int | None = 4
-    max_attention: float | None = None
-    coordination: bool = True
-    coordination_margin: float = 0.03
-    centering: float = 1.0
-    left: PaddleConfig = field(default_factory=PaddleConfig)
-    right: PaddleConfig = field(default_factory=PaddleConfig)
-    ball_position: float = 0.0
-    ball_velocity: float = 0.03
-    toward: str = "right"
-    description: str = ""
-    estimate: str = "clamped"
-    idle_paddle: str = "coast"
-    workspace_limit: float | None = None
-
-    def __post_init__(self) -> None:
-        _check_collisions("RallyConfig.collisions", self.collisions)
-        if self.toward not in SIDES:
-            raise ValueError(f"RallyConfig.toward must be 'left' or 'right', got {self.toward!r}")
-        if self.estimate not in ESTIMATES:
-            raise ValueError(f"RallyConfig.estimate must be one of {', '.join(ESTIMATES)}, got "
-                             f"{self.estimate!r}")
-        if self.idle_paddle not in IDLE_PADDLES:
-            raise ValueError(f"RallyConfig.idle_paddle must be one of {', '.join(IDLE_PADDLES)}"
-                             f", got {self.idle_paddle!r}")
-        lim = self.workspace_limit
-        if lim is not None and (isinstance(lim, bool) or not isinstance(lim, (int, float))
-                                or not math.isfinite(lim) or lim <= 0):
-            raise ValueError(f"RallyConfig.workspace_limit must be a finite number > 0 (m) or "
-                             f"None, got {lim!r}")
-        if not isinstance(self.coordination, (bool, np.bool_)):
-            raise ValueError(f"RallyConfig.coordination must be True or False, got "
-                             f"{self.coordination!r}")
-        object.__setattr__(self, "coordination", bool(self.coordination))
-        # validates horizon, margins, dims and paddle parameters with field names
-        for side in SIDES:
-            p: PaddleConfig = getattr(self, side)
-            if not isinstance(p, PaddleConfig):
-                raise TypeError(f"RallyConfig.{side} must be a PaddleConfig, got "
-                                f"{type(p).__name__}")
-            try:
-                TrackingTask(horizon=self.horizon, damping=p.damping,
-                             control_penalty=p.control_penalty, margin=self.margin,
-                             paddle_position=p.position, paddle_velocity=p.velocity,
-                             attention_dims=self.attention_dims,
-                             max_attention=self.max_attention)
-            except TaskError as exc:  # a paddle's field is named by its side (the TOML key)
-                if exc.field not in _PADDLE_FIELDS:
-                    raise
-                key = exc.field.removeprefix("paddle.")
-                raise TaskError(f"{side}.{key}", exc.detail) from None
-        check_number("ball.position", self.ball_position)
-        check_number("ball.velocity", self.ball_velocity)
-        Coordination(1.0, 1.0, 0.0, self.coordination_margin, self.centering)
-        if self.coordination and self.horizon < 3:
-            raise ValueError("RallyConfig.horizon must be >= 3 with coordination (with horizon "
-                             "2 no input reaches x_p[N])")
-
-    def paddle(self, side: str) -> PaddleConfig:
-        return self.left if side == "left" else self.right
 
 
 @dataclass(frozen=True)

@@ -87,8 +87,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .._codes import ESTIMATE_CLAMPED, ESTIMATE_SIGNED
 from ..attention import SolverOptions
-from ..attention._codes import ESTIMATE_CLAMPED, ESTIMATE_SIGNED
 from ..attention._kernel import error_terms
 from ..attention.batch import (
     CoordinationArrays,

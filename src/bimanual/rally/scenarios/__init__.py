@@ -1,9 +1,11 @@
 r"""Scenarios as data (paper §V-C): TOML files validated against a strict schema.
 
 The shipped files live in this package directory (``*.toml``), one per case of §V-C, all from
-the same initial conditions. A user's own file works the same way. The schema is documented
-in ``docs/scenarios.md``; an unknown key, a wrong type or an out-of-range value raises
-:class:`ScenarioError` with one line naming the key.
+the same initial conditions. A user's own file works the same way. The schema is
+:data:`bimanual.config.RALLY` (the one table of :class:`~bimanual.config.RallyConfig`'s
+fields, with the input limits of :mod:`bimanual._codes`), documented in
+``docs/scenarios.md``; an unknown key, a wrong type (a string or a boolean is never a number)
+or an out-of-range value raises :class:`ScenarioError` with one line naming the key.
 """
 
 from __future__ import annotations
@@ -12,16 +14,13 @@ import math
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator
+from pydantic import ValidationError
 
+from ..._codes import MAX_HORIZON, RICCATI_THRESHOLD
 from ..._errors import BimanualError, TaskError
 from ..._safeio import MAX_TEXT_INPUT_BYTES, probe_path, read_limited, short
-from ...attention._codes import RICCATI_THRESHOLD
-from ...attention.problems import MAX_HORIZON
-from ...io.taskio import DAMPING_LIMIT, MARGIN_MIN, PENALTY_RANGE, STATE_LIMIT
-from ..simulator import PaddleConfig, RallyConfig
+from ...config import RALLY, RallyConfig
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "shipped_scenarios",
            "scenario_names", "scenario_text", "PAPER_ORDER"]
@@ -33,78 +32,6 @@ PAPER_ORDER = ("no-coordination", "weak-coordination", "strong-coordination", "l
 
 class ScenarioError(BimanualError, ValueError):
     """A scenario file could not be read or does not follow the schema (one line)."""
-
-
-def _no_bool(v: object) -> object:
-    if isinstance(v, bool):
-        raise ValueError("must be a number, not a boolean")
-    return v
-
-
-Finite = Annotated[float, BeforeValidator(_no_bool), Field(allow_inf_nan=False, strict=False)]
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-
-
-#: the input limits of task files (:mod:`bimanual.io.taskio`, docs/limits.md)
-State = Annotated[Finite, Field(ge=-STATE_LIMIT, le=STATE_LIMIT)]
-Margin = Annotated[Finite, Field(ge=MARGIN_MIN)]
-
-
-class _Coordination(_Strict):
-    enabled: bool = True
-    margin: Margin = 0.03
-    centering: Annotated[Finite, Field(ge=0, le=1)] = 1.0
-
-
-class _Paddle(_Strict):
-    damping: Annotated[Finite, Field(ge=0, le=DAMPING_LIMIT)] = 1.0
-    control_penalty: Annotated[Finite, Field(ge=PENALTY_RANGE[0], le=PENALTY_RANGE[1])] = 1.0
-    position: State = 0.0
-    velocity: State = 0.0
-
-
-class _Ball(_Strict):
-    position: State = 0.0
-    velocity: State = 0.03
-    toward: Literal["left", "right"] = "right"
-
-
-class _Reading(_Strict):
-    """Where the paper reads two ways (docs/reading-notes.md, notes 3 and 6)."""
-
-    estimate: Literal["clamped", "constrained", "signed", "exact"] = "clamped"
-    idle_paddle: Literal["coast", "hold"] = "coast"
-
-
-class _Workspace(_Strict):
-    limit: Annotated[Finite, Field(gt=0)] | None = None
-
-
-class _Scenario(_Strict):
-    name: str
-    description: str = ""
-    collisions: Annotated[int, Field(ge=1, le=100_000)] = 40
-    horizon: Annotated[int, Field(ge=2, le=MAX_HORIZON)] = 10
-    margin: Margin = 0.03
-    attention_dims: Annotated[int, Field(ge=1)] | None = None
-    max_attention: Annotated[Finite, Field(gt=0)] | None = None
-    coordination: _Coordination = _Coordination()
-    left: _Paddle = _Paddle()
-    right: _Paddle = _Paddle()
-    ball: _Ball = _Ball()
-    reading: _Reading = _Reading()
-    workspace: _Workspace = _Workspace()
-
-    @field_validator("attention_dims")
-    @classmethod
-    def _dims(cls, v: int | None, info):  # noqa: ANN001
-        n = info.data.get("horizon")
-        if v is not None and n is not None and not 1 <= v <= n - 1:
-            raise ValueError(f"must be an integer in 1..{n - 1} (horizon - 1) or omitted")
-        return v
 
 
 def _describe(err: ValidationError, source: str) -> str:
@@ -129,27 +56,10 @@ def _describe(err: ValidationError, source: str) -> str:
     return f"{source}: key '{loc}': {msg}"
 
 
-def _to_config(s: _Scenario) -> RallyConfig:
-    def paddle(p: _Paddle) -> PaddleConfig:
-        return PaddleConfig(damping=float(p.damping), control_penalty=float(p.control_penalty),
-                            position=float(p.position), velocity=float(p.velocity))
-
-    return RallyConfig(
-        name=s.name, description=s.description, collisions=s.collisions, horizon=s.horizon,
-        margin=float(s.margin), attention_dims=s.attention_dims,
-        max_attention=None if s.max_attention is None else float(s.max_attention),
-        coordination=s.coordination.enabled, coordination_margin=float(s.coordination.margin),
-        centering=float(s.coordination.centering), left=paddle(s.left), right=paddle(s.right),
-        ball_position=float(s.ball.position), ball_velocity=float(s.ball.velocity),
-        toward=s.ball.toward, estimate=s.reading.estimate,
-        idle_paddle=s.reading.idle_paddle,
-        workspace_limit=None if s.workspace.limit is None else float(s.workspace.limit))
-
-
 def parse_scenario(data: dict, source: str = "scenario") -> RallyConfig:
     """Validate a scenario mapping (the parsed TOML) and build a :class:`RallyConfig`."""
     try:
-        model = _Scenario.model_validate(data)
+        model = RALLY.model().model_validate(data)
     except ValidationError as exc:
         raise ScenarioError(_describe(exc, source)) from None
     if model.coordination.enabled and model.horizon < 3:
@@ -163,7 +73,7 @@ def parse_scenario(data: dict, source: str = "scenario") -> RallyConfig:
                             f"needs at most {RICCATI_THRESHOLD - 1} free attention steps "
                             f"(attention_dims, or horizon - 1 without it), got {free}")
     try:
-        return _to_config(model)
+        return RallyConfig(**RALLY.from_model(model))
     except TaskError as exc:  # defensive: config-level checks, named by key
         raise ScenarioError(f"{source}: key '{exc.field}': {exc.detail}") from None
     except ValueError as exc:  # defensive: config-level checks

@@ -1,13 +1,28 @@
-"""Codes and layouts shared by the method (:mod:`.method`) and its callers, importable
-without numba.
+"""Status codes, estimate codes, column layouts and limits shared by the compiled method
+(:mod:`bimanual.attention.method`) and the Python around it, importable without numba.
 
 The compiled method freezes these constants at compile time, and numba's on-disk cache
-checks only the time stamp of ``method.py``: after changing one here, touch ``method.py``
-(or clear its ``__pycache__``), or a cached build keeps the old value."""
+checks only the time stamp of ``attention/method.py``: after changing one here, touch
+``method.py`` (or clear its ``__pycache__``), or a cached build keeps the old value."""
 
 import numpy as np
 
+#: status codes of the method (:class:`bimanual.results.Status` maps them to members)
 OPTIMAL, INFEASIBLE, NOT_CONVERGED = 0, 1, 2
+
+#: Largest horizon ``N`` accepted anywhere (tasks, batches, scenarios, files): beyond it a
+#: single solve needs minutes and ``O(N^2)`` memory. Documented in docs/limits.md.
+MAX_HORIZON = 5000
+
+#: Input limits of task and scenario files (docs/limits.md): beyond them the model's numbers
+#: leave double precision (a ball at 1e300 m overflows ``E``) or lose all meaning. The
+#: library constructors (:class:`bimanual.TrackingTask`, ...) do not apply them.
+STATE_LIMIT = 1e6  # |position| (m), |velocity| (m/step) of paddles and ball
+DAMPING_LIMIT = 1e6  # damping (1/step)
+PENALTY_RANGE = (1e-12, 1e12)  # control penalty r
+MARGIN_MIN = 1e-12  # margin (m)
+#: most collisions of one rally in a scenario or sweep file
+MAX_COLLISIONS = 100_000
 
 #: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
 PARALLEL_MIN_BATCH = 64
@@ -19,7 +34,7 @@ PHASE_ONE_STARTS = 3
 #: box can hold several local minima of sigma E, and phase I is rare (bounded tasks only)
 PHASE_ONE_TRIES = 40
 
-#: kernel kinds (see :func:`.method.kernel_kind`): dense attention-space algebra (``O(m^3)``
+#: kernel kinds (see :func:`bimanual.attention.method.kernel_kind`): dense attention-space algebra (``O(m^3)``
 #: per iteration) or the Riccati/adjoint recursion of :mod:`bimanual.model.lq` (``O(N)`` per
 #: product)
 DENSE, RICCATI = 0, 1
@@ -33,7 +48,7 @@ COORD_SIZE = 6
 #: also penalises a miss distance below ``ε_c``) or ``q_hat = raw >= 0`` as a constraint of
 #: the plan (constrained, eq. 24 literally)
 ESTIMATE_CLAMPED, ESTIMATE_SIGNED, ESTIMATE_CONSTRAINED = 0.0, 1.0, 2.0
-#: ``estimate`` code of exact coordination (issue 13): the plan is charged the opposing
+#: ``estimate`` code of exact coordination: the plan is charged the opposing
 #: paddle's optimal tracking attention ``J*_L`` itself, a tabulated curve in ``μ`` of eq. (22)
 #: carried by the coordination vector (layout: :data:`EXACT_TABLE`)
 ESTIMATE_EXACT = 3.0
@@ -41,7 +56,7 @@ ESTIMATE_EXACT = 3.0
 ESTIMATE_CODES = {"clamped": ESTIMATE_CLAMPED, "signed": ESTIMATE_SIGNED,
                   "constrained": ESTIMATE_CONSTRAINED, "exact": ESTIMATE_EXACT}
 #: first entry of the exact reading's table in the coordination vector (after the six
-#: entries and the offset of :func:`.method._offset`); the table is ``[K, μ_0..μ_{K-1},
+#: entries and the offset of :func:`bimanual.attention.method._offset`); the table is ``[K, μ_0..μ_{K-1},
 #: J_0..J_{K-1}, J'_0..J'_{K-1}]`` (knots in ``μ``, values of ``J*_L`` and ``dJ*_L/dμ``). In
 #: the opposing columns the same table follows the six columns directly.
 EXACT_TABLE = COORD_SIZE + 1

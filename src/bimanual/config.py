@@ -1,0 +1,645 @@
+r"""Configuration (paper §II–V): the frozen records every layer takes, validated once.
+
+* :class:`TrackingTask` — one paddle, one flight: the data of eq. (10).
+* :class:`Coordination` — what the receiving paddle knows about the opposing one, for the
+  coordination terms of eqs. (17)–(23); :class:`CoordinationTerms` holds those terms.
+* :class:`TaskArrays`, :class:`CoordinationArrays` — many tasks as columns (the batch form).
+* :class:`SolverOptions` — options of the interior-point method.
+* :class:`PaddleConfig`, :class:`RallyConfig` — a rally scenario (§V-C).
+
+Each record has one schema (:mod:`bimanual._schema`: :data:`TASK`, :data:`COORDINATION`,
+:data:`SOLVER_OPTIONS`, :data:`PADDLE`, :data:`RALLY`), a table of its fields with their
+names as the user writes them, types, bounds, units and docs. The dataclasses check their
+fields against it once, in ``__post_init__``; the column records, the task files
+(:mod:`bimanual.io.taskio`) and the scenario files (:mod:`bimanual.rally.scenarios`) derive
+their checks from the same table. Build variants with :func:`dataclasses.replace` (which
+validates the new record once).
+
+Roles: the *receiving* paddle (``R`` in the paper) plans for the ball flying towards it; the
+*opposing* paddle (``L``) receives the next flight. Either physical side can play either role.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ._codes import (
+    DAMPING_LIMIT,
+    ESTIMATE_CODES,
+    MARGIN_MIN,
+    MAX_COLLISIONS,
+    MAX_HORIZON,
+    PENALTY_RANGE,
+    STATE_LIMIT,
+)
+from ._codes import settings as _settings
+from ._errors import DimensionError, TaskError
+from ._schema import REQUIRED, Schema, Spec
+
+__all__ = [
+    "TrackingTask", "Coordination", "CoordinationTerms", "TaskArrays", "CoordinationArrays",
+    "SolverOptions", "PaddleConfig", "RallyConfig", "TASK", "COORDINATION", "SOLVER_OPTIONS",
+    "PADDLE", "RALLY", "MAX_HORIZON", "HORIZON_RULE", "check_horizon", "horizons_ok",
+    "SIDES", "ESTIMATES", "IDLE_PADDLES", "BACKENDS", "BARRIERS",
+]
+
+#: the paddles' sides (``ball.toward``)
+SIDES = ("left", "right")
+#: the readings of ``\hat q_{pL}`` in eq. (24) (``reading.estimate``, reading note 3)
+ESTIMATES = ("clamped", "constrained", "signed", "exact")
+#: what the paddle without the ball does (``reading.idle_paddle``, reading note 6)
+IDLE_PADDLES = ("coast", "hold")
+#: how the one source of the method runs (:mod:`bimanual.attention.solver`)
+BACKENDS = ("auto", "compiled", "python")
+#: the barrier stage's Newton steps
+BARRIERS = ("primal", "primal-dual")
+
+# ---------------------------------------------------------------- the schemas
+
+_STATE = (-STATE_LIMIT, STATE_LIMIT)
+_REQ = REQUIRED
+
+
+def _horizon(default: int, file_default=_REQ) -> Spec:
+    return Spec("horizon", "horizon", int, "steps per flight N, the collision at t = N",
+                "steps", lo=2, hi=MAX_HORIZON, default=default, file_default=file_default)
+
+
+def _damping(attr: str, key: str, who: str, default=_REQ, file_default=_REQ) -> Spec:
+    return Spec(attr, key, float, f"damping δ of {who}", "1/step", lo=0.0,
+                limit=(None, DAMPING_LIMIT), default=default, file_default=file_default)
+
+
+def _penalty(attr: str, key: str, who: str, default=_REQ, file_default=_REQ) -> Spec:
+    return Spec(attr, key, float, f"control penalty r of {who}", "", lo=0.0, lo_open=True,
+                limit=PENALTY_RANGE, default=default, file_default=file_default)
+
+
+def _margin(attr: str, key: str, doc: str, default=_REQ, file_default=_REQ) -> Spec:
+    return Spec(attr, key, float, doc, "m", lo=0.0, lo_open=True, limit=(MARGIN_MIN, None),
+                default=default, file_default=file_default)
+
+
+def _state(attr: str, key: str, doc: str, unit: str, default=_REQ, file_default=_REQ) -> Spec:
+    return Spec(attr, key, float, doc, unit, limit=_STATE, default=default,
+                file_default=file_default)
+
+
+def _choice(attr: str, key: str, doc: str, choices: tuple[str, ...], default: str,
+            qualified: bool = True) -> Spec:
+    return Spec(attr, key, str, doc, choices=choices, default=default, qualified=qualified)
+
+
+_DIMS = Spec("attention_dims", "attention_dims", int,
+             "free entries at the end of q_p (null: all N-1; reading note 7)", "", lo=1,
+             optional=True, hi_of="horizon", default=None)
+_BOUND = Spec("max_attention", "max_attention", float,
+              "bound on every entry of q (null: none; reading note 11)", "", lo=0.0,
+              lo_open=True, optional=True, default=None)
+
+#: the fields of :class:`TrackingTask` (the task file's keys, ``docs/batch-io.md``)
+TASK = Schema("TrackingTask", (
+    _horizon(10),
+    _damping("damping", "damping", "the paddle", 1.0),
+    _penalty("control_penalty", "control_penalty", "the paddle", 1.0),
+    _margin("margin", "margin", "ε: the allowed |E| at the collision", 0.03),
+    _state("paddle_position", "paddle.position", "paddle position x_p[1]", "m", 0.0),
+    _state("paddle_velocity", "paddle.velocity", "paddle velocity x_v[1]", "m/step", 0.0),
+    _state("ball_position", "ball.position", "vertical ball position at t = 1", "m", 0.0),
+    _state("ball_velocity", "ball.velocity", "vertical ball velocity", "m/step", 0.05),
+    _DIMS,
+    _BOUND,
+))
+
+#: the fields of :class:`Coordination` (the opposing paddle ``L``)
+COORDINATION = Schema("Coordination", (
+    _damping("damping", "coordination.damping", "the opposing paddle"),
+    _penalty("control_penalty", "coordination.control_penalty", "the opposing paddle"),
+    _state("position", "coordination.position",
+           "x_pL[N]: the opposing paddle's position at the collision", "m"),
+    _margin("margin", "coordination.margin",
+            "ε_c of the estimate (20): larger means weaker coordination", 0.03),
+    Spec("centering", "coordination.centering", float,
+         "fraction c of x_pL[N] aimed at in v_d (eq. 18, reading note 4)", "", lo=0.0,
+         hi=1.0, default=1.0),
+    _choice("estimate", "coordination.estimate", "the reading of q_hat_pL in eq. (24)",
+            ESTIMATES, "clamped", qualified=False),
+))
+
+#: the fields of :class:`SolverOptions`
+SOLVER_OPTIONS = Schema("SolverOptions", (
+    Spec("tolerance", "tolerance", float, "relative tolerance on the barrier gap n μ / f", "",
+         lo=0.0, lo_open=True, hi=1.0, hi_open=True, default=1e-9, qualified=True),
+    Spec("max_iterations", "max_iterations", int, "Newton iterations per barrier stage", "",
+         lo=1, default=300, qualified=True),
+    _choice("backend", "backend", "how the method runs", BACKENDS, "auto"),
+    _choice("barrier", "barrier", "the barrier stage's Newton steps", BARRIERS, "primal"),
+    Spec("coordination_starts", "coordination_starts", bool,
+         "eq. (24) also from the tracking optimum and the coordination start", "",
+         default=True, qualified=True),
+))
+
+#: the fields of :class:`PaddleConfig` (a scenario's ``[left]`` and ``[right]`` tables)
+PADDLE = Schema("PaddleConfig", (
+    _damping("damping", "damping", "the paddle", 1.0, 1.0),
+    _penalty("control_penalty", "control_penalty", "the paddle", 1.0, 1.0),
+    _state("position", "position", "position at t = 1 of the first flight", "m", 0.0, 0.0),
+    _state("velocity", "velocity", "velocity at t = 1 of the first flight", "m/step", 0.0,
+           0.0),
+))
+
+
+def _coordination_horizon(values: dict, name) -> None:
+    if values["coordination"] and values["horizon"] < 3:
+        raise TaskError("horizon", "must be >= 3 with coordination (with horizon 2 no input "
+                        "reaches x_p[N])", record="RallyConfig")
+
+
+# ---------------------------------------------------------------- the horizon
+
+#: the rule of every horizon (tasks, batches, files), in the words of the error messages
+HORIZON_RULE = TASK["horizon"].rule()
+
+
+def horizons_ok(values: np.ndarray) -> np.ndarray:
+    """Elementwise: the (integer) horizons within ``2..MAX_HORIZON``."""
+    return (values >= 2) & (values <= MAX_HORIZON)
+
+
+def check_horizon(n: object) -> int:
+    """``n`` as an ``int`` if it obeys :data:`HORIZON_RULE`, else the :class:`TaskError`
+    naming ``horizon`` (the check of :class:`TrackingTask` and :class:`TaskArrays`; the
+    files apply it vectorised, :func:`horizons_ok`)."""
+    return int(TASK["horizon"].check(n))
+
+
+# ---------------------------------------------------------------- one task
+
+
+@dataclass(frozen=True)
+class TrackingTask:
+    r"""One paddle receiving one flight: the data of the tracking problem (eq. 10).
+
+    Attributes
+    ----------
+    horizon : int
+        ``2 <= N <=`` :data:`MAX_HORIZON`: steps per flight, collision at ``t = N``.
+    damping : float
+        ``δ >= 0`` (1/step) of this paddle.
+    control_penalty : float
+        ``r > 0``.
+    margin : float
+        ``ε > 0`` (m): allowed ``|E|`` at the collision.
+    paddle_position, paddle_velocity : float
+        Paddle state ``x[1]`` at ``t = 1`` (m, m/step).
+    ball_position, ball_velocity : float
+        Ball's vertical position at ``t = 1`` (m) and vertical velocity (m/step); its
+        position at step ``t`` is ``ball_position + (t-1) ball_velocity``.
+    attention_dims : int or None
+        ``None``: all of ``q_p[2..N]`` is free; ``k``: only the last ``k`` entries
+        (reading note 7, docs/reading-notes.md; the paper uses ``k = 4``).
+    max_attention : float or None
+        Optional bound on every entry of ``q`` (reading note 11, docs/reading-notes.md).
+
+    Raises
+    ------
+    TaskError
+        Naming the field as a task file writes it, e.g. ``paddle.position: must be a
+        finite number, got nan`` (the schema :data:`TASK`).
+    """
+
+    horizon: int = 10
+    damping: float = 1.0
+    control_penalty: float = 1.0
+    margin: float = 0.03
+    paddle_position: float = 0.0
+    paddle_velocity: float = 0.0
+    ball_position: float = 0.0
+    ball_velocity: float = 0.05
+    attention_dims: int | None = None
+    max_attention: float | None = None
+
+    def __post_init__(self) -> None:
+        TASK.check(self)
+
+    @property
+    def free_dims(self) -> int:
+        """Number of free entries at the end of ``q_p``."""
+        return self.horizon - 1 if self.attention_dims is None else int(self.attention_dims)
+
+    @property
+    def paddle_state(self) -> np.ndarray:
+        """``x[1] = [velocity, position]``."""
+        return np.array([self.paddle_velocity, self.paddle_position], dtype=float)
+
+    def ball_trajectory(self) -> np.ndarray:
+        """Vertical ball positions at ``t = 1..N`` (m)."""
+        return self.ball_position + np.arange(self.horizon) * self.ball_velocity
+
+    @property
+    def ball_at_collision(self) -> float:
+        """``e_1^T ξ_p[N] = y_1 + (N-1) v_y`` (m)."""
+        return self.ball_position + (self.horizon - 1) * self.ball_velocity
+
+
+@dataclass(frozen=True)
+class Coordination:
+    r"""The opposing paddle, as the receiving paddle sees it when it plans (§IV-B).
+
+    Attributes
+    ----------
+    damping, control_penalty : float
+        ``δ_L`` and ``r_L`` of the opposing paddle.
+    position : float
+        ``x_pL[N]``: the opposing paddle's position at the collision step ``t = N`` (it
+        coasts, so this is predictable); eq. (17) assumes it stays there until ``t = 2N``.
+    margin : float
+        ``ε_c`` of the estimate (20); larger means weaker coordination (reading note 5,
+        docs/reading-notes.md).
+    centering : float
+        Fraction ``c`` of ``x_pL[N]`` aimed at in ``v_d`` (eq. 18 with reading note 4,
+        docs/reading-notes.md).
+    estimate : {"clamped", "signed", "constrained", "exact"}
+        The reading of ``\hat q_{pL}`` in eq. (24) (reading note 3): ``max(0, raw)``, the raw
+        value of eq. (20), or ``raw >= 0`` as a constraint of the plan; ``"exact"`` charges the
+        opposing paddle's optimal tracking attention instead (:mod:`bimanual.attention.exact`).
+    """
+
+    damping: float
+    control_penalty: float
+    position: float
+    margin: float = 0.03
+    centering: float = 1.0
+    estimate: str = "clamped"
+
+    def __post_init__(self) -> None:
+        COORDINATION.check(self)
+
+    @property
+    def estimate_code(self) -> float:
+        """The code of :attr:`estimate` in the method's coordination vector."""
+        return ESTIMATE_CODES[self.estimate]
+
+
+@dataclass(frozen=True)
+class CoordinationTerms:
+    r"""The scalars of eqs. (17)–(23) for one flight (data computed by
+    :func:`bimanual.attention.coordination_terms`).
+
+    ``z_pL(μ) = alpha + beta μ`` is the opposing paddle's predicted miss distance (m) after a
+    hit with velocity ``μ v_d + (1-μ) v_o`` (reading note 4, docs/reading-notes.md); with
+    ``c = 1`` it equals ``(1-μ)(κ_1 + N κ_2)`` of eq. (20).
+    """
+
+    velocity_target: float  # v_d, eq. (18) (m/step)
+    zero_input_velocity: float  # v_o, eq. (19) (m/step)
+    gamma_left: float  # γ_L = r_L / k_pL
+    gamma_right: float  # γ_R = r_R / k_vR
+    kappa1: float  # e_1^T ξ_p[N] - x_pL[N]
+    kappa2: float  # e_1^T ξ_v[N] + v_o
+    alpha: float
+    beta: float
+    margin: float  # ε_c
+
+    def as_arrays(self) -> dict[str, float]:
+        return {"gamma_left": self.gamma_left, "gamma_right": self.gamma_right,
+                "alpha": self.alpha, "beta": self.beta, "margin": self.margin}
+
+
+# ---------------------------------------------------------------- many tasks as columns
+
+
+def _column(name: str, value: object, size: int | None) -> np.ndarray:
+    raw = np.asarray(value)
+    if raw.dtype.kind not in "iuf":  # as TrackingTask: no strings, booleans or complex numbers
+        raise TaskError(name, f"must be an array of real numbers, got dtype {raw.dtype}")
+    try:
+        a = np.array(raw, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TaskError(name, f"must be an array of numbers, got {type(value).__name__}") from exc
+    if a.ndim == 0 and size is not None:
+        a = np.full(size, float(a))
+    if a.ndim != 1:
+        raise DimensionError(f"{name} must be a 1-d array, got shape {a.shape}")
+    if size is not None and a.shape[0] != size:
+        raise DimensionError(f"{name} must have shape ({size},), got {a.shape}")
+    a.setflags(write=False)
+    return a
+
+
+def _size(obj: object, names: tuple[str, ...]) -> int:
+    for n in names:
+        v = np.asarray(getattr(obj, n))
+        if v.ndim == 1:
+            return int(v.shape[0])
+    return 1
+
+
+@dataclass(frozen=True)
+class TaskArrays:
+    r"""``b`` tracking tasks (eq. 10) as arrays; the batch form of :class:`TrackingTask`.
+
+    Attributes
+    ----------
+    horizon : int
+        ``2 <= N <= MAX_HORIZON``, shared by every task.
+    damping, control_penalty, margin : (b,) ndarray
+        ``δ >= 0`` (1/step), ``r > 0``, ``ε > 0`` (m).
+    paddle_position, paddle_velocity : (b,) ndarray
+        Paddle state ``x[1]`` (m, m/step).
+    ball_position, ball_velocity : (b,) ndarray
+        Ball's vertical position at ``t = 1`` (m) and vertical velocity (m/step).
+    attention_dims : int or None
+        Shared truncation: ``None`` = all of ``q_p[2..N]`` free, ``k`` = the last ``k``.
+    max_attention : (b,) ndarray
+        Bound on every entry of ``q`` (``inf`` = none, reading note 11, docs/reading-notes.md).
+
+    Scalars are broadcast to the batch size; every array is read-only. The columns obey the
+    rules of :data:`TASK`, checked vectorised.
+
+    Raises
+    ------
+    TaskError
+        Naming the field and the first bad index, e.g. ``damping[3]: must be >= 0``.
+    DimensionError
+        When the arrays are not 1-d of one common length.
+    """
+
+    horizon: int
+    damping: np.ndarray
+    control_penalty: np.ndarray
+    margin: np.ndarray
+    paddle_position: np.ndarray
+    paddle_velocity: np.ndarray
+    ball_position: np.ndarray
+    ball_velocity: np.ndarray
+    attention_dims: int | None = None
+    max_attention: np.ndarray | float = math.inf
+
+    _ARRAYS = ("damping", "control_penalty", "margin", "paddle_position", "paddle_velocity",
+               "ball_position", "ball_velocity", "max_attention")
+
+    def __post_init__(self) -> None:
+        n = check_horizon(self.horizon)
+        object.__setattr__(self, "horizon", n)
+        k = TASK["attention_dims"].check(self.attention_dims, hi=n - 1)
+        object.__setattr__(self, "attention_dims", None if k is None else int(k))
+        size = _size(self, self._ARRAYS)
+        for name in self._ARRAYS:
+            a = _column(name, getattr(self, name), size)
+            object.__setattr__(self, name, a)
+            TASK[name].check_column(a)
+
+    def __len__(self) -> int:
+        return int(self.damping.shape[0])
+
+    @property
+    def free_dims(self) -> int:
+        """Number of free entries at the end of ``q_p``."""
+        return self.horizon - 1 if self.attention_dims is None else self.attention_dims
+
+    @property
+    def ball_at_collision(self) -> np.ndarray:
+        """``y_1 + (N-1) v_y`` (m), shape ``(b,)``."""
+        return self.ball_position + (self.horizon - 1) * self.ball_velocity
+
+    def ball_trajectory(self) -> np.ndarray:
+        """Vertical ball positions at ``t = 1..N`` (m), shape ``(b, N)``."""
+        return self.ball_position[:, None] + np.arange(self.horizon) * self.ball_velocity[:, None]
+
+    @classmethod
+    def from_tasks(cls, tasks) -> TaskArrays:
+        """Stack :class:`TrackingTask` objects that share ``horizon`` and ``free_dims``
+        (``attention_dims`` becomes the shared free count)."""
+        tasks = list(tasks)
+        if not tasks:
+            raise ValueError("from_tasks needs at least one task")
+        n, k = tasks[0].horizon, tasks[0].free_dims
+        if any(t.horizon != n or t.free_dims != k for t in tasks):
+            raise ValueError("from_tasks: every task must share horizon and free_dims")
+        cols = np.array([(t.damping, t.control_penalty, t.margin, t.paddle_position,
+                          t.paddle_velocity, t.ball_position, t.ball_velocity,
+                          math.inf if t.max_attention is None else t.max_attention)
+                         for t in tasks], dtype=float).T
+        return cls(n, *cols[:7], attention_dims=None if k == n - 1 else k,
+                   max_attention=cols[7])
+
+
+@dataclass(frozen=True)
+class CoordinationArrays:
+    r"""The opposing paddle of each task (§IV-B); the batch form of :class:`Coordination`.
+
+    Attributes
+    ----------
+    damping, control_penalty : (b,) ndarray
+        ``δ_L >= 0`` and ``r_L > 0``.
+    position : (b,) ndarray
+        ``x_pL[N]`` (m).
+    margin : (b,) ndarray
+        ``ε_c > 0`` of eq. (20).
+    centering : (b,) ndarray
+        Fraction ``c`` of eq. (18), in ``[0, 1]``.
+    estimate : (b,) ndarray or str
+        The reading of ``\hat q_{pL}`` in eq. (24) (reading note 3): a name of
+        :data:`~bimanual._codes.ESTIMATE_CODES` (``"clamped"``, ``"signed"``,
+        ``"constrained"``, ``"exact"``) for every task, or their codes per task.
+    """
+
+    damping: np.ndarray
+    control_penalty: np.ndarray
+    position: np.ndarray
+    margin: np.ndarray | float = 0.03
+    centering: np.ndarray | float = 1.0
+    estimate: np.ndarray | float | str = ESTIMATE_CODES["clamped"]
+
+    _ARRAYS = ("damping", "control_penalty", "position", "margin", "centering", "estimate")
+
+    def __post_init__(self) -> None:
+        if isinstance(self.estimate, str):
+            COORDINATION["estimate"].check(self.estimate, "estimate")
+            object.__setattr__(self, "estimate", ESTIMATE_CODES[self.estimate])
+        size = _size(self, self._ARRAYS)
+        for name in self._ARRAYS:
+            a = _column(name, getattr(self, name), size)
+            object.__setattr__(self, name, a)
+            if name != "estimate":
+                COORDINATION[name].check_column(a)
+        bad = ~np.isin(self.estimate, list(ESTIMATE_CODES.values()))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise TaskError(f"estimate[{i}]", "must be a code of ESTIMATE_CODES "
+                            f"({sorted(ESTIMATE_CODES.values())}), got {self.estimate[i]!r}")
+
+    def __len__(self) -> int:
+        return int(self.damping.shape[0])
+
+    @classmethod
+    def from_coordinations(cls, coordinations) -> CoordinationArrays:
+        """Stack :class:`Coordination` objects."""
+        cols = np.array([(c.damping, c.control_penalty, c.position, c.margin, c.centering,
+                          c.estimate_code) for c in coordinations], dtype=float).reshape(-1, 6).T
+        return cls(*cols)
+
+
+# ---------------------------------------------------------------- the solver
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Options of the interior-point method.
+
+    Attributes
+    ----------
+    tolerance : float
+        Relative tolerance on the barrier duality gap ``n μ / f`` of the final stage.
+    max_iterations : int
+        Newton iterations per barrier stage.
+    backend : {"auto", "compiled", "python"}
+        How the one source of :mod:`bimanual.attention.method` runs: ``"compiled"`` (numba),
+        ``"python"`` (the same source as plain Python, slow but needs no compilation), or
+        ``"auto"``: Python for a process's first small task and for small work while
+        nothing is compiled, else compiled (the rule: :mod:`bimanual.attention.solver`).
+    barrier : {"primal", "primal-dual"}
+        The barrier stage's Newton steps. ``"primal"`` (the default): the curvature of the
+        log-barrier terms is ``μ/s²``. ``"primal-dual"``: it comes from dual estimates of the
+        bounds' and the margin's multipliers (IPOPT's update and safeguard), which takes
+        fewer barrier iterations; on non-convex tasks (large ``|z|``) the path can reach a
+        different local optimum, better or worse, and at extreme scales it can fail to
+        certify where the primal barrier does (a paddle at 1e5 m/step over N = 200 ends
+        ``not_converged``). Both certify the same KKT conditions. Measured in the README's
+        performance section.
+    coordination_starts : bool
+        Eq. (24) only. True (the default): besides the start rule's start, run the method
+        from the tracking optimum on the same rows and from the coordination start (the
+        minimum on the other side of the ball, :mod:`bimanual.attention.method`), and keep the
+        cheapest certified point: about twice the work of one start. False: the start
+        rule's start(s) only, for tasks under the clamped estimate (the default reading); the
+        signed, constrained and exact readings always run every start (under the signed one
+        the starts moved the 12-collision attention totals of a calibration record by +1 %
+        to -5.5 %). The rally simulator's default
+        (:data:`bimanual.rally.simulator.RALLY_OPTIONS`; change it with
+        ``dataclasses.replace(RALLY_OPTIONS, ...)``): on every coordinated collision of the
+        survival study's rallies (72,240 tasks) it changed no status and no optimum by more
+        than 3.1e-9 relative, for half the CPU of those solves. Off the rallies the extra
+        starts matter: on ``benchmarks/compare_commits.py``'s tasks they found a cheaper
+        optimum for 58 of 7,500 eq. (24) tasks with the ball metres away, 5 of 4,000
+        near-trivial and 1 of 4,000 random ones, and certified 3 tasks at an attention
+        bound that one start leaves ``not_converged`` (docs/paper-mapping.md, deviations).
+    """
+
+    tolerance: float = 1e-9
+    max_iterations: int = 300
+    backend: str = "auto"
+    barrier: str = "primal"
+    coordination_starts: bool = True
+
+    def __post_init__(self) -> None:
+        SOLVER_OPTIONS.check(self)
+
+    def settings(self) -> np.ndarray:
+        """The settings vector of :func:`bimanual._codes.settings`."""
+        return _settings(self.tolerance, int(self.max_iterations),
+                         primal_dual=self.barrier == "primal-dual",
+                         coordination_starts=self.coordination_starts)
+
+
+# ---------------------------------------------------------------- rallies
+
+
+@dataclass(frozen=True)
+class PaddleConfig:
+    """One paddle: damping ``δ`` (1/step), control penalty ``r`` and initial state at ``t = 1``
+    of the first flight (position m, velocity m/step).
+
+    Checked (against :data:`PADDLE`) by the :class:`RallyConfig` that holds it, whose
+    messages name the side as a scenario file does, e.g. ``left.damping: must be >= 0``.
+    """
+
+    damping: float = 1.0
+    control_penalty: float = 1.0
+    position: float = 0.0
+    velocity: float = 0.0
+
+
+#: the fields of :class:`RallyConfig`, keyed as the scenario TOML files write them
+#: (``docs/scenarios.md``)
+RALLY = Schema("RallyConfig", (
+    Spec("name", "name", str, "the scenario's name", default="rally", file_default=_REQ,
+         qualified=True),
+    Spec("description", "description", str, "one line about the scenario", default="",
+         qualified=True),
+    Spec("collisions", "collisions", int, "collisions simulated", "", lo=1,
+         limit=(None, MAX_COLLISIONS), default=40, qualified=True),
+    _horizon(10, 10),
+    _margin("margin", "margin", "ε: the allowed |E| at the collision", 0.03, 0.03),
+    replace(_DIMS, default=4, file_default=None),
+    _BOUND,
+    Spec("coordination", "coordination.enabled", bool, "plan with eq. (24) (else eq. 10)",
+         default=True, qualified=True),
+    _margin("coordination_margin", "coordination.margin",
+            "ε_c of the estimate (20): larger means weaker coordination", 0.03, 0.03),
+    COORDINATION["centering"],
+    Spec("left", "left", PADDLE, "the left paddle", default=PaddleConfig(),
+         record_type=PaddleConfig),
+    Spec("right", "right", PADDLE, "the right paddle", default=PaddleConfig(),
+         record_type=PaddleConfig),
+    _state("ball_position", "ball.position", "vertical ball position at t = 1", "m", 0.0, 0.0),
+    _state("ball_velocity", "ball.velocity", "vertical ball velocity", "m/step", 0.03, 0.03),
+    _choice("toward", "ball.toward", "the paddle receiving the first flight", SIDES, "right"),
+    _choice("estimate", "reading.estimate", "the reading of q_hat_pL in eq. (24) (note 3)",
+            ESTIMATES, "clamped"),
+    _choice("idle_paddle", "reading.idle_paddle", "what the paddle without the ball does "
+            "(note 6)", IDLE_PADDLES, "coast"),
+    Spec("workspace_limit", "workspace.limit", float, "the paddles' range [-L, L]", "m",
+         lo=0.0, lo_open=True, optional=True, default=None, qualified=True),
+), rules=(_coordination_horizon,))
+
+
+@dataclass(frozen=True)
+class RallyConfig:
+    """A rally scenario (§V-C). Field names follow the TOML schema (``docs/scenarios.md``,
+    the schema :data:`RALLY`).
+
+    ``coordination_margin`` is ``ε_c`` of eq. (20) (larger = weaker coordination) and
+    ``centering`` the fraction ``c`` of the opposing paddle's position aimed at (eq. 18).
+    ``estimate`` and ``idle_paddle`` are the readings of the ``[reading]`` table (see
+    :data:`ESTIMATES`, :data:`IDLE_PADDLES`); ``workspace_limit`` (m, optional) is the
+    paddles' range of motion ``[-L, L]`` of ``[workspace] limit``.
+
+    Raises
+    ------
+    TaskError
+        A field named by its scenario key (``left.damping: must be >= 0, got -1``) or, for
+        the fields of the library, by the record (``RallyConfig.collisions must be an integer
+        >= 1, got 0``).
+    TypeError
+        ``left`` or ``right`` is not a :class:`PaddleConfig`.
+    """
+
+    name: str = "rally"
+    collisions: int = 40
+    horizon: int = 10
+    margin: float = 0.03
+    attention_dims: int | None = 4
+    max_attention: float | None = None
+    coordination: bool = True
+    coordination_margin: float = 0.03
+    centering: float = 1.0
+    left: PaddleConfig = field(default_factory=PaddleConfig)
+    right: PaddleConfig = field(default_factory=PaddleConfig)
+    ball_position: float = 0.0
+    ball_velocity: float = 0.03
+    toward: str = "right"
+    description: str = ""
+    estimate: str = "clamped"
+    idle_paddle: str = "coast"
+    workspace_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        RALLY.check(self)
+
+    def paddle(self, side: str) -> PaddleConfig:
+        return self.left if side == "left" else self.right
