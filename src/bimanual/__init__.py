@@ -12,16 +12,23 @@ Upper layer (§IV)
     :class:`TrackingTask`, :class:`Coordination`, :func:`solve_tracking`,
     :func:`solve_attention`, :func:`solve_many`, :func:`collision_error`,
     :func:`coordination_terms`, :func:`estimate_next_attention`, :class:`SolverOptions`
+Rallies (§V-C)
+    :class:`RallyConfig`, :class:`PaddleConfig`, :func:`simulate_rally`,
+    :func:`simulate_rallies`, :func:`load_scenario`, :func:`scenario_names`
 Results
-    :class:`AttentionResult`, :class:`Status`
+    :class:`AttentionResult`, :class:`Status`, :class:`RallyResult`,
+    :class:`NotConvergedWarning` (silence it with ``warnings.filterwarnings("ignore",
+    category=bimanual.NotConvergedWarning)``)
+
+Figures are in :mod:`bimanual.figures` (matplotlib), file formats in :mod:`bimanual.io`.
+``import bimanual`` stays light: the compiled solver (numba), the lower layer's module and the
+rally simulator are imported on first use.
 """
 
+from . import _log  # noqa: F401  (the library logger's NullHandler, at import)
 from ._errors import BimanualError, DimensionError, TaskError
+from ._version import __version__
 from .attention import (
-    Coordination,
-    CoordinationTerms,
-    SolverOptions,
-    TrackingTask,
     collision_error,
     collision_error_gradient,
     coordination_terms,
@@ -30,6 +37,14 @@ from .attention import (
     solve_many,
     solve_tracking,
 )
+from .config import (
+    Coordination,
+    CoordinationTerms,
+    PaddleConfig,
+    RallyConfig,
+    SolverOptions,
+    TrackingTask,
+)
 from .model.dynamics import (
     PaddleModel,
     ball_positions,
@@ -37,21 +52,29 @@ from .model.dynamics import (
     lifted_matrices,
     paddle_matrices,
 )
-from .results import AttentionResult, Status
+from .results import AttentionResult, NotConvergedWarning, RallyResult, Status
 
-__version__ = "0.1.0"
-
-_LAZY = {"lq_tracking": "model.lq", "lq_tracking_input": "model.lq", "tracking_weights": "model.lq"}
+#: names imported on first use: the lower layer's module also holds the solver's compiled
+#: closed forms (numba), the rally simulator and the scenario files are not needed to solve
+_LAZY = {"lq_tracking": "model.lq", "lq_tracking_input": "model.lq",
+         "tracking_weights": "model.lq", "simulate_rally": "rally.simulator",
+         "simulate_rallies": "rally.simulator", "load_scenario": "rally.scenarios",
+         "scenario_names": "rally.scenarios"}
 
 
 def __getattr__(name: str):
-    # the lower layer's module also holds the solver's compiled closed forms (numba); it is
-    # imported on first use so that ``import bimanual`` stays light
     if name in _LAZY:
         import importlib
 
-        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "AttentionResult",
@@ -59,11 +82,16 @@ __all__ = [
     "Coordination",
     "CoordinationTerms",
     "DimensionError",
+    "NotConvergedWarning",
+    "PaddleConfig",
     "PaddleModel",
+    "RallyConfig",
+    "RallyResult",
     "SolverOptions",
     "Status",
     "TaskError",
     "TrackingTask",
+    "__version__",
     "ball_positions",
     "collide",
     "collision_error",
@@ -71,9 +99,13 @@ __all__ = [
     "coordination_terms",
     "estimate_next_attention",
     "lifted_matrices",
+    "load_scenario",
     "lq_tracking",
     "lq_tracking_input",
     "paddle_matrices",
+    "scenario_names",
+    "simulate_rallies",
+    "simulate_rally",
     "solve_attention",
     "solve_many",
     "solve_tracking",

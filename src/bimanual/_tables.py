@@ -1,6 +1,9 @@
 """Tables of results: pandas DataFrames (``to_frame``) and compact HTML for Jupyter
 (``_repr_html_``) of :class:`~bimanual.results.AttentionResult`,
-:class:`~bimanual.rally.simulator.RallyResult` and :class:`~bimanual.attention.batch.BatchResult`.
+:class:`~bimanual.results.RallyResult` and :class:`~bimanual.results.BatchResult`.
+
+A leaf: it imports nothing of the package. The result types call it with themselves (read
+by attribute) and what it cannot derive (the status labels of a batch).
 
 pandas is optional (the ``tables`` extra, also in ``sweep``); it is imported only inside the
 ``to_frame`` methods. The HTML is well-formed XHTML (every value escaped) and needs nothing.
@@ -11,18 +14,13 @@ from __future__ import annotations
 import html
 import math
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .attention.batch import BatchResult
-    from .rally.simulator import RallyResult
-    from .results import AttentionResult
-
 __all__ = ["RALLY_COLUMNS", "BATCH_COLUMNS", "require_pandas", "attention_columns"]
 
-#: columns of :meth:`bimanual.rally.simulator.RallyResult.to_frame`, one row per attempted collision
+#: columns of :meth:`bimanual.results.RallyResult.to_frame`, one row per attempted collision
 RALLY_COLUMNS: dict[str, str] = {
     "scenario": "scenario name (RallyConfig.name)",
     "index": "collision index i (1-based)",
@@ -42,7 +40,7 @@ RALLY_COLUMNS: dict[str, str] = {
     "q_p_<t>": "attention q_p[t] for t = 2..N (dimensionless), one column per step",
 }
 
-#: columns of :meth:`bimanual.attention.batch.BatchResult.to_frame`, one row per task
+#: columns of :meth:`bimanual.results.BatchResult.to_frame`, one row per task
 BATCH_COLUMNS: dict[str, str] = {
     "status": "optimal | infeasible | not_converged",
     "cost": "attention cost q_p^T q_p (dimensionless)",
@@ -82,7 +80,7 @@ _RECORD_FIELDS = ("index", "side", "status", "attention_cost", "velocity_attenti
                   "iterations")
 
 
-def rally_frame(result: RallyResult):
+def rally_frame(result: Any):
     pd = require_pandas("RallyResult.to_frame")
     recs = result.collisions
     n = result.config.horizon
@@ -100,12 +98,10 @@ def rally_frame(result: RallyResult):
     return df
 
 
-def batch_frame(batch: BatchResult):
-    from .attention.batch import STATUS_CODES
-    from .results import Status
-
+def batch_frame(batch: Any, labels: Sequence[str]):
+    """``BatchResult.to_frame``; ``labels``: the status label of every task."""
     pd = require_pandas("BatchResult.to_frame")
-    labels = [STATUS_CODES.get(int(s), Status.NOT_CONVERGED).label for s in batch.status]
+    labels = list(labels)
     data: dict[str, Any] = {"status": labels}
     for name in ("cost", "velocity_attention", "estimated_next_attention", "objective",
                  "error", "control_cost"):
@@ -187,7 +183,7 @@ def _title(name: str, text: str) -> str:
             f"{text}</div>")
 
 
-def attention_html(res: AttentionResult) -> str:
+def attention_html(res: Any) -> str:
     label = res.status.label
     n = int(np.asarray(res.attention).size) + 1
     rows = [("attention cost q_p^T q_p", res.cost), ("objective", res.objective),
@@ -202,7 +198,7 @@ def attention_html(res: AttentionResult) -> str:
             + _kv_table(rows) + q + "</div>")
 
 
-def rally_html(res: RallyResult, limit: int = 12) -> str:
+def rally_html(res: Any, limit: int = 12) -> str:
     tot = res.totals()
     cfg = res.config
     summary = [("collisions", len(res.collisions)), ("survived", res.survived),
@@ -224,12 +220,10 @@ def rally_html(res: RallyResult, limit: int = 12) -> str:
             + _kv_table(summary) + _grid(headers, rows, raw=(2,)) + "</div>")
 
 
-def batch_html(batch: BatchResult, limit: int = 6) -> str:
-    from .attention.batch import STATUS_CODES
-    from .results import Status
-
+def batch_html(batch: Any, labels: Sequence[str], limit: int = 6) -> str:
+    """``BatchResult._repr_html_``; ``labels``: the status label of every task."""
     b = len(batch)
-    labels = [STATUS_CODES.get(int(s), Status.NOT_CONVERGED).label for s in batch.status]
+    labels = list(labels)
     counts: Mapping[str, int] = {lab: labels.count(lab) for lab in dict.fromkeys(labels)}
     cost = np.asarray(batch.cost, dtype=float)
     summary: list[tuple[str, Any]] = [("tasks", b), ("horizon N", batch.horizon),

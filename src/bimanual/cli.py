@@ -28,11 +28,11 @@ import click
 import numpy as np
 import typer
 
-from . import __version__
 from ._safeio import OutputError, atomic_path, atomic_write_text, check_output_file, short
+from ._version import __version__
 from .attention import solve_tracking
 from .io.taskio import InputError, load_task
-from .results import AttentionResult, cli_message
+from .results import AttentionResult, NotConvergedWarning, cli_message
 
 if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
     from rich.console import Console
@@ -213,6 +213,10 @@ def _root(
     )] = False,
 ) -> None:
     """Two-layer attention optimization for bimanual coordination (Ting & Li)."""
+    import warnings
+
+    # every command reports each solve's status itself (a table, JSON, a file)
+    warnings.filterwarnings("ignore", category=NotConvergedWarning)
 
 
 # ---------------------------------------------------------------- track

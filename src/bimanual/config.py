@@ -338,6 +338,16 @@ def _size(obj: object, names: tuple[str, ...]) -> int:
     return 1
 
 
+def _frozen_columns(cls: type, scalars: dict, columns: dict[str, np.ndarray]):
+    if set(columns) != set(cls._ARRAYS):  # type: ignore[attr-defined]
+        raise TypeError(f"{cls.__name__}: give the columns {', '.join(cls._ARRAYS)}")  # type: ignore[attr-defined]
+    obj = object.__new__(cls)
+    for a in columns.values():
+        a.setflags(write=False)
+    obj.__dict__.update(scalars, **columns)
+    return obj
+
+
 @dataclass(frozen=True)
 class TaskArrays:
     r"""``b`` tracking tasks (eq. 10) as arrays; the batch form of :class:`TrackingTask`.
@@ -392,6 +402,16 @@ class TaskArrays:
             a = _column(name, getattr(self, name), size)
             object.__setattr__(self, name, a)
             TASK[name].check_column(a)
+
+    @classmethod
+    def _checked_already(cls, horizon: int, attention_dims: int | None,
+                         **columns: np.ndarray) -> TaskArrays:
+        """Columns that obey :data:`TASK` by construction (float64, 1-d, one length), taken
+        without checking them again: the rally simulator's come from validated
+        :class:`RallyConfig` records and its own states (validated once, not per
+        collision)."""
+        return _frozen_columns(cls, {"horizon": horizon, "attention_dims": attention_dims},
+                               columns)
 
     def __len__(self) -> int:
         return int(self.damping.shape[0])
@@ -472,6 +492,12 @@ class CoordinationArrays:
             i = int(np.argmax(bad))
             raise TaskError(f"estimate[{i}]", "must be a code of ESTIMATE_CODES "
                             f"({sorted(ESTIMATE_CODES.values())}), got {self.estimate[i]!r}")
+
+    @classmethod
+    def _checked_already(cls, **columns: np.ndarray) -> CoordinationArrays:
+        """Columns that obey :data:`COORDINATION` by construction (estimate codes), taken
+        without checking them again (see :meth:`TaskArrays._checked_already`)."""
+        return _frozen_columns(cls, {}, columns)
 
     def __len__(self) -> int:
         return int(self.damping.shape[0])

@@ -1,21 +1,52 @@
-"""Result types: one per problem, one vocabulary (``x``-like fields, ``status``, ``message``).
+r"""Result types: one per problem, one vocabulary (``x``-like fields, ``status``, ``message``).
 
+* :class:`Status` — the outcome of an attention solve, a string enum (``res.status ==
+  "optimal"``) whose members carry their code and message.
 * :class:`AttentionResult` — a solve of the tracking problem (eq. 10) or the full attention
-  problem (eq. 24).
-* :class:`RallyResult` — a multi-collision rally (§V-C); defined in :mod:`bimanual.rally.simulator`.
+  problem (eq. 24); :class:`BatchResult` — ``b`` of them as arrays.
+* :class:`CollisionRecord`, :class:`RallyResult` — a multi-collision rally (§V-C).
+* :class:`NotConvergedWarning` — issued when a solve stops before certifying an optimum.
+
+Not-converged solves
+--------------------
+A solve that returns ``not_converged`` still returns its (feasible) plan, and the public
+solvers and the rally simulator issue a :class:`NotConvergedWarning` (a :class:`UserWarning`),
+shown by Python by default once per call site. Silence it with the :mod:`warnings` module::
+
+    import warnings
+    import bimanual
+    warnings.filterwarnings("ignore", category=bimanual.NotConvergedWarning)
+
+or within a block, ``with warnings.catch_warnings(): warnings.simplefilter("ignore",
+bimanual.NotConvergedWarning)``; ``python -W error::bimanual.NotConvergedWarning`` makes it an
+error. The command line reports every status itself and does not show the warning.
 """
 
 from __future__ import annotations
 
+import contextlib
 import enum
+import math
+import os
+import sys
+import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._log import warn_not_converged
+from ._codes import INFEASIBLE, NOT_CONVERGED, OPTIMAL
+from ._tables import (
+    attention_html,
+    batch_frame,
+    batch_html,
+    rally_frame,
+    rally_html,
+)
+from .config import RallyConfig
 
-__all__ = ["Status", "AttentionResult", "warn_unconverged", "cli_message"]
+__all__ = ["Status", "AttentionResult", "BatchResult", "CollisionRecord", "RallyResult",
+           "NotConvergedWarning", "warn_unconverged", "cli_message"]
 
 #: The library's advice for a non-converged solve (part of its default message) ...
 _API_ADVICE = "raise SolverOptions.max_iterations."
@@ -30,36 +61,107 @@ def cli_message(message: str) -> str:
     return message.replace(_API_ADVICE, _CLI_ADVICE) if _API_ADVICE in message else message
 
 
-class Status(enum.Enum):
-    """Outcome of an attention solve. Each member carries a readable default message."""
+class NotConvergedWarning(UserWarning):
+    """A solve stopped before certifying an optimum (status ``not_converged``); its plan is
+    feasible but may not be the cheapest. The message names the solve and the option to
+    change. Silence it with ``warnings.filterwarnings("ignore",
+    category=bimanual.NotConvergedWarning)`` (module docstring)."""
 
-    OPTIMAL = (0, "optimal",
+
+class Status(enum.StrEnum):
+    """Outcome of an attention solve: a string (``Status.OPTIMAL == "optimal"``) whose
+    members carry the method's integer ``code``, their ``label`` and a readable
+    ``default_message``."""
+
+    OPTIMAL = ("optimal", OPTIMAL,
                "Optimal: |E| <= margin at minimum attention (KKT conditions met).")
     INFEASIBLE = (
-        1, "infeasible",
+        "infeasible", INFEASIBLE,
         "Infeasible: no admissible attention brings the paddle within the margin of the ball.",
     )
     NOT_CONVERGED = (
-        2, "not_converged",
+        "not_converged", NOT_CONVERGED,
         "The solver stopped before certifying an optimum (KKT residual above 1e-6); the plan "
         "is feasible but may not be the cheapest; raise SolverOptions.max_iterations.",
     )
 
-    def __init__(self, code: int, label: str, message: str) -> None:
-        self.code = code  # the integer status of bimanual.attention.method
-        self.label = label
-        self.default_message = message
+    def __new__(cls, label: str, code: int, message: str) -> Status:
+        member = str.__new__(cls, label)
+        member._value_ = label
+        member.code = code  # the integer status of bimanual.attention.method
+        member.label = label
+        member.default_message = message
+        return member
+
+    code: int
+    label: str
+    default_message: str
 
     @classmethod
     def from_code(cls, code: int) -> Status:
-        """The member of a status code of :mod:`bimanual.attention.method` (the one map)."""
+        """The member of a status code of :mod:`bimanual.attention.method` (the one map;
+        an unknown code reads as ``not_converged``)."""
         return _BY_CODE.get(int(code), cls.NOT_CONVERGED)
-
-    def __str__(self) -> str:
-        return self.label
 
 
 _BY_CODE = {s.code: s for s in Status}
+
+
+# ---------------------------------------------------------------- warnings
+
+
+def _outside_frames() -> int:
+    """The ``stacklevel`` of the first frame outside this package (and contextlib's
+    decorators): a warning points at the user's call."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    skip = (here, os.path.dirname(contextlib.__file__) + os.sep + "contextlib")
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_code.co_filename.startswith(skip):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
+def warn_not_converged(where: str, count: int, total: int, first: str, message: str) -> None:
+    """Issue one :class:`NotConvergedWarning` for ``count`` of ``total`` solves of one call
+    (``first``: which one, e.g. ``"task 3 after 300 iterations"``)."""
+    head = (f"{where}: not converged ({first})" if total == 1 else
+            f"{where}: {count} of {total} solves not converged (first: {first})")
+    warnings.warn(f"{head}: {message}", NotConvergedWarning, stacklevel=_outside_frames())
+
+
+def warn_unconverged(results: Iterable[AttentionResult], where: str) -> int:
+    """One :class:`NotConvergedWarning` when any of ``results`` is ``not_converged``.
+
+    Called by :func:`bimanual.solve_many`, through which :func:`bimanual.solve_tracking` and
+    :func:`bimanual.solve_attention` solve (so all three public solves are covered).
+
+    Parameters
+    ----------
+    results : iterable of AttentionResult
+    where : str
+        The caller's name, e.g. ``"solve_many"``.
+
+    Returns
+    -------
+    int
+        Number of ``not_converged`` results.
+    """
+    results = list(results)
+    bad = [i for i, r in enumerate(results) if r.status is Status.NOT_CONVERGED]
+    if bad:
+        r = results[bad[0]]
+        task = f"task {bad[0]} " if len(results) > 1 else ""
+        warn_not_converged(where, len(bad), len(results),
+                           f"{task}after {int(r.iterations)} iterations", r.message)
+    return len(bad)
+
+
+# ---------------------------------------------------------------- one solve
+
+
+def _short_array(a: np.ndarray) -> str:
+    return np.array2string(np.asarray(a, dtype=float), precision=4, max_line_width=100,
+                           threshold=8, edgeitems=3)
 
 
 @dataclass(frozen=True)
@@ -162,40 +264,299 @@ class AttentionResult:
 
     def _repr_html_(self) -> str:
         """Compact HTML for Jupyter: status, message, costs and ``q_p[t]`` per step."""
-        from ._tables import attention_html
-
         return attention_html(self)
 
     def __repr__(self) -> str:  # compact: arrays are long
-        q = np.array2string(np.asarray(self.attention), precision=4, max_line_width=120)
-        return (
-            f"AttentionResult(status={self.status.label}, cost={self.cost:.6g}, "
-            f"error={self.error:.4g}, iterations={self.iterations}, attention={q})"
-        )
+        return (f"AttentionResult(status={self.status.label}, cost={self.cost:.6g}, "
+                f"error={self.error:.4g}, iterations={self.iterations}, "
+                f"attention={_short_array(self.attention)})")
 
 
-def warn_unconverged(results: Iterable[AttentionResult], where: str) -> int:
-    """Log a warning on the ``bimanual`` logger for every ``not_converged`` result.
+# ---------------------------------------------------------------- many solves
 
-    Called by :func:`bimanual.solve_many`, through which :func:`bimanual.solve_tracking` and
-    :func:`bimanual.solve_attention` solve (so all three public solves are covered). Silent unless logging is configured
-    (:mod:`bimanual._log`).
 
-    Parameters
+def status_message(code: Status, iterations: int, error: float, margin: float,
+             max_attention: float, horizon: int) -> str:
+    """The readable message of one result (:attr:`AttentionResult.message`)."""
+    if code is Status.INFEASIBLE:
+        err = abs(error)
+        if not math.isfinite(err):
+            return ("Infeasible: the collision error E is not finite in double precision: "
+                    "the task's positions, velocities or damping are too large (overflow).")
+        if horizon == 2:
+            return ("Infeasible: with horizon 2 no input reaches x_p[N] (e_p^T B = 0), "
+                    f"and the ball misses by |E| = {err:.6g} > margin {margin:g}.")
+        return ("Infeasible: ball out of reach: with every attention entry within "
+                f"max_attention = {max_attention:g} the smallest reachable "
+                f"|E| is {err:.6g} > margin {margin:g}.")
+    if code is Status.OPTIMAL and iterations == 0:
+        return "Optimal: q = 0 is feasible (the paddle is already in the ball's way)."
+    return code.default_message
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    r"""Solutions of ``b`` attention problems as arrays (the fields of
+    :class:`AttentionResult`, stacked).
+
+    Attributes
     ----------
-    results : iterable of AttentionResult
-    where : str
-        The caller's name, e.g. ``"solve_many"``.
-
-    Returns
-    -------
-    int
-        Number of warnings logged.
+    attention : (b, N-1)
+        ``q_p[2..N]``, zero outside the free entries.
+    velocity_attention, estimated_next_attention : (b,)
+        ``q_v[N]`` and ``\hat q_{pL}`` (eq. 20); zeros without coordination.
+    cost, objective, error : (b,)
+        ``q_p^T q_p``, the minimised objective, ``E`` (m) at the solution.
+    control : (b, N-1)
+        ``u[1..N-1]`` of eq. (9); ``control_cost = r u^T u``.
+    paddle_position, paddle_velocity : (b, N-1)
+        ``x_p[2..N]``, ``x_v[2..N]``.
+    status : (b,) int
+        0 optimal, 1 infeasible, 2 not converged (:meth:`Status.from_code`).
+    iterations, kkt_residual, multiplier : (b,)
+    horizon, attention_dims : int
+        Shared ``N`` and number of free entries ``k``.
+    margin, max_attention : (b,)
+        The tasks' ``ε`` and bounds (for the messages).
+    infeasible_estimate : (b,) bool or None
+        Infeasible under the constrained reading of eq. (24) because no ``q_v[N]`` gives
+        ``\hat q_{pL} >= 0`` (the message says so); ``None`` when no task was constrained.
     """
-    results = list(results)
-    bad = [i for i, r in enumerate(results) if r.status is Status.NOT_CONVERGED]
-    for i in bad:
-        r = results[i]
-        task = f" (task {i} of {len(results)})" if len(results) > 1 else ""
-        warn_not_converged(f"{where}{task}", r.message, r.iterations)
-    return len(bad)
+
+    attention: np.ndarray
+    velocity_attention: np.ndarray
+    estimated_next_attention: np.ndarray
+    cost: np.ndarray
+    objective: np.ndarray
+    error: np.ndarray
+    control: np.ndarray
+    control_cost: np.ndarray
+    paddle_position: np.ndarray
+    paddle_velocity: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+    kkt_residual: np.ndarray
+    multiplier: np.ndarray
+    horizon: int
+    attention_dims: int
+    margin: np.ndarray
+    max_attention: np.ndarray
+    infeasible_estimate: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(self.status.shape[0])
+
+    def message(self, i: int) -> str:
+        """The readable message of task ``i`` (as :class:`AttentionResult.message`)."""
+        code = Status.from_code(self.status[i])
+        if code is Status.INFEASIBLE and self.infeasible_estimate is not None and bool(
+                self.infeasible_estimate[i]):
+            return ("Infeasible: the constrained reading of eq. (24) needs the estimate "
+                    "q_hat_pL >= 0, i.e. the opposing paddle's predicted miss |z_pL| >= eps_c, "
+                    "and no q_v[N] within max_attention = "
+                    f"{float(self.max_attention[i]):g} gives it (the next hit would already be "
+                    "easier than eps_c).")
+        return status_message(code, int(self.iterations[i]), float(self.error[i]),
+                        float(self.margin[i]), float(self.max_attention[i]), self.horizon)
+
+    def result(self, i: int) -> AttentionResult:
+        """Task ``i`` as an :class:`AttentionResult`."""
+        i = int(i)
+        return AttentionResult(
+            status=Status.from_code(self.status[i]),
+            message=self.message(i), attention=self.attention[i].copy(),
+            velocity_attention=float(self.velocity_attention[i]), cost=float(self.cost[i]),
+            objective=float(self.objective[i]), error=float(self.error[i]),
+            control=self.control[i].copy(), control_cost=float(self.control_cost[i]),
+            paddle_position=self.paddle_position[i].copy(),
+            paddle_velocity=self.paddle_velocity[i].copy(),
+            estimated_next_attention=float(self.estimated_next_attention[i]),
+            iterations=int(self.iterations[i]), kkt_residual=float(self.kkt_residual[i]),
+            multiplier=float(self.multiplier[i]), attention_dims=self.attention_dims)
+
+    def results(self) -> list[AttentionResult]:
+        """Every task as an :class:`AttentionResult` (the same values as
+        :meth:`result`; the arrays are rows of one private copy per field)."""
+        att, ctl, pos, vel = (a.copy() for a in (self.attention, self.control,
+                                                  self.paddle_position,
+                                                  self.paddle_velocity))
+        status = self.status.tolist()
+        its = self.iterations.tolist()
+        cols = [a.tolist() for a in (self.velocity_attention, self.cost, self.objective,
+                                      self.error, self.control_cost,
+                                      self.estimated_next_attention, self.kkt_residual,
+                                      self.multiplier)]
+        optimal, by_code = Status.OPTIMAL, _BY_CODE
+        out = []
+        for i, (qv, cost, obj, err, jc, qh, kkt, lam) in enumerate(zip(*cols, strict=True)):
+            code = by_code.get(status[i], Status.NOT_CONVERGED)
+            msg = optimal.default_message if code is optimal and its[i] else self.message(i)
+            out.append(AttentionResult._unchecked(
+                status=code, message=msg, attention=att[i], velocity_attention=qv, cost=cost,
+                objective=obj, error=err, control=ctl[i], control_cost=jc,
+                paddle_position=pos[i], paddle_velocity=vel[i], estimated_next_attention=qh,
+                iterations=its[i], kkt_residual=kkt, multiplier=lam,
+                attention_dims=self.attention_dims))
+        return out
+
+    def to_dicts(self) -> list[dict]:
+        """``[result(i).to_dict() for i]``: the JSON contract of each task."""
+        return [self.result(i).to_dict() for i in range(len(self))]
+
+    def to_frame(self):
+        """One row per task as a :class:`pandas.DataFrame` (needs pandas, the ``tables``
+        extra): ``status`` (label), ``cost``, ``velocity_attention``,
+        ``estimated_next_attention``, ``objective``, ``error`` (m), ``control_cost``,
+        ``iterations``, ``kkt_residual``, ``multiplier`` and ``q_p_2`` … ``q_p_N``
+        (:data:`bimanual._tables.BATCH_COLUMNS`)."""
+        return batch_frame(self, self.labels())
+
+    def _repr_html_(self) -> str:
+        """Compact HTML for Jupyter: status counts, cost range and the first/last tasks."""
+        return batch_html(self, self.labels())
+
+    def labels(self) -> list[str]:
+        """The status label of every task (``"optimal"``, ``"infeasible"``,
+        ``"not_converged"``)."""
+        by_code = {s.code: s.label for s in Status}
+        return [by_code.get(s, Status.NOT_CONVERGED.label) for s in self.status.tolist()]
+
+    def __repr__(self) -> str:
+        counts = {lab: 0 for lab in (s.label for s in Status)}
+        for lab in self.labels():
+            counts[lab] += 1
+        shown = ", ".join(f"{k}={v}" for k, v in counts.items() if v)
+        return (f"BatchResult(tasks={len(self)}, horizon={self.horizon}, "
+                f"attention_dims={self.attention_dims}{', ' + shown if shown else ''})")
+
+
+# ---------------------------------------------------------------- rallies
+
+
+@dataclass(frozen=True)
+class CollisionRecord:
+    """One flight and its collision."""
+
+    index: int
+    side: str
+    attention: np.ndarray  # q_p[2..N]
+    velocity_attention: float  # q_v[N]
+    estimated_next_attention: float  # q_hat of eq. (20)
+    attention_cost: float  # q_p^T q_p
+    control_cost: float  # r u^T u
+    error: float  # E at the collision (m)
+    paddle_movement: float  # Δx_p (m)
+    ball_position: float  # vertical ball position at the collision (m)
+    ball_velocity_in: float  # vertical velocity before the hit (m/step)
+    ball_velocity_out: float  # vertical velocity after the hit (m/step)
+    paddle_velocity: float  # x_v[N] of the receiving paddle (m/step)
+    status: str
+    iterations: int
+    solution: AttentionResult = field(repr=False, compare=False)
+
+    @classmethod
+    def _lazy(cls, batch: BatchResult, row: int, values) -> CollisionRecord:
+        """A record whose ``solution`` is built from ``batch.result(row)`` on first access
+        (the lockstep simulator makes tens of thousands of records; most are never opened).
+        ``values``: the data fields as a mapping or ``(name, value)`` pairs."""
+        rec = object.__new__(cls)
+        d = rec.__dict__  # frozen dataclass: fill the instance dict directly
+        d.update(values)
+        d["_source"] = (batch, row)
+        return rec
+
+    def __getattr__(self, name: str):
+        # only reached when normal lookup fails: ``solution`` of a record made by ``_lazy``
+        source = self.__dict__.get("_source") if name == "solution" else None
+        if source is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        sol = source[0].result(source[1])
+        object.__setattr__(self, "solution", sol)
+        object.__setattr__(self, "_source", None)
+        return sol
+
+    def __repr__(self) -> str:
+        return (f"CollisionRecord(index={self.index}, side={self.side!r}, "
+                f"status={self.status!r}, attention_cost={self.attention_cost:.6g}, "
+                f"error={self.error:.4g}, paddle_movement={self.paddle_movement:.4g})")
+
+    def to_dict(self) -> dict:
+        return {
+            "index": self.index, "side": self.side,
+            "attention_cost": self.attention_cost,
+            "velocity_attention": self.velocity_attention,
+            "estimated_next_attention": self.estimated_next_attention,
+            "control_cost": self.control_cost, "error": self.error,
+            "paddle_movement": self.paddle_movement,
+            "ball": {"position": self.ball_position, "velocity": self.ball_velocity_out,
+                     "incoming_velocity": self.ball_velocity_in},
+            "paddle_velocity": self.paddle_velocity,
+            "attention": [float(v) for v in self.attention],
+            "status": self.status, "iterations": self.iterations,
+        }
+
+
+#: the data fields of a record, in the order the rally simulator fills them
+RECORD_FIELDS = ("index", "side", "attention", "velocity_attention", "estimated_next_attention",
+           "attention_cost", "control_cost", "error", "paddle_movement", "ball_position",
+           "ball_velocity_in", "ball_velocity_out", "paddle_velocity", "status", "iterations")
+
+
+@dataclass(frozen=True)
+class RallyResult:
+    """A simulated rally: one :class:`CollisionRecord` per attempted collision.
+
+    ``trajectory`` holds the per-step states for animation: arrays ``t`` (global step),
+    ``left`` and ``right`` (paddle positions, m), ``ball_y`` (m), ``ball_x`` (horizontal
+    position as a fraction of the court, 0 = left paddle, 1 = right paddle), and
+    ``attention`` (the receiving paddle's ``q_p[t]`` at each step, 0 for ``t = 1``).
+    """
+
+    config: RallyConfig
+    ended: str  # "completed" | "miss" | "infeasible" | "out_of_workspace"
+    message: str
+    collisions: tuple[CollisionRecord, ...]
+    trajectory: dict[str, np.ndarray] = field(repr=False, compare=False)
+
+    @property
+    def survived(self) -> int:
+        """Number of successful collisions."""
+        return sum(1 for c in self.collisions if c.status in ("optimal", "not_converged"))
+
+    def totals(self, first: int | None = None) -> dict[str, float]:
+        """Sum of attention and control cost over the first ``first`` collisions (Table II)."""
+        if first is not None and (isinstance(first, bool) or not isinstance(first, int)
+                                  or first < 0):
+            raise ValueError(f"RallyResult.totals: first must be None or an integer >= 0, "
+                             f"got {first!r}")
+        cs = self.collisions if first is None else self.collisions[:first]
+        return {"attention": float(sum(c.attention_cost for c in cs)),
+                "control": float(sum(c.control_cost for c in cs))}
+
+    def series(self, name: str) -> np.ndarray:
+        """A per-collision quantity as an array, e.g. ``series("attention_cost")``."""
+        return np.array([getattr(c, name) for c in self.collisions], dtype=float)
+
+    def to_dict(self) -> dict:
+        return {"scenario": self.config.name, "ended": self.ended, "message": self.message,
+                "collisions": [c.to_dict() for c in self.collisions]}
+
+    def to_frame(self):
+        """One row per attempted collision as a :class:`pandas.DataFrame` (needs pandas,
+        the ``tables`` extra).
+
+        Columns (units in :data:`bimanual._tables.RALLY_COLUMNS`): ``scenario``, the
+        :class:`CollisionRecord` fields ``index`` … ``iterations`` and ``q_p_2`` …
+        ``q_p_N`` (the attention per step). ``df.attrs`` holds ``ended`` and ``message``.
+        """
+        return rally_frame(self)
+
+    def _repr_html_(self) -> str:
+        """Compact HTML for Jupyter: the outcome, totals and the collisions (head and tail)."""
+        return rally_html(self)
+
+    def __repr__(self) -> str:  # a few lines: the records and the trajectory are long
+        tot = self.totals()
+        return (f"RallyResult({self.config.name!r}, ended={self.ended!r}, "
+                f"collisions={len(self.collisions)}, survived={self.survived}, "
+                f"attention={tot['attention']:.6g}, control={tot['control']:.6g})")

@@ -49,7 +49,7 @@ from .._codes import (
 from .._errors import DimensionError, TaskError
 from ..config import CoordinationArrays, TaskArrays
 from ..model.dynamics import decay_and_drift
-from ..results import AttentionResult, Status
+from ..results import AttentionResult, BatchResult, Status, status_message
 from .exact import EXACT_WIDTH
 from .solver import SolverOptions, solve_columns, solve_one
 
@@ -69,11 +69,8 @@ __all__ = [
     "solve_one_task",
     "exact_opposing",
     "decay_and_drift",
-    "STATUS_CODES",
 ]
 
-#: ``BatchResult.status`` codes (:meth:`bimanual.results.Status.from_code`).
-STATUS_CODES = {s.code: s for s in Status}
 
 
 @dataclass(frozen=True)
@@ -210,154 +207,6 @@ def _kernel_parts(tasks: TaskArrays, coords: CoordinationArrays | None,
         z = np.concatenate([z, (terms.velocity_target - fv[:, -1])[:, None]], axis=1)
     p = rows @ np.swapaxes(rows, -1, -2)
     return rows, p, z, k - 1, pos, vel, fv, fp
-
-
-# ---------------------------------------------------------------- results
-
-
-def _message(code: Status, iterations: int, error: float, margin: float,
-             max_attention: float, horizon: int) -> str:
-    """The readable message of one result (:attr:`AttentionResult.message`)."""
-    if code is Status.INFEASIBLE:
-        err = abs(error)
-        if not math.isfinite(err):
-            return ("Infeasible: the collision error E is not finite in double precision: "
-                    "the task's positions, velocities or damping are too large (overflow).")
-        if horizon == 2:
-            return ("Infeasible: with horizon 2 no input reaches x_p[N] (e_p^T B = 0), "
-                    f"and the ball misses by |E| = {err:.6g} > margin {margin:g}.")
-        return ("Infeasible: ball out of reach: with every attention entry within "
-                f"max_attention = {max_attention:g} the smallest reachable "
-                f"|E| is {err:.6g} > margin {margin:g}.")
-    if code is Status.OPTIMAL and iterations == 0:
-        return "Optimal: q = 0 is feasible (the paddle is already in the ball's way)."
-    return code.default_message
-
-
-@dataclass(frozen=True)
-class BatchResult:
-    r"""Solutions of ``b`` attention problems as arrays (the fields of
-    :class:`~bimanual.results.AttentionResult`, stacked).
-
-    Attributes
-    ----------
-    attention : (b, N-1)
-        ``q_p[2..N]``, zero outside the free entries.
-    velocity_attention, estimated_next_attention : (b,)
-        ``q_v[N]`` and ``\hat q_{pL}`` (eq. 20); zeros without coordination.
-    cost, objective, error : (b,)
-        ``q_p^T q_p``, the minimised objective, ``E`` (m) at the solution.
-    control : (b, N-1)
-        ``u[1..N-1]`` of eq. (9); ``control_cost = r u^T u``.
-    paddle_position, paddle_velocity : (b, N-1)
-        ``x_p[2..N]``, ``x_v[2..N]``.
-    status : (b,) int
-        0 optimal, 1 infeasible, 2 not converged (:data:`STATUS_CODES`).
-    iterations, kkt_residual, multiplier : (b,)
-    horizon, attention_dims : int
-        Shared ``N`` and number of free entries ``k``.
-    margin, max_attention : (b,)
-        The tasks' ``ε`` and bounds (for the messages).
-    infeasible_estimate : (b,) bool or None
-        Infeasible under the constrained reading of eq. (24) because no ``q_v[N]`` gives
-        ``\hat q_{pL} >= 0`` (the message says so); ``None`` when no task was constrained.
-    """
-
-    attention: np.ndarray
-    velocity_attention: np.ndarray
-    estimated_next_attention: np.ndarray
-    cost: np.ndarray
-    objective: np.ndarray
-    error: np.ndarray
-    control: np.ndarray
-    control_cost: np.ndarray
-    paddle_position: np.ndarray
-    paddle_velocity: np.ndarray
-    status: np.ndarray
-    iterations: np.ndarray
-    kkt_residual: np.ndarray
-    multiplier: np.ndarray
-    horizon: int
-    attention_dims: int
-    margin: np.ndarray
-    max_attention: np.ndarray
-    infeasible_estimate: np.ndarray | None = None
-
-    def __len__(self) -> int:
-        return int(self.status.shape[0])
-
-    def message(self, i: int) -> str:
-        """The readable message of task ``i`` (as :class:`AttentionResult.message`)."""
-        code = STATUS_CODES.get(int(self.status[i]), Status.NOT_CONVERGED)
-        if code is Status.INFEASIBLE and self.infeasible_estimate is not None and bool(
-                self.infeasible_estimate[i]):
-            return ("Infeasible: the constrained reading of eq. (24) needs the estimate "
-                    "q_hat_pL >= 0, i.e. the opposing paddle's predicted miss |z_pL| >= eps_c, "
-                    "and no q_v[N] within max_attention = "
-                    f"{float(self.max_attention[i]):g} gives it (the next hit would already be "
-                    "easier than eps_c).")
-        return _message(code, int(self.iterations[i]), float(self.error[i]),
-                        float(self.margin[i]), float(self.max_attention[i]), self.horizon)
-
-    def result(self, i: int) -> AttentionResult:
-        """Task ``i`` as an :class:`~bimanual.results.AttentionResult`."""
-        i = int(i)
-        return AttentionResult(
-            status=STATUS_CODES.get(int(self.status[i]), Status.NOT_CONVERGED),
-            message=self.message(i), attention=self.attention[i].copy(),
-            velocity_attention=float(self.velocity_attention[i]), cost=float(self.cost[i]),
-            objective=float(self.objective[i]), error=float(self.error[i]),
-            control=self.control[i].copy(), control_cost=float(self.control_cost[i]),
-            paddle_position=self.paddle_position[i].copy(),
-            paddle_velocity=self.paddle_velocity[i].copy(),
-            estimated_next_attention=float(self.estimated_next_attention[i]),
-            iterations=int(self.iterations[i]), kkt_residual=float(self.kkt_residual[i]),
-            multiplier=float(self.multiplier[i]), attention_dims=self.attention_dims)
-
-    def results(self) -> list[AttentionResult]:
-        """Every task as an :class:`~bimanual.results.AttentionResult` (the same values as
-        :meth:`result`; the arrays are rows of one private copy per field)."""
-        att, ctl, pos, vel = (a.copy() for a in (self.attention, self.control,
-                                                  self.paddle_position,
-                                                  self.paddle_velocity))
-        status = self.status.tolist()
-        its = self.iterations.tolist()
-        cols = [a.tolist() for a in (self.velocity_attention, self.cost, self.objective,
-                                      self.error, self.control_cost,
-                                      self.estimated_next_attention, self.kkt_residual,
-                                      self.multiplier)]
-        optimal = Status.OPTIMAL
-        out = []
-        for i, (qv, cost, obj, err, jc, qh, kkt, lam) in enumerate(zip(*cols, strict=True)):
-            code = STATUS_CODES.get(status[i], Status.NOT_CONVERGED)
-            msg = optimal.default_message if code is optimal and its[i] else self.message(i)
-            out.append(AttentionResult._unchecked(
-                status=code, message=msg, attention=att[i], velocity_attention=qv, cost=cost,
-                objective=obj, error=err, control=ctl[i], control_cost=jc,
-                paddle_position=pos[i], paddle_velocity=vel[i], estimated_next_attention=qh,
-                iterations=its[i], kkt_residual=kkt, multiplier=lam,
-                attention_dims=self.attention_dims))
-        return out
-
-    def to_dicts(self) -> list[dict]:
-        """``[result(i).to_dict() for i]``: the JSON contract of each task."""
-        return [self.result(i).to_dict() for i in range(len(self))]
-
-    def to_frame(self):
-        """One row per task as a :class:`pandas.DataFrame` (needs pandas, the ``tables``
-        extra): ``status`` (label), ``cost``, ``velocity_attention``,
-        ``estimated_next_attention``, ``objective``, ``error`` (m), ``control_cost``,
-        ``iterations``, ``kkt_residual``, ``multiplier`` and ``q_p_2`` … ``q_p_N``
-        (:data:`bimanual._tables.BATCH_COLUMNS`)."""
-        from .._tables import batch_frame
-
-        return batch_frame(self)
-
-    def _repr_html_(self) -> str:
-        """Compact HTML for Jupyter: status counts, cost range and the first/last tasks."""
-        from .._tables import batch_html
-
-        return batch_html(self)
 
 
 def _empty_result(tasks: TaskArrays) -> BatchResult:
@@ -525,9 +374,9 @@ def solve_one_task(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
     row = cols[0].tolist()
     r, eps, umax, y1, vy = row[1], row[2], row[3], row[6], row[7]
     err = (y1 + (n - 1) * vy) - float(x_p[-1])  # e_1^T xi_p[N] - x_p[N]
-    code = STATUS_CODES.get(st, Status.NOT_CONVERGED)
+    code = Status.from_code(st)
     msg = (code.default_message if code is Status.OPTIMAL and its
-           else _message(code, its, err, eps, umax, n))
+           else status_message(code, its, err, eps, umax, n))
     return AttentionResult._unchecked(
         status=code, message=msg, attention=qp[0], velocity_attention=qv, cost=cost,
         objective=cost + qv * qv + qhat * qhat, error=err, control=u,

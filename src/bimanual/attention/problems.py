@@ -288,7 +288,7 @@ def _solve_single(task: TrackingTask, c: Coordination | None,
     if isinstance(task, TrackingTask) and (c is None or isinstance(c, Coordination)):
         res = _solve_one(task, c, options, None)
         if res.status is Status.NOT_CONVERGED:
-            warn_unconverged([res], "solve_many")
+            warn_unconverged([res], "solve_attention" if c is not None else "solve_tracking")
         return res
     return solve_many([task], None if c is None else [c], options)[0]
 

@@ -74,7 +74,8 @@ def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0, progress=None) -> dict
         ``same_status`` (the command's statuses equal the in-process ones).
     """
     from ..attention import solve_many
-    from ..attention.batch import STATUS_CODES, TaskArrays, solve_arrays
+    from ..attention.batch import solve_arrays
+    from ..config import TaskArrays
     from .suite import random_tasks
 
     tasks = random_tasks(np.random.default_rng([seed, 5]), n_tasks)
@@ -102,7 +103,7 @@ def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0, progress=None) -> dict
     t_many = time.perf_counter() - t0
     if progress is not None:
         progress("cli_batch", 1.0)
-    api = [STATUS_CODES[int(s)].label for s in batch.status]
+    api = batch.labels()
     return {
         "n_tasks": n_tasks, "horizon": 10, "command": " ".join([*cmd, "track", "FILE.jsonl",
                                                                "--json", ">", "out.jsonl"]),

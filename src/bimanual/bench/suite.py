@@ -174,7 +174,7 @@ def machine_info() -> dict[str, Any]:
     """CPU count, Python, NumPy, SciPy and CasADi versions, platform."""
     import scipy
 
-    from .. import __version__
+    from .._version import __version__
 
     info: dict[str, Any] = {
         "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),

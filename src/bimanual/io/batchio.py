@@ -28,10 +28,11 @@ from typing import IO, Any
 import numpy as np
 import orjson
 
+from .._codes import MAX_HORIZON
 from .._safeio import short
-from ..attention.batch import STATUS_CODES, BatchResult, TaskArrays, solve_arrays
-from ..attention.problems import MAX_HORIZON
-from ..results import Status
+from ..attention.batch import solve_arrays
+from ..config import TaskArrays
+from ..results import BatchResult, Status
 from .taskio import (
     _NULL,
     _OK,
@@ -247,7 +248,7 @@ def _messages(batch: BatchResult) -> list[str]:
 
 
 def _labels(batch: BatchResult) -> list[str]:
-    return [STATUS_CODES.get(s, Status.NOT_CONVERGED).label for s in batch.status.tolist()]
+    return batch.labels()
 
 
 # ---------------------------------------------------------------- JSON Lines
@@ -289,7 +290,7 @@ _SEPARATORS = _separators()
 def _group_text(numbers: np.ndarray, batch: BatchResult) -> bytes:
     """The result lines of one group, built by interleaving the text columns with the
     constant separators (slice assignment and one join: no per-row Python code)."""
-    labels = {code: b'"%b"' % st.label.encode() for code, st in STATUS_CODES.items()}
+    labels = {st.code: b'"%b"' % st.label.encode() for st in Status}
     cache: dict[str, bytes] = {}
 
     def enc(text: str) -> bytes:

@@ -45,14 +45,12 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._codes import ESTIMATE_CODES
 from .._gc import cyclic_gc_paused
-from .._log import warn_not_converged
-from ..attention.batch import STATUS_CODES, BatchResult, solve_arrays
+from ..attention.batch import solve_arrays
 from ..attention.problems import _check_options
 from ..attention.solver import many_solves
 from ..config import (
@@ -66,7 +64,13 @@ from ..config import (
     TaskArrays,
 )
 from ..model.dynamics import coast, collide
-from ..results import AttentionResult
+from ..results import (
+    RECORD_FIELDS,
+    CollisionRecord,
+    RallyResult,
+    Status,
+    warn_not_converged,
+)
 
 __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "simulate_rally",
            "simulate_rallies", "ESTIMATES", "IDLE_PADDLES", "ENDINGS", "RALLY_OPTIONS"]
@@ -76,128 +80,6 @@ RALLY_OPTIONS = SolverOptions(coordination_starts=False)
 
 #: how a rally can end (``RallyResult.ended``)
 ENDINGS = ("completed", "miss", "infeasible", "out_of_workspace")
-
-
-@dataclass(frozen=True)
-class CollisionRecord:
-    """One flight and its collision."""
-
-    index: int
-    side: str
-    attention: np.ndarray  # q_p[2..N]
-    velocity_attention: float  # q_v[N]
-    estimated_next_attention: float  # q_hat of eq. (20)
-    attention_cost: float  # q_p^T q_p
-    control_cost: float  # r u^T u
-    error: float  # E at the collision (m)
-    paddle_movement: float  # Δx_p (m)
-    ball_position: float  # vertical ball position at the collision (m)
-    ball_velocity_in: float  # vertical velocity before the hit (m/step)
-    ball_velocity_out: float  # vertical velocity after the hit (m/step)
-    paddle_velocity: float  # x_v[N] of the receiving paddle (m/step)
-    status: str
-    iterations: int
-    solution: AttentionResult = field(repr=False, compare=False)
-
-    @classmethod
-    def _lazy(cls, batch: BatchResult, row: int, values) -> CollisionRecord:
-        """A record whose ``solution`` is built from ``batch.result(row)`` on first access
-        (the lockstep simulator makes tens of thousands of records; most are never opened).
-        ``values``: the data fields as a mapping or ``(name, value)`` pairs."""
-        rec = object.__new__(cls)
-        d = rec.__dict__  # frozen dataclass: fill the instance dict directly
-        d.update(values)
-        d["_source"] = (batch, row)
-        return rec
-
-    def __getattr__(self, name: str):
-        # only reached when normal lookup fails: ``solution`` of a record made by ``_lazy``
-        source = self.__dict__.get("_source") if name == "solution" else None
-        if source is None:
-            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-        sol = source[0].result(source[1])
-        object.__setattr__(self, "solution", sol)
-        object.__setattr__(self, "_source", None)
-        return sol
-
-    def to_dict(self) -> dict:
-        return {
-            "index": self.index, "side": self.side,
-            "attention_cost": self.attention_cost,
-            "velocity_attention": self.velocity_attention,
-            "estimated_next_attention": self.estimated_next_attention,
-            "control_cost": self.control_cost, "error": self.error,
-            "paddle_movement": self.paddle_movement,
-            "ball": {"position": self.ball_position, "velocity": self.ball_velocity_out,
-                     "incoming_velocity": self.ball_velocity_in},
-            "paddle_velocity": self.paddle_velocity,
-            "attention": [float(v) for v in self.attention],
-            "status": self.status, "iterations": self.iterations,
-        }
-
-
-#: the data fields of a record, in the order :meth:`_Rallies.step` fills them
-_FIELDS = ("index", "side", "attention", "velocity_attention", "estimated_next_attention",
-           "attention_cost", "control_cost", "error", "paddle_movement", "ball_position",
-           "ball_velocity_in", "ball_velocity_out", "paddle_velocity", "status", "iterations")
-
-
-@dataclass(frozen=True)
-class RallyResult:
-    """A simulated rally: one :class:`CollisionRecord` per attempted collision.
-
-    ``trajectory`` holds the per-step states for animation: arrays ``t`` (global step),
-    ``left`` and ``right`` (paddle positions, m), ``ball_y`` (m), ``ball_x`` (horizontal
-    position as a fraction of the court, 0 = left paddle, 1 = right paddle), and
-    ``attention`` (the receiving paddle's ``q_p[t]`` at each step, 0 for ``t = 1``).
-    """
-
-    config: RallyConfig
-    ended: str  # "completed" | "miss" | "infeasible" | "out_of_workspace"
-    message: str
-    collisions: tuple[CollisionRecord, ...]
-    trajectory: dict[str, np.ndarray] = field(repr=False, compare=False)
-
-    @property
-    def survived(self) -> int:
-        """Number of successful collisions."""
-        return sum(1 for c in self.collisions if c.status in ("optimal", "not_converged"))
-
-    def totals(self, first: int | None = None) -> dict[str, float]:
-        """Sum of attention and control cost over the first ``first`` collisions (Table II)."""
-        if first is not None and (isinstance(first, bool) or not isinstance(first, int)
-                                  or first < 0):
-            raise ValueError(f"RallyResult.totals: first must be None or an integer >= 0, "
-                             f"got {first!r}")
-        cs = self.collisions if first is None else self.collisions[:first]
-        return {"attention": float(sum(c.attention_cost for c in cs)),
-                "control": float(sum(c.control_cost for c in cs))}
-
-    def series(self, name: str) -> np.ndarray:
-        """A per-collision quantity as an array, e.g. ``series("attention_cost")``."""
-        return np.array([getattr(c, name) for c in self.collisions], dtype=float)
-
-    def to_dict(self) -> dict:
-        return {"scenario": self.config.name, "ended": self.ended, "message": self.message,
-                "collisions": [c.to_dict() for c in self.collisions]}
-
-    def to_frame(self):
-        """One row per attempted collision as a :class:`pandas.DataFrame` (needs pandas,
-        the ``tables`` extra).
-
-        Columns (units in :data:`bimanual._tables.RALLY_COLUMNS`): ``scenario``, the
-        :class:`CollisionRecord` fields ``index`` … ``iterations`` and ``q_p_2`` …
-        ``q_p_N`` (the attention per step). ``df.attrs`` holds ``ended`` and ``message``.
-        """
-        from .._tables import rally_frame
-
-        return rally_frame(self)
-
-    def _repr_html_(self) -> str:
-        """Compact HTML for Jupyter: the outcome, totals and the collisions (head and tail)."""
-        from .._tables import rally_html
-
-        return rally_html(self)
 
 
 class _Rallies:
@@ -236,6 +118,8 @@ class _Rallies:
         self.message = [""] * self.size
         self.records: list[list[CollisionRecord]] = [[] for _ in cfgs]
         self.traj: list[list[np.ndarray]] = [[] for _ in cfgs]  # (6, N) blocks per flight
+        self.solves = self.unconverged = 0  # collisions solved, of them not converged
+        self.first_unconverged: tuple[str, str] | None = None
         # lockstep groups: (horizon, free dims, coordinated), as solve_many groups its tasks
         keys: dict[tuple[int, int, bool], list[int]] = {}
         for i, c in enumerate(cfgs):
@@ -254,7 +138,8 @@ class _Rallies:
         me, other = self.side[idx], 1 - self.side[idx]
         v1, p1 = self.velocity[idx, me], self.position[idx, me]
         vo, po = self.velocity[idx, other], self.position[idx, other]
-        tasks = TaskArrays(
+        # the configs' columns were validated once, by RallyConfig: not again per collision
+        tasks = TaskArrays._checked_already(
             horizon=n, damping=self.damping[idx, me], control_penalty=self.penalty[idx, me],
             margin=self.margin[idx], paddle_position=p1, paddle_velocity=v1,
             ball_position=self.ball_y[idx], ball_velocity=self.ball_v[idx],
@@ -270,7 +155,7 @@ class _Rallies:
         coords = None
         if coordinated:
             # its position at t = N is what the plan aims at (eq. 17)
-            coords = CoordinationArrays(
+            coords = CoordinationArrays._checked_already(
                 damping=d_o, control_penalty=self.penalty[idx, other], position=xo_p[:, n - 1],
                 margin=self.coordination_margin[idx], centering=self.centering[idx],
                 estimate=self.estimate[idx])
@@ -298,9 +183,14 @@ class _Rallies:
         after = collide(np.stack([v_in, np.ones(b), y_n, np.zeros(b)], axis=1), v_n)
         v_out, y_next = after[:, 0], after[:, 2]
         index = self.count[idx] + 1
-        for j in np.flatnonzero(res.status == 2).tolist():  # logged (bimanual._log), not raised
-            warn_not_converged(f"rally {self.configs[idx[j]].name!r}, collision {index[j]} "
-                               f"({SIDES[me[j]]} paddle)", res.message(j), res.iterations[j])
+        self.solves += b
+        unconverged = np.flatnonzero(res.status == Status.NOT_CONVERGED.code).tolist()
+        self.unconverged += len(unconverged)
+        if unconverged and self.first_unconverged is None:  # one warning per run (warn)
+            j = unconverged[0]
+            self.first_unconverged = (
+                f"rally {self.configs[idx[j]].name!r}, collision {index[j]} ({SIDES[me[j]]} "
+                f"paddle) after {int(res.iterations[j])} iterations", res.message(j))
         # per-step trajectory blocks (rows t, left, right, ball_y, ball_x, attention)
         t_glob = ((index - 1) * n)[:, None] + np.arange(1, n + 1)
         right = me[:, None] == 1
@@ -312,7 +202,7 @@ class _Rallies:
             np.concatenate([np.zeros((b, 1)), res.attention], axis=1)], axis=1)
         attention = res.attention.copy()  # the records' q_p rows (the batch keeps its own)
         # an infeasible plan is not executed: no movement, no outgoing ball, E as planned
-        labels = {code: STATUS_CODES[code].label for code in STATUS_CODES}
+        labels = {s.code: s.label for s in Status}
         inf_l, hit_l, out_l = infeasible.tolist(), ok.tolist(), outside.tolist()
         status = ["infeasible" if f else ("out_of_workspace" if o else
                                           (labels[c] if h else "miss"))
@@ -327,7 +217,7 @@ class _Rallies:
                 np.where(infeasible, nan, v_n).tolist(), status, res.iterations.tolist())
         rows = zip(idx.tolist(), zip(*cols, strict=True), strict=True)
         for j, (i, vals) in enumerate(rows):
-            self.records[i].append(CollisionRecord._lazy(res, j, zip(_FIELDS, vals,
+            self.records[i].append(CollisionRecord._lazy(res, j, zip(RECORD_FIELDS, vals,
                                                                      strict=True)))
             if inf_l[j]:
                 self.ended[i] = "infeasible"
@@ -367,6 +257,13 @@ class _Rallies:
         self.velocity[g, o] = xo_v[ok, n]
         self.position[g, o] = xo_p[ok, n]
         self.side[g] = o
+
+    def warn(self, where: str) -> None:
+        """One :class:`~bimanual.results.NotConvergedWarning` for the collisions whose solve
+        did not converge (none: nothing)."""
+        if self.first_unconverged is not None:
+            first, message = self.first_unconverged
+            warn_not_converged(where, self.unconverged, self.solves, first, message)
 
     def results(self) -> list[RallyResult]:
         out = []
@@ -434,6 +331,7 @@ def simulate_rallies(
                 state.step(key, sel, options)
         if progress is not None:
             progress(n_live)
+    state.warn("simulate_rallies")
     return state.results()
 
 

@@ -240,7 +240,7 @@ def refresh_table(record: dict) -> dict:
     res = simulate_rallies([parse_scenario(maps[c], c) for c in CASES],
                            collisions=TABLE_COLLISIONS)
     out = json.loads(json.dumps(record))
-    from .. import __version__
+    from .._version import __version__
 
     out["table_ii"].update({"refreshed_with": __version__, **_table_ii(res)[1]})
     return out

@@ -122,6 +122,7 @@ def estimate_samples(configs: Sequence[RallyConfig], collisions: int | None = No
             rows.append((g, col, est ** 2, r1.cost, rk.cost, r1.status, rk.status))
         if progress is not None:
             progress(int(state.running().sum()))
+    state.warn("estimate_samples")
     if not rows:
         empty = np.zeros(0)
         return EstimateSamples(np.zeros(0, dtype=object), empty.astype(int), empty.astype(int),

@@ -206,6 +206,7 @@ def orbit(config: RallyConfig, states, side: str | None = None, collisions: int 
         for i in np.flatnonzero(ok).tolist():
             rec = state.records[i][-1]
             att[i, k] = rec.attention_cost + rec.velocity_attention ** 2
+    state.warn("orbit")
     survived = np.array([sum(1 for r in recs if r.status in ("optimal", "not_converged"))
                          for recs in state.records], dtype=int)
     return path, survived, att

@@ -44,6 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from .._errors import BimanualError
 from .._safeio import probe_path, read_limited, short
 from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
+from ..results import NotConvergedWarning
 
 __all__ = ["SweepError", "SweepSpec", "SweepRun", "SWEEP_KEYS", "RESULT_COLUMNS",
            "MAX_SWEEP_POINTS", "SCHEDULER_TIMEOUT", "check_scheduler",
@@ -614,7 +615,9 @@ def _run_chunk(spec: SweepSpec, chunk: int):
     import pandas as pd
 
     points, configs = spec.chunk_configs(chunk)
-    results = simulate_rallies(configs)
+    with warnings.catch_warnings():  # on a worker: the table holds each rally's outcome
+        warnings.simplefilter("ignore", NotConvergedWarning)
+        results = simulate_rallies(configs)
     rows = [{"point": p["point"], "chunk": chunk, **{k: v for k, v in p.items() if k != "point"},
              **_row(r)} for p, r in zip(points, results, strict=True)]
     return pd.DataFrame(rows)

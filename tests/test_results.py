@@ -1,0 +1,138 @@
+"""Result types (bimanual.results): Status as a string, compact reprs, and not-converged
+solves as Python warnings of their own category, visible by default and silenceable."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+import bimanual
+import bimanual.attention.problems as problems
+import bimanual.rally.simulator as rally
+from bimanual.rally.scenarios import load_scenario
+from bimanual.results import BatchResult, NotConvergedWarning, RallyResult, Status
+
+
+def _unconverged(solve):
+    """Wrap a batch solve so that its first task reports status 2 (not converged)."""
+    def wrapped(*args, **kwargs):
+        res = solve(*args, **kwargs)
+        status = res.status.copy()
+        status[0] = Status.NOT_CONVERGED.code
+        return dataclasses.replace(res, status=status)
+    return wrapped
+
+
+# ---------------------------------------------------------------- Status
+
+
+def test_status_is_its_string_and_keeps_code_label_and_message():
+    assert Status.OPTIMAL == "optimal" and "infeasible" == Status.INFEASIBLE
+    assert Status.NOT_CONVERGED != "optimal"
+    assert str(Status.NOT_CONVERGED) == f"{Status.NOT_CONVERGED}" == "not_converged"
+    assert json.dumps({"status": Status.OPTIMAL}) == '{"status": "optimal"}'
+    assert Status("infeasible") is Status.INFEASIBLE
+    assert [s.code for s in Status] == [0, 1, 2]
+    assert [s.label for s in Status] == ["optimal", "infeasible", "not_converged"]
+    assert all(s.default_message.endswith(".") for s in Status)
+    assert Status.from_code(np.int64(1)) is Status.INFEASIBLE
+    assert Status.from_code(7) is Status.NOT_CONVERGED  # an unknown code is not a success
+
+
+def test_a_solved_status_compares_equal_to_its_label():
+    res = bimanual.solve_tracking(bimanual.TrackingTask(ball_position=0.3))
+    assert res.status == "optimal" and res.status is Status.OPTIMAL
+    assert res.to_dict()["status"] == "optimal"
+
+
+def test_batch_result_lives_in_results_and_the_batch_module_reexports_it():
+    from bimanual.attention import batch
+
+    assert batch.BatchResult is BatchResult and not hasattr(batch, "STATUS_CODES")
+    assert rally.RallyResult is RallyResult
+
+
+# ---------------------------------------------------------------- reprs
+
+
+def test_reprs_are_a_few_lines_at_most():
+    res = rally.simulate_rally(load_scenario("strong-coordination"), collisions=12)
+    text = repr(res)
+    assert len(text) < 200 and "\n" not in text and "strong-coordination" in text
+    assert "ended='completed'" in text and "collisions=12" in text
+    rec = repr(res.collisions[0])
+    assert len(rec) < 200 and "index=1" in rec and "side='right'" in rec
+    assert "<div" in res._repr_html_()
+    long = bimanual.solve_tracking(bimanual.TrackingTask(horizon=400, ball_position=0.3))
+    assert long.attention.size == 399 and len(repr(long)) < 300
+    tasks = [bimanual.TrackingTask(ball_position=0.01 * i) for i in range(30)]
+    arrays = bimanual.config.TaskArrays.from_tasks(tasks)
+    from bimanual.attention.batch import solve_arrays
+
+    batch = solve_arrays(arrays)
+    assert repr(batch) == "BatchResult(tasks=30, horizon=10, attention_dims=9, optimal=30)"
+    assert batch.labels() == ["optimal"] * 30
+
+
+# ---------------------------------------------------------------- not converged
+
+
+def test_solve_many_warns_once_naming_the_count_and_the_first_task(monkeypatch):
+    monkeypatch.setattr(problems, "solve_arrays", _unconverged(problems.solve_arrays))
+    tasks = [bimanual.TrackingTask(ball_position=0.3), bimanual.TrackingTask(ball_position=0.4)]
+    with pytest.warns(NotConvergedWarning) as caught:
+        res = bimanual.solve_many(tasks)
+    assert [r.status.label for r in res] == ["not_converged", "optimal"]
+    assert len(caught) == 1
+    text = str(caught[0].message)
+    assert text.startswith("solve_many: 1 of 2 solves not converged (first: task 0 after ")
+    assert res[0].message in text  # the result's own message, naming the option
+    assert caught[0].filename == __file__  # it points at the caller's line
+
+
+def test_rally_warns_once_per_run_naming_the_first_collision(monkeypatch):
+    monkeypatch.setattr(rally, "solve_arrays", _unconverged(rally.solve_arrays))
+    with pytest.warns(NotConvergedWarning) as caught:
+        res = rally.simulate_rally(load_scenario("strong-coordination"), collisions=3)
+    assert len(caught) == 1
+    text = str(caught[0].message)
+    assert text.startswith("simulate_rallies: 3 of 3 solves not converged (first: rally "
+                           "'strong-coordination', collision 1 (right paddle) after ")
+    assert [c.status for c in res.collisions] == ["not_converged"] * 3
+    assert np.isfinite(res.totals()["attention"])
+    assert caught[0].filename == __file__
+
+
+def test_converged_solves_warn_nothing_and_the_warning_can_be_silenced(monkeypatch):
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        bimanual.solve_many([bimanual.TrackingTask(ball_position=0.3)])
+        rally.simulate_rally(load_scenario("strong-coordination"), collisions=2)
+    assert not [w for w in seen if issubclass(w.category, NotConvergedWarning)]
+    monkeypatch.setattr(problems, "solve_arrays", _unconverged(problems.solve_arrays))
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        warnings.filterwarnings("ignore", category=bimanual.NotConvergedWarning)
+        res = bimanual.solve_many([bimanual.TrackingTask(), bimanual.TrackingTask()])
+    assert res[0].status is Status.NOT_CONVERGED and not seen
+
+
+def test_not_converged_is_visible_by_default_in_a_fresh_interpreter():
+    code = ("import dataclasses, bimanual, bimanual.attention.problems as p\n"
+            "solve = p.solve_arrays\n"
+            "def bad(*a, **k):\n"
+            "    r = solve(*a, **k); s = r.status.copy(); s[0] = 2\n"
+            "    return dataclasses.replace(r, status=s)\n"
+            "p.solve_arrays = bad\n"
+            "t = bimanual.TrackingTask(ball_position=0.3)\n"
+            "bimanual.solve_many([t, t], options=bimanual.SolverOptions(backend='python'))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert "NotConvergedWarning: solve_many: 1 of 2 solves not converged" in out.stderr
+    assert issubclass(bimanual.NotConvergedWarning, UserWarning)
