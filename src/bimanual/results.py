@@ -6,6 +6,10 @@ r"""Result types: one per problem, one vocabulary (``x``-like fields, ``status``
   problem (eq. 24); :class:`BatchResult` — ``b`` of them as arrays.
 * :class:`CollisionRecord`, :class:`RallyResult` — a multi-collision rally (§V-C).
 * :class:`NotConvergedWarning` — issued when a solve stops before certifying an optimum.
+* The studies' results: :class:`SolverPath`, :class:`TaskSummary` and
+  :class:`SingleCollisionReport` (§V-B, Figs. 4–5), :class:`EstimateSamples` and
+  :class:`ExactComparison` (the quality of the estimate (20)); computed in
+  :mod:`bimanual.studies`, drawn by :mod:`bimanual.figures`.
 
 Not-converged solves
 --------------------
@@ -43,10 +47,11 @@ from ._tables import (
     rally_frame,
     rally_html,
 )
-from .config import RallyConfig
+from .config import RallyConfig, TrackingTask
 
 __all__ = ["Status", "AttentionResult", "BatchResult", "CollisionRecord", "RallyResult",
-           "NotConvergedWarning", "warn_unconverged", "cli_message"]
+           "NotConvergedWarning", "warn_unconverged", "cli_message", "SolverPath",
+           "TaskSummary", "SingleCollisionReport", "EstimateSamples", "ExactComparison"]
 
 #: The library's advice for a non-converged solve (part of its default message) ...
 _API_ADVICE = "raise SolverOptions.max_iterations."
@@ -560,3 +565,162 @@ class RallyResult:
         return (f"RallyResult({self.config.name!r}, ended={self.ended!r}, "
                 f"collisions={len(self.collisions)}, survived={self.survived}, "
                 f"attention={tot['attention']:.6g}, control={tot['control']:.6g})")
+
+
+# ---------------------------------------------------------------- studies (§V-B, beyond the paper)
+
+
+@dataclass(frozen=True)
+class SolverPath:
+    """Interior-point iterates of eq. (10) restricted to ``(q_p[N-1], q_p[N])`` (Fig. 4).
+
+    Attributes
+    ----------
+    task : TrackingTask
+        The task with ``attention_dims = 2``.
+    iterates : (n, 2) ndarray
+        Successive ``(q_p[N-1], q_p[N])``, starting point first, optimum last.
+    optimum : (2,) ndarray
+    cost : float
+        ``q^T q`` at the optimum.
+    status : int
+        Solver status code (0 = optimal).
+    """
+
+    task: TrackingTask
+    iterates: np.ndarray
+    optimum: np.ndarray
+    cost: float
+    status: int
+
+
+@dataclass(frozen=True)
+class TaskSummary:
+    r"""§V-B quantities of one tracking task.
+
+    Attributes
+    ----------
+    name : str
+    task : TrackingTask
+        Full horizon (``attention_dims = None``).
+    result : AttentionResult
+        Full-horizon solve of eq. (10).
+    attention : (N-1,) ndarray
+        ``q_p[2..N]`` (read-only).
+    cost : float
+        ``J_pA = q_p^T q_p``.
+    spread : float
+        ``σ`` of :func:`bimanual.studies.single_collision.attention_spread` (steps).
+    last_two_fraction : float
+        Share of ``sum(q_p)`` in ``q_p[N-1], q_p[N]``.
+    cost_1d, cost_1d_closed_form : float
+        ``J_pA`` with attention on ``q_p[N]`` only: solver and closed form.
+    ratio_1d : float
+        ``cost_1d / cost`` (paper, Hard: 72361/39748 = 1.82).
+    truncation_gap_4 : float
+        Relative gap of the 4-dimensional truncation
+        (:func:`bimanual.studies.single_collision.truncation_gap`).
+    truncation_gap_2 : float
+        Relative gap with ``q_p[2..N-2]`` fixed to 0 (the Fig. 5 caption's Easy claim).
+    """
+
+    name: str
+    task: TrackingTask
+    result: AttentionResult
+    attention: np.ndarray
+    cost: float
+    spread: float
+    last_two_fraction: float
+    cost_1d: float
+    cost_1d_closed_form: float
+    ratio_1d: float
+    truncation_gap_4: float
+    truncation_gap_2: float
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Paper time steps ``t = 2..N`` of :attr:`attention`."""
+        return np.arange(2, self.task.horizon + 1)
+
+
+@dataclass(frozen=True)
+class SingleCollisionReport:
+    """The single-collision study of §V-B: the Easy and the Hard task side by side.
+
+    Attributes
+    ----------
+    easy, hard : TaskSummary
+    """
+
+    easy: TaskSummary
+    hard: TaskSummary
+
+    @property
+    def tasks(self) -> tuple[TaskSummary, TaskSummary]:
+        return (self.easy, self.hard)
+
+    def as_dict(self) -> dict:
+        """Plain numbers for printing or JSON."""
+        return {
+            s.name: {
+                "attention": [float(v) for v in s.attention], "cost": s.cost,
+                "spread": s.spread, "last_two_fraction": s.last_two_fraction,
+                "cost_1d": s.cost_1d, "cost_1d_closed_form": s.cost_1d_closed_form,
+                "ratio_1d": s.ratio_1d, "truncation_gap_4": s.truncation_gap_4,
+                "truncation_gap_2": s.truncation_gap_2,
+            }
+            for s in self.tasks
+        }
+
+
+@dataclass(frozen=True)
+class EstimateSamples:
+    """One row per coordinated hit that was followed by a next flight.
+
+    ``scenario``, ``start`` (index of the rally in the input), ``collision`` (1-based index of
+    the planning hit), ``estimate`` (``\\hat q^2`` the plan charged, eq. 20 at its ``q_v[N]``),
+    ``one_dimensional`` (``J1``), ``tracking_optimum`` (``J*``), ``next_attention`` (the
+    opposing paddle's own ``q_p^⊤ q_p`` at the next collision; NaN when the rally had ended),
+    ``status_1d`` and ``status`` (solver status codes of ``J1`` and ``J*``; 0 = optimal,
+    1 = infeasible under the attention bound, 2 = not converged).
+    """
+
+    scenario: np.ndarray
+    start: np.ndarray
+    collision: np.ndarray
+    estimate: np.ndarray
+    one_dimensional: np.ndarray
+    tracking_optimum: np.ndarray
+    next_attention: np.ndarray
+    status_1d: np.ndarray
+    status: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.collision.size)
+
+    def select(self, mask: np.ndarray) -> EstimateSamples:
+        return EstimateSamples(**{k: getattr(self, k)[mask] for k in self.__dataclass_fields__})
+
+
+@dataclass(frozen=True)
+class ExactComparison:
+    """Rally totals and claims under each reading of the estimate, from the same starts.
+
+    ``rows``: one dict per (scenario, estimate) of the shipped rallies (``shipped`` True) and
+    of strong coordination with ``ε_c = ε`` (``shipped`` False): ``ended``,
+    ``collisions`` attempted, ``attention`` and ``control`` (sums over the first ``first``
+    collisions, both hands, as Table II), ``left`` and ``right`` (attention per hand).
+    ``claims``: ``{estimate: [Claim, ...]}`` from :func:`bimanual.studies.claims.rally_claims`
+    on the seven rallies under that estimate. ``random``: one dict per coordinated scenario
+    over ``count`` random starts of ``first`` collisions: ``survival_<estimate>`` (fraction
+    with ``first`` successful hits) and, for every other estimate ``e``, ``paired_<e>`` and
+    quantiles ``log_ratio_<attention|control>_<e>_<median|p05|p95>`` of ``ln(exact / e)`` of
+    the totals where both completed ``first`` collisions."""
+
+    rows: list[dict]
+    claims: dict
+    random: list[dict]
+    first: int
+    collisions: int
+    count: int
+    seed: int

@@ -1,7 +1,7 @@
 r"""Benchmark of the command-line batch path beside the in-process batch API, in one run.
 
 :func:`bench_cli_batch` writes ``n`` random tracking tasks (eq. 10, the distribution of
-:func:`bimanual.bench.suite.random_tasks`, ``N = 10``) as a JSON Lines file and times
+:func:`bimanual.bench.tasks.random_tasks`, ``N = 10``) as a JSON Lines file and times
 
 * ``cli`` — ``bimanual track FILE.jsonl --json > out.jsonl`` as a fresh process, end to end
   (interpreter start-up, imports, the compiled solver loaded from numba's cache, reading,
@@ -9,8 +9,8 @@ r"""Benchmark of the command-line batch path beside the in-process batch API, in
 * ``startup`` — the same command on a one-line file (start-up and one solve);
 * ``solve_arrays`` / ``solve_many`` — the in-process batch API on the same tasks
   (:func:`bimanual.attention.batch.solve_arrays` on one
-  :class:`~bimanual.attention.batch.TaskArrays`, and :func:`bimanual.attention.solve_many`
-  on the :class:`~bimanual.attention.problems.TrackingTask` list).
+  :class:`~bimanual.config.TaskArrays`, and :func:`bimanual.attention.solve_many`
+  on the :class:`~bimanual.config.TrackingTask` list).
 
 Rates are tasks per second of wall time. The command's output is checked: one line per task,
 each with a status, and the same statuses as the in-process solve.
@@ -76,7 +76,7 @@ def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0, progress=None) -> dict
     from ..attention import solve_many
     from ..attention.batch import solve_arrays
     from ..config import TaskArrays
-    from .suite import random_tasks
+    from .tasks import random_tasks
 
     tasks = random_tasks(np.random.default_rng([seed, 5]), n_tasks)
     cmd = cli_command()

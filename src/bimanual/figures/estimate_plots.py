@@ -1,8 +1,8 @@
 r"""Figure for the quality of the paper's estimate (20) (:mod:`bimanual.studies.estimate_quality`).
 
 Presentation only: :func:`plot_estimate_quality` takes
-:class:`~bimanual.studies.estimate_quality.EstimateSamples` the caller computed,
-:func:`plot_exact_totals` an :class:`~bimanual.studies.estimate_quality.ExactComparison`;
+:class:`~bimanual.results.EstimateSamples` the caller computed,
+:func:`plot_exact_totals` an :class:`~bimanual.results.ExactComparison`;
 each returns a :class:`matplotlib.figure.Figure`.
 """
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..studies.estimate_quality import EstimateSamples, ExactComparison
+from ..results import EstimateSamples, ExactComparison
 
 __all__ = ["plot_estimate_quality", "plot_exact_totals"]
 

@@ -30,8 +30,9 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from ..attention._kernel import error_only
+from ..attention.path import solver_path
 from ..attention.problems import TrackingTask, _kernel
-from ..studies.single_collision import SingleCollisionReport, SolverPath, solver_path
+from ..results import SingleCollisionReport, SolverPath
 
 __all__ = ["PALETTE", "plot_feasible_region", "plot_attention_distribution", "save_figure"]
 
@@ -77,7 +78,7 @@ def plot_feasible_region(
     task : TrackingTask
         Any task; it is restricted to ``q_p[N-1], q_p[N]`` (``attention_dims = 2``).
     path : SolverPath, optional
-        From :func:`bimanual.studies.single_collision.solver_path`; computed when omitted.
+        From :func:`bimanual.attention.path.solver_path`; computed when omitted.
     limits : (float, float), optional
         Axis ranges ``(q_p[N-1] max, q_p[N] max)``; default: 1.15 x the largest iterate.
     resolution : int

@@ -37,43 +37,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..attention.batch import TaskArrays, solve_arrays
 from ..rally.simulator import RallyConfig, _Rallies
+from ..results import EstimateSamples, ExactComparison
 
 __all__ = ["EstimateSamples", "estimate_samples", "summarize_samples"]
-
-
-@dataclass(frozen=True)
-class EstimateSamples:
-    """One row per coordinated hit that was followed by a next flight.
-
-    ``scenario``, ``start`` (index of the rally in the input), ``collision`` (1-based index of
-    the planning hit), ``estimate`` (``\\hat q^2`` the plan charged, eq. 20 at its ``q_v[N]``),
-    ``one_dimensional`` (``J1``), ``tracking_optimum`` (``J*``), ``next_attention`` (the
-    opposing paddle's own ``q_p^⊤ q_p`` at the next collision; NaN when the rally had ended),
-    ``status_1d`` and ``status`` (solver status codes of ``J1`` and ``J*``; 0 = optimal,
-    1 = infeasible under the attention bound, 2 = not converged).
-    """
-
-    scenario: np.ndarray
-    start: np.ndarray
-    collision: np.ndarray
-    estimate: np.ndarray
-    one_dimensional: np.ndarray
-    tracking_optimum: np.ndarray
-    next_attention: np.ndarray
-    status_1d: np.ndarray
-    status: np.ndarray
-
-    def __len__(self) -> int:
-        return int(self.collision.size)
-
-    def select(self, mask: np.ndarray) -> EstimateSamples:
-        return EstimateSamples(**{k: getattr(self, k)[mask] for k in self.__dataclass_fields__})
 
 
 def _next_tasks(state: _Rallies, g: np.ndarray, n: int, k: int | None) -> TaskArrays:
@@ -296,30 +267,6 @@ def _reading(s: EstimateSamples, configs: dict[str, RallyConfig]) -> list[str]:
 
 #: the readings of the estimate compared with the exact charge (item 2, second part)
 COMPARED_ESTIMATES = ("clamped", "signed", "constrained", "exact")
-
-
-@dataclass(frozen=True)
-class ExactComparison:
-    """Rally totals and claims under each reading of the estimate, from the same starts.
-
-    ``rows``: one dict per (scenario, estimate) of the shipped rallies (``shipped`` True) and
-    of strong coordination with ``ε_c = ε`` (``shipped`` False): ``ended``,
-    ``collisions`` attempted, ``attention`` and ``control`` (sums over the first ``first``
-    collisions, both hands, as Table II), ``left`` and ``right`` (attention per hand).
-    ``claims``: ``{estimate: [Claim, ...]}`` from :func:`bimanual.studies.claims.rally_claims`
-    on the seven rallies under that estimate. ``random``: one dict per coordinated scenario
-    over ``count`` random starts of ``first`` collisions: ``survival_<estimate>`` (fraction
-    with ``first`` successful hits) and, for every other estimate ``e``, ``paired_<e>`` and
-    quantiles ``log_ratio_<attention|control>_<e>_<median|p05|p95>`` of ``ln(exact / e)`` of
-    the totals where both completed ``first`` collisions."""
-
-    rows: list[dict]
-    claims: dict
-    random: list[dict]
-    first: int
-    collisions: int
-    count: int
-    seed: int
 
 
 def _totals_row(name: str, estimate: str, r, first: int) -> dict:

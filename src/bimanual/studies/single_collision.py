@@ -55,15 +55,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
 
-from ..attention.problems import TrackingTask, _kernel, solve_tracking
-from ..attention.solver import solve_batch
+from ..attention.path import solver_path
+from ..attention.problems import TrackingTask, solve_tracking
 from ..model.dynamics import PaddleModel
-from ..results import AttentionResult
+from ..results import SingleCollisionReport, SolverPath, TaskSummary
 
 __all__ = [
     "EXAMPLES",
@@ -231,47 +230,6 @@ def truncation_gap(task: TrackingTask, k: int = 4) -> float:
 # ---------------------------------------------------------------- Fig. 4: the solver's path
 
 
-@dataclass(frozen=True)
-class SolverPath:
-    """Interior-point iterates of eq. (10) restricted to ``(q_p[N-1], q_p[N])`` (Fig. 4).
-
-    Attributes
-    ----------
-    task : TrackingTask
-        The task with ``attention_dims = 2``.
-    iterates : (n, 2) ndarray
-        Successive ``(q_p[N-1], q_p[N])``, starting point first, optimum last.
-    optimum : (2,) ndarray
-    cost : float
-        ``q^T q`` at the optimum.
-    status : int
-        Solver status code (0 = optimal).
-    """
-
-    task: TrackingTask
-    iterates: np.ndarray
-    optimum: np.ndarray
-    cost: float
-    status: int
-
-
-def solver_path(task: TrackingTask) -> SolverPath:
-    """Solve ``task`` with ``attention_dims = 2`` and record the interior-point iterates."""
-    t2 = _with_dims(task, 2)
-    ker = _kernel(t2, None)
-    history: list[np.ndarray] = []
-    sol = solve_batch(ker.p[None], ker.z[None], np.array([float(t2.control_penalty)]),
-                      np.array([float(t2.margin)]), np.full((1, 2), np.inf), ker.i_err,
-                      None, history=history)
-    opt = np.array(sol.w[0], dtype=float)
-    its = np.array([h[0] for h in history], dtype=float).reshape(-1, 2)
-    if its.size == 0 or not np.allclose(its[-1], opt):
-        its = np.vstack([its, opt]) if its.size else opt[None]
-    its.setflags(write=False)
-    opt.setflags(write=False)
-    return SolverPath(t2, its, opt, float(opt @ opt), int(sol.status[0]))
-
-
 # ---------------------------------------------------------------- the report
 
 
@@ -279,54 +237,6 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.setflags(write=False)
     return a
-
-
-@dataclass(frozen=True)
-class TaskSummary:
-    r"""§V-B quantities of one tracking task.
-
-    Attributes
-    ----------
-    name : str
-    task : TrackingTask
-        Full horizon (``attention_dims = None``).
-    result : AttentionResult
-        Full-horizon solve of eq. (10).
-    attention : (N-1,) ndarray
-        ``q_p[2..N]`` (read-only).
-    cost : float
-        ``J_pA = q_p^T q_p``.
-    spread : float
-        ``σ`` of :func:`attention_spread` (steps).
-    last_two_fraction : float
-        Share of ``sum(q_p)`` in ``q_p[N-1], q_p[N]``.
-    cost_1d, cost_1d_closed_form : float
-        ``J_pA`` with attention on ``q_p[N]`` only: solver and closed form.
-    ratio_1d : float
-        ``cost_1d / cost`` (paper, Hard: 72361/39748 = 1.82).
-    truncation_gap_4 : float
-        Relative gap of the 4-dimensional truncation (:func:`truncation_gap`).
-    truncation_gap_2 : float
-        Relative gap with ``q_p[2..N-2]`` fixed to 0 (the Fig. 5 caption's Easy claim).
-    """
-
-    name: str
-    task: TrackingTask
-    result: AttentionResult
-    attention: np.ndarray
-    cost: float
-    spread: float
-    last_two_fraction: float
-    cost_1d: float
-    cost_1d_closed_form: float
-    ratio_1d: float
-    truncation_gap_4: float
-    truncation_gap_2: float
-
-    @property
-    def steps(self) -> np.ndarray:
-        """Paper time steps ``t = 2..N`` of :attr:`attention`."""
-        return np.arange(2, self.task.horizon + 1)
 
 
 def summarize_task(name: str, task: TrackingTask) -> TaskSummary:
@@ -343,36 +253,6 @@ def summarize_task(name: str, task: TrackingTask) -> TaskSummary:
         ratio_1d=c1 / cost if cost > 0 else math.inf,
         truncation_gap_4=truncation_gap(full, 4), truncation_gap_2=truncation_gap(full, 2),
     )
-
-
-@dataclass(frozen=True)
-class SingleCollisionReport:
-    """The single-collision study of §V-B: the Easy and the Hard task side by side.
-
-    Attributes
-    ----------
-    easy, hard : TaskSummary
-    """
-
-    easy: TaskSummary
-    hard: TaskSummary
-
-    @property
-    def tasks(self) -> tuple[TaskSummary, TaskSummary]:
-        return (self.easy, self.hard)
-
-    def as_dict(self) -> dict:
-        """Plain numbers for printing or JSON."""
-        return {
-            s.name: {
-                "attention": [float(v) for v in s.attention], "cost": s.cost,
-                "spread": s.spread, "last_two_fraction": s.last_two_fraction,
-                "cost_1d": s.cost_1d, "cost_1d_closed_form": s.cost_1d_closed_form,
-                "ratio_1d": s.ratio_1d, "truncation_gap_4": s.truncation_gap_4,
-                "truncation_gap_2": s.truncation_gap_2,
-            }
-            for s in self.tasks
-        }
 
 
 def single_collision_report(easy: TrackingTask | None = None,
