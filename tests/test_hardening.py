@@ -95,7 +95,7 @@ def test_scenario_with_a_byte_order_mark_loads(tmp_path):
 def test_read_limited_refuses_large_and_endless_files(tmp_path):
     big = tmp_path / "big"
     big.write_bytes(b"x" * 101)
-    with pytest.raises(ValueError, match="larger than the limit of 100 bytes"):
+    with pytest.raises(ValueError, match="larger than the 100 bytes limit of a file"):
         read_limited(big, 100, ValueError)
     with pytest.raises(ValueError, match="larger than"):
         read_limited("/dev/zero", 1 << 20, ValueError)

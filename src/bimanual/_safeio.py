@@ -1,8 +1,9 @@
-"""Safe file input and output for the CLI and the writers behind it.
+"""Safe file input and output: the one module every reader and writer of the package uses.
 
-* Input: :func:`read_limited` reads a user's file with a size limit (``/dev/zero`` fails
-  fast), refuses directories, and decodes UTF-8 (a leading byte-order mark is accepted).
-* Output: :func:`atomic_write_bytes` / :func:`atomic_write_text` and the
+* Input: :func:`read_limited_bytes` reads a user's file with a size limit (``/dev/zero`` fails
+  fast) and refuses directories; :func:`read_limited` also decodes UTF-8 (a leading
+  byte-order mark is accepted).
+* Output: :func:`atomic_write`, :func:`atomic_write_bytes`, :func:`atomic_write_text` and the
   :func:`atomic_path` context manager write to a fresh temporary file in the destination's
   folder (created with ``O_EXCL``, so never through an existing file or link) and then
   :func:`os.replace` it onto the destination. A reader never sees a half-written file, and a
@@ -20,14 +21,15 @@ import errno
 import os
 import stat
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import IO
 
 from ._errors import BimanualError
 
-__all__ = ["OutputError", "MAX_TEXT_INPUT_BYTES", "probe_path", "read_limited", "atomic_write_bytes",
-           "atomic_write_text", "atomic_path", "check_output_dir", "check_output_file",
-           "short"]
+__all__ = ["OutputError", "MAX_TEXT_INPUT_BYTES", "probe_path", "read_limited",
+           "read_limited_bytes", "atomic_write", "atomic_write_bytes", "atomic_write_text",
+           "atomic_path", "check_output_dir", "check_output_file", "short"]
 
 #: Largest scenario or sweep file read (bytes): such files are a few hundred bytes.
 MAX_TEXT_INPUT_BYTES = 1 << 20
@@ -70,33 +72,48 @@ def probe_path(path: str | os.PathLike[str], error: type[Exception], label: str 
         raise error(f"{label}'{short(os.fspath(path), 200)}': {exc}") from None
 
 
-def read_limited(path: str | os.PathLike[str], limit: int, error: type[Exception],
-                 what: str = "file") -> str:
-    """Read a UTF-8 text file of at most ``limit`` bytes; raise ``error(one line)`` otherwise.
+def _size_text(n: int) -> str:
+    return f"{n >> 20} MiB" if n >= 1 << 20 and n % (1 << 20) == 0 else f"{n:,} bytes"
 
-    A byte-order mark is dropped. Directories, unreadable files, files larger than ``limit``
-    (also endless ones such as ``/dev/zero``, read at most ``limit + 1`` bytes) and invalid
-    UTF-8 are refused.
+
+def read_limited_bytes(path: str | os.PathLike[str], limit: int, error: type[Exception],
+                       what: str = "a file") -> bytes:
+    """Read at most ``limit`` bytes of ``path``; raise ``error(one line)`` otherwise.
+
+    Directories and unreadable files are refused; a file larger than ``limit`` is refused
+    before reading (by its size) and an endless one (``/dev/zero``, a FIFO that keeps
+    writing) after ``limit + 1`` bytes. ``what`` names the kind of file and its limit in the
+    message, e.g. ``"a task file (MAX_TASK_BYTES)"``.
     """
-    name = short(os.fspath(path), 200)
+    name = short(os.fspath(path), 200)  # a long path is not echoed whole
     try:
         with open(path, "rb") as fh:
-            if stat.S_ISDIR(os.fstat(fh.fileno()).st_mode):
-                raise error(f"{name}: is a folder, not a {what}")
-            data = fh.read(limit + 1)
+            st = os.fstat(fh.fileno())
+            if stat.S_ISDIR(st.st_mode):
+                raise error(f"{name}: cannot read file: is a folder, not a file")
+            data = b"" if st.st_size > limit else fh.read(limit + 1)
+            size = max(st.st_size, len(data))
     except IsADirectoryError:
-        raise error(f"{name}: is a folder, not a {what}") from None
+        raise error(f"{name}: cannot read file: is a folder, not a file") from None
     except OSError as exc:
-        raise error(f"{name}: cannot read {what} ({_why(exc)})") from None
+        raise error(f"{name}: cannot read file: {_why(exc)}") from None
     except ValueError as exc:  # e.g. an embedded NUL in the path
-        raise error(f"{name}: cannot read {what} ({exc})") from None
-    if len(data) > limit:
-        raise error(f"{name}: {what} larger than the limit of {limit:,} bytes")
+        raise error(f"{name}: cannot read file: {exc}") from None
+    if size > limit:
+        raise error(f"{name}: larger than the {_size_text(limit)} limit of {what}")
+    return data
+
+
+def read_limited(path: str | os.PathLike[str], limit: int, error: type[Exception],
+                 what: str = "a file") -> str:
+    """Read a UTF-8 text file of at most ``limit`` bytes (:func:`read_limited_bytes`); a
+    byte-order mark is dropped, invalid UTF-8 is ``error(one line)``."""
+    data = read_limited_bytes(path, limit, error, what)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise error(f"{name}: not a UTF-8 text {what} (invalid byte at offset {exc.start})"
-                    ) from None
+        raise error(f"{short(os.fspath(path), 200)}: not a UTF-8 text file (invalid byte at "
+                    f"offset {exc.start})") from None
 
 
 # ---------------------------------------------------------------- output
@@ -221,10 +238,16 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         raise
 
 
+def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> None:
+    """Write a file through ``write(fh)`` (a binary file object) atomically: into a fresh
+    temporary file next to ``path``, then :func:`os.replace` it onto ``path``."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        write(fh)
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (temporary file, then :func:`os.replace`)."""
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        fh.write(data)
+    atomic_write(path, lambda fh: fh.write(data))
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:

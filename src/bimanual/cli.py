@@ -28,7 +28,14 @@ import click
 import numpy as np
 import typer
 
-from ._safeio import OutputError, atomic_path, atomic_write_text, check_output_file, short
+from ._safeio import (
+    OutputError,
+    atomic_path,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_output_file,
+    short,
+)
 from ._version import __version__
 from .attention import solve_tracking
 from .io.taskio import InputError, load_task
@@ -282,16 +289,11 @@ def _track_one(path: str, as_json: bool, out: str | None) -> None:
         raise InputError(f"--out: a .json task has one result, written as JSON: give a path "
                          f"ending in .json, got '{out}' (batches: .jsonl, .parquet, .arrow)")
     if out is not None:
-        from .io.batchio import check_destination
-
-        check_destination(out)
+        check_output_file(out, "--out")
         _not_the_input(out, path)
     result = solve_tracking(load_task(path))
     if out is not None:
-        from .io.batchio import write_atomic
-
-        text = (dumps(result.to_dict()) + "\n").encode()
-        write_atomic(out, lambda fh: fh.write(text))
+        atomic_write_bytes(out, (dumps(result.to_dict()) + "\n").encode())
     if as_json:
         print(dumps(result.to_dict()))
     elif out is None:
@@ -306,7 +308,7 @@ def _track_batch(path: str, as_json: bool, out: str | None) -> None:
     if out is not None:
         if batchio.output_format(out) != "jsonl":
             batchio.require_pyarrow("--out")  # before anything is solved
-        batchio.check_destination(out)
+        check_output_file(out, "--out")
         _not_the_input(out, path)
     with cyclic_gc_paused():  # tens of thousands of small objects, none cyclic
         solved = batchio.solve_table(batchio.read_tasks(path))

@@ -4,7 +4,7 @@ Presentation only: every helper takes results and returns a :class:`matplotlib.f
 (the new one, or the figure of the axes passed as ``ax=``/``axes=`` to draw into);
 nothing here re-solves a problem, except :func:`plot_feasible_region`, which evaluates the
 collision error ``E`` (eq. 11) on a grid to draw the feasible region and, when no path is
-given, calls :func:`bimanual.studies.single_collision.solver_path` once.
+given, calls :func:`bimanual.attention.path.solver_path` once.
 
 * :func:`plot_feasible_region` — Fig. 4: ``{|E| <= ε}`` in the plane ``(q_p[N-1], q_p[N])``,
   cost contours ``q^T q``, the interior-point path and the optimum.

@@ -9,9 +9,9 @@ r"""Batch input and output of ``bimanual track``: JSON Lines, Parquet and Arrow,
 * :func:`jsonl_bytes`, :func:`arrow_table` — the results, written from the result columns
   (no per-result dictionary): the JSON contract of :meth:`AttentionResult.to_dict` plus
   ``"line"``; non-finite numbers become ``null``.
-* :func:`write_atomic` — a temporary file in the destination's folder, then
-  :func:`os.replace`: a reader never sees half a file, and a symlink at the destination is
-  replaced, never written through.
+* :func:`write_results` — atomically (:func:`bimanual._safeio.atomic_write`: a temporary file
+  in the destination's folder, then :func:`os.replace`; a reader never sees half a file, and
+  a symlink at the destination is replaced, never written through).
 
 The formats, the columns and the limits are documented in ``docs/batch-io.md``.
 """
@@ -19,8 +19,6 @@ The formats, the columns and the limits are documented in ``docs/batch-io.md``.
 from __future__ import annotations
 
 import os
-import tempfile
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -29,7 +27,7 @@ import numpy as np
 import orjson
 
 from .._codes import MAX_HORIZON
-from .._safeio import short
+from .._safeio import atomic_write, read_limited_bytes, short
 from ..attention.batch import solve_arrays
 from ..config import TaskArrays
 from ..results import BatchResult, Status
@@ -44,13 +42,12 @@ from .taskio import (
     TaskTable,
     _Column,
     parse_jsonl_bytes,
-    read_limited,
     validate_columns,
 )
 
 __all__ = ["FORMATS", "input_format", "output_format", "read_tasks", "solve_table",
-           "Solved", "jsonl_bytes", "arrow_table", "write_results", "write_atomic",
-           "check_destination", "summary_line", "RESULT_COLUMNS"]
+           "Solved", "jsonl_bytes", "arrow_table", "write_results", "summary_line",
+           "RESULT_COLUMNS"]
 
 #: File suffix -> format name.
 FORMATS = {".jsonl": "jsonl", ".ndjson": "jsonl", ".parquet": "parquet", ".pq": "parquet",
@@ -97,7 +94,8 @@ def read_tasks(path: str) -> TaskTable:
     """
     fmt = input_format(path)
     if fmt == "jsonl":
-        data = read_limited(path, MAX_INPUT_BYTES, "a batch input (MAX_INPUT_BYTES)")
+        data = read_limited_bytes(path, MAX_INPUT_BYTES, InputError,
+                                  "a batch input (MAX_INPUT_BYTES)")
         return parse_jsonl_bytes(data, path)
     return _read_arrow(path, fmt)
 
@@ -392,76 +390,25 @@ def arrow_table(solved: Solved):
 # ---------------------------------------------------------------- writing
 
 
-def check_destination(path: str) -> Path:
-    """Refuse an ``--out`` that cannot be written before any work is done."""
-    target = Path(path)
-    if not path or target.name in ("", ".", ".."):
-        raise InputError(f"--out: '{path}' is not a file name")
-    if target.is_dir() and not target.is_symlink():
-        raise InputError(f"--out: '{path}' is a folder")
-    parent = target.parent
-    if not parent.is_dir():
-        what = "is a file, not a folder" if parent.exists() else "does not exist"
-        raise InputError(f"--out: folder '{parent}' {what}")
-    return target
-
-
-def write_atomic(path: str, write: Callable[[IO[bytes]], None]) -> None:
-    """Write a file through ``write(fh)`` into a temporary file in the destination's folder,
-    then :func:`os.replace` it over ``path``.
-
-    A symlink at ``path`` is replaced by the new file (never followed); an existing file is
-    replaced whole or not at all. The file gets the usual ``0666 & ~umask`` mode.
-
-    Raises
-    ------
-    InputError
-        When the folder cannot be written (one line naming ``--out``).
-    """
-    target = check_destination(path)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:100]}.",
-                                   suffix=".tmp")
-    except OSError as exc:
-        raise InputError(f"--out: cannot write into '{target.parent}': "
-                         f"{exc.strerror or type(exc).__name__}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, target)
-    except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(exc, OSError):
-            raise InputError(f"--out: cannot write '{path}': "
-                             f"{exc.strerror or type(exc).__name__}") from None
-        raise
-
-
 def write_results(path: str, solved: Solved, jsonl: bytes | None = None) -> None:
     """Write the results to ``path`` in the format of its suffix (atomically)."""
     fmt = output_format(path)
     if fmt == "jsonl":
         data = jsonl if jsonl is not None else jsonl_bytes(solved)
-        write_atomic(path, lambda fh: fh.write(data))
+        atomic_write(path, lambda fh: fh.write(data))
         return
     table = arrow_table(solved)
     pa = _pyarrow()
     if fmt == "parquet":
         import pyarrow.parquet as pq
 
-        write_atomic(path, lambda fh: pq.write_table(table, fh))
+        atomic_write(path, lambda fh: pq.write_table(table, fh))
     else:
         def ipc(fh: IO[bytes]) -> None:
             with pa.ipc.new_file(fh, table.schema) as writer:
                 writer.write_table(table)
 
-        write_atomic(path, ipc)
+        atomic_write(path, ipc)
 
 
 def summary_line(solved: Solved) -> str | None:

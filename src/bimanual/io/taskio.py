@@ -36,12 +36,12 @@ import orjson
 
 from .._codes import DAMPING_LIMIT, MARGIN_MIN, MAX_HORIZON, PENALTY_RANGE, STATE_LIMIT
 from .._errors import BimanualError
-from .._safeio import short
+from .._safeio import read_limited_bytes
 from ..config import HORIZON_RULE, TASK, TrackingTask, horizons_ok
 
 __all__ = ["InputError", "TaskTable", "load_task", "load_tasks_jsonl", "parse_task",
            "parse_task_text", "parse_jsonl_bytes", "validate_records", "validate_columns",
-           "read_limited", "MAX_HORIZON", "MAX_TASK_BYTES", "MAX_INPUT_BYTES",
+           "MAX_HORIZON", "MAX_TASK_BYTES", "MAX_INPUT_BYTES",
            "MAX_INPUT_LINES", "FIELDS", "COLUMNS", "STATE_LIMIT", "DAMPING_LIMIT",
            "PENALTY_RANGE", "MARGIN_MIN"]
 
@@ -559,36 +559,10 @@ def parse_task_text(text: str | bytes, source: str = "task",
     return parse_task(obj, source)
 
 
-def read_limited(path: str | os.PathLike[str], limit: int, what: str) -> bytes:
-    """Read at most ``limit`` bytes of ``path``; more is an :class:`InputError` naming the
-    limit (so ``/dev/zero`` or a huge file is refused after ``limit + 1`` bytes)."""
-    name = short(os.fspath(path), 200)  # a long path is not echoed whole
-    try:
-        with open(path, "rb") as fh:
-            try:
-                size = os.fstat(fh.fileno()).st_size
-            except OSError:
-                size = 0
-            if size > limit:
-                data = b""
-            else:
-                data = fh.read(limit + 1)
-    except OSError as exc:
-        raise InputError(f"{name}: cannot read file: "
-                         f"{exc.strerror or type(exc).__name__}") from None
-    if size > limit or len(data) > limit:
-        raise InputError(f"{name}: larger than the {_bytes(limit)} limit of {what}")
-    return data
-
-
-def _bytes(n: int) -> str:
-    return f"{n >> 20} MiB" if n >= 1 << 20 else f"{n} bytes"
-
-
 def load_task(path: str | os.PathLike[str]) -> TrackingTask:
     """Read one task from a JSON file (at most :data:`MAX_TASK_BYTES`). Raises
     :class:`InputError` (one line) on bad input."""
-    data = read_limited(path, MAX_TASK_BYTES, "a task file (MAX_TASK_BYTES)")
+    data = read_limited_bytes(path, MAX_TASK_BYTES, InputError, "a task file (MAX_TASK_BYTES)")
     return parse_task_text(data, os.fspath(path))
 
 
@@ -602,8 +576,8 @@ def load_tasks_jsonl(
     :func:`parse_jsonl_bytes`.)
     """
     name = os.fspath(path)
-    table = parse_jsonl_bytes(read_limited(path, MAX_INPUT_BYTES,
-                                           "a batch input (MAX_INPUT_BYTES)"), name)
+    table = parse_jsonl_bytes(read_limited_bytes(path, MAX_INPUT_BYTES, InputError,
+                                                 "a batch input (MAX_INPUT_BYTES)"), name)
     return [(int(table.numbers[i]), table.errors[i] if i in table.errors else table.task(i))
             for i in range(len(table))]
 

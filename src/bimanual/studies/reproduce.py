@@ -261,7 +261,7 @@ def _both_sets(results: dict[str, RallyResult]) -> list[str]:
 
 
 def single_collision_claims(report) -> list[Claim]:
-    """Claims of §V-B from a :class:`bimanual.studies.single_collision.SingleCollisionReport`."""
+    """Claims of §V-B from a :class:`bimanual.results.SingleCollisionReport`."""
     e, h = report.easy, report.hard
     out = []
     ends = all(int(np.argmax(s.attention)) == s.attention.size - 1 and s.last_two_fraction > 0.5

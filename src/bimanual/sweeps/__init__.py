@@ -448,8 +448,9 @@ def _base_mapping(ref: str, base_dir: Path, source: str, where: str) -> tuple[st
             load_scenario(path)  # full validation with the scenario's own messages
         except ScenarioError as exc:
             raise SweepError(f"{source}: key '{where}': {exc}") from None
-        text, src = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError, "scenario file"), \
-            str(path)
+        text = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError,
+                            "a scenario file (MAX_SWEEP_FILE_BYTES)")
+        src = str(path)
     data = _toml(text, src)
     return str(data.get("name", src)), data
 
@@ -578,7 +579,8 @@ def load_sweep(name_or_path: str | Path, **overrides: Any) -> SweepSpec:
         if not ref or not path.exists():
             raise SweepError(f"{short(ref, 200)}: no such sweep file (shipped: "
                              f"{', '.join(sweep_names())})")
-        text = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError, "sweep file")
+        text = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError,
+                            "a sweep file (MAX_SWEEP_FILE_BYTES)")
         source, base_dir = short(ref, 200), path.parent
     data = _toml(text, source)
     for key, value in overrides.items():

@@ -113,7 +113,8 @@ def load_scenario(name_or_path: str | Path) -> RallyConfig:
         source = f"{name_or_path}.toml"
     elif str(name_or_path) and (path.suffix == ".toml" or _probe(source) or path.exists()):
         source = short(source, 200)
-        text = read_limited(path, MAX_TEXT_INPUT_BYTES, ScenarioError, "scenario file")
+        text = read_limited(path, MAX_TEXT_INPUT_BYTES, ScenarioError,
+                            "a scenario file (MAX_TEXT_INPUT_BYTES)")
     else:
         raise ScenarioError(f"unknown scenario '{short(source)}' (shipped: "
                             f"{', '.join(scenario_names())}; or give a path to a .toml file)")
