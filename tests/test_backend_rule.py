@@ -284,7 +284,7 @@ def test_reproduce_builds_every_entry_point_first(monkeypatch, tmp_path):
     monkeypatch.setattr(rep, "simulate_rallies", stop)
     stages = []
     with pytest.raises(RuntimeError, match="stop"):
-        rep.reproduce(tmp_path / "out", progress=lambda s, f: stages.append(s))
+        rep.reproduce(tmp_path / "out", progress=lambda done, total, stage: stages.append(stage))
     assert calls == ["compile", "rallies"]
     assert stages[0] == "compiling the solver (once)"
     calls.clear()

@@ -40,7 +40,8 @@ SECTIONS = {"tracking", "attention", "batch", "batch_attention", "horizon", "ral
 @pytest.fixture(scope="module")
 def tiny():
     stages = []
-    res = run_benchmarks(quick=True, seed=3, progress=lambda s, f: stages.append((s, f)),
+    res = run_benchmarks(quick=True, seed=3,
+                         progress=lambda done, total, s: stages.append((s, done / total)),
                          **TINY)
     return res, stages
 

@@ -21,6 +21,8 @@ Results
     category=bimanual.NotConvergedWarning)``)
 
 Figures are in :mod:`bimanual.figures` (matplotlib), file formats in :mod:`bimanual.io`.
+Long work (rallies, studies, ``reproduce``, the animation) takes one kind of progress
+callback, ``progress(done, total, stage)`` (:mod:`bimanual._progress`).
 ``import bimanual`` stays light: the compiled solver (numba), the lower layer's module and the
 rally simulator are imported on first use.
 """

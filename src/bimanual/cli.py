@@ -502,8 +502,8 @@ def rally(
                       MofNCompleteColumn(), TextColumn("frames"), TimeElapsedColumn(),
                       console=err, transient=True, disable=not err.is_terminal) as bar:
             job = bar.add_task(cfg.name, total=len(res.trajectory["t"]))
-            animate_rally(res, animate, progress=lambda k, n: bar.update(
-                job, completed=k, total=n))
+            animate_rally(res, animate, progress=lambda done, total, stage: bar.update(
+                job, completed=done, total=total))
         err.print(Text(f"wrote {animate}"))
     if as_json:
         print(dumps(res.to_dict()))
@@ -627,10 +627,10 @@ def reproduce(
     check_out(out, animations=not no_animations, robustness_count=robustness, force=force)
     with Progress(TextColumn("{task.description:<40}"), BarColumn(), TimeElapsedColumn(),
                   console=Console(stderr=True)) as bar:
-        job = bar.add_task("starting", total=1.0)
+        job = bar.add_task("starting", total=None)
         summary = run(out, animations=not no_animations, robustness_count=robustness,
-                      force=force, progress=lambda stage, frac: bar.update(job, description=stage,
-                                                              completed=frac))
+                      force=force, progress=lambda done, total, stage: bar.update(
+                          job, description=stage, completed=done, total=total))
     held = sum(c.held is True for c in summary.claims)
     console = _console()
     table = Table(title=f"claims of the paper: {held} of {len(summary.claims)} held",
@@ -810,13 +810,13 @@ def calibrate(
                        TextColumn("{task.fields[best]}"), TimeElapsedColumn(),
                        TimeRemainingColumn(), console=Console(stderr=True))
 
-        def progress_cb(fit: str, call: int, calls: int, best: float) -> None:
+        def progress_cb(call: int, calls: int | None, stage: str) -> None:
             if not bar.live.is_started:  # drawn at the first progress, so that a bad --out
                 bar.start()  # or reading stays one line on stderr (no empty bar before it)
-            label = "Table II fit" if fit == "table" else "§V-B fit (Easy, Hard)"
+            label, _, best = stage.partition(": ")  # "<fit>: best <objective>"
             if call == 1 or label not in jobs:  # a new fit (or a new reading's)
                 jobs[label] = bar.add_task(label, total=calls, best="")
-            bar.update(jobs[label], completed=min(call, calls), best=f"best {best:.4g}")
+            bar.update(jobs[label], completed=min(call, calls or call), best=best)
     try:
         runs = run(out, readings=tuple(reading or ("default",)), seed=seed, generations=budget,
                    popsize=popsize, single_generations=single_budget, scheduler=scheduler,
@@ -1015,12 +1015,12 @@ def bench(
     if sys.stderr.isatty():
         with Progress(TextColumn("{task.description:<12}"), BarColumn(), TimeElapsedColumn(),
                       console=Console(stderr=True)) as bar:
-            job = bar.add_task("starting", total=1.0)
-            res = run_benchmarks(**kw, progress=lambda stage, frac: bar.update(
-                job, description=stage, completed=frac))
+            job = bar.add_task("starting", total=None)
+            res = run_benchmarks(**kw, progress=lambda done, total, stage: bar.update(
+                job, description=stage, completed=done, total=total))
     else:  # plain lines (a log file): one when each section ends
-        def line(stage: str, frac: float) -> None:
-            if frac >= 1.0:
+        def line(done: int, total: int | None, stage: str) -> None:
+            if done == total:
                 print(f"bench: {stage} done", file=sys.stderr, flush=True)
 
         res = run_benchmarks(**kw, progress=line)

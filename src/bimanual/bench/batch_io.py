@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import Progress, tell
+
 __all__ = ["bench_cli_batch", "cli_command"]
 
 
@@ -61,7 +63,8 @@ def _run(cmd: list[str], out: Path) -> float:
     return secs
 
 
-def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0, progress=None) -> dict[str, Any]:
+def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0,
+                    progress: Progress | None = None) -> dict[str, Any]:
     """Tasks per second through ``bimanual track FILE.jsonl --json`` (start-up included)
     and through the in-process API on the same ``n_tasks`` tasks.
 
@@ -87,12 +90,12 @@ def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0, progress=None) -> dict
         _run([*cmd, "track", str(one), "--json"], out)  # warm-up: caches, page cache
         startup = _run([*cmd, "track", str(one), "--json"], out)
         if progress is not None:
-            progress("cli_batch", 0.2)
+            tell(progress, "cli_batch", 0.2)
         cli = _run([*cmd, "track", str(src), "--json"], out)
         with open(out, "rb") as fh:
             statuses = [json.loads(line)["status"] for line in fh]
     if progress is not None:
-        progress("cli_batch", 0.6)
+        tell(progress, "cli_batch", 0.6)
     arrays = TaskArrays.from_tasks(tasks)
     solve_arrays(TaskArrays.from_tasks(tasks[:100]))  # warm-up
     t0 = time.perf_counter()
@@ -102,7 +105,7 @@ def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0, progress=None) -> dict
     solve_many(tasks)
     t_many = time.perf_counter() - t0
     if progress is not None:
-        progress("cli_batch", 1.0)
+        tell(progress, "cli_batch", 1.0)
     api = batch.labels()
     return {
         "n_tasks": n_tasks, "horizon": 10, "command": " ".join([*cmd, "track", "FILE.jsonl",

@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import Progress, tell
 from ..attention import (
     Coordination,
     TrackingTask,
@@ -84,7 +85,6 @@ __all__ = [
     "TARGETS",
 ]
 
-Progress = Callable[[str, float], None] | None
 
 #: Sizes of the full run.
 FULL: dict[str, Any] = {"n_tasks": 100, "n_batch": 20_000, "n_check": 50,
@@ -279,7 +279,7 @@ def _median(xs: list[float]) -> float:
 
 
 def bench_single(tasks: list[TrackingTask], coords: list[Coordination] | None = None,
-                 progress: Progress = None, label: str = "tracking") -> dict[str, Any]:
+                 progress: Progress | None = None, label: str = "tracking") -> dict[str, Any]:
     """Time one solve per task for every method, interleaved; objective gaps to the best.
 
     Times include building the problem from the task (bimanual's assembly, the reference's
@@ -326,7 +326,7 @@ def bench_single(tasks: list[TrackingTask], coords: list[Coordination] | None = 
             objs[name].append(obj)
             feas[name].append(bool(ok))
         if progress is not None:
-            progress(label, (i + 1) / len(tasks))
+            tell(progress, label, (i + 1) / len(tasks))
     n = len(tasks)
     best = []
     for i in range(n):
@@ -387,7 +387,7 @@ def _fastest_reference(rows: dict[str, Any], n: int) -> dict[str, Any]:
 # ---------------------------------------------------------------- batch
 
 
-def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress = None,
+def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress | None = None,
                 coords: list[Coordination] | None = None,
                 label: str = "batch") -> dict[str, Any]:
     """Throughput of :func:`solve_many` and agreement with single solves on ``n_check`` tasks.
@@ -400,13 +400,13 @@ def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress
     _warm_compiled()
     many(tasks[:min(100, len(tasks))], cs[:min(100, len(tasks))])  # warm-up (batched path)
     if progress is not None:
-        progress(label, 0.1)
+        tell(progress, label, 0.1)
     c0, t0 = time.process_time(), time.perf_counter()
     batch = many(tasks, cs)
     secs = time.perf_counter() - t0
     cpu = time.process_time() - c0
     if progress is not None:
-        progress(label, 0.8)
+        tell(progress, label, 0.8)
     idx = np.linspace(0, len(tasks) - 1, min(n_check, len(tasks))).astype(int)
     single_t, dobj, dq, same_status = [], 0.0, 0.0, True
     for i in idx:
@@ -418,7 +418,7 @@ def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress
         dobj = max(dobj, abs(s.objective - b.objective) / max(abs(s.objective), 1e-12))
         dq = max(dq, float(np.max(np.abs(np.asarray(s.attention) - np.asarray(b.attention)))))
     if progress is not None:
-        progress(label, 1.0)
+        tell(progress, label, 1.0)
     single = _median(single_t)
     return {
         "problem": "eq. (10)" if coords is None else "eq. (24) with Coordination",
@@ -444,7 +444,7 @@ def _slope(ns: list[int], ts: list[float]) -> float:
 
 def bench_horizon(base: TrackingTask, horizons=(10, 30, 100, 300, 1000), repeats: int = 5,
                   ipopt_max_horizon: int = 100, repeat_cap_s: float = 2.0,
-                  skip_above_s: float = 600.0, progress: Progress = None) -> dict[str, Any]:
+                  skip_above_s: float = 600.0, progress: Progress | None = None) -> dict[str, Any]:
     """Time per solve of :func:`scaled_task` ``(base, N)`` for each ``N``.
 
     The first call at each ``N`` is the warm-up (reported as ``first_call_s``); then
@@ -506,9 +506,9 @@ def bench_horizon(base: TrackingTask, horizons=(10, 30, 100, 300, 1000), repeats
                 if ok else float("nan"))
         rows.append(row)
         if progress is not None:
-            progress("horizon", min((j + 1) / len(horizons), 0.99))
+            tell(progress, "horizon", min((j + 1) / len(horizons), 0.99))
     if progress is not None:
-        progress("horizon", 1.0)
+        tell(progress, "horizon", 1.0)
     ipo = [(r["horizon"], r["ipopt_mx_s"]) for r in rows if "ipopt_mx_s" in r]
     return {
         "scaling": "same flight, step = 10/N of the N=10 step: ball velocity, paddle "
@@ -524,7 +524,7 @@ def bench_horizon(base: TrackingTask, horizons=(10, 30, 100, 300, 1000), repeats
 
 
 def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
-                  progress: Progress = None,
+                  progress: Progress | None = None,
                   scenario: str = "weak-coordination") -> dict[str, Any]:
     """The 7 shipped scenarios x ``collisions``, and ``n_rallies`` random rallies (lockstep)
     of the shipped ``scenario`` (a coordinated one, so that most rallies run their course)."""
@@ -548,13 +548,13 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
     t_shipped = time.perf_counter() - t0
     n_coll = sum(len(r.collisions) for r in shipped)
     if progress is not None:
-        progress("rallies", 0.2)
+        tell(progress, "rallies", 0.2)
     t0 = time.perf_counter()
     res = simulate_rallies(batch_cfg, collisions=collisions)
     t_batch = time.perf_counter() - t0
     m_coll = sum(len(r.collisions) for r in res)
     if progress is not None:
-        progress("rallies", 1.0)
+        tell(progress, "rallies", 1.0)
     return {
         "warmup_s": warmup,
         "shipped": {"n_scenarios": len(configs), "collisions": collisions,
@@ -607,7 +607,7 @@ def _iteration_stats(its: np.ndarray, cap: int) -> dict[str, Any]:
 
 
 def bench_survival(n_starts: int = 300, collisions: int = 40, seed: int = 0,
-                   progress: Progress = None,
+                   progress: Progress | None = None,
                    scenarios: list[str] | None = None) -> dict[str, Any]:
     """Rallies/s per shipped scenario on the survival study's random initial conditions.
 
@@ -656,7 +656,7 @@ def bench_survival(n_starts: int = 300, collisions: int = 40, seed: int = 0,
                                                          for r in res])),
                     "statuses": statuses, "iterations": _iteration_stats(its, cap)}
         if progress is not None:
-            progress("survival", (j + 1) / len(names))
+            tell(progress, "survival", (j + 1) / len(names))
     rates = {nm: rows[nm]["rallies_per_s"] for nm in names}
     slow, fast = min(rates, key=rates.get), max(rates, key=rates.get)
     cpu_rates = {nm: rows[nm]["rallies_per_cpu_s"] for nm in names}
@@ -730,7 +730,7 @@ def horizon_families() -> dict[str, tuple[Callable[[int], TrackingTask], str]]:
 
 def bench_large_horizons(horizons=(100, 300, 1000, 3000), repeats: int = 3,
                          repeat_cap_s: float = 1.0, families: list[str] | None = None,
-                         progress: Progress = None) -> dict[str, Any]:
+                         progress: Progress | None = None) -> dict[str, Any]:
     """Time, iterations and status of :func:`solve_tracking` per (family, ``N``).
 
     Families of :func:`horizon_families`. Each family is solved once at its smallest ``N``
@@ -765,7 +765,7 @@ def bench_large_horizons(horizons=(100, 300, 1000, 3000), repeats: int = 3,
                          "objective": float(res.objective), "z_N": _zero_input_miss(task)})
             done += 1
             if progress is not None:
-                progress("large_horizons", min(done / total, 0.99))
+                tell(progress, "large_horizons", min(done / total, 0.99))
         out[name] = {"description": desc, "rows": rows,
                      "exponent": _slope([r["horizon"] for r in rows],
                                         [r["seconds"] for r in rows]),
@@ -775,7 +775,7 @@ def bench_large_horizons(horizons=(100, 300, 1000, 3000), repeats: int = 3,
                      "max_cpu_s": max(r["cpu_s"] for r in rows),
                      "n_not_converged": sum(r["status"] == "not_converged" for r in rows)}
     if progress is not None:
-        progress("large_horizons", 1.0)
+        tell(progress, "large_horizons", 1.0)
     exps = [f["exponent"] for f in out.values() if math.isfinite(f["exponent"])]
     exps_cpu = [f["exponent_cpu"] for f in out.values() if math.isfinite(f["exponent_cpu"])]
     return {"horizons": hs, "families": out,
@@ -835,7 +835,7 @@ def targets(res: dict[str, Any]) -> dict[str, Any]:
 # ---------------------------------------------------------------- everything
 
 
-def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None, *,
+def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress | None = None, *,
                    n_tasks: int | None = None, n_batch: int | None = None,
                    n_check: int | None = None, horizons=None,
                    horizon_repeats: int | None = None, ipopt_max_horizon: int = 100,
@@ -854,7 +854,9 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
     seed : int
         Seed of the task sets (one ``np.random.default_rng(seed)`` per section).
     progress : callable, optional
-        ``progress(stage, fraction)`` after each step.
+        ``progress(done, total, stage)`` after each step (:mod:`bimanual._progress`): each
+        section in thousandths (``total`` = :data:`bimanual._progress.PARTS`), ``stage`` the
+        section's name.
     n_tasks, n_batch, n_check, horizons, horizon_repeats, n_rallies, collisions
         Override one size of the chosen preset (for tests and small runs).
     n_batch_attention, n_survival, survival_collisions, large_horizons, large_repeats

@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 import os
 import textwrap
-from collections.abc import Callable
 
 import numpy as np
 from matplotlib.animation import PillowWriter
@@ -29,6 +28,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from PIL import Image
 
+from .._progress import Progress
 from .._safeio import atomic_path
 from ..rally.simulator import RallyResult
 
@@ -71,7 +71,7 @@ def _flight_limits(traj: dict[str, np.ndarray], horizon: int, margin: float) -> 
 
 def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
                   max_collisions: int | None = None, dpi: int = 80,
-                  progress: Callable[[int, int], None] | None = None) -> str:
+                  progress: Progress | None = None) -> str:
     r"""Write a GIF of a rally: paddles, ball and the receiving paddle's attention per step.
 
     Parameters
@@ -87,7 +87,8 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
     dpi : int
         Resolution of the frames (the figure is 6.4 x 5.2 in).
     progress : callable, optional
-        ``progress(frames_done, frames_total)``, called once per flight and at the end.
+        ``progress(frames_done, frames_total, "frames")`` (:mod:`bimanual._progress`),
+        called once per flight and at the end.
 
     Returns
     -------
@@ -228,7 +229,7 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
         for k in range(n_frames):
             if k % n == 0:
                 if progress is not None:
-                    progress(k, n_frames)
+                    progress(k, n_frames, "frames")
                 draw_background(k // n)
                 background = canvas.copy_from_bbox(fig.bbox)
             canvas.restore_region(background)
@@ -237,5 +238,5 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
                 artist.axes.draw_artist(artist) if artist.axes else fig.draw_artist(artist)
             writer.grab_frame()
     if progress is not None:
-        progress(n_frames, n_frames)
+        progress(n_frames, n_frames, "frames")
     return path

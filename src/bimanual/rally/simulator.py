@@ -44,12 +44,13 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from .._codes import ESTIMATE_CODES
 from .._gc import cyclic_gc_paused
+from .._progress import Progress
 from ..attention.batch import solve_arrays
 from ..attention.problems import _check_options
 from ..attention.solver import many_solves
@@ -291,7 +292,7 @@ def simulate_rallies(
     configs: Sequence[RallyConfig],
     collisions: int | None = None,
     options: SolverOptions | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
 ) -> list[RallyResult]:
     """Run many rallies in lockstep; at each collision all live plans are solved in one batch.
 
@@ -308,7 +309,8 @@ def simulate_rallies(
     options : SolverOptions, optional
         Default :data:`RALLY_OPTIONS` (one start per eq. (24) collision, module docstring).
     progress : callable, optional
-        Called with the number of collisions just completed (for progress bars).
+        ``progress(done, total, "rallies")`` after each lockstep collision: ``done`` of the
+        ``total`` collisions of the longest rally (:mod:`bimanual._progress`).
     """
     _check_options(options, "simulate_rallies")
     configs = list(configs)
@@ -320,17 +322,20 @@ def simulate_rallies(
         _check_collisions("collisions", collisions)
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
     state = _Rallies(configs, limits)
+    total, done = max(limits, default=0), 0
     while True:
         running = state.running()
-        n_live = int(running.sum())
-        if not n_live:
+        if not running.any():
             break
         for key, idx in state.groups:
             sel = idx[running[idx]]
             if sel.size:
                 state.step(key, sel, options)
+        done += 1
         if progress is not None:
-            progress(n_live)
+            progress(done, total, "rallies")
+    if progress is not None and done < total:  # every rally ended early
+        progress(total, total, "rallies")
     state.warn("simulate_rallies")
     return state.results()
 

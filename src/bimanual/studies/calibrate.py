@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import BimanualError
+from .._progress import Progress
 from .._safeio import atomic_path, atomic_write_text, check_output_dir, short
 
 __all__ = ["PAPER_TABLE_II", "PAPER_SINGLE", "READINGS", "Parameter", "RALLY_PARAMETERS",
@@ -539,6 +540,10 @@ def _single_rows(us: np.ndarray) -> np.ndarray:
     return evaluate_single(us)
 
 
+#: the fits by name, as the progress reports them
+FIT_LABELS = {"table": "Table II fit", "single": "§V-B fit (Easy, Hard)"}
+
+
 @dataclass
 class _Fit:
     """One differential-evolution fit with its journal and progress."""
@@ -551,7 +556,7 @@ class _Fit:
 
     def run(self, folder: Path, seed: int, generations: int, popsize: int,
             client: Any = None, chunk: int = 32,
-            progress: Callable[[str, int, int, float], None] | None = None,
+            progress: Progress | None = None,
             on_call: Callable[[int], None] | None = None) -> dict:
         from scipy.optimize import differential_evolution
 
@@ -580,7 +585,8 @@ class _Fit:
             history.append({"call": len(history), "evaluations": evaluated[0],
                             "best": best[0], "population_mean": float(np.mean(f))})
             if progress is not None:
-                progress(self.name, len(history), generations + 1, best[0])
+                progress(len(history), generations + 1,
+                         f"{FIT_LABELS[self.name]}: best {best[0]:.4g}")
             if on_call is not None:
                 on_call(len(history))
             return f
@@ -859,7 +865,7 @@ def _client(scheduler: str | None) -> Any:
 def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int = 0,
               generations: int = 60, popsize: int = 12, single_generations: int | None = None,
               scheduler: str | None = None, chunk: int = 32,
-              progress: Callable[[str, int, int, float], None] | None = None,
+              progress: Progress | None = None,
               on_call: Callable[[int], None] | None = None) -> list[CalibrationRun]:
     """Fit the unknowns to Table II and to §V-B for every reading; write the outputs.
 
@@ -881,7 +887,9 @@ def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int
     scheduler : str, optional
         A Dask scheduler address: population chunks of ``chunk`` candidates become tasks.
     progress, on_call : callable, optional
-        ``progress(fit, call, calls, best)`` after every objective call; ``on_call(call)``.
+        ``progress(call, calls, stage)`` after every objective call (:mod:`bimanual._progress`;
+        ``stage`` names the fit of :data:`FIT_LABELS` and its best objective so far, and
+        ``call`` starts at 1 for each fit); ``on_call(call)``.
 
     Raises
     ------

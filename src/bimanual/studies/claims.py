@@ -32,6 +32,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .._progress import Progress, span
 from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
 
 __all__ = ["Claim", "converges", "drifts", "decaying_oscillation", "oscillation_by_hand",
@@ -340,7 +341,7 @@ def random_initial_conditions(config: RallyConfig, rng: np.random.Generator,
 
 
 def random_rallies(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
-                   collisions: int = 40, progress=None, scale: float = 1.0,
+                   collisions: int = 40, progress: Progress | None = None, scale: float = 1.0,
                    workspace_limit: float | None = None) -> dict[str, list[RallyResult]]:
     """Every scenario from the same ``count`` random initial conditions (one lockstep batch
     for all), within ``[-workspace_limit, workspace_limit]`` m when given;
@@ -366,7 +367,7 @@ def survival(runs: dict[str, list[RallyResult]]) -> dict[str, float]:
 
 
 def robustness(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
-               collisions: int = 40, progress=None,
+               collisions: int = 40, progress: Progress | None = None,
                workspace_limit: float | None = None) -> dict[str, float]:
     """Fraction of ``count`` random initial conditions that survive ``collisions``
     collisions, per scenario (one lockstep batch for all; within the workspace when
@@ -554,7 +555,7 @@ def _chunks(count: int, size: int) -> list[tuple[int, int]]:
 
 
 def _simulate_unique(configs: list[RallyConfig], collisions: int,
-                     progress=None) -> list[RallyResult]:
+                     progress: Progress | None = None) -> list[RallyResult]:
     """:func:`simulate_rallies` with every distinct rally run once: without coordination
     the estimate's reading plays no part, so those rallies are shared between the
     estimate readings."""
@@ -567,7 +568,8 @@ def _simulate_unique(configs: list[RallyConfig], collisions: int,
 
 def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS,
                       count: int = 1000, seed: int = 2024, collisions: int = 40,
-                      workspace_limit: float | None = WORKSPACE_LIMIT, progress=None,
+                      workspace_limit: float | None = WORKSPACE_LIMIT,
+                      progress: Progress | None = None,
                       chunk: int = 100) -> ReadingTable:
     """Every claim of :func:`rally_claims` and :func:`robustness_claim` under every reading,
     for each scenario set.
@@ -585,8 +587,9 @@ def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS,
         The paddles' range of motion for the random starts (m): a rally whose plan leaves
         ``[-L, L]`` ends ``out_of_workspace``. The sets' own rallies run without it.
     progress : callable, optional
-        Called with the number of live rallies after each collision (as
-        :func:`simulate_rallies`).
+        ``progress(done, total, stage)`` (:mod:`bimanual._progress`): the run in thousandths,
+        each lockstep batch (the sets' own rallies, then each chunk of starts) one equal
+        part.
     chunk : int
         Random starts simulated at once (memory: the results of one chunk are kept).
     """
@@ -603,8 +606,14 @@ def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS,
         own_cfgs += with_reading(cfgs, reading)
         own_key += [(name, reading.name)] * len(cfgs)
     own: dict[tuple[str, str], dict[str, RallyResult]] = {}
+    chunks = _chunks(count, chunk)
+    parts = len(chunks) + 1  # the sets' own rallies, then one part per chunk of starts
+
+    def part(j: int) -> Progress | None:
+        return span(progress, j / parts, (j + 1) / parts)
+
     for key, res in zip(own_key, simulate_rallies(own_cfgs, collisions=collisions,
-                                                   progress=progress), strict=True):
+                                                   progress=part(0)), strict=True):
         own.setdefault(key, {})[res.config.name] = res
     # the random starts: the same draws for every scenario, set and reading; one lockstep
     # batch per chunk of starts over every column (memory: one chunk's results are kept)
@@ -613,14 +622,14 @@ def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS,
     held_sum = {col: {} for col in columns}
     und_sum = {col: {} for col in columns}
     alive = {(name, reading.name): {c.name: 0 for c in cfgs} for name, cfgs, reading in combos}
-    for a, b in _chunks(count, chunk):
+    for j, (a, b) in enumerate(chunks, start=1):
         batch, owner = [], []
         for name, cfgs, reading in combos:
             for c in cfgs:
                 batch += with_reading(draws[(name, c.name)][a:b], reading, workspace_limit)
                 owner += [((name, reading.name), c.name)] * (b - a)
         runs: dict[tuple[str, str], dict[str, list[RallyResult]]] = {}
-        for (col, sc), res in zip(owner, _simulate_unique(batch, collisions, progress),
+        for (col, sc), res in zip(owner, _simulate_unique(batch, collisions, part(j)),
                                   strict=True):
             runs.setdefault(col, {}).setdefault(sc, []).append(res)
             alive[col][sc] += res.ended == "completed"

@@ -36,10 +36,11 @@ Attention is dimensionless (the paper's ``q``); errors are reported as ratios.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
+from .._progress import Progress
 from ..attention.batch import TaskArrays, solve_arrays
 from ..rally.simulator import RallyConfig, _Rallies
 from ..results import EstimateSamples, ExactComparison
@@ -59,18 +60,20 @@ def _next_tasks(state: _Rallies, g: np.ndarray, n: int, k: int | None) -> TaskAr
 
 
 def estimate_samples(configs: Sequence[RallyConfig], collisions: int | None = None,
-                     progress: Callable[[int], None] | None = None) -> EstimateSamples:
+                     progress: Progress | None = None) -> EstimateSamples:
     """Simulate ``configs`` in lockstep (as :func:`bimanual.rally.simulate_rallies`) and,
     after every successful coordinated hit, solve the next flight's tracking problem twice
     (``J1`` and ``J*``, see the module docstring). Uncoordinated rallies give no rows.
 
-    ``collisions`` overrides every config's ``collisions``; ``progress(n)`` is called with
-    the number of rallies still running after each lockstep collision.
+    ``collisions`` overrides every config's ``collisions``; ``progress(done, total,
+    "estimate samples")`` is called after each lockstep collision (as
+    :func:`bimanual.rally.simulate_rallies`).
     """
     configs = list(configs)
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
     state = _Rallies(configs, limits)
     rows: list[tuple] = []
+    total, done = max(limits, default=0), 0
     while True:
         running = state.running()
         if not running.any():
@@ -91,8 +94,11 @@ def estimate_samples(configs: Sequence[RallyConfig], collisions: int | None = No
             r1 = solve_arrays(_next_tasks(state, g, n, 1))
             rk = solve_arrays(_next_tasks(state, g, n, None if k == n - 1 else k))
             rows.append((g, col, est ** 2, r1.cost, rk.cost, r1.status, rk.status))
+        done += 1
         if progress is not None:
-            progress(int(state.running().sum()))
+            progress(done, total, "estimate samples")
+    if progress is not None and done < total:
+        progress(total, total, "estimate samples")
     state.warn("estimate_samples")
     if not rows:
         empty = np.zeros(0)
@@ -161,7 +167,7 @@ def quality_table(samples: EstimateSamples, floor: float = 1e-6) -> list[str]:
 
 
 def report_section(configs: Sequence[RallyConfig], count: int = 1000, seed: int = 2024,
-                   collisions: int = 40, progress: Callable[[float], None] | None = None):
+                   collisions: int = 40, progress: Progress | None = None):
     """The report's section on eq. (20): ``(markdown lines, samples along the shipped rallies,
     samples over random starts)``. ``configs``: the shipped scenarios (uncoordinated ones are
     skipped); ``count`` random starts each (:func:`bimanual.studies.claims.random_initial_conditions`,
@@ -182,9 +188,7 @@ def report_section(configs: Sequence[RallyConfig], count: int = 1000, seed: int 
         starts += random_initial_conditions(plain, np.random.default_rng(seed), count)
     if count <= 0:
         starts = []
-    total = max(len(starts), 1)
-    spread = estimate_samples(starts, collisions, None if progress is None else
-                              (lambda n: progress(1.0 - n / total)))
+    spread = estimate_samples(starts, collisions, progress)
     lines = [
         "## How good is the paper's estimate of the other hand's attention (eq. 20)",
         "",
@@ -282,7 +286,7 @@ def _totals_row(name: str, estimate: str, r, first: int) -> dict:
 def exact_comparison(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
                      first: int = 12, collisions: int = 40,
                      estimates: Sequence[str] = COMPARED_ESTIMATES,
-                     progress: Callable[[float], None] | None = None) -> ExactComparison:
+                     progress: Progress | None = None) -> ExactComparison:
     """The seven rallies under every estimate (``collisions`` each; totals over ``first``, as
     Table II) and their claims, plus strong coordination with ``ε_c = ε`` (where the exact
     charge has the next hit's own margin), and ``count`` random starts per coordinated scenario
@@ -311,7 +315,7 @@ def exact_comparison(configs: Sequence[RallyConfig], count: int = 200, seed: int
         if {"no-coordination", "weak-coordination", "strong-coordination"} <= set(named):
             claims[est] = rally_claims(named, first)
         if progress is not None:
-            progress((j + 1) / steps)
+            progress(j + 1, steps, "the exact charge")
     coordinated = [c for c in configs if c.coordination]
     random: list[dict] = []
     if count > 0 and coordinated and "exact" in estimates:
@@ -327,7 +331,7 @@ def exact_comparison(configs: Sequence[RallyConfig], count: int = 200, seed: int
             for name, r in zip(owner, out, strict=True):
                 runs.setdefault((name, est), []).append(r)
             if progress is not None:
-                progress((len(estimates) + 1 + j) / steps)
+                progress(len(estimates) + 1 + j, steps, "the exact charge")
         for c in coordinated:
             b = runs[(c.name, "exact")]
             row = {"scenario": c.name, "starts": count}
@@ -346,6 +350,8 @@ def exact_comparison(configs: Sequence[RallyConfig], count: int = 200, seed: int
                     for q, v in _quantiles(lr).items():
                         row[f"log_ratio_{key}_{est}_{q}"] = v
             random.append(row)
+    if progress is not None:
+        progress(steps, steps, "the exact charge")
     return ExactComparison(rows, claims, random, first, collisions, count, seed)
 
 

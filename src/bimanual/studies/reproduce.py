@@ -12,12 +12,13 @@ import csv
 import hashlib
 import json
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from .._progress import Progress, span, tell
 from .._safeio import OutputError, atomic_path, atomic_write_text, check_output_dir
 from ..attention.solver import compile_now, compiled_ready
 from ..rally.scenarios import PAPER_ORDER, shipped_scenarios
@@ -466,7 +467,7 @@ def scenario_sets(configs: list) -> dict[str, list]:
 
 def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
               robustness_count: int = 1000,
-              progress: Callable[[str, float], None] | None = None,
+              progress: Progress | None = None,
               force: bool = False) -> ReproduceSummary:
     """Run every experiment of the paper and write tables, figures, data and the report.
 
@@ -480,7 +481,9 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         Random initial conditions per scenario (and reading) for the robustness claim and
         the claims × readings table (0 to skip both).
     progress : callable, optional
-        ``progress(stage, fraction_done)``.
+        ``progress(done, total, stage)`` (:mod:`bimanual._progress`): the run in
+        thousandths (``total`` = :data:`bimanual._progress.PARTS`), ``stage`` naming the
+        current part.
     force : bool
         Overwrite files in ``out`` that an earlier run did not write (see :func:`check_out`;
         without it such a file raises :class:`~bimanual._safeio.OutputError` before any
@@ -493,21 +496,17 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     except OSError as exc:
         raise OutputError(f"--out: cannot create folder '{root}' ({exc.strerror})") from None
     out = _Out(root, force)
-    say = progress or (lambda stage, frac: None)
+    def say(stage: str, frac: float) -> None:
+        tell(progress, stage, frac)
+
     if not compiled_ready():  # every entry point is used below: build them together, with
         say("compiling the solver (once)", 0.0)  # one notice, not one per entry point
         compile_now()
     files: list[str] = []
     configs = shipped_scenarios()
     say("rallies", 0.0)
-    total = len(configs) * max(c.collisions for c in configs)
-    done = [0]
-
-    def tick(n):
-        done[0] += n
-        say("rallies", min(done[0] / total, 1.0) * 0.3)
-
-    results = {r.config.name: r for r in simulate_rallies(configs, progress=tick)}
+    results = {r.config.name: r for r in simulate_rallies(
+        configs, progress=span(progress, 0.0, 0.3, "rallies"))}
     for r in results.values():
         files += _write_raw(out, r)
     files += _table2(out, results)
@@ -569,14 +568,8 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
 
         say("claims under every reading", 0.5)
         sets = scenario_sets(configs)
-        total_r = len(configs) * 6 * (robustness_count + 1) * 40 * len(sets)
-        done_r = [0]
-
-        def tick_r(n):
-            done_r[0] += n
-            say("claims under every reading", 0.5 + 0.35 * min(done_r[0] / total_r, 1.0))
-
-        table = claims_by_reading(sets, count=robustness_count, progress=tick_r)
+        table = claims_by_reading(sets, count=robustness_count, progress=span(
+            progress, 0.5, 0.85, "claims under every reading"))
         first = table.columns[0]  # the shipped set under the default reading
         surv = table.survival[first]
         claims.append(robustness_claim(surv, robustness_count, table.workspace_limit))
@@ -628,7 +621,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     # off (``robustness_count=0``), then only the shipped rallies
     eq_lines, along, spread = report_section(
         configs, count=1000 if robustness_count > 0 else 0,
-        progress=lambda f: say("quality of the estimate (20)", 0.93 + 0.04 * f))
+        progress=span(progress, 0.93, 0.97, "quality of the estimate (20)"))
     from ..figures.estimate_plots import plot_exact_totals
     from .estimate_quality import exact_comparison, exact_section
 
@@ -636,7 +629,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     # starts per scenario under clamped and exact (12 collisions, the totals of Table II:
     # each exact hit solves the next flight at EXACT_KNOTS knots; about 3 minutes)
     cmp = exact_comparison(configs, count=1000 if robustness_count > 0 else 0,
-                           progress=lambda f: say("the exact charge", 0.97 + 0.02 * f))
+                           progress=span(progress, 0.97, 0.99, "the exact charge"))
     eq_lines += exact_section(cmp)
     out.text("estimate_quality.md", "\n".join(eq_lines) + "\n")
     out.figure("estimate_quality.png", plot_estimate_quality(
