@@ -150,3 +150,72 @@ def test_overview_and_zoom_draw_into_given_axes(results):
     assert fig._suptitle.get_text() == "zoom"
     for ax, ref in zip(axes, default.axes, strict=True):
         assert _line_data(ax) == _line_data(ref) and _line_data(ax)
+
+
+# ---------------------------------------------------------------- any set of rallies
+
+
+def test_plot_rally_draws_one_rally_per_hand(results, tmp_path):
+    from bimanual.figures import plot_rally
+
+    res = results["high-asymmetry"]
+    fig = plot_rally(res)
+    ax_att, ax_ctl, ax_move = fig.axes
+    assert "attention" in ax_att.get_ylabel() and "control" in ax_ctl.get_ylabel()
+    assert "Delta x_p" in ax_move.get_ylabel()
+    for ax, field in ((ax_att, "attention_cost"), (ax_ctl, "control_cost")):
+        drawn = sorted(y for ln in ax.get_lines() if ln.get_linestyle() != "None"
+                       and len(ln.get_xdata()) > 2 for y in np.asarray(ln.get_ydata(), float))
+        assert drawn == pytest.approx(sorted(getattr(c, field) for c in res.collisions))
+    moves = [ln for ln in ax_move.get_lines() if len(ln.get_xdata()) > 2]
+    assert len(moves) == 2  # one line per hand
+    assert sorted(x for ln in moves for x in ln.get_xdata()) == [c.index for c in res.collisions]
+    assert res.config.name in fig._suptitle.get_text()
+    save_figure(fig, tmp_path / "rally.png")
+    _assert_png(tmp_path / "rally.png")
+    from matplotlib.figure import Figure
+
+    own = Figure()
+    axes = own.subplots(3, 1)
+    assert plot_rally(res, ax=axes) is own and own._suptitle is None
+    with pytest.raises(ValueError, match="ax must hold 3 axes"):
+        plot_rally(res, ax=axes[:2])
+    with pytest.raises(TypeError, match="plot_rally_overview"):
+        plot_rally(results)
+
+
+def test_group_plots_take_one_rally_a_list_or_a_one_entry_dict(results):
+    strong = results["strong-coordination"]
+    one = plot_rally_overview(strong)
+    assert len(one.axes) == 2 and one.axes[0].get_title(loc="left") == "b) Coordination"
+    pair = plot_rally_overview([strong, results["low-centering"]])
+    assert [ax.get_title(loc="left") for ax in pair.axes[0::2]] == ["b) Coordination", "d) Centering"]
+    alone = plot_rally_overview({"no-coordination": results["no-coordination"]})
+    assert alone.axes[0].get_title(loc="left") == "a) No coordination"
+    renamed = dataclasses.replace(strong, config=dataclasses.replace(strong.config, name="mine"))
+    own = plot_rally_overview([renamed, renamed])  # no paper scenario: one panel, both drawn
+    assert [ax.get_title(loc="left") for ax in own.axes[0::2]] == ["Rallies"]
+    labels = [t.get_text() for t in own.axes[0].get_legend().get_texts()]
+    assert "Mine" in labels and "Mine (2)" in labels
+    assert "Fig. 6" not in one._suptitle.get_text()
+    zoom = plot_zoom(results["high-asymmetry"])  # names default to the rallies given
+    assert len(zoom.axes) == 2 and zoom._suptitle.get_text().startswith("Fig. 7")
+    with pytest.raises(TypeError, match="results must be a RallyResult"):
+        plot_rally_overview(5)
+    with pytest.raises(TypeError, match=r"results\['x'\] must be a RallyResult"):
+        plot_rally_overview({"x": "no"})
+
+
+def test_figures_exports_its_plots_without_importing_matplotlib_at_import():
+    import subprocess
+    import sys
+
+    import bimanual.figures as figures
+
+    for name in figures.__all__:
+        assert callable(getattr(figures, name)), name
+    assert {"plot_rally", "plot_rally_overview", "plot_zoom", "animate_rally"} <= set(
+        figures.__all__)
+    code = ("import sys, bimanual.figures; assert 'matplotlib' not in sys.modules; "
+            "bimanual.figures.plot_rally; assert 'matplotlib' in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)

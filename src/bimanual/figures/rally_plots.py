@@ -1,9 +1,12 @@
 r"""Figures for multi-collision rallies (paper §V-C, Figs. 6-8).
 
-Presentation only: every function takes :class:`~bimanual.rally.simulator.RallyResult` objects that
+Presentation only: every function takes :class:`~bimanual.results.RallyResult` objects that
 the caller simulated and returns a :class:`matplotlib.figure.Figure` (a new one, or the
-figure of the ``axes=`` passed to draw into); nothing here simulates.
+figure of the axes passed to draw into); nothing here simulates. The group plots take any
+set of rallies: one, a sequence, or a mapping of names to rallies.
 
+* :func:`plot_rally` -- one rally: attention cost, control cost and paddle movement per
+  collision for both hands.
 * :func:`plot_rally_overview` -- Fig. 6: attention cost :math:`\mathbf q[i]_p^\top\mathbf
   q[i]_p` (log scale) and paddle movement :math:`\Delta x_p[i] = x_p[N_i] - x_p[N_{i-1}+1]`
   per collision for the four scenario groups a) no coordination, b) coordination,
@@ -27,22 +30,23 @@ from __future__ import annotations
 import math
 import os
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
-from ..rally.simulator import RallyResult
+from ..results import RallyResult
 
 try:  # one save helper for the whole package when the plotting module provides it
     from .plotting import save_figure as _package_save_figure
 except ImportError:  # pragma: no cover - plotting.py is optional
     _package_save_figure = None
 
-__all__ = ["DEFAULT_GROUPS", "SCENARIO_COLORS", "SIDE_STYLES", "plot_rally_overview",
-           "plot_zoom", "save_figure"]
+__all__ = ["DEFAULT_GROUPS", "SCENARIO_COLORS", "SIDE_STYLES", "SIDE_COLORS", "plot_rally",
+           "plot_rally_overview", "plot_zoom", "save_figure"]
 
 #: Fig. 6 panel groups: (panel title, scenario names). The first scenario of a pair is
 #: drawn in the group's first colour, the second in its second colour.
@@ -71,6 +75,9 @@ SIDE_STYLES: dict[str, dict] = {
     "right": {"marker": "s", "linestyle": "--"},
 }
 
+#: the colour of each hand in :func:`plot_rally` (one rally: the hands, not the scenarios)
+SIDE_COLORS: dict[str, str] = {"left": "#0072b2", "right": "#d55e00"}
+
 _END_LABELS = {"miss": "miss", "infeasible": "infeasible (ball out of reach)",
                "out_of_workspace": "out of the workspace"}
 
@@ -98,6 +105,55 @@ def _color(name: str, k: int) -> str:
 
 def _label(name: str) -> str:
     return name.replace("-", " ").capitalize()
+
+
+#: what the group plots take: one rally, several, or rallies by name
+Rallies = RallyResult | Iterable[RallyResult] | Mapping[str, RallyResult]
+
+
+def _as_results(results: Rallies, where: str) -> dict[str, RallyResult]:
+    """``results`` by name: a mapping as it is, one rally or a sequence of them by
+    ``config.name`` (a repeated name gets `` (2)``, `` (3)``, ...)."""
+    if isinstance(results, RallyResult):
+        return {results.config.name: results}
+    if isinstance(results, Mapping):
+        out = dict(results)
+    elif isinstance(results, Iterable) and not isinstance(results, (str, bytes)):
+        out = {}
+        for r in results:
+            if not isinstance(r, RallyResult):
+                raise TypeError(f"{where}: results must hold RallyResult objects, got "
+                                f"{type(r).__name__}")
+            name, k = r.config.name, 1
+            while name in out:
+                k += 1
+                name = f"{r.config.name} ({k})"
+            out[name] = r
+    else:
+        raise TypeError(f"{where}: results must be a RallyResult, a sequence of them or a "
+                        f"mapping of names to them, got {type(results).__name__}")
+    bad = [k for k, v in out.items() if not isinstance(v, RallyResult)]
+    if bad:
+        raise TypeError(f"{where}: results[{bad[0]!r}] must be a RallyResult, got "
+                        f"{type(out[bad[0]]).__name__}")
+    if not out:
+        raise ValueError(f"{where}: results must hold at least one rally, got none")
+    return out
+
+
+def _groups_for(results: Mapping[str, RallyResult]) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """The paper's groups (:data:`DEFAULT_GROUPS`) restricted to the rallies given, and the
+    rallies of no group in one more panel."""
+    groups = []
+    for title, names in DEFAULT_GROUPS:
+        given = tuple(n for n in names if n in results)
+        if given:  # part of a pair: the panel's topic, not the comparison ("b) Coordination")
+            groups.append((title if given == names else title.split(":")[0], given))
+    covered = {n for _, names in groups for n in names}
+    others = tuple(n for n in results if n not in covered)
+    if others:
+        groups.append(("Other rallies" if groups else "Rallies", others))
+    return tuple(groups)
 
 
 def _get(results: Mapping[str, RallyResult], name: str) -> RallyResult:
@@ -141,14 +197,15 @@ def _plot_side_lines(ax_cost, ax_move, result: RallyResult, color: str, first: i
 
 
 def _mark_end(ax_cost, ax_move, result: RallyResult, color: str, first: int,
-              last: int | None) -> None:
-    """Vertical line and annotation at the collision where a rally ended early."""
+              last: int | None, *more) -> None:
+    """Vertical line and annotation at the collision where a rally ended early (the line on
+    ``more`` axes too)."""
     if result.ended == "completed" or not result.collisions:
         return
     end = result.collisions[-1].index
     if end < first or (last is not None and end > last):
         return
-    for ax in (ax_cost, ax_move):
+    for ax in (ax_cost, ax_move, *more):
         ax.axvline(end, color=color, linestyle=":", linewidth=1.2)
     ax_cost.annotate(f"rally ends at i = {end}:\n{_END_LABELS.get(result.ended, result.ended)}",
                      xy=(end, 0.5), xycoords=("data", "axes fraction"), xytext=(-6, 0),
@@ -159,33 +216,45 @@ def _mark_end(ax_cost, ax_move, result: RallyResult, color: str, first: int,
                  transform=ax_cost.get_xaxis_transform(), clip_on=False)
 
 
-def _style_axes(ax_cost, ax_move, floor: float, first: int, last_index: int) -> None:
-    lowest = min((float(np.min(line.get_ydata())) for line in ax_cost.get_lines()
+def _scale_cost_axis(ax, floor: float, ylabel: str) -> None:
+    """Log scale, or symmetric log when values sit below ``floor`` (zeros drawn at 0)."""
+    lowest = min((float(np.min(line.get_ydata())) for line in ax.get_lines()
                   if len(line.get_ydata())), default=floor)
-    highest = max((float(np.max(line.get_ydata())) for line in ax_cost.get_lines()
+    highest = max((float(np.max(line.get_ydata())) for line in ax.get_lines()
                    if len(line.get_ydata())), default=floor)
     if lowest < floor:
         # log above the floor, linear in [0, floor]: zeros are drawn at 0, not hidden
-        ax_cost.set_yscale("symlog", linthresh=floor, linscale=0.6)
-        ax_cost.axhline(floor, color="0.45", linestyle=":", linewidth=1.0)
-        ax_cost.annotate(f"floor {_sci(floor)}: log scale above, linear below (0 at the bottom)",
-                         xy=(1.0, floor), xycoords=("axes fraction", "data"),
-                         xytext=(-3, 3), textcoords="offset points", ha="right", va="bottom",
-                         fontsize=7, color="0.3")
-        ax_cost.set_ylim(bottom=0.0, top=max(highest, floor) * 3)
+        ax.set_yscale("symlog", linthresh=floor, linscale=0.6)
+        ax.axhline(floor, color="0.45", linestyle=":", linewidth=1.0)
+        ax.annotate(f"floor {_sci(floor)}: log scale above, linear below (0 at the bottom)",
+                    xy=(1.0, floor), xycoords=("axes fraction", "data"),
+                    xytext=(-3, 3), textcoords="offset points", ha="right", va="bottom",
+                    fontsize=7, color="0.3")
+        ax.set_ylim(bottom=0.0, top=max(highest, floor) * 3)
     else:
-        ax_cost.set_yscale("log")
-        ax_cost.set_ylim(bottom=lowest / 4)
-    ax_cost.set_ylabel(r"attention cost $\mathbf{q}_p^\top\mathbf{q}_p$" + "\n(dimensionless)",
-                       fontsize=8.5)
-    ax_cost.grid(which="major", alpha=0.3)
-    ax_cost.tick_params(labelbottom=False, labelsize=8)
+        ax.set_yscale("log")
+        ax.set_ylim(bottom=lowest / 4)
+    ax.set_ylabel(ylabel, fontsize=8.5)
+    ax.grid(which="major", alpha=0.3)
+    ax.tick_params(labelbottom=False, labelsize=8)
+
+
+def _style_move_axis(ax_move, first: int, last_index: int) -> None:
     ax_move.axhline(0.0, color="0.3", linewidth=0.8)
     ax_move.set_ylabel(r"paddle movement $\Delta x_p$ (m)", fontsize=8.5)
     ax_move.set_xlabel("collision index $i$", fontsize=8.5)
     ax_move.grid(alpha=0.3)
     ax_move.tick_params(labelsize=8)
     ax_move.set_xlim(first - 0.7, last_index + 0.7)
+    ax_move.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
+_ATTENTION_LABEL = r"attention cost $\mathbf{q}_p^\top\mathbf{q}_p$" + "\n(dimensionless)"
+
+
+def _style_axes(ax_cost, ax_move, floor: float, first: int, last_index: int) -> None:
+    _scale_cost_axis(ax_cost, floor, _ATTENTION_LABEL)
+    _style_move_axis(ax_move, first, last_index)
 
 
 def _floor_handle(floor: float) -> Line2D:
@@ -204,8 +273,104 @@ def _legend(ax, names: Sequence[str], colors: Sequence[str], floor: float | None
     ax.legend(handles=handles, fontsize=7, loc=loc, framealpha=0.9, ncol=1)
 
 
+def plot_rally(
+    rally: RallyResult,
+    ax: Sequence[Axes] | None = None,
+    *,
+    attention_floor: float = 1e-6,
+    title: str | None = None,
+) -> Figure:
+    r"""One rally: attention cost, control cost and paddle movement per collision, both hands.
+
+    Parameters
+    ----------
+    rally : RallyResult
+        From :func:`bimanual.simulate_rally`.
+    ax : sequence of three matplotlib.axes.Axes, optional
+        Draw the attention, control and movement panels into these (the figure's layout is
+        left alone; the title is then drawn only when given); by default a new figure.
+    attention_floor : float
+        Costs below this value (including 0) are drawn at their value on the linear part of a
+        symmetric-log axis, as hollow markers.
+    title : str, optional
+        Figure title; default: the scenario's name and how the rally ended.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The new figure (three axes sharing the collision index) or the figure of ``ax``.
+
+    Notes
+    -----
+    Per collision ``i`` of the receiving hand (circles: left, squares: right):
+
+    .. math:: \mathbf q[i]_p^\top \mathbf q[i]_p, \qquad r\,\mathbf u[i]^\top \mathbf u[i],
+              \qquad \Delta x_p[i] = x_p[N_i] - x_p[N_{i-1}+1]
+
+    (eq. 9 for ``u``, the Fig. 6 caption for ``Δx_p``). Collisions whose plan was not
+    executed (an infeasible upper problem, a plan outside the workspace) have no movement;
+    a rally that ended early is marked at its last collision.
+    """
+    if not isinstance(rally, RallyResult):
+        raise TypeError(f"plot_rally: rally must be a RallyResult, got {type(rally).__name__} "
+                        "(several rallies: plot_rally_overview)")
+    own = ax is None
+    if own:
+        fig = Figure(figsize=(6.6, 6.8), layout="constrained")
+        ax_att, ax_ctl, ax_move = fig.subplots(3, 1, sharex=True,
+                                               height_ratios=(1.1, 1.0, 1.0))
+    else:
+        axes = list(ax)  # type: ignore[arg-type]
+        if len(axes) != 3:
+            raise ValueError(f"plot_rally: ax must hold 3 axes (attention, control, "
+                             f"movement), got {len(axes)}")
+        ax_att, ax_ctl, ax_move = axes
+        fig = ax_att.figure
+    recs = list(rally.collisions)
+    any_low = False
+    for side, style in SIDE_STYLES.items():
+        rs = [c for c in recs if c.side == side]
+        if not rs:
+            continue
+        color = SIDE_COLORS[side]
+        i = np.array([c.index for c in rs])
+        done = np.array([math.isfinite(c.paddle_movement) for c in rs])
+        for axis, values in ((ax_att, [c.attention_cost for c in rs]),
+                             (ax_ctl, [c.control_cost for c in rs])):
+            v = np.asarray(values, dtype=float)
+            low = v < attention_floor
+            any_low |= bool(low.any())
+            axis.plot(i, v, color=color, linestyle=style["linestyle"], linewidth=1.3)
+            axis.plot(i[~low], v[~low], linestyle="none", marker=style["marker"],
+                      markersize=4, color=color)
+            axis.plot(i[low], v[low], linestyle="none", marker=style["marker"], markersize=4,
+                      markerfacecolor="white", markeredgecolor=color)
+        ax_move.plot(i[done], [c.paddle_movement for c, d in zip(rs, done, strict=True) if d],
+                     color=color, marker=style["marker"], markersize=4, linewidth=1.3,
+                     linestyle=style["linestyle"])
+    last = max((c.index for c in recs), default=1)
+    _scale_cost_axis(ax_att, attention_floor, _ATTENTION_LABEL)
+    _scale_cost_axis(ax_ctl, attention_floor,
+                     r"control cost $r\,\mathbf{u}^\top\mathbf{u}$" + "\n($u$ in m/step$^2$)")
+    _style_move_axis(ax_move, 1, last)
+    _mark_end(ax_att, ax_move, rally, "0.2", 1, None, ax_ctl)
+    sides = {c.side for c in recs}
+    handles = [Line2D([], [], color=SIDE_COLORS[s], label=f"{s} paddle receives", **st)
+               for s, st in SIDE_STYLES.items() if s in sides]
+    if any_low:
+        handles.append(_floor_handle(attention_floor))
+    ax_att.legend(handles=handles, fontsize=7, loc="best", framealpha=0.9)
+    if own or title:
+        tot = rally.totals()
+        fig.suptitle(title or (f"{rally.config.name}: {rally.ended}, {len(recs)} "
+                               f"collision{'s' if len(recs) != 1 else ''} "
+                               f"(attention {tot['attention']:.4g}, control "
+                               f"{tot['control']:.4g})"), fontsize=11)
+    return fig
+
+
 def plot_rally_overview(
-    results: Mapping[str, RallyResult],
+    results: Rallies,
     groups: Sequence[tuple[str, Sequence[str]]] | None = None,
     *,
     attention_floor: float = 1e-6,
@@ -216,11 +381,12 @@ def plot_rally_overview(
 
     Parameters
     ----------
-    results : mapping of str to RallyResult
-        Simulated rallies keyed by scenario name (``result.config.name``).
+    results : RallyResult, sequence of RallyResult or mapping of str to RallyResult
+        Simulated rallies: one, several (named by ``result.config.name``) or keyed by name.
     groups : sequence of (title, names), optional
-        Panel groups; defaults to :data:`DEFAULT_GROUPS` (the paper's a-d). Each group gets
-        two stacked axes: the attention cost (top, log scale) and :math:`\Delta x_p` (bottom).
+        Panel groups; by default the paper's a-d (:data:`DEFAULT_GROUPS`) with the rallies
+        given, and one more panel for rallies of no group. Each group gets two stacked axes:
+        the attention cost (top, log scale) and :math:`\Delta x_p` (bottom).
     attention_floor : float
         Costs below this value (including 0) are drawn as hollow markers at the floor.
     title : str, optional
@@ -239,6 +405,8 @@ def plot_rally_overview(
     ------
     KeyError
         If a scenario named in ``groups`` is missing from ``results``.
+    TypeError
+        If ``results`` is not one of the forms above.
 
     Notes
     -----
@@ -248,7 +416,9 @@ def plot_rally_overview(
     A rally that ended early (miss or infeasible upper problem) is marked with a dotted
     vertical line, an ``X`` and an annotation at its last collision.
     """
-    groups = DEFAULT_GROUPS if groups is None else tuple(groups)
+    results = _as_results(results, "plot_rally_overview")
+    paper = groups is None and _groups_for(results) == DEFAULT_GROUPS
+    groups = _groups_for(results) if groups is None else tuple(groups)
     if not groups:
         raise ValueError("plot_rally_overview: groups must name at least one group, got none")
     own = axes is None
@@ -286,14 +456,15 @@ def plot_rally_overview(
         ax_cost.set_title(gtitle, fontsize=10, loc="left", fontweight="bold")
         _legend(ax_cost, names, colors, attention_floor if any_low else None)
     if own or title:
-        fig.suptitle(title or "Fig. 6: Attention cost and paddle movement over a rally (§V-C)",
+        fig.suptitle(title or ("Fig. 6: Attention cost and paddle movement over a rally (§V-C)"
+                               if paper else "Attention cost and paddle movement per collision"),
                      fontsize=12)
     return fig
 
 
 def plot_zoom(
-    results: Mapping[str, RallyResult],
-    names: Sequence[str],
+    results: Rallies,
+    names: Sequence[str] | None = None,
     first: int = 11,
     last: int = 40,
     title: str | None = None,
@@ -305,11 +476,11 @@ def plot_zoom(
 
     Parameters
     ----------
-    results : mapping of str to RallyResult
-        Simulated rallies keyed by scenario name.
-    names : sequence of str
+    results : RallyResult, sequence of RallyResult or mapping of str to RallyResult
+        Simulated rallies: one, several (named by ``result.config.name``) or keyed by name.
+    names : sequence of str, optional
         Scenarios to compare, e.g. ``("low-asymmetry", "high-asymmetry")`` (Fig. 7) or
-        ``("low-centering", "high-centering")`` (Fig. 8).
+        ``("low-centering", "high-centering")`` (Fig. 8); default: every rally given.
     first, last : int
         Collision window (1-based, inclusive); the paper uses 11..40.
     title : str, optional
@@ -333,7 +504,8 @@ def plot_zoom(
     KeyError
         If a scenario is missing from ``results``.
     """
-    names = tuple(names)
+    results = _as_results(results, "plot_zoom")
+    names = tuple(results) if names is None else tuple(names)
     if not names:
         raise ValueError("plot_zoom: names must list at least one scenario, got none")
     if first > last:
