@@ -41,6 +41,7 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from .._codes import MAX_COLLISIONS
 from .._errors import BimanualError
 from .._safeio import probe_path, read_limited, short
 from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
@@ -99,20 +100,10 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
 
 
-def _no_bool(v: object) -> object:
-    if isinstance(v, bool):
-        raise ValueError("must be a number, not a boolean")
-    return v
-
-
 class _Range(_Strict):
-    low: Annotated[float, Field(allow_inf_nan=False, strict=False)]
-    high: Annotated[float, Field(allow_inf_nan=False, strict=False)]
-
-    @field_validator("low", "high", mode="before")
-    @classmethod
-    def _number(cls, v: object) -> object:
-        return _no_bool(v)
+    # strict, as every number of the scenario schema: a string or a boolean is not a number
+    low: Annotated[float, Field(allow_inf_nan=False)]
+    high: Annotated[float, Field(allow_inf_nan=False)]
 
     @field_validator("high")
     @classmethod
@@ -134,7 +125,7 @@ class _SweepFile(_Strict):
     description: str = ""
     base: str | dict[str, Any] | None = None
     scenarios: Annotated[list[str], Field(min_length=1)] | None = None
-    collisions: Annotated[int, Field(ge=1, le=100_000)] | None = None
+    collisions: Annotated[int, Field(ge=1, le=MAX_COLLISIONS)] | None = None
     chunk_size: Annotated[int, Field(ge=1, le=1_000_000)] = 256
     grid: dict[str, Annotated[list[Any], Field(min_length=1)]] = Field(default_factory=dict)
     random: _Random | None = None
