@@ -114,6 +114,9 @@ class Spec:
     hi_of: str | None = None
     record_type: type | None = None
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_plain", _plain_check(self))
+
     # ------------------------------------------------------------ texts
 
     def bounds(self, hi: float | None = None) -> str:
@@ -288,6 +291,29 @@ class Spec:
         return self.default if self.file_default is _SAME else self.file_default
 
 
+def _plain_check(s: Spec) -> Callable[[Any], bool]:
+    """A quick test that accepts the common values of a field (a float, an int, a name) as
+    :meth:`Spec.check` would; anything else goes through :meth:`Spec.check` (which names the
+    problem). Checking records is on the path of every task built."""
+    if isinstance(s.kind, Schema) or s.hi_of is not None:
+        return lambda v: False
+    if s.choices:
+        names = frozenset(s.choices)
+        return lambda v: type(v) is str and v in names
+    if s.kind in (bool, str):
+        kind = s.kind
+        return lambda v: type(v) is kind
+    lo = -math.inf if s.lo is None else s.lo
+    hi = math.inf if s.hi is None else s.hi
+    kind = s.kind
+    if s.lo_open or s.hi_open:
+        return lambda v: False  # rare (the tolerance): the full check
+    if kind is int:
+        return lambda v: type(v) is int and lo <= v <= hi
+    # a finite float within [lo, hi]: NaN fails every comparison, inf fails v - v == 0
+    return lambda v: type(v) is float and lo <= v <= hi and v - v == 0.0
+
+
 def _choices(names: tuple[str, ...]) -> str:
     if len(names) <= 3:
         quoted = [f"'{n}'" for n in names]
@@ -311,6 +337,8 @@ class Schema:
 
     def __post_init__(self) -> None:
         self._by_attr.update((s.attr, s) for s in self.specs)
+        object.__setattr__(self, "_plain", tuple(
+            (s.attr, s._plain, s.optional, s) for s in self.specs))  # type: ignore[attr-defined]
 
     def __getitem__(self, attr: str) -> Spec:
         return self._by_attr[attr]
@@ -326,8 +354,11 @@ class Schema:
         """Check every field of ``obj`` (names prefixed with ``prefix``, e.g. ``left.``) and
         the rules across fields; store booleans as ``bool``; return the values by attribute."""
         values: dict[str, Any] = {}
-        for s in self.specs:
-            v = getattr(obj, s.attr)
+        for attr, plain, optional, s in self._plain:  # type: ignore[attr-defined]
+            v = getattr(obj, attr)
+            if plain(v) or (v is None and optional):
+                values[attr] = v
+                continue
             if isinstance(s.kind, Schema):
                 cls = s.record_type
                 if cls is not None and not isinstance(v, cls):
