@@ -444,8 +444,12 @@ class TaskArrays:
                           t.paddle_velocity, t.ball_position, t.ball_velocity,
                           math.inf if t.max_attention is None else t.max_attention)
                          for t in tasks], dtype=float).T
-        return cls(n, *cols[:7], attention_dims=None if k == n - 1 else k,
-                   max_attention=cols[7])
+        dims = None if k == n - 1 else int(k)
+        if all(type(t) is TrackingTask for t in tasks):  # each checked when it was built
+            return cls._checked_already(int(n), dims, **{  # cols: in the order of _ARRAYS
+                name: np.ascontiguousarray(c) for name, c in zip(cls._ARRAYS, cols,
+                                                                  strict=True)})
+        return cls(n, *cols[:7], attention_dims=dims, max_attention=cols[7])
 
 
 @dataclass(frozen=True)
@@ -505,8 +509,12 @@ class CoordinationArrays:
     @classmethod
     def from_coordinations(cls, coordinations) -> CoordinationArrays:
         """Stack :class:`Coordination` objects."""
+        coordinations = list(coordinations)
         cols = np.array([(c.damping, c.control_penalty, c.position, c.margin, c.centering,
                           c.estimate_code) for c in coordinations], dtype=float).reshape(-1, 6).T
+        if all(type(c) is Coordination for c in coordinations):  # each checked already
+            return cls._checked_already(**{name: np.ascontiguousarray(col) for name, col
+                                           in zip(cls._ARRAYS, cols, strict=True)})
         return cls(*cols)
 
 
