@@ -1,10 +1,13 @@
 r"""Struct-of-arrays form of the attention problems (paper §II–IV), for many tasks at once.
 
-:mod:`bimanual.attention.problems` describes one task with one frozen dataclass. Batches and
-rallies solve thousands of them, so here a batch of tasks is *one* object holding arrays:
+A task is one frozen dataclass (:class:`~bimanual.config.TrackingTask`). Batches and rallies
+solve thousands of them, so a batch of tasks is *one* object holding arrays (the records live
+in :mod:`bimanual.config`, re-exported here):
 
-* :class:`TaskArrays` — ``b`` tracking tasks (eq. 10) sharing a horizon and truncation.
-* :class:`CoordinationArrays` — the opposing paddle of each task (eqs. 17–23).
+* :class:`~bimanual.config.TaskArrays` — ``b`` tracking tasks (eq. 10) sharing a horizon and
+  truncation.
+* :class:`~bimanual.config.CoordinationArrays` — the opposing paddle of each task
+  (eqs. 17–23).
 * :func:`coordination_arrays_terms` — eqs. (17)–(20) for all tasks
   (the vectorised :func:`~bimanual.attention.problems.coordination_terms`).
 * :func:`kernel_arrays` — the attention-space rows ``C``, ``P = C C^T``, ``z`` and the error
@@ -32,20 +35,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._errors import DimensionError, TaskError
-from ..model.dynamics import decay_and_drift
-from ..results import AttentionResult, Status
-from . import exact as _exact
-from ._codes import (
+import bimanual.attention.exact as _exact
+
+from .._codes import (
     COORD_SIZE,
     ESTIMATE_CLAMPED,
-    ESTIMATE_CODES,
     ESTIMATE_CONSTRAINED,
     ESTIMATE_EXACT,
     INFEASIBLE_ESTIMATE,
     RICCATI_THRESHOLD,
     TASK_COLUMNS,
 )
+from .._errors import DimensionError, TaskError
+from ..config import CoordinationArrays, TaskArrays
+from ..model.dynamics import decay_and_drift
+from ..results import AttentionResult, BatchResult, Status, status_message
 from .exact import EXACT_WIDTH
 from .solver import SolverOptions, solve_columns, solve_one
 
@@ -65,218 +69,8 @@ __all__ = [
     "solve_one_task",
     "exact_opposing",
     "decay_and_drift",
-    "STATUS_CODES",
 ]
 
-#: ``BatchResult.status`` codes (:meth:`bimanual.results.Status.from_code`).
-STATUS_CODES = {s.code: s for s in Status}
-
-
-# ---------------------------------------------------------------- validation
-
-
-def _column(name: str, value: object, size: int | None) -> np.ndarray:
-    raw = np.asarray(value)
-    if raw.dtype.kind not in "iuf":  # as TrackingTask: no strings, booleans or complex numbers
-        raise TaskError(name, f"must be an array of real numbers, got dtype {raw.dtype}")
-    try:
-        a = np.array(raw, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise TaskError(name, f"must be an array of numbers, got {type(value).__name__}") from exc
-    if a.ndim == 0 and size is not None:
-        a = np.full(size, float(a))
-    if a.ndim != 1:
-        raise DimensionError(f"{name} must be a 1-d array, got shape {a.shape}")
-    if size is not None and a.shape[0] != size:
-        raise DimensionError(f"{name} must have shape ({size},), got {a.shape}")
-    a.setflags(write=False)
-    return a
-
-
-def _check(name: str, a: np.ndarray, *, lo: float | None = None, lo_open: bool = False,
-           allow_inf: bool = False) -> None:
-    """Raise a :class:`TaskError` naming ``name[i]`` for the first bad entry ``i``."""
-    bad_nan = np.isnan(a) if allow_inf else ~np.isfinite(a)
-    if bad_nan.any():
-        i = int(np.argmax(bad_nan))
-        raise TaskError(f"{name}[{i}]", f"must be a finite number, got {a[i]!r}")
-    if lo is not None:
-        bad = a <= lo if lo_open else a < lo
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise TaskError(f"{name}[{i}]", f"must be {'>' if lo_open else '>='} {lo:g}, "
-                            f"got {float(a[i])!r}")
-
-
-def _size(obj: object, names: tuple[str, ...]) -> int:
-    for n in names:
-        v = np.asarray(getattr(obj, n))
-        if v.ndim == 1:
-            return int(v.shape[0])
-    return 1
-
-
-@dataclass(frozen=True)
-class TaskArrays:
-    r"""``b`` tracking tasks (eq. 10) as arrays; the batch form of
-    :class:`~bimanual.attention.problems.TrackingTask`.
-
-    Attributes
-    ----------
-    horizon : int
-        ``2 <= N <= MAX_HORIZON`` (:data:`~bimanual.attention.problems.MAX_HORIZON`),
-        shared by every task.
-    damping, control_penalty, margin : (b,) ndarray
-        ``δ >= 0`` (1/step), ``r > 0``, ``ε > 0`` (m).
-    paddle_position, paddle_velocity : (b,) ndarray
-        Paddle state ``x[1]`` (m, m/step).
-    ball_position, ball_velocity : (b,) ndarray
-        Ball's vertical position at ``t = 1`` (m) and vertical velocity (m/step).
-    attention_dims : int or None
-        Shared truncation: ``None`` = all of ``q_p[2..N]`` free, ``k`` = the last ``k``.
-    max_attention : (b,) ndarray
-        Bound on every entry of ``q`` (``inf`` = none, reading note 11, docs/reading-notes.md).
-
-    Scalars are broadcast to the batch size; every array is read-only.
-
-    Raises
-    ------
-    TaskError
-        Naming the field and the first bad index, e.g. ``damping[3]: must be >= 0``.
-    DimensionError
-        When the arrays are not 1-d of one common length.
-    """
-
-    horizon: int
-    damping: np.ndarray
-    control_penalty: np.ndarray
-    margin: np.ndarray
-    paddle_position: np.ndarray
-    paddle_velocity: np.ndarray
-    ball_position: np.ndarray
-    ball_velocity: np.ndarray
-    attention_dims: int | None = None
-    max_attention: np.ndarray | float = math.inf
-
-    _ARRAYS = ("damping", "control_penalty", "margin", "paddle_position", "paddle_velocity",
-               "ball_position", "ball_velocity", "max_attention")
-
-    def __post_init__(self) -> None:
-        from .problems import check_horizon
-
-        n = check_horizon(self.horizon)
-        object.__setattr__(self, "horizon", n)
-        k = self.attention_dims
-        if k is not None:
-            if (isinstance(k, bool) or not isinstance(k, (int, np.integer))
-                    or not 1 <= k <= n - 1):
-                raise TaskError("attention_dims", f"must be null or an integer in 1..{n - 1}, "
-                                f"got {k!r}")
-            object.__setattr__(self, "attention_dims", int(k))
-        size = _size(self, self._ARRAYS)
-        for name in self._ARRAYS:
-            object.__setattr__(self, name, _column(name, getattr(self, name), size))
-        _check("damping", self.damping, lo=0.0)
-        _check("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
-        _check("margin", self.margin, lo=0.0, lo_open=True)
-        for name in ("paddle_position", "paddle_velocity", "ball_position", "ball_velocity"):
-            _check(name, getattr(self, name))
-        _check("max_attention", self.max_attention, lo=0.0, lo_open=True, allow_inf=True)
-
-    def __len__(self) -> int:
-        return int(self.damping.shape[0])
-
-    @property
-    def free_dims(self) -> int:
-        """Number of free entries at the end of ``q_p``."""
-        return self.horizon - 1 if self.attention_dims is None else self.attention_dims
-
-    @property
-    def ball_at_collision(self) -> np.ndarray:
-        """``y_1 + (N-1) v_y`` (m), shape ``(b,)``."""
-        return self.ball_position + (self.horizon - 1) * self.ball_velocity
-
-    def ball_trajectory(self) -> np.ndarray:
-        """Vertical ball positions at ``t = 1..N`` (m), shape ``(b, N)``."""
-        return self.ball_position[:, None] + np.arange(self.horizon) * self.ball_velocity[:, None]
-
-    @classmethod
-    def from_tasks(cls, tasks) -> TaskArrays:
-        """Stack :class:`~bimanual.attention.problems.TrackingTask` objects that share
-        ``horizon`` and ``free_dims`` (``attention_dims`` becomes the shared free count)."""
-        tasks = list(tasks)
-        if not tasks:
-            raise ValueError("from_tasks needs at least one task")
-        n, k = tasks[0].horizon, tasks[0].free_dims
-        if any(t.horizon != n or t.free_dims != k for t in tasks):
-            raise ValueError("from_tasks: every task must share horizon and free_dims")
-        cols = np.array([(t.damping, t.control_penalty, t.margin, t.paddle_position,
-                          t.paddle_velocity, t.ball_position, t.ball_velocity,
-                          math.inf if t.max_attention is None else t.max_attention)
-                         for t in tasks], dtype=float).T
-        return cls(n, *cols[:7], attention_dims=None if k == n - 1 else k,
-                   max_attention=cols[7])
-
-
-@dataclass(frozen=True)
-class CoordinationArrays:
-    r"""The opposing paddle of each task (§IV-B); the batch form of
-    :class:`~bimanual.attention.problems.Coordination`.
-
-    Attributes
-    ----------
-    damping, control_penalty : (b,) ndarray
-        ``δ_L >= 0`` and ``r_L > 0``.
-    position : (b,) ndarray
-        ``x_pL[N]`` (m).
-    margin : (b,) ndarray
-        ``ε_c > 0`` of eq. (20).
-    centering : (b,) ndarray
-        Fraction ``c`` of eq. (18).
-    estimate : (b,) ndarray or str
-        The reading of ``\hat q_{pL}`` in eq. (24) (reading note 3): a name of
-        :data:`~bimanual.attention._codes.ESTIMATE_CODES` (``"clamped"``, ``"signed"``,
-        ``"constrained"``, ``"exact"``) for every task, or their codes per task.
-    """
-
-    damping: np.ndarray
-    control_penalty: np.ndarray
-    position: np.ndarray
-    margin: np.ndarray | float = 0.03
-    centering: np.ndarray | float = 1.0
-    estimate: np.ndarray | float | str = ESTIMATE_CLAMPED
-
-    _ARRAYS = ("damping", "control_penalty", "position", "margin", "centering", "estimate")
-
-    def __post_init__(self) -> None:
-        if isinstance(self.estimate, str):
-            if self.estimate not in ESTIMATE_CODES:
-                raise TaskError("estimate", "must be one of "
-                                f"{', '.join(sorted(ESTIMATE_CODES))}, got {self.estimate!r}")
-            object.__setattr__(self, "estimate", ESTIMATE_CODES[self.estimate])
-        size = _size(self, self._ARRAYS)
-        for name in self._ARRAYS:
-            object.__setattr__(self, name, _column(name, getattr(self, name), size))
-        _check("damping", self.damping, lo=0.0)
-        _check("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
-        _check("position", self.position)
-        _check("margin", self.margin, lo=0.0, lo_open=True)
-        _check("centering", self.centering)
-        bad = ~np.isin(self.estimate, list(ESTIMATE_CODES.values()))
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise TaskError(f"estimate[{i}]", "must be a code of ESTIMATE_CODES "
-                            f"({sorted(ESTIMATE_CODES.values())}), got {self.estimate[i]!r}")
-
-    def __len__(self) -> int:
-        return int(self.damping.shape[0])
-
-    @classmethod
-    def from_coordinations(cls, coordinations) -> CoordinationArrays:
-        """Stack :class:`~bimanual.attention.problems.Coordination` objects."""
-        cols = np.array([(c.damping, c.control_penalty, c.position, c.margin, c.centering,
-                          c.estimate_code) for c in coordinations], dtype=float).reshape(-1, 6).T
-        return cls(*cols)
 
 
 @dataclass(frozen=True)
@@ -415,154 +209,6 @@ def _kernel_parts(tasks: TaskArrays, coords: CoordinationArrays | None,
     return rows, p, z, k - 1, pos, vel, fv, fp
 
 
-# ---------------------------------------------------------------- results
-
-
-def _message(code: Status, iterations: int, error: float, margin: float,
-             max_attention: float, horizon: int) -> str:
-    """The readable message of one result (:attr:`AttentionResult.message`)."""
-    if code is Status.INFEASIBLE:
-        err = abs(error)
-        if not math.isfinite(err):
-            return ("Infeasible: the collision error E is not finite in double precision: "
-                    "the task's positions, velocities or damping are too large (overflow).")
-        if horizon == 2:
-            return ("Infeasible: with horizon 2 no input reaches x_p[N] (e_p^T B = 0), "
-                    f"and the ball misses by |E| = {err:.6g} > margin {margin:g}.")
-        return ("Infeasible: ball out of reach: with every attention entry within "
-                f"max_attention = {max_attention:g} the smallest reachable "
-                f"|E| is {err:.6g} > margin {margin:g}.")
-    if code is Status.OPTIMAL and iterations == 0:
-        return "Optimal: q = 0 is feasible (the paddle is already in the ball's way)."
-    return code.default_message
-
-
-@dataclass(frozen=True)
-class BatchResult:
-    r"""Solutions of ``b`` attention problems as arrays (the fields of
-    :class:`~bimanual.results.AttentionResult`, stacked).
-
-    Attributes
-    ----------
-    attention : (b, N-1)
-        ``q_p[2..N]``, zero outside the free entries.
-    velocity_attention, estimated_next_attention : (b,)
-        ``q_v[N]`` and ``\hat q_{pL}`` (eq. 20); zeros without coordination.
-    cost, objective, error : (b,)
-        ``q_p^T q_p``, the minimised objective, ``E`` (m) at the solution.
-    control : (b, N-1)
-        ``u[1..N-1]`` of eq. (9); ``control_cost = r u^T u``.
-    paddle_position, paddle_velocity : (b, N-1)
-        ``x_p[2..N]``, ``x_v[2..N]``.
-    status : (b,) int
-        0 optimal, 1 infeasible, 2 not converged (:data:`STATUS_CODES`).
-    iterations, kkt_residual, multiplier : (b,)
-    horizon, attention_dims : int
-        Shared ``N`` and number of free entries ``k``.
-    margin, max_attention : (b,)
-        The tasks' ``ε`` and bounds (for the messages).
-    infeasible_estimate : (b,) bool or None
-        Infeasible under the constrained reading of eq. (24) because no ``q_v[N]`` gives
-        ``\hat q_{pL} >= 0`` (the message says so); ``None`` when no task was constrained.
-    """
-
-    attention: np.ndarray
-    velocity_attention: np.ndarray
-    estimated_next_attention: np.ndarray
-    cost: np.ndarray
-    objective: np.ndarray
-    error: np.ndarray
-    control: np.ndarray
-    control_cost: np.ndarray
-    paddle_position: np.ndarray
-    paddle_velocity: np.ndarray
-    status: np.ndarray
-    iterations: np.ndarray
-    kkt_residual: np.ndarray
-    multiplier: np.ndarray
-    horizon: int
-    attention_dims: int
-    margin: np.ndarray
-    max_attention: np.ndarray
-    infeasible_estimate: np.ndarray | None = None
-
-    def __len__(self) -> int:
-        return int(self.status.shape[0])
-
-    def message(self, i: int) -> str:
-        """The readable message of task ``i`` (as :class:`AttentionResult.message`)."""
-        code = STATUS_CODES.get(int(self.status[i]), Status.NOT_CONVERGED)
-        if code is Status.INFEASIBLE and self.infeasible_estimate is not None and bool(
-                self.infeasible_estimate[i]):
-            return ("Infeasible: the constrained reading of eq. (24) needs the estimate "
-                    "q_hat_pL >= 0, i.e. the opposing paddle's predicted miss |z_pL| >= eps_c, "
-                    "and no q_v[N] within max_attention = "
-                    f"{float(self.max_attention[i]):g} gives it (the next hit would already be "
-                    "easier than eps_c).")
-        return _message(code, int(self.iterations[i]), float(self.error[i]),
-                        float(self.margin[i]), float(self.max_attention[i]), self.horizon)
-
-    def result(self, i: int) -> AttentionResult:
-        """Task ``i`` as an :class:`~bimanual.results.AttentionResult`."""
-        i = int(i)
-        return AttentionResult(
-            status=STATUS_CODES.get(int(self.status[i]), Status.NOT_CONVERGED),
-            message=self.message(i), attention=self.attention[i].copy(),
-            velocity_attention=float(self.velocity_attention[i]), cost=float(self.cost[i]),
-            objective=float(self.objective[i]), error=float(self.error[i]),
-            control=self.control[i].copy(), control_cost=float(self.control_cost[i]),
-            paddle_position=self.paddle_position[i].copy(),
-            paddle_velocity=self.paddle_velocity[i].copy(),
-            estimated_next_attention=float(self.estimated_next_attention[i]),
-            iterations=int(self.iterations[i]), kkt_residual=float(self.kkt_residual[i]),
-            multiplier=float(self.multiplier[i]), attention_dims=self.attention_dims)
-
-    def results(self) -> list[AttentionResult]:
-        """Every task as an :class:`~bimanual.results.AttentionResult` (the same values as
-        :meth:`result`; the arrays are rows of one private copy per field)."""
-        att, ctl, pos, vel = (a.copy() for a in (self.attention, self.control,
-                                                  self.paddle_position,
-                                                  self.paddle_velocity))
-        status = self.status.tolist()
-        its = self.iterations.tolist()
-        cols = [a.tolist() for a in (self.velocity_attention, self.cost, self.objective,
-                                      self.error, self.control_cost,
-                                      self.estimated_next_attention, self.kkt_residual,
-                                      self.multiplier)]
-        optimal = Status.OPTIMAL
-        out = []
-        for i, (qv, cost, obj, err, jc, qh, kkt, lam) in enumerate(zip(*cols, strict=True)):
-            code = STATUS_CODES.get(status[i], Status.NOT_CONVERGED)
-            msg = optimal.default_message if code is optimal and its[i] else self.message(i)
-            out.append(AttentionResult._unchecked(
-                status=code, message=msg, attention=att[i], velocity_attention=qv, cost=cost,
-                objective=obj, error=err, control=ctl[i], control_cost=jc,
-                paddle_position=pos[i], paddle_velocity=vel[i], estimated_next_attention=qh,
-                iterations=its[i], kkt_residual=kkt, multiplier=lam,
-                attention_dims=self.attention_dims))
-        return out
-
-    def to_dicts(self) -> list[dict]:
-        """``[result(i).to_dict() for i]``: the JSON contract of each task."""
-        return [self.result(i).to_dict() for i in range(len(self))]
-
-    def to_frame(self):
-        """One row per task as a :class:`pandas.DataFrame` (needs pandas, the ``tables``
-        extra): ``status`` (label), ``cost``, ``velocity_attention``,
-        ``estimated_next_attention``, ``objective``, ``error`` (m), ``control_cost``,
-        ``iterations``, ``kkt_residual``, ``multiplier`` and ``q_p_2`` … ``q_p_N``
-        (:data:`bimanual._tables.BATCH_COLUMNS`)."""
-        from .._tables import batch_frame
-
-        return batch_frame(self)
-
-    def _repr_html_(self) -> str:
-        """Compact HTML for Jupyter: status counts, cost range and the first/last tasks."""
-        from .._tables import batch_html
-
-        return batch_html(self)
-
-
 def _empty_result(tasks: TaskArrays) -> BatchResult:
     n = tasks.horizon
     z1, z2 = np.zeros(0), np.zeros((0, n - 1))
@@ -615,7 +261,7 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
                        options: SolverOptions | None = None,
                        large_threshold: int | None = None) -> BatchResult:
     """:func:`solve_arrays` on already validated task columns (``cols`` (b, 8) in the order
-    of :data:`._codes.TASK_COLUMNS`, ``opp`` None or (b, 6)): one call of the method, and the
+    of :data:`bimanual._codes.TASK_COLUMNS`, ``opp`` None or (b, 6)): one call of the method, and the
     :class:`BatchResult`. The single-task path of :func:`.problems.solve_many` uses it
     directly (a :class:`~.problems.TrackingTask` is validated already)."""
     b = cols.shape[0]
@@ -728,9 +374,9 @@ def solve_one_task(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
     row = cols[0].tolist()
     r, eps, umax, y1, vy = row[1], row[2], row[3], row[6], row[7]
     err = (y1 + (n - 1) * vy) - float(x_p[-1])  # e_1^T xi_p[N] - x_p[N]
-    code = STATUS_CODES.get(st, Status.NOT_CONVERGED)
+    code = Status.from_code(st)
     msg = (code.default_message if code is Status.OPTIMAL and its
-           else _message(code, its, err, eps, umax, n))
+           else status_message(code, its, err, eps, umax, n))
     return AttentionResult._unchecked(
         status=code, message=msg, attention=qp[0], velocity_attention=qv, cost=cost,
         objective=cost + qv * qv + qhat * qhat, error=err, control=u,

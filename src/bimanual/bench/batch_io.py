@@ -1,7 +1,7 @@
 r"""Benchmark of the command-line batch path beside the in-process batch API, in one run.
 
 :func:`bench_cli_batch` writes ``n`` random tracking tasks (eq. 10, the distribution of
-:func:`bimanual.bench.suite.random_tasks`, ``N = 10``) as a JSON Lines file and times
+:func:`bimanual.bench.tasks.random_tasks`, ``N = 10``) as a JSON Lines file and times
 
 * ``cli`` — ``bimanual track FILE.jsonl --json > out.jsonl`` as a fresh process, end to end
   (interpreter start-up, imports, the compiled solver loaded from numba's cache, reading,
@@ -9,8 +9,8 @@ r"""Benchmark of the command-line batch path beside the in-process batch API, in
 * ``startup`` — the same command on a one-line file (start-up and one solve);
 * ``solve_arrays`` / ``solve_many`` — the in-process batch API on the same tasks
   (:func:`bimanual.attention.batch.solve_arrays` on one
-  :class:`~bimanual.attention.batch.TaskArrays`, and :func:`bimanual.attention.solve_many`
-  on the :class:`~bimanual.attention.problems.TrackingTask` list).
+  :class:`~bimanual.config.TaskArrays`, and :func:`bimanual.attention.solve_many`
+  on the :class:`~bimanual.config.TrackingTask` list).
 
 Rates are tasks per second of wall time. The command's output is checked: one line per task,
 each with a status, and the same statuses as the in-process solve.
@@ -28,6 +28,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .._progress import Progress, tell
 
 __all__ = ["bench_cli_batch", "cli_command"]
 
@@ -61,7 +63,8 @@ def _run(cmd: list[str], out: Path) -> float:
     return secs
 
 
-def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0, progress=None) -> dict[str, Any]:
+def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0,
+                    progress: Progress | None = None) -> dict[str, Any]:
     """Tasks per second through ``bimanual track FILE.jsonl --json`` (start-up included)
     and through the in-process API on the same ``n_tasks`` tasks.
 
@@ -74,8 +77,9 @@ def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0, progress=None) -> dict
         ``same_status`` (the command's statuses equal the in-process ones).
     """
     from ..attention import solve_many
-    from ..attention.batch import STATUS_CODES, TaskArrays, solve_arrays
-    from .suite import random_tasks
+    from ..attention.batch import solve_arrays
+    from ..config import TaskArrays
+    from .tasks import random_tasks
 
     tasks = random_tasks(np.random.default_rng([seed, 5]), n_tasks)
     cmd = cli_command()
@@ -86,12 +90,12 @@ def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0, progress=None) -> dict
         _run([*cmd, "track", str(one), "--json"], out)  # warm-up: caches, page cache
         startup = _run([*cmd, "track", str(one), "--json"], out)
         if progress is not None:
-            progress("cli_batch", 0.2)
+            tell(progress, "cli_batch", 0.2)
         cli = _run([*cmd, "track", str(src), "--json"], out)
         with open(out, "rb") as fh:
             statuses = [json.loads(line)["status"] for line in fh]
     if progress is not None:
-        progress("cli_batch", 0.6)
+        tell(progress, "cli_batch", 0.6)
     arrays = TaskArrays.from_tasks(tasks)
     solve_arrays(TaskArrays.from_tasks(tasks[:100]))  # warm-up
     t0 = time.perf_counter()
@@ -101,8 +105,8 @@ def bench_cli_batch(n_tasks: int = 50_000, seed: int = 0, progress=None) -> dict
     solve_many(tasks)
     t_many = time.perf_counter() - t0
     if progress is not None:
-        progress("cli_batch", 1.0)
-    api = [STATUS_CODES[int(s)].label for s in batch.status]
+        tell(progress, "cli_batch", 1.0)
+    api = batch.labels()
     return {
         "n_tasks": n_tasks, "horizon": 10, "command": " ".join([*cmd, "track", "FILE.jsonl",
                                                                "--json", ">", "out.jsonl"]),
