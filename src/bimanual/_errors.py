@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["BimanualError", "DimensionError", "TaskError"]
+__all__ = ["BimanualError", "CompileWarning", "DimensionError", "TaskError"]
 
 
 class BimanualError(Exception):
@@ -26,3 +26,8 @@ class TaskError(BimanualError, ValueError):
         self.detail = message
         self.record = record
         super().__init__(f"{record}.{field} {message}" if record else f"{field}: {message}")
+
+
+class CompileWarning(UserWarning):
+    """The compiled solver is being built (once; numba caches it on disk). Shown once per
+    process; silence it with ``warnings.filterwarnings("ignore", category=CompileWarning)``."""

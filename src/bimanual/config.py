@@ -35,15 +35,15 @@ from ._codes import (
     PENALTY_RANGE,
     STATE_LIMIT,
 )
-from ._codes import settings as _settings
 from ._errors import DimensionError, TaskError
 from ._schema import REQUIRED, Schema, Spec
 
 __all__ = [
+    "task_columns", "opposing_columns",
     "TrackingTask", "Coordination", "CoordinationTerms", "TaskArrays", "CoordinationArrays",
     "SolverOptions", "PaddleConfig", "RallyConfig", "TASK", "COORDINATION", "SOLVER_OPTIONS",
     "PADDLE", "RALLY", "MAX_HORIZON", "HORIZON_RULE", "check_horizon", "horizons_ok",
-    "SIDES", "ESTIMATES", "IDLE_PADDLES", "BACKENDS", "BARRIERS",
+    "SIDES", "ESTIMATES", "IDLE_PADDLES", "BACKENDS",
 ]
 
 #: the paddles' sides (``ball.toward``)
@@ -55,7 +55,6 @@ IDLE_PADDLES = ("coast", "hold")
 #: how the one source of the method runs (:mod:`bimanual.attention.solver`)
 BACKENDS = ("auto", "compiled", "python")
 #: the barrier stage's Newton steps
-BARRIERS = ("primal", "primal-dual")
 
 # ---------------------------------------------------------------- the schemas
 
@@ -131,15 +130,11 @@ COORDINATION = Schema("Coordination", (
 
 #: the fields of :class:`SolverOptions`
 SOLVER_OPTIONS = Schema("SolverOptions", (
-    Spec("tolerance", "tolerance", float, "relative tolerance on the barrier gap n μ / f", "",
+    Spec("tolerance", "tolerance", float, "relative KKT residual at which Newton stops", "",
          lo=0.0, lo_open=True, hi=1.0, hi_open=True, default=1e-9, qualified=True),
-    Spec("max_iterations", "max_iterations", int, "Newton iterations per barrier stage", "",
+    Spec("max_iterations", "max_iterations", int, "Newton iterations per start", "",
          lo=1, default=300, qualified=True),
     _choice("backend", "backend", "how the method runs", BACKENDS, "auto"),
-    _choice("barrier", "barrier", "the barrier stage's Newton steps", BARRIERS, "primal"),
-    Spec("coordination_starts", "coordination_starts", bool,
-         "eq. (24) also from the tracking optimum and the coordination start", "",
-         default=True, qualified=True),
 ))
 
 #: the fields of :class:`PaddleConfig` (a scenario's ``[left]`` and ``[right]`` tables)
@@ -282,6 +277,22 @@ class Coordination:
     def estimate_code(self) -> float:
         """The code of :attr:`estimate` in the method's coordination vector."""
         return ESTIMATE_CODES[self.estimate]
+
+
+def task_columns(*tasks: TrackingTask) -> np.ndarray:
+    """``(b, 8)`` columns of :data:`bimanual._codes.TASK_COLUMNS` (the method's layout) for
+    validated tasks; an unbounded task's ``max_attention`` is ``inf``."""
+    return np.array([[t.damping, t.control_penalty, t.margin,
+                      np.inf if t.max_attention is None else t.max_attention,
+                      t.paddle_velocity, t.paddle_position, t.ball_position, t.ball_velocity]
+                     for t in tasks], dtype=float)
+
+
+def opposing_columns(*coordinations: Coordination) -> np.ndarray:
+    """``(b, 6)`` columns of :data:`bimanual._codes.OPPOSING_COLUMNS` for validated
+    coordinations (the estimate by its code)."""
+    return np.array([[c.damping, c.control_penalty, c.position, c.margin, c.centering,
+                      c.estimate_code] for c in coordinations], dtype=float)
 
 
 @dataclass(frozen=True)
@@ -523,61 +534,29 @@ class CoordinationArrays:
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """Options of the interior-point method.
+    """Options of the attention method (:mod:`bimanual.attention.method`).
 
     Attributes
     ----------
     tolerance : float
-        Relative tolerance on the barrier duality gap ``n μ / f`` of the final stage.
+        Newton stops from a start when the relative KKT residual is at most this (or the
+        Newton decrement is below the rounding of the objective). A point is reported
+        ``optimal`` when its residual is at most 1e-6 and ``|E| <= ε (1 + 1e-9)``.
     max_iterations : int
-        Newton iterations per barrier stage.
+        Newton iterations per start.
     backend : {"auto", "compiled", "python"}
         How the one source of :mod:`bimanual.attention.method` runs: ``"compiled"`` (numba),
         ``"python"`` (the same source as plain Python, slow but needs no compilation), or
         ``"auto"``: Python for a process's first small task and for small work while
         nothing is compiled, else compiled (the rule: :mod:`bimanual.attention.solver`).
-    barrier : {"primal", "primal-dual"}
-        The barrier stage's Newton steps. ``"primal"`` (the default): the curvature of the
-        log-barrier terms is ``μ/s²``. ``"primal-dual"``: it comes from dual estimates of the
-        bounds' and the margin's multipliers (IPOPT's update and safeguard), which takes
-        fewer barrier iterations; on non-convex tasks (large ``|z|``) the path can reach a
-        different local optimum, better or worse, and at extreme scales it can fail to
-        certify where the primal barrier does (a paddle at 1e5 m/step over N = 200 ends
-        ``not_converged``). Both certify the same KKT conditions. Measured in the README's
-        performance section.
-    coordination_starts : bool
-        Eq. (24) only. True (the default): besides the start rule's start, run the method
-        from the tracking optimum on the same rows and from the coordination start (the
-        minimum on the other side of the ball, :mod:`bimanual.attention.method`), and keep the
-        cheapest certified point: about twice the work of one start. False: the start
-        rule's start(s) only, for tasks under the clamped estimate (the default reading); the
-        signed, constrained and exact readings always run every start (under the signed one
-        the starts moved the 12-collision attention totals of a calibration record by +1 %
-        to -5.5 %). The rally simulator's default
-        (:data:`bimanual.rally.simulator.RALLY_OPTIONS`; change it with
-        ``dataclasses.replace(RALLY_OPTIONS, ...)``): on every coordinated collision of the
-        survival study's rallies (72,240 tasks) it changed no status and no optimum by more
-        than 3.1e-9 relative, for half the CPU of those solves. Off the rallies the extra
-        starts matter: on ``benchmarks/compare_commits.py``'s tasks they found a cheaper
-        optimum for 58 of 7,500 eq. (24) tasks with the ball metres away, 5 of 4,000
-        near-trivial and 1 of 4,000 random ones, and certified 3 tasks at an attention
-        bound that one start leaves ``not_converged`` (docs/paper-mapping.md, deviations).
     """
 
     tolerance: float = 1e-9
     max_iterations: int = 300
     backend: str = "auto"
-    barrier: str = "primal"
-    coordination_starts: bool = True
 
     def __post_init__(self) -> None:
         SOLVER_OPTIONS.check(self)
-
-    def settings(self) -> np.ndarray:
-        """The settings vector of :func:`bimanual._codes.settings`."""
-        return _settings(self.tolerance, int(self.max_iterations),
-                         primal_dual=self.barrier == "primal-dual",
-                         coordination_starts=self.coordination_starts)
 
 
 # ---------------------------------------------------------------- rallies

@@ -38,7 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._codes import COORD_SIZE, EXACT_TABLE
+from .._codes import COORD_SIZE, EXACT_TABLE
+from ..config import opposing_columns, task_columns
 
 try:
     _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
@@ -57,7 +58,8 @@ else:
 
     _jit = njit(cache=True, nogil=True, error_model="numpy")
 
-__all__ = ["AttentionSpace", "attention_space", "coordination_scalars", "assemble", "task_columns"]
+__all__ = ["AttentionSpace", "attention_space", "coordination_scalars", "assemble",
+           "attention_rows"]
 
 
 @_jit
@@ -162,9 +164,7 @@ def attention_space(task, coordination=None, free_dims: int | None = None) -> At
     has = coordination is not None
     m = k + int(has)
     tc = task_columns(task)[0]
-    oc = (np.array([coordination.damping, coordination.control_penalty, coordination.position,
-                    coordination.margin, coordination.centering, coordination.estimate_code])
-          if has else np.zeros(COORD_SIZE))
+    oc = opposing_columns(coordination)[0] if has else np.zeros(COORD_SIZE)
     rows, p, z = np.empty((m, n - 1)), np.empty((m, m)), np.empty(m)
     lo, hi, coord = np.empty(m), np.empty(m), np.empty(COORD_SIZE)
     assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord)
@@ -172,10 +172,9 @@ def attention_space(task, coordination=None, free_dims: int | None = None) -> At
                           float(task.control_penalty), float(task.margin))
 
 
-def task_columns(*tasks) -> np.ndarray:
-    """``(b, 8)`` columns of :data:`._codes.TASK_COLUMNS` for validated tasks (an unbounded
-    task's ``max_attention`` is ``inf``)."""
-    return np.array([[t.damping, t.control_penalty, t.margin,
-                      np.inf if t.max_attention is None else t.max_attention,
-                      t.paddle_velocity, t.paddle_position, t.ball_position, t.ball_velocity]
-                     for t in tasks], dtype=float)
+def attention_rows(n: int, k: int, damping: float, velocity_row: bool = False) -> np.ndarray:
+    """``C`` (m, N-1): the rows of eq. (4) of the last ``k`` steps (and ``b_v[N]^T``), from the
+    compiled closed forms of :func:`bimanual.model.lq.attention_rows`."""
+    rows = np.empty((k + int(velocity_row), n - 1))
+    _lq.attention_rows(int(n), int(k), float(damping), bool(velocity_row), rows)
+    return rows

@@ -46,31 +46,30 @@ from __future__ import annotations
 import numpy as np
 
 from .._codes import COORD_SIZE, EXACT_KNOTS
-from ..model.dynamics import decay_and_drift
+from .assembly import coordination_scalars
 
-__all__ = ["flight_terms", "dead_band", "knots", "next_flight_columns", "envelope_slopes", "table_rows"]
+__all__ = ["flight_terms", "dead_band", "knots", "next_flight_columns", "envelope_slope", "table_rows"]
 
 
 def flight_terms(n: int, cols: np.ndarray, opp: np.ndarray) -> dict[str, np.ndarray]:
     r"""The scalars of eqs. (17)-(20) the table needs, per task, from the task columns
-    (``cols`` (b, 8), :data:`~bimanual._codes.TASK_COLUMNS`) and the opposing columns (``opp`` (b, ≥6)).
+    (``cols`` (b, 8), :data:`~bimanual._codes.TASK_COLUMNS`) and the opposing columns (``opp``
+    (b, ≥6)), by :func:`.assembly.coordination_scalars`.
 
     Returns ``y_n`` (``e_1^\top ξ_p[N]``, m), ``vy`` (m/step), ``v_o`` (eq. 19), ``v_d``
     (eq. 18 with centering), ``gamma_right`` (``γ_R``) and ``mu_max`` (``μ`` at ``q_v = U``)."""
-    d, r, umax, v1 = cols[:, 0], cols[:, 1], cols[:, 3], cols[:, 4]
-    y1, vy = cols[:, 6], cols[:, 7]
-    x_l, cc = opp[:, 2], opp[:, 4]
-    y_n = y1 + (n - 1) * vy
-    decay_end, _ = decay_and_drift(d, n - 1)
-    v_o = decay_end * v1  # eq. (19)
-    v_d = (cc * x_l - y_n) / n - vy  # eq. (18) with centering
-    e_r, _ = decay_and_drift(d[:, None], np.arange(n - 1))
+    b = cols.shape[0]
+    v_d, v_o, gamma_r = np.empty(b), np.empty(b), np.empty(b)
+    for i in range(b):
+        d, r, _eps, _u, v1, p1, y1, vy = cols[i]
+        v_d[i], v_o[i], _gl, gamma_r[i], _k1, _k2, _a, _b = coordination_scalars(
+            int(n), d, r, v1, p1, y1, vy, opp[i, 0], opp[i, 1], opp[i, 2], opp[i, 4])
+    umax = cols[:, 3]
     with np.errstate(divide="ignore", invalid="ignore"):
-        gamma_r = r / np.einsum("bj,bj->b", e_r, e_r)
         mu_max = np.where(np.isfinite(umax), umax / (gamma_r + umax), 1.0)
     mu_max = np.where(np.isfinite(gamma_r), mu_max, 0.0)
-    return {"y_n": y_n, "vy": vy, "v_o": v_o, "v_d": v_d, "gamma_right": gamma_r,
-            "mu_max": mu_max}
+    return {"y_n": cols[:, 6] + (n - 1) * cols[:, 7], "vy": cols[:, 7], "v_o": v_o,
+            "v_d": v_d, "gamma_right": gamma_r, "mu_max": mu_max}
 
 
 def dead_band(n: int, opp: np.ndarray, ft: dict[str, np.ndarray]) -> np.ndarray:
@@ -135,18 +134,12 @@ def next_flight_columns(n: int, cols: np.ndarray, opp: np.ndarray, mu: np.ndarra
     return out.reshape(b * kk, 8)
 
 
-def envelope_slopes(p: np.ndarray, w: np.ndarray, r: np.ndarray, lam: np.ndarray,
-                    err: np.ndarray, steps: np.ndarray) -> np.ndarray:
-    r"""``dJ^*/dv`` of tracking optima by the envelope theorem (module docstring).
-
-    ``p`` (b, k, k) ``P = CC^T`` of the free steps, ``w`` (b, k) the optimal weights, ``r``
-    (b,), ``lam`` (b,) the multipliers of ``σE - ε <= 0``, ``err`` (b,) ``E`` at the optimum,
-    ``steps`` (k,) the steps ``t`` of the free weights (``∂z_t/∂v = t``)."""
-    b, k = w.shape
-    mat = r[:, None, None] * np.eye(k)[None] + p * w[:, None, :]  # rI + P W
-    tau = np.broadcast_to(steps.astype(float), (b, k))
-    de = r * np.linalg.solve(mat, tau[..., None])[:, k - 1, 0]
-    return np.where(lam > 0.0, lam * np.sign(err) * de, 0.0)
+def envelope_slope(lam: float, err: float, de_dv: float) -> float:
+    r"""``dJ^*/dv`` of a tracking optimum by the envelope theorem (module docstring):
+    ``λ σ ∂E/∂v`` with ``σ = sign E`` and ``∂E/∂v = [r (rI + PW)^{-1} τ]_N`` (``de_dv``, the
+    collision error of :func:`bimanual.attention.kernel.error_only` with ``z`` replaced by
+    ``τ_t = t``); 0 when the margin is not active (``λ = 0``)."""
+    return float(lam * np.sign(err) * de_dv) if lam > 0.0 else 0.0
 
 
 def table_rows(mu: np.ndarray, value: np.ndarray, slope_v: np.ndarray,

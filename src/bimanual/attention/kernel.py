@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._codes import DENSE, RICCATI
+from .._codes import DENSE, RICCATI
 
 try:
     _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821

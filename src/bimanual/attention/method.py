@@ -39,11 +39,13 @@ Structure used
   the window starts seed the earlier ones. Eq. (24) starts from ``q_v[N] = 0``: Newton raises
   it where the charge rewards it.
 * **Reach** (reading note 11). With a bound ``u``, when no pivot can bring ``|E|`` to the
-  margin, ``min σE`` over the box is sought among its vertices: ``E`` is monotone in each
-  weight, so a box minimum lies at a vertex; coordinate descent over vertices (each flip a
-  rank-one update) either finds a point inside the margin, from which the method starts, or
-  ends the task ``infeasible`` with the smallest ``|E|`` it found. ``N = 2`` (no input reaches
-  ``x_p[N]``) ends there at once.
+  margin, the task is feasible iff ``min σE <= ε`` over the box (``σ`` the side of the
+  start; by continuity the path to that minimum crosses the margin), and since ``E`` is
+  monotone in each weight that minimum lies at a vertex. Coordinate descent over the vertices
+  (each step one weight to the end that lowers ``σE``, or exactly onto the margin when it is
+  within that weight's reach; a rank-one update each) either reaches the margin, from where
+  the method starts, or ends the task ``infeasible`` with the smallest ``|E|`` it found.
+  ``N = 2`` (no input reaches ``x_p[N]``) ends there at once.
 * **Certificate.** A point is ``optimal`` when the relative KKT residual (least-squares
   multiplier over the weights off their bounds) is at most 1e-6 and ``|E| <= ε (1 + 1e-9)``;
   otherwise ``not_converged``. Newton stops when the residual is below ``tolerance`` or the
@@ -97,9 +99,10 @@ if _TWINS is not None:
 else:
     from numba import njit, prange
 
+    import bimanual.attention.assembly as _asm
+    import bimanual.attention.kernel as _ker
+
     from ..model import lq as _lq
-    from . import assembly as _asm
-    from . import kernel as _ker
 
     _jit = njit(cache=True, nogil=True, error_model="numpy")
     _jit_parallel = njit(cache=True, nogil=True, error_model="numpy", parallel=True)
@@ -258,79 +261,89 @@ def _workspace(m, n, dense):
 
 
 @_jit
-def _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, first):
-    """Bring ``|E|`` onto the margin by the closed-form elimination of one weight (module
-    docstring): the weight ``first`` (the method's pivot), then, while the margin is out of its
-    reach, the weight that moves ``σE`` towards it fastest; ``e``, ``k`` (and ``K``) are updated in place. A slack
-    margin lowers the pivot towards its lower bound. Returns True when ``|E| <= ε``."""
+def _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j):
+    """Bring ``|E|`` onto the margin by the closed-form elimination of the weight ``j``
+    (module docstring): the smallest ``w_j`` in its box with ``|E| <= ε`` given the others
+    (a slack margin lowers it towards its lower bound); ``e``, ``k`` (and ``K``) are updated
+    in place. Returns True when ``|E| <= ε``."""
+    E = e[ie]
+    s = 1.0 if E >= 0 else -1.0
+    _ker.column(p, g, kv, K, ie, j, col)
+    num = E - s * eps  # E(δ) = e_N - δ e_j K_Nj / (1 + δ K_jj) = s ε
+    den = e[j] * col[ie] - num * col[j]
+    delta = num / den if den != 0.0 else np.nan
+    if not (np.isfinite(delta) and 1.0 + delta * col[j] > 0.0):
+        # the margin is beyond this weight's reach: go to the bound in the useful direction
+        delta = hi[j] - w[j] if s * e[j] * col[ie] > 0.0 else lo[j] - w[j]
+    delta = min(max(delta, lo[j] - w[j]), hi[j] - w[j])
+    if delta != 0.0 and np.isfinite(delta):
+        _ker.update(e, kv, K, _ker.kind(p, e.shape[0]) == DENSE, ie, j, delta, col)
+        w[j] += delta
+    return abs(e[ie]) <= eps * (1.0 + 1e-12)
+
+
+@_jit
+def _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j):
+    """:func:`_restore` by ``j`` and, while the margin stays beyond reach, by the free weight
+    that moves ``σE`` towards it fastest (a new factorisation between two Riccati pivots)."""
     m = e.shape[0]
-    dense = _ker.kind(p, m) == DENSE
-    j = first
     for _pass in range(m):
-        E = e[ie]
-        s = 1.0 if E >= 0 else -1.0
-        _ker.column(p, g, kv, K, ie, j, col)
-        num = E - s * eps  # E(δ) = e_N - δ e_j K_Nj / (1 + δ K_jj) = s ε
-        den = e[j] * col[ie] - num * col[j]
-        delta = num / den if den != 0.0 else np.nan
-        if not (np.isfinite(delta) and 1.0 + delta * col[j] > 0.0):
-            # the margin is beyond this weight's reach: go to the bound in the useful direction
-            delta = hi[j] - w[j] if s * e[j] * col[ie] > 0.0 else lo[j] - w[j]
-        delta = min(max(delta, lo[j] - w[j]), hi[j] - w[j])
-        if delta != 0.0 and np.isfinite(delta):
-            _ker.update(e, kv, K, dense, ie, j, delta, col)
-            w[j] += delta
-        if abs(e[ie]) <= eps * (1.0 + 1e-12):
+        if _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j):
             return True
-        if not dense:  # the next pivot's column needs the factorisation at this point
+        if _ker.kind(p, m) != DENSE:
             _ker.factor(p, z, w, r, ie, g, x, e, kv, K)
         s = 1.0 if e[ie] >= 0 else -1.0
         best = 0.0
         j = -1
-        for i in range(m):  # the next pivot: one that can still move s E towards the margin
+        for i in range(m):
             a = s * e[i] * kv[i]  # -s dE/dw_i: raising w_i lowers s E when positive
             if (a > best and w[i] < hi[i]) or (-a > best and w[i] > lo[i]):
                 best = abs(a)
                 j = i
         if j < 0:
             return False
-    return abs(e[ie]) <= eps * (1.0 + 1e-12)
+    return False
 
 
 @_jit
 def _phase_one(p, z, w, lo, hi, r, ie, eps, ws):
-    """Coordinate descent of ``|E|`` over the vertices of the box from ``w`` (module
-    docstring); ``w`` ends at the best vertex (then restored onto the margin when inside
-    it). Returns True when a point with ``|E| <= ε`` was found."""
+    """Coordinate descent of ``σE`` over the box from ``w`` (``σ`` the side ``E`` starts on;
+    module docstring): ``E`` is monotone in each weight, so each step moves one weight to the
+    end of its interval that lowers ``σE`` — or, when the margin lies within that weight's
+    reach, exactly onto it (closed form, a rank-one update each). Returns True (``w`` on the
+    margin) when it reaches ``|E| <= ε``."""
     g, x, e, kv, kmat, et, kt, kmt, _rmat, _low, vec, _idx, _free = ws
     m = z.shape[0]
     dense = _ker.kind(p, m) == DENSE
     col = vec[4]
-    for i in range(m):
-        w[i] = hi[i] if np.isfinite(hi[i]) else w[i]
     if not _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat):
         return False
+    s = 1.0 if e[ie] >= 0 else -1.0
     for _sweep in range(8):
         changed = False
         for j in range(m):
-            target = lo[j] if w[j] > lo[j] else hi[j]
-            if not np.isfinite(target):
-                continue
-            delta = target - w[j]
+            if s * e[ie] <= eps:
+                break
             _ker.column(p, g, kv, kmat, ie, j, col)
+            c = e[j] * col[ie]  # E(δ) = e_N - δ c / (1 + δ K_jj)
+            target = hi[j] if s * c > 0.0 else lo[j]  # the end that lowers σE
+            delta = target - w[j]
             q = 1.0 + delta * col[j]
-            trial = e[ie] - delta * e[j] * col[ie] / q
-            if q > 0.0 and abs(trial) < abs(e[ie]) * (1.0 - 1e-12):
-                _ker.update(e, kv, kmat, dense, ie, j, delta, col)
-                w[j] = target
-                changed = True
-        if not changed:
+            if not (np.isfinite(delta) and q > 0.0 and delta != 0.0):
+                continue
+            if s * (e[ie] - delta * c / q) <= eps:  # the margin is within reach: stop on it
+                num = e[ie] - s * eps
+                delta = num / (c - num * col[j])
+            _ker.update(e, kv, kmat, dense, ie, j, delta, col)
+            w[j] += delta
+            changed = True
+            if not dense:  # the next column needs the factorisation at this point
+                _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
+        if not changed or s * e[ie] <= eps:
             break
-    if not dense:  # rank-one updates do not refresh the Riccati factorisation
-        _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-    if abs(e[ie]) > eps:
+    if abs(e[ie]) > eps * (1.0 + 1e-12):
         return False
-    return _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, kmat, col, ie)
+    return _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, kmat, col, ie)
 
 
 # ============================================================== certificate
@@ -576,7 +589,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             for i in range(m):
                 wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
             counts[1] += 1
-            if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore(
+            if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
                     p, z, wt, lo, hi, r, ie, eps, g, x, et, kt, kmt, vec[4], piv):
                 ft = _fvalue(wt, coord, has)
                 if ft <= f + 1e-4 * t * dec:

@@ -3,8 +3,12 @@ r"""Upper controller (paper §IV): the tracking (eq. 10) and full (eq. 24) atten
 * :func:`coordination_terms`, :func:`estimate_next_attention` — eqs. (17)–(20) for a
   :class:`~bimanual.config.TrackingTask` and its :class:`~bimanual.config.Coordination`
   (the records live in :mod:`bimanual.config`, re-exported here).
+* :func:`collision_error`, :func:`collision_error_gradient` — ``E`` of eq. (11) and its
+  gradient (eq. 16) for a given attention, from the one assembly (:mod:`.assembly`) and
+  kernel (:mod:`.kernel`).
 * :func:`solve_tracking`, :func:`solve_attention`, :func:`solve_many` — solve them with the
-  interior-point method of :mod:`bimanual.attention.method`.
+  method of :mod:`bimanual.attention.method`, all through the one batch path
+  (:func:`.batch.solve_task_columns`).
 
 Roles: the *receiving* paddle (``R`` in the paper) plans for the ball flying towards it; the
 *opposing* paddle (``L``) receives the next flight. Either physical side can play either role,
@@ -13,10 +17,7 @@ so both directions of flight use the same code.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -28,17 +29,15 @@ from .._gc import cyclic_gc_paused
 from ..config import (
     HORIZON_RULE,
     Coordination,
-    CoordinationArrays,
     CoordinationTerms,
-    TaskArrays,
     TrackingTask,
     check_horizon,
     horizons_ok,
+    opposing_columns,
+    task_columns,
 )
-from ..model.dynamics import PaddleModel
-from ..results import AttentionResult, Status, warn_unconverged
-from ._kernel import error_only
-from .batch import solve_arrays, solve_one_task, solve_task_columns
+from ..results import AttentionResult, warn_unconverged
+from .batch import solve_task_columns
 from .solver import SolverOptions, python_twin
 
 __all__ = [
@@ -59,53 +58,38 @@ __all__ = [
 ]
 
 
-@lru_cache(maxsize=256)
-def _lifted(damping: float, horizon: int) -> tuple[np.ndarray, np.ndarray]:
-    a_bar, b_bar = PaddleModel(damping, horizon).lifted()
-    a_bar.setflags(write=False)
-    b_bar.setflags(write=False)
-    return a_bar, b_bar
-
-
 def coordination_terms(task: TrackingTask, coordination: Coordination) -> CoordinationTerms:
-    r"""Eqs. (17)–(20) for the receiving paddle of ``task`` and the opposing paddle.
+    r"""Eqs. (17)–(20) for the receiving paddle of ``task`` and the opposing paddle
+    (:func:`.assembly.coordination_scalars`).
 
     .. math:: v_d = \frac{1}{N}(c\,x_{pL}[N] - e_1^\top\xi_p[N]) - e_1^\top\xi_v[N],\quad
               v_o = e_v^\top A_R^{N-1} x_R[1],\quad
               γ_L = r_L / (b_{pL}[N]^\top b_{pL}[N]),\quad γ_R = r_R/(b_{vR}[N]^\top b_{vR}[N])
 
-    ``v_o`` takes the *velocity* component (reading note 1, docs/reading-notes.md). ``k_pL`` uses the opposing
-    paddle's own damping and the same horizon.
+    ``v_o`` takes the *velocity* component (reading note 1, docs/reading-notes.md); ``k_pL``
+    uses the opposing paddle's own damping and the same horizon.
+
+    Raises
+    ------
+    TaskError
+        ``horizon`` below 3 (no input reaches the opposing paddle's ``x_p[N]``).
     """
     n = task.horizon
     if n < 3:
         raise TaskError("horizon", "must be >= 3 with coordination: with horizon 2 no input "
                         "reaches the opposing paddle's x_p[N] (k_pL = 0, eq. 19)")
-    a_bar_r, b_bar_r = _lifted(float(task.damping), n)
-    _, b_bar_l = _lifted(float(coordination.damping), n)
-    y_n = task.ball_at_collision
-    vy = float(task.ball_velocity)
-    c = float(coordination.centering)
-    x_l = float(coordination.position)
-    v_d = (c * x_l - y_n) / n - vy  # Eq. (18) with centering
-    v_o = float(a_bar_r[-2] @ task.paddle_state)  # Eq. (19): e_v^T A^{N-1} x_R[1]
-    b_p_l = b_bar_l[-1]  # b_pL[N]: position row at t = N
-    b_v_r = b_bar_r[-2]  # b_vR[N]: velocity row at t = N
-    k_pl = float(b_p_l @ b_p_l)
-    k_vr = float(b_v_r @ b_v_r)
-    gamma_l = float(coordination.control_penalty) / k_pl
-    gamma_r = float(task.control_penalty) / k_vr
-    kappa1 = y_n - x_l  # Eq. (20)
-    kappa2 = vy + v_o
-    alpha = kappa1 + n * kappa2
-    beta = c * x_l - y_n - n * vy - n * v_o
-    return CoordinationTerms(v_d, v_o, gamma_l, gamma_r, kappa1, kappa2, alpha, beta,
-                             float(coordination.margin))
+    c = coordination
+    terms = python_twin().twins["assembly"].coordination_scalars(  # no numba needed
+        n, float(task.damping), float(task.control_penalty), float(task.paddle_velocity),
+        float(task.paddle_position), float(task.ball_position), float(task.ball_velocity),
+        float(c.damping), float(c.control_penalty), float(c.position), float(c.centering))
+    return CoordinationTerms(*(float(v) for v in terms), float(c.margin))
 
 
 def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float,
                             estimate: str = "clamped") -> float:
-    r"""``\hat q_{pL}`` of eq. (20) for a given ``q_vR[N]`` (reading notes 3–4, docs/reading-notes.md).
+    r"""``\hat q_{pL}`` of eq. (20) for a given ``q_vR[N]`` (reading notes 3–4,
+    docs/reading-notes.md; :func:`.method.estimate`).
 
     .. math:: μ = \frac{q_{vR}[N]}{γ_R + q_{vR}[N]},\qquad
               \hat q_{pL} = \max\bigl(0,\; γ_L(ε_c^{-1}|α + βμ| - 1)\bigr)
@@ -120,62 +104,39 @@ def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float,
                         f"charge has no closed form), got {estimate!r}")
     coord = np.array([terms.gamma_left, terms.gamma_right, terms.alpha, terms.beta,
                       terms.margin, _codes.ESTIMATE_CODES[estimate]])
-    return float(python_twin()._estimate(float(velocity_attention), coord)[0])
+    return float(python_twin().estimate(float(velocity_attention), coord)[0])
 
 
-# ---------------------------------------------------------------- attention-space assembly
+def _error_terms(task: TrackingTask, w: np.ndarray, coordination: Coordination | None):
+    """``E`` and its gradient at the full-horizon weights ``w`` (the compiled assembly and
+    kernel, imported on first use: ``import bimanual`` does not load numba)."""
+    from .assembly import attention_space
+    from .kernel import error_terms
+
+    space = attention_space(task, coordination, free_dims=task.horizon - 1)
+    return error_terms(space.p, space.z, w, space.control_penalty, space.i_err,
+                       hessian=False)[:2]
 
 
-@dataclass(frozen=True)
-class _Kernel:
-    rows: np.ndarray  # C: (m, N-1)
-    p: np.ndarray  # C C^T
-    z: np.ndarray  # zero-input errors of the rows
-    i_err: int
-    free_steps: np.ndarray  # paper steps t of the position rows
-
-
-def _kernel(task: TrackingTask, terms: CoordinationTerms | None) -> _Kernel:
-    n, k = task.horizon, task.free_dims
-    a_bar, b_bar = _lifted(float(task.damping), n)
-    free_resp = (a_bar @ task.paddle_state).reshape(n - 1, 2)
-    steps = np.arange(n - k + 1, n + 1)  # the last k steps of t = 2..N
-    pos_rows = b_bar[1::2][steps - 2]
-    ball = task.ball_trajectory()
-    z = ball[steps - 1] - free_resp[steps - 2, 1]  # z_p[t] = e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]
-    rows = pos_rows
-    if terms is not None:
-        rows = np.vstack([pos_rows, b_bar[-2]])  # terminal velocity row b_v[N]^T
-        z = np.append(z, terms.velocity_target - free_resp[-1, 0])
-    return _Kernel(rows, rows @ rows.T, z, k - 1, steps)
+def _weights(task: TrackingTask, attention: np.ndarray, velocity_attention: float | None):
+    q = np.asarray(attention, dtype=float)
+    if q.shape != (task.horizon - 1,):
+        raise TaskError("attention", f"must have shape ({task.horizon - 1},), got {q.shape}")
+    return q if velocity_attention is None else np.append(q, float(velocity_attention))
 
 
 def collision_error(task: TrackingTask, attention: np.ndarray,
                     velocity_attention: float = 0.0,
                     coordination: Coordination | None = None) -> float:
     r"""``E(q_p)`` of eq. (11) (m) for a full-length ``q_p[2..N]`` (and ``q_v[N]``)."""
-    q = np.asarray(attention, dtype=float)
-    if q.shape != (task.horizon - 1,):
-        raise TaskError("attention", f"must have shape ({task.horizon - 1},), got {q.shape}")
-    full = TrackingTask(**{**task.__dict__, "attention_dims": None})
-    terms = coordination_terms(full, coordination) if coordination is not None else None
-    ker = _kernel(full, terms)
-    w = q if terms is None else np.append(q, velocity_attention)
-    return float(error_only(ker.p[None], ker.z[None], w[None],
-                            np.array([float(task.control_penalty)]), ker.i_err)[0])
+    w = _weights(task, attention, velocity_attention if coordination is not None else None)
+    return _error_terms(task, w, coordination)[0]
 
 
 def collision_error_gradient(task: TrackingTask, attention: np.ndarray) -> np.ndarray:
-    r"""``dE/dq_p`` (eq. 16, in the form of reading note 8, docs/reading-notes.md) for ``q_p[2..N]``."""
-    from ._kernel import error_terms
-
-    q = np.asarray(attention, dtype=float)
-    full = TrackingTask(**{**task.__dict__, "attention_dims": None})
-    ker = _kernel(full, None)
-    _, grad, _, _ = error_terms(ker.p[None], ker.z[None], q[None],
-                                np.array([float(task.control_penalty)]), ker.i_err,
-                                hessian=False)
-    return grad[0]
+    r"""``dE/dq_p`` (eq. 16, in the form of reading note 8, docs/reading-notes.md) for
+    ``q_p[2..N]``."""
+    return _error_terms(task, _weights(task, attention, None), None)[1]
 
 
 # ---------------------------------------------------------------- solving
@@ -190,13 +151,12 @@ def solve_many(
 ) -> list[AttentionResult]:
     """Solve many attention problems at once (batched); results in input order.
 
-    Tasks are grouped by ``(horizon, attention_dims, coordinated)``; each group is stacked
-    into one :class:`~bimanual.attention.batch.TaskArrays` and solved by
-    :func:`~bimanual.attention.batch.solve_arrays` (one batched interior-point call, the
-    post-processing vectorised). :class:`AttentionResult` objects are built only at the end.
-    Groups with more than ``large_threshold`` free weights (default
-    :data:`~bimanual.attention.batch.LARGE_THRESHOLD`) use the ``O(N)`` Riccati kernel of the
-    same method (:func:`~bimanual.attention.method.kernel_kind`).
+    Tasks are grouped by ``(horizon, attention_dims, coordinated)``; each group is one call
+    of the batch path (:func:`~bimanual.attention.batch.solve_task_columns`).
+    :class:`AttentionResult` objects are built only at the end. Groups with more than
+    ``large_threshold`` free weights (default
+    :data:`~bimanual.attention.batch.LARGE_THRESHOLD`) use the ``O(N)`` Riccati kind of data
+    of the same method.
     """
     _check_options(options, "solve_many")
     tasks = _as_list(tasks, "tasks", "TrackingTask")
@@ -205,11 +165,13 @@ def solve_many(
     _check_threshold(large_threshold)
     if len(coords) != len(tasks):
         raise ValueError(f"coordinations must have {len(tasks)} entries, got {len(coords)}")
-    if len(tasks) == 1 and isinstance(tasks[0], TrackingTask) and (
-            coords[0] is None or isinstance(coords[0], Coordination)):
-        out1 = [_solve_one(tasks[0], coords[0], options, large_threshold)]
-        warn_unconverged(out1, "solve_many")
-        return out1
+    out = _solve(tasks, coords, options, large_threshold)
+    warn_unconverged(out, "solve_many")
+    return out
+
+
+def _solve(tasks: list, coords: list, options: SolverOptions | None,
+           large_threshold: int | None) -> list[AttentionResult]:
     groups: dict[tuple[int, int, bool], list[int]] = {}
     for i, (t, c) in enumerate(zip(tasks, coords, strict=True)):
         if not isinstance(t, TrackingTask):
@@ -222,35 +184,14 @@ def solve_many(
         if c is not None and t.horizon < 3:
             coordination_terms(t, c)  # raises the TaskError naming the horizon
         groups.setdefault((t.horizon, t.free_dims, c is not None), []).append(i)
-    out: list[AttentionResult | None] = [None] * len(tasks)
-    for (_n, _k, coord), idx in groups.items():
-        arrays = TaskArrays.from_tasks([tasks[i] for i in idx])
-        carrays = (CoordinationArrays.from_coordinations([coords[i] for i in idx])
-                   if coord else None)
-        batch = solve_arrays(arrays, carrays, options, large_threshold)
+    out: list = [None] * len(tasks)
+    for (n, k, coord), idx in groups.items():
+        cols = task_columns(*(tasks[i] for i in idx))
+        opp = opposing_columns(*(coords[i] for i in idx)) if coord else None
+        batch = solve_task_columns(n, k, cols, opp, options, large_threshold)
         for i, res in zip(idx, batch.results(), strict=True):
             out[i] = res
-    warn_unconverged(out, "solve_many")  # type: ignore[arg-type]  # logged, see bimanual._log
-    return out  # type: ignore[return-value]
-
-
-def _solve_one(task: TrackingTask, c: Coordination | None, options: SolverOptions | None,
-               large_threshold: int | None) -> AttentionResult:
-    """One validated task straight to the method (no :class:`TaskArrays` to build and
-    check): the same columns, the same call, the same result as a batch of one."""
-    if c is not None and task.horizon < 3:
-        coordination_terms(task, c)  # raises the TaskError naming the horizon
-    umax = math.inf if task.max_attention is None else float(task.max_attention)
-    cols = np.array([[task.damping, task.control_penalty, task.margin, umax,
-                      task.paddle_velocity, task.paddle_position, task.ball_position,
-                      task.ball_velocity]], dtype=float)
-    opp = None if c is None else np.array([[c.damping, c.control_penalty, c.position,
-                                            c.margin, c.centering, c.estimate_code]])
-    if opp is not None and c.estimate_code == _codes.ESTIMATE_CONSTRAINED:
-        # the constrained reading has its own infeasible status and message: the batch path
-        return solve_task_columns(task.horizon, task.free_dims, cols, opp, options,
-                                  large_threshold).results()[0]
-    return solve_one_task(task.horizon, task.free_dims, cols, opp, options, large_threshold)
+    return out
 
 
 def _as_list(items: object, name: str, kind: str) -> list:
@@ -280,17 +221,11 @@ def _check_options(options: object, where: str) -> None:
 
 
 def _solve_single(task: TrackingTask, c: Coordination | None,
-                  options: SolverOptions | None) -> AttentionResult:
-    """The single-task branch of :func:`solve_many` (the same result and warning) without
-    its list handling and garbage-collector pause; anything else goes through
-    :func:`solve_many` (which raises its TypeError)."""
-    _check_options(options, "solve_attention" if c is not None else "solve_tracking")
-    if isinstance(task, TrackingTask) and (c is None or isinstance(c, Coordination)):
-        res = _solve_one(task, c, options, None)
-        if res.status is Status.NOT_CONVERGED:
-            warn_unconverged([res], "solve_attention" if c is not None else "solve_tracking")
-        return res
-    return solve_many([task], None if c is None else [c], options)[0]
+                  options: SolverOptions | None, where: str) -> AttentionResult:
+    _check_options(options, where)
+    res = _solve([task], [c], options, None)
+    warn_unconverged(res, where)
+    return res[0]
 
 
 def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> AttentionResult:
@@ -305,7 +240,7 @@ def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> 
         ``status`` is ``optimal`` (zero attention when the paddle is already in the ball's
         way) or ``infeasible`` (ball out of reach under ``max_attention``, or ``N = 2``).
     """
-    return _solve_single(task, None, options)
+    return _solve_single(task, None, options, "solve_tracking")
 
 
 def solve_attention(task: TrackingTask, coordination: Coordination | None = None,
@@ -315,7 +250,8 @@ def solve_attention(task: TrackingTask, coordination: Coordination | None = None
     .. math:: \min_{\mathbf q_R \ge 0}\; \mathbf q_p^\top\mathbf q_p + q_{vR}[N]^2
               + \hat q_{pL}^2 \quad\text{s.t.}\quad |E(\mathbf q_R)| \le ε
 
-    with ``\hat q_{pL}`` from eq. (20) read as ``max(0, ...)`` (reading note 3, docs/reading-notes.md). Without
-    ``coordination`` this is eq. (10).
+    with ``\hat q_{pL}`` from eq. (20) read as ``max(0, ...)`` (reading note 3,
+    docs/reading-notes.md). Without ``coordination`` this is eq. (10).
     """
-    return _solve_single(task, coordination, options)
+    return _solve_single(task, coordination, options,
+                         "solve_attention" if coordination is not None else "solve_tracking")

@@ -29,9 +29,10 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from ..attention._kernel import error_only
+from ..attention.assembly import attention_space
+from ..attention.kernel import error_terms
 from ..attention.path import solver_path
-from ..attention.problems import TrackingTask, _kernel
+from ..config import TrackingTask
 from ..results import SingleCollisionReport, SolverPath
 
 __all__ = ["PALETTE", "plot_feasible_region", "plot_attention_distribution", "save_figure"]
@@ -52,14 +53,11 @@ _ATT_UNIT = "(dimensionless)"
 
 def _error_grid(task: TrackingTask, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
     """``E`` (eq. 11) on the grid ``q_p[N-1] = qa``, ``q_p[N] = qb``, other entries 0."""
-    ker = _kernel(task, None)  # task has attention_dims = 2: rows t = N-1, N
+    space = attention_space(task, None, free_dims=2)  # rows t = N-1, N
     aa, bb = np.meshgrid(qa, qb)
-    w = np.column_stack([aa.ravel(), bb.ravel()])
-    b = w.shape[0]
-    p = np.broadcast_to(ker.p, (b, 2, 2))
-    z = np.broadcast_to(ker.z, (b, 2))
-    r = np.full(b, float(task.control_penalty))
-    return error_only(p, z, w, r, ker.i_err).reshape(aa.shape)
+    out = [error_terms(space.p, space.z, np.array([a, b]), space.control_penalty, space.i_err,
+                       hessian=False)[0] for a, b in zip(aa.ravel(), bb.ravel(), strict=True)]
+    return np.array(out).reshape(aa.shape)
 
 
 def plot_feasible_region(

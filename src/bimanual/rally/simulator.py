@@ -77,7 +77,7 @@ __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "sim
            "simulate_rallies", "ESTIMATES", "IDLE_PADDLES", "ENDINGS", "RALLY_OPTIONS"]
 
 #: the solver options of a rally's collisions when none are given (module docstring)
-RALLY_OPTIONS = SolverOptions(coordination_starts=False)
+RALLY_OPTIONS = SolverOptions()
 
 #: how a rally can end (``RallyResult.ended``)
 ENDINGS = ("completed", "miss", "infeasible", "out_of_workspace")

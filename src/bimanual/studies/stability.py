@@ -87,16 +87,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .._codes import ESTIMATE_CLAMPED, ESTIMATE_SIGNED
+from .._codes import ESTIMATE_CLAMPED, ESTIMATE_SIGNED, OPPOSING_COLUMNS
 from ..attention import SolverOptions
-from ..attention._kernel import error_terms
-from ..attention.batch import (
-    CoordinationArrays,
-    TaskArrays,
-    coordination_arrays_terms,
-)
-from ..attention.solver import python_twin
-from ..model.dynamics import coast, collide, decay_and_drift
+from ..attention.assembly import assemble
+from ..attention.batch import CoordinationArrays, TaskArrays, columns
+from ..attention.kernel import error_terms
+from ..attention.method import estimate
+from ..model.dynamics import coast, collide
+from ..model.lq import attention_plan, rollout
 from ..rally.simulator import SIDES, RallyConfig, _Rallies
 
 __all__ = [
@@ -274,79 +272,59 @@ def _problem(config: RallyConfig, s: np.ndarray, side: str):
     return tasks, coords, (xo_v[:, n], xo_p[:, n])
 
 
-def _kernel_rows(tasks: TaskArrays, coords: CoordinationArrays | None):
-    """The attention-space data of :func:`bimanual.attention.batch._kernel_parts` (eqs. 3, 4,
-    9) for the free steps only: ``rows`` ``C`` (``(b, m, N-1)``: ``b_p[t]^T`` of the last
-    ``k`` steps, then ``b_v[N]^T`` with coordination), ``P = C C^T``, the zero-input errors
-    ``z`` (m, and m/step for the velocity target), ``i_err`` and the free response ``fv, fp``
-    (m/step, m) at ``t = 2..N``. ``O(k N)`` work: the full lifted matrix ``B_bar`` of eq. (4)
-    is ``(N-1)^2`` and, built at every central difference, made long horizons hang."""
-    n, k = tasks.horizon, tasks.free_dims
-    lag = np.arange(n - k + 1, n + 1)[:, None] - 1 - np.arange(1, n)[None, :]  # t-1-s
-    lower = lag >= 0
-    decay, drift = decay_and_drift(tasks.damping[:, None, None], np.where(lower, lag, 0))
-    rows = np.where(lower, drift, 0.0)  # A^{t-1-s} B, position entry, (b, k, N-1)
-    fv, fp = coast(tasks.damping[:, None], tasks.paddle_velocity[:, None],
-                   tasks.paddle_position[:, None], np.arange(1, n))  # A^{t-1} x[1], t = 2..N
-    ball = tasks.ball_trajectory()
-    z = ball[:, n - k:] - fp[:, n - 1 - k:]  # z_p[t] = e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]
-    if coords is not None:
-        terms = coordination_arrays_terms(tasks, coords)
-        vel = np.where(lower[-1], decay[:, -1], 0.0)[:, None, :]  # b_v[N]^T
-        rows = np.concatenate([rows, vel], axis=1)
-        z = np.concatenate([z, (terms.velocity_target - fv[:, -1])[:, None]], axis=1)
-    p = rows @ np.swapaxes(rows, -1, -2)
-    return rows, p, z, k - 1, fv, fp
-
-
 def _kernel(config, s, side):
+    """The attention-space data of one collision at state ``s`` (1, 6), from the one assembly
+    (:func:`bimanual.attention.assembly.assemble`, eqs. 3, 4, 9, 17–20): the task columns,
+    ``rows`` ``C``, ``P``, ``z``, ``i_err``, the coordination vector (None without
+    coordination) and the idle paddle's state at ``t = N + 1``."""
     tasks, coords, idle = _problem(config, s, side)
-    rows, p, z, i_err, fv, fp = _kernel_rows(tasks, coords)
-    coord = None
-    if coords is not None:
+    cols, opp = columns(tasks, coords)
+    n, k, has = tasks.horizon, tasks.free_dims, coords is not None
+    m = k + int(has)
+    rows, p, z, lo, hi = (np.empty((m, n - 1)), np.empty((m, m)), np.empty(m), np.empty(m),
+                          np.empty(m))
+    coord = np.zeros(len(OPPOSING_COLUMNS))
+    assemble(n, k, has, cols[0], opp[0] if has else coord.copy(), rows, p, z, lo, hi, coord)
+    if has:
         signed = getattr(config, "estimate", "clamped") == "signed"
-        coord = coordination_arrays_terms(tasks, coords).matrix(
-            ESTIMATE_SIGNED if signed else ESTIMATE_CLAMPED)
-    return tasks, rows, p, z, i_err, fv, fp, coord, idle
+        coord[5] = ESTIMATE_SIGNED if signed else ESTIMATE_CLAMPED
+    return cols[0], rows, p, z, k - 1, coord if has else None, idle
 
 
 def _objective_grad(w: np.ndarray, coord: np.ndarray | None) -> np.ndarray:
     """``∇f`` of eq. (24) (``2w`` plus ``2 \\hat q d\\hat q/dq_v``, eq. 20) for one task."""
     g = 2.0 * w
     if coord is not None:
-        qhat, d1, _ = python_twin()._estimate(float(w[-1]), coord)
+        qhat, d1, _ = estimate(float(w[-1]), coord)
         g[-1] += 2.0 * qhat * d1
     return g
 
 
 def _residual(config, side, plan: _Plan, wi: np.ndarray, lam: float, s: np.ndarray):
     """KKT residual ``R(w_I, λ; s)`` of one plan at one state ``s`` (6,)."""
-    tasks, rows, p, z, i_err, fv, fp, coord, _ = _kernel(config, s[None], side)
+    tc, rows, p, z, i_err, coord, _ = _kernel(config, s[None], side)
     w = plan.w.copy()
     w[plan.free] = wi
-    err, grad, _, _ = error_terms(p, z, w[None], tasks.control_penalty, i_err, hessian=False)
-    gf = _objective_grad(w, None if coord is None else coord[0])
-    out = gf[plan.free] + lam * plan.sign * grad[0][plan.free]
+    err, grad, _, _ = error_terms(p, z, w, tc[1], i_err, hessian=False)
+    gf = _objective_grad(w, coord)
+    out = gf[plan.free] + lam * plan.sign * grad[plan.free]
     if plan.margin_active:
-        out = np.append(out, plan.sign * err[0] - float(config.margin))
+        out = np.append(out, plan.sign * err - float(config.margin))
     return out
 
 
 def _execute(config, side, w: np.ndarray, s: np.ndarray) -> np.ndarray:
     """``Φ(w, s)``: the state after the hit for fixed weights ``w`` (eq. 9, eqs. 7–8, the
     coasting of reading note 6); linear in ``s``."""
-    tasks, rows, p, z, i_err, fv, fp, coord, idle = _kernel(config, s[None], side)
-    r = float(tasks.control_penalty[0])
-    m = w.shape[0]
-    x = np.linalg.solve(r * np.eye(m) + w[:, None] * p[0], w * z[0])  # (rI + WP)^{-1} w⊙z
-    u = rows[0].T @ x  # eq. (9) in attention space (lq.attention_plan)
+    tc, rows, p, z, i_err, _coord, idle = _kernel(config, s[None], side)
+    r = float(tc[1])
     dmp = config.paddle(side).damping
     n = config.horizon
-    j = np.arange(n - 2, -1, -1)  # A^{N-1-s} B for s = 1..N-1
-    dec = np.exp(-dmp * j)
-    drift = j.astype(float) if dmp == 0 else -np.expm1(-dmp * j) / dmp
-    v_n = fv[0, -1] + dec @ u
-    p_n = fp[0, -1] + drift @ u
+    _err, _grad, _hess, e = error_terms(p, z, w, r, i_err, hessian=False)
+    u, xv, xp = np.empty(n - 1), np.empty(n - 1), np.empty(n - 1)
+    attention_plan(rows, w, e, r, u)  # eq. (9) from the residuals
+    rollout(dmp, tc[4], tc[5], u, xv, xp)  # eq. (2)
+    v_n, p_n = xv[-1], xp[-1]
     y_n = s[Y] + (n - 1) * s[VY]
     after = collide(np.array([s[VY], 1.0, y_n, 0.0]), v_n)
     out = np.empty(6)
