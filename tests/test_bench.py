@@ -259,9 +259,10 @@ def test_cli_bad_horizons():
 
 
 def test_readme_renderer_reads_a_bench_run(tiny):
-    # benchmarks/render_readme.py turns one bench JSON into the README's measured section
+    # benchmarks/render_readme.py turns one bench JSON into the README's performance table
+    # (tests/test_readme.py checks the README against the stored run); a tiny run of this
+    # module renders too, every figure read from it
     import importlib.util
-    import json
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
@@ -269,19 +270,10 @@ def test_readme_renderer_reads_a_bench_run(tiny):
                                                   root / "benchmarks" / "render_readme.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    res = json.loads((root / "benchmarks" / "example-run.json").read_text())
+    res = tiny[0]
     text = mod.render(res)
     ratio = res["tracking"]["methods"]["ipopt-mx"]["ratio_vs_bimanual"]
     assert f"({ratio:.1f}x)" in text
-    assert f"{res['batch']['solves_per_s']:.0f} solves/s" in text
-    assert "Against the targets of issue 4" in text
-    # a run with the sections of issue 9 renders them too (a tiny run of this module)
-    before = json.loads((root / "benchmarks" / "issue9-before.json").read_text())
-    text = mod.render(before)
-    fr = before["tracking"]["fastest_reference"]
-    assert f"{fr['name']} ({fr['median_s'] * 1e3:.2f} ms)" in text
-    assert f"CPU {fr['bimanual_cpu_ratio']:.1f}x" in text
-    tiny_res = tiny[0]
-    text = mod.render(tiny_res)
-    assert "Survival distribution" in text and "Against the targets of issue 9" in text
-    assert tiny_res["tracking"]["fastest_reference"]["name"] in text
+    assert f"{res['batch']['n_tasks']:,} tasks" in text
+    assert f"{res['cli_batch']['cli_tasks_per_s']:,.0f} tasks/s" in text
+    assert f"{res['survival']['n_starts']} random starts" in text

@@ -16,7 +16,7 @@ from bimanual.results import Status
 
 ONE_START = SolverOptions(coordination_starts=False)
 
-#: a random task of compare_commits.py's large-|z| family (found with seed 3) on which the
+#: a random task of benchmarks/compare.py's large-|z| family (found with seed 3) on which the
 #: extra starts reach an optimum on the other side, less than half as costly
 HARD = (TrackingTask(horizon=10, damping=0.31531482911739056, control_penalty=1.0,
                      margin=0.03, paddle_position=2.0046272025513825,

@@ -226,8 +226,8 @@ def test_barrier_default_is_the_primal_barrier(rng):
 def test_primal_dual_barrier(rng, coordinated, bounded):
     # SolverOptions(barrier="primal-dual"): the same source compiled and as Python; every
     # random task certified; nearly all at the primal barrier's optimum (the problem is not
-    # convex: a different path can end in another local optimum, rarely on these tasks:
-    # benchmarks/compare_commits.py --barrier primal-dual measures it); fewer iterations in
+    # convex: a different path can end in another local optimum, rarely on these tasks;
+    # benchmarks/README.md gives the measurement on ~100,000 tasks); fewer iterations in
     # total (barrier, Newton and phase I together)
     tasks, coords = _pairs(rng, 60, coordinated, bounded=bounded)
     pd = SolverOptions(backend="compiled", barrier="primal-dual")

@@ -17,7 +17,7 @@ def cyclic_gc_paused() -> Iterator[None]:
     Reference counting still frees every object as usual; only the collector's periodic
     passes over all live objects are deferred. The batched solvers and the lockstep rally
     simulator create tens of thousands of small acyclic result objects per call, and those
-    passes took about a tenth of a 500-rally batch (measured with ``benchmarks``)."""
+    passes took about a tenth of a 500-rally batch (``benchmarks/README.md``)."""
     enabled = gc.isenabled()
     gc.disable()
     try:

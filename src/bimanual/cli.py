@@ -912,8 +912,8 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
 
 
 def _bench_tables_hard(res: dict[str, Any], console: Console) -> None:
-    """The sections of issue 9: fastest reference, survival distribution, large horizons,
-    targets."""
+    """The tables of the fastest reference, the survival distribution, the large horizons
+    and the targets."""
     from rich.table import Table
 
     for key in ("tracking", "attention"):

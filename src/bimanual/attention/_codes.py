@@ -33,7 +33,7 @@ COORD_SIZE = 6
 #: also penalises a miss distance below ``ε_c``) or ``q_hat = raw >= 0`` as a constraint of
 #: the plan (constrained, eq. 24 literally)
 ESTIMATE_CLAMPED, ESTIMATE_SIGNED, ESTIMATE_CONSTRAINED = 0.0, 1.0, 2.0
-#: ``estimate`` code of exact coordination (issue 13): the plan is charged the opposing
+#: ``estimate`` code of exact coordination: the plan is charged the opposing
 #: paddle's optimal tracking attention ``J*_L`` itself, a tabulated curve in ``μ`` of eq. (22)
 #: carried by the coordination vector (layout: :data:`EXACT_TABLE`)
 ESTIMATE_EXACT = 3.0

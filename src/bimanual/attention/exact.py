@@ -1,4 +1,4 @@
-r"""Exact coordination (issue 13): the opposing paddle's optimal attention in place of eq. (20).
+r"""Exact coordination: the opposing paddle's optimal attention in place of eq. (20).
 
 Under ``estimate = "exact"`` the plan of eq. (24) is charged, instead of ``\hat q_{pL}^2``,
 

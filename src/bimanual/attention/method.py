@@ -869,9 +869,11 @@ BARRIER_FLAT = 6
 #: long horizons: at a fixed μ the decrement stays near ``3μ``, each full Newton step moves
 #: the weights by under 1 % along the same direction as the step before (cosine 1.0000), and
 #: the stage crawls into the iteration cap (the bench's ``wrong-way`` flight at N = 200-500:
-#: 306 iterations, ``f`` about 5x the decrement). It was ``1e-3``, which let that stall run
-#: on; 0.5 and ``BARRIER_FLAT`` 6 (was 8) moved no optimum and no status of 535 long-horizon
-#: tasks (``benchmarks/long_horizon_commits.py``), a third fewer iterations on most sets
+#: 306 iterations, ``f`` about 5x the decrement). A threshold of ``1e-3`` lets that stall run
+#: on; 0.5 with ``BARRIER_FLAT`` 6 keeps every optimum and status of the long-horizon task
+#: sets (``benchmarks/random_long_horizons.py``, ``bimanual.bench.suite.horizon_families``)
+#: and takes a third fewer iterations on most of them; lower thresholds or fewer flat steps
+#: made a large-``|z|`` task worse (``benchmarks/README.md``)
 BARRIER_STALL = 0.5
 
 

@@ -138,8 +138,8 @@ class SolverOptions:
         fewer barrier iterations; on non-convex tasks (large ``|z|``) the path can reach a
         different local optimum, better or worse, and at extreme scales it can fail to
         certify where the primal barrier does (a paddle at 1e5 m/step over N = 200 ends
-        ``not_converged``). Both certify the same KKT conditions. Measured in the README's
-        performance section.
+        ``not_converged``). Both certify the same KKT conditions. The comparison on random,
+        rally and hard tasks is in ``benchmarks/README.md``.
     coordination_starts : bool
         Eq. (24) only. True (the default): besides the start rule's start, run the method
         from the tracking optimum on the same rows and from the coordination start (the
@@ -153,7 +153,7 @@ class SolverOptions:
         ``dataclasses.replace(RALLY_OPTIONS, ...)``): on every coordinated collision of the
         survival study's rallies (72,240 tasks) it changed no status and no optimum by more
         than 3.1e-9 relative, for half the CPU of those solves. Off the rallies the extra
-        starts matter: on ``benchmarks/compare_commits.py``'s tasks they found a cheaper
+        starts matter: on the task sets of ``benchmarks/compare.py`` they found a cheaper
         optimum for 58 of 7,500 eq. (24) tasks with the ball metres away, 5 of 4,000
         near-trivial and 1 of 4,000 random ones, and certified 3 tasks at an attention
         bound that one start leaves ``not_converged`` (docs/paper-mapping.md, deviations).

@@ -26,7 +26,7 @@ Sections of :func:`run_benchmarks` (keys of the returned dict):
   conditions, and the distribution of solver iterations over their collisions.
 * ``large_horizons`` — ``N = 100 … 3000`` on several task families
   (:func:`horizon_families`): time, iterations, status, growth exponent per family.
-* ``targets`` — issue 9's targets (:data:`TARGETS`) evaluated on the sections run.
+* ``targets`` — the performance targets (:data:`TARGETS`) evaluated on the sections run.
 
 Task distribution (seeded): ``N = 10``, ``δ ~ U(0.2, 4)``, paddle position ``~ N(0, 0.5)``,
 paddle velocity ``~ N(0, 0.2)``, ball position ``~ N(0, 0.5)``, ball velocity
@@ -602,7 +602,9 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
 
 # ---------------------------------------------------------------- hard distributions
 
-#: Targets of issue 9 (item 4 and item 6), checked by :func:`targets`.
+#: Performance targets, checked by :func:`targets`: how much faster than the fastest
+#: reference a single solve and a batch solve must be, how fast and how evenly the survival
+#: rallies must run, and how long and how steeply large horizons may take.
 TARGETS: dict[str, float] = {
     "single_vs_fastest_reference": 30.0,  # >=: single solve vs the fastest reference
     "batch_vs_fastest_reference": 150.0,  # >=: per batch solve vs the fastest reference
@@ -818,7 +820,7 @@ def bench_large_horizons(horizons=(100, 300, 1000, 3000), repeats: int = 3,
 
 
 def targets(res: dict[str, Any]) -> dict[str, Any]:
-    """Issue 9's targets (:data:`TARGETS`) against one run: ``{name: {value, target, met}}``
+    """The performance targets (:data:`TARGETS`) against one run: ``{name: {value, target, met}}``
     for every target whose section was run."""
     out: dict[str, Any] = {}
 

@@ -650,7 +650,7 @@ def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS,
 def margin_tension(configs: Sequence[RallyConfig],
                    margins: Sequence[float] = (0.005, 0.01, 0.02, 0.03, 0.05),
                    readings: Sequence[Reading] = READINGS, collisions: int = 40) -> list[dict]:
-    """The ε_c tension (issue: no single ε_c gives both): for each reading and coordination
+    """The ε_c tension (no single ε_c gives both): for each reading and coordination
     margin ``ε_c``, the drift of strong coordination (the claim "strong does not drift":
     ``|drift| < 1 mm``) and the handedness claim over collisions 11–40 (low and high
     asymmetry against the symmetric case), all with that ``ε_c``."""

@@ -1,4 +1,4 @@
-r"""How good is the paper's estimate of the other hand's attention (issue 13, item 2, first part).
+r"""How good is the paper's estimate of the other hand's attention.
 
 When the receiving paddle plans its hit (eq. 24), it charges itself ``\hat q_{pL}^2`` (eq. 20)
 for the attention the *opposing* paddle will need on the next flight. Eq. (20) rests on three
@@ -24,8 +24,8 @@ opposing paddle actually faces next and solves
   ``\hat q^2`` against ``J1`` measures simplifications 2, 3 and 4 (they are equal to solver
   precision when ``ε_c = ε``, the opposing paddle is at rest and the plan attends to
   ``q_v[N]`` only, tests/test_estimate_quality.py);
-- ``J*``: the tracking problem with the scenario's own truncation and bound, ``J*_L`` of
-  issue 13: ``J1`` against ``J*`` measures simplification 1, and ``\hat q^2`` against ``J*`` the
+- ``J*``: the tracking problem with the scenario's own truncation and bound, ``J*_L``, the
+  opposing paddle's optimal tracking attention: ``J1`` against ``J*`` measures simplification 1, and ``\hat q^2`` against ``J*`` the
   whole estimate.
 
 The opposing paddle's *actual* next attention (it solves its own coordination problem) is

@@ -624,7 +624,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     from ..figures.estimate_plots import plot_estimate_quality
     from .estimate_quality import report_section
 
-    # 1,000 random starts per scenario (issue 13); none when the random-start studies are
+    # 1,000 random starts per scenario; none when the random-start studies are
     # off (``robustness_count=0``), then only the shipped rallies
     eq_lines, along, spread = report_section(
         configs, count=1000 if robustness_count > 0 else 0,
@@ -632,7 +632,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     from ..figures.estimate_plots import plot_exact_totals
     from .estimate_quality import exact_comparison, exact_section
 
-    # the exact charge (issue 13): the shipped rallies under every reading, and 1,000 random
+    # the exact charge: the shipped rallies under every reading, and 1,000 random
     # starts per scenario under clamped and exact (12 collisions, the totals of Table II:
     # each exact hit solves the next flight at EXACT_KNOTS knots; about 3 minutes)
     cmp = exact_comparison(configs, count=1000 if robustness_count > 0 else 0,

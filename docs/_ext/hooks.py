@@ -1,0 +1,50 @@
+"""MkDocs hooks of the site (``hooks:`` in ``mkdocs.yml``): mathematics as MathML.
+
+``pymdownx.arithmatex`` (generic mode) leaves every formula of a page — the ``$$`` blocks and
+``$...$`` of the API reference, written there by ``docs/_ext/sphinx_markup.py`` from the
+docstrings' ``.. math::`` and ``:math:``, and any in the hand-written pages — as
+``<span class="arithmatex">\\(...\\)</span>`` or ``<div class="arithmatex">\\[...\\]</div>``.
+This hook converts each one to MathML (``latex2mathml``) when the page is built, so the
+pages need no JavaScript and no network to show their mathematics: every current browser
+renders MathML Core. The TeX source stays in the element's ``<annotation>`` (copy and
+paste gives the TeX back). A formula that cannot be converted fails the build, naming it.
+"""
+
+from __future__ import annotations
+
+import html
+import re
+from typing import Any
+
+from latex2mathml.converter import convert
+
+INLINE_RE = re.compile(r'<span class="arithmatex">\\\((?P<tex>.*?)\\\)</span>', re.DOTALL)
+BLOCK_RE = re.compile(r'<div class="arithmatex">\\\[(?P<tex>.*?)\\\]</div>', re.DOTALL)
+
+
+def to_mathml(tex: str, display: str) -> str:
+    """One formula (TeX as arithmatex escaped it) as a ``<math>`` element."""
+    source = html.unescape(tex).strip()
+    try:
+        mathml = convert(source, display=display)
+    except Exception as exc:  # latex2mathml raises several types; the page must name it
+        raise ValueError(f"cannot convert the formula {source!r} to MathML: {exc}") from exc
+    # keep the TeX as the formula's annotation (MathML's semantics element)
+    inner = re.sub(r"^<math[^>]*>|</math>$", "", mathml)
+    head = mathml[: mathml.index(">") + 1]
+    return (f"{head}<semantics><mrow>{inner}</mrow>"
+            f'<annotation encoding="application/x-tex">{html.escape(source)}</annotation>'
+            "</semantics></math>")
+
+
+def on_page_content(html_text: str, page: Any, **kwargs: Any) -> str:
+    def block(m: re.Match) -> str:
+        return f'<div class="math-display">{to_mathml(m["tex"], "block")}</div>'
+
+    def inline(m: re.Match) -> str:
+        return to_mathml(m["tex"], "inline")
+
+    try:
+        return INLINE_RE.sub(inline, BLOCK_RE.sub(block, html_text))
+    except ValueError as exc:
+        raise ValueError(f"{page.file.src_path}: {exc}") from exc
