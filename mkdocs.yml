@@ -6,9 +6,16 @@ repo_name: bimanual
 docs_dir: docs
 site_dir: site
 strict: true
+# the site's own build code (the docstring converter, the MathML hook, the site check)
+exclude_docs: |
+  _ext/
+hooks:
+  - docs/_ext/hooks.py
 
 theme:
   name: material
+  # system fonts: the site needs no network to be read (no web-font download)
+  font: false
   features:
     - navigation.sections
     - navigation.top
@@ -21,6 +28,7 @@ theme:
 
 nav:
   - Home: index.md
+  - Examples gallery: gallery.md
   - Tutorials:
       - One collision: tutorials/one-collision.md
       - A rally: tutorials/rally.md
@@ -76,6 +84,9 @@ plugins:
         python:
           paths: [src]
           options:
+            # the docstrings' Sphinx roles and .. math:: as links and formulas
+            extensions:
+              - docs/_ext/sphinx_markup.py:SphinxMarkup
             docstring_style: numpy
             show_source: false
             show_root_heading: true

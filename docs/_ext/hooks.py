@@ -14,9 +14,50 @@ from __future__ import annotations
 
 import html
 import re
+import xml.etree.ElementTree as ET
 from typing import Any
 
 from latex2mathml.converter import convert
+
+MATHML = "http://www.w3.org/1998/Math/MathML"
+ET.register_namespace("", MATHML)
+#: operators whose subscript goes under them in a display formula (``\min_{q \ge 0}``)
+LIMITS = {"min", "max", "sup", "inf", "lim", "arg min", "arg max"}
+
+
+def _bold(text: str) -> str:
+    """``text`` in Unicode's mathematical bold letters and digits. MathML Core (what
+    Chromium renders) ignores ``mathvariant="bold"``; the bold code points are its way."""
+    out = []
+    for ch in text:
+        if "A" <= ch <= "Z":
+            out.append(chr(0x1D400 + ord(ch) - ord("A")))
+        elif "a" <= ch <= "z":
+            out.append(chr(0x1D41A + ord(ch) - ord("a")))
+        elif "0" <= ch <= "9":
+            out.append(chr(0x1D7CE + ord(ch) - ord("0")))
+        else:
+            out.append(ch)
+    return "".join(out)
+
+
+def _core(mathml: str, display: str) -> str:
+    """latex2mathml's output made to render in MathML Core: bold as bold code points, bars
+    as fences (no relation spacing), and in display formulas the subscript of
+    ``min``/``max`` under the operator."""
+    root = ET.fromstring(mathml)
+    for el in root.iter():
+        tag = el.tag.rpartition("}")[2]
+        if el.get("mathvariant") == "bold" and el.text:
+            el.text = _bold(el.text)
+            del el.attrib["mathvariant"]
+        if tag == "mo" and (el.text or "").strip() in ("|", "\u2016"):
+            el.set("lspace", "0")  # a bar is a fence here (|E| <= eps), not a relation
+            el.set("rspace", "0")
+        if display == "block" and tag == "msub" and len(el) and (
+                el[0].tag.rpartition("}")[2] == "mo" and (el[0].text or "").strip() in LIMITS):
+            el.tag = f"{{{MATHML}}}munder"
+    return ET.tostring(root, encoding="unicode")
 
 INLINE_RE = re.compile(r'<span class="arithmatex">\\\((?P<tex>.*?)\\\)</span>', re.DOTALL)
 BLOCK_RE = re.compile(r'<div class="arithmatex">\\\[(?P<tex>.*?)\\\]</div>', re.DOTALL)
@@ -26,7 +67,7 @@ def to_mathml(tex: str, display: str) -> str:
     """One formula (TeX as arithmatex escaped it) as a ``<math>`` element."""
     source = html.unescape(tex).strip()
     try:
-        mathml = convert(source, display=display)
+        mathml = _core(convert(source, display=display), display)
     except Exception as exc:  # latex2mathml raises several types; the page must name it
         raise ValueError(f"cannot convert the formula {source!r} to MathML: {exc}") from exc
     # keep the TeX as the formula's annotation (MathML's semantics element)
