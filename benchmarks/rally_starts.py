@@ -26,28 +26,43 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import compare_commits as cc  # noqa: E402
-
-import bimanual  # noqa: E402
-from bimanual.attention import SolverOptions  # noqa: E402
-from bimanual.attention.batch import solve_arrays  # noqa: E402
-from bimanual.rally import scenarios as scenario_module  # noqa: E402
-from bimanual.rally.simulator import RALLY_OPTIONS  # noqa: E402
+from bimanual.attention import SolverOptions
+from bimanual.attention import batch as batch_module
+from bimanual.attention.batch import solve_arrays
+from bimanual.rally.scenarios import shipped_scenarios
+from bimanual.rally.simulator import RALLY_OPTIONS, simulate_rallies
+from bimanual.studies.claims import random_initial_conditions
 
 WORSE_TOL = 1e-9
 
 
 def capture(n_starts: int, collisions: int, seed: int, idle: str) -> list[tuple]:
-    """The simulator's ``(TaskArrays, CoordinationArrays)`` of every eq. (24) call."""
-    shipped = scenario_module.shipped_scenarios
-    scenario_module.shipped_scenarios = lambda: [
-        dataclasses.replace(c, idle_paddle=idle) for c in shipped()]
+    """The simulator's ``(TaskArrays, CoordinationArrays)`` of every eq. (24) call: every
+    shipped scenario (with ``idle``) from ``n_starts`` random initial conditions and from
+    its own, ``collisions`` each, in one lockstep run."""
+    rec: list[tuple] = []
+
+    def record(tasks, coords=None, *args, **kw):
+        rec.append((tasks, coords))
+        return solve_arrays(tasks, coords, *args, **kw)
+
+    patched = [m for name, m in list(sys.modules.items())
+               if name.startswith("bimanual") and m is not None
+               and getattr(m, "solve_arrays", None) is solve_arrays]
+    for m in patched:
+        m.solve_arrays = record
     try:
-        rec = cc.capture_rally_tasks(bimanual, n_starts, seed, collisions)
+        configs = [dataclasses.replace(c, idle_paddle=idle) for c in shipped_scenarios()]
+        starts = []
+        for cfg in configs:
+            starts += random_initial_conditions(cfg, np.random.default_rng(seed), n_starts)
+        simulate_rallies(starts + configs, collisions=collisions)
     finally:
-        scenario_module.shipped_scenarios = shipped
+        for m in patched:
+            m.solve_arrays = solve_arrays
+    if not rec:
+        raise RuntimeError("no rally tasks captured: the rally simulator no longer calls "
+                           f"{batch_module.__name__}.solve_arrays")
     return [(t, c) for t, c in rec if c is not None]
 
 

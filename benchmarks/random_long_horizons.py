@@ -4,7 +4,7 @@
 
 Each task: ``N`` uniform in 62..399, damping ``U(0.2, 3) * 10/N``, paddle ``N(0, 2)`` m and
 ``N(0, 0.5) * 10/N`` m/step, ball ``N(0, 5)`` m and ``N(0, 0.5) * 10/N`` m/step (the large-|z|
-family of ``compare_commits.py`` stretched to long horizons). Every task is solved with
+family of ``compare.py`` stretched to long horizons). Every task is solved with
 ``SolverOptions(barrier="primal")`` (the default) and ``barrier="primal-dual"``; prints the
 status changes, the tasks whose objective differs by more than 1e-9 (relative) each way, and
 the iterations in total.
