@@ -4,8 +4,9 @@
 
 Fails (exit 1, one line per finding and a count) when any page or the search index holds a
 Sphinx cross-reference role (``:func:``, ``:class:``, ``:data:``, ``:mod:``, ``:meth:``,
-``:attr:``, ``:obj:``, ``:exc:``, ``:math:``), a ``.. math::`` directive, or a formula that
-arithmatex marked but the MathML hook did not convert; and when the API reference has no
+``:attr:``, ``:obj:``, ``:exc:``, ``:math:``), a ``.. math::`` directive, a formula that
+arithmatex marked but the MathML hook did not convert, or a cross-reference shown as
+escaped text; and when the API reference has no
 formula or no cross-reference link at all (the converters did not run). Prints how many
 formulas and links the site has, and how many cross-references stayed plain code because
 their target is not on the site (a private helper, another package).
@@ -19,7 +20,8 @@ from pathlib import Path
 
 RAW = [re.compile(r":(?:py:)?(?:func|class|data|mod|meth|attr|obj|exc|math):`"),
        re.compile(r"\.\. math::"),
-       re.compile(r'class="arithmatex"')]
+       re.compile(r'class="arithmatex"'),
+       re.compile(r"&lt;/?autoref")]
 
 
 def check(site: Path) -> tuple[list[str], dict[str, int]]:

@@ -134,6 +134,43 @@ class _Resolver:
         return None
 
 
+#: numpydoc sections whose items start with ``name : type`` (or a type alone) on a line of
+#: the section's own indentation
+ITEM_SECTIONS = {"parameters", "other parameters", "returns", "yields", "receives", "raises",
+                 "warns", "warnings", "attributes", "methods"}
+
+
+def _title(body: str) -> str:
+    """What a role shows: its explicit title, or its target (the last part with ``~``)."""
+    explicit = re.fullmatch(r"(?P<title>.+?)\s*<(?P<target>[^<>]+)>", body.strip())
+    if explicit:
+        return explicit["title"]
+    target = body.strip().lstrip("!")
+    return target.lstrip("~").rsplit(".", 1)[-1] if target.startswith("~") else target.lstrip(".")
+
+
+def plain_item_types(text: str) -> str:
+    """Roles on the item lines of numpydoc sections (``claims : sequence of :class:`Claim```)
+    as their plain titles: mkdocstrings shows an item's type as code, where a link cannot
+    go."""
+    lines = text.split("\n")
+    section_indent: int | None = None
+    for i, line in enumerate(lines):
+        nxt = lines[i + 1] if i + 1 < len(lines) else ""
+        if line.strip().lower() in ITEM_SECTIONS and re.fullmatch(r"\s*-{3,}\s*", nxt):
+            section_indent = len(line) - len(line.lstrip())
+            continue
+        if re.fullmatch(r"\s*-{3,}\s*", line):
+            continue
+        if line.strip() and nxt.strip() and re.fullmatch(r"\s*-{3,}\s*", nxt):
+            section_indent = None  # another section begins
+            continue
+        if (section_indent is not None and line.strip()
+                and len(line) - len(line.lstrip()) == section_indent):
+            lines[i] = ROLE_RE.sub(lambda m: _title(m["body"]), line)
+    return "\n".join(lines)
+
+
 def cross_references(text: str, scope: griffe.Object, resolver: _Resolver) -> str:
     def replace(m: re.Match) -> str:
         body = m["body"].strip()
@@ -162,7 +199,7 @@ def cross_references(text: str, scope: griffe.Object, resolver: _Resolver) -> st
 
 def convert(text: str, scope: griffe.Object, resolver: _Resolver) -> str:
     """The whole conversion of one docstring."""
-    return cross_references(math_roles(math_blocks(text)), scope, resolver)
+    return cross_references(plain_item_types(math_roles(math_blocks(text))), scope, resolver)
 
 
 class SphinxMarkup(griffe.Extension):
