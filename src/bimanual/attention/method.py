@@ -995,7 +995,7 @@ def _barrier(p, z, r, eps, u, ie, coord, has, w, mu, tol, cfg, ws, hist, hcount)
             # After a reduction of μ the duals still carry the old μ, so the steps do not
             # overshoot to the new central path and crawl back along the margin (a third
             # fewer barrier iterations; but on non-convex tasks the path can reach another
-            # local optimum than the primal barrier's: see the README's performance section)
+            # local optimum than the primal barrier's: ``benchmarks/README.md``)
             if yd[0] < 0.0:
                 yd[0] = mu / dlo
                 yd[1] = mu / dhi
