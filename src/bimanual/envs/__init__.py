@@ -23,9 +23,10 @@ except ImportError as exc:  # pragma: no cover - depends on the installed extras
     raise ImportError("bimanual.envs needs gymnasium: pip install 'bimanual[env]'") from exc
 
 from .policy import TwoLayerPolicy
-from .pong import ACTION_MODES, OBSERVATION_NAMES, PongEnv
+from .pong import ACTION_MODES, DEFAULT_MAX_INPUT, OBSERVATION_NAMES, PongEnv
 
-__all__ = ["ENV_ID", "PongEnv", "TwoLayerPolicy", "OBSERVATION_NAMES", "ACTION_MODES"]
+__all__ = ["ENV_ID", "PongEnv", "TwoLayerPolicy", "OBSERVATION_NAMES", "ACTION_MODES",
+           "DEFAULT_MAX_INPUT"]
 
 #: the registered id
 ENV_ID = "bimanual/Pong-v0"
