@@ -908,6 +908,18 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
                       f"(start-up + one task {c['startup_s']:.3g} s); in-process solve_arrays "
                       f"{c['solve_arrays_per_s']:.4g}/s, solve_many {c['solve_many_per_s']:.4g}"
                       f"/s on the same tasks")
+    env = res.get("env_rate")
+    if env and "modes" in env:
+        for mode, row in env["modes"].items():
+            console.print(f"env: {env['num_envs']} x bimanual/Pong-v0 ({mode} mode, "
+                          f"{env['vectorization']}): {row['env_steps_per_s']:.4g} steps/s, "
+                          f"{row['with_policy_steps_per_s']:.4g} steps/s with the two-layer "
+                          f"policy ({row['policy_share']:.0%} in the policy)")
+        bp = env["batched_policy"]
+        console.print(f"env: the policy's one batched solve per step is {bp['speedup']:.3g}x "
+                      f"{env['num_envs']} single policies")
+    elif env:
+        console.print(f"env: skipped ({env['skipped']})")
     _bench_tables_hard(res, console)
 
 

@@ -26,6 +26,8 @@ Sections of :func:`run_benchmarks` (keys of the returned dict):
   conditions, and the distribution of solver iterations over their collisions.
 * ``large_horizons`` — ``N = 100 … 3000`` on several task families
   (:func:`horizon_families`): time, iterations, status, growth exponent per family.
+* ``env_rate`` — steps/s of a vector of 64 ``bimanual/Pong-v0`` environments in each action
+  mode, with and without the batched two-layer policy (:mod:`bimanual.bench.env_rate`).
 * ``targets`` — issue 9's targets (:data:`TARGETS`) evaluated on the sections run.
 
 Task distribution (seeded): ``N = 10``, ``δ ~ U(0.2, 4)``, paddle position ``~ N(0, 0.5)``,
@@ -103,7 +105,7 @@ QUICK: dict[str, Any] = {"n_tasks": 30, "n_batch": 2_000, "n_check": 20,
                          "large_horizons": (100, 300), "large_repeats": 2, "n_cli": 5_000}
 #: Every section of :func:`run_benchmarks`, in run order.
 SECTIONS = ("tracking", "attention", "batch", "batch_attention", "horizon", "rallies",
-            "survival", "large_horizons", "cli_batch")
+            "survival", "large_horizons", "cli_batch", "env_rate")
 
 GAP_TOL = 1e-6  # relative objective gap above which a method counts as "worse than best"
 IPOPT_START = ("single start from the 1-D closed form (the reference's first start: "
@@ -957,6 +959,10 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
         from .batch_io import bench_cli_batch
 
         out["cli_batch"] = bench_cli_batch(cfg["n_cli"], seed, progress)
+    if "env_rate" in sections:  # the Gymnasium environment as a vector of 64 copies
+        from .env_rate import bench_env_rate
+
+        out["env_rate"] = bench_env_rate(quick, seed, progress=progress)
     out["targets"] = targets(out)
     out["meta"]["wall_s"] = time.perf_counter() - wall
     try:
