@@ -5,13 +5,15 @@ Importing this package registers ``bimanual/Pong-v0``::
     import gymnasium as gym
     import bimanual.envs
 
-    env = gym.make("bimanual/Pong-v0", scenario="strong-coordination", action_mode="attention")
-    policy = bimanual.envs.TwoLayerPolicy(env)
+    env = gym.make("bimanual/Pong-v0", scenario="strong-coordination")
+    policy = bimanual.envs.TwoLayerPolicy(env)   # the paper's two-layer controller
     obs, info = env.reset()
     obs, reward, terminated, truncated, info = env.step(policy(obs, info))
 
-For batches use ``gym.make_vec("bimanual/Pong-v0", num_envs=8, vectorization_mode="sync",
-...)``. Spaces, units, reward and termination: :mod:`bimanual.envs.pong` and
+With the scenario alone, the policy plays ``simulate_rally(load_scenario(scenario))``. For
+batches use ``gym.make_vec("bimanual/Pong-v0", num_envs=64, vectorization_mode="sync", ...)``;
+``TwoLayerPolicy`` of a vector environment plans all copies in one batched solve. Spaces,
+units, reward and termination: :mod:`bimanual.envs.pong`; frames: :mod:`bimanual.envs.frames`;
 ``docs/environment.md``.
 """
 
