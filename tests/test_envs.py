@@ -122,6 +122,22 @@ def test_defaults_reproduce_simulate_rally(name, mode):
                                          rel=1e-12)
 
 
+@pytest.mark.parametrize("estimate", ["clamped", "signed"])
+def test_attention_mode_follows_the_readings(estimate):
+    """The idle paddle held at rest (reading note 6) and the estimate reading: the policy
+    plans as the rally does and the environment holds the idle paddle as the rally does."""
+    cfg = dataclasses.replace(load_scenario("strong-coordination"), idle_paddle="hold",
+                              estimate=estimate, collisions=12)
+    rally = simulate_rally(cfg)
+    env = gym.make(ID, scenario=cfg, action_mode="attention")
+    policy = TwoLayerPolicy(env)
+    ep = run_episode(env, policy)
+    assert ep["hits"] == rally.survived == 12
+    per_collision_close(np.array([p.cost for p in policy.plans]),
+                        rally.series("attention_cost"))
+    per_collision_close(ep["control"], rally.series("control_cost"))
+
+
 def test_policy_warns_when_the_plan_exceeds_the_actuator_bound():
     env = gym.make(ID, scenario="strong-coordination", action_mode="control", max_input=1.0)
     policy = TwoLayerPolicy(env)

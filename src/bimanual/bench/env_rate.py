@@ -36,9 +36,9 @@ NOISE = 0.01
 def _make(mode: str, num_envs: int):
     import gymnasium as gym
 
-    import bimanual.envs
+    from ..envs import ENV_ID
 
-    return gym.make_vec(bimanual.envs.ENV_ID, num_envs=num_envs, vectorization_mode="sync",
+    return gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="sync",
                         scenario=SCENARIO, action_mode=mode, initial_noise=NOISE)
 
 
@@ -78,12 +78,11 @@ def _batched_against_single(num_envs: int, steps: int, seed: int) -> dict[str, A
     per environment (one solve each) on the same observations."""
     import gymnasium as gym
 
-    import bimanual.envs
-    from ..envs import TwoLayerPolicy
+    from ..envs import ENV_ID, TwoLayerPolicy
 
     venv = _make("attention", num_envs)
     vpolicy = TwoLayerPolicy(venv)
-    singles = [TwoLayerPolicy(gym.make(bimanual.envs.ENV_ID, scenario=SCENARIO,
+    singles = [TwoLayerPolicy(gym.make(ENV_ID, scenario=SCENARIO,
                                        action_mode="attention")) for _ in range(num_envs)]
     obs, infos = venv.reset(seed=seed)
     t_batch = t_single = 0.0

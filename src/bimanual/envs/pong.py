@@ -22,14 +22,16 @@ Action modes (actions are normalised to ``[-1, 1]``)
     ``u = max_input * a`` (m/step², the ``u`` of eq. 1: ``x[t+1] = A x[t] + B u[t]`` with
     ``B = [1, 0]^T`` adds ``u`` to the velocity). Both inputs always act, also the idle
     paddle's and also at ``t = N`` (that input moves the paddles to the next flight's
-    ``t = 1`` and cannot change the hit). An episode of ``C`` collisions has ``C N`` steps.
+    ``t = 1`` and cannot change the hit), so the ``idle_paddle = "hold"`` reading does not
+    apply. An episode of ``C`` collisions has ``C N`` steps.
 ``"attention"``
     One step is one flight. The action ``a`` (N,) gives the receiving paddle's attention
     ``[q_p[2], ..., q_p[N], q_v[N]] = attention_high * (a + 1) / 2`` (dimensionless weights
     of ``Q``, eq. 8), executed by the lower layer of eq. (9)
     (:func:`bimanual.model.lq.lq_tracking`) with ``x_d`` tracking the ball's positions and,
     for ``q_v[N]``, the velocity ``v_d`` of eq. (18). Its inputs are limited to the actuator
-    bound ``±max_input``. The other paddle coasts with zero input (as in the paper).
+    bound ``±max_input``. The other paddle coasts with zero input (as in the paper), or is
+    held at rest under the scenario's ``idle_paddle = "hold"`` reading.
 
 :meth:`PongEnv.control_action` and :meth:`PongEnv.attention_action` turn physical inputs and
 attention into actions.
@@ -158,8 +160,18 @@ class PongEnv(gym.Env):
         generator); 0 reproduces the scenario exactly.
     render_mode : {None, "rgb_array", "human"}
         ``"rgb_array"``: :meth:`render` returns an ``(H, W, 3)`` uint8 frame;
-        ``"human"``: each step is shown in a matplotlib window (nothing happens, with one
-        warning, where matplotlib has no interactive backend).
+        ``"human"``: each step is shown in a matplotlib window (where matplotlib has no
+        interactive backend nothing is shown; logged once on the ``bimanual.envs`` logger).
+
+    Attributes
+    ----------
+    flight_cost_bound : float
+        The most one flight can add to the weighted cost within the action space
+        (:meth:`_flight_cost_bound`); the default ``miss_penalty``.
+    miss_penalty : float
+        Charge per forfeited collision.
+    horizon : int
+        ``N``, steps per flight.
 
     Raises
     ------
@@ -486,10 +498,11 @@ class PongEnv(gym.Env):
         other = _other(side)
         v1, p1 = self._x[side]
         v_target = 0.0
-        if velocity_attention > 0:
+        if velocity_attention > 0 and n >= 3:  # coordination_terms needs N >= 3; else v_d = 0
             # eq. (18): v_d aims the return at the opposing paddle's coasting x_p[N]
             vo, po = self._x[other]
-            target = po + float(self._powers[other][1][n - 1]) * vo  # coast, j = N-1
+            target = po if cfg.idle_paddle == "hold" else (  # held, or coasting j = N-1
+                po + float(self._powers[other][1][n - 1]) * vo)
             task = TrackingTask(horizon=n, damping=self._damping[side],
                                 control_penalty=self._penalty[side], margin=cfg.margin,
                                 paddle_position=p1, paddle_velocity=v1,
