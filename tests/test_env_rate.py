@@ -39,3 +39,22 @@ def test_without_gymnasium_the_section_says_so(monkeypatch):
 
     monkeypatch.setattr(builtins, "__import__", no_gym)
     assert "gymnasium" in bench_env_rate(quick=True)["skipped"]
+
+
+def test_bench_prints_the_section():
+    from rich.console import Console
+
+    from bimanual.bench.suite import machine_info
+    from bimanual.cli import _bench_tables
+
+    res = {"meta": machine_info(), "env_rate": bench_env_rate(quick=True, num_envs=2),
+           "targets": {}}
+    console = Console(record=True, width=200)
+    _bench_tables(res, console)
+    text = console.export_text()
+    assert "2 x bimanual/Pong-v0 (attention mode, sync)" in text
+    assert "control mode" in text and "single policies" in text
+    skipped = {"meta": machine_info(), "env_rate": {"skipped": "needs gymnasium"},
+               "targets": {}}
+    _bench_tables(skipped, console)
+    assert "env: skipped (needs gymnasium)" in console.export_text()
