@@ -17,15 +17,13 @@ shows nothing (logged once on the ``bimanual.envs`` logger, :mod:`bimanual._log`
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from .._log import get_logger
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .pong import PongEnv
 
 __all__ = ["Renderer", "FRAME_SIZE"]
 
@@ -59,7 +57,7 @@ def _attention_colour(q: float, scale: float) -> tuple[int, int, int]:
 class Renderer:
     """Draws the frames of one :class:`PongEnv` (created by ``PongEnv.render``)."""
 
-    def __init__(self, env: PongEnv) -> None:
+    def __init__(self, env: Any) -> None:  # a PongEnv (frames sit below pong: no import)
         self.env = env
         self.width, self.height = FRAME_SIZE
         self.court = (60, 44, self.width - 24, 282)  # x0, y0, x1, y1 of the court
