@@ -24,7 +24,6 @@ from PIL import Image, ImageDraw, ImageFont
 
 from .._log import get_logger
 
-
 __all__ = ["Renderer", "FRAME_SIZE"]
 
 #: (width, height) of a frame in pixels
