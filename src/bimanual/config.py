@@ -131,7 +131,7 @@ COORDINATION = Schema("Coordination", (
 #: the fields of :class:`SolverOptions`
 SOLVER_OPTIONS = Schema("SolverOptions", (
     Spec("tolerance", "tolerance", float, "relative KKT residual at which Newton stops", "",
-         lo=0.0, lo_open=True, hi=1.0, hi_open=True, default=1e-9, qualified=True),
+         lo=0.0, lo_open=True, hi=1.0, hi_open=True, default=1e-12, qualified=True),
     Spec("max_iterations", "max_iterations", int, "Newton iterations per start", "",
          lo=1, default=300, qualified=True),
     _choice("backend", "backend", "how the method runs", BACKENDS, "auto"),
@@ -551,7 +551,7 @@ class SolverOptions:
         nothing is compiled, else compiled (the rule: :mod:`bimanual.attention.solver`).
     """
 
-    tolerance: float = 1e-9
+    tolerance: float = 1e-12
     max_iterations: int = 300
     backend: str = "auto"
 

@@ -285,9 +285,12 @@ def status_message(code: Status, iterations: int, error: float, margin: float,
     """The readable message of one result (:attr:`AttentionResult.message`)."""
     if code is Status.INFEASIBLE:
         err = abs(error)
-        if not math.isfinite(err):
-            return ("Infeasible: the collision error E is not finite in double precision: "
-                    "the task's positions, velocities or damping are too large (overflow).")
+        if not math.isfinite(err) or (horizon > 2 and not math.isfinite(max_attention)):
+            # unbounded attention reaches every ball when N >= 3 (reading note 11): what is
+            # left is the arithmetic
+            return ("Infeasible: the collision error E is not finite in double precision, or "
+                    "the attention needed to bring it within the margin is not: the task's "
+                    "positions, velocities or damping are too large (overflow).")
         if horizon == 2:
             return ("Infeasible: with horizon 2 no input reaches x_p[N] (e_p^T B = 0), "
                     f"and the ball misses by |E| = {err:.6g} > margin {margin:g}.")

@@ -48,8 +48,10 @@ Structure used
   ``N = 2`` (no input reaches ``x_p[N]``) ends there at once.
 * **Certificate.** A point is ``optimal`` when the relative KKT residual (least-squares
   multiplier over the weights off their bounds) is at most 1e-6 and ``|E| <= ε (1 + 1e-9)``;
-  otherwise ``not_converged``. Newton stops when the residual is below ``tolerance`` or the
-  Newton decrement is below the rounding of ``f`` (1e-14 f).
+  otherwise ``not_converged``. Newton stops when the residual is below ``tolerance`` or,
+  after the Newton decrement has reached the rounding of ``f`` (1e-14 f), once the full steps
+  stop improving ``w`` (the error of ``w`` is about the square root of the decrement, so the
+  last steps are taken without a line search).
 
 Readings of eq. (24) (``coord[5]``): ``clamped`` (the default) and ``signed`` charge
 ``\hat q^2`` of :func:`estimate`; ``exact`` the tabulated ``J*_L`` of :func:`curve`;
@@ -107,7 +109,8 @@ else:
     _jit = njit(cache=True, nogil=True, error_model="numpy")
     _jit_parallel = njit(cache=True, nogil=True, error_model="numpy", parallel=True)
 
-__all__ = ["solve_columns", "estimate", "charge", "curve", "constrained_set", "RESULT_FIELDS"]
+__all__ = ["solve_columns", "execute", "estimate", "charge", "curve", "constrained_set",
+           "RESULT_FIELDS"]
 
 #: the float outputs per task of :func:`solve_columns`, in order
 RESULT_FIELDS = ("multiplier", "objective", "error", "kkt", "estimate")
@@ -532,6 +535,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
     f = _objective(w, coord, has, grad, hf)
     kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps)
     piv = ie
+    small_steps = 0
     for _it in range(maxit):
         counts[0] += 1
         s = 1.0 if e[ie] >= 0 else -1.0
@@ -581,18 +585,23 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             dp -= a[i] * wt[c]
         if active:
             d[piv] = dp / a[piv]
-        if -dec <= 1e-14 * max(f, 1e-300):
+        # a decrement at the rounding of f: the full step is the last correction of w (its
+        # error is about the square root of the decrement), taken unless it raises f beyond
+        # rounding; two such steps in a row end the run
+        tiny = -dec <= 1e-14 * max(f, 1e-300)
+        small_steps = small_steps + 1 if tiny else 0
+        if small_steps > 2:
             break
         t = 1.0
         accepted = False
-        for _ls in range(30):  # projected Armijo search, each trial restored onto the margin
+        for _ls in range(1 if tiny else 30):  # projected Armijo search, each trial restored
             for i in range(m):
                 wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
             counts[1] += 1
             if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
                     p, z, wt, lo, hi, r, ie, eps, g, x, et, kt, kmt, vec[4], piv):
                 ft = _fvalue(wt, coord, has)
-                if ft <= f + 1e-4 * t * dec:
+                if ft <= f + (1e-14 * abs(f) if tiny else 1e-4 * t * dec):
                     accepted = True
                     break
             t *= 0.5
@@ -629,10 +638,17 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
         first += 1
     q1 = 0.0
     last = -1
-    for start in range(1 + len(WINDOWS)):
+    # the coordination term's own basins (eq. 24): local minima of q_v^2 + c(q_v) beyond a
+    # local maximum from q_v = 0 (the signed reading's two sides of the kink at z_pL = 0, an
+    # exact table's wiggles); Newton from q_v = 0 reaches the first basin by itself
+    basins = np.empty(2)
+    extra = _charge_basins(coord, lo[m - 1], hi[m - 1], basins) if has else 0
+    for start in range(1 + len(WINDOWS) + extra):
         for i in range(m):
             w0[i] = min(max(0.0, lo[i]), hi[i])
-        if start > 0:  # a window start at a fraction of the way from `first` to N - 1
+        if start > len(WINDOWS):
+            w0[m - 1] = basins[start - 1 - len(WINDOWS)]
+        elif start > 0:  # a window start at a fraction of the way from `first` to N - 1
             jw = first + int(round(WINDOWS[start - 1] * (ie - 1 - first)))
             if not (q1 > 0.0) or jw >= ie or jw == last:
                 continue
@@ -663,6 +679,34 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
             for i in range(m):
                 wout[i] = w0[i]
             best[0], best[1], best[2], best[3], best[4] = f, lam, e[ie], kkt, status
+
+
+@_jit
+def _charge_basins(coord, lo, hi, out):
+    """The local minima of ``q_v^2 + c(q_v)`` over ``[lo, hi]`` that lie beyond a local
+    maximum (on a grid of 64 points uniform in ``μ`` of eq. 19) into ``out``; returns how many
+    (at most 2)."""
+    gr = coord[1]
+    if not (gr > 0.0 and np.isfinite(gr)):
+        return 0
+    mu_lo = lo / (gr + lo)
+    mu_hi = hi / (gr + hi) if np.isfinite(hi) else 1.0 - 1e-6
+    count = 0
+    prev2 = np.inf
+    prev = np.inf
+    vprev = lo
+    rising = False
+    for j in range(65):
+        mu = mu_lo + (mu_hi - mu_lo) * j / 64.0
+        v = gr * mu / (1.0 - mu)
+        phi = v * v + charge(v, coord)[0]
+        if j >= 2 and prev < prev2 and prev <= phi and rising and count < 2:
+            out[count] = vprev  # a minimum after a rise: a basin of its own
+            count += 1
+        if j >= 1 and phi > prev:
+            rising = True
+        prev2, prev, vprev = prev, phi, v
+    return count
 
 
 @_jit
@@ -706,6 +750,27 @@ def _solve_task(p, z, lo, hi, r, eps, ie, coord, has, ws, maxit, tol, counts, wo
 
 
 @_jit
+def _execute(n, k, has, tc, p, z, rows, w, ws, u, xv, xp):
+    """The executed plan of the lower layer for the weights ``w``: the residuals of eq. (9)
+    (:func:`.kernel.factor`), the inputs ``u = C^T (w ⊙ e) / r``
+    (:func:`bimanual.model.lq.attention_plan`; for Riccati data the backward-forward sweep)
+    and the states of eq. (2) (:func:`bimanual.model.lq.rollout`): ``u`` (N-1,), ``xv``,
+    ``xp`` (N-1,). The one execution of every plan: solves, rallies and the environment."""
+    g, x, e, kv, kmat = ws[0], ws[1], ws[2], ws[3], ws[4]
+    m = k + (1 if has else 0)
+    _ker.factor(p, z, w, tc[1], k - 1, g, x, e, kv, kmat)
+    if _ker.kind(p, m) == DENSE:
+        _lq.attention_plan(rows, w, e, tc[1], u)
+        _lq.rollout(tc[0], tc[4], tc[5], u, xv, xp)
+    else:
+        y = g[5]
+        for a in range(m):
+            y[a] = w[a] * z[a]
+        _lq.riccati_apply(p[0, 0], p[0, 1], n, k, has, g[0], g[1], g[2], y, g[3], u, y)
+        _lq.rollout_recursive(tc[0], tc[4], tc[5], u, xv, xp)
+
+
+@_jit
 def _solve_range(lo_t, hi_t, n, k, has, tasks, opposing, maxit, tol, riccati_above, out_w,
                  out_i, out_f, out_u, out_v, out_x):
     """Tasks ``lo_t..hi_t-1``: assembly (:func:`.assembly.assemble`), the method and the
@@ -716,7 +781,6 @@ def _solve_range(lo_t, hi_t, n, k, has, tasks, opposing, maxit, tol, riccati_abo
     m = k + (1 if has else 0)
     dense = m <= riccati_above
     ws = _workspace(m, n, dense)
-    g, x, e, kv, kmat = ws[0], ws[1], ws[2], ws[3], ws[4]
     rows = np.empty((m, n - 1)) if dense else np.empty((1, 1))
     p = np.empty((m, m)) if dense else np.empty((2, n + 1))
     z, lo, hi, wo, w0 = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
@@ -729,17 +793,7 @@ def _solve_range(lo_t, hi_t, n, k, has, tasks, opposing, maxit, tol, riccati_abo
         counts[1] = 0
         st, lam, f, err, kkt = _solve_task(p, z, lo, hi, tc[1], tc[2], k - 1, coord, has, ws,
                                            maxit, tol, counts, wo, w0)
-        _ker.factor(p, z, wo, tc[1], k - 1, g, x, e, kv, kmat)
-        if dense:
-            _lq.attention_plan(rows, wo, e, tc[1], out_u[i])
-            _lq.rollout(tc[0], tc[4], tc[5], out_u[i], out_v[i], out_x[i])
-        else:
-            y = g[5]
-            for a in range(m):
-                y[a] = wo[a] * z[a]
-            _lq.riccati_apply(p[0, 0], p[0, 1], n, k, has, g[0], g[1], g[2], y, g[3],
-                              out_u[i], y)
-            _lq.rollout_recursive(tc[0], tc[4], tc[5], out_u[i], out_v[i], out_x[i])
+        _execute(n, k, has, tc, p, z, rows, wo, ws, out_u[i], out_v[i], out_x[i])
         for a in range(m):
             out_w[i, a] = wo[a]
         out_i[i, 0], out_i[i, 1], out_i[i, 2] = st, counts[0], counts[1]
@@ -761,6 +815,21 @@ def _solve_parallel(n, k, has, tasks, opposing, maxit, tol, riccati_above, out_w
     for c in prange(chunks):
         _solve_range((c * b) // chunks, ((c + 1) * b) // chunks, n, k, has, tasks, opposing,
                      maxit, tol, riccati_above, out_w, out_i, out_f, out_u, out_v, out_x)
+
+
+@_jit
+def execute(n, k, has, tc, oc, w, riccati_above, u, xv, xp):
+    """:func:`_execute` for one task given as columns (``tc`` (8,), ``oc`` (≥6,)) and its
+    weights ``w`` (m,): the assembly, then the executed plan into ``u``, ``xv``, ``xp``."""
+    m = k + (1 if has else 0)
+    dense = m <= riccati_above
+    ws = _workspace(m, n, dense)
+    rows = np.empty((m, n - 1)) if dense else np.empty((1, 1))
+    p = np.empty((m, m)) if dense else np.empty((2, n + 1))
+    z, lo, hi = np.empty(m), np.empty(m), np.empty(m)
+    coord = np.zeros(max(COORD_SIZE, EXACT_TABLE + oc.shape[0] - COORD_SIZE))
+    _asm.assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord)
+    _execute(n, k, has, tc, p, z, rows, w, ws, u, xv, xp)
 
 
 def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,

@@ -46,7 +46,7 @@ import bimanual._codes as _codes
 from .._errors import CompileWarning
 from ..config import SolverOptions
 
-__all__ = ["SolverOptions", "solve_columns", "python_twin", "compiled_ready", "compile_now",
+__all__ = ["SolverOptions", "solve_columns", "execute_plan", "python_twin", "compiled_ready", "compile_now",
            "on_compile", "many_solves", "python_budget", "ENTRIES", "PYTHON_BUDGET_S",
            "COMPILE_SECONDS"]
 
@@ -67,7 +67,7 @@ COMPILE_SECONDS = 60
 #: the compiled entry points of :mod:`.method` (numba dispatchers), each compiled (or loaded
 #: from numba's on-disk cache) on its own first call: a batch of 50,000 tasks builds only the
 #: parallel driver, one task only the serial one
-ENTRIES = ("_solve_serial", "_solve_parallel")
+ENTRIES = ("_solve_serial", "_solve_parallel", "execute")
 
 #: the compiled modules of the method, in dependency order (the Python twin execs them so)
 _TWIN_MODULES = (("lq", "model/lq.py", "bimanual.model"),
@@ -207,6 +207,7 @@ def compile_now() -> float:
         opp = np.tile(np.array([1.0, 1.0, 0.1, 0.03, 1.0, 0.0]), (b, 1))
         for o in (None, opp):
             solve_columns(10, 4, tasks, o, opts)
+    execute_plan(10, 4, tasks[0], None, np.zeros(4), opts)
     return time.perf_counter() - t0
 
 
@@ -322,3 +323,33 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     _state["ready"].add(entry)
     _state["loaded"] = True
     return out
+
+
+def execute_plan(n: int, k: int, tc: np.ndarray, oc: np.ndarray | None, w: np.ndarray,
+                 options: SolverOptions | None = None,
+                 riccati_above: int = _codes.RICCATI_THRESHOLD
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The executed plan of the lower layer (eq. 9, then eq. 2) for one task's columns and
+    weights (:func:`.method.execute`, the code every solve executes its plan with), compiled
+    or as Python by the rule of :func:`solve_columns`: ``(u, x_v, x_p)``, each (N-1,)."""
+    opts = options or _DEFAULT_OPTIONS
+    has = oc is not None
+    m = int(k) + int(has)
+    u, xv, xp = np.empty(n - 1), np.empty(n - 1), np.empty(n - 1)
+    oc = np.zeros(len(_codes.OPPOSING_COLUMNS)) if oc is None else np.ascontiguousarray(oc, float)
+    args = (int(n), int(k), has, np.ascontiguousarray(tc, float), oc,
+            np.ascontiguousarray(w, float), int(riccati_above), u, xv, xp)
+    large = m > int(riccati_above)
+    backend = ("compiled" if opts.backend == "auto" and large
+               else _backend(opts, 1, m, "execute"))
+    if backend == "python":
+        with np.errstate(all="ignore"):
+            python_twin().execute(*args)
+        return u, xv, xp
+    if not compiled_ready("execute"):
+        with _lock:
+            if not compiled_ready("execute"):
+                _announce(("execute",))
+    _method().execute(*args)
+    _state["ready"].add("execute")
+    return u, xv, xp

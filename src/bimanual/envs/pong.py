@@ -27,9 +27,9 @@ Action modes (actions are normalised to ``[-1, 1]``)
 ``"attention"``
     One step is one flight. The action ``a`` (N,) gives the receiving paddle's attention
     ``[q_p[2], ..., q_p[N], q_v[N]] = attention_high * (a + 1) / 2`` (dimensionless weights
-    of ``Q``, eq. 8), executed by the lower layer of eq. (9)
-    (:func:`bimanual.model.lq.lq_tracking`) with ``x_d`` tracking the ball's positions and,
-    for ``q_v[N]``, the velocity ``v_d`` of eq. (18). Its inputs are limited to the actuator
+    of ``Q``, eq. 8), executed by the lower layer of eq. (9) with ``x_d`` tracking the ball's
+    positions and, for ``q_v[N]``, the velocity ``v_d`` of eq. (18): the very plan execution
+    of every solve (:func:`bimanual.attention.solver.execute_plan`). Its inputs are limited to the actuator
     bound ``±max_input``. The other paddle coasts with zero input (as in the paper), or is
     held at rest under the scenario's ``idle_paddle = "hold"`` reading.
 
@@ -66,9 +66,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..attention import Coordination, TrackingTask, coordination_terms
+from ..attention.solver import execute_plan
 from ..model.dynamics import PaddleModel, ball_positions, collide, decay_and_drift
-from ..model.lq import lq_tracking, tracking_weights
 from ..rally.simulator import SIDES, RallyConfig
 
 __all__ = ["PongEnv", "OBSERVATION_NAMES", "ACTION_MODES", "DEFAULT_MAX_INPUT",
@@ -497,26 +496,32 @@ class PongEnv(gym.Env):
         cfg, n, side = self.config, self.horizon, self._side
         other = _other(side)
         v1, p1 = self._x[side]
-        v_target = 0.0
-        if velocity_attention > 0 and n >= 3:  # coordination_terms needs N >= 3; else v_d = 0
-            # eq. (18): v_d aims the return at the opposing paddle's coasting x_p[N]
+        attention = np.asarray(attention, dtype=float)
+        # the rows of the plan: the scenario's free steps, widened to every step with attention
+        # (rows of weight zero do not change eq. 9), and q_v[N]'s row with coordination: the
+        # rally's own rows, so that the paper's policy executes exactly the rally's plan
+        k = n - 1 if cfg.attention_dims is None else int(cfg.attention_dims)
+        nz = np.flatnonzero(attention > 0)
+        if nz.size:
+            k = max(k, n - 1 - int(nz[0]))
+        has = n >= 3 and (cfg.coordination or velocity_attention > 0)
+        oc = None
+        if has:  # eq. (18): v_d aims the return at the opposing paddle's coasting x_p[N]
             vo, po = self._x[other]
             target = po if cfg.idle_paddle == "hold" else (  # held, or coasting j = N-1
                 po + float(self._powers[other][1][n - 1]) * vo)
-            task = TrackingTask(horizon=n, damping=self._damping[side],
-                                control_penalty=self._penalty[side], margin=cfg.margin,
-                                paddle_position=p1, paddle_velocity=v1,
-                                ball_position=self._ball_y, ball_velocity=self._ball_v)
-            coord = Coordination(self._damping[other], self._penalty[other], target,
-                                 cfg.coordination_margin, cfg.centering)
-            v_target = coordination_terms(task, coord).velocity_target
-        x_d = np.zeros(2 * (n - 1))
-        x_d[1::2] = ball_positions(self._ball_y, self._ball_v, n)[1:]  # p_d[t] = y[t]
-        x_d[-2] = v_target  # v_d[N]
-        q = tracking_weights(n, attention, velocity_attention)
+            oc = np.array([self._damping[other], self._penalty[other], target,
+                           cfg.coordination_margin, cfg.centering, 0.0])
+        tc = np.array([self._damping[side], self._penalty[side], cfg.margin, np.inf, v1, p1,
+                       self._ball_y, self._ball_v])
+        w = attention[n - 1 - k:]
+        if has:
+            w = np.append(w, float(velocity_attention))
+        u, xv, xp = execute_plan(n, k, tc, oc, w)  # eq. (9), then eq. (2)
+        x = np.empty(2 * (n - 1))
+        x[0::2], x[1::2] = xv, xp
         a_bar, b_bar = self._lifted[side]
         x1 = np.array([v1, p1])
-        u, x = lq_tracking(a_bar, b_bar, x1, x_d, q, self._penalty[side])  # eq. (9)
         m = self.max_input
         if np.any(np.abs(u) > m):  # the actuator bound
             u = np.clip(u, -m, m)
