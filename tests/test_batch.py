@@ -1,9 +1,7 @@
-"""Struct-of-arrays attention problems (:mod:`bimanual.attention.batch`).
-
-The batched path is checked against the per-task path it replaced: the frozen
-``TrackingTask``/``CoordinationTerms`` objects, ``problems._kernel`` (lifted matrices from
-matrix powers) and ``problems._result``, to 1e-10; and the lockstep rally simulator against
-a per-rally reference loop built on them, to 1e-9 relative.
+"""The batch path (:mod:`bimanual.attention.batch`): ``solve_arrays`` against one solve per
+task through the public API, the result types it builds, its validation, and the lockstep
+rally simulator against a per-rally reference loop (matrix powers, one solve per flight), to
+1e-9 relative.
 """
 
 from __future__ import annotations
@@ -14,67 +12,29 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from conftest import random_task
-from helpers import lifted_result as _result
 
 from bimanual import TaskError
 from bimanual._errors import DimensionError
-from bimanual.attention import Coordination, TrackingTask, coordination_terms, solve_many
-from bimanual.attention.batch import (
-    CoordinationArrays,
-    TaskArrays,
-    coordination_arrays_terms,
-    decay_and_drift,
-    kernel_arrays,
-    solve_arrays,
-)
-from bimanual.attention.problems import _kernel
-from bimanual.attention.solver import solve_batch
-from bimanual.model.dynamics import PaddleModel, paddle_matrices
+from bimanual.attention import Coordination, TrackingTask, solve_attention, solve_many
+from bimanual.attention.batch import CoordinationArrays, TaskArrays, solve_arrays
+from bimanual.model.dynamics import paddle_matrices
 from bimanual.rally.scenarios import load_scenario, shipped_scenarios
 from bimanual.rally.simulator import RallyConfig, simulate_rallies
 from bimanual.results import Status
 
-TOL = 1e-10
-
-
-# ---------------------------------------------------------------- reference (per task)
+TOL = 1e-12
 
 
 def reference_solve_many(tasks, coords, options=None):
-    """The per-task path ``solve_many`` used before :mod:`bimanual.attention.batch`."""
-    terms = [coordination_terms(t, c) if c is not None else None
-             for t, c in zip(tasks, coords, strict=True)]
-    kernels = [_kernel(t, tm) for t, tm in zip(tasks, terms, strict=True)]
-    groups: dict = {}
-    for i, t in enumerate(tasks):
-        groups.setdefault((t.horizon, t.free_dims, terms[i] is not None), []).append(i)
-    out = [None] * len(tasks)
-    for (_n, _k, coord), idx in groups.items():
-        p = np.stack([kernels[i].p for i in idx])
-        z = np.stack([kernels[i].z for i in idx])
-        r = np.array([float(tasks[i].control_penalty) for i in idx])
-        eps = np.array([float(tasks[i].margin) for i in idx])
-        m = z.shape[1]
-        upper = np.array([[math.inf if tasks[i].max_attention is None
-                           else float(tasks[i].max_attention)] * m for i in idx])
-        cm = np.array([[terms[i].gamma_left, terms[i].gamma_right, terms[i].alpha,
-                        terms[i].beta, terms[i].margin, 0.0] for i in idx]) if coord else None
-        sol = solve_batch(p, z, r, eps, upper, kernels[idx[0]].i_err, cm, options)
-        for j, i in enumerate(idx):
-            out[i] = _result(tasks[i], terms[i], kernels[i], sol.w[j], int(sol.status[j]),
-                             float(sol.error[j]), float(sol.multiplier[j]),
-                             int(sol.iterations[j]), float(sol.kkt[j]))
-    return out
+    """One public single solve per task (``solve_attention``)."""
+    return [solve_attention(t, c, options) for t, c in zip(tasks, coords, strict=True)]
 
 
 def assert_same_result(a, b, tol=TOL):
     assert a.status is b.status, (a.message, b.message)
-    assert a.message == b.message or (a.status is Status.INFEASIBLE and
-                                      a.message.split("|E|")[0] == b.message.split("|E|")[0])
+    assert a.message == b.message
     assert a.attention_dims == b.attention_dims
-    # iteration counts are not compared: the kernels differ from the reference in the last
-    # bits (closed forms vs matrix powers), which can change the solver's path (not its optimum)
-    assert (a.iterations == 0) == (b.iterations == 0)
+    assert a.iterations == b.iterations
     for name in ("attention", "control", "paddle_position", "paddle_velocity"):
         np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=tol, atol=tol,
                                    err_msg=name)
@@ -100,53 +60,6 @@ def random_tasks(rng, count, horizon, attention_dims=None, coordinated=False, bo
             margin=float(rng.uniform(0.01, 0.1)), centering=float(rng.uniform(0.5, 1)))
                       if coordinated else None)
     return tasks, coords
-
-
-# ---------------------------------------------------------------- closed forms
-
-
-@pytest.mark.parametrize("damping", [0.0, 1e-9, 0.3, 1.0, 4.0])
-def test_closed_forms_match_lifted_matrices(damping):
-    n = 9
-    a_bar, b_bar = PaddleModel(damping, n).lifted()
-    decay, drift = decay_and_drift(damping, np.arange(n))
-    a, _ = paddle_matrices(damping)
-    for j in range(n):
-        aj = np.linalg.matrix_power(a, j)
-        np.testing.assert_allclose(aj @ [1.0, 0.0], [decay[j], drift[j]], rtol=1e-13, atol=1e-15)
-    tasks = TaskArrays(horizon=n, damping=[damping], control_penalty=1.0, margin=0.03,
-                       paddle_position=0.2, paddle_velocity=-0.1, ball_position=0.0,
-                       ball_velocity=0.05)
-    rows, p, z, i_err = kernel_arrays(tasks)
-    np.testing.assert_allclose(rows[0], b_bar[1::2], rtol=1e-13, atol=1e-15)
-    np.testing.assert_allclose(p[0], b_bar[1::2] @ b_bar[1::2].T, rtol=1e-13, atol=1e-14)
-    free = (a_bar @ [-0.1, 0.2]).reshape(n - 1, 2)
-    ball = 0.05 * np.arange(n)
-    np.testing.assert_allclose(z[0], ball[1:] - free[:, 1], rtol=1e-13, atol=1e-15)
-    assert i_err == n - 2
-
-
-@pytest.mark.parametrize(("horizon", "dims", "coordinated"),
-                         [(10, 4, True), (10, None, False), (2, None, False), (3, 1, True),
-                          (7, None, True), (12, 3, False)])
-def test_kernel_and_terms_match_per_task(rng, horizon, dims, coordinated):
-    tasks, coords = random_tasks(rng, 6, horizon, dims, coordinated)
-    ta = TaskArrays.from_tasks(tasks)
-    ca = CoordinationArrays.from_coordinations(coords) if coordinated else None
-    rows, p, z, i_err = kernel_arrays(ta, ca)
-    terms = coordination_arrays_terms(ta, ca) if coordinated else None
-    for i, (t, c) in enumerate(zip(tasks, coords, strict=True)):
-        tm = coordination_terms(t, c) if coordinated else None
-        ker = _kernel(t, tm)
-        assert i_err == ker.i_err
-        np.testing.assert_allclose(rows[i], ker.rows, rtol=TOL, atol=TOL)
-        np.testing.assert_allclose(p[i], ker.p, rtol=TOL, atol=TOL)
-        np.testing.assert_allclose(z[i], ker.z, rtol=TOL, atol=TOL)
-        if coordinated:
-            for name in ("velocity_target", "zero_input_velocity", "gamma_left",
-                         "gamma_right", "kappa1", "kappa2", "alpha", "beta", "margin"):
-                assert getattr(terms, name)[i] == pytest.approx(getattr(tm, name), rel=TOL,
-                                                                abs=TOL), name
 
 
 # ---------------------------------------------------------------- solving

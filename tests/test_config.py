@@ -127,8 +127,8 @@ def test_records_validate_once_at_construction_and_replace_validates_the_variant
         dataclasses.replace(task, damping=-1.0)
     with pytest.raises(dataclasses.FrozenInstanceError):
         task.damping = 2.0  # type: ignore[misc]
-    opts = SolverOptions(coordination_starts=np.bool_(False))
-    assert opts.coordination_starts is False  # stored as bool, once
+    opts = SolverOptions(max_iterations=np.int64(5))
+    assert opts.max_iterations == 5
     with pytest.raises(TaskError, match=r"^SolverOptions\.tolerance must be in \(0, 1\)"):
         SolverOptions(tolerance=1.0)
 

@@ -178,7 +178,7 @@ def test_solve_many_large_threshold_must_be_an_integer(value):
                                        ({"tolerance": None}, "tolerance"),
                                        ({"tolerance": True}, "tolerance"),
                                        ({"backend": ["python"]}, "backend"),
-                                       ({"barrier": {}}, "barrier")])
+                                       ({"max_iterations": 2.5}, "max_iterations")])
 def test_solver_options_of_the_wrong_type_name_the_field(kw, field):
     with pytest.raises(ValueError, match=rf"SolverOptions\.{field} must be"):
         SolverOptions(**kw)

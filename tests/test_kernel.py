@@ -1,4 +1,4 @@
-r"""Tests of the attention-space kernel (bimanual.attention._kernel, eqs. 11–16) and of
+r"""Tests of the attention-space kernel (:mod:`bimanual.attention.kernel`, eqs. 11–16) and of
 ``collision_error`` / ``collision_error_gradient``.
 
 Independent references:
@@ -19,8 +19,24 @@ import pytest
 from conftest import random_task
 
 from bimanual import collision_error, collision_error_gradient, lq_tracking, tracking_weights
-from bimanual.attention._kernel import error_only, error_terms
+from bimanual.attention import kernel
 from bimanual.model.dynamics import PaddleModel
+
+
+def error_terms(p, z, w, r, i_err, hessian=True):
+    """:func:`bimanual.attention.kernel.error_terms` over a batch of tasks (stacked)."""
+    out = [kernel.error_terms(p[i], z[i], w[i], r[i], i_err, hessian) for i in range(len(r))]
+    return (np.array([o[0] for o in out]), np.array([o[1] for o in out]),
+            np.array([o[2] for o in out]) if hessian else None, np.array([o[3] for o in out]))
+
+
+def error_only(p, z, w, r, i_err):
+    """:func:`bimanual.attention.kernel.error_only` over a batch of tasks."""
+    m = z.shape[1]
+    return np.array([kernel.error_only(np.ascontiguousarray(p[i]), np.ascontiguousarray(z[i]),
+                                       np.ascontiguousarray(w[i], dtype=float), float(r[i]),
+                                       i_err, np.empty((m, m)), np.empty((m, m + 1)))
+                     for i in range(len(r))])
 
 N_TASKS = 60
 CS_STEP = 1e-30
@@ -72,6 +88,16 @@ def _error_lifted(task, w, velocity_target=None):
 def _error_attention(p, z, w, r, i_err):
     """``E = [r (rI + P diag(w))^{-1} z]_{i_err}``; works for complex ``w``."""
     return (r * np.linalg.solve(r * np.eye(len(z)) + p * w[None, :], z))[i_err]
+
+
+def _grad_attention(p, z, w, r, i_err):
+    """``dE/dw = -e ⊙ k`` written out with NumPy's (complex-capable) solves, ``e = r (rI +
+    PW)^{-1} z`` and ``k = [(rI + PW)^{-1} P]_{:, N}``: the reference of the Hessian's
+    complex-step check (the compiled kernel is real)."""
+    mat = r * np.eye(len(z)) + p * w[None, :]
+    e = r * np.linalg.solve(mat, z)
+    k = np.linalg.solve(mat, p[:, i_err])
+    return -e * k
 
 
 def _random_w(rng, m):
@@ -179,7 +205,7 @@ def test_hessian_matches_differences_of_gradient():
             fd[:, j] = (gp - gm) / (2 * h)
             wc = w.astype(complex)
             wc[j] += 1j * CS_STEP
-            cs[:, j] = error_terms(*_batch(p, z, wc, r), i_err, hessian=False)[1][0].imag / CS_STEP
+            cs[:, j] = _grad_attention(p, z, wc, r, i_err).imag / CS_STEP
         scale = np.abs(hess).max()
         np.testing.assert_allclose(hess, fd, rtol=0, atol=1e-4 * scale + 1e-10)  # FD: ~1e-5
         np.testing.assert_allclose(hess, cs, rtol=0, atol=1e-9 * scale + 1e-300)

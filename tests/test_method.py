@@ -1,16 +1,27 @@
-"""The one method (:mod:`bimanual.attention.method`): compiled and as Python, its kernel
-against the NumPy kernel, its executed plan against the lifted model.
+"""The method (:mod:`bimanual.attention.method`): compiled and as Python, its executed plan
+against the lifted model, its certificate recomputed independently, the dense and the Riccati
+kind of data on the same tasks, long horizons, the start list on the local minima of large
+``|z|``, reach and ``N = 2``.
 
-The optima themselves are checked against IPOPT and SLSQP in ``test_crosscheck.py``."""
-
-from dataclasses import replace
+The optima are checked against multi-start IPOPT and SLSQP in ``test_crosscheck.py`` and
+``test_readings.py``."""
 
 import numpy as np
 import pytest
 from conftest import random_task
+from helpers import assert_solved
 
-from bimanual.attention import Coordination, SolverOptions, TrackingTask, solve_many
-from bimanual.attention import method as c
+from bimanual import Status
+from bimanual.attention import (
+    Coordination,
+    SolverOptions,
+    TrackingTask,
+    solve_attention,
+    solve_many,
+    solve_tracking,
+)
+from bimanual.attention.assembly import attention_space
+from bimanual.attention.batch import CoordinationArrays, TaskArrays, solve_arrays
 
 
 def _pairs(rng, n, coordinated, bounded):
@@ -38,8 +49,8 @@ def test_compiled_equals_python_twin(rng, coordinated, bounded):
     ref = solve_many(tasks, coords, SolverOptions(backend="python"))
     for a, b in zip(fast, ref, strict=True):
         assert a.status == b.status, (a.message, b.message)
-        assert a.objective == pytest.approx(b.objective, rel=1e-8, abs=1e-12)
-        assert np.allclose(a.attention, b.attention, rtol=1e-5, atol=1e-8)
+        assert a.objective == pytest.approx(b.objective, rel=1e-10, abs=1e-14)
+        assert np.allclose(a.attention, b.attention, rtol=1e-8, atol=1e-12)
         if b.status.label == "optimal":
             assert a.kkt_residual <= 1e-6
 
@@ -61,11 +72,12 @@ def test_single_task_equals_batch(rng, coordinated):
 @pytest.mark.parametrize("coordinated", [False, True])
 @pytest.mark.parametrize("bounded", [False, True])
 def test_single_task_path_matches_lifted_model(rng, coordinated, bounded):
-    # the solver assembles each problem from closed forms and computes the executed plan
-    # itself (bimanual.model.lq.attention_plan, .rollout). For its own weights the plan must equal
-    # eq. (9) solved with the lifted matrices of PaddleModel (matrix powers, lq_tracking)
-    # and q_hat eq. (20) from coordination_terms (the lifted matrices again)
-    from bimanual import PaddleModel, lq_tracking, tracking_weights
+    # the solver assembles each problem from closed forms and executes the plan itself
+    # (method._execute: the residuals of eq. 9, attention_plan, rollout). For its own weights
+    # the plan must equal eq. (9) with the lifted matrices of PaddleModel (matrix powers)
+    # solved independently here (NumPy's solve of the normal equations), and q_hat of eq. (20)
+    # from coordination_terms
+    from bimanual import PaddleModel, tracking_weights
     from bimanual.attention import estimate_next_attention, solve_attention
     from bimanual.attention.problems import coordination_terms
 
@@ -81,7 +93,10 @@ def test_single_task_path_matches_lifted_model(rng, coordinated, bounded):
         if cc is not None:
             xd[-2] = coordination_terms(t, cc).velocity_target
         q = tracking_weights(n, a.attention, a.velocity_attention)
-        u, x = lq_tracking(a_bar, b_bar, t.paddle_state, xd, q, t.control_penalty)
+        zz = xd - a_bar @ t.paddle_state
+        h = t.control_penalty * np.eye(n - 1) + b_bar.T @ (q[:, None] * b_bar)
+        u = np.linalg.solve(h, b_bar.T @ (q * zz))
+        x = a_bar @ t.paddle_state + b_bar @ u
         np.testing.assert_allclose(a.control, u, rtol=1e-7, atol=1e-9)
         np.testing.assert_allclose(a.paddle_position, x[1::2], rtol=1e-7, atol=1e-9)
         np.testing.assert_allclose(a.paddle_velocity, x[0::2], rtol=1e-7, atol=1e-9)
@@ -93,9 +108,8 @@ def test_single_task_path_matches_lifted_model(rng, coordinated, bounded):
 
 
 def test_single_path_zero_attention_at_the_rounding_edge():
-    # |z_N| equals the margin to within an ulp: the single-task path must see the task as
-    # trivial exactly when the batch path does (it once ran 301 barrier iterations to a
-    # 1e-35 attention instead of reporting q = 0)
+    # |z_N| equals the margin to within an ulp: q = 0 is optimal, reported as such by the
+    # single and the batch call alike
     from bimanual.attention import solve_attention
 
     t = TrackingTask(horizon=10, damping=1.1853071170875653, paddle_position=0.4314638547413545,
@@ -118,151 +132,136 @@ def test_single_path_degenerate_opposing_paddle_is_a_result():
     assert np.isfinite(a.cost)
 
 
-@pytest.mark.parametrize("zero", [False, True])
-@pytest.mark.parametrize("rank_deficient", [False, True])
-def test_error_terms_ldl_and_lu_paths_match_numpy(rng, zero, rank_deficient):
-    """The compiled E, dE/dw, d2E/dw2 (LDL^T of P + r W^-1 for w > 0, pivoted LU when some
-    w_i = 0) against the NumPy kernel (np.linalg.solve of rI + PW), w over 22 decades, P
-    of full rank or singular (as for eq. 24 over the full horizon: m = N rows of N - 1
-    inputs); and the gradient against central finite differences."""
-    from bimanual.attention._kernel import error_terms
-
-    m = 5
-    for _ in range(40):
-        rows = rng.normal(size=(m, m - 1 if rank_deficient else 9)) * np.exp(rng.uniform(-2, 2))
-        p = rows @ rows.T
-        z, r = rng.normal(size=m), float(np.exp(rng.uniform(-1, 1)))
-        w = 10.0 ** rng.uniform(-16, 6, size=m)
-        ws = c._workspace(m, m + 1, c.DENSE)
-        # which branch runs: LDL^T exactly when every w_i > 0
-        assert c._ldl_factor(p, w, r, ws[c._G])
-        if zero:
-            w[rng.integers(0, m)] = 0.0
-            assert not c._ldl_factor(p, w, r, ws[c._G])
-        e, ok = c._error_terms(p, z, w, r, m - 1, ws[c._G], ws[c._XK], ws[c._E], ws[c._KM],
-                               ws[c._GE], ws[c._HE])
-        assert ok
-        e_ref, g_ref, h_ref, _ = error_terms(p[None], z[None], w[None], np.array([r]), m - 1)
-        scale = np.abs(z).max()
-        assert e == pytest.approx(e_ref[0], rel=1e-9, abs=1e-12 * scale)
-        np.testing.assert_allclose(ws[c._GE], g_ref[0], rtol=1e-8,
-                                   atol=1e-10 * np.abs(g_ref[0]).max())
-        np.testing.assert_allclose(ws[c._HE], h_ref[0], rtol=1e-7,
-                                   atol=1e-9 * np.abs(h_ref[0]).max())
-        e1 = c._error(p, z, w, r, m - 1, ws[c._G], ws[c._X1])
-        assert e1 == pytest.approx(e_ref[0], rel=1e-9, abs=1e-12 * scale)
-        for i in np.nonzero(w > 1e-3)[0]:  # finite differences where a step fits
-            h = 1e-6 * w[i]
-            wp, wm = w.copy(), w.copy()
-            wp[i] += h
-            wm[i] -= h
-            fd = (c._error(p, z, wp, r, m - 1, ws[c._G], ws[c._X1])
-                  - c._error(p, z, wm, r, m - 1, ws[c._G], ws[c._X1])) / (2 * h)
-            assert fd == pytest.approx(g_ref[0][i], rel=1e-4, abs=1e-8 * scale / w[i])
-
-
-def test_reused_factors_give_the_same_bits(rng):
-    """The method skips refactoring where ``g`` already holds the LDL^T factors at this
-    very ``w`` (:func:`method._error_terms_at` after :func:`method._error_ldl`): E, dE/dw
-    and d2E/dw2 must be those of a fresh :func:`method._error_terms`, bit for bit; and
-    ``_error_ldl`` says "factored" only when the LDL^T branch ran."""
-    m = 6
-    for _ in range(20):
-        rows = rng.normal(size=(m, 9)) * np.exp(rng.uniform(-2, 2))
-        p = rows @ rows.T
-        z, r = rng.normal(size=m), float(np.exp(rng.uniform(-1, 1)))
-        w = 10.0 ** rng.uniform(-8, 4, size=m)
-        fresh, reuse = c._workspace(m, m + 1, c.DENSE), c._workspace(m, m + 1, c.DENSE)
-        e0, ok0 = c._error_terms(p, z, w, r, m - 1, fresh[c._G], fresh[c._XK], fresh[c._E],
-                                 fresh[c._KM], fresh[c._GE], fresh[c._HE])
-        e1, factored = c._error_ldl(p, z, w, r, m - 1, reuse[c._G], reuse[c._X1])
-        assert factored and e1 == pytest.approx(e0, rel=1e-14)  # (r y/w against r y (1/w))
-        e2, ok2 = c._error_terms_at(p, z, w, r, m - 1, reuse[c._G], reuse[c._XK],
-                                    reuse[c._E], reuse[c._KM], reuse[c._GE], reuse[c._HE],
-                                    True)
-        assert ok0 and ok2 and e2 == e0
-        for k in (c._E, c._GE, c._HE, c._KM):
-            assert np.array_equal(reuse[k], fresh[k])
-        # stale factors (those of another w) give other numbers: the flag is what matters
-        c._error_ldl(p, z, 2.0 * w, r, m - 1, reuse[c._G], reuse[c._X1])
-        e3, _ = c._error_terms_at(p, z, w, r, m - 1, reuse[c._G], reuse[c._XK], reuse[c._E],
-                                  reuse[c._KM], reuse[c._GE], reuse[c._HE], True)
-        assert e3 != e0
-        w[0] = 0.0  # the pivoted LU branch: nothing to reuse
-        assert c._error_ldl(p, z, w, r, m - 1, reuse[c._G], reuse[c._X1])[1] is False
-
-
-def test_ldl_factor_refuses_overflowing_weights():
-    """w so small that r / w_i overflows (or not finite) goes to the LU branch."""
-
-    p = np.eye(3) + 0.5
-    a = np.empty((3, 3))
-    for bad in (1e-310, 0.0, -1.0, np.inf, np.nan):
-        assert not c._ldl_factor(p, np.array([1.0, 1.0, bad]), 1.0, a)
-    assert not c._ldl_factor(p, np.array([1.0, 1.0, 1e-299]), 1e10, a)
-    assert c._ldl_factor(p, np.array([1.0, 1.0, 1e-299]), 1.0, a)
-
-
-def test_barrier_option_is_validated():
-    with pytest.raises(ValueError, match="SolverOptions.barrier must be 'primal' or"):
-        SolverOptions(barrier="dual")
-    assert SolverOptions().barrier == "primal"
-
-
-def test_barrier_default_is_the_primal_barrier(rng):
-    # the default settings carry primal_dual = 0 (entry 9, method._PD), and barrier="primal"
-    # is the default
-    assert c._PD == 9
-    assert SolverOptions().settings()[9] == 0.0
-    assert SolverOptions(barrier="primal-dual").settings()[9] == 1.0
-    tasks, coords = _pairs(rng, 6, True, bounded=True)
-    a = solve_many(tasks, coords)
-    b = solve_many(tasks, coords, SolverOptions(barrier="primal"))
-    assert [x.objective for x in a] == [y.objective for y in b]
+def _kkt(task, coord, res):
+    """The relative KKT residual of a returned point, recomputed here with NumPy from the
+    attention-space data: ``∇f + λσ∇E`` bound-projected, ``λ`` by least squares over the
+    weights off their bounds, ``∇E_j = -e_j k_j`` from NumPy's solves (not the kernel)."""
+    space = attention_space(task, coord)
+    k = task.free_dims
+    w = np.asarray(res.attention, dtype=float)[task.horizon - 1 - k:]
+    if coord is not None:
+        w = np.append(w, res.velocity_attention)
+    r, ie = space.control_penalty, space.i_err
+    mat = r * np.eye(len(w)) + space.p * w[None, :]
+    e = r * np.linalg.solve(mat, space.z)
+    kk = np.linalg.solve(mat, space.p[:, ie])
+    s = np.sign(e[ie])
+    a = -s * e * kk
+    g = 2.0 * w
+    if coord is not None:
+        qhat, dq = res.estimated_next_attention, 0.0
+        from bimanual.attention.method import estimate
+        qhat, dq, _ = estimate(float(w[-1]), space.coord)
+        g[-1] += 2.0 * qhat * dq
+    top = np.inf if task.max_attention is None else task.max_attention
+    free = (w > 0) & (w < top)
+    lam = max(-(g[free] @ a[free]) / (a[free] @ a[free]), 0.0) if free.any() else 0.0
+    rg = g + lam * a
+    viol = np.where(w <= 0, np.maximum(-rg, 0), np.where(w >= top, np.maximum(rg, 0),
+                                                         np.abs(rg)))
+    scale = max(np.abs(g).max(), np.abs(lam * a).max(), 2 * np.abs(w).max(), 1e-300)
+    return viol.max() / scale, abs(e[ie])
 
 
 @pytest.mark.parametrize("coordinated", [False, True])
 @pytest.mark.parametrize("bounded", [False, True])
-def test_primal_dual_barrier(rng, coordinated, bounded):
-    # SolverOptions(barrier="primal-dual"): the same source compiled and as Python; every
-    # random task certified; nearly all at the primal barrier's optimum (the problem is not
-    # convex: a different path can end in another local optimum, rarely on these tasks;
-    # benchmarks/README.md gives the measurement on ~100,000 tasks); fewer iterations in
-    # total (barrier, Newton and phase I together)
-    tasks, coords = _pairs(rng, 60, coordinated, bounded=bounded)
-    pd = SolverOptions(backend="compiled", barrier="primal-dual")
-    a = solve_many(tasks, coords, SolverOptions(backend="compiled"))
-    b = solve_many(tasks, coords, pd)
-    assert all(x.status.label == "optimal" and x.kkt_residual <= 1e-6
-               for x, y in zip(b, a, strict=True) if y.status.label == "optimal")
-    same = sum(abs(x.objective - y.objective) <= 1e-9 * max(abs(x.objective), 1e-12)
-               for x, y in zip(a, b, strict=True))
-    assert same >= 57
-    assert sum(x.iterations for x in b) < sum(x.iterations for x in a)
-    twin = solve_many(tasks[:8], coords[:8], SolverOptions(backend="python",
-                                                           barrier="primal-dual"))
-    for x, y in zip(b[:8], twin, strict=True):
-        assert x.status == y.status
-        assert x.objective == pytest.approx(y.objective, rel=1e-8, abs=1e-12)
+def test_optimal_points_satisfy_the_kkt_conditions(rng, coordinated, bounded):
+    tasks, coords = _pairs(rng, 30, coordinated, bounded)
+    for t, cc, res in zip(tasks, coords, solve_many(tasks, coords), strict=True):
+        if res.status is Status.INFEASIBLE:
+            continue
+        assert_solved(res)
+        kkt, err = _kkt(t, cc, res)
+        assert kkt <= 1e-6 and err <= t.margin * (1 + 1e-9), (t, cc, kkt, err)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "not scale-free: the first barrier parameter is f(w0)/n with f(w0) floored at 1e-12 "
-    "(method._two_stage), so a task whose start costs less takes more iterations (20 -> 33 "
-    "-> 62 at N = 10 for s = 1, 1e-8, 1e-12). Dropping the floor made this pass but took "
-    "benchmarks/large_horizons.py's 'toward' flight at N = 2500 and 2800 from 145 to 417 "
-    "iterations (2.5 s): see benchmarks/README.md"))
-@pytest.mark.parametrize("horizon", [10, 200])  # the dense kernel, the O(N) kernel
-def test_barrier_is_scale_free(horizon):
-    """E depends on the weights through ``W / r`` only (eq. 11), so scaling the control
-    penalty ``r`` by ``s`` scales every optimal weight by ``s`` and the objective by ``s²``.
-    A scale-free method takes the same path: the same iterations, ``f / s²`` the same."""
-    base = TrackingTask(horizon=horizon, damping=1.0, control_penalty=1.0, margin=0.03,
-                        paddle_position=0.0, paddle_velocity=0.0, ball_position=0.3,
-                        ball_velocity=0.05)
-    ref = solve_many([base])[0]
-    for s in (1e-4, 1e-8, 1e-12):
-        res = solve_many([replace(base, control_penalty=s)])[0]
-        assert res.status == ref.status
-        assert res.objective / s**2 == pytest.approx(ref.objective, rel=1e-9)
-        assert res.iterations == ref.iterations, (s, res.iterations, ref.iterations)
+def _both_kinds(task, coord):
+    ta = TaskArrays.from_tasks([task])
+    ca = CoordinationArrays.from_coordinations([coord]) if coord is not None else None
+    return solve_arrays(ta, ca, large_threshold=10**9), solve_arrays(ta, ca, large_threshold=0)
+
+
+def test_riccati_kind_reaches_the_dense_optimum(rng):
+    """The O(N) kind of data (Riccati products, conjugate gradients) and the dense kind on the
+    same tasks, N = 20..80: the same status and optimum (1e-8 relative)."""
+    for trial in range(10):
+        horizon = int(rng.integers(20, 81))
+        task = TrackingTask(
+            horizon=horizon, damping=float(rng.uniform(0.05, 2.0)),
+            control_penalty=float(rng.uniform(0.3, 3.0)), margin=0.03,
+            paddle_position=float(rng.normal(0.0, 0.5)),
+            paddle_velocity=float(rng.normal(0.0, 0.05)),
+            ball_position=float(rng.normal(0.0, 0.5)),
+            ball_velocity=float(rng.normal(0.0, 0.02)),
+            attention_dims=None if trial % 2 == 0 else int(rng.integers(1, horizon)),
+            max_attention=50.0 if trial % 4 == 3 else None)
+        coord = Coordination(1.0, 1.0, float(rng.normal(0.0, 0.3))) if trial % 3 == 0 else None
+        dense, large = _both_kinds(task, coord)
+        info = f"trial {trial}: dense {dense.status[0]}, large {large.status[0]}"
+        assert dense.status[0] == large.status[0], info
+        if dense.status[0] == 0:
+            fd, fl = float(dense.objective[0]), float(large.objective[0])
+            assert abs(fl - fd) <= 1e-8 * max(abs(fd), 1e-300), info
+            np.testing.assert_allclose(large.control, dense.control, rtol=1e-6,
+                                       atol=1e-8 * np.abs(dense.control).max())
+
+
+# full-horizon tasks whose zero-input miss is far outside the margin, on the Riccati kind
+LONG = [
+    TrackingTask(horizon=1000, damping=1.0, ball_position=0.3, ball_velocity=0.05),
+    TrackingTask(horizon=1000, damping=1.0, paddle_velocity=1e5),
+    TrackingTask(horizon=1000, damping=0.01, ball_velocity=0.5 / 1000, ball_position=0.3),
+    TrackingTask(horizon=200, damping=1.0, paddle_velocity=1e5),
+]
+
+
+@pytest.mark.parametrize("task", LONG, ids=["N1000", "N1000-fast-paddle", "N1000-refined",
+                                            "N200-fast-paddle"])
+def test_long_horizons_are_optimal_on_the_margin(task):
+    res = solve_tracking(task)
+    assert_solved(res)
+    assert res.kkt_residual <= 1e-6
+    assert task.margin * (1 - 1e-9) <= abs(res.error) <= task.margin * (1 + 1e-9)
+
+
+def test_the_window_starts_reach_the_early_window():
+    """A ball metres away (large |z|): the optimum is a window of early attention (steps 3
+    and 4) plus q_p[N]; the closed-form start alone ends in the late window's local minimum
+    (0.8 % more). IPOPT from 12 starts (bimanual.bench.reference) agrees with the optimum."""
+    from bimanual.bench.reference import ipopt_solve
+
+    task = TrackingTask(horizon=10, damping=0.8025091291495081, control_penalty=1.0,
+                        margin=0.03, paddle_position=0.0, paddle_velocity=0.0,
+                        ball_position=-1.056, ball_velocity=-0.35)
+    res = solve_tracking(task)
+    assert_solved(res)
+    ref = ipopt_solve(task, n_random=10, seed=0)
+    assert res.objective <= ref["objective"] * (1 + 1e-9)
+
+
+def test_horizon_two_and_zero_attention():
+    # no input reaches x_p[2]: infeasible beyond the margin, q = 0 inside it
+    far = solve_tracking(TrackingTask(horizon=2, ball_position=1.0, ball_velocity=0.0))
+    near = solve_tracking(TrackingTask(horizon=2, ball_position=0.01, ball_velocity=0.0))
+    assert far.status is Status.INFEASIBLE and "horizon 2" in far.message
+    assert near.status is Status.OPTIMAL and near.iterations == 0 and near.cost == 0.0
+
+
+def test_unbounded_tasks_beyond_double_precision_say_so():
+    res = solve_tracking(TrackingTask(ball_position=1e300))
+    assert res.status is Status.INFEASIBLE and "overflow" in res.message
+
+
+def test_options_bound_the_work(rng):
+    tasks = [random_task(rng) for _ in range(5)]
+    few = solve_many(tasks, options=SolverOptions(max_iterations=1))
+    assert all(r.iterations <= 4 for r in few)  # one iteration from each of four starts
+    assert {r.status for r in few} <= {Status.OPTIMAL, Status.NOT_CONVERGED}
+
+
+def test_inputs_are_not_mutated(rng):
+    task = random_task(rng)
+    coord = Coordination(1.0, 1.0, 0.1)
+    before = (task, coord)
+    solve_attention(task, coord)
+    assert (task, coord) == before

@@ -84,7 +84,7 @@ def test_reprs_are_a_few_lines_at_most():
 
 
 def test_solve_many_warns_once_naming_the_count_and_the_first_task(monkeypatch):
-    monkeypatch.setattr(problems, "solve_arrays", _unconverged(problems.solve_arrays))
+    monkeypatch.setattr(problems, "solve_task_columns", _unconverged(problems.solve_task_columns))
     tasks = [bimanual.TrackingTask(ball_position=0.3), bimanual.TrackingTask(ball_position=0.4)]
     with pytest.warns(NotConvergedWarning) as caught:
         res = bimanual.solve_many(tasks)
@@ -115,7 +115,7 @@ def test_converged_solves_warn_nothing_and_the_warning_can_be_silenced(monkeypat
         bimanual.solve_many([bimanual.TrackingTask(ball_position=0.3)])
         rally.simulate_rally(load_scenario("strong-coordination"), collisions=2)
     assert not [w for w in seen if issubclass(w.category, NotConvergedWarning)]
-    monkeypatch.setattr(problems, "solve_arrays", _unconverged(problems.solve_arrays))
+    monkeypatch.setattr(problems, "solve_task_columns", _unconverged(problems.solve_task_columns))
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
         warnings.filterwarnings("ignore", category=bimanual.NotConvergedWarning)
@@ -125,11 +125,11 @@ def test_converged_solves_warn_nothing_and_the_warning_can_be_silenced(monkeypat
 
 def test_not_converged_is_visible_by_default_in_a_fresh_interpreter():
     code = ("import dataclasses, bimanual, bimanual.attention.problems as p\n"
-            "solve = p.solve_arrays\n"
+            "solve = p.solve_task_columns\n"
             "def bad(*a, **k):\n"
             "    r = solve(*a, **k); s = r.status.copy(); s[0] = 2\n"
             "    return dataclasses.replace(r, status=s)\n"
-            "p.solve_arrays = bad\n"
+            "p.solve_task_columns = bad\n"
             "t = bimanual.TrackingTask(ball_position=0.3)\n"
             "bimanual.solve_many([t, t], options=bimanual.SolverOptions(backend='python'))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -124,8 +124,12 @@ def test_hard_spread_exceeds_easy(report):
 
 
 def test_one_dimensional_attention_costs_more(report):
+    # the 1-D point is feasible, so it never beats the optimum; it costs strictly more where
+    # the optimum attends before t = N (a task whose optimum is the 1-D point ties, to rounding)
     for s in report.tasks:
-        assert s.ratio_1d > 1.0
+        assert s.ratio_1d >= 1.0 - 1e-12
+        if s.attention[-2] > 0:
+            assert s.ratio_1d > 1.0
     # measured 1.777; paper 72361/39748 = 1.82
     assert report.hard.ratio_1d == pytest.approx(1.82, abs=0.15)
     assert report.hard.ratio_1d > report.easy.ratio_1d

@@ -344,24 +344,6 @@ def test_cli_refuses_a_plan_too_large_to_differentiate(tmp_path):
         st.analyze(load_scenario(str(toml)))
 
 
-def test_lean_kernel_is_the_batch_kernel():
-    """The stability module's O(kN) attention-space data (it is rebuilt at every central
-    difference) equal the batch layer's, which builds the full lifted matrix of eq. (4)."""
-    from bimanual.attention.batch import _kernel_parts
-
-    s = np.array([[0.2, 0.05, 0.01, -0.1, 0.02, 0.3], [0.0, -0.03, 0.0, 0.0, 0.0, 0.0]])
-    for name in ("strong-coordination", "no-coordination", "high-asymmetry"):
-        for dims in (None, 1, 4):
-            cfg = replace(load_scenario(name), attention_dims=dims)
-            tasks, coords, _ = st._problem(cfg, s, "left")
-            lean = st._kernel_rows(tasks, coords)
-            full = _kernel_parts(tasks, coords, None)
-            for a, b in zip(lean[:3], full[:3], strict=True):
-                assert np.array_equal(a, b)
-            assert lean[3] == full[3]
-            assert np.array_equal(lean[4], full[6]) and np.array_equal(lean[5], full[7])
-
-
 def test_rates_that_disagree_get_a_note():
     """The spectrum at the linearisation point predicts the growth of perturbations only at
     a settled state; with an undamped left paddle the rally grows along a moving orbit and

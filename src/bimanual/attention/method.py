@@ -117,6 +117,9 @@ RESULT_FIELDS = ("multiplier", "objective", "error", "kkt", "estimate")
 #: the window starts' early weight, as a fraction of the closed form's ``q_p[N]``, and where
 #: they sit: fractions of the way from the earliest effective free step to the step before N
 WINDOW_WEIGHT, WINDOWS = 0.3, (0.0, 1.0 / 3.0, 2.0 / 3.0)
+#: a pivot whose ``-s ∂E/∂w`` falls below this fraction of the steepest free weight's is
+#: replaced by that one (threshold pivoting, as in sparse LU: 0.1)
+PIVOT_THRESHOLD = 0.1
 #: relative KKT residual and margin slack of an ``optimal`` certificate
 CERTIFIED_KKT, MARGIN_SLACK = 1e-6, 1e-9
 
@@ -286,30 +289,38 @@ def _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j):
 
 
 @_jit
-def _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j):
-    """:func:`_restore` by ``j`` and, while the margin stays beyond reach, by the free weight
-    that moves ``σE`` towards it fastest (a new factorisation between two Riccati pivots)."""
+def _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j, nv):
+    """:func:`_restore` by ``j`` and, while the margin stays out of reach, by further weights:
+    beyond the margin the one that moves ``σE`` towards it fastest; inside it (slack) a
+    position weight (``i < nv``) that raises ``σE`` when lowered, since at a slack point a
+    lower position weight is cheaper and still feasible (the optimum of eq. 10 lies on the
+    margin). A new factorisation between two Riccati pivots. Returns True when feasible."""
     m = e.shape[0]
-    for _pass in range(m):
-        if _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j):
+    for _pass in range(m + 1):
+        _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j)
+        beyond = abs(e[ie]) > eps * (1.0 + 1e-12)
+        if not beyond and abs(e[ie]) >= eps * (1.0 - 1e-12):
             return True
         if _ker.kind(p, m) != DENSE:
             _ker.factor(p, z, w, r, ie, g, x, e, kv, K)
         s = 1.0 if e[ie] >= 0 else -1.0
         best = 0.0
         j = -1
-        for i in range(m):
+        for i in range(m if beyond else nv):  # the charge of q_v[N] is not monotone
             a = s * e[i] * kv[i]  # -s dE/dw_i: raising w_i lowers s E when positive
-            if (a > best and w[i] < hi[i]) or (-a > best and w[i] > lo[i]):
+            if beyond and ((a > best and w[i] < hi[i]) or (-a > best and w[i] > lo[i])):
                 best = abs(a)
                 j = i
+            elif not beyond and a > best and w[i] > lo[i]:
+                best = a
+                j = i
         if j < 0:
-            return False
-    return False
+            return not beyond
+    return abs(e[ie]) <= eps * (1.0 + 1e-12)
 
 
 @_jit
-def _phase_one(p, z, w, lo, hi, r, ie, eps, ws):
+def _phase_one(p, z, w, lo, hi, r, ie, eps, ws, has):
     """Coordinate descent of ``σE`` over the box from ``w`` (``σ`` the side ``E`` starts on;
     module docstring): ``E`` is monotone in each weight, so each step moves one weight to the
     end of its interval that lowers ``σE`` — or, when the margin lies within that weight's
@@ -346,7 +357,8 @@ def _phase_one(p, z, w, lo, hi, r, ie, eps, ws):
             break
     if abs(e[ie]) > eps * (1.0 + 1e-12):
         return False
-    return _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, kmat, col, ie)
+    return _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, kmat, col, ie,
+                        m - 1 if has else m)
 
 
 # ============================================================== certificate
@@ -536,55 +548,87 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
     kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps)
     piv = ie
     small_steps = 0
+    bound = 0.0
     for _it in range(maxit):
         counts[0] += 1
         s = 1.0 if e[ie] >= 0 else -1.0
         for i in range(m):
             a[i] = -s * e[i] * kv[i]  # s ∂E/∂w_i
-        if not (lo[piv] < w[piv] < hi[piv] and a[piv] < 0.0) and not (
-                piv == ie and w[ie] <= lo[ie] and a[ie] < 0.0):
-            # a new pivot only when the current one reaches a bound (a sticky pivot keeps
-            # one reduced problem from step to step): the free position weight with the
-            # steepest -s dE/dw_j
+        blocked = -1
+        for _pass in range(2):
+            # the pivot: a weight inside its box whose stationarity gives the margin a
+            # multiplier of the right sign, λ = -(∂f/∂w)/(s ∂E/∂w) >= 0 (a position weight
+            # that lowers s E when raised; q_v[N], whose charge can fall as it rises, either
+            # way). Kept from step to step (one reduced problem) while its |s ∂E/∂w| stays
+            # within a factor PIVOT_THRESHOLD of the steepest candidate's (threshold
+            # pivoting: the null-space basis stays well conditioned); else the steepest
             best = 0.0
+            arg = -1
             for i in range(nv):
-                if lo[i] < w[i] < hi[i] and a[i] < best:
+                if i != blocked and lo[i] < w[i] < hi[i] and a[i] < best:
                     best = a[i]
-                    piv = i
-        active = abs(e[ie]) >= eps * (1.0 - 1e-10) and w[piv] > lo[piv] and a[piv] < 0.0
-        lam = -grad[piv] / a[piv] if active else 0.0
-        eps_a = 0.0
-        wmax = 0.0
-        for i in range(m):
-            rg[i] = grad[i] + (lam * a[i] if active else 0.0)
-            wmax = max(wmax, abs(w[i]))
-            if not (active and i == piv):
-                step = min(max(w[i] - rg[i] / hf[i], lo[i]), hi[i]) if hf[i] > 0 else w[i]
-                eps_a += (w[i] - step) ** 2
-        eps_a = min(math.sqrt(eps_a), 1e-3 * wmax)
-        nf = 0
-        for i in range(m):
-            free[i] = not ((w[i] <= lo[i] + eps_a and rg[i] > 0.0)
-                           or (w[i] >= hi[i] - eps_a and rg[i] < 0.0))
-            if free[i] and not (active and i == piv):
-                idx[nf] = i
-                nf += 1
-        if kkt <= tol:
-            return True, lam_ls, f, kkt
-        if not _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, wt,
-                          vec, rmat, low):
-            break
-        for i in range(m):
-            d[i] = 0.0 if free[i] else (-rg[i] / hf[i] if hf[i] > 0 else 0.0)
-        dec = 0.0
-        dp = 0.0
-        for c in range(nf):
-            i = idx[c]
-            d[i] = wt[c]
-            dec += rg[i] * wt[c]
-            dp -= a[i] * wt[c]
-        if active:
-            d[piv] = dp / a[piv]
+                    arg = i
+            if arg < 0 and has and lo[nv] < w[nv] < hi[nv] and grad[nv] * a[nv] < 0.0:
+                best = a[nv]  # no position weight qualifies: q_v[N] (last resort)
+                arg = nv
+            keep = piv != blocked and (
+                (lo[piv] < w[piv] < hi[piv] and abs(a[piv]) >= PIVOT_THRESHOLD * abs(best)
+                 and (a[piv] < 0.0 if piv < nv else (arg == nv and grad[piv] * a[piv] < 0.0)))
+                or (piv == ie and w[ie] <= lo[ie] and a[ie] < 0.0 and arg < 0))
+            if not keep and arg >= 0:
+                piv = arg
+            active = (abs(e[ie]) >= eps * (1.0 - 1e-10) and piv != blocked
+                      and (a[piv] < 0.0 if piv < nv else grad[piv] * a[piv] < 0.0)
+                      and (w[piv] > lo[piv] or a[piv] < 0.0))
+            lam = -grad[piv] / a[piv] if active else 0.0
+            eps_a = 0.0
+            wmax = 0.0
+            for i in range(m):
+                rg[i] = grad[i] + (lam * a[i] if active else 0.0)
+                wmax = max(wmax, abs(w[i]))
+                if not (active and i == piv):
+                    step = min(max(w[i] - rg[i] / hf[i], lo[i]), hi[i]) if hf[i] > 0 else w[i]
+                    eps_a += (w[i] - step) ** 2
+            eps_a = min(math.sqrt(eps_a), 1e-3 * wmax)
+            nf = 0
+            for i in range(m):
+                free[i] = i != blocked and not ((w[i] <= lo[i] + eps_a and rg[i] > 0.0)
+                                                or (w[i] >= hi[i] - eps_a and rg[i] < 0.0))
+                if free[i] and not (active and i == piv):
+                    idx[nf] = i
+                    nf += 1
+            if kkt <= tol:
+                return True, lam_ls, f, kkt
+            if not _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, wt,
+                              vec, rmat, low):
+                return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK), \
+                    lam_ls, f, kkt
+            for i in range(m):
+                d[i] = 0.0 if free[i] else (-rg[i] / hf[i] if hf[i] > 0 else 0.0)
+            dec = 0.0
+            dp = 0.0
+            if blocked >= 0:  # the former pivot moves onto the bound it was heading for
+                d[blocked] = bound - w[blocked]
+                dp -= a[blocked] * d[blocked]
+            for c in range(nf):
+                i = idx[c]
+                d[i] = wt[c]
+                dec += rg[i] * wt[c]
+                dp -= a[i] * wt[c]
+            if active:
+                d[piv] = dp / a[piv]
+            # the tangent step carries the pivot out of its box: hold it at that bound and
+            # eliminate another weight (the ratio test of the elimination variable)
+            if not (active and blocked < 0 and arg >= 0 and arg != piv):
+                break
+            if w[piv] + d[piv] > hi[piv]:
+                bound = hi[piv]
+            elif w[piv] + d[piv] < lo[piv]:
+                bound = lo[piv]
+            else:
+                break
+            blocked = piv
+            piv = arg
         # a decrement at the rounding of f: the full step is the last correction of w (its
         # error is about the square root of the decrement), taken unless it raises f beyond
         # rounding; two such steps in a row end the run
@@ -598,8 +642,10 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             for i in range(m):
                 wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
             counts[1] += 1
+            # (restored by a position weight first: their cost is monotone, the charge's not)
             if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
-                    p, z, wt, lo, hi, r, ie, eps, g, x, et, kt, kmt, vec[4], piv):
+                    p, z, wt, lo, hi, r, ie, eps, g, x, et, kt, kmt, vec[4],
+                    piv if piv < nv else ie, nv):
                 ft = _fvalue(wt, coord, has)
                 if ft <= f + (1e-14 * abs(f) if tiny else 1e-4 * t * dec):
                     accepted = True
@@ -633,6 +679,14 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
     ``best = (f, λ, E, kkt, status)``). ``w0`` is scratch."""
     g, x, e, kv, kmat, et, kt, kmt, rmat, low, vec, idx, free = ws
     m = z.shape[0]
+    zero = True  # q = 0 (every bound at 0) inside the margin costs nothing: optimal
+    for i in range(m):
+        zero = zero and lo[i] == 0.0
+    if zero and abs(z[ie]) <= eps and (not has or charge(0.0, coord)[0] == 0.0):
+        for i in range(m):
+            wout[i] = 0.0
+        best[0], best[1], best[2], best[3], best[4] = 0.0, 0.0, z[ie], 0.0, OPTIMAL
+        return
     first = 0  # the earliest free step whose input reaches x_p[N] (P_jj > 0)
     while first < ie and not _pdiag(p, m, first) > 0.0:
         first += 1
@@ -662,7 +716,7 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
             q1 = w0[ie]  # the closed form's q_p[N] (eq. 20 with the tracking margin)
         if not ok:
             counts[1] += 1
-            if not _phase_one(p, z, w0, lo, hi, r, ie, eps, ws):
+            if not _phase_one(p, z, w0, lo, hi, r, ie, eps, ws, has):
                 if best[4] == INFEASIBLE and abs(e[ie]) < abs(best[2]):
                     for i in range(m):
                         wout[i] = w0[i] if _pdiag(p, m, i) > 0.0 else 0.0
@@ -720,10 +774,6 @@ def _solve_task(p, z, lo, hi, r, eps, ie, coord, has, ws, maxit, tol, counts, wo
     """The whole method for one task; the point goes into ``wout``. Returns
     ``(status, λ, f, E, kkt)``."""
     m = z.shape[0]
-    if abs(z[ie]) <= eps and (not has or charge(0.0, coord)[0] == 0.0):
-        for i in range(m):
-            wout[i] = 0.0  # q = 0 is feasible and costs nothing
-        return OPTIMAL, 0.0, 0.0, z[ie], 0.0
     best = np.array([np.inf, 0.0, np.inf, np.inf, float(INFEASIBLE)])
     for i in range(m):
         wout[i] = 0.0

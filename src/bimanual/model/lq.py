@@ -80,15 +80,26 @@ def lq_tracking_input(
     z = xd - a_bar @ x1  # Eq. (9): z = x_d - A_bar x[1]
     sel = np.flatnonzero(q > 0)  # rows with Q_ii = 0 do not enter eq. (9)
     u = np.zeros(n)
-    if sel.size:
-        rows = np.ascontiguousarray(b_bar[sel])
-        w = np.ascontiguousarray(q[sel])
-        x = np.ascontiguousarray((r * z[sel])[:, None])
-        # the attention-space form of eq. (9): e = r (rI + PW)^{-1} z, u = C^T (w e) / r
-        if not lq_solve(rows @ rows.T, w, r, np.empty((sel.size, sel.size)), x, 1):
+    if not sel.size:
+        return u
+    rows = np.ascontiguousarray(b_bar[sel])
+    w = np.ascontiguousarray(q[sel])
+    p = rows @ rows.T
+    g = np.empty((sel.size, sel.size))
+
+    def solve(b: np.ndarray) -> np.ndarray:  # (rI + PW)^{-1} b, the one factorisation
+        x = np.ascontiguousarray(b[:, None], dtype=float)
+        if not lq_solve(p, w, r, g, x, 1):
             raise ValueError("the LQ system of eq. (9) is singular (q too large for float64)")
-        attention_plan(rows, w, x[:, 0], r, u)
-    return u
+        return x[:, 0]
+
+    # the attention-space form of eq. (9): e = r (rI + PW)^{-1} z, u = C^T (w e) / r
+    attention_plan(rows, w, solve(r * z[sel]), r, u)
+    # with more weighted rows than inputs P is singular and rI + PW ill-conditioned: one step
+    # of iterative refinement on the normal equations, with (rI + C^T W C)^{-1} v =
+    # (v - C^T W (rI + PW)^{-1} C v) / r (push-through)
+    res = rows.T @ (w * (z[sel] - rows @ u)) - r * u
+    return u + (res - rows.T @ (w * solve(rows @ res))) / r
 
 
 def lq_tracking(
