@@ -1,5 +1,6 @@
-"""How ``backend="auto"`` runs the one source (:mod:`bimanual.attention.solver`): a lone
-small task as Python without importing numba, more work compiled."""
+"""How :mod:`bimanual.attention.solver` runs the one source: ``backend="auto"``'s rule (a
+lone small task as Python without importing numba, more work compiled), the compile notices
+per entry point, and the executed plan shared with the environment."""
 
 from __future__ import annotations
 
@@ -145,6 +146,9 @@ class _Dispatcher:
     def __init__(self, name: str):
         self.name, self.signatures = name, []
 
+    def __call__(self, *args):  # the plan's entry point (``execute``): a no-op
+        return None
+
 
 class _StubMethod:
     """:mod:`.method` as the readiness check sees it, with ``solve_columns`` a no-op, so
@@ -159,11 +163,8 @@ class _StubMethod:
         return "ran"
 
     @staticmethod
-    def solve_attention_space(p, z, *args):
-        b, m = np.shape(z)
-        out = {name: np.zeros(b) for name in ("status", "error", "multiplier", "iterations",
-                                               "kkt", "objective", "estimate")}
-        return {**out, "w": np.zeros((b, m)), "n_history": 0}
+    def execute(*args):
+        return None
 
 
 @pytest.fixture
@@ -178,22 +179,24 @@ def only_parallel_cached(monkeypatch):
     return notices
 
 
-def test_readiness_is_per_compiled_entry(only_parallel_cached):
+def test_readiness_is_per_compiled_entry(only_parallel_cached, monkeypatch):
     """A cached parallel driver does not make a lone task ready (its serial driver still
     compiles): the notice is printed for the driver that runs, and only for it."""
     assert solver.compiled_ready("_solve_parallel")
     assert not solver.compiled_ready("_solve_serial")
-    assert not solver.compiled_ready("_solve_attention_space")
+    assert not solver.compiled_ready("execute")
     assert not solver.compiled_ready()
     with pytest.raises(ValueError, match="entry must be one of"):
         solver.compiled_ready("solve_columns")
+    monkeypatch.setattr(solver, "_threads", lambda: 2)
+    tasks = np.tile([1.0, 1.0, 0.03, np.inf, 0.0, 0.0, 0.3, 0.05], (500, 1))
+    opts = SolverOptions(backend="compiled")
     # a large batch runs the cached parallel driver: no notice
-    assert solver._call("compiled", "solve_columns",
-                        entry=solver._entry("solve_columns", 2, 50_000)) == "ran"
+    assert solver.solve_columns(10, 9, tasks, None, opts) == "ran"
     assert only_parallel_cached == []
     # a lone task runs the serial driver, not cached: the notice, once
     for _ in range(2):
-        solver._call("compiled", "solve_columns", entry=solver._entry("solve_columns", 1, 1))
+        assert solver.solve_columns(10, 9, tasks[:1], None, opts) == "ran"
     assert len(only_parallel_cached) == 1
     assert "compiling the solver once" in only_parallel_cached[0]
     assert solver.compiled_ready("_solve_serial")
@@ -207,37 +210,45 @@ def test_small_work_waits_for_no_compile_of_an_uncached_driver(only_parallel_cac
 
 
 @pytest.mark.parametrize("threads, b", [(1, 1), (2, 1), (1, 64), (2, 2), (2, 64), (4, 500)])
-def test_entry_follows_the_drivers_choice(monkeypatch, threads, b):
-    """``_entry`` names the dispatcher that :func:`.method.solve_columns` really calls
-    (recorded with both drivers stubbed, so nothing runs)."""
+def test_the_driver_follows_batch_size_and_threads(monkeypatch, threads, b):
+    """:func:`.method.solve_columns` calls the parallel driver for more than one task on
+    more than one thread, else the serial one (both drivers stubbed: nothing runs)."""
     from bimanual.attention import method
 
     called = []
     for name in ("_solve_serial", "_solve_parallel"):
         monkeypatch.setattr(method, name, lambda *a, _n=name: called.append(_n))
     tasks = np.tile([1.0, 1.0, 0.03, np.inf, 0.0, 0.0, 0.3, 0.05], (b, 1))
-    method.solve_columns(10, 9, tasks, None, SolverOptions().settings(), threads)
-    assert called == [solver._entry("solve_columns", threads, b)]
+    method.solve_columns(10, 9, tasks, None, 300, 1e-12, threads)
+    assert called == ["_solve_parallel" if threads > 1 and b > 1 else "_solve_serial"]
 
 
 def test_entries_name_the_dispatchers():
     from bimanual.attention import method
 
-    assert solver._entry("solve_attention_space") == "_solve_attention_space"
-    assert solver._entry("_solve_serial") == "_solve_serial"
     assert all(hasattr(getattr(method, name), "signatures") for name in solver.ENTRIES)
 
 
-def test_single_solves_run_the_serial_driver(monkeypatch):
-    """``solve_one`` (the path of ``solve_tracking``) announces for the serial driver."""
-    seen = []
-    monkeypatch.setattr(solver, "_call", lambda backend, name, *a, **kw:
-                        seen.append((name, kw.get("entry"))) or (_ for _ in ()).throw(
-                            RuntimeError("stop")))
-    with pytest.raises(RuntimeError, match="stop"):
-        solver.solve_one(10, 9, np.array([[1.0, 1.0, 0.03, np.inf, 0.0, 0.0, 0.3, 0.05]]),
-                         None, SolverOptions(backend="compiled"))
-    assert seen == [("_solve_serial", None)]
+def test_the_executed_plan_is_the_solves_own(rng):
+    """:func:`solver.execute_plan` (the environment's lower layer) gives, for a result's
+    weights, the plan the solve executed: the same function, to rounding."""
+    from conftest import random_task
+
+    from bimanual import Coordination, solve_attention
+    from bimanual.config import opposing_columns, task_columns
+
+    for coordinated in (False, True):
+        task = random_task(rng, attention_dims=4)
+        coord = Coordination(1.2, 1.0, 0.1) if coordinated else None
+        res = solve_attention(task, coord)
+        w = res.attention[task.horizon - 1 - 4:]
+        if coordinated:
+            w = np.append(w, res.velocity_attention)
+        u, xv, xp = solver.execute_plan(task.horizon, 4, task_columns(task)[0],
+                                        opposing_columns(coord)[0] if coordinated else None, w)
+        np.testing.assert_allclose(u, res.control, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(xp, res.paddle_position, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(xv, res.paddle_velocity, rtol=1e-13, atol=1e-15)
 
 
 def test_without_jit_nothing_counts_as_compiling(monkeypatch):
@@ -262,7 +273,7 @@ def test_a_notice_is_printed_once_per_entry_point(only_parallel_cached):
         solver._announce(("_solve_serial",))
     assert len(only_parallel_cached) == 1
     with solver._lock:
-        solver._announce(("_solve_serial", "_solve_attention_space"))
+        solver._announce(("_solve_serial", "execute"))
     assert len(only_parallel_cached) == 2
     # a later compile in the same process does not claim to compile "the solver" again
     assert only_parallel_cached[1].startswith("compiling one more part of the solver once")
