@@ -14,7 +14,8 @@ from bimanual.bench.env_rate import bench_env_rate  # noqa: E402
 
 def test_rates_in_both_modes():
     stages = []
-    res = bench_env_rate(quick=True, num_envs=4, progress=lambda s, f: stages.append(f))
+    res = bench_env_rate(quick=True, num_envs=4,
+                         progress=lambda done, total, stage: stages.append(done / total))
     json.dumps(res, allow_nan=False)
     assert res["num_envs"] == 4 and set(res["modes"]) == {"attention", "control"}
     for row in res["modes"].values():

@@ -20,10 +20,11 @@ gymnasium (the ``env`` extra); without it the section says so.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+
+from .._progress import Progress, tell
 
 __all__ = ["bench_env_rate", "SIZES"]
 
@@ -104,7 +105,7 @@ def _batched_against_single(num_envs: int, steps: int, seed: int) -> dict[str, A
 
 
 def bench_env_rate(quick: bool = False, seed: int = 0, num_envs: int = 64,
-                   progress: Callable[[str, float], None] | None = None) -> dict[str, Any]:
+                   progress: Progress | None = None) -> dict[str, Any]:
     """Steps per second of a vector of ``num_envs`` environments in each action mode (module
     docstring); ``{"skipped": reason}`` without gymnasium."""
     try:
@@ -116,10 +117,8 @@ def bench_env_rate(quick: bool = False, seed: int = 0, num_envs: int = 64,
                            "initial_noise": NOISE, "vectorization": "sync", "modes": {}}
     for k, mode in enumerate(("attention", "control")):
         out["modes"][mode] = _mode(mode, num_envs, sizes[mode], seed)
-        if progress is not None:
-            progress("env_rate", (k + 1) / 3)
+        tell(progress, "env_rate", (k + 1) / 3)
     out["batched_policy"] = _batched_against_single(num_envs, max(2, sizes["attention"] // 4),
                                                     seed)
-    if progress is not None:
-        progress("env_rate", 1.0)
+    tell(progress, "env_rate", 1.0)
     return out
