@@ -111,10 +111,8 @@ def test_single_solves_are_timed_compiled_in_a_new_process(monkeypatch):
 
     new_solver_process(monkeypatch)
     runs = []
-    real = solver._call
-    monkeypatch.setattr(solver, "_call",
-                        lambda backend, name, *a, **kw: runs.append(backend)
-                        or real(backend, name, *a, **kw))
+    real = solver._backend
+    monkeypatch.setattr(solver, "_backend", lambda *a: runs.append(real(*a)) or runs[-1])
     bench_single(random_tasks(np.random.default_rng(4), 3))
     assert runs and set(runs) == {"compiled"}
     assert solver._state["python_s"] == 0.0

@@ -221,7 +221,10 @@ def test_long_horizons_are_optimal_on_the_margin(task):
     res = solve_tracking(task)
     assert_solved(res)
     assert res.kkt_residual <= 1e-6
-    assert task.margin * (1 - 1e-9) <= abs(res.error) <= task.margin * (1 + 1e-9)
+    # E = z - C u cancels the zero-input errors: known to about 64 ulp of max |z| (a paddle
+    # at 1e5 m/step is 6e4 m from the ball)
+    tol = 1e-9 * task.margin + 64 * np.finfo(float).eps * np.abs(attention_space(task).z).max()
+    assert task.margin - tol <= abs(res.error) <= task.margin + tol
 
 
 def test_the_window_starts_reach_the_early_window():

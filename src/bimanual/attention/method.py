@@ -47,7 +47,9 @@ Structure used
   the method starts, or ends the task ``infeasible`` with the smallest ``|E|`` it found.
   ``N = 2`` (no input reaches ``x_p[N]``) ends there at once.
 * **Certificate.** A point is ``optimal`` when the relative KKT residual (least-squares
-  multiplier over the weights off their bounds) is at most 1e-6 and ``|E| <= ε (1 + 1e-9)``;
+  multiplier over the weights off their bounds) is at most 1e-6 and ``|E| <= ε (1 + 1e-9)``
+  plus the rounding of ``E`` (64 ulp of ``max |z|``: ``e = z - Cu`` cancels the zero-input
+  errors);
   otherwise ``not_converged``. Newton stops when the residual is below ``tolerance`` or,
   after the Newton decrement has reached the rounding of ``f`` (1e-14 f), once the full steps
   stop improving ``w`` (the error of ``w`` is about the square root of the decrement, so the
@@ -549,6 +551,12 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
     piv = ie
     small_steps = 0
     bound = 0.0
+    # the rounding of E: e = z - C u cancels the zero-input errors (the Riccati kind forms it
+    # so), so |E| on the margin is known to about 64 ulp of max |z| (and 1e-10 of ε)
+    zmax = 0.0
+    for i in range(m):
+        zmax = max(zmax, abs(z[i]))
+    e_round = max(1e-10 * eps, 64.0 * 2.220446049250313e-16 * zmax)
     for _it in range(maxit):
         counts[0] += 1
         s = 1.0 if e[ie] >= 0 else -1.0
@@ -577,7 +585,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 or (piv == ie and w[ie] <= lo[ie] and a[ie] < 0.0 and arg < 0))
             if not keep and arg >= 0:
                 piv = arg
-            active = (abs(e[ie]) >= eps * (1.0 - 1e-10) and piv != blocked
+            active = (abs(e[ie]) >= eps - e_round and piv != blocked
                       and (a[piv] < 0.0 if piv < nv else grad[piv] * a[piv] < 0.0)
                       and (w[piv] > lo[piv] or a[piv] < 0.0))
             lam = -grad[piv] / a[piv] if active else 0.0
@@ -601,8 +609,8 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 return True, lam_ls, f, kkt
             if not _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, wt,
                               vec, rmat, low):
-                return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK), \
-                    lam_ls, f, kkt
+                return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK) + \
+                    e_round, lam_ls, f, kkt
             for i in range(m):
                 d[i] = 0.0 if free[i] else (-rg[i] / hf[i] if hf[i] > 0 else 0.0)
             dec = 0.0
@@ -666,7 +674,8 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
         f = _objective(w, coord, has, grad, hf)
         kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps)
-    return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK), lam_ls, f, kkt
+    return (kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK) + e_round,
+            lam_ls, f, kkt)
 
 
 # ============================================================== one task
