@@ -4,7 +4,7 @@ r"""Configuration (paper §II–V): the frozen records every layer takes, valida
 * :class:`Coordination` — what the receiving paddle knows about the opposing one, for the
   coordination terms of eqs. (17)–(23); :class:`CoordinationTerms` holds those terms.
 * :class:`TaskArrays`, :class:`CoordinationArrays` — many tasks as columns (the batch form).
-* :class:`SolverOptions` — options of the interior-point method.
+* :class:`SolverOptions` — options of the attention method.
 * :class:`PaddleConfig`, :class:`RallyConfig` — a rally scenario (§V-C).
 
 Each record has one schema (:mod:`bimanual._schema`: :data:`TASK`, :data:`COORDINATION`,
@@ -54,7 +54,6 @@ ESTIMATES = ("clamped", "constrained", "signed", "exact")
 IDLE_PADDLES = ("coast", "hold")
 #: how the one source of the method runs (:mod:`bimanual.attention.solver`)
 BACKENDS = ("auto", "compiled", "python")
-#: the barrier stage's Newton steps
 
 # ---------------------------------------------------------------- the schemas
 

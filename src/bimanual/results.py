@@ -196,7 +196,8 @@ class AttentionResult:
     estimated_next_attention : float
         ``q_hat_pL`` of eq. (20) (0 without coordination).
     iterations : int
-        Newton iterations of the interior-point method (0 when ``q = 0`` is optimal).
+        Newton iterations of the method, over all its starts (0 when ``q = 0`` is
+        optimal).
     kkt_residual : float
         Relative KKT residual at the returned point (0 when trivially optimal).
     multiplier : float

@@ -1,4 +1,4 @@
-"""Upper controller (paper §IV): attention problems and their interior-point solver."""
+"""Upper controller (paper §IV): attention problems and their solver."""
 
 from .problems import (
     Coordination,

@@ -7,7 +7,7 @@ collision error ``E`` (eq. 11) on a grid to draw the feasible region and, when n
 given, calls :func:`bimanual.attention.path.solver_path` once.
 
 * :func:`plot_feasible_region` — Fig. 4: ``{|E| <= ε}`` in the plane ``(q_p[N-1], q_p[N])``,
-  cost contours ``q^T q``, the interior-point path and the optimum.
+  cost contours ``q^T q``, the method's Newton path and the optimum.
 * :func:`plot_attention_distribution` — Fig. 5: ``q_p[t]`` per time step, Easy vs Hard.
 * :func:`save_figure` — write a figure at 150 dpi.
 
@@ -126,7 +126,7 @@ def plot_feasible_region(
                     linestyles=[":" if abs(lv - jopt) > 1e-9 * jopt else "--" for lv in levels])
     ax.clabel(cs, fmt=lambda v: f"{v:,.0f}" if v >= 10 else f"{v:.3g}", fontsize=7)
     ax.plot(its[:, 0], its[:, 1], "-o", color=PALETTE["path"], ms=3.5, lw=1.0,
-            label=f"interior-point iterates ({len(its)})")
+            label=f"Newton iterates ({len(its)})")
     ax.plot(its[0, 0], its[0, 1], "s", color=PALETTE["path"], ms=6, label="start")
     ax.plot(opt[0], opt[1], "*", color=PALETTE["optimum"], ms=16, mec="k", mew=0.6,
             label=f"optimum ({opt[0]:.3g}, {opt[1]:.3g}), $J_{{pA}}$ = {jopt:.4g}", zorder=5)

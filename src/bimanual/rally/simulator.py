@@ -27,17 +27,8 @@ ball's state.
 :func:`simulate_rallies` runs many rallies in lockstep: at each collision index the plans of
 all live rallies are solved in one batched call.
 
-Solver options: a collision is solved with :data:`RALLY_OPTIONS` unless ``options`` are given
-— the defaults except ``coordination_starts=False``: an eq. (24) collision under the clamped
-estimate (the default reading) runs the method from the start rule's start(s) only, not also
-from the tracking optimum and the coordination start (the other readings run every start).
-Measured by ``benchmarks/rally_starts.py`` on every coordinated collision of the survival
-study's rallies (per coordinated scenario 300 random starts and its own, 40 collisions each:
-72,240 tasks, solved both ways): no status changed, no optimum moved by more than 3.1e-9
-relative (the one task above 1e-9: the other candidate sat 5e-10 beyond the margin, inside
-the certificate's tolerance), and these solves took half the CPU. Pass
-``options=SolverOptions()`` for every start, and ``dataclasses.replace(RALLY_OPTIONS, ...)``
-to change another option only (any ``SolverOptions(...)`` runs every start).
+Solver options: a collision is solved with :data:`RALLY_OPTIONS` (the defaults) unless
+``options`` are given.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ results by :mod:`bimanual.figures.plotting`.
   ``q_p[N]`` alone (§V-B: 72361 vs 39748 in the paper).
 * :func:`truncation_gap` — the ``k``-dimensional truncation against the full horizon
   (reading note 7 (docs/reading-notes.md); the paper uses ``k = 4``).
-* :func:`solver_path` — the interior-point iterates in the plane ``(q_p[N-1], q_p[N])``
+* :func:`solver_path` — the method's Newton iterates in the plane ``(q_p[N-1], q_p[N])``
   (Fig. 4).
 * :func:`single_collision_report` — everything above for Easy and Hard.
 
