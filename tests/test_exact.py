@@ -127,7 +127,7 @@ def test_curve_between_knots_matches_direct_solves():
         m = 0.5 * (a + b)
         gr = ft["gamma_right"][0]
         qv = gr * m / (1 - m)
-        curve = twin.charge(qv, coord_vec)[0]
+        curve = twin.twins["objective"].charge(qv, coord_vec)[0]
         direct = _true_next(task, coord, qv)
         worst = max(worst, abs(curve - direct) / (abs(direct) + 1e-3))
     assert worst <= 1e-3

@@ -150,7 +150,7 @@ def _kkt(task, coord, res):
     g = 2.0 * w
     if coord is not None:
         qhat, dq = res.estimated_next_attention, 0.0
-        from bimanual.attention.method import estimate
+        from bimanual.attention.objective import estimate
         qhat, dq, _ = estimate(float(w[-1]), space.coord)
         g[-1] += 2.0 * qhat * dq
     top = np.inf if task.max_attention is None else task.max_attention

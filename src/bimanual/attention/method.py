@@ -1,7 +1,7 @@
 r"""The upper-layer solver (paper §IV–V-A): Newton's method on the margin, derived from the
 problem's structure.
 
-Problem (eq. 10; eq. 24 with the separable coordination charge of :func:`charge`)
+Problem (eq. 10; eq. 24 with the separable coordination charge of :func:`.objective.charge`)
 
 .. math:: \min_{l \le w \le u} f(w) = \sum_i w_i^2 + c(w_v) \quad \text{s.t.}\quad |E(w)| \le ε
 
@@ -56,8 +56,8 @@ Structure used
   last steps are taken without a line search).
 
 Readings of eq. (24) (``coord[5]``): ``clamped`` (the default) and ``signed`` charge
-``\hat q^2`` of :func:`estimate`; ``exact`` the tabulated ``J*_L`` of :func:`curve`;
-``constrained`` solves each piece of the admitted ``q_v[N]`` set (:func:`constrained_set`)
+``\hat q^2`` of :func:`.objective.estimate`; ``exact`` the tabulated ``J*_L`` of :func:`.objective.curve`;
+``constrained`` solves each piece of the admitted ``q_v[N]`` set (:func:`.objective.constrained_set`)
 as a bound on ``w_v`` and keeps the cheaper.
 
 Every routine is a plain function of arrays and scalars compiled with numba (``cache=True``);
@@ -77,8 +77,6 @@ from .._codes import (
     COORD_SIZE,
     DENSE,
     ESTIMATE_CONSTRAINED,
-    ESTIMATE_EXACT,
-    ESTIMATE_SIGNED,
     EXACT_TABLE,
     INFEASIBLE,
     INFEASIBLE_ESTIMATE,
@@ -100,19 +98,20 @@ if _TWINS is not None:
     _jit_parallel = _jit
     prange = range
     _lq, _asm, _ker = _TWINS["lq"], _TWINS["assembly"], _TWINS["kernel"]
+    _obj = _TWINS["objective"]
 else:
     from numba import njit, prange
 
     import bimanual.attention.assembly as _asm
     import bimanual.attention.kernel as _ker
+    import bimanual.attention.objective as _obj
 
     from ..model import lq as _lq
 
     _jit = njit(cache=True, nogil=True, error_model="numpy")
     _jit_parallel = njit(cache=True, nogil=True, error_model="numpy", parallel=True)
 
-__all__ = ["solve_columns", "execute", "estimate", "charge", "curve", "constrained_set",
-           "RESULT_FIELDS"]
+__all__ = ["solve_columns", "execute", "RESULT_FIELDS"]
 
 #: the float outputs per task of :func:`solve_columns`, in order
 RESULT_FIELDS = ("multiplier", "objective", "error", "kkt", "estimate")
@@ -124,129 +123,6 @@ WINDOW_WEIGHT, WINDOWS = 0.3, (0.0, 1.0 / 3.0, 2.0 / 3.0)
 PIVOT_THRESHOLD = 0.1
 #: relative KKT residual and margin slack of an ``optimal`` certificate
 CERTIFIED_KKT, MARGIN_SLACK = 1e-6, 1e-9
-
-
-# ============================================================== the charge (eqs. 19-24)
-
-
-@_jit
-def estimate(qv, coord):
-    r"""``\hat q_{pL}`` of eq. (20) and its first two derivatives in ``q_v = q_vR[N]``.
-
-    .. math:: μ = \frac{q_v}{γ_R + q_v},\quad z_{pL} = α + βμ,\quad
-              \hat q_{pL} = γ_L(|z_{pL}|/ε_c - 1)
-
-    clamped at 0 (reading note 3) unless ``coord[5]`` is :data:`ESTIMATE_SIGNED` (the
-    constrained reading evaluates it clamped: on its admitted set the raw value is ``>= 0``)."""
-    gl, gr, al, be, mc = coord[0], coord[1], coord[2], coord[3], coord[4]
-    mu = qv / (gr + qv)  # eq. (19)
-    dmu = gr / (gr + qv) ** 2
-    d2mu = -2.0 * gr / (gr + qv) ** 3
-    zl = al + be * mu
-    raw = gl * (abs(zl) / mc - 1.0)  # eq. (20)
-    if raw > 0 or coord[5] == ESTIMATE_SIGNED:
-        sg = 1.0 if zl > 0 else (-1.0 if zl < 0 else 0.0)
-        dq = gl * sg * be / mc
-        return raw, dq * dmu, dq * d2mu
-    return 0.0, 0.0, 0.0
-
-
-@_jit
-def curve(mu, coord):
-    r"""The exact reading's ``J*_L(μ)`` and its first two derivatives: the C¹ cubic Hermite
-    curve through the table of ``coord`` (:data:`EXACT_TABLE`: knots ``μ_j``, values and
-    envelope slopes, :mod:`.exact`), extended beyond the last knot, floored at 0."""
-    t0 = EXACT_TABLE
-    kn = int(coord[t0])
-    if kn < 2:
-        return 0.0, 0.0, 0.0
-    j = 0
-    while j < kn - 2 and mu > coord[t0 + 2 + j]:
-        j += 1
-    m0, m1 = coord[t0 + 1 + j], coord[t0 + 2 + j]
-    hh = m1 - m0
-    c0, c1 = coord[t0 + 1 + kn + j], coord[t0 + 2 + kn + j]
-    s0, s1 = hh * coord[t0 + 1 + 2 * kn + j], hh * coord[t0 + 2 + 2 * kn + j]
-    t = (mu - m0) / hh
-    t2 = t * t
-    t3 = t2 * t
-    val = (2 * t3 - 3 * t2 + 1) * c0 + (t3 - 2 * t2 + t) * s0 + (3 * t2 - 2 * t3) * c1 \
-        + (t3 - t2) * s1
-    if val <= 0.0:
-        return 0.0, 0.0, 0.0
-    d1 = ((6 * t2 - 6 * t) * (c0 - c1) + (3 * t2 - 4 * t + 1) * s0 + (3 * t2 - 2 * t) * s1) / hh
-    d2 = ((12 * t - 6) * (c0 - c1) + (6 * t - 4) * s0 + (6 * t - 2) * s1) / (hh * hh)
-    return val, d1, d2
-
-
-@_jit
-def charge(qv, coord):
-    r"""The coordination term of eq. (24) in ``q_v`` and its first two derivatives:
-    ``\hat q^2`` of :func:`estimate`, or ``J*_L(μ(q_v))`` of :func:`curve` under the exact
-    reading."""
-    if coord[5] == ESTIMATE_EXACT:
-        gr = coord[1]
-        mu = qv / (gr + qv)  # eq. (19)
-        dmu = gr / (gr + qv) ** 2
-        d2mu = -2.0 * gr / (gr + qv) ** 3
-        c, d1, d2 = curve(mu, coord)
-        return c, d1 * dmu, d2 * dmu * dmu + d1 * d2mu
-    qhat, d1, d2 = estimate(qv, coord)
-    return qhat * qhat, 2.0 * qhat * d1, 2.0 * d1 * d1 + 2.0 * qhat * d2
-
-
-@_jit
-def _reported(qv, coord):
-    """The reported estimate at ``q_v``: ``\\hat q`` of eq. (20), or ``sqrt(J*_L)`` under the
-    exact reading (its square is the charge, as for the other readings)."""
-    if coord[5] == ESTIMATE_EXACT:
-        return math.sqrt(charge(qv, coord)[0])
-    return estimate(qv, coord)[0]
-
-
-@_jit
-def _objective(w, coord, has, g, h):
-    """``f(w)``; ``∇f`` into ``g`` and ``diag ∇²f`` into ``h``."""
-    m = w.shape[0]
-    f = 0.0
-    for i in range(m):
-        f += w[i] * w[i]
-        g[i] = 2.0 * w[i]
-        h[i] = 2.0
-    if has:
-        c, d1, d2 = charge(w[m - 1], coord)
-        f += c
-        g[m - 1] += d1
-        h[m - 1] += d2
-    return f
-
-
-@_jit
-def _fvalue(w, coord, has):
-    m = w.shape[0]
-    f = 0.0
-    for i in range(m):
-        f += w[i] * w[i]
-    return f + (charge(w[m - 1], coord)[0] if has else 0.0)
-
-
-@_jit
-def constrained_set(coord, umax):
-    r"""The ``q_v`` in ``[0, umax]`` the constrained reading admits (eq. 24 literally:
-    ``\hat q_{pL} >= 0``, i.e. ``|α + βμ| >= ε_c``, ``μ`` increasing in ``q_v``): ``[0, q1] ∪
-    [q2, umax]``. Returns ``(has_low, q1, has_high, q2)``."""
-    gr, al, be, mc = coord[1], coord[2], coord[3], coord[4]
-    if be == 0.0 or not np.isfinite(gr):
-        return abs(al) >= mc, np.inf, False, np.inf
-    lo = min((mc - al) / be, (-mc - al) / be)
-    hi = max((mc - al) / be, (-mc - al) / be)
-    if hi <= 0.0 or lo >= 1.0:  # the excluded interval misses [0, 1)
-        return True, np.inf, False, np.inf
-    has_low = lo >= 0.0
-    q1 = gr * lo / (1.0 - lo) if has_low else 0.0
-    has_high = hi < 1.0
-    q2 = gr * hi / (1.0 - hi) if has_high else np.inf
-    return has_low, q1, has_high and q2 < umax, q2
 
 
 # ============================================================== workspace
@@ -546,7 +422,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
     if _ker.kind(p, m) != DENSE:  # a restoration leaves the Riccati factorisation behind
         counts[1] += 1
         _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-    f = _objective(w, coord, has, grad, hf)
+    f = _obj.objective(w, coord, has, grad, hf)
     kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps)
     piv = ie
     small_steps = 0
@@ -654,7 +530,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
                     p, z, wt, lo, hi, r, ie, eps, g, x, et, kt, kmt, vec[4],
                     piv if piv < nv else ie, nv):
-                ft = _fvalue(wt, coord, has)
+                ft = _obj.fvalue(wt, coord, has)
                 if ft <= f + (1e-14 * abs(f) if tiny else 1e-4 * t * dec):
                     accepted = True
                     break
@@ -672,7 +548,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
         else:  # the rank-one restoration does not refresh the Riccati factorisation
             counts[1] += 1
             _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-        f = _objective(w, coord, has, grad, hf)
+        f = _obj.objective(w, coord, has, grad, hf)
         kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps)
     return (kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK) + e_round,
             lam_ls, f, kkt)
@@ -691,7 +567,7 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
     zero = True  # q = 0 (every bound at 0) inside the margin costs nothing: optimal
     for i in range(m):
         zero = zero and lo[i] == 0.0
-    if zero and abs(z[ie]) <= eps and (not has or charge(0.0, coord)[0] == 0.0):
+    if zero and abs(z[ie]) <= eps and (not has or _obj.charge(0.0, coord)[0] == 0.0):
         for i in range(m):
             wout[i] = 0.0
         best[0], best[1], best[2], best[3], best[4] = 0.0, 0.0, z[ie], 0.0, OPTIMAL
@@ -705,7 +581,7 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
     # local maximum from q_v = 0 (the signed reading's two sides of the kink at z_pL = 0, an
     # exact table's wiggles); Newton from q_v = 0 reaches the first basin by itself
     basins = np.empty(2)
-    extra = _charge_basins(coord, lo[m - 1], hi[m - 1], basins) if has else 0
+    extra = _obj.basins(coord, lo[m - 1], hi[m - 1], basins) if has else 0
     for start in range(1 + len(WINDOWS) + extra):
         for i in range(m):
             w0[i] = min(max(0.0, lo[i]), hi[i])
@@ -730,7 +606,7 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
                     for i in range(m):
                         wout[i] = w0[i] if _pdiag(p, m, i) > 0.0 else 0.0
                     best[0], best[1], best[2], best[3], best[4] = (
-                        _fvalue(wout, coord, has), 0.0, e[ie], 0.0, INFEASIBLE)
+                        _obj.fvalue(wout, coord, has), 0.0, e[ie], 0.0, INFEASIBLE)
                 continue
         cert, lam, f, kkt = _newton(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol,
                                     counts)
@@ -742,34 +618,6 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
             for i in range(m):
                 wout[i] = w0[i]
             best[0], best[1], best[2], best[3], best[4] = f, lam, e[ie], kkt, status
-
-
-@_jit
-def _charge_basins(coord, lo, hi, out):
-    """The local minima of ``q_v^2 + c(q_v)`` over ``[lo, hi]`` that lie beyond a local
-    maximum (on a grid of 64 points uniform in ``μ`` of eq. 19) into ``out``; returns how many
-    (at most 2)."""
-    gr = coord[1]
-    if not (gr > 0.0 and np.isfinite(gr)):
-        return 0
-    mu_lo = lo / (gr + lo)
-    mu_hi = hi / (gr + hi) if np.isfinite(hi) else 1.0 - 1e-6
-    count = 0
-    prev2 = np.inf
-    prev = np.inf
-    vprev = lo
-    rising = False
-    for j in range(65):
-        mu = mu_lo + (mu_hi - mu_lo) * j / 64.0
-        v = gr * mu / (1.0 - mu)
-        phi = v * v + charge(v, coord)[0]
-        if j >= 2 and prev < prev2 and prev <= phi and rising and count < 2:
-            out[count] = vprev  # a minimum after a rise: a basin of its own
-            count += 1
-        if j >= 1 and phi > prev:
-            rising = True
-        prev2, prev, vprev = prev, phi, v
-    return count
 
 
 @_jit
@@ -787,9 +635,9 @@ def _solve_task(p, z, lo, hi, r, eps, ie, coord, has, ws, maxit, tol, counts, wo
     for i in range(m):
         wout[i] = 0.0
     if has and coord[5] == ESTIMATE_CONSTRAINED:
-        has_low, q1, has_high, q2 = constrained_set(coord, hi[m - 1])
+        has_low, q1, has_high, q2 = _obj.constrained_set(coord, hi[m - 1])
         if not (has_low or has_high):
-            return INFEASIBLE_ESTIMATE, 0.0, _fvalue(wout, coord, has), z[ie], 0.0
+            return INFEASIBLE_ESTIMATE, 0.0, _obj.fvalue(wout, coord, has), z[ie], 0.0
         umax = hi[m - 1]
         if has_low:
             hi[m - 1] = min(umax, q1)
@@ -857,7 +705,7 @@ def _solve_range(lo_t, hi_t, n, k, has, tasks, opposing, maxit, tol, riccati_abo
             out_w[i, a] = wo[a]
         out_i[i, 0], out_i[i, 1], out_i[i, 2] = st, counts[0], counts[1]
         out_f[i, 0], out_f[i, 1], out_f[i, 2], out_f[i, 3] = lam, f, err, kkt
-        out_f[i, 4] = _reported(wo[m - 1], coord) if has else 0.0
+        out_f[i, 4] = _obj.reported(wo[m - 1], coord) if has else 0.0
 
 
 @_jit

@@ -89,7 +89,7 @@ def coordination_terms(task: TrackingTask, coordination: Coordination) -> Coordi
 def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float,
                             estimate: str = "clamped") -> float:
     r"""``\hat q_{pL}`` of eq. (20) for a given ``q_vR[N]`` (reading notes 3–4,
-    docs/reading-notes.md; :func:`.method.estimate`).
+    docs/reading-notes.md; :func:`.objective.estimate`).
 
     .. math:: μ = \frac{q_{vR}[N]}{γ_R + q_{vR}[N]},\qquad
               \hat q_{pL} = \max\bigl(0,\; γ_L(ε_c^{-1}|α + βμ| - 1)\bigr)
@@ -104,7 +104,7 @@ def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float,
                         f"charge has no closed form), got {estimate!r}")
     coord = np.array([terms.gamma_left, terms.gamma_right, terms.alpha, terms.beta,
                       terms.margin, _codes.ESTIMATE_CODES[estimate]])
-    return float(python_twin().estimate(float(velocity_attention), coord)[0])
+    return float(python_twin().twins["objective"].estimate(float(velocity_attention), coord)[0])
 
 
 def _error_terms(task: TrackingTask, w: np.ndarray, coordination: Coordination | None):

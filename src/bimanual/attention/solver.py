@@ -73,6 +73,7 @@ ENTRIES = ("_solve_serial", "_solve_parallel", "execute")
 _TWIN_MODULES = (("lq", "model/lq.py", "bimanual.model"),
                  ("assembly", "attention/assembly.py", "bimanual.attention"),
                  ("kernel", "attention/kernel.py", "bimanual.attention"),
+                 ("objective", "attention/objective.py", "bimanual.attention"),
                  ("method", "attention/method.py", "bimanual.attention"))
 
 _state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0,
@@ -92,10 +93,10 @@ def _method():
 
 def python_twin():
     """:mod:`bimanual.attention.method` and the compiled modules it calls
-    (:mod:`bimanual.model.lq`, :mod:`.assembly`, :mod:`.kernel`) executed as plain Python,
+    (:mod:`bimanual.model.lq`, :mod:`.assembly`, :mod:`.kernel`, :mod:`.objective`) executed as plain Python,
     without numba: the same source, for a process's first small task and small work while its
     entry point is not compiled (the rule of the module docstring), and for debugging. Built
-    once per process; ``python_twin().twins`` holds the four modules by name."""
+    once per process; ``python_twin().twins`` holds the five modules by name."""
     if not _TWIN:
         import sys
         import types

@@ -92,7 +92,7 @@ from ..attention import SolverOptions
 from ..attention.assembly import assemble
 from ..attention.batch import CoordinationArrays, TaskArrays, columns
 from ..attention.kernel import error_terms
-from ..attention.method import estimate
+from ..attention.objective import estimate
 from ..model.dynamics import coast, collide
 from ..model.lq import attention_plan, rollout
 from ..rally.simulator import SIDES, RallyConfig, _Rallies

@@ -1,0 +1,182 @@
+r"""The upper layer's objective (paper eqs. 10, 19–24), one home for every part of it.
+
+``f(w) = Σ w_i² + c(w_v)``: the attention cost of eq. (10) over the free weights, plus, for
+eq. (24), the coordination charge ``c`` of ``w_v = q_vR[N]`` (the last weight): ``\hat q_{pL}^2``
+of the closed-form estimate (eqs. 19–20, :func:`estimate`) or, under the exact reading, the
+tabulated next-flight cost ``J*_L(μ)`` (:func:`curve`). ``coord`` is the coordination vector
+of :func:`.assembly.coordination_scalars` (``γ_L, γ_R, α, β, ε_c``, the reading code, the
+exact table). Compiled with numba like the rest of the method; the Python twin executes the
+same source (:func:`bimanual.attention.solver.python_twin`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._codes import ESTIMATE_EXACT, ESTIMATE_SIGNED, EXACT_TABLE
+
+try:
+    _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
+except NameError:  # the normal import: compiled
+    _TWINS = None
+
+if _TWINS is not None:
+    def _jit(fn):
+        return fn
+else:
+    from numba import njit
+
+    _jit = njit(cache=True, nogil=True, error_model="numpy")
+
+__all__ = ["estimate", "curve", "charge", "reported", "objective", "fvalue", "constrained_set",
+           "basins"]
+
+
+@_jit
+def estimate(qv, coord):
+    r"""``\hat q_{pL}`` of eq. (20) and its first two derivatives in ``q_v = q_vR[N]``.
+
+    .. math:: μ = \frac{q_v}{γ_R + q_v},\quad z_{pL} = α + βμ,\quad
+              \hat q_{pL} = γ_L(|z_{pL}|/ε_c - 1)
+
+    clamped at 0 (reading note 3) unless ``coord[5]`` is :data:`ESTIMATE_SIGNED` (the
+    constrained reading evaluates it clamped: on its admitted set the raw value is ``>= 0``)."""
+    gl, gr, al, be, mc = coord[0], coord[1], coord[2], coord[3], coord[4]
+    mu = qv / (gr + qv)  # eq. (19)
+    dmu = gr / (gr + qv) ** 2
+    d2mu = -2.0 * gr / (gr + qv) ** 3
+    zl = al + be * mu
+    raw = gl * (abs(zl) / mc - 1.0)  # eq. (20)
+    if raw > 0 or coord[5] == ESTIMATE_SIGNED:
+        sg = 1.0 if zl > 0 else (-1.0 if zl < 0 else 0.0)
+        dq = gl * sg * be / mc
+        return raw, dq * dmu, dq * d2mu
+    return 0.0, 0.0, 0.0
+
+
+@_jit
+def curve(mu, coord):
+    r"""The exact reading's ``J*_L(μ)`` and its first two derivatives: the C¹ cubic Hermite
+    curve through the table of ``coord`` (:data:`EXACT_TABLE`: knots ``μ_j``, values and
+    envelope slopes, :mod:`.exact`), extended beyond the last knot, floored at 0."""
+    t0 = EXACT_TABLE
+    kn = int(coord[t0])
+    if kn < 2:
+        return 0.0, 0.0, 0.0
+    j = 0
+    while j < kn - 2 and mu > coord[t0 + 2 + j]:
+        j += 1
+    m0, m1 = coord[t0 + 1 + j], coord[t0 + 2 + j]
+    hh = m1 - m0
+    c0, c1 = coord[t0 + 1 + kn + j], coord[t0 + 2 + kn + j]
+    s0, s1 = hh * coord[t0 + 1 + 2 * kn + j], hh * coord[t0 + 2 + 2 * kn + j]
+    t = (mu - m0) / hh
+    t2 = t * t
+    t3 = t2 * t
+    val = (2 * t3 - 3 * t2 + 1) * c0 + (t3 - 2 * t2 + t) * s0 + (3 * t2 - 2 * t3) * c1 \
+        + (t3 - t2) * s1
+    if val <= 0.0:
+        return 0.0, 0.0, 0.0
+    d1 = ((6 * t2 - 6 * t) * (c0 - c1) + (3 * t2 - 4 * t + 1) * s0 + (3 * t2 - 2 * t) * s1) / hh
+    d2 = ((12 * t - 6) * (c0 - c1) + (6 * t - 4) * s0 + (6 * t - 2) * s1) / (hh * hh)
+    return val, d1, d2
+
+
+@_jit
+def charge(qv, coord):
+    r"""The coordination term of eq. (24) in ``q_v`` and its first two derivatives:
+    ``\hat q^2`` of :func:`estimate`, or ``J*_L(μ(q_v))`` of :func:`curve` under the exact
+    reading."""
+    if coord[5] == ESTIMATE_EXACT:
+        gr = coord[1]
+        mu = qv / (gr + qv)  # eq. (19)
+        dmu = gr / (gr + qv) ** 2
+        d2mu = -2.0 * gr / (gr + qv) ** 3
+        c, d1, d2 = curve(mu, coord)
+        return c, d1 * dmu, d2 * dmu * dmu + d1 * d2mu
+    qhat, d1, d2 = estimate(qv, coord)
+    return qhat * qhat, 2.0 * qhat * d1, 2.0 * d1 * d1 + 2.0 * qhat * d2
+
+
+@_jit
+def reported(qv, coord):
+    """The reported estimate at ``q_v``: ``\\hat q`` of eq. (20), or ``sqrt(J*_L)`` under the
+    exact reading (its square is the charge, as for the other readings)."""
+    if coord[5] == ESTIMATE_EXACT:
+        return math.sqrt(charge(qv, coord)[0])
+    return estimate(qv, coord)[0]
+
+
+@_jit
+def objective(w, coord, has, g, h):
+    """``f(w)``; ``∇f`` into ``g`` and ``diag ∇²f`` into ``h``."""
+    m = w.shape[0]
+    f = 0.0
+    for i in range(m):
+        f += w[i] * w[i]
+        g[i] = 2.0 * w[i]
+        h[i] = 2.0
+    if has:
+        c, d1, d2 = charge(w[m - 1], coord)
+        f += c
+        g[m - 1] += d1
+        h[m - 1] += d2
+    return f
+
+
+@_jit
+def fvalue(w, coord, has):
+    m = w.shape[0]
+    f = 0.0
+    for i in range(m):
+        f += w[i] * w[i]
+    return f + (charge(w[m - 1], coord)[0] if has else 0.0)
+
+
+@_jit
+def constrained_set(coord, umax):
+    r"""The ``q_v`` in ``[0, umax]`` the constrained reading admits (eq. 24 literally:
+    ``\hat q_{pL} >= 0``, i.e. ``|α + βμ| >= ε_c``, ``μ`` increasing in ``q_v``): ``[0, q1] ∪
+    [q2, umax]``. Returns ``(has_low, q1, has_high, q2)``."""
+    gr, al, be, mc = coord[1], coord[2], coord[3], coord[4]
+    if be == 0.0 or not np.isfinite(gr):
+        return abs(al) >= mc, np.inf, False, np.inf
+    lo = min((mc - al) / be, (-mc - al) / be)
+    hi = max((mc - al) / be, (-mc - al) / be)
+    if hi <= 0.0 or lo >= 1.0:  # the excluded interval misses [0, 1)
+        return True, np.inf, False, np.inf
+    has_low = lo >= 0.0
+    q1 = gr * lo / (1.0 - lo) if has_low else 0.0
+    has_high = hi < 1.0
+    q2 = gr * hi / (1.0 - hi) if has_high else np.inf
+    return has_low, q1, has_high and q2 < umax, q2
+
+
+@_jit
+def basins(coord, lo, hi, out):
+    """The local minima of ``q_v^2 + c(q_v)`` over ``[lo, hi]`` that lie beyond a local
+    maximum (on a grid of 64 points uniform in ``μ`` of eq. 19) into ``out``; returns how many
+    (at most 2)."""
+    gr = coord[1]
+    if not (gr > 0.0 and np.isfinite(gr)):
+        return 0
+    mu_lo = lo / (gr + lo)
+    mu_hi = hi / (gr + hi) if np.isfinite(hi) else 1.0 - 1e-6
+    count = 0
+    prev2 = np.inf
+    prev = np.inf
+    vprev = lo
+    rising = False
+    for j in range(65):
+        mu = mu_lo + (mu_hi - mu_lo) * j / 64.0
+        v = gr * mu / (1.0 - mu)
+        phi = v * v + charge(v, coord)[0]
+        if j >= 2 and prev < prev2 and prev <= phi and rising and count < 2:
+            out[count] = vprev  # a minimum after a rise: a basin of its own
+            count += 1
+        if j >= 1 and phi > prev:
+            rising = True
+        prev2, prev, vprev = prev, phi, v
+    return count
