@@ -323,3 +323,59 @@ def test_overshooting_paddle_tracking_optimum_is_global():
     assert ours.status is Status.OPTIMAL and ref["status"] == "optimal"
     assert ours.error == pytest.approx(-0.01, rel=1e-6)
     assert ours.cost == pytest.approx(ref["cost"], rel=1e-3)
+
+
+def _hermite(mu, value, slope, x):
+    """The cubic Hermite curve through ``(mu, value, slope)`` at ``x`` (NumPy, for checks)."""
+    j = np.clip(np.searchsorted(mu, x, side="right") - 1, 0, mu.size - 2)
+    h = mu[j + 1] - mu[j]
+    t = (x - mu[j]) / h
+    return ((2 * t**3 - 3 * t**2 + 1) * value[j] + (t**3 - 2 * t**2 + t) * h * slope[j]
+            + (3 * t**2 - 2 * t**3) * value[j + 1] + (t**3 - t**2) * h * slope[j + 1])
+
+
+def test_monotone_slopes_keep_resolved_data_and_repair_a_merged_edge():
+    # resolved data of a monotone function (a dead band, then quadratic growth): unchanged
+    mu = np.linspace(0.0, 1.0, 33)[None, :]
+    val = np.maximum(mu - 0.25, 0.0) ** 2 * 5.0
+    slope = 10.0 * np.maximum(mu - 0.25, 0.0)
+    np.testing.assert_array_equal(ex.monotone_slopes(mu, val, slope), slope)
+    # a miss just beyond ε_c at μ = 0 whose band edge fell within rounding of 0: the envelope
+    # slope belongs to an interval far narrower than the first one; as given the curve
+    # falls below 0, with the limited slopes it is monotone, >= 0 and C¹
+    val = np.zeros((1, 33))
+    val[0, 0] = 2.5e-28
+    slope = np.zeros((1, 33))
+    slope[0, 0] = -4.6e-14
+    assert _hermite(mu[0], val[0], slope[0], np.array([0.005]))[0] < 0.0
+    lim = ex.monotone_slopes(mu, val, slope)[0]
+    x = np.linspace(0.0, 1.0, 20001)
+    y = _hermite(mu[0], val[0], lim, x)
+    assert (y >= 0.0).all() and (np.diff(y) <= 0.0).all()
+
+
+# rally tasks of strong coordination with ε_c = ε whose miss lies just beyond the margin: the
+# next flight's band edge is at μ ≈ 5e-10 (first) and within rounding of 0 (second)
+_NEAR_EDGE = [
+    ([3.8772094549751706, 1.0, 0.03, -0.031651824583296115, 8.93631359471337e-30,
+      -0.001651824547064865, -7.926093942556154e-13, 10000.0], 0.02834817545237049),
+    ([3.8772094549751706, 1.0, 0.03, 0.2554506799466292, 3.355369811554842e-34,
+      0.2854506799466305, -2.6347669097948796e-17, 10000.0], 0.31545067994663034),
+]
+
+
+@pytest.mark.parametrize("cols, position", _NEAR_EDGE)
+def test_a_band_edge_next_to_zero_is_certified(cols, position):
+    d, r, eps, p1, v1, y1, vy, top = cols
+    task = TrackingTask(horizon=10, attention_dims=4, damping=d, control_penalty=r,
+                        margin=eps, paddle_position=p1, paddle_velocity=v1, ball_position=y1,
+                        ball_velocity=vy, max_attention=top)
+    coord = Coordination(damping=d, control_penalty=r, position=position, margin=eps,
+                         estimate="exact")
+    res = solve_attention(task, coord)
+    assert res.status == Status.OPTIMAL
+    assert abs(res.error) <= eps * (1 + 1e-9)
+    # no dearer than a feasible point: the tracking optimum with q_v[N] = 0, charged J*_L at
+    # μ = 0 (the next flight after a hit at the opposing velocity v_o, solved directly)
+    bound = solve_tracking(task).cost + _true_next(task, coord, 0.0)
+    assert res.objective <= bound * (1 + 1e-9) + 1e-300

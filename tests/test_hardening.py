@@ -604,8 +604,8 @@ def test_ctrl_c_stops_a_long_batch_promptly(tmp_path):
     solver.compile_now()  # the child loads the compiled solver from the cache (no compile)
     src = tmp_path / "long.jsonl"
     src.write_text("".join(_task_text(horizon=3000, ball__position=0.3 + 0.01 * i)
-                           + "\n" for i in range(40)))
-    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}  # ~10 s of solving, whatever the cores
+                           + "\n" for i in range(2000)))
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}  # a minute of solving, whatever the cores
     # (SIGINT back to its default in the child: one started from a background job of a
     # non-interactive shell inherits it ignored)
     p = subprocess.Popen([sys.executable, "-m", "bimanual.cli", "track", str(src), "--out",

@@ -16,6 +16,8 @@ from bimanual.attention import (
     Coordination,
     SolverOptions,
     TrackingTask,
+    coordination_terms,
+    estimate_next_attention,
     solve_attention,
     solve_many,
     solve_tracking,
@@ -268,3 +270,34 @@ def test_inputs_are_not_mutated(rng):
     before = (task, coord)
     solve_attention(task, coord)
     assert (task, coord) == before
+
+
+@pytest.mark.parametrize("cols, position", [
+    ([-0.35414844921802446, 7.5322955189555675e-28, -0.3241484416155827,
+      -4.639304283643098e-10], -0.29414844149603575),
+    ([0.04928176030774567, 4.249576291194905e-28, 0.07928176459689742,
+      -2.6174065865266114e-10], 0.10928176466434351)])
+def test_a_miss_just_beyond_the_margin_is_certified(cols, position):
+    # |z_N| exceeds ε by about 1e-9 m (rallies of strong coordination with ε_c = ε): the
+    # optimum is within rounding of the linear limit w = δ a/|a|², f = δ²/|a|² (a = -σ∇E at
+    # w = 0); its KKT residual is at the floor that the rounding of E sets
+    p1, v1, y1, vy = cols
+    t = TrackingTask(horizon=10, attention_dims=4, damping=3.8772094549751706,
+                     paddle_position=p1, paddle_velocity=v1, ball_position=y1,
+                     ball_velocity=vy, margin=0.03, max_attention=1e4)
+    res = solve_tracking(t)
+    assert res.status == Status.OPTIMAL
+    space = attention_space(t)
+    z, ie = space.z, space.i_err
+    a = -np.sign(z[ie]) * z * space.p[:, ie] / t.control_penalty
+    delta = abs(z[ie]) - t.margin
+    # (rounding of f relative: that of E over δ; the linearisation's error is O(δ/|z|))
+    tol = 4 * 64 * np.finfo(float).eps * np.abs(z).max() / delta + 10 * delta / abs(z[ie])
+    assert res.cost == pytest.approx(delta**2 / (a @ a), rel=tol)
+    coord = Coordination(damping=t.damping, control_penalty=1.0, position=position,
+                         margin=0.03)
+    full = solve_attention(t, coord)
+    assert full.status == Status.OPTIMAL
+    # no dearer than a feasible point: the tracking optimum with q_v[N] = 0 and its charge
+    zero = estimate_next_attention(coordination_terms(t, coord), 0.0)
+    assert full.objective <= (res.cost + zero**2) * (1 + 1e-9)

@@ -40,7 +40,7 @@ def test_feasible_region_figure(tmp_path):
     assert any("optimum" in s for s in labels)
     assert any("feasible" in s for s in labels)
     # the path line holds every iterate
-    lines = [ln for ln in ax.get_lines() if ln.get_label().startswith("interior-point")]
+    lines = [ln for ln in ax.get_lines() if ln.get_label().startswith("Newton iterates")]
     assert len(lines) == 1 and len(lines[0].get_xdata()) == len(path.iterates)
     out = save_figure(fig, tmp_path / "fig4.png")
     assert (tmp_path / "fig4.png").stat().st_size > 1000

@@ -33,7 +33,8 @@ problems, with the two ends of the next flight's dead band ``|z_N| <= ε_c`` amo
 (``λ`` the multiplier of ``σE - ε_c <= 0``, ``σ = \mathrm{sign}\,E``, ``W = \mathrm{diag}\,
 \mathbf q``, ``P = CC^\top`` of the free steps, eq. 11, and ``τ_t = t`` the derivative of the
 next flight's zero-input errors ``z_t`` in ``v``). The method evaluates the C¹ cubic Hermite
-curve through values and slopes (:func:`bimanual.attention.method._curve`). A next flight that
+curve through values and slopes, limited to keep it monotone between knots
+(:func:`monotone_slopes`) (:func:`bimanual.attention.objective.curve`). A next flight that
 no bounded plan can reach (status infeasible) is charged ``k U^2``, the whole attention budget
 of the opposing paddle, with slope 0.
 
@@ -48,7 +49,8 @@ import numpy as np
 from .._codes import COORD_SIZE, EXACT_KNOTS
 from .assembly import coordination_scalars
 
-__all__ = ["flight_terms", "dead_band", "knots", "next_flight_columns", "envelope_slope", "table_rows"]
+__all__ = ["flight_terms", "dead_band", "knots", "next_flight_columns", "envelope_slope", "table_rows",
+           "monotone_slopes"]
 
 
 def flight_terms(n: int, cols: np.ndarray, opp: np.ndarray) -> dict[str, np.ndarray]:
@@ -96,15 +98,20 @@ def knots(mu_max: np.ndarray, edges: np.ndarray, count: int = EXACT_KNOTS) -> np
     u = np.linspace(0.0, 1.0, count - 2)[None, :] * top
     h = top / (count - 3)
     fallback = np.concatenate([0.5 * h, top - 0.5 * h], axis=1)
-    inside = np.isfinite(edges) & (edges > 1e-9 * top) & (edges < top * (1 - 1e-9))
+    # knots closer than a few ulp of the top are one knot (the Hermite interval between them
+    # would have no width in floating point); any nearer edge is a knot of its own, however
+    # close to 0 (a miss just beyond ε_c at μ = 0 leaves the band at a tiny μ, and the curve
+    # between would otherwise fall below 0 and be floored there: a kink)
+    apart = 64.0 * np.finfo(float).eps * top
+    inside = np.isfinite(edges) & (edges > apart) & (edges < top - apart)
     extra = np.where(inside, edges, fallback)
     grid = np.sort(np.concatenate([u, extra], axis=1), axis=1)
     # an edge (almost) on a uniform knot: move the later copy to the middle of the next gap
-    for i in np.flatnonzero((np.diff(grid, axis=1) <= 1e-9 * top).any(axis=1)).tolist():
+    for i in np.flatnonzero((np.diff(grid, axis=1) <= apart).any(axis=1)).tolist():
         g = grid[i]
         for _ in range(2):
             j = int(np.argmin(np.diff(g)))
-            if g[j + 1] - g[j] > 1e-9 * top[i, 0]:
+            if g[j + 1] - g[j] > apart[i, 0]:
                 break
             g = np.delete(g, j + 1)
             wide = int(np.argmax(np.diff(g)))
@@ -152,7 +159,37 @@ def table_rows(mu: np.ndarray, value: np.ndarray, slope_v: np.ndarray,
     out[:, 0] = np.where(ft["mu_max"] > 0.0, kk, 0)
     out[:, 1:1 + kk] = mu
     out[:, 1 + kk:1 + 2 * kk] = value
-    out[:, 1 + 2 * kk:] = slope_v * (ft["v_d"] - ft["v_o"])[:, None]
+    out[:, 1 + 2 * kk:] = monotone_slopes(mu, value,
+                                          slope_v * (ft["v_d"] - ft["v_o"])[:, None])
+    return out
+
+
+def monotone_slopes(mu: np.ndarray, value: np.ndarray, slope: np.ndarray) -> np.ndarray:
+    """The envelope slopes ``(b, K)`` limited so that the cubic Hermite curve is monotone on
+    every knot interval (Fritsch and Carlson, SIAM J. Numer. Anal. 17, 1980): ``J*_L`` is
+    monotone between consecutive knots (it grows with the next flight's miss beyond ``ε_c``,
+    which is affine in ``μ`` and crosses the band only at its edges, which are knots), so the
+    curve keeps that shape, stays ``>= 0`` and has no kink. Slopes consistent with a monotone
+    cubic (``α² + β² <= 9`` for ``α, β`` the end slopes over the secant) are kept as computed;
+    an interval too wide for its data (an edge that merged with 0) gets them scaled down, and
+    a flat interval (inside the band) slopes 0."""
+    out = np.array(slope, dtype=float, copy=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        secant = np.diff(value, axis=1) / np.diff(mu, axis=1)
+    for j in range(mu.shape[1] - 1):
+        d = secant[:, j]
+        flat = ~(np.abs(d) > 0.0)
+        out[flat, j] = 0.0
+        out[flat, j + 1] = 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a, b = out[:, j] / d, out[:, j + 1] / d
+        out[~flat & (a < 0.0), j] = 0.0  # against the interval's direction: flat there
+        out[~flat & (b < 0.0), j + 1] = 0.0
+        a, b = np.maximum(a, 0.0), np.maximum(b, 0.0)
+        wide = ~flat & (a * a + b * b > 9.0)
+        tau = 3.0 / np.sqrt(a[wide] ** 2 + b[wide] ** 2)
+        out[wide, j] = tau * a[wide] * d[wide]
+        out[wide, j + 1] = tau * b[wide] * d[wide]
     return out
 
 

@@ -243,10 +243,13 @@ def _phase_one(p, z, w, lo, hi, r, ie, eps, ws, has):
 
 
 @_jit
-def _kkt(w, grad, e, kv, lo, hi, ie, eps):
+def _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp):
     """(relative KKT residual, multiplier): bound-projected stationarity of
     ``∇f + λσ∇E`` with the least-squares ``λ >= 0`` over the weights off their bounds,
-    relative to the largest term, and the relative margin violation."""
+    relative to the largest term, and the relative margin violation. The part of the residual
+    that the rounding of E (``e_ulp``) accounts for is not counted: the smallest change of the
+    free weights that moves E by ``e_ulp`` is ``e_ulp/|σ∇E|``, and it moves ``∇f = 2w`` by
+    twice that."""
     m = w.shape[0]
     s = 1.0 if e[ie] >= 0 else -1.0
     active = abs(e[ie]) >= eps * (1.0 - 1e-9)
@@ -270,6 +273,8 @@ def _kkt(w, grad, e, kv, lo, hi, ie, eps):
             stat = max(stat, gi)
         else:
             stat = max(stat, abs(gi))
+    if lam > 0.0:
+        stat = max(stat - 2.0 * e_ulp / math.sqrt(den), 0.0)
     return max(stat / scale, max(abs(e[ie]) - eps, 0.0) / eps), lam
 
 
@@ -422,17 +427,18 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
     if _ker.kind(p, m) != DENSE:  # a restoration leaves the Riccati factorisation behind
         counts[1] += 1
         _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-    f = _obj.objective(w, coord, has, grad, hf)
-    kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps)
-    piv = ie
-    small_steps = 0
-    bound = 0.0
     # the rounding of E: e = z - C u cancels the zero-input errors (the Riccati kind forms it
     # so), so |E| on the margin is known to about 64 ulp of max |z| (and 1e-10 of ε)
     zmax = 0.0
     for i in range(m):
         zmax = max(zmax, abs(z[i]))
-    e_round = max(1e-10 * eps, 64.0 * 2.220446049250313e-16 * zmax)
+    e_ulp = 64.0 * 2.220446049250313e-16 * zmax
+    e_round = max(1e-10 * eps, e_ulp)
+    f = _obj.objective(w, coord, has, grad, hf)
+    kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp)
+    piv = ie
+    small_steps = 0
+    bound = 0.0
     for _it in range(maxit):
         counts[0] += 1
         s = 1.0 if e[ie] >= 0 else -1.0
@@ -515,8 +521,10 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             piv = arg
         # a decrement at the rounding of f: the full step is the last correction of w (its
         # error is about the square root of the decrement), taken unless it raises f beyond
-        # rounding; two such steps in a row end the run
-        tiny = -dec <= 1e-14 * max(f, 1e-300)
+        # rounding; two such steps in a row end the run. On the margin f is known to its own
+        # rounding plus λ times that of E (the restoration solves E = ±ε, and df/dε = -λ)
+        f_round = 1e-14 * abs(f) + (abs(lam) * e_ulp if active else 0.0)
+        tiny = -dec <= max(f_round, 1e-300)
         small_steps = small_steps + 1 if tiny else 0
         if small_steps > 2:
             break
@@ -531,7 +539,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                     p, z, wt, lo, hi, r, ie, eps, g, x, et, kt, kmt, vec[4],
                     piv if piv < nv else ie, nv):
                 ft = _obj.fvalue(wt, coord, has)
-                if ft <= f + (1e-14 * abs(f) if tiny else 1e-4 * t * dec):
+                if ft <= f + (f_round if tiny else 1e-4 * t * dec):
                     accepted = True
                     break
             t *= 0.5
@@ -549,7 +557,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             counts[1] += 1
             _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
         f = _obj.objective(w, coord, has, grad, hf)
-        kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps)
+        kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp)
     return (kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK) + e_round,
             lam_ls, f, kkt)
 
