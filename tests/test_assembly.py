@@ -109,3 +109,80 @@ def test_bounds_and_inputs_unchanged():
     np.testing.assert_array_equal(tc, before)
     assert lo.tolist() == [0.0] * k and hi.tolist() == [7.5] * k
     assert not coord.any()
+
+
+def lifted_plan(task, balls, coordination=None):
+    """Rows ``C``, ``z`` and each ball's coordination scalars of a plan of several balls
+    (docs/juggling.md) from ``PaddleModel.lifted()``: ball ``j`` hit at plan step ``t_j``
+    on a flight from ``y1`` with velocity ``vy`` has the position rows of its last
+    ``min(k, t_j - 1)`` steps and, with coordination, its velocity row ``b_v[t_j]^T``."""
+    n, k = task.horizon, task.free_dims
+    a_bar, b_bar = PaddleModel(task.damping, n).lifted()
+    free = (a_bar @ task.paddle_state).reshape(n - 1, 2)  # [v, p] at t = 2..N
+    rows, z, coords = [], [], []
+    for hit, y1, vy, xpl in balls:
+        t_j = int(hit)
+        for t in range(t_j - min(k, t_j - 1) + 1 if t_j > 2 else t_j + 1, t_j + 1):
+            rows.append(b_bar[2 * (t - 2) + 1])
+            z.append(y1 + (t + n - t_j - 1) * vy - free[t - 2, 1])
+        if coordination is not None:
+            c = coordination
+            y_n = y1 + (n - 1) * vy
+            v_o = free[t_j - 2, 0]
+            v_d = (c.centering * xpl - y_n) / n - vy  # eq. (18) for this ball
+            rows.append(b_bar[2 * (t_j - 2)])
+            z.append(v_d - v_o)
+            b_l = PaddleModel(c.damping, n).lifted()[1][-1]
+            coords.append([c.control_penalty / (b_l @ b_l),
+                           task.control_penalty / (rows[-1] @ rows[-1]),
+                           y_n - xpl + n * (vy + v_o), c.centering * xpl - y_n - n * vy - n * v_o,
+                           c.margin, c.estimate_code])
+    return np.array(rows).reshape(-1, n - 1), np.array(z), np.array(coords).ravel()
+
+
+@pytest.mark.parametrize("coordinated", [False, True])
+@pytest.mark.parametrize("horizon", [3, 10, 17])
+def test_plan_assembly_matches_the_lifted_matrices(rng, coordinated, horizon):
+    from bimanual.attention.assembly import plan_space
+
+    for _ in range(5):
+        task = random_task(rng, horizon=horizon, attention_dims=int(rng.integers(1, horizon)))
+        nb = int(rng.integers(1, min(4, horizon - 1) + 1))
+        hits = np.sort(rng.choice(np.arange(2, horizon + 1), nb, replace=False))
+        balls = np.column_stack([hits, rng.normal(0, 0.5, nb), rng.normal(0, 0.1, nb),
+                                 rng.normal(0, 0.5, nb)])
+        coord = (Coordination(float(rng.uniform(0.2, 4)), 1.3, 0.0, 0.05,
+                              float(rng.uniform(0, 1))) if coordinated else None)
+        space = plan_space(task, balls, coord)
+        rows, z, cvec = lifted_plan(task, balls, coord)
+        scale = max(1.0, np.abs(rows).max(initial=0.0) ** 2)
+        np.testing.assert_allclose(space.rows, rows, rtol=TOL, atol=TOL * scale)
+        np.testing.assert_allclose(space.p, rows @ rows.T, rtol=1e-11, atol=1e-11 * scale)
+        np.testing.assert_allclose(space.z, z, rtol=TOL,
+                                   atol=TOL * max(1.0, np.abs(z).max(initial=0.0)))
+        if coordinated:
+            np.testing.assert_allclose(space.coord, cvec, rtol=1e-11, atol=1e-12)
+        for j, block in enumerate(space.blocks):  # E_j is the row of the ball's hit step
+            if block["k"]:
+                assert block["steps"][-1] == hits[j]
+                assert block["error"] == block["offset"] + block["k"] - 1
+            else:
+                assert hits[j] == 2 and block["error"] == -1
+
+
+def test_a_one_ball_plan_is_the_flight_assembly(rng):
+    """One ball hit at the plan's last step is the paper's flight: the same data (the same
+    functions compute both: :func:`assemble` is the plan of one target at ``hit = N``)."""
+    from bimanual.attention.assembly import plan_space
+
+    for coordinated in (False, True):
+        task = random_task(rng, horizon=12, attention_dims=4)
+        coord = Coordination(1.5, 1.0, 0.2) if coordinated else None
+        flight = attention_space(task, coord)
+        ball = [[task.horizon, task.ball_position, task.ball_velocity,
+                 coord.position if coordinated else 0.0]]
+        plan = plan_space(task, ball, coord)
+        np.testing.assert_allclose(plan.p, flight.p, rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(plan.z, flight.z, rtol=1e-14, atol=1e-15)
+        if coordinated:
+            np.testing.assert_allclose(plan.coord, flight.coord[:6], rtol=1e-14)

@@ -67,3 +67,12 @@ TASK_COLUMNS = ("damping", "control_penalty", "margin", "max_attention", "paddle
 OPPOSING_COLUMNS = ("damping", "control_penalty", "position", "margin", "centering",
                     "estimate")
 
+#: most balls of a juggling rally (docs/juggling.md)
+MAX_BALLS = 5
+#: the layout vector of a plan with several targets (juggling; :func:`bimanual.attention.
+#: assembly.assemble_plan`): ``[kind, balls, capacity, m, 0...]`` (``kind`` 1; a one-flight task
+#: has ``kind`` 0 and no more), then per ball ``[offset, k_j, velocity weight, error row]``
+#: (``-1``: none) from :data:`PLAN_HEAD`, then the plan step of every weight from
+#: :data:`PLAN_STEPS` (the capacity's groups)
+PLAN_HEAD, PLAN_BLOCK = 8, 4
+PLAN_STEPS = PLAN_HEAD + PLAN_BLOCK * MAX_BALLS

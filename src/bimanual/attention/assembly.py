@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._codes import COORD_SIZE, EXACT_TABLE
+from .._codes import COORD_SIZE, EXACT_TABLE, PLAN_BLOCK, PLAN_HEAD, PLAN_STEPS
 from ..config import opposing_columns, task_columns
 
 try:
@@ -59,26 +59,66 @@ else:
     _jit = njit(cache=True, nogil=True, error_model="numpy")
 
 __all__ = ["AttentionSpace", "attention_space", "coordination_scalars", "assemble",
-           "attention_rows"]
+           "attention_rows", "target_coordination", "assemble_plan", "plan_size", "PlanSpace",
+           "plan_space"]
 
 
 @_jit
 def coordination_scalars(n, damping, penalty, v1, p1, y1, vy, opp_damping, opp_penalty,
                          opp_position, centering):
     """Eqs. (17)–(20) for one flight: ``(v_d, v_o, γ_L, γ_R, κ_1, κ_2, α, β)``."""
+    return target_coordination(n, n, damping, penalty, v1, p1, y1, vy, opp_damping,
+                               opp_penalty, opp_position, centering)
+
+
+@_jit
+def target_coordination(n, hit, damping, penalty, v1, p1, y1, vy, opp_damping, opp_penalty,
+                        opp_position, centering):
+    """Eqs. (17)–(20) for a ball that the plan from ``x[1] = (v1, p1)`` hits at plan step
+    ``hit``, on the ``N``-step flight that started at ``y1`` with velocity ``vy`` (its
+    collision is that flight's step ``N``; the next flight is ``N`` steps too):
+    ``(v_d, v_o, γ_L, γ_R, κ_1, κ_2, α, β)`` with ``v_o`` the zero-input velocity and
+    ``γ_R = r_R / b_vR[hit]^T b_vR[hit]`` at the plan's step ``hit``
+    (:func:`coordination_scalars` is the paper's ``hit = N``)."""
     y_n = y1 + (n - 1) * vy  # e_1^T ξ_p[N]
-    v_o = _lq.free_response(damping, v1, p1, n - 1)[0]  # eq. (19): e_v^T A^{N-1} x_R[1]
+    v_o = _lq.free_response(damping, v1, p1, hit - 1)[0]  # eq. (19): e_v^T A^{hit-1} x_R[1]
     v_d = (centering * opp_position - y_n) / n - vy  # eq. (18) with centering
     k_pl = 0.0
     k_vr = 0.0
     for j in range(n - 1):
         k_pl += _lq.decay_drift(opp_damping, j)[1] ** 2  # b_pL[N]^T b_pL[N]
-        k_vr += _lq.decay_drift(damping, j)[0] ** 2  # b_vR[N]^T b_vR[N]
+    for j in range(hit - 1):
+        k_vr += _lq.decay_drift(damping, j)[0] ** 2  # b_vR[hit]^T b_vR[hit]
     kappa1 = y_n - opp_position  # eq. (20)
     kappa2 = vy + v_o
     alpha = kappa1 + n * kappa2
     beta = centering * opp_position - y_n - n * vy - n * v_o
     return v_d, v_o, opp_penalty / k_pl, penalty / k_vr, kappa1, kappa2, alpha, beta
+
+
+@_jit
+def position_errors(n, hit, k, damping, v1, p1, y1, vy, z, first):
+    """The zero-input errors of one target's position rows (eqs. 3, 9) into
+    ``z[first:first+k]``: ``z_p[t] = e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]`` at the plan steps
+    ``t = hit-k+1..hit``, the ball at its flight's step ``t + N - hit`` (it started that
+    flight at ``y1`` with velocity ``vy``; one flight: ``hit = N``)."""
+    for a in range(k):
+        t = hit - k + 1 + a
+        z[first + a] = y1 + (t + n - hit - 1) * vy - _lq.free_response(damping, v1, p1,
+                                                                        t - 1)[1]
+
+
+@_jit
+def gram(rows, p, n):
+    """``P = C C^T`` of the ``m`` rows of ``rows`` (m, N-1), into ``p`` (m, m)."""
+    m = p.shape[0]
+    for a in range(m):
+        for c in range(a + 1):
+            s = 0.0
+            for j in range(n - 1):
+                s += rows[a, j] * rows[c, j]
+            p[a, c] = s
+            p[c, a] = s
 
 
 @_jit
@@ -92,21 +132,13 @@ def assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord):
     m = z.shape[0]
     d, r, umax, v1, p1, y1, vy = tc[0], tc[1], tc[3], tc[4], tc[5], tc[6], tc[7]
     dense = p.shape[0] == m and p.shape[1] == m
-    for a in range(k):  # z_p[t] = e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]
-        t = n - k + 1 + a
-        z[a] = y1 + (t - 1) * vy - _lq.free_response(d, v1, p1, t - 1)[1]
+    position_errors(n, n, k, d, v1, p1, y1, vy, z, 0)
     for a in range(m):
         lo[a] = 0.0
         hi[a] = umax
     if dense:
         _lq.attention_rows(n, k, d, has, rows)
-        for a in range(m):
-            for c in range(a + 1):
-                s = 0.0
-                for j in range(n - 1):
-                    s += rows[a, j] * rows[c, j]
-                p[a, c] = s
-                p[c, a] = s
+        gram(rows, p, n)
     else:
         ad, bd = _lq.decay_drift(d, 1)  # A = [[a, 0], [b, 1]] (eq. 1)
         p[0, 0], p[0, 1], p[0, 2], p[0, 3] = ad, bd, float(n), float(k)
@@ -121,6 +153,65 @@ def assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord):
         coord[0], coord[1], coord[2], coord[3], coord[4], coord[5] = gl, gr, al, be, oc[3], oc[5]
         for a in range(min(oc.shape[0] - COORD_SIZE, coord.shape[0] - EXACT_TABLE)):
             coord[EXACT_TABLE + a] = oc[COORD_SIZE + a]  # the exact reading's table
+
+
+@_jit
+def plan_size(k, has, balls):
+    """``m``, the weights of the plan of :func:`assemble_plan` for ``balls`` (B, 4)."""
+    m = 0
+    for j in range(balls.shape[0]):
+        hit = int(balls[j, 0])
+        m += (0 if hit <= 2 else min(k, hit - 1)) + (1 if has else 0)
+    return m
+
+
+@_jit
+def assemble_plan(n, k, has, tc, oc, balls, capacity, rows, p, z, lo, hi, coord, lay):
+    """Attention-space data of a plan with several targets (juggling, docs/juggling.md): the
+    receiving paddle (task columns ``tc``, whose ball columns are not used) plans ``N-1``
+    inputs from ``x[1]`` for the balls ``balls[j] = [hit, y1, vy, x_pL]`` (sorted by ``hit``,
+    the plan step ``2..N`` of ball ``j``'s collision; ``y1``, ``vy`` the start and velocity
+    of the flight that ends there; ``x_pL`` the opposing paddle's predicted position then).
+    Ball ``j`` has the position rows of its last ``k_j = min(k, hit-1)`` steps (none for
+    ``hit = 2``: no input reaches ``x_p[2]``, its error is what the plan starts from) and,
+    with coordination, its velocity row ``b_v[hit]^T`` (the one-flight layout, ball after
+    ball): ``rows`` ``C``, ``P = C C^T`` (dense, (m, m), :func:`plan_size`), ``z``, the
+    bounds, the coordination vector of each ball in ``coord[j*COORD_SIZE:]`` (its own
+    ``γ_R``, ``α``, ``β``: :func:`target_coordination`) and the layout ``lay``
+    (:data:`._codes.PLAN_HEAD`; ``capacity``: the per-step bound ``Σ_k q_k[t] <= Q_max`` of
+    every weight at one step, ``inf`` for none)."""
+    d, r, umax, v1, p1 = tc[0], tc[1], tc[3], tc[4], tc[5]
+    for a in range(lay.shape[0]):
+        lay[a] = 0.0
+    for a in range(coord.shape[0]):
+        coord[a] = 0.0
+    off = 0
+    for j in range(balls.shape[0]):
+        hit = int(balls[j, 0])
+        kj = 0 if hit <= 2 else min(k, hit - 1)
+        y1, vy = balls[j, 1], balls[j, 2]
+        position_errors(n, hit, kj, d, v1, p1, y1, vy, z, off)
+        _lq.target_rows(n, hit, kj, d, has, rows, off)
+        base = PLAN_HEAD + PLAN_BLOCK * j
+        lay[base], lay[base + 1] = off, kj
+        lay[base + 2] = off + kj if has else -1.0
+        lay[base + 3] = off + kj - 1 if kj > 0 else -1.0
+        for a in range(kj):
+            lay[PLAN_STEPS + off + a] = hit - kj + 1 + a
+        if has:
+            v_d, v_o, gl, gr, _k1, _k2, al, be = target_coordination(
+                n, hit, d, r, v1, p1, y1, vy, oc[0], oc[1], balls[j, 3], oc[4])
+            z[off + kj] = v_d - v_o
+            c0 = j * COORD_SIZE
+            coord[c0], coord[c0 + 1], coord[c0 + 2], coord[c0 + 3] = gl, gr, al, be
+            coord[c0 + 4], coord[c0 + 5] = oc[3], oc[5]
+            lay[PLAN_STEPS + off + kj] = hit
+        off += kj + (1 if has else 0)
+    for a in range(off):
+        lo[a] = 0.0
+        hi[a] = umax
+    gram(rows, p, n)
+    lay[0], lay[1], lay[2], lay[3] = 1.0, balls.shape[0], capacity, off
 
 
 @dataclass(frozen=True)
@@ -178,3 +269,63 @@ def attention_rows(n: int, k: int, damping: float, velocity_row: bool = False) -
     rows = np.empty((k + int(velocity_row), n - 1))
     _lq.attention_rows(int(n), int(k), float(damping), bool(velocity_row), rows)
     return rows
+
+
+@dataclass(frozen=True)
+class PlanSpace:
+    r"""The attention-space data of a plan with several targets (:func:`assemble_plan`), for
+    Python callers (the tests and the references).
+
+    Attributes
+    ----------
+    rows, p, z : ndarray
+        ``C`` (m, N-1), ``P = C C^T`` and the zero-input errors.
+    coord : (B * 6,) ndarray
+        Each ball's coordination vector (zeros without coordination).
+    layout : ndarray
+        The layout vector (:data:`bimanual._codes.PLAN_HEAD`).
+    blocks : tuple of dict
+        Per ball: ``offset``, ``k`` (position weights), ``steps`` (their plan steps),
+        ``velocity`` (index of ``q_v`` at its hit, or -1) and ``error`` (index of its
+        ``E = e[error]``, -1 when no input can move it).
+    control_penalty, margin, capacity : float
+        ``r``, ``ε`` and the per-step capacity (``inf``: none).
+    """
+
+    rows: np.ndarray
+    p: np.ndarray
+    z: np.ndarray
+    coord: np.ndarray
+    layout: np.ndarray
+    blocks: tuple
+    control_penalty: float
+    margin: float
+    capacity: float
+
+
+def plan_space(task, balls, coordination=None, capacity: float | None = None) -> PlanSpace:
+    """:func:`assemble_plan` for the paddle of a :class:`~bimanual.config.TrackingTask` (its
+    ball fields are not used) and ``balls``, rows ``[hit, y1, vy, x_pL]`` sorted by ``hit``
+    (``x_pL`` is used with ``coordination``, a :class:`~bimanual.config.Coordination` whose
+    ``position`` is not used)."""
+    n = int(task.horizon)
+    k = int(task.free_dims)
+    has = coordination is not None
+    b = np.ascontiguousarray(balls, dtype=float).reshape(-1, 4)
+    m = int(plan_size(k, has, b))
+    tc = task_columns(task)[0]
+    oc = opposing_columns(coordination)[0] if has else np.zeros(COORD_SIZE)
+    rows, p, z = np.empty((m, n - 1)), np.empty((m, m)), np.empty(m)
+    lo, hi = np.empty(m), np.empty(m)
+    coord, lay = np.empty(COORD_SIZE * b.shape[0]), np.empty(PLAN_STEPS + m)
+    cap = np.inf if capacity is None else float(capacity)
+    assemble_plan(n, k, has, tc, oc, b, cap, rows, p, z, lo, hi, coord, lay)
+    blocks = []
+    for j in range(b.shape[0]):
+        base = PLAN_HEAD + PLAN_BLOCK * j
+        off, kj = int(lay[base]), int(lay[base + 1])
+        blocks.append({"offset": off, "k": kj,
+                       "steps": lay[PLAN_STEPS + off:PLAN_STEPS + off + kj].astype(int),
+                       "velocity": int(lay[base + 2]), "error": int(lay[base + 3])})
+    return PlanSpace(rows, p, z, coord, lay, tuple(blocks), float(task.control_penalty),
+                     float(task.margin), cap)

@@ -168,16 +168,25 @@ def attention_rows(n, k, damping, velocity_row, rows):
     """The rows ``C`` of the lifted input response (eq. 4) that carry a free attention
     weight, into ``rows`` (m, N-1): the position rows ``b_p[t]^T`` of the free steps
     ``t = N-k+1..N`` and, if ``velocity_row``, the terminal velocity row ``b_v[N]^T``."""
-    for a in range(rows.shape[0]):
+    target_rows(n, n, k, damping, velocity_row, rows, 0)
+
+
+@_jit
+def target_rows(n, hit, k, damping, velocity_row, rows, first):
+    """The rows of one target of a plan over ``N-1`` inputs (eq. 4), into ``rows[first:]``:
+    the position rows ``b_p[t]^T`` of the ``k`` steps ``t = hit-k+1..hit`` before the target's
+    collision at plan step ``hit`` and, if ``velocity_row``, its velocity row
+    ``b_v[hit]^T`` (:func:`attention_rows` is the plan's one target at ``hit = N``)."""
+    for a in range(k + (1 if velocity_row else 0)):
         for c in range(n - 1):
-            rows[a, c] = 0.0
+            rows[first + a, c] = 0.0
     for a in range(k):
-        t = n - k + 1 + a
+        t = hit - k + 1 + a
         for c in range(t - 1):
-            rows[a, c] = decay_drift(damping, t - 2 - c)[1]
+            rows[first + a, c] = decay_drift(damping, t - 2 - c)[1]
     if velocity_row:
-        for c in range(n - 1):
-            rows[k, c] = decay_drift(damping, n - 2 - c)[0]
+        for c in range(hit - 1):
+            rows[first + k, c] = decay_drift(damping, hit - 2 - c)[0]
 
 
 @_jit
