@@ -55,11 +55,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--horizons", default="100,300,1000,3000")
     ap.add_argument("--json", default=None, help="also write the rows to this file")
-    ap.add_argument("--barrier", choices=("primal", "primal-dual"), default="primal",
-                    help="SolverOptions.barrier")
     args = ap.parse_args()
     horizons = [int(v) for v in args.horizons.split(",")]
-    opts = SolverOptions(barrier=args.barrier)
+    opts = SolverOptions(backend="compiled")
     solve_arrays(TaskArrays.from_tasks([family("refined", 100)[0]]), None, opts)  # compile
     rows = []
     print("| family | N | time (s) | iterations | status | objective |")
@@ -73,7 +71,7 @@ def main() -> None:
             res = solve_arrays(ta, ca, opts)
             dt = time.perf_counter() - t0
             status = Status.from_code(int(res.status[0])).label
-            rows.append({"family": name, "n": n, "barrier": args.barrier, "time": dt,
+            rows.append({"family": name, "n": n, "time": dt,
                          "iterations": int(res.iterations[0]), "status": status,
                          "objective": float(res.objective[0])})
             print(f"| {name} | {n} | {dt:.3f} | {rows[-1]['iterations']} | {status} | "
