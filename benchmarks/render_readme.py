@@ -30,7 +30,7 @@ NAMES = {"ipopt-mx": "IPOPT", "slsqp-1d": "SLSQP", "ipopt-mx-1d": "IPOPT (one si
 
 def render(res: dict) -> str:
     """The table and its one-line caption (Markdown)."""
-    meta, t = res["meta"], res["targets"]
+    meta = res["meta"]
     rows = ["| figure | bimanual | against the references |", "|---|---:|---|"]
     for key, label in (("tracking", "one `solve_tracking`, eq. (10)"),
                        ("attention", "one `solve_attention`, eq. (24)")):
@@ -41,13 +41,15 @@ def render(res: dict) -> str:
                     f"({m['ipopt-mx']['ratio_vs_bimanual']:.1f}x), "
                     f"{NAMES.get(fr['name'], fr['name'])} "
                     f"{_ms(fr['median_s'])} ({fr['bimanual_ratio']:.1f}x) |")
-    for key, target, label in (("batch", "tracking_batch_vs_fastest_reference", "eq. (10)"),
-                               ("batch_attention", "full_batch_vs_fastest_reference",
-                                "eq. (24)")):
+    for key, label in (("batch", "eq. (10)"), ("batch_attention", "eq. (24)")):
         sec = res[key]
+        fr = res["tracking" if key == "batch" else "attention"]["fastest_reference"]
+        work = (f"; {sec['factorizations_median']:.0f} factorisations per task (median)"
+                if "factorizations_median" in sec else "")
         rows.append(f"| `solve_many`, {label}, {sec['n_tasks']:,} tasks | "
-                    f"{_us(sec['per_solve_s'])} per task | {t[target]['value']:.1f}x the fastest "
-                    f"reference's single solve (CPU time {t[target]['value_cpu']:.1f}x) |")
+                    f"{sec['solves_per_s']:,.0f} solves/s | "
+                    f"{fr['median_s'] / sec['per_solve_s']:.0f}x the fastest reference's "
+                    f"single solve{work} |")
     sv = res["survival"]
     rates = [s["rallies_per_s"] for s in sv["scenarios"].values()]
     it = sv["iterations"]

@@ -183,14 +183,16 @@ def test_large_horizons(tiny):
 def test_targets(tiny):
     t = tiny[0]["targets"]
     assert {"tracking_single_vs_fastest_reference", "full_single_vs_fastest_reference",
-            "tracking_batch_vs_fastest_reference", "survival_iterations_p99",
-            "large_horizon_exponent", "large_horizon_never_not_converged"} <= set(t)
+            "tracking_batch_solves_per_s", "full_batch_solves_per_s", "factorizations_median",
+            "survival_iterations_p99", "large_horizon_exponent",
+            "large_horizon_never_not_converged"} <= set(t)
     for v in t.values():
         assert isinstance(v["met"], bool)
     assert "value_cpu" in t["tracking_single_vs_fastest_reference"]
     res = tiny[0]
-    assert t["tracking_batch_vs_fastest_reference"]["value"] == pytest.approx(
-        res["tracking"]["fastest_reference"]["median_s"] / res["batch"]["per_solve_s"])
+    assert t["tracking_batch_solves_per_s"]["value"] == res["batch"]["solves_per_s"]
+    assert t["factorizations_median"]["value"] == res["batch"]["factorizations_median"]
+    assert 1 <= res["batch"]["factorizations_median"] <= res["batch"]["factorizations_p99"]
 
 
 def test_horizon_families_are_the_described_flights():

@@ -881,7 +881,9 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
         console.print(f"batch: solve_many on {b['n_tasks']} tasks in {b['seconds']:.3g} s = "
                       f"{b['solves_per_s']:.4g} solves/s ({b['speedup_vs_single']:.3g}x single "
                       f"solves); {b['n_checked']} checked against single solves: max relative "
-                      f"objective difference {b['check_max_rel_objective_diff']:.2g}")
+                      f"objective difference {b['check_max_rel_objective_diff']:.2g}; per task "
+                      f"{b['factorizations_median']:.0f} factorisations and "
+                      f"{b['iterations_median']:.0f} iterations (median)")
     if "horizon" in res:
         h = res["horizon"]
         table = Table(title=f"horizon scaling (growth exponent: bimanual "

@@ -330,6 +330,9 @@ class BatchResult:
     infeasible_estimate : (b,) bool or None
         Infeasible under the constrained reading of eq. (24) because no ``q_v[N]`` gives
         ``\hat q_{pL} >= 0`` (the message says so); ``None`` when no task was constrained.
+    factorizations : (b,) int or None
+        How many times the method factorised ``rI + PW`` (or ran the Riccati recursion) per
+        task: its work, beside ``iterations``.
     """
 
     attention: np.ndarray
@@ -351,6 +354,7 @@ class BatchResult:
     margin: np.ndarray
     max_attention: np.ndarray
     infeasible_estimate: np.ndarray | None = None
+    factorizations: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.status.shape[0])

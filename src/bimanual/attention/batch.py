@@ -108,7 +108,8 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
         status=status, iterations=sol["iterations"].astype(int),
         kkt_residual=np.nan_to_num(sol["kkt"], nan=0.0), multiplier=sol["multiplier"],
         horizon=n, attention_dims=k, margin=cols[:, 2].copy(),
-        max_attention=cols[:, 3].copy(), infeasible_estimate=flagged)
+        max_attention=cols[:, 3].copy(), infeasible_estimate=flagged,
+        factorizations=sol["factorizations"].astype(int))
 
 
 def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,

@@ -419,6 +419,10 @@ def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress
         same_status &= s.status is b.status
         dobj = max(dobj, abs(s.objective - b.objective) / max(abs(s.objective), 1e-12))
         dq = max(dq, float(np.max(np.abs(np.asarray(s.attention) - np.asarray(b.attention)))))
+    from ..attention.batch import CoordinationArrays, TaskArrays, solve_arrays
+
+    work = solve_arrays(TaskArrays.from_tasks(tasks), None if coords is None else
+                        CoordinationArrays.from_coordinations(cs))
     if progress is not None:
         tell(progress, label, 1.0)
     single = _median(single_t)
@@ -430,6 +434,10 @@ def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress
         "n_optimal": int(sum(r.status is Status.OPTIMAL for r in batch)),
         "n_checked": len(idx), "check_same_status": bool(same_status),
         "check_max_rel_objective_diff": dobj, "check_max_abs_attention_diff": dq,
+        "factorizations_median": float(np.median(work.factorizations)),
+        "factorizations_p99": float(np.percentile(work.factorizations, 99)),
+        "iterations_median": float(np.median(work.iterations)),
+        "iterations_p99": float(np.percentile(work.iterations, 99)),
     }
 
 
@@ -577,13 +585,17 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
 #: reference a single solve and a batch solve must be, how fast and how evenly the survival
 #: rallies must run, and how long and how steeply large horizons may take.
 TARGETS: dict[str, float] = {
-    "single_vs_fastest_reference": 30.0,  # >=: single solve vs the fastest reference
-    "batch_vs_fastest_reference": 150.0,  # >=: per batch solve vs the fastest reference
-    "survival_slowest_over_fastest": 0.5,  # >=: slowest / fastest scenario, rallies/s
-    "survival_min_rallies_per_s": 400.0,  # >=: every scenario (40 collisions)
-    "survival_iterations_p99": 60.0,  # <=
-    "large_horizon_max_s": 1.0,  # <=: every (family, N)
-    "large_horizon_exponent": 1.3,  # <=: growth exponent of time over N, every family
+    "tracking_single_vs_fastest_reference": 25.0,  # >=: solve_tracking vs the fastest reference
+    "full_single_vs_fastest_reference": 15.0,  # >=: solve_attention vs the fastest reference
+    "tracking_batch_solves_per_s": 60_000.0,  # >=: solve_many, eq. (10), N = 10, 2 cores
+    "full_batch_solves_per_s": 25_000.0,  # >=: solve_many, eq. (24)
+    "factorizations_median": 30.0,  # <=: per task, eq. (10) batch, N = 10
+    "cli_tasks_per_s": 20_000.0,  # >=: bimanual track on 50,000 tasks, start-up included
+    "survival_slowest_over_fastest": 0.6,  # >=: slowest / fastest scenario, rallies/s
+    "survival_min_rallies_per_s": 1200.0,  # >=: every scenario (40 collisions)
+    "survival_iterations_p99": 20.0,  # <=
+    "large_horizon_max_s": 0.15,  # <=: every (family, N)
+    "large_horizon_exponent": 1.2,  # <=: growth exponent of time over N, every family
 }
 
 
@@ -806,17 +818,17 @@ def targets(res: dict[str, Any]) -> dict[str, Any]:
     for key, label in (("tracking", "tracking"), ("attention", "full")):
         if key in res:
             fr = res[key]["fastest_reference"]
-            put("single_vs_fastest_reference", fr["bimanual_ratio"], True,
+            put(f"{label}_single_vs_fastest_reference", fr["bimanual_ratio"], True,
                 fr["bimanual_cpu_ratio"])
-            out[f"{label}_single_vs_fastest_reference"] = out.pop(
-                "single_vs_fastest_reference")
-    for bkey, skey, label in (("batch", "tracking", "tracking"),
-                              ("batch_attention", "attention", "full")):
-        if bkey in res and skey in res:
-            fr = res[skey]["fastest_reference"]
-            put("batch_vs_fastest_reference", fr["median_s"] / res[bkey]["per_solve_s"], True,
-                fr["cpu_median_s"] / res[bkey]["cpu_per_solve_s"])
-            out[f"{label}_batch_vs_fastest_reference"] = out.pop("batch_vs_fastest_reference")
+    for key, label in (("batch", "tracking"), ("batch_attention", "full")):
+        if key in res:
+            b = res[key]
+            put(f"{label}_batch_solves_per_s", b["solves_per_s"], True,
+                b["n_tasks"] / b["cpu_s"] if b["cpu_s"] > 0 else math.inf)
+    if "batch" in res and "factorizations_median" in res["batch"]:
+        put("factorizations_median", res["batch"]["factorizations_median"], False)
+    if "cli_batch" in res:
+        put("cli_tasks_per_s", res["cli_batch"]["cli_tasks_per_s"], True)
     if "survival" in res:
         sv = res["survival"]
         put("survival_slowest_over_fastest", sv["slowest_over_fastest"], True,
