@@ -1,4 +1,4 @@
-"""Cross-check of bimanual's interior-point solver against independent references.
+"""Cross-check of bimanual's attention method against independent references.
 
 Hundreds of seeded random tasks of the tracking problem (eq. 10) and of the full problem
 (eq. 24) are solved by :func:`bimanual.attention.solve_many` (batched) and by the

@@ -42,7 +42,7 @@ COORD_SIZE = 6
 #: the plan (constrained, eq. 24 literally)
 ESTIMATE_CLAMPED, ESTIMATE_SIGNED, ESTIMATE_CONSTRAINED = 0.0, 1.0, 2.0
 #: ``estimate`` code of exact coordination: the plan is charged the opposing
-#: paddle's optimal tracking attention ``J*_L`` itself, a tabulated curve in ``μ`` of eq. (22)
+#: paddle's optimal tracking attention ``J*_L`` itself, a tabulated curve in ``μ`` of eq. (19)
 #: carried by the coordination vector (layout: :data:`EXACT_TABLE`)
 ESTIMATE_EXACT = 3.0
 #: the readings of the estimate by name (scenario key ``reading.estimate``)

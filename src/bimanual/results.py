@@ -576,7 +576,8 @@ class RallyResult:
 
 @dataclass(frozen=True)
 class SolverPath:
-    """Interior-point iterates of eq. (10) restricted to ``(q_p[N-1], q_p[N])`` (Fig. 4).
+    """Newton iterates of eq. (10) restricted to ``(q_p[N-1], q_p[N])`` (Fig. 4), from the
+    method's closed-form start (:func:`bimanual.attention.path.solver_path`).
 
     Attributes
     ----------

@@ -15,7 +15,8 @@ Structure used
   every position weight, the best ``w_j`` given all the others is the smallest one in its box
   with ``|E| <= ε`` — in closed form. The method eliminates one position weight this way, the
   *pivot* (``q_p[N]``, the most direct lever on ``E``; another free one with the steepest
-  ``-σ ∂E/∂w_j`` while ``q_p[N]`` sits at a bound), and works on the reduced function of the
+  ``-σ ∂E/∂w_j`` while ``q_p[N]`` sits at a bound or its slope falls below
+  :data:`PIVOT_THRESHOLD` of the steepest), and works on the reduced function of the
   others. Every iterate is feasible, ``f`` is the merit function, and no barrier, penalty or
   phase of centring is needed. With all weights but ``q_p[N]`` at zero the elimination *is*
   the one-dimensional closed form ``γ(|z_N|/ε - 1)`` of eq. (20).
@@ -37,19 +38,21 @@ Structure used
   local minima at large ``|z|``: a window of early attention plus ``q_p[N]``, at different
   times (the paddle must start early to travel far); the closed form grows the late window,
   the window starts seed the earlier ones. Eq. (24) starts from ``q_v[N] = 0``: Newton raises
-  it where the charge rewards it.
+  it where the charge rewards it; the coordination term's local minima beyond a local
+  maximum (at most two, :func:`.objective.basins`) are starts of their own.
 * **Reach** (reading note 11). With a bound ``u``, when no pivot can bring ``|E|`` to the
   margin, the task is feasible iff ``min σE <= ε`` over the box (``σ`` the side of the
   start; by continuity the path to that minimum crosses the margin), and since ``E`` is
   monotone in each weight that minimum lies at a vertex. Coordinate descent over the vertices
   (each step one weight to the end that lowers ``σE``, or exactly onto the margin when it is
-  within that weight's reach; a rank-one update each) either reaches the margin, from where
-  the method starts, or ends the task ``infeasible`` with the smallest ``|E|`` it found.
+  within that weight's reach; a rank-one update each; at most 8 sweeps) either reaches the
+  margin, from where the method starts, or stops at a vertex no single weight improves: the
+  start ends ``infeasible`` with the smallest ``|E|`` found.
   ``N = 2`` (no input reaches ``x_p[N]``) ends there at once.
 * **Certificate.** A point is ``optimal`` when the relative KKT residual (least-squares
   multiplier over the weights off their bounds) is at most 1e-6 and ``|E| <= ε (1 + 1e-9)``
-  plus the rounding of ``E`` (64 ulp of ``max |z|``: ``e = z - Cu`` cancels the zero-input
-  errors);
+  plus ``max(1e-10 ε, e_ulp)``, with ``e_ulp`` = 64 ulp of ``max |z|`` the rounding of ``E``
+  (``e = z - Cu`` cancels the zero-input errors);
   otherwise ``not_converged``. Newton stops when the residual is below ``tolerance`` or,
   after the Newton decrement has reached the rounding of ``f`` (1e-14 f), once the full steps
   stop improving ``w`` (the error of ``w`` is about the square root of the decrement, so the

@@ -157,8 +157,8 @@ def constrained_set(coord, umax):
 @_jit
 def basins(coord, lo, hi, out):
     """The local minima of ``q_v^2 + c(q_v)`` over ``[lo, hi]`` that lie beyond a local
-    maximum (on a grid of 64 points uniform in ``μ`` of eq. 19) into ``out``; returns how many
-    (at most 2)."""
+    maximum (on 65 points uniform in ``μ`` of eq. 19, ``μ <= 1 - 1e-6`` without an upper
+    bound) into ``out``; returns how many (at most 2)."""
     gr = coord[1]
     if not (gr > 0.0 and np.isfinite(gr)):
         return 0

@@ -9,7 +9,8 @@ is evaluated with its own normal-equation formula (eq. 9)
 
 where ``C`` holds the weighted rows (position rows ``b_p[t]^T`` of the free steps and, for
 eq. 24, the terminal velocity row ``b_v[N]^T``), ``W = diag(w)`` and ``z`` the zero-input
-errors of those rows. Nothing of ``bimanual.attention._kernel`` is used; only the scalars of
+errors of those rows. Nothing of :mod:`bimanual.attention.kernel` or
+:mod:`bimanual.attention.method` is used; only the scalars of
 eqs. (18)–(20) come from :func:`bimanual.attention.coordination_terms` (that is the
 definition of the objective of eq. 24).
 

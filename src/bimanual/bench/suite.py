@@ -155,7 +155,7 @@ def machine_info() -> dict[str, Any]:
     }
     # thread settings of the BLAS / OpenMP / numba pools (unset: the library's default) and
     # the host's load: on a shared 2-core host an oversubscribed BLAS pool slows the small
-    # LAPACK calls of SciPy's optimisers (phase I's L-BFGS-B, SLSQP) many times over
+    # LAPACK calls of SciPy's optimisers (SLSQP) many times over
     info["thread_env"] = {k: os.environ.get(k) for k in (
         "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")}
     try:

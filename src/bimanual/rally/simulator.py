@@ -298,7 +298,7 @@ def simulate_rallies(
     collisions : int, optional
         Overrides every config's ``collisions``.
     options : SolverOptions, optional
-        Default :data:`RALLY_OPTIONS` (one start per eq. (24) collision, module docstring).
+        Default :data:`RALLY_OPTIONS` (the defaults of :class:`SolverOptions`).
     progress : callable, optional
         ``progress(done, total, "rallies")`` after each lockstep collision: ``done`` of the
         ``total`` collisions of the longest rally (:mod:`bimanual._progress`).

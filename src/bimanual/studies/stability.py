@@ -58,7 +58,8 @@ the multiplier ``λ``; on the free weights ``I`` the KKT conditions
 
 hold, so ``d(w_I, λ)/ds = -(∂R/∂(w_I, λ))^{-1} ∂R/∂s`` (implicit function theorem; without an
 active margin only the first block with ``λ = 0``). ``∇E`` is the closed form of reading
-note 8 (:func:`bimanual.attention._kernel.error_terms`); the partial derivatives of ``R`` are
+note 8 (:func:`bimanual.attention.kernel.error_terms`), ``∇f`` the estimate (20) and its
+derivative (:func:`bimanual.attention.objective.estimate`); the partial derivatives of ``R`` are
 taken by central differences of these closed forms (the solver itself is not differentiated).
 For fixed ``w`` the lower layer (eq. 9), the hit and the coasting are linear in ``s``, so
 ``dF/ds = Φ_s + Φ_w dw/ds``. The chain rule over two collisions gives ``dG/ds``.
