@@ -33,7 +33,8 @@ both versions are checked with the reference's ``E`` on the subsample.
 
 The best known optimum of a task is the lowest objective among the versions' certified
 (``optimal``) points and the references' feasible points. A version *misses* a task when it
-is more than 1e-9 (relative) above it.
+is more than 1e-9 (relative) and 1e-15 (absolute) above it, or not certified where the other
+version is.
 """
 
 from __future__ import annotations
@@ -54,7 +55,10 @@ import numpy as np
 TF = ("damping", "control_penalty", "margin", "paddle_position", "paddle_velocity",
       "ball_position", "ball_velocity", "max_attention")
 CF = ("damping", "control_penalty", "position", "margin", "centering", "estimate")
-MISS = 1e-9  # relative excess over the best known optimum that counts as a miss
+MISS = 1e-9  # relative excess over the best known optimum that counts as a miss ...
+#: ... when it is also above this absolute excess (Σq²): attention below 3e-8 per weight is
+#: none for every purpose, and objectives of 1e-28 differ by their rounding alone
+MISS_FLOOR = 1e-15
 READINGS = ("clamped", "signed", "constrained", "exact")
 
 
@@ -351,8 +355,8 @@ def check_point(s: dict, i: int, attention: np.ndarray, qv: float) -> float:
 
 
 def subsample(sets: dict[str, dict], count: int, seed: int) -> list[tuple[str, int]]:
-    """About ``count`` (set, index) pairs: the same share of every referenced set (the exact
-    reading and horizons above 100 have no reference), at least 20 each."""
+    """About ``count`` (set, index) pairs: the same share of every referenced set, at least 20
+    each (the exact reading and horizons above 100 have no reference; N = 100 gets 10)."""
     rng = np.random.default_rng(seed + 1)
     names = [n for n in sets if "-exact/" not in n and not (
         n.startswith("horizon-") and not n.startswith("horizon-100/"))]
@@ -360,7 +364,8 @@ def subsample(sets: dict[str, dict], count: int, seed: int) -> list[tuple[str, i
     out = []
     for name in names:
         b = sets[name]["tasks"].shape[0]
-        for i in sorted(rng.choice(b, size=min(per, b), replace=False).tolist()):
+        size = min(per if sets[name]["n"] < 100 else 10, b)  # (N = 100: seconds per start)
+        for i in sorted(rng.choice(b, size=size, replace=False).tolist()):
             out.append((name, int(i)))
     return out
 
@@ -390,12 +395,19 @@ def report(out: Path) -> dict:
                 if r["objective"] < best[i] * (1 - MISS):
                     tot["ref_better_than_both"] += 1
                 best[i] = min(best[i], r["objective"])
-                tot["unconfirmed_this"] += int(r["this_e"] > 1 + 1e-7 and sa[i] == 0)
-                tot["unconfirmed_other"] += int(r["other_e"] > 1 + 1e-7 and sb[i] == 0)
+                for tag, v, st in (("this", this, sa), ("other", other, sb)):
+                    e = check_point(sets[name], i, v[f"{name}/attention"][i],
+                                    float(v[f"{name}/velocity_attention"][i]))
+                    tot[f"unconfirmed_{tag}"] += int(e > 1 + 1e-7 and st[i] == 0)
         scale = np.maximum(np.abs(best), 1e-300)
+        # the exact reading charges each version's own table of J*_L (its construction may
+        # differ between versions): their objectives are not comparable, only statuses
+        same = "-exact/" not in name
         with np.errstate(invalid="ignore"):
-            ea = np.where((sa == 0) & np.isfinite(best), (fa - best) / scale, 0.0)
-            eb = np.where((sb == 0) & np.isfinite(best), (fb - best) / scale, 0.0)
+            ea = np.where((sa == 0) & np.isfinite(best) & same & (fa - best > MISS_FLOOR),
+                          (fa - best) / scale, 0.0)
+            eb = np.where((sb == 0) & np.isfinite(best) & same & (fb - best > MISS_FLOOR),
+                          (fb - best) / scale, 0.0)
         # a version that is not certified on a task the other certifies misses it too
         ma = (ea > MISS) | ((sa != 0) & (sb == 0))
         mb = (eb > MISS) | ((sb != 0) & (sa == 0))
@@ -413,7 +425,7 @@ def report(out: Path) -> dict:
         tot["lost"] += int(lost.size)
         both = (sa == 0) & (sb == 0)
         rel = (fa - fb) / np.maximum(np.abs(fb), 1e-300)
-        for i in np.flatnonzero(both & (rel > 1e-6)).tolist():
+        for i in np.flatnonzero(both & same & (rel > 1e-6) & (fa - fb > MISS_FLOOR)).tolist():
             worse.append({"set": name, "i": i, "this": float(fa[i]), "other": float(fb[i]),
                           "best": float(best[i])})
     tot["cpu_this"] = float(this["cpu_seconds"])
@@ -422,8 +434,9 @@ def report(out: Path) -> dict:
     (out / "gate.json").write_text(json.dumps(verdict, indent=1))
     lines = ["# The gate: this version against the other, against the best known optimum", "",
              f"{tot['tasks']} tasks, {tot['refs']} with multi-start references. A miss: more "
-             f"than {MISS:g} (relative) above the best known optimum, or not certified where "
-             "the other version is.", "",
+             f"than {MISS:g} (relative) and {MISS_FLOOR:g} (absolute) above the best known "
+             "optimum, or not certified where the other version is. Sets of the exact reading "
+             "compare statuses only (each version charges its own table of J*_L).", "",
              "| set | tasks | this (opt, inf, nc) | other | miss this | miss other | "
              "excess this | excess other | it p99 |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -454,7 +467,6 @@ def run(args) -> None:
         if not (out / f"{tag}.npz").exists():
             _solve_with(who, out / "sets.npz", out / f"{tag}.npz")
     sets = load_sets(out / "sets.npz")
-    this, other = np.load(out / "this.npz"), np.load(out / "other.npz")
     path = out / "references.jsonl"
     done = set()
     if path.exists():
@@ -465,10 +477,7 @@ def run(args) -> None:
     with path.open("a") as fh:
         for j, (name, i) in enumerate(todo):
             r = reference(sets[name], i, args.starts)
-            r.update(set=name, i=i, **{f"{tag}_e": check_point(
-                sets[name], i, v[f"{name}/attention"][i], float(
-                    v[f"{name}/velocity_attention"][i]))
-                for tag, v in (("this", this), ("other", other))})
+            r.update(set=name, i=i)
             fh.write(json.dumps(r) + "\n")
             fh.flush()
             if j % 100 == 99:

@@ -6,6 +6,8 @@ kind of data on the same tasks, long horizons, the start list on the local minim
 The optima are checked against multi-start IPOPT and SLSQP in ``test_crosscheck.py`` and
 ``test_readings.py``."""
 
+import warnings
+
 import numpy as np
 import pytest
 from conftest import random_task
@@ -301,3 +303,18 @@ def test_a_miss_just_beyond_the_margin_is_certified(cols, position):
     # no dearer than a feasible point: the tracking optimum with q_v[N] = 0 and its charge
     zero = estimate_next_attention(coordination_terms(t, coord), 0.0)
     assert full.objective <= (res.cost + zero**2) * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("tolerance", [0.9, 0.3, 1e-3])
+def test_a_loose_tolerance_never_certifies_a_worse_point(tolerance):
+    # Newton may stop early, but `optimal` still means a relative KKT residual of 1e-6
+    t = TrackingTask(ball_position=0.3)
+    best = solve_tracking(t)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        loose = solve_tracking(t, SolverOptions(tolerance=tolerance))
+    if loose.status == Status.OPTIMAL:
+        assert loose.kkt_residual <= 1e-6
+        assert loose.objective == pytest.approx(best.objective, rel=1e-9)
+    else:
+        assert loose.status == Status.NOT_CONVERGED

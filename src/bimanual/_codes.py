@@ -22,6 +22,21 @@ MARGIN_MIN = 1e-12  # margin (m)
 #: most collisions of one rally in a scenario or sweep file
 MAX_COLLISIONS = 100_000
 
+#: ``|E|`` within :func:`margin_tolerance` of the margin ``ε`` is on it: a relative slack of
+#: ``ε`` (the rally's hit rule and the method's certificate alike) plus the rounding of ``E``,
+#: which the lower layer forms as ``z - C u`` and so knows to about ``E_ULPS`` ulp of the
+#: largest zero-input error (the Riccati recursion cancels ``z`` itself)
+MARGIN_SLACK, E_ULPS = 1e-9, 64
+
+
+def margin_tolerance(eps, scale):
+    """How far ``|E|`` may lie beyond (or, for activity, inside) the margin ``eps`` and still
+    be on it: ``MARGIN_SLACK eps + E_ULPS ulp scale`` with ``scale`` the largest zero-input
+    error of the computation (m). Plain arithmetic: compiled by the method, called on arrays
+    by the rally."""
+    return MARGIN_SLACK * eps + E_ULPS * 2.220446049250313e-16 * scale
+
+
 #: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
 PARALLEL_MIN_BATCH = 64
 

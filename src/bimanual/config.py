@@ -540,7 +540,8 @@ class SolverOptions:
     tolerance : float
         Newton stops from a start when the relative KKT residual is at most this (or the
         Newton decrement is below the rounding of the objective). A point is reported
-        ``optimal`` when its residual is at most 1e-6 and ``|E| <= ε (1 + 1e-9)``.
+        ``optimal`` when its residual is at most 1e-6 and ``|E|`` is within the margin to
+        :func:`bimanual._codes.margin_tolerance` (``1e-9 ε`` plus the rounding of ``E``).
     max_iterations : int
         Newton iterations per start.
     backend : {"auto", "compiled", "python"}

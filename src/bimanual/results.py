@@ -54,11 +54,13 @@ __all__ = ["Status", "AttentionResult", "BatchResult", "CollisionRecord", "Rally
            "TaskSummary", "SingleCollisionReport", "EstimateSamples", "ExactComparison"]
 
 #: The library's advice for a non-converged solve (part of its default message) ...
-_API_ADVICE = "raise SolverOptions.max_iterations."
+_API_ADVICE = ("if a start ran into its iteration limit (SolverOptions.max_iterations), "
+               "raise it; otherwise the task is near what double precision resolves (a margin "
+               "or control penalty tiny beside its positions, docs/limits.md).")
 #: ... and what a command-line user can do instead (the CLI cannot set SolverOptions).
-_CLI_ADVICE = ("the command line uses the default iteration limit: check the task's scale "
-               "(positions in m, velocities in m/step, margin in m), or solve it from the "
-               "Python API with a larger iteration limit (bimanual.SolverOptions).")
+_CLI_ADVICE = ("check the task's scale (positions in m, velocities in m/step, margin in m; "
+               "docs/limits.md), or solve it from the Python API with a larger iteration "
+               "limit (bimanual.SolverOptions): the command line uses the default one.")
 
 
 def cli_message(message: str) -> str:
@@ -87,7 +89,7 @@ class Status(enum.StrEnum):
     NOT_CONVERGED = (
         "not_converged", NOT_CONVERGED,
         "The solver stopped before certifying an optimum (KKT residual above 1e-6); the plan "
-        "is feasible but may not be the cheapest; raise SolverOptions.max_iterations.",
+        "is feasible but may not be the cheapest; " + _API_ADVICE,
     )
 
     def __new__(cls, label: str, code: int, message: str) -> Status:

@@ -59,7 +59,7 @@ else:
     _jit = njit(cache=True, nogil=True, error_model="numpy")
 
 __all__ = ["AttentionSpace", "attention_space", "coordination_scalars", "assemble",
-           "attention_rows"]
+           "column_space", "attention_rows"]
 
 
 @_jit
@@ -69,11 +69,8 @@ def coordination_scalars(n, damping, penalty, v1, p1, y1, vy, opp_damping, opp_p
     y_n = y1 + (n - 1) * vy  # e_1^T ξ_p[N]
     v_o = _lq.free_response(damping, v1, p1, n - 1)[0]  # eq. (19): e_v^T A^{N-1} x_R[1]
     v_d = (centering * opp_position - y_n) / n - vy  # eq. (18) with centering
-    k_pl = 0.0
-    k_vr = 0.0
-    for j in range(n - 1):
-        k_pl += _lq.decay_drift(opp_damping, j)[1] ** 2  # b_pL[N]^T b_pL[N]
-        k_vr += _lq.decay_drift(damping, j)[0] ** 2  # b_vR[N]^T b_vR[N]
+    k_pl = _lq.row_norms(opp_damping, n)[0]  # b_pL[N]^T b_pL[N]
+    k_vr = _lq.row_norms(damping, n)[1]  # b_vR[N]^T b_vR[N]
     kappa1 = y_n - opp_position  # eq. (20)
     kappa2 = vy + v_o
     alpha = kappa1 + n * kappa2
@@ -170,6 +167,16 @@ def attention_space(task, coordination=None, free_dims: int | None = None) -> At
     assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord)
     return AttentionSpace(rows, p, z, k - 1, coord, np.arange(n - k + 1, n + 1),
                           float(task.control_penalty), float(task.margin))
+
+
+def column_space(n: int, k: int, tc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(P, z)`` of :func:`assemble` for one tracking task given as columns (``tc`` in the
+    order of :data:`._codes.TASK_COLUMNS`, dense data)."""
+    rows, p, z = np.empty((k, n - 1)), np.empty((k, k)), np.empty(k)
+    lo, hi, coord = np.empty(k), np.empty(k), np.empty(COORD_SIZE)
+    assemble(n, k, False, np.ascontiguousarray(tc, dtype=float), np.zeros(COORD_SIZE), rows, p,
+             z, lo, hi, coord)
+    return p, z
 
 
 def attention_rows(n: int, k: int, damping: float, velocity_row: bool = False) -> np.ndarray:

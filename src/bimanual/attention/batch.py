@@ -30,10 +30,9 @@ from ..results import BatchResult, Status
 from .solver import SolverOptions, solve_columns
 
 #: free attention weights above which a task uses the ``O(N)`` Riccati kind of data
-LARGE_THRESHOLD = RICCATI_THRESHOLD
 
 __all__ = ["TaskArrays", "CoordinationArrays", "BatchResult", "solve_arrays",
-           "solve_task_columns", "exact_opposing", "columns", "LARGE_THRESHOLD"]
+           "solve_task_columns", "exact_opposing", "columns"]
 
 
 def columns(tasks: TaskArrays, coords: CoordinationArrays | None = None
@@ -58,7 +57,7 @@ def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
     .. math:: \min_{\mathbf q \ge 0} \mathbf q_p^\top\mathbf q_p + q_{vR}[N]^2 + \hat q_{pL}^2
               \quad\text{s.t.}\quad |E(\mathbf q)| \le ε
 
-    Tasks with more than ``large_threshold`` free weights (default :data:`LARGE_THRESHOLD`)
+    Tasks with more than ``large_threshold`` free weights (default :data:`RICCATI_THRESHOLD`)
     use the ``O(N)`` Riccati kind of data (:mod:`.kernel`).
 
     Raises
@@ -83,7 +82,7 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
     """:func:`solve_arrays` on validated columns (``cols`` (b, 8), ``opp`` None or (b, 6)):
     one call of the method, and the :class:`~bimanual.results.BatchResult`."""
     b = cols.shape[0]
-    limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
+    limit = RICCATI_THRESHOLD if large_threshold is None else int(large_threshold)
     if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_EXACT)):
         opp = exact_opposing(n, k, cols, opp, options, limit)
     sol = solve_columns(n, k, cols, opp, options, limit)
@@ -129,10 +128,10 @@ def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,
     import bimanual.attention.exact as _exact  # (compiled code: loaded on first use)
     import bimanual.attention.kernel as _kernel
 
-    from .assembly import attention_rows
+    from .assembly import column_space
 
     b = cols.shape[0]
-    limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
+    limit = RICCATI_THRESHOLD if large_threshold is None else int(large_threshold)
     if k + 1 > limit:
         raise TaskError("reading.estimate", f"'exact' builds a dense k x k system per knot: at "
                         f"most {limit} free attention weights, got {k + 1} (set "
@@ -154,8 +153,7 @@ def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,
     slope = np.empty(nxt.shape[0])
     g, x = np.empty((k, k)), np.empty((k, k + 1))
     for i in range(rows.size):
-        crow = attention_rows(n, k, float(o[i, 0]))
-        p = crow @ crow.T
+        p = column_space(n, k, nxt[i * kk])[0]
         for j in range(i * kk, (i + 1) * kk):
             de = _kernel.error_only(p, steps, w[j], float(nxt[j, 1]), k - 1, g, x)
             slope[j] = _exact.envelope_slope(res.multiplier[j], res.error[j], de)

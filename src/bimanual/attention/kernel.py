@@ -53,7 +53,8 @@ else:
 
     _jit = njit(cache=True, nogil=True, error_model="numpy")
 
-__all__ = ["kind", "factor", "error_only", "hess_apply", "column", "update", "error_terms"]
+__all__ = ["kind", "factor", "error_only", "hess_entry", "hessian", "hess_apply", "column",
+           "error_after", "step_to", "update", "error_terms"]
 
 
 @_jit
@@ -132,6 +133,21 @@ def error_only(p, z, w, r, ie, g, x):
 
 
 @_jit
+def hess_entry(K, e, kv, i, j):
+    """``∂²E/∂w_i∂w_j = K_ij (k_i e_j + e_i k_j)`` (module docstring; dense data)."""
+    return K[i, j] * (kv[i] * e[j] + e[i] * kv[j])
+
+
+@_jit
+def hessian(K, e, kv, out):
+    """``out = ∂²E/∂w²`` (dense data), entry by entry from :func:`hess_entry`."""
+    m = e.shape[0]
+    for i in range(m):
+        for j in range(m):
+            out[i, j] = hess_entry(K, e, kv, i, j)
+
+
+@_jit
 def hess_apply(p, g, e, kv, K, v, out):
     """``out = (∂²E/∂w²) v = k ⊙ K(e ⊙ v) + e ⊙ K(k ⊙ v)`` at the last :func:`factor`
     (for Riccati data its factorisation in ``g``; rows 6, 7 are overwritten)."""
@@ -178,6 +194,24 @@ def column(p, g, kv, K, ie, j, out):
 
 
 @_jit
+def error_after(e, col, ie, j, delta):
+    """``E`` after ``w_j += δ`` (module docstring): ``e_N - δ e_j K_{Nj}/(1 + δ K_{jj})``;
+    ``col`` holds ``K_{:j}``."""
+    return e[ie] - delta * e[j] * col[ie] / (1.0 + delta * col[j])
+
+
+@_jit
+def step_to(e, col, ie, j, target):
+    """The change ``δ`` of ``w_j`` that puts ``E`` at ``target`` (the inverse of
+    :func:`error_after`: ``δ = (e_N - t)/(e_j K_{Nj} - (e_N - t) K_{jj})``); NaN where no
+    ``δ`` with ``1 + δ K_{jj} > 0`` does."""
+    num = e[ie] - target
+    den = e[j] * col[ie] - num * col[j]
+    delta = num / den if den != 0.0 else np.nan
+    return delta if (np.isfinite(delta) and 1.0 + delta * col[j] > 0.0) else np.nan
+
+
+@_jit
 def update(e, kv, K, dense, ie, j, delta, col):
     """The rank-one update (module docstring) of ``e``, ``k`` and (dense) ``K`` after
     ``w_j += delta``; ``col`` holds ``K_{:j}`` before the change."""
@@ -194,6 +228,9 @@ def update(e, kv, K, dense, ie, j, delta, col):
                 K[i, c] -= delta * col[i] * col[c] / q
 
 
+_hessian = hessian
+
+
 def error_terms(p: np.ndarray, z: np.ndarray, w: np.ndarray, r: float, i_err: int,
                 hessian: bool = True):
     r"""``E``, ``∂E/∂w``, ``∂²E/∂w²`` (or None) and the residuals ``e`` at ``w`` for dense
@@ -206,5 +243,8 @@ def error_terms(p: np.ndarray, z: np.ndarray, w: np.ndarray, r: float, i_err: in
     factor(p, np.ascontiguousarray(z, dtype=float), w, float(r), int(i_err),
            np.empty((m, m)), np.empty((m, m + 1)), e, kv, kmat)
     grad = -e * kv
-    hess = kmat * (np.outer(kv, e) + np.outer(e, kv)) if hessian else None
+    hess = None
+    if hessian:
+        hess = np.empty((m, m))
+        _hessian(kmat, e, kv, hess)
     return float(e[i_err]), grad, hess, e

@@ -50,10 +50,12 @@ Structure used
   start ends ``infeasible`` with the smallest ``|E|`` found.
   ``N = 2`` (no input reaches ``x_p[N]``) ends there at once.
 * **Certificate.** A point is ``optimal`` when the relative KKT residual (least-squares
-  multiplier over the weights off their bounds) is at most 1e-6 and ``|E| <= ε (1 + 1e-9)``
-  plus ``max(1e-10 ε, e_ulp)``, with ``e_ulp`` = 64 ulp of ``max |z|`` the rounding of ``E``
-  (``e = z - Cu`` cancels the zero-input errors);
-  otherwise ``not_converged``. Newton stops when the residual is below ``tolerance`` or,
+  multiplier over the weights off their bounds, less the part the rounding of ``E``
+  accounts for) is at most 1e-6 — a relative residual ``ρ`` puts ``f`` within about ``ρ²``
+  of its local minimum, 1e-12, the accuracy the restoration leaves it — and ``|E| <= ε``
+  within :func:`bimanual._codes.margin_tolerance` (``1e-9 ε`` plus 64 ulp of ``max |z|``,
+  the rounding of ``E``: ``e = z - Cu`` cancels the zero-input errors), the tolerance the
+  rally's hit rule uses and the margin's activity test too; otherwise ``not_converged``. Newton stops when the residual is below ``tolerance`` or,
   after the Newton decrement has reached the rounding of ``f`` (1e-14 f), once the full steps
   stop improving ``w`` (the error of ``w`` is about the square root of the decrement, so the
   last steps are taken without a line search).
@@ -87,6 +89,7 @@ from .._codes import (
     OPPOSING_COLUMNS,
     OPTIMAL,
     RICCATI_THRESHOLD,
+    margin_tolerance,
 )
 
 try:
@@ -125,7 +128,8 @@ WINDOW_WEIGHT, WINDOWS = 0.3, (0.0, 1.0 / 3.0, 2.0 / 3.0)
 #: replaced by that one (threshold pivoting, as in sparse LU: 0.1)
 PIVOT_THRESHOLD = 0.1
 #: relative KKT residual and margin slack of an ``optimal`` certificate
-CERTIFIED_KKT, MARGIN_SLACK = 1e-6, 1e-9
+CERTIFIED_KKT = 1e-6
+_margin_tolerance = _jit(margin_tolerance)
 
 
 # ============================================================== workspace
@@ -148,29 +152,26 @@ def _workspace(m, n, dense):
 
 
 @_jit
-def _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j):
+def _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j):
     """Bring ``|E|`` onto the margin by the closed-form elimination of the weight ``j``
-    (module docstring): the smallest ``w_j`` in its box with ``|E| <= ε`` given the others
-    (a slack margin lowers it towards its lower bound); ``e``, ``k`` (and ``K``) are updated
-    in place. Returns True when ``|E| <= ε``."""
-    E = e[ie]
-    s = 1.0 if E >= 0 else -1.0
+    (module docstring, :func:`.kernel.step_to`): the smallest ``w_j`` in its box with
+    ``|E| <= ε`` given the others (a slack margin lowers it towards its lower bound); ``e``,
+    ``k`` (and ``K``) are updated in place. Returns True when ``|E| <= ε`` (within ``etol``)."""
+    s = 1.0 if e[ie] >= 0 else -1.0
     _ker.column(p, g, kv, K, ie, j, col)
-    num = E - s * eps  # E(δ) = e_N - δ e_j K_Nj / (1 + δ K_jj) = s ε
-    den = e[j] * col[ie] - num * col[j]
-    delta = num / den if den != 0.0 else np.nan
-    if not (np.isfinite(delta) and 1.0 + delta * col[j] > 0.0):
+    delta = _ker.step_to(e, col, ie, j, s * eps)
+    if not np.isfinite(delta):
         # the margin is beyond this weight's reach: go to the bound in the useful direction
         delta = hi[j] - w[j] if s * e[j] * col[ie] > 0.0 else lo[j] - w[j]
     delta = min(max(delta, lo[j] - w[j]), hi[j] - w[j])
     if delta != 0.0 and np.isfinite(delta):
         _ker.update(e, kv, K, _ker.kind(p, e.shape[0]) == DENSE, ie, j, delta, col)
         w[j] += delta
-    return abs(e[ie]) <= eps * (1.0 + 1e-12)
+    return abs(e[ie]) <= eps + etol
 
 
 @_jit
-def _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j, nv):
+def _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, K, col, j, nv):
     """:func:`_restore` by ``j`` and, while the margin stays out of reach, by further weights:
     beyond the margin the one that moves ``σE`` towards it fastest; inside it (slack) a
     position weight (``i < nv``) that raises ``σE`` when lowered, since at a slack point a
@@ -178,9 +179,9 @@ def _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j, nv):
     margin). A new factorisation between two Riccati pivots. Returns True when feasible."""
     m = e.shape[0]
     for _pass in range(m + 1):
-        _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j)
-        beyond = abs(e[ie]) > eps * (1.0 + 1e-12)
-        if not beyond and abs(e[ie]) >= eps * (1.0 - 1e-12):
+        _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j)
+        beyond = abs(e[ie]) > eps + etol
+        if not beyond and abs(e[ie]) >= eps - etol:
             return True
         if _ker.kind(p, m) != DENSE:
             _ker.factor(p, z, w, r, ie, g, x, e, kv, K)
@@ -197,16 +198,20 @@ def _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j, nv):
                 j = i
         if j < 0:
             return not beyond
-    return abs(e[ie]) <= eps * (1.0 + 1e-12)
+    return abs(e[ie]) <= eps + etol
 
 
 @_jit
-def _phase_one(p, z, w, lo, hi, r, ie, eps, ws, has):
+def _phase_one(p, z, w, lo, hi, r, ie, eps, etol, ws, has, backward):
     """Coordinate descent of ``σE`` over the box from ``w`` (``σ`` the side ``E`` starts on;
     module docstring): ``E`` is monotone in each weight, so each step moves one weight to the
-    end of its interval that lowers ``σE`` — or, when the margin lies within that weight's
-    reach, exactly onto it (closed form, a rank-one update each). Returns True (``w`` on the
-    margin) when it reaches ``|E| <= ε``."""
+    end of its interval that lowers ``σE`` — or, when the margin lies within its reach,
+    exactly onto it (closed form, a rank-one update each). The minimum of ``σE`` lies at a
+    vertex, but which vertex a sweep reaches depends on its order, and that order is the
+    start's (:func:`_starts`): ``backward`` from the collision (``q_p[N]``, ``q_p[N-1]``,
+    ...: the last approach, the closed form's basin) or forward from the earliest step (the
+    window starts' early attention). Returns True (``w`` on the margin) when it reaches
+    ``|E| <= ε``."""
     g, x, e, kv, kmat, et, kt, kmt, _rmat, _low, vec, _idx, _free = ws
     m = z.shape[0]
     dense = _ker.kind(p, m) == DENSE
@@ -214,21 +219,21 @@ def _phase_one(p, z, w, lo, hi, r, ie, eps, ws, has):
     if not _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat):
         return False
     s = 1.0 if e[ie] >= 0 else -1.0
-    for _sweep in range(8):
+    for _sweep in range(8):  # (a bound on the work; a sweep that moves nothing ends it)
         changed = False
-        for j in range(m):
+        for jj in range(m):
+            j = (ie - jj if jj <= ie else jj) if backward else jj  # q_v[N] last either way
             if s * e[ie] <= eps:
                 break
             _ker.column(p, g, kv, kmat, ie, j, col)
-            c = e[j] * col[ie]  # E(δ) = e_N - δ c / (1 + δ K_jj)
-            target = hi[j] if s * c > 0.0 else lo[j]  # the end that lowers σE
-            delta = target - w[j]
-            q = 1.0 + delta * col[j]
-            if not (np.isfinite(delta) and q > 0.0 and delta != 0.0):
+            # the end that lowers σE (E is monotone in w_j: :func:`.kernel.error_after`)
+            delta = (hi[j] if s * e[j] * col[ie] > 0.0 else lo[j]) - w[j]
+            if not (np.isfinite(delta) and delta != 0.0 and 1.0 + delta * col[j] > 0.0):
                 continue
-            if s * (e[ie] - delta * c / q) <= eps:  # the margin is within reach: stop on it
-                num = e[ie] - s * eps
-                delta = num / (c - num * col[j])
+            if s * _ker.error_after(e, col, ie, j, delta) <= eps:
+                delta = _ker.step_to(e, col, ie, j, s * eps)  # within reach: stop on it
+                if not np.isfinite(delta):
+                    continue
             _ker.update(e, kv, kmat, dense, ie, j, delta, col)
             w[j] += delta
             changed = True
@@ -236,9 +241,9 @@ def _phase_one(p, z, w, lo, hi, r, ie, eps, ws, has):
                 _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
         if not changed or s * e[ie] <= eps:
             break
-    if abs(e[ie]) > eps * (1.0 + 1e-12):
+    if abs(e[ie]) > eps + etol:
         return False
-    return _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, kmat, col, ie,
+    return _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, kmat, col, ie,
                         m - 1 if has else m)
 
 
@@ -246,7 +251,18 @@ def _phase_one(p, z, w, lo, hi, r, ie, eps, ws, has):
 
 
 @_jit
-def _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp):
+def _tolerances(z, eps):
+    """``(etol, e_ulp)``: how far ``|E|`` may lie from the margin and still be on it
+    (:func:`bimanual._codes.margin_tolerance` with the largest zero-input error), and the
+    rounding of ``E`` alone."""
+    zmax = 0.0
+    for i in range(z.shape[0]):
+        zmax = max(zmax, abs(z[i]))
+    return _margin_tolerance(eps, zmax), _margin_tolerance(0.0, zmax)
+
+
+@_jit
+def _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp):
     """(relative KKT residual, multiplier): bound-projected stationarity of
     ``∇f + λσ∇E`` with the least-squares ``λ >= 0`` over the weights off their bounds,
     relative to the largest term, and the relative margin violation. The part of the residual
@@ -255,7 +271,7 @@ def _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp):
     twice that."""
     m = w.shape[0]
     s = 1.0 if e[ie] >= 0 else -1.0
-    active = abs(e[ie]) >= eps * (1.0 - 1e-9)
+    active = abs(e[ie]) >= eps - etol
     num = 0.0
     den = 0.0
     for i in range(m):
@@ -345,17 +361,17 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
     curvature. Returns False on failure."""
     m = e.shape[0]
     if _ker.kind(p, m) == DENSE:
-        hpp = hf[piv] + 2.0 * lam * s * kmat[piv, piv] * kv[piv] * e[piv]
+        hpp = hf[piv] + lam * s * _ker.hess_entry(kmat, e, kv, piv, piv)
         for c1 in range(nf):
             i = idx[c1]
-            hip = lam * s * kmat[i, piv] * (kv[i] * e[piv] + e[i] * kv[piv])
+            hip = lam * s * _ker.hess_entry(kmat, e, kv, i, piv)
             for c2 in range(c1 + 1):
                 j = idx[c2]
-                hij = lam * s * kmat[i, j] * (kv[i] * e[j] + e[i] * kv[j])
+                hij = lam * s * _ker.hess_entry(kmat, e, kv, i, j)
                 if i == j:
                     hij += hf[i]
                 if active:  # null-space form: the pivot follows the tangent a^T d = 0
-                    hjp = lam * s * kmat[j, piv] * (kv[j] * e[piv] + e[j] * kv[piv])
+                    hjp = lam * s * _ker.hess_entry(kmat, e, kv, j, piv)
                     ap = a[piv]
                     hij += (-hip * a[j] - a[i] * hjp) / ap + hpp * a[i] * a[j] / (ap * ap)
                 rmat[c1, c2] = hij
@@ -384,8 +400,8 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
     r0 = math.sqrt(r0)
     if r0 == 0.0:
         return True
-    for c in range(nf):  # Jacobi preconditioner from the objective's curvature
-        pre[c] = hf[idx[c]]
+    for c in range(nf):  # Jacobi preconditioner: the objective's curvature, at least that of
+        pre[c] = max(hf[idx[c]], 2.0)  # its attention cost (the charge's may be negative)
     rz = 0.0
     for c in range(nf):
         pv[c] = res[c] / pre[c]
@@ -430,15 +446,9 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
     if _ker.kind(p, m) != DENSE:  # a restoration leaves the Riccati factorisation behind
         counts[1] += 1
         _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-    # the rounding of E: e = z - C u cancels the zero-input errors (the Riccati kind forms it
-    # so), so |E| on the margin is known to about 64 ulp of max |z| (and 1e-10 of ε)
-    zmax = 0.0
-    for i in range(m):
-        zmax = max(zmax, abs(z[i]))
-    e_ulp = 64.0 * 2.220446049250313e-16 * zmax
-    e_round = max(1e-10 * eps, e_ulp)
+    etol, e_ulp = _tolerances(z, eps)
     f = _obj.objective(w, coord, has, grad, hf)
-    kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp)
+    kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp)
     piv = ie
     small_steps = 0
     bound = 0.0
@@ -470,7 +480,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 or (piv == ie and w[ie] <= lo[ie] and a[ie] < 0.0 and arg < 0))
             if not keep and arg >= 0:
                 piv = arg
-            active = (abs(e[ie]) >= eps - e_round and piv != blocked
+            active = (abs(e[ie]) >= eps - etol and piv != blocked
                       and (a[piv] < 0.0 if piv < nv else grad[piv] * a[piv] < 0.0)
                       and (w[piv] > lo[piv] or a[piv] < 0.0))
             lam = -grad[piv] / a[piv] if active else 0.0
@@ -490,12 +500,9 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 if free[i] and not (active and i == piv):
                     idx[nf] = i
                     nf += 1
-            if kkt <= tol:
-                return True, lam_ls, f, kkt
-            if not _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, wt,
-                              vec, rmat, low):
-                return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK) + \
-                    e_round, lam_ls, f, kkt
+            if kkt <= tol or not _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx,
+                                            nf, a, rg, wt, vec, rmat, low):
+                return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
             for i in range(m):
                 d[i] = 0.0 if free[i] else (-rg[i] / hf[i] if hf[i] > 0 else 0.0)
             dec = 0.0
@@ -539,9 +546,9 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             counts[1] += 1
             # (restored by a position weight first: their cost is monotone, the charge's not)
             if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
-                    p, z, wt, lo, hi, r, ie, eps, g, x, et, kt, kmt, vec[4],
+                    p, z, wt, lo, hi, r, ie, eps, etol, g, x, et, kt, kmt, vec[4],
                     piv if piv < nv else ie, nv):
-                ft = _obj.fvalue(wt, coord, has)
+                ft = _obj.objective(wt, coord, has, vec[7], vec[8])
                 if ft <= f + (f_round if tiny else 1e-4 * t * dec):
                     accepted = True
                     break
@@ -560,12 +567,56 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             counts[1] += 1
             _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
         f = _obj.objective(w, coord, has, grad, hf)
-        kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp)
-    return (kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK) + e_round,
-            lam_ls, f, kkt)
+        kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp)
+    return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
 
 
 # ============================================================== one task
+
+
+@_jit
+def _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts, wout, best,
+         backward):
+    """One start from ``w0``: restoration by ``q_p[N]``, phase one when the margin is out of
+    its reach (sweeping ``backward`` or forward), Newton; the point replaces ``wout``/``best``
+    when it is the cheapest certified one so far. Returns its ``f`` (inf: no certified
+    point) and the restored ``q_p[N]`` Newton started from."""
+    g, x, e, kv, kmat, et, kt, kmt, rmat, low, vec, idx, free = ws
+    m = z.shape[0]
+    counts[1] += 1
+    ok = _ker.factor(p, z, w0, r, ie, g, x, e, kv, kmat)
+    if ok:
+        ok = _restore(p, w0, lo, hi, ie, eps, etol, g, e, kv, kmat, vec[4], ie)
+    if not ok:
+        counts[1] += 1
+        if not _phase_one(p, z, w0, lo, hi, r, ie, eps, etol, ws, has, backward):
+            if best[4] == INFEASIBLE and abs(e[ie]) < abs(best[2]):
+                for i in range(m):
+                    wout[i] = w0[i] if _pdiag(p, m, i) > 0.0 else 0.0
+                best[0], best[1], best[2], best[3], best[4] = (
+                    _obj.objective(wout, coord, has, vec[7], vec[8]), 0.0, e[ie], 0.0,
+                    INFEASIBLE)
+            return np.inf, w0[ie]
+    q = w0[ie]
+    cert, lam, f, kkt = _newton(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol,
+                                counts)
+    status = OPTIMAL if cert else NOT_CONVERGED
+    better = (status == OPTIMAL and (best[4] != OPTIMAL or f < best[0])) or (
+        status == NOT_CONVERGED and best[4] != OPTIMAL
+        and (best[4] != NOT_CONVERGED or f < best[0]))
+    if better:
+        for i in range(m):
+            wout[i] = w0[i]
+        best[0], best[1], best[2], best[3], best[4] = f, lam, e[ie], kkt, status
+    return (f if cert else np.inf), q
+
+
+@_jit
+def _window(w0, lo, hi, jw, weight):
+    """``w0`` of a window start: every weight at its lowest value, ``weight`` at ``jw``."""
+    for i in range(w0.shape[0]):
+        w0[i] = min(max(0.0, lo[i]), hi[i])
+    w0[jw] = min(max(weight, lo[jw]), hi[jw])
 
 
 @_jit
@@ -573,12 +624,12 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
     """Run the method from every start (module docstring) with bounds ``lo``/``hi``; the
     cheapest certified point goes into ``wout`` when cheaper than ``best[0]`` (then
     ``best = (f, λ, E, kkt, status)``). ``w0`` is scratch."""
-    g, x, e, kv, kmat, et, kt, kmt, rmat, low, vec, idx, free = ws
     m = z.shape[0]
+    etol = _tolerances(z, eps)[0]
     zero = True  # q = 0 (every bound at 0) inside the margin costs nothing: optimal
     for i in range(m):
         zero = zero and lo[i] == 0.0
-    if zero and abs(z[ie]) <= eps and (not has or _obj.charge(0.0, coord)[0] == 0.0):
+    if zero and abs(z[ie]) <= eps + etol and (not has or _obj.charge(0.0, coord)[0] == 0.0):
         for i in range(m):
             wout[i] = 0.0
         best[0], best[1], best[2], best[3], best[4] = 0.0, 0.0, z[ie], 0.0, OPTIMAL
@@ -586,49 +637,54 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
     first = 0  # the earliest free step whose input reaches x_p[N] (P_jj > 0)
     while first < ie and not _pdiag(p, m, first) > 0.0:
         first += 1
-    q1 = 0.0
-    last = -1
+    # the closed form: attention at t = N only (backward phase one: the last approach)
+    for i in range(m):
+        w0[i] = min(max(0.0, lo[i]), hi[i])
+    f0, q1 = _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts,
+                  wout, best, True)  # q1: its q_p[N] (eq. 20's closed form, tracking margin)
+    # window starts: an early weight at fractions of the way from `first` to N - 1, then,
+    # where they end in different minima, a descent over the window's position from the
+    # cheapest (the local minima of eq. 10 at large |z| are windows of early attention, one
+    # per position; their cost varies slowly with it): the neighbours one step away, onward
+    # while they are cheaper
+    tried = np.zeros(m, dtype=np.bool_)
+    cost = np.full(m, np.inf)
+    jb = -1
+    distinct = False
+    if q1 > 0.0 and first < ie:
+        for c in range(len(WINDOWS)):
+            jw = first + int(round(WINDOWS[c] * (ie - 1 - first)))
+            if jw >= ie or tried[jw]:
+                continue
+            tried[jw] = True
+            _window(w0, lo, hi, jw, WINDOW_WEIGHT * q1)
+            cost[jw] = _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol,
+                            counts, wout, best, False)[0]
+            if jb < 0 or cost[jw] < cost[jb]:
+                jb = jw
+            distinct = distinct or not abs(cost[jw] - f0) <= 1e-9 * abs(f0)
+    if distinct and jb >= 0 and np.isfinite(cost[jb]):
+        for d in (-1, 1):
+            j = jb + d
+            while first <= j < ie and not tried[j]:
+                tried[j] = True
+                _window(w0, lo, hi, j, WINDOW_WEIGHT * q1)
+                cost[j] = _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol,
+                               counts, wout, best, False)[0]
+                if not cost[j] < cost[j - d]:
+                    break
+                j += d
     # the coordination term's own basins (eq. 24): local minima of q_v^2 + c(q_v) beyond a
     # local maximum from q_v = 0 (the signed reading's two sides of the kink at z_pL = 0, an
     # exact table's wiggles); Newton from q_v = 0 reaches the first basin by itself
-    basins = np.empty(2)
-    extra = _obj.basins(coord, lo[m - 1], hi[m - 1], basins) if has else 0
-    for start in range(1 + len(WINDOWS) + extra):
-        for i in range(m):
-            w0[i] = min(max(0.0, lo[i]), hi[i])
-        if start > len(WINDOWS):
-            w0[m - 1] = basins[start - 1 - len(WINDOWS)]
-        elif start > 0:  # a window start at a fraction of the way from `first` to N - 1
-            jw = first + int(round(WINDOWS[start - 1] * (ie - 1 - first)))
-            if not (q1 > 0.0) or jw >= ie or jw == last:
-                continue
-            last = jw
-            w0[jw] = min(max(WINDOW_WEIGHT * q1, lo[jw]), hi[jw])
-        counts[1] += 1
-        ok = _ker.factor(p, z, w0, r, ie, g, x, e, kv, kmat)
-        if ok:
-            ok = _restore(p, z, w0, lo, hi, r, ie, eps, g, x, e, kv, kmat, vec[4], ie)
-        if start == 0:
-            q1 = w0[ie]  # the closed form's q_p[N] (eq. 20 with the tracking margin)
-        if not ok:
-            counts[1] += 1
-            if not _phase_one(p, z, w0, lo, hi, r, ie, eps, ws, has):
-                if best[4] == INFEASIBLE and abs(e[ie]) < abs(best[2]):
-                    for i in range(m):
-                        wout[i] = w0[i] if _pdiag(p, m, i) > 0.0 else 0.0
-                    best[0], best[1], best[2], best[3], best[4] = (
-                        _obj.fvalue(wout, coord, has), 0.0, e[ie], 0.0, INFEASIBLE)
-                continue
-        cert, lam, f, kkt = _newton(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol,
-                                    counts)
-        status = OPTIMAL if cert else NOT_CONVERGED
-        better = (status == OPTIMAL and (best[4] != OPTIMAL or f < best[0])) or (
-            status == NOT_CONVERGED and best[4] != OPTIMAL
-            and (best[4] != NOT_CONVERGED or f < best[0]))
-        if better:
+    if has:
+        basins = np.empty(2)
+        for c in range(_obj.basins(coord, lo[m - 1], hi[m - 1], basins)):
             for i in range(m):
-                wout[i] = w0[i]
-            best[0], best[1], best[2], best[3], best[4] = f, lam, e[ie], kkt, status
+                w0[i] = min(max(0.0, lo[i]), hi[i])
+            w0[m - 1] = basins[c]
+            _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts, wout,
+                 best, True)
 
 
 @_jit
@@ -648,7 +704,9 @@ def _solve_task(p, z, lo, hi, r, eps, ie, coord, has, ws, maxit, tol, counts, wo
     if has and coord[5] == ESTIMATE_CONSTRAINED:
         has_low, q1, has_high, q2 = _obj.constrained_set(coord, hi[m - 1])
         if not (has_low or has_high):
-            return INFEASIBLE_ESTIMATE, 0.0, _obj.fvalue(wout, coord, has), z[ie], 0.0
+            vec = ws[10]
+            return (INFEASIBLE_ESTIMATE, 0.0, _obj.objective(wout, coord, has, vec[7], vec[8]),
+                    z[ie], 0.0)
         umax = hi[m - 1]
         if has_low:
             hi[m - 1] = min(umax, q1)

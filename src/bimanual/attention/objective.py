@@ -30,8 +30,21 @@ else:
 
     _jit = njit(cache=True, nogil=True, error_model="numpy")
 
-__all__ = ["estimate", "curve", "charge", "reported", "objective", "fvalue", "constrained_set",
-           "basins"]
+__all__ = ["velocity_map", "attention_for", "estimate", "curve", "charge", "reported",
+           "objective", "constrained_set", "basins"]
+
+
+@_jit
+def velocity_map(qv, gr):
+    """``μ = q_v/(γ_R + q_v)`` of eq. (19) (the weight of ``v_d`` in the collision velocity
+    ``μ v_d + (1 - μ) v_o``) and its first two derivatives in ``q_v``."""
+    return qv / (gr + qv), gr / (gr + qv) ** 2, -2.0 * gr / (gr + qv) ** 3
+
+
+@_jit
+def attention_for(mu, gr):
+    """The ``q_v`` whose velocity map (eq. 19) is ``μ``: ``γ_R μ/(1 - μ)``."""
+    return gr * mu / (1.0 - mu)
 
 
 @_jit
@@ -44,9 +57,7 @@ def estimate(qv, coord):
     clamped at 0 (reading note 3) unless ``coord[5]`` is :data:`ESTIMATE_SIGNED` (the
     constrained reading evaluates it clamped: on its admitted set the raw value is ``>= 0``)."""
     gl, gr, al, be, mc = coord[0], coord[1], coord[2], coord[3], coord[4]
-    mu = qv / (gr + qv)  # eq. (19)
-    dmu = gr / (gr + qv) ** 2
-    d2mu = -2.0 * gr / (gr + qv) ** 3
+    mu, dmu, d2mu = velocity_map(qv, gr)
     zl = al + be * mu
     raw = gl * (abs(zl) / mc - 1.0)  # eq. (20)
     if raw > 0 or coord[5] == ESTIMATE_SIGNED:
@@ -90,10 +101,7 @@ def charge(qv, coord):
     ``\hat q^2`` of :func:`estimate`, or ``J*_L(μ(q_v))`` of :func:`curve` under the exact
     reading."""
     if coord[5] == ESTIMATE_EXACT:
-        gr = coord[1]
-        mu = qv / (gr + qv)  # eq. (19)
-        dmu = gr / (gr + qv) ** 2
-        d2mu = -2.0 * gr / (gr + qv) ** 3
+        mu, dmu, d2mu = velocity_map(qv, coord[1])
         c, d1, d2 = curve(mu, coord)
         return c, d1 * dmu, d2 * dmu * dmu + d1 * d2mu
     qhat, d1, d2 = estimate(qv, coord)
@@ -127,15 +135,6 @@ def objective(w, coord, has, g, h):
 
 
 @_jit
-def fvalue(w, coord, has):
-    m = w.shape[0]
-    f = 0.0
-    for i in range(m):
-        f += w[i] * w[i]
-    return f + (charge(w[m - 1], coord)[0] if has else 0.0)
-
-
-@_jit
 def constrained_set(coord, umax):
     r"""The ``q_v`` in ``[0, umax]`` the constrained reading admits (eq. 24 literally:
     ``\hat q_{pL} >= 0``, i.e. ``|α + βμ| >= ε_c``, ``μ`` increasing in ``q_v``): ``[0, q1] ∪
@@ -148,9 +147,9 @@ def constrained_set(coord, umax):
     if hi <= 0.0 or lo >= 1.0:  # the excluded interval misses [0, 1)
         return True, np.inf, False, np.inf
     has_low = lo >= 0.0
-    q1 = gr * lo / (1.0 - lo) if has_low else 0.0
+    q1 = attention_for(lo, gr) if has_low else 0.0
     has_high = hi < 1.0
-    q2 = gr * hi / (1.0 - hi) if has_high else np.inf
+    q2 = attention_for(hi, gr) if has_high else np.inf
     return has_low, q1, has_high and q2 < umax, q2
 
 
@@ -162,8 +161,8 @@ def basins(coord, lo, hi, out):
     gr = coord[1]
     if not (gr > 0.0 and np.isfinite(gr)):
         return 0
-    mu_lo = lo / (gr + lo)
-    mu_hi = hi / (gr + hi) if np.isfinite(hi) else 1.0 - 1e-6
+    mu_lo = velocity_map(lo, gr)[0]
+    mu_hi = velocity_map(hi, gr)[0] if np.isfinite(hi) else 1.0 - 1e-6
     count = 0
     prev2 = np.inf
     prev = np.inf
@@ -171,7 +170,7 @@ def basins(coord, lo, hi, out):
     rising = False
     for j in range(65):
         mu = mu_lo + (mu_hi - mu_lo) * j / 64.0
-        v = gr * mu / (1.0 - mu)
+        v = attention_for(mu, gr)
         phi = v * v + charge(v, coord)[0]
         if j >= 2 and prev < prev2 and prev <= phi and rising and count < 2:
             out[count] = vprev  # a minimum after a rise: a basin of its own

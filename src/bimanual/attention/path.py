@@ -1,56 +1,73 @@
 r"""The Newton iterates of one tracking task in two dimensions (Fig. 4, §V-B).
 
-:func:`solver_path` restricts a task to ``(q_p[N-1], q_p[N])`` (``attention_dims = 2``) and
-records the method's iterates from its closed-form start to the optimum of eq. (10), for
+:func:`solver_path` restricts a task to ``(q_p[N-1], q_p[N])`` (``attention_dims = 2``),
+solves it with the method as it always runs (every start, phase one, the cheapest certified
+point kept) and records the iterates of the start that produced the answer, for
 :func:`bimanual.figures.plotting.plot_feasible_region`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import numpy as np
 
-from ..config import TrackingTask
+from .._codes import RICCATI_THRESHOLD
+from ..config import SolverOptions, TrackingTask, task_columns
 from ..results import SolverPath
-from .assembly import attention_space
 from .solver import python_twin
 
 __all__ = ["solver_path"]
 
+_lock = threading.Lock()
 
-def solver_path(task: TrackingTask) -> SolverPath:
-    """Solve ``task`` with ``attention_dims = 2`` from the closed-form start of the method
-    (:mod:`.method`) and record its Newton iterates: the same source as Python
-    (:func:`.solver.python_twin`), one iteration at a time."""
+
+def solver_path(task: TrackingTask, options: SolverOptions | None = None) -> SolverPath:
+    """Solve ``task`` with ``attention_dims = 2`` and return the Newton iterates of the start
+    whose point the method returned: the same source run as Python
+    (:func:`.solver.python_twin`), each Newton run recorded through the objective it
+    evaluates at every accepted iterate. Zero attention or an infeasible task give the one
+    point the method returned."""
     t2 = dataclasses.replace(task, attention_dims=2)
-    space = attention_space(t2, None, free_dims=2)
+    opts = options or SolverOptions()
     twin = python_twin()
-    ker = twin.twins["kernel"]
-    p, z, r, eps, ie = space.p, space.z, space.control_penalty, space.margin, space.i_err
-    lo, hi = np.zeros(2), np.full(2, np.inf if t2.max_attention is None else t2.max_attention)
-    if abs(z[ie]) <= eps:
-        w = np.zeros(2)
-        return SolverPath(t2, w[None].copy(), w, 0.0, 0)
-    ws = twin._workspace(2, t2.horizon, True)
-    g, x, e, kv, kmat = ws[:5]
-    w = np.zeros(2)
-    ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-    if not twin._restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, kmat, ws[10][4], ie):
-        return SolverPath(t2, w[None].copy(), w, float(w @ w), 1)
-    points = [w.copy()]
-    counts = np.zeros(2, dtype=np.int64)
-    status = 2
-    for _ in range(100):
-        cert, _lam, _f, kkt = twin._newton(p, z, w, lo, hi, r, ie, eps, np.zeros(6), False, ws,
-                                           1, 1e-9, counts)
-        ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-        points.append(w.copy())
-        if kkt <= 1e-9 or np.allclose(points[-1], points[-2], rtol=1e-14, atol=0.0):
-            status = 0 if cert else 2
-            break
-    its = np.array(points)
-    opt = its[-1].copy()
+    objective_module = twin.twins["objective"]
+    runs: list[list[np.ndarray]] = []
+    with _lock:
+        newton, objective = twin._newton, objective_module.objective
+
+        def recording_newton(p, z, w, *args):
+            points: list[np.ndarray] = []
+
+            def recording_objective(x, coord, has, g, h):
+                if x is w:  # the iterate (line-search trials use another array)
+                    points.append(np.array(x, dtype=float))
+                return objective(x, coord, has, g, h)
+
+            objective_module.objective = recording_objective
+            try:
+                return newton(p, z, w, *args)
+            finally:
+                objective_module.objective = objective
+                points.append(np.array(w, dtype=float))
+                runs.append(points)
+
+        twin._newton = recording_newton
+        try:
+            with np.errstate(all="ignore"):
+                out = twin.solve_columns(t2.horizon, 2, task_columns(t2), None,
+                                         int(opts.max_iterations), float(opts.tolerance), 1,
+                                         RICCATI_THRESHOLD)
+        finally:
+            twin._newton = newton
+    opt = np.array(out["w"][0], dtype=float)
+    status = int(out["status"][0])
+    its = opt[None].copy()
+    for points in runs:
+        if np.array_equal(points[-1], opt):
+            its = np.array([q for i, q in enumerate(points)
+                            if i == 0 or not np.array_equal(q, points[i - 1])])
     its.setflags(write=False)
     opt.setflags(write=False)
     return SolverPath(t2, its, opt, float(opt @ opt), status)

@@ -155,7 +155,7 @@ def solve_many(
     of the batch path (:func:`~bimanual.attention.batch.solve_task_columns`).
     :class:`AttentionResult` objects are built only at the end. Groups with more than
     ``large_threshold`` free weights (default
-    :data:`~bimanual.attention.batch.LARGE_THRESHOLD`) use the ``O(N)`` Riccati kind of data
+    :data:`~bimanual._codes.RICCATI_THRESHOLD`) use the ``O(N)`` Riccati kind of data
     of the same method.
     """
     _check_options(options, "solve_many")

@@ -66,6 +66,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .._codes import margin_tolerance
 from ..attention.solver import execute_plan
 from ..model.dynamics import PaddleModel, ball_positions, collide, decay_and_drift
 from ..rally.simulator import SIDES, RallyConfig
@@ -419,7 +420,8 @@ class PongEnv(gym.Env):
         velocity gains the receiving paddle's ``x_v[N]``."""
         v, p = self._x[self._side]
         err = self._ball_y - p
-        hit = abs(err) <= self.config.margin * (1 + 1e-9)  # the rally's test
+        eps = self.config.margin  # the rally's test (bimanual._codes.margin_tolerance)
+        hit = abs(err) <= eps + margin_tolerance(eps, max(abs(self._ball_y), abs(p)))
         if hit:
             ball = collide(np.array([self._ball_v, 0.0, self._ball_y, 0.0]), v)
             self._ball_v = float(ball[0])  # eq. (7); the step of eq. (8) is taken after

@@ -214,7 +214,7 @@ class Solved:
 
 def solve_table(table: TaskTable) -> Solved:
     """Solve eq. (10) for every valid record; one :func:`solve_arrays` call per
-    ``(horizon, free entries)`` group (groups over :data:`LARGE_THRESHOLD` free entries
+    ``(horizon, free entries)`` group (groups over :data:`~bimanual._codes.RICCATI_THRESHOLD` free entries
     use the matrix-free path, as :func:`~bimanual.attention.solve_many` does)."""
     valid = np.flatnonzero(table.valid)
     groups: list[tuple[np.ndarray, BatchResult]] = []

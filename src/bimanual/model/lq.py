@@ -434,6 +434,20 @@ def riccati_apply2(a, b, n, k, velocity_row, gain0, gain1, gs, y, z, ff, fz):
 
 
 @_jit
+def row_norms(damping, n):
+    """``(b_p[N]^T b_p[N], b_v[N]^T b_v[N])`` of eq. (4): ``Σ_{j < N-1} g_j^2`` and
+    ``Σ_{j < N-1} e^{-2jδ}`` (:func:`decay_drift`), the scales of the one-dimensional closed
+    forms (``γ = r / b^T b``)."""
+    sp = 0.0
+    sv = 0.0
+    for j in range(n - 1):
+        dv, dp = decay_drift(damping, j)
+        sp += dp * dp
+        sv += dv * dv
+    return sp, sv
+
+
+@_jit
 def gram_diagonal(damping, n, k, velocity_row, out):
     """``diag(P) = diag(C C^T)`` (m,) in O(N) (into ``out``): ``Σ_{j < t-1} g_j^2`` for the
     position row of step ``t`` and ``Σ_{j < N-1} e^{-2jδ}`` for the velocity row."""
@@ -445,10 +459,7 @@ def gram_diagonal(damping, n, k, velocity_row, out):
         if j >= 0:
             out[j] = cum
     if velocity_row:
-        s = 0.0
-        for j in range(n - 1):
-            s += decay_drift(damping, j)[0] ** 2
-        out[k] = s
+        out[k] = row_norms(damping, n)[1]
 
 
 @_jit

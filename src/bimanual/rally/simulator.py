@@ -39,7 +39,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._codes import ESTIMATE_CODES
+from .._codes import ESTIMATE_CODES, margin_tolerance
 from .._gc import cyclic_gc_paused
 from .._progress import Progress
 from ..attention.batch import solve_arrays
@@ -166,9 +166,12 @@ class _Rallies:
         reach_me, reach_o = np.abs(xs_p).max(axis=1), np.abs(xo_p).max(axis=1)
         lim = self.workspace[idx]
         outside = ((reach_me > lim) | (reach_o > lim)) & ~infeasible
-        # the hit succeeds whenever |E| <= margin; a plan the solver could not certify as
-        # optimal is still executed (its status is recorded)
-        ok = (np.abs(err) <= tasks.margin * (1 + 1e-9)) & ~infeasible & ~outside
+        # the hit succeeds whenever |E| is within the margin (to the tolerance the solver's
+        # certificate uses, with the flight's positions as the scale of the rounding); a plan
+        # the solver could not certify as optimal is still executed (its status is recorded)
+        scale = np.maximum(reach_me, np.abs(y).max(axis=1))
+        ok = (np.abs(err) <= tasks.margin + margin_tolerance(tasks.margin, scale)) & \
+            ~infeasible & ~outside
         v_n = xs_v[:, -1]
         # eqs. (6)-(8): the hit and the ball's first step of the next flight (vertical part;
         # the horizontal velocity only sets N)
