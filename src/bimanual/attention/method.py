@@ -104,12 +104,13 @@ if _TWINS is not None:
     _jit_parallel = _jit
     prange = range
     _lq, _asm, _ker = _TWINS["lq"], _TWINS["assembly"], _TWINS["kernel"]
-    _obj = _TWINS["objective"]
+    _obj, _mg = _TWINS["objective"], _TWINS["margins"]
 else:
     from numba import njit, prange
 
     import bimanual.attention.assembly as _asm
     import bimanual.attention.kernel as _ker
+    import bimanual.attention.margins as _mg
     import bimanual.attention.objective as _obj
 
     from ..model import lq as _lq
@@ -435,10 +436,13 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
 
 
 @_jit
-def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
+def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=None):
     """Newton's method on the margin (module docstring) from a restored point ``w`` (``e``,
     ``kv``, ``kmat`` of the workspace current at ``w``) to a local minimum. Returns
-    ``(certified, λ, f, kkt)``; ``counts`` receives iterations and factorisations."""
+    ``(certified, λ, f, kkt)``; ``counts`` receives iterations and factorisations. With
+    ``pl`` (a plan of several balls, :mod:`.margins`: dense data, ``coord`` per ball) the same
+    iteration runs with one pivot per active constraint; without it (every one-flight task)
+    those branches are pruned at compile time."""
     g, x, e, kv, kmat, et, kt, kmt, rmat, low, vec, idx, free = ws
     m = z.shape[0]
     grad, hf, a, rg, wt, d = vec[0], vec[1], vec[2], vec[3], vec[5], vec[6]
@@ -447,8 +451,10 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
         counts[1] += 1
         _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
     etol, e_ulp = _tolerances(z, eps)
-    f = _obj.objective(w, coord, has, grad, hf)
-    kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp)
+    f = (_obj.objective(w, coord, has, grad, hf) if pl is None
+         else _mg.objective(w, coord, pl[0], has, grad, hf))
+    kkt, lam_ls = (_kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp) if pl is None
+                   else _mg.kkt(w, grad, e, kmat, lo, hi, eps, etol, e_ulp, pl))
     piv = ie
     small_steps = 0
     bound = 0.0
@@ -457,8 +463,21 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
         s = 1.0 if e[ie] >= 0 else -1.0
         for i in range(m):
             a[i] = -s * e[i] * kv[i]  # s ∂E/∂w_i
+        if pl is not None:  # several margins: the step below with one pivot per constraint
+            if kkt <= tol:
+                return True, lam_ls, f, kkt
+            for _pass in range(m + 1):  # (again after a pivot or a bound was held)
+                nf, lam = _mg.reduce(e, kmat, w, grad, hf, lo, hi, eps, etol, _pass == 0,
+                                     pl, rg, rmat, wt)
+                if nf > 0 and _cholesky(rmat, nf, low) < 0.0:
+                    return (kkt <= CERTIFIED_KKT and _mg.worst(e, pl[0]) <= eps + etol,
+                            lam_ls, f, kkt)
+                dec, again = _mg.expand(low, nf, w, rg, hf, lo, hi, pl, wt, d)
+                if not again:
+                    break
+            active = True
         blocked = -1
-        for _pass in range(2):
+        for _pass in range(2 if pl is None else 0):
             # the pivot: a weight inside its box whose stationarity gives the margin a
             # multiplier of the right sign, λ = -(∂f/∂w)/(s ∂E/∂w) >= 0 (a position weight
             # that lowers s E when raised; q_v[N], whose charge can fall as it rises, either
@@ -545,10 +564,12 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
             counts[1] += 1
             # (restored by a position weight first: their cost is monotone, the charge's not)
-            if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
+            if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and (_restore_any(
                     p, z, wt, lo, hi, r, ie, eps, etol, g, x, et, kt, kmt, vec[4],
-                    piv if piv < nv else ie, nv):
-                ft = _obj.objective(wt, coord, has, vec[7], vec[8])
+                    piv if piv < nv else ie, nv) if pl is None else
+                    _mg.restore(p, z, wt, lo, hi, r, eps, g, x, et, kt, kmt, pl)):
+                ft = (_obj.objective(wt, coord, has, vec[7], vec[8]) if pl is None
+                      else _mg.objective(wt, coord, pl[0], has, vec[7], vec[8]))
                 if ft <= f + (f_round if tiny else 1e-4 * t * dec):
                     accepted = True
                     break
@@ -566,9 +587,12 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
         else:  # the rank-one restoration does not refresh the Riccati factorisation
             counts[1] += 1
             _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-        f = _obj.objective(w, coord, has, grad, hf)
-        kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp)
-    return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
+        f = (_obj.objective(w, coord, has, grad, hf) if pl is None
+             else _mg.objective(w, coord, pl[0], has, grad, hf))
+        kkt, lam_ls = (_kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp) if pl is None
+                       else _mg.kkt(w, grad, e, kmat, lo, hi, eps, etol, e_ulp, pl))
+    err = abs(e[ie]) if pl is None else _mg.worst(e, pl[0])
+    return kkt <= CERTIFIED_KKT and err <= eps + etol, lam_ls, f, kkt
 
 
 # ============================================================== one task
@@ -733,7 +757,7 @@ def _execute(n, k, has, tc, p, z, rows, w, ws, u, xv, xp):
     and the states of eq. (2) (:func:`bimanual.model.lq.rollout`): ``u`` (N-1,), ``xv``,
     ``xp`` (N-1,). The one execution of every plan: solves, rallies and the environment."""
     g, x, e, kv, kmat = ws[0], ws[1], ws[2], ws[3], ws[4]
-    m = k + (1 if has else 0)
+    m = z.shape[0]  # k (+ 1): one flight; a plan's weights (juggling, dense)
     _ker.factor(p, z, w, tc[1], k - 1, g, x, e, kv, kmat)
     if _ker.kind(p, m) == DENSE:
         _lq.attention_plan(rows, w, e, tc[1], u)

@@ -46,7 +46,7 @@ import bimanual._codes as _codes
 from .._errors import CompileWarning
 from ..config import SolverOptions
 
-__all__ = ["SolverOptions", "solve_columns", "execute_plan", "python_twin", "compiled_ready", "compile_now",
+__all__ = ["SolverOptions", "solve_columns", "solve_plan_columns", "execute_plan", "python_twin", "compiled_ready", "compile_now",
            "on_compile", "many_solves", "python_budget", "ENTRIES", "PYTHON_BUDGET_S",
            "COMPILE_SECONDS"]
 
@@ -68,13 +68,18 @@ COMPILE_SECONDS = 60
 #: from numba's on-disk cache) on its own first call: a batch of 50,000 tasks builds only the
 #: parallel driver, one task only the serial one
 ENTRIES = ("_solve_serial", "_solve_parallel", "execute")
+#: the compiled entry points of :mod:`.plans` (juggling: plans of several balls), compiled on
+#: their own first use like :data:`ENTRIES`
+PLAN_ENTRIES = ("_plans_serial", "_plans_parallel")
 
 #: the compiled modules of the method, in dependency order (the Python twin execs them so)
 _TWIN_MODULES = (("lq", "model/lq.py", "bimanual.model"),
                  ("assembly", "attention/assembly.py", "bimanual.attention"),
                  ("kernel", "attention/kernel.py", "bimanual.attention"),
                  ("objective", "attention/objective.py", "bimanual.attention"),
-                 ("method", "attention/method.py", "bimanual.attention"))
+                 ("margins", "attention/margins.py", "bimanual.attention"),
+                 ("method", "attention/method.py", "bimanual.attention"),
+                 ("plans", "attention/plans.py", "bimanual.attention"))
 
 _state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0,
           "announced": set()}
@@ -91,12 +96,20 @@ def _method():
     return method
 
 
+def _plans():
+    """The compiled plans of several balls (imports numba on first use)."""
+    import bimanual.attention.plans as plans
+
+    return plans
+
+
 def python_twin():
     """:mod:`bimanual.attention.method` and the compiled modules it calls
     (:mod:`bimanual.model.lq`, :mod:`.assembly`, :mod:`.kernel`, :mod:`.objective`) executed as plain Python,
     without numba: the same source, for a process's first small task and small work while its
     entry point is not compiled (the rule of the module docstring), and for debugging. Built
-    once per process; ``python_twin().twins`` holds the five modules by name."""
+    once per process; ``python_twin().twins`` holds the modules by name (with
+    :mod:`.margins` and :mod:`.plans`, the parts of juggling)."""
     if not _TWIN:
         import sys
         import types
@@ -164,11 +177,12 @@ def compiled_ready(entry: str | None = None) -> bool:
     can run without compiling: built in this process or found in numba's on-disk cache."""
     names = ENTRIES if entry is None else (entry,)
     for name in names:
-        if name not in ENTRIES:
-            raise ValueError(f"entry must be one of {', '.join(ENTRIES)} or None, not {name!r}")
+        if name not in ENTRIES + PLAN_ENTRIES:
+            raise ValueError(f"entry must be one of {', '.join(ENTRIES + PLAN_ENTRIES)} or "
+                             f"None, not {name!r}")
         if name in _state["ready"]:
             continue
-        d = getattr(_method(), name)
+        d = getattr(_plans() if name in PLAN_ENTRIES else _method(), name)
         # a plain function under NUMBA_DISABLE_JIT=1 (no ``signatures``): nothing to compile
         if hasattr(d, "signatures") and not (d.signatures or _index_ok(d)):
             return False
@@ -354,3 +368,38 @@ def execute_plan(n: int, k: int, tc: np.ndarray, oc: np.ndarray | None, w: np.nd
     _method().execute(*args)
     _state["ready"].add("execute")
     return u, xv, xp
+
+
+def solve_plan_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
+                       balls: np.ndarray, nballs: np.ndarray, capacity: np.ndarray,
+                       options: SolverOptions | None = None) -> dict:
+    """Solve ``b`` plans of several balls (:func:`.plans.solve_plans`; juggling), compiled or
+    as Python by the rule of :func:`solve_columns` (entry points :data:`PLAN_ENTRIES`)."""
+    opts = options or _DEFAULT_OPTIONS
+    b = int(np.shape(tasks)[0])
+    m = int(np.max(nballs, initial=1)) * (int(k) + int(opposing is not None))
+    entry = "_plans_parallel" if b >= _codes.PARALLEL_MIN_BATCH else "_plans_serial"
+    backend = _backend(opts, b, m, entry)
+    args = (n, k, tasks, opposing, balls, nballs, capacity, int(opts.max_iterations),
+            float(opts.tolerance))
+    if backend == "python":
+        t0 = time.perf_counter()
+        with np.errstate(all="ignore"):  # numba's error_model="numpy": inf/nan, no warnings
+            out = python_twin().twins["plans"].solve_plans(*args, 1)
+        with _lock:
+            _state["python_s"] += time.perf_counter() - t0
+        return out
+    threads = _threads() if b >= _codes.PARALLEL_MIN_BATCH else 1
+    entry = "_plans_parallel" if threads > 1 else "_plans_serial"
+    if not compiled_ready(entry):
+        with _lock:
+            if not compiled_ready(entry):
+                _announce((entry,))
+    fn = _plans().solve_plans
+    if b >= _codes.PARALLEL_MIN_BATCH:
+        out = _interruptible(fn, *args, threads, threads=threads)
+    else:
+        out = fn(*args, threads)
+    _state["ready"].add(entry)
+    _state["loaded"] = True
+    return out
