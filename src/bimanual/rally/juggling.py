@@ -1,0 +1,534 @@
+r"""Juggling: rallies with several balls between the two paddles (docs/juggling.md).
+
+The paper's rally (§V-C, :mod:`.simulator`) with ``K`` balls (``K = 1 … 5``). Every ball has
+the paper's dynamics (eqs. 5–8): flights of ``N`` steps, its vertical velocity changed only
+at a hit (eq. 7), one step after the hit the first step of its next flight (eq. 8), towards
+the other paddle. Ball ``j`` is launched ``offsets[j]`` steps after ball 0, so the hits at
+one paddle can follow each other closer than one flight.
+
+Timeline (one global step ``τ = 1, 2, ...``; at each step, in this order):
+
+1. **Hits.** A ball whose flight ends at ``τ`` meets the receiving paddle's state at ``τ``:
+   ``|E| <= ε`` (to :func:`bimanual._codes.margin_tolerance`) is a hit, else the rally ends
+   with ``miss``.
+2. **Plans.** A paddle towards which a flight starts at ``τ`` plans from its state at ``τ``
+   the ``N - 1`` inputs of eq. (9) for every ball flying towards it whose hit falls in the
+   window (plan steps ``2..N``; the new ball's at ``N``): the multi-target plan of
+   :func:`bimanual.attention.juggling.solve_plan`, one margin per ball, the coordination of
+   eq. (24) per ball (the opposing paddle's predicted position at that ball's hit: its own
+   plan, or coasting after it) and the per-step capacity. The new plan replaces the old one
+   (receding horizon). An infeasible plan ends the rally.
+3. **Idle paddles.** A paddle without a plan running coasts under its dynamics (or, with
+   ``idle_paddle = "hold"``, holds its position at rest), from the state where its last plan
+   ended; it is anchored afresh at every step where a flight starts, so that one ball
+   reproduces :mod:`.simulator`'s arithmetic.
+
+Per hit the rally records, for the ball and the receiving paddle: the attention the
+paddle actually paid on that ball (``q_j[t]`` of the plan running at each step of the
+ball's flight), its ``q_v`` and ``\hat q`` at the hit, the attention cost
+``Σ_t q_j[t]^2``, the control cost ``r Σ u^2`` the paddle spent since its previous hit, the
+error and the ball's state. Per plan it records each ball's attention and its rank (0: the
+next ball due). With one ball every plan is the paper's task, solved by the same computation
+as :func:`.simulator.simulate_rally`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._codes import ESTIMATE_CODES, MAX_BALLS, margin_tolerance
+from .._errors import TaskError
+from ..attention.solver import solve_plan_columns
+from ..config import SIDES, RallyConfig, SolverOptions
+from ..model.dynamics import coast, collide
+from ..results import Status
+
+__all__ = ["JugglingConfig", "JugglingResult", "simulate_juggling", "simulate_jugglings",
+           "JUGGLING_ESTIMATES"]
+
+#: the readings of eq. (24) a juggling plan supports (one charge per ball)
+JUGGLING_ESTIMATES = ("clamped", "signed")
+
+
+@dataclass(frozen=True)
+class JugglingConfig:
+    r"""A juggling rally: the paper's rally (``rally``: paddles, horizon, margins,
+    coordination, readings, the first ball) with more balls.
+
+    Parameters
+    ----------
+    rally : RallyConfig
+        Ball 0 is the rally's ball; ``rally.collisions`` counts the hits of all balls.
+    offsets : tuple of int
+        Launch step of each ball after ball 0's (steps; ``offsets[0] = 0``). Distinct modulo
+        the horizon ``N``: at most one ball's hit per step.
+    positions, velocities : tuple of float, optional
+        Each ball's start position (m) and vertical velocity (m/step); default ball 0's.
+    towards : tuple of str, optional
+        The paddle each ball flies to first; default alternating from ``rally.toward``.
+    capacity : float, optional
+        The per-step attention capacity ``Σ_j q_j[t] <= Q_max`` (none by default).
+    """
+
+    rally: RallyConfig
+    offsets: tuple[int, ...] = (0,)
+    positions: tuple[float, ...] | None = None
+    velocities: tuple[float, ...] | None = None
+    towards: tuple[str, ...] | None = None
+    capacity: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.rally, RallyConfig):
+            raise TaskError("rally", f"must be a RallyConfig, got {type(self.rally).__name__}",
+                            record="JugglingConfig")
+        off = tuple(self.offsets)
+        k = len(off)
+        if not 1 <= k <= MAX_BALLS:
+            raise TaskError("offsets", f"must give 1..{MAX_BALLS} balls, got {k}",
+                            record="JugglingConfig")
+        if any(isinstance(o, bool) or not isinstance(o, (int, np.integer)) or o < 0
+               for o in off) or off[0] != 0:
+            raise TaskError("offsets", f"must be integers >= 0 starting with 0, got {list(off)}",
+                            record="JugglingConfig")
+        n = self.rally.horizon
+        if len({int(o) % n for o in off}) != k:
+            raise TaskError("offsets", f"must be distinct modulo the horizon {n} (one hit "
+                            f"per step), got {list(off)}", record="JugglingConfig")
+        object.__setattr__(self, "offsets", tuple(int(o) for o in off))
+        for name, default in (("positions", self.rally.ball_position),
+                              ("velocities", self.rally.ball_velocity)):
+            val = getattr(self, name)
+            val = (default,) * k if val is None else tuple(float(v) for v in val)
+            if len(val) != k or not all(math.isfinite(v) for v in val):
+                raise TaskError(name, f"must give {k} finite numbers, got {list(val)}",
+                                record="JugglingConfig")
+            object.__setattr__(self, name, val)
+        tw = self.towards
+        if tw is None:
+            first = SIDES.index(self.rally.toward)
+            tw = tuple(SIDES[(first + j) % 2] for j in range(k))
+        tw = tuple(tw)
+        if len(tw) != k or any(t not in SIDES for t in tw):
+            raise TaskError("towards", f"must give {k} of {', '.join(SIDES)}, got {list(tw)}",
+                            record="JugglingConfig")
+        object.__setattr__(self, "towards", tw)
+        if self.capacity is not None and not (math.isfinite(self.capacity)
+                                              and self.capacity > 0):
+            raise TaskError("capacity", f"must be a positive number, got {self.capacity!r}",
+                            record="JugglingConfig")
+        if self.rally.estimate not in JUGGLING_ESTIMATES:
+            raise TaskError("rally.estimate", f"must be one of {', '.join(JUGGLING_ESTIMATES)}"
+                            f" for juggling, got {self.rally.estimate!r}",
+                            record="JugglingConfig")
+
+    @property
+    def balls(self) -> int:
+        return len(self.offsets)
+
+    @property
+    def name(self) -> str:
+        return self.rally.name
+
+
+#: the fields of a hit record (:attr:`JugglingResult.collisions`)
+HIT_FIELDS = ("index", "ball", "side", "step", "attention", "velocity_attention",
+              "estimated_next_attention", "attention_cost", "control_cost", "error",
+              "ball_position", "ball_velocity_in", "ball_velocity_out", "paddle_velocity",
+              "status", "plans")
+#: the fields of a plan record (:attr:`JugglingResult.plans`), one per ball in the plan
+PLAN_FIELDS = ("step", "side", "ball", "rank", "hit_step", "attention", "attention_cost",
+               "velocity_attention", "objective", "status", "balls", "paddle_velocity",
+               "paddle_position", "ball_start", "ball_velocity", "opposing_position")
+
+
+@dataclass(frozen=True)
+class JugglingResult:
+    """A simulated juggling rally.
+
+    Attributes
+    ----------
+    config : JugglingConfig
+    ended : str
+        ``completed``, ``miss``, ``infeasible`` or ``out_of_workspace``.
+    message : str
+    collisions : tuple of dict
+        One record per hit (fields :data:`HIT_FIELDS`), in the order of the hits.
+    plans : tuple of dict
+        One record per ball of every plan (fields :data:`PLAN_FIELDS`).
+    trajectory : dict of ndarray
+        Per step ``t``, ``left``, ``right`` (paddle positions, m), ``ball_y`` and ``ball_x``
+        ``(K, T)`` (NaN before a ball's launch; ``ball_x`` the fraction of the court from the
+        left), ``attention`` ``(2, K, T)`` (each paddle's ``q_j`` at each step), ``velocity``
+        ``(2, T)`` (m/step) and ``control`` ``(2, T)`` (the input executed at each step).
+    """
+
+    config: JugglingConfig
+    ended: str
+    message: str
+    collisions: tuple
+    plans: tuple
+    trajectory: dict = field(repr=False)
+
+    @property
+    def survived(self) -> int:
+        return sum(1 for r in self.collisions if r["status"] != "miss")
+
+    def totals(self) -> dict[str, float]:
+        """Attention (``Σ q^2`` paid) and control (``r Σ u^2``) over the rally."""
+        return {"attention": float(sum(r["attention_cost"] for r in self.collisions)),
+                "control": float(sum(r["control_cost"] for r in self.collisions))}
+
+    def to_frame(self):
+        """One row per hit as a :class:`pandas.DataFrame` with a ``ball`` column (needs
+        pandas): the :data:`HIT_FIELDS` but ``attention``, then ``q_2`` … ``q_N``."""
+        import pandas as pd
+
+        n = self.config.rally.horizon
+        rows = []
+        for r in self.collisions:
+            row = {k: v for k, v in r.items() if k != "attention"}
+            row.update({f"q_{t}": float(r["attention"][t - 2]) for t in range(2, n + 1)})
+            rows.append(row)
+        df = pd.DataFrame(rows, columns=[f for f in HIT_FIELDS if f != "attention"]
+                          + [f"q_{t}" for t in range(2, n + 1)])
+        df.insert(0, "scenario", self.config.name)
+        df.attrs.update(ended=self.ended, message=self.message)
+        return df
+
+    def plan_frame(self):
+        """One row per ball of every plan as a :class:`pandas.DataFrame` (needs pandas)."""
+        import pandas as pd
+
+        rows = [{k: v for k, v in r.items() if k != "attention"} for r in self.plans]
+        return pd.DataFrame(rows, columns=[f for f in PLAN_FIELDS if f != "attention"])
+
+
+class _Paddle:
+    """One paddle: its plan (states at ``start .. start + N - 1``, inputs, weights per
+    ball) or, idle, its anchor ``(t0, v, p)`` (the state it coasts or holds from)."""
+
+    def __init__(self, damping: float, penalty: float, velocity: float, position: float,
+                 hold: bool) -> None:
+        self.d, self.r, self.hold = damping, penalty, hold
+        self.anchor = (1, velocity, position)
+        self.plan: dict | None = None
+        self.spent = 0.0  # r Σ u^2 executed since its previous hit
+
+    def _idle_from(self) -> tuple[int, float, float]:
+        p = self.plan
+        if p is not None:  # a finished plan: idle from its last state
+            return p["end"], float(p["v"][-1]), float(p["p"][-1])
+        return self.anchor
+
+    def state(self, t: int) -> tuple[float, float]:
+        """``(velocity, position)`` at step ``t`` (a plan's, or coasting / held)."""
+        p = self.plan
+        if p is not None and p["start"] <= t <= p["end"]:
+            i = t - p["start"]
+            return float(p["v"][i]), float(p["p"][i])
+        t0, v0, p0 = self._idle_from()
+        if t == t0:
+            return v0, p0
+        if self.hold:  # idle_paddle = "hold": at rest where it was
+            return 0.0, p0
+        v, x = coast(self.d, v0, p0, t - t0)
+        return float(v), float(x)
+
+    def settle(self, t: int) -> None:
+        """At a step where a flight starts: a finished plan ends, an idle paddle is
+        re-anchored at ``t`` (module docstring)."""
+        p = self.plan
+        if p is not None and t > p["end"]:
+            self.anchor = self._idle_from()
+            self.plan = None
+        if self.plan is None and t > self.anchor[0]:
+            v, x = self.state(t)
+            self.anchor = (t, v, x)
+
+    def input(self, t: int) -> float:
+        p = self.plan
+        if p is not None and p["start"] <= t < p["end"]:
+            return float(p["u"][t - p["start"]])
+        return 0.0
+
+    def weight(self, t: int, ball: int) -> float:
+        p = self.plan
+        if p is not None and ball in p["balls"] and p["start"] < t <= p["end"]:
+            return float(p["q"][p["balls"].index(ball), t - p["start"] - 1])
+        return 0.0
+
+
+class _Ball:
+    def __init__(self, launch: int, position: float, velocity: float, side: int,
+                 n: int) -> None:
+        self.launch = launch
+        self.start, self.y1, self.vy, self.side = launch, position, velocity, side
+        self.paid = np.zeros(n - 1)  # q_j[t] executed at its flight steps t = 2..N
+
+    def at(self, t: int) -> float:
+        return self.y1 + (t - self.start) * self.vy
+
+    def hit_step(self, n: int) -> int:
+        return self.start + n - 1
+
+
+def simulate_juggling(config: JugglingConfig, collisions: int | None = None,
+                      options: SolverOptions | None = None) -> JugglingResult:
+    """Simulate one juggling rally (module docstring).
+
+    Parameters
+    ----------
+    config : JugglingConfig
+    collisions : int, optional
+        Hits of all balls; overrides ``config.rally.collisions``.
+    options : SolverOptions, optional
+    """
+    return simulate_jugglings([config], collisions, options)[0]
+
+
+def simulate_jugglings(configs: Sequence[JugglingConfig], collisions: int | None = None,
+                       options: SolverOptions | None = None) -> list[JugglingResult]:
+    """Simulate juggling rallies; the plans due at one step are solved in one batched call
+    per ``(N, k, coordination)`` group across the rallies (lockstep)."""
+    configs = list(configs)
+    for i, c in enumerate(configs):
+        if not isinstance(c, JugglingConfig):
+            raise TypeError(f"simulate_jugglings: configs[{i}] must be a JugglingConfig, got "
+                            f"{type(c).__name__}")
+    if collisions is not None and (isinstance(collisions, bool) or not isinstance(
+            collisions, (int, np.integer)) or collisions < 1):
+        raise ValueError(f"collisions must be an integer >= 1, got {collisions!r}")
+    runs = [_Run(c, int(collisions if collisions is not None else c.rally.collisions))
+            for c in configs]
+    t = 1
+    while any(r.live for r in runs):
+        active = [r for r in runs if r.live]
+        for r in active:
+            r.attend(t)
+            r.hits(t)
+        due = [(r, side) for r in active if r.live for side in r.starting(t)]
+        groups: dict[tuple, list] = {}
+        for r, side in due:
+            groups.setdefault(r.key, []).append((r, side))
+        for key, items in groups.items():
+            _plan_group(key, items, t, options)
+        for r in active:  # (a rally that ended at this step records it too)
+            r.advance(t)
+        t += 1
+    return [r.result() for r in runs]
+
+
+class _Run:
+    """The state of one juggling rally."""
+
+    def __init__(self, config: JugglingConfig, limit: int) -> None:
+        c = config.rally
+        self.config, self.limit = config, limit
+        self.n = int(c.horizon)
+        self.k = self.n - 1 if c.attention_dims is None else int(c.attention_dims)
+        self.key = (self.n, self.k, bool(c.coordination))
+        hold = c.idle_paddle == "hold"
+        self.paddles = [_Paddle(p.damping, p.control_penalty, p.velocity, p.position, hold)
+                        for p in (c.left, c.right)]
+        self.balls = [_Ball(1 + o, y, v, SIDES.index(s), self.n) for o, y, v, s in
+                      zip(config.offsets, config.positions, config.velocities, config.towards,
+                          strict=True)]
+        self.live = True
+        self.ended: str | None = None
+        self.message = ""
+        self.records: list[dict] = []
+        self.plan_rows: list[dict] = []
+        self.plan_count = [0] * len(self.balls)  # plans that included each ball this flight
+        self.steps: list[tuple] = []
+        self.workspace = math.inf if c.workspace_limit is None else float(c.workspace_limit)
+
+    # ----------------------------------------------------------------- events
+
+    def attend(self, t: int) -> None:
+        """The attention each ball in flight receives at ``t`` (from the plan running)."""
+        for j, b in enumerate(self.balls):
+            if b.start < t <= b.hit_step(self.n):
+                b.paid[t - b.start - 1] = self.paddles[b.side].weight(t, j)
+
+    def hits(self, t: int) -> None:
+        """Step 1 of the module docstring: the balls whose flight ends at ``t``."""
+        c = self.config.rally
+        for j, b in enumerate(self.balls):
+            if b.start > t or b.hit_step(self.n) != t:
+                continue
+            pad = self.paddles[b.side]
+            v_n, x_n = pad.state(t)
+            y_n = b.at(t)
+            err = y_n - x_n
+            plan = pad.plan
+            scale = max(abs(x_n), abs(b.y1), abs(y_n))
+            if plan is not None:
+                scale = max(scale, float(np.abs(plan["p"]).max()))
+            ok = abs(err) <= c.margin + margin_tolerance(c.margin, scale)
+            q = b.paid.copy()
+            qv = est = 0.0
+            if plan is not None and j in plan["balls"]:
+                i = plan["balls"].index(j)
+                qv, est = float(plan["qv"][i]), float(plan["est"][i])
+            status = plan["status"] if (plan is not None and ok) else ("miss" if not ok
+                                                                       else "optimal")
+            after = collide(np.array([b.vy, 1.0, y_n, 0.0]), v_n)
+            self.records.append({
+                "index": len(self.records) + 1, "ball": j, "side": SIDES[b.side], "step": t,
+                "attention": q, "velocity_attention": qv, "estimated_next_attention": est,
+                "attention_cost": float(q @ q), "control_cost": pad.spent,
+                "error": float(err), "ball_position": y_n,
+                "ball_velocity_in": b.vy, "ball_velocity_out": float(after[0]),
+                "paddle_velocity": v_n, "status": status, "plans": self.plan_count[j]})
+            pad.spent = 0.0
+            b.paid[:] = 0.0
+            self.plan_count[j] = 0
+            if not ok:
+                self._end("miss", f"collision {len(self.records)} (ball {j}, {SIDES[b.side]}):"
+                          f" the paddle missed the ball by |E| = {abs(err):.6g} m > margin "
+                          f"{c.margin:g}")
+                return
+            b.start, b.y1, b.vy, b.side = t + 1, float(after[2]), float(after[0]), 1 - b.side
+            if len(self.records) >= self.limit:
+                self._end("completed", f"completed {len(self.records)} collisions without a "
+                          "miss")
+                return
+
+    def starting(self, t: int) -> list[int]:
+        """The paddles towards which a flight starts at ``t`` (the paddles settle first)."""
+        sides = sorted({b.side for b in self.balls if b.start == t})
+        if sides:
+            for p in self.paddles:
+                p.settle(t)
+        return sides
+
+    def plan_balls(self, side: int, t: int) -> tuple[list[int], np.ndarray]:
+        """The balls of ``side``'s plan at ``t`` and their rows ``[hit, y1, vy, x_pL]``."""
+        idx, rows = [], []
+        other = self.paddles[1 - side]
+        for j, b in sorted(enumerate(self.balls), key=lambda jb: jb[1].hit_step(self.n)):
+            if b.side != side or b.start > t:
+                continue
+            c = b.hit_step(self.n)
+            if t + 1 <= c <= t + self.n - 1:
+                idx.append(j)
+                rows.append([c - t + 1, b.y1, b.vy, other.state(c)[1]])
+        return idx, np.array(rows, dtype=float).reshape(-1, 4)
+
+    def advance(self, t: int) -> None:
+        """Execute step ``t``'s inputs, record the step (positions, balls, attention) and
+        check the workspace."""
+        us = []
+        for p in self.paddles:
+            u = p.input(t)
+            p.spent += p.r * u * u
+            us.append(u)
+        (vl, left), (vr, right) = (p.state(t) for p in self.paddles)
+        ys = [b.at(t) if b.launch <= t else math.nan for b in self.balls]
+        xs = []
+        for b in self.balls:
+            if b.launch > t:
+                xs.append(math.nan)
+            elif b.start > t:  # hit at t: at the paddle it left from
+                xs.append(0.0 if b.side == 1 else 1.0)
+            else:
+                frac = (t - b.start + 1) / self.n
+                xs.append(frac if b.side == 1 else 1.0 - frac)
+        att = [[p.weight(t, j) for j in range(len(self.balls))] for p in self.paddles]
+        self.steps.append((t, left, right, ys, xs, att, (vl, vr), us))
+        if self.live and max(abs(left), abs(right)) > self.workspace:
+            who = "left" if abs(left) > self.workspace else "right"
+            self._end("out_of_workspace", f"step {t}: the {who} paddle is at |x_p| = "
+                      f"{max(abs(left), abs(right)):.6g} m, outside the workspace "
+                      f"[-{self.workspace:g}, {self.workspace:g}] m")
+
+    def _end(self, ended: str, message: str) -> None:
+        self.live = False
+        self.ended, self.message = ended, message
+
+    def result(self) -> JugglingResult:
+        k = len(self.balls)
+        if self.steps:
+            t = np.array([s[0] for s in self.steps], dtype=float)
+            traj = {"t": t, "left": np.array([s[1] for s in self.steps]),
+                    "right": np.array([s[2] for s in self.steps]),
+                    "ball_y": np.array([s[3] for s in self.steps]).T.reshape(k, -1),
+                    "ball_x": np.array([s[4] for s in self.steps]).T.reshape(k, -1),
+                    "attention": np.array([s[5] for s in self.steps]).transpose(1, 2, 0),
+                    "velocity": np.array([s[6] for s in self.steps]).T,
+                    "control": np.array([s[7] for s in self.steps]).T}
+        else:
+            traj = {"t": np.zeros(0), "left": np.zeros(0), "right": np.zeros(0),
+                    "ball_y": np.zeros((k, 0)), "ball_x": np.zeros((k, 0)),
+                    "attention": np.zeros((2, k, 0)), "velocity": np.zeros((2, 0)),
+                    "control": np.zeros((2, 0))}
+        return JugglingResult(self.config, self.ended or "completed", self.message
+                              or f"completed {len(self.records)} collisions without a miss",
+                              tuple(self.records), tuple(self.plan_rows), traj)
+
+
+def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) -> None:
+    """Step 2 of the module docstring for the plans ``items`` ``(run, side)`` of one
+    ``(N, k, coordination)`` group, in one batched solve."""
+    n, k, coordinated = key
+    b = len(items)
+    tasks = np.empty((b, 8))
+    opp = np.empty((b, 6)) if coordinated else None
+    balls = np.zeros((b, MAX_BALLS, 4))
+    nballs = np.zeros(b, dtype=np.int64)
+    caps = np.empty(b)
+    which = []
+    for i, (run, side) in enumerate(items):
+        c = run.config.rally
+        me, other = run.paddles[side], run.paddles[1 - side]
+        v1, p1 = me.state(t)
+        idx, rows = run.plan_balls(side, t)
+        which.append(idx)
+        nballs[i] = len(idx)
+        balls[i, :len(idx)] = rows
+        tasks[i] = (me.d, me.r, c.margin, math.inf if c.max_attention is None
+                    else c.max_attention, v1, p1, rows[-1, 1], rows[-1, 2])
+        if coordinated:
+            opp[i] = (other.d, other.r, 0.0, c.coordination_margin, c.centering,
+                      ESTIMATE_CODES[c.estimate])
+        caps[i] = math.inf if run.config.capacity is None else run.config.capacity
+    width = int(nballs.max())
+    out = solve_plan_columns(n, k, tasks, opp, balls[:, :width], nballs, caps, options)
+    labels = {s.code: s.label for s in Status}
+    for i, (run, side) in enumerate(items):
+        idx = which[i]
+        st = labels.get(int(out["status"][i]), "not_converged")
+        me = run.paddles[side]
+        v1, p1 = me.state(t)
+        if st == "infeasible":
+            j = idx[-1]
+            run._end("infeasible", f"step {t} ({SIDES[side]} paddle, ball {j}): "
+                     f"{Status.INFEASIBLE.default_message}")
+            continue
+        pv = np.concatenate([[v1], out["paddle_velocity"][i]])
+        pp = np.concatenate([[p1], out["paddle_position"][i]])
+        if np.abs(pp).max() > run.workspace:
+            run._end("out_of_workspace", f"step {t} ({SIDES[side]} paddle): the plan needs "
+                     f"|x_p| = {np.abs(pp).max():.6g} m, outside the workspace "
+                     f"[-{run.workspace:g}, {run.workspace:g}] m")
+            continue
+        q = out["attention"][i, :len(idx)].copy()
+        me.plan = {"start": t, "end": t + n - 1, "v": pv, "p": pp,
+                   "u": out["control"][i].copy(), "balls": list(idx), "q": q,
+                   "qv": out["velocity_attention"][i, :len(idx)].copy(),
+                   "est": out["estimate"][i, :len(idx)].copy(), "status": st}
+        for rank, j in enumerate(idx):
+            run.plan_count[j] += 1
+            run.plan_rows.append({
+                "step": t, "side": SIDES[side], "ball": j, "rank": rank,
+                "hit_step": int(t + balls[i, rank, 0] - 1), "attention": q[rank],
+                "attention_cost": float(q[rank] @ q[rank]),
+                "velocity_attention": float(me.plan["qv"][rank]),
+                "objective": float(out["objective"][i]), "status": st, "balls": len(idx),
+                "paddle_velocity": v1, "paddle_position": p1,
+                "ball_start": float(balls[i, rank, 1]), "ball_velocity": float(balls[i, rank, 2]),
+                "opposing_position": float(balls[i, rank, 3])})

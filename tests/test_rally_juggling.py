@@ -1,0 +1,147 @@
+"""Juggling rallies (:mod:`bimanual.rally.juggling`, docs/juggling.md): one ball reproduces
+the paper's rally for every shipped scenario; the trajectory of several balls follows the
+paddle dynamics of eq. (1) under the executed inputs (:class:`bimanual.PaddleModel`'s
+matrices) and the ball dynamics of eqs. (5)–(8); every hit is within the margin; a plan with
+one ball is the paper's solve of that flight; the capacity holds at every step."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from bimanual import Coordination, PaddleModel, TrackingTask
+from bimanual.attention import SolverOptions, solve_attention
+from bimanual.rally.juggling import JugglingConfig, simulate_juggling, simulate_jugglings
+from bimanual.rally.scenarios import load_scenario, scenario_names
+from bimanual.rally.simulator import simulate_rally
+
+FIELDS = ("attention_cost", "control_cost", "error", "velocity_attention",
+          "estimated_next_attention", "ball_position", "ball_velocity_out", "paddle_velocity")
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_one_ball_reproduces_the_rally(name):
+    cfg = load_scenario(name)
+    a = simulate_rally(cfg)
+    b = simulate_juggling(JugglingConfig(cfg))
+    assert (a.ended, len(a.collisions)) == (b.ended, len(b.collisions))
+    for ra, rb in zip(a.collisions, b.collisions, strict=True):
+        assert rb["ball"] == 0 and rb["side"] == ra.side and rb["status"] == ra.status
+        for f in FIELDS:
+            assert rb[f] == pytest.approx(getattr(ra, f), rel=1e-12, abs=1e-12), f
+        np.testing.assert_allclose(rb["attention"], ra.attention, rtol=1e-12, atol=1e-12)
+
+
+def _check_dynamics(res):
+    cfg = res.config.rally
+    tr = res.trajectory
+    for s, (pos, paddle) in enumerate(((tr["left"], cfg.left), (tr["right"], cfg.right))):
+        model = PaddleModel(paddle.damping, cfg.horizon)
+        x = np.vstack([tr["velocity"][s], pos])
+        pred = model.a @ x[:, :-1] + model.b.reshape(2, 1) * tr["control"][s, :-1]
+        if cfg.idle_paddle == "coast":
+            np.testing.assert_allclose(x[:, 1:], pred, atol=1e-9)
+    hits = {(r["ball"], r["step"]): r for r in res.collisions}
+    for j in range(res.config.balls):
+        y = tr["ball_y"][j]
+        live = np.flatnonzero(np.isfinite(y))
+        v = np.diff(y[live])
+        for i, t in enumerate(tr["t"][live][:-1].astype(int)):
+            r = hits.get((j, t))
+            expect = r["ball_velocity_out"] if r else (v[i - 1] if i else v[0])
+            assert v[i] == pytest.approx(expect, abs=1e-12)  # eqs. (5)-(8)
+    n = cfg.horizon
+    for r in res.collisions:
+        if r["status"] != "miss":
+            assert abs(r["error"]) <= cfg.margin * (1 + 1e-9) + 1e-12
+            side = 0 if r["side"] == "left" else 1
+            t = r["step"] - 1
+            pos = (tr["left"], tr["right"])[side][t]
+            assert tr["ball_y"][r["ball"], t] - pos == pytest.approx(r["error"], abs=1e-12)
+        assert r["attention"].shape == (n - 1,)
+
+
+@pytest.mark.parametrize(("name", "offsets"), [("strong-coordination", (0, 3, 6)),
+                                               ("no-coordination", (0, 4)),
+                                               ("high-asymmetry", (0, 3, 7))])
+def test_several_balls_follow_the_dynamics(name, offsets):
+    cfg = dataclasses.replace(load_scenario(name), collisions=24)
+    res = simulate_juggling(JugglingConfig(cfg, offsets=offsets))
+    assert len(res.collisions) >= 6
+    assert {r["ball"] for r in res.collisions} == set(range(len(offsets)))
+    _check_dynamics(res)
+    assert max(r["balls"] for r in res.plans) >= 2  # the plans did cover several balls
+
+
+def test_held_idle_paddles_and_lockstep():
+    cfg = dataclasses.replace(load_scenario("strong-coordination"), collisions=12,
+                              idle_paddle="hold")
+    configs = [JugglingConfig(cfg, offsets=o) for o in ((0, 3), (0, 3, 6), (0,))]
+    many = simulate_jugglings(configs)
+    for c, r in zip(configs, many, strict=True):
+        one = simulate_juggling(c)
+        assert (one.ended, len(one.collisions)) == (r.ended, len(r.collisions))
+        for a, b in zip(one.collisions, r.collisions, strict=True):
+            assert a["error"] == pytest.approx(b["error"], rel=1e-12, abs=1e-15)
+        _check_dynamics(r)
+
+
+def test_one_ball_plans_are_the_paper_solve():
+    """Plans that never share their window (offset 1: a ball's hit falls on the step the
+    other's plan starts) are each the paper's task of that flight, eq. (24)."""
+    cfg = dataclasses.replace(load_scenario("strong-coordination"), collisions=10)
+    res = simulate_juggling(JugglingConfig(cfg, offsets=(0, 1)))
+    c = cfg
+    opts = SolverOptions(backend="python")
+    assert res.plans and all(p["balls"] == 1 for p in res.plans)
+    for p in res.plans[:6]:
+        paddle = c.right if p["side"] == "right" else c.left
+        other = c.left if p["side"] == "right" else c.right
+        task = TrackingTask(horizon=c.horizon, damping=paddle.damping,
+                            control_penalty=paddle.control_penalty, margin=c.margin,
+                            paddle_position=p["paddle_position"],
+                            paddle_velocity=p["paddle_velocity"],
+                            ball_position=p["ball_start"], ball_velocity=p["ball_velocity"],
+                            attention_dims=c.attention_dims, max_attention=c.max_attention)
+        coord = Coordination(other.damping, other.control_penalty, p["opposing_position"],
+                             c.coordination_margin, c.centering)
+        ref = solve_attention(task, coord, options=opts)
+        assert p["objective"] == pytest.approx(ref.objective, rel=1e-9)
+        np.testing.assert_allclose(p["attention"], ref.attention, rtol=1e-7, atol=1e-9)
+
+
+def test_capacity_bounds_every_step():
+    cfg = dataclasses.replace(load_scenario("no-coordination"), collisions=12)
+    free = simulate_juggling(JugglingConfig(cfg, offsets=(0, 3, 6)))
+    peak = free.trajectory["attention"].sum(axis=1).max()
+    cap = 0.5 * peak
+    res = simulate_juggling(JugglingConfig(cfg, offsets=(0, 3, 6), capacity=cap))
+    assert res.trajectory["attention"].sum(axis=1).max() <= cap * (1 + 1e-12)
+    _check_dynamics(res)
+
+
+def test_frames_have_a_ball_column():
+    pd = pytest.importorskip("pandas")
+    cfg = dataclasses.replace(load_scenario("strong-coordination"), collisions=8)
+    res = simulate_juggling(JugglingConfig(cfg, offsets=(0, 3)))
+    df = res.to_frame()
+    assert isinstance(df, pd.DataFrame) and len(df) == len(res.collisions)
+    assert sorted(df["ball"].unique()) == [0, 1]
+    assert f"q_{cfg.horizon}" in df.columns
+    assert set(res.plan_frame()["rank"]) <= set(range(5))
+
+
+def test_bad_juggling_configs_name_the_field():
+    cfg = load_scenario("strong-coordination")
+    for kw, field in (({"offsets": ()}, "offsets"), ({"offsets": (0, 10)}, "offsets"),
+                      ({"offsets": (1, 3)}, "offsets"), ({"offsets": (0, -2)}, "offsets"),
+                      ({"offsets": tuple(range(6))}, "offsets"),
+                      ({"offsets": (0, 3), "positions": (0.0,)}, "positions"),
+                      ({"offsets": (0, 3), "towards": ("up", "left")}, "towards"),
+                      ({"capacity": -1.0}, "capacity")):
+        with pytest.raises(ValueError, match=f"^JugglingConfig.{field} "):
+            JugglingConfig(cfg, **kw)
+    with pytest.raises(ValueError, match="^JugglingConfig.rally.estimate "):
+        JugglingConfig(dataclasses.replace(cfg, estimate="exact"))
