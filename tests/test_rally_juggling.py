@@ -145,3 +145,61 @@ def test_bad_juggling_configs_name_the_field():
             JugglingConfig(cfg, **kw)
     with pytest.raises(ValueError, match="^JugglingConfig.rally.estimate "):
         JugglingConfig(dataclasses.replace(cfg, estimate="exact"))
+
+
+def test_shipped_juggling_scenarios_juggle():
+    from bimanual.rally.juggling import juggling_names, load_juggling
+
+    assert juggling_names() == ["juggle-2", "juggle-3"]
+    for name, k in (("juggle-2", 2), ("juggle-3", 3)):
+        cfg = load_juggling(name)
+        assert cfg.balls == k and cfg.capacity is not None
+        res = simulate_juggling(cfg)
+        assert res.ended == "completed" and len(res.collisions) == cfg.rally.collisions
+        assert res.trajectory["attention"].sum(axis=1).max() <= cfg.capacity * (1 + 1e-12)
+
+
+def test_juggling_scenario_errors_name_the_key(tmp_path):
+    from bimanual.rally.juggling import load_juggling, parse_juggling
+    from bimanual.rally.scenarios import ScenarioError
+
+    text = (tmp_path / "ok.toml")
+    import tomllib
+    from importlib import resources
+
+    base = tomllib.loads((resources.files("bimanual.rally.juggling_scenarios")
+                          / "juggle-3.toml").read_text(encoding="utf-8"))
+    for table, key in (({"balls": 3, "offsets": [0, 3]}, "juggling.offsets"),
+                       ({"balls": 9, "offsets": [0]}, "juggling.balls"),
+                       ({"balls": 2, "offsets": [0, 3], "extra": 1}, "juggling.extra"),
+                       ({"balls": 2, "offsets": [0, 10]}, "juggling.offsets"),
+                       ({"balls": 2, "offsets": [0, 3], "capacity": "big"}, "juggling.capacity"),
+                       ({"balls": 2}, "juggling.offsets")):
+        with pytest.raises(ScenarioError, match=f"key '{key}'"):
+            parse_juggling({**base, "juggling": table}, "x.toml")
+    text.write_text((resources.files("bimanual.rally.juggling_scenarios")
+                     / "juggle-2.toml").read_text(encoding="utf-8"), encoding="utf-8")
+    assert load_juggling(str(text)).offsets == (0, 2)
+
+
+def test_cli_rally_juggles(tmp_path):
+    import json
+
+    from helpers import cli_runner
+
+    from bimanual.cli import app
+
+    runner = cli_runner()
+    out = runner.invoke(app, ["rally", "juggle-3", "--collisions", "6", "--json"])
+    assert out.exit_code == 0, out.output
+    data = json.loads(out.stdout)
+    assert data["balls"] == 3 and len(data["collisions"]) == 6
+    assert {c["ball"] for c in data["collisions"]} == {0, 1, 2}
+    gif = tmp_path / "j.gif"
+    out = runner.invoke(app, ["rally", "juggle-2", "--collisions", "2", "--animate", str(gif)])
+    assert out.exit_code == 0, out.output
+    assert gif.stat().st_size > 1000
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[juggling]\nballs = 2\n", encoding="utf-8")
+    out = runner.invoke(app, ["rally", str(bad)])
+    assert out.exit_code == 2 and "Traceback" not in out.output

@@ -471,11 +471,16 @@ def rally(
     animate: Annotated[str | None, typer.Option(
         "--animate", metavar="OUT.gif", help="Write an animation of the rally.")] = None,
 ) -> None:
-    """Simulate a multi-collision rally with the two-layer controller (paper §V-C)."""
+    """Simulate a multi-collision rally with the two-layer controller (paper §V-C); a
+    juggling scenario (juggle-2, juggle-3, a file with [juggling]) juggles several balls."""
     from rich.table import Table
 
+    from .rally.juggling import is_juggling
     from .rally.simulator import simulate_rally
 
+    if is_juggling(scenario):
+        _rally_juggling(scenario, collisions, as_json, animate)
+        return
     cfg = _scenario(scenario)
     if animate is not None:  # checked before simulating; "" is an error, not "no animation"
         check_output_file(animate, "--animate", ".gif")
@@ -524,6 +529,51 @@ def rally(
     t = res.totals(first)
     console.print(f"sums over the first {first} collisions (Table II uses 12): attention "
                   f"{_g(t['attention'], '.4g')}, control {_g(t['control'], '.4g')}")
+
+
+def _rally_juggling(scenario: str, collisions: int | None, as_json: bool,
+                    animate: str | None) -> None:
+    """``bimanual rally`` for a juggling scenario (docs/juggling.md): one row per hit."""
+    from rich.table import Table
+
+    from .attention.solver import python_budget
+    from .rally.juggling import load_juggling, simulate_juggling
+    from .rally.scenarios import ScenarioError
+
+    try:
+        cfg = load_juggling(scenario)
+    except ScenarioError as exc:
+        raise InputError(f"scenario: {exc}") from None
+    if animate is not None:
+        check_output_file(animate, "--animate", ".gif")
+    with python_budget(RALLY_PYTHON_BUDGET_S):
+        res = simulate_juggling(cfg, collisions=collisions)
+    if animate is not None:
+        from rich.console import Console
+        from rich.text import Text
+
+        from .figures.juggling import animate_juggling
+
+        animate_juggling(res, animate)
+        Console(stderr=True).print(Text(f"wrote {animate}"))
+    if as_json:
+        print(dumps(res.to_dict()))
+        return
+    console = _console()
+    table = Table(title=_printable(f"{cfg.name} ({cfg.balls} balls): {res.ended} "
+                                   f"({cli_message(res.message)})"), title_justify="left")
+    for name in ("i", "ball", "side", "step", "attention q'q", "q_v", "q_hat",
+                 "control r u'u", "E (m)", "plans", "status"):
+        table.add_column(name, justify="right")
+    for c in res.collisions:
+        table.add_row(str(c["index"]), str(c["ball"]), c["side"], str(c["step"]),
+                      _g(c["attention_cost"], ".4g"), _g(c["velocity_attention"], ".4g"),
+                      _g(c["estimated_next_attention"], ".4g"), _g(c["control_cost"], ".4g"),
+                      _g(c["error"], ".3g"), str(c["plans"]), c["status"])
+    console.print(table)
+    t = res.totals()
+    console.print(f"totals: attention {_g(t['attention'], '.4g')}, control "
+                  f"{_g(t['control'], '.4g')}")
 
 
 @app.command()

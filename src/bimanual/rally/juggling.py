@@ -48,7 +48,8 @@ from ..model.dynamics import coast, collide
 from ..results import Status
 
 __all__ = ["JugglingConfig", "JugglingResult", "simulate_juggling", "simulate_jugglings",
-           "JUGGLING_ESTIMATES"]
+           "JUGGLING_ESTIMATES", "load_juggling", "parse_juggling", "juggling_names",
+           "is_juggling"]
 
 #: the readings of eq. (24) a juggling plan supports (one charge per ball)
 JUGGLING_ESTIMATES = ("clamped", "signed")
@@ -181,6 +182,16 @@ class JugglingResult:
         """Attention (``Σ q^2`` paid) and control (``r Σ u^2``) over the rally."""
         return {"attention": float(sum(r["attention_cost"] for r in self.collisions)),
                 "control": float(sum(r["control_cost"] for r in self.collisions))}
+
+    def to_dict(self) -> dict:
+        """The rally as plain data (JSON): the configuration's name, ``balls``, ``offsets``,
+        ``capacity``, the outcome and the hit records (``attention`` as a list)."""
+        c = self.config
+        return {"scenario": c.name, "balls": c.balls, "offsets": list(c.offsets),
+                "capacity": c.capacity, "ended": self.ended, "message": self.message,
+                "collisions": [{k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                                for k, v in r.items()} for r in self.collisions],
+                "totals": self.totals()}
 
     def to_frame(self):
         """One row per hit as a :class:`pandas.DataFrame` with a ``ball`` column (needs
@@ -532,3 +543,108 @@ def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) 
                 "paddle_velocity": v1, "paddle_position": p1,
                 "ball_start": float(balls[i, rank, 1]), "ball_velocity": float(balls[i, rank, 2]),
                 "opposing_position": float(balls[i, rank, 3])})
+
+
+# ---------------------------------------------------------------- scenarios
+
+#: the keys of a scenario's ``[juggling]`` table
+JUGGLING_KEYS = ("balls", "offsets", "positions", "velocities", "towards", "capacity")
+
+
+def _juggling_dir():
+    from importlib import resources
+
+    return resources.files("bimanual.rally.juggling_scenarios")
+
+
+def juggling_names() -> list[str]:
+    """Names of the shipped juggling scenarios (``juggle-2``, ``juggle-3``)."""
+    return sorted(p.name[:-5] for p in _juggling_dir().iterdir() if p.name.endswith(".toml"))
+
+
+def parse_juggling(data: dict, source: str = "scenario") -> JugglingConfig:
+    """A :class:`JugglingConfig` from a parsed scenario with a ``[juggling]`` table (keys
+    :data:`JUGGLING_KEYS`; the rest is a rally scenario, :func:`.scenarios.parse_scenario`).
+    Raises :class:`~.scenarios.ScenarioError` with one line naming the key."""
+    from .scenarios import ScenarioError, parse_scenario
+
+    data = dict(data)
+    table = data.pop("juggling", None)
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{source}: key 'juggling': a table is required")
+    for key in table:
+        if key not in JUGGLING_KEYS:
+            raise ScenarioError(f"{source}: key 'juggling.{key}': unknown key")
+    rally = parse_scenario(data, source)
+    balls = table.get("balls")
+    if isinstance(balls, bool) or not isinstance(balls, int) or not 1 <= balls <= MAX_BALLS:
+        raise ScenarioError(f"{source}: key 'juggling.balls': must be an integer in "
+                            f"1..{MAX_BALLS}, got {balls!r}")
+    kw: dict = {}
+    for key, kind in (("offsets", int), ("positions", float), ("velocities", float),
+                      ("towards", str)):
+        if key not in table:
+            continue
+        val = table[key]
+        if not isinstance(val, list) or len(val) != balls or not all(
+                isinstance(v, kind) and not isinstance(v, bool)
+                or (kind is float and isinstance(v, int) and not isinstance(v, bool))
+                for v in val):
+            raise ScenarioError(f"{source}: key 'juggling.{key}': must be a list of {balls} "
+                                f"{kind.__name__}s (one per ball), got {val!r}")
+        kw[key] = tuple(val)
+    if "offsets" not in kw:
+        if balls > 1:
+            raise ScenarioError(f"{source}: key 'juggling.offsets': required with "
+                                f"{balls} balls")
+        kw["offsets"] = (0,)
+    if "capacity" in table:
+        cap = table["capacity"]
+        if isinstance(cap, bool) or not isinstance(cap, (int, float)):
+            raise ScenarioError(f"{source}: key 'juggling.capacity': must be a number, got "
+                                f"{cap!r}")
+        kw["capacity"] = float(cap)
+    try:
+        return JugglingConfig(rally, **kw)
+    except TaskError as exc:
+        raise ScenarioError(f"{source}: key 'juggling.{exc.field}': {exc.detail}") from None
+
+
+def is_juggling(name_or_path: str) -> bool:
+    """Whether ``name_or_path`` names a shipped juggling scenario or a TOML file with a
+    ``[juggling]`` table (a file that cannot be read is not: the rally loader says why)."""
+    import tomllib
+    from pathlib import Path
+
+    if name_or_path in juggling_names():
+        return True
+    path = Path(name_or_path)
+    try:
+        if path.suffix != ".toml" or not path.is_file() or path.stat().st_size > 1 << 20:
+            return False
+        return "juggling" in tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError, RecursionError):
+        return False
+
+
+def load_juggling(name_or_path: str) -> JugglingConfig:
+    """Load a shipped juggling scenario by name, or a TOML file with a ``[juggling]``
+    table by path."""
+    import tomllib
+    from pathlib import Path
+
+    from .._safeio import MAX_TEXT_INPUT_BYTES, read_limited
+    from .scenarios import ScenarioError
+
+    if name_or_path in juggling_names():
+        text = (_juggling_dir() / f"{name_or_path}.toml").read_text(encoding="utf-8")
+        source = f"{name_or_path}.toml"
+    else:
+        source = str(name_or_path)
+        text = read_limited(Path(name_or_path), MAX_TEXT_INPUT_BYTES, ScenarioError,
+                            "a scenario file (MAX_TEXT_INPUT_BYTES)")
+    try:
+        data = tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, RecursionError, ValueError) as exc:
+        raise ScenarioError(f"{source}: not valid TOML ({str(exc)[:200]})") from None
+    return parse_juggling(data, source)
