@@ -18,7 +18,8 @@ from bimanual.rally.scenarios import load_scenario, scenario_names
 from bimanual.rally.simulator import simulate_rally
 
 FIELDS = ("attention_cost", "control_cost", "error", "velocity_attention",
-          "estimated_next_attention", "ball_position", "ball_velocity_out", "paddle_velocity")
+          "estimated_next_attention", "ball_position", "ball_velocity_out", "paddle_velocity",
+          "paddle_movement")
 
 
 @pytest.mark.parametrize("name", scenario_names())

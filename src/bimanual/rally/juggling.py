@@ -27,7 +27,8 @@ Per hit the rally records, for the ball and the receiving paddle: the attention 
 paddle actually paid on that ball (``q_j[t]`` of the plan running at each step of the
 ball's flight), its ``q_v`` and ``\hat q`` at the hit, the attention cost
 ``Σ_t q_j[t]^2``, the control cost ``r Σ u^2`` the paddle spent since its previous hit, the
-error and the ball's state. Per plan it records each ball's attention and its rank (0: the
+error, the paddle movement ``Δx_p = x_p[hit] - x_p[flight start]`` (Fig. 6 caption) and the
+ball's state. Per plan it records each ball's attention and its rank (0: the
 next ball due). With one ball every plan is the paper's task, solved by the same computation
 as :func:`.simulator.simulate_rally`.
 """
@@ -138,6 +139,7 @@ class JugglingConfig:
 #: the fields of a hit record (:attr:`JugglingResult.collisions`)
 HIT_FIELDS = ("index", "ball", "side", "step", "attention", "velocity_attention",
               "estimated_next_attention", "attention_cost", "control_cost", "error",
+              "paddle_movement",
               "ball_position", "ball_velocity_in", "ball_velocity_out", "paddle_velocity",
               "status", "plans")
 #: the fields of a plan record (:attr:`JugglingResult.plans`), one per ball in the plan
@@ -279,6 +281,7 @@ class _Ball:
         self.launch = launch
         self.start, self.y1, self.vy, self.side = launch, position, velocity, side
         self.paid = np.zeros(n - 1)  # q_j[t] executed at its flight steps t = 2..N
+        self.x_start = math.nan  # the receiving paddle's position at the flight's step 1
 
     def at(self, t: int) -> float:
         return self.y1 + (t - self.start) * self.vy
@@ -392,7 +395,8 @@ class _Run:
                 "index": len(self.records) + 1, "ball": j, "side": SIDES[b.side], "step": t,
                 "attention": q, "velocity_attention": qv, "estimated_next_attention": est,
                 "attention_cost": float(q @ q), "control_cost": pad.spent,
-                "error": float(err), "ball_position": y_n,
+                "error": float(err), "paddle_movement": x_n - b.x_start,
+                "ball_position": y_n,
                 "ball_velocity_in": b.vy, "ball_velocity_out": float(after[0]),
                 "paddle_velocity": v_n, "status": status, "plans": self.plan_count[j]})
             pad.spent = 0.0
@@ -415,6 +419,9 @@ class _Run:
         if sides:
             for p in self.paddles:
                 p.settle(t)
+            for b in self.balls:
+                if b.start == t:
+                    b.x_start = self.paddles[b.side].state(t)[1]
         return sides
 
     def plan_balls(self, side: int, t: int) -> tuple[list[int], np.ndarray]:
