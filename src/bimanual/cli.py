@@ -660,6 +660,8 @@ def reproduce(
         "skips the robustness claim and the claims x readings table).")] = 1000,
     force: Annotated[bool, typer.Option(
         "--force", help="Overwrite files in DIR that reproduce did not write.")] = False,
+    no_juggling: Annotated[bool, typer.Option(
+        "--no-juggling", help="Skip the juggling study (several balls).")] = False,
 ) -> None:
     """Reproduce every result of the paper into DIR: tables, figures, data, report.
 
@@ -674,12 +676,14 @@ def reproduce(
     from .studies.reproduce import check_out
     from .studies.reproduce import reproduce as run
 
-    check_out(out, animations=not no_animations, robustness_count=robustness, force=force)
+    check_out(out, animations=not no_animations, robustness_count=robustness, force=force,
+              juggling=not no_juggling)
     with Progress(TextColumn("{task.description:<40}"), BarColumn(), TimeElapsedColumn(),
                   console=Console(stderr=True)) as bar:
         job = bar.add_task("starting", total=None)
         summary = run(out, animations=not no_animations, robustness_count=robustness,
-                      force=force, progress=lambda done, total, stage: bar.update(
+                      force=force, juggling=not no_juggling,
+                      progress=lambda done, total, stage: bar.update(
                           job, description=stage, completed=done, total=total))
     held = sum(c.held is True for c in summary.claims)
     console = _console()

@@ -70,22 +70,28 @@ def animate_juggling(result, path: str | os.PathLike, fps: int = 12, dpi: int = 
             writer.grab_frame()
 
 
-def division_figure(study: dict) -> Figure:
-    """The study's figure (:func:`bimanual.studies.juggling.juggling_study`): for each ``K``,
-    the mean attention a plan pays a ball by its rank (0: the ball about to be hit, 1: the
-    next, ...), as a share of the plan's attention."""
-    shares = study["division"]
-    ks = sorted(int(k) for k in shares)
-    fig = Figure(figsize=(6.4, 3.6))
-    ax = fig.subplots()
-    width = 0.8 / max(len(ks), 1)
-    for i, k in enumerate(ks):
-        vals = shares[k]
-        ax.bar(np.arange(len(vals)) + (i - (len(ks) - 1) / 2) * width, vals, width,
-               label=f"K = {k}")
-    ax.set_xlabel("rank of the ball in the plan (0: hit next)")
-    ax.set_ylabel("share of the plan's attention")
-    ax.set_ylim(0, 1.05)
-    ax.legend(fontsize="small", frameon=False)
+def division_figure(study: dict, title: str | None = None) -> Figure:
+    """The study's figure (:func:`bimanual.studies.juggling.juggling_study`): one panel per
+    ``K``, the mean attention ``q_j[t]`` a plan puts on each ball by plan step, by the
+    ball's rank in the plan (0: the ball hit next), over the plans of two or more balls; the
+    legend gives each rank's mean share of the plan's attention."""
+    ks = sorted(int(k) for k in study["profiles"])
+    fig = Figure(figsize=(3.0 * len(ks), 3.0))
+    axes = np.atleast_1d(fig.subplots(1, len(ks), sharey=False))
+    for ax, k in zip(axes, ks, strict=True):
+        prof, share = study["profiles"][k], study["division"][k]
+        for rank, q in enumerate(prof):
+            if q is None:
+                continue
+            t = np.arange(2, len(q) + 2)
+            label = f"rank {rank}" + (f" ({share[rank]:.0%})" if share[rank] is not None
+                                      else "")
+            ax.plot(t, q, marker="o", ms=3, color=_BALL_COLORS[rank], label=label)
+        ax.set_title(f"K = {k}")
+        ax.set_xlabel("plan step t")
+        ax.legend(fontsize="x-small", frameon=False)
+    axes[0].set_ylabel("mean attention q_j[t]")
+    if title:
+        fig.suptitle(title)
     fig.tight_layout()
     return fig

@@ -59,7 +59,8 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def planned_files(animations: bool = True, robustness_count: int = 1000) -> list[str]:
+def planned_files(animations: bool = True, robustness_count: int = 1000,
+                  juggling: bool = True) -> list[str]:
     """Relative paths :func:`reproduce` writes (before running, for :func:`check_out`)."""
     files = [f"data/{n}.{ext}" for n in PAPER_ORDER for ext in ("json", "csv")]
     files += ["table2.md", "table2.csv", "single_collision.json", "fig4_feasible_region.png",
@@ -70,6 +71,8 @@ def planned_files(animations: bool = True, robustness_count: int = 1000) -> list
               "report.html", "claims.json"]
     if robustness_count > 0:
         files += ["robustness.md", "readings.md"]
+    if juggling:
+        files += ["juggling.md", "juggling.json", "juggling_division.png"]
     if animations:
         files += [f"animations/{n}.gif" for n in PAPER_ORDER]
     return files
@@ -113,7 +116,7 @@ def _refusal(root: Path, rel: str, manifest: dict[str, str], force: bool) -> str
 
 
 def check_out(out: str | Path, animations: bool = True, robustness_count: int = 1000,
-              force: bool = False) -> Path:
+              force: bool = False, juggling: bool = True) -> Path:
     """Check, before any work, that ``reproduce`` may write its files into ``out``.
 
     Raises
@@ -129,7 +132,7 @@ def check_out(out: str | Path, animations: bool = True, robustness_count: int = 
     if record.is_symlink() or record.is_dir():
         raise OutputError(f"--out: '{record}' is not reproduce's own record (a symbolic link "
                           "or a folder); remove it or use another --out folder")
-    for rel in planned_files(animations, robustness_count):
+    for rel in planned_files(animations, robustness_count, juggling):
         why = _refusal(root, rel, manifest, force)
         if why:
             raise OutputError(f"--out: {why}")
@@ -329,6 +332,8 @@ FIGURES: tuple[tuple[str, int, str], ...] = (
      "Stability of the collision map: eigenvalues and basin of attraction (not in the paper)"),
     ("exact_totals.png", 12,
      "Rally totals under the readings of the estimate and the exact charge (not in the paper)"),
+    ("juggling_division.png", 13,
+     "Juggling: attention divided between the balls of a plan, K = 1...5 (not in the paper)"),
 )
 
 
@@ -468,7 +473,7 @@ def scenario_sets(configs: list) -> dict[str, list]:
 def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
               robustness_count: int = 1000,
               progress: Progress | None = None,
-              force: bool = False) -> ReproduceSummary:
+              force: bool = False, juggling: bool = True) -> ReproduceSummary:
     """Run every experiment of the paper and write tables, figures, data and the report.
 
     Parameters
@@ -488,9 +493,11 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         Overwrite files in ``out`` that an earlier run did not write (see :func:`check_out`;
         without it such a file raises :class:`~bimanual._safeio.OutputError` before any
         work). Every file is written atomically and never through a symbolic link.
+    juggling : bool
+        Run the juggling study (:mod:`.juggling`, the section "Juggling").
     """
     t0 = time.perf_counter()
-    root = check_out(out, animations, robustness_count, force)
+    root = check_out(out, animations, robustness_count, force, juggling)
     try:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -640,6 +647,20 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     figures.append("stability.png")  # Fig. 11, section "Stability of the collision map"
     figures.append("exact_totals.png")  # Fig. 12, in the section on eq. (20)
     extra += eq_lines
+    if juggling:
+        say("juggling", 0.99)
+        from ..figures.juggling import division_figure
+        from .juggling import juggling_study, report_lines
+
+        study = juggling_study(starts=100 if robustness_count > 0 else 0)
+        out.text("juggling.json", _json(study))
+        out.figure("juggling_division.png", division_figure(
+            study, _fig_title("juggling_division.png")))
+        jl = report_lines(study, "juggling_division.png")
+        out.text("juggling.md", "\n".join(jl) + "\n")
+        files += ["juggling.json", "juggling.md"]
+        figures.append("juggling_division.png")
+        extra += jl
     from .readings_report import claims_json
 
     out.text("claims.json", _json(claims_json(claims, table, tension)))

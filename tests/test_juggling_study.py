@@ -1,0 +1,57 @@
+"""The juggling study (:mod:`bimanual.studies.juggling`): with one ball its numbers and
+verdicts are the paper's rally and single-ball claims (:mod:`bimanual.studies.claims`,
+computed from :func:`bimanual.rally.simulator.simulate_rally`); with two balls the shares of
+a plan's attention add up to one and the capacity brackets where the rally fails."""
+
+from __future__ import annotations
+
+import pytest
+
+from bimanual.rally.scenarios import load_scenario
+from bimanual.rally.simulator import simulate_rally
+from bimanual.studies import claims
+from bimanual.studies.juggling import juggling_study, report_lines, spread_offsets
+
+
+@pytest.fixture(scope="module")
+def study():
+    return juggling_study(balls=(1, 2), starts=4, capacities=(1.0, 1e4))
+
+
+def test_one_ball_is_the_paper(study):
+    ref = simulate_rally(load_scenario("strong-coordination"))
+    tot = ref.totals(40)
+    s = study["shipped"][1]
+    assert s["hits"] == len(ref.collisions) and s["ended"] == ref.ended
+    assert s["attention"] == pytest.approx(tot["attention"], rel=1e-9)
+    assert s["control"] == pytest.approx(tot["control"], rel=1e-9)
+    names = ("no-coordination", "strong-coordination", "low-asymmetry", "high-asymmetry",
+             "low-centering", "high-centering", "weak-coordination")
+    rallies = {n: simulate_rally(load_scenario(n)) for n in names}
+    verdicts = {c.key: c.held for c in claims.rally_claims(rallies)}
+    mine = {f["finding"]: f["held"] for f in study["findings"] if f["balls"] == 1}
+    none, strong = rallies["no-coordination"].totals(12), rallies["strong-coordination"].totals(12)
+    assert mine["coordination lowers cost"] == (strong["attention"] < none["attention"]
+                                                and strong["control"] < none["control"])
+    assert mine["handedness: the less agile left hand gets more attention"] == \
+        verdicts["left-hand-more-attention"]
+    assert mine["centering removes the drift"] == verdicts["centering-removes-drift"]
+    assert study["division"][1] == [1.0]
+
+
+def test_two_balls(study):
+    shares = study["division"][2]
+    assert sum(shares) == pytest.approx(1.0, rel=1e-12)
+    cap = study["capacity"][2]
+    assert cap["fails_up_to"] == 1.0  # a capacity of 1 cannot meet the first margin
+    assert study["shipped"][2]["offsets"] == list(spread_offsets(2, 10)) == [0, 5]
+    assert 0.0 <= study["survival"][2]["fraction"] <= 1.0
+    lines = "\n".join(report_lines(study, "juggling_division.png"))
+    assert "## Juggling" in lines and "| 2 | [0, 5] |" in lines
+
+
+def test_division_figure(study):
+    from bimanual.figures.juggling import division_figure
+
+    fig = division_figure(study, "t")
+    assert len(fig.axes) == 2
