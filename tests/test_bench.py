@@ -34,7 +34,7 @@ TINY = {"n_tasks": 4, "n_batch": 60, "n_check": 6, "horizons": (10, 20),
 METHODS = {"bimanual", "ipopt-mx", "ipopt-sx", "ipopt-mx-multistart", "slsqp-multistart",
            "slsqp-1d", "ipopt-mx-1d", "ipopt-sx-1d"}
 SECTIONS = {"tracking", "attention", "batch", "batch_attention", "horizon", "rallies",
-            "survival", "large_horizons", "cli_batch", "env_rate"}
+            "survival", "large_horizons", "cli_batch", "env_rate", "juggling"}
 
 
 @pytest.fixture(scope="module")

@@ -982,6 +982,19 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
                       f"{env['num_envs']} single policies")
     elif env:
         console.print(f"env: skipped ({env['skipped']})")
+    jg = res.get("juggling")
+    if jg:
+        med = ", ".join(f"K = {k}: {v * 1e3:.3g} ms" for k, v in jg["plan_median_s"].items())
+        console.print(f"juggling: one plan's median solve {med} (time ~ K^"
+                      f"{jg['plan_exponent']:.2f}); {jg['rally']['scenario']} "
+                      f"({jg['rally']['hits']} hits) in {jg['rally']['median_s']:.3g} s")
+        gap = jg["gap"]
+        if "skipped" in gap:
+            console.print(f"juggling: gap to IPOPT skipped ({gap['skipped']})")
+        else:
+            console.print(f"juggling: {gap['checked']} plans against multi-start IPOPT: "
+                          f"largest relative gap {gap['max_relative_gap']:.2g}, "
+                          f"{gap['feasibility_disagreements']} disagree on feasibility")
     _bench_tables_hard(res, console)
 
 

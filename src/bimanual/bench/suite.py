@@ -28,6 +28,8 @@ Sections of :func:`run_benchmarks` (keys of the returned dict):
   (:func:`horizon_families`): time, iterations, status, growth exponent per family.
 * ``env_rate`` — steps/s of a vector of 64 ``bimanual/Pong-v0`` environments in each action
   mode, with and without the batched two-layer policy (:mod:`bimanual.bench.env_rate`).
+* ``juggling`` — a plan's solve time against the number of balls ``K`` (growth exponent),
+  the ``juggle-3`` rally, the plans' gap to multi-start IPOPT (:mod:`bimanual.bench.juggling`).
 * ``targets`` — the performance targets (:data:`TARGETS`) evaluated on the sections run.
 
 Task distribution (seeded): ``N = 10``, ``δ ~ U(0.2, 4)``, paddle position ``~ N(0, 0.5)``,
@@ -105,7 +107,7 @@ QUICK: dict[str, Any] = {"n_tasks": 30, "n_batch": 2_000, "n_check": 20,
                          "large_horizons": (100, 300), "large_repeats": 2, "n_cli": 5_000}
 #: Every section of :func:`run_benchmarks`, in run order.
 SECTIONS = ("tracking", "attention", "batch", "batch_attention", "horizon", "rallies",
-            "survival", "large_horizons", "cli_batch", "env_rate")
+            "survival", "large_horizons", "cli_batch", "env_rate", "juggling")
 
 GAP_TOL = 1e-6  # relative objective gap above which a method counts as "worse than best"
 IPOPT_START = ("single start from the 1-D closed form (the reference's first start: "
@@ -596,6 +598,7 @@ TARGETS: dict[str, float] = {
     "survival_iterations_p99": 20.0,  # <=
     "large_horizon_max_s": 0.15,  # <=: every (family, N)
     "large_horizon_exponent": 1.2,  # <=: growth exponent of time over N, every family
+    "juggling_rally_k3_s": 0.2,  # <=: the juggle-3 rally, 40 hits, compiled
 }
 
 
@@ -845,6 +848,8 @@ def targets(res: dict[str, Any]) -> dict[str, Any]:
         put("large_horizon_exponent", lh["max_exponent"], False, lh["max_exponent_cpu"])
         out["large_horizon_never_not_converged"] = {
             "value": lh["n_not_converged"], "target": 0, "met": lh["n_not_converged"] == 0}
+    if "juggling" in res:
+        put("juggling_rally_k3_s", res["juggling"]["rally"]["median_s"], False)
     return out
 
 
@@ -948,6 +953,10 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress | None
         from .env_rate import bench_env_rate
 
         out["env_rate"] = bench_env_rate(quick, seed, progress=progress)
+    if "juggling" in sections:  # plans of several balls (docs/juggling.md)
+        from .juggling import bench_juggling
+
+        out["juggling"] = bench_juggling(quick, seed, progress=progress)
     out["targets"] = targets(out)
     out["meta"]["wall_s"] = time.perf_counter() - wall
     try:
