@@ -83,19 +83,22 @@ _NONE = -(1 << 30)
 # rows of the integer scratch iw
 _CON, _PIV, _ROLE, _FREE, _NUM, _BLK = 0, 1, 2, 3, 4, 5
 # rows of the float scratch fv
-_LAM, _SIDE, _KAP, _TMP, _SUM, _BALL, _DF, _RES, _BND = 0, 1, 2, 3, 4, 5, 6, 7, 8
+_LAM, _SIDE, _KAP, _TMP, _SUM, _BALL, _DF, _RES, _BND, _TOL = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9
 # roles of a weight: free, at a bound by the ε-active rule, a pivot, held at the bound the
 # step carried it to (the ratio test)
 _FREE_W, _FIXED_W, _PIVOT_W, _HELD_W = 0, 1, 2, 3
 
 
 @_jit
-def workspace(m, balls, n):
+def workspace(m, balls, n, tol):
     """Scratch of one plan with ``m`` weights, ``balls`` blocks and horizon ``n``: integer
     rows (constraint ids, pivots, roles, free list, counts, held weights), float rows
-    (multipliers, sides, ``κ``, sums per step, ...) and four square matrices."""
+    (multipliers, sides, ``κ``, sums per step, ..., and ``tol``: how far beyond ``ε`` a
+    margin counts as met in phase one, relative to ``ε``) and four square matrices."""
     mx = max(m, balls + n) + 1
-    return (np.zeros((6, 2 * mx), dtype=np.int64), np.zeros((10, mx)), np.zeros((4, mx, mx)))
+    fv = np.zeros((10, mx))
+    fv[_TOL, 0] = tol
+    return (np.zeros((6, 2 * mx), dtype=np.int64), fv, np.zeros((4, mx, mx)))
 
 
 # ============================================================== layout
@@ -687,8 +690,11 @@ def start(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl):
 @_jit
 def phase_one(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl):
     """Gauss–Newton on the violations of the plan's margins and capacities over the box,
-    from ``w`` (:func:`_gauss_newton` without rows held). Returns True (``w`` feasible,
-    ``e``, ``K`` current) or False with ``w`` the least violating point found."""
+    from ``w`` (:func:`_gauss_newton` without rows held), then, where it stalls (its steps
+    are first order in the violations, which it can leave a few ε·1e-9 beyond the margin),
+    :func:`start`'s restoration from the point it reached (Newton on one pivot per broken
+    constraint: second order). Returns True (``w`` feasible, ``e``, ``K`` current) or False
+    with ``w`` the least violating point found."""
     lay = pl[0]
     ie0 = 0
     for j in range(int(lay[1])):
@@ -698,18 +704,25 @@ def phase_one(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl):
     if not _ker.factor(p, z, w, r, ie0, g, x, e, kv, K):
         return False
     pl[1][_NUM, 0] = 0
-    return _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, 0, PHASE_ONE_ITERATIONS)
+    if _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, 0, PHASE_ONE_ITERATIONS):
+        return True
+    return start(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl)
 
 
 @_jit
-def _violations(na0, e, w, lo, hi, lay, eps, con, side, sums, res, J, K, nrow):
+def _violations(na0, e, w, lo, hi, lay, eps, con, side, sums, res, J, K, nrow, tol):
     """The rows of :func:`_gauss_newton` at ``w``: the ``na0`` held rows (their value, either
     sign, unless slack with the pivot at its bound) and every other broken constraint
     (``con[nrow...]`` gets the ids); values and gradients scaled by the constraint's scale
-    into ``res`` and ``J``. Returns ``(count, largest |value|)``."""
+    into ``res`` and ``J``; a margin counts as met within ``tol`` (relative: the method's
+    :func:`bimanual._codes.margin_tolerance` over ``ε``), a capacity within :data:`MET`.
+    Returns ``(count, largest |value| beyond its tolerance, Σ value²)`` (the last is the
+    Gauss–Newton merit: the squared violations, continuous as a row starts or stops being
+    broken)."""
     _sums(w, lay, sums)
     nv = 0
     size = 0.0
+    merit = 0.0
     nball = int(lay[1])
     for j in range(na0 + nball + sums.shape[0]):
         if j < na0:
@@ -727,16 +740,18 @@ def _violations(na0, e, w, lo, hi, lay, eps, con, side, sums, res, J, K, nrow):
             side[c] = 1.0 if e[error_row(lay, c)] >= 0 else -1.0
         sc = _scale(c, eps, lay)
         v = _value(c, e, lay, eps, side, sums) / sc
-        if j >= na0 and v <= MET:
+        met = tol if c >= 0 else MET  # a margin is met to margin_tolerance (tol = etol/ε)
+        if j >= na0 and v <= met:
             continue
         con[nrow + nv] = c
         res[nv] = v
         _row(c, e, K, lay, side, J[nv])
         for i in range(w.shape[0]):
             J[nv, i] /= sc
-        size = max(size, abs(v) if j < na0 else v)
+        size = max(size, (abs(v) if j < na0 else v) - met)
+        merit += v * v
         nv += 1
-    return nv, size
+    return nv, size, merit
 
 
 @_jit
@@ -745,7 +760,9 @@ def _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, na0, iterations):
     first ``na0`` active rows held at zero, every broken margin or capacity brought to it,
     each step the least-norm correction over the weights that can move (inside the box, or
     at a bound with the correction pointing inwards), clipped to the box and accepted when
-    the largest violation falls. Returns True when every row is met (``e``, ``K`` current)."""
+    the sum of the squared violations falls (the Gauss–Newton merit; the largest violation
+    alone can rise on a descent step of the sum, and stalls the iteration). Returns True when
+    every row is met (``e``, ``K`` current)."""
     lay, iw, fv, fm = pl
     m = w.shape[0]
     con, role = iw[_CON], iw[_ROLE]
@@ -758,9 +775,10 @@ def _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, na0, iterations):
             ie0 = error_row(lay, j)
             break
     mu = 1e-6
-    nv, size = _violations(na0, e, w, lo, hi, lay, eps, con, side, sums, res, J, K, nrow)
+    nv, size, merit = _violations(na0, e, w, lo, hi, lay, eps, con, side, sums, res, J, K,
+                                  nrow, fv[_TOL, 0])
     for _it in range(iterations):
-        if size <= MET:
+        if size <= 0.0:
             iw[_NUM, 0] = 0  # (the next reduce finds the active rows)
             return True
         for i in range(m):
@@ -790,13 +808,14 @@ def _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, na0, iterations):
                             t += J[q, i] * tmp[q]
                     w[i] = min(max(bnd[i] + t, lo[i]), hi[i])
                 if _ker.factor(p, z, w, r, ie0, g, x, e, kv, K):
-                    nv_t, size_t = _violations(na0, e, w, lo, hi, lay, eps, con, side, sums,
-                                               tmp, fm[2], K, nrow)
-                    if size_t < size:
+                    nv_t, size_t, merit_t = _violations(na0, e, w, lo, hi, lay, eps, con,
+                                                        side, sums, tmp, fm[2], K, nrow,
+                                                        fv[_TOL, 0])
+                    if merit_t < merit:
                         accepted = True
                         mu = max(mu / 10.0, 1e-12)
-                        nv, size = _violations(na0, e, w, lo, hi, lay, eps, con, side, sums,
-                                               res, J, K, nrow)
+                        nv, size, merit = _violations(na0, e, w, lo, hi, lay, eps, con, side,
+                                                      sums, res, J, K, nrow, fv[_TOL, 0])
                         break
             for i in range(m):
                 w[i] = bnd[i]
@@ -805,7 +824,7 @@ def _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, na0, iterations):
             _ker.factor(p, z, w, r, ie0, g, x, e, kv, K)
             return False
     _ker.factor(p, z, w, r, ie0, g, x, e, kv, K)
-    return size <= MET
+    return size <= 0.0
 
 
 # ============================================================== certificate

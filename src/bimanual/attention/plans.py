@@ -189,7 +189,7 @@ def _solve_plans_range(lo_t, hi_t, n, k, has, tasks, opposing, balls, nballs, ca
                            coord, lay)
         counts[0] = 0
         counts[1] = 0
-        pl = (lay,) + _mg.workspace(m, nb, n)
+        pl = (lay,) + _mg.workspace(m, nb, n, _me._tolerances(z, tc[2])[0] / tc[2])
         if nb == 1 and not capacity[i] < np.inf:  # the paper's task
             st, lam, f, err, kkt = _me._solve_task(p, z, lo, hi, tc[1], tc[2],
                                                    _mg.error_row(lay, 0), coord, has, ws,

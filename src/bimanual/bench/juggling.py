@@ -8,8 +8,8 @@ of balls ``K``, the time of a ``K = 3`` rally, and the plans' gap to the best kn
   at distinct steps ``3..N`` with the last at ``N``, coordination, ``k = 4``), interleaved,
   and fits the growth exponent ``p`` of the median time, ``t ∝ K^p``;
 * times the shipped ``juggle-3`` rally (40 hits), the median of a few runs after a warm one;
-* solves random ``K = 2`` and ``K = 3`` plans with multi-start IPOPT with every constraint
-  written out (:func:`bimanual.bench.plans_reference.ipopt_plan_solve`, needs CasADi) and
+* solves random ``K = 2`` and ``K = 3`` plans, without and with the capacity
+  :data:`CHECK_CAPACITY`, with multi-start IPOPT with every constraint written out (:func:`bimanual.bench.plans_reference.ipopt_plan_solve`, needs CasADi) and
   reports the largest relative objective gap of the method's certified plans to the best
   known optimum (the smaller of the two), and the plans where the two disagree on
   feasibility.
@@ -24,9 +24,11 @@ import numpy as np
 
 from .._progress import Progress, tell
 
-__all__ = ["bench_juggling", "random_plan", "SIZES"]
+__all__ = ["bench_juggling", "random_plan", "SIZES", "CHECK_CAPACITY"]
 
-#: plans per K timed, rally repeats and IPOPT-checked plans per K, full and quick
+#: the per-step capacity of half the IPOPT-checked plans
+CHECK_CAPACITY = 20.0
+#: plans per K timed, rally repeats and IPOPT-checked plans per K and capacity, full and quick
 SIZES = {"full": {"plans": 200, "repeats": 5, "checked": 20},
          "quick": {"plans": 40, "repeats": 3, "checked": 5}}
 
@@ -98,17 +100,18 @@ def bench_juggling(quick: bool = False, seed: int = 0,
     crng = np.random.default_rng([seed, 32])
     try:
         for k in (2, 3):
-            for _ in range(size["checked"]):
-                task, rows, coord = random_plan(crng, k)
-                sol = solve_plan(task, rows, coord, options=compiled)
-                best = ipopt_plan_solve(PlanReference(task, rows, coord), n_random=4)
-                checked += 1
-                if (best["status"] == "optimal") != (str(sol.status) != "infeasible"):
-                    disagree += 1
-                    continue
-                if best["status"] == "optimal" and sol.success:
-                    ref = min(best["objective"], sol.objective)
-                    gaps.append((sol.objective - ref) / max(abs(ref), 1e-12))
+            for cap in (None, CHECK_CAPACITY):
+                for _ in range(size["checked"]):
+                    task, rows, coord = random_plan(crng, k)
+                    sol = solve_plan(task, rows, coord, capacity=cap, options=compiled)
+                    best = ipopt_plan_solve(PlanReference(task, rows, coord, cap), n_random=4)
+                    checked += 1
+                    if (best["status"] == "optimal") != (str(sol.status) != "infeasible"):
+                        disagree += 1
+                        continue
+                    if best["status"] == "optimal" and sol.success:
+                        ref = min(best["objective"], sol.objective)
+                        gaps.append((sol.objective - ref) / max(abs(ref), 1e-12))
     except ImportError as exc:  # pragma: no cover - CasADi is an extra
         out["gap"] = {"skipped": str(exc)}
         return out
