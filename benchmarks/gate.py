@@ -2,7 +2,7 @@
 known optimum.
 
     python benchmarks/gate.py run OUT [--tasks 100000] [--references 5000] [--starts 10]
-                                      [--other PYTHON_OR_SRC] [--seed 2026]
+                                      [--other PYTHON_OR_SRC] [--seed 2026] [--shard K/M]
     python benchmarks/gate.py report OUT
 
 ``run`` draws the task families below into ``OUT/sets.npz``, solves them with this version
@@ -372,15 +372,18 @@ def subsample(sets: dict[str, dict], count: int, seed: int) -> list[tuple[str, i
 
 # ---------------------------------------------------------------------------- the verdict
 
+def _references(out: Path) -> list[dict]:
+    """Every reference solved so far (``references.jsonl`` and the shards' files)."""
+    return [json.loads(line) for path in sorted(out.glob("references*.jsonl"))
+            for line in path.read_text().splitlines() if line.strip()]
+
+
 def report(out: Path) -> dict:
     sets = load_sets(out / "sets.npz")
     this, other = np.load(out / "this.npz"), np.load(out / "other.npz")
     refs: dict[tuple[str, int], dict] = {}
-    path = out / "references.jsonl"
-    if path.exists():
-        for line in path.read_text().splitlines():
-            r = json.loads(line)
-            refs[(r["set"], r["i"])] = r
+    for r in _references(out):
+        refs[(r["set"], r["i"])] = r
     rows, worse = [], []
     tot = {"tasks": 0, "lost": 0, "miss_this": 0, "miss_other": 0, "excess_this": 0.0,
            "excess_other": 0.0, "refs": len(refs), "ref_better_than_both": 0,
@@ -390,8 +393,10 @@ def report(out: Path) -> dict:
         fa, fb = this[f"{name}/objective"], other[f"{name}/objective"]
         best = np.where(sa == 0, fa, np.inf)
         best = np.minimum(best, np.where(sb == 0, fb, np.inf))
+        reached = np.zeros(sa.size, dtype=bool)  # a reference found a feasible point
         for (nm, i), r in refs.items():
             if nm == name and r["objective"] is not None:
+                reached[i] = True
                 if r["objective"] < best[i] * (1 - MISS):
                     tot["ref_better_than_both"] += 1
                 best[i] = min(best[i], r["objective"])
@@ -408,9 +413,10 @@ def report(out: Path) -> dict:
                           (fa - best) / scale, 0.0)
             eb = np.where((sb == 0) & np.isfinite(best) & same & (fb - best > MISS_FLOOR),
                           (fb - best) / scale, 0.0)
-        # a version that is not certified on a task the other certifies misses it too
-        ma = (ea > MISS) | ((sa != 0) & (sb == 0))
-        mb = (eb > MISS) | ((sb != 0) & (sa == 0))
+        # a version that is not certified on a task the other certifies, or where a
+        # reference reached the margin, misses it too
+        ma = (ea > MISS) | ((sa != 0) & ((sb == 0) | reached))
+        mb = (eb > MISS) | ((sb != 0) & ((sa == 0) | reached))
         lost = np.flatnonzero((sb == 0) & (sa != 0))
         row = {"set": name, "tasks": int(sa.size),
                "this": np.bincount(sa, minlength=3).tolist(),
@@ -467,11 +473,11 @@ def run(args) -> None:
         if not (out / f"{tag}.npz").exists():
             _solve_with(who, out / "sets.npz", out / f"{tag}.npz")
     sets = load_sets(out / "sets.npz")
-    path = out / "references.jsonl"
-    done = set()
-    if path.exists():
-        done = {(r["set"], r["i"]) for r in map(json.loads, path.read_text().splitlines())}
-    todo = [x for x in subsample(sets, args.references, args.seed) if x not in done]
+    shard, shards = (int(v) for v in args.shard.split("/"))
+    path = out / ("references.jsonl" if shards == 1 else f"references-{shard}.jsonl")
+    done = {(r["set"], r["i"]) for r in _references(out)}
+    todo = [x for j, x in enumerate(subsample(sets, args.references, args.seed))
+            if x not in done and j % shards == shard]
     warnings.simplefilter("ignore")
     t0 = time.perf_counter()
     with path.open("a") as fh:
@@ -496,6 +502,8 @@ def main() -> None:
     r.add_argument("--starts", type=int, default=10)
     r.add_argument("--other", default=None)
     r.add_argument("--seed", type=int, default=2026)
+    r.add_argument("--shard", default="0/1",
+                   help="K/M: solve the references numbered K modulo M (one process each)")
     s = sub.add_parser("solve")
     s.add_argument("sets")
     s.add_argument("out")

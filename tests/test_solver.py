@@ -330,3 +330,21 @@ print(res[0].status.label, "numba" in sys.modules)
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                          text=True).stdout.split()
     assert out == ["optimal", "False"]
+
+
+def test_the_compile_notice_is_the_top_level_warning(only_parallel_cached, monkeypatch):
+    """Without a progress callback the notice is a ``bimanual.CompileWarning``, the class the
+    docs tell a user to filter; filtering it silences the notice."""
+    import warnings
+
+    import bimanual
+
+    monkeypatch.setattr(solver, "_callbacks", [])
+    with pytest.warns(bimanual.CompileWarning, match="compiling the solver once"):
+        with solver._lock:
+            solver._announce(("_solve_serial",))
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error")
+        warnings.filterwarnings("ignore", category=bimanual.CompileWarning)
+        with solver._lock:
+            solver._announce(("execute",))

@@ -28,7 +28,7 @@ rally simulator are imported on first use.
 """
 
 from . import _log  # noqa: F401  (the library logger's NullHandler, at import)
-from ._errors import BimanualError, DimensionError, TaskError
+from ._errors import BimanualError, CompileWarning, DimensionError, TaskError
 from ._version import __version__
 from .attention import (
     collision_error,
@@ -81,6 +81,7 @@ def __dir__() -> list[str]:
 __all__ = [
     "AttentionResult",
     "BimanualError",
+    "CompileWarning",
     "Coordination",
     "CoordinationTerms",
     "DimensionError",

@@ -166,10 +166,12 @@ def table_rows(mu: np.ndarray, value: np.ndarray, slope_v: np.ndarray,
 
 def monotone_slopes(mu: np.ndarray, value: np.ndarray, slope: np.ndarray) -> np.ndarray:
     """The envelope slopes ``(b, K)`` limited so that the cubic Hermite curve is monotone on
-    every knot interval (Fritsch and Carlson, SIAM J. Numer. Anal. 17, 1980): ``J*_L`` is
-    monotone between consecutive knots (it grows with the next flight's miss beyond ``ε_c``,
-    which is affine in ``μ`` and crosses the band only at its edges, which are knots), so the
-    curve keeps that shape, stays ``>= 0`` and has no kink. Slopes consistent with a monotone
+    every knot interval (Fritsch and Carlson, SIAM J. Numer. Anal. 17, 1980). The curve is
+    taken as monotone between consecutive knots — an assumption, not a theorem: the next
+    flight's miss is affine in ``μ`` and crosses the dead band only at its edges, which are
+    knots, and ``J*_L`` grows with the miss when the rest of the task is held, though the
+    rest moves with ``μ`` too (the nested brute-force check of the reading measures the
+    difference). So the curve stays ``>= 0`` and has no kink. Slopes consistent with a monotone
     cubic (``α² + β² <= 9`` for ``α, β`` the end slopes over the secant) are kept as computed;
     an interval too wide for its data (an edge that merged with 0) gets them scaled down, and
     a flat interval (inside the band) slopes 0."""

@@ -8,68 +8,41 @@ Problem (eq. 10; eq. 24 with the separable coordination charge of :func:`.object
 in attention space (:mod:`.assembly`): ``w`` the free position weights ``q_p[t]`` and, for
 eq. (24), ``w_v = q_v[N]`` last; ``E`` and its derivatives from :mod:`.kernel`.
 
-Structure used
+Structure used (each rule and constant with its reason: docs/paper-mapping.md, "Solver")
 --------------
 * **The margin is one weight away.** ``E`` as a function of any single weight ``w_j`` is
   ``e_N - δ e_j K_{Nj}/(1 + δ K_{jj})`` (:mod:`.kernel`), monotone. Since ``f`` grows with
   every position weight, the best ``w_j`` given all the others is the smallest one in its box
-  with ``|E| <= ε`` — in closed form. The method eliminates one position weight this way, the
-  *pivot* (``q_p[N]``, the most direct lever on ``E``; another free one with the steepest
-  ``-σ ∂E/∂w_j`` while ``q_p[N]`` sits at a bound or its slope falls below
-  :data:`PIVOT_THRESHOLD` of the steepest), and works on the reduced function of the
-  others. Every iterate is feasible, ``f`` is the merit function, and no barrier, penalty or
-  phase of centring is needed. With all weights but ``q_p[N]`` at zero the elimination *is*
-  the one-dimensional closed form ``γ(|z_N|/ε - 1)`` of eq. (20).
-* **Newton on the reduced function.** Its gradient is the bound-projected stationarity of
-  the Lagrangian, ``∇f + λσ∇E`` with ``λ = -(∂f/∂w_p)/(σ ∂E/∂w_p)`` read off the pivot, and
-  its Hessian is the Lagrangian's, ``∇²f + λσ∇²E``, on the tangent space ``σ∇E^T d = 0``
-  (null-space form with the pivot eliminated). Bounds: Bertsekas' projected Newton (an
-  ``ε``-active set of bounds whose reduced gradient points outward, a diagonally scaled
-  gradient step on them, and a projected Armijo search), so many bounds can change in one
-  step. The reduced Hessian is made positive definite by the smallest multiple of the identity
-  that lets its Cholesky factorisation succeed (the problem is not convex). Dense data: the
-  reduced Hessian is formed and factored (``O(m^3)``); Riccati data: conjugate gradients on
-  Hessian-vector products (``O(N)`` each), stopped at negative curvature.
-* **Starts** (every one is run; the cheapest certified point is kept): the closed form above
-  (attention at ``t = N`` only), and three *window starts*: the same plus a small weight
-  (three tenths of the closed form's ``q_p[N]``) at the earliest free step whose input reaches
-  ``x_p[N]``, a third and two thirds of the way from there to the step before ``N``
-  (duplicates dropped: two window starts for the paper's four free steps). The problem has
-  local minima at large ``|z|``: a window of early attention plus ``q_p[N]``, at different
-  times (the paddle must start early to travel far); the closed form grows the late window,
-  the window starts seed the earlier ones. Eq. (24) starts from ``q_v[N] = 0``: Newton raises
-  it where the charge rewards it; the coordination term's local minima beyond a local
-  maximum (at most two, :func:`.objective.basins`) are starts of their own.
+  with ``|E| <= ε``, in closed form. The method eliminates one position weight this way, the
+  *pivot* (``q_p[N]``, or the steepest free one under threshold pivoting,
+  :data:`PIVOT_THRESHOLD`), so every iterate is feasible and ``f`` is the merit function: no
+  barrier, penalty or centring. With all weights but ``q_p[N]`` at zero the elimination *is*
+  the one-dimensional closed form ``γ(|z_N|/ε - 1)`` (the line before eq. 17, with the
+  tracking margin).
+* **Newton on the reduced function**: gradient ``∇f + λσ∇E`` with ``λ`` read off the pivot,
+  Hessian ``∇²f + λσ∇²E`` on the tangent space (null-space form); bounds by Bertsekas'
+  projected Newton with a projected Armijo search; the reduced Hessian shifted to positive
+  definite (the problem is not convex). Dense data: the reduced Hessian formed and factored
+  (``O(m^3)``); Riccati data: conjugate gradients on Hessian-vector products (``O(N)`` each).
+* **Starts** (every one is run; the cheapest certified point is kept). The problem has local
+  minima at large ``|z|``: a window of early attention plus ``q_p[N]``, one per window
+  position (the paddle must start early to travel far). Starts: the closed form, window
+  starts (an early weight of :data:`WINDOW_WEIGHT` times the closed form's ``q_p[N]`` at the
+  places :data:`WINDOWS`), and, where a window start finds a minimum other than the closed
+  form's, a descent over the window's position; for eq. (24) the coordination term's local
+  minima beyond a local maximum (:func:`.objective.basins`).
 * **Reach** (reading note 11). With a bound ``u``, when no pivot can bring ``|E|`` to the
-  margin, the task is feasible iff ``min σE <= ε`` over the box (``σ`` the side of the
-  start; by continuity the path to that minimum crosses the margin), and since ``E`` is
-  monotone in each weight that minimum lies at a vertex. Coordinate descent over the vertices
-  (each step one weight to the end that lowers ``σE``, or exactly onto the margin when it is
-  within that weight's reach; a rank-one update each; at most 8 sweeps) either reaches the
-  margin, from where the method starts, or stops at a vertex no single weight improves: the
-  start ends ``infeasible`` with the smallest ``|E|`` found.
-  ``N = 2`` (no input reaches ``x_p[N]``) ends there at once.
-* **Certificate.** A point is ``optimal`` when the relative KKT residual (least-squares
-  multiplier over the weights off their bounds, less the part the rounding of ``E``
-  accounts for) is at most 1e-6 — a relative residual ``ρ`` puts ``f`` within about ``ρ²``
-  of its local minimum, 1e-12, the accuracy the restoration leaves it — and ``|E| <= ε``
-  within :func:`bimanual._codes.margin_tolerance` (``1e-9 ε`` plus 64 ulp of ``max |z|``,
-  the rounding of ``E``: ``e = z - Cu`` cancels the zero-input errors), the tolerance the
-  rally's hit rule uses and the margin's activity test too; otherwise ``not_converged``. Newton stops when the residual is below ``tolerance`` or,
-  after the Newton decrement has reached the rounding of ``f`` (1e-14 f), once the full steps
-  stop improving ``w`` (the error of ``w`` is about the square root of the decrement, so the
-  last steps are taken without a line search).
+  margin, coordinate descent of ``σE`` over the box's vertices (:func:`_phase_one`) either
+  reaches the margin, from where the method starts, or ends the start ``infeasible``.
+* **Certificate.** ``optimal`` when the relative KKT residual is at most
+  :data:`CERTIFIED_KKT` and ``|E| <= ε`` within :func:`bimanual._codes.margin_tolerance`
+  (the rally's hit rule); otherwise ``not_converged``.
 
-Readings of eq. (24) (``coord[5]``): ``clamped`` (the default) and ``signed`` charge
-``\hat q^2`` of :func:`.objective.estimate`; ``exact`` the tabulated ``J*_L`` of :func:`.objective.curve`;
-``constrained`` solves each piece of the admitted ``q_v[N]`` set (:func:`.objective.constrained_set`)
-as a bound on ``w_v`` and keeps the cheaper.
-
-Every routine is a plain function of arrays and scalars compiled with numba (``cache=True``);
-``NUMBA_DISABLE_JIT=1`` runs the same source as Python, and
-:func:`bimanual.attention.solver.python_twin` does so within one process. Status codes:
-:data:`._codes.OPTIMAL`, :data:`._codes.INFEASIBLE`, :data:`._codes.NOT_CONVERGED`
-(:data:`._codes.INFEASIBLE_ESTIMATE` for a constrained task with no admitted ``q_v[N]``).
+Readings of eq. (24) (``coord[5]``): the charge of :func:`.objective.charge`; ``constrained``
+solves each piece of the admitted ``q_v[N]`` set (:func:`.objective.constrained_set`) as a
+bound on ``w_v``. Every routine is a plain function of arrays and scalars compiled with numba
+(``cache=True``); :func:`bimanual.attention.solver.python_twin` runs the same source as
+Python. Status codes: those of :mod:`bimanual._codes`.
 """
 
 from __future__ import annotations
@@ -137,9 +110,8 @@ _margin_tolerance = _jit(margin_tolerance)
 
 @_jit
 def _workspace(m, n, dense):
-    """Work arrays of one chunk of tasks: kernel scratch ``g``/``x``, residuals ``e``,
-    ``kv = k``, ``kmat = K`` (dense), their trial copies ``et``, ``kt``, ``kmt``, the reduced
-    Hessian ``rmat`` and its factor ``low`` (dense), vectors ``vec`` and index arrays."""
+    """Work arrays of one chunk: kernel scratch ``g``/``x``, ``e``, ``kv = k``, ``kmat = K``,
+    their trial copies, the reduced Hessian and its factor (dense), vectors, index arrays."""
     mm = m if dense else 1
     g = np.empty((m, m)) if dense else np.empty((8, n + 1))
     return (g, np.empty((mm, mm + 1)), np.empty(m), np.empty(m), np.empty((mm, mm)),
@@ -173,10 +145,9 @@ def _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j):
 @_jit
 def _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, K, col, j, nv):
     """:func:`_restore` by ``j`` and, while the margin stays out of reach, by further weights:
-    beyond the margin the one that moves ``σE`` towards it fastest; inside it (slack) a
-    position weight (``i < nv``) that raises ``σE`` when lowered, since at a slack point a
-    lower position weight is cheaper and still feasible (the optimum of eq. 10 lies on the
-    margin). A new factorisation between two Riccati pivots. Returns True when feasible."""
+    beyond it the one that moves ``σE`` towards it fastest; at a slack point a position weight
+    (``i < nv``) that raises ``σE`` when lowered (cheaper and still feasible). Returns True
+    when feasible."""
     m = e.shape[0]
     for _pass in range(m + 1):
         _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j)
@@ -203,15 +174,11 @@ def _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, K, col, j, nv):
 
 @_jit
 def _phase_one(p, z, w, lo, hi, r, ie, eps, etol, ws, has, backward):
-    """Coordinate descent of ``σE`` over the box from ``w`` (``σ`` the side ``E`` starts on;
-    module docstring): ``E`` is monotone in each weight, so each step moves one weight to the
-    end of its interval that lowers ``σE`` — or, when the margin lies within its reach,
-    exactly onto it (closed form, a rank-one update each). The minimum of ``σE`` lies at a
-    vertex, but which vertex a sweep reaches depends on its order, and that order is the
-    start's (:func:`_starts`): ``backward`` from the collision (``q_p[N]``, ``q_p[N-1]``,
-    ...: the last approach, the closed form's basin) or forward from the earliest step (the
-    window starts' early attention). Returns True (``w`` on the margin) when it reaches
-    ``|E| <= ε``."""
+    """Coordinate descent of ``σE`` over the box from ``w`` (``σ`` the side ``E`` starts on):
+    ``E`` is monotone in each weight, so each step moves one weight to the end that lowers
+    ``σE``, or exactly onto the margin when it is within reach (a rank-one update each);
+    ``backward`` from ``q_p[N]`` (the closed form's last approach) or forward from the earliest
+    step (a window start's). Returns True (``w`` on the margin) when it reaches ``|E| <= ε``."""
     g, x, e, kv, kmat, et, kt, kmt, _rmat, _low, vec, _idx, _free = ws
     m = z.shape[0]
     dense = _ker.kind(p, m) == DENSE
@@ -253,8 +220,7 @@ def _phase_one(p, z, w, lo, hi, r, ie, eps, etol, ws, has, backward):
 @_jit
 def _tolerances(z, eps):
     """``(etol, e_ulp)``: how far ``|E|`` may lie from the margin and still be on it
-    (:func:`bimanual._codes.margin_tolerance` with the largest zero-input error), and the
-    rounding of ``E`` alone."""
+    (:func:`bimanual._codes.margin_tolerance` of ``max |z|``), and the rounding of ``E``."""
     zmax = 0.0
     for i in range(z.shape[0]):
         zmax = max(zmax, abs(z[i]))
@@ -263,12 +229,10 @@ def _tolerances(z, eps):
 
 @_jit
 def _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp):
-    """(relative KKT residual, multiplier): bound-projected stationarity of
-    ``∇f + λσ∇E`` with the least-squares ``λ >= 0`` over the weights off their bounds,
-    relative to the largest term, and the relative margin violation. The part of the residual
-    that the rounding of E (``e_ulp``) accounts for is not counted: the smallest change of the
-    free weights that moves E by ``e_ulp`` is ``e_ulp/|σ∇E|``, and it moves ``∇f = 2w`` by
-    twice that."""
+    """(relative KKT residual, multiplier): bound-projected stationarity of ``∇f + λσ∇E``
+    (least-squares ``λ >= 0`` over the free weights) relative to its largest term, and the
+    relative margin violation; less ``2 e_ulp/|σ∇E|``, the change of ``∇f = 2w`` that moving
+    ``E`` by its rounding ``e_ulp`` takes."""
     m = w.shape[0]
     s = 1.0 if e[ie] >= 0 else -1.0
     active = abs(e[ie]) >= eps - etol
@@ -459,12 +423,9 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             a[i] = -s * e[i] * kv[i]  # s ∂E/∂w_i
         blocked = -1
         for _pass in range(2):
-            # the pivot: a weight inside its box whose stationarity gives the margin a
-            # multiplier of the right sign, λ = -(∂f/∂w)/(s ∂E/∂w) >= 0 (a position weight
-            # that lowers s E when raised; q_v[N], whose charge can fall as it rises, either
-            # way). Kept from step to step (one reduced problem) while its |s ∂E/∂w| stays
-            # within a factor PIVOT_THRESHOLD of the steepest candidate's (threshold
-            # pivoting: the null-space basis stays well conditioned); else the steepest
+            # the pivot: a weight inside its box with a multiplier λ = -(∂f/∂w)/(s ∂E/∂w)
+            # >= 0, kept while |s ∂E/∂w| is within PIVOT_THRESHOLD of the steepest
+            # candidate's (threshold pivoting), else the steepest; q_v[N] as a last resort
             best = 0.0
             arg = -1
             for i in range(nv):
@@ -529,10 +490,9 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 break
             blocked = piv
             piv = arg
-        # a decrement at the rounding of f: the full step is the last correction of w (its
-        # error is about the square root of the decrement), taken unless it raises f beyond
-        # rounding; two such steps in a row end the run. On the margin f is known to its own
-        # rounding plus λ times that of E (the restoration solves E = ±ε, and df/dε = -λ)
+        # a decrement at the rounding of f (on the margin plus λ times that of E: df/dε =
+        # -λ): the full step is the last correction of w, taken unless it raises f beyond
+        # rounding; two such steps in a row end the run
         f_round = 1e-14 * abs(f) + (abs(lam) * e_ulp if active else 0.0)
         tiny = -dec <= max(f_round, 1e-300)
         small_steps = small_steps + 1 if tiny else 0
@@ -577,10 +537,9 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
 @_jit
 def _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts, wout, best,
          backward):
-    """One start from ``w0``: restoration by ``q_p[N]``, phase one when the margin is out of
-    its reach (sweeping ``backward`` or forward), Newton; the point replaces ``wout``/``best``
-    when it is the cheapest certified one so far. Returns its ``f`` (inf: no certified
-    point) and the restored ``q_p[N]`` Newton started from."""
+    """One start from ``w0``: restoration by ``q_p[N]``, else phase one, then Newton; the point
+    replaces ``wout``/``best`` when it is the cheapest certified one so far. Returns its ``f``
+    (inf: not certified) and the restored ``q_p[N]`` Newton started from."""
     g, x, e, kv, kmat, et, kt, kmt, rmat, low, vec, idx, free = ws
     m = z.shape[0]
     counts[1] += 1
@@ -641,12 +600,10 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
     for i in range(m):
         w0[i] = min(max(0.0, lo[i]), hi[i])
     f0, q1 = _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts,
-                  wout, best, True)  # q1: its q_p[N] (eq. 20's closed form, tracking margin)
-    # window starts: an early weight at fractions of the way from `first` to N - 1, then,
-    # where they end in different minima, a descent over the window's position from the
-    # cheapest (the local minima of eq. 10 at large |z| are windows of early attention, one
-    # per position; their cost varies slowly with it): the neighbours one step away, onward
-    # while they are cheaper
+                  wout, best, True)  # q1: its q_p[N], the 1-D closed form
+    # window starts at fractions of the way from `first` to N - 1; where one ends in a
+    # minimum other than the closed form's, a descent over the window's position from the
+    # cheapest: its neighbours, onward while cheaper
     tried = np.zeros(m, dtype=np.bool_)
     cost = np.full(m, np.inf)
     jb = -1
@@ -726,12 +683,20 @@ def _solve_task(p, z, lo, hi, r, eps, ie, coord, has, ws, maxit, tol, counts, wo
 
 
 @_jit
+def _buffers(m, n, dense, ncols):
+    """The assembly's arrays for one chunk: ``C`` rows (dense), ``P``, ``z``, bounds, the
+    coordination vector (``ncols`` opposing columns)."""
+    rows = np.empty((m, n - 1)) if dense else np.empty((1, 1))
+    p = np.empty((m, m)) if dense else np.empty((2, n + 1))
+    coord = np.zeros(max(COORD_SIZE, EXACT_TABLE + ncols - COORD_SIZE))
+    return rows, p, np.empty(m), np.empty(m), np.empty(m), coord
+
+
+@_jit
 def _execute(n, k, has, tc, p, z, rows, w, ws, u, xv, xp):
-    """The executed plan of the lower layer for the weights ``w``: the residuals of eq. (9)
-    (:func:`.kernel.factor`), the inputs ``u = C^T (w ⊙ e) / r``
-    (:func:`bimanual.model.lq.attention_plan`; for Riccati data the backward-forward sweep)
-    and the states of eq. (2) (:func:`bimanual.model.lq.rollout`): ``u`` (N-1,), ``xv``,
-    ``xp`` (N-1,). The one execution of every plan: solves, rallies and the environment."""
+    """The executed plan for the weights ``w`` (the one execution of every plan): residuals of
+    eq. (9), inputs ``u = C^T (w ⊙ e) / r`` (:func:`bimanual.model.lq.attention_plan`, or the
+    Riccati sweep) and states of eq. (2) into ``u``, ``xv``, ``xp`` (each (N-1,))."""
     g, x, e, kv, kmat = ws[0], ws[1], ws[2], ws[3], ws[4]
     m = k + (1 if has else 0)
     _ker.factor(p, z, w, tc[1], k - 1, g, x, e, kv, kmat)
@@ -757,10 +722,8 @@ def _solve_range(lo_t, hi_t, n, k, has, tasks, opposing, maxit, tol, riccati_abo
     m = k + (1 if has else 0)
     dense = m <= riccati_above
     ws = _workspace(m, n, dense)
-    rows = np.empty((m, n - 1)) if dense else np.empty((1, 1))
-    p = np.empty((m, m)) if dense else np.empty((2, n + 1))
-    z, lo, hi, wo, w0 = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
-    coord = np.zeros(max(COORD_SIZE, EXACT_TABLE + opposing.shape[1] - COORD_SIZE))
+    rows, p, z, lo, hi, coord = _buffers(m, n, dense, opposing.shape[1])
+    wo, w0 = np.empty(m), np.empty(m)
     counts = np.zeros(2, dtype=np.int64)
     for i in range(lo_t, hi_t):
         tc = tasks[i]
@@ -800,10 +763,7 @@ def execute(n, k, has, tc, oc, w, riccati_above, u, xv, xp):
     m = k + (1 if has else 0)
     dense = m <= riccati_above
     ws = _workspace(m, n, dense)
-    rows = np.empty((m, n - 1)) if dense else np.empty((1, 1))
-    p = np.empty((m, m)) if dense else np.empty((2, n + 1))
-    z, lo, hi = np.empty(m), np.empty(m), np.empty(m)
-    coord = np.zeros(max(COORD_SIZE, EXACT_TABLE + oc.shape[0] - COORD_SIZE))
+    rows, p, z, lo, hi, coord = _buffers(m, n, dense, oc.shape[0])
     _asm.assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord)
     _execute(n, k, has, tc, p, z, rows, w, ws, u, xv, xp)
 

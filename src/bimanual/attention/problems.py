@@ -238,7 +238,10 @@ def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> 
     -------
     AttentionResult
         ``status`` is ``optimal`` (zero attention when the paddle is already in the ball's
-        way) or ``infeasible`` (ball out of reach under ``max_attention``, or ``N = 2``).
+        way), ``infeasible`` (ball out of reach under ``max_attention``, or ``N = 2``) or
+        ``not_converged`` (no point met the method's certificate, a relative KKT residual of
+        1e-6: the best point found is returned with a :class:`NotConvergedWarning`;
+        docs/limits.md says which tasks can end so).
     """
     return _solve_single(task, None, options, "solve_tracking")
 

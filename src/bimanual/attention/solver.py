@@ -22,7 +22,7 @@ With ``backend="auto"`` (the default):
   first use). While it is not, small batches run as Python until they have taken
   :data:`PYTHON_BUDGET_S` seconds in this process; anything larger compiles that entry point
   once, announced as a :class:`CompileWarning` (shown once per process by default; silence
-  it with ``warnings.filterwarnings("ignore", category=bimanual.attention.solver.CompileWarning)``)
+  it with ``warnings.filterwarnings("ignore", category=bimanual.CompileWarning)``)
   and to the :func:`on_compile` callbacks (the CLI prints its own line instead).
 
 The compiled and the Python run of the one source agree to rounding, not bit for bit (the
