@@ -22,6 +22,21 @@ MARGIN_MIN = 1e-12  # margin (m)
 #: most collisions of one rally in a scenario or sweep file
 MAX_COLLISIONS = 100_000
 
+#: ``|E|`` within :func:`margin_tolerance` of the margin ``ε`` is on it: a relative slack of
+#: ``ε`` (the rally's hit rule and the method's certificate alike) plus the rounding of ``E``,
+#: which the lower layer forms as ``z - C u`` and so knows to about ``E_ULPS`` ulp of the
+#: largest zero-input error (the Riccati recursion cancels ``z`` itself)
+MARGIN_SLACK, E_ULPS = 1e-9, 64
+
+
+def margin_tolerance(eps, scale):
+    """How far ``|E|`` may lie beyond (or, for activity, inside) the margin ``eps`` and still
+    be on it: ``MARGIN_SLACK eps + E_ULPS ulp scale`` with ``scale`` the largest zero-input
+    error of the computation (m). Plain arithmetic: compiled by the method, called on arrays
+    by the rally."""
+    return MARGIN_SLACK * eps + E_ULPS * 2.220446049250313e-16 * scale
+
+
 #: batches smaller than this run on one thread (a parallel launch costs ~ms under load)
 PARALLEL_MIN_BATCH = 64
 
@@ -42,7 +57,7 @@ COORD_SIZE = 6
 #: the plan (constrained, eq. 24 literally)
 ESTIMATE_CLAMPED, ESTIMATE_SIGNED, ESTIMATE_CONSTRAINED = 0.0, 1.0, 2.0
 #: ``estimate`` code of exact coordination: the plan is charged the opposing
-#: paddle's optimal tracking attention ``J*_L`` itself, a tabulated curve in ``μ`` of eq. (22)
+#: paddle's optimal tracking attention ``J*_L`` itself, a tabulated curve in ``μ`` of eq. (19)
 #: carried by the coordination vector (layout: :data:`EXACT_TABLE`)
 ESTIMATE_EXACT = 3.0
 #: the readings of the estimate by name (scenario key ``reading.estimate``)
