@@ -3,7 +3,8 @@
 Every ``import`` and ``from ... import`` statement of every module under ``src/bimanual`` is
 read from its ``ast`` (lazy imports inside functions and ``TYPE_CHECKING`` blocks included)
 and resolved to the module file it names: ``from pkg import name`` names ``pkg`` and, when it
-is a module, ``pkg.name`` (so ``from . import sibling`` also names the package). A cycle or an
+is a module, ``pkg.name`` (``from . import sibling`` within the package names the sibling
+only: the package is already being imported when its module runs). A cycle or an
 import of a higher layer fails, with the file and line."""
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 #: higher one (a module belongs to the layer of its longest matching prefix).
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("private leaf helpers", ("bimanual._tables", "bimanual._log", "bimanual._gc",
-                              "bimanual._version")),
+                              "bimanual._version", "bimanual._jit")),
     ("errors, codes, safe I/O", ("bimanual._errors", "bimanual._codes", "bimanual._safeio",
                                  "bimanual._progress")),
     ("configuration", ("bimanual._schema", "bimanual.config")),
@@ -32,7 +33,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("cli and the package's front", ("bimanual.cli", "bimanual")),
 )
 #: modules that import nothing of the package
-LEAVES = ("bimanual._tables", "bimanual._log", "bimanual._gc", "bimanual._version")
+LEAVES = ("bimanual._tables", "bimanual._log", "bimanual._gc", "bimanual._version",
+          "bimanual._jit")
 
 
 def _name(path: Path) -> str:
@@ -65,7 +67,11 @@ def _imports(module: str) -> dict[str, int]:
                 mod = f"{pkg}.{node.module}" if node.module else pkg
             else:
                 mod = node.module or ""
-            targets = [mod] + [f"{mod}.{a.name}" for a in node.names]
+            subs = [f"{mod}.{a.name}" for a in node.names]
+            # ``from . import sibling`` inside a package names the sibling only: the package
+            # itself is already being imported when one of its modules runs
+            own = mod == base and all(s in MODULES for s in subs)
+            targets = subs if own else [mod] + subs
         else:
             continue
         for target in targets:
@@ -147,7 +153,9 @@ def test_leaves_import_nothing_of_the_package():
 
 
 @pytest.mark.parametrize("source, expected", [
-    ("from . import solver\n", {"bimanual.attention", "bimanual.attention.solver"}),
+    ("from . import solver\n", {"bimanual.attention.solver"}),
+    ("from .. import attention\n", {"bimanual", "bimanual.attention"}),
+    ("from . import solver, Status\n", {"bimanual.attention", "bimanual.attention.solver"}),
     ("def f():\n    from ..results import Status\n", {"bimanual.results"}),
     ("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from ..config import RallyConfig\n",
      {"bimanual.config"}),

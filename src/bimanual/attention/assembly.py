@@ -39,24 +39,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._codes import COORD_SIZE, EXACT_TABLE
+from .._jit import jit as _jit
 from ..config import opposing_columns, task_columns
-
-try:
-    _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
-except NameError:  # the normal import: compiled
-    _TWINS = None
-
-if _TWINS is not None:
-    def _jit(fn):
-        return fn
-
-    _lq = _TWINS["lq"]
-else:
-    from numba import njit
-
-    from ..model import lq as _lq
-
-    _jit = njit(cache=True, nogil=True, error_model="numpy")
+from ..model import lq as _lq
 
 __all__ = ["AttentionSpace", "attention_space", "coordination_scalars", "assemble",
            "column_space", "attention_rows"]

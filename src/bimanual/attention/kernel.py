@@ -35,23 +35,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._codes import DENSE, RICCATI
-
-try:
-    _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
-except NameError:  # the normal import: compiled
-    _TWINS = None
-
-if _TWINS is not None:
-    def _jit(fn):
-        return fn
-
-    _lq = _TWINS["lq"]
-else:
-    from numba import njit
-
-    from ..model import lq as _lq
-
-    _jit = njit(cache=True, nogil=True, error_model="numpy")
+from .._jit import jit as _jit
+from ..model import lq as _lq
 
 __all__ = ["kind", "factor", "error_only", "hess_entry", "hessian", "hess_apply", "column",
            "error_after", "step_to", "update", "error_terms"]

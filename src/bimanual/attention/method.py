@@ -64,31 +64,13 @@ from .._codes import (
     RICCATI_THRESHOLD,
     margin_tolerance,
 )
-
-try:
-    _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
-except NameError:  # the normal import: compiled
-    _TWINS = None
-
-if _TWINS is not None:
-    def _jit(fn):
-        return fn
-
-    _jit_parallel = _jit
-    prange = range
-    _lq, _asm, _ker = _TWINS["lq"], _TWINS["assembly"], _TWINS["kernel"]
-    _obj = _TWINS["objective"]
-else:
-    from numba import njit, prange
-
-    import bimanual.attention.assembly as _asm
-    import bimanual.attention.kernel as _ker
-    import bimanual.attention.objective as _obj
-
-    from ..model import lq as _lq
-
-    _jit = njit(cache=True, nogil=True, error_model="numpy")
-    _jit_parallel = njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+from .._jit import jit as _jit
+from .._jit import jit_parallel as _jit_parallel
+from .._jit import prange
+from ..model import lq as _lq
+from . import assembly as _asm
+from . import kernel as _ker
+from . import objective as _obj
 
 __all__ = ["solve_columns", "execute", "RESULT_FIELDS"]
 

@@ -16,19 +16,7 @@ import math
 import numpy as np
 
 from .._codes import ESTIMATE_EXACT, ESTIMATE_SIGNED, EXACT_TABLE
-
-try:
-    _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
-except NameError:  # the normal import: compiled
-    _TWINS = None
-
-if _TWINS is not None:
-    def _jit(fn):
-        return fn
-else:
-    from numba import njit
-
-    _jit = njit(cache=True, nogil=True, error_model="numpy")
+from .._jit import jit as _jit
 
 __all__ = ["velocity_map", "attention_for", "estimate", "curve", "charge", "reported",
            "objective", "constrained_set", "basins"]

@@ -69,12 +69,16 @@ COMPILE_SECONDS = 60
 #: parallel driver, one task only the serial one
 ENTRIES = ("_solve_serial", "_solve_parallel", "execute")
 
-#: the compiled modules of the method, in dependency order (the Python twin execs them so)
+#: the compiled modules of the method, in dependency order (the Python twin execs them so,
+#: as members of :data:`_TWIN_PACKAGE`)
 _TWIN_MODULES = (("lq", "model/lq.py", "bimanual.model"),
                  ("assembly", "attention/assembly.py", "bimanual.attention"),
                  ("kernel", "attention/kernel.py", "bimanual.attention"),
                  ("objective", "attention/objective.py", "bimanual.attention"),
                  ("method", "attention/method.py", "bimanual.attention"))
+
+#: the name of the Python twin's package (:func:`python_twin`)
+_TWIN_PACKAGE = "_bimanual_twin"
 
 _state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0,
           "announced": set()}
@@ -98,18 +102,38 @@ def python_twin():
     entry point is not compiled (the rule of the module docstring), and for debugging. Built
     once per process; ``python_twin().twins`` holds the five modules by name."""
     if not _TWIN:
+        import importlib
         import sys
         import types
         from pathlib import Path
 
         root = Path(__file__).resolve().parent.parent
+
+        def module(name: str, package: bool = False) -> types.ModuleType:
+            mod = types.ModuleType(name)
+            if package:
+                mod.__path__ = []
+            sys.modules[name] = mod  # (relative imports and dataclasses look it up)
+            return mod
+
+        # a package of twins beside the real one: the modules' relative imports resolve to
+        # its members, the decorators of bimanual._jit to plain functions, and the modules
+        # that are not compiled to the real ones
+        module(_TWIN_PACKAGE, package=True)
+        for sub in ("attention", "model"):
+            module(f"{_TWIN_PACKAGE}.{sub}", package=True)
+        plain = module(f"{_TWIN_PACKAGE}._jit")
+        plain.jit = plain.jit_parallel = lambda fn: fn
+        plain.prange = range
+        for real in ("_codes", "_errors", "config"):
+            sys.modules[f"{_TWIN_PACKAGE}.{real}"] = importlib.import_module(f"bimanual.{real}")
         twins: dict = {}
         for name, rel, package in _TWIN_MODULES:
             path = root / rel
-            mod = types.ModuleType(f"{package}.{name}_python")
-            mod.__dict__.update(__file__=str(path), __package__=package,
-                                __bimanual_twins__=twins)
-            sys.modules[mod.__name__] = mod  # (dataclasses look their module up)
+            parent = package.replace("bimanual", _TWIN_PACKAGE, 1)
+            mod = module(f"{parent}.{name}")
+            mod.__dict__.update(__file__=str(path), __package__=parent)
+            setattr(sys.modules[parent], name, mod)
             exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), mod.__dict__)
             twins[name] = mod
         twins["method"].twins = twins

@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from .._errors import DimensionError
+from .._jit import jit as _jit
 
 __all__ = ["lq_tracking_input", "lq_tracking", "tracking_weights"]
 
@@ -142,18 +143,6 @@ def tracking_weights(
 # so the position row of step t of B_bar (eq. 4) has g_{t-1-s} in column s < t and the
 # velocity row e^{-δ(t-1-s)}; the free response of eq. (3) is A^{t-1} x[1].
 
-try:
-    _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
-except NameError:  # the normal import: compiled
-    _TWINS = None
-
-if _TWINS is not None:
-    def _jit(fn):
-        return fn
-else:
-    from numba import njit as _njit
-
-    _jit = _njit(cache=True, nogil=True, error_model="numpy")
 
 
 @_jit
