@@ -46,26 +46,10 @@ import math
 import numpy as np
 
 from .._codes import COORD_SIZE, PLAN_BLOCK, PLAN_HEAD, PLAN_STEPS
-
-try:
-    _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
-except NameError:  # the normal import: compiled
-    _TWINS = None
-
-if _TWINS is not None:
-    def _jit(fn):
-        return fn
-
-    _lq, _ker, _obj = _TWINS["lq"], _TWINS["kernel"], _TWINS["objective"]
-else:
-    from numba import njit
-
-    import bimanual.attention.kernel as _ker
-    import bimanual.attention.objective as _obj
-
-    from ..model import lq as _lq
-
-    _jit = njit(cache=True, nogil=True, error_model="numpy")
+from .._jit import jit as _jit
+from ..model import lq as _lq
+from . import kernel as _ker
+from . import objective as _obj
 
 __all__ = ["workspace", "objective", "kkt", "reduce", "expand", "restore",
            "phase_one", "worst", "error_row", "velocity_weight"]

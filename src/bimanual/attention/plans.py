@@ -35,31 +35,14 @@ from .._codes import (
     PLAN_HEAD,
     PLAN_STEPS,
 )
-
-try:
-    _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
-except NameError:  # the normal import: compiled
-    _TWINS = None
-
-if _TWINS is not None:
-    def _jit(fn):
-        return fn
-
-    _jit_parallel = _jit
-    prange = range
-    _asm, _ker, _obj = _TWINS["assembly"], _TWINS["kernel"], _TWINS["objective"]
-    _mg, _me = _TWINS["margins"], _TWINS["method"]
-else:
-    from numba import njit, prange
-
-    import bimanual.attention.assembly as _asm
-    import bimanual.attention.kernel as _ker
-    import bimanual.attention.margins as _mg
-    import bimanual.attention.method as _me
-    import bimanual.attention.objective as _obj
-
-    _jit = njit(cache=True, nogil=True, error_model="numpy")
-    _jit_parallel = njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+from .._jit import jit as _jit
+from .._jit import jit_parallel as _jit_parallel
+from .._jit import prange
+from . import assembly as _asm
+from . import kernel as _ker
+from . import margins as _mg
+from . import method as _me
+from . import objective as _obj
 
 __all__ = ["solve_plans", "PLAN_FIELDS"]
 

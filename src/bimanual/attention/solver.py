@@ -22,7 +22,7 @@ With ``backend="auto"`` (the default):
   first use). While it is not, small batches run as Python until they have taken
   :data:`PYTHON_BUDGET_S` seconds in this process; anything larger compiles that entry point
   once, announced as a :class:`CompileWarning` (shown once per process by default; silence
-  it with ``warnings.filterwarnings("ignore", category=bimanual.attention.solver.CompileWarning)``)
+  it with ``warnings.filterwarnings("ignore", category=bimanual.CompileWarning)``)
   and to the :func:`on_compile` callbacks (the CLI prints its own line instead).
 
 The compiled and the Python run of the one source agree to rounding, not bit for bit (the
@@ -72,7 +72,8 @@ ENTRIES = ("_solve_serial", "_solve_parallel", "execute")
 #: their own first use like :data:`ENTRIES`
 PLAN_ENTRIES = ("_plans_serial", "_plans_parallel")
 
-#: the compiled modules of the method, in dependency order (the Python twin execs them so)
+#: the compiled modules of the method, in dependency order (the Python twin execs them so,
+#: as members of :data:`_TWIN_PACKAGE`)
 _TWIN_MODULES = (("lq", "model/lq.py", "bimanual.model"),
                  ("assembly", "attention/assembly.py", "bimanual.attention"),
                  ("kernel", "attention/kernel.py", "bimanual.attention"),
@@ -80,6 +81,9 @@ _TWIN_MODULES = (("lq", "model/lq.py", "bimanual.model"),
                  ("margins", "attention/margins.py", "bimanual.attention"),
                  ("method", "attention/method.py", "bimanual.attention"),
                  ("plans", "attention/plans.py", "bimanual.attention"))
+
+#: the name of the Python twin's package (:func:`python_twin`)
+_TWIN_PACKAGE = "_bimanual_twin"
 
 _state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0,
           "announced": set()}
@@ -111,18 +115,38 @@ def python_twin():
     once per process; ``python_twin().twins`` holds the modules by name (with
     :mod:`.margins` and :mod:`.plans`, the parts of juggling)."""
     if not _TWIN:
+        import importlib
         import sys
         import types
         from pathlib import Path
 
         root = Path(__file__).resolve().parent.parent
+
+        def module(name: str, package: bool = False) -> types.ModuleType:
+            mod = types.ModuleType(name)
+            if package:
+                mod.__path__ = []
+            sys.modules[name] = mod  # (relative imports and dataclasses look it up)
+            return mod
+
+        # a package of twins beside the real one: the modules' relative imports resolve to
+        # its members, the decorators of bimanual._jit to plain functions, and the modules
+        # that are not compiled to the real ones
+        module(_TWIN_PACKAGE, package=True)
+        for sub in ("attention", "model"):
+            module(f"{_TWIN_PACKAGE}.{sub}", package=True)
+        plain = module(f"{_TWIN_PACKAGE}._jit")
+        plain.jit = plain.jit_parallel = lambda fn: fn
+        plain.prange = range
+        for real in ("_codes", "_errors", "config"):
+            sys.modules[f"{_TWIN_PACKAGE}.{real}"] = importlib.import_module(f"bimanual.{real}")
         twins: dict = {}
         for name, rel, package in _TWIN_MODULES:
             path = root / rel
-            mod = types.ModuleType(f"{package}.{name}_python")
-            mod.__dict__.update(__file__=str(path), __package__=package,
-                                __bimanual_twins__=twins)
-            sys.modules[mod.__name__] = mod  # (dataclasses look their module up)
+            parent = package.replace("bimanual", _TWIN_PACKAGE, 1)
+            mod = module(f"{parent}.{name}")
+            mod.__dict__.update(__file__=str(path), __package__=parent)
+            setattr(sys.modules[parent], name, mod)
             exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), mod.__dict__)
             twins[name] = mod
         twins["method"].twins = twins
