@@ -46,6 +46,8 @@ def test_two_balls(study):
     assert cap["fails_up_to"] == 1.0  # a capacity of 1 cannot meet the first margin
     assert study["shipped"][2]["offsets"] == list(spread_offsets(2, 10)) == [0, 5]
     assert 0.0 <= study["survival"][2]["fraction"] <= 1.0
+    assert len(study["offsets"]) == 9 + 36  # (0, a) and (0, a, b) with 0 < a < b < 10
+    assert study["offsets"]["[0, 5]"]["hits"] == study["shipped"][2]["hits"]
     lines = "\n".join(report_lines(study, "juggling_division.png"))
     assert "## Juggling" in lines and "| 2 | [0, 5] |" in lines
 

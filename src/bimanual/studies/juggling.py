@@ -20,13 +20,17 @@ at the scenario's ball state (the balls are told apart by their launch steps alo
 * **Division**: over every plan of two or more balls (the shipped rallies and the surviving
   random starts), the share of the plan's attention ``Σ_t q_j[t]`` that goes to the ball hit
   next (rank 0), the one after (rank 1), ...
+* **Offsets**: two and three balls under every offset from the shipped start.
 * **Findings of the paper** with ``K`` balls, each with a verdict by the rule of the
   single-ball claim (:mod:`bimanual.studies.claims`): coordination lowers cost (strong
   coordination against none, attention and control over the first 12 hits), handedness
   (the left hand gets more attention than the right in both asymmetric cases over hits
   2–12, by a larger ratio than the symmetric case), centering removes the drift (mean
   ``Δx_p`` of the last 10 hits below :data:`~bimanual.studies.claims.DRIFT_THRESHOLD` in both
-  centering cases). A comparison whose rallies did not reach the hits it sums is not held.
+  centering cases). A comparison whose rallies did not reach the hits it uses is
+  undecided (not comparable), except that coordination lowers cost is held when only the
+  uncoordinated rally fails before its 12 hits: coordination is then what keeps the balls
+  up.
 """
 
 from __future__ import annotations
@@ -110,15 +114,18 @@ def _division(results: Sequence[JugglingResult], balls: int) -> tuple[list, list
 def _findings(by: dict[str, JugglingResult], balls: int) -> list[dict]:
     out = []
     none, strong = _first(by["no-coordination"], 12), _first(by["strong-coordination"], 12)
-    if none is None or strong is None:
-        held, ev = False, "not comparable: " + ", ".join(
-            f"{k} ended '{by[k].ended}' after {len(by[k].collisions)} hits"
-            for k in ("no-coordination", "strong-coordination"))
+    ends = ", ".join(f"{k} ended '{by[k].ended}' after {len(by[k].collisions)} hits"
+                     for k in ("no-coordination", "strong-coordination"))
+    held: bool | None
+    if strong is not None and none is None:  # only coordination keeps the balls up
+        held, ev = True, f"only the coordinated rally reaches 12 hits: {ends}"
+    elif strong is None:
+        held, ev = None, f"not comparable: {ends}"
     else:
         held = strong["attention"] < none["attention"] and strong["control"] < none["control"]
         ev = (f"attention {strong['attention']:.4g} (strong) vs {none['attention']:.4g} "
               f"(none); control {strong['control']:.4g} vs {none['control']:.4g} (12 hits)")
-    out.append({"finding": "coordination lowers cost", "balls": balls, "held": bool(held),
+    out.append({"finding": "coordination lowers cost", "balls": balls, "held": held,
                 "evidence": ev})
     ratios = {}
     failed = []
@@ -128,16 +135,17 @@ def _findings(by: dict[str, JugglingResult], balls: int) -> list[dict]:
             failed.append(f"{k} ended '{res.ended}' after {len(res.collisions)} hits")
         lv, rv = _side_sum(res, "left", 2, 12), _side_sum(res, "right", 2, 12)
         ratios[k] = (lv, rv, lv / rv if rv > TIE_ATTENTION else float("inf"))
-    held = not failed and all(ratios[k][0] > ratios[k][1] and ratios[k][2] > ratios[
+    held = None if failed else all(ratios[k][0] > ratios[k][1] and ratios[k][2] > ratios[
         SYMMETRIC_CASE][2] for k in ("low-asymmetry", "high-asymmetry"))
     ev = "; ".join(f"{k}: left {lv:.4g} vs right {rv:.4g} (ratio {q:.3g})"
                    for k, (lv, rv, q) in ratios.items()) + " (hits 2-12)"
     if failed:
         ev += "; not comparable: " + ", ".join(failed)
     out.append({"finding": "handedness: the less agile left hand gets more attention",
-                "balls": balls, "held": bool(held), "evidence": ev})
+                "balls": balls, "held": held, "evidence": ev})
     drifts = {k: _drift(by[k]) for k in ("low-centering", "high-centering")}
-    held = all(d is not None and abs(d) < DRIFT_THRESHOLD for d in drifts.values())
+    held = (None if any(d is None for d in drifts.values())
+            else all(abs(d) < DRIFT_THRESHOLD for d in drifts.values()))
     ev = "; ".join((f"{k}: mean Δx_p {d:.3g} m" if d is not None else
                     f"{k}: ended '{by[k].ended}' after {len(by[k].collisions)} hits")
                    for k, d in drifts.items()) + " (last 10 hits)"
@@ -152,7 +160,7 @@ def juggling_study(balls: Sequence[int] = BALLS, starts: int = 100, seed: int = 
     """Run the study of the module docstring. Returns a dict (plain data, JSON):
     ``shipped``, ``survival``, ``capacity``, ``division`` (shares by rank), ``profiles``
     (mean ``q_j[t]`` by rank) and ``findings``, each keyed by ``K`` (``findings`` a
-    list)."""
+    list), and ``offsets`` keyed by the offset set."""
     rng = np.random.default_rng(seed)
     out: dict = {"balls": list(balls), "starts": int(starts), "seed": int(seed),
                  "collisions": int(collisions), "shipped": {}, "survival": {},
@@ -200,7 +208,22 @@ def juggling_study(balls: Sequence[int] = BALLS, starts: int = 100, seed: int = 
                               "uncapped": shipped.ended}
         out["division"][k], out["profiles"][k] = _division([shipped, *alive], k)
         out["findings"] += _findings(by, k)
+    out["offsets"] = _offsets(base, collisions)
     return out
+
+
+def _offsets(base, collisions: int) -> dict:
+    """Two and three balls under every offset (``(0, a)`` and ``(0, a, b)``, ``0 < a < b <
+    N``) from the shipped start: how each ends, and its attention per hit."""
+    n = base.horizon
+    rally = dataclasses.replace(base, collisions=collisions)
+    sets = [(0, a) for a in range(1, n)] + [(0, a, b) for a in range(1, n)
+                                             for b in range(a + 1, n)]
+    runs = simulate_jugglings([JugglingConfig(rally, offsets=o) for o in sets])
+    return {str(list(o)): {"ended": r.ended, "hits": len(r.collisions),
+                           "attention_per_hit": r.totals()["attention"]
+                           / max(len(r.collisions), 1)}
+            for o, r in zip(sets, runs, strict=True)}
 
 
 def report_lines(study: dict, figure: str | None = None) -> list[str]:
@@ -244,9 +267,24 @@ def report_lines(study: dict, figure: str | None = None) -> list[str]:
                      + " |" * (max(ks) - len(d) + 1))
     if figure:
         lines += ["", f"Figure: `{figure}`."]
+    if "offsets" in study:
+        off = study["offsets"]
+        two = {k: v for k, v in off.items() if k.count(",") == 1}
+        three = {k: v for k, v in off.items() if k.count(",") == 2}
+        done3 = sorted((v["attention_per_hit"], k) for k, v in three.items()
+                       if v["ended"] == "completed")
+        lines += ["", "Offsets (the shipped start, every offset of two balls; of three balls "
+                  "how many complete and the cheapest):", "",
+                  "| offsets | ended | hits | attention / hit |", "|---|---|---:|---:|"]
+        lines += [f"| {k} | {v['ended']} | {v['hits']} | {v['attention_per_hit']:.4g} |"
+                  for k, v in two.items()]
+        lines += ["", f"Three balls: {len(done3)} of {len(three)} offset sets complete "
+                  f"{study['collisions']} hits"
+                  + (f"; the cheapest {done3[0][1]} ({done3[0][0]:.4g} per hit), the dearest "
+                     f"{done3[-1][1]} ({done3[-1][0]:.4g} per hit)." if done3 else ".")]
     lines += ["", "Which of the paper's single-ball findings carry over:", "",
               "| finding | K | verdict | evidence |", "|---|---:|---|---|"]
     for f in study["findings"]:
-        lines.append(f"| {f['finding']} | {f['balls']} | "
-                     f"{'held' if f['held'] else 'not held'} | {f['evidence']} |")
+        verdict = {True: "held", False: "not held", None: "undecided"}[f["held"]]
+        lines.append(f"| {f['finding']} | {f['balls']} | {verdict} | {f['evidence']} |")
     return lines + [""]
