@@ -138,6 +138,30 @@ def test_attention_mode_follows_the_readings(estimate):
     per_collision_close(ep["control"], rally.series("control_cost"))
 
 
+@pytest.mark.parametrize("mode", MODES)
+def test_actions_are_executed_in_the_precision_given(mode):
+    """The policy's actions are float64 within the space's bounds, and the environment runs a
+    float64 action unrounded (the paper's plans sit on the margin's edge, where rounding to
+    float32 turns hits into misses; docs/environment.md)."""
+    env = gym.make(ID, scenario="strong-coordination", action_mode=mode)
+    policy = TwoLayerPolicy(env)
+    obs, info = env.reset()
+    a = policy(obs, info)
+    assert a.dtype == np.float64 and np.all(np.abs(a) <= 1.0)
+    assert not np.array_equal(a, a.astype(np.float32))  # not float32-representable
+    _, _, _, _, info64 = env.step(a)
+    env.reset()
+    _, _, _, _, info32 = env.step(a.astype(np.float32))
+    base = env.unwrapped
+    if mode == "control":
+        np.testing.assert_array_equal(info64["input"], base.max_input * a)
+    else:  # the plan's own inputs (eq. 9), to rounding; the float32 action's differ more
+        want = policy.plans[0].control
+        err64 = np.max(np.abs(info64["input"] - want))
+        err32 = np.max(np.abs(info32["input"] - want))
+        assert err64 <= 1e-12 * np.max(np.abs(want)) < err32
+
+
 def test_policy_warns_when_the_plan_exceeds_the_actuator_bound():
     env = gym.make(ID, scenario="strong-coordination", action_mode="control", max_input=1.0)
     policy = TwoLayerPolicy(env)

@@ -34,7 +34,8 @@ Action modes (actions are normalised to ``[-1, 1]``)
     held at rest under the scenario's ``idle_paddle = "hold"`` reading.
 
 :meth:`PongEnv.control_action` and :meth:`PongEnv.attention_action` turn physical inputs and
-attention into actions.
+attention into actions. An action is executed in the precision it is given (``float64``
+actions are not rounded to the space's ``float32``).
 
 Observation
 -----------
