@@ -92,8 +92,9 @@ class TwoLayerPolicy:
 
     The actions are ``float64`` within the bounds of the ``float32`` action space; the
     environment executes them unrounded. Pass them on uncast: where the plan pays attention
-    it puts the ball on the edge of the hit window (``|E| = ε``, the margin constraint of eqs. 10 and 24), and the
-    rounding of a ``float32`` action (about 6e-8 relative) moves ``E`` past it.
+    it puts the ball on the edge of the hit window (``|E| = ε``, the margin constraint of
+    eqs. 10 and 24), and the rounding of a ``float32`` action (about 6e-8 relative) moves
+    ``E`` past it.
     """
 
     def __init__(self, env: gym.Env | gym.vector.VectorEnv,
