@@ -24,7 +24,8 @@ def test_rates_in_both_modes():
             assert math.isfinite(row[key]) and row[key] > 0
         assert 0 < row["policy_share"] < 1
     bp = res["batched_policy"]
-    assert bp["speedup"] > 0 and bp["max_action_difference"] < 1e-9  # the same actions
+    assert bp["speedup"] > 0 and bp["one_thread_speedup"] > 0 and bp["threads"] >= 1
+    assert bp["max_action_difference"] < 1e-9  # the same actions, on any thread count
     assert stages[-1] == 1.0
 
 
@@ -54,7 +55,7 @@ def test_bench_prints_the_section():
     _bench_tables(res, console)
     text = console.export_text()
     assert "2 x bimanual/Pong-v0 (attention mode, sync)" in text
-    assert "control mode" in text and "single policies" in text
+    assert "control mode" in text and "single policies" in text and "on one thread" in text
     skipped = {"meta": machine_info(), "env_rate": {"skipped": "needs gymnasium"},
                "targets": {}}
     _bench_tables(skipped, console)

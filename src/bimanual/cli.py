@@ -923,7 +923,8 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
                           f"policy ({row['policy_share']:.0%} in the policy)")
         bp = env["batched_policy"]
         console.print(f"env: the policy's one batched solve per step is {bp['speedup']:.3g}x "
-                      f"{env['num_envs']} single policies")
+                      f"{env['num_envs']} single policies ({bp['threads']} threads), "
+                      f"{bp['one_thread_speedup']:.3g}x on one thread")
     elif env:
         console.print(f"env: skipped ({env['skipped']})")
     _bench_tables_hard(res, console)

@@ -10,7 +10,9 @@ mode and
 * replays the recorded actions through a fresh vector (same seed, so the same states) and
   times the environment alone;
 * in attention mode, times the batched policy against 64 single-environment policies on the
-  same observations (64 solves per step).
+  same observations (64 solves per step), the batched call both with numba's thread count as
+  it is (a batch of 64 tasks runs the parallel driver when there are several threads) and with
+  one thread.
 
 Rates are environment steps per second of wall time (``num_envs`` per vector step): one step is
 one time step in control mode and one flight (``N`` time steps) in attention mode. Needs
@@ -75,33 +77,44 @@ def _mode(mode: str, num_envs: int, steps: int, seed: int) -> dict[str, Any]:
 
 
 def _batched_against_single(num_envs: int, steps: int, seed: int) -> dict[str, Any]:
-    """Attention mode: the vector policy's one batched solve per step against one policy
-    per environment (one solve each) on the same observations."""
+    """Attention mode: the vector policy's one batched solve per step (with numba's threads
+    and with one thread) against one policy per environment (one solve each) on the same
+    observations."""
     import gymnasium as gym
+    import numba
 
     from ..envs import ENV_ID, TwoLayerPolicy
 
     venv = _make("attention", num_envs)
-    vpolicy = TwoLayerPolicy(venv)
+    vpolicy, vpolicy_one = TwoLayerPolicy(venv), TwoLayerPolicy(venv)
     singles = [TwoLayerPolicy(gym.make(ENV_ID, scenario=SCENARIO,
                                        action_mode="attention")) for _ in range(num_envs)]
+    threads = int(numba.get_num_threads())
     obs, infos = venv.reset(seed=seed)
-    t_batch = t_single = 0.0
+    t_batch = t_one = t_single = 0.0
     max_diff = 0.0
     for _ in range(steps):
         t0 = time.perf_counter()
         a = vpolicy(obs, infos)
         t1 = time.perf_counter()
+        numba.set_num_threads(1)  # the solver reads the caller's count
+        try:
+            a_one = vpolicy_one(obs, infos)
+        finally:
+            numba.set_num_threads(threads)
+        t2 = time.perf_counter()
         b = np.stack([p(obs[i], {k: v[i] for k, v in infos.items() if not k.startswith("_")})
                       for i, p in enumerate(singles)])
-        t_single += time.perf_counter() - t1
+        t_single += time.perf_counter() - t2
         t_batch += t1 - t0
-        max_diff = max(max_diff, float(np.max(np.abs(a - b))))
+        t_one += t2 - t1
+        max_diff = max(max_diff, float(np.max(np.abs(a - b))), float(np.max(np.abs(a_one - b))))
         obs, _, _, _, infos = venv.step(a)
     venv.close()
-    return {"vector_steps": steps, "batched_s_per_step": t_batch / steps,
+    return {"vector_steps": steps, "threads": threads, "batched_s_per_step": t_batch / steps,
+            "batched_one_thread_s_per_step": t_one / steps,
             "single_s_per_step": t_single / steps, "speedup": t_single / t_batch,
-            "max_action_difference": max_diff}
+            "one_thread_speedup": t_single / t_one, "max_action_difference": max_diff}
 
 
 def bench_env_rate(quick: bool = False, seed: int = 0, num_envs: int = 64,
