@@ -8,63 +8,41 @@ Problem (eq. 10; eq. 24 with the separable coordination charge of :func:`.object
 in attention space (:mod:`.assembly`): ``w`` the free position weights ``q_p[t]`` and, for
 eq. (24), ``w_v = q_v[N]`` last; ``E`` and its derivatives from :mod:`.kernel`.
 
-Structure used
+Structure used (each rule and constant with its reason: docs/paper-mapping.md, "Solver")
 --------------
 * **The margin is one weight away.** ``E`` as a function of any single weight ``w_j`` is
   ``e_N - δ e_j K_{Nj}/(1 + δ K_{jj})`` (:mod:`.kernel`), monotone. Since ``f`` grows with
   every position weight, the best ``w_j`` given all the others is the smallest one in its box
-  with ``|E| <= ε`` — in closed form. The method eliminates one position weight this way, the
-  *pivot* (``q_p[N]``, the most direct lever on ``E``; another free one with the steepest
-  ``-σ ∂E/∂w_j`` while ``q_p[N]`` sits at a bound), and works on the reduced function of the
-  others. Every iterate is feasible, ``f`` is the merit function, and no barrier, penalty or
-  phase of centring is needed. With all weights but ``q_p[N]`` at zero the elimination *is*
-  the one-dimensional closed form ``γ(|z_N|/ε - 1)`` of eq. (20).
-* **Newton on the reduced function.** Its gradient is the bound-projected stationarity of
-  the Lagrangian, ``∇f + λσ∇E`` with ``λ = -(∂f/∂w_p)/(σ ∂E/∂w_p)`` read off the pivot, and
-  its Hessian is the Lagrangian's, ``∇²f + λσ∇²E``, on the tangent space ``σ∇E^T d = 0``
-  (null-space form with the pivot eliminated). Bounds: Bertsekas' projected Newton (an
-  ``ε``-active set of bounds whose reduced gradient points outward, a diagonally scaled
-  gradient step on them, and a projected Armijo search), so many bounds can change in one
-  step. The reduced Hessian is made positive definite by the smallest multiple of the identity
-  that lets its Cholesky factorisation succeed (the problem is not convex). Dense data: the
-  reduced Hessian is formed and factored (``O(m^3)``); Riccati data: conjugate gradients on
-  Hessian-vector products (``O(N)`` each), stopped at negative curvature.
-* **Starts** (every one is run; the cheapest certified point is kept): the closed form above
-  (attention at ``t = N`` only), and three *window starts*: the same plus a small weight
-  (three tenths of the closed form's ``q_p[N]``) at the earliest free step whose input reaches
-  ``x_p[N]``, a third and two thirds of the way from there to the step before ``N``
-  (duplicates dropped: two window starts for the paper's four free steps). The problem has
-  local minima at large ``|z|``: a window of early attention plus ``q_p[N]``, at different
-  times (the paddle must start early to travel far); the closed form grows the late window,
-  the window starts seed the earlier ones. Eq. (24) starts from ``q_v[N] = 0``: Newton raises
-  it where the charge rewards it.
+  with ``|E| <= ε``, in closed form. The method eliminates one position weight this way, the
+  *pivot* (``q_p[N]``, or the steepest free one under threshold pivoting,
+  :data:`PIVOT_THRESHOLD`), so every iterate is feasible and ``f`` is the merit function: no
+  barrier, penalty or centring. With all weights but ``q_p[N]`` at zero the elimination *is*
+  the one-dimensional closed form ``γ(|z_N|/ε - 1)`` (the line before eq. 17, with the
+  tracking margin).
+* **Newton on the reduced function**: gradient ``∇f + λσ∇E`` with ``λ`` read off the pivot,
+  Hessian ``∇²f + λσ∇²E`` on the tangent space (null-space form); bounds by Bertsekas'
+  projected Newton with a projected Armijo search; the reduced Hessian shifted to positive
+  definite (the problem is not convex). Dense data: the reduced Hessian formed and factored
+  (``O(m^3)``); Riccati data: conjugate gradients on Hessian-vector products (``O(N)`` each).
+* **Starts** (every one is run; the cheapest certified point is kept). The problem has local
+  minima at large ``|z|``: a window of early attention plus ``q_p[N]``, one per window
+  position (the paddle must start early to travel far). Starts: the closed form, window
+  starts (an early weight of :data:`WINDOW_WEIGHT` times the closed form's ``q_p[N]`` at the
+  places :data:`WINDOWS`), and, where a window start finds a minimum other than the closed
+  form's, a descent over the window's position; for eq. (24) the coordination term's local
+  minima beyond a local maximum (:func:`.objective.basins`).
 * **Reach** (reading note 11). With a bound ``u``, when no pivot can bring ``|E|`` to the
-  margin, the task is feasible iff ``min σE <= ε`` over the box (``σ`` the side of the
-  start; by continuity the path to that minimum crosses the margin), and since ``E`` is
-  monotone in each weight that minimum lies at a vertex. Coordinate descent over the vertices
-  (each step one weight to the end that lowers ``σE``, or exactly onto the margin when it is
-  within that weight's reach; a rank-one update each) either reaches the margin, from where
-  the method starts, or ends the task ``infeasible`` with the smallest ``|E|`` it found.
-  ``N = 2`` (no input reaches ``x_p[N]``) ends there at once.
-* **Certificate.** A point is ``optimal`` when the relative KKT residual (least-squares
-  multiplier over the weights off their bounds) is at most 1e-6 and ``|E| <= ε (1 + 1e-9)``
-  plus the rounding of ``E`` (64 ulp of ``max |z|``: ``e = z - Cu`` cancels the zero-input
-  errors);
-  otherwise ``not_converged``. Newton stops when the residual is below ``tolerance`` or,
-  after the Newton decrement has reached the rounding of ``f`` (1e-14 f), once the full steps
-  stop improving ``w`` (the error of ``w`` is about the square root of the decrement, so the
-  last steps are taken without a line search).
+  margin, coordinate descent of ``σE`` over the box's vertices (:func:`_phase_one`) either
+  reaches the margin, from where the method starts, or ends the start ``infeasible``.
+* **Certificate.** ``optimal`` when the relative KKT residual is at most
+  :data:`CERTIFIED_KKT` and ``|E| <= ε`` within :func:`bimanual._codes.margin_tolerance`
+  (the rally's hit rule); otherwise ``not_converged``.
 
-Readings of eq. (24) (``coord[5]``): ``clamped`` (the default) and ``signed`` charge
-``\hat q^2`` of :func:`.objective.estimate`; ``exact`` the tabulated ``J*_L`` of :func:`.objective.curve`;
-``constrained`` solves each piece of the admitted ``q_v[N]`` set (:func:`.objective.constrained_set`)
-as a bound on ``w_v`` and keeps the cheaper.
-
-Every routine is a plain function of arrays and scalars compiled with numba (``cache=True``);
-``NUMBA_DISABLE_JIT=1`` runs the same source as Python, and
-:func:`bimanual.attention.solver.python_twin` does so within one process. Status codes:
-:data:`._codes.OPTIMAL`, :data:`._codes.INFEASIBLE`, :data:`._codes.NOT_CONVERGED`
-(:data:`._codes.INFEASIBLE_ESTIMATE` for a constrained task with no admitted ``q_v[N]``).
+Readings of eq. (24) (``coord[5]``): the charge of :func:`.objective.charge`; ``constrained``
+solves each piece of the admitted ``q_v[N]`` set (:func:`.objective.constrained_set`) as a
+bound on ``w_v``. Every routine is a plain function of arrays and scalars compiled with numba
+(``cache=True``); :func:`bimanual.attention.solver.python_twin` runs the same source as
+Python. Status codes: those of :mod:`bimanual._codes`.
 """
 
 from __future__ import annotations
@@ -84,6 +62,7 @@ from .._codes import (
     OPPOSING_COLUMNS,
     OPTIMAL,
     RICCATI_THRESHOLD,
+    margin_tolerance,
 )
 
 try:
@@ -122,7 +101,8 @@ WINDOW_WEIGHT, WINDOWS = 0.3, (0.0, 1.0 / 3.0, 2.0 / 3.0)
 #: replaced by that one (threshold pivoting, as in sparse LU: 0.1)
 PIVOT_THRESHOLD = 0.1
 #: relative KKT residual and margin slack of an ``optimal`` certificate
-CERTIFIED_KKT, MARGIN_SLACK = 1e-6, 1e-9
+CERTIFIED_KKT = 1e-6
+_margin_tolerance = _jit(margin_tolerance)
 
 
 # ============================================================== workspace
@@ -130,9 +110,8 @@ CERTIFIED_KKT, MARGIN_SLACK = 1e-6, 1e-9
 
 @_jit
 def _workspace(m, n, dense):
-    """Work arrays of one chunk of tasks: kernel scratch ``g``/``x``, residuals ``e``,
-    ``kv = k``, ``kmat = K`` (dense), their trial copies ``et``, ``kt``, ``kmt``, the reduced
-    Hessian ``rmat`` and its factor ``low`` (dense), vectors ``vec`` and index arrays."""
+    """Work arrays of one chunk: kernel scratch ``g``/``x``, ``e``, ``kv = k``, ``kmat = K``,
+    their trial copies, the reduced Hessian and its factor (dense), vectors, index arrays."""
     mm = m if dense else 1
     g = np.empty((m, m)) if dense else np.empty((8, n + 1))
     return (g, np.empty((mm, mm + 1)), np.empty(m), np.empty(m), np.empty((mm, mm)),
@@ -145,39 +124,35 @@ def _workspace(m, n, dense):
 
 
 @_jit
-def _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j):
+def _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j):
     """Bring ``|E|`` onto the margin by the closed-form elimination of the weight ``j``
-    (module docstring): the smallest ``w_j`` in its box with ``|E| <= ε`` given the others
-    (a slack margin lowers it towards its lower bound); ``e``, ``k`` (and ``K``) are updated
-    in place. Returns True when ``|E| <= ε``."""
-    E = e[ie]
-    s = 1.0 if E >= 0 else -1.0
+    (module docstring, :func:`.kernel.step_to`): the smallest ``w_j`` in its box with
+    ``|E| <= ε`` given the others (a slack margin lowers it towards its lower bound); ``e``,
+    ``k`` (and ``K``) are updated in place. Returns True when ``|E| <= ε`` (within ``etol``)."""
+    s = 1.0 if e[ie] >= 0 else -1.0
     _ker.column(p, g, kv, K, ie, j, col)
-    num = E - s * eps  # E(δ) = e_N - δ e_j K_Nj / (1 + δ K_jj) = s ε
-    den = e[j] * col[ie] - num * col[j]
-    delta = num / den if den != 0.0 else np.nan
-    if not (np.isfinite(delta) and 1.0 + delta * col[j] > 0.0):
+    delta = _ker.step_to(e, col, ie, j, s * eps)
+    if not np.isfinite(delta):
         # the margin is beyond this weight's reach: go to the bound in the useful direction
         delta = hi[j] - w[j] if s * e[j] * col[ie] > 0.0 else lo[j] - w[j]
     delta = min(max(delta, lo[j] - w[j]), hi[j] - w[j])
     if delta != 0.0 and np.isfinite(delta):
         _ker.update(e, kv, K, _ker.kind(p, e.shape[0]) == DENSE, ie, j, delta, col)
         w[j] += delta
-    return abs(e[ie]) <= eps * (1.0 + 1e-12)
+    return abs(e[ie]) <= eps + etol
 
 
 @_jit
-def _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j, nv):
+def _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, K, col, j, nv):
     """:func:`_restore` by ``j`` and, while the margin stays out of reach, by further weights:
-    beyond the margin the one that moves ``σE`` towards it fastest; inside it (slack) a
-    position weight (``i < nv``) that raises ``σE`` when lowered, since at a slack point a
-    lower position weight is cheaper and still feasible (the optimum of eq. 10 lies on the
-    margin). A new factorisation between two Riccati pivots. Returns True when feasible."""
+    beyond it the one that moves ``σE`` towards it fastest; at a slack point a position weight
+    (``i < nv``) that raises ``σE`` when lowered (cheaper and still feasible). Returns True
+    when feasible."""
     m = e.shape[0]
     for _pass in range(m + 1):
-        _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j)
-        beyond = abs(e[ie]) > eps * (1.0 + 1e-12)
-        if not beyond and abs(e[ie]) >= eps * (1.0 - 1e-12):
+        _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j)
+        beyond = abs(e[ie]) > eps + etol
+        if not beyond and abs(e[ie]) >= eps - etol:
             return True
         if _ker.kind(p, m) != DENSE:
             _ker.factor(p, z, w, r, ie, g, x, e, kv, K)
@@ -194,16 +169,16 @@ def _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j, nv):
                 j = i
         if j < 0:
             return not beyond
-    return abs(e[ie]) <= eps * (1.0 + 1e-12)
+    return abs(e[ie]) <= eps + etol
 
 
 @_jit
-def _phase_one(p, z, w, lo, hi, r, ie, eps, ws, has):
-    """Coordinate descent of ``σE`` over the box from ``w`` (``σ`` the side ``E`` starts on;
-    module docstring): ``E`` is monotone in each weight, so each step moves one weight to the
-    end of its interval that lowers ``σE`` — or, when the margin lies within that weight's
-    reach, exactly onto it (closed form, a rank-one update each). Returns True (``w`` on the
-    margin) when it reaches ``|E| <= ε``."""
+def _phase_one(p, z, w, lo, hi, r, ie, eps, etol, ws, has, backward):
+    """Coordinate descent of ``σE`` over the box from ``w`` (``σ`` the side ``E`` starts on):
+    ``E`` is monotone in each weight, so each step moves one weight to the end that lowers
+    ``σE``, or exactly onto the margin when it is within reach (a rank-one update each);
+    ``backward`` from ``q_p[N]`` (the closed form's last approach) or forward from the earliest
+    step (a window start's). Returns True (``w`` on the margin) when it reaches ``|E| <= ε``."""
     g, x, e, kv, kmat, et, kt, kmt, _rmat, _low, vec, _idx, _free = ws
     m = z.shape[0]
     dense = _ker.kind(p, m) == DENSE
@@ -211,21 +186,21 @@ def _phase_one(p, z, w, lo, hi, r, ie, eps, ws, has):
     if not _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat):
         return False
     s = 1.0 if e[ie] >= 0 else -1.0
-    for _sweep in range(8):
+    for _sweep in range(8):  # (a bound on the work; a sweep that moves nothing ends it)
         changed = False
-        for j in range(m):
+        for jj in range(m):
+            j = (ie - jj if jj <= ie else jj) if backward else jj  # q_v[N] last either way
             if s * e[ie] <= eps:
                 break
             _ker.column(p, g, kv, kmat, ie, j, col)
-            c = e[j] * col[ie]  # E(δ) = e_N - δ c / (1 + δ K_jj)
-            target = hi[j] if s * c > 0.0 else lo[j]  # the end that lowers σE
-            delta = target - w[j]
-            q = 1.0 + delta * col[j]
-            if not (np.isfinite(delta) and q > 0.0 and delta != 0.0):
+            # the end that lowers σE (E is monotone in w_j: :func:`.kernel.error_after`)
+            delta = (hi[j] if s * e[j] * col[ie] > 0.0 else lo[j]) - w[j]
+            if not (np.isfinite(delta) and delta != 0.0 and 1.0 + delta * col[j] > 0.0):
                 continue
-            if s * (e[ie] - delta * c / q) <= eps:  # the margin is within reach: stop on it
-                num = e[ie] - s * eps
-                delta = num / (c - num * col[j])
+            if s * _ker.error_after(e, col, ie, j, delta) <= eps:
+                delta = _ker.step_to(e, col, ie, j, s * eps)  # within reach: stop on it
+                if not np.isfinite(delta):
+                    continue
             _ker.update(e, kv, kmat, dense, ie, j, delta, col)
             w[j] += delta
             changed = True
@@ -233,9 +208,9 @@ def _phase_one(p, z, w, lo, hi, r, ie, eps, ws, has):
                 _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
         if not changed or s * e[ie] <= eps:
             break
-    if abs(e[ie]) > eps * (1.0 + 1e-12):
+    if abs(e[ie]) > eps + etol:
         return False
-    return _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, kmat, col, ie,
+    return _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, kmat, col, ie,
                         m - 1 if has else m)
 
 
@@ -243,16 +218,24 @@ def _phase_one(p, z, w, lo, hi, r, ie, eps, ws, has):
 
 
 @_jit
-def _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp):
-    """(relative KKT residual, multiplier): bound-projected stationarity of
-    ``∇f + λσ∇E`` with the least-squares ``λ >= 0`` over the weights off their bounds,
-    relative to the largest term, and the relative margin violation. The part of the residual
-    that the rounding of E (``e_ulp``) accounts for is not counted: the smallest change of the
-    free weights that moves E by ``e_ulp`` is ``e_ulp/|σ∇E|``, and it moves ``∇f = 2w`` by
-    twice that."""
+def _tolerances(z, eps):
+    """``(etol, e_ulp)``: how far ``|E|`` may lie from the margin and still be on it
+    (:func:`bimanual._codes.margin_tolerance` of ``max |z|``), and the rounding of ``E``."""
+    zmax = 0.0
+    for i in range(z.shape[0]):
+        zmax = max(zmax, abs(z[i]))
+    return _margin_tolerance(eps, zmax), _margin_tolerance(0.0, zmax)
+
+
+@_jit
+def _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp):
+    """(relative KKT residual, multiplier): bound-projected stationarity of ``∇f + λσ∇E``
+    (least-squares ``λ >= 0`` over the free weights) relative to its largest term, and the
+    relative margin violation; less ``2 e_ulp/|σ∇E|``, the change of ``∇f = 2w`` that moving
+    ``E`` by its rounding ``e_ulp`` takes."""
     m = w.shape[0]
     s = 1.0 if e[ie] >= 0 else -1.0
-    active = abs(e[ie]) >= eps * (1.0 - 1e-9)
+    active = abs(e[ie]) >= eps - etol
     num = 0.0
     den = 0.0
     for i in range(m):
@@ -342,17 +325,17 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
     curvature. Returns False on failure."""
     m = e.shape[0]
     if _ker.kind(p, m) == DENSE:
-        hpp = hf[piv] + 2.0 * lam * s * kmat[piv, piv] * kv[piv] * e[piv]
+        hpp = hf[piv] + lam * s * _ker.hess_entry(kmat, e, kv, piv, piv)
         for c1 in range(nf):
             i = idx[c1]
-            hip = lam * s * kmat[i, piv] * (kv[i] * e[piv] + e[i] * kv[piv])
+            hip = lam * s * _ker.hess_entry(kmat, e, kv, i, piv)
             for c2 in range(c1 + 1):
                 j = idx[c2]
-                hij = lam * s * kmat[i, j] * (kv[i] * e[j] + e[i] * kv[j])
+                hij = lam * s * _ker.hess_entry(kmat, e, kv, i, j)
                 if i == j:
                     hij += hf[i]
                 if active:  # null-space form: the pivot follows the tangent a^T d = 0
-                    hjp = lam * s * kmat[j, piv] * (kv[j] * e[piv] + e[j] * kv[piv])
+                    hjp = lam * s * _ker.hess_entry(kmat, e, kv, j, piv)
                     ap = a[piv]
                     hij += (-hip * a[j] - a[i] * hjp) / ap + hpp * a[i] * a[j] / (ap * ap)
                 rmat[c1, c2] = hij
@@ -381,8 +364,8 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
     r0 = math.sqrt(r0)
     if r0 == 0.0:
         return True
-    for c in range(nf):  # Jacobi preconditioner from the objective's curvature
-        pre[c] = hf[idx[c]]
+    for c in range(nf):  # Jacobi preconditioner: the objective's curvature, at least that of
+        pre[c] = max(hf[idx[c]], 2.0)  # its attention cost (the charge's may be negative)
     rz = 0.0
     for c in range(nf):
         pv[c] = res[c] / pre[c]
@@ -427,15 +410,9 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
     if _ker.kind(p, m) != DENSE:  # a restoration leaves the Riccati factorisation behind
         counts[1] += 1
         _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-    # the rounding of E: e = z - C u cancels the zero-input errors (the Riccati kind forms it
-    # so), so |E| on the margin is known to about 64 ulp of max |z| (and 1e-10 of ε)
-    zmax = 0.0
-    for i in range(m):
-        zmax = max(zmax, abs(z[i]))
-    e_ulp = 64.0 * 2.220446049250313e-16 * zmax
-    e_round = max(1e-10 * eps, e_ulp)
+    etol, e_ulp = _tolerances(z, eps)
     f = _obj.objective(w, coord, has, grad, hf)
-    kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp)
+    kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp)
     piv = ie
     small_steps = 0
     bound = 0.0
@@ -446,12 +423,9 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             a[i] = -s * e[i] * kv[i]  # s ∂E/∂w_i
         blocked = -1
         for _pass in range(2):
-            # the pivot: a weight inside its box whose stationarity gives the margin a
-            # multiplier of the right sign, λ = -(∂f/∂w)/(s ∂E/∂w) >= 0 (a position weight
-            # that lowers s E when raised; q_v[N], whose charge can fall as it rises, either
-            # way). Kept from step to step (one reduced problem) while its |s ∂E/∂w| stays
-            # within a factor PIVOT_THRESHOLD of the steepest candidate's (threshold
-            # pivoting: the null-space basis stays well conditioned); else the steepest
+            # the pivot: a weight inside its box with a multiplier λ = -(∂f/∂w)/(s ∂E/∂w)
+            # >= 0, kept while |s ∂E/∂w| is within PIVOT_THRESHOLD of the steepest
+            # candidate's (threshold pivoting), else the steepest; q_v[N] as a last resort
             best = 0.0
             arg = -1
             for i in range(nv):
@@ -467,7 +441,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 or (piv == ie and w[ie] <= lo[ie] and a[ie] < 0.0 and arg < 0))
             if not keep and arg >= 0:
                 piv = arg
-            active = (abs(e[ie]) >= eps - e_round and piv != blocked
+            active = (abs(e[ie]) >= eps - etol and piv != blocked
                       and (a[piv] < 0.0 if piv < nv else grad[piv] * a[piv] < 0.0)
                       and (w[piv] > lo[piv] or a[piv] < 0.0))
             lam = -grad[piv] / a[piv] if active else 0.0
@@ -487,12 +461,9 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 if free[i] and not (active and i == piv):
                     idx[nf] = i
                     nf += 1
-            if kkt <= tol:
-                return True, lam_ls, f, kkt
-            if not _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, wt,
-                              vec, rmat, low):
-                return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK) + \
-                    e_round, lam_ls, f, kkt
+            if kkt <= tol or not _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx,
+                                            nf, a, rg, wt, vec, rmat, low):
+                return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
             for i in range(m):
                 d[i] = 0.0 if free[i] else (-rg[i] / hf[i] if hf[i] > 0 else 0.0)
             dec = 0.0
@@ -519,10 +490,9 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 break
             blocked = piv
             piv = arg
-        # a decrement at the rounding of f: the full step is the last correction of w (its
-        # error is about the square root of the decrement), taken unless it raises f beyond
-        # rounding; two such steps in a row end the run. On the margin f is known to its own
-        # rounding plus λ times that of E (the restoration solves E = ±ε, and df/dε = -λ)
+        # a decrement at the rounding of f (on the margin plus λ times that of E: df/dε =
+        # -λ): the full step is the last correction of w, taken unless it raises f beyond
+        # rounding; two such steps in a row end the run
         f_round = 1e-14 * abs(f) + (abs(lam) * e_ulp if active else 0.0)
         tiny = -dec <= max(f_round, 1e-300)
         small_steps = small_steps + 1 if tiny else 0
@@ -536,9 +506,9 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             counts[1] += 1
             # (restored by a position weight first: their cost is monotone, the charge's not)
             if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
-                    p, z, wt, lo, hi, r, ie, eps, g, x, et, kt, kmt, vec[4],
+                    p, z, wt, lo, hi, r, ie, eps, etol, g, x, et, kt, kmt, vec[4],
                     piv if piv < nv else ie, nv):
-                ft = _obj.fvalue(wt, coord, has)
+                ft = _obj.objective(wt, coord, has, vec[7], vec[8])
                 if ft <= f + (f_round if tiny else 1e-4 * t * dec):
                     accepted = True
                     break
@@ -557,12 +527,55 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             counts[1] += 1
             _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
         f = _obj.objective(w, coord, has, grad, hf)
-        kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp)
-    return (kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK) + e_round,
-            lam_ls, f, kkt)
+        kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp)
+    return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
 
 
 # ============================================================== one task
+
+
+@_jit
+def _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts, wout, best,
+         backward):
+    """One start from ``w0``: restoration by ``q_p[N]``, else phase one, then Newton; the point
+    replaces ``wout``/``best`` when it is the cheapest certified one so far. Returns its ``f``
+    (inf: not certified) and the restored ``q_p[N]`` Newton started from."""
+    g, x, e, kv, kmat, et, kt, kmt, rmat, low, vec, idx, free = ws
+    m = z.shape[0]
+    counts[1] += 1
+    ok = _ker.factor(p, z, w0, r, ie, g, x, e, kv, kmat)
+    if ok:
+        ok = _restore(p, w0, lo, hi, ie, eps, etol, g, e, kv, kmat, vec[4], ie)
+    if not ok:
+        counts[1] += 1
+        if not _phase_one(p, z, w0, lo, hi, r, ie, eps, etol, ws, has, backward):
+            if best[4] == INFEASIBLE and abs(e[ie]) < abs(best[2]):
+                for i in range(m):
+                    wout[i] = w0[i] if _pdiag(p, m, i) > 0.0 else 0.0
+                best[0], best[1], best[2], best[3], best[4] = (
+                    _obj.objective(wout, coord, has, vec[7], vec[8]), 0.0, e[ie], 0.0,
+                    INFEASIBLE)
+            return np.inf, w0[ie]
+    q = w0[ie]
+    cert, lam, f, kkt = _newton(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol,
+                                counts)
+    status = OPTIMAL if cert else NOT_CONVERGED
+    better = (status == OPTIMAL and (best[4] != OPTIMAL or f < best[0])) or (
+        status == NOT_CONVERGED and best[4] != OPTIMAL
+        and (best[4] != NOT_CONVERGED or f < best[0]))
+    if better:
+        for i in range(m):
+            wout[i] = w0[i]
+        best[0], best[1], best[2], best[3], best[4] = f, lam, e[ie], kkt, status
+    return (f if cert else np.inf), q
+
+
+@_jit
+def _window(w0, lo, hi, jw, weight):
+    """``w0`` of a window start: every weight at its lowest value, ``weight`` at ``jw``."""
+    for i in range(w0.shape[0]):
+        w0[i] = min(max(0.0, lo[i]), hi[i])
+    w0[jw] = min(max(weight, lo[jw]), hi[jw])
 
 
 @_jit
@@ -570,12 +583,12 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
     """Run the method from every start (module docstring) with bounds ``lo``/``hi``; the
     cheapest certified point goes into ``wout`` when cheaper than ``best[0]`` (then
     ``best = (f, λ, E, kkt, status)``). ``w0`` is scratch."""
-    g, x, e, kv, kmat, et, kt, kmt, rmat, low, vec, idx, free = ws
     m = z.shape[0]
+    etol = _tolerances(z, eps)[0]
     zero = True  # q = 0 (every bound at 0) inside the margin costs nothing: optimal
     for i in range(m):
         zero = zero and lo[i] == 0.0
-    if zero and abs(z[ie]) <= eps and (not has or _obj.charge(0.0, coord)[0] == 0.0):
+    if zero and abs(z[ie]) <= eps + etol and (not has or _obj.charge(0.0, coord)[0] == 0.0):
         for i in range(m):
             wout[i] = 0.0
         best[0], best[1], best[2], best[3], best[4] = 0.0, 0.0, z[ie], 0.0, OPTIMAL
@@ -583,49 +596,52 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
     first = 0  # the earliest free step whose input reaches x_p[N] (P_jj > 0)
     while first < ie and not _pdiag(p, m, first) > 0.0:
         first += 1
-    q1 = 0.0
-    last = -1
+    # the closed form: attention at t = N only (backward phase one: the last approach)
+    for i in range(m):
+        w0[i] = min(max(0.0, lo[i]), hi[i])
+    f0, q1 = _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts,
+                  wout, best, True)  # q1: its q_p[N], the 1-D closed form
+    # window starts at fractions of the way from `first` to N - 1; where one ends in a
+    # minimum other than the closed form's, a descent over the window's position from the
+    # cheapest: its neighbours, onward while cheaper
+    tried = np.zeros(m, dtype=np.bool_)
+    cost = np.full(m, np.inf)
+    jb = -1
+    distinct = False
+    if q1 > 0.0 and first < ie:
+        for c in range(len(WINDOWS)):
+            jw = first + int(round(WINDOWS[c] * (ie - 1 - first)))
+            if jw >= ie or tried[jw]:
+                continue
+            tried[jw] = True
+            _window(w0, lo, hi, jw, WINDOW_WEIGHT * q1)
+            cost[jw] = _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol,
+                            counts, wout, best, False)[0]
+            if jb < 0 or cost[jw] < cost[jb]:
+                jb = jw
+            distinct = distinct or not abs(cost[jw] - f0) <= 1e-9 * abs(f0)
+    if distinct and jb >= 0 and np.isfinite(cost[jb]):
+        for d in (-1, 1):
+            j = jb + d
+            while first <= j < ie and not tried[j]:
+                tried[j] = True
+                _window(w0, lo, hi, j, WINDOW_WEIGHT * q1)
+                cost[j] = _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol,
+                               counts, wout, best, False)[0]
+                if not cost[j] < cost[j - d]:
+                    break
+                j += d
     # the coordination term's own basins (eq. 24): local minima of q_v^2 + c(q_v) beyond a
     # local maximum from q_v = 0 (the signed reading's two sides of the kink at z_pL = 0, an
     # exact table's wiggles); Newton from q_v = 0 reaches the first basin by itself
-    basins = np.empty(2)
-    extra = _obj.basins(coord, lo[m - 1], hi[m - 1], basins) if has else 0
-    for start in range(1 + len(WINDOWS) + extra):
-        for i in range(m):
-            w0[i] = min(max(0.0, lo[i]), hi[i])
-        if start > len(WINDOWS):
-            w0[m - 1] = basins[start - 1 - len(WINDOWS)]
-        elif start > 0:  # a window start at a fraction of the way from `first` to N - 1
-            jw = first + int(round(WINDOWS[start - 1] * (ie - 1 - first)))
-            if not (q1 > 0.0) or jw >= ie or jw == last:
-                continue
-            last = jw
-            w0[jw] = min(max(WINDOW_WEIGHT * q1, lo[jw]), hi[jw])
-        counts[1] += 1
-        ok = _ker.factor(p, z, w0, r, ie, g, x, e, kv, kmat)
-        if ok:
-            ok = _restore(p, z, w0, lo, hi, r, ie, eps, g, x, e, kv, kmat, vec[4], ie)
-        if start == 0:
-            q1 = w0[ie]  # the closed form's q_p[N] (eq. 20 with the tracking margin)
-        if not ok:
-            counts[1] += 1
-            if not _phase_one(p, z, w0, lo, hi, r, ie, eps, ws, has):
-                if best[4] == INFEASIBLE and abs(e[ie]) < abs(best[2]):
-                    for i in range(m):
-                        wout[i] = w0[i] if _pdiag(p, m, i) > 0.0 else 0.0
-                    best[0], best[1], best[2], best[3], best[4] = (
-                        _obj.fvalue(wout, coord, has), 0.0, e[ie], 0.0, INFEASIBLE)
-                continue
-        cert, lam, f, kkt = _newton(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol,
-                                    counts)
-        status = OPTIMAL if cert else NOT_CONVERGED
-        better = (status == OPTIMAL and (best[4] != OPTIMAL or f < best[0])) or (
-            status == NOT_CONVERGED and best[4] != OPTIMAL
-            and (best[4] != NOT_CONVERGED or f < best[0]))
-        if better:
+    if has:
+        basins = np.empty(2)
+        for c in range(_obj.basins(coord, lo[m - 1], hi[m - 1], basins)):
             for i in range(m):
-                wout[i] = w0[i]
-            best[0], best[1], best[2], best[3], best[4] = f, lam, e[ie], kkt, status
+                w0[i] = min(max(0.0, lo[i]), hi[i])
+            w0[m - 1] = basins[c]
+            _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts, wout,
+                 best, True)
 
 
 @_jit
@@ -645,7 +661,9 @@ def _solve_task(p, z, lo, hi, r, eps, ie, coord, has, ws, maxit, tol, counts, wo
     if has and coord[5] == ESTIMATE_CONSTRAINED:
         has_low, q1, has_high, q2 = _obj.constrained_set(coord, hi[m - 1])
         if not (has_low or has_high):
-            return INFEASIBLE_ESTIMATE, 0.0, _obj.fvalue(wout, coord, has), z[ie], 0.0
+            vec = ws[10]
+            return (INFEASIBLE_ESTIMATE, 0.0, _obj.objective(wout, coord, has, vec[7], vec[8]),
+                    z[ie], 0.0)
         umax = hi[m - 1]
         if has_low:
             hi[m - 1] = min(umax, q1)
@@ -665,12 +683,20 @@ def _solve_task(p, z, lo, hi, r, eps, ie, coord, has, ws, maxit, tol, counts, wo
 
 
 @_jit
+def _buffers(m, n, dense, ncols):
+    """The assembly's arrays for one chunk: ``C`` rows (dense), ``P``, ``z``, bounds, the
+    coordination vector (``ncols`` opposing columns)."""
+    rows = np.empty((m, n - 1)) if dense else np.empty((1, 1))
+    p = np.empty((m, m)) if dense else np.empty((2, n + 1))
+    coord = np.zeros(max(COORD_SIZE, EXACT_TABLE + ncols - COORD_SIZE))
+    return rows, p, np.empty(m), np.empty(m), np.empty(m), coord
+
+
+@_jit
 def _execute(n, k, has, tc, p, z, rows, w, ws, u, xv, xp):
-    """The executed plan of the lower layer for the weights ``w``: the residuals of eq. (9)
-    (:func:`.kernel.factor`), the inputs ``u = C^T (w ⊙ e) / r``
-    (:func:`bimanual.model.lq.attention_plan`; for Riccati data the backward-forward sweep)
-    and the states of eq. (2) (:func:`bimanual.model.lq.rollout`): ``u`` (N-1,), ``xv``,
-    ``xp`` (N-1,). The one execution of every plan: solves, rallies and the environment."""
+    """The executed plan for the weights ``w`` (the one execution of every plan): residuals of
+    eq. (9), inputs ``u = C^T (w ⊙ e) / r`` (:func:`bimanual.model.lq.attention_plan`, or the
+    Riccati sweep) and states of eq. (2) into ``u``, ``xv``, ``xp`` (each (N-1,))."""
     g, x, e, kv, kmat = ws[0], ws[1], ws[2], ws[3], ws[4]
     m = k + (1 if has else 0)
     _ker.factor(p, z, w, tc[1], k - 1, g, x, e, kv, kmat)
@@ -696,10 +722,8 @@ def _solve_range(lo_t, hi_t, n, k, has, tasks, opposing, maxit, tol, riccati_abo
     m = k + (1 if has else 0)
     dense = m <= riccati_above
     ws = _workspace(m, n, dense)
-    rows = np.empty((m, n - 1)) if dense else np.empty((1, 1))
-    p = np.empty((m, m)) if dense else np.empty((2, n + 1))
-    z, lo, hi, wo, w0 = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
-    coord = np.zeros(max(COORD_SIZE, EXACT_TABLE + opposing.shape[1] - COORD_SIZE))
+    rows, p, z, lo, hi, coord = _buffers(m, n, dense, opposing.shape[1])
+    wo, w0 = np.empty(m), np.empty(m)
     counts = np.zeros(2, dtype=np.int64)
     for i in range(lo_t, hi_t):
         tc = tasks[i]
@@ -739,10 +763,7 @@ def execute(n, k, has, tc, oc, w, riccati_above, u, xv, xp):
     m = k + (1 if has else 0)
     dense = m <= riccati_above
     ws = _workspace(m, n, dense)
-    rows = np.empty((m, n - 1)) if dense else np.empty((1, 1))
-    p = np.empty((m, m)) if dense else np.empty((2, n + 1))
-    z, lo, hi = np.empty(m), np.empty(m), np.empty(m)
-    coord = np.zeros(max(COORD_SIZE, EXACT_TABLE + oc.shape[0] - COORD_SIZE))
+    rows, p, z, lo, hi, coord = _buffers(m, n, dense, oc.shape[0])
     _asm.assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord)
     _execute(n, k, has, tc, p, z, rows, w, ws, u, xv, xp)
 
