@@ -76,9 +76,11 @@ def _columns(tasks, coords=None) -> dict:
 
 
 def _miss(t) -> float:
-    from bimanual.bench.reference import ReferenceData
-
-    return ReferenceData(t).z_n
+    """The zero-input miss ``z_N = y + (N-1) v_y - (x_p + v_p g_{N-1})`` of eq. (1), with
+    ``g_j = (1 - e^{-jδ})/δ`` (the lifted matrices of a long horizon are too big to build)."""
+    j = t.horizon - 1
+    g = -math.expm1(-t.damping * j) / t.damping if t.damping > 0 else float(j)
+    return t.ball_position + j * t.ball_velocity - (t.paddle_position + t.paddle_velocity * g)
 
 
 def make_sets(total: int, seed: int) -> dict[str, dict]:
