@@ -163,6 +163,7 @@ def juggling_study(balls: Sequence[int] = BALLS, starts: int = 100, seed: int = 
     list), and ``offsets`` keyed by the offset set."""
     rng = np.random.default_rng(seed)
     out: dict = {"balls": list(balls), "starts": int(starts), "seed": int(seed),
+                 "capacities": [float(c) for c in capacities],
                  "collisions": int(collisions), "shipped": {}, "survival": {},
                  "capacity": {}, "division": {}, "profiles": {}, "findings": []}
     base = load_scenario("strong-coordination")
@@ -195,9 +196,9 @@ def juggling_study(balls: Sequence[int] = BALLS, starts: int = 100, seed: int = 
         endings: dict[str, int] = {}
         for r in runs:
             endings[r.ended] = endings.get(r.ended, 0) + 1
-        out["survival"][k] = {"fraction": len(alive) / max(starts, 1),
+        out["survival"][k] = {"fraction": len(alive) / starts if starts else None,
                               "mean_hits": float(np.mean([len(r.collisions) for r in runs]))
-                              if runs else 0.0, "endings": endings}
+                              if runs else None, "endings": endings}
         caps = simulate_jugglings([dataclasses.replace(_config("strong-coordination", k,
                                                                collisions), capacity=c)
                                    for c in capacities])
@@ -242,12 +243,14 @@ def report_lines(study: dict, figure: str | None = None) -> list[str]:
         lines.append(f"| {k} | {s['offsets']} | {s['ended']} | {s['hits']} | "
                      f"{s['attention']:.4g} | {s['control']:.4g} | "
                      f"{s['attention_per_hit']:.4g} | {s['control_per_hit']:.4g} |")
-    lines += ["", f"Survival over {study['starts']} random starts inside the workspace "
+    lines += ["", (f"Survival over {study['starts']} random starts" if study["starts"] else
+                   "Survival (not run here: no random starts, as with `--robustness 0`) over "
+                   "random starts") + " inside the workspace "
               f"(paddles at rest at U(-0.5, 0.5) m, each ball at U(-0.5, 0.5) m with "
               f"U(-0.1, 0.1) m/step, paddles limited to [-1, 1] m, seed {study['seed']}) "
               "and the capacity at which juggling fails (the shipped start, per-step "
               "capacity Σ_j q_j[t] <= Q_max on the grid "
-              f"{', '.join(f'{c:g}' for c in CAPACITIES)}):", "",
+              f"{', '.join(f'{c:g}' for c in study['capacities'])}):", "",
               "| K | survival | mean hits | endings | fails up to Q_max | completes from "
               "Q_max |", "|---:|---:|---:|---|---:|---:|"]
     for k in ks:
@@ -255,8 +258,9 @@ def report_lines(study: dict, figure: str | None = None) -> list[str]:
         ends = ", ".join(f"{e} {n}" for e, n in sorted(s["endings"].items()))
         fails = "-" if c["fails_up_to"] is None else f"{c['fails_up_to']:g}"
         done = "never" if c["completes_from"] is None else f"{c['completes_from']:g}"
-        lines.append(f"| {k} | {s['fraction']:.1%} | {s['mean_hits']:.1f} | {ends} | "
-                     f"{fails} | {done} |")
+        frac = "-" if s["fraction"] is None else f"{s['fraction']:.1%}"
+        hits = "-" if s["mean_hits"] is None else f"{s['mean_hits']:.1f}"
+        lines.append(f"| {k} | {frac} | {hits} | {ends or '-'} | {fails} | {done} |")
     lines += ["", "Attention divided between the balls of one plan (mean share of the plan's "
               "attention Σ_t q_j[t] by rank, 0 = the ball hit next; plans of two or more "
               "balls):", "", "| K | " + " | ".join(f"rank {i}" for i in range(max(ks)))
