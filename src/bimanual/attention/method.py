@@ -72,6 +72,7 @@ from . import assembly as _asm
 from . import kernel as _ker
 from . import margins as _mg
 from . import objective as _obj
+from . import restoration as _rs
 
 __all__ = ["solve_columns", "execute", "RESULT_FIELDS"]
 
@@ -385,10 +386,9 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
 def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=None):
     """Newton's method on the margin (module docstring) from a restored point ``w`` (``e``,
     ``kv``, ``kmat`` of the workspace current at ``w``) to a local minimum. Returns
-    ``(certified, λ, f, kkt)``; ``counts`` receives iterations and factorisations. With
-    ``pl`` (a plan of several balls, :mod:`.margins`: dense data, ``coord`` per ball) the same
-    iteration runs with one pivot per active constraint; without it (every one-flight task)
-    those branches are pruned at compile time."""
+    ``(certified, λ, f, kkt)``; ``counts`` receives iterations and factorisations. With ``pl``
+    (a plan of several balls, :mod:`.margins`) one pivot per active constraint; without it
+    (every one-flight task) those branches are pruned at compile time."""
     g, x, e, kv, kmat, et, kt, kmt, rmat, low, vec, idx, free = ws
     m = z.shape[0]
     grad, hf, a, rg, wt, d = vec[0], vec[1], vec[2], vec[3], vec[5], vec[6]
@@ -509,7 +509,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
             if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and (_restore_any(
                     p, z, wt, lo, hi, r, ie, eps, etol, g, x, et, kt, kmt, vec[4],
                     piv if piv < nv else ie, nv) if pl is None else
-                    _mg.restore(p, z, wt, lo, hi, r, eps, g, x, et, kt, kmt, pl)):
+                    _rs.restore(p, z, wt, lo, hi, r, eps, g, x, et, kt, kmt, pl)):
                 ft = (_obj.objective(wt, coord, has, vec[7], vec[8]) if pl is None
                       else _mg.objective(wt, coord, pl[0], has, vec[7], vec[8]))
                 if ft <= f + (f_round if tiny else 1e-4 * t * dec):

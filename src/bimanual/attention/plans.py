@@ -10,14 +10,14 @@ method runs with the plan's layout (:func:`.method._newton` with ``pl``, the sev
 parts of :mod:`.margins`) from the starts below, the one-margin method's starts per ball:
 
 * the closed form of every ball (no attention, then each broken margin restored by its
-  weight at that ball's collision, :func:`.margins.start`);
+  weight at that ball's collision, :func:`.restoration.start`);
 * the window starts: the same plus, for every ball, three tenths of its closed-form weight
   at the fraction :data:`.method.WINDOWS` of the way from its earliest effective step to the
   step before its collision;
 * with coordination, the charges' own basins (:func:`.objective.basins`), every ball's at
   once.
 
-A start that cannot be restored goes through phase one (:func:`.margins.phase_one`); a plan
+A start that cannot be restored goes through phase one (:func:`.restoration.phase_one`); a plan
 no start makes feasible is ``infeasible`` at the least violating point found.
 """
 
@@ -43,6 +43,7 @@ from . import kernel as _ker
 from . import margins as _mg
 from . import method as _me
 from . import objective as _obj
+from . import restoration as _rs
 
 __all__ = ["solve_plans", "PLAN_FIELDS"]
 
@@ -120,14 +121,14 @@ def _plan_starts(p, z, w0, lo, hi, r, eps, coord, has, ws, pl, maxit, tol, count
         counts[1] += 1
         ok = _ker.factor(p, z, w0, r, ie, g, x, e, kv, kmat)
         if ok:
-            ok = _mg.start(p, z, w0, lo, hi, r, eps, g, x, e, kv, kmat, pl)
+            ok = _rs.start(p, z, w0, lo, hi, r, eps, g, x, e, kv, kmat, pl)
         if start == 0:
             for j in range(nball):
                 e_j = _mg.error_row(lay, j)
                 q1[j] = w0[e_j] if e_j >= 0 else 0.0
         if not ok:
             counts[1] += 1
-            if not _mg.phase_one(p, z, w0, lo, hi, r, eps, g, x, e, kv, kmat, pl):
+            if not _rs.phase_one(p, z, w0, lo, hi, r, eps, g, x, e, kv, kmat, pl):
                 err = _mg.worst(e, lay)
                 if best[4] == INFEASIBLE and err < best[2]:
                     for i in range(m):

@@ -79,6 +79,7 @@ _TWIN_MODULES = (("lq", "model/lq.py", "bimanual.model"),
                  ("kernel", "attention/kernel.py", "bimanual.attention"),
                  ("objective", "attention/objective.py", "bimanual.attention"),
                  ("margins", "attention/margins.py", "bimanual.attention"),
+                 ("restoration", "attention/restoration.py", "bimanual.attention"),
                  ("method", "attention/method.py", "bimanual.attention"),
                  ("plans", "attention/plans.py", "bimanual.attention"))
 
@@ -113,7 +114,7 @@ def python_twin():
     without numba: the same source, for a process's first small task and small work while its
     entry point is not compiled (the rule of the module docstring), and for debugging. Built
     once per process; ``python_twin().twins`` holds the modules by name (with
-    :mod:`.margins` and :mod:`.plans`, the parts of juggling)."""
+    :mod:`.margins`, :mod:`.restoration` and :mod:`.plans`, the parts of juggling)."""
     if not _TWIN:
         import importlib
         import sys
