@@ -330,3 +330,27 @@ print(res[0].status.label, "numba" in sys.modules)
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                          text=True).stdout.split()
     assert out == ["optimal", "False"]
+
+
+def test_announce_compile_is_the_same_notice_once(only_parallel_cached, monkeypatch):
+    """A compile that runs elsewhere (a sweep's Dask workers) is announced by the caller with
+    the module's one notice, once per process; without a callback it is a CompileWarning,
+    exported at the top level with its documented filter."""
+    import warnings
+
+    import bimanual
+
+    solver.announce_compile()
+    solver.announce_compile()
+    assert only_parallel_cached == ["compiling the solver once, up to about "
+                                    f"{solver.COMPILE_SECONDS} seconds (cached for later runs)"]
+    new_solver_process(monkeypatch, loaded=True)
+    monkeypatch.setattr(solver, "_callbacks", [])
+    with pytest.warns(bimanual.CompileWarning, match="compiling the solver once"):
+        solver.announce_compile()
+    new_solver_process(monkeypatch, loaded=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", category=bimanual.CompileWarning)
+        solver.announce_compile()
+    assert "CompileWarning" in bimanual.__all__

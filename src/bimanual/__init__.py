@@ -19,6 +19,11 @@ Results
     :class:`AttentionResult`, :class:`Status`, :class:`RallyResult`,
     :class:`NotConvergedWarning` (silence it with ``warnings.filterwarnings("ignore",
     category=bimanual.NotConvergedWarning)``)
+Compiling
+    :class:`CompileWarning`: the compiled solver is being built, once (numba caches it on
+    disk), announced once per process by every path that needs it (solves, batches,
+    rallies, sweeps; on Dask by the client); silence it with
+    ``warnings.filterwarnings("ignore", category=bimanual.CompileWarning)``
 
 Figures are in :mod:`bimanual.figures` (matplotlib), file formats in :mod:`bimanual.io`.
 Long work (rallies, studies, ``reproduce``, the animation) takes one kind of progress
@@ -28,7 +33,7 @@ rally simulator are imported on first use.
 """
 
 from . import _log  # noqa: F401  (the library logger's NullHandler, at import)
-from ._errors import BimanualError, DimensionError, TaskError
+from ._errors import BimanualError, CompileWarning, DimensionError, TaskError
 from ._version import __version__
 from .attention import (
     collision_error,
@@ -81,6 +86,7 @@ def __dir__() -> list[str]:
 __all__ = [
     "AttentionResult",
     "BimanualError",
+    "CompileWarning",
     "Coordination",
     "CoordinationTerms",
     "DimensionError",

@@ -47,8 +47,8 @@ from .._errors import CompileWarning
 from ..config import SolverOptions
 
 __all__ = ["SolverOptions", "solve_columns", "execute_plan", "python_twin", "compiled_ready", "compile_now",
-           "on_compile", "many_solves", "python_budget", "ENTRIES", "PYTHON_BUDGET_S",
-           "COMPILE_SECONDS"]
+           "on_compile", "announce_compile", "many_solves", "python_budget", "ENTRIES",
+           "PYTHON_BUDGET_S", "COMPILE_SECONDS"]
 
 #: seconds of Python-mode solving a process may spend while the entry point it needs is
 #: not compiled
@@ -193,6 +193,13 @@ def _announce(entries: tuple[str, ...]) -> None:
             cb(msg)
     else:
         warnings.warn(msg, CompileWarning, stacklevel=5)
+
+
+def announce_compile() -> None:
+    """The compile notice of this module (once per process), for a compile that runs
+    elsewhere: a sweep's Dask workers build the solver while their client says so."""
+    with _lock:
+        _announce(ENTRIES)
 
 
 def compile_now() -> float:
