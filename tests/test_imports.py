@@ -19,7 +19,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 #: higher one (a module belongs to the layer of its longest matching prefix).
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("private leaf helpers", ("bimanual._tables", "bimanual._log", "bimanual._gc",
-                              "bimanual._version")),
+                              "bimanual._version", "bimanual._preload")),
     ("errors, codes, safe I/O", ("bimanual._errors", "bimanual._codes", "bimanual._safeio",
                                  "bimanual._progress")),
     ("configuration", ("bimanual._schema", "bimanual.config")),
@@ -32,7 +32,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("cli and the package's front", ("bimanual.cli", "bimanual")),
 )
 #: modules that import nothing of the package
-LEAVES = ("bimanual._tables", "bimanual._log", "bimanual._gc", "bimanual._version")
+LEAVES = ("bimanual._tables", "bimanual._log", "bimanual._gc", "bimanual._version",
+          "bimanual._preload")
 
 
 def _name(path: Path) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import tomllib
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 
@@ -206,6 +207,11 @@ def test_tiny_sweep_on_a_real_scheduler(reference, client, tmp_path):
     assert second.computed == () and second.skipped == (0, 1, 2)
     pd.testing.assert_frame_equal(load_results(out), df)
     pd.testing.assert_frame_equal(second.to_frame(), df)  # SweepRun.to_frame
+    text = repr(second)
+    assert text.startswith("SweepRun('\u2026") and "/again', points=6, chunks=3, computed=0, " \
+        "resumed=3, " in text
+    assert len(repr(replace(second, computed=tuple(range(40_000))))) < 200  # not the chunks
+    assert "SweepRun" in second._repr_html_()
     meta = json.loads((out / "sweep.json").read_text())
     assert meta["spec_hash"] == spec.spec_hash and meta["chunks"] == 3
     assert sorted(p.name for p in (out / "parts").iterdir()) == [
@@ -259,8 +265,124 @@ def test_separate_scheduler_process_by_address(reference, process_cluster, tmp_p
 
 def test_default_local_cluster(tmp_path):
     spec = parse_sweep(tiny(chunk_size=3, grid={"asymmetry": [0.0, 1.0]}), "t.toml")
-    run = run_sweep(spec, tmp_path / "d", workers=1, progress=True)
+    run = run_sweep(spec, tmp_path / "d", workers=1, progress=True, in_process=False)
     assert run.computed == (0,) and len(load_results(tmp_path / "d")) == 2
+
+
+def test_a_small_sweep_runs_in_process_without_a_cluster(reference, tmp_path, monkeypatch):
+    """Below IN_PROCESS_MAX_POINTS points to compute no cluster is started (its start-up
+    would cost more than it saves); the parts are those of the Dask run, chunk by chunk, and
+    a lockstep batch holds several chunks."""
+    import bimanual.sweeps as sw
+
+    spec, ref = reference
+    assert spec.n_points <= sw.IN_PROCESS_MAX_POINTS
+
+    def no_cluster(*a, **k):
+        raise AssertionError("a small sweep must not start a cluster")
+
+    monkeypatch.setattr(distributed, "LocalCluster", no_cluster)
+    batches = []
+    simulate = sw._simulate
+    monkeypatch.setattr(sw, "_simulate", lambda configs, progress=None: batches.append(
+        len(configs)) or simulate(configs, progress))
+    seen = []
+    run = run_sweep(spec, tmp_path / "here", progress=True, on_chunk=seen.append)
+    assert run.computed == (0, 1, 2) and seen == [0, 1, 2] and batches == [6]
+    # the same rallies solved in another lockstep batch: equal to rounding
+    pd.testing.assert_frame_equal(load_results(tmp_path / "here"), ref, check_exact=False,
+                                  rtol=1e-9)
+    # batches are whole chunks of at most IN_PROCESS_BATCH_POINTS points
+    monkeypatch.setattr(sw, "IN_PROCESS_BATCH_POINTS", 4)
+    assert list(sw._batches(spec, [0, 1, 2])) == [[0, 1], [2]]
+    monkeypatch.setattr(sw, "IN_PROCESS_BATCH_POINTS", 1)
+    assert list(sw._batches(spec, [0, 2])) == [[0], [2]]
+    # above the size, the default is the local cluster; resuming counts what is left only
+    monkeypatch.setattr(sw, "IN_PROCESS_MAX_POINTS", 3)
+    with pytest.raises(AssertionError, match="must not start a cluster"):
+        run_sweep(spec, tmp_path / "big", progress=False)
+    (tmp_path / "here" / "parts" / "chunk-00001.parquet").unlink()
+    assert run_sweep(spec, tmp_path / "here", progress=False).computed == (1,)
+    with pytest.raises(ValueError, match="a scheduler or in_process, not both"):
+        run_sweep(spec, tmp_path / "x", scheduler="tcp://127.0.0.1:1", in_process=True)
+
+
+def test_workers_load_the_solver_once_and_the_client_announces_a_compile(
+        reference, client, tmp_path, monkeypatch):
+    """On Dask every worker loads the compiled solver before its first chunk; when one has to
+    compile it, the client says so once (the CLI's line, or a CompileWarning), one worker
+    compiles first and the others then load its build."""
+    from helpers import new_solver_process
+
+    import bimanual.sweeps as sw
+    from bimanual.attention import solver
+
+    spec, ref = reference
+    new_solver_process(monkeypatch, loaded=True)
+    notices: list[str] = []
+    monkeypatch.setattr(solver, "_callbacks", [notices.append])
+    log = tmp_path / "calls"  # what the workers ran (the functions reach them as copies)
+
+    def record(what: str, value):
+        with open(log, "a") as fh:
+            fh.write(what + "\n")
+        return value
+
+    def calls() -> list[str]:
+        out = log.read_text().split() if log.exists() else []
+        log.unlink(missing_ok=True)
+        return out
+
+    monkeypatch.setattr(sw, "_worker_compiled", lambda: record("ready?", False))
+    monkeypatch.setattr(sw, "_warm_worker", lambda: record("load", 0.0))
+    run_sweep(spec, tmp_path / "a", scheduler=client, progress=False)
+    assert notices == ["compiling the solver once, up to about 60 seconds (cached for later "
+                       "runs)"]
+    assert calls() == ["ready?", "load", "load"]  # one worker: it compiles, then "loads"
+    # a second sweep of the process: the notice is not repeated
+    run_sweep(spec, tmp_path / "b", scheduler=client, progress=False)
+    assert len(notices) == 1 and calls() == ["ready?", "load", "load"]
+    # workers whose cache holds the solver load it, silently
+    monkeypatch.setattr(sw, "_worker_compiled", lambda: record("ready?", True))
+    new_solver_process(monkeypatch, loaded=True)
+    run_sweep(spec, tmp_path / "c", scheduler=client, progress=False)
+    assert calls() == ["ready?", "load"] and len(notices) == 1
+    pd.testing.assert_frame_equal(load_results(tmp_path / "c"), ref)
+
+
+def test_without_callbacks_the_client_warns_once(client, monkeypatch):
+    from helpers import new_solver_process
+
+    import bimanual.sweeps as sw
+    from bimanual import CompileWarning
+    from bimanual.attention import solver
+
+    new_solver_process(monkeypatch, loaded=True)
+    monkeypatch.setattr(solver, "_callbacks", [])
+    monkeypatch.setattr(sw, "_worker_compiled", lambda: False)
+    monkeypatch.setattr(sw, "_warm_worker", lambda: 0.0)
+    with pytest.warns(CompileWarning, match="compiling the solver once"):
+        sw._load_solver(client)
+
+
+def test_a_chunk_on_a_worker_leaves_the_compile_notice_to_the_client(reference,
+                                                                     monkeypatch):
+    import warnings
+
+    import bimanual.sweeps as sw
+    from bimanual import CompileWarning
+
+    spec, ref = reference
+
+    def compiling(configs, progress=None):
+        warnings.warn("compiling", CompileWarning, stacklevel=1)
+        return sw.simulate_rallies(configs)
+
+    monkeypatch.setattr(sw, "_simulate", compiling)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        table = sw._run_chunk(spec, 1)
+    assert list(table["point"]) == [2, 3]
 
 
 def test_plot_heatmaps(reference):
@@ -323,6 +445,30 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path, text, extra, expected):
     assert res.exit_code == 2, res.output
     assert expected in res.stderr and res.stderr.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_cli_in_process_and_cluster_options(tmp_path, monkeypatch):
+    import bimanual.sweeps as sw
+
+    path = write(tmp_path, TINY)
+    seen = []
+    real = sw.run_sweep
+    monkeypatch.setattr(sw, "run_sweep", lambda *a, **k: seen.append(k["in_process"]) or
+                        real(*a, **k))
+    res = runner.invoke(app, ["sweep", str(path), "--out", str(tmp_path / "o"), "--quiet",
+                              "--in-process"])
+    assert res.exit_code == 0, res.output
+    assert "6 points in 3 chunks (3 computed, 0 resumed)" in res.stdout
+    res = runner.invoke(app, ["sweep", str(path), "--out", str(tmp_path / "o"), "--quiet"])
+    assert res.exit_code == 0 and seen == [True, None]
+    for flag in ("--cluster", "--in-process"):
+        res = runner.invoke(app, ["sweep", str(path), "--out", str(tmp_path / "p"), flag,
+                                  "--scheduler", "tcp://127.0.0.1:1"])
+        assert res.exit_code == 2 and f"{flag}: not with --scheduler" in res.stderr
+        assert res.stderr.count("\n") == 1 and not (tmp_path / "p").exists()
+    # the help states the size below which a sweep runs in process
+    res = runner.invoke(app, ["sweep", "--help"])
+    assert f"at most {sw.IN_PROCESS_MAX_POINTS:,} points" in " ".join(res.stdout.split())
 
 
 def test_cli_missing_file_exits_2(tmp_path):

@@ -20,6 +20,7 @@ import json
 import math
 import os
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn, TypeVar
@@ -664,6 +665,15 @@ def _sweep_out(out: str | None, name: str) -> Path:
     return Path(f"{name}-sweep")
 
 
+def _load_cached_solver() -> None:
+    """Load the compiled solver when numba's cache holds all of it (never compiles: a
+    compile is announced and done where the work needs it)."""
+    from .attention.solver import compile_now, compiled_ready
+
+    if compiled_ready():
+        compile_now()
+
+
 @app.command()
 @guarded
 def sweep(
@@ -678,6 +688,10 @@ def sweep(
         "tcp://host:8786 (default: start a local cluster).")] = None,
     workers: Annotated[int, typer.Option(
         "--workers", min=1, help="Worker processes of the local cluster.")] = 2,
+    cluster: Annotated[bool | None, typer.Option(
+        "--cluster/--in-process", help="Start a local Dask cluster, or run in this process "
+        "[default: in this process when at most 20,000 points are left to compute, where a "
+        "local cluster cannot win; else a local cluster].", show_default=False)] = None,
     plot: Annotated[tuple[str, str] | None, typer.Option(
         "--plot", metavar="X_KEY Y_KEY", help="Swept keys of the summary heatmaps "
         "[default: the first two].", show_default=False)] = None,
@@ -695,6 +709,15 @@ def sweep(
     resumes (only missing chunks are computed). Exit 2 on a bad sweep file, on --plot keys
     that are not swept, or when DIR holds a different sweep.
     """
+    from ._preload import preload
+
+    # the summary figure's imports run while the sweep solves (an in-process sweep of a
+    # few thousand rallies takes seconds; the imports most of one), and a sweep that may
+    # run in this process loads the compiled solver while its file is read
+    plotting = preload("matplotlib.figure", "matplotlib.backends.backend_agg")
+    if scheduler is None and cluster is not True:
+        threading.Thread(target=_load_cached_solver, name="bimanual-solver", daemon=True
+                         ).start()
     from rich.table import Table
     from rich.text import Text
 
@@ -712,10 +735,13 @@ def sweep(
             if key not in axes:
                 raise InputError(f"--plot: {key!r} is not a swept key (swept: "
                                  f"{', '.join(axes)})")
+    if cluster is not None and scheduler is not None:
+        raise InputError(f"--{'cluster' if cluster else 'in-process'}: not with --scheduler "
+                         "(the sweep runs on that scheduler's cluster)")
     out_dir = _sweep_out(out, spec.name)
     try:
         run = run_sweep(spec, out_dir, scheduler=scheduler, progress=not quiet,
-                        workers=workers)
+                        workers=workers, in_process=None if cluster is None else not cluster)
     except SweepError as exc:
         raise InputError(str(exc)) from None
     x, y = plot if plot is not None else (None, None)
@@ -736,6 +762,7 @@ def sweep(
     console.print(table)
     if plot is None:
         x, y = default_axes(df, spec.axes)
+    plotting()
     fig = plot_heatmaps(df, x, y, title=f"{spec.name}: {len(df)} points")
     with atomic_path(out_dir / "summary.png") as tmp:
         fig.savefig(tmp, dpi=120, format="png")

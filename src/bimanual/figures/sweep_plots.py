@@ -102,13 +102,13 @@ def _grid(df, x: str, y: str, value: np.ndarray):
 
 
 def _panel(fig, ax, mean, xs, ys, x, y, title, cmap, norm, fmt, cbar_label, labels=None):
-    import matplotlib.pyplot as plt
+    import matplotlib
     from matplotlib.colors import LogNorm
     from matplotlib.ticker import FuncFormatter
 
     (xl, xb), (yl, yb) = xs, ys
     masked = np.ma.masked_invalid(mean)
-    cm = plt.get_cmap(cmap).with_extremes(bad="0.85")
+    cm = matplotlib.colormaps[cmap].with_extremes(bad="0.85")
     im = ax.imshow(masked, origin="lower", aspect="auto", cmap=cm, norm=norm,
                    interpolation="nearest")
     ax.set_xticks(range(len(xl)), xl, rotation=45 if len(xl) > 8 else 0, ha="right"

@@ -42,13 +42,15 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .._codes import MAX_COLLISIONS
-from .._errors import BimanualError
+from .._errors import BimanualError, CompileWarning
 from .._safeio import probe_path, read_limited, short
+from .._tables import short_repr, summary_html
 from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
 from ..results import NotConvergedWarning
 
 __all__ = ["SweepError", "SweepSpec", "SweepRun", "SWEEP_KEYS", "RESULT_COLUMNS",
-           "MAX_SWEEP_POINTS", "SCHEDULER_TIMEOUT", "check_scheduler",
+           "MAX_SWEEP_POINTS", "SCHEDULER_TIMEOUT", "IN_PROCESS_MAX_POINTS",
+           "IN_PROCESS_BATCH_POINTS", "check_scheduler",
            "load_sweep", "parse_sweep", "sweep_names", "run_sweep", "load_results",
            "summarize"]
 
@@ -85,6 +87,17 @@ FULL_VALIDATION_POINTS = 20_000
 SCHEDULER_TIMEOUT = 10.0
 #: seconds a sweep waits for its client to close (after an interrupt or at the end)
 CLOSE_TIMEOUT = 10
+#: Sweeps with at most this many points left to compute run in the calling process when
+#: no scheduler is given (:func:`run_sweep`): below it a local cluster cannot win. The
+#: compiled solver already runs a batch on every core (numba threads), so a cluster of
+#: ``W`` workers saves only the serial share of a rally's cost, and its start-up (workers
+#: started, each importing bimanual and loading the compiled solver) comes first.
+IN_PROCESS_MAX_POINTS = 20_000
+#: Largest lockstep batch of an in-process sweep (points; whole chunks): large enough that a
+#: batch runs at the rate of :func:`~bimanual.rally.simulator.simulate_rallies` on the whole
+#: sweep (a 256-point chunk alone runs ~1.4 times slower per rally), small enough to bound
+#: the memory of its results.
+IN_PROCESS_BATCH_POINTS = 4096
 #: Largest sweep file read (bytes).
 MAX_SWEEP_FILE_BYTES = 1 << 20
 
@@ -603,17 +616,87 @@ def _row(res: RallyResult) -> dict[str, Any]:
             "drift": float(moves.mean()) if moves.size else math.nan}
 
 
-def _run_chunk(spec: SweepSpec, chunk: int):
-    """Build, validate and simulate one chunk in lockstep (batched solver); its table."""
+def _table(chunk: int, points: Sequence[Mapping[str, Any]], results: Sequence[RallyResult]):
+    """One chunk's table: a row per point, its swept values and its rally's outcome."""
     import pandas as pd
 
-    points, configs = spec.chunk_configs(chunk)
-    with warnings.catch_warnings():  # on a worker: the table holds each rally's outcome
-        warnings.simplefilter("ignore", NotConvergedWarning)
-        results = simulate_rallies(configs)
     rows = [{"point": p["point"], "chunk": chunk, **{k: v for k, v in p.items() if k != "point"},
              **_row(r)} for p, r in zip(points, results, strict=True)]
     return pd.DataFrame(rows)
+
+
+def _simulate(configs: Sequence[RallyConfig], progress: Callable | None = None
+              ) -> list[RallyResult]:
+    with warnings.catch_warnings():  # the table holds each rally's outcome
+        warnings.simplefilter("ignore", NotConvergedWarning)
+        return simulate_rallies(configs, progress=progress)
+
+
+def _run_chunk(spec: SweepSpec, chunk: int):
+    """On a Dask worker: build, validate and simulate one chunk in lockstep (batched
+    solver); its table. A compile is announced by the client (:func:`_load_solver`)."""
+    points, configs = spec.chunk_configs(chunk)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CompileWarning)
+        return _table(chunk, points, _simulate(configs))
+
+
+def _worker_compiled() -> bool:
+    """On a Dask worker: whether every compiled entry point of the solver is built or in
+    numba's on-disk cache there (imports numba; compiles nothing)."""
+    from ..attention.solver import compiled_ready
+
+    return compiled_ready()
+
+
+def _warm_worker() -> float:
+    """On a Dask worker, before its first chunk: load the compiled solver from numba's cache
+    (or compile it) once for the worker's process; the seconds it took."""
+    from ..attention.solver import compile_now
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CompileWarning)
+        return compile_now()
+
+
+def _load_solver(client: Any) -> None:
+    """Load the compiled solver on every worker of ``client`` before the first chunk, once
+    per worker, all at once. When a worker has to compile it, the client announces it
+    (:func:`bimanual.attention.solver.announce_compile`, once per process) and one worker
+    compiles first, so that workers sharing its disk cache (a local cluster) load its build
+    instead of compiling it again each."""
+    from ..attention.solver import announce_compile
+
+    def on_each(fn: Callable, addresses: Sequence[str]) -> list:
+        futures = [client.submit(fn, workers=[a], allow_other_workers=False, pure=False)
+                   for a in addresses]
+        return client.gather(futures)
+
+    workers = sorted(client.scheduler_info().get("workers", {}))
+    if not workers:  # none yet (a scheduler without workers): each loads on its first chunk
+        return
+    ready = on_each(_worker_compiled, workers)
+    cold = [a for a, ok in zip(workers, ready, strict=True) if not ok]
+    if cold:
+        announce_compile()
+        on_each(_warm_worker, cold[:1])
+    on_each(_warm_worker, workers)
+
+
+def _batches(spec: SweepSpec, todo: Sequence[int]) -> Iterator[list[int]]:
+    """``todo`` in runs of chunks of at most :data:`IN_PROCESS_BATCH_POINTS` points (at
+    least one chunk), each simulated as one lockstep batch in this process."""
+    run: list[int] = []
+    size = 0
+    for i in todo:
+        rows = _chunk_rows(spec, i)
+        if run and size + rows > IN_PROCESS_BATCH_POINTS:
+            yield run
+            run, size = [], 0
+        run.append(i)
+        size += rows
+    if run:
+        yield run
 
 
 # ---------------------------------------------------------------- running
@@ -630,6 +713,17 @@ class SweepRun:
     computed: tuple[int, ...]
     skipped: tuple[int, ...]
     seconds: float
+
+    def _items(self) -> list[tuple[str, object]]:
+        return [("points", self.n_points), ("chunks", self.n_chunks),
+                ("computed", len(self.computed)), ("resumed", len(self.skipped)),
+                ("seconds", round(self.seconds, 3)), ("spec_hash", self.spec_hash[:12])]
+
+    def __repr__(self) -> str:
+        return short_repr("SweepRun", str(self.out_dir), self._items())
+
+    def _repr_html_(self) -> str:
+        return summary_html("SweepRun", self._items(), title=f"results in {self.out_dir}")
 
     def to_frame(self):
         """The sweep's results table, :func:`load_results` of ``out_dir`` (one row per
@@ -893,11 +987,18 @@ def _silence_dask() -> None:
 
 def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
               scheduler: Any = None, progress: bool = True, workers: int = 2,
-              on_chunk: Callable[[int], None] | None = None) -> SweepRun:
-    """Run a sweep on Dask, writing one Parquet part per chunk as results arrive.
+              on_chunk: Callable[[int], None] | None = None,
+              in_process: bool | None = None) -> SweepRun:
+    """Run a sweep on Dask or in this process, writing one Parquet part per chunk as
+    results arrive.
 
-    Points are generated chunk by chunk on the workers and at most a few chunks per
-    worker are in flight, so memory stays bounded however large the sweep.
+    On Dask, points are generated chunk by chunk on the workers and at most a few chunks per
+    worker are in flight, so memory stays bounded however large the sweep; every worker
+    loads the compiled solver once before its first chunk (a compile is announced once, by
+    the client: :class:`bimanual.CompileWarning`). Without ``scheduler``, a sweep with at
+    most :data:`IN_PROCESS_MAX_POINTS` points left to compute runs in this process instead
+    (a local cluster's start-up would cost more than it saves), in lockstep batches of up to
+    :data:`IN_PROCESS_BATCH_POINTS` points; its parts and its results are the same.
 
     Parameters
     ----------
@@ -919,6 +1020,9 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
         Workers of the default local cluster.
     on_chunk : callable, optional
         Called with the chunk index after its part file is written.
+    in_process : bool, optional
+        Without ``scheduler``: True runs in this process, False starts the local cluster,
+        None (default) decides by size (above). Not with ``scheduler``.
 
     Returns
     -------
@@ -930,9 +1034,9 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
         Invalid spec or point, an unusable ``out_dir`` or one holding results of a
         different spec, or a scheduler that cannot be reached.
     """
-    import distributed
-
     t0 = time.perf_counter()
+    if in_process is not None and scheduler is not None:
+        raise ValueError("run_sweep: give a scheduler or in_process, not both")
     if not isinstance(spec, SweepSpec):
         spec = load_sweep(spec)
     out = Path(out_dir)
@@ -940,13 +1044,19 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
     done, todo = _verify_parts(spec, out) if (out / "sweep.json").exists() else (
         [], list(range(spec.n_chunks)))
     done_points = sum(_chunk_rows(spec, i) for i in done)
+    if in_process is None:
+        in_process = (scheduler is None
+                      and spec.n_points - done_points <= IN_PROCESS_MAX_POINTS)
 
     cluster = client = None
-    own_client = not isinstance(scheduler, distributed.Client)
+    own_client = False
     bar = None
     computed: list[int] = []
     try:
-        if todo:
+        if todo and not in_process:
+            import distributed  # (not imported in process: its start-up costs ~0.4 s)
+
+            own_client = not isinstance(scheduler, distributed.Client)
             if scheduler is None:
                 with _workers_ignore_sigint():
                     cluster = distributed.LocalCluster(
@@ -979,7 +1089,30 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
                            console=Console(stderr=True))
             bar.start()
             job = bar.add_task("points", total=spec.n_points, completed=done_points)
-        if todo:
+        if todo and in_process:
+            from .._preload import preload
+
+            # the part writer's imports (about a second) run while the first batch solves
+            imported = preload("pandas", "pyarrow.parquet")
+            for run in _batches(spec, todo):
+                chunks = [spec.chunk_configs(i) for i in run]
+                n_run = sum(len(pts) for pts, _ in chunks)
+
+                def advance(done: int, total: int | None, stage: str, _n: int = n_run,
+                            _at: int = done_points) -> None:
+                    if bar is not None and total:
+                        bar.update(job, completed=_at + _n * done / total)
+
+                results = iter(_simulate([c for _, cfgs in chunks for c in cfgs], advance))
+                imported()
+                for i, (pts, cfgs) in zip(run, chunks, strict=True):
+                    _write_part(out, i, _table(i, pts, [next(results) for _ in cfgs]))
+                    computed.append(i)
+                    if on_chunk is not None:
+                        on_chunk(i)
+                done_points += n_run
+        elif todo:
+            _load_solver(client)
             light = replace(spec, _configs=())
             spec_f = client.scatter(light, broadcast=True, hash=False)
             threads = sum(client.nthreads().values()) or workers
