@@ -80,6 +80,54 @@ def test_reprs_are_a_few_lines_at_most():
     assert batch.labels() == ["optimal"] * 30
 
 
+def test_every_result_type_has_a_short_repr_and_html():
+    """Every result type of this module prints in a few terminal lines (REPR_CHARS, one
+    line) whatever it holds, and has a Jupyter view (well-formed HTML)."""
+    import xml.etree.ElementTree as ET
+
+    from bimanual._tables import REPR_CHARS
+    from bimanual.results import (
+        AttentionResult,
+        CollisionRecord,
+        EstimateSamples,
+        ExactComparison,
+        SingleCollisionReport,
+        SolverPath,
+        TaskSummary,
+    )
+    from bimanual.studies.single_collision import single_collision_report, solver_path
+
+    report = single_collision_report()
+    path = solver_path(report.hard.task)
+    big = 5000  # arrays far longer than numpy's own summarising threshold
+    samples = EstimateSamples(
+        scenario=np.repeat(["a", "b"], big // 2), start=np.arange(big) % 7,
+        collision=np.arange(big), estimate=np.linspace(0.0, 2.0, big),
+        one_dimensional=np.ones(big), tracking_optimum=np.ones(big),
+        next_attention=np.ones(big), status_1d=np.zeros(big, int), status=np.zeros(big, int))
+    cmp = ExactComparison(rows=[{"x": i} for i in range(200)], claims={"clamped": [1] * 50,
+                          "exact": []}, random=[{}] * 30, first=12, collisions=40, count=200,
+                          seed=2024)
+    rec = rally.simulate_rally(load_scenario("strong-coordination"), collisions=3).collisions[1]
+    objects = {SingleCollisionReport: report, TaskSummary: report.easy, SolverPath: path,
+               EstimateSamples: samples, ExactComparison: cmp, CollisionRecord: rec,
+               AttentionResult: report.hard.result}
+    for cls, obj in objects.items():
+        assert isinstance(obj, cls)
+        text = repr(obj)
+        assert len(text) <= REPR_CHARS and "\n" not in text, (cls, text)
+        assert text.startswith(cls.__name__ + "(")
+        root = ET.fromstring(obj._repr_html_() if cls is not SingleCollisionReport else
+                             f"<div>{obj._repr_html_()}</div>")
+        assert cls.__name__ in "".join(root.itertext()) or cls is SingleCollisionReport
+    assert f"easy_cost={report.easy.cost:.6g}" in repr(report)
+    assert "samples=5000" in repr(samples) and "scenarios=2" in repr(samples)
+    assert "rallies=14" in repr(samples)  # (scenario, start) pairs
+    assert f"iterates={len(path.iterates)}" in repr(path) and "status='optimal'" in repr(path)
+    assert "estimates='clamped, exact'" in repr(cmp)
+    assert "TaskSummary" in report._repr_html_() and f"{report.hard.name} task" in report._repr_html_()
+
+
 # ---------------------------------------------------------------- not converged
 
 

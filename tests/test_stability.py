@@ -153,6 +153,10 @@ def test_slow_approach_is_not_a_drifting_equilibrium():
     assert strong.verdict == "converges"
     weak = st.analyze(load_scenario("weak-coordination"), collisions=120, approach=0)
     assert weak.drift_rate == pytest.approx(1.0, abs=1e-3) and weak.verdict == "neutral"
+    # a short repr (the result holds the whole spectrum, plans and notes) and an HTML view
+    text = repr(weak)
+    assert text.startswith("StabilityResult('weak-coordination', verdict='neutral', ")
+    assert len(text) <= 320 and "\n" not in text and "StabilityResult" in weak._repr_html_()
     assert st.classify(0.9, 0.1, 1e-5, drift_rate=0.9) == "converges"
     assert st.classify(0.9, 0.1, 1e-5, drift_rate=0.995) == "neutral"
     assert st.classify(0.9, 0.1, 1e-5) == "neutral"

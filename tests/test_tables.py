@@ -144,3 +144,22 @@ def test_html_escapes_text():
     html = odd._repr_html_()
     assert "<b>&x" not in html and "&lt;b&gt;&amp;x" in html
     _parse(html)
+
+
+def test_short_repr_fits_a_few_lines_whatever_the_values():
+    from bimanual._tables import REPR_CHARS, short_repr, summary_html
+
+    text = short_repr("R", "name", [("n", 3), ("x", 0.123456789), ("q", np.zeros((40, 9))),
+                                    ("pair", np.array([1.0, 2.0])), ("ok", True),
+                                    ("items", tuple(range(10_000))), ("word", "a" * 500)])
+    assert text.startswith("R('name', n=3, x=0.123457, q=<array 40x9>, pair=[1, 2], ok=True, "
+                           "items=<10000 items>, word='aaa")
+    assert len(text) <= REPR_CHARS and text.endswith("\u2026')")
+    assert short_repr("R", "/a/" + "b" * 100 + "/out") == "R('\u2026" + "b" * 43 + "/out')"
+    many = short_repr("R", None, [(f"k{i}", float(i)) for i in range(200)])
+    assert len(many) <= REPR_CHARS and many.endswith(", ...)") and many.startswith("R(k0=0")
+    html = summary_html("R", [("a", 1.5), ("b", np.zeros(50)), ("c", "<x>")], title="t&",
+                        status="optimal")
+    text = "".join(_parse(html).itertext())
+    assert "R" in text and "optimal" in text and "t&" in text and "<array 50>" in text
+    assert "&lt;x&gt;" in html

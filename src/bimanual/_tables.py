@@ -1,6 +1,8 @@
 """Tables of results: pandas DataFrames (``to_frame``) and compact HTML for Jupyter
 (``_repr_html_``) of :class:`~bimanual.results.AttentionResult`,
-:class:`~bimanual.results.RallyResult` and :class:`~bimanual.results.BatchResult`.
+:class:`~bimanual.results.RallyResult` and :class:`~bimanual.results.BatchResult`, and the
+short reprs and HTML of the other result types (:func:`short_repr`, :func:`summary_html`):
+a repr fits in a few lines of a terminal (:data:`REPR_CHARS`), whatever the result holds.
 
 A leaf: it imports nothing of the package. The result types call it with themselves (read
 by attribute) and what it cannot derive (the status labels of a batch).
@@ -18,7 +20,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["RALLY_COLUMNS", "BATCH_COLUMNS", "require_pandas", "attention_columns"]
+__all__ = ["RALLY_COLUMNS", "BATCH_COLUMNS", "REPR_CHARS", "require_pandas",
+           "attention_columns", "short_repr", "summary_html"]
+
+#: the longest repr of a result (characters: four lines of an 80-column terminal)
+REPR_CHARS = 320
 
 #: columns of :meth:`bimanual.results.RallyResult.to_frame`, one row per attempted collision
 RALLY_COLUMNS: dict[str, str] = {
@@ -244,3 +250,47 @@ def batch_html(batch: Any, labels: Sequence[str], limit: int = 6) -> str:
                      batch.error[i], batch.control_cost[i], batch.iterations[i]])
     return ('<div class="bimanual-result">' + _title("BatchResult", f"{b} tasks")
             + _kv_table(summary) + _grid(headers, rows, raw=(1,)) + "</div>")
+
+
+# ---------------------------------------------------------------- short reprs
+
+
+def _short_value(v: Any, text: int = 48) -> str:
+    """One value of a repr: numbers to 6 significant digits, an array as its shape (or its
+    values when it has at most 2), a long text or sequence cut (a path from the left)."""
+    if isinstance(v, np.ndarray):
+        if v.size <= 2:
+            return "[" + ", ".join(_num(x) for x in v.ravel().tolist()) + "]"
+        return f"<array {'x'.join(map(str, v.shape))}>"
+    if isinstance(v, (bool, np.bool_, int, np.integer, float, np.floating)):
+        return _num(v)
+    if isinstance(v, str):  # a long path keeps its end (the folder's own name)
+        if len(v) > text:
+            v = "\u2026" + v[1 - text:] if "/" in v else v[:text - 1] + "\u2026"
+        return repr(v)
+    if isinstance(v, (tuple, list)) and len(v) > 3:
+        return f"<{len(v)} items>"
+    out = repr(v)
+    return out if len(out) <= text else out[:text - 1] + "\u2026"
+
+
+def short_repr(name: str, head: Any = None, items: Sequence[tuple[str, Any]] = ()) -> str:
+    """``name(head, key=value, ...)`` in at most :data:`REPR_CHARS` characters (values by
+    :func:`_short_value`; trailing items are dropped, shown as ``...``, when it is longer)."""
+    parts = [] if head is None else [_short_value(head)]
+    parts += [f"{k}={_short_value(v)}" for k, v in items]
+    out = f"{name}({', '.join(parts)})"
+    while len(out) > REPR_CHARS and parts:
+        parts.pop()
+        out = f"{name}({', '.join([*parts, '...'])})"
+    return out
+
+
+def summary_html(name: str, items: Sequence[tuple[str, Any]], title: str = "",
+                 status: str | None = None) -> str:
+    """``_repr_html_`` of a result without a table of its own: its name, an optional status
+    badge and title, and its values as a two-column table (arrays by shape)."""
+    head = (f"{_badge(status)}: " if status else "") + html.escape(title)
+    rows = [(k, v if isinstance(v, (bool, int, float, np.integer, np.floating, np.bool_))
+             else _short_value(v, 120).strip("'")) for k, v in items]
+    return '<div class="bimanual-result">' + _title(name, head) + _kv_table(rows) + "</div>"

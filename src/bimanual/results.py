@@ -46,6 +46,8 @@ from ._tables import (
     batch_html,
     rally_frame,
     rally_html,
+    short_repr,
+    summary_html,
 )
 from .config import RallyConfig, TrackingTask
 
@@ -489,6 +491,22 @@ class CollisionRecord:
                 f"status={self.status!r}, attention_cost={self.attention_cost:.6g}, "
                 f"error={self.error:.4g}, paddle_movement={self.paddle_movement:.4g})")
 
+    def _repr_html_(self) -> str:
+        """Compact HTML for Jupyter: the collision's values (the attention by step is in
+        ``attention``, the solve in ``solution``)."""
+        return summary_html("CollisionRecord", [
+            ("index", self.index), ("side", self.side),
+            ("attention cost q_p^T q_p", self.attention_cost),
+            ("q_v[N]", self.velocity_attention),
+            ("q_hat (eq. 20)", self.estimated_next_attention),
+            ("control cost r u^T u", self.control_cost), ("error E (m)", self.error),
+            ("paddle movement \u0394x_p (m)", self.paddle_movement),
+            ("ball position (m)", self.ball_position),
+            ("ball velocity in / out (m/step)",
+             f"{self.ball_velocity_in:.6g} / {self.ball_velocity_out:.6g}"),
+            ("iterations", self.iterations)],
+            title=f"collision {self.index} ({self.side})", status=self.status)
+
     def to_dict(self) -> dict:
         return {
             "index": self.index, "side": self.side,
@@ -597,6 +615,18 @@ class SolverPath:
     cost: float
     status: int
 
+    def _items(self) -> list[tuple[str, object]]:
+        return [("status", Status.from_code(self.status).label),
+                ("iterates", len(self.iterates)), ("optimum", self.optimum),
+                ("cost", self.cost)]
+
+    def __repr__(self) -> str:
+        return short_repr("SolverPath", None, self._items())
+
+    def _repr_html_(self) -> str:
+        return summary_html("SolverPath", self._items(),
+                            title="iterates of eq. (10) in (q_p[N-1], q_p[N])")
+
 
 @dataclass(frozen=True)
 class TaskSummary:
@@ -646,6 +676,19 @@ class TaskSummary:
         """Paper time steps ``t = 2..N`` of :attr:`attention`."""
         return np.arange(2, self.task.horizon + 1)
 
+    def _items(self) -> list[tuple[str, object]]:
+        return [("status", self.result.status.label), ("cost", self.cost),
+                ("spread", self.spread), ("last_two_fraction", self.last_two_fraction),
+                ("ratio_1d", self.ratio_1d), ("truncation_gap_4", self.truncation_gap_4),
+                ("truncation_gap_2", self.truncation_gap_2)]
+
+    def __repr__(self) -> str:
+        return short_repr("TaskSummary", self.name, self._items())
+
+    def _repr_html_(self) -> str:
+        return summary_html("TaskSummary", self._items(), title=f"{self.name} task (§V-B)",
+                            status=self.result.status.label)
+
 
 @dataclass(frozen=True)
 class SingleCollisionReport:
@@ -662,6 +705,15 @@ class SingleCollisionReport:
     @property
     def tasks(self) -> tuple[TaskSummary, TaskSummary]:
         return (self.easy, self.hard)
+
+    def __repr__(self) -> str:
+        return short_repr("SingleCollisionReport", None, [
+            ("easy_cost", self.easy.cost), ("hard_cost", self.hard.cost),
+            ("hard_ratio_1d", self.hard.ratio_1d),
+            ("easy_spread", self.easy.spread), ("hard_spread", self.hard.spread)])
+
+    def _repr_html_(self) -> str:
+        return "".join(s._repr_html_() for s in self.tasks)
 
     def as_dict(self) -> dict:
         """Plain numbers for printing or JSON."""
@@ -705,6 +757,20 @@ class EstimateSamples:
     def select(self, mask: np.ndarray) -> EstimateSamples:
         return EstimateSamples(**{k: getattr(self, k)[mask] for k in self.__dataclass_fields__})
 
+    def _items(self) -> list[tuple[str, object]]:
+        est = np.asarray(self.estimate, dtype=float)
+        return [("samples", len(self)), ("scenarios", len(set(np.asarray(self.scenario).tolist()))),
+                ("rallies", len(set(zip(np.asarray(self.scenario).tolist(),
+                                        np.asarray(self.start).tolist(), strict=True)))),
+                ("estimate_median", float(np.median(est)) if est.size else math.nan)]
+
+    def __repr__(self) -> str:
+        return short_repr("EstimateSamples", None, self._items())
+
+    def _repr_html_(self) -> str:
+        return summary_html("EstimateSamples", self._items(),
+                            title="coordinated hits and the next flight's attention (eq. 20)")
+
 
 @dataclass(frozen=True)
 class ExactComparison:
@@ -728,3 +794,15 @@ class ExactComparison:
     collisions: int
     count: int
     seed: int
+
+    def _items(self) -> list[tuple[str, object]]:
+        return [("rows", len(self.rows)), ("estimates", ", ".join(map(str, self.claims))),
+                ("random", len(self.random)), ("first", self.first),
+                ("collisions", self.collisions), ("count", self.count), ("seed", self.seed)]
+
+    def __repr__(self) -> str:
+        return short_repr("ExactComparison", None, self._items())
+
+    def _repr_html_(self) -> str:
+        return summary_html("ExactComparison", self._items(),
+                            title="rally totals and claims under each reading of eq. (20)")

@@ -88,6 +88,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .._codes import ESTIMATE_CLAMPED, ESTIMATE_SIGNED, OPPOSING_COLUMNS
+from .._tables import short_repr, summary_html
 from ..attention import SolverOptions
 from ..attention.assembly import assemble
 from ..attention.batch import CoordinationArrays, TaskArrays, columns
@@ -670,6 +671,19 @@ class StabilityResult:
     #: the drift's rate per return map (about 1: a relative equilibrium; below 1: the drift
     #: of an approach, which ends); NaN when the ball does not move
     drift_rate: float = math.nan
+
+    def _items(self) -> list[tuple[str, object]]:
+        return [("verdict", self.verdict), ("simulated_verdict", self.simulated_verdict),
+                ("spectral_radius", self.spectral_radius),
+                ("simulated_rate", self.simulated_rate), ("survived", self.survived),
+                ("ended", self.ended), ("regime", self.regime)]
+
+    def __repr__(self) -> str:
+        return short_repr("StabilityResult", self.scenario, self._items())
+
+    def _repr_html_(self) -> str:
+        return summary_html("StabilityResult", self._items(),
+                            title=f"{self.scenario}: the collision map's stability")
 
     @property
     def predicted_rate_per_collision(self) -> float:
