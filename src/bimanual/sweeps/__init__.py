@@ -13,9 +13,10 @@ with its key. The derived key ``asymmetry`` sets
 
 the damping difference of the asymmetry cases of §V-C around the base's mean damping.
 
-:func:`run_sweep` runs the points on Dask (``dask.distributed``) in chunks: each task simulates
-its whole chunk with :func:`bimanual.rally.simulator.simulate_rallies` (the batched solver) and returns a
-small table. Tables are written as they arrive, one Parquet file per chunk written atomically,
+:func:`run_sweep` runs the points in chunks on Dask (``dask.distributed``), or in this
+process when the sweep is too small for a cluster to win (:data:`IN_PROCESS_MAX_POINTS`): each
+chunk is simulated with :func:`bimanual.rally.simulator.simulate_rallies` (the batched solver)
+into a small table. Tables are written as they arrive, one Parquet file per chunk written atomically,
 so an interrupted sweep loses nothing and a rerun computes only the missing chunks; a hash of
 the spec in ``sweep.json`` refuses to resume with a different spec. :func:`load_results`
 concatenates the parts into a :class:`pandas.DataFrame`.
@@ -89,9 +90,13 @@ SCHEDULER_TIMEOUT = 10.0
 CLOSE_TIMEOUT = 10
 #: Sweeps with at most this many points left to compute run in the calling process when
 #: no scheduler is given (:func:`run_sweep`): below it a local cluster cannot win. The
-#: compiled solver already runs a batch on every core (numba threads), so a cluster of
-#: ``W`` workers saves only the serial share of a rally's cost, and its start-up (workers
-#: started, each importing bimanual and loading the compiled solver) comes first.
+#: compiled solver already runs a batch on all ``P`` cores (numba threads), all but the
+#: serial share ``s`` of a rally's one-thread cost ``c1``; ``P`` workers save ``c1 s (1 -
+#: 1/P)`` per rally after their start-up ``S`` (processes started, each importing bimanual
+#: and loading the compiled solver), so a cluster wins above ``n* = S P / ((P - 1) c1 s)``
+#: rallies: with the measured ``s`` = 0.13 and ``S`` = 2,000 ``c1`` (both on 2 cores), about
+#: 30,000 on 2 cores and 15,000 on many; this size lies between (``benchmarks/sweep_rate.py
+#: --cluster``, ``benchmarks/README.md``).
 IN_PROCESS_MAX_POINTS = 20_000
 #: Largest lockstep batch of an in-process sweep (points; whole chunks): large enough that a
 #: batch runs at the rate of :func:`~bimanual.rally.simulator.simulate_rallies` on the whole
