@@ -32,6 +32,8 @@ callback, ``progress(done, total, stage)`` (:mod:`bimanual._progress`).
 rally simulator are imported on first use.
 """
 
+from typing import TYPE_CHECKING, Any
+
 from . import _log  # noqa: F401  (the library logger's NullHandler, at import)
 from ._errors import BimanualError, CompileWarning, DimensionError, TaskError
 from ._version import __version__
@@ -69,7 +71,13 @@ _LAZY = {"lq_tracking": "model.lq", "lq_tracking_input": "model.lq",
          "scenario_names": "rally.scenarios"}
 
 
-def __getattr__(name: str):
+if TYPE_CHECKING:  # what a type checker sees of the names imported on first use
+    from .model.lq import lq_tracking, lq_tracking_input, tracking_weights
+    from .rally.scenarios import load_scenario, scenario_names
+    from .rally.simulator import simulate_rallies, simulate_rally
+
+
+def __getattr__(name: str) -> Any:
     if name in _LAZY:
         import importlib
 

@@ -8,8 +8,9 @@ application configures logging, e.g.::
     logging.basicConfig(level=logging.INFO)   # or
     logging.getLogger("bimanual").addHandler(logging.StreamHandler())
 
-The solver announces a compilation on it. A solve that does not converge is a Python warning
-(:class:`bimanual.NotConvergedWarning`), shown by default, not a log record.
+A compilation of the solver (:class:`bimanual.CompileWarning`) and a solve that does not
+converge (:class:`bimanual.NotConvergedWarning`) are Python warnings, shown by default, not
+log records.
 """
 
 from __future__ import annotations

@@ -22,7 +22,9 @@ Roles: the *receiving* paddle (``R`` in the paper) plans for the ball flying tow
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -59,29 +61,34 @@ BACKENDS = ("auto", "compiled", "python")
 
 _STATE = (-STATE_LIMIT, STATE_LIMIT)
 _REQ = REQUIRED
+_C = TypeVar("_C")
 
 
-def _horizon(default: int, file_default=_REQ) -> Spec:
+def _horizon(default: int, file_default: Any = _REQ) -> Spec:
     return Spec("horizon", "horizon", int, "steps per flight N, the collision at t = N",
                 "steps", lo=2, hi=MAX_HORIZON, default=default, file_default=file_default)
 
 
-def _damping(attr: str, key: str, who: str, default=_REQ, file_default=_REQ) -> Spec:
+def _damping(attr: str, key: str, who: str, default: Any = _REQ,
+             file_default: Any = _REQ) -> Spec:
     return Spec(attr, key, float, f"damping δ of {who}", "1/step", lo=0.0,
                 limit=(None, DAMPING_LIMIT), default=default, file_default=file_default)
 
 
-def _penalty(attr: str, key: str, who: str, default=_REQ, file_default=_REQ) -> Spec:
+def _penalty(attr: str, key: str, who: str, default: Any = _REQ,
+             file_default: Any = _REQ) -> Spec:
     return Spec(attr, key, float, f"control penalty r of {who}", "", lo=0.0, lo_open=True,
                 limit=PENALTY_RANGE, default=default, file_default=file_default)
 
 
-def _margin(attr: str, key: str, doc: str, default=_REQ, file_default=_REQ) -> Spec:
+def _margin(attr: str, key: str, doc: str, default: Any = _REQ,
+            file_default: Any = _REQ) -> Spec:
     return Spec(attr, key, float, doc, "m", lo=0.0, lo_open=True, limit=(MARGIN_MIN, None),
                 default=default, file_default=file_default)
 
 
-def _state(attr: str, key: str, doc: str, unit: str, default=_REQ, file_default=_REQ) -> Spec:
+def _state(attr: str, key: str, doc: str, unit: str, default: Any = _REQ,
+           file_default: Any = _REQ) -> Spec:
     return Spec(attr, key, float, doc, unit, limit=_STATE, default=default,
                 file_default=file_default)
 
@@ -146,7 +153,7 @@ PADDLE = Schema("PaddleConfig", (
 ))
 
 
-def _coordination_horizon(values: dict, name) -> None:
+def _coordination_horizon(values: dict[str, Any], name: Callable[[str], str]) -> None:
     if values["coordination"] and values["horizon"] < 3:
         raise TaskError("horizon", "must be >= 3 with coordination (with horizon 2 no input "
                         "reaches x_p[N])", record="RallyConfig")
@@ -348,10 +355,11 @@ def _size(obj: object, names: tuple[str, ...]) -> int:
     return 1
 
 
-def _frozen_columns(cls: type, scalars: dict, columns: dict[str, np.ndarray]):
+def _frozen_columns(cls: type[_C], scalars: dict[str, Any], columns: dict[str, np.ndarray]
+                   ) -> _C:
     if set(columns) != set(cls._ARRAYS):  # type: ignore[attr-defined]
         raise TypeError(f"{cls.__name__}: give the columns {', '.join(cls._ARRAYS)}")  # type: ignore[attr-defined]
-    obj = object.__new__(cls)
+    obj: _C = object.__new__(cls)
     for a in columns.values():
         a.setflags(write=False)
     obj.__dict__.update(scalars, **columns)
@@ -434,14 +442,17 @@ class TaskArrays:
     @property
     def ball_at_collision(self) -> np.ndarray:
         """``y_1 + (N-1) v_y`` (m), shape ``(b,)``."""
-        return self.ball_position + (self.horizon - 1) * self.ball_velocity
+        at: np.ndarray = self.ball_position + (self.horizon - 1) * self.ball_velocity
+        return at
 
     def ball_trajectory(self) -> np.ndarray:
         """Vertical ball positions at ``t = 1..N`` (m), shape ``(b, N)``."""
-        return self.ball_position[:, None] + np.arange(self.horizon) * self.ball_velocity[:, None]
+        y: np.ndarray = (self.ball_position[:, None]
+                         + np.arange(self.horizon) * self.ball_velocity[:, None])
+        return y
 
     @classmethod
-    def from_tasks(cls, tasks) -> TaskArrays:
+    def from_tasks(cls, tasks: Iterable[TrackingTask]) -> TaskArrays:
         """Stack :class:`TrackingTask` objects that share ``horizon`` and ``free_dims``
         (``attention_dims`` becomes the shared free count)."""
         tasks = list(tasks)
@@ -459,7 +470,8 @@ class TaskArrays:
             return cls._checked_already(int(n), dims, **{  # cols: in the order of _ARRAYS
                 name: np.ascontiguousarray(c) for name, c in zip(cls._ARRAYS, cols,
                                                                   strict=True)})
-        return cls(n, *cols[:7], attention_dims=dims, max_attention=cols[7])
+        delta, r, eps, xp, xv, yb, vb, bound = cols
+        return cls(n, delta, r, eps, xp, xv, yb, vb, attention_dims=dims, max_attention=bound)
 
 
 @dataclass(frozen=True)
@@ -505,7 +517,8 @@ class CoordinationArrays:
         if bad.any():
             i = int(np.argmax(bad))
             raise TaskError(f"estimate[{i}]", "must be a code of ESTIMATE_CODES "
-                            f"({sorted(ESTIMATE_CODES.values())}), got {self.estimate[i]!r}")
+                            f"({sorted(ESTIMATE_CODES.values())}), got "
+                            f"{np.asarray(self.estimate)[i]!r}")
 
     @classmethod
     def _checked_already(cls, **columns: np.ndarray) -> CoordinationArrays:
@@ -517,7 +530,7 @@ class CoordinationArrays:
         return int(self.damping.shape[0])
 
     @classmethod
-    def from_coordinations(cls, coordinations) -> CoordinationArrays:
+    def from_coordinations(cls, coordinations: Iterable[Coordination]) -> CoordinationArrays:
         """Stack :class:`Coordination` objects."""
         coordinations = list(coordinations)
         cols = np.array([(c.damping, c.control_penalty, c.position, c.margin, c.centering,

@@ -33,9 +33,11 @@ import enum
 import math
 import os
 import sys
+import types
 import warnings
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -122,7 +124,8 @@ def _outside_frames() -> int:
     decorators): a warning points at the user's call."""
     here = os.path.dirname(os.path.abspath(__file__))
     skip = (here, os.path.dirname(contextlib.__file__) + os.sep + "contextlib")
-    frame, level = sys._getframe(1), 1
+    frame: types.FrameType | None = sys._getframe(1)
+    level = 1
     while frame is not None and frame.f_code.co_filename.startswith(skip):
         frame, level = frame.f_back, level + 1
     return level
@@ -224,10 +227,10 @@ class AttentionResult:
     kkt_residual: float
     multiplier: float
     attention_dims: int
-    extra: dict = field(default_factory=dict, compare=False)
+    extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @classmethod
-    def _unchecked(cls, **fields) -> AttentionResult:
+    def _unchecked(cls, **fields: Any) -> AttentionResult:
         """Build from every field but ``extra`` without the dataclass ``__init__`` (the
         batch paths make tens of thousands of results; a frozen ``__init__`` sets each
         field through ``object.__setattr__``)."""
@@ -251,7 +254,7 @@ class AttentionResult:
         """Alias of :attr:`iterations` (scipy vocabulary)."""
         return self.iterations
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The public JSON contract of ``bimanual track --json`` (plus extra keys)."""
         return {
             "status": self.status.label,
@@ -410,11 +413,11 @@ class BatchResult:
                 attention_dims=self.attention_dims))
         return out
 
-    def to_dicts(self) -> list[dict]:
+    def to_dicts(self) -> list[dict[str, Any]]:
         """``[result(i).to_dict() for i]``: the JSON contract of each task."""
         return [self.result(i).to_dict() for i in range(len(self))]
 
-    def to_frame(self):
+    def to_frame(self) -> Any:  # a pandas.DataFrame (pandas is optional: no annotation)
         """One row per task as a :class:`pandas.DataFrame` (needs pandas, the ``tables``
         extra): ``status`` (label), ``cost``, ``velocity_attention``,
         ``estimated_next_attention``, ``objective``, ``error`` (m), ``control_cost``,
@@ -466,7 +469,8 @@ class CollisionRecord:
     solution: AttentionResult = field(repr=False, compare=False)
 
     @classmethod
-    def _lazy(cls, batch: BatchResult, row: int, values) -> CollisionRecord:
+    def _lazy(cls, batch: BatchResult, row: int,
+              values: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> CollisionRecord:
         """A record whose ``solution`` is built from ``batch.result(row)`` on first access
         (the lockstep simulator makes tens of thousands of records; most are never opened).
         ``values``: the data fields as a mapping or ``(name, value)`` pairs."""
@@ -476,15 +480,18 @@ class CollisionRecord:
         d["_source"] = (batch, row)
         return rec
 
-    def __getattr__(self, name: str):
-        # only reached when normal lookup fails: ``solution`` of a record made by ``_lazy``
-        source = self.__dict__.get("_source") if name == "solution" else None
-        if source is None:
-            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-        sol = source[0].result(source[1])
-        object.__setattr__(self, "solution", sol)
-        object.__setattr__(self, "_source", None)
-        return sol
+    if not TYPE_CHECKING:  # a type checker sees the field ``solution``, not any attribute
+
+        def __getattr__(self, name: str) -> AttentionResult:
+            # only reached when normal lookup fails: ``solution`` of a record made by ``_lazy``
+            source = self.__dict__.get("_source") if name == "solution" else None
+            if source is None:
+                raise AttributeError(f"{type(self).__name__!r} object has no attribute "
+                                     f"{name!r}")
+            sol = source[0].result(source[1])
+            object.__setattr__(self, "solution", sol)
+            object.__setattr__(self, "_source", None)
+            return sol
 
     def __repr__(self) -> str:
         return (f"CollisionRecord(index={self.index}, side={self.side!r}, "
@@ -507,7 +514,7 @@ class CollisionRecord:
             ("iterations", self.iterations)],
             title=f"collision {self.index} ({self.side})", status=self.status)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "index": self.index, "side": self.side,
             "attention_cost": self.attention_cost,
@@ -564,11 +571,11 @@ class RallyResult:
         """A per-collision quantity as an array, e.g. ``series("attention_cost")``."""
         return np.array([getattr(c, name) for c in self.collisions], dtype=float)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"scenario": self.config.name, "ended": self.ended, "message": self.message,
                 "collisions": [c.to_dict() for c in self.collisions]}
 
-    def to_frame(self):
+    def to_frame(self) -> Any:  # a pandas.DataFrame (pandas is optional: no annotation)
         """One row per attempted collision as a :class:`pandas.DataFrame` (needs pandas,
         the ``tables`` extra).
 
@@ -715,7 +722,7 @@ class SingleCollisionReport:
     def _repr_html_(self) -> str:
         return "".join(s._repr_html_() for s in self.tasks)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, dict[str, Any]]:
         """Plain numbers for printing or JSON."""
         return {
             s.name: {
@@ -787,9 +794,9 @@ class ExactComparison:
     quantiles ``log_ratio_<attention|control>_<e>_<median|p05|p95>`` of ``ln(exact / e)`` of
     the totals where both completed ``first`` collisions."""
 
-    rows: list[dict]
-    claims: dict
-    random: list[dict]
+    rows: list[dict[str, Any]]
+    claims: dict[str, Any]
+    random: list[dict[str, Any]]
     first: int
     collisions: int
     count: int

@@ -18,6 +18,7 @@ so both directions of flight use the same code.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
 
@@ -83,7 +84,9 @@ def coordination_terms(task: TrackingTask, coordination: Coordination) -> Coordi
         n, float(task.damping), float(task.control_penalty), float(task.paddle_velocity),
         float(task.paddle_position), float(task.ball_position), float(task.ball_velocity),
         float(c.damping), float(c.control_penalty), float(c.position), float(c.centering))
-    return CoordinationTerms(*(float(v) for v in terms), float(c.margin))
+    v_d, v_o, gamma_l, gamma_r, kappa1, kappa2, alpha, beta = (float(v) for v in terms)
+    return CoordinationTerms(v_d, v_o, gamma_l, gamma_r, kappa1, kappa2, alpha, beta,
+                             float(c.margin))
 
 
 def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float,
@@ -107,18 +110,21 @@ def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float,
     return float(python_twin().twins["objective"].estimate(float(velocity_attention), coord)[0])
 
 
-def _error_terms(task: TrackingTask, w: np.ndarray, coordination: Coordination | None):
+def _error_terms(task: TrackingTask, w: np.ndarray, coordination: Coordination | None
+                 ) -> tuple[float, np.ndarray]:
     """``E`` and its gradient at the full-horizon weights ``w`` (the compiled assembly and
     kernel, imported on first use: ``import bimanual`` does not load numba)."""
     from .assembly import attention_space
     from .kernel import error_terms
 
     space = attention_space(task, coordination, free_dims=task.horizon - 1)
-    return error_terms(space.p, space.z, w, space.control_penalty, space.i_err,
-                       hessian=False)[:2]
+    e, grad = error_terms(space.p, space.z, w, space.control_penalty, space.i_err,
+                          hessian=False)[:2]
+    return float(e), np.asarray(grad)
 
 
-def _weights(task: TrackingTask, attention: np.ndarray, velocity_attention: float | None):
+def _weights(task: TrackingTask, attention: np.ndarray, velocity_attention: float | None
+             ) -> np.ndarray:
     q = np.asarray(attention, dtype=float)
     if q.shape != (task.horizon - 1,):
         raise TaskError("attention", f"must have shape ({task.horizon - 1},), got {q.shape}")
@@ -170,7 +176,8 @@ def solve_many(
     return out
 
 
-def _solve(tasks: list, coords: list, options: SolverOptions | None,
+def _solve(tasks: list[TrackingTask], coords: list[Coordination | None],
+           options: SolverOptions | None,
            large_threshold: int | None) -> list[AttentionResult]:
     groups: dict[tuple[int, int, bool], list[int]] = {}
     for i, (t, c) in enumerate(zip(tasks, coords, strict=True)):
@@ -184,24 +191,25 @@ def _solve(tasks: list, coords: list, options: SolverOptions | None,
         if c is not None and t.horizon < 3:
             coordination_terms(t, c)  # raises the TaskError naming the horizon
         groups.setdefault((t.horizon, t.free_dims, c is not None), []).append(i)
-    out: list = [None] * len(tasks)
+    out = cast(list[AttentionResult], [None] * len(tasks))  # every entry is filled below
     for (n, k, coord), idx in groups.items():
         cols = task_columns(*(tasks[i] for i in idx))
-        opp = opposing_columns(*(coords[i] for i in idx)) if coord else None
+        opp = (opposing_columns(*(cast(Coordination, coords[i]) for i in idx)) if coord
+               else None)  # a coordinated group holds no None
         batch = solve_task_columns(n, k, cols, opp, options, large_threshold)
         for i, res in zip(idx, batch.results(), strict=True):
             out[i] = res
     return out
 
 
-def _as_list(items: object, name: str, kind: str) -> list:
+def _as_list(items: object, name: str, kind: str) -> list[Any]:
     """``items`` (any iterable, a generator too) as a list; one object of ``kind`` or a
     non-iterable is a TypeError naming the argument."""
     if isinstance(items, (TrackingTask, Coordination, str, bytes, dict)):
         raise TypeError(f"solve_many: {name} must be a sequence of {kind} objects, got one "
                         f"{type(items).__name__} (wrap it in a list)")
     try:
-        return list(items)  # type: ignore[call-overload]
+        return list(items)  # type: ignore[call-overload, no-any-return]
     except TypeError:
         raise TypeError(f"solve_many: {name} must be a sequence of {kind} objects, got "
                         f"{type(items).__name__}") from None

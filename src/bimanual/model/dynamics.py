@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._errors import DimensionError
 
@@ -155,21 +156,24 @@ class PaddleModel:
     def terminal_velocity_row(self) -> np.ndarray:
         r"""``b_v[N]^T`` (``(N-1,)``): how each input moves ``x_v[N]``; entry ``s-1`` is
         ``e^{-delta (N-1-s)}``."""
-        return self.lifted()[1][2 * (self.horizon - 2) + VELOCITY]
+        row: np.ndarray = self.lifted()[1][2 * (self.horizon - 2) + VELOCITY]
+        return row
 
     def free_response(self, x1: np.ndarray) -> np.ndarray:
         r"""``A_bar x[1]`` reshaped to ``(N-1, 2)``: the zero-input states at ``t = 2..N``."""
         x1 = np.asarray(x1, dtype=float)
         if x1.shape != (2,):
             raise DimensionError(f"x1 must have shape (2,) = [velocity, position], got {x1.shape}")
-        return (self.lifted()[0] @ x1).reshape(self.horizon - 1, 2)
+        free: np.ndarray = (self.lifted()[0] @ x1).reshape(self.horizon - 1, 2)
+        return free
 
     def coast(self, x: np.ndarray, steps: int) -> np.ndarray:
         """State after ``steps`` steps with zero input.
 
         The idle paddle coasts (reading note 6, docs/reading-notes.md).
         """
-        return np.linalg.matrix_power(self.a, int(steps)) @ np.asarray(x, dtype=float)
+        state: np.ndarray = np.linalg.matrix_power(self.a, int(steps)) @ np.asarray(x, float)
+        return state
 
     def simulate(self, x1: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Roll eq. (1) forward: states ``x[1..N]`` as an ``(N, 2)`` array for inputs
@@ -211,7 +215,7 @@ def flight_transition(horizon: int) -> np.ndarray:
     return np.block([[eye, np.zeros((2, 2))], [(n - 1) * eye, eye]])
 
 
-def decay_and_drift(damping, steps) -> tuple[np.ndarray, np.ndarray]:
+def decay_and_drift(damping: ArrayLike, steps: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     r"""``e^{-jδ}`` and ``g_j = (1 - e^{-jδ})/δ`` (``g_j = j`` at ``δ = 0``), broadcast.
 
     With ``A = e^{A'}`` of eq. (1), ``A^j x = [e^{-jδ} x_v,\; x_p + g_j x_v]`` and
@@ -226,7 +230,8 @@ def decay_and_drift(damping, steps) -> tuple[np.ndarray, np.ndarray]:
     return decay, drift
 
 
-def coast(damping, velocity, position, steps) -> tuple[np.ndarray, np.ndarray]:
+def coast(damping: ArrayLike, velocity: ArrayLike, position: ArrayLike, steps: ArrayLike
+          ) -> tuple[np.ndarray, np.ndarray]:
     r"""The paddle state ``A^{steps} x`` with zero input (the idle paddle, reading note 6),
     broadcast over arrays: ``(velocity (m/step), position (m))``.
 
@@ -237,7 +242,7 @@ def coast(damping, velocity, position, steps) -> tuple[np.ndarray, np.ndarray]:
     return decay * v, np.asarray(position, dtype=float) + drift * v
 
 
-def collide(ball: np.ndarray, paddle_velocity) -> np.ndarray:
+def collide(ball: ArrayLike, paddle_velocity: ArrayLike) -> np.ndarray:
     r"""Ball state one step after a collision, eqs. (6)–(8).
 
     .. math:: \xi_v[N_i+1] = \mathrm{diag}(1, -1)\,\xi_v[N_i] + [x_v[N_i], 0]^\top,\qquad

@@ -99,7 +99,8 @@ def lq_tracking_input(
     # of iterative refinement on the normal equations, with (rI + C^T W C)^{-1} v =
     # (v - C^T W (rI + PW)^{-1} C v) / r (push-through)
     res = rows.T @ (w * (z[sel] - rows @ u)) - r * u
-    return u + (res - rows.T @ (w * solve(rows @ res))) / r
+    refined: np.ndarray = u + (res - rows.T @ (w * solve(rows @ res))) / r
+    return refined
 
 
 def lq_tracking(

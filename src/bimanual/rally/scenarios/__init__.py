@@ -13,7 +13,9 @@ from __future__ import annotations
 import math
 import tomllib
 from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
+from typing import Any
 
 from pydantic import ValidationError
 
@@ -56,7 +58,7 @@ def _describe(err: ValidationError, source: str) -> str:
     return f"{source}: key '{loc}': {msg}"
 
 
-def parse_scenario(data: dict, source: str = "scenario") -> RallyConfig:
+def parse_scenario(data: dict[str, Any], source: str = "scenario") -> RallyConfig:
     """Validate a scenario mapping (the parsed TOML) and build a :class:`RallyConfig`."""
     try:
         model = RALLY.model().model_validate(data)
@@ -80,7 +82,7 @@ def parse_scenario(data: dict, source: str = "scenario") -> RallyConfig:
         raise ScenarioError(f"{source}: {exc}") from None
 
 
-def _shipped_dir():
+def _shipped_dir() -> Traversable:
     return resources.files(__name__)
 
 
