@@ -120,3 +120,45 @@ def test_unknown_scenario_and_bad_toml(tmp_path):
     p.write_text("name = ")
     with pytest.raises(ScenarioError, match="not valid TOML"):
         load_scenario(str(p))
+
+
+def test_misspellings_get_the_closest_name_or_key(tmp_path):
+    with pytest.raises(ScenarioError, match=r"did you mean 'strong-coordination'\?"):
+        load_scenario("strong-coordinaton")
+    with pytest.raises(ScenarioError) as nothing_close:
+        load_scenario("zzzz")
+    assert "did you mean" not in str(nothing_close.value)
+    p = tmp_path / "typo.toml"
+    p.write_text(GOOD.replace("[left]\ndamping", "[left]\ndampng"))
+    with pytest.raises(ScenarioError, match=r"key 'left.dampng': unknown key "
+                                            r"\(did you mean 'left.damping'\?\)"):
+        load_scenario(p)
+    p.write_text(GOOD.replace('toward = "right"', 'toward = "rihgt"'))
+    with pytest.raises(ScenarioError, match=r"key 'ball.toward': must be 'left' or 'right', "
+                                            r"got 'rihgt' \(did you mean 'right'\?\)"):
+        load_scenario(p)
+
+
+@pytest.mark.parametrize(("edit", "expected"), [
+    (("horizon = 10", 'horizon = "10"'), "key 'horizon': must be an integer in 2..5000, got '10'"),
+    (("horizon = 10", "horizon = 4.5"), "key 'horizon': must be an integer in 2..5000, got 4.5"),
+    (("enabled = true", 'enabled = "yes"'),
+     "key 'coordination.enabled': must be true or false, got 'yes'"),
+    (("name = \"mine\"\n", "name = \"mine\"\nleft = 3\n", "[left]\n"),
+     "key 'left': must be a table of keys (damping, control_penalty, position, velocity)"),
+    (("margin = 0.03\nattention_dims", "margin = [0.03]\nattention_dims"),
+     "key 'margin': must be a finite number > 0, got [0.03]"),
+])
+def test_toml_errors_in_our_words(tmp_path, edit, expected):
+    """What a value must be, in the words of the file formats (not pydantic's "Input should
+    be a valid integer")."""
+    p = tmp_path / "bad.toml"
+    text = GOOD.replace(*edit[:2])
+    if len(edit) == 3:  # the table the edit replaced by a value
+        head, _, tail = text.partition(edit[2])
+        text = head + tail.partition("[")[1] + tail.partition("[")[2]
+    p.write_text(text)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(p)
+    msg = str(err.value)
+    assert expected in msg and "Input should" not in msg and "\n" not in msg

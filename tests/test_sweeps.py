@@ -754,3 +754,30 @@ def test_sigint_prints_one_line_and_exits_130(process_cluster, tmp_path):
     assert proc.returncode == 130
     lines = [ln for ln in err.replace("\r", "\n").splitlines() if ln.strip()]
     assert lines == ["bimanual: interrupted"], err[-2000:]
+
+
+def test_sweep_misspellings_get_the_closest_key():
+    for change, expected in [
+        ({"chunk_sise": 3}, "key 'chunk_sise': unknown key (did you mean 'chunk_size'?)"),
+        ({"grid": {"left.dampng": [1.0]}},
+         "key 'grid.left.dampng': unknown scenario key (did you mean 'left.damping'?)"),
+        ({"random": {"samples": 2, "ball.position": {"low": 0.0, "hihg": 1.0}}},
+         "key 'random.ball.position.hihg': unknown key (did you mean 'high'?)"),
+        ({"base": "strong-coordinaton"},
+         "unknown scenario 'strong-coordinaton' (did you mean 'strong-coordination'?)"),
+        ({"chunk_size": "a"}, "key 'chunk_size': must be an integer, got 'a'"),
+    ]:
+        data = tiny(**change)
+        if "chunk_sise" in change:
+            del data["chunk_size"]
+        with pytest.raises(SweepError) as err:
+            parse_sweep(data, "bad.toml")
+        assert expected in str(err.value) and "Input should" not in str(err.value)
+
+
+def test_every_missing_sweep_key_is_named_at_once():
+    data = tiny(random={"ball.position": {"low": 0.0}})
+    with pytest.raises(SweepError) as err:
+        parse_sweep(data, "bad.toml")
+    assert ("keys 'random.samples', 'random.ball.position.high': required keys are missing"
+            in str(err.value))

@@ -206,3 +206,43 @@ def test_jsonl_any_bytes_one_record_per_line(lines):
     for i in range(len(table)):
         if i not in table.errors:
             assert table.task(i).horizon >= 2
+
+
+def test_every_missing_field_of_a_record_is_named_at_once():
+    obj = base()
+    for key in ("damping", "margin"):
+        del obj[key]
+    del obj["ball"]["velocity"]
+    with pytest.raises(InputError) as info:
+        parse_task(obj, "task.json")
+    msg = str(info.value)
+    assert info.value.field == "damping"  # the first, in the order of the fields
+    assert msg.startswith("task.json: missing required fields 'damping' (a finite number >= 0)")
+    assert "'margin' (a finite number > 0)" in msg and "'ball.velocity'" in msg
+    # a record whose first problem is a wrong value reports that value, not what is missing
+    bad = base()
+    bad["horizon"] = 1
+    del bad["margin"]
+    with pytest.raises(InputError, match=r"field 'horizon': must be an integer"):
+        parse_task(bad, "task.json")
+    # in a batch each record gets its own list
+    text = "\n".join(json.dumps(o) for o in (without("margin"), obj, base())).encode()
+    table = parse_jsonl_bytes(text, "b.jsonl")
+    assert sorted(table.errors) == [0, 1]
+    errors = [table.errors[0], table.errors[1]]
+    assert [e.field for e in errors] == ["margin", "damping"]
+    assert "missing required fields" in errors[1].message
+    assert "field 'margin': missing required field" in errors[0].message
+
+
+def test_a_misspelled_field_gets_the_closest_name():
+    obj = base()
+    obj["dampng"] = obj.pop("damping")
+    with pytest.raises(InputError, match=r"field 'dampng': unknown field \(did you mean "
+                                         r"'damping'\?\)"):
+        parse_task(obj, "task.json")
+    obj = base()
+    obj["paddle"]["positon"] = obj["paddle"].pop("position")
+    with pytest.raises(InputError, match=r"field 'paddle.positon': unknown field \(did you "
+                                         r"mean 'position'\?\)"):
+        parse_task(obj, "task.json")

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-__all__ = ["BimanualError", "CompileWarning", "DimensionError", "TaskError"]
+from collections.abc import Iterable
+
+__all__ = ["BimanualError", "CompileWarning", "DimensionError", "TaskError", "did_you_mean"]
 
 
 class BimanualError(Exception):
@@ -31,3 +33,13 @@ class TaskError(BimanualError, ValueError):
 class CompileWarning(UserWarning):
     """The compiled solver is being built (once; numba caches it on disk). Shown once per
     process; silence it with ``warnings.filterwarnings("ignore", category=CompileWarning)``."""
+
+
+def did_you_mean(word: str, choices: Iterable[str]) -> str:
+    """`` (did you mean 'x'?)`` for the choice closest to a misspelled ``word`` (difflib's
+    ratio at least 0.6, as Python's own suggestions), else ``""``: the hint at the end of a
+    message naming an unknown key or name."""
+    import difflib
+
+    close = difflib.get_close_matches(str(word), list(dict.fromkeys(choices)), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""

@@ -22,13 +22,13 @@ Messages name the field, e.g. ``damping: must be >= 0, got -1`` (scalar),
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from ._errors import TaskError
+from ._errors import TaskError, did_you_mean
 
 __all__ = ["Spec", "Schema", "REQUIRED", "shown"]
 
@@ -209,6 +209,29 @@ class Spec:
             return f"must be {self.bounds(hi)}, got {shown(value)}"
         return None
 
+    def file_problem(self, value: Any) -> str:
+        """What is wrong with ``value`` for this field in a file, in the words of the file
+        formats: the rule (``must be a finite number > 0, got -1``), else the input limit
+        (``must be <= 100000 (the input limit), got 10**6``)."""
+        if isinstance(self.kind, Schema):
+            return f"must be a table of keys ({', '.join(self.kind.keys())}), got {shown(value)}"
+        if self.choices and isinstance(value, str) and value not in self.choices:
+            return (f"{self.rule(null=False)}, got {shown(value)}"
+                    f"{did_you_mean(value, self.choices)}")
+        if self.kind is bool and not isinstance(value, (bool, np.bool_)):
+            return f"must be true or false, got {shown(value)}"  # as TOML and JSON write them
+        numeric = self.kind in (int, float) and not self.choices
+        if numeric and (isinstance(value, bool) or not isinstance(value, _REALS)):
+            return f"{self.rule(null=False)}, got {shown(value)}"  # the value, not its type
+        detail = self._problem(value, None)
+        if detail is not None:
+            return detail
+        lo, hi = self.limit or (None, None)
+        if isinstance(value, _REALS) and not isinstance(value, bool) and (
+                (lo is not None and value < lo) or (hi is not None and value > hi)):
+            return f"{self.limit_rule()}, got {shown(value)}"
+        return f"is not valid, got {shown(value)}"
+
     def _within(self, v: Any, hi: float | None = None) -> bool:
         hi = self.hi if hi is None else hi
         if self.lo is not None and (v <= self.lo if self.lo_open else v < self.lo):
@@ -350,6 +373,31 @@ class Schema:
         """The spec whose :attr:`Spec.key` is ``key``."""
         return next(s for s in self.specs if s.key == key)
 
+    def lookup(self, dotted: str) -> Spec | None:
+        """The spec of a dotted key of the file formats (``left.damping`` reaches into the
+        nested record's schema), or None."""
+        for s in self.specs:
+            if s.key == dotted:
+                return s
+            if isinstance(s.kind, Schema) and dotted.startswith(s.key + "."):
+                return s.kind.lookup(dotted[len(s.key) + 1:])
+        return None
+
+    def keys(self) -> list[str]:
+        """Every key of the file formats, dotted, with the tables that hold them
+        (``left``, ``left.damping``, ``coordination``, ``coordination.margin``, ...)."""
+        out: list[str] = []
+        for s in self.specs:
+            head, dot, _ = s.key.partition(".")
+            if dot and head not in out:
+                out.append(head)
+            if isinstance(s.kind, Schema):
+                out.append(s.key)
+                out += [f"{s.key}.{k}" for k in s.kind.keys()]
+            else:
+                out.append(s.key)
+        return out
+
     def check(self, obj: Any, prefix: str = "") -> dict[str, Any]:
         """Check every field of ``obj`` (names prefixed with ``prefix``, e.g. ``left.``) and
         the rules across fields; store booleans as ``bool``; return the values by attribute."""
@@ -440,3 +488,41 @@ def _build_model(schema: Schema, limits: bool, name: str) -> Any:
 
             validators[f"_upper_{s.key}"] = field_validator(s.key)(_upper)
     return create_model(name, __base__=Strict, __validators__=validators, **top)
+
+
+#: pydantic's error types in the words of the file formats
+_WORDS = {"int_type": "must be an integer", "int_from_float": "must be an integer",
+          "int_parsing": "must be an integer", "float_type": "must be a number",
+          "float_parsing": "must be a number", "finite_number": "must be a finite number",
+          "bool_type": "must be true or false", "bool_parsing": "must be true or false",
+          "string_type": "must be a string", "list_type": "must be a list",
+          "dict_type": "must be a table", "model_type": "must be a table",
+          "model_attributes_type": "must be a table"}
+_BOUNDS = {"greater_than_equal": ("ge", ">="), "greater_than": ("gt", ">"),
+           "less_than_equal": ("le", "<="), "less_than": ("lt", "<")}
+
+
+def file_words(error: Mapping[str, Any]) -> str:
+    """One pydantic error of a file (an item of ``ValidationError.errors()``) in the words of
+    the file formats, with the value: ``must be an integer, got 4.5``, ``must be >= 1, got 0``.
+    The keys it names are the caller's (``loc``); missing and unknown keys are the caller's
+    too (they name the key, not a value)."""
+    kind = str(error.get("type", ""))
+    ctx = error.get("ctx") or {}
+    if kind in _WORDS:
+        text = _WORDS[kind]
+    elif kind in _BOUNDS:
+        name, op = _BOUNDS[kind]
+        text = f"must be {op} {shown(ctx.get(name))}"
+    elif kind == "too_short":
+        n = ctx.get("min_length", 1)
+        text = "must not be empty" if n == 1 else f"must hold at least {n} values"
+    elif kind == "literal_error":
+        text = f"must be {ctx.get('expected')}"
+    else:
+        text = str(error.get("msg", "is not valid")).replace("Value error, ", "")
+        text = text[:1].lower() + text[1:]
+    value = error.get("input")
+    if "input" in error and not isinstance(value, Mapping):
+        text = f"{text}, got {shown(value)}"
+    return text

@@ -35,7 +35,7 @@ import numpy as np
 import orjson
 
 from .._codes import DAMPING_LIMIT, MARGIN_MIN, MAX_HORIZON, PENALTY_RANGE, STATE_LIMIT
-from .._errors import BimanualError
+from .._errors import BimanualError, did_you_mean
 from .._safeio import read_limited_bytes
 from ..config import HORIZON_RULE, TASK, TrackingTask, horizons_ok
 
@@ -179,11 +179,31 @@ def _json_column(cells: list[Any], integer: bool) -> _Column:
 
 
 class _Report:
-    """The first error of each record (checks run in schema order)."""
+    """The first error of each record (checks run in schema order); when it is a missing
+    field, every missing field of the record, in one error."""
 
     def __init__(self, where: Callable[[int], str]) -> None:
         self.where = where
         self.errors: dict[int, InputError] = {}
+        self.missing: dict[int, list[tuple[str, str]]] = {}
+
+    def flag_missing(self, absent: np.ndarray, field: str, what: str) -> None:
+        """``field`` is missing where ``absent``; ``what`` it must be (``a finite number``)."""
+        if not absent.any():
+            return
+        for i in np.flatnonzero(absent).tolist():
+            if i not in self.errors:
+                self.missing[i] = []
+            elif i not in self.missing:
+                continue  # the record's first error is another one
+            self.missing[i].append((field, what))
+            fields = self.missing[i]
+            if len(fields) == 1:
+                text = f"{self.where(i)}: field '{field}': missing required field ({what})"
+            else:
+                text = (f"{self.where(i)}: missing required fields " + ", ".join(
+                    f"'{f}' ({w})" for f, w in fields))
+            self.errors[i] = InputError(text, fields[0][0])
 
     def flag(self, bad: np.ndarray, field: str, text: Callable[[int], str]) -> None:
         if not bad.any():
@@ -271,8 +291,7 @@ def validate_columns(cols: dict[str, _Column], n: int, source: str,
     allowed_horizon = _HORIZON
     # horizon: an integer in 2..MAX_HORIZON
     h = cols["horizon"]
-    rep.flag(h.state == _ABSENT, "horizon",
-             lambda i: f"missing required field ({allowed_horizon.removeprefix('must be ')})")
+    rep.flag_missing(h.state == _ABSENT, "horizon", allowed_horizon.removeprefix("must be "))
     rep.flag((h.state != _OK) | ~horizons_ok(h.values), "horizon",
              lambda i: f"{allowed_horizon}, got {_show(h.raw(i))}")
     for name in COLUMNS[1:8]:
@@ -320,8 +339,7 @@ def validate_columns(cols: dict[str, _Column], n: int, source: str,
 
 
 def _flag_state(rep: _Report, c: _Column, name: str) -> None:
-    rep.flag(c.state == _ABSENT, name,
-             lambda i: f"missing required field ({_STATE_TEXT.removeprefix('must be ')})")
+    rep.flag_missing(c.state == _ABSENT, name, _STATE_TEXT.removeprefix("must be "))
     rep.flag(c.state != _OK, name, lambda i: f"{_STATE_TEXT}, got {_show(c.raw(i))}")
 
 
@@ -329,8 +347,7 @@ def _flag_number(rep: _Report, name: str, c: _Column, nullable: bool) -> None:
     spec = TASK.by_key(name)  # the rule and the input limit of the field (the one schema)
     text = spec.rule()
     if not nullable:
-        rep.flag(c.state == _ABSENT, name,
-                 lambda i: f"missing required field ({text.removeprefix('must be ')})")
+        rep.flag_missing(c.state == _ABSENT, name, text.removeprefix("must be "))
     ok = c.state == _OK
     bad = (c.state == _WRONG) | (ok & ~np.isfinite(c.values))
     if not nullable:
@@ -364,7 +381,8 @@ def validate_records(records: Sequence[Any], source: str, where: Callable[[int],
         for i, r in enumerate(objs):
             if not _FIELD_SET.issuperset(r):
                 key = next(k for k in r if k not in _FIELD_SET)
-                rep.flag_one(i, _clip(key), f"unknown field (allowed: {', '.join(FIELDS)})")
+                rep.flag_one(i, _clip(key), f"unknown field{did_you_mean(key, FIELDS)} "
+                             f"(allowed: {', '.join(FIELDS)})")
     cols: dict[str, _Column] = {}
     for name in FIELDS:
         cells = _cells(objs, name)
@@ -376,7 +394,8 @@ def validate_records(records: Sequence[Any], source: str, where: Callable[[int],
                     if type(v) is dict and not _STATE_SET.issuperset(v):
                         key = next(k for k in v if k not in _STATE_SET)
                         rep.flag_one(i, f"{name}.{_clip(key)}",
-                                     f"unknown field (allowed: {', '.join(_STATE)})")
+                                     f"unknown field{did_you_mean(key, _STATE)} (allowed: "
+                                     f"{', '.join(_STATE)})")
             for sub in _STATE:
                 sub_cells = (_cells(cells, sub) if dicts else
                              [v.get(sub, _ABSENT_V) if type(v) is dict else None

@@ -43,8 +43,9 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .._codes import MAX_COLLISIONS
-from .._errors import BimanualError, CompileWarning
+from .._errors import BimanualError, CompileWarning, did_you_mean
 from .._safeio import probe_path, read_limited, short
+from .._schema import file_words
 from .._tables import short_repr, summary_html
 from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
 from ..results import NotConvergedWarning
@@ -172,23 +173,41 @@ def _is_range(v: Mapping) -> bool:
     return bool({"low", "high"} & set(v))
 
 
+#: how pydantic tags the member of a union in an error's location (``base.str``)
+_UNION_TAGS = ("str", "int", "float", "bool", "dict", "list", "none")
+
+
+def _key(loc: Sequence[Any]) -> str:
+    """The dotted key of an error's location, as the file writes it."""
+    parts = [str(p) for p in loc if p != "ranges"]
+    return ".".join(p for p in parts if "[" not in p and p not in _UNION_TAGS)
+
+
 def _describe(err: ValidationError, source: str) -> str:
-    e = err.errors()[0]
-    loc = [str(p) for p in e["loc"] if p != "ranges"]
-    key = short(".".join(loc))
-    kind = e["type"]
-    if kind == "extra_forbidden":
-        return f"{source}: key '{key}': unknown key"
-    if kind == "missing":
-        return f"{source}: key '{key}': required key is missing"
-    msg = e["msg"].replace("Value error, ", "")
-    if kind == "finite_number":
-        msg = "must be a finite number"
-    elif "type" in kind:
-        msg = f"wrong type ({msg.lower()})"
-    if "input" in e and not isinstance(e["input"], dict):
-        msg = f"{msg}, got {short(e['input'])}"
-    return f"{source}: key '{key}': {msg}"
+    """The first problem of a sweep file in the words of the file formats: an unknown key
+    (with the closest allowed one), every missing key at once, or what the value must be."""
+    errors = err.errors()
+    for e in errors:
+        if e["type"] == "extra_forbidden":
+            loc = e["loc"]
+            allowed: Sequence[str] = ()
+            if len(loc) == 1:
+                allowed = list(_SweepFile.model_fields)
+            elif loc[0] == "random" and len(loc) == 4:  # a range's own keys
+                allowed = list(_Range.model_fields)
+            key = short(_key(loc))
+            return f"{source}: key '{key}': unknown key{did_you_mean(str(loc[-1]), allowed)}"
+    missing = [short(_key(e["loc"])) for e in errors if e["type"] == "missing"]
+    if missing:
+        many = len(missing) > 1
+        return (f"{source}: key{'s' if many else ''} {', '.join(map(repr, missing))}: "
+                f"required key{'s are' if many else ' is'} missing")
+    e = errors[0]
+    key = short(_key(e["loc"]))
+    if key == "base":
+        return (f"{source}: key 'base': must be a scenario name, the path of a scenario file "
+                f"or an inline [base] table, got {short(e.get('input'))}")
+    return f"{source}: key '{key}': {file_words(e)}"
 
 
 # ---------------------------------------------------------------- spec
@@ -451,7 +470,8 @@ def _base_mapping(ref: str, base_dir: Path, source: str, where: str) -> tuple[st
         path = Path(ref) if Path(ref).is_absolute() else base_dir / ref
         probe_path(path, SweepError, f"{source}: key '{where}': ")
         if not path.is_file():
-            raise SweepError(f"{source}: key '{where}': unknown scenario '{short(ref)}' (shipped: "
+            raise SweepError(f"{source}: key '{where}': unknown scenario '{short(ref)}'"
+                             f"{did_you_mean(ref, scenario_names())} (shipped: "
                              f"{', '.join(scenario_names())}; or a path to a .toml file)")
         try:
             load_scenario(path)  # full validation with the scenario's own messages
@@ -522,8 +542,8 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
     grid: list[tuple[str, tuple]] = []
     for key, values in model.grid.items():
         if key not in SWEEP_KEYS:
-            raise SweepError(f"{source}: key 'grid.{short(key)}': unknown scenario key (allowed: "
-                             f"{', '.join(SWEEP_KEYS)})")
+            raise SweepError(f"{source}: key 'grid.{short(key)}': unknown scenario key"
+                             f"{did_you_mean(key, SWEEP_KEYS)} (allowed: {', '.join(SWEEP_KEYS)})")
         values = tuple(_check_scalar(f"grid.{key}", v, source) for v in values)
         if key == "asymmetry":  # a derived key, not checked by the scenario schema
             for v in values:
@@ -535,8 +555,9 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
     if model.random is not None:
         for key, rng in model.random.ranges.items():
             if key not in SWEEP_KEYS:
-                raise SweepError(f"{source}: key 'random.{short(key)}': unknown scenario key "
-                                 f"(allowed: {', '.join(SWEEP_KEYS)})")
+                raise SweepError(f"{source}: key 'random.{short(key)}': unknown scenario key"
+                                 f"{did_you_mean(key, SWEEP_KEYS)} (allowed: "
+                                 f"{', '.join(SWEEP_KEYS)})")
             if key in model.grid:
                 raise SweepError(f"{source}: key 'random.{key}': already a grid axis")
             rand.append((key, float(rng.low), float(rng.high)))
@@ -586,7 +607,8 @@ def load_sweep(name_or_path: str | Path, **overrides: Any) -> SweepSpec:
         path = Path(ref)
         probe_path(ref, SweepError)
         if not ref or not path.exists():
-            raise SweepError(f"{short(ref, 200)}: no such sweep file (shipped: "
+            raise SweepError(f"{short(ref, 200)}: no such sweep file"
+                             f"{did_you_mean(ref, sweep_names())} (shipped: "
                              f"{', '.join(sweep_names())})")
         text = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError,
                             "a sweep file (MAX_SWEEP_FILE_BYTES)")

@@ -20,8 +20,9 @@ from typing import Any
 from pydantic import ValidationError
 
 from ..._codes import MAX_HORIZON, RICCATI_THRESHOLD
-from ..._errors import BimanualError, TaskError
+from ..._errors import BimanualError, TaskError, did_you_mean
 from ..._safeio import MAX_TEXT_INPUT_BYTES, probe_path, read_limited, short
+from ..._schema import file_words
 from ...config import RALLY, RallyConfig
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "shipped_scenarios",
@@ -37,25 +38,30 @@ class ScenarioError(BimanualError, ValueError):
 
 
 def _describe(err: ValidationError, source: str) -> str:
-    e = err.errors()[0]
+    """The first problem of a scenario file in the words of the file formats: an unknown key
+    (with the closest key of the schema), every missing key at once, or the rule of the
+    field (:meth:`bimanual._schema.Spec.file_problem`)."""
+    errors = err.errors()
+    keys = RALLY.keys()
+    for e in errors:
+        if e["type"] == "extra_forbidden":
+            loc = ".".join(str(p) for p in e["loc"])
+            return f"{source}: key '{short(loc)}': unknown key{did_you_mean(loc, keys)}"
+    missing = [".".join(str(p) for p in e["loc"]) for e in errors if e["type"] == "missing"]
+    if missing:
+        many = len(missing) > 1
+        return (f"{source}: key{'s' if many else ''} "
+                f"{', '.join(repr(short(k)) for k in missing)}: required key"
+                f"{'s are' if many else ' is'} missing")
+    e = errors[0]
     loc = short(".".join(str(p) for p in e["loc"]))
-    kind = e["type"]
-    if kind == "extra_forbidden":
-        return f"{source}: key '{loc}': unknown key"
-    if kind == "missing":
-        return f"{source}: key '{loc}': required key is missing"
-    msg = e["msg"]
-    if kind == "finite_number":
-        msg = "must be a finite number"
-    elif "type" in kind:
-        msg = f"wrong type ({msg.lower()}), got {short(e.get('input'))}"
-    else:
-        msg = msg.replace("Value error, ", "")
-        if loc == "horizon" and kind == "less_than_equal":
-            msg = f"must be <= {MAX_HORIZON} (the horizon limit, steps per flight)"
-        if "input" in e and not isinstance(e["input"], dict):
-            msg = f"{msg}, got {short(e['input'])}"
-    return f"{source}: key '{loc}': {msg}"
+    spec = RALLY.lookup(loc)
+    if e["type"] == "value_error" or spec is None or "input" not in e:  # our own validator
+        return f"{source}: key '{loc}': {file_words(e)}"
+    if loc == "horizon" and e["type"] == "less_than_equal":
+        return (f"{source}: key 'horizon': must be <= {MAX_HORIZON} (the horizon limit, steps "
+                f"per flight), got {short(e['input'])}")
+    return f"{source}: key '{loc}': {spec.file_problem(e['input'])}"
 
 
 def parse_scenario(data: dict[str, Any], source: str = "scenario") -> RallyConfig:
@@ -101,7 +107,8 @@ def _probe(source: str) -> bool:
 def scenario_text(name: str) -> str:
     """The TOML text of a shipped scenario, comments included (``bimanual scenarios show``)."""
     if name not in scenario_names():
-        raise ScenarioError(f"unknown scenario '{name}' (shipped: {', '.join(scenario_names())})")
+        raise ScenarioError(f"unknown scenario '{short(name)}'{did_you_mean(name, scenario_names())}"
+                            f" (shipped: {', '.join(scenario_names())})")
     return (_shipped_dir() / f"{name}.toml").read_text(encoding="utf-8")
 
 
@@ -118,7 +125,8 @@ def load_scenario(name_or_path: str | Path) -> RallyConfig:
         text = read_limited(path, MAX_TEXT_INPUT_BYTES, ScenarioError,
                             "a scenario file (MAX_TEXT_INPUT_BYTES)")
     else:
-        raise ScenarioError(f"unknown scenario '{short(source)}' (shipped: "
+        raise ScenarioError(f"unknown scenario '{short(source)}'"
+                            f"{did_you_mean(source, scenario_names())} (shipped: "
                             f"{', '.join(scenario_names())}; or give a path to a .toml file)")
     try:
         data = tomllib.loads(text)
