@@ -100,3 +100,94 @@ def test_no_document_refers_outside_the_repository():
     notes = (ROOT / "docs" / "reading-notes.md").read_text()
     for n in range(1, 13):
         assert f"### {n}. " in notes
+
+
+def _parse_example(args: list[str]) -> None:
+    """Parse ``bimanual ARGS`` as the shell would hand it over, without running it (click's
+    parser: the copy typer bundles or click itself)."""
+    import typer
+
+    ctx = typer.main.get_command(app).make_context("bimanual", list(args))
+    while hasattr(ctx.command, "resolve_command"):  # a group: its command, then that's args
+        words = [*getattr(ctx, "_protected_args", getattr(ctx, "protected_args", [])),
+                 *ctx.args]
+        if not words:  # a group invoked without a command (bimanual scenarios)
+            return
+        name, sub, rest = ctx.command.resolve_command(ctx, words)
+        ctx = sub.make_context(name, rest, parent=ctx)
+
+
+def test_every_command_has_examples_that_parse():
+    import shlex
+
+    from bimanual.cli import EXAMPLES
+
+    commands = ["track", "rally", "stability", "reproduce", "sweep", "calibrate", "bench",
+                "scenarios", "scenarios show"]
+    assert sorted(EXAMPLES) == sorted(commands)
+    for command in commands:
+        res = runner.invoke(app, [*command.split(), "--help"], terminal_width=80)
+        assert res.exit_code == 0, res.output
+        tail = res.output.split("Examples:")[1]
+        shown = [ln.strip() for ln in tail.splitlines() if ln.strip().startswith("bimanual ")]
+        assert len(shown) == len(EXAMPLES[command]) >= 1, command
+        for line in shown:
+            assert len(line) + 4 <= 80, line  # the help's indent included
+            words = shlex.split(line.partition(" > ")[0])[1:]  # without a redirection
+            assert words[:len(command.split())] == command.split(), line
+            _parse_example(words)
+    with pytest.raises(Exception, match="No such option"):  # the parse check can fail
+        _parse_example(["rally", "strong-coordination", "--no-such-option"])
+
+
+def test_command_summaries_are_whole_at_80_columns():
+    from bimanual.cli import SUMMARIES
+
+    res = runner.invoke(app, ["--help"], terminal_width=80)
+    listing = res.output.split("Commands:")[1]
+    for command in ("track", "rally", "stability", "reproduce", "sweep", "calibrate", "bench",
+                    "scenarios"):
+        line = next(ln for ln in listing.splitlines() if ln.split()[:1] == [command])
+        assert line.split(None, 1)[1] == SUMMARIES[command], line  # not cut ("...")
+
+
+def test_shell_completion(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    res = runner.invoke(app, ["--help"])
+    assert "--install-completion" in res.output and "--show-completion" in res.output
+    script = subprocess.run([sys.executable, "-m", "bimanual.cli", "--show-completion", "bash"],
+                            capture_output=True, text=True, timeout=120)
+    assert script.returncode == 0 and "_BIMANUAL_COMPLETE" in script.stdout, script.stderr
+    (tmp_path / "mine.toml").write_text("")
+    (tmp_path / "notes.txt").write_text("")
+
+    def complete(words: str) -> list[str]:
+        env = {**os.environ, "_BIMANUAL_COMPLETE": "complete_bash", "COMP_WORDS": words,
+               "COMP_CWORD": str(len(words.split()) - 1)}
+        run = subprocess.run([sys.executable, "-m", "bimanual.cli"], env=env, cwd=tmp_path,
+                             capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, run.stderr
+        return run.stdout.split()
+
+    assert complete("bimanual sta") == ["stability"]
+    assert complete("bimanual rally strong") == ["strong-coordination"]
+    assert complete("bimanual rally m") == ["mine.toml"]  # a scenario file, not notes.txt
+    assert complete("bimanual scenarios show we") == ["weak-coordination"]
+    assert complete("bimanual sweep surv") == ["survival"]
+
+
+def test_rally_json_has_totals():
+    res = runner.invoke(app, ["rally", "strong-coordination", "--collisions", "14", "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    cs = data["collisions"]
+    assert len(cs) == 14 and data["survived"] == sum(c["status"] == "optimal" for c in cs)
+    for key, n in (("all", 14), ("first_12", 12)):
+        t = data["totals"][key]
+        assert t["collisions"] == n
+        assert t["attention"] == pytest.approx(sum(c["attention_cost"] for c in cs[:n]),
+                                               rel=1e-12)
+        assert t["control"] == pytest.approx(sum(c["control_cost"] for c in cs[:n]), rel=1e-12)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import codecs
 import errno
 import functools
+import glob
 import io
 import json
 import math
@@ -40,7 +41,7 @@ from ._safeio import (
 from ._version import __version__
 from .attention import solve_tracking
 from .io.taskio import InputError, load_task
-from .results import AttentionResult, NotConvergedWarning, cli_message
+from .results import TABLE_II_COLLISIONS, AttentionResult, NotConvergedWarning, cli_message
 
 if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
     from rich.console import Console
@@ -62,12 +63,117 @@ app = typer.Typer(
     name="bimanual",
     help="Two-layer attention optimization for bimanual coordination (Ting & Li).",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion (bash, zsh, fish, pwsh)
     pretty_exceptions_enable=False,
     rich_markup_mode=None,  # help texts are plain: "[default: ...]" and "[random]" stay
 )
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+#: One line per command for ``bimanual --help`` (click cuts a longer first sentence at the
+#: terminal's width, mid-sentence).
+SUMMARIES: dict[str, str] = {
+    "track": "Solve the tracking attention problem (eq. 10) for TASK.",
+    "rally": "Simulate a rally with the two-layer controller (§V-C).",
+    "stability": "Is a rally's collision map stable? (eigenvalues, basin)",
+    "reproduce": "Reproduce the paper's tables, figures and report into DIR.",
+    "sweep": "Sweep scenario keys over many rallies; Parquet and heatmaps.",
+    "calibrate": "Fit the values the paper leaves out to Table II and §V-B.",
+    "bench": "Time the solver against IPOPT and SLSQP (ratios, one run).",
+    "scenarios": "List the shipped scenarios (§V-C), or print one's TOML file.",
+    "scenarios show": "Print a shipped scenario's TOML file.",
+}
+
+#: Examples shown at the end of each command's ``--help``: (arguments after ``bimanual``,
+#: what they do). Paths are those of a clone of the repository; every example parses
+#: (tests/test_cli_docs.py).
+EXAMPLES: dict[str, tuple[tuple[str, str], ...]] = {
+    "track": (
+        ("track src/bimanual/examples/task.json", "one task: a table"),
+        ("track src/bimanual/examples/task.json --json", "the same as JSON"),
+        ("track src/bimanual/examples/tasks.jsonl --out results.jsonl", "a batch, to a file"),
+        ("track src/bimanual/examples/tasks.parquet --out results.parquet",
+         "Parquet in and out (extra [io])"),
+    ),
+    "rally": (
+        ("rally strong-coordination", "a shipped scenario (see 'bimanual scenarios')"),
+        ("rally strong-coordination --collisions 12 --json", "Table II's 12, as JSON"),
+        ("rally src/bimanual/examples/my-scenario.toml --animate rally.gif",
+         "your own scenario, animated"),
+    ),
+    "stability": (
+        ("stability weak-coordination", "the verdict and the eigenvalues"),
+        ("stability strong-coordination --figure basin.png --grid 9", "with the basin"),
+    ),
+    "reproduce": (
+        ("reproduce --out reproduce-out", "everything (tens of minutes on 2 cores)"),
+        ("reproduce --out quick --no-animations --robustness 0", "the quick part"),
+    ),
+    "sweep": (
+        ("sweep survival --samples 20 --collisions 12", "a shipped sweep, shortened"),
+        ("sweep src/bimanual/sweeps/files/survival.toml --cluster --samples 9",
+         "a sweep file (copy one to make your own), on a local Dask cluster"),
+        ("sweep survival --scheduler tcp://host:8786", "on a running Dask scheduler"),
+    ),
+    "calibrate": (
+        ("calibrate --out calib --budget 2 --popsize 5", "a short trial run"),
+        ("calibrate --out calib --reading default --reading signed", "two readings"),
+    ),
+    "bench": (
+        ("bench --quick", "about a minute"),
+        ("bench --out bench.json", "the full run, saved as JSON"),
+    ),
+    "scenarios": (
+        ("scenarios", "the table of shipped scenarios"),
+        ("scenarios --json", "the same as JSON"),
+        ("scenarios show strong-coordination > mine.toml", "a copy to edit"),
+    ),
+    "scenarios show": (
+        ("scenarios show strong-coordination", "print the file"),
+        ("scenarios show strong-coordination > mine.toml", "a copy to edit"),
+    ),
+}
+
+
+def _epilog(command: str) -> str:
+    """The ``Examples:`` block of ``command``'s help (``\\b``: click keeps its lines)."""
+    lines = [f"  # {what}\n  bimanual {args}" for args, what in EXAMPLES[command]]
+    return "Examples:\n\n\b\n" + "\n".join(lines)
+
+
+def _complete(names: list[str], incomplete: str, files: bool = True) -> list[str]:
+    """Shell completion: the shipped ``names`` that start with ``incomplete``, then (with
+    ``files``) the folders and .toml files that do."""
+    out = [n for n in names if n.startswith(incomplete)]
+    if files:
+        try:
+            out += sorted(str(p) + ("/" if p.is_dir() else "")
+                          for p in Path().glob(f"{glob.escape(incomplete)}*")
+                          if p.is_dir() or p.suffix == ".toml")[:200]
+        except (OSError, ValueError):  # an unreadable folder, a NUL in the word
+            pass
+    return out
+
+
+def _complete_scenario(incomplete: str) -> list[str]:
+    """SCENARIO_OR_FILE: a shipped scenario name or a .toml file."""
+    from .rally.scenarios import scenario_names
+
+    return _complete(scenario_names(), incomplete)
+
+
+def _complete_shipped(incomplete: str) -> list[str]:
+    """NAME of ``scenarios show``: a shipped scenario name."""
+    from .rally.scenarios import scenario_names
+
+    return _complete(scenario_names(), incomplete, files=False)
+
+
+def _complete_sweep(incomplete: str) -> list[str]:
+    """SWEEP.toml: a shipped sweep name or a .toml file."""
+    from .sweeps import sweep_names
+
+    return _complete(sweep_names(), incomplete)
 
 
 # ---------------------------------------------------------------- shared helpers
@@ -359,7 +465,7 @@ def _batch_table(solved: Any) -> None:
     _console().print(out)
 
 
-@app.command(short_help="Solve the tracking attention problem (eq. 10) for TASK.")
+@app.command(short_help=SUMMARIES["track"], epilog=_epilog("track"))
 @guarded
 def track(
     task: Annotated[str, typer.Argument(
@@ -403,6 +509,7 @@ def _scenario(name: str):
 
 scenarios_app = typer.Typer(
     help="List the shipped scenarios (paper §V-C), or print one's TOML file.",
+    short_help=SUMMARIES["scenarios"], epilog=_epilog("scenarios"),
     no_args_is_help=False, invoke_without_command=True, rich_markup_mode=None)
 app.add_typer(scenarios_app, name="scenarios")
 
@@ -437,12 +544,13 @@ def scenarios(
     _console().print(table)
 
 
-@scenarios_app.command("show")
+@scenarios_app.command("show", short_help=SUMMARIES["scenarios show"],
+                        epilog=_epilog("scenarios show"))
 @guarded
 def scenarios_show(
     name: Annotated[str, typer.Argument(
         metavar="NAME", help="A shipped scenario name (see 'bimanual scenarios').",
-        show_default=False)],
+        show_default=False, autocompletion=_complete_shipped)],
 ) -> None:
     """Print a shipped scenario's TOML file (copy it to make your own scenario)."""
     from .rally.scenarios import scenario_names, scenario_text
@@ -460,12 +568,12 @@ def scenarios_show(
     buf.flush()
 
 
-@app.command()
+@app.command(short_help=SUMMARIES["rally"], epilog=_epilog("rally"))
 @guarded
 def rally(
     scenario: Annotated[str, typer.Argument(
         metavar="SCENARIO_OR_FILE", help="A shipped scenario name or a TOML file.",
-        show_default=False)],
+        show_default=False, autocompletion=_complete_scenario)],
     collisions: Annotated[int | None, typer.Option(
         "--collisions", min=1, max=100_000, help="Override the number of collisions.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the rally as JSON.")] = False,
@@ -521,18 +629,19 @@ def rally(
                       _g(c.control_cost, ".4g"), _g(c.error, ".3g"),
                       _g(c.paddle_movement, ".3g"), c.status)
     console.print(table)
-    first = min(12, len(res.collisions))
+    first = min(TABLE_II_COLLISIONS, len(res.collisions))
     t = res.totals(first)
-    console.print(f"sums over the first {first} collisions (Table II uses 12): attention "
+    console.print(f"sums over the first {first} collisions (Table II uses "
+                  f"{TABLE_II_COLLISIONS}): attention "
                   f"{_g(t['attention'], '.4g')}, control {_g(t['control'], '.4g')}")
 
 
-@app.command()
+@app.command(short_help=SUMMARIES["stability"], epilog=_epilog("stability"))
 @guarded
 def stability(
     scenario: Annotated[str, typer.Argument(
         metavar="SCENARIO_OR_FILE", help="A shipped scenario name or a TOML file.",
-        show_default=False)],
+        show_default=False, autocompletion=_complete_scenario)],
     collisions: Annotated[int, typer.Option(
         "--collisions", min=4, max=5000,
         help="Collisions simulated before the return map is linearised.")] = 200,
@@ -599,7 +708,7 @@ def stability(
         console.print(f"note: {note}")
 
 
-@app.command()
+@app.command(short_help=SUMMARIES["reproduce"], epilog=_epilog("reproduce"))
 @guarded
 def reproduce(
     out: Annotated[str, typer.Option("--out", metavar="DIR", help="Output directory.")] =
@@ -674,18 +783,18 @@ def _load_cached_solver() -> None:
         compile_now()
 
 
-@app.command()
+@app.command(short_help=SUMMARIES["sweep"], epilog=_epilog("sweep"))
 @guarded
 def sweep(
     sweep_file: Annotated[str, typer.Argument(
         metavar="SWEEP.toml", help="A sweep file, or a shipped sweep name (survival, "
-        "asymmetry-centering).", show_default=False)],
+        "asymmetry-centering).", show_default=False, autocompletion=_complete_sweep)],
     out: Annotated[str | None, typer.Option(
         "--out", metavar="DIR", help="Output directory [default: <sweep name>-sweep].",
         show_default=False)] = None,
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", metavar="ADDRESS", help="Connect to a running Dask scheduler, e.g. "
-        "tcp://host:8786 (default: start a local cluster).")] = None,
+        "tcp://host:8786 (default: see --cluster).")] = None,
     workers: Annotated[int, typer.Option(
         "--workers", min=1, help="Worker processes of the local cluster.")] = 2,
     cluster: Annotated[bool | None, typer.Option(
@@ -773,7 +882,7 @@ def sweep(
 # ---------------------------------------------------------------- calibrate
 
 
-@app.command(short_help="Fit the values the paper leaves out to Table II and to §V-B.")
+@app.command(short_help=SUMMARIES["calibrate"], epilog=_epilog("calibrate"))
 @guarded
 def calibrate(
     out: Annotated[str, typer.Option("--out", metavar="DIR", help="Output directory.",
@@ -998,7 +1107,7 @@ def _bench_tables_hard(res: dict[str, Any], console: Console) -> None:
                       f"{'met' if t['met'] else 'NOT met'}")
 
 
-@app.command()
+@app.command(short_help=SUMMARIES["bench"], epilog=_epilog("bench"))
 @guarded
 def bench(
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] =

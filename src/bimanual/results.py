@@ -530,6 +530,9 @@ class CollisionRecord:
         }
 
 
+#: Table II of the paper sums the attention and control costs over the first 12 collisions
+TABLE_II_COLLISIONS = 12
+
 #: the data fields of a record, in the order the rally simulator fills them
 RECORD_FIELDS = ("index", "side", "attention", "velocity_attention", "estimated_next_attention",
            "attention_cost", "control_cost", "error", "paddle_movement", "ball_position",
@@ -572,7 +575,17 @@ class RallyResult:
         return np.array([getattr(c, name) for c in self.collisions], dtype=float)
 
     def to_dict(self) -> dict[str, Any]:
+        """The rally as JSON-ready data: ``scenario``, ``ended``, ``message``, ``survived``
+        (successful collisions), ``totals`` (the attention and control cost summed over all
+        attempted collisions, ``all``, and over the first 12, ``first_12``, as Table II
+        sums them; each with the number of collisions it sums) and ``collisions``."""
+        sums = {}
+        for key, first in (("all", None), (f"first_{TABLE_II_COLLISIONS}",
+                                           TABLE_II_COLLISIONS)):
+            n = len(self.collisions) if first is None else min(first, len(self.collisions))
+            sums[key] = {"collisions": n, **self.totals(first)}
         return {"scenario": self.config.name, "ended": self.ended, "message": self.message,
+                "survived": self.survived, "totals": sums,
                 "collisions": [c.to_dict() for c in self.collisions]}
 
     def to_frame(self) -> Any:  # a pandas.DataFrame (pandas is optional: no annotation)
