@@ -180,6 +180,8 @@ def test_plot_rally_draws_one_rally_per_hand(results, tmp_path):
     assert plot_rally(res, ax=axes) is own and own._suptitle is None
     with pytest.raises(ValueError, match="ax must hold 3 axes"):
         plot_rally(res, ax=axes[:2])
+    with pytest.raises(TypeError, match="ax must hold 3 axes .*got one Axes"):
+        plot_rally(res, ax=axes[0])
     with pytest.raises(TypeError, match="plot_rally_overview"):
         plot_rally(results)
 

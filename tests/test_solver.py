@@ -346,8 +346,9 @@ def test_announce_compile_is_the_same_notice_once(only_parallel_cached, monkeypa
                                     f"{solver.COMPILE_SECONDS} seconds (cached for later runs)"]
     new_solver_process(monkeypatch, loaded=True)
     monkeypatch.setattr(solver, "_callbacks", [])
-    with pytest.warns(bimanual.CompileWarning, match="compiling the solver once"):
+    with pytest.warns(bimanual.CompileWarning, match="compiling the solver once") as rec:
         solver.announce_compile()
+    assert rec[0].filename == __file__  # it points at the caller's line, not the library's
     new_solver_process(monkeypatch, loaded=True)
     with warnings.catch_warnings():
         warnings.simplefilter("error")

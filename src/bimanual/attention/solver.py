@@ -45,6 +45,7 @@ import bimanual._codes as _codes
 
 from .._errors import CompileWarning
 from ..config import SolverOptions
+from ..results import _outside_frames
 
 __all__ = ["SolverOptions", "solve_columns", "execute_plan", "python_twin", "compiled_ready", "compile_now",
            "on_compile", "announce_compile", "many_solves", "python_budget", "ENTRIES",
@@ -192,7 +193,7 @@ def _announce(entries: tuple[str, ...]) -> None:
         for cb in list(_callbacks):
             cb(msg)
     else:
-        warnings.warn(msg, CompileWarning, stacklevel=5)
+        warnings.warn(msg, CompileWarning, stacklevel=_outside_frames())  # the user's line
 
 
 def announce_compile() -> None:

@@ -320,6 +320,9 @@ def plot_rally(
         ax_att, ax_ctl, ax_move = fig.subplots(3, 1, sharex=True,
                                                height_ratios=(1.1, 1.0, 1.0))
     else:
+        if hasattr(ax, "plot"):  # one Axes: the three panels do not fit in it
+            raise TypeError("plot_rally: ax must hold 3 axes (attention, control, movement), "
+                            "e.g. fig.subplots(3, 1, sharex=True), got one Axes")
         axes = list(ax)  # type: ignore[arg-type]
         if len(axes) != 3:
             raise ValueError(f"plot_rally: ax must hold 3 axes (attention, control, "
