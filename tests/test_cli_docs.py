@@ -191,3 +191,20 @@ def test_rally_json_has_totals():
         assert t["attention"] == pytest.approx(sum(c["attention_cost"] for c in cs[:n]),
                                                rel=1e-12)
         assert t["control"] == pytest.approx(sum(c["control_cost"] for c in cs[:n]), rel=1e-12)
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["rally", "strong-coordination", "--collisions", "0"], "'--collisions': must be >= 1, got 0"),
+    (["rally", "strong-coordination", "--collisions", "abc"],
+     "'--collisions': must be an integer, got abc"),
+    (["rally", "strong-coordination", "--collisions=1.5"],
+     "'--collisions': must be an integer, got 1.5"),
+    (["stability", "weak-coordination", "--grid", "500"], "'--grid': must be <= 200, got 500"),
+    (["bench", "--tasks", ""], "'--tasks': must be an integer, got ''"),
+])
+def test_bad_option_values_in_our_words(argv, expected):
+    from helpers import run_main
+
+    code, out, err = run_main(*argv)
+    assert code == 2 and out == "", (code, out)
+    assert expected in err and "Input should" not in err and err.count("\n") == 1, err

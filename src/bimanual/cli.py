@@ -553,12 +553,12 @@ def scenarios_show(
         show_default=False, autocompletion=_complete_shipped)],
 ) -> None:
     """Print a shipped scenario's TOML file (copy it to make your own scenario)."""
-    from .rally.scenarios import scenario_names, scenario_text
+    from .rally.scenarios import ScenarioError, scenario_text
 
-    if name not in scenario_names():
-        raise InputError(f"scenario: unknown scenario '{name}' (shipped: "
-                         f"{', '.join(scenario_names())})")
-    text = scenario_text(name)
+    try:
+        text = scenario_text(name)
+    except ScenarioError as exc:  # an unknown name, with the closest shipped one
+        raise InputError(f"scenario: {exc}") from None
     buf = getattr(sys.stdout, "buffer", None)
     if buf is None:  # an in-process text stream (tests)
         sys.stdout.write(text)
@@ -1230,6 +1230,25 @@ def main(argv: list[str] | None = None) -> None:
     sys.exit(code if isinstance(code, int) else EXIT_OK)
 
 
+def _usage_words(exc: Any) -> str:
+    """A usage error's message; a bad option value in our words (``'--collisions': must be
+    >= 1, got 0``) where typer checked it with pydantic (``Input should be ...``)."""
+    cause, param = exc.__cause__, getattr(exc, "param", None)
+    errors = getattr(cause, "errors", None)
+    if param is None or not callable(errors):
+        return str(exc.format_message())
+    from ._schema import file_words
+
+    try:
+        first = dict(errors()[0])
+        name = "/".join(f"'{o}'" for o in param.opts) or f"'{param.name}'"
+    except Exception:  # pragma: no cover - another typer's errors: click's own message
+        return str(exc.format_message())
+    value = first.pop("input", None)
+    shown = value if isinstance(value, str) and value.strip() else repr(value)
+    return f"{name}: {file_words(first)}, got {_printable(short(shown))}"
+
+
 def _lenient_stdout() -> None:
     """Text that stdout's encoding cannot represent (``PYTHONIOENCODING=ascii``, a Latin-1
     terminal) is printed escaped (``\\xe4``), as Python does on stderr, instead of failing
@@ -1253,7 +1272,7 @@ def _run(argv: list[str] | None) -> int | Any:
     except _USAGE_ERROR as exc:
         where = exc.ctx.command_path if exc.ctx is not None else "bimanual"
         hint = f" (see '{where} --help')"
-        print(" ".join(f"{where}: {exc.format_message()}{hint}".split()), file=sys.stderr)
+        print(" ".join(f"{where}: {_usage_words(exc)}{hint}".split()), file=sys.stderr)
         code = EXIT_BAD_INPUT
     except _CLICK_ERROR as exc:
         print(" ".join(f"bimanual: {exc.format_message()}".split()), file=sys.stderr)
