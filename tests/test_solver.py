@@ -355,3 +355,21 @@ def test_announce_compile_is_the_same_notice_once(only_parallel_cached, monkeypa
         warnings.filterwarnings("ignore", category=bimanual.CompileWarning)
         solver.announce_compile()
     assert "CompileWarning" in bimanual.__all__
+
+
+def test_the_compile_notice_is_the_top_level_warning(only_parallel_cached, monkeypatch):
+    """Without a progress callback the notice is a ``bimanual.CompileWarning``, the class the
+    docs tell a user to filter; filtering it silences the notice."""
+    import warnings
+
+    import bimanual
+
+    monkeypatch.setattr(solver, "_callbacks", [])
+    with pytest.warns(bimanual.CompileWarning, match="compiling the solver once"):
+        with solver._lock:
+            solver._announce(("_solve_serial",))
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error")
+        warnings.filterwarnings("ignore", category=bimanual.CompileWarning)
+        with solver._lock:
+            solver._announce(("execute",))
