@@ -5,6 +5,8 @@ The compiled method freezes these constants at compile time, and numba's on-disk
 checks only the time stamp of ``attention/method.py``: after changing one here, touch
 ``method.py`` (or clear its ``__pycache__``), or a cached build keeps the old value."""
 
+from typing import Any
+
 #: status codes of the method (:class:`bimanual.results.Status` maps them to members)
 OPTIMAL, INFEASIBLE, NOT_CONVERGED = 0, 1, 2
 
@@ -29,7 +31,7 @@ MAX_COLLISIONS = 100_000
 MARGIN_SLACK, E_ULPS = 1e-9, 64
 
 
-def margin_tolerance(eps, scale):
+def margin_tolerance(eps: Any, scale: Any) -> Any:  # floats or arrays (numba types it)
     """How far ``|E|`` may lie beyond (or, for activity, inside) the margin ``eps`` and still
     be on it: ``MARGIN_SLACK eps + E_ULPS ulp scale`` with ``scale`` the largest zero-input
     error of the computation (m). Plain arithmetic: compiled by the method, called on arrays
