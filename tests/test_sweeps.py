@@ -781,3 +781,31 @@ def test_every_missing_sweep_key_is_named_at_once():
         parse_sweep(data, "bad.toml")
     assert ("keys 'random.samples', 'random.ball.position.high': required keys are missing"
             in str(err.value))
+
+
+def test_a_missing_package_of_the_sweep_extra_is_named_before_any_work(monkeypatch, tmp_path):
+    """A base install (no pandas, no pyarrow) learned it only after the whole sweep ran."""
+    import importlib.util
+
+    import bimanual.sweeps as sweeps_mod
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name in ("pandas", "pyarrow", "distributed")
+                        else real(name, *a))
+    with pytest.raises(ImportError, match=r"a sweep needs the packages 'pandas', 'pyarrow' "
+                                          r"\(not installed\): pip install 'bimanual\[sweep\]'"):
+        sweeps_mod.check_packages(cluster=False)
+    with pytest.raises(ImportError, match="'distributed'"):
+        sweeps_mod.check_packages(cluster=True)
+
+    def never(*a, **k):
+        raise AssertionError("the sweep ran before its packages were checked")
+
+    monkeypatch.setattr(sweeps_mod, "load_sweep", never)
+    res = runner.invoke(app, ["sweep", "survival", "--samples", "1", "--out",
+                              str(tmp_path / "out")])
+    assert res.exit_code == 2, res.output
+    assert res.stderr.strip() == ("bimanual: a sweep needs the packages 'pandas', 'pyarrow' "
+                                  "(not installed): pip install 'bimanual[sweep]'")
+    assert not (tmp_path / "out").exists()

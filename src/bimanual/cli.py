@@ -823,6 +823,11 @@ def sweep(
     # the summary figure's imports run while the sweep solves (an in-process sweep of a
     # few thousand rallies takes seconds; the imports most of one), and a sweep that may
     # run in this process loads the compiled solver while its file is read
+    from .sweeps import check_packages
+
+    # a missing package of the sweep extra is named before the solver loads or compiles;
+    # whether a sweep without --cluster/--scheduler goes to a cluster is known later
+    check_packages(cluster=scheduler is not None or cluster is True)
     plotting = preload("matplotlib.figure", "matplotlib.backends.backend_agg")
     if scheduler is None and cluster is not True:
         threading.Thread(target=_load_cached_solver, name="bimanual-solver", daemon=True

@@ -54,6 +54,7 @@ __all__ = ["SweepError", "SweepSpec", "SweepRun", "SWEEP_KEYS", "RESULT_COLUMNS"
            "MAX_SWEEP_POINTS", "SCHEDULER_TIMEOUT", "IN_PROCESS_MAX_POINTS",
            "IN_PROCESS_BATCH_POINTS", "check_scheduler",
            "load_sweep", "parse_sweep", "sweep_names", "run_sweep", "load_results",
+           "check_packages", "SWEEP_PACKAGES",
            "summarize"]
 
 #: Scenario keys a sweep may override (dotted paths of the scenario schema), plus the
@@ -1012,6 +1013,32 @@ def _silence_dask() -> None:
     warnings.simplefilter("ignore")
 
 
+#: what a sweep imports: its parts are Parquet (pyarrow) written from tables (pandas); on Dask
+#: it needs ``distributed`` (all three are the ``sweep`` extra)
+SWEEP_PACKAGES = ("pandas", "pyarrow")
+
+
+def check_packages(cluster: bool) -> None:
+    """Raise :class:`ImportError` naming every package of the ``sweep`` extra a sweep (on a
+    cluster: ``cluster``) needs and cannot import, before any work is done.
+
+    Raises
+    ------
+    ImportError
+        ``a sweep needs the packages 'pandas', 'pyarrow' (not installed): pip install
+        'bimanual[sweep]'``.
+    """
+    import importlib.util
+
+    need = (*SWEEP_PACKAGES, *(("distributed",) if cluster else ()))
+    missing = [m for m in need if importlib.util.find_spec(m) is None]
+    if missing:
+        many = "s" if len(missing) > 1 else ""
+        raise ImportError(f"a sweep needs the package{many} "
+                          f"{', '.join(repr(m) for m in missing)} (not installed): "
+                          "pip install 'bimanual[sweep]'")
+
+
 def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
               scheduler: Any = None, progress: bool = True, workers: int = 2,
               on_chunk: Callable[[int], None] | None = None,
@@ -1074,6 +1101,7 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
     if in_process is None:
         in_process = (scheduler is None
                       and spec.n_points - done_points <= IN_PROCESS_MAX_POINTS)
+    check_packages(cluster=bool(todo) and not in_process)
 
     cluster = client = None
     own_client = False
