@@ -208,3 +208,15 @@ def test_bad_option_values_in_our_words(argv, expected):
     code, out, err = run_main(*argv)
     assert code == 2 and out == "", (code, out)
     assert expected in err and "Input should" not in err and err.count("\n") == 1, err
+
+
+def test_tables_written_to_a_file_have_no_trailing_blanks():
+    """Off a terminal rich pads a table's title to the table's width; a file kept them."""
+    example = ROOT / "src" / "bimanual" / "examples" / "tasks.jsonl"
+    for args in (["scenarios"], ["rally", "strong-coordination", "--collisions", "3"],
+                 ["track", str(example)]):
+        res = runner.invoke(app, args)
+        assert res.exit_code == 0, res.output
+        lines = res.stdout.splitlines()
+        assert len(lines) > 4 and lines[1].startswith("┏")  # a title, then the table
+        assert [ln for ln in lines if ln != ln.rstrip()] == [], args

@@ -20,6 +20,7 @@ import io
 import json
 import math
 import os
+import re
 import sys
 import threading
 from collections.abc import Callable
@@ -307,11 +308,30 @@ def _quiet_interrupt() -> None:
 _PLAIN_WIDTH = 10_000
 
 
+class _Unpadded:
+    """A text stream that drops the spaces before each line's end: off a terminal, rich pads
+    a table's title to the table's width, which a file keeps as trailing blanks."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        return int(self._stream.write(_TRAILING_BLANKS.sub("", text)) or 0)
+
+    def __getattr__(self, name: str) -> Any:  # flush, isatty, fileno, encoding, ...
+        return getattr(self._stream, name)
+
+
+_TRAILING_BLANKS = re.compile(r" +(?=\n)")
+
+
 def _console() -> Console:
     from rich.console import Console
 
-    wide = None if sys.stdout.isatty() else _PLAIN_WIDTH
-    return Console(highlight=False, markup=False, emoji=False, width=wide)
+    if sys.stdout.isatty():
+        return Console(highlight=False, markup=False, emoji=False)
+    return Console(highlight=False, markup=False, emoji=False, width=_PLAIN_WIDTH,
+                   file=_Unpadded(sys.stdout))
 
 
 def _version(value: bool) -> None:
