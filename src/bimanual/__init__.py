@@ -19,6 +19,11 @@ Results
     :class:`AttentionResult`, :class:`Status`, :class:`RallyResult`,
     :class:`NotConvergedWarning` (silence it with ``warnings.filterwarnings("ignore",
     category=bimanual.NotConvergedWarning)``)
+Compiling
+    :class:`CompileWarning`: the compiled solver is being built, once (numba caches it on
+    disk), announced once per process by every path that needs it (solves, batches,
+    rallies, sweeps; on Dask by the client); silence it with
+    ``warnings.filterwarnings("ignore", category=bimanual.CompileWarning)``
 
 Figures are in :mod:`bimanual.figures` (matplotlib), file formats in :mod:`bimanual.io`.
 Long work (rallies, studies, ``reproduce``, the animation) takes one kind of progress
@@ -26,6 +31,8 @@ callback, ``progress(done, total, stage)`` (:mod:`bimanual._progress`).
 ``import bimanual`` stays light: the compiled solver (numba), the lower layer's module and the
 rally simulator are imported on first use.
 """
+
+from typing import TYPE_CHECKING, Any
 
 from . import _log  # noqa: F401  (the library logger's NullHandler, at import)
 from ._errors import BimanualError, CompileWarning, DimensionError, TaskError
@@ -64,7 +71,13 @@ _LAZY = {"lq_tracking": "model.lq", "lq_tracking_input": "model.lq",
          "scenario_names": "rally.scenarios"}
 
 
-def __getattr__(name: str):
+if TYPE_CHECKING:  # what a type checker sees of the names imported on first use
+    from .model.lq import lq_tracking, lq_tracking_input, tracking_weights
+    from .rally.scenarios import load_scenario, scenario_names
+    from .rally.simulator import simulate_rallies, simulate_rally
+
+
+def __getattr__(name: str) -> Any:
     if name in _LAZY:
         import importlib
 

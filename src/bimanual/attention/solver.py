@@ -45,10 +45,11 @@ import bimanual._codes as _codes
 
 from .._errors import CompileWarning
 from ..config import SolverOptions
+from ..results import _outside_frames
 
 __all__ = ["SolverOptions", "solve_columns", "execute_plan", "python_twin", "compiled_ready", "compile_now",
-           "on_compile", "many_solves", "python_budget", "ENTRIES", "PYTHON_BUDGET_S",
-           "COMPILE_SECONDS"]
+           "on_compile", "announce_compile", "many_solves", "python_budget", "ENTRIES",
+           "PYTHON_BUDGET_S", "COMPILE_SECONDS"]
 
 #: seconds of Python-mode solving a process may spend while the entry point it needs is
 #: not compiled
@@ -216,7 +217,14 @@ def _announce(entries: tuple[str, ...]) -> None:
         for cb in list(_callbacks):
             cb(msg)
     else:
-        warnings.warn(msg, CompileWarning, stacklevel=5)
+        warnings.warn(msg, CompileWarning, stacklevel=_outside_frames())  # the user's line
+
+
+def announce_compile() -> None:
+    """The compile notice of this module (once per process), for a compile that runs
+    elsewhere: a sweep's Dask workers build the solver while their client says so."""
+    with _lock:
+        _announce(ENTRIES)
 
 
 def compile_now() -> float:
