@@ -67,3 +67,14 @@ TASK_COLUMNS = ("damping", "control_penalty", "margin", "max_attention", "paddle
 OPPOSING_COLUMNS = ("damping", "control_penalty", "position", "margin", "centering",
                     "estimate")
 
+
+# coupling columns (b, 6): the idle paddle of a coupled plan (docs/coupling.md): coupling
+# strength κ, its mode (:data:`IDLE_PASSIVE`, :data:`IDLE_ACTIVE`), damping, control
+# penalty and its state at t = 1 of the flight
+COUPLING_COLUMNS = ("strength", "idle", "damping", "control_penalty", "paddle_velocity",
+                    "paddle_position")
+#: the idle paddle under coupling (``coupling.idle``): no input, dragged by ``κ u_R``
+#: (passive), or acting at its own control penalty to stay at its coasting position at
+#: ``t = N`` (active)
+IDLE_PASSIVE, IDLE_ACTIVE = 0.0, 1.0
+IDLE_CODES = {"passive": IDLE_PASSIVE, "active": IDLE_ACTIVE}

@@ -29,18 +29,20 @@ import numpy as np
 from ._codes import (
     DAMPING_LIMIT,
     ESTIMATE_CODES,
+    IDLE_CODES,
     MARGIN_MIN,
     MAX_COLLISIONS,
     MAX_HORIZON,
     PENALTY_RANGE,
+    RICCATI_THRESHOLD,
     STATE_LIMIT,
 )
 from ._errors import DimensionError, TaskError
 from ._schema import REQUIRED, Schema, Spec
 
 __all__ = [
-    "task_columns", "opposing_columns",
-    "TrackingTask", "Coordination", "CoordinationTerms", "TaskArrays", "CoordinationArrays",
+    "task_columns", "opposing_columns", "coupling_columns",
+    "TrackingTask", "Coordination", "Coupling", "COUPLING", "IDLE_MODES", "CoordinationTerms", "TaskArrays", "CoordinationArrays",
     "SolverOptions", "PaddleConfig", "RallyConfig", "TASK", "COORDINATION", "SOLVER_OPTIONS",
     "PADDLE", "RALLY", "MAX_HORIZON", "HORIZON_RULE", "check_horizon", "horizons_ok",
     "SIDES", "ESTIMATES", "IDLE_PADDLES", "BACKENDS",
@@ -52,6 +54,8 @@ SIDES = ("left", "right")
 ESTIMATES = ("clamped", "constrained", "signed", "exact")
 #: what the paddle without the ball does (``reading.idle_paddle``, reading note 6)
 IDLE_PADDLES = ("coast", "hold")
+#: what the idle paddle does under coupled actuators (``coupling.idle``, docs/coupling.md)
+IDLE_MODES = ("passive", "active")
 #: how the one source of the method runs (:mod:`bimanual.attention.solver`)
 BACKENDS = ("auto", "compiled", "python")
 
@@ -127,6 +131,25 @@ COORDINATION = Schema("Coordination", (
             ESTIMATES, "clamped", qualified=False),
 ))
 
+_STRENGTH = Spec("strength", "coupling.strength", float,
+                 "κ: each paddle is driven by its own input plus κ times the other's (0: the "
+                 "paper's independent hands, 1: they move as one, < 0: the mirror sign)", "",
+                 lo=-1.0, hi=1.0, default=0.0)
+_IDLE = _choice("idle", "coupling.idle", "the idle paddle under coupling: 'passive' (no "
+                "input, dragged) or 'active' (holds its coasting position at t = N against "
+                "the drag, at its own control penalty)", IDLE_MODES, "passive", qualified=False)
+
+#: the fields of :class:`Coupling` (the idle paddle of a coupled plan, docs/coupling.md)
+COUPLING = Schema("Coupling", (
+    _STRENGTH,
+    _IDLE,
+    _damping("damping", "coupling.damping", "the idle paddle"),
+    _penalty("control_penalty", "coupling.control_penalty", "the idle paddle"),
+    _state("velocity", "coupling.velocity", "the idle paddle's velocity at t = 1", "m/step",
+           0.0),
+    _state("position", "coupling.position", "the idle paddle's position at t = 1", "m", 0.0),
+))
+
 #: the fields of :class:`SolverOptions`
 SOLVER_OPTIONS = Schema("SolverOptions", (
     Spec("tolerance", "tolerance", float, "relative KKT residual at which Newton stops", "",
@@ -150,6 +173,31 @@ def _coordination_horizon(values: dict, name) -> None:
     if values["coordination"] and values["horizon"] < 3:
         raise TaskError("horizon", "must be >= 3 with coordination (with horizon 2 no input "
                         "reaches x_p[N])", record="RallyConfig")
+
+
+def _coupling_rules(values: dict, name) -> None:
+    """What coupled actuators need (docs/coupling.md): the dense kind of data (at most
+    :data:`RICCATI_THRESHOLD` attention weights), a paddle that is not held, and a reading of
+    the estimate with a closed form in the joint plan."""
+    if values["coupling_strength"] == 0.0:
+        return
+    free = values["horizon"] - 1 if values["attention_dims"] is None else values["attention_dims"]
+    weights = free + int(values["coordination"])
+    if weights > RICCATI_THRESHOLD:
+        raise TaskError(name("attention_dims"), f"coupled actuators (coupling.strength != 0) "
+                        f"solve the joint plan with the dense kind of data: at most "
+                        f"{RICCATI_THRESHOLD} attention weights per flight ("
+                        f"{RICCATI_THRESHOLD - int(values['coordination'])} free steps here), "
+                        f"got {free} (set attention_dims, or a horizon up to "
+                        f"{RICCATI_THRESHOLD + 1 - int(values['coordination'])})")
+    if values["idle_paddle"] == "hold":
+        raise TaskError(name("coupling_strength"), "must be 0 with reading.idle_paddle = "
+                        "'hold' (a held paddle cannot be dragged; use coupling.idle = "
+                        "'active' for a paddle that counters the drag)")
+    if values["coordination"] and values["estimate"] not in ("clamped", "signed"):
+        raise TaskError(name("coupling_strength"), f"must be 0 with reading.estimate = "
+                        f"'{values['estimate']}' (coupled plans support 'clamped' and "
+                        "'signed')")
 
 
 # ---------------------------------------------------------------- the horizon
@@ -276,6 +324,44 @@ class Coordination:
     def estimate_code(self) -> float:
         """The code of :attr:`estimate` in the method's coordination vector."""
         return ESTIMATE_CODES[self.estimate]
+
+
+@dataclass(frozen=True)
+class Coupling:
+    r"""Coupled actuators (docs/coupling.md): the idle paddle of a flight and how strongly the
+    two inputs drag each other. The receiving paddle is driven by ``u_R + κ u_L``, the idle
+    one by ``u_L + κ u_R``; the plan is the joint LQ of eq. (9) over ``(u_R, u_L)``.
+
+    Attributes
+    ----------
+    strength : float
+        ``κ`` in ``[-1, 1]`` (0: the paper; 1: the paddles move as one; negative: the mirror
+        sign, the dragged paddle moves the other way).
+    idle : {"passive", "active"}
+        ``passive``: no input (``u_L = 0``), dragged by ``κ u_R``; ``active``: acts at its own
+        control penalty so that its position at ``t = N`` stays where it would coast.
+    damping, control_penalty : float
+        ``δ_L`` (1/step) and ``r_L`` of the idle paddle.
+    velocity, position : float
+        The idle paddle's state at ``t = 1`` of the flight (m/step, m).
+    """
+
+    strength: float = 0.0
+    idle: str = "passive"
+    damping: float = 1.0
+    control_penalty: float = 1.0
+    velocity: float = 0.0
+    position: float = 0.0
+
+    def __post_init__(self) -> None:
+        COUPLING.check(self)
+
+
+def coupling_columns(*couplings: Coupling) -> np.ndarray:
+    """``(b, 6)`` columns of :data:`bimanual._codes.COUPLING_COLUMNS` for validated
+    couplings (the idle mode by its code)."""
+    return np.array([[c.strength, IDLE_CODES[c.idle], c.damping, c.control_penalty,
+                      c.velocity, c.position] for c in couplings], dtype=float)
 
 
 def task_columns(*tasks: TrackingTask) -> np.ndarray:
@@ -607,7 +693,9 @@ RALLY = Schema("RallyConfig", (
             "(note 6)", IDLE_PADDLES, "coast"),
     Spec("workspace_limit", "workspace.limit", float, "the paddles' range [-L, L]", "m",
          lo=0.0, lo_open=True, optional=True, default=None, qualified=True),
-), rules=(_coordination_horizon,))
+    replace(_STRENGTH, attr="coupling_strength"),
+    replace(_IDLE, attr="coupling_idle"),
+), rules=(_coordination_horizon, _coupling_rules))
 
 
 @dataclass(frozen=True)
@@ -619,7 +707,9 @@ class RallyConfig:
     ``centering`` the fraction ``c`` of the opposing paddle's position aimed at (eq. 18).
     ``estimate`` and ``idle_paddle`` are the readings of the ``[reading]`` table (see
     :data:`ESTIMATES`, :data:`IDLE_PADDLES`); ``workspace_limit`` (m, optional) is the
-    paddles' range of motion ``[-L, L]`` of ``[workspace] limit``.
+    paddles' range of motion ``[-L, L]`` of ``[workspace] limit``. ``coupling_strength``
+    (``κ``) and ``coupling_idle`` are the ``[coupling]`` table (coupled actuators,
+    docs/coupling.md; ``κ = 0`` is the paper).
 
     Raises
     ------
@@ -649,6 +739,8 @@ class RallyConfig:
     estimate: str = "clamped"
     idle_paddle: str = "coast"
     workspace_limit: float | None = None
+    coupling_strength: float = 0.0
+    coupling_idle: str = "passive"
 
     def __post_init__(self) -> None:
         RALLY.check(self)

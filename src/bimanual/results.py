@@ -330,6 +330,12 @@ class BatchResult:
     infeasible_estimate : (b,) bool or None
         Infeasible under the constrained reading of eq. (24) because no ``q_v[N]`` gives
         ``\hat q_{pL} >= 0`` (the message says so); ``None`` when no task was constrained.
+    idle_control, idle_paddle_position, idle_paddle_velocity : (b, N-1) or None
+        Coupled actuators (docs/coupling.md): the idle paddle's input ``u_L[1..N-1]`` of the
+        joint plan and its states ``x_pL``, ``x_vL`` at ``t = 2..N`` under its net input
+        ``u_L + κ u_R``; ``None`` for uncoupled plans.
+    idle_control_cost : (b,) or None
+        ``r_L u_L^T u_L`` (coupled plans only).
     """
 
     attention: np.ndarray
@@ -351,6 +357,10 @@ class BatchResult:
     margin: np.ndarray
     max_attention: np.ndarray
     infeasible_estimate: np.ndarray | None = None
+    idle_control: np.ndarray | None = None
+    idle_paddle_position: np.ndarray | None = None
+    idle_paddle_velocity: np.ndarray | None = None
+    idle_control_cost: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.status.shape[0])

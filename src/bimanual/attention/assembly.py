@@ -27,6 +27,12 @@ and the opposing paddle's predicted miss ``z_pL(μ) = α + βμ`` after a hit wi
 The coordination vector of a task is ``[γ_L, γ_R, α, β, ε_c, estimate]`` (and, under the
 exact reading, its table; :mod:`.exact`).
 
+Coupled actuators (docs/coupling.md): :func:`assemble_coupled` builds the same data for the
+joint plan of both paddles' inputs (:mod:`bimanual.model.lq`, coupled section): ``P = C M C^T``
+of the joint rows, the coordination vector with the coupled ``γ_L``, ``γ_R`` and, when the
+opposing paddle's predicted position depends on the plan, the probe of that dependence
+(:func:`.objective.objective_plan`).
+
 Two kernel kinds hold ``P`` (:data:`._codes.DENSE`: the ``m x m`` matrix;
 :data:`._codes.RICCATI`: the ``(2, N+1)`` data of the ``O(N)`` recursion of
 :mod:`bimanual.model.lq`, ``A``, ``N``, ``k``, the velocity row flag and ``diag P``).
@@ -59,7 +65,7 @@ else:
     _jit = njit(cache=True, nogil=True, error_model="numpy")
 
 __all__ = ["AttentionSpace", "attention_space", "coordination_scalars", "assemble",
-           "attention_rows"]
+           "attention_rows", "coupled_gamma_left", "assemble_coupled", "coupled_space"]
 
 
 @_jit
@@ -178,3 +184,98 @@ def attention_rows(n: int, k: int, damping: float, velocity_row: bool = False) -
     rows = np.empty((k + int(velocity_row), n - 1))
     _lq.attention_rows(int(n), int(k), float(damping), bool(velocity_row), rows)
     return rows
+
+
+# ---------------------------------------------------------------- coupled actuators
+
+
+@_jit
+def coupled_gamma_left(n, damping, penalty, opp_damping, opp_penalty, kappa, active):
+    """``γ_L = r_L / P'_NN`` of eq. (20) for the opposing paddle's own coupled plan of the
+    next flight (it receives, this paddle is idle): ``P'_NN = |b_pL[N]|^2`` when the idle
+    paddle is passive (the paper's ``k_pL``); when it is active (held at ``t = N``) the row
+    ``[b_pL[N], κ b_pL[N]]`` projected off the held row ``[κ b_pR[N], b_pR[N]]`` in the
+    metric ``diag(I, r_L/r_R)`` (docs/coupling.md)."""
+    ll = 0.0
+    lr = 0.0
+    rr = 0.0
+    for j in range(n - 1):
+        gl = _lq.decay_drift(opp_damping, j)[1]
+        gr = _lq.decay_drift(damping, j)[1]
+        ll += gl * gl
+        lr += gl * gr
+        rr += gr * gr
+    pnn = ll
+    if active:
+        sg = opp_penalty / penalty  # r_L / r_R: the metric of the next flight's idle input
+        cdc = ll * (1.0 + kappa * kappa * sg)
+        cdg = kappa * lr * (1.0 + sg)
+        gdg = rr * (kappa * kappa + sg)
+        pnn = cdc - cdg * cdg / gdg if gdg > 0.0 else cdc
+    return opp_penalty / pnn if pnn > 0.0 else np.inf
+
+
+@_jit
+def assemble_coupled(n, k, has, tc, oc, cc, rows, joint, mj, g, p, z, lo, hi, coord):
+    """:func:`assemble` for the joint plan of both paddles' inputs (coupling columns ``cc``
+    in the order of :data:`._codes.COUPLING_COLUMNS`; dense data only): the paper's data
+    first, then the joint rows ``joint`` (m, 2(N-1)), ``M c_a`` into ``mj``, the idle row
+    ``g`` (2(N-1),), ``P = C M C^T``, and, with coordination, ``γ_R = r_R/P_vv`` (the
+    one-dimensional form of eq. 19 on the joint velocity row), the coupled ``γ_L``
+    (:func:`coupled_gamma_left`) and the probe: with a passive idle paddle and centering
+    ``c < 1`` the opposing paddle's predicted miss gains ``(c - 1) g^T U`` (its drag by the
+    plan), ``Σ_a a_a w_a e_a`` with ``a = (c - 1) C M g / r_R`` (``coord[COORD_SIZE] = 1``,
+    ``a`` from ``coord[EXACT_TABLE]``; docs/coupling.md)."""
+    kappa, active, d_l, r_l = cc[0], cc[1] > 0.0, cc[2], cc[3]
+    # the opposing paddle is the idle one: its damping, penalty and coasting x_pL[N] (the
+    # joint plan's prediction without its drag) from the coupling columns
+    opp = np.empty(COORD_SIZE)
+    for a in range(COORD_SIZE):
+        opp[a] = oc[a] if has else 0.0
+    opp[0], opp[1] = d_l, r_l
+    opp[2] = _lq.free_response(d_l, cc[4], cc[5], n - 1)[1]
+    assemble(n, k, has, tc, opp, rows, p, z, lo, hi, coord)
+    r = tc[1]
+    m = z.shape[0]
+    centering = oc[4] if has else 1.0
+    _lq.idle_row(n, d_l, kappa, g)
+    _lq.joint_rows(n, k, kappa, centering, d_l, has, rows, joint)
+    _lq.joint_gram(joint, active, r / r_l, g, mj, p)
+    if not has:
+        return
+    pvv = p[k, k]
+    coord[1] = r / pvv if pvv > 0.0 else np.inf  # γ_R of eq. (19) on the joint velocity row
+    coord[0] = coupled_gamma_left(n, tc[0], r, d_l, r_l, kappa, active)
+    if (not active) and centering != 1.0 and kappa != 0.0:
+        coord[COORD_SIZE] = 1.0
+        for a in range(m):
+            s = 0.0
+            for c in range(g.shape[0]):
+                s += mj[a, c] * g[c]
+            coord[EXACT_TABLE + a] = (centering - 1.0) * s / r
+
+
+def coupled_space(task, coupling, coordination=None, free_dims: int | None = None):
+    """:func:`assemble_coupled` for a :class:`~bimanual.config.TrackingTask`, its
+    :class:`~bimanual.config.Coupling` (and :class:`~bimanual.config.Coordination`), for
+    Python callers: ``(space, joint, g, coord)`` with ``space`` an :class:`AttentionSpace`
+    holding the coupled ``P`` and ``z`` (its ``rows`` are the receiving paddle's own),
+    ``joint`` the joint rows (m, 2(N-1)), ``g`` the idle row and ``coord`` the full
+    coordination vector (with the probe)."""
+    from ..config import coupling_columns
+
+    n = int(task.horizon)
+    k = int(task.free_dims if free_dims is None else free_dims)
+    has = coordination is not None
+    m = k + int(has)
+    tc = task_columns(task)[0]
+    oc = opposing_columns(coordination)[0] if has else np.zeros(COORD_SIZE)
+    cc = coupling_columns(coupling)[0]
+    rows, joint, mj = np.empty((m, n - 1)), np.empty((m, 2 * (n - 1))), np.empty((m, 2 * (n - 1)))
+    g, p, z = np.empty(2 * (n - 1)), np.empty((m, m)), np.empty(m)
+    lo, hi, coord = np.empty(m), np.empty(m), np.zeros(EXACT_TABLE + m)
+    assemble_coupled(n, k, has, tc, oc, cc, rows, joint, mj, g, p, z, lo, hi, coord)
+    space = AttentionSpace(rows, p, z, k - 1, coord[:COORD_SIZE].copy(),
+                           np.arange(n - k + 1, n + 1), float(task.control_penalty),
+                           float(task.margin))
+    return space, joint, g, coord

@@ -9,6 +9,10 @@ files and the environment all go through it.
 
 Under the exact reading of eq. (24) the opposing columns first get the table of the next
 flight's optimal attention (:func:`exact_opposing`, :mod:`.exact`).
+
+With coupling columns (:data:`bimanual._codes.COUPLING_COLUMNS`) the plans are the joint
+plans of coupled actuators (docs/coupling.md) and the result also holds the idle paddle's
+input and states.
 """
 
 from __future__ import annotations
@@ -52,14 +56,17 @@ def columns(tasks: TaskArrays, coords: CoordinationArrays | None = None
 
 def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
                  options: SolverOptions | None = None,
-                 large_threshold: int | None = None) -> BatchResult:
+                 large_threshold: int | None = None,
+                 coupling: np.ndarray | None = None) -> BatchResult:
     r"""Solve eq. (10) (``coords=None``) or eq. (24) for every task of the batch.
 
     .. math:: \min_{\mathbf q \ge 0} \mathbf q_p^\top\mathbf q_p + q_{vR}[N]^2 + \hat q_{pL}^2
               \quad\text{s.t.}\quad |E(\mathbf q)| \le ε
 
     Tasks with more than ``large_threshold`` free weights (default :data:`LARGE_THRESHOLD`)
-    use the ``O(N)`` Riccati kind of data (:mod:`.kernel`).
+    use the ``O(N)`` Riccati kind of data (:mod:`.kernel`). ``coupling`` (b, 6): validated
+    coupling columns (:func:`bimanual.config.coupling_columns`): joint plans of coupled
+    actuators (see :func:`solve_task_columns`).
 
     Raises
     ------
@@ -74,19 +81,30 @@ def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
         raise TaskError("horizon", "must be >= 3 with coordination: with horizon 2 no input "
                         "reaches the opposing paddle's x_p[N] (k_pL = 0, eq. 19)")
     return solve_task_columns(tasks.horizon, tasks.free_dims, cols, opp, options,
-                              large_threshold)
+                              large_threshold, coupling)
 
 
 def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
                        options: SolverOptions | None = None,
-                       large_threshold: int | None = None) -> BatchResult:
-    """:func:`solve_arrays` on validated columns (``cols`` (b, 8), ``opp`` None or (b, 6)):
-    one call of the method, and the :class:`~bimanual.results.BatchResult`."""
+                       large_threshold: int | None = None,
+                       coupling: np.ndarray | None = None) -> BatchResult:
+    """:func:`solve_arrays` on validated columns (``cols`` (b, 8), ``opp`` None or (b, 6),
+    ``coupling`` None or (b, 6)): one call of the method, and the
+    :class:`~bimanual.results.BatchResult`.
+
+    Raises
+    ------
+    TaskError
+        With ``coupling``: naming ``attention_dims`` beyond the dense kind of data (the joint
+        plan has no ``O(N)`` kind), or ``reading.estimate`` for a reading other than
+        clamped and signed."""
     b = cols.shape[0]
     limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
+    if coupling is not None:
+        _check_coupled(k + int(opp is not None), opp)
     if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_EXACT)):
         opp = exact_opposing(n, k, cols, opp, options, limit)
-    sol = solve_columns(n, k, cols, opp, options, limit)
+    sol = solve_columns(n, k, cols, opp, options, limit, coupling=coupling)
     status = sol["status"].astype(int)
     flagged = None
     if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_CONSTRAINED)):
@@ -108,7 +126,24 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
         status=status, iterations=sol["iterations"].astype(int),
         kkt_residual=np.nan_to_num(sol["kkt"], nan=0.0), multiplier=sol["multiplier"],
         horizon=n, attention_dims=k, margin=cols[:, 2].copy(),
-        max_attention=cols[:, 3].copy(), infeasible_estimate=flagged)
+        max_attention=cols[:, 3].copy(), infeasible_estimate=flagged,
+        idle_control=sol.get("idle_control"), idle_paddle_position=sol.get("idle_position"),
+        idle_paddle_velocity=sol.get("idle_velocity"),
+        idle_control_cost=(None if coupling is None else coupling[:, 3] * np.einsum(
+            "bi,bi->b", sol["idle_control"], sol["idle_control"])))
+
+
+def _check_coupled(m: int, opp: np.ndarray | None) -> None:
+    """The joint plan of coupled actuators uses the dense kind of data and the closed-form
+    readings of eq. (20) (docs/coupling.md)."""
+    if m > RICCATI_THRESHOLD:
+        raise TaskError("attention_dims", f"coupled actuators solve the joint plan with the "
+                        f"dense kind of data: at most {RICCATI_THRESHOLD} attention weights "
+                        f"per flight, got {m}")
+    if opp is not None and bool(np.any((opp[:, 5] == ESTIMATE_EXACT)
+                                       | (opp[:, 5] == ESTIMATE_CONSTRAINED))):
+        raise TaskError("reading.estimate", "coupled actuators support the readings "
+                        "'clamped' and 'signed' of eq. (20)")
 
 
 def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,

@@ -111,7 +111,8 @@ else:
     _jit = njit(cache=True, nogil=True, error_model="numpy")
     _jit_parallel = njit(cache=True, nogil=True, error_model="numpy", parallel=True)
 
-__all__ = ["solve_columns", "execute", "RESULT_FIELDS"]
+__all__ = ["solve_columns", "execute", "RESULT_FIELDS", "solve_columns_coupled",
+           "execute_coupled"]
 
 #: the float outputs per task of :func:`solve_columns`, in order
 RESULT_FIELDS = ("multiplier", "objective", "error", "kkt", "estimate")
@@ -132,12 +133,14 @@ CERTIFIED_KKT, MARGIN_SLACK = 1e-6, 1e-9
 def _workspace(m, n, dense):
     """Work arrays of one chunk of tasks: kernel scratch ``g``/``x``, residuals ``e``,
     ``kv = k``, ``kmat = K`` (dense), their trial copies ``et``, ``kt``, ``kmt``, the reduced
-    Hessian ``rmat`` and its factor ``low`` (dense), vectors ``vec`` and index arrays."""
+    Hessian ``rmat`` and its factor ``low`` (dense), vectors ``vec`` (rows 13, 14: the
+    plan-dependent charge's Hessian terms, :func:`.objective.objective_plan`) and index
+    arrays."""
     mm = m if dense else 1
     g = np.empty((m, m)) if dense else np.empty((8, n + 1))
     return (g, np.empty((mm, mm + 1)), np.empty(m), np.empty(m), np.empty((mm, mm)),
             np.empty(m), np.empty(m), np.empty((mm, mm)), np.empty((mm, mm)),
-            np.empty((mm, mm)), np.empty((13, m)), np.empty(m, dtype=np.int64),
+            np.empty((mm, mm)), np.empty((15, m)), np.empty(m, dtype=np.int64),
             np.empty(m, dtype=np.bool_))
 
 
@@ -167,13 +170,17 @@ def _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j):
 
 
 @_jit
-def _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j, nv):
+def _restore_any(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j, nv, slack_ok=False):
     """:func:`_restore` by ``j`` and, while the margin stays out of reach, by further weights:
     beyond the margin the one that moves ``σE`` towards it fastest; inside it (slack) a
     position weight (``i < nv``) that raises ``σE`` when lowered, since at a slack point a
     lower position weight is cheaper and still feasible (the optimum of eq. 10 lies on the
-    margin). A new factorisation between two Riccati pivots. Returns True when feasible."""
+    margin). With ``slack_ok`` (a charge that depends on the whole plan, for which a lower
+    position weight need not be cheaper) a point inside the margin is kept as it is. A new
+    factorisation between two Riccati pivots. Returns True when feasible."""
     m = e.shape[0]
+    if slack_ok and abs(e[ie]) <= eps * (1.0 + 1e-12):
+        return True
     for _pass in range(m + 1):
         _restore(p, z, w, lo, hi, r, ie, eps, g, x, e, kv, K, col, j)
         beyond = abs(e[ie]) > eps * (1.0 + 1e-12)
@@ -335,24 +342,34 @@ def _hess_reduced(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, v, out
 
 @_jit
 def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, vec, rmat,
-               low):
+               low, extra=False):
     """The reduced Newton step ``d`` on the free set (``-R^{-1} rg``): dense data by the
     Cholesky of the formed ``R = Z^T H Z`` (made positive definite, :func:`_cholesky`);
     Riccati data by conjugate gradients on :func:`_hess_reduced`, stopped at negative
-    curvature. Returns False on failure."""
+    curvature. With ``extra`` (a plan-dependent charge; dense data) the Hessian gains the
+    terms of :func:`.objective.hess_extra` (``vec`` rows 13, 14). Returns False on failure."""
     m = e.shape[0]
     if _ker.kind(p, m) == DENSE:
+        hx, rk = vec[13], vec[14]
         hpp = hf[piv] + 2.0 * lam * s * kmat[piv, piv] * kv[piv] * e[piv]
+        if extra:
+            hpp += _obj.hess_extra(kmat, e, hx, rk, piv, piv)
         for c1 in range(nf):
             i = idx[c1]
             hip = lam * s * kmat[i, piv] * (kv[i] * e[piv] + e[i] * kv[piv])
+            if extra:
+                hip += _obj.hess_extra(kmat, e, hx, rk, i, piv)
             for c2 in range(c1 + 1):
                 j = idx[c2]
                 hij = lam * s * kmat[i, j] * (kv[i] * e[j] + e[i] * kv[j])
                 if i == j:
                     hij += hf[i]
+                if extra:
+                    hij += _obj.hess_extra(kmat, e, hx, rk, i, j)
                 if active:  # null-space form: the pivot follows the tangent a^T d = 0
                     hjp = lam * s * kmat[j, piv] * (kv[j] * e[piv] + e[j] * kv[piv])
+                    if extra:
+                        hjp += _obj.hess_extra(kmat, e, hx, rk, j, piv)
                     ap = a[piv]
                     hij += (-hip * a[j] - a[i] * hjp) / ap + hpp * a[i] * a[j] / (ap * ap)
                 rmat[c1, c2] = hij
@@ -424,6 +441,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
     m = z.shape[0]
     grad, hf, a, rg, wt, d = vec[0], vec[1], vec[2], vec[3], vec[5], vec[6]
     nv = m - 1 if has else m  # position weights (possible pivots)
+    extra = has and coord[COORD_SIZE] != 0.0  # a charge that depends on the whole plan
     if _ker.kind(p, m) != DENSE:  # a restoration leaves the Riccati factorisation behind
         counts[1] += 1
         _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
@@ -434,7 +452,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
         zmax = max(zmax, abs(z[i]))
     e_ulp = 64.0 * 2.220446049250313e-16 * zmax
     e_round = max(1e-10 * eps, e_ulp)
-    f = _obj.objective(w, coord, has, grad, hf)
+    f = _obj.objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14])
     kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp)
     piv = ie
     small_steps = 0
@@ -451,11 +469,15 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             # that lowers s E when raised; q_v[N], whose charge can fall as it rises, either
             # way). Kept from step to step (one reduced problem) while its |s ∂E/∂w| stays
             # within a factor PIVOT_THRESHOLD of the steepest candidate's (threshold
-            # pivoting: the null-space basis stays well conditioned); else the steepest
+            # pivoting: the null-space basis stays well conditioned); else the steepest. (A
+            # plan-dependent charge, ``extra``: a position weight qualifies when
+            # -(∂f/∂w) s ∂E/∂w > 0, as q_v[N] does: its ∂f/∂w can be negative.)
             best = 0.0
             arg = -1
             for i in range(nv):
-                if i != blocked and lo[i] < w[i] < hi[i] and a[i] < best:
+                if i != blocked and lo[i] < w[i] < hi[i] and (
+                        (grad[i] * a[i] < 0.0 and abs(a[i]) > abs(best)) if extra
+                        else a[i] < best):
                     best = a[i]
                     arg = i
             if arg < 0 and has and lo[nv] < w[nv] < hi[nv] and grad[nv] * a[nv] < 0.0:
@@ -463,12 +485,16 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 arg = nv
             keep = piv != blocked and (
                 (lo[piv] < w[piv] < hi[piv] and abs(a[piv]) >= PIVOT_THRESHOLD * abs(best)
-                 and (a[piv] < 0.0 if piv < nv else (arg == nv and grad[piv] * a[piv] < 0.0)))
+                 and ((grad[piv] * a[piv] < 0.0 if extra else a[piv] < 0.0) if piv < nv
+                      else (arg == nv and grad[piv] * a[piv] < 0.0)))
                 or (piv == ie and w[ie] <= lo[ie] and a[ie] < 0.0 and arg < 0))
             if not keep and arg >= 0:
                 piv = arg
+            # (a plan-dependent charge can make a position weight's ∂f/∂w negative: then the
+            # sign of λ is that of -(∂f/∂w) a, as for q_v[N])
             active = (abs(e[ie]) >= eps - e_round and piv != blocked
-                      and (a[piv] < 0.0 if piv < nv else grad[piv] * a[piv] < 0.0)
+                      and ((grad[piv] * a[piv] < 0.0 if extra else a[piv] < 0.0) if piv < nv
+                           else grad[piv] * a[piv] < 0.0)
                       and (w[piv] > lo[piv] or a[piv] < 0.0))
             lam = -grad[piv] / a[piv] if active else 0.0
             eps_a = 0.0
@@ -490,7 +516,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             if kkt <= tol:
                 return True, lam_ls, f, kkt
             if not _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, wt,
-                              vec, rmat, low):
+                              vec, rmat, low, extra):
                 return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK) + \
                     e_round, lam_ls, f, kkt
             for i in range(m):
@@ -537,8 +563,8 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             # (restored by a position weight first: their cost is monotone, the charge's not)
             if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
                     p, z, wt, lo, hi, r, ie, eps, g, x, et, kt, kmt, vec[4],
-                    piv if piv < nv else ie, nv):
-                ft = _obj.fvalue(wt, coord, has)
+                    piv if piv < nv else ie, nv, extra):
+                ft = _obj.fvalue_plan(wt, coord, has, et)
                 if ft <= f + (f_round if tiny else 1e-4 * t * dec):
                     accepted = True
                     break
@@ -556,7 +582,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
         else:  # the rank-one restoration does not refresh the Riccati factorisation
             counts[1] += 1
             _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-        f = _obj.objective(w, coord, has, grad, hf)
+        f = _obj.objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14])
         kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, e_ulp)
     return (kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps * (1.0 + MARGIN_SLACK) + e_round,
             lam_ls, f, kkt)
@@ -614,7 +640,7 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
                     for i in range(m):
                         wout[i] = w0[i] if _pdiag(p, m, i) > 0.0 else 0.0
                     best[0], best[1], best[2], best[3], best[4] = (
-                        _obj.fvalue(wout, coord, has), 0.0, e[ie], 0.0, INFEASIBLE)
+                        _obj.fvalue_plan(wout, coord, has, e), 0.0, e[ie], 0.0, INFEASIBLE)
                 continue
         cert, lam, f, kkt = _newton(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol,
                                     counts)
@@ -774,5 +800,116 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     out = {"w": out_w, "status": out_i[:, 0], "iterations": out_i[:, 1],
            "factorizations": out_i[:, 2], "control": out_u, "paddle_velocity": out_v,
            "paddle_position": out_x}
+    out.update({name: out_f[:, j] for j, name in enumerate(RESULT_FIELDS)})
+    return out
+
+
+# ============================================================== coupled actuators
+# The joint plan of both paddles' inputs (docs/coupling.md): the same method on the data of
+# :func:`.assembly.assemble_coupled` (dense only), executed as the joint LQ of
+# :func:`bimanual.model.lq.joint_plan` with both paddles rolled out under their net inputs.
+
+
+@_jit
+def _execute_coupled(n, k, has, tc, cc, p, z, joint, gidle, w, ws, u, ul, xv, xp, lv, lp,
+                     y, uj):
+    """The executed joint plan for the weights ``w``: the residuals (:func:`.kernel.factor`),
+    ``U = (u_R, u_L)`` (:func:`bimanual.model.lq.joint_plan`) into ``u``, ``ul`` (N-1,), and
+    eq. (2) for each paddle under its net input (``u_R + κ u_L``, ``u_L + κ u_R``): the
+    receiving paddle's ``x_v``, ``x_p`` [2..N] into ``xv``, ``xp``, the idle one's into
+    ``lv``, ``lp`` (from its state ``cc[4], cc[5]`` at ``t = 1``). ``y``, ``uj``
+    (2(N-1),) are scratch."""
+    g, x, e, kv, kmat = ws[0], ws[1], ws[2], ws[3], ws[4]
+    _ker.factor(p, z, w, tc[1], k - 1, g, x, e, kv, kmat)
+    kappa = cc[0]
+    _lq.joint_plan(joint, w, e, tc[1], cc[1] > 0.0, tc[1] / cc[3], gidle, y, uj)
+    n1 = n - 1
+    for j in range(n1):
+        u[j] = uj[j]
+        ul[j] = uj[n1 + j]
+    net = y[:n1]
+    for j in range(n1):
+        net[j] = u[j] + kappa * ul[j]
+    _lq.rollout(tc[0], tc[4], tc[5], net, xv, xp)
+    for j in range(n1):
+        net[j] = ul[j] + kappa * u[j]
+    _lq.rollout(cc[2], cc[4], cc[5], net, lv, lp)
+
+
+@_jit
+def _coupled_arrays(n, m):
+    """Work arrays of the coupled drivers: the receiving paddle's rows, the joint rows, their
+    images under ``M``, the idle row, ``P``, the coordination vector (with the probe) and the
+    joint scratch vectors."""
+    n1 = n - 1
+    return (np.empty((m, n1)), np.empty((m, 2 * n1)), np.empty((m, 2 * n1)),
+            np.empty(2 * n1), np.empty((m, m)), np.zeros(EXACT_TABLE + m),
+            np.empty(2 * n1), np.empty(2 * n1))
+
+
+@_jit
+def _solve_coupled_serial(n, k, has, tasks, opposing, coupling, maxit, tol, out_w, out_i,
+                          out_f, out_u, out_v, out_x, out_ul, out_lv, out_lx):
+    """:func:`_solve_range` for coupled tasks (coupling columns ``coupling`` (b, 6), dense
+    data): assembly (:func:`.assembly.assemble_coupled`), the method, the executed joint
+    plan; ``out_ul``, ``out_lv``, ``out_lx`` receive the idle paddle's ``u_L``, ``x_v``,
+    ``x_p``."""
+    m = k + (1 if has else 0)
+    ws = _workspace(m, n, True)
+    rows, joint, mj, gidle, p, coord, y, uj = _coupled_arrays(n, m)
+    z, lo, hi, wo, w0 = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    counts = np.zeros(2, dtype=np.int64)
+    for i in range(tasks.shape[0]):
+        tc = tasks[i]
+        _asm.assemble_coupled(n, k, has, tc, opposing[i], coupling[i], rows, joint, mj, gidle,
+                              p, z, lo, hi, coord)
+        counts[0] = 0
+        counts[1] = 0
+        st, lam, f, err, kkt = _solve_task(p, z, lo, hi, tc[1], tc[2], k - 1, coord, has, ws,
+                                           maxit, tol, counts, wo, w0)
+        _execute_coupled(n, k, has, tc, coupling[i], p, z, joint, gidle, wo, ws, out_u[i],
+                         out_ul[i], out_v[i], out_x[i], out_lv[i], out_lx[i], y, uj)
+        for a in range(m):
+            out_w[i, a] = wo[a]
+        out_i[i, 0], out_i[i, 1], out_i[i, 2] = st, counts[0], counts[1]
+        out_f[i, 0], out_f[i, 1], out_f[i, 2], out_f[i, 3] = lam, f, err, kkt
+        out_f[i, 4] = _obj.reported_plan(wo, coord, has, ws[2])
+
+
+@_jit
+def execute_coupled(n, k, has, tc, oc, cc, w, u, ul, xv, xp, lv, lp):
+    """:func:`_execute_coupled` for one task given as columns (``tc`` (8,), ``oc`` (≥6,),
+    ``cc`` (6,)) and its weights ``w`` (m,)."""
+    m = k + (1 if has else 0)
+    ws = _workspace(m, n, True)
+    rows, joint, mj, gidle, p, coord, y, uj = _coupled_arrays(n, m)
+    z, lo, hi = np.empty(m), np.empty(m), np.empty(m)
+    _asm.assemble_coupled(n, k, has, tc, oc, cc, rows, joint, mj, gidle, p, z, lo, hi, coord)
+    _execute_coupled(n, k, has, tc, cc, p, z, joint, gidle, w, ws, u, ul, xv, xp, lv, lp, y,
+                     uj)
+
+
+def solve_columns_coupled(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
+                          coupling: np.ndarray, max_iterations: int,
+                          tolerance: float) -> dict:
+    """:func:`solve_columns` for coupled tasks (``coupling`` (b, 6) in the order of
+    :data:`._codes.COUPLING_COLUMNS`; dense data, one thread). Returns its dict plus
+    ``idle_control``, ``idle_velocity`` and ``idle_position`` (b, N-1)."""
+    has = opposing is not None
+    tasks = np.ascontiguousarray(tasks, dtype=np.float64)
+    b = tasks.shape[0]
+    opp = (np.ascontiguousarray(opposing, dtype=np.float64) if has
+           else np.zeros((b, len(OPPOSING_COLUMNS))))
+    cpl = np.ascontiguousarray(coupling, dtype=np.float64)
+    m = k + int(has)
+    out_w, out_i, out_f = np.zeros((b, m)), np.zeros((b, 3), dtype=np.int64), np.zeros((b, 5))
+    out_u, out_v, out_x, out_ul, out_lv, out_lx = (np.zeros((b, n - 1)) for _ in range(6))
+    _solve_coupled_serial(int(n), int(k), has, tasks, opp, cpl, int(max_iterations),
+                          float(tolerance), out_w, out_i, out_f, out_u, out_v, out_x, out_ul,
+                          out_lv, out_lx)
+    out = {"w": out_w, "status": out_i[:, 0], "iterations": out_i[:, 1],
+           "factorizations": out_i[:, 2], "control": out_u, "paddle_velocity": out_v,
+           "paddle_position": out_x, "idle_control": out_ul, "idle_velocity": out_lv,
+           "idle_position": out_lx}
     out.update({name: out_f[:, j] for j, name in enumerate(RESULT_FIELDS)})
     return out

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .._codes import ESTIMATE_EXACT, ESTIMATE_SIGNED, EXACT_TABLE
+from .._codes import COORD_SIZE, ESTIMATE_EXACT, ESTIMATE_SIGNED, EXACT_TABLE
 
 try:
     _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
@@ -31,6 +31,7 @@ else:
     _jit = njit(cache=True, nogil=True, error_model="numpy")
 
 __all__ = ["estimate", "curve", "charge", "reported", "objective", "fvalue", "constrained_set",
+           "objective_plan", "fvalue_plan", "reported_plan", "hess_extra",
            "basins"]
 
 
@@ -180,3 +181,105 @@ def basins(coord, lo, hi, out):
             rising = True
         prev2, prev, vprev = prev, phi, v
     return count
+
+
+# ---------------------------------------------------------------- the plan-dependent charge
+# Coupled actuators (docs/coupling.md): with a passive idle paddle and centering c < 1 the
+# opposing paddle's predicted miss of eq. (19) is z_pL = α + βμ + ℓ(w), where
+# ℓ = (c - 1) g^T U(w) is (c - 1) times its drag by the plan. In attention space
+# ℓ = Σ_i a_i w_i e_i (``a`` from ``coord[EXACT_TABLE]``, flagged by ``coord[COORD_SIZE]``),
+# and with b = a - K (w ⊙ a) (the residual map of a, as e is of z):
+#
+#     ∂ℓ/∂w_j = e_j b_j,    ∂²ℓ/∂w_i∂w_j = -K_ij (e_i b_j + b_i e_j).
+#
+# The charge φ(t) = q̂(t)^2 of t = α + βμ(w_v) + ℓ(w) then has the Hessian
+# φ'' ∇t ∇t^T + φ' (∇²ℓ + βμ'' e_v e_v^T): diagonal, K-structured and rank-one parts
+# (:func:`objective_plan`); without the flag every function below is its separable twin.
+
+
+@_jit
+def _qhat_at(t, coord):
+    """``\\hat q`` of eq. (20) at the miss ``t`` and ``d\\hat q/dt`` (clamped unless signed)."""
+    gl, mc = coord[0], coord[4]
+    raw = gl * (abs(t) / mc - 1.0)
+    if raw > 0 or coord[5] == ESTIMATE_SIGNED:
+        sg = 1.0 if t > 0 else (-1.0 if t < 0 else 0.0)
+        return raw, gl * sg / mc
+    return 0.0, 0.0
+
+
+@_jit
+def _miss(w, coord, e):
+    """``t = α + βμ + ℓ`` (the opposing paddle's predicted miss), ``μ`` and its derivatives."""
+    gr, al, be = coord[1], coord[2], coord[3]
+    m = w.shape[0]
+    qv = w[m - 1]
+    mu = qv / (gr + qv)  # eq. (19)
+    ell = 0.0
+    for i in range(m):
+        ell += coord[EXACT_TABLE + i] * w[i] * e[i]
+    return al + be * mu, ell, gr / (gr + qv) ** 2, -2.0 * gr / (gr + qv) ** 3
+
+
+@_jit
+def objective_plan(w, coord, has, e, kmat, g, h, hx, rk):
+    """:func:`objective` for a charge that may depend on the whole plan (the section above):
+    ``f(w)``, ``∇f`` into ``g``, the diagonal part of ``∇²f`` into ``h`` and, with the
+    probe, ``hx`` and ``rk`` with ``∇²f = diag(h) + K ⊙ (hx e^T + e hx^T) + rk rk^T``
+    (``e``, ``kmat`` the residuals and ``K`` at ``w``). Without the probe: :func:`objective`
+    (``hx``, ``rk`` untouched)."""
+    if not (has and coord[COORD_SIZE] != 0.0):
+        return objective(w, coord, has, g, h)
+    m = w.shape[0]
+    f = 0.0
+    for i in range(m):
+        f += w[i] * w[i]
+        g[i] = 2.0 * w[i]
+        h[i] = 2.0
+    base, ell, dmu, d2mu = _miss(w, coord, e)
+    q, dq = _qhat_at(base + ell, coord)
+    d1 = 2.0 * q * dq  # φ'
+    sd2 = math.sqrt(2.0) * abs(dq)  # sqrt(φ'')
+    be = coord[3]
+    for i in range(m):  # hx first holds b = a - K (w ⊙ a)
+        s = 0.0
+        for j in range(m):
+            s += kmat[i, j] * w[j] * coord[EXACT_TABLE + j]
+        hx[i] = coord[EXACT_TABLE + i] - s
+    for i in range(m):
+        gt = e[i] * hx[i] + (be * dmu if i == m - 1 else 0.0)  # ∂t/∂w_i
+        g[i] += d1 * gt
+        rk[i] = sd2 * gt
+        hx[i] = -d1 * hx[i]
+    h[m - 1] += d1 * be * d2mu
+    return f + q * q
+
+
+@_jit
+def fvalue_plan(w, coord, has, e):
+    """:func:`fvalue` with the plan-dependent charge (``e`` the residuals at ``w``)."""
+    if not (has and coord[COORD_SIZE] != 0.0):
+        return fvalue(w, coord, has)
+    f = 0.0
+    for i in range(w.shape[0]):
+        f += w[i] * w[i]
+    base, ell, _d1, _d2 = _miss(w, coord, e)
+    q = _qhat_at(base + ell, coord)[0]
+    return f + q * q
+
+
+@_jit
+def reported_plan(w, coord, has, e):
+    """:func:`reported` with the plan-dependent charge (0 without coordination)."""
+    if not has:
+        return 0.0
+    if coord[COORD_SIZE] == 0.0:
+        return reported(w[w.shape[0] - 1], coord)
+    base, ell, _d1, _d2 = _miss(w, coord, e)
+    return _qhat_at(base + ell, coord)[0]
+
+
+@_jit
+def hess_extra(kmat, e, hx, rk, i, j):
+    """The entry ``(i, j)`` of ``K ⊙ (hx e^T + e hx^T) + rk rk^T`` (:func:`objective_plan`)."""
+    return kmat[i, j] * (hx[i] * e[j] + e[i] * hx[j]) + rk[i] * rk[j]

@@ -67,7 +67,8 @@ COMPILE_SECONDS = 60
 #: the compiled entry points of :mod:`.method` (numba dispatchers), each compiled (or loaded
 #: from numba's on-disk cache) on its own first call: a batch of 50,000 tasks builds only the
 #: parallel driver, one task only the serial one
-ENTRIES = ("_solve_serial", "_solve_parallel", "execute")
+ENTRIES = ("_solve_serial", "_solve_parallel", "execute", "_solve_coupled_serial",
+           "execute_coupled")
 
 #: the compiled modules of the method, in dependency order (the Python twin execs them so)
 _TWIN_MODULES = (("lq", "model/lq.py", "bimanual.model"),
@@ -209,6 +210,10 @@ def compile_now() -> float:
         for o in (None, opp):
             solve_columns(10, 4, tasks, o, opts)
     execute_plan(10, 4, tasks[0], None, np.zeros(4), opts)
+    cpl = np.array([[0.5, _codes.IDLE_ACTIVE, 1.0, 1.0, 0.0, 0.0]])  # coupled actuators
+    for o in (None, opp[:1]):
+        solve_columns(10, 4, tasks[:1], o, opts, coupling=cpl)
+    execute_plan(10, 4, tasks[0], None, np.zeros(4), opts, coupling=cpl[0])
     return time.perf_counter() - t0
 
 
@@ -288,13 +293,20 @@ def _interruptible(fn: Callable, *args, threads: int | None = None):
 
 def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
                   options: SolverOptions | None = None,
-                  riccati_above: int = _codes.RICCATI_THRESHOLD) -> dict:
+                  riccati_above: int = _codes.RICCATI_THRESHOLD,
+                  coupling: np.ndarray | None = None) -> dict:
     """Assemble, solve and plan ``b`` tasks given as columns (:func:`.method.solve_columns`:
     ``tasks`` (b, 8) in the order of :data:`bimanual._codes.TASK_COLUMNS`, ``opposing`` None
     or (b, ≥6)), compiled or as Python, on one thread or in parallel. Tasks with more than
     ``riccati_above`` weights use the ``O(N)`` Riccati kind of data and, under
-    ``backend="auto"``, always run compiled (as Python they would take minutes)."""
+    ``backend="auto"``, always run compiled (as Python they would take minutes).
+
+    ``coupling`` (b, 6) in the order of :data:`bimanual._codes.COUPLING_COLUMNS`: the joint
+    plan of coupled actuators (:func:`.method.solve_columns_coupled`, dense data, one
+    thread; docs/coupling.md)."""
     opts = options or _DEFAULT_OPTIONS
+    if coupling is not None:
+        return _solve_coupled(n, k, tasks, opposing, coupling, opts)
     b = int(np.shape(tasks)[0])
     m = int(k) + int(opposing is not None)
     large = m > int(riccati_above)
@@ -326,18 +338,55 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     return out
 
 
+def _run(entry: str, b: int, m: int, opts: SolverOptions, name: str, *args):
+    """Run the method's function ``name`` (compiled entry point ``entry``) by the backend
+    rule of :func:`solve_columns` (coupled actuators: one thread, dense data)."""
+    backend = _backend(opts, b, m, entry)
+    if backend == "python":
+        t0 = time.perf_counter()
+        with np.errstate(all="ignore"):
+            out = getattr(python_twin(), name)(*args)
+        with _lock:
+            _state["python_s"] += time.perf_counter() - t0
+        return out
+    if not compiled_ready(entry):
+        with _lock:
+            if not compiled_ready(entry):
+                _announce((entry,))
+    out = getattr(_method(), name)(*args)
+    _state["ready"].add(entry)
+    _state["loaded"] = True
+    return out
+
+
+def _solve_coupled(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
+                   coupling: np.ndarray, opts: SolverOptions) -> dict:
+    b = int(np.shape(tasks)[0])
+    m = int(k) + int(opposing is not None)
+    return _run("_solve_coupled_serial", b, m, opts, "solve_columns_coupled", n, k, tasks,
+                opposing, coupling, int(opts.max_iterations), float(opts.tolerance))
+
+
 def execute_plan(n: int, k: int, tc: np.ndarray, oc: np.ndarray | None, w: np.ndarray,
                  options: SolverOptions | None = None,
-                 riccati_above: int = _codes.RICCATI_THRESHOLD
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 riccati_above: int = _codes.RICCATI_THRESHOLD,
+                 coupling: np.ndarray | None = None):
     """The executed plan of the lower layer (eq. 9, then eq. 2) for one task's columns and
     weights (:func:`.method.execute`, the code every solve executes its plan with), compiled
-    or as Python by the rule of :func:`solve_columns`: ``(u, x_v, x_p)``, each (N-1,)."""
+    or as Python by the rule of :func:`solve_columns`: ``(u, x_v, x_p)``, each (N-1,).
+    With ``coupling`` (6,) the joint plan (:func:`.method.execute_coupled`): ``(u_R, x_v,
+    x_p, u_L, x_vL, x_pL)``, the idle paddle's input and states last."""
     opts = options or _DEFAULT_OPTIONS
     has = oc is not None
     m = int(k) + int(has)
     u, xv, xp = np.empty(n - 1), np.empty(n - 1), np.empty(n - 1)
     oc = np.zeros(len(_codes.OPPOSING_COLUMNS)) if oc is None else np.ascontiguousarray(oc, float)
+    if coupling is not None:
+        ul, lv, lp = np.empty(n - 1), np.empty(n - 1), np.empty(n - 1)
+        _run("execute_coupled", 1, m, opts, "execute_coupled", int(n), int(k), has,
+             np.ascontiguousarray(tc, float), oc, np.ascontiguousarray(coupling, float),
+             np.ascontiguousarray(w, float), u, ul, xv, xp, lv, lp)
+        return u, xv, xp, ul, lv, lp
     args = (int(n), int(k), has, np.ascontiguousarray(tc, float), oc,
             np.ascontiguousarray(w, float), int(riccati_above), u, xv, xp)
     large = m > int(riccati_above)

@@ -461,3 +461,103 @@ def rollout_recursive(damping, velocity, position, u, xv, xp):
         v, p = a * v + u[i], b * v + p
         xv[i] = v
         xp[i] = p
+
+
+# ---------------------------------------------------------------- coupled actuators
+# Two paddles whose inputs drag each other (docs/coupling.md): the receiving paddle R is
+# driven by u_R + κ u_L, the idle paddle L by u_L + κ u_R. The plan of a flight is the LQ
+# of eq. (9) over the joint input U = (u_R, u_L) (2(N-1),): a row c^T of R's lifted input
+# response (eq. 4) becomes the joint row [c^T, κ c^T], a row h^T of L's becomes
+# [κ h^T, h^T]. With the penalties r_R, r_L and, for idle = "active", the idle paddle held
+# at its coasting position at t = N (the constraint g^T U = 0, g = [κ b_pL[N]; b_pL[N]]):
+#
+#     U = M C^T W e / r_R,   e = r_R (r_R I + P W)^{-1} z,   P = C M C^T,
+#     M = D - (D g)(D g)^T / (g^T D g),   D = diag(I, (r_R / r_L) I)      (active),
+#     M = diag(I, 0)                                                      (passive: u_L = 0),
+#
+# M the joint inverse penalty normalised by r_R, so that P, z and the kernel of
+# bimanual.attention.kernel are those of eq. (9) with r = r_R (at κ = 0, P = C C^T).
+
+
+@_jit
+def idle_row(n, idle_damping, kappa, g):
+    """``g`` (2(N-1),): the idle paddle's position at ``t = N`` as a joint row,
+    ``[κ b_pL[N]^T, b_pL[N]^T]`` (``b_pL[N]`` of eq. 4 with the idle paddle's damping)."""
+    n1 = n - 1
+    for c in range(n1):
+        gp = decay_drift(idle_damping, n - 2 - c)[1]
+        g[c] = kappa * gp
+        g[n1 + c] = gp
+
+
+@_jit
+def joint_rows(n, k, kappa, centering, idle_damping, velocity_row, rows, joint):
+    """The attended rows as rows of the joint lifted response, into ``joint`` (m, 2(N-1)):
+    ``[c^T, κ c^T]`` for each row ``c^T`` of ``rows`` (:func:`attention_rows`) and, for the
+    velocity row, minus ``c/N`` times the idle paddle's position row at ``t = N``: the target
+    ``v_d`` of eq. (18) aims at the opposing paddle where the joint plan puts it, so the
+    tracked quantity is ``x_vR[N] - (c/N) x_pL[N]`` (docs/coupling.md)."""
+    m = rows.shape[0]
+    n1 = n - 1
+    for a in range(m):
+        for c in range(n1):
+            joint[a, c] = rows[a, c]
+            joint[a, n1 + c] = kappa * rows[a, c]
+    if velocity_row:
+        s = centering / n
+        for c in range(n1):
+            gp = decay_drift(idle_damping, n - 2 - c)[1]
+            joint[k, c] -= s * kappa * gp
+            joint[k, n1 + c] -= s * gp
+
+
+@_jit
+def joint_metric(x, active, ratio, g, out):
+    """``out = M x`` for a joint vector ``x`` (2(N-1),): ``M`` of the module's coupled
+    section, ``ratio = r_R / r_L``."""
+    n1 = x.shape[0] // 2
+    if not active:
+        for c in range(n1):
+            out[c] = x[c]
+            out[n1 + c] = 0.0
+        return
+    gdg = 0.0
+    gdx = 0.0
+    for c in range(2 * n1):
+        dc = 1.0 if c < n1 else ratio
+        gdg += g[c] * dc * g[c]
+        gdx += g[c] * dc * x[c]
+    f = gdx / gdg if gdg > 0.0 else 0.0  # g = 0 (N = 2): nothing to hold
+    for c in range(2 * n1):
+        dc = 1.0 if c < n1 else ratio
+        out[c] = dc * (x[c] - g[c] * f)
+
+
+@_jit
+def joint_gram(joint, active, ratio, g, mj, p):
+    """``P = C M C^T`` (m, m) into ``p`` for the joint rows ``C``; ``mj`` (m, 2(N-1))
+    receives ``M c_a`` for each row."""
+    m = joint.shape[0]
+    w2 = joint.shape[1]
+    for a in range(m):
+        joint_metric(joint[a], active, ratio, g, mj[a])
+    for a in range(m):
+        for b in range(a + 1):
+            s = 0.0
+            for c in range(w2):
+                s += joint[a, c] * mj[b, c]
+            p[a, b] = s
+            p[b, a] = s
+
+
+@_jit
+def joint_plan(joint, w, e, r, active, ratio, g, y, u):
+    r"""Eq. (9) of the joint plan from the residuals: ``U = M C^T (w ⊙ e) / r`` into ``u``
+    (2(N-1),) (``u_R`` then ``u_L``; ``y`` (2(N-1),) is scratch), as
+    :func:`attention_plan` for one paddle."""
+    for j in range(joint.shape[1]):
+        s = 0.0
+        for a in range(w.shape[0]):
+            s += joint[a, j] * w[a] * e[a]
+        y[j] = s / r
+    joint_metric(y, active, ratio, g, u)
