@@ -12,6 +12,8 @@ Upper layer (§IV)
     :class:`TrackingTask`, :class:`Coordination`, :func:`solve_tracking`,
     :func:`solve_attention`, :func:`solve_many`, :func:`collision_error`,
     :func:`coordination_terms`, :func:`estimate_next_attention`, :class:`SolverOptions`
+Coupled actuators (beyond the paper, docs/coupling.md)
+    :class:`Coupling`, :func:`coupled_coordination`
 Rallies (§V-C)
     :class:`RallyConfig`, :class:`PaddleConfig`, :func:`simulate_rally`,
     :func:`simulate_rallies`, :func:`load_scenario`, :func:`scenario_names`
@@ -34,6 +36,7 @@ from .attention import (
     collision_error,
     collision_error_gradient,
     coordination_terms,
+    coupled_coordination,
     estimate_next_attention,
     solve_attention,
     solve_many,
@@ -42,6 +45,7 @@ from .attention import (
 from .config import (
     Coordination,
     CoordinationTerms,
+    Coupling,
     PaddleConfig,
     RallyConfig,
     SolverOptions,
@@ -83,6 +87,7 @@ __all__ = [
     "BimanualError",
     "Coordination",
     "CoordinationTerms",
+    "Coupling",
     "DimensionError",
     "NotConvergedWarning",
     "PaddleConfig",
@@ -99,6 +104,7 @@ __all__ = [
     "collision_error",
     "collision_error_gradient",
     "coordination_terms",
+    "coupled_coordination",
     "estimate_next_attention",
     "lifted_matrices",
     "load_scenario",

@@ -391,7 +391,19 @@ class BatchResult:
             paddle_velocity=self.paddle_velocity[i].copy(),
             estimated_next_attention=float(self.estimated_next_attention[i]),
             iterations=int(self.iterations[i]), kkt_residual=float(self.kkt_residual[i]),
-            multiplier=float(self.multiplier[i]), attention_dims=self.attention_dims)
+            multiplier=float(self.multiplier[i]), attention_dims=self.attention_dims,
+            extra=self._idle(i))
+
+    def _idle(self, i: int) -> dict:
+        """The idle paddle's part of a coupled plan for :attr:`AttentionResult.extra`
+        (docs/coupling.md): ``idle_control`` ``u_L``, ``idle_control_cost``,
+        ``idle_paddle_position`` and ``idle_paddle_velocity``; empty when uncoupled."""
+        if self.idle_control is None:
+            return {}
+        return {"idle_control": self.idle_control[i].copy(),
+                "idle_control_cost": float(self.idle_control_cost[i]),
+                "idle_paddle_position": self.idle_paddle_position[i].copy(),
+                "idle_paddle_velocity": self.idle_paddle_velocity[i].copy()}
 
     def results(self) -> list[AttentionResult]:
         """Every task as an :class:`AttentionResult` (the same values as
@@ -416,6 +428,8 @@ class BatchResult:
                 paddle_position=pos[i], paddle_velocity=vel[i], estimated_next_attention=qh,
                 iterations=its[i], kkt_residual=kkt, multiplier=lam,
                 attention_dims=self.attention_dims))
+            if self.idle_control is not None:
+                out[-1].extra.update(self._idle(i))
         return out
 
     def to_dicts(self) -> list[dict]:
@@ -472,6 +486,11 @@ class CollisionRecord:
     status: str
     iterations: int
     solution: AttentionResult = field(repr=False, compare=False)
+    #: coupled actuators (docs/coupling.md): the idle paddle's control cost ``r_L u_L^T u_L``
+    #: and how far the plan moved it at the collision (its ``x_pL[N]`` minus where it would
+    #: coast, m); 0 for the paper's independent paddles
+    idle_control_cost: float = 0.0
+    idle_displacement: float = 0.0
 
     @classmethod
     def _lazy(cls, batch: BatchResult, row: int, values) -> CollisionRecord:
@@ -512,13 +531,16 @@ class CollisionRecord:
             "paddle_velocity": self.paddle_velocity,
             "attention": [float(v) for v in self.attention],
             "status": self.status, "iterations": self.iterations,
+            "idle": {"control_cost": self.idle_control_cost,
+                     "displacement": self.idle_displacement},
         }
 
 
 #: the data fields of a record, in the order the rally simulator fills them
 RECORD_FIELDS = ("index", "side", "attention", "velocity_attention", "estimated_next_attention",
            "attention_cost", "control_cost", "error", "paddle_movement", "ball_position",
-           "ball_velocity_in", "ball_velocity_out", "paddle_velocity", "status", "iterations")
+           "ball_velocity_in", "ball_velocity_out", "paddle_velocity", "status", "iterations",
+           "idle_control_cost", "idle_displacement")
 
 
 @dataclass(frozen=True)
@@ -527,8 +549,11 @@ class RallyResult:
 
     ``trajectory`` holds the per-step states for animation: arrays ``t`` (global step),
     ``left`` and ``right`` (paddle positions, m), ``ball_y`` (m), ``ball_x`` (horizontal
-    position as a fraction of the court, 0 = left paddle, 1 = right paddle), and
-    ``attention`` (the receiving paddle's ``q_p[t]`` at each step, 0 for ``t = 1``).
+    position as a fraction of the court, 0 = left paddle, 1 = right paddle),
+    ``attention`` (the receiving paddle's ``q_p[t]`` at each step, 0 for ``t = 1``), and
+    ``left_input``, ``right_input`` (each paddle's own input ``u[t]`` of the plan, 0 at
+    ``t = N``; the idle paddle's is 0 unless it is an active coupled paddle,
+    docs/coupling.md).
     """
 
     config: RallyConfig

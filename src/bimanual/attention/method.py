@@ -560,10 +560,11 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             for i in range(m):
                 wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
             counts[1] += 1
-            # (restored by a position weight first: their cost is monotone, the charge's not)
+            # (restored by a position weight first: their cost is monotone, the charge's not;
+            # a plan-dependent charge keeps the slack point of a step off the margin)
             if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
                     p, z, wt, lo, hi, r, ie, eps, g, x, et, kt, kmt, vec[4],
-                    piv if piv < nv else ie, nv, extra):
+                    piv if piv < nv else ie, nv, extra and not active):
                 ft = _obj.fvalue_plan(wt, coord, has, et)
                 if ft <= f + (f_round if tiny else 1e-4 * t * dec):
                     accepted = True

@@ -13,6 +13,10 @@ r"""Upper controller (paper §IV): the tracking (eq. 10) and full (eq. 24) atten
 Roles: the *receiving* paddle (``R`` in the paper) plans for the ball flying towards it; the
 *opposing* paddle (``L``) receives the next flight. Either physical side can play either role,
 so both directions of flight use the same code.
+
+Coupled actuators (docs/coupling.md): with a :class:`~bimanual.config.Coupling` the plan is
+the joint plan of both paddles' inputs; the opposing paddle is then the idle one
+(:func:`coupled_coordination` builds its :class:`Coordination`).
 """
 
 from __future__ import annotations
@@ -30,12 +34,15 @@ from ..config import (
     HORIZON_RULE,
     Coordination,
     CoordinationTerms,
+    Coupling,
     TrackingTask,
     check_horizon,
+    coupling_columns,
     horizons_ok,
     opposing_columns,
     task_columns,
 )
+from ..model.dynamics import coast
 from ..results import AttentionResult, warn_unconverged
 from .batch import solve_task_columns
 from .solver import SolverOptions, python_twin
@@ -51,6 +58,7 @@ __all__ = [
     "solve_tracking",
     "solve_attention",
     "solve_many",
+    "coupled_coordination",
     "MAX_HORIZON",
     "HORIZON_RULE",
     "check_horizon",
@@ -139,6 +147,33 @@ def collision_error_gradient(task: TrackingTask, attention: np.ndarray) -> np.nd
     return _error_terms(task, _weights(task, attention, None), None)[1]
 
 
+def coupled_coordination(coupling: Coupling, horizon: int, margin: float = 0.03,
+                         centering: float = 1.0, estimate: str = "clamped") -> Coordination:
+    """The :class:`Coordination` of a coupled plan (docs/coupling.md): the opposing paddle is
+    the idle one, with its damping, control penalty and coasting position at ``t = N``
+    (eq. 17; the joint plan adds its drag)."""
+    position = float(coast(coupling.damping, coupling.velocity, coupling.position,
+                           int(horizon) - 1)[1])
+    return Coordination(coupling.damping, coupling.control_penalty, position, margin,
+                        centering, estimate)
+
+
+def _check_pair(task: TrackingTask, c: Coordination | None, k: Coupling, i: int) -> None:
+    """A coupled plan's opposing paddle is its idle paddle (:func:`coupled_coordination`)."""
+    if not isinstance(k, Coupling):
+        raise TypeError(f"couplings[{i}] must be a Coupling or None, got {type(k).__name__}")
+    if c is None:
+        return
+    want = coupled_coordination(k, task.horizon, c.margin, c.centering, c.estimate)
+    for name in ("damping", "control_penalty", "position"):
+        got, exp = getattr(c, name), getattr(want, name)
+        if abs(got - exp) > 1e-12 * max(1.0, abs(exp)):
+            raise TaskError(f"coordination.{name}", f"under coupling the opposing paddle is "
+                            f"the idle one: must be {exp!r} (its {name.replace('_', ' ')}"
+                            f"{' at t = N, coasting' if name == 'position' else ''}), got "
+                            f"{got!r}; build it with coupled_coordination()")
+
+
 # ---------------------------------------------------------------- solving
 
 
@@ -148,6 +183,7 @@ def solve_many(
     coordinations: Sequence[Coordination | None] | None = None,
     options: SolverOptions | None = None,
     large_threshold: int | None = None,
+    couplings: Sequence[Coupling | None] | None = None,
 ) -> list[AttentionResult]:
     """Solve many attention problems at once (batched); results in input order.
 
@@ -156,7 +192,9 @@ def solve_many(
     :class:`AttentionResult` objects are built only at the end. Groups with more than
     ``large_threshold`` free weights (default
     :data:`~bimanual.attention.batch.LARGE_THRESHOLD`) use the ``O(N)`` Riccati kind of data
-    of the same method.
+    of the same method. ``couplings`` (one :class:`~bimanual.config.Coupling` or None per
+    task): joint plans of coupled actuators (docs/coupling.md; the idle paddle's input and
+    states are in each result's ``extra``).
     """
     _check_options(options, "solve_many")
     tasks = _as_list(tasks, "tasks", "TrackingTask")
@@ -165,14 +203,19 @@ def solve_many(
     _check_threshold(large_threshold)
     if len(coords) != len(tasks):
         raise ValueError(f"coordinations must have {len(tasks)} entries, got {len(coords)}")
-    out = _solve(tasks, coords, options, large_threshold)
+    cpls = list(couplings) if couplings is not None else [None] * len(tasks)
+    if len(cpls) != len(tasks):
+        raise ValueError(f"couplings must have {len(tasks)} entries, got {len(cpls)}")
+    out = _solve(tasks, coords, options, large_threshold, cpls)
     warn_unconverged(out, "solve_many")
     return out
 
 
 def _solve(tasks: list, coords: list, options: SolverOptions | None,
-           large_threshold: int | None) -> list[AttentionResult]:
-    groups: dict[tuple[int, int, bool], list[int]] = {}
+           large_threshold: int | None, couplings: list | None = None
+           ) -> list[AttentionResult]:
+    cpls = couplings if couplings is not None else [None] * len(tasks)
+    groups: dict[tuple[int, int, bool, bool], list[int]] = {}
     for i, (t, c) in enumerate(zip(tasks, coords, strict=True)):
         if not isinstance(t, TrackingTask):
             raise TypeError(f"solve_many: tasks[{i}] must be a TrackingTask, got "
@@ -183,12 +226,16 @@ def _solve(tasks: list, coords: list, options: SolverOptions | None,
                             f"got {type(c).__name__}")
         if c is not None and t.horizon < 3:
             coordination_terms(t, c)  # raises the TaskError naming the horizon
-        groups.setdefault((t.horizon, t.free_dims, c is not None), []).append(i)
+        if cpls[i] is not None:
+            _check_pair(t, c, cpls[i], i)
+        groups.setdefault((t.horizon, t.free_dims, c is not None, cpls[i] is not None),
+                          []).append(i)
     out: list = [None] * len(tasks)
-    for (n, k, coord), idx in groups.items():
+    for (n, k, coord, coupled), idx in groups.items():
         cols = task_columns(*(tasks[i] for i in idx))
         opp = opposing_columns(*(coords[i] for i in idx)) if coord else None
-        batch = solve_task_columns(n, k, cols, opp, options, large_threshold)
+        cpl = coupling_columns(*(cpls[i] for i in idx)) if coupled else None
+        batch = solve_task_columns(n, k, cols, opp, options, large_threshold, cpl)
         for i, res in zip(idx, batch.results(), strict=True):
             out[i] = res
     return out
@@ -221,14 +268,16 @@ def _check_options(options: object, where: str) -> None:
 
 
 def _solve_single(task: TrackingTask, c: Coordination | None,
-                  options: SolverOptions | None, where: str) -> AttentionResult:
+                  options: SolverOptions | None, where: str,
+                  coupling: Coupling | None = None) -> AttentionResult:
     _check_options(options, where)
-    res = _solve([task], [c], options, None)
+    res = _solve([task], [c], options, None, [coupling])
     warn_unconverged(res, where)
     return res[0]
 
 
-def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> AttentionResult:
+def solve_tracking(task: TrackingTask, options: SolverOptions | None = None,
+                   coupling: Coupling | None = None) -> AttentionResult:
     r"""Solve the tracking attention problem, eq. (10).
 
     .. math:: \min_{\mathbf q_p \ge 0} \mathbf q_p^\top \mathbf q_p
@@ -239,19 +288,24 @@ def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> 
     AttentionResult
         ``status`` is ``optimal`` (zero attention when the paddle is already in the ball's
         way) or ``infeasible`` (ball out of reach under ``max_attention``, or ``N = 2``).
+        With ``coupling`` the joint plan of coupled actuators (docs/coupling.md).
     """
-    return _solve_single(task, None, options, "solve_tracking")
+    return _solve_single(task, None, options, "solve_tracking", coupling)
 
 
 def solve_attention(task: TrackingTask, coordination: Coordination | None = None,
-                    options: SolverOptions | None = None) -> AttentionResult:
+                    options: SolverOptions | None = None,
+                    coupling: Coupling | None = None) -> AttentionResult:
     r"""Solve the full attention problem, eq. (24), over ``q_R = (q_pR, q_vR[N])``.
 
     .. math:: \min_{\mathbf q_R \ge 0}\; \mathbf q_p^\top\mathbf q_p + q_{vR}[N]^2
               + \hat q_{pL}^2 \quad\text{s.t.}\quad |E(\mathbf q_R)| \le ε
 
     with ``\hat q_{pL}`` from eq. (20) read as ``max(0, ...)`` (reading note 3,
-    docs/reading-notes.md). Without ``coordination`` this is eq. (10).
+    docs/reading-notes.md). Without ``coordination`` this is eq. (10). With ``coupling``
+    the joint plan of coupled actuators (docs/coupling.md; ``coordination`` from
+    :func:`coupled_coordination`).
     """
     return _solve_single(task, coordination, options,
-                         "solve_attention" if coordination is not None else "solve_tracking")
+                         "solve_attention" if coordination is not None else "solve_tracking",
+                         coupling)

@@ -19,6 +19,11 @@ enters eq. (24) (clamped, signed or constrained) and ``idle_paddle`` what the pa
 the ball does: ``coast`` under its dynamics (the default) or ``hold`` its position at rest,
 as the derivation of eq. (20) assumes.
 
+Coupled actuators (``coupling_strength`` ``κ != 0``, docs/coupling.md): the plan of a flight
+is the joint plan of both paddles' inputs, the receiving paddle moves under ``u_R + κ u_L``
+and the idle one under ``u_L + κ u_R`` (``u_L = 0`` when it is passive), so the idle paddle
+is dragged by the plan instead of coasting; ``κ = 0`` runs the paper's code path.
+
 Per collision the rally records the side, ``q_p``, ``q_vR[N]``, ``\hat q``, the attention cost
 ``q_p^T q_p``, the control cost ``r u^T u``, the error ``E`` and the paddle movement
 ``Δx_p[i] = x_p[N_i] - x_p[N_{i-1}+1]`` (Fig. 6 caption) of the receiving paddle, and the
@@ -39,7 +44,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._codes import ESTIMATE_CODES
+from .._codes import ESTIMATE_CODES, IDLE_CODES
 from .._gc import cyclic_gc_paused
 from .._progress import Progress
 from ..attention.batch import solve_arrays
@@ -97,6 +102,8 @@ class _Rallies:
         self.hold = np.array([c.idle_paddle == "hold" for c in cfgs], dtype=bool)
         self.workspace = np.array([math.inf if c.workspace_limit is None
                                    else float(c.workspace_limit) for c in cfgs], dtype=float)
+        self.kappa = np.array([c.coupling_strength for c in cfgs], dtype=float)
+        self.idle_code = np.array([IDLE_CODES[c.coupling_idle] for c in cfgs], dtype=float)
         # paddle states [velocity, position] at t = 1 of the current flight
         self.velocity = np.array([[p.velocity for p in pp] for pp in paddles], dtype=float)
         self.position = np.array([[p.position for p in pp] for pp in paddles], dtype=float)
@@ -112,20 +119,22 @@ class _Rallies:
         self.traj: list[list[np.ndarray]] = [[] for _ in cfgs]  # (6, N) blocks per flight
         self.solves = self.unconverged = 0  # collisions solved, of them not converged
         self.first_unconverged: tuple[str, str] | None = None
-        # lockstep groups: (horizon, free dims, coordinated), as solve_many groups its tasks
-        keys: dict[tuple[int, int, bool], list[int]] = {}
+        # lockstep groups: (horizon, free dims, coordinated, coupled), as solve_many groups
+        # its tasks (a coupled plan is the joint plan of both inputs: its own solver path)
+        keys: dict[tuple[int, int, bool, bool], list[int]] = {}
         for i, c in enumerate(cfgs):
             k = c.horizon - 1 if c.attention_dims is None else int(c.attention_dims)
-            keys.setdefault((int(c.horizon), k, bool(c.coordination)), []).append(i)
+            keys.setdefault((int(c.horizon), k, bool(c.coordination),
+                             c.coupling_strength != 0.0), []).append(i)
         self.groups = [(key, np.array(idx, dtype=int)) for key, idx in keys.items()]
 
     def running(self) -> np.ndarray:
         return self.live & (self.count < self.limit)
 
-    def step(self, key: tuple[int, int, bool], idx: np.ndarray,
+    def step(self, key: tuple[int, int, bool, bool], idx: np.ndarray,
              options: SolverOptions | None) -> None:
         """Plan (eq. 10 or 24), execute (eq. 9) and hit (eqs. 7–8) for rallies ``idx``."""
-        n, k, coordinated = key
+        n, k, coordinated, coupled = key
         b = idx.size
         me, other = self.side[idx], 1 - self.side[idx]
         v1, p1 = self.velocity[idx, me], self.position[idx, me]
@@ -151,8 +160,23 @@ class _Rallies:
                 damping=d_o, control_penalty=self.penalty[idx, other], position=xo_p[:, n - 1],
                 margin=self.coordination_margin[idx], centering=self.centering[idx],
                 estimate=self.estimate[idx])
+        cpl = None
+        if coupled:  # the idle paddle of the joint plan (docs/coupling.md)
+            cpl = np.stack([self.kappa[idx], self.idle_code[idx], d_o, self.penalty[idx, other],
+                            vo, po], axis=1)
         with many_solves():  # a rally is not a lone small task (stability, estimates too)
-            res = solve_arrays(tasks, coords, RALLY_OPTIONS if options is None else options)
+            res = solve_arrays(tasks, coords, RALLY_OPTIONS if options is None else options,
+                               coupling=cpl)
+        idle_u = np.zeros((b, n - 1)) if cpl is None else res.idle_control
+        drag = np.zeros(b)
+        if cpl is not None:
+            # the idle paddle under its net input u_L + κ u_R (t = 2..N), then one step with
+            # zero input to t = N + 1, as the receiving paddle after its hit
+            drag = res.idle_paddle_position[:, -1] - xo_p[:, n - 1]
+            v_n1, p_n1 = coast(d_o, res.idle_paddle_velocity[:, -1],
+                               res.idle_paddle_position[:, -1], 1)
+            xo_v = np.concatenate([vo[:, None], res.idle_paddle_velocity, v_n1[:, None]], axis=1)
+            xo_p = np.concatenate([po[:, None], res.idle_paddle_position, p_n1[:, None]], axis=1)
         # executed trajectory of the receiving paddle (eq. 2 with the planned input)
         xs_p = np.concatenate([p1[:, None], res.paddle_position], axis=1)
         xs_v = np.concatenate([v1[:, None], res.paddle_velocity], axis=1)
@@ -183,15 +207,19 @@ class _Rallies:
             self.first_unconverged = (
                 f"rally {self.configs[idx[j]].name!r}, collision {index[j]} ({SIDES[me[j]]} "
                 f"paddle) after {int(res.iterations[j])} iterations", res.message(j))
-        # per-step trajectory blocks (rows t, left, right, ball_y, ball_x, attention)
+        # per-step trajectory blocks (rows t, left, right, ball_y, ball_x, attention, the
+        # left and right inputs u[t], 0 at t = N)
         t_glob = ((index - 1) * n)[:, None] + np.arange(1, n + 1)
         right = me[:, None] == 1
         frac = np.arange(1, n + 1) / n  # fraction of the court covered at step t
+        u_n = np.concatenate([res.control, np.zeros((b, 1))], axis=1)
+        idle_u_n = np.concatenate([idle_u, np.zeros((b, 1))], axis=1)
         blocks = np.stack([
             t_glob.astype(float),
             np.where(right, xo_p[:, :n], xs_p), np.where(right, xs_p, xo_p[:, :n]),
             y, np.where(right, frac, 1.0 - frac),
-            np.concatenate([np.zeros((b, 1)), res.attention], axis=1)], axis=1)
+            np.concatenate([np.zeros((b, 1)), res.attention], axis=1),
+            np.where(right, idle_u_n, u_n), np.where(right, u_n, idle_u_n)], axis=1)
         attention = res.attention.copy()  # the records' q_p rows (the batch keeps its own)
         # an infeasible plan is not executed: no movement, no outgoing ball, E as planned
         labels = {s.code: s.label for s in Status}
@@ -206,7 +234,9 @@ class _Rallies:
                 np.where(infeasible, res.error, err).tolist(),
                 np.where(infeasible, nan, movement).tolist(), y_n.tolist(), v_in.tolist(),
                 np.where(infeasible, nan, v_out).tolist(),
-                np.where(infeasible, nan, v_n).tolist(), status, res.iterations.tolist())
+                np.where(infeasible, nan, v_n).tolist(), status, res.iterations.tolist(),
+                (np.zeros(b) if cpl is None else res.idle_control_cost).tolist(),
+                np.where(infeasible, nan, drag).tolist())
         rows = zip(idx.tolist(), zip(*cols, strict=True), strict=True)
         for j, (i, vals) in enumerate(rows):
             self.records[i].append(CollisionRecord._lazy(res, j, zip(RECORD_FIELDS, vals,
@@ -259,7 +289,8 @@ class _Rallies:
 
     def results(self) -> list[RallyResult]:
         out = []
-        keys = ("t", "left", "right", "ball_y", "ball_x", "attention")
+        keys = ("t", "left", "right", "ball_y", "ball_x", "attention", "left_input",
+                "right_input")
         for i, cfg in enumerate(self.configs):
             ended = self.ended[i] or "completed"
             msg = self.message[i] or f"completed {len(self.records[i])} collisions without a miss"
