@@ -511,19 +511,26 @@ def rally(
     console = _console()
     table = Table(title=_printable(f"{cfg.name}: {res.ended} ({cli_message(res.message)})"),
                   title_justify="left")
-    for name in ("i", "side", "attention q_p'q_p", "q_v[N]", "q_hat", "control r u'u",
-                 "E (m)", "dx_p (m)", "status"):
+    coupled = cfg.coupling_strength != 0.0  # both inputs (docs/coupling.md)
+    names = ["i", "side", "attention q_p'q_p", "q_v[N]", "q_hat", "control r u'u"]
+    names += ["idle r_L u_L'u_L", "idle dx_p[N] (m)"] if coupled else []
+    for name in [*names, "E (m)", "dx_p (m)", "status"]:
         table.add_column(name, justify="right")
     for c in res.collisions:
+        idle = [_g(c.idle_control_cost, ".4g"), _g(c.idle_displacement, ".3g")]
         table.add_row(str(c.index), c.side, _g(c.attention_cost, ".4g"),
                       _g(c.velocity_attention, ".4g"), _g(c.estimated_next_attention, ".4g"),
-                      _g(c.control_cost, ".4g"), _g(c.error, ".3g"),
-                      _g(c.paddle_movement, ".3g"), c.status)
+                      _g(c.control_cost, ".4g"), *(idle if coupled else []),
+                      _g(c.error, ".3g"), _g(c.paddle_movement, ".3g"), c.status)
     console.print(table)
     first = min(12, len(res.collisions))
     t = res.totals(first)
+    idle_sum = sum(c.idle_control_cost for c in res.collisions[:first])
     console.print(f"sums over the first {first} collisions (Table II uses 12): attention "
-                  f"{_g(t['attention'], '.4g')}, control {_g(t['control'], '.4g')}")
+                  f"{_g(t['attention'], '.4g')}, control {_g(t['control'], '.4g')}"
+                  + (f" (receiving hands) + {_g(idle_sum, '.4g')} (idle hands); coupling "
+                     f"strength {cfg.coupling_strength:g}, idle paddle {cfg.coupling_idle}"
+                     if coupled else ""))
 
 
 @app.command()
@@ -610,6 +617,9 @@ def reproduce(
         "skips the robustness claim and the claims x readings table).")] = 1000,
     force: Annotated[bool, typer.Option(
         "--force", help="Overwrite files in DIR that reproduce did not write.")] = False,
+    no_coupling: Annotated[bool, typer.Option(
+        "--no-coupling", help="Skip the coupled-actuators study (beyond the paper).")] =
+    False,
 ) -> None:
     """Reproduce every result of the paper into DIR: tables, figures, data, report.
 
@@ -624,12 +634,14 @@ def reproduce(
     from .studies.reproduce import check_out
     from .studies.reproduce import reproduce as run
 
-    check_out(out, animations=not no_animations, robustness_count=robustness, force=force)
+    check_out(out, animations=not no_animations, robustness_count=robustness, force=force,
+              coupling=not no_coupling)
     with Progress(TextColumn("{task.description:<40}"), BarColumn(), TimeElapsedColumn(),
                   console=Console(stderr=True)) as bar:
         job = bar.add_task("starting", total=None)
         summary = run(out, animations=not no_animations, robustness_count=robustness,
-                      force=force, progress=lambda done, total, stage: bar.update(
+                      force=force, coupling=not no_coupling,
+                      progress=lambda done, total, stage: bar.update(
                           job, description=stage, completed=done, total=total))
     held = sum(c.held is True for c in summary.claims)
     console = _console()

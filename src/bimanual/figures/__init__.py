@@ -29,6 +29,10 @@ _WHERE = {
     "plot_estimate_quality": "estimate_plots",
     "plot_exact_totals": "estimate_plots",
     "animate_rally": "animation",
+    "plot_coupling_totals": "coupling_plots",
+    "plot_coupling_survival": "coupling_plots",
+    "plot_coupling_handedness": "coupling_plots",
+    "plot_coupling_stability": "coupling_plots",
 }
 
 __all__ = sorted(_WHERE)

@@ -12,6 +12,10 @@ ball that drifts far away -- as without coordination -- stays in view.
 Bottom panel: the receiving paddle's attention :math:`q_p[t]` for each step ``t = 1..N`` of
 the current flight, bars appearing as the flight proceeds (``q_p[1] = 0``: the first step is
 the one right after the previous collision).
+
+Coupled actuators (``coupling_strength != 0``, docs/coupling.md): a third panel shows both
+paddles' own inputs ``u_L[t]``, ``u_R[t]`` of the joint plan side by side (the idle one is 0
+when it is passive: it moves only by the drag).
 """
 
 from __future__ import annotations
@@ -126,10 +130,16 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
     # bar-chart limits per flight: the flight's largest q_p[t]
     att = traj["attention"].reshape(n_flights, n)
     att_top = np.maximum(att.max(axis=1), 1e-3) * 1.18
+    coupled = getattr(cfg, "coupling_strength", 0.0) != 0.0 and "left_input" in traj
 
-    fig = Figure(figsize=(6.4, 5.2))
-    ax, ax_att = fig.subplots(2, 1, height_ratios=(2.3, 1))
-    fig.subplots_adjust(left=0.13, right=0.97, top=0.88, bottom=0.09, hspace=0.42)
+    if coupled:
+        fig = Figure(figsize=(6.4, 6.6))
+        ax, ax_att, ax_u = fig.subplots(3, 1, height_ratios=(2.3, 1, 1))
+        fig.subplots_adjust(left=0.13, right=0.97, top=0.9, bottom=0.07, hspace=0.55)
+    else:
+        fig = Figure(figsize=(6.4, 5.2))
+        ax, ax_att = fig.subplots(2, 1, height_ratios=(2.3, 1))
+        fig.subplots_adjust(left=0.13, right=0.97, top=0.88, bottom=0.09, hspace=0.42)
 
     ax.set_xlim(-0.08, 1.08)
     ax.set_xlabel("court position (fraction; 0 = left paddle, 1 = right paddle)", fontsize=8)
@@ -167,12 +177,32 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
     ax_att.grid(axis="y", alpha=0.25)
     ax_att.yaxis.set_major_locator(MaxNLocator(4))
     title = fig.suptitle("", fontsize=10)
+    u_bars: dict = {}
+    if coupled:  # both inputs of the joint plan, per flight
+        inputs = {side: traj[f"{side}_input"].reshape(n_flights, n) for side in ("left",
+                                                                                  "right")}
+        u_top = np.maximum(np.maximum(np.abs(inputs["left"]), np.abs(inputs["right"]))
+                           .max(axis=1), 1e-6) * 1.18
+        for off, side in ((-0.18, "left"), (0.18, "right")):
+            u_bars[side] = ax_u.bar(steps + off, np.zeros(n), width=0.36,
+                                    color=_SIDE_COLORS[side], label=f"{side} input")
+        ax_u.axhline(0.0, color="#888888", linewidth=0.6)
+        ax_u.set_xlim(0.4, n + 0.6)
+        ax_u.set_xticks(steps)
+        ax_u.set_xlabel("step t of the current flight", fontsize=8)
+        ax_u.set_ylabel("own input $u[t]$\n(m/step$^2$)", fontsize=8)
+        ax_u.tick_params(labelsize=7)
+        ax_u.grid(axis="y", alpha=0.25)
+        ax_u.legend(loc="upper left", fontsize=7, ncol=2, framealpha=0.85)
+        ax_u.set_title(f"both inputs of the joint plan (coupling κ = {cfg.coupling_strength:g}, "
+                       f"idle paddle {cfg.coupling_idle})", fontsize=8)
 
     end_note = None
     end_note = None
     if result.ended != "completed" and n_flights >= len(records) - 1:
         end_note = f"rally ended: {result.ended}\n{textwrap.shorten(result.message, 60)}"
-    dynamic = [*paddles.values(), *centres.values(), trail, ball, *bars, end_text]
+    dynamic = [*paddles.values(), *centres.values(), trail, ball, *bars, end_text,
+               *(b for side in u_bars.values() for b in side)]
     for artist in dynamic:
         artist.set_animated(True)
 
@@ -182,6 +212,8 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
         side = rec.side
         ax.set_ylim(*lims[flight])
         ax_att.set_ylim(0.0, att_top[flight])
+        if coupled:
+            ax_u.set_ylim(-u_top[flight], u_top[flight])
         ax_att.set_title(f"{side} paddle's attention in flight {rec.index}", fontsize=8,
                          color=_SIDE_COLORS[side])
         cost = rec.attention_cost
@@ -212,6 +244,9 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
         for t, bar in enumerate(bars):
             bar.set_height(att[flight, t] if t <= step else 0.0)
             bar.set_color(_SIDE_COLORS[side])
+        for s_, side_bars in u_bars.items():
+            for t, bar in enumerate(side_bars):
+                bar.set_height(inputs[s_][flight, t] if t <= step else 0.0)
         end_text.set_visible(bool(end_note) and k == n_frames - 1)
         if end_note:
             end_text.set_text(end_note)

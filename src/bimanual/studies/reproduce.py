@@ -2,7 +2,8 @@
 
 Order of work (each file is written as soon as its data exist, so an interruption keeps
 everything finished so far): the seven rallies and their raw data, Table II, the §V-B single
-collision results, the figures, the robustness study, the report, the animations last.
+collision results, the figures, the robustness study, the coupling study (beyond the paper,
+:mod:`.coupling`), the report, the animations last.
 """
 
 from __future__ import annotations
@@ -59,7 +60,14 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def planned_files(animations: bool = True, robustness_count: int = 1000) -> list[str]:
+#: the coupling study's files (:mod:`.coupling`; ``coupling_survival.png`` only with the
+#: random-start studies)
+COUPLING_FILES = ("coupling.md", "coupling.json", "coupling_totals.png",
+                  "coupling_handedness.png", "coupling_stability.png")
+
+
+def planned_files(animations: bool = True, robustness_count: int = 1000,
+                  coupling: bool = True) -> list[str]:
     """Relative paths :func:`reproduce` writes (before running, for :func:`check_out`)."""
     files = [f"data/{n}.{ext}" for n in PAPER_ORDER for ext in ("json", "csv")]
     files += ["table2.md", "table2.csv", "single_collision.json", "fig4_feasible_region.png",
@@ -70,6 +78,9 @@ def planned_files(animations: bool = True, robustness_count: int = 1000) -> list
               "report.html", "claims.json"]
     if robustness_count > 0:
         files += ["robustness.md", "readings.md"]
+    if coupling:
+        files += list(COUPLING_FILES) + (["coupling_survival.png"] if robustness_count > 0
+                                         else [])
     if animations:
         files += [f"animations/{n}.gif" for n in PAPER_ORDER]
     return files
@@ -113,7 +124,7 @@ def _refusal(root: Path, rel: str, manifest: dict[str, str], force: bool) -> str
 
 
 def check_out(out: str | Path, animations: bool = True, robustness_count: int = 1000,
-              force: bool = False) -> Path:
+              force: bool = False, coupling: bool = True) -> Path:
     """Check, before any work, that ``reproduce`` may write its files into ``out``.
 
     Raises
@@ -129,7 +140,7 @@ def check_out(out: str | Path, animations: bool = True, robustness_count: int = 
     if record.is_symlink() or record.is_dir():
         raise OutputError(f"--out: '{record}' is not reproduce's own record (a symbolic link "
                           "or a folder); remove it or use another --out folder")
-    for rel in planned_files(animations, robustness_count):
+    for rel in planned_files(animations, robustness_count, coupling):
         why = _refusal(root, rel, manifest, force)
         if why:
             raise OutputError(f"--out: {why}")
@@ -329,6 +340,17 @@ FIGURES: tuple[tuple[str, int, str], ...] = (
      "Stability of the collision map: eigenvalues and basin of attraction (not in the paper)"),
     ("exact_totals.png", 12,
      "Rally totals under the readings of the estimate and the exact charge (not in the paper)"),
+    ("coupling_totals.png", 13,
+     "Coupled actuators: Table II-style totals against the coupling strength (not in the paper)"),
+    ("coupling_survival.png", 14,
+     "Coupled actuators: survival over random starts against the coupling strength (not in "
+     "the paper)"),
+    ("coupling_handedness.png", 15,
+     "Coupled actuators: left/right attention against the coupling strength (not in the "
+     "paper)"),
+    ("coupling_stability.png", 16,
+     "Coupled actuators: spectral radius of the collision map against the coupling strength "
+     "(not in the paper)"),
 )
 
 
@@ -468,7 +490,7 @@ def scenario_sets(configs: list) -> dict[str, list]:
 def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
               robustness_count: int = 1000,
               progress: Progress | None = None,
-              force: bool = False) -> ReproduceSummary:
+              force: bool = False, coupling: bool = True) -> ReproduceSummary:
     """Run every experiment of the paper and write tables, figures, data and the report.
 
     Parameters
@@ -488,9 +510,12 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         Overwrite files in ``out`` that an earlier run did not write (see :func:`check_out`;
         without it such a file raises :class:`~bimanual._safeio.OutputError` before any
         work). Every file is written atomically and never through a symbolic link.
+    coupling : bool
+        Run the coupling study (beyond the paper, :mod:`.coupling`; about a minute and a
+        half on two cores; its survival measure only with ``robustness_count > 0``).
     """
     t0 = time.perf_counter()
-    root = check_out(out, animations, robustness_count, force)
+    root = check_out(out, animations, robustness_count, force, coupling)
     try:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -613,6 +638,26 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
                   f"Computed on the fly: the grid of the shipped sweep `asymmetry-centering` "
                   f"(left-hand damping 1.0-4.0 with the right hand at 1.0, centering "
                   f"0.5-1.0, strong coordination, 40 collisions), see Fig. 9 (`{hm}`).", ""]
+    if coupling:
+        say("coupled actuators (beyond the paper)", 0.91)
+        from .coupling import SURVIVAL_STARTS
+        from .coupling import report_section as coupling_section
+
+        written = []
+
+        def keep(name: str, fig) -> None:
+            out.figure(name, fig)
+            written.append(name)
+
+        cpl_lines, study = coupling_section(
+            configs, keep, _fig_title, count=SURVIVAL_STARTS if robustness_count > 0 else 0)
+        out.text("coupling.md", "\n".join(cpl_lines) + "\n")
+        out.text("coupling.json", _json(study.to_dict()))
+        files += ["coupling.md", "coupling.json"]
+        coupling_figures = written
+        extra += cpl_lines
+    else:
+        coupling_figures = []
     say("quality of the estimate (20)", 0.93)
     from ..figures.estimate_plots import plot_estimate_quality
     from .estimate_quality import report_section
@@ -639,6 +684,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     figures.append("estimate_quality.png")
     figures.append("stability.png")  # Fig. 11, section "Stability of the collision map"
     figures.append("exact_totals.png")  # Fig. 12, in the section on eq. (20)
+    figures += coupling_figures  # Figs. 13-16, the coupling section
     extra += eq_lines
     from .readings_report import claims_json
 

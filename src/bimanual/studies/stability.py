@@ -87,12 +87,19 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .._codes import ESTIMATE_CLAMPED, ESTIMATE_SIGNED, OPPOSING_COLUMNS
+from .._codes import (
+    COORD_SIZE,
+    ESTIMATE_CLAMPED,
+    ESTIMATE_SIGNED,
+    EXACT_TABLE,
+    IDLE_CODES,
+    OPPOSING_COLUMNS,
+)
 from ..attention import SolverOptions
-from ..attention.assembly import assemble
+from ..attention.assembly import assemble, assemble_coupled
 from ..attention.batch import CoordinationArrays, TaskArrays, columns
-from ..attention.kernel import error_terms
-from ..attention.objective import estimate
+from ..attention.kernel import error_terms, factor
+from ..attention.objective import estimate, objective_plan
 from ..model.dynamics import coast, collide
 from ..model.lq import attention_plan, rollout
 from ..rally.simulator import SIDES, RallyConfig, _Rallies
@@ -272,11 +279,22 @@ def _problem(config: RallyConfig, s: np.ndarray, side: str):
     return tasks, coords, (xo_v[:, n], xo_p[:, n])
 
 
+def _coupling(config, s: np.ndarray, side: str) -> np.ndarray | None:
+    """The coupling columns of ``F_side`` at the state ``s`` (6,) (the idle paddle of the
+    joint plan, docs/coupling.md), None for the paper's independent paddles."""
+    if getattr(config, "coupling_strength", 0.0) == 0.0:
+        return None
+    ot = config.paddle(_other(side))
+    return np.array([config.coupling_strength, IDLE_CODES[config.coupling_idle], ot.damping,
+                     ot.control_penalty, s[_VEL[_other(side)]], s[_POS[_other(side)]]])
+
+
 def _kernel(config, s, side):
     """The attention-space data of one collision at state ``s`` (1, 6), from the one assembly
-    (:func:`bimanual.attention.assembly.assemble`, eqs. 3, 4, 9, 17–20): the task columns,
-    ``rows`` ``C``, ``P``, ``z``, ``i_err``, the coordination vector (None without
-    coordination) and the idle paddle's state at ``t = N + 1``."""
+    (:func:`bimanual.attention.assembly.assemble`, eqs. 3, 4, 9, 17–20; for coupled actuators
+    :func:`~bimanual.attention.assembly.assemble_coupled`): the task columns, ``rows`` ``C``,
+    ``P``, ``z``, ``i_err``, the coordination vector (None without coordination) and the idle
+    paddle's state at ``t = N + 1`` (coasting; a coupled plan moves it, :func:`_execute`)."""
     tasks, coords, idle = _problem(config, s, side)
     cols, opp = columns(tasks, coords)
     n, k, has = tasks.horizon, tasks.free_dims, coords is not None
@@ -284,15 +302,35 @@ def _kernel(config, s, side):
     rows, p, z, lo, hi = (np.empty((m, n - 1)), np.empty((m, m)), np.empty(m), np.empty(m),
                           np.empty(m))
     coord = np.zeros(len(OPPOSING_COLUMNS))
-    assemble(n, k, has, cols[0], opp[0] if has else coord.copy(), rows, p, z, lo, hi, coord)
+    cc = _coupling(config, s[0], side)
+    if cc is not None:
+        coord = np.zeros(EXACT_TABLE + m)  # with the plan-dependent charge's probe
+        w2 = 2 * (n - 1)
+        assemble_coupled(n, k, has, cols[0], opp[0] if has else np.zeros(6), cc, rows,
+                         np.empty((m, w2)), np.empty((m, w2)), np.empty(w2), p, z, lo, hi,
+                         coord)
+    else:
+        assemble(n, k, has, cols[0], opp[0] if has else coord.copy(), rows, p, z, lo, hi,
+                 coord)
     if has:
         signed = getattr(config, "estimate", "clamped") == "signed"
         coord[5] = ESTIMATE_SIGNED if signed else ESTIMATE_CLAMPED
     return cols[0], rows, p, z, k - 1, coord if has else None, idle
 
 
-def _objective_grad(w: np.ndarray, coord: np.ndarray | None) -> np.ndarray:
-    """``∇f`` of eq. (24) (``2w`` plus ``2 \\hat q d\\hat q/dq_v``, eq. 20) for one task."""
+def _objective_grad(w: np.ndarray, coord: np.ndarray | None, p=None, z=None, r=None,
+                    i_err=None) -> np.ndarray:
+    """``∇f`` of eq. (24) (``2w`` plus ``2 \\hat q d\\hat q/dq_v``, eq. 20) for one task; the
+    charge of a coupled plan that depends on the whole plan (the probe in ``coord``) by
+    :func:`bimanual.attention.objective.objective_plan` at the residuals and ``K`` of ``p``,
+    ``z``."""
+    if coord is not None and coord.shape[0] > COORD_SIZE and coord[COORD_SIZE] != 0.0:
+        m = w.shape[0]
+        e, kv, kmat, g = np.empty(m), np.empty(m), np.empty((m, m)), np.empty(m)
+        factor(p, z, w, float(r), int(i_err), np.empty((m, m)), np.empty((m, m + 1)), e, kv,
+               kmat)
+        objective_plan(w, coord, True, e, kmat, g, np.empty(m), np.empty(m), np.empty(m))
+        return g
     g = 2.0 * w
     if coord is not None:
         qhat, d1, _ = estimate(float(w[-1]), coord)
@@ -306,7 +344,7 @@ def _residual(config, side, plan: _Plan, wi: np.ndarray, lam: float, s: np.ndarr
     w = plan.w.copy()
     w[plan.free] = wi
     err, grad, _, _ = error_terms(p, z, w, tc[1], i_err, hessian=False)
-    gf = _objective_grad(w, coord)
+    gf = _objective_grad(w, coord, p, z, tc[1], i_err)
     out = gf[plan.free] + lam * plan.sign * grad[plan.free]
     if plan.margin_active:
         out = np.append(out, plan.sign * err - float(config.margin))
@@ -315,15 +353,28 @@ def _residual(config, side, plan: _Plan, wi: np.ndarray, lam: float, s: np.ndarr
 
 def _execute(config, side, w: np.ndarray, s: np.ndarray) -> np.ndarray:
     """``Φ(w, s)``: the state after the hit for fixed weights ``w`` (eq. 9, eqs. 7–8, the
-    coasting of reading note 6); linear in ``s``."""
+    coasting of reading note 6; for coupled actuators the joint plan, both paddles under
+    their net inputs, docs/coupling.md); linear in ``s``."""
     tc, rows, p, z, i_err, _coord, idle = _kernel(config, s[None], side)
     r = float(tc[1])
     dmp = config.paddle(side).damping
     n = config.horizon
-    _err, _grad, _hess, e = error_terms(p, z, w, r, i_err, hessian=False)
-    u, xv, xp = np.empty(n - 1), np.empty(n - 1), np.empty(n - 1)
-    attention_plan(rows, w, e, r, u)  # eq. (9) from the residuals
-    rollout(dmp, tc[4], tc[5], u, xv, xp)  # eq. (2)
+    cc = _coupling(config, s, side)
+    if cc is not None:
+        from ..attention.solver import execute_plan
+
+        tasks, coords, _ = _problem(config, s[None], side)
+        cols, opp = columns(tasks, coords)
+        _u, xv, xp, _ul, lv, lp = execute_plan(n, tasks.free_dims, cols[0],
+                                               None if opp is None else opp[0], w,
+                                               coupling=cc)
+        dmo = config.paddle(_other(side)).damping
+        idle = tuple(np.atleast_1d(a) for a in coast(dmo, lv[-1], lp[-1], 1))
+    else:
+        _err, _grad, _hess, e = error_terms(p, z, w, r, i_err, hessian=False)
+        u, xv, xp = np.empty(n - 1), np.empty(n - 1), np.empty(n - 1)
+        attention_plan(rows, w, e, r, u)  # eq. (9) from the residuals
+        rollout(dmp, tc[4], tc[5], u, xv, xp)  # eq. (2)
     v_n, p_n = xv[-1], xp[-1]
     y_n = s[Y] + (n - 1) * s[VY]
     after = collide(np.array([s[VY], 1.0, y_n, 0.0]), v_n)

@@ -61,6 +61,7 @@ SWEEP_KEYS = (
     "right.damping", "right.control_penalty", "right.position", "right.velocity",
     "ball.position", "ball.velocity", "ball.toward",
     "reading.estimate", "reading.idle_paddle", "workspace.limit",
+    "coupling.strength", "coupling.idle",
     "asymmetry",
 )
 
