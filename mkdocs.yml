@@ -41,6 +41,7 @@ nav:
   - Beyond the paper:
       - Quality of the estimate (20): estimate-quality.md
       - Stability of the rally: stability.md
+      - Coupled actuators: coupling.md
   - Formats and interfaces:
       - Scenarios and tasks: scenarios.md
       - Sweeps: sweeps.md

@@ -147,9 +147,20 @@ def report_dir(tmp_path_factory):
         Image.new("P", (8, 8)).save(path, format="GIF")
         return str(path)
 
+    import bimanual.studies.coupling as coupling
+
+    full_study = coupling.run_study
+
+    def small_study(configs, *args, **kw):  # the coupling section's wiring on two scenarios
+        # and two strengths (the study itself is tested in test_coupling.py)
+        kw.update(strengths=(0.0, 0.5), idles=("passive",))
+        return full_study([c for c in configs if c.name in ("strong-coordination",
+                                                              "high-asymmetry")], **kw)
+
     out = tmp_path_factory.mktemp("rep")
     mp = pytest.MonkeyPatch()
     mp.setattr(animation, "animate_rally", tiny_gif)
+    mp.setattr(coupling, "run_study", small_study)
     try:
         summary = reproduce(out, animations=True, robustness_count=0)
     finally:

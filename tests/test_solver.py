@@ -166,6 +166,10 @@ class _StubMethod:
     def execute(*args):
         return None
 
+    @staticmethod
+    def solve_columns_coupled(*args):  # the coupled actuators' driver (its entry points
+        return "ran"  # are _solve_coupled_serial and execute_coupled)
+
 
 @pytest.fixture
 def only_parallel_cached(monkeypatch):

@@ -72,9 +72,15 @@ def plot_coupling_totals(study, title: str = "") -> Figure:
     """Attention ``q_p^T q_p`` and control of both hands summed over 12 collisions."""
     fig = Figure(figsize=(10, 4.6))
     ax_a, ax_c = fig.subplots(1, 2)
-    _lines(ax_a, study, study.totals, "attention", log=True)
+    # a rally that ended before 12 collisions has no Table II sum (its last, infeasible
+    # plan's capped attention is not drawn as one)
+    rows = [r if r["survived"] >= 12 else {**r, "attention": math.nan,
+                                           "control_total": math.nan}
+            for r in study.totals]
+    _lines(ax_a, study, rows, "attention", log=True)
     ax_a.set_ylabel("attention over 12 collisions (dimensionless)", fontsize=8)
-    _lines(ax_c, study, study.totals, "control_total", log=True)
+    ax_a.set_title("rallies that end before 12 collisions are not drawn", fontsize=7)
+    _lines(ax_c, study, rows, "control_total", log=True)
     ax_c.set_ylabel("control r_R u_R'u_R + r_L u_L'u_L over 12 collisions", fontsize=8)
     return _finish(fig, ax_a, title)
 

@@ -152,9 +152,9 @@ def _ratio(lv: float, rv: float) -> float:
 
 
 def handedness(rows: list[dict]) -> list[dict]:
-    """From the rows of :func:`survival` (the hands' attention over collisions 2 on, summed
-    over the random starts that completed, so that one start's near-zero attention does not
-    decide it):
+    """From rows with the hands' attention ``left``, ``right`` (:func:`survival`'s: over
+    collisions 2 on, summed over the random starts that completed, so that one start's
+    near-zero attention does not decide it):
     ``ratio`` left/right and, for the asymmetric scenarios, ``index`` ``ln(ratio / ratio of
     the symmetric case at the same cell)``: the asymmetry beyond what equal hands show."""
     by = {(r["scenario"], r["strength"], r["idle"]): r for r in rows}
@@ -225,12 +225,17 @@ def run_study(configs: Sequence[RallyConfig], strengths: Sequence[float] = STREN
               progress: Progress | None = None) -> CouplingStudy:
     """Every measure of the module for ``configs`` (the shipped scenarios in the report)."""
     tell(progress, "coupling: the scenarios' rallies", 0.0)
-    rows, _rallies = totals(configs, strengths, idles)
+    rows, rallies = totals(configs, strengths, idles)
     tell(progress, "coupling: survival over random starts", 0.1)
     surv = survival(configs, strengths, idles, count) if count > 0 else []
+    # handedness over the random starts; without them over each scenario's own start
+    hands = surv or [{"scenario": k[0], "strength": k[1], "idle": k[2],
+                      "left": _hand(r.collisions if r.ended == "completed" else (), "left"),
+                      "right": _hand(r.collisions if r.ended == "completed" else (), "right")}
+                     for k, r in rallies.items()]
     tell(progress, "coupling: stability", 0.7)
     stab = stability(configs, strengths, idles)
-    return CouplingStudy(rows, surv, handedness(surv), stab, tuple(strengths),
+    return CouplingStudy(rows, surv, handedness(hands), stab, tuple(strengths),
                          tuple(idles), int(count))
 
 
@@ -373,12 +378,14 @@ def report_section(configs: Sequence[RallyConfig], figure: Callable | None = Non
                   + " |" for name in names]
         lines.append("")
     hd = {(r["scenario"], r["strength"], r["idle"]): r for r in study.handedness}
+    over = ("of every random start above that completed" if study.survival else
+              "of each scenario's own rally (no random starts in this run)")
     lines += ["### Handedness", "",
-              "Left over right attention q_p^T q_p, summed over collisions 2 on of every "
-              "random start above (collision 1, the right hand's, is left out); for the "
-              "asymmetric scenarios also the index a = ln(ratio / ratio of "
-              "strong-coordination at the same κ and mode), the asymmetry beyond what equal "
-              "hands show.", "", f"| scenario | {head} |", "|---|" + "---:|" * len(cells)]
+              f"Left over right attention q_p^T q_p, summed over collisions 2 on {over} "
+              "(collision 1, the right hand's, is left out); for the asymmetric scenarios "
+              "also the index a = ln(ratio / ratio of strong-coordination at the same κ and "
+              "mode), the asymmetry beyond what equal hands show.", "",
+              f"| scenario | {head} |", "|---|" + "---:|" * len(cells)]
     for name in names:
         cols = []
         for s, i in cells:

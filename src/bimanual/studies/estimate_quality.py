@@ -83,7 +83,7 @@ def estimate_samples(configs: Sequence[RallyConfig], collisions: int | None = No
             if not sel.size:
                 continue
             state.step(key, sel, None)
-            n, k, coordinated = key
+            n, k, coordinated = key[:3]  # (the fourth entry: coupled actuators)
             if not coordinated:
                 continue
             g = sel[state.live[sel]]  # hit: the next flight exists
