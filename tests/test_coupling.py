@@ -262,6 +262,19 @@ def test_strength_is_validated_at_the_boundary(tmp_path):
         assert len(err.strip().splitlines()) == 1 and key in err and "Traceback" not in err
 
 
+def test_pong_env_refuses_a_coupled_scenario():
+    """The Gymnasium environment's action drives one paddle; it has no joint plan of both
+    inputs, so a coupled scenario is a ValueError naming ``coupling.strength`` (a scenario
+    with ``strength = 0`` is the paper's and runs)."""
+    pytest.importorskip("gymnasium")
+    from bimanual.envs import PongEnv
+
+    cfg = shipped_scenarios()[0]
+    with pytest.raises(ValueError, match="coupling.strength"):
+        PongEnv(replace(cfg, coupling_strength=0.5))
+    PongEnv(replace(cfg, coupling_strength=0.0, coupling_idle="active")).close()
+
+
 def test_strength_and_idle_are_sweep_keys():
     from bimanual.sweeps import parse_sweep
 
@@ -327,3 +340,23 @@ def test_study_tables_and_verdicts():
     if rho[("strong-coordination", 0.5)] > rho[("strong-coordination", 0.0)] + 0.01:
         assert v[0]["trends"]["strong-coordination"] in ("rises", "non-monotone")
     assert sum(v[0]["counts"].values()) == 2
+
+
+def test_coupled_solve_is_the_same_compiled_and_as_python():
+    """The coupled driver runs the one source compiled (numba) and as the Python twin; the
+    two agree to rounding (not bit for bit: the order of floating-point operations may
+    differ)."""
+    from bimanual.attention.solver import solve_columns
+    from bimanual.config import SolverOptions, coupling_columns, opposing_columns, task_columns
+
+    rng = np.random.default_rng(9)
+    for idle, centering in (("passive", 0.55), ("active", 1.0)):
+        task, cpl, coord = _case(rng, idle, centering)
+        args = (10, 4, task_columns(task), opposing_columns(coord))
+        a = solve_columns(*args, SolverOptions(backend="compiled"),
+                          coupling=coupling_columns(cpl))
+        b = solve_columns(*args, SolverOptions(backend="python"),
+                          coupling=coupling_columns(cpl))
+        assert a["status"][0] == b["status"][0] == 0
+        for key in ("w", "objective", "control", "idle_control", "idle_position"):
+            assert np.allclose(a[key], b[key], rtol=1e-8, atol=1e-10), key

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._codes import COORD_SIZE, EXACT_TABLE
-from ..config import opposing_columns, task_columns
+from ..config import coupling_columns, opposing_columns, task_columns
 
 try:
     _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
@@ -262,8 +262,6 @@ def coupled_space(task, coupling, coordination=None, free_dims: int | None = Non
     holding the coupled ``P`` and ``z`` (its ``rows`` are the receiving paddle's own),
     ``joint`` the joint rows (m, 2(N-1)), ``g`` the idle row and ``coord`` the full
     coordination vector (with the probe)."""
-    from ..config import coupling_columns
-
     n = int(task.horizon)
     k = int(task.free_dims if free_dims is None else free_dims)
     has = coordination is not None

@@ -197,6 +197,10 @@ class PongEnv(gym.Env):
             raise ValueError(f"PongEnv: render_mode must be None, 'rgb_array' or 'human', "
                              f"got {render_mode!r}")
         self.config = cfg = _config(scenario)
+        if cfg.coupling_strength != 0.0:  # one paddle's action: no joint plan of both inputs
+            raise ValueError(f"PongEnv: the environment does not model coupled actuators; "
+                             f"scenario {cfg.name!r} has coupling.strength = "
+                             f"{cfg.coupling_strength:g} (docs/coupling.md)")
         self.action_mode = action_mode
         self.render_mode = render_mode
         budget = cfg.collisions if collisions is None else collisions
