@@ -340,6 +340,36 @@ def test_study_tables_and_verdicts():
     if rho[("strong-coordination", 0.5)] > rho[("strong-coordination", 0.0)] + 0.01:
         assert v[0]["trends"]["strong-coordination"] in ("rises", "non-monotone")
     assert sum(v[0]["counts"].values()) == 2
+    # the section renders the same study: a row per scenario in each of its four tables and
+    # the Jacobian check
+    from bimanual.studies.coupling import report_section
+
+    lines, same = report_section(cfgs, study=study)
+    assert same is study
+    for name, verdict_rows in (("strong-coordination", 0), ("high-asymmetry", 1)):
+        # the four tables, and the handedness verdict per idle mode for an asymmetric one
+        assert sum(ln.startswith(f"| {name} |") for ln in lines) == 4 + verdict_rows
+    assert any(ln.startswith("Implicit against finite-difference Jacobian") for ln in lines)
+
+
+def test_handedness_marks_cells_without_a_ratio():
+    """A cell whose completed rallies paid no attention after collision 1 has no ratio (NaN,
+    shown ``0/0``), one without a completed rally none either (``–``); the index needs both
+    the cell and the symmetric case's ratio."""
+    from bimanual.studies.coupling import handedness
+
+    rows = [{"scenario": s, "strength": 0.5, "idle": "active", "left": lv, "right": rv,
+             "survival": sv}
+            for s, lv, rv, sv in (("strong-coordination", 2.0, 1.0, 0.9),
+                                  ("high-asymmetry", 1.0, 1.0, 0.9),
+                                  ("low-asymmetry", 0.0, 0.0, 0.9),
+                                  ("low-centering", 0.0, 0.0, 0.0))]
+    out = {r["scenario"]: r for r in handedness(rows)}
+    assert out["strong-coordination"]["ratio"] == 2.0
+    assert out["high-asymmetry"]["index"] == pytest.approx(math.log(0.5))
+    assert math.isnan(out["low-asymmetry"]["ratio"]) and out["low-asymmetry"]["completed"]
+    assert math.isnan(out["low-asymmetry"]["index"])
+    assert not out["low-centering"]["completed"]
 
 
 def test_coupled_solve_is_the_same_compiled_and_as_python():

@@ -213,7 +213,7 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
         ax.set_ylim(*lims[flight])
         ax_att.set_ylim(0.0, att_top[flight])
         if coupled:
-            ax_u.set_ylim(-u_top[flight], u_top[flight])
+            ax_u.set_ylim(-u_top[flight], 1.5 * u_top[flight])  # headroom: the legend
         ax_att.set_title(f"{side} paddle's attention in flight {rec.index}", fontsize=8,
                          color=_SIDE_COLORS[side])
         cost = rec.attention_cost

@@ -8,7 +8,7 @@ meet at ``κ = 0``, the paper).
 * :func:`plot_coupling_totals` -- Table II-style sums over 12 collisions: attention and the
   control of both hands (log scale).
 * :func:`plot_coupling_survival` -- survival over random starts inside the workspace.
-* :func:`plot_coupling_handedness` -- left/right attention ratio over collisions 2-12.
+* :func:`plot_coupling_handedness` -- left/right attention ratio from collision 2 on.
 * :func:`plot_coupling_stability` -- transverse spectral radius of the return map.
 """
 
@@ -51,7 +51,7 @@ def _lines(ax, study, rows: list[dict], field: str, names=None, log: bool = Fals
         ax.set_yscale("log")
     ax.axvline(0.0, color="#999999", linewidth=0.6)
     ax.set_xlabel("coupling strength κ (dimensionless; 0 = the paper)", fontsize=8)
-    ax.tick_params(labelsize=7)
+    ax.tick_params(which="both", labelsize=7)  # a log axis's minor labels too
     ax.grid(alpha=0.25)
 
 
@@ -96,12 +96,14 @@ def plot_coupling_survival(study, title: str = "") -> Figure:
 
 
 def plot_coupling_handedness(study, title: str = "") -> Figure:
-    """Left/right attention ratio over collisions 2-12 (log scale), every scenario."""
+    """Left/right attention ratio from collision 2 on (the random starts that completed, or
+    each scenario's own rally without them; log scale), every scenario."""
     fig = Figure(figsize=(7, 4.8))
     ax = fig.subplots()
     _lines(ax, study, study.handedness, "ratio", log=True)
     ax.axhline(1.0, color="#999999", linewidth=0.6)
-    ax.set_ylabel("left / right attention, collisions 2-12", fontsize=8)
+    over = "completed random starts" if study.survival else "each scenario's own rally"
+    ax.set_ylabel(f"left / right attention from collision 2 on\n({over})", fontsize=8)
     return _finish(fig, ax, title)
 
 

@@ -10,9 +10,11 @@ hands at 0, the mirror sign below it) with the idle paddle ``passive`` and ``act
 * **Survival** — the fraction of random starts inside the workspace ``[-1, 1]`` m that
   complete 40 collisions (the draws of the robustness study,
   :func:`bimanual.studies.claims.random_initial_conditions`; :func:`survival`).
-* **Handedness** — the ratio of the left hand's attention to the right hand's over collisions
-  2–12 (Fig. 6c of the paper's window), and for the asymmetric scenarios its size relative to
-  the symmetric case, ``a = ln(ratio / ratio_strong-coordination)`` (:func:`handedness`).
+* **Handedness** — the ratio of the left hand's attention to the right hand's from collision
+  2 on (collision 1 is always the right hand's), summed over the random starts that complete
+  (each scenario's own rally without them), and for the asymmetric scenarios its size
+  relative to the symmetric case, ``a = ln(ratio / ratio_strong-coordination)``
+  (:func:`handedness`).
 * **Stability** — the transverse spectral radius ``ρ`` of the return map
   (:func:`bimanual.studies.stability.analyze`, the assembly and kernel of the coupled plan;
   :func:`stability`).
@@ -43,7 +45,8 @@ IDLES = ("passive", "active")
 #: random starts per scenario, strength and mode of the survival measure (the first of the
 #: robustness study's draws, seed 2024)
 SURVIVAL_STARTS = 100
-#: collisions of the Table II sums and of the handedness window (Fig. 6c: collisions 2-12)
+#: collisions of the Table II sums, and the first collision of the handedness sums (collision 1
+#: is always the right hand's)
 TABLE_II, HAND_FIRST = 12, 2
 #: the workspace of the survival measure (m), as the robustness study's
 WORKSPACE = 1.0
@@ -53,6 +56,9 @@ TOTAL_CHANGE, SURVIVAL_CHANGE, RADIUS_CHANGE = 0.1, 0.1, 0.01
 #: the handedness index ``a`` is amplified or erased when it grows by more than this
 #: factor or falls below its inverse
 HAND_FACTOR = 1.25
+#: the implicit Jacobian "agrees" with finite differences below this relative error (the
+#: coupled stability test's bound); cells above it are named in the report
+JACOBIAN_AGREEMENT = 1e-4
 ASYMMETRIC = ("low-asymmetry", "high-asymmetry")
 SYMMETRIC = "strong-coordination"
 
@@ -166,7 +172,8 @@ def handedness(rows: list[dict]) -> list[dict]:
         index = (math.log(ratio / ref) if name in ASYMMETRIC and ratio > 0 and ref > 0
                  and math.isfinite(ratio) and math.isfinite(ref) else math.nan)
         out.append({"scenario": name, "strength": s, "idle": i, "ratio": ratio,
-                    "index": index})
+                    "index": index, "left": r["left"], "right": r["right"],
+                    "completed": bool(r.get("completed", r.get("survival", 1.0) > 0.0))})
     return out
 
 
@@ -231,7 +238,8 @@ def run_study(configs: Sequence[RallyConfig], strengths: Sequence[float] = STREN
     # handedness over the random starts; without them over each scenario's own start
     hands = surv or [{"scenario": k[0], "strength": k[1], "idle": k[2],
                       "left": _hand(r.collisions if r.ended == "completed" else (), "left"),
-                      "right": _hand(r.collisions if r.ended == "completed" else (), "right")}
+                      "right": _hand(r.collisions if r.ended == "completed" else (), "right"),
+                      "completed": r.ended == "completed"}
                      for k, r in rallies.items()]
     tell(progress, "coupling: stability", 0.7)
     stab = stability(configs, strengths, idles)
@@ -332,13 +340,27 @@ def _fmt(v: float, spec: str = ".4g") -> str:
     return format(v, spec) if isinstance(v, (int, float)) and math.isfinite(v) else "–"
 
 
+def _ratio_text(row: dict) -> str:
+    """A handedness row's ratio: ``–`` without a completed rally, ``0/0`` when neither hand
+    paid attention after collision 1, ``∞`` when only the left one did."""
+    ratio = row["ratio"]
+    if not row.get("completed", True):
+        return "–"
+    if math.isnan(ratio):
+        return "0/0"
+    return "∞" if math.isinf(ratio) else format(ratio, ".3g")
+
+
 def report_section(configs: Sequence[RallyConfig], figure: Callable | None = None,
                    titles: Callable[[str], str] | None = None, count: int = SURVIVAL_STARTS,
-                   progress: Progress | None = None) -> tuple[list[str], CouplingStudy]:
-    """The ``coupling`` section of ``bimanual reproduce``: the study of :func:`run_study`,
-    its tables and verdicts as Markdown lines and, with ``figure(name, fig)``, the four
-    figures (:mod:`bimanual.figures.coupling_plots`) titled by ``titles(name)``."""
-    study = run_study(configs, count=count, progress=progress)
+                   progress: Progress | None = None, study: CouplingStudy | None = None
+                   ) -> tuple[list[str], CouplingStudy]:
+    """The ``coupling`` section of ``bimanual reproduce``: the study of :func:`run_study`
+    (or the given ``study``), its tables and verdicts as Markdown lines and, with
+    ``figure(name, fig)``, the four figures (:mod:`bimanual.figures.coupling_plots`) titled
+    by ``titles(name)``."""
+    if study is None:
+        study = run_study(configs, count=count, progress=progress)
     lines = ["## Coupled actuators (beyond the paper)", "",
              "The paper's second direction for future work: a coupling strength κ between "
              "the hands (docs/coupling.md). Each paddle is driven by its own input plus κ "
@@ -384,14 +406,16 @@ def report_section(configs: Sequence[RallyConfig], figure: Callable | None = Non
               f"Left over right attention q_p^T q_p, summed over collisions 2 on {over} "
               "(collision 1, the right hand's, is left out); for the asymmetric scenarios "
               "also the index a = ln(ratio / ratio of strong-coordination at the same κ and "
-              "mode), the asymmetry beyond what equal hands show.", "",
+              "mode), the asymmetry beyond what equal hands show. `0/0`: the rallies "
+              "completed but neither hand paid attention after collision 1; `∞`: only the "
+              "left one did; `–`: no rally completed.", "",
               f"| scenario | {head} |", "|---|" + "---:|" * len(cells)]
     for name in names:
         cols = []
         for s, i in cells:
             r = hd[(name, s, i)]
             extra = f" (a {_fmt(r['index'], '.3g')})" if name in ASYMMETRIC else ""
-            cols.append(f"{_fmt(r['ratio'], '.3g')}{extra}")
+            cols.append(f"{_ratio_text(r)}{extra}")
         lines.append(f"| {name} | " + " | ".join(cols) + " |")
     lines.append("")
     st = {(r["scenario"], r["strength"], r["idle"]): r for r in study.stability}
@@ -408,8 +432,23 @@ def report_section(configs: Sequence[RallyConfig], figure: Callable | None = Non
     jerr = [r["jacobian_error"] for r in study.stability
             if math.isfinite(r["jacobian_error"])]
     if jerr:
-        lines += ["", f"Implicit against finite-difference Jacobian: median "
-                  f"{np.median(jerr):.2g}, largest {max(jerr):.2g} (relative)."]
+        off = [r for r in study.stability if math.isfinite(r["jacobian_error"])
+               and r["jacobian_error"] > JACOBIAN_AGREEMENT]
+        lines += ["", f"Implicit against finite-difference Jacobian (relative): median "
+                  f"{np.median(jerr):.2g} over {len(jerr)} cells; "
+                  + (f"above {JACOBIAN_AGREEMENT:g} in {len(off)}: " + "; ".join(
+                      f"{r['scenario']} κ = {r['strength']:g} {r['idle']} "
+                      f"{r['jacobian_error']:.2g} ({r['regime'].split(' (')[0]})"
+                      for r in off)
+                     + " (a linearisation point within a difference step of a kink of the "
+                     "map, the dead band's edge or the estimate's; ρ there is the implicit "
+                     "one's)." if off else f"largest {max(jerr):.2g}.")]
+    split = [r for r in study.stability if r["verdict"] != r["simulated_verdict"]]
+    if split:
+        lines += ["", "Verdict of ρ and of the simulated perturbation differ in: " + "; ".join(
+            f"{r['scenario']} κ = {r['strength']:g} {r['idle']} (ρ {_fmt(r['spectral_radius'])}"
+            f" {r['verdict']}, simulated rate {_fmt(r['simulated_rate'])} "
+            f"{r['simulated_verdict']})" for r in split) + "."]
     unconv = [(r["not_converged"], r["solves"]) for r in study.survival]
     if unconv:
         lines += ["", f"Plans not certified optimal (KKT residual above 1e-6; executed as "
