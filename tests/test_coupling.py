@@ -177,7 +177,7 @@ def test_joint_machinery_in_the_limit_of_no_coupling():
     centering the plan-dependent charge) at κ = 1e-300 reproduces every shipped rally of the
     paper's code path to 1e-11 of its scale: the two are different computations, and the
     diverging no-coordination rally and the estimate's kinks amplify rounding over 40
-    collisions (measured: at most 1e-12)."""
+    collisions (measured: 1.0e-12)."""
     cfgs = shipped_scenarios()
     base = simulate_rallies(cfgs)
     for idle in ("passive", "active"):
