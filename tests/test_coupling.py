@@ -140,9 +140,11 @@ def test_plan_dependent_charge_derivatives_match_finite_differences():
     g, hess = grad(w)
     eps = 1e-6
     eye = np.eye(m)
-    g_fd = np.array([(fvalue_plan(w + eps * eye[j], cvec, True, state(w + eps * eye[j])[0])
-                      - fvalue_plan(w - eps * eye[j], cvec, True, state(w - eps * eye[j])[0]))
-                     / (2 * eps) for j in range(m)])
+    scratch = np.empty(m), np.empty(m)
+    g_fd = np.array([(fvalue_plan(w + eps * eye[j], cvec, True, state(w + eps * eye[j])[0],
+                                  *scratch)
+                      - fvalue_plan(w - eps * eye[j], cvec, True, state(w - eps * eye[j])[0],
+                                    *scratch)) / (2 * eps) for j in range(m)])
     h_fd = np.array([(grad(w + eps * eye[j])[0] - grad(w - eps * eye[j])[0]) / (2 * eps)
                      for j in range(m)])
     assert np.allclose(g, g_fd, rtol=1e-6, atol=1e-6 * np.abs(g).max())

@@ -30,7 +30,7 @@ rally simulator are imported on first use.
 """
 
 from . import _log  # noqa: F401  (the library logger's NullHandler, at import)
-from ._errors import BimanualError, DimensionError, TaskError
+from ._errors import BimanualError, CompileWarning, DimensionError, TaskError
 from ._version import __version__
 from .attention import (
     collision_error,
@@ -85,6 +85,7 @@ def __dir__() -> list[str]:
 __all__ = [
     "AttentionResult",
     "BimanualError",
+    "CompileWarning",
     "Coordination",
     "CoordinationTerms",
     "Coupling",

@@ -54,11 +54,13 @@ __all__ = ["Status", "AttentionResult", "BatchResult", "CollisionRecord", "Rally
            "TaskSummary", "SingleCollisionReport", "EstimateSamples", "ExactComparison"]
 
 #: The library's advice for a non-converged solve (part of its default message) ...
-_API_ADVICE = "raise SolverOptions.max_iterations."
+_API_ADVICE = ("if a start ran into its iteration limit (SolverOptions.max_iterations), "
+               "raise it; otherwise the task is near what double precision resolves (a margin "
+               "or control penalty tiny beside its positions, docs/limits.md).")
 #: ... and what a command-line user can do instead (the CLI cannot set SolverOptions).
-_CLI_ADVICE = ("the command line uses the default iteration limit: check the task's scale "
-               "(positions in m, velocities in m/step, margin in m), or solve it from the "
-               "Python API with a larger iteration limit (bimanual.SolverOptions).")
+_CLI_ADVICE = ("check the task's scale (positions in m, velocities in m/step, margin in m; "
+               "docs/limits.md), or solve it from the Python API with a larger iteration "
+               "limit (bimanual.SolverOptions): the command line uses the default one.")
 
 
 def cli_message(message: str) -> str:
@@ -87,7 +89,7 @@ class Status(enum.StrEnum):
     NOT_CONVERGED = (
         "not_converged", NOT_CONVERGED,
         "The solver stopped before certifying an optimum (KKT residual above 1e-6); the plan "
-        "is feasible but may not be the cheapest; raise SolverOptions.max_iterations.",
+        "is feasible but may not be the cheapest; " + _API_ADVICE,
     )
 
     def __new__(cls, label: str, code: int, message: str) -> Status:
@@ -330,6 +332,9 @@ class BatchResult:
     infeasible_estimate : (b,) bool or None
         Infeasible under the constrained reading of eq. (24) because no ``q_v[N]`` gives
         ``\hat q_{pL} >= 0`` (the message says so); ``None`` when no task was constrained.
+    factorizations : (b,) int or None
+        How many times the method factorised ``rI + PW`` (or ran the Riccati recursion) per
+        task: its work, beside ``iterations``.
     idle_control, idle_paddle_position, idle_paddle_velocity : (b, N-1) or None
         Coupled actuators (docs/coupling.md): the idle paddle's input ``u_L[1..N-1]`` of the
         joint plan and its states ``x_pL``, ``x_vL`` at ``t = 2..N`` under its net input
@@ -357,6 +362,7 @@ class BatchResult:
     margin: np.ndarray
     max_attention: np.ndarray
     infeasible_estimate: np.ndarray | None = None
+    factorizations: np.ndarray | None = None
     idle_control: np.ndarray | None = None
     idle_paddle_position: np.ndarray | None = None
     idle_paddle_velocity: np.ndarray | None = None
@@ -611,7 +617,8 @@ class RallyResult:
 
 @dataclass(frozen=True)
 class SolverPath:
-    """Interior-point iterates of eq. (10) restricted to ``(q_p[N-1], q_p[N])`` (Fig. 4).
+    """Newton iterates of eq. (10) restricted to ``(q_p[N-1], q_p[N])`` (Fig. 4), from the
+    method's closed-form start (:func:`bimanual.attention.path.solver_path`).
 
     Attributes
     ----------

@@ -34,10 +34,9 @@ from ..results import BatchResult, Status
 from .solver import SolverOptions, solve_columns
 
 #: free attention weights above which a task uses the ``O(N)`` Riccati kind of data
-LARGE_THRESHOLD = RICCATI_THRESHOLD
 
 __all__ = ["TaskArrays", "CoordinationArrays", "BatchResult", "solve_arrays",
-           "solve_task_columns", "exact_opposing", "columns", "LARGE_THRESHOLD"]
+           "solve_task_columns", "exact_opposing", "columns"]
 
 
 def columns(tasks: TaskArrays, coords: CoordinationArrays | None = None
@@ -63,7 +62,7 @@ def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
     .. math:: \min_{\mathbf q \ge 0} \mathbf q_p^\top\mathbf q_p + q_{vR}[N]^2 + \hat q_{pL}^2
               \quad\text{s.t.}\quad |E(\mathbf q)| \le ε
 
-    Tasks with more than ``large_threshold`` free weights (default :data:`LARGE_THRESHOLD`)
+    Tasks with more than ``large_threshold`` free weights (default :data:`RICCATI_THRESHOLD`)
     use the ``O(N)`` Riccati kind of data (:mod:`.kernel`). ``coupling`` (b, 6): validated
     coupling columns (:func:`bimanual.config.coupling_columns`): joint plans of coupled
     actuators (see :func:`solve_task_columns`).
@@ -99,7 +98,7 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
         plan has no ``O(N)`` kind), or ``reading.estimate`` for a reading other than
         clamped and signed."""
     b = cols.shape[0]
-    limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
+    limit = RICCATI_THRESHOLD if large_threshold is None else int(large_threshold)
     if coupling is not None:
         _check_coupled(k + int(opp is not None), opp)
     if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_EXACT)):
@@ -130,7 +129,8 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
         idle_control=sol.get("idle_control"), idle_paddle_position=sol.get("idle_position"),
         idle_paddle_velocity=sol.get("idle_velocity"),
         idle_control_cost=(None if coupling is None else coupling[:, 3] * np.einsum(
-            "bi,bi->b", sol["idle_control"], sol["idle_control"])))
+            "bi,bi->b", sol["idle_control"], sol["idle_control"])),
+        factorizations=sol["factorizations"].astype(int))
 
 
 def _check_coupled(m: int, opp: np.ndarray | None) -> None:
@@ -163,10 +163,10 @@ def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,
     import bimanual.attention.exact as _exact  # (compiled code: loaded on first use)
     import bimanual.attention.kernel as _kernel
 
-    from .assembly import attention_rows
+    from .assembly import column_space
 
     b = cols.shape[0]
-    limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
+    limit = RICCATI_THRESHOLD if large_threshold is None else int(large_threshold)
     if k + 1 > limit:
         raise TaskError("reading.estimate", f"'exact' builds a dense k x k system per knot: at "
                         f"most {limit} free attention weights, got {k + 1} (set "
@@ -188,8 +188,7 @@ def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,
     slope = np.empty(nxt.shape[0])
     g, x = np.empty((k, k)), np.empty((k, k + 1))
     for i in range(rows.size):
-        crow = attention_rows(n, k, float(o[i, 0]))
-        p = crow @ crow.T
+        p = column_space(n, k, nxt[i * kk])[0]
         for j in range(i * kk, (i + 1) * kk):
             de = _kernel.error_only(p, steps, w[j], float(nxt[j, 1]), k - 1, g, x)
             slope[j] = _exact.envelope_slope(res.multiplier[j], res.error[j], de)

@@ -21,8 +21,8 @@ With ``backend="auto"`` (the default):
   this process, or in numba's on-disk cache; each of :data:`ENTRIES` compiles on its own
   first use). While it is not, small batches run as Python until they have taken
   :data:`PYTHON_BUDGET_S` seconds in this process; anything larger compiles that entry point
-  once, announced as a :class:`bimanual.CompileWarning` (shown once per process by default;
-  silence it with ``warnings.filterwarnings("ignore", category=bimanual.CompileWarning)``)
+  once, announced as a :class:`CompileWarning` (shown once per process by default; silence
+  it with ``warnings.filterwarnings("ignore", category=bimanual.CompileWarning)``)
   and to the :func:`on_compile` callbacks (the CLI prints its own line instead).
 
 The compiled and the Python run of the one source agree to rounding, not bit for bit (the
@@ -75,7 +75,10 @@ _TWIN_MODULES = (("lq", "model/lq.py", "bimanual.model"),
                  ("assembly", "attention/assembly.py", "bimanual.attention"),
                  ("kernel", "attention/kernel.py", "bimanual.attention"),
                  ("objective", "attention/objective.py", "bimanual.attention"),
-                 ("method", "attention/method.py", "bimanual.attention"))
+                 ("method", "attention/method.py", "bimanual.attention"),
+                 ("coupled", "attention/coupled.py", "bimanual.attention"))
+#: the entry points of :data:`ENTRIES` that live in :mod:`.coupled` (coupled actuators)
+_COUPLED_ENTRIES = ("_solve_coupled_serial", "execute_coupled")
 
 _state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0,
           "announced": set()}
@@ -92,12 +95,19 @@ def _method():
     return method
 
 
+def _coupled():
+    """The compiled drivers of coupled actuators (:mod:`.coupled`)."""
+    import bimanual.attention.coupled as coupled
+
+    return coupled
+
+
 def python_twin():
     """:mod:`bimanual.attention.method` and the compiled modules it calls
     (:mod:`bimanual.model.lq`, :mod:`.assembly`, :mod:`.kernel`, :mod:`.objective`) executed as plain Python,
     without numba: the same source, for a process's first small task and small work while its
     entry point is not compiled (the rule of the module docstring), and for debugging. Built
-    once per process; ``python_twin().twins`` holds the five modules by name."""
+    once per process; ``python_twin().twins`` holds the modules by name (:mod:`.coupled` among them)."""
     if not _TWIN:
         import sys
         import types
@@ -169,7 +179,7 @@ def compiled_ready(entry: str | None = None) -> bool:
             raise ValueError(f"entry must be one of {', '.join(ENTRIES)} or None, not {name!r}")
         if name in _state["ready"]:
             continue
-        d = getattr(_method(), name)
+        d = getattr(_coupled() if name in _COUPLED_ENTRIES else _method(), name)
         # a plain function under NUMBA_DISABLE_JIT=1 (no ``signatures``): nothing to compile
         if hasattr(d, "signatures") and not (d.signatures or _index_ok(d)):
             return False
@@ -302,7 +312,7 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     ``backend="auto"``, always run compiled (as Python they would take minutes).
 
     ``coupling`` (b, 6) in the order of :data:`bimanual._codes.COUPLING_COLUMNS`: the joint
-    plan of coupled actuators (:func:`.method.solve_columns_coupled`, dense data, one
+    plan of coupled actuators (:func:`.coupled.solve_columns_coupled`, dense data, one
     thread; docs/coupling.md)."""
     opts = options or _DEFAULT_OPTIONS
     if coupling is not None:
@@ -339,13 +349,13 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
 
 
 def _run(entry: str, b: int, m: int, opts: SolverOptions, name: str, *args):
-    """Run the method's function ``name`` (compiled entry point ``entry``) by the backend
-    rule of :func:`solve_columns` (coupled actuators: one thread, dense data)."""
+    """Run :mod:`.coupled`'s function ``name`` (compiled entry point ``entry``) by the
+    backend rule of :func:`solve_columns` (coupled actuators: one thread, dense data)."""
     backend = _backend(opts, b, m, entry)
     if backend == "python":
         t0 = time.perf_counter()
         with np.errstate(all="ignore"):
-            out = getattr(python_twin(), name)(*args)
+            out = getattr(python_twin().twins["coupled"], name)(*args)
         with _lock:
             _state["python_s"] += time.perf_counter() - t0
         return out
@@ -353,7 +363,7 @@ def _run(entry: str, b: int, m: int, opts: SolverOptions, name: str, *args):
         with _lock:
             if not compiled_ready(entry):
                 _announce((entry,))
-    out = getattr(_method(), name)(*args)
+    out = getattr(_coupled(), name)(*args)
     _state["ready"].add(entry)
     _state["loaded"] = True
     return out
@@ -374,7 +384,7 @@ def execute_plan(n: int, k: int, tc: np.ndarray, oc: np.ndarray | None, w: np.nd
     """The executed plan of the lower layer (eq. 9, then eq. 2) for one task's columns and
     weights (:func:`.method.execute`, the code every solve executes its plan with), compiled
     or as Python by the rule of :func:`solve_columns`: ``(u, x_v, x_p)``, each (N-1,).
-    With ``coupling`` (6,) the joint plan (:func:`.method.execute_coupled`): ``(u_R, x_v,
+    With ``coupling`` (6,) the joint plan (:func:`.coupled.execute_coupled`): ``(u_R, x_v,
     x_p, u_L, x_vL, x_pL)``, the idle paddle's input and states last."""
     opts = options or _DEFAULT_OPTIONS
     has = oc is not None
