@@ -229,9 +229,10 @@ def test_the_driver_follows_batch_size_and_threads(monkeypatch, threads, b):
 
 
 def test_entries_name_the_dispatchers():
-    from bimanual.attention import method
+    from bimanual.attention import coupled, method
 
-    assert all(hasattr(getattr(method, name), "signatures") for name in solver.ENTRIES)
+    assert all(hasattr(getattr(coupled if name in solver._COUPLED_ENTRIES else method, name),
+                       "signatures") for name in solver.ENTRIES)
 
 
 def test_the_executed_plan_is_the_solves_own(rng):
