@@ -103,7 +103,8 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
         _check_coupled(k + int(opp is not None), opp)
     if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_EXACT)):
         opp = exact_opposing(n, k, cols, opp, options, limit)
-    sol = solve_columns(n, k, cols, opp, options, limit, coupling=coupling)
+    joint = {} if coupling is None else {"coupling": coupling}  # the paper's call unless
+    sol = solve_columns(n, k, cols, opp, options, limit, **joint)  # coupled
     status = sol["status"].astype(int)
     flagged = None
     if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_CONSTRAINED)):

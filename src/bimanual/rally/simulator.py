@@ -164,9 +164,10 @@ class _Rallies:
         if coupled:  # the idle paddle of the joint plan (docs/coupling.md)
             cpl = np.stack([self.kappa[idx], self.idle_code[idx], d_o, self.penalty[idx, other],
                             vo, po], axis=1)
+        joint = {} if cpl is None else {"coupling": cpl}  # the paper's call unless coupled
         with many_solves():  # a rally is not a lone small task (stability, estimates too)
             res = solve_arrays(tasks, coords, RALLY_OPTIONS if options is None else options,
-                               coupling=cpl)
+                               **joint)
         idle_u = np.zeros((b, n - 1)) if cpl is None else res.idle_control
         drag = np.zeros(b)
         if cpl is not None:
