@@ -13,29 +13,12 @@ from __future__ import annotations
 import numpy as np
 
 from .._codes import EXACT_TABLE, OPPOSING_COLUMNS
-
-try:
-    _TWINS = __bimanual_twins__  # type: ignore[name-defined]  # noqa: F821
-except NameError:  # the normal import: compiled
-    _TWINS = None
-
-if _TWINS is not None:
-    def _jit(fn):
-        return fn
-
-    _lq, _asm, _ker = _TWINS["lq"], _TWINS["assembly"], _TWINS["kernel"]
-    _obj, _meth = _TWINS["objective"], _TWINS["method"]
-else:
-    from numba import njit
-
-    import bimanual.attention.assembly as _asm
-    import bimanual.attention.kernel as _ker
-    import bimanual.attention.method as _meth
-    import bimanual.attention.objective as _obj
-
-    from ..model import lq as _lq
-
-    _jit = njit(cache=True, nogil=True, error_model="numpy")
+from .._jit import jit as _jit
+from ..model import lq as _lq
+from . import assembly as _asm
+from . import kernel as _ker
+from . import method as _meth
+from . import objective as _obj
 
 __all__ = ["solve_columns_coupled", "execute_coupled"]
 
