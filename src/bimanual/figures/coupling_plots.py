@@ -9,7 +9,8 @@ meet at ``κ = 0``, the paper).
   control of both hands (log scale).
 * :func:`plot_coupling_survival` -- survival over random starts inside the workspace.
 * :func:`plot_coupling_handedness` -- left/right attention ratio from collision 2 on.
-* :func:`plot_coupling_stability` -- transverse spectral radius of the return map.
+* :func:`plot_coupling_stability` -- transverse spectral radius of the return map (all
+  cells, and a zoom around 1).
 """
 
 from __future__ import annotations
@@ -107,12 +108,23 @@ def plot_coupling_handedness(study, title: str = "") -> Figure:
     return _finish(fig, ax, title)
 
 
+#: the right panel of :func:`plot_coupling_stability`: ρ near 1, where the coordinated
+#: scenarios' approach to the settled set slows down
+RADIUS_ZOOM = (0.8, 1.02)
+
+
 def plot_coupling_stability(study, title: str = "") -> Figure:
-    """Transverse spectral radius of the return map against κ."""
-    fig = Figure(figsize=(7, 4.8))
-    ax = fig.subplots()
-    _lines(ax, study, study.stability, "spectral_radius",
-           transform=lambda v: np.where(np.isfinite(v), v, math.nan))
-    ax.axhline(1.0, color="#b00020", linewidth=0.8, linestyle=":")
+    """Transverse spectral radius of the return map against κ: every cell (log scale) and
+    the band :data:`RADIUS_ZOOM` around 1."""
+    fig = Figure(figsize=(10, 4.6))
+    ax, ax_z = fig.subplots(1, 2)
+    for a, log in ((ax, True), (ax_z, False)):
+        _lines(a, study, study.stability, "spectral_radius", log=log,
+               transform=lambda v: np.where(np.isfinite(v), v, math.nan))
+        a.axhline(1.0, color="#b00020", linewidth=0.8, linestyle=":")
     ax.set_ylabel("transverse spectral radius ρ per return map", fontsize=8)
+    ax.set_title("every cell (log scale; no ρ where the rally fails at its first hit)",
+                 fontsize=7)
+    ax_z.set_ylim(*RADIUS_ZOOM)
+    ax_z.set_title(f"ρ in [{RADIUS_ZOOM[0]:g}, {RADIUS_ZOOM[1]:g}]", fontsize=7)
     return _finish(fig, ax, title)
