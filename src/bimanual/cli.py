@@ -15,11 +15,14 @@ from __future__ import annotations
 import codecs
 import errno
 import functools
+import glob
 import io
 import json
 import math
 import os
+import re
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn, TypeVar
@@ -39,7 +42,7 @@ from ._safeio import (
 from ._version import __version__
 from .attention import solve_tracking
 from .io.taskio import InputError, load_task
-from .results import AttentionResult, NotConvergedWarning, cli_message
+from .results import TABLE_II_COLLISIONS, AttentionResult, NotConvergedWarning, cli_message
 
 if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
     from rich.console import Console
@@ -61,12 +64,117 @@ app = typer.Typer(
     name="bimanual",
     help="Two-layer attention optimization for bimanual coordination (Ting & Li).",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion (bash, zsh, fish, pwsh)
     pretty_exceptions_enable=False,
     rich_markup_mode=None,  # help texts are plain: "[default: ...]" and "[random]" stay
 )
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+#: One line per command for ``bimanual --help`` (click cuts a longer first sentence at the
+#: terminal's width, mid-sentence).
+SUMMARIES: dict[str, str] = {
+    "track": "Solve the tracking attention problem (eq. 10) for TASK.",
+    "rally": "Simulate a rally with the two-layer controller (§V-C).",
+    "stability": "Is a rally's collision map stable? (eigenvalues, basin)",
+    "reproduce": "Reproduce the paper's tables, figures and report into DIR.",
+    "sweep": "Sweep scenario keys over many rallies; Parquet and heatmaps.",
+    "calibrate": "Fit the values the paper leaves out to Table II and §V-B.",
+    "bench": "Time the solver against IPOPT and SLSQP (ratios, one run).",
+    "scenarios": "List the shipped scenarios (§V-C), or print one's TOML file.",
+    "scenarios show": "Print a shipped scenario's TOML file.",
+}
+
+#: Examples shown at the end of each command's ``--help``: (arguments after ``bimanual``,
+#: what they do). Paths are those of a clone of the repository; every example parses
+#: (tests/test_cli_docs.py).
+EXAMPLES: dict[str, tuple[tuple[str, str], ...]] = {
+    "track": (
+        ("track src/bimanual/examples/task.json", "one task: a table"),
+        ("track src/bimanual/examples/task.json --json", "the same as JSON"),
+        ("track src/bimanual/examples/tasks.jsonl --out results.jsonl", "a batch, to a file"),
+        ("track src/bimanual/examples/tasks.parquet --out results.parquet",
+         "Parquet in and out (extra [io])"),
+    ),
+    "rally": (
+        ("rally strong-coordination", "a shipped scenario (see 'bimanual scenarios')"),
+        ("rally strong-coordination --collisions 12 --json", "Table II's 12, as JSON"),
+        ("rally src/bimanual/examples/my-scenario.toml --animate rally.gif",
+         "your own scenario, animated"),
+    ),
+    "stability": (
+        ("stability weak-coordination", "the verdict and the eigenvalues"),
+        ("stability strong-coordination --figure basin.png --grid 9", "with the basin"),
+    ),
+    "reproduce": (
+        ("reproduce --out reproduce-out", "everything (tens of minutes on 2 cores)"),
+        ("reproduce --out quick --no-animations --robustness 0", "the quick part"),
+    ),
+    "sweep": (
+        ("sweep survival --samples 20 --collisions 12", "a shipped sweep, shortened"),
+        ("sweep src/bimanual/sweeps/files/survival.toml --cluster --samples 9",
+         "a sweep file (copy one to make your own), on a local Dask cluster"),
+        ("sweep survival --scheduler tcp://host:8786", "on a running Dask scheduler"),
+    ),
+    "calibrate": (
+        ("calibrate --out calib --budget 2 --popsize 5", "a short trial run"),
+        ("calibrate --out calib --reading default --reading signed", "two readings"),
+    ),
+    "bench": (
+        ("bench --quick", "about a minute"),
+        ("bench --out bench.json", "the full run, saved as JSON"),
+    ),
+    "scenarios": (
+        ("scenarios", "the table of shipped scenarios"),
+        ("scenarios --json", "the same as JSON"),
+        ("scenarios show strong-coordination > mine.toml", "a copy to edit"),
+    ),
+    "scenarios show": (
+        ("scenarios show strong-coordination", "print the file"),
+        ("scenarios show strong-coordination > mine.toml", "a copy to edit"),
+    ),
+}
+
+
+def _epilog(command: str) -> str:
+    """The ``Examples:`` block of ``command``'s help (``\\b``: click keeps its lines)."""
+    lines = [f"  # {what}\n  bimanual {args}" for args, what in EXAMPLES[command]]
+    return "Examples:\n\n\b\n" + "\n".join(lines)
+
+
+def _complete(names: list[str], incomplete: str, files: bool = True) -> list[str]:
+    """Shell completion: the shipped ``names`` that start with ``incomplete``, then (with
+    ``files``) the folders and .toml files that do."""
+    out = [n for n in names if n.startswith(incomplete)]
+    if files:
+        try:
+            out += sorted(str(p) + ("/" if p.is_dir() else "")
+                          for p in Path().glob(f"{glob.escape(incomplete)}*")
+                          if p.is_dir() or p.suffix == ".toml")[:200]
+        except (OSError, ValueError):  # an unreadable folder, a NUL in the word
+            pass
+    return out
+
+
+def _complete_scenario(incomplete: str) -> list[str]:
+    """SCENARIO_OR_FILE: a shipped scenario name or a .toml file."""
+    from .rally.scenarios import scenario_names
+
+    return _complete(scenario_names(), incomplete)
+
+
+def _complete_shipped(incomplete: str) -> list[str]:
+    """NAME of ``scenarios show``: a shipped scenario name."""
+    from .rally.scenarios import scenario_names
+
+    return _complete(scenario_names(), incomplete, files=False)
+
+
+def _complete_sweep(incomplete: str) -> list[str]:
+    """SWEEP.toml: a shipped sweep name or a .toml file."""
+    from .sweeps import sweep_names
+
+    return _complete(sweep_names(), incomplete)
 
 
 # ---------------------------------------------------------------- shared helpers
@@ -200,11 +308,30 @@ def _quiet_interrupt() -> None:
 _PLAIN_WIDTH = 10_000
 
 
+class _Unpadded:
+    """A text stream that drops the spaces before each line's end: off a terminal, rich pads
+    a table's title to the table's width, which a file keeps as trailing blanks."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        return int(self._stream.write(_TRAILING_BLANKS.sub("", text)) or 0)
+
+    def __getattr__(self, name: str) -> Any:  # flush, isatty, fileno, encoding, ...
+        return getattr(self._stream, name)
+
+
+_TRAILING_BLANKS = re.compile(r" +(?=\n)")
+
+
 def _console() -> Console:
     from rich.console import Console
 
-    wide = None if sys.stdout.isatty() else _PLAIN_WIDTH
-    return Console(highlight=False, markup=False, emoji=False, width=wide)
+    if sys.stdout.isatty():
+        return Console(highlight=False, markup=False, emoji=False)
+    return Console(highlight=False, markup=False, emoji=False, width=_PLAIN_WIDTH,
+                   file=_Unpadded(sys.stdout))
 
 
 def _version(value: bool) -> None:
@@ -358,7 +485,7 @@ def _batch_table(solved: Any) -> None:
     _console().print(out)
 
 
-@app.command(short_help="Solve the tracking attention problem (eq. 10) for TASK.")
+@app.command(short_help=SUMMARIES["track"], epilog=_epilog("track"))
 @guarded
 def track(
     task: Annotated[str, typer.Argument(
@@ -402,6 +529,7 @@ def _scenario(name: str):
 
 scenarios_app = typer.Typer(
     help="List the shipped scenarios (paper §V-C), or print one's TOML file.",
+    short_help=SUMMARIES["scenarios"], epilog=_epilog("scenarios"),
     no_args_is_help=False, invoke_without_command=True, rich_markup_mode=None)
 app.add_typer(scenarios_app, name="scenarios")
 
@@ -436,20 +564,21 @@ def scenarios(
     _console().print(table)
 
 
-@scenarios_app.command("show")
+@scenarios_app.command("show", short_help=SUMMARIES["scenarios show"],
+                        epilog=_epilog("scenarios show"))
 @guarded
 def scenarios_show(
     name: Annotated[str, typer.Argument(
         metavar="NAME", help="A shipped scenario name (see 'bimanual scenarios').",
-        show_default=False)],
+        show_default=False, autocompletion=_complete_shipped)],
 ) -> None:
     """Print a shipped scenario's TOML file (copy it to make your own scenario)."""
-    from .rally.scenarios import scenario_names, scenario_text
+    from .rally.scenarios import ScenarioError, scenario_text
 
-    if name not in scenario_names():
-        raise InputError(f"scenario: unknown scenario '{name}' (shipped: "
-                         f"{', '.join(scenario_names())})")
-    text = scenario_text(name)
+    try:
+        text = scenario_text(name)
+    except ScenarioError as exc:  # an unknown name, with the closest shipped one
+        raise InputError(f"scenario: {exc}") from None
     buf = getattr(sys.stdout, "buffer", None)
     if buf is None:  # an in-process text stream (tests)
         sys.stdout.write(text)
@@ -459,12 +588,12 @@ def scenarios_show(
     buf.flush()
 
 
-@app.command()
+@app.command(short_help=SUMMARIES["rally"], epilog=_epilog("rally"))
 @guarded
 def rally(
     scenario: Annotated[str, typer.Argument(
         metavar="SCENARIO_OR_FILE", help="A shipped scenario name or a TOML file.",
-        show_default=False)],
+        show_default=False, autocompletion=_complete_scenario)],
     collisions: Annotated[int | None, typer.Option(
         "--collisions", min=1, max=100_000, help="Override the number of collisions.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the rally as JSON.")] = False,
@@ -523,22 +652,23 @@ def rally(
                       _g(c.control_cost, ".4g"), *(idle if coupled else []),
                       _g(c.error, ".3g"), _g(c.paddle_movement, ".3g"), c.status)
     console.print(table)
-    first = min(12, len(res.collisions))
+    first = min(TABLE_II_COLLISIONS, len(res.collisions))
     t = res.totals(first)
     idle_sum = sum(c.idle_control_cost for c in res.collisions[:first])
-    console.print(f"sums over the first {first} collisions (Table II uses 12): attention "
+    console.print(f"sums over the first {first} collisions (Table II uses "
+                  f"{TABLE_II_COLLISIONS}): attention "
                   f"{_g(t['attention'], '.4g')}, control {_g(t['control'], '.4g')}"
                   + (f" (receiving hands) + {_g(idle_sum, '.4g')} (idle hands); coupling "
                      f"strength {cfg.coupling_strength:g}, idle paddle {cfg.coupling_idle}"
                      if coupled else ""))
 
 
-@app.command()
+@app.command(short_help=SUMMARIES["stability"], epilog=_epilog("stability"))
 @guarded
 def stability(
     scenario: Annotated[str, typer.Argument(
         metavar="SCENARIO_OR_FILE", help="A shipped scenario name or a TOML file.",
-        show_default=False)],
+        show_default=False, autocompletion=_complete_scenario)],
     collisions: Annotated[int, typer.Option(
         "--collisions", min=4, max=5000,
         help="Collisions simulated before the return map is linearised.")] = 200,
@@ -605,7 +735,7 @@ def stability(
         console.print(f"note: {note}")
 
 
-@app.command()
+@app.command(short_help=SUMMARIES["reproduce"], epilog=_epilog("reproduce"))
 @guarded
 def reproduce(
     out: Annotated[str, typer.Option("--out", metavar="DIR", help="Output directory.")] =
@@ -676,20 +806,33 @@ def _sweep_out(out: str | None, name: str) -> Path:
     return Path(f"{name}-sweep")
 
 
-@app.command()
+def _load_cached_solver() -> None:
+    """Load the compiled solver when numba's cache holds all of it (never compiles: a
+    compile is announced and done where the work needs it)."""
+    from .attention.solver import compile_now, compiled_ready
+
+    if compiled_ready():
+        compile_now()
+
+
+@app.command(short_help=SUMMARIES["sweep"], epilog=_epilog("sweep"))
 @guarded
 def sweep(
     sweep_file: Annotated[str, typer.Argument(
         metavar="SWEEP.toml", help="A sweep file, or a shipped sweep name (survival, "
-        "asymmetry-centering).", show_default=False)],
+        "asymmetry-centering).", show_default=False, autocompletion=_complete_sweep)],
     out: Annotated[str | None, typer.Option(
         "--out", metavar="DIR", help="Output directory [default: <sweep name>-sweep].",
         show_default=False)] = None,
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", metavar="ADDRESS", help="Connect to a running Dask scheduler, e.g. "
-        "tcp://host:8786 (default: start a local cluster).")] = None,
+        "tcp://host:8786 (default: see --cluster).")] = None,
     workers: Annotated[int, typer.Option(
         "--workers", min=1, help="Worker processes of the local cluster.")] = 2,
+    cluster: Annotated[bool | None, typer.Option(
+        "--cluster/--in-process", help="Start a local Dask cluster, or run in this process "
+        "[default: in this process when at most 20,000 points are left to compute, where a "
+        "local cluster cannot win; else a local cluster].", show_default=False)] = None,
     plot: Annotated[tuple[str, str] | None, typer.Option(
         "--plot", metavar="X_KEY Y_KEY", help="Swept keys of the summary heatmaps "
         "[default: the first two].", show_default=False)] = None,
@@ -707,6 +850,20 @@ def sweep(
     resumes (only missing chunks are computed). Exit 2 on a bad sweep file, on --plot keys
     that are not swept, or when DIR holds a different sweep.
     """
+    from ._preload import preload
+
+    # the summary figure's imports run while the sweep solves (an in-process sweep of a
+    # few thousand rallies takes seconds; the imports most of one), and a sweep that may
+    # run in this process loads the compiled solver while its file is read
+    from .sweeps import check_packages
+
+    # a missing package of the sweep extra is named before the solver loads or compiles;
+    # whether a sweep without --cluster/--scheduler goes to a cluster is known later
+    check_packages(cluster=scheduler is not None or cluster is True)
+    plotting = preload("matplotlib.figure", "matplotlib.backends.backend_agg")
+    if scheduler is None and cluster is not True:
+        threading.Thread(target=_load_cached_solver, name="bimanual-solver", daemon=True
+                         ).start()
     from rich.table import Table
     from rich.text import Text
 
@@ -724,10 +881,13 @@ def sweep(
             if key not in axes:
                 raise InputError(f"--plot: {key!r} is not a swept key (swept: "
                                  f"{', '.join(axes)})")
+    if cluster is not None and scheduler is not None:
+        raise InputError(f"--{'cluster' if cluster else 'in-process'}: not with --scheduler "
+                         "(the sweep runs on that scheduler's cluster)")
     out_dir = _sweep_out(out, spec.name)
     try:
         run = run_sweep(spec, out_dir, scheduler=scheduler, progress=not quiet,
-                        workers=workers)
+                        workers=workers, in_process=None if cluster is None else not cluster)
     except SweepError as exc:
         raise InputError(str(exc)) from None
     x, y = plot if plot is not None else (None, None)
@@ -748,6 +908,7 @@ def sweep(
     console.print(table)
     if plot is None:
         x, y = default_axes(df, spec.axes)
+    plotting()
     fig = plot_heatmaps(df, x, y, title=f"{spec.name}: {len(df)} points")
     with atomic_path(out_dir / "summary.png") as tmp:
         fig.savefig(tmp, dpi=120, format="png")
@@ -758,7 +919,7 @@ def sweep(
 # ---------------------------------------------------------------- calibrate
 
 
-@app.command(short_help="Fit the values the paper leaves out to Table II and to §V-B.")
+@app.command(short_help=SUMMARIES["calibrate"], epilog=_epilog("calibrate"))
 @guarded
 def calibrate(
     out: Annotated[str, typer.Option("--out", metavar="DIR", help="Output directory.",
@@ -986,7 +1147,7 @@ def _bench_tables_hard(res: dict[str, Any], console: Console) -> None:
                       f"{'met' if t['met'] else 'NOT met'}")
 
 
-@app.command()
+@app.command(short_help=SUMMARIES["bench"], epilog=_epilog("bench"))
 @guarded
 def bench(
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] =
@@ -1109,6 +1270,25 @@ def main(argv: list[str] | None = None) -> None:
     sys.exit(code if isinstance(code, int) else EXIT_OK)
 
 
+def _usage_words(exc: Any) -> str:
+    """A usage error's message; a bad option value in our words (``'--collisions': must be
+    >= 1, got 0``) where typer checked it with pydantic (``Input should be ...``)."""
+    cause, param = exc.__cause__, getattr(exc, "param", None)
+    errors = getattr(cause, "errors", None)
+    if param is None or not callable(errors):
+        return str(exc.format_message())
+    from ._schema import file_words
+
+    try:
+        first = dict(errors()[0])
+        name = "/".join(f"'{o}'" for o in param.opts) or f"'{param.name}'"
+    except Exception:  # pragma: no cover - another typer's errors: click's own message
+        return str(exc.format_message())
+    value = first.pop("input", None)
+    shown = value if isinstance(value, str) and value.strip() else repr(value)
+    return f"{name}: {file_words(first)}, got {_printable(short(shown))}"
+
+
 def _lenient_stdout() -> None:
     """Text that stdout's encoding cannot represent (``PYTHONIOENCODING=ascii``, a Latin-1
     terminal) is printed escaped (``\\xe4``), as Python does on stderr, instead of failing
@@ -1132,7 +1312,7 @@ def _run(argv: list[str] | None) -> int | Any:
     except _USAGE_ERROR as exc:
         where = exc.ctx.command_path if exc.ctx is not None else "bimanual"
         hint = f" (see '{where} --help')"
-        print(" ".join(f"{where}: {exc.format_message()}{hint}".split()), file=sys.stderr)
+        print(" ".join(f"{where}: {_usage_words(exc)}{hint}".split()), file=sys.stderr)
         code = EXIT_BAD_INPUT
     except _CLICK_ERROR as exc:
         print(" ".join(f"bimanual: {exc.format_message()}".split()), file=sys.stderr)

@@ -33,9 +33,11 @@ import enum
 import math
 import os
 import sys
+import types
 import warnings
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -46,6 +48,8 @@ from ._tables import (
     batch_html,
     rally_frame,
     rally_html,
+    short_repr,
+    summary_html,
 )
 from .config import RallyConfig, TrackingTask
 
@@ -122,7 +126,8 @@ def _outside_frames() -> int:
     decorators): a warning points at the user's call."""
     here = os.path.dirname(os.path.abspath(__file__))
     skip = (here, os.path.dirname(contextlib.__file__) + os.sep + "contextlib")
-    frame, level = sys._getframe(1), 1
+    frame: types.FrameType | None = sys._getframe(1)
+    level = 1
     while frame is not None and frame.f_code.co_filename.startswith(skip):
         frame, level = frame.f_back, level + 1
     return level
@@ -224,10 +229,10 @@ class AttentionResult:
     kkt_residual: float
     multiplier: float
     attention_dims: int
-    extra: dict = field(default_factory=dict, compare=False)
+    extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @classmethod
-    def _unchecked(cls, **fields) -> AttentionResult:
+    def _unchecked(cls, **fields: Any) -> AttentionResult:
         """Build from every field but ``extra`` without the dataclass ``__init__`` (the
         batch paths make tens of thousands of results; a frozen ``__init__`` sets each
         field through ``object.__setattr__``)."""
@@ -251,7 +256,7 @@ class AttentionResult:
         """Alias of :attr:`iterations` (scipy vocabulary)."""
         return self.iterations
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The public JSON contract of ``bimanual track --json`` (plus extra keys)."""
         return {
             "status": self.status.label,
@@ -438,11 +443,11 @@ class BatchResult:
                 out[-1].extra.update(self._idle(i))
         return out
 
-    def to_dicts(self) -> list[dict]:
+    def to_dicts(self) -> list[dict[str, Any]]:
         """``[result(i).to_dict() for i]``: the JSON contract of each task."""
         return [self.result(i).to_dict() for i in range(len(self))]
 
-    def to_frame(self):
+    def to_frame(self) -> Any:  # a pandas.DataFrame (pandas is optional: no annotation)
         """One row per task as a :class:`pandas.DataFrame` (needs pandas, the ``tables``
         extra): ``status`` (label), ``cost``, ``velocity_attention``,
         ``estimated_next_attention``, ``objective``, ``error`` (m), ``control_cost``,
@@ -499,7 +504,8 @@ class CollisionRecord:
     idle_displacement: float = 0.0
 
     @classmethod
-    def _lazy(cls, batch: BatchResult, row: int, values) -> CollisionRecord:
+    def _lazy(cls, batch: BatchResult, row: int,
+              values: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> CollisionRecord:
         """A record whose ``solution`` is built from ``batch.result(row)`` on first access
         (the lockstep simulator makes tens of thousands of records; most are never opened).
         ``values``: the data fields as a mapping or ``(name, value)`` pairs."""
@@ -509,22 +515,41 @@ class CollisionRecord:
         d["_source"] = (batch, row)
         return rec
 
-    def __getattr__(self, name: str):
-        # only reached when normal lookup fails: ``solution`` of a record made by ``_lazy``
-        source = self.__dict__.get("_source") if name == "solution" else None
-        if source is None:
-            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-        sol = source[0].result(source[1])
-        object.__setattr__(self, "solution", sol)
-        object.__setattr__(self, "_source", None)
-        return sol
+    if not TYPE_CHECKING:  # a type checker sees the field ``solution``, not any attribute
+
+        def __getattr__(self, name: str) -> AttentionResult:
+            # only reached when normal lookup fails: ``solution`` of a record made by ``_lazy``
+            source = self.__dict__.get("_source") if name == "solution" else None
+            if source is None:
+                raise AttributeError(f"{type(self).__name__!r} object has no attribute "
+                                     f"{name!r}")
+            sol = source[0].result(source[1])
+            object.__setattr__(self, "solution", sol)
+            object.__setattr__(self, "_source", None)
+            return sol
 
     def __repr__(self) -> str:
         return (f"CollisionRecord(index={self.index}, side={self.side!r}, "
                 f"status={self.status!r}, attention_cost={self.attention_cost:.6g}, "
                 f"error={self.error:.4g}, paddle_movement={self.paddle_movement:.4g})")
 
-    def to_dict(self) -> dict:
+    def _repr_html_(self) -> str:
+        """Compact HTML for Jupyter: the collision's values (the attention by step is in
+        ``attention``, the solve in ``solution``)."""
+        return summary_html("CollisionRecord", [
+            ("index", self.index), ("side", self.side),
+            ("attention cost q_p^T q_p", self.attention_cost),
+            ("q_v[N]", self.velocity_attention),
+            ("q_hat (eq. 20)", self.estimated_next_attention),
+            ("control cost r u^T u", self.control_cost), ("error E (m)", self.error),
+            ("paddle movement \u0394x_p (m)", self.paddle_movement),
+            ("ball position (m)", self.ball_position),
+            ("ball velocity in / out (m/step)",
+             f"{self.ball_velocity_in:.6g} / {self.ball_velocity_out:.6g}"),
+            ("iterations", self.iterations)],
+            title=f"collision {self.index} ({self.side})", status=self.status)
+
+    def to_dict(self) -> dict[str, Any]:
         return {
             "index": self.index, "side": self.side,
             "attention_cost": self.attention_cost,
@@ -541,6 +566,9 @@ class CollisionRecord:
                      "displacement": self.idle_displacement},
         }
 
+
+#: Table II of the paper sums the attention and control costs over the first 12 collisions
+TABLE_II_COLLISIONS = 12
 
 #: the data fields of a record, in the order the rally simulator fills them
 RECORD_FIELDS = ("index", "side", "attention", "velocity_attention", "estimated_next_attention",
@@ -587,11 +615,21 @@ class RallyResult:
         """A per-collision quantity as an array, e.g. ``series("attention_cost")``."""
         return np.array([getattr(c, name) for c in self.collisions], dtype=float)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
+        """The rally as JSON-ready data: ``scenario``, ``ended``, ``message``, ``survived``
+        (successful collisions), ``totals`` (the attention and control cost summed over all
+        attempted collisions, ``all``, and over the first 12, ``first_12``, as Table II
+        sums them; each with the number of collisions it sums) and ``collisions``."""
+        sums = {}
+        for key, first in (("all", None), (f"first_{TABLE_II_COLLISIONS}",
+                                           TABLE_II_COLLISIONS)):
+            n = len(self.collisions) if first is None else min(first, len(self.collisions))
+            sums[key] = {"collisions": n, **self.totals(first)}
         return {"scenario": self.config.name, "ended": self.ended, "message": self.message,
+                "survived": self.survived, "totals": sums,
                 "collisions": [c.to_dict() for c in self.collisions]}
 
-    def to_frame(self):
+    def to_frame(self) -> Any:  # a pandas.DataFrame (pandas is optional: no annotation)
         """One row per attempted collision as a :class:`pandas.DataFrame` (needs pandas,
         the ``tables`` extra).
 
@@ -638,6 +676,18 @@ class SolverPath:
     optimum: np.ndarray
     cost: float
     status: int
+
+    def _items(self) -> list[tuple[str, object]]:
+        return [("status", Status.from_code(self.status).label),
+                ("iterates", len(self.iterates)), ("optimum", self.optimum),
+                ("cost", self.cost)]
+
+    def __repr__(self) -> str:
+        return short_repr("SolverPath", None, self._items())
+
+    def _repr_html_(self) -> str:
+        return summary_html("SolverPath", self._items(),
+                            title="iterates of eq. (10) in (q_p[N-1], q_p[N])")
 
 
 @dataclass(frozen=True)
@@ -688,6 +738,19 @@ class TaskSummary:
         """Paper time steps ``t = 2..N`` of :attr:`attention`."""
         return np.arange(2, self.task.horizon + 1)
 
+    def _items(self) -> list[tuple[str, object]]:
+        return [("status", self.result.status.label), ("cost", self.cost),
+                ("spread", self.spread), ("last_two_fraction", self.last_two_fraction),
+                ("ratio_1d", self.ratio_1d), ("truncation_gap_4", self.truncation_gap_4),
+                ("truncation_gap_2", self.truncation_gap_2)]
+
+    def __repr__(self) -> str:
+        return short_repr("TaskSummary", self.name, self._items())
+
+    def _repr_html_(self) -> str:
+        return summary_html("TaskSummary", self._items(), title=f"{self.name} task (§V-B)",
+                            status=self.result.status.label)
+
 
 @dataclass(frozen=True)
 class SingleCollisionReport:
@@ -705,7 +768,16 @@ class SingleCollisionReport:
     def tasks(self) -> tuple[TaskSummary, TaskSummary]:
         return (self.easy, self.hard)
 
-    def as_dict(self) -> dict:
+    def __repr__(self) -> str:
+        return short_repr("SingleCollisionReport", None, [
+            ("easy_cost", self.easy.cost), ("hard_cost", self.hard.cost),
+            ("hard_ratio_1d", self.hard.ratio_1d),
+            ("easy_spread", self.easy.spread), ("hard_spread", self.hard.spread)])
+
+    def _repr_html_(self) -> str:
+        return "".join(s._repr_html_() for s in self.tasks)
+
+    def as_dict(self) -> dict[str, dict[str, Any]]:
         """Plain numbers for printing or JSON."""
         return {
             s.name: {
@@ -747,6 +819,20 @@ class EstimateSamples:
     def select(self, mask: np.ndarray) -> EstimateSamples:
         return EstimateSamples(**{k: getattr(self, k)[mask] for k in self.__dataclass_fields__})
 
+    def _items(self) -> list[tuple[str, object]]:
+        est = np.asarray(self.estimate, dtype=float)
+        return [("samples", len(self)), ("scenarios", len(set(np.asarray(self.scenario).tolist()))),
+                ("rallies", len(set(zip(np.asarray(self.scenario).tolist(),
+                                        np.asarray(self.start).tolist(), strict=True)))),
+                ("estimate_median", float(np.median(est)) if est.size else math.nan)]
+
+    def __repr__(self) -> str:
+        return short_repr("EstimateSamples", None, self._items())
+
+    def _repr_html_(self) -> str:
+        return summary_html("EstimateSamples", self._items(),
+                            title="coordinated hits and the next flight's attention (eq. 20)")
+
 
 @dataclass(frozen=True)
 class ExactComparison:
@@ -763,10 +849,22 @@ class ExactComparison:
     quantiles ``log_ratio_<attention|control>_<e>_<median|p05|p95>`` of ``ln(exact / e)`` of
     the totals where both completed ``first`` collisions."""
 
-    rows: list[dict]
-    claims: dict
-    random: list[dict]
+    rows: list[dict[str, Any]]
+    claims: dict[str, Any]
+    random: list[dict[str, Any]]
     first: int
     collisions: int
     count: int
     seed: int
+
+    def _items(self) -> list[tuple[str, object]]:
+        return [("rows", len(self.rows)), ("estimates", ", ".join(map(str, self.claims))),
+                ("random", len(self.random)), ("first", self.first),
+                ("collisions", self.collisions), ("count", self.count), ("seed", self.seed)]
+
+    def __repr__(self) -> str:
+        return short_repr("ExactComparison", None, self._items())
+
+    def _repr_html_(self) -> str:
+        return summary_html("ExactComparison", self._items(),
+                            title="rally totals and claims under each reading of eq. (20)")

@@ -22,6 +22,7 @@ the joint plan of both paddles' inputs; the opposing paddle is then the idle one
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
 
@@ -91,7 +92,9 @@ def coordination_terms(task: TrackingTask, coordination: Coordination) -> Coordi
         n, float(task.damping), float(task.control_penalty), float(task.paddle_velocity),
         float(task.paddle_position), float(task.ball_position), float(task.ball_velocity),
         float(c.damping), float(c.control_penalty), float(c.position), float(c.centering))
-    return CoordinationTerms(*(float(v) for v in terms), float(c.margin))
+    v_d, v_o, gamma_l, gamma_r, kappa1, kappa2, alpha, beta = (float(v) for v in terms)
+    return CoordinationTerms(v_d, v_o, gamma_l, gamma_r, kappa1, kappa2, alpha, beta,
+                             float(c.margin))
 
 
 def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float,
@@ -115,18 +118,21 @@ def estimate_next_attention(terms: CoordinationTerms, velocity_attention: float,
     return float(python_twin().twins["objective"].estimate(float(velocity_attention), coord)[0])
 
 
-def _error_terms(task: TrackingTask, w: np.ndarray, coordination: Coordination | None):
+def _error_terms(task: TrackingTask, w: np.ndarray, coordination: Coordination | None
+                 ) -> tuple[float, np.ndarray]:
     """``E`` and its gradient at the full-horizon weights ``w`` (the compiled assembly and
     kernel, imported on first use: ``import bimanual`` does not load numba)."""
     from .assembly import attention_space
     from .kernel import error_terms
 
     space = attention_space(task, coordination, free_dims=task.horizon - 1)
-    return error_terms(space.p, space.z, w, space.control_penalty, space.i_err,
-                       hessian=False)[:2]
+    e, grad = error_terms(space.p, space.z, w, space.control_penalty, space.i_err,
+                          hessian=False)[:2]
+    return float(e), np.asarray(grad)
 
 
-def _weights(task: TrackingTask, attention: np.ndarray, velocity_attention: float | None):
+def _weights(task: TrackingTask, attention: np.ndarray, velocity_attention: float | None
+             ) -> np.ndarray:
     q = np.asarray(attention, dtype=float)
     if q.shape != (task.horizon - 1,):
         raise TaskError("attention", f"must have shape ({task.horizon - 1},), got {q.shape}")
@@ -211,8 +217,9 @@ def solve_many(
     return out
 
 
-def _solve(tasks: list, coords: list, options: SolverOptions | None,
-           large_threshold: int | None, couplings: list | None = None
+def _solve(tasks: list[TrackingTask], coords: list[Coordination | None],
+           options: SolverOptions | None,
+           large_threshold: int | None, couplings: list[Coupling | None] | None = None
            ) -> list[AttentionResult]:
     cpls = couplings if couplings is not None else [None] * len(tasks)
     groups: dict[tuple[int, int, bool, bool], list[int]] = {}
@@ -230,25 +237,27 @@ def _solve(tasks: list, coords: list, options: SolverOptions | None,
             _check_pair(t, c, cpls[i], i)
         groups.setdefault((t.horizon, t.free_dims, c is not None, cpls[i] is not None),
                           []).append(i)
-    out: list = [None] * len(tasks)
+    out = cast(list[AttentionResult], [None] * len(tasks))  # every entry is filled below
     for (n, k, coord, coupled), idx in groups.items():
         cols = task_columns(*(tasks[i] for i in idx))
-        opp = opposing_columns(*(coords[i] for i in idx)) if coord else None
-        cpl = coupling_columns(*(cpls[i] for i in idx)) if coupled else None
+        opp = (opposing_columns(*(cast(Coordination, coords[i]) for i in idx)) if coord
+               else None)  # a coordinated group holds no None
+        cpl = (coupling_columns(*(cast(Coupling, cpls[i]) for i in idx)) if coupled
+               else None)
         batch = solve_task_columns(n, k, cols, opp, options, large_threshold, cpl)
         for i, res in zip(idx, batch.results(), strict=True):
             out[i] = res
     return out
 
 
-def _as_list(items: object, name: str, kind: str) -> list:
+def _as_list(items: object, name: str, kind: str) -> list[Any]:
     """``items`` (any iterable, a generator too) as a list; one object of ``kind`` or a
     non-iterable is a TypeError naming the argument."""
     if isinstance(items, (TrackingTask, Coordination, str, bytes, dict)):
         raise TypeError(f"solve_many: {name} must be a sequence of {kind} objects, got one "
                         f"{type(items).__name__} (wrap it in a list)")
     try:
-        return list(items)  # type: ignore[call-overload]
+        return list(items)  # type: ignore[call-overload, no-any-return]
     except TypeError:
         raise TypeError(f"solve_many: {name} must be a sequence of {kind} objects, got "
                         f"{type(items).__name__}") from None
