@@ -182,7 +182,7 @@ def _coordination_horizon(values: dict[str, Any], name: Callable[[str], str]) ->
                         "reaches x_p[N])", record="RallyConfig")
 
 
-def _coupling_rules(values: dict, name) -> None:
+def _coupling_rules(values: dict[str, Any], name: Callable[[str], str]) -> None:
     """What coupled actuators need (docs/coupling.md): the dense kind of data (at most
     :data:`RICCATI_THRESHOLD` attention weights), a paddle that is not held, and a reading of
     the estimate with a closed form in the joint plan."""

@@ -405,16 +405,16 @@ class BatchResult:
             multiplier=float(self.multiplier[i]), attention_dims=self.attention_dims,
             extra=self._idle(i))
 
-    def _idle(self, i: int) -> dict:
+    def _idle(self, i: int) -> dict[str, Any]:
         """The idle paddle's part of a coupled plan for :attr:`AttentionResult.extra`
         (docs/coupling.md): ``idle_control`` ``u_L``, ``idle_control_cost``,
         ``idle_paddle_position`` and ``idle_paddle_velocity``; empty when uncoupled."""
-        if self.idle_control is None:
+        u, cost = self.idle_control, self.idle_control_cost
+        xp, xv = self.idle_paddle_position, self.idle_paddle_velocity
+        if u is None or cost is None or xp is None or xv is None:  # set together
             return {}
-        return {"idle_control": self.idle_control[i].copy(),
-                "idle_control_cost": float(self.idle_control_cost[i]),
-                "idle_paddle_position": self.idle_paddle_position[i].copy(),
-                "idle_paddle_velocity": self.idle_paddle_velocity[i].copy()}
+        return {"idle_control": u[i].copy(), "idle_control_cost": float(cost[i]),
+                "idle_paddle_position": xp[i].copy(), "idle_paddle_velocity": xv[i].copy()}
 
     def results(self) -> list[AttentionResult]:
         """Every task as an :class:`AttentionResult` (the same values as

@@ -209,7 +209,8 @@ def solve_many(
     _check_threshold(large_threshold)
     if len(coords) != len(tasks):
         raise ValueError(f"coordinations must have {len(tasks)} entries, got {len(coords)}")
-    cpls = list(couplings) if couplings is not None else [None] * len(tasks)
+    cpls: list[Coupling | None] = (list(couplings) if couplings is not None
+                                   else [None] * len(tasks))
     if len(cpls) != len(tasks):
         raise ValueError(f"couplings must have {len(tasks)} entries, got {len(cpls)}")
     out = _solve(tasks, coords, options, large_threshold, cpls)
@@ -221,7 +222,7 @@ def _solve(tasks: list[TrackingTask], coords: list[Coordination | None],
            options: SolverOptions | None,
            large_threshold: int | None, couplings: list[Coupling | None] | None = None
            ) -> list[AttentionResult]:
-    cpls = couplings if couplings is not None else [None] * len(tasks)
+    cpls: list[Coupling | None] = couplings if couplings is not None else [None] * len(tasks)
     groups: dict[tuple[int, int, bool, bool], list[int]] = {}
     for i, (t, c) in enumerate(zip(tasks, coords, strict=True)):
         if not isinstance(t, TrackingTask):
@@ -233,10 +234,10 @@ def _solve(tasks: list[TrackingTask], coords: list[Coordination | None],
                             f"got {type(c).__name__}")
         if c is not None and t.horizon < 3:
             coordination_terms(t, c)  # raises the TaskError naming the horizon
-        if cpls[i] is not None:
-            _check_pair(t, c, cpls[i], i)
-        groups.setdefault((t.horizon, t.free_dims, c is not None, cpls[i] is not None),
-                          []).append(i)
+        cp = cpls[i]
+        if cp is not None:
+            _check_pair(t, c, cp, i)
+        groups.setdefault((t.horizon, t.free_dims, c is not None, cp is not None), []).append(i)
     out = cast(list[AttentionResult], [None] * len(tasks))  # every entry is filled below
     for (n, k, coord, coupled), idx in groups.items():
         cols = task_columns(*(tasks[i] for i in idx))

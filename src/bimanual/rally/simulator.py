@@ -41,6 +41,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
 
@@ -164,20 +165,24 @@ class _Rallies:
         if coupled:  # the idle paddle of the joint plan (docs/coupling.md)
             cpl = np.stack([self.kappa[idx], self.idle_code[idx], d_o, self.penalty[idx, other],
                             vo, po], axis=1)
-        joint = {} if cpl is None else {"coupling": cpl}  # the paper's call unless coupled
+        # the paper's call unless coupled
+        joint: dict[str, Any] = {} if cpl is None else {"coupling": cpl}
         with many_solves():  # a rally is not a lone small task (stability, estimates too)
             res = solve_arrays(tasks, coords, RALLY_OPTIONS if options is None else options,
                                **joint)
-        idle_u = np.zeros((b, n - 1)) if cpl is None else res.idle_control
+        # (a coupled batch sets the idle paddle's arrays)
+        idle_u = np.zeros((b, n - 1)) if cpl is None else cast(np.ndarray, res.idle_control)
+        idle_cost = np.zeros(b) if cpl is None else cast(np.ndarray, res.idle_control_cost)
         drag = np.zeros(b)
         if cpl is not None:
             # the idle paddle under its net input u_L + κ u_R (t = 2..N), then one step with
             # zero input to t = N + 1, as the receiving paddle after its hit
-            drag = res.idle_paddle_position[:, -1] - xo_p[:, n - 1]
-            v_n1, p_n1 = coast(d_o, res.idle_paddle_velocity[:, -1],
-                               res.idle_paddle_position[:, -1], 1)
-            xo_v = np.concatenate([vo[:, None], res.idle_paddle_velocity, v_n1[:, None]], axis=1)
-            xo_p = np.concatenate([po[:, None], res.idle_paddle_position, p_n1[:, None]], axis=1)
+            ip = cast(np.ndarray, res.idle_paddle_position)
+            iv = cast(np.ndarray, res.idle_paddle_velocity)
+            drag = ip[:, -1] - xo_p[:, n - 1]
+            v_n1, p_n1 = coast(d_o, iv[:, -1], ip[:, -1], 1)
+            xo_v = np.concatenate([vo[:, None], iv, v_n1[:, None]], axis=1)
+            xo_p = np.concatenate([po[:, None], ip, p_n1[:, None]], axis=1)
         # executed trajectory of the receiving paddle (eq. 2 with the planned input)
         xs_p = np.concatenate([p1[:, None], res.paddle_position], axis=1)
         xs_v = np.concatenate([v1[:, None], res.paddle_velocity], axis=1)
@@ -239,7 +244,7 @@ class _Rallies:
                 np.where(infeasible, nan, movement).tolist(), y_n.tolist(), v_in.tolist(),
                 np.where(infeasible, nan, v_out).tolist(),
                 np.where(infeasible, nan, v_n).tolist(), status, res.iterations.tolist(),
-                (np.zeros(b) if cpl is None else res.idle_control_cost).tolist(),
+                idle_cost.tolist(),
                 np.where(infeasible, nan, drag).tolist())
         rows = zip(idx.tolist(), zip(*cols, strict=True), strict=True)
         for j, (i, vals) in enumerate(rows):
