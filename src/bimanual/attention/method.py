@@ -87,9 +87,6 @@ CERTIFIED_KKT = 1e-6
 _margin_tolerance = _jit(margin_tolerance)
 
 
-# ============================================================== workspace
-
-
 @_jit
 def _workspace(m, n, dense):
     """Work arrays of one chunk: kernel scratch ``g``/``x``, ``e``, ``kv = k``, ``kmat = K``,
@@ -130,10 +127,8 @@ def _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, K, col, j, nv,
                  slack_ok=False):
     """:func:`_restore` by ``j`` and, while the margin stays out of reach, by further weights:
     beyond it the one that moves ``σE`` towards it fastest; at a slack point a position weight
-    (``i < nv``) that raises ``σE`` when lowered (cheaper and still feasible). With
-    ``slack_ok`` (a charge that depends on the whole plan, for which a lower position weight
-    need not be cheaper) a point inside the margin is kept as it is. Returns True when
-    feasible."""
+    (``i < nv``) that raises ``σE`` when lowered (cheaper and still feasible), unless
+    ``slack_ok`` (a plan-dependent charge: lower need not be cheaper). True when feasible."""
     m = e.shape[0]
     if slack_ok and abs(e[ie]) <= eps + etol:
         return True
@@ -310,8 +305,7 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
     """The reduced Newton step ``d`` on the free set (``-R^{-1} rg``): dense data by the
     Cholesky of the formed ``R = Z^T H Z`` (made positive definite, :func:`_cholesky`);
     Riccati data by conjugate gradients on :func:`_hess_reduced`, stopped at negative
-    curvature. With ``extra`` (a plan-dependent charge; dense data) the Hessian gains the
-    terms of :func:`.objective.hess_extra` (``vec`` rows 13, 14). Returns False on failure."""
+    curvature; ``extra``: plus :func:`.objective.hess_extra` (dense). False on failure."""
     m = e.shape[0]
     if _ker.kind(p, m) == DENSE:
         hx, rk = vec[13], vec[14]
@@ -425,8 +419,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             # the pivot: a weight inside its box with a multiplier λ = -(∂f/∂w)/(s ∂E/∂w)
             # >= 0, kept while |s ∂E/∂w| is within PIVOT_THRESHOLD of the steepest
             # candidate's (threshold pivoting), else the steepest; q_v[N] as a last resort
-            # (a plan-dependent charge, ``extra``: a position weight qualifies when
-            # -(∂f/∂w) s ∂E/∂w > 0, as q_v[N] does: its ∂f/∂w can be negative)
+            # (``extra``: any weight with -(∂f/∂w) s ∂E/∂w > 0 qualifies, as q_v[N] does)
             best = 0.0
             arg = -1
             for i in range(nv):
@@ -509,8 +502,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             for i in range(m):
                 wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
             counts[1] += 1
-            # (restored by a position weight first: their cost is monotone, the charge's not;
-            # a plan-dependent charge keeps the slack point of a step off the margin)
+            # (restored by a position weight first: their cost is monotone, the charge's not)
             if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
                     p, z, wt, lo, hi, r, ie, eps, etol, g, x, et, kt, kmt, vec[4],
                     piv if piv < nv else ie, nv, extra and not active):
