@@ -166,6 +166,10 @@ class _StubMethod:
     def execute(*args):
         return None
 
+    @staticmethod
+    def solve_columns_coupled(*args):  # the coupled actuators' driver (its entry points
+        return "ran"  # are _solve_coupled_serial and execute_coupled)
+
 
 @pytest.fixture
 def only_parallel_cached(monkeypatch):
@@ -173,6 +177,7 @@ def only_parallel_cached(monkeypatch):
     ``bimanual track`` of a large JSONL file leaves); returns the compile notices."""
     new_solver_process(monkeypatch, loaded=True)
     monkeypatch.setattr(solver, "_method", _StubMethod)
+    monkeypatch.setattr(solver, "_coupled", _StubMethod)
     monkeypatch.setattr(solver, "_index_ok", lambda d: d.name == "_solve_parallel")
     notices: list[str] = []
     monkeypatch.setattr(solver, "_callbacks", [notices.append])
@@ -224,9 +229,10 @@ def test_the_driver_follows_batch_size_and_threads(monkeypatch, threads, b):
 
 
 def test_entries_name_the_dispatchers():
-    from bimanual.attention import method
+    from bimanual.attention import coupled, method
 
-    assert all(hasattr(getattr(method, name), "signatures") for name in solver.ENTRIES)
+    assert all(hasattr(getattr(coupled if name in solver._COUPLED_ENTRIES else method, name),
+                       "signatures") for name in solver.ENTRIES)
 
 
 def test_the_executed_plan_is_the_solves_own(rng):
@@ -262,6 +268,7 @@ def test_without_jit_nothing_counts_as_compiling(monkeypatch):
 
     monkeypatch.setitem(solver._state, "ready", set())
     monkeypatch.setattr(solver, "_method", Plain)
+    monkeypatch.setattr(solver, "_coupled", Plain)
     assert solver.compiled_ready()
 
 
