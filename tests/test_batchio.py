@@ -347,13 +347,17 @@ def test_out_is_atomic_and_never_follows_a_symlink(tmp_path):
         link = outdir / name
         link.symlink_to(victim)
         res = runner.invoke(app, ["track", str(src), "--out", str(link)])
+        assert res.exit_code == 2 and "is a symbolic link that bimanual track did not write" \
+            in res.stderr  # a link it did not write is replaced only with --force
+        res = runner.invoke(app, ["track", str(src), "--out", str(link), "--force"])
         assert res.exit_code == 0, res.stderr
         assert victim.read_text() == "keep me"
         assert link.is_file() and not link.is_symlink()
         mask = os.umask(0)
         os.umask(mask)
         assert link.stat().st_mode & 0o777 == 0o666 & ~mask  # not mkstemp's 0600
-    assert sorted(p.name for p in outdir.iterdir()) == ["r.jsonl", "r.parquet"]  # no temp
+    assert sorted(p.name for p in outdir.iterdir()) == [
+        ".bimanual-track.json", "r.jsonl", "r.parquet"]  # the record, no temporary file
     lines = (outdir / "r.jsonl").read_text().splitlines()
     assert [json.loads(x)["line"] for x in lines] == [1, 2]
     # a single task with --out x.json

@@ -139,10 +139,10 @@ def test_bad_input_one_line_exit_2(tmp_path, text, fragment):
 
 
 def test_unexpected_error_is_one_line_exit_1(tmp_path, monkeypatch):
-    def boom(task):
+    def boom(path):
         raise RuntimeError("solver exploded\nsecond line")
 
-    monkeypatch.setattr("bimanual.cli.solve_tracking", boom)
+    monkeypatch.setattr("bimanual.cli._solve_one", boom)
     res = run("track", str(EXAMPLE))
     assert res.exit_code == 1
     assert res.stderr.splitlines() == ["bimanual: internal error: RuntimeError: solver exploded "

@@ -167,14 +167,14 @@ def test_not_converged_message_gives_command_line_advice(tmp_path, monkeypatch):
     assert "SolverOptions.max_iterations" in msg  # the library's advice (Python users)
     assert "SolverOptions.max_iterations" not in cli_message(msg)
     assert "command line" in cli_message(msg)
-    real = cli.solve_tracking
+    real = cli._solve_one
 
-    def not_converged(task):
+    def not_converged(path):
         from dataclasses import replace
 
-        return replace(real(task), status=Status.NOT_CONVERGED, message=msg)
+        return replace(real(path), status=Status.NOT_CONVERGED, message=msg)
 
-    monkeypatch.setattr(cli, "solve_tracking", not_converged)
+    monkeypatch.setattr(cli, "_solve_one", not_converged)
     for extra in ([], ["--json"]):
         res = runner.invoke(app, ["track", str(EXAMPLE), *extra])
         assert res.exit_code == 0, res.output
@@ -697,9 +697,10 @@ def test_a_manifest_cut_mid_line_gets_the_next_entry_on_its_own_line(tmp_path):
     pytest.importorskip("pyarrow")
     from bimanual import sweeps
 
-    sweeps._part(tmp_path, 0).parent.mkdir(parents=True, exist_ok=True)
-    (tmp_path / sweeps._MANIFEST).write_text('{"chunk": 7, "rows": 3, "by')  # a torn line
-    sweeps._write_part(tmp_path, 0, pd.DataFrame({"x": [1.0, 2.0]}))
-    sweeps._write_part(tmp_path, 1, pd.DataFrame({"x": [3.0]}))
-    entries = sweeps._read_manifest(tmp_path)
-    assert sorted(entries) == [0, 1] and entries[0]["rows"] == 2 and entries[1]["rows"] == 1
+    folder = sweeps.output_folder(tmp_path)
+    with folder.open_append(sweeps._MANIFEST) as fh:
+        fh.write(b'{"chunk": 7, "rows": 3, "by')  # a torn line
+    sweeps._write_part(folder, 0, pd.DataFrame({"x": [1.0, 2.0]}))
+    sweeps._write_part(folder, 1, pd.DataFrame({"x": [3.0]}))
+    entries = sweeps._read_manifest(tmp_path, 10)
+    assert sorted(entries) == [0, 1] and entries[0].rows == 2 and entries[1].rows == 1

@@ -70,11 +70,17 @@ def test_sweep_out_empty_is_refused_not_the_current_folder(tmp_path, monkeypatch
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
 
 
-@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs /proc")
-def test_an_existing_folder_that_cannot_be_written_is_refused():
-    # root passes os.access on /proc; only a real probe finds out
-    with pytest.raises(OutputError, match=r"--out: folder '/proc' is not writable"):
-        check_output_dir("/proc", "--out")
+def test_an_existing_folder_that_cannot_be_written_is_refused(tmp_path, monkeypatch):
+    # root passes os.access on a read-only mount; only a real probe finds out
+    import errno
+    import tempfile
+
+    def read_only(*args, **kwargs):
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(tempfile, "mkdtemp", read_only)
+    with pytest.raises(OutputError, match=r"--out: folder '.*' is not writable \(Read-only"):
+        check_output_dir(tmp_path, "--out")
 
 
 @pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs /proc")
@@ -83,7 +89,7 @@ def test_an_existing_folder_that_cannot_be_written_is_refused():
                                   ["calibrate", "--out", "/proc"]])
 def test_reproduce_and_calibrate_into_proc_exit_2_before_any_work(argv):
     code, _, err = run_main(*argv)
-    assert code == 2 and one_line(err) and "'/proc' is not writable" in err, err
+    assert code == 2 and one_line(err) and "'/proc': it is a system folder" in err, err
 
 
 def test_calibrate_errors_are_one_line_with_the_progress_bar_on(tmp_path):

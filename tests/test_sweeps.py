@@ -168,7 +168,7 @@ def test_bad_sweeps_raise_one_line_naming_the_key(change, expected):
 
 
 def test_invalid_point_names_point_values_and_key():
-    with pytest.raises(SweepError, match=r"point 0 \(scenario='strong-coordination', "
+    with pytest.raises(SweepError, match=r'point 0 \(scenario="strong-coordination", '
                        r"asymmetry=10\.0.*key 'right\.damping'"):
         parse_sweep(tiny(grid={"asymmetry": [10.0]}), "bad.toml")
 

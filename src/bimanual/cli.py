@@ -30,14 +30,13 @@ import typer
 
 from ._safeio import (
     OutputError,
-    atomic_path,
-    atomic_write_bytes,
-    atomic_write_text,
-    check_output_file,
+    OutputFile,
+    Terminated,
+    printable,
+    raise_on_termination,
     short,
 )
 from ._version import __version__
-from .attention import solve_tracking
 from .io.taskio import InputError, load_task
 from .results import AttentionResult, NotConvergedWarning, cli_message
 
@@ -73,8 +72,9 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def _fail(message: str, code: int) -> NoReturn:
-    """Print ``message`` as exactly one line on stderr and exit with ``code``."""
-    line = " ".join(str(message).split()) or "error"
+    """Print ``message`` as exactly one line on stderr (control characters escaped) and exit
+    with ``code``."""
+    line = printable(" ".join(str(message).split())) or "error"
     print(line, file=sys.stderr)
     raise typer.Exit(code)
 
@@ -96,9 +96,9 @@ def guarded(func: F) -> F:
             raise
         except (InputError, OutputError) as exc:
             _fail(str(exc), EXIT_BAD_INPUT)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             _quiet_interrupt()
-            _fail("bimanual: interrupted", 130)
+            _fail(*_interrupted(exc))
         except BrokenPipeError:
             raise  # the reader of stdout went away: main() exits quietly
         except ImportError as exc:
@@ -161,10 +161,14 @@ def _g(value: float, spec: str) -> str:
     return format(v, spec) if math.isfinite(v) else "n/a"
 
 
-def _printable(text: str) -> str:
-    """``text`` with control characters shown escaped (``\\x1b``, ``\\t``): a name from a
-    user's file never sends terminal control sequences."""
-    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
+_printable = printable  # a name from a user's file never sends terminal control sequences
+
+
+def _interrupted(exc: BaseException) -> tuple[str, int]:
+    """The line and exit code of Ctrl-C (130) or of SIGTERM/SIGHUP (128 + the signal)."""
+    if isinstance(exc, Terminated):
+        return "bimanual: terminated", 128 + exc.signum
+    return "bimanual: interrupted", 130
 
 
 def _finite(obj: Any) -> Any:
@@ -224,6 +228,15 @@ def _root(
 
     # every command reports each solve's status itself (a table, JSON, a file)
     warnings.filterwarnings("ignore", category=NotConvergedWarning)
+    warnings.showwarning = _warning_line
+
+
+def _warning_line(message: Warning | str, category: type[Warning], filename: str,
+                  lineno: int, file: Any = None, line: str | None = None) -> None:
+    """A warning as one line on stderr (``bimanual: warning: ...``), never the source line
+    Python would quote."""
+    text = " ".join(str(message).split())
+    print(printable(f"bimanual: warning: {text}"), file=sys.stderr)
 
 
 # ---------------------------------------------------------------- track
@@ -284,38 +297,51 @@ def _not_the_input(out: str, source: str) -> None:
                          "the results to another file")
 
 
-def _track_one(path: str, as_json: bool, out: str | None) -> None:
+def _solve_one(path: str) -> AttentionResult:
+    """The one task of a ``.json`` file, solved as a batch of one: the same path as each
+    record of a ``.jsonl`` batch (:func:`bimanual.attention.batch.solve_arrays`), so the
+    same task gives the same result in either file."""
+    from .attention.batch import solve_arrays
+    from .config import TaskArrays
+
+    return solve_arrays(TaskArrays.from_tasks([load_task(path)])).result(0)
+
+
+def _track_one(path: str, as_json: bool, out: str | None, force: bool) -> None:
     if out is not None and Path(out).suffix.lower() != ".json":
         raise InputError(f"--out: a .json task has one result, written as JSON: give a path "
-                         f"ending in .json, got '{out}' (batches: .jsonl, .parquet, .arrow)")
+                         f"ending in .json, got '{short(out, 200)}' (batches: .jsonl, "
+                         ".parquet, .arrow)")
+    target = None
     if out is not None:
-        check_output_file(out, "--out")
         _not_the_input(out, path)
-    result = solve_tracking(load_task(path))
-    if out is not None:
-        atomic_write_bytes(out, (dumps(result.to_dict()) + "\n").encode())
+        target = OutputFile(out, "track", option="--out", force=force)
+    result = _solve_one(path)
+    if target is not None:
+        target.write_bytes((dumps(result.to_dict()) + "\n").encode())
     if as_json:
         print(dumps(result.to_dict()))
     elif out is None:
         _summary(result, _console())
 
 
-def _track_batch(path: str, as_json: bool, out: str | None) -> None:
+def _track_batch(path: str, as_json: bool, out: str | None, force: bool) -> None:
     """A batch file: every record gets one result (or its error) in record order."""
     from ._gc import cyclic_gc_paused
     from .io import batchio
 
+    target = None
     if out is not None:
         if batchio.output_format(out) != "jsonl":
             batchio.require_pyarrow("--out")  # before anything is solved
-        check_output_file(out, "--out")
         _not_the_input(out, path)
+        target = OutputFile(out, "track", option="--out", force=force)
     with cyclic_gc_paused():  # tens of thousands of small objects, none cyclic
         solved = batchio.solve_table(batchio.read_tasks(path))
         text = batchio.jsonl_bytes(solved) if as_json or (
             out is not None and batchio.output_format(out) == "jsonl") else None
-        if out is not None:
-            batchio.write_results(out, solved, text)
+        if target is not None:
+            target.write(batchio.results_writer(out, solved, text))
         if as_json:
             sys.stdout.flush()
             sys.stdout.buffer.write(text)
@@ -323,7 +349,7 @@ def _track_batch(path: str, as_json: bool, out: str | None) -> None:
         elif out is not None:
             table = solved.table
             print(f"wrote {len(table)} records ({len(table) - len(table.errors)} solved, "
-                  f"{len(table.errors)} invalid) to {out}")
+                  f"{len(table.errors)} invalid) to {printable(out)}")
         else:
             _batch_table(solved)
     summary = batchio.summary_line(solved)
@@ -347,9 +373,9 @@ def _batch_table(solved: Any) -> None:
                              _g(batch.error[j], ".4g"), str(batch.iterations[j]),
                              _g(peaks[j], ".4g"))))
     for i, err in table.errors.items():
-        rows.append((i, (str(table.numbers[i]), "invalid", "", "", "", err.message)))
+        rows.append((i, (str(table.numbers[i]), "invalid", "", "", "", printable(err.message))))
     rows.sort(key=lambda r: r[0])
-    out = Table(title=f"{table.source}: {len(table)} tasks", title_justify="left")
+    out = Table(title=printable(f"{table.source}: {len(table)} tasks"), title_justify="left")
     for name in ("line", "status", "cost", "error (m)", "iter", "max q / message"):
         left = name.startswith(("status", "max"))
         out.add_column(Text(name), justify="left" if left else "right")
@@ -372,6 +398,8 @@ def track(
         "--out", metavar="FILE", help="Also write the results to FILE (.jsonl, .parquet or "
         ".arrow; .json for a .json task), atomically.", show_default=False,
     )] = None,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Replace FILE even if track did not write it.")] = False,
 ) -> None:
     """Solve the tracking attention problem (eq. 10) for TASK.
 
@@ -383,9 +411,9 @@ def track(
     from .io.batchio import input_format
 
     if input_format(task) == "json":
-        _track_one(task, as_json, out)
+        _track_one(task, as_json, out, force)
     else:
-        _track_batch(task, as_json, out)
+        _track_batch(task, as_json, out, force)
 
 
 # ---------------------------------------------------------------- scenarios, rally, reproduce
@@ -470,6 +498,8 @@ def rally(
     as_json: Annotated[bool, typer.Option("--json", help="Print the rally as JSON.")] = False,
     animate: Annotated[str | None, typer.Option(
         "--animate", metavar="OUT.gif", help="Write an animation of the rally.")] = None,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Replace OUT.gif even if rally did not write it.")] = False,
 ) -> None:
     """Simulate a multi-collision rally with the two-layer controller (paper §V-C)."""
     from rich.table import Table
@@ -477,14 +507,15 @@ def rally(
     from .rally.simulator import simulate_rally
 
     cfg = _scenario(scenario)
+    gif = None
     if animate is not None:  # checked before simulating; "" is an error, not "no animation"
-        check_output_file(animate, "--animate", ".gif")
+        gif = OutputFile(animate, "rally", option="--animate", suffix=".gif", force=force)
     from .attention.solver import python_budget
 
     # one rally solves 40-odd small tasks: as Python (seconds) until the solver is compiled
     with python_budget(RALLY_PYTHON_BUDGET_S):
         res = simulate_rally(cfg, collisions=collisions)
-    if animate is not None:
+    if gif is not None:
         from rich.console import Console
         from rich.progress import (
             BarColumn,
@@ -501,10 +532,11 @@ def rally(
         with Progress(TextColumn("animation {task.description}"), BarColumn(),
                       MofNCompleteColumn(), TextColumn("frames"), TimeElapsedColumn(),
                       console=err, transient=True, disable=not err.is_terminal) as bar:
-            job = bar.add_task(cfg.name, total=len(res.trajectory["t"]))
-            animate_rally(res, animate, progress=lambda done, total, stage: bar.update(
-                job, completed=done, total=total))
-        err.print(Text(f"wrote {animate}"))
+            job = bar.add_task(printable(cfg.name), total=len(res.trajectory["t"]))
+            with gif.writing() as tmp:
+                animate_rally(res, tmp, progress=lambda done, total, stage: bar.update(
+                    job, completed=done, total=total))
+        err.print(Text(f"wrote {printable(animate)}"))
     if as_json:
         print(dumps(res.to_dict()))
         return
@@ -543,6 +575,8 @@ def stability(
              "position, batched rallies) as a PNG.")] = None,
     grid: Annotated[int, typer.Option(
         "--grid", min=2, max=200, help="Basin grid points per axis (with --figure).")] = 15,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Replace OUT.png even if stability did not write it.")] = False,
 ) -> None:
     """Stability of the rally's collision map: settled set, Jacobian, eigenvalues, verdict."""
     from .studies.stability import MAX_IMPLICIT_DIMS, analyze, implicit_dims
@@ -553,17 +587,18 @@ def stability(
                          f"differentiates the plan in its {implicit_dims(cfg)} attention "
                          f"weights; at most {MAX_IMPLICIT_DIMS} (set attention_dims to "
                          f"truncate the horizon {cfg.horizon})")
+    png = None
     if figure is not None:
-        check_output_file(figure, "--figure", ".png")
+        png = OutputFile(figure, "stability", option="--figure", suffix=".png", force=force)
     res = analyze(cfg, collisions=collisions)
-    if figure is not None:
+    if png is not None:
         from .figures.plotting import save_figure
         from .figures.stability_plots import basin_grid, plot_stability
         from .studies.stability import basin
 
         v, y = basin_grid(cfg, grid)
         fig = plot_stability(res, basin(cfg, v, y, collisions=60))
-        with atomic_path(figure) as tmp:  # an unwritable place is exit 2, not a traceback
+        with png.writing() as tmp:  # an unwritable place is exit 2, not a traceback
             save_figure(fig, tmp)
     if as_json:
         print(dumps(res.to_dict()))
@@ -572,8 +607,8 @@ def stability(
 
     console = _console()
     d = res.to_dict()
-    console.print(f"{cfg.name}: verdict {res.verdict} (simulation: {res.simulated_verdict}); "
-                  f"{res.regime}")
+    console.print(printable(f"{cfg.name}: verdict {res.verdict} (simulation: "
+                            f"{res.simulated_verdict}); {res.regime}"))
     def num(x: float, fmt: str) -> str:
         return format(x, fmt) if math.isfinite(x) else "n/a"
 
@@ -641,8 +676,8 @@ def reproduce(
         table.add_row(Text(c.text), Text(c.verdict, style={"held": "green", "not held": "red"}
                                          .get(c.verdict, "yellow")))
     console.print(table)
-    console.print(f"wrote {len(summary.files)} files into {summary.out}/ in "
-                  f"{summary.seconds:.1f} s (see REPORT.md and report.html)")
+    console.print(printable(f"wrote {len(summary.files)} files into {summary.out}/ in "
+                            f"{summary.seconds:.1f} s (see REPORT.md and report.html)"))
 
 
 # ---------------------------------------------------------------- sweep
@@ -688,6 +723,8 @@ def sweep(
     chunk_size: Annotated[int | None, typer.Option(
         "--chunk-size", min=1, help="Override the points per Dask task.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Replace files in DIR that sweep did not write.")] = False,
 ) -> None:
     """Run a parameter sweep on Dask; write Parquet parts, print a summary, plot summary.png.
 
@@ -699,7 +736,14 @@ def sweep(
     from rich.text import Text
 
     from .figures.sweep_plots import default_axes, plot_heatmaps
-    from .sweeps import SweepError, load_results, load_sweep, run_sweep, summarize
+    from .sweeps import (
+        SweepError,
+        load_results,
+        load_sweep,
+        output_folder,
+        run_sweep,
+        summarize,
+    )
 
     try:
         spec = load_sweep(sweep_file, samples=samples, collisions=collisions,
@@ -714,8 +758,13 @@ def sweep(
                                  f"{', '.join(axes)})")
     out_dir = _sweep_out(out, spec.name)
     try:
+        folder = output_folder(out_dir, force)
+        folder.check(["summary.png"])  # before the work, as every file of the sweep
+    except OutputError as exc:
+        raise InputError(str(exc)) from None
+    try:
         run = run_sweep(spec, out_dir, scheduler=scheduler, progress=not quiet,
-                        workers=workers)
+                        workers=workers, force=force)
     except SweepError as exc:
         raise InputError(str(exc)) from None
     x, y = plot if plot is not None else (None, None)
@@ -725,22 +774,22 @@ def sweep(
     except SweepError as exc:
         raise InputError(str(exc)) from None
     console = _console()
-    table = Table(title=f"sweep {spec.name}: {run.n_points} points in {run.n_chunks} chunks "
-                  f"({len(run.computed)} computed, {len(run.skipped)} resumed) in "
-                  f"{run.seconds:.1f} s", title_justify="left")
+    table = Table(title=printable(f"sweep {spec.name}: {run.n_points} points in {run.n_chunks} "
+                                  f"chunks ({len(run.computed)} computed, {len(run.skipped)} "
+                                  f"resumed) in {run.seconds:.1f} s"), title_justify="left")
     for name in ("scenario", "points", "survival", "mean survived", "median attention 12"):
         table.add_column(name, justify="left" if name == "scenario" else "right")
     for row in summarize(df).itertuples(index=False):
-        table.add_row(Text(str(row.scenario)), str(row.points), f"{row.survival:.3f}",
+        table.add_row(Text(printable(str(row.scenario))), str(row.points), f"{row.survival:.3f}",
                       f"{row.mean_survived:.2f}", f"{row.median_attention_12:.4g}")
     console.print(table)
     if plot is None:
         x, y = default_axes(df, spec.axes)
     fig = plot_heatmaps(df, x, y, title=f"{spec.name}: {len(df)} points")
-    with atomic_path(out_dir / "summary.png") as tmp:
+    with folder.writing("summary.png") as tmp:
         fig.savefig(tmp, dpi=120, format="png")
-    console.print(f"wrote {out_dir}/parts/ ({run.n_chunks} Parquet files), "
-                  f"{out_dir}/sweep.json and {out_dir}/summary.png")
+    console.print(printable(f"wrote {out_dir}/parts/ ({run.n_chunks} Parquet files), "
+                            f"{out_dir}/sweep.json and {out_dir}/summary.png"))
 
 
 # ---------------------------------------------------------------- calibrate
@@ -770,6 +819,8 @@ def calibrate(
         "--popsize", min=5, max=1000, help="Population factor (candidates per generation = "
         "popsize x fitted values).")] = 12,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Replace files in DIR that calibrate did not write.")] = False,
 ) -> None:
     """Calibrate the unknown initial conditions, dampings and coordination margins.
 
@@ -820,7 +871,7 @@ def calibrate(
     try:
         runs = run(out, readings=tuple(reading or ("default",)), seed=seed, generations=budget,
                    popsize=popsize, single_generations=single_budget, scheduler=scheduler,
-                   progress=progress_cb)
+                   progress=progress_cb, force=force)
     except CalibrationError as exc:
         raise InputError(str(exc)) from None
     finally:
@@ -829,9 +880,10 @@ def calibrate(
     console = _console()
     for r in runs:
         t2 = r.result["table_ii"]
-        table = Table(title=f"reading {r.reading}: Table II, mean |ln(ours/paper)| = "
-                      f"{t2['mean_abs_ln_error']:.3f} (target <= {t2['target']:g}: "
-                      f"{'met' if t2['met'] else 'not met'})", title_justify="left")
+        table = Table(title=printable(f"reading {r.reading}: Table II, mean |ln(ours/paper)| = "
+                                      f"{t2['mean_abs_ln_error']:.3f} (target <= "
+                                      f"{t2['target']:g}: {'met' if t2['met'] else 'not met'})"),
+                      title_justify="left")
         for col in ("scenario", "quantity", "ours", "paper", "|ln(ours/paper)|"):
             table.add_column(col, justify="left" if col in ("scenario", "quantity") else "right")
         for row in t2["table"]:
@@ -842,8 +894,8 @@ def calibrate(
         line = ", ".join(f"{x['number']} {x['ours']:.6g} (paper {x['paper']:g}, "
                          f"{x['relative_error']:+.2%})" for x in sc["table"])
         console.print(f"§V-B: {line}")
-        console.print(f"wrote {r.folder}/calibration.json, scenarios/*.toml, easy.json, "
-                      "hard.json")
+        console.print(printable(f"wrote {r.folder}/calibration.json, scenarios/*.toml, "
+                                "easy.json, hard.json"))
 
 
 # ---------------------------------------------------------------- bench
@@ -980,6 +1032,8 @@ def bench(
     False,
     out: Annotated[str | None, typer.Option(
         "--out", metavar="FILE", help="Also write the results as JSON to FILE.")] = None,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Replace FILE even if bench did not write it.")] = False,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the task sets.")] = 0,
     tasks: Annotated[int | None, typer.Option(
         "--tasks", min=1, help="Override the number of single-solve tasks.")] = None,
@@ -991,8 +1045,8 @@ def bench(
     rallies: Annotated[int | None, typer.Option(
         "--rallies", min=1, help="Override the number of random rallies.")] = None,
     collisions: Annotated[int | None, typer.Option(
-        "--collisions", min=1, help="Override the collisions per rally (both rally "
-        "sections).")] = None,
+        "--collisions", min=1, max=100_000, help="Override the collisions per rally (both "
+        "rally sections).")] = None,
     survival: Annotated[int | None, typer.Option(
         "--survival", min=1, help="Override the random starts per scenario of the survival "
         "section.")] = None,
@@ -1010,8 +1064,9 @@ def bench(
     from .bench.suite import run_benchmarks
 
     hz = _horizon_list(horizons, "--horizons")
+    target = None
     if out is not None:
-        check_output_file(out, "--out")
+        target = OutputFile(out, "bench", option="--out", force=force)
     lhz = _horizon_list(large_horizons, "--large-horizons")
     try:
         import casadi  # noqa: F401  (the reference solver: checked before any work)
@@ -1036,8 +1091,8 @@ def bench(
                 print(f"bench: {stage} done", file=sys.stderr, flush=True)
 
         res = run_benchmarks(**kw, progress=line)
-    if out is not None:
-        atomic_write_text(out, json.dumps(_finite(res), indent=1, allow_nan=False) + "\n")
+    if target is not None:
+        target.write_text(json.dumps(_finite(res), indent=1, allow_nan=False) + "\n")
     if as_json:
         print(dumps(res))
     else:
@@ -1079,6 +1134,7 @@ def main(argv: list[str] | None = None) -> None:
         print("bimanual: standard output is closed", file=sys.stderr)
         sys.exit(EXIT_FAILURE)
     on_compile(_compile_notice)  # "compiling the solver once, up to about N minutes"
+    raise_on_termination()  # SIGTERM/SIGHUP unwind like Ctrl-C: temporary files are removed
     _lenient_stdout()
     try:
         code = _run(argv)
@@ -1094,6 +1150,50 @@ def main(argv: list[str] | None = None) -> None:
     sys.exit(code if isinstance(code, int) else EXIT_OK)
 
 
+def _given_twice(argv: list[str]) -> str | None:
+    """The usage error of an option that takes one value given twice (``--out a --out b``:
+    click would keep the last silently), or None."""
+    import typer.main
+
+    cmd: Any = typer.main.get_command(app)
+    path, i = ["bimanual"], 0
+    while hasattr(cmd, "commands") and i < len(argv):  # descend to the command run
+        arg = argv[i]
+        i += 1
+        if arg == "--":
+            return None
+        if arg.startswith("-"):
+            continue  # the root's own flags (--version, --help)
+        sub = cmd.commands.get(arg)
+        if sub is None:
+            return None  # click reports an unknown command
+        cmd, path = sub, [*path, arg]
+    single = {}
+    for param in getattr(cmd, "params", ()):
+        if (getattr(param, "param_type_name", "") == "option" and not param.multiple
+                and not param.count and not param.is_flag):
+            for name in (*param.opts, *param.secondary_opts):
+                single[name] = param
+    seen: dict[str, str] = {}
+    while i < len(argv):
+        arg = argv[i]
+        i += 1
+        if arg == "--":
+            break
+        name, eq, _ = arg.partition("=")
+        param = single.get(name)
+        if param is None:
+            continue
+        if not eq:
+            i += param.nargs  # its value(s), whatever they look like
+        if param.name in seen:
+            where = " ".join(path)
+            return (f"{where}: option '{name}' is given twice (as '{seen[param.name]}' "
+                    f"before); give it once (see '{where} --help')")
+        seen[param.name] = name
+    return None
+
+
 def _lenient_stdout() -> None:
     """Text that stdout's encoding cannot represent (``PYTHONIOENCODING=ascii``, a Latin-1
     terminal) is printed escaped (``\\xe4``), as Python does on stderr, instead of failing
@@ -1106,6 +1206,10 @@ def _lenient_stdout() -> None:
 
 def _run(argv: list[str] | None) -> int | Any:
     """Run the app; usage errors and Ctrl-C become one line on stderr and an exit code."""
+    twice = _given_twice(sys.argv[1:] if argv is None else argv)
+    if twice is not None:
+        print(twice, file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         with np.errstate(all="ignore"):  # overflow in extreme inputs: results say so
             code = app(args=argv, prog_name="bimanual", standalone_mode=False)
@@ -1122,10 +1226,10 @@ def _run(argv: list[str] | None) -> int | Any:
     except _CLICK_ERROR as exc:
         print(" ".join(f"bimanual: {exc.format_message()}".split()), file=sys.stderr)
         code = exc.exit_code
-    except _ABORT:
+    except _ABORT as exc:
         _quiet_interrupt()
-        print("bimanual: interrupted", file=sys.stderr)
-        code = 130
+        line, code = _interrupted(exc)
+        print(line, file=sys.stderr)
     return code
 
 

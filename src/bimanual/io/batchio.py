@@ -19,6 +19,7 @@ The formats, the columns and the limits are documented in ``docs/batch-io.md``.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -46,7 +47,8 @@ from .taskio import (
 )
 
 __all__ = ["FORMATS", "input_format", "output_format", "read_tasks", "solve_table",
-           "Solved", "jsonl_bytes", "arrow_table", "write_results", "summary_line",
+           "Solved", "jsonl_bytes", "arrow_table", "results_writer", "write_results",
+           "summary_line",
            "RESULT_COLUMNS"]
 
 #: File suffix -> format name.
@@ -390,25 +392,31 @@ def arrow_table(solved: Solved):
 # ---------------------------------------------------------------- writing
 
 
-def write_results(path: str, solved: Solved, jsonl: bytes | None = None) -> None:
-    """Write the results to ``path`` in the format of its suffix (atomically)."""
+def results_writer(path: str, solved: Solved,
+                   jsonl: bytes | None = None) -> Callable[[IO[bytes]], None]:
+    """``write(fh)``: the results in the format of ``path``'s suffix, written to a binary
+    file object (the writer of :func:`write_results` and of the CLI's guarded output)."""
     fmt = output_format(path)
     if fmt == "jsonl":
         data = jsonl if jsonl is not None else jsonl_bytes(solved)
-        atomic_write(path, lambda fh: fh.write(data))
-        return
+        return lambda fh: fh.write(data)
     table = arrow_table(solved)
     pa = _pyarrow()
     if fmt == "parquet":
         import pyarrow.parquet as pq
 
-        atomic_write(path, lambda fh: pq.write_table(table, fh))
-    else:
-        def ipc(fh: IO[bytes]) -> None:
-            with pa.ipc.new_file(fh, table.schema) as writer:
-                writer.write_table(table)
+        return lambda fh: pq.write_table(table, fh)
 
-        atomic_write(path, ipc)
+    def ipc(fh: IO[bytes]) -> None:
+        with pa.ipc.new_file(fh, table.schema) as writer:
+            writer.write_table(table)
+
+    return ipc
+
+
+def write_results(path: str, solved: Solved, jsonl: bytes | None = None) -> None:
+    """Write the results to ``path`` in the format of its suffix (atomically)."""
+    atomic_write(path, results_writer(path, solved, jsonl))
 
 
 def summary_line(solved: Solved) -> str | None:

@@ -36,7 +36,7 @@ import orjson
 
 from .._codes import DAMPING_LIMIT, MARGIN_MIN, MAX_HORIZON, PENALTY_RANGE, STATE_LIMIT
 from .._errors import BimanualError
-from .._safeio import read_limited_bytes
+from .._safeio import printable, read_limited_bytes
 from ..config import HORIZON_RULE, TASK, TrackingTask, horizons_ok
 
 __all__ = ["InputError", "TaskTable", "load_task", "load_tasks_jsonl", "parse_task",
@@ -73,7 +73,8 @@ class InputError(BimanualError):
     """
 
     def __init__(self, message: str, field: str | None = None) -> None:
-        self.message = " ".join(message.splitlines())
+        # one line, control characters and lone surrogates (a key "\\ud800") escaped
+        self.message = printable(" ".join(message.splitlines()))
         self.field = field
         super().__init__(self.message)
 

@@ -46,9 +46,12 @@ import hashlib
 import io
 import json
 import math
+import os
 import textwrap
 import time
 import tomllib
+import warnings
+import zipfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -59,7 +62,15 @@ import numpy as np
 
 from .._errors import BimanualError
 from .._progress import Progress
-from .._safeio import atomic_path, atomic_write_text, check_output_dir, short
+from .._safeio import (
+    IgnoredFilesWarning,
+    OutputFolder,
+    atomic_write_text,
+    file_digest,
+    is_temporary,
+    read_record,
+    short,
+)
 
 __all__ = ["PAPER_TABLE_II", "PAPER_SINGLE", "READINGS", "Parameter", "RALLY_PARAMETERS",
            "SINGLE_PARAMETERS", "FAIL_ERROR", "CalibrationError", "hand_chosen_mappings",
@@ -482,25 +493,84 @@ def resolve_reading(spec: str) -> tuple[str, dict[str, Any]]:
 # ---------------------------------------------------------------- the optimiser
 
 
-class _Journal:
-    """The evaluations of one fit, one atomically written ``.npz`` per objective call."""
+#: Largest state file read back (bytes): a journal entry of 1,000 x 11 candidates is 3 MB.
+MAX_STATE_BYTES = 64 << 20
 
-    def __init__(self, folder: Path, prefix: str, width: int) -> None:
-        self.folder, self.prefix, self.width = folder, prefix, width
+
+def _load_journal_entry(path: Path, dims: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, rows)`` of one journal ``.npz`` read as untrusted input: a regular file of at
+    most :data:`MAX_STATE_BYTES`, exactly the arrays ``u`` ``(k, dims)`` (finite) and ``rows``
+    ``(k, width)``, float64, no pickles; ``ValueError`` otherwise."""
+    data = read_record(path, MAX_STATE_BYTES, ValueError, "a calibration state file")
+    if data is None:
+        raise ValueError("missing")
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            if sorted(zf.namelist()) != ["rows.npy", "u.npy"]:
+                raise ValueError("not the arrays u and rows")
+            arrays = {}
+            for name in ("u", "rows"):
+                if zf.getinfo(f"{name}.npy").file_size > MAX_STATE_BYTES:
+                    raise ValueError("an array larger than the limit")
+                arrays[name] = np.load(io.BytesIO(zf.read(f"{name}.npy")), allow_pickle=False)
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise ValueError(f"not an .npz file ({type(exc).__name__})") from None
+    u, rows = arrays["u"], arrays["rows"]
+    if (u.dtype != np.float64 or rows.dtype != np.float64 or u.ndim != 2 or rows.ndim != 2
+            or u.shape[1] != dims or rows.shape != (u.shape[0], width)
+            or not np.isfinite(u).all()):
+        raise ValueError("arrays of the wrong kind or shape")
+    return u, rows
+
+
+class _Journal:
+    """The evaluations of one fit, one atomically written ``.npz`` per objective call, in
+    the state folder ``state`` (a path relative to ``guard``'s folder). Only the files the
+    calibration wrote (named ``<prefix>-NNNNN.npz`` and recorded with their SHA-256 by the
+    guard) are read back; any other file is ignored (one warning names them)."""
+
+    def __init__(self, guard: OutputFolder, state: str, prefix: str, dims: int,
+                 width: int) -> None:
+        self.guard, self.state, self.prefix = guard, state, prefix
+        self.dims, self.width = dims, width
         self.cache: dict[bytes, np.ndarray] = {}
         self.calls = 0
-        for f in sorted(folder.glob(f"{prefix}-*.npz")):
+        ignored = []
+        folder = guard.root / state
+        try:
+            names = sorted(e.name for e in os.scandir(folder))
+        except OSError:
+            names = []
+        for name in names:
+            stem = name.removeprefix(f"{prefix}-").removesuffix(".npz")
+            if not (name.startswith(f"{prefix}-") and name.endswith(".npz")):
+                continue  # another fit's journal or the settings
+            rel = f"{state}/{name}"
             try:
-                with np.load(f) as z:
-                    us, rows = z["u"], z["rows"]
-            except (OSError, ValueError, KeyError):  # a damaged file: recomputed
-                continue
-            if rows.shape[1:] != (width,):
+                if not (stem.isascii() and stem.isdigit() and name == self._name(int(stem))):
+                    raise ValueError("not a journal name")
+                digests = guard.files.get(rel)
+                if not digests or file_digest(folder / name) not in digests:
+                    raise ValueError("not written by this calibration, or changed since")
+                us, rows = _load_journal_entry(folder / name, dims, width)
+            except (OSError, ValueError):  # recomputed
+                if not is_temporary(name):
+                    ignored.append(name)
                 continue
             for u, r in zip(us, rows, strict=True):
                 self.cache[np.ascontiguousarray(u, dtype=float).tobytes()] = r
-            self.calls = max(self.calls, int(f.stem.rsplit("-", 1)[1]) + 1)
+            self.calls = max(self.calls, int(stem) + 1)
+        if ignored:
+            shown = ", ".join(short(n) for n in ignored[:5]) + (", ..." if len(ignored) > 5
+                                                                  else "")
+            warnings.warn(IgnoredFilesWarning(
+                f"{short(str(folder), 200)}: ignored {len(ignored)} file(s) that are not this "
+                f"calibration's own journal ({shown}); their evaluations are recomputed"),
+                stacklevel=3)
         self.resumed = len(self.cache)
+
+    def _name(self, call: int) -> str:
+        return f"{self.prefix}-{call:05d}.npz"
 
     def lookup(self, us: np.ndarray) -> tuple[np.ndarray, list[int]]:
         rows = np.full((len(us), self.width), np.nan)
@@ -514,11 +584,12 @@ class _Journal:
         return rows, missing
 
     def store(self, us: np.ndarray, rows: np.ndarray) -> None:
-        path = self.folder / f"{self.prefix}-{self.calls:05d}.npz"
+        folder = self.guard.root / self.state
+        while os.path.lexists(folder / self._name(self.calls)):  # a file not read back
+            self.calls += 1
         buf = io.BytesIO()
-        np.savez(buf, u=us, rows=rows)
-        with atomic_path(path) as tmp:
-            tmp.write_bytes(buf.getvalue())
+        np.savez(buf, u=np.asarray(us, dtype=float), rows=np.asarray(rows, dtype=float))
+        self.guard.write_bytes(f"{self.state}/{self._name(self.calls)}", buf.getvalue())
         self.calls += 1
         for u, r in zip(us, rows, strict=True):
             self.cache[np.ascontiguousarray(u, dtype=float).tobytes()] = r
@@ -554,13 +625,13 @@ class _Fit:
     objective: Callable[[np.ndarray], np.ndarray]  # rows (P, w) -> (P,)
     width: int
 
-    def run(self, folder: Path, seed: int, generations: int, popsize: int,
+    def run(self, state: tuple[OutputFolder, str], seed: int, generations: int, popsize: int,
             client: Any = None, chunk: int = 32,
             progress: Progress | None = None,
             on_call: Callable[[int], None] | None = None) -> dict:
         from scipy.optimize import differential_evolution
 
-        journal = _Journal(folder, self.name, self.width)
+        journal = _Journal(*state, self.name, len(self.params), self.width)
         history: list[dict] = []
         best = [math.inf]
         evaluated = [0]
@@ -721,33 +792,47 @@ class CalibrationRun:
     result: dict
 
 
-def _prepare(folder: Path, settings: dict) -> None:
-    state = folder / "state"
-    state.mkdir(parents=True, exist_ok=True)
-    spec_path = state / "settings.json"
+#: Largest ``state/settings.json`` read back (bytes).
+MAX_SETTINGS_BYTES = 1 << 20
+
+
+def _prepare(guard: OutputFolder, prefix: str, settings: dict) -> None:
+    """Write ``<prefix>state/settings.json``, or check that the one there (read as untrusted
+    input) has the same settings."""
+    rel = f"{prefix}state/settings.json"
+    path = guard.root / rel
     digest = _spec_hash(settings)
-    if spec_path.exists():
-        try:
-            old = json.loads(spec_path.read_text(encoding="utf-8")).get("hash")
-        except (OSError, ValueError, AttributeError):
-            old = None
-        if old != digest:
-            raise CalibrationError(f"--out: '{short(str(folder), 200)}' holds a calibration "
-                                   "with other settings (seed, reading or population); "
-                                   "choose another --out folder")
-    else:
-        atomic_write_text(spec_path, _json({"hash": digest, "settings": settings}))
+    try:
+        data = read_record(path, MAX_SETTINGS_BYTES, ValueError, "calibration settings")
+        old = json.loads(data) if data is not None else None
+    except (ValueError, RecursionError) as exc:  # not a regular file, too large, not JSON
+        raise CalibrationError(f"--out: '{short(str(path), 200)}' is not a calibration's "
+                               f"settings ({short(str(exc), 120)}); choose another --out "
+                               "folder") from None
+    if old is None:
+        guard.write_text(rel, _json({"hash": digest, "settings": settings}))
+    elif not isinstance(old, dict) or old.get("hash") != digest:
+        raise CalibrationError(f"--out: '{short(str(guard.root / prefix), 200)}' holds a "
+                               "calibration with other settings (seed, reading or population); "
+                               "choose another --out folder")
 
 
-def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: dict,
-                   single: dict, settings: dict) -> dict:
+def _planned(prefix: str) -> list[str]:
+    """The files one reading writes under ``prefix`` (checked before any work)."""
+    return [f"{prefix}state/settings.json", f"{prefix}state/table-00000.npz",
+            f"{prefix}calibration.json", f"{prefix}easy.json", f"{prefix}hard.json",
+            *(f"{prefix}scenarios/{case}.toml" for case in CASES)]
+
+
+def _write_outputs(guard: OutputFolder, prefix: str, reading: tuple[str, dict], seed: int,
+                   rally: dict, single: dict, settings: dict) -> dict:
     from ..rally.scenarios import load_scenario
     from ..rally.simulator import simulate_rallies
 
     name, keys = reading
     maps = rally_mappings(rally["values"], keys, hand_chosen_mappings())
+    folder = guard.root / prefix
     sdir = folder / "scenarios"
-    sdir.mkdir(parents=True, exist_ok=True)
     v = rally["values"]
     origin = (f"calibrated by `bimanual calibrate` to Table II (reading {name}, seed {seed}, "
               f"{rally['generations']} generations x population {settings['popsize']}; "
@@ -773,7 +858,7 @@ def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: di
         m["description"] = _description(case, m)
         comments = [line for c in comments for line in
                     (textwrap.wrap(c, 94, subsequent_indent="  ") or [""])]
-        atomic_write_text(sdir / f"{case}.toml", scenario_toml(m, comments))
+        guard.write_text(f"{prefix}scenarios/{case}.toml", scenario_toml(m, comments))
     # the stored table is what the written files produce (``bimanual rally`` re-runs them)
     configs = [load_scenario(sdir / f"{case}.toml") for case in CASES]
     res = simulate_rallies(configs, collisions=TABLE_COLLISIONS)
@@ -787,7 +872,7 @@ def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: di
              for case, r, t in zip(CASES, res, totals, strict=True)}
     tasks = single_tasks(single["values"])
     for tname, task in tasks.items():
-        atomic_write_text(folder / f"{tname}.json", json.dumps(task, indent=2) + "\n")
+        guard.write_text(f"{prefix}{tname}.json", json.dumps(task, indent=2) + "\n")
     from ..attention.problems import solve_tracking
     from .single_collision import _task_from_mapping, one_dimensional_cost
 
@@ -841,7 +926,7 @@ def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: di
         },
         "files": [f"scenarios/{c}.toml" for c in CASES] + ["easy.json", "hard.json"],
     }
-    atomic_write_text(folder / "calibration.json", _json(result))
+    guard.write_text(f"{prefix}calibration.json", _json(result))
     return result
 
 
@@ -866,7 +951,8 @@ def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int
               generations: int = 60, popsize: int = 12, single_generations: int | None = None,
               scheduler: str | None = None, chunk: int = 32,
               progress: Progress | None = None,
-              on_call: Callable[[int], None] | None = None) -> list[CalibrationRun]:
+              on_call: Callable[[int], None] | None = None,
+              force: bool = False) -> list[CalibrationRun]:
     """Fit the unknowns to Table II and to §V-B for every reading; write the outputs.
 
     Parameters
@@ -890,11 +976,18 @@ def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int
         ``progress(call, calls, stage)`` after every objective call (:mod:`bimanual._progress`;
         ``stage`` names the fit of :data:`FIT_LABELS` and its best objective so far, and
         ``call`` starts at 1 for each fit); ``on_call(call)``.
+    force : bool
+        Replace files in ``out`` that the calibration did not write (its record,
+        ``out/.bimanual-calibrate.json``, names every file it wrote with its SHA-256;
+        :class:`bimanual._safeio.OutputFolder`).
 
     Raises
     ------
     CalibrationError
         A bad reading, setting, scheduler or an ``out`` holding another calibration.
+    OutputError
+        ``out`` cannot be written (a file, a system folder, a symbolic link below it, a
+        file the calibration did not write), before any work.
     """
     if generations < 1 or popsize < 5 or chunk < 1 or seed < 0:
         raise CalibrationError("calibrate: generations and chunk must be >= 1, popsize >= 5, "
@@ -905,7 +998,11 @@ def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int
     names = [n for n, _ in resolved]
     if len(set(names)) != len(names):
         raise CalibrationError(f"--reading: a reading is given twice ({', '.join(names)})")
-    root = check_output_dir(out, "--out")
+    guard = OutputFolder(out, "calibrate", force=force)
+    root = guard.root
+    prefixes = [""] if len(resolved) == 1 else [f"{n}/" for n in names]
+    guard.check([rel for prefix in prefixes for rel in _planned(prefix)]
+                + (["summary.json"] if len(resolved) > 1 else []))
     bases = hand_chosen_mappings()
     for _name, keys in resolved:  # a reading the schema does not know: refused before work
         evaluate_check = rally_mappings(_values(RALLY_PARAMETERS, np.array(
@@ -921,7 +1018,8 @@ def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int
     runs = []
     try:
         for name, keys in resolved:
-            folder = root if len(resolved) == 1 else root / name
+            prefix = "" if len(resolved) == 1 else f"{name}/"
+            folder = root / prefix
             settings = {"reading": keys, "seed": seed, "popsize": popsize,
                         "parameters": [[p.name, p.lower, p.upper, p.log]
                                        for p in RALLY_PARAMETERS],
@@ -929,9 +1027,8 @@ def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int
                                               for p in SINGLE_PARAMETERS],
                         "paper": [PAPER_TABLE_II, PAPER_SINGLE],
                         "bases": _spec_hash(hand_chosen_texts())}
-            folder.mkdir(parents=True, exist_ok=True)
-            _prepare(folder, settings)
-            state = folder / "state"
+            _prepare(guard, prefix, settings)
+            state = (guard, f"{prefix}state")
 
             def rows(us: np.ndarray, _keys: dict = keys) -> np.ndarray:
                 return _rally_rows(us, _keys, bases)
@@ -945,7 +1042,8 @@ def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int
             settings_out = {**settings, "generations": generations,
                             "single_generations": single_generations or generations,
                             "seconds": time.perf_counter() - t0}
-            result = _write_outputs(folder, (name, keys), seed, rally, single, settings_out)
+            result = _write_outputs(guard, prefix, (name, keys), seed, rally, single,
+                                    settings_out)
             runs.append(CalibrationRun(name, folder, result["table_ii"]["mean_abs_ln_error"],
                                        single["objective"], result))
     finally:
@@ -953,7 +1051,7 @@ def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int
             client.close()
     if len(runs) > 1:
         order = sorted(runs, key=lambda r: r.objective)
-        atomic_write_text(root / "summary.json", _json({
+        guard.write_text("summary.json", _json({
             "best": order[0].reading,
             "readings": [{"reading": r.reading, "folder": r.folder.name,
                           "mean_abs_ln_error": r.objective,

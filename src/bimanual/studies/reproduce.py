@@ -7,19 +7,16 @@ collision results, the figures, the robustness study, the report, the animations
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import hashlib
 import json
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from .._progress import Progress, span, tell
-from .._safeio import OutputError, atomic_path, atomic_write_text, check_output_dir
+from .._safeio import OutputFolder, atomic_write_text
 from ..attention.solver import compile_now, compiled_ready
 from ..rally.scenarios import PAPER_ORDER, shipped_scenarios
 from ..rally.simulator import RallyResult, simulate_rallies
@@ -55,10 +52,6 @@ class ReproduceSummary:
     seconds: float
 
 
-def _digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def planned_files(animations: bool = True, robustness_count: int = 1000) -> list[str]:
     """Relative paths :func:`reproduce` writes (before running, for :func:`check_out`)."""
     files = [f"data/{n}.{ext}" for n in PAPER_ORDER for ext in ("json", "csv")]
@@ -75,43 +68,6 @@ def planned_files(animations: bool = True, robustness_count: int = 1000) -> list
     return files
 
 
-def _read_manifest(root: Path) -> dict[str, str]:
-    try:
-        data = json.loads((root / MANIFEST).read_text())
-    except (OSError, ValueError):
-        return {}
-    files = data.get("files") if isinstance(data, dict) else None
-    return {str(k): str(v) for k, v in files.items()} if isinstance(files, dict) else {}
-
-
-def _refusal(root: Path, rel: str, manifest: dict[str, str], force: bool) -> str | None:
-    """Why ``root/rel`` must not be written, or ``None`` (checked before every write)."""
-    path = root / rel
-    for parent in [root / p for p in Path(rel).parents if str(p) != "."]:
-        if parent.is_symlink():
-            return f"'{parent}' is a symbolic link; refusing to write through it"
-        if parent.exists() and not parent.is_dir():
-            return f"'{parent}' exists and is not a folder"
-    if path.is_dir() and not path.is_symlink():
-        return f"'{path}' is a folder"
-    if force or not (path.exists() or path.is_symlink()):
-        return None
-    if path.is_symlink():
-        return (f"'{path}' is a symbolic link that reproduce did not write; use --force to "
-                "replace the link (its target is never written) or another --out folder")
-    if rel not in manifest:
-        return (f"'{path}' exists and was not written by bimanual reproduce; use --force to "
-                "overwrite it, or another --out folder")
-    try:
-        same = _digest(path) == manifest[rel]
-    except OSError:
-        same = False
-    if not same:
-        return (f"'{path}' was changed since bimanual reproduce wrote it; use --force to "
-                "overwrite it, or another --out folder")
-    return None
-
-
 def check_out(out: str | Path, animations: bool = True, robustness_count: int = 1000,
               force: bool = False) -> Path:
     """Check, before any work, that ``reproduce`` may write its files into ``out``.
@@ -119,52 +75,29 @@ def check_out(out: str | Path, animations: bool = True, robustness_count: int = 
     Raises
     ------
     OutputError
-        One line: ``out`` cannot be a folder (a file, under a file, not writable), or a file
-        that reproduce would write exists and was not written by it (or changed since, or
-        is a symbolic link) and ``force`` is false.
+        One line: ``out`` cannot be a folder (a file, under a file, not writable; the
+        file-system root, the home folder, a system folder or a repository), a folder it
+        would write into is not writable or is a symbolic link, or a file that reproduce
+        would write exists and was not written by it (or changed since, or is a symbolic
+        link or read-only) and ``force`` is false.
     """
-    root = check_output_dir(out, "--out")
-    manifest = _read_manifest(root)
-    record = root / MANIFEST
-    if record.is_symlink() or record.is_dir():
-        raise OutputError(f"--out: '{record}' is not reproduce's own record (a symbolic link "
-                          "or a folder); remove it or use another --out folder")
-    for rel in planned_files(animations, robustness_count):
-        why = _refusal(root, rel, manifest, force)
-        if why:
-            raise OutputError(f"--out: {why}")
-    return root
+    return _Out(out, force, animations, robustness_count).root
 
 
-class _Out:
-    """The output folder: every file written atomically and recorded in :data:`MANIFEST`."""
+class _Out(OutputFolder):
+    """The output folder (:class:`bimanual._safeio.OutputFolder`, record :data:`MANIFEST`):
+    every file written atomically, never through a link, and recorded."""
 
-    def __init__(self, root: Path, force: bool) -> None:
-        self.root = root
-        self.force = force
-        self.manifest = _read_manifest(root)
+    def __init__(self, root: str | Path, force: bool, animations: bool = True,
+                 robustness_count: int = 1000) -> None:
+        super().__init__(root, "reproduce", force=force)
+        self.check(planned_files(animations, robustness_count))
 
     def __truediv__(self, rel: str) -> Path:  # reading back what was written
         return self.root / rel
 
-    @contextlib.contextmanager
-    def writing(self, rel: str) -> Iterator[Path]:
-        """A temporary path for ``rel``; moved onto it on success and recorded."""
-        why = _refusal(self.root, rel, self.manifest, self.force)
-        if why:
-            raise OutputError(f"--out: {why}")
-        final = self.root / rel
-        final.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_path(final) as tmp:
-            yield tmp
-            digest = _digest(tmp)
-        self.manifest[rel] = digest
-        atomic_write_text(self.root / MANIFEST, json.dumps(
-            {"written_by": "bimanual reproduce", "files": self.manifest}, indent=1) + "\n")
-
     def text(self, rel: str, text: str) -> None:
-        with self.writing(rel) as tmp:
-            tmp.write_text(text, encoding="utf-8")
+        self.write_text(rel, text)
 
     def rows(self, rel: str, rows: list[list]) -> None:
         with self.writing(rel) as tmp, tmp.open("w", newline="") as fh:
@@ -490,12 +423,8 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         work). Every file is written atomically and never through a symbolic link.
     """
     t0 = time.perf_counter()
-    root = check_out(out, animations, robustness_count, force)
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"--out: cannot create folder '{root}' ({exc.strerror})") from None
-    out = _Out(root, force)
+    out = _Out(out, force, animations, robustness_count)
+    root = out.root
     def say(stage: str, frac: float) -> None:
         tell(progress, stage, frac)
 

@@ -43,7 +43,18 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .._codes import MAX_COLLISIONS
 from .._errors import BimanualError
-from .._safeio import probe_path, read_limited, short
+from .._safeio import (
+    IgnoredFilesWarning,
+    OutputError,
+    OutputFolder,
+    file_digest,
+    given,
+    is_temporary,
+    probe_path,
+    read_limited,
+    read_record,
+    short,
+)
 from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
 from ..results import NotConvergedWarning
 
@@ -169,7 +180,7 @@ def _describe(err: ValidationError, source: str) -> str:
     elif "type" in kind:
         msg = f"wrong type ({msg.lower()})"
     if "input" in e and not isinstance(e["input"], dict):
-        msg = f"{msg}, got {short(e['input'])}"
+        msg = f"{msg}, got {given(e['input'])}"
     return f"{source}: key '{key}': {msg}"
 
 
@@ -383,7 +394,7 @@ class SweepSpec:
 
 
 def _point_source(spec: SweepSpec, pt: Mapping[str, Any]) -> str:
-    vals = ", ".join(f"{k}={pt[k]!r}" for k in ("scenario", *spec.axes))
+    vals = ", ".join(f"{k}={given(pt[k])}" for k in ("scenario", *spec.axes))
     if pt["point"] == "check":  # a probe of a huge sweep (SweepSpec.validated)
         return f"{spec.source}: the point ({vals})"
     return f"{spec.source}: point {pt['point']} ({vals})"
@@ -641,159 +652,248 @@ class SweepRun:
 
 
 _MANIFEST = "manifest.jsonl"
+_META = "sweep.json"
+#: Largest ``sweep.json`` read back (bytes; it is a few hundred).
+MAX_META_BYTES = 1 << 20
+#: Bytes allowed per chunk when ``manifest.jsonl`` is read back (an entry is about 120; the
+#: manifest is rewritten with one entry per part at every resume).
+MANIFEST_BYTES_PER_CHUNK = 1024
+_SHA256 = r"^[0-9a-f]{64}$"
+
+
+class _Meta(_Strict):
+    """``sweep.json``: what the folder holds (read back as untrusted input)."""
+
+    format: int
+    name: str
+    source: str
+    spec_hash: Annotated[str, Field(pattern=_SHA256)]
+    points: Annotated[int, Field(ge=0)]
+    chunks: Annotated[int, Field(ge=0)]
+    chunk_size: Annotated[int, Field(ge=1)]
+    axes: list[str]
+    scenarios: list[str]
+
+
+class _Entry(_Strict):
+    """One line of ``manifest.jsonl``: a part's rows, size and SHA-256."""
+
+    chunk: Annotated[int, Field(ge=0)]
+    rows: Annotated[int, Field(ge=0)]
+    bytes: Annotated[int, Field(ge=0)]
+    sha256: Annotated[str, Field(pattern=_SHA256)]
+
+    def line(self) -> bytes:
+        return (json.dumps(self.model_dump()) + "\n").encode()
+
+
+def output_folder(out_dir: str | Path, force: bool = False) -> OutputFolder:
+    """The guard of a sweep's output folder (:class:`bimanual._safeio.OutputFolder`):
+    ``sweep.json``, ``manifest.jsonl`` and ``summary.png`` are recorded in
+    ``.bimanual-sweep.json``; the parts in ``parts/`` are recorded in ``manifest.jsonl``.
+
+    Raises
+    ------
+    OutputError
+        The folder cannot be one (a file, not writable, a system folder, ...).
+    """
+    return OutputFolder(out_dir, "sweep", force=force, managed=("parts/",))
+
+
+def _part_rel(chunk: int) -> str:
+    return f"parts/chunk-{chunk:05d}.parquet"
 
 
 def _part(out_dir: Path, chunk: int) -> Path:
-    return out_dir / "parts" / f"chunk-{chunk:05d}.parquet"
+    return out_dir / _part_rel(chunk)
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+def _first_error(exc: ValidationError) -> str:
+    e = exc.errors()[0]
+    where = ".".join(str(x) for x in e["loc"])
+    return short(f"{where}: {e['msg']}" if where else e["msg"], 120)
 
 
-def _write_part(out_dir: Path, chunk: int, table) -> None:
-    """Write one chunk's table atomically (temporary name, :func:`os.replace`), then record
-    its row count, size and SHA-256 in ``manifest.jsonl`` (appended, one line per part)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from .._safeio import atomic_path
-
-    final = _part(out_dir, chunk)
-    with atomic_path(final) as tmp:
-        pq.write_table(pa.Table.from_pandas(table, preserve_index=False), tmp)
-        entry = {"chunk": chunk, "rows": len(table), "bytes": tmp.stat().st_size,
-                 "sha256": _sha256(tmp)}
-    with open(out_dir / _MANIFEST, "a+b") as fh:
-        fh.seek(0, os.SEEK_END)
-        lead = b""
-        if fh.tell():  # a manifest cut mid-line (a kill while appending): start a new line
-            fh.seek(-1, os.SEEK_END)
-            lead = b"" if fh.read(1) == b"\n" else b"\n"
-        fh.write(lead + (json.dumps(entry) + "\n").encode())
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
-def _read_manifest(out_dir: Path) -> dict[int, dict]:
-    """``chunk -> entry`` of ``manifest.jsonl`` (later lines win; a torn line is skipped)."""
-    out: dict[int, dict] = {}
+def _read_meta(out: Path) -> _Meta | None:
+    """``sweep.json`` validated (``None`` when there is none); :class:`SweepError` when it is
+    not a regular file of at most :data:`MAX_META_BYTES` or not a sweep's metadata."""
+    path = out / _META
+    data = read_record(path, MAX_META_BYTES, SweepError, "a sweep's metadata (sweep.json)")
+    if data is None:
+        return None
     try:
-        text = (out_dir / _MANIFEST).read_text(encoding="utf-8", errors="replace")
-    except OSError:
-        return out
-    for line in text.splitlines():
-        try:
-            e = json.loads(line)
-            out[int(e["chunk"])] = e
-        except (ValueError, KeyError, TypeError):
+        return _Meta.model_validate_json(data)
+    except ValidationError as exc:
+        raise SweepError(f"{short(str(path), 200)}: not the metadata of a sweep "
+                         f"({_first_error(exc)}); use another --out directory or delete this "
+                         "one") from None
+
+
+def _read_manifest(out: Path, chunks: int) -> dict[int, _Entry]:
+    """``chunk -> entry`` of ``manifest.jsonl`` for chunks ``0 .. chunks - 1`` (later lines
+    win). A line that is not an entry (torn by a kill, edited, ``{"chunk": 1e400}``) is
+    skipped: its part is then checked by its content. :class:`SweepError` when the file is
+    not a regular file or larger than :data:`MANIFEST_BYTES_PER_CHUNK` per chunk."""
+    limit = (1 << 20) + MANIFEST_BYTES_PER_CHUNK * chunks
+    data = read_record(out / _MANIFEST, limit, SweepError,
+                       "a sweep's manifest (manifest.jsonl, MANIFEST_BYTES_PER_CHUNK)")
+    entries: dict[int, _Entry] = {}
+    for line in (data or b"").split(b"\n"):
+        if not line.strip():
             continue
-    return out
+        try:
+            e = _Entry.model_validate_json(line)
+        except ValidationError:
+            continue
+        if e.chunk < chunks:
+            entries[e.chunk] = e
+    return entries
+
+
+def _scan_parts(out: Path, chunks: int) -> tuple[dict[int, Path], list[str]]:
+    """The parts of ``out/parts`` by chunk (exactly the names ``chunk-NNNNN.parquet`` of
+    chunks ``0 .. chunks - 1``) and the names of every other file there (ignored)."""
+    folder = out / "parts"
+    try:
+        entries = sorted(os.scandir(folder), key=lambda e: e.name)
+    except (FileNotFoundError, NotADirectoryError):
+        return {}, []
+    except OSError as exc:
+        raise SweepError(f"{short(str(folder), 200)}: cannot list the parts "
+                         f"({exc.strerror})") from None
+    found: dict[int, Path] = {}
+    other: list[str] = []
+    for e in entries:
+        if is_temporary(e.name):
+            continue  # a writer's temporary file (a stale one is removed by the guard)
+        stem = e.name.removeprefix("chunk-").removesuffix(".parquet")
+        if (stem.isascii() and stem.isdigit() and int(stem) < chunks
+                and e.name == f"chunk-{int(stem):05d}.parquet"):
+            found[int(stem)] = Path(e.path)
+        else:
+            other.append(e.name)
+    return found, other
+
+
+def _ignored_warning(out: Path, names: list[str]) -> None:
+    shown = ", ".join(short(n, 60) for n in names[:5]) + (", ..." if len(names) > 5 else "")
+    warnings.warn(IgnoredFilesWarning(
+        f"{short(str(out / 'parts'), 200)}: ignored {len(names)} file(s) that are not parts "
+        f"of this sweep ({shown})"), stacklevel=3)
+
+
+def _expected_columns(axes: Sequence[str]) -> list[str]:
+    return ["point", "chunk", "scenario", *axes, *RESULT_COLUMNS]
+
+
+def _holds_chunk(table, chunk: int, chunk_size: int, rows: int) -> bool:
+    """A part's table holds exactly the points of ``chunk`` (ids and chunk column)."""
+    start = chunk * chunk_size
+    point = table.column("point").to_numpy(zero_copy_only=False)
+    ids = table.column("chunk").to_numpy(zero_copy_only=False)
+    return (len(point) == rows and bool(np.array_equal(point, np.arange(start, start + rows)))
+            and bool((ids == chunk).all()))
+
+
+def _part_ok(path: Path, entry: _Entry | None, chunk: int, spec: SweepSpec) -> bool:
+    """A part is kept when it matches its manifest entry (rows, size, SHA-256), or -- when
+    it has none (a crash between the part and its entry, or a lost manifest) -- when it is
+    a Parquet table with this sweep's columns holding exactly this chunk's points."""
+    rows = _chunk_rows(spec, chunk)
+    try:
+        if entry is not None:
+            return (entry.rows == rows and entry.bytes == path.lstat().st_size
+                    and entry.sha256 == file_digest(path))
+        import pyarrow.parquet as pq
+
+        file_digest(path)  # a regular file (never a link or a FIFO)
+        meta = pq.read_metadata(path)
+        if meta.num_rows != rows or sorted(meta.schema.names) != sorted(
+                _expected_columns(spec.axes)):
+            return False
+        return _holds_chunk(pq.read_table(path, columns=["point", "chunk"]), chunk,
+                            spec.chunk_size, rows)
+    except Exception:  # unreadable, truncated, empty, not a file: recompute  # noqa: BLE001
+        return False
 
 
 def _chunk_rows(spec: SweepSpec, chunk: int) -> int:
     return min(spec.chunk_size, spec.n_points - chunk * spec.chunk_size)
 
 
-def _part_ok(path: Path, entry: dict | None, rows: int) -> bool:
-    """A part is kept when it matches its manifest entry (rows, size, SHA-256), or -- when
-    it has none (a crash between the part and its entry) -- when its Parquet footer reads
-    and gives the expected row count."""
-    try:
-        size = path.stat().st_size
-        if entry is not None:
-            return (entry.get("rows") == rows and entry.get("bytes") == size
-                    and entry.get("sha256") == _sha256(path))
-        import pyarrow.parquet as pq
-
-        return pq.read_metadata(path).num_rows == rows
-    except Exception:  # unreadable, truncated, empty: recompute  # noqa: BLE001
-        return False
-
-
-def _verify_parts(spec: SweepSpec, out: Path) -> tuple[list[int], list[int]]:
-    """``(done, todo)`` chunk indices; bad parts (truncated, empty, altered) are deleted."""
-    parts = out / "parts"
-    if not parts.is_dir():
-        return [], list(range(spec.n_chunks))
-    manifest = _read_manifest(out)
-    done, missing_entries = [], []
-    for path in parts.glob("chunk-*.parquet"):
-        try:
-            i = int(path.stem.split("-", 1)[1])
-        except ValueError:
-            continue
-        if not 0 <= i < spec.n_chunks:
-            continue
+def _verify_parts(spec: SweepSpec, folder: OutputFolder) -> tuple[list[int], list[_Entry]]:
+    """``(done, entries)``: the chunks whose parts are kept and their manifest entries (one
+    per part, new ones for parts that had none); bad parts (truncated, empty, altered, of
+    another chunk) are removed, files that are not parts are left alone."""
+    out = folder.root
+    manifest = _read_manifest(out, spec.n_chunks)
+    found, _ = _scan_parts(out, spec.n_chunks)
+    done, entries = [], []
+    for i, path in sorted(found.items()):
         entry = manifest.get(i)
-        if _part_ok(path, entry, _chunk_rows(spec, i)):
+        if _part_ok(path, entry, i, spec):
             done.append(i)
-            if entry is None:
-                missing_entries.append((i, path))
+            entries.append(entry or _Entry(chunk=i, rows=_chunk_rows(spec, i),
+                                           bytes=path.lstat().st_size,
+                                           sha256=file_digest(path)))
         else:
-            path.unlink(missing_ok=True)
-    if missing_entries:
-        with open(out / _MANIFEST, "a", encoding="utf-8") as fh:
-            for i, path in missing_entries:
-                fh.write(json.dumps({"chunk": i, "rows": _chunk_rows(spec, i),
-                                     "bytes": path.stat().st_size,
-                                     "sha256": _sha256(path)}) + "\n")
-    done_set = set(done)
-    return sorted(done), [i for i in range(spec.n_chunks) if i not in done_set]
+            folder.remove(_part_rel(i))
+    return done, entries
 
 
-def _check_out(spec: SweepSpec, out_dir: Path) -> None:
-    """Check (without creating anything) that ``out_dir`` can hold this spec's results."""
-    from .._safeio import OutputError, check_output_dir
-
+def _check_out(spec: SweepSpec, folder: OutputFolder) -> _Meta | None:
+    """Check (without creating anything) that the guarded folder can hold this spec's
+    results; its ``sweep.json`` (validated) when it holds them already."""
+    out = folder.root
     try:
-        check_output_dir(out_dir, "--out")
+        folder.check([_META, _MANIFEST, _part_rel(0)])
     except OutputError as exc:
         raise SweepError(str(exc)) from None
-    meta_path = out_dir / "sweep.json"
-    parts = out_dir / "parts"
-    if meta_path.exists():
-        try:
-            meta = json.loads(meta_path.read_text())
-            if not isinstance(meta, dict):
-                raise ValueError("not a JSON object")
-        except (OSError, ValueError) as exc:
-            raise SweepError(f"{meta_path}: unreadable sweep metadata ({exc})") from None
-        if meta.get("spec_hash") != spec.spec_hash:
+    meta = _read_meta(out)
+    if meta is not None:
+        if meta.spec_hash != spec.spec_hash or meta.format != _FORMAT:
             raise SweepError(
-                f"{out_dir}: holds results of a different sweep (spec hash "
-                f"{str(meta.get('spec_hash'))[:12]} != {spec.spec_hash[:12]} of {spec.source}); "
-                "use another --out directory or delete this one")
-    elif parts.is_dir() and any(parts.iterdir()):
-        raise SweepError(f"{out_dir}: has parts/ but no sweep.json; refusing to resume")
-    for sub in (parts, meta_path, out_dir / _MANIFEST):
-        if sub.is_symlink():
-            raise SweepError(f"{sub}: is a symbolic link; refusing to write through it")
-    if parts.exists() and not parts.is_dir():
-        raise SweepError(f"{parts}: exists and is not a folder")
+                f"{short(str(out), 200)}: holds results of a different sweep (spec hash "
+                f"{meta.spec_hash[:12]} != {spec.spec_hash[:12]} of {spec.source}); use "
+                "another --out directory or delete this one")
+    elif _scan_parts(out, spec.n_chunks)[0] or _scan_parts(out, spec.n_chunks)[1]:
+        raise SweepError(f"{short(str(out), 200)}: has parts/ but no sweep.json; refusing to "
+                         "resume")
+    return meta
 
 
-def _prepare(spec: SweepSpec, out_dir: Path) -> None:
-    """Create ``out_dir`` or check that it belongs to this spec (the resume guard)."""
-    from .._safeio import atomic_write_text
-
-    _check_out(spec, out_dir)
-    parts = out_dir / "parts"
+def _prepare(spec: SweepSpec, folder: OutputFolder, entries: Sequence[_Entry]) -> None:
+    """Write ``sweep.json`` and the manifest of the parts kept (one entry each)."""
+    meta = _Meta(format=_FORMAT, name=spec.name, source=spec.source,
+                 spec_hash=spec.spec_hash, points=spec.n_points, chunks=spec.n_chunks,
+                 chunk_size=spec.chunk_size, axes=list(spec.axes),
+                 scenarios=list(spec.scenario_names))
     try:
-        parts.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise SweepError(f"--out: cannot create folder '{parts}' ({exc.strerror})") from None
-    for stale in parts.glob(".*.tmp*"):
-        stale.unlink()
-    meta = {"format": _FORMAT, "name": spec.name, "source": spec.source,
-            "spec_hash": spec.spec_hash, "points": spec.n_points, "chunks": spec.n_chunks,
-            "chunk_size": spec.chunk_size, "axes": list(spec.axes),
-            "scenarios": list(spec.scenario_names)}
-    atomic_write_text(out_dir / "sweep.json", json.dumps(meta, indent=2) + "\n")
+        folder.write_text(_META, json.dumps(meta.model_dump(), indent=2) + "\n")
+        folder.write_bytes(_MANIFEST, b"".join(e.line() for e in entries))
+    except OutputError as exc:
+        raise SweepError(str(exc)) from None
+
+
+def _write_part(folder: OutputFolder, chunk: int, table) -> None:
+    """Write one chunk's table atomically (temporary name, :func:`os.replace`), then record
+    its row count, size and SHA-256 in ``manifest.jsonl`` (appended, one line per part)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    with folder.writing(_part_rel(chunk)) as tmp:
+        pq.write_table(pa.Table.from_pandas(table, preserve_index=False), tmp)
+        entry = _Entry(chunk=chunk, rows=len(table), bytes=tmp.stat().st_size,
+                       sha256=file_digest(tmp))
+    with folder.open_append(_MANIFEST) as fh:
+        fh.seek(0, os.SEEK_END)
+        lead = b""
+        if fh.tell():  # a manifest cut mid-line (a kill while appending): start a new line
+            fh.seek(-1, os.SEEK_END)
+            lead = b"" if fh.read(1) == b"\n" else b"\n"
+        fh.write(lead + entry.line())
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 def _scheduler_error(address: str, why: str) -> SweepError:
@@ -893,7 +993,7 @@ def _silence_dask() -> None:
 
 def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
               scheduler: Any = None, progress: bool = True, workers: int = 2,
-              on_chunk: Callable[[int], None] | None = None) -> SweepRun:
+              on_chunk: Callable[[int], None] | None = None, force: bool = False) -> SweepRun:
     """Run a sweep on Dask, writing one Parquet part per chunk as results arrive.
 
     Points are generated chunk by chunk on the workers and at most a few chunks per
@@ -919,6 +1019,9 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
         Workers of the default local cluster.
     on_chunk : callable, optional
         Called with the chunk index after its part file is written.
+    force : bool
+        Replace ``sweep.json``, ``manifest.jsonl`` that the sweep did not write (the
+        folder's guard, :func:`output_folder`).
 
     Returns
     -------
@@ -927,18 +1030,25 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
     Raises
     ------
     SweepError
-        Invalid spec or point, an unusable ``out_dir`` or one holding results of a
-        different spec, or a scheduler that cannot be reached.
+        Invalid spec or point, an unusable ``out_dir`` (a system folder, files the sweep
+        did not write, a ``sweep.json`` or ``manifest.jsonl`` that is not a regular file or
+        not valid) or one holding results of a different spec, or a scheduler that cannot
+        be reached.
     """
     import distributed
 
     t0 = time.perf_counter()
     if not isinstance(spec, SweepSpec):
         spec = load_sweep(spec)
-    out = Path(out_dir)
-    _check_out(spec, out)
-    done, todo = _verify_parts(spec, out) if (out / "sweep.json").exists() else (
-        [], list(range(spec.n_chunks)))
+    try:
+        folder = output_folder(out_dir, force)
+    except OutputError as exc:
+        raise SweepError(str(exc)) from None
+    out = folder.root
+    meta = _check_out(spec, folder)
+    done, entries = _verify_parts(spec, folder) if meta is not None else ([], [])
+    kept = set(done)
+    todo = [i for i in range(spec.n_chunks) if i not in kept]
     done_points = sum(_chunk_rows(spec, i) for i in done)
 
     cluster = client = None
@@ -962,7 +1072,7 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
                                            f"{short(str(exc), 120)}") from None
             else:
                 client = scheduler
-        _prepare(spec, out)  # only now: a failed connection leaves no folder behind
+        _prepare(spec, folder, entries)  # only now: a failed connection leaves no folder
         if progress and todo:
             from rich.console import Console
             from rich.progress import (
@@ -1001,7 +1111,7 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
             for f in queue:
                 i = futures.pop(f)
                 table = f.result()
-                _write_part(out, i, table)
+                _write_part(folder, i, table)
                 computed.append(i)
                 nxt = submit()
                 if nxt is not None:
@@ -1049,33 +1159,53 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
 def load_results(out_dir: str | Path, columns: Sequence[str] | None = None):
     """Concatenate the part files of ``out_dir`` into one DataFrame, sorted by ``point``.
 
-    ``columns`` reads only those columns (``point`` is always read). Warns when parts are
-    missing (an interrupted sweep: rerun :func:`run_sweep` to finish); an unreadable part
-    raises :class:`SweepError` naming it (rerunning the sweep recomputes it).
+    ``columns`` reads only those columns (``point`` is always read). Only the parts that
+    ``sweep.json`` names (``parts/chunk-NNNNN.parquet`` of its chunks) are read, each
+    checked against its ``manifest.jsonl`` entry (SHA-256) and for holding its chunk's
+    points; other files in ``parts/`` are ignored (one
+    :class:`~bimanual._safeio.IgnoredFilesWarning` names them). Warns when parts are
+    missing (an interrupted sweep: rerun :func:`run_sweep` to finish).
+
+    Raises
+    ------
+    SweepError
+        No ``sweep.json`` or no part, or a part that is unreadable, changed since it was
+        written or holds other points (rerunning the sweep recomputes it).
     """
     import pandas as pd
 
     out = Path(out_dir)
-    files = sorted((out / "parts").glob("chunk-*.parquet"))
-    meta_path = out / "sweep.json"
+    meta = _read_meta(out)
+    if meta is None:
+        raise SweepError(f"{short(str(out), 200)}: no results (no sweep.json)")
+    files, other = _scan_parts(out, meta.chunks)
+    if other:
+        _ignored_warning(out, other)
     if not files:
-        raise SweepError(f"{out}: no results (parts/chunk-*.parquet)")
-    if meta_path.exists():
-        try:
-            expected = json.loads(meta_path.read_text()).get("chunks")
-        except (OSError, ValueError, AttributeError):
-            expected = None
-        if isinstance(expected, int) and len(files) < expected:
-            warnings.warn(f"{out}: {len(files)} of {expected} chunks present; rerun the sweep "
-                          "to compute the rest", stacklevel=2)
+        raise SweepError(f"{short(str(out), 200)}: no results (parts/chunk-*.parquet)")
+    if len(files) < meta.chunks:
+        warnings.warn(f"{short(str(out), 200)}: {len(files)} of {meta.chunks} chunks present; "
+                      "rerun the sweep to compute the rest", stacklevel=2)
+    manifest = _read_manifest(out, meta.chunks)
     cols = None if columns is None else list(dict.fromkeys(["point", *columns]))
     frames = []
-    for f in files:
+    for i, f in sorted(files.items()):
+        shown = short(str(f), 200)
         try:
             frames.append(pd.read_parquet(f, columns=cols))
         except Exception as exc:  # noqa: BLE001  (pyarrow raises many types)
-            raise SweepError(f"{f}: unreadable Parquet part ({type(exc).__name__}); rerun the "
-                             "sweep to recompute it") from None
+            raise SweepError(f"{shown}: unreadable Parquet part ({type(exc).__name__}); rerun "
+                             "the sweep to recompute it") from None
+        entry = manifest.get(i)
+        rows = min(meta.chunk_size, meta.points - i * meta.chunk_size)
+        if entry is not None and (entry.rows != rows or entry.sha256 != file_digest(f)):
+            raise SweepError(f"{shown}: changed since the sweep wrote it (its manifest entry "
+                             "differs); rerun the sweep to recompute it")
+        point = frames[-1]["point"].to_numpy()
+        start = i * meta.chunk_size
+        if not np.array_equal(point, np.arange(start, start + rows)):
+            raise SweepError(f"{shown}: does not hold the points of chunk {i}; rerun the sweep "
+                             "to recompute it")
     df = pd.concat(frames, ignore_index=True)
     return df.sort_values("point", kind="stable").reset_index(drop=True)
 

@@ -19,7 +19,7 @@ from pydantic import ValidationError
 
 from ..._codes import MAX_HORIZON, RICCATI_THRESHOLD
 from ..._errors import BimanualError, TaskError
-from ..._safeio import MAX_TEXT_INPUT_BYTES, probe_path, read_limited, short
+from ..._safeio import MAX_TEXT_INPUT_BYTES, given, probe_path, read_limited, short
 from ...config import RALLY, RallyConfig
 
 __all__ = ["ScenarioError", "load_scenario", "parse_scenario", "shipped_scenarios",
@@ -46,13 +46,13 @@ def _describe(err: ValidationError, source: str) -> str:
     if kind == "finite_number":
         msg = "must be a finite number"
     elif "type" in kind:
-        msg = f"wrong type ({msg.lower()}), got {short(e.get('input'))}"
+        msg = f"wrong type ({msg.lower()}), got {given(e.get('input'))}"
     else:
         msg = msg.replace("Value error, ", "")
         if loc == "horizon" and kind == "less_than_equal":
             msg = f"must be <= {MAX_HORIZON} (the horizon limit, steps per flight)"
         if "input" in e and not isinstance(e["input"], dict):
-            msg = f"{msg}, got {short(e['input'])}"
+            msg = f"{msg}, got {given(e['input'])}"
     return f"{source}: key '{loc}': {msg}"
 
 
