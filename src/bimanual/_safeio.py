@@ -99,9 +99,19 @@ def printable(text: str) -> str:
 
 def short(text: object, limit: int = 60) -> str:
     """``repr``-like text cut to ``limit`` characters (long user input is never echoed),
-    control characters escaped (:func:`printable`)."""
-    s = printable(text if isinstance(text, str) else repr(text))
-    return s if len(s) <= limit else f"{s[:limit - 3]}..."
+    control characters escaped (:func:`printable`; an escape is never cut in half)."""
+    s = text if isinstance(text, str) else repr(text)
+    out = printable(s)
+    if len(out) <= limit:
+        return out
+    pieces, size = [], 0
+    for ch in s:
+        piece = printable(ch)
+        if size + len(piece) > limit - 3:
+            break
+        pieces.append(piece)
+        size += len(piece)
+    return "".join(pieces) + "..."
 
 
 def given(value: object, limit: int = 60) -> str:

@@ -1174,7 +1174,7 @@ def _given_twice(argv: list[str]) -> str | None:
                 and not param.count and not param.is_flag):
             for name in (*param.opts, *param.secondary_opts):
                 single[name] = param
-    seen: dict[str, str] = {}
+    seen: set[str] = set()
     while i < len(argv):
         arg = argv[i]
         i += 1
@@ -1188,9 +1188,9 @@ def _given_twice(argv: list[str]) -> str | None:
             i += param.nargs  # its value(s), whatever they look like
         if param.name in seen:
             where = " ".join(path)
-            return (f"{where}: option '{name}' is given twice (as '{seen[param.name]}' "
-                    f"before); give it once (see '{where} --help')")
-        seen[param.name] = name
+            return (f"{where}: option '{name}' is given twice; give it once (see "
+                    f"'{where} --help')")
+        seen.add(param.name)
     return None
 
 

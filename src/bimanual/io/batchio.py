@@ -129,8 +129,12 @@ def _read_arrow(path: str, fmt: str) -> TaskTable:
         raise InputError(f"{short(path, 200)}: cannot read file: a {fmt} input must be a "
                          "regular file")
     if st.st_size > MAX_INPUT_BYTES:
-        raise InputError(f"{path}: larger than the {MAX_INPUT_BYTES >> 20} MiB limit of a "
-                         "batch input (MAX_INPUT_BYTES)")
+        raise InputError(f"{short(path, 200)}: larger than the {MAX_INPUT_BYTES >> 20} MiB "
+                         "limit of a batch input (MAX_INPUT_BYTES)")
+    try:  # a file that cannot be opened is not a malformed Parquet file
+        os.close(os.open(path, os.O_RDONLY))
+    except OSError as exc:
+        raise InputError(f"{short(path, 200)}: cannot read file: {exc.strerror}") from None
     try:
         if fmt == "parquet":
             import pyarrow.parquet as pq

@@ -933,6 +933,20 @@ def check_scheduler(address: str, timeout: float | None = None) -> None:
         raise _scheduler_error(address, f"{short(str(exc), 120)} (expected e.g. "
                                "tcp://host:8786)") from None
 
+    if scheme in ("tcp", "tls"):
+        # a refused port is known at once (distributed retries it until the timeout and
+        # then says "Timed out")
+        import socket
+
+        host, port = parse_host_port(loc)
+        try:
+            socket.create_connection((host, port), timeout=timeout).close()
+        except TimeoutError:
+            raise _scheduler_error(address, f"no reply within {timeout:g} s") from None
+        except OSError as exc:
+            raise _scheduler_error(address, exc.strerror or short(str(exc), 120)
+                                   or type(exc).__name__) from None
+
     async def probe() -> Any:
         comm = await connect(address, timeout=timeout)
         try:
