@@ -693,7 +693,7 @@ def _sweep_out(out: str | None, name: str) -> Path:
             raise InputError("--out: the folder name is empty")
         return Path(out)
     seps = {"/", "\\", "\0", os.sep, os.altsep or "/"}
-    if not name or any(s in name for s in seps):
+    if not name or any(s in name for s in seps) or not name.isprintable():
         raise InputError(f"--out: the sweep's name {short(name)!r} is not a plain file name, "
                          "so it cannot name the output folder: give --out DIR")
     return Path(f"{name}-sweep")

@@ -818,9 +818,9 @@ def _prepare(guard: OutputFolder, prefix: str, settings: dict) -> None:
 
 
 def _planned(prefix: str) -> list[str]:
-    """The files one reading writes under ``prefix`` (checked before any work)."""
-    return [f"{prefix}state/settings.json", f"{prefix}state/table-00000.npz",
-            f"{prefix}calibration.json", f"{prefix}easy.json", f"{prefix}hard.json",
+    """The files one reading writes under ``prefix`` (checked before any work; the journal
+    never replaces a file, it takes the next free name)."""
+    return [f"{prefix}state/settings.json", f"{prefix}calibration.json", f"{prefix}easy.json", f"{prefix}hard.json",
             *(f"{prefix}scenarios/{case}.toml" for case in CASES)]
 
 
