@@ -305,3 +305,92 @@ def test_fuzz_paths(data):
             check(["bench", "--quick", "--out", path])
         finally:
             os.chdir(cwd)
+
+
+# ---------------------------------------------------------------- JSONL keys and values
+
+#: characters a careless script puts in keys and strings: lone surrogates (as JSON escapes),
+#: control characters, line separators, a BOM, quotes and backslashes
+_odd = st.text(st.sampled_from(["\ud800", "\udfff", "\x1b", "\x00", "\x07", "\x7f", "\u2028",
+                                "\u0085", "\ufeff", "\"", "\\", "a", "é", "\U0001f600"]),
+               min_size=1, max_size=6)
+
+
+@st.composite
+def jsonl_text(draw) -> bytes:
+    lines = []
+    for _ in range(draw(st.integers(1, 4))):
+        obj = json.loads(json.dumps(EXAMPLE))
+        where = draw(st.sampled_from(["key", "value", "paddle key", "ball value", "none"]))
+        text = draw(_odd)
+        if where == "key":
+            obj[text] = draw(st.sampled_from([1, "x", None]))
+        elif where == "value":
+            obj[draw(st.sampled_from(["margin", "horizon", "attention_dims"]))] = text
+        elif where == "paddle key":
+            obj["paddle"][text] = 1
+        elif where == "ball value":
+            obj["ball"]["position"] = text
+        # JSON escapes (\ud800, \u001b) or the raw characters (surrogates as invalid UTF-8)
+        if draw(st.booleans()):
+            lines.append(json.dumps(obj).encode())
+        else:
+            lines.append(json.dumps(obj, ensure_ascii=False).encode("utf-8", "surrogatepass"))
+    return b"\n".join(lines) + b"\n"
+
+
+@FUZZ
+@given(jsonl_text())
+def test_fuzz_jsonl_keys_and_values(data):
+    """Odd keys and values lose only their own line: every line gets a result, stderr is one
+    line with every control character escaped, stdout is JSON."""
+    from helpers import cli_runner
+
+    from bimanual.cli import app
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "t.jsonl"
+        path.write_bytes(data)
+        t0 = time.perf_counter()
+        res = cli_runner().invoke(app, ["track", str(path), "--json"])
+        assert time.perf_counter() - t0 < BOUND
+    assert res.exit_code in (0, 2), res.stderr
+    assert "Traceback" not in res.stdout + res.stderr
+    if res.exit_code == 2:
+        assert res.stderr.count("\n") == 1 and res.stderr.endswith("\n"), res.stderr
+        assert not any(ord(c) < 32 and c != "\n" for c in res.stderr), res.stderr
+    out = [json.loads(x) for x in res.stdout.splitlines()]
+    assert [r["line"] for r in out] == list(range(1, data.count(b"\n") + 1))
+
+
+# ---------------------------------------------------------------- TOML strings as numbers
+
+_numeric_keys = ["collisions", "horizon", "margin", "attention_dims", "max_attention",
+                 "coordination.margin", "coordination.centering", "left.damping",
+                 "left.control_penalty", "right.position", "ball.position", "ball.velocity",
+                 "workspace.limit"]
+_number_like = st.one_of(
+    st.sampled_from(["2_9", "0.05", "3", " 3", "1e3", "inf", "nan", "-0", "0x10", "٣",
+                     "1_000", "+1", ".5", "", "true"]),
+    st.floats(allow_nan=False, allow_infinity=False).map(repr),
+    st.integers(-10, 10**6).map(str))
+
+
+@FUZZ
+@given(st.sampled_from(_numeric_keys), _number_like)
+def test_fuzz_toml_strings_in_numeric_fields(key, text):
+    """A string is never a number in TOML: refused naming the key, the value shown quoted
+    as given."""
+    base = (resources.files("bimanual.rally.scenarios") / "strong-coordination.toml"
+            ).read_text()
+    import tomllib
+
+    data = tomllib.loads(base)
+    outer, _, inner = key.rpartition(".")
+    (data.setdefault(outer, {}) if outer else data)[inner] = text
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "s.toml"
+        path.write_text(_toml(data), encoding="utf-8")
+        code, _, err, _ = run_main("rally", str(path), "--collisions", "2")
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"key '{key}'" in err and f"got {json.dumps(text, ensure_ascii=False)}" in err, err
