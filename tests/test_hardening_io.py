@@ -597,7 +597,7 @@ def test_a_read_only_out_file_is_not_replaced_without_force(tmp_path):
 def test_a_reading_name_cannot_lead_calibrate_out_of_its_folder(tmp_path):
     out = tmp_path / "c"
     code, _, err = run_main("calibrate", "--out", str(out), "--reading", "default",
-                            "--reading", "description=../../escaped", *CALIBRATE)
+                            "--reading", "description=../../../escaped", *CALIBRATE)
     assert code == 2 and one_line(err) and "not a path inside the folder" in err, err
     assert not (tmp_path / "escaped").exists() and not out.exists()
 
@@ -621,3 +621,19 @@ def test_a_sweep_name_with_control_characters_does_not_name_the_output(tmp_path,
     assert code == 2 and one_line(err) and no_raw_controls(err), err
     assert "not a plain file name" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_names_with_markup_or_braces_do_not_break_the_progress_bars(tmp_path, scheduler):
+    # on a terminal the bars show the scenario's and the sweep's names: never as rich
+    # markup ("[/]" raised MarkupError) or as a format string ("{1}" raised IndexError)
+    env = {**os.environ, "FORCE_COLOR": "1"}  # rich draws the bars as on a terminal
+    named = _scenario(tmp_path, 'name = "strong-coordination"', 'name = "x[/]{y}"')
+    res = cli("rally", str(named), "--collisions", "2", "--animate", str(tmp_path / "a.gif"),
+              env=env)
+    assert res.returncode == 0 and "internal error" not in res.stderr, res.stderr
+    sweep = tmp_path / "n.toml"
+    sweep.write_text('name = "run {1} [/]"\nbase = "strong-coordination"\ncollisions = 2\n'
+                     "[grid]\nmargin = [0.1]\n")
+    res = cli("sweep", str(sweep), "--out", str(tmp_path / "o"), "--scheduler", scheduler,
+              env=env)
+    assert res.returncode == 0 and "internal error" not in res.stderr, res.stderr

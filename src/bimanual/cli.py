@@ -529,7 +529,7 @@ def rally(
         from .figures.animation import animate_rally
 
         err = Console(stderr=True)
-        with Progress(TextColumn("animation {task.description}"), BarColumn(),
+        with Progress(TextColumn("animation {task.description}", markup=False), BarColumn(),
                       MofNCompleteColumn(), TextColumn("frames"), TimeElapsedColumn(),
                       console=err, transient=True, disable=not err.is_terminal) as bar:
             job = bar.add_task(printable(cfg.name), total=len(res.trajectory["t"]))

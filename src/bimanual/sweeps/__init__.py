@@ -50,6 +50,7 @@ from .._safeio import (
     file_digest,
     given,
     is_temporary,
+    printable,
     probe_path,
     read_limited,
     read_record,
@@ -1098,11 +1099,14 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
                 TimeRemainingColumn,
             )
 
-            bar = Progress(TextColumn(f"sweep {spec.name}"), BarColumn(), MofNCompleteColumn(),
+            # the name is the user's text: never a format string or markup
+            bar = Progress(TextColumn("{task.description}", markup=False), BarColumn(),
+                           MofNCompleteColumn(),
                            TextColumn("points"), TimeElapsedColumn(), TimeRemainingColumn(),
                            console=Console(stderr=True))
             bar.start()
-            job = bar.add_task("points", total=spec.n_points, completed=done_points)
+            job = bar.add_task(printable(f"sweep {spec.name}"), total=spec.n_points,
+                               completed=done_points)
         if todo:
             light = replace(spec, _configs=())
             spec_f = client.scatter(light, broadcast=True, hash=False)
