@@ -415,6 +415,26 @@ def test_a_terminated_animation_leaves_no_temporary_file(tmp_path, sig):
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
+def test_a_signal_whose_exception_c_code_changed_is_still_a_termination(tmp_path,
+                                                                        monkeypatch):
+    # SIGHUP inside matplotlib's pybind11 argument conversion came out as a TypeError
+    # ("affine_transform(): incompatible function arguments") and exit 1
+    import bimanual.cli as cli
+
+    def mangled(path):
+        _safeio._RECEIVED.append(signal.SIGHUP)  # the handler ran; its exception was lost
+        raise TypeError("affine_transform(): incompatible function arguments")
+
+    monkeypatch.setattr(cli, "_solve_one", mangled)
+    src = tmp_path / "t.json"
+    src.write_text(json.dumps(TASK))
+    code, _, err = run_main("track", str(src))
+    assert code == 128 + signal.SIGHUP and err == "bimanual: terminated\n", err
+    assert _safeio.received_signal() is None  # the record ends with the command
+    with _safeio.atomic_path(tmp_path / "x") as tmp:  # and blocks no later write
+        tmp.write_text("ok")
+
+
 def test_a_killed_writer_leaves_a_temporary_file_the_next_run_removes(tmp_path,
                                                                      no_reproduce_work):
     out = tmp_path / "rep"

@@ -41,7 +41,7 @@ import stat
 import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path, PurePosixPath
-from typing import IO
+from typing import IO, Any
 
 from ._errors import BimanualError
 
@@ -49,7 +49,7 @@ __all__ = ["OutputError", "IgnoredFilesWarning", "Terminated", "MAX_TEXT_INPUT_B
            "RECORD_LIMIT", "probe_path", "read_limited", "read_limited_bytes", "read_record",
            "atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_path",
            "check_output_dir", "check_output_file", "refused_folder", "remove_stale_temps",
-           "raise_on_termination", "file_digest", "is_temporary", "OutputFolder", "OutputFile", "short",
+           "raise_on_termination", "received_signal", "file_digest", "is_temporary", "OutputFolder", "OutputFile", "short",
            "printable", "given"]
 
 #: Largest scenario or sweep file read (bytes): such files are a few hundred bytes.
@@ -325,19 +325,55 @@ def remove_stale_temps(folder: str | os.PathLike[str], name: str | None = None) 
     return removed
 
 
+#: the signals received since :func:`raise_on_termination` (an exception raised by a signal
+#: handler inside a C extension's callback can come out as another exception, e.g. a
+#: pybind11 ``TypeError``: the record says what really happened)
+_RECEIVED: list[int] = []
+
+
+def _interrupt(signum: int) -> KeyboardInterrupt:
+    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
+
+
 def _on_signal(signum: int, frame: object) -> None:
-    raise Terminated(signum)
+    _RECEIVED.append(signum)
+    raise _interrupt(signum)
 
 
-def raise_on_termination() -> None:
-    """Turn SIGTERM and SIGHUP into :class:`Terminated` (a :class:`KeyboardInterrupt`), so
-    that a terminated command unwinds like an interrupted one and removes its temporary
-    files. A no-op outside the main thread."""
-    for name in ("SIGTERM", "SIGHUP"):
+def received_signal() -> int | None:
+    """The last SIGINT, SIGTERM or SIGHUP received since :func:`raise_on_termination`."""
+    return _RECEIVED[-1] if _RECEIVED else None
+
+
+def _stop_if_signalled() -> None:
+    """Raise again for a signal whose exception was swallowed: no new file is started."""
+    if _RECEIVED:
+        raise _interrupt(_RECEIVED[-1])
+
+
+@contextlib.contextmanager
+def raise_on_termination() -> Iterator[None]:
+    """Within the block, SIGTERM and SIGHUP raise :class:`Terminated` (a
+    :class:`KeyboardInterrupt`) and SIGINT raises :class:`KeyboardInterrupt` as Python does,
+    each recorded (:func:`received_signal`), so that a terminated command unwinds like an
+    interrupted one and removes its temporary files. The previous handlers come back after
+    the block. Nothing changes outside the main thread."""
+    _RECEIVED.clear()
+    old: dict[int, Any] = {}
+    for name in ("SIGTERM", "SIGHUP", "SIGINT"):
         sig = getattr(signal, name, None)
-        if sig is not None:
-            with contextlib.suppress(ValueError, OSError):  # not the main thread
-                signal.signal(sig, _on_signal)
+        if sig is None or (sig == signal.SIGINT
+                           and signal.getsignal(sig) is not signal.default_int_handler):
+            continue  # an embedding program's own SIGINT handler stays
+        with contextlib.suppress(ValueError, OSError):  # not the main thread
+            old[sig] = signal.signal(sig, _on_signal)
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            with contextlib.suppress(ValueError, OSError, TypeError):
+                signal.signal(sig, handler)
+        _RECEIVED.clear()
 
 
 # ---------------------------------------------------------------- folders no command writes
@@ -524,6 +560,7 @@ def atomic_path(path: str | os.PathLike[str],
     folder must exist. A full disk raises :class:`OSError` (``ENOSPC``, naming the path);
     other failures to write raise :class:`OutputError`.
     """
+    _stop_if_signalled()
     final = Path(path)
     shown = short(os.fspath(final), 200)
     try:

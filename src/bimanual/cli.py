@@ -34,6 +34,7 @@ from ._safeio import (
     Terminated,
     printable,
     raise_on_termination,
+    received_signal,
     short,
 )
 from ._version import __version__
@@ -112,6 +113,9 @@ def guarded(func: F) -> F:
             _mute_stdout()
             _fail(f"bimanual: cannot write the output: {exc.strerror}", EXIT_FAILURE)
         except Exception as exc:  # the CLI never shows a traceback
+            if received_signal() is not None:  # a signal's exception, changed by C code
+                _quiet_interrupt()
+                _fail(*_interrupted(_signal_exception(received_signal())))
             _internal(exc)
 
     return wrapper  # type: ignore[return-value]
@@ -162,6 +166,12 @@ def _g(value: float, spec: str) -> str:
 
 
 _printable = printable  # a name from a user's file never sends terminal control sequences
+
+
+def _signal_exception(signum: int | None) -> BaseException:
+    import signal
+
+    return KeyboardInterrupt() if signum in (None, signal.SIGINT) else Terminated(signum)
 
 
 def _interrupted(exc: BaseException) -> tuple[str, int]:
@@ -1134,10 +1144,10 @@ def main(argv: list[str] | None = None) -> None:
         print("bimanual: standard output is closed", file=sys.stderr)
         sys.exit(EXIT_FAILURE)
     on_compile(_compile_notice)  # "compiling the solver once, up to about N minutes"
-    raise_on_termination()  # SIGTERM/SIGHUP unwind like Ctrl-C: temporary files are removed
     _lenient_stdout()
     try:
-        code = _run(argv)
+        with raise_on_termination():  # SIGTERM/SIGHUP unwind like Ctrl-C (no temporaries)
+            code = _run(argv)
     except BrokenPipeError:  # ``| head``: the reader has all it wanted
         _mute_stdout()
         code = EXIT_BROKEN_PIPE
@@ -1150,12 +1160,9 @@ def main(argv: list[str] | None = None) -> None:
     sys.exit(code if isinstance(code, int) else EXIT_OK)
 
 
-def _given_twice(argv: list[str]) -> str | None:
+def _given_twice(cmd: Any, argv: list[str]) -> str | None:
     """The usage error of an option that takes one value given twice (``--out a --out b``:
-    click would keep the last silently), or None."""
-    import typer.main
-
-    cmd: Any = typer.main.get_command(app)
+    click would keep the last silently), or None; ``cmd`` is the app's click command."""
     path, i = ["bimanual"], 0
     while hasattr(cmd, "commands") and i < len(argv):  # descend to the command run
         arg = argv[i]
@@ -1206,13 +1213,16 @@ def _lenient_stdout() -> None:
 
 def _run(argv: list[str] | None) -> int | Any:
     """Run the app; usage errors and Ctrl-C become one line on stderr and an exit code."""
-    twice = _given_twice(sys.argv[1:] if argv is None else argv)
+    import typer.main
+
+    command = typer.main.get_command(app)  # built once: for the check and for the run
+    twice = _given_twice(command, sys.argv[1:] if argv is None else argv)
     if twice is not None:
         print(twice, file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         with np.errstate(all="ignore"):  # overflow in extreme inputs: results say so
-            code = app(args=argv, prog_name="bimanual", standalone_mode=False)
+            code = command(args=argv, prog_name="bimanual", standalone_mode=False)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's last flush
     except _NO_ARGS_HELP as exc:
         click.echo(exc.ctx.get_help())
