@@ -22,6 +22,7 @@ from bimanual.sweeps import (  # noqa: E402
     SweepError,
     load_results,
     load_sweep,
+    max_workers,
     parse_sweep,
     run_sweep,
 )
@@ -531,6 +532,21 @@ def test_malformed_scheduler_address_exits_2_and_leaves_no_folder(tmp_path, addr
     assert res.exit_code == 2, res.output
     assert fragment in res.stderr and res.stderr.count("\n") == 1
     assert not out.exists()
+
+
+@pytest.mark.parametrize("workers", [0, 2.5, True, 10**6])
+def test_a_local_cluster_of_more_workers_than_cpus_is_refused_before_anything(tmp_path,
+                                                                           workers):
+    # --workers 100000 started processes until the machine gave out; one worker per CPU
+    # is the most a local cluster gets
+    out = tmp_path / "o"
+    with pytest.raises(SweepError, match=r"^workers: must be an integer in 1\.\.") as exc:
+        run_sweep(write(tmp_path, TINY), out, progress=False, workers=workers)
+    assert "\n" not in str(exc.value) and not out.exists()
+    res = runner.invoke(app, ["sweep", str(write(tmp_path, TINY)), "--out", str(out),
+                              "--workers", str(max_workers() + 1), "--quiet"])
+    assert res.exit_code == 2 and res.stderr.count("\n") == 1, res.output
+    assert f"--workers: at most {max_workers()}" in res.stderr and not out.exists()
 
 
 def test_silent_scheduler_times_out_with_one_line_and_no_folder(tmp_path, monkeypatch):

@@ -722,7 +722,8 @@ def sweep(
         "--scheduler", metavar="ADDRESS", help="Connect to a running Dask scheduler, e.g. "
         "tcp://host:8786 (default: start a local cluster).")] = None,
     workers: Annotated[int, typer.Option(
-        "--workers", min=1, help="Worker processes of the local cluster.")] = 2,
+        "--workers", min=1, help="Worker processes of the local cluster (at most the CPUs "
+        "this process may use).")] = 2,
     plot: Annotated[tuple[str, str] | None, typer.Option(
         "--plot", metavar="X_KEY Y_KEY", help="Swept keys of the summary heatmaps "
         "[default: the first two].", show_default=False)] = None,
@@ -750,11 +751,15 @@ def sweep(
         SweepError,
         load_results,
         load_sweep,
+        max_workers,
         output_folder,
         run_sweep,
         summarize,
     )
 
+    if scheduler is None and workers > max_workers():
+        raise InputError(f"--workers: at most {max_workers()} (the CPUs this process may use: "
+                         f"more workers would only share them), got {workers}")
     try:
         spec = load_sweep(sweep_file, samples=samples, collisions=collisions,
                           chunk_size=chunk_size)

@@ -60,7 +60,8 @@ from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
 from ..results import NotConvergedWarning
 
 __all__ = ["SweepError", "SweepSpec", "SweepRun", "SWEEP_KEYS", "RESULT_COLUMNS",
-           "MAX_SWEEP_POINTS", "SCHEDULER_TIMEOUT", "check_scheduler",
+           "MAX_SWEEP_POINTS", "SCHEDULER_TIMEOUT", "DEFAULT_WORKERS", "max_workers",
+           "check_scheduler",
            "load_sweep", "parse_sweep", "sweep_names", "run_sweep", "load_results",
            "summarize"]
 
@@ -95,6 +96,20 @@ MAX_SWEEP_POINTS = 100_000_000
 FULL_VALIDATION_POINTS = 20_000
 #: Seconds allowed to connect to a ``--scheduler`` and get its handshake reply.
 SCHEDULER_TIMEOUT = 10.0
+#: Workers of the default local cluster unless ``workers`` is given.
+DEFAULT_WORKERS = 2
+
+
+def max_workers() -> int:
+    """The most workers a local cluster may start: the CPUs this process may use, at least
+    :data:`DEFAULT_WORKERS`. Each worker is a single-threaded process running the compiled
+    solver, so a second worker on one CPU only shares it (and costs a process and its
+    memory); ``--workers 100000`` would start 100,000 processes."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(DEFAULT_WORKERS, cpus)
 #: seconds a sweep waits for its client to close (after an interrupt or at the end)
 CLOSE_TIMEOUT = 10
 #: Largest sweep file read (bytes).
@@ -1007,7 +1022,7 @@ def _silence_dask() -> None:
 
 
 def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
-              scheduler: Any = None, progress: bool = True, workers: int = 2,
+              scheduler: Any = None, progress: bool = True, workers: int = DEFAULT_WORKERS,
               on_chunk: Callable[[int], None] | None = None, force: bool = False) -> SweepRun:
     """Run a sweep on Dask, writing one Parquet part per chunk as results arrive.
 
@@ -1031,7 +1046,8 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
     progress : bool
         Show a progress bar (points) on stderr.
     workers : int
-        Workers of the default local cluster.
+        Workers of the default local cluster: 1 … :func:`max_workers` (the CPUs this
+        process may use).
     on_chunk : callable, optional
         Called with the chunk index after its part file is written.
     force : bool
@@ -1045,7 +1061,8 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
     Raises
     ------
     SweepError
-        Invalid spec or point, an unusable ``out_dir`` (a system folder, files the sweep
+        Invalid spec or point, ``workers`` outside 1 … :func:`max_workers` (without a
+        ``scheduler``), an unusable ``out_dir`` (a system folder, files the sweep
         did not write, a ``sweep.json`` or ``manifest.jsonl`` that is not a regular file or
         not valid) or one holding results of a different spec, or a scheduler that cannot
         be reached.
@@ -1053,6 +1070,11 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
     import distributed
 
     t0 = time.perf_counter()
+    if scheduler is None:
+        top = max_workers()
+        if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= top:
+            raise SweepError(f"workers: must be an integer in 1..{top} (the CPUs this process "
+                             f"may use), got {short(repr(workers))}")
     if not isinstance(spec, SweepSpec):
         spec = load_sweep(spec)
     try:
