@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 from helpers import cli_runner, run_main
 
-from bimanual import _safeio
+from bimanual import _codes, _safeio
 
 EXAMPLES = Path(str(resources.files("bimanual") / "examples"))
 TASK = json.loads((EXAMPLES / "easy.json").read_text())
@@ -512,21 +512,48 @@ def test_reproduce_finds_an_unwritable_data_folder_before_any_work(tmp_path, mon
 
 
 def test_a_json_task_and_the_same_task_in_a_jsonl_give_the_same_bits(tmp_path):
+    # both are a batch of one on the same path: the same bits whenever the same backend runs
+    # them (each the first solve of its process; or both in one process after a first
+    # solve). The first solve of a process may run as Python and later ones compiled: those
+    # agree within the tolerance docs/limits.md states (tests/test_method.py's)
     one = tmp_path / "t.json"
     one.write_text(json.dumps(TASK))
     many = tmp_path / "t.jsonl"
     many.write_text(json.dumps(TASK) + "\n")
-    # each in a fresh process, and both in one process, in either order
-    fresh = [json.loads(cli("track", str(p), "--json").stdout.splitlines()[0])
-             for p in (one, many)]
-    code, a, _ = invoke("track", str(one), "--json")
-    code2, b, _ = invoke("track", str(many), "--json")
-    assert code == code2 == 0
-    for x, y in ((fresh[0], fresh[1]), (json.loads(a), json.loads(b)), (fresh[0],
-                                                                        json.loads(a))):
-        y = {k: v for k, v in y.items() if k != "line"}
-        x = {k: v for k, v in x.items() if k != "line"}
-        assert x == y
+
+    def result(text: str) -> dict:
+        return {k: v for k, v in json.loads(text.splitlines()[0]).items() if k != "line"}
+
+    fresh = [result(cli("track", str(p), "--json").stdout) for p in (one, many)]
+    assert fresh[0] == fresh[1]
+    outs = [invoke("track", str(p), "--json") for p in (many, one, many)]
+    assert all(code == 0 for code, _, _ in outs)
+    a, b = result(outs[1][1]), result(outs[2][1])
+    assert a == b
+    assert a["status"] == fresh[0]["status"] == "optimal"
+    assert a["objective"] == pytest.approx(fresh[0]["objective"], rel=1e-10, abs=1e-14)
+    assert a["attention"] == pytest.approx(fresh[0]["attention"], rel=1e-8, abs=1e-12)
+
+
+# ---------------------------------------------------------------- bounded work
+
+
+def test_a_horizon_5000_task_at_the_limits_corner_ends_with_a_result(tmp_path):
+    # the corner of the issue (damping 0, r = 1e-12, margin 1e-12 at the largest horizon)
+    # ran 600 iterations for 86 s: now one result, exit 0, a plan within the margin, whether
+    # certified or not (docs/limits.md, "Time"); the timeout catches a hang, not a slow run
+    task = {"horizon": 5000, "damping": 0, "control_penalty": 1e-12, "margin": 1e-12,
+            "paddle": {"position": 0.0, "velocity": 0.0},
+            "ball": {"position": 0.3, "velocity": 0.05}}
+    path = tmp_path / "hard.json"
+    path.write_text(json.dumps(task))
+    res = cli("track", str(path), "--json", timeout=300)
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    out = json.loads(res.stdout)
+    assert out["status"] in ("optimal", "not_converged"), out["message"]
+    # zero-input error: the ball moves 0.05 m/step from 0.3 m, the paddle rests at 0
+    scale = 0.3 + 0.05 * 5000
+    assert abs(out["error"]) <= 1e-12 + _codes.margin_tolerance(1e-12, scale)
 
 
 # ---------------------------------------------------------------- smaller deviations
