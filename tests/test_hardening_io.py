@@ -625,6 +625,21 @@ def test_bench_collisions_are_capped_as_the_limits_table_says():
     assert code == 2 and one_line(err) and "--collisions" in err, err
 
 
+@pytest.mark.parametrize("option", ["--tasks", "--batch", "--rallies", "--survival",
+                                    "--cli-tasks"])
+def test_bench_sizes_are_capped_before_any_work(tmp_path, option):
+    # --batch 10**12 started building 10**12 task objects in memory, a run without end
+    from bimanual.bench.suite import FULL, SIZE_FACTOR
+
+    key = {"--tasks": "n_tasks", "--batch": "n_batch", "--rallies": "n_rallies",
+           "--survival": "n_survival", "--cli-tasks": "n_cli"}[option]
+    out = tmp_path / "b.json"
+    code, _, err = run_main("bench", "--quick", option, str(SIZE_FACTOR * FULL[key] + 1),
+                            "--out", str(out))
+    assert code == 2 and one_line(err) and err.startswith(f"{option}: at most"), err
+    assert not out.exists()
+
+
 def test_a_read_only_out_file_is_not_replaced_without_force(tmp_path):
     src = tmp_path / "t.json"
     src.write_text(json.dumps(TASK))

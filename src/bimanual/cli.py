@@ -1078,8 +1078,15 @@ def bench(
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from .bench.suite import run_benchmarks
+    from .bench.suite import FULL, SIZE_FACTOR, run_benchmarks
 
+    for option, value, key in (("--tasks", tasks, "n_tasks"), ("--batch", batch, "n_batch"),
+                               ("--rallies", rallies, "n_rallies"),
+                               ("--survival", survival, "n_survival"),
+                               ("--cli-tasks", cli_tasks, "n_cli")):
+        if value is not None and value > SIZE_FACTOR * FULL[key]:
+            raise InputError(f"{option}: at most {SIZE_FACTOR * FULL[key]:,} ({SIZE_FACTOR} "
+                             f"times the full run's {FULL[key]:,}), got {value:,}")
     hz = _horizon_list(horizons, "--horizons")
     target = None
     if out is not None:

@@ -96,6 +96,11 @@ FULL: dict[str, Any] = {"n_tasks": 100, "n_batch": 20_000, "n_check": 50,
                         "survival_collisions": 40,
                         "large_horizons": (100, 300, 1000, 3000), "large_repeats": 3,
                         "n_cli": 50_000}
+#: The largest size ``bimanual bench`` accepts for each section (``--tasks``, ``--batch``,
+#: ``--rallies``, ``--survival``, ``--cli-tasks``), as a multiple of :data:`FULL`'s: the
+#: tasks and rallies are built in memory first (``--batch 10**12`` would hold 10¹² task
+#: objects) and ``--tasks`` are also solved by multi-start IPOPT and SLSQP.
+SIZE_FACTOR = 50
 #: Sizes of ``quick=True``.
 QUICK: dict[str, Any] = {"n_tasks": 30, "n_batch": 2_000, "n_check": 20,
                          "horizons": (10, 30, 100), "horizon_repeats": 3,
