@@ -393,4 +393,6 @@ def test_fuzz_toml_strings_in_numeric_fields(key, text):
         path.write_text(_toml(data), encoding="utf-8")
         code, _, err, _ = run_main("rally", str(path), "--collisions", "2")
     assert code == 2 and err.count("\n") == 1, err
-    assert f"key '{key}'" in err and f"got {json.dumps(text, ensure_ascii=False)}" in err, err
+    from bimanual._schema import shown
+
+    assert f"key '{key}'" in err and err.rstrip().endswith(f"got {shown(text)}"), err

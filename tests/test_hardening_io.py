@@ -331,16 +331,17 @@ def _scenario(tmp_path: Path, old: str, new: str) -> Path:
 
 
 @pytest.mark.parametrize(("old", "new", "key", "shown"), [
-    ("[ball]\nposition = ", '[ball]\nposition = "2_9"\nx = ', "ball.position", '"2_9"'),
-    ("\nmargin = 0.03", '\nmargin = "0.05"', "margin", '"0.05"'),
-    ("collisions = 40", 'collisions = "3"', "collisions", '"3"'),
+    ("[ball]\nposition = ", '[ball]\nposition = "2_9"\n# ', "ball.position", "'2_9'"),
+    ("\nmargin = 0.03", '\nmargin = "0.05"', "margin", "'0.05'"),
+    ("collisions = 40", 'collisions = "3"', "collisions", "'3'"),
 ])
 def test_a_string_in_a_numeric_toml_field_is_refused_showing_it_as_given(tmp_path, old, new,
                                                                          key, shown):
     path = _scenario(tmp_path, old, new)
     code, out, err = run_main("rally", str(path), "--collisions", "2")
     assert code == 2 and one_line(err), err
-    assert f"key '{key}': wrong type" in err and f"got {shown}" in err and out == ""
+    assert f"key '{key}': must be" in err and err.rstrip().endswith(f"got {shown}"), err
+    assert out == ""
 
 
 def test_a_sweep_grid_of_strings_is_refused(tmp_path):
@@ -348,7 +349,7 @@ def test_a_sweep_grid_of_strings_is_refused(tmp_path):
     path.write_text('name = "g"\nbase = "strong-coordination"\n[grid]\nmargin = ["0.1", "0.2"]\n')
     code, _, err = run_main("sweep", str(path), "--out", str(tmp_path / "o"), "--scheduler",
                             "foo://bar")
-    assert code == 2 and one_line(err) and 'got "0.1"' in err, err
+    assert code == 2 and one_line(err) and err.rstrip().endswith("got '0.1'"), err
     assert not (tmp_path / "o").exists()
 
 
