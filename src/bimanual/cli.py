@@ -640,11 +640,16 @@ def rally(
     force: Annotated[bool, typer.Option(
         "--force", help="Replace OUT.gif even if rally did not write it.")] = False,
 ) -> None:
-    """Simulate a multi-collision rally with the two-layer controller (paper §V-C)."""
+    """Simulate a multi-collision rally with the two-layer controller (paper §V-C); a
+    juggling scenario (juggle-2, juggle-3, a file with [juggling]) juggles several balls."""
     from rich.table import Table
 
+    from .rally.juggling import is_juggling
     from .rally.simulator import simulate_rally
 
+    if is_juggling(scenario):
+        _rally_juggling(scenario, collisions, as_json, animate, force)
+        return
     cfg = _scenario(scenario)
     gif = None
     if animate is not None:  # checked before simulating; "" is an error, not "no animation"
@@ -703,6 +708,53 @@ def rally(
                   + (f" (receiving hands) + {_g(idle_sum, '.4g')} (idle hands); coupling "
                      f"strength {cfg.coupling_strength:g}, idle paddle {cfg.coupling_idle}"
                      if coupled else ""))
+
+
+def _rally_juggling(scenario: str, collisions: int | None, as_json: bool,
+                    animate: str | None, force: bool) -> None:
+    """``bimanual rally`` for a juggling scenario (docs/juggling.md): one row per hit."""
+    from rich.table import Table
+
+    from .attention.solver import python_budget
+    from .rally.juggling import load_juggling, simulate_juggling
+    from .rally.scenarios import ScenarioError
+
+    try:
+        cfg = load_juggling(scenario)
+    except ScenarioError as exc:
+        raise InputError(f"scenario: {exc}") from None
+    gif = None
+    if animate is not None:  # checked before simulating
+        gif = OutputFile(animate, "rally", option="--animate", suffix=".gif", force=force)
+    with python_budget(RALLY_PYTHON_BUDGET_S):
+        res = simulate_juggling(cfg, collisions=collisions)
+    if gif is not None:
+        from rich.console import Console
+        from rich.text import Text
+
+        from .figures.juggling import animate_juggling
+
+        with gif.writing() as tmp:
+            animate_juggling(res, tmp)
+        Console(stderr=True).print(Text(f"wrote {printable(animate)}"))
+    if as_json:
+        print(dumps(res.to_dict()))
+        return
+    console = _console()
+    table = Table(title=_printable(f"{cfg.name} ({cfg.balls} balls): {res.ended} "
+                                   f"({cli_message(res.message)})"), title_justify="left")
+    for name in ("i", "ball", "side", "step", "attention q'q", "q_v", "q_hat",
+                 "control r u'u", "E (m)", "plans", "status"):
+        table.add_column(name, justify="right")
+    for c in res.collisions:
+        table.add_row(str(c["index"]), str(c["ball"]), c["side"], str(c["step"]),
+                      _g(c["attention_cost"], ".4g"), _g(c["velocity_attention"], ".4g"),
+                      _g(c["estimated_next_attention"], ".4g"), _g(c["control_cost"], ".4g"),
+                      _g(c["error"], ".3g"), str(c["plans"]), c["status"])
+    console.print(table)
+    t = res.totals()
+    console.print(f"totals: attention {_g(t['attention'], '.4g')}, control "
+                  f"{_g(t['control'], '.4g')}")
 
 
 @app.command(short_help=SUMMARIES["stability"], epilog=_epilog("stability"))
@@ -795,6 +847,8 @@ def reproduce(
     no_coupling: Annotated[bool, typer.Option(
         "--no-coupling", help="Skip the coupled-actuators study (beyond the paper).")] =
     False,
+    no_juggling: Annotated[bool, typer.Option(
+        "--no-juggling", help="Skip the juggling study (several balls).")] = False,
 ) -> None:
     """Reproduce every result of the paper into DIR: tables, figures, data, report.
 
@@ -810,12 +864,12 @@ def reproduce(
     from .studies.reproduce import reproduce as run
 
     check_out(out, animations=not no_animations, robustness_count=robustness, force=force,
-              coupling=not no_coupling)
+              coupling=not no_coupling, juggling=not no_juggling)
     with Progress(TextColumn("{task.description:<40}"), BarColumn(), TimeElapsedColumn(),
                   console=Console(stderr=True)) as bar:
         job = bar.add_task("starting", total=None)
         summary = run(out, animations=not no_animations, robustness_count=robustness,
-                      force=force, coupling=not no_coupling,
+                      force=force, coupling=not no_coupling, juggling=not no_juggling,
                       progress=lambda done, total, stage: bar.update(
                           job, description=stage, completed=done, total=total))
     held = sum(c.held is True for c in summary.claims)
@@ -1170,6 +1224,19 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
                       f"{bp['one_thread_speedup']:.3g}x on one thread")
     elif env:
         console.print(f"env: skipped ({env['skipped']})")
+    jg = res.get("juggling")
+    if jg:
+        med = ", ".join(f"K = {k}: {v * 1e3:.3g} ms" for k, v in jg["plan_median_s"].items())
+        console.print(f"juggling: one plan's median solve {med} (time ~ K^"
+                      f"{jg['plan_exponent']:.2f}); {jg['rally']['scenario']} "
+                      f"({jg['rally']['hits']} hits) in {jg['rally']['median_s']:.3g} s")
+        gap = jg["gap"]
+        if "skipped" in gap:
+            console.print(f"juggling: gap to IPOPT skipped ({gap['skipped']})")
+        else:
+            console.print(f"juggling: {gap['checked']} plans against multi-start IPOPT: "
+                          f"largest relative gap {gap['max_relative_gap']:.2g}, "
+                          f"{gap['feasibility_disagreements']} disagree on feasibility")
     _bench_tables_hard(res, console)
 
 

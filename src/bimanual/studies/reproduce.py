@@ -60,7 +60,7 @@ COUPLING_FILES = ("coupling.md", "coupling.json", "coupling_totals.png",
 
 
 def planned_files(animations: bool = True, robustness_count: int = 1000,
-                  coupling: bool = True) -> list[str]:
+                  coupling: bool = True, juggling: bool = True) -> list[str]:
     """Relative paths :func:`reproduce` writes (before running, for :func:`check_out`)."""
     files = [f"data/{n}.{ext}" for n in PAPER_ORDER for ext in ("json", "csv")]
     files += ["table2.md", "table2.csv", "single_collision.json", "fig4_feasible_region.png",
@@ -74,13 +74,16 @@ def planned_files(animations: bool = True, robustness_count: int = 1000,
     if coupling:
         files += list(COUPLING_FILES) + (["coupling_survival.png"] if robustness_count > 0
                                          else [])
+    if juggling:
+        files += ["juggling.md", "juggling.json", "juggling_division.png"]
     if animations:
         files += [f"animations/{n}.gif" for n in PAPER_ORDER]
     return files
 
 
 def check_out(out: str | Path, animations: bool = True, robustness_count: int = 1000,
-              force: bool = False, coupling: bool = True) -> Path:
+              force: bool = False, coupling: bool = True,
+              juggling: bool = True) -> Path:
     """Check, before any work, that ``reproduce`` may write its files into ``out``.
 
     Raises
@@ -92,7 +95,7 @@ def check_out(out: str | Path, animations: bool = True, robustness_count: int = 
         would write exists and was not written by it (or changed since, or is a symbolic
         link or read-only) and ``force`` is false.
     """
-    return _Out(out, force, animations, robustness_count, coupling).root
+    return _Out(out, force, animations, robustness_count, coupling, juggling).root
 
 
 class _Out(OutputFolder):
@@ -100,9 +103,10 @@ class _Out(OutputFolder):
     every file written atomically, never through a link, and recorded."""
 
     def __init__(self, root: str | Path, force: bool, animations: bool = True,
-                 robustness_count: int = 1000, coupling: bool = True) -> None:
+                 robustness_count: int = 1000, coupling: bool = True,
+                 juggling: bool = True) -> None:
         super().__init__(root, "reproduce", force=force)
-        self.check(planned_files(animations, robustness_count, coupling))
+        self.check(planned_files(animations, robustness_count, coupling, juggling))
 
     def __truediv__(self, rel: str) -> Path:  # reading back what was written
         return self.root / rel
@@ -284,6 +288,8 @@ FIGURES: tuple[tuple[str, int, str], ...] = (
     ("coupling_stability.png", 16,
      "Coupled actuators: spectral radius of the collision map against the coupling strength "
      "(not in the paper)"),
+    ("juggling_division.png", 17,
+     "Juggling: attention divided between the balls of a plan, K = 1...5 (not in the paper)"),
 )
 
 
@@ -423,7 +429,8 @@ def scenario_sets(configs: list) -> dict[str, list]:
 def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
               robustness_count: int = 1000,
               progress: Progress | None = None,
-              force: bool = False, coupling: bool = True) -> ReproduceSummary:
+              force: bool = False, coupling: bool = True,
+              juggling: bool = True) -> ReproduceSummary:
     """Run every experiment of the paper and write tables, figures, data and the report.
 
     Parameters
@@ -446,9 +453,11 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     coupling : bool
         Run the coupling study (beyond the paper, :mod:`.coupling`; about a minute and a
         half on two cores; its survival measure only with ``robustness_count > 0``).
+    juggling : bool
+        Run the juggling study (:mod:`.juggling`, the section "Juggling").
     """
     t0 = time.perf_counter()
-    out = _Out(out, force, animations, robustness_count, coupling)
+    out = _Out(out, force, animations, robustness_count, coupling, juggling)
     root = out.root
     def say(stage: str, frac: float) -> None:
         tell(progress, stage, frac)
@@ -615,6 +624,20 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     figures.append("exact_totals.png")  # Fig. 12, in the section on eq. (20)
     figures += coupling_figures  # Figs. 13-16, the coupling section
     extra += eq_lines
+    if juggling:
+        say("juggling", 0.99)
+        from ..figures.juggling import division_figure
+        from .juggling import juggling_study, report_lines
+
+        jstudy = juggling_study(starts=100 if robustness_count > 0 else 0)
+        out.text("juggling.json", _json(jstudy))
+        out.figure("juggling_division.png", division_figure(
+            jstudy, _fig_title("juggling_division.png")))
+        jl = report_lines(jstudy, "juggling_division.png")
+        out.text("juggling.md", "\n".join(jl) + "\n")
+        files += ["juggling.json", "juggling.md"]
+        figures.append("juggling_division.png")
+        extra += jl
     from .readings_report import claims_json
 
     out.text("claims.json", _json(claims_json(claims, table, tension)))
