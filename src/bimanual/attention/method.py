@@ -135,10 +135,13 @@ def _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, K, col, j, nv,
     if slack_ok and abs(e[ie]) <= eps + etol:
         return True
     for _pass in range(m + 1):
+        wj = w[j]
         _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j)
         beyond = abs(e[ie]) > eps + etol
         if not beyond and abs(e[ie]) >= eps - etol:
             return True
+        if _pass > 0 and w[j] == wj:  # the chosen weight could not move: the point, and so
+            break  # the next choice, would stay the same (an unbounded weight out of reach)
         if _ker.kind(p, m) != DENSE:
             _ker.factor(p, z, w, r, ie, g, x, e, kv, K)
         s = 1.0 if e[ie] >= 0 else -1.0
