@@ -747,8 +747,9 @@ def calibrate(
                                      show_default=False)],
     reading: Annotated[list[str] | None, typer.Option(
         "--reading", metavar="NAME", help="A reading to calibrate (repeatable): default, "
-        "clamped, constrained, signed, hold, signed-hold, or KEY=VALUE,... scenario keys "
-        "[default: default].", show_default=False)] = None,
+        "per-case, time-unit, full-horizon, paddle-margin, clamped, constrained, signed, hold, "
+        "signed-hold, joined by + (time-unit+per-case), or KEY=VALUE,... scenario keys and "
+        "damping=per-case, time_unit=0.1 [default: default].", show_default=False)] = None,
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", metavar="ADDRESS", help="Evaluate population chunks on a running Dask "
         "scheduler, e.g. tcp://host:8786 (default: in this process).")] = None,
@@ -763,15 +764,30 @@ def calibrate(
     popsize: Annotated[int, typer.Option(
         "--popsize", min=5, max=1000, help="Population factor (candidates per generation = "
         "popsize x fitted values).")] = 12,
+    workspace: Annotated[float, typer.Option(
+        "--workspace", metavar="L", help="Half-width of the workspace [-L, L] (m): the bounds "
+        "of the initial state and the rallies' reach (a rally leaving it is infeasible).")]
+    = 1.0,
+    objective: Annotated[str, typer.Option(
+        "--objective", metavar="NAME", help="table (mean |ln| of Table II) or hits (also hits "
+        "2-12 carry at least 20 % of every number).")] = "table",
+    study: Annotated[bool, typer.Option(
+        "--study", help="Run the whole calibration study into DIR (every reading x workspace "
+        "0.65-3 m, --seeds seeds at 1 m, the hits objective, profiles; hours of CPU) and write "
+        "DIR/study.json and DIR/profiles.json.")] = False,
+    seeds: Annotated[int, typer.Option(
+        "--seeds", min=1, max=100, help="Seeds per reading at 1 m (--study).")] = 5,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
     """Calibrate the unknown initial conditions, dampings and coordination margins.
 
-    Fits, with scipy's differential evolution, the 11 values of §V-C the paper does not give
-    to the 14 numbers of Table II (mean |ln(ours/paper)|) and the Easy and Hard tasks to
-    J = 192, 39,748 and 72,361 (§V-B). Writes DIR/calibration.json, DIR/scenarios/*.toml,
-    DIR/easy.json and DIR/hard.json (several readings: one folder each and
-    DIR/summary.json). Rerunning the same command resumes from DIR/state/.
+    Fits, with scipy's differential evolution, the values of §V-C the paper does not give to
+    the 14 numbers of Table II (mean |ln(ours/paper)|) inside the workspace and the Easy and
+    Hard tasks to J = 192, 39,748 and 72,361 (§V-B). Writes DIR/calibration.json,
+    DIR/scenarios/*.toml, DIR/easy.json and DIR/hard.json (several readings: one folder each
+    and DIR/summary.json). Rerunning the same command resumes from DIR/state/.
+
+    Example: bimanual calibrate --out fit --reading time-unit --workspace 1 --budget 100
     """
     from rich.table import Table
     from rich.text import Text
@@ -811,10 +827,23 @@ def calibrate(
             if call == 1 or label not in jobs:  # a new fit (or a new reading's)
                 jobs[label] = bar.add_task(label, total=calls, best="")
             bar.update(jobs[label], completed=min(call, calls), best=f"best {best:.4g}")
+    if study:
+        from .studies.calibration_study import STUDY_READINGS, run_study
+
+        console = _console()
+        try:
+            run_study(out, generations=budget, popsize=popsize,
+                      single_generations=single_budget or budget, seed=seed,
+                      readings=tuple(reading) if reading else STUDY_READINGS, seeds=seeds,
+                      say=None if quiet else (lambda msg: console.print(msg)))
+        except CalibrationError as exc:
+            raise InputError(str(exc)) from None
+        console.print(f"wrote {out}/study.json and {out}/profiles.json")
+        return
     try:
         runs = run(out, readings=tuple(reading or ("default",)), seed=seed, generations=budget,
                    popsize=popsize, single_generations=single_budget, scheduler=scheduler,
-                   progress=progress_cb)
+                   limit=workspace, objective=objective, progress=progress_cb)
     except CalibrationError as exc:
         raise InputError(str(exc)) from None
     finally:

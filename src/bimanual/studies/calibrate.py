@@ -5,35 +5,54 @@ coordination margins ``ε_c`` or the hands' dampings of the asymmetry cases, nor
 conditions of the Easy and Hard tasks of §V-B (reading note 10, ``docs/reading-notes.md``).
 It does publish what they produce: the 14 sums of Table II and ``J_pA`` = 192 (Easy), 39,748
 (Hard) and 72,361 (Hard with attention on ``q_p[N]`` only). This module fits the unknowns to
-those numbers with :func:`scipy.optimize.differential_evolution`; ``bimanual calibrate`` is
-its command line and ``docs/calibration.md`` its documentation.
+those numbers with :func:`scipy.optimize.differential_evolution`, inside the paper's physical
+regime; ``bimanual calibrate`` is its command line and ``docs/calibration.md`` its
+documentation. The constants, bounds, readings and scenario mappings live in
+:mod:`bimanual.studies.calibration_setup` (re-exported here), the seeded resumable optimiser
+in :mod:`bimanual.studies.evolution`; :mod:`bimanual.studies.calibration_study` runs the fits
+of the trade-off and the identifiability study.
 
-Two fits
---------
-*Table II* (:data:`RALLY_PARAMETERS`, 11 values): the shared initial state (ball position
-and velocity, both paddles' positions and velocities, at ``t = 1`` of the first flight), the
-base damping ``δ`` of both hands, ``ε_c`` of strong coordination (used by c) and d) too), the
-ratio ``ε_c(weak) / ε_c(strong) >= 1`` and the right hand's damping in the two asymmetry
-cases, the left hand's being larger by the paper's differences 1 and 3 (Fig. 7 caption: the
-right hand is the more agile one). The objective is the mean over the 14 numbers of
-``|ln(ours / paper)|``; a rally that fails before collision 12 contributes
-:data:`FAIL_ERROR` plus the number of collisions it missed, for both of its numbers.
+The physical regime (:func:`rally_parameters`, :func:`single_parameters`)
+------------------------------------------------------------------------
+The paddles move within the workspace ``[-L, L]`` (``[workspace] limit``, default
+:data:`WORKSPACE` = 1 m). The ball and both paddles start inside it, the ball's first
+collision point too (``|v| <= 2L / (N - 1)``), the paddles at rest. Every fitted damping is
+at most :data:`DAMPING_MAX` = 1 per step: the paddle's velocity keeps at least ``e^{-1}`` of
+itself over one step (its time constant is at least the step), so the paddle is a second-order
+system at the model's resolution; above it the velocity is gone within a step and the paddle
+is practically first order. The left hands of the asymmetry cases are the right hand's
+damping plus the paper's differences (1 and 3 per step, or 0.1 and 0.3 under the time-unit
+reading), which are not fitted. A candidate whose rally leaves the workspace (or fails
+otherwise) within the collisions the paper plots (:data:`WINDOWS`: 12 for no coordination,
+40 for the others, Fig. 6) is *infeasible*: its objective is :data:`INFEASIBLE` plus the share
+of collisions it missed, above every feasible value, so a feasible candidate always wins
+(Deb's feasibility rule inside differential evolution's greedy selection).
 
-*§V-B* (:data:`SINGLE_PARAMETERS`, 5 values): the damping shared by the Easy and Hard tasks
-and the ball's position and velocity in each (the paddle at rest at 0; Easy's ball moves
-towards the paddle, Hard's away from it, as the shipped tasks were chosen). The objective is
-the mean of ``|ln(ours / paper)|`` over 192, 39,748 and 72,361.
+Objectives
+----------
+*Table II* (``objective="table"``): the mean over the 14 numbers of ``|ln(ours / paper)|``.
+*Hits 2-12* (``objective="hits"``): the same plus, per number, ``max(0, ln(0.2 paper /
+ours_{2..12}))``: hits 2-12 must carry at least 20 % of the paper's total, so that no number is
+the cost of the first hit alone (:data:`HIT_SHARE`).
+*Claims* (``objective="claims"``): the Table II objective plus :data:`CLAIM_WEIGHT` for each
+rally claim of §V-C (:func:`bimanual.studies.claims.rally_claims`) that the candidate's rallies
+do not hold (no coordination's rally then runs 40 collisions too, of which it must complete
+12).
+*§V-B*: the mean of ``|ln(ours / paper)|`` over 192, 39,748 and 72,361, with the shape of
+Fig. 5 as constraints (:func:`fig5_violation`) and the paddle inside the workspace.
 
-Readings
---------
-A reading is a set of scenario keys (e.g. ``{"reading.estimate": "signed"}``) applied to
-every scenario like a sweep override (:data:`READINGS`). A reading whose keys the scenario
-schema does not know is refused with one line (:class:`CalibrationError`).
+Readings (:class:`Reading`, :data:`READINGS`)
+---------------------------------------------
+A reading is a set of scenario keys applied to every case (e.g. ``reading.estimate``,
+``attention_dims``, ``margin``), how the base damping is shared (``damping = "shared"`` or
+``"per-case"``: no coordination gets its own) and the time unit of the paper's numbers
+(``time_unit = 0.1``: a step is 0.1 s, so ``r = 1/0.1² = 100`` and the asymmetry
+differences are 0.1 and 0.3 per step). Names combine with ``+`` (``time-unit+per-case``).
 
 Resuming
 --------
 Every objective call's candidates and raw results are written atomically to
-``DIR/state/eval-NNNNN.npz`` before the optimiser sees them. A rerun with the same settings
+``DIR/state/<fit>-NNNNN.npz`` before the optimiser sees them. A rerun with the same settings
 replays the optimiser from its seed and answers every candidate it has seen from those files,
 so an interrupted run resumes where it stopped and ends with exactly the result of an
 uninterrupted one; a larger ``budget`` continues a finished run.
@@ -41,407 +60,275 @@ uninterrupted one; a larger ``budget`` continues a finished run.
 
 from __future__ import annotations
 
-import copy
 import hashlib
-import io
 import json
 import math
 import textwrap
 import time
-import tomllib
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
-from importlib import resources
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._errors import BimanualError
-from .._safeio import atomic_path, atomic_write_text, check_output_dir, short
-
-__all__ = ["PAPER_TABLE_II", "PAPER_SINGLE", "READINGS", "Parameter", "RALLY_PARAMETERS",
-           "SINGLE_PARAMETERS", "FAIL_ERROR", "CalibrationError", "hand_chosen_mappings",
-           "hand_chosen_scenarios", "rally_mappings", "table_errors", "calibrated_scenarios",
-           "calibrated_record", "reading_records", "parameter_sets", "evaluate_rally",
-           "evaluate_single", "single_tasks", "resolve_reading", "calibrate",
-           "CalibrationRun", "scenario_toml", "table_rows"]
-
-#: Table II of the paper: sums over 12 collisions (attention ``q_p^T q_p``, control ``r u^T u``).
-PAPER_TABLE_II: dict[str, tuple[float, float]] = {
-    "no-coordination": (5225.0, 878.0), "weak-coordination": (718.0, 39.0),
-    "strong-coordination": (515.0, 35.0), "low-asymmetry": (450.0, 14.0),
-    "high-asymmetry": (682.0, 39.0), "low-centering": (1191.0, 32.0),
-    "high-centering": (1557.0, 43.0)}
-#: The seven cases in the paper's order.
-CASES = tuple(PAPER_TABLE_II)
-#: §V-B: ``J_pA`` of the Easy and Hard tasks and of Hard with attention on ``q_p[N]`` only.
-PAPER_SINGLE: dict[str, float] = {"easy": 192.0, "hard": 39748.0, "hard_1d": 72361.0}
-#: Collisions summed in Table II.
-TABLE_COLLISIONS = 12
-#: Error (|ln| units) of each number of a rally that fails before collision 12, plus one per
-#: collision it missed (so the optimiser is led towards rallies that last longer).
-FAIL_ERROR = 20.0
-#: Cap of ``|ln(ours / paper)|`` for a rally that survives (a zero cost is finite too).
-MAX_ERROR = 20.0
-#: Target of the Table II fit (mean |ln(ours / paper)|) and of the §V-B fit (relative).
-TARGET_TABLE = 0.25
-TARGET_SINGLE = {"easy": 0.02, "hard": 0.02, "hard_1d": 0.05}
-
-#: Named readings: scenario keys applied to every scenario (``--reading NAME``). The keys of
-#: the ``[reading]`` table exist only where the scenario schema has them.
-READINGS: dict[str, dict[str, Any]] = {
-    "default": {},
-    "clamped": {"reading.estimate": "clamped"},
-    "constrained": {"reading.estimate": "constrained"},
-    "signed": {"reading.estimate": "signed"},
-    "hold": {"reading.idle_paddle": "hold"},
-    "signed-hold": {"reading.estimate": "signed", "reading.idle_paddle": "hold"},
-}
-
-
-class CalibrationError(BimanualError, ValueError):
-    """Bad calibration settings or an output folder holding another calibration (one line)."""
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """One fitted value: its name, search bounds and unit.
-
-    ``log`` parameters are searched in ``log10`` (bounds are given as values, not logs).
-    """
-
-    name: str
-    lower: float
-    upper: float
-    unit: str
-    meaning: str
-    log: bool = False
-
-    @property
-    def bounds(self) -> tuple[float, float]:
-        """Bounds in the search coordinate (``log10`` for a log parameter)."""
-        if self.log:
-            return (math.log10(self.lower), math.log10(self.upper))
-        return (self.lower, self.upper)
-
-    def value(self, u: float) -> float:
-        """Parameter value of the search coordinate ``u``."""
-        return float(10.0 ** u) if self.log else float(u)
-
-
-#: Table II fit: the 11 values the paper leaves out (the module docstring).
-RALLY_PARAMETERS: tuple[Parameter, ...] = (
-    Parameter("ball.position", -3.0, 3.0, "m", "ball height at t = 1 (all cases)"),
-    Parameter("ball.velocity", -0.5, 0.5, "m/step", "ball vertical velocity at t = 1"),
-    Parameter("left.position", -2.0, 2.0, "m", "left paddle position at t = 1"),
-    Parameter("left.velocity", -0.5, 0.5, "m/step", "left paddle velocity at t = 1"),
-    Parameter("right.position", -2.0, 2.0, "m", "right paddle position at t = 1"),
-    Parameter("right.velocity", -0.5, 0.5, "m/step", "right paddle velocity at t = 1"),
-    Parameter("damping", 0.1, 6.0, "1/step", "base damping δ of both hands (a, b, d)", log=True),
-    Parameter("margin.strong", 3e-4, 0.3, "m",
-              "ε_c of strong coordination, also of asymmetry and centering", log=True),
-    Parameter("margin.weak_ratio", 1.0, 300.0, "",
-              "ε_c(weak) / ε_c(strong) (weak coordination has the larger margin)", log=True),
-    Parameter("low.right_damping", 0.0, 6.0, "1/step",
-              "right hand's δ in low asymmetry (left = right + 1)"),
-    Parameter("high.right_damping", 0.0, 6.0, "1/step",
-              "right hand's δ in high asymmetry (left = right + 3)"),
+from .._safeio import atomic_write_text, check_output_dir, short
+from .calibration_setup import (  # re-exported: the calibration's one namespace
+    ASYMMETRY,
+    CASES,
+    CLAIM_WEIGHT,
+    DAMPING_MAX,
+    DAMPING_MIN,
+    EASY_WINDOW,
+    FAIL_ERROR,
+    HIT_SHARE,
+    HORIZON,
+    INFEASIBLE,
+    MAX_ERROR,
+    OBJECTIVES,
+    PADDLE_MARGIN,
+    PAPER_SINGLE,
+    PAPER_TABLE_II,
+    READINGS,
+    TABLE_COLLISIONS,
+    TARGET_SINGLE,
+    TARGET_TABLE,
+    TARGET_TABLE_STRICT,
+    WINDOWS,
+    WORKSPACE,
+    CalibrationError,
+    Parameter,
+    Reading,
+    calibrated_record,
+    calibrated_scenarios,
+    hand_chosen_mappings,
+    hand_chosen_scenarios,
+    hand_chosen_task,
+    hand_chosen_texts,
+    parameter_sets,
+    parameter_values,
+    rally_mappings,
+    rally_parameters,
+    reading_records,
+    record_mappings,
+    record_reading,
+    record_scenarios,
+    resolve_reading,
+    single_parameters,
+    single_tasks,
+    study_records,
 )
-#: The paper's damping differences of the asymmetry cases (Fig. 7 caption).
-ASYMMETRY = {"low-asymmetry": ("low.right_damping", 1.0),
-             "high-asymmetry": ("high.right_damping", 3.0)}
+from .evolution import ResumableFit
 
-#: §V-B fit: 5 values (the module docstring).
-SINGLE_PARAMETERS: tuple[Parameter, ...] = (
-    Parameter("damping", 0.1, 10.0, "1/step", "paddle damping δ of both tasks", log=True),
-    Parameter("easy.ball.position", 0.0, 1.0, "m", "Easy: ball height above the paddle"),
-    Parameter("easy.ball.velocity", -0.5, 0.0, "m/step", "Easy: towards the paddle"),
-    Parameter("hard.ball.position", 0.0, 1.0, "m", "Hard: ball height above the paddle"),
-    Parameter("hard.ball.velocity", 0.0, 1.0, "m/step", "Hard: away from the paddle"),
-)
-
-
-# ---------------------------------------------------------------- the scenarios
-
-
-def _data_dir():
-    return resources.files("bimanual.studies.data").joinpath("hand-chosen")
+__all__ = ["PAPER_TABLE_II", "PAPER_SINGLE", "CASES", "TABLE_COLLISIONS", "WINDOWS",
+           "WORKSPACE", "DAMPING_MIN", "DAMPING_MAX", "HIT_SHARE", "MAX_ERROR", "FAIL_ERROR",
+           "INFEASIBLE", "TARGET_TABLE", "TARGET_TABLE_STRICT", "TARGET_SINGLE", "OBJECTIVES",
+           "CLAIM_WEIGHT", "EASY_WINDOW", "CalibrationError", "Reading", "READINGS",
+           "PADDLE_MARGIN", "Parameter", "ASYMMETRY", "HORIZON", "rally_parameters",
+           "single_parameters", "hand_chosen_texts", "hand_chosen_mappings",
+           "hand_chosen_scenarios", "calibrated_scenarios", "calibrated_record",
+           "study_records", "reading_records", "record_reading", "record_mappings",
+           "record_scenarios", "parameter_sets", "hand_chosen_task", "rally_mappings",
+           "parameter_values", "single_tasks", "resolve_reading", "table_errors",
+           "hits_errors", "hit_one_shares", "ROW_WIDTH", "CLAIM_WIDTH", "evaluate_rally",
+           "rally_objective", "SINGLE_WIDTH", "evaluate_single", "fig5_violation",
+           "single_errors", "single_objective", "scenario_toml", "table_rows", "table_ii",
+           "command_line", "record_json", "CalibrationRun", "check_reading", "calibrate"]
 
 
-def hand_chosen_texts() -> dict[str, str]:
-    """The TOML texts of the hand-chosen scenario set (the values shipped before the
-    calibration), by case name in the paper's order."""
-    d = _data_dir()
-    return {name: d.joinpath(f"{name}.toml").read_text(encoding="utf-8") for name in CASES}
-
-
-def hand_chosen_mappings() -> dict[str, dict]:
-    """The hand-chosen scenarios as parsed TOML mappings: the structure every fit starts
-    from (horizon, margin, truncation, attention bound, centering fractions)."""
-    return {name: tomllib.loads(text) for name, text in hand_chosen_texts().items()}
-
-
-def hand_chosen_scenarios() -> list:
-    """The hand-chosen scenario set as :class:`~bimanual.rally.RallyConfig`, paper order."""
-    from ..rally.scenarios import parse_scenario
-
-    return [parse_scenario(m, f"hand-chosen/{n}.toml") for n, m in
-            hand_chosen_mappings().items()]
-
-
-def calibrated_scenarios() -> list:
-    """The calibrated scenario set kept in the package (``bimanual/studies/data/calibrated``,
-    written by ``bimanual calibrate``; its ``calibration.json`` says how), paper order."""
-    from ..rally.scenarios import parse_scenario
-
-    d = resources.files("bimanual.studies.data").joinpath("calibrated", "scenarios")
-    return [parse_scenario(tomllib.loads(d.joinpath(f"{n}.toml").read_text(encoding="utf-8")),
-                           f"calibrated/{n}.toml") for n in CASES]
-
-
-def calibrated_record() -> dict:
-    """``calibration.json`` of the calibrated set kept in the package."""
-    text = resources.files("bimanual.studies.data").joinpath(
-        "calibrated", "calibration.json").read_text(encoding="utf-8")
-    return json.loads(text)
-
-
-def reading_records() -> dict[str, dict]:
-    """``calibration.json`` of every reading fitted with the shipped settings, by reading
-    name: the shipped fit (``calibrated/calibration.json``) and the other readings'
-    (``calibrated/<reading>/calibration.json``), in the order of :data:`READINGS`."""
-    root = resources.files("bimanual.studies.data").joinpath("calibrated")
-    shipped = calibrated_record()
-    found = {shipped["reading"]["name"]: shipped}
-    for entry in root.iterdir():
-        f = entry.joinpath("calibration.json")
-        if entry.is_dir() and f.is_file():
-            rec = json.loads(f.read_text(encoding="utf-8"))
-            found[rec["reading"]["name"]] = rec
-    order = list(READINGS)
-    return dict(sorted(found.items(), key=lambda kv: (
-        order.index(kv[0]) if kv[0] in order else len(order), kv[0])))
-
-
-def refresh_table(record: dict) -> dict:
-    """``record`` (a ``calibration.json``) with its Table II recomputed by this version of the
-    solver from the record's own fitted parameters: the stored ``table``, its
-    ``mean_abs_ln_error``, ``met`` and ``resisting`` (the fit itself, its history and its
-    optimiser objective are left as the calibration run wrote them). A solver change at its
-    tolerance (1e-9 relative per collision) moves twelve-collision totals by ~1e-8; the
-    records are refreshed so that ``tests/test_calibrate.py`` can keep asking for 1e-9."""
-    from ..rally import simulate_rallies
-    from ..rally.scenarios import parse_scenario
-
-    t2 = record["table_ii"]
-    values = {k: v["value"] for k, v in t2["parameters"].items()}
-    maps = rally_mappings(values, record["reading"]["keys"])
-    res = simulate_rallies([parse_scenario(maps[c], c) for c in CASES],
-                           collisions=TABLE_COLLISIONS)
-    out = json.loads(json.dumps(record))
-    from .. import __version__
-
-    out["table_ii"].update({"refreshed_with": __version__, **_table_ii(res)[1]})
-    return out
-
-
-def _table_ii(res) -> tuple[np.ndarray, dict]:
-    """Table II of the rallies ``res`` (one per case of :data:`CASES`, at least
-    :data:`TABLE_COLLISIONS` collisions): the totals ``(7, 2)`` (attention, control) and the
-    stored fields ``table``, ``mean_abs_ln_error``, ``met`` and ``resisting`` (the four
-    largest errors)."""
-    tot = [r.totals(TABLE_COLLISIONS) for r in res]
-    totals = np.array([[x["attention"], x["control"]] for x in tot])
-    rows = table_rows(totals, np.array([r.survived for r in res], dtype=float))
-    mean_err = float(np.mean([r["abs_ln_error"] for r in rows]))
-    worst = sorted(rows, key=lambda r: -r["abs_ln_error"])
-    return totals, {
-        "table": rows, "mean_abs_ln_error": mean_err, "met": mean_err <= TARGET_TABLE,
-        "resisting": [f"{r['scenario']} {r['quantity']}: ours {r['ours']:.4g} vs paper "
-                      f"{r['paper']:g} (|ln| {r['abs_ln_error']:.3g})" for r in worst[:4]]}
-
-
-def refresh_records(root: str | Path) -> list[Path]:
-    """Rewrite every ``calibration.json`` under ``root`` with :func:`refresh_table` (the
-    package's ``studies/data/calibrated`` in a source checkout); returns the files."""
-    done = []
-    for f in sorted(Path(root).rglob("calibration.json")):
-        atomic_write_text(f, _json(refresh_table(json.loads(f.read_text(encoding="utf-8")))))
-        done.append(f)
-    return done
-
-
-def parameter_sets(shipped: Sequence) -> dict[str, list]:
-    """The two parameter sets of Table II: ``{"shipped (<which>)": configs, "<other>":
-    configs}``, where the shipped set is recognised as the hand-chosen or the calibrated
-    one by its values."""
-    hand, calib = hand_chosen_scenarios(), calibrated_scenarios()
-
-    def key(cfgs: Sequence) -> list:
-        return [(c.ball_position, c.ball_velocity, c.left, c.right, c.coordination_margin)
-                for c in cfgs]
-
-    shipped = list(shipped)
-    if key(shipped) == key(calib):
-        return {"shipped (calibrated)": shipped, "hand-chosen": hand}
-    label = "shipped (hand-chosen)" if key(shipped) == key(hand) else "shipped"
-    return {label: shipped, "calibrated": calib}
-
-
-def hand_chosen_task(name: str) -> dict:
-    """The hand-chosen Easy or Hard task (``bimanual track`` JSON object)."""
-    text = resources.files("bimanual.studies.data").joinpath(
-        "hand-chosen", f"{name}.json").read_text(encoding="utf-8")
-    return json.loads(text)
-
-
-def _set(data: dict, dotted: str, value: Any) -> None:
-    *outer, last = dotted.split(".")
-    d = data
-    for k in outer:
-        d = d.setdefault(k, {})
-    d[last] = value
-
-
-def rally_mappings(values: Mapping[str, float], reading: Mapping[str, Any] | None = None,
-                   bases: Mapping[str, dict] | None = None) -> dict[str, dict]:
-    """The seven scenario mappings for one set of :data:`RALLY_PARAMETERS` values.
-
-    Parameters
-    ----------
-    values : mapping
-        Parameter name -> value (units of :data:`RALLY_PARAMETERS`).
-    reading : mapping, optional
-        Scenario keys applied to every case (dotted, e.g. ``"reading.estimate"``).
-    bases : mapping, optional
-        The structure to start from (default :func:`hand_chosen_mappings`).
-    """
-    bases = hand_chosen_mappings() if bases is None else bases
-    out = {}
-    strong = values["margin.strong"]
-    for name in CASES:
-        m = copy.deepcopy(bases[name])
-        for key in ("ball.position", "ball.velocity", "left.position", "left.velocity",
-                    "right.position", "right.velocity"):
-            _set(m, key, float(values[key]))
-        if name in ASYMMETRY:
-            key, diff = ASYMMETRY[name]
-            _set(m, "right.damping", float(values[key]))
-            _set(m, "left.damping", float(values[key]) + diff)
-        else:
-            _set(m, "left.damping", float(values["damping"]))
-            _set(m, "right.damping", float(values["damping"]))
-        if name == "weak-coordination":
-            _set(m, "coordination.margin", float(strong * values["margin.weak_ratio"]))
-        elif name != "no-coordination":
-            _set(m, "coordination.margin", float(strong))
-        for key, v in (reading or {}).items():
-            _set(m, key, v)
-        out[name] = m
-    return out
-
-
-def _values(params: Sequence[Parameter], u: np.ndarray) -> dict[str, float]:
-    return {p.name: p.value(float(x)) for p, x in zip(params, u, strict=True)}
-
-
-def table_errors(totals: np.ndarray, survived: np.ndarray) -> np.ndarray:
+def table_errors(totals: np.ndarray, survived: np.ndarray | None = None) -> np.ndarray:
     r"""Per-number errors of Table II.
 
     Parameters
     ----------
     totals : (..., 7, 2) array
         Attention and control sums over 12 collisions, cases in :data:`CASES` order.
-    survived : (..., 7) array
-        Successful collisions of each rally (of 12).
+    survived : (..., 7) array, optional
+        Successful collisions of each rally (of 12): a rally that failed before collision 12
+        gets ``FAIL_ERROR + 12 - survived`` for both numbers (for displayed tables).
 
     Returns
     -------
     (..., 14) ndarray
-        ``min(|ln(ours / paper)|, MAX_ERROR)``, or ``FAIL_ERROR + 12 - survived`` for both
-        numbers of a rally that failed before collision 12.
+        ``min(|ln(ours / paper)|, MAX_ERROR)``.
     """
     paper = np.array([PAPER_TABLE_II[n] for n in CASES])
     with np.errstate(divide="ignore", invalid="ignore"):
         err = np.abs(np.log(np.maximum(totals, 1e-300) / paper))
     err = np.minimum(np.where(np.isfinite(err), err, MAX_ERROR), MAX_ERROR)
-    failed = survived < TABLE_COLLISIONS
-    fail = FAIL_ERROR + (TABLE_COLLISIONS - survived)
-    err = np.where(failed[..., None], fail[..., None], err)
+    if survived is not None:
+        failed = survived < TABLE_COLLISIONS
+        fail = FAIL_ERROR + (TABLE_COLLISIONS - survived)
+        err = np.where(failed[..., None], fail[..., None], err)
     return err.reshape(*err.shape[:-2], 2 * len(CASES))
 
 
-def evaluate_rally(us: np.ndarray, reading: Mapping[str, Any],
-                   bases: Mapping[str, dict]) -> tuple[np.ndarray, np.ndarray]:
-    """Run the seven rallies of every candidate in one lockstep batch.
+def hits_errors(later: np.ndarray) -> np.ndarray:
+    r"""The ``hits`` objective's second term per number: ``max(0, ln((1 - HIT_SHARE) paper /
+    ours_{2..12}))`` (capped at :data:`MAX_ERROR`) for the sums over hits 2-12 ``later``
+    ``(..., 7, 2)``; 0 where hits 2-12 carry at least 20 % of the paper's number."""
+    paper = np.array([PAPER_TABLE_II[n] for n in CASES]) * (1.0 - HIT_SHARE)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        err = np.log(paper / np.maximum(later, 1e-300))
+    err = np.clip(np.where(np.isfinite(err), err, MAX_ERROR), 0.0, MAX_ERROR)
+    return err.reshape(*err.shape[:-2], 2 * len(CASES))
 
-    Parameters
-    ----------
-    us : (P, 11) array
-        Candidates in search coordinates of :data:`RALLY_PARAMETERS`.
 
-    Returns
-    -------
-    totals : (P, 7, 2) ndarray
-        Attention and control sums over the collisions the rally completed (of 12).
-    survived : (P, 7) ndarray
-        Successful collisions per rally.
-    """
+def hit_one_shares(res: Sequence) -> np.ndarray:
+    """Hit 1's share of each Table II number ``(7, 2)`` of the rallies ``res`` (paper order;
+    0 where the total is 0)."""
+    out = np.zeros((len(CASES), 2))
+    for i, r in enumerate(res):
+        t = r.totals(TABLE_COLLISIONS)
+        first = r.totals(1)
+        for j, q in enumerate(("attention", "control")):
+            out[i, j] = first[q] / t[q] if t[q] > 0 else 0.0
+    return out
+
+
+def _configs(us: np.ndarray, params: Sequence[Parameter], reading: Reading,
+             bases: Mapping[str, dict], limit: float) -> list:
     from ..rally.scenarios import ScenarioError, parse_scenario
-    from ..rally.simulator import simulate_rallies
 
     configs = []
     for u in np.atleast_2d(us):
-        maps = rally_mappings(_values(RALLY_PARAMETERS, u), reading, bases)
+        maps = rally_mappings(parameter_values(params, u), reading, bases, limit)
         for name in CASES:
             try:
-                configs.append(parse_scenario(maps[name], name))
+                cfg = parse_scenario(maps[name], name)
             except ScenarioError as exc:
                 raise CalibrationError(f"--reading: {exc}") from None
-    res = simulate_rallies(configs, collisions=TABLE_COLLISIONS)
+            configs.append(replace(cfg, collisions=WINDOWS[name]))
+    return configs
+
+
+#: Width of a Table II fit's raw row: totals over hits 1-12 (14), over hits 2-12 (14), and
+#: the collisions each rally completed within its window (7); the ``claims`` objective adds
+#: one column per rally claim.
+ROW_WIDTH = 35
+CLAIM_WIDTH = 11
+
+
+def evaluate_rally(us: np.ndarray, reading: Reading, bases: Mapping[str, dict],
+                   limit: float = WORKSPACE,
+                   params: Sequence[Parameter] | None = None,
+                   claims: bool = False) -> np.ndarray:
+    """Run the seven rallies of every candidate (each over its :data:`WINDOWS`) in one
+    lockstep batch.
+
+    Parameters
+    ----------
+    us : (P, n) array
+        Candidates in search coordinates of ``params`` (default :func:`rally_parameters`).
+
+    claims : bool
+        Also judge the rally claims on each candidate's rallies (:data:`CLAIM_WIDTH` more
+        columns: 1 held, 0 not held or undecided).
+
+    Returns
+    -------
+    (P, 35) ndarray
+        Per candidate the attention and control sums over hits 1-12 (7 × 2), over hits 2-12
+        (7 × 2) and the collisions each rally completed within its window (7).
+    """
+    from ..rally.simulator import simulate_rallies
+
+    params = rally_parameters(reading, limit) if params is None else params
+    configs = _configs(us, params, reading, bases, limit)
+    if claims:  # no coordination runs as long as the others: the claim that it fails
+        configs = [replace(c, collisions=max(WINDOWS.values())) for c in configs]
+    res = simulate_rallies(configs)
     p = len(res) // len(CASES)
-    totals = np.array([[r.totals(TABLE_COLLISIONS)["attention"],
-                        r.totals(TABLE_COLLISIONS)["control"]] for r in res]).reshape(p, 7, 2)
-    survived = np.array([r.survived for r in res], dtype=float).reshape(p, 7)
-    return totals, survived
+    rows = np.empty((p, ROW_WIDTH + (CLAIM_WIDTH if claims else 0)))
+    for k, r in enumerate(res):
+        i, c = divmod(k, len(CASES))
+        t, first = r.totals(TABLE_COLLISIONS), r.totals(1)
+        rows[i, 2 * c: 2 * c + 2] = (t["attention"], t["control"])
+        rows[i, 14 + 2 * c: 16 + 2 * c] = (t["attention"] - first["attention"],
+                                           t["control"] - first["control"])
+        rows[i, 28 + c] = min(r.survived, WINDOWS[CASES[c]])
+    if claims:
+        from .claims import rally_claims
+
+        for i in range(p):
+            got = rally_claims({r.config.name: r for r in res[i * 7:(i + 1) * 7]})
+            rows[i, ROW_WIDTH:] = [c.held is True for c in got]
+    return rows
 
 
-def single_tasks(values: Mapping[str, float]) -> dict[str, dict]:
-    """Easy and Hard as ``bimanual track`` task objects for :data:`SINGLE_PARAMETERS`."""
-    out = {}
-    for name in ("easy", "hard"):
-        task = hand_chosen_task(name)
-        task["damping"] = float(values["damping"])
-        task["ball"] = {"position": float(values[f"{name}.ball.position"]),
-                        "velocity": float(values[f"{name}.ball.velocity"])}
-        out[name] = task
-    return out
+def rally_objective(rows: np.ndarray, objective: str = "table") -> np.ndarray:
+    """The fit objective of raw rows (:func:`evaluate_rally`): :data:`INFEASIBLE` plus the
+    share of collisions missed for a candidate with a rally that did not complete its window,
+    else the mean |ln| (plus the hits term for ``objective="hits"``)."""
+    rows = np.atleast_2d(rows)
+    totals = rows[:, :14].reshape(-1, 7, 2)
+    window = np.array([WINDOWS[c] for c in CASES], dtype=float)
+    missed = np.maximum(window - rows[:, 28:35], 0.0).sum(axis=1)
+    f = table_errors(totals).mean(axis=1)
+    if objective == "hits":
+        f = f + hits_errors(rows[:, 14:28].reshape(-1, 7, 2)).mean(axis=1)
+    elif objective == "claims":
+        f = f + CLAIM_WEIGHT * (CLAIM_WIDTH - rows[:, ROW_WIDTH:].sum(axis=1))
+    return np.where(missed > 0, INFEASIBLE + missed / window.sum(), f)
 
 
-def evaluate_single(us: np.ndarray) -> np.ndarray:
-    """``J_pA`` of Easy, Hard and Hard on ``q_p[N]`` only (eq. 10, full horizon) for every
-    candidate, in one batched solve each. Returns a ``(P, 3)`` array."""
-    from ..attention.batch import TaskArrays, solve_arrays
+#: Width of a §V-B fit's raw row: the three costs, the paddle's reach in each, and the
+#: attention ``q_p[2..N]`` of Easy and Hard.
+SINGLE_WIDTH = 6 + 2 * (HORIZON - 1)
+
+
+def evaluate_single(us: np.ndarray, reading: Reading | None = None) -> np.ndarray:
+    """Easy, Hard and Hard on ``q_p[N]`` only (eq. 10, full horizon) for every candidate in
+    one batched solve (:func:`bimanual.solve_many`). Returns ``(P, 24)`` rows: the three
+    costs (NaN where infeasible), the paddle's largest ``|x_p|`` in each (m) and the attention
+    of Easy and Hard."""
+    from ..attention.problems import TrackingTask, solve_many
+    from ..results import Status
 
     us = np.atleast_2d(us)
-    vals = [_values(SINGLE_PARAMETERS, u) for u in us]
-    base = hand_chosen_task("hard")
-    p = len(vals)
-    out = np.empty((p, 3))
-    for j, (name, dims) in enumerate((("easy", None), ("hard", None), ("hard", 1))):
-        ta = TaskArrays(
-            horizon=int(base["horizon"]), damping=np.array([v["damping"] for v in vals]),
-            control_penalty=np.full(p, float(base["control_penalty"])),
-            margin=np.full(p, float(base["margin"])),
-            paddle_position=np.full(p, float(base["paddle"]["position"])),
-            paddle_velocity=np.full(p, float(base["paddle"]["velocity"])),
-            ball_position=np.array([v[f"{name}.ball.position"] for v in vals]),
-            ball_velocity=np.array([v[f"{name}.ball.velocity"] for v in vals]),
-            attention_dims=dims)
-        res = solve_arrays(ta)
-        out[:, j] = np.where(res.status == 1, np.nan, res.cost)
-    return out
+    params = single_parameters()
+    tasks = []
+    for u in us:
+        objs = single_tasks(parameter_values(params, u), reading)
+        for name, dims in (("easy", None), ("hard", None), ("hard", 1)):
+            t = objs[name]
+            tasks.append(TrackingTask(
+                horizon=t["horizon"], damping=t["damping"],
+                control_penalty=t["control_penalty"], margin=t["margin"],
+                paddle_position=t["paddle"]["position"], paddle_velocity=t["paddle"]["velocity"],
+                ball_position=t["ball"]["position"], ball_velocity=t["ball"]["velocity"],
+                attention_dims=dims))
+    res = solve_many(tasks)
+    rows = np.full((len(us), SINGLE_WIDTH), np.nan)
+    for i in range(len(us)):
+        for j in range(3):
+            a = res[3 * i + j]
+            if a.status != Status.INFEASIBLE:
+                rows[i, j] = a.cost
+                rows[i, 3 + j] = float(np.abs(a.paddle_position).max())
+        rows[i, 6:6 + HORIZON - 1] = res[3 * i].attention
+        rows[i, 6 + HORIZON - 1:] = res[3 * i + 1].attention
+    return rows
+
+
+def fig5_violation(easy: np.ndarray, hard: np.ndarray) -> np.ndarray:
+    """How far Easy and Hard attention ``(P, N-1)`` are from the shape of Fig. 5 (0 = the
+    shape): the largest entry at ``t = N`` in both, Easy's window of two steps
+    (:data:`EASY_WINDOW`) and Hard's spread ``σ`` above Easy's
+    (:func:`bimanual.studies.single_collision.attention_spread`)."""
+    from .single_collision import attention_spread
+
+    easy, hard = np.atleast_2d(easy), np.atleast_2d(hard)
+    last = easy.shape[1] - 1
+    v = (np.argmax(easy, axis=1) != last).astype(float)
+    v += np.argmax(hard, axis=1) != last
+    tot = np.maximum(easy.sum(axis=1), 1e-300)
+    v += np.maximum(0.0, EASY_WINDOW - easy[:, -2:].sum(axis=1) / tot)
+    v += np.maximum(0.0, easy[:, -1] / tot - EASY_WINDOW)
+    se = np.array([attention_spread(np.maximum(q, 0.0)) for q in easy])
+    sh = np.array([attention_spread(np.maximum(q, 0.0)) for q in hard])
+    v += sh <= se
+    return v
 
 
 def single_errors(costs: np.ndarray) -> np.ndarray:
@@ -452,156 +339,17 @@ def single_errors(costs: np.ndarray) -> np.ndarray:
     return np.minimum(np.where(np.isfinite(err), err, MAX_ERROR), MAX_ERROR)
 
 
-# ---------------------------------------------------------------- readings
-
-
-def resolve_reading(spec: str) -> tuple[str, dict[str, Any]]:
-    """A ``--reading`` value: a name of :data:`READINGS` or ``KEY=VALUE[,KEY=VALUE...]``
-    (values parsed as TOML scalars, bare words as strings). Returns ``(name, keys)``."""
-    if spec in READINGS:
-        return spec, dict(READINGS[spec])
-    if "=" not in spec:
-        raise CalibrationError(f"--reading: unknown reading {short(spec)!r} (known: "
-                               f"{', '.join(READINGS)}; or KEY=VALUE,...)")
-    keys: dict[str, Any] = {}
-    for part in spec.split(","):
-        key, sep, raw = part.partition("=")
-        key, raw = key.strip(), raw.strip()
-        if not sep or not key or not raw:
-            raise CalibrationError(f"--reading: {short(part)!r} is not KEY=VALUE")
-        try:
-            value = tomllib.loads(f"v = {raw}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = raw
-        keys[key] = value
-    name = "-".join(f"{k.split('.')[-1]}-{v}" for k, v in keys.items())
-    return name, keys
-
-
-# ---------------------------------------------------------------- the optimiser
-
-
-class _Journal:
-    """The evaluations of one fit, one atomically written ``.npz`` per objective call."""
-
-    def __init__(self, folder: Path, prefix: str, width: int) -> None:
-        self.folder, self.prefix, self.width = folder, prefix, width
-        self.cache: dict[bytes, np.ndarray] = {}
-        self.calls = 0
-        for f in sorted(folder.glob(f"{prefix}-*.npz")):
-            try:
-                with np.load(f) as z:
-                    us, rows = z["u"], z["rows"]
-            except (OSError, ValueError, KeyError):  # a damaged file: recomputed
-                continue
-            if rows.shape[1:] != (width,):
-                continue
-            for u, r in zip(us, rows, strict=True):
-                self.cache[np.ascontiguousarray(u, dtype=float).tobytes()] = r
-            self.calls = max(self.calls, int(f.stem.rsplit("-", 1)[1]) + 1)
-        self.resumed = len(self.cache)
-
-    def lookup(self, us: np.ndarray) -> tuple[np.ndarray, list[int]]:
-        rows = np.full((len(us), self.width), np.nan)
-        missing = []
-        for i, u in enumerate(us):
-            r = self.cache.get(np.ascontiguousarray(u, dtype=float).tobytes())
-            if r is None:
-                missing.append(i)
-            else:
-                rows[i] = r
-        return rows, missing
-
-    def store(self, us: np.ndarray, rows: np.ndarray) -> None:
-        path = self.folder / f"{self.prefix}-{self.calls:05d}.npz"
-        buf = io.BytesIO()
-        np.savez(buf, u=us, rows=rows)
-        with atomic_path(path) as tmp:
-            tmp.write_bytes(buf.getvalue())
-        self.calls += 1
-        for u, r in zip(us, rows, strict=True):
-            self.cache[np.ascontiguousarray(u, dtype=float).tobytes()] = r
-
-
-def _chunks(n: int, size: int) -> Iterator[slice]:
-    for s in range(0, n, size):
-        yield slice(s, min(s + size, n))
-
-
-def _rally_rows(us: np.ndarray, reading: Mapping[str, Any],
-                bases: Mapping[str, dict]) -> np.ndarray:
-    """Raw result rows of candidates: 14 totals then 7 survived counts (Dask task)."""
-    totals, survived = evaluate_rally(us, reading, bases)
-    return np.concatenate([totals.reshape(len(us), 14), survived], axis=1)
-
-
-def _single_rows(us: np.ndarray) -> np.ndarray:
-    return evaluate_single(us)
-
-
-@dataclass
-class _Fit:
-    """One differential-evolution fit with its journal and progress."""
-
-    name: str
-    params: tuple[Parameter, ...]
-    rows: Callable[[np.ndarray], np.ndarray]
-    objective: Callable[[np.ndarray], np.ndarray]  # rows (P, w) -> (P,)
-    width: int
-
-    def run(self, folder: Path, seed: int, generations: int, popsize: int,
-            client: Any = None, chunk: int = 32,
-            progress: Callable[[str, int, int, float], None] | None = None,
-            on_call: Callable[[int], None] | None = None) -> dict:
-        from scipy.optimize import differential_evolution
-
-        journal = _Journal(folder, self.name, self.width)
-        history: list[dict] = []
-        best = [math.inf]
-        evaluated = [0]
-
-        def compute(us: np.ndarray) -> np.ndarray:
-            if client is None or len(us) <= chunk:
-                return self.rows(us)
-            futs = [client.submit(self.rows, us[s], pure=False) for s in _chunks(len(us), chunk)]
-            return np.concatenate(client.gather(futs), axis=0)
-
-        def func(x: np.ndarray) -> np.ndarray:
-            us = np.ascontiguousarray(np.atleast_2d(x.T if x.ndim == 2 else x[None]))
-            rows, missing = journal.lookup(us)
-            if missing:
-                new = compute(us[missing])
-                rows[missing] = new
-                journal.store(us[missing], new)
-            f = self.objective(rows)
-            f = np.where(np.isfinite(f), f, 1e6)
-            evaluated[0] += len(us)
-            best[0] = min(best[0], float(f.min()))
-            history.append({"call": len(history), "evaluations": evaluated[0],
-                            "best": best[0], "population_mean": float(np.mean(f))})
-            if progress is not None:
-                progress(self.name, len(history), generations + 1, best[0])
-            if on_call is not None:
-                on_call(len(history))
-            return f
-
-        res = differential_evolution(
-            func, [p.bounds for p in self.params], seed=seed, maxiter=generations,
-            popsize=popsize, tol=0.0, atol=0.0, polish=False, init="latinhypercube",
-            vectorized=True, updating="deferred", mutation=(0.5, 1.0), recombination=0.7)
-        u = np.asarray(res.x, dtype=float)
-        return {"u": u, "values": _values(self.params, u), "objective": float(res.fun),
-                "history": history, "generations": int(res.nit),
-                "evaluations": int(evaluated[0]), "resumed_evaluations": journal.resumed}
-
-
-def _rally_objective(rows: np.ndarray) -> np.ndarray:
-    totals = rows[:, :14].reshape(-1, 7, 2)
-    return table_errors(totals, rows[:, 14:]).mean(axis=1)
-
-
-def _single_objective(rows: np.ndarray) -> np.ndarray:
-    return single_errors(rows).mean(axis=1)
+def single_objective(rows: np.ndarray, limit: float = WORKSPACE) -> np.ndarray:
+    """The §V-B objective of raw rows (:func:`evaluate_single`): the mean |ln| when every
+    solve is feasible, the paddle stays in the workspace and the attention has Fig. 5's shape;
+    else :data:`INFEASIBLE` plus the violations."""
+    rows = np.atleast_2d(rows)
+    f = single_errors(rows[:, :3]).mean(axis=1)
+    k = HORIZON - 1
+    bad = np.isnan(rows[:, :3]).sum(axis=1) + np.maximum(
+        0.0, np.nan_to_num(rows[:, 3:6], nan=0.0) - limit).sum(axis=1)
+    bad = bad + fig5_violation(np.nan_to_num(rows[:, 6:6 + k]), np.nan_to_num(rows[:, 6 + k:]))
+    return np.where(bad > 0, INFEASIBLE + bad, f)
 
 
 # ---------------------------------------------------------------- outputs
@@ -649,14 +397,33 @@ def table_rows(totals: np.ndarray, survived: np.ndarray) -> list[dict]:
     return rows
 
 
-def _at_bounds(params: Sequence[Parameter], u: np.ndarray, frac: float = 0.01) -> list[str]:
+def table_ii(res: Sequence) -> dict:
+    """Table II of the rallies ``res`` (one per case of :data:`CASES`, at least 12
+    collisions each): its rows, the mean |ln| and hit 1's share of every number."""
+    tot = np.array([[r.totals(TABLE_COLLISIONS)["attention"],
+                     r.totals(TABLE_COLLISIONS)["control"]] for r in res])
+    surv = np.array([min(r.survived, TABLE_COLLISIONS) for r in res], dtype=float)
+    rows = table_rows(tot, surv)
+    shares = hit_one_shares(res)
+    for i, _ in enumerate(CASES):
+        for j in range(2):
+            rows[2 * i + j]["hit_1_share"] = float(shares[i, j])
+    mean_err = float(np.mean([r["abs_ln_error"] for r in rows]))
+    worst = sorted(rows, key=lambda r: -r["abs_ln_error"])
+    return {"table": rows, "mean_abs_ln_error": mean_err, "met": mean_err <= TARGET_TABLE,
+            "resisting": [f"{r['scenario']} {r['quantity']}: ours {r['ours']:.4g} vs paper "
+                          f"{r['paper']:g} (|ln| {r['abs_ln_error']:.3g})" for r in worst[:4]]}
+
+
+def _at_bounds(params: Sequence[Parameter], u: np.ndarray, frac: float = 0.02) -> list[str]:
+    """The parameters within ``frac`` (2 %) of a bound, in search coordinates."""
     out = []
     for p, x in zip(params, u, strict=True):
         lo, hi = p.bounds
         if x - lo <= frac * (hi - lo):
-            out.append(f"{p.name} at its lower bound {p.lower:g}")
+            out.append(f"{p.name} at its lower bound {p.lower:g} ({p.derived or 'search range'})")
         elif hi - x <= frac * (hi - lo):
-            out.append(f"{p.name} at its upper bound {p.upper:g}")
+            out.append(f"{p.name} at its upper bound {p.upper:g} ({p.derived or 'search range'})")
     return out
 
 
@@ -670,10 +437,10 @@ def _description(case: str, m: Mapping[str, Any]) -> str:
                              f"= {c['margin']:.4g} m",
         "strong-coordination": f"b) Strong coordination: estimate (20) with the tight margin "
                                f"eps_c = {c['margin']:.4g} m",
-        "low-asymmetry": f"c) Right-handed, low asymmetry: damping difference 1 (left "
-                         f"{left['damping']:.4g}, right {right['damping']:.4g})",
-        "high-asymmetry": f"c) Right-handed, high asymmetry: damping difference 3 (left "
-                          f"{left['damping']:.4g}, right {right['damping']:.4g})",
+        "low-asymmetry": f"c) Right-handed, low asymmetry: left damping {left['damping']:.4g}, "
+                         f"right {right['damping']:.4g}",
+        "high-asymmetry": f"c) Right-handed, high asymmetry: left damping "
+                          f"{left['damping']:.4g}, right {right['damping']:.4g}",
         "low-centering": f"d) Low centering: aim at {c['centering']:g} of the opposing "
                          "paddle's position",
         "high-centering": f"d) High centering: aim at {c['centering']:g} of the opposing "
@@ -682,15 +449,12 @@ def _description(case: str, m: Mapping[str, Any]) -> str:
     return f"{text}; calibrated to Table II."
 
 
-def _share(part: float, total: float) -> float:
-    return float(part / total) if total > 0 else 0.0
-
-
 def _spec_hash(obj: Any) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()
 
 
-def _json(obj: Any) -> str:
+def record_json(obj: Any) -> str:
+    """Strict JSON text of a record (non-finite floats as ``null``), indented."""
     def fix(o: Any) -> Any:
         if isinstance(o, float):
             return o if math.isfinite(o) else None
@@ -727,115 +491,126 @@ def _prepare(folder: Path, settings: dict) -> None:
             old = None
         if old != digest:
             raise CalibrationError(f"--out: '{short(str(folder), 200)}' holds a calibration "
-                                   "with other settings (seed, reading or population); "
-                                   "choose another --out folder")
+                                   "with other settings (seed, reading, workspace, objective "
+                                   "or population); choose another --out folder")
     else:
-        atomic_write_text(spec_path, _json({"hash": digest, "settings": settings}))
+        atomic_write_text(spec_path, record_json({"hash": digest, "settings": settings}))
 
 
-def _write_outputs(folder: Path, reading: tuple[str, dict], seed: int, rally: dict,
-                   single: dict, settings: dict) -> dict:
+def command_line(reading: str, settings: Mapping[str, Any]) -> str:
+    """The ``bimanual calibrate`` command of a run's settings."""
+    return (f"bimanual calibrate --out DIR --reading {reading} --workspace "
+            f"{settings['limit']:g} --objective {settings['objective']} --seed "
+            f"{settings['seed']} --budget {settings['generations']} --single-budget "
+            f"{settings['single_generations']} --popsize {settings['popsize']}")
+
+
+def _params_record(params: Sequence[Parameter], values: Mapping[str, float]) -> dict:
+    return {p.name: {"value": values[p.name], "lower": p.lower, "upper": p.upper,
+                     "unit": p.unit, "meaning": p.meaning, "log_search": p.log,
+                     "bounds_from": p.derived} for p in params}
+
+
+def _write_outputs(folder: Path, reading: Reading, rally: dict, single: dict,
+                   settings: dict) -> dict:
+    from ..attention.problems import solve_tracking
     from ..rally.scenarios import load_scenario
     from ..rally.simulator import simulate_rallies
+    from .single_collision import _task_from_mapping, one_dimensional_cost
 
-    name, keys = reading
-    maps = rally_mappings(rally["values"], keys, hand_chosen_mappings())
+    limit, seed = settings["limit"], settings["seed"]
+    params = rally_parameters(reading, limit)
+    v = rally["values"]
+    maps = rally_mappings(v, reading, hand_chosen_mappings(), limit)
     sdir = folder / "scenarios"
     sdir.mkdir(parents=True, exist_ok=True)
-    v = rally["values"]
-    origin = (f"calibrated by `bimanual calibrate` to Table II (reading {name}, seed {seed}, "
+    origin = (f"calibrated by `bimanual calibrate` to Table II (reading {reading.name}, "
+              f"workspace {limit:g} m, objective {settings['objective']}, seed {seed}, "
               f"{rally['generations']} generations x population {settings['popsize']}; "
-              f"objective mean |ln(ours/paper)| = {rally['objective']:.4g}).")
+              f"objective {rally['objective']:.4g}).")
+    strong = v["margin.strong"]
     for case, m in maps.items():
-        diff = dict(ASYMMETRY).get(case)
         comments = [
             f"Paper §V-C, Table II case '{case}'. Every fitted number below was {origin}",
-            f"Shared initial conditions of all seven cases: ball {v['ball.position']:.6g} m "
-            f"moving {v['ball.velocity']:.6g} m/step; left paddle {v['left.position']:.6g} m, "
-            f"{v['left.velocity']:.6g} m/step; right paddle {v['right.position']:.6g} m, "
-            f"{v['right.velocity']:.6g} m/step; base damping {v['damping']:.6g} /step.",
-            f"Coordination margin eps_c: strong (also asymmetry, centering) "
-            f"{v['margin.strong']:.6g} m, weak {v['margin.strong'] * v['margin.weak_ratio']:.6g}"
-            " m.",
+            f"Shared initial conditions of all seven cases (paddles at rest): ball "
+            f"{v['ball.position']:.6g} m moving {v['ball.velocity']:.6g} m/step; left paddle "
+            f"{v['left.position']:.6g} m, right paddle {v['right.position']:.6g} m; base "
+            f"damping {v['damping']:.6g} /step"
+            + (f", no coordination's own {v['none.damping']:.6g} /step" if "none.damping" in v
+               else "") + ".",
+            f"Coordination margin eps_c: strong (also asymmetry, centering) {strong:.6g} m, "
+            f"weak {strong * v['margin.weak_ratio']:.6g} m.",
         ]
-        if diff is not None:
+        if case in ASYMMETRY:
             comments.append(f"Handedness: right hand {m['right']['damping']:.6g} /step "
-                            f"(fitted), left = right + {diff[1]:g} (the paper's difference).")
-        comments.append("Not fitted (from the paper): N = 10, eps = 0.03 m, r = 1, the "
-                        "4-dimensional truncation, centering fractions 0.73 / 0.55; the "
-                        "attention bound 1e4 is the hand-chosen set's.")
+                            f"(fitted), left = right + {reading.difference(case):g} (the "
+                            "paper's difference).")
+        comments.append(f"Not fitted: N = 10, r = {reading.control_penalty:g}, the "
+                        "centering fractions 0.73 / 0.55 (the paper); the workspace "
+                        f"[-{limit:g}, {limit:g}] m, the reading's keys "
+                        f"{json.dumps(dict(reading.keys)) if reading.keys else '(none)'}.")
         m["description"] = _description(case, m)
         comments = [line for c in comments for line in
                     (textwrap.wrap(c, 94, subsequent_indent="  ") or [""])]
         atomic_write_text(sdir / f"{case}.toml", scenario_toml(m, comments))
     # the stored table is what the written files produce (``bimanual rally`` re-runs them)
     configs = [load_scenario(sdir / f"{case}.toml") for case in CASES]
-    res = simulate_rallies(configs, collisions=TABLE_COLLISIONS)
-    totals, table = _table_ii(res)
-    # how the totals are made: the share of collision 1 (the structure the fit works with)
-    first = {case: {"attention": _share(r.collisions[0].attention_cost if r.collisions
-                                        else 0.0, t[0]),
-                    "control": _share(r.collisions[0].control_cost if r.collisions
-                                      else 0.0, t[1]),
-                    "ended": r.ended}
-             for case, r, t in zip(CASES, res, totals, strict=True)}
-    tasks = single_tasks(single["values"])
+    res = simulate_rallies([replace(c, collisions=WINDOWS[c.name]) for c in configs])
+    t2 = table_ii(res)
+    tasks = single_tasks(single["values"], reading)
     for tname, task in tasks.items():
         atomic_write_text(folder / f"{tname}.json", json.dumps(task, indent=2) + "\n")
-    from ..attention.problems import solve_tracking
-    from .single_collision import _task_from_mapping, one_dimensional_cost
-
     easy_t, hard_t = (_task_from_mapping(tasks[t]) for t in ("easy", "hard"))
     ours = {"easy": float(solve_tracking(easy_t).cost), "hard": float(solve_tracking(hard_t).cost),
             "hard_1d": one_dimensional_cost(hard_t)}
     single_table = [{"number": k, "ours": ours[k], "paper": PAPER_SINGLE[k],
                      "relative_error": ours[k] / PAPER_SINGLE[k] - 1.0,
-                     "target": TARGET_SINGLE[k],
-                     "met": abs(ours[k] / PAPER_SINGLE[k] - 1.0) <= TARGET_SINGLE[k]}
+                     "target": TARGET_SINGLE,
+                     "met": abs(ours[k] / PAPER_SINGLE[k] - 1.0) <= TARGET_SINGLE}
                     for k in PAPER_SINGLE]
+    feasible = rally["objective"] < INFEASIBLE
     result = {
-        "reading": {"name": name, "keys": keys},
+        "reading": reading.to_dict(),
         "seed": seed,
-        "command": (f"bimanual calibrate --out DIR --reading {name} --seed {seed} --budget "
-                    f"{settings['generations']} --single-budget "
-                    f"{settings['single_generations']} --popsize {settings['popsize']}"),
+        "command": command_line(reading.name, settings),
         "settings": settings,
         "table_ii": {
-            "objective": "mean over the 14 numbers of |ln(ours / paper)| (a rally failing "
-                         f"before collision 12: {FAIL_ERROR:g} + collisions missed)",
-            "parameters": {p.name: {"value": v[p.name], "lower": p.lower, "upper": p.upper,
-                                    "unit": p.unit, "meaning": p.meaning,
-                                    "log_search": p.log} for p in RALLY_PARAMETERS},
-            "derived": {"margin.weak": v["margin.strong"] * v["margin.weak_ratio"],
-                        "low-asymmetry.left.damping": v["low.right_damping"] + 1.0,
-                        "high-asymmetry.left.damping": v["high.right_damping"] + 3.0},
-            "table": table["table"],
-            "mean_abs_ln_error": table["mean_abs_ln_error"],
+            "objective": ("mean over the 14 numbers of |ln(ours / paper)|"
+                          + (" + the hits 2-12 term" if settings["objective"] == "hits"
+                             else "") + f"; infeasible (>= {INFEASIBLE:g}) when a rally "
+                          "leaves the workspace or fails within its window"),
+            "windows": WINDOWS,
+            "parameters": _params_record(params, v),
+            "derived": {"margin.weak": strong * v["margin.weak_ratio"],
+                        "low-asymmetry.left.damping": v["low.right_damping"]
+                        + reading.difference("low-asymmetry"),
+                        "high-asymmetry.left.damping": v["high.right_damping"]
+                        + reading.difference("high-asymmetry")},
+            **t2,
+            "feasible": bool(feasible),
+            "ended": {r.config.name: f"{r.ended} after {len(r.collisions)}" for r in res},
             "optimiser_objective": rally["objective"],
             "target": TARGET_TABLE,
-            "met": table["met"],
-            "resisting": table["resisting"],
-            "at_bounds": _at_bounds(RALLY_PARAMETERS, rally["u"]),
-            "collision_1_share": first,
+            "at_bounds": _at_bounds(params, rally["u"]),
             "generations": rally["generations"], "evaluations": rally["evaluations"],
             "resumed_evaluations": rally["resumed_evaluations"],
             "history": rally["history"],
         },
         "single_collision": {
-            "objective": "mean of |ln(ours / paper)| over 192, 39,748 and 72,361",
-            "parameters": {p.name: {"value": single["values"][p.name], "lower": p.lower,
-                                    "upper": p.upper, "unit": p.unit, "meaning": p.meaning,
-                                    "log_search": p.log} for p in SINGLE_PARAMETERS},
+            "objective": "mean of |ln(ours / paper)| over 192, 39,748 and 72,361; infeasible "
+                         "when the paddle leaves the workspace or Fig. 5's shape is not met",
+            "parameters": _params_record(single_parameters(limit), single["values"]),
             "table": single_table,
             "met": all(r["met"] for r in single_table),
-            "at_bounds": _at_bounds(SINGLE_PARAMETERS, single["u"]),
+            "shape_met": single["objective"] < INFEASIBLE,
+            "at_bounds": _at_bounds(single_parameters(limit), single["u"]),
             "generations": single["generations"], "evaluations": single["evaluations"],
             "resumed_evaluations": single["resumed_evaluations"],
             "history": single["history"],
         },
         "files": [f"scenarios/{c}.toml" for c in CASES] + ["easy.json", "hard.json"],
     }
-    atomic_write_text(folder / "calibration.json", _json(result))
+    atomic_write_text(folder / "calibration.json", record_json(result))
     return result
 
 
@@ -856,9 +631,23 @@ def _client(scheduler: str | None) -> Any:
                                f"{type(exc).__name__}: {short(str(exc), 120)}") from None
 
 
-def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int = 0,
-              generations: int = 60, popsize: int = 12, single_generations: int | None = None,
-              scheduler: str | None = None, chunk: int = 32,
+def check_reading(reading: Reading, limit: float = WORKSPACE) -> None:
+    """Refuse (one line) a reading whose keys the scenario schema does not know."""
+    from ..rally.scenarios import ScenarioError, parse_scenario
+
+    params = rally_parameters(reading, limit)
+    mid = parameter_values(params, np.array([np.mean(p.bounds) for p in params]))
+    for case, m in rally_mappings(mid, reading, hand_chosen_mappings(), limit).items():
+        try:
+            parse_scenario(m, f"{case} with reading {reading.name}")
+        except ScenarioError as exc:
+            raise CalibrationError(f"--reading: {exc}") from None
+
+
+def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
+              seed: int = 0, generations: int = 60, popsize: int = 12,
+              single_generations: int | None = None, scheduler: str | None = None,
+              chunk: int = 32, limit: float = WORKSPACE, objective: str = "table",
               progress: Callable[[str, int, int, float], None] | None = None,
               on_call: Callable[[int], None] | None = None) -> list[CalibrationRun]:
     """Fit the unknowns to Table II and to §V-B for every reading; write the outputs.
@@ -869,17 +658,23 @@ def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int
         Output folder. One reading: ``out/calibration.json``, ``out/scenarios/*.toml``,
         ``out/easy.json``, ``out/hard.json`` and ``out/state/``. Several: the same in
         ``out/<reading>/`` and ``out/summary.json`` (the best reading first).
-    readings : sequence of str
-        Names of :data:`READINGS` or ``KEY=VALUE,...`` (:func:`resolve_reading`).
+    readings : sequence of str or Reading
+        Names of :data:`READINGS` (joined by ``+``) or ``KEY=VALUE,...``
+        (:func:`resolve_reading`).
     seed : int
         Seed of the optimiser (the same seed gives the same fit).
     generations, popsize : int
-        Differential-evolution generations and population factor (``popsize * 11``
-        candidates per generation, seven rallies of 12 collisions each).
+        Differential-evolution generations and population factor (``popsize`` × the number
+        of fitted values candidates per generation, seven rallies each).
     single_generations : int, optional
         Generations of the §V-B fit (default ``generations``).
     scheduler : str, optional
         A Dask scheduler address: population chunks of ``chunk`` candidates become tasks.
+    limit : float
+        Half-width of the workspace (m): the parameters' bounds and the feasibility of a
+        rally (module docstring).
+    objective : str
+        ``"table"`` or ``"hits"`` (:data:`OBJECTIVES`).
     progress, on_call : callable, optional
         ``progress(fit, call, calls, best)`` after every objective call; ``on_call(call)``.
 
@@ -891,64 +686,71 @@ def calibrate(out: str | Path, readings: Sequence[str] = ("default",), seed: int
     if generations < 1 or popsize < 5 or chunk < 1 or seed < 0:
         raise CalibrationError("calibrate: generations and chunk must be >= 1, popsize >= 5, "
                                "seed >= 0")
-    if not readings:
-        readings = ("default",)
-    resolved = [resolve_reading(r) for r in readings]
-    names = [n for n, _ in resolved]
+    if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not (
+            math.isfinite(limit) and 0 < limit <= 100):
+        raise CalibrationError(f"--workspace: must be a number in (0, 100] m, got {limit!r}")
+    if objective not in OBJECTIVES:
+        raise CalibrationError(f"--objective: must be one of {', '.join(OBJECTIVES)}, got "
+                               f"{short(objective)!r}")
+    limit = float(limit)
+    resolved = [r if isinstance(r, Reading) else resolve_reading(r)
+                for r in (readings or ("default",))]
+    names = [r.name for r in resolved]
     if len(set(names)) != len(names):
         raise CalibrationError(f"--reading: a reading is given twice ({', '.join(names)})")
     root = check_output_dir(out, "--out")
     bases = hand_chosen_mappings()
-    for _name, keys in resolved:  # a reading the schema does not know: refused before work
-        evaluate_check = rally_mappings(_values(RALLY_PARAMETERS, np.array(
-            [np.mean(p.bounds) for p in RALLY_PARAMETERS])), keys, bases)
-        from ..rally.scenarios import ScenarioError, parse_scenario
-
-        for case, m in evaluate_check.items():
-            try:
-                parse_scenario(m, f"{case} with reading {_name}")
-            except ScenarioError as exc:
-                raise CalibrationError(f"--reading: {exc}") from None
+    for reading in resolved:  # a reading the schema does not know: refused before work
+        check_reading(reading, limit)
     client = _client(scheduler)
     runs = []
     try:
-        for name, keys in resolved:
-            folder = root if len(resolved) == 1 else root / name
-            settings = {"reading": keys, "seed": seed, "popsize": popsize,
-                        "parameters": [[p.name, p.lower, p.upper, p.log]
-                                       for p in RALLY_PARAMETERS],
+        for reading in resolved:
+            folder = root if len(resolved) == 1 else root / reading.name
+            params = rally_parameters(reading, limit)
+            sparams = single_parameters(limit)
+            settings = {"reading": reading.to_dict(), "seed": seed, "popsize": popsize,
+                        "limit": limit, "objective": objective,
+                        "parameters": [[p.name, p.lower, p.upper, p.log] for p in params],
                         "single_parameters": [[p.name, p.lower, p.upper, p.log]
-                                              for p in SINGLE_PARAMETERS],
-                        "paper": [PAPER_TABLE_II, PAPER_SINGLE],
+                                              for p in sparams],
+                        "windows": WINDOWS, "paper": [PAPER_TABLE_II, PAPER_SINGLE],
                         "bases": _spec_hash(hand_chosen_texts())}
             folder.mkdir(parents=True, exist_ok=True)
             _prepare(folder, settings)
             state = folder / "state"
 
-            def rows(us: np.ndarray, _keys: dict = keys) -> np.ndarray:
-                return _rally_rows(us, _keys, bases)
+            def rows(us: np.ndarray, _r: Reading = reading, _p: tuple = params) -> np.ndarray:
+                return evaluate_rally(us, _r, bases, limit, _p, objective == "claims")
 
-            t0 = time.perf_counter()
-            fit = _Fit("table", RALLY_PARAMETERS, rows, _rally_objective, 21)
+            def srows(us: np.ndarray, _r: Reading = reading) -> np.ndarray:
+                return evaluate_single(us, _r)
+
+            t0 = time.process_time()
+            fit = ResumableFit("table", params, rows, lambda r: rally_objective(r, objective),
+                       ROW_WIDTH + (CLAIM_WIDTH if objective == "claims" else 0))
             rally = fit.run(state, seed, generations, popsize, client, chunk, progress, on_call)
-            sfit = _Fit("single", SINGLE_PARAMETERS, _single_rows, _single_objective, 3)
+            sfit = ResumableFit("single", sparams, srows, lambda r: single_objective(r, limit),
+                        SINGLE_WIDTH)
             single = sfit.run(state, seed, single_generations or generations, popsize,
                               client, chunk, progress, on_call)
             settings_out = {**settings, "generations": generations,
                             "single_generations": single_generations or generations,
-                            "seconds": time.perf_counter() - t0}
-            result = _write_outputs(folder, (name, keys), seed, rally, single, settings_out)
-            runs.append(CalibrationRun(name, folder, result["table_ii"]["mean_abs_ln_error"],
+                            "cpu_seconds": time.process_time() - t0}
+            result = _write_outputs(folder, reading, rally, single, settings_out)
+            runs.append(CalibrationRun(reading.name, folder,
+                                       result["table_ii"]["mean_abs_ln_error"],
                                        single["objective"], result))
     finally:
         if client is not None:
             client.close()
     if len(runs) > 1:
-        order = sorted(runs, key=lambda r: r.objective)
-        atomic_write_text(root / "summary.json", _json({
+        order = sorted(runs, key=lambda r: r.result["table_ii"]["optimiser_objective"])
+        atomic_write_text(root / "summary.json", record_json({
             "best": order[0].reading,
             "readings": [{"reading": r.reading, "folder": r.folder.name,
                           "mean_abs_ln_error": r.objective,
+                          "feasible": r.result["table_ii"]["feasible"],
                           "met": r.result["table_ii"]["met"],
                           "single_collision_met": r.result["single_collision"]["met"]}
                          for r in order]}))

@@ -1,0 +1,443 @@
+r"""The calibration study: Table II against the workspace, the fits' identifiability, and the
+fits beside the plain one (``docs/calibration.md``).
+
+``bimanual calibrate --study --out DIR`` (:func:`run_study`) runs every fit of
+:func:`study_plan` with :func:`bimanual.studies.calibrate.calibrate`, each in its own folder
+``DIR/<reading>/L<limit>-s<seed>-<objective>/`` (each resumable: rerunning the command
+continues where it stopped) and the profiles of the chosen fit (:func:`run_profiles`), and
+writes ``DIR/study.json`` and ``DIR/profiles.json``: the files kept in the package as
+``bimanual/studies/data/calibrated/study.json`` and ``profiles.json``.
+
+The plan (:func:`study_plan`)
+----------------------------
+First the fits that choose the shipped one (:func:`choose`): every reading of
+:data:`STUDY_READINGS` at ``L = 1`` m, and the ``claims`` objective for
+:data:`CLAIMS_READINGS`; then the profiles of the chosen fit; then
+
+* **Trade-off**: the readings of :data:`TRADEOFF_READINGS` at every workspace half-width of
+  :data:`WIDTHS` (0.65 m, the paddles' own separation of 1.3 m halved, to 3 m); the other
+  readings at 3 m;
+* **Seeds**: every reading at ``L = 1`` m with :data:`SEEDS` seeds in all;
+* **Hits 2-12**: :data:`HITS_READINGS` with the ``hits`` objective (hits 2-12 must carry at
+  least 20 % of each number, :data:`bimanual.studies.calibrate.HIT_SHARE`);
+* **Estimate readings** (:data:`ESTIMATE_READINGS`) at ``L = 1`` m.
+
+The profiles (:func:`run_profiles`)
+-----------------------------------
+For every parameter of the chosen fit, the Table II objective along
+:data:`PROFILE_POINTS` values across its bounds with the others refitted (a small
+differential evolution started from the best fit, :data:`PROFILE_BUDGET`). The report also
+draws the profile with the others fixed, computed when it is built
+(:func:`fixed_profiles`).
+
+Which parameters Table II determines (:func:`identifiability`)
+-------------------------------------------------------------
+A parameter is *determined* when its refitted profile rises by more than
+:data:`PROFILE_RISE` above the best objective within its bounds on both sides of the optimum
+or up to a bound that binds (the objective's best lies within 2 % of it), and the seeds whose
+objective is within :data:`PROFILE_RISE` of the best agree on it to within 10 % of its range
+(when they do not: *the profile determines it, the seeds disagree*, the fits did not all
+reach the optimum); *one-sided* when the profile rises on one side only; *not determined*
+otherwise.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._safeio import atomic_write_text, check_output_dir
+from . import calibrate as cal
+from .evolution import ResumableFit
+
+__all__ = ["STUDY_READINGS", "TRADEOFF_READINGS", "ESTIMATE_READINGS", "WIDTHS", "SEEDS",
+           "RunSpec", "study_plan", "run_study", "run_profiles", "fixed_profiles",
+           "identifiability", "PROFILE_POINTS", "PROFILE_RISE", "evaluate_records",
+           "seed_spread", "judge_fits", "choose", "score"]
+
+#: The readings of the study: the default, the per-case damping, and the readings that change
+#: the scale of attention (the time unit, the full horizon, the margin at the paddle's edge),
+#: alone and with the time unit.
+STUDY_READINGS = ("default", "per-case", "time-unit", "time-unit+per-case", "full-horizon",
+                  "paddle-margin", "time-unit+full-horizon", "time-unit+paddle-margin")
+#: The readings of the trade-off over every width of :data:`WIDTHS` (the others: at 1 m and
+#: 3 m only); of the hits and claims objectives.
+TRADEOFF_READINGS = ("default", "per-case", "time-unit", "time-unit+per-case",
+                     "time-unit+full-horizon", "time-unit+paddle-margin")
+HITS_READINGS = ("default", "time-unit", "time-unit+per-case")
+CLAIMS_READINGS = TRADEOFF_READINGS
+#: The readings of the estimate (20) and of the idle paddle, fitted at ``L = 1`` m.
+ESTIMATE_READINGS = ("signed", "time-unit+signed", "time-unit+constrained", "time-unit+hold")
+#: Workspace half-widths of the trade-off (m).
+WIDTHS = (0.65, 1.0, 1.5, 2.0, 3.0)
+#: Seeds per reading at ``L = 1`` m.
+SEEDS = 5
+#: Values per parameter of a profile, and the refit's differential evolution there.
+PROFILE_POINTS = 7
+PROFILE_BUDGET = {"generations": 20, "popsize": 5}
+#: Rise of the objective (mean |ln|) that a profile must show to determine a parameter.
+PROFILE_RISE = 0.05
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One fit of the study."""
+
+    reading: str
+    limit: float
+    seed: int
+    objective: str = "table"
+    role: str = "trade-off"
+
+    @property
+    def folder(self) -> str:
+        return f"{self.reading}/L{self.limit:g}-s{self.seed}-{self.objective}"
+
+
+def study_plan(readings: Sequence[str] = STUDY_READINGS, widths: Sequence[float] = WIDTHS,
+               seeds: int = SEEDS, seed: int = 0) -> tuple[list[RunSpec], list[RunSpec]]:
+    """The fits of the study in two phases: first those that choose the shipped fit
+    (``L = 1`` m: every reading, and the claims objective), then the rest (the other widths,
+    the other seeds, the hits objective, the estimate readings). Readings not in
+    ``readings`` are left out of every part but the estimate readings."""
+    keep = set(readings)
+    one = cal.WORKSPACE
+    first = [RunSpec(r, one, seed) for r in readings]
+    first += [RunSpec(r, one, seed, "claims", role="claims") for r in CLAIMS_READINGS
+              if r in keep]
+    rest = [RunSpec(r, float(w), seed) for r in readings for w in widths
+            if float(w) != one and (r in TRADEOFF_READINGS or float(w) == max(widths))]
+    rest += [RunSpec(r, one, s, role="seeds") for r in readings
+             for s in range(seed + 1, seed + seeds)]
+    rest += [RunSpec(r, one, seed, "hits", role="hits") for r in HITS_READINGS if r in keep]
+    rest += [RunSpec(r, one, seed, role="estimate") for r in ESTIMATE_READINGS]
+    return first, rest
+
+
+def _compact(record: dict, role: str) -> dict:
+    """A run's ``calibration.json`` for ``study.json``: the histories cut to the best value
+    per generation."""
+    out = json.loads(json.dumps(record))
+    out["role"] = role
+    for part in ("table_ii", "single_collision"):
+        out[part]["history"] = [h["best"] for h in out[part]["history"]]
+    return out
+
+
+def score(mean_abs_ln: float, held: int) -> float:
+    """The rule that chooses the shipped fit: Table II's mean |ln| plus
+    :data:`bimanual.studies.calibrate.CLAIM_WEIGHT` per rally claim of §V-C not held."""
+    from .claims import RALLY_CLAIMS
+
+    return float(mean_abs_ln + cal.CLAIM_WEIGHT * (len(RALLY_CLAIMS) - held))
+
+
+def judge_fits(records: Sequence[Mapping[str, Any]], claims: bool = True) -> list[dict]:
+    """Every fit recomputed now from its parameters: Table II's mean |ln| and feasibility
+    (its rallies over :data:`bimanual.studies.calibrate.WINDOWS`, one lockstep batch), the
+    rally claims over :data:`bimanual.studies.claims.TREND_COLLISIONS` collisions (with
+    ``claims``), §V-B's errors and shape, and :func:`score`."""
+    from dataclasses import replace
+
+    from ..rally.simulator import simulate_rallies
+    from .claims import TREND_COLLISIONS, rally_claims
+
+    cfgs = [cal.record_scenarios(r) for r in records]
+    flat = [replace(c, collisions=cal.WINDOWS[c.name]) for cs in cfgs for c in cs]
+    res = simulate_rallies(flat)
+    trend = simulate_rallies([c for cs in cfgs for c in cs],
+                             collisions=TREND_COLLISIONS) if claims else []
+    out = []
+    for i, rec in enumerate(records):
+        rr = res[7 * i:7 * i + 7]
+        t2 = cal.table_ii(rr)
+        feasible = all(r.survived >= cal.WINDOWS[r.config.name] for r in rr)
+        single = _single_now(rec)
+        row = {"folder": rec.get("folder", ""), "reading": rec["reading"]["name"],
+               "limit": rec["settings"]["limit"], "seed": rec["seed"],
+               "objective": rec["settings"]["objective"], "role": rec.get("role", ""),
+               "mean_abs_ln_error": t2["mean_abs_ln_error"], "feasible": feasible,
+               "stored_mean_abs_ln_error": rec["table_ii"]["mean_abs_ln_error"],
+               "table": t2["table"], "single": single, "record": rec}
+        if claims:
+            got = rally_claims({r.config.name: r for r in trend[7 * i:7 * i + 7]})
+            row["claims"] = {c.key: c.verdict for c in got}
+            row["held"] = sum(c.held is True for c in got)
+            row["score"] = score(t2["mean_abs_ln_error"], row["held"])
+        out.append(row)
+    return out
+
+
+def _single_now(record: Mapping[str, Any]) -> dict:
+    """§V-B of a record recomputed now: the three relative errors, whether they meet
+    :data:`bimanual.studies.calibrate.TARGET_SINGLE` and Fig. 5's shape."""
+    params = cal.single_parameters(float(record["settings"]["limit"]))
+    p = record["single_collision"]["parameters"]
+    u = np.array([[q.coordinate(p[q.name]["value"]) for q in params]])
+    rows = cal.evaluate_single(u, cal.record_reading(record))
+    costs = rows[0, :3]
+    rel = {k: float(c / v - 1.0) for (k, v), c in zip(cal.PAPER_SINGLE.items(), costs,
+                                                      strict=True)}
+    shape = bool(cal.single_objective(rows, float(record["settings"]["limit"]))[0]
+                 < cal.INFEASIBLE)
+    return {"relative_error": rel, "shape_met": shape,
+            "met": shape and all(abs(x) <= cal.TARGET_SINGLE for x in rel.values())}
+
+
+def choose(judged: Sequence[Mapping[str, Any]]) -> Mapping[str, Any] | None:
+    """The shipped fit by the rule of ``docs/calibration.md``: among the feasible fits at
+    ``L = 1`` m whose §V-B meets its target with Fig. 5's shape, the lowest :func:`score`."""
+    ok = [j for j in judged if j["limit"] == cal.WORKSPACE and j["feasible"]
+          and j["single"]["met"] and "score" in j]
+    return min(ok, key=lambda j: j["score"]) if ok else None
+
+
+def run_study(out: str | Path, generations: int = 90, popsize: int = 8,
+              single_generations: int = 40, seed: int = 0,
+              readings: Sequence[str] = STUDY_READINGS, widths: Sequence[float] = WIDTHS,
+              seeds: int = SEEDS, profile: bool = True,
+              profile_budget: Mapping[str, int] | None = None,
+              say: Callable[[str], None] | None = None) -> dict:
+    """Run the study's fits and profiles into ``out``; write ``study.json`` after every fit
+    and ``profiles.json`` after the first phase (:func:`study_plan`): the profiles of the
+    fit :func:`choose` picks, with the Table II objective. Returns ``{"runs": [...]}``."""
+    root = check_output_dir(out, "--out")
+    say = say or (lambda msg: None)
+    first, rest = study_plan(readings, widths, seeds, seed)
+    runs: list[dict] = []
+    t0 = time.process_time()
+    command = _study_command(generations, popsize, single_generations, seed, readings, seeds)
+
+    def fit(k: int, spec: RunSpec, total: int) -> None:
+        say(f"fit {k}/{total}: {spec.folder}")
+        res = cal.calibrate(root / spec.folder, [spec.reading], seed=spec.seed,
+                            generations=generations, popsize=popsize,
+                            single_generations=single_generations, limit=spec.limit,
+                            objective=spec.objective)
+        rec = _compact(res[0].result, spec.role)
+        rec["folder"] = spec.folder
+        runs.append(rec)
+        atomic_write_text(root / "study.json", cal.record_json(
+            {"command": command, "cpu_seconds": time.process_time() - t0, "runs": runs}))
+
+    total = len(first) + len(rest)
+    for k, spec in enumerate(first):
+        fit(k + 1, spec, total)
+    if profile:
+        best = choose(judge_fits(runs))
+        if best is not None:
+            say(f"profiles of {best['folder']}")
+            prof = run_profiles(root / "profiles", best["record"], budget=profile_budget,
+                                objective="table", say=say)
+            atomic_write_text(root / "profiles.json", cal.record_json(prof))
+    for k, spec in enumerate(rest):
+        fit(len(first) + k + 1, spec, total)
+    return {"runs": runs}
+
+
+def _study_command(generations: int, popsize: int, single: int, seed: int,
+                   readings: Sequence[str], seeds: int) -> str:
+    extra = "" if tuple(readings) == STUDY_READINGS else "".join(
+        f" --reading {r}" for r in readings)
+    return (f"bimanual calibrate --study --out DIR --budget {generations} --single-budget "
+            f"{single} --popsize {popsize} --seed {seed} --seeds {seeds}{extra}")
+
+
+# ---------------------------------------------------------------- profiles
+
+
+def _record_u(record: Mapping[str, Any], params: Sequence[cal.Parameter]) -> np.ndarray:
+    p = record["table_ii"]["parameters"]
+    return np.array([q.coordinate(p[q.name]["value"]) for q in params])
+
+
+def _profile_grid(param: cal.Parameter, best: float, points: int) -> np.ndarray:
+    lo, hi = param.bounds
+    grid = np.linspace(lo, hi, points)
+    return np.unique(np.concatenate([grid, [best]]))
+
+
+def run_profiles(out: str | Path, record: Mapping[str, Any], points: int = PROFILE_POINTS,
+                 budget: Mapping[str, int] | None = None, objective: str | None = None,
+                 say: Callable[[str], None] | None = None) -> dict:
+    """Refitted profiles of ``record``'s fit (module docstring): per parameter and grid
+    value, the others refitted by differential evolution started from the fit (each point
+    resumable in ``out/<parameter>-<k>/``)."""
+    budget = dict(PROFILE_BUDGET if budget is None else budget)
+    reading = cal.record_reading(record)
+    limit = float(record["settings"]["limit"])
+    objective = objective or record["settings"]["objective"]
+    params = cal.rally_parameters(reading, limit)
+    u0 = _record_u(record, params)
+    bases = cal.hand_chosen_mappings()
+    root = Path(out)
+    profiles: dict[str, list[dict]] = {}
+    for j, param in enumerate(params):
+        rows = []
+        for k, x in enumerate(_profile_grid(param, u0[j], points)):
+            if say:
+                say(f"profile {param.name} {k + 1}")
+            folder = root / f"{param.name}-{k}"
+            folder.mkdir(parents=True, exist_ok=True)
+            others = tuple(p for i, p in enumerate(params) if i != j)
+
+            def full(us: np.ndarray, _j: int = j, _x: float = float(x)) -> np.ndarray:
+                us = np.atleast_2d(us)
+                return np.insert(us, _j, _x, axis=1)
+
+            def rows_fn(us: np.ndarray, _full=full) -> np.ndarray:
+                return cal.evaluate_rally(_full(us), reading, bases, limit, params)
+
+            fit = ResumableFit("profile", others, rows_fn,
+                           lambda r: cal.rally_objective(r, objective), cal.ROW_WIDTH)
+            res = fit.run(folder, 0, budget["generations"], budget["popsize"],
+                          x0=np.delete(u0, j))
+            u = full(res["u"])[0]
+            rows.append({"coordinate": float(x), "value": param.value(float(x)),
+                         "objective": res["objective"],
+                         "values": cal.parameter_values(params, u)})
+        profiles[param.name] = rows
+    return {"reading": reading.to_dict(), "limit": limit, "objective": objective,
+            "base_folder": record.get("folder", ""), "budget": budget, "points": points,
+            "base_values": cal.parameter_values(params, u0), "profiles": profiles}
+
+
+def evaluate_records(values: Sequence[Mapping[str, float]], reading: cal.Reading,
+                     limit: float, objective: str = "table") -> np.ndarray:
+    """The fit objective of every set of values (one lockstep batch): recomputed with this
+    version of the code, not read from a file."""
+    params = cal.rally_parameters(reading, limit)
+    us = np.array([[p.coordinate(v[p.name]) for p in params] for v in values])
+    rows = cal.evaluate_rally(us, reading, cal.hand_chosen_mappings(), limit, params)
+    return cal.rally_objective(rows, objective)
+
+
+def fixed_profiles(record: Mapping[str, Any], points: int = 13) -> dict[str, dict]:
+    """Profiles of ``record``'s fit with the other parameters *fixed* at the fit, computed
+    now (one lockstep batch): per parameter the grid values and the objective."""
+    reading = cal.record_reading(record)
+    limit = float(record["settings"]["limit"])
+    objective = record["settings"]["objective"]
+    params = cal.rally_parameters(reading, limit)
+    u0 = _record_u(record, params)
+    grids, us = {}, []
+    for j, p in enumerate(params):
+        g = np.linspace(*p.bounds, points)
+        grids[p.name] = g
+        for x in g:
+            u = u0.copy()
+            u[j] = x
+            us.append(u)
+    rows = cal.evaluate_rally(np.array(us), reading, cal.hand_chosen_mappings(), limit,
+                              params)
+    f = cal.rally_objective(rows, objective)
+    out, k = {}, 0
+    for p in params:
+        g = grids[p.name]
+        out[p.name] = {"values": [p.value(x) for x in g], "objective": f[k:k + g.size].tolist()}
+        k += g.size
+    return out
+
+
+def seed_spread(records: Sequence[Mapping[str, Any]]) -> dict[str, dict]:
+    """Per parameter over the seeds' fits of one reading (``records``): the values, the
+    spread as a fraction of the search range (search coordinates), and the same over the
+    fits whose objective is within :data:`PROFILE_RISE` of the best."""
+    recs = sorted(records, key=lambda r: r["table_ii"]["optimiser_objective"])
+    if not recs:
+        return {}
+    reading = cal.record_reading(recs[0])
+    params = cal.rally_parameters(reading, float(recs[0]["settings"]["limit"]))
+    best = recs[0]["table_ii"]["optimiser_objective"]
+    good = [r for r in recs if r["table_ii"]["optimiser_objective"] <= best + PROFILE_RISE]
+    out = {}
+    for p in params:
+        lo, hi = p.bounds
+        u_all = [p.coordinate(r["table_ii"]["parameters"][p.name]["value"]) for r in recs]
+        u_good = [p.coordinate(r["table_ii"]["parameters"][p.name]["value"]) for r in good]
+        out[p.name] = {"values": [p.value(u) for u in u_all],
+                       "spread": (max(u_all) - min(u_all)) / (hi - lo),
+                       "spread_good": (max(u_good) - min(u_good)) / (hi - lo),
+                       "good": len(good)}
+    return out
+
+
+def identifiability(profiles: Mapping[str, Any], spread: Mapping[str, dict],
+                    objectives: Mapping[str, Sequence[float]] | None = None) -> list[dict]:
+    """The table of which parameters Table II determines (module docstring).
+
+    ``profiles``: :func:`run_profiles` output; ``objectives``: the profile objectives
+    recomputed now, by parameter (default: the stored ones); ``spread``: :func:`seed_spread`.
+    """
+    reading = cal.Reading.from_dict(profiles["reading"])
+    params = {p.name: p for p in cal.rally_parameters(reading, float(profiles["limit"]))}
+    rows = []
+    for name, pts in profiles["profiles"].items():
+        p = params[name]
+        f = np.array(objectives[name] if objectives else [q["objective"] for q in pts])
+        x = np.array([q["coordinate"] for q in pts])
+        best_i = int(np.argmin(f))
+        fbest = float(f[best_i])
+        lo, hi = p.bounds
+        at_lo = x[best_i] - lo <= 0.02 * (hi - lo)
+        at_hi = hi - x[best_i] <= 0.02 * (hi - lo)
+        left = bool(at_lo or (best_i > 0 and f[:best_i].max() > fbest + PROFILE_RISE))
+        right = bool(at_hi or (best_i < f.size - 1 and f[best_i + 1:].max() > fbest
+                                                       + PROFILE_RISE))
+        within = x[f <= fbest + PROFILE_RISE]
+        s = spread.get(name, {})
+        seeds_agree = s.get("spread_good", 1.0) <= 0.1
+        if left and right and seeds_agree:
+            verdict = "determined" + (" (at its bound)" if at_lo or at_hi else "")
+        elif left and right:
+            verdict = "profile determines it, seeds disagree"
+        elif left or right:
+            verdict = "one-sided"
+        else:
+            verdict = "not determined"
+        rows.append({"parameter": name, "unit": p.unit, "best": p.value(float(x[best_i])),
+                     "range_within_rise": [p.value(float(within.min())),
+                                           p.value(float(within.max()))],
+                     "seed_spread": s.get("spread", math.nan),
+                     "seed_spread_good": s.get("spread_good", math.nan),
+                     "verdict": verdict})
+    return rows
+
+
+def write_shipped(root: str | Path, judged: Sequence[Mapping[str, Any]] | None = None
+                  ) -> dict | None:
+    """Write ``root/shipped/``: the fit :func:`choose` picks among ``root``'s study, ready to
+    be copied into the package (``scenarios/*.toml`` → ``bimanual/rally/scenarios/`` and
+    ``studies/data/calibrated/scenarios/``, ``easy.json``, ``hard.json`` →
+    ``bimanual/examples/`` and ``studies/data/calibrated/``, ``calibration.json`` →
+    ``studies/data/calibrated/``). Returns the chosen fit's judgement, or ``None``."""
+    import shutil
+
+    root = Path(root)
+    runs = json.loads((root / "study.json").read_text(encoding="utf-8"))["runs"]
+    judged = judge_fits(runs) if judged is None else judged
+    best = choose(judged)
+    if best is None:
+        return None
+    src = root / best["folder"]
+    dst = root / "shipped"
+    (dst / "scenarios").mkdir(parents=True, exist_ok=True)
+    note = (f"# Shipped: the fit {best['folder']} of `bimanual calibrate --study`, chosen by "
+            "the rule of docs/calibration.md")
+    for f in sorted((src / "scenarios").glob("*.toml")):
+        text = f.read_text(encoding="utf-8")
+        atomic_write_text(dst / "scenarios" / f.name, note + "\n" + text)
+    for name in ("easy.json", "hard.json"):
+        shutil.copyfile(src / name, dst / name)
+    rec = json.loads((src / "calibration.json").read_text(encoding="utf-8"))
+    rec["folder"] = best["folder"]
+    rec["role"] = best["role"]
+    atomic_write_text(dst / "calibration.json", cal.record_json(rec))
+    return best
