@@ -1,53 +1,95 @@
 """The paper's claims (docs/reading-notes.md, last section) as checks on computed results.
 
-Each check takes results (never re-simulates, except :func:`robustness`, which runs the
-random initial conditions) and returns a :class:`Claim` with a verdict and the evidence in
-numbers. The thresholds that turn a trend into a verdict are defined here, once, and
-documented in ``docs/paper-mapping.md`` (section d):
+Each check takes results (never re-simulates, except the studies at the end, which run the
+random or further initial conditions) and returns a :class:`Claim` with a verdict and the
+evidence in numbers. The thresholds that turn a trend into a verdict are defined here, once,
+and documented in ``docs/paper-mapping.md`` (section d). Trends are judged by their *rates*
+over the whole rally (:data:`TREND_COLLISIONS` collisions in the report), not by levels in a
+fixed window:
 
-* *converges*: the attention cost of the last 10 collisions varies by less than 5 % of its
-  mean (or is below 1e-6);
-* *drift*: the mean paddle movement ``|Δx_p|`` of the last 10 collisions exceeds 1 mm and
-  keeps one sign; *no drift*: it is below 1 mm;
-* *decaying oscillations*: a series changes sign at least twice among its values above 1 % of
-  its largest magnitude, and its largest magnitude in the last third of the rally is below a
-  third of that in the first third. The paper's Fig. 8 plots each hand's ``Δx_p``, so the
-  claim is judged per hand (each hand's own collisions), not on the series that alternates
-  between the hands, and the ball's height at the collisions is reported beside it;
+* *rate* of a series (:func:`bimanual.studies.stability.series_rate`): the geometric growth
+  of its magnitude per return map (two collisions, one per hand), from the least-squares
+  slope of ``log |x|``. A rate below ``1 - DRIFT_DECAY`` (0.99) is a decay that ends, above
+  ``1 + DRIFT_DECAY`` a growth, in between steady (the stability module's tolerance:
+  :data:`bimanual.studies.stability.DRIFT_DECAY`);
+* *diverges* (a): the attention per hit grows (rate > 1.01) and the rally fails within its
+  collisions (the failure mode and collision are reported: leaving the workspace is the
+  paper's "ball is too far away for the paddle");
+* *converges*: each hand's attention settles — the change between its successive hits decays
+  (rate < 0.99) or its attention is 0 (below :data:`ATTENTION_FLOOR`) at the end;
+* *drift* per hand: the mean ``|Δx_p|`` of the hand's last 5 hits exceeds
+  :data:`DRIFT_THRESHOLD` (1 mm) and does not decay (rate ≥ 0.99 over the second half of the
+  rally); *no drift*: below 1 mm, or decaying (it ends: the paper's "slowly … the drift is
+  eliminated");
+* *decaying oscillations* (:func:`decaying`): at least two sign changes among the values
+  above 1 % of the largest magnitude, and the largest magnitude of the last third below a
+  third of the first third's. Judged per hand (each hand's own collisions) from collision 11
+  on (Fig. 8), on ``Δx_p`` and on the attention's changes from hit to hit (an attention that
+  rises and falls; a monotone decay has none);
 * *handedness*: the left/right attention ratio of each asymmetric case against the symmetric
-  case (strong coordination), over collisions 2–12 (Fig. 6c) and 11–40 (Fig. 7); when both
-  hands' attention is zero (below :data:`TIE_ATTENTION`) the window shows no gap either way
-  and the claim is *undecided*, not "not held".
+  case (strong coordination), over collisions 2–12 (Fig. 6c) and 11–40 (Fig. 7); both hands
+  at zero (below :data:`TIE_ATTENTION`) is *undecided*;
+* *robustness* (:func:`robustness_study`): random starts around the scenarios' own initial
+  conditions inside the workspace, :data:`ROBUSTNESS_COLLISIONS` collisions each, survival
+  and failure modes counted per case; centering is the most robust when a centering case
+  survives more than every other case by a two-proportion test at 5 % (:func:`robustness_claim`),
+  not held when another case survives significantly more, undecided otherwise.
 
 A :class:`Claim` has three verdicts: ``held`` is ``True`` (held), ``False`` (not held) or
-``None`` (undecided: the results cannot tell, e.g. a tie). :func:`claims_by_reading` measures
-every claim under every reading of the paper (``[reading]`` of the scenario files) for one
-or more sets of scenarios.
+``None`` (undecided). :func:`generality` judges every claim on further sets of initial
+conditions drawn inside the workspace (the report's "how general" column);
+:func:`bimanual.studies.readings_report.claims_by_reading` judges them under every reading of
+the paper.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
+from ..rally.simulator import ENDINGS, RallyConfig, RallyResult, simulate_rallies
+from .stability import DRIFT_DECAY, series_rate
 
-__all__ = ["Claim", "converges", "drifts", "decaying_oscillation", "oscillation_by_hand",
-           "rally_claims", "robustness", "robustness_claim", "random_initial_conditions",
-           "random_rallies", "survival", "claim_fractions", "coordination_sensitivity",
-           "Reading", "READINGS", "with_reading", "ReadingTable", "claims_by_reading",
-           "margin_tension", "WORKSPACE_LIMIT", "TIE_ATTENTION", "SYMMETRIC_CASE"]
+__all__ = ["Claim", "converges", "drifts", "no_drift", "drift_by_hand", "attention_by_hand",
+           "decaying", "decaying_oscillation", "oscillation_by_hand", "rally_claims",
+           "handedness_claim", "random_initial_conditions", "random_rallies", "survival",
+           "robustness", "claim_fractions", "starts_around", "initial_conditions_in",
+           "with_initial_conditions", "RobustnessResult", "robustness_study",
+           "robustness_claim", "generality", "coordination_sensitivity", "WORKSPACE_LIMIT", "TIE_ATTENTION", "SYMMETRIC_CASE", "DRIFT_THRESHOLD",
+           "TREND_COLLISIONS", "ROBUSTNESS_COLLISIONS", "ATTENTION_FLOOR", "RALLY_CLAIMS"]
 
 DRIFT_THRESHOLD = 1e-3  # m
 #: attention sums (q_p^T q_p) below this count as zero: two of them are a tie (undecided)
 TIE_ATTENTION = 1e-9
+#: an attention per hit below this is 0 (the settled dead band; the figures' floor)
+ATTENTION_FLOOR = 1e-6
 #: the symmetric counterpart of the handedness cases (equal dampings)
 SYMMETRIC_CASE = "strong-coordination"
 #: the paddles' range of motion ``[-L, L]`` (m) of the robustness study (the paper's centering
-#: paragraph: "ensures that the paddles stay within a reasonable range of motion")
+#: paragraph: "ensures that the paddles stay within a reasonable range of motion"); the
+#: calibration's :data:`bimanual.studies.calibrate.WORKSPACE`
 WORKSPACE_LIMIT = 1.0
+#: collisions over which the report judges the trend claims (a drift decaying 1 % per return
+#: map falls to 37 % over 200 collisions; the paper plots 40)
+TREND_COLLISIONS = 200
+#: collisions of every random start of the robustness study
+ROBUSTNESS_COLLISIONS = 100
+#: the random starts' spread around the scenario's own initial conditions, as a fraction of
+#: the workspace half-width (positions) and of the largest ball velocity ``2L/(N-1)``
+START_SPREAD = 0.25
+#: the first collision of the oscillation claims (Fig. 8 plots ``i = 11 … 40``)
+OSCILLATION_FROM = 11
+#: two-sided 5 % quantile of the normal distribution (the robustness claim's test)
+Z_5 = 1.959963984540054
+#: the rally claims' keys in the order of :func:`rally_claims`
+RALLY_CLAIMS = ("no-coordination-diverges", "coordination-converges",
+                "strong-cheaper-than-weak", "coordination-cheaper-than-none", "weak-drifts",
+                "left-hand-more-attention", "left-hand-more-attention-steady",
+                "high-asymmetry-costs-more", "centering-removes-drift", "centering-oscillates",
+                "stronger-centering-costs-more")
 
 
 @dataclass(frozen=True)
@@ -72,28 +114,79 @@ class Claim:
                 "verdict": self.verdict, "evidence": self.evidence, "figure": self.figure}
 
 
-def _tail(x: np.ndarray, n: int = 10) -> np.ndarray:
-    return np.asarray(x, dtype=float)[-n:]
+# ---------------------------------------------------------------- the trend measures
 
 
-def converges(result: RallyResult) -> bool:
-    """Attention cost settles: the last 10 collisions vary by < 5 % of their mean."""
-    if result.ended != "completed" or len(result.collisions) < 20:
-        return False
-    a = _tail(result.series("attention_cost"))
-    spread = a.max() - a.min()
-    return bool(a.max() < 1e-6 or spread <= 0.05 * a.mean())
+def hand_series(result: RallyResult, side: str, name: str = "paddle_movement",
+                first: int = 1) -> np.ndarray:
+    """A per-collision quantity over the collisions of one hand only (from ``first`` on)."""
+    return np.array([getattr(c, name) for c in result.collisions
+                     if c.side == side and c.index >= first], dtype=float)
 
 
-def drift(result: RallyResult) -> float:
-    """Mean paddle movement of the last 10 collisions (m)."""
-    return float(np.mean(_tail(result.series("paddle_movement"))))
+def _ok(result: RallyResult) -> list:
+    """The successful collisions (a failed last collision has no movement)."""
+    return [c for c in result.collisions if c.status in ("optimal", "not_converged")]
+
+
+def drift_by_hand(result: RallyResult) -> dict[str, dict]:
+    """Per hand: the mean ``|Δx_p|`` of its last 5 hits (m), the rate of ``|Δx_p|`` per return
+    map over the second half of its hits, and whether it drifts (module docstring)."""
+    out = {}
+    good = _ok(result)
+    for side in ("left", "right"):
+        m = np.array([c.paddle_movement for c in good if c.side == side], dtype=float)
+        m = m[np.isfinite(m)]
+        level = float(np.mean(np.abs(m[-5:]))) if m.size else math.nan
+        rate = series_rate(m[m.size // 2:]) if m.size >= 6 else math.nan
+        drifting = bool(np.isfinite(level) and level > DRIFT_THRESHOLD
+                        and not (np.isfinite(rate) and rate < 1 - DRIFT_DECAY))
+        out[side] = {"level": level, "rate": rate, "drifting": drifting,
+                     "mean": float(np.mean(m[-5:])) if m.size else math.nan}
+    return out
 
 
 def drifts(result: RallyResult) -> bool:
-    """Δx_p tends to a nonzero value of one sign (> 1 mm)."""
-    m = _tail(result.series("paddle_movement"))
-    return bool(abs(m.mean()) > DRIFT_THRESHOLD and (np.all(m > 0) or np.all(m < 0)))
+    """Both hands drift (:func:`drift_by_hand`): ``Δx_p`` tends to a nonzero value."""
+    d = drift_by_hand(result)
+    return d["left"]["drifting"] and d["right"]["drifting"]
+
+
+def no_drift(result: RallyResult) -> bool:
+    """Neither hand drifts (:func:`drift_by_hand`)."""
+    d = drift_by_hand(result)
+    return not (d["left"]["drifting"] or d["right"]["drifting"])
+
+
+def attention_by_hand(result: RallyResult) -> dict[str, dict]:
+    """Per hand: the attention of its last hit, the rate per return map of the change
+    between its successive hits over the second half, and whether it converges."""
+    out = {}
+    good = _ok(result)
+    for side in ("left", "right"):
+        a = np.array([c.attention_cost for c in good if c.side == side], dtype=float)
+        last = float(a[-1]) if a.size else math.nan
+        d = np.abs(np.diff(a))
+        rate = series_rate(d[d.size // 2:]) if d.size >= 6 else math.nan
+        settled = bool(a.size and np.all(a[-3:] <= ATTENTION_FLOOR))
+        conv = bool(settled or (np.isfinite(rate) and rate < 1 - DRIFT_DECAY))
+        out[side] = {"last": last, "rate": rate, "converges": conv}
+    return out
+
+
+def converges(result: RallyResult) -> bool:
+    """Both hands' attention converges (:func:`attention_by_hand`) over a completed rally."""
+    if result.ended != "completed":
+        return False
+    a = attention_by_hand(result)
+    return a["left"]["converges"] and a["right"]["converges"]
+
+
+def drift(result: RallyResult) -> float:
+    """Mean paddle movement of the last 10 collisions (m): a level, shown beside the rates."""
+    m = result.series("paddle_movement")
+    m = m[np.isfinite(m)]
+    return float(np.mean(m[-10:])) if m.size else math.nan
 
 
 def _sign_changes(m: np.ndarray) -> int:
@@ -126,21 +219,18 @@ def decaying_oscillation(result: RallyResult) -> bool:
     return decaying(result.series("paddle_movement"))
 
 
-def hand_series(result: RallyResult, side: str, name: str = "paddle_movement") -> np.ndarray:
-    """A per-collision quantity over the collisions of one hand only."""
-    return np.array([getattr(c, name) for c in result.collisions if c.side == side],
-                    dtype=float)
-
-
-def oscillation_by_hand(result: RallyResult) -> dict[str, dict]:
-    """Per hand (its own collisions' ``Δx_p``) and for the ball's height at the collisions:
-    the number of significant sign changes and whether the series oscillates with decay
-    (:func:`decaying`; a hand has half the collisions, so 5 values suffice)."""
+def oscillation_by_hand(result: RallyResult, first: int = OSCILLATION_FROM) -> dict[str, dict]:
+    """Per hand from collision ``first`` on: sign changes and decaying oscillation of its
+    ``Δx_p`` and of its attention's changes from hit to hit; and of the ball's height at the
+    collisions (reported beside)."""
     out = {}
     for side in ("left", "right"):
-        m = hand_series(result, side)
-        out[side] = {"sign_changes": _sign_changes(m), "decaying": decaying(m, minimum=5)}
-    y = result.series("ball_position")
+        m = hand_series(result, side, first=first)
+        a = np.diff(hand_series(result, side, "attention_cost", first=first))
+        out[side] = {"sign_changes": _sign_changes(m), "decaying": decaying(m, minimum=5),
+                     "attention_sign_changes": _sign_changes(a),
+                     "attention_decaying": decaying(a, minimum=5)}
+    y = np.array([c.ball_position for c in result.collisions if c.index >= first])
     out["ball"] = {"sign_changes": _sign_changes(y), "decaying": decaying(y)}
     return out
 
@@ -150,7 +240,7 @@ def _side_attention(result: RallyResult, side: str, first: int = 11, last: int =
                      if c.side == side and first <= c.index <= last))
 
 
-def _ended_before(results: dict[str, RallyResult], names: Sequence[str], last: int) -> str:
+def _ended_before(results: Mapping[str, RallyResult], names: Sequence[str], last: int) -> str:
     """The rallies among ``names`` that failed before collision ``last`` (their window is
     incomplete: the claim is not produced), as evidence text; ``""`` if none."""
     out = [f"{k} ended '{results[k].ended}' at collision {len(results[k].collisions)}"
@@ -159,14 +249,13 @@ def _ended_before(results: dict[str, RallyResult], names: Sequence[str], last: i
     return "; ".join(out)
 
 
-def _metres(x: float, fmt: str = ".4g") -> str:
-    """A length for evidence text: ``"0.0123 m"``, or ``"undefined"`` when it is not finite
-    (a rally whose last collisions failed has no movement there), never ``nan``."""
+def _metres(x: float, fmt: str = ".3g") -> str:
+    """A length for evidence text, or ``"undefined"`` when it is not finite."""
     return f"{x:{fmt}} m" if np.isfinite(x) else "undefined"
 
 
-def _suffix(failed: str) -> str:
-    return f" ({failed})" if failed else ""
+def _rate(x: float) -> str:
+    return f"{x:.4g}" if np.isfinite(x) else "–"
 
 
 def _cost_claim(cid: str, section: str, text: str, a: dict[str, float], b: dict[str, float],
@@ -187,32 +276,46 @@ def _cost_claim(cid: str, section: str, text: str, a: dict[str, float], b: dict[
     return Claim(cid, section, text, bool(holds), evidence, "table2.md")
 
 
-def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim]:
-    """Claims of §V-C that follow from the seven scenario rallies."""
+def _drift_text(name: str, r: RallyResult) -> str:
+    d = drift_by_hand(r)
+    return f"{name}: " + ", ".join(
+        f"{s} {_metres(d[s]['mean'])} at rate {_rate(d[s]['rate'])}"
+        + (" (drifts)" if d[s]["drifting"] else "") for s in ("left", "right"))
+
+
+def rally_claims(results: Mapping[str, RallyResult], first: int = 12) -> list[Claim]:
+    """Claims of §V-C that follow from the seven scenario rallies (their trends over all
+    their collisions; Table II's sums over the first ``first``)."""
     r = results
     tot = {k: v.totals(first) for k, v in r.items()}
     out: list[Claim] = []
     none = r["no-coordination"]
-    a = none.series("attention_cost")
-    grows = a.size >= 3 and a[-1] > 10 * a[: max(1, a.size // 4)].max()
+    a = np.array([c.attention_cost for c in _ok(none)], dtype=float)
+    m = np.abs(np.array([c.paddle_movement for c in _ok(none)], dtype=float))
+    grow = series_rate(a, per_return=2) if a.size >= 3 else math.nan
+    grow_m = series_rate(m, per_return=2) if m.size >= 3 else math.nan
+    grows = bool(np.isfinite(grow) and grow > 1 + DRIFT_DECAY)
     out.append(Claim(
         "no-coordination-diverges", "V-C a)",
         "Without coordination attention and paddle movement diverge and the task "
         "eventually fails.",
         bool(grows and none.ended != "completed"),
-        f"ended '{none.ended}' after {len(none.collisions)} collisions ({none.message}); "
-        f"attention cost went from {a[0]:.4g} to {a[-1]:.4g}"
-        + (f"; the failure is the attention bound max_attention = {none.config.max_attention:g}"
-           " (without a bound the task stays feasible and attention grows without limit, "
-           "reading note 11, docs/reading-notes.md)"
-           if none.config.max_attention is not None else ""),
-        "fig6_rallies.png"))
-    conv = {k: converges(r[k]) for k in ("weak-coordination", "strong-coordination")}
+        f"attention per hit grows at {_rate(grow)} per return map ({a[0]:.4g} to "
+        f"{a[-1]:.4g}), |Δx_p| at {_rate(grow_m)}; ended '{none.ended}' after "
+        f"{len(none.collisions)} collisions ({none.message})" if a.size else
+        f"ended '{none.ended}' at once ({none.message})",
+        "fig6_rallies.png", {"rate": grow, "movement_rate": grow_m}))
+    conv = {k: (converges(r[k]), attention_by_hand(r[k]))
+            for k in ("weak-coordination", "strong-coordination")}
     out.append(Claim(
         "coordination-converges", "V-C b)",
         "With coordination attention converges (weak and strong).",
-        all(conv.values()),
-        ", ".join(f"{k}: {'converges' if v else 'does not converge'}" for k, v in conv.items()),
+        all(v for v, _ in conv.values()),
+        "; ".join(f"{k}: {'converges' if v else 'does not converge'} (change per hit "
+                  + ", ".join(f"{s} at rate {_rate(d[s]['rate'])}" for s in ("left", "right"))
+                  + f"; last attention {d['left']['last']:.3g} / {d['right']['last']:.3g}"
+                  + (f"; ended '{r[k].ended}'" if r[k].ended != "completed" else "") + ")"
+                  for k, (v, d) in conv.items()),
         "fig6_rallies.png"))
     w, s = tot["weak-coordination"], tot["strong-coordination"]
     out.append(_cost_claim(
@@ -230,14 +333,17 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
         f"attention {n['attention']:.4g} (none) vs {w['attention']:.4g} / {s['attention']:.4g}; "
         f"control {n['control']:.4g} vs {w['control']:.4g} / {s['control']:.4g}",
         "table2.md"))
-    dw, ds = drift(r["weak-coordination"]), drift(r["strong-coordination"])
+    weak, strong = r["weak-coordination"], r["strong-coordination"]
     out.append(Claim(
         "weak-drifts", "V-C b), Fig. 6b",
         "Weak coordination drifts: Δx_p tends to a nonzero value (strong does not).",
-        bool(drifts(r["weak-coordination"]) and abs(ds) < DRIFT_THRESHOLD),
-        f"mean Δx_p of the last 10 collisions: weak {_metres(dw)}, strong {_metres(ds)}"
-        + _suffix(_ended_before(r, ("weak-coordination", "strong-coordination"),
-                                10 ** 9)),
+        bool(drifts(weak) and no_drift(strong) and weak.ended == "completed"
+             and strong.ended == "completed"),
+        "per hand, mean Δx_p of its last 5 hits and the rate of |Δx_p| per return map: "
+        + "; ".join(_drift_text(k, r[k]) for k in ("weak-coordination", "strong-coordination"))
+        + "".join(f"; {k} ended '{r[k].ended}'" for k in ("weak-coordination",
+                                                          "strong-coordination")
+                  if r[k].ended != "completed"),
         "fig6_rallies.png"))
     out.append(handedness_claim(r, 2, 12))
     out.append(handedness_claim(r, 11, 40))
@@ -247,39 +353,43 @@ def rally_claims(results: dict[str, RallyResult], first: int = 12) -> list[Claim
         "High asymmetry costs more than low asymmetry (attention and control).",
         hi, lo, ("high", "low"), first_cheaper=False,
         failed=_ended_before(r, ("low-asymmetry", "high-asymmetry"), first)))
-    cent = {k: (drift(r[k]), oscillation_by_hand(r[k])) for k in ("low-centering",
-                                                                   "high-centering")}
+    cent = ("low-centering", "high-centering")
     out.append(Claim(
         "centering-removes-drift", "V-C d), Fig. 8",
         "Centering eliminates the drift (Δx_p tends to 0).",
-        all(abs(d) < DRIFT_THRESHOLD for d, _ in cent.values()),
-        "; ".join(f"{k}: mean Δx_p {_metres(d, '.3g')}" for k, (d, _) in cent.items())
-        + " (strong coordination without centering: "
-          f"{_metres(drift(r['strong-coordination']), '.3g')})",
+        all(no_drift(r[k]) and r[k].ended == "completed" for k in cent),
+        "; ".join(_drift_text(k, r[k]) + (f" (ended '{r[k].ended}')"
+                                          if r[k].ended != "completed" else "")
+                  for k in cent),
         "fig8_centering.png"))
+    osc = {k: oscillation_by_hand(r[k]) for k in cent}
+
     def _osc(o: dict) -> str:
-        return ", ".join(f"{w} {o[w]['sign_changes']} sign changes"
-                         + (" (decaying)" if o[w]["decaying"] else "")
-                         for w in ("left", "right", "ball"))
+        return ", ".join(f"{w} Δx_p {o[w]['sign_changes']}"
+                         + (" decaying" if o[w]["decaying"] else "")
+                         + f", attention {o[w]['attention_sign_changes']}"
+                         + (" decaying" if o[w]["attention_decaying"] else "")
+                         for w in ("left", "right")) + f", ball {o['ball']['sign_changes']}"
 
     out.append(Claim(
         "centering-oscillates", "V-C d), Fig. 8",
         "Under centering Δx_p and attention settle through decaying oscillations (each "
-        "hand's Δx_p).",
-        all(o["left"]["decaying"] and o["right"]["decaying"] for _, o in cent.values()),
-        "; ".join(f"{k}: {_osc(o)}" for k, (_, o) in cent.items())
-        + " (Δx_p per hand over its own collisions; ball height at the collisions)",
-        "fig8_centering.png", {k: o for k, (_, o) in cent.items()}))
+        "hand).",
+        all(o[h]["decaying"] and o[h]["attention_decaying"] for o in osc.values()
+            for h in ("left", "right")),
+        f"sign changes per hand from collision {OSCILLATION_FROM} on: "
+        + "; ".join(f"{k}: {_osc(o)}" for k, o in osc.items()),
+        "fig8_centering.png", osc))
     lc, hc = tot["low-centering"], tot["high-centering"]
     out.append(_cost_claim(
         "stronger-centering-costs-more", "V-C d), Table II",
         "Stronger (high) centering costs more than low centering (attention and control).",
         hc, lc, ("high", "low"), first_cheaper=False,
-        failed=_ended_before(r, ("low-centering", "high-centering"), first)))
+        failed=_ended_before(r, cent, first)))
     return out
 
 
-def handedness_claim(results: dict[str, RallyResult], first: int, last: int) -> Claim:
+def handedness_claim(results: Mapping[str, RallyResult], first: int, last: int) -> Claim:
     """Right-handedness (§V-C c): over collisions ``first..last`` the left hand gets more
     attention than the right in both asymmetric cases, and by a larger ratio than in the
     symmetric case (:data:`SYMMETRIC_CASE`, equal dampings). Undecided when both hands' sums
@@ -324,27 +434,79 @@ def handedness_claim(results: dict[str, RallyResult], first: int, last: int) -> 
         fig, {"ratios": ratios, "symmetric_ratio": rs})
 
 
+# ---------------------------------------------------------------- initial conditions
+
+
 def random_initial_conditions(config: RallyConfig, rng: np.random.Generator,
                               count: int, scale: float = 1.0) -> list[RallyConfig]:
     """``count`` copies of ``config`` with random initial conditions: ball position
     U(-0.5, 0.5) m, ball velocity U(-0.1, 0.1) m/step, paddle positions U(-0.5, 0.5) m at
-    rest, every range multiplied by ``scale``. The same draws are used for every scenario."""
+    rest, every range multiplied by ``scale``. The same draws are used for every scenario
+    (the estimate-quality study and the bench; the robustness claim uses
+    :func:`starts_around`)."""
     hi = scale * np.array([0.5, 0.1, 0.5, 0.5])
     draws = rng.uniform(-hi, hi, size=(count, 4))
-    out = []
-    for y, v, pl, pr in draws:
-        out.append(replace(config, ball_position=float(y), ball_velocity=float(v),
-                           left=replace(config.left, position=float(pl), velocity=0.0),
-                           right=replace(config.right, position=float(pr), velocity=0.0)))
-    return out
+    return [with_initial_conditions(config, (float(y), float(v), float(pl), float(pr)))
+            for y, v, pl, pr in draws]
+
+
+def with_initial_conditions(config: RallyConfig, state: Sequence[float]) -> RallyConfig:
+    """``config`` from the initial conditions ``(ball y, ball v, left x_p, right x_p)`` with
+    both paddles at rest (m, m/step)."""
+    y, v, pl, pr = (float(x) for x in state)
+    return replace(config, ball_position=y, ball_velocity=v,
+                   left=replace(config.left, position=pl, velocity=0.0),
+                   right=replace(config.right, position=pr, velocity=0.0))
+
+
+def _inside(draws: np.ndarray, limit: float, horizon: int) -> np.ndarray:
+    y, v, pl, pr = draws.T
+    return ((np.abs(draws[:, [0, 2, 3]]) <= limit).all(axis=1)
+            & (np.abs(y + (horizon - 1) * v) <= limit))
+
+
+def _draw(rng: np.random.Generator, count: int, lo: np.ndarray, hi: np.ndarray,
+          limit: float, horizon: int) -> np.ndarray:
+    """``count`` uniform draws in the box ``[lo, hi]`` kept only inside the workspace (the
+    ball, both paddles and the ball's first collision point within ``[-L, L]``)."""
+    out = np.empty((0, 4))
+    for _ in range(1000):
+        d = rng.uniform(lo, hi, size=(max(2 * count, 16), 4))
+        out = np.concatenate([out, d[_inside(d, limit, horizon)]])
+        if len(out) >= count:
+            return out[:count]
+    raise ValueError("no initial conditions inside the workspace in the given box")
+
+
+def starts_around(config: RallyConfig, rng: np.random.Generator, count: int,
+                  limit: float = WORKSPACE_LIMIT, spread: float = START_SPREAD
+                  ) -> np.ndarray:
+    """``count`` random initial conditions ``(ball y, ball v, left x_p, right x_p)`` around
+    ``config``'s own (uniform within ``± spread L`` for positions and ``± spread 2L/(N-1)``
+    for the ball's velocity), inside the workspace, paddles at rest."""
+    c = np.array([config.ball_position, config.ball_velocity, config.left.position,
+                  config.right.position])
+    vmax = 2 * limit / (config.horizon - 1)
+    half = spread * np.array([limit, vmax, limit, limit])
+    return _draw(rng, count, c - half, c + half, limit, config.horizon)
+
+
+def initial_conditions_in(rng: np.random.Generator, count: int,
+                          limit: float = WORKSPACE_LIMIT, horizon: int = 10) -> np.ndarray:
+    """``count`` initial conditions drawn uniformly inside the workspace (ball, both paddles
+    at rest and the ball's first collision point within ``[-L, L]``): the further sets of
+    :func:`generality`."""
+    vmax = 2 * limit / (horizon - 1)
+    hi = np.array([limit, vmax, limit, limit])
+    return _draw(rng, count, -hi, hi, limit, horizon)
 
 
 def random_rallies(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
                    collisions: int = 40, progress=None, scale: float = 1.0,
                    workspace_limit: float | None = None) -> dict[str, list[RallyResult]]:
-    """Every scenario from the same ``count`` random initial conditions (one lockstep batch
-    for all), within ``[-workspace_limit, workspace_limit]`` m when given;
-    ``{scenario name: [result for each initial condition]}``."""
+    """Every scenario from the same ``count`` random initial conditions of
+    :func:`random_initial_conditions` (one lockstep batch for all), within
+    ``[-workspace_limit, workspace_limit]`` m when given."""
     allcfg, owner = [], []
     for cfg in configs:
         rng = np.random.default_rng(seed)  # same initial conditions for every scenario
@@ -360,7 +522,7 @@ def random_rallies(configs: Sequence[RallyConfig], count: int = 200, seed: int =
     return out
 
 
-def survival(runs: dict[str, list[RallyResult]]) -> dict[str, float]:
+def survival(runs: Mapping[str, list[RallyResult]]) -> dict[str, float]:
     """Fraction of the rallies of each scenario that complete all their collisions."""
     return {k: float(np.mean([r.ended == "completed" for r in v])) for k, v in runs.items()}
 
@@ -368,14 +530,12 @@ def survival(runs: dict[str, list[RallyResult]]) -> dict[str, float]:
 def robustness(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
                collisions: int = 40, progress=None,
                workspace_limit: float | None = None) -> dict[str, float]:
-    """Fraction of ``count`` random initial conditions that survive ``collisions``
-    collisions, per scenario (one lockstep batch for all; within the workspace when
-    ``workspace_limit`` is given)."""
+    """Survival of :func:`random_rallies` per scenario."""
     return survival(random_rallies(configs, count, seed, collisions, progress,
                                    workspace_limit=workspace_limit))
 
 
-def claim_fractions(runs: dict[str, list[RallyResult]], first: int = 12,
+def claim_fractions(runs: Mapping[str, list[RallyResult]], first: int = 12,
                     undecided: dict[str, float] | None = None) -> dict[str, float]:
     """For each claim of :func:`rally_claims`, the fraction of the random initial conditions
     (the same draw in every scenario) for which it holds; the fraction for which it is
@@ -390,292 +550,176 @@ def claim_fractions(runs: dict[str, list[RallyResult]], first: int = 12,
     return {k: float(np.mean([x is True for x in v])) for k, v in held.items()}
 
 
-def robustness_claim(survival: dict[str, float], count: int,
-                     workspace_limit: float | None = None) -> Claim:
-    """Centering is the most robust to initial conditions: its survival over the random
-    starts is above every other case's (a tie is undecided)."""
-    others = [v for k, v in survival.items() if "centering" not in k]
-    cent = max(survival.get("low-centering", 0.0), survival.get("high-centering", 0.0))
-    held: bool | None = bool(others) and cent > max(others)  # strictly more than every other
-    tie = bool(others) and cent == max(others)
-    if tie:
+# ---------------------------------------------------------------- robustness
+
+
+@dataclass(frozen=True)
+class RobustnessResult:
+    """Random starts around one set of initial conditions (:func:`robustness_study`):
+    per scenario the starts that survived and how the others ended
+    (``endings[name][ending]``, :data:`bimanual.rally.simulator.ENDINGS`)."""
+
+    count: int
+    collisions: int
+    limit: float
+    spread: float
+    seed: int
+    endings: dict
+
+    @property
+    def survival(self) -> dict[str, float]:
+        return {k: v["completed"] / self.count for k, v in self.endings.items()}
+
+    def to_dict(self) -> dict:
+        return {"count": self.count, "collisions": self.collisions, "limit": self.limit,
+                "spread": self.spread, "seed": self.seed, "endings": self.endings,
+                "survival": self.survival}
+
+
+def robustness_study(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
+                     collisions: int = ROBUSTNESS_COLLISIONS, limit: float = WORKSPACE_LIMIT,
+                     spread: float = START_SPREAD, progress=None) -> RobustnessResult:
+    """``count`` random starts around the scenarios' shared initial conditions (those of
+    the first config, :func:`starts_around`; the same draws for every scenario), each run
+    ``collisions`` collisions inside ``[-limit, limit]`` (one lockstep batch)."""
+    configs = list(configs)
+    draws = starts_around(configs[0], np.random.default_rng(seed), count, limit, spread)
+    batch, owner = [], []
+    for cfg in configs:
+        batch += [replace(with_initial_conditions(cfg, d), workspace_limit=float(limit))
+                  for d in draws]
+        owner += [cfg.name] * count
+    endings: dict[str, dict[str, int]] = {c.name: dict.fromkeys(ENDINGS, 0) for c in configs}
+    for name, res in zip(owner, simulate_rallies(batch, collisions=collisions,
+                                                 progress=progress), strict=True):
+        endings[name][res.ended] += 1
+    return RobustnessResult(count, collisions, float(limit), spread, seed, endings)
+
+
+def _z(a: float, b: float, n: int) -> float:
+    """Two-proportion z statistic of survival rates ``a`` and ``b`` out of ``n`` each."""
+    p = (a + b) / 2
+    se = math.sqrt(max(2 * p * (1 - p) / n, 0.0))
+    if se == 0:
+        return 0.0 if a == b else math.copysign(math.inf, a - b)
+    return (a - b) / se
+
+
+def robustness_claim(study: RobustnessResult) -> Claim:
+    """Centering is the most robust to initial conditions: the better centering case
+    survives more than every other case, each difference significant at 5 % (two-proportion
+    test); not held when another case survives significantly more; else undecided."""
+    surv = study.survival
+    cent = {k: v for k, v in surv.items() if "centering" in k}
+    others = {k: v for k, v in surv.items() if "centering" not in k}
+    if not cent or not others:
+        return Claim("centering-most-robust", "V-C d)", "Centering is the most robust to "
+                     "initial conditions.", None, "no centering or no other case",
+                     "robustness.md")
+    best = max(cent, key=cent.get)
+    z = {k: _z(cent[best], v, study.count) for k, v in others.items()}
+    if all(x > Z_5 for x in z.values()):
+        held: bool | None = True
+    elif any(x < -Z_5 for x in z.values()):
+        held = False
+    else:
         held = None
-    note = (" (a tie: undecided, no difference to show at these initial conditions)"
-            if tie else "")
+    def failures(k: str) -> str:
+        f = ", ".join(f"{e} {n}" for e, n in study.endings[k].items() if e != "completed" and n)
+        return f" ({f})" if f else ""
+
+    modes = "; ".join(f"{k} {surv[k]:.0%}{failures(k)}" for k in surv)
     return Claim(
-        "centering-most-robust", "V-C d)",
-        "Centering is the most robust to initial conditions.",
-        held,
-        "survival over " + str(count) + " random initial conditions"
-        + ("" if workspace_limit is None else
-           f" within the workspace [-{workspace_limit:g}, {workspace_limit:g}] m") + ": "
-        + ", ".join(f"{k} {v:.0%}" for k, v in survival.items()) + note,
-        "robustness.md", {"survival": survival})
+        "centering-most-robust", "V-C d)", "Centering is the most robust to initial "
+        "conditions.", held,
+        f"{study.count} random starts around the initial conditions (± {study.spread:g} of "
+        f"the workspace [-{study.limit:g}, {study.limit:g}] m), {study.collisions} collisions "
+        f"each: survival and failures {modes}; {best} against the others: z = "
+        + ", ".join(f"{x:.2g}" for x in z.values()) + " (5 %: ±1.96)",
+        "robustness.md", {"survival": surv, "z": z})
+
+
+# ---------------------------------------------------------------- how general
+
+
+def _by_name(results: Sequence[RallyResult]) -> dict[str, RallyResult]:
+    return {r.config.name: r for r in results}
+
+
+def generality(configs: Sequence[RallyConfig], sets: int = 3, seed: int = 7,
+               collisions: int = TREND_COLLISIONS, limit: float = WORKSPACE_LIMIT,
+               robustness_count: int = 0, progress=None) -> dict:
+    """Every claim on ``sets`` further sets of initial conditions drawn inside the workspace
+    (:func:`initial_conditions_in`, seed ``seed``; the scenarios' dampings and margins kept),
+    all rallies in one lockstep batch; with ``robustness_count`` random starts around each set
+    for the robustness claim. Returns ``{"states": [...], "claims": [[Claim, ...] per set],
+    "robustness": [RobustnessResult per set]}`` (and the settings).
+    """
+    configs = [replace(c, workspace_limit=float(limit)) for c in configs]
+    states = initial_conditions_in(np.random.default_rng(seed), sets, limit,
+                                   configs[0].horizon)
+    batch = [with_initial_conditions(c, s) for s in states for c in configs]
+    res = simulate_rallies(batch, collisions=collisions, progress=progress)
+    k = len(configs)
+    claims, robust = [], []
+    for i, s in enumerate(states):
+        cl = rally_claims(_by_name(res[i * k:(i + 1) * k]))
+        if robustness_count > 0:
+            robust.append(robustness_study([with_initial_conditions(c, s) for c in configs],
+                                           robustness_count, seed + i, limit=limit))
+            cl.append(robustness_claim(robust[-1]))
+        claims.append(cl)
+    return {"states": states.tolist(), "claims": claims, "limit": limit, "seed": seed,
+            "collisions": collisions, "robustness": robust}
 
 
 def coordination_sensitivity(config: RallyConfig,
                              margins: Sequence[float] = (0.003, 0.01, 0.02, 0.03, 0.05, 0.1,
                                                          0.2),
                              centerings: Sequence[float] = (1.0, 0.9, 0.73, 0.55, 0.4),
-                             first: int = 12) -> list[dict]:
+                             first: int = 12, collisions: int = TREND_COLLISIONS
+                             ) -> list[dict]:
     """How drift, cost and oscillation depend on ``ε_c`` and on the centering fraction
     (the paper gives neither value): one rally per setting from ``config``'s initial
-    conditions."""
+    conditions, ``collisions`` each."""
     cfgs = [replace(config, name=f"eps_c={m:g}", coordination=True, coordination_margin=m)
             for m in margins]
     cfgs += [replace(config, name=f"centering={c:g}", coordination=True, centering=c)
              for c in centerings]
     rows = []
-    for r in simulate_rallies(cfgs):
+    for r in simulate_rallies(cfgs, collisions=collisions):
         t = r.totals(first)
+        d = drift_by_hand(r)
+        osc = oscillation_by_hand(r)
         rows.append({"setting": r.config.name, "ended": r.ended,
+                     "collisions": len(r.collisions),
                      "attention": t["attention"], "control": t["control"],
-                     "drift": drift(r), "final_attention": float(r.series("attention_cost")[-1]),
-                     "converges": converges(r), "decaying_oscillation":
-                     decaying_oscillation(r)})
+                     "drift": drift(r), "drifts": bool(d["left"]["drifting"]
+                                                       or d["right"]["drifting"]),
+                     "drift_rate": max((d[s]["rate"] for s in ("left", "right")
+                                        if np.isfinite(d[s]["rate"])), default=math.nan),
+                     "final_attention": float(r.series("attention_cost")[-1]),
+                     "converges": converges(r),
+                     "decaying_oscillation": bool(osc["left"]["decaying"]
+                                                  and osc["right"]["decaying"])})
     return rows
 
 
-# ---------------------------------------------------------------- the readings side by side
+def claims_summary(claims: Sequence[Claim]) -> dict[str, str]:
+    """``{key: verdict}`` of a list of claims."""
+    return {c.key: c.verdict for c in claims}
 
 
-@dataclass(frozen=True)
-class Reading:
-    """One reading of the paper (the ``[reading]`` table of a scenario file)."""
-
-    estimate: str = "clamped"
-    idle_paddle: str = "coast"
-
-    @property
-    def name(self) -> str:
-        return f"{self.estimate}, {self.idle_paddle}"
+def count_held(claims: Sequence[Claim]) -> int:
+    """How many of ``claims`` held."""
+    return sum(c.held is True for c in claims)
 
 
-#: every combination of the two readings; the first is the default of the scenario files
-READINGS = tuple(Reading(e, h) for h in ("coast", "hold")
-                 for e in ("clamped", "signed", "constrained"))
-
-
-def with_reading(configs: Sequence[RallyConfig], reading: Reading,
-                 workspace_limit: float | None = None) -> list[RallyConfig]:
-    """``configs`` under ``reading`` (and the workspace limit, when given)."""
-    extra = {} if workspace_limit is None else {"workspace_limit": float(workspace_limit)}
-    return [replace(c, estimate=reading.estimate, idle_paddle=reading.idle_paddle, **extra)
-            for c in configs]
-
-
-@dataclass(frozen=True)
-class ReadingCell:
-    """One claim under one reading of one scenario set: the verdict on the set's own
-    initial conditions, its figure, and the fractions of the random starts for which it
-    holds (``rate``) and is undecided (both ``None`` for a claim about the whole population
-    of starts, the robustness claim)."""
-
-    verdict: str
-    evidence: str
-    rate: float | None
-    undecided: float | None
-
-
-@dataclass(frozen=True)
-class ReadingTable:
-    """Claims x (scenario set, reading): the result of :func:`claims_by_reading`.
-
-    ``columns`` are ``(set name, reading name)`` pairs, ``claims`` ``(key, text)`` pairs,
-    ``cells[(set, reading, key)]`` a :class:`ReadingCell`; ``survival[(set, reading)]`` the
-    fraction of random starts each scenario survives within the workspace."""
-
-    columns: tuple[tuple[str, str], ...]
-    claims: tuple[tuple[str, str], ...]
-    cells: dict
-    survival: dict
-    count: int
-    collisions: int
-    workspace_limit: float | None
-    seed: int
-
-    def verdicts(self, key: str) -> list[str]:
-        return [self.cells[(s, r, key)].verdict for s, r in self.columns]
-
-    def never_held(self) -> list[str]:
-        """Claims held under no reading of any set (on the sets' own initial conditions)."""
-        return [k for k, _ in self.claims if "held" not in self.verdicts(k)]
-
-    def never_held_at_random(self) -> list[str]:
-        """Claims that hold for none of the random starts under any reading."""
-        return [k for k, _ in self.claims
-                if all(self.cells[(s, r, k)].rate == 0.0 for s, r in self.columns)]
-
-    def to_dict(self) -> dict:
-        return {"count": self.count, "collisions": self.collisions, "seed": self.seed,
-                "workspace_limit": self.workspace_limit,
-                "columns": [{"set": s, "reading": r} for s, r in self.columns],
-                "claims": [{"key": k, "text": t, "cells": [
-                    {"set": s, "reading": r, **self.cells[(s, r, k)].__dict__}
-                    for s, r in self.columns]} for k, t in self.claims],
-                "survival": [{"set": s, "reading": r, "survival": self.survival[(s, r)]}
-                             for s, r in self.columns]}
-
-    def to_markdown(self) -> list[str]:
-        """The table as Markdown lines: one row per claim, one column per (set, reading);
-        each cell ``verdict (rate held over the random starts)``, the figures below."""
-        from .report_render import md_cell
-
-        head = " | ".join(f"{s}: {r}" if len({c[0] for c in self.columns}) > 1 else r
-                          for s, r in self.columns)
-        lines = [f"| claim | {head} |", "|---|" + "---|" * len(self.columns)]
-        for k, _t in self.claims:
-            cells = []
-            for s, r in self.columns:
-                c = self.cells[(s, r, k)]
-                rate = "" if c.rate is None else (
-                    f" ({c.rate:.0%}" + (f", {c.undecided:.0%} undecided" if c.undecided
-                                         else "") + ")")
-                cells.append(f"**{c.verdict}**{rate}")
-            lines.append(f"| `{k}` | " + " | ".join(cells) + " |")
-        lines += ["", "The figure behind each verdict (on the set's own initial conditions):", ""]
-        for k, t in self.claims:
-            lines.append(f"- `{k}` ({md_cell(t)})")
-            for s, r in self.columns:
-                lines.append(f"  - {s}, {r}: {md_cell(self.cells[(s, r, k)].evidence)}")
-        lines += ["", f"Survival within the workspace [-{self.workspace_limit:g}, "
-                  f"{self.workspace_limit:g}] m over the {self.count} random starts:", "",
-                  "| scenario | " + " | ".join(f"{s}: {r}" for s, r in self.columns) + " |",
-                  "|---|" + "---:|" * len(self.columns)]
-        names = list(next(iter(self.survival.values())).keys()) if self.survival else []
-        for n in names:
-            lines.append(f"| {n} | " + " | ".join(f"{self.survival[col].get(n, 0.0):.1%}"
-                                                   for col in self.columns) + " |")
-        return lines
-
-
-def _chunks(count: int, size: int) -> list[tuple[int, int]]:
-    return [(a, min(a + size, count)) for a in range(0, count, size)]
-
-
-def _simulate_unique(configs: list[RallyConfig], collisions: int,
-                     progress=None) -> list[RallyResult]:
-    """:func:`simulate_rallies` with every distinct rally run once: without coordination
-    the estimate's reading plays no part, so those rallies are shared between the
-    estimate readings."""
-    keys = [c if c.coordination else replace(c, estimate="clamped") for c in configs]
-    unique = list(dict.fromkeys(keys))
-    done = dict(zip(unique, simulate_rallies(unique, collisions=collisions,
-                                             progress=progress), strict=True))
-    return [done[k] for k in keys]
-
-
-def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS,
-                      count: int = 1000, seed: int = 2024, collisions: int = 40,
-                      workspace_limit: float | None = WORKSPACE_LIMIT, progress=None,
-                      chunk: int = 100) -> ReadingTable:
-    """Every claim of :func:`rally_claims` and :func:`robustness_claim` under every reading,
-    for each scenario set.
-
-    Parameters
-    ----------
-    scenario_sets : mapping or sequence of (name, configs)
-        Named sets of the seven scenarios of Table II (e.g. the hand-chosen shipped ones and
-        a calibrated set): one column group each.
-    readings : sequence of Reading
-    count : int
-        Random initial conditions (:func:`random_initial_conditions`, the same draws for
-        every scenario, set and reading) per scenario; the rates of the table are over them.
-    workspace_limit : float or None
-        The paddles' range of motion for the random starts (m): a rally whose plan leaves
-        ``[-L, L]`` ends ``out_of_workspace``. The sets' own rallies run without it.
-    progress : callable, optional
-        Called with the number of live rallies after each collision (as
-        :func:`simulate_rallies`).
-    chunk : int
-        Random starts simulated at once (memory: the results of one chunk are kept).
-    """
-    if int(count) < 1:
-        raise ValueError(f"claims_by_reading: count must be >= 1, got {count}")
-    sets = list(scenario_sets.items()) if hasattr(scenario_sets, "items") else list(
-        scenario_sets)
-    sets = [(name, list(cfgs)) for name, cfgs in sets]
-    columns = [(name, reading.name) for name, _ in sets for reading in readings]
-    combos = [(name, cfgs, reading) for name, cfgs in sets for reading in readings]
-    # the sets' own rallies, every column in one lockstep batch
-    own_cfgs, own_key = [], []
-    for name, cfgs, reading in combos:
-        own_cfgs += with_reading(cfgs, reading)
-        own_key += [(name, reading.name)] * len(cfgs)
-    own: dict[tuple[str, str], dict[str, RallyResult]] = {}
-    for key, res in zip(own_key, simulate_rallies(own_cfgs, collisions=collisions,
-                                                   progress=progress), strict=True):
-        own.setdefault(key, {})[res.config.name] = res
-    # the random starts: the same draws for every scenario, set and reading; one lockstep
-    # batch per chunk of starts over every column (memory: one chunk's results are kept)
-    draws = {(name, c.name): random_initial_conditions(c, np.random.default_rng(seed), count)
-             for name, cfgs in sets for c in cfgs}
-    held_sum = {col: {} for col in columns}
-    und_sum = {col: {} for col in columns}
-    alive = {(name, reading.name): {c.name: 0 for c in cfgs} for name, cfgs, reading in combos}
-    for a, b in _chunks(count, chunk):
-        batch, owner = [], []
-        for name, cfgs, reading in combos:
-            for c in cfgs:
-                batch += with_reading(draws[(name, c.name)][a:b], reading, workspace_limit)
-                owner += [((name, reading.name), c.name)] * (b - a)
-        runs: dict[tuple[str, str], dict[str, list[RallyResult]]] = {}
-        for (col, sc), res in zip(owner, _simulate_unique(batch, collisions, progress),
-                                  strict=True):
-            runs.setdefault(col, {}).setdefault(sc, []).append(res)
-            alive[col][sc] += res.ended == "completed"
-        for col, by_scenario in runs.items():
-            und: dict[str, float] = {}
-            frac = claim_fractions(by_scenario, undecided=und)
-            for k, v in frac.items():
-                held_sum[col][k] = held_sum[col].get(k, 0.0) + v * (b - a)
-                und_sum[col][k] = und_sum[col].get(k, 0.0) + und[k] * (b - a)
-        del runs
-    cells, surv_all = {}, {}
-    claim_text: dict[str, str] = {}
-    for col in columns:
-        surv = {n: alive[col][n] / count for n in alive[col]}
-        surv_all[col] = surv
-        claims = rally_claims(own[col]) + [robustness_claim(surv, count, workspace_limit)]
-        for c in claims:
-            claim_text.setdefault(c.key, c.text)
-            per_start = c.key in held_sum[col]
-            cells[(*col, c.key)] = ReadingCell(
-                c.verdict, c.evidence, held_sum[col][c.key] / count if per_start else None,
-                und_sum[col][c.key] / count if per_start else None)
-    return ReadingTable(tuple(columns), tuple(claim_text.items()), cells, surv_all, count,
-                        collisions, workspace_limit, seed)
-
-
-def margin_tension(configs: Sequence[RallyConfig],
-                   margins: Sequence[float] = (0.005, 0.01, 0.02, 0.03, 0.05),
-                   readings: Sequence[Reading] = READINGS, collisions: int = 40) -> list[dict]:
-    """The ε_c tension (issue: no single ε_c gives both): for each reading and coordination
-    margin ``ε_c``, the drift of strong coordination (the claim "strong does not drift":
-    ``|drift| < 1 mm``) and the handedness claim over collisions 11–40 (low and high
-    asymmetry against the symmetric case), all with that ``ε_c``."""
-    by = {c.name: c for c in configs}
-    names = (SYMMETRIC_CASE, "low-asymmetry", "high-asymmetry")
-    cfgs, keys = [], []
-    for reading in readings:
-        for m in margins:
-            for n in names:
-                cfgs.append(replace(by[n], coordination_margin=float(m),
-                                    estimate=reading.estimate,
-                                    idle_paddle=reading.idle_paddle))
-                keys.append((reading.name, float(m), n))
-    res = dict(zip(keys, simulate_rallies(cfgs, collisions=collisions), strict=True))
-    rows = []
-    for reading in readings:
-        for m in margins:
-            r = {n: res[(reading.name, float(m), n)] for n in names}
-            d = drift(r[SYMMETRIC_CASE])
-            hand = handedness_claim(r, 11, 40)
-            rows.append({"reading": reading.name, "margin": float(m), "strong_drift": d,
-                         "no_drift": bool(abs(d) < DRIFT_THRESHOLD
-                                          and r[SYMMETRIC_CASE].ended == "completed"),
-                         "handedness": hand.verdict,
-                         "ratios": {k: float(v) for k, v in hand.numbers["ratios"].items()},
-                         "symmetric_ratio": float(hand.numbers["symmetric_ratio"]),
-                         "ended": {n: r[n].ended for n in names}})
-    return rows
+def run_claims(configs: Sequence[RallyConfig], collisions: int = TREND_COLLISIONS,
+               limit: float | None = None,
+               progress: Callable[[int], None] | None = None) -> list[Claim]:
+    """The rally claims of one scenario set: its seven rallies over ``collisions`` (inside
+    ``[-limit, limit]`` when given), one lockstep batch."""
+    cfgs = [c if limit is None else replace(c, workspace_limit=float(limit)) for c in configs]
+    return rally_claims(_by_name(simulate_rallies(cfgs, collisions=collisions,
+                                                  progress=progress)))

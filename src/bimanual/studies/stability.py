@@ -1014,3 +1014,26 @@ def report_section(configs, figure_path=None, title: str = "", collisions: int =
                   f"point, the transverse spectrum along the approach, and the basin over "
                   f"{grid} × {grid} initial ball velocities × positions (40 collisions).", ""]
     return lines, [r.to_dict() for r in rows]
+
+
+# ---------------------------------------------------------------- rates of simulated series
+
+
+def series_rate(values, per_return: int = 1) -> float:
+    r"""Geometric rate of a per-collision series' magnitude per return map.
+
+    The least-squares slope ``s`` of ``log |x_k|`` against ``k`` over the finite, nonzero
+    entries, as ``e^{s · per_return}``: ``per_return = 1`` for a series of one hand's hits
+    (consecutive entries are one return map apart), 2 for a series over both hands' hits.
+    Below 1 the magnitude decays (the drift of an approach, which ends), about 1 it is
+    steady (a relative equilibrium), above 1 it grows: the same quantity as the analysis's
+    ``drift_rate`` and simulated growth per return map, for a whole rally's series.
+
+    Returns NaN with fewer than three usable entries.
+    """
+    x = np.abs(np.asarray(values, dtype=float))
+    k = np.flatnonzero(np.isfinite(x) & (x > 0))
+    if k.size < 3:
+        return math.nan
+    slope = np.polyfit(k.astype(float), np.log(x[k]), 1)[0]
+    return float(math.exp(slope * per_return))
