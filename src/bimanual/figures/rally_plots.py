@@ -18,7 +18,8 @@ as one line per side (solid circles = left, dashed squares = right) in the scena
 The attention-cost axis is logarithmic. When some costs fall below ``attention_floor``
 (including exact zeros, which a log axis cannot show), it becomes a symmetric-log axis: log
 above the floor, linear between 0 and the floor, so such costs are drawn at their true value
-(0 at the bottom of the axis) as hollow markers, the floor is drawn and labelled, and the
+(0 at the bottom of the axis) as hollow markers, the floor is drawn as a dotted line and
+explained in the legend (not in a note on the axes, which a legend could cover), and the
 legend says how many collisions of each hand sit below it.
 """
 
@@ -168,10 +169,7 @@ def _style_axes(ax_cost, ax_move, floor: float, first: int, last_index: int) -> 
         # log above the floor, linear in [0, floor]: zeros are drawn at 0, not hidden
         ax_cost.set_yscale("symlog", linthresh=floor, linscale=0.6)
         ax_cost.axhline(floor, color="0.45", linestyle=":", linewidth=1.0)
-        ax_cost.annotate(f"floor {_sci(floor)}: log scale above, linear below (0 at the bottom)",
-                         xy=(1.0, floor), xycoords=("axes fraction", "data"),
-                         xytext=(-3, 3), textcoords="offset points", ha="right", va="bottom",
-                         fontsize=7, color="0.3")
+        # the floor's note is a legend entry (_floor_handles), so no legend can cover it
         ax_cost.set_ylim(bottom=0.0, top=max(highest, floor) * 3)
     else:
         ax_cost.set_yscale("log")
@@ -188,9 +186,14 @@ def _style_axes(ax_cost, ax_move, floor: float, first: int, last_index: int) -> 
     ax_move.set_xlim(first - 0.7, last_index + 0.7)
 
 
-def _floor_handle(floor: float) -> Line2D:
-    return Line2D([], [], color="0.25", marker="o", linestyle="none", markerfacecolor="white",
-                  label=f"cost < {_sci(floor)} (drawn at its value, linear part of the axis)")
+def _floor_handles(floor: float) -> list[Line2D]:
+    """The legend entries of the floor: the dotted line (log scale above it, linear below)
+    and the hollow markers of the costs below it."""
+    return [Line2D([], [], color="0.45", linestyle=":", linewidth=1.0,
+                   label=f"floor {_sci(floor)}: log scale above, linear below (0 at the "
+                         "bottom)"),
+            Line2D([], [], color="0.25", marker="o", linestyle="none", markerfacecolor="white",
+                   label=f"cost < {_sci(floor)} (drawn at its value)")]
 
 
 def _legend(ax, names: Sequence[str], colors: Sequence[str], floor: float | None,
@@ -200,7 +203,7 @@ def _legend(ax, names: Sequence[str], colors: Sequence[str], floor: float | None
     handles += [Line2D([], [], color="0.25", label=f"{side} paddle", **style)
                 for side, style in SIDE_STYLES.items()]
     if floor is not None:
-        handles.append(_floor_handle(floor))
+        handles += _floor_handles(floor)
     ax.legend(handles=handles, fontsize=7, loc=loc, framealpha=0.9, ncol=1)
 
 
@@ -374,7 +377,7 @@ def plot_zoom(
     _style_axes(ax_cost, ax_move, attention_floor, first, last)
     ax_move.set_ylabel(r"net paddle movement $\Delta x_p$ (m)", fontsize=8.5)
     if any_low:
-        handles.append(_floor_handle(attention_floor))
+        handles += _floor_handles(attention_floor)
     ax_cost.legend(handles=handles, fontsize=7, loc="best", framealpha=0.9)
     ax_move.legend(handles=[Line2D([], [], color="0.25", label=f"{s} paddle", **st)
                             for s, st in SIDE_STYLES.items()], fontsize=7, loc="best",

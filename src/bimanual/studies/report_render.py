@@ -12,13 +12,15 @@ from __future__ import annotations
 
 import base64
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["Figure", "md_cell", "markdown_to_html", "render_report_html", "verdict"]
 
 _MD_SPECIAL = re.compile(r"([\\|*\[\]<>])")
+#: the report section that stands behind a claim whose "figure" is a table file
+SECTION_OF = {"table2.md": "table-ii", "robustness.md": "robustness-to-initial-conditions"}
 
 
 @dataclass(frozen=True)
@@ -104,7 +106,9 @@ def _data_uri(path: Path) -> str:
 
 def render_report_html(out: Path, claims: Sequence, figures: Sequence[Figure],
                        markdown_lines: Sequence[str], animations: Sequence[str] = (),
-                       title: str = "bimanual: reproduction report") -> str:
+                       title: str = "bimanual: reproduction report",
+                       general: Mapping[str, str] | None = None,
+                       label: str = "shipped") -> str:
     """The HTML page of the report.
 
     Parameters
@@ -112,13 +116,19 @@ def render_report_html(out: Path, claims: Sequence, figures: Sequence[Figure],
     out : Path
         Output folder; figure files are read from it and embedded.
     claims : sequence of :class:`bimanual.studies.claims.Claim`
-        Shown in the claims table (text autoescaped).
+        Shown in the claims table (text autoescaped): one row per claim with its verdict,
+        how general it is (``general[claim.key]``, text) and the figure behind it; the
+        evidence is in the sections.
     figures : sequence of :class:`Figure`
         Embedded in order; a missing file is left out.
     markdown_lines : sequence of str
         The report's other sections in Markdown (``## `` headings start a section).
     animations : sequence of str
         GIF files relative to ``out`` to show and link (only those that exist are used).
+    general : mapping, optional
+        The "how general" text of each claim, by key.
+    label : str
+        The name of the scenario set the verdicts are for.
     """
     from jinja2 import Environment, PackageLoader, select_autoescape
 
@@ -126,22 +136,31 @@ def render_report_html(out: Path, claims: Sequence, figures: Sequence[Figure],
                       autoescape=select_autoescape(["html", "j2"], default=True),
                       trim_blocks=False, lstrip_blocks=False)
     by_file = {f.file: f for f in figures}
+    sections = _sections(markdown_lines)
+    ids = {sec["id"]: sec["title"] for sec in sections}
     rows = []
     for c in claims:
-        label, css = verdict(c.held)
+        word, css = verdict(c.held)
         fig = by_file.get(c.figure)
-        rows.append({"text": c.text, "section": c.section, "verdict": label, "css": css,
+        section = SECTION_OF.get(c.figure)
+        if fig is not None:
+            target, link = fig.id, f"Fig. {fig.number}"
+        elif section in ids:  # a table stands behind the claim: link its section
+            target, link = section, ids[section]
+        else:
+            target, link = "", ""
+        rows.append({"text": c.text, "section": c.section, "verdict": word, "css": css,
                      "evidence": c.evidence, "figure": c.figure,
-                     "figure_id": fig.id if fig else "",
-                     "figure_file": c.figure if (c.figure and not fig
-                                                 and (out / c.figure).is_file()) else "",
-                     "figure_label": f"Fig. {fig.number}" if fig else ""})
+                     "general": (general or {}).get(c.key, "not computed"),
+                     "figure_id": target, "figure_label": link,
+                     "figure_file": c.figure if (c.figure and not target
+                                                 and (out / c.figure).is_file()) else ""})
     figs = [{"id": f.id, "caption": f.caption, "file": f.file, "src": _data_uri(out / f.file)}
             for f in figures if (out / f.file).is_file()]
     anims = [{"file": a, "name": Path(a).stem} for a in animations if (out / a).is_file()]
     held = sum(verdict(c.held)[0] == "held" for c in claims)
     return env.get_template("report.html.j2").render(
-        title=title, held=held, claims=rows, sections=_sections(markdown_lines),
+        title=title, held=held, claims=rows, sections=sections, label=label,
         figures=figs, animations=anims,
         animations_note="Not written in this run (--no-animations); run bimanual reproduce "
                         "without it to get one GIF per scenario in animations/.")

@@ -2,7 +2,10 @@
 
 Order of work (each file is written as soon as its data exist, so an interruption keeps
 everything finished so far): the seven rallies and their raw data, Table II, the §V-B single
-collision results, the figures, the robustness study, the report, the animations last.
+collision results, the figures, the claims on the trends of long rallies, the robustness
+study, the claims on further initial conditions ("how general"), the premise checks, the
+calibration study's tables (recomputed from the fits kept in the package), the report, the
+animations last.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import csv
 import hashlib
 import json
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -23,16 +26,24 @@ from ..attention.solver import compile_now, compiled_ready
 from ..rally.scenarios import PAPER_ORDER, shipped_scenarios
 from ..rally.simulator import RallyResult, simulate_rallies
 from .claims import (
+    TREND_COLLISIONS,
+    WORKSPACE_LIMIT,
     Claim,
-    claims_by_reading,
     coordination_sensitivity,
-    margin_tension,
+    generality,
     rally_claims,
     robustness_claim,
+    robustness_study,
 )
+from .readings_report import claims_by_reading, margin_tension
 
 __all__ = ["PAPER_TABLE_II", "reproduce", "single_collision_claims", "ReproduceSummary",
-           "write_survival_summary", "check_out", "planned_files", "MANIFEST"]
+           "check_out", "planned_files", "MANIFEST", "FURTHER_SETS"]
+
+#: Further sets of initial conditions drawn inside the workspace for the "how general"
+#: column (:func:`bimanual.studies.claims.generality`, seed :data:`GENERALITY_SEED`)
+FURTHER_SETS = 3
+GENERALITY_SEED = 7
 
 #: The record of what ``reproduce`` wrote into its folder (relative path -> SHA-256): a file
 #: that is not in it, or whose content changed since, is never overwritten without ``force``.
@@ -65,10 +76,11 @@ def planned_files(animations: bool = True, robustness_count: int = 1000) -> list
               "fig5_attention.png", "fig6_rallies.png", "fig7_handedness.png",
               "fig8_centering.png", "sensitivity.md", "handedness_centering.png",
               "handedness_centering.csv", "estimate_quality.md", "estimate_quality.png",
-              "exact_totals.png", "stability.png", "stability.json", "REPORT.md",
-              "report.html", "claims.json"]
+              "exact_totals.png", "stability.png", "stability.json", "premises.md",
+              "calibration.md", "calibration.json", "tradeoff.png", "profiles.png",
+              "readings.md", "REPORT.md", "report.html", "claims.json"]
     if robustness_count > 0:
-        files += ["robustness.md", "readings.md"]
+        files += ["robustness.md"]
     if animations:
         files += [f"animations/{n}.gif" for n in PAPER_ORDER]
     return files
@@ -328,6 +340,8 @@ FIGURES: tuple[tuple[str, int, str], ...] = (
      "Stability of the collision map: eigenvalues and basin of attraction (not in the paper)"),
     ("exact_totals.png", 12,
      "Rally totals under the readings of the estimate and the exact charge (not in the paper)"),
+    ("tradeoff.png", 13, "Table II against the workspace half-width, per reading (calibration)"),
+    ("profiles.png", 14, "Profiles of the shipped reading's fitted parameters (calibration)"),
 )
 
 
@@ -344,25 +358,45 @@ def _fig_title(name: str) -> str:
     return _figure(name).caption
 
 
+def _general_text(verdicts: Sequence[str]) -> str:
+    """The "how general" cell: held on k of m further sets, with each verdict."""
+    if not verdicts:
+        return "not computed"
+    held = sum(v == "held" for v in verdicts)
+    return f"{held} of {len(verdicts)} ({', '.join(verdicts)})"
+
+
 def _report(out: _Out, claims: list[Claim], figures: list[str], extra: list[str],
-            animations: list[str] = ()) -> list[str]:
+            animations: Sequence[str] = (), general: Mapping[str, Sequence[str]] | None = None,
+            label: str = "shipped") -> list[str]:
     """Write ``REPORT.md`` and ``report.html`` (Markdown via markdown-it-py, page via a
-    Jinja2 template with autoescaping, figures embedded, GIFs linked when they exist)."""
+    Jinja2 template with autoescaping, figures embedded, GIFs linked when they exist). The
+    top table is one line per claim: its verdict on the shipped set, how general it is (its
+    verdicts on the further sets of initial conditions) and the figure behind it; the
+    evidence follows in its own table."""
     from .report_render import md_cell, render_report_html, verdict
 
+    general = dict(general or {})
     figs = [_figure(f) for f in figures]
     labels = {f.file: f"Fig. {f.number}" for f in figs}
     held = sum(verdict(c.held)[0] == "held" for c in claims)
     md = ["# bimanual: reproduction report", "",
-          f"{held} of {len(claims)} claims of the paper held in this run. Every number below "
-          "was computed by `bimanual reproduce`; thresholds are defined in "
-          "`bimanual.studies.claims`.", "",
-          "| | claim | section | verdict | evidence | figure |", "|---:|---|---|---|---|---|"]
+          f"{held} of {len(claims)} claims of the paper held on the {label} scenario set in "
+          "this run. Every number below was computed by `bimanual reproduce`; the thresholds "
+          "that turn a trend into a verdict are defined in `bimanual.studies.claims`. How "
+          "general: the claim's verdicts on further sets of initial conditions drawn inside "
+          "the workspace (the same dampings and margins).", "",
+          "| | claim | verdict | how general | figure |", "|---:|---|---|---|---|"]
     for i, c in enumerate(claims, 1):
         fig = f"{labels[c.figure]} (`{c.figure}`)" if c.figure in labels else md_cell(c.figure)
-        md.append(f"| {i} | {md_cell(c.text)} | {md_cell(c.section)} | "
-                  f"**{verdict(c.held)[0]}** | {md_cell(c.evidence)} | {fig} |")
-    sections = ["## Table II", "", (out / "table2.md").read_text().split("\n", 2)[2], ""]
+        md.append(f"| {i} | {md_cell(c.text)} | **{verdict(c.held)[0]}** | "
+                  f"{md_cell(_general_text(general.get(c.key, ())))} | {fig} |")
+    evidence = ["## Evidence of the claims", "",
+                "| | claim | section | evidence |", "|---:|---|---|---|"]
+    evidence += [f"| {i} | `{c.key}` | {md_cell(c.section)} | {md_cell(c.evidence)} |"
+                 for i, c in enumerate(claims, 1)]
+    sections = evidence + ["", "## Table II", "",
+                           (out / "table2.md").read_text().split("\n", 2)[2], ""]
     sections += list(extra)
     md += [""] + sections
     md += ["## Figures", ""]
@@ -373,51 +407,60 @@ def _report(out: _Out, claims: list[Claim], figures: list[str], extra: list[str]
     md += ([f"- [{Path(a).stem}]({a})" for a in anims] if anims else
            ["Not written in this run (`--no-animations`)."])
     out.text("REPORT.md", "\n".join(md) + "\n")
-    out.text("report.html", render_report_html(out.root, claims, figs, sections, anims))
+    out.text("report.html", render_report_html(
+        out.root, claims, figs, sections, anims,
+        general={k: _general_text(v) for k, v in general.items()}, label=label))
     return ["REPORT.md", "report.html"]
 
 
-def write_survival_summary(sweep_dir: str | Path, path: str | Path, seconds: float,
-                           command: str = "bimanual sweep survival") -> dict:
-    """Summarise a finished ``survival`` sweep into the small JSON file that is shipped as
-    ``bimanual/data/survival.json`` and quoted by :func:`reproduce`."""
-    import platform
+def _robustness_lines(study, further: Sequence, label: str) -> list[str]:
+    """The section "Robustness to initial conditions" (Markdown lines)."""
+    from ..rally.simulator import ENDINGS
 
-    from ..sweeps import load_results, load_sweep, summarize
+    lines = ["## Robustness to initial conditions", "",
+             f"{study.count} random starts around the {label} set's initial conditions (ball "
+             f"position, ball velocity and both paddles' positions uniform within ± "
+             f"{study.spread:g} of the workspace half-width and of the largest ball velocity "
+             f"2L/(N-1), kept inside the workspace, paddles at rest; the same draws for every "
+             f"scenario, seed {study.seed}), {study.collisions} collisions each inside "
+             f"[-{study.limit:g}, {study.limit:g}] m; computed by `bimanual reproduce` "
+             "(`bimanual.studies.claims.robustness_study`). How each start ended:", "",
+             "| scenario | survival | " + " | ".join(e for e in ENDINGS if e != "completed")
+             + " |", "|---|---:|" + "---:|" * (len(ENDINGS) - 1)]
+    for name, ends in study.endings.items():
+        lines.append(f"| {name} | {ends['completed'] / study.count:.1%} | "
+                     + " | ".join(str(ends[e]) for e in ENDINGS if e != "completed") + " |")
+    if further:
+        lines += ["", "Survival around each further set of initial conditions (same count and "
+                  "collisions):", "",
+                  "| scenario | " + " | ".join(f"set {i + 1}" for i in range(len(further)))
+                  + " |", "|---|" + "---:|" * len(further)]
+        for name in study.endings:
+            lines.append(f"| {name} | " + " | ".join(f"{f.survival[name]:.1%}"
+                                                    for f in further) + " |")
+    return lines + [""]
 
-    df = load_results(sweep_dir)
-    spec = load_sweep("survival")
-    summ = summarize(df)
-    data = {"command": command, "date": time.strftime("%Y-%m-%d"),
-            "points": int(len(df)), "seconds": float(seconds),
-            "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores",
-            "seed": spec.seed, "samples": spec.samples,
-            "scenarios": [{k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
-                          for row in summ.to_dict(orient="records")]}
-    atomic_write_text(path, json.dumps(data, indent=1))
-    return data
 
-
-def _shipped_survival() -> list[str]:
-    """The shipped summary of ``bimanual sweep survival`` (10,000 initial conditions)."""
-    from importlib import resources
-
-    try:
-        text = (resources.files("bimanual.studies.data") / "survival.json").read_text()
-    except (FileNotFoundError, ModuleNotFoundError):
-        return []
-    data = json.loads(text)
-    lines = ["## Survival over 10,000 random initial conditions (shipped sweep result)", "",
-             f"From the shipped file `bimanual/data/survival.json`, produced by "
-             f"`{data['command']}` on {data['date']} ({data['points']} rallies, "
-             f"{data['seconds']:.0f} s on {data['machine']}); not recomputed by "
-             "`bimanual reproduce`. Ranges as above, seed "
-             f"{data['seed']}.", "",
-             "| scenario | rallies | survival | mean collisions survived |",
-             "|---|---:|---:|---:|"]
-    for row in data["scenarios"]:
-        lines.append(f"| {row['scenario']} | {row['points']} | {row['survival']:.2%} | "
-                     f"{row['mean_survived']:.1f} |")
+def _generality_lines(gen: Mapping, claims: Sequence[Claim]) -> list[str]:
+    """The section "How general" (Markdown lines): the further sets and every claim's
+    verdict on each."""
+    lines = ["## How general: the claims on further initial conditions", "",
+             f"{len(gen['states'])} further sets of initial conditions drawn uniformly inside "
+             f"the workspace [-{gen['limit']:g}, {gen['limit']:g}] m (ball, both paddles at "
+             "rest and the ball's first collision point; seed "
+             f"{gen['seed']}, `bimanual.studies.claims.generality`), each with the shipped "
+             f"dampings and margins, {gen['collisions']} collisions:", "",
+             "| set | ball y (m) | ball v (m/step) | left x_p (m) | right x_p (m) | claims held |",
+             "|---:|---:|---:|---:|---:|---:|"]
+    for i, (st, cl) in enumerate(zip(gen["states"], gen["claims"], strict=True), 1):
+        lines.append(f"| {i} | {st[0]:.3f} | {st[1]:.4f} | {st[2]:.3f} | {st[3]:.3f} | "
+                     f"{sum(c.held is True for c in cl)} of {len(cl)} |")
+    lines += ["", "| claim | " + " | ".join(f"set {i + 1}" for i in range(len(gen["states"])))
+              + " |", "|---|" + "---|" * len(gen["states"])]
+    for c in claims:
+        row = [next((x.verdict for x in cl if x.key == c.key), "–") for cl in gen["claims"]]
+        if any(x != "–" for x in row):
+            lines.append(f"| `{c.key}` | " + " | ".join(row) + " |")
     return lines + [""]
 
 
@@ -477,8 +520,10 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     animations : bool
         Write one GIF per scenario (the slow part).
     robustness_count : int
-        Random initial conditions per scenario (and reading) for the robustness claim and
-        the claims × readings table (0 to skip both).
+        Random starts per scenario for the robustness claim, around the shipped initial
+        conditions and around each further set (:data:`FURTHER_SETS`), 100 collisions each;
+        0 skips the robustness claim and the 1,000 random starts of the estimate-quality
+        study.
     progress : callable, optional
         ``progress(stage, fraction_done)``.
     force : bool
@@ -499,15 +544,22 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         compile_now()
     files: list[str] = []
     configs = shipped_scenarios()
+    limit = next((c.workspace_limit for c in configs if c.workspace_limit), WORKSPACE_LIMIT)
+    label = next(iter(scenario_sets(configs)))
     say("rallies", 0.0)
-    total = len(configs) * max(c.collisions for c in configs)
+    total = len(configs) * (max(c.collisions for c in configs) + TREND_COLLISIONS)
     done = [0]
 
     def tick(n):
         done[0] += n
         say("rallies", min(done[0] / total, 1.0) * 0.3)
 
-    results = {r.config.name: r for r in simulate_rallies(configs, progress=tick)}
+    # the shipped rallies as the files give them (data, figures, animations) and over the
+    # trend horizon of the claims, in one lockstep batch
+    both = simulate_rallies(configs + [replace(c, collisions=TREND_COLLISIONS)
+                                       for c in configs], progress=tick)
+    results = {r.config.name: r for r in both[:len(configs)]}
+    trend = {r.config.name: r for r in both[len(configs):]}
     for r in results.values():
         files += _write_raw(out, r)
     files += _table2(out, results)
@@ -520,6 +572,7 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     report = single_collision_report()
     out.text("single_collision.json", _json(report.as_dict()))
     claims += single_collision_claims(report)
+    single_general = _single_generality(report, FURTHER_SETS, GENERALITY_SEED, limit)
     figures = []
     out.figure("fig4_feasible_region.png", plot_feasible_region(
         hard_task(), title=_fig_title("fig4_feasible_region.png")))
@@ -527,8 +580,8 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         report, title=_fig_title("fig5_attention.png")))
     figures += ["fig4_feasible_region.png", "fig5_attention.png"]
 
-    say("rally figures", 0.4)
-    claims += rally_claims(results)
+    say("rally figures", 0.36)
+    claims += rally_claims(trend)
     from ..figures.rally_plots import plot_rally_overview, plot_zoom
 
     out.figure("fig6_rallies.png", plot_rally_overview(
@@ -540,22 +593,61 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     figures += ["fig6_rallies.png", "fig7_handedness.png", "fig8_centering.png"]
 
     extra: list[str] = _choices(results)
-    say("coordination sensitivity", 0.45)
+    say("how general: further initial conditions", 0.38)
+    gen = generality(configs, FURTHER_SETS, GENERALITY_SEED, limit=limit,
+                     robustness_count=robustness_count)
+    further = gen.get("robustness", [])
+    if robustness_count > 0:
+        say("robustness to initial conditions", 0.42)
+        rob = robustness_study(configs, robustness_count, limit=limit)
+        claims.append(robustness_claim(rob))
+        rl = _robustness_lines(rob, further, label)
+        out.text("robustness.md", "\n".join(rl) + "\n")
+        files.append("robustness.md")
+    general = {c.key: [x.verdict for cl in gen["claims"] for x in cl if x.key == c.key]
+               for c in claims}
+    general.update(single_general)
+    extra += _generality_lines(gen, claims)
+    if robustness_count > 0:
+        extra += rl
+
+    say("premises of eq. (20)", 0.5)
+    from .premises import premise_checks, premise_lines
+
+    pl = premise_lines(premise_checks(configs), label)
+    out.text("premises.md", "\n".join(pl) + "\n")
+    files.append("premises.md")
+    extra += pl
+
+    say("the calibration study (recomputed)", 0.52)
+    from .calibration_report import report_section as calibration_section
+
+    cal_lines, cal_data = calibration_section(out.figure, _fig_title)
+    out.text("calibration.md", "\n".join(cal_lines) + "\n")
+    out.text("calibration.json", _json(cal_data))
+    files += ["calibration.md", "calibration.json"]
+    extra += cal_lines
+    figures += [f for f in ("tradeoff.png", "profiles.png") if (out / f).is_file()]
+
+    say("coordination sensitivity", 0.6)
     rows = coordination_sensitivity(results["strong-coordination"].config)
     sens = ["## Sensitivity to the coordination margin and the centering fraction", "",
             "The paper gives neither ε_c (coordination strength) nor the base setting of "
             "c) and d). One rally per setting from the shipped initial conditions, starting "
-            "from strong-coordination (sums over 12 collisions; drift = mean Δx_p of the last "
-            "10 collisions):", "",
-            "| setting | ended | attention | control | drift (m) | final attention | "
-            "converges | decaying oscillation |", "|---|---|---:|---:|---:|---:|---|---|"]
-    sens += [f"| {r['setting']} | {r['ended']} | {r['attention']:.4g} | {r['control']:.4g} | "
-             f"{r['drift']:.3g} | {r['final_attention']:.3g} | {r['converges']} | "
-             f"{r['decaying_oscillation']} |" for r in rows]
+            f"from strong-coordination ({TREND_COLLISIONS} collisions; sums over 12; drift = "
+            "mean Δx_p of the last 10 collisions, drifts and its rate per return map by "
+            "hand as in the claims):", "",
+            "| setting | ended | attention | control | drift (m) | drifts | drift rate | "
+            "final attention | converges | decaying oscillation |",
+            "|---|---|---:|---:|---:|---|---:|---:|---|---|"]
+    sens += [f"| {r['setting']} | {r['ended']} ({r['collisions']}) | {r['attention']:.4g} | "
+             f"{r['control']:.4g} | {r['drift']:.3g} | {r['drifts']} | {r['drift_rate']:.4g} | "
+             f"{r['final_attention']:.3g} | {r['converges']} | {r['decaying_oscillation']} |"
+             for r in rows]
     out.text("sensitivity.md", "\n".join(sens) + "\n")
     files.append("sensitivity.md")
     extra += sens + [""]
-    say("stability of the collision map", 0.47)
+    say("stability of the collision map", 0.62)
     from .stability import report_section as stability_section
 
     stab_lines, stab = stability_section(
@@ -563,56 +655,23 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     out.text("stability.json", _json(stab))
     files.append("stability.json")
     extra += stab_lines
-    table = tension = None
-    if robustness_count > 0:
-        from .readings_report import readings_lines, tension_lines
 
-        say("claims under every reading", 0.5)
-        sets = scenario_sets(configs)
-        total_r = len(configs) * 6 * (robustness_count + 1) * 40 * len(sets)
-        done_r = [0]
+    from .readings_report import readings_lines, tension_lines
 
-        def tick_r(n):
-            done_r[0] += n
-            say("claims under every reading", 0.5 + 0.35 * min(done_r[0] / total_r, 1.0))
-
-        table = claims_by_reading(sets, count=robustness_count, progress=tick_r)
-        first = table.columns[0]  # the shipped set under the default reading
-        surv = table.survival[first]
-        claims.append(robustness_claim(surv, robustness_count, table.workspace_limit))
-        lines = ["## Robustness to initial conditions", "",
-                 f"{robustness_count} random initial conditions (ball position U(-0.5, 0.5) m, "
-                 "ball velocity U(-0.1, 0.1) m/step, paddles at rest at U(-0.5, 0.5) m; the "
-                 "same draws for every scenario, seed 2024), 40 collisions each, the paddles "
-                 f"limited to [-{table.workspace_limit:g}, {table.workspace_limit:g}] m, the "
-                 f"{first[0]} set's dampings and margins, the default "
-                 "reading; computed on the fly by `bimanual reproduce`.", "",
-                 "| scenario | survival |", "|---|---:|"]
-        lines += [f"| {k} | {v:.1%} |" for k, v in surv.items()]
-        lines += ["", "How often each claim holds over the same initial conditions:", "",
-                  "| claim | held for | undecided for |", "|---|---:|---:|"]
-        lines += [f"| {k} | {table.cells[(*first, k)].rate:.1%} | "
-                  f"{table.cells[(*first, k)].undecided:.1%} |" for k, _ in table.claims
-                  if table.cells[(*first, k)].rate is not None]
-        out.text("robustness.md", "\n".join(lines) + "\n")
-        files.append("robustness.md")
-        extra += lines + [""]
-        claims = [replace(c, evidence=f"{c.evidence}; holds for "
-                          f"{table.cells[(*first, c.key)].rate:.0%} of {robustness_count} "
-                          "random initial conditions")
-                  if table.cells.get((*first, c.key)) is not None
-                  and table.cells[(*first, c.key)].rate is not None else c for c in claims]
-        say("the ε_c tension", 0.86)
-        tension = margin_tension(configs)
-        rl = readings_lines(table) + tension_lines(tension, table.columns[0][0])
-        for other, cfgs in list(sets.items())[1:]:  # the same for the other set (seconds)
-            rl += tension_lines(margin_tension(cfgs), other,
-                                f"### The ε_c tension for the {other} set")
-        out.text("readings.md", "\n".join(rl) + "\n")
-        files.append("readings.md")
-        extra += rl
-    say("survival sweep and handedness x centering", 0.9)
-    extra += _shipped_survival()
+    say("claims under every reading", 0.7)
+    sets = scenario_sets(configs)
+    table = claims_by_reading(sets, sets=FURTHER_SETS, seed=GENERALITY_SEED,
+                              workspace_limit=limit)
+    say("the ε_c tension", 0.8)
+    tension = margin_tension(configs)
+    rl2 = readings_lines(table) + tension_lines(tension, table.columns[0][0])
+    for other, cfgs in list(sets.items())[1:]:  # the same for the other set (seconds)
+        rl2 += tension_lines(margin_tension(cfgs), other,
+                             f"### The ε_c tension for the {other} set")
+    out.text("readings.md", "\n".join(rl2) + "\n")
+    files.append("readings.md")
+    extra += rl2
+    say("handedness x centering", 0.85)
     hm = _handedness_centering(out)
     if hm:
         figures.append(hm)
@@ -620,23 +679,22 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
                   f"Computed on the fly: the grid of the shipped sweep `asymmetry-centering` "
                   f"(left-hand damping 1.0-4.0 with the right hand at 1.0, centering "
                   f"0.5-1.0, strong coordination, 40 collisions), see Fig. 9 (`{hm}`).", ""]
-    say("quality of the estimate (20)", 0.93)
+    say("quality of the estimate (20)", 0.88)
     from ..figures.estimate_plots import plot_estimate_quality
     from .estimate_quality import report_section
 
-    # 1,000 random starts per scenario (issue 13); none when the random-start studies are
-    # off (``robustness_count=0``), then only the shipped rallies
+    # 1,000 random starts per scenario; none when the random-start studies are off
+    # (``robustness_count=0``), then only the shipped rallies
     eq_lines, along, spread = report_section(
         configs, count=1000 if robustness_count > 0 else 0,
-        progress=lambda f: say("quality of the estimate (20)", 0.93 + 0.04 * f))
+        progress=lambda f: say("quality of the estimate (20)", 0.88 + 0.04 * f))
     from ..figures.estimate_plots import plot_exact_totals
     from .estimate_quality import exact_comparison, exact_section
 
-    # the exact charge (issue 13): the shipped rallies under every reading, and 1,000 random
-    # starts per scenario under clamped and exact (12 collisions, the totals of Table II:
-    # each exact hit solves the next flight at EXACT_KNOTS knots; about 3 minutes)
+    # the exact charge: the shipped rallies under every reading, and 1,000 random starts per
+    # scenario under clamped and exact (12 collisions, the totals of Table II)
     cmp = exact_comparison(configs, count=1000 if robustness_count > 0 else 0,
-                           progress=lambda f: say("the exact charge", 0.97 + 0.02 * f))
+                           progress=lambda f: say("the exact charge", 0.92 + 0.06 * f))
     eq_lines += exact_section(cmp)
     out.text("estimate_quality.md", "\n".join(eq_lines) + "\n")
     out.figure("estimate_quality.png", plot_estimate_quality(
@@ -647,21 +705,48 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     figures.append("stability.png")  # Fig. 11, section "Stability of the collision map"
     figures.append("exact_totals.png")  # Fig. 12, in the section on eq. (20)
     extra += eq_lines
+    figures = sorted(figures, key=lambda f: _figure(f).number)
     from .readings_report import claims_json
 
-    out.text("claims.json", _json(claims_json(claims, table, tension)))
+    out.text("claims.json", _json(claims_json(claims, table, tension, general)))
     files.append("claims.json")
-    files += _report(out, claims, figures, extra)
+    files += _report(out, claims, figures, extra, general=general, label=label)
     files += figures
     if animations:
         from ..figures.animation import animate_rally
 
         for i, (name, r) in enumerate(results.items()):
-            say(f"animation {name}", 0.9 + 0.1 * i / len(results))
+            say(f"animation {name}", 0.98 + 0.02 * i / len(results))
             with out.writing(f"animations/{name}.gif") as tmp:
                 animate_rally(r, tmp)
             files.append(f"animations/{name}.gif")
         gifs = [f"animations/{name}.gif" for name in results]
-        _report(out, claims, figures, extra, gifs)  # again, now with the GIFs beside it
+        _report(out, claims, figures, extra, gifs, general, label)  # now with the GIFs
     say("done", 1.0)
     return ReproduceSummary(root, tuple(claims), tuple(files), time.perf_counter() - t0)
+
+
+def _single_generality(report, sets: int, seed: int, limit: float) -> dict[str, list[str]]:
+    """The §V-B claims on ``sets`` further Easy and Hard tasks drawn inside the workspace:
+    each ball's height uniform in ``[0, L]`` above the paddle and its velocity towards it
+    (Easy) or away from it (Hard) with the collision point inside ``[-L, L]``; the shipped
+    tasks' damping, ``r`` and margin. ``{claim key: [verdict per set]}``."""
+    from dataclasses import replace as change
+
+    from .single_collision import single_collision_report
+
+    rng = np.random.default_rng(seed)
+    easy, hard = report.easy.task, report.hard.task
+    n = easy.horizon - 1
+    out: dict[str, list[str]] = {}
+    for _ in range(sets):
+        y_e, y_h = rng.uniform(0.0, limit, 2)
+        v_e = -rng.uniform(0.0, (y_e + limit) / n)  # arrives at or above -L
+        v_h = rng.uniform(0.0, (limit - y_h) / n)  # arrives at or below L
+        rep = single_collision_report(change(easy, ball_position=float(y_e),
+                                             ball_velocity=float(v_e)),
+                                      change(hard, ball_position=float(y_h),
+                                             ball_velocity=float(v_h)))
+        for c in single_collision_claims(rep):
+            out.setdefault(c.key, []).append(c.verdict)
+    return out
