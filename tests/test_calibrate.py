@@ -1,22 +1,31 @@
-"""``bimanual calibrate`` (issue 10, item 2): the fitted files reproduce the stored table,
-an interrupted fit resumes to the uninterrupted result, bad options exit 2 with one line."""
+"""``bimanual calibrate``: the physical regime (bounds, workspace feasibility), the readings,
+the objectives; the fitted files reproduce the stored tables through ``bimanual rally``; an
+interrupted fit resumes to the uninterrupted result; the shipped scenarios are the rule's
+choice and stay inside the workspace; bad options exit 2 with one line."""
 
 from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-import bimanual
 from bimanual.cli import app, main
+from bimanual.rally import simulate_rallies
+from bimanual.scenarios import shipped_scenarios
 from bimanual.studies import calibrate as cal
+from bimanual.studies import calibration_study as cs
 from tests.helpers import cli_runner
 
 runner = cli_runner()
 #: a tiny fit: seconds, not a useful calibration
 TINY = {"seed": 3, "generations": 2, "popsize": 5, "single_generations": 2}
+#: stored totals against a rerun: the solver's tolerance is 1e-9 relative per collision, and
+#: twelve collisions of a rally amplify a perturbation by at most the return map's growth
+#: (up to about 2 per return map without coordination), so 1e-6 relative holds with margin
+REL = 1e-6
 
 
 def run(*args: str):
@@ -26,7 +35,7 @@ def run(*args: str):
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("cal") / "fit"
-    runs = cal.calibrate(out, **TINY)
+    runs = cal.calibrate(out, readings=["time-unit"], **TINY)
     return out, runs[0]
 
 
@@ -39,32 +48,107 @@ def test_errors_are_log_ratios_and_failures_are_penalised():
     survived[2] = 4  # strong coordination failed at collision 5
     err = cal.table_errors(totals, survived)
     assert err[4] == err[5] == cal.FAIL_ERROR + 8
-    assert err[0] == pytest.approx(1.0)
-    # a zero cost is finite, capped
-    assert cal.table_errors(np.zeros((7, 2)), np.full(7, 12.0)).max() == cal.MAX_ERROR
+    assert cal.table_errors(np.zeros((7, 2))).max() == cal.MAX_ERROR  # a zero cost: capped
+
+
+def test_hits_term_is_zero_when_hits_2_to_12_carry_a_fifth():
+    paper = np.array([cal.PAPER_TABLE_II[n] for n in cal.CASES])
+    assert np.all(cal.hits_errors(0.2 * paper) == 0.0)
+    assert np.all(cal.hits_errors(0.5 * paper) == 0.0)
+    tenth = cal.hits_errors(0.02 * paper)  # a tenth of the fifth: ln 10 each
+    assert np.allclose(tenth, math.log(10.0))
+
+
+def test_an_infeasible_candidate_ranks_below_every_feasible_one():
+    """A rally that leaves the workspace (or fails) within its window makes the candidate
+    infeasible: its objective is above the worst feasible one, whatever its Table II."""
+    paper = np.array([cal.PAPER_TABLE_II[n] for n in cal.CASES]).ravel()
+    windows = np.array([cal.WINDOWS[c] for c in cal.CASES], dtype=float)
+    perfect = np.concatenate([paper, 0.5 * paper, windows])
+    worst = np.concatenate([np.full(14, 1e-300), np.zeros(14), windows])
+    failed = perfect.copy()
+    failed[28 + 2] = 39.0  # strong coordination out of the workspace at collision 40
+    f = cal.rally_objective(np.array([perfect, worst, failed]))
+    assert f[0] == pytest.approx(0.0, abs=1e-12)
+    assert f[1] == pytest.approx(cal.MAX_ERROR)
+    assert cal.INFEASIBLE < f[2] < cal.INFEASIBLE + 1 and f[2] > f[1]
+
+
+def test_parameters_live_in_the_physical_regime():
+    for limit in (0.65, 1.0, 3.0):
+        for name in ("default", "per-case", "time-unit"):
+            ps = {p.name: p for p in cal.rally_parameters(cal.READINGS[name], limit)}
+            for key in ("ball.position", "left.position", "right.position"):
+                assert (ps[key].lower, ps[key].upper) == (-limit, limit)
+            assert ps["ball.velocity"].upper == pytest.approx(2 * limit / 9)
+            for key in ("damping", "low.right_damping", "high.right_damping"):
+                assert ps[key].upper == cal.DAMPING_MAX == 1.0
+            assert ("none.damping" in ps) == (name == "per-case")
+            assert not any("velocity" in k and k != "ball.velocity" for k in ps)
+    single = {p.name: p for p in cal.single_parameters(1.0)}
+    assert single["easy.ball.velocity"].upper == 0.0 and single["hard.ball.velocity"].lower == 0
 
 
 def test_mappings_keep_the_paper_constraints():
-    vals = {p.name: p.value(np.mean(p.bounds)) for p in cal.RALLY_PARAMETERS}
-    maps = cal.rally_mappings(vals, {})
-    low, high = maps["low-asymmetry"], maps["high-asymmetry"]
-    assert low["left"]["damping"] - low["right"]["damping"] == pytest.approx(1.0)
-    assert high["left"]["damping"] - high["right"]["damping"] == pytest.approx(3.0)
-    weak = maps["weak-coordination"]["coordination"]["margin"]
-    strong = maps["strong-coordination"]["coordination"]["margin"]
-    assert weak >= strong
-    assert maps["low-centering"]["coordination"]["centering"] == 0.73
-    assert maps["high-centering"]["coordination"]["centering"] == 0.55
-    # all seven share the initial state
-    states = {(m["ball"]["position"], m["ball"]["velocity"], m["left"]["position"],
-               m["right"]["velocity"]) for m in maps.values()}
-    assert len(states) == 1
+    for name, diffs, r in (("default", (1.0, 3.0), 1.0), ("time-unit", (0.1, 0.3), 100.0)):
+        reading = cal.READINGS[name]
+        vals = {p.name: p.value(np.mean(p.bounds)) for p in cal.rally_parameters(reading)}
+        maps = cal.rally_mappings(vals, reading, limit=0.65)
+        low, high = maps["low-asymmetry"], maps["high-asymmetry"]
+        assert low["left"]["damping"] - low["right"]["damping"] == pytest.approx(diffs[0])
+        assert high["left"]["damping"] - high["right"]["damping"] == pytest.approx(diffs[1])
+        assert maps["weak-coordination"]["coordination"]["margin"] >= maps[
+            "strong-coordination"]["coordination"]["margin"]
+        assert maps["low-centering"]["coordination"]["centering"] == 0.73
+        assert maps["high-centering"]["coordination"]["centering"] == 0.55
+        for m in maps.values():  # one initial state, paddles at rest, inside the workspace
+            assert m["left"]["velocity"] == m["right"]["velocity"] == 0.0
+            assert m["left"]["control_penalty"] == m["right"]["control_penalty"] == r
+            assert m["workspace"]["limit"] == 0.65 and "max_attention" not in m
+        states = {(m["ball"]["position"], m["ball"]["velocity"], m["left"]["position"],
+                   m["right"]["position"]) for m in maps.values()}
+        assert len(states) == 1
+    per = cal.READINGS["per-case"]
+    vals = {p.name: p.value(np.mean(p.bounds)) for p in cal.rally_parameters(per)}
+    vals["none.damping"] = 0.3
+    maps = cal.rally_mappings(vals, per)
+    assert maps["no-coordination"]["left"]["damping"] == 0.3
+    assert maps["weak-coordination"]["left"]["damping"] == vals["damping"]
+
+
+def test_readings_resolve_and_combine():
+    r = cal.resolve_reading("time-unit+per-case")
+    assert (r.name, r.time_unit, r.damping, r.control_penalty) == (
+        "time-unit+per-case", 0.1, "per-case", pytest.approx(100.0))
+    k = cal.resolve_reading("reading.estimate=signed,damping=per-case,time_unit=0.1")
+    assert k.keys == {"reading.estimate": "signed"} and k.damping == "per-case"
+    with pytest.raises(cal.CalibrationError, match="time_unit"):
+        cal.resolve_reading("time_unit=0")
+    with pytest.raises(cal.CalibrationError, match="damping"):
+        cal.resolve_reading("damping=some")
+    with pytest.raises(cal.CalibrationError, match="unknown reading"):
+        cal.resolve_reading("time-unit+nonsense")
+
+
+def test_fig5_shape_is_a_constraint_of_the_single_fit():
+    n = 9
+    easy = np.zeros((1, n))
+    easy[0, -2:] = (1.0, 3.0)  # a two-step window at the end
+    hard = np.linspace(0.1, 1.0, n)[None] ** 2  # spread further back, largest at t = N
+    assert cal.fig5_violation(easy, hard)[0] == 0.0
+    one_step = easy.copy()
+    one_step[0, -2] = 0.0  # all on q_p[N]: no window
+    assert cal.fig5_violation(one_step, hard)[0] > 0
+    early = easy.copy()
+    early[0, 2] = 5.0  # Easy's largest entry early
+    assert cal.fig5_violation(early, hard)[0] >= 1
+    assert cal.fig5_violation(easy, easy)[0] >= 1  # Hard no wider than Easy
 
 
 def test_fitted_scenarios_rerun_through_rally_reproduce_the_stored_table(tiny):
     out, result = tiny
     data = json.loads((out / "calibration.json").read_text())
-    assert data["seed"] == TINY["seed"]
+    assert data["seed"] == TINY["seed"] and data["reading"]["time_unit"] == 0.1
     rows = {(r["scenario"], r["quantity"]): r for r in data["table_ii"]["table"]}
     assert len(rows) == 14
     mean = np.mean([r["abs_ln_error"] for r in rows.values()])
@@ -73,24 +157,21 @@ def test_fitted_scenarios_rerun_through_rally_reproduce_the_stored_table(tiny):
         res = run("rally", str(out / "scenarios" / f"{case}.toml"), "--collisions", "12",
                   "--json")
         assert res.exit_code == 0, res.stderr
-        rally = json.loads(res.stdout)
-        cols = rally["collisions"]
+        cols = json.loads(res.stdout)["collisions"]
         ok = [c for c in cols if c["status"] in ("optimal", "not_converged")]
         att = math.fsum(c["attention_cost"] for c in cols)
         ctl = math.fsum(c["control_cost"] for c in cols)
-        assert rows[(case, "attention")]["ours"] == pytest.approx(att, rel=1e-9, abs=1e-12)
-        assert rows[(case, "control")]["ours"] == pytest.approx(ctl, rel=1e-9, abs=1e-12)
-        assert rows[(case, "attention")]["survived"] == len(ok)
-    # the history is the optimiser's, one entry per objective call, never increasing
+        assert rows[(case, "attention")]["ours"] == pytest.approx(att, rel=REL, abs=1e-12)
+        assert rows[(case, "control")]["ours"] == pytest.approx(ctl, rel=REL, abs=1e-12)
+        assert rows[(case, "attention")]["survived"] == min(len(ok), 12)
     best = [h["best"] for h in data["table_ii"]["history"]]
     assert len(best) == TINY["generations"] + 1
     assert all(b2 <= b1 for b1, b2 in zip(best, best[1:], strict=False))
-    # the tasks are valid `bimanual track` inputs and give the stored §V-B numbers
     stored = {r["number"]: r["ours"] for r in data["single_collision"]["table"]}
-    for name, key in (("easy", "easy"), ("hard", "hard")):
+    for name in ("easy", "hard"):
         res = run("track", str(out / f"{name}.json"), "--json")
         assert res.exit_code == 0, res.stderr
-        assert json.loads(res.stdout)["cost"] == pytest.approx(stored[key], rel=1e-6)
+        assert json.loads(res.stdout)["cost"] == pytest.approx(stored[name], rel=1e-6)
 
 
 def test_resume_after_interruption_equals_an_uninterrupted_run(tiny, tmp_path):
@@ -104,10 +185,10 @@ def test_resume_after_interruption_equals_an_uninterrupted_run(tiny, tmp_path):
 
     target = tmp_path / "resumed"
     with pytest.raises(KeyboardInterrupt):
-        cal.calibrate(target, on_call=stop, **TINY)
+        cal.calibrate(target, readings=["time-unit"], on_call=stop, **TINY)
     assert not (target / "calibration.json").exists()
     assert len(list((target / "state").glob("table-*.npz"))) == 2
-    runs = cal.calibrate(target, **TINY)
+    runs = cal.calibrate(target, readings=["time-unit"], **TINY)
     a = json.loads((out / "calibration.json").read_text())
     b = json.loads((target / "calibration.json").read_text())
     assert runs[0].result["table_ii"]["resumed_evaluations"] > 0
@@ -127,6 +208,8 @@ def test_resume_after_interruption_equals_an_uninterrupted_run(tiny, tmp_path):
     (["--popsize", "2"], "--popsize"),
     (["--budget", "0"], "--budget"),
     (["--seed", "-1"], "--seed"),
+    (["--workspace", "0"], "--workspace"),
+    (["--objective", "bogus"], "--objective"),
     (["--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
     (["--scheduler", "nonsense"], "--scheduler"),
 ])
@@ -147,77 +230,102 @@ def test_bad_out_and_other_settings_exit_2(tiny, tmp_path):
     f.write_text("x")
     res = run("calibrate", "--out", str(f), "--quiet")
     assert res.exit_code == 2 and "--out" in res.stderr
-    res = run("calibrate", "--out", str(out), "--quiet", "--seed", "4", "--popsize", "5",
-              "--budget", "1")
+    res = run("calibrate", "--out", str(out), "--quiet", "--reading", "time-unit", "--seed",
+              "4", "--popsize", "5", "--budget", "1")
     assert res.exit_code == 2, res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and "other settings" in res.stderr
 
 
-def test_packaged_calibrated_set_reproduces_its_record_and_reproduce_shows_both_sets():
-    from bimanual.rally import simulate_rallies
-    from bimanual.scenarios import shipped_scenarios
-    from bimanual.studies.reproduce import _both_sets
-
-    rec = cal.calibrated_record()
-    stored = {(r["scenario"], r["quantity"]): r["ours"] for r in rec["table_ii"]["table"]}
-    res = simulate_rallies(cal.calibrated_scenarios(), collisions=12)
-    for case, r in zip(cal.CASES, res, strict=True):
-        assert stored[(case, "attention")] == pytest.approx(r.totals(12)["attention"], rel=1e-9)
-        assert stored[(case, "control")] == pytest.approx(r.totals(12)["control"], rel=1e-9)
-    shipped = {r.config.name: r for r in simulate_rallies(shipped_scenarios(), collisions=12)}
-    lines = _both_sets(shipped)
-    header = next(line for line in lines if line.startswith("| scenario"))
-    # the shipped set is the calibrated one (issue 10, item 3), the hand-chosen set beside it
-    assert "shipped (calibrated)" in header and "hand-chosen" in header
-    assert header.index("shipped (calibrated)") < header.index("hand-chosen")
-    mean = lines[-1].split("|")
-    assert float(mean[-4]) == pytest.approx(rec["table_ii"]["mean_abs_ln_error"], abs=5e-4)
-    hand = cal.table_errors(
-        np.array([[r.totals(12)["attention"], r.totals(12)["control"]]
-                  for r in simulate_rallies(cal.hand_chosen_scenarios(), collisions=12)]),
-        np.full(7, 12.0)).mean()
-    assert float(mean[-2]) == pytest.approx(hand, abs=5e-4)
+# ---------------------------------------------------------------- the shipped fits
 
 
-def test_every_reading_record_reproduces_its_table_and_the_shipped_fit_is_the_best():
-    """The per-reading fits kept as package data (docs/calibration.md, "Every reading"): the
-    same settings, each record's parameters rebuilt into scenarios reproduce its stored
-    Table II, and the shipped fit is the best reading or within 0.01 of it (the issue: ship
-    the best reading unless none beats the default by a clear margin)."""
-    from bimanual.rally import simulate_rallies
-    from bimanual.rally.scenarios import parse_scenario
-
+def test_every_reading_fit_reruns_through_bimanual_rally(tmp_path):
+    """Each reading's best fit at 1 m kept in the package (study.json), its parameters
+    written as scenario files and run by ``bimanual rally``, reproduces its stored Table II."""
     recs = cal.reading_records()
-    assert set(recs) >= {"default", "constrained", "signed", "hold"}
-    shipped = cal.calibrated_record()
+    assert set(recs) >= set(cs.STUDY_READINGS)
     for name, rec in recs.items():
-        assert rec["reading"]["keys"] == cal.READINGS[name]
-        assert rec["seed"] == shipped["seed"] and rec["settings"]["popsize"] == 12
-        assert rec["settings"]["generations"] == shipped["settings"]["generations"]
-        t2 = rec["table_ii"]
-        assert t2["mean_abs_ln_error"] == pytest.approx(
-            np.mean([r["abs_ln_error"] for r in t2["table"]]), rel=1e-12)
-    rec = recs["signed"]  # one reading end to end (seconds): parameters -> rallies -> table
-    values = {k: v["value"] for k, v in rec["table_ii"]["parameters"].items()}
-    maps = cal.rally_mappings(values, rec["reading"]["keys"])
-    res = simulate_rallies([parse_scenario(maps[c], c) for c in cal.CASES], collisions=12)
-    stored = {(r["scenario"], r["quantity"]): r["ours"] for r in rec["table_ii"]["table"]}
-    for case, r in zip(cal.CASES, res, strict=True):
-        assert stored[(case, "attention")] == pytest.approx(r.totals(12)["attention"], rel=1e-9)
-        assert stored[(case, "control")] == pytest.approx(r.totals(12)["control"], rel=1e-9)
-    best = min(r["table_ii"]["mean_abs_ln_error"] for r in recs.values())
-    assert shipped["table_ii"]["mean_abs_ln_error"] <= best + 0.01
+        stored = {(r["scenario"], r["quantity"]): r["ours"] for r in rec["table_ii"]["table"]}
+        assert rec["table_ii"]["mean_abs_ln_error"] == pytest.approx(
+            np.mean([r["abs_ln_error"] for r in rec["table_ii"]["table"]]), rel=1e-12)
+        for case, m in cal.record_mappings(rec).items():
+            path = tmp_path / f"{name}-{case}.toml"
+            path.write_text(cal.scenario_toml(m))
+            res = run("rally", str(path), "--collisions", "12", "--json")
+            assert res.exit_code == 0, res.stderr
+            cols = json.loads(res.stdout)["collisions"]
+            att = math.fsum(c["attention_cost"] for c in cols)
+            ctl = math.fsum(c["control_cost"] for c in cols)
+            assert stored[(case, "attention")] == pytest.approx(att, rel=REL), (name, case)
+            assert stored[(case, "control")] == pytest.approx(ctl, rel=REL), (name, case)
 
 
-def test_refresh_table_reproduces_the_stored_table():
-    """``refresh_table`` recomputes a record's Table II from its own parameters with this
-    solver: for the refreshed package records it must give back the stored table (the
-    record is what the code produces), and leave the fit itself alone."""
-    rec = cal.reading_records()["hold"]
-    new = cal.refresh_table(rec)
-    for a, b in zip(rec["table_ii"]["table"], new["table_ii"]["table"], strict=True):
-        assert (a["scenario"], a["quantity"]) == (b["scenario"], b["quantity"])
-        assert b["ours"] == pytest.approx(a["ours"], rel=1e-9)
-    assert new["table_ii"]["history"] == rec["table_ii"]["history"]
-    assert new["single_collision"] == rec["single_collision"]
-    assert new["table_ii"]["refreshed_with"] == bimanual.__version__
+def test_shipped_scenarios_are_inside_the_physical_regime():
+    """Every shipped scenario starts inside its workspace with both paddles at rest, its
+    fitted dampings keep the paddle second order, and its rally stays inside the workspace
+    over the collisions the paper plots (Fig. 6: 12 without coordination, 40 with)."""
+    cfgs = shipped_scenarios()
+    rec = cal.calibrated_record()
+    limit = rec["settings"]["limit"]
+    assert limit == cal.WORKSPACE
+    for c in cfgs:
+        assert c.workspace_limit == limit
+        assert max(abs(c.ball_position), abs(c.left.position), abs(c.right.position)) <= limit
+        assert abs(c.ball_position + (c.horizon - 1) * c.ball_velocity) <= limit + c.margin
+        assert c.left.velocity == c.right.velocity == 0.0
+        fitted = [c.right.damping] if "asymmetry" in c.name else [c.left.damping,
+                                                                  c.right.damping]
+        assert all(cal.DAMPING_MIN <= d <= cal.DAMPING_MAX for d in fitted)
+    res = simulate_rallies([c for c in cfgs], collisions=40)
+    for r in res:
+        window = cal.WINDOWS[r.config.name]
+        inside = [x for x in r.collisions[:window] if x.status == "out_of_workspace"]
+        assert not inside, (r.config.name, r.message)
+        assert r.survived >= window, (r.config.name, r.ended, r.message)
+
+
+def test_the_shipped_fit_is_the_rules_choice():
+    """Judged now from the fits kept in the package (Table II, feasibility and claims
+    recomputed), the rule of docs/calibration.md picks the shipped fit, and the shipped
+    scenario files are that fit's."""
+    judged = cs.judge_fits(cal.study_records())
+    best = cs.choose(judged)
+    rec = cal.calibrated_record()
+    assert best is not None and best["folder"] == rec["folder"]
+    def physics(cfgs):  # the files' descriptions name the fit; the values must be equal
+        return [replace(c, description="") for c in cfgs]
+
+    assert physics(cal.record_scenarios(rec)) == physics(shipped_scenarios())
+    assert cal.calibrated_scenarios() == shipped_scenarios()
+    same = next(j for j in judged if j["folder"] == rec["folder"])
+    assert same["mean_abs_ln_error"] == pytest.approx(rec["table_ii"]["mean_abs_ln_error"],
+                                                      rel=REL)
+
+
+def test_identifiability_verdicts_on_constructed_profiles():
+    """The verdict of a parameter from its profile and seeds: a profile rising on both sides
+    with agreeing seeds is determined, one rising on one side one-sided, a flat one not."""
+    reading = cal.READINGS["default"]
+    params = cal.rally_parameters(reading)
+    names = [p.name for p in params]
+    x = np.linspace(0.0, 1.0, 7)
+
+    def pts(p, f):
+        lo, hi = p.bounds
+        return [{"coordinate": lo + (hi - lo) * t, "value": p.value(lo + (hi - lo) * t),
+                 "objective": float(f(t))} for t in x]
+
+    shapes = {names[0]: lambda t: 0.5 + (t - 0.5) ** 2,  # rises 0.25 both ways
+              names[1]: lambda t: 0.5 + 0.3 * t,  # best at the lower bound: binding
+              names[2]: lambda t: 0.5 + 0.01 * np.sin(9 * t)}  # flat
+    prof = {"reading": reading.to_dict(), "limit": 1.0,
+            "profiles": {n: pts(p, shapes.get(n, shapes[names[2]]))
+                         for n, p in zip(names, params, strict=True)}}
+    spread = {n: {"spread": 0.05, "spread_good": 0.05} for n in names}
+    rows = {r["parameter"]: r["verdict"] for r in cs.identifiability(prof, spread)}
+    assert rows[names[0]] == "determined"
+    assert rows[names[1]] == "determined (at its bound)"
+    assert rows[names[2]] == "not determined"
+    spread[names[0]] = {"spread": 0.6, "spread_good": 0.6}  # the seeds disagree
+    rows = {r["parameter"]: r["verdict"] for r in cs.identifiability(prof, spread)}
+    assert rows[names[0]] == "profile determines it, seeds disagree"

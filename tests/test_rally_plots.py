@@ -150,3 +150,28 @@ def test_overview_and_zoom_draw_into_given_axes(results):
     assert fig._suptitle.get_text() == "zoom"
     for ax, ref in zip(axes, default.axes, strict=True):
         assert _line_data(ax) == _line_data(ref) and _line_data(ax)
+
+
+def test_the_floor_note_is_never_covered_by_a_legend(results):
+    """The floor's explanation is a legend entry, and no text drawn on a cost axis (the end
+    markers' notes) overlaps that axis's legend in the rendered figure (Figs. 6-8)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    figs = [plot_rally_overview(results),
+            plot_zoom(results, ["low-asymmetry", "high-asymmetry"]),
+            plot_zoom(results, ["low-centering", "high-centering"])]
+    found = False
+    for fig in figs:
+        FigureCanvasAgg(fig).draw()
+        renderer = fig.canvas.get_renderer()
+        for ax in fig.axes:
+            legend = ax.get_legend()
+            if legend is None or ax.get_yscale() != "symlog":
+                continue
+            labels = [t.get_text() for t in legend.get_texts()]
+            assert any(t.startswith("floor 1e-6: log scale above") for t in labels), labels
+            found = True
+            box = legend.get_window_extent(renderer)
+            for text in ax.texts:
+                assert not box.overlaps(text.get_window_extent(renderer)), text.get_text()
+    assert found  # the shipped rallies settle below the floor somewhere
