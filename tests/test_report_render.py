@@ -120,6 +120,134 @@ def test_rendered_page_is_self_contained_and_escaped(tmp_path):
     assert 'style="text-align:right"' in html
 
 
+def _wide_page(tmp_path: Path) -> Path:
+    """A page with the report's structure: 16 claims with long text and evidence, a wide
+    section table (the report's widest are 10 columns) and a figure."""
+    _png(tmp_path / "fig6_x.png")
+    claims = [Claim(f"claim-{i}", "V-C b), Table II", "Without coordination attention and "
+                    "paddle movement diverge and the task eventually fails " * 2, i % 3 == 0,
+                    "attention per hit grows at 1.429 per return map " * 4,
+                    "table2.md" if i % 2 else "fig6_x.png") for i in range(16)]
+    md = ["## Table II", "", "| " + " | ".join(f"column {k} header" for k in range(10)) + " |",
+          "|" + "---:|" * 10, "| " + " | ".join("12345.678 (0.123)" for _ in range(10)) + " |"]
+    general = {c.key: "2 of 3 (held, not held, held)" for c in claims}
+    html = render_report_html(tmp_path, claims, [Figure("fig6_x.png", 6, "A figure")], md,
+                              general=general, label="calibrated (shipped)")
+    out = tmp_path / "report.html"
+    out.write_text(html)
+    return out
+
+
+def test_claims_table_is_one_line_per_claim_with_how_general(tmp_path):
+    """The top table: claim, verdict, how general, the figure (a table's claims link to its
+    section); each cell labelled for the narrow layout; the thresholds' module named as it
+    is imported."""
+    out = _wide_page(tmp_path)
+    html = out.read_text()
+    check_self_contained(out)
+    head = html[html.index('<table class="claims">'):]
+    head = head[:head.index("</thead>")]
+    assert re.findall(r"<th>(.*?)</th>", head) == ["#", "claim", "verdict", "how general",
+                                                  "figure"]
+    assert html.count('data-label="how general">2 of 3 (held, not held, held)<') == 16
+    assert 'href="#table-ii">Table II</a>' in html and 'href="#fig-6">Fig. 6</a>' in html
+    assert "<code>bimanual.studies.claims</code>" in html and "bimanual.claims<" not in html
+    assert "@media (max-width: 640px)" in html
+
+
+def _chromium() -> str | None:
+    import shutil
+
+    return next((p for p in (shutil.which(n) for n in ("chromium", "chromium-browser",
+                                                         "google-chrome")) if p), None)
+
+
+def _measure_in_chromium(url: str, width: int, expression: str, height: int = 900):
+    """Evaluate ``expression`` in headless Chromium with the page ``url`` laid out on a
+    ``width`` px screen (a phone's below 800 px), over the DevTools protocol on a pipe (fd 3
+    in, fd 4 out): ``--window-size`` cannot go below 500 px in headless mode, device
+    emulation can."""
+    import json as _json
+    import os
+    import subprocess
+    import time
+
+    r_in, w_in = os.pipe()
+    r_out, w_out = os.pipe()
+
+    def fds() -> None:  # the child's fd 3 reads our commands, fd 4 writes the answers
+        a, b = os.dup2(r_in, 100), os.dup2(w_out, 101)
+        os.dup2(a, 3)
+        os.dup2(b, 4)
+
+    proc = subprocess.Popen([_chromium(), "--headless", "--no-sandbox", "--disable-gpu",
+                             "--disable-background-networking", "--remote-debugging-pipe",
+                             "about:blank"], close_fds=False, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            preexec_fn=fds)
+    os.close(r_in)
+    os.close(w_out)
+    send, recv = os.fdopen(w_in, "wb"), os.fdopen(r_out, "rb")
+    state = {"id": 0, "buf": b""}
+
+    def call(method: str, session: str | None = None, **params):
+        state["id"] += 1
+        msg = {"id": state["id"], "method": method, "params": params}
+        if session:
+            msg["sessionId"] = session
+        send.write(_json.dumps(msg).encode() + b"\0")
+        send.flush()
+        while True:
+            while b"\0" not in state["buf"]:
+                chunk = recv.read1(1 << 20)
+                assert chunk, "Chromium closed the DevTools pipe"
+                state["buf"] += chunk
+            raw, state["buf"] = state["buf"].split(b"\0", 1)
+            answer = _json.loads(raw)
+            if answer.get("id") == state["id"]:
+                assert "error" not in answer, answer["error"]
+                return answer["result"]
+
+    try:
+        target = call("Target.createTarget", url="about:blank")["targetId"]
+        sid = call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
+        call("Emulation.setDeviceMetricsOverride", sid, width=width, height=height,
+             deviceScaleFactor=1, mobile=width < 800)
+        call("Page.navigate", sid, url=url)
+        for _ in range(200):
+            ready = call("Runtime.evaluate", sid, expression="document.readyState",
+                         returnByValue=True)["result"]["value"]
+            if ready == "complete":
+                break
+            time.sleep(0.05)
+        return call("Runtime.evaluate", sid, expression=expression,
+                    returnByValue=True)["result"]["value"]
+    finally:
+        try:
+            call("Browser.close")
+        except (AssertionError, OSError):
+            proc.kill()
+        proc.wait(timeout=60)
+
+
+@pytest.mark.skipif(_chromium() is None, reason="no headless Chromium installed")
+@pytest.mark.parametrize("width", [390, 1400])
+def test_page_fits_the_screen_in_chromium(tmp_path, width):
+    """Laid out by headless Chromium on a phone's 390 px and a desktop's 1400 px screen: the
+    page is no wider than the screen (wide section tables scroll inside their own box), the
+    claims table fits in it, and on the phone each claim is a block, not a table row."""
+    page = _wide_page(tmp_path)
+    inner, scroll, right, display = _measure_in_chromium(
+        page.as_uri(), width,
+        "[window.innerWidth, document.documentElement.scrollWidth, Math.ceil(document."
+        "querySelector('table.claims').getBoundingClientRect().right), getComputedStyle("
+        "document.querySelector('table.claims tbody tr')).display]")
+    assert inner == width
+    assert scroll <= width, f"page {scroll} px wide on a {width} px screen"
+    assert right <= width, f"claims table ends at {right} px on a {width} px screen"
+    assert display == ("block" if width < 640 else "table-row")
+
+
 def test_checker_rejects_external_and_broken(tmp_path):
     bad = tmp_path / "bad.html"
     bad.write_text('<!doctype html><html><body><img src="https://example.org/x.png">'
