@@ -772,11 +772,15 @@ def calibrate(
         "--objective", metavar="NAME", help="table (mean |ln| of Table II) or hits (also hits "
         "2-12 carry at least 20 % of every number).")] = "table",
     study: Annotated[bool, typer.Option(
-        "--study", help="Run the whole calibration study into DIR (every reading x workspace "
-        "0.65-3 m, --seeds seeds at 1 m, the hits objective, profiles; hours of CPU) and write "
-        "DIR/study.json and DIR/profiles.json.")] = False,
+        "--study", help="Run the whole calibration study into DIR (every reading at 1 m, the "
+        "claims and hits objectives, the workspace 0.65-3 m, --seeds seeds, refined fits, "
+        "profiles; hours of CPU, resumable) and write DIR/study.json, DIR/profiles.json and "
+        "DIR/shipped/.")] = False,
     seeds: Annotated[int, typer.Option(
         "--seeds", min=1, max=100, help="Seeds per reading at 1 m (--study).")] = 5,
+    refine_budget: Annotated[int, typer.Option(
+        "--refine-budget", min=1, max=100_000, help="Generations the study's refined fits "
+        "(the time-unit readings at 1 m) continue to (--study).")] = 300,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
     """Calibrate the unknown initial conditions, dampings and coordination margins.
@@ -828,17 +832,18 @@ def calibrate(
                 jobs[label] = bar.add_task(label, total=calls, best="")
             bar.update(jobs[label], completed=min(call, calls), best=f"best {best:.4g}")
     if study:
-        from .studies.calibration_study import STUDY_READINGS, run_study
+        from .studies.calibration_study import SINGLE_GENERATIONS, STUDY_READINGS, run_study
 
         console = _console()
         try:
             run_study(out, generations=budget, popsize=popsize,
-                      single_generations=single_budget or budget, seed=seed,
+                      single_generations=single_budget or SINGLE_GENERATIONS, seed=seed,
                       readings=tuple(reading) if reading else STUDY_READINGS, seeds=seeds,
+                      refine_generations=refine_budget,
                       say=None if quiet else (lambda msg: console.print(msg)))
         except CalibrationError as exc:
             raise InputError(str(exc)) from None
-        console.print(f"wrote {out}/study.json and {out}/profiles.json")
+        console.print(f"wrote {out}/study.json, {out}/profiles.json and {out}/shipped/")
         return
     try:
         runs = run(out, readings=tuple(reading or ("default",)), seed=seed, generations=budget,

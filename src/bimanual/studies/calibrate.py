@@ -497,6 +497,19 @@ def _prepare(folder: Path, settings: dict) -> None:
         atomic_write_text(spec_path, record_json({"hash": digest, "settings": settings}))
 
 
+def _add_cpu(state: Path, seconds: float) -> float:
+    """The fit's CPU time (process time, s) summed over every run that worked on it: kept in
+    ``state/cpu.json``, so a resumed fit reports what it cost in all, not only the resume."""
+    f = state / "cpu.json"
+    try:
+        before = float(json.loads(f.read_text(encoding="utf-8"))["seconds"])
+    except (OSError, ValueError, KeyError, TypeError):
+        before = 0.0
+    total = before + float(seconds)
+    atomic_write_text(f, record_json({"seconds": total}))
+    return total
+
+
 def command_line(reading: str, settings: Mapping[str, Any]) -> str:
     """The ``bimanual calibrate`` command of a run's settings."""
     return (f"bimanual calibrate --out DIR --reading {reading} --workspace "
@@ -649,7 +662,8 @@ def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
               single_generations: int | None = None, scheduler: str | None = None,
               chunk: int = 32, limit: float = WORKSPACE, objective: str = "table",
               progress: Callable[[str, int, int, float], None] | None = None,
-              on_call: Callable[[int], None] | None = None) -> list[CalibrationRun]:
+              on_call: Callable[[int], None] | None = None,
+              single_state: str | Path | None = None) -> list[CalibrationRun]:
     """Fit the unknowns to Table II and to §V-B for every reading; write the outputs.
 
     Parameters
@@ -677,6 +691,10 @@ def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
         ``"table"`` or ``"hits"`` (:data:`OBJECTIVES`).
     progress, on_call : callable, optional
         ``progress(fit, call, calls, best)`` after every objective call; ``on_call(call)``.
+    single_state : path, optional
+        Where the §V-B fit keeps its journal (default ``out/state``): the fit depends only on
+        the reading's ``r`` and margin, the workspace, the seed and the population, so runs
+        that share these can share its journal (the study does).
 
     Raises
     ------
@@ -732,11 +750,13 @@ def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
             rally = fit.run(state, seed, generations, popsize, client, chunk, progress, on_call)
             sfit = ResumableFit("single", sparams, srows, lambda r: single_objective(r, limit),
                         SINGLE_WIDTH)
-            single = sfit.run(state, seed, single_generations or generations, popsize,
+            sstate = state if single_state is None else Path(single_state)
+            sstate.mkdir(parents=True, exist_ok=True)
+            single = sfit.run(sstate, seed, single_generations or generations, popsize,
                               client, chunk, progress, on_call)
             settings_out = {**settings, "generations": generations,
                             "single_generations": single_generations or generations,
-                            "cpu_seconds": time.process_time() - t0}
+                            "cpu_seconds": _add_cpu(state, time.process_time() - t0)}
             result = _write_outputs(folder, reading, rally, single, settings_out)
             runs.append(CalibrationRun(reading.name, folder,
                                        result["table_ii"]["mean_abs_ln_error"],

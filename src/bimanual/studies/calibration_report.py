@@ -25,11 +25,14 @@ from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from typing import Any
 
+import numpy as np
+
 from . import calibrate as cal
 from . import calibration_study as cs
 
 __all__ = ["study", "profiles_record", "shipped_folder", "fit_table", "tradeoff_rows",
-           "smallest_width", "tradeoff_lines", "identifiability_tables", "hit_share_lines",
+           "smallest_width", "tradeoff_lines", "identifiability_tables", "reading_identifiability",
+           "hit_share_lines",
            "report_section"]
 
 
@@ -76,11 +79,11 @@ def fit_table(judged: Sequence[Mapping[str, Any]], shipped: str) -> list[str]:
 
 
 def tradeoff_rows(judged: Sequence[Mapping[str, Any]]) -> list[dict]:
-    """Per reading and width, the best plain (``table`` objective) fit: its recomputed mean
-    |ln| and feasibility."""
+    """Per reading and width, the best plain (``table`` objective) fit at the study's budget:
+    its recomputed mean |ln| and feasibility."""
     best: dict[tuple[str, float], Mapping[str, Any]] = {}
-    for j in judged:
-        if j["objective"] != "table":
+    for j in judged:  # the study's budget only: refined fits would bend the curve at 1 m
+        if j["objective"] != "table" or j["role"] == "refined":
             continue
         key = (j["reading"], float(j["limit"]))
         cur = best.get(key)
@@ -131,8 +134,8 @@ def identifiability_tables(judged: Sequence[Mapping[str, Any]], prof: Mapping[st
     calibration_study.identifiability`, the profiles' objectives recomputed now). Returns the
     Markdown lines and the recomputed refitted profiles (for the figure)."""
     by_reading: dict[str, list] = {}
-    for j in judged:
-        if j["limit"] == cal.WORKSPACE and j["objective"] == "table":
+    for j in judged:  # the seeds at the study's budget (refined fits are not seeds)
+        if j["limit"] == cal.WORKSPACE and j["objective"] == "table" and j["role"] != "refined":
             by_reading.setdefault(j["reading"], []).append(j)
     lines = ["Seeds per reading at L = 1 m (plain objective; Table II's mean abs ln "
              "recomputed now):", "",
@@ -176,6 +179,43 @@ def identifiability_tables(judged: Sequence[Mapping[str, Any]], prof: Mapping[st
                      f"{hi:.4g} | {r['seed_spread']:.0%}, {r['seed_spread_good']:.0%} | "
                      f"{r['verdict']} |")
     return lines, refitted
+
+
+def reading_identifiability(judged: Sequence[Mapping[str, Any]], points: int = 9
+                            ) -> list[str]:
+    """Every reading at ``L = 1`` m: per parameter, the spread of its seeds' fits within
+    :data:`bimanual.studies.calibration_study.PROFILE_RISE` of the best (share of the
+    search range) and the share of the range where the profile *with the others fixed* at
+    the best fit stays within the same rise (computed now). Small numbers on both: Table II
+    pins the parameter down; large ones: it does not."""
+    by_reading: dict[str, list] = {}
+    for j in judged:
+        if j["limit"] == cal.WORKSPACE and j["objective"] == "table" and j["role"] != "refined":
+            by_reading.setdefault(j["reading"], []).append(j)
+    names: list[str] = []
+    cells: dict[tuple[str, str], str] = {}
+    for reading, js in by_reading.items():
+        best = min(js, key=lambda j: j["mean_abs_ln_error"])
+        spread = cs.seed_spread([j["record"] for j in js])
+        prof = cs.fixed_profiles(best["record"], points=points)
+        for name, data in prof.items():
+            if name not in names:
+                names.append(name)
+            f = np.asarray(data["objective"])
+            share = float(np.mean(f <= f.min() + cs.PROFILE_RISE))
+            cells[(name, reading)] = (f"{spread[name]['spread_good']:.0%} / {share:.0%}"
+                                      if name in spread else f"– / {share:.0%}")
+    readings = list(by_reading)
+    lines = ["Per reading at L = 1 m: the spread of the good seeds (within "
+             f"{cs.PROFILE_RISE:g} of the best) and the share of the range where the profile "
+             "with the others fixed stays within the same rise, both as shares of the "
+             "parameter's search range (computed now):", "",
+             "| parameter | " + " | ".join(readings) + " |",
+             "|---|" + "---:|" * len(readings)]
+    for name in names:
+        lines.append(f"| `{name}` | " + " | ".join(cells.get((name, r), "–")
+                                                   for r in readings) + " |")
+    return lines
 
 
 def hit_share_lines(judged: Sequence[Mapping[str, Any]], shipped: str) -> list[str]:
@@ -246,6 +286,7 @@ def report_section(figure: Callable[[str, Any], None] | None = None,
     prof = profiles_record()
     id_lines, refitted = identifiability_tables(judged, prof)
     lines += ["## Identifiability", ""] + id_lines + [""]
+    lines += reading_identifiability(judged) + [""]
     lines += ["## Hit 1's share of Table II", "",
               "The share of each Table II number that comes from the first hit (flagged above "
               f"{cal.HIT_SHARE:.0%}: the number is then the cost of the first hit rather than "

@@ -10,9 +10,8 @@ writes ``DIR/study.json`` and ``DIR/profiles.json``: the files kept in the packa
 
 The plan (:func:`study_plan`)
 ----------------------------
-First the fits that choose the shipped one (:func:`choose`): every reading of
-:data:`STUDY_READINGS` at ``L = 1`` m, and the ``claims`` objective for
-:data:`CLAIMS_READINGS`; then the profiles of the chosen fit; then
+First every reading of :data:`STUDY_READINGS` at ``L = 1`` m, and the ``claims`` objective
+for :data:`CLAIMS_READINGS`; then
 
 * **Trade-off**: the readings of :data:`TRADEOFF_READINGS` at every workspace half-width of
   :data:`WIDTHS` (0.65 m, the paddles' own separation of 1.3 m halved, to 3 m); the other
@@ -20,7 +19,11 @@ First the fits that choose the shipped one (:func:`choose`): every reading of
 * **Seeds**: every reading at ``L = 1`` m with :data:`SEEDS` seeds in all;
 * **Hits 2-12**: :data:`HITS_READINGS` with the ``hits`` objective (hits 2-12 must carry at
   least 20 % of each number, :data:`bimanual.studies.calibrate.HIT_SHARE`);
-* **Estimate readings** (:data:`ESTIMATE_READINGS`) at ``L = 1`` m.
+* **Estimate readings** (:data:`ESTIMATE_READINGS`) at ``L = 1`` m;
+
+and last the **refined** fits: the ``L = 1`` m fits of :data:`REFINE_READINGS` (plain and
+claims objective) continued to :data:`REFINE_GENERATIONS` generations. Then the profiles of
+the fit :func:`choose` picks among them all, and its files in ``DIR/shipped/``.
 
 The profiles (:func:`run_profiles`)
 -----------------------------------
@@ -57,7 +60,8 @@ from .._safeio import atomic_write_text, check_output_dir
 from . import calibrate as cal
 from .evolution import ResumableFit
 
-__all__ = ["STUDY_READINGS", "TRADEOFF_READINGS", "ESTIMATE_READINGS", "WIDTHS", "SEEDS",
+__all__ = ["STUDY_READINGS", "TRADEOFF_READINGS", "ESTIMATE_READINGS", "REFINE_READINGS",
+           "REFINE_GENERATIONS", "SINGLE_GENERATIONS", "WIDTHS", "SEEDS", "write_shipped",
            "RunSpec", "study_plan", "run_study", "run_profiles", "fixed_profiles",
            "identifiability", "PROFILE_POINTS", "PROFILE_RISE", "evaluate_records",
            "seed_spread", "judge_fits", "choose", "score"]
@@ -79,6 +83,13 @@ ESTIMATE_READINGS = ("signed", "time-unit+signed", "time-unit+constrained", "tim
 WIDTHS = (0.65, 1.0, 1.5, 2.0, 3.0)
 #: Seeds per reading at ``L = 1`` m.
 SEEDS = 5
+#: The readings whose fits at ``L = 1`` m are continued to :data:`REFINE_GENERATIONS` (the
+#: only ones that reach the paper's scale of attention inside the workspace) and the
+#: §V-B fit's generations (it is cheap: 5 values).
+REFINE_READINGS = ("time-unit", "time-unit+per-case", "time-unit+full-horizon",
+                   "time-unit+paddle-margin")
+REFINE_GENERATIONS = 300
+SINGLE_GENERATIONS = 200
 #: Values per parameter of a profile, and the refit's differential evolution there.
 PROFILE_POINTS = 7
 PROFILE_BUDGET = {"generations": 20, "popsize": 5}
@@ -95,18 +106,28 @@ class RunSpec:
     seed: int
     objective: str = "table"
     role: str = "trade-off"
+    generations: int | None = None  # None: the study's budget; else a refined fit's
 
     @property
     def folder(self) -> str:
+        extra = "" if self.generations is None else f"-g{self.generations}"
+        return f"{self.reading}/L{self.limit:g}-s{self.seed}-{self.objective}{extra}"
+
+    @property
+    def base_folder(self) -> str:
+        """The fit at the study's budget that a refined fit continues."""
         return f"{self.reading}/L{self.limit:g}-s{self.seed}-{self.objective}"
 
 
 def study_plan(readings: Sequence[str] = STUDY_READINGS, widths: Sequence[float] = WIDTHS,
-               seeds: int = SEEDS, seed: int = 0) -> tuple[list[RunSpec], list[RunSpec]]:
-    """The fits of the study in two phases: first those that choose the shipped fit
-    (``L = 1`` m: every reading, and the claims objective), then the rest (the other widths,
-    the other seeds, the hits objective, the estimate readings). Readings not in
-    ``readings`` are left out of every part but the estimate readings."""
+               seeds: int = SEEDS, seed: int = 0,
+               refine_generations: int = REFINE_GENERATIONS) -> list[list[RunSpec]]:
+    """The fits of the study in three phases: those at ``L = 1`` m (every reading, and the
+    claims objective); the rest at the study's budget (the other widths, the other seeds,
+    the hits objective, the estimate readings); and the refined fits, which continue the
+    ``L = 1`` m fits of :data:`REFINE_READINGS` (plain and claims objective) to
+    ``refine_generations``. Readings not in ``readings`` are left out of every part but the
+    estimate readings."""
     keep = set(readings)
     one = cal.WORKSPACE
     first = [RunSpec(r, one, seed) for r in readings]
@@ -118,7 +139,9 @@ def study_plan(readings: Sequence[str] = STUDY_READINGS, widths: Sequence[float]
              for s in range(seed + 1, seed + seeds)]
     rest += [RunSpec(r, one, seed, "hits", role="hits") for r in HITS_READINGS if r in keep]
     rest += [RunSpec(r, one, seed, role="estimate") for r in ESTIMATE_READINGS]
-    return first, rest
+    refine = [RunSpec(r, one, seed, obj, role="refined", generations=refine_generations)
+              for r in REFINE_READINGS if r in keep for obj in ("table", "claims")]
+    return [first, rest, refine]
 
 
 def _compact(record: dict, role: str) -> dict:
@@ -199,55 +222,67 @@ def choose(judged: Sequence[Mapping[str, Any]]) -> Mapping[str, Any] | None:
     return min(ok, key=lambda j: j["score"]) if ok else None
 
 
-def run_study(out: str | Path, generations: int = 90, popsize: int = 8,
-              single_generations: int = 40, seed: int = 0,
+def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
+              single_generations: int = SINGLE_GENERATIONS, seed: int = 0,
               readings: Sequence[str] = STUDY_READINGS, widths: Sequence[float] = WIDTHS,
-              seeds: int = SEEDS, profile: bool = True,
-              profile_budget: Mapping[str, int] | None = None,
+              seeds: int = SEEDS, refine_generations: int = REFINE_GENERATIONS,
+              profile: bool = True, profile_budget: Mapping[str, int] | None = None,
               say: Callable[[str], None] | None = None) -> dict:
-    """Run the study's fits and profiles into ``out``; write ``study.json`` after every fit
-    and ``profiles.json`` after the first phase (:func:`study_plan`): the profiles of the
-    fit :func:`choose` picks, with the Table II objective. Returns ``{"runs": [...]}``."""
+    """Run the study's fits (:func:`study_plan`) into ``out``, writing ``study.json`` after
+    every fit; then the profiles of the fit :func:`choose` picks (Table II objective) into
+    ``profiles.json`` and that fit's files into ``shipped/`` (:func:`write_shipped`).
+
+    Every fit is resumable in its folder; a refined fit starts from a copy of its base fit's
+    journal, so it continues it. The §V-B fits of runs that share ``r``, the margin, the
+    workspace and the seed share one journal (``out/single/``). Returns ``{"runs": [...]}``.
+    """
+    import shutil
+
     root = check_output_dir(out, "--out")
     say = say or (lambda msg: None)
-    first, rest = study_plan(readings, widths, seeds, seed)
+    phases = study_plan(readings, widths, seeds, seed, refine_generations)
     runs: list[dict] = []
     t0 = time.process_time()
-    command = _study_command(generations, popsize, single_generations, seed, readings, seeds)
-
-    def fit(k: int, spec: RunSpec, total: int) -> None:
-        say(f"fit {k}/{total}: {spec.folder}")
-        res = cal.calibrate(root / spec.folder, [spec.reading], seed=spec.seed,
-                            generations=generations, popsize=popsize,
+    command = _study_command(generations, popsize, single_generations, seed, readings, seeds,
+                             refine_generations)
+    total = sum(len(p) for p in phases)
+    for k, spec in enumerate(spec for p in phases for spec in p):
+        say(f"fit {k + 1}/{total}: {spec.folder}")
+        folder = root / spec.folder
+        if spec.generations is not None and not (folder / "state").exists():
+            shutil.copytree(root / spec.base_folder / "state", folder / "state",
+                            ignore=shutil.ignore_patterns("cpu.json"))  # its own CPU only
+        reading = cal.resolve_reading(spec.reading)
+        single = (root / "single" / f"r{reading.control_penalty:g}-margin"
+                  f"{reading.keys.get('margin', 0.03):g}-L{spec.limit:g}-s{spec.seed}")
+        res = cal.calibrate(folder, [reading], seed=spec.seed,
+                            generations=spec.generations or generations, popsize=popsize,
                             single_generations=single_generations, limit=spec.limit,
-                            objective=spec.objective)
+                            objective=spec.objective, single_state=single)
         rec = _compact(res[0].result, spec.role)
         rec["folder"] = spec.folder
         runs.append(rec)
         atomic_write_text(root / "study.json", cal.record_json(
             {"command": command, "cpu_seconds": time.process_time() - t0, "runs": runs}))
-
-    total = len(first) + len(rest)
-    for k, spec in enumerate(first):
-        fit(k + 1, spec, total)
-    if profile:
-        best = choose(judge_fits(runs))
-        if best is not None:
-            say(f"profiles of {best['folder']}")
-            prof = run_profiles(root / "profiles", best["record"], budget=profile_budget,
-                                objective="table", say=say)
-            atomic_write_text(root / "profiles.json", cal.record_json(prof))
-    for k, spec in enumerate(rest):
-        fit(len(first) + k + 1, spec, total)
+    judged = judge_fits(runs)
+    best = choose(judged)
+    if profile and best is not None:
+        say(f"profiles of {best['folder']}")
+        prof = run_profiles(root / "profiles" / best["folder"].replace("/", "_"),
+                            best["record"], budget=profile_budget, objective="table", say=say)
+        prof["base_folder"] = best["folder"]
+        atomic_write_text(root / "profiles.json", cal.record_json(prof))
+    write_shipped(root, judged)
     return {"runs": runs}
 
 
 def _study_command(generations: int, popsize: int, single: int, seed: int,
-                   readings: Sequence[str], seeds: int) -> str:
+                   readings: Sequence[str], seeds: int, refine: int) -> str:
     extra = "" if tuple(readings) == STUDY_READINGS else "".join(
         f" --reading {r}" for r in readings)
     return (f"bimanual calibrate --study --out DIR --budget {generations} --single-budget "
-            f"{single} --popsize {popsize} --seed {seed} --seeds {seeds}{extra}")
+            f"{single} --popsize {popsize} --seed {seed} --seeds {seeds} --refine-budget "
+            f"{refine}{extra}")
 
 
 # ---------------------------------------------------------------- profiles
