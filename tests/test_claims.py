@@ -100,6 +100,9 @@ def test_coordination_converges_by_the_rate_of_change():
     steady_growth = rally("weak-coordination", lambda i: 1.0 + 0.5 * i, lambda i: 0.005)
     assert verdicts(scenario_set(**{"weak-coordination": steady_growth}))[
         "coordination-converges"] == "not held"
+    constant = rally("weak-coordination", lambda i: 1.9, lambda i: 0.005)  # settled at 1.9
+    assert verdicts(scenario_set(**{"weak-coordination": constant}))[
+        "coordination-converges"] == "held"
     to_zero = rally("strong-coordination", lambda i: 40 * 0.5 ** i if i < 30 else 0.0,
                     lambda i: 0.0)
     assert verdicts(scenario_set(**{"strong-coordination": to_zero}))[

@@ -63,7 +63,9 @@ def test_shipped_scenarios_are_the_calibrated_set():
         comment = " ".join(line.lstrip("#").strip() for line in text.splitlines()
                            if line.startswith("#"))
         assert "calibrated by `bimanual calibrate` to Table II" in comment
-        assert f"(reading {rec['reading']['name']}, seed {rec['seed']}," in comment
+        assert f"Shipped: the fit {rec['folder']} of `bimanual calibrate --study`" in comment
+        assert f"(reading {rec['reading']['name']}, workspace {rec['settings']['limit']:g} m," \
+            in comment and f"seed {rec['seed']}," in comment
         assert "docs/calibration.md" in comment
     single = rec["single_collision"]["parameters"]
     for name in ("easy", "hard"):
@@ -77,8 +79,14 @@ def test_paper_parameters():
     assert load_scenario("low-centering").centering == 0.73
     assert load_scenario("high-centering").centering == 0.55
     lo, hi = load_scenario("low-asymmetry"), load_scenario("high-asymmetry")
-    assert lo.left.damping - lo.right.damping == pytest.approx(1.0)
-    assert hi.left.damping - hi.right.damping == pytest.approx(3.0)
+    # the paper's differences 1 and 3 per time unit (per step, or per second under the
+    # calibration's time-unit reading: docs/calibration.md)
+    from bimanual.studies.calibrate import calibrated_record, record_reading
+
+    reading = record_reading(calibrated_record())
+    assert lo.left.damping - lo.right.damping == pytest.approx(reading.difference(
+        "low-asymmetry")) == pytest.approx(1.0 * reading.time_unit)
+    assert hi.left.damping - hi.right.damping == pytest.approx(3.0 * reading.time_unit)
     assert not load_scenario("no-coordination").coordination
     assert load_scenario("weak-coordination").coordination_margin > load_scenario(
         "strong-coordination").coordination_margin

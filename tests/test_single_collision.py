@@ -49,7 +49,12 @@ def test_example_files_use_the_strict_cli_format(name):
     data = json.loads(text)
     assert set(data) == {"horizon", "damping", "control_penalty", "margin", "paddle", "ball",
                          "attention_dims"}
-    assert data["horizon"] == 10 and data["margin"] == 0.03 and data["control_penalty"] == 1.0
+    # r and the margin are the shipped calibration's reading's (r = 100 under its time unit)
+    from bimanual.studies.calibrate import calibrated_record, record_reading
+
+    reading = record_reading(calibrated_record())
+    assert data["horizon"] == 10 and data["margin"] == reading.keys.get("margin", 0.03)
+    assert data["control_penalty"] == reading.control_penalty
     assert data["attention_dims"] is None
     taskio = pytest.importorskip("bimanual.io.taskio")  # the CLI's own parser, if present
     assert taskio.parse_task_text(text) == load_example(name)
@@ -100,13 +105,9 @@ def test_attention_concentrates_at_the_end_of_the_flight(report, hand_report):
 
 @pytest.mark.parametrize("task", ["easy", "hard"])
 @pytest.mark.parametrize("which", ["shipped", "hand-chosen"])
-def test_attention_window_before_the_collision(report, hand_report, which, task, request):
+def test_attention_window_before_the_collision(report, hand_report, which, task):
     # §V-B: "there must be some window of time before the collision when the ball state is
     # tracked"; Easy's attention drops to near zero "after only two time steps"
-    if (which, task) == ("shipped", "easy"):
-        request.applymarker(pytest.mark.xfail(strict=True, reason=(
-            "the calibrated Easy task (fitted to J = 192) puts all its attention on q_p[N] "
-            "(13.9 at t = N, 0 before): no window")))
     s = getattr(report if which == "shipped" else hand_report, task)
     assert s.attention[-2] > 0  # a window, not a single step
 

@@ -16,7 +16,8 @@ fixed window:
   collisions (the failure mode and collision are reported: leaving the workspace is the
   paper's "ball is too far away for the paddle");
 * *converges*: each hand's attention settles — the change between its successive hits decays
-  (rate < 0.99) or its attention is 0 (below :data:`ATTENTION_FLOOR`) at the end;
+  (rate < 0.99) or stops (below :data:`ATTENTION_FLOOR` of the attention's size), or its
+  attention is 0 (below :data:`ATTENTION_FLOOR`) at the end;
 * *drift* per hand: the mean ``|Δx_p|`` of the hand's last 5 hits exceeds
   :data:`DRIFT_THRESHOLD` (1 mm) and does not decay (rate ≥ 0.99 over the second half of the
   rally); *no drift*: below 1 mm, or decaying (it ends: the paper's "slowly … the drift is
@@ -169,7 +170,9 @@ def attention_by_hand(result: RallyResult) -> dict[str, dict]:
         d = np.abs(np.diff(a))
         rate = series_rate(d[d.size // 2:]) if d.size >= 6 else math.nan
         settled = bool(a.size and np.all(a[-3:] <= ATTENTION_FLOOR))
-        conv = bool(settled or (np.isfinite(rate) and rate < 1 - DRIFT_DECAY))
+        # a constant attention (changes below ATTENTION_FLOOR of its size) has converged too
+        steady = bool(d.size >= 3 and np.all(d[-3:] <= ATTENTION_FLOOR * max(1.0, a.max())))
+        conv = bool(settled or steady or (np.isfinite(rate) and rate < 1 - DRIFT_DECAY))
         out[side] = {"last": last, "rate": rate, "converges": conv}
     return out
 
