@@ -600,8 +600,9 @@ def reproduce(
     no_animations: Annotated[bool, typer.Option(
         "--no-animations", help="Skip the GIF animations (the slow part).")] = False,
     robustness: Annotated[int, typer.Option(
-        "--robustness", min=0, help="Random initial conditions per scenario and reading (0 "
-        "skips the robustness claim and the claims x readings table).")] = 1000,
+        "--robustness", min=0, help="Random starts per scenario around the shipped initial "
+        "conditions and around each further set, 100 collisions each (0 skips the robustness "
+        "claim and the estimate study's random starts).")] = 1000,
     force: Annotated[bool, typer.Option(
         "--force", help="Overwrite files in DIR that reproduce did not write.")] = False,
 ) -> None:
