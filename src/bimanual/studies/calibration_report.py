@@ -32,7 +32,7 @@ from . import calibration_study as cs
 
 __all__ = ["study", "profiles_record", "shipped_folder", "fit_table", "tradeoff_rows",
            "smallest_width", "tradeoff_lines", "identifiability_tables", "reading_identifiability",
-           "hit_share_lines",
+           "claim_costs", "hit_share_lines",
            "report_section"]
 
 
@@ -218,6 +218,31 @@ def reading_identifiability(judged: Sequence[Mapping[str, Any]], points: int = 9
     return lines
 
 
+def claim_costs(judged: Sequence[Mapping[str, Any]]) -> list[str]:
+    """For every rally claim: how many of the study's feasible fits at ``L = 1`` m hold it
+    and the lowest Table II error among them (Markdown) — the price of the claim in numbers,
+    measured over every fit the study made (the claims-objective fits among them)."""
+    from .claims import RALLY_CLAIMS
+
+    fits = [j for j in judged if j["limit"] == cal.WORKSPACE and j["feasible"]
+            and "claims" in j]
+    best_any = min((j["mean_abs_ln_error"] for j in fits), default=math.nan)
+    lines = [f"Over the {len(fits)} feasible fits at L = 1 m (the best of them: Table II "
+             f"{best_any:.3f}), for each rally claim of §V-C the fits that hold it and the "
+             "lowest Table II error among them:", "",
+             "| claim | fits that hold it | lowest Table II among them | that fit |",
+             "|---|---:|---:|---|"]
+    for key in RALLY_CLAIMS:
+        holders = [j for j in fits if j["claims"].get(key) == "held"]
+        if holders:
+            b = min(holders, key=lambda j: j["mean_abs_ln_error"])
+            lines.append(f"| `{key}` | {len(holders)} | {b['mean_abs_ln_error']:.3f} | "
+                         f"`{b['folder']}` |")
+        else:
+            lines.append(f"| `{key}` | 0 | – | – |")
+    return lines
+
+
 def hit_share_lines(judged: Sequence[Mapping[str, Any]], shipped: str) -> list[str]:
     """Hit 1's share of every Table II number of the shipped fit (flagged above
     :data:`bimanual.studies.calibrate.HIT_SHARE`), beside the fit of the same reading with
@@ -275,6 +300,7 @@ def report_section(figure: Callable[[str, Any], None] | None = None,
                 f"**the rule now chooses `{chosen['folder'] if chosen else 'none'}`, not the "
                 "shipped fit**."), ""]
     lines += fit_table(judged, shipped) + [""]
+    lines += claim_costs(judged) + [""]
     rows = tradeoff_rows(judged)
     lines += ["## Table II against the workspace", "",
               "The best Table II error (mean abs ln over the 14 numbers, recomputed now) of "
