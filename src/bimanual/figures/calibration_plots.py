@@ -28,8 +28,9 @@ def plot_tradeoff(rows: Sequence[Mapping], targets: Sequence[float] = (0.25, 0.1
                   title: str = "") -> Figure:
     """Best mean |ln| against the workspace half-width, per reading.
 
-    ``rows``: dicts with ``reading``, ``limit`` (m), ``mean_abs_ln_error`` and ``feasible``
-    (the best fit of each reading at each width); infeasible points are drawn hollow.
+    ``rows``: dicts with ``reading``, ``limit`` (m), ``mean_abs_ln_error``, ``feasible`` (the
+    best fit of each reading at each width, drawn as markers; infeasible ones hollow) and
+    ``envelope`` (the best feasible value found at that width or below, the line).
     """
     fig = Figure(figsize=(7.2, 4.4))
     ax = fig.add_subplot()
@@ -39,9 +40,11 @@ def plot_tradeoff(rows: Sequence[Mapping], targets: Sequence[float] = (0.25, 0.1
         pts = sorted((r for r in rows if r["reading"] == name), key=lambda r: r["limit"])
         x = np.array([r["limit"] for r in pts])
         y = np.array([r["mean_abs_ln_error"] for r in pts])
+        env = np.array([r.get("envelope", r["mean_abs_ln_error"]) for r in pts])
         ok = np.array([bool(r["feasible"]) for r in pts])
-        (line,) = ax.plot(x, y, "-", marker=markers[i % len(markers)], markersize=5,
-                          label=name, linewidth=1.2)
+        (line,) = ax.plot(x, env, "-", linewidth=1.2, label=name)
+        ax.plot(x, y, linestyle="none", marker=markers[i % len(markers)], markersize=5,
+                color=line.get_color())
         if (~ok).any():
             ax.plot(x[~ok], y[~ok], linestyle="none", marker=markers[i % len(markers)],
                     markersize=9, markerfacecolor="none", color=line.get_color())

@@ -90,16 +90,24 @@ def tradeoff_rows(judged: Sequence[Mapping[str, Any]]) -> list[dict]:
         if cur is None or (j["feasible"], -j["mean_abs_ln_error"]) > (
                 cur["feasible"], -cur["mean_abs_ln_error"]):
             best[key] = j
-    return [{"reading": k[0], "limit": k[1], "mean_abs_ln_error": v["mean_abs_ln_error"],
+    rows = [{"reading": k[0], "limit": k[1], "mean_abs_ln_error": v["mean_abs_ln_error"],
              "feasible": v["feasible"], "folder": v["folder"]}
             for k, v in sorted(best.items(), key=lambda kv: (
                 cs.STUDY_READINGS.index(kv[0][0]) if kv[0][0] in cs.STUDY_READINGS else 99,
                 kv[0][1]))]
+    # a fit found for a smaller workspace is inside a larger one's bounds and its rallies,
+    # which stay inside the smaller workspace, are the same there: the best known feasible
+    # point at L is the best over the fits for every L' <= L (the envelope)
+    for r in rows:
+        ok = [q["mean_abs_ln_error"] for q in rows if q["reading"] == r["reading"]
+              and q["limit"] <= r["limit"] and q["feasible"]]
+        r["envelope"] = min(ok) if ok else math.nan
+    return rows
 
 
 def smallest_width(rows: Sequence[Mapping[str, Any]], reading: str, target: float
                    ) -> float | None:
-    """The smallest workspace half-width at which ``reading``'s feasible fit reaches
+    """The smallest workspace half-width at which a feasible fit of ``reading`` reaches
     ``target``, or ``None``."""
     ok = [r["limit"] for r in rows if r["reading"] == reading and r["feasible"]
           and r["mean_abs_ln_error"] <= target]
@@ -114,11 +122,16 @@ def tradeoff_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     lines = ["| reading | " + " | ".join(f"L = {w:g} m" for w in widths)
              + " | smallest L for 0.25 | for 0.15 |",
              "|---|" + "---:|" * len(widths) + "---:|---:|"]
+    def show(r: Mapping[str, Any]) -> str:
+        if not r["feasible"]:
+            return f"{r['mean_abs_ln_error']:.3f} (infeasible)"
+        env = r["envelope"]
+        return (f"{r['mean_abs_ln_error']:.3f}" if env >= r["mean_abs_ln_error"] - 1e-12
+                else f"{r['mean_abs_ln_error']:.3f} ({env:.3f})")
+
     for name in readings:
         cell = {r["limit"]: r for r in rows if r["reading"] == name}
-        vals = [(f"{cell[w]['mean_abs_ln_error']:.3f}" + ("" if cell[w]["feasible"]
-                                                           else " (infeasible)"))
-                if w in cell else "–" for w in widths]
+        vals = [show(cell[w]) if w in cell else "–" for w in widths]
         a, b = smallest_width(rows, name, cal.TARGET_TABLE), smallest_width(
             rows, name, cal.TARGET_TABLE_STRICT)
         lines.append(f"| {name} | " + " | ".join(vals) + f" | "
@@ -306,8 +319,11 @@ def report_section(figure: Callable[[str, Any], None] | None = None,
               "The best Table II error (mean abs ln over the 14 numbers, recomputed now) of "
               "each reading's plain fit at each workspace half-width L (0.65 m is half the "
               "paddles' 1.3 m separation); the initial state's bounds and the rallies' reach "
-              "scale with L (`bimanual.studies.calibrate.rally_parameters`). Fig. "
-              "`tradeoff.png`.", ""]
+              "scale with L (`bimanual.studies.calibrate.rally_parameters`). In brackets, "
+              "where lower, the best fit found for any smaller workspace: it is feasible at L "
+              "too (inside the bounds, its rallies unchanged), so a value above it is the "
+              "optimiser's shortfall at that width, not the model's. Fig. `tradeoff.png` draws "
+              "the fits as markers and that envelope as the line.", ""]
     lines += tradeoff_lines(rows) + [""]
     prof = profiles_record()
     id_lines, refitted = identifiability_tables(judged, prof)
