@@ -34,13 +34,14 @@ TINY = {"n_tasks": 4, "n_batch": 60, "n_check": 6, "horizons": (10, 20),
 METHODS = {"bimanual", "ipopt-mx", "ipopt-sx", "ipopt-mx-multistart", "slsqp-multistart",
            "slsqp-1d", "ipopt-mx-1d", "ipopt-sx-1d"}
 SECTIONS = {"tracking", "attention", "batch", "batch_attention", "horizon", "rallies",
-            "survival", "large_horizons", "cli_batch"}
+            "survival", "large_horizons", "cli_batch", "env_rate"}
 
 
 @pytest.fixture(scope="module")
 def tiny():
     stages = []
-    res = run_benchmarks(quick=True, seed=3, progress=lambda s, f: stages.append((s, f)),
+    res = run_benchmarks(quick=True, seed=3,
+                         progress=lambda done, total, s: stages.append((s, done / total)),
                          **TINY)
     return res, stages
 
@@ -110,10 +111,8 @@ def test_single_solves_are_timed_compiled_in_a_new_process(monkeypatch):
 
     new_solver_process(monkeypatch)
     runs = []
-    real = solver._call
-    monkeypatch.setattr(solver, "_call",
-                        lambda backend, name, *a, **kw: runs.append(backend)
-                        or real(backend, name, *a, **kw))
+    real = solver._backend
+    monkeypatch.setattr(solver, "_backend", lambda *a: runs.append(real(*a)) or runs[-1])
     bench_single(random_tasks(np.random.default_rng(4), 3))
     assert runs and set(runs) == {"compiled"}
     assert solver._state["python_s"] == 0.0
@@ -259,9 +258,10 @@ def test_cli_bad_horizons():
 
 
 def test_readme_renderer_reads_a_bench_run(tiny):
-    # benchmarks/render_readme.py turns one bench JSON into the README's measured section
+    # benchmarks/render_readme.py turns one bench JSON into the README's performance table
+    # (tests/test_readme.py checks the README against the stored run); a tiny run of this
+    # module renders too, every figure read from it
     import importlib.util
-    import json
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
@@ -269,19 +269,10 @@ def test_readme_renderer_reads_a_bench_run(tiny):
                                                   root / "benchmarks" / "render_readme.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    res = json.loads((root / "benchmarks" / "example-run.json").read_text())
+    res = tiny[0]
     text = mod.render(res)
     ratio = res["tracking"]["methods"]["ipopt-mx"]["ratio_vs_bimanual"]
     assert f"({ratio:.1f}x)" in text
-    assert f"{res['batch']['solves_per_s']:.0f} solves/s" in text
-    assert "Against the targets of issue 4" in text
-    # a run with the sections of issue 9 renders them too (a tiny run of this module)
-    before = json.loads((root / "benchmarks" / "issue9-before.json").read_text())
-    text = mod.render(before)
-    fr = before["tracking"]["fastest_reference"]
-    assert f"{fr['name']} ({fr['median_s'] * 1e3:.2f} ms)" in text
-    assert f"CPU {fr['bimanual_cpu_ratio']:.1f}x" in text
-    tiny_res = tiny[0]
-    text = mod.render(tiny_res)
-    assert "Survival distribution" in text and "Against the targets of issue 9" in text
-    assert tiny_res["tracking"]["fastest_reference"]["name"] in text
+    assert f"{res['batch']['n_tasks']:,} tasks" in text
+    assert f"{res['cli_batch']['cli_tasks_per_s']:,.0f} tasks/s" in text
+    assert f"{res['survival']['n_starts']} random starts" in text

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["BimanualError", "DimensionError", "TaskError"]
+__all__ = ["BimanualError", "CompileWarning", "DimensionError", "TaskError"]
 
 
 class BimanualError(Exception):
@@ -14,9 +14,20 @@ class DimensionError(BimanualError, ValueError):
 
 
 class TaskError(BimanualError, ValueError):
-    """A task or scenario field is invalid; ``field`` names it (dotted path)."""
+    """A field of a task, a configuration or a scenario is invalid.
 
-    def __init__(self, field: str, message: str) -> None:
+    ``field`` names it (the dotted key as the user writes it, e.g. ``paddle.position``, or
+    ``name[i]`` for entry ``i`` of a column) and ``detail`` says what is allowed. The message
+    reads ``<field>: <detail>``, or ``<record>.<field> <detail>`` for a field of a library
+    record (``SolverOptions.tolerance must be in (0, 1), got 2``)."""
+
+    def __init__(self, field: str, message: str, record: str | None = None) -> None:
         self.field = field
         self.detail = message
-        super().__init__(f"{field}: {message}")
+        self.record = record
+        super().__init__(f"{record}.{field} {message}" if record else f"{field}: {message}")
+
+
+class CompileWarning(UserWarning):
+    """The compiled solver is being built (once; numba caches it on disk). Shown once per
+    process; silence it with ``warnings.filterwarnings("ignore", category=CompileWarning)``."""

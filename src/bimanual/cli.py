@@ -28,11 +28,18 @@ import click
 import numpy as np
 import typer
 
-from . import __version__
-from ._safeio import OutputError, atomic_path, atomic_write_text, check_output_file, short
+from ._safeio import (
+    OutputError,
+    atomic_path,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_output_file,
+    short,
+)
+from ._version import __version__
 from .attention import solve_tracking
 from .io.taskio import InputError, load_task
-from .results import AttentionResult, cli_message
+from .results import AttentionResult, NotConvergedWarning, cli_message
 
 if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
     from rich.console import Console
@@ -213,6 +220,10 @@ def _root(
     )] = False,
 ) -> None:
     """Two-layer attention optimization for bimanual coordination (Ting & Li)."""
+    import warnings
+
+    # every command reports each solve's status itself (a table, JSON, a file)
+    warnings.filterwarnings("ignore", category=NotConvergedWarning)
 
 
 # ---------------------------------------------------------------- track
@@ -278,16 +289,11 @@ def _track_one(path: str, as_json: bool, out: str | None) -> None:
         raise InputError(f"--out: a .json task has one result, written as JSON: give a path "
                          f"ending in .json, got '{out}' (batches: .jsonl, .parquet, .arrow)")
     if out is not None:
-        from .io.batchio import check_destination
-
-        check_destination(out)
+        check_output_file(out, "--out")
         _not_the_input(out, path)
     result = solve_tracking(load_task(path))
     if out is not None:
-        from .io.batchio import write_atomic
-
-        text = (dumps(result.to_dict()) + "\n").encode()
-        write_atomic(out, lambda fh: fh.write(text))
+        atomic_write_bytes(out, (dumps(result.to_dict()) + "\n").encode())
     if as_json:
         print(dumps(result.to_dict()))
     elif out is None:
@@ -302,7 +308,7 @@ def _track_batch(path: str, as_json: bool, out: str | None) -> None:
     if out is not None:
         if batchio.output_format(out) != "jsonl":
             batchio.require_pyarrow("--out")  # before anything is solved
-        batchio.check_destination(out)
+        check_output_file(out, "--out")
         _not_the_input(out, path)
     with cyclic_gc_paused():  # tens of thousands of small objects, none cyclic
         solved = batchio.solve_table(batchio.read_tasks(path))
@@ -496,8 +502,8 @@ def rally(
                       MofNCompleteColumn(), TextColumn("frames"), TimeElapsedColumn(),
                       console=err, transient=True, disable=not err.is_terminal) as bar:
             job = bar.add_task(cfg.name, total=len(res.trajectory["t"]))
-            animate_rally(res, animate, progress=lambda k, n: bar.update(
-                job, completed=k, total=n))
+            animate_rally(res, animate, progress=lambda done, total, stage: bar.update(
+                job, completed=done, total=total))
         err.print(Text(f"wrote {animate}"))
     if as_json:
         print(dumps(res.to_dict()))
@@ -622,10 +628,10 @@ def reproduce(
     check_out(out, animations=not no_animations, robustness_count=robustness, force=force)
     with Progress(TextColumn("{task.description:<40}"), BarColumn(), TimeElapsedColumn(),
                   console=Console(stderr=True)) as bar:
-        job = bar.add_task("starting", total=1.0)
+        job = bar.add_task("starting", total=None)
         summary = run(out, animations=not no_animations, robustness_count=robustness,
-                      force=force, progress=lambda stage, frac: bar.update(job, description=stage,
-                                                              completed=frac))
+                      force=force, progress=lambda done, total, stage: bar.update(
+                          job, description=stage, completed=done, total=total))
     held = sum(c.held is True for c in summary.claims)
     console = _console()
     table = Table(title=f"claims of the paper: {held} of {len(summary.claims)} held",
@@ -825,13 +831,13 @@ def calibrate(
                        TextColumn("{task.fields[best]}"), TimeElapsedColumn(),
                        TimeRemainingColumn(), console=Console(stderr=True))
 
-        def progress_cb(fit: str, call: int, calls: int, best: float) -> None:
+        def progress_cb(call: int, calls: int | None, stage: str) -> None:
             if not bar.live.is_started:  # drawn at the first progress, so that a bad --out
                 bar.start()  # or reading stays one line on stderr (no empty bar before it)
-            label = "Table II fit" if fit == "table" else "§V-B fit (Easy, Hard)"
+            label, _, best = stage.partition(": ")  # "<fit>: best <objective>"
             if call == 1 or label not in jobs:  # a new fit (or a new reading's)
                 jobs[label] = bar.add_task(label, total=calls, best="")
-            bar.update(jobs[label], completed=min(call, calls), best=f"best {best:.4g}")
+            bar.update(jobs[label], completed=min(call, calls or call), best=best)
     if study:
         from .studies.calibration_study import SINGLE_GENERATIONS, STUDY_READINGS, run_study
 
@@ -943,12 +949,24 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
                       f"(start-up + one task {c['startup_s']:.3g} s); in-process solve_arrays "
                       f"{c['solve_arrays_per_s']:.4g}/s, solve_many {c['solve_many_per_s']:.4g}"
                       f"/s on the same tasks")
+    env = res.get("env_rate")
+    if env and "modes" in env:
+        for mode, row in env["modes"].items():
+            console.print(f"env: {env['num_envs']} x bimanual/Pong-v0 ({mode} mode, "
+                          f"{env['vectorization']}): {row['env_steps_per_s']:.4g} steps/s, "
+                          f"{row['with_policy_steps_per_s']:.4g} steps/s with the two-layer "
+                          f"policy ({row['policy_share']:.0%} in the policy)")
+        bp = env["batched_policy"]
+        console.print(f"env: the policy's one batched solve per step is {bp['speedup']:.3g}x "
+                      f"{env['num_envs']} single policies")
+    elif env:
+        console.print(f"env: skipped ({env['skipped']})")
     _bench_tables_hard(res, console)
 
 
 def _bench_tables_hard(res: dict[str, Any], console: Console) -> None:
-    """The sections of issue 9: fastest reference, survival distribution, large horizons,
-    targets."""
+    """The tables of the fastest reference, the survival distribution, the large horizons
+    and the targets."""
     from rich.table import Table
 
     for key in ("tracking", "attention"):
@@ -1044,12 +1062,12 @@ def bench(
     if sys.stderr.isatty():
         with Progress(TextColumn("{task.description:<12}"), BarColumn(), TimeElapsedColumn(),
                       console=Console(stderr=True)) as bar:
-            job = bar.add_task("starting", total=1.0)
-            res = run_benchmarks(**kw, progress=lambda stage, frac: bar.update(
-                job, description=stage, completed=frac))
+            job = bar.add_task("starting", total=None)
+            res = run_benchmarks(**kw, progress=lambda done, total, stage: bar.update(
+                job, description=stage, completed=done, total=total))
     else:  # plain lines (a log file): one when each section ends
-        def line(stage: str, frac: float) -> None:
-            if frac >= 1.0:
+        def line(done: int, total: int | None, stage: str) -> None:
+            if done == total:
                 print(f"bench: {stage} done", file=sys.stderr, flush=True)
 
         res = run_benchmarks(**kw, progress=line)

@@ -1,573 +1,53 @@
-r"""Struct-of-arrays form of the attention problems (paper §II–IV), for many tasks at once.
+r"""Many attention problems at once (paper §IV): the one batch path of every solve.
 
-:mod:`bimanual.attention.problems` describes one task with one frozen dataclass. Batches and
-rallies solve thousands of them, so here a batch of tasks is *one* object holding arrays:
+A batch is a :class:`~bimanual.config.TaskArrays` (``b`` tracking tasks sharing a horizon
+and truncation) and, for eq. (24), a :class:`~bimanual.config.CoordinationArrays` (their
+opposing paddles). :func:`solve_arrays` turns them into columns, runs the method once
+(:func:`.solver.solve_columns`: assembly, method and executed plan per task in compiled
+code) and returns a :class:`~bimanual.results.BatchResult`; single tasks, rallies, sweeps,
+files and the environment all go through it.
 
-* :class:`TaskArrays` — ``b`` tracking tasks (eq. 10) sharing a horizon and truncation.
-* :class:`CoordinationArrays` — the opposing paddle of each task (eqs. 17–23).
-* :func:`coordination_arrays_terms` — eqs. (17)–(20) for all tasks
-  (the vectorised :func:`~bimanual.attention.problems.coordination_terms`).
-* :func:`kernel_arrays` — the attention-space rows ``C``, ``P = C C^T``, ``z`` and the error
-  row (see :mod:`._kernel`).
-* :func:`solve_arrays` — solve the batch with
-  :func:`~bimanual.attention.solver.solve_columns`; returns a :class:`BatchResult`.
-
-Closed forms (no matrix powers)
--------------------------------
-With ``A = e^{A'}`` of eq. (1) (state ``x = [x_v, x_p]``) and ``B = [1, 0]^T``,
-
-.. math:: A^j x = \begin{bmatrix} e^{-jδ} x_v \\ x_p + g_j x_v\end{bmatrix},\qquad
-          A^j B = \begin{bmatrix} e^{-jδ} \\ g_j\end{bmatrix},\qquad
-          g_j = \frac{1 - e^{-jδ}}{δ}\ (\to j \text{ as } δ \to 0).
-
-So in eq. (4) the position row of step ``t`` has ``g_{t-1-s}`` in column ``s < t`` (zero at
-``s = t-1``), the velocity row ``e^{-δ(t-1-s)}``, and the free response of eq. (3) is
-``A^{t-1} x[1]``. Every quantity below is built from these for all tasks at once.
+Under the exact reading of eq. (24) the opposing columns first get the table of the next
+flight's optimal attention (:func:`exact_opposing`, :mod:`.exact`).
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import numpy as np
 
-from .._errors import DimensionError, TaskError
-from ..model.dynamics import decay_and_drift
-from ..results import AttentionResult, Status
-from . import exact as _exact
-from ._codes import (
+from .._codes import (
     COORD_SIZE,
-    ESTIMATE_CLAMPED,
-    ESTIMATE_CODES,
     ESTIMATE_CONSTRAINED,
     ESTIMATE_EXACT,
     INFEASIBLE_ESTIMATE,
+    OPPOSING_COLUMNS,
     RICCATI_THRESHOLD,
     TASK_COLUMNS,
 )
-from .exact import EXACT_WIDTH
-from .solver import SolverOptions, solve_columns, solve_one
+from .._errors import DimensionError, TaskError
+from ..config import CoordinationArrays, TaskArrays
+from ..results import BatchResult, Status
+from .solver import SolverOptions, solve_columns
 
-#: free attention weights above which a task uses the ``O(N)`` Riccati kernel of the method
-#: (the rule is :func:`bimanual.attention.method.kernel_kind`; this is its threshold)
+#: free attention weights above which a task uses the ``O(N)`` Riccati kind of data
 LARGE_THRESHOLD = RICCATI_THRESHOLD
 
-__all__ = [
-    "TaskArrays",
-    "CoordinationArrays",
-    "CoordinationTermArrays",
-    "BatchResult",
-    "coordination_arrays_terms",
-    "kernel_arrays",
-    "solve_arrays",
-    "solve_task_columns",
-    "solve_one_task",
-    "exact_opposing",
-    "decay_and_drift",
-    "STATUS_CODES",
-]
-
-#: ``BatchResult.status`` codes (:meth:`bimanual.results.Status.from_code`).
-STATUS_CODES = {s.code: s for s in Status}
+__all__ = ["TaskArrays", "CoordinationArrays", "BatchResult", "solve_arrays",
+           "solve_task_columns", "exact_opposing", "columns", "LARGE_THRESHOLD"]
 
 
-# ---------------------------------------------------------------- validation
-
-
-def _column(name: str, value: object, size: int | None) -> np.ndarray:
-    raw = np.asarray(value)
-    if raw.dtype.kind not in "iuf":  # as TrackingTask: no strings, booleans or complex numbers
-        raise TaskError(name, f"must be an array of real numbers, got dtype {raw.dtype}")
-    try:
-        a = np.array(raw, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise TaskError(name, f"must be an array of numbers, got {type(value).__name__}") from exc
-    if a.ndim == 0 and size is not None:
-        a = np.full(size, float(a))
-    if a.ndim != 1:
-        raise DimensionError(f"{name} must be a 1-d array, got shape {a.shape}")
-    if size is not None and a.shape[0] != size:
-        raise DimensionError(f"{name} must have shape ({size},), got {a.shape}")
-    a.setflags(write=False)
-    return a
-
-
-def _check(name: str, a: np.ndarray, *, lo: float | None = None, lo_open: bool = False,
-           allow_inf: bool = False) -> None:
-    """Raise a :class:`TaskError` naming ``name[i]`` for the first bad entry ``i``."""
-    bad_nan = np.isnan(a) if allow_inf else ~np.isfinite(a)
-    if bad_nan.any():
-        i = int(np.argmax(bad_nan))
-        raise TaskError(f"{name}[{i}]", f"must be a finite number, got {a[i]!r}")
-    if lo is not None:
-        bad = a <= lo if lo_open else a < lo
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise TaskError(f"{name}[{i}]", f"must be {'>' if lo_open else '>='} {lo:g}, "
-                            f"got {float(a[i])!r}")
-
-
-def _size(obj: object, names: tuple[str, ...]) -> int:
-    for n in names:
-        v = np.asarray(getattr(obj, n))
-        if v.ndim == 1:
-            return int(v.shape[0])
-    return 1
-
-
-@dataclass(frozen=True)
-class TaskArrays:
-    r"""``b`` tracking tasks (eq. 10) as arrays; the batch form of
-    :class:`~bimanual.attention.problems.TrackingTask`.
-
-    Attributes
-    ----------
-    horizon : int
-        ``2 <= N <= MAX_HORIZON`` (:data:`~bimanual.attention.problems.MAX_HORIZON`),
-        shared by every task.
-    damping, control_penalty, margin : (b,) ndarray
-        ``δ >= 0`` (1/step), ``r > 0``, ``ε > 0`` (m).
-    paddle_position, paddle_velocity : (b,) ndarray
-        Paddle state ``x[1]`` (m, m/step).
-    ball_position, ball_velocity : (b,) ndarray
-        Ball's vertical position at ``t = 1`` (m) and vertical velocity (m/step).
-    attention_dims : int or None
-        Shared truncation: ``None`` = all of ``q_p[2..N]`` free, ``k`` = the last ``k``.
-    max_attention : (b,) ndarray
-        Bound on every entry of ``q`` (``inf`` = none, reading note 11, docs/reading-notes.md).
-
-    Scalars are broadcast to the batch size; every array is read-only.
-
-    Raises
-    ------
-    TaskError
-        Naming the field and the first bad index, e.g. ``damping[3]: must be >= 0``.
-    DimensionError
-        When the arrays are not 1-d of one common length.
-    """
-
-    horizon: int
-    damping: np.ndarray
-    control_penalty: np.ndarray
-    margin: np.ndarray
-    paddle_position: np.ndarray
-    paddle_velocity: np.ndarray
-    ball_position: np.ndarray
-    ball_velocity: np.ndarray
-    attention_dims: int | None = None
-    max_attention: np.ndarray | float = math.inf
-
-    _ARRAYS = ("damping", "control_penalty", "margin", "paddle_position", "paddle_velocity",
-               "ball_position", "ball_velocity", "max_attention")
-
-    def __post_init__(self) -> None:
-        from .problems import check_horizon
-
-        n = check_horizon(self.horizon)
-        object.__setattr__(self, "horizon", n)
-        k = self.attention_dims
-        if k is not None:
-            if (isinstance(k, bool) or not isinstance(k, (int, np.integer))
-                    or not 1 <= k <= n - 1):
-                raise TaskError("attention_dims", f"must be null or an integer in 1..{n - 1}, "
-                                f"got {k!r}")
-            object.__setattr__(self, "attention_dims", int(k))
-        size = _size(self, self._ARRAYS)
-        for name in self._ARRAYS:
-            object.__setattr__(self, name, _column(name, getattr(self, name), size))
-        _check("damping", self.damping, lo=0.0)
-        _check("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
-        _check("margin", self.margin, lo=0.0, lo_open=True)
-        for name in ("paddle_position", "paddle_velocity", "ball_position", "ball_velocity"):
-            _check(name, getattr(self, name))
-        _check("max_attention", self.max_attention, lo=0.0, lo_open=True, allow_inf=True)
-
-    def __len__(self) -> int:
-        return int(self.damping.shape[0])
-
-    @property
-    def free_dims(self) -> int:
-        """Number of free entries at the end of ``q_p``."""
-        return self.horizon - 1 if self.attention_dims is None else self.attention_dims
-
-    @property
-    def ball_at_collision(self) -> np.ndarray:
-        """``y_1 + (N-1) v_y`` (m), shape ``(b,)``."""
-        return self.ball_position + (self.horizon - 1) * self.ball_velocity
-
-    def ball_trajectory(self) -> np.ndarray:
-        """Vertical ball positions at ``t = 1..N`` (m), shape ``(b, N)``."""
-        return self.ball_position[:, None] + np.arange(self.horizon) * self.ball_velocity[:, None]
-
-    @classmethod
-    def from_tasks(cls, tasks) -> TaskArrays:
-        """Stack :class:`~bimanual.attention.problems.TrackingTask` objects that share
-        ``horizon`` and ``free_dims`` (``attention_dims`` becomes the shared free count)."""
-        tasks = list(tasks)
-        if not tasks:
-            raise ValueError("from_tasks needs at least one task")
-        n, k = tasks[0].horizon, tasks[0].free_dims
-        if any(t.horizon != n or t.free_dims != k for t in tasks):
-            raise ValueError("from_tasks: every task must share horizon and free_dims")
-        cols = np.array([(t.damping, t.control_penalty, t.margin, t.paddle_position,
-                          t.paddle_velocity, t.ball_position, t.ball_velocity,
-                          math.inf if t.max_attention is None else t.max_attention)
-                         for t in tasks], dtype=float).T
-        return cls(n, *cols[:7], attention_dims=None if k == n - 1 else k,
-                   max_attention=cols[7])
-
-
-@dataclass(frozen=True)
-class CoordinationArrays:
-    r"""The opposing paddle of each task (§IV-B); the batch form of
-    :class:`~bimanual.attention.problems.Coordination`.
-
-    Attributes
-    ----------
-    damping, control_penalty : (b,) ndarray
-        ``δ_L >= 0`` and ``r_L > 0``.
-    position : (b,) ndarray
-        ``x_pL[N]`` (m).
-    margin : (b,) ndarray
-        ``ε_c > 0`` of eq. (20).
-    centering : (b,) ndarray
-        Fraction ``c`` of eq. (18).
-    estimate : (b,) ndarray or str
-        The reading of ``\hat q_{pL}`` in eq. (24) (reading note 3): a name of
-        :data:`~bimanual.attention._codes.ESTIMATE_CODES` (``"clamped"``, ``"signed"``,
-        ``"constrained"``, ``"exact"``) for every task, or their codes per task.
-    """
-
-    damping: np.ndarray
-    control_penalty: np.ndarray
-    position: np.ndarray
-    margin: np.ndarray | float = 0.03
-    centering: np.ndarray | float = 1.0
-    estimate: np.ndarray | float | str = ESTIMATE_CLAMPED
-
-    _ARRAYS = ("damping", "control_penalty", "position", "margin", "centering", "estimate")
-
-    def __post_init__(self) -> None:
-        if isinstance(self.estimate, str):
-            if self.estimate not in ESTIMATE_CODES:
-                raise TaskError("estimate", "must be one of "
-                                f"{', '.join(sorted(ESTIMATE_CODES))}, got {self.estimate!r}")
-            object.__setattr__(self, "estimate", ESTIMATE_CODES[self.estimate])
-        size = _size(self, self._ARRAYS)
-        for name in self._ARRAYS:
-            object.__setattr__(self, name, _column(name, getattr(self, name), size))
-        _check("damping", self.damping, lo=0.0)
-        _check("control_penalty", self.control_penalty, lo=0.0, lo_open=True)
-        _check("position", self.position)
-        _check("margin", self.margin, lo=0.0, lo_open=True)
-        _check("centering", self.centering)
-        bad = ~np.isin(self.estimate, list(ESTIMATE_CODES.values()))
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise TaskError(f"estimate[{i}]", "must be a code of ESTIMATE_CODES "
-                            f"({sorted(ESTIMATE_CODES.values())}), got {self.estimate[i]!r}")
-
-    def __len__(self) -> int:
-        return int(self.damping.shape[0])
-
-    @classmethod
-    def from_coordinations(cls, coordinations) -> CoordinationArrays:
-        """Stack :class:`~bimanual.attention.problems.Coordination` objects."""
-        cols = np.array([(c.damping, c.control_penalty, c.position, c.margin, c.centering,
-                          c.estimate_code) for c in coordinations], dtype=float).reshape(-1, 6).T
-        return cls(*cols)
-
-
-@dataclass(frozen=True)
-class CoordinationTermArrays:
-    """The scalars of eqs. (17)–(23) for every task (fields as in
-    :class:`~bimanual.attention.problems.CoordinationTerms`), each ``(b,)``."""
-
-    velocity_target: np.ndarray  # v_d, eq. (18)
-    zero_input_velocity: np.ndarray  # v_o, eq. (19)
-    gamma_left: np.ndarray
-    gamma_right: np.ndarray
-    kappa1: np.ndarray
-    kappa2: np.ndarray
-    alpha: np.ndarray
-    beta: np.ndarray
-    margin: np.ndarray
-
-    def as_arrays(self) -> dict[str, np.ndarray]:
-        """The coordination scalars of eq. (20) by name."""
-        return {"gamma_left": self.gamma_left, "gamma_right": self.gamma_right,
-                "alpha": self.alpha, "beta": self.beta, "margin": self.margin}
-
-    def matrix(self, estimate: float = ESTIMATE_CLAMPED) -> np.ndarray:
-        """``(b, 6)`` ``[γ_L, γ_R, α, β, ε_c, estimate]``: the coordination vector of
-        :mod:`.method`."""
-        out = np.empty((self.alpha.shape[0], COORD_SIZE))
-        out[:, 0], out[:, 1], out[:, 2] = self.gamma_left, self.gamma_right, self.alpha
-        out[:, 3], out[:, 4], out[:, 5] = self.beta, self.margin, estimate
-        return out
-
-
-def _check_pair(tasks: TaskArrays, coords: CoordinationArrays) -> None:
+def columns(tasks: TaskArrays, coords: CoordinationArrays | None = None
+            ) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(b, 8)`` task columns (:data:`bimanual._codes.TASK_COLUMNS`) and ``(b, 6)`` opposing
+    columns (:data:`bimanual._codes.OPPOSING_COLUMNS`, None without ``coords``)."""
+    cols = np.stack([np.broadcast_to(getattr(tasks, name), len(tasks)) for name in TASK_COLUMNS],
+                    axis=1)
+    if coords is None:
+        return cols, None
     if len(coords) != len(tasks):
         raise DimensionError(f"coords must have {len(tasks)} entries, got {len(coords)}")
-
-
-def coordination_arrays_terms(tasks: TaskArrays,
-                              coords: CoordinationArrays) -> CoordinationTermArrays:
-    r"""Eqs. (17)–(20) for every task: the vectorised
-    :func:`~bimanual.attention.problems.coordination_terms`.
-
-    .. math:: v_d = \frac{c\,x_{pL}[N] - e_1^\top\xi_p[N]}{N} - e_1^\top\xi_v[N],\quad
-              v_o = e^{-(N-1)δ_R} x_{vR}[1],\quad
-              γ_L = \frac{r_L}{\sum_{j=0}^{N-2} g_{j,L}^2},\quad
-              γ_R = \frac{r_R}{\sum_{j=0}^{N-2} e^{-2jδ_R}}
-
-    Raises
-    ------
-    TaskError
-        ``horizon`` below 3 (no input reaches the opposing paddle's ``x_p[N]``).
-    """
-    _check_pair(tasks, coords)
-    n = tasks.horizon
-    if n < 3:
-        raise TaskError("horizon", "must be >= 3 with coordination: with horizon 2 no input "
-                        "reaches the opposing paddle's x_p[N] (k_pL = 0, eq. 19)")
-    j = np.arange(n - 1)  # N-1-s for s = N-1..1
-    y_n = tasks.ball_at_collision
-    vy = tasks.ball_velocity
-    c, x_l = coords.centering, coords.position
-    v_d = (c * x_l - y_n) / n - vy  # Eq. (18) with centering
-    decay_end, _ = decay_and_drift(tasks.damping, n - 1)
-    v_o = decay_end * tasks.paddle_velocity  # Eq. (19): e_v^T A^{N-1} x_R[1]
-    _, g_l = decay_and_drift(coords.damping[:, None], j)  # b_pL[N] entries
-    e_r, _ = decay_and_drift(tasks.damping[:, None], j)  # b_vR[N] entries
-    k_pl = np.einsum("bj,bj->b", g_l, g_l)
-    k_vr = np.einsum("bj,bj->b", e_r, e_r)
-    kappa1 = y_n - x_l  # Eq. (20)
-    kappa2 = vy + v_o
-    with np.errstate(divide="ignore"):  # k = 0 (a degenerate paddle): γ = inf, not_converged
-        gamma_l, gamma_r = coords.control_penalty / k_pl, tasks.control_penalty / k_vr
-    return CoordinationTermArrays(
-        velocity_target=v_d, zero_input_velocity=v_o,
-        gamma_left=gamma_l, gamma_right=gamma_r,
-        kappa1=kappa1, kappa2=kappa2, alpha=kappa1 + n * kappa2,
-        beta=c * x_l - y_n - n * vy - n * v_o, margin=coords.margin.copy())
-
-
-def _lifted_rows(damping: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray]:
-    """Position and velocity rows of ``B_bar`` (eq. 4) for ``t = 2..N``: ``(b, N-1, N-1)``
-    each; row ``t-2``, column ``s-1`` holds ``A^{t-1-s} B`` for ``s < t``."""
-    t = np.arange(2, horizon + 1)[:, None]
-    s = np.arange(1, horizon)[None, :]
-    lag = t - 1 - s
-    lower = lag >= 0
-    # the closed forms at the N-1 distinct lags, then gathered (N-1 times fewer exp calls)
-    decay, drift = decay_and_drift(damping[:, None], np.arange(horizon - 1))
-    idx = np.where(lower, lag, 0)
-    return (np.where(lower, drift[:, idx], 0.0), np.where(lower, decay[:, idx], 0.0))
-
-
-def _free_response(tasks: TaskArrays) -> tuple[np.ndarray, np.ndarray]:
-    """``A^{t-1} x[1]`` for ``t = 2..N`` (eq. 3): velocities and positions, ``(b, N-1)``."""
-    decay, drift = decay_and_drift(tasks.damping[:, None], np.arange(1, tasks.horizon))
-    v1, p1 = tasks.paddle_velocity[:, None], tasks.paddle_position[:, None]
-    return decay * v1, p1 + drift * v1
-
-
-def kernel_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
-                  terms: CoordinationTermArrays | None = None,
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    r"""Attention-space data of every task (see :mod:`._kernel`).
-
-    Returns
-    -------
-    rows : (b, m, N-1) ndarray
-        ``C``: the position rows ``b_p[t]^T`` of the free steps and, with coordination, the
-        terminal velocity row ``b_v[N]^T`` (``m = k`` or ``k + 1``).
-    p : (b, m, m) ndarray
-        ``P = C C^T``.
-    z : (b, m) ndarray
-        Zero-input errors: ``e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]`` and ``v_d - e_v^T A^{N-1}
-        x[1]``.
-    i_err : int
-        Row of ``t = N`` (``E``, eq. 11).
-    """
-    return _kernel_parts(tasks, coords, terms)[:4]
-
-
-def _kernel_parts(tasks: TaskArrays, coords: CoordinationArrays | None,
-                  terms: CoordinationTermArrays | None):
-    """:func:`kernel_arrays` and the lifted rows and free response it was built from
-    (``rows, p, z, i_err, pos, vel, fv, fp``), reused for the executed plan."""
-    n, k = tasks.horizon, tasks.free_dims
-    pos, vel = _lifted_rows(tasks.damping, n)
-    fv, fp = _free_response(tasks)
-    ball = tasks.ball_trajectory()
-    rows = pos[:, n - 1 - k:]  # steps t = N-k+1..N
-    z = ball[:, n - k:] - fp[:, n - 1 - k:]  # z_p[t] = e_1^T ξ_p[t] - e_p^T A^{t-1} x[1]
-    if coords is not None:
-        if terms is None:
-            terms = coordination_arrays_terms(tasks, coords)
-        rows = np.concatenate([rows, vel[:, -1:]], axis=1)  # terminal velocity row b_v[N]^T
-        z = np.concatenate([z, (terms.velocity_target - fv[:, -1])[:, None]], axis=1)
-    p = rows @ np.swapaxes(rows, -1, -2)
-    return rows, p, z, k - 1, pos, vel, fv, fp
-
-
-# ---------------------------------------------------------------- results
-
-
-def _message(code: Status, iterations: int, error: float, margin: float,
-             max_attention: float, horizon: int) -> str:
-    """The readable message of one result (:attr:`AttentionResult.message`)."""
-    if code is Status.INFEASIBLE:
-        err = abs(error)
-        if not math.isfinite(err):
-            return ("Infeasible: the collision error E is not finite in double precision: "
-                    "the task's positions, velocities or damping are too large (overflow).")
-        if horizon == 2:
-            return ("Infeasible: with horizon 2 no input reaches x_p[N] (e_p^T B = 0), "
-                    f"and the ball misses by |E| = {err:.6g} > margin {margin:g}.")
-        return ("Infeasible: ball out of reach: with every attention entry within "
-                f"max_attention = {max_attention:g} the smallest reachable "
-                f"|E| is {err:.6g} > margin {margin:g}.")
-    if code is Status.OPTIMAL and iterations == 0:
-        return "Optimal: q = 0 is feasible (the paddle is already in the ball's way)."
-    return code.default_message
-
-
-@dataclass(frozen=True)
-class BatchResult:
-    r"""Solutions of ``b`` attention problems as arrays (the fields of
-    :class:`~bimanual.results.AttentionResult`, stacked).
-
-    Attributes
-    ----------
-    attention : (b, N-1)
-        ``q_p[2..N]``, zero outside the free entries.
-    velocity_attention, estimated_next_attention : (b,)
-        ``q_v[N]`` and ``\hat q_{pL}`` (eq. 20); zeros without coordination.
-    cost, objective, error : (b,)
-        ``q_p^T q_p``, the minimised objective, ``E`` (m) at the solution.
-    control : (b, N-1)
-        ``u[1..N-1]`` of eq. (9); ``control_cost = r u^T u``.
-    paddle_position, paddle_velocity : (b, N-1)
-        ``x_p[2..N]``, ``x_v[2..N]``.
-    status : (b,) int
-        0 optimal, 1 infeasible, 2 not converged (:data:`STATUS_CODES`).
-    iterations, kkt_residual, multiplier : (b,)
-    horizon, attention_dims : int
-        Shared ``N`` and number of free entries ``k``.
-    margin, max_attention : (b,)
-        The tasks' ``ε`` and bounds (for the messages).
-    infeasible_estimate : (b,) bool or None
-        Infeasible under the constrained reading of eq. (24) because no ``q_v[N]`` gives
-        ``\hat q_{pL} >= 0`` (the message says so); ``None`` when no task was constrained.
-    """
-
-    attention: np.ndarray
-    velocity_attention: np.ndarray
-    estimated_next_attention: np.ndarray
-    cost: np.ndarray
-    objective: np.ndarray
-    error: np.ndarray
-    control: np.ndarray
-    control_cost: np.ndarray
-    paddle_position: np.ndarray
-    paddle_velocity: np.ndarray
-    status: np.ndarray
-    iterations: np.ndarray
-    kkt_residual: np.ndarray
-    multiplier: np.ndarray
-    horizon: int
-    attention_dims: int
-    margin: np.ndarray
-    max_attention: np.ndarray
-    infeasible_estimate: np.ndarray | None = None
-
-    def __len__(self) -> int:
-        return int(self.status.shape[0])
-
-    def message(self, i: int) -> str:
-        """The readable message of task ``i`` (as :class:`AttentionResult.message`)."""
-        code = STATUS_CODES.get(int(self.status[i]), Status.NOT_CONVERGED)
-        if code is Status.INFEASIBLE and self.infeasible_estimate is not None and bool(
-                self.infeasible_estimate[i]):
-            return ("Infeasible: the constrained reading of eq. (24) needs the estimate "
-                    "q_hat_pL >= 0, i.e. the opposing paddle's predicted miss |z_pL| >= eps_c, "
-                    "and no q_v[N] within max_attention = "
-                    f"{float(self.max_attention[i]):g} gives it (the next hit would already be "
-                    "easier than eps_c).")
-        return _message(code, int(self.iterations[i]), float(self.error[i]),
-                        float(self.margin[i]), float(self.max_attention[i]), self.horizon)
-
-    def result(self, i: int) -> AttentionResult:
-        """Task ``i`` as an :class:`~bimanual.results.AttentionResult`."""
-        i = int(i)
-        return AttentionResult(
-            status=STATUS_CODES.get(int(self.status[i]), Status.NOT_CONVERGED),
-            message=self.message(i), attention=self.attention[i].copy(),
-            velocity_attention=float(self.velocity_attention[i]), cost=float(self.cost[i]),
-            objective=float(self.objective[i]), error=float(self.error[i]),
-            control=self.control[i].copy(), control_cost=float(self.control_cost[i]),
-            paddle_position=self.paddle_position[i].copy(),
-            paddle_velocity=self.paddle_velocity[i].copy(),
-            estimated_next_attention=float(self.estimated_next_attention[i]),
-            iterations=int(self.iterations[i]), kkt_residual=float(self.kkt_residual[i]),
-            multiplier=float(self.multiplier[i]), attention_dims=self.attention_dims)
-
-    def results(self) -> list[AttentionResult]:
-        """Every task as an :class:`~bimanual.results.AttentionResult` (the same values as
-        :meth:`result`; the arrays are rows of one private copy per field)."""
-        att, ctl, pos, vel = (a.copy() for a in (self.attention, self.control,
-                                                  self.paddle_position,
-                                                  self.paddle_velocity))
-        status = self.status.tolist()
-        its = self.iterations.tolist()
-        cols = [a.tolist() for a in (self.velocity_attention, self.cost, self.objective,
-                                      self.error, self.control_cost,
-                                      self.estimated_next_attention, self.kkt_residual,
-                                      self.multiplier)]
-        optimal = Status.OPTIMAL
-        out = []
-        for i, (qv, cost, obj, err, jc, qh, kkt, lam) in enumerate(zip(*cols, strict=True)):
-            code = STATUS_CODES.get(status[i], Status.NOT_CONVERGED)
-            msg = optimal.default_message if code is optimal and its[i] else self.message(i)
-            out.append(AttentionResult._unchecked(
-                status=code, message=msg, attention=att[i], velocity_attention=qv, cost=cost,
-                objective=obj, error=err, control=ctl[i], control_cost=jc,
-                paddle_position=pos[i], paddle_velocity=vel[i], estimated_next_attention=qh,
-                iterations=its[i], kkt_residual=kkt, multiplier=lam,
-                attention_dims=self.attention_dims))
-        return out
-
-    def to_dicts(self) -> list[dict]:
-        """``[result(i).to_dict() for i]``: the JSON contract of each task."""
-        return [self.result(i).to_dict() for i in range(len(self))]
-
-    def to_frame(self):
-        """One row per task as a :class:`pandas.DataFrame` (needs pandas, the ``tables``
-        extra): ``status`` (label), ``cost``, ``velocity_attention``,
-        ``estimated_next_attention``, ``objective``, ``error`` (m), ``control_cost``,
-        ``iterations``, ``kkt_residual``, ``multiplier`` and ``q_p_2`` … ``q_p_N``
-        (:data:`bimanual._tables.BATCH_COLUMNS`)."""
-        from .._tables import batch_frame
-
-        return batch_frame(self)
-
-    def _repr_html_(self) -> str:
-        """Compact HTML for Jupyter: status counts, cost range and the first/last tasks."""
-        from .._tables import batch_html
-
-        return batch_html(self)
-
-
-def _empty_result(tasks: TaskArrays) -> BatchResult:
-    n = tasks.horizon
-    z1, z2 = np.zeros(0), np.zeros((0, n - 1))
-    return BatchResult(z2, z1, z1, z1, z1, z1, z2, z1, z2, z2, np.zeros(0, int),
-                       np.zeros(0, int), z1, z1, n, tasks.free_dims, z1, z1)
+    return cols, np.stack([np.broadcast_to(getattr(coords, name), len(coords))
+                           for name in OPPOSING_COLUMNS], axis=1)
 
 
 def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
@@ -578,59 +58,38 @@ def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
     .. math:: \min_{\mathbf q \ge 0} \mathbf q_p^\top\mathbf q_p + q_{vR}[N]^2 + \hat q_{pL}^2
               \quad\text{s.t.}\quad |E(\mathbf q)| \le ε
 
-    One call of :func:`~bimanual.attention.solver.solve_columns` (assembly from the closed
-    forms, the method, and the executed plan of eqs. 9 and 2, per task in compiled code).
     Tasks with more than ``large_threshold`` free weights (default :data:`LARGE_THRESHOLD`)
-    use the ``O(N)`` Riccati kernel of the same method
-    (:func:`~bimanual.attention.method.kernel_kind`).
-
-    Returns
-    -------
-    BatchResult
-        ``BatchResult.result(i)`` equals ``solve_attention(task_i, coordination_i)``.
+    use the ``O(N)`` Riccati kind of data (:mod:`.kernel`).
 
     Raises
     ------
     TaskError
-        With coordination and ``horizon < 3``.
+        With coordination and ``horizon < 3`` (no input reaches the opposing paddle's
+        ``x_p[N]``).
     DimensionError
         When ``coords`` has another length than ``tasks``.
     """
-    if coords is not None:
-        _check_pair(tasks, coords)
-        if tasks.horizon < 3:
-            coordination_arrays_terms(tasks, coords)  # raises the TaskError naming horizon
-    b, n, k = len(tasks), tasks.horizon, tasks.free_dims
-    if b == 0:
-        return _empty_result(tasks)
-    cols = np.stack([getattr(tasks, name) for name in TASK_COLUMNS], axis=1)
-    opp = None
-    if coords is not None:
-        opp = np.stack([coords.damping, coords.control_penalty, coords.position,
-                        coords.margin, coords.centering, coords.estimate], axis=1)
-    return solve_task_columns(n, k, cols, opp, options, large_threshold)
+    cols, opp = columns(tasks, coords)
+    if opp is not None and tasks.horizon < 3:
+        raise TaskError("horizon", "must be >= 3 with coordination: with horizon 2 no input "
+                        "reaches the opposing paddle's x_p[N] (k_pL = 0, eq. 19)")
+    return solve_task_columns(tasks.horizon, tasks.free_dims, cols, opp, options,
+                              large_threshold)
 
 
 def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
                        options: SolverOptions | None = None,
                        large_threshold: int | None = None) -> BatchResult:
-    """:func:`solve_arrays` on already validated task columns (``cols`` (b, 8) in the order
-    of :data:`._codes.TASK_COLUMNS`, ``opp`` None or (b, 6)): one call of the method, and the
-    :class:`BatchResult`. The single-task path of :func:`.problems.solve_many` uses it
-    directly (a :class:`~.problems.TrackingTask` is validated already)."""
+    """:func:`solve_arrays` on validated columns (``cols`` (b, 8), ``opp`` None or (b, 6)):
+    one call of the method, and the :class:`~bimanual.results.BatchResult`."""
     b = cols.shape[0]
     limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
-    constrained = opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_CONSTRAINED))
-    if constrained and k + 1 > limit:
-        raise TaskError("reading.estimate", f"'constrained' needs the dense kernel: at most "
-                        f"{limit} free attention weights, got {k + 1} (set attention_dims)")
-    if opp is not None and opp.shape[1] == COORD_SIZE and bool(
-            np.any(opp[:, 5] == ESTIMATE_EXACT)):
+    if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_EXACT)):
         opp = exact_opposing(n, k, cols, opp, options, limit)
     sol = solve_columns(n, k, cols, opp, options, limit)
     status = sol["status"].astype(int)
     flagged = None
-    if constrained:
+    if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_CONSTRAINED)):
         flagged = status == INFEASIBLE_ESTIMATE
         status = np.where(flagged, int(Status.INFEASIBLE.code), status)
     w = sol["w"]
@@ -640,18 +99,16 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
     qhat = sol["estimate"] if opp is not None else np.zeros(b)  # eq. (20)
     cost = np.einsum("bi,bi->b", qp, qp)
     u, x_p = sol["control"], sol["paddle_position"]
-    r = cols[:, 1]
     y_n = cols[:, 6] + (n - 1) * cols[:, 7]  # e_1^T xi_p[N]
     return BatchResult(
         attention=qp, velocity_attention=qv, estimated_next_attention=qhat, cost=cost,
-        objective=cost + qv**2 + qhat**2, error=y_n - x_p[:, -1],
-        control=u, control_cost=r * np.einsum("bi,bi->b", u, u),
+        objective=sol["objective"], error=y_n - x_p[:, -1],
+        control=u, control_cost=cols[:, 1] * np.einsum("bi,bi->b", u, u),
         paddle_position=x_p, paddle_velocity=sol["paddle_velocity"],
         status=status, iterations=sol["iterations"].astype(int),
         kkt_residual=np.nan_to_num(sol["kkt"], nan=0.0), multiplier=sol["multiplier"],
         horizon=n, attention_dims=k, margin=cols[:, 2].copy(),
         max_attention=cols[:, 3].copy(), infeasible_estimate=flagged)
-
 
 
 def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,
@@ -660,17 +117,27 @@ def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,
     r"""The opposing columns ``(b, 6)`` extended by the exact reading's table of ``J*_L``
     (:mod:`.exact`) for the rows whose ``estimate`` is ``"exact"`` (the others get an empty
     table): one batched solve of the next flights' tracking problems (eq. 10) at every knot,
-    their values and envelope slopes (dense ``P`` of the next flights: at most
-    ``large_threshold`` free weights, else :class:`TaskError` naming ``reading.estimate``).
-    Returns ``(b, EXACT_WIDTH)``."""
+    their values and envelope slopes. Returns ``(b, exact.EXACT_WIDTH)``.
+
+    Raises
+    ------
+    TaskError
+        Naming ``reading.estimate`` when the next flights have more than
+        ``large_threshold`` free weights (the slopes need the dense ``P``).
+    """
+    import bimanual.attention.exact as _exact  # (compiled code: loaded on first use)
+    import bimanual.attention.kernel as _kernel
+
+    from .assembly import attention_rows
+
     b = cols.shape[0]
     limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
     if k + 1 > limit:
         raise TaskError("reading.estimate", f"'exact' builds a dense k x k system per knot: at "
                         f"most {limit} free attention weights, got {k + 1} (set "
                         "attention_dims)")
-    out = np.zeros((b, EXACT_WIDTH))
-    out[:, :COORD_SIZE] = opp
+    out = np.zeros((b, _exact.EXACT_WIDTH))
+    out[:, :COORD_SIZE] = opp[:, :COORD_SIZE]
     rows = np.flatnonzero(opp[:, 5] == ESTIMATE_EXACT)
     if not rows.size:
         return out
@@ -679,61 +146,21 @@ def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,
     mu = _exact.knots(ft["mu_max"], _exact.dead_band(n, o, ft))
     nxt = _exact.next_flight_columns(n, c, o, mu, ft)
     res = solve_task_columns(n, k, nxt, None, options, large_threshold)
-    # P = C C^T depends on the opposing damping alone: once per task, shared by its knots
-    one = nxt[::mu.shape[1]]
-    tasks = TaskArrays(horizon=n, damping=one[:, 0], control_penalty=one[:, 1],
-                       margin=one[:, 2], max_attention=one[:, 3], paddle_velocity=one[:, 4],
-                       paddle_position=one[:, 5], ball_position=one[:, 6],
-                       ball_velocity=one[:, 7], attention_dims=k)
-    p = np.repeat(kernel_arrays(tasks)[1], mu.shape[1], axis=0)
+    # the next flight's P = C C^T depends on the opposing damping alone: once per task
+    kk = mu.shape[1]
+    steps = np.arange(n - k + 1, n + 1, dtype=float)  # dz_t/dv = t
     w = res.attention[:, n - 1 - k:]
-    slope = _exact.envelope_slopes(p, w, nxt[:, 1], res.multiplier, res.error,
-                                   np.arange(n - k + 1, n + 1))
+    slope = np.empty(nxt.shape[0])
+    g, x = np.empty((k, k)), np.empty((k, k + 1))
+    for i in range(rows.size):
+        crow = attention_rows(n, k, float(o[i, 0]))
+        p = crow @ crow.T
+        for j in range(i * kk, (i + 1) * kk):
+            de = _kernel.error_only(p, steps, w[j], float(nxt[j, 1]), k - 1, g, x)
+            slope[j] = _exact.envelope_slope(res.multiplier[j], res.error[j], de)
     infeasible = res.status == Status.INFEASIBLE.code
     value = np.where(infeasible, np.minimum(k * np.square(nxt[:, 3]), 1e300), res.cost)
     slope = np.where(infeasible | ~np.isfinite(slope), 0.0, slope)
     out[rows, COORD_SIZE:] = _exact.table_rows(mu, value.reshape(mu.shape),
-                                               slope.reshape(mu.shape), ft)
+                                                 slope.reshape(mu.shape), ft)
     return out
-
-
-def _finite_kkt(v: float) -> float:
-    """``np.nan_to_num(v, nan=0.0)`` for one float (as :func:`solve_task_columns`)."""
-    if v != v:
-        return 0.0
-    if v in (math.inf, -math.inf):
-        return math.copysign(np.finfo(float).max, v)
-    return v
-
-
-def solve_one_task(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
-                   options: SolverOptions | None = None,
-                   large_threshold: int | None = None) -> AttentionResult:
-    """:func:`solve_task_columns` for one task (``cols`` (1, 8) and ``opp`` None or (1, 6),
-    float64), straight to its :class:`~bimanual.results.AttentionResult`: the same call of
-    the method and the same arithmetic on its outputs, without the :class:`BatchResult`
-    (the single-solve path of :func:`bimanual.solve_tracking`)."""
-    limit = LARGE_THRESHOLD if large_threshold is None else int(large_threshold)
-    if opp is not None and opp.shape[1] == COORD_SIZE and opp[0, 5] == ESTIMATE_EXACT:
-        opp = exact_opposing(n, k, cols, opp, options, limit)
-    w, st, its, (lam, _f, _e, kkt, qhat), u, v, x_p = solve_one(n, k, cols, opp, options,
-                                                                 limit)
-    qp = np.zeros((1, n - 1))
-    qp[0, n - 1 - k:] = w[:k]
-    has = opp is not None
-    qv = float(w[-1]) if has else 0.0
-    if not has:
-        qhat = 0.0
-    cost = float(np.einsum("bi,bi->b", qp, qp)[0])
-    row = cols[0].tolist()
-    r, eps, umax, y1, vy = row[1], row[2], row[3], row[6], row[7]
-    err = (y1 + (n - 1) * vy) - float(x_p[-1])  # e_1^T xi_p[N] - x_p[N]
-    code = STATUS_CODES.get(st, Status.NOT_CONVERGED)
-    msg = (code.default_message if code is Status.OPTIMAL and its
-           else _message(code, its, err, eps, umax, n))
-    return AttentionResult._unchecked(
-        status=code, message=msg, attention=qp[0], velocity_attention=qv, cost=cost,
-        objective=cost + qv * qv + qhat * qhat, error=err, control=u,
-        control_cost=r * float(np.einsum("bi,bi->b", u[None], u[None])[0]),
-        paddle_position=x_p, paddle_velocity=v, estimated_next_attention=qhat,
-        iterations=its, kkt_residual=_finite_kkt(kkt), multiplier=lam, attention_dims=k)

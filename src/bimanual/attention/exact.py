@@ -1,4 +1,4 @@
-r"""Exact coordination (issue 13): the opposing paddle's optimal attention in place of eq. (20).
+r"""Exact coordination: the opposing paddle's optimal attention in place of eq. (20).
 
 Under ``estimate = "exact"`` the plan of eq. (24) is charged, instead of ``\hat q_{pL}^2``,
 
@@ -23,7 +23,7 @@ comparison ``exact`` against ``clamped`` measures the one-dimensional compressio
   other premises above still apply).
 
 The bilevel problem is in one scalar, so ``J^*_L`` is tabulated per task on
-:data:`~._codes.EXACT_KNOTS` knots in ``μ ∈ [0, μ(U)]`` by one batched solve of the tracking
+:data:`~bimanual._codes.EXACT_KNOTS` knots in ``μ ∈ [0, μ(U)]`` by one batched solve of the tracking
 problems, with the two ends of the next flight's dead band ``|z_N| <= ε_c`` among the knots
 (there ``J^*_L`` leaves 0 with zero slope), and its slopes from the envelope theorem:
 
@@ -33,7 +33,8 @@ problems, with the two ends of the next flight's dead band ``|z_N| <= ε_c`` amo
 (``λ`` the multiplier of ``σE - ε_c <= 0``, ``σ = \mathrm{sign}\,E``, ``W = \mathrm{diag}\,
 \mathbf q``, ``P = CC^\top`` of the free steps, eq. 11, and ``τ_t = t`` the derivative of the
 next flight's zero-input errors ``z_t`` in ``v``). The method evaluates the C¹ cubic Hermite
-curve through values and slopes (:func:`bimanual.attention.method._curve`). A next flight that
+curve through values and slopes, limited to keep it monotone between knots
+(:func:`monotone_slopes`) (:func:`bimanual.attention.objective.curve`). A next flight that
 no bounded plan can reach (status infeasible) is charged ``k U^2``, the whole attention budget
 of the opposing paddle, with slope 0.
 
@@ -45,32 +46,32 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.dynamics import decay_and_drift
-from ._codes import COORD_SIZE, EXACT_KNOTS
+from .._codes import COORD_SIZE, EXACT_KNOTS
+from .assembly import coordination_scalars
 
-__all__ = ["flight_terms", "dead_band", "knots", "next_flight_columns", "envelope_slopes", "table_rows"]
+__all__ = ["flight_terms", "dead_band", "knots", "next_flight_columns", "envelope_slope", "table_rows",
+           "monotone_slopes"]
 
 
 def flight_terms(n: int, cols: np.ndarray, opp: np.ndarray) -> dict[str, np.ndarray]:
     r"""The scalars of eqs. (17)-(20) the table needs, per task, from the task columns
-    (``cols`` (b, 8), :data:`~._codes.TASK_COLUMNS`) and the opposing columns (``opp`` (b, ≥6)).
+    (``cols`` (b, 8), :data:`~bimanual._codes.TASK_COLUMNS`) and the opposing columns (``opp``
+    (b, ≥6)), by :func:`.assembly.coordination_scalars`.
 
     Returns ``y_n`` (``e_1^\top ξ_p[N]``, m), ``vy`` (m/step), ``v_o`` (eq. 19), ``v_d``
     (eq. 18 with centering), ``gamma_right`` (``γ_R``) and ``mu_max`` (``μ`` at ``q_v = U``)."""
-    d, r, umax, v1 = cols[:, 0], cols[:, 1], cols[:, 3], cols[:, 4]
-    y1, vy = cols[:, 6], cols[:, 7]
-    x_l, cc = opp[:, 2], opp[:, 4]
-    y_n = y1 + (n - 1) * vy
-    decay_end, _ = decay_and_drift(d, n - 1)
-    v_o = decay_end * v1  # eq. (19)
-    v_d = (cc * x_l - y_n) / n - vy  # eq. (18) with centering
-    e_r, _ = decay_and_drift(d[:, None], np.arange(n - 1))
+    b = cols.shape[0]
+    v_d, v_o, gamma_r = np.empty(b), np.empty(b), np.empty(b)
+    for i in range(b):
+        d, r, _eps, _u, v1, p1, y1, vy = cols[i]
+        v_d[i], v_o[i], _gl, gamma_r[i], _k1, _k2, _a, _b = coordination_scalars(
+            int(n), d, r, v1, p1, y1, vy, opp[i, 0], opp[i, 1], opp[i, 2], opp[i, 4])
+    umax = cols[:, 3]
     with np.errstate(divide="ignore", invalid="ignore"):
-        gamma_r = r / np.einsum("bj,bj->b", e_r, e_r)
         mu_max = np.where(np.isfinite(umax), umax / (gamma_r + umax), 1.0)
     mu_max = np.where(np.isfinite(gamma_r), mu_max, 0.0)
-    return {"y_n": y_n, "vy": vy, "v_o": v_o, "v_d": v_d, "gamma_right": gamma_r,
-            "mu_max": mu_max}
+    return {"y_n": cols[:, 6] + (n - 1) * cols[:, 7], "vy": cols[:, 7], "v_o": v_o,
+            "v_d": v_d, "gamma_right": gamma_r, "mu_max": mu_max}
 
 
 def dead_band(n: int, opp: np.ndarray, ft: dict[str, np.ndarray]) -> np.ndarray:
@@ -97,15 +98,20 @@ def knots(mu_max: np.ndarray, edges: np.ndarray, count: int = EXACT_KNOTS) -> np
     u = np.linspace(0.0, 1.0, count - 2)[None, :] * top
     h = top / (count - 3)
     fallback = np.concatenate([0.5 * h, top - 0.5 * h], axis=1)
-    inside = np.isfinite(edges) & (edges > 1e-9 * top) & (edges < top * (1 - 1e-9))
+    # knots closer than a few ulp of the top are one knot (the Hermite interval between them
+    # would have no width in floating point); any nearer edge is a knot of its own, however
+    # close to 0 (a miss just beyond ε_c at μ = 0 leaves the band at a tiny μ, and the curve
+    # between would otherwise fall below 0 and be floored there: a kink)
+    apart = 64.0 * np.finfo(float).eps * top
+    inside = np.isfinite(edges) & (edges > apart) & (edges < top - apart)
     extra = np.where(inside, edges, fallback)
     grid = np.sort(np.concatenate([u, extra], axis=1), axis=1)
     # an edge (almost) on a uniform knot: move the later copy to the middle of the next gap
-    for i in np.flatnonzero((np.diff(grid, axis=1) <= 1e-9 * top).any(axis=1)).tolist():
+    for i in np.flatnonzero((np.diff(grid, axis=1) <= apart).any(axis=1)).tolist():
         g = grid[i]
         for _ in range(2):
             j = int(np.argmin(np.diff(g)))
-            if g[j + 1] - g[j] > 1e-9 * top[i, 0]:
+            if g[j + 1] - g[j] > apart[i, 0]:
                 break
             g = np.delete(g, j + 1)
             wide = int(np.argmax(np.diff(g)))
@@ -117,7 +123,7 @@ def knots(mu_max: np.ndarray, edges: np.ndarray, count: int = EXACT_KNOTS) -> np
 def next_flight_columns(n: int, cols: np.ndarray, opp: np.ndarray, mu: np.ndarray,
                         ft: dict[str, np.ndarray]) -> np.ndarray:
     """The tracking tasks (eq. 10) of the next flight at every knot: ``(b * K, 8)`` columns in
-    the order of :data:`~._codes.TASK_COLUMNS` (row ``i * K + j`` is task ``i`` at knot
+    the order of :data:`~bimanual._codes.TASK_COLUMNS` (row ``i * K + j`` is task ``i`` at knot
     ``j``): the opposing paddle at rest at ``x_pL[N]``, margin ``ε_c``, bound ``U``, the ball
     one step after a hit with paddle velocity ``v(μ_j)`` (eqs. 7, 8, 19)."""
     b, kk = mu.shape
@@ -135,23 +141,17 @@ def next_flight_columns(n: int, cols: np.ndarray, opp: np.ndarray, mu: np.ndarra
     return out.reshape(b * kk, 8)
 
 
-def envelope_slopes(p: np.ndarray, w: np.ndarray, r: np.ndarray, lam: np.ndarray,
-                    err: np.ndarray, steps: np.ndarray) -> np.ndarray:
-    r"""``dJ^*/dv`` of tracking optima by the envelope theorem (module docstring).
-
-    ``p`` (b, k, k) ``P = CC^T`` of the free steps, ``w`` (b, k) the optimal weights, ``r``
-    (b,), ``lam`` (b,) the multipliers of ``σE - ε <= 0``, ``err`` (b,) ``E`` at the optimum,
-    ``steps`` (k,) the steps ``t`` of the free weights (``∂z_t/∂v = t``)."""
-    b, k = w.shape
-    mat = r[:, None, None] * np.eye(k)[None] + p * w[:, None, :]  # rI + P W
-    tau = np.broadcast_to(steps.astype(float), (b, k))
-    de = r * np.linalg.solve(mat, tau[..., None])[:, k - 1, 0]
-    return np.where(lam > 0.0, lam * np.sign(err) * de, 0.0)
+def envelope_slope(lam: float, err: float, de_dv: float) -> float:
+    r"""``dJ^*/dv`` of a tracking optimum by the envelope theorem (module docstring):
+    ``λ σ ∂E/∂v`` with ``σ = sign E`` and ``∂E/∂v = [r (rI + PW)^{-1} τ]_N`` (``de_dv``, the
+    collision error of :func:`bimanual.attention.kernel.error_only` with ``z`` replaced by
+    ``τ_t = t``); 0 when the margin is not active (``λ = 0``)."""
+    return float(lam * np.sign(err) * de_dv) if lam > 0.0 else 0.0
 
 
 def table_rows(mu: np.ndarray, value: np.ndarray, slope_v: np.ndarray,
                ft: dict[str, np.ndarray]) -> np.ndarray:
-    """The table of :data:`~._codes.EXACT_TABLE` per task: ``(b, 1 + 3K)``, ``[K, μ_j, J_j,
+    """The table of :data:`~bimanual._codes.EXACT_TABLE` per task: ``(b, 1 + 3K)``, ``[K, μ_j, J_j,
     dJ/dμ_j]`` with ``dJ/dμ = dJ/dv · (v_d - v_o)`` (eq. 19); ``K = 0`` (no charge) where
     ``μ`` cannot move (``μ(U) = 0``)."""
     b, kk = mu.shape
@@ -159,7 +159,37 @@ def table_rows(mu: np.ndarray, value: np.ndarray, slope_v: np.ndarray,
     out[:, 0] = np.where(ft["mu_max"] > 0.0, kk, 0)
     out[:, 1:1 + kk] = mu
     out[:, 1 + kk:1 + 2 * kk] = value
-    out[:, 1 + 2 * kk:] = slope_v * (ft["v_d"] - ft["v_o"])[:, None]
+    out[:, 1 + 2 * kk:] = monotone_slopes(mu, value,
+                                          slope_v * (ft["v_d"] - ft["v_o"])[:, None])
+    return out
+
+
+def monotone_slopes(mu: np.ndarray, value: np.ndarray, slope: np.ndarray) -> np.ndarray:
+    """The envelope slopes ``(b, K)`` limited so that the cubic Hermite curve is monotone on
+    every knot interval (Fritsch and Carlson, SIAM J. Numer. Anal. 17, 1980): ``J*_L`` is
+    monotone between consecutive knots (it grows with the next flight's miss beyond ``ε_c``,
+    which is affine in ``μ`` and crosses the band only at its edges, which are knots), so the
+    curve keeps that shape, stays ``>= 0`` and has no kink. Slopes consistent with a monotone
+    cubic (``α² + β² <= 9`` for ``α, β`` the end slopes over the secant) are kept as computed;
+    an interval too wide for its data (an edge that merged with 0) gets them scaled down, and
+    a flat interval (inside the band) slopes 0."""
+    out = np.array(slope, dtype=float, copy=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        secant = np.diff(value, axis=1) / np.diff(mu, axis=1)
+    for j in range(mu.shape[1] - 1):
+        d = secant[:, j]
+        flat = ~(np.abs(d) > 0.0)
+        out[flat, j] = 0.0
+        out[flat, j + 1] = 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a, b = out[:, j] / d, out[:, j + 1] / d
+        out[~flat & (a < 0.0), j] = 0.0  # against the interval's direction: flat there
+        out[~flat & (b < 0.0), j + 1] = 0.0
+        a, b = np.maximum(a, 0.0), np.maximum(b, 0.0)
+        wide = ~flat & (a * a + b * b > 9.0)
+        tau = 3.0 / np.sqrt(a[wide] ** 2 + b[wide] ** 2)
+        out[wide, j] = tau * a[wide] * d[wide]
+        out[wide, j + 1] = tau * b[wide] * d[wide]
     return out
 
 

@@ -26,7 +26,9 @@ Sections of :func:`run_benchmarks` (keys of the returned dict):
   conditions, and the distribution of solver iterations over their collisions.
 * ``large_horizons`` — ``N = 100 … 3000`` on several task families
   (:func:`horizon_families`): time, iterations, status, growth exponent per family.
-* ``targets`` — issue 9's targets (:data:`TARGETS`) evaluated on the sections run.
+* ``env_rate`` — steps/s of a vector of 64 ``bimanual/Pong-v0`` environments in each action
+  mode, with and without the batched two-layer policy (:mod:`bimanual.bench.env_rate`).
+* ``targets`` — the performance targets (:data:`TARGETS`) evaluated on the sections run.
 
 Task distribution (seeded): ``N = 10``, ``δ ~ U(0.2, 4)``, paddle position ``~ N(0, 0.5)``,
 paddle velocity ``~ N(0, 0.2)``, ball position ``~ N(0, 0.5)``, ball velocity
@@ -53,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import Progress, tell
 from ..attention import (
     Coordination,
     TrackingTask,
@@ -60,8 +63,8 @@ from ..attention import (
     solve_many,
     solve_tracking,
 )
-from ..model.dynamics import paddle_matrices
 from ..results import Status
+from .tasks import _zero_input_miss, random_coordinations, random_tasks
 
 __all__ = [
     "run_benchmarks",
@@ -84,7 +87,6 @@ __all__ = [
     "TARGETS",
 ]
 
-Progress = Callable[[str, float], None] | None
 
 #: Sizes of the full run.
 FULL: dict[str, Any] = {"n_tasks": 100, "n_batch": 20_000, "n_check": 50,
@@ -103,7 +105,7 @@ QUICK: dict[str, Any] = {"n_tasks": 30, "n_batch": 2_000, "n_check": 20,
                          "large_horizons": (100, 300), "large_repeats": 2, "n_cli": 5_000}
 #: Every section of :func:`run_benchmarks`, in run order.
 SECTIONS = ("tracking", "attention", "batch", "batch_attention", "horizon", "rallies",
-            "survival", "large_horizons", "cli_batch")
+            "survival", "large_horizons", "cli_batch", "env_rate")
 
 GAP_TOL = 1e-6  # relative objective gap above which a method counts as "worse than best"
 IPOPT_START = ("single start from the 1-D closed form (the reference's first start: "
@@ -117,37 +119,6 @@ def _ref():
 
 
 # ---------------------------------------------------------------- task sets
-
-
-def _zero_input_miss(task: TrackingTask) -> float:
-    """``z_N``: ball position at ``t = N`` minus the coasting paddle's position (m)."""
-    a, _ = paddle_matrices(float(task.damping))
-    x = np.linalg.matrix_power(a, task.horizon - 1) @ task.paddle_state
-    return float(task.ball_at_collision - x[1])
-
-
-def random_tasks(rng: np.random.Generator, count: int, horizon: int = 10) -> list[TrackingTask]:
-    """``count`` random tracking tasks that need attention (``|z_N| > margin``).
-
-    The distribution is the one of the module docstring; rejected draws are redrawn.
-    """
-    out: list[TrackingTask] = []
-    while len(out) < count:
-        d, pp, pv, bp, bv = (rng.uniform(0.2, 4.0), rng.normal(0, 0.5), rng.normal(0, 0.2),
-                             rng.normal(0, 0.5), rng.normal(0, 0.1))
-        t = TrackingTask(horizon=horizon, damping=float(d), control_penalty=1.0, margin=0.03,
-                         paddle_position=float(pp), paddle_velocity=float(pv),
-                         ball_position=float(bp), ball_velocity=float(bv))
-        if abs(_zero_input_miss(t)) > t.margin:
-            out.append(t)
-    return out
-
-
-def random_coordinations(rng: np.random.Generator, count: int) -> list[Coordination]:
-    """``count`` random opposing paddles (module docstring)."""
-    return [Coordination(damping=float(rng.uniform(0.2, 4.0)), control_penalty=1.0,
-                         position=float(rng.normal(0, 0.5)), margin=0.03, centering=1.0)
-            for _ in range(count)]
 
 
 def scaled_task(task: TrackingTask, horizon: int) -> TrackingTask:
@@ -174,7 +145,7 @@ def machine_info() -> dict[str, Any]:
     """CPU count, Python, NumPy, SciPy and CasADi versions, platform."""
     import scipy
 
-    from .. import __version__
+    from .._version import __version__
 
     info: dict[str, Any] = {
         "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
@@ -310,7 +281,7 @@ def _median(xs: list[float]) -> float:
 
 
 def bench_single(tasks: list[TrackingTask], coords: list[Coordination] | None = None,
-                 progress: Progress = None, label: str = "tracking") -> dict[str, Any]:
+                 progress: Progress | None = None, label: str = "tracking") -> dict[str, Any]:
     """Time one solve per task for every method, interleaved; objective gaps to the best.
 
     Times include building the problem from the task (bimanual's assembly, the reference's
@@ -357,7 +328,7 @@ def bench_single(tasks: list[TrackingTask], coords: list[Coordination] | None = 
             objs[name].append(obj)
             feas[name].append(bool(ok))
         if progress is not None:
-            progress(label, (i + 1) / len(tasks))
+            tell(progress, label, (i + 1) / len(tasks))
     n = len(tasks)
     best = []
     for i in range(n):
@@ -418,7 +389,7 @@ def _fastest_reference(rows: dict[str, Any], n: int) -> dict[str, Any]:
 # ---------------------------------------------------------------- batch
 
 
-def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress = None,
+def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress | None = None,
                 coords: list[Coordination] | None = None,
                 label: str = "batch") -> dict[str, Any]:
     """Throughput of :func:`solve_many` and agreement with single solves on ``n_check`` tasks.
@@ -431,13 +402,13 @@ def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress
     _warm_compiled()
     many(tasks[:min(100, len(tasks))], cs[:min(100, len(tasks))])  # warm-up (batched path)
     if progress is not None:
-        progress(label, 0.1)
+        tell(progress, label, 0.1)
     c0, t0 = time.process_time(), time.perf_counter()
     batch = many(tasks, cs)
     secs = time.perf_counter() - t0
     cpu = time.process_time() - c0
     if progress is not None:
-        progress(label, 0.8)
+        tell(progress, label, 0.8)
     idx = np.linspace(0, len(tasks) - 1, min(n_check, len(tasks))).astype(int)
     single_t, dobj, dq, same_status = [], 0.0, 0.0, True
     for i in idx:
@@ -449,7 +420,7 @@ def bench_batch(tasks: list[TrackingTask], n_check: int = 50, progress: Progress
         dobj = max(dobj, abs(s.objective - b.objective) / max(abs(s.objective), 1e-12))
         dq = max(dq, float(np.max(np.abs(np.asarray(s.attention) - np.asarray(b.attention)))))
     if progress is not None:
-        progress(label, 1.0)
+        tell(progress, label, 1.0)
     single = _median(single_t)
     return {
         "problem": "eq. (10)" if coords is None else "eq. (24) with Coordination",
@@ -475,7 +446,7 @@ def _slope(ns: list[int], ts: list[float]) -> float:
 
 def bench_horizon(base: TrackingTask, horizons=(10, 30, 100, 300, 1000), repeats: int = 5,
                   ipopt_max_horizon: int = 100, repeat_cap_s: float = 2.0,
-                  skip_above_s: float = 600.0, progress: Progress = None) -> dict[str, Any]:
+                  skip_above_s: float = 600.0, progress: Progress | None = None) -> dict[str, Any]:
     """Time per solve of :func:`scaled_task` ``(base, N)`` for each ``N``.
 
     The first call at each ``N`` is the warm-up (reported as ``first_call_s``); then
@@ -537,9 +508,9 @@ def bench_horizon(base: TrackingTask, horizons=(10, 30, 100, 300, 1000), repeats
                 if ok else float("nan"))
         rows.append(row)
         if progress is not None:
-            progress("horizon", min((j + 1) / len(horizons), 0.99))
+            tell(progress, "horizon", min((j + 1) / len(horizons), 0.99))
     if progress is not None:
-        progress("horizon", 1.0)
+        tell(progress, "horizon", 1.0)
     ipo = [(r["horizon"], r["ipopt_mx_s"]) for r in rows if "ipopt_mx_s" in r]
     return {
         "scaling": "same flight, step = 10/N of the N=10 step: ball velocity, paddle "
@@ -555,7 +526,7 @@ def bench_horizon(base: TrackingTask, horizons=(10, 30, 100, 300, 1000), repeats
 
 
 def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
-                  progress: Progress = None,
+                  progress: Progress | None = None,
                   scenario: str = "weak-coordination") -> dict[str, Any]:
     """The 7 shipped scenarios x ``collisions``, and ``n_rallies`` random rallies (lockstep)
     of the shipped ``scenario`` (a coordinated one, so that most rallies run their course)."""
@@ -579,13 +550,13 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
     t_shipped = time.perf_counter() - t0
     n_coll = sum(len(r.collisions) for r in shipped)
     if progress is not None:
-        progress("rallies", 0.2)
+        tell(progress, "rallies", 0.2)
     t0 = time.perf_counter()
     res = simulate_rallies(batch_cfg, collisions=collisions)
     t_batch = time.perf_counter() - t0
     m_coll = sum(len(r.collisions) for r in res)
     if progress is not None:
-        progress("rallies", 1.0)
+        tell(progress, "rallies", 1.0)
     return {
         "warmup_s": warmup,
         "shipped": {"n_scenarios": len(configs), "collisions": collisions,
@@ -602,7 +573,9 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
 
 # ---------------------------------------------------------------- hard distributions
 
-#: Targets of issue 9 (item 4 and item 6), checked by :func:`targets`.
+#: Performance targets, checked by :func:`targets`: how much faster than the fastest
+#: reference a single solve and a batch solve must be, how fast and how evenly the survival
+#: rallies must run, and how long and how steeply large horizons may take.
 TARGETS: dict[str, float] = {
     "single_vs_fastest_reference": 30.0,  # >=: single solve vs the fastest reference
     "batch_vs_fastest_reference": 150.0,  # >=: per batch solve vs the fastest reference
@@ -638,7 +611,7 @@ def _iteration_stats(its: np.ndarray, cap: int) -> dict[str, Any]:
 
 
 def bench_survival(n_starts: int = 300, collisions: int = 40, seed: int = 0,
-                   progress: Progress = None,
+                   progress: Progress | None = None,
                    scenarios: list[str] | None = None) -> dict[str, Any]:
     """Rallies/s per shipped scenario on the survival study's random initial conditions.
 
@@ -687,7 +660,7 @@ def bench_survival(n_starts: int = 300, collisions: int = 40, seed: int = 0,
                                                          for r in res])),
                     "statuses": statuses, "iterations": _iteration_stats(its, cap)}
         if progress is not None:
-            progress("survival", (j + 1) / len(names))
+            tell(progress, "survival", (j + 1) / len(names))
     rates = {nm: rows[nm]["rallies_per_s"] for nm in names}
     slow, fast = min(rates, key=rates.get), max(rates, key=rates.get)
     cpu_rates = {nm: rows[nm]["rallies_per_cpu_s"] for nm in names}
@@ -761,7 +734,7 @@ def horizon_families() -> dict[str, tuple[Callable[[int], TrackingTask], str]]:
 
 def bench_large_horizons(horizons=(100, 300, 1000, 3000), repeats: int = 3,
                          repeat_cap_s: float = 1.0, families: list[str] | None = None,
-                         progress: Progress = None) -> dict[str, Any]:
+                         progress: Progress | None = None) -> dict[str, Any]:
     """Time, iterations and status of :func:`solve_tracking` per (family, ``N``).
 
     Families of :func:`horizon_families`. Each family is solved once at its smallest ``N``
@@ -796,7 +769,7 @@ def bench_large_horizons(horizons=(100, 300, 1000, 3000), repeats: int = 3,
                          "objective": float(res.objective), "z_N": _zero_input_miss(task)})
             done += 1
             if progress is not None:
-                progress("large_horizons", min(done / total, 0.99))
+                tell(progress, "large_horizons", min(done / total, 0.99))
         out[name] = {"description": desc, "rows": rows,
                      "exponent": _slope([r["horizon"] for r in rows],
                                         [r["seconds"] for r in rows]),
@@ -806,7 +779,7 @@ def bench_large_horizons(horizons=(100, 300, 1000, 3000), repeats: int = 3,
                      "max_cpu_s": max(r["cpu_s"] for r in rows),
                      "n_not_converged": sum(r["status"] == "not_converged" for r in rows)}
     if progress is not None:
-        progress("large_horizons", 1.0)
+        tell(progress, "large_horizons", 1.0)
     exps = [f["exponent"] for f in out.values() if math.isfinite(f["exponent"])]
     exps_cpu = [f["exponent_cpu"] for f in out.values() if math.isfinite(f["exponent_cpu"])]
     return {"horizons": hs, "families": out,
@@ -818,7 +791,7 @@ def bench_large_horizons(horizons=(100, 300, 1000, 3000), repeats: int = 3,
 
 
 def targets(res: dict[str, Any]) -> dict[str, Any]:
-    """Issue 9's targets (:data:`TARGETS`) against one run: ``{name: {value, target, met}}``
+    """The performance targets (:data:`TARGETS`) against one run: ``{name: {value, target, met}}``
     for every target whose section was run."""
     out: dict[str, Any] = {}
 
@@ -866,7 +839,7 @@ def targets(res: dict[str, Any]) -> dict[str, Any]:
 # ---------------------------------------------------------------- everything
 
 
-def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None, *,
+def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress | None = None, *,
                    n_tasks: int | None = None, n_batch: int | None = None,
                    n_check: int | None = None, horizons=None,
                    horizon_repeats: int | None = None, ipopt_max_horizon: int = 100,
@@ -885,7 +858,9 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
     seed : int
         Seed of the task sets (one ``np.random.default_rng(seed)`` per section).
     progress : callable, optional
-        ``progress(stage, fraction)`` after each step.
+        ``progress(done, total, stage)`` after each step (:mod:`bimanual._progress`): each
+        section in thousandths (``total`` = :data:`bimanual._progress.PARTS`), ``stage`` the
+        section's name.
     n_tasks, n_batch, n_check, horizons, horizon_repeats, n_rallies, collisions
         Override one size of the chosen preset (for tests and small runs).
     n_batch_attention, n_survival, survival_collisions, large_horizons, large_repeats
@@ -957,6 +932,10 @@ def run_benchmarks(quick: bool = False, seed: int = 0, progress: Progress = None
         from .batch_io import bench_cli_batch
 
         out["cli_batch"] = bench_cli_batch(cfg["n_cli"], seed, progress)
+    if "env_rate" in sections:  # the Gymnasium environment as a vector of 64 copies
+        from .env_rate import bench_env_rate
+
+        out["env_rate"] = bench_env_rate(quick, seed, progress=progress)
     out["targets"] = targets(out)
     out["meta"]["wall_s"] = time.perf_counter() - wall
     try:

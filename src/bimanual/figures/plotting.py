@@ -4,10 +4,10 @@ Presentation only: every helper takes results and returns a :class:`matplotlib.f
 (the new one, or the figure of the axes passed as ``ax=``/``axes=`` to draw into);
 nothing here re-solves a problem, except :func:`plot_feasible_region`, which evaluates the
 collision error ``E`` (eq. 11) on a grid to draw the feasible region and, when no path is
-given, calls :func:`bimanual.studies.single_collision.solver_path` once.
+given, calls :func:`bimanual.attention.path.solver_path` once.
 
 * :func:`plot_feasible_region` — Fig. 4: ``{|E| <= ε}`` in the plane ``(q_p[N-1], q_p[N])``,
-  cost contours ``q^T q``, the interior-point path and the optimum.
+  cost contours ``q^T q``, the method's Newton path and the optimum.
 * :func:`plot_attention_distribution` — Fig. 5: ``q_p[t]`` per time step, Easy vs Hard.
 * :func:`save_figure` — write a figure at 150 dpi.
 
@@ -29,9 +29,11 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from ..attention._kernel import error_only
-from ..attention.problems import TrackingTask, _kernel
-from ..studies.single_collision import SingleCollisionReport, SolverPath, solver_path
+from ..attention.assembly import attention_space
+from ..attention.kernel import error_terms
+from ..attention.path import solver_path
+from ..config import TrackingTask
+from ..results import SingleCollisionReport, SolverPath
 
 __all__ = ["PALETTE", "plot_feasible_region", "plot_attention_distribution", "save_figure"]
 
@@ -51,14 +53,11 @@ _ATT_UNIT = "(dimensionless)"
 
 def _error_grid(task: TrackingTask, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
     """``E`` (eq. 11) on the grid ``q_p[N-1] = qa``, ``q_p[N] = qb``, other entries 0."""
-    ker = _kernel(task, None)  # task has attention_dims = 2: rows t = N-1, N
+    space = attention_space(task, None, free_dims=2)  # rows t = N-1, N
     aa, bb = np.meshgrid(qa, qb)
-    w = np.column_stack([aa.ravel(), bb.ravel()])
-    b = w.shape[0]
-    p = np.broadcast_to(ker.p, (b, 2, 2))
-    z = np.broadcast_to(ker.z, (b, 2))
-    r = np.full(b, float(task.control_penalty))
-    return error_only(p, z, w, r, ker.i_err).reshape(aa.shape)
+    out = [error_terms(space.p, space.z, np.array([a, b]), space.control_penalty, space.i_err,
+                       hessian=False)[0] for a, b in zip(aa.ravel(), bb.ravel(), strict=True)]
+    return np.array(out).reshape(aa.shape)
 
 
 def plot_feasible_region(
@@ -77,7 +76,7 @@ def plot_feasible_region(
     task : TrackingTask
         Any task; it is restricted to ``q_p[N-1], q_p[N]`` (``attention_dims = 2``).
     path : SolverPath, optional
-        From :func:`bimanual.studies.single_collision.solver_path`; computed when omitted.
+        From :func:`bimanual.attention.path.solver_path`; computed when omitted.
     limits : (float, float), optional
         Axis ranges ``(q_p[N-1] max, q_p[N] max)``; default: 1.15 x the largest iterate.
     resolution : int
@@ -127,7 +126,7 @@ def plot_feasible_region(
                     linestyles=[":" if abs(lv - jopt) > 1e-9 * jopt else "--" for lv in levels])
     ax.clabel(cs, fmt=lambda v: f"{v:,.0f}" if v >= 10 else f"{v:.3g}", fontsize=7)
     ax.plot(its[:, 0], its[:, 1], "-o", color=PALETTE["path"], ms=3.5, lw=1.0,
-            label=f"interior-point iterates ({len(its)})")
+            label=f"Newton iterates ({len(its)})")
     ax.plot(its[0, 0], its[0, 1], "s", color=PALETTE["path"], ms=6, label="start")
     ax.plot(opt[0], opt[1], "*", color=PALETTE["optimum"], ms=16, mec="k", mew=0.6,
             label=f"optimum ({opt[0]:.3g}, {opt[1]:.3g}), $J_{{pA}}$ = {jopt:.4g}", zorder=5)

@@ -27,278 +27,51 @@ ball's state.
 :func:`simulate_rallies` runs many rallies in lockstep: at each collision index the plans of
 all live rallies are solved in one batched call.
 
-Solver options: a collision is solved with :data:`RALLY_OPTIONS` unless ``options`` are given
-— the defaults except ``coordination_starts=False``: an eq. (24) collision under the clamped
-estimate (the default reading) runs the method from the start rule's start(s) only, not also
-from the tracking optimum and the coordination start (the other readings run every start).
-Measured by ``benchmarks/rally_starts.py`` on every coordinated collision of the survival
-study's rallies (per coordinated scenario 300 random starts and its own, 40 collisions each:
-72,240 tasks, solved both ways): no status changed, no optimum moved by more than 3.1e-9
-relative (the one task above 1e-9: the other candidate sat 5e-10 beyond the margin, inside
-the certificate's tolerance), and these solves took half the CPU. Pass
-``options=SolverOptions()`` for every start, and ``dataclasses.replace(RALLY_OPTIONS, ...)``
-to change another option only (any ``SolverOptions(...)`` runs every start).
+Solver options: a collision is solved with :data:`RALLY_OPTIONS` (the defaults) unless
+``options`` are given.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 
 import numpy as np
 
-from .._errors import TaskError
+from .._codes import ESTIMATE_CODES
 from .._gc import cyclic_gc_paused
-from .._log import warn_not_converged
-from ..attention import Coordination, SolverOptions, TrackingTask
-from ..attention._codes import ESTIMATE_CODES
-from ..attention.batch import (
-    STATUS_CODES,
-    BatchResult,
-    CoordinationArrays,
-    TaskArrays,
-    solve_arrays,
-)
+from .._progress import Progress
+from ..attention.batch import solve_arrays
 from ..attention.problems import _check_options
-from ..attention.problems import _finite as check_number
 from ..attention.solver import many_solves
+from ..config import (
+    ESTIMATES,
+    IDLE_PADDLES,
+    SIDES,
+    CoordinationArrays,
+    PaddleConfig,
+    RallyConfig,
+    SolverOptions,
+    TaskArrays,
+)
 from ..model.dynamics import coast, collide
-from ..results import AttentionResult
+from ..results import (
+    RECORD_FIELDS,
+    CollisionRecord,
+    RallyResult,
+    Status,
+    warn_not_converged,
+)
 
 __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "simulate_rally",
            "simulate_rallies", "ESTIMATES", "IDLE_PADDLES", "ENDINGS", "RALLY_OPTIONS"]
 
 #: the solver options of a rally's collisions when none are given (module docstring)
-RALLY_OPTIONS = SolverOptions(coordination_starts=False)
+RALLY_OPTIONS = SolverOptions()
 
-SIDES = ("left", "right")
-#: the readings of ``\hat q_{pL}`` in eq. (24) (``reading.estimate``, reading note 3)
-ESTIMATES = ("clamped", "constrained", "signed", "exact")
-#: what the paddle without the ball does (``reading.idle_paddle``, reading note 6)
-IDLE_PADDLES = ("coast", "hold")
 #: how a rally can end (``RallyResult.ended``)
 ENDINGS = ("completed", "miss", "infeasible", "out_of_workspace")
-
-
-#: TrackingTask's names of a paddle's fields (a scenario's [left]/[right] keys without the
-#: ``paddle.`` prefix)
-_PADDLE_FIELDS = ("damping", "control_penalty", "paddle.position", "paddle.velocity")
-
-
-def _other(side: str) -> str:
-    return "left" if side == "right" else "right"
-
-
-@dataclass(frozen=True)
-class PaddleConfig:
-    """One paddle: damping ``δ`` (1/step), control penalty ``r`` and initial state at ``t = 1``
-    of the first flight (position m, velocity m/step)."""
-
-    damping: float = 1.0
-    control_penalty: float = 1.0
-    position: float = 0.0
-    velocity: float = 0.0
-
-
-@dataclass(frozen=True)
-class RallyConfig:
-    """A rally scenario (§V-C). Field names follow the TOML schema (``docs/scenarios.md``).
-
-    ``coordination_margin`` is ``ε_c`` of eq. (20) (larger = weaker coordination) and
-    ``centering`` the fraction ``c`` of the opposing paddle's position aimed at (eq. 18).
-    ``estimate`` and ``idle_paddle`` are the readings of the ``[reading]`` table (see
-    :data:`ESTIMATES`, :data:`IDLE_PADDLES`); ``workspace_limit`` (m, optional) is the
-    paddles' range of motion ``[-L, L]`` of ``[workspace] limit``.
-    """
-
-    name: str = "rally"
-    collisions: int = 40
-    horizon: int = 10
-    margin: float = 0.03
-    attention_dims: int | None = 4
-    max_attention: float | None = None
-    coordination: bool = True
-    coordination_margin: float = 0.03
-    centering: float = 1.0
-    left: PaddleConfig = field(default_factory=PaddleConfig)
-    right: PaddleConfig = field(default_factory=PaddleConfig)
-    ball_position: float = 0.0
-    ball_velocity: float = 0.03
-    toward: str = "right"
-    description: str = ""
-    estimate: str = "clamped"
-    idle_paddle: str = "coast"
-    workspace_limit: float | None = None
-
-    def __post_init__(self) -> None:
-        _check_collisions("RallyConfig.collisions", self.collisions)
-        if self.toward not in SIDES:
-            raise ValueError(f"RallyConfig.toward must be 'left' or 'right', got {self.toward!r}")
-        if self.estimate not in ESTIMATES:
-            raise ValueError(f"RallyConfig.estimate must be one of {', '.join(ESTIMATES)}, got "
-                             f"{self.estimate!r}")
-        if self.idle_paddle not in IDLE_PADDLES:
-            raise ValueError(f"RallyConfig.idle_paddle must be one of {', '.join(IDLE_PADDLES)}"
-                             f", got {self.idle_paddle!r}")
-        lim = self.workspace_limit
-        if lim is not None and (isinstance(lim, bool) or not isinstance(lim, (int, float))
-                                or not math.isfinite(lim) or lim <= 0):
-            raise ValueError(f"RallyConfig.workspace_limit must be a finite number > 0 (m) or "
-                             f"None, got {lim!r}")
-        if not isinstance(self.coordination, (bool, np.bool_)):
-            raise ValueError(f"RallyConfig.coordination must be True or False, got "
-                             f"{self.coordination!r}")
-        object.__setattr__(self, "coordination", bool(self.coordination))
-        # validates horizon, margins, dims and paddle parameters with field names
-        for side in SIDES:
-            p: PaddleConfig = getattr(self, side)
-            if not isinstance(p, PaddleConfig):
-                raise TypeError(f"RallyConfig.{side} must be a PaddleConfig, got "
-                                f"{type(p).__name__}")
-            try:
-                TrackingTask(horizon=self.horizon, damping=p.damping,
-                             control_penalty=p.control_penalty, margin=self.margin,
-                             paddle_position=p.position, paddle_velocity=p.velocity,
-                             attention_dims=self.attention_dims,
-                             max_attention=self.max_attention)
-            except TaskError as exc:  # a paddle's field is named by its side (the TOML key)
-                if exc.field not in _PADDLE_FIELDS:
-                    raise
-                key = exc.field.removeprefix("paddle.")
-                raise TaskError(f"{side}.{key}", exc.detail) from None
-        check_number("ball.position", self.ball_position)
-        check_number("ball.velocity", self.ball_velocity)
-        Coordination(1.0, 1.0, 0.0, self.coordination_margin, self.centering)
-        if self.coordination and self.horizon < 3:
-            raise ValueError("RallyConfig.horizon must be >= 3 with coordination (with horizon "
-                             "2 no input reaches x_p[N])")
-
-    def paddle(self, side: str) -> PaddleConfig:
-        return self.left if side == "left" else self.right
-
-
-@dataclass(frozen=True)
-class CollisionRecord:
-    """One flight and its collision."""
-
-    index: int
-    side: str
-    attention: np.ndarray  # q_p[2..N]
-    velocity_attention: float  # q_v[N]
-    estimated_next_attention: float  # q_hat of eq. (20)
-    attention_cost: float  # q_p^T q_p
-    control_cost: float  # r u^T u
-    error: float  # E at the collision (m)
-    paddle_movement: float  # Δx_p (m)
-    ball_position: float  # vertical ball position at the collision (m)
-    ball_velocity_in: float  # vertical velocity before the hit (m/step)
-    ball_velocity_out: float  # vertical velocity after the hit (m/step)
-    paddle_velocity: float  # x_v[N] of the receiving paddle (m/step)
-    status: str
-    iterations: int
-    solution: AttentionResult = field(repr=False, compare=False)
-
-    @classmethod
-    def _lazy(cls, batch: BatchResult, row: int, values) -> CollisionRecord:
-        """A record whose ``solution`` is built from ``batch.result(row)`` on first access
-        (the lockstep simulator makes tens of thousands of records; most are never opened).
-        ``values``: the data fields as a mapping or ``(name, value)`` pairs."""
-        rec = object.__new__(cls)
-        d = rec.__dict__  # frozen dataclass: fill the instance dict directly
-        d.update(values)
-        d["_source"] = (batch, row)
-        return rec
-
-    def __getattr__(self, name: str):
-        # only reached when normal lookup fails: ``solution`` of a record made by ``_lazy``
-        source = self.__dict__.get("_source") if name == "solution" else None
-        if source is None:
-            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-        sol = source[0].result(source[1])
-        object.__setattr__(self, "solution", sol)
-        object.__setattr__(self, "_source", None)
-        return sol
-
-    def to_dict(self) -> dict:
-        return {
-            "index": self.index, "side": self.side,
-            "attention_cost": self.attention_cost,
-            "velocity_attention": self.velocity_attention,
-            "estimated_next_attention": self.estimated_next_attention,
-            "control_cost": self.control_cost, "error": self.error,
-            "paddle_movement": self.paddle_movement,
-            "ball": {"position": self.ball_position, "velocity": self.ball_velocity_out,
-                     "incoming_velocity": self.ball_velocity_in},
-            "paddle_velocity": self.paddle_velocity,
-            "attention": [float(v) for v in self.attention],
-            "status": self.status, "iterations": self.iterations,
-        }
-
-
-#: the data fields of a record, in the order :meth:`_Rallies.step` fills them
-_FIELDS = ("index", "side", "attention", "velocity_attention", "estimated_next_attention",
-           "attention_cost", "control_cost", "error", "paddle_movement", "ball_position",
-           "ball_velocity_in", "ball_velocity_out", "paddle_velocity", "status", "iterations")
-
-
-@dataclass(frozen=True)
-class RallyResult:
-    """A simulated rally: one :class:`CollisionRecord` per attempted collision.
-
-    ``trajectory`` holds the per-step states for animation: arrays ``t`` (global step),
-    ``left`` and ``right`` (paddle positions, m), ``ball_y`` (m), ``ball_x`` (horizontal
-    position as a fraction of the court, 0 = left paddle, 1 = right paddle), and
-    ``attention`` (the receiving paddle's ``q_p[t]`` at each step, 0 for ``t = 1``).
-    """
-
-    config: RallyConfig
-    ended: str  # "completed" | "miss" | "infeasible" | "out_of_workspace"
-    message: str
-    collisions: tuple[CollisionRecord, ...]
-    trajectory: dict[str, np.ndarray] = field(repr=False, compare=False)
-
-    @property
-    def survived(self) -> int:
-        """Number of successful collisions."""
-        return sum(1 for c in self.collisions if c.status in ("optimal", "not_converged"))
-
-    def totals(self, first: int | None = None) -> dict[str, float]:
-        """Sum of attention and control cost over the first ``first`` collisions (Table II)."""
-        if first is not None and (isinstance(first, bool) or not isinstance(first, int)
-                                  or first < 0):
-            raise ValueError(f"RallyResult.totals: first must be None or an integer >= 0, "
-                             f"got {first!r}")
-        cs = self.collisions if first is None else self.collisions[:first]
-        return {"attention": float(sum(c.attention_cost for c in cs)),
-                "control": float(sum(c.control_cost for c in cs))}
-
-    def series(self, name: str) -> np.ndarray:
-        """A per-collision quantity as an array, e.g. ``series("attention_cost")``."""
-        return np.array([getattr(c, name) for c in self.collisions], dtype=float)
-
-    def to_dict(self) -> dict:
-        return {"scenario": self.config.name, "ended": self.ended, "message": self.message,
-                "collisions": [c.to_dict() for c in self.collisions]}
-
-    def to_frame(self):
-        """One row per attempted collision as a :class:`pandas.DataFrame` (needs pandas,
-        the ``tables`` extra).
-
-        Columns (units in :data:`bimanual._tables.RALLY_COLUMNS`): ``scenario``, the
-        :class:`CollisionRecord` fields ``index`` … ``iterations`` and ``q_p_2`` …
-        ``q_p_N`` (the attention per step). ``df.attrs`` holds ``ended`` and ``message``.
-        """
-        from .._tables import rally_frame
-
-        return rally_frame(self)
-
-    def _repr_html_(self) -> str:
-        """Compact HTML for Jupyter: the outcome, totals and the collisions (head and tail)."""
-        from .._tables import rally_html
-
-        return rally_html(self)
 
 
 class _Rallies:
@@ -337,6 +110,8 @@ class _Rallies:
         self.message = [""] * self.size
         self.records: list[list[CollisionRecord]] = [[] for _ in cfgs]
         self.traj: list[list[np.ndarray]] = [[] for _ in cfgs]  # (6, N) blocks per flight
+        self.solves = self.unconverged = 0  # collisions solved, of them not converged
+        self.first_unconverged: tuple[str, str] | None = None
         # lockstep groups: (horizon, free dims, coordinated), as solve_many groups its tasks
         keys: dict[tuple[int, int, bool], list[int]] = {}
         for i, c in enumerate(cfgs):
@@ -355,7 +130,8 @@ class _Rallies:
         me, other = self.side[idx], 1 - self.side[idx]
         v1, p1 = self.velocity[idx, me], self.position[idx, me]
         vo, po = self.velocity[idx, other], self.position[idx, other]
-        tasks = TaskArrays(
+        # the configs' columns were validated once, by RallyConfig: not again per collision
+        tasks = TaskArrays._checked_already(
             horizon=n, damping=self.damping[idx, me], control_penalty=self.penalty[idx, me],
             margin=self.margin[idx], paddle_position=p1, paddle_velocity=v1,
             ball_position=self.ball_y[idx], ball_velocity=self.ball_v[idx],
@@ -371,7 +147,7 @@ class _Rallies:
         coords = None
         if coordinated:
             # its position at t = N is what the plan aims at (eq. 17)
-            coords = CoordinationArrays(
+            coords = CoordinationArrays._checked_already(
                 damping=d_o, control_penalty=self.penalty[idx, other], position=xo_p[:, n - 1],
                 margin=self.coordination_margin[idx], centering=self.centering[idx],
                 estimate=self.estimate[idx])
@@ -399,9 +175,14 @@ class _Rallies:
         after = collide(np.stack([v_in, np.ones(b), y_n, np.zeros(b)], axis=1), v_n)
         v_out, y_next = after[:, 0], after[:, 2]
         index = self.count[idx] + 1
-        for j in np.flatnonzero(res.status == 2).tolist():  # logged (bimanual._log), not raised
-            warn_not_converged(f"rally {self.configs[idx[j]].name!r}, collision {index[j]} "
-                               f"({SIDES[me[j]]} paddle)", res.message(j), res.iterations[j])
+        self.solves += b
+        unconverged = np.flatnonzero(res.status == Status.NOT_CONVERGED.code).tolist()
+        self.unconverged += len(unconverged)
+        if unconverged and self.first_unconverged is None:  # one warning per run (warn)
+            j = unconverged[0]
+            self.first_unconverged = (
+                f"rally {self.configs[idx[j]].name!r}, collision {index[j]} ({SIDES[me[j]]} "
+                f"paddle) after {int(res.iterations[j])} iterations", res.message(j))
         # per-step trajectory blocks (rows t, left, right, ball_y, ball_x, attention)
         t_glob = ((index - 1) * n)[:, None] + np.arange(1, n + 1)
         right = me[:, None] == 1
@@ -413,7 +194,7 @@ class _Rallies:
             np.concatenate([np.zeros((b, 1)), res.attention], axis=1)], axis=1)
         attention = res.attention.copy()  # the records' q_p rows (the batch keeps its own)
         # an infeasible plan is not executed: no movement, no outgoing ball, E as planned
-        labels = {code: STATUS_CODES[code].label for code in STATUS_CODES}
+        labels = {s.code: s.label for s in Status}
         inf_l, hit_l, out_l = infeasible.tolist(), ok.tolist(), outside.tolist()
         status = ["infeasible" if f else ("out_of_workspace" if o else
                                           (labels[c] if h else "miss"))
@@ -428,7 +209,7 @@ class _Rallies:
                 np.where(infeasible, nan, v_n).tolist(), status, res.iterations.tolist())
         rows = zip(idx.tolist(), zip(*cols, strict=True), strict=True)
         for j, (i, vals) in enumerate(rows):
-            self.records[i].append(CollisionRecord._lazy(res, j, zip(_FIELDS, vals,
+            self.records[i].append(CollisionRecord._lazy(res, j, zip(RECORD_FIELDS, vals,
                                                                      strict=True)))
             if inf_l[j]:
                 self.ended[i] = "infeasible"
@@ -469,6 +250,13 @@ class _Rallies:
         self.position[g, o] = xo_p[ok, n]
         self.side[g] = o
 
+    def warn(self, where: str) -> None:
+        """One :class:`~bimanual.results.NotConvergedWarning` for the collisions whose solve
+        did not converge (none: nothing)."""
+        if self.first_unconverged is not None:
+            first, message = self.first_unconverged
+            warn_not_converged(where, self.unconverged, self.solves, first, message)
+
     def results(self) -> list[RallyResult]:
         out = []
         keys = ("t", "left", "right", "ball_y", "ball_x", "attention")
@@ -495,7 +283,7 @@ def simulate_rallies(
     configs: Sequence[RallyConfig],
     collisions: int | None = None,
     options: SolverOptions | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
 ) -> list[RallyResult]:
     """Run many rallies in lockstep; at each collision all live plans are solved in one batch.
 
@@ -512,7 +300,8 @@ def simulate_rallies(
     options : SolverOptions, optional
         Default :data:`RALLY_OPTIONS` (one start per eq. (24) collision, module docstring).
     progress : callable, optional
-        Called with the number of collisions just completed (for progress bars).
+        ``progress(done, total, "rallies")`` after each lockstep collision: ``done`` of the
+        ``total`` collisions of the longest rally (:mod:`bimanual._progress`).
     """
     _check_options(options, "simulate_rallies")
     configs = list(configs)
@@ -524,17 +313,21 @@ def simulate_rallies(
         _check_collisions("collisions", collisions)
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
     state = _Rallies(configs, limits)
+    total, done = max(limits, default=0), 0
     while True:
         running = state.running()
-        n_live = int(running.sum())
-        if not n_live:
+        if not running.any():
             break
         for key, idx in state.groups:
             sel = idx[running[idx]]
             if sel.size:
                 state.step(key, sel, options)
+        done += 1
         if progress is not None:
-            progress(n_live)
+            progress(done, total, "rallies")
+    if progress is not None and done < total:  # every rally ended early
+        progress(total, total, "rallies")
+    state.warn("simulate_rallies")
     return state.results()
 
 

@@ -72,6 +72,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import Progress
 from .._safeio import atomic_write_text, check_output_dir, short
 from .calibration_setup import (  # re-exported: the calibration's one namespace
     ASYMMETRY,
@@ -661,7 +662,7 @@ def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
               seed: int = 0, generations: int = 60, popsize: int = 12,
               single_generations: int | None = None, scheduler: str | None = None,
               chunk: int = 32, limit: float = WORKSPACE, objective: str = "table",
-              progress: Callable[[str, int, int, float], None] | None = None,
+              progress: Progress | None = None,
               on_call: Callable[[int], None] | None = None,
               single_state: str | Path | None = None) -> list[CalibrationRun]:
     """Fit the unknowns to Table II and to §V-B for every reading; write the outputs.
@@ -690,7 +691,9 @@ def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
     objective : str
         ``"table"`` or ``"hits"`` (:data:`OBJECTIVES`).
     progress, on_call : callable, optional
-        ``progress(fit, call, calls, best)`` after every objective call; ``on_call(call)``.
+        ``progress(call, calls, stage)`` after every objective call (:mod:`bimanual._progress`;
+        ``stage`` names the fit of :data:`~bimanual.studies.evolution.FIT_LABELS` and its best
+        objective so far, and ``call`` starts at 1 for each fit); ``on_call(call)``.
     single_state : path, optional
         Where the §V-B fit keeps its journal (default ``out/state``): the fit depends only on
         the reading's ``r`` and margin, the workspace, the seed and the population, so runs

@@ -46,11 +46,12 @@ the paper.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .._progress import Progress
 from ..rally.simulator import ENDINGS, RallyConfig, RallyResult, simulate_rallies
 from .stability import DRIFT_DECAY, series_rate
 
@@ -505,7 +506,7 @@ def initial_conditions_in(rng: np.random.Generator, count: int,
 
 
 def random_rallies(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
-                   collisions: int = 40, progress=None, scale: float = 1.0,
+                   collisions: int = 40, progress: Progress | None = None, scale: float = 1.0,
                    workspace_limit: float | None = None) -> dict[str, list[RallyResult]]:
     """Every scenario from the same ``count`` random initial conditions of
     :func:`random_initial_conditions` (one lockstep batch for all), within
@@ -531,7 +532,7 @@ def survival(runs: Mapping[str, list[RallyResult]]) -> dict[str, float]:
 
 
 def robustness(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
-               collisions: int = 40, progress=None,
+               collisions: int = 40, progress: Progress | None = None,
                workspace_limit: float | None = None) -> dict[str, float]:
     """Survival of :func:`random_rallies` per scenario."""
     return survival(random_rallies(configs, count, seed, collisions, progress,
@@ -581,7 +582,8 @@ class RobustnessResult:
 
 def robustness_study(configs: Sequence[RallyConfig], count: int = 200, seed: int = 2024,
                      collisions: int = ROBUSTNESS_COLLISIONS, limit: float = WORKSPACE_LIMIT,
-                     spread: float = START_SPREAD, progress=None) -> RobustnessResult:
+                     spread: float = START_SPREAD,
+                     progress: Progress | None = None) -> RobustnessResult:
     """``count`` random starts around the scenarios' shared initial conditions (those of
     the first config, :func:`starts_around`; the same draws for every scenario), each run
     ``collisions`` collisions inside ``[-limit, limit]`` (one lockstep batch)."""
@@ -651,7 +653,7 @@ def _by_name(results: Sequence[RallyResult]) -> dict[str, RallyResult]:
 
 def generality(configs: Sequence[RallyConfig], sets: int = 3, seed: int = 7,
                collisions: int = TREND_COLLISIONS, limit: float = WORKSPACE_LIMIT,
-               robustness_count: int = 0, progress=None) -> dict:
+               robustness_count: int = 0, progress: Progress | None = None) -> dict:
     """Every claim on ``sets`` further sets of initial conditions drawn inside the workspace
     (:func:`initial_conditions_in`, seed ``seed``; the scenarios' dampings and margins kept),
     all rallies in one lockstep batch; with ``robustness_count`` random starts around each set
@@ -720,7 +722,7 @@ def count_held(claims: Sequence[Claim]) -> int:
 
 def run_claims(configs: Sequence[RallyConfig], collisions: int = TREND_COLLISIONS,
                limit: float | None = None,
-               progress: Callable[[int], None] | None = None) -> list[Claim]:
+               progress: Progress | None = None) -> list[Claim]:
     """The rally claims of one scenario set: its seven rallies over ``collisions`` (inside
     ``[-limit, limit]`` when given), one lockstep batch."""
     cfgs = [c if limit is None else replace(c, workspace_limit=float(limit)) for c in configs]

@@ -20,10 +20,15 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import Progress
 from .._safeio import atomic_path
 from .calibration_setup import INFEASIBLE, Parameter, parameter_values
 
-__all__ = ["Journal", "ResumableFit"]
+__all__ = ["FIT_LABELS", "Journal", "ResumableFit"]
+
+#: the fits by name, as the progress reports them (``stage`` = "<label>: best <objective>")
+FIT_LABELS = {"table": "Table II fit", "single": "§V-B fit (Easy, Hard)",
+              "profile": "profile fit"}
 
 
 class Journal:
@@ -90,7 +95,7 @@ class ResumableFit:
 
     def run(self, folder: Path, seed: int, generations: int, popsize: int,
             client: Any = None, chunk: int = 32,
-            progress: Callable[[str, int, int, float], None] | None = None,
+            progress: Progress | None = None,
             on_call: Callable[[int], None] | None = None,
             x0: np.ndarray | None = None) -> dict:
         from scipy.optimize import differential_evolution
@@ -120,7 +125,8 @@ class ResumableFit:
             history.append({"call": len(history), "evaluations": evaluated[0],
                             "best": best[0], "feasible": float(np.mean(f < INFEASIBLE))})
             if progress is not None:
-                progress(self.name, len(history), generations + 1, best[0])
+                progress(len(history), generations + 1,
+                         f"{FIT_LABELS.get(self.name, self.name)}: best {best[0]:.4g}")
             if on_call is not None:
                 on_call(len(history))
             return f

@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._progress import Progress
 from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
 from .claims import (
     DRIFT_THRESHOLD,
@@ -133,7 +134,8 @@ class ReadingTable:
 
 def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS, sets: int = 3,
                       seed: int = 7, collisions: int = TREND_COLLISIONS,
-                      workspace_limit: float = WORKSPACE_LIMIT, progress=None) -> ReadingTable:
+                      workspace_limit: float = WORKSPACE_LIMIT,
+                      progress: Progress | None = None) -> ReadingTable:
     """Every claim of :func:`rally_claims` under every reading, for each scenario set, on
     the set's own initial conditions and on ``sets`` further sets drawn inside the workspace
     (:func:`initial_conditions_in`, the same for every set and reading); all rallies in one
@@ -143,6 +145,8 @@ def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS, set
     ----------
     scenario_sets : mapping or sequence of (name, configs)
         Named sets of the seven scenarios of Table II: one column group each.
+    progress : callable, optional
+        ``progress(done, total, stage)`` (:mod:`bimanual._progress`) of the one batch.
     """
     named = list(scenario_sets.items()) if hasattr(scenario_sets, "items") else list(
         scenario_sets)
@@ -172,7 +176,7 @@ def claims_by_reading(scenario_sets, readings: Sequence[Reading] = READINGS, set
 
 
 def _simulate_unique(configs: list[RallyConfig], collisions: int,
-                     progress=None) -> list[RallyResult]:
+                     progress: Progress | None = None) -> list[RallyResult]:
     """:func:`simulate_rallies` with every distinct rally run once: without coordination
     the estimate's reading plays no part, so those rallies are shared between the
     estimate readings."""

@@ -15,12 +15,13 @@ import csv
 import hashlib
 import json
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from .._progress import Progress, span, tell
 from .._safeio import OutputError, atomic_path, atomic_write_text, check_output_dir
 from ..attention.solver import compile_now, compiled_ready
 from ..rally.scenarios import PAPER_ORDER, shipped_scenarios
@@ -273,7 +274,7 @@ def _both_sets(results: dict[str, RallyResult]) -> list[str]:
 
 
 def single_collision_claims(report) -> list[Claim]:
-    """Claims of §V-B from a :class:`bimanual.studies.single_collision.SingleCollisionReport`."""
+    """Claims of §V-B from a :class:`bimanual.results.SingleCollisionReport`."""
     e, h = report.easy, report.hard
     out = []
     ends = all(int(np.argmax(s.attention)) == s.attention.size - 1 and s.last_two_fraction > 0.5
@@ -509,7 +510,7 @@ def scenario_sets(configs: list) -> dict[str, list]:
 
 def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
               robustness_count: int = 1000,
-              progress: Callable[[str, float], None] | None = None,
+              progress: Progress | None = None,
               force: bool = False) -> ReproduceSummary:
     """Run every experiment of the paper and write tables, figures, data and the report.
 
@@ -525,7 +526,9 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
         0 skips the robustness claim and the 1,000 random starts of the estimate-quality
         study.
     progress : callable, optional
-        ``progress(stage, fraction_done)``.
+        ``progress(done, total, stage)`` (:mod:`bimanual._progress`): the run in
+        thousandths (``total`` = :data:`bimanual._progress.PARTS`), ``stage`` naming the
+        current part.
     force : bool
         Overwrite files in ``out`` that an earlier run did not write (see :func:`check_out`;
         without it such a file raises :class:`~bimanual._safeio.OutputError` before any
@@ -538,7 +541,10 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     except OSError as exc:
         raise OutputError(f"--out: cannot create folder '{root}' ({exc.strerror})") from None
     out = _Out(root, force)
-    say = progress or (lambda stage, frac: None)
+
+    def say(stage: str, frac: float) -> None:
+        tell(progress, stage, frac)
+
     if not compiled_ready():  # every entry point is used below: build them together, with
         say("compiling the solver (once)", 0.0)  # one notice, not one per entry point
         compile_now()
@@ -547,17 +553,11 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     limit = next((c.workspace_limit for c in configs if c.workspace_limit), WORKSPACE_LIMIT)
     label = next(iter(scenario_sets(configs)))
     say("rallies", 0.0)
-    total = len(configs) * (max(c.collisions for c in configs) + TREND_COLLISIONS)
-    done = [0]
-
-    def tick(n):
-        done[0] += n
-        say("rallies", min(done[0] / total, 1.0) * 0.3)
-
     # the shipped rallies as the files give them (data, figures, animations) and over the
     # trend horizon of the claims, in one lockstep batch
     both = simulate_rallies(configs + [replace(c, collisions=TREND_COLLISIONS)
-                                       for c in configs], progress=tick)
+                                       for c in configs],
+                            progress=span(progress, 0.0, 0.3, "rallies"))
     results = {r.config.name: r for r in both[:len(configs)]}
     trend = {r.config.name: r for r in both[len(configs):]}
     for r in results.values():
@@ -687,14 +687,14 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     # (``robustness_count=0``), then only the shipped rallies
     eq_lines, along, spread = report_section(
         configs, count=1000 if robustness_count > 0 else 0,
-        progress=lambda f: say("quality of the estimate (20)", 0.88 + 0.04 * f))
+        progress=span(progress, 0.88, 0.92, "quality of the estimate (20)"))
     from ..figures.estimate_plots import plot_exact_totals
     from .estimate_quality import exact_comparison, exact_section
 
     # the exact charge: the shipped rallies under every reading, and 1,000 random starts per
     # scenario under clamped and exact (12 collisions, the totals of Table II)
     cmp = exact_comparison(configs, count=1000 if robustness_count > 0 else 0,
-                           progress=lambda f: say("the exact charge", 0.92 + 0.06 * f))
+                           progress=span(progress, 0.92, 0.98, "the exact charge"))
     eq_lines += exact_section(cmp)
     out.text("estimate_quality.md", "\n".join(eq_lines) + "\n")
     out.figure("estimate_quality.png", plot_estimate_quality(

@@ -41,9 +41,11 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from .._codes import MAX_COLLISIONS
 from .._errors import BimanualError
 from .._safeio import probe_path, read_limited, short
 from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
+from ..results import NotConvergedWarning
 
 __all__ = ["SweepError", "SweepSpec", "SweepRun", "SWEEP_KEYS", "RESULT_COLUMNS",
            "MAX_SWEEP_POINTS", "SCHEDULER_TIMEOUT", "check_scheduler",
@@ -98,20 +100,10 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
 
 
-def _no_bool(v: object) -> object:
-    if isinstance(v, bool):
-        raise ValueError("must be a number, not a boolean")
-    return v
-
-
 class _Range(_Strict):
-    low: Annotated[float, Field(allow_inf_nan=False, strict=False)]
-    high: Annotated[float, Field(allow_inf_nan=False, strict=False)]
-
-    @field_validator("low", "high", mode="before")
-    @classmethod
-    def _number(cls, v: object) -> object:
-        return _no_bool(v)
+    # strict, as every number of the scenario schema: a string or a boolean is not a number
+    low: Annotated[float, Field(allow_inf_nan=False)]
+    high: Annotated[float, Field(allow_inf_nan=False)]
 
     @field_validator("high")
     @classmethod
@@ -133,7 +125,7 @@ class _SweepFile(_Strict):
     description: str = ""
     base: str | dict[str, Any] | None = None
     scenarios: Annotated[list[str], Field(min_length=1)] | None = None
-    collisions: Annotated[int, Field(ge=1, le=100_000)] | None = None
+    collisions: Annotated[int, Field(ge=1, le=MAX_COLLISIONS)] | None = None
     chunk_size: Annotated[int, Field(ge=1, le=1_000_000)] = 256
     grid: dict[str, Annotated[list[Any], Field(min_length=1)]] = Field(default_factory=dict)
     random: _Random | None = None
@@ -447,8 +439,9 @@ def _base_mapping(ref: str, base_dir: Path, source: str, where: str) -> tuple[st
             load_scenario(path)  # full validation with the scenario's own messages
         except ScenarioError as exc:
             raise SweepError(f"{source}: key '{where}': {exc}") from None
-        text, src = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError, "scenario file"), \
-            str(path)
+        text = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError,
+                            "a scenario file (MAX_SWEEP_FILE_BYTES)")
+        src = str(path)
     data = _toml(text, src)
     return str(data.get("name", src)), data
 
@@ -577,7 +570,8 @@ def load_sweep(name_or_path: str | Path, **overrides: Any) -> SweepSpec:
         if not ref or not path.exists():
             raise SweepError(f"{short(ref, 200)}: no such sweep file (shipped: "
                              f"{', '.join(sweep_names())})")
-        text = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError, "sweep file")
+        text = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError,
+                            "a sweep file (MAX_SWEEP_FILE_BYTES)")
         source, base_dir = short(ref, 200), path.parent
     data = _toml(text, source)
     for key, value in overrides.items():
@@ -614,7 +608,9 @@ def _run_chunk(spec: SweepSpec, chunk: int):
     import pandas as pd
 
     points, configs = spec.chunk_configs(chunk)
-    results = simulate_rallies(configs)
+    with warnings.catch_warnings():  # on a worker: the table holds each rally's outcome
+        warnings.simplefilter("ignore", NotConvergedWarning)
+        results = simulate_rallies(configs)
     rows = [{"point": p["point"], "chunk": chunk, **{k: v for k, v in p.items() if k != "point"},
              **_row(r)} for p, r in zip(points, results, strict=True)]
     return pd.DataFrame(rows)
