@@ -41,10 +41,28 @@ NOT_HELD_HAND = {"no-coordination-diverges", "coordination-converges",
 NOT_HELD_HAND_CONSTRAINED = {"left-hand-more-attention", "high-asymmetry-costs-more"}
 
 #: the shipped (calibrated) set inside its workspace, under the default reading: measured,
-#: each with its reason (docs/calibration.md, REPORT.md)
-NOT_HELD_SHIPPED: dict[str, str] = {}
-#: and the further claims not held under the other readings, by reading name
-NOT_HELD_SHIPPED_READINGS: dict[str, set[str]] = {}
+#: each with its reason (docs/calibration.md, REPORT.md; the claim costs' table there gives
+#: the lowest Table II error of a fit that holds each of them)
+NOT_HELD_SHIPPED: dict[str, str] = {
+    "strong-cheaper-than-weak": "strong coordination's 12 hits cost more attention than weak's",
+    "weak-drifts": "weak coordination's Δx_p decays geometrically to zero, as strong's does",
+    "left-hand-more-attention": "high asymmetry's left hand attends less than its right over "
+                                "collisions 2-12",
+    "left-hand-more-attention-steady": "both asymmetric rallies need no attention from "
+                                       "collision 11 on: a tie, undecided",
+    "centering-oscillates": "the centering rallies settle without a sign change from "
+                            "collision 11 on",
+}
+#: and the further claims not held under the other readings, by reading name: holding the
+#: idle paddle makes coordination dearer than none and the weaker centering the dearer
+_HOLD = {"coordination-cheaper-than-none", "stronger-centering-costs-more"}
+NOT_HELD_SHIPPED_READINGS: dict[str, set[str]] = {
+    f"{e}, hold": _HOLD for e in ("clamped", "signed", "constrained")}
+#: of those, the ones whose verdict is "undecided" (a tie), not "not held": under the
+#: constrained reading with the idle paddle coasting low asymmetry ends ``infeasible`` at
+#: collision 32 (its next hit easier than eps_c), and the claim is not held
+UNDECIDED_SHIPPED = {"left-hand-more-attention-steady"}
+NOT_UNDECIDED_READINGS = {"constrained, coast"}
 
 SETS = {"shipped": shipped_scenarios, "hand-chosen": hand_chosen_scenarios}
 
@@ -79,7 +97,9 @@ def test_claims_under_every_reading(which, reading):
     assert tuple(claims) == RALLY_CLAIMS
     verdicts = {k: c.verdict for k, c in claims.items()}
     extra = _expected_not_held(which, reading)
-    want = {k: ("not held" if k in extra else "held") for k in claims}
+    want = {k: ("held" if k not in extra else "undecided" if which == "shipped"
+                and k in UNDECIDED_SHIPPED and reading not in NOT_UNDECIDED_READINGS
+                else "not held") for k in claims}
     assert verdicts == want, {k: claims[k].evidence for k in claims if verdicts[k] != want[k]}
 
 

@@ -312,8 +312,8 @@ def test_report_titles_and_tables(report_dir):
     cells = {len(re.findall(r"<t[hd][ >]", r)) for r in rows}
     assert cells == {7}
     # one verdict per claim, escaped text
-    assert html.count('<td class="held">') + html.count('<td class="not-held">') \
-        + html.count('<td class="undecided">') == len(summary.claims)
+    verdicts = re.findall(r'<td class="(held|not-held|undecided)"', html)
+    assert len(verdicts) == len(summary.claims)
     md = (out / "REPORT.md").read_text()
     assert "## Animations" in md and "(animations/strong-coordination.gif)" in md
     assert all(f"![Fig. {n}: " in md for n in numbers)

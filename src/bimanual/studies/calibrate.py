@@ -134,7 +134,8 @@ __all__ = ["PAPER_TABLE_II", "PAPER_SINGLE", "CASES", "TABLE_COLLISIONS", "WINDO
            "hits_errors", "hit_one_shares", "ROW_WIDTH", "CLAIM_WIDTH", "evaluate_rally",
            "rally_objective", "SINGLE_WIDTH", "evaluate_single", "fig5_violation",
            "single_errors", "single_objective", "scenario_toml", "table_rows", "table_ii",
-           "command_line", "record_json", "CalibrationRun", "check_reading", "calibrate"]
+           "command_line", "record_json", "CalibrationRun", "check_reading", "calibrate",
+           "refresh"]
 
 
 def table_errors(totals: np.ndarray, survived: np.ndarray | None = None) -> np.ndarray:
@@ -624,6 +625,46 @@ def _write_outputs(folder: Path, reading: Reading, rally: dict, single: dict,
         },
         "files": [f"scenarios/{c}.toml" for c in CASES] + ["easy.json", "hard.json"],
     }
+    atomic_write_text(folder / "calibration.json", record_json(result))
+    return result
+
+
+def refresh(out: str | Path, record: Mapping[str, Any]) -> dict:
+    """Recompute a fit's outputs with this version of the code: write ``out``'s scenario
+    files, ``easy.json``, ``hard.json`` and ``calibration.json`` from ``record``'s fitted
+    values as :func:`calibrate` writes them, with every table, the optimiser's objective and
+    the feasibility evaluated now; the fit's own trace (generations, evaluations, history,
+    CPU time) is kept and ``refreshed_with`` names the version that evaluated the tables.
+    Returns the new record."""
+    from .._version import __version__
+
+    reading = record_reading(record)
+    settings = dict(record["settings"])
+    limit, objective = float(settings["limit"]), settings["objective"]
+    params, sparams = rally_parameters(reading, limit), single_parameters(limit)
+    t2, sc = record["table_ii"], record["single_collision"]
+    u = np.array([p.coordinate(t2["parameters"][p.name]["value"]) for p in params])
+    su = np.array([p.coordinate(sc["parameters"][p.name]["value"]) for p in sparams])
+    rows = evaluate_rally(u[None], reading, hand_chosen_mappings(), limit, params,
+                          objective == "claims")
+    srows = evaluate_single(su[None], reading)
+
+    def trace(part: Mapping[str, Any]) -> dict:
+        return {"generations": part["generations"], "evaluations": part["evaluations"],
+                "resumed_evaluations": part["resumed_evaluations"],
+                "history": part["history"]}
+
+    rally = {"u": u, "values": parameter_values(params, u),
+             "objective": float(rally_objective(rows, objective)[0]), **trace(t2)}
+    single = {"u": su, "values": parameter_values(sparams, su),
+              "objective": float(single_objective(srows, limit)[0]), **trace(sc)}
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    result = _write_outputs(folder, reading, rally, single, settings)
+    result["refreshed_with"] = __version__
+    for key in ("folder", "role"):
+        if key in record:
+            result[key] = record[key]
     atomic_write_text(folder / "calibration.json", record_json(result))
     return result
 

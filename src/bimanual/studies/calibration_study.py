@@ -64,7 +64,8 @@ __all__ = ["STUDY_READINGS", "TRADEOFF_READINGS", "ESTIMATE_READINGS", "REFINE_R
            "REFINE_GENERATIONS", "SINGLE_GENERATIONS", "WIDTHS", "SEEDS", "write_shipped",
            "RunSpec", "study_plan", "run_study", "run_profiles", "fixed_profiles",
            "identifiability", "PROFILE_POINTS", "PROFILE_RISE", "evaluate_records",
-           "seed_spread", "judge_fits", "choose", "score"]
+           "seed_spread", "judge_fits", "choose", "score", "refresh_study",
+           "refresh_profiles"]
 
 #: The readings of the study: the default, the per-case damping, and the readings that change
 #: the scale of attention (the time unit, the full horizon, the margin at the paddle's edge),
@@ -150,7 +151,8 @@ def _compact(record: dict, role: str) -> dict:
     out = json.loads(json.dumps(record))
     out["role"] = role
     for part in ("table_ii", "single_collision"):
-        out[part]["history"] = [h["best"] for h in out[part]["history"]]
+        out[part]["history"] = [h["best"] if isinstance(h, Mapping) else h
+                                for h in out[part]["history"]]
     return out
 
 
@@ -274,6 +276,51 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
         atomic_write_text(root / "profiles.json", cal.record_json(prof))
     write_shipped(root, judged)
     return {"runs": runs}
+
+
+def refresh_study(src: str | Path, out: str | Path,
+                  say: Callable[[str], None] | None = None) -> dict:
+    """Recompute a finished or partial study with this version of the code: every run of
+    ``src/study.json`` through :func:`bimanual.studies.calibrate.refresh` into
+    ``out/<folder>/`` (its tables, objective and feasibility evaluated now, the fit's trace
+    kept), ``out/study.json``, the objectives of ``src/profiles.json`` at their stored
+    values (:func:`evaluate_records`) into ``out/profiles.json``, and ``out/shipped/``
+    (:func:`write_shipped`, the rule's choice among the refreshed runs). The fits themselves
+    are not rerun. Returns ``{"runs": [...]}``."""
+    src, root = Path(src), check_output_dir(out, "--out")
+    say = say or (lambda msg: None)
+    study = json.loads((src / "study.json").read_text(encoding="utf-8"))
+    runs = []
+    for k, rec in enumerate(study["runs"]):
+        say(f"refresh {k + 1}/{len(study['runs'])}: {rec['folder']}")
+        new = cal.refresh(root / rec["folder"], rec)
+        runs.append(_compact(new, rec.get("role", "")))
+    from .._version import __version__
+
+    atomic_write_text(root / "study.json", cal.record_json(
+        {"command": study["command"], "cpu_seconds": study["cpu_seconds"],
+         "refreshed_with": __version__, "runs": runs}))
+    if (src / "profiles.json").is_file():
+        prof = json.loads((src / "profiles.json").read_text(encoding="utf-8"))
+        atomic_write_text(root / "profiles.json", cal.record_json(refresh_profiles(prof)))
+    write_shipped(root)
+    return {"runs": runs}
+
+
+def refresh_profiles(profiles: Mapping[str, Any]) -> dict:
+    """``profiles`` (:func:`run_profiles`) with every point's objective evaluated now at its
+    stored values (one lockstep batch); the refits that found those values are not rerun."""
+    from .._version import __version__
+
+    out = json.loads(json.dumps(profiles))
+    reading = cal.Reading.from_dict(out["reading"])
+    pts = [q for rows in out["profiles"].values() for q in rows]
+    f = evaluate_records([q["values"] for q in pts], reading, float(out["limit"]),
+                         out["objective"])
+    for q, v in zip(pts, f.tolist(), strict=True):
+        q["objective"] = v
+    out["refreshed_with"] = __version__
+    return out
 
 
 def _study_command(generations: int, popsize: int, single: int, seed: int,
