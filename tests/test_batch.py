@@ -228,7 +228,8 @@ def _close(a, b, rtol=1e-9, atol=1e-12):
 
 
 def test_lockstep_rallies_equal_per_rally_reference():
-    configs = shipped_scenarios()
+    # the reference loop knows no workspace: the shipped rallies run without theirs
+    configs = [replace(c, workspace_limit=None) for c in shipped_scenarios()]
     configs.append(replace(load_scenario("strong-coordination"), name="bounded",
                            max_attention=3.0, ball_velocity=0.2))
     configs.append(replace(load_scenario("no-coordination"), name="full", attention_dims=None,

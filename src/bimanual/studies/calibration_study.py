@@ -348,10 +348,11 @@ def _profile_grid(param: cal.Parameter, best: float, points: int) -> np.ndarray:
 
 def run_profiles(out: str | Path, record: Mapping[str, Any], points: int = PROFILE_POINTS,
                  budget: Mapping[str, int] | None = None, objective: str | None = None,
-                 say: Callable[[str], None] | None = None) -> dict:
-    """Refitted profiles of ``record``'s fit (module docstring): per parameter and grid
-    value, the others refitted by differential evolution started from the fit (each point
-    resumable in ``out/<parameter>-<k>/``)."""
+                 say: Callable[[str], None] | None = None,
+                 names: Sequence[str] | None = None) -> dict:
+    """Refitted profiles of ``record``'s fit (module docstring): per parameter (those of
+    ``names``, default all) and grid value, the others refitted by differential evolution
+    started from the fit (each point resumable in ``out/<parameter>-<k>/``)."""
     budget = dict(PROFILE_BUDGET if budget is None else budget)
     reading = cal.record_reading(record)
     limit = float(record["settings"]["limit"])
@@ -362,6 +363,8 @@ def run_profiles(out: str | Path, record: Mapping[str, Any], points: int = PROFI
     root = Path(out)
     profiles: dict[str, list[dict]] = {}
     for j, param in enumerate(params):
+        if names is not None and param.name not in names:
+            continue
         rows = []
         for k, x in enumerate(_profile_grid(param, u0[j], points)):
             if say:
