@@ -76,7 +76,6 @@ STUDY_READINGS = ("default", "per-case", "time-unit", "time-unit+per-case", "ful
 #: 3 m only); of the hits and claims objectives.
 TRADEOFF_READINGS = ("default", "per-case", "time-unit", "time-unit+per-case",
                      "time-unit+full-horizon", "time-unit+paddle-margin")
-HITS_READINGS = ("default", "time-unit", "time-unit+per-case")
 CLAIMS_READINGS = TRADEOFF_READINGS
 #: The readings of the estimate (20) and of the idle paddle, fitted at ``L = 1`` m.
 ESTIMATE_READINGS = ("signed", "time-unit+signed", "time-unit+constrained", "time-unit+hold")
@@ -90,6 +89,9 @@ SEEDS = 5
 REFINE_READINGS = ("time-unit", "time-unit+per-case", "time-unit+full-horizon",
                    "time-unit+paddle-margin")
 REFINE_GENERATIONS = 300
+#: The readings fitted with the ``hits`` objective: the default and those of
+#: :data:`REFINE_READINGS`, so that the hits fit stands beside every fit that can be shipped.
+HITS_READINGS = ("default", *REFINE_READINGS)
 SINGLE_GENERATIONS = 200
 #: Values per parameter of a profile, and the refit's differential evolution there.
 PROFILE_POINTS = 7
