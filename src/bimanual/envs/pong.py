@@ -139,7 +139,7 @@ class PongEnv(gym.Env):
     workspace : float, optional
         Half-width (m) of the paddles' workspace; a paddle outside it ends the episode
         (``"out_of_workspace"``, as in the rally). Default: the scenario's
-        ``workspace_limit`` (none in the shipped scenarios).
+        ``workspace_limit`` (1 m in the shipped scenarios).
     max_input : float
         Actuator bound (m/step²) of each input, in both modes (:data:`DEFAULT_MAX_INPUT`).
     attention_high : float, optional
