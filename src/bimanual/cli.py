@@ -916,7 +916,9 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
         console.print(f"batch: solve_many on {b['n_tasks']} tasks in {b['seconds']:.3g} s = "
                       f"{b['solves_per_s']:.4g} solves/s ({b['speedup_vs_single']:.3g}x single "
                       f"solves); {b['n_checked']} checked against single solves: max relative "
-                      f"objective difference {b['check_max_rel_objective_diff']:.2g}")
+                      f"objective difference {b['check_max_rel_objective_diff']:.2g}; per task "
+                      f"{b['factorizations_median']:.0f} factorisations and "
+                      f"{b['iterations_median']:.0f} iterations (median)")
     if "horizon" in res:
         h = res["horizon"]
         table = Table(title=f"horizon scaling (growth exponent: bimanual "
@@ -958,7 +960,8 @@ def _bench_tables(res: dict[str, Any], console: Console) -> None:
                           f"policy ({row['policy_share']:.0%} in the policy)")
         bp = env["batched_policy"]
         console.print(f"env: the policy's one batched solve per step is {bp['speedup']:.3g}x "
-                      f"{env['num_envs']} single policies")
+                      f"{env['num_envs']} single policies ({bp['threads']} threads), "
+                      f"{bp['one_thread_speedup']:.3g}x on one thread")
     elif env:
         console.print(f"env: skipped ({env['skipped']})")
     _bench_tables_hard(res, console)

@@ -155,7 +155,7 @@ def solve_many(
     of the batch path (:func:`~bimanual.attention.batch.solve_task_columns`).
     :class:`AttentionResult` objects are built only at the end. Groups with more than
     ``large_threshold`` free weights (default
-    :data:`~bimanual.attention.batch.LARGE_THRESHOLD`) use the ``O(N)`` Riccati kind of data
+    :data:`~bimanual._codes.RICCATI_THRESHOLD`) use the ``O(N)`` Riccati kind of data
     of the same method.
     """
     _check_options(options, "solve_many")
@@ -238,7 +238,10 @@ def solve_tracking(task: TrackingTask, options: SolverOptions | None = None) -> 
     -------
     AttentionResult
         ``status`` is ``optimal`` (zero attention when the paddle is already in the ball's
-        way) or ``infeasible`` (ball out of reach under ``max_attention``, or ``N = 2``).
+        way), ``infeasible`` (ball out of reach under ``max_attention``, or ``N = 2``) or
+        ``not_converged`` (no point met the method's certificate, a relative KKT residual of
+        1e-6: the best point found is returned with a :class:`NotConvergedWarning`;
+        docs/limits.md says which tasks can end so).
     """
     return _solve_single(task, None, options, "solve_tracking")
 
