@@ -329,3 +329,9 @@ def test_identifiability_verdicts_on_constructed_profiles():
     spread[names[0]] = {"spread": 0.6, "spread_good": 0.6}  # the seeds disagree
     rows = {r["parameter"]: r["verdict"] for r in cs.identifiability(prof, spread)}
     assert rows[names[0]] == "profile determines it, seeds disagree"
+    # one seed: no spread, so the seeds cannot confirm the profile
+    one = cs.seed_spread([cal.calibrated_record()])
+    assert all(math.isnan(v["spread"]) and math.isnan(v["spread_good"]) for v in one.values())
+    spread[names[0]] = {"spread": math.nan, "spread_good": math.nan}
+    rows = {r["parameter"]: r["verdict"] for r in cs.identifiability(prof, spread)}
+    assert rows[names[0]] == "determined by the profile; one seed, no spread"

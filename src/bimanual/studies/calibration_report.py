@@ -140,6 +140,11 @@ def tradeoff_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return lines
 
 
+def _share(x: float) -> str:
+    """A share as a percentage; "–" where undefined (one seed has no spread)."""
+    return "–" if math.isnan(x) else f"{x:.0%}"
+
+
 def identifiability_tables(judged: Sequence[Mapping[str, Any]], prof: Mapping[str, Any] | None
                            ) -> tuple[list[str], dict]:
     """The seeds per reading (objective range), the spread of the profiled reading's
@@ -189,7 +194,7 @@ def identifiability_tables(judged: Sequence[Mapping[str, Any]], prof: Mapping[st
     for r in table:
         lo, hi = r["range_within_rise"]
         lines.append(f"| `{r['parameter']}` | {r['best']:.4g} {r['unit']} | {lo:.4g} … "
-                     f"{hi:.4g} | {r['seed_spread']:.0%}, {r['seed_spread_good']:.0%} | "
+                     f"{hi:.4g} | {_share(r['seed_spread'])}, {_share(r['seed_spread_good'])} | "
                      f"{r['verdict']} |")
     return lines, refitted
 
@@ -216,7 +221,7 @@ def reading_identifiability(judged: Sequence[Mapping[str, Any]], points: int = 9
                 names.append(name)
             f = np.asarray(data["objective"])
             share = float(np.mean(f <= f.min() + cs.PROFILE_RISE))
-            cells[(name, reading)] = (f"{spread[name]['spread_good']:.0%} / {share:.0%}"
+            cells[(name, reading)] = (f"{_share(spread[name]['spread_good'])} / {share:.0%}"
                                       if name in spread else f"– / {share:.0%}")
     readings = list(by_reading)
     lines = ["Per reading at L = 1 m: the spread of the good seeds (within "

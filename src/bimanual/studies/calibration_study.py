@@ -449,9 +449,12 @@ def seed_spread(records: Sequence[Mapping[str, Any]]) -> dict[str, dict]:
         lo, hi = p.bounds
         u_all = [p.coordinate(r["table_ii"]["parameters"][p.name]["value"]) for r in recs]
         u_good = [p.coordinate(r["table_ii"]["parameters"][p.name]["value"]) for r in good]
+        # one fit has no spread: NaN, not 0 (a single seed cannot disagree with itself)
         out[p.name] = {"values": [p.value(u) for u in u_all],
-                       "spread": (max(u_all) - min(u_all)) / (hi - lo),
-                       "spread_good": (max(u_good) - min(u_good)) / (hi - lo),
+                       "spread": (max(u_all) - min(u_all)) / (hi - lo)
+                       if len(u_all) > 1 else math.nan,
+                       "spread_good": (max(u_good) - min(u_good)) / (hi - lo)
+                       if len(u_good) > 1 else math.nan,
                        "good": len(good)}
     return out
 
@@ -480,8 +483,12 @@ def identifiability(profiles: Mapping[str, Any], spread: Mapping[str, dict],
                                                        + PROFILE_RISE))
         within = x[f <= fbest + PROFILE_RISE]
         s = spread.get(name, {})
+        one_seed = math.isnan(s.get("spread_good", 1.0))
         seeds_agree = s.get("spread_good", 1.0) <= 0.1
-        if left and right and seeds_agree:
+        if left and right and one_seed:
+            verdict = ("determined by the profile" + (" (at its bound)" if at_lo or at_hi
+                                                      else "") + "; one seed, no spread")
+        elif left and right and seeds_agree:
             verdict = "determined" + (" (at its bound)" if at_lo or at_hi else "")
         elif left and right:
             verdict = "profile determines it, seeds disagree"
