@@ -436,3 +436,12 @@ def test_constrained_reading_has_no_settled_set():
     # its Jacobian is the finite differences alone: nothing to compare, not an error of 0
     assert math.isnan(res.jacobian_error) and res.to_dict()["jacobian_error"] is None
     assert any("finite differences only" in n for n in res.notes)
+
+
+def test_stability_result_repr():
+    """A short repr (the result holds the whole spectrum, plans and notes) and an HTML view
+    (the hand-chosen weak coordination, whose verdict is neutral)."""
+    weak = st.analyze(hand_chosen("weak-coordination"), collisions=60, approach=0)
+    text = repr(weak)
+    assert text.startswith("StabilityResult('weak-coordination', verdict='neutral', ")
+    assert len(text) <= 320 and "\n" not in text and "StabilityResult" in weak._repr_html_()

@@ -12,6 +12,8 @@ Upper layer (§IV)
     :class:`TrackingTask`, :class:`Coordination`, :func:`solve_tracking`,
     :func:`solve_attention`, :func:`solve_many`, :func:`collision_error`,
     :func:`coordination_terms`, :func:`estimate_next_attention`, :class:`SolverOptions`
+Coupled actuators (beyond the paper, docs/coupling.md)
+    :class:`Coupling`, :func:`coupled_coordination`
 Rallies (§V-C)
     :class:`RallyConfig`, :class:`PaddleConfig`, :func:`simulate_rally`,
     :func:`simulate_rallies`, :func:`load_scenario`, :func:`scenario_names`
@@ -19,6 +21,11 @@ Results
     :class:`AttentionResult`, :class:`Status`, :class:`RallyResult`,
     :class:`NotConvergedWarning` (silence it with ``warnings.filterwarnings("ignore",
     category=bimanual.NotConvergedWarning)``)
+Compiling
+    :class:`CompileWarning`: the compiled solver is being built, once (numba caches it on
+    disk), announced once per process by every path that needs it (solves, batches,
+    rallies, sweeps; on Dask by the client); silence it with
+    ``warnings.filterwarnings("ignore", category=bimanual.CompileWarning)``
 
 Figures are in :mod:`bimanual.figures` (matplotlib), file formats in :mod:`bimanual.io`.
 Long work (rallies, studies, ``reproduce``, the animation) takes one kind of progress
@@ -27,6 +34,8 @@ callback, ``progress(done, total, stage)`` (:mod:`bimanual._progress`).
 rally simulator are imported on first use.
 """
 
+from typing import TYPE_CHECKING, Any
+
 from . import _log  # noqa: F401  (the library logger's NullHandler, at import)
 from ._errors import BimanualError, CompileWarning, DimensionError, TaskError
 from ._version import __version__
@@ -34,6 +43,7 @@ from .attention import (
     collision_error,
     collision_error_gradient,
     coordination_terms,
+    coupled_coordination,
     estimate_next_attention,
     solve_attention,
     solve_many,
@@ -42,6 +52,7 @@ from .attention import (
 from .config import (
     Coordination,
     CoordinationTerms,
+    Coupling,
     PaddleConfig,
     RallyConfig,
     SolverOptions,
@@ -64,7 +75,13 @@ _LAZY = {"lq_tracking": "model.lq", "lq_tracking_input": "model.lq",
          "scenario_names": "rally.scenarios"}
 
 
-def __getattr__(name: str):
+if TYPE_CHECKING:  # what a type checker sees of the names imported on first use
+    from .model.lq import lq_tracking, lq_tracking_input, tracking_weights
+    from .rally.scenarios import load_scenario, scenario_names
+    from .rally.simulator import simulate_rallies, simulate_rally
+
+
+def __getattr__(name: str) -> Any:
     if name in _LAZY:
         import importlib
 
@@ -84,6 +101,7 @@ __all__ = [
     "CompileWarning",
     "Coordination",
     "CoordinationTerms",
+    "Coupling",
     "DimensionError",
     "NotConvergedWarning",
     "PaddleConfig",
@@ -100,6 +118,7 @@ __all__ = [
     "collision_error",
     "collision_error_gradient",
     "coordination_terms",
+    "coupled_coordination",
     "estimate_next_attention",
     "lifted_matrices",
     "load_scenario",

@@ -87,18 +87,16 @@ CERTIFIED_KKT = 1e-6
 _margin_tolerance = _jit(margin_tolerance)
 
 
-# ============================================================== workspace
-
-
 @_jit
 def _workspace(m, n, dense):
     """Work arrays of one chunk: kernel scratch ``g``/``x``, ``e``, ``kv = k``, ``kmat = K``,
-    their trial copies, the reduced Hessian and its factor (dense), vectors, index arrays."""
+    their trial copies, the reduced Hessian and its factor (dense), vectors (rows 13, 14: the
+    plan-dependent charge's Hessian terms, :func:`.objective.objective_plan`), index arrays."""
     mm = m if dense else 1
     g = np.empty((m, m)) if dense else np.empty((8, n + 1))
     return (g, np.empty((mm, mm + 1)), np.empty(m), np.empty(m), np.empty((mm, mm)),
             np.empty(m), np.empty(m), np.empty((mm, mm)), np.empty((mm, mm)),
-            np.empty((mm, mm)), np.empty((13, m)), np.empty(m, dtype=np.int64),
+            np.empty((mm, mm)), np.empty((15, m)), np.empty(m, dtype=np.int64),
             np.empty(m, dtype=np.bool_))
 
 
@@ -125,12 +123,15 @@ def _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j):
 
 
 @_jit
-def _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, K, col, j, nv):
+def _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, K, col, j, nv,
+                 slack_ok=False):
     """:func:`_restore` by ``j`` and, while the margin stays out of reach, by further weights:
     beyond it the one that moves ``σE`` towards it fastest; at a slack point a position weight
-    (``i < nv``) that raises ``σE`` when lowered (cheaper and still feasible). Returns True
-    when feasible."""
+    (``i < nv``) that raises ``σE`` when lowered (cheaper and still feasible), unless
+    ``slack_ok`` (a plan-dependent charge: lower need not be cheaper). True when feasible."""
     m = e.shape[0]
+    if slack_ok and abs(e[ie]) <= eps + etol:
+        return True
     for _pass in range(m + 1):
         _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j)
         beyond = abs(e[ie]) > eps + etol
@@ -300,24 +301,33 @@ def _hess_reduced(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, v, out
 
 @_jit
 def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, vec, rmat,
-               low):
+               low, extra=False):
     """The reduced Newton step ``d`` on the free set (``-R^{-1} rg``): dense data by the
     Cholesky of the formed ``R = Z^T H Z`` (made positive definite, :func:`_cholesky`);
     Riccati data by conjugate gradients on :func:`_hess_reduced`, stopped at negative
-    curvature. Returns False on failure."""
+    curvature; ``extra``: plus :func:`.objective.hess_extra` (dense). False on failure."""
     m = e.shape[0]
     if _ker.kind(p, m) == DENSE:
+        hx, rk = vec[13], vec[14]
         hpp = hf[piv] + lam * s * _ker.hess_entry(kmat, e, kv, piv, piv)
+        if extra:
+            hpp += _obj.hess_extra(kmat, e, hx, rk, piv, piv)
         for c1 in range(nf):
             i = idx[c1]
             hip = lam * s * _ker.hess_entry(kmat, e, kv, i, piv)
+            if extra:
+                hip += _obj.hess_extra(kmat, e, hx, rk, i, piv)
             for c2 in range(c1 + 1):
                 j = idx[c2]
                 hij = lam * s * _ker.hess_entry(kmat, e, kv, i, j)
                 if i == j:
                     hij += hf[i]
+                if extra:
+                    hij += _obj.hess_extra(kmat, e, hx, rk, i, j)
                 if active:  # null-space form: the pivot follows the tangent a^T d = 0
                     hjp = lam * s * _ker.hess_entry(kmat, e, kv, j, piv)
+                    if extra:
+                        hjp += _obj.hess_extra(kmat, e, hx, rk, j, piv)
                     ap = a[piv]
                     hij += (-hip * a[j] - a[i] * hjp) / ap + hpp * a[i] * a[j] / (ap * ap)
                 rmat[c1, c2] = hij
@@ -389,11 +399,12 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
     m = z.shape[0]
     grad, hf, a, rg, wt, d = vec[0], vec[1], vec[2], vec[3], vec[5], vec[6]
     nv = m - 1 if has else m  # position weights (possible pivots)
+    extra = has and coord[COORD_SIZE] != 0.0  # a charge that depends on the whole plan
     if _ker.kind(p, m) != DENSE:  # a restoration leaves the Riccati factorisation behind
         counts[1] += 1
         _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
     etol, e_ulp = _tolerances(z, eps)
-    f = _obj.objective(w, coord, has, grad, hf)
+    f = _obj.objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14])
     kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp)
     piv = ie
     small_steps = 0
@@ -408,10 +419,13 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             # the pivot: a weight inside its box with a multiplier λ = -(∂f/∂w)/(s ∂E/∂w)
             # >= 0, kept while |s ∂E/∂w| is within PIVOT_THRESHOLD of the steepest
             # candidate's (threshold pivoting), else the steepest; q_v[N] as a last resort
+            # (``extra``: any weight with -(∂f/∂w) s ∂E/∂w > 0 qualifies, as q_v[N] does)
             best = 0.0
             arg = -1
             for i in range(nv):
-                if i != blocked and lo[i] < w[i] < hi[i] and a[i] < best:
+                if i != blocked and lo[i] < w[i] < hi[i] and (
+                        (grad[i] * a[i] < 0.0 and abs(a[i]) > abs(best)) if extra
+                        else a[i] < best):
                     best = a[i]
                     arg = i
             if arg < 0 and has and lo[nv] < w[nv] < hi[nv] and grad[nv] * a[nv] < 0.0:
@@ -419,12 +433,14 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 arg = nv
             keep = piv != blocked and (
                 (lo[piv] < w[piv] < hi[piv] and abs(a[piv]) >= PIVOT_THRESHOLD * abs(best)
-                 and (a[piv] < 0.0 if piv < nv else (arg == nv and grad[piv] * a[piv] < 0.0)))
+                 and ((grad[piv] * a[piv] < 0.0 if extra else a[piv] < 0.0) if piv < nv
+                      else (arg == nv and grad[piv] * a[piv] < 0.0)))
                 or (piv == ie and w[ie] <= lo[ie] and a[ie] < 0.0 and arg < 0))
             if not keep and arg >= 0:
                 piv = arg
             active = (abs(e[ie]) >= eps - etol and piv != blocked
-                      and (a[piv] < 0.0 if piv < nv else grad[piv] * a[piv] < 0.0)
+                      and ((grad[piv] * a[piv] < 0.0 if extra else a[piv] < 0.0) if piv < nv
+                           else grad[piv] * a[piv] < 0.0)
                       and (w[piv] > lo[piv] or a[piv] < 0.0))
             lam = -grad[piv] / a[piv] if active else 0.0
             eps_a = 0.0
@@ -444,7 +460,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                     idx[nf] = i
                     nf += 1
             if kkt <= tol or not _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx,
-                                            nf, a, rg, wt, vec, rmat, low):
+                                            nf, a, rg, wt, vec, rmat, low, extra):
                 return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
             for i in range(m):
                 d[i] = 0.0 if free[i] else (-rg[i] / hf[i] if hf[i] > 0 else 0.0)
@@ -489,8 +505,8 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
             # (restored by a position weight first: their cost is monotone, the charge's not)
             if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
                     p, z, wt, lo, hi, r, ie, eps, etol, g, x, et, kt, kmt, vec[4],
-                    piv if piv < nv else ie, nv):
-                ft = _obj.objective(wt, coord, has, vec[7], vec[8])
+                    piv if piv < nv else ie, nv, extra and not active):
+                ft = _obj.fvalue_plan(wt, coord, has, et, vec[7], vec[8])
                 if ft <= f + (f_round if tiny else 1e-4 * t * dec):
                     accepted = True
                     break
@@ -508,7 +524,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
         else:  # the rank-one restoration does not refresh the Riccati factorisation
             counts[1] += 1
             _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-        f = _obj.objective(w, coord, has, grad, hf)
+        f = _obj.objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14])
         kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp)
     return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
 
@@ -535,7 +551,7 @@ def _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts,
                 for i in range(m):
                     wout[i] = w0[i] if _pdiag(p, m, i) > 0.0 else 0.0
                 best[0], best[1], best[2], best[3], best[4] = (
-                    _obj.objective(wout, coord, has, vec[7], vec[8]), 0.0, e[ie], 0.0,
+                    _obj.fvalue_plan(wout, coord, has, e, vec[7], vec[8]), 0.0, e[ie], 0.0,
                     INFEASIBLE)
             return np.inf, w0[ie]
     q = w0[ie]
@@ -779,3 +795,4 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
            "paddle_position": out_x}
     out.update({name: out_f[:, j] for j, name in enumerate(RESULT_FIELDS)})
     return out
+
