@@ -119,6 +119,9 @@ EXAMPLES: dict[str, tuple[tuple[str, str], ...]] = {
     "calibrate": (
         ("calibrate --out calib --budget 2 --popsize 5", "a short trial run"),
         ("calibrate --out calib --reading default --reading signed", "two readings"),
+        ("calibrate --out calib --reading time-unit --workspace 1 --objective hits",
+         "the paper's time unit inside a 1 m workspace, hits 2-12 constrained too"),
+        ("calibrate --study --out study", "the whole study (hours of CPU, resumable)"),
     ),
     "bench": (
         ("bench --quick", "about a minute"),
@@ -949,8 +952,9 @@ def calibrate(
         "of the initial state and the rallies' reach (a rally leaving it is infeasible).")]
     = 1.0,
     objective: Annotated[str, typer.Option(
-        "--objective", metavar="NAME", help="table (mean |ln| of Table II) or hits (also hits "
-        "2-12 carry at least 20 % of every number).")] = "table",
+        "--objective", metavar="NAME", help="table (mean |ln| of Table II), hits (also hits "
+        "2-12 carry at least 20 % of every number) or claims (plus 0.1 per claim of §V-C not "
+        "held).")] = "table",
     study: Annotated[bool, typer.Option(
         "--study", help="Run the whole calibration study into DIR (every reading at 1 m, the "
         "claims and hits objectives, the workspace 0.65-3 m, --seeds seeds, refined fits, "
@@ -970,8 +974,6 @@ def calibrate(
     Hard tasks to J = 192, 39,748 and 72,361 (§V-B). Writes DIR/calibration.json,
     DIR/scenarios/*.toml, DIR/easy.json and DIR/hard.json (several readings: one folder each
     and DIR/summary.json). Rerunning the same command resumes from DIR/state/.
-
-    Example: bimanual calibrate --out fit --reading time-unit --workspace 1 --budget 100
     """
     from rich.table import Table
     from rich.text import Text
