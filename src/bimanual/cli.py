@@ -119,8 +119,8 @@ EXAMPLES: dict[str, tuple[tuple[str, str], ...]] = {
     "calibrate": (
         ("calibrate --out calib --budget 2 --popsize 5", "a short trial run"),
         ("calibrate --out calib --reading default --reading signed", "two readings"),
-        ("calibrate --out calib --reading time-unit --workspace 1 --objective hits",
-         "the paper's time unit inside a 1 m workspace, hits 2-12 constrained too"),
+        ("calibrate --out calib --reading time-unit --objective hits",
+         "the paper's time unit in the 1 m workspace, hits 2-12 constrained too"),
         ("calibrate --study --out study", "the whole study (hours of CPU, resumable)"),
     ),
     "bench": (
