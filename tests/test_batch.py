@@ -231,9 +231,11 @@ def test_lockstep_rallies_equal_per_rally_reference():
     # the reference loop knows no workspace: the shipped rallies run without theirs
     configs = [replace(c, workspace_limit=None) for c in shipped_scenarios()]
     configs.append(replace(load_scenario("strong-coordination"), name="bounded",
-                           max_attention=3.0, ball_velocity=0.2))
-    configs.append(replace(load_scenario("no-coordination"), name="full", attention_dims=None,
-                           horizon=7))
+                           max_attention=3.0, ball_velocity=0.2, workspace_limit=None))
+    # the full horizon at N = 7 on a rally that stays bounded (the shipped no-coordination
+    # rally, already full-horizon, grows by about 1.8 per return map)
+    configs.append(replace(load_scenario("strong-coordination"), name="full",
+                           attention_dims=None, horizon=7, workspace_limit=None))
     collisions = 15
     results = simulate_rallies(configs, collisions=collisions)
     for cfg, res in zip(configs, results, strict=True):
