@@ -148,9 +148,10 @@ def _share(x: float) -> str:
 def identifiability_tables(judged: Sequence[Mapping[str, Any]], prof: Mapping[str, Any] | None
                            ) -> tuple[list[str], dict]:
     """The seeds per reading (objective range), the spread of the profiled reading's
-    parameters over its seeds and the verdict of every parameter (:func:`bimanual.studies.
-    calibration_study.identifiability`, the profiles' objectives recomputed now). Returns the
-    Markdown lines and the recomputed refitted profiles (for the figure)."""
+    parameters over its seeds and the verdict of every parameter
+    (:func:`bimanual.studies.calibration_study.identifiability`, the profiles' objectives
+    recomputed now). Returns the Markdown lines and the recomputed refitted profiles (for the
+    figure)."""
     by_reading: dict[str, list] = {}
     for j in judged:  # the seeds at the study's budget (refined fits are not seeds)
         if j["limit"] == cal.WORKSPACE and j["objective"] == "table" and j["role"] != "refined":

@@ -253,7 +253,7 @@ def readings_lines(table: ReadingTable) -> list[str]:
 def tension_lines(rows: Sequence[dict], label: str = "shipped (calibrated)",
                   heading: str = "## The ε_c tension") -> list[str]:
     """The section "The ε_c tension" (Markdown lines) from
-    :func:`~bimanual.studies.claims.margin_tension` rows of the scenario set ``label``."""
+    :func:`~bimanual.studies.readings_report.margin_tension` rows of the scenario set ``label``."""
     lines = [heading, "",
              "Strong coordination should not drift (neither hand's |Δx_p| above "
              f"{DRIFT_THRESHOLD * 1e3:g} mm without decaying, as the claims judge it) and, "
