@@ -42,6 +42,7 @@ nav:
       - Quality of the estimate (20): estimate-quality.md
       - Stability of the rally: stability.md
       - Coupled actuators: coupling.md
+      - Juggling (several balls): juggling.md
   - Formats and interfaces:
       - Scenarios and tasks: scenarios.md
       - Sweeps: sweeps.md

@@ -201,6 +201,35 @@ def test_resume_after_interruption_equals_an_uninterrupted_run(tiny, tmp_path):
                 == (target / "scenarios" / f"{case}.toml").read_text())
 
 
+def test_the_study_root_is_one_guarded_folder(tmp_path):
+    """Every fit's folder, the shared §V-B journal ``single/`` and the study's record are
+    files of one record; a refined fit continues its base's journal through the guard; a
+    rerun resumes every fit; ``single`` as a symbolic link is refused before any work."""
+    from bimanual._safeio import OutputError
+
+    out = tmp_path / "S"
+    args = {"generations": 1, "popsize": 5, "single_generations": 1,
+            "readings": ("time-unit",), "widths": (1.0,), "seeds": 1,
+            "refine_generations": 2, "profile": False}
+    first = cs.run_study(out, **args)
+    record = json.loads((out / ".bimanual-calibrate.json").read_text())["files"]
+    written = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
+    assert written - set(record) == {".bimanual-calibrate.json"}
+    assert any(k.startswith("single/") for k in record) and "study.json" in record
+    assert not list(out.rglob(".bimanual-calibrate.json"))[1:]  # one record, at the root
+    refined = [r for r in first["runs"] if r["role"] == "refined"]
+    assert refined and all(r["table_ii"]["resumed_evaluations"] > 0 for r in refined)
+    again = cs.run_study(out, **args)
+    assert all(r["table_ii"]["resumed_evaluations"] > 0 for r in again["runs"])
+    other = tmp_path / "S2"
+    other.mkdir()
+    (other / "single").symlink_to(tmp_path / "elsewhere", target_is_directory=True)
+    (tmp_path / "elsewhere").mkdir()
+    with pytest.raises(OutputError, match="symbolic link"):
+        cs.run_study(other, **args)
+    assert not list((tmp_path / "elsewhere").iterdir())
+
+
 @pytest.mark.parametrize(("args", "fragment"), [
     (["--reading", "nonsense"], "--reading: unknown reading"),
     (["--reading", "foo.bar=1"], "key 'foo'"),

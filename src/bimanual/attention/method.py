@@ -70,7 +70,9 @@ from .._jit import prange
 from ..model import lq as _lq
 from . import assembly as _asm
 from . import kernel as _ker
+from . import margins as _mg
 from . import objective as _obj
+from . import restoration as _rs
 
 __all__ = ["solve_columns", "execute", "RESULT_FIELDS"]
 
@@ -391,10 +393,12 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
 
 
 @_jit
-def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
+def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=None):
     """Newton's method on the margin (module docstring) from a restored point ``w`` (``e``,
     ``kv``, ``kmat`` of the workspace current at ``w``) to a local minimum. Returns
-    ``(certified, λ, f, kkt)``; ``counts`` receives iterations and factorisations."""
+    ``(certified, λ, f, kkt)``; ``counts`` receives iterations and factorisations. With ``pl``
+    (a plan of several balls, :mod:`.margins`) one pivot per active constraint; without it
+    (every one-flight task) those branches are pruned at compile time."""
     g, x, e, kv, kmat, et, kt, kmt, rmat, low, vec, idx, free = ws
     m = z.shape[0]
     grad, hf, a, rg, wt, d = vec[0], vec[1], vec[2], vec[3], vec[5], vec[6]
@@ -404,8 +408,10 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
         counts[1] += 1
         _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
     etol, e_ulp = _tolerances(z, eps)
-    f = _obj.objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14])
-    kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp)
+    f = (_obj.objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14]) if pl is None
+         else _mg.objective(w, coord, pl[0], has, grad, hf))
+    kkt, lam_ls = (_kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp) if pl is None
+                   else _mg.kkt(w, grad, e, kmat, lo, hi, eps, etol, e_ulp, pl))
     piv = ie
     small_steps = 0
     bound = 0.0
@@ -414,8 +420,21 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
         s = 1.0 if e[ie] >= 0 else -1.0
         for i in range(m):
             a[i] = -s * e[i] * kv[i]  # s ∂E/∂w_i
+        if pl is not None:  # several margins: the step below with one pivot per constraint
+            if kkt <= tol:
+                return True, lam_ls, f, kkt
+            for _pass in range(m + 1):  # (again after a pivot or a bound was held)
+                nf, lam = _mg.reduce(e, kmat, w, grad, hf, lo, hi, eps, etol, _pass == 0,
+                                     pl, rg, rmat, wt)
+                if nf > 0 and _cholesky(rmat, nf, low) < 0.0:
+                    return (kkt <= CERTIFIED_KKT and _mg.worst(e, pl[0]) <= eps + etol,
+                            lam_ls, f, kkt)
+                dec, again = _mg.expand(low, nf, w, rg, hf, lo, hi, pl, wt, d)
+                if not again:
+                    break
+            active = True
         blocked = -1
-        for _pass in range(2):
+        for _pass in range(2 if pl is None else 0):
             # the pivot: a weight inside its box with a multiplier λ = -(∂f/∂w)/(s ∂E/∂w)
             # >= 0, kept while |s ∂E/∂w| is within PIVOT_THRESHOLD of the steepest
             # candidate's (threshold pivoting), else the steepest; q_v[N] as a last resort
@@ -503,10 +522,12 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
                 wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
             counts[1] += 1
             # (restored by a position weight first: their cost is monotone, the charge's not)
-            if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and _restore_any(
+            if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and (_restore_any(
                     p, z, wt, lo, hi, r, ie, eps, etol, g, x, et, kt, kmt, vec[4],
-                    piv if piv < nv else ie, nv, extra and not active):
-                ft = _obj.fvalue_plan(wt, coord, has, et, vec[7], vec[8])
+                    piv if piv < nv else ie, nv, extra and not active) if pl is None else
+                    _rs.restore(p, z, wt, lo, hi, r, eps, g, x, et, kt, kmt, pl)):
+                ft = (_obj.fvalue_plan(wt, coord, has, et, vec[7], vec[8]) if pl is None
+                      else _mg.objective(wt, coord, pl[0], has, vec[7], vec[8]))
                 if ft <= f + (f_round if tiny else 1e-4 * t * dec):
                     accepted = True
                     break
@@ -524,9 +545,12 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts):
         else:  # the rank-one restoration does not refresh the Riccati factorisation
             counts[1] += 1
             _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-        f = _obj.objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14])
-        kkt, lam_ls = _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp)
-    return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
+        f = (_obj.objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14])
+             if pl is None else _mg.objective(w, coord, pl[0], has, grad, hf))
+        kkt, lam_ls = (_kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp) if pl is None
+                       else _mg.kkt(w, grad, e, kmat, lo, hi, eps, etol, e_ulp, pl))
+    err = abs(e[ie]) if pl is None else _mg.worst(e, pl[0])
+    return kkt <= CERTIFIED_KKT and err <= eps + etol, lam_ls, f, kkt
 
 
 # ============================================================== one task
@@ -696,7 +720,7 @@ def _execute(n, k, has, tc, p, z, rows, w, ws, u, xv, xp):
     eq. (9), inputs ``u = C^T (w ⊙ e) / r`` (:func:`bimanual.model.lq.attention_plan`, or the
     Riccati sweep) and states of eq. (2) into ``u``, ``xv``, ``xp`` (each (N-1,))."""
     g, x, e, kv, kmat = ws[0], ws[1], ws[2], ws[3], ws[4]
-    m = k + (1 if has else 0)
+    m = z.shape[0]  # k (+ 1): one flight; a plan's weights (juggling, dense)
     _ker.factor(p, z, w, tc[1], k - 1, g, x, e, kv, kmat)
     if _ker.kind(p, m) == DENSE:
         _lq.attention_plan(rows, w, e, tc[1], u)

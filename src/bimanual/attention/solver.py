@@ -47,9 +47,9 @@ from .._errors import CompileWarning
 from ..config import SolverOptions
 from ..results import _outside_frames
 
-__all__ = ["SolverOptions", "solve_columns", "execute_plan", "python_twin", "compiled_ready", "compile_now",
-           "on_compile", "announce_compile", "many_solves", "python_budget", "ENTRIES",
-           "PYTHON_BUDGET_S", "COMPILE_SECONDS"]
+__all__ = ["SolverOptions", "solve_columns", "solve_plan_columns", "execute_plan", "python_twin",
+           "compiled_ready", "compile_now", "on_compile", "announce_compile", "many_solves",
+           "python_budget", "ENTRIES", "PYTHON_BUDGET_S", "COMPILE_SECONDS"]
 
 #: seconds of Python-mode solving a process may spend while the entry point it needs is
 #: not compiled
@@ -70,6 +70,9 @@ COMPILE_SECONDS = 60
 #: parallel driver, one task only the serial one
 ENTRIES = ("_solve_serial", "_solve_parallel", "execute", "_solve_coupled_serial",
            "execute_coupled")
+#: the compiled entry points of :mod:`.plans` (juggling: plans of several balls), compiled on
+#: their own first use like :data:`ENTRIES`
+PLAN_ENTRIES = ("_plans_serial", "_plans_parallel")
 
 #: the compiled modules of the method, in dependency order (the Python twin execs them so,
 #: as members of :data:`_TWIN_PACKAGE`)
@@ -77,8 +80,11 @@ _TWIN_MODULES = (("lq", "model/lq.py", "bimanual.model"),
                  ("assembly", "attention/assembly.py", "bimanual.attention"),
                  ("kernel", "attention/kernel.py", "bimanual.attention"),
                  ("objective", "attention/objective.py", "bimanual.attention"),
+                 ("margins", "attention/margins.py", "bimanual.attention"),
+                 ("restoration", "attention/restoration.py", "bimanual.attention"),
                  ("method", "attention/method.py", "bimanual.attention"),
-                 ("coupled", "attention/coupled.py", "bimanual.attention"))
+                 ("coupled", "attention/coupled.py", "bimanual.attention"),
+                 ("plans", "attention/plans.py", "bimanual.attention"))
 #: the entry points of :data:`ENTRIES` that live in :mod:`.coupled` (coupled actuators)
 _COUPLED_ENTRIES = ("_solve_coupled_serial", "execute_coupled")
 
@@ -107,12 +113,21 @@ def _coupled():
     return coupled
 
 
+def _plans():
+    """The compiled plans of several balls (imports numba on first use)."""
+    import bimanual.attention.plans as plans
+
+    return plans
+
+
 def python_twin():
     """:mod:`bimanual.attention.method` and the compiled modules it calls
     (:mod:`bimanual.model.lq`, :mod:`.assembly`, :mod:`.kernel`, :mod:`.objective`) executed as plain Python,
     without numba: the same source, for a process's first small task and small work while its
     entry point is not compiled (the rule of the module docstring), and for debugging. Built
-    once per process; ``python_twin().twins`` holds the modules by name (:mod:`.coupled` among them)."""
+    once per process; ``python_twin().twins`` holds the modules by name (:mod:`.coupled`
+    among them, and :mod:`.margins`, :mod:`.restoration` and :mod:`.plans`, the parts of
+    juggling)."""
     if not _TWIN:
         import importlib
         import sys
@@ -200,11 +215,13 @@ def compiled_ready(entry: str | None = None) -> bool:
     can run without compiling: built in this process or found in numba's on-disk cache."""
     names = ENTRIES if entry is None else (entry,)
     for name in names:
-        if name not in ENTRIES:
-            raise ValueError(f"entry must be one of {', '.join(ENTRIES)} or None, not {name!r}")
+        if name not in ENTRIES + PLAN_ENTRIES:
+            raise ValueError(f"entry must be one of {', '.join(ENTRIES + PLAN_ENTRIES)} or "
+                             f"None, not {name!r}")
         if name in _state["ready"]:
             continue
-        d = getattr(_coupled() if name in _COUPLED_ENTRIES else _method(), name)
+        d = getattr(_plans() if name in PLAN_ENTRIES else
+                    _coupled() if name in _COUPLED_ENTRIES else _method(), name)
         # a plain function under NUMBA_DISABLE_JIT=1 (no ``signatures``): nothing to compile
         if hasattr(d, "signatures") and not (d.signatures or _index_ok(d)):
             return False
@@ -445,3 +462,38 @@ def execute_plan(n: int, k: int, tc: np.ndarray, oc: np.ndarray | None, w: np.nd
     _method().execute(*args)
     _state["ready"].add("execute")
     return u, xv, xp
+
+
+def solve_plan_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
+                       balls: np.ndarray, nballs: np.ndarray, capacity: np.ndarray,
+                       options: SolverOptions | None = None) -> dict:
+    """Solve ``b`` plans of several balls (:func:`.plans.solve_plans`; juggling), compiled or
+    as Python by the rule of :func:`solve_columns` (entry points :data:`PLAN_ENTRIES`)."""
+    opts = options or _DEFAULT_OPTIONS
+    b = int(np.shape(tasks)[0])
+    m = int(np.max(nballs, initial=1)) * (int(k) + int(opposing is not None))
+    entry = "_plans_parallel" if b >= _codes.PARALLEL_MIN_BATCH else "_plans_serial"
+    backend = _backend(opts, b, m, entry)
+    args = (n, k, tasks, opposing, balls, nballs, capacity, int(opts.max_iterations),
+            float(opts.tolerance))
+    if backend == "python":
+        t0 = time.perf_counter()
+        with np.errstate(all="ignore"):  # numba's error_model="numpy": inf/nan, no warnings
+            out = python_twin().twins["plans"].solve_plans(*args, 1)
+        with _lock:
+            _state["python_s"] += time.perf_counter() - t0
+        return out
+    threads = _threads() if b >= _codes.PARALLEL_MIN_BATCH else 1
+    entry = "_plans_parallel" if threads > 1 else "_plans_serial"
+    if not compiled_ready(entry):
+        with _lock:
+            if not compiled_ready(entry):
+                _announce((entry,))
+    fn = _plans().solve_plans
+    if b >= _codes.PARALLEL_MIN_BATCH:
+        out = _interruptible(fn, *args, threads, threads=threads)
+    else:
+        out = fn(*args, threads)
+    _state["ready"].add(entry)
+    _state["loaded"] = True
+    return out

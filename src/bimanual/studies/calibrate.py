@@ -56,6 +56,12 @@ Every objective call's candidates and raw results are written atomically to
 replays the optimiser from its seed and answers every candidate it has seen from those files,
 so an interrupted run resumes where it stopped and ends with exactly the result of an
 uninterrupted one; a larger ``budget`` continues a finished run.
+
+Every file is written through one guard of ``DIR`` (:class:`bimanual._safeio.OutputFolder`):
+atomically, never through a symbolic link, recorded with its SHA-256 in
+``DIR/.bimanual-calibrate.json``; a file it did not write is replaced only with ``force``.
+Journal files and settings are read back as untrusted input
+(:class:`~bimanual.studies.evolution.Journal`).
 """
 
 from __future__ import annotations
@@ -73,7 +79,7 @@ from typing import Any
 import numpy as np
 
 from .._progress import Progress
-from .._safeio import atomic_write_text, check_output_dir, short
+from .._safeio import OutputFolder, read_record, short
 from .calibration_setup import (  # re-exported: the calibration's one namespace
     ASYMMETRY,
     CASES,
@@ -135,7 +141,7 @@ __all__ = ["PAPER_TABLE_II", "PAPER_SINGLE", "CASES", "TABLE_COLLISIONS", "WINDO
            "rally_objective", "SINGLE_WIDTH", "evaluate_single", "fig5_violation",
            "single_errors", "single_objective", "scenario_toml", "table_rows", "table_ii",
            "command_line", "record_json", "CalibrationRun", "check_reading", "calibrate",
-           "refresh"]
+           "refresh", "planned_files", "MAX_SETTINGS_BYTES"]
 
 
 def table_errors(totals: np.ndarray, survived: np.ndarray | None = None) -> np.ndarray:
@@ -481,35 +487,61 @@ class CalibrationRun:
     result: dict
 
 
-def _prepare(folder: Path, settings: dict) -> None:
-    state = folder / "state"
-    state.mkdir(parents=True, exist_ok=True)
-    spec_path = state / "settings.json"
+#: Largest ``state/settings.json`` or ``state/cpu.json`` read back (bytes).
+MAX_SETTINGS_BYTES = 1 << 20
+
+
+def _prepare(guard: OutputFolder, prefix: str, settings: dict) -> None:
+    """Write ``<prefix>state/settings.json``, or check that the one there (read as untrusted
+    input) has the same settings."""
+    rel = f"{prefix}state/settings.json"
+    path = guard.root / rel
     digest = _spec_hash(settings)
-    if spec_path.exists():
-        try:
-            old = json.loads(spec_path.read_text(encoding="utf-8")).get("hash")
-        except (OSError, ValueError, AttributeError):
-            old = None
-        if old != digest:
-            raise CalibrationError(f"--out: '{short(str(folder), 200)}' holds a calibration "
-                                   "with other settings (seed, reading, workspace, objective "
-                                   "or population); choose another --out folder")
-    else:
-        atomic_write_text(spec_path, record_json({"hash": digest, "settings": settings}))
-
-
-def _add_cpu(state: Path, seconds: float) -> float:
-    """The fit's CPU time (process time, s) summed over every run that worked on it: kept in
-    ``state/cpu.json``, so a resumed fit reports what it cost in all, not only the resume."""
-    f = state / "cpu.json"
     try:
-        before = float(json.loads(f.read_text(encoding="utf-8"))["seconds"])
-    except (OSError, ValueError, KeyError, TypeError):
+        data = read_record(path, MAX_SETTINGS_BYTES, ValueError, "calibration settings")
+        old = json.loads(data) if data is not None else None
+    except (ValueError, RecursionError) as exc:  # not a regular file, too large, not JSON
+        raise CalibrationError(f"--out: '{short(str(path), 200)}' is not a calibration's "
+                               f"settings ({short(str(exc), 120)}); choose another --out "
+                               "folder") from None
+    if old is None:
+        guard.write_text(rel, record_json({"hash": digest, "settings": settings}))
+    elif not isinstance(old, dict) or old.get("hash") != digest:
+        raise CalibrationError(f"--out: '{short(str(guard.root / prefix), 200)}' holds a "
+                               "calibration with other settings (seed, reading, workspace, "
+                               "objective or population); choose another --out folder")
+
+
+def _add_cpu(guard: OutputFolder, state: str, seconds: float) -> float:
+    """The fit's CPU time (process time, s) summed over every run that worked on it: kept in
+    ``<state>/cpu.json`` (read back as untrusted input: anything but the record of a number
+    counts as none), so a resumed fit reports what it cost in all, not only the resume."""
+    rel = f"{state}/cpu.json"
+    try:
+        data = read_record(guard.root / rel, MAX_SETTINGS_BYTES, ValueError, "a CPU record")
+        before = float(json.loads(data)["seconds"]) if data is not None else 0.0
+        if not math.isfinite(before) or before < 0:
+            before = 0.0
+    except (ValueError, KeyError, TypeError, RecursionError):
         before = 0.0
     total = before + float(seconds)
-    atomic_write_text(f, record_json({"seconds": total}))
+    guard.write_text(rel, record_json({"seconds": total}))
     return total
+
+
+def planned_files(prefix: str) -> list[str]:
+    """The files one reading writes under ``prefix`` (checked before any work; the journal
+    never replaces a file, it takes the next free name)."""
+    return [f"{prefix}state/settings.json", f"{prefix}state/cpu.json",
+            f"{prefix}calibration.json", f"{prefix}easy.json", f"{prefix}hard.json",
+            *(f"{prefix}scenarios/{case}.toml" for case in CASES)]
+
+
+def _prefix(rel: str | Path) -> str:
+    """A folder relative to a guard's root as a prefix of relative paths (``""`` or
+    ``"a/b/"``)."""
+    text = Path(rel).as_posix().strip("/")
+    return "" if text in ("", ".") else f"{text}/"
 
 
 def command_line(reading: str, settings: Mapping[str, Any]) -> str:
@@ -526,8 +558,8 @@ def _params_record(params: Sequence[Parameter], values: Mapping[str, float]) -> 
                      "bounds_from": p.derived} for p in params}
 
 
-def _write_outputs(folder: Path, reading: Reading, rally: dict, single: dict,
-                   settings: dict) -> dict:
+def _write_outputs(guard: OutputFolder, prefix: str, reading: Reading, rally: dict,
+                   single: dict, settings: dict) -> dict:
     from ..attention.problems import solve_tracking
     from ..rally.scenarios import load_scenario
     from ..rally.simulator import simulate_rallies
@@ -537,8 +569,7 @@ def _write_outputs(folder: Path, reading: Reading, rally: dict, single: dict,
     params = rally_parameters(reading, limit)
     v = rally["values"]
     maps = rally_mappings(v, reading, hand_chosen_mappings(), limit)
-    sdir = folder / "scenarios"
-    sdir.mkdir(parents=True, exist_ok=True)
+    sdir = guard.root / prefix / "scenarios"
     origin = (f"calibrated by `bimanual calibrate` to Table II (reading {reading.name}, "
               f"workspace {limit:g} m, objective {settings['objective']}, seed {seed}, "
               f"{rally['generations']} generations x population {settings['popsize']}; "
@@ -567,14 +598,14 @@ def _write_outputs(folder: Path, reading: Reading, rally: dict, single: dict,
         m["description"] = _description(case, m)
         comments = [line for c in comments for line in
                     (textwrap.wrap(c, 94, subsequent_indent="  ") or [""])]
-        atomic_write_text(sdir / f"{case}.toml", scenario_toml(m, comments))
+        guard.write_text(f"{prefix}scenarios/{case}.toml", scenario_toml(m, comments))
     # the stored table is what the written files produce (``bimanual rally`` re-runs them)
     configs = [load_scenario(sdir / f"{case}.toml") for case in CASES]
     res = simulate_rallies([replace(c, collisions=WINDOWS[c.name]) for c in configs])
     t2 = table_ii(res)
     tasks = single_tasks(single["values"], reading)
     for tname, task in tasks.items():
-        atomic_write_text(folder / f"{tname}.json", json.dumps(task, indent=2) + "\n")
+        guard.write_text(f"{prefix}{tname}.json", json.dumps(task, indent=2) + "\n")
     easy_t, hard_t = (_task_from_mapping(tasks[t]) for t in ("easy", "hard"))
     ours = {"easy": float(solve_tracking(easy_t).cost), "hard": float(solve_tracking(hard_t).cost),
             "hard_1d": one_dimensional_cost(hard_t)}
@@ -625,16 +656,19 @@ def _write_outputs(folder: Path, reading: Reading, rally: dict, single: dict,
         },
         "files": [f"scenarios/{c}.toml" for c in CASES] + ["easy.json", "hard.json"],
     }
-    atomic_write_text(folder / "calibration.json", record_json(result))
+    guard.write_text(f"{prefix}calibration.json", record_json(result))
     return result
 
 
-def refresh(out: str | Path, record: Mapping[str, Any]) -> dict:
+def refresh(out: str | Path, record: Mapping[str, Any], force: bool = False,
+            guard: OutputFolder | None = None) -> dict:
     """Recompute a fit's outputs with this version of the code: write ``out``'s scenario
     files, ``easy.json``, ``hard.json`` and ``calibration.json`` from ``record``'s fitted
     values as :func:`calibrate` writes them, with every table, the optimiser's objective and
     the feasibility evaluated now; the fit's own trace (generations, evaluations, history,
     CPU time) is kept and ``refreshed_with`` names the version that evaluated the tables.
+    ``out`` is a guarded output folder (:class:`bimanual._safeio.OutputFolder`, ``force``
+    as for :func:`calibrate`), or, with ``guard``, a folder relative to ``guard``'s.
     Returns the new record."""
     from .._version import __version__
 
@@ -658,14 +692,18 @@ def refresh(out: str | Path, record: Mapping[str, Any]) -> dict:
              "objective": float(rally_objective(rows, objective)[0]), **trace(t2)}
     single = {"u": su, "values": parameter_values(sparams, su),
               "objective": float(single_objective(srows, limit)[0]), **trace(sc)}
-    folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
-    result = _write_outputs(folder, reading, rally, single, settings)
+    if guard is None:
+        guard, prefix = OutputFolder(out, "calibrate", force=force), ""
+    else:
+        prefix = _prefix(out)
+    guard.check([f"{prefix}calibration.json", f"{prefix}easy.json", f"{prefix}hard.json",
+                 *(f"{prefix}scenarios/{case}.toml" for case in CASES)])
+    result = _write_outputs(guard, prefix, reading, rally, single, settings)
     result["refreshed_with"] = __version__
     for key in ("folder", "role"):
         if key in record:
             result[key] = record[key]
-    atomic_write_text(folder / "calibration.json", record_json(result))
+    guard.write_text(f"{prefix}calibration.json", record_json(result))
     return result
 
 
@@ -705,7 +743,8 @@ def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
               chunk: int = 32, limit: float = WORKSPACE, objective: str = "table",
               progress: Progress | None = None,
               on_call: Callable[[int], None] | None = None,
-              single_state: str | Path | None = None) -> list[CalibrationRun]:
+              single_state: str | Path | None = None, force: bool = False,
+              guard: OutputFolder | None = None) -> list[CalibrationRun]:
     """Fit the unknowns to Table II and to §V-B for every reading; write the outputs.
 
     Parameters
@@ -736,14 +775,25 @@ def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
         ``stage`` names the fit of :data:`~bimanual.studies.evolution.FIT_LABELS` and its best
         objective so far, and ``call`` starts at 1 for each fit); ``on_call(call)``.
     single_state : path, optional
-        Where the §V-B fit keeps its journal (default ``out/state``): the fit depends only on
-        the reading's ``r`` and margin, the workspace, the seed and the population, so runs
-        that share these can share its journal (the study does).
+        Where the §V-B fit keeps its journal, a folder relative to ``out``'s guarded folder
+        (default ``state`` beside the Table II fit's): the fit depends only on the reading's
+        ``r`` and margin, the workspace, the seed and the population, so runs that share
+        these can share its journal (the study does).
+    force : bool
+        Replace files in ``out`` that the calibration did not write (its record,
+        ``out/.bimanual-calibrate.json``, names every file it wrote with its SHA-256, the
+        journal's included; :class:`bimanual._safeio.OutputFolder`).
+    guard : OutputFolder, optional
+        The guarded folder ``out`` lies in (``out`` and ``single_state`` then relative to
+        it): the study writes every fit into one folder with one record.
 
     Raises
     ------
     CalibrationError
         A bad reading, setting, scheduler or an ``out`` holding another calibration.
+    OutputError
+        ``out`` cannot be written (a file, a system folder, a symbolic link below it, a
+        file the calibration did not write), before any work.
     """
     if generations < 1 or popsize < 5 or chunk < 1 or seed < 0:
         raise CalibrationError("calibrate: generations and chunk must be >= 1, popsize >= 5, "
@@ -760,15 +810,23 @@ def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
     names = [r.name for r in resolved]
     if len(set(names)) != len(names):
         raise CalibrationError(f"--reading: a reading is given twice ({', '.join(names)})")
-    root = check_output_dir(out, "--out")
+    if guard is None:
+        guard, base = OutputFolder(out, "calibrate", force=force), ""
+    else:
+        base = _prefix(out)
+    prefixes = [base] if len(resolved) == 1 else [f"{base}{n}/" for n in names]
+    sstate_rel = None if single_state is None else _prefix(single_state).rstrip("/")
+    guard.check([rel for prefix in prefixes for rel in planned_files(prefix)]
+                + ([f"{base}summary.json"] if len(resolved) > 1 else []))
+    root = guard.root
     bases = hand_chosen_mappings()
     for reading in resolved:  # a reading the schema does not know: refused before work
         check_reading(reading, limit)
     client = _client(scheduler)
     runs = []
     try:
-        for reading in resolved:
-            folder = root if len(resolved) == 1 else root / reading.name
+        for reading, prefix in zip(resolved, prefixes, strict=True):
+            folder = root / prefix
             params = rally_parameters(reading, limit)
             sparams = single_parameters(limit)
             settings = {"reading": reading.to_dict(), "seed": seed, "popsize": popsize,
@@ -778,9 +836,8 @@ def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
                                               for p in sparams],
                         "windows": WINDOWS, "paper": [PAPER_TABLE_II, PAPER_SINGLE],
                         "bases": _spec_hash(hand_chosen_texts())}
-            folder.mkdir(parents=True, exist_ok=True)
-            _prepare(folder, settings)
-            state = folder / "state"
+            _prepare(guard, prefix, settings)
+            state = (guard, f"{prefix}state")
 
             def rows(us: np.ndarray, _r: Reading = reading, _p: tuple = params) -> np.ndarray:
                 return evaluate_rally(us, _r, bases, limit, _p, objective == "claims")
@@ -794,14 +851,14 @@ def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
             rally = fit.run(state, seed, generations, popsize, client, chunk, progress, on_call)
             sfit = ResumableFit("single", sparams, srows, lambda r: single_objective(r, limit),
                         SINGLE_WIDTH)
-            sstate = state if single_state is None else Path(single_state)
-            sstate.mkdir(parents=True, exist_ok=True)
+            sstate = state if sstate_rel is None else (guard, sstate_rel)
             single = sfit.run(sstate, seed, single_generations or generations, popsize,
                               client, chunk, progress, on_call)
             settings_out = {**settings, "generations": generations,
                             "single_generations": single_generations or generations,
-                            "cpu_seconds": _add_cpu(state, time.process_time() - t0)}
-            result = _write_outputs(folder, reading, rally, single, settings_out)
+                            "cpu_seconds": _add_cpu(guard, f"{prefix}state",
+                                                    time.process_time() - t0)}
+            result = _write_outputs(guard, prefix, reading, rally, single, settings_out)
             runs.append(CalibrationRun(reading.name, folder,
                                        result["table_ii"]["mean_abs_ln_error"],
                                        single["objective"], result))
@@ -810,7 +867,7 @@ def calibrate(out: str | Path, readings: Sequence[str | Reading] = ("default",),
             client.close()
     if len(runs) > 1:
         order = sorted(runs, key=lambda r: r.result["table_ii"]["optimiser_objective"])
-        atomic_write_text(root / "summary.json", record_json({
+        guard.write_text(f"{base}summary.json", record_json({
             "best": order[0].reading,
             "readings": [{"reading": r.reading, "folder": r.folder.name,
                           "mean_abs_ln_error": r.objective,

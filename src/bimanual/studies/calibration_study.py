@@ -46,8 +46,10 @@ otherwise.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -56,9 +58,12 @@ from typing import Any
 
 import numpy as np
 
-from .._safeio import atomic_write_text, check_output_dir
+from .._safeio import OutputFolder, read_record
 from . import calibrate as cal
-from .evolution import ResumableFit
+from .evolution import MAX_STATE_BYTES, ResumableFit
+
+#: Largest JSON file of a study read back (bytes).
+MAX_RECORD_BYTES = 64 << 20
 
 __all__ = ["STUDY_READINGS", "TRADEOFF_READINGS", "ESTIMATE_READINGS", "REFINE_READINGS",
            "REFINE_GENERATIONS", "SINGLE_GENERATIONS", "WIDTHS", "SEEDS", "write_shipped",
@@ -231,20 +236,27 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
               readings: Sequence[str] = STUDY_READINGS, widths: Sequence[float] = WIDTHS,
               seeds: int = SEEDS, refine_generations: int = REFINE_GENERATIONS,
               profile: bool = True, profile_budget: Mapping[str, int] | None = None,
-              say: Callable[[str], None] | None = None) -> dict:
+              say: Callable[[str], None] | None = None, force: bool = False) -> dict:
     """Run the study's fits (:func:`study_plan`) into ``out``, writing ``study.json`` after
     every fit; then the profiles of the fit :func:`choose` picks (Table II objective) into
     ``profiles.json`` and that fit's files into ``shipped/`` (:func:`write_shipped`).
 
     Every fit is resumable in its folder; a refined fit starts from a copy of its base fit's
     journal, so it continues it. The §V-B fits of runs that share ``r``, the margin, the
-    workspace and the seed share one journal (``out/single/``). Returns ``{"runs": [...]}``.
+    workspace and the seed share one journal (``out/single/``). ``out`` is one guarded
+    folder (:class:`bimanual._safeio.OutputFolder`): ``single/``, every fit's folder, the
+    profiles and ``shipped/`` are files of its one record; ``force`` replaces files it did
+    not write. Returns ``{"runs": [...]}``.
     """
-    import shutil
-
-    root = check_output_dir(out, "--out")
+    guard = OutputFolder(out, "calibrate", force=force)
     say = say or (lambda msg: None)
     phases = study_plan(readings, widths, seeds, seed, refine_generations)
+    specs = [spec for p in phases for spec in p]
+    singles = sorted({_single_folder(spec) for spec in specs})
+    guard.check(["study.json", "profiles.json", "shipped/calibration.json",
+                 *(rel for spec in specs for rel in cal.planned_files(f"{spec.folder}/")),
+                 *(f"{s}/single-00000.npz" for s in singles  # the journal's folders
+                   if not os.path.lexists(guard.root / s / "single-00000.npz"))])
     runs: list[dict] = []
     t0 = time.process_time()
     command = _study_command(generations, popsize, single_generations, seed, readings, seeds,
@@ -252,36 +264,72 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
     total = sum(len(p) for p in phases)
     for k, spec in enumerate(spec for p in phases for spec in p):
         say(f"fit {k + 1}/{total}: {spec.folder}")
-        folder = root / spec.folder
-        if spec.generations is not None and not (folder / "state").exists():
-            shutil.copytree(root / spec.base_folder / "state", folder / "state",
-                            ignore=shutil.ignore_patterns("cpu.json"))  # its own CPU only
+        if spec.generations is not None and not os.path.lexists(
+                guard.root / spec.folder / "state"):
+            _copy_state(guard, f"{spec.base_folder}/state", f"{spec.folder}/state")
         reading = cal.resolve_reading(spec.reading)
-        single = (root / "single" / f"r{reading.control_penalty:g}-margin"
-                  f"{reading.keys.get('margin', 0.03):g}-L{spec.limit:g}-s{spec.seed}")
-        res = cal.calibrate(folder, [reading], seed=spec.seed,
+        single = _single_folder(spec)
+        res = cal.calibrate(spec.folder, [reading], seed=spec.seed,
                             generations=spec.generations or generations, popsize=popsize,
                             single_generations=single_generations, limit=spec.limit,
-                            objective=spec.objective, single_state=single)
+                            objective=spec.objective, single_state=single, guard=guard)
         rec = _compact(res[0].result, spec.role)
         rec["folder"] = spec.folder
         runs.append(rec)
-        atomic_write_text(root / "study.json", cal.record_json(
+        guard.write_text("study.json", cal.record_json(
             {"command": command, "cpu_seconds": time.process_time() - t0, "runs": runs}))
     judged = judge_fits(runs)
     best = choose(judged)
     if profile and best is not None:
         say(f"profiles of {best['folder']}")
-        prof = run_profiles(root / "profiles" / best["folder"].replace("/", "_"),
-                            best["record"], budget=profile_budget, objective="table", say=say)
+        prof = run_profiles("profiles/" + best["folder"].replace("/", "_"),
+                            best["record"], budget=profile_budget, objective="table", say=say,
+                            guard=guard)
         prof["base_folder"] = best["folder"]
-        atomic_write_text(root / "profiles.json", cal.record_json(prof))
-    write_shipped(root, judged)
+        guard.write_text("profiles.json", cal.record_json(prof))
+    write_shipped(guard, judged)
     return {"runs": runs}
 
 
+def _single_folder(spec: RunSpec) -> str:
+    """The §V-B journal a fit shares with the fits of the same ``r``, margin, workspace and
+    seed (relative to the study's folder)."""
+    reading = cal.resolve_reading(spec.reading)
+    return (f"single/r{reading.control_penalty:g}-margin"
+            f"{reading.keys.get('margin', 0.03):g}-L{spec.limit:g}-s{spec.seed}")
+
+
+def _copy_state(guard: OutputFolder, src: str, dst: str) -> None:
+    """Copy the journal and settings of the fit whose state is ``src`` to ``dst`` (both
+    relative to ``guard``'s folder) through the guard: only files its record names with
+    their current SHA-256 (read back as untrusted input); ``cpu.json`` stays (a fit
+    reports its own CPU time)."""
+    prefix = f"{src}/"
+    for rel, digests in sorted(guard.files.items()):
+        name = rel[len(prefix):]
+        if not rel.startswith(prefix) or "/" in name or name == "cpu.json" or not digests:
+            continue
+        try:
+            data = read_record(guard.root / rel, MAX_STATE_BYTES, ValueError, "a state file")
+        except ValueError:
+            continue  # recomputed by the refined fit
+        if data is not None and hashlib.sha256(data).hexdigest() in digests:
+            guard.write_bytes(f"{dst}/{name}", data)
+
+
+def _read_json(path: Path, what: str) -> Any:
+    """A JSON file of a study read as untrusted input; one line naming it otherwise."""
+    try:
+        data = read_record(path, MAX_RECORD_BYTES, ValueError, what)
+        if data is None:
+            raise ValueError("missing")
+        return json.loads(data)
+    except (ValueError, RecursionError) as exc:
+        raise cal.CalibrationError(f"'{path}' is not {what} ({str(exc)[:120]})") from None
+
+
 def refresh_study(src: str | Path, out: str | Path,
-                  say: Callable[[str], None] | None = None) -> dict:
+                  say: Callable[[str], None] | None = None, force: bool = False) -> dict:
     """Recompute a finished or partial study with this version of the code: every run of
     ``src/study.json`` through :func:`bimanual.studies.calibrate.refresh` into
     ``out/<folder>/`` (its tables, objective and feasibility evaluated now, the fit's trace
@@ -289,23 +337,25 @@ def refresh_study(src: str | Path, out: str | Path,
     values (:func:`evaluate_records`) into ``out/profiles.json``, and ``out/shipped/``
     (:func:`write_shipped`, the rule's choice among the refreshed runs). The fits themselves
     are not rerun. Returns ``{"runs": [...]}``."""
-    src, root = Path(src), check_output_dir(out, "--out")
+    src = Path(src)
+    guard = OutputFolder(out, "calibrate", force=force)
+    guard.check(["study.json", "profiles.json", "shipped/calibration.json"])
     say = say or (lambda msg: None)
-    study = json.loads((src / "study.json").read_text(encoding="utf-8"))
+    study = _read_json(src / "study.json", "a calibration study's record")
     runs = []
     for k, rec in enumerate(study["runs"]):
         say(f"refresh {k + 1}/{len(study['runs'])}: {rec['folder']}")
-        new = cal.refresh(root / rec["folder"], rec)
+        new = cal.refresh(rec["folder"], rec, guard=guard)
         runs.append(_compact(new, rec.get("role", "")))
     from .._version import __version__
 
-    atomic_write_text(root / "study.json", cal.record_json(
+    guard.write_text("study.json", cal.record_json(
         {"command": study["command"], "cpu_seconds": study["cpu_seconds"],
          "refreshed_with": __version__, "runs": runs}))
     if (src / "profiles.json").is_file():
-        prof = json.loads((src / "profiles.json").read_text(encoding="utf-8"))
-        atomic_write_text(root / "profiles.json", cal.record_json(refresh_profiles(prof)))
-    write_shipped(root)
+        prof = _read_json(src / "profiles.json", "a calibration study's profiles")
+        guard.write_text("profiles.json", cal.record_json(refresh_profiles(prof)))
+    write_shipped(guard)
     return {"runs": runs}
 
 
@@ -351,10 +401,13 @@ def _profile_grid(param: cal.Parameter, best: float, points: int) -> np.ndarray:
 def run_profiles(out: str | Path, record: Mapping[str, Any], points: int = PROFILE_POINTS,
                  budget: Mapping[str, int] | None = None, objective: str | None = None,
                  say: Callable[[str], None] | None = None,
-                 names: Sequence[str] | None = None) -> dict:
+                 names: Sequence[str] | None = None, force: bool = False,
+                 guard: OutputFolder | None = None) -> dict:
     """Refitted profiles of ``record``'s fit (module docstring): per parameter (those of
     ``names``, default all) and grid value, the others refitted by differential evolution
-    started from the fit (each point resumable in ``out/<parameter>-<k>/``)."""
+    started from the fit (each point resumable in ``out/<parameter>-<k>/``). ``out`` is a
+    guarded folder (``force`` as for :func:`bimanual.studies.calibrate.calibrate`), or,
+    with ``guard``, a folder relative to ``guard``'s."""
     budget = dict(PROFILE_BUDGET if budget is None else budget)
     reading = cal.record_reading(record)
     limit = float(record["settings"]["limit"])
@@ -362,7 +415,10 @@ def run_profiles(out: str | Path, record: Mapping[str, Any], points: int = PROFI
     params = cal.rally_parameters(reading, limit)
     u0 = _record_u(record, params)
     bases = cal.hand_chosen_mappings()
-    root = Path(out)
+    if guard is None:
+        guard, base = OutputFolder(out, "calibrate", force=force), ""
+    else:
+        base = Path(out).as_posix().strip("/") + "/"
     profiles: dict[str, list[dict]] = {}
     for j, param in enumerate(params):
         if names is not None and param.name not in names:
@@ -371,8 +427,7 @@ def run_profiles(out: str | Path, record: Mapping[str, Any], points: int = PROFI
         for k, x in enumerate(_profile_grid(param, u0[j], points)):
             if say:
                 say(f"profile {param.name} {k + 1}")
-            folder = root / f"{param.name}-{k}"
-            folder.mkdir(parents=True, exist_ok=True)
+            folder = f"{base}{param.name}-{k}"
             others = tuple(p for i, p in enumerate(params) if i != j)
 
             def full(us: np.ndarray, _j: int = j, _x: float = float(x)) -> np.ndarray:
@@ -384,7 +439,7 @@ def run_profiles(out: str | Path, record: Mapping[str, Any], points: int = PROFI
 
             fit = ResumableFit("profile", others, rows_fn,
                            lambda r: cal.rally_objective(r, objective), cal.ROW_WIDTH)
-            res = fit.run(folder, 0, budget["generations"], budget["popsize"],
+            res = fit.run((guard, folder), 0, budget["generations"], budget["popsize"],
                           x0=np.delete(u0, j))
             u = full(res["u"])[0]
             rows.append({"coordinate": float(x), "value": param.value(float(x)),
@@ -505,33 +560,41 @@ def identifiability(profiles: Mapping[str, Any], spread: Mapping[str, dict],
     return rows
 
 
-def write_shipped(root: str | Path, judged: Sequence[Mapping[str, Any]] | None = None
-                  ) -> dict | None:
+def write_shipped(root: str | Path | OutputFolder,
+                  judged: Sequence[Mapping[str, Any]] | None = None,
+                  force: bool = False) -> dict | None:
     """Write ``root/shipped/``: the fit :func:`choose` picks among ``root``'s study, ready to
     be copied into the package (``scenarios/*.toml`` → ``bimanual/rally/scenarios/`` and
     ``studies/data/calibrated/scenarios/``, ``easy.json``, ``hard.json`` →
     ``bimanual/examples/`` and ``studies/data/calibrated/``, ``calibration.json`` →
-    ``studies/data/calibrated/``). Returns the chosen fit's judgement, or ``None``."""
-    import shutil
-
-    root = Path(root)
-    runs = json.loads((root / "study.json").read_text(encoding="utf-8"))["runs"]
+    ``studies/data/calibrated/``). ``root`` is the study's guarded folder (or its guard);
+    the chosen fit's files are read back as untrusted input. Returns the chosen fit's
+    judgement, or ``None``."""
+    guard = root if isinstance(root, OutputFolder) else OutputFolder(root, "calibrate",
+                                                                      force=force)
+    runs = _read_json(guard.root / "study.json", "a calibration study's record")["runs"]
     judged = judge_fits(runs) if judged is None else judged
     best = choose(judged)
     if best is None:
         return None
-    src = root / best["folder"]
-    dst = root / "shipped"
-    (dst / "scenarios").mkdir(parents=True, exist_ok=True)
+    src = best["folder"]
     note = (f"# Shipped: the fit {best['folder']} of `bimanual calibrate --study`, chosen by "
             "the rule of docs/calibration.md")
-    for f in sorted((src / "scenarios").glob("*.toml")):
-        text = f.read_text(encoding="utf-8")
-        atomic_write_text(dst / "scenarios" / f.name, note + "\n" + text)
+
+    def read(rel: str) -> bytes:
+        data = read_record(guard.root / rel, MAX_RECORD_BYTES, cal.CalibrationError,
+                           "a fit's file")
+        if data is None:
+            raise cal.CalibrationError(f"'{guard.root / rel}' is missing")
+        return data
+
+    for case in cal.CASES:
+        text = read(f"{src}/scenarios/{case}.toml").decode("utf-8", "replace")
+        guard.write_text(f"shipped/scenarios/{case}.toml", note + "\n" + text)
     for name in ("easy.json", "hard.json"):
-        shutil.copyfile(src / name, dst / name)
-    rec = json.loads((src / "calibration.json").read_text(encoding="utf-8"))
+        guard.write_bytes(f"shipped/{name}", read(f"{src}/{name}"))
+    rec = _read_json(guard.root / src / "calibration.json", "a fit's calibration record")
     rec["folder"] = best["folder"]
     rec["role"] = best["role"]
-    atomic_write_text(dst / "calibration.json", cal.record_json(rec))
+    guard.write_text("shipped/calibration.json", cal.record_json(rec))
     return best

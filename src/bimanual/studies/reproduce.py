@@ -10,19 +10,17 @@ calibration study's tables (recomputed from the fits kept in the package), the c
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import hashlib
 import json
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from .._progress import Progress, span, tell
-from .._safeio import OutputError, atomic_path, atomic_write_text, check_output_dir
+from .._safeio import OutputFolder
 from ..attention.solver import compile_now, compiled_ready
 from ..rally.scenarios import PAPER_ORDER, shipped_scenarios
 from ..rally.simulator import RallyResult, simulate_rallies
@@ -66,10 +64,6 @@ class ReproduceSummary:
     seconds: float
 
 
-def _digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 #: the coupling study's files (:mod:`.coupling`; ``coupling_survival.png`` only with the
 #: random-start studies)
 COUPLING_FILES = ("coupling.md", "coupling.json", "coupling_totals.png",
@@ -77,7 +71,7 @@ COUPLING_FILES = ("coupling.md", "coupling.json", "coupling_totals.png",
 
 
 def planned_files(animations: bool = True, robustness_count: int = 1000,
-                  coupling: bool = True) -> list[str]:
+                  coupling: bool = True, juggling: bool = True) -> list[str]:
     """Relative paths :func:`reproduce` writes (before running, for :func:`check_out`)."""
     files = [f"data/{n}.{ext}" for n in PAPER_ORDER for ext in ("json", "csv")]
     files += ["table2.md", "table2.csv", "single_collision.json", "fig4_feasible_region.png",
@@ -92,101 +86,45 @@ def planned_files(animations: bool = True, robustness_count: int = 1000,
     if coupling:
         files += list(COUPLING_FILES) + (["coupling_survival.png"] if robustness_count > 0
                                          else [])
+    if juggling:
+        files += ["juggling.md", "juggling.json", "juggling_division.png"]
     if animations:
         files += [f"animations/{n}.gif" for n in PAPER_ORDER]
     return files
 
 
-def _read_manifest(root: Path) -> dict[str, str]:
-    try:
-        data = json.loads((root / MANIFEST).read_text())
-    except (OSError, ValueError):
-        return {}
-    files = data.get("files") if isinstance(data, dict) else None
-    return {str(k): str(v) for k, v in files.items()} if isinstance(files, dict) else {}
-
-
-def _refusal(root: Path, rel: str, manifest: dict[str, str], force: bool) -> str | None:
-    """Why ``root/rel`` must not be written, or ``None`` (checked before every write)."""
-    path = root / rel
-    for parent in [root / p for p in Path(rel).parents if str(p) != "."]:
-        if parent.is_symlink():
-            return f"'{parent}' is a symbolic link; refusing to write through it"
-        if parent.exists() and not parent.is_dir():
-            return f"'{parent}' exists and is not a folder"
-    if path.is_dir() and not path.is_symlink():
-        return f"'{path}' is a folder"
-    if force or not (path.exists() or path.is_symlink()):
-        return None
-    if path.is_symlink():
-        return (f"'{path}' is a symbolic link that reproduce did not write; use --force to "
-                "replace the link (its target is never written) or another --out folder")
-    if rel not in manifest:
-        return (f"'{path}' exists and was not written by bimanual reproduce; use --force to "
-                "overwrite it, or another --out folder")
-    try:
-        same = _digest(path) == manifest[rel]
-    except OSError:
-        same = False
-    if not same:
-        return (f"'{path}' was changed since bimanual reproduce wrote it; use --force to "
-                "overwrite it, or another --out folder")
-    return None
-
-
 def check_out(out: str | Path, animations: bool = True, robustness_count: int = 1000,
-              force: bool = False, coupling: bool = True) -> Path:
+              force: bool = False, coupling: bool = True,
+              juggling: bool = True) -> Path:
     """Check, before any work, that ``reproduce`` may write its files into ``out``.
 
     Raises
     ------
     OutputError
-        One line: ``out`` cannot be a folder (a file, under a file, not writable), or a file
-        that reproduce would write exists and was not written by it (or changed since, or
-        is a symbolic link) and ``force`` is false.
+        One line: ``out`` cannot be a folder (a file, under a file, not writable; the
+        file-system root, the home folder, a system folder or a repository), a folder it
+        would write into is not writable or is a symbolic link, or a file that reproduce
+        would write exists and was not written by it (or changed since, or is a symbolic
+        link or read-only) and ``force`` is false.
     """
-    root = check_output_dir(out, "--out")
-    manifest = _read_manifest(root)
-    record = root / MANIFEST
-    if record.is_symlink() or record.is_dir():
-        raise OutputError(f"--out: '{record}' is not reproduce's own record (a symbolic link "
-                          "or a folder); remove it or use another --out folder")
-    for rel in planned_files(animations, robustness_count, coupling):
-        why = _refusal(root, rel, manifest, force)
-        if why:
-            raise OutputError(f"--out: {why}")
-    return root
+    return _Out(out, force, animations, robustness_count, coupling, juggling).root
 
 
-class _Out:
-    """The output folder: every file written atomically and recorded in :data:`MANIFEST`."""
+class _Out(OutputFolder):
+    """The output folder (:class:`bimanual._safeio.OutputFolder`, record :data:`MANIFEST`):
+    every file written atomically, never through a link, and recorded."""
 
-    def __init__(self, root: Path, force: bool) -> None:
-        self.root = root
-        self.force = force
-        self.manifest = _read_manifest(root)
+    def __init__(self, root: str | Path, force: bool, animations: bool = True,
+                 robustness_count: int = 1000, coupling: bool = True,
+                 juggling: bool = True) -> None:
+        super().__init__(root, "reproduce", force=force)
+        self.check(planned_files(animations, robustness_count, coupling, juggling))
 
     def __truediv__(self, rel: str) -> Path:  # reading back what was written
         return self.root / rel
 
-    @contextlib.contextmanager
-    def writing(self, rel: str) -> Iterator[Path]:
-        """A temporary path for ``rel``; moved onto it on success and recorded."""
-        why = _refusal(self.root, rel, self.manifest, self.force)
-        if why:
-            raise OutputError(f"--out: {why}")
-        final = self.root / rel
-        final.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_path(final) as tmp:
-            yield tmp
-            digest = _digest(tmp)
-        self.manifest[rel] = digest
-        atomic_write_text(self.root / MANIFEST, json.dumps(
-            {"written_by": "bimanual reproduce", "files": self.manifest}, indent=1) + "\n")
-
     def text(self, rel: str, text: str) -> None:
-        with self.writing(rel) as tmp:
-            tmp.write_text(text, encoding="utf-8")
+        self.write_text(rel, text)
 
     def rows(self, rel: str, rows: list[list]) -> None:
         with self.writing(rel) as tmp, tmp.open("w", newline="") as fh:
@@ -364,6 +302,8 @@ FIGURES: tuple[tuple[str, int, str], ...] = (
     ("coupling_stability.png", 18,
      "Coupled actuators: spectral radius of the collision map against the coupling strength "
      "(not in the paper)"),
+    ("juggling_division.png", 19,
+     "Juggling: attention divided between the balls of a plan, K = 1...5 (not in the paper)"),
 )
 
 
@@ -532,7 +472,8 @@ def scenario_sets(configs: list) -> dict[str, list]:
 def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
               robustness_count: int = 1000,
               progress: Progress | None = None,
-              force: bool = False, coupling: bool = True) -> ReproduceSummary:
+              force: bool = False, coupling: bool = True,
+              juggling: bool = True) -> ReproduceSummary:
     """Run every experiment of the paper and write tables, figures, data and the report.
 
     Parameters
@@ -557,15 +498,12 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     coupling : bool
         Run the coupling study (beyond the paper, :mod:`.coupling`; about a minute and a
         half on two cores; its survival measure only with ``robustness_count > 0``).
+    juggling : bool
+        Run the juggling study (:mod:`.juggling`, the section "Juggling").
     """
     t0 = time.perf_counter()
-    root = check_out(out, animations, robustness_count, force, coupling)
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"--out: cannot create folder '{root}' ({exc.strerror})") from None
-    out = _Out(root, force)
-
+    out = _Out(out, force, animations, robustness_count, coupling, juggling)
+    root = out.root
     def say(stage: str, frac: float) -> None:
         tell(progress, stage, frac)
 
@@ -750,6 +688,20 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     figures.append("exact_totals.png")  # Fig. 12, in the section on eq. (20)
     figures += coupling_figures  # Figs. 15-18, the coupling section
     extra += eq_lines
+    if juggling:
+        say("juggling", 0.99)
+        from ..figures.juggling import division_figure
+        from .juggling import juggling_study, report_lines
+
+        jstudy = juggling_study(starts=100 if robustness_count > 0 else 0)
+        out.text("juggling.json", _json(jstudy))
+        out.figure("juggling_division.png", division_figure(
+            jstudy, _fig_title("juggling_division.png")))
+        jl = report_lines(jstudy, "juggling_division.png")
+        out.text("juggling.md", "\n".join(jl) + "\n")
+        files += ["juggling.json", "juggling.md"]
+        figures.append("juggling_division.png")
+        extra += jl
     figures = sorted(figures, key=lambda f: _figure(f).number)
     from .readings_report import claims_json
 
