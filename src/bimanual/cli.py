@@ -119,6 +119,9 @@ EXAMPLES: dict[str, tuple[tuple[str, str], ...]] = {
     "calibrate": (
         ("calibrate --out calib --budget 2 --popsize 5", "a short trial run"),
         ("calibrate --out calib --reading default --reading signed", "two readings"),
+        ("calibrate --out calib --reading time-unit --objective hits",
+         "the paper's time unit in the 1 m workspace, hits 2-12 constrained too"),
+        ("calibrate --study --out study", "the whole study (hours of CPU, resumable)"),
     ),
     "bench": (
         ("bench --quick", "about a minute"),
@@ -840,8 +843,9 @@ def reproduce(
     no_animations: Annotated[bool, typer.Option(
         "--no-animations", help="Skip the GIF animations (the slow part).")] = False,
     robustness: Annotated[int, typer.Option(
-        "--robustness", min=0, help="Random initial conditions per scenario and reading (0 "
-        "skips the robustness claim and the claims x readings table).")] = 1000,
+        "--robustness", min=0, help="Random starts per scenario around the shipped initial "
+        "conditions and around each further set, 100 collisions each (0 skips the robustness "
+        "claim and the estimate study's random starts).")] = 1000,
     force: Annotated[bool, typer.Option(
         "--force", help="Overwrite files in DIR that reproduce did not write.")] = False,
     no_coupling: Annotated[bool, typer.Option(
@@ -1045,8 +1049,9 @@ def calibrate(
                                      show_default=False)],
     reading: Annotated[list[str] | None, typer.Option(
         "--reading", metavar="NAME", help="A reading to calibrate (repeatable): default, "
-        "clamped, constrained, signed, hold, signed-hold, or KEY=VALUE,... scenario keys "
-        "[default: default].", show_default=False)] = None,
+        "per-case, time-unit, full-horizon, paddle-margin, clamped, constrained, signed, hold, "
+        "signed-hold, joined by + (time-unit+per-case), or KEY=VALUE,... scenario keys and "
+        "damping=per-case, time_unit=0.1 [default: default].", show_default=False)] = None,
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", metavar="ADDRESS", help="Evaluate population chunks on a running Dask "
         "scheduler, e.g. tcp://host:8786 (default: in this process).")] = None,
@@ -1061,17 +1066,35 @@ def calibrate(
     popsize: Annotated[int, typer.Option(
         "--popsize", min=5, max=1000, help="Population factor (candidates per generation = "
         "popsize x fitted values).")] = 12,
+    workspace: Annotated[float, typer.Option(
+        "--workspace", metavar="L", help="Half-width of the workspace [-L, L] (m): the bounds "
+        "of the initial state and the rallies' reach (a rally leaving it is infeasible).")]
+    = 1.0,
+    objective: Annotated[str, typer.Option(
+        "--objective", metavar="NAME", help="table (mean |ln| of Table II), hits (also hits "
+        "2-12 carry at least 20 % of every number) or claims (plus 0.1 per claim of §V-C not "
+        "held).")] = "table",
+    study: Annotated[bool, typer.Option(
+        "--study", help="Run the whole calibration study into DIR (every reading at 1 m, the "
+        "claims and hits objectives, the workspace 0.65-3 m, --seeds seeds, refined fits, "
+        "profiles; hours of CPU, resumable) and write DIR/study.json, DIR/profiles.json and "
+        "DIR/shipped/.")] = False,
+    seeds: Annotated[int, typer.Option(
+        "--seeds", min=1, max=100, help="Seeds per reading at 1 m (--study).")] = 5,
+    refine_budget: Annotated[int, typer.Option(
+        "--refine-budget", min=1, max=100_000, help="Generations the study's refined fits "
+        "(the time-unit readings at 1 m) continue to (--study).")] = 300,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     force: Annotated[bool, typer.Option(
         "--force", help="Replace files in DIR that calibrate did not write.")] = False,
 ) -> None:
     """Calibrate the unknown initial conditions, dampings and coordination margins.
 
-    Fits, with scipy's differential evolution, the 11 values of §V-C the paper does not give
-    to the 14 numbers of Table II (mean |ln(ours/paper)|) and the Easy and Hard tasks to
-    J = 192, 39,748 and 72,361 (§V-B). Writes DIR/calibration.json, DIR/scenarios/*.toml,
-    DIR/easy.json and DIR/hard.json (several readings: one folder each and
-    DIR/summary.json). Rerunning the same command resumes from DIR/state/.
+    Fits, with scipy's differential evolution, the values of §V-C the paper does not give to
+    the 14 numbers of Table II (mean |ln(ours/paper)|) inside the workspace and the Easy and
+    Hard tasks to J = 192, 39,748 and 72,361 (§V-B). Writes DIR/calibration.json,
+    DIR/scenarios/*.toml, DIR/easy.json and DIR/hard.json (several readings: one folder each
+    and DIR/summary.json). Rerunning the same command resumes from DIR/state/.
     """
     from rich.table import Table
     from rich.text import Text
@@ -1111,10 +1134,24 @@ def calibrate(
             if call == 1 or label not in jobs:  # a new fit (or a new reading's)
                 jobs[label] = bar.add_task(label, total=calls, best="")
             bar.update(jobs[label], completed=min(call, calls or call), best=best)
+    if study:
+        from .studies.calibration_study import SINGLE_GENERATIONS, STUDY_READINGS, run_study
+
+        console = _console()
+        try:
+            run_study(out, generations=budget, popsize=popsize,
+                      single_generations=single_budget or SINGLE_GENERATIONS, seed=seed,
+                      readings=tuple(reading) if reading else STUDY_READINGS, seeds=seeds,
+                      refine_generations=refine_budget, force=force,
+                      say=None if quiet else (lambda msg: console.print(msg)))
+        except CalibrationError as exc:
+            raise InputError(str(exc)) from None
+        console.print(f"wrote {out}/study.json, {out}/profiles.json and {out}/shipped/")
+        return
     try:
         runs = run(out, readings=tuple(reading or ("default",)), seed=seed, generations=budget,
                    popsize=popsize, single_generations=single_budget, scheduler=scheduler,
-                   progress=progress_cb, force=force)
+                   limit=workspace, objective=objective, progress=progress_cb, force=force)
     except CalibrationError as exc:
         raise InputError(str(exc)) from None
     finally:

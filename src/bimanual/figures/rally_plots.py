@@ -21,7 +21,8 @@ as one line per side (solid circles = left, dashed squares = right) in the scena
 The attention-cost axis is logarithmic. When some costs fall below ``attention_floor``
 (including exact zeros, which a log axis cannot show), it becomes a symmetric-log axis: log
 above the floor, linear between 0 and the floor, so such costs are drawn at their true value
-(0 at the bottom of the axis) as hollow markers, the floor is drawn and labelled, and the
+(0 at the bottom of the axis) as hollow markers, the floor is drawn as a dotted line and
+explained in the legend (not in a note on the axes, which a legend could cover), and the
 legend says how many collisions of each hand sit below it.
 """
 
@@ -226,10 +227,7 @@ def _scale_cost_axis(ax, floor: float, ylabel: str) -> None:
         # log above the floor, linear in [0, floor]: zeros are drawn at 0, not hidden
         ax.set_yscale("symlog", linthresh=floor, linscale=0.6)
         ax.axhline(floor, color="0.45", linestyle=":", linewidth=1.0)
-        ax.annotate(f"floor {_sci(floor)}: log scale above, linear below (0 at the bottom)",
-                    xy=(1.0, floor), xycoords=("axes fraction", "data"),
-                    xytext=(-3, 3), textcoords="offset points", ha="right", va="bottom",
-                    fontsize=7, color="0.3")
+        # the floor's note is a legend entry (_floor_handles), so no legend can cover it
         ax.set_ylim(bottom=0.0, top=max(highest, floor) * 3)
     else:
         ax.set_yscale("log")
@@ -257,9 +255,14 @@ def _style_axes(ax_cost, ax_move, floor: float, first: int, last_index: int) -> 
     _style_move_axis(ax_move, first, last_index)
 
 
-def _floor_handle(floor: float) -> Line2D:
-    return Line2D([], [], color="0.25", marker="o", linestyle="none", markerfacecolor="white",
-                  label=f"cost < {_sci(floor)} (drawn at its value, linear part of the axis)")
+def _floor_handles(floor: float) -> list[Line2D]:
+    """The legend entries of the floor: the dotted line (log scale above it, linear below)
+    and the hollow markers of the costs below it."""
+    return [Line2D([], [], color="0.45", linestyle=":", linewidth=1.0,
+                   label=f"floor {_sci(floor)}: log scale above, linear below (0 at the "
+                         "bottom)"),
+            Line2D([], [], color="0.25", marker="o", linestyle="none", markerfacecolor="white",
+                   label=f"cost < {_sci(floor)} (drawn at its value)")]
 
 
 def _legend(ax, names: Sequence[str], colors: Sequence[str], floor: float | None,
@@ -269,7 +272,7 @@ def _legend(ax, names: Sequence[str], colors: Sequence[str], floor: float | None
     handles += [Line2D([], [], color="0.25", label=f"{side} paddle", **style)
                 for side, style in SIDE_STYLES.items()]
     if floor is not None:
-        handles.append(_floor_handle(floor))
+        handles += _floor_handles(floor)
     ax.legend(handles=handles, fontsize=7, loc=loc, framealpha=0.9, ncol=1)
 
 
@@ -361,7 +364,7 @@ def plot_rally(
     handles = [Line2D([], [], color=SIDE_COLORS[s], label=f"{s} paddle receives", **st)
                for s, st in SIDE_STYLES.items() if s in sides]
     if any_low:
-        handles.append(_floor_handle(attention_floor))
+        handles += _floor_handles(attention_floor)
     ax_att.legend(handles=handles, fontsize=7, loc="best", framealpha=0.9)
     if own or title:
         tot = rally.totals()
@@ -549,7 +552,7 @@ def plot_zoom(
     _style_axes(ax_cost, ax_move, attention_floor, first, last)
     ax_move.set_ylabel(r"net paddle movement $\Delta x_p$ (m)", fontsize=8.5)
     if any_low:
-        handles.append(_floor_handle(attention_floor))
+        handles += _floor_handles(attention_floor)
     ax_cost.legend(handles=handles, fontsize=7, loc="best", framealpha=0.9)
     ax_move.legend(handles=[Line2D([], [], color="0.25", label=f"{s} paddle", **st)
                             for s, st in SIDE_STYLES.items()], fontsize=7, loc="best",
