@@ -240,7 +240,7 @@ def journal_files(draw) -> bytes:
 @FUZZ
 @given(st.lists(journal_files(), min_size=1, max_size=3), st.booleans())
 def test_fuzz_calibrate_journal(files, recorded):
-    from bimanual.studies.calibrate import _Journal
+    from bimanual.studies.evolution import Journal as _Journal
 
     with tempfile.TemporaryDirectory() as d:
         guard = OutputFolder(Path(d) / "c", "calibrate")
