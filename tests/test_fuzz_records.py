@@ -261,7 +261,7 @@ def test_fuzz_calibrate_journal(files, recorded):
         if not recorded:
             assert journal.cache == {}
         else:  # every file the calibration wrote itself is read back
-            from bimanual.studies.calibrate import _load_journal_entry
+            from bimanual.studies.evolution import load_journal_entry as _load_journal_entry
 
             for i, _ in enumerate(files):
                 try:
