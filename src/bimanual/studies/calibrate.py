@@ -12,9 +12,9 @@ documentation. The constants, bounds, readings and scenario mappings live in
 in :mod:`bimanual.studies.evolution`; :mod:`bimanual.studies.calibration_study` runs the fits
 of the trade-off and the identifiability study.
 
-The physical regime (:func:`rally_parameters`, :func:`single_parameters`)
-------------------------------------------------------------------------
-The paddles move within the workspace ``[-L, L]`` (``[workspace] limit``, default
+The physical regime
+-------------------
+(:func:`rally_parameters`, :func:`single_parameters`.) The paddles move within the workspace ``[-L, L]`` (``[workspace] limit``, default
 :data:`WORKSPACE` = 1 m). The ball and both paddles start inside it, the ball's first
 collision point too (``|v| <= 2L / (N - 1)``), the paddles at rest. Every fitted damping is
 at most :data:`DAMPING_MAX` = 1 per step: the paddle's velocity keeps at least ``e^{-1}`` of
@@ -41,9 +41,9 @@ do not hold (no coordination's rally then runs 40 collisions too, of which it mu
 *§V-B*: the mean of ``|ln(ours / paper)|`` over 192, 39,748 and 72,361, with the shape of
 Fig. 5 as constraints (:func:`fig5_violation`) and the paddle inside the workspace.
 
-Readings (:class:`Reading`, :data:`READINGS`)
----------------------------------------------
-A reading is a set of scenario keys applied to every case (e.g. ``reading.estimate``,
+Readings
+--------
+(:class:`Reading`, :data:`READINGS`.) A reading is a set of scenario keys applied to every case (e.g. ``reading.estimate``,
 ``attention_dims``, ``margin``), how the base damping is shared (``damping = "shared"`` or
 ``"per-case"``: no coordination gets its own) and the time unit of the paper's numbers
 (``time_unit = 0.1``: a step is 0.1 s, so ``r = 1/0.1² = 100`` and the asymmetry
