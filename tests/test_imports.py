@@ -3,9 +3,10 @@
 Every ``import`` and ``from ... import`` statement of every module under ``src/bimanual`` is
 read from its ``ast`` (lazy imports inside functions and ``TYPE_CHECKING`` blocks included)
 and resolved to the module file it names: ``from pkg import name`` names ``pkg`` and, when it
-is a module, ``pkg.name`` (``from . import sibling`` within the package names the sibling
-only: the package is already being imported when its module runs). A cycle or an
-import of a higher layer fails, with the file and line."""
+is a module, ``pkg.name`` (so ``from . import sibling`` also names the package: it reads the
+sibling from the package's namespace; a compiled module imports its siblings' functions by
+name, ``from .kernel import factor``). A cycle or an import of a higher layer fails, with the
+file and line."""
 
 from __future__ import annotations
 
@@ -67,11 +68,7 @@ def _imports(module: str) -> dict[str, int]:
                 mod = f"{pkg}.{node.module}" if node.module else pkg
             else:
                 mod = node.module or ""
-            subs = [f"{mod}.{a.name}" for a in node.names]
-            # ``from . import sibling`` inside a package names the sibling only: the package
-            # itself is already being imported when one of its modules runs
-            own = mod == base and all(s in MODULES for s in subs)
-            targets = subs if own else [mod] + subs
+            targets = [mod] + [f"{mod}.{a.name}" for a in node.names]
         else:
             continue
         for target in targets:
@@ -153,7 +150,8 @@ def test_leaves_import_nothing_of_the_package():
 
 
 @pytest.mark.parametrize("source, expected", [
-    ("from . import solver\n", {"bimanual.attention.solver"}),
+    ("from . import solver\n", {"bimanual.attention", "bimanual.attention.solver"}),
+    ("from .kernel import factor\n", {"bimanual.attention.kernel"}),
     ("from .. import attention\n", {"bimanual", "bimanual.attention"}),
     ("from . import solver, Status\n", {"bimanual.attention", "bimanual.attention.solver"}),
     ("def f():\n    from ..results import Status\n", {"bimanual.results"}),

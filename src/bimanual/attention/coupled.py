@@ -15,10 +15,10 @@ import numpy as np
 from .._codes import EXACT_TABLE, OPPOSING_COLUMNS
 from .._jit import jit as _jit
 from ..model import lq as _lq
-from . import assembly as _asm
-from . import kernel as _ker
-from . import method as _meth
-from . import objective as _obj
+from .assembly import assemble_coupled
+from .kernel import factor
+from .method import RESULT_FIELDS, _solve_task, _workspace
+from .objective import reported_plan
 
 __all__ = ["solve_columns_coupled", "execute_coupled"]
 
@@ -33,7 +33,7 @@ def _execute_coupled(n, k, has, tc, cc, p, z, joint, gidle, w, ws, u, ul, xv, xp
     ``lv``, ``lp`` (from its state ``cc[4], cc[5]`` at ``t = 1``). ``y``, ``uj``
     (2(N-1),) are scratch."""
     g, x, e, kv, kmat = ws[0], ws[1], ws[2], ws[3], ws[4]
-    _ker.factor(p, z, w, tc[1], k - 1, g, x, e, kv, kmat)
+    factor(p, z, w, tc[1], k - 1, g, x, e, kv, kmat)
     kappa = cc[0]
     _lq.joint_plan(joint, w, e, tc[1], cc[1] > 0.0, tc[1] / cc[3], gidle, y, uj)
     n1 = n - 1
@@ -68,17 +68,17 @@ def _solve_coupled_serial(n, k, has, tasks, opposing, coupling, maxit, tol, out_
     plan; ``out_ul``, ``out_lv``, ``out_lx`` receive the idle paddle's ``u_L``, ``x_v``,
     ``x_p``."""
     m = k + (1 if has else 0)
-    ws = _meth._workspace(m, n, True)
+    ws = _workspace(m, n, True)
     rows, joint, mj, gidle, p, coord, y, uj = _coupled_arrays(n, m)
     z, lo, hi, wo, w0 = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     counts = np.zeros(2, dtype=np.int64)
     for i in range(tasks.shape[0]):
         tc = tasks[i]
-        _asm.assemble_coupled(n, k, has, tc, opposing[i], coupling[i], rows, joint, mj, gidle,
-                              p, z, lo, hi, coord)
+        assemble_coupled(n, k, has, tc, opposing[i], coupling[i], rows, joint, mj, gidle,
+                         p, z, lo, hi, coord)
         counts[0] = 0
         counts[1] = 0
-        st, lam, f, err, kkt = _meth._solve_task(p, z, lo, hi, tc[1], tc[2], k - 1, coord, has, ws,
+        st, lam, f, err, kkt = _solve_task(p, z, lo, hi, tc[1], tc[2], k - 1, coord, has, ws,
                                            maxit, tol, counts, wo, w0)
         _execute_coupled(n, k, has, tc, coupling[i], p, z, joint, gidle, wo, ws, out_u[i],
                          out_ul[i], out_v[i], out_x[i], out_lv[i], out_lx[i], y, uj)
@@ -86,7 +86,7 @@ def _solve_coupled_serial(n, k, has, tasks, opposing, coupling, maxit, tol, out_
             out_w[i, a] = wo[a]
         out_i[i, 0], out_i[i, 1], out_i[i, 2] = st, counts[0], counts[1]
         out_f[i, 0], out_f[i, 1], out_f[i, 2], out_f[i, 3] = lam, f, err, kkt
-        out_f[i, 4] = _obj.reported_plan(wo, coord, has, ws[2])
+        out_f[i, 4] = reported_plan(wo, coord, has, ws[2])
 
 
 @_jit
@@ -94,10 +94,10 @@ def execute_coupled(n, k, has, tc, oc, cc, w, u, ul, xv, xp, lv, lp):
     """:func:`_execute_coupled` for one task given as columns (``tc`` (8,), ``oc`` (≥6,),
     ``cc`` (6,)) and its weights ``w`` (m,)."""
     m = k + (1 if has else 0)
-    ws = _meth._workspace(m, n, True)
+    ws = _workspace(m, n, True)
     rows, joint, mj, gidle, p, coord, y, uj = _coupled_arrays(n, m)
     z, lo, hi = np.empty(m), np.empty(m), np.empty(m)
-    _asm.assemble_coupled(n, k, has, tc, oc, cc, rows, joint, mj, gidle, p, z, lo, hi, coord)
+    assemble_coupled(n, k, has, tc, oc, cc, rows, joint, mj, gidle, p, z, lo, hi, coord)
     _execute_coupled(n, k, has, tc, cc, p, z, joint, gidle, w, ws, u, ul, xv, xp, lv, lp, y,
                      uj)
 
@@ -124,5 +124,5 @@ def solve_columns_coupled(n: int, k: int, tasks: np.ndarray, opposing: np.ndarra
            "factorizations": out_i[:, 2], "control": out_u, "paddle_velocity": out_v,
            "paddle_position": out_x, "idle_control": out_ul, "idle_velocity": out_lv,
            "idle_position": out_lx}
-    out.update({name: out_f[:, j] for j, name in enumerate(_meth.RESULT_FIELDS)})
+    out.update({name: out_f[:, j] for j, name in enumerate(RESULT_FIELDS)})
     return out

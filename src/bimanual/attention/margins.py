@@ -46,7 +46,8 @@ import numpy as np
 from .._codes import COORD_SIZE, PLAN_BLOCK, PLAN_HEAD, PLAN_STEPS
 from .._jit import jit as _jit
 from ..model import lq as _lq
-from . import objective as _obj
+from .objective import charge
+from .objective import objective as base_objective
 
 __all__ = ["workspace", "objective", "kkt", "reduce", "expand", "worst", "error_row",
            "velocity_weight"]
@@ -124,11 +125,11 @@ def _sums(w, lay, out):
 def objective(w, coord, lay, has, g, h):
     """``f(w)`` of the plan (the module's problem: eq. 10 and one charge of
     :func:`.objective.charge` per ball); ``∇f`` into ``g``, ``diag ∇²f`` into ``h``."""
-    f = _obj.objective(w, coord, False, g, h)
+    f = base_objective(w, coord, False, g, h)
     if has:
         for j in range(int(lay[1])):
             v = velocity_weight(lay, j)
-            c, d1, d2 = _obj.charge(w[v], coord[j * COORD_SIZE:(j + 1) * COORD_SIZE])
+            c, d1, d2 = charge(w[v], coord[j * COORD_SIZE:(j + 1) * COORD_SIZE])
             f += c
             g[v] += d1
             h[v] += d2

@@ -68,11 +68,22 @@ from .._jit import jit as _jit
 from .._jit import jit_parallel as _jit_parallel
 from .._jit import prange
 from ..model import lq as _lq
-from . import assembly as _asm
-from . import kernel as _ker
-from . import margins as _mg
-from . import objective as _obj
-from . import restoration as _rs
+from .assembly import assemble
+from .kernel import column, error_after, factor, hess_apply, hess_entry, kind, step_to, update
+from .margins import expand, reduce, worst
+from .margins import kkt as margin_kkt
+from .margins import objective as margin_objective
+from .objective import basins as objective_basins
+from .objective import (
+    charge,
+    constrained_set,
+    fvalue_plan,
+    hess_extra,
+    objective,
+    objective_plan,
+    reported,
+)
+from .restoration import restore
 
 __all__ = ["solve_columns", "execute", "RESULT_FIELDS"]
 
@@ -112,14 +123,14 @@ def _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j):
     ``|E| <= ε`` given the others (a slack margin lowers it towards its lower bound); ``e``,
     ``k`` (and ``K``) are updated in place. Returns True when ``|E| <= ε`` (within ``etol``)."""
     s = 1.0 if e[ie] >= 0 else -1.0
-    _ker.column(p, g, kv, K, ie, j, col)
-    delta = _ker.step_to(e, col, ie, j, s * eps)
+    column(p, g, kv, K, ie, j, col)
+    delta = step_to(e, col, ie, j, s * eps)
     if not np.isfinite(delta):
         # the margin is beyond this weight's reach: go to the bound in the useful direction
         delta = hi[j] - w[j] if s * e[j] * col[ie] > 0.0 else lo[j] - w[j]
     delta = min(max(delta, lo[j] - w[j]), hi[j] - w[j])
     if delta != 0.0 and np.isfinite(delta):
-        _ker.update(e, kv, K, _ker.kind(p, e.shape[0]) == DENSE, ie, j, delta, col)
+        update(e, kv, K, kind(p, e.shape[0]) == DENSE, ie, j, delta, col)
         w[j] += delta
     return abs(e[ie]) <= eps + etol
 
@@ -142,8 +153,8 @@ def _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, K, col, j, nv,
             return True
         if _pass > 0 and w[j] == wj:  # the chosen weight could not move: the point, and so
             break  # the next choice, would stay the same (an unbounded weight out of reach)
-        if _ker.kind(p, m) != DENSE:
-            _ker.factor(p, z, w, r, ie, g, x, e, kv, K)
+        if kind(p, m) != DENSE:
+            factor(p, z, w, r, ie, g, x, e, kv, K)
         s = 1.0 if e[ie] >= 0 else -1.0
         best = 0.0
         j = -1
@@ -169,9 +180,9 @@ def _phase_one(p, z, w, lo, hi, r, ie, eps, etol, ws, has, backward):
     step (a window start's). Returns True (``w`` on the margin) when it reaches ``|E| <= ε``."""
     g, x, e, kv, kmat, et, kt, kmt, _rmat, _low, vec, _idx, _free = ws
     m = z.shape[0]
-    dense = _ker.kind(p, m) == DENSE
+    dense = kind(p, m) == DENSE
     col = vec[4]
-    if not _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat):
+    if not factor(p, z, w, r, ie, g, x, e, kv, kmat):
         return False
     s = 1.0 if e[ie] >= 0 else -1.0
     for _sweep in range(8):  # (a bound on the work; a sweep that moves nothing ends it)
@@ -180,20 +191,20 @@ def _phase_one(p, z, w, lo, hi, r, ie, eps, etol, ws, has, backward):
             j = (ie - jj if jj <= ie else jj) if backward else jj  # q_v[N] last either way
             if s * e[ie] <= eps:
                 break
-            _ker.column(p, g, kv, kmat, ie, j, col)
+            column(p, g, kv, kmat, ie, j, col)
             # the end that lowers σE (E is monotone in w_j: :func:`.kernel.error_after`)
             delta = (hi[j] if s * e[j] * col[ie] > 0.0 else lo[j]) - w[j]
             if not (np.isfinite(delta) and delta != 0.0 and 1.0 + delta * col[j] > 0.0):
                 continue
-            if s * _ker.error_after(e, col, ie, j, delta) <= eps:
-                delta = _ker.step_to(e, col, ie, j, s * eps)  # within reach: stop on it
+            if s * error_after(e, col, ie, j, delta) <= eps:
+                delta = step_to(e, col, ie, j, s * eps)  # within reach: stop on it
                 if not np.isfinite(delta):
                     continue
-            _ker.update(e, kv, kmat, dense, ie, j, delta, col)
+            update(e, kv, kmat, dense, ie, j, delta, col)
             w[j] += delta
             changed = True
             if not dense:  # the next column needs the factorisation at this point
-                _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
+                factor(p, z, w, r, ie, g, x, e, kv, kmat)
         if not changed or s * e[ie] <= eps:
             break
     if abs(e[ie]) > eps + etol:
@@ -296,7 +307,7 @@ def _hess_reduced(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, v, out
         dp -= a[idx[c]] * v[c]
     if active:
         t1[piv] = dp / a[piv]
-    _ker.hess_apply(p, g, e, kv, kmat, t1, t2)
+    hess_apply(p, g, e, kv, kmat, t1, t2)
     for i in range(m):
         t2[i] = hf[i] * t1[i] + lam * s * t2[i]
     for c in range(nf):
@@ -312,27 +323,27 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
     Riccati data by conjugate gradients on :func:`_hess_reduced`, stopped at negative
     curvature; ``extra``: plus :func:`.objective.hess_extra` (dense). False on failure."""
     m = e.shape[0]
-    if _ker.kind(p, m) == DENSE:
+    if kind(p, m) == DENSE:
         hx, rk = vec[13], vec[14]
-        hpp = hf[piv] + lam * s * _ker.hess_entry(kmat, e, kv, piv, piv)
+        hpp = hf[piv] + lam * s * hess_entry(kmat, e, kv, piv, piv)
         if extra:
-            hpp += _obj.hess_extra(kmat, e, hx, rk, piv, piv)
+            hpp += hess_extra(kmat, e, hx, rk, piv, piv)
         for c1 in range(nf):
             i = idx[c1]
-            hip = lam * s * _ker.hess_entry(kmat, e, kv, i, piv)
+            hip = lam * s * hess_entry(kmat, e, kv, i, piv)
             if extra:
-                hip += _obj.hess_extra(kmat, e, hx, rk, i, piv)
+                hip += hess_extra(kmat, e, hx, rk, i, piv)
             for c2 in range(c1 + 1):
                 j = idx[c2]
-                hij = lam * s * _ker.hess_entry(kmat, e, kv, i, j)
+                hij = lam * s * hess_entry(kmat, e, kv, i, j)
                 if i == j:
                     hij += hf[i]
                 if extra:
-                    hij += _obj.hess_extra(kmat, e, hx, rk, i, j)
+                    hij += hess_extra(kmat, e, hx, rk, i, j)
                 if active:  # null-space form: the pivot follows the tangent a^T d = 0
-                    hjp = lam * s * _ker.hess_entry(kmat, e, kv, j, piv)
+                    hjp = lam * s * hess_entry(kmat, e, kv, j, piv)
                     if extra:
-                        hjp += _obj.hess_extra(kmat, e, hx, rk, j, piv)
+                        hjp += hess_extra(kmat, e, hx, rk, j, piv)
                     ap = a[piv]
                     hij += (-hip * a[j] - a[i] * hjp) / ap + hpp * a[i] * a[j] / (ap * ap)
                 rmat[c1, c2] = hij
@@ -407,14 +418,14 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
     grad, hf, a, rg, wt, d = vec[0], vec[1], vec[2], vec[3], vec[5], vec[6]
     nv = m - 1 if has else m  # position weights (possible pivots)
     extra = has and coord[COORD_SIZE] != 0.0  # a charge that depends on the whole plan
-    if _ker.kind(p, m) != DENSE:  # a restoration leaves the Riccati factorisation behind
+    if kind(p, m) != DENSE:  # a restoration leaves the Riccati factorisation behind
         counts[1] += 1
-        _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
+        factor(p, z, w, r, ie, g, x, e, kv, kmat)
     etol, e_ulp = _tolerances(z, eps)
-    f = (_obj.objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14]) if pl is None
-         else _mg.objective(w, coord, pl[0], has, grad, hf))
+    f = (objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14]) if pl is None
+         else margin_objective(w, coord, pl[0], has, grad, hf))
     kkt, lam_ls = (_kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp) if pl is None
-                   else _mg.kkt(w, grad, e, kmat, lo, hi, eps, etol, e_ulp, pl))
+                   else margin_kkt(w, grad, e, kmat, lo, hi, eps, etol, e_ulp, pl))
     piv = ie
     small_steps = 0
     bound = 0.0
@@ -427,12 +438,12 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
             if kkt <= tol:
                 return True, lam_ls, f, kkt
             for _pass in range(m + 1):  # (again after a pivot or a bound was held)
-                nf, lam = _mg.reduce(e, kmat, w, grad, hf, lo, hi, eps, etol, _pass == 0,
-                                     pl, rg, rmat, wt)
+                nf, lam = reduce(e, kmat, w, grad, hf, lo, hi, eps, etol, _pass == 0,
+                                 pl, rg, rmat, wt)
                 if nf > 0 and _cholesky(rmat, nf, low) < 0.0:
-                    return (kkt <= CERTIFIED_KKT and _mg.worst(e, pl[0]) <= eps + etol,
+                    return (kkt <= CERTIFIED_KKT and worst(e, pl[0]) <= eps + etol,
                             lam_ls, f, kkt)
-                dec, again = _mg.expand(low, nf, w, rg, hf, lo, hi, pl, wt, d)
+                dec, again = expand(low, nf, w, rg, hf, lo, hi, pl, wt, d)
                 if not again:
                     break
             active = True
@@ -525,12 +536,12 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                 wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
             counts[1] += 1
             # (restored by a position weight first: their cost is monotone, the charge's not)
-            if _ker.factor(p, z, wt, r, ie, g, x, et, kt, kmt) and (_restore_any(
+            if factor(p, z, wt, r, ie, g, x, et, kt, kmt) and (_restore_any(
                     p, z, wt, lo, hi, r, ie, eps, etol, g, x, et, kt, kmt, vec[4],
                     piv if piv < nv else ie, nv, extra and not active) if pl is None else
-                    _rs.restore(p, z, wt, lo, hi, r, eps, g, x, et, kt, kmt, pl)):
-                ft = (_obj.fvalue_plan(wt, coord, has, et, vec[7], vec[8]) if pl is None
-                      else _mg.objective(wt, coord, pl[0], has, vec[7], vec[8]))
+                    restore(p, z, wt, lo, hi, r, eps, g, x, et, kt, kmt, pl)):
+                ft = (fvalue_plan(wt, coord, has, et, vec[7], vec[8]) if pl is None
+                      else margin_objective(wt, coord, pl[0], has, vec[7], vec[8]))
                 if ft <= f + (f_round if tiny else 1e-4 * t * dec):
                     accepted = True
                     break
@@ -541,18 +552,18 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
             w[i] = wt[i]
             e[i] = et[i]
             kv[i] = kt[i]
-        if _ker.kind(p, m) == DENSE:
+        if kind(p, m) == DENSE:
             for i in range(m):
                 for j in range(m):
                     kmat[i, j] = kmt[i, j]
         else:  # the rank-one restoration does not refresh the Riccati factorisation
             counts[1] += 1
-            _ker.factor(p, z, w, r, ie, g, x, e, kv, kmat)
-        f = (_obj.objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14])
-             if pl is None else _mg.objective(w, coord, pl[0], has, grad, hf))
+            factor(p, z, w, r, ie, g, x, e, kv, kmat)
+        f = (objective_plan(w, coord, has, e, kmat, grad, hf, vec[13], vec[14])
+             if pl is None else margin_objective(w, coord, pl[0], has, grad, hf))
         kkt, lam_ls = (_kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp) if pl is None
-                       else _mg.kkt(w, grad, e, kmat, lo, hi, eps, etol, e_ulp, pl))
-    err = abs(e[ie]) if pl is None else _mg.worst(e, pl[0])
+                       else margin_kkt(w, grad, e, kmat, lo, hi, eps, etol, e_ulp, pl))
+    err = abs(e[ie]) if pl is None else worst(e, pl[0])
     return kkt <= CERTIFIED_KKT and err <= eps + etol, lam_ls, f, kkt
 
 
@@ -568,7 +579,7 @@ def _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts,
     g, x, e, kv, kmat, et, kt, kmt, rmat, low, vec, idx, free = ws
     m = z.shape[0]
     counts[1] += 1
-    ok = _ker.factor(p, z, w0, r, ie, g, x, e, kv, kmat)
+    ok = factor(p, z, w0, r, ie, g, x, e, kv, kmat)
     if ok:
         ok = _restore(p, w0, lo, hi, ie, eps, etol, g, e, kv, kmat, vec[4], ie)
     if not ok:
@@ -578,7 +589,7 @@ def _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts,
                 for i in range(m):
                     wout[i] = w0[i] if _pdiag(p, m, i) > 0.0 else 0.0
                 best[0], best[1], best[2], best[3], best[4] = (
-                    _obj.fvalue_plan(wout, coord, has, e, vec[7], vec[8]), 0.0, e[ie], 0.0,
+                    fvalue_plan(wout, coord, has, e, vec[7], vec[8]), 0.0, e[ie], 0.0,
                     INFEASIBLE)
             return np.inf, w0[ie]
     q = w0[ie]
@@ -613,7 +624,7 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
     zero = True  # q = 0 (every bound at 0) inside the margin costs nothing: optimal
     for i in range(m):
         zero = zero and lo[i] == 0.0
-    if zero and abs(z[ie]) <= eps + etol and (not has or _obj.charge(0.0, coord)[0] == 0.0):
+    if zero and abs(z[ie]) <= eps + etol and (not has or charge(0.0, coord)[0] == 0.0):
         for i in range(m):
             wout[i] = 0.0
         best[0], best[1], best[2], best[3], best[4] = 0.0, 0.0, z[ie], 0.0, OPTIMAL
@@ -661,7 +672,7 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
     # exact table's wiggles); Newton from q_v = 0 reaches the first basin by itself
     if has:
         basins = np.empty(2)
-        for c in range(_obj.basins(coord, lo[m - 1], hi[m - 1], basins)):
+        for c in range(objective_basins(coord, lo[m - 1], hi[m - 1], basins)):
             for i in range(m):
                 w0[i] = min(max(0.0, lo[i]), hi[i])
             w0[m - 1] = basins[c]
@@ -672,7 +683,7 @@ def _starts(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, wo
 @_jit
 def _pdiag(p, m, i):
     """``P_ii`` for either kind of data."""
-    return p[i, i] if _ker.kind(p, m) == DENSE else p[1, i]
+    return p[i, i] if kind(p, m) == DENSE else p[1, i]
 
 
 @_jit
@@ -684,10 +695,10 @@ def _solve_task(p, z, lo, hi, r, eps, ie, coord, has, ws, maxit, tol, counts, wo
     for i in range(m):
         wout[i] = 0.0
     if has and coord[5] == ESTIMATE_CONSTRAINED:
-        has_low, q1, has_high, q2 = _obj.constrained_set(coord, hi[m - 1])
+        has_low, q1, has_high, q2 = constrained_set(coord, hi[m - 1])
         if not (has_low or has_high):
             vec = ws[10]
-            return (INFEASIBLE_ESTIMATE, 0.0, _obj.objective(wout, coord, has, vec[7], vec[8]),
+            return (INFEASIBLE_ESTIMATE, 0.0, objective(wout, coord, has, vec[7], vec[8]),
                     z[ie], 0.0)
         umax = hi[m - 1]
         if has_low:
@@ -724,8 +735,8 @@ def _execute(n, k, has, tc, p, z, rows, w, ws, u, xv, xp):
     Riccati sweep) and states of eq. (2) into ``u``, ``xv``, ``xp`` (each (N-1,))."""
     g, x, e, kv, kmat = ws[0], ws[1], ws[2], ws[3], ws[4]
     m = z.shape[0]  # k (+ 1): one flight; a plan's weights (juggling, dense)
-    _ker.factor(p, z, w, tc[1], k - 1, g, x, e, kv, kmat)
-    if _ker.kind(p, m) == DENSE:
+    factor(p, z, w, tc[1], k - 1, g, x, e, kv, kmat)
+    if kind(p, m) == DENSE:
         _lq.attention_plan(rows, w, e, tc[1], u)
         _lq.rollout(tc[0], tc[4], tc[5], u, xv, xp)
     else:
@@ -752,7 +763,7 @@ def _solve_range(lo_t, hi_t, n, k, has, tasks, opposing, maxit, tol, riccati_abo
     counts = np.zeros(2, dtype=np.int64)
     for i in range(lo_t, hi_t):
         tc = tasks[i]
-        _asm.assemble(n, k, has, tc, opposing[i], rows, p, z, lo, hi, coord)
+        assemble(n, k, has, tc, opposing[i], rows, p, z, lo, hi, coord)
         counts[0] = 0
         counts[1] = 0
         st, lam, f, err, kkt = _solve_task(p, z, lo, hi, tc[1], tc[2], k - 1, coord, has, ws,
@@ -762,7 +773,7 @@ def _solve_range(lo_t, hi_t, n, k, has, tasks, opposing, maxit, tol, riccati_abo
             out_w[i, a] = wo[a]
         out_i[i, 0], out_i[i, 1], out_i[i, 2] = st, counts[0], counts[1]
         out_f[i, 0], out_f[i, 1], out_f[i, 2], out_f[i, 3] = lam, f, err, kkt
-        out_f[i, 4] = _obj.reported(wo[m - 1], coord) if has else 0.0
+        out_f[i, 4] = reported(wo[m - 1], coord) if has else 0.0
 
 
 @_jit
@@ -789,7 +800,7 @@ def execute(n, k, has, tc, oc, w, riccati_above, u, xv, xp):
     dense = m <= riccati_above
     ws = _workspace(m, n, dense)
     rows, p, z, lo, hi, coord = _buffers(m, n, dense, oc.shape[0])
-    _asm.assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord)
+    assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord)
     _execute(n, k, has, tc, p, z, rows, w, ws, u, xv, xp)
 
 

@@ -38,12 +38,16 @@ from .._codes import (
 from .._jit import jit as _jit
 from .._jit import jit_parallel as _jit_parallel
 from .._jit import prange
-from . import assembly as _asm
-from . import kernel as _ker
-from . import margins as _mg
-from . import method as _me
-from . import objective as _obj
-from . import restoration as _rs
+from .assembly import assemble_plan, plan_size
+from .kernel import factor
+from .margins import error_row, velocity_weight, workspace, worst
+from .margins import kkt as margin_kkt
+from .margins import objective as margin_objective
+from .method import WINDOW_WEIGHT, WINDOWS, _execute, _newton, _solve_task, _tolerances, _workspace
+from .objective import basins as objective_basins
+from .objective import charge, reported
+from .restoration import phase_one
+from .restoration import start as restore_start
 
 __all__ = ["solve_plans", "PLAN_FIELDS"]
 
@@ -64,25 +68,25 @@ def _plan_starts(p, z, w0, lo, hi, r, eps, coord, has, ws, pl, maxit, tol, count
     ie = 0
     zero = cap >= 0.0
     for j in range(nball):
-        e_j = _mg.error_row(lay, j)
+        e_j = error_row(lay, j)
         if e_j >= 0:
             ie = e_j if ie == 0 else ie
             zero = zero and abs(z[e_j]) <= eps
         if has:
-            zero = zero and _obj.charge(0.0, coord[j * COORD_SIZE:(j + 1) * COORD_SIZE])[0] == 0.0
+            zero = zero and charge(0.0, coord[j * COORD_SIZE:(j + 1) * COORD_SIZE])[0] == 0.0
     for i in range(m):
         zero = zero and lo[i] == 0.0
     if zero:  # q = 0 meets every margin and costs nothing: optimal
         for i in range(m):
             wout[i] = 0.0
-        best[0], best[1], best[2], best[3], best[4] = 0.0, 0.0, _mg.worst(z, lay), 0.0, OPTIMAL
+        best[0], best[1], best[2], best[3], best[4] = 0.0, 0.0, worst(z, lay), 0.0, OPTIMAL
         return
     q1 = np.zeros(nball)  # each ball's closed-form weight at its collision (start 0)
     first = np.zeros(nball, dtype=np.int64)
     last = np.full(nball, -1, dtype=np.int64)
     for j in range(nball):
         off = int(lay[PLAN_HEAD + PLAN_BLOCK * j])
-        e_j = _mg.error_row(lay, j)
+        e_j = error_row(lay, j)
         first[j] = off
         while e_j >= 0 and first[j] < e_j and not p[first[j], first[j]] > 0.0:
             first[j] += 1
@@ -90,55 +94,55 @@ def _plan_starts(p, z, w0, lo, hi, r, eps, coord, has, ws, pl, maxit, tol, count
     extra = 0
     if has:
         for j in range(nball):
-            v = _mg.velocity_weight(lay, j)
+            v = velocity_weight(lay, j)
             cj = coord[j * COORD_SIZE:(j + 1) * COORD_SIZE]
-            extra = max(extra, _obj.basins(cj, lo[v], hi[v], basins[j]))
-    windows = _me.WINDOWS
+            extra = max(extra, objective_basins(cj, lo[v], hi[v], basins[j]))
+    windows = WINDOWS
     for start in range(1 + len(windows) + extra):
         for i in range(m):
             w0[i] = min(max(0.0, lo[i]), hi[i])
         if start > len(windows):
             b = start - 1 - len(windows)
             for j in range(nball):
-                v = _mg.velocity_weight(lay, j)
+                v = velocity_weight(lay, j)
                 cj = coord[j * COORD_SIZE:(j + 1) * COORD_SIZE]
-                if _obj.basins(cj, lo[v], hi[v], basins[j]) > b:
+                if objective_basins(cj, lo[v], hi[v], basins[j]) > b:
                     w0[v] = basins[j, b]
         elif start > 0:  # every ball's window weight at the same fraction of its window
             placed = False
             for j in range(nball):
-                e_j = _mg.error_row(lay, j)
+                e_j = error_row(lay, j)
                 if e_j < 0 or not q1[j] > 0.0:
                     continue
                 jw = first[j] + int(round(windows[start - 1] * (e_j - 1 - first[j])))
                 if jw >= e_j or jw == last[j]:
                     continue
                 last[j] = jw
-                w0[jw] = min(max(_me.WINDOW_WEIGHT * q1[j], lo[jw]), hi[jw])
+                w0[jw] = min(max(WINDOW_WEIGHT * q1[j], lo[jw]), hi[jw])
                 placed = True
             if not placed:
                 continue
         counts[1] += 1
-        ok = _ker.factor(p, z, w0, r, ie, g, x, e, kv, kmat)
+        ok = factor(p, z, w0, r, ie, g, x, e, kv, kmat)
         if ok:
-            ok = _rs.start(p, z, w0, lo, hi, r, eps, g, x, e, kv, kmat, pl)
+            ok = restore_start(p, z, w0, lo, hi, r, eps, g, x, e, kv, kmat, pl)
         if start == 0:
             for j in range(nball):
-                e_j = _mg.error_row(lay, j)
+                e_j = error_row(lay, j)
                 q1[j] = w0[e_j] if e_j >= 0 else 0.0
         if not ok:
             counts[1] += 1
-            if not _rs.phase_one(p, z, w0, lo, hi, r, eps, g, x, e, kv, kmat, pl):
-                err = _mg.worst(e, lay)
+            if not phase_one(p, z, w0, lo, hi, r, eps, g, x, e, kv, kmat, pl):
+                err = worst(e, lay)
                 if best[4] == INFEASIBLE and err < best[2]:
                     for i in range(m):
                         wout[i] = w0[i]
                     best[0], best[1], best[2], best[3], best[4] = (
-                        _mg.objective(wout, coord, lay, has, ws[10][7], ws[10][8]), 0.0, err,
+                        margin_objective(wout, coord, lay, has, ws[10][7], ws[10][8]), 0.0, err,
                         0.0, INFEASIBLE)
                 continue
-        cert, lam, f, kkt = _me._newton(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit,
-                                        tol, counts, pl)
+        cert, lam, f, kkt = _newton(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit,
+                                    tol, counts, pl)
         status = OPTIMAL if cert else NOT_CONVERGED
         better = (status == OPTIMAL and (best[4] != OPTIMAL or f < best[0])) or (
             status == NOT_CONVERGED and best[4] != OPTIMAL
@@ -146,7 +150,7 @@ def _plan_starts(p, z, w0, lo, hi, r, eps, coord, has, ws, pl, maxit, tol, count
         if better:
             for i in range(m):
                 wout[i] = w0[i]
-            best[0], best[1], best[2], best[3], best[4] = f, lam, _mg.worst(e, lay), kkt, status
+            best[0], best[1], best[2], best[3], best[4] = f, lam, worst(e, lay), kkt, status
 
 
 @_jit
@@ -163,21 +167,21 @@ def _solve_plans_range(lo_t, hi_t, n, k, has, tasks, opposing, balls, nballs, ca
         nb = nballs[i]
         bl = balls[i, :nb]
         tc = tasks[i]
-        m = _asm.plan_size(k, has, bl)
-        ws = _me._workspace(m, n, True)
+        m = plan_size(k, has, bl)
+        ws = _workspace(m, n, True)
         rows, p = np.empty((m, n - 1)), np.empty((m, m))
         z, lo, hi, wo, w0 = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
         coord = np.zeros(max(COORD_SIZE * nb, EXACT_TABLE + opposing.shape[1] - COORD_SIZE))
         lay = np.zeros(PLAN_STEPS + m)
-        _asm.assemble_plan(n, k, has, tc, opposing[i], bl, capacity[i], rows, p, z, lo, hi,
-                           coord, lay)
+        assemble_plan(n, k, has, tc, opposing[i], bl, capacity[i], rows, p, z, lo, hi,
+                      coord, lay)
         counts[0] = 0
         counts[1] = 0
-        pl = (lay,) + _mg.workspace(m, nb, n, _me._tolerances(z, tc[2])[0] / tc[2])
+        pl = (lay,) + workspace(m, nb, n, _tolerances(z, tc[2])[0] / tc[2])
         if nb == 1 and not capacity[i] < np.inf:  # the paper's task
-            st, lam, f, err, kkt = _me._solve_task(p, z, lo, hi, tc[1], tc[2],
-                                                   _mg.error_row(lay, 0), coord, has, ws,
-                                                   maxit, tol, counts, wo, w0)
+            st, lam, f, err, kkt = _solve_task(p, z, lo, hi, tc[1], tc[2],
+                                               error_row(lay, 0), coord, has, ws,
+                                               maxit, tol, counts, wo, w0)
         else:
             best = np.array([np.inf, 0.0, np.inf, np.inf, float(INFEASIBLE)])
             for a in range(m):
@@ -187,12 +191,12 @@ def _solve_plans_range(lo_t, hi_t, n, k, has, tasks, opposing, balls, nballs, ca
             st, lam, f, err, kkt = int(best[4]), best[1], best[0], best[2], best[3]
             if st != INFEASIBLE:  # the multipliers per ball at the point returned
                 g, x, e, kv, kmat = ws[0], ws[1], ws[2], ws[3], ws[4]
-                _ker.factor(p, z, wo, tc[1], 0, g, x, e, kv, kmat)
+                factor(p, z, wo, tc[1], 0, g, x, e, kv, kmat)
                 hf, gr = ws[10][1], ws[10][0]
-                _mg.objective(wo, coord, lay, has, gr, hf)
-                etol, e_ulp = _me._tolerances(z, tc[2])
-                _mg.kkt(wo, gr, e, kmat, lo, hi, tc[2], etol, e_ulp, pl)
-        _me._execute(n, k, has, tc, p, z, rows, wo, ws, out_u[i], out_v[i], out_x[i])
+                margin_objective(wo, coord, lay, has, gr, hf)
+                etol, e_ulp = _tolerances(z, tc[2])
+                margin_kkt(wo, gr, e, kmat, lo, hi, tc[2], etol, e_ulp, pl)
+        _execute(n, k, has, tc, p, z, rows, wo, ws, out_u[i], out_v[i], out_x[i])
         e = ws[2]
         for j in range(nb):
             base = PLAN_HEAD + PLAN_BLOCK * j
@@ -201,15 +205,15 @@ def _solve_plans_range(lo_t, hi_t, n, k, has, tasks, opposing, balls, nballs, ca
                 out_q[i, j, t] = 0.0
             for a in range(kj):
                 out_q[i, j, int(lay[PLAN_STEPS + off + a]) - 2] = wo[off + a]
-            v = _mg.velocity_weight(lay, j)
+            v = velocity_weight(lay, j)
             out_qv[i, j] = wo[v] if v >= 0 else 0.0
-            e_j = _mg.error_row(lay, j)
+            e_j = error_row(lay, j)
             out_b[i, j, 0] = e[e_j] if e_j >= 0 else np.nan
             if nb == 1 and not capacity[i] < np.inf:
                 out_b[i, j, 1] = lam
             else:
                 out_b[i, j, 1] = pl[2][5, j] if st != INFEASIBLE else 0.0
-            out_b[i, j, 2] = (_obj.reported(wo[v], coord[j * COORD_SIZE:(j + 1) * COORD_SIZE])
+            out_b[i, j, 2] = (reported(wo[v], coord[j * COORD_SIZE:(j + 1) * COORD_SIZE])
                               if v >= 0 else 0.0)
         out_i[i, 0], out_i[i, 1], out_i[i, 2] = st, counts[0], counts[1]
         out_f[i, 0], out_f[i, 1], out_f[i, 2], out_f[i, 3] = lam, f, err, kkt

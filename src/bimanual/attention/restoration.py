@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from .._jit import jit as _jit
 from ..model import lq as _lq
-from . import kernel as _ker
+from .kernel import factor
 from .margins import (
     _BND,
     _CON,
@@ -96,7 +96,7 @@ def restore(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl):
         if error_row(lay, j) >= 0:
             ie0 = error_row(lay, j)
             break
-    if not _ker.factor(p, z, w, r, ie0, g, x, e, kv, K):
+    if not factor(p, z, w, r, ie0, g, x, e, kv, K):
         return False
     return _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, na0, RESTORE_ITERATIONS)
 
@@ -139,7 +139,7 @@ def _restore_pivots(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl):
                 for q in range(na):
                     i = piv[q]
                     w[i] = min(max(bnd[q] + t * tmp[q], lo[i]), hi[i])
-                if _ker.factor(p, z, w, r, ie0, g, x, e, kv, K):
+                if factor(p, z, w, r, ie0, g, x, e, kv, K):
                     trial = _residuals(na, con, piv, e, K, w, lo, hi, lay, eps, side, sums,
                                        res, J)
                     if trial < (1.0 - 1e-4 * t) * size:
@@ -220,7 +220,7 @@ def phase_one(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl):
         if error_row(lay, j) >= 0:
             ie0 = error_row(lay, j)
             break
-    if not _ker.factor(p, z, w, r, ie0, g, x, e, kv, K):
+    if not factor(p, z, w, r, ie0, g, x, e, kv, K):
         return False
     pl[1][_NUM, 0] = 0
     if _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, 0, PHASE_ONE_ITERATIONS):
@@ -326,7 +326,7 @@ def _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, na0, iterations):
                         for q in range(nv):
                             t += J[q, i] * tmp[q]
                     w[i] = min(max(bnd[i] + t, lo[i]), hi[i])
-                if _ker.factor(p, z, w, r, ie0, g, x, e, kv, K):
+                if factor(p, z, w, r, ie0, g, x, e, kv, K):
                     nv_t, size_t, merit_t = _violations(na0, e, w, lo, hi, lay, eps, con,
                                                         side, sums, tmp, fm[2], K, nrow,
                                                         fv[_TOL, 0])
@@ -340,7 +340,7 @@ def _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, na0, iterations):
                 w[i] = bnd[i]
             mu *= 10.0
         if not accepted:
-            _ker.factor(p, z, w, r, ie0, g, x, e, kv, K)
+            factor(p, z, w, r, ie0, g, x, e, kv, K)
             return False
-    _ker.factor(p, z, w, r, ie0, g, x, e, kv, K)
+    factor(p, z, w, r, ie0, g, x, e, kv, K)
     return size <= 0.0
