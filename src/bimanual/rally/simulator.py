@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, cast
 
 import numpy as np
@@ -131,6 +131,34 @@ class _Rallies:
 
     def running(self) -> np.ndarray:
         return self.live & (self.count < self.limit)
+
+    def collide(self, options: SolverOptions | None,
+                after: Callable[[tuple[int, int, bool, bool], np.ndarray], None] | None = None
+                ) -> np.ndarray:
+        """One collision of every running rally, one :meth:`step` per lockstep group, then
+        ``after(key, idx)`` for that group's rallies. Returns the mask of the rallies that
+        were running (none: every rally has ended)."""
+        running = self.running()
+        for key, idx in self.groups:
+            sel = idx[running[idx]]
+            if sel.size:
+                self.step(key, sel, options)
+                if after is not None:
+                    after(key, sel)
+        return running
+
+    def run(self, options: SolverOptions | None, progress: Progress | None, stage: str,
+            after: Callable[[tuple[int, int, bool, bool], np.ndarray], None] | None = None
+            ) -> None:
+        """Every rally to its end by :meth:`collide`; ``progress(done, total, stage)`` after
+        each lockstep collision, ``done`` of the ``total`` collisions of the longest rally."""
+        total, done = int(self.limit.max(initial=0)), 0
+        while self.collide(options, after).any():
+            done += 1
+            if progress is not None:
+                progress(done, total, stage)
+        if progress is not None and done < total:  # every rally ended early
+            progress(total, total, stage)
 
     def step(self, key: tuple[int, int, bool, bool], idx: np.ndarray,
              options: SolverOptions | None) -> None:
@@ -353,20 +381,7 @@ def simulate_rallies(
         _check_collisions("collisions", collisions)
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
     state = _Rallies(configs, limits)
-    total, done = max(limits, default=0), 0
-    while True:
-        running = state.running()
-        if not running.any():
-            break
-        for key, idx in state.groups:
-            sel = idx[running[idx]]
-            if sel.size:
-                state.step(key, sel, options)
-        done += 1
-        if progress is not None:
-            progress(done, total, "rallies")
-    if progress is not None and done < total:  # every rally ended early
-        progress(total, total, "rallies")
+    state.run(options, progress, "rallies")
     state.warn("simulate_rallies")
     return state.results()
 

@@ -73,32 +73,21 @@ def estimate_samples(configs: Sequence[RallyConfig], collisions: int | None = No
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
     state = _Rallies(configs, limits)
     rows: list[tuple] = []
-    total, done = max(limits, default=0), 0
-    while True:
-        running = state.running()
-        if not running.any():
-            break
-        for key, idx in state.groups:
-            sel = idx[running[idx]]
-            if not sel.size:
-                continue
-            state.step(key, sel, None)
-            n, k, coordinated = key[:3]  # (the fourth entry: coupled actuators)
-            if not coordinated:
-                continue
-            g = sel[state.live[sel]]  # hit: the next flight exists
-            if not g.size:
-                continue
-            est = np.array([state.records[i][-1].estimated_next_attention for i in g.tolist()])
-            col = np.array([len(state.records[i]) for i in g.tolist()])
-            r1 = solve_arrays(_next_tasks(state, g, n, 1))
-            rk = solve_arrays(_next_tasks(state, g, n, None if k == n - 1 else k))
-            rows.append((g, col, est ** 2, r1.cost, rk.cost, r1.status, rk.status))
-        done += 1
-        if progress is not None:
-            progress(done, total, "estimate samples")
-    if progress is not None and done < total:
-        progress(total, total, "estimate samples")
+
+    def sample(key: tuple[int, int, bool, bool], sel: np.ndarray) -> None:
+        n, k, coordinated = key[:3]  # (the fourth entry: coupled actuators)
+        if not coordinated:
+            return
+        g = sel[state.live[sel]]  # hit: the next flight exists
+        if not g.size:
+            return
+        est = np.array([state.records[i][-1].estimated_next_attention for i in g.tolist()])
+        col = np.array([len(state.records[i]) for i in g.tolist()])
+        r1 = solve_arrays(_next_tasks(state, g, n, 1))
+        rk = solve_arrays(_next_tasks(state, g, n, None if k == n - 1 else k))
+        rows.append((g, col, est ** 2, r1.cost, rk.cost, r1.status, rk.status))
+
+    state.run(None, progress, "estimate samples", after=sample)
     state.warn("estimate_samples")
     if not rows:
         empty = np.zeros(0)

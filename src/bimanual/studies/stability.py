@@ -200,13 +200,9 @@ def orbit(config: RallyConfig, states, side: str | None = None, collisions: int 
     path[:, 0] = s0
     att = np.full((b, collisions), math.nan)
     for k in range(collisions):
-        running = state.running()
+        running = state.collide(options)
         if not running.any():
             break
-        for key, idx in state.groups:
-            sel = idx[running[idx]]
-            if sel.size:
-                state.step(key, sel, options)
         now = _read(state)
         ok = state.live & running
         path[ok, k + 1] = now[ok]
