@@ -72,6 +72,32 @@ def _residuals(na, con, piv, e, K, w, lo, hi, lay, eps, side, sums, res, J):
 
 
 @_jit
+def _first_error_row(lay):
+    """The error row of the plan's first ball that has one (0 if none does): the row the
+    restorations factor :func:`.kernel.factor` with."""
+    for j in range(int(lay[1])):
+        if error_row(lay, j) >= 0:
+            return error_row(lay, j)
+    return 0
+
+
+@_jit
+def _unheld(j, lay, con, na, e, side):
+    """Constraint ``j`` of the plan (:func:`.margins._constraint`) unless it is none or one of
+    the ``na`` held rows ``con[:na]`` (then ``_NONE``); a margin's ``side`` is set to the sign
+    of its error."""
+    c = _constraint(j, lay)
+    if c == _NONE:
+        return _NONE
+    for q in range(na):
+        if con[q] == c:
+            return _NONE
+    if c >= 0:
+        side[c] = 1.0 if e[error_row(lay, c)] >= 0 else -1.0
+    return c
+
+
+@_jit
 def restore(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl):
     """Put the active constraints of the last :func:`reduce` back on their margins at the
     trial point ``w`` (``e``, ``K`` current there) by Newton's method on their pivots, and
@@ -91,11 +117,7 @@ def restore(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl):
     for i in range(m):
         w[i] = keep[i]
     iw[_NUM, 0] = na0
-    ie0 = 0
-    for j in range(int(lay[1])):
-        if error_row(lay, j) >= 0:
-            ie0 = error_row(lay, j)
-            break
+    ie0 = _first_error_row(lay)
     if not factor(p, z, w, r, ie0, g, x, e, kv, K):
         return False
     return _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, na0, RESTORE_ITERATIONS)
@@ -115,11 +137,7 @@ def _restore_pivots(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl):
         role[i] = _FREE_W
     for q in range(na):
         role[piv[q]] = _PIVOT_W
-    ie0 = 0
-    for j in range(nball):
-        if error_row(lay, j) >= 0:
-            ie0 = error_row(lay, j)
-            break
+    ie0 = _first_error_row(lay)
     for _pass in range(nball + sums.shape[0] + 1):
         # Newton on the pivots of the active rows, each step halved until the residual falls
         size = _residuals(na, con, piv, e, K, w, lo, hi, lay, eps, side, sums, res, J)
@@ -154,16 +172,9 @@ def _restore_pivots(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl):
         _sums(w, lay, sums)
         added = False
         for j in range(nball + sums.shape[0]):
-            c = _constraint(j, lay)
+            c = _unheld(j, lay, con, na, e, side)
             if c == _NONE:
                 continue
-            known = False
-            for q in range(na):
-                known = known or con[q] == c
-            if known:
-                continue
-            if c >= 0:
-                side[c] = 1.0 if e[error_row(lay, c)] >= 0 else -1.0
             if _value(c, e, lay, eps, side, sums) <= MET * _scale(c, eps, lay):
                 continue
             _row(c, e, K, lay, side, tmp)
@@ -215,11 +226,7 @@ def phase_one(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl):
     constraint: second order). Returns True (``w`` feasible, ``e``, ``K`` current) or False
     with ``w`` the least violating point found."""
     lay = pl[0]
-    ie0 = 0
-    for j in range(int(lay[1])):
-        if error_row(lay, j) >= 0:
-            ie0 = error_row(lay, j)
-            break
+    ie0 = _first_error_row(lay)
     if not factor(p, z, w, r, ie0, g, x, e, kv, K):
         return False
     pl[1][_NUM, 0] = 0
@@ -246,17 +253,12 @@ def _violations(na0, e, w, lo, hi, lay, eps, con, side, sums, res, J, K, nrow, t
     for j in range(na0 + nball + sums.shape[0]):
         if j < na0:
             c = con[j]
+            if c >= 0:
+                side[c] = 1.0 if e[error_row(lay, c)] >= 0 else -1.0
         else:
-            c = _constraint(j - na0, lay)
+            c = _unheld(j - na0, lay, con, na0, e, side)
             if c == _NONE:
                 continue
-            held = False
-            for q in range(na0):
-                held = held or con[q] == c
-            if held:
-                continue
-        if c >= 0:
-            side[c] = 1.0 if e[error_row(lay, c)] >= 0 else -1.0
         sc = _scale(c, eps, lay)
         v = _value(c, e, lay, eps, side, sums) / sc
         met = tol if c >= 0 else MET  # a margin is met to margin_tolerance (tol = etol/ε)
@@ -288,11 +290,7 @@ def _gauss_newton(p, z, w, lo, hi, r, eps, g, x, e, kv, K, pl, na0, iterations):
     side, sums, res, tmp, bnd = fv[_SIDE], fv[_SUM], fv[_RES], fv[_TMP], fv[_BND]
     J, E = fm[0], fm[1]
     nrow = con.shape[0] // 2
-    ie0 = 0
-    for j in range(int(lay[1])):
-        if error_row(lay, j) >= 0:
-            ie0 = error_row(lay, j)
-            break
+    ie0 = _first_error_row(lay)
     mu = 1e-6
     nv, size, merit = _violations(na0, e, w, lo, hi, lay, eps, con, side, sums, res, J, K,
                                   nrow, fv[_TOL, 0])
