@@ -80,12 +80,13 @@ import numpy as np
 
 from .._progress import Progress
 from .._safeio import OutputFolder, read_record, short
-from .calibration_setup import (  # re-exported: the calibration's one namespace
+
+# the calibration's one namespace: every name of calibration_setup is re-exported here
+from .calibration_setup import *  # noqa: F403
+from .calibration_setup import (
     ASYMMETRY,
     CASES,
     CLAIM_WEIGHT,
-    DAMPING_MAX,
-    DAMPING_MIN,
     EASY_WINDOW,
     FAIL_ERROR,
     HIT_SHARE,
@@ -93,55 +94,35 @@ from .calibration_setup import (  # re-exported: the calibration's one namespace
     INFEASIBLE,
     MAX_ERROR,
     OBJECTIVES,
-    PADDLE_MARGIN,
     PAPER_SINGLE,
     PAPER_TABLE_II,
-    READINGS,
     TABLE_COLLISIONS,
     TARGET_SINGLE,
     TARGET_TABLE,
-    TARGET_TABLE_STRICT,
     WINDOWS,
     WORKSPACE,
     CalibrationError,
     Parameter,
     Reading,
-    calibrated_record,
-    calibrated_scenarios,
     hand_chosen_mappings,
-    hand_chosen_scenarios,
-    hand_chosen_task,
     hand_chosen_texts,
-    parameter_sets,
     parameter_values,
     rally_mappings,
     rally_parameters,
-    reading_records,
-    record_mappings,
     record_reading,
-    record_scenarios,
     resolve_reading,
     single_parameters,
     single_tasks,
-    study_records,
 )
+from .calibration_setup import __all__ as _SETUP_NAMES
 from .evolution import ResumableFit
 
-__all__ = ["PAPER_TABLE_II", "PAPER_SINGLE", "CASES", "TABLE_COLLISIONS", "WINDOWS",
-           "WORKSPACE", "DAMPING_MIN", "DAMPING_MAX", "HIT_SHARE", "MAX_ERROR", "FAIL_ERROR",
-           "INFEASIBLE", "TARGET_TABLE", "TARGET_TABLE_STRICT", "TARGET_SINGLE", "OBJECTIVES",
-           "CLAIM_WEIGHT", "EASY_WINDOW", "CalibrationError", "Reading", "READINGS",
-           "PADDLE_MARGIN", "Parameter", "ASYMMETRY", "HORIZON", "rally_parameters",
-           "single_parameters", "hand_chosen_texts", "hand_chosen_mappings",
-           "hand_chosen_scenarios", "calibrated_scenarios", "calibrated_record",
-           "study_records", "reading_records", "record_reading", "record_mappings",
-           "record_scenarios", "parameter_sets", "hand_chosen_task", "rally_mappings",
-           "parameter_values", "single_tasks", "resolve_reading", "table_errors",
-           "hits_errors", "hit_one_shares", "ROW_WIDTH", "CLAIM_WIDTH", "evaluate_rally",
-           "rally_objective", "SINGLE_WIDTH", "evaluate_single", "fig5_violation",
-           "single_errors", "single_objective", "scenario_toml", "table_rows", "table_ii",
-           "command_line", "record_json", "CalibrationRun", "check_reading", "calibrate",
-           "refresh", "planned_files", "MAX_SETTINGS_BYTES"]
+__all__ = [*_SETUP_NAMES, "table_errors", "hits_errors", "hit_one_shares", "ROW_WIDTH",
+           "CLAIM_WIDTH", "evaluate_rally", "rally_objective", "SINGLE_WIDTH",
+           "evaluate_single", "fig5_violation", "single_errors", "single_objective",
+           "scenario_toml", "table_rows", "table_ii", "command_line", "record_json",
+           "CalibrationRun", "check_reading", "calibrate", "refresh", "planned_files",
+           "MAX_SETTINGS_BYTES"]
 
 
 def table_errors(totals: np.ndarray, survived: np.ndarray | None = None) -> np.ndarray:
