@@ -19,9 +19,13 @@ import math
 
 import numpy as np
 
-from bimanual import Coupling, TrackingTask, coupled_coordination
+from bimanual import Coupling, coupled_coordination
 from bimanual.attention.problems import solve_attention, solve_tracking
-from bimanual.bench.coupled_reference import CoupledReference, coupled_ipopt_solve
+from bimanual.bench.coupled_reference import (
+    CoupledReference,
+    coupled_ipopt_solve,
+    random_coupled_task,
+)
 
 
 def main() -> None:
@@ -34,12 +38,7 @@ def main() -> None:
               "better": 0, "status differs": 0}
     worst = 0.0
     for it in range(args.count):
-        task = TrackingTask(horizon=10, damping=float(rng.uniform(1, 7)), margin=0.03,
-                            paddle_position=float(rng.uniform(-1, 1)),
-                            paddle_velocity=float(rng.uniform(-0.3, 0.3)),
-                            ball_position=float(rng.uniform(-1, 1)),
-                            ball_velocity=float(rng.uniform(-0.1, 0.1)), attention_dims=4,
-                            max_attention=1e4)
+        task = random_coupled_task(rng)
         cpl = Coupling(strength=float(rng.choice([-0.5, -0.25, 0.25, 0.5, 0.75, 1.0])),
                        idle=str(rng.choice(["passive", "active"])),
                        damping=float(rng.uniform(1, 7)),

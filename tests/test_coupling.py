@@ -14,9 +14,10 @@ import pytest
 from helpers import run_main
 
 import bimanual
-from bimanual import Coupling, TrackingTask, coupled_coordination
+from bimanual import Coupling, coupled_coordination
 from bimanual._errors import TaskError
 from bimanual.attention.problems import solve_attention, solve_tracking
+from bimanual.bench.coupled_reference import random_coupled_task
 from bimanual.model.dynamics import PaddleModel
 from bimanual.rally.scenarios import ScenarioError, parse_scenario, shipped_scenarios
 from bimanual.rally.simulator import simulate_rallies, simulate_rally
@@ -25,12 +26,7 @@ from bimanual.rally.simulator import simulate_rallies, simulate_rally
 def _case(rng: np.random.Generator, idle: str, centering: float | None, strength=None):
     """A random task of the shipped kind (N = 10, 4 free steps), its coupling and (with
     ``centering``) its coordination."""
-    task = TrackingTask(horizon=10, damping=float(rng.uniform(1, 7)), margin=0.03,
-                        paddle_position=float(rng.uniform(-1, 1)),
-                        paddle_velocity=float(rng.uniform(-0.3, 0.3)),
-                        ball_position=float(rng.uniform(-1, 1)),
-                        ball_velocity=float(rng.uniform(-0.1, 0.1)), attention_dims=4,
-                        max_attention=1e4)
+    task = random_coupled_task(rng)
     kappa = float(rng.choice([-0.5, -0.25, 0.25, 0.5, 0.75])) if strength is None else strength
     cpl = Coupling(strength=kappa, idle=idle, damping=float(rng.uniform(1, 7)),
                    control_penalty=float(rng.uniform(0.5, 2)),

@@ -34,10 +34,23 @@ import numpy as np
 
 from ..config import Coordination, Coupling, TrackingTask
 from ..model.dynamics import POSITION, VELOCITY, PaddleModel
+from ._ipopt import FEAS_TOL, casadi, nlp_solver
 
-__all__ = ["CoupledReference", "coupled_ipopt_solve", "joint_lq_qp", "FEAS_TOL"]
+__all__ = ["CoupledReference", "coupled_ipopt_solve", "joint_lq_qp", "random_coupled_task",
+           "FEAS_TOL"]
 
-FEAS_TOL = 1e-7  # relative slack on |E| <= margin for a reference verdict "feasible"
+
+def random_coupled_task(rng: np.random.Generator) -> TrackingTask:
+    """A random receiving paddle's task of the shipped kind for the coupled cross-checks
+    (``tests/test_coupling.py``, ``benchmarks/coupling_crosscheck.py``): ``N = 10``, four
+    free steps, margin 0.03 m, attention bound 1e4; damping U(1, 7) 1/step, paddle and ball
+    positions U(-1, 1) m, velocities U(-0.3, 0.3) and U(-0.1, 0.1) m/step."""
+    return TrackingTask(horizon=10, damping=float(rng.uniform(1, 7)), margin=0.03,
+                        paddle_position=float(rng.uniform(-1, 1)),
+                        paddle_velocity=float(rng.uniform(-0.3, 0.3)),
+                        ball_position=float(rng.uniform(-1, 1)),
+                        ball_velocity=float(rng.uniform(-0.1, 0.1)), attention_dims=4,
+                        max_attention=1e4)
 
 
 class CoupledReference:
@@ -194,7 +207,7 @@ def coupled_ipopt_solve(task: TrackingTask, coupling: Coupling,
     """Multi-start IPOPT for the coupled tracking (eq. 10) or full (eq. 24) problem, the
     joint LQ solved inside the NLP (module docstring). Returns ``dict(status, objective, w,
     E, runs, feasible_runs)``; ``status`` is ``"optimal"`` when a run is feasible."""
-    import casadi as ca
+    ca = casadi()
 
     ref = CoupledReference(task, coupling, coordination)
     m, n1 = ref.m, 2 * ref.n1
@@ -236,11 +249,7 @@ def coupled_ipopt_solve(task: TrackingTask, coupling: Coupling,
     nlp = {"x": x, "f": f, "g": ca.vertcat(*g)}
     if signed:
         nlp["p"] = sig
-    opts = {"print_time": False,
-            "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12, "constr_viol_tol": 1e-11,
-                      "acceptable_tol": 1e-10, "max_iter": 2000, "bound_relax_factor": 0.0,
-                      "hessian_approximation": "exact", "mu_strategy": "adaptive"}}
-    solver = ca.nlpsol("coupled_ref", "ipopt", nlp, opts)
+    solver = nlp_solver("coupled_ref", nlp, 2000)
     ub = ref.upper / sc if math.isfinite(ref.upper) else math.inf
     lbx = [0.0] * m + ([] if signed or coordination is None else [0.0])
     ubx = [ub] * m + ([] if signed or coordination is None else [math.inf])

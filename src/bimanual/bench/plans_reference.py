@@ -33,6 +33,7 @@ import numpy as np
 
 from ..config import Coordination, TrackingTask
 from ..model.dynamics import PaddleModel
+from ._ipopt import casadi, nlp_solver
 
 __all__ = ["PlanReference", "ipopt_plan_solve", "qp_plan_input"]
 
@@ -165,21 +166,12 @@ class PlanReference:
         return out
 
 
-def _casadi():
-    try:
-        import casadi
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("the plan references need CasADi: pip install bimanual[reference]"
-                          ) from exc
-    return casadi
-
-
 def ipopt_plan_solve(ref: PlanReference, n_random: int = 4, seed: int = 0) -> dict[str, Any]:
     """Multi-start IPOPT on the plan of ``ref`` with every constraint written out (module
     docstring). Returns ``dict(status, objective, w, E, runs, feasible_runs)``; ``status``
     ``'optimal'`` when a run is feasible (the cheapest feasible run), else ``'infeasible'``
     (the least violating run)."""
-    ca = _casadi()
+    ca = casadi()
     m, nu = ref.m, ref.n - 1
     c = ca.DM(ref.rows)
     z = ca.DM(ref.z)
@@ -213,11 +205,7 @@ def ipopt_plan_solve(ref: PlanReference, n_random: int = 4, seed: int = 0) -> di
             lbg.append(0.0)
             ubg.append(math.inf)
     nlp = {"x": x, "f": f, "g": ca.vertcat(*g)}
-    opts = {"print_time": False,
-            "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12, "constr_viol_tol": 1e-11,
-                      "acceptable_tol": 1e-10, "max_iter": 2000, "bound_relax_factor": 0.0,
-                      "hessian_approximation": "exact", "mu_strategy": "adaptive"}}
-    solver = ca.nlpsol("plan_ref", "ipopt", nlp, opts)
+    solver = nlp_solver("plan_ref", nlp, 2000)
     ub = ref.upper / sc if math.isfinite(ref.upper) else math.inf
     lbx = [0.0] * (m + nv)
     ubx = [ub] * m + [math.inf] * nv

@@ -56,24 +56,14 @@ from scipy.optimize import minimize
 
 from ..attention.problems import Coordination, TrackingTask, coordination_terms
 from ..model.dynamics import PaddleModel
+from ._ipopt import FEAS_TOL, casadi, nlp_solver
 
 __all__ = ["ReferenceData", "reference_data", "ipopt_solve", "slsqp_solve", "reference_solve",
            "ipopt_1d_solve", "slsqp_1d_solve", "ipopt_reading_solve", "next_flight_task",
            "nested_exact_solve", "random_coordinated_pair", "FEAS_TOL",
            "ONE_D_SPREAD"]
 
-FEAS_TOL = 1e-7  # relative slack on |E| <= margin for a reference verdict "feasible"
 ONE_D_SPREAD = 0.01  # the 1-D start's earlier free entries, as a fraction of its q_p[N]
-
-
-def _casadi():
-    try:
-        import casadi
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "bimanual.bench.reference.ipopt_solve needs CasADi: pip install bimanual[reference]"
-        ) from exc
-    return casadi
 
 
 class ReferenceData:
@@ -297,7 +287,7 @@ _SOLVERS: dict[tuple, Any] = {}
 
 
 def _build_ipopt(n: int, k: int, coordinated: bool, formulation: str):
-    ca = _casadi()
+    ca = casadi()
     sym = ca.MX.sym if formulation == "mx" else ca.SX.sym
     m = k + (1 if coordinated else 0)
     nu = n - 1
@@ -325,11 +315,7 @@ def _build_ipopt(n: int, k: int, coordinated: bool, formulation: str):
         # s is in units of sc (like y): s >= qhat_raw / sc for both signs of z_pL
         g += [s - gl * (zl / ec - 1) / sc, s - gl * (-zl / ec - 1) / sc]
     nlp = {"x": x, "p": p, "f": f, "g": ca.vertcat(*g)}
-    opts = {"print_time": False,
-            "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12, "constr_viol_tol": 1e-11,
-                      "acceptable_tol": 1e-10, "max_iter": 1000, "bound_relax_factor": 0.0,
-                      "hessian_approximation": "exact", "mu_strategy": "adaptive"}}
-    return ca.nlpsol(f"ref_{formulation}_{n}_{k}_{int(coordinated)}", "ipopt", nlp, opts)
+    return nlp_solver(f"ref_{formulation}_{n}_{k}_{int(coordinated)}", nlp, 1000)
 
 
 def ipopt_solver(n: int, k: int, coordinated: bool, formulation: str = "mx"):
@@ -377,7 +363,7 @@ def ipopt_solve(task: TrackingTask, coordination: Coordination | None = None, *,
 def _build_ipopt_side(n: int, k: int):
     """IPOPT for eq. (24) on one side ``σ z_pL >= floor`` of the opposing miss distance,
     where ``|z_pL| = σ z_pL`` and the raw estimate ``γ_L(σ z_pL/ε_c - 1)`` is smooth."""
-    ca = _casadi()
+    ca = casadi()
     m = k + 1
     nu = n - 1
     npar = m * nu + m + 2 + 5 + 1
@@ -396,11 +382,7 @@ def _build_ipopt_side(n: int, k: int):
     side = sigma * (al + be * mu)  # = |z_pL| on this side
     raw = gl * (side / ec - 1) / sc
     nlp = {"x": y, "p": p, "f": ca.dot(y, y) + raw * raw, "g": ca.vertcat(err, side)}
-    opts = {"print_time": False,
-            "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12, "constr_viol_tol": 1e-11,
-                      "acceptable_tol": 1e-10, "max_iter": 1000, "bound_relax_factor": 0.0,
-                      "hessian_approximation": "exact", "mu_strategy": "adaptive"}}
-    return ca.nlpsol(f"ref_side_{n}_{k}", "ipopt", nlp, opts)
+    return nlp_solver(f"ref_side_{n}_{k}", nlp, 1000)
 
 
 def ipopt_reading_solve(task: TrackingTask, coordination: Coordination, estimate: str, *,
