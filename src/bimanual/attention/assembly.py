@@ -234,16 +234,20 @@ class AttentionSpace:
     margin: float
 
 
+def _columns(task, coordination, free_dims: int | None):
+    """``(N, k, has, m, tc, oc)`` of a task (and its coordination) for :func:`assemble`: the
+    last ``free_dims`` steps free (default: the task's own), ``m = k + has`` weights."""
+    k = int(task.free_dims if free_dims is None else free_dims)
+    has = coordination is not None
+    oc = opposing_columns(coordination)[0] if has else np.zeros(COORD_SIZE)
+    return int(task.horizon), k, has, k + int(has), task_columns(task)[0], oc
+
+
 def attention_space(task, coordination=None, free_dims: int | None = None) -> AttentionSpace:
     """:func:`assemble` for a :class:`~bimanual.config.TrackingTask` (and its
     :class:`~bimanual.config.Coordination`): dense data of the last ``free_dims`` steps
     (default: the task's own free steps)."""
-    n = int(task.horizon)
-    k = int(task.free_dims if free_dims is None else free_dims)
-    has = coordination is not None
-    m = k + int(has)
-    tc = task_columns(task)[0]
-    oc = opposing_columns(coordination)[0] if has else np.zeros(COORD_SIZE)
+    n, k, has, m, tc, oc = _columns(task, coordination, free_dims)
     rows, p, z = np.empty((m, n - 1)), np.empty((m, m)), np.empty(m)
     lo, hi, coord = np.empty(m), np.empty(m), np.empty(COORD_SIZE)
     assemble(n, k, has, tc, oc, rows, p, z, lo, hi, coord)
@@ -405,12 +409,7 @@ def coupled_space(task, coupling, coordination=None, free_dims: int | None = Non
     holding the coupled ``P`` and ``z`` (its ``rows`` are the receiving paddle's own),
     ``joint`` the joint rows (m, 2(N-1)), ``g`` the idle row and ``coord`` the full
     coordination vector (with the probe)."""
-    n = int(task.horizon)
-    k = int(task.free_dims if free_dims is None else free_dims)
-    has = coordination is not None
-    m = k + int(has)
-    tc = task_columns(task)[0]
-    oc = opposing_columns(coordination)[0] if has else np.zeros(COORD_SIZE)
+    n, k, has, m, tc, oc = _columns(task, coordination, free_dims)
     cc = coupling_columns(coupling)[0]
     rows, joint, mj = np.empty((m, n - 1)), np.empty((m, 2 * (n - 1))), np.empty((m, 2 * (n - 1)))
     g, p, z = np.empty(2 * (n - 1)), np.empty((m, m)), np.empty(m)

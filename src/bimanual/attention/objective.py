@@ -107,14 +107,22 @@ def reported(qv, coord):
 
 
 @_jit
-def objective(w, coord, has, g, h):
-    """``f(w)``; ``∇f`` into ``g`` and ``diag ∇²f`` into ``h``."""
-    m = w.shape[0]
+def _squares(w, g, h):
+    """``Σ w_i²`` (eq. 10's attention cost); its gradient ``2w`` into ``g``, its Hessian's
+    diagonal ``2`` into ``h``."""
     f = 0.0
-    for i in range(m):
+    for i in range(w.shape[0]):
         f += w[i] * w[i]
         g[i] = 2.0 * w[i]
         h[i] = 2.0
+    return f
+
+
+@_jit
+def objective(w, coord, has, g, h):
+    """``f(w)``; ``∇f`` into ``g`` and ``diag ∇²f`` into ``h``."""
+    m = w.shape[0]
+    f = _squares(w, g, h)
     if has:
         c, d1, d2 = charge(w[m - 1], coord)
         f += c
@@ -217,11 +225,7 @@ def objective_plan(w, coord, has, e, kmat, g, h, hx, rk):
     if not (has and coord[COORD_SIZE] != 0.0):
         return objective(w, coord, has, g, h)
     m = w.shape[0]
-    f = 0.0
-    for i in range(m):
-        f += w[i] * w[i]
-        g[i] = 2.0 * w[i]
-        h[i] = 2.0
+    f = _squares(w, g, h)
     base, ell, dmu, d2mu = _miss(w, coord, e)
     q, dq = _qhat_at(base + ell, coord)
     d1 = 2.0 * q * dq  # φ'
