@@ -21,7 +21,8 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 #: higher one (a module belongs to the layer of its longest matching prefix).
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("private leaf helpers", ("bimanual._tables", "bimanual._log", "bimanual._gc",
-                              "bimanual._version", "bimanual._preload", "bimanual._jit")),
+                              "bimanual._version", "bimanual._preload", "bimanual._jit",
+                              "bimanual._lazy")),
     ("errors, codes, safe I/O", ("bimanual._errors", "bimanual._codes", "bimanual._safeio",
                                  "bimanual._progress")),
     ("configuration", ("bimanual._schema", "bimanual.config")),
@@ -35,7 +36,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 #: modules that import nothing of the package
 LEAVES = ("bimanual._tables", "bimanual._log", "bimanual._gc", "bimanual._version",
-          "bimanual._preload", "bimanual._jit")
+          "bimanual._preload", "bimanual._jit", "bimanual._lazy")
 
 
 def _name(path: Path) -> str:

@@ -34,10 +34,11 @@ callback, ``progress(done, total, stage)`` (:mod:`bimanual._progress`).
 rally simulator are imported on first use.
 """
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from . import _log  # noqa: F401  (the library logger's NullHandler, at import)
 from ._errors import BimanualError, CompileWarning, DimensionError, TaskError
+from ._lazy import lazy_names
 from ._version import __version__
 from .attention import (
     collision_error,
@@ -81,18 +82,7 @@ if TYPE_CHECKING:  # what a type checker sees of the names imported on first use
     from .rally.simulator import simulate_rallies, simulate_rally
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_names(__name__, _LAZY)
 
 
 __all__ = [
