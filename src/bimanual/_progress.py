@@ -21,9 +21,9 @@ work reports through the same callback; :func:`tell` reports a fraction of a sta
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol
 
-__all__ = ["Progress", "PARTS", "span", "tell"]
+__all__ = ["Progress", "PARTS", "span", "tell", "counting_bar"]
 
 #: the unit of a run of several stages: thousandths of the whole
 PARTS = 1000
@@ -56,3 +56,22 @@ def tell(progress: Progress | None, stage: str, fraction: float) -> None:
     None)."""
     if progress is not None:
         progress(round(PARTS * min(max(fraction, 0.0), 1.0)), PARTS, stage)
+
+
+def counting_bar(description: str, extra: str, markup: bool = True) -> Any:
+    """A :class:`rich.progress.Progress` on stderr that counts: the ``description`` column
+    (a format of the task, as markup unless ``markup`` is False), the bar, done/total, the
+    ``extra`` column, the time elapsed and the time left (rich imported on first use)."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(TextColumn(description, markup=markup), BarColumn(), MofNCompleteColumn(),
+                    TextColumn(extra), TimeElapsedColumn(), TimeRemainingColumn(),
+                    console=Console(stderr=True))

@@ -629,12 +629,16 @@ def scenarios_show(
     buf.flush()
 
 
+#: the scenario argument of ``rally`` and ``stability``
+_ScenarioArgument = Annotated[str, typer.Argument(
+    metavar="SCENARIO_OR_FILE", help="A shipped scenario name or a TOML file.",
+    show_default=False, autocompletion=_complete_scenario)]
+
+
 @app.command(short_help=SUMMARIES["rally"], epilog=_epilog("rally"))
 @guarded
 def rally(
-    scenario: Annotated[str, typer.Argument(
-        metavar="SCENARIO_OR_FILE", help="A shipped scenario name or a TOML file.",
-        show_default=False, autocompletion=_complete_scenario)],
+    scenario: _ScenarioArgument,
     collisions: Annotated[int | None, typer.Option(
         "--collisions", min=1, max=100_000, help="Override the number of collisions.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the rally as JSON.")] = False,
@@ -763,9 +767,7 @@ def _rally_juggling(scenario: str, collisions: int | None, as_json: bool,
 @app.command(short_help=SUMMARIES["stability"], epilog=_epilog("stability"))
 @guarded
 def stability(
-    scenario: Annotated[str, typer.Argument(
-        metavar="SCENARIO_OR_FILE", help="A shipped scenario name or a TOML file.",
-        show_default=False, autocompletion=_complete_scenario)],
+    scenario: _ScenarioArgument,
     collisions: Annotated[int, typer.Option(
         "--collisions", min=4, max=5000,
         help="Collisions simulated before the return map is linearised.")] = 200,
@@ -1113,19 +1115,9 @@ def calibrate(
         except CalibrationError as exc:
             raise InputError(str(exc)) from None
     if not quiet:
-        from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
+        from ._progress import counting_bar
 
-        bar = Progress(TextColumn("{task.description:<34}"), BarColumn(), MofNCompleteColumn(),
-                       TextColumn("{task.fields[best]}"), TimeElapsedColumn(),
-                       TimeRemainingColumn(), console=Console(stderr=True))
+        bar = counting_bar("{task.description:<34}", "{task.fields[best]}")
 
         def progress_cb(call: int, calls: int | None, stage: str) -> None:
             if not bar.live.is_started:  # drawn at the first progress, so that a bad --out

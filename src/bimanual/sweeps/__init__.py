@@ -1276,21 +1276,10 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
                 client = scheduler
         _prepare(spec, folder, entries)  # only now: a failed connection leaves no folder
         if progress and todo:
-            from rich.console import Console
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
+            from .._progress import counting_bar
 
             # the name is the user's text: never a format string or markup
-            bar = Progress(TextColumn("{task.description}", markup=False), BarColumn(),
-                           MofNCompleteColumn(),
-                           TextColumn("points"), TimeElapsedColumn(), TimeRemainingColumn(),
-                           console=Console(stderr=True))
+            bar = counting_bar("{task.description}", "points", markup=False)
             bar.start()
             job = bar.add_task(printable(f"sweep {spec.name}"), total=spec.n_points,
                                completed=done_points)
