@@ -443,6 +443,16 @@ def _probe_folder(folder: Path) -> None:
     os.rmdir(tempfile.mkdtemp(dir=folder, prefix=_probe_prefix()))
 
 
+def _output_name(path: str | os.PathLike[str], option: str, kind: str) -> tuple[Path, str]:
+    """``path`` as a :class:`Path` and as shown in messages, once it is a name at all (not
+    empty, :func:`probe_path`); ``kind`` ("file" or "folder") names it in the error."""
+    text = os.fspath(path)
+    if not text:
+        raise OutputError(f"{option}: the {kind} name is empty")
+    probe_path(text, OutputError, f"{option}: ")
+    return Path(text), short(text, 200)
+
+
 def check_output_dir(path: str | os.PathLike[str], option: str = "--out",
                      create: bool = False) -> Path:
     """Check that ``path`` is (or can be created as) a writable folder; optionally create it.
@@ -454,12 +464,7 @@ def check_output_dir(path: str | os.PathLike[str], option: str = "--out",
         (:func:`refused_folder`), exists and is not a folder, a parent is a file, a parent
         does not exist and cannot be created, not writable.
     """
-    text = os.fspath(path)
-    if not text:
-        raise OutputError(f"{option}: the folder name is empty")
-    probe_path(text, OutputError, f"{option}: ")
-    p = Path(text)
-    shown = short(text, 200)
+    p, shown = _output_name(path, option, "folder")
     why = refused_folder(p)
     if p.is_symlink() and not p.is_dir():
         raise OutputError(f"{option}: '{shown}' is a symbolic link to a missing folder")
@@ -511,12 +516,7 @@ def check_output_file(path: str | os.PathLike[str], option: str,
         parent that is a file, a folder that is not writable or where no command writes
         (a system folder, :func:`refused_folder`).
     """
-    text = os.fspath(path)
-    if not text:
-        raise OutputError(f"{option}: the file name is empty")
-    probe_path(text, OutputError, f"{option}: ")
-    p = Path(text)
-    shown = short(text, 200)
+    p, shown = _output_name(path, option, "file")
     if suffix is not None and p.suffix.lower() != suffix:
         raise OutputError(f"{option}: give a path ending in {suffix}, got '{shown}'")
     if p.is_dir():

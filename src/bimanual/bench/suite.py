@@ -560,18 +560,18 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
     simulate_rallies(configs, collisions=2)
     simulate_rallies(batch_cfg, collisions=2)
     warmup = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    shipped = simulate_rallies(configs, collisions=collisions)
-    t_shipped = time.perf_counter() - t0
-    n_coll = sum(len(r.collisions) for r in shipped)
-    if progress is not None:
-        tell(progress, "rallies", 0.2)
-    t0 = time.perf_counter()
-    res = simulate_rallies(batch_cfg, collisions=collisions)
-    t_batch = time.perf_counter() - t0
-    m_coll = sum(len(r.collisions) for r in res)
-    if progress is not None:
-        tell(progress, "rallies", 1.0)
+
+    def timed(cfgs: list, share: float) -> tuple[float, list, int]:
+        """Seconds of ``simulate_rallies(cfgs)``, its rallies and the collisions they hold."""
+        t0 = time.perf_counter()
+        rallies = simulate_rallies(cfgs, collisions=collisions)
+        seconds = time.perf_counter() - t0
+        if progress is not None:
+            tell(progress, "rallies", share)
+        return seconds, rallies, sum(len(r.collisions) for r in rallies)
+
+    t_shipped, shipped, n_coll = timed(configs, 0.2)
+    t_batch, res, m_coll = timed(batch_cfg, 1.0)
     return {
         "warmup_s": warmup,
         "shipped": {"n_scenarios": len(configs), "collisions": collisions,

@@ -73,6 +73,16 @@ def _flight_limits(traj: dict[str, np.ndarray], horizon: int, margin: float) -> 
     return np.array(out)
 
 
+def _step_axes(ax, steps: np.ndarray, xlabel: str, ylabel: str) -> None:
+    """The axes of a bar chart over the steps ``1..N`` of a flight."""
+    ax.set_xlim(0.4, steps[-1] + 0.6)
+    ax.set_xticks(steps)
+    ax.set_xlabel(xlabel, fontsize=8)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(axis="y", alpha=0.25)
+
+
 def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
                   max_collisions: int | None = None, dpi: int = 80,
                   progress: Progress | None = None) -> str:
@@ -169,12 +179,8 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
 
     steps = np.arange(1, n + 1)
     bars = ax_att.bar(steps, np.zeros(n), color=_SIDE_COLORS["right"], width=0.7)
-    ax_att.set_xlim(0.4, n + 0.6)
-    ax_att.set_xticks(steps)
-    ax_att.set_xlabel("step t of the current flight (collision at t = N)", fontsize=8)
-    ax_att.set_ylabel("attention $q_p[t]$\n(dimensionless)", fontsize=8)
-    ax_att.tick_params(labelsize=7)
-    ax_att.grid(axis="y", alpha=0.25)
+    _step_axes(ax_att, steps, "step t of the current flight (collision at t = N)",
+               "attention $q_p[t]$\n(dimensionless)")
     ax_att.yaxis.set_major_locator(MaxNLocator(4))
     title = fig.suptitle("", fontsize=10)
     u_bars: dict = {}
@@ -187,12 +193,7 @@ def animate_rally(result: RallyResult, path: str | os.PathLike, fps: int = 20,
             u_bars[side] = ax_u.bar(steps + off, np.zeros(n), width=0.36,
                                     color=_SIDE_COLORS[side], label=f"{side} input")
         ax_u.axhline(0.0, color="#888888", linewidth=0.6)
-        ax_u.set_xlim(0.4, n + 0.6)
-        ax_u.set_xticks(steps)
-        ax_u.set_xlabel("step t of the current flight", fontsize=8)
-        ax_u.set_ylabel("own input $u[t]$\n(m/step$^2$)", fontsize=8)
-        ax_u.tick_params(labelsize=7)
-        ax_u.grid(axis="y", alpha=0.25)
+        _step_axes(ax_u, steps, "step t of the current flight", "own input $u[t]$\n(m/step$^2$)")
         ax_u.legend(loc="upper left", fontsize=7, ncol=2, framealpha=0.85)
         ax_u.set_title(f"both inputs of the joint plan (coupling κ = {cfg.coupling_strength:g}, "
                        f"idle paddle {cfg.coupling_idle})", fontsize=8)

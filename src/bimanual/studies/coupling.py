@@ -374,61 +374,56 @@ def report_section(configs: Sequence[RallyConfig], figure: Callable | None = Non
     names = list(dict.fromkeys(r["scenario"] for r in study.totals))
     cells = _cells(study.strengths, study.idles)
     head = " | ".join(f"{s:g}{'' if s == 0 else ' ' + i[0]}" for s, i in cells)
-    lines += ["### Table II-style totals", "",
-              "Sums over the first 12 collisions from each scenario's own start: attention "
-              "q_p^T q_p / control of both hands (r u_R^T u_R + r_L u_L^T u_L); a rally that "
-              "ended before 12 collisions is marked with †. Columns: κ, then p = passive, "
-              "a = active.", "", f"| scenario | {head} |",
-              "|---|" + "---:|" * len(cells)]
-    for name in names:
-        cols = []
-        for s, i in cells:
-            r = tot[(name, s, i)]
-            mark = "" if r["survived"] >= TABLE_II else "†"
-            cols.append(f"{_fmt(r['attention'])} / {_fmt(r['control_total'], '.3g')}{mark}")
-        lines.append(f"| {name} | " + " | ".join(cols) + " |")
-    lines.append("")
+
+    def table(title: str, text: str, cell: Callable[[str, float, str], str]) -> list[str]:
+        """A table of one row per scenario and one column per ``(κ, idle)`` cell."""
+        return [f"### {title}", "", text, "", f"| scenario | {head} |",
+                "|---|" + "---:|" * len(cells),
+                *(f"| {name} | " + " | ".join(cell(name, s, i) for s, i in cells) + " |"
+                  for name in names)]
+
+    def total(name: str, s: float, i: str) -> str:
+        r = tot[(name, s, i)]
+        mark = "" if r["survived"] >= TABLE_II else "†"
+        return f"{_fmt(r['attention'])} / {_fmt(r['control_total'], '.3g')}{mark}"
+
+    lines += table("Table II-style totals",
+                   "Sums over the first 12 collisions from each scenario's own start: "
+                   "attention q_p^T q_p / control of both hands (r u_R^T u_R + r_L u_L^T u_L); "
+                   "a rally that ended before 12 collisions is marked with †. Columns: κ, then "
+                   "p = passive, a = active.", total) + [""]
     if study.survival:
         sv = _by(study.survival, "survival")
-        lines += ["### Survival over random starts", "",
-                  f"Fraction of {study.survival_starts} random starts (the robustness "
-                  f"study's first draws: ball U(-0.5, 0.5) m, U(-0.1, 0.1) m/step, paddles "
-                  f"at rest U(-0.5, 0.5) m) that complete 40 collisions inside the workspace "
-                  f"[-{WORKSPACE:g}, {WORKSPACE:g}] m.", "", f"| scenario | {head} |",
-                  "|---|" + "---:|" * len(cells)]
-        lines += [f"| {name} | " + " | ".join(f"{sv[(name, s, i)]:.0%}" for s, i in cells)
-                  + " |" for name in names]
-        lines.append("")
+        lines += table("Survival over random starts",
+                       f"Fraction of {study.survival_starts} random starts (the robustness "
+                       f"study's first draws: ball U(-0.5, 0.5) m, U(-0.1, 0.1) m/step, "
+                       f"paddles at rest U(-0.5, 0.5) m) that complete 40 collisions inside "
+                       f"the workspace [-{WORKSPACE:g}, {WORKSPACE:g}] m.",
+                       lambda name, s, i: f"{sv[(name, s, i)]:.0%}") + [""]
     hd = {(r["scenario"], r["strength"], r["idle"]): r for r in study.handedness}
     over = ("of every random start above that completed" if study.survival else
-              "of each scenario's own rally (no random starts in this run)")
-    lines += ["### Handedness", "",
-              f"Left over right attention q_p^T q_p, summed over collisions 2 on {over} "
-              "(collision 1, the right hand's, is left out); for the asymmetric scenarios "
-              "also the index a = ln(ratio / ratio of strong-coordination at the same κ and "
-              "mode), the asymmetry beyond what equal hands show. `0/0`: the rallies "
-              "completed but neither hand paid attention after collision 1; `∞`: only the "
-              "left one did; `–`: no rally completed.", "",
-              f"| scenario | {head} |", "|---|" + "---:|" * len(cells)]
-    for name in names:
-        cols = []
-        for s, i in cells:
-            r = hd[(name, s, i)]
-            extra = f" (a {_fmt(r['index'], '.3g')})" if name in ASYMMETRIC else ""
-            cols.append(f"{_ratio_text(r)}{extra}")
-        lines.append(f"| {name} | " + " | ".join(cols) + " |")
-    lines.append("")
+            "of each scenario's own rally (no random starts in this run)")
+
+    def hand(name: str, s: float, i: str) -> str:
+        r = hd[(name, s, i)]
+        extra = f" (a {_fmt(r['index'], '.3g')})" if name in ASYMMETRIC else ""
+        return f"{_ratio_text(r)}{extra}"
+
+    lines += table("Handedness",
+                   f"Left over right attention q_p^T q_p, summed over collisions 2 on {over} "
+                   "(collision 1, the right hand's, is left out); for the asymmetric "
+                   "scenarios also the index a = ln(ratio / ratio of strong-coordination at "
+                   "the same κ and mode), the asymmetry beyond what equal hands show. `0/0`: "
+                   "the rallies completed but neither hand paid attention after collision 1; "
+                   "`∞`: only the left one did; `–`: no rally completed.", hand) + [""]
     st = {(r["scenario"], r["strength"], r["idle"]): r for r in study.stability}
-    lines += ["### Stability of the collision map", "",
-              "Transverse spectral radius ρ of the return map (two collisions) from "
-              "`bimanual stability` (implicit differentiation of the coupled plans, 120 "
-              "collisions from the scenario's start; the verdict in brackets: c = converges, "
-              "n = neutral, d = diverges).", "", f"| scenario | {head} |",
-              "|---|" + "---:|" * len(cells)]
-    for name in names:
-        lines.append(f"| {name} | " + " | ".join(
-            f"{_fmt(st[(name, s, i)]['spectral_radius'], '.4g')} "
-            f"({st[(name, s, i)]['verdict'][0]})" for s, i in cells) + " |")
+    lines += table("Stability of the collision map",
+                   "Transverse spectral radius ρ of the return map (two collisions) from "
+                   "`bimanual stability` (implicit differentiation of the coupled plans, 120 "
+                   "collisions from the scenario's start; the verdict in brackets: c = "
+                   "converges, n = neutral, d = diverges).",
+                   lambda name, s, i: f"{_fmt(st[(name, s, i)]['spectral_radius'], '.4g')} "
+                                      f"({st[(name, s, i)]['verdict'][0]})")
     jerr = [r["jacobian_error"] for r in study.stability
             if math.isfinite(r["jacobian_error"])]
     if jerr:
