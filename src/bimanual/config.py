@@ -407,10 +407,6 @@ class CoordinationTerms:
     beta: float
     margin: float  # ε_c
 
-    def as_arrays(self) -> dict[str, float]:
-        return {"gamma_left": self.gamma_left, "gamma_right": self.gamma_right,
-                "alpha": self.alpha, "beta": self.beta, "margin": self.margin}
-
 
 # ---------------------------------------------------------------- many tasks as columns
 

@@ -33,8 +33,6 @@ from ..config import CoordinationArrays, TaskArrays
 from ..results import BatchResult, Status
 from .solver import SolverOptions, solve_columns
 
-#: free attention weights above which a task uses the ``O(N)`` Riccati kind of data
-
 __all__ = ["TaskArrays", "CoordinationArrays", "BatchResult", "solve_arrays",
            "solve_task_columns", "exact_opposing", "columns"]
 
@@ -103,8 +101,7 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
         _check_coupled(k + int(opp is not None), opp)
     if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_EXACT)):
         opp = exact_opposing(n, k, cols, opp, options, limit)
-    joint = {} if coupling is None else {"coupling": coupling}  # the paper's call unless
-    sol = solve_columns(n, k, cols, opp, options, limit, **joint)  # coupled
+    sol = solve_columns(n, k, cols, opp, options, limit, coupling)
     status = sol["status"].astype(int)
     flagged = None
     if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_CONSTRAINED)):

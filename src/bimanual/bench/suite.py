@@ -239,7 +239,7 @@ def _ref_1d(t: TrackingTask, c: Coordination | None, solver: str) -> np.ndarray:
     return ref.ipopt_1d_solve(t, c, formulation=solver)["w"]
 
 
-def _methods(coord_problem: bool) -> dict[str, Callable]:
+def _methods() -> dict[str, Callable]:
     """name -> f(task, coord) returning the reference-space ``w`` (or a bimanual result)."""
     ref = _ref()
 
@@ -296,7 +296,7 @@ def bench_single(tasks: list[TrackingTask], coords: list[Coordination] | None = 
     """
     ref = _ref()
     cs: list[Coordination | None] = list(coords) if coords is not None else [None] * len(tasks)
-    methods = _methods(coords is not None)
+    methods = _methods()
     coordinated = coords is not None
     # one-off costs, excluded from the timings: compiling (or loading) the solver, the
     # first bimanual call and the IPOPT builds

@@ -357,7 +357,6 @@ class PongEnv(gym.Env):
         self._t = 1  # step of the current flight
         self._hits = 0
         self._done = False
-        self._flight_control = 0.0  # control cost of the current flight so far
         # for the frames: the paths of the flight in progress / the last flight
         self._trail: dict[str, list[float]] = {k: [] for k in ("left", "right", "ball", "t")}
         self._shown_attention = np.zeros(self.horizon)

@@ -427,11 +427,6 @@ def _state_column(cells: list[Any]) -> _Column:
 # ---------------------------------------------------------------- decoding
 
 
-class _Duplicate(Exception):
-    def __init__(self, key: str) -> None:
-        self.key = key
-
-
 class _Dups(dict):
     """A decoded object that had a duplicate key (``dup``)."""
 

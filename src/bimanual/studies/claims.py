@@ -708,23 +708,3 @@ def coordination_sensitivity(config: RallyConfig,
                      "decaying_oscillation": bool(osc["left"]["decaying"]
                                                   and osc["right"]["decaying"])})
     return rows
-
-
-def claims_summary(claims: Sequence[Claim]) -> dict[str, str]:
-    """``{key: verdict}`` of a list of claims."""
-    return {c.key: c.verdict for c in claims}
-
-
-def count_held(claims: Sequence[Claim]) -> int:
-    """How many of ``claims`` held."""
-    return sum(c.held is True for c in claims)
-
-
-def run_claims(configs: Sequence[RallyConfig], collisions: int = TREND_COLLISIONS,
-               limit: float | None = None,
-               progress: Progress | None = None) -> list[Claim]:
-    """The rally claims of one scenario set: its seven rallies over ``collisions`` (inside
-    ``[-limit, limit]`` when given), one lockstep batch."""
-    cfgs = [c if limit is None else replace(c, workspace_limit=float(limit)) for c in configs]
-    return rally_claims(_by_name(simulate_rallies(cfgs, collisions=collisions,
-                                                  progress=progress)))

@@ -800,9 +800,8 @@ def _perturbation_rate(config, s, side, jac, tangent, returns, options
     drift = float((base[1, Y] - base[0, Y]) / 2) if np.isfinite(base[1, Y]) else math.nan
     moves = np.abs(np.diff(base[:, Y]))
     ks = np.flatnonzero(np.isfinite(moves) & (moves > 0))
-    drift_rate = math.nan  # per return map: 1 for a relative equilibrium, < 1 on an approach
-    if ks.size >= 3 and ks.size == moves.size:
-        drift_rate = float(math.exp(np.polyfit(ks, np.log(moves[ks]), 1)[0]))
+    # per return map: 1 for a relative equilibrium, < 1 on an approach
+    drift_rate = series_rate(moves) if ks.size == moves.size else math.nan
     norms = np.zeros(path.shape[1])
     for k in range(1, path.shape[0]):
         norms += np.linalg.norm((path[k] - base) @ perp, axis=1) ** 2
