@@ -38,6 +38,7 @@ import threading
 import time
 import warnings
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -350,6 +351,25 @@ def _interruptible(fn: Callable, *args, threads: int | None = None):
     return box["out"]
 
 
+def _as_python(run: Callable[[], Any]) -> Any:
+    """``run()``, a solve by the Python twin, its time (the twin's first build included)
+    counted against :data:`PYTHON_BUDGET_S` (the rule of the module docstring)."""
+    t0 = time.perf_counter()
+    with np.errstate(all="ignore"):  # numba's error_model="numpy": inf/nan, no warnings
+        out = run()
+    with _lock:
+        _state["python_s"] += time.perf_counter() - t0
+    return out
+
+
+def _announce_once(entry: str) -> None:
+    """Announce the compilation of ``entry`` unless it is compiled (once, under the lock)."""
+    if not compiled_ready(entry):
+        with _lock:
+            if not compiled_ready(entry):
+                _announce((entry,))
+
+
 def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None,
                   options: SolverOptions | None = None,
                   riccati_above: int = _codes.RICCATI_THRESHOLD,
@@ -375,18 +395,10 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     backend = "compiled" if opts.backend == "auto" and large else _backend(opts, b, m, entry)
     args = (n, k, tasks, opposing, int(opts.max_iterations), float(opts.tolerance))
     if backend == "python":
-        t0 = time.perf_counter()
-        with np.errstate(all="ignore"):  # numba's error_model="numpy": inf/nan, no warnings
-            out = python_twin().solve_columns(*args, 1, int(riccati_above))
-        with _lock:
-            _state["python_s"] += time.perf_counter() - t0
-        return out
+        return _as_python(lambda: python_twin().solve_columns(*args, 1, int(riccati_above)))
     threads = _threads() if b >= _codes.PARALLEL_MIN_BATCH else 1
     entry = "_solve_parallel" if threads > 1 else "_solve_serial"
-    if not compiled_ready(entry):
-        with _lock:
-            if not compiled_ready(entry):
-                _announce((entry,))
+    _announce_once(entry)
     fn = _method().solve_columns
     if b >= _codes.PARALLEL_MIN_BATCH or large:
         out = _interruptible(fn, *args, threads, int(riccati_above), threads=threads)
@@ -402,16 +414,8 @@ def _run(entry: str, b: int, m: int, opts: SolverOptions, name: str, *args):
     backend rule of :func:`solve_columns` (coupled actuators: one thread, dense data)."""
     backend = _backend(opts, b, m, entry)
     if backend == "python":
-        t0 = time.perf_counter()
-        with np.errstate(all="ignore"):
-            out = getattr(python_twin().twins["coupled"], name)(*args)
-        with _lock:
-            _state["python_s"] += time.perf_counter() - t0
-        return out
-    if not compiled_ready(entry):
-        with _lock:
-            if not compiled_ready(entry):
-                _announce((entry,))
+        return _as_python(lambda: getattr(python_twin().twins["coupled"], name)(*args))
+    _announce_once(entry)
     out = getattr(_coupled(), name)(*args)
     _state["ready"].add(entry)
     _state["loaded"] = True
@@ -455,10 +459,7 @@ def execute_plan(n: int, k: int, tc: np.ndarray, oc: np.ndarray | None, w: np.nd
         with np.errstate(all="ignore"):
             python_twin().execute(*args)
         return u, xv, xp
-    if not compiled_ready("execute"):
-        with _lock:
-            if not compiled_ready("execute"):
-                _announce(("execute",))
+    _announce_once("execute")
     _method().execute(*args)
     _state["ready"].add("execute")
     return u, xv, xp
@@ -477,18 +478,10 @@ def solve_plan_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray |
     args = (n, k, tasks, opposing, balls, nballs, capacity, int(opts.max_iterations),
             float(opts.tolerance))
     if backend == "python":
-        t0 = time.perf_counter()
-        with np.errstate(all="ignore"):  # numba's error_model="numpy": inf/nan, no warnings
-            out = python_twin().twins["plans"].solve_plans(*args, 1)
-        with _lock:
-            _state["python_s"] += time.perf_counter() - t0
-        return out
+        return _as_python(lambda: python_twin().twins["plans"].solve_plans(*args, 1))
     threads = _threads() if b >= _codes.PARALLEL_MIN_BATCH else 1
     entry = "_plans_parallel" if threads > 1 else "_plans_serial"
-    if not compiled_ready(entry):
-        with _lock:
-            if not compiled_ready(entry):
-                _announce((entry,))
+    _announce_once(entry)
     fn = _plans().solve_plans
     if b >= _codes.PARALLEL_MIN_BATCH:
         out = _interruptible(fn, *args, threads, threads=threads)
