@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._codes import MAX_BALLS
 from .._errors import TaskError
 from ..config import (
     Coordination,
@@ -27,6 +28,7 @@ from ..config import (
     task_columns,
 )
 from ..results import Status
+from .solver import solve_plan_columns
 
 __all__ = ["PlanSolution", "solve_plan"]
 
@@ -84,8 +86,6 @@ def _check_balls(task: TrackingTask, balls) -> np.ndarray:
     if b.ndim != 2 or b.shape[1] != 4 or b.shape[0] < 1:
         raise TaskError("balls", f"must be rows [hit, y1, vy, x_pL] (B, 4) with B >= 1, "
                         f"got shape {b.shape}")
-    from .._codes import MAX_BALLS
-
     if b.shape[0] > MAX_BALLS:
         raise TaskError("balls", f"at most {MAX_BALLS} balls, got {b.shape[0]}")
     if not np.all(np.isfinite(b)):
@@ -133,15 +133,13 @@ def solve_plan(task: TrackingTask, balls, coordination: Coordination | None = No
     One ball at ``t_1 = N`` without capacity is the paper's task and is solved by the
     one-margin method itself (the same computation as :func:`.problems.solve_tracking`).
     """
-    from . import solver
-
     b = _check_balls(task, balls)
     if capacity is not None and not (np.isfinite(capacity) and capacity > 0):
         raise TaskError("capacity", f"must be a positive number, got {capacity!r}")
     cap = np.inf if capacity is None else float(capacity)
     n, k = int(task.horizon), int(task.free_dims)
     oc = opposing_columns(coordination) if coordination is not None else None
-    out = solver.solve_plan_columns(n, k, task_columns(task), oc, b[None],
+    out = solve_plan_columns(n, k, task_columns(task), oc, b[None],
                                     np.array([b.shape[0]]), np.array([cap]), options)
     return PlanSolution(
         status=Status.from_code(int(out["status"][0])), attention=out["attention"][0],
