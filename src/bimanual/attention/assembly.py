@@ -310,13 +310,9 @@ def plan_space(task, balls, coordination=None, capacity: float | None = None) ->
     ball fields are not used) and ``balls``, rows ``[hit, y1, vy, x_pL]`` sorted by ``hit``
     (``x_pL`` is used with ``coordination``, a :class:`~bimanual.config.Coordination` whose
     ``position`` is not used)."""
-    n = int(task.horizon)
-    k = int(task.free_dims)
-    has = coordination is not None
+    n, k, has, _m, tc, oc = _columns(task, coordination, None)
     b = np.ascontiguousarray(balls, dtype=float).reshape(-1, 4)
     m = int(plan_size(k, has, b))
-    tc = task_columns(task)[0]
-    oc = opposing_columns(coordination)[0] if has else np.zeros(COORD_SIZE)
     rows, p, z = np.empty((m, n - 1)), np.empty((m, m)), np.empty(m)
     lo, hi = np.empty(m), np.empty(m)
     coord, lay = np.empty(COORD_SIZE * b.shape[0]), np.empty(PLAN_STEPS + m)
