@@ -655,8 +655,8 @@ class RallyResult:
 
 @dataclass(frozen=True)
 class SolverPath:
-    """Newton iterates of eq. (10) restricted to ``(q_p[N-1], q_p[N])`` (Fig. 4), from the
-    method's closed-form start (:func:`bimanual.attention.path.solver_path`).
+    """Newton iterates of eq. (10) restricted to ``(q_p[N-1], q_p[N])`` (Fig. 4), of the start
+    whose point the method returned (:func:`bimanual.attention.path.solver_path`).
 
     Attributes
     ----------
