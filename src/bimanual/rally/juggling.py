@@ -516,10 +516,9 @@ def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) 
         caps[i] = math.inf if run.config.capacity is None else run.config.capacity
     width = int(nballs.max())
     out = solve_plan_columns(n, k, tasks, opp, balls[:, :width], nballs, caps, options)
-    labels = {s.code: s.label for s in Status}
     for i, (run, side) in enumerate(items):
         idx = which[i]
-        st = labels.get(int(out["status"][i]), "not_converged")
+        st = Status.from_code(int(out["status"][i])).label
         me = run.paddles[side]
         v1, p1 = me.state(t)
         if st == "infeasible":

@@ -257,11 +257,9 @@ class _Rallies:
             np.where(right, idle_u_n, u_n), np.where(right, u_n, idle_u_n)], axis=1)
         attention = res.attention.copy()  # the records' q_p rows (the batch keeps its own)
         # an infeasible plan is not executed: no movement, no outgoing ball, E as planned
-        labels = {s.code: s.label for s in Status}
         inf_l, hit_l, out_l = infeasible.tolist(), ok.tolist(), outside.tolist()
-        status = ["infeasible" if f else ("out_of_workspace" if o else
-                                          (labels[c] if h else "miss"))
-                  for f, h, o, c in zip(inf_l, hit_l, out_l, res.status.tolist(), strict=True)]
+        status = ["infeasible" if f else ("out_of_workspace" if o else (lab if h else "miss"))
+                  for f, h, o, lab in zip(inf_l, hit_l, out_l, res.labels(), strict=True)]
         nan = np.full(b, math.nan)
         cols = (index.tolist(), [SIDES[s] for s in me.tolist()], list(attention),
                 res.velocity_attention.tolist(), res.estimated_next_attention.tolist(),
