@@ -1,7 +1,8 @@
 """The package's import graph: no cycle, and every import points down the layers.
 
 Every ``import`` and ``from ... import`` statement of every module under ``src/bimanual`` is
-read from its ``ast`` (lazy imports inside functions and ``TYPE_CHECKING`` blocks included)
+read from its ``ast`` (lazy imports inside functions and ``TYPE_CHECKING`` blocks included,
+and the submodules of a package front's :func:`bimanual._lazy.lazy_names` table)
 and resolved to the module file it names: ``from pkg import name`` names ``pkg`` and, when it
 is a module, ``pkg.name`` (so ``from . import sibling`` also names the package: it reads the
 sibling from the package's namespace; a compiled module imports its siblings' functions by
@@ -58,9 +59,20 @@ def _imports(module: str) -> dict[str, int]:
     path = MODULES[module]
     base = module if path.name == "__init__.py" else module.rpartition(".")[0]
     out: dict[str, int] = {}
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    tables = {t.id: node.value for node in tree.body if isinstance(node, ast.Assign)
+              for t in node.targets if isinstance(t, ast.Name)}
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
+        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+              and node.func.id == "lazy_names" and len(node.args) == 2):
+            # names imported on first use (bimanual._lazy): the submodules of the table
+            table = node.args[1]
+            table = tables.get(table.id, table) if isinstance(table, ast.Name) else table
+            assert isinstance(table, ast.Dict), f"{module}: lazy_names needs a dict literal"
+            targets = [f"{base}.{v.value}" for v in table.values
+                       if isinstance(v, ast.Constant)]
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 pkg = base
@@ -159,6 +171,8 @@ def test_leaves_import_nothing_of_the_package():
     ("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from ..config import RallyConfig\n",
      {"bimanual.config"}),
     ("import bimanual._codes as c\n", {"bimanual._codes"}),
+    ("_AT = {'f': 'kernel'}\n__getattr__, __dir__ = lazy_names(__name__, _AT)\n",
+     {"bimanual.attention.kernel"}),
 ])
 def test_the_walk_sees_lazy_type_checking_and_package_imports(tmp_path, monkeypatch, source,
                                                              expected):
