@@ -6,7 +6,9 @@ with NumPy's floating-point semantics (inf/nan instead of exceptions). ``jit_par
 ``parallel=True`` for ``prange`` loops. The Python twin of the compiled modules
 (:func:`bimanual.attention.solver.python_twin`) runs the same source with these names bound
 to plain functions instead, so a compiled module imports them from here and nothing else
-about how it runs.
+about how it runs. It imports its compiled siblings' functions by name, by relative imports
+(``from .kernel import factor``: the twin resolves them to its own members; not
+``from . import kernel``, which reads the package front, ``tests/test_imports.py``).
 """
 
 from __future__ import annotations
