@@ -37,7 +37,8 @@ __all__ = ["study", "profiles_record", "shipped_folder", "fit_table", "tradeoff_
 
 
 def study() -> list[dict]:
-    """The study's fits kept in the package (:func:`bimanual.studies.calibrate.study_records`)."""
+    """The study's fits kept in the package
+    (:func:`bimanual.studies.calibration_setup.study_records`)."""
     return cal.study_records()
 
 

@@ -194,7 +194,7 @@ def _table2(out: _Out, results: dict[str, RallyResult]) -> list[str]:
 
 def _both_sets(results: dict[str, RallyResult]) -> list[str]:
     """Table II of the shipped and of the other parameter set (hand-chosen or calibrated,
-    :func:`bimanual.studies.calibrate.parameter_sets`) beside the paper's, with
+    :func:`bimanual.studies.calibration_setup.parameter_sets`) beside the paper's, with
     ``|ln(ours / paper)|`` per number and its mean (the calibration's objective)."""
     from .calibrate import parameter_sets, table_errors
 
@@ -458,7 +458,7 @@ def _handedness_centering(out: _Out) -> str | None:
 def scenario_sets(configs: list) -> dict[str, list]:
     """The scenario sets of the claims × readings table: the shipped set first (the column
     group the report's robustness claim is read from), then the other of the calibrated and
-    the hand-chosen sets (:func:`bimanual.studies.calibrate.parameter_sets`), named
+    the hand-chosen sets (:func:`bimanual.studies.calibration_setup.parameter_sets`), named
     ``"calibrated (shipped)"`` and ``"hand-chosen"`` (or the other way round, or
     ``"shipped"`` for a set that is neither)."""
     from .calibrate import parameter_sets
