@@ -266,7 +266,7 @@ def _problem(config: RallyConfig, s: np.ndarray, side: str):
         max_attention=math.inf if config.max_attention is None else config.max_attention)
     xo_v, xo_p = coast(ot.damping, s[:, _VEL[_other(side)]][:, None],
                        s[:, _POS[_other(side)]][:, None], np.arange(n + 1))
-    if getattr(config, "idle_paddle", "coast") == "hold":  # the reading of note 6
+    if config.idle_paddle == "hold":  # the reading of note 6
         xo_v = np.zeros_like(xo_v)
         xo_p = np.broadcast_to(s[:, _POS[_other(side)]][:, None], xo_p.shape).copy()
     coords = None
@@ -280,7 +280,7 @@ def _problem(config: RallyConfig, s: np.ndarray, side: str):
 def _coupling(config, s: np.ndarray, side: str) -> np.ndarray | None:
     """The coupling columns of ``F_side`` at the state ``s`` (6,) (the idle paddle of the
     joint plan, docs/coupling.md), None for the paper's independent paddles."""
-    if getattr(config, "coupling_strength", 0.0) == 0.0:
+    if config.coupling_strength == 0.0:
         return None
     ot = config.paddle(_other(side))
     return np.array([config.coupling_strength, IDLE_CODES[config.coupling_idle], ot.damping,
@@ -311,7 +311,7 @@ def _kernel(config, s, side):
         assemble(n, k, has, cols[0], opp[0] if has else coord.copy(), rows, p, z, lo, hi,
                  coord)
     if has:
-        signed = getattr(config, "estimate", "clamped") == "signed"
+        signed = config.estimate == "signed"
         coord[5] = ESTIMATE_SIGNED if signed else ESTIMATE_CLAMPED
     return cols[0], rows, p, z, k - 1, coord if has else None, idle
 
@@ -378,7 +378,7 @@ def _execute(config, side, w: np.ndarray, s: np.ndarray) -> np.ndarray:
     after = collide(np.array([s[VY], 1.0, y_n, 0.0]), v_n)
     out = np.empty(6)
     out[Y], out[VY] = after[2], after[0]
-    if getattr(config, "idle_paddle", "coast") == "hold":  # it stops where it hit the ball
+    if config.idle_paddle == "hold":  # it stops where it hit the ball
         out[_VEL[side]], out[_POS[side]] = 0.0, p_n
     else:
         out[_VEL[side]], out[_POS[side]] = coast(dmp, v_n, p_n, 1)
@@ -516,7 +516,7 @@ def return_jacobian(config: RallyConfig, state, side: str, options=None
                     ) -> tuple[np.ndarray, list[dict]]:
     """``dG/ds = dF_other(F_side(s)) · dF_side(s)`` (implicit, chain rule)."""
     s = np.asarray(state, dtype=float)
-    if getattr(config, "estimate", "clamped") not in ("clamped", "signed"):
+    if config.estimate not in ("clamped", "signed"):
         # q_hat >= 0 as a constraint adds a multiplier the implicit form does not model
         jac = jacobian_fd(config, s, side, 2, options=options)
         note = {"free": -1, "margin_active": False, "multiplier": 0.0, "kkt_residual": 0.0,
@@ -662,7 +662,7 @@ def settled_set(config: RallyConfig) -> dict:
         return {"dimension": 0, "free": [], "zero": [], "bound": m,
                 "description": f"none: at the states where neither hand needs attention the "
                                f"rally fails (estimate reading "
-                               f"'{getattr(config, 'estimate', 'clamped')}': the plan is "
+                               f"'{config.estimate}': the plan is "
                                f"infeasible when the next hit is within {m:g} m)",
                 "eigenvalues": [], "jordan_block": ""}
     return {"dimension": 3, "free": ["ball_position", "left_position", "right_position"],
@@ -871,7 +871,7 @@ def analyze(config: RallyConfig, collisions: int = 200, window: int = 20,
     if any("method" in p for p in plans):  # the Jacobian is the finite differences: no check
         jerr = math.nan
         notes.append(f"the Jacobian is by finite differences only (the implicit form does not "
-                     f"model the estimate reading '{getattr(config, 'estimate', 'clamped')}')")
+                     f"model the estimate reading '{config.estimate}')")
     bad = sum(int(p.get("fd_unresolved", 0)) for p in plans)
     if bad:
         notes.append(f"{bad} partial derivative(s) of the implicit Jacobian did not settle "
