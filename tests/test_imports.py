@@ -1,11 +1,13 @@
 """The package's import graph: no cycle, and every import points down the layers.
 
 Every ``import`` and ``from ... import`` statement of every module under ``src/bimanual`` is
-read from its ``ast`` (lazy imports inside functions and ``TYPE_CHECKING`` blocks included)
+read from its ``ast`` (lazy imports inside functions and ``TYPE_CHECKING`` blocks included,
+and the submodules of a package front's :func:`bimanual._lazy.lazy_names` table)
 and resolved to the module file it names: ``from pkg import name`` names ``pkg`` and, when it
-is a module, ``pkg.name`` (``from . import sibling`` within the package names the sibling
-only: the package is already being imported when its module runs). A cycle or an
-import of a higher layer fails, with the file and line."""
+is a module, ``pkg.name`` (so ``from . import sibling`` also names the package: it reads the
+sibling from the package's namespace; a compiled module imports its siblings' functions by
+name, ``from .kernel import factor``). A cycle or an import of a higher layer fails, with the
+file and line."""
 
 from __future__ import annotations
 
@@ -20,7 +22,8 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 #: higher one (a module belongs to the layer of its longest matching prefix).
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("private leaf helpers", ("bimanual._tables", "bimanual._log", "bimanual._gc",
-                              "bimanual._version", "bimanual._preload", "bimanual._jit")),
+                              "bimanual._version", "bimanual._preload", "bimanual._jit",
+                              "bimanual._lazy")),
     ("errors, codes, safe I/O", ("bimanual._errors", "bimanual._codes", "bimanual._safeio",
                                  "bimanual._progress")),
     ("configuration", ("bimanual._schema", "bimanual.config")),
@@ -34,7 +37,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 #: modules that import nothing of the package
 LEAVES = ("bimanual._tables", "bimanual._log", "bimanual._gc", "bimanual._version",
-          "bimanual._preload", "bimanual._jit")
+          "bimanual._preload", "bimanual._jit", "bimanual._lazy")
 
 
 def _name(path: Path) -> str:
@@ -56,9 +59,20 @@ def _imports(module: str) -> dict[str, int]:
     path = MODULES[module]
     base = module if path.name == "__init__.py" else module.rpartition(".")[0]
     out: dict[str, int] = {}
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    tables = {t.id: node.value for node in tree.body if isinstance(node, ast.Assign)
+              for t in node.targets if isinstance(t, ast.Name)}
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
+        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+              and node.func.id == "lazy_names" and len(node.args) == 2):
+            # names imported on first use (bimanual._lazy): the submodules of the table
+            table = node.args[1]
+            table = tables.get(table.id, table) if isinstance(table, ast.Name) else table
+            assert isinstance(table, ast.Dict), f"{module}: lazy_names needs a dict literal"
+            targets = [f"{base}.{v.value}" for v in table.values
+                       if isinstance(v, ast.Constant)]
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 pkg = base
@@ -67,11 +81,7 @@ def _imports(module: str) -> dict[str, int]:
                 mod = f"{pkg}.{node.module}" if node.module else pkg
             else:
                 mod = node.module or ""
-            subs = [f"{mod}.{a.name}" for a in node.names]
-            # ``from . import sibling`` inside a package names the sibling only: the package
-            # itself is already being imported when one of its modules runs
-            own = mod == base and all(s in MODULES for s in subs)
-            targets = subs if own else [mod] + subs
+            targets = [mod] + [f"{mod}.{a.name}" for a in node.names]
         else:
             continue
         for target in targets:
@@ -153,13 +163,16 @@ def test_leaves_import_nothing_of_the_package():
 
 
 @pytest.mark.parametrize("source, expected", [
-    ("from . import solver\n", {"bimanual.attention.solver"}),
+    ("from . import solver\n", {"bimanual.attention", "bimanual.attention.solver"}),
+    ("from .kernel import factor\n", {"bimanual.attention.kernel"}),
     ("from .. import attention\n", {"bimanual", "bimanual.attention"}),
     ("from . import solver, Status\n", {"bimanual.attention", "bimanual.attention.solver"}),
     ("def f():\n    from ..results import Status\n", {"bimanual.results"}),
     ("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from ..config import RallyConfig\n",
      {"bimanual.config"}),
     ("import bimanual._codes as c\n", {"bimanual._codes"}),
+    ("_AT = {'f': 'kernel'}\n__getattr__, __dir__ = lazy_names(__name__, _AT)\n",
+     {"bimanual.attention.kernel"}),
 ])
 def test_the_walk_sees_lazy_type_checking_and_package_imports(tmp_path, monkeypatch, source,
                                                              expected):

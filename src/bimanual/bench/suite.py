@@ -239,7 +239,7 @@ def _ref_1d(t: TrackingTask, c: Coordination | None, solver: str) -> np.ndarray:
     return ref.ipopt_1d_solve(t, c, formulation=solver)["w"]
 
 
-def _methods(coord_problem: bool) -> dict[str, Callable]:
+def _methods() -> dict[str, Callable]:
     """name -> f(task, coord) returning the reference-space ``w`` (or a bimanual result)."""
     ref = _ref()
 
@@ -296,7 +296,7 @@ def bench_single(tasks: list[TrackingTask], coords: list[Coordination] | None = 
     """
     ref = _ref()
     cs: list[Coordination | None] = list(coords) if coords is not None else [None] * len(tasks)
-    methods = _methods(coords is not None)
+    methods = _methods()
     coordinated = coords is not None
     # one-off costs, excluded from the timings: compiling (or loading) the solver, the
     # first bimanual call and the IPOPT builds
@@ -560,18 +560,18 @@ def bench_rallies(n_rallies: int = 500, collisions: int = 40, seed: int = 0,
     simulate_rallies(configs, collisions=2)
     simulate_rallies(batch_cfg, collisions=2)
     warmup = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    shipped = simulate_rallies(configs, collisions=collisions)
-    t_shipped = time.perf_counter() - t0
-    n_coll = sum(len(r.collisions) for r in shipped)
-    if progress is not None:
-        tell(progress, "rallies", 0.2)
-    t0 = time.perf_counter()
-    res = simulate_rallies(batch_cfg, collisions=collisions)
-    t_batch = time.perf_counter() - t0
-    m_coll = sum(len(r.collisions) for r in res)
-    if progress is not None:
-        tell(progress, "rallies", 1.0)
+
+    def timed(cfgs: list, share: float) -> tuple[float, list, int]:
+        """Seconds of ``simulate_rallies(cfgs)``, its rallies and the collisions they hold."""
+        t0 = time.perf_counter()
+        rallies = simulate_rallies(cfgs, collisions=collisions)
+        seconds = time.perf_counter() - t0
+        if progress is not None:
+            tell(progress, "rallies", share)
+        return seconds, rallies, sum(len(r.collisions) for r in rallies)
+
+    t_shipped, shipped, n_coll = timed(configs, 0.2)
+    t_batch, res, m_coll = timed(batch_cfg, 1.0)
     return {
         "warmup_s": warmup,
         "shipped": {"n_scenarios": len(configs), "collisions": collisions,

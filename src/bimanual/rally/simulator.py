@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, cast
 
 import numpy as np
@@ -131,6 +131,34 @@ class _Rallies:
 
     def running(self) -> np.ndarray:
         return self.live & (self.count < self.limit)
+
+    def collide(self, options: SolverOptions | None,
+                after: Callable[[tuple[int, int, bool, bool], np.ndarray], None] | None = None
+                ) -> np.ndarray:
+        """One collision of every running rally, one :meth:`step` per lockstep group, then
+        ``after(key, idx)`` for that group's rallies. Returns the mask of the rallies that
+        were running (none: every rally has ended)."""
+        running = self.running()
+        for key, idx in self.groups:
+            sel = idx[running[idx]]
+            if sel.size:
+                self.step(key, sel, options)
+                if after is not None:
+                    after(key, sel)
+        return running
+
+    def run(self, options: SolverOptions | None, progress: Progress | None, stage: str,
+            after: Callable[[tuple[int, int, bool, bool], np.ndarray], None] | None = None
+            ) -> None:
+        """Every rally to its end by :meth:`collide`; ``progress(done, total, stage)`` after
+        each lockstep collision, ``done`` of the ``total`` collisions of the longest rally."""
+        total, done = int(self.limit.max(initial=0)), 0
+        while self.collide(options, after).any():
+            done += 1
+            if progress is not None:
+                progress(done, total, stage)
+        if progress is not None and done < total:  # every rally ended early
+            progress(total, total, stage)
 
     def step(self, key: tuple[int, int, bool, bool], idx: np.ndarray,
              options: SolverOptions | None) -> None:
@@ -231,11 +259,9 @@ class _Rallies:
             np.where(right, idle_u_n, u_n), np.where(right, u_n, idle_u_n)], axis=1)
         attention = res.attention.copy()  # the records' q_p rows (the batch keeps its own)
         # an infeasible plan is not executed: no movement, no outgoing ball, E as planned
-        labels = {s.code: s.label for s in Status}
         inf_l, hit_l, out_l = infeasible.tolist(), ok.tolist(), outside.tolist()
-        status = ["infeasible" if f else ("out_of_workspace" if o else
-                                          (labels[c] if h else "miss"))
-                  for f, h, o, c in zip(inf_l, hit_l, out_l, res.status.tolist(), strict=True)]
+        status = ["infeasible" if f else ("out_of_workspace" if o else (lab if h else "miss"))
+                  for f, h, o, lab in zip(inf_l, hit_l, out_l, res.labels(), strict=True)]
         nan = np.full(b, math.nan)
         cols = (index.tolist(), [SIDES[s] for s in me.tolist()], list(attention),
                 res.velocity_attention.tolist(), res.estimated_next_attention.tolist(),
@@ -353,20 +379,7 @@ def simulate_rallies(
         _check_collisions("collisions", collisions)
     limits = [int(collisions if collisions is not None else c.collisions) for c in configs]
     state = _Rallies(configs, limits)
-    total, done = max(limits, default=0), 0
-    while True:
-        running = state.running()
-        if not running.any():
-            break
-        for key, idx in state.groups:
-            sel = idx[running[idx]]
-            if sel.size:
-                state.step(key, sel, options)
-        done += 1
-        if progress is not None:
-            progress(done, total, "rallies")
-    if progress is not None and done < total:  # every rally ended early
-        progress(total, total, "rallies")
+    state.run(options, progress, "rallies")
     state.warn("simulate_rallies")
     return state.results()
 
