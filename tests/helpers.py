@@ -151,3 +151,20 @@ def example_task(**changes: object) -> dict:
         else:
             obj[key] = value
     return obj
+
+
+def idle_exit_config():
+    """strong-coordination with the idle (left) paddle coasting from 0.9 m at 0.05 m/step and
+    the workspace between its positions at steps N and N + 1 of the first flight (eq. 1)."""
+    from dataclasses import replace
+
+    from bimanual.model.dynamics import coast
+    from bimanual.rally.scenarios import load_scenario
+
+    cfg = load_scenario("strong-coordination")
+    n = cfg.horizon
+    left = replace(cfg.left, position=0.9, velocity=0.05)
+    _, p = coast(left.damping, left.velocity, left.position, np.arange(n + 1))  # steps 1..N+1
+    assert cfg.toward == "right" and p[n - 1] < p[n]
+    return replace(cfg, left=left, workspace_limit=float(0.5 * (p[n - 1] + p[n])),
+                   collisions=6)

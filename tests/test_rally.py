@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from helpers import idle_exit_config
 
 from bimanual.rally.scenarios import load_scenario
 from bimanual.rally.simulator import PaddleConfig, RallyConfig, simulate_rallies, simulate_rally
@@ -72,6 +73,21 @@ def test_out_of_reach_ends_infeasible_with_reason():
     assert res.ended == "infeasible"
     assert "out of reach" in res.message
     assert len(res.collisions) == 1
+
+
+def test_a_collision_answers_for_its_flight_steps_only():
+    """The end rule (simulator.outside_workspace): the idle paddle's state at N + 1 is step 1
+    of the next flight, so the first collision is made and the second, whose plan starts
+    there, ends the rally."""
+    cfg = idle_exit_config()
+    res = simulate_rally(cfg)
+    n, lim = cfg.horizon, cfg.workspace_limit
+    assert [c.status for c in res.collisions] == ["optimal", "out_of_workspace"]
+    assert res.ended == "out_of_workspace" and res.survived == 1
+    assert "collision 2 (left)" in res.message
+    traj = res.trajectory  # the first flight's block: both paddles inside at t = 1..N
+    assert traj["left"].size == n and np.abs(traj["left"]).max() <= lim
+    assert np.abs(traj["right"]).max() <= lim
 
 
 def test_ball_toward_left_mirrors():

@@ -13,7 +13,12 @@ import pytest
 
 from bimanual import Coordination, PaddleModel, TrackingTask
 from bimanual.attention import SolverOptions, solve_attention
-from bimanual.rally.juggling import JugglingConfig, simulate_juggling, simulate_jugglings
+from bimanual.rally.juggling import (
+    NOT_MADE,
+    JugglingConfig,
+    simulate_juggling,
+    simulate_jugglings,
+)
 from bimanual.rally.scenarios import load_scenario, scenario_names
 from bimanual.rally.simulator import simulate_rally
 
@@ -22,24 +27,37 @@ FIELDS = ("attention_cost", "control_cost", "error", "velocity_attention",
           "paddle_movement")
 
 
-@pytest.mark.parametrize("name", scenario_names())
+def _endings():
+    """Rallies that end otherwise than the shipped ones: the idle paddle leaving the
+    workspace at step N + 1 (test_rally.idle_exit_config), a ball out of reach."""
+    from helpers import idle_exit_config
+
+    from bimanual.rally.simulator import PaddleConfig, RallyConfig
+
+    return {"idle-exit": idle_exit_config(),
+            "out-of-reach": RallyConfig(name="tiny-bound", collisions=5, max_attention=1e-3,
+                                        coordination=False, ball_position=0.5,
+                                        ball_velocity=0.05, left=PaddleConfig(),
+                                        right=PaddleConfig())}
+
+
+@pytest.mark.parametrize("name", [*scenario_names(), "idle-exit", "out-of-reach"])
 def test_one_ball_reproduces_the_rally(name):
-    cfg = load_scenario(name)
+    """Record by record, the ending included (the one end rule of
+    bimanual.rally.simulator.outside_workspace: the shipped no-coordination rally ends
+    out_of_workspace at collision 15, recorded with its plan's values in both; an
+    infeasible plan's collision is recorded too)."""
+    cfg = _endings()[name] if name in ("idle-exit", "out-of-reach") else load_scenario(name)
     a = simulate_rally(cfg)
     b = simulate_juggling(JugglingConfig(cfg))
     assert a.ended == b.ended
-    common = min(len(a.collisions), len(b.collisions))
-    last = common - (1 if a.ended == "out_of_workspace" else 0)  # (its record: see below)
-    for ra, rb in zip(a.collisions[:last], b.collisions[:last], strict=True):
+    assert len(a.collisions) == len(b.collisions)
+    assert b.survived == a.survived
+    for ra, rb in zip(a.collisions, b.collisions, strict=True):
         assert rb["ball"] == 0 and rb["side"] == ra.side and rb["status"] == ra.status
         for f in FIELDS:
-            assert rb[f] == pytest.approx(getattr(ra, f), rel=1e-12, abs=1e-12), f
+            assert rb[f] == pytest.approx(getattr(ra, f), rel=1e-12, abs=1e-12, nan_ok=True), f
         np.testing.assert_allclose(rb["attention"], ra.attention, rtol=1e-12, atol=1e-12)
-    if len(a.collisions) != len(b.collisions) and a.ended == "out_of_workspace":
-        pytest.xfail("the two end rules differ: the rally ends at the collision whose plan "
-                     "needs a paddle (the idle one's coast included) outside the workspace, "
-                     "juggling when a paddle is outside at a step, one collision later")
-    assert len(a.collisions) == len(b.collisions)
 
 
 def _check_dynamics(res):
@@ -61,8 +79,15 @@ def _check_dynamics(res):
             expect = r["ball_velocity_out"] if r else (v[i - 1] if i else v[0])
             assert v[i] == pytest.approx(expect, abs=1e-12)  # eqs. (5)-(8)
     n = cfg.horizon
+    if res.ended == "out_of_workspace":  # at the first step a paddle is outside (the rule of
+        # simulator.outside_workspace), the collision due next not made
+        last, lim = res.collisions[-1], cfg.workspace_limit
+        inside = np.maximum(np.abs(tr["left"]), np.abs(tr["right"])) <= lim
+        assert last["status"] == "out_of_workspace" and not inside[-1] and inside[:-1].all()
+        assert last["step"] >= tr["t"][-1] and all(r["step"] < tr["t"][-1]
+                                                    for r in res.collisions[:-1])
     for r in res.collisions:
-        if r["status"] != "miss":
+        if r["status"] not in NOT_MADE:
             assert abs(r["error"]) <= cfg.margin * (1 + 1e-9) + 1e-12
             side = 0 if r["side"] == "left" else 1
             t = r["step"] - 1

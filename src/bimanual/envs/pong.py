@@ -70,7 +70,7 @@ from gymnasium import spaces
 from .._codes import margin_tolerance
 from ..attention.solver import execute_plan
 from ..model.dynamics import PaddleModel, ball_positions, collide, decay_and_drift
-from ..rally.simulator import SIDES, RallyConfig
+from ..rally.simulator import SIDES, RallyConfig, outside_workspace
 
 __all__ = ["PongEnv", "OBSERVATION_NAMES", "ACTION_MODES", "DEFAULT_MAX_INPUT",
            "DEFAULT_ATTENTION_HIGH"]
@@ -558,7 +558,9 @@ class PongEnv(gym.Env):
             self._trail[side][:] = own_p.tolist()
             self._trail[other][:] = idle_p[:n].tolist()
             self._trail["ball"][:] = ball_positions(self._ball_y, self._ball_v, n).tolist()
-        if self._outside(*own_p, *idle_p):  # the rally's check: the plan leaves the workspace
+        # the rally's rule (outside_workspace): both paddles over the flight's steps 1..N
+        if self.workspace is not None and bool(outside_workspace(
+                np.stack([own_p, idle_p[:n]]), self.workspace)[0]):
             return self._finish("out_of_workspace", attention_cost, control_cost, **extra)
         self._x[side] = (float(x[-2]), float(x[-1]))  # x[N]
         self._x[other] = (float(idle_v[n - 1]), float(idle_p[n - 1]))

@@ -8,6 +8,10 @@ one paddle can follow each other closer than one flight.
 
 Timeline (one global step ``τ = 1, 2, ...``; at each step, in this order):
 
+0. **Workspace.** A paddle outside ``[-L, L]`` at ``τ`` ends the rally ``out_of_workspace``
+   at the collision due next (the first hit at or after ``τ``), recorded with the values of
+   the plan running for it, after the plans of step 2 are made (the end rule of
+   :func:`.simulator.outside_workspace`, read step by step).
 1. **Hits.** A ball whose flight ends at ``τ`` meets the receiving paddle's state at ``τ``:
    ``|E| <= ε`` (to :func:`bimanual._codes.margin_tolerance`) is a hit, else the rally ends
    with ``miss``.
@@ -47,9 +51,10 @@ from ..attention.solver import solve_plan_columns
 from ..config import SIDES, RallyConfig, SolverOptions
 from ..model.dynamics import coast, collide
 from ..results import Status
+from .simulator import outside_workspace, workspace_message
 
 __all__ = ["JugglingConfig", "JugglingResult", "simulate_juggling", "simulate_jugglings",
-           "JUGGLING_ESTIMATES", "load_juggling", "parse_juggling", "juggling_names",
+           "JUGGLING_ESTIMATES", "NOT_MADE", "load_juggling", "parse_juggling", "juggling_names",
            "is_juggling"]
 
 #: the readings of eq. (24) a juggling plan supports (one charge per ball)
@@ -136,6 +141,9 @@ class JugglingConfig:
         return self.rally.name
 
 
+#: the statuses of a record whose hit was not made: a miss, and the collision an
+#: ``out_of_workspace`` or ``infeasible`` ending records with its plan's values
+NOT_MADE = ("miss", "out_of_workspace", "infeasible")
 #: the fields of a hit record (:attr:`JugglingResult.collisions`)
 HIT_FIELDS = ("index", "ball", "side", "step", "attention", "velocity_attention",
               "estimated_next_attention", "attention_cost", "control_cost", "error",
@@ -178,7 +186,9 @@ class JugglingResult:
 
     @property
     def survived(self) -> int:
-        return sum(1 for r in self.collisions if r["status"] != "miss")
+        """Hits made (the records of a miss and of an ending ``out_of_workspace`` or
+        ``infeasible`` collision are not)."""
+        return sum(1 for r in self.collisions if r["status"] not in NOT_MADE)
 
     def totals(self) -> dict[str, float]:
         """Attention (``Σ q^2`` paid) and control (``r Σ u^2``) over the rally."""
@@ -323,6 +333,7 @@ def simulate_jugglings(configs: Sequence[JugglingConfig], collisions: int | None
         active = [r for r in runs if r.live]
         for r in active:
             r.attend(t)
+            r.check(t)
             r.hits(t)
         due = [(r, side) for r in active if r.live for side in r.starting(t)]
         groups: dict[tuple, list] = {}
@@ -331,6 +342,8 @@ def simulate_jugglings(configs: Sequence[JugglingConfig], collisions: int | None
         for key, items in groups.items():
             _plan_group(key, items, t, options)
         for r in active:  # (a rally that ended at this step records it too)
+            if r.live and r.exit is not None:
+                r.leave(t)
             r.advance(t)
         t += 1
     return [r.result() for r in runs]
@@ -359,6 +372,7 @@ class _Run:
         self.plan_count = [0] * len(self.balls)  # plans that included each ball this flight
         self.steps: list[tuple] = []
         self.workspace = math.inf if c.workspace_limit is None else float(c.workspace_limit)
+        self.exit: tuple[int, np.ndarray] | None = None  # (step, reach): a paddle outside
 
     # ----------------------------------------------------------------- events
 
@@ -368,41 +382,68 @@ class _Run:
             if b.start < t <= b.hit_step(self.n):
                 b.paid[t - b.start - 1] = self.paddles[b.side].weight(t, j)
 
+    def check(self, t: int) -> None:
+        """Step 0 of the module docstring: the paddles' positions at ``t`` against the
+        workspace (:func:`.simulator.outside_workspace`); the ending waits for the plans."""
+        if self.exit is not None or self.workspace == math.inf:
+            return
+        pos = np.array([[p.state(t)[1]] for p in self.paddles])
+        outside, reach = outside_workspace(pos, self.workspace)
+        if outside:
+            self.exit = (t, reach)
+
+    def _record(self, j: int, t_hit: int, q: np.ndarray, spent: float,
+                status: str | None = None) -> tuple[np.ndarray, bool]:
+        """Append the record of ball ``j``'s collision at ``t_hit`` from its paddle's state
+        there (its plan's, or coasting): ``status`` None judges the hit by the margin.
+        Returns the ball's state after the hit (eqs. 6–8) and whether it is within the
+        margin."""
+        c = self.config.rally
+        b = self.balls[j]
+        pad = self.paddles[b.side]
+        v_n, x_n = pad.state(t_hit)
+        y_n = b.at(t_hit)
+        err = y_n - x_n
+        plan = pad.plan
+        scale = max(abs(x_n), abs(b.y1), abs(y_n))
+        if plan is not None:
+            scale = max(scale, float(np.abs(plan["p"]).max()))
+        ok = abs(err) <= c.margin + margin_tolerance(c.margin, scale)
+        qv = est = 0.0
+        if plan is not None and j in plan["balls"]:
+            i = plan["balls"].index(j)
+            qv, est = float(plan["qv"][i]), float(plan["est"][i])
+        if status is None:
+            status = plan["status"] if (plan is not None and ok) else ("miss" if not ok
+                                                                       else "optimal")
+        after = collide(np.array([b.vy, 1.0, y_n, 0.0]), v_n)
+        self.records.append({
+            "index": len(self.records) + 1, "ball": j, "side": SIDES[b.side], "step": t_hit,
+            "attention": q, "velocity_attention": qv, "estimated_next_attention": est,
+            "attention_cost": float(q @ q), "control_cost": spent,
+            "error": float(err), "paddle_movement": x_n - b.x_start,
+            "ball_position": y_n,
+            "ball_velocity_in": b.vy, "ball_velocity_out": float(after[0]),
+            "paddle_velocity": v_n, "status": status, "plans": self.plan_count[j]})
+        return after, ok
+
     def hits(self, t: int) -> None:
-        """Step 1 of the module docstring: the balls whose flight ends at ``t``."""
+        """Step 1 of the module docstring: the balls whose flight ends at ``t`` (a paddle
+        outside the workspace at ``t``: that collision ends the rally, step 0)."""
         c = self.config.rally
         for j, b in enumerate(self.balls):
             if b.start > t or b.hit_step(self.n) != t:
                 continue
+            if self.exit is not None:
+                self.leave(t)
+                return
             pad = self.paddles[b.side]
-            v_n, x_n = pad.state(t)
-            y_n = b.at(t)
-            err = y_n - x_n
-            plan = pad.plan
-            scale = max(abs(x_n), abs(b.y1), abs(y_n))
-            if plan is not None:
-                scale = max(scale, float(np.abs(plan["p"]).max()))
-            ok = abs(err) <= c.margin + margin_tolerance(c.margin, scale)
-            q = b.paid.copy()
-            qv = est = 0.0
-            if plan is not None and j in plan["balls"]:
-                i = plan["balls"].index(j)
-                qv, est = float(plan["qv"][i]), float(plan["est"][i])
-            status = plan["status"] if (plan is not None and ok) else ("miss" if not ok
-                                                                       else "optimal")
-            after = collide(np.array([b.vy, 1.0, y_n, 0.0]), v_n)
-            self.records.append({
-                "index": len(self.records) + 1, "ball": j, "side": SIDES[b.side], "step": t,
-                "attention": q, "velocity_attention": qv, "estimated_next_attention": est,
-                "attention_cost": float(q @ q), "control_cost": pad.spent,
-                "error": float(err), "paddle_movement": x_n - b.x_start,
-                "ball_position": y_n,
-                "ball_velocity_in": b.vy, "ball_velocity_out": float(after[0]),
-                "paddle_velocity": v_n, "status": status, "plans": self.plan_count[j]})
+            after, ok = self._record(j, t, b.paid.copy(), pad.spent)
             pad.spent = 0.0
             b.paid[:] = 0.0
             self.plan_count[j] = 0
             if not ok:
+                err = self.records[-1]["error"]
                 self._end("miss", f"collision {len(self.records)} (ball {j}, {SIDES[b.side]}):"
                           f" the paddle missed the ball by |E| = {abs(err):.6g} m > margin "
                           f"{c.margin:g}")
@@ -412,6 +453,29 @@ class _Run:
                 self._end("completed", f"completed {len(self.records)} collisions without a "
                           "miss")
                 return
+
+    def leave(self, t: int) -> None:
+        """Step 0's ending at ``t`` (after the plans of ``t``): the collision due next (the
+        first hit at or after ``t``) is recorded ``out_of_workspace`` with the values of the
+        plan running for it (as executed to its hit), and the rally ends."""
+        t_out, reach = self.exit  # type: ignore[misc]
+        n = self.n
+        j = min((jb for jb in enumerate(self.balls) if jb[1].start <= t <= jb[1].hit_step(n)),
+                key=lambda jb: jb[1].hit_step(n))[0]
+        b = self.balls[j]
+        pad = self.paddles[b.side]
+        t_hit = b.hit_step(n)
+        q = b.paid.copy()  # paid up to t, then the running plan's weights to the hit
+        for s in range(t + 1, t_hit + 1):
+            q[s - b.start - 1] = pad.weight(s, j)
+        spent = pad.spent + sum(pad.r * pad.input(s) ** 2 for s in range(t, t_hit))
+        self._record(j, t_hit, q, spent, "out_of_workspace")
+        side = int(np.argmax(reach > self.workspace))
+        p = self.paddles[side].plan
+        idle = "" if p is not None and p["start"] <= t_out < p["end"] else " (idle)"
+        self._end("out_of_workspace", workspace_message(
+            f"collision {len(self.records)} (ball {j}, {SIDES[b.side]}), step {t_out}",
+            SIDES[side] + idle, float(reach[side]), self.workspace))
 
     def starting(self, t: int) -> list[int]:
         """The paddles towards which a flight starts at ``t`` (the paddles settle first)."""
@@ -438,8 +502,7 @@ class _Run:
         return idx, np.array(rows, dtype=float).reshape(-1, 4)
 
     def advance(self, t: int) -> None:
-        """Execute step ``t``'s inputs, record the step (positions, balls, attention) and
-        check the workspace."""
+        """Execute step ``t``'s inputs and record the step (positions, balls, attention)."""
         us = []
         for p in self.paddles:
             u = p.input(t)
@@ -458,11 +521,6 @@ class _Run:
                 xs.append(frac if b.side == 1 else 1.0 - frac)
         att = [[p.weight(t, j) for j in range(len(self.balls))] for p in self.paddles]
         self.steps.append((t, left, right, ys, xs, att, (vl, vr), us))
-        if self.live and max(abs(left), abs(right)) > self.workspace:
-            who = "left" if abs(left) > self.workspace else "right"
-            self._end("out_of_workspace", f"step {t}: the {who} paddle is at |x_p| = "
-                      f"{max(abs(left), abs(right)):.6g} m, outside the workspace "
-                      f"[-{self.workspace:g}, {self.workspace:g}] m")
 
     def _end(self, ended: str, message: str) -> None:
         self.live = False
@@ -522,18 +580,28 @@ def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) 
         st = labels.get(int(out["status"][i]), "not_converged")
         me = run.paddles[side]
         v1, p1 = me.state(t)
-        if st == "infeasible":
-            j = idx[-1]
-            run._end("infeasible", f"step {t} ({SIDES[side]} paddle, ball {j}): "
-                     f"{Status.INFEASIBLE.default_message}")
+        if st == "infeasible":  # the collision of the new ball is recorded, not made
+            j, rank = idx[-1], len(idx) - 1
+            b = run.balls[j]
+            q = out["attention"][i, rank].copy()
+            x_hit = float(out["paddle_position"][i, int(balls[i, rank, 0]) - 2])
+            u = out["control"][i]
+            y_hit = b.at(b.hit_step(n))
+            run.records.append({
+                "index": len(run.records) + 1, "ball": j, "side": SIDES[side],
+                "step": b.hit_step(n), "attention": q,
+                "velocity_attention": float(out["velocity_attention"][i, rank]),
+                "estimated_next_attention": float(out["estimate"][i, rank]),
+                "attention_cost": float(q @ q), "control_cost": me.spent + me.r * float(u @ u),
+                "error": y_hit - x_hit, "paddle_movement": math.nan, "ball_position": y_hit,
+                "ball_velocity_in": b.vy, "ball_velocity_out": math.nan,
+                "paddle_velocity": math.nan, "status": "infeasible",
+                "plans": run.plan_count[j] + 1})
+            run._end("infeasible", f"collision {len(run.records)} (ball {j}, {SIDES[side]}), "
+                     f"step {t}: {Status.INFEASIBLE.default_message}")
             continue
         pv = np.concatenate([[v1], out["paddle_velocity"][i]])
         pp = np.concatenate([[p1], out["paddle_position"][i]])
-        if np.abs(pp).max() > run.workspace:
-            run._end("out_of_workspace", f"step {t} ({SIDES[side]} paddle): the plan needs "
-                     f"|x_p| = {np.abs(pp).max():.6g} m, outside the workspace "
-                     f"[-{run.workspace:g}, {run.workspace:g}] m")
-            continue
         q = out["attention"][i, :len(idx)].copy()
         me.plan = {"start": t, "end": t + n - 1, "v": pv, "p": pp,
                    "u": out["control"][i].copy(), "balls": list(idx), "q": q,

@@ -10,9 +10,10 @@ At ``t = N`` the ball's vertical velocity gains the receiving paddle's velocity 
 the ball moves one step (eq. 8), which is ``t = 1`` of the next flight. A rally ends with
 ``miss`` when ``|E| > ε`` at a collision, with ``infeasible`` when the upper problem has
 no admissible point (ball out of reach) and, with a workspace limit ``L``, with
-``out_of_workspace`` when the plan needs a paddle outside ``[-L, L]`` (the receiving paddle's
-executed trajectory over the flight or the idle paddle's), each with the reason; otherwise
-``completed``.
+``out_of_workspace`` at the collision whose flight puts a paddle outside ``[-L, L]`` at one
+of its steps ``t = 1..N`` (the receiving paddle's executed trajectory or the idle paddle's
+coast; the rule of :func:`outside_workspace`, which :mod:`.juggling` shares), each with the
+reason; otherwise ``completed``.
 
 Readings (``docs/reading-notes.md``, notes 3 and 6): ``estimate`` chooses how ``\hat q_{pL}``
 enters eq. (24) (clamped, signed or constrained) and ``idle_paddle`` what the paddle without
@@ -71,13 +72,56 @@ from ..results import (
 )
 
 __all__ = ["PaddleConfig", "RallyConfig", "CollisionRecord", "RallyResult", "simulate_rally",
-           "simulate_rallies", "ESTIMATES", "IDLE_PADDLES", "ENDINGS", "RALLY_OPTIONS"]
+           "simulate_rallies", "ESTIMATES", "IDLE_PADDLES", "ENDINGS", "RALLY_OPTIONS",
+           "outside_workspace", "workspace_message"]
 
 #: the solver options of a rally's collisions when none are given (module docstring)
 RALLY_OPTIONS = SolverOptions()
 
 #: how a rally can end (``RallyResult.ended``)
 ENDINGS = ("completed", "miss", "infeasible", "out_of_workspace")
+
+
+def outside_workspace(positions: np.ndarray, limit: np.ndarray | float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    r"""The workspace's end rule of every rally: which steps a collision answers for.
+
+    A collision (a flight, its plan and its hit) answers for the positions of **both**
+    paddles at the steps of its flight, ``t = 1..N``: the receiving paddle's executed
+    trajectory from the state its plan starts at to the hit, and the other paddle's coast
+    (or hold) over the same steps. The rally ends ``out_of_workspace`` at the first
+    collision whose steps hold a position ``|x_p| > L``; that collision is recorded with
+    the values of its plan (it is not made). The state at ``t = N + 1`` is ``t = 1`` of the
+    next flight and belongs to the next collision: each step belongs to exactly one
+    collision, for both paddles alike, and the steps a collision answers for are the steps
+    of its trajectory block (:attr:`~bimanual.results.RallyResult.trajectory`). With
+    several balls (:mod:`.juggling`) flights overlap and a plan can be replaced before it
+    is executed, so the same rule reads step by step: the rally ends at the first step at
+    which a paddle is outside, at the collision due next (docs/juggling.md).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (..., P, T)
+        The positions (m) of ``P`` paddles at the ``T`` steps checked.
+    limit : float or ndarray, shape (...)
+        The workspace half-width ``L`` (m; ``inf``: no workspace).
+
+    Returns
+    -------
+    outside : ndarray of bool, shape (...)
+        Some paddle is outside ``[-L, L]`` at some step.
+    reach : ndarray, shape (..., P)
+        Each paddle's largest ``|x_p|`` over the steps (m).
+    """
+    reach = np.abs(positions).max(axis=-1)
+    return (reach > np.asarray(limit, dtype=float)[..., None]).any(axis=-1), reach
+
+
+def workspace_message(collision: str, who: str, reach: float, limit: float) -> str:
+    """The message of an ``out_of_workspace`` ending (:func:`outside_workspace`):
+    ``collision`` names the collision (``"collision 15 (right)"``), ``who`` the paddle."""
+    return (f"{collision}: the plan needs the {who} paddle at |x_p| = {reach:.6g} m, outside "
+            f"the workspace [-{limit:g}, {limit:g}] m")
 
 
 class _Rallies:
@@ -191,11 +235,12 @@ class _Rallies:
         err = y_n - xs_p[:, -1]
         movement = xs_p[:, -1] - xs_p[:, 0]
         infeasible = res.status == 1
-        # the workspace [-L, L]: the receiving paddle's executed trajectory over the flight
-        # (t = 1..N) and the idle paddle's (t = 0..N, coasting or held)
-        reach_me, reach_o = np.abs(xs_p).max(axis=1), np.abs(xo_p).max(axis=1)
+        # the workspace [-L, L] over the flight's steps t = 1..N (outside_workspace): the
+        # receiving paddle's executed trajectory and the idle paddle's coast (or hold)
         lim = self.workspace[idx]
-        outside = ((reach_me > lim) | (reach_o > lim)) & ~infeasible
+        outside, reach = outside_workspace(np.stack([xs_p, xo_p[:, :n]], axis=1), lim)
+        outside &= ~infeasible
+        reach_me, reach_o = reach[:, 0], reach[:, 1]
         # the hit succeeds whenever |E| is within the margin (to the tolerance the solver's
         # certificate uses, with the flight's positions as the scale of the rounding); a plan
         # the solver could not certify as optimal is still executed (its status is recorded)
@@ -256,11 +301,10 @@ class _Rallies:
                 continue
             if out_l[j]:
                 self.ended[i] = "out_of_workspace"
-                who, reach = ((vals[1], reach_me[j]) if reach_me[j] > lim[j] else
-                              (SIDES[other[j]] + " (idle)", reach_o[j]))
-                self.message[i] = (
-                    f"collision {vals[0]} ({vals[1]}): the plan needs the {who} paddle at "
-                    f"|x_p| = {reach:.6g} m, outside the workspace [-{lim[j]:g}, {lim[j]:g}] m")
+                who, far = ((vals[1], reach_me[j]) if reach_me[j] > lim[j] else
+                            (SIDES[other[j]] + " (idle)", reach_o[j]))
+                self.message[i] = workspace_message(f"collision {vals[0]} ({vals[1]})", who,
+                                                    float(far), float(lim[j]))
                 continue
             self.traj[i].append(blocks[j])
             if not hit_l[j]:

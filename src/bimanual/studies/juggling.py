@@ -40,7 +40,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..rally.juggling import JugglingConfig, JugglingResult, simulate_jugglings
+from ..rally.juggling import NOT_MADE, JugglingConfig, JugglingResult, simulate_jugglings
 from ..rally.scenarios import load_scenario
 from .claims import DRIFT_THRESHOLD, SYMMETRIC_CASE, TIE_ATTENTION, WORKSPACE_LIMIT
 
@@ -75,7 +75,7 @@ def _side_sum(res: JugglingResult, side: str, first: int, last: int) -> float:
 
 def _first(res: JugglingResult, hits: int) -> dict[str, float] | None:
     """Attention and control over the first ``hits`` hits (None: the rally ended before)."""
-    rec = [r for r in res.collisions if r["index"] <= hits and r["status"] != "miss"]
+    rec = [r for r in res.collisions if r["index"] <= hits and r["status"] not in NOT_MADE]
     if len(rec) < hits:
         return None
     return {"attention": float(sum(r["attention_cost"] for r in rec)),
@@ -83,7 +83,7 @@ def _first(res: JugglingResult, hits: int) -> dict[str, float] | None:
 
 
 def _drift(res: JugglingResult, last: int = 10) -> float | None:
-    rec = [r["paddle_movement"] for r in res.collisions if r["status"] != "miss"]
+    rec = [r["paddle_movement"] for r in res.collisions if r["status"] not in NOT_MADE]
     return float(np.mean(rec[-last:])) if len(rec) >= last else None
 
 
@@ -114,7 +114,7 @@ def _division(results: Sequence[JugglingResult], balls: int) -> tuple[list, list
 def _findings(by: dict[str, JugglingResult], balls: int) -> list[dict]:
     out = []
     none, strong = _first(by["no-coordination"], 12), _first(by["strong-coordination"], 12)
-    ends = ", ".join(f"{k} ended '{by[k].ended}' after {len(by[k].collisions)} hits"
+    ends = ", ".join(f"{k} ended '{by[k].ended}' after {by[k].survived} hits"
                      for k in ("no-coordination", "strong-coordination"))
     held: bool | None
     if strong is not None and none is None:  # only coordination keeps the balls up
@@ -131,8 +131,8 @@ def _findings(by: dict[str, JugglingResult], balls: int) -> list[dict]:
     failed = []
     for k in ("low-asymmetry", "high-asymmetry", SYMMETRIC_CASE):
         res = by[k]
-        if len([r for r in res.collisions if r["status"] != "miss"]) < 12:
-            failed.append(f"{k} ended '{res.ended}' after {len(res.collisions)} hits")
+        if res.survived < 12:
+            failed.append(f"{k} ended '{res.ended}' after {res.survived} hits")
         lv, rv = _side_sum(res, "left", 2, 12), _side_sum(res, "right", 2, 12)
         ratios[k] = (lv, rv, lv / rv if rv > TIE_ATTENTION else float("inf"))
     held = None if failed else all(ratios[k][0] > ratios[k][1] and ratios[k][2] > ratios[
@@ -147,7 +147,7 @@ def _findings(by: dict[str, JugglingResult], balls: int) -> list[dict]:
     held = (None if any(d is None for d in drifts.values())
             else all(abs(d) < DRIFT_THRESHOLD for d in drifts.values()))
     ev = "; ".join((f"{k}: mean Δx_p {d:.3g} m" if d is not None else
-                    f"{k}: ended '{by[k].ended}' after {len(by[k].collisions)} hits")
+                    f"{k}: ended '{by[k].ended}' after {by[k].survived} hits")
                    for k, d in drifts.items()) + " (last 10 hits)"
     out.append({"finding": "centering removes the drift", "balls": balls, "held": held,
                 "evidence": ev})
@@ -173,10 +173,10 @@ def juggling_study(balls: Sequence[int] = BALLS, starts: int = 100, seed: int = 
         by = dict(zip(names, simulate_jugglings([_config(s, k, collisions) for s in names]),
                       strict=True))
         shipped = by["strong-coordination"]
-        hits = max(len(shipped.collisions), 1)
+        hits = max(shipped.survived, 1)
         tot = shipped.totals()
         out["shipped"][k] = {"offsets": list(spread_offsets(k, n)), "ended": shipped.ended,
-                             "hits": len(shipped.collisions), **tot,
+                             "hits": shipped.survived, **tot,
                              "attention_per_hit": tot["attention"] / hits,
                              "control_per_hit": tot["control"] / hits}
         # random starts inside the workspace (the same draws for every K's first balls)
@@ -197,7 +197,7 @@ def juggling_study(balls: Sequence[int] = BALLS, starts: int = 100, seed: int = 
         for r in runs:
             endings[r.ended] = endings.get(r.ended, 0) + 1
         out["survival"][k] = {"fraction": len(alive) / starts if starts else None,
-                              "mean_hits": float(np.mean([len(r.collisions) for r in runs]))
+                              "mean_hits": float(np.mean([r.survived for r in runs]))
                               if runs else None, "endings": endings}
         caps = simulate_jugglings([dataclasses.replace(_config("strong-coordination", k,
                                                                collisions), capacity=c)
@@ -221,9 +221,9 @@ def _offsets(base, collisions: int) -> dict:
     sets = [(0, a) for a in range(1, n)] + [(0, a, b) for a in range(1, n)
                                              for b in range(a + 1, n)]
     runs = simulate_jugglings([JugglingConfig(rally, offsets=o) for o in sets])
-    return {str(list(o)): {"ended": r.ended, "hits": len(r.collisions),
+    return {str(list(o)): {"ended": r.ended, "hits": r.survived,
                            "attention_per_hit": r.totals()["attention"]
-                           / max(len(r.collisions), 1)}
+                           / max(r.survived, 1)}
             for o, r in zip(sets, runs, strict=True)}
 
 
