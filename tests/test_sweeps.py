@@ -825,3 +825,126 @@ def test_a_missing_package_of_the_sweep_extra_is_named_before_any_work(monkeypat
     assert res.stderr.strip() == ("bimanual: a sweep needs the packages 'pandas', 'pyarrow' "
                                   "(not installed): pip install 'bimanual[sweep]'")
     assert not (tmp_path / "out").exists()
+
+
+# ---------------------------------------------------------------- juggling sweeps
+
+JUGGLING = """
+name = "juggling"
+base = "strong-coordination"
+collisions = 6
+chunk_size = 4
+
+[grid]
+"juggling.balls" = [1, 2, 3]
+"juggling.capacity" = [20.0, 1000.0]
+"""
+
+
+def test_a_juggling_sweep_runs_juggling_rallies_with_a_ball_column(tmp_path):
+    """Every point is the juggling rally of its config (K balls N // K apart, the capacity),
+    one row per point; ball_results gives one row per ball whose costs add up to the
+    point's."""
+    from bimanual.rally.juggling import JugglingConfig, simulate_jugglings, spread_offsets
+    from bimanual.rally.scenarios import load_scenario
+    from bimanual.sweeps import BALL_COLUMNS, ball_results
+
+    spec = load_sweep(write(tmp_path, JUGGLING))
+    assert spec.juggling and spec.n_points == 6
+    run_sweep(spec, tmp_path / "o", progress=False)
+    df = load_results(tmp_path / "o")
+    assert list(df.columns[-len(BALL_COLUMNS) - len(RESULT_COLUMNS):]) == [
+        *RESULT_COLUMNS, *BALL_COLUMNS]
+    base = replace(load_scenario("strong-coordination"), collisions=6)
+    configs = [JugglingConfig(base, offsets=spread_offsets(k, base.horizon), capacity=c)
+               for k in (1, 2, 3) for c in (20.0, 1000.0)]
+    for row, res in zip(df.itertuples(index=False), simulate_jugglings(configs), strict=True):
+        assert (row.ended, row.survived, row.balls) == (res.ended, res.survived,
+                                                          res.config.balls)
+        tot = res.totals()
+        assert row.attention_total == pytest.approx(tot["attention"], rel=1e-12)
+        assert row.control_total == pytest.approx(tot["control"], rel=1e-12)
+    per = ball_results(df)
+    assert len(per) == df["balls"].sum()
+    assert list(per.columns[-4:]) == ["ball", "hits", "attention", "control"]
+    assert sorted(per.loc[per["point"] == 5, "ball"]) == [0, 1, 2]
+    sums = per.groupby("point")[["hits", "attention", "control"]].sum()
+    np.testing.assert_allclose(sums["attention"], df["attention_total"], rtol=1e-12)
+    np.testing.assert_allclose(sums["control"], df["control_total"], rtol=1e-12)
+    np.testing.assert_array_equal(sums["hits"], df["survived"])
+    with pytest.raises(SweepError, match="no per-ball column"):
+        ball_results(df.drop(columns=["balls"]))
+
+
+def test_one_ball_sweep_is_the_rally_sweep(tmp_path):
+    """A one-ball juggling point is the paper's rally (simulator.outside_workspace: one end
+    rule): the same table as the plain sweep, the ending included (no-coordination leaves
+    the workspace)."""
+    text = ('name = "one"\nscenarios = ["no-coordination", "strong-coordination"]\n'
+            'collisions = 16\n[grid]\n"ball.position" = [0.0, 0.3]\n')
+    plain = load_sweep(write(tmp_path, text, "plain.toml"))
+    one = load_sweep(write(tmp_path, text + '"juggling.balls" = [1]\n', "one.toml"))
+    assert one.juggling and not plain.juggling
+    run_sweep(plain, tmp_path / "p", progress=False)
+    run_sweep(one, tmp_path / "j", progress=False)
+    a, b = load_results(tmp_path / "p"), load_results(tmp_path / "j")
+    assert "out_of_workspace" in set(a["ended"])
+    assert list(a["ended"]) == list(b["ended"]) and list(a["survived"]) == list(b["survived"])
+    for col in ("attention_total", "control_total", "attention_12", "control_12", "drift"):
+        np.testing.assert_allclose(b[col], a[col], rtol=1e-12, atol=1e-12, err_msg=col)
+
+
+def test_juggling_offsets_and_spacing_axes(tmp_path):
+    """The offsets axis (a list per value) sets K; the spacing s gives 0, s, 2s, ...; the
+    table stores the offsets as written."""
+    spec = parse_sweep({"name": "o", "base": "juggle-2", "collisions": 4,
+                        "grid": {"juggling.offsets": [[0, 1], [0, 3, 6]]}}, "o.toml")
+    assert [c.offsets for c in spec.configs()] == [(0, 1), (0, 3, 6)]
+    spaced = parse_sweep({"name": "s", "base": "juggle-3", "collisions": 4,
+                          "grid": {"juggling.spacing": [1, 3]}}, "s.toml")
+    assert [c.offsets for c in spaced.configs()] == [(0, 1, 2), (0, 3, 6)]
+    assert all(c.capacity == 50.0 for c in spaced.configs())  # the base's
+    run_sweep(spec, tmp_path / "o", progress=False)
+    assert list(load_results(tmp_path / "o")["juggling.offsets"]) == ["[0, 1]", "[0, 3, 6]"]
+
+
+JUGGLING_BAD = [
+    ({"juggling.balls": [6]}, "point 0 (scenario=\"strong-coordination\", juggling.balls=6): "
+     "key 'juggling.balls': must be an integer in 1..5, got 6"),
+    ({"juggling.balls": [2.5]}, "key 'juggling.balls'"),
+    ({"juggling.capacity": [-1.0]}, "key 'juggling.capacity': must be a positive number"),
+    ({"juggling.offsets": [[0, 10]]}, "key 'juggling.offsets': must be distinct modulo"),
+    ({"juggling.offsets": [3]}, "key 'grid.juggling.offsets': values must be lists of integers"),
+    ({"juggling.spacing": [0]}, "key 'grid.juggling.spacing': values must be integers >= 1"),
+    ({"juggling.spacing": [2], "juggling.offsets": [[0, 2]]},
+     "key 'grid.juggling.spacing': cannot be swept together with 'juggling.offsets'"),
+]
+
+
+@pytest.mark.parametrize(("grid", "expected"), JUGGLING_BAD, ids=[b[1][:40] for b in JUGGLING_BAD])
+def test_bad_juggling_sweeps_raise_one_line_naming_the_key(grid, expected):
+    with pytest.raises(SweepError) as err:
+        parse_sweep({"name": "bad", "base": "strong-coordination", "grid": grid}, "bad.toml")
+    msg = str(err.value)
+    assert "\n" not in msg and msg.startswith("bad.toml") and expected in msg
+
+
+def test_juggling_sweep_bases_and_draws_are_checked(tmp_path):
+    per_ball = {"name": "b", "collisions": 4, "base": {
+        "juggling": {"balls": 2, "offsets": [0, 3], "positions": [0.1, 0.2]}},
+        "grid": {"juggling.balls": [1, 2]}}
+    with pytest.raises(SweepError, match="key 'juggling.positions' of the base 'b': one value "
+                       "per ball"):
+        parse_sweep(per_ball, "b.toml")
+    drawn = {"name": "r", "base": "juggle-2",
+             "random": {"samples": 2, "juggling.balls": {"low": 1.0, "high": 3.0}}}
+    with pytest.raises(SweepError, match="key 'random.juggling.balls': an integer or a list"):
+        parse_sweep(drawn, "r.toml")
+    capacity = parse_sweep({"name": "c", "base": "juggle-2", "collisions": 4, "random": {
+        "samples": 3, "seed": 1, "juggling.capacity": {"low": 20.0, "high": 60.0}}}, "c.toml")
+    caps = [c.capacity for c in capacity.configs()]
+    assert all(20.0 <= c <= 60.0 for c in caps) and len(set(caps)) == 3
+    bad = write(tmp_path, 'name = "bad"\nbase = "juggle-2"\n[grid]\n"juggling.balls" = [9]\n')
+    res = runner.invoke(app, ["sweep", str(bad), "--out", str(tmp_path / "o"), "--quiet"])
+    assert res.exit_code == 2 and res.stderr.count("\n") == 1
+    assert "key 'juggling.balls'" in res.stderr and not (tmp_path / "o").exists()

@@ -34,6 +34,10 @@ AXIS_LABELS: dict[str, str] = {
     "horizon": "steps per flight N",
     "attention_dims": "free attention entries k",
     "max_attention": "attention bound per entry (dimensionless)",
+    "juggling.balls": "balls K",
+    "juggling.offsets": "launch offsets (steps)",
+    "juggling.spacing": "steps between launches s",
+    "juggling.capacity": "attention capacity per step Q_max (dimensionless)",
 }
 
 

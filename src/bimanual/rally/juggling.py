@@ -54,7 +54,7 @@ from ..results import Status
 from .simulator import outside_workspace, workspace_message
 
 __all__ = ["JugglingConfig", "JugglingResult", "simulate_juggling", "simulate_jugglings",
-           "JUGGLING_ESTIMATES", "NOT_MADE", "load_juggling", "parse_juggling", "juggling_names",
+           "JUGGLING_ESTIMATES", "NOT_MADE", "spread_offsets", "load_juggling", "parse_juggling", "juggling_names",
            "is_juggling"]
 
 #: the readings of eq. (24) a juggling plan supports (one charge per ball)
@@ -139,6 +139,13 @@ class JugglingConfig:
     @property
     def name(self) -> str:
         return self.rally.name
+
+
+def spread_offsets(balls: int, horizon: int) -> tuple[int, ...]:
+    """Launch offsets ``j * (N // K)``: the balls spread over one flight (distinct modulo
+    ``N`` for ``K <= N``)."""
+    step = max(horizon // balls, 1)
+    return tuple(j * step for j in range(balls))
 
 
 #: the statuses of a record whose hit was not made: a miss, and the collision an

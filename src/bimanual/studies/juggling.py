@@ -40,7 +40,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..rally.juggling import NOT_MADE, JugglingConfig, JugglingResult, simulate_jugglings
+from ..rally.juggling import (
+    NOT_MADE,
+    JugglingConfig,
+    JugglingResult,
+    simulate_jugglings,
+    spread_offsets,
+)
 from ..rally.scenarios import load_scenario
 from .claims import DRIFT_THRESHOLD, SYMMETRIC_CASE, TIE_ATTENTION, WORKSPACE_LIMIT
 
@@ -54,13 +60,6 @@ CAPACITIES = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000
 #: the scenarios of the findings
 _FINDINGS = ("no-coordination", "strong-coordination", "low-asymmetry", "high-asymmetry",
              "low-centering", "high-centering")
-
-
-def spread_offsets(balls: int, horizon: int) -> tuple[int, ...]:
-    """Launch offsets ``j * (N // K)``: the balls spread over one flight (distinct modulo
-    ``N`` for ``K <= N``)."""
-    step = max(horizon // balls, 1)
-    return tuple(j * step for j in range(balls))
 
 
 def _config(name: str, balls: int, collisions: int, **rally) -> JugglingConfig:

@@ -13,6 +13,15 @@ with its key. The derived key ``asymmetry`` sets
 
 the damping difference of the asymmetry cases of §V-C around the base's mean damping.
 
+A sweep whose base is a juggling scenario (a ``[juggling]`` table, docs/juggling.md) or that
+sweeps a ``juggling.*`` key runs juggling rallies
+(:func:`bimanual.rally.juggling.simulate_jugglings`): ``juggling.balls`` ``K``,
+``juggling.offsets`` (a list per value; it sets ``K``), the derived ``juggling.spacing`` ``s``
+(offsets ``0, s, …, (K - 1) s``) and ``juggling.capacity``; sweeping ``K`` without offsets
+launches the balls ``N // K`` steps apart (:func:`bimanual.rally.juggling.spread_offsets`).
+Its table has the same columns plus ``balls`` and per-ball lists, which :func:`ball_results`
+turns into one row per ball with a ``ball`` column.
+
 :func:`run_sweep` runs the points in chunks on Dask (``dask.distributed``), or in this
 process when the sweep is too small for a cluster to win (:data:`IN_PROCESS_MAX_POINTS`): each
 chunk is simulated with :func:`bimanual.rally.simulator.simulate_rallies` (the batched solver)
@@ -37,7 +46,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -62,11 +71,14 @@ from .._tables import short_repr, summary_html
 from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
 from ..results import NotConvergedWarning
 
+if TYPE_CHECKING:
+    from ..rally.juggling import JugglingConfig, JugglingResult
+
 __all__ = ["SweepError", "SweepSpec", "SweepRun", "SWEEP_KEYS", "RESULT_COLUMNS",
            "MAX_SWEEP_POINTS", "SCHEDULER_TIMEOUT", "IN_PROCESS_MAX_POINTS",
            "IN_PROCESS_BATCH_POINTS", "DEFAULT_WORKERS", "max_workers", "check_scheduler",
            "load_sweep", "parse_sweep", "sweep_names", "run_sweep", "load_results",
-           "check_packages", "SWEEP_PACKAGES",
+           "check_packages", "SWEEP_PACKAGES", "JUGGLING_KEYS", "BALL_COLUMNS", "ball_results",
            "summarize"]
 
 #: Scenario keys a sweep may override (dotted paths of the scenario schema), plus the
@@ -80,11 +92,19 @@ SWEEP_KEYS = (
     "reading.estimate", "reading.idle_paddle", "workspace.limit",
     "coupling.strength", "coupling.idle",
     "asymmetry",
+    "juggling.balls", "juggling.offsets", "juggling.spacing", "juggling.capacity",
 )
+#: The keys of :data:`SWEEP_KEYS` that make a sweep a juggling sweep (module docstring).
+JUGGLING_KEYS = ("juggling.balls", "juggling.offsets", "juggling.spacing", "juggling.capacity")
 
 #: Result columns after ``point``, ``chunk``, ``scenario`` and the swept keys.
 RESULT_COLUMNS = ("ended", "survived", "attention_total", "control_total", "attention_12",
                   "control_12", "drift")
+
+#: Result columns of a juggling sweep after :data:`RESULT_COLUMNS`: the number of balls and,
+#: per ball (lists, ball 0 first), its hits made and the attention and control cost of its
+#: collisions; :func:`ball_results` gives one row per ball.
+BALL_COLUMNS = ("balls", "ball_hits", "ball_attention", "ball_control")
 
 #: Collisions summed in ``attention_12`` / ``control_12`` (Table II of the paper).
 TABLE_II_COLLISIONS = 12
@@ -275,6 +295,13 @@ class SweepSpec:
         return tuple(n for n, _ in self.bases)
 
     @property
+    def juggling(self) -> bool:
+        """Its points are juggling rallies (a base with a ``[juggling]`` table or a
+        ``juggling.*`` axis)."""
+        return (any("juggling" in d for _, d in self.bases)
+                or any(k in JUGGLING_KEYS for k in self.axes))
+
+    @property
     def n_points(self) -> int:
         n_grid = math.prod(len(v) for _, v in self.grid)
         return len(self.bases) * n_grid * (self.samples if self.random else 1)
@@ -377,11 +404,13 @@ class SweepSpec:
             return pts, list(self._configs[chunk * cs:(chunk + 1) * cs])
         return pts, [self._config(pt) for pt in pts]
 
-    def _config(self, pt: Mapping[str, Any]) -> RallyConfig:
+    def _config(self, pt: Mapping[str, Any]) -> RallyConfig | JugglingConfig:
+        from ..rally.juggling import parse_juggling
         from ..rally.scenarios import ScenarioError, parse_scenario
 
+        parse = parse_juggling if self.juggling else parse_scenario
         try:
-            return parse_scenario(self.point_mapping(pt), _point_source(self, pt))
+            return parse(self.point_mapping(pt), _point_source(self, pt))
         except ScenarioError as exc:
             raise SweepError(str(exc)) from None
 
@@ -391,6 +420,8 @@ class SweepSpec:
         data = copy.deepcopy(base)
         if self.collisions is not None:
             data["collisions"] = self.collisions
+        if self.juggling:  # a rally base juggles one ball (_juggling_point)
+            data.setdefault("juggling", {"balls": 1})
         for key in self.axes:
             value = point[key]
             if key == "asymmetry":
@@ -398,8 +429,10 @@ class SweepSpec:
                 d0 = 0.5 * (_damping(base, "left") + _damping(base, "right"))
                 _set(data, "left.damping", d0 + value / 2)
                 _set(data, "right.damping", d0 - value / 2)
-            else:
+            elif key not in ("juggling.spacing", "juggling.offsets"):
                 _set(data, key, value)
+        if self.juggling:
+            _juggling_point(data, point, self.axes)
         return data
 
     def configs(self) -> list[RallyConfig]:
@@ -466,6 +499,69 @@ def _set(data: dict, dotted: str, value: Any) -> None:
     d[last] = value
 
 
+def _juggling_point(data: dict, point: Mapping[str, Any], axes: Sequence[str]) -> None:
+    """The ``[juggling]`` table of a point (module docstring): one ball without one;
+    ``juggling.offsets`` sets the offsets and ``K``; ``juggling.spacing`` ``s`` the offsets
+    ``0, s, …``; a swept ``K`` without either launches the balls ``N // K`` apart."""
+    from ..config import RALLY
+    from ..rally.juggling import spread_offsets
+
+    table = data["juggling"]
+    if not isinstance(table, dict):  # (parse_juggling names it)
+        return
+    if "juggling.offsets" in axes:
+        offsets = point["juggling.offsets"]
+        table["offsets"] = offsets
+        if isinstance(offsets, list):
+            table["balls"] = len(offsets)
+    elif "juggling.spacing" in axes:  # (an integer >= 1: _check_juggling_axes)
+        k = table.get("balls")
+        if isinstance(k, int):
+            table["offsets"] = [j * point["juggling.spacing"] for j in range(k)]
+    elif "juggling.balls" in axes:
+        k, n = table.get("balls"), data.get("horizon", RALLY.by_key("horizon").in_files)
+        if isinstance(k, int) and isinstance(n, int) and k >= 1 and n >= 1:
+            table["offsets"] = list(spread_offsets(k, n))
+
+
+def _check_juggling_axes(source: str, keys: Sequence[str], grid: Sequence[tuple[str, tuple]],
+                         random_keys: Sequence[str], bases: Sequence[tuple[str, dict]]) -> None:
+    """The juggling axes of a sweep file that cannot be points: one :class:`SweepError`."""
+    for key in ("juggling.offsets", "juggling.balls", "juggling.spacing"):
+        if key in random_keys:
+            raise SweepError(f"{source}: key 'random.{key}': an integer or a list per point, "
+                             "not a uniform draw: give it as a [grid] axis")
+    for key, values in grid:
+        if key == "juggling.spacing":
+            for v in values:
+                if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                    raise SweepError(f"{source}: key 'grid.juggling.spacing': values must be "
+                                     f"integers >= 1 (steps between launches), got "
+                                     f"{short(repr(v))}")
+        if key == "juggling.offsets":
+            for v in values:
+                if not (isinstance(v, list) and v and all(
+                        isinstance(o, int) and not isinstance(o, bool) for o in v)):
+                    raise SweepError(f"{source}: key 'grid.juggling.offsets': values must be "
+                                     f"lists of integers (one offset per ball), got "
+                                     f"{short(repr(v))}")
+    if "juggling.offsets" in keys:
+        for other in ("juggling.balls", "juggling.spacing"):
+            if other in keys:
+                raise SweepError(f"{source}: key 'grid.{other}': cannot be swept together "
+                                 "with 'juggling.offsets' (which sets the balls and their "
+                                 "offsets)")
+    if any(k in keys for k in ("juggling.balls", "juggling.offsets", "juggling.spacing")):
+        for name, data in bases:
+            table = data.get("juggling")
+            per_ball = [k for k in ("positions", "velocities", "towards")
+                        if isinstance(table, dict) and k in table]
+            if per_ball:
+                raise SweepError(f"{source}: key 'juggling.{per_ball[0]}' of the base "
+                                 f"{short(name)!r}: one value per ball, so the number of "
+                                 "balls or their offsets cannot be swept on it")
+
+
 def _check_scalar(key: str, value: Any, source: str) -> Any:
     if isinstance(value, (bool, int, str)):
         return value
@@ -489,20 +585,26 @@ def sweep_names() -> list[str]:
 
 def _base_mapping(ref: str, base_dir: Path, source: str, where: str) -> tuple[str, dict]:
     """Raw mapping of a shipped scenario name or a scenario file (relative to the sweep)."""
+    from ..rally.juggling import is_juggling, juggling_names, load_juggling
     from ..rally.scenarios import ScenarioError, load_scenario, scenario_names
 
     if ref in scenario_names():
         text = (resources.files("bimanual.rally.scenarios") / f"{ref}.toml").read_text()
+        src = f"{ref}.toml"
+    elif ref in juggling_names():
+        text = (resources.files("bimanual.rally.juggling_scenarios") / f"{ref}.toml"
+                ).read_text()
         src = f"{ref}.toml"
     else:
         path = Path(ref) if Path(ref).is_absolute() else base_dir / ref
         probe_path(path, SweepError, f"{source}: key '{where}': ")
         if not path.is_file():
             raise SweepError(f"{source}: key '{where}': unknown scenario '{short(ref)}'"
-                             f"{did_you_mean(ref, scenario_names())} (shipped: "
-                             f"{', '.join(scenario_names())}; or a path to a .toml file)")
-        try:
-            load_scenario(path)  # full validation with the scenario's own messages
+                             f"{did_you_mean(ref, scenario_names() + juggling_names())} "
+                             f"(shipped: {', '.join(scenario_names() + juggling_names())}; or "
+                             "a path to a .toml file)")
+        try:  # full validation with the scenario's own messages
+            (load_juggling if is_juggling(str(path)) else load_scenario)(str(path))
         except ScenarioError as exc:
             raise SweepError(f"{source}: key '{where}': {exc}") from None
         text = read_limited(path, MAX_SWEEP_FILE_BYTES, SweepError,
@@ -523,6 +625,7 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
     SweepError
         One line ``<source>: key '<dotted key>': <problem>``.
     """
+    from ..rally.juggling import parse_juggling
     from ..rally.scenarios import ScenarioError, parse_scenario
 
     def flat(table: str, values: Mapping[str, Any], leaf: Callable[[Any], bool]) -> dict:
@@ -552,7 +655,8 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
     if isinstance(model.base, dict):
         inline = {"name": model.name or "base", **model.base}
         try:
-            parse_scenario(inline, f"{source} [base]")
+            (parse_juggling if "juggling" in inline else parse_scenario)(
+                inline, f"{source} [base]")
         except ScenarioError as exc:
             raise SweepError(str(exc).replace(f"{source} [base]: key '",
                                               f"{source}: key 'base.")) from None
@@ -572,7 +676,10 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
         if key not in SWEEP_KEYS:
             raise SweepError(f"{source}: key 'grid.{short(key)}': unknown scenario key"
                              f"{did_you_mean(key, SWEEP_KEYS)} (allowed: {', '.join(SWEEP_KEYS)})")
-        values = tuple(_check_scalar(f"grid.{key}", v, source) for v in values)
+        if key != "juggling.offsets":  # (a list per value: _check_juggling_axes)
+            values = tuple(_check_scalar(f"grid.{key}", v, source) for v in values)
+        else:
+            values = tuple(values)
         if key == "asymmetry":  # a derived key, not checked by the scenario schema
             for v in values:
                 if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -596,6 +703,7 @@ def parse_sweep(data: Mapping[str, Any], source: str = "sweep",
                 where = "grid" if k in model.grid else "random"
                 raise SweepError(f"{source}: key '{where}.{k}': cannot be swept together with "
                                  "'asymmetry' (which sets both dampings)")
+    _check_juggling_axes(source, keys, grid, [k for k, _, _ in rand], bases)
     if model.random is not None and not rand:
         raise SweepError(f"{source}: key 'random': give at least one range, e.g. "
                          "\"ball.position\" = {low = -0.5, high = 0.5}")
@@ -660,31 +768,68 @@ def load_sweep(name_or_path: str | Path, **overrides: Any) -> SweepSpec:
 # ---------------------------------------------------------------- one chunk (runs on a worker)
 
 
-def _row(res: RallyResult) -> dict[str, Any]:
-    all_ = res.totals()
-    first = res.totals(TABLE_II_COLLISIONS)
-    moves = np.array([c.paddle_movement for c in res.collisions[-DRIFT_COLLISIONS:]], float)
+def _row(res: RallyResult | JugglingResult) -> dict[str, Any]:
+    """A point's result columns (:data:`RESULT_COLUMNS`; a juggling rally's also
+    :data:`BALL_COLUMNS`, from its records as a rally's from its collisions)."""
+    if isinstance(res, RallyResult):
+        all_ = res.totals()
+        first = res.totals(TABLE_II_COLLISIONS)
+        moves = np.array([c.paddle_movement for c in res.collisions[-DRIFT_COLLISIONS:]],
+                         float)
+        extra: dict[str, Any] = {}
+    else:
+        from ..rally.juggling import NOT_MADE
+
+        recs = res.collisions
+        all_ = {k: float(sum(r[f"{k}_cost"] for r in recs)) for k in ("attention", "control")}
+        first = {k: float(sum(r[f"{k}_cost"] for r in recs[:TABLE_II_COLLISIONS]))
+                 for k in ("attention", "control")}
+        moves = np.array([r["paddle_movement"] for r in recs[-DRIFT_COLLISIONS:]], float)
+        k = res.config.balls
+        extra = {"balls": k,
+                 "ball_hits": [sum(1 for r in recs if r["ball"] == j
+                                   and r["status"] not in NOT_MADE) for j in range(k)],
+                 "ball_attention": [float(sum(r["attention_cost"] for r in recs
+                                              if r["ball"] == j)) for j in range(k)],
+                 "ball_control": [float(sum(r["control_cost"] for r in recs
+                                            if r["ball"] == j)) for j in range(k)]}
     moves = moves[np.isfinite(moves)]
     return {"ended": res.ended, "survived": int(res.survived),
             "attention_total": all_["attention"], "control_total": all_["control"],
             "attention_12": first["attention"], "control_12": first["control"],
-            "drift": float(moves.mean()) if moves.size else math.nan}
+            "drift": float(moves.mean()) if moves.size else math.nan, **extra}
 
 
-def _table(chunk: int, points: Sequence[Mapping[str, Any]], results: Sequence[RallyResult]):
+def _axis_value(value: Any) -> Any:
+    """A swept value as its table stores it: the offsets (a list) as written, ``[0, 3]``."""
+    return json.dumps(value) if isinstance(value, list) else value
+
+
+def _table(chunk: int, points: Sequence[Mapping[str, Any]],
+           results: Sequence[RallyResult | JugglingResult]):
     """One chunk's table: a row per point, its swept values and its rally's outcome."""
     import pandas as pd
 
-    rows = [{"point": p["point"], "chunk": chunk, **{k: v for k, v in p.items() if k != "point"},
-             **_row(r)} for p, r in zip(points, results, strict=True)]
+    rows = [{"point": p["point"], "chunk": chunk,
+             **{k: _axis_value(v) for k, v in p.items() if k != "point"}, **_row(r)}
+            for p, r in zip(points, results, strict=True)]
     return pd.DataFrame(rows)
 
 
-def _simulate(configs: Sequence[RallyConfig], progress: Callable | None = None
-              ) -> list[RallyResult]:
+def _simulate(configs: Sequence[RallyConfig | JugglingConfig], progress: Callable | None = None
+              ) -> list[RallyResult | JugglingResult]:
+    """The rallies of a batch in lockstep: :func:`simulate_rallies`, or
+    :func:`~bimanual.rally.juggling.simulate_jugglings` for juggling points."""
     with warnings.catch_warnings():  # the table holds each rally's outcome
         warnings.simplefilter("ignore", NotConvergedWarning)
-        return simulate_rallies(configs, progress=progress)
+        if configs and not isinstance(configs[0], RallyConfig):
+            from ..rally.juggling import simulate_jugglings
+
+            out: list = simulate_jugglings(configs)
+            if progress is not None:
+                progress(1, 1, "rallies")
+            return out
+        return list(simulate_rallies(configs, progress=progress))
 
 
 def _run_chunk(spec: SweepSpec, chunk: int):
@@ -920,8 +1065,9 @@ def _ignored_warning(out: Path, names: list[str]) -> None:
         f"of this sweep ({shown})"), stacklevel=3)
 
 
-def _expected_columns(axes: Sequence[str]) -> list[str]:
-    return ["point", "chunk", "scenario", *axes, *RESULT_COLUMNS]
+def _expected_columns(axes: Sequence[str], juggling: bool = False) -> list[str]:
+    return ["point", "chunk", "scenario", *axes, *RESULT_COLUMNS,
+            *(BALL_COLUMNS if juggling else ())]
 
 
 def _holds_chunk(table, chunk: int, chunk_size: int, rows: int) -> bool:
@@ -947,7 +1093,7 @@ def _part_ok(path: Path, entry: _Entry | None, chunk: int, spec: SweepSpec) -> b
         file_digest(path)  # a regular file (never a link or a FIFO)
         meta = pq.read_metadata(path)
         if meta.num_rows != rows or sorted(meta.schema.names) != sorted(
-                _expected_columns(spec.axes)):
+                _expected_columns(spec.axes, spec.juggling)):
             return False
         return _holds_chunk(pq.read_table(path, columns=["point", "chunk"]), chunk,
                             spec.chunk_size, rows)
@@ -1436,6 +1582,29 @@ def load_results(out_dir: str | Path, columns: Sequence[str] | None = None):
                              "to recompute it")
     df = pd.concat(frames, ignore_index=True)
     return df.sort_values("point", kind="stable").reset_index(drop=True)
+
+
+def ball_results(df) -> Any:
+    """One row per ball of a juggling sweep's table (:func:`load_results`): the point's
+    columns but the per-ball lists, then ``ball`` (0-based) and that ball's ``hits`` (made),
+    ``attention`` and ``control`` (the attention and control cost of its collisions).
+
+    Raises
+    ------
+    SweepError
+        The table is not a juggling sweep's (it has no per-ball columns).
+    """
+    missing = [c for c in BALL_COLUMNS if c not in df.columns]
+    if missing:
+        raise SweepError(f"ball_results: the table has no per-ball column {missing[0]!r} (not "
+                         "a juggling sweep, or read without it)")
+    lists = {"ball_hits": "hits", "ball_attention": "attention", "ball_control": "control"}
+    out = df.assign(ball=[list(range(int(k))) for k in df["balls"]],
+                    **{c: [list(v) for v in df[c]] for c in lists})
+    out = out.explode(["ball", *lists]).rename(columns=lists).reset_index(drop=True)
+    cols = [c for c in df.columns if c not in BALL_COLUMNS[1:]]
+    out = out[[*cols, "ball", *lists.values()]]
+    return out.astype({"ball": int, "hits": int, "attention": float, "control": float})
 
 
 def summarize(df) -> Any:
