@@ -145,6 +145,42 @@ def test_one_ball_plans_are_the_paper_solve():
         np.testing.assert_allclose(p["attention"], ref.attention, rtol=1e-7, atol=1e-9)
 
 
+def test_a_ball_not_yet_planned_for_changes_nothing():
+    """What holds of "flights that never overlap are independent rallies" (docs/juggling.md):
+    a second ball launched after 4 flights leaves the hits before its launch exactly the
+    one-ball rally's, and one launched after the rally's last hit leaves the whole rally so,
+    the ending included."""
+    cfg = dataclasses.replace(load_scenario("strong-coordination"), collisions=12)
+    n = cfg.horizon
+    one = simulate_juggling(JugglingConfig(cfg))
+    late = simulate_juggling(JugglingConfig(cfg, offsets=(0, 4 * n + 3)))
+    before = [r for r in late.collisions if r["step"] < 4 * n + 4]
+    assert len(before) == 4 and {r["ball"] for r in late.collisions} == {0, 1}
+    never = simulate_juggling(JugglingConfig(cfg, offsets=(0, cfg.collisions * n + 3)))
+    assert never.ended == one.ended and len(never.collisions) == len(one.collisions)
+    for recs in (before, never.collisions):
+        for ra, rb in zip(one.collisions, recs, strict=False):
+            for f in ("error", "attention_cost", "control_cost", "paddle_velocity", "step"):
+                assert rb[f] == ra[f], f  # the same computation, not a second one
+
+
+def test_the_shared_paddles_couple_balls_whose_plans_never_meet():
+    """Offsets (0, 1): every plan holds one ball (test_one_ball_plans_are_the_paper_solve),
+    yet ball 1's first plan at the right paddle starts where that paddle's hit of ball 0
+    left it, not where ball 1's own rally's idle right paddle would be."""
+    cfg = dataclasses.replace(load_scenario("strong-coordination"), collisions=8)
+    shared = simulate_juggling(JugglingConfig(cfg, offsets=(0, 1)))
+    own = simulate_juggling(JugglingConfig(dataclasses.replace(cfg, toward="left")))
+    first = next(p for p in shared.plans if p["ball"] == 1 and p["side"] == "right")
+    alone = next(p for p in own.plans if p["side"] == "right")
+    tr = shared.trajectory
+    hit0 = next(r for r in shared.collisions if r["ball"] == 0 and r["side"] == "right")
+    assert hit0["step"] < first["step"]  # the right paddle hit ball 0 first
+    assert first["paddle_position"] == tr["right"][first["step"] - 1]
+    assert alone["paddle_position"] == cfg.right.position  # idle at rest since the start
+    assert abs(first["paddle_position"] - alone["paddle_position"]) > 10 * cfg.margin
+
+
 def test_capacity_bounds_every_step():
     cfg = dataclasses.replace(load_scenario("no-coordination"), collisions=12)
     free = simulate_juggling(JugglingConfig(cfg, offsets=(0, 3, 6)))
