@@ -89,7 +89,7 @@ def bench_juggling(quick: bool = False, seed: int = 0,
         "plan_median_s": {str(k): med[k] for k in ks},
         "plan_status": {str(k): status[k] for k in ks},
         "plan_exponent": slope, "plans_per_k": size["plans"],
-        "rally": {"scenario": cfg.name, "hits": len(res.collisions), "ended": res.ended,
+        "rally": {"scenario": cfg.name, "hits": res.survived, "ended": res.ended,
                   "median_s": float(np.median(rally_s))}}
     try:
         from .plans_reference import PlanReference, ipopt_plan_solve
