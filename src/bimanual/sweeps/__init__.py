@@ -396,7 +396,8 @@ class SweepSpec:
         cs = self.chunk_size
         return list(self.iter_points(chunk * cs, (chunk + 1) * cs))
 
-    def chunk_configs(self, chunk: int) -> tuple[list[dict[str, Any]], list[RallyConfig]]:
+    def chunk_configs(self, chunk: int
+                      ) -> tuple[list[dict[str, Any]], list[RallyConfig | JugglingConfig]]:
         """The points of one chunk and their validated configs; raises :class:`SweepError`."""
         pts = self.chunk_points(chunk)
         if self._configs:
@@ -435,8 +436,10 @@ class SweepSpec:
             _juggling_point(data, point, self.axes)
         return data
 
-    def configs(self) -> list[RallyConfig]:
-        """Every point as a validated :class:`RallyConfig`, in id order (small sweeps).
+    def configs(self) -> list[RallyConfig | JugglingConfig]:
+        """Every point as a validated :class:`RallyConfig` (a
+        :class:`~bimanual.rally.juggling.JugglingConfig` in a juggling sweep), in id order
+        (small sweeps).
 
         Raises
         ------
