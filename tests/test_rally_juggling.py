@@ -13,7 +13,12 @@ import pytest
 
 from bimanual import Coordination, PaddleModel, TrackingTask
 from bimanual.attention import SolverOptions, solve_attention
-from bimanual.rally.juggling import JugglingConfig, simulate_juggling, simulate_jugglings
+from bimanual.rally.juggling import (
+    NOT_MADE,
+    JugglingConfig,
+    simulate_juggling,
+    simulate_jugglings,
+)
 from bimanual.rally.scenarios import load_scenario, scenario_names
 from bimanual.rally.simulator import simulate_rally
 
@@ -22,24 +27,37 @@ FIELDS = ("attention_cost", "control_cost", "error", "velocity_attention",
           "paddle_movement")
 
 
-@pytest.mark.parametrize("name", scenario_names())
+def _endings():
+    """Rallies that end otherwise than the shipped ones: the idle paddle leaving the
+    workspace at step N + 1 (test_rally.idle_exit_config), a ball out of reach."""
+    from helpers import idle_exit_config
+
+    from bimanual.rally.simulator import PaddleConfig, RallyConfig
+
+    return {"idle-exit": idle_exit_config(),
+            "out-of-reach": RallyConfig(name="tiny-bound", collisions=5, max_attention=1e-3,
+                                        coordination=False, ball_position=0.5,
+                                        ball_velocity=0.05, left=PaddleConfig(),
+                                        right=PaddleConfig())}
+
+
+@pytest.mark.parametrize("name", [*scenario_names(), "idle-exit", "out-of-reach"])
 def test_one_ball_reproduces_the_rally(name):
-    cfg = load_scenario(name)
+    """Record by record, the ending included (the one end rule of
+    bimanual.rally.simulator.outside_workspace: the shipped no-coordination rally ends
+    out_of_workspace at collision 15, recorded with its plan's values in both; an
+    infeasible plan's collision is recorded too)."""
+    cfg = _endings()[name] if name in ("idle-exit", "out-of-reach") else load_scenario(name)
     a = simulate_rally(cfg)
     b = simulate_juggling(JugglingConfig(cfg))
     assert a.ended == b.ended
-    common = min(len(a.collisions), len(b.collisions))
-    last = common - (1 if a.ended == "out_of_workspace" else 0)  # (its record: see below)
-    for ra, rb in zip(a.collisions[:last], b.collisions[:last], strict=True):
+    assert len(a.collisions) == len(b.collisions)
+    assert b.survived == a.survived
+    for ra, rb in zip(a.collisions, b.collisions, strict=True):
         assert rb["ball"] == 0 and rb["side"] == ra.side and rb["status"] == ra.status
         for f in FIELDS:
-            assert rb[f] == pytest.approx(getattr(ra, f), rel=1e-12, abs=1e-12), f
+            assert rb[f] == pytest.approx(getattr(ra, f), rel=1e-12, abs=1e-12, nan_ok=True), f
         np.testing.assert_allclose(rb["attention"], ra.attention, rtol=1e-12, atol=1e-12)
-    if len(a.collisions) != len(b.collisions) and a.ended == "out_of_workspace":
-        pytest.xfail("the two end rules differ: the rally ends at the collision whose plan "
-                     "needs a paddle (the idle one's coast included) outside the workspace, "
-                     "juggling when a paddle is outside at a step, one collision later")
-    assert len(a.collisions) == len(b.collisions)
 
 
 def _check_dynamics(res):
@@ -61,8 +79,15 @@ def _check_dynamics(res):
             expect = r["ball_velocity_out"] if r else (v[i - 1] if i else v[0])
             assert v[i] == pytest.approx(expect, abs=1e-12)  # eqs. (5)-(8)
     n = cfg.horizon
+    if res.ended == "out_of_workspace":  # at the first step a paddle is outside (the rule of
+        # simulator.outside_workspace), the collision due next not made
+        last, lim = res.collisions[-1], cfg.workspace_limit
+        inside = np.maximum(np.abs(tr["left"]), np.abs(tr["right"])) <= lim
+        assert last["status"] == "out_of_workspace" and not inside[-1] and inside[:-1].all()
+        assert last["step"] >= tr["t"][-1] and all(r["step"] < tr["t"][-1]
+                                                    for r in res.collisions[:-1])
     for r in res.collisions:
-        if r["status"] != "miss":
+        if r["status"] not in NOT_MADE:
             assert abs(r["error"]) <= cfg.margin * (1 + 1e-9) + 1e-12
             side = 0 if r["side"] == "left" else 1
             t = r["step"] - 1
@@ -118,6 +143,42 @@ def test_one_ball_plans_are_the_paper_solve():
         ref = solve_attention(task, coord, options=opts)
         assert p["objective"] == pytest.approx(ref.objective, rel=1e-9)
         np.testing.assert_allclose(p["attention"], ref.attention, rtol=1e-7, atol=1e-9)
+
+
+def test_a_ball_not_yet_planned_for_changes_nothing():
+    """What holds of "flights that never overlap are independent rallies" (docs/juggling.md):
+    a second ball launched after 4 flights leaves the hits before its launch exactly the
+    one-ball rally's, and one launched after the rally's last hit leaves the whole rally so,
+    the ending included."""
+    cfg = dataclasses.replace(load_scenario("strong-coordination"), collisions=12)
+    n = cfg.horizon
+    one = simulate_juggling(JugglingConfig(cfg))
+    late = simulate_juggling(JugglingConfig(cfg, offsets=(0, 4 * n + 3)))
+    before = [r for r in late.collisions if r["step"] < 4 * n + 4]
+    assert len(before) == 4 and {r["ball"] for r in late.collisions} == {0, 1}
+    never = simulate_juggling(JugglingConfig(cfg, offsets=(0, cfg.collisions * n + 3)))
+    assert never.ended == one.ended and len(never.collisions) == len(one.collisions)
+    for recs in (before, never.collisions):
+        for ra, rb in zip(one.collisions, recs, strict=False):
+            for f in ("error", "attention_cost", "control_cost", "paddle_velocity", "step"):
+                assert rb[f] == ra[f], f  # the same computation, not a second one
+
+
+def test_the_shared_paddles_couple_balls_whose_plans_never_meet():
+    """Offsets (0, 1): every plan holds one ball (test_one_ball_plans_are_the_paper_solve),
+    yet ball 1's first plan at the right paddle starts where that paddle's hit of ball 0
+    left it, not where ball 1's own rally's idle right paddle would be."""
+    cfg = dataclasses.replace(load_scenario("strong-coordination"), collisions=8)
+    shared = simulate_juggling(JugglingConfig(cfg, offsets=(0, 1)))
+    own = simulate_juggling(JugglingConfig(dataclasses.replace(cfg, toward="left")))
+    first = next(p for p in shared.plans if p["ball"] == 1 and p["side"] == "right")
+    alone = next(p for p in own.plans if p["side"] == "right")
+    tr = shared.trajectory
+    hit0 = next(r for r in shared.collisions if r["ball"] == 0 and r["side"] == "right")
+    assert hit0["step"] < first["step"]  # the right paddle hit ball 0 first
+    assert first["paddle_position"] == tr["right"][first["step"] - 1]
+    assert alone["paddle_position"] == cfg.right.position  # idle at rest since the start
+    assert abs(first["paddle_position"] - alone["paddle_position"]) > 10 * cfg.margin
 
 
 def test_capacity_bounds_every_step():
