@@ -29,13 +29,14 @@ error. The command line reports every status itself and does not show the warnin
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import enum
 import math
 import os
 import sys
 import types
 import warnings
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -171,6 +172,13 @@ def warn_unconverged(results: Iterable[AttentionResult], where: str) -> int:
 # ---------------------------------------------------------------- one solve
 
 
+#: the result fields computed from the method's output (and the task) rather than by it:
+#: ``cost`` ``q_p^T q_p``, ``error`` ``E = e_1^T xi_p[N] - x_p[N]`` of the executed plan,
+#: ``control_cost`` ``r u^T u``, ``kkt_residual`` (0 where the method reports none); a
+#: batch computes each on its first access, for every task at once
+DERIVED_FIELDS = frozenset({"cost", "error", "control_cost", "kkt_residual"})
+
+
 def _short_array(a: np.ndarray) -> str:
     return np.array2string(np.asarray(a, dtype=float), precision=4, max_line_width=100,
                            threshold=8, edgeitems=3)
@@ -232,15 +240,39 @@ class AttentionResult:
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @classmethod
-    def _unchecked(cls, **fields: Any) -> AttentionResult:
+    def _unchecked(cls, source: tuple[BatchResult, int] | None = None,
+                   **fields: Any) -> AttentionResult:
         """Build from every field but ``extra`` without the dataclass ``__init__`` (the
         batch paths make tens of thousands of results; a frozen ``__init__`` sets each
-        field through ``object.__setattr__``)."""
+        field through ``object.__setattr__``). With ``source = (batch, row)`` the fields of
+        :data:`DERIVED_FIELDS` may be left out: they are read from the batch on first
+        access."""
         res = object.__new__(cls)
         d = res.__dict__
         d.update(fields)
         d["extra"] = {}
+        if source is not None:
+            d["_source"] = source
         return res
+
+    if not TYPE_CHECKING:  # a type checker sees the fields, not any attribute
+
+        def __getattr__(self, name: str) -> Any:
+            # only reached when normal lookup fails: a derived field of a result made by
+            # ``_unchecked`` from a batch, not read yet
+            source = self.__dict__.get("_source") if name in DERIVED_FIELDS else None
+            if source is None:
+                raise AttributeError(f"{type(self).__name__!r} object has no attribute "
+                                     f"{name!r}")
+            value = float(getattr(source[0], name)[source[1]])
+            self.__dict__[name] = value
+            return value
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Every field, the derived ones read (a pickle or copy holds no batch)."""
+        state = {name: getattr(self, name) for name in _ATTENTION_FIELDS}
+        state["extra"] = self.extra
+        return state
 
     @property
     def success(self) -> bool:
@@ -373,6 +405,39 @@ class BatchResult:
     idle_paddle_velocity: np.ndarray | None = None
     idle_control_cost: np.ndarray | None = None
 
+    @classmethod
+    def _unchecked(cls, derive: Callable[[str], np.ndarray] | None = None,
+                   **fields: Any) -> BatchResult:
+        """Build from keyword fields (every field without a default, any of the others)
+        without the dataclass ``__init__``, as :meth:`AttentionResult._unchecked`: the batch
+        path builds one per solve, also for a single task. With ``derive`` the fields of
+        :data:`DERIVED_FIELDS` may be left out: ``derive(name)`` computes one, for every
+        task at once, on its first access (a single solve whose caller reads its status
+        and attention computes none of them)."""
+        res = object.__new__(cls)
+        d = res.__dict__
+        d.update(_BATCH_DEFAULTS)
+        d.update(fields)
+        if derive is not None:
+            d["_derive"] = derive
+        return res
+
+    if not TYPE_CHECKING:  # a type checker sees the fields, not any attribute
+
+        def __getattr__(self, name: str) -> Any:
+            # only reached when normal lookup fails: a derived field not computed yet
+            derive = self.__dict__.get("_derive") if name in DERIVED_FIELDS else None
+            if derive is None:
+                raise AttributeError(f"{type(self).__name__!r} object has no attribute "
+                                     f"{name!r}")
+            value = derive(name)
+            self.__dict__[name] = value
+            return value
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Every field, the derived ones computed (a pickle or copy holds no function)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
     def __len__(self) -> int:
         return int(self.status.shape[0])
 
@@ -416,29 +481,27 @@ class BatchResult:
         return {"idle_control": u[i].copy(), "idle_control_cost": float(cost[i]),
                 "idle_paddle_position": xp[i].copy(), "idle_paddle_velocity": xv[i].copy()}
 
-    def results(self) -> list[AttentionResult]:
+    def results(self, copy: bool = True) -> list[AttentionResult]:
         """Every task as an :class:`AttentionResult` (the same values as
-        :meth:`result`; the arrays are rows of one private copy per field)."""
-        att, ctl, pos, vel = (a.copy() for a in (self.attention, self.control,
-                                                  self.paddle_position,
-                                                  self.paddle_velocity))
+        :meth:`result`; the arrays are rows of one private copy per field, or with
+        ``copy=False`` rows of this batch's own arrays, for a caller that drops the batch).
+        The results read their :data:`DERIVED_FIELDS` from this batch on first access."""
+        arrays = (self.attention, self.control, self.paddle_position, self.paddle_velocity)
+        att, ctl, pos, vel = (a.copy() for a in arrays) if copy else arrays
         status = self.status.tolist()
         its = self.iterations.tolist()
-        cols = [a.tolist() for a in (self.velocity_attention, self.cost, self.objective,
-                                      self.error, self.control_cost,
-                                      self.estimated_next_attention, self.kkt_residual,
-                                      self.multiplier)]
+        cols = [a.tolist() for a in (self.velocity_attention, self.objective,
+                                      self.estimated_next_attention, self.multiplier)]
         optimal, by_code = Status.OPTIMAL, _BY_CODE
         out = []
-        for i, (qv, cost, obj, err, jc, qh, kkt, lam) in enumerate(zip(*cols, strict=True)):
+        for i, (qv, obj, qh, lam) in enumerate(zip(*cols, strict=True)):
             code = by_code.get(status[i], Status.NOT_CONVERGED)
             msg = optimal.default_message if code is optimal and its[i] else self.message(i)
             out.append(AttentionResult._unchecked(
-                status=code, message=msg, attention=att[i], velocity_attention=qv, cost=cost,
-                objective=obj, error=err, control=ctl[i], control_cost=jc,
-                paddle_position=pos[i], paddle_velocity=vel[i], estimated_next_attention=qh,
-                iterations=its[i], kkt_residual=kkt, multiplier=lam,
-                attention_dims=self.attention_dims))
+                (self, i), status=code, message=msg, attention=att[i], velocity_attention=qv,
+                objective=obj, control=ctl[i], paddle_position=pos[i],
+                paddle_velocity=vel[i], estimated_next_attention=qh, iterations=its[i],
+                multiplier=lam, attention_dims=self.attention_dims))
             if self.idle_control is not None:
                 out[-1].extra.update(self._idle(i))
         return out
@@ -472,6 +535,14 @@ class BatchResult:
         shown = ", ".join(f"{k}={v}" for k, v in counts.items() if v)
         return (f"BatchResult(tasks={len(self)}, horizon={self.horizon}, "
                 f"attention_dims={self.attention_dims}{', ' + shown if shown else ''})")
+
+
+#: the fields of :class:`AttentionResult` (``extra`` aside)
+_ATTENTION_FIELDS = tuple(f.name for f in dataclasses.fields(AttentionResult)
+                          if f.name != "extra")
+#: the defaults of :class:`BatchResult`'s optional fields (for :meth:`BatchResult._unchecked`)
+_BATCH_DEFAULTS = {f.name: f.default for f in dataclasses.fields(BatchResult)
+                   if f.default is not dataclasses.MISSING}
 
 
 # ---------------------------------------------------------------- rallies

@@ -17,6 +17,8 @@ input and states.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .._codes import (
@@ -101,37 +103,56 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
     limit = RICCATI_THRESHOLD if large_threshold is None else int(large_threshold)
     if coupling is not None:
         _check_coupled(k + int(opp is not None), opp)
-    if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_EXACT)):
+    # the readings of eq. (24) present (ndarray methods: a batch of one task pays for every
+    # NumPy call here, np.any's dispatch included)
+    estimates = opp[:, 5] if opp is not None else None
+    if estimates is not None and (estimates == ESTIMATE_EXACT).any():
         opp = exact_opposing(n, k, cols, opp, options, limit)
-    joint = {} if coupling is None else {"coupling": coupling}  # the paper's call unless
-    sol = solve_columns(n, k, cols, opp, options, limit, **joint)  # coupled
+    sol = (solve_columns(n, k, cols, opp, options, limit) if coupling is None  # the paper
+           else solve_columns(n, k, cols, opp, options, limit, coupling=coupling))
     status = sol["status"].astype(int)
     flagged = None
-    if opp is not None and bool(np.any(opp[:, 5] == ESTIMATE_CONSTRAINED)):
+    if estimates is not None and (estimates == ESTIMATE_CONSTRAINED).any():
         flagged = status == INFEASIBLE_ESTIMATE
         status = np.where(flagged, int(Status.INFEASIBLE.code), status)
     w = sol["w"]
-    qp = np.zeros((b, n - 1))
-    qp[:, n - 1 - k:] = w[:, :k]
+    if opp is None and k == n - 1:
+        qp = w  # the weights are q_p[2..N] (the method's own fresh array)
+    else:
+        qp = np.zeros((b, n - 1))
+        qp[:, n - 1 - k:] = w[:, :k]
     qv = w[:, -1].copy() if opp is not None else np.zeros(b)
     qhat = sol["estimate"] if opp is not None else np.zeros(b)  # eq. (20)
-    cost = np.einsum("bi,bi->b", qp, qp)
-    u, x_p = sol["control"], sol["paddle_position"]
-    y_n = cols[:, 6] + (n - 1) * cols[:, 7]  # e_1^T xi_p[N]
-    return BatchResult(
-        attention=qp, velocity_attention=qv, estimated_next_attention=qhat, cost=cost,
-        objective=sol["objective"], error=y_n - x_p[:, -1],
-        control=u, control_cost=cols[:, 1] * np.einsum("bi,bi->b", u, u),
-        paddle_position=x_p, paddle_velocity=sol["paddle_velocity"],
+    own = cols.copy()  # the tasks' columns as solved (the caller may reuse ``cols``)
+    idle = sol.get("idle_control")
+    return BatchResult._unchecked(
+        functools.partial(_derived, n, own, qp, sol),
+        attention=qp, velocity_attention=qv, estimated_next_attention=qhat,
+        objective=sol["objective"], control=sol["control"],
+        paddle_position=sol["paddle_position"], paddle_velocity=sol["paddle_velocity"],
         status=status, iterations=sol["iterations"].astype(int),
-        kkt_residual=np.nan_to_num(sol["kkt"], nan=0.0), multiplier=sol["multiplier"],
-        horizon=n, attention_dims=k, margin=cols[:, 2].copy(),
-        max_attention=cols[:, 3].copy(), infeasible_estimate=flagged,
-        idle_control=sol.get("idle_control"), idle_paddle_position=sol.get("idle_position"),
+        multiplier=sol["multiplier"], horizon=n, attention_dims=k, margin=own[:, 2],
+        max_attention=own[:, 3], infeasible_estimate=flagged,
+        idle_control=idle, idle_paddle_position=sol.get("idle_position"),
         idle_paddle_velocity=sol.get("idle_velocity"),
         idle_control_cost=(None if coupling is None else coupling[:, 3] * np.einsum(
-            "bi,bi->b", sol["idle_control"], sol["idle_control"])),
+            "bi,bi->b", idle, idle)),
         factorizations=sol["factorizations"].astype(int))
+
+
+def _derived(n: int, cols: np.ndarray, qp: np.ndarray, sol: dict, name: str) -> np.ndarray:
+    """One of :data:`bimanual.results.DERIVED_FIELDS` of a batch (``cols`` its task columns,
+    ``qp`` its ``q_p[2..N]``, ``sol`` the method's output), computed on first access."""
+    if name == "cost":
+        return np.einsum("bi,bi->b", qp, qp)  # J_pA = q_p^T q_p (eq. 10)
+    if name == "error":  # E = e_1^T xi_p[N] - x_p[N] (eq. 11) of the executed plan
+        return cols[:, 6] + (n - 1) * cols[:, 7] - sol["paddle_position"][:, -1]
+    if name == "control_cost":
+        u = sol["control"]
+        return cols[:, 1] * np.einsum("bi,bi->b", u, u)  # r u^T u
+    if name == "kkt_residual":  # 0 where the method reports none (nan)
+        return np.nan_to_num(sol["kkt"], nan=0.0)
+    raise ValueError(f"not a derived field: {name!r}")
 
 
 def _check_coupled(m: int, opp: np.ndarray | None) -> None:

@@ -44,7 +44,7 @@ from ..config import (
     task_columns,
 )
 from ..model.dynamics import coast
-from ..results import AttentionResult, warn_unconverged
+from ..results import AttentionResult, Status, warn_unconverged
 from .batch import solve_task_columns
 from .solver import SolverOptions, python_twin
 
@@ -164,20 +164,40 @@ def coupled_coordination(coupling: Coupling, horizon: int, margin: float = 0.03,
                         centering, estimate)
 
 
-def _check_pair(task: TrackingTask, c: Coordination | None, k: Coupling, i: int) -> None:
-    """A coupled plan's opposing paddle is its idle paddle (:func:`coupled_coordination`)."""
+def _check_pair(task: TrackingTask, c: Coordination | None, k: Coupling, name: str) -> None:
+    """A coupled plan's opposing paddle is its idle paddle (:func:`coupled_coordination`);
+    ``name``: the coupling's argument in the messages."""
     if not isinstance(k, Coupling):
-        raise TypeError(f"couplings[{i}] must be a Coupling or None, got {type(k).__name__}")
+        raise TypeError(f"{name} must be a Coupling or None, got {type(k).__name__}")
     if c is None:
         return
     want = coupled_coordination(k, task.horizon, c.margin, c.centering, c.estimate)
-    for name in ("damping", "control_penalty", "position"):
-        got, exp = getattr(c, name), getattr(want, name)
+    for field in ("damping", "control_penalty", "position"):
+        got, exp = getattr(c, field), getattr(want, field)
         if abs(got - exp) > 1e-12 * max(1.0, abs(exp)):
-            raise TaskError(f"coordination.{name}", f"under coupling the opposing paddle is "
-                            f"the idle one: must be {exp!r} (its {name.replace('_', ' ')}"
-                            f"{' at t = N, coasting' if name == 'position' else ''}), got "
+            raise TaskError(f"coordination.{field}", f"under coupling the opposing paddle is "
+                            f"the idle one: must be {exp!r} (its {field.replace('_', ' ')}"
+                            f"{' at t = N, coasting' if field == 'position' else ''}), got "
                             f"{got!r}; build it with coupled_coordination()")
+
+
+def _check_one(t: TrackingTask, c: Coordination | None, cp: Coupling | None, where: str,
+               i: int | None) -> None:
+    """The arguments of one task (``i``: its index in :func:`solve_many`'s sequences, None
+    for a single solve, whose messages name ``task``, ``coordination`` and ``coupling``);
+    the records themselves were validated when they were built."""
+    at = "" if i is None else f"s[{i}]"
+    if not isinstance(t, TrackingTask):
+        raise TypeError(f"{where}: task{at} must be a TrackingTask, got {type(t).__name__} "
+                        "(build one with TrackingTask(**fields) or "
+                        "bimanual.io.taskio.parse_task)")
+    if c is not None and not isinstance(c, Coordination):
+        raise TypeError(f"{where}: coordination{at} must be a Coordination or None, got "
+                        f"{type(c).__name__}")
+    if c is not None and t.horizon < 3:
+        coordination_terms(t, c)  # raises the TaskError naming the horizon
+    if cp is not None:
+        _check_pair(t, c, cp, f"coupling{at}")
 
 
 # ---------------------------------------------------------------- solving
@@ -225,18 +245,8 @@ def _solve(tasks: list[TrackingTask], coords: list[Coordination | None],
     cpls: list[Coupling | None] = couplings if couplings is not None else [None] * len(tasks)
     groups: dict[tuple[int, int, bool, bool], list[int]] = {}
     for i, (t, c) in enumerate(zip(tasks, coords, strict=True)):
-        if not isinstance(t, TrackingTask):
-            raise TypeError(f"solve_many: tasks[{i}] must be a TrackingTask, got "
-                            f"{type(t).__name__} (build one with TrackingTask(**fields) or "
-                            "bimanual.io.taskio.parse_task)")
-        if c is not None and not isinstance(c, Coordination):
-            raise TypeError(f"solve_many: coordinations[{i}] must be a Coordination or None, "
-                            f"got {type(c).__name__}")
-        if c is not None and t.horizon < 3:
-            coordination_terms(t, c)  # raises the TaskError naming the horizon
         cp = cpls[i]
-        if cp is not None:
-            _check_pair(t, c, cp, i)
+        _check_one(t, c, cp, "solve_many", i)
         groups.setdefault((t.horizon, t.free_dims, c is not None, cp is not None), []).append(i)
     out = cast(list[AttentionResult], [None] * len(tasks))  # every entry is filled below
     for (n, k, coord, coupled), idx in groups.items():
@@ -280,10 +290,17 @@ def _check_options(options: object, where: str) -> None:
 def _solve_single(task: TrackingTask, c: Coordination | None,
                   options: SolverOptions | None, where: str,
                   coupling: Coupling | None = None) -> AttentionResult:
+    """One task through the batch path (a batch of one, without :func:`_solve`'s grouping)."""
     _check_options(options, where)
-    res = _solve([task], [c], options, None, [coupling])
-    warn_unconverged(res, where)
-    return res[0]
+    _check_one(task, c, coupling, where, None)
+    batch = solve_task_columns(
+        task.horizon, task.free_dims, task_columns(task),
+        None if c is None else opposing_columns(c), options, None,
+        None if coupling is None else coupling_columns(coupling))
+    res = batch.results(copy=False)[0]  # (the batch of one is this result's alone)
+    if res.status is Status.NOT_CONVERGED:
+        warn_unconverged((res,), where)
+    return res
 
 
 def solve_tracking(task: TrackingTask, options: SolverOptions | None = None,

@@ -33,6 +33,7 @@ a process take the same path.
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import threading
 import time
@@ -99,13 +100,16 @@ _callbacks: list[Callable[[str], None]] = []
 _DEFAULT_OPTIONS = SolverOptions()
 
 
+@functools.cache
 def _method():
-    """The compiled method (imports numba on first use)."""
+    """The compiled method (imports numba on first use; the module once looked up, not
+    imported on every solve)."""
     import bimanual.attention.method as method
 
     return method
 
 
+@functools.cache
 def _coupled():
     """The compiled drivers of coupled actuators (:mod:`.coupled`)."""
     import bimanual.attention.coupled as coupled
@@ -213,6 +217,8 @@ def _index_ok(dispatcher) -> bool:
 def compiled_ready(entry: str | None = None) -> bool:
     """Whether the compiled entry point ``entry`` (one of :data:`ENTRIES`; None: every one)
     can run without compiling: built in this process or found in numba's on-disk cache."""
+    if entry in _state["ready"]:  # (the common case: every solve after the first)
+        return True
     names = ENTRIES if entry is None else (entry,)
     for name in names:
         if name not in ENTRIES + PLAN_ENTRIES:
@@ -366,7 +372,7 @@ def solve_columns(n: int, k: int, tasks: np.ndarray, opposing: np.ndarray | None
     opts = options or _DEFAULT_OPTIONS
     if coupling is not None:
         return _solve_coupled(n, k, tasks, opposing, coupling, opts)
-    b = int(np.shape(tasks)[0])
+    b = len(tasks)
     m = int(k) + int(opposing is not None)
     large = m > int(riccati_above)
     # the driver by size only: reading numba's thread count would import numba on the

@@ -1,0 +1,98 @@
+"""Where one public solve's time goes: the compiled method against the Python around it.
+
+Usage: ``python benchmarks/single_overhead.py [--tasks 100] [--reps 5] [--seed 0]``; prints
+JSON.
+
+On the task sets of ``bimanual bench``'s ``tracking`` and ``attention`` sections (the same
+seeds, :func:`bimanual.bench.suite.run_benchmarks`), interleaved task by task:
+
+* ``slsqp-1d`` — the fastest reference of those sections
+  (:func:`bimanual.bench.reference.slsqp_1d_solve`, its problem data built inside the timing
+  as in the bench);
+* ``public`` — :func:`bimanual.solve_tracking` / :func:`bimanual.solve_attention`;
+* ``compiled`` — the compiled driver alone (``bimanual.attention.method._solve_serial``) on
+  the same task's columns with its output arrays allocated beforehand: what a public call
+  would take with no Python around it.
+
+``python_us = public - compiled`` (medians) is the Python around the compiled call:
+argument checks, columns, backend rule, result objects, warnings. The ratios are
+``slsqp-1d / public`` (what the bench reports) and ``slsqp-1d / compiled`` (the bound that
+removing every line of Python would reach). Each task is solved ``--reps`` times by each
+method; medians over all solves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+
+import numpy as np
+
+import bimanual
+from bimanual._codes import RICCATI_THRESHOLD
+from bimanual.bench import reference
+from bimanual.bench.suite import _warm_compiled, random_coordinations, random_tasks
+from bimanual.config import opposing_columns, task_columns
+
+
+def _compiled_args(task, coord) -> tuple:
+    """The arguments of the compiled driver for one task (outputs allocated here)."""
+    n, k, has = task.horizon, task.free_dims, coord is not None
+    opp = opposing_columns(coord) if has else np.zeros((1, 6))
+    m, s = k + int(has), n - 1
+    return (n, k, has, task_columns(task), opp, 300, 1e-12, RICCATI_THRESHOLD,
+            np.zeros((1, m)), np.zeros((1, 3), dtype=np.int64), np.zeros((1, 5)),
+            np.zeros((1, s)), np.zeros((1, s)), np.zeros((1, s)))
+
+
+def section(tasks, coords, reps: int) -> dict:
+    from bimanual.attention.method import _solve_serial
+
+    cs = coords if coords is not None else [None] * len(tasks)
+    args = [_compiled_args(t, c) for t, c in zip(tasks, cs, strict=True)]
+    methods = {
+        "slsqp-1d": lambda i: reference.slsqp_1d_solve(tasks[i], cs[i]),
+        "public": ((lambda i: bimanual.solve_tracking(tasks[i])) if coords is None
+                   else (lambda i: bimanual.solve_attention(tasks[i], cs[i]))),
+        "compiled": lambda i: _solve_serial(*args[i]),
+    }
+    for f in methods.values():  # warm-up
+        f(0)
+    times: dict[str, list[float]] = {name: [] for name in methods}
+    for _ in range(reps):
+        for i in range(len(tasks)):
+            for name, f in methods.items():
+                t0 = time.perf_counter()
+                f(i)
+                times[name].append(time.perf_counter() - t0)
+    med = {name: statistics.median(ts) * 1e6 for name, ts in times.items()}
+    return {"n_tasks": len(tasks), "reps": reps,
+            "median_us": {k: round(v, 1) for k, v in med.items()},
+            "python_us": round(med["public"] - med["compiled"], 1),
+            "ratio_public": round(med["slsqp-1d"] / med["public"], 2),
+            "ratio_compiled_alone": round(med["slsqp-1d"] / med["compiled"], 2)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--tasks", type=int, default=100)
+    ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args()
+    _warm_compiled()
+    load0 = os.getloadavg()[0]
+    tracking = random_tasks(np.random.default_rng(a.seed), a.tasks)
+    rng = np.random.default_rng([a.seed, 1])
+    full, coords = random_tasks(rng, a.tasks), random_coordinations(rng, a.tasks)
+    out = {"version": bimanual.__version__, "load_average_start": round(load0, 2),
+           "tracking": section(tracking, None, a.reps),
+           "attention": section(full, coords, a.reps),
+           "load_average_end": round(os.getloadavg()[0], 2)}
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
