@@ -8,7 +8,8 @@ seeds, :func:`bimanual.bench.suite.run_benchmarks`), interleaved task by task:
 
 * ``slsqp-1d`` — the fastest reference of those sections
   (:func:`bimanual.bench.reference.slsqp_1d_solve`, its problem data built inside the timing
-  as in the bench);
+  as in the bench), run right before each of the two below, so that each starts on caches
+  the reference has used (as in the bench, where every method follows another one);
 * ``public`` — :func:`bimanual.solve_tracking` / :func:`bimanual.solve_attention`;
 * ``compiled`` — the compiled driver alone (``bimanual.attention.method._solve_serial``) on
   the same task's columns with its output arrays allocated beforehand: what a public call
@@ -17,8 +18,9 @@ seeds, :func:`bimanual.bench.suite.run_benchmarks`), interleaved task by task:
 ``python_us = public - compiled`` (medians) is the Python around the compiled call:
 argument checks, columns, backend rule, result objects, warnings. The ratios are
 ``slsqp-1d / public`` (what the bench reports) and ``slsqp-1d / compiled`` (the bound that
-removing every line of Python would reach). Each task is solved ``--reps`` times by each
-method; medians over all solves.
+removing every line of Python would reach), by wall time and by process CPU time (on a
+loaded host the references' wall times grow with preemption; CPU time does not). Each task
+is solved ``--reps`` times by each method; medians over all solves.
 """
 
 from __future__ import annotations
@@ -53,27 +55,40 @@ def section(tasks, coords, reps: int) -> dict:
 
     cs = coords if coords is not None else [None] * len(tasks)
     args = [_compiled_args(t, c) for t, c in zip(tasks, cs, strict=True)]
+
+    def ref(i: int) -> None:
+        reference.slsqp_1d_solve(tasks[i], cs[i])
+
     methods = {
-        "slsqp-1d": lambda i: reference.slsqp_1d_solve(tasks[i], cs[i]),
         "public": ((lambda i: bimanual.solve_tracking(tasks[i])) if coords is None
                    else (lambda i: bimanual.solve_attention(tasks[i], cs[i]))),
         "compiled": lambda i: _solve_serial(*args[i]),
     }
-    for f in methods.values():  # warm-up
+    for f in (ref, *methods.values()):  # warm-up
         f(0)
-    times: dict[str, list[float]] = {name: [] for name in methods}
+    names = ("slsqp-1d", *methods)
+    wall: dict[str, list[float]] = {name: [] for name in names}
+    cpu: dict[str, list[float]] = {name: [] for name in names}
+
+    def timed(name: str, f, i: int) -> None:
+        c0, t0 = time.process_time(), time.perf_counter()
+        f(i)
+        wall[name].append(time.perf_counter() - t0)
+        cpu[name].append(time.process_time() - c0)
+
     for _ in range(reps):
         for i in range(len(tasks)):
-            for name, f in methods.items():
-                t0 = time.perf_counter()
-                f(i)
-                times[name].append(time.perf_counter() - t0)
-    med = {name: statistics.median(ts) * 1e6 for name, ts in times.items()}
-    return {"n_tasks": len(tasks), "reps": reps,
-            "median_us": {k: round(v, 1) for k, v in med.items()},
-            "python_us": round(med["public"] - med["compiled"], 1),
-            "ratio_public": round(med["slsqp-1d"] / med["public"], 2),
-            "ratio_compiled_alone": round(med["slsqp-1d"] / med["compiled"], 2)}
+            for name, f in methods.items():  # each right after a reference solve, as in
+                timed("slsqp-1d", ref, i)  # the bench (its caches as cold)
+                timed(name, f, i)
+    out: dict = {"n_tasks": len(tasks), "reps": reps}
+    for clock, ts in (("wall", wall), ("cpu", cpu)):
+        med = {name: statistics.median(v) * 1e6 for name, v in ts.items()}
+        out[clock] = {"median_us": {k: round(v, 1) for k, v in med.items()},
+                      "python_us": round(med["public"] - med["compiled"], 1),
+                      "ratio_public": round(med["slsqp-1d"] / med["public"], 2),
+                      "ratio_compiled_alone": round(med["slsqp-1d"] / med["compiled"], 2)}
+    return out
 
 
 def main() -> None:

@@ -218,6 +218,19 @@ def test_solve_many_names_a_wrong_argument():
         bimanual.solve_many([task], [{"margin": 1}])
 
 
+def test_a_single_solve_names_its_wrong_argument():
+    with pytest.raises(TypeError, match=r"^solve_tracking: task must be a TrackingTask, got "
+                                        r"dict"):
+        bimanual.solve_tracking({"horizon": 10})  # type: ignore[arg-type]
+    task = bimanual.TrackingTask()
+    with pytest.raises(TypeError, match=r"^solve_attention: coordination must be a "
+                                        r"Coordination or None, got dict"):
+        bimanual.solve_attention(task, {"margin": 1})  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match=r"^solve_tracking: coupling must be a Coupling or "
+                                        r"None, got float"):
+        bimanual.solve_tracking(task, coupling=0.5)  # type: ignore[arg-type]
+
+
 def test_duplicate_nested_key_names_the_dotted_path(tmp_path):
     text = EXAMPLE.read_text().replace('"position"', '"position": 1, "position"', 1)
     path = tmp_path / "dup.json"

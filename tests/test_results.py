@@ -128,6 +128,66 @@ def test_every_result_type_has_a_short_repr_and_html():
     assert "TaskSummary" in report._repr_html_() and f"{report.hard.name} task" in report._repr_html_()
 
 
+# ---------------------------------------------------------------- derived fields
+
+
+def _tasks(rng, count):
+    return [bimanual.TrackingTask(damping=float(rng.uniform(0.2, 4.0)),
+                                  paddle_position=float(rng.normal(0, 0.5)),
+                                  ball_position=float(rng.normal(0, 0.5)),
+                                  ball_velocity=float(rng.normal(0, 0.1)),
+                                  max_attention=None if i % 3 else 0.5)
+            for i in range(count)]
+
+
+def test_derived_fields_are_the_tasks_own_whenever_they_are_read(rng):
+    """cost, error, control_cost and kkt_residual (computed on first access) are
+    q_p^T q_p, e_1^T xi_p[N] - x_p[N] and r u^T u of each result, read before or after the
+    others, from a single solve or a batch, and the same in BatchResult.result(i)."""
+    tasks = _tasks(rng, 12)
+    many = bimanual.solve_many(tasks)
+    single = [bimanual.solve_tracking(t) for t in tasks]
+    for t, a, b in zip(tasks, many, single, strict=True):
+        for res in (a, b):
+            q, u = res.attention, res.control
+            assert res.cost == pytest.approx(float(q @ q), rel=1e-12, abs=1e-300)
+            assert res.control_cost == pytest.approx(t.control_penalty * float(u @ u),
+                                                      rel=1e-12, abs=1e-300)
+            assert res.error == pytest.approx(t.ball_at_collision - res.paddle_position[-1],
+                                              abs=1e-12)
+            assert np.isfinite(res.kkt_residual) and res.kkt_residual >= 0.0
+        fields = ("cost", "error", "control_cost", "kkt_residual", "objective")
+        assert [getattr(b, f) for f in fields] == pytest.approx(
+            [getattr(a, f) for f in fields], rel=1e-12, abs=1e-12)
+        assert b.status is a.status and b.message == a.message
+    from bimanual.attention.batch import solve_task_columns
+    from bimanual.config import task_columns
+
+    cols = task_columns(*tasks[:4])
+    batch = solve_task_columns(10, 9, cols, None)
+    cols[:] = np.nan  # the caller reuses its columns: the batch keeps the tasks it solved
+    assert np.all(np.isfinite(batch.error)) and np.all(np.isfinite(batch.control_cost))
+    for i in range(4):
+        assert batch.result(i).to_dict() == batch.results()[i].to_dict()
+
+
+def test_a_result_pickles_and_copies_with_its_values_alone(rng):
+    """A result of a large batch pickles to its own values (not its batch's), and a copy
+    holds every field."""
+    import copy
+    import pickle
+
+    tasks = _tasks(rng, 300)
+    res = bimanual.solve_many(tasks)
+    one = pickle.dumps(res[7])
+    assert len(one) < 4_000  # one task's arrays of 9 entries, not 300 tasks' columns
+    back = pickle.loads(one)
+    assert back.to_dict() == res[7].to_dict() and back.status is Status.OPTIMAL
+    dup = copy.deepcopy(bimanual.solve_tracking(tasks[0]))
+    assert dup.to_dict() == res[0].to_dict()
+    assert dataclasses.replace(res[1], iterations=0).cost == res[1].cost
+
+
 # ---------------------------------------------------------------- not converged
 
 

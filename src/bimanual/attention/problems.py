@@ -197,7 +197,7 @@ def _check_one(t: TrackingTask, c: Coordination | None, cp: Coupling | None, whe
     if c is not None and t.horizon < 3:
         coordination_terms(t, c)  # raises the TaskError naming the horizon
     if cp is not None:
-        _check_pair(t, c, cp, f"coupling{at}")
+        _check_pair(t, c, cp, f"{where}: coupling{at}")
 
 
 # ---------------------------------------------------------------- solving
