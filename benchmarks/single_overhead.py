@@ -13,14 +13,20 @@ seeds, :func:`bimanual.bench.suite.run_benchmarks`), interleaved task by task:
 * ``public`` — :func:`bimanual.solve_tracking` / :func:`bimanual.solve_attention`;
 * ``compiled`` — the compiled driver alone (``bimanual.attention.method._solve_serial``) on
   the same task's columns with its output arrays allocated beforehand: what a public call
-  would take with no Python around it.
+  would take with no Python around it;
+* the layers in between, each called on the same columns: ``batch.solve_task_columns``
+  (the batch path and its :class:`~bimanual.results.BatchResult`), ``solver.solve_columns``
+  (the backend rule), ``method.solve_columns`` (the driver's Python wrapper: output arrays,
+  the dict of results). The difference between two neighbours is one layer's Python.
 
 ``python_us = public - compiled`` (medians) is the Python around the compiled call:
 argument checks, columns, backend rule, result objects, warnings. The ratios are
 ``slsqp-1d / public`` (what the bench reports) and ``slsqp-1d / compiled`` (the bound that
 removing every line of Python would reach), by wall time and by process CPU time (on a
 loaded host the references' wall times grow with preemption; CPU time does not). Each task
-is solved ``--reps`` times by each method; medians over all solves.
+is solved ``--reps`` times by each method; medians over all solves. With
+``--back-to-back`` each bimanual call is timed right after an untimed call of itself on the
+same task instead (warm caches: the Python's own cost, without the cold-cache penalty).
 """
 
 from __future__ import annotations
@@ -50,8 +56,10 @@ def _compiled_args(task, coord) -> tuple:
             np.zeros((1, s)), np.zeros((1, s)), np.zeros((1, s)))
 
 
-def section(tasks, coords, reps: int) -> dict:
-    from bimanual.attention.method import _solve_serial
+def section(tasks, coords, reps: int, back_to_back: bool = False) -> dict:
+    from bimanual.attention import method
+    from bimanual.attention.batch import solve_task_columns
+    from bimanual.attention.solver import solve_columns
 
     cs = coords if coords is not None else [None] * len(tasks)
     args = [_compiled_args(t, c) for t, c in zip(tasks, cs, strict=True)]
@@ -59,10 +67,18 @@ def section(tasks, coords, reps: int) -> dict:
     def ref(i: int) -> None:
         reference.slsqp_1d_solve(tasks[i], cs[i])
 
+    cols = [a[3] for a in args]
+    opps = [a[4] if coords is not None else None for a in args]
+    n, k = tasks[0].horizon, tasks[0].free_dims
     methods = {
         "public": ((lambda i: bimanual.solve_tracking(tasks[i])) if coords is None
                    else (lambda i: bimanual.solve_attention(tasks[i], cs[i]))),
-        "compiled": lambda i: _solve_serial(*args[i]),
+        # the layers of the public call, innermost last
+        "batch.solve_task_columns": lambda i: solve_task_columns(n, k, cols[i], opps[i]),
+        "solver.solve_columns": lambda i: solve_columns(n, k, cols[i], opps[i]),
+        "method.solve_columns": lambda i: method.solve_columns(n, k, cols[i], opps[i], 300,
+                                                               1e-12),
+        "compiled": lambda i: method._solve_serial(*args[i]),
     }
     for f in (ref, *methods.values()):  # warm-up
         f(0)
@@ -79,7 +95,9 @@ def section(tasks, coords, reps: int) -> dict:
     for _ in range(reps):
         for i in range(len(tasks)):
             for name, f in methods.items():  # each right after a reference solve, as in
-                timed("slsqp-1d", ref, i)  # the bench (its caches as cold)
+                timed("slsqp-1d", ref, i)  # the bench (its caches as cold) ...
+                if back_to_back:  # ... or after a solve of the same task (warm caches)
+                    f(i)
                 timed(name, f, i)
     out: dict = {"n_tasks": len(tasks), "reps": reps}
     for clock, ts in (("wall", wall), ("cpu", cpu)):
@@ -96,6 +114,8 @@ def main() -> None:
     ap.add_argument("--tasks", type=int, default=100)
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--back-to-back", action="store_true",
+                    help="time each bimanual call right after the same call (warm caches)")
     a = ap.parse_args()
     _warm_compiled()
     load0 = os.getloadavg()[0]
@@ -103,8 +123,9 @@ def main() -> None:
     rng = np.random.default_rng([a.seed, 1])
     full, coords = random_tasks(rng, a.tasks), random_coordinations(rng, a.tasks)
     out = {"version": bimanual.__version__, "load_average_start": round(load0, 2),
-           "tracking": section(tracking, None, a.reps),
-           "attention": section(full, coords, a.reps),
+           "back_to_back": a.back_to_back,
+           "tracking": section(tracking, None, a.reps, a.back_to_back),
+           "attention": section(full, coords, a.reps, a.back_to_back),
            "load_average_end": round(os.getloadavg()[0], 2)}
     print(json.dumps(out, indent=1))
 

@@ -35,7 +35,9 @@ from ..config import CoordinationArrays, TaskArrays
 from ..results import BatchResult, Status
 from .solver import SolverOptions, solve_columns
 
-#: free attention weights above which a task uses the ``O(N)`` Riccati kind of data
+#: the smallest code of a reading of eq. (24) that needs more than the method's one call (the
+#: exact table, the constrained reading's status)
+_OWN_WORK = min(ESTIMATE_CONSTRAINED, ESTIMATE_EXACT)
 
 __all__ = ["TaskArrays", "CoordinationArrays", "BatchResult", "solve_arrays",
            "solve_task_columns", "exact_opposing", "columns"]
@@ -103,9 +105,10 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
     limit = RICCATI_THRESHOLD if large_threshold is None else int(large_threshold)
     if coupling is not None:
         _check_coupled(k + int(opp is not None), opp)
-    # the readings of eq. (24) present (ndarray methods: a batch of one task pays for every
-    # NumPy call here, np.any's dispatch included)
-    estimates = opp[:, 5] if opp is not None else None
+    # the readings of eq. (24) with work of their own, looked for only when a code that high
+    # is present (a batch of one task pays for every NumPy call here)
+    estimates = (opp[:, 5] if opp is not None and opp[:, 5].max(initial=0.0) >= _OWN_WORK
+                 else None)
     if estimates is not None and (estimates == ESTIMATE_EXACT).any():
         opp = exact_opposing(n, k, cols, opp, options, limit)
     sol = (solve_columns(n, k, cols, opp, options, limit) if coupling is None  # the paper
