@@ -1450,7 +1450,23 @@ def main(argv: list[str] | None = None) -> None:
         _mute_stdout()
         print(f"bimanual: cannot write the output: {exc.strerror}", file=sys.stderr)
         code = EXIT_FAILURE
+    if argv is None:  # the console script: its process ends here
+        _leave_heap_to_the_os()
     sys.exit(code if isinstance(code, int) else EXIT_OK)
+
+
+def _leave_heap_to_the_os() -> None:
+    """Keep the objects alive now out of the interpreter's collections at shutdown.
+
+    Every output is written and closed by now. Shutting down, the interpreter runs the
+    cyclic collector several times over every object still alive (numba's and llvmlite's
+    type registries, pandas, matplotlib, a sweep's results): about 0.3-0.6 s of CPU after a
+    sweep, only to find memory that the operating system takes back at exit anyway.
+    :func:`gc.freeze` moves them to the collector's permanent generation; reference counting
+    still runs every destructor it reaches, and ``atexit`` handlers run as usual."""
+    import gc
+
+    gc.freeze()
 
 
 def _given_twice(cmd: Any, argv: list[str]) -> str | None:
