@@ -22,7 +22,6 @@ import math
 import os
 import re
 import sys
-import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn, TypeVar
@@ -909,15 +908,6 @@ def _sweep_out(out: str | None, name: str) -> Path:
     return Path(f"{name}-sweep")
 
 
-def _load_cached_solver() -> None:
-    """Load the compiled solver when numba's cache holds all of it (never compiles: a
-    compile is announced and done where the work needs it)."""
-    from .attention.solver import compile_now, compiled_ready
-
-    if compiled_ready():
-        compile_now()
-
-
 @app.command(short_help=SUMMARIES["sweep"], epilog=_epilog("sweep"))
 @guarded
 def sweep(
@@ -957,19 +947,16 @@ def sweep(
     that are not swept, or when DIR holds a different sweep.
     """
     from ._preload import preload
-
-    # the summary figure's imports run while the sweep solves (an in-process sweep of a
-    # few thousand rallies takes seconds; the imports most of one), and a sweep that may
-    # run in this process loads the compiled solver while its file is read
     from .sweeps import check_packages
 
     # a missing package of the sweep extra is named before the solver loads or compiles;
     # whether a sweep without --cluster/--scheduler goes to a cluster is known later
     check_packages(cluster=scheduler is not None or cluster is True)
+    # the summary figure's imports run while the sweep solves (an in-process sweep of a
+    # few thousand rallies takes seconds; the imports most of one). The compiled solver is
+    # not loaded ahead: the sweep's first batch loads the entry points it runs, and only
+    # those (a rally needs two of the five)
     plotting = preload("matplotlib.figure", "matplotlib.backends.backend_agg")
-    if scheduler is None and cluster is not True:
-        threading.Thread(target=_load_cached_solver, name="bimanual-solver", daemon=True
-                         ).start()
     from rich.table import Table
     from rich.text import Text
 

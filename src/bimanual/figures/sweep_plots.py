@@ -129,7 +129,7 @@ def _panel(fig, ax, mean, xs, ys, x, y, title, cmap, norm, fmt, cbar_label, labe
                 shade = im.cmap(im.norm(v))
                 light = 0.299 * shade[0] + 0.587 * shade[1] + 0.114 * shade[2] > 0.5
                 ax.text(j, i, fmt(v), ha="center", va="center", fontsize=7,
-                        color="black" if light else "white")
+                        color="black" if light else "white", in_layout=False)
 
 
 def plot_heatmaps(df, x: str, y: str, attention: str = "attention_total", title: str = "",
