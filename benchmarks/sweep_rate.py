@@ -1,7 +1,7 @@
 """``bimanual sweep`` against the in-process batch rate, start-up included, in one run.
 
     python benchmarks/sweep_rate.py [--samples 300] [--rounds 3] [--workers 2] [--json OUT]
-                                    [--cluster]
+                                    [--cluster] [--other SRC]
 
 The shipped ``survival`` sweep with ``--samples`` random starts per scenario (7 scenarios:
 ``7 x samples`` rallies of 40 collisions; 300 gives 2,100) is run
@@ -14,9 +14,15 @@ The shipped ``survival`` sweep with ``--samples`` random starts per scenario (7 
   (``load_sweep("survival", samples=S).configs()``), in one lockstep batch, in a process
   whose solver is loaded beforehand (the batch rate of the library).
 
-Rounds alternate the two, so that both see the same load; each round prints both rates, their
-ratio (the sweep's rallies/s over the batch's) and the CPU seconds of each (on a shared host
-the wall times follow the load; the CPU seconds much less).
+Rounds alternate the two, so that both see the same load; each round prints the load average,
+both rates, their ratio (the sweep's rallies/s over the batch's), the CPU seconds of each and
+their ratio (the batch's over the command's, every process it started; on a shared host the
+wall times follow the load, the CPU seconds much less).
+
+``--other SRC`` adds, in every round, the same command run with ``SRC`` (another checkout's
+``src`` folder) first on ``PYTHONPATH``: two versions' start-up compared in one run, against
+the same batch (``--samples 1``, 7 rallies, gives their fixed cost). Its numba cache must be
+warm too (run any solve with that ``PYTHONPATH`` first).
 
 ``--cluster`` adds what :data:`bimanual.sweeps.IN_PROCESS_MAX_POINTS` is derived from: the
 same sweep forced onto a local cluster (``--cluster --workers W``); the start-up ``S`` of a
@@ -84,14 +90,16 @@ print(json.dumps({"cluster_s": t1 - t0, "load_s": t2 - t1, "start_s": t2 - t0}))
 """
 
 
-def _sweep(samples: int, extra: list[str]) -> tuple[float, float]:
-    """Wall and CPU seconds (every process it started) of one ``bimanual sweep``."""
+def _sweep(samples: int, extra: list[str], src: str | None = None) -> tuple[float, float]:
+    """Wall and CPU seconds (every process it started) of one ``bimanual sweep``; with
+    ``src``, of the version in that folder (first on ``PYTHONPATH``)."""
+    env = None if src is None else {**os.environ, "PYTHONPATH": src}
     with tempfile.TemporaryDirectory() as tmp:
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run(["bimanual", "sweep", "survival", "--samples", str(samples), "--quiet",
                         "--out", str(Path(tmp) / "out"), *extra], check=True,
-                       stdout=subprocess.DEVNULL)
+                       stdout=subprocess.DEVNULL, env=env)
         dt = time.perf_counter() - t0
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         return dt, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
@@ -109,6 +117,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cluster", action="store_true")
+    ap.add_argument("--other", metavar="SRC", help="also time the command of this src folder")
     ap.add_argument("--json", metavar="OUT")
     a = ap.parse_args()
     n = 7 * a.samples
@@ -120,10 +129,21 @@ def main() -> None:
                "batch_cpu_s": batch["cpu_s"], "sweep_s": sweep_s, "sweep_cpu_s": sweep_cpu,
                "batch_rate": n / batch["seconds"], "sweep_rate": n / sweep_s}
         row["ratio"] = row["sweep_rate"] / row["batch_rate"]
-        line = (f"round {r}: {n} rallies; in-process simulate_rallies {row['batch_rate']:.0f} "
-                f"rallies/s ({batch['seconds']:.2f} s, CPU {batch['cpu_s']:.2f} s), bimanual "
-                f"sweep {row['sweep_rate']:.0f} rallies/s ({sweep_s:.2f} s, CPU {sweep_cpu:.2f}"
-                f" s, start-up included): ratio {row['ratio']:.2f}")
+        # on a loaded host the wall times follow the neighbours; the CPU seconds much less
+        row["cpu_ratio"] = batch["cpu_s"] / sweep_cpu
+        row["load"] = os.getloadavg()[0]
+        line = (f"round {r} (load {row['load']:.1f}): {n} rallies; in-process simulate_rallies "
+                f"{row['batch_rate']:.0f} rallies/s ({batch['seconds']:.2f} s, CPU "
+                f"{batch['cpu_s']:.2f} s), bimanual sweep {row['sweep_rate']:.0f} rallies/s "
+                f"({sweep_s:.2f} s, CPU {sweep_cpu:.2f} s, start-up included): ratio "
+                f"{row['ratio']:.2f}, by CPU seconds {row['cpu_ratio']:.2f}")
+        if a.other:
+            o_s, o_cpu = _sweep(a.samples, [], a.other)
+            row.update({"other_s": o_s, "other_cpu_s": o_cpu, "other_ratio": batch["seconds"] / o_s,
+                        "other_cpu_ratio": batch["cpu_s"] / o_cpu})
+            line += (f"; {a.other}: {n / o_s:.0f} rallies/s ({o_s:.2f} s, CPU {o_cpu:.2f} s): "
+                     f"ratio {row['other_ratio']:.2f}, by CPU seconds "
+                     f"{row['other_cpu_ratio']:.2f}")
         if a.cluster:
             cl_s, cl_cpu = _sweep(a.samples, ["--cluster", "--workers", str(a.workers)])
             one = _python(IN_PROCESS, str(a.samples), "1")
@@ -142,12 +162,22 @@ def main() -> None:
         rows.append(row)
         print(line, flush=True)
     ratios = [row["ratio"] for row in rows]
+    cpu = [row["cpu_ratio"] for row in rows]
     print(f"ratio over {len(rows)} rounds: median {statistics.median(ratios):.2f}, "
-          f"range {min(ratios):.2f}-{max(ratios):.2f}")
+          f"range {min(ratios):.2f}-{max(ratios):.2f}; by CPU seconds: median "
+          f"{statistics.median(cpu):.2f}, range {min(cpu):.2f}-{max(cpu):.2f}")
+    if a.other:
+        o = [row["other_ratio"] for row in rows]
+        oc = [row["other_cpu_ratio"] for row in rows]
+        saved = [row["other_cpu_s"] - row["sweep_cpu_s"] for row in rows]
+        print(f"{a.other}: ratio median {statistics.median(o):.2f}, range {min(o):.2f}-"
+              f"{max(o):.2f}; by CPU seconds median {statistics.median(oc):.2f}, range "
+              f"{min(oc):.2f}-{max(oc):.2f}; its CPU minus this tree's, per round: median "
+              f"{statistics.median(saved):.2f} s, range {min(saved):.2f}-{max(saved):.2f} s")
     if a.cluster:
         print(f"n* over the rounds: median {statistics.median(r['n_star'] for r in rows):.0f}")
     meta = {"cpu_count": os.cpu_count(), "load": os.getloadavg(), "samples": a.samples,
-            "workers": a.workers, "date": time.strftime("%Y-%m-%d %H:%M")}
+            "workers": a.workers, "other": a.other, "date": time.strftime("%Y-%m-%d %H:%M")}
     if a.json:
         Path(a.json).write_text(json.dumps({"meta": meta, "rounds": rows}, indent=1) + "\n")
 

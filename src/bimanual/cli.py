@@ -1447,10 +1447,12 @@ def _leave_heap_to_the_os() -> None:
 
     Every output is written and closed by now. Shutting down, the interpreter runs the
     cyclic collector several times over every object still alive (numba's and llvmlite's
-    type registries, pandas, matplotlib, a sweep's results): about 0.3-0.6 s of CPU after a
-    sweep, only to find memory that the operating system takes back at exit anyway.
-    :func:`gc.freeze` moves them to the collector's permanent generation; reference counting
-    still runs every destructor it reaches, and ``atexit`` handlers run as usual."""
+    registries, pandas, matplotlib, a sweep's results): about half a second of CPU after a
+    sweep, only to find memory that the operating system takes back at exit anyway
+    (``benchmarks/README.md``, "bimanual sweep start-up"). :func:`gc.freeze` moves them to
+    the collector's permanent generation: ``atexit`` handlers run as usual, and so does every
+    destructor that reference counting reaches while the modules are torn down; only objects
+    held by reference cycles are left to the exit."""
     import gc
 
     gc.freeze()
