@@ -128,6 +128,7 @@ def _panel(fig, ax, mean, xs, ys, x, y, title, cmap, norm, fmt, cbar_label, labe
             if math.isfinite(v):
                 shade = im.cmap(im.norm(v))
                 light = 0.299 * shade[0] + 0.587 * shade[1] + 0.114 * shade[2] > 0.5
+                # inside its cell: the constrained layout need not measure it
                 ax.text(j, i, fmt(v), ha="center", va="center", fontsize=7,
                         color="black" if light else "white", in_layout=False)
 
