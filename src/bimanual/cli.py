@@ -22,7 +22,6 @@ import math
 import os
 import re
 import sys
-import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn, TypeVar
@@ -911,15 +910,6 @@ def _sweep_out(out: str | None, name: str) -> Path:
     return Path(f"{name}-sweep")
 
 
-def _load_cached_solver() -> None:
-    """Load the compiled solver when numba's cache holds all of it (never compiles: a
-    compile is announced and done where the work needs it)."""
-    from .attention.solver import compile_now, compiled_ready
-
-    if compiled_ready():
-        compile_now()
-
-
 @app.command(short_help=SUMMARIES["sweep"], epilog=_epilog("sweep"))
 @guarded
 def sweep(
@@ -959,19 +949,16 @@ def sweep(
     that are not swept, or when DIR holds a different sweep.
     """
     from ._preload import preload
-
-    # the summary figure's imports run while the sweep solves (an in-process sweep of a
-    # few thousand rallies takes seconds; the imports most of one), and a sweep that may
-    # run in this process loads the compiled solver while its file is read
     from .sweeps import check_packages
 
     # a missing package of the sweep extra is named before the solver loads or compiles;
     # whether a sweep without --cluster/--scheduler goes to a cluster is known later
     check_packages(cluster=scheduler is not None or cluster is True)
+    # the summary figure's imports run while the sweep solves (an in-process sweep of a
+    # few thousand rallies takes seconds; the imports most of one). The compiled solver is
+    # not loaded ahead: the sweep's first batch loads the entry points it runs, and only
+    # those (a rally needs two of the five)
     plotting = preload("matplotlib.figure", "matplotlib.backends.backend_agg")
-    if scheduler is None and cluster is not True:
-        threading.Thread(target=_load_cached_solver, name="bimanual-solver", daemon=True
-                         ).start()
     from rich.table import Table
     from rich.text import Text
 
@@ -1442,7 +1429,25 @@ def main(argv: list[str] | None = None) -> None:
         _mute_stdout()
         print(f"bimanual: cannot write the output: {exc.strerror}", file=sys.stderr)
         code = EXIT_FAILURE
+    if argv is None:  # the console script: its process ends here
+        _leave_heap_to_the_os()
     sys.exit(code if isinstance(code, int) else EXIT_OK)
+
+
+def _leave_heap_to_the_os() -> None:
+    """Keep the objects alive now out of the interpreter's collections at shutdown.
+
+    Every output is written and closed by now. Shutting down, the interpreter runs the
+    cyclic collector several times over every object still alive (numba's and llvmlite's
+    registries, pandas, matplotlib, a sweep's results): about half a second of CPU after a
+    sweep, only to find memory that the operating system takes back at exit anyway
+    (``benchmarks/README.md``, "bimanual sweep start-up"). :func:`gc.freeze` moves them to
+    the collector's permanent generation: ``atexit`` handlers run as usual, and so does every
+    destructor that reference counting reaches while the modules are torn down; only objects
+    held by reference cycles are left to the exit."""
+    import gc
+
+    gc.freeze()
 
 
 def _given_twice(cmd: Any, argv: list[str]) -> str | None:
