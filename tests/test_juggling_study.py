@@ -57,3 +57,12 @@ def test_division_figure(study):
 
     fig = division_figure(study, "t")
     assert len(fig.axes) == 2
+
+
+def test_every_k_plays_the_same_random_starts(study):
+    # the K-ball starts are the first K balls of one draw per start, whichever K the study
+    # runs: two balls alone meet the same starts as two balls after one ball
+    alone = juggling_study(balls=(2,), starts=4, capacities=())
+    assert alone["survival"][2] == study["survival"][2]
+    assert alone["division"][2] == study["division"][2]
+    assert alone["profiles"][2] == study["profiles"][2]

@@ -40,6 +40,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .._codes import MAX_BALLS
 from ..rally.juggling import (
     NOT_MADE,
     JugglingConfig,
@@ -167,6 +168,10 @@ def juggling_study(balls: Sequence[int] = BALLS, starts: int = 100, seed: int = 
                  "capacity": {}, "division": {}, "profiles": {}, "findings": []}
     base = load_scenario("strong-coordination")
     n = base.horizon
+    # random starts inside the workspace, drawn once for MAX_BALLS balls: every K plays the
+    # same paddle starts and its balls are the first K balls of the same draws, whichever
+    # K the study runs
+    draws = rng.uniform(-1.0, 1.0, size=(starts, 2 + 2 * MAX_BALLS))
     for k in balls:
         names = _FINDINGS
         by = dict(zip(names, simulate_jugglings([_config(s, k, collisions) for s in names]),
@@ -178,8 +183,6 @@ def juggling_study(balls: Sequence[int] = BALLS, starts: int = 100, seed: int = 
                              "hits": shipped.survived, **tot,
                              "attention_per_hit": tot["attention"] / hits,
                              "control_per_hit": tot["control"] / hits}
-        # random starts inside the workspace (the same draws for every K's first balls)
-        draws = rng.uniform(-1.0, 1.0, size=(starts, 2 + 2 * max(balls)))
         cfgs = []
         for d in draws:
             rally = dataclasses.replace(
