@@ -272,3 +272,29 @@ def test_cli_rally_juggles(tmp_path):
     bad.write_text("[juggling]\nballs = 2\n", encoding="utf-8")
     out = runner.invoke(app, ["rally", str(bad)])
     assert out.exit_code == 2 and "Traceback" not in out.output
+
+
+@pytest.mark.parametrize(("table", "line"), [
+    ("balls = 0", "key 'juggling.balls': must be an integer in 1..5, got 0"),
+    ("balls = 6", "key 'juggling.balls': must be an integer in 1..5, got 6"),
+    ("balls = 3\noffsets = [0, 3]",
+     "key 'juggling.offsets': must be a list of 3 ints (one per ball), got [0, 3]"),
+    ("balls = 3\noffsets = [0, 3, 6]\ncapacity = -1.0",
+     "key 'juggling.capacity': must be a positive number, got -1.0"),
+])
+def test_cli_rally_bad_juggling_is_one_line_exit_2(tmp_path, table, line):
+    from importlib import resources
+
+    from helpers import cli_runner
+
+    from bimanual.cli import app
+
+    text = (resources.files("bimanual.rally.juggling_scenarios") / "juggle-3.toml").read_text(
+        encoding="utf-8")
+    head = text[:text.index("[juggling]")]
+    path = tmp_path / "bad.toml"
+    path.write_text(f"{head}[juggling]\n{table}\n", encoding="utf-8")
+    for extra in ([], ["--json"]):
+        res = cli_runner().invoke(app, ["rally", str(path), *extra])
+        assert res.exit_code == 2, (res.stdout, res.stderr)
+        assert res.stderr.splitlines() == [f"scenario: {path}: {line}"]
