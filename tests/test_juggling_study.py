@@ -66,3 +66,27 @@ def test_every_k_plays_the_same_random_starts(study):
     assert alone["survival"][2] == study["survival"][2]
     assert alone["division"][2] == study["division"][2]
     assert alone["profiles"][2] == study["profiles"][2]
+
+
+@pytest.mark.parametrize(("flag", "juggling"), [([], True), (["--no-juggling"], False)])
+def test_reproduce_runs_the_juggling_section_unless_told_not_to(monkeypatch, tmp_path, flag,
+                                                               juggling):
+    import typer
+    from helpers import cli_runner
+
+    from bimanual.cli import app
+    from bimanual.studies import reproduce
+
+    seen = {}
+
+    def check_out(out, **kw):  # stops the command before any work, with what it was given
+        seen.update(kw)
+        raise typer.Exit(0)
+
+    monkeypatch.setattr(reproduce, "check_out", check_out)
+    res = cli_runner().invoke(app, ["reproduce", "--out", str(tmp_path / "o"), *flag])
+    assert res.exit_code == 0, res.output
+    assert seen["juggling"] is juggling
+    files = reproduce.planned_files(animations=False, robustness_count=0, coupling=False,
+                                    juggling=juggling)
+    assert ("juggling.md" in files) is juggling and ("juggling.json" in files) is juggling
