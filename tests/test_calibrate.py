@@ -230,6 +230,41 @@ def test_the_study_root_is_one_guarded_folder(tmp_path):
     assert not list((tmp_path / "elsewhere").iterdir())
 
 
+def test_only_adds_the_named_fits_to_the_studys_record(tmp_path):
+    """``only`` runs the named fits of the plan alone and adds them to the runs the folder's
+    ``study.json`` holds (those kept unchanged, in the plan's order), each the fit a plain
+    ``calibrate`` of the same reading and seed finds; a folder outside the plan, or a record
+    of a study with other options, is refused before any work."""
+    out = tmp_path / "S"
+    args = {"generations": 1, "popsize": 5, "single_generations": 1,
+            "readings": ("time-unit",), "widths": (1.0,), "seeds": 2,
+            "refine_generations": 2}
+    first = cs.run_study(out, only=["time-unit/L1-s1-table"], **args)
+    assert [r["folder"] for r in first["runs"]] == ["time-unit/L1-s1-table"]
+    before = json.loads((out / "study.json").read_text())
+    assert not (out / "profiles.json").exists()
+    cs.run_study(out, only=["time-unit/L1-s0-table"], **args)
+    study = json.loads((out / "study.json").read_text())
+    assert study["command"] == before["command"]
+    assert [(r["folder"], r["role"]) for r in study["runs"]] == [
+        ("time-unit/L1-s0-table", "trade-off"), ("time-unit/L1-s1-table", "seeds")]
+    assert study["runs"][1] == before["runs"][0]
+    assert study["cpu_seconds"] > before["cpu_seconds"]
+    direct = cal.calibrate(tmp_path / "D", ["time-unit"], seed=1, generations=1, popsize=5,
+                           single_generations=1)[0].result
+    for part in ("table_ii", "single_collision"):
+        assert direct[part]["parameters"] == study["runs"][1][part]["parameters"]
+    with pytest.raises(cal.CalibrationError, match="not a fit of this study's plan"):
+        cs.run_study(out, only=["time-unit/L9-s0-table"], **args)
+    with pytest.raises(cal.CalibrationError, match="give its options"):
+        cs.run_study(out, only=["time-unit/L1-s1-table"], **{**args, "generations": 2})
+    assert json.loads((out / "study.json").read_text()) == study
+    res = run("calibrate", "--out", str(tmp_path / "o"), "--quiet", "--only",
+              "time-unit/L1-s1-table")
+    assert res.exit_code == 2 and "--only" in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize(("args", "fragment"), [
     (["--reading", "nonsense"], "--reading: unknown reading"),
     (["--reading", "foo.bar=1"], "key 'foo'"),

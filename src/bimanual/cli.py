@@ -1084,6 +1084,11 @@ def calibrate(
     refine_budget: Annotated[int, typer.Option(
         "--refine-budget", min=1, max=100_000, help="Generations the study's refined fits "
         "(the time-unit readings at 1 m) continue to (--study).")] = 300,
+    only: Annotated[list[str] | None, typer.Option(
+        "--only", metavar="FIT", help="With --study: run only this fit of the study's plan "
+        "(repeatable; a folder such as time-unit/L1-s1-table) and add it to the runs "
+        "DIR/study.json holds (made with the same options); the profiles are not rerun.",
+        show_default=False)] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     force: Annotated[bool, typer.Option(
         "--force", help="Replace files in DIR that calibrate did not write.")] = False,
@@ -1107,6 +1112,8 @@ def calibrate(
     progress_cb = None
     from .studies.calibrate import resolve_reading
 
+    if only and not study:
+        raise InputError("--only: names fits of the study's plan; it needs --study")
     for spec in reading or ("default",):  # before a progress bar is drawn
         try:
             resolve_reading(spec)
@@ -1139,14 +1146,18 @@ def calibrate(
 
         console = _console()
         try:
-            run_study(out, generations=budget, popsize=popsize,
-                      single_generations=single_budget or SINGLE_GENERATIONS, seed=seed,
-                      readings=tuple(reading) if reading else STUDY_READINGS, seeds=seeds,
-                      refine_generations=refine_budget, force=force,
-                      say=None if quiet else (lambda msg: console.print(msg)))
+            done = run_study(out, generations=budget, popsize=popsize,
+                             single_generations=single_budget or SINGLE_GENERATIONS,
+                             seed=seed, readings=tuple(reading) if reading else STUDY_READINGS,
+                             seeds=seeds, refine_generations=refine_budget, force=force,
+                             only=only,
+                             say=None if quiet else (lambda msg: console.print(msg)))
         except CalibrationError as exc:
             raise InputError(str(exc)) from None
-        console.print(f"wrote {out}/study.json, {out}/profiles.json and {out}/shipped/")
+        console.print(printable(
+            f"wrote {out}/study.json" + ("" if only else f", {out}/profiles.json")
+            + (f" and {out}/shipped/" if done["shipped"] else "")
+            + f"; the rule's choice: {done['chosen'] or 'none'}"))
         return
     try:
         runs = run(out, readings=tuple(reading or ("default",)), seed=seed, generations=budget,

@@ -236,7 +236,8 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
               readings: Sequence[str] = STUDY_READINGS, widths: Sequence[float] = WIDTHS,
               seeds: int = SEEDS, refine_generations: int = REFINE_GENERATIONS,
               profile: bool = True, profile_budget: Mapping[str, int] | None = None,
-              say: Callable[[str], None] | None = None, force: bool = False) -> dict:
+              say: Callable[[str], None] | None = None, force: bool = False,
+              only: Sequence[str] | None = None) -> dict:
     """Run the study's fits (:func:`study_plan`) into ``out``, writing ``study.json`` after
     every fit; then the profiles of the fit :func:`choose` picks (Table II objective) into
     ``profiles.json`` and that fit's files into ``shipped/`` (:func:`write_shipped`).
@@ -246,24 +247,59 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
     workspace and the seed share one journal (``out/single/``). ``out`` is one guarded
     folder (:class:`bimanual._safeio.OutputFolder`): ``single/``, every fit's folder, the
     profiles and ``shipped/`` are files of its one record; ``force`` replaces files it did
-    not write. Returns ``{"runs": [...]}``.
+    not write.
+
+    ``only`` (folders of the plan, e.g. ``time-unit/L1-s1-table``) runs those fits alone and
+    adds them to the runs ``out/study.json`` already holds (which must come from the same
+    study command; a run of the same folder is replaced), in the plan's order; the profiles
+    are not rerun (``profiles.json`` stays as it is) and ``shipped/`` is written when the
+    rule's choice has its files in ``out``. This is how fits the study did not reach are
+    added to a study's record, e.g. the one kept in the package.
+
+    Returns ``{"runs": [...], "chosen": folder or None, "shipped": whether shipped/ was
+    written}``.
     """
     guard = OutputFolder(out, "calibrate", force=force)
     say = say or (lambda msg: None)
     phases = study_plan(readings, widths, seeds, seed, refine_generations)
-    specs = [spec for p in phases for spec in p]
+    plan = [spec for p in phases for spec in p]
+    order = {spec.folder: k for k, spec in enumerate(plan)}
+    command = _study_command(generations, popsize, single_generations, seed, readings, seeds,
+                             refine_generations)
+    kept: list[dict] = []
+    head: dict[str, Any] = {}
+    cpu_before = 0.0
+    specs = plan
+    if only is not None:
+        unknown = [f for f in only if f not in order]
+        if unknown or not only:
+            raise cal.CalibrationError(
+                f"--only: {unknown[0]!r} is not a fit of this study's plan (a folder such as "
+                f"{plan[0].folder!r})" if unknown else "--only: no fit named")
+        chosen_folders = set(only)
+        specs = [spec for spec in plan if spec.folder in chosen_folders]
+        if os.path.lexists(guard.root / "study.json"):
+            head = _read_json(guard.root / "study.json", "a calibration study's record")
+            if head.get("command") != command:
+                raise cal.CalibrationError(
+                    f"--only: '{guard.root / 'study.json'}' holds the study "
+                    f"{str(head.get('command'))[:200]!r}, not {command!r}; give its options")
+            kept = [r for r in head["runs"] if r.get("folder") not in chosen_folders]
+            cpu_before = float(head.get("cpu_seconds", 0.0))
     singles = sorted({_single_folder(spec) for spec in specs})
-    guard.check(["study.json", "profiles.json", "shipped/calibration.json",
+    guard.check(["study.json", *(["profiles.json"] if only is None else []),
+                 "shipped/calibration.json",
                  *(rel for spec in specs for rel in cal.planned_files(f"{spec.folder}/")),
                  *(f"{s}/single-00000.npz" for s in singles  # the journal's folders
                    if not os.path.lexists(guard.root / s / "single-00000.npz"))])
-    runs: list[dict] = []
+    new: list[dict] = []
     t0 = time.process_time()
-    command = _study_command(generations, popsize, single_generations, seed, readings, seeds,
-                             refine_generations)
-    total = sum(len(p) for p in phases)
-    for k, spec in enumerate(spec for p in phases for spec in p):
-        say(f"fit {k + 1}/{total}: {spec.folder}")
+
+    def merged() -> list[dict]:
+        return sorted(kept + new, key=lambda r: order.get(r.get("folder", ""), len(order)))
+
+    for k, spec in enumerate(specs):
+        say(f"fit {k + 1}/{len(specs)}: {spec.folder}")
         if spec.generations is not None and not os.path.lexists(
                 guard.root / spec.folder / "state"):
             _copy_state(guard, f"{spec.base_folder}/state", f"{spec.folder}/state")
@@ -275,20 +311,29 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
                             objective=spec.objective, single_state=single, guard=guard)
         rec = _compact(res[0].result, spec.role)
         rec["folder"] = spec.folder
-        runs.append(rec)
+        new.append(rec)
         guard.write_text("study.json", cal.record_json(
-            {"command": command, "cpu_seconds": time.process_time() - t0, "runs": runs}))
+            {**head, "command": command,
+             "cpu_seconds": cpu_before + time.process_time() - t0, "runs": merged()}))
+    runs = merged()
     judged = judge_fits(runs)
     best = choose(judged)
-    if profile and best is not None:
+    if only is None and profile and best is not None:
         say(f"profiles of {best['folder']}")
         prof = run_profiles("profiles/" + best["folder"].replace("/", "_"),
                             best["record"], budget=profile_budget, objective="table", say=say,
                             guard=guard)
         prof["base_folder"] = best["folder"]
         guard.write_text("profiles.json", cal.record_json(prof))
-    write_shipped(guard, judged)
-    return {"runs": runs}
+    shipped = best is not None and (only is None or os.path.lexists(
+        guard.root / best["folder"] / "calibration.json"))
+    if shipped:
+        write_shipped(guard, judged)
+    elif best is not None:
+        say(f"the rule's choice is {best['folder']}, whose files are not in {guard.root}: "
+            "shipped/ not written")
+    return {"runs": runs, "chosen": None if best is None else best["folder"],
+            "shipped": shipped}
 
 
 def _single_folder(spec: RunSpec) -> str:
