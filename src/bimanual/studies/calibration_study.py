@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from .._safeio import OutputFolder, read_record
+from .._safeio import OutputFolder, read_record, short
 from . import calibrate as cal
 from .evolution import MAX_STATE_BYTES, ResumableFit
 
@@ -274,7 +274,7 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
         unknown = [f for f in only if f not in order]
         if unknown or not only:
             raise cal.CalibrationError(
-                f"--only: {unknown[0]!r} is not a fit of this study's plan (a folder such as "
+                f"--only: {short(unknown[0])!r} is not a fit of this study's plan (a folder such as "
                 f"{plan[0].folder!r})" if unknown else "--only: no fit named")
         chosen_folders = set(only)
         specs = [spec for spec in plan if spec.folder in chosen_folders]
@@ -285,7 +285,11 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
                     f"--only: '{guard.root / 'study.json'}' holds the study "
                     f"{str(head.get('command'))[:200]!r}, not {command!r}; give its options")
             kept = [r for r in head["runs"] if r.get("folder") not in chosen_folders]
-            cpu_before = float(head.get("cpu_seconds", 0.0))
+            # the study's CPU time without the runs these fits replace (a fit's own time,
+            # its resumes included, is in its record)
+            cpu_before = float(head.get("cpu_seconds", 0.0)) - sum(
+                float(r["settings"].get("cpu_seconds", 0.0)) for r in head["runs"]
+                if r.get("folder") in chosen_folders)
     singles = sorted({_single_folder(spec) for spec in specs})
     guard.check(["study.json", *(["profiles.json"] if only is None else []),
                  "shipped/calibration.json",
@@ -312,9 +316,10 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
         rec = _compact(res[0].result, spec.role)
         rec["folder"] = spec.folder
         new.append(rec)
+        cpu = (cpu_before + sum(r["settings"]["cpu_seconds"] for r in new) if only is not None
+               else time.process_time() - t0)
         guard.write_text("study.json", cal.record_json(
-            {**head, "command": command,
-             "cpu_seconds": cpu_before + time.process_time() - t0, "runs": merged()}))
+            {**head, "command": command, "cpu_seconds": cpu, "runs": merged()}))
     runs = merged()
     judged = judge_fits(runs)
     best = choose(judged)
