@@ -366,6 +366,25 @@ def test_the_shipped_fit_is_the_rules_choice():
                                                       rel=REL)
 
 
+def test_a_fit_and_its_mirror_image_have_the_same_table():
+    """The model is symmetric under x -> -x: for every reading's fit kept in the package the
+    mirror image (ball and paddles negated) has the same objective, rerun through the
+    rallies; so the seeds' spread takes both images of one optimum as one (no spread)."""
+    for name, rec in cal.reading_records().items():
+        v = {k: q["value"] for k, q in rec["table_ii"]["parameters"].items()}
+        f = cs.evaluate_records([v, cs.mirror_values(v)], cal.record_reading(rec),
+                                float(rec["settings"]["limit"]))
+        assert f[1] == pytest.approx(f[0], rel=REL), name
+    rec = cal.calibrated_record()
+    twin = json.loads(json.dumps(rec))
+    for k in cs.MIRRORED:
+        twin["table_ii"]["parameters"][k]["value"] *= -1
+    spread = cs.seed_spread([rec, twin])
+    assert all(s["spread"] == 0 and s["mirrored"] == 1 for s in spread.values())
+    assert spread["ball.position"]["values"] == [rec["table_ii"]["parameters"][
+        "ball.position"]["value"]] * 2
+
+
 def test_identifiability_verdicts_on_constructed_profiles():
     """The verdict of a parameter from its profile and seeds: a profile rising on both sides
     with agreeing seeds is determined, one rising on one side one-sided, a flat one not."""

@@ -145,6 +145,12 @@ def _share(x: float) -> str:
     return "–" if math.isnan(x) else f"{x:.0%}"
 
 
+def _mirrored(spread: Mapping[str, dict]) -> int:
+    """How many seeds' fits :func:`~bimanual.studies.calibration_study.seed_spread` took as
+    their mirror image."""
+    return max((v.get("mirrored", 0) for v in spread.values()), default=0)
+
+
 def identifiability_tables(judged: Sequence[Mapping[str, Any]], prof: Mapping[str, Any] | None
                            ) -> tuple[list[str], dict]:
     """The seeds per reading (objective range), the spread of the profiled reading's
@@ -188,7 +194,9 @@ def identifiability_tables(judged: Sequence[Mapping[str, Any]], prof: Mapping[st
               f"own, differential evolution {prof['budget']['generations']} generations × "
               f"population {prof['budget']['popsize']} from the fit; objectives recomputed "
               f"now) and the spread over the {len(seeds)} seeds (as a share of the search "
-              "range; 'good' = seeds within "
+              "range, each fit taken on the best fit's side of its mirror image x -> -x, "
+              f"which has the same Table II: {_mirrored(spread)} of them mirrored; 'good' = "
+              "seeds within "
               f"{cs.PROFILE_RISE:g} of the best):", "",
               "| parameter | best | range within +0.05 of the best | spread over seeds (all, "
               "good) | Table II |", "|---|---:|---|---|---|"]
@@ -226,7 +234,8 @@ def reading_identifiability(judged: Sequence[Mapping[str, Any]], points: int = 9
                                       if name in spread else f"– / {share:.0%}")
     readings = list(by_reading)
     lines = ["Per reading at L = 1 m: the spread of the good seeds (within "
-             f"{cs.PROFILE_RISE:g} of the best) and the share of the range where the profile "
+             f"{cs.PROFILE_RISE:g} of the best; each fit on the best fit's side of its mirror "
+             "image) and the share of the range where the profile "
              "with the others fixed stays within the same rise, both as shares of the "
              "parameter's search range (computed now):", "",
              "| parameter | " + " | ".join(readings) + " |",

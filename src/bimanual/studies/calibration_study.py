@@ -38,8 +38,8 @@ Which parameters Table II determines (:func:`identifiability`)
 A parameter is *determined* when its refitted profile rises by more than
 :data:`PROFILE_RISE` above the best objective within its bounds on both sides of the optimum
 or up to a bound that binds (the objective's best lies within 2 % of it), and the seeds whose
-objective is within :data:`PROFILE_RISE` of the best agree on it to within 10 % of its range
-(when they do not: *the profile determines it, the seeds disagree*, the fits did not all
+objective is within :data:`PROFILE_RISE` of the best agree on it to within 10 % of its range,
+each taken on the best fit's side of its mirror image (:func:`mirror_values`) (when they do not: *the profile determines it, the seeds disagree*, the fits did not all
 reach the optimum); *one-sided* when the profile rises on one side only; *not determined*
 otherwise.
 """
@@ -69,7 +69,8 @@ __all__ = ["STUDY_READINGS", "TRADEOFF_READINGS", "ESTIMATE_READINGS", "REFINE_R
            "REFINE_GENERATIONS", "SINGLE_GENERATIONS", "WIDTHS", "SEEDS", "write_shipped",
            "RunSpec", "study_plan", "run_study", "run_profiles", "fixed_profiles",
            "identifiability", "PROFILE_POINTS", "PROFILE_RISE", "evaluate_records",
-           "seed_spread", "judge_fits", "choose", "score", "refresh_study",
+           "seed_spread", "MIRRORED", "mirror_values", "judge_fits", "choose", "score",
+           "refresh_study",
            "refresh_profiles"]
 
 #: The readings of the study: the default, the per-case damping, and the readings that change
@@ -538,29 +539,54 @@ def fixed_profiles(record: Mapping[str, Any], points: int = 13) -> dict[str, dic
     return out
 
 
+#: The values that change sign in a fit's mirror image ``x -> -x``: the ball's position and
+#: velocity and both paddles' positions. The model is linear (eqs. 1-9) and its margins,
+#: workspace and costs are symmetric about 0, so a fit and its mirror image play mirrored
+#: rallies with the same Table II (``tests/test_calibrate.py`` checks it for the fit of every
+#: reading kept in the package).
+MIRRORED = ("ball.position", "ball.velocity", "left.position", "right.position")
+
+
+def mirror_values(values: Mapping[str, float]) -> dict[str, float]:
+    """A fit's values in its mirror image (:data:`MIRRORED` negated, the others kept)."""
+    return {k: -float(v) if k in MIRRORED else float(v) for k, v in values.items()}
+
+
 def seed_spread(records: Sequence[Mapping[str, Any]]) -> dict[str, dict]:
     """Per parameter over the seeds' fits of one reading (``records``): the values, the
     spread as a fraction of the search range (search coordinates), and the same over the
-    fits whose objective is within :data:`PROFILE_RISE` of the best."""
+    fits whose objective is within :data:`PROFILE_RISE` of the best. A fit whose ball starts
+    on the other side of 0 than the best fit's is taken as its mirror image
+    (:func:`mirror_values`: the same Table II), so that the two mirror images of one
+    optimum do not count as seeds that disagree; ``mirrored`` counts those fits."""
     recs = sorted(records, key=lambda r: r["table_ii"]["optimiser_objective"])
     if not recs:
         return {}
     reading = cal.record_reading(recs[0])
     params = cal.rally_parameters(reading, float(recs[0]["settings"]["limit"]))
     best = recs[0]["table_ii"]["optimiser_objective"]
+
+    def values(rec: Mapping[str, Any]) -> dict[str, float]:
+        v = {k: q["value"] for k, q in rec["table_ii"]["parameters"].items()}
+        side = np.sign(v["ball.position"]) * np.sign(
+            recs[0]["table_ii"]["parameters"]["ball.position"]["value"])
+        return mirror_values(v) if side < 0 else v
+
+    flipped = sum(values(r) != {k: q["value"] for k, q in r["table_ii"]["parameters"].items()}
+                  for r in recs)
     good = [r for r in recs if r["table_ii"]["optimiser_objective"] <= best + PROFILE_RISE]
     out = {}
     for p in params:
         lo, hi = p.bounds
-        u_all = [p.coordinate(r["table_ii"]["parameters"][p.name]["value"]) for r in recs]
-        u_good = [p.coordinate(r["table_ii"]["parameters"][p.name]["value"]) for r in good]
+        u_all = [p.coordinate(values(r)[p.name]) for r in recs]
+        u_good = [p.coordinate(values(r)[p.name]) for r in good]
         # one fit has no spread: NaN, not 0 (a single seed cannot disagree with itself)
         out[p.name] = {"values": [p.value(u) for u in u_all],
                        "spread": (max(u_all) - min(u_all)) / (hi - lo)
                        if len(u_all) > 1 else math.nan,
                        "spread_good": (max(u_good) - min(u_good)) / (hi - lo)
                        if len(u_good) > 1 else math.nan,
-                       "good": len(good)}
+                       "good": len(good), "mirrored": flipped}
     return out
 
 
