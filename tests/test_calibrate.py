@@ -230,6 +230,41 @@ def test_the_study_root_is_one_guarded_folder(tmp_path):
     assert not list((tmp_path / "elsewhere").iterdir())
 
 
+def test_only_adds_the_named_fits_to_the_studys_record(tmp_path):
+    """``only`` runs the named fits of the plan alone and adds them to the runs the folder's
+    ``study.json`` holds (those kept unchanged, in the plan's order), each the fit a plain
+    ``calibrate`` of the same reading and seed finds; a folder outside the plan, or a record
+    of a study with other options, is refused before any work."""
+    out = tmp_path / "S"
+    args = {"generations": 1, "popsize": 5, "single_generations": 1,
+            "readings": ("time-unit",), "widths": (1.0,), "seeds": 2,
+            "refine_generations": 2}
+    first = cs.run_study(out, only=["time-unit/L1-s1-table"], **args)
+    assert [r["folder"] for r in first["runs"]] == ["time-unit/L1-s1-table"]
+    before = json.loads((out / "study.json").read_text())
+    assert not (out / "profiles.json").exists()
+    cs.run_study(out, only=["time-unit/L1-s0-table"], **args)
+    study = json.loads((out / "study.json").read_text())
+    assert study["command"] == before["command"]
+    assert [(r["folder"], r["role"]) for r in study["runs"]] == [
+        ("time-unit/L1-s0-table", "trade-off"), ("time-unit/L1-s1-table", "seeds")]
+    assert study["runs"][1] == before["runs"][0]
+    assert study["cpu_seconds"] > before["cpu_seconds"]
+    direct = cal.calibrate(tmp_path / "D", ["time-unit"], seed=1, generations=1, popsize=5,
+                           single_generations=1)[0].result
+    for part in ("table_ii", "single_collision"):
+        assert direct[part]["parameters"] == study["runs"][1][part]["parameters"]
+    with pytest.raises(cal.CalibrationError, match="not a fit of this study's plan"):
+        cs.run_study(out, only=["time-unit/L9-s0-table"], **args)
+    with pytest.raises(cal.CalibrationError, match="give its options"):
+        cs.run_study(out, only=["time-unit/L1-s1-table"], **{**args, "generations": 2})
+    assert json.loads((out / "study.json").read_text()) == study
+    res = run("calibrate", "--out", str(tmp_path / "o"), "--quiet", "--only",
+              "time-unit/L1-s1-table")
+    assert res.exit_code == 2 and "--only" in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize(("args", "fragment"), [
     (["--reading", "nonsense"], "--reading: unknown reading"),
     (["--reading", "foo.bar=1"], "key 'foo'"),
@@ -329,6 +364,25 @@ def test_the_shipped_fit_is_the_rules_choice():
     same = next(j for j in judged if j["folder"] == rec["folder"])
     assert same["mean_abs_ln_error"] == pytest.approx(rec["table_ii"]["mean_abs_ln_error"],
                                                       rel=REL)
+
+
+def test_a_fit_and_its_mirror_image_have_the_same_table():
+    """The model is symmetric under x -> -x: for every reading's fit kept in the package the
+    mirror image (ball and paddles negated) has the same objective, rerun through the
+    rallies; so the seeds' spread takes both images of one optimum as one (no spread)."""
+    for name, rec in cal.reading_records().items():
+        v = {k: q["value"] for k, q in rec["table_ii"]["parameters"].items()}
+        f = cs.evaluate_records([v, cs.mirror_values(v)], cal.record_reading(rec),
+                                float(rec["settings"]["limit"]))
+        assert f[1] == pytest.approx(f[0], rel=REL), name
+    rec = cal.calibrated_record()
+    twin = json.loads(json.dumps(rec))
+    for k in cs.MIRRORED:
+        twin["table_ii"]["parameters"][k]["value"] *= -1
+    spread = cs.seed_spread([rec, twin])
+    assert all(s["spread"] == 0 and s["mirrored"] == 1 for s in spread.values())
+    assert spread["ball.position"]["values"] == [rec["table_ii"]["parameters"][
+        "ball.position"]["value"]] * 2
 
 
 def test_identifiability_verdicts_on_constructed_profiles():

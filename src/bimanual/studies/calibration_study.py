@@ -38,8 +38,8 @@ Which parameters Table II determines (:func:`identifiability`)
 A parameter is *determined* when its refitted profile rises by more than
 :data:`PROFILE_RISE` above the best objective within its bounds on both sides of the optimum
 or up to a bound that binds (the objective's best lies within 2 % of it), and the seeds whose
-objective is within :data:`PROFILE_RISE` of the best agree on it to within 10 % of its range
-(when they do not: *the profile determines it, the seeds disagree*, the fits did not all
+objective is within :data:`PROFILE_RISE` of the best agree on it to within 10 % of its range,
+each taken on the best fit's side of its mirror image (:func:`mirror_values`) (when they do not: *the profile determines it, the seeds disagree*, the fits did not all
 reach the optimum); *one-sided* when the profile rises on one side only; *not determined*
 otherwise.
 """
@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from .._safeio import OutputFolder, read_record
+from .._safeio import OutputFolder, read_record, short
 from . import calibrate as cal
 from .evolution import MAX_STATE_BYTES, ResumableFit
 
@@ -69,7 +69,8 @@ __all__ = ["STUDY_READINGS", "TRADEOFF_READINGS", "ESTIMATE_READINGS", "REFINE_R
            "REFINE_GENERATIONS", "SINGLE_GENERATIONS", "WIDTHS", "SEEDS", "write_shipped",
            "RunSpec", "study_plan", "run_study", "run_profiles", "fixed_profiles",
            "identifiability", "PROFILE_POINTS", "PROFILE_RISE", "evaluate_records",
-           "seed_spread", "judge_fits", "choose", "score", "refresh_study",
+           "seed_spread", "MIRRORED", "mirror_values", "judge_fits", "choose", "score",
+           "refresh_study",
            "refresh_profiles"]
 
 #: The readings of the study: the default, the per-case damping, and the readings that change
@@ -236,7 +237,8 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
               readings: Sequence[str] = STUDY_READINGS, widths: Sequence[float] = WIDTHS,
               seeds: int = SEEDS, refine_generations: int = REFINE_GENERATIONS,
               profile: bool = True, profile_budget: Mapping[str, int] | None = None,
-              say: Callable[[str], None] | None = None, force: bool = False) -> dict:
+              say: Callable[[str], None] | None = None, force: bool = False,
+              only: Sequence[str] | None = None) -> dict:
     """Run the study's fits (:func:`study_plan`) into ``out``, writing ``study.json`` after
     every fit; then the profiles of the fit :func:`choose` picks (Table II objective) into
     ``profiles.json`` and that fit's files into ``shipped/`` (:func:`write_shipped`).
@@ -246,24 +248,63 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
     workspace and the seed share one journal (``out/single/``). ``out`` is one guarded
     folder (:class:`bimanual._safeio.OutputFolder`): ``single/``, every fit's folder, the
     profiles and ``shipped/`` are files of its one record; ``force`` replaces files it did
-    not write. Returns ``{"runs": [...]}``.
+    not write.
+
+    ``only`` (folders of the plan, e.g. ``time-unit/L1-s1-table``) runs those fits alone and
+    adds them to the runs ``out/study.json`` already holds (which must come from the same
+    study command; a run of the same folder is replaced), in the plan's order; the profiles
+    are not rerun (``profiles.json`` stays as it is) and ``shipped/`` is written when the
+    rule's choice has its files in ``out``. This is how fits the study did not reach are
+    added to a study's record, e.g. the one kept in the package.
+
+    Returns ``{"runs": [...], "chosen": folder or None, "shipped": whether shipped/ was
+    written}``.
     """
     guard = OutputFolder(out, "calibrate", force=force)
     say = say or (lambda msg: None)
     phases = study_plan(readings, widths, seeds, seed, refine_generations)
-    specs = [spec for p in phases for spec in p]
+    plan = [spec for p in phases for spec in p]
+    order = {spec.folder: k for k, spec in enumerate(plan)}
+    command = _study_command(generations, popsize, single_generations, seed, readings, seeds,
+                             refine_generations)
+    kept: list[dict] = []
+    head: dict[str, Any] = {}
+    cpu_before = 0.0
+    specs = plan
+    if only is not None:
+        unknown = [f for f in only if f not in order]
+        if unknown or not only:
+            raise cal.CalibrationError(
+                f"--only: {short(unknown[0])!r} is not a fit of this study's plan (a folder such as "
+                f"{plan[0].folder!r})" if unknown else "--only: no fit named")
+        chosen_folders = set(only)
+        specs = [spec for spec in plan if spec.folder in chosen_folders]
+        if os.path.lexists(guard.root / "study.json"):
+            head = _read_json(guard.root / "study.json", "a calibration study's record")
+            if head.get("command") != command:
+                raise cal.CalibrationError(
+                    f"--only: '{guard.root / 'study.json'}' holds the study "
+                    f"{str(head.get('command'))[:200]!r}, not {command!r}; give its options")
+            kept = [r for r in head["runs"] if r.get("folder") not in chosen_folders]
+            # the study's CPU time without the runs these fits replace (a fit's own time,
+            # its resumes included, is in its record)
+            cpu_before = float(head.get("cpu_seconds", 0.0)) - sum(
+                float(r["settings"].get("cpu_seconds", 0.0)) for r in head["runs"]
+                if r.get("folder") in chosen_folders)
     singles = sorted({_single_folder(spec) for spec in specs})
-    guard.check(["study.json", "profiles.json", "shipped/calibration.json",
+    guard.check(["study.json", *(["profiles.json"] if only is None else []),
+                 "shipped/calibration.json",
                  *(rel for spec in specs for rel in cal.planned_files(f"{spec.folder}/")),
                  *(f"{s}/single-00000.npz" for s in singles  # the journal's folders
                    if not os.path.lexists(guard.root / s / "single-00000.npz"))])
-    runs: list[dict] = []
+    new: list[dict] = []
     t0 = time.process_time()
-    command = _study_command(generations, popsize, single_generations, seed, readings, seeds,
-                             refine_generations)
-    total = sum(len(p) for p in phases)
-    for k, spec in enumerate(spec for p in phases for spec in p):
-        say(f"fit {k + 1}/{total}: {spec.folder}")
+
+    def merged() -> list[dict]:
+        return sorted(kept + new, key=lambda r: order.get(r.get("folder", ""), len(order)))
+
+    for k, spec in enumerate(specs):
+        say(f"fit {k + 1}/{len(specs)}: {spec.folder}")
         if spec.generations is not None and not os.path.lexists(
                 guard.root / spec.folder / "state"):
             _copy_state(guard, f"{spec.base_folder}/state", f"{spec.folder}/state")
@@ -275,20 +316,30 @@ def run_study(out: str | Path, generations: int = 120, popsize: int = 10,
                             objective=spec.objective, single_state=single, guard=guard)
         rec = _compact(res[0].result, spec.role)
         rec["folder"] = spec.folder
-        runs.append(rec)
+        new.append(rec)
+        cpu = (cpu_before + sum(r["settings"]["cpu_seconds"] for r in new) if only is not None
+               else time.process_time() - t0)
         guard.write_text("study.json", cal.record_json(
-            {"command": command, "cpu_seconds": time.process_time() - t0, "runs": runs}))
+            {**head, "command": command, "cpu_seconds": cpu, "runs": merged()}))
+    runs = merged()
     judged = judge_fits(runs)
     best = choose(judged)
-    if profile and best is not None:
+    if only is None and profile and best is not None:
         say(f"profiles of {best['folder']}")
         prof = run_profiles("profiles/" + best["folder"].replace("/", "_"),
                             best["record"], budget=profile_budget, objective="table", say=say,
                             guard=guard)
         prof["base_folder"] = best["folder"]
         guard.write_text("profiles.json", cal.record_json(prof))
-    write_shipped(guard, judged)
-    return {"runs": runs}
+    shipped = best is not None and (only is None or os.path.lexists(
+        guard.root / best["folder"] / "calibration.json"))
+    if shipped:
+        write_shipped(guard, judged)
+    elif best is not None:
+        say(f"the rule's choice is {best['folder']}, whose files are not in {guard.root}: "
+            "shipped/ not written")
+    return {"runs": runs, "chosen": None if best is None else best["folder"],
+            "shipped": shipped}
 
 
 def _single_folder(spec: RunSpec) -> str:
@@ -488,29 +539,54 @@ def fixed_profiles(record: Mapping[str, Any], points: int = 13) -> dict[str, dic
     return out
 
 
+#: The values that change sign in a fit's mirror image ``x -> -x``: the ball's position and
+#: velocity and both paddles' positions. The model is linear (eqs. 1-9) and its margins,
+#: workspace and costs are symmetric about 0, so a fit and its mirror image play mirrored
+#: rallies with the same Table II (``tests/test_calibrate.py`` checks it for the fit of every
+#: reading kept in the package).
+MIRRORED = ("ball.position", "ball.velocity", "left.position", "right.position")
+
+
+def mirror_values(values: Mapping[str, float]) -> dict[str, float]:
+    """A fit's values in its mirror image (:data:`MIRRORED` negated, the others kept)."""
+    return {k: -float(v) if k in MIRRORED else float(v) for k, v in values.items()}
+
+
 def seed_spread(records: Sequence[Mapping[str, Any]]) -> dict[str, dict]:
     """Per parameter over the seeds' fits of one reading (``records``): the values, the
     spread as a fraction of the search range (search coordinates), and the same over the
-    fits whose objective is within :data:`PROFILE_RISE` of the best."""
+    fits whose objective is within :data:`PROFILE_RISE` of the best. A fit whose ball starts
+    on the other side of 0 than the best fit's is taken as its mirror image
+    (:func:`mirror_values`: the same Table II), so that the two mirror images of one
+    optimum do not count as seeds that disagree; ``mirrored`` counts those fits."""
     recs = sorted(records, key=lambda r: r["table_ii"]["optimiser_objective"])
     if not recs:
         return {}
     reading = cal.record_reading(recs[0])
     params = cal.rally_parameters(reading, float(recs[0]["settings"]["limit"]))
     best = recs[0]["table_ii"]["optimiser_objective"]
+
+    def values(rec: Mapping[str, Any]) -> dict[str, float]:
+        v = {k: q["value"] for k, q in rec["table_ii"]["parameters"].items()}
+        side = np.sign(v["ball.position"]) * np.sign(
+            recs[0]["table_ii"]["parameters"]["ball.position"]["value"])
+        return mirror_values(v) if side < 0 else v
+
+    flipped = sum(values(r) != {k: q["value"] for k, q in r["table_ii"]["parameters"].items()}
+                  for r in recs)
     good = [r for r in recs if r["table_ii"]["optimiser_objective"] <= best + PROFILE_RISE]
     out = {}
     for p in params:
         lo, hi = p.bounds
-        u_all = [p.coordinate(r["table_ii"]["parameters"][p.name]["value"]) for r in recs]
-        u_good = [p.coordinate(r["table_ii"]["parameters"][p.name]["value"]) for r in good]
+        u_all = [p.coordinate(values(r)[p.name]) for r in recs]
+        u_good = [p.coordinate(values(r)[p.name]) for r in good]
         # one fit has no spread: NaN, not 0 (a single seed cannot disagree with itself)
         out[p.name] = {"values": [p.value(u) for u in u_all],
                        "spread": (max(u_all) - min(u_all)) / (hi - lo)
                        if len(u_all) > 1 else math.nan,
                        "spread_good": (max(u_good) - min(u_good)) / (hi - lo)
                        if len(u_good) > 1 else math.nan,
-                       "good": len(good)}
+                       "good": len(good), "mirrored": flipped}
     return out
 
 
