@@ -417,7 +417,6 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                    else _mg.kkt(w, grad, e, kmat, lo, hi, eps, etol, e_ulp, pl))
     piv = ie
     small_steps = 0
-    bound = 0.0
     for _it in range(maxit):
         counts[0] += 1
         s = 1.0 if e[ie] >= 0 else -1.0
@@ -476,7 +475,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
             eps_a = min(math.sqrt(eps_a), 1e-3 * wmax)
             nf = 0
             for i in range(m):
-                free[i] = i != blocked and not ((w[i] <= lo[i] + eps_a and rg[i] > 0.0)
+                free[i] = not ((w[i] <= lo[i] + eps_a and rg[i] > 0.0)
                                                 or (w[i] >= hi[i] - eps_a and rg[i] < 0.0))
                 if free[i] and not (active and i == piv):
                     idx[nf] = i
@@ -486,11 +485,13 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                 return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
             for i in range(m):
                 d[i] = 0.0 if free[i] else (-rg[i] / hf[i] if hf[i] > 0 else 0.0)
+            # the decrement of the projected Newton step (Bertsekas' Armijo term): the free
+            # weights' Newton part and the bound-fixed weights' projected part
             dec = 0.0
+            for i in range(m):
+                if not free[i]:
+                    dec += rg[i] * (min(max(w[i] + d[i], lo[i]), hi[i]) - w[i])
             dp = 0.0
-            if blocked >= 0:  # the former pivot moves onto the bound it was heading for
-                d[blocked] = bound - w[blocked]
-                dp -= a[blocked] * d[blocked]
             for c in range(nf):
                 i = idx[c]
                 d[i] = wt[c]
@@ -498,15 +499,12 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                 dp -= a[i] * wt[c]
             if active:
                 d[piv] = dp / a[piv]
-            # the tangent step carries the pivot out of its box: hold it at that bound and
-            # eliminate another weight (the ratio test of the elimination variable)
+            # the tangent step carries the pivot out of its box: eliminate another weight and
+            # take the step again with the former pivot free, its bound held by the projection
+            # (a basis change of the reduced-gradient method)
             if not (active and blocked < 0 and arg >= 0 and arg != piv):
                 break
-            if w[piv] + d[piv] > hi[piv]:
-                bound = hi[piv]
-            elif w[piv] + d[piv] < lo[piv]:
-                bound = lo[piv]
-            else:
+            if lo[piv] <= w[piv] + d[piv] <= hi[piv]:
                 break
             blocked = piv
             piv = arg
