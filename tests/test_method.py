@@ -231,6 +231,38 @@ def test_long_horizons_are_optimal_on_the_margin(task):
     assert task.margin - tol <= abs(res.error) <= task.margin + tol
 
 
+# long eq. (24) tasks whose position weights are tiny beside q_vR[N] (f is almost all the
+# coordination term): the spike of attention the first steps leave on the pivot has to be
+# spread over the window, by the pivot's change and the bound-fixed weights' decrement
+LONG_FULL = [
+    (TrackingTask(horizon=300, damping=0.050523381400190095, control_penalty=1.0, margin=0.03,
+                  paddle_position=-1.4461879105349689, paddle_velocity=0.011606400326490091,
+                  ball_position=6.328039754944745, ball_velocity=-0.0023514752779272736),
+     Coordination(damping=2.575064624705524, control_penalty=1.0,
+                  position=0.1613348794375267, margin=0.03)),
+    (TrackingTask(horizon=300, damping=0.09545300633792594, control_penalty=1.0, margin=0.03,
+                  paddle_position=-0.48192092628531086, paddle_velocity=0.0033249713261382474,
+                  ball_position=10.333589212672374, ball_velocity=0.010897564973742285),
+     Coordination(damping=1.9576554272151157, control_penalty=1.0,
+                  position=-0.29525892821542954, margin=0.03)),
+]
+
+
+@pytest.mark.parametrize("pair", LONG_FULL, ids=["N300-spike", "N300-window"])
+def test_long_coordinated_tasks_are_certified(pair):
+    """Certified, and the KKT conditions recomputed here from the dense attention space
+    (NumPy's solves, :func:`_kkt`) hold; the dense kind of data reaches the same optimum."""
+    task, coord = pair
+    res = solve_attention(task, coord)
+    assert_solved(res)
+    kkt, err = _kkt(task, coord, res)
+    assert kkt <= 1e-6 and err <= task.margin * (1 + 1e-9), (kkt, err)
+    dense, large = _both_kinds(task, coord)
+    assert dense.status[0] == large.status[0] == 0
+    fd, fl = float(dense.objective[0]), float(large.objective[0])
+    assert abs(fl - fd) <= 1e-8 * fd
+
+
 def test_the_window_starts_reach_the_early_window():
     """A ball metres away (large |z|): the optimum is a window of early attention (steps 3
     and 4) plus q_p[N]; the closed-form start alone ends in the late window's local minimum
