@@ -49,7 +49,7 @@ from ..model import lq as _lq
 from . import objective as _obj
 
 __all__ = ["workspace", "objective", "kkt", "reduce", "expand", "worst", "error_row",
-           "velocity_weight"]
+           "velocity_weight", "cholesky", "cholesky_solve"]
 
 #: a margin's pivot is a position weight while its entry is within this fraction of the
 #: largest (the charge of ``q_v`` is not monotone; as :data:`.method.PIVOT_THRESHOLD`)
@@ -301,6 +301,54 @@ def _drop(na, con, J, r):
 
 
 @_jit
+def cholesky(a, n, low):
+    """Cholesky of ``a[:n, :n] + τI`` into ``low`` with the smallest ``τ`` of ``0, 1e-8 d,
+    4e-8 d, ...`` (``d`` the largest diagonal entry) that succeeds; returns ``τ`` (-1 on
+    failure): the reduced Hessian of one margin (:func:`.method._direction`) and of several
+    (:func:`reduce`)."""
+    d = 1e-300
+    for i in range(n):
+        d = max(d, abs(a[i, i]))
+    tau = 0.0
+    for _attempt in range(40):
+        ok = True
+        for j in range(n):
+            s = a[j, j] + tau
+            for c in range(j):
+                s -= low[j, c] * low[j, c]
+            if not s > 1e-14 * d:
+                ok = False
+                break
+            ljj = math.sqrt(s)
+            low[j, j] = ljj
+            for i in range(j + 1, n):
+                t = a[i, j]
+                for c in range(j):
+                    t -= low[i, c] * low[j, c]
+                low[i, j] = t / ljj
+        if ok:
+            return tau
+        tau = 1e-8 * d if tau == 0.0 else 4.0 * tau
+    return -1.0
+
+
+@_jit
+def cholesky_solve(low, n, d):
+    """``d <- (L L^T)^{-1} d`` for the factor ``low`` of :func:`cholesky` (forward and back
+    substitution, in place)."""
+    for i in range(n):
+        t = d[i]
+        for c in range(i):
+            t -= low[i, c] * d[c]
+        d[i] = t / low[i, i]
+    for i in range(n - 1, -1, -1):
+        t = d[i]
+        for c in range(i + 1, n):
+            t -= low[c, i] * d[c]
+        d[i] = t / low[i, i]
+
+
+@_jit
 def reduce(e, K, w, grad, hf, lo, hi, eps, etol, first, pl, rg, rmat, d):
     """The reduced Newton system of the plan at ``w`` (module docstring): the active set,
     its pivots and multipliers (kept in ``pl`` for :func:`expand` and :func:`.restoration.restore`), the
@@ -457,16 +505,7 @@ def expand(low, nf, w, rg, hf, lo, hi, pl, d, dfull):
     na = iw[_NUM, 0]
     G = fm[2]
     bnd = fv[_BND]
-    for i in range(nf):  # L L^T y = -rg_F
-        t = d[i]
-        for c in range(i):
-            t -= low[i, c] * d[c]
-        d[i] = t / low[i, i]
-    for i in range(nf - 1, -1, -1):
-        t = d[i]
-        for c in range(i + 1, nf):
-            t -= low[c, i] * d[c]
-        d[i] = t / low[i, i]
+    cholesky_solve(low, nf, d)  # L L^T y = -rg_F
     dec = 0.0
     for i in range(m):
         if role[i] == _FIXED_W:

@@ -253,37 +253,6 @@ def _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp):
 
 
 @_jit
-def _cholesky(a, n, low):
-    """Cholesky of ``a[:n, :n] + τI`` into ``low`` with the smallest ``τ`` of ``0, 1e-8 d,
-    4e-8 d, ...`` (``d`` the largest diagonal entry) that succeeds; returns ``τ`` (-1 on
-    failure)."""
-    d = 1e-300
-    for i in range(n):
-        d = max(d, abs(a[i, i]))
-    tau = 0.0
-    for _attempt in range(40):
-        ok = True
-        for j in range(n):
-            s = a[j, j] + tau
-            for c in range(j):
-                s -= low[j, c] * low[j, c]
-            if not s > 1e-14 * d:
-                ok = False
-                break
-            ljj = math.sqrt(s)
-            low[j, j] = ljj
-            for i in range(j + 1, n):
-                t = a[i, j]
-                for c in range(j):
-                    t -= low[i, c] * low[j, c]
-                low[i, j] = t / ljj
-        if ok:
-            return tau
-        tau = 1e-8 * d if tau == 0.0 else 4.0 * tau
-    return -1.0
-
-
-@_jit
 def _hess_reduced(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, v, out, t1, t2):
     """``out = Z^T H Z v`` for ``v`` on the free set ``idx[:nf]`` (Riccati data): ``H =
     diag(hf) + λ s ∇²E``, ``Z`` the tangent map with the pivot eliminated (``a = s ∇E``)."""
@@ -308,7 +277,7 @@ def _hess_reduced(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, v, out
 def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, vec, rmat,
                low, extra=False):
     """The reduced Newton step ``d`` on the free set (``-R^{-1} rg``): dense data by the
-    Cholesky of the formed ``R = Z^T H Z`` (made positive definite, :func:`_cholesky`);
+    Cholesky of the formed ``R = Z^T H Z`` (made positive definite, :func:`.margins.cholesky`);
     Riccati data by conjugate gradients on :func:`_hess_reduced`, stopped at negative
     curvature; ``extra``: plus :func:`.objective.hess_extra` (dense). False on failure."""
     m = e.shape[0]
@@ -337,20 +306,11 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
                     hij += (-hip * a[j] - a[i] * hjp) / ap + hpp * a[i] * a[j] / (ap * ap)
                 rmat[c1, c2] = hij
                 rmat[c2, c1] = hij
-        if _cholesky(rmat, nf, low) < 0.0:
+        if _mg.cholesky(rmat, nf, low) < 0.0:
             return False
         for c in range(nf):
             d[c] = -rg[idx[c]]
-        for i in range(nf):  # forward and back substitution
-            t = d[i]
-            for c in range(i):
-                t -= low[i, c] * d[c]
-            d[i] = t / low[i, i]
-        for i in range(nf - 1, -1, -1):
-            t = d[i]
-            for c in range(i + 1, nf):
-                t -= low[c, i] * d[c]
-            d[i] = t / low[i, i]
+        _mg.cholesky_solve(low, nf, d)
         return True
     res, pv, hp, pre, t1, t2 = vec[7], vec[8], vec[9], vec[10], vec[11], vec[12]
     r0 = 0.0
@@ -428,7 +388,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
             for _pass in range(m + 1):  # (again after a pivot or a bound was held)
                 nf, lam = _mg.reduce(e, kmat, w, grad, hf, lo, hi, eps, etol, _pass == 0,
                                      pl, rg, rmat, wt)
-                if nf > 0 and _cholesky(rmat, nf, low) < 0.0:
+                if nf > 0 and _mg.cholesky(rmat, nf, low) < 0.0:
                     return (kkt <= CERTIFIED_KKT and _mg.worst(e, pl[0]) <= eps + etol,
                             lam_ls, f, kkt)
                 dec, again = _mg.expand(low, nf, w, rg, hf, lo, hi, pl, wt, d)
