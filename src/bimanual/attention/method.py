@@ -70,7 +70,7 @@ from .._jit import prange
 from ..model import lq as _lq
 from .assembly import assemble
 from .kernel import column, error_after, factor, hess_apply, hess_entry, kind, step_to, update
-from .margins import expand, reduce, worst
+from .margins import cholesky, cholesky_solve, expand, reduce, worst
 from .margins import kkt as margin_kkt
 from .margins import objective as margin_objective
 from .objective import basins as objective_basins
@@ -264,37 +264,6 @@ def _kkt(w, grad, e, kv, lo, hi, ie, eps, etol, e_ulp):
 
 
 @_jit
-def _cholesky(a, n, low):
-    """Cholesky of ``a[:n, :n] + τI`` into ``low`` with the smallest ``τ`` of ``0, 1e-8 d,
-    4e-8 d, ...`` (``d`` the largest diagonal entry) that succeeds; returns ``τ`` (-1 on
-    failure)."""
-    d = 1e-300
-    for i in range(n):
-        d = max(d, abs(a[i, i]))
-    tau = 0.0
-    for _attempt in range(40):
-        ok = True
-        for j in range(n):
-            s = a[j, j] + tau
-            for c in range(j):
-                s -= low[j, c] * low[j, c]
-            if not s > 1e-14 * d:
-                ok = False
-                break
-            ljj = math.sqrt(s)
-            low[j, j] = ljj
-            for i in range(j + 1, n):
-                t = a[i, j]
-                for c in range(j):
-                    t -= low[i, c] * low[j, c]
-                low[i, j] = t / ljj
-        if ok:
-            return tau
-        tau = 1e-8 * d if tau == 0.0 else 4.0 * tau
-    return -1.0
-
-
-@_jit
 def _hess_reduced(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, v, out, t1, t2):
     """``out = Z^T H Z v`` for ``v`` on the free set ``idx[:nf]`` (Riccati data): ``H =
     diag(hf) + λ s ∇²E``, ``Z`` the tangent map with the pivot eliminated (``a = s ∇E``)."""
@@ -319,7 +288,7 @@ def _hess_reduced(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, v, out
 def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, vec, rmat,
                low, extra=False):
     """The reduced Newton step ``d`` on the free set (``-R^{-1} rg``): dense data by the
-    Cholesky of the formed ``R = Z^T H Z`` (made positive definite, :func:`_cholesky`);
+    Cholesky of the formed ``R = Z^T H Z`` (made positive definite, :func:`.margins.cholesky`);
     Riccati data by conjugate gradients on :func:`_hess_reduced`, stopped at negative
     curvature; ``extra``: plus :func:`.objective.hess_extra` (dense). False on failure."""
     m = e.shape[0]
@@ -348,20 +317,11 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
                     hij += (-hip * a[j] - a[i] * hjp) / ap + hpp * a[i] * a[j] / (ap * ap)
                 rmat[c1, c2] = hij
                 rmat[c2, c1] = hij
-        if _cholesky(rmat, nf, low) < 0.0:
+        if cholesky(rmat, nf, low) < 0.0:
             return False
         for c in range(nf):
             d[c] = -rg[idx[c]]
-        for i in range(nf):  # forward and back substitution
-            t = d[i]
-            for c in range(i):
-                t -= low[i, c] * d[c]
-            d[i] = t / low[i, i]
-        for i in range(nf - 1, -1, -1):
-            t = d[i]
-            for c in range(i + 1, nf):
-                t -= low[c, i] * d[c]
-            d[i] = t / low[i, i]
+        cholesky_solve(low, nf, d)
         return True
     res, pv, hp, pre, t1, t2 = vec[7], vec[8], vec[9], vec[10], vec[11], vec[12]
     r0 = 0.0
@@ -428,7 +388,6 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                    else margin_kkt(w, grad, e, kmat, lo, hi, eps, etol, e_ulp, pl))
     piv = ie
     small_steps = 0
-    bound = 0.0
     for _it in range(maxit):
         counts[0] += 1
         s = 1.0 if e[ie] >= 0 else -1.0
@@ -440,7 +399,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
             for _pass in range(m + 1):  # (again after a pivot or a bound was held)
                 nf, lam = reduce(e, kmat, w, grad, hf, lo, hi, eps, etol, _pass == 0,
                                  pl, rg, rmat, wt)
-                if nf > 0 and _cholesky(rmat, nf, low) < 0.0:
+                if nf > 0 and cholesky(rmat, nf, low) < 0.0:
                     return (kkt <= CERTIFIED_KKT and worst(e, pl[0]) <= eps + etol,
                             lam_ls, f, kkt)
                 dec, again = expand(low, nf, w, rg, hf, lo, hi, pl, wt, d)
@@ -487,7 +446,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
             eps_a = min(math.sqrt(eps_a), 1e-3 * wmax)
             nf = 0
             for i in range(m):
-                free[i] = i != blocked and not ((w[i] <= lo[i] + eps_a and rg[i] > 0.0)
+                free[i] = not ((w[i] <= lo[i] + eps_a and rg[i] > 0.0)
                                                 or (w[i] >= hi[i] - eps_a and rg[i] < 0.0))
                 if free[i] and not (active and i == piv):
                     idx[nf] = i
@@ -497,11 +456,13 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                 return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
             for i in range(m):
                 d[i] = 0.0 if free[i] else (-rg[i] / hf[i] if hf[i] > 0 else 0.0)
+            # the decrement of the projected Newton step (Bertsekas' Armijo term): the free
+            # weights' Newton part and the bound-fixed weights' projected part
             dec = 0.0
+            for i in range(m):
+                if not free[i]:
+                    dec += rg[i] * (min(max(w[i] + d[i], lo[i]), hi[i]) - w[i])
             dp = 0.0
-            if blocked >= 0:  # the former pivot moves onto the bound it was heading for
-                d[blocked] = bound - w[blocked]
-                dp -= a[blocked] * d[blocked]
             for c in range(nf):
                 i = idx[c]
                 d[i] = wt[c]
@@ -509,15 +470,12 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                 dp -= a[i] * wt[c]
             if active:
                 d[piv] = dp / a[piv]
-            # the tangent step carries the pivot out of its box: hold it at that bound and
-            # eliminate another weight (the ratio test of the elimination variable)
+            # the tangent step carries the pivot out of its box: eliminate another weight and
+            # take the step again with the former pivot free, its bound held by the projection
+            # (a basis change of the reduced-gradient method)
             if not (active and blocked < 0 and arg >= 0 and arg != piv):
                 break
-            if w[piv] + d[piv] > hi[piv]:
-                bound = hi[piv]
-            elif w[piv] + d[piv] < lo[piv]:
-                bound = lo[piv]
-            else:
+            if lo[piv] <= w[piv] + d[piv] <= hi[piv]:
                 break
             blocked = piv
             piv = arg
