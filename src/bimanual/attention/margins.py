@@ -1,6 +1,7 @@
 r"""Several margins at once (juggling, docs/juggling.md): the parts of the method of
 :mod:`.method` that a plan with one margin constraint per ball, and the per-step attention
-capacity, needs. The one-margin task never calls them.
+capacity, needs. Of these the one-margin method calls only the shifted Cholesky
+(:func:`cholesky`, :func:`cholesky_solve`).
 
 Problem (eq. 10 per ball, eq. 24 with one charge per ball; :func:`.assembly.assemble_plan`)
 
@@ -306,7 +307,7 @@ def cholesky(a, n, low):
     """Cholesky of ``a[:n, :n] + τI`` into ``low`` with the smallest ``τ`` of ``0, 1e-8 d,
     4e-8 d, ...`` (``d`` the largest diagonal entry) that succeeds; returns ``τ`` (-1 on
     failure): the reduced Hessian of one margin (:func:`.method._direction`) and of several
-    (:func:`reduce`)."""
+    (the matrix :func:`reduce` builds, factored by :func:`.method._newton`)."""
     d = 1e-300
     for i in range(n):
         d = max(d, abs(a[i, i]))
