@@ -553,15 +553,25 @@ def _run(p, z, w0, lo, hi, r, ie, eps, etol, coord, has, ws, maxit, tol, counts,
     q = w0[ie]
     cert, lam, f, kkt = _newton(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit, tol,
                                 counts)
+    keep_best(cert, f, lam, e[ie], kkt, w0, wout, best, m)
+    return (f if cert else np.inf), q
+
+
+@_jit
+def keep_best(cert, f, lam, err, kkt, w, wout, best, m):
+    """Keep the minimum ``w[:m]`` a start reached (objective ``f``, multiplier ``lam``, margin error
+    ``err``, KKT residual ``kkt``) in ``wout``/``best`` when it is better than the one kept: a
+    certified minimum beats every uncertified one and a certified one with a higher ``f``; an
+    uncertified one is kept only while none is certified, the lower ``f`` first. The one rule
+    for every start, of one margin (:func:`_run`) and of several (:mod:`.plans`)."""
     status = OPTIMAL if cert else NOT_CONVERGED
     better = (status == OPTIMAL and (best[4] != OPTIMAL or f < best[0])) or (
         status == NOT_CONVERGED and best[4] != OPTIMAL
         and (best[4] != NOT_CONVERGED or f < best[0]))
     if better:
         for i in range(m):
-            wout[i] = w0[i]
-        best[0], best[1], best[2], best[3], best[4] = f, lam, e[ie], kkt, status
-    return (f if cert else np.inf), q
+            wout[i] = w[i]
+        best[0], best[1], best[2], best[3], best[4] = f, lam, err, kkt, status
 
 
 @_jit

@@ -29,7 +29,6 @@ from .._codes import (
     COORD_SIZE,
     EXACT_TABLE,
     INFEASIBLE,
-    NOT_CONVERGED,
     OPTIMAL,
     PLAN_BLOCK,
     PLAN_HEAD,
@@ -43,7 +42,16 @@ from .kernel import factor
 from .margins import error_row, velocity_weight, workspace, worst
 from .margins import kkt as margin_kkt
 from .margins import objective as margin_objective
-from .method import WINDOW_WEIGHT, WINDOWS, _execute, _newton, _solve_task, _tolerances, _workspace
+from .method import (
+    WINDOW_WEIGHT,
+    WINDOWS,
+    _execute,
+    _newton,
+    _solve_task,
+    _tolerances,
+    _workspace,
+    keep_best,
+)
 from .objective import basins as objective_basins
 from .objective import charge, reported
 from .restoration import phase_one
@@ -143,14 +151,7 @@ def _plan_starts(p, z, w0, lo, hi, r, eps, coord, has, ws, pl, maxit, tol, count
                 continue
         cert, lam, f, kkt = _newton(p, z, w0, lo, hi, r, ie, eps, coord, has, ws, maxit,
                                     tol, counts, pl)
-        status = OPTIMAL if cert else NOT_CONVERGED
-        better = (status == OPTIMAL and (best[4] != OPTIMAL or f < best[0])) or (
-            status == NOT_CONVERGED and best[4] != OPTIMAL
-            and (best[4] != NOT_CONVERGED or f < best[0]))
-        if better:
-            for i in range(m):
-                wout[i] = w0[i]
-            best[0], best[1], best[2], best[3], best[4] = f, lam, worst(e, lay), kkt, status
+        keep_best(cert, f, lam, worst(e, lay), kkt, w0, wout, best, m)
 
 
 @_jit
