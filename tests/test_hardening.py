@@ -187,8 +187,8 @@ def test_a_miss_just_over_the_margin_does_not_claim_optimal(monkeypatch):
 
     real = rally_mod.solve_arrays
 
-    def edge(tasks, coords, options):  # the plan lands 1e-9 m outside the margin
-        res = real(tasks, coords, options)
+    def edge(tasks, coords, options, **kwargs):  # the plan lands 1e-9 m outside the margin
+        res = real(tasks, coords, options, **kwargs)
         y_n = tasks.ball_trajectory()[:, -1]
         res.paddle_position[:, -1] = y_n - (tasks.margin + 1e-9)
         return res

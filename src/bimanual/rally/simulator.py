@@ -42,7 +42,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Callable, Sequence
-from typing import Any, cast
+from typing import cast
 
 import numpy as np
 
@@ -237,11 +237,9 @@ class _Rallies:
         if coupled:  # the idle paddle of the joint plan (docs/coupling.md)
             cpl = np.stack([self.kappa[idx], self.idle_code[idx], d_o, self.penalty[idx, other],
                             vo, po], axis=1)
-        # the paper's call unless coupled
-        joint: dict[str, Any] = {} if cpl is None else {"coupling": cpl}
         with many_solves():  # a rally is not a lone small task (stability, estimates too)
             res = solve_arrays(tasks, coords, RALLY_OPTIONS if options is None else options,
-                               **joint)
+                               coupling=cpl)
         # (a coupled batch sets the idle paddle's arrays)
         idle_u = np.zeros((b, n - 1)) if cpl is None else cast(np.ndarray, res.idle_control)
         idle_cost = np.zeros(b) if cpl is None else cast(np.ndarray, res.idle_control_cost)
