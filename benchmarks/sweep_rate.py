@@ -79,7 +79,7 @@ CLUSTER_START = r"""
 import json, sys, time
 t0 = time.perf_counter()
 import distributed
-from bimanual.sweeps import _load_solver
+from bimanual.sweeps.cluster import _load_solver
 with distributed.LocalCluster(n_workers=int(sys.argv[1]), threads_per_worker=1,
                               processes=True, dashboard_address=":0") as cluster:
     with distributed.Client(cluster) as client:

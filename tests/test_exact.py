@@ -209,7 +209,8 @@ def test_exact_is_a_sweep_key():
     """``reading.estimate = ["clamped", "exact"]`` in a sweep grid: one chunk's rows equal the
     rallies simulated directly (the sweep's engine is the batched one)."""
     pytest.importorskip("pandas")
-    from bimanual.sweeps import _run_chunk, parse_sweep
+    from bimanual.sweeps import parse_sweep
+    from bimanual.sweeps.runner import _run_chunk
 
     spec = parse_sweep({"base": "strong-coordination", "collisions": 3, "chunk_size": 2,
                         "grid": {"reading.estimate": ["clamped", "exact"]}}, "s.toml")

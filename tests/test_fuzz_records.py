@@ -122,7 +122,8 @@ def manifests(draw, entries: list[dict]) -> bytes:
 def test_fuzz_sweep_manifest_and_parts(finished, data):
     """A resumed sweep keeps a part only if it holds its chunk's points; the table read back
     is the finished sweep's for every chunk kept."""
-    from bimanual.sweeps import SweepError, _verify_parts, load_results, output_folder
+    from bimanual.sweeps import SweepError, load_results, output_folder
+    from bimanual.sweeps.store import _verify_parts
 
     spec, src, ref = finished
     with tempfile.TemporaryDirectory() as d:
@@ -164,7 +165,8 @@ def test_fuzz_sweep_manifest_and_parts(finished, data):
 @FUZZ
 @given(st.data())
 def test_fuzz_sweep_json(finished, data):
-    from bimanual.sweeps import SweepError, _check_out, output_folder
+    from bimanual.sweeps import SweepError, output_folder
+    from bimanual.sweeps.store import _check_out
 
     spec, src, _ = finished
     valid = json.loads((src / "sweep.json").read_text())

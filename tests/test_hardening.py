@@ -708,7 +708,7 @@ def test_options_must_be_solver_options():
 def test_a_manifest_cut_mid_line_gets_the_next_entry_on_its_own_line(tmp_path):
     pd = pytest.importorskip("pandas")
     pytest.importorskip("pyarrow")
-    from bimanual import sweeps
+    from bimanual.sweeps import store as sweeps
 
     folder = sweeps.output_folder(tmp_path)
     with folder.open_append(sweeps._MANIFEST) as fh:

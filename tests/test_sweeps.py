@@ -274,7 +274,7 @@ def test_a_small_sweep_runs_in_process_without_a_cluster(reference, tmp_path, mo
     """Below IN_PROCESS_MAX_POINTS points to compute no cluster is started (its start-up
     would cost more than it saves); the parts are those of the Dask run, chunk by chunk, and
     a lockstep batch holds several chunks."""
-    import bimanual.sweeps as sw
+    import bimanual.sweeps.runner as sw
 
     spec, ref = reference
     assert spec.n_points <= sw.IN_PROCESS_MAX_POINTS
@@ -315,7 +315,7 @@ def test_workers_load_the_solver_once_and_the_client_announces_a_compile(
     compiles first and the others then load its build."""
     from helpers import new_solver_process
 
-    import bimanual.sweeps as sw
+    import bimanual.sweeps.cluster as sw
     from bimanual.attention import solver
 
     spec, ref = reference
@@ -354,7 +354,7 @@ def test_workers_load_the_solver_once_and_the_client_announces_a_compile(
 def test_without_callbacks_the_client_warns_once(client, monkeypatch):
     from helpers import new_solver_process
 
-    import bimanual.sweeps as sw
+    import bimanual.sweeps.cluster as sw
     from bimanual import CompileWarning
     from bimanual.attention import solver
 
@@ -370,7 +370,7 @@ def test_a_chunk_on_a_worker_leaves_the_compile_notice_to_the_client(reference,
                                                                      monkeypatch):
     import warnings
 
-    import bimanual.sweeps as sw
+    import bimanual.sweeps.runner as sw
     from bimanual import CompileWarning
 
     spec, ref = reference
@@ -559,7 +559,7 @@ def test_sweep_size_limit_names_the_limit():
 
 
 def test_huge_sweep_checks_each_chunk_when_it_is_built(monkeypatch):
-    import bimanual.sweeps as sw
+    import bimanual.sweeps.spec as sw
 
     monkeypatch.setattr(sw, "FULL_VALIDATION_POINTS", 4)
     # each value is valid with the others' first values; horizon 3 x attention_dims 5 is not
@@ -696,7 +696,7 @@ def test_a_local_cluster_of_more_workers_than_cpus_is_refused_before_anything(tm
 
 
 def test_silent_scheduler_times_out_with_one_line_and_no_folder(tmp_path, monkeypatch):
-    import bimanual.sweeps as sw
+    import bimanual.sweeps.cluster as sw
 
     monkeypatch.setattr(sw, "SCHEDULER_TIMEOUT", 1.0)
     srv, address = _server("silent")
