@@ -72,8 +72,12 @@ def main() -> None:
     import bimanual.sweeps as sw
 
     _ROWS.append(("import bimanual.sweeps, sweep_plots", time.process_time() - c))
-    for name in ("load_sweep", "_simulate", "_write_part", "load_results", "summarize"):
+    import bimanual.sweeps.runner as runner
+
+    for name in ("load_sweep", "load_results", "summarize"):  # what the command calls
         setattr(sw, name, _timed(name, getattr(sw, name)))
+    for name in ("_simulate", "_write_part"):  # what run_sweep calls
+        setattr(runner, name, _timed(name, getattr(runner, name)))
     plots.plot_heatmaps = _timed("plot_heatmaps", plots.plot_heatmaps)
     atexit.register(_report)
     sys.argv = ["bimanual", "sweep", *sys.argv[1:]]

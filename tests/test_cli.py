@@ -142,7 +142,7 @@ def test_unexpected_error_is_one_line_exit_1(tmp_path, monkeypatch):
     def boom(path):
         raise RuntimeError("solver exploded\nsecond line")
 
-    monkeypatch.setattr("bimanual.cli._solve_one", boom)
+    monkeypatch.setattr("bimanual.cli.track._solve_one", boom)
     res = run("track", str(EXAMPLE))
     assert res.exit_code == 1
     assert res.stderr.splitlines() == ["bimanual: internal error: RuntimeError: solver exploded "

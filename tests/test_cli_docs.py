@@ -120,7 +120,7 @@ def _parse_example(args: list[str]) -> None:
 def test_every_command_has_examples_that_parse():
     import shlex
 
-    from bimanual.cli import EXAMPLES
+    from bimanual.cli._shared import EXAMPLES
 
     commands = ["track", "rally", "stability", "reproduce", "sweep", "calibrate", "bench",
                 "scenarios", "scenarios show"]
@@ -141,7 +141,7 @@ def test_every_command_has_examples_that_parse():
 
 
 def test_command_summaries_are_whole_at_80_columns():
-    from bimanual.cli import SUMMARIES
+    from bimanual.cli._shared import SUMMARIES
 
     res = runner.invoke(app, ["--help"], terminal_width=80)
     listing = res.output.split("Commands:")[1]

@@ -47,7 +47,7 @@ def test_bench_prints_the_section():
     from rich.console import Console
 
     from bimanual.bench.suite import machine_info
-    from bimanual.cli import _bench_tables
+    from bimanual.cli.bench import _bench_tables
 
     res = {"meta": machine_info(), "env_rate": bench_env_rate(quick=True, num_envs=2),
            "targets": {}}

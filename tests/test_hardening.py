@@ -167,14 +167,14 @@ def test_not_converged_message_gives_command_line_advice(tmp_path, monkeypatch):
     assert "SolverOptions.max_iterations" in msg  # the library's advice (Python users)
     assert "SolverOptions.max_iterations" not in cli_message(msg)
     assert "command line" in cli_message(msg)
-    real = cli._solve_one
+    real = cli.track._solve_one
 
     def not_converged(path):
         from dataclasses import replace
 
         return replace(real(path), status=Status.NOT_CONVERGED, message=msg)
 
-    monkeypatch.setattr(cli, "_solve_one", not_converged)
+    monkeypatch.setattr(cli.track, "_solve_one", not_converged)
     for extra in ([], ["--json"]):
         res = runner.invoke(app, ["track", str(EXAMPLE), *extra])
         assert res.exit_code == 0, res.output
@@ -440,8 +440,8 @@ def test_an_overflowing_task_says_so_in_words_not_nan():
 
 
 def test_table_cells_never_print_nan():
-    assert cli._g(float("nan"), ".4g") == cli._g(float("inf"), ".6g") == "n/a"
-    assert cli._g(0.123456789, ".4g") == "0.1235"
+    assert cli._shared._g(float("nan"), ".4g") == cli._shared._g(float("inf"), ".6g") == "n/a"
+    assert cli._shared._g(0.123456789, ".4g") == "0.1235"
 
 
 def test_control_characters_of_a_scenario_name_are_escaped(tmp_path):
@@ -470,10 +470,10 @@ def test_an_import_error_of_the_package_itself_stays_an_internal_error():
 
     code, out, err = run_main_guarded(broken)
     assert code == 1 and "internal error" in err
-    assert not cli._optional(ModuleNotFoundError("x", name="bimanual.no_such_module"))
-    assert cli._optional(ModuleNotFoundError("x", name="distributed.comm"))
-    assert cli._optional(ImportError("needs CasADi: pip install bimanual[reference]"))
-    assert not cli._optional(ImportError("cannot import name 'x' from 'bimanual.io'"))
+    assert not cli._shared._optional(ModuleNotFoundError("x", name="bimanual.no_such_module"))
+    assert cli._shared._optional(ModuleNotFoundError("x", name="distributed.comm"))
+    assert cli._shared._optional(ImportError("needs CasADi: pip install bimanual[reference]"))
+    assert not cli._shared._optional(ImportError("cannot import name 'x' from 'bimanual.io'"))
 
 
 def run_main_guarded(fn) -> tuple[int, str, str]:
@@ -505,7 +505,7 @@ def test_a_missing_optional_package_is_one_line_with_its_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "casadi", None)
     code, out, err = run_main("bench", "--quick")
     assert code == 2 and one_line(err) and "bimanual[reference]" in err
-    msg = cli._missing_module(ModuleNotFoundError("No module named 'distributed'",
+    msg = cli._shared._missing_module(ModuleNotFoundError("No module named 'distributed'",
                                                   name="distributed"))
     assert "'distributed'" in msg and "bimanual[sweep]" in msg
 

@@ -420,7 +420,7 @@ def test_a_signal_whose_exception_c_code_changed_is_still_a_termination(tmp_path
                                                                         monkeypatch):
     # SIGHUP inside matplotlib's pybind11 argument conversion came out as a TypeError
     # ("affine_transform(): incompatible function arguments") and exit 1
-    import bimanual.cli as cli
+    import bimanual.cli.track as cli
 
     def mangled(path):
         _safeio._RECEIVED.append(signal.SIGHUP)  # the handler ran; its exception was lost

@@ -1,0 +1,5 @@
+"""``python -m bimanual.cli``: the console script ``bimanual``."""
+
+from . import main
+
+main()
