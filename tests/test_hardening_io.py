@@ -23,6 +23,7 @@ import pytest
 from helpers import cli_runner, run_main
 
 from bimanual import _codes, _safeio
+from bimanual._safeio import atomic, folders
 
 EXAMPLES = Path(str(resources.files("bimanual") / "examples"))
 TASK = json.loads((EXAMPLES / "easy.json").read_text())
@@ -56,14 +57,14 @@ def cli(*args: str, timeout: float = 120, **kwargs) -> subprocess.CompletedProce
 @pytest.fixture
 def no_probe_outside(monkeypatch, tmp_path):
     """Fail the test if anything is probed (created) outside ``tmp_path``."""
-    real = _safeio._probe_folder
+    real = folders._probe_folder
 
     def probe(folder):
         if not Path(folder).resolve().is_relative_to(tmp_path.resolve()):
             raise AssertionError(f"probed {folder}")
         real(folder)
 
-    monkeypatch.setattr(_safeio, "_probe_folder", probe)
+    monkeypatch.setattr(folders, "_probe_folder", probe)
 
 
 @pytest.fixture
@@ -423,7 +424,7 @@ def test_a_signal_whose_exception_c_code_changed_is_still_a_termination(tmp_path
     import bimanual.cli.track as cli
 
     def mangled(path):
-        _safeio._RECEIVED.append(signal.SIGHUP)  # the handler ran; its exception was lost
+        atomic._RECEIVED.append(signal.SIGHUP)  # the handler ran; its exception was lost
         raise TypeError("affine_transform(): incompatible function arguments")
 
     monkeypatch.setattr(cli, "_solve_one", mangled)
@@ -493,14 +494,14 @@ def test_reproduce_finds_an_unwritable_data_folder_before_any_work(tmp_path, mon
     out = tmp_path / "r"
     (out / "data").mkdir(parents=True)
     if os.geteuid() == 0:  # root writes through mode bits: the folder fails as a mount would
-        real = _safeio._probe_folder
+        real = folders._probe_folder
 
         def probe(folder):
             if Path(folder).name == "data":
                 raise OSError(errno.EROFS, "Read-only file system")
             real(folder)
 
-        monkeypatch.setattr(_safeio, "_probe_folder", probe)
+        monkeypatch.setattr(folders, "_probe_folder", probe)
     else:
         os.chmod(out / "data", 0o555)
     code, _, err = run_main("reproduce", "--no-animations", "--robustness", "0", "--out",
@@ -564,7 +565,7 @@ def test_a_full_disk_on_out_exits_1_as_documented(tmp_path, monkeypatch):
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(_safeio.os, "chmod", full)  # the last step before the rename
+    monkeypatch.setattr(atomic.os, "chmod", full)  # the last step before the rename
     src = tmp_path / "t.json"
     src.write_text(json.dumps(TASK))
     code, _, err = run_main("track", str(src), "--out", str(tmp_path / "r.json"))

@@ -15,15 +15,16 @@ from pathlib import Path
 
 import pytest
 
-from bimanual import _safeio
 from bimanual._safeio import (
     OutputError,
     OutputFile,
     OutputFolder,
     Terminated,
+    atomic,
     atomic_path,
     check_output_dir,
     file_digest,
+    folders,
     given,
     printable,
     read_record,
@@ -41,7 +42,7 @@ def _dead_pid() -> int:
 
 
 def _temp_name(name: str, pid: int, host: str | None = None) -> str:
-    return f".{name}.{host or _safeio._HOST}-{pid}-abcd1234.tmp{Path(name).suffix}"
+    return f".{name}.{host or atomic._HOST}-{pid}-abcd1234.tmp{Path(name).suffix}"
 
 
 # ---------------------------------------------------------------- text
@@ -92,7 +93,7 @@ def test_check_output_dir_refuses_before_probing(monkeypatch):
     def probe(folder):
         raise AssertionError(f"probed {folder}")  # nothing is created in a refused folder
 
-    monkeypatch.setattr(_safeio, "_probe_folder", probe)
+    monkeypatch.setattr(folders, "_probe_folder", probe)
     for path in ("/", "/etc", "/usr/share"):
         with pytest.raises(OutputError, match="refusing to write into"):
             check_output_dir(path, "--out")
@@ -129,10 +130,10 @@ def test_stale_temporaries_of_dead_processes_are_removed_and_nothing_else(tmp_pa
     dead = _dead_pid()
     stale = tmp_path / _temp_name("a.gif", dead)
     live = tmp_path / _temp_name("b.gif", os.getpid())
-    other_host = tmp_path / _temp_name("c.gif", dead, host="zzzz" if _safeio._HOST != "zzzz"
+    other_host = tmp_path / _temp_name("c.gif", dead, host="zzzz" if atomic._HOST != "zzzz"
                                        else "yyyy")
     mine = tmp_path / ".a.gif.notours.tmp.gif"
-    probe = tmp_path / f".bimanual-probe-{_safeio._HOST}-{dead}-xyz"
+    probe = tmp_path / f".bimanual-probe-{atomic._HOST}-{dead}-xyz"
     for f in (stale, live, other_host, mine):
         f.write_text("x")
     probe.mkdir()
@@ -144,7 +145,7 @@ def test_stale_temporaries_of_dead_processes_are_removed_and_nothing_else(tmp_pa
 def test_atomic_path_names_its_temporary_by_process_and_cleans_up_on_terminate(tmp_path):
     target = tmp_path / "x.png"
     with pytest.raises(Terminated), atomic_path(target) as tmp:
-        assert tmp.name.startswith(f".x.png.{_safeio._HOST}-{os.getpid()}-")
+        assert tmp.name.startswith(f".x.png.{atomic._HOST}-{os.getpid()}-")
         assert tmp.name.endswith(".tmp.png")
         tmp.write_bytes(b"half")
         raise Terminated(signal.SIGTERM)
@@ -155,7 +156,7 @@ def test_a_full_disk_is_an_os_error_not_bad_input(tmp_path, monkeypatch):
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(_safeio.os, "chmod", full)
+    monkeypatch.setattr(atomic.os, "chmod", full)
     with pytest.raises(OSError) as exc, atomic_path(tmp_path / "x.json") as tmp:
         tmp.write_text("{}")
     assert not isinstance(exc.value, OutputError) and exc.value.errno == errno.ENOSPC
@@ -291,14 +292,14 @@ def test_two_runs_writing_one_folder_keep_each_others_records(tmp_path):
 
 def test_an_unwritable_subfolder_is_found_before_any_work(tmp_path, monkeypatch):
     (tmp_path / "data").mkdir()
-    real = _safeio._probe_folder
+    real = folders._probe_folder
 
     def probe(folder):
         if Path(folder).name == "data":
             raise OSError(errno.EACCES, "Permission denied")
         real(folder)
 
-    monkeypatch.setattr(_safeio, "_probe_folder", probe)
+    monkeypatch.setattr(folders, "_probe_folder", probe)
     with pytest.raises(OutputError, match="data' is not writable"):
         OutputFolder(tmp_path, "demo").check(["table.md", "data/x.json"])
 

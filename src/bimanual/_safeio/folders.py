@@ -1,379 +1,43 @@
-"""Safe file input and output: the one module every reader and writer of the package uses.
-
-* Input: :func:`read_limited_bytes` reads a user's file with a size limit (``/dev/zero`` fails
-  fast) and refuses directories; :func:`read_limited` also decodes UTF-8 (a leading
-  byte-order mark is accepted). :func:`read_record` reads a file the package wrote itself
-  (a record, a manifest, a state file) as untrusted input: a regular file only (never a
-  symbolic link, a FIFO or a device, so it never blocks), at most a given size.
-* Output: :func:`atomic_write`, :func:`atomic_write_bytes`, :func:`atomic_write_text` and the
-  :func:`atomic_path` context manager write to a fresh temporary file in the destination's
-  folder (created with ``O_EXCL``, so never through an existing file or link) and then
-  :func:`os.replace` it onto the destination. A reader never sees a half-written file, and a
-  symbolic link at the destination is replaced, never followed. :func:`check_output_dir`
-  and :func:`check_output_file` validate an output path before any work starts.
-* The guard of every command that writes (:class:`OutputFolder`, :class:`OutputFile`): no
-  write through a symbolic link below the folder, no file replaced that the command did not
-  write (its record ``.bimanual-<command>.json`` names each file with its SHA-256) unless
-  ``force``, no folder that is the file-system root, the home folder, a system folder or a
-  repository (:func:`refused_folder`), every target checked writable before the work, and
-  temporary files removed on any exit (:func:`raise_on_termination` turns SIGTERM and
-  SIGHUP into an exception) or, after ``kill -9``, by the next run
-  (:func:`remove_stale_temps`).
-* Text: :func:`printable` escapes control characters (a name from a user's file never sends
-  terminal control sequences), :func:`short` cuts long text, :func:`given` shows a value as
-  the user wrote it in a file (a string quoted).
-
-Every problem raises :class:`OutputError` (or the caller's error class for input), whose
-message is one line naming the path and the problem.
-"""
+"""Output folders and files: the folders no command writes into (:func:`refused_folder`),
+an output path checked before any work starts (:func:`check_output_dir`,
+:func:`check_output_file`), and the guard of every command that writes
+(:class:`OutputFolder`, :class:`OutputFile`)."""
 
 from __future__ import annotations
 
 import contextlib
 import errno
-import hashlib
 import json
 import os
 import re
-import signal
-import socket
 import stat
 import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path, PurePosixPath
-from typing import IO, Any
+from typing import IO
 
-from ._errors import BimanualError
+from .atomic import (
+    _FULL,
+    OutputError,
+    _probe_prefix,
+    atomic_path,
+    atomic_write_text,
+    remove_stale_temps,
+)
+from .reading import _kind, file_digest, probe_path, read_record
+from .text import _why, printable, short
 
-__all__ = ["OutputError", "IgnoredFilesWarning", "Terminated", "MAX_TEXT_INPUT_BYTES",
-           "RECORD_LIMIT", "probe_path", "read_limited", "read_limited_bytes", "read_record",
-           "atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_path",
-           "check_output_dir", "check_output_file", "refused_folder", "remove_stale_temps",
-           "raise_on_termination", "received_signal", "file_digest", "is_temporary", "OutputFolder", "OutputFile", "short",
-           "printable", "given"]
+__all__ = ["IgnoredFilesWarning", "RECORD_LIMIT", "check_output_dir", "check_output_file",
+           "refused_folder", "OutputFolder", "OutputFile"]
 
-#: Largest scenario or sweep file read (bytes): such files are a few hundred bytes.
-MAX_TEXT_INPUT_BYTES = 1 << 20
 #: Largest record of what a command wrote (``.bimanual-<command>.json``, bytes).
 RECORD_LIMIT = 16 << 20
-
-
-def _read_umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _read_umask()  # read once at import (os.umask is process-wide)
-
-
-class OutputError(BimanualError, ValueError):
-    """An output path cannot be written (one line naming the path and the problem)."""
 
 
 class IgnoredFilesWarning(UserWarning):
     """Files in an output folder that its record does not name were left alone (one line
     naming them, once per folder and run)."""
 
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM or SIGHUP arrived (:func:`raise_on_termination`): unwinds like Ctrl-C, so that
-    every ``finally`` runs and temporary files are removed. ``signum`` is the signal."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signum)
-        self.signum = signum
-
-
-# ---------------------------------------------------------------- text
-
-
-def printable(text: str) -> str:
-    """``text`` with control characters, lone surrogates and other unprintable characters
-    escaped as Python writes them (``\\x1b``, ``\\x00``, ``\\ud800``): a name from a user's file
-    never sends terminal control sequences, and the text always encodes as UTF-8."""
-    if text.isprintable():
-        return text
-    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
-
-
-def short(text: object, limit: int = 60) -> str:
-    """``repr``-like text cut to ``limit`` characters (long user input is never echoed),
-    control characters escaped (:func:`printable`; an escape is never cut in half)."""
-    s = text if isinstance(text, str) else repr(text)
-    out = printable(s)
-    if len(out) <= limit:
-        return out
-    pieces, size = [], 0
-    for ch in s:
-        piece = printable(ch)
-        if size + len(piece) > limit - 3:
-            break
-        pieces.append(piece)
-        size += len(piece)
-    return "".join(pieces) + "..."
-
-
-def given(value: object, limit: int = 60) -> str:
-    """``value`` as a user wrote it in a TOML or JSON file, for a message: a string in
-    double quotes (``"3"``, so that it is not mistaken for the number 3), a boolean as
-    ``true``/``false``, anything else as :func:`short`."""
-    if isinstance(value, str):
-        return short(json.dumps(value, ensure_ascii=False), limit)
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    return short(value, limit)
-
-
-def _why(exc: OSError) -> str:
-    return exc.strerror or type(exc).__name__
-
-
-def probe_path(path: str | os.PathLike[str], error: type[Exception], label: str = "") -> None:
-    """Raise ``error(one line)`` if ``path`` cannot even be looked up (name too long, a
-    symbolic-link loop, a NUL byte); a missing path or a file used as a folder passes (the
-    caller reports those in its own words)."""
-    try:
-        os.stat(path)
-    except (FileNotFoundError, NotADirectoryError):
-        return
-    except OSError as exc:
-        raise error(f"{label}'{short(os.fspath(path), 200)}': {_why(exc)}") from None
-    except ValueError as exc:  # embedded NUL
-        raise error(f"{label}'{short(os.fspath(path), 200)}': {exc}") from None
-
-
-def _size_text(n: int) -> str:
-    return f"{n >> 20} MiB" if n >= 1 << 20 and n % (1 << 20) == 0 else f"{n:,} bytes"
-
-
-# ---------------------------------------------------------------- input
-
-
-def read_limited_bytes(path: str | os.PathLike[str], limit: int, error: type[Exception],
-                       what: str = "a file") -> bytes:
-    """Read at most ``limit`` bytes of ``path``; raise ``error(one line)`` otherwise.
-
-    Directories and unreadable files are refused; a file larger than ``limit`` is refused
-    before reading (by its size) and an endless one (``/dev/zero``, a FIFO that keeps
-    writing) after ``limit + 1`` bytes. ``what`` names the kind of file and its limit in the
-    message, e.g. ``"a task file (MAX_TASK_BYTES)"``.
-    """
-    name = short(os.fspath(path), 200)  # a long path is not echoed whole
-    try:
-        with open(path, "rb") as fh:
-            st = os.fstat(fh.fileno())
-            if stat.S_ISDIR(st.st_mode):
-                raise error(f"{name}: cannot read file: is a folder, not a file")
-            data = b"" if st.st_size > limit else fh.read(limit + 1)
-            size = max(st.st_size, len(data))
-    except IsADirectoryError:
-        raise error(f"{name}: cannot read file: is a folder, not a file") from None
-    except OSError as exc:
-        raise error(f"{name}: cannot read file: {_why(exc)}") from None
-    except ValueError as exc:  # e.g. an embedded NUL in the path
-        raise error(f"{name}: cannot read file: {exc}") from None
-    if size > limit:
-        raise error(f"{name}: larger than the {_size_text(limit)} limit of {what}")
-    return data
-
-
-def read_limited(path: str | os.PathLike[str], limit: int, error: type[Exception],
-                 what: str = "a file") -> str:
-    """Read a UTF-8 text file of at most ``limit`` bytes (:func:`read_limited_bytes`); a
-    byte-order mark is dropped, invalid UTF-8 is ``error(one line)``."""
-    data = read_limited_bytes(path, limit, error, what)
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise error(f"{short(os.fspath(path), 200)}: not a UTF-8 text file (invalid byte at "
-                    f"offset {exc.start})") from None
-
-
-def _kind(mode: int) -> str:
-    if stat.S_ISLNK(mode):
-        return "a symbolic link"
-    if stat.S_ISDIR(mode):
-        return "a folder"
-    if stat.S_ISFIFO(mode):
-        return "a named pipe (FIFO)"
-    if stat.S_ISSOCK(mode):
-        return "a socket"
-    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
-        return "a device"
-    return "not a regular file"
-
-
-def _open_regular(path: str | os.PathLike[str]) -> tuple[int, os.stat_result]:
-    """A descriptor of the regular file ``path``, opened without following a symbolic link
-    and without blocking on a FIFO; ``OSError`` (``strerror`` saying what it is) otherwise."""
-    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0) | \
-        getattr(os, "O_CLOEXEC", 0)
-    try:
-        fd = os.open(path, flags)
-    except OSError as exc:
-        if exc.errno in (errno.ELOOP, errno.EMLINK) and os.path.islink(path):
-            raise OSError(exc.errno, "a symbolic link, not a file the package wrote") from None
-        raise
-    try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise OSError(errno.EINVAL, f"{_kind(st.st_mode)}, not a regular file")
-    except BaseException:
-        os.close(fd)
-        raise
-    return fd, st
-
-
-def read_record(path: str | os.PathLike[str], limit: int, error: type[Exception],
-                what: str = "a record") -> bytes | None:
-    """Read a file the package wrote itself (a record, a manifest, a state file) as
-    untrusted input: ``None`` if it does not exist, its bytes if it is a regular file of at
-    most ``limit`` bytes, else ``error(one line)`` -- a symbolic link (``-> /dev/zero``), a
-    FIFO, a device or a folder is refused without reading (and without blocking)."""
-    name = short(os.fspath(path), 200)
-    try:
-        fd, st = _open_regular(path)
-    except FileNotFoundError:
-        return None
-    except OSError as exc:
-        if exc.errno == errno.EISDIR:
-            raise error(f"{name}: is a folder, not {what}") from None
-        raise error(f"{name}: cannot read {what}: {_why(exc)}") from None
-    except ValueError as exc:  # an embedded NUL
-        raise error(f"{name}: cannot read {what}: {exc}") from None
-    with os.fdopen(fd, "rb") as fh:
-        if st.st_size > limit:
-            raise error(f"{name}: larger than the {_size_text(limit)} limit of {what}")
-        try:
-            data = fh.read(limit + 1)
-        except OSError as exc:
-            raise error(f"{name}: cannot read {what}: {_why(exc)}") from None
-    if len(data) > limit:
-        raise error(f"{name}: larger than the {_size_text(limit)} limit of {what}")
-    return data
-
-
-def file_digest(path: str | os.PathLike[str]) -> str:
-    """SHA-256 (hex) of the regular file ``path`` (never followed through a link, never a
-    FIFO); ``OSError`` otherwise."""
-    fd, _ = _open_regular(path)
-    with os.fdopen(fd, "rb") as fh:
-        return hashlib.file_digest(fh, "sha256").hexdigest()
-
-
-# ---------------------------------------------------------------- temporary files
-
-#: this host in temporary names (4 hex digits): a process id is only judged on its own host
-_HOST = hashlib.blake2s(socket.gethostname().encode(errors="replace"),
-                        digest_size=2).hexdigest()
-_TEMP = re.compile(r"\.(?P<name>.+)\.(?P<host>[0-9a-f]{4})-(?P<pid>\d+)-[A-Za-z0-9_]+"
-                   r"\.tmp(?:\.[^.]*)?")
-_PROBE = re.compile(r"\.bimanual-probe-(?P<host>[0-9a-f]{4})-(?P<pid>\d+)-[A-Za-z0-9_]+")
-
-
-def is_temporary(name: str) -> bool:
-    """``name`` is a temporary file or probe folder of the package's writers."""
-    return bool(_TEMP.fullmatch(name) or _PROBE.fullmatch(name))
-
-
-def _temp_prefix(name: str) -> str:
-    return f".{name[:80]}.{_HOST}-{os.getpid()}-"
-
-
-def _probe_prefix() -> str:
-    return f".bimanual-probe-{_HOST}-{os.getpid()}-"
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # another user's process, or no permission to ask: alive
-        return True
-    return True
-
-
-def remove_stale_temps(folder: str | os.PathLike[str], name: str | None = None) -> int:
-    """Remove the package's own temporary files and probe folders in ``folder`` left by a
-    process of this host that no longer runs (``kill -9``, a power cut); only those of
-    destination ``name`` when given. Files of running processes, of other hosts and every
-    other file are left alone. Returns how many were removed."""
-    removed = 0
-    try:
-        entries = list(os.scandir(folder))
-    except OSError:
-        return 0
-    for entry in entries:
-        m = _TEMP.fullmatch(entry.name)
-        probe = m is None and _PROBE.fullmatch(entry.name)
-        match = m or probe
-        if not match or match["host"] != _HOST or _alive(int(match["pid"])):
-            continue
-        if m is not None and name is not None and m["name"] != name[:80]:
-            continue
-        with contextlib.suppress(OSError):
-            if m is not None and entry.is_file(follow_symlinks=False):
-                os.unlink(entry.path)
-                removed += 1
-            elif probe and entry.is_dir(follow_symlinks=False):
-                os.rmdir(entry.path)
-                removed += 1
-    return removed
-
-
-#: the signals received since :func:`raise_on_termination` (an exception raised by a signal
-#: handler inside a C extension's callback can come out as another exception, e.g. a
-#: pybind11 ``TypeError``: the record says what really happened)
-_RECEIVED: list[int] = []
-
-
-def _interrupt(signum: int) -> KeyboardInterrupt:
-    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
-
-
-def _on_signal(signum: int, frame: object) -> None:
-    _RECEIVED.append(signum)
-    raise _interrupt(signum)
-
-
-def received_signal() -> int | None:
-    """The last SIGINT, SIGTERM or SIGHUP received since :func:`raise_on_termination`."""
-    return _RECEIVED[-1] if _RECEIVED else None
-
-
-def _stop_if_signalled() -> None:
-    """Raise again for a signal whose exception was swallowed: no new file is started."""
-    if _RECEIVED:
-        raise _interrupt(_RECEIVED[-1])
-
-
-@contextlib.contextmanager
-def raise_on_termination() -> Iterator[None]:
-    """Within the block, SIGTERM and SIGHUP raise :class:`Terminated` (a
-    :class:`KeyboardInterrupt`) and SIGINT raises :class:`KeyboardInterrupt` as Python does,
-    each recorded (:func:`received_signal`), so that a terminated command unwinds like an
-    interrupted one and removes its temporary files. The previous handlers come back after
-    the block. Nothing changes outside the main thread."""
-    _RECEIVED.clear()
-    old: dict[int, Any] = {}
-    for name in ("SIGTERM", "SIGHUP", "SIGINT"):
-        sig = getattr(signal, name, None)
-        if sig is None or (sig == signal.SIGINT
-                           and signal.getsignal(sig) is not signal.default_int_handler):
-            continue  # an embedding program's own SIGINT handler stays
-        with contextlib.suppress(ValueError, OSError):  # not the main thread
-            old[sig] = signal.signal(sig, _on_signal)
-    try:
-        yield
-    finally:
-        for sig, handler in old.items():
-            with contextlib.suppress(ValueError, OSError, TypeError):
-                signal.signal(sig, handler)
-        _RECEIVED.clear()
 
 
 # ---------------------------------------------------------------- folders no command writes
@@ -545,66 +209,6 @@ def check_output_file(path: str | os.PathLike[str], option: str,
 
 
 #: errors of a write that failed for want of room: not bad input (exit 1, not 2)
-_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str],
-                before_replace: Callable[[Path], None] | None = None) -> Iterator[Path]:
-    """Yield a fresh temporary path next to ``path``; on success ``os.replace`` it onto it.
-
-    The temporary file keeps the suffix of ``path`` (writers that pick a format from it
-    work) and carries this process's id in its name (:func:`remove_stale_temps`); it is
-    removed if the body raises (Ctrl-C and, with :func:`raise_on_termination`, SIGTERM
-    included). ``before_replace(tmp)`` runs just before the replacement. The destination's
-    folder must exist. A full disk raises :class:`OSError` (``ENOSPC``, naming the path);
-    other failures to write raise :class:`OutputError`.
-    """
-    _stop_if_signalled()
-    final = Path(path)
-    shown = short(os.fspath(final), 200)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=final.parent, prefix=_temp_prefix(final.name),
-                                   suffix=f".tmp{final.suffix}")
-    except OSError as exc:
-        if exc.errno in _FULL:
-            raise OSError(exc.errno, f"{_why(exc)} (writing '{shown}')") from None
-        raise OutputError(f"cannot write '{shown}' ({_why(exc)})") from None
-    os.close(fd)
-    tmp_path = Path(tmp)
-    try:
-        yield tmp_path
-        os.chmod(tmp_path, 0o666 & ~_UMASK)
-        if before_replace is not None:
-            before_replace(tmp_path)
-        os.replace(tmp_path, final)
-    except BaseException as exc:
-        with contextlib.suppress(OSError):
-            tmp_path.unlink()
-        if isinstance(exc, OSError) and exc.errno in _FULL:
-            raise OSError(exc.errno, f"{_why(exc)} (writing '{shown}')") from None
-        if isinstance(exc, OSError) and exc.errno in (errno.EISDIR, errno.ENOTDIR, errno.EACCES,
-                                                      errno.EPERM, errno.EROFS):
-            raise OutputError(f"cannot write '{shown}' ({_why(exc)})") from None
-        raise
-
-
-def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> None:
-    """Write a file through ``write(fh)`` (a binary file object) atomically: into a fresh
-    temporary file next to ``path``, then :func:`os.replace` it onto ``path``."""
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        write(fh)
-
-
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temporary file, then :func:`os.replace`)."""
-    atomic_write(path, lambda fh: fh.write(data))
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
-    """Write UTF-8 ``text`` to ``path`` atomically (temporary file, then :func:`os.replace`)."""
-    atomic_write_bytes(path, text.encode("utf-8"))
-
 
 # ---------------------------------------------------------------- the guard
 
