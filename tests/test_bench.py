@@ -17,12 +17,8 @@ from helpers import cli_runner, new_solver_process
 pytest.importorskip("casadi")
 
 from bimanual.bench import reference  # noqa: E402
-from bimanual.bench.suite import (  # noqa: E402
-    _zero_input_miss,
-    random_tasks,
-    run_benchmarks,
-    scaled_task,
-)
+from bimanual.bench.suite import random_tasks, run_benchmarks, scaled_task  # noqa: E402
+from bimanual.bench.tasks import _zero_input_miss  # noqa: E402
 from bimanual.cli import app  # noqa: E402
 
 runner = cli_runner()
