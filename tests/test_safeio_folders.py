@@ -1,16 +1,12 @@
-"""The safe-I/O module (bimanual._safeio): untrusted reads of the package's own records, the
-guard of every folder a command writes (OutputFolder, OutputFile), temporary files, the
-folders no command writes into, and the escaping of echoed text."""
+"""Tests of ``bimanual._safeio.folders``: the folders no command writes into, output paths
+checked before any work, and the guard of every folder a command writes (OutputFolder,
+OutputFile)."""
 
 from __future__ import annotations
 
 import errno
 import json
 import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -19,44 +15,12 @@ from bimanual._safeio import (
     OutputError,
     OutputFile,
     OutputFolder,
-    Terminated,
-    atomic,
     atomic_path,
     check_output_dir,
     file_digest,
     folders,
-    given,
-    printable,
-    read_record,
     refused_folder,
-    remove_stale_temps,
-    short,
 )
-
-
-def _dead_pid() -> int:
-    """The id of a process of this host that has ended."""
-    proc = subprocess.Popen([sys.executable, "-c", "pass"])
-    proc.wait()
-    return proc.pid
-
-
-def _temp_name(name: str, pid: int, host: str | None = None) -> str:
-    return f".{name}.{host or atomic._HOST}-{pid}-abcd1234.tmp{Path(name).suffix}"
-
-
-# ---------------------------------------------------------------- text
-
-
-def test_printable_escapes_control_characters_and_lone_surrogates():
-    assert printable("plain é 中") == "plain é 中"
-    assert printable("a\x1b[31mb\x00c\ud800") == "a\\x1b[31mb\\x00c\\ud800"
-    printable("\ud800\x07").encode("utf-8")  # always encodable
-    assert short("\x1b" * 100, 10) == "\\x1b..."  # an escape is never cut in half
-    assert short("abcdefghijkl", 10) == "abcdefg..."
-    assert given("3") == '"3"' and given(3) == "3" and given(True) == "true"
-    assert given("x\x1b") == '"x\\u001b"'
-
 
 # ---------------------------------------------------------------- folders no command writes
 
@@ -98,69 +62,6 @@ def test_check_output_dir_refuses_before_probing(monkeypatch):
         with pytest.raises(OutputError, match="refusing to write into"):
             check_output_dir(path, "--out")
 
-
-# ---------------------------------------------------------------- untrusted reads
-
-
-def test_read_record_refuses_fifos_devices_links_folders_and_large_files(tmp_path):
-    assert read_record(tmp_path / "missing", 10, ValueError) is None
-    (tmp_path / "ok").write_bytes(b"12345")
-    assert read_record(tmp_path / "ok", 10, ValueError) == b"12345"
-    with pytest.raises(ValueError, match="larger than the 4 bytes limit"):
-        read_record(tmp_path / "ok", 4, ValueError)
-    fifo = tmp_path / "fifo"
-    os.mkfifo(fifo)
-    zero = tmp_path / "zero"
-    zero.symlink_to("/dev/zero")
-    (tmp_path / "dir").mkdir()
-    t0 = time.monotonic()
-    for path, what in ((fifo, "named pipe"), (zero, "symbolic link"), (tmp_path / "dir",
-                                                                       "folder")):
-        with pytest.raises(ValueError, match=what):
-            read_record(path, 1 << 20, ValueError)
-    assert time.monotonic() - t0 < 5  # nothing blocked on the FIFO or read /dev/zero
-    with pytest.raises(OSError):
-        file_digest(fifo)
-
-
-# ---------------------------------------------------------------- temporary files
-
-
-def test_stale_temporaries_of_dead_processes_are_removed_and_nothing_else(tmp_path):
-    dead = _dead_pid()
-    stale = tmp_path / _temp_name("a.gif", dead)
-    live = tmp_path / _temp_name("b.gif", os.getpid())
-    other_host = tmp_path / _temp_name("c.gif", dead, host="zzzz" if atomic._HOST != "zzzz"
-                                       else "yyyy")
-    mine = tmp_path / ".a.gif.notours.tmp.gif"
-    probe = tmp_path / f".bimanual-probe-{atomic._HOST}-{dead}-xyz"
-    for f in (stale, live, other_host, mine):
-        f.write_text("x")
-    probe.mkdir()
-    assert remove_stale_temps(tmp_path) == 2
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-        [live.name, other_host.name, mine.name])
-
-
-def test_atomic_path_names_its_temporary_by_process_and_cleans_up_on_terminate(tmp_path):
-    target = tmp_path / "x.png"
-    with pytest.raises(Terminated), atomic_path(target) as tmp:
-        assert tmp.name.startswith(f".x.png.{atomic._HOST}-{os.getpid()}-")
-        assert tmp.name.endswith(".tmp.png")
-        tmp.write_bytes(b"half")
-        raise Terminated(signal.SIGTERM)
-    assert list(tmp_path.iterdir()) == []
-
-
-def test_a_full_disk_is_an_os_error_not_bad_input(tmp_path, monkeypatch):
-    def full(*args, **kwargs):
-        raise OSError(errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(atomic.os, "chmod", full)
-    with pytest.raises(OSError) as exc, atomic_path(tmp_path / "x.json") as tmp:
-        tmp.write_text("{}")
-    assert not isinstance(exc.value, OutputError) and exc.value.errno == errno.ENOSPC
-    assert "x.json" in exc.value.strerror and list(tmp_path.iterdir()) == []
 
 
 # ---------------------------------------------------------------- the guard
