@@ -11,15 +11,10 @@ from typing import Any
 import numpy as np
 
 from .._progress import Progress, tell
-from ..attention import (
-    solve_tracking,
-)
+from ..attention import solve_tracking
 from .scaling import _slope
 from .single import _median, _warm_compiled
-from .tasks import (
-    _zero_input_miss,
-    horizon_families,
-)
+from .tasks import _zero_input_miss, horizon_families
 
 __all__ = ["bench_survival", "bench_large_horizons"]
 

@@ -11,18 +11,10 @@ from typing import Any
 import numpy as np
 
 from .._progress import Progress, tell
-from ..attention import (
-    Coordination,
-    TrackingTask,
-    solve_many,
-    solve_tracking,
-)
+from ..attention import Coordination, TrackingTask, solve_many, solve_tracking
 from ..results import Status
 from .single import _bimanual, _ipopt_single, _median, _ref, _warm_compiled
-from .tasks import (
-    _zero_input_miss,
-    scaled_task,
-)
+from .tasks import _zero_input_miss, scaled_task
 
 __all__ = ["bench_batch", "bench_horizon", "bench_rallies"]
 

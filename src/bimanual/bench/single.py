@@ -13,12 +13,7 @@ from typing import Any
 import numpy as np
 
 from .._progress import Progress, tell
-from ..attention import (
-    Coordination,
-    TrackingTask,
-    solve_attention,
-    solve_tracking,
-)
+from ..attention import Coordination, TrackingTask, solve_attention, solve_tracking
 from ..results import Status
 
 __all__ = ["bench_single", "REFERENCES", "GAP_TOL", "SAME_OPTIMUM_TOL"]

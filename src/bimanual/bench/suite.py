@@ -69,13 +69,7 @@ from .single import REFERENCES as REFERENCES
 from .single import SAME_OPTIMUM_TOL as SAME_OPTIMUM_TOL
 from .single import _warm_compiled, bench_single
 from .tasks import REFINED_FLIGHTS as REFINED_FLIGHTS
-from .tasks import (
-    example_task,
-    horizon_families,
-    random_coordinations,
-    random_tasks,
-    scaled_task,
-)
+from .tasks import example_task, horizon_families, random_coordinations, random_tasks, scaled_task
 
 __all__ = [
     "run_benchmarks",

@@ -19,13 +19,7 @@ from typing import TYPE_CHECKING, Annotated, Any, NoReturn, TypeVar
 import click
 import typer
 
-from .._safeio import (
-    OutputError,
-    Terminated,
-    printable,
-    received_signal,
-    short,
-)
+from .._safeio import OutputError, Terminated, printable, received_signal, short
 from .._version import __version__
 from ..io.taskio import InputError
 from ..results import NotConvergedWarning, cli_message

@@ -9,24 +9,12 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from .._safeio import (
-    OutputFile,
-    short,
-)
+from .._safeio import OutputFile, short
 from ..io.taskio import InputError
+from ._shared import SUMMARIES, _console, _epilog, _finite, app, dumps, guarded
 
 if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
     from rich.console import Console
-
-from ._shared import (
-    SUMMARIES,
-    _console,
-    _epilog,
-    _finite,
-    app,
-    dumps,
-    guarded,
-)
 
 
 def _horizon_list(text: str | None, option: str) -> list[int] | None:

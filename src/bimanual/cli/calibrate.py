@@ -3,25 +3,13 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import Annotated, Any
 
 import typer
 
-from .._safeio import (
-    printable,
-)
+from .._safeio import printable
 from ..io.taskio import InputError
-
-if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
-    pass
-
-from ._shared import (
-    SUMMARIES,
-    _console,
-    _epilog,
-    app,
-    guarded,
-)
+from ._shared import SUMMARIES, _console, _epilog, app, guarded
 
 
 @app.command(short_help=SUMMARIES["calibrate"], epilog=_epilog("calibrate"))

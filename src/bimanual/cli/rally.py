@@ -4,20 +4,13 @@ rally of the two-layer controller, as a table, JSON or an animation."""
 from __future__ import annotations
 
 import sys
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated
 
 import typer
 
-from .._safeio import (
-    OutputFile,
-    printable,
-)
+from .._safeio import OutputFile, printable
 from ..io.taskio import InputError
 from ..results import TABLE_II_COLLISIONS, cli_message
-
-if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
-    pass
-
 from ._shared import (
     SUMMARIES,
     _complete_scenario,

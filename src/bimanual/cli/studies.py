@@ -4,27 +4,13 @@ basin) and the paper's tables, figures and report."""
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated
 
 import typer
 
-from .._safeio import (
-    OutputFile,
-    printable,
-)
+from .._safeio import OutputFile, printable
 from ..io.taskio import InputError
-
-if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
-    pass
-
-from ._shared import (
-    SUMMARIES,
-    _console,
-    _epilog,
-    app,
-    dumps,
-    guarded,
-)
+from ._shared import SUMMARIES, _console, _epilog, app, dumps, guarded
 from .rally import _scenario, _ScenarioArgument
 
 

@@ -6,28 +6,13 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated
 
 import typer
 
-from .._safeio import (
-    OutputError,
-    printable,
-    short,
-)
+from .._safeio import OutputError, printable, short
 from ..io.taskio import InputError
-
-if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
-    pass
-
-from ._shared import (
-    SUMMARIES,
-    _complete_sweep,
-    _console,
-    _epilog,
-    app,
-    guarded,
-)
+from ._shared import SUMMARIES, _complete_sweep, _console, _epilog, app, guarded
 
 
 def _sweep_out(out: str | None, name: str) -> Path:

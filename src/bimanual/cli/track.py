@@ -11,28 +11,13 @@ from typing import TYPE_CHECKING, Annotated, Any
 import numpy as np
 import typer
 
-from .._safeio import (
-    OutputFile,
-    printable,
-    short,
-)
+from .._safeio import OutputFile, printable, short
 from ..io.taskio import InputError, load_task
 from ..results import AttentionResult, cli_message
+from ._shared import EXIT_BAD_INPUT, SUMMARIES, _console, _epilog, _fail, _g, app, dumps, guarded
 
 if TYPE_CHECKING:  # rich is imported by the commands that print tables (start-up time)
     from rich.console import Console
-
-from ._shared import (
-    EXIT_BAD_INPUT,
-    SUMMARIES,
-    _console,
-    _epilog,
-    _fail,
-    _g,
-    app,
-    dumps,
-    guarded,
-)
 
 
 def _summary(result: AttentionResult, console: Console) -> None:
