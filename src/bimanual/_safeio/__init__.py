@@ -26,7 +26,7 @@
 Every problem raises :class:`OutputError` (or the caller's error class for input), whose
 message is one line naming the path and the problem.
 
-The parts: :mod:`~bimanual._safeio.text` (messages), :mod:`~bimanual._safeio.reading`
+The parts: :mod:`~bimanual._safeio.text` (messages), :mod:`~bimanual._safeio.inputs`
 (untrusted input), :mod:`~bimanual._safeio.atomic` (temporary files, atomic writes, signals)
 and :mod:`~bimanual._safeio.folders` (output paths and the guard); every name is imported
 from here.
@@ -55,7 +55,7 @@ from .folders import (
     check_output_file,
     refused_folder,
 )
-from .reading import (
+from .inputs import (
     MAX_TEXT_INPUT_BYTES,
     file_digest,
     probe_path,

@@ -24,7 +24,7 @@ from .atomic import (
     atomic_write_text,
     remove_stale_temps,
 )
-from .reading import _kind, file_digest, probe_path, read_record
+from .inputs import _kind, file_digest, probe_path, read_record
 from .text import _why, printable, short
 
 __all__ = ["IgnoredFilesWarning", "RECORD_LIMIT", "check_output_dir", "check_output_file",

@@ -1,4 +1,4 @@
-"""Tests of ``bimanual._safeio.reading``: the package's own records read back as untrusted
+"""Tests of ``bimanual._safeio.inputs``: the package's own records read back as untrusted
 input."""
 
 from __future__ import annotations
