@@ -1,61 +1,26 @@
-"""The safe-I/O module (bimanual._safeio): untrusted reads of the package's own records, the
-guard of every folder a command writes (OutputFolder, OutputFile), temporary files, the
-folders no command writes into, and the escaping of echoed text."""
+"""Tests of ``bimanual._safeio.folders``: the folders no command writes into, output paths
+checked before any work, and the guard of every folder a command writes (OutputFolder,
+OutputFile)."""
 
 from __future__ import annotations
 
 import errno
 import json
 import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 
-from bimanual import _safeio
 from bimanual._safeio import (
     OutputError,
     OutputFile,
     OutputFolder,
-    Terminated,
     atomic_path,
     check_output_dir,
     file_digest,
-    given,
-    printable,
-    read_record,
+    folders,
     refused_folder,
-    remove_stale_temps,
-    short,
 )
-
-
-def _dead_pid() -> int:
-    """The id of a process of this host that has ended."""
-    proc = subprocess.Popen([sys.executable, "-c", "pass"])
-    proc.wait()
-    return proc.pid
-
-
-def _temp_name(name: str, pid: int, host: str | None = None) -> str:
-    return f".{name}.{host or _safeio._HOST}-{pid}-abcd1234.tmp{Path(name).suffix}"
-
-
-# ---------------------------------------------------------------- text
-
-
-def test_printable_escapes_control_characters_and_lone_surrogates():
-    assert printable("plain é 中") == "plain é 中"
-    assert printable("a\x1b[31mb\x00c\ud800") == "a\\x1b[31mb\\x00c\\ud800"
-    printable("\ud800\x07").encode("utf-8")  # always encodable
-    assert short("\x1b" * 100, 10) == "\\x1b..."  # an escape is never cut in half
-    assert short("abcdefghijkl", 10) == "abcdefg..."
-    assert given("3") == '"3"' and given(3) == "3" and given(True) == "true"
-    assert given("x\x1b") == '"x\\u001b"'
-
 
 # ---------------------------------------------------------------- folders no command writes
 
@@ -92,74 +57,11 @@ def test_check_output_dir_refuses_before_probing(monkeypatch):
     def probe(folder):
         raise AssertionError(f"probed {folder}")  # nothing is created in a refused folder
 
-    monkeypatch.setattr(_safeio, "_probe_folder", probe)
+    monkeypatch.setattr(folders, "_probe_folder", probe)
     for path in ("/", "/etc", "/usr/share"):
         with pytest.raises(OutputError, match="refusing to write into"):
             check_output_dir(path, "--out")
 
-
-# ---------------------------------------------------------------- untrusted reads
-
-
-def test_read_record_refuses_fifos_devices_links_folders_and_large_files(tmp_path):
-    assert read_record(tmp_path / "missing", 10, ValueError) is None
-    (tmp_path / "ok").write_bytes(b"12345")
-    assert read_record(tmp_path / "ok", 10, ValueError) == b"12345"
-    with pytest.raises(ValueError, match="larger than the 4 bytes limit"):
-        read_record(tmp_path / "ok", 4, ValueError)
-    fifo = tmp_path / "fifo"
-    os.mkfifo(fifo)
-    zero = tmp_path / "zero"
-    zero.symlink_to("/dev/zero")
-    (tmp_path / "dir").mkdir()
-    t0 = time.monotonic()
-    for path, what in ((fifo, "named pipe"), (zero, "symbolic link"), (tmp_path / "dir",
-                                                                       "folder")):
-        with pytest.raises(ValueError, match=what):
-            read_record(path, 1 << 20, ValueError)
-    assert time.monotonic() - t0 < 5  # nothing blocked on the FIFO or read /dev/zero
-    with pytest.raises(OSError):
-        file_digest(fifo)
-
-
-# ---------------------------------------------------------------- temporary files
-
-
-def test_stale_temporaries_of_dead_processes_are_removed_and_nothing_else(tmp_path):
-    dead = _dead_pid()
-    stale = tmp_path / _temp_name("a.gif", dead)
-    live = tmp_path / _temp_name("b.gif", os.getpid())
-    other_host = tmp_path / _temp_name("c.gif", dead, host="zzzz" if _safeio._HOST != "zzzz"
-                                       else "yyyy")
-    mine = tmp_path / ".a.gif.notours.tmp.gif"
-    probe = tmp_path / f".bimanual-probe-{_safeio._HOST}-{dead}-xyz"
-    for f in (stale, live, other_host, mine):
-        f.write_text("x")
-    probe.mkdir()
-    assert remove_stale_temps(tmp_path) == 2
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-        [live.name, other_host.name, mine.name])
-
-
-def test_atomic_path_names_its_temporary_by_process_and_cleans_up_on_terminate(tmp_path):
-    target = tmp_path / "x.png"
-    with pytest.raises(Terminated), atomic_path(target) as tmp:
-        assert tmp.name.startswith(f".x.png.{_safeio._HOST}-{os.getpid()}-")
-        assert tmp.name.endswith(".tmp.png")
-        tmp.write_bytes(b"half")
-        raise Terminated(signal.SIGTERM)
-    assert list(tmp_path.iterdir()) == []
-
-
-def test_a_full_disk_is_an_os_error_not_bad_input(tmp_path, monkeypatch):
-    def full(*args, **kwargs):
-        raise OSError(errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(_safeio.os, "chmod", full)
-    with pytest.raises(OSError) as exc, atomic_path(tmp_path / "x.json") as tmp:
-        tmp.write_text("{}")
-    assert not isinstance(exc.value, OutputError) and exc.value.errno == errno.ENOSPC
-    assert "x.json" in exc.value.strerror and list(tmp_path.iterdir()) == []
 
 
 # ---------------------------------------------------------------- the guard
@@ -291,14 +193,14 @@ def test_two_runs_writing_one_folder_keep_each_others_records(tmp_path):
 
 def test_an_unwritable_subfolder_is_found_before_any_work(tmp_path, monkeypatch):
     (tmp_path / "data").mkdir()
-    real = _safeio._probe_folder
+    real = folders._probe_folder
 
     def probe(folder):
         if Path(folder).name == "data":
             raise OSError(errno.EACCES, "Permission denied")
         real(folder)
 
-    monkeypatch.setattr(_safeio, "_probe_folder", probe)
+    monkeypatch.setattr(folders, "_probe_folder", probe)
     with pytest.raises(OutputError, match="data' is not writable"):
         OutputFolder(tmp_path, "demo").check(["table.md", "data/x.json"])
 
