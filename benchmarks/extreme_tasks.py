@@ -5,14 +5,14 @@
 The limits of ``docs/limits.md`` bound every number a task file or a scenario may hold:
 ``horizon`` up to :data:`bimanual._codes.MAX_HORIZON`, ``damping`` in 0 … 10⁶ 1/step,
 ``control_penalty`` in 10⁻¹² … 10¹², ``margin`` at least 10⁻¹² m, positions and velocities
-within ±10⁶. This script solves one task per corner of that box at the given horizon (the
-largest by default), each on the path of the command line (:func:`solve_arrays`, a batch of
-one, default :class:`SolverOptions`):
+within ±10⁵ (:data:`bimanual._codes.STATE_LIMIT`). This script solves one task per corner of
+that box at the given horizon (the largest by default), each on the path of the command line
+(:func:`solve_arrays`, a batch of one, default :class:`SolverOptions`):
 
 * ``damping`` ∈ {0, 1, 10⁶}, ``control_penalty`` ∈ {10⁻¹², 1, 10¹²}, ``margin`` ∈ {10⁻¹², 0.03};
 * states ``everyday`` (paddle at rest at 0, ball at 0.3 m moving 0.05 m/step, the shipped
-  ``examples/task.json``) and ``far`` (paddle at -10⁶ m moving -10⁶ m/step, ball at 10⁶ m
-  moving 10⁶ m/step);
+  ``examples/task.json``) and ``far`` (paddle at -10⁵ m moving -10⁵ m/step, ball at 10⁵ m
+  moving 10⁵ m/step: the state limit);
 * eq. (10) alone and eq. (24) with an opposing paddle of the same damping and penalty at
   0.1 m (``--no-coordination`` leaves it out).
 
@@ -38,7 +38,8 @@ from bimanual.results import Status
 DAMPINGS = (0.0, 1.0, 1e6)
 PENALTIES = (1e-12, 1.0, 1e12)
 MARGINS = (1e-12, 0.03)
-STATES = {"everyday": (0.0, 0.0, 0.3, 0.05), "far": (-1e6, -1e6, 1e6, 1e6)}
+_S = _codes.STATE_LIMIT
+STATES = {"everyday": (0.0, 0.0, 0.3, 0.05), "far": (-_S, -_S, _S, _S)}
 
 
 def corners(horizon: int, coordination: bool):

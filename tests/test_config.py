@@ -71,12 +71,12 @@ def test_one_bound_for_the_dataclass_the_columns_the_file_and_the_pydantic_model
 
 def test_input_limits_apply_to_files_not_to_the_library():
     spec = TASK["paddle_position"]
-    assert spec.limit == (-1e6, 1e6)
-    TrackingTask(paddle_position=2e6)  # the library takes any finite number
-    with pytest.raises(InputError, match=r"within ±1e\+06 \(the input limit\)"):
-        parse_task(_file("paddle.position", 2e6))
+    assert spec.limit == (-1e5, 1e5)
+    TrackingTask(paddle_position=2e5)  # the library takes any finite number
+    with pytest.raises(InputError, match=r"within ±100000 \(the input limit\)"):
+        parse_task(_file("paddle.position", 2e5))
     with pytest.raises(ScenarioError, match="key 'left.position'"):
-        parse_scenario({"name": "x", "left": {"position": 2e6}})
+        parse_scenario({"name": "x", "left": {"position": 2e5}})
 
 
 @pytest.mark.parametrize("value", ["0.05", True, None, [0.05]])

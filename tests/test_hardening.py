@@ -396,8 +396,8 @@ def test_out_that_is_the_input_file_is_refused(tmp_path, suffix):
 
 
 @pytest.mark.parametrize("field, value, fragment", [
-    ("ball.position", 1e300, "must be within ±1e+06 (the input limit), got 1e+300"),
-    ("paddle.velocity", -1e300, "within ±1e+06"),
+    ("ball.position", 1e300, "must be within ±100000 (the input limit), got 1e+300"),
+    ("paddle.velocity", -1e300, "within ±100000"),
     ("damping", 1e308, "must be <= 1e+06"),
     ("control_penalty", 5e-324, "must be in 1e-12..1e+12"),
     ("margin", 5e-324, "must be >= 1e-12"),
