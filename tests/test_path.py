@@ -40,3 +40,51 @@ def test_the_path_ends_where_solve_tracking_does(task):
             q = np.r_[np.zeros(task.horizon - 3), w]
             err = bimanual.collision_error(dataclasses.replace(task, attention_dims=None), q)
             assert abs(err) <= task.margin * (1 + 1e-8)
+
+
+def test_the_path_is_unchanged_by_python_solves_in_other_threads():
+    """Recording the iterates changes nothing that other solves share: Python-twin solves
+    running in other threads during :func:`solver_path` neither lose nor add its iterates, and
+    their own answers are those of the same solves made alone (one computation against
+    itself: bit for bit)."""
+    import sys
+    import threading
+
+    task = bimanual.TrackingTask(damping=1.3, paddle_position=0.4, ball_position=-1.2,
+                                 ball_velocity=0.08, attention_dims=2, max_attention=20.0)
+    others = _tasks(4, 5)
+    python = bimanual.SolverOptions(backend="python")
+    alone = solver_path(task)
+    assert alone.iterates.shape[0] > 2  # a path worth disturbing
+    expected = [bimanual.solve_tracking(t, python).attention for t in others]
+    stop, failures = threading.Event(), []
+    running = threading.Barrier(3)
+
+    def solve_others() -> None:
+        first = True
+        while not stop.is_set():
+            for t, want in zip(others, expected, strict=True):
+                got = bimanual.solve_tracking(t, python).attention
+                if not np.array_equal(got, want):
+                    failures.append((t, got, want))
+            if first:
+                running.wait(timeout=60)
+                first = False
+
+    threads = [threading.Thread(target=solve_others) for _ in range(2)]
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-5)  # the threads interleave within every Newton run
+    for th in threads:
+        th.start()
+    try:
+        running.wait(timeout=60)  # both threads solving
+        paths = [solver_path(task) for _ in range(40)]
+    finally:
+        stop.set()
+        for th in threads:
+            th.join()
+        sys.setswitchinterval(interval)
+    assert not failures
+    for path in paths:
+        np.testing.assert_array_equal(path.iterates, alone.iterates)
+        np.testing.assert_array_equal(path.optimum, alone.optimum)

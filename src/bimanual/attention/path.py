@@ -20,18 +20,22 @@ from .solver import python_twin
 
 __all__ = ["solver_path"]
 
+#: the package of the path's own Python twin: :func:`solver_path` rebinds two of its functions
+#: to record the iterates, which no other solve may see (they share the default twin)
+_PATH_TWIN = "_bimanual_path_twin"
+#: held while the path's twin is rebound (two paths at once would record into each other)
 _lock = threading.Lock()
 
 
 def solver_path(task: TrackingTask, options: SolverOptions | None = None) -> SolverPath:
     """Solve ``task`` with ``attention_dims = 2`` and return the Newton iterates of the start
     whose point the method returned: the same source run as Python
-    (:func:`.solver.python_twin`), each Newton run recorded through the objective it
-    evaluates at every accepted iterate. Zero attention or an infeasible task give the one
+    (:func:`.solver.python_twin`, a twin of its own that no other solve uses), each Newton
+    run recorded through the objective it evaluates at every accepted iterate. Zero attention or an infeasible task give the one
     point the method returned."""
     t2 = dataclasses.replace(task, attention_dims=2)
     opts = options or SolverOptions()
-    twin = python_twin()
+    twin = python_twin(_PATH_TWIN)
     objective_module = twin.twins["objective"]
     runs: list[list[np.ndarray]] = []
     with _lock:

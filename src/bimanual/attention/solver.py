@@ -95,7 +95,7 @@ _TWIN_PACKAGE = "_bimanual_twin"
 
 _state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0,
           "announced": set()}
-_TWIN: list = []
+_TWIN: dict = {}
 _lock = threading.Lock()
 _callbacks: list[Callable[[str], None]] = []
 _DEFAULT_OPTIONS = SolverOptions()
@@ -125,15 +125,17 @@ def _plans():
     return plans
 
 
-def python_twin():
+def python_twin(package: str = _TWIN_PACKAGE):
     """:mod:`bimanual.attention.method` and the compiled modules it calls
     (:mod:`bimanual.model.lq`, :mod:`.assembly`, :mod:`.kernel`, :mod:`.objective`) executed as plain Python,
     without numba: the same source, for a process's first small task and small work while its
     entry point is not compiled (the rule of the module docstring), and for debugging. Built
-    once per process; ``python_twin().twins`` holds the modules by name (:mod:`.coupled`
-    among them, and :mod:`.margins`, :mod:`.restoration` and :mod:`.plans`, the parts of
-    juggling)."""
-    if not _TWIN:
+    once per process and ``package``; ``python_twin().twins`` holds the modules by name
+    (:mod:`.coupled` among them, and :mod:`.margins`, :mod:`.restoration` and :mod:`.plans`,
+    the parts of juggling). Every solve shares the twin of the default ``package``; a caller
+    that rebinds a twin's functions (:func:`bimanual.attention.path.solver_path` records the
+    iterates so) names a package of its own."""
+    if package not in _TWIN:
         import importlib
         import sys
         import types
@@ -141,9 +143,9 @@ def python_twin():
 
         root = Path(__file__).resolve().parent.parent
 
-        def module(name: str, package: bool = False) -> types.ModuleType:
+        def module(name: str, is_package: bool = False) -> types.ModuleType:
             mod = types.ModuleType(name)
-            if package:
+            if is_package:
                 mod.__path__ = []
             sys.modules[name] = mod  # (relative imports and dataclasses look it up)
             return mod
@@ -151,26 +153,26 @@ def python_twin():
         # a package of twins beside the real one: the modules' relative imports resolve to
         # its members, the decorators of bimanual._jit to plain functions, and the modules
         # that are not compiled to the real ones
-        module(_TWIN_PACKAGE, package=True)
+        module(package, is_package=True)
         for sub in ("attention", "model"):
-            module(f"{_TWIN_PACKAGE}.{sub}", package=True)
-        plain = module(f"{_TWIN_PACKAGE}._jit")
+            module(f"{package}.{sub}", is_package=True)
+        plain = module(f"{package}._jit")
         plain.jit = plain.jit_parallel = lambda fn: fn
         plain.prange = range
         for real in ("_codes", "_errors", "config"):
-            sys.modules[f"{_TWIN_PACKAGE}.{real}"] = importlib.import_module(f"bimanual.{real}")
+            sys.modules[f"{package}.{real}"] = importlib.import_module(f"bimanual.{real}")
         twins: dict = {}
-        for name, rel, package in _TWIN_MODULES:
+        for name, rel, parent_real in _TWIN_MODULES:
             path = root / rel
-            parent = package.replace("bimanual", _TWIN_PACKAGE, 1)
+            parent = parent_real.replace("bimanual", package, 1)
             mod = module(f"{parent}.{name}")
             mod.__dict__.update(__file__=str(path), __package__=parent)
             setattr(sys.modules[parent], name, mod)
             exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), mod.__dict__)
             twins[name] = mod
         twins["method"].twins = twins
-        _TWIN.append(twins["method"])
-    return _TWIN[0]
+        _TWIN[package] = twins["method"]
+    return _TWIN[package]
 
 
 @contextlib.contextmanager
