@@ -29,21 +29,25 @@ from typing import Any, TypeVar
 import numpy as np
 
 from ._codes import (
+    COUPLING_COLUMNS,
     DAMPING_LIMIT,
     ESTIMATE_CODES,
     IDLE_CODES,
     MARGIN_MIN,
     MAX_COLLISIONS,
     MAX_HORIZON,
+    OPPOSING_COLUMNS,
     PENALTY_RANGE,
     RICCATI_THRESHOLD,
     STATE_LIMIT,
+    TASK_COLUMNS,
 )
 from ._errors import DimensionError, TaskError
 from ._schema import REQUIRED, Schema, Spec
 
 __all__ = [
-    "task_columns", "opposing_columns", "coupling_columns",
+    "task_columns", "opposing_columns", "coupling_columns", "layout_columns", "check_coupled",
+    "COUPLED_ESTIMATES",
     "TrackingTask", "Coordination", "Coupling", "COUPLING", "IDLE_MODES", "CoordinationTerms", "TaskArrays", "CoordinationArrays",
     "SolverOptions", "PaddleConfig", "RallyConfig", "TASK", "COORDINATION", "SOLVER_OPTIONS",
     "PADDLE", "RALLY", "MAX_HORIZON", "HORIZON_RULE", "check_horizon", "horizons_ok",
@@ -182,29 +186,51 @@ def _coordination_horizon(values: dict[str, Any], name: Callable[[str], str]) ->
                         "reaches x_p[N])", record="RallyConfig")
 
 
+#: the readings of eq. (20) a coupled plan supports: those with a closed form in the joint plan
+COUPLED_ESTIMATES = ("clamped", "signed")
+
+
+def check_coupled(free: int, coordinated: bool, estimates: Iterable[str] = (),
+                  held: bool = False, name: Callable[[str], str] | None = None) -> None:
+    """The one statement of what coupled actuators need (docs/coupling.md): the dense kind of
+    data (at most :data:`RICCATI_THRESHOLD` attention weights per flight: ``free`` steps,
+    and ``q_v[N]`` when ``coordinated``), a paddle that is not held (``held``: under
+    ``reading.idle_paddle = 'hold'``), and readings ``estimates`` of eq. (20) among
+    :data:`COUPLED_ESTIMATES` (checked when ``coordinated``). Checked by :class:`RallyConfig`
+    and by the batch path (:func:`bimanual.attention.batch.solve_task_columns`).
+
+    Raises
+    ------
+    TaskError
+        Naming ``name("attention_dims")`` or ``name("coupling_strength")`` (``name`` maps a
+        field of :data:`RALLY` to its name in the message; by default its scenario key)."""
+    key = name if name is not None else (lambda attr: RALLY[attr].key)
+    c = int(coordinated)
+    if free + c > RICCATI_THRESHOLD:
+        raise TaskError(key("attention_dims"), f"coupled actuators (coupling.strength != 0) "
+                        f"solve the joint plan with the dense kind of data: at most "
+                        f"{RICCATI_THRESHOLD} attention weights per flight ("
+                        f"{RICCATI_THRESHOLD - c} free steps here), got {free} (set "
+                        f"attention_dims, or a horizon up to {RICCATI_THRESHOLD + 1 - c})")
+    if held:
+        raise TaskError(key("coupling_strength"), "must be 0 with reading.idle_paddle = "
+                        "'hold' (a held paddle cannot be dragged; use coupling.idle = "
+                        "'active' for a paddle that counters the drag)")
+    if coordinated:
+        for estimate in estimates:
+            if estimate not in COUPLED_ESTIMATES:
+                raise TaskError(key("coupling_strength"), f"must be 0 with reading.estimate "
+                                f"= '{estimate}' (coupled plans support 'clamped' and "
+                                "'signed')")
+
+
 def _coupling_rules(values: dict[str, Any], name: Callable[[str], str]) -> None:
-    """What coupled actuators need (docs/coupling.md): the dense kind of data (at most
-    :data:`RICCATI_THRESHOLD` attention weights), a paddle that is not held, and a reading of
-    the estimate with a closed form in the joint plan."""
+    """:func:`check_coupled` for a rally with coupled actuators."""
     if values["coupling_strength"] == 0.0:
         return
     free = values["horizon"] - 1 if values["attention_dims"] is None else values["attention_dims"]
-    weights = free + int(values["coordination"])
-    if weights > RICCATI_THRESHOLD:
-        raise TaskError(name("attention_dims"), f"coupled actuators (coupling.strength != 0) "
-                        f"solve the joint plan with the dense kind of data: at most "
-                        f"{RICCATI_THRESHOLD} attention weights per flight ("
-                        f"{RICCATI_THRESHOLD - int(values['coordination'])} free steps here), "
-                        f"got {free} (set attention_dims, or a horizon up to "
-                        f"{RICCATI_THRESHOLD + 1 - int(values['coordination'])})")
-    if values["idle_paddle"] == "hold":
-        raise TaskError(name("coupling_strength"), "must be 0 with reading.idle_paddle = "
-                        "'hold' (a held paddle cannot be dragged; use coupling.idle = "
-                        "'active' for a paddle that counters the drag)")
-    if values["coordination"] and values["estimate"] not in ("clamped", "signed"):
-        raise TaskError(name("coupling_strength"), f"must be 0 with reading.estimate = "
-                        f"'{values['estimate']}' (coupled plans support 'clamped' and "
-                        "'signed')")
+    check_coupled(free, values["coordination"], (values["estimate"],),
+                  values["idle_paddle"] == "hold", name)
 
 
 # ---------------------------------------------------------------- the horizon
@@ -364,27 +390,59 @@ class Coupling:
         COUPLING.check(self)
 
 
+def layout_columns(layout: tuple[str, ...], rows: int | None = None,
+                   **values: Any) -> np.ndarray:
+    """The one writer of the method's column layouts: a ``(b, len(layout))`` array whose
+    column ``j`` holds ``values[layout[j]]``, for ``layout`` one of
+    :data:`bimanual._codes.TASK_COLUMNS`, :data:`~bimanual._codes.OPPOSING_COLUMNS` and
+    :data:`~bimanual._codes.COUPLING_COLUMNS`. Every column of the layout is given by its
+    name, as ``b`` numbers or one number for every row (``b`` is ``rows``, else the length
+    of the first column given as numbers). The values are not checked: they come from
+    validated records."""
+    if values.keys() != set(layout):
+        raise ValueError(f"layout_columns: the columns {sorted(values)} are not those of the "
+                         f"layout {layout}")
+    if rows is None:
+        rows = next((len(v) for v in values.values() if np.ndim(v) == 1), 1)
+    out = np.empty((rows, len(layout)))
+    for j, name in enumerate(layout):
+        out[:, j] = values[name]
+    return out
+
+
 def coupling_columns(*couplings: Coupling) -> np.ndarray:
     """``(b, 6)`` columns of :data:`bimanual._codes.COUPLING_COLUMNS` for validated
     couplings (the idle mode by its code)."""
-    return np.array([[c.strength, IDLE_CODES[c.idle], c.damping, c.control_penalty,
-                      c.velocity, c.position] for c in couplings], dtype=float)
+    return layout_columns(
+        COUPLING_COLUMNS, len(couplings), strength=[c.strength for c in couplings],
+        idle=[IDLE_CODES[c.idle] for c in couplings], damping=[c.damping for c in couplings],
+        control_penalty=[c.control_penalty for c in couplings],
+        paddle_velocity=[c.velocity for c in couplings],
+        paddle_position=[c.position for c in couplings])
 
 
 def task_columns(*tasks: TrackingTask) -> np.ndarray:
     """``(b, 8)`` columns of :data:`bimanual._codes.TASK_COLUMNS` (the method's layout) for
     validated tasks; an unbounded task's ``max_attention`` is ``inf``."""
-    return np.array([[t.damping, t.control_penalty, t.margin,
-                      np.inf if t.max_attention is None else t.max_attention,
-                      t.paddle_velocity, t.paddle_position, t.ball_position, t.ball_velocity]
-                     for t in tasks], dtype=float)
+    return layout_columns(
+        TASK_COLUMNS, len(tasks), damping=[t.damping for t in tasks],
+        control_penalty=[t.control_penalty for t in tasks], margin=[t.margin for t in tasks],
+        max_attention=[np.inf if t.max_attention is None else t.max_attention for t in tasks],
+        paddle_velocity=[t.paddle_velocity for t in tasks],
+        paddle_position=[t.paddle_position for t in tasks],
+        ball_position=[t.ball_position for t in tasks],
+        ball_velocity=[t.ball_velocity for t in tasks])
 
 
 def opposing_columns(*coordinations: Coordination) -> np.ndarray:
     """``(b, 6)`` columns of :data:`bimanual._codes.OPPOSING_COLUMNS` for validated
     coordinations (the estimate by its code)."""
-    return np.array([[c.damping, c.control_penalty, c.position, c.margin, c.centering,
-                      c.estimate_code] for c in coordinations], dtype=float)
+    cs = coordinations
+    return layout_columns(
+        OPPOSING_COLUMNS, len(cs), damping=[c.damping for c in cs],
+        control_penalty=[c.control_penalty for c in cs], position=[c.position for c in cs],
+        margin=[c.margin for c in cs], centering=[c.centering for c in cs],
+        estimate=[c.estimate_code for c in cs])
 
 
 @dataclass(frozen=True)

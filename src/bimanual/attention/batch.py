@@ -23,6 +23,7 @@ import numpy as np
 
 from .._codes import (
     COORD_SIZE,
+    ESTIMATE_CODES,
     ESTIMATE_CONSTRAINED,
     ESTIMATE_EXACT,
     INFEASIBLE_ESTIMATE,
@@ -31,13 +32,15 @@ from .._codes import (
     TASK_COLUMNS,
 )
 from .._errors import DimensionError, TaskError
-from ..config import CoordinationArrays, TaskArrays
+from ..config import CoordinationArrays, TaskArrays, check_coupled, layout_columns
 from ..results import BatchResult, Status
 from .solver import SolverOptions, solve_columns
 
 #: the smallest code of a reading of eq. (24) that needs more than the method's one call (the
 #: exact table, the constrained reading's status)
 _OWN_WORK = min(ESTIMATE_CONSTRAINED, ESTIMATE_EXACT)
+#: the readings of eq. (24) by their codes in the opposing columns
+_ESTIMATE_NAMES = {code: name for name, code in ESTIMATE_CODES.items()}
 
 __all__ = ["TaskArrays", "CoordinationArrays", "BatchResult", "solve_arrays",
            "solve_task_columns", "exact_opposing", "columns"]
@@ -47,14 +50,14 @@ def columns(tasks: TaskArrays, coords: CoordinationArrays | None = None
             ) -> tuple[np.ndarray, np.ndarray | None]:
     """``(b, 8)`` task columns (:data:`bimanual._codes.TASK_COLUMNS`) and ``(b, 6)`` opposing
     columns (:data:`bimanual._codes.OPPOSING_COLUMNS`, None without ``coords``)."""
-    cols = np.stack([np.broadcast_to(getattr(tasks, name), len(tasks)) for name in TASK_COLUMNS],
-                    axis=1)
+    cols = layout_columns(TASK_COLUMNS, len(tasks),
+                          **{name: getattr(tasks, name) for name in TASK_COLUMNS})
     if coords is None:
         return cols, None
     if len(coords) != len(tasks):
         raise DimensionError(f"coords must have {len(tasks)} entries, got {len(coords)}")
-    return cols, np.stack([np.broadcast_to(getattr(coords, name), len(coords))
-                           for name in OPPOSING_COLUMNS], axis=1)
+    return cols, layout_columns(OPPOSING_COLUMNS, len(coords),
+                                **{name: getattr(coords, name) for name in OPPOSING_COLUMNS})
 
 
 def solve_arrays(tasks: TaskArrays, coords: CoordinationArrays | None = None,
@@ -98,13 +101,14 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
     Raises
     ------
     TaskError
-        With ``coupling``: naming ``attention_dims`` beyond the dense kind of data (the joint
-        plan has no ``O(N)`` kind), or ``reading.estimate`` for a reading other than
-        clamped and signed."""
+        With ``coupling``: the rules of :func:`bimanual.config.check_coupled`, naming
+        ``attention_dims`` beyond the dense kind of data (the joint plan has no ``O(N)``
+        kind), or ``coupling.strength`` with a reading other than clamped and signed."""
     b = cols.shape[0]
     limit = RICCATI_THRESHOLD if large_threshold is None else int(large_threshold)
     if coupling is not None:
-        _check_coupled(k + int(opp is not None), opp)
+        check_coupled(k, opp is not None,
+                      () if opp is None else {_ESTIMATE_NAMES[code] for code in opp[:, 5]})
     # the readings of eq. (24) with work of their own, looked for only when a code that high
     # is present (a batch of one task pays for every NumPy call here)
     estimates = (opp[:, 5] if opp is not None and opp[:, 5].max(initial=0.0) >= _OWN_WORK
@@ -155,19 +159,6 @@ def _derived(n: int, cols: np.ndarray, qp: np.ndarray, sol: dict, name: str) -> 
     if name == "kkt_residual":  # 0 where the method reports none (nan)
         return np.nan_to_num(sol["kkt"], nan=0.0)
     raise ValueError(f"not a derived field: {name!r}")
-
-
-def _check_coupled(m: int, opp: np.ndarray | None) -> None:
-    """The joint plan of coupled actuators uses the dense kind of data and the closed-form
-    readings of eq. (20) (docs/coupling.md)."""
-    if m > RICCATI_THRESHOLD:
-        raise TaskError("attention_dims", f"coupled actuators solve the joint plan with the "
-                        f"dense kind of data: at most {RICCATI_THRESHOLD} attention weights "
-                        f"per flight, got {m}")
-    if opp is not None and bool(np.any((opp[:, 5] == ESTIMATE_EXACT)
-                                       | (opp[:, 5] == ESTIMATE_CONSTRAINED))):
-        raise TaskError("reading.estimate", "coupled actuators support the readings "
-                        "'clamped' and 'signed' of eq. (20)")
 
 
 def exact_opposing(n: int, k: int, cols: np.ndarray, opp: np.ndarray,

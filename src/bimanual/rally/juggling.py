@@ -45,10 +45,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._codes import ESTIMATE_CODES, MAX_BALLS, margin_tolerance
+from .._codes import ESTIMATE_CODES, MAX_BALLS, OPPOSING_COLUMNS, TASK_COLUMNS, margin_tolerance
 from .._errors import TaskError
 from ..attention.solver import solve_plan_columns
-from ..config import SIDES, RallyConfig, SolverOptions
+from ..config import SIDES, RallyConfig, SolverOptions, layout_columns
 from ..model.dynamics import coast, collide
 from ..results import Status
 from .simulator import outside_workspace, workspace_message
@@ -559,8 +559,8 @@ def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) 
     ``(N, k, coordination)`` group, in one batched solve."""
     n, k, coordinated = key
     b = len(items)
-    tasks = np.empty((b, 8))
-    opp = np.empty((b, 6)) if coordinated else None
+    task: dict[str, list[float]] = {name: [] for name in TASK_COLUMNS}
+    opposing: dict[str, list[float]] = {name: [] for name in OPPOSING_COLUMNS}
     balls = np.zeros((b, MAX_BALLS, 4))
     nballs = np.zeros(b, dtype=np.int64)
     caps = np.empty(b)
@@ -573,12 +573,22 @@ def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) 
         which.append(idx)
         nballs[i] = len(idx)
         balls[i, :len(idx)] = rows
-        tasks[i] = (me.d, me.r, c.margin, math.inf if c.max_attention is None
-                    else c.max_attention, v1, p1, rows[-1, 1], rows[-1, 2])
-        if coordinated:
-            opp[i] = (other.d, other.r, 0.0, c.coordination_margin, c.centering,
-                      ESTIMATE_CODES[c.estimate])
+        for name, value in (("damping", me.d), ("control_penalty", me.r),
+                            ("margin", c.margin),
+                            ("max_attention",
+                             math.inf if c.max_attention is None else c.max_attention),
+                            ("paddle_velocity", v1), ("paddle_position", p1),
+                            ("ball_position", rows[-1, 1]), ("ball_velocity", rows[-1, 2])):
+            task[name].append(value)
+        if coordinated:  # (the position is each ball's, in ``balls``)
+            for name, value in (("damping", other.d), ("control_penalty", other.r),
+                                ("position", 0.0), ("margin", c.coordination_margin),
+                                ("centering", c.centering),
+                                ("estimate", ESTIMATE_CODES[c.estimate])):
+                opposing[name].append(value)
         caps[i] = math.inf if run.config.capacity is None else run.config.capacity
+    tasks = layout_columns(TASK_COLUMNS, b, **task)
+    opp = layout_columns(OPPOSING_COLUMNS, b, **opposing) if coordinated else None
     width = int(nballs.max())
     out = solve_plan_columns(n, k, tasks, opp, balls[:, :width], nballs, caps, options)
     for i, (run, side) in enumerate(items):

@@ -46,7 +46,7 @@ from typing import cast
 
 import numpy as np
 
-from .._codes import ESTIMATE_CODES, IDLE_CODES, margin_tolerance
+from .._codes import COUPLING_COLUMNS, ESTIMATE_CODES, IDLE_CODES, margin_tolerance
 from .._gc import cyclic_gc_paused
 from .._progress import Progress
 from ..attention.batch import solve_arrays
@@ -61,6 +61,7 @@ from ..config import (
     RallyConfig,
     SolverOptions,
     TaskArrays,
+    layout_columns,
 )
 from ..model.dynamics import coast, collide
 from ..results import (
@@ -235,8 +236,10 @@ class _Rallies:
                 estimate=self.estimate[idx])
         cpl = None
         if coupled:  # the idle paddle of the joint plan (docs/coupling.md)
-            cpl = np.stack([self.kappa[idx], self.idle_code[idx], d_o, self.penalty[idx, other],
-                            vo, po], axis=1)
+            cpl = layout_columns(COUPLING_COLUMNS, b, strength=self.kappa[idx],
+                                 idle=self.idle_code[idx], damping=d_o,
+                                 control_penalty=self.penalty[idx, other],
+                                 paddle_velocity=vo, paddle_position=po)
         with many_solves():  # a rally is not a lone small task (stability, estimates too)
             res = solve_arrays(tasks, coords, RALLY_OPTIONS if options is None else options,
                                coupling=cpl)

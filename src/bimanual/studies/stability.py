@@ -90,6 +90,7 @@ import numpy as np
 
 from .._codes import (
     COORD_SIZE,
+    COUPLING_COLUMNS,
     ESTIMATE_CLAMPED,
     ESTIMATE_SIGNED,
     EXACT_TABLE,
@@ -102,6 +103,7 @@ from ..attention.assembly import assemble, assemble_coupled
 from ..attention.batch import CoordinationArrays, TaskArrays, columns
 from ..attention.kernel import error_terms, factor
 from ..attention.objective import estimate, objective_plan
+from ..config import layout_columns
 from ..model.dynamics import coast, collide
 from ..model.lq import attention_plan, rollout
 from ..rally.simulator import SIDES, RallyConfig, _Rallies
@@ -283,8 +285,11 @@ def _coupling(config, s: np.ndarray, side: str) -> np.ndarray | None:
     if config.coupling_strength == 0.0:
         return None
     ot = config.paddle(_other(side))
-    return np.array([config.coupling_strength, IDLE_CODES[config.coupling_idle], ot.damping,
-                     ot.control_penalty, s[_VEL[_other(side)]], s[_POS[_other(side)]]])
+    return layout_columns(COUPLING_COLUMNS, 1, strength=config.coupling_strength,
+                          idle=IDLE_CODES[config.coupling_idle], damping=ot.damping,
+                          control_penalty=ot.control_penalty,
+                          paddle_velocity=s[_VEL[_other(side)]],
+                          paddle_position=s[_POS[_other(side)]])[0]
 
 
 def _kernel(config, s, side):
