@@ -39,6 +39,7 @@ as :func:`.simulator.simulate_rally`.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -638,8 +639,42 @@ def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) 
 
 # ---------------------------------------------------------------- scenarios
 
-#: the keys of a scenario's ``[juggling]`` table
+#: the keys of a scenario's ``[juggling]`` table (the fields of :func:`_table_model`)
 JUGGLING_KEYS = ("balls", "offsets", "positions", "velocities", "towards", "capacity")
+#: the lists of one entry per ball, with the type of their entries (in the messages' words)
+_PER_BALL = (("offsets", "int"), ("positions", "float"), ("velocities", "float"),
+             ("towards", "str"))
+
+
+@functools.cache
+def _table_model():
+    """The schema of the ``[juggling]`` table (pydantic, strict: a boolean or a string is
+    never a number; unknown keys refused): ``balls`` in ``1..MAX_BALLS``, the lists of
+    :data:`_PER_BALL` of one entry per ball, ``capacity`` a number. The rules across the
+    balls (distinct offsets, finite values, the sides) are :class:`JugglingConfig`'s."""
+    from typing import Annotated
+
+    from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+
+    class JugglingTable(BaseModel):
+        model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+        balls: Annotated[int, Field(ge=1, le=MAX_BALLS)]
+        offsets: list[int] | None = None
+        positions: list[float] | None = None
+        velocities: list[float] | None = None
+        towards: list[str] | None = None
+        capacity: float | None = None
+
+        @field_validator("offsets", "positions", "velocities", "towards")
+        @classmethod
+        def _one_per_ball(cls, v: list | None, info: ValidationInfo) -> list | None:
+            if v is not None and len(v) != info.data.get("balls", len(v)):
+                raise ValueError("one entry per ball")
+            return v
+
+    assert tuple(JugglingTable.model_fields) == JUGGLING_KEYS
+    return JugglingTable
 
 
 def _juggling_dir():
@@ -654,9 +689,13 @@ def juggling_names() -> list[str]:
 
 
 def parse_juggling(data: dict, source: str = "scenario") -> JugglingConfig:
-    """A :class:`JugglingConfig` from a parsed scenario with a ``[juggling]`` table (keys
-    :data:`JUGGLING_KEYS`; the rest is a rally scenario, :func:`.scenarios.parse_scenario`).
-    Raises :class:`~.scenarios.ScenarioError` with one line naming the key."""
+    """A :class:`JugglingConfig` from a parsed scenario with a ``[juggling]`` table (the
+    schema :func:`_table_model`, keys :data:`JUGGLING_KEYS`; the rest is a rally scenario,
+    :func:`.scenarios.parse_scenario`). Raises :class:`~.scenarios.ScenarioError` with one
+    line naming the key: an unknown key, then the rally's keys, then the table's in the order
+    of :data:`JUGGLING_KEYS` (``offsets`` is required with more than one ball)."""
+    from pydantic import ValidationError
+
     from .scenarios import ScenarioError, parse_scenario
 
     data = dict(data)
@@ -667,60 +706,39 @@ def parse_juggling(data: dict, source: str = "scenario") -> JugglingConfig:
         if key not in JUGGLING_KEYS:
             raise ScenarioError(f"{source}: key 'juggling.{key}': unknown key")
     rally = parse_scenario(data, source)
+    bad: set = set()
+    try:
+        model = _table_model().model_validate(table)
+    except ValidationError as exc:
+        bad = {e["loc"][0] for e in exc.errors()}
     balls = table.get("balls")
-    if isinstance(balls, bool) or not isinstance(balls, int) or not 1 <= balls <= MAX_BALLS:
+    if "balls" in bad:
         raise ScenarioError(f"{source}: key 'juggling.balls': must be an integer in "
                             f"1..{MAX_BALLS}, got {balls!r}")
-    kw: dict = {}
-    for key, kind in (("offsets", int), ("positions", float), ("velocities", float),
-                      ("towards", str)):
-        if key not in table:
-            continue
-        val = table[key]
-        if not isinstance(val, list) or len(val) != balls or not all(
-                isinstance(v, kind) and not isinstance(v, bool)
-                or (kind is float and isinstance(v, int) and not isinstance(v, bool))
-                for v in val):
+    for key, kind in _PER_BALL:
+        if key in bad:
             raise ScenarioError(f"{source}: key 'juggling.{key}': must be a list of {balls} "
-                                f"{kind.__name__}s (one per ball), got {val!r}")
-        kw[key] = tuple(val)
-    if "offsets" not in kw:
-        if balls > 1:
-            raise ScenarioError(f"{source}: key 'juggling.offsets': required with "
-                                f"{balls} balls")
-        kw["offsets"] = (0,)
+                                f"{kind}s (one per ball), got {table[key]!r}")
+    if "offsets" not in table and balls > 1:
+        raise ScenarioError(f"{source}: key 'juggling.offsets': required with {balls} balls")
+    if "capacity" in bad:
+        raise ScenarioError(f"{source}: key 'juggling.capacity': must be a number, got "
+                            f"{table['capacity']!r}")
+    kw: dict = {key: tuple(getattr(model, key)) for key, _ in _PER_BALL if key in table}
+    kw.setdefault("offsets", (0,))
     if "capacity" in table:
-        cap = table["capacity"]
-        if isinstance(cap, bool) or not isinstance(cap, (int, float)):
-            raise ScenarioError(f"{source}: key 'juggling.capacity': must be a number, got "
-                                f"{cap!r}")
-        kw["capacity"] = float(cap)
+        kw["capacity"] = model.capacity
     try:
         return JugglingConfig(rally, **kw)
     except TaskError as exc:
         raise ScenarioError(f"{source}: key 'juggling.{exc.field}': {exc.detail}") from None
 
 
-def is_juggling(name_or_path: str) -> bool:
-    """Whether ``name_or_path`` names a shipped juggling scenario or a TOML file with a
-    ``[juggling]`` table (a file that cannot be read is not: the rally loader says why)."""
-    import tomllib
-    from pathlib import Path
-
-    if name_or_path in juggling_names():
-        return True
-    path = Path(name_or_path)
-    try:
-        if path.suffix != ".toml" or not path.is_file() or path.stat().st_size > 1 << 20:
-            return False
-        return "juggling" in tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError, UnicodeDecodeError, RecursionError):
-        return False
-
-
-def load_juggling(name_or_path: str) -> JugglingConfig:
-    """Load a shipped juggling scenario by name, or a TOML file with a ``[juggling]``
-    table by path."""
+def _read(name_or_path: str) -> tuple[dict, str]:
+    """The parsed TOML of a shipped juggling scenario (by name) or of a scenario file (by
+    path, at most :data:`~bimanual._safeio.MAX_TEXT_INPUT_BYTES`), and its source for the
+    messages: the one reading of :func:`is_juggling` and :func:`load_juggling`. Raises
+    :class:`~.scenarios.ScenarioError` (one line) when it cannot be read or is not TOML."""
     import tomllib
     from pathlib import Path
 
@@ -735,7 +753,30 @@ def load_juggling(name_or_path: str) -> JugglingConfig:
         text = read_limited(Path(name_or_path), MAX_TEXT_INPUT_BYTES, ScenarioError,
                             "a scenario file (MAX_TEXT_INPUT_BYTES)")
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text), source
     except (tomllib.TOMLDecodeError, RecursionError, ValueError) as exc:
         raise ScenarioError(f"{source}: not valid TOML ({str(exc)[:200]})") from None
-    return parse_juggling(data, source)
+
+
+def is_juggling(name_or_path: str) -> bool:
+    """Whether ``name_or_path`` names a shipped juggling scenario or a TOML file with a
+    ``[juggling]`` table (a file that cannot be read is not: the rally loader says why)."""
+    from pathlib import Path
+
+    from .scenarios import ScenarioError
+
+    if name_or_path in juggling_names():
+        return True
+    path = Path(name_or_path)
+    try:
+        if path.suffix != ".toml" or not path.is_file():
+            return False
+        return "juggling" in _read(name_or_path)[0]
+    except (OSError, ScenarioError):
+        return False
+
+
+def load_juggling(name_or_path: str) -> JugglingConfig:
+    """Load a shipped juggling scenario by name, or a TOML file with a ``[juggling]``
+    table by path."""
+    return parse_juggling(*_read(name_or_path))
