@@ -69,7 +69,7 @@ def test_roles_resolve_to_canonical_paths(markup, package):
     resolver = markup._Resolver(loader.modules_collection)
     scope = loader.modules_collection["bimanual.attention.batch"]
     # a name imported into the module, a relative path, an absolute path through an alias
-    assert resolver.resolve("Status", scope) == "bimanual.results.Status"
+    assert resolver.resolve("Status", scope) == "bimanual.results.status.Status"
     assert resolver.resolve(".solver", scope) == "bimanual.attention.solver"
     assert (resolver.resolve("bimanual.solve_tracking", scope)
             == "bimanual.attention.problems.solve_tracking")

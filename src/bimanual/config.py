@@ -192,18 +192,12 @@ COUPLED_ESTIMATES = ("clamped", "signed")
 
 def check_coupled(free: int, coordinated: bool, estimates: Iterable[str] = (),
                   held: bool = False, name: Callable[[str], str] | None = None) -> None:
-    """The one statement of what coupled actuators need (docs/coupling.md): the dense kind of
-    data (at most :data:`RICCATI_THRESHOLD` attention weights per flight: ``free`` steps,
-    and ``q_v[N]`` when ``coordinated``), a paddle that is not held (``held``: under
-    ``reading.idle_paddle = 'hold'``), and readings ``estimates`` of eq. (20) among
-    :data:`COUPLED_ESTIMATES` (checked when ``coordinated``). Checked by :class:`RallyConfig`
-    and by the batch path (:func:`bimanual.attention.batch.solve_task_columns`).
-
-    Raises
-    ------
-    TaskError
-        Naming ``name("attention_dims")`` or ``name("coupling_strength")`` (``name`` maps a
-        field of :data:`RALLY` to its name in the message; by default its scenario key)."""
+    """The one statement of what coupled actuators need (docs/coupling.md), checked by
+    :class:`RallyConfig` and the batch path: the dense kind of data (at most
+    :data:`RICCATI_THRESHOLD` weights: ``free`` steps, and ``q_v[N]`` when ``coordinated``),
+    a paddle not held (``held``: ``reading.idle_paddle = 'hold'``) and, when ``coordinated``,
+    ``estimates`` among :data:`COUPLED_ESTIMATES`. Raises :class:`TaskError` naming
+    ``name("attention_dims")`` or ``name("coupling_strength")`` (default: the scenario key)."""
     key = name if name is not None else (lambda attr: RALLY[attr].key)
     c = int(coordinated)
     if free + c > RICCATI_THRESHOLD:
@@ -226,11 +220,10 @@ def check_coupled(free: int, coordinated: bool, estimates: Iterable[str] = (),
 
 def _coupling_rules(values: dict[str, Any], name: Callable[[str], str]) -> None:
     """:func:`check_coupled` for a rally with coupled actuators."""
-    if values["coupling_strength"] == 0.0:
-        return
-    free = values["horizon"] - 1 if values["attention_dims"] is None else values["attention_dims"]
-    check_coupled(free, values["coordination"], (values["estimate"],),
-                  values["idle_paddle"] == "hold", name)
+    if values["coupling_strength"] != 0.0:
+        dims, n = values["attention_dims"], values["horizon"]
+        check_coupled(n - 1 if dims is None else dims, values["coordination"],
+                      (values["estimate"],), values["idle_paddle"] == "hold", name)
 
 
 # ---------------------------------------------------------------- the horizon
@@ -392,13 +385,10 @@ class Coupling:
 
 def layout_columns(layout: tuple[str, ...], rows: int | None = None,
                    **values: Any) -> np.ndarray:
-    """The one writer of the method's column layouts: a ``(b, len(layout))`` array whose
-    column ``j`` holds ``values[layout[j]]``, for ``layout`` one of
-    :data:`bimanual._codes.TASK_COLUMNS`, :data:`~bimanual._codes.OPPOSING_COLUMNS` and
-    :data:`~bimanual._codes.COUPLING_COLUMNS`. Every column of the layout is given by its
-    name, as ``b`` numbers or one number for every row (``b`` is ``rows``, else the length
-    of the first column given as numbers). The values are not checked: they come from
-    validated records."""
+    """The one writer of the method's column layouts (:data:`bimanual._codes.TASK_COLUMNS`,
+    ``OPPOSING_COLUMNS``, ``COUPLING_COLUMNS``): ``(b, len(layout))``, column ``j`` holding
+    ``values[layout[j]]`` (``b`` numbers, or one for every row; ``b`` is ``rows``, else the
+    length of the first column of numbers). Unchecked: the values are validated records'."""
     if values.keys() != set(layout):
         raise ValueError(f"layout_columns: the columns {sorted(values)} are not those of the "
                          f"layout {layout}")
@@ -413,36 +403,29 @@ def layout_columns(layout: tuple[str, ...], rows: int | None = None,
 def coupling_columns(*couplings: Coupling) -> np.ndarray:
     """``(b, 6)`` columns of :data:`bimanual._codes.COUPLING_COLUMNS` for validated
     couplings (the idle mode by its code)."""
+    cs = couplings
     return layout_columns(
-        COUPLING_COLUMNS, len(couplings), strength=[c.strength for c in couplings],
-        idle=[IDLE_CODES[c.idle] for c in couplings], damping=[c.damping for c in couplings],
-        control_penalty=[c.control_penalty for c in couplings],
-        paddle_velocity=[c.velocity for c in couplings],
-        paddle_position=[c.position for c in couplings])
+        COUPLING_COLUMNS, len(cs), strength=[c.strength for c in cs],
+        idle=[IDLE_CODES[c.idle] for c in cs], damping=[c.damping for c in cs],
+        control_penalty=[c.control_penalty for c in cs],
+        paddle_velocity=[c.velocity for c in cs], paddle_position=[c.position for c in cs])
 
 
 def task_columns(*tasks: TrackingTask) -> np.ndarray:
     """``(b, 8)`` columns of :data:`bimanual._codes.TASK_COLUMNS` (the method's layout) for
     validated tasks; an unbounded task's ``max_attention`` is ``inf``."""
-    return layout_columns(
-        TASK_COLUMNS, len(tasks), damping=[t.damping for t in tasks],
-        control_penalty=[t.control_penalty for t in tasks], margin=[t.margin for t in tasks],
-        max_attention=[np.inf if t.max_attention is None else t.max_attention for t in tasks],
-        paddle_velocity=[t.paddle_velocity for t in tasks],
-        paddle_position=[t.paddle_position for t in tasks],
-        ball_position=[t.ball_position for t in tasks],
-        ball_velocity=[t.ball_velocity for t in tasks])
+    values = {name: [getattr(t, name) for t in tasks] for name in TASK_COLUMNS}
+    values["max_attention"] = [np.inf if t.max_attention is None else t.max_attention
+                               for t in tasks]
+    return layout_columns(TASK_COLUMNS, len(tasks), **values)
 
 
 def opposing_columns(*coordinations: Coordination) -> np.ndarray:
     """``(b, 6)`` columns of :data:`bimanual._codes.OPPOSING_COLUMNS` for validated
     coordinations (the estimate by its code)."""
-    cs = coordinations
-    return layout_columns(
-        OPPOSING_COLUMNS, len(cs), damping=[c.damping for c in cs],
-        control_penalty=[c.control_penalty for c in cs], position=[c.position for c in cs],
-        margin=[c.margin for c in cs], centering=[c.centering for c in cs],
-        estimate=[c.estimate_code for c in cs])
+    values = {name: [getattr(c, name) for c in coordinations] for name in OPPOSING_COLUMNS}
+    values["estimate"] = [c.estimate_code for c in coordinations]
+    return layout_columns(OPPOSING_COLUMNS, len(coordinations), **values)
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,6 @@ with ``u`` the LQ tracking input of eq. (9) for all targets at once (one closed 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from .._codes import MAX_BALLS
@@ -27,58 +25,10 @@ from ..config import (
     opposing_columns,
     task_columns,
 )
-from ..results import Status
+from ..results import PlanSolution, Status
 from .solver import solve_plan_columns
 
 __all__ = ["PlanSolution", "solve_plan"]
-
-
-@dataclass(frozen=True)
-class PlanSolution:
-    r"""The solved plan of one paddle with several balls due.
-
-    Attributes
-    ----------
-    status : Status
-        ``optimal`` (KKT residual <= 1e-6, every margin met), ``not_converged`` or
-        ``infeasible`` (the least violating point found).
-    attention : (B, N-1) ndarray
-        Each ball's position weights ``q_j[t]`` by plan step ``t = 2..N`` (zero outside its
-        window of ``min(k, t_j - 1)`` steps before its hit step ``t_j``).
-    velocity_attention : (B,) ndarray
-        Each ball's ``q_{v,j}`` at its hit (zero without coordination).
-    error : (B,) ndarray
-        ``E_j`` (m) at each ball's hit (NaN for a ball hit at step 2: no input reaches it).
-    multiplier : (B,) ndarray
-        The multiplier of each ball's margin.
-    estimate : (B,) ndarray
-        Each ball's charge ``\hat q_L`` (eq. 24) at the plan (zero without coordination).
-    objective, kkt, worst_error : float
-        ``f``, the relative KKT residual and ``max_j |E_j|``.
-    control, paddle_velocity, paddle_position : (N-1,) ndarray
-        The executed plan ``u`` (eq. 9) and the states ``x[2..N]`` (eq. 2).
-    iterations, factorizations : int
-        The work of the solve.
-    """
-
-    status: Status
-    attention: np.ndarray
-    velocity_attention: np.ndarray
-    error: np.ndarray
-    multiplier: np.ndarray
-    estimate: np.ndarray
-    objective: float
-    kkt: float
-    worst_error: float
-    control: np.ndarray
-    paddle_velocity: np.ndarray
-    paddle_position: np.ndarray
-    iterations: int
-    factorizations: int
-
-    @property
-    def success(self) -> bool:
-        return self.status == Status.OPTIMAL
 
 
 def _check_balls(task: TrackingTask, balls) -> np.ndarray:

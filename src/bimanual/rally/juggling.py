@@ -42,7 +42,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -52,11 +52,12 @@ from ..attention.solver import solve_plan_columns
 from ..config import SIDES, RallyConfig, SolverOptions, layout_columns
 from ..model.dynamics import coast, collide
 from ..results import Status
+from ..results.rally import HIT_FIELDS, NOT_MADE, PLAN_FIELDS, JugglingResult
 from .simulator import outside_workspace, workspace_message
 
 __all__ = ["JugglingConfig", "JugglingResult", "simulate_juggling", "simulate_jugglings",
            "JUGGLING_ESTIMATES", "NOT_MADE", "spread_offsets", "load_juggling", "parse_juggling", "juggling_names",
-           "is_juggling"]
+           "is_juggling", "HIT_FIELDS", "PLAN_FIELDS"]
 
 #: the readings of eq. (24) a juggling plan supports (one charge per ball)
 JUGGLING_ESTIMATES = ("clamped", "signed")
@@ -147,95 +148,6 @@ def spread_offsets(balls: int, horizon: int) -> tuple[int, ...]:
     ``N`` for ``K <= N``)."""
     step = max(horizon // balls, 1)
     return tuple(j * step for j in range(balls))
-
-
-#: the statuses of a record whose hit was not made: a miss, and the collision an
-#: ``out_of_workspace`` or ``infeasible`` ending records with its plan's values
-NOT_MADE = ("miss", "out_of_workspace", "infeasible")
-#: the fields of a hit record (:attr:`JugglingResult.collisions`)
-HIT_FIELDS = ("index", "ball", "side", "step", "attention", "velocity_attention",
-              "estimated_next_attention", "attention_cost", "control_cost", "error",
-              "paddle_movement",
-              "ball_position", "ball_velocity_in", "ball_velocity_out", "paddle_velocity",
-              "status", "plans")
-#: the fields of a plan record (:attr:`JugglingResult.plans`), one per ball in the plan
-PLAN_FIELDS = ("step", "side", "ball", "rank", "hit_step", "attention", "attention_cost",
-               "velocity_attention", "objective", "status", "balls", "paddle_velocity",
-               "paddle_position", "ball_start", "ball_velocity", "opposing_position")
-
-
-@dataclass(frozen=True)
-class JugglingResult:
-    """A simulated juggling rally.
-
-    Attributes
-    ----------
-    config : JugglingConfig
-    ended : str
-        ``completed``, ``miss``, ``infeasible`` or ``out_of_workspace``.
-    message : str
-    collisions : tuple of dict
-        One record per hit (fields :data:`HIT_FIELDS`), in the order of the hits.
-    plans : tuple of dict
-        One record per ball of every plan (fields :data:`PLAN_FIELDS`).
-    trajectory : dict of ndarray
-        Per step ``t``, ``left``, ``right`` (paddle positions, m), ``ball_y`` and ``ball_x``
-        ``(K, T)`` (NaN before a ball's launch; ``ball_x`` the fraction of the court from the
-        left), ``attention`` ``(2, K, T)`` (each paddle's ``q_j`` at each step), ``velocity``
-        ``(2, T)`` (m/step) and ``control`` ``(2, T)`` (the input executed at each step).
-    """
-
-    config: JugglingConfig
-    ended: str
-    message: str
-    collisions: tuple
-    plans: tuple
-    trajectory: dict = field(repr=False)
-
-    @property
-    def survived(self) -> int:
-        """Hits made (the records of a miss and of an ending ``out_of_workspace`` or
-        ``infeasible`` collision are not)."""
-        return sum(1 for r in self.collisions if r["status"] not in NOT_MADE)
-
-    def totals(self) -> dict[str, float]:
-        """Attention (``Σ q^2`` paid) and control (``r Σ u^2``) over the rally."""
-        return {"attention": float(sum(r["attention_cost"] for r in self.collisions)),
-                "control": float(sum(r["control_cost"] for r in self.collisions))}
-
-    def to_dict(self) -> dict:
-        """The rally as plain data (JSON): the configuration's name, ``balls``, ``offsets``,
-        ``capacity``, the outcome and the hit records (``attention`` as a list)."""
-        c = self.config
-        return {"scenario": c.name, "balls": c.balls, "offsets": list(c.offsets),
-                "capacity": c.capacity, "ended": self.ended, "message": self.message,
-                "collisions": [{k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                                for k, v in r.items()} for r in self.collisions],
-                "totals": self.totals()}
-
-    def to_frame(self):
-        """One row per hit as a :class:`pandas.DataFrame` with a ``ball`` column (needs
-        pandas): the :data:`HIT_FIELDS` but ``attention``, then ``q_2`` … ``q_N``."""
-        import pandas as pd
-
-        n = self.config.rally.horizon
-        rows = []
-        for r in self.collisions:
-            row = {k: v for k, v in r.items() if k != "attention"}
-            row.update({f"q_{t}": float(r["attention"][t - 2]) for t in range(2, n + 1)})
-            rows.append(row)
-        df = pd.DataFrame(rows, columns=[f for f in HIT_FIELDS if f != "attention"]
-                          + [f"q_{t}" for t in range(2, n + 1)])
-        df.insert(0, "scenario", self.config.name)
-        df.attrs.update(ended=self.ended, message=self.message)
-        return df
-
-    def plan_frame(self):
-        """One row per ball of every plan as a :class:`pandas.DataFrame` (needs pandas)."""
-        import pandas as pd
-
-        rows = [{k: v for k, v in r.items() if k != "attention"} for r in self.plans]
-        return pd.DataFrame(rows, columns=[f for f in PLAN_FIELDS if f != "attention"])
 
 
 class _Paddle:
