@@ -472,8 +472,7 @@ def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) 
     ``(N, k, coordination)`` group, in one batched solve."""
     n, k, coordinated = key
     b = len(items)
-    task: dict[str, list[float]] = {name: [] for name in TASK_COLUMNS}
-    opposing: dict[str, list[float]] = {name: [] for name in OPPOSING_COLUMNS}
+    task_rows, opposing_rows = [], []
     balls = np.zeros((b, MAX_BALLS, 4))
     nballs = np.zeros(b, dtype=np.int64)
     caps = np.empty(b)
@@ -486,22 +485,21 @@ def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) 
         which.append(idx)
         nballs[i] = len(idx)
         balls[i, :len(idx)] = rows
-        for name, value in (("damping", me.d), ("control_penalty", me.r),
-                            ("margin", c.margin),
-                            ("max_attention",
-                             math.inf if c.max_attention is None else c.max_attention),
-                            ("paddle_velocity", v1), ("paddle_position", p1),
-                            ("ball_position", rows[-1, 1]), ("ball_velocity", rows[-1, 2])):
-            task[name].append(value)
-        if coordinated:  # (the position is each ball's, in ``balls``)
-            for name, value in (("damping", other.d), ("control_penalty", other.r),
-                                ("position", 0.0), ("margin", c.coordination_margin),
-                                ("centering", c.centering),
-                                ("estimate", ESTIMATE_CODES[c.estimate])):
-                opposing[name].append(value)
+        task_rows.append(dict(
+            damping=me.d, control_penalty=me.r, margin=c.margin,
+            max_attention=math.inf if c.max_attention is None else c.max_attention,
+            paddle_velocity=v1, paddle_position=p1, ball_position=rows[-1, 1],
+            ball_velocity=rows[-1, 2]))
+        if coordinated:  # (the opposing position is each ball's, in ``balls``)
+            opposing_rows.append(dict(
+                damping=other.d, control_penalty=other.r, position=0.0,
+                margin=c.coordination_margin, centering=c.centering,
+                estimate=ESTIMATE_CODES[c.estimate]))
         caps[i] = math.inf if run.config.capacity is None else run.config.capacity
-    tasks = layout_columns(TASK_COLUMNS, b, **task)
-    opp = layout_columns(OPPOSING_COLUMNS, b, **opposing) if coordinated else None
+    tasks = layout_columns(TASK_COLUMNS, b, **{k: [r[k] for r in task_rows] for k in TASK_COLUMNS})
+    opp = (layout_columns(OPPOSING_COLUMNS, b, **{k: [r[k] for r in opposing_rows]
+                                                  for k in OPPOSING_COLUMNS})
+           if coordinated else None)
     width = int(nballs.max())
     out = solve_plan_columns(n, k, tasks, opp, balls[:, :width], nballs, caps, options)
     for i, (run, side) in enumerate(items):
