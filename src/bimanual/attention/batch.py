@@ -107,8 +107,9 @@ def solve_task_columns(n: int, k: int, cols: np.ndarray, opp: np.ndarray | None,
     b = cols.shape[0]
     limit = RICCATI_THRESHOLD if large_threshold is None else int(large_threshold)
     if coupling is not None:
+        codes = () if opp is None else set(opp[:, 5].tolist())
         check_coupled(k, opp is not None,
-                      () if opp is None else {_ESTIMATE_NAMES[code] for code in opp[:, 5]})
+                      [_ESTIMATE_NAMES[c] for c in codes if c in _ESTIMATE_NAMES])
     # the readings of eq. (24) with work of their own, looked for only when a code that high
     # is present (a batch of one task pays for every NumPy call here)
     estimates = (opp[:, 5] if opp is not None and opp[:, 5].max(initial=0.0) >= _OWN_WORK
