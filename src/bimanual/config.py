@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
+from operator import attrgetter
 from typing import Any, TypeVar
 
 import numpy as np
@@ -190,32 +191,27 @@ def _coordination_horizon(values: dict[str, Any], name: Callable[[str], str]) ->
 COUPLED_ESTIMATES = ("clamped", "signed")
 
 
-def check_coupled(free: int, coordinated: bool, estimates: Iterable[str] = (),
-                  held: bool = False, name: Callable[[str], str] | None = None) -> None:
-    """The one statement of what coupled actuators need (docs/coupling.md), checked by
-    :class:`RallyConfig` and the batch path: the dense kind of data (at most
-    :data:`RICCATI_THRESHOLD` weights: ``free`` steps, and ``q_v[N]`` when ``coordinated``),
-    a paddle not held (``held``: ``reading.idle_paddle = 'hold'``) and, when ``coordinated``,
-    ``estimates`` among :data:`COUPLED_ESTIMATES`. Raises :class:`TaskError` naming
-    ``name("attention_dims")`` or ``name("coupling_strength")`` (default: the scenario key)."""
-    key = name if name is not None else (lambda attr: RALLY[attr].key)
+def check_coupled(free: int, coordinated: bool, estimates: Iterable[str] = (), held: bool = False,
+                  name: Callable[[str], str] = lambda attr: RALLY[attr].key) -> None:
+    """What coupled actuators need (docs/coupling.md; for :class:`RallyConfig` and the batch
+    path): at most :data:`RICCATI_THRESHOLD` weights (``free`` steps, and ``q_v[N]`` when
+    ``coordinated``), no ``held`` paddle, readings ``estimates`` in :data:`COUPLED_ESTIMATES`.
+    The :class:`TaskError` names ``name(field)`` (default: the field's scenario key)."""
     c = int(coordinated)
     if free + c > RICCATI_THRESHOLD:
-        raise TaskError(key("attention_dims"), f"coupled actuators (coupling.strength != 0) "
+        raise TaskError(name("attention_dims"), f"coupled actuators (coupling.strength != 0) "
                         f"solve the joint plan with the dense kind of data: at most "
                         f"{RICCATI_THRESHOLD} attention weights per flight ("
                         f"{RICCATI_THRESHOLD - c} free steps here), got {free} (set "
                         f"attention_dims, or a horizon up to {RICCATI_THRESHOLD + 1 - c})")
     if held:
-        raise TaskError(key("coupling_strength"), "must be 0 with reading.idle_paddle = "
+        raise TaskError(name("coupling_strength"), "must be 0 with reading.idle_paddle = "
                         "'hold' (a held paddle cannot be dragged; use coupling.idle = "
                         "'active' for a paddle that counters the drag)")
-    if coordinated:
-        for estimate in estimates:
-            if estimate not in COUPLED_ESTIMATES:
-                raise TaskError(key("coupling_strength"), f"must be 0 with reading.estimate "
-                                f"= '{estimate}' (coupled plans support 'clamped' and "
-                                "'signed')")
+    bad = [e for e in estimates if e not in COUPLED_ESTIMATES] if coordinated else []
+    if bad:
+        raise TaskError(name("coupling_strength"), f"must be 0 with reading.estimate = "
+                        f"'{bad[0]}' (coupled plans support 'clamped' and 'signed')")
 
 
 def _coupling_rules(values: dict[str, Any], name: Callable[[str], str]) -> None:
@@ -312,6 +308,10 @@ class TrackingTask:
         """``e_1^T ξ_p[N] = y_1 + (N-1) v_y`` (m)."""
         return self.ball_position + (self.horizon - 1) * self.ball_velocity
 
+    @property
+    def _attention_bound(self) -> float:  # max_attention in the method's columns
+        return math.inf if self.max_attention is None else self.max_attention
+
 
 @dataclass(frozen=True)
 class Coordination:
@@ -382,50 +382,50 @@ class Coupling:
     def __post_init__(self) -> None:
         COUPLING.check(self)
 
+    @property
+    def _idle_code(self) -> float:  # idle in the method's coupling columns
+        return IDLE_CODES[self.idle]
 
-def layout_columns(layout: tuple[str, ...], rows: int | None = None,
-                   **values: Any) -> np.ndarray:
-    """The one writer of the method's column layouts (:data:`bimanual._codes.TASK_COLUMNS`,
-    ``OPPOSING_COLUMNS``, ``COUPLING_COLUMNS``): ``(b, len(layout))``, column ``j`` holding
-    ``values[layout[j]]`` (``b`` numbers, or one for every row; ``b`` is ``rows``, else the
-    length of the first column of numbers). Unchecked: the values are validated records'."""
+
+def layout_columns(layout: tuple[str, ...], rows: int, **values: Any) -> np.ndarray:
+    """The method's columns (``layout``: :data:`bimanual._codes.TASK_COLUMNS`,
+    ``OPPOSING_COLUMNS``, ``COUPLING_COLUMNS``) from arrays by name: ``(rows, len(layout))``,
+    column ``j`` holding ``values[layout[j]]`` (``rows`` numbers, or one for every row).
+    Unchecked: the values are validated records'. Records: :func:`task_columns` and its kin."""
     if values.keys() != set(layout):
         raise ValueError(f"layout_columns: the columns {sorted(values)} are not those of the "
                          f"layout {layout}")
-    if rows is None:
-        rows = next((len(v) for v in values.values() if np.ndim(v) == 1), 1)
     out = np.empty((rows, len(layout)))
     for j, name in enumerate(layout):
         out[:, j] = values[name]
     return out
 
 
+def _row(layout: tuple[str, ...], **held_as: str) -> Callable[[Any], tuple[Any, ...]]:
+    """A validated record's row in ``layout``, by attribute (``held_as``: renamed columns)."""
+    return attrgetter(*(held_as.get(name, name) for name in layout))
+
+
+_TASK_ROW = _row(TASK_COLUMNS, max_attention="_attention_bound")
+_OPPOSING_ROW = _row(OPPOSING_COLUMNS, estimate="estimate_code")
+_COUPLING_ROW = _row(COUPLING_COLUMNS, idle="_idle_code", paddle_velocity="velocity",
+                     paddle_position="position")
+
+
 def coupling_columns(*couplings: Coupling) -> np.ndarray:
-    """``(b, 6)`` columns of :data:`bimanual._codes.COUPLING_COLUMNS` for validated
-    couplings (the idle mode by its code)."""
-    cs = couplings
-    return layout_columns(
-        COUPLING_COLUMNS, len(cs), strength=[c.strength for c in cs],
-        idle=[IDLE_CODES[c.idle] for c in cs], damping=[c.damping for c in cs],
-        control_penalty=[c.control_penalty for c in cs],
-        paddle_velocity=[c.velocity for c in cs], paddle_position=[c.position for c in cs])
+    """``(b, 6)`` :data:`bimanual._codes.COUPLING_COLUMNS` of validated couplings."""
+    return np.array([_COUPLING_ROW(c) for c in couplings], dtype=float)
 
 
 def task_columns(*tasks: TrackingTask) -> np.ndarray:
     """``(b, 8)`` columns of :data:`bimanual._codes.TASK_COLUMNS` (the method's layout) for
     validated tasks; an unbounded task's ``max_attention`` is ``inf``."""
-    values = {name: [getattr(t, name) for t in tasks] for name in TASK_COLUMNS}
-    values["max_attention"] = [np.inf if t.max_attention is None else t.max_attention
-                               for t in tasks]
-    return layout_columns(TASK_COLUMNS, len(tasks), **values)
+    return np.array([_TASK_ROW(t) for t in tasks], dtype=float)
 
 
 def opposing_columns(*coordinations: Coordination) -> np.ndarray:
-    """``(b, 6)`` columns of :data:`bimanual._codes.OPPOSING_COLUMNS` for validated
-    coordinations (the estimate by its code)."""
-    values = {name: [getattr(c, name) for c in coordinations] for name in OPPOSING_COLUMNS}
-    values["estimate"] = [c.estimate_code for c in coordinations]
-    return layout_columns(OPPOSING_COLUMNS, len(coordinations), **values)
+    """``(b, 6)`` :data:`bimanual._codes.OPPOSING_COLUMNS` of validated coordinations."""
+    return np.array([_OPPOSING_ROW(c) for c in coordinations], dtype=float)
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ with several balls due, docs/juggling.md)."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -63,6 +64,23 @@ DERIVED_FIELDS = frozenset({"cost", "error", "control_cost", "kkt_residual"})
 def _short_array(a: np.ndarray) -> str:
     return np.array2string(np.asarray(a, dtype=float), precision=4, max_line_width=100,
                            threshold=8, edgeitems=3)
+
+
+def _derived(self: Any, name: str) -> Any:
+    """``__getattr__`` of the results whose :data:`DERIVED_FIELDS` may be computed on first
+    access, by the function ``_derive(name)`` their ``_unchecked`` constructor was given (then
+    kept as the field). Only reached when normal lookup fails."""
+    derive = self.__dict__.get("_derive") if name in DERIVED_FIELDS else None
+    if derive is None:
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+    value = derive(name)
+    self.__dict__[name] = value
+    return value
+
+
+def _batch_field(batch: BatchResult, row: int, name: str) -> float:
+    """A derived field of one task, read from its batch."""
+    return float(getattr(batch, name)[row])
 
 
 @dataclass(frozen=True)
@@ -133,21 +151,11 @@ class AttentionResult:
         d.update(fields)
         d["extra"] = {}
         if source is not None:
-            d["_source"] = source
+            d["_derive"] = functools.partial(_batch_field, *source)
         return res
 
     if not TYPE_CHECKING:  # a type checker sees the fields, not any attribute
-
-        def __getattr__(self, name: str) -> Any:
-            # only reached when normal lookup fails: a derived field of a result made by
-            # ``_unchecked`` from a batch, not read yet
-            source = self.__dict__.get("_source") if name in DERIVED_FIELDS else None
-            if source is None:
-                raise AttributeError(f"{type(self).__name__!r} object has no attribute "
-                                     f"{name!r}")
-            value = float(getattr(source[0], name)[source[1]])
-            self.__dict__[name] = value
-            return value
+        __getattr__ = _derived
 
     def __getstate__(self) -> dict[str, Any]:
         """Every field, the derived ones read (a pickle or copy holds no batch)."""
@@ -304,16 +312,7 @@ class BatchResult:
         return res
 
     if not TYPE_CHECKING:  # a type checker sees the fields, not any attribute
-
-        def __getattr__(self, name: str) -> Any:
-            # only reached when normal lookup fails: a derived field not computed yet
-            derive = self.__dict__.get("_derive") if name in DERIVED_FIELDS else None
-            if derive is None:
-                raise AttributeError(f"{type(self).__name__!r} object has no attribute "
-                                     f"{name!r}")
-            value = derive(name)
-            self.__dict__[name] = value
-            return value
+        __getattr__ = _derived
 
     def __getstate__(self) -> dict[str, Any]:
         """Every field, the derived ones computed (a pickle or copy holds no function)."""
