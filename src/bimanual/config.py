@@ -715,7 +715,7 @@ class PaddleConfig:
 
 #: the fields of :class:`RallyConfig`, keyed as the scenario TOML files write them
 #: (``docs/scenarios.md``)
-RALLY = Schema("RallyConfig", (
+RALLY: Schema = Schema("RallyConfig", (
     Spec("name", "name", str, "the scenario's name", default="rally", file_default=_REQ,
          qualified=True),
     Spec("description", "description", str, "one line about the scenario", default="",
