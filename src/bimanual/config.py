@@ -24,26 +24,31 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
+from operator import attrgetter
 from typing import Any, TypeVar
 
 import numpy as np
 
 from ._codes import (
+    COUPLING_COLUMNS,
     DAMPING_LIMIT,
     ESTIMATE_CODES,
     IDLE_CODES,
     MARGIN_MIN,
     MAX_COLLISIONS,
     MAX_HORIZON,
+    OPPOSING_COLUMNS,
     PENALTY_RANGE,
     RICCATI_THRESHOLD,
     STATE_LIMIT,
+    TASK_COLUMNS,
 )
 from ._errors import DimensionError, TaskError
 from ._schema import REQUIRED, Schema, Spec
 
 __all__ = [
-    "task_columns", "opposing_columns", "coupling_columns",
+    "task_columns", "opposing_columns", "coupling_columns", "layout_columns", "check_coupled",
+    "COUPLED_ESTIMATES",
     "TrackingTask", "Coordination", "Coupling", "COUPLING", "IDLE_MODES", "CoordinationTerms", "TaskArrays", "CoordinationArrays",
     "SolverOptions", "PaddleConfig", "RallyConfig", "TASK", "COORDINATION", "SOLVER_OPTIONS",
     "PADDLE", "RALLY", "MAX_HORIZON", "HORIZON_RULE", "check_horizon", "horizons_ok",
@@ -182,29 +187,39 @@ def _coordination_horizon(values: dict[str, Any], name: Callable[[str], str]) ->
                         "reaches x_p[N])", record="RallyConfig")
 
 
-def _coupling_rules(values: dict[str, Any], name: Callable[[str], str]) -> None:
-    """What coupled actuators need (docs/coupling.md): the dense kind of data (at most
-    :data:`RICCATI_THRESHOLD` attention weights), a paddle that is not held, and a reading of
-    the estimate with a closed form in the joint plan."""
-    if values["coupling_strength"] == 0.0:
-        return
-    free = values["horizon"] - 1 if values["attention_dims"] is None else values["attention_dims"]
-    weights = free + int(values["coordination"])
-    if weights > RICCATI_THRESHOLD:
+#: the readings of eq. (20) a coupled plan supports: those with a closed form in the joint plan
+COUPLED_ESTIMATES = ("clamped", "signed")
+
+
+def check_coupled(free: int, coordinated: bool, estimates: Iterable[str] = (), held: bool = False,
+                  name: Callable[[str], str] = lambda attr: RALLY[attr].key) -> None:
+    """What coupled actuators need (docs/coupling.md; for :class:`RallyConfig` and the batch
+    path): at most :data:`RICCATI_THRESHOLD` weights (``free`` steps, and ``q_v[N]`` when
+    ``coordinated``), no ``held`` paddle, readings ``estimates`` in :data:`COUPLED_ESTIMATES`.
+    The :class:`TaskError` names ``name(field)`` (default: the field's scenario key)."""
+    c = int(coordinated)
+    if free + c > RICCATI_THRESHOLD:
         raise TaskError(name("attention_dims"), f"coupled actuators (coupling.strength != 0) "
                         f"solve the joint plan with the dense kind of data: at most "
                         f"{RICCATI_THRESHOLD} attention weights per flight ("
-                        f"{RICCATI_THRESHOLD - int(values['coordination'])} free steps here), "
-                        f"got {free} (set attention_dims, or a horizon up to "
-                        f"{RICCATI_THRESHOLD + 1 - int(values['coordination'])})")
-    if values["idle_paddle"] == "hold":
+                        f"{RICCATI_THRESHOLD - c} free steps here), got {free} (set "
+                        f"attention_dims, or a horizon up to {RICCATI_THRESHOLD + 1 - c})")
+    if held:
         raise TaskError(name("coupling_strength"), "must be 0 with reading.idle_paddle = "
                         "'hold' (a held paddle cannot be dragged; use coupling.idle = "
                         "'active' for a paddle that counters the drag)")
-    if values["coordination"] and values["estimate"] not in ("clamped", "signed"):
+    bad = [e for e in estimates if e not in COUPLED_ESTIMATES] if coordinated else []
+    if bad:
         raise TaskError(name("coupling_strength"), f"must be 0 with reading.estimate = "
-                        f"'{values['estimate']}' (coupled plans support 'clamped' and "
-                        "'signed')")
+                        f"'{bad[0]}' (coupled plans support 'clamped' and 'signed')")
+
+
+def _coupling_rules(values: dict[str, Any], name: Callable[[str], str]) -> None:
+    """:func:`check_coupled` for a rally with coupled actuators."""
+    if values["coupling_strength"] != 0.0:
+        dims, n = values["attention_dims"], values["horizon"]
+        check_coupled(n - 1 if dims is None else dims, values["coordination"],
+                      (values["estimate"],), values["idle_paddle"] == "hold", name)
 
 
 # ---------------------------------------------------------------- the horizon
@@ -293,6 +308,10 @@ class TrackingTask:
         """``e_1^T ξ_p[N] = y_1 + (N-1) v_y`` (m)."""
         return self.ball_position + (self.horizon - 1) * self.ball_velocity
 
+    @property
+    def _attention_bound(self) -> float:  # max_attention in the method's columns
+        return math.inf if self.max_attention is None else self.max_attention
+
 
 @dataclass(frozen=True)
 class Coordination:
@@ -363,28 +382,50 @@ class Coupling:
     def __post_init__(self) -> None:
         COUPLING.check(self)
 
+    @property
+    def _idle_code(self) -> float:  # idle in the method's coupling columns
+        return IDLE_CODES[self.idle]
+
+
+def layout_columns(layout: tuple[str, ...], rows: int, **values: Any) -> np.ndarray:
+    """The method's columns (``layout``: :data:`bimanual._codes.TASK_COLUMNS`,
+    ``OPPOSING_COLUMNS``, ``COUPLING_COLUMNS``) from arrays by name: ``(rows, len(layout))``,
+    column ``j`` holding ``values[layout[j]]`` (``rows`` numbers, or one for every row).
+    Unchecked: the values are validated records'. Records: :func:`task_columns` and its kin."""
+    if values.keys() != set(layout):
+        raise ValueError(f"layout_columns: the columns {sorted(values)} are not those of the "
+                         f"layout {layout}")
+    out = np.empty((rows, len(layout)))
+    for j, name in enumerate(layout):
+        out[:, j] = values[name]
+    return out
+
+
+def _row(layout: tuple[str, ...], **held_as: str) -> Callable[[Any], tuple[Any, ...]]:
+    """A validated record's row in ``layout``, by attribute (``held_as``: renamed columns)."""
+    return attrgetter(*(held_as.get(name, name) for name in layout))
+
+
+_TASK_ROW = _row(TASK_COLUMNS, max_attention="_attention_bound")
+_OPPOSING_ROW = _row(OPPOSING_COLUMNS, estimate="estimate_code")
+_COUPLING_ROW = _row(COUPLING_COLUMNS, idle="_idle_code", paddle_velocity="velocity",
+                     paddle_position="position")
+
 
 def coupling_columns(*couplings: Coupling) -> np.ndarray:
-    """``(b, 6)`` columns of :data:`bimanual._codes.COUPLING_COLUMNS` for validated
-    couplings (the idle mode by its code)."""
-    return np.array([[c.strength, IDLE_CODES[c.idle], c.damping, c.control_penalty,
-                      c.velocity, c.position] for c in couplings], dtype=float)
+    """``(b, 6)`` :data:`bimanual._codes.COUPLING_COLUMNS` of validated couplings."""
+    return np.array([_COUPLING_ROW(c) for c in couplings], dtype=float)
 
 
 def task_columns(*tasks: TrackingTask) -> np.ndarray:
     """``(b, 8)`` columns of :data:`bimanual._codes.TASK_COLUMNS` (the method's layout) for
     validated tasks; an unbounded task's ``max_attention`` is ``inf``."""
-    return np.array([[t.damping, t.control_penalty, t.margin,
-                      np.inf if t.max_attention is None else t.max_attention,
-                      t.paddle_velocity, t.paddle_position, t.ball_position, t.ball_velocity]
-                     for t in tasks], dtype=float)
+    return np.array([_TASK_ROW(t) for t in tasks], dtype=float)
 
 
 def opposing_columns(*coordinations: Coordination) -> np.ndarray:
-    """``(b, 6)`` columns of :data:`bimanual._codes.OPPOSING_COLUMNS` for validated
-    coordinations (the estimate by its code)."""
-    return np.array([[c.damping, c.control_penalty, c.position, c.margin, c.centering,
-                      c.estimate_code] for c in coordinations], dtype=float)
+    """``(b, 6)`` :data:`bimanual._codes.OPPOSING_COLUMNS` of validated coordinations."""
+    return np.array([_OPPOSING_ROW(c) for c in coordinations], dtype=float)
 
 
 @dataclass(frozen=True)
@@ -674,7 +715,7 @@ class PaddleConfig:
 
 #: the fields of :class:`RallyConfig`, keyed as the scenario TOML files write them
 #: (``docs/scenarios.md``)
-RALLY = Schema("RallyConfig", (
+RALLY: Schema = Schema("RallyConfig", (
     Spec("name", "name", str, "the scenario's name", default="rally", file_default=_REQ,
          qualified=True),
     Spec("description", "description", str, "one line about the scenario", default="",

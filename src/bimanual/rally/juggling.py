@@ -39,23 +39,25 @@ as :func:`.simulator.simulate_rally`.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from .._codes import ESTIMATE_CODES, MAX_BALLS, margin_tolerance
+from .._codes import ESTIMATE_CODES, MAX_BALLS, OPPOSING_COLUMNS, TASK_COLUMNS, margin_tolerance
 from .._errors import TaskError
 from ..attention.solver import solve_plan_columns
-from ..config import SIDES, RallyConfig, SolverOptions
+from ..config import SIDES, RallyConfig, SolverOptions, layout_columns
 from ..model.dynamics import coast, collide
 from ..results import Status
+from ..results.rally import HIT_FIELDS, NOT_MADE, PLAN_FIELDS, JugglingResult
 from .simulator import outside_workspace, workspace_message
 
 __all__ = ["JugglingConfig", "JugglingResult", "simulate_juggling", "simulate_jugglings",
            "JUGGLING_ESTIMATES", "NOT_MADE", "spread_offsets", "load_juggling", "parse_juggling", "juggling_names",
-           "is_juggling"]
+           "is_juggling", "HIT_FIELDS", "PLAN_FIELDS"]
 
 #: the readings of eq. (24) a juggling plan supports (one charge per ball)
 JUGGLING_ESTIMATES = ("clamped", "signed")
@@ -146,95 +148,6 @@ def spread_offsets(balls: int, horizon: int) -> tuple[int, ...]:
     ``N`` for ``K <= N``)."""
     step = max(horizon // balls, 1)
     return tuple(j * step for j in range(balls))
-
-
-#: the statuses of a record whose hit was not made: a miss, and the collision an
-#: ``out_of_workspace`` or ``infeasible`` ending records with its plan's values
-NOT_MADE = ("miss", "out_of_workspace", "infeasible")
-#: the fields of a hit record (:attr:`JugglingResult.collisions`)
-HIT_FIELDS = ("index", "ball", "side", "step", "attention", "velocity_attention",
-              "estimated_next_attention", "attention_cost", "control_cost", "error",
-              "paddle_movement",
-              "ball_position", "ball_velocity_in", "ball_velocity_out", "paddle_velocity",
-              "status", "plans")
-#: the fields of a plan record (:attr:`JugglingResult.plans`), one per ball in the plan
-PLAN_FIELDS = ("step", "side", "ball", "rank", "hit_step", "attention", "attention_cost",
-               "velocity_attention", "objective", "status", "balls", "paddle_velocity",
-               "paddle_position", "ball_start", "ball_velocity", "opposing_position")
-
-
-@dataclass(frozen=True)
-class JugglingResult:
-    """A simulated juggling rally.
-
-    Attributes
-    ----------
-    config : JugglingConfig
-    ended : str
-        ``completed``, ``miss``, ``infeasible`` or ``out_of_workspace``.
-    message : str
-    collisions : tuple of dict
-        One record per hit (fields :data:`HIT_FIELDS`), in the order of the hits.
-    plans : tuple of dict
-        One record per ball of every plan (fields :data:`PLAN_FIELDS`).
-    trajectory : dict of ndarray
-        Per step ``t``, ``left``, ``right`` (paddle positions, m), ``ball_y`` and ``ball_x``
-        ``(K, T)`` (NaN before a ball's launch; ``ball_x`` the fraction of the court from the
-        left), ``attention`` ``(2, K, T)`` (each paddle's ``q_j`` at each step), ``velocity``
-        ``(2, T)`` (m/step) and ``control`` ``(2, T)`` (the input executed at each step).
-    """
-
-    config: JugglingConfig
-    ended: str
-    message: str
-    collisions: tuple
-    plans: tuple
-    trajectory: dict = field(repr=False)
-
-    @property
-    def survived(self) -> int:
-        """Hits made (the records of a miss and of an ending ``out_of_workspace`` or
-        ``infeasible`` collision are not)."""
-        return sum(1 for r in self.collisions if r["status"] not in NOT_MADE)
-
-    def totals(self) -> dict[str, float]:
-        """Attention (``Σ q^2`` paid) and control (``r Σ u^2``) over the rally."""
-        return {"attention": float(sum(r["attention_cost"] for r in self.collisions)),
-                "control": float(sum(r["control_cost"] for r in self.collisions))}
-
-    def to_dict(self) -> dict:
-        """The rally as plain data (JSON): the configuration's name, ``balls``, ``offsets``,
-        ``capacity``, the outcome and the hit records (``attention`` as a list)."""
-        c = self.config
-        return {"scenario": c.name, "balls": c.balls, "offsets": list(c.offsets),
-                "capacity": c.capacity, "ended": self.ended, "message": self.message,
-                "collisions": [{k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                                for k, v in r.items()} for r in self.collisions],
-                "totals": self.totals()}
-
-    def to_frame(self):
-        """One row per hit as a :class:`pandas.DataFrame` with a ``ball`` column (needs
-        pandas): the :data:`HIT_FIELDS` but ``attention``, then ``q_2`` … ``q_N``."""
-        import pandas as pd
-
-        n = self.config.rally.horizon
-        rows = []
-        for r in self.collisions:
-            row = {k: v for k, v in r.items() if k != "attention"}
-            row.update({f"q_{t}": float(r["attention"][t - 2]) for t in range(2, n + 1)})
-            rows.append(row)
-        df = pd.DataFrame(rows, columns=[f for f in HIT_FIELDS if f != "attention"]
-                          + [f"q_{t}" for t in range(2, n + 1)])
-        df.insert(0, "scenario", self.config.name)
-        df.attrs.update(ended=self.ended, message=self.message)
-        return df
-
-    def plan_frame(self):
-        """One row per ball of every plan as a :class:`pandas.DataFrame` (needs pandas)."""
-        import pandas as pd
-
-        rows = [{k: v for k, v in r.items() if k != "attention"} for r in self.plans]
-        return pd.DataFrame(rows, columns=[f for f in PLAN_FIELDS if f != "attention"])
 
 
 class _Paddle:
@@ -559,8 +472,7 @@ def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) 
     ``(N, k, coordination)`` group, in one batched solve."""
     n, k, coordinated = key
     b = len(items)
-    tasks = np.empty((b, 8))
-    opp = np.empty((b, 6)) if coordinated else None
+    task_rows, opposing_rows = [], []
     balls = np.zeros((b, MAX_BALLS, 4))
     nballs = np.zeros(b, dtype=np.int64)
     caps = np.empty(b)
@@ -573,12 +485,21 @@ def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) 
         which.append(idx)
         nballs[i] = len(idx)
         balls[i, :len(idx)] = rows
-        tasks[i] = (me.d, me.r, c.margin, math.inf if c.max_attention is None
-                    else c.max_attention, v1, p1, rows[-1, 1], rows[-1, 2])
-        if coordinated:
-            opp[i] = (other.d, other.r, 0.0, c.coordination_margin, c.centering,
-                      ESTIMATE_CODES[c.estimate])
+        task_rows.append(dict(
+            damping=me.d, control_penalty=me.r, margin=c.margin,
+            max_attention=math.inf if c.max_attention is None else c.max_attention,
+            paddle_velocity=v1, paddle_position=p1, ball_position=rows[-1, 1],
+            ball_velocity=rows[-1, 2]))
+        if coordinated:  # (the opposing position is each ball's, in ``balls``)
+            opposing_rows.append(dict(
+                damping=other.d, control_penalty=other.r, position=0.0,
+                margin=c.coordination_margin, centering=c.centering,
+                estimate=ESTIMATE_CODES[c.estimate]))
         caps[i] = math.inf if run.config.capacity is None else run.config.capacity
+    tasks = layout_columns(TASK_COLUMNS, b, **{k: [r[k] for r in task_rows] for k in TASK_COLUMNS})
+    opp = (layout_columns(OPPOSING_COLUMNS, b, **{k: [r[k] for r in opposing_rows]
+                                                  for k in OPPOSING_COLUMNS})
+           if coordinated else None)
     width = int(nballs.max())
     out = solve_plan_columns(n, k, tasks, opp, balls[:, :width], nballs, caps, options)
     for i, (run, side) in enumerate(items):
@@ -628,8 +549,42 @@ def _plan_group(key: tuple, items: list, t: int, options: SolverOptions | None) 
 
 # ---------------------------------------------------------------- scenarios
 
-#: the keys of a scenario's ``[juggling]`` table
+#: the keys of a scenario's ``[juggling]`` table (the fields of :func:`_table_model`)
 JUGGLING_KEYS = ("balls", "offsets", "positions", "velocities", "towards", "capacity")
+#: the lists of one entry per ball, with the type of their entries (in the messages' words)
+_PER_BALL = (("offsets", "int"), ("positions", "float"), ("velocities", "float"),
+             ("towards", "str"))
+
+
+@functools.cache
+def _table_model():
+    """The schema of the ``[juggling]`` table (pydantic, strict: a boolean or a string is
+    never a number; unknown keys refused): ``balls`` in ``1..MAX_BALLS``, the lists of
+    :data:`_PER_BALL` of one entry per ball, ``capacity`` a number. The rules across the
+    balls (distinct offsets, finite values, the sides) are :class:`JugglingConfig`'s."""
+    from typing import Annotated
+
+    from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+
+    class JugglingTable(BaseModel):
+        model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+        balls: Annotated[int, Field(ge=1, le=MAX_BALLS)]
+        offsets: list[int] | None = None
+        positions: list[float] | None = None
+        velocities: list[float] | None = None
+        towards: list[str] | None = None
+        capacity: float | None = None
+
+        @field_validator("offsets", "positions", "velocities", "towards")
+        @classmethod
+        def _one_per_ball(cls, v: list | None, info: ValidationInfo) -> list | None:
+            if v is not None and len(v) != info.data.get("balls", len(v)):
+                raise ValueError("one entry per ball")
+            return v
+
+    assert tuple(JugglingTable.model_fields) == JUGGLING_KEYS
+    return JugglingTable
 
 
 def _juggling_dir():
@@ -644,9 +599,13 @@ def juggling_names() -> list[str]:
 
 
 def parse_juggling(data: dict, source: str = "scenario") -> JugglingConfig:
-    """A :class:`JugglingConfig` from a parsed scenario with a ``[juggling]`` table (keys
-    :data:`JUGGLING_KEYS`; the rest is a rally scenario, :func:`.scenarios.parse_scenario`).
-    Raises :class:`~.scenarios.ScenarioError` with one line naming the key."""
+    """A :class:`JugglingConfig` from a parsed scenario with a ``[juggling]`` table (the
+    schema :func:`_table_model`, keys :data:`JUGGLING_KEYS`; the rest is a rally scenario,
+    :func:`.scenarios.parse_scenario`). Raises :class:`~.scenarios.ScenarioError` with one
+    line naming the key: an unknown key, then the rally's keys, then the table's in the order
+    of :data:`JUGGLING_KEYS` (``offsets`` is required with more than one ball)."""
+    from pydantic import ValidationError
+
     from .scenarios import ScenarioError, parse_scenario
 
     data = dict(data)
@@ -657,60 +616,39 @@ def parse_juggling(data: dict, source: str = "scenario") -> JugglingConfig:
         if key not in JUGGLING_KEYS:
             raise ScenarioError(f"{source}: key 'juggling.{key}': unknown key")
     rally = parse_scenario(data, source)
+    bad: set = set()
+    try:
+        model = _table_model().model_validate(table)
+    except ValidationError as exc:
+        bad = {e["loc"][0] for e in exc.errors()}
     balls = table.get("balls")
-    if isinstance(balls, bool) or not isinstance(balls, int) or not 1 <= balls <= MAX_BALLS:
+    if "balls" in bad:
         raise ScenarioError(f"{source}: key 'juggling.balls': must be an integer in "
                             f"1..{MAX_BALLS}, got {balls!r}")
-    kw: dict = {}
-    for key, kind in (("offsets", int), ("positions", float), ("velocities", float),
-                      ("towards", str)):
-        if key not in table:
-            continue
-        val = table[key]
-        if not isinstance(val, list) or len(val) != balls or not all(
-                isinstance(v, kind) and not isinstance(v, bool)
-                or (kind is float and isinstance(v, int) and not isinstance(v, bool))
-                for v in val):
+    for key, kind in _PER_BALL:
+        if key in bad:
             raise ScenarioError(f"{source}: key 'juggling.{key}': must be a list of {balls} "
-                                f"{kind.__name__}s (one per ball), got {val!r}")
-        kw[key] = tuple(val)
-    if "offsets" not in kw:
-        if balls > 1:
-            raise ScenarioError(f"{source}: key 'juggling.offsets': required with "
-                                f"{balls} balls")
-        kw["offsets"] = (0,)
+                                f"{kind}s (one per ball), got {table[key]!r}")
+    if "offsets" not in table and balls > 1:
+        raise ScenarioError(f"{source}: key 'juggling.offsets': required with {balls} balls")
+    if "capacity" in bad:
+        raise ScenarioError(f"{source}: key 'juggling.capacity': must be a number, got "
+                            f"{table['capacity']!r}")
+    kw: dict = {key: tuple(getattr(model, key)) for key, _ in _PER_BALL if key in table}
+    kw.setdefault("offsets", (0,))
     if "capacity" in table:
-        cap = table["capacity"]
-        if isinstance(cap, bool) or not isinstance(cap, (int, float)):
-            raise ScenarioError(f"{source}: key 'juggling.capacity': must be a number, got "
-                                f"{cap!r}")
-        kw["capacity"] = float(cap)
+        kw["capacity"] = model.capacity
     try:
         return JugglingConfig(rally, **kw)
     except TaskError as exc:
         raise ScenarioError(f"{source}: key 'juggling.{exc.field}': {exc.detail}") from None
 
 
-def is_juggling(name_or_path: str) -> bool:
-    """Whether ``name_or_path`` names a shipped juggling scenario or a TOML file with a
-    ``[juggling]`` table (a file that cannot be read is not: the rally loader says why)."""
-    import tomllib
-    from pathlib import Path
-
-    if name_or_path in juggling_names():
-        return True
-    path = Path(name_or_path)
-    try:
-        if path.suffix != ".toml" or not path.is_file() or path.stat().st_size > 1 << 20:
-            return False
-        return "juggling" in tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError, UnicodeDecodeError, RecursionError):
-        return False
-
-
-def load_juggling(name_or_path: str) -> JugglingConfig:
-    """Load a shipped juggling scenario by name, or a TOML file with a ``[juggling]``
-    table by path."""
+def _read(name_or_path: str) -> tuple[dict, str]:
+    """The parsed TOML of a shipped juggling scenario (by name) or of a scenario file (by
+    path, at most :data:`~bimanual._safeio.MAX_TEXT_INPUT_BYTES`), and its source for the
+    messages: the one reading of :func:`is_juggling` and :func:`load_juggling`. Raises
+    :class:`~.scenarios.ScenarioError` (one line) when it cannot be read or is not TOML."""
     import tomllib
     from pathlib import Path
 
@@ -725,7 +663,30 @@ def load_juggling(name_or_path: str) -> JugglingConfig:
         text = read_limited(Path(name_or_path), MAX_TEXT_INPUT_BYTES, ScenarioError,
                             "a scenario file (MAX_TEXT_INPUT_BYTES)")
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text), source
     except (tomllib.TOMLDecodeError, RecursionError, ValueError) as exc:
         raise ScenarioError(f"{source}: not valid TOML ({str(exc)[:200]})") from None
-    return parse_juggling(data, source)
+
+
+def is_juggling(name_or_path: str) -> bool:
+    """Whether ``name_or_path`` names a shipped juggling scenario or a TOML file with a
+    ``[juggling]`` table (a file that cannot be read is not: the rally loader says why)."""
+    from pathlib import Path
+
+    from .scenarios import ScenarioError
+
+    if name_or_path in juggling_names():
+        return True
+    path = Path(name_or_path)
+    try:
+        if path.suffix != ".toml" or not path.is_file():
+            return False
+        return "juggling" in _read(name_or_path)[0]
+    except (OSError, ScenarioError):
+        return False
+
+
+def load_juggling(name_or_path: str) -> JugglingConfig:
+    """Load a shipped juggling scenario by name, or a TOML file with a ``[juggling]``
+    table by path."""
+    return parse_juggling(*_read(name_or_path))
