@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import contextlib
+import contextvars
+import warnings
+from collections.abc import Iterable, Iterator
 
-__all__ = ["BimanualError", "CompileWarning", "DimensionError", "TaskError", "did_you_mean"]
+__all__ = ["BimanualError", "CompileWarning", "DimensionError", "TaskError", "did_you_mean",
+           "silenced", "warn"]
 
 
 class BimanualError(Exception):
@@ -33,6 +37,35 @@ class TaskError(BimanualError, ValueError):
 class CompileWarning(UserWarning):
     """The compiled solver is being built (once; numba caches it on disk). Shown once per
     process; silence it with ``warnings.filterwarnings("ignore", category=CompileWarning)``."""
+
+
+#: the categories of bimanual's own warnings silenced in the current thread or task
+_SILENCED: contextvars.ContextVar[tuple[type[Warning], ...]] = contextvars.ContextVar(
+    "bimanual_silenced", default=())
+
+
+@contextlib.contextmanager
+def silenced(*categories: type[Warning]) -> Iterator[None]:
+    """Within the block, and in the current thread (or asyncio task) only, bimanual issues
+    none of its own warnings of ``categories``. This is what the package uses where a result
+    already carries what the warning would say (a sweep's table holds each rally's ending).
+    ``warnings.catch_warnings`` is not used for that: it swaps the process-wide filters, so
+    a block left in one thread (a Dask worker thread) restores the filters under a block
+    still open in another (the caller's ``pytest.warns`` or ``catch_warnings``)."""
+    token = _SILENCED.set(_SILENCED.get() + tuple(categories))
+    try:
+        yield
+    finally:
+        _SILENCED.reset(token)
+
+
+def warn(message: str, category: type[Warning], stacklevel: int = 1) -> None:
+    """``warnings.warn(message, category, stacklevel)`` unless ``category`` is
+    :func:`silenced` here; ``stacklevel`` counts from the caller, as for
+    ``warnings.warn``."""
+    if issubclass(category, _SILENCED.get()):
+        return
+    warnings.warn(message, category, stacklevel=stacklevel + 1)
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:

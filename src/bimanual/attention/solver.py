@@ -33,11 +33,11 @@ a process take the same path.
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import functools
 import os
 import threading
 import time
-import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -45,7 +45,7 @@ import numpy as np
 
 import bimanual._codes as _codes
 
-from .._errors import CompileWarning
+from .._errors import CompileWarning, warn
 from ..config import SolverOptions
 from ..results import _outside_frames
 
@@ -254,7 +254,7 @@ def _announce(entries: tuple[str, ...]) -> None:
         for cb in list(_callbacks):
             cb(msg)
     else:
-        warnings.warn(msg, CompileWarning, stacklevel=_outside_frames())  # the user's line
+        warn(msg, CompileWarning, stacklevel=_outside_frames())  # the user's line
 
 
 def announce_compile() -> None:
@@ -348,7 +348,9 @@ def _interruptible(fn: Callable, *args, threads: int | None = None):
         finally:
             done.set()
 
-    threading.Thread(target=run, name="bimanual-solve", daemon=True).start()
+    # the caller's context goes along (what _errors.silenced silences, for one)
+    threading.Thread(target=contextvars.copy_context().run, args=(run,), name="bimanual-solve",
+                     daemon=True).start()
     try:
         _wait(done)
     except KeyboardInterrupt:

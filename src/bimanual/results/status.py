@@ -8,9 +8,9 @@ import enum
 import os
 import sys
 import types
-import warnings
 
 from .._codes import INFEASIBLE, NOT_CONVERGED, OPTIMAL
+from .._errors import warn
 
 __all__ = ["Status", "NotConvergedWarning", "cli_message", "warn_not_converged"]
 
@@ -95,4 +95,4 @@ def warn_not_converged(where: str, count: int, total: int, first: str, message: 
     (``first``: which one, e.g. ``"task 3 after 300 iterations"``)."""
     head = (f"{where}: not converged ({first})" if total == 1 else
             f"{where}: {count} of {total} solves not converged (first: {first})")
-    warnings.warn(f"{head}: {message}", NotConvergedWarning, stacklevel=_outside_frames())
+    warn(f"{head}: {message}", NotConvergedWarning, stacklevel=_outside_frames())

@@ -10,7 +10,7 @@ import warnings
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from .._errors import CompileWarning
+from .._errors import CompileWarning, silenced
 from .._safeio import short
 from .spec import SweepError
 
@@ -47,8 +47,7 @@ def _warm_worker() -> float:
     (or compile it) once for the worker's process; the seconds it took."""
     from ..attention.solver import compile_now
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CompileWarning)
+    with silenced(CompileWarning):
         return compile_now()
 
 

@@ -6,13 +6,12 @@ only the missing chunks."""
 from __future__ import annotations
 
 import time
-import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .._errors import CompileWarning
+from .._errors import CompileWarning, silenced
 from .._safeio import OutputError, printable, short
 from .._tables import short_repr, summary_html
 from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
@@ -68,8 +67,7 @@ def _simulate(configs: Sequence[RallyConfig | JugglingConfig], progress: Callabl
               ) -> list[RallyResult | JugglingResult]:
     """The rallies of a batch in lockstep: :func:`simulate_rallies`, or
     :func:`~bimanual.rally.juggling.simulate_jugglings` for juggling points."""
-    with warnings.catch_warnings():  # the table holds each rally's outcome
-        warnings.simplefilter("ignore", NotConvergedWarning)
+    with silenced(NotConvergedWarning):  # the table holds each rally's outcome
         if configs and not isinstance(configs[0], RallyConfig):
             from ..rally.juggling import simulate_jugglings
 
@@ -84,8 +82,7 @@ def _run_chunk(spec: SweepSpec, chunk: int):
     """On a Dask worker: build, validate and simulate one chunk in lockstep (batched
     solver); its table. A compile is announced by the client (:func:`_load_solver`)."""
     points, configs = spec.chunk_configs(chunk)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CompileWarning)
+    with silenced(CompileWarning):
         return _table(chunk, points, _simulate(configs))
 
 
