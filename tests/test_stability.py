@@ -21,6 +21,7 @@ from bimanual.cli import app
 from bimanual.rally import PaddleConfig, simulate_rally
 from bimanual.scenarios import PAPER_ORDER, load_scenario
 from bimanual.studies import stability as st
+from bimanual.studies.stability.jacobian import _central_checked
 
 runner = cli_runner()
 
@@ -212,16 +213,16 @@ def test_central_differences_stay_off_a_kink():
     def f(x):
         return np.array([np.where(x[0] > 1e-7, 3.0 * (x[0] - 1e-7), 0.0) + 2.0 * x[0]])
     x = np.zeros(1)
-    assert st._central_checked(f, x, 0, 1e-6)[0][0] == pytest.approx(2.0, rel=1e-9)
+    assert _central_checked(f, x, 0, 1e-6)[0][0] == pytest.approx(2.0, rel=1e-9)
     fixed = (f(x + 1e-6) - f(x - 1e-6))[0] / 2e-6
     assert abs(fixed - 2.0) > 1.0
-    assert st._central_checked(f, x, 0, 1e-6)[1]
+    assert _central_checked(f, x, 0, 1e-6)[1]
     # where no derivative exists the steps never agree: flagged, not silently returned
-    assert not st._central_checked(lambda x: np.sqrt(np.maximum(x, 0.0)), x, 0, 1e-6)[1]
+    assert not _central_checked(lambda x: np.sqrt(np.maximum(x, 0.0)), x, 0, 1e-6)[1]
     # and rounding does not drive it to a tiny step: a smooth function of size 1e6
     def g(x):
         return np.array([1e6 + np.sin(x[0])])
-    assert st._central_checked(g, np.array([0.3]), 0, 1e-3)[0][0] == pytest.approx(
+    assert _central_checked(g, np.array([0.3]), 0, 1e-3)[0][0] == pytest.approx(
         math.cos(0.3), rel=1e-6)
 
 
