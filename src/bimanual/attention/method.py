@@ -367,6 +367,21 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
 
 
 @_jit
+def _trial(w, d, lo, hi, rg, free, t, dec, wt):
+    """The projected trial point ``wt = Π(w + t d)`` of the line search and its Armijo
+    decrement (Bertsekas 1982, the projected Armijo rule; ``rg`` the reduced gradient): ``t``
+    times the free weights' Newton part ``dec = Σ_free rg_i d_i``, plus ``rg_i (wt_i - w_i)``
+    of each bound-fixed weight (``free[i]`` False) at this trial point: its projected step is
+    not linear in ``t``."""
+    out = t * dec
+    for i in range(w.shape[0]):
+        wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
+        if not free[i]:
+            out += rg[i] * (wt[i] - w[i])
+    return out
+
+
+@_jit
 def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=None):
     """Newton's method on the margin (module docstring) from a restored point ``w`` (``e``,
     ``kv``, ``kmat`` of the workspace current at ``w``) to a local minimum. Returns
@@ -405,6 +420,8 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                 dec, again = expand(low, nf, w, rg, hf, lo, hi, pl, wt, d)
                 if not again:
                     break
+            for i in range(m):  # (the free part alone: every weight counted as free)
+                free[i] = True
             active = True
         blocked = -1
         for _pass in range(2 if pl is None else 0):
@@ -456,12 +473,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                 return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
             for i in range(m):
                 d[i] = 0.0 if free[i] else (-rg[i] / hf[i] if hf[i] > 0 else 0.0)
-            # the decrement of the projected Newton step (Bertsekas' Armijo term): the free
-            # weights' Newton part and the bound-fixed weights' projected part
-            dec = 0.0
-            for i in range(m):
-                if not free[i]:
-                    dec += rg[i] * (min(max(w[i] + d[i], lo[i]), hi[i]) - w[i])
+            dec = 0.0  # the free weights' Newton part of the decrement (Bertsekas' rule)
             dp = 0.0
             for c in range(nf):
                 i = idx[c]
@@ -483,15 +495,14 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
         # -λ): the full step is the last correction of w, taken unless it raises f beyond
         # rounding; two such steps in a row end the run
         f_round = 1e-14 * abs(f) + (abs(lam) * e_ulp if active else 0.0)
-        tiny = -dec <= max(f_round, 1e-300)
+        tiny = -_trial(w, d, lo, hi, rg, free, 1.0, dec, wt) <= max(f_round, 1e-300)
         small_steps = small_steps + 1 if tiny else 0
         if small_steps > 2:
             break
         t = 1.0
         accepted = False
         for _ls in range(1 if tiny else 30):  # projected Armijo search, each trial restored
-            for i in range(m):
-                wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
+            dec_t = _trial(w, d, lo, hi, rg, free, t, dec, wt)
             counts[1] += 1
             # (restored by a position weight first: their cost is monotone, the charge's not)
             if factor(p, z, wt, r, ie, g, x, et, kt, kmt) and (_restore_any(
@@ -500,7 +511,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                     restore(p, z, wt, lo, hi, r, eps, g, x, et, kt, kmt, pl)):
                 ft = (fvalue_plan(wt, coord, has, et, vec[7], vec[8]) if pl is None
                       else margin_objective(wt, coord, pl[0], has, vec[7], vec[8]))
-                if ft <= f + (f_round if tiny else 1e-4 * t * dec):
+                if ft <= f + (f_round if tiny else 1e-4 * dec_t):
                     accepted = True
                     break
             t *= 0.5
