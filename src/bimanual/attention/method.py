@@ -440,14 +440,13 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
             if arg < 0 and has and lo[nv] < w[nv] < hi[nv] and grad[nv] * a[nv] < 0.0:
                 best = a[nv]  # no position weight qualifies: q_v[N] (last resort)
                 arg = nv
-            keep = piv != blocked and (
-                (lo[piv] < w[piv] < hi[piv] and abs(a[piv]) >= PIVOT_THRESHOLD * abs(best)
-                 and ((grad[piv] * a[piv] < 0.0 if extra else a[piv] < 0.0) if piv < nv
-                      else (arg == nv and grad[piv] * a[piv] < 0.0)))
-                or (piv == ie and w[ie] <= lo[ie] and a[ie] < 0.0 and arg < 0))
+            keep = ((lo[piv] < w[piv] < hi[piv] and abs(a[piv]) >= PIVOT_THRESHOLD * abs(best)
+                     and ((grad[piv] * a[piv] < 0.0 if extra else a[piv] < 0.0) if piv < nv
+                          else (arg == nv and grad[piv] * a[piv] < 0.0)))
+                    or (piv == ie and w[ie] <= lo[ie] and a[ie] < 0.0 and arg < 0))
             if not keep and arg >= 0:
                 piv = arg
-            active = (abs(e[ie]) >= eps - etol and piv != blocked
+            active = (abs(e[ie]) >= eps - etol
                       and ((grad[piv] * a[piv] < 0.0 if extra else a[piv] < 0.0) if piv < nv
                            else grad[piv] * a[piv] < 0.0)
                       and (w[piv] > lo[piv] or a[piv] < 0.0))
