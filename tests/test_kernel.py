@@ -309,3 +309,31 @@ def test_kernel_inputs_not_mutated(rng):
     collision_error(task, q)
     collision_error_gradient(task, q)
     np.testing.assert_array_equal(q, q0)
+
+
+@pytest.mark.parametrize("shift", [0.0, 3.0])
+def test_shifted_cholesky_solves_the_shifted_system(rng, shift):
+    """:func:`kernel.cholesky` of a symmetric matrix with smallest eigenvalue ``-shift``: the
+    factor is NumPy's Cholesky of ``A + τI`` with the ``τ`` it returns (0 for a positive
+    definite ``A``, the first grid value above ``shift`` otherwise), and
+    :func:`kernel.cholesky_solve` solves ``(A + τI) x = b`` (NumPy's solve)."""
+    n = 7
+    q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    eig = np.concatenate([[-shift if shift else 0.5], rng.uniform(0.5, 4.0, n - 1)])
+    a = (q * eig) @ q.T
+    a = 0.5 * (a + a.T)
+    low = np.zeros((n, n))
+    tau = kernel.cholesky(a, n, low)
+    d = np.abs(np.diag(a)).max()
+    if shift == 0.0:
+        assert tau == 0.0
+    else:  # the first value of the grid 1e-8 d · 4^k above the shift
+        assert tau > shift and (tau / 4.0 <= shift or tau == 1e-8 * d)
+    lower = np.tril(low)
+    np.testing.assert_allclose(lower, np.linalg.cholesky(a + tau * np.eye(n)), rtol=1e-10,
+                               atol=1e-12 * d)
+    b = rng.normal(size=n)
+    x = b.copy()
+    kernel.cholesky_solve(low, n, x)
+    np.testing.assert_allclose(x, np.linalg.solve(a + tau * np.eye(n), b), rtol=1e-9,
+                               atol=1e-12)

@@ -28,9 +28,14 @@ factorisation of :func:`bimanual.model.lq.lq_solve` gives ``e`` and all of ``K``
 :data:`._codes.RICCATI` (``p`` is the ``(2, N+1)`` data of :mod:`.assembly`; the backward
 Riccati recursion of :mod:`bimanual.model.lq` gives products with ``K`` in ``O(N)``; the
 factorisation stays in rows 0–2 of the scratch ``g`` (8, N+1)). In both, ``kv`` holds ``k``.
+
+The Newton steps on these derivatives factor a reduced Hessian formed from them (dense data):
+:func:`cholesky` shifts it to positive definite, :func:`cholesky_solve` solves with the factor.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -39,7 +44,7 @@ from .._jit import jit as _jit
 from ..model import lq as _lq
 
 __all__ = ["kind", "factor", "error_only", "hess_entry", "hessian", "hess_apply", "column",
-           "error_after", "step_to", "update", "error_terms"]
+           "error_after", "step_to", "update", "error_terms", "cholesky", "cholesky_solve"]
 
 
 @_jit
@@ -214,6 +219,54 @@ def update(e, kv, K, dense, ie, j, delta, col):
 
 
 _hessian = hessian
+
+
+@_jit
+def cholesky(a, n, low):
+    """Cholesky of ``a[:n, :n] + τI`` into ``low`` with the smallest ``τ`` of ``0, 1e-8 d,
+    4e-8 d, ...`` (``d`` the largest diagonal entry) that succeeds; returns ``τ`` (-1 on
+    failure): the reduced Hessian of one margin (:func:`.method._direction`) and of several
+    (the matrix :func:`.margins.reduce` builds, factored by :func:`.method._newton`)."""
+    d = 1e-300
+    for i in range(n):
+        d = max(d, abs(a[i, i]))
+    tau = 0.0
+    for _attempt in range(40):
+        ok = True
+        for j in range(n):
+            s = a[j, j] + tau
+            for c in range(j):
+                s -= low[j, c] * low[j, c]
+            if not s > 1e-14 * d:
+                ok = False
+                break
+            ljj = math.sqrt(s)
+            low[j, j] = ljj
+            for i in range(j + 1, n):
+                t = a[i, j]
+                for c in range(j):
+                    t -= low[i, c] * low[j, c]
+                low[i, j] = t / ljj
+        if ok:
+            return tau
+        tau = 1e-8 * d if tau == 0.0 else 4.0 * tau
+    return -1.0
+
+
+@_jit
+def cholesky_solve(low, n, d):
+    """``d <- (L L^T)^{-1} d`` for the factor ``low`` of :func:`cholesky` (forward and back
+    substitution, in place)."""
+    for i in range(n):
+        t = d[i]
+        for c in range(i):
+            t -= low[i, c] * d[c]
+        d[i] = t / low[i, i]
+    for i in range(n - 1, -1, -1):
+        t = d[i]
+        for c in range(i + 1, n):
+            t -= low[c, i] * d[c]
+        d[i] = t / low[i, i]
 
 
 def error_terms(p: np.ndarray, z: np.ndarray, w: np.ndarray, r: float, i_err: int,

@@ -1,7 +1,6 @@
 r"""Several margins at once (juggling, docs/juggling.md): the parts of the method of
 :mod:`.method` that a plan with one margin constraint per ball, and the per-step attention
-capacity, needs. Of these the one-margin method calls only the shifted Cholesky
-(:func:`cholesky`, :func:`cholesky_solve`).
+capacity, needs.
 
 Problem (eq. 10 per ball, eq. 24 with one charge per ball; :func:`.assembly.assemble_plan`)
 
@@ -47,11 +46,12 @@ import numpy as np
 from .._codes import COORD_SIZE, PLAN_BLOCK, PLAN_HEAD, PLAN_STEPS
 from .._jit import jit as _jit
 from ..model import lq as _lq
+from .kernel import cholesky_solve
 from .objective import charge
 from .objective import objective as base_objective
 
 __all__ = ["workspace", "objective", "kkt", "reduce", "expand", "worst", "error_row",
-           "velocity_weight", "cholesky", "cholesky_solve"]
+           "velocity_weight"]
 
 #: a margin's pivot is a position weight while its entry is within this fraction of the
 #: largest (the charge of ``q_v`` is not monotone; as :data:`.method.PIVOT_THRESHOLD`)
@@ -300,54 +300,6 @@ def _drop(na, con, J, r):
 
 
 # ============================================================== the step
-
-
-@_jit
-def cholesky(a, n, low):
-    """Cholesky of ``a[:n, :n] + τI`` into ``low`` with the smallest ``τ`` of ``0, 1e-8 d,
-    4e-8 d, ...`` (``d`` the largest diagonal entry) that succeeds; returns ``τ`` (-1 on
-    failure): the reduced Hessian of one margin (:func:`.method._direction`) and of several
-    (the matrix :func:`reduce` builds, factored by :func:`.method._newton`)."""
-    d = 1e-300
-    for i in range(n):
-        d = max(d, abs(a[i, i]))
-    tau = 0.0
-    for _attempt in range(40):
-        ok = True
-        for j in range(n):
-            s = a[j, j] + tau
-            for c in range(j):
-                s -= low[j, c] * low[j, c]
-            if not s > 1e-14 * d:
-                ok = False
-                break
-            ljj = math.sqrt(s)
-            low[j, j] = ljj
-            for i in range(j + 1, n):
-                t = a[i, j]
-                for c in range(j):
-                    t -= low[i, c] * low[j, c]
-                low[i, j] = t / ljj
-        if ok:
-            return tau
-        tau = 1e-8 * d if tau == 0.0 else 4.0 * tau
-    return -1.0
-
-
-@_jit
-def cholesky_solve(low, n, d):
-    """``d <- (L L^T)^{-1} d`` for the factor ``low`` of :func:`cholesky` (forward and back
-    substitution, in place)."""
-    for i in range(n):
-        t = d[i]
-        for c in range(i):
-            t -= low[i, c] * d[c]
-        d[i] = t / low[i, i]
-    for i in range(n - 1, -1, -1):
-        t = d[i]
-        for c in range(i + 1, n):
-            t -= low[c, i] * d[c]
-        d[i] = t / low[i, i]
 
 
 @_jit

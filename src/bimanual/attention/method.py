@@ -69,8 +69,19 @@ from .._jit import jit_parallel as _jit_parallel
 from .._jit import prange
 from ..model import lq as _lq
 from .assembly import assemble
-from .kernel import column, error_after, factor, hess_apply, hess_entry, kind, step_to, update
-from .margins import cholesky, cholesky_solve, expand, reduce, worst
+from .kernel import (
+    cholesky,
+    cholesky_solve,
+    column,
+    error_after,
+    factor,
+    hess_apply,
+    hess_entry,
+    kind,
+    step_to,
+    update,
+)
+from .margins import expand, reduce, worst
 from .margins import kkt as margin_kkt
 from .margins import objective as margin_objective
 from .objective import basins as objective_basins
@@ -288,7 +299,7 @@ def _hess_reduced(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, v, out
 def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, vec, rmat,
                low, extra=False):
     """The reduced Newton step ``d`` on the free set (``-R^{-1} rg``): dense data by the
-    Cholesky of the formed ``R = Z^T H Z`` (made positive definite, :func:`.margins.cholesky`);
+    Cholesky of the formed ``R = Z^T H Z`` (made positive definite, :func:`.kernel.cholesky`);
     Riccati data by conjugate gradients on :func:`_hess_reduced`, stopped at negative
     curvature; ``extra``: plus :func:`.objective.hess_extra` (dense). False on failure."""
     m = e.shape[0]
