@@ -136,35 +136,58 @@ def test_single_path_degenerate_opposing_paddle_is_a_result():
     assert np.isfinite(a.cost)
 
 
-def _kkt(task, coord, res):
-    """The relative KKT residual of a returned point, recomputed here with NumPy from the
-    attention-space data: ``∇f + λσ∇E`` bound-projected, ``λ`` by least squares over the
-    weights off their bounds, ``∇E_j = -e_j k_j`` from NumPy's solves (not the kernel)."""
+def _weights(task, coord, res):
+    """The attention-space weights of a returned point (free position steps, then q_v[N])."""
+    w = np.asarray(res.attention, dtype=float)[task.horizon - 1 - task.free_dims:]
+    return np.append(w, res.velocity_attention) if coord is not None else w
+
+
+def _kkt_terms(task, coord, w):
+    """The terms of the KKT conditions at ``w``, recomputed here with NumPy from the
+    attention-space data: ``∇f``, ``λσ∇E`` (``λ`` by least squares over the weights off their
+    bounds, ``∇E_j = -e_j k_j`` from NumPy's solves, not the kernel), the weights off their
+    bounds and ``|E|``."""
     space = attention_space(task, coord)
-    k = task.free_dims
-    w = np.asarray(res.attention, dtype=float)[task.horizon - 1 - k:]
-    if coord is not None:
-        w = np.append(w, res.velocity_attention)
     r, ie = space.control_penalty, space.i_err
     mat = r * np.eye(len(w)) + space.p * w[None, :]
     e = r * np.linalg.solve(mat, space.z)
     kk = np.linalg.solve(mat, space.p[:, ie])
-    s = np.sign(e[ie])
-    a = -s * e * kk
+    a = -np.sign(e[ie]) * e * kk
     g = 2.0 * w
     if coord is not None:
-        qhat, dq = res.estimated_next_attention, 0.0
         from bimanual.attention.objective import estimate
         qhat, dq, _ = estimate(float(w[-1]), space.coord)
         g[-1] += 2.0 * qhat * dq
     top = np.inf if task.max_attention is None else task.max_attention
     free = (w > 0) & (w < top)
     lam = max(-(g[free] @ a[free]) / (a[free] @ a[free]), 0.0) if free.any() else 0.0
-    rg = g + lam * a
+    return g, lam * a, free, abs(e[ie])
+
+
+def _kkt(task, coord, res, w=None):
+    """The relative KKT residual of a returned point (or of ``w``) and ``|E|``: ``∇f + λσ∇E``
+    bound-projected (:func:`_kkt_terms`), relative to the largest term."""
+    w = _weights(task, coord, res) if w is None else w
+    g, la, free, err = _kkt_terms(task, coord, w)
+    top = np.inf if task.max_attention is None else task.max_attention
+    rg = g + la
     viol = np.where(w <= 0, np.maximum(-rg, 0), np.where(w >= top, np.maximum(rg, 0),
                                                          np.abs(rg)))
-    scale = max(np.abs(g).max(), np.abs(lam * a).max(), 2 * np.abs(w).max(), 1e-300)
-    return viol.max() / scale, abs(e[ie])
+    scale = max(np.abs(g).max(), np.abs(la).max(), 2 * np.abs(w).max(), 1e-300)
+    return viol.max() / scale, err
+
+
+def _position_residual(task, coord, w):
+    """The largest stationarity residual of a free position weight relative to its own terms,
+    ``|2 w_j + λσ ∂E/∂w_j| / (|2 w_j| + |λσ ∂E/∂w_j|)``: where the position weights are tiny
+    beside ``q_vR[N]`` the residual of :func:`_kkt`, relative to the largest term of all, cannot
+    see whether each of them is stationary."""
+    g, la, free, _ = _kkt_terms(task, coord, w)
+    pos = free.copy()
+    pos[task.free_dims:] = False  # (q_v[N] last)
+    if not pos.any():
+        return 0.0
+    return float((np.abs(g + la)[pos] / (np.abs(g) + np.abs(la))[pos]).max())
 
 
 @pytest.mark.parametrize("coordinated", [False, True])
@@ -257,10 +280,26 @@ def test_long_coordinated_tasks_are_certified(pair):
     assert_solved(res)
     kkt, err = _kkt(task, coord, res)
     assert kkt <= 1e-6 and err <= task.margin * (1 + 1e-9), (kkt, err)
+    # each free position weight stationary on its own scale (the spike spread over the window)
+    assert _position_residual(task, coord, _weights(task, coord, res)) <= 1e-6
     dense, large = _both_kinds(task, coord)
     assert dense.status[0] == large.status[0] == 0
     fd, fl = float(dense.objective[0]), float(large.objective[0])
     assert abs(fl - fd) <= 1e-8 * fd
+
+
+@pytest.mark.parametrize("pair", LONG_FULL, ids=["N300-spike", "N300-window"])
+def test_the_position_residual_rejects_a_perturbed_point(pair):
+    """The per-weight residual of :func:`_position_residual` can fail: the position weights of
+    the certified point moved by 1e-4 of themselves fail it, while the residual relative to the
+    largest term (:func:`_kkt`) still passes there (``q_vR[N]``'s terms dominate its scale)."""
+    task, coord = pair
+    res = solve_attention(task, coord)
+    w = _weights(task, coord, res)
+    k = task.free_dims
+    w[:k] *= 1.0 + 1e-4 * np.random.default_rng(0).standard_normal(k)
+    assert _position_residual(task, coord, w) > 1e-6
+    assert _kkt(task, coord, res, w)[0] <= 1e-6
 
 
 def test_the_window_starts_reach_the_early_window():
