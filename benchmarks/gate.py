@@ -164,7 +164,7 @@ def rally_sets(starts: int, seed: int) -> dict[str, dict]:
     tag = [""]
     solve = simulator.solve_arrays
 
-    def spy(tasks, coords, options):
+    def spy(tasks, coords, options, **kw):
         b = np.shape(tasks.damping)[0]
         t = np.stack([np.broadcast_to(np.asarray(getattr(tasks, f), float), (b,))
                       for f in TF], 1)
@@ -173,7 +173,7 @@ def rally_sets(starts: int, seed: int) -> dict[str, dict]:
         kind = "full" if coords is not None else "tracking"
         store.setdefault(f"rally-{tag[0]}/{kind}", []).append(
             (t, c, tasks.horizon, tasks.attention_dims or tasks.horizon - 1))
-        return solve(tasks, coords, options)
+        return solve(tasks, coords, options, **kw)
 
     simulator.solve_arrays = spy
     try:
