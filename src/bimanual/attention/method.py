@@ -69,8 +69,19 @@ from .._jit import jit_parallel as _jit_parallel
 from .._jit import prange
 from ..model import lq as _lq
 from .assembly import assemble
-from .kernel import column, error_after, factor, hess_apply, hess_entry, kind, step_to, update
-from .margins import cholesky, cholesky_solve, expand, reduce, worst
+from .kernel import (
+    cholesky,
+    cholesky_solve,
+    column,
+    error_after,
+    factor,
+    hess_apply,
+    hess_entry,
+    kind,
+    step_to,
+    update,
+)
+from .margins import expand, reduce, worst
 from .margins import kkt as margin_kkt
 from .margins import objective as margin_objective
 from .objective import basins as objective_basins
@@ -288,7 +299,7 @@ def _hess_reduced(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, v, out
 def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, vec, rmat,
                low, extra=False):
     """The reduced Newton step ``d`` on the free set (``-R^{-1} rg``): dense data by the
-    Cholesky of the formed ``R = Z^T H Z`` (made positive definite, :func:`.margins.cholesky`);
+    Cholesky of the formed ``R = Z^T H Z`` (made positive definite, :func:`.kernel.cholesky`);
     Riccati data by conjugate gradients on :func:`_hess_reduced`, stopped at negative
     curvature; ``extra``: plus :func:`.objective.hess_extra` (dense). False on failure."""
     m = e.shape[0]
@@ -367,6 +378,21 @@ def _direction(p, g, e, kv, kmat, hf, lam, s, piv, active, idx, nf, a, rg, d, ve
 
 
 @_jit
+def _trial(w, d, lo, hi, rg, free, t, dec, wt):
+    """The projected trial point ``wt = Π(w + t d)`` of the line search and its Armijo
+    decrement (Bertsekas 1982, the projected Armijo rule; ``rg`` the reduced gradient): ``t``
+    times the free weights' Newton part ``dec = Σ_free rg_i d_i``, plus ``rg_i (wt_i - w_i)``
+    of each bound-fixed weight (``free[i]`` False) at this trial point: its projected step is
+    not linear in ``t``."""
+    out = t * dec
+    for i in range(w.shape[0]):
+        wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
+        if not free[i]:
+            out += rg[i] * (wt[i] - w[i])
+    return out
+
+
+@_jit
 def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=None):
     """Newton's method on the margin (module docstring) from a restored point ``w`` (``e``,
     ``kv``, ``kmat`` of the workspace current at ``w``) to a local minimum. Returns
@@ -396,13 +422,13 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
         if pl is not None:  # several margins: the step below with one pivot per constraint
             if kkt <= tol:
                 return True, lam_ls, f, kkt
-            for _pass in range(m + 1):  # (again after a pivot or a bound was held)
+            for _pass in range(m + 1):  # (again after a basis change or a held bound)
                 nf, lam = reduce(e, kmat, w, grad, hf, lo, hi, eps, etol, _pass == 0,
                                  pl, rg, rmat, wt)
                 if nf > 0 and cholesky(rmat, nf, low) < 0.0:
                     return (kkt <= CERTIFIED_KKT and worst(e, pl[0]) <= eps + etol,
                             lam_ls, f, kkt)
-                dec, again = expand(low, nf, w, rg, hf, lo, hi, pl, wt, d)
+                dec, again = expand(low, nf, w, rg, hf, lo, hi, pl, wt, d, free)
                 if not again:
                     break
             active = True
@@ -423,14 +449,13 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
             if arg < 0 and has and lo[nv] < w[nv] < hi[nv] and grad[nv] * a[nv] < 0.0:
                 best = a[nv]  # no position weight qualifies: q_v[N] (last resort)
                 arg = nv
-            keep = piv != blocked and (
-                (lo[piv] < w[piv] < hi[piv] and abs(a[piv]) >= PIVOT_THRESHOLD * abs(best)
-                 and ((grad[piv] * a[piv] < 0.0 if extra else a[piv] < 0.0) if piv < nv
-                      else (arg == nv and grad[piv] * a[piv] < 0.0)))
-                or (piv == ie and w[ie] <= lo[ie] and a[ie] < 0.0 and arg < 0))
+            keep = ((lo[piv] < w[piv] < hi[piv] and abs(a[piv]) >= PIVOT_THRESHOLD * abs(best)
+                     and ((grad[piv] * a[piv] < 0.0 if extra else a[piv] < 0.0) if piv < nv
+                          else (arg == nv and grad[piv] * a[piv] < 0.0)))
+                    or (piv == ie and w[ie] <= lo[ie] and a[ie] < 0.0 and arg < 0))
             if not keep and arg >= 0:
                 piv = arg
-            active = (abs(e[ie]) >= eps - etol and piv != blocked
+            active = (abs(e[ie]) >= eps - etol
                       and ((grad[piv] * a[piv] < 0.0 if extra else a[piv] < 0.0) if piv < nv
                            else grad[piv] * a[piv] < 0.0)
                       and (w[piv] > lo[piv] or a[piv] < 0.0))
@@ -456,12 +481,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                 return kkt <= CERTIFIED_KKT and abs(e[ie]) <= eps + etol, lam_ls, f, kkt
             for i in range(m):
                 d[i] = 0.0 if free[i] else (-rg[i] / hf[i] if hf[i] > 0 else 0.0)
-            # the decrement of the projected Newton step (Bertsekas' Armijo term): the free
-            # weights' Newton part and the bound-fixed weights' projected part
-            dec = 0.0
-            for i in range(m):
-                if not free[i]:
-                    dec += rg[i] * (min(max(w[i] + d[i], lo[i]), hi[i]) - w[i])
+            dec = 0.0  # the free weights' Newton part of the decrement (Bertsekas' rule)
             dp = 0.0
             for c in range(nf):
                 i = idx[c]
@@ -483,15 +503,14 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
         # -λ): the full step is the last correction of w, taken unless it raises f beyond
         # rounding; two such steps in a row end the run
         f_round = 1e-14 * abs(f) + (abs(lam) * e_ulp if active else 0.0)
-        tiny = -dec <= max(f_round, 1e-300)
+        tiny = -_trial(w, d, lo, hi, rg, free, 1.0, dec, wt) <= max(f_round, 1e-300)
         small_steps = small_steps + 1 if tiny else 0
         if small_steps > 2:
             break
         t = 1.0
         accepted = False
         for _ls in range(1 if tiny else 30):  # projected Armijo search, each trial restored
-            for i in range(m):
-                wt[i] = min(max(w[i] + t * d[i], lo[i]), hi[i])
+            dec_t = _trial(w, d, lo, hi, rg, free, t, dec, wt)
             counts[1] += 1
             # (restored by a position weight first: their cost is monotone, the charge's not)
             if factor(p, z, wt, r, ie, g, x, et, kt, kmt) and (_restore_any(
@@ -500,7 +519,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
                     restore(p, z, wt, lo, hi, r, eps, g, x, et, kt, kmt, pl)):
                 ft = (fvalue_plan(wt, coord, has, et, vec[7], vec[8]) if pl is None
                       else margin_objective(wt, coord, pl[0], has, vec[7], vec[8]))
-                if ft <= f + (f_round if tiny else 1e-4 * t * dec):
+                if ft <= f + (f_round if tiny else 1e-4 * dec_t):
                     accepted = True
                     break
             t *= 0.5
