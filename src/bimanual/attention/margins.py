@@ -66,9 +66,8 @@ _NONE = -(1 << 30)
 _CON, _PIV, _ROLE, _FREE, _NUM, _BLK, _FORMER = 0, 1, 2, 3, 4, 5, 6
 # rows of the float scratch fv
 _LAM, _SIDE, _KAP, _TMP, _SUM, _BALL, _DF, _RES, _BND, _TOL = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9
-# roles of a weight: free, at a bound by the ε-active rule, a pivot, held at a bound (a free
-# weight the step carries far beyond it; in the restoration, a pivot that gave up its row), a
-# former pivot of this iteration (an ordinary weight that does not pivot)
+# roles of a weight: free, at a bound by the ε-active rule, a pivot, held by the restoration
+# (not to pivot again), a former pivot of this iteration (an ordinary weight that does not pivot)
 _FREE_W, _FIXED_W, _PIVOT_W, _HELD_W, _FORMER_W = 0, 1, 2, 3, 4
 
 
@@ -271,22 +270,21 @@ def _pivots(na, con, J, w, lo, hi, lay, role, piv, E):
 
 
 @_jit
-def _lsq(na, J, grad, w, lo, hi, role, lam, S):
+def _lsq(na, J, grad, w, lo, hi, lam, S):
     """Least-squares multipliers of the rows ``J[:na]``: ``min |∇f + J^T λ|`` over the
-    weights inside their box (not held), into ``lam``. False when they do not determine
-    ``λ``."""
+    weights inside their box, into ``lam``. False when they do not determine ``λ``."""
     m = w.shape[0]
     A = S[:na, :na]
     for r1 in range(na):
         t = 0.0
         for i in range(m):
-            if lo[i] < w[i] < hi[i] and role[i] != _HELD_W:
+            if lo[i] < w[i] < hi[i]:
                 t -= J[r1, i] * grad[i]
         lam[r1] = t
         for r2 in range(na):
             t = 0.0
             for i in range(m):
-                if lo[i] < w[i] < hi[i] and role[i] != _HELD_W:
+                if lo[i] < w[i] < hi[i]:
                     t += J[r1, i] * J[r2, i]
             A[r1, r2] = t
     return _lq.lu_solve(A, lam[:na].reshape((na, 1)), 1)
@@ -311,9 +309,8 @@ def reduce(e, K, w, grad, hf, lo, hi, eps, etol, first, pl, rg, rmat, d):
     """The reduced Newton system of the plan at ``w`` (module docstring): the active set,
     its pivots and multipliers (kept in ``pl`` for :func:`expand` and :func:`.restoration.restore`), the
     reduced gradient ``rg``, the free set, ``R = Z^T H Z`` into ``rmat`` and ``-rg_F`` into
-    ``d``. ``first``: this is the iteration's first pass (else the weights :func:`expand`
-    held stay held, and the former pivots it marked do not pivot unless a row has no other
-    pivot). Returns
+    ``d``. ``first``: this is the iteration's first pass (else the former pivots that
+    :func:`expand` marked do not pivot, unless a row has no other pivot). Returns
     ``(nf, Σ_j λ_j)`` (``nf`` the free weights)."""
     lay, iw, fv, fm = pl
     m = w.shape[0]
@@ -325,8 +322,7 @@ def reduce(e, K, w, grad, hf, lo, hi, eps, etol, first, pl, rg, rmat, d):
     for i in range(m):
         if first:
             former[i] = 0
-        if first or role[i] != _HELD_W:
-            role[i] = _FORMER_W if former[i] else _FREE_W
+        role[i] = _FORMER_W if former[i] else _FREE_W
     for j in range(nball):
         ie = error_row(lay, j)
         side[j] = (1.0 if e[ie] >= 0 else -1.0) if ie >= 0 else 1.0
@@ -350,7 +346,7 @@ def reduce(e, K, w, grad, hf, lo, hi, eps, etol, first, pl, rg, rmat, d):
         if na == 0:
             break
         low_r = -1
-        if _lsq(na, J, grad, w, lo, hi, role, lam, G):
+        if _lsq(na, J, grad, w, lo, hi, lam, G):
             low_v = 0.0
             for r in range(na):
                 if lam[r] < low_v:
@@ -417,27 +413,18 @@ def reduce(e, K, w, grad, hf, lo, hi, eps, etol, first, pl, rg, rmat, d):
                 v += hf[i]
             H[i, j] = v
             H[j, i] = v
-    # the null space: G = J_PP^{-1} J_PF (and the held weights' columns after the free ones)
-    nh = 0
-    for i in range(m):
-        if role[i] == _HELD_W:
-            nh += 1
+    # the null space: G = J_PP^{-1} J_PF
     if na > 0:
         M = E[:na, :na]
-        X = E[:na, na:na + nf + nh]
+        X = E[:na, na:na + nf]
         for r in range(na):
             for c in range(na):
                 M[r, c] = J[r, piv[c]]
             for c in range(nf):
                 X[r, c] = J[r, free[c]]
-            h = 0
-            for i in range(m):
-                if role[i] == _HELD_W:
-                    X[r, nf + h] = J[r, i]
-                    h += 1
-        _lq.lu_solve(M, X, nf + nh)
+        _lq.lu_solve(M, X, nf)
         for r in range(na):
-            for c in range(nf + nh):
+            for c in range(nf):
                 G[r, c] = X[r, c]
     # R = H_FF - H_FP G - G^T H_PF + G^T H_PP G
     for c1 in range(nf):
@@ -473,16 +460,14 @@ def _unmark(role, former, m):
 def expand(low, nf, w, rg, hf, lo, hi, pl, d, dfull, free_w):
     """The full step ``dfull`` from the reduced Newton step (the Cholesky factor ``low`` of
     :func:`reduce`'s ``R``, right side ``d``): the free weights' step, the bound-fixed
-    weights' scaled gradient step, the held weights onto their bounds and the pivots on the
-    tangent of the active rows; ``free_w[i]`` False marks the bound-fixed weights, whose part
-    of the Armijo decrement the line search counts at each trial point
-    (:func:`.method._trial`). Returns ``(decrement of the free weights, again)``, ``again``
-    for :func:`reduce` once more: when the step carries a pivot out of its box (marked a
-    former pivot: another weight is eliminated and the former pivot becomes an ordinary
-    weight of the step, its bound kept by the line search's projection, a basis change of the
-    reduced-gradient method, once per iteration as in the one-margin step of
-    :func:`.method._newton`), or a free weight beyond a bound by more than its distance to it
-    (held at that bound, the ratio test of an active-set step)."""
+    weights' scaled gradient step and the pivots on the tangent of the active rows;
+    ``free_w[i]`` False marks the bound-fixed weights, whose part of the Armijo decrement the
+    line search counts at each trial point (:func:`.method._trial`). Returns ``(decrement of
+    the free weights, again)``: ``again`` when the step carries a pivot out of its box, then
+    marked a former pivot: :func:`reduce` again with another weight eliminated and the former
+    pivot an ordinary weight of the step, its bound kept by the line search's projection (a
+    basis change of the reduced-gradient method, once per iteration, as the one-margin step
+    of :func:`.method._newton` takes it)."""
     lay, iw, fv, fm = pl
     m = w.shape[0]
     piv, role, free, former = iw[_PIV], iw[_ROLE], iw[_FREE], iw[_FORMER]
@@ -494,8 +479,6 @@ def expand(low, nf, w, rg, hf, lo, hi, pl, d, dfull, free_w):
     for i in range(m):
         free_w[i] = role[i] != _FIXED_W
         dfull[i] = (-rg[i] / hf[i] if hf[i] > 0 else 0.0) if role[i] == _FIXED_W else 0.0
-        if role[i] == _HELD_W:
-            dfull[i] = fv[_BND][i] - w[i]
         changed = changed or former[i] != 0
     for c in range(nf):
         dfull[free[c]] = d[c]
@@ -504,11 +487,6 @@ def expand(low, nf, w, rg, hf, lo, hi, pl, d, dfull, free_w):
         s = 0.0
         for c in range(nf):
             s -= G[r, c] * d[c]
-        h = 0
-        for i in range(m):
-            if role[i] == _HELD_W:
-                s -= G[r, nf + h] * dfull[i]
-                h += 1
         dfull[piv[r]] = s
     again = False
     if not changed:
@@ -517,13 +495,6 @@ def expand(low, nf, w, rg, hf, lo, hi, pl, d, dfull, free_w):
             if w[q] + dfull[q] > hi[q] or w[q] + dfull[q] < lo[q]:
                 former[q] = 1
                 again = True
-    bnd = fv[_BND]
-    for c in range(nf):  # (the free weights' ratio test)
-        i = free[c]
-        if w[i] + dfull[i] < lo[i] - (w[i] - lo[i]) or w[i] + dfull[i] > hi[i] + (hi[i] - w[i]):
-            bnd[i] = lo[i] if dfull[i] < 0.0 else hi[i]
-            role[i] = _HELD_W
-            again = True
     return dec, again
 
 

@@ -422,7 +422,7 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
         if pl is not None:  # several margins: the step below with one pivot per constraint
             if kkt <= tol:
                 return True, lam_ls, f, kkt
-            for _pass in range(m + 1):  # (again after a basis change or a held bound)
+            for _pass in range(2):  # (again after a basis change)
                 nf, lam = reduce(e, kmat, w, grad, hf, lo, hi, eps, etol, _pass == 0,
                                  pl, rg, rmat, wt)
                 if nf > 0 and cholesky(rmat, nf, low) < 0.0:
