@@ -24,10 +24,9 @@ constraint:
 * **Newton on the reduced function.** The Lagrangian's Hessian is
   ``∇²f + Σ_j λ_j s_j ∇²E_j = diag(h) + K ⊙ (κ e^T + e κ^T)`` with ``κ = Σ_j λ_j s_j k_j`` (one
   margin's form with ``λ s k`` summed), taken on the null space of the active rows with the
-  pivots eliminated, ``d_P = -J_PP^{-1} J_PF d_F``; bounds and the line search as in the
-  one-margin method (Bertsekas' ``ε``-active set and projected Armijo rule); a pivot the step
-  carries out of its box is replaced by another weight and becomes an ordinary weight of the
-  step computed again (the one-margin method's basis change).
+  pivots eliminated, ``d_P = -J_PP^{-1} J_PF d_F``; bounds as in the one-margin method
+  (Bertsekas' ``ε``-active set), a pivot the step carries out of its box held at that bound and
+  another chosen (the ratio test).
 * **Restoration and phase one** (:mod:`.restoration`): Newton's method on the pivots puts
   the active constraints back on their margins; Levenberg–Marquardt on the violations brings
   an infeasible start to them.
@@ -63,24 +62,24 @@ MET = 1e-12
 #: not a constraint (:func:`_constraint`)
 _NONE = -(1 << 30)
 # rows of the integer scratch iw
-_CON, _PIV, _ROLE, _FREE, _NUM, _BLK, _FORMER = 0, 1, 2, 3, 4, 5, 6
+_CON, _PIV, _ROLE, _FREE, _NUM, _BLK = 0, 1, 2, 3, 4, 5
 # rows of the float scratch fv
 _LAM, _SIDE, _KAP, _TMP, _SUM, _BALL, _DF, _RES, _BND, _TOL = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9
-# roles of a weight: free, at a bound by the ε-active rule, a pivot, held by the restoration
-# (not to pivot again), a former pivot of this iteration (an ordinary weight that does not pivot)
-_FREE_W, _FIXED_W, _PIVOT_W, _HELD_W, _FORMER_W = 0, 1, 2, 3, 4
+# roles of a weight: free, at a bound by the ε-active rule, a pivot, held at the bound the
+# step carried it to (the ratio test)
+_FREE_W, _FIXED_W, _PIVOT_W, _HELD_W = 0, 1, 2, 3
 
 
 @_jit
 def workspace(m, balls, n, tol):
     """Scratch of one plan with ``m`` weights, ``balls`` blocks and horizon ``n``: integer
-    rows (constraint ids, pivots, roles, free list, counts, scratch, former pivots), float rows
+    rows (constraint ids, pivots, roles, free list, counts, held weights), float rows
     (multipliers, sides, ``κ``, sums per step, ..., and ``tol``: how far beyond ``ε`` a
     margin counts as met in phase one, relative to ``ε``) and four square matrices."""
     mx = max(m, balls + n) + 1
     fv = np.zeros((10, mx))
     fv[_TOL, 0] = tol
-    return (np.zeros((7, 2 * mx), dtype=np.int64), fv, np.zeros((4, mx, mx)))
+    return (np.zeros((6, 2 * mx), dtype=np.int64), fv, np.zeros((4, mx, mx)))
 
 
 # ============================================================== layout
@@ -194,8 +193,7 @@ def _scale(c, eps, lay):
 
 @_jit
 def _pick(row, w, lo, hi, lay, role, need, prefer):
-    """The weight that best moves a constraint with gradient ``row``: not a pivot, held or a
-    former pivot,
+    """The weight that best moves a constraint with gradient ``row``: not a pivot or held,
     with the largest ``|row_i|`` among those that can move the way ``need`` asks (``need``
     1: the constraint must rise, -1 fall, 0 either way inside the box, 2 any way), a position weight
     while within :data:`PIVOT_THRESHOLD` of the largest; ``prefer`` first when it qualifies.
@@ -205,7 +203,7 @@ def _pick(row, w, lo, hi, lay, role, need, prefer):
     bpos = 0.0
     apos = -1
     for i in range(w.shape[0]):
-        if role[i] == _PIVOT_W or role[i] == _HELD_W or role[i] == _FORMER_W:
+        if role[i] == _PIVOT_W or role[i] == _HELD_W:
             continue
         a = row[i]
         if need == 0:
@@ -223,8 +221,7 @@ def _pick(row, w, lo, hi, lay, role, need, prefer):
         if not _is_velocity(lay, i) and abs(a) > bpos:
             bpos = abs(a)
             apos = i
-    if prefer >= 0 and arg >= 0 and role[prefer] != _PIVOT_W and role[prefer] != _HELD_W \
-            and role[prefer] != _FORMER_W:
+    if prefer >= 0 and arg >= 0 and role[prefer] != _PIVOT_W and role[prefer] != _HELD_W:
         a = row[prefer]
         if a != 0.0 and abs(a) >= PIVOT_THRESHOLD * best:
             if need == 0:
@@ -270,21 +267,22 @@ def _pivots(na, con, J, w, lo, hi, lay, role, piv, E):
 
 
 @_jit
-def _lsq(na, J, grad, w, lo, hi, lam, S):
+def _lsq(na, J, grad, w, lo, hi, role, lam, S):
     """Least-squares multipliers of the rows ``J[:na]``: ``min |∇f + J^T λ|`` over the
-    weights inside their box, into ``lam``. False when they do not determine ``λ``."""
+    weights inside their box (not held), into ``lam``. False when they do not determine
+    ``λ``."""
     m = w.shape[0]
     A = S[:na, :na]
     for r1 in range(na):
         t = 0.0
         for i in range(m):
-            if lo[i] < w[i] < hi[i]:
+            if lo[i] < w[i] < hi[i] and role[i] != _HELD_W:
                 t -= J[r1, i] * grad[i]
         lam[r1] = t
         for r2 in range(na):
             t = 0.0
             for i in range(m):
-                if lo[i] < w[i] < hi[i]:
+                if lo[i] < w[i] < hi[i] and role[i] != _HELD_W:
                     t += J[r1, i] * J[r2, i]
             A[r1, r2] = t
     return _lq.lu_solve(A, lam[:na].reshape((na, 1)), 1)
@@ -309,20 +307,18 @@ def reduce(e, K, w, grad, hf, lo, hi, eps, etol, first, pl, rg, rmat, d):
     """The reduced Newton system of the plan at ``w`` (module docstring): the active set,
     its pivots and multipliers (kept in ``pl`` for :func:`expand` and :func:`.restoration.restore`), the
     reduced gradient ``rg``, the free set, ``R = Z^T H Z`` into ``rmat`` and ``-rg_F`` into
-    ``d``. ``first``: this is the iteration's first pass (else the former pivots that
-    :func:`expand` marked do not pivot, unless a row has no other pivot). Returns
-    ``(nf, Σ_j λ_j)`` (``nf`` the free weights)."""
+    ``d``. ``first``: this is the iteration's first pass (else the weights held by the ratio
+    test stay held). Returns ``(nf, Σ_j λ_j)`` (``nf`` the free weights)."""
     lay, iw, fv, fm = pl
     m = w.shape[0]
     nball = int(lay[1])
     cap = lay[2]
-    con, piv, role, free, former = iw[_CON], iw[_PIV], iw[_ROLE], iw[_FREE], iw[_FORMER]
+    con, piv, role, free = iw[_CON], iw[_PIV], iw[_ROLE], iw[_FREE]
     lam, side, kap, sums = fv[_LAM], fv[_SIDE], fv[_KAP], fv[_SUM]
     J, E, G, H = fm[0], fm[1], fm[2], fm[3]
     for i in range(m):
-        if first:
-            former[i] = 0
-        role[i] = _FORMER_W if former[i] else _FREE_W
+        if first or role[i] != _HELD_W:
+            role[i] = _FREE_W
     for j in range(nball):
         ie = error_row(lay, j)
         side[j] = (1.0 if e[ie] >= 0 else -1.0) if ie >= 0 else 1.0
@@ -346,7 +342,7 @@ def reduce(e, K, w, grad, hf, lo, hi, eps, etol, first, pl, rg, rmat, d):
         if na == 0:
             break
         low_r = -1
-        if _lsq(na, J, grad, w, lo, hi, lam, G):
+        if _lsq(na, J, grad, w, lo, hi, role, lam, G):
             low_v = 0.0
             for r in range(na):
                 if lam[r] < low_v:
@@ -356,8 +352,6 @@ def reduce(e, K, w, grad, hf, lo, hi, eps, etol, first, pl, rg, rmat, d):
             na = _drop(na, con, J, low_r)
             continue
         bad = _pivots(na, con, J, w, lo, hi, lay, role, piv, E)
-        if bad >= 0 and _unmark(role, former, m):  # no basis change: the former pivots pivot
-            bad = _pivots(na, con, J, w, lo, hi, lay, role, piv, E)
         if bad < 0:
             break
         na = _drop(na, con, J, bad)
@@ -383,13 +377,13 @@ def reduce(e, K, w, grad, hf, lo, hi, eps, etol, first, pl, rg, rmat, d):
     wmax = 0.0
     for i in range(m):
         wmax = max(wmax, abs(w[i]))
-        if role[i] == _FREE_W or role[i] == _FORMER_W:
+        if role[i] == _FREE_W:
             step = min(max(w[i] - rg[i] / hf[i], lo[i]), hi[i]) if hf[i] > 0 else w[i]
             eps_a += (w[i] - step) ** 2
     eps_a = min(math.sqrt(eps_a), 1e-3 * wmax)
     nf = 0
     for i in range(m):
-        if role[i] == _FREE_W or role[i] == _FORMER_W:
+        if role[i] == _FREE_W:
             if (w[i] <= lo[i] + eps_a and rg[i] > 0.0) or (w[i] >= hi[i] - eps_a and rg[i] < 0.0):
                 role[i] = _FIXED_W
             else:
@@ -413,18 +407,27 @@ def reduce(e, K, w, grad, hf, lo, hi, eps, etol, first, pl, rg, rmat, d):
                 v += hf[i]
             H[i, j] = v
             H[j, i] = v
-    # the null space: G = J_PP^{-1} J_PF
+    # the null space: G = J_PP^{-1} J_PF (and the held weights' columns after the free ones)
+    nh = 0
+    for i in range(m):
+        if role[i] == _HELD_W:
+            nh += 1
     if na > 0:
         M = E[:na, :na]
-        X = E[:na, na:na + nf]
+        X = E[:na, na:na + nf + nh]
         for r in range(na):
             for c in range(na):
                 M[r, c] = J[r, piv[c]]
             for c in range(nf):
                 X[r, c] = J[r, free[c]]
-        _lq.lu_solve(M, X, nf)
+            h = 0
+            for i in range(m):
+                if role[i] == _HELD_W:
+                    X[r, nf + h] = J[r, i]
+                    h += 1
+        _lq.lu_solve(M, X, nf + nh)
         for r in range(na):
-            for c in range(nf):
+            for c in range(nf + nh):
                 G[r, c] = X[r, c]
     # R = H_FF - H_FP G - G^T H_PF + G^T H_PP G
     for c1 in range(nf):
@@ -443,43 +446,28 @@ def reduce(e, K, w, grad, hf, lo, hi, eps, etol, first, pl, rg, rmat, d):
 
 
 @_jit
-def _unmark(role, former, m):
-    """Let the former pivots of the ``m`` weights pivot again (roles back to free); True
-    when there was one."""
-    any_former = False
-    for i in range(m):
-        if former[i]:
-            any_former = True
-            former[i] = 0
-            if role[i] == _FORMER_W:
-                role[i] = _FREE_W
-    return any_former
-
-
-@_jit
-def expand(low, nf, w, rg, hf, lo, hi, pl, d, dfull, free_w):
+def expand(low, nf, w, rg, hf, lo, hi, pl, d, dfull):
     """The full step ``dfull`` from the reduced Newton step (the Cholesky factor ``low`` of
     :func:`reduce`'s ``R``, right side ``d``): the free weights' step, the bound-fixed
-    weights' scaled gradient step and the pivots on the tangent of the active rows;
-    ``free_w[i]`` False marks the bound-fixed weights, whose part of the Armijo decrement the
-    line search counts at each trial point (:func:`.method._trial`). Returns ``(decrement of
-    the free weights, again)``: ``again`` when the step carries a pivot out of its box, then
-    marked a former pivot: :func:`reduce` again with another weight eliminated and the former
-    pivot an ordinary weight of the step, its bound kept by the line search's projection (a
-    basis change of the reduced-gradient method, once per iteration, as the one-margin step
-    of :func:`.method._newton` takes it)."""
+    weights' scaled gradient step, the held weights onto their bounds and the pivots on the
+    tangent of the active rows. Returns ``(decrement, again)``: ``again`` when a pivot leaves
+    its box or a free weight far beyond a bound (held at that bound): :func:`reduce` again,
+    keeping them held."""
     lay, iw, fv, fm = pl
     m = w.shape[0]
-    piv, role, free, former = iw[_PIV], iw[_ROLE], iw[_FREE], iw[_FORMER]
+    piv, role, free = iw[_PIV], iw[_ROLE], iw[_FREE]
     na = iw[_NUM, 0]
     G = fm[2]
+    bnd = fv[_BND]
     cholesky_solve(low, nf, d)  # L L^T y = -rg_F
     dec = 0.0
-    changed = False
     for i in range(m):
-        free_w[i] = role[i] != _FIXED_W
-        dfull[i] = (-rg[i] / hf[i] if hf[i] > 0 else 0.0) if role[i] == _FIXED_W else 0.0
-        changed = changed or former[i] != 0
+        if role[i] == _FIXED_W:
+            dfull[i] = -rg[i] / hf[i] if hf[i] > 0 else 0.0
+        elif role[i] == _HELD_W:
+            dfull[i] = bnd[i] - w[i]
+        else:
+            dfull[i] = 0.0
     for c in range(nf):
         dfull[free[c]] = d[c]
         dec += rg[free[c]] * d[c]
@@ -487,14 +475,28 @@ def expand(low, nf, w, rg, hf, lo, hi, pl, d, dfull, free_w):
         s = 0.0
         for c in range(nf):
             s -= G[r, c] * d[c]
+        h = 0
+        for i in range(m):
+            if role[i] == _HELD_W:
+                s -= G[r, nf + h] * dfull[i]
+                h += 1
         dfull[piv[r]] = s
+    # the ratio test (a pivot the step carries out of its box is held at that bound, and so
+    # is a free weight the step carries beyond a bound by more than its distance to it): the
+    # step again, the pivots keeping the held weights on the tangent
     again = False
-    if not changed:
-        for r in range(na):
-            q = piv[r]
-            if w[q] + dfull[q] > hi[q] or w[q] + dfull[q] < lo[q]:
-                former[q] = 1
-                again = True
+    for r in range(na):
+        q = piv[r]
+        if w[q] + dfull[q] > hi[q] or w[q] + dfull[q] < lo[q]:
+            bnd[q] = hi[q] if w[q] + dfull[q] > hi[q] else lo[q]
+            role[q] = _HELD_W
+            again = True
+    for c in range(nf):
+        i = free[c]
+        if w[i] + dfull[i] < lo[i] - (w[i] - lo[i]) or w[i] + dfull[i] > hi[i] + (hi[i] - w[i]):
+            bnd[i] = lo[i] if dfull[i] < 0.0 else hi[i]
+            role[i] = _HELD_W
+            again = True
     return dec, again
 
 

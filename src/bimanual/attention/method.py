@@ -422,15 +422,17 @@ def _newton(p, z, w, lo, hi, r, ie, eps, coord, has, ws, maxit, tol, counts, pl=
         if pl is not None:  # several margins: the step below with one pivot per constraint
             if kkt <= tol:
                 return True, lam_ls, f, kkt
-            for _pass in range(2):  # (again after a basis change)
+            for _pass in range(m + 1):  # (again after a pivot or a bound was held)
                 nf, lam = reduce(e, kmat, w, grad, hf, lo, hi, eps, etol, _pass == 0,
                                  pl, rg, rmat, wt)
                 if nf > 0 and cholesky(rmat, nf, low) < 0.0:
                     return (kkt <= CERTIFIED_KKT and worst(e, pl[0]) <= eps + etol,
                             lam_ls, f, kkt)
-                dec, again = expand(low, nf, w, rg, hf, lo, hi, pl, wt, d, free)
+                dec, again = expand(low, nf, w, rg, hf, lo, hi, pl, wt, d)
                 if not again:
                     break
+            for i in range(m):  # (the free part alone: every weight counted as free)
+                free[i] = True
             active = True
         blocked = -1
         for _pass in range(2 if pl is None else 0):
