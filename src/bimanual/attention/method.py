@@ -32,8 +32,9 @@ Structure used (each rule and constant with its reason: docs/paper-mapping.md, "
   form's, a descent over the window's position; for eq. (24) the coordination term's local
   minima beyond a local maximum (:func:`.objective.basins`).
 * **Reach** (reading note 11). With a bound ``u``, when no pivot can bring ``|E|`` to the
-  margin, coordinate descent of ``σE`` over the box's vertices (:func:`_phase_one`) either
-  reaches the margin, from where the method starts, or ends the start ``infeasible``.
+  margin, coordinate descent of ``σE`` over the box's vertices
+  (:func:`.restoration._phase_one`) either reaches the margin, from where the method
+  starts, or ends the start ``infeasible``.
 * **Certificate.** ``optimal`` when the relative KKT residual is at most
   :data:`CERTIFIED_KKT` and ``|E| <= ε`` within :func:`bimanual._codes.margin_tolerance`
   (the rally's hit rule); otherwise ``not_converged``.
@@ -72,14 +73,10 @@ from .assembly import assemble
 from .kernel import (
     cholesky,
     cholesky_solve,
-    column,
-    error_after,
     factor,
     hess_apply,
     hess_entry,
     kind,
-    step_to,
-    update,
 )
 from .margins import expand, reduce, worst
 from .margins import kkt as margin_kkt
@@ -94,7 +91,7 @@ from .objective import (
     objective_plan,
     reported,
 )
-from .restoration import restore
+from .restoration import _phase_one, _restore, _restore_any, restore
 
 __all__ = ["solve_columns", "execute", "RESULT_FIELDS"]
 
@@ -122,106 +119,6 @@ def _workspace(m, n, dense):
             np.empty(m), np.empty(m), np.empty((mm, mm)), np.empty((mm, mm)),
             np.empty((mm, mm)), np.empty((15, m)), np.empty(m, dtype=np.int64),
             np.empty(m, dtype=np.bool_))
-
-
-# ============================================================== restoration
-
-
-@_jit
-def _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j):
-    """Bring ``|E|`` onto the margin by the closed-form elimination of the weight ``j``
-    (module docstring, :func:`.kernel.step_to`): the smallest ``w_j`` in its box with
-    ``|E| <= ε`` given the others (a slack margin lowers it towards its lower bound); ``e``,
-    ``k`` (and ``K``) are updated in place. Returns True when ``|E| <= ε`` (within ``etol``)."""
-    s = 1.0 if e[ie] >= 0 else -1.0
-    column(p, g, kv, K, ie, j, col)
-    delta = step_to(e, col, ie, j, s * eps)
-    if not np.isfinite(delta):
-        # the margin is beyond this weight's reach: go to the bound in the useful direction
-        delta = hi[j] - w[j] if s * e[j] * col[ie] > 0.0 else lo[j] - w[j]
-    delta = min(max(delta, lo[j] - w[j]), hi[j] - w[j])
-    if delta != 0.0 and np.isfinite(delta):
-        update(e, kv, K, kind(p, e.shape[0]) == DENSE, ie, j, delta, col)
-        w[j] += delta
-    return abs(e[ie]) <= eps + etol
-
-
-@_jit
-def _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, K, col, j, nv,
-                 slack_ok=False):
-    """:func:`_restore` by ``j`` and, while the margin stays out of reach, by further weights:
-    beyond it the one that moves ``σE`` towards it fastest; at a slack point a position weight
-    (``i < nv``) that raises ``σE`` when lowered (cheaper and still feasible), unless
-    ``slack_ok`` (a plan-dependent charge: lower need not be cheaper). True when feasible."""
-    m = e.shape[0]
-    if slack_ok and abs(e[ie]) <= eps + etol:
-        return True
-    for _pass in range(m + 1):
-        wj = w[j]
-        _restore(p, w, lo, hi, ie, eps, etol, g, e, kv, K, col, j)
-        beyond = abs(e[ie]) > eps + etol
-        if not beyond and abs(e[ie]) >= eps - etol:
-            return True
-        if _pass > 0 and w[j] == wj:  # the chosen weight could not move: the point, and so
-            break  # the next choice, would stay the same (an unbounded weight out of reach)
-        if kind(p, m) != DENSE:
-            factor(p, z, w, r, ie, g, x, e, kv, K)
-        s = 1.0 if e[ie] >= 0 else -1.0
-        best = 0.0
-        j = -1
-        for i in range(m if beyond else nv):  # the charge of q_v[N] is not monotone
-            a = s * e[i] * kv[i]  # -s dE/dw_i: raising w_i lowers s E when positive
-            if beyond and ((a > best and w[i] < hi[i]) or (-a > best and w[i] > lo[i])):
-                best = abs(a)
-                j = i
-            elif not beyond and a > best and w[i] > lo[i]:
-                best = a
-                j = i
-        if j < 0:
-            return not beyond
-    return abs(e[ie]) <= eps + etol
-
-
-@_jit
-def _phase_one(p, z, w, lo, hi, r, ie, eps, etol, ws, has, backward):
-    """Coordinate descent of ``σE`` over the box from ``w`` (``σ`` the side ``E`` starts on):
-    ``E`` is monotone in each weight, so each step moves one weight to the end that lowers
-    ``σE``, or exactly onto the margin when it is within reach (a rank-one update each);
-    ``backward`` from ``q_p[N]`` (the closed form's last approach) or forward from the earliest
-    step (a window start's). Returns True (``w`` on the margin) when it reaches ``|E| <= ε``."""
-    g, x, e, kv, kmat, et, kt, kmt, _rmat, _low, vec, _idx, _free = ws
-    m = z.shape[0]
-    dense = kind(p, m) == DENSE
-    col = vec[4]
-    if not factor(p, z, w, r, ie, g, x, e, kv, kmat):
-        return False
-    s = 1.0 if e[ie] >= 0 else -1.0
-    for _sweep in range(8):  # (a bound on the work; a sweep that moves nothing ends it)
-        changed = False
-        for jj in range(m):
-            j = (ie - jj if jj <= ie else jj) if backward else jj  # q_v[N] last either way
-            if s * e[ie] <= eps:
-                break
-            column(p, g, kv, kmat, ie, j, col)
-            # the end that lowers σE (E is monotone in w_j: :func:`.kernel.error_after`)
-            delta = (hi[j] if s * e[j] * col[ie] > 0.0 else lo[j]) - w[j]
-            if not (np.isfinite(delta) and delta != 0.0 and 1.0 + delta * col[j] > 0.0):
-                continue
-            if s * error_after(e, col, ie, j, delta) <= eps:
-                delta = step_to(e, col, ie, j, s * eps)  # within reach: stop on it
-                if not np.isfinite(delta):
-                    continue
-            update(e, kv, kmat, dense, ie, j, delta, col)
-            w[j] += delta
-            changed = True
-            if not dense:  # the next column needs the factorisation at this point
-                factor(p, z, w, r, ie, g, x, e, kv, kmat)
-        if not changed or s * e[ie] <= eps:
-            break
-    if abs(e[ie]) > eps + etol:
-        return False
-    return _restore_any(p, z, w, lo, hi, r, ie, eps, etol, g, x, e, kv, kmat, col, ie,
-                        m - 1 if has else m)
 
 
 # ============================================================== certificate
