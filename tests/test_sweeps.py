@@ -240,11 +240,12 @@ def test_a_chunk_on_a_worker_leaves_the_compile_notice_to_the_client(reference,
 
     import bimanual.sweeps.runner as sw
     from bimanual import CompileWarning
+    from bimanual._errors import warn
 
     spec, ref = reference
 
-    def compiling(configs, progress=None):
-        warnings.warn("compiling", CompileWarning, stacklevel=1)
+    def compiling(configs, progress=None):  # the solver's notice is issued by _errors.warn
+        warn("compiling", CompileWarning)
         return sw.simulate_rallies(configs)
 
     monkeypatch.setattr(sw, "_simulate", compiling)
