@@ -89,6 +89,34 @@ def test_parameters_live_in_the_physical_regime():
     assert single["easy.ball.velocity"].upper == 0.0 and single["hard.ball.velocity"].lower == 0
 
 
+def test_a_fit_at_a_physical_bound_is_reported_binding_and_at_a_search_bound_widen():
+    """A value within 2 % of a bound the physical regime sets (the workspace, a second-order
+    paddle, weak >= strong) is reported as binding with that reason; one at the end of a
+    search range (the smallest damping, either end of ``margin.strong``) asks to widen it;
+    values inside report nothing."""
+    params = cal.rally_parameters(cal.READINGS["time-unit"], 1.0)
+    names = [p.name for p in params]
+    inside = np.array([np.mean(p.bounds) for p in params])
+    assert cal.bound_notes(params, inside) == []
+
+    def note(name: str, t: float) -> str:
+        u = inside.copy()
+        p = params[names.index(name)]
+        lo, hi = p.bounds
+        u[names.index(name)] = lo + t * (hi - lo)
+        (line,) = cal.bound_notes(params, u)
+        return line
+
+    assert note("ball.position", 0.99) == (
+        "ball.position at its upper bound 1 (binding: the workspace [-1, 1] m)")
+    assert "lower bound -1 (binding: the workspace" in note("right.position", 0.005)
+    assert "binding: the paper's labels" in note("margin.weak_ratio", 0.01)
+    assert "binding: a second-order paddle" in note("damping", 0.995)
+    for name, t in (("damping", 0.0), ("margin.strong", 1.0), ("margin.weak_ratio", 1.0)):
+        assert note(name, t).endswith("(not binding: the search range ends, widen it)")
+    assert cal.bound_notes(params, np.where(np.arange(len(params)) == 0, 0.95, inside)) == []
+
+
 def test_mappings_keep_the_paper_constraints():
     for name, diffs, r in (("default", (1.0, 3.0), 1.0), ("time-unit", (0.1, 0.3), 100.0)):
         reading = cal.READINGS[name]

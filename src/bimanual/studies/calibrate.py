@@ -104,6 +104,7 @@ from .calibration_setup import (
     CalibrationError,
     Parameter,
     Reading,
+    bound_notes,
     hand_chosen_mappings,
     hand_chosen_texts,
     parameter_values,
@@ -404,18 +405,6 @@ def table_ii(res: Sequence) -> dict:
                           f"{r['paper']:g} (|ln| {r['abs_ln_error']:.3g})" for r in worst[:4]]}
 
 
-def _at_bounds(params: Sequence[Parameter], u: np.ndarray, frac: float = 0.02) -> list[str]:
-    """The parameters within ``frac`` (2 %) of a bound, in search coordinates."""
-    out = []
-    for p, x in zip(params, u, strict=True):
-        lo, hi = p.bounds
-        if x - lo <= frac * (hi - lo):
-            out.append(f"{p.name} at its lower bound {p.lower:g} ({p.derived or 'search range'})")
-        elif hi - x <= frac * (hi - lo):
-            out.append(f"{p.name} at its upper bound {p.upper:g} ({p.derived or 'search range'})")
-    return out
-
-
 def _description(case: str, m: Mapping[str, Any]) -> str:
     """The case's one-line description with its calibrated values."""
     c, left, right = m["coordination"], m["left"], m["right"]
@@ -618,7 +607,7 @@ def _write_outputs(guard: OutputFolder, prefix: str, reading: Reading, rally: di
             "ended": {r.config.name: f"{r.ended} after {len(r.collisions)}" for r in res},
             "optimiser_objective": rally["objective"],
             "target": TARGET_TABLE,
-            "at_bounds": _at_bounds(params, rally["u"]),
+            "at_bounds": bound_notes(params, rally["u"]),
             "generations": rally["generations"], "evaluations": rally["evaluations"],
             "resumed_evaluations": rally["resumed_evaluations"],
             "history": rally["history"],
@@ -630,7 +619,7 @@ def _write_outputs(guard: OutputFolder, prefix: str, reading: Reading, rally: di
             "table": single_table,
             "met": all(r["met"] for r in single_table),
             "shape_met": single["objective"] < INFEASIBLE,
-            "at_bounds": _at_bounds(single_parameters(limit), single["u"]),
+            "at_bounds": bound_notes(single_parameters(limit), single["u"]),
             "generations": single["generations"], "evaluations": single["evaluations"],
             "resumed_evaluations": single["resumed_evaluations"],
             "history": single["history"],

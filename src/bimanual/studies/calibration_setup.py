@@ -34,7 +34,8 @@ __all__ = ["PAPER_TABLE_II", "PAPER_SINGLE", "CASES", "TABLE_COLLISIONS", "WINDO
            "hand_chosen_scenarios", "calibrated_scenarios", "calibrated_record",
            "study_records", "reading_records", "record_reading", "record_mappings",
            "record_scenarios", "parameter_sets", "hand_chosen_task", "rally_mappings",
-           "parameter_values", "single_tasks", "resolve_reading"]
+           "parameter_values", "single_tasks", "resolve_reading", "BOUND_SHARE",
+           "bound_notes", "record_bound_notes"]
 
 #: Table II of the paper: sums over 12 collisions (attention ``q_p^T q_p``, control ``r u^T u``).
 PAPER_TABLE_II: dict[str, tuple[float, float]] = {
@@ -149,6 +150,10 @@ class Parameter:
     """One fitted value: its name, search bounds and unit.
 
     ``log`` parameters are searched in ``log10`` (bounds are given as values, not logs).
+    ``derived`` says where the bounds come from; ``lower_binds`` / ``upper_binds`` name the
+    physical reason a bound cannot be widened (a fit at it is reported as *binding*: the
+    physical regime, not the search, stops it), empty where the bound is only the end of
+    the search range (a fit at it asks for a wider range; :func:`bound_notes`).
     """
 
     name: str
@@ -158,6 +163,8 @@ class Parameter:
     meaning: str
     log: bool = False
     derived: str = ""  # where the bounds come from
+    lower_binds: str = ""
+    upper_binds: str = ""
 
     @property
     def bounds(self) -> tuple[float, float]:
@@ -181,9 +188,47 @@ ASYMMETRY = {"low-asymmetry": ("low.right_damping", 1.0),
 HORIZON = 10
 
 
+#: Within this share of a parameter's search range (its search coordinate) a fitted value is
+#: at its bound (Deliver: "no fitted parameter within 2 % of its bound").
+BOUND_SHARE = 0.02
+
+
+def bound_notes(params: Sequence[Parameter], u: Sequence[float],
+                share: float = BOUND_SHARE) -> list[str]:
+    """The parameters whose search coordinate ``u`` lies within ``share`` of a bound, one
+    line each: ``binding: <reason>`` where the bound is physical (``lower_binds`` /
+    ``upper_binds``), else a search range that a refit should widen."""
+    out = []
+    for p, x in zip(params, u, strict=True):
+        lo, hi = p.bounds
+        if x - lo <= share * (hi - lo):
+            side, value, reason = "lower", p.lower, p.lower_binds
+        elif hi - x <= share * (hi - lo):
+            side, value, reason = "upper", p.upper, p.upper_binds
+        else:
+            continue
+        why = f"binding: {reason}" if reason else "not binding: the search range ends, widen it"
+        out.append(f"{p.name} at its {side} bound {value:g} ({why})")
+    return out
+
+
+def record_bound_notes(record: Mapping[str, Any]) -> dict[str, list[str]]:
+    """:func:`bound_notes` of a ``calibration.json`` record's Table II and §V-B fits, from
+    its fitted values and the bounds of this version: ``{"table_ii": [...],
+    "single_collision": [...]}``."""
+    limit = float(record["settings"]["limit"])
+    out = {}
+    for part, params in (("table_ii", rally_parameters(record_reading(record), limit)),
+                         ("single_collision", single_parameters(limit))):
+        p = record[part]["parameters"]
+        out[part] = bound_notes(params, [q.coordinate(p[q.name]["value"]) for q in params])
+    return out
+
+
 def _damping(name: str, meaning: str) -> Parameter:
     return Parameter(name, DAMPING_MIN, DAMPING_MAX, "1/step", meaning, log=True,
-                     derived="second-order paddle: time constant >= one step")
+                     derived="second-order paddle: time constant >= one step",
+                     upper_binds="a second-order paddle (time constant >= one step)")
 
 
 def rally_parameters(reading: Reading | None = None, limit: float = WORKSPACE,
@@ -193,15 +238,18 @@ def rally_parameters(reading: Reading | None = None, limit: float = WORKSPACE,
     reading = reading or READINGS["default"]
     vmax = 2.0 * limit / (horizon - 1)
     ws = f"inside the workspace [-{limit:g}, {limit:g}] m"
+    binds = f"the workspace [-{limit:g}, {limit:g}] m"
     out = [
         Parameter("ball.position", -limit, limit, "m", "ball height at t = 1 (all cases)",
-                  derived=ws),
+                  derived=ws, lower_binds=binds, upper_binds=binds),
         Parameter("ball.velocity", -vmax, vmax, "m/step", "ball vertical velocity at t = 1",
-                  derived=f"first collision point {ws}: |v| <= 2L/(N-1)"),
+                  derived=f"first collision point {ws}: |v| <= 2L/(N-1)",
+                  lower_binds=f"{binds} (the first collision point)",
+                  upper_binds=f"{binds} (the first collision point)"),
         Parameter("left.position", -limit, limit, "m", "left paddle at t = 1 (at rest)",
-                  derived=ws),
+                  derived=ws, lower_binds=binds, upper_binds=binds),
         Parameter("right.position", -limit, limit, "m", "right paddle at t = 1 (at rest)",
-                  derived=ws),
+                  derived=ws, lower_binds=binds, upper_binds=binds),
         _damping("damping", "base damping δ of both hands (b, d" + (
             ")" if reading.damping == "per-case" else "; a)")),
         Parameter("margin.strong", 1e-5, 0.3, "m",
@@ -209,7 +257,9 @@ def rally_parameters(reading: Reading | None = None, limit: float = WORKSPACE,
                   derived="from far below to ten times the margin ε"),
         Parameter("margin.weak_ratio", 1.0, 300.0, "",
                   "ε_c(weak) / ε_c(strong) (weak coordination has the larger margin)",
-                  log=True, derived="weak >= strong"),
+                  log=True, derived="weak >= strong",
+                  lower_binds="the paper's labels, weak coordination has the larger "
+                              "margin: weak >= strong"),
         _damping("low.right_damping", "right hand's δ in low asymmetry (left = right + "
                  f"{reading.difference('low-asymmetry'):g})"),
         _damping("high.right_damping", "right hand's δ in high asymmetry (left = right + "
@@ -227,16 +277,20 @@ def single_parameters(limit: float = WORKSPACE, horizon: int = HORIZON
     both start and arrive inside the workspace)."""
     vmax = 2.0 * limit / (horizon - 1)
     ws = f"inside the workspace [0, {limit:g}] m above the paddle"
+    binds = f"the workspace [0, {limit:g}] m above the paddle"
+    first = f"the workspace [-{limit:g}, {limit:g}] m (the first collision point)"
     return (
         _damping("damping", "paddle damping δ of both tasks"),
         Parameter("easy.ball.position", 0.0, limit, "m", "Easy: ball height above the paddle",
-                  derived=ws),
+                  derived=ws, lower_binds=binds, upper_binds=binds),
         Parameter("easy.ball.velocity", -vmax, 0.0, "m/step", "Easy: towards the paddle",
-                  derived="|v| <= 2L/(N-1)"),
+                  derived="|v| <= 2L/(N-1)", lower_binds=first,
+                  upper_binds="Easy's ball moves towards the paddle"),
         Parameter("hard.ball.position", 0.0, limit, "m", "Hard: ball height above the paddle",
-                  derived=ws),
+                  derived=ws, lower_binds=binds, upper_binds=binds),
         Parameter("hard.ball.velocity", 0.0, vmax, "m/step", "Hard: away from the paddle",
-                  derived="|v| <= 2L/(N-1)"),
+                  derived="|v| <= 2L/(N-1)", lower_binds="Hard's ball moves away from the "
+                  "paddle", upper_binds=first),
     )
 
 
