@@ -117,6 +117,17 @@ def test_a_fit_at_a_physical_bound_is_reported_binding_and_at_a_search_bound_wid
     assert cal.bound_notes(params, np.where(np.arange(len(params)) == 0, 0.95, inside)) == []
 
 
+def test_the_shipped_fit_has_no_parameter_at_a_bound_that_is_not_binding():
+    """Every parameter of the shipped fit within 2 % of a bound is at a physical bound
+    (reported binding, with its reason); its record stores the same notes as this version
+    computes from its values."""
+    rec = cal.calibrated_record()
+    notes = cal.record_bound_notes(rec)
+    for part in ("table_ii", "single_collision"):
+        assert notes[part] == rec[part]["at_bounds"]
+        assert all("(binding: " in line for line in notes[part]), notes[part]
+
+
 def test_mappings_keep_the_paper_constraints():
     for name, diffs, r in (("default", (1.0, 3.0), 1.0), ("time-unit", (0.1, 0.3), 100.0)):
         reading = cal.READINGS[name]
