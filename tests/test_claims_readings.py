@@ -54,15 +54,14 @@ NOT_HELD_SHIPPED: dict[str, str] = {
                             "collision 11 on",
 }
 #: and the further claims not held under the other readings, by reading name: holding the
-#: idle paddle makes coordination dearer than none and the weaker centering the dearer
-_HOLD = {"coordination-cheaper-than-none", "stronger-centering-costs-more"}
+#: idle paddle makes coordination dearer than none (no coordination's 12 hits 991.6 against
+#: 753.8 weak and 765 strong under the clamped estimate)
+_HOLD = {"coordination-cheaper-than-none"}
 NOT_HELD_SHIPPED_READINGS: dict[str, set[str]] = {
     f"{e}, hold": _HOLD for e in ("clamped", "signed", "constrained")}
-#: of those, the ones whose verdict is "undecided" (a tie), not "not held": under the
-#: constrained reading with the idle paddle coasting low asymmetry ends ``infeasible`` at
-#: collision 32 (its next hit easier than eps_c), and the claim is not held
+#: of those, the ones whose verdict is "undecided" (a tie), not "not held", under every
+#: reading: both asymmetric rallies need no attention from collision 11 on
 UNDECIDED_SHIPPED = {"left-hand-more-attention-steady"}
-NOT_UNDECIDED_READINGS = {"constrained, coast"}
 
 SETS = {"shipped": shipped_scenarios, "hand-chosen": hand_chosen_scenarios}
 
@@ -98,8 +97,7 @@ def test_claims_under_every_reading(which, reading):
     verdicts = {k: c.verdict for k, c in claims.items()}
     extra = _expected_not_held(which, reading)
     want = {k: ("held" if k not in extra else "undecided" if which == "shipped"
-                and k in UNDECIDED_SHIPPED and reading not in NOT_UNDECIDED_READINGS
-                else "not held") for k in claims}
+                and k in UNDECIDED_SHIPPED else "not held") for k in claims}
     assert verdicts == want, {k: claims[k].evidence for k in claims if verdicts[k] != want[k]}
 
 
