@@ -207,8 +207,11 @@ def test_idle_paddle_moves_under_its_net_input(idle):
     """In a coupled rally the idle paddle follows eq. (1) under its net input
     ``u_L + κ u_R`` (from the trajectory's inputs), not the coasting of reading note 6; the
     receiving paddle under ``u_R + κ u_L``."""
+    # the shipped start has the right paddle at the workspace's edge (a binding bound of the
+    # calibration): a passive push takes the idle paddle out at collision 1, so this test of
+    # the dynamics gives the rally a wider workspace
     cfg = replace(shipped_scenarios()[2], coupling_strength=0.5, coupling_idle=idle,
-                  collisions=4)
+                  collisions=4, workspace_limit=1.5)
     res = simulate_rally(cfg)
     assert res.ended == "completed"
     n = cfg.horizon
@@ -313,7 +316,10 @@ def test_stability_of_a_coupled_rally_implicit_matches_finite_differences():
     from bimanual.studies.stability import analyze
 
     cfgs = {c.name: c for c in shipped_scenarios()}
-    for cfg in (replace(cfgs["strong-coordination"], coupling_strength=0.5),
+    # a wider workspace: from the shipped start (right paddle at the edge) the coupled
+    # strong rally leaves [-1, 1] m at collision 1
+    for cfg in (replace(cfgs["strong-coordination"], coupling_strength=0.5,
+                        workspace_limit=1.5),
                 replace(cfgs["low-centering"], coupling_strength=-0.5, collisions=8)):
         res = analyze(cfg, collisions=8, approach=0)
         assert not res.in_dead_band
@@ -335,8 +341,12 @@ def test_study_tables_and_verdicts():
     v = [x for x in verdicts(study) if x["measure"] == "spectral radius ρ"]
     assert [x["sign"] for x in v] == ["κ > 0"]
     rho = {(r["scenario"], r["strength"]): r["spectral_radius"] for r in study.stability}
-    # strong coordination: positive coupling slows the approach to the settled set
-    if rho[("strong-coordination", 0.5)] > rho[("strong-coordination", 0.0)] + 0.01:
+    # strong coordination: where positive coupling slows the approach to the settled set the
+    # trend says so; where the coupled rally fails (no ρ) the trend names the failure
+    half = rho[("strong-coordination", 0.5)]
+    if not math.isfinite(half):
+        assert "fails at κ = +0.5" in v[0]["trends"]["strong-coordination"]
+    elif half > rho[("strong-coordination", 0.0)] + 0.01:
         assert v[0]["trends"]["strong-coordination"] in ("rises", "non-monotone")
     assert sum(v[0]["counts"].values()) == 2
     # the section renders the same study: a row per scenario in each of its four tables and

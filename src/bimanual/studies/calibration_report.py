@@ -189,8 +189,11 @@ def identifiability_tables(judged: Sequence[Mapping[str, Any]], prof: Mapping[st
     seeds = [j["record"] for j in by_reading.get(reading.name, [])]
     spread = cs.seed_spread(seeds)
     table = cs.identifiability(prof, spread, now)
+    base, shipped = prof.get("base_folder", ""), shipped_folder()
+    other = (f" (not the shipped fit `{shipped}`, whose own profiles have not been run)"
+             if shipped and base != shipped else "")
     lines += ["", f"Which parameters Table II determines: reading {reading.name}, "
-              f"L = {limit:g} m, profiled at the fit `{prof.get('base_folder', '')}` with the "
+              f"L = {limit:g} m, profiled at the fit `{base}`{other} with the "
               f"others refitted ({prof['points']} values across the bounds plus the fit's "
               f"own, differential evolution {prof['budget']['generations']} generations × "
               f"population {prof['budget']['popsize']} from the fit; objectives recomputed "
