@@ -87,11 +87,8 @@ def test_stable_baselines3_check_env_passes_without_warnings(mode):
 
 
 _NO_COORDINATION_FAILS = ("the shipped no-coordination rally leaves the 1 m workspace at "
-                          "collision 15 (the paper's failing rally); this test compares "
+                          "collision 14 (the paper's failing rally); this test compares "
                           "complete rallies")
-_CENTERING_ATTENTION = ("attention mode: the environment's centering rallies leave "
-                        "simulate_rally's from collision 3 on (4-30 % per collision) while "
-                        "control mode reproduces them; the cause is not established")
 
 
 def per_collision_close(got, want):
@@ -103,9 +100,7 @@ def per_collision_close(got, want):
 #: measured on the shipped (calibrated) set
 _REPRODUCE_XFAIL = {
     ("attention", "no-coordination"): _NO_COORDINATION_FAILS,
-    ("control", "no-coordination"): _NO_COORDINATION_FAILS,
-    ("attention", "low-centering"): _CENTERING_ATTENTION,
-    ("attention", "high-centering"): _CENTERING_ATTENTION}
+    ("control", "no-coordination"): _NO_COORDINATION_FAILS}
 
 
 @pytest.mark.parametrize(("mode", "name"), [
@@ -298,7 +293,7 @@ def test_control_mode_dynamics_by_hand():
     a_r, _ = paddle_matrices(cfg.right.damping)
     x_l = np.array([cfg.left.velocity, cfg.left.position])
     x_r = np.array([cfg.right.velocity, cfg.right.position])
-    u = np.array([0.2, -0.1])
+    u = np.array([0.2, 0.1])  # the right paddle starts at -0.998 m: push it inwards
     obs, r, term, trunc, info = env.step(env.control_action(u))
     s = info["state"]  # x[2] = A x[1] + B u (s[4:6] left, s[6:8] right)
     np.testing.assert_allclose(s[4:6], a_l @ x_l + np.array([u[0], 0.0]), rtol=1e-14)
