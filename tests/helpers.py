@@ -155,7 +155,8 @@ def example_task(**changes: object) -> dict:
 
 def idle_exit_config():
     """strong-coordination with the idle (left) paddle coasting from 0.9 m at 0.05 m/step and
-    the workspace between its positions at steps N and N + 1 of the first flight (eq. 1)."""
+    the workspace between its positions at steps N and N + 1 of the first flight (eq. 1); the
+    ball and the right paddle start at 0.5 m and 0 m, inside that workspace."""
     from dataclasses import replace
 
     from bimanual.model.dynamics import coast
@@ -166,5 +167,5 @@ def idle_exit_config():
     left = replace(cfg.left, position=0.9, velocity=0.05)
     _, p = coast(left.damping, left.velocity, left.position, np.arange(n + 1))  # steps 1..N+1
     assert cfg.toward == "right" and p[n - 1] < p[n]
-    return replace(cfg, left=left, workspace_limit=float(0.5 * (p[n - 1] + p[n])),
-                   collisions=6)
+    return replace(cfg, left=left, right=replace(cfg.right, position=0.0), ball_position=0.5,
+                   workspace_limit=float(0.5 * (p[n - 1] + p[n])), collisions=6)

@@ -94,7 +94,9 @@ def test_ball_toward_left_mirrors():
     cfg = load_scenario("strong-coordination")
     from dataclasses import replace
 
-    res = simulate_rally(replace(cfg, toward="left"), collisions=4)
+    # the paddles swapped too (equal hands): the left one receives from where the right did
+    res = simulate_rally(replace(cfg, toward="left", left=cfg.right, right=cfg.left),
+                         collisions=4)
     assert [c.side for c in res.collisions] == ["left", "right", "left", "right"]
     assert res.ended == "completed"
 

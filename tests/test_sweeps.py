@@ -38,7 +38,7 @@ collisions = 3
 chunk_size = 2
 
 [grid]
-asymmetry = [0.0, 1.0, 1.2]  # d0 ± a/2 stays >= 0 with the shipped base damping 0.68
+asymmetry = [0.0, 1.0, 0.8]  # d0 ± a/2 stays >= 0 with the shipped base damping 0.66
 "coordination.centering" = [0.6, 1.0]
 """
 
