@@ -1,6 +1,6 @@
 """Tasks at the corners of the documented limits: time and status of one solve each.
 
-    python benchmarks/extreme_tasks.py [--horizon 5000] [--json OUT]
+    python benchmarks/extreme_tasks.py [--horizon 5000] [--state S] [--json OUT]
 
 The limits of ``docs/limits.md`` bound every number a task file or a scenario may hold:
 ``horizon`` up to :data:`bimanual._codes.MAX_HORIZON`, ``damping`` in 0 … 10⁶ 1/step,
@@ -9,10 +9,10 @@ within ±10⁵ (:data:`bimanual._codes.STATE_LIMIT`). This script solves one tas
 that box at the given horizon (the largest by default), each on the path of the command line
 (:func:`solve_arrays`, a batch of one, default :class:`SolverOptions`):
 
-* ``damping`` ∈ {0, 1, 10⁶}, ``control_penalty`` ∈ {10⁻¹², 1, 10¹²}, ``margin`` ∈ {10⁻¹², 0.03};
+* ``damping`` ∈ {0, 1, 10³, 10⁴, 10⁶}, ``control_penalty`` ∈ {10⁻¹², 1, 10¹²}, ``margin`` ∈ {10⁻¹², 0.03};
 * states ``everyday`` (paddle at rest at 0, ball at 0.3 m moving 0.05 m/step, the shipped
   ``examples/task.json``) and ``far`` (paddle at -10⁵ m moving -10⁵ m/step, ball at 10⁵ m
-  moving 10⁵ m/step: the state limit);
+  moving 10⁵ m/step: the state limit, or ``--state``);
 * eq. (10) alone and eq. (24) with an opposing paddle of the same damping and penalty at
   0.1 m (``--no-coordination`` leaves it out).
 
@@ -35,17 +35,21 @@ from bimanual.attention.batch import CoordinationArrays, TaskArrays, solve_array
 from bimanual.attention.problems import Coordination, TrackingTask
 from bimanual.results import Status
 
-DAMPINGS = (0.0, 1.0, 1e6)
+DAMPINGS = (0.0, 1.0, 1e3, 1e4, 1e6)
 PENALTIES = (1e-12, 1.0, 1e12)
 MARGINS = (1e-12, 0.03)
-_S = _codes.STATE_LIMIT
-STATES = {"everyday": (0.0, 0.0, 0.3, 0.05), "far": (-_S, -_S, _S, _S)}
+EVERYDAY = (0.0, 0.0, 0.3, 0.05)
 
 
-def corners(horizon: int, coordination: bool):
+def states(far: float) -> dict[str, tuple[float, float, float, float]]:
+    """The two states of the module docstring, ``far`` at ``±far`` (m and m/step)."""
+    return {"everyday": EVERYDAY, "far": (-far, -far, far, far)}
+
+
+def corners(horizon: int, coordination: bool, far: float = _codes.STATE_LIMIT):
     """``(label, task, coordination or None)`` for every corner of the module docstring."""
     for (state, (pp, pv, bp, bv)), d, r, eps in itertools.product(
-            STATES.items(), DAMPINGS, PENALTIES, MARGINS):
+            states(far).items(), DAMPINGS, PENALTIES, MARGINS):
         task = TrackingTask(horizon=horizon, damping=d, control_penalty=r, margin=eps,
                             paddle_position=pp, paddle_velocity=pv, ball_position=bp,
                             ball_velocity=bv)
@@ -60,6 +64,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--horizon", type=int, default=_codes.MAX_HORIZON)
     ap.add_argument("--no-coordination", action="store_true")
+    ap.add_argument("--state", type=float, default=_codes.STATE_LIMIT,
+                    help="the far state's magnitude (default: the input limit; beyond it a "
+                         "file is refused, the library solves it)")
     ap.add_argument("--json", default=None, help="also write the rows to this file")
     args = ap.parse_args()
     opts = SolverOptions()
@@ -70,7 +77,8 @@ def main() -> None:
     rows = []
     print(f"| problem | task (N = {args.horizon}) | time (s) | CPU (s) | iterations | status |")
     print("|---|---|---|---|---|---|")
-    for problem, label, task, coord in corners(args.horizon, not args.no_coordination):
+    for problem, label, task, coord in corners(args.horizon, not args.no_coordination,
+                                               args.state):
         ta = TaskArrays.from_tasks([task])
         ca = CoordinationArrays.from_coordinations([coord]) if coord is not None else None
         t0, c0 = time.perf_counter(), time.process_time()

@@ -156,3 +156,22 @@ def test_every_spec_has_a_doc_and_the_rules_read_as_the_files_say():
     assert TASK["max_attention"].rule() == "must be null or a finite number > 0"
     assert TASK["control_penalty"].limit_rule() == ("must be in 1e-12..1e+12 (the input "
                                                     "limits)")
+
+
+def test_the_coupled_actuator_rules_name_the_field_and_count_what_they_limit():
+    """One home for the coupled-actuator rules (rally configs and the batch path call it):
+    at most RICCATI_THRESHOLD weights per flight, q_v[N] counted when coordinated; no held
+    paddle; only the clamped and signed readings of eq. (20)."""
+    from bimanual._codes import RICCATI_THRESHOLD
+    from bimanual.config import check_coupled
+
+    check_coupled(RICCATI_THRESHOLD, coordinated=False)
+    check_coupled(RICCATI_THRESHOLD - 1, coordinated=True, estimates=("clamped", "signed"))
+    with pytest.raises(TaskError, match=rf"\({RICCATI_THRESHOLD - 1} free steps here\), got "
+                                        rf"{RICCATI_THRESHOLD} free steps"):
+        check_coupled(RICCATI_THRESHOLD, coordinated=True)
+    with pytest.raises(TaskError, match="reading.idle_paddle = 'hold'"):
+        check_coupled(4, coordinated=False, held=True)
+    with pytest.raises(TaskError, match="reading.estimate = 'exact'") as err:
+        check_coupled(4, coordinated=True, estimates=("exact",), name=lambda attr: attr)
+    assert err.value.field == "coupling_strength"

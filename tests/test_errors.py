@@ -51,9 +51,12 @@ def test_a_block_in_another_thread_neither_silences_nor_unsilences_this_one():
 
 
 def test_warn_points_at_the_given_frame():
+    import inspect
+
     def library_call():
-        warn("here", NotConvergedWarning, stacklevel=2)
+        warn("here", NotConvergedWarning, stacklevel=2)  # the caller of library_call
 
     with pytest.warns(NotConvergedWarning) as rec:
+        line = inspect.currentframe().f_lineno + 1
         library_call()
-    assert rec[0].filename == __file__
+    assert (rec[0].filename, rec[0].lineno) == (__file__, line)

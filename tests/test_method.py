@@ -389,3 +389,27 @@ def test_a_loose_tolerance_never_certifies_a_worse_point(tolerance):
         assert loose.objective == pytest.approx(best.objective, rel=1e-9)
     else:
         assert loose.status == Status.NOT_CONVERGED
+
+
+def test_the_armijo_decrement_of_bound_fixed_weights_is_taken_at_each_trial_point():
+    """Bertsekas' projected Armijo rule: the decrement of a trial point Π(w + t d) is t times
+    the free weights' Newton part plus rg_j (Π(w + t d)_j - w_j) of each bound-fixed weight at
+    that point. A fixed weight clipped at t = 1 but not at t = 0.5 tells it apart from the
+    full-step decrement scaled by t."""
+    from bimanual.attention.method import _trial
+
+    w = np.array([0.5, 0.2, 1.0, 0.3])
+    d = np.array([0.4, -0.3, 0.2, -0.1])
+    lo, hi = np.zeros(4), np.array([2.0, 2.0, 1.0, 2.0])
+    rg = np.array([-1.0, 0.8, -0.5, 0.6])  # the reduced gradient
+    free = np.array([True, False, False, True])
+    dec = float(np.sum(np.where(free, rg * d, 0.0)))  # the free part at the full step
+    wt = np.empty(4)
+    for t in (1.0, 0.5, 0.25):
+        point = np.clip(w + t * d, lo, hi)
+        want = t * dec + float(np.sum(np.where(free, 0.0, rg * (point - w))))
+        assert _trial(w, d, lo, hi, rg, free, t, dec, wt) == pytest.approx(want, rel=1e-14)
+        np.testing.assert_allclose(wt, point, rtol=1e-15, atol=0.0)
+    full = np.clip(w + d, lo, hi)
+    scaled = 0.5 * (dec + float(np.sum(np.where(free, 0.0, rg * (full - w)))))
+    assert abs(_trial(w, d, lo, hi, rg, free, 0.5, dec, wt) - scaled) > 1e-3

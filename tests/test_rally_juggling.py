@@ -68,10 +68,17 @@ def test_one_ball_reproduces_the_rally(name, one_backend):
     assert a.ended == b.ended
     assert len(a.collisions) == len(b.collisions)
     assert b.survived == a.survived
+    # The estimate of eq. (20), gamma (|z| / eps_c - 1), carries the rounding of the miss z
+    # (a few ulp of positions of order 1 m) times gamma / eps_c; the rally's largest estimate
+    # measures that factor (about gamma max|z| / eps_c), so its rounding is about 1e-14 of it
+    # (eps_c = 3.5e-5 m in the shipped set: estimates of 1e4 and more)
+    top = max((abs(r.estimated_next_attention) for r in a.collisions
+               if np.isfinite(r.estimated_next_attention)), default=0.0)
     for ra, rb in zip(a.collisions, b.collisions, strict=True):
         assert rb["ball"] == 0 and rb["side"] == ra.side and rb["status"] == ra.status
         for f in FIELDS:
-            assert rb[f] == pytest.approx(getattr(ra, f), rel=1e-12, abs=1e-12, nan_ok=True), f
+            tol = max(1e-12, 1e-14 * top) if f == "estimated_next_attention" else 1e-12
+            assert rb[f] == pytest.approx(getattr(ra, f), rel=1e-12, abs=tol, nan_ok=True), f
         np.testing.assert_allclose(rb["attention"], ra.attention, rtol=1e-12, atol=1e-12)
 
 
@@ -313,3 +320,15 @@ def test_cli_rally_bad_juggling_is_one_line_exit_2(tmp_path, table, line):
         res = cli_runner().invoke(app, ["rally", str(path), *extra])
         assert res.exit_code == 2, (res.stdout, res.stderr)
         assert res.stderr.splitlines() == [f"scenario: {path}: {line}"]
+
+
+@pytest.mark.parametrize("name", ["juggle-2", "juggle-3"])
+def test_juggling_scenarios_hold_the_shipped_strong_coordination_rally(name):
+    """The shipped juggling files say their paddles, ball, margins and coordination are the
+    shipped strong-coordination case: they are, field for field (a recalibration must update
+    them too)."""
+    from bimanual.rally.juggling import load_juggling
+
+    rally = load_juggling(name).rally
+    shipped = load_scenario("strong-coordination")
+    assert dataclasses.replace(rally, name=shipped.name, description=shipped.description) == shipped

@@ -17,9 +17,9 @@ MAX_HORIZON = 5000
 #: Input limits of task and scenario files (docs/limits.md): beyond them the model's numbers
 #: leave double precision (a ball at 1e300 m overflows ``E``) or lose all meaning. The
 #: library constructors (:class:`bimanual.TrackingTask`, ...) do not apply them. The state
-#: limit is 10^5 workspaces of 1 m: at every corner of these limits a horizon-5000 solve is
-#: bounded in time (docs/limits.md, ``benchmarks/extreme_tasks.py``); at 10^6 an opposing
-#: paddle of damping 10^6 makes eq. (24)'s charge about 10^39 and one solve 11-14 s.
+#: limit is 10^5 workspaces of 1 m, where a horizon-5000 solve stays bounded in time
+#: (docs/limits.md, ``benchmarks/extreme_tasks.py``): eq. (24)'s charge grows with the square
+#: of the states, and Newton's method needs more iterations to cross it.
 STATE_LIMIT = 1e5  # |position| (m), |velocity| (m/step) of paddles and ball
 DAMPING_LIMIT = 1e6  # damping (1/step)
 PENALTY_RANGE = (1e-12, 1e12)  # control penalty r

@@ -155,7 +155,7 @@ class Spec:
         return f"must be {body}"
 
     def limit_rule(self) -> str:
-        """The input limit in words, e.g. ``must be within ±1e+06 (the input limit)``."""
+        """The input limit in words, e.g. ``must be within ±100000 (the input limit)``."""
         lo, hi = self.limit or (None, None)
         if lo is not None and hi is not None and lo == -hi:
             return f"must be within ±{_num(hi)} (the input limit)"

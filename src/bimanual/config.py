@@ -202,7 +202,7 @@ def check_coupled(free: int, coordinated: bool, estimates: Iterable[str] = (), h
         raise TaskError(name("attention_dims"), f"coupled actuators (coupling.strength != 0) "
                         f"solve the joint plan with the dense kind of data: at most "
                         f"{RICCATI_THRESHOLD} attention weights per flight ("
-                        f"{RICCATI_THRESHOLD - c} free steps here), got {free} (set "
+                        f"{RICCATI_THRESHOLD - c} free steps here), got {free} free steps (set "
                         f"attention_dims, or a horizon up to {RICCATI_THRESHOLD + 1 - c})")
     if held:
         raise TaskError(name("coupling_strength"), "must be 0 with reading.idle_paddle = "

@@ -35,10 +35,10 @@ def solver_path(task: TrackingTask, options: SolverOptions | None = None) -> Sol
     point the method returned."""
     t2 = dataclasses.replace(task, attention_dims=2)
     opts = options or SolverOptions()
-    twin = python_twin(_PATH_TWIN)
-    objective_module = twin.twins["objective"]
     runs: list[list[np.ndarray]] = []
     with _lock:
+        twin = python_twin(_PATH_TWIN)
+        objective_module = twin.twins["objective"]
         newton, objective = twin._newton, objective_module.objective
 
         def recording_newton(p, z, w, *args):

@@ -96,6 +96,7 @@ _TWIN_PACKAGE = "_bimanual_twin"
 _state = {"python_s": 0.0, "small": 0, "ready": set(), "loaded": False, "many": 0,
           "announced": set()}
 _TWIN: dict = {}
+_TWIN_LOCK = threading.RLock()
 _lock = threading.Lock()
 _callbacks: list[Callable[[str], None]] = []
 _DEFAULT_OPTIONS = SolverOptions()
@@ -135,43 +136,44 @@ def python_twin(package: str = _TWIN_PACKAGE):
     the parts of juggling). Every solve shares the twin of the default ``package``; a caller
     that rebinds a twin's functions (:func:`bimanual.attention.path.solver_path` records the
     iterates so) names a package of its own."""
-    if package not in _TWIN:
-        import importlib
-        import sys
-        import types
-        from pathlib import Path
+    with _TWIN_LOCK:  # built once: two threads building at once would share sys.modules names
+        if package not in _TWIN:
+            import importlib
+            import sys
+            import types
+            from pathlib import Path
 
-        root = Path(__file__).resolve().parent.parent
+            root = Path(__file__).resolve().parent.parent
 
-        def module(name: str, is_package: bool = False) -> types.ModuleType:
-            mod = types.ModuleType(name)
-            if is_package:
-                mod.__path__ = []
-            sys.modules[name] = mod  # (relative imports and dataclasses look it up)
-            return mod
+            def module(name: str, is_package: bool = False) -> types.ModuleType:
+                mod = types.ModuleType(name)
+                if is_package:
+                    mod.__path__ = []
+                sys.modules[name] = mod  # (relative imports and dataclasses look it up)
+                return mod
 
-        # a package of twins beside the real one: the modules' relative imports resolve to
-        # its members, the decorators of bimanual._jit to plain functions, and the modules
-        # that are not compiled to the real ones
-        module(package, is_package=True)
-        for sub in ("attention", "model"):
-            module(f"{package}.{sub}", is_package=True)
-        plain = module(f"{package}._jit")
-        plain.jit = plain.jit_parallel = lambda fn: fn
-        plain.prange = range
-        for real in ("_codes", "_errors", "config"):
-            sys.modules[f"{package}.{real}"] = importlib.import_module(f"bimanual.{real}")
-        twins: dict = {}
-        for name, rel, parent_real in _TWIN_MODULES:
-            path = root / rel
-            parent = parent_real.replace("bimanual", package, 1)
-            mod = module(f"{parent}.{name}")
-            mod.__dict__.update(__file__=str(path), __package__=parent)
-            setattr(sys.modules[parent], name, mod)
-            exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), mod.__dict__)
-            twins[name] = mod
-        twins["method"].twins = twins
-        _TWIN[package] = twins["method"]
+            # a package of twins beside the real one: the modules' relative imports resolve to
+            # its members, the decorators of bimanual._jit to plain functions, and the modules
+            # that are not compiled to the real ones
+            module(package, is_package=True)
+            for sub in ("attention", "model"):
+                module(f"{package}.{sub}", is_package=True)
+            plain = module(f"{package}._jit")
+            plain.jit = plain.jit_parallel = lambda fn: fn
+            plain.prange = range
+            for real in ("_codes", "_errors", "config"):
+                sys.modules[f"{package}.{real}"] = importlib.import_module(f"bimanual.{real}")
+            twins: dict = {}
+            for name, rel, parent_real in _TWIN_MODULES:
+                path = root / rel
+                parent = parent_real.replace("bimanual", package, 1)
+                mod = module(f"{parent}.{name}")
+                mod.__dict__.update(__file__=str(path), __package__=parent)
+                setattr(sys.modules[parent], name, mod)
+                exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), mod.__dict__)
+                twins[name] = mod
+            twins["method"].twins = twins
+            _TWIN[package] = twins["method"]
     return _TWIN[package]
 
 

@@ -18,7 +18,6 @@ from ..rally.simulator import RallyConfig, RallyResult, simulate_rallies
 from ..results import NotConvergedWarning
 from .cluster import (
     DEFAULT_WORKERS,
-    SCHEDULER_TIMEOUT,
     _load_solver,
     _scheduler_error,
     _silence_dask,
@@ -61,6 +60,14 @@ IN_PROCESS_MAX_POINTS = 20_000
 #: sweep (a 256-point chunk alone runs ~1.4 times slower per rally), small enough to bound
 #: the memory of its results.
 IN_PROCESS_BATCH_POINTS = 4096
+
+
+def _scheduler_timeout() -> float:
+    """:data:`.cluster.SCHEDULER_TIMEOUT`, read when a client is made (so that a changed
+    value, or a test's, applies)."""
+    from .cluster import SCHEDULER_TIMEOUT
+
+    return SCHEDULER_TIMEOUT
 
 
 def _simulate(configs: Sequence[RallyConfig | JugglingConfig], progress: Callable | None = None
@@ -261,7 +268,7 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path,
             elif isinstance(scheduler, str):
                 check_scheduler(scheduler)
                 try:
-                    client = distributed.Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT:g}s")
+                    client = distributed.Client(scheduler, timeout=f"{_scheduler_timeout():g}s")
                 except Exception as exc:  # noqa: BLE001
                     raise _scheduler_error(scheduler, f"{type(exc).__name__}: "
                                            f"{short(str(exc), 120)}") from None
