@@ -277,7 +277,7 @@ def claim_costs(judged: Sequence[Mapping[str, Any]]) -> list[str]:
 
 def hit_share_lines(judged: Sequence[Mapping[str, Any]], shipped: str) -> list[str]:
     """Hit 1's share of every Table II number of the shipped fit (flagged above
-    :data:`bimanual.studies.calibrate.HIT_SHARE`), beside the fit of the same reading with
+    :data:`bimanual.studies.calibration_setup.HIT_SHARE`), beside the fit of the same reading with
     the ``hits`` objective."""
     base = next((j for j in judged if j["folder"] == shipped), None)
     if base is None:

@@ -18,7 +18,7 @@ for :data:`CLAIMS_READINGS`; then
   readings at 3 m;
 * **Seeds**: every reading at ``L = 1`` m with :data:`SEEDS` seeds in all;
 * **Hits 2-12**: :data:`HITS_READINGS` with the ``hits`` objective (hits 2-12 must carry at
-  least 20 % of each number, :data:`bimanual.studies.calibrate.HIT_SHARE`);
+  least 20 % of each number, :data:`bimanual.studies.calibration_setup.HIT_SHARE`);
 * **Estimate readings** (:data:`ESTIMATE_READINGS`) at ``L = 1`` m;
 
 and last the **refined** fits: the ``L = 1`` m fits of :data:`REFINE_READINGS` (plain and
@@ -166,7 +166,7 @@ def _compact(record: dict, role: str) -> dict:
 
 def score(mean_abs_ln: float, held: int) -> float:
     """The rule that chooses the shipped fit: Table II's mean |ln| plus
-    :data:`bimanual.studies.calibrate.CLAIM_WEIGHT` per rally claim of §V-C not held."""
+    :data:`bimanual.studies.calibration_setup.CLAIM_WEIGHT` per rally claim of §V-C not held."""
     from .claims import RALLY_CLAIMS
 
     return float(mean_abs_ln + cal.CLAIM_WEIGHT * (len(RALLY_CLAIMS) - held))
