@@ -665,7 +665,10 @@ def test_juggling_offsets_and_spacing_axes(tmp_path):
     spaced = parse_sweep({"name": "s", "base": "juggle-3", "collisions": 4,
                           "grid": {"juggling.spacing": [1, 3]}}, "s.toml")
     assert [c.offsets for c in spaced.configs()] == [(0, 1, 2), (0, 3, 6)]
-    assert all(c.capacity == 50.0 for c in spaced.configs())  # the base's
+    from bimanual.rally.juggling import load_juggling
+
+    base = load_juggling("juggle-3").capacity
+    assert base is not None and all(c.capacity == base for c in spaced.configs())  # the base's
     run_sweep(spec, tmp_path / "o", progress=False)
     assert list(load_results(tmp_path / "o")["juggling.offsets"]) == ["[0, 1]", "[0, 3, 6]"]
 
