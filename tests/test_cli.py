@@ -214,3 +214,15 @@ def test_console_script_exit_codes(tmp_path):
     assert res.stdout == ""
     assert res.stderr.splitlines() == [
         f"{bad}: field 'ball.velocity': must be a finite number, got NaN"]
+
+
+def test_an_unknown_rally_scenario_suggests_every_shipped_one():
+    """One line, exit 2, naming the rally and the juggling scenarios alike and suggesting the
+    closest (``juggle-9`` is a misspelt juggling name, which the rally loader alone does not
+    know)."""
+    res = run("rally", "juggle-9")
+    assert res.exit_code == 2
+    line = res.output.strip()
+    assert len(line.splitlines()) == 1
+    assert "unknown scenario 'juggle-9' (did you mean 'juggle-" in line
+    assert "juggle-2, juggle-3" in line and "strong-coordination" in line

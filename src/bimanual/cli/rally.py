@@ -30,10 +30,11 @@ RALLY_PYTHON_BUDGET_S = 30.0
 
 
 def _scenario(name: str):
+    from ..rally.juggling import juggling_names
     from ..rally.scenarios import ScenarioError, load_scenario
 
     try:
-        return load_scenario(name)
+        return load_scenario(name, others=juggling_names())
     except ScenarioError as exc:
         raise InputError(str(exc)) from None
 

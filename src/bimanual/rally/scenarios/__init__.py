@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Sequence
 from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -112,8 +113,10 @@ def scenario_text(name: str) -> str:
     return (_shipped_dir() / f"{name}.toml").read_text(encoding="utf-8")
 
 
-def load_scenario(name_or_path: str | Path) -> RallyConfig:
-    """Load a shipped scenario by name, or a user's TOML file by path."""
+def load_scenario(name_or_path: str | Path, others: Sequence[str] = ()) -> RallyConfig:
+    """Load a shipped scenario by name, or a user's TOML file by path. ``others``: names
+    shipped elsewhere (the juggling scenarios, for the command line) that the message for
+    an unknown name lists and suggests beside these."""
     text: str
     path = Path(name_or_path)
     source = str(name_or_path)
@@ -125,9 +128,9 @@ def load_scenario(name_or_path: str | Path) -> RallyConfig:
         text = read_limited(path, MAX_TEXT_INPUT_BYTES, ScenarioError,
                             "a scenario file (MAX_TEXT_INPUT_BYTES)")
     else:
-        raise ScenarioError(f"unknown scenario '{short(source)}'"
-                            f"{did_you_mean(source, scenario_names())} (shipped: "
-                            f"{', '.join(scenario_names())}; or give a path to a .toml file)")
+        names = [*scenario_names(), *others]
+        raise ScenarioError(f"unknown scenario '{short(source)}'{did_you_mean(source, names)} "
+                            f"(shipped: {', '.join(names)}; or give a path to a .toml file)")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
