@@ -1,4 +1,5 @@
-"""Shared fixtures: a seeded generator and a random tracking-task factory."""
+"""Shared fixtures: a seeded generator, a random tracking-task factory, the compiled solver
+loaded."""
 
 from __future__ import annotations
 
@@ -6,6 +7,21 @@ import numpy as np
 import pytest
 
 import bimanual
+
+
+@pytest.fixture(scope="session")
+def one_backend() -> None:
+    """The compiled solver loaded (or compiled) before a test that compares two runs at
+    rounding level: the solver's backend rule runs a process's first small solves as Python
+    until the compiled code is loaded, and the two backends agree only to rounding, which a
+    local minimum of a rally may amplify."""
+    import warnings
+
+    from bimanual.attention.solver import compile_now
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bimanual.CompileWarning)
+        compile_now()
 
 
 @pytest.fixture

@@ -41,21 +41,6 @@ def _endings():
                                         right=PaddleConfig())}
 
 
-@pytest.fixture(scope="module")
-def one_backend():
-    """The compiled solver loaded (or compiled) first: the test below compares two runs at
-    rounding level, and the solver's backend rule runs a process's first small solves as
-    Python until the compiled code is loaded (the two backends agree only to rounding)."""
-    import warnings
-
-    from bimanual import CompileWarning
-    from bimanual.attention.solver import compile_now
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CompileWarning)
-        compile_now()
-
-
 @pytest.mark.parametrize("name", [*scenario_names(), "idle-exit", "out-of-reach"])
 def test_one_ball_reproduces_the_rally(name, one_backend):
     """Record by record, the ending included (the one end rule of

@@ -587,22 +587,6 @@ chunk_size = 4
 """
 
 
-@pytest.fixture(scope="module")
-def one_backend():
-    """The compiled solver loaded (or compiled) before a test that compares a sweep's
-    numbers with another run's at rounding level: the solver's backend rule runs the first
-    small solves of a process as Python until the compiled code is loaded, and the two
-    backends' sums agree only to rounding, which a local minimum may amplify."""
-    import warnings
-
-    from bimanual import CompileWarning
-    from bimanual.attention.solver import compile_now
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CompileWarning)
-        compile_now()
-
-
 def test_a_juggling_sweep_runs_juggling_rallies_with_a_ball_column(tmp_path, one_backend):
     """Every point is the juggling rally of its config (K balls N // K apart, the capacity),
     one row per point; ball_results gives one row per ball whose costs add up to the

@@ -10,10 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .._tables import (
-    short_repr,
-    summary_html,
-)
+from .._tables import short_repr, summary_html
 from ..config import TrackingTask
 from .attention import AttentionResult
 from .status import Status
@@ -25,8 +22,25 @@ __all__ = ["SolverPath", "TaskSummary", "SingleCollisionReport", "EstimateSample
 # ---------------------------------------------------------------- studies (§V-B, beyond the paper)
 
 
-@dataclass(frozen=True)
-class SolverPath:
+class _Summarised:
+    """``repr`` (a few lines, whatever the arrays) and the notebook view, both from the
+    record's ``_items()`` under its class name and ``_TITLE`` (the dataclasses below take
+    ``repr=False`` so that these are used)."""
+
+    _TITLE = ""
+
+    def _items(self) -> list[tuple[str, object]]:
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return short_repr(type(self).__name__, None, self._items())
+
+    def _repr_html_(self) -> str:
+        return summary_html(type(self).__name__, self._items(), title=self._TITLE)
+
+
+@dataclass(frozen=True, repr=False)
+class SolverPath(_Summarised):
     """Newton iterates of eq. (10) restricted to ``(q_p[N-1], q_p[N])`` (Fig. 4), of the start
     whose point the method returned (:func:`bimanual.attention.path.solver_path`).
 
@@ -49,17 +63,13 @@ class SolverPath:
     cost: float
     status: int
 
+    _TITLE = "iterates of eq. (10) in (q_p[N-1], q_p[N])"
+
     def _items(self) -> list[tuple[str, object]]:
         return [("status", Status.from_code(self.status).label),
                 ("iterates", len(self.iterates)), ("optimum", self.optimum),
                 ("cost", self.cost)]
 
-    def __repr__(self) -> str:
-        return short_repr("SolverPath", None, self._items())
-
-    def _repr_html_(self) -> str:
-        return summary_html("SolverPath", self._items(),
-                            title="iterates of eq. (10) in (q_p[N-1], q_p[N])")
 
 
 @dataclass(frozen=True)
@@ -163,8 +173,8 @@ class SingleCollisionReport:
         }
 
 
-@dataclass(frozen=True)
-class EstimateSamples:
+@dataclass(frozen=True, repr=False)
+class EstimateSamples(_Summarised):
     """One row per coordinated hit that was followed by a next flight.
 
     ``scenario``, ``start`` (index of the rally in the input), ``collision`` (1-based index of
@@ -191,6 +201,8 @@ class EstimateSamples:
     def select(self, mask: np.ndarray) -> EstimateSamples:
         return EstimateSamples(**{k: getattr(self, k)[mask] for k in self.__dataclass_fields__})
 
+    _TITLE = "coordinated hits and the next flight's attention (eq. 20)"
+
     def _items(self) -> list[tuple[str, object]]:
         est = np.asarray(self.estimate, dtype=float)
         return [("samples", len(self)), ("scenarios", len(set(np.asarray(self.scenario).tolist()))),
@@ -198,16 +210,10 @@ class EstimateSamples:
                                         np.asarray(self.start).tolist(), strict=True)))),
                 ("estimate_median", float(np.median(est)) if est.size else math.nan)]
 
-    def __repr__(self) -> str:
-        return short_repr("EstimateSamples", None, self._items())
-
-    def _repr_html_(self) -> str:
-        return summary_html("EstimateSamples", self._items(),
-                            title="coordinated hits and the next flight's attention (eq. 20)")
 
 
-@dataclass(frozen=True)
-class ExactComparison:
+@dataclass(frozen=True, repr=False)
+class ExactComparison(_Summarised):
     """Rally totals and claims under each reading of the estimate, from the same starts.
 
     ``rows``: one dict per (scenario, estimate) of the shipped rallies (``shipped`` True) and
@@ -229,14 +235,10 @@ class ExactComparison:
     count: int
     seed: int
 
+    _TITLE = "rally totals and claims under each reading of eq. (20)"
+
     def _items(self) -> list[tuple[str, object]]:
         return [("rows", len(self.rows)), ("estimates", ", ".join(map(str, self.claims))),
                 ("random", len(self.random)), ("first", self.first),
                 ("collisions", self.collisions), ("count", self.count), ("seed", self.seed)]
 
-    def __repr__(self) -> str:
-        return short_repr("ExactComparison", None, self._items())
-
-    def _repr_html_(self) -> str:
-        return summary_html("ExactComparison", self._items(),
-                            title="rally totals and claims under each reading of eq. (20)")
