@@ -457,3 +457,31 @@ def test_identifiability_verdicts_on_constructed_profiles():
     spread[names[0]] = {"spread": math.nan, "spread_good": math.nan}
     rows = {r["parameter"]: r["verdict"] for r in cs.identifiability(prof, spread)}
     assert rows[names[0]] == "determined by the profile; one seed, no spread"
+
+
+def test_beyond_bounds_probes_only_search_range_ends_past_the_bound():
+    """``beyond_bounds`` probes exactly the parameters a fit left at the end of a search range
+    (reported "widen"), at the bound moved outwards by the steps, never a physical bound; its
+    value at the fit is the fit's stored Table II (the rally rerun); the shipped fit, whose
+    bounds all bind, has nothing to probe."""
+    assert cs.beyond_bounds(cal.calibrated_record()) == []
+    rec = next(r for r in cal.study_records()
+               if any("widen" in x for x in cal.record_bound_notes(r)["table_ii"])
+               and r["settings"]["objective"] == "table")
+    widen = [x.split(" at its ")[0] for x in cal.record_bound_notes(rec)["table_ii"]
+             if "widen" in x]
+    probes = cs.beyond_bounds(rec, steps=(0.1, 0.5))
+    assert [b["parameter"] for b in probes] == widen
+    params = {p.name: p for p in cal.rally_parameters(cal.record_reading(rec),
+                                                      rec["settings"]["limit"])}
+    for b in probes:
+        p = params[b["parameter"]]
+        lo, hi = p.bounds
+        edge, sign = (lo, -1) if b["side"] == "lower" else (hi, 1)
+        coords = [p.coordinate(v) for v in b["values"][1:]]
+        assert coords == pytest.approx([edge + sign * t * (hi - lo) for t in (0.1, 0.5)],
+                                       rel=1e-12)
+        assert b["fitted"] == rec["table_ii"]["parameters"][p.name]["value"]
+        assert b["objective"][0] == pytest.approx(rec["table_ii"]["mean_abs_ln_error"],
+                                                  rel=REL)
+        assert all(math.isfinite(x) for x in b["objective"])

@@ -32,7 +32,7 @@ from . import calibration_study as cs
 
 __all__ = ["study", "profiles_record", "shipped_folder", "fit_table", "tradeoff_rows",
            "smallest_width", "tradeoff_lines", "identifiability_tables", "reading_identifiability",
-           "claim_costs", "hit_share_lines",
+           "claim_costs", "beyond_bound_lines", "hit_share_lines",
            "report_section"]
 
 
@@ -272,6 +272,33 @@ def claim_costs(judged: Sequence[Mapping[str, Any]]) -> list[str]:
                          f"`{b['folder']}` |")
         else:
             lines.append(f"| `{key}` | 0 | – | – |")
+    return lines
+
+
+def beyond_bound_lines(records: Sequence[Mapping[str, Any]], shipped: str) -> list[str]:
+    """For every fit of the study with a parameter at the end of a search range, the fit's
+    Table II error with that parameter moved past the range's end and the others fixed
+    (:func:`bimanual.studies.calibration_study.beyond_bounds`, computed now; Markdown): what
+    widening that range could buy, beside the shipped fit's objective."""
+    rows = [(r, b) for r in records for b in cs.beyond_bounds(r)]
+    if not rows:
+        return ["No fit of the study has a parameter at the end of a search range."]
+    steps = ", ".join(f"{t:.0%}" for t in cs.BEYOND_STEPS)
+    lines = [f"| fit | its objective | parameter (bound) | value: Table II at the fit | "
+             f"past the bound by {steps} of its search range | lowest of the row |",
+             "|---|---|---|---:|---|---:|"]
+    lowest = math.inf
+    for r, b in rows:
+        f = b["objective"]
+        past = ", ".join(f"{v:.3g}: {x:.3f}" for v, x in zip(b["values"][1:], f[1:],
+                                                             strict=True))
+        low = min(f)
+        lowest = min(lowest, *f[1:])
+        lines.append(f"| `{r['folder']}` | {r['settings']['objective']} | `{b['parameter']}` "
+                     f"({b['side']}) | {b['fitted']:.3g}: {f[0]:.3f} | {past} | {low:.3f} |")
+    ship = next(r for r in records if r["folder"] == shipped)
+    lines += ["", f"The lowest Table II error past a search range's end is {lowest:.3f}; the "
+              f"shipped fit's Table II is {ship['table_ii']['mean_abs_ln_error']:.3f}."]
     return lines
 
 

@@ -35,7 +35,7 @@ __all__ = ["PAPER_TABLE_II", "PAPER_SINGLE", "CASES", "TABLE_COLLISIONS", "WINDO
            "study_records", "reading_records", "record_reading", "record_mappings",
            "record_scenarios", "parameter_sets", "hand_chosen_task", "rally_mappings",
            "parameter_values", "single_tasks", "resolve_reading", "BOUND_SHARE",
-           "bound_notes", "record_bound_notes"]
+           "bounds_reached", "bound_notes", "record_bound_notes"]
 
 #: Table II of the paper: sums over 12 collisions (attention ``q_p^T q_p``, control ``r u^T u``).
 PAPER_TABLE_II: dict[str, tuple[float, float]] = {
@@ -193,20 +193,30 @@ HORIZON = 10
 BOUND_SHARE = 0.02
 
 
-def bound_notes(params: Sequence[Parameter], u: Sequence[float],
-                share: float = BOUND_SHARE) -> list[str]:
-    """The parameters whose search coordinate ``u`` lies within ``share`` of a bound, one
-    line each: ``binding: <reason>`` where the bound is physical (``lower_binds`` /
-    ``upper_binds``), else a search range that a refit should widen."""
+def bounds_reached(params: Sequence[Parameter], u: Sequence[float],
+                   share: float = BOUND_SHARE) -> list[tuple[int, str, str]]:
+    """The parameters whose search coordinate ``u`` lies within ``share`` of a bound:
+    ``(index, "lower" | "upper", reason)``, the reason being the physical one that the bound
+    cannot be widened (``lower_binds`` / ``upper_binds``), empty where the bound is only the
+    end of the search range."""
     out = []
-    for p, x in zip(params, u, strict=True):
+    for j, (p, x) in enumerate(zip(params, u, strict=True)):
         lo, hi = p.bounds
         if x - lo <= share * (hi - lo):
-            side, value, reason = "lower", p.lower, p.lower_binds
+            out.append((j, "lower", p.lower_binds))
         elif hi - x <= share * (hi - lo):
-            side, value, reason = "upper", p.upper, p.upper_binds
-        else:
-            continue
+            out.append((j, "upper", p.upper_binds))
+    return out
+
+
+def bound_notes(params: Sequence[Parameter], u: Sequence[float],
+                share: float = BOUND_SHARE) -> list[str]:
+    """:func:`bounds_reached` as one line each: ``binding: <reason>`` where the bound is
+    physical, else a search range that a refit should widen."""
+    out = []
+    for j, side, reason in bounds_reached(params, u, share):
+        p = params[j]
+        value = p.lower if side == "lower" else p.upper
         why = f"binding: {reason}" if reason else "not binding: the search range ends, widen it"
         out.append(f"{p.name} at its {side} bound {value:g} ({why})")
     return out

@@ -68,6 +68,7 @@ MAX_RECORD_BYTES = 64 << 20
 __all__ = ["STUDY_READINGS", "TRADEOFF_READINGS", "ESTIMATE_READINGS", "REFINE_READINGS",
            "REFINE_GENERATIONS", "SINGLE_GENERATIONS", "WIDTHS", "SEEDS", "write_shipped",
            "RunSpec", "study_plan", "run_study", "run_profiles", "fixed_profiles",
+           "beyond_bounds", "BEYOND_STEPS",
            "identifiability", "PROFILE_POINTS", "PROFILE_RISE", "evaluate_records",
            "seed_spread", "MIRRORED", "mirror_values", "judge_fits", "choose", "score",
            "refresh_study",
@@ -536,6 +537,52 @@ def fixed_profiles(record: Mapping[str, Any], points: int = 13) -> dict[str, dic
         g = grids[p.name]
         out[p.name] = {"values": [p.value(x) for x in g], "objective": f[k:k + g.size].tolist()}
         k += g.size
+    return out
+
+
+#: How far :func:`beyond_bounds` probes past the end of a search range, as shares of the
+#: parameter's search range (its search coordinate: decades for a log parameter).
+BEYOND_STEPS = (0.1, 0.25, 0.5)
+
+
+def beyond_bounds(record: Mapping[str, Any], steps: Sequence[float] = BEYOND_STEPS
+                  ) -> list[dict]:
+    """What the ends of the search ranges cost ``record``'s Table II fit: for each parameter
+    the fit left within 2 % of a bound that is only the end of a search range
+    (:func:`bimanual.studies.calibrate.bounds_reached` with no physical reason), the
+    ``table`` objective (Table II's mean ``|ln|``, whatever objective the fit ran with) with
+    the other parameters *fixed* at the fit, at the fit's own value and at
+    the bound moved outwards by each of ``steps`` (shares of the search range), computed now
+    in one lockstep batch. A bound the physical regime sets is not probed: beyond it the
+    rally leaves that regime. One entry per such parameter: ``{"parameter", "side",
+    "fitted", "values", "objective"}`` (``values[0]`` and ``objective[0]`` at the fit)."""
+    reading = cal.record_reading(record)
+    limit = float(record["settings"]["limit"])
+    params = cal.rally_parameters(reading, limit)
+    u0 = _record_u(record, params)
+    probes, us = [], []
+    for j, side, reason in cal.bounds_reached(params, u0):
+        if reason:
+            continue
+        lo, hi = params[j].bounds
+        edge, outwards = (lo, -1.0) if side == "lower" else (hi, 1.0)
+        grid = [u0[j], *(edge + outwards * t * (hi - lo) for t in steps)]
+        probes.append((j, side, grid))
+        for x in grid:
+            u = u0.copy()
+            u[j] = x
+            us.append(u)
+    if not probes:
+        return []
+    rows = cal.evaluate_rally(np.array(us), reading, cal.hand_chosen_mappings(), limit, params)
+    f = cal.rally_objective(rows, "table")
+    out, k = [], 0
+    for j, side, grid in probes:
+        p = params[j]
+        out.append({"parameter": p.name, "side": side, "fitted": p.value(grid[0]),
+                    "values": [p.value(x) for x in grid],
+                    "objective": f[k:k + len(grid)].tolist()})
+        k += len(grid)
     return out
 
 
