@@ -395,8 +395,9 @@ def report_section(configs: Sequence[RallyConfig], figure: Callable | None = Non
     if study.survival:
         sv = _by(study.survival, "survival")
         lines += table("Survival over random starts",
-                       f"Fraction of {study.survival_starts} random starts (the robustness "
-                       f"study's first draws: ball U(-0.5, 0.5) m, U(-0.1, 0.1) m/step, "
+                       f"Fraction of {study.survival_starts} random starts "
+                       f"(`claims.random_initial_conditions`: ball U(-0.5, 0.5) m, "
+                       f"U(-0.1, 0.1) m/step, "
                        f"paddles at rest U(-0.5, 0.5) m) that complete 40 collisions inside "
                        f"the workspace [-{WORKSPACE:g}, {WORKSPACE:g}] m.",
                        lambda name, s, i: f"{sv[(name, s, i)]:.0%}") + [""]
