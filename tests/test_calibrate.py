@@ -485,3 +485,37 @@ def test_beyond_bounds_probes_only_search_range_ends_past_the_bound():
         assert b["objective"][0] == pytest.approx(rec["table_ii"]["mean_abs_ln_error"],
                                                   rel=REL)
         assert all(math.isfinite(x) for x in b["objective"])
+
+
+def test_claim_profiles_walk_each_parameter_and_judge_the_claims_as_a_fit():
+    """Along every parameter: the grid spans its search range, the probes past an end come
+    only where the end is a search range's (not the workspace, a second-order paddle or the
+    paper's labels), Table II agrees with the optimiser's own objective (another path through
+    the rallies), and a refitted point at the fit's values is judged as the fit is."""
+    rec = cal.calibrated_record()
+    own = {k: v["value"] for k, v in rec["table_ii"]["parameters"].items()}
+    prof = {"base_folder": rec["folder"], "profiles": {"damping": [{"values": own}]}}
+    rows = cs.claim_profiles(rec, prof, points=2, steps=(0.1,))
+    params = cal.rally_parameters(cal.record_reading(rec), rec["settings"]["limit"])
+    for p in params:
+        mine = [r for r in rows if r["parameter"] == p.name]
+        fixed = [p.coordinate(r["value"]) for r in mine if r["kind"] == "fixed"]
+        assert fixed == pytest.approx(list(p.bounds), rel=1e-12, abs=1e-12)
+        beyond = [p.coordinate(r["value"]) for r in mine if r["kind"] == "beyond"]
+        lo, hi = p.bounds
+        expect = ([lo - 0.1 * (hi - lo)] if not p.lower_binds else []) + (
+            [hi + 0.1 * (hi - lo)] if not p.upper_binds else [])
+        assert beyond == pytest.approx(expect, rel=1e-12)
+    assert {r["parameter"] for r in rows if r["kind"] == "beyond"} >= {"margin.strong",
+                                                                       "margin.weak_ratio"}
+    ok = [r for r in rows if r["feasible"] and r["kind"] != "refitted"]
+    values = [{**own, r["parameter"]: r["value"]} for r in ok]
+    direct = cs.evaluate_records(values, cal.record_reading(rec), rec["settings"]["limit"])
+    assert [r["mean_abs_ln_error"] for r in ok] == pytest.approx(direct, rel=REL)
+    (at_fit,) = [r for r in rows if r["kind"] == "refitted"]
+    (judged,) = cs.judge_fits([rec])
+    assert at_fit["claims"] == judged["claims"]
+    assert at_fit["mean_abs_ln_error"] == pytest.approx(rec["table_ii"]["mean_abs_ln_error"],
+                                                        rel=REL)
+    with pytest.raises(ValueError, match="not of the fit"):
+        cs.claim_profiles(rec, {**prof, "base_folder": "another/fit"})

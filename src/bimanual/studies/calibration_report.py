@@ -32,7 +32,7 @@ from . import calibration_study as cs
 
 __all__ = ["study", "profiles_record", "shipped_folder", "fit_table", "tradeoff_rows",
            "smallest_width", "tradeoff_lines", "identifiability_tables", "reading_identifiability",
-           "claim_costs", "beyond_bound_lines", "hit_share_lines",
+           "claim_costs", "claim_demonstration", "beyond_bound_lines", "hit_share_lines",
            "report_section"]
 
 
@@ -275,6 +275,49 @@ def claim_costs(judged: Sequence[Mapping[str, Any]]) -> list[str]:
     return lines
 
 
+def claim_demonstration(judged: Sequence[Mapping[str, Any]], points: Sequence[Mapping[str, Any]],
+                        shipped: str) -> list[str]:
+    """For every rally claim of §V-C, whether anything in the physical regime (``L = 1`` m)
+    holds it together with Table II ≤ :data:`bimanual.studies.calibration_setup.TARGET_TABLE`
+    (Markdown): its verdict on the shipped fit, the study's feasible fits that hold it, and
+    the feasible points of the shipped fit's profiles (``points``,
+    :func:`bimanual.studies.calibration_study.claim_profiles`) that hold it, each with the
+    lowest Table II error among them."""
+    from .claims import RALLY_CLAIMS
+
+    fits = [j for j in judged if j["limit"] == cal.WORKSPACE and j["feasible"]
+            and "claims" in j]
+    pts = [p for p in points if p["feasible"]]
+    me = next((j for j in fits if j["folder"] == shipped), None)
+    target = cal.TARGET_TABLE
+
+    def lowest(rows: Sequence[Mapping[str, Any]], key: str) -> Mapping[str, Any] | None:
+        held = [r for r in rows if r["claims"].get(key) == "held"]
+        return min(held, key=lambda r: r["mean_abs_ln_error"]) if held else None
+
+    def count(rows: Sequence[Mapping[str, Any]], key: str) -> int:
+        return sum(r["claims"].get(key) == "held" for r in rows)
+
+    lines = [f"| claim | shipped fit | fits holding it (of {len(fits)}): lowest Table II | "
+             f"profile points holding it (of {len(pts)}): lowest Table II, where | with "
+             f"Table II ≤ {target:g} |", "|---|---|---|---|---|"]
+    for key in RALLY_CLAIMS:
+        f, p = lowest(fits, key), lowest(pts, key)
+        where = (f"{p['mean_abs_ln_error']:.3f}, `{p['parameter']}` = {p['value']:.3g} "
+                 f"({p['kind']})" if p else "–")
+        best = min((r["mean_abs_ln_error"] for r in (f, p) if r), default=math.inf)
+        in_fits = f"{count(fits, key)}: {f['mean_abs_ln_error']:.3f}" if f else "0: –"
+        lines.append(f"| `{key}` | {me['claims'][key] if me else '–'} | {in_fits} | "
+                     f"{count(pts, key)}: {where} | "
+                     + ("yes" if best <= target else "none found") + " |")
+    floor = min([r["mean_abs_ln_error"] for r in (*fits, *pts)], default=math.nan)
+    lines += ["", f"The lowest Table II error of any feasible fit or profile point at "
+              f"L = {cal.WORKSPACE:g} m is {floor:.3f}"
+              + (f", above {target:g}: none of them holds any claim together with Table II "
+                 f"≤ {target:g}." if floor > target else ".")]
+    return lines
+
+
 def beyond_bound_lines(records: Sequence[Mapping[str, Any]], shipped: str) -> list[str]:
     """For every fit of the study with a parameter at the end of a search range, the fit's
     Table II error with that parameter moved past the range's end and the others fixed
@@ -360,6 +403,13 @@ def report_section(figure: Callable[[str, Any], None] | None = None,
                 "shipped fit**."), ""]
     lines += fit_table(judged, shipped) + [""]
     lines += claim_costs(judged) + [""]
+    lines += ["Whether a claim not held can be had with Table II ≤ "
+              f"{cal.TARGET_TABLE:g}: the fits above and the points along every parameter of "
+              "the shipped fit (`calibration_study.claim_profiles`: each across its search "
+              "range and past the ends that are only a search range's, the others fixed; "
+              "the refitted profiles), judged now:", ""]
+    points = cs.claim_profiles(rec, profiles_record())
+    lines += claim_demonstration(judged, points, shipped) + [""]
     rows = tradeoff_rows(judged)
     lines += ["## Table II against the workspace", "",
               "The best Table II error (mean abs ln over the 14 numbers, recomputed now) of "
@@ -395,5 +445,5 @@ def report_section(figure: Callable[[str, Any], None] | None = None,
                 title=title("profiles.png")))
     data = {"shipped": shipped, "chosen": chosen["folder"] if chosen else None,
             "fits": [{k: v for k, v in j.items() if k not in ("record", "table")}
-                     for j in judged], "tradeoff": rows}
+                     for j in judged], "claim_profiles": points, "tradeoff": rows}
     return lines, data

@@ -68,7 +68,7 @@ MAX_RECORD_BYTES = 64 << 20
 __all__ = ["STUDY_READINGS", "TRADEOFF_READINGS", "ESTIMATE_READINGS", "REFINE_READINGS",
            "REFINE_GENERATIONS", "SINGLE_GENERATIONS", "WIDTHS", "SEEDS", "write_shipped",
            "RunSpec", "study_plan", "run_study", "run_profiles", "fixed_profiles",
-           "beyond_bounds", "BEYOND_STEPS",
+           "beyond_bounds", "BEYOND_STEPS", "claim_profiles", "CLAIM_PROFILE_POINTS",
            "identifiability", "PROFILE_POINTS", "PROFILE_RISE", "evaluate_records",
            "seed_spread", "MIRRORED", "mirror_values", "judge_fits", "choose", "score",
            "refresh_study",
@@ -584,6 +584,59 @@ def beyond_bounds(record: Mapping[str, Any], steps: Sequence[float] = BEYOND_STE
                     "objective": f[k:k + len(grid)].tolist()})
         k += len(grid)
     return out
+
+
+#: Grid points per parameter of :func:`claim_profiles` over its search range.
+CLAIM_PROFILE_POINTS = 9
+
+
+def _with_values(record: Mapping[str, Any], values: Mapping[str, float]) -> dict:
+    """A copy of ``record`` whose Table II fit has ``values`` (the others its own)."""
+    out = json.loads(json.dumps(record))
+    for name, v in values.items():
+        out["table_ii"]["parameters"][name]["value"] = float(v)
+    return out
+
+
+def claim_profiles(record: Mapping[str, Any], profiles: Mapping[str, Any] | None = None,
+                   points: int = CLAIM_PROFILE_POINTS,
+                   steps: Sequence[float] = BEYOND_STEPS) -> list[dict]:
+    """The rally claims of §V-C along every parameter of ``record``'s fit, judged now as a fit
+    is judged (:func:`judge_fits`: Table II over the windows, the claims over 200 collisions):
+
+    * ``"fixed"``: the parameter on ``points`` values across its search range, the others
+      fixed at the fit;
+    * ``"beyond"``: past each end of its range that is only a search range's end (no physical
+      reason, :func:`bimanual.studies.calibrate.bounds_reached`), by ``steps`` of the range,
+      the others fixed — whether or not the fit is at that end;
+    * ``"refitted"``: every point of ``profiles`` (a :func:`run_profiles` record of this fit),
+      the others refitted there.
+
+    One row per point: ``{"parameter", "kind", "value", "mean_abs_ln_error", "feasible",
+    "claims": {key: verdict}, "held"}``."""
+    if profiles is not None and profiles.get("base_folder") != record.get("folder"):
+        raise ValueError(f"profiles of {profiles.get('base_folder')!r}, not of the fit "
+                         f"{record.get('folder')!r}")
+    reading = cal.record_reading(record)
+    limit = float(record["settings"]["limit"])
+    params = cal.rally_parameters(reading, limit)
+    u0 = _record_u(record, params)
+    base = {p.name: p.value(x) for p, x in zip(params, u0, strict=True)}
+    points_at: list[tuple[str, str, dict[str, float]]] = []
+    for p in params:
+        lo, hi = p.bounds
+        grid = [("fixed", x) for x in np.linspace(lo, hi, points)]
+        for edge, sign, why in ((lo, -1.0, p.lower_binds), (hi, 1.0, p.upper_binds)):
+            if not why:
+                grid += [("beyond", edge + sign * t * (hi - lo)) for t in steps]
+        points_at += [(p.name, kind, {**base, p.name: p.value(x)}) for kind, x in grid]
+    for name, pts in (profiles or {}).get("profiles", {}).items():
+        points_at += [(name, "refitted", dict(pt["values"])) for pt in pts]
+    judged = judge_fits([_with_values(record, v) for _, _, v in points_at])
+    return [{"parameter": name, "kind": kind, "value": v[name],
+             "mean_abs_ln_error": j["mean_abs_ln_error"], "feasible": j["feasible"],
+             "claims": j["claims"], "held": j["held"]}
+            for (name, kind, v), j in zip(points_at, judged, strict=True)]
 
 
 #: The values that change sign in a fit's mirror image ``x -> -x``: the ball's position and
