@@ -80,8 +80,12 @@ TREND_COLLISIONS = 200
 #: collisions of every random start of the robustness study
 ROBUSTNESS_COLLISIONS = 100
 #: the random starts' spread around the scenario's own initial conditions, as a fraction of
-#: the workspace half-width (positions) and of the largest ball velocity ``2L/(N-1)``
-START_SPREAD = 0.25
+#: the workspace half-width (positions) and of the largest ball velocity ``2L/(N-1)``: the
+#: widest that is still around the start (every draw within ``L`` of it, kept inside the
+#: workspace). A comparison of survival can decide only where the cases fail, and near the
+#: start they need not: the coordinated rallies of the shipped set survive every start
+#: within a quarter of ``L``
+START_SPREAD = 1.0
 #: the first collision of the oscillation claims (Fig. 8 plots ``i = 11 … 40``)
 OSCILLATION_FROM = 11
 #: two-sided 5 % quantile of the normal distribution (the robustness claim's test)
