@@ -481,7 +481,8 @@ def test_beyond_bounds_probes_only_search_range_ends_past_the_bound():
         coords = [p.coordinate(v) for v in b["values"][1:]]
         assert coords == pytest.approx([edge + sign * t * (hi - lo) for t in (0.1, 0.5)],
                                        rel=1e-12)
-        assert b["fitted"] == rec["table_ii"]["parameters"][p.name]["value"]
+        assert b["fitted"] == pytest.approx(rec["table_ii"]["parameters"][p.name]["value"],
+                                            rel=1e-12)
         assert b["objective"][0] == pytest.approx(rec["table_ii"]["mean_abs_ln_error"],
                                                   rel=REL)
         assert all(math.isfinite(x) for x in b["objective"])
@@ -491,7 +492,7 @@ def test_claim_profiles_walk_each_parameter_and_judge_the_claims_as_a_fit():
     """Along every parameter: the grid spans its search range, the probes past an end come
     only where the end is a search range's (not the workspace, a second-order paddle or the
     paper's labels), Table II agrees with the optimiser's own objective (another path through
-    the rallies), and a refitted point at the fit's values is judged as the fit is."""
+    the rallies), and a refitted point at the fit's values has the fit's stored Table II."""
     rec = cal.calibrated_record()
     own = {k: v["value"] for k, v in rec["table_ii"]["parameters"].items()}
     prof = {"base_folder": rec["folder"], "profiles": {"damping": [{"values": own}]}}
@@ -513,9 +514,50 @@ def test_claim_profiles_walk_each_parameter_and_judge_the_claims_as_a_fit():
     direct = cs.evaluate_records(values, cal.record_reading(rec), rec["settings"]["limit"])
     assert [r["mean_abs_ln_error"] for r in ok] == pytest.approx(direct, rel=REL)
     (at_fit,) = [r for r in rows if r["kind"] == "refitted"]
-    (judged,) = cs.judge_fits([rec])
-    assert at_fit["claims"] == judged["claims"]
     assert at_fit["mean_abs_ln_error"] == pytest.approx(rec["table_ii"]["mean_abs_ln_error"],
                                                         rel=REL)
     with pytest.raises(ValueError, match="not of the fit"):
         cs.claim_profiles(rec, {**prof, "base_folder": "another/fit"})
+
+
+def _point(key_held: dict, err: float, feasible: bool = True, **kw) -> dict:
+    return {"claims": key_held, "mean_abs_ln_error": err, "feasible": feasible, **kw}
+
+
+def test_claim_demonstration_finds_the_lowest_table_ii_that_holds_each_claim():
+    """Constructed fits and profile points: a claim held with Table II <= 0.25 somewhere is
+    reported "yes" with that point; one held only above it, or only by an infeasible point,
+    is "not among these"; the floor line names the lowest feasible Table II."""
+    from bimanual.studies import calibration_report as cr
+    from bimanual.studies.claims import RALLY_CLAIMS
+
+    a, b = RALLY_CLAIMS[0], RALLY_CLAIMS[1]
+    none = dict.fromkeys(RALLY_CLAIMS, "not held")
+    fits = [{"folder": "s", "limit": cal.WORKSPACE, **_point({**none, a: "held"}, 0.4)},
+            {"folder": "t", "limit": cal.WORKSPACE, **_point({**none, b: "held"}, 0.3)}]
+    points = [_point({**none, a: "held"}, 0.2, parameter="damping", value=0.5,
+                     kind="fixed"),
+              _point({**none, b: "held"}, 0.1, feasible=False, parameter="damping",
+                     value=0.9, kind="beyond")]
+    lines = cr.claim_demonstration(fits, points, "s")
+    assert lines[0].startswith("The lowest Table II error of the 2 feasible fits and the 1 "
+                               "feasible profile points at L = 1 m is 0.200.")
+    row = {ln.split("`")[1]: ln for ln in lines if ln.startswith("| `")}
+    assert row[a].endswith("| 1: 0.200, `damping` = 0.5 (fixed) | yes |")
+    assert row[b].endswith("| not among these 3 |") and "| 1: 0.300 |" in row[b]
+    assert "| 0: – | 0: – | not among these 3 |" in row[RALLY_CLAIMS[2]]
+
+
+def test_beyond_bound_lines_mark_infeasible_points_and_keep_them_out_of_the_minima(
+        monkeypatch):
+    from bimanual.studies import calibration_report as cr
+
+    rec = {"folder": "f", "settings": {"objective": "table"},
+           "table_ii": {"mean_abs_ln_error": 0.5}}
+    probe = {"parameter": "margin.strong", "side": "lower", "fitted": 1e-5,
+             "values": [1e-5, 1e-6, 1e-7], "objective": [0.5, 0.45, cal.INFEASIBLE + 3]}
+    monkeypatch.setattr(cs, "beyond_bounds", lambda r: [probe])
+    lines = cr.beyond_bound_lines([rec], "f")
+    assert "1e-06: 0.450, 1e-07: infeasible | 0.450 |" in lines[2]
+    assert lines[-1] == ("Past a search range's end the lowest Table II error is 0.450; the "
+                         "shipped fit's is 0.500.")

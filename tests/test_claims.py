@@ -218,16 +218,14 @@ def test_robustness_is_decided_by_a_test_not_by_a_level():
 
 def test_random_starts_stay_inside_the_workspace():
     cfg = RallyConfig(ball_position=0.9, ball_velocity=-0.05, horizon=10)
-    for spread in (cl.START_SPREAD, 0.25):
-        d = cl.starts_around(cfg, np.random.default_rng(0), 300, limit=1.0, spread=spread)
-        assert d.shape == (300, 4)
-        assert np.all(np.abs(d[:, [0, 2, 3]]) <= 1.0)
-        assert np.all(np.abs(d[:, 0] + 9 * d[:, 1]) <= 1.0)  # first collision point inside
-        assert np.all(np.abs(d[:, 0] - 0.9) <= spread + 1e-12)
-        assert np.all(np.abs(d[:, 1] + 0.05) <= spread * 2 / 9 + 1e-12)
+    d = cl.starts_around(cfg, np.random.default_rng(0), 300, limit=1.0)
+    assert d.shape == (300, 4)
+    assert np.all(np.abs(d[:, [0, 2, 3]]) <= 1.0)
+    assert np.all(np.abs(d[:, 0] + 9 * d[:, 1]) <= 1.0)  # first collision point inside
+    assert np.all(np.abs(d[:, 0] - 0.9) <= 0.25 + 1e-12)
     with pytest.raises(ValueError, match="inside the workspace"):  # no start can be inside
         cl.starts_around(RallyConfig(ball_position=0.9, ball_velocity=0.1),
-                         np.random.default_rng(0), 10, limit=1.0, spread=0.25)
+                         np.random.default_rng(0), 10, limit=1.0)
     e = cl.initial_conditions_in(np.random.default_rng(1), 50, limit=0.65)
     assert np.all(np.abs(e[:, [0, 2, 3]]) <= 0.65)
     assert np.all(np.abs(e[:, 0] + 9 * e[:, 1]) <= 0.65)

@@ -298,8 +298,13 @@ def claim_demonstration(judged: Sequence[Mapping[str, Any]], points: Sequence[Ma
     def count(rows: Sequence[Mapping[str, Any]], key: str) -> int:
         return sum(r["claims"].get(key) == "held" for r in rows)
 
-    lines = [f"| claim | shipped fit | fits holding it (of {len(fits)}): lowest Table II | "
-             f"profile points holding it (of {len(pts)}): lowest Table II, where | with "
+    floor = min([r["mean_abs_ln_error"] for r in (*fits, *pts)], default=math.nan)
+    lines = [f"The lowest Table II error of the {len(fits)} feasible fits and the {len(pts)} "
+             f"feasible profile points at L = {cal.WORKSPACE:g} m is {floor:.3f}"
+             + (f", above {target:g}: none of them holds any claim together with Table II "
+                f"≤ {target:g}." if floor > target else "."), "",
+             f"| claim | shipped fit | fits holding it (of {len(fits)}): lowest Table II | "
+             f"profile points holding it (of {len(pts)}): lowest Table II, where | held with "
              f"Table II ≤ {target:g} |", "|---|---|---|---|---|"]
     for key in RALLY_CLAIMS:
         f, p = lowest(fits, key), lowest(pts, key)
@@ -309,12 +314,8 @@ def claim_demonstration(judged: Sequence[Mapping[str, Any]], points: Sequence[Ma
         in_fits = f"{count(fits, key)}: {f['mean_abs_ln_error']:.3f}" if f else "0: –"
         lines.append(f"| `{key}` | {me['claims'][key] if me else '–'} | {in_fits} | "
                      f"{count(pts, key)}: {where} | "
-                     + ("yes" if best <= target else "none found") + " |")
-    floor = min([r["mean_abs_ln_error"] for r in (*fits, *pts)], default=math.nan)
-    lines += ["", f"The lowest Table II error of any feasible fit or profile point at "
-              f"L = {cal.WORKSPACE:g} m is {floor:.3f}"
-              + (f", above {target:g}: none of them holds any claim together with Table II "
-                 f"≤ {target:g}." if floor > target else ".")]
+                     + ("yes" if best <= target else
+                        f"not among these {len(fits) + len(pts)}") + " |")
     return lines
 
 
@@ -327,21 +328,27 @@ def beyond_bound_lines(records: Sequence[Mapping[str, Any]], shipped: str) -> li
     if not rows:
         return ["No fit of the study has a parameter at the end of a search range."]
     steps = ", ".join(f"{t:.0%}" for t in cs.BEYOND_STEPS)
+
+    def cell(x: float) -> str:
+        return f"{x:.3f}" if x < cal.INFEASIBLE else "infeasible"
+
     lines = [f"| fit | its objective | parameter (bound) | value: Table II at the fit | "
              f"past the bound by {steps} of its search range | lowest of the row |",
              "|---|---|---|---:|---|---:|"]
     lowest = math.inf
     for r, b in rows:
         f = b["objective"]
-        past = ", ".join(f"{v:.3g}: {x:.3f}" for v, x in zip(b["values"][1:], f[1:],
-                                                             strict=True))
-        low = min(f)
+        past = ", ".join(f"{v:.3g}: {cell(x)}" for v, x in zip(b["values"][1:], f[1:],
+                                                                strict=True))
         lowest = min(lowest, *f[1:])
         lines.append(f"| `{r['folder']}` | {r['settings']['objective']} | `{b['parameter']}` "
-                     f"({b['side']}) | {b['fitted']:.3g}: {f[0]:.3f} | {past} | {low:.3f} |")
-    ship = next(r for r in records if r["folder"] == shipped)
-    lines += ["", f"The lowest Table II error past a search range's end is {lowest:.3f}; the "
-              f"shipped fit's Table II is {ship['table_ii']['mean_abs_ln_error']:.3f}."]
+                     f"({b['side']}) | {b['fitted']:.3g}: {cell(f[0])} | {past} | "
+                     f"{cell(min(f))} |")
+    ship = next((r for r in records if r["folder"] == shipped), None)
+    lines += ["", "Past a search range's end the lowest Table II error is "
+              + (f"{lowest:.3f}" if lowest < cal.INFEASIBLE else "infeasible everywhere")
+              + (f"; the shipped fit's is {ship['table_ii']['mean_abs_ln_error']:.3f}."
+                 if ship else ".")]
     return lines
 
 
@@ -408,7 +415,9 @@ def report_section(figure: Callable[[str, Any], None] | None = None,
               "the shipped fit (`calibration_study.claim_profiles`: each across its search "
               "range and past the ends that are only a search range's, the others fixed; "
               "the refitted profiles), judged now:", ""]
-    points = cs.claim_profiles(rec, profiles_record())
+    prof_ = profiles_record()
+    points = cs.claim_profiles(rec, prof_ if prof_ and prof_.get("base_folder") == shipped
+                               else None)
     lines += claim_demonstration(judged, points, shipped) + [""]
     rows = tradeoff_rows(judged)
     lines += ["## Table II against the workspace", "",

@@ -545,6 +545,13 @@ def fixed_profiles(record: Mapping[str, Any], points: int = 13) -> dict[str, dic
 BEYOND_STEPS = (0.1, 0.25, 0.5)
 
 
+def _past(param: cal.Parameter, side: str, steps: Sequence[float]) -> list[float]:
+    """Search coordinates past ``param``'s ``side`` bound by ``steps`` of its search range."""
+    lo, hi = param.bounds
+    edge, outwards = (lo, -1.0) if side == "lower" else (hi, 1.0)
+    return [edge + outwards * t * (hi - lo) for t in steps]
+
+
 def beyond_bounds(record: Mapping[str, Any], steps: Sequence[float] = BEYOND_STEPS
                   ) -> list[dict]:
     """What the ends of the search ranges cost ``record``'s Table II fit: for each parameter
@@ -564,9 +571,7 @@ def beyond_bounds(record: Mapping[str, Any], steps: Sequence[float] = BEYOND_STE
     for j, side, reason in cal.bounds_reached(params, u0):
         if reason:
             continue
-        lo, hi = params[j].bounds
-        edge, outwards = (lo, -1.0) if side == "lower" else (hi, 1.0)
-        grid = [u0[j], *(edge + outwards * t * (hi - lo) for t in steps)]
+        grid = [u0[j], *_past(params[j], side, steps)]
         probes.append((j, side, grid))
         for x in grid:
             u = u0.copy()
@@ -607,7 +612,7 @@ def claim_profiles(record: Mapping[str, Any], profiles: Mapping[str, Any] | None
     * ``"fixed"``: the parameter on ``points`` values across its search range, the others
       fixed at the fit;
     * ``"beyond"``: past each end of its range that is only a search range's end (no physical
-      reason, :func:`bimanual.studies.calibrate.bounds_reached`), by ``steps`` of the range,
+      reason: ``Parameter.lower_binds`` / ``upper_binds`` empty), by ``steps`` of the range,
       the others fixed — whether or not the fit is at that end;
     * ``"refitted"``: every point of ``profiles`` (a :func:`run_profiles` record of this fit),
       the others refitted there.
@@ -624,11 +629,10 @@ def claim_profiles(record: Mapping[str, Any], profiles: Mapping[str, Any] | None
     base = {p.name: p.value(x) for p, x in zip(params, u0, strict=True)}
     points_at: list[tuple[str, str, dict[str, float]]] = []
     for p in params:
-        lo, hi = p.bounds
-        grid = [("fixed", x) for x in np.linspace(lo, hi, points)]
-        for edge, sign, why in ((lo, -1.0, p.lower_binds), (hi, 1.0, p.upper_binds)):
+        grid = [("fixed", x) for x in np.linspace(*p.bounds, points)]
+        for side, why in (("lower", p.lower_binds), ("upper", p.upper_binds)):
             if not why:
-                grid += [("beyond", edge + sign * t * (hi - lo)) for t in steps]
+                grid += [("beyond", x) for x in _past(p, side, steps)]
         points_at += [(p.name, kind, {**base, p.name: p.value(x)}) for kind, x in grid]
     for name, pts in (profiles or {}).get("profiles", {}).items():
         points_at += [(name, "refitted", dict(pt["values"])) for pt in pts]

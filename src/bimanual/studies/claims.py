@@ -61,7 +61,7 @@ __all__ = ["Claim", "converges", "drifts", "no_drift", "drift_by_hand", "attenti
            "robustness", "claim_fractions", "starts_around", "initial_conditions_in",
            "with_initial_conditions", "RobustnessResult", "robustness_study",
            "robustness_claim", "generality", "coordination_sensitivity", "WORKSPACE_LIMIT", "TIE_ATTENTION", "SYMMETRIC_CASE", "DRIFT_THRESHOLD",
-           "TREND_COLLISIONS", "ROBUSTNESS_COLLISIONS", "ATTENTION_FLOOR", "RALLY_CLAIMS"]
+           "TREND_COLLISIONS", "ROBUSTNESS_COLLISIONS", "START_SPREAD", "WIDER_SPREADS", "ATTENTION_FLOOR", "RALLY_CLAIMS"]
 
 DRIFT_THRESHOLD = 1e-3  # m
 #: attention sums (q_p^T q_p) below this count as zero: two of them are a tie (undecided)
@@ -80,12 +80,12 @@ TREND_COLLISIONS = 200
 #: collisions of every random start of the robustness study
 ROBUSTNESS_COLLISIONS = 100
 #: the random starts' spread around the scenario's own initial conditions, as a fraction of
-#: the workspace half-width (positions) and of the largest ball velocity ``2L/(N-1)``: the
-#: widest that is still around the start (every draw within ``L`` of it, kept inside the
-#: workspace). A comparison of survival can decide only where the cases fail, and near the
-#: start they need not: the coordinated rallies of the shipped set survive every start
-#: within a quarter of ``L``
-START_SPREAD = 1.0
+#: the workspace half-width (positions) and of the largest ball velocity ``2L/(N-1)``
+START_SPREAD = 0.25
+#: the wider spreads at which the report repeats the robustness study: a comparison of
+#: survival can decide only where the cases fail, and near the start they need not; at 1 the
+#: draws reach the whole workspace from the start
+WIDER_SPREADS = (0.5, 1.0)
 #: the first collision of the oscillation claims (Fig. 8 plots ``i = 11 … 40``)
 OSCILLATION_FROM = 11
 #: two-sided 5 % quantile of the normal distribution (the robustness claim's test)

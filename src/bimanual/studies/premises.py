@@ -15,8 +15,9 @@ of the other hand's attention from ``q_p[N]`` alone. Both are premises a rally c
   ``q_p^T q_p`` summed over those hits (:data:`DOMINANT_SHARE`), measured on the set as
   given (the rallies its numbers come from).
 
-:func:`premise_checks` runs each scenario three times (as given, in the paper's four
-dimensions, over the full horizon) in one lockstep batch.
+:func:`premise_checks` runs each scenario in the paper's four dimensions and over the full
+horizon (and as given, where that is neither) in one lockstep batch. A scenario whose
+four-dimensional rally has no hit with attention reports ``binds = None``: nothing measured.
 """
 
 from __future__ import annotations
@@ -50,10 +51,15 @@ def premise_checks(configs: Sequence[RallyConfig], first: int = 12) -> list[dict
     configs = list(configs)
     four = [replace(c, attention_dims=PAPER_DIMS) for c in configs]
     full = [replace(c, attention_dims=None) for c in configs]
+    # the set as given is run on its own only where it is neither of the two
+    own = [c for c in configs if _dims(c) not in (PAPER_DIMS, c.horizon - 1)]
     n = len(configs)
-    res = simulate_rallies(configs + four + full, collisions=first)
+    res = simulate_rallies(four + full + own, collisions=first)
+    mine = iter(res[2 * n:])
+    given = [res[k] if _dims(c) == PAPER_DIMS else res[n + k] if _dims(c) == c.horizon - 1
+             else next(mine) for k, c in enumerate(configs)]
     rows = []
-    for cfg, r, r4, rf in zip(configs, res[:n], res[n:2 * n], res[2 * n:], strict=True):
+    for cfg, r, r4, rf in zip(configs, given, res[:n], res[n:2 * n], strict=True):
         q4 = _attention(r4, first, cfg.horizon)
         peak = q4.max(axis=1) if q4.size else np.zeros(0)
         edge = -PAPER_DIMS  # index of t = N - 3 in q_p[2..N]
@@ -70,12 +76,10 @@ def premise_checks(configs: Sequence[RallyConfig], first: int = 12) -> list[dict
 
         share_edge = float(at_edge.mean()) if at_edge.size else 0.0
         rows.append({
-            "scenario": cfg.name, "hits": int(q4.shape[0]),
-            "attention_dims": cfg.horizon - 1 if cfg.attention_dims is None
-            else int(cfg.attention_dims),
-            "edge_share": share_edge,
-            "peak_at_edge": float(peak_edge.mean()) if peak_edge.size else 0.0,
-            "binds": share_edge > 0,
+            "scenario": cfg.name, "hits": int(q4.shape[0]), "attention_dims": _dims(cfg),
+            "edge_share": share_edge if q4.size else None,
+            "peak_at_edge": float(peak_edge.mean()) if q4.size else None,
+            "binds": share_edge > 0 if q4.size else None,
             "full_horizon_change": {"attention": change(t["attention"], tf["attention"]),
                                     "control": change(t["control"], tf["control"])},
             "truncated_ended": _ended(r4, first),
@@ -84,6 +88,10 @@ def premise_checks(configs: Sequence[RallyConfig], first: int = 12) -> list[dict
             "dominates": (last / cost > DOMINANT_SHARE) if cost > 0 else None,
         })
     return rows
+
+
+def _dims(cfg: RallyConfig) -> int:
+    return cfg.horizon - 1 if cfg.attention_dims is None else int(cfg.attention_dims)
 
 
 def _attention(res: RallyResult, first: int, horizon: int) -> np.ndarray:
@@ -117,7 +125,7 @@ def premise_lines(rows: Sequence[dict], label: str) -> list[str]:
              "largest entry) and whose largest entry is there, and the change of the Table II "
              "totals from it to the full horizon. The set as given: the share of `q_p[N]²` in "
              "`q_pᵀq_p` (dominates above 50 %).", "",
-             f"| scenario | hits | {PAPER_DIMS} dims: edge > 1 % | peak at edge | binds | full "
+             f"| scenario | hits in {PAPER_DIMS} dims | edge > 1 % | peak at edge | binds | full "
              f"horizon against {PAPER_DIMS} dims: attention, control | q_p[N] share | "
              "dominates |",
              "|---|---:|---:|---:|---|---|---:|---|"]

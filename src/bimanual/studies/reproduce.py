@@ -26,6 +26,7 @@ from ..rally.scenarios import PAPER_ORDER, shipped_scenarios
 from ..rally.simulator import RallyResult, simulate_rallies
 from .claims import (
     TREND_COLLISIONS,
+    WIDER_SPREADS,
     WORKSPACE_LIMIT,
     Claim,
     coordination_sensitivity,
@@ -375,8 +376,10 @@ def _report(out: _Out, claims: list[Claim], figures: list[str], extra: list[str]
     return ["REPORT.md", "report.html"]
 
 
-def _robustness_lines(study, further: Sequence, label: str) -> list[str]:
-    """The section "Robustness to initial conditions" (Markdown lines)."""
+def _robustness_lines(study, further: Sequence, label: str, wider: Sequence = ()
+                      ) -> list[str]:
+    """The section "Robustness to initial conditions" (Markdown lines); ``wider``: the same
+    study at wider spreads."""
     from ..rally.simulator import ENDINGS
 
     lines = ["## Robustness to initial conditions", "",
@@ -392,6 +395,18 @@ def _robustness_lines(study, further: Sequence, label: str) -> list[str]:
     for name, ends in study.endings.items():
         lines.append(f"| {name} | {ends['completed'] / study.count:.1%} | "
                      + " | ".join(str(ends[e]) for e in ENDINGS if e != "completed") + " |")
+    if wider:
+        lines += ["", "Survival against the spread of the starts around the same initial "
+                  "conditions (same count, seed and collisions; a comparison of survival can "
+                  "decide only where the cases fail), and the robustness claim's verdict at "
+                  "each:", "",
+                  "| scenario | " + " | ".join(f"± {w.spread:g}" for w in (study, *wider))
+                  + " |", "|---|" + "---:|" * (1 + len(wider))]
+        for name in study.endings:
+            lines.append(f"| {name} | " + " | ".join(f"{w.survival[name]:.1%}"
+                                                    for w in (study, *wider)) + " |")
+        lines.append("| claim | " + " | ".join(robustness_claim(w).verdict
+                                               for w in (study, *wider)) + " |")
     if further:
         lines += ["", "Survival around each further set of initial conditions (same count and "
                   "collisions):", "",
@@ -562,8 +577,14 @@ def reproduce(out: str | Path = "reproduce-out", animations: bool = True,
     if robustness_count > 0:
         say("robustness to initial conditions", 0.42)
         rob = robustness_study(configs, robustness_count, limit=limit)
-        claims.append(robustness_claim(rob))
-        rl = _robustness_lines(rob, further, label)
+        wider = [robustness_study(configs, robustness_count, limit=limit, spread=spread)
+                 for spread in WIDER_SPREADS]
+        claim = robustness_claim(rob)
+        at = "; ".join(f"± {w.spread:g}: {c.verdict} (z = "
+                       + ", ".join(f"{x:.2g}" for x in c.numbers.get("z", {}).values()) + ")"
+                       for w, c in ((w, robustness_claim(w)) for w in wider))
+        claims.append(replace(claim, evidence=f"{claim.evidence}. Wider starts: {at}"))
+        rl = _robustness_lines(rob, further, label, wider)
         out.text("robustness.md", "\n".join(rl) + "\n")
         files.append("robustness.md")
     general = {c.key: [x.verdict for cl in gen["claims"] for x in cl if x.key == c.key]
