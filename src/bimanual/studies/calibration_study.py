@@ -556,7 +556,7 @@ def beyond_bounds(record: Mapping[str, Any], steps: Sequence[float] = BEYOND_STE
                   ) -> list[dict]:
     """What the ends of the search ranges cost ``record``'s Table II fit: for each parameter
     the fit left within 2 % of a bound that is only the end of a search range
-    (:func:`bimanual.studies.calibrate.bounds_reached` with no physical reason), the
+    (:func:`bimanual.studies.calibration_setup.bounds_reached` with no physical reason), the
     ``table`` objective (Table II's mean ``|ln|``, whatever objective the fit ran with) with
     the other parameters *fixed* at the fit, at the fit's own value and at
     the bound moved outwards by each of ``steps`` (shares of the search range), computed now
