@@ -30,7 +30,7 @@ import numpy as np
 from . import calibrate as cal
 from . import calibration_study as cs
 
-__all__ = ["study", "profiles_record", "shipped_folder", "fit_table", "tradeoff_rows",
+__all__ = ["study", "profiles_record", "shipped_profiles", "shipped_folder", "fit_table", "tradeoff_rows",
            "smallest_width", "tradeoff_lines", "identifiability_tables", "reading_identifiability",
            "claim_costs", "claim_demonstration", "beyond_bound_lines", "hit_share_lines",
            "report_section"]
@@ -46,6 +46,14 @@ def profiles_record() -> dict | None:
     """``profiles.json`` kept in the package (the refitted profiles), or ``None``."""
     f = resources.files("bimanual.studies.data").joinpath("calibrated", "profiles.json")
     return json.loads(f.read_text(encoding="utf-8")) if f.is_file() else None
+
+
+def shipped_profiles(shipped: str, prof: Mapping[str, Any] | None = None
+                     ) -> Mapping[str, Any] | None:
+    """The refitted profiles (``prof``, else :func:`profiles_record`) when they are the
+    shipped fit's, else ``None``: profiles of another fit say nothing about this one."""
+    prof = profiles_record() if prof is None else prof
+    return prof if prof is not None and prof.get("base_folder") == shipped else None
 
 
 def shipped_folder() -> str:
@@ -250,6 +258,13 @@ def reading_identifiability(judged: Sequence[Mapping[str, Any]], points: int = 9
     return lines
 
 
+def _held_by(rows: Sequence[Mapping[str, Any]], key: str
+             ) -> tuple[int, Mapping[str, Any] | None]:
+    """How many of ``rows`` hold the claim ``key``, and the one with the lowest Table II."""
+    held = [r for r in rows if r["claims"].get(key) == "held"]
+    return len(held), min(held, key=lambda r: r["mean_abs_ln_error"], default=None)
+
+
 def claim_costs(judged: Sequence[Mapping[str, Any]]) -> list[str]:
     """For every rally claim: how many of the study's feasible fits at ``L = 1`` m hold it
     and the lowest Table II error among them (Markdown) — the price of the claim in numbers,
@@ -265,10 +280,9 @@ def claim_costs(judged: Sequence[Mapping[str, Any]]) -> list[str]:
              "| claim | fits that hold it | lowest Table II among them | that fit |",
              "|---|---:|---:|---|"]
     for key in RALLY_CLAIMS:
-        holders = [j for j in fits if j["claims"].get(key) == "held"]
-        if holders:
-            b = min(holders, key=lambda j: j["mean_abs_ln_error"])
-            lines.append(f"| `{key}` | {len(holders)} | {b['mean_abs_ln_error']:.3f} | "
+        n, b = _held_by(fits, key)
+        if b is not None:
+            lines.append(f"| `{key}` | {n} | {b['mean_abs_ln_error']:.3f} | "
                          f"`{b['folder']}` |")
         else:
             lines.append(f"| `{key}` | 0 | – | – |")
@@ -291,13 +305,6 @@ def claim_demonstration(judged: Sequence[Mapping[str, Any]], points: Sequence[Ma
     me = next((j for j in fits if j["folder"] == shipped), None)
     target = cal.TARGET_TABLE
 
-    def lowest(rows: Sequence[Mapping[str, Any]], key: str) -> Mapping[str, Any] | None:
-        held = [r for r in rows if r["claims"].get(key) == "held"]
-        return min(held, key=lambda r: r["mean_abs_ln_error"]) if held else None
-
-    def count(rows: Sequence[Mapping[str, Any]], key: str) -> int:
-        return sum(r["claims"].get(key) == "held" for r in rows)
-
     floor = min([r["mean_abs_ln_error"] for r in (*fits, *pts)], default=math.nan)
     lines = [f"The lowest Table II error of the {len(fits)} feasible fits and the {len(pts)} "
              f"feasible profile points at L = {cal.WORKSPACE:g} m is {floor:.3f}"
@@ -307,13 +314,13 @@ def claim_demonstration(judged: Sequence[Mapping[str, Any]], points: Sequence[Ma
              f"profile points holding it (of {len(pts)}): lowest Table II, where | held with "
              f"Table II ≤ {target:g} |", "|---|---|---|---|---|"]
     for key in RALLY_CLAIMS:
-        f, p = lowest(fits, key), lowest(pts, key)
+        (nf, f), (np_, p) = _held_by(fits, key), _held_by(pts, key)
         where = (f"{p['mean_abs_ln_error']:.3f}, `{p['parameter']}` = {p['value']:.3g} "
                  f"({p['kind']})" if p else "–")
         best = min((r["mean_abs_ln_error"] for r in (f, p) if r), default=math.inf)
-        in_fits = f"{count(fits, key)}: {f['mean_abs_ln_error']:.3f}" if f else "0: –"
+        in_fits = f"{nf}: {f['mean_abs_ln_error']:.3f}" if f else "0: –"
         lines.append(f"| `{key}` | {me['claims'][key] if me else '–'} | {in_fits} | "
-                     f"{count(pts, key)}: {where} | "
+                     f"{np_}: {where} | "
                      + ("yes" if best <= target else
                         f"not among these {len(fits) + len(pts)}") + " |")
     return lines
@@ -415,9 +422,8 @@ def report_section(figure: Callable[[str, Any], None] | None = None,
               "the shipped fit (`calibration_study.claim_profiles`: each across its search "
               "range and past the ends that are only a search range's, the others fixed; "
               "the refitted profiles), judged now:", ""]
-    prof_ = profiles_record()
-    points = cs.claim_profiles(rec, prof_ if prof_ and prof_.get("base_folder") == shipped
-                               else None)
+    prof = profiles_record()
+    points = cs.claim_profiles(rec, shipped_profiles(shipped, prof))
     lines += claim_demonstration(judged, points, shipped) + [""]
     rows = tradeoff_rows(judged)
     lines += ["## Table II against the workspace", "",
@@ -430,7 +436,6 @@ def report_section(figure: Callable[[str, Any], None] | None = None,
               "optimiser's shortfall at that width, not the model's. Fig. `tradeoff.png` draws "
               "the fits as markers and that envelope as the line.", ""]
     lines += tradeoff_lines(rows) + [""]
-    prof = profiles_record()
     id_lines, refitted = identifiability_tables(judged, prof)
     lines += ["## Identifiability", ""] + id_lines + [""]
     lines += reading_identifiability(judged) + [""]

@@ -513,31 +513,41 @@ def evaluate_records(values: Sequence[Mapping[str, float]], reading: cal.Reading
     return cal.rally_objective(rows, objective)
 
 
-def fixed_profiles(record: Mapping[str, Any], points: int = 13) -> dict[str, dict]:
-    """Profiles of ``record``'s fit with the other parameters *fixed* at the fit, computed
-    now (one lockstep batch): per parameter the grid values and the objective."""
+def _one_at_a_time(record: Mapping[str, Any], grids: Sequence[tuple[int, Sequence[float]]],
+                   objective: str) -> list[np.ndarray]:
+    """``objective`` of ``record``'s fit with parameter ``j`` moved along each grid of search
+    coordinates (``(j, grid)``), the others fixed at the fit: one lockstep batch, one array
+    per grid."""
     reading = cal.record_reading(record)
     limit = float(record["settings"]["limit"])
-    objective = record["settings"]["objective"]
     params = cal.rally_parameters(reading, limit)
     u0 = _record_u(record, params)
-    grids, us = {}, []
-    for j, p in enumerate(params):
-        g = np.linspace(*p.bounds, points)
-        grids[p.name] = g
-        for x in g:
+    us = []
+    for j, grid in grids:
+        for x in grid:
             u = u0.copy()
             u[j] = x
             us.append(u)
-    rows = cal.evaluate_rally(np.array(us), reading, cal.hand_chosen_mappings(), limit,
-                              params)
+    if not us:
+        return []
+    rows = cal.evaluate_rally(np.array(us), reading, cal.hand_chosen_mappings(), limit, params)
     f = cal.rally_objective(rows, objective)
-    out, k = {}, 0
-    for p in params:
-        g = grids[p.name]
-        out[p.name] = {"values": [p.value(x) for x in g], "objective": f[k:k + g.size].tolist()}
-        k += g.size
+    out, k = [], 0
+    for _, grid in grids:
+        out.append(f[k:k + len(grid)])
+        k += len(grid)
     return out
+
+
+def fixed_profiles(record: Mapping[str, Any], points: int = 13) -> dict[str, dict]:
+    """Profiles of ``record``'s fit with the other parameters *fixed* at the fit, computed
+    now (one lockstep batch): per parameter the grid values and the objective."""
+    params = cal.rally_parameters(cal.record_reading(record), float(record["settings"]["limit"]))
+    grids = [(j, np.linspace(*p.bounds, points)) for j, p in enumerate(params)]
+    f = _one_at_a_time(record, grids, record["settings"]["objective"])
+    return {params[j].name: {"values": [params[j].value(x) for x in g],
+                             "objective": fj.tolist()}
+            for (j, g), fj in zip(grids, f, strict=True)}
 
 
 #: How far :func:`beyond_bounds` probes past the end of a search range, as shares of the
@@ -563,32 +573,14 @@ def beyond_bounds(record: Mapping[str, Any], steps: Sequence[float] = BEYOND_STE
     in one lockstep batch. A bound the physical regime sets is not probed: beyond it the
     rally leaves that regime. One entry per such parameter: ``{"parameter", "side",
     "fitted", "values", "objective"}`` (``values[0]`` and ``objective[0]`` at the fit)."""
-    reading = cal.record_reading(record)
-    limit = float(record["settings"]["limit"])
-    params = cal.rally_parameters(reading, limit)
+    params = cal.rally_parameters(cal.record_reading(record), float(record["settings"]["limit"]))
     u0 = _record_u(record, params)
-    probes, us = [], []
-    for j, side, reason in cal.bounds_reached(params, u0):
-        if reason:
-            continue
-        grid = [u0[j], *_past(params[j], side, steps)]
-        probes.append((j, side, grid))
-        for x in grid:
-            u = u0.copy()
-            u[j] = x
-            us.append(u)
-    if not probes:
-        return []
-    rows = cal.evaluate_rally(np.array(us), reading, cal.hand_chosen_mappings(), limit, params)
-    f = cal.rally_objective(rows, "table")
-    out, k = [], 0
-    for j, side, grid in probes:
-        p = params[j]
-        out.append({"parameter": p.name, "side": side, "fitted": p.value(grid[0]),
-                    "values": [p.value(x) for x in grid],
-                    "objective": f[k:k + len(grid)].tolist()})
-        k += len(grid)
-    return out
+    probes = [(j, side, [u0[j], *_past(params[j], side, steps)])
+              for j, side, reason in cal.bounds_reached(params, u0) if not reason]
+    f = _one_at_a_time(record, [(j, grid) for j, _, grid in probes], "table")
+    return [{"parameter": params[j].name, "side": side, "fitted": params[j].value(grid[0]),
+             "values": [params[j].value(x) for x in grid], "objective": fj.tolist()}
+            for (j, side, grid), fj in zip(probes, f, strict=True)]
 
 
 #: Grid points per parameter of :func:`claim_profiles` over its search range.
